@@ -1,0 +1,62 @@
+cmake_minimum_required(VERSION 3.25)
+project(volseg VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Surface-attribute driven volume segmentation for 3D printing")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(VOLSEG_WERROR "Treat warnings as errors" OFF)
+option(VOLSEG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(VOLSEG_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(VOLSEG_BUILD_BENCH "Build the Google Benchmark targets" OFF)
+
+find_program(CCACHE_PROGRAM ccache)
+if(CCACHE_PROGRAM)
+  set(CMAKE_CXX_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+  set(CMAKE_C_COMPILER_LAUNCHER "${CCACHE_PROGRAM}")
+endif()
+
+# Warnings for our own targets only (third-party headers are SYSTEM includes).
+add_library(volseg_warnings INTERFACE)
+target_compile_options(volseg_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow=local
+                       -Wno-unused-parameter $<$<BOOL:${VOLSEG_WERROR}>:-Werror>)
+if(VOLSEG_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# CGAL: we want its headers, not its compiler flags; keep the build quiet.
+set(CGAL_DO_NOT_WARN_ABOUT_CMAKE_BUILD_TYPE TRUE)
+set(CGAL_DISABLE_GMP OFF)
+find_package(CGAL CONFIG REQUIRED)
+find_package(Eigen3 CONFIG REQUIRED)
+find_package(TBB CONFIG REQUIRED)
+find_package(draco CONFIG REQUIRED)
+find_package(tinyobjloader CONFIG REQUIRED)
+find_package(nlohmann_json CONFIG REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS graph)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+find_path(TETGEN_INCLUDE_DIR tetgen.h REQUIRED)
+find_library(TETGEN_LIBRARY NAMES tet REQUIRED)
+add_library(tetgen::tetgen UNKNOWN IMPORTED)
+set_target_properties(tetgen::tetgen PROPERTIES IMPORTED_LOCATION "${TETGEN_LIBRARY}"
+                      INTERFACE_INCLUDE_DIRECTORIES "${TETGEN_INCLUDE_DIR}"
+                      INTERFACE_COMPILE_DEFINITIONS TETLIBRARY)
+
+add_subdirectory(core)
+add_subdirectory(client)
+
+if(VOLSEG_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VOLSEG_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

@@ -1,0 +1,45 @@
+// Stage 1 (paper §3.1): tetrahedralize the closed surface with TetGen into
+// near-uniform tets, carry the face labels to the boundary faces, and split
+// boundary tets whose faces carry different labels (Fig. 4).
+#pragma once
+
+#include <cstdint>
+
+#include "volseg/context.h"
+#include "volseg/mesh.h"
+#include "volseg/result.h"
+#include "volseg/tet_mesh.h"
+
+namespace volseg {
+
+struct DiscretizeOptions {
+  uint64_t target_tets = 50'000;  // approximate tet count; used when max_edge_mm == 0
+  double max_edge_mm = 0;         // > 0: tets of about this edge length instead
+  double radius_edge_ratio = 1.6; // TetGen -q quality bound (>= 1.1)
+  double timeout_s = 0;           // > 0: TetGen taking longer fails (kTetrahedralizationFailed)
+  bool isolate = true;            // run TetGen in a child process (survives aborts, cancellable)
+};
+
+struct DiscretizeStats {
+  uint64_t tetgen_tets = 0;      // tets TetGen produced
+  uint64_t split_tets = 0;       // tets added by the multi-label split
+  double tetgen_seconds = 0;     // wall time inside TetGen
+  double max_volume_mm3 = 0;     // the -a bound given to TetGen
+};
+
+struct Discretization {
+  TetMesh tets;        // tet_labels set on tets with a boundary face, kNoLabel elsewhere
+  DiscretizeStats stats;
+};
+
+// surface must have passed validate(). Labels: each tet with a boundary face
+// gets that face's label; after the split no tet has two boundary faces with
+// different labels.
+Result<Discretization> discretize(const TriMesh& surface, const DiscretizeOptions& options,
+                                  Context& ctx);
+
+// TetGen alone, with the same switches as discretize() (for benchmarks).
+Result<TetMesh> run_tetgen(const TriMesh& surface, const DiscretizeOptions& options,
+                           Context& ctx, double* max_volume_out = nullptr);
+
+}  // namespace volseg

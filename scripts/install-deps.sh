@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Install every build and test dependency of volseg from Debian 12 packages.
+# Idempotent: when everything is already installed it runs no apt command at all.
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config ccache git
+  # geometry core
+  libtet1.5-dev libeigen3-dev libcgal-dev libgmp-dev libmpfr-dev
+  libboost-dev libboost-graph-dev libtbb-dev
+  # mesh formats
+  libdraco-dev lib3mf-dev libzip-dev libtinyobjloader-dev
+  # service
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  # utilities
+  libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
+  # tests, benchmarks, plots, real sample meshes
+  libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${#missing[@]} missing packages: ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

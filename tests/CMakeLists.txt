@@ -1,0 +1,26 @@
+find_package(GTest CONFIG REQUIRED)
+include(GoogleTest)
+
+# Real meshes from Debian's libcgal-demo (extracted once at configure time).
+set(CGAL_DATA_TARBALL /usr/share/doc/libcgal-dev/data.tar.gz)
+set(VOLSEG_TESTDATA_DIR ${CMAKE_BINARY_DIR}/testdata)
+set(VOLSEG_REAL_MESHES elephant.off fandisk.off knot1.off lion.off armadillo.off)
+if(EXISTS ${CGAL_DATA_TARBALL} AND NOT EXISTS ${VOLSEG_TESTDATA_DIR}/data/meshes/elephant.off)
+  set(_patterns)
+  foreach(m ${VOLSEG_REAL_MESHES})
+    list(APPEND _patterns data/meshes/${m})
+  endforeach()
+  file(ARCHIVE_EXTRACT INPUT ${CGAL_DATA_TARBALL} DESTINATION ${VOLSEG_TESTDATA_DIR}
+       PATTERNS ${_patterns})
+endif()
+
+file(GLOB VOLSEG_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+add_executable(volseg_tests ${VOLSEG_TEST_SOURCES} test_support.cpp)
+target_link_libraries(volseg_tests PRIVATE volseg::core volseg_warnings GTest::gtest_main GTest::gmock)
+target_include_directories(volseg_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/core/src)
+target_compile_definitions(volseg_tests PRIVATE
+  VOLSEG_TESTDATA_DIR="${VOLSEG_TESTDATA_DIR}/data/meshes"
+  VOLSEG_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
+  VOLSEG_CLI_PATH="$<TARGET_FILE:volseg>")
+add_dependencies(volseg_tests volseg)
+gtest_discover_tests(volseg_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)

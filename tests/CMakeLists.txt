@@ -14,13 +14,21 @@ if(EXISTS ${CGAL_DATA_TARBALL} AND NOT EXISTS ${VOLSEG_TESTDATA_DIR}/data/meshes
        PATTERNS ${_patterns})
 endif()
 
-file(GLOB VOLSEG_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
-add_executable(volseg_tests ${VOLSEG_TEST_SOURCES} test_support.cpp)
-target_link_libraries(volseg_tests PRIVATE volseg::core volseg_warnings GTest::gtest_main GTest::gmock)
-target_include_directories(volseg_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_SOURCE_DIR}/core/src)
-target_compile_definitions(volseg_tests PRIVATE
+add_library(volseg_test_support STATIC test_support.cpp)
+target_link_libraries(volseg_test_support PUBLIC volseg::core GTest::gtest)
+target_include_directories(volseg_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
+                           ${CMAKE_SOURCE_DIR}/core/src)
+target_compile_definitions(volseg_test_support PUBLIC
   VOLSEG_TESTDATA_DIR="${VOLSEG_TESTDATA_DIR}/data/meshes"
   VOLSEG_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   VOLSEG_CLI_PATH="$<TARGET_FILE:volseg>")
-add_dependencies(volseg_tests volseg)
-gtest_discover_tests(volseg_tests DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+
+# One test executable per module: tests/<module>_test.cpp mirrors core/src/<module>.cpp.
+file(GLOB VOLSEG_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+foreach(src ${VOLSEG_TEST_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE volseg_test_support volseg_warnings GTest::gtest_main GTest::gmock)
+  add_dependencies(${name} volseg)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
+endforeach()

@@ -509,6 +509,9 @@ TEST(ValidateCancel, CancelledInsideSelfIntersectionTest) {
 }
 
 TEST(ValidateSpeed, MillionFaceSphere) {
+#ifndef NDEBUG
+  GTEST_SKIP() << "timing is only meaningful in optimised builds (CGAL debug checks are O(F) each)";
+#endif
   AttributedMesh m = fixtures::sphere_with_cap(25, 8);  // 1,310,720 faces
   auto start = std::chrono::steady_clock::now();
   auto r = run(std::move(m));

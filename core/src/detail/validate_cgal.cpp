@@ -105,6 +105,7 @@ Mesh build_surface_mesh(const ClosedSurface& s) {
     }
     sm.set_halfedge(fi, h[0]);
   }
+  CGAL_assertion(sm.is_valid(false));  // debug builds: the hand-made connectivity is sound
   return sm;
 }
 

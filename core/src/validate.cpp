@@ -441,15 +441,18 @@ class Validator {
 
   // 8–9. Self-intersections; nesting of components.
   //
-  // Several closed components are accepted only when disjoint and not nested:
-  // a shell inside another is either a cavity (inner shell inward) or a solid
-  // floating in a solid, and which one the user meant cannot be told reliably
-  // once we also auto-flip inward shells (step 10). The later stages
-  // tetrahedralize each shell as solid and build parts per label; a cavity
-  // would need hole seeds for TetGen and parts with inner boundaries, which the
-  // pipeline does not support. So nested shells are rejected with
-  // kNestedComponents instead of being guessed at. Disjoint shells are
-  // independent solids and are fine.
+  // Choice: several closed components are accepted only when they neither
+  // intersect nor nest. Reason: a shell inside another is either a cavity
+  // (inner shell facing inward) or a solid floating in a solid, and the two
+  // cannot be told apart reliably once inward shells are auto-flipped (step
+  // 10). Given both shells and no hole seed, TetGen fills the space between
+  // them and keeps the inner shell as internal facets, so a cavity would come
+  // out as material; supporting it would need hole seeds and parts with inner
+  // boundaries. Rejecting with kNestedComponents is honest; disjoint shells
+  // are independent solids and are fine. Test: one vertex of each component
+  // against every component whose bounding box contains it (CGAL
+  // Side_of_triangle_mesh, ray parity), which suffices as shells that do not
+  // intersect are either wholly inside or wholly outside each other.
   bool check_geometry() {
     const uint32_t k = static_cast<uint32_t>(component_faces_.size());
     if (!opt_.check_self_intersections && k < 2) return true;

@@ -36,6 +36,7 @@ set(CGAL_DISABLE_GMP OFF)
 find_package(CGAL CONFIG REQUIRED)
 find_package(Eigen3 CONFIG REQUIRED)
 find_package(TBB CONFIG REQUIRED)
+include(CGAL_TBB_support)  # CGAL::TBB_support: CGAL_LINKED_WITH_TBB for every core file alike
 find_package(draco CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(nlohmann_json CONFIG REQUIRED)

@@ -1,11 +1,5 @@
 // CGAL part of validate(): self-intersections (box-filtered exact triangle
 // tests) and nesting of closed components (ray-parity point-in-mesh).
-//
-// volseg_core links TBB but not CGAL::TBB_support, which is what defines this;
-// without it CGAL::Parallel_if_available_tag silently means sequential.
-#ifndef CGAL_LINKED_WITH_TBB
-#define CGAL_LINKED_WITH_TBB
-#endif
 
 #include "detail/validate_cgal.h"
 

@@ -1,9 +1,21 @@
-// Reading and writing attributed meshes.
+// Reading and writing attributed meshes (docs/formats.md has every convention).
 //
-// Supported: OBJ+MTL (usemtl groups), PLY ascii/binary (per-face rgb[a] or an
-// integer `label`), OFF with per-face colours, 3MF (basematerials, colorgroup),
-// Draco (.drc, GENERIC int32 per-face attribute named "label"), STL ascii and
-// binary (one label). See docs/formats.md for each format's label convention.
+//   format  read                                        write
+//   OBJ     usemtl groups -> labels, MTL Kd colours      .obj + .mtl, one material per label
+//   PLY     per-face `label` (any int type) or rgb[a]    `label` + rgba per face, ascii/binary
+//   OFF     per-face colours (0-255 or 0-1), plain OFF   rgba per face
+//   STL     ascii/binary, one label, welded              binary or ascii, labels dropped
+//   3MF     basematerials, colorgroups, object defaults  one object per part, basematerials
+//   Draco   GENERIC int32 per-face attribute "label"     same; palette as JSON metadata
+//
+// Every reader returns millimetres, triangles (polygons are triangulated), one
+// label per face and a palette with exactly one entry per used label, sorted by
+// label. Readers never crash on bad bytes: they return kParseError (malformed,
+// truncated, wrong magic), kTooLarge (over a ReadOptions limit, or a header
+// count the file cannot hold), kIndexOutOfRange (a face names a missing
+// vertex), kNoFaces (a well-formed file without triangles), kIoError or
+// kUnknownFormat. Messages name the source, the line or byte offset, and the
+// element index.
 #pragma once
 
 #include <cstdint>
@@ -19,46 +31,66 @@ namespace volseg {
 
 enum class MeshFormat { kUnknown, kObj, kPly, kOff, kStl, k3mf, kDraco };
 
-const char* format_name(MeshFormat format);  // "obj", "ply", ...
-// From a name such as "stl" or "3mf" (case-insensitive); kUnknown otherwise.
+const char* format_name(MeshFormat format);  // "obj", "ply", "off", "stl", "3mf", "drc"
+// From a name such as "stl", "3mf", "drc" or "draco" (case-insensitive); kUnknown otherwise.
 MeshFormat parse_format(std::string_view name);
-// From the file extension; kUnknown otherwise.
+// From the file extension (case-insensitive); kUnknown otherwise.
 MeshFormat format_from_path(const std::filesystem::path& path);
-// From the first bytes (magic numbers); kUnknown when not recognised.
-MeshFormat sniff_format(std::string_view head);
+// From the first bytes (magic numbers: "ply", "OFF", "solid", "DRACO", "PK\3\4",
+// OBJ statements). With total_size (the whole input's size) a binary STL is
+// recognised by its 84 + 50·n size rule. kUnknown when not recognised.
+MeshFormat sniff_format(std::string_view head, uint64_t total_size = 0);
 
 struct ReadOptions {
   MeshFormat format = MeshFormat::kUnknown;  // kUnknown: extension, then magic
   uint64_t max_faces = 20'000'000;           // refuse larger inputs (kTooLarge)
   uint64_t max_vertices = 20'000'000;        // refuse larger inputs (kTooLarge)
+  uint64_t max_bytes = uint64_t{2} << 30;    // refuse larger files / uploads (kTooLarge)
 };
 
 Result<AttributedMesh> read_mesh(const std::filesystem::path& path,
                                  const ReadOptions& options = {});
-// For uploads. OBJ from memory has no MTL: usemtl names only, default colours.
+// For uploads; format kUnknown sniffs the bytes. OBJ from memory has no MTL:
+// usemtl names only, default colours. 3MF is read from the buffer directly.
 Result<AttributedMesh> read_mesh_from_memory(std::string_view bytes, MeshFormat format,
                                              const ReadOptions& options = {});
 
 struct WriteOptions {
-  bool binary = true;  // STL and PLY: binary (true) or ascii
-  // Draco position quantization bits; 0 picks the bits so that the round-trip
-  // error is below 0.5 µm on the mesh's bounding box (at most 30).
+  bool binary = true;  // STL and PLY: binary (little endian) or ascii
+  // Draco position quantization bits: 1..30 explicit; 0 picks the fewest bits
+  // whose worst-case error on the mesh's bounding box is below
+  // draco_max_error_mm (float32 positions, no quantization, if 30 bits do not
+  // suffice); -1 never quantizes (float32 positions).
   int draco_position_bits = 0;
-  int draco_speed = 5;  // 0 (best compression) .. 10 (fastest)
+  double draco_max_error_mm = 0.0005;  // target of the automatic choice (0.5 µm)
+  int draco_speed = 5;                 // 0 (best compression) .. 10 (fastest)
 };
 
+// OBJ also writes <stem>.mtl next to `path`. kUnknown format: from the extension.
 Status write_mesh(const std::filesystem::path& path, const AttributedMesh& mesh,
-                  MeshFormat format = MeshFormat::kUnknown,  // kUnknown: extension
+                  MeshFormat format = MeshFormat::kUnknown,
                   const WriteOptions& options = {});
+// OBJ in memory is the .obj text only (usemtl names, no mtllib, no colours).
 Result<std::string> write_mesh_to_memory(const AttributedMesh& mesh, MeshFormat format,
                                          const WriteOptions& options = {});
 
-// Several parts in one 3MF: one mesh object per part, named, each with its
-// palette's materials as basematerials.
+// Several parts in one 3MF (units mm): one mesh object per part, named, and a
+// build item for each; parts with equal palettes share one basematerials group.
 struct NamedPart {
   std::string name;
   const AttributedMesh* mesh = nullptr;
 };
 Status write_3mf_objects(const std::filesystem::path& path, const std::vector<NamedPart>& parts);
+
+// The mesh objects of a 3MF build one by one (build-item and component
+// transforms applied, mm). Label values are shared across objects (the same
+// material has the same label in every object); each palette lists the labels
+// its object uses. read_mesh on a 3MF returns their union.
+struct NamedMesh {
+  std::string name;
+  AttributedMesh mesh;
+};
+Result<std::vector<NamedMesh>> read_3mf_objects(const std::filesystem::path& path,
+                                                const ReadOptions& options = {});
 
 }  // namespace volseg

@@ -1,0 +1,257 @@
+// Draco (.drc) through libdraco.
+//
+// Layout (docs/formats.md, "Draco", shows how to produce it):
+//   POSITION  3 × float32, millimetres, quantized (bits chosen from the bounding box)
+//   GENERIC   1 × int32 per face (all three corners equal), the label as the
+//             two's-complement bit pattern of the uint32; attribute metadata
+//             entry "name" = "label"
+//   geometry metadata "volseg_palette" = JSON array of
+//             {"label": <uint>, "name": <string>, "color": "#rrggbbaa"},
+//             and "units" = "mm"
+// Per-face attributes split the points along label boundaries; after decoding
+// the vertices are welded again with weld_exact.
+#include <draco/compression/decode.h>
+#include <draco/compression/encode.h>
+#include <draco/mesh/triangle_soup_mesh_builder.h>
+#include <draco/metadata/geometry_metadata.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <nlohmann/json.hpp>
+
+#include "detail/io_formats.h"
+
+namespace volseg::detail {
+namespace {
+
+constexpr const char* kPaletteKey = "volseg_palette";
+
+bool parse_hex(const std::string& s, Rgba& c) {
+  if (s.size() != 9 || s[0] != '#') return false;
+  uint8_t v[4];
+  for (int k = 0; k < 4; ++k) {
+    unsigned x = 0;
+    for (int j = 1; j <= 2; ++j) {
+      char h = s[static_cast<size_t>(2 * k + j)];
+      int d = (h >= '0' && h <= '9') ? h - '0'
+              : (h >= 'a' && h <= 'f') ? h - 'a' + 10
+              : (h >= 'A' && h <= 'F') ? h - 'A' + 10
+                                       : -1;
+      if (d < 0) return false;
+      x = x * 16 + static_cast<unsigned>(d);
+    }
+    v[k] = static_cast<uint8_t>(x);
+  }
+  c = {v[0], v[1], v[2], v[3]};
+  return true;
+}
+
+std::vector<PaletteEntry> parse_palette(const std::string& text) {
+  std::vector<PaletteEntry> out;
+  auto j = nlohmann::json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_array()) return out;
+  for (const auto& e : j) {
+    if (!e.is_object() || !e.contains("label") || !e["label"].is_number_unsigned()) continue;
+    uint64_t l = e["label"].get<uint64_t>();
+    if (l > UINT32_MAX) continue;
+    PaletteEntry p{static_cast<uint32_t>(l), "label " + std::to_string(l), default_color(static_cast<uint32_t>(l))};
+    if (e.contains("name") && e["name"].is_string()) p.name = e["name"].get<std::string>();
+    if (e.contains("color") && e["color"].is_string()) parse_hex(e["color"].get<std::string>(), p.color);
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
+std::string palette_json(const Palette& palette) {
+  nlohmann::json j = nlohmann::json::array();
+  for (const auto& e : palette.entries)
+    j.push_back({{"label", e.label}, {"name", e.name}, {"color", to_hex(e.color)}});
+  // Invalid UTF-8 in a name must not throw: replace it.
+  return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+}
+
+// Half an ulp of a float32 at magnitude m: the error of storing a coordinate.
+double float_half_ulp(double m) {
+  float f = static_cast<float>(m);
+  return (std::nextafter(f, INFINITY) - f) / 2.0;
+}
+
+}  // namespace
+
+Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& options) {
+  if (in.bytes.size() < 5 || in.bytes.substr(0, 5) != "DRACO")
+    return io_error(ErrorCode::kParseError, in.source, "byte 0: not a Draco file (no 'DRACO' magic)");
+  std::unique_ptr<draco::Mesh> dm;
+  try {
+    draco::DecoderBuffer buffer;
+    buffer.Init(in.bytes.data(), in.bytes.size());
+    auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
+    if (!type.ok())
+      return io_error(ErrorCode::kParseError, in.source, std::string("draco: ") + type.status().error_msg());
+    if (type.value() != draco::TRIANGULAR_MESH)
+      return io_error(ErrorCode::kParseError, in.source, "the Draco file holds a point cloud, not a mesh");
+    draco::Decoder decoder;
+    auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+    if (!decoded.ok())
+      return io_error(ErrorCode::kParseError, in.source,
+                      std::string("draco: ") + decoded.status().error_msg());
+    dm = std::move(decoded).value();
+  } catch (const std::bad_alloc&) {
+    return io_error(ErrorCode::kTooLarge, in.source, "draco: out of memory while decoding");
+  } catch (const std::exception& e) {
+    return io_error(ErrorCode::kParseError, in.source, std::string("draco: ") + e.what());
+  }
+  if (!dm) return io_error(ErrorCode::kParseError, in.source, "draco: no mesh decoded");
+  const uint64_t nf = dm->num_faces(), np = dm->num_points();
+  if (nf > options.max_faces)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    std::to_string(nf) + " faces, more than the limit " + std::to_string(options.max_faces));
+  if (np > options.max_vertices)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    std::to_string(np) + " points, more than the limit " +
+                        std::to_string(options.max_vertices));
+  const draco::PointAttribute* pos = dm->GetNamedAttribute(draco::GeometryAttribute::POSITION);
+  if (!pos || pos->num_components() < 3)
+    return io_error(ErrorCode::kParseError, in.source, "the Draco mesh has no 3D POSITION attribute");
+
+  // The label attribute: by metadata name, else the first one-component GENERIC.
+  const draco::PointAttribute* lab = nullptr;
+  std::vector<PaletteEntry> palette;
+  if (const draco::GeometryMetadata* md = dm->GetMetadata()) {
+    if (const auto* am = md->GetAttributeMetadataByStringEntry("name", "label"))
+      lab = dm->GetAttributeByUniqueId(am->att_unique_id());
+    std::string text;
+    if (md->GetEntryString(kPaletteKey, &text)) palette = parse_palette(text);
+  }
+  if (!lab) {
+    for (int i = 0; i < dm->num_attributes(); ++i) {
+      const auto* a = dm->attribute(i);
+      if (a->attribute_type() == draco::GeometryAttribute::GENERIC && a->num_components() == 1) {
+        lab = a;
+        break;
+      }
+    }
+  }
+  if (lab && lab->num_components() != 1)
+    return io_error(ErrorCode::kParseError, in.source, "the 'label' attribute has " +
+                                                           std::to_string(lab->num_components()) +
+                                                           " components (expected 1)");
+
+  AttributedMesh out;
+  TriMesh& mesh = out.mesh;
+  mesh.positions.resize(np);
+  std::vector<char> have(np, 0);
+  mesh.triangles.resize(nf);
+  mesh.face_labels.assign(nf, 0);
+  for (uint32_t f = 0; f < nf; ++f) {
+    const auto& face = dm->face(draco::FaceIndex(f));
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t p = face[k].value();
+      if (p >= np)
+        return io_error(ErrorCode::kIndexOutOfRange, in.source,
+                        "face " + std::to_string(f) + " refers to point " + std::to_string(p) +
+                            " but there are " + std::to_string(np));
+      mesh.triangles[f][k] = p;
+      if (have[p]) continue;
+      const auto vi = pos->mapped_index(draco::PointIndex(p));
+      float xyz[3];
+      if (vi.value() >= pos->size() || !pos->ConvertValue<float, 3>(vi, xyz))
+        return io_error(ErrorCode::kParseError, in.source,
+                        "point " + std::to_string(p) + " has no valid position");
+      mesh.positions[p] = {xyz[0], xyz[1], xyz[2]};
+      have[p] = 1;
+    }
+    if (lab) {
+      // Per-face by construction; for foreign files the first corner decides.
+      const auto li = lab->mapped_index(face[0]);
+      int32_t l32 = 0;
+      bool ok = li.value() < lab->size();
+      if (ok && lab->data_type() == draco::DT_UINT32) {
+        uint32_t u = 0;
+        ok = lab->ConvertValue<uint32_t, 1>(li, &u);
+        l32 = static_cast<int32_t>(u);
+      } else if (ok) {
+        ok = lab->ConvertValue<int32_t, 1>(li, &l32);
+      }
+      if (!ok)
+        return io_error(ErrorCode::kParseError, in.source,
+                        "face " + std::to_string(f) + " has no valid label value");
+      mesh.face_labels[f] = static_cast<uint32_t>(l32);
+    }
+  }
+  out.palette.entries = std::move(palette);
+  if (!lab) out.palette.entries = {{0, "default", default_color(0)}};
+  weld_exact(mesh);
+  finish_palette(out);
+  return out;
+}
+
+Result<std::string> write_draco(const AttributedMesh& m, const WriteOptions& options) {
+  const TriMesh& mesh = m.mesh;
+  if (options.draco_position_bits < -1 || options.draco_position_bits > 30)
+    return make_error(ErrorCode::kInvalidOption,
+                      "draco_position_bits " + std::to_string(options.draco_position_bits) +
+                          " is outside -1..30");
+  if (options.draco_speed < 0 || options.draco_speed > 10)
+    return make_error(ErrorCode::kInvalidOption,
+                      "draco_speed " + std::to_string(options.draco_speed) + " is outside 0..10");
+  int bits = options.draco_position_bits;
+  if (bits == 0) {
+    // Worst-case error of b bits over the largest extent r is r / (2^b − 1) / 2
+    // (Draco quantizes all axes with one step); float32 storage of the input
+    // and of the dequantized value costs up to one ulp more.
+    BoundingBox box = bounding_box(mesh.positions);
+    double range = 0, mag = 0;
+    for (int k = 0; k < 3; ++k) {
+      range = std::max(range, box.max[k] - box.min[k]);
+      mag = std::max({mag, std::fabs(box.min[k]), std::fabs(box.max[k])});
+    }
+    const double budget = options.draco_max_error_mm - 2 * float_half_ulp(mag);
+    bits = -1;
+    if (budget > 0 && std::isfinite(range)) {
+      for (int b = 1; b <= 30; ++b)
+        if (range / (std::ldexp(1.0, b) - 1) / 2 <= budget) {
+          bits = b;
+          break;
+        }
+    }
+  }
+  try {
+    draco::TriangleSoupMeshBuilder builder;
+    builder.Start(static_cast<int>(mesh.triangles.size()));
+    const int pos = builder.AddAttribute(draco::GeometryAttribute::POSITION, 3, draco::DT_FLOAT32);
+    const int lab = builder.AddAttribute(draco::GeometryAttribute::GENERIC, 1, draco::DT_INT32);
+    for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+      float p[3][3];
+      for (int k = 0; k < 3; ++k)
+        for (int d = 0; d < 3; ++d) p[k][d] = static_cast<float>(mesh.positions[mesh.triangles[f][k]][d]);
+      const draco::FaceIndex fi(static_cast<uint32_t>(f));
+      builder.SetAttributeValuesForFace(pos, fi, p[0], p[1], p[2]);
+      const int32_t label = static_cast<int32_t>(mesh.face_labels[f]);
+      builder.SetPerFaceAttributeValueForFace(lab, fi, &label);
+    }
+    // Geometry metadata first: AddMetadata replaces what AddAttributeMetadata creates.
+    auto geometry_md = std::make_unique<draco::GeometryMetadata>();
+    geometry_md->AddEntryString(kPaletteKey, palette_json(m.palette));
+    geometry_md->AddEntryString("units", "mm");
+    builder.AddMetadata(std::move(geometry_md));
+    auto label_md = std::make_unique<draco::AttributeMetadata>();
+    label_md->AddEntryString("name", "label");
+    builder.AddAttributeMetadata(lab, std::move(label_md));
+    std::unique_ptr<draco::Mesh> dm = builder.Finalize();
+    if (!dm) return make_error(ErrorCode::kInternal, "draco: building the mesh failed");
+
+    draco::Encoder encoder;
+    encoder.SetSpeedOptions(options.draco_speed, options.draco_speed);
+    if (bits > 0) encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, bits);
+    draco::EncoderBuffer buffer;
+    const draco::Status st = encoder.EncodeMeshToBuffer(*dm, &buffer);
+    if (!st.ok()) return make_error(ErrorCode::kInternal, std::string("draco: ") + st.error_msg());
+    return std::string(buffer.data(), buffer.size());
+  } catch (const std::exception& e) {
+    return make_error(ErrorCode::kInternal, std::string("draco: ") + e.what());
+  }
+}
+
+}  // namespace volseg::detail

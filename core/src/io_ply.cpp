@@ -1,0 +1,542 @@
+// PLY (ascii, binary little and big endian), hand-written.
+//
+// Why not CGAL's PLY reader: it builds a Surface_mesh, so a non-manifold input
+// is rejected as a whole; it maps face colours only when they are uchar, has no
+// alpha, and indexes its vertex table with the file's indices unchecked. The
+// labels must survive on any input, so this parser keeps every face property
+// it needs, checks every count against the bytes left before allocating, and
+// range-checks every index.
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <optional>
+#include <unordered_map>
+
+#include "detail/io_formats.h"
+
+namespace volseg::detail {
+namespace {
+
+enum class PType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
+
+std::optional<PType> parse_type(std::string_view s) {
+  if (s == "char" || s == "int8") return PType::kInt8;
+  if (s == "uchar" || s == "uint8") return PType::kUint8;
+  if (s == "short" || s == "int16") return PType::kInt16;
+  if (s == "ushort" || s == "uint16") return PType::kUint16;
+  if (s == "int" || s == "int32") return PType::kInt32;
+  if (s == "uint" || s == "uint32") return PType::kUint32;
+  if (s == "float" || s == "float32") return PType::kFloat32;
+  if (s == "double" || s == "float64") return PType::kFloat64;
+  return std::nullopt;
+}
+
+int type_size(PType t) {
+  switch (t) {
+    case PType::kInt8: case PType::kUint8: return 1;
+    case PType::kInt16: case PType::kUint16: return 2;
+    case PType::kInt32: case PType::kUint32: case PType::kFloat32: return 4;
+    case PType::kFloat64: return 8;
+  }
+  return 1;
+}
+
+bool is_integer(PType t) { return t != PType::kFloat32 && t != PType::kFloat64; }
+
+struct Property {
+  std::string name;
+  bool is_list = false;
+  PType count_type = PType::kUint8;
+  PType type = PType::kFloat32;
+};
+
+struct Element {
+  std::string name;
+  uint64_t count = 0;
+  std::vector<Property> props;
+  int find(std::string_view n) const {
+    for (size_t i = 0; i < props.size(); ++i)
+      if (props[i].name == n) return static_cast<int>(i);
+    return -1;
+  }
+};
+
+enum class Encoding { kAscii, kBinaryLE, kBinaryBE };
+
+struct Header {
+  Encoding encoding = Encoding::kAscii;
+  std::vector<Element> elements;
+  std::vector<PaletteEntry> comments;  // volseg palette comments
+  size_t body = 0;                     // byte offset of the first element item
+  size_t body_line = 0;                // its line number (ascii)
+};
+
+std::vector<std::string_view> split(std::string_view line) {
+  std::vector<std::string_view> out;
+  size_t i = 0;
+  while (i < line.size()) {
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    size_t j = i;
+    while (j < line.size() && line[j] != ' ' && line[j] != '\t') ++j;
+    if (j > i) out.push_back(line.substr(i, j - i));
+    i = j;
+  }
+  return out;
+}
+
+Result<Header> parse_header(const ReadInput& in) {
+  std::string_view b = in.bytes;
+  if (b.size() < 4 || b.substr(0, 3) != "ply" || (b[3] != '\n' && b[3] != '\r'))
+    return io_error(ErrorCode::kParseError, in.source, "byte 0: not a PLY file (no 'ply' magic)");
+  Header h;
+  size_t pos = 0, line_no = 0;
+  bool have_format = false;
+  while (true) {
+    if (pos >= b.size())
+      return io_error(ErrorCode::kParseError, in.source,
+                      "line " + std::to_string(line_no) + ": header has no 'end_header'");
+    size_t end = b.find('\n', pos);
+    if (end == std::string_view::npos) end = b.size();
+    std::string_view line = b.substr(pos, end - pos);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    pos = end + 1;
+    ++line_no;
+    auto where = [&] { return "line " + std::to_string(line_no) + ": "; };
+    auto tok = split(line);
+    if (tok.empty()) continue;
+    if (line_no == 1) continue;  // "ply"
+    if (tok[0] == "comment" || tok[0] == "obj_info") {
+      PaletteEntry e;
+      if (tok[0] == "comment" && parse_palette_comment(line.substr(line.find("comment") + 7), e))
+        h.comments.push_back(e);
+      continue;
+    }
+    if (tok[0] == "format") {
+      if (tok.size() != 3)
+        return io_error(ErrorCode::kParseError, in.source, where() + "malformed 'format' line");
+      if (tok[1] == "ascii") h.encoding = Encoding::kAscii;
+      else if (tok[1] == "binary_little_endian") h.encoding = Encoding::kBinaryLE;
+      else if (tok[1] == "binary_big_endian") h.encoding = Encoding::kBinaryBE;
+      else
+        return io_error(ErrorCode::kParseError, in.source,
+                        where() + "unknown encoding '" + std::string(tok[1]) + "'");
+      if (tok[2] != "1.0")
+        return io_error(ErrorCode::kParseError, in.source,
+                        where() + "unsupported PLY version '" + std::string(tok[2]) + "'");
+      have_format = true;
+      continue;
+    }
+    if (tok[0] == "element") {
+      Element e;
+      std::from_chars_result r{};
+      if (tok.size() == 3) r = std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), e.count);
+      if (tok.size() != 3 || r.ec != std::errc() || r.ptr != tok[2].data() + tok[2].size())
+        return io_error(ErrorCode::kParseError, in.source,
+                        where() + "malformed 'element' line (expected: element <name> <count>)");
+      e.name = std::string(tok[1]);
+      h.elements.push_back(std::move(e));
+      continue;
+    }
+    if (tok[0] == "property") {
+      if (h.elements.empty())
+        return io_error(ErrorCode::kParseError, in.source, where() + "'property' before any 'element'");
+      Property p;
+      if (tok.size() == 5 && tok[1] == "list") {
+        auto ct = parse_type(tok[2]), it = parse_type(tok[3]);
+        if (!ct || !it || !is_integer(*ct))
+          return io_error(ErrorCode::kParseError, in.source,
+                          where() + "bad list types '" + std::string(tok[2]) + " " +
+                              std::string(tok[3]) + "'");
+        p.is_list = true;
+        p.count_type = *ct;
+        p.type = *it;
+        p.name = std::string(tok[4]);
+      } else if (tok.size() == 3) {
+        auto t = parse_type(tok[1]);
+        if (!t)
+          return io_error(ErrorCode::kParseError, in.source,
+                          where() + "unknown property type '" + std::string(tok[1]) + "'");
+        p.type = *t;
+        p.name = std::string(tok[2]);
+      } else {
+        return io_error(ErrorCode::kParseError, in.source, where() + "malformed 'property' line");
+      }
+      h.elements.back().props.push_back(std::move(p));
+      continue;
+    }
+    if (tok[0] == "end_header") break;
+    return io_error(ErrorCode::kParseError, in.source,
+                    where() + "unexpected header keyword '" + std::string(tok[0]) + "'");
+  }
+  if (!have_format)
+    return io_error(ErrorCode::kParseError, in.source, "header has no 'format' line");
+  h.body = pos;
+  h.body_line = line_no + 1;
+  return h;
+}
+
+// Reads element values one at a time from either encoding; every read is
+// bounds-checked and failures carry the line (ascii) or byte offset (binary).
+class Body {
+ public:
+  Body(const ReadInput& in, const Header& h)
+      : b_(in.bytes), pos_(h.body), line_(h.body_line), enc_(h.encoding) {}
+
+  uint64_t remaining() const { return pos_ <= b_.size() ? b_.size() - pos_ : 0; }
+  bool ascii() const { return enc_ == Encoding::kAscii; }
+  std::string where() const {
+    return ascii() ? "line " + std::to_string(line_) : "byte " + std::to_string(pos_);
+  }
+
+  // A value of type `t`; false (with error_) at the end of the data or on a
+  // malformed token.
+  bool read(PType t, double& out) {
+    if (ascii()) return read_ascii(t, out);
+    const int n = type_size(t);
+    if (remaining() < static_cast<uint64_t>(n)) return fail("unexpected end of data");
+    unsigned char buf[8];
+    std::memcpy(buf, b_.data() + pos_, static_cast<size_t>(n));
+    if ((enc_ == Encoding::kBinaryLE) != host_is_little_endian()) std::reverse(buf, buf + n);
+    pos_ += static_cast<size_t>(n);
+    switch (t) {
+      case PType::kInt8: { int8_t v; std::memcpy(&v, buf, 1); out = v; break; }
+      case PType::kUint8: out = buf[0]; break;
+      case PType::kInt16: { int16_t v; std::memcpy(&v, buf, 2); out = v; break; }
+      case PType::kUint16: { uint16_t v; std::memcpy(&v, buf, 2); out = v; break; }
+      case PType::kInt32: { int32_t v; std::memcpy(&v, buf, 4); out = v; break; }
+      case PType::kUint32: { uint32_t v; std::memcpy(&v, buf, 4); out = v; break; }
+      case PType::kFloat32: { float v; std::memcpy(&v, buf, 4); out = v; break; }
+      case PType::kFloat64: { double v; std::memcpy(&v, buf, 8); out = v; break; }
+    }
+    return true;
+  }
+
+  const std::string& error() const { return error_; }
+
+ private:
+  bool fail(const std::string& what) {
+    error_ = where() + ": " + what;
+    return false;
+  }
+
+  bool read_ascii(PType t, double& out) {
+    while (pos_ < b_.size() && std::isspace(static_cast<unsigned char>(b_[pos_]))) {
+      if (b_[pos_] == '\n') ++line_;
+      ++pos_;
+    }
+    if (pos_ >= b_.size()) return fail("unexpected end of data");
+    size_t end = pos_;
+    while (end < b_.size() && !std::isspace(static_cast<unsigned char>(b_[end]))) ++end;
+    const char* first = b_.data() + pos_;
+    const char* last = b_.data() + end;
+    if (*first == '+') ++first;
+    std::string_view token = b_.substr(pos_, end - pos_);
+    std::from_chars_result r{};
+    if (is_integer(t)) {
+      int64_t v = 0;
+      r = std::from_chars(first, last, v);
+      out = static_cast<double>(v);
+    } else {
+      r = std::from_chars(first, last, out);
+    }
+    if (r.ec != std::errc() || r.ptr != last)
+      return fail("'" + std::string(token.substr(0, 32)) + "' is not a " +
+                  (is_integer(t) ? "integer" : "number"));
+    pos_ = end;
+    return true;
+  }
+
+  std::string_view b_;
+  size_t pos_;
+  size_t line_;
+  Encoding enc_;
+  std::string error_;
+};
+
+uint8_t to_channel(double v, PType t) {
+  if (!is_integer(t)) v = std::round(std::clamp(std::isnan(v) ? 0.0 : v, 0.0, 1.0) * 255.0);
+  return static_cast<uint8_t>(std::clamp(v, 0.0, 255.0));
+}
+
+// Smallest size of one item of `e` (so a count can be checked against the
+// bytes left): binary bytes, or 2 bytes per ascii token; face lists hold ≥ 3.
+uint64_t min_item_bytes(const Element& e, bool ascii) {
+  uint64_t n = 0;
+  for (const auto& p : e.props) {
+    const bool face_list = e.name == "face" && (p.name == "vertex_indices" || p.name == "vertex_index");
+    if (ascii) n += 2 * (p.is_list ? 1 + (face_list ? 3 : 0) : 1);
+    else if (p.is_list) n += type_size(p.count_type) + (face_list ? 3 * type_size(p.type) : 0);
+    else n += type_size(p.type);
+  }
+  return n;
+}
+
+}  // namespace
+
+Result<AttributedMesh> read_ply(const ReadInput& in, const ReadOptions& options) {
+  auto header = parse_header(in);
+  if (!header) return header.error();
+  const Header& h = *header;
+  const bool ascii = h.encoding == Encoding::kAscii;
+
+  const Element* vertex_el = nullptr;
+  const Element* face_el = nullptr;
+  for (const auto& e : h.elements) {
+    if (e.name == "vertex") {
+      if (vertex_el) return io_error(ErrorCode::kParseError, in.source, "two 'vertex' elements");
+      vertex_el = &e;
+    } else if (e.name == "face") {
+      if (face_el) return io_error(ErrorCode::kParseError, in.source, "two 'face' elements");
+      face_el = &e;
+    }
+  }
+  if (!vertex_el || !face_el)
+    return io_error(ErrorCode::kParseError, in.source, "header lacks a 'vertex' or 'face' element");
+  int px = vertex_el->find("x"), py = vertex_el->find("y"), pz = vertex_el->find("z");
+  if (px < 0 || py < 0 || pz < 0 || vertex_el->props[px].is_list || vertex_el->props[py].is_list ||
+      vertex_el->props[pz].is_list)
+    return io_error(ErrorCode::kParseError, in.source, "vertex element lacks x, y or z");
+  int pidx = face_el->find("vertex_indices");
+  if (pidx < 0) pidx = face_el->find("vertex_index");
+  if (pidx < 0 || !face_el->props[pidx].is_list || !is_integer(face_el->props[pidx].type))
+    return io_error(ErrorCode::kParseError, in.source,
+                    "face element lacks an integer list 'vertex_indices'");
+  int plabel = face_el->find("label");
+  if (plabel >= 0 && (face_el->props[plabel].is_list || !is_integer(face_el->props[plabel].type)))
+    return io_error(ErrorCode::kParseError, in.source,
+                    "face property 'label' must be a single integer (any int type)");
+  int pc[4] = {face_el->find("red"), face_el->find("green"), face_el->find("blue"),
+               face_el->find("alpha")};
+  const bool colors = pc[0] >= 0 && pc[1] >= 0 && pc[2] >= 0;
+  for (int k = 0; k < 4; ++k)
+    if (pc[k] >= 0 && face_el->props[pc[k]].is_list)
+      return io_error(ErrorCode::kParseError, in.source, "face colour properties must not be lists");
+
+  // Counts against limits and the bytes available, before anything is allocated.
+  {
+    uint64_t needed = 0;
+    for (const auto& e : h.elements) {
+      uint64_t limit = &e == vertex_el ? options.max_vertices
+                       : &e == face_el ? options.max_faces
+                                       : UINT64_MAX;
+      const uint64_t available = in.bytes.size() - h.body;
+      const uint64_t each = min_item_bytes(e, ascii);
+      const std::string what = "'" + e.name + "' items";
+      if (Status s = check_count(in.source, what.c_str(), e.count, limit,
+                                 available > needed ? available - needed : 0, each);
+          !s)
+        return s.error();
+      needed += e.count * each;
+    }
+  }
+
+  AttributedMesh out;
+  TriMesh& mesh = out.mesh;
+  const uint64_t nv = vertex_el->count;
+  mesh.positions.resize(nv);
+  mesh.triangles.reserve(face_el->count);
+  mesh.face_labels.reserve(face_el->count);
+  std::vector<Rgba> face_colors;
+  std::vector<uint32_t> face_start;  // first triangle of each polygon
+  std::vector<uint32_t> poly;
+  std::vector<double> values;
+  Body body(in, h);
+
+  for (const auto& e : h.elements) {
+    const bool is_v = &e == vertex_el, is_f = &e == face_el;
+    if (e.props.empty()) continue;  // nothing stored, whatever the count
+    values.assign(e.props.size(), 0.0);
+    for (uint64_t i = 0; i < e.count; ++i) {
+      auto where = [&] { return e.name + " " + std::to_string(i) + ": "; };
+      for (size_t k = 0; k < e.props.size(); ++k) {
+        const Property& p = e.props[k];
+        if (!p.is_list) {
+          if (!body.read(p.type, values[k]))
+            return io_error(ErrorCode::kParseError, in.source, where() + body.error());
+          continue;
+        }
+        double count;
+        if (!body.read(p.count_type, count))
+          return io_error(ErrorCode::kParseError, in.source, where() + body.error());
+        const uint64_t each = ascii ? 2 : static_cast<uint64_t>(type_size(p.type));
+        if (count < 0 || static_cast<uint64_t>(count) > body.remaining() / each)
+          return io_error(ErrorCode::kParseError, in.source,
+                          where() + body.where() + ": list of " + std::to_string(int64_t(count)) +
+                              " entries does not fit in the data left");
+        const bool indices = is_f && static_cast<int>(k) == pidx;
+        if (indices) poly.clear();
+        for (uint64_t j = 0; j < static_cast<uint64_t>(count); ++j) {
+          double v;
+          if (!body.read(p.type, v))
+            return io_error(ErrorCode::kParseError, in.source, where() + body.error());
+          if (!indices) continue;
+          if (!(v >= 0 && v < static_cast<double>(nv)))
+            return io_error(ErrorCode::kIndexOutOfRange, in.source,
+                            "face " + std::to_string(i) + " refers to vertex " +
+                                std::to_string(static_cast<int64_t>(v)) + " but there are " +
+                                std::to_string(nv) + " vertices");
+          poly.push_back(static_cast<uint32_t>(v));
+        }
+      }
+      if (is_v) {
+        mesh.positions[i] = {values[px], values[py], values[pz]};
+      } else if (is_f) {
+        if (poly.size() < 3)
+          return io_error(ErrorCode::kParseError, in.source,
+                          "face " + std::to_string(i) + " has " + std::to_string(poly.size()) +
+                              " vertices (needs at least 3)");
+        // Vertices may not be read yet (faces before vertices): triangulate later.
+        face_start.push_back(static_cast<uint32_t>(mesh.triangles.size()));
+        if (poly.size() == 3) {
+          mesh.triangles.push_back({poly[0], poly[1], poly[2]});
+        } else {
+          // Store the polygon as a fan now; re-triangulated below once positions exist.
+          for (size_t j = 1; j + 1 < poly.size(); ++j)
+            mesh.triangles.push_back({poly[0], poly[j], poly[j + 1]});
+        }
+        if (mesh.triangles.size() > options.max_faces)
+          return io_error(ErrorCode::kTooLarge, in.source,
+                          "more than " + std::to_string(options.max_faces) +
+                              " triangles after triangulating polygons");
+        uint32_t label = 0;
+        if (plabel >= 0) {
+          double l = values[plabel];
+          if (l < 0 || l > UINT32_MAX)
+            return io_error(ErrorCode::kParseError, in.source,
+                            "face " + std::to_string(i) + ": label " +
+                                std::to_string(static_cast<int64_t>(l)) +
+                                " is not in 0..4294967295");
+          label = static_cast<uint32_t>(l);
+        }
+        Rgba c;
+        if (colors) {
+          c = {to_channel(values[pc[0]], e.props[pc[0]].type),
+               to_channel(values[pc[1]], e.props[pc[1]].type),
+               to_channel(values[pc[2]], e.props[pc[2]].type),
+               pc[3] >= 0 ? to_channel(values[pc[3]], e.props[pc[3]].type) : uint8_t{255}};
+        }
+        const size_t added = mesh.triangles.size() - face_start.back();
+        for (size_t j = 0; j < added; ++j) {
+          mesh.face_labels.push_back(label);
+          if (colors) face_colors.push_back(c);
+        }
+      }
+    }
+  }
+
+  // Polygons other than triangles: ear clipping now that positions are known.
+  {
+    std::vector<Tri> tris;
+    std::vector<uint32_t> labels;
+    std::vector<Rgba> cols;
+    bool any = false;
+    for (size_t f = 0; f < face_start.size() && !any; ++f) {
+      size_t end = f + 1 < face_start.size() ? face_start[f + 1] : mesh.triangles.size();
+      any = end - face_start[f] > 1;
+    }
+    if (any) {
+      for (size_t f = 0; f < face_start.size(); ++f) {
+        size_t begin = face_start[f];
+        size_t end = f + 1 < face_start.size() ? face_start[f + 1] : mesh.triangles.size();
+        size_t before = tris.size();
+        if (end - begin == 1) {
+          tris.push_back(mesh.triangles[begin]);
+        } else {
+          poly.assign({mesh.triangles[begin][0], mesh.triangles[begin][1]});
+          for (size_t t = begin; t < end; ++t) poly.push_back(mesh.triangles[t][2]);
+          triangulate_polygon(mesh.positions, poly, tris);
+        }
+        for (size_t t = before; t < tris.size(); ++t) {
+          labels.push_back(mesh.face_labels[begin]);
+          if (colors) cols.push_back(face_colors[begin]);
+        }
+      }
+      mesh.triangles = std::move(tris);
+      mesh.face_labels = std::move(labels);
+      face_colors = std::move(cols);
+    }
+  }
+
+  // Labels and palette (docs/formats.md, PLY).
+  if (plabel >= 0) {
+    for (const auto& c : h.comments) out.palette.entries.push_back(c);
+    if (colors) {
+      std::unordered_map<uint32_t, Rgba> first;
+      for (size_t f = 0; f < mesh.face_labels.size(); ++f)
+        first.emplace(mesh.face_labels[f], face_colors[f]);
+      for (const auto& [l, c] : first)
+        out.palette.entries.push_back({l, "label " + std::to_string(l), c});
+    }
+  } else if (colors) {
+    ColorLabeler labeler(h.comments);
+    for (size_t f = 0; f < mesh.face_labels.size(); ++f)
+      mesh.face_labels[f] = labeler.label_for(face_colors[f]);
+    out.palette = labeler.take_palette();
+  } else {
+    out.palette.entries.push_back({0, "default", default_color(0)});
+  }
+  finish_palette(out);
+  return out;
+}
+
+namespace {
+
+void put(std::string& s, const void* p, size_t n) { s.append(static_cast<const char*>(p), n); }
+
+template <class T>
+void put_le(std::string& s, T v) {
+  unsigned char buf[sizeof(T)];
+  std::memcpy(buf, &v, sizeof(T));
+  if (!host_is_little_endian()) std::reverse(buf, buf + sizeof(T));
+  put(s, buf, sizeof(T));
+}
+
+}  // namespace
+
+std::string write_ply(const AttributedMesh& m, const WriteOptions& options) {
+  const TriMesh& mesh = m.mesh;
+  std::string s;
+  s += "ply\nformat ";
+  s += options.binary ? "binary_little_endian" : "ascii";
+  s += " 1.0\ncomment written by volseg\n";
+  for (const auto& e : m.palette.entries) s += "comment " + palette_comment(e) + "\n";
+  s += "element vertex " + std::to_string(mesh.positions.size()) + "\n";
+  s += "property double x\nproperty double y\nproperty double z\n";
+  s += "element face " + std::to_string(mesh.triangles.size()) + "\n";
+  s += "property list uchar int vertex_indices\nproperty uint label\n";
+  s += "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n";
+  s += "end_header\n";
+  std::unordered_map<uint32_t, Rgba> color;
+  for (const auto& e : m.palette.entries) color.emplace(e.label, e.color);
+  char buf[128];
+  if (options.binary) {
+    s.reserve(s.size() + mesh.positions.size() * 24 + mesh.triangles.size() * 21);
+    for (const auto& p : mesh.positions)
+      for (double d : p) put_le(s, d);
+    for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+      s.push_back(3);
+      for (uint32_t v : mesh.triangles[f]) put_le(s, static_cast<int32_t>(v));
+      put_le(s, mesh.face_labels[f]);
+      Rgba c = color[mesh.face_labels[f]];
+      const unsigned char rgba[4] = {c.r, c.g, c.b, c.a};
+      put(s, rgba, 4);
+    }
+  } else {
+    for (const auto& p : mesh.positions) {
+      std::snprintf(buf, sizeof buf, "%.17g %.17g %.17g\n", p[0], p[1], p[2]);
+      s += buf;
+    }
+    for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+      const auto& t = mesh.triangles[f];
+      Rgba c = color[mesh.face_labels[f]];
+      std::snprintf(buf, sizeof buf, "3 %u %u %u %u %u %u %u %u\n", t[0], t[1], t[2],
+                    mesh.face_labels[f], c.r, c.g, c.b, c.a);
+      s += buf;
+    }
+  }
+  return s;
+}
+
+}  // namespace volseg::detail

@@ -1,0 +1,900 @@
+#include "volseg/io.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <set>
+#include <unordered_map>
+
+#include "test_support.h"
+#include "volseg/fixtures.h"
+
+namespace volseg {
+namespace {
+
+// ---------------------------------------------------------------- helpers --
+
+void write_bytes(const std::filesystem::path& p, std::string_view bytes) {
+  std::ofstream f(p, std::ios::binary);
+  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+std::string read_bytes(const std::filesystem::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return {std::istreambuf_iterator<char>(f), {}};
+}
+
+double dist(const Vec3& a, const Vec3& b) {
+  return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                   (a[2] - b[2]) * (a[2] - b[2]));
+}
+
+// Matches every face of `got` to a distinct face of `want` with the same
+// corners (cyclic rotations allowed, orientation kept) within `tol`.
+// Returns, per face of `got`, the index of its face in `want` (or -1), and
+// the largest corner deviation seen.
+struct FaceMatch {
+  std::vector<long> want_of;
+  double max_error = 0;
+  size_t unmatched = 0;
+};
+
+FaceMatch match_faces(const TriMesh& want, const TriMesh& got, double tol) {
+  auto centroid = [](const TriMesh& m, size_t f) {
+    Vec3 c{0, 0, 0};
+    for (uint32_t v : m.triangles[f])
+      for (int k = 0; k < 3; ++k) c[k] += m.positions[v][k] / 3;
+    return c;
+  };
+  const double cell = std::max(4 * tol, 1e-6 * bounding_box(want.positions).diagonal() + 1e-12);
+  auto key = [&](const Vec3& c, int dx, int dy, int dz) {
+    int64_t x = static_cast<int64_t>(std::floor(c[0] / cell)) + dx;
+    int64_t y = static_cast<int64_t>(std::floor(c[1] / cell)) + dy;
+    int64_t z = static_cast<int64_t>(std::floor(c[2] / cell)) + dz;
+    return (x * 73856093) ^ (y * 19349663) ^ (z * 83492791);
+  };
+  std::unordered_map<int64_t, std::vector<size_t>> grid;
+  for (size_t f = 0; f < want.triangles.size(); ++f) grid[key(centroid(want, f), 0, 0, 0)].push_back(f);
+  std::vector<char> used(want.triangles.size(), 0);
+  FaceMatch m;
+  m.want_of.assign(got.triangles.size(), -1);
+  for (size_t g = 0; g < got.triangles.size(); ++g) {
+    const Vec3 c = centroid(got, g);
+    bool found = false;
+    for (int dx = -1; dx <= 1 && !found; ++dx)
+      for (int dy = -1; dy <= 1 && !found; ++dy)
+        for (int dz = -1; dz <= 1 && !found; ++dz) {
+          auto it = grid.find(key(c, dx, dy, dz));
+          if (it == grid.end()) continue;
+          for (size_t w : it->second) {
+            if (used[w]) continue;
+            for (int r = 0; r < 3 && !found; ++r) {
+              double e = 0;
+              for (int k = 0; k < 3; ++k)
+                e = std::max(e, dist(want.positions[want.triangles[w][(k + r) % 3]],
+                                     got.positions[got.triangles[g][k]]));
+              if (e <= tol) {
+                found = true;
+                used[w] = 1;
+                m.want_of[g] = static_cast<long>(w);
+                m.max_error = std::max(m.max_error, e);
+              }
+            }
+            if (found) break;
+          }
+        }
+    if (!found) ++m.unmatched;
+  }
+  return m;
+}
+
+struct Expect {
+  double tol = 0;             // largest corner deviation allowed (mm)
+  bool labels_exact = true;   // label values survive (else: a bijection)
+  bool names = true;          // palette names survive
+  bool colors = true;         // palette colours survive
+  bool one_label = false;     // the format keeps no labels (STL)
+};
+
+// Geometry (every face and vertex within tol), every face's label, and the palette.
+void expect_round_trip(const AttributedMesh& want, const AttributedMesh& got, const Expect& x) {
+  ASSERT_EQ(got.mesh.triangles.size(), want.mesh.triangles.size());
+  ASSERT_EQ(got.mesh.face_labels.size(), got.mesh.triangles.size());
+  EXPECT_EQ(got.mesh.positions.size(), want.mesh.positions.size());
+  FaceMatch m = match_faces(want.mesh, got.mesh, x.tol);
+  ASSERT_EQ(m.unmatched, 0u) << "faces not found within " << x.tol << " mm";
+  EXPECT_LE(m.max_error, x.tol);
+  // Every vertex is a corner of some face (so each lies within tol of an original one).
+  std::vector<char> used(got.mesh.positions.size(), 0);
+  for (const auto& t : got.mesh.triangles)
+    for (uint32_t v : t) used[v] = 1;
+  EXPECT_EQ(std::count(used.begin(), used.end(), 1), static_cast<long>(used.size()));
+  // Palette: one entry per used label, sorted.
+  const auto labels = used_labels(got.mesh);
+  ASSERT_EQ(got.palette.entries.size(), labels.size());
+  for (size_t i = 0; i < labels.size(); ++i) EXPECT_EQ(got.palette.entries[i].label, labels[i]);
+  if (x.one_label) {
+    EXPECT_EQ(labels.size(), 1u);
+    return;
+  }
+  std::map<uint32_t, uint32_t> map_wg, map_gw;
+  for (size_t g = 0; g < got.mesh.triangles.size(); ++g) {
+    const uint32_t lw = want.mesh.face_labels[static_cast<size_t>(m.want_of[g])];
+    const uint32_t lg = got.mesh.face_labels[g];
+    if (x.labels_exact) {
+      ASSERT_EQ(lg, lw) << "face " << g;
+    }
+    auto [it, inserted] = map_wg.emplace(lw, lg);
+    ASSERT_EQ(it->second, lg) << "label " << lw << " split";
+    auto [it2, inserted2] = map_gw.emplace(lg, lw);
+    ASSERT_EQ(it2->second, lw) << "labels merged into " << lg;
+  }
+  for (const auto& [lw, lg] : map_wg) {
+    const PaletteEntry* ew = want.palette.find(lw);
+    const PaletteEntry* eg = got.palette.find(lg);
+    ASSERT_TRUE(ew && eg);
+    if (x.names) {
+      EXPECT_EQ(eg->name, ew->name);
+    }
+    if (x.colors) {
+      EXPECT_EQ(to_hex(eg->color), to_hex(ew->color)) << ew->name;
+    }
+  }
+}
+
+struct FormatCase {
+  const char* name;
+  MeshFormat format;
+  bool binary;
+  bool memory;  // through write_mesh_to_memory / read_mesh_from_memory
+  Expect expect;
+};
+
+std::vector<FormatCase> format_cases() {
+  const double f32 = 2e-5;  // float32 storage of coordinates up to ~100 mm
+  return {
+      {"obj", MeshFormat::kObj, false, false, {f32, true, true, true}},
+      {"obj_memory", MeshFormat::kObj, false, true, {f32, false, true, false}},
+      {"ply_binary", MeshFormat::kPly, true, false, {0, true, true, true}},
+      {"ply_ascii", MeshFormat::kPly, false, false, {0, true, true, true}},
+      {"ply_memory", MeshFormat::kPly, true, true, {0, true, true, true}},
+      {"off", MeshFormat::kOff, false, false, {0, true, true, true}},
+      {"stl_binary", MeshFormat::kStl, true, false, {f32, true, false, false, true}},
+      {"stl_ascii", MeshFormat::kStl, false, false, {0, true, false, false, true}},
+      {"3mf", MeshFormat::k3mf, false, false, {f32, true, true, true}},
+      {"3mf_memory", MeshFormat::k3mf, false, true, {f32, true, true, true}},
+      {"draco", MeshFormat::kDraco, false, false, {1e-3, true, true, true}},
+      {"draco_memory", MeshFormat::kDraco, false, true, {1e-3, true, true, true}},
+  };
+}
+
+Result<AttributedMesh> round_trip(const AttributedMesh& m, const FormatCase& c,
+                                  const std::filesystem::path& dir) {
+  WriteOptions w;
+  w.binary = c.binary;
+  if (c.memory) {
+    auto bytes = write_mesh_to_memory(m, c.format, w);
+    if (!bytes) return bytes.error();
+    return read_mesh_from_memory(*bytes, MeshFormat::kUnknown);  // sniffed
+  }
+  auto path = dir / (std::string("mesh.") + format_name(c.format));
+  if (Status s = write_mesh(path, m, MeshFormat::kUnknown, w); !s) return s.error();
+  return read_mesh(path);
+}
+
+// A small, well-formed file of each format (for the malformed-input tests).
+std::string valid_bytes(MeshFormat f, bool binary = true) {
+  WriteOptions w;
+  w.binary = binary;
+  auto bytes = write_mesh_to_memory(fixtures::cube_six_colors(20, 2), f, w);
+  EXPECT_TRUE(bytes.ok());
+  return bytes.ok() ? *bytes : std::string();
+}
+
+const MeshFormat kAllFormats[] = {MeshFormat::kObj, MeshFormat::kPly, MeshFormat::kOff,
+                                  MeshFormat::kStl, MeshFormat::k3mf, MeshFormat::kDraco};
+
+// ------------------------------------------------------------ round trips --
+
+class IoRoundTrip : public ::testing::TestWithParam<FormatCase> {};
+
+TEST_P(IoRoundTrip, CubeSixColors) {
+  const FormatCase& c = GetParam();
+  auto m = fixtures::cube_six_colors(20, 8);
+  auto r = round_trip(m, c, test::temp_dir());
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_round_trip(m, *r, c.expect);
+}
+
+TEST_P(IoRoundTrip, SphereWithCap) {
+  const FormatCase& c = GetParam();
+  auto m = fixtures::sphere_with_cap();
+  auto r = round_trip(m, c, test::temp_dir());
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_round_trip(m, *r, c.expect);
+  // The welded surface is as closed as the original.
+  EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());
+}
+
+INSTANTIATE_TEST_SUITE_P(Formats, IoRoundTrip, ::testing::ValuesIn(format_cases()),
+                         [](const auto& param_info) { return std::string(param_info.param.name); });
+
+TEST(IoObj, NamesWithSpacesSurviveThroughMtl) {
+  auto m = fixtures::torus_two_bands(20, 7, 24, 8);
+  ASSERT_EQ(m.palette.find(1)->name, "band A");
+  auto dir = test::temp_dir();
+  ASSERT_TRUE(write_mesh(dir / "t.obj", m).ok());
+  EXPECT_TRUE(std::filesystem::exists(dir / "t.mtl"));
+  auto r = read_mesh(dir / "t.obj");
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_round_trip(m, *r, {2e-5, true, true, true});
+  // From memory (no MTL) usemtl keeps one word: the space became '_'.
+  auto text = read_bytes(dir / "t.obj");
+  auto mem = read_mesh_from_memory(text, MeshFormat::kObj);
+  ASSERT_TRUE(mem.ok()) << mem.error().to_string();
+  std::set<std::string> names;
+  for (const auto& e : mem->palette.entries) names.insert(e.name);
+  EXPECT_TRUE(names.count("band_A")) << "names: " << names.size();
+}
+
+TEST(IoObj, UsemtlGroupsPolygonsAndDefaultLabel) {
+  auto dir = test::temp_dir();
+  write_bytes(dir / "m.mtl",
+              "newmtl red\nKd 1 0 0\n\nnewmtl green\nKd 0 1 0\nd 0.5\n");
+  // A unit cube as quads: two faces before any usemtl, then red, then green,
+  // and one face with a material that no MTL defines.
+  write_bytes(dir / "cube.obj",
+              "mtllib m.mtl\n"
+              "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+              "f 1 4 3 2\nf 5 6 7 8\n"
+              "usemtl red\nf 1 2 6 5\nf 2 3 7 6\n"
+              "usemtl green\nf 3 4 8 7\n"
+              "usemtl nowhere\nf -8 -4 -1 -5\n");
+  auto r = read_mesh(dir / "cube.obj");
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  const auto& mesh = r->mesh;
+  ASSERT_EQ(mesh.triangles.size(), 12u);  // 6 quads
+  EXPECT_TRUE(test::topology(mesh).closed_manifold_oriented());
+  EXPECT_NEAR(signed_volume(mesh), 1.0, 1e-12);
+  std::map<std::string, std::pair<size_t, Rgba>> by_name;
+  for (size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const PaletteEntry* e = r->palette.find(mesh.face_labels[f]);
+    ASSERT_NE(e, nullptr);
+    by_name[e->name].first++;
+    by_name[e->name].second = e->color;
+  }
+  ASSERT_EQ(by_name.size(), 4u);
+  EXPECT_EQ(by_name["default"].first, 4u);
+  EXPECT_EQ(by_name["red"].first, 4u);
+  EXPECT_EQ(by_name["green"].first, 2u);
+  EXPECT_EQ(by_name["nowhere"].first, 2u);
+  EXPECT_EQ(to_hex(by_name["red"].second), "#ff0000ff");
+  EXPECT_EQ(to_hex(by_name["green"].second), "#00ff0080");
+  // Labels in order of first use: the faces without material come first.
+  EXPECT_EQ(mesh.face_labels[0], 0u);
+  EXPECT_EQ(r->palette.find(0)->name, "default");
+}
+
+TEST(IoObj, MissingMtlKeepsUsemtlNames) {
+  auto dir = test::temp_dir();
+  write_bytes(dir / "t.obj", "mtllib absent.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\n"
+                             "usemtl a\nf 1 3 2\nf 1 2 4\nusemtl b\nf 1 4 3\nusemtl a\nf 2 3 4\n");
+  auto r = read_mesh(dir / "t.obj");
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  ASSERT_EQ(r->palette.entries.size(), 2u);
+  EXPECT_EQ(r->palette.find(r->mesh.face_labels[0])->name, "a");
+  EXPECT_EQ(r->palette.find(r->mesh.face_labels[2])->name, "b");
+  EXPECT_EQ(r->mesh.face_labels[3], r->mesh.face_labels[0]);
+  EXPECT_NE(r->mesh.face_labels[2], r->mesh.face_labels[0]);
+}
+
+TEST(IoObj, ErrorsNameTheLineAndFace) {
+  auto bad_index = read_mesh_from_memory("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n\nf 1 2 9\n",
+                                         MeshFormat::kObj);
+  ASSERT_FALSE(bad_index.ok());
+  EXPECT_EQ(bad_index.error().code, ErrorCode::kIndexOutOfRange);
+  EXPECT_NE(bad_index.error().message.find("face 1"), std::string::npos) << bad_index.error().message;
+  EXPECT_NE(bad_index.error().message.find("line 6"), std::string::npos) << bad_index.error().message;
+  auto zero = read_mesh_from_memory("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n", MeshFormat::kObj);
+  ASSERT_FALSE(zero.ok());
+  EXPECT_EQ(zero.error().code, ErrorCode::kParseError);
+  EXPECT_NE(zero.error().message.find("line 4"), std::string::npos) << zero.error().message;
+}
+
+// -------------------------------------------------------------------- PLY --
+
+AttributedMesh relabeled(AttributedMesh m, const std::map<uint32_t, uint32_t>& to) {
+  for (auto& l : m.mesh.face_labels) l = to.at(l);
+  for (auto& e : m.palette.entries) e.label = to.at(e.label);
+  return m;
+}
+
+TEST(IoPly, LabelValuesAreKept) {
+  auto m = relabeled(fixtures::sphere_with_cap(), {{0, 7}, {1, 42}});
+  for (bool binary : {true, false}) {
+    WriteOptions w;
+    w.binary = binary;
+    auto bytes = write_mesh_to_memory(m, MeshFormat::kPly, w);
+    ASSERT_TRUE(bytes.ok());
+    auto r = read_mesh_from_memory(*bytes, MeshFormat::kPly);
+    ASSERT_TRUE(r.ok()) << r.error().to_string();
+    EXPECT_EQ(used_labels(r->mesh), (std::vector<uint32_t>{7, 42}));
+    expect_round_trip(m, *r, {0, true, true, true});
+  }
+}
+
+// A hand-made tetrahedron with the given face-property header lines and
+// per-face values (ascii).
+std::string ascii_tet(const std::string& face_props, const std::vector<std::string>& extra) {
+  std::string s = "ply\nformat ascii 1.0\ncomment hand made\nelement vertex 4\n"
+                  "property float x\nproperty float y\nproperty float z\n"
+                  "element face 4\nproperty list uchar int vertex_indices\n" +
+                  face_props + "end_header\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n";
+  const char* faces[] = {"3 0 2 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"};
+  for (int f = 0; f < 4; ++f) s += std::string(faces[f]) + " " + extra[f] + "\n";
+  return s;
+}
+
+TEST(IoPly, IntegerLabelOfAnyType) {
+  for (const char* type : {"uchar", "char", "short", "ushort", "int", "uint", "int32", "uint8"}) {
+    auto r = read_mesh_from_memory(ascii_tet(std::string("property ") + type + " label\n",
+                                             {"7", "42", "7", "3"}),
+                                   MeshFormat::kPly);
+    ASSERT_TRUE(r.ok()) << type << ": " << r.error().to_string();
+    EXPECT_EQ(r->mesh.face_labels, (std::vector<uint32_t>{7, 42, 7, 3})) << type;
+    EXPECT_EQ(r->palette.entries.size(), 3u);
+    EXPECT_EQ(r->palette.entries[0].label, 3u);  // ordered by label
+  }
+  auto neg = read_mesh_from_memory(ascii_tet("property int label\n", {"1", "-1", "1", "1"}),
+                                   MeshFormat::kPly);
+  ASSERT_FALSE(neg.ok());
+  EXPECT_EQ(neg.error().code, ErrorCode::kParseError);
+  EXPECT_NE(neg.error().message.find("face 1"), std::string::npos) << neg.error().message;
+}
+
+TEST(IoPly, FaceColoursUcharAndFloatWithOrWithoutAlpha) {
+  auto u8 = read_mesh_from_memory(
+      ascii_tet("property uchar red\nproperty uchar green\nproperty uchar blue\n",
+                {"255 0 0", "0 0 255", "255 0 0", "10 20 30"}),
+      MeshFormat::kPly);
+  ASSERT_TRUE(u8.ok()) << u8.error().to_string();
+  EXPECT_EQ(u8->palette.entries.size(), 3u);
+  EXPECT_EQ(u8->mesh.face_labels[0], u8->mesh.face_labels[2]);
+  EXPECT_EQ(to_hex(u8->palette.find(u8->mesh.face_labels[0])->color), "#ff0000ff");
+  EXPECT_EQ(u8->palette.find(u8->mesh.face_labels[3])->name, "#0a141eff");
+
+  auto f32 = read_mesh_from_memory(
+      ascii_tet("property float red\nproperty float green\nproperty float blue\nproperty float alpha\n",
+                {"1 0 0 1", "0 0 1 0.5", "1 0 0 1", "1 0 0 1"}),
+      MeshFormat::kPly);
+  ASSERT_TRUE(f32.ok()) << f32.error().to_string();
+  EXPECT_EQ(f32->palette.entries.size(), 2u);
+  EXPECT_EQ(to_hex(f32->palette.find(f32->mesh.face_labels[1])->color), "#0000ff80");
+
+  auto plain = read_mesh_from_memory(ascii_tet("", {"", "", "", ""}), MeshFormat::kPly);
+  ASSERT_TRUE(plain.ok()) << plain.error().to_string();
+  EXPECT_EQ(used_labels(plain->mesh), (std::vector<uint32_t>{0}));
+  EXPECT_NEAR(signed_volume(plain->mesh), 1.0 / 6, 1e-7);
+}
+
+// Binary PLY of the tetrahedron in either byte order, label as `short`.
+std::string binary_tet(bool big_endian) {
+  std::string s = std::string("ply\nformat ") +
+                  (big_endian ? "binary_big_endian" : "binary_little_endian") +
+                  " 1.0\nelement vertex 4\nproperty double x\nproperty double y\nproperty double z\n"
+                  "element face 4\nproperty list uchar uint vertex_indices\nproperty short label\n"
+                  "end_header\n";
+  auto put = [&](const void* p, size_t n) {
+    std::string b(static_cast<const char*>(p), n);
+    if (big_endian) std::reverse(b.begin(), b.end());  // the test host is little endian
+    s += b;
+  };
+  const double v[4][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  for (const auto& p : v)
+    for (double d : p) put(&d, 8);
+  const uint32_t f[4][3] = {{0, 2, 1}, {0, 1, 3}, {0, 3, 2}, {1, 2, 3}};
+  const int16_t labels[4] = {5, 300, 5, 1};
+  for (int i = 0; i < 4; ++i) {
+    s.push_back(3);
+    for (uint32_t x : f[i]) put(&x, 4);
+    put(&labels[i], 2);
+  }
+  return s;
+}
+
+TEST(IoPly, BinaryBothByteOrders) {
+  for (bool be : {false, true}) {
+    auto r = read_mesh_from_memory(binary_tet(be), MeshFormat::kPly);
+    ASSERT_TRUE(r.ok()) << be << ": " << r.error().to_string();
+    EXPECT_EQ(r->mesh.face_labels, (std::vector<uint32_t>{5, 300, 5, 1}));
+    EXPECT_NEAR(signed_volume(r->mesh), 1.0 / 6, 1e-15);
+    EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());
+  }
+}
+
+TEST(IoPly, PolygonsAreTriangulated) {
+  // A unit cube as six quads, one of them written as a non-convex hexagon
+  // would be overkill; an L-shaped (non-convex) hexagon lies on its own below.
+  std::string s = "ply\nformat ascii 1.0\nelement vertex 8\nproperty double x\nproperty double y\n"
+                  "property double z\nelement face 6\nproperty list uchar int vertex_indices\n"
+                  "end_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n"
+                  "4 0 3 2 1\n4 4 5 6 7\n4 0 1 5 4\n4 1 2 6 5\n4 2 3 7 6\n4 3 0 4 7\n";
+  auto r = read_mesh_from_memory(s, MeshFormat::kPly);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->mesh.triangles.size(), 12u);
+  EXPECT_NEAR(signed_volume(r->mesh), 1.0, 1e-12);
+  EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());
+  // L-shaped hexagon (area 3): a fan from vertex 0 would leave the polygon.
+  std::string l = "ply\nformat ascii 1.0\nelement vertex 6\nproperty double x\nproperty double y\n"
+                  "property double z\nelement face 1\nproperty list uchar int vertex_indices\n"
+                  "end_header\n0 0 0\n2 0 0\n2 1 0\n1 1 0\n1 2 0\n0 2 0\n6 3 4 5 0 1 2\n";
+  auto lr = read_mesh_from_memory(l, MeshFormat::kPly);
+  ASSERT_TRUE(lr.ok()) << lr.error().to_string();
+  ASSERT_EQ(lr->mesh.triangles.size(), 4u);
+  EXPECT_NEAR(surface_area(lr->mesh), 3.0, 1e-12);  // no overlapping triangles
+  for (size_t f = 0; f < 4; ++f) {
+    const auto& t = lr->mesh.triangles[f];
+    const auto &a = lr->mesh.positions[t[0]], &b = lr->mesh.positions[t[1]], &c = lr->mesh.positions[t[2]];
+    EXPECT_GT((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]), 0) << "winding kept";
+  }
+}
+
+// -------------------------------------------------------------------- OFF --
+
+std::string off_tet(const std::vector<std::string>& colors) {
+  std::string s = "OFF\n# a comment\n4 4 6\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n";
+  const char* faces[] = {"3 0 2 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"};
+  for (int f = 0; f < 4; ++f) s += std::string(faces[f]) + " " + colors[f] + "\n";
+  return s;
+}
+
+TEST(IoOff, FaceColourVariants) {
+  auto ints = read_mesh_from_memory(off_tet({"255 0 0", "0 255 0", "255 0 0", "0 255 0"}),
+                                    MeshFormat::kOff);
+  ASSERT_TRUE(ints.ok()) << ints.error().to_string();
+  EXPECT_EQ(ints->palette.entries.size(), 2u);
+  EXPECT_EQ(to_hex(ints->palette.find(ints->mesh.face_labels[1])->color), "#00ff00ff");
+
+  auto floats = read_mesh_from_memory(
+      off_tet({"1.0 0.0 0.0 1.0", "0 0 1.0 0.5", "1.0 0.0 0.0 1.0", "0.2 0.2 0.2 1.0"}),
+      MeshFormat::kOff);
+  ASSERT_TRUE(floats.ok()) << floats.error().to_string();
+  EXPECT_EQ(floats->palette.entries.size(), 3u);
+  EXPECT_EQ(to_hex(floats->palette.find(floats->mesh.face_labels[0])->color), "#ff0000ff");
+  EXPECT_EQ(to_hex(floats->palette.find(floats->mesh.face_labels[1])->color), "#0000ff80");
+
+  auto ints_alpha = read_mesh_from_memory(off_tet({"9 9 9 128", "9 9 9 128", "9 9 9 255", "9 9 9 128"}),
+                                          MeshFormat::kOff);
+  ASSERT_TRUE(ints_alpha.ok()) << ints_alpha.error().to_string();
+  EXPECT_EQ(ints_alpha->palette.entries.size(), 2u);
+
+  auto plain = read_mesh_from_memory(off_tet({"", "", "", ""}), MeshFormat::kOff);
+  ASSERT_TRUE(plain.ok()) << plain.error().to_string();
+  EXPECT_EQ(used_labels(plain->mesh), (std::vector<uint32_t>{0}));
+  EXPECT_EQ(plain->palette.entries[0].name, "default");
+  EXPECT_NEAR(signed_volume(plain->mesh), 1.0 / 6, 1e-15);
+}
+
+TEST(IoOff, RealMeshElephant) {
+  auto r = read_mesh(test::real_mesh_path("elephant.off"));
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->mesh.positions.size(), 2775u);
+  EXPECT_EQ(r->mesh.triangles.size(), 5558u);
+  EXPECT_EQ(used_labels(r->mesh).size(), 1u);
+  EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());
+  EXPECT_NE(signed_volume(r->mesh), 0.0);
+  // And it survives our writers.
+  for (MeshFormat f : kAllFormats) {
+    auto bytes = write_mesh_to_memory(*r, f);
+    ASSERT_TRUE(bytes.ok()) << format_name(f);
+    auto back = read_mesh_from_memory(*bytes, f);
+    ASSERT_TRUE(back.ok()) << format_name(f) << ": " << back.error().to_string();
+    EXPECT_EQ(back->mesh.triangles.size(), 5558u) << format_name(f);
+    EXPECT_EQ(back->mesh.positions.size(), 2775u) << format_name(f);
+  }
+}
+
+// -------------------------------------------------------------------- STL --
+
+TEST(IoStl, BinaryWhoseHeaderBeginsWithSolid) {
+  std::string bytes = valid_bytes(MeshFormat::kStl, true);
+  std::memcpy(bytes.data(), "solid but actually binary", 25);
+  auto r = read_mesh_from_memory(bytes, MeshFormat::kUnknown);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->mesh.triangles.size(), fixtures::cube_six_colors(20, 2).mesh.triangles.size());
+  // Truncated, it is still recognised as binary (NUL bytes), not parsed as ascii.
+  auto cut = read_mesh_from_memory(std::string_view(bytes).substr(0, bytes.size() - 7), MeshFormat::kStl);
+  ASSERT_FALSE(cut.ok());
+  EXPECT_EQ(cut.error().code, ErrorCode::kParseError);
+  EXPECT_NE(cut.error().message.find("truncated"), std::string::npos) << cut.error().message;
+}
+
+TEST(IoStl, AsciiSolidNameAndWelding) {
+  auto m = fixtures::cube_six_colors(20, 2);
+  m.palette.entries = {{0, "my part", {1, 2, 3, 255}}};
+  std::fill(m.mesh.face_labels.begin(), m.mesh.face_labels.end(), 0u);
+  WriteOptions w;
+  w.binary = false;
+  auto bytes = write_mesh_to_memory(m, MeshFormat::kStl, w);
+  ASSERT_TRUE(bytes.ok());
+  EXPECT_EQ(bytes->rfind("solid my part", 0), 0u);
+  auto r = read_mesh_from_memory(*bytes, MeshFormat::kUnknown);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->palette.entries[0].name, "my part");
+  EXPECT_EQ(r->mesh.positions.size(), m.mesh.positions.size());  // welded back
+  EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());
+}
+
+// -------------------------------------------------------------------- 3MF --
+
+uint32_t crc32(std::string_view data) {
+  uint32_t c = 0xffffffffu;
+  for (unsigned char b : data) {
+    c ^= b;
+    for (int k = 0; k < 8; ++k) c = (c >> 1) ^ (0xedb88320u & (0u - (c & 1u)));
+  }
+  return ~c;
+}
+
+// A zip archive with stored (uncompressed) entries.
+std::string zip_store(const std::vector<std::pair<std::string, std::string>>& files) {
+  std::string out, central;
+  auto u16 = [](std::string& s, uint32_t v) { s.push_back(char(v & 0xff)); s.push_back(char(v >> 8 & 0xff)); };
+  auto u32 = [&](std::string& s, uint32_t v) { u16(s, v & 0xffff); u16(s, v >> 16); };
+  for (const auto& [name, data] : files) {
+    const uint32_t offset = static_cast<uint32_t>(out.size()), crc = crc32(data);
+    const uint32_t size = static_cast<uint32_t>(data.size()), nlen = static_cast<uint32_t>(name.size());
+    u32(out, 0x04034b50); u16(out, 20); u16(out, 0); u16(out, 0); u16(out, 0); u16(out, 0x21);
+    u32(out, crc); u32(out, size); u32(out, size); u16(out, nlen); u16(out, 0);
+    out += name;
+    out += data;
+    u32(central, 0x02014b50); u16(central, 20); u16(central, 20); u16(central, 0); u16(central, 0);
+    u16(central, 0); u16(central, 0x21); u32(central, crc); u32(central, size); u32(central, size);
+    u16(central, nlen); u16(central, 0); u16(central, 0); u16(central, 0); u16(central, 0);
+    u32(central, 0); u32(central, offset);
+    central += name;
+  }
+  const uint32_t cd_offset = static_cast<uint32_t>(out.size()), cd_size = static_cast<uint32_t>(central.size());
+  out += central;
+  u32(out, 0x06054b50); u16(out, 0); u16(out, 0); u16(out, uint32_t(files.size()));
+  u16(out, uint32_t(files.size())); u32(out, cd_size); u32(out, cd_offset); u16(out, 0);
+  return out;
+}
+
+// A hand-written 3MF: a tetrahedron in `unit`, moved by a build transform,
+// with basematerials, colorgroup colours and an object default property.
+std::string tet_3mf(const std::string& unit) {
+  const std::string types =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+      "<Types xmlns=\"http://schemas.openxmlformats.org/package/2006/content-types\">"
+      "<Default Extension=\"rels\" ContentType=\"application/vnd.openxmlformats-package.relationships+xml\"/>"
+      "<Default Extension=\"model\" ContentType=\"application/vnd.ms-package.3dmanufacturing-3dmodel+xml\"/>"
+      "</Types>";
+  const std::string rels =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+      "<Relationships xmlns=\"http://schemas.openxmlformats.org/package/2006/relationships\">"
+      "<Relationship Target=\"/3D/3dmodel.model\" Id=\"rel0\" "
+      "Type=\"http://schemas.microsoft.com/3dmanufacturing/2013/01/3dmodel\"/></Relationships>";
+  const std::string model =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+      "<model unit=\"" + unit + "\" xml:lang=\"en-US\" "
+      "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\" "
+      "xmlns:m=\"http://schemas.microsoft.com/3dmanufacturing/material/2015/02\">"
+      "<resources>"
+      "<basematerials id=\"1\"><base name=\"Red PLA\" displaycolor=\"#FF0000\"/>"
+      "<base name=\"Blue PLA\" displaycolor=\"#0000FFFF\"/></basematerials>"
+      "<m:colorgroup id=\"2\"><m:color color=\"#00FF00\"/><m:color color=\"#FFFF0080\"/></m:colorgroup>"
+      "<object id=\"3\" type=\"model\" name=\"tet\" pid=\"1\" pindex=\"1\"><mesh><vertices>"
+      "<vertex x=\"0\" y=\"0\" z=\"0\"/><vertex x=\"1\" y=\"0\" z=\"0\"/>"
+      "<vertex x=\"0\" y=\"1\" z=\"0\"/><vertex x=\"0\" y=\"0\" z=\"1\"/></vertices><triangles>"
+      "<triangle v1=\"0\" v2=\"2\" v3=\"1\" pid=\"1\" p1=\"0\"/>"
+      "<triangle v1=\"0\" v2=\"1\" v3=\"3\" pid=\"2\" p1=\"0\"/>"
+      "<triangle v1=\"0\" v2=\"3\" v3=\"2\" pid=\"2\" p1=\"1\"/>"
+      "<triangle v1=\"1\" v2=\"2\" v3=\"3\"/>"
+      "</triangles></mesh></object></resources>"
+      "<build><item objectid=\"3\" transform=\"1 0 0 0 1 0 0 0 1 10 20 30\"/></build></model>";
+  return zip_store({{"[Content_Types].xml", types}, {"_rels/.rels", rels}, {"3D/3dmodel.model", model}});
+}
+
+TEST(Io3mf, UnitsTransformMaterialsColoursAndDefaults) {
+  const std::pair<const char*, double> units[] = {{"micron", 0.001}, {"millimeter", 1},
+                                                  {"centimeter", 10}, {"inch", 25.4},
+                                                  {"foot", 304.8},   {"meter", 1000}};
+  for (const auto& [unit, mm] : units) {
+    auto r = read_mesh_from_memory(tet_3mf(unit), MeshFormat::k3mf);
+    ASSERT_TRUE(r.ok()) << unit << ": " << r.error().to_string();
+    ASSERT_EQ(r->mesh.positions.size(), 4u);
+    const Vec3 base{10 * mm, 20 * mm, 30 * mm};
+    const Vec3 want[4] = {base, {base[0] + mm, base[1], base[2]}, {base[0], base[1] + mm, base[2]},
+                          {base[0], base[1], base[2] + mm}};
+    for (int v = 0; v < 4; ++v)
+      EXPECT_LT(dist(r->mesh.positions[v], want[v]), 1e-6 * mm * 40) << unit << " vertex " << v;
+    EXPECT_NEAR(signed_volume(r->mesh), mm * mm * mm / 6, 1e-5 * mm * mm * mm) << unit;
+    // Red PLA (material 0), two colorgroup colours, and the object default (Blue PLA).
+    ASSERT_EQ(r->mesh.face_labels.size(), 4u);
+    auto entry = [&](int f) { return r->palette.find(r->mesh.face_labels[f]); };
+    EXPECT_EQ(entry(0)->name, "Red PLA");
+    EXPECT_EQ(to_hex(entry(0)->color), "#ff0000ff");
+    EXPECT_EQ(r->mesh.face_labels[0], 0u);
+    EXPECT_EQ(to_hex(entry(1)->color), "#00ff00ff");
+    EXPECT_EQ(to_hex(entry(2)->color), "#ffff0080");
+    EXPECT_EQ(entry(3)->name, "Blue PLA");
+    EXPECT_EQ(r->mesh.face_labels[3], 1u);
+    EXPECT_EQ(r->palette.entries.size(), 4u);
+  }
+}
+
+TEST(Io3mf, SeveralObjects) {
+  auto cube = fixtures::cube_six_colors(20, 4);
+  auto sphere = fixtures::sphere_with_cap(10, 3, 5);
+  for (auto& p : sphere.mesh.positions) p[0] += 50;
+  auto cube2 = cube;
+  for (auto& p : cube2.mesh.positions) p[1] -= 40;
+  auto dir = test::temp_dir();
+  ASSERT_TRUE(write_3mf_objects(dir / "parts.3mf",
+                                {{"cube", &cube}, {"sphere", &sphere}, {"cube again", &cube2}})
+                  .ok());
+  auto objects = read_3mf_objects(dir / "parts.3mf");
+  ASSERT_TRUE(objects.ok()) << objects.error().to_string();
+  ASSERT_EQ(objects->size(), 3u);
+  const AttributedMesh* want[3] = {&cube, &sphere, &cube2};
+  const char* names[3] = {"cube", "sphere", "cube again"};
+  for (int i = 0; i < 3; ++i) {
+    const NamedMesh& o = (*objects)[static_cast<size_t>(i)];
+    EXPECT_EQ(o.name, names[i]);
+    // Names and colours per face; label values are shared across the file.
+    expect_round_trip(*want[i], o.mesh, {2e-5, false, true, true});
+  }
+  // The two cubes share one basematerials group, so the same labels.
+  EXPECT_EQ((*objects)[0].mesh.mesh.face_labels, (*objects)[2].mesh.mesh.face_labels);
+  EXPECT_EQ(used_labels((*objects)[0].mesh.mesh), (std::vector<uint32_t>{0, 1, 2, 3, 4, 5}));
+  auto merged = read_mesh(dir / "parts.3mf");
+  ASSERT_TRUE(merged.ok()) << merged.error().to_string();
+  EXPECT_EQ(merged->mesh.triangles.size(),
+            2 * cube.mesh.triangles.size() + sphere.mesh.triangles.size());
+  EXPECT_EQ(used_labels(merged->mesh).size(), 8u);
+  EXPECT_TRUE(test::topology(merged->mesh).closed_manifold_oriented());
+}
+
+// ------------------------------------------------------------------ Draco --
+
+TEST(IoDraco, ErrorBelowOneMicronOn300mmModel) {
+  auto m = fixtures::sphere_with_cap(150, 5, 60);  // 300 mm across, 20,480 faces
+  ASSERT_NEAR(bounding_box(m.mesh.positions).max[0] - bounding_box(m.mesh.positions).min[0], 300, 1);
+  auto bytes = write_mesh_to_memory(m, MeshFormat::kDraco);
+  ASSERT_TRUE(bytes.ok()) << bytes.error().to_string();
+  auto r = read_mesh_from_memory(*bytes, MeshFormat::kDraco);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  FaceMatch fm = match_faces(m.mesh, r->mesh, 1e-3);
+  EXPECT_EQ(fm.unmatched, 0u);
+  EXPECT_LT(fm.max_error, 1e-3);
+  RecordProperty("draco_max_error_um", std::to_string(fm.max_error * 1000));
+  RecordProperty("draco_bytes", std::to_string(bytes->size()));
+  std::printf("[ draco ] 300 mm sphere: max error %.3f um, %zu bytes\n", fm.max_error * 1000,
+              bytes->size());
+  expect_round_trip(m, *r, {1e-3, true, true, true});
+  // Coarse explicit quantization really is coarser: the bound above is not vacuous.
+  WriteOptions coarse;
+  coarse.draco_position_bits = 8;
+  auto cb = write_mesh_to_memory(m, MeshFormat::kDraco, coarse);
+  ASSERT_TRUE(cb.ok());
+  auto cr = read_mesh_from_memory(*cb, MeshFormat::kDraco);
+  ASSERT_TRUE(cr.ok());
+  EXPECT_GT(match_faces(m.mesh, cr->mesh, 2.0).max_error, 0.05);
+  EXPECT_LT(cb->size(), bytes->size());
+}
+
+TEST(IoDraco, LabelAttributeAndPaletteMetadata) {
+  auto m = relabeled(fixtures::sphere_with_cap(), {{0, 7}, {1, 42}});
+  auto bytes = write_mesh_to_memory(m, MeshFormat::kDraco);
+  ASSERT_TRUE(bytes.ok());
+  EXPECT_NE(bytes->find("volseg_palette"), std::string::npos);
+  auto r = read_mesh_from_memory(*bytes, MeshFormat::kDraco);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(used_labels(r->mesh), (std::vector<uint32_t>{7, 42}));
+  expect_round_trip(m, *r, {1e-3, true, true, true});
+  WriteOptions bad;
+  bad.draco_position_bits = 31;
+  auto e = write_mesh_to_memory(m, MeshFormat::kDraco, bad);
+  ASSERT_FALSE(e.ok());
+  EXPECT_EQ(e.error().code, ErrorCode::kInvalidOption);
+}
+
+// ------------------------------------------------- detection and dispatch --
+
+TEST(IoDetect, NamesExtensionsAndMagic) {
+  EXPECT_EQ(parse_format("STL"), MeshFormat::kStl);
+  EXPECT_EQ(parse_format("draco"), MeshFormat::kDraco);
+  EXPECT_EQ(parse_format("xyz"), MeshFormat::kUnknown);
+  EXPECT_EQ(format_from_path("a/b/Part.3MF"), MeshFormat::k3mf);
+  EXPECT_EQ(format_from_path("noext"), MeshFormat::kUnknown);
+  for (MeshFormat f : kAllFormats) {
+    EXPECT_EQ(parse_format(format_name(f)), f);
+    for (bool binary : {true, false}) {
+      std::string b = valid_bytes(f, binary);
+      EXPECT_EQ(sniff_format(b, b.size()), f) << format_name(f) << " binary=" << binary;
+    }
+  }
+  EXPECT_EQ(sniff_format("COFF\n"), MeshFormat::kOff);
+  EXPECT_EQ(sniff_format("# comment\nv 1 2 3\n"), MeshFormat::kObj);
+  EXPECT_EQ(sniff_format("hello world"), MeshFormat::kUnknown);
+  EXPECT_EQ(sniff_format(""), MeshFormat::kUnknown);
+}
+
+TEST(IoErrors, FilesystemAndFormat) {
+  auto dir = test::temp_dir();
+  auto missing = read_mesh(dir / "absent.ply");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.error().code, ErrorCode::kIoError);
+  EXPECT_NE(missing.error().message.find("absent.ply"), std::string::npos);
+  auto directory = read_mesh(dir);
+  ASSERT_FALSE(directory.ok());
+  EXPECT_EQ(directory.error().code, ErrorCode::kIoError);
+  write_bytes(dir / "x.xyz", "hello world\n");
+  auto unknown = read_mesh(dir / "x.xyz");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.error().code, ErrorCode::kUnknownFormat);
+  // Unknown extension, known magic: sniffed.
+  write_bytes(dir / "x.bin", valid_bytes(MeshFormat::kPly));
+  EXPECT_TRUE(read_mesh(dir / "x.bin").ok());
+  // Size limit checked before reading.
+  ReadOptions tiny;
+  tiny.max_bytes = 100;
+  auto big = read_mesh(dir / "x.bin", tiny);
+  ASSERT_FALSE(big.ok());
+  EXPECT_EQ(big.error().code, ErrorCode::kTooLarge);
+  // Writing: unknown extension, unwritable place, inconsistent mesh.
+  auto m = fixtures::cube_six_colors(20, 2);
+  EXPECT_EQ(write_mesh(dir / "out.xyz", m).error().code, ErrorCode::kUnknownFormat);
+  EXPECT_EQ(write_mesh(dir / "no" / "such" / "dir.ply", m).error().code, ErrorCode::kIoError);
+  auto broken = m;
+  broken.mesh.triangles[3][1] = 9999;
+  auto s = write_mesh(dir / "broken.ply", broken);
+  EXPECT_EQ(s.error().code, ErrorCode::kIndexOutOfRange);
+  EXPECT_NE(s.error().message.find("face 3"), std::string::npos);
+  broken = m;
+  broken.mesh.face_labels.pop_back();
+  EXPECT_EQ(write_mesh(dir / "broken.ply", broken).error().code, ErrorCode::kInvalidOption);
+}
+
+TEST(IoErrors, EmptyGarbageAndWrongMagic) {
+  const std::string garbage = [] {
+    std::string g(4096, '\0');
+    uint32_t x = 12345;
+    for (char& c : g) c = static_cast<char>((x = x * 1103515245u + 12345u) >> 24);
+    return g;
+  }();
+  for (MeshFormat f : kAllFormats) {
+    auto empty = read_mesh_from_memory("", f);
+    ASSERT_FALSE(empty.ok()) << format_name(f);
+    EXPECT_EQ(empty.error().code, ErrorCode::kParseError) << format_name(f) << ": " << empty.error().message;
+    auto junk = read_mesh_from_memory(garbage, f);
+    ASSERT_FALSE(junk.ok()) << format_name(f);
+    EXPECT_EQ(junk.error().code, ErrorCode::kParseError) << format_name(f) << ": " << junk.error().message;
+    // Another format's bytes under this format's name.
+    MeshFormat other = f == MeshFormat::kPly ? MeshFormat::kOff : MeshFormat::kPly;
+    auto wrong = read_mesh_from_memory(valid_bytes(other), f);
+    ASSERT_FALSE(wrong.ok()) << format_name(f);
+    EXPECT_EQ(wrong.error().code, ErrorCode::kParseError) << format_name(f) << ": " << wrong.error().message;
+  }
+  auto dir = test::temp_dir();
+  write_bytes(dir / "empty.off", "");
+  EXPECT_EQ(read_mesh(dir / "empty.off").error().code, ErrorCode::kParseError);
+  write_bytes(dir / "empty", "");
+  EXPECT_EQ(read_mesh(dir / "empty").error().code, ErrorCode::kUnknownFormat);
+  // Well-formed but without triangles.
+  auto none = read_mesh_from_memory("OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n", MeshFormat::kOff);
+  ASSERT_FALSE(none.ok());
+  EXPECT_EQ(none.error().code, ErrorCode::kNoFaces);
+}
+
+TEST(IoErrors, AbsurdCountsDoNotAllocate) {
+  ReadOptions unlimited;
+  unlimited.max_faces = UINT64_MAX;
+  unlimited.max_vertices = UINT64_MAX;
+  const std::string ply = "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+                          "property float y\nproperty float z\nelement face 1000000000000\n"
+                          "property list uchar int vertex_indices\nend_header\n" +
+                          std::string(36 + 13, '\0');
+  auto by_limit = read_mesh_from_memory(ply, MeshFormat::kPly);
+  ASSERT_FALSE(by_limit.ok());
+  EXPECT_EQ(by_limit.error().code, ErrorCode::kTooLarge);
+  EXPECT_NE(by_limit.error().message.find("1000000000000"), std::string::npos);
+  auto by_size = read_mesh_from_memory(ply, MeshFormat::kPly, unlimited);
+  ASSERT_FALSE(by_size.ok());
+  EXPECT_EQ(by_size.error().code, ErrorCode::kParseError) << by_size.error().message;
+
+  const std::string off = "OFF\n3 1000000000000 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  EXPECT_EQ(read_mesh_from_memory(off, MeshFormat::kOff).error().code, ErrorCode::kTooLarge);
+  EXPECT_EQ(read_mesh_from_memory(off, MeshFormat::kOff, unlimited).error().code, ErrorCode::kParseError);
+  const std::string off_v = "OFF\n1000000000000 1 0\n0 0 0\n";
+  EXPECT_EQ(read_mesh_from_memory(off_v, MeshFormat::kOff, unlimited).error().code, ErrorCode::kParseError);
+
+  std::string stl = valid_bytes(MeshFormat::kStl, true);
+  const uint32_t huge = 4000000000u;
+  std::memcpy(stl.data() + 80, &huge, 4);
+  // Binary STL: the 84 + 50·n size rule rejects the count before any limit.
+  EXPECT_EQ(read_mesh_from_memory(stl, MeshFormat::kStl).error().code, ErrorCode::kParseError);
+  EXPECT_EQ(read_mesh_from_memory(stl, MeshFormat::kStl, unlimited).error().code, ErrorCode::kParseError);
+
+  ReadOptions few;
+  few.max_faces = 10;
+  for (MeshFormat f : kAllFormats) {
+    auto r = read_mesh_from_memory(valid_bytes(f), f, few);
+    ASSERT_FALSE(r.ok()) << format_name(f);
+    EXPECT_EQ(r.error().code, ErrorCode::kTooLarge) << format_name(f) << ": " << r.error().message;
+  }
+}
+
+TEST(IoErrors, IndexOutOfRangeNamesTheFace) {
+  auto ply = read_mesh_from_memory(ascii_tet("", {"", "", "", ""}).replace(
+                                       ascii_tet("", {"", "", "", ""}).find("3 0 1 3"), 7, "3 0 1 9"),
+                                   MeshFormat::kPly);
+  ASSERT_FALSE(ply.ok());
+  EXPECT_EQ(ply.error().code, ErrorCode::kIndexOutOfRange);
+  EXPECT_NE(ply.error().message.find("face 1"), std::string::npos) << ply.error().message;
+  std::string off = off_tet({"", "", "", ""});
+  off.replace(off.find("3 0 3 2"), 7, "3 0 3 4");
+  auto o = read_mesh_from_memory(off, MeshFormat::kOff);
+  ASSERT_FALSE(o.ok());
+  EXPECT_EQ(o.error().code, ErrorCode::kIndexOutOfRange);
+  EXPECT_NE(o.error().message.find("face 2"), std::string::npos) << o.error().message;
+  EXPECT_NE(o.error().message.find("line 10"), std::string::npos) << o.error().message;
+}
+
+TEST(IoErrors, TruncatedBinaryFiles) {
+  for (MeshFormat f : {MeshFormat::kStl, MeshFormat::kPly}) {
+    const std::string b = valid_bytes(f, true);
+    auto r = read_mesh_from_memory(std::string_view(b).substr(0, b.size() - 10), f);
+    ASSERT_FALSE(r.ok()) << format_name(f);
+    EXPECT_EQ(r.error().code, ErrorCode::kParseError) << format_name(f);
+    EXPECT_TRUE(r.error().message.find("byte") != std::string::npos ||
+                r.error().message.find("truncated") != std::string::npos)
+        << r.error().message;
+  }
+}
+
+// Deterministic fuzzing: every reader, on truncations and byte flips of a
+// valid file, returns (a mesh or an input error) and never crashes.
+TEST(IoFuzz, TruncateAndFlipEveryReader) {
+  for (MeshFormat f : kAllFormats) {
+    for (bool binary : {true, false}) {
+      if (!binary && f != MeshFormat::kStl && f != MeshFormat::kPly) continue;
+      const std::string valid = valid_bytes(f, binary);
+      ASSERT_FALSE(valid.empty());
+      size_t ok = 0, errors = 0;
+      auto check = [&](std::string_view bytes) {
+        auto r = read_mesh_from_memory(bytes, f);
+        if (r.ok()) {
+          ++ok;
+          for (const auto& t : r->mesh.triangles)
+            for (uint32_t v : t) ASSERT_LT(v, r->mesh.positions.size());
+          ASSERT_EQ(r->mesh.face_labels.size(), r->mesh.triangles.size());
+        } else {
+          ++errors;
+          EXPECT_TRUE(is_input_error(r.error().code)) << format_name(f) << ": " << r.error().to_string();
+        }
+      };
+      const size_t step = std::max<size_t>(1, valid.size() / 400);
+      for (size_t n = 0; n < valid.size(); n += step) check(std::string_view(valid).substr(0, n));
+      uint32_t x = 2024u + static_cast<uint32_t>(f);
+      auto rnd = [&] { return (x = x * 1664525u + 1013904223u) >> 8; };
+      for (int trial = 0; trial < 300; ++trial) {
+        std::string b = valid;
+        const int flips = 1 + static_cast<int>(rnd() % 8);
+        for (int k = 0; k < flips; ++k) b[rnd() % b.size()] ^= static_cast<char>(1 + rnd() % 255);
+        check(b);
+      }
+      EXPECT_GT(errors, 0u) << format_name(f);
+      std::printf("[ fuzz ] %s%s: %zu ok, %zu errors\n", format_name(f),
+                  binary ? "" : " ascii", ok, errors);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace volseg

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -565,9 +566,12 @@ std::string zip_store(const std::vector<std::pair<std::string, std::string>>& fi
   return out;
 }
 
-// A hand-written 3MF: a tetrahedron in `unit`, moved by a build transform,
-// with basematerials, colorgroup colours and an object default property.
-std::string tet_3mf(const std::string& unit) {
+// A hand-written 3MF: a tetrahedron (object 3) in `unit` with basematerials,
+// colorgroup colours and an object default property; `more` adds resources,
+// `build` the build items (default: the tetrahedron moved by (10, 20, 30)).
+std::string tet_3mf(const std::string& unit, const std::string& more = "",
+                    const std::string& build =
+                        "<item objectid=\"3\" transform=\"1 0 0 0 1 0 0 0 1 10 20 30\"/>") {
   const std::string types =
       "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
       "<Types xmlns=\"http://schemas.openxmlformats.org/package/2006/content-types\">"
@@ -595,8 +599,7 @@ std::string tet_3mf(const std::string& unit) {
       "<triangle v1=\"0\" v2=\"1\" v3=\"3\" pid=\"2\" p1=\"0\"/>"
       "<triangle v1=\"0\" v2=\"3\" v3=\"2\" pid=\"2\" p1=\"1\"/>"
       "<triangle v1=\"1\" v2=\"2\" v3=\"3\"/>"
-      "</triangles></mesh></object></resources>"
-      "<build><item objectid=\"3\" transform=\"1 0 0 0 1 0 0 0 1 10 20 30\"/></build></model>";
+      "</triangles></mesh></object>" + more + "</resources><build>" + build + "</build></model>";
   return zip_store({{"[Content_Types].xml", types}, {"_rels/.rels", rels}, {"3D/3dmodel.model", model}});
 }
 
@@ -626,6 +629,28 @@ TEST(Io3mf, UnitsTransformMaterialsColoursAndDefaults) {
     EXPECT_EQ(r->mesh.face_labels[3], 1u);
     EXPECT_EQ(r->palette.entries.size(), 4u);
   }
+}
+
+TEST(Io3mf, ComponentsAndMirroringTransforms) {
+  // An assembly of two tetrahedra, the second mirrored in x, lifted by the build item.
+  const std::string assembly =
+      "<object id=\"4\" type=\"model\" name=\"assembly\"><components>"
+      "<component objectid=\"3\" transform=\"1 0 0 0 1 0 0 0 1 5 0 0\"/>"
+      "<component objectid=\"3\" transform=\"-1 0 0 0 1 0 0 0 1 -5 0 0\"/>"
+      "</components></object>";
+  auto bytes = tet_3mf("millimeter", assembly,
+                       "<item objectid=\"4\" transform=\"1 0 0 0 1 0 0 0 1 0 0 100\"/>");
+  auto r = read_mesh_from_memory(bytes, MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  ASSERT_EQ(r->mesh.triangles.size(), 8u);
+  BoundingBox box = bounding_box(r->mesh.positions);
+  EXPECT_NEAR(box.min[0], -6, 1e-6);
+  EXPECT_NEAR(box.max[0], 6, 1e-6);
+  EXPECT_NEAR(box.min[2], 100, 1e-6);
+  // Mirroring flips the winding back: both copies stay outward (volume 2 × 1/6).
+  EXPECT_NEAR(signed_volume(r->mesh), 1.0 / 3, 1e-6);
+  EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());
+  EXPECT_EQ(r->mesh.face_labels[0], r->mesh.face_labels[4]);  // same material, same label
 }
 
 TEST(Io3mf, SeveralObjects) {
@@ -672,6 +697,7 @@ TEST(IoDraco, ErrorBelowOneMicronOn300mmModel) {
   FaceMatch fm = match_faces(m.mesh, r->mesh, 1e-3);
   EXPECT_EQ(fm.unmatched, 0u);
   EXPECT_LT(fm.max_error, 1e-3);
+  EXPECT_LE(fm.max_error, WriteOptions{}.draco_max_error_mm);  // the automatic choice's target
   RecordProperty("draco_max_error_um", std::to_string(fm.max_error * 1000));
   RecordProperty("draco_bytes", std::to_string(bytes->size()));
   std::printf("[ draco ] 300 mm sphere: max error %.3f um, %zu bytes\n", fm.max_error * 1000,
@@ -860,7 +886,10 @@ TEST(IoErrors, TruncatedBinaryFiles) {
 
 // Deterministic fuzzing: every reader, on truncations and byte flips of a
 // valid file, returns (a mesh or an input error) and never crashes.
+// VOLSEG_FUZZ_ITERATIONS raises the number of flip trials (default 300).
 TEST(IoFuzz, TruncateAndFlipEveryReader) {
+  const char* env = std::getenv("VOLSEG_FUZZ_ITERATIONS");
+  const int trials = env ? std::max(1, std::atoi(env)) : 300;
   for (MeshFormat f : kAllFormats) {
     for (bool binary : {true, false}) {
       if (!binary && f != MeshFormat::kStl && f != MeshFormat::kPly) continue;
@@ -883,7 +912,7 @@ TEST(IoFuzz, TruncateAndFlipEveryReader) {
       for (size_t n = 0; n < valid.size(); n += step) check(std::string_view(valid).substr(0, n));
       uint32_t x = 2024u + static_cast<uint32_t>(f);
       auto rnd = [&] { return (x = x * 1664525u + 1013904223u) >> 8; };
-      for (int trial = 0; trial < 300; ++trial) {
+      for (int trial = 0; trial < trials; ++trial) {
         std::string b = valid;
         const int flips = 1 + static_cast<int>(rnd() % 8);
         for (int k = 0; k < flips; ++k) b[rnd() % b.size()] ^= static_cast<char>(1 + rnd() % 255);

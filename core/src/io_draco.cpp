@@ -198,20 +198,21 @@ Result<std::string> write_draco(const AttributedMesh& m, const WriteOptions& opt
                       "draco_speed " + std::to_string(options.draco_speed) + " is outside 0..10");
   int bits = options.draco_position_bits;
   if (bits == 0) {
-    // Worst-case error of b bits over the largest extent r is r / (2^b − 1) / 2
-    // (Draco quantizes all axes with one step); float32 storage of the input
-    // and of the dequantized value costs up to one ulp more.
+    // Draco quantizes every axis with one step, range / (2^b − 1), over the
+    // largest extent; each coordinate is off by at most half a step plus the
+    // float32 rounding of the input and of the dequantized value. The target
+    // bounds the distance, so the per-axis error is scaled by √3.
     BoundingBox box = bounding_box(mesh.positions);
     double range = 0, mag = 0;
     for (int k = 0; k < 3; ++k) {
       range = std::max(range, box.max[k] - box.min[k]);
       mag = std::max({mag, std::fabs(box.min[k]), std::fabs(box.max[k])});
     }
-    const double budget = options.draco_max_error_mm - 2 * float_half_ulp(mag);
-    bits = -1;
-    if (budget > 0 && std::isfinite(range)) {
+    const double per_axis = options.draco_max_error_mm / std::sqrt(3.0) - 2 * float_half_ulp(mag);
+    bits = -1;  // no quantization when even 30 bits cannot meet the target
+    if (per_axis > 0 && std::isfinite(range)) {
       for (int b = 1; b <= 30; ++b)
-        if (range / (std::ldexp(1.0, b) - 1) / 2 <= budget) {
+        if (range / (std::ldexp(1.0, b) - 1) / 2 <= per_axis) {
           bits = b;
           break;
         }

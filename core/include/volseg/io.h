@@ -58,9 +58,9 @@ Result<AttributedMesh> read_mesh_from_memory(std::string_view bytes, MeshFormat 
 struct WriteOptions {
   bool binary = true;  // STL and PLY: binary (little endian) or ascii
   // Draco position quantization bits: 1..30 explicit; 0 picks the fewest bits
-  // whose worst-case error on the mesh's bounding box is below
-  // draco_max_error_mm (float32 positions, no quantization, if 30 bits do not
-  // suffice); -1 never quantizes (float32 positions).
+  // whose worst-case vertex displacement (distance) on the mesh's bounding
+  // box is below draco_max_error_mm (unquantized float32 positions if 30 bits
+  // do not suffice); -1 never quantizes (float32 positions).
   int draco_position_bits = 0;
   double draco_max_error_mm = 0.0005;  // target of the automatic choice (0.5 µm)
   int draco_speed = 5;                 // 0 (best compression) .. 10 (fastest)

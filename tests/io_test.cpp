@@ -1,13 +1,19 @@
 #include "volseg/io.h"
 
+// Only for IoDraco.IntegratorRecipeFromDocs: an integrator's own encoder.
+#include <draco/compression/encode.h>
+#include <draco/mesh/triangle_soup_mesh_builder.h>
+#include <draco/metadata/geometry_metadata.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <set>
 #include <unordered_map>
 
@@ -728,6 +734,61 @@ TEST(IoDraco, LabelAttributeAndPaletteMetadata) {
   auto e = write_mesh_to_memory(m, MeshFormat::kDraco, bad);
   ASSERT_FALSE(e.ok());
   EXPECT_EQ(e.error().code, ErrorCode::kInvalidOption);
+}
+
+// The recipe of docs/formats.md ("Producing a Draco file from your own code"),
+// verbatim: one corner triple of float xyz (mm) per face, one label per face.
+std::string encode_labelled_mesh(const std::vector<std::array<float, 9>>& faces,
+                                 const std::vector<uint32_t>& labels,
+                                 const std::string& palette_json) {
+  draco::TriangleSoupMeshBuilder builder;
+  builder.Start(static_cast<int>(faces.size()));
+  const int pos = builder.AddAttribute(draco::GeometryAttribute::POSITION, 3, draco::DT_FLOAT32);
+  const int lab = builder.AddAttribute(draco::GeometryAttribute::GENERIC, 1, draco::DT_INT32);
+  for (size_t f = 0; f < faces.size(); ++f) {
+    const draco::FaceIndex fi(static_cast<uint32_t>(f));
+    builder.SetAttributeValuesForFace(pos, fi, &faces[f][0], &faces[f][3], &faces[f][6]);
+    const int32_t label = static_cast<int32_t>(labels[f]);
+    builder.SetPerFaceAttributeValueForFace(lab, fi, &label);
+  }
+  // Geometry metadata first: AddMetadata replaces the metadata AddAttributeMetadata creates.
+  auto geometry = std::make_unique<draco::GeometryMetadata>();
+  geometry->AddEntryString("volseg_palette", palette_json);
+  geometry->AddEntryString("units", "mm");
+  builder.AddMetadata(std::move(geometry));
+  auto label_md = std::make_unique<draco::AttributeMetadata>();
+  label_md->AddEntryString("name", "label");
+  builder.AddAttributeMetadata(lab, std::move(label_md));
+  std::unique_ptr<draco::Mesh> mesh = builder.Finalize();
+  if (!mesh) return {};
+
+  draco::Encoder encoder;
+  encoder.SetAttributeQuantization(draco::GeometryAttribute::POSITION, 20);  // 300 mm: < 0.25 µm
+  encoder.SetSpeedOptions(5, 5);
+  draco::EncoderBuffer buffer;
+  if (!encoder.EncodeMeshToBuffer(*mesh, &buffer).ok()) return {};
+  return std::string(buffer.data(), buffer.size());
+}
+
+TEST(IoDraco, IntegratorRecipeFromDocs) {
+  auto m = relabeled(fixtures::sphere_with_cap(), {{0, 3}, {1, 9}});
+  std::vector<std::array<float, 9>> faces;
+  for (const auto& t : m.mesh.triangles) {
+    std::array<float, 9> c;
+    for (int k = 0; k < 3; ++k)
+      for (int d = 0; d < 3; ++d) c[3 * k + d] = static_cast<float>(m.mesh.positions[t[k]][d]);
+    faces.push_back(c);
+  }
+  m.palette.entries = {{3, "PLA white", {250, 250, 250, 255}}, {9, "PLA red", {200, 0, 0, 255}}};
+  const std::string bytes = encode_labelled_mesh(
+      faces, m.mesh.face_labels,
+      R"([{"label":3,"name":"PLA white","color":"#fafafaff"},)"
+      R"({"label":9,"name":"PLA red","color":"#c80000ff"}])");
+  ASSERT_FALSE(bytes.empty());
+  auto r = read_mesh_from_memory(bytes, MeshFormat::kUnknown);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_round_trip(m, *r, {1e-3, true, true, true});
+  EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());  // welded again
 }
 
 // ------------------------------------------------- detection and dispatch --

@@ -425,14 +425,19 @@ ColorLabeler::ColorLabeler(const std::vector<PaletteEntry>& known) {
 }
 
 uint32_t ColorLabeler::label_for(Rgba c) {
+  const uint32_t packed = (uint32_t{c.r} << 24) | (uint32_t{c.g} << 16) | (uint32_t{c.b} << 8) | c.a;
+  if (auto it = by_rgba_.find(packed); it != by_rgba_.end()) return it->second;
   const std::string key = to_hex(c);
-  if (auto it = label_of_.find(key); it != label_of_.end()) return it->second;
+  uint32_t label;
   if (auto k = known_.find(key); k != known_.end()) {
     palette_.entries.push_back(k->second);  // finish_palette keeps the first per label
     label_of_.emplace(key, k->second.label);
-    return k->second.label;
+    label = k->second.label;
+  } else {
+    label = label_for_key(key, key, c);
   }
-  return label_for_key(key, key, c);
+  by_rgba_.emplace(packed, label);
+  return label;
 }
 
 uint32_t ColorLabeler::label_for_key(const std::string& key, const std::string& name, Rgba c) {

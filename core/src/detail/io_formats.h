@@ -83,6 +83,7 @@ class ColorLabeler {
   std::unordered_map<std::string, PaletteEntry> known_;  // hex colour -> entry
   std::unordered_set<uint32_t> reserved_;                // labels taken
   std::unordered_map<std::string, uint32_t> label_of_;   // key -> label
+  std::unordered_map<uint32_t, uint32_t> by_rgba_;       // packed colour -> label (fast path)
   Palette palette_;
   uint32_t next_ = 0;
 };

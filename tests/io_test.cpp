@@ -423,6 +423,23 @@ TEST(IoPly, BinaryBothByteOrders) {
   }
 }
 
+TEST(IoPly, SkipsUnknownElementsAndPropertiesInAnyOrder) {
+  // Faces before vertices, a list and a normal on the vertices, an edge element.
+  const std::string s =
+      "ply\nformat ascii 1.0\nobj_info made by hand\nelement face 4\nproperty uchar flags\n"
+      "property list uchar int vertex_indices\nproperty list uchar float junk\nproperty int label\n"
+      "element vertex 4\nproperty float nx\nproperty list uchar uchar extra\nproperty double x\n"
+      "property double y\nproperty double z\nelement edge 1\nproperty int vertex1\nproperty int vertex2\n"
+      "end_header\n"
+      "1 3 0 2 1 2 0.5 0.5 4\n0 3 0 1 3 0 4\n0 3 0 3 2 1 9 4\n0 3 1 2 3 0 8\n"
+      "0 0 0 0 0\n0 2 7 7 1 0 0\n0 1 9 0 1 0\n0 0 0 0 1\n0 1\n";
+  auto r = read_mesh_from_memory(s, MeshFormat::kPly);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->mesh.face_labels, (std::vector<uint32_t>{4, 4, 4, 8}));
+  EXPECT_NEAR(signed_volume(r->mesh), 1.0 / 6, 1e-15);
+  EXPECT_TRUE(test::topology(r->mesh).closed_manifold_oriented());
+}
+
 TEST(IoPly, PolygonsAreTriangulated) {
   // A unit cube as six quads, one of them written as a non-convex hexagon
   // would be overkill; an L-shaped (non-convex) hexagon lies on its own below.

@@ -10,7 +10,10 @@
 //
 // Every reader returns millimetres, triangles (polygons are triangulated), one
 // label per face and a palette with exactly one entry per used label, sorted by
-// label. Readers never crash on bad bytes: they return kParseError (malformed,
+// label. Label values: a PLY `label` and a Draco label attribute are kept as
+// stored; files we wrote carry the values back (MTL `volseg_label`, PLY/OFF
+// `volseg_label` comments, 3MF basematerial index); otherwise each distinct
+// material/colour gets the smallest free value in order of first use. Readers never crash on bad bytes: they return kParseError (malformed,
 // truncated, wrong magic), kTooLarge (over a ReadOptions limit, or a header
 // count the file cannot hold), kIndexOutOfRange (a face names a missing
 // vertex), kNoFaces (a well-formed file without triangles), kIoError or

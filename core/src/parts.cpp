@@ -1,0 +1,259 @@
+#include "volseg/parts.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <unordered_map>
+
+namespace volseg {
+namespace {
+
+constexpr uint32_t kNone = 0xFFFFFFFFu;
+
+std::string face_name(size_t tet, int local) {
+  return "tet " + std::to_string(tet) + " face " + std::to_string(local);
+}
+
+double tri_area(const std::vector<Vec3>& p, const Tri& t) {
+  const Vec3 &a = p[t[0]], &b = p[t[1]], &c = p[t[2]];
+  double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+  double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+  double nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+  return 0.5 * std::sqrt(nx * nx + ny * ny + nz * nz);
+}
+
+// Volumes and areas from the current positions.
+void measure(Part& part) {
+  part.volume_mm3 = signed_volume(part.mesh);
+  part.outer_area_mm2 = part.interface_area_mm2 = 0;
+  for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
+    double a = tri_area(part.mesh.positions, part.mesh.triangles[f]);
+    (part.face_neighbor[f] < 0 ? part.outer_area_mm2 : part.interface_area_mm2) += a;
+  }
+}
+
+void measure(Interface& iface, const std::vector<Vec3>& positions) {
+  iface.area_mm2 = 0;
+  for (const Tri& t : iface.triangles) iface.area_mm2 += tri_area(positions, t);
+}
+
+// Input consistency; every index used later is checked here once.
+Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                    const std::vector<uint32_t>& region_label,
+                    std::vector<uint32_t>& boundary_of) {
+  const size_t nt = m.tets.size(), nv = m.positions.size();
+  if (tet_region.size() != nt) {
+    return make_error(ErrorCode::kInvalidOption,
+                      "tet_region has " + std::to_string(tet_region.size()) +
+                          " entries for " + std::to_string(nt) + " tets");
+  }
+  if (m.neighbors.size() != nt) {
+    return make_error(ErrorCode::kInternal, "tet mesh has " + std::to_string(m.neighbors.size()) +
+                                                " neighbour entries for " + std::to_string(nt) +
+                                                " tets");
+  }
+  for (size_t t = 0; t < nt; ++t) {
+    if (tet_region[t] >= region_label.size()) {
+      return make_error(ErrorCode::kInvalidOption,
+                        "tet " + std::to_string(t) + " has region " +
+                            std::to_string(tet_region[t]) + " but region_label has " +
+                            std::to_string(region_label.size()) + " entries");
+    }
+    for (int k = 0; k < 4; ++k) {
+      if (m.tets[t][k] >= nv) {
+        return make_error(ErrorCode::kInternal, "tet " + std::to_string(t) + " refers to vertex " +
+                                                    std::to_string(m.tets[t][k]) + " of " +
+                                                    std::to_string(nv));
+      }
+      int32_t n = m.neighbors[t][k];
+      if (n < -1 || n >= static_cast<int64_t>(nt)) {
+        return make_error(ErrorCode::kInternal,
+                          face_name(t, k) + " has neighbour " + std::to_string(n));
+      }
+      if (n >= 0) {
+        const auto& back = m.neighbors[static_cast<size_t>(n)];
+        if (std::find(back.begin(), back.end(), static_cast<int32_t>(t)) == back.end()) {
+          return make_error(ErrorCode::kInternal, face_name(t, k) + " has neighbour tet " +
+                                                      std::to_string(n) +
+                                                      ", which does not list it back");
+        }
+      }
+    }
+  }
+  boundary_of.assign(4 * nt, kNone);
+  for (size_t i = 0; i < m.boundary.size(); ++i) {
+    const BoundaryFace& bf = m.boundary[i];
+    if (bf.tet >= nt || bf.local > 3) {
+      return make_error(ErrorCode::kInternal,
+                        "boundary face " + std::to_string(i) + " names " +
+                            face_name(bf.tet, bf.local) + " of " + std::to_string(nt) + " tets");
+    }
+    if (m.neighbors[bf.tet][bf.local] != -1) {
+      return make_error(ErrorCode::kInternal,
+                        "boundary face " + std::to_string(i) + " (" +
+                            face_name(bf.tet, bf.local) + ") has a neighbour tet");
+    }
+    uint32_t& slot = boundary_of[4 * size_t{bf.tet} + bf.local];
+    if (slot != kNone) {
+      return make_error(ErrorCode::kInternal, "boundary faces " + std::to_string(slot) + " and " +
+                                                  std::to_string(i) + " are both " +
+                                                  face_name(bf.tet, bf.local));
+    }
+    slot = static_cast<uint32_t>(i);
+  }
+  return {};
+}
+
+}  // namespace
+
+Result<PartSet> extract_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                              const std::vector<uint32_t>& region_label, Context& ctx) {
+  std::vector<uint32_t> boundary_of;
+  if (Status s = check_inputs(m, tet_region, region_label, boundary_of); !s) return s.error();
+  const size_t nt = m.tets.size();
+  constexpr size_t kCheckEvery = 1 << 16;
+
+  // Regions with tets, in id order, become parts 0..P-1.
+  std::vector<uint32_t> part_of_region(region_label.size(), kNone);
+  for (uint32_t r : tet_region) part_of_region[r] = 0;
+  PartSet out;
+  out.positions = m.positions;
+  for (uint32_t r = 0; r < region_label.size(); ++r) {
+    if (part_of_region[r] == kNone) continue;
+    part_of_region[r] = static_cast<uint32_t>(out.parts.size());
+    Part& p = out.parts.emplace_back();
+    p.index = part_of_region[r];
+    p.region = r;
+    p.label = region_label[r];
+  }
+  const size_t np = out.parts.size();
+
+  // Pass 1: count each part's faces so the arrays are allocated once.
+  std::vector<size_t> count(np, 0);
+  for (size_t t = 0; t < nt; ++t) {
+    for (int k = 0; k < 4; ++k) {
+      int32_t n = m.neighbors[t][k];
+      if (n < 0 || tet_region[static_cast<size_t>(n)] != tet_region[t])
+        ++count[part_of_region[tet_region[t]]];
+    }
+  }
+  for (size_t i = 0; i < np; ++i) {
+    Part& p = out.parts[i];
+    p.mesh.triangles.reserve(count[i]);
+    p.mesh.face_labels.reserve(count[i]);
+    p.face_neighbor.reserve(count[i]);
+    p.face_input.reserve(count[i]);
+    p.face_tet.reserve(count[i]);
+  }
+
+  // Pass 2: faces (in global indices for now) and interfaces.
+  std::unordered_map<uint64_t, uint32_t> iface_of_pair;  // (a << 32 | b) -> index
+  for (size_t t = 0; t < nt; ++t) {
+    if (t % kCheckEvery == 0) {
+      if (Status s = ctx.check(); !s) return s.error();
+      ctx.progress("parts", 0.8 * static_cast<double>(t) / static_cast<double>(nt));
+    }
+    const uint32_t a = part_of_region[tet_region[t]];
+    Part& p = out.parts[a];
+    for (int k = 0; k < 4; ++k) {
+      const int32_t n = m.neighbors[t][k];
+      uint32_t b = kNone;
+      if (n >= 0) {
+        b = part_of_region[tet_region[static_cast<size_t>(n)]];
+        if (b == a) continue;
+      }
+      // kTetFace is counter-clockwise seen from outside the tet, so from outside the part.
+      Tri tri{m.tets[t][kTetFace[k][0]], m.tets[t][kTetFace[k][1]], m.tets[t][kTetFace[k][2]]};
+      p.mesh.triangles.push_back(tri);
+      p.face_tet.push_back(static_cast<uint32_t>(t));
+      if (b == kNone) {
+        uint32_t bi = boundary_of[4 * t + static_cast<size_t>(k)];
+        if (bi == kNone) {
+          return make_error(ErrorCode::kInternal,
+                            face_name(t, k) + " has no neighbour and no boundary record");
+        }
+        p.mesh.face_labels.push_back(m.boundary[bi].label);
+        p.face_neighbor.push_back(-1);
+        p.face_input.push_back(m.boundary[bi].input_face);
+      } else {
+        p.mesh.face_labels.push_back(p.label);
+        p.face_neighbor.push_back(static_cast<int32_t>(b));
+        p.face_input.push_back(kNoInputFace);
+        if (a < b) {  // recorded once, from the lower part, oriented outward from it
+          uint64_t key = (uint64_t{a} << 32) | b;
+          auto [it, inserted] =
+              iface_of_pair.try_emplace(key, static_cast<uint32_t>(out.interfaces.size()));
+          if (inserted) out.interfaces.push_back(Interface{a, b, {}, 0});
+          out.interfaces[it->second].triangles.push_back(tri);
+        }
+      }
+    }
+  }
+  std::sort(out.interfaces.begin(), out.interfaces.end(), [](const Interface& x, const Interface& y) {
+    return x.a != y.a ? x.a < y.a : x.b < y.b;
+  });
+
+  // Local vertices in order of first use; `local` is reset after each part,
+  // so the whole loop stays linear in the number of faces.
+  std::vector<uint32_t> local(m.positions.size(), kNone);
+  for (size_t i = 0; i < np; ++i) {
+    if (Status s = ctx.check(); !s) return s.error();
+    Part& p = out.parts[i];
+    for (Tri& tri : p.mesh.triangles) {
+      for (uint32_t& v : tri) {
+        if (local[v] == kNone) {
+          local[v] = static_cast<uint32_t>(p.global_vertex.size());
+          p.global_vertex.push_back(v);
+        }
+        v = local[v];
+      }
+    }
+    p.mesh.positions.reserve(p.global_vertex.size());
+    for (uint32_t g : p.global_vertex) {
+      p.mesh.positions.push_back(m.positions[g]);
+      local[g] = kNone;
+    }
+    measure(p);
+    ctx.progress("parts", 0.8 + 0.2 * static_cast<double>(i + 1) / static_cast<double>(np));
+  }
+  for (Interface& iface : out.interfaces) measure(iface, out.positions);
+  return out;
+}
+
+Status update_positions(PartSet& set, const std::vector<Vec3>& new_positions) {
+  if (new_positions.size() != set.positions.size()) {
+    return make_error(ErrorCode::kInvalidOption,
+                      "update_positions: " + std::to_string(new_positions.size()) +
+                          " positions for a part set with " +
+                          std::to_string(set.positions.size()) + " vertices");
+  }
+  for (const Part& p : set.parts) {
+    for (uint32_t g : p.global_vertex) {
+      if (g >= new_positions.size()) {
+        return make_error(ErrorCode::kInternal, "part " + std::to_string(p.index) +
+                                                    " refers to global vertex " +
+                                                    std::to_string(g));
+      }
+    }
+  }
+  for (const Interface& iface : set.interfaces)
+    for (const Tri& t : iface.triangles)
+      for (uint32_t g : t)
+        if (g >= new_positions.size()) {
+          return make_error(ErrorCode::kInternal, "interface " + std::to_string(iface.a) + "-" +
+                                                      std::to_string(iface.b) +
+                                                      " refers to global vertex " +
+                                                      std::to_string(g));
+        }
+  set.positions = new_positions;
+  for (Part& p : set.parts) {
+    p.mesh.positions.resize(p.global_vertex.size());
+    for (size_t i = 0; i < p.global_vertex.size(); ++i)
+      p.mesh.positions[i] = new_positions[p.global_vertex[i]];
+    measure(p);
+  }
+  for (Interface& iface : set.interfaces) measure(iface, set.positions);
+  return {};
+}
+
+}  // namespace volseg

@@ -1,0 +1,682 @@
+// The only file of the parts checks that sees CGAL: exact predicates for the
+// face-pair tests, box_intersection_d to find the candidate pairs.
+#include "volseg/verify.h"
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/box_intersection_d.h>
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <numeric>
+#include <sstream>
+#include <tuple>
+#include <unordered_map>
+
+namespace volseg {
+namespace {
+
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = K::Point_3;
+using Box = CGAL::Box_intersection_d::Box_with_info_d<double, 3, uint32_t,
+                                                      CGAL::Box_intersection_d::ID_FROM_BOX_ADDRESS>;
+
+constexpr uint32_t kNone = 0xFFFFFFFFu;
+
+struct Dsu {
+  std::vector<uint32_t> parent;
+  explicit Dsu(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  uint32_t find(uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void unite(uint32_t a, uint32_t b) { parent[find(a)] = find(b); }
+};
+
+Point to_point(const Vec3& v) { return Point(v[0], v[1], v[2]); }
+
+// Signed volume of some faces against origin o (divergence theorem).
+double tri_volume(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& o) {
+  double ax = a[0] - o[0], ay = a[1] - o[1], az = a[2] - o[2];
+  double bx = b[0] - o[0], by = b[1] - o[1], bz = b[2] - o[2];
+  double cx = c[0] - o[0], cy = c[1] - o[1], cz = c[2] - o[2];
+  return (ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)) / 6.0;
+}
+
+double tri_area(const Vec3& a, const Vec3& b, const Vec3& c) {
+  double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+  double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+  double nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+  return 0.5 * std::sqrt(nx * nx + ny * ny + nz * nz);
+}
+
+Vec3 box_center(const std::vector<Vec3>& positions) {
+  BoundingBox b = bounding_box(positions);
+  return {(b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2};
+}
+
+std::array<uint32_t, 3> sorted(const Tri& t) {
+  std::array<uint32_t, 3> s{t[0], t[1], t[2]};
+  std::sort(s.begin(), s.end());
+  return s;
+}
+
+// Rotation of an oriented triangle that starts at its smallest index.
+Tri canonical(const Tri& t) {
+  int m = (t[0] < t[1]) ? (t[0] < t[2] ? 0 : 2) : (t[1] < t[2] ? 1 : 2);
+  return {t[m], t[(m + 1) % 3], t[(m + 2) % 3]};
+}
+
+struct TriHash {
+  size_t operator()(const std::array<uint32_t, 3>& k) const {
+    uint64_t h = 1469598103934665603ull;
+    for (uint32_t v : k) h = (h ^ v) * 1099511628211ull;
+    return static_cast<size_t>(h);
+  }
+};
+
+// True when faces f and g of the soup meet other than in what they share.
+bool faces_intersect(const std::vector<Point>& P, const Tri& F, const Tri& G) {
+  int fi[3], gj[3], shared = 0;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j)
+      if (F[i] == G[j]) fi[shared] = i, gj[shared] = j, ++shared;
+  if (shared == 3) return true;  // the same triangle twice
+  if (shared == 2) {
+    // A shared edge ab: only a fold (d coplanar, on c's side of ab) overlaps.
+    const Point& a = P[F[fi[0]]];
+    const Point& b = P[F[fi[1]]];
+    const Point& c = P[F[3 - fi[0] - fi[1]]];
+    const Point& d = P[G[3 - gj[0] - gj[1]]];
+    return CGAL::coplanar(a, b, c, d) && CGAL::coplanar_orientation(a, b, c, d) == CGAL::POSITIVE;
+  }
+  K::Triangle_3 tf(P[F[0]], P[F[1]], P[F[2]]), tg(P[G[0]], P[G[1]], P[G[2]]);
+  if (shared == 1) {
+    // A shared vertex: they meet elsewhere iff an opposite edge meets the other face.
+    int i = fi[0], j = gj[0];
+    K::Segment_3 sf(P[F[(i + 1) % 3]], P[F[(i + 2) % 3]]);
+    K::Segment_3 sg(P[G[(j + 1) % 3]], P[G[(j + 2) % 3]]);
+    return CGAL::do_intersect(tf, sg) || CGAL::do_intersect(tg, sf);
+  }
+  return CGAL::do_intersect(tf, tg);
+}
+
+struct SoupPairs {
+  size_t pairs = 0, degenerate = 0;
+  std::vector<std::pair<uint32_t, uint32_t>> first;
+  std::string error;
+};
+
+SoupPairs find_soup_pairs(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles,
+                          size_t max_listed) {
+  SoupPairs out;
+  try {
+    std::vector<Point> P;
+    P.reserve(positions.size());
+    for (const Vec3& v : positions) P.push_back(to_point(v));
+    std::vector<Box> boxes;
+    boxes.reserve(triangles.size());
+    for (uint32_t f = 0; f < triangles.size(); ++f) {
+      const Tri& t = triangles[f];
+      if (t[0] >= P.size() || t[1] >= P.size() || t[2] >= P.size() || t[0] == t[1] ||
+          t[1] == t[2] || t[0] == t[2] || CGAL::collinear(P[t[0]], P[t[1]], P[t[2]])) {
+        ++out.degenerate;
+        continue;
+      }
+      boxes.emplace_back(P[t[0]].bbox() + P[t[1]].bbox() + P[t[2]].bbox(), f);
+    }
+    std::vector<const Box*> ptrs;
+    ptrs.reserve(boxes.size());
+    for (const Box& b : boxes) ptrs.push_back(&b);
+    auto callback = [&](const Box* b, const Box* c) {
+      uint32_t f = b->info(), g = c->info();
+      if (!faces_intersect(P, triangles[f], triangles[g])) return;
+      ++out.pairs;
+      if (out.first.size() < max_listed) out.first.emplace_back(std::min(f, g), std::max(f, g));
+    };
+    // Cutoff as in CGAL's own self_intersections(): fewer, larger leaves.
+    CGAL::box_self_intersection_d<CGAL::Sequential_tag>(ptrs.begin(), ptrs.end(), callback,
+                                                        std::ptrdiff_t{2000});
+  } catch (const std::exception& e) {
+    out.error = std::string("CGAL: ") + e.what();
+  } catch (...) {
+    out.error = "CGAL: unknown exception";
+  }
+  std::sort(out.first.begin(), out.first.end());
+  return out;
+}
+
+std::string part_name(const Part& p) {
+  return "part " + std::to_string(p.index) + " (region " + std::to_string(p.region) + ", label " +
+         std::to_string(p.label) + ")";
+}
+
+std::string vertex_name(const Part& p, uint32_t v) {
+  std::string s = std::to_string(v);
+  if (v < p.global_vertex.size()) s += "/g" + std::to_string(p.global_vertex[v]);
+  return s;
+}
+
+template <class T>
+std::string join(const std::vector<T>& items) {
+  std::ostringstream os;
+  for (size_t i = 0; i < items.size(); ++i) os << (i ? " " : "") << items[i];
+  return os.str();
+}
+
+// Parity of ray crossings from q with the faces outside component c, by
+// majority over three skew directions (a ray through an edge counts twice).
+bool inside_other_components(const TriMesh& m, const std::vector<uint32_t>& comp, uint32_t c,
+                             const Point& q) {
+  static const double kDirs[3][3] = {
+      {0.5377, 0.8212, 0.1913}, {-0.3137, 0.2719, 0.9098}, {0.7071, -0.6133, -0.3519}};
+  int votes = 0;
+  for (const auto& d : kDirs) {
+    K::Ray_3 ray(q, K::Vector_3(d[0], d[1], d[2]));
+    size_t hits = 0;
+    for (size_t f = 0; f < m.triangles.size(); ++f) {
+      if (comp[f] == c) continue;
+      const Tri& t = m.triangles[f];
+      K::Triangle_3 tri(to_point(m.positions[t[0]]), to_point(m.positions[t[1]]),
+                        to_point(m.positions[t[2]]));
+      if (!tri.is_degenerate() && CGAL::do_intersect(ray, tri)) ++hits;
+    }
+    votes += static_cast<int>(hits % 2);
+  }
+  return votes >= 2;
+}
+
+}  // namespace
+
+SoupIntersections soup_self_intersections(const std::vector<Vec3>& positions,
+                                          const std::vector<Tri>& triangles, size_t max_listed) {
+  SoupPairs r = find_soup_pairs(positions, triangles, max_listed);
+  return {r.pairs, r.degenerate, std::move(r.first), std::move(r.error)};
+}
+
+PartCheck check_part(const Part& part, const VerifyOptions& options) {
+  PartCheck pc;
+  pc.part = part.index;
+  const TriMesh& m = part.mesh;
+  const size_t nf = m.triangles.size(), nv = m.positions.size();
+  pc.faces = nf;
+  pc.vertices = nv;
+  const std::string name = part_name(part);
+
+  // Structure first: nothing below may index out of range.
+  if (m.face_labels.size() != nf) ++pc.invalid;
+  if (!part.global_vertex.empty() && part.global_vertex.size() != nv) ++pc.invalid;
+  size_t first_bad = kNone;
+  for (size_t f = 0; f < nf; ++f)
+    for (uint32_t v : m.triangles[f])
+      if (v >= nv) {
+        ++pc.invalid;
+        if (first_bad == kNone) first_bad = f;
+      }
+  if (nf == 0) ++pc.invalid;
+  if (pc.invalid) {
+    pc.message = name + ": malformed mesh (" + std::to_string(nf) + " faces, " +
+                 std::to_string(m.face_labels.size()) + " labels, " + std::to_string(nv) +
+                 " vertices, " + std::to_string(part.global_vertex.size()) + " global ids" +
+                 (first_bad != kNone ? ", face " + std::to_string(first_bad) +
+                                           " has an index out of range"
+                                     : std::string()) +
+                 ")";
+    return pc;
+  }
+
+  // Edges: (lo, hi, face, lo->hi?) sorted, one group per undirected edge.
+  struct EdgeRec {
+    uint32_t lo, hi, face;
+    bool forward;
+  };
+  std::vector<EdgeRec> edges;
+  edges.reserve(3 * nf);
+  for (uint32_t f = 0; f < nf; ++f) {
+    const Tri& t = m.triangles[f];
+    for (int k = 0; k < 3; ++k) {
+      uint32_t a = t[k], b = t[(k + 1) % 3];
+      edges.push_back({std::min(a, b), std::max(a, b), f, a < b});
+    }
+  }
+  std::sort(edges.begin(), edges.end(), [](const EdgeRec& x, const EdgeRec& y) {
+    return x.lo != y.lo ? x.lo < y.lo : (x.hi != y.hi ? x.hi < y.hi : x.face < y.face);
+  });
+  Dsu faces(nf);
+  std::vector<std::string> boundary_list, nonmanifold_list, misoriented_list;
+  auto edge_name = [&](const EdgeRec& e) {
+    return "(" + vertex_name(part, e.lo) + "," + vertex_name(part, e.hi) + ")";
+  };
+  for (size_t i = 0; i < edges.size();) {
+    size_t j = i;
+    while (j < edges.size() && edges[j].lo == edges[i].lo && edges[j].hi == edges[i].hi) ++j;
+    const size_t n = j - i;
+    for (size_t k = i + 1; k < j; ++k) faces.unite(edges[i].face, edges[k].face);
+    if (n == 1) {
+      if (pc.boundary_edges++ < options.max_listed) boundary_list.push_back(edge_name(edges[i]));
+    } else if (n > 2) {
+      if (pc.nonmanifold_edges++ < options.max_listed)
+        nonmanifold_list.push_back(edge_name(edges[i]));
+    } else if (edges[i].forward == edges[i + 1].forward) {
+      if (pc.misoriented_edges++ < options.max_listed)
+        misoriented_list.push_back(edge_name(edges[i]));
+    }
+    i = j;
+  }
+
+  // Fans around each vertex: components of its link graph, whose nodes are
+  // the opposite vertices and whose edges are the incident faces.
+  std::vector<uint32_t> start(nv + 1, 0), incident(3 * nf);
+  for (const Tri& t : m.triangles)
+    for (uint32_t v : t) ++start[v + 1];
+  for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (uint32_t f = 0; f < nf; ++f)
+      for (uint32_t v : m.triangles[f]) incident[fill[v]++] = f;
+  }
+  std::vector<std::string> fan_list;
+  std::vector<uint32_t> link;
+  for (uint32_t v = 0; v < nv; ++v) {
+    if (start[v] == start[v + 1]) continue;  // unused vertex
+    link.clear();
+    for (uint32_t i = start[v]; i < start[v + 1]; ++i)
+      for (uint32_t w : m.triangles[incident[i]])
+        if (w != v) link.push_back(w);
+    std::sort(link.begin(), link.end());
+    link.erase(std::unique(link.begin(), link.end()), link.end());
+    Dsu fan(link.size());
+    auto at = [&](uint32_t w) {
+      return static_cast<uint32_t>(std::lower_bound(link.begin(), link.end(), w) - link.begin());
+    };
+    for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
+      const Tri& t = m.triangles[incident[i]];
+      uint32_t a = kNone, b = kNone;
+      for (uint32_t w : t)
+        if (w != v) (a == kNone ? a : b) = w;
+      if (b != kNone) fan.unite(at(a), at(b));
+    }
+    size_t fans = 0;
+    for (uint32_t i = 0; i < link.size(); ++i) fans += fan.find(i) == i;
+    if (fans > 1 && pc.nonmanifold_vertices++ < options.max_listed)
+      fan_list.push_back(vertex_name(part, v) + " (" + std::to_string(fans) + " fans)");
+  }
+
+  // Components and their volumes; negative ones are cavities of a piece.
+  const Vec3 o = box_center(m.positions);
+  std::vector<uint32_t> comp(nf);
+  std::vector<uint32_t> comp_of_root(nf, kNone);
+  std::vector<double> comp_volume;
+  std::vector<uint32_t> comp_first_face;
+  for (uint32_t f = 0; f < nf; ++f) {
+    uint32_t r = faces.find(f);
+    if (comp_of_root[r] == kNone) {
+      comp_of_root[r] = static_cast<uint32_t>(comp_volume.size());
+      comp_volume.push_back(0);
+      comp_first_face.push_back(f);
+    }
+    comp[f] = comp_of_root[r];
+    const Tri& t = m.triangles[f];
+    comp_volume[comp[f]] += tri_volume(m.positions[t[0]], m.positions[t[1]], m.positions[t[2]], o);
+  }
+  pc.components = comp_volume.size();
+  for (double v : comp_volume) pc.volume_mm3 += v;
+  size_t pieces = 0;
+  try {
+    for (uint32_t c = 0; c < comp_volume.size(); ++c) {
+      if (comp_volume[c] > 0) {
+        ++pieces;
+        continue;
+      }
+      ++pc.cavities;
+      const Point q = to_point(m.positions[m.triangles[comp_first_face[c]][0]]);
+      if (!inside_other_components(m, comp, c, q)) ++pc.cavities_outside;
+    }
+  } catch (...) {
+    pc.cavities_outside = pc.cavities;  // CGAL failed: do not vouch for the cavities
+  }
+
+  // Labels.
+  uint32_t first_label_face = kNone;
+  for (uint32_t f = 0; f < nf; ++f)
+    if (m.face_labels[f] != part.label && pc.label_mismatches++ == 0) first_label_face = f;
+
+  // Self-intersections.
+  std::string si_error;
+  std::vector<std::pair<uint32_t, uint32_t>> si_first;
+  if (options.self_intersections) {
+    SoupPairs si = find_soup_pairs(m.positions, m.triangles, options.max_listed);
+    pc.self_intersections = si.pairs;
+    pc.degenerate_faces = si.degenerate;
+    si_first = std::move(si.first);
+    si_error = std::move(si.error);
+  }
+
+  pc.closed = pc.boundary_edges == 0;
+  pc.manifold_edges = pc.nonmanifold_edges == 0;
+  pc.manifold_vertices = pc.nonmanifold_vertices == 0;
+  pc.oriented = pc.misoriented_edges == 0;
+  pc.outward = pc.volume_mm3 > 0 && pc.cavities_outside == 0;
+  pc.connected = pieces == 1;
+  pc.intersection_free = pc.self_intersections == 0 && pc.degenerate_faces == 0 && si_error.empty();
+  pc.single_label = pc.label_mismatches == 0;
+
+  std::ostringstream msg;
+  msg << name << ": ";
+  if (!pc.closed) {
+    msg << pc.boundary_edges << " boundary edges, first " << join(boundary_list);
+  } else if (!pc.manifold_edges) {
+    msg << pc.nonmanifold_edges << " edges with more than two faces, first "
+        << join(nonmanifold_list);
+  } else if (!pc.manifold_vertices) {
+    msg << pc.nonmanifold_vertices << " non-manifold vertices, first " << join(fan_list);
+  } else if (!pc.oriented) {
+    msg << pc.misoriented_edges << " edges whose faces disagree on winding, first "
+        << join(misoriented_list);
+  } else if (!pc.outward) {
+    if (pc.volume_mm3 <= 0) msg << "signed volume " << pc.volume_mm3 << " mm^3 is not positive";
+    else msg << pc.cavities_outside << " inward-oriented shells lie outside the part";
+  } else if (!pc.connected) {
+    msg << pieces << " separate pieces (" << pc.components << " surface components, "
+        << pc.cavities << " cavities)";
+  } else if (!si_error.empty()) {
+    msg << "self-intersection test failed: " << si_error;
+  } else if (pc.self_intersections) {
+    msg << pc.self_intersections << " intersecting face pairs, first";
+    for (auto [f, g] : si_first) msg << " (" << f << "," << g << ")";
+  } else if (pc.degenerate_faces) {
+    msg << pc.degenerate_faces << " degenerate faces";
+  } else if (!pc.single_label) {
+    msg << pc.label_mismatches << " faces not labelled " << part.label << ", first face "
+        << first_label_face << " labelled " << m.face_labels[first_label_face];
+  }
+  if (!pc.ok()) pc.message = msg.str();
+  return pc;
+}
+
+OverlapCheck check_overlap(const PartSet& set, double reference_volume, const VerifyOptions& options) {
+  OverlapCheck oc;
+  oc.reference_volume_mm3 = reference_volume;
+  oc.volume_rel_tol = options.volume_rel_tol;
+  const auto& P = set.positions;
+  const Vec3 o = box_center(P);
+
+  std::vector<Tri> soup;
+  std::vector<std::pair<int32_t, int32_t>> owners;  // parts owning each soup face
+  std::unordered_map<std::array<uint32_t, 3>, uint32_t, TriHash> shared;
+  std::string first_invalid;
+  for (const Part& p : set.parts) {
+    bool valid = p.global_vertex.size() == p.mesh.positions.size() &&
+                 p.face_neighbor.size() == p.mesh.triangles.size();
+    for (uint32_t g : p.global_vertex) valid = valid && g < P.size();
+    for (const Tri& t : p.mesh.triangles)
+      for (uint32_t v : t) valid = valid && v < p.global_vertex.size();
+    if (!valid) {
+      if (oc.invalid++ == 0) first_invalid = part_name(p);
+      continue;
+    }
+    for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+      const Tri& t = p.mesh.triangles[f];
+      Tri g{p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]};
+      oc.volume_sum_mm3 += tri_volume(P[g[0]], P[g[1]], P[g[2]], o);
+      if (p.face_neighbor[f] >= 0) {
+        // Interface faces appear in both parts: test each once.
+        auto [it, inserted] = shared.try_emplace(sorted(g), static_cast<uint32_t>(soup.size()));
+        if (!inserted) {
+          owners[it->second].second = static_cast<int32_t>(p.index);
+          continue;
+        }
+      }
+      soup.push_back(g);
+      owners.emplace_back(static_cast<int32_t>(p.index), -1);
+    }
+  }
+  oc.relative_volume_error = std::fabs(oc.volume_sum_mm3 - reference_volume) /
+                             std::max(std::fabs(reference_volume), 1e-300);
+  oc.union_faces = soup.size();
+  std::string si_error;
+  std::vector<std::pair<uint32_t, uint32_t>> first;
+  if (options.self_intersections) {
+    oc.checked_intersections = true;
+    SoupPairs si = find_soup_pairs(P, soup, 1);
+    oc.intersecting_pairs = si.pairs;
+    oc.degenerate_faces = si.degenerate;
+    si_error = std::move(si.error);
+    if (!si.first.empty()) {
+      oc.first_parts = {owners[si.first[0].first].first, owners[si.first[0].second].first};
+      first = std::move(si.first);
+    }
+    if (!si_error.empty()) ++oc.invalid;
+  }
+
+  std::ostringstream msg;
+  if (oc.invalid && !first_invalid.empty()) {
+    msg << oc.invalid << " parts have indices out of range, first " << first_invalid;
+  } else if (!si_error.empty()) {
+    msg << "intersection test failed: " << si_error;
+  } else if (oc.intersecting_pairs) {
+    auto [f, g] = first[0];
+    msg << oc.intersecting_pairs << " intersecting face pairs between or within parts, first: "
+        << "a face of part " << owners[f].first;
+    if (owners[f].second >= 0) msg << "/" << owners[f].second;
+    msg << " and a face of part " << owners[g].first;
+    if (owners[g].second >= 0) msg << "/" << owners[g].second;
+  } else if (oc.degenerate_faces) {
+    msg << oc.degenerate_faces << " degenerate faces";
+  } else if (oc.relative_volume_error > oc.volume_rel_tol) {
+    msg << "the parts' volumes add up to " << oc.volume_sum_mm3 << " mm^3, not "
+        << reference_volume << " (relative error " << oc.relative_volume_error << ")";
+  }
+  if (!oc.ok()) oc.message = msg.str();
+  return oc;
+}
+
+PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMesh& input,
+                           const VerifyOptions& options) {
+  PartSetCheck pc;
+  pc.volume_rel_tol = options.volume_rel_tol;
+  pc.coverage_rel_tol = options.coverage_rel_tol;
+  const auto& P = set.positions;
+  const size_t np = set.parts.size();
+  std::string first_failed;
+
+  // Per part; parts that are malformed are left out of everything below.
+  std::vector<char> usable(np, 0);
+  for (const Part& p : set.parts) {
+    pc.parts.push_back(check_part(p, options));
+    const PartCheck& c = pc.parts.back();
+    bool ok = c.invalid == 0 && p.global_vertex.size() == p.mesh.positions.size() &&
+              p.face_neighbor.size() == p.mesh.triangles.size() &&
+              p.face_input.size() == p.mesh.triangles.size() && p.index < np &&
+              &set.parts[p.index] == &p;
+    for (uint32_t g : p.global_vertex) ok = ok && g < P.size();
+    if ((!c.ok() || !ok) && pc.failed_parts++ == 0) {
+      first_failed = !c.ok() ? c.message
+                             : part_name(p) + ": per-face arrays, index or global ids inconsistent";
+    }
+    if (!ok) continue;
+    usable[p.index] = 1;
+    pc.volume_sum_mm3 += c.volume_mm3;
+    for (size_t i = 0; i < p.global_vertex.size(); ++i)
+      if (p.mesh.positions[i] != P[p.global_vertex[i]]) ++pc.stale_positions;
+  }
+  pc.input_volume_mm3 = signed_volume(input);
+  pc.tet_volume_mm3 = total_volume(tets);
+  pc.relative_volume_error = std::fabs(pc.volume_sum_mm3 - pc.input_volume_mm3) /
+                             std::max(std::fabs(pc.input_volume_mm3), 1e-300);
+
+  // Conformance: the same sums in the same order for `match` and `total`, so
+  // a conforming face gives exactly 1 and a conforming set exactly 1.
+  const size_t ni = input.triangles.size();
+  bool input_ok = input.face_labels.size() == ni;
+  for (const Tri& t : input.triangles)
+    for (uint32_t v : t) input_ok = input_ok && v < input.positions.size();
+  std::vector<double> match(ni, 0), total(ni, 0);
+  std::vector<std::array<uint32_t, 3>> outer_keys;
+  uint32_t first_bad_input = kNone;
+  for (const Part& p : set.parts) {
+    if (!usable[p.index]) continue;
+    for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+      if (p.face_neighbor[f] >= 0) continue;
+      const Tri& t = p.mesh.triangles[f];
+      outer_keys.push_back(
+          sorted({p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]}));
+      const uint32_t i = p.face_input[f];
+      if (i >= ni || !input_ok) {
+        if (pc.bad_face_input++ == 0) first_bad_input = i;
+        continue;
+      }
+      double a = tri_area(p.mesh.positions[t[0]], p.mesh.positions[t[1]], p.mesh.positions[t[2]]);
+      total[i] += a;
+      if (input.face_labels[i] == p.label) match[i] += a;
+    }
+  }
+  double input_area = 0, weighted = 0, covered = 0;
+  uint32_t first_uncovered = kNone, first_nonconforming = kNone;
+  if (input_ok) {
+    for (size_t i = 0; i < ni; ++i) {
+      const Tri& t = input.triangles[i];
+      double a = tri_area(input.positions[t[0]], input.positions[t[1]], input.positions[t[2]]);
+      input_area += a;
+      covered += total[i];
+      if (total[i] > 0) {
+        weighted += a * (match[i] / total[i]);
+        if (match[i] != total[i] && first_nonconforming == kNone)
+          first_nonconforming = static_cast<uint32_t>(i);
+      } else if (a > 0 && pc.uncovered_input_faces++ == 0) {
+        first_uncovered = static_cast<uint32_t>(i);
+      }
+    }
+  }
+  pc.conformance = input_area > 0 ? weighted / input_area : 0;
+  pc.coverage_relative_error =
+      input_area > 0 ? std::fabs(covered - input_area) / input_area : 1.0;
+
+  // Outer faces against the tet mesh's boundary faces (as vertex sets).
+  std::vector<std::array<uint32_t, 3>> boundary_keys;
+  boundary_keys.reserve(tets.boundary.size());
+  for (const BoundaryFace& bf : tets.boundary) {
+    if (bf.tet >= tets.tets.size() || bf.local > 3) {
+      ++pc.missing_boundary_faces;
+      continue;
+    }
+    const auto& t = tets.tets[bf.tet];
+    boundary_keys.push_back(
+        sorted({t[kTetFace[bf.local][0]], t[kTetFace[bf.local][1]], t[kTetFace[bf.local][2]]}));
+  }
+  std::sort(boundary_keys.begin(), boundary_keys.end());
+  std::sort(outer_keys.begin(), outer_keys.end());
+  {
+    size_t i = 0, j = 0;
+    while (i < boundary_keys.size() || j < outer_keys.size()) {
+      if (j == outer_keys.size() || (i < boundary_keys.size() && boundary_keys[i] < outer_keys[j])) {
+        ++pc.missing_boundary_faces, ++i;
+      } else if (i == boundary_keys.size() || outer_keys[j] < boundary_keys[i]) {
+        ++pc.extra_outer_faces, ++j;
+      } else {
+        ++i, ++j;
+      }
+    }
+  }
+
+  // Interfaces: each face of part a facing b appears reversed in b, facing a.
+  struct IfaceRec {
+    Tri key;  // canonical rotation, global indices
+    uint32_t owner, other;
+    auto tie() const { return std::tie(key, owner, other); }
+    bool operator<(const IfaceRec& r) const { return tie() < r.tie(); }
+  };
+  std::vector<IfaceRec> recs;
+  std::vector<size_t> per_pair_count;  // faces of a facing b, for the interface list check
+  std::unordered_map<uint64_t, size_t> pair_faces;
+  std::string first_iface;
+  for (const Part& p : set.parts) {
+    if (!usable[p.index]) continue;
+    for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+      const int32_t q = p.face_neighbor[f];
+      if (q < 0) continue;
+      const Tri& t = p.mesh.triangles[f];
+      Tri g{p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]};
+      if (static_cast<size_t>(q) >= np || static_cast<uint32_t>(q) == p.index ||
+          !usable[static_cast<size_t>(q)]) {
+        if (pc.interface_mismatches++ == 0)
+          first_iface = part_name(p) + " face " + std::to_string(f) + " names neighbour " +
+                        std::to_string(q);
+        continue;
+      }
+      recs.push_back({canonical(g), p.index, static_cast<uint32_t>(q)});
+      ++pair_faces[(uint64_t{p.index} << 32) | static_cast<uint32_t>(q)];
+    }
+  }
+  std::sort(recs.begin(), recs.end());
+  for (const IfaceRec& r : recs) {
+    IfaceRec twin{canonical({r.key[0], r.key[2], r.key[1]}), r.other, r.owner};
+    if (!std::binary_search(recs.begin(), recs.end(), twin) && pc.interface_mismatches++ == 0) {
+      first_iface = "part " + std::to_string(r.owner) + " face (g" + std::to_string(r.key[0]) +
+                    ",g" + std::to_string(r.key[1]) + ",g" + std::to_string(r.key[2]) +
+                    ") facing part " + std::to_string(r.other) + " has no reversed twin there";
+    }
+  }
+  std::string first_list;
+  std::unordered_map<uint64_t, size_t> listed;
+  for (const Interface& iface : set.interfaces) {
+    const uint64_t key = (uint64_t{iface.a} << 32) | iface.b;
+    bool bad = iface.a >= iface.b || iface.b >= np || listed.count(key);
+    listed[key] += iface.triangles.size();
+    for (const Tri& t : iface.triangles) {
+      if (bad) break;
+      bad = !std::binary_search(recs.begin(), recs.end(), IfaceRec{canonical(t), iface.a, iface.b});
+    }
+    if (bad && pc.interface_list_mismatches++ == 0)
+      first_list = "interface " + std::to_string(iface.a) + "-" + std::to_string(iface.b) +
+                   " lists triangles that are not part " + std::to_string(iface.a) +
+                   "'s faces towards part " + std::to_string(iface.b);
+  }
+  for (const auto& [key, n] : pair_faces) {
+    if ((key >> 32) > (key & 0xFFFFFFFFu)) continue;  // listed from the lower part
+    auto it = listed.find(key);
+    if ((it == listed.end() || it->second != n) && pc.interface_list_mismatches++ == 0)
+      first_list = "interface " + std::to_string(key >> 32) + "-" +
+                   std::to_string(key & 0xFFFFFFFFu) + " lists " +
+                   std::to_string(it == listed.end() ? 0 : it->second) + " of " +
+                   std::to_string(n) + " triangles";
+  }
+
+  pc.overlap = check_overlap(set, pc.input_volume_mm3, options);
+
+  std::ostringstream msg;
+  if (pc.failed_parts) {
+    msg << pc.failed_parts << " of " << np << " parts fail: " << first_failed;
+  } else if (!input_ok) {
+    msg << "the input surface has out-of-range indices or missing labels";
+  } else if (pc.bad_face_input) {
+    msg << pc.bad_face_input << " outer faces name no input face, first names " << first_bad_input;
+  } else if (pc.relative_volume_error > pc.volume_rel_tol) {
+    msg << "the parts' volumes add up to " << pc.volume_sum_mm3 << " mm^3, the input has "
+        << pc.input_volume_mm3 << " (relative error " << pc.relative_volume_error << ")";
+  } else if (pc.uncovered_input_faces) {
+    msg << pc.uncovered_input_faces << " input faces have no outer face, first " << first_uncovered;
+  } else if (pc.coverage_relative_error > pc.coverage_rel_tol) {
+    msg << "outer faces cover the input's area with relative error " << pc.coverage_relative_error;
+  } else if (pc.conformance != 1.0) {
+    msg << "conformance " << pc.conformance;
+    if (first_nonconforming != kNone)
+      msg << ": input face " << first_nonconforming << " (label "
+          << input.face_labels[first_nonconforming] << ") is covered by parts of another label";
+  } else if (pc.missing_boundary_faces || pc.extra_outer_faces) {
+    msg << pc.missing_boundary_faces << " tet-mesh boundary faces missing from the parts, "
+        << pc.extra_outer_faces << " outer faces that are not tet-mesh boundary faces";
+  } else if (pc.interface_mismatches) {
+    msg << pc.interface_mismatches << " interface faces do not coincide: " << first_iface;
+  } else if (pc.interface_list_mismatches) {
+    msg << pc.interface_list_mismatches << " interface lists are wrong: " << first_list;
+  } else if (pc.stale_positions) {
+    msg << pc.stale_positions << " part vertices differ from the global positions";
+  } else if (!pc.overlap.ok()) {
+    msg << "overlap: " << pc.overlap.message;
+  }
+  if (!pc.ok()) pc.message = msg.str();
+  return pc;
+}
+
+}  // namespace volseg

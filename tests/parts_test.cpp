@@ -290,6 +290,19 @@ TEST(PartsTest, BadInputIsAnErrorNotACrash) {
   ASSERT_FALSE(not_mutual.ok());
   EXPECT_EQ(not_mutual.error().code, ErrorCode::kInternal);
 
+  TetMesh wrong_face = g.tets;  // mutual, but the tets share no face
+  for (auto& n : wrong_face.neighbors[0])
+    if (n >= 0) {
+      n = last;
+      break;
+    }
+  wrong_face.neighbors[last][0] = 0;
+  auto no_shared_face = extract_parts(wrong_face, region, {0}, ctx);
+  ASSERT_FALSE(no_shared_face.ok());
+  EXPECT_EQ(no_shared_face.error().code, ErrorCode::kInternal);
+  EXPECT_NE(no_shared_face.error().message.find("does not contain"), std::string::npos)
+      << no_shared_face.error().message;
+
   TetMesh bad_vertex = g.tets;
   bad_vertex.tets[4][2] = 100000;
   auto out_of_range = extract_parts(bad_vertex, region, {0}, ctx);

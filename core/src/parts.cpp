@@ -77,6 +77,14 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                                                       std::to_string(n) +
                                                       ", which does not list it back");
         }
+        const auto& other = m.tets[static_cast<size_t>(n)];
+        for (int q = 0; q < 3; ++q) {
+          if (std::find(other.begin(), other.end(), m.tets[t][kTetFace[k][q]]) == other.end()) {
+            return make_error(ErrorCode::kInternal, face_name(t, k) + " has neighbour tet " +
+                                                        std::to_string(n) +
+                                                        ", which does not contain the face");
+          }
+        }
       }
     }
   }

@@ -2,6 +2,9 @@
 // face-pair tests, box_intersection_d to find the candidate pairs.
 #include "volseg/verify.h"
 
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/box_intersection_d.h>
 
@@ -164,26 +167,45 @@ std::string join(const std::vector<T>& items) {
   return os.str();
 }
 
-// Parity of ray crossings from q with the faces outside component c, by
+// Which cavities (components of negative volume) lie inside another
+// component: parity of ray crossings with the other components' faces, by
 // majority over three skew directions (a ray through an edge counts twice).
-bool inside_other_components(const TriMesh& m, const std::vector<uint32_t>& comp, uint32_t c,
-                             const Point& q) {
+std::vector<char> cavities_inside(const TriMesh& m, const std::vector<uint32_t>& comp,
+                                  const std::vector<uint32_t>& cavity_comps,
+                                  const std::vector<uint32_t>& first_face) {
+  using Triangles = std::vector<K::Triangle_3>;
+  using Primitive = CGAL::AABB_triangle_primitive<K, Triangles::const_iterator>;
+  using Tree = CGAL::AABB_tree<CGAL::AABB_traits<K, Primitive>>;
+  Triangles tris;
+  std::vector<uint32_t> tri_comp;
+  for (size_t f = 0; f < m.triangles.size(); ++f) {
+    const Tri& t = m.triangles[f];
+    K::Triangle_3 tri(to_point(m.positions[t[0]]), to_point(m.positions[t[1]]),
+                      to_point(m.positions[t[2]]));
+    if (tri.is_degenerate()) continue;  // reported by the intersection test
+    tris.push_back(tri);
+    tri_comp.push_back(comp[f]);
+  }
+  Tree tree(tris.begin(), tris.end());
   static const double kDirs[3][3] = {
       {0.5377, 0.8212, 0.1913}, {-0.3137, 0.2719, 0.9098}, {0.7071, -0.6133, -0.3519}};
-  int votes = 0;
-  for (const auto& d : kDirs) {
-    K::Ray_3 ray(q, K::Vector_3(d[0], d[1], d[2]));
-    size_t hits = 0;
-    for (size_t f = 0; f < m.triangles.size(); ++f) {
-      if (comp[f] == c) continue;
-      const Tri& t = m.triangles[f];
-      K::Triangle_3 tri(to_point(m.positions[t[0]]), to_point(m.positions[t[1]]),
-                        to_point(m.positions[t[2]]));
-      if (!tri.is_degenerate() && CGAL::do_intersect(ray, tri)) ++hits;
+  std::vector<char> inside(cavity_comps.size(), 0);
+  std::vector<Primitive::Id> hits;
+  for (size_t i = 0; i < cavity_comps.size(); ++i) {
+    const uint32_t c = cavity_comps[i];
+    const Point q = to_point(m.positions[m.triangles[first_face[c]][0]]);
+    int votes = 0;
+    for (const auto& d : kDirs) {
+      hits.clear();
+      tree.all_intersected_primitives(K::Ray_3(q, K::Vector_3(d[0], d[1], d[2])),
+                                      std::back_inserter(hits));
+      size_t crossings = 0;
+      for (auto it : hits) crossings += tri_comp[static_cast<size_t>(it - tris.begin())] != c;
+      votes += static_cast<int>(crossings % 2);
     }
-    votes += static_cast<int>(hits % 2);
+    inside[i] = votes >= 2;
   }
-  return votes >= 2;
+  return inside;
 }
 
 }  // namespace
@@ -322,18 +344,22 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
   pc.components = comp_volume.size();
   for (double v : comp_volume) pc.volume_mm3 += v;
   size_t pieces = 0;
-  try {
-    for (uint32_t c = 0; c < comp_volume.size(); ++c) {
-      if (comp_volume[c] > 0) {
-        ++pieces;
-        continue;
-      }
+  std::vector<uint32_t> cavity_comps;
+  for (uint32_t c = 0; c < comp_volume.size(); ++c) {
+    if (comp_volume[c] > 0) {
+      ++pieces;
+    } else {
       ++pc.cavities;
-      const Point q = to_point(m.positions[m.triangles[comp_first_face[c]][0]]);
-      if (!inside_other_components(m, comp, c, q)) ++pc.cavities_outside;
+      cavity_comps.push_back(c);
     }
-  } catch (...) {
-    pc.cavities_outside = pc.cavities;  // CGAL failed: do not vouch for the cavities
+  }
+  if (!cavity_comps.empty()) {
+    try {
+      for (char in : cavities_inside(m, comp, cavity_comps, comp_first_face))
+        pc.cavities_outside += !in;
+    } catch (...) {
+      pc.cavities_outside = pc.cavities;  // CGAL failed: do not vouch for the cavities
+    }
   }
 
   // Labels.

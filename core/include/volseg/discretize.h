@@ -24,6 +24,7 @@ struct DiscretizeStats {
   uint64_t tetgen_tets = 0;      // tets TetGen produced
   uint64_t split_tets = 0;       // tets added by the multi-label split
   double tetgen_seconds = 0;     // wall time inside TetGen
+  double split_seconds = 0;      // wall time of the multi-label split
   double max_volume_mm3 = 0;     // the -a bound given to TetGen
 };
 

@@ -1,0 +1,411 @@
+// The only file that includes tetgen.h. See tetgen_runner.h.
+#include "detail/tetgen_runner.h"
+
+#include <tetgen.h>
+
+#include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <time.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <memory>
+#include <new>
+#include <string>
+#include <thread>
+
+namespace volseg::detail {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// Codes of our own, beside TetGen's terminatetetgen() codes (1..10).
+constexpr int64_t kUnknownException = 1000;
+constexpr int64_t kNotLinear = 1001;  // tets with other than 4 corners
+
+// The child's reply: this header, then points (doubles), tets, neighbours,
+// faces and markers (int32), each present as the counts say.
+struct WireHeader {
+  uint64_t magic = 0;
+  int64_t error = 0;  // 0, a TetGen code, or kUnknownException
+  int64_t num_points = 0;
+  int64_t num_tets = 0;
+  int64_t has_neighbors = 0;
+  int64_t num_faces = 0;
+  int64_t has_markers = 0;
+  double seconds = 0;
+};
+constexpr uint64_t kMagic = 0x766f6c7365677431ull;  // "volsegt1"
+
+uint64_t payload_bytes(const WireHeader& h) {
+  uint64_t p = static_cast<uint64_t>(h.num_points), t = static_cast<uint64_t>(h.num_tets),
+           f = static_cast<uint64_t>(h.num_faces);
+  return p * 3 * sizeof(double) + t * 4 * sizeof(int32_t) * (h.has_neighbors ? 2 : 1) +
+         f * 3 * sizeof(int32_t) + (h.has_markers ? f * sizeof(int32_t) : 0);
+}
+
+// Owns the input PLC; tetgenio's destructor frees what we allocate with new[].
+std::unique_ptr<tetgenio> make_input(const TriMesh& surface) {
+  auto in = std::make_unique<tetgenio>();
+  in->firstnumber = 0;
+  in->numberofpoints = static_cast<int>(surface.positions.size());
+  in->pointlist = new REAL[surface.positions.size() * 3];
+  for (size_t v = 0; v < surface.positions.size(); ++v)
+    for (int k = 0; k < 3; ++k) in->pointlist[3 * v + k] = surface.positions[v][k];
+  const size_t nf = surface.triangles.size();
+  in->numberoffacets = static_cast<int>(nf);
+  in->facetlist = new tetgenio::facet[nf];
+  in->facetmarkerlist = new int[nf];
+  for (size_t f = 0; f < nf; ++f) {
+    tetgenio::facet& facet = in->facetlist[f];
+    tetgenio::init(&facet);
+    facet.numberofpolygons = 1;
+    facet.polygonlist = new tetgenio::polygon[1];
+    tetgenio::init(&facet.polygonlist[0]);
+    facet.polygonlist[0].numberofvertices = 3;
+    facet.polygonlist[0].vertexlist = new int[3];
+    for (int k = 0; k < 3; ++k)
+      facet.polygonlist[0].vertexlist[k] = static_cast<int>(surface.triangles[f][k]);
+    // One facet per input triangle, marker = face index + 1, so every output
+    // boundary face names the input triangle it lies on.
+    in->facetmarkerlist[f] = static_cast<int>(f + 1);
+  }
+  return in;
+}
+
+double seconds_between(const timespec& a, const timespec& b) {
+  return static_cast<double>(b.tv_sec - a.tv_sec) + 1e-9 * static_cast<double>(b.tv_nsec - a.tv_nsec);
+}
+
+// Calls TetGen, catching what it throws; the error code lands in *error.
+void call_tetgen(char* switches, tetgenio* in, tetgenio* out, int64_t* error, double* seconds) {
+  timespec t0{}, t1{};
+  clock_gettime(CLOCK_MONOTONIC, &t0);  // async-signal-safe, fine in the child
+  try {
+    tetrahedralize(switches, in, out);
+    *error = 0;
+  } catch (int code) {
+    *error = code == 0 ? 2 : code;
+  } catch (const std::bad_alloc&) {
+    *error = 1;
+  } catch (...) {
+    *error = kUnknownException;
+  }
+  clock_gettime(CLOCK_MONOTONIC, &t1);
+  *seconds = seconds_between(t0, t1);
+}
+
+WireHeader header_of(const tetgenio& out, int64_t error, double seconds) {
+  WireHeader h;
+  h.magic = kMagic;
+  h.error = error;
+  h.seconds = seconds;
+  if (error == 0 && out.numberofcorners != 4) h.error = kNotLinear;
+  if (h.error == 0) {
+    h.num_points = out.pointlist ? out.numberofpoints : 0;
+    h.num_tets = out.tetrahedronlist ? out.numberoftetrahedra : 0;
+    h.has_neighbors = out.neighborlist != nullptr && h.num_tets > 0;
+    h.num_faces = out.trifacelist ? out.numberoftrifaces : 0;
+    h.has_markers = out.trifacemarkerlist != nullptr && h.num_faces > 0;
+  }
+  return h;
+}
+
+bool write_all(int fd, const void* data, size_t n) {
+  const char* p = static_cast<const char*>(data);
+  while (n > 0) {
+    ssize_t w = ::write(fd, p, n);
+    if (w < 0) {
+      if (errno == EINTR) continue;
+      return false;
+    }
+    p += w;
+    n -= static_cast<size_t>(w);
+  }
+  return true;
+}
+
+// The forked child. The parent may be multi-threaded, so from here on only
+// TetGen and write(2)/dup2/_exit run: no locks the parent's other threads
+// might have held, no stdio flush, no destructors.
+[[noreturn]] void child_main(int fd, int devnull, char* switches, tetgenio* in) {
+  if (devnull >= 0) ::dup2(devnull, STDOUT_FILENO);  // TetGen printf()s even with -Q at times
+  tetgenio out;
+  int64_t error = 0;
+  double seconds = 0;
+  call_tetgen(switches, in, &out, &error, &seconds);
+  WireHeader h = header_of(out, error, seconds);
+  bool ok = write_all(fd, &h, sizeof h);
+  if (ok && h.error == 0) {
+    ok = write_all(fd, out.pointlist, sizeof(double) * 3 * static_cast<size_t>(h.num_points)) &&
+         write_all(fd, out.tetrahedronlist, sizeof(int32_t) * 4 * static_cast<size_t>(h.num_tets)) &&
+         (!h.has_neighbors ||
+          write_all(fd, out.neighborlist, sizeof(int32_t) * 4 * static_cast<size_t>(h.num_tets))) &&
+         write_all(fd, out.trifacelist, sizeof(int32_t) * 3 * static_cast<size_t>(h.num_faces)) &&
+         (!h.has_markers ||
+          write_all(fd, out.trifacemarkerlist, sizeof(int32_t) * static_cast<size_t>(h.num_faces)));
+  }
+  _exit(!ok ? 3 : (h.error == 0 ? 0 : 1));
+}
+
+Error tetgen_error(int64_t code) {
+  return make_error(ErrorCode::kTetrahedralizationFailed,
+                    "TetGen failed with code " + std::to_string(code) + ": " +
+                        tetgen_error_meaning(static_cast<int>(code)));
+}
+
+Result<TetgenOutput> parse_payload(const WireHeader& h, const char* p) {
+  TetgenOutput out;
+  out.seconds = h.seconds;
+  auto take = [&p](auto& vec, size_t n) {
+    vec.resize(n);
+    std::memcpy(vec.data(), p, n * sizeof(vec[0]));
+    p += n * sizeof(vec[0]);
+  };
+  take(out.points, 3 * static_cast<size_t>(h.num_points));
+  take(out.tets, 4 * static_cast<size_t>(h.num_tets));
+  if (h.has_neighbors) take(out.neighbors, 4 * static_cast<size_t>(h.num_tets));
+  take(out.faces, 3 * static_cast<size_t>(h.num_faces));
+  if (h.has_markers) take(out.face_markers, static_cast<size_t>(h.num_faces));
+  return out;
+}
+
+void kill_and_reap(pid_t pid) {
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+}
+
+std::string describe_status(int status) {
+  if (WIFSIGNALED(status)) {
+    int sig = WTERMSIG(status);
+    std::string s = "TetGen's process was killed by signal " + std::to_string(sig);
+    if (sig == SIGABRT) s += " (SIGABRT: a failed internal assertion)";
+    else if (sig == SIGSEGV) s += " (SIGSEGV: a crash inside TetGen)";
+    else if (sig == SIGKILL) s += " (SIGKILL: killed from outside, e.g. out of memory)";
+    return s;
+  }
+  if (WIFEXITED(status)) return "TetGen's process exited with status " + std::to_string(WEXITSTATUS(status));
+  return "TetGen's process ended with wait status " + std::to_string(status);
+}
+
+Result<TetgenOutput> run_isolated(const TriMesh& surface, const TetgenRequest& req, Context& ctx) {
+  std::unique_ptr<tetgenio> in;
+  try {
+    in = make_input(surface);
+  } catch (const std::bad_alloc&) {
+    return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory building TetGen's input");
+  }
+  std::vector<char> switches(req.switches.begin(), req.switches.end());
+  switches.push_back('\0');
+
+  int fds[2];
+  if (::pipe2(fds, O_CLOEXEC) != 0)
+    return make_error(ErrorCode::kTetrahedralizationFailed,
+                      std::string("pipe2 failed: ") + std::strerror(errno));
+  int devnull = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+  const auto start = Clock::now();
+  pid_t pid = ::fork();
+  if (pid < 0) {
+    int e = errno;
+    ::close(fds[0]);
+    ::close(fds[1]);
+    if (devnull >= 0) ::close(devnull);
+    return make_error(ErrorCode::kTetrahedralizationFailed,
+                      std::string("fork failed: ") + std::strerror(e));
+  }
+  if (pid == 0) child_main(fds[1], devnull, switches.data(), in.get());
+
+  ::close(fds[1]);
+  if (devnull >= 0) ::close(devnull);
+  in.reset();  // the child has its own copy
+  const int fd = fds[0];
+  ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) | O_NONBLOCK);
+  struct FdCloser {
+    int fd;
+    ~FdCloser() { ::close(fd); }
+  } closer{fd};
+
+  WireHeader header;
+  bool have_header = false;
+  std::vector<char> payload;
+  size_t got = 0;       // bytes of the header, then of the payload
+  uint64_t need = 0;    // payload bytes once the header is known
+  bool eof = false, reaped = false, complete = false;
+  int status = 0;
+
+  // A leaked copy of the write end (another thread's fork) can delay EOF, so
+  // completion is decided by the byte count and by the child's exit.
+  auto drain = [&]() -> Status {
+    while (true) {
+      char* dst;
+      size_t room;
+      if (!have_header) {
+        dst = reinterpret_cast<char*>(&header) + got;
+        room = sizeof header - got;
+      } else {
+        dst = payload.data() + got;
+        room = need - got;
+      }
+      if (room == 0) return {};
+      ssize_t n = ::read(fd, dst, room);
+      if (n > 0) {
+        got += static_cast<size_t>(n);
+        if (!have_header && got == sizeof header) {
+          if (header.magic != kMagic || header.num_points < 0 || header.num_tets < 0 ||
+              header.num_faces < 0 || header.num_points > std::numeric_limits<int32_t>::max() ||
+              header.num_tets > std::numeric_limits<int32_t>::max() ||
+              header.num_faces > std::numeric_limits<int32_t>::max())
+            return make_error(ErrorCode::kInternal, "garbled reply from TetGen's process");
+          have_header = true;
+          need = payload_bytes(header);
+          try {
+            payload.resize(need);
+          } catch (const std::bad_alloc&) {
+            return make_error(ErrorCode::kTetrahedralizationFailed,
+                              "out of memory receiving TetGen's output");
+          }
+          got = 0;
+        }
+        if (have_header && got == need) complete = true;
+        continue;
+      }
+      if (n == 0) {
+        eof = true;
+        return {};
+      }
+      if (errno == EINTR) continue;
+      if (errno == EAGAIN || errno == EWOULDBLOCK) return {};
+      return make_error(ErrorCode::kInternal, std::string("reading from TetGen's process: ") +
+                                                  std::strerror(errno));
+    }
+  };
+
+  ctx.progress("tetrahedralize", 0);
+  while (true) {
+    Status s = drain();
+    if (!s.ok()) {
+      kill_and_reap(pid);
+      return s.error();
+    }
+    if (complete || eof || reaped) break;
+    pid_t w = ::waitpid(pid, &status, WNOHANG);
+    if (w == pid || (w < 0 && errno == ECHILD)) {
+      if (w != pid) status = -1;  // ECHILD: SIGCHLD ignored, the child reaped itself
+      reaped = true;
+      continue;  // drain once more: the child may have written before exiting
+    }
+    if (Status c = ctx.check(); !c.ok()) {
+      kill_and_reap(pid);
+      return c.error();
+    }
+    double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    if (req.timeout_s > 0 && elapsed > req.timeout_s) {
+      kill_and_reap(pid);
+      return make_error(ErrorCode::kTetrahedralizationFailed,
+                        "TetGen did not finish within the timeout of " +
+                            std::to_string(req.timeout_s) + " s");
+    }
+    // Elapsed-time pseudo-progress: TetGen reports nothing while it runs.
+    ctx.progress("tetrahedralize",
+                 0.95 * (1 - std::exp(-elapsed / std::max(req.expected_seconds, 0.1))));
+    pollfd p{fd, POLLIN, 0};
+    ::poll(&p, 1, 50);
+  }
+
+  if (!reaped) {
+    // The child exits right after its last write; give it a moment, then insist.
+    const auto limit = Clock::now() + std::chrono::seconds(2);
+    while (true) {
+      pid_t w = ::waitpid(pid, &status, WNOHANG);
+      if (w == pid) break;
+      if (w < 0 && errno != EINTR) {
+        status = -1;  // ECHILD
+        break;
+      }
+      if (Clock::now() > limit) {
+        kill_and_reap(pid);
+        status = -1;
+        break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    }
+  }
+
+  const bool exited_ok = status == -1 || (WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  if (status != -1 && WIFSIGNALED(status))
+    return make_error(ErrorCode::kTetrahedralizationFailed, describe_status(status));
+  if (have_header && header.error != 0) return tetgen_error(header.error);
+  if (!exited_ok || !complete) {
+    std::string what = status == -1 ? std::string("TetGen's process ended") : describe_status(status);
+    return make_error(ErrorCode::kTetrahedralizationFailed,
+                      what + " before sending its output (" +
+                          (have_header ? std::to_string(got) + " of " + std::to_string(need) +
+                                             " bytes"
+                                       : std::string("no header")) +
+                          ")");
+  }
+  ctx.progress("tetrahedralize", 1);
+  return parse_payload(header, payload.data());
+}
+
+Result<TetgenOutput> run_in_process(const TriMesh& surface, const TetgenRequest& req,
+                                    Context& ctx) {
+  if (Status c = ctx.check(); !c.ok()) return c.error();
+  ctx.progress("tetrahedralize", 0);
+  std::vector<char> switches(req.switches.begin(), req.switches.end());
+  switches.push_back('\0');
+  try {
+    auto in = make_input(surface);
+    tetgenio out;
+    int64_t error = 0;
+    double seconds = 0;
+    call_tetgen(switches.data(), in.get(), &out, &error, &seconds);
+    if (error != 0) return tetgen_error(error);
+    WireHeader h = header_of(out, 0, seconds);
+    if (h.error != 0) return tetgen_error(h.error);
+    TetgenOutput result;
+    result.seconds = seconds;
+    result.points.assign(out.pointlist, out.pointlist + 3 * h.num_points);
+    result.tets.assign(out.tetrahedronlist, out.tetrahedronlist + 4 * h.num_tets);
+    if (h.has_neighbors) result.neighbors.assign(out.neighborlist, out.neighborlist + 4 * h.num_tets);
+    result.faces.assign(out.trifacelist, out.trifacelist + 3 * h.num_faces);
+    if (h.has_markers)
+      result.face_markers.assign(out.trifacemarkerlist, out.trifacemarkerlist + h.num_faces);
+    ctx.progress("tetrahedralize", 1);
+    return result;
+  } catch (const std::bad_alloc&) {
+    return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory around TetGen");
+  }
+}
+
+}  // namespace
+
+const char* tetgen_error_meaning(int code) {
+  switch (code) {
+    case 1: return "out of memory";
+    case 2: return "internal error in TetGen";
+    case 3: return "the input surface intersects itself";
+    case 4: return "a very small input feature (below TetGen's tolerance)";
+    case 5: return "two very close input facets";
+    case 10: return "an input error (e.g. duplicated points or invalid facets)";
+    case kUnknownException: return "TetGen threw an unexpected exception";
+    case kNotLinear: return "TetGen returned tets with other than 4 corners";
+    default: return "unknown TetGen error";
+  }
+}
+
+Result<TetgenOutput> run_tetgen_raw(const TriMesh& surface, const TetgenRequest& request,
+                                    Context& ctx) {
+  return request.isolate ? run_isolated(surface, request, ctx)
+                         : run_in_process(surface, request, ctx);
+}
+
+}  // namespace volseg::detail

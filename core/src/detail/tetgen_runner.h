@@ -1,0 +1,51 @@
+// The one place that calls TetGen (tetgen.h stays inside tetgen_runner.cpp).
+//
+// TetGen throws int on failure, has assert() compiled in, and can run for a
+// very long time; run_tetgen_raw() can therefore run it in a forked child that
+// only calls TetGen and write(2)s the result back over a pipe, so an abort, a
+// hang or a cancel never takes the calling process down.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "volseg/context.h"
+#include "volseg/mesh.h"
+#include "volseg/result.h"
+
+namespace volseg::detail {
+
+struct TetgenRequest {
+  std::string switches;          // TetGen command line without the dash, e.g. "pq1.6a0.1nzQ"
+  bool isolate = true;           // run in a forked child (cancellable, survives aborts)
+  double timeout_s = 0;          // > 0 and isolated: kill TetGen after this long
+  double expected_seconds = 1;   // scale of the elapsed-time pseudo-progress
+};
+
+// TetGen's output as flat arrays, indices zero-based.
+//   points        #P×3 coordinates (the input vertices first, in input order)
+//   tets          #T×4 vertex indices, in TetGen's (consistent) orientation
+//   neighbors     #T×4 tet across the face opposite corner i, -1 outside
+//                 (may be empty when TetGen gave none)
+//   faces         #B×3 vertex indices of the boundary faces
+//   face_markers  #B facet markers of those faces (input face index + 1)
+struct TetgenOutput {
+  std::vector<double> points;
+  std::vector<int32_t> tets;
+  std::vector<int32_t> neighbors;
+  std::vector<int32_t> faces;
+  std::vector<int32_t> face_markers;
+  double seconds = 0;  // wall time inside tetrahedralize()
+};
+
+// Each input triangle becomes one facet with marker face index + 1.
+// Errors: kTetrahedralizationFailed (TetGen error, crash, timeout),
+// kCancelled / kDeadlineExceeded (from ctx, isolated mode only), kInternal.
+Result<TetgenOutput> run_tetgen_raw(const TriMesh& surface, const TetgenRequest& request,
+                                    Context& ctx);
+
+// "self-intersection", "out of memory", ... for TetGen's terminatetetgen() codes.
+const char* tetgen_error_meaning(int code);
+
+}  // namespace volseg::detail

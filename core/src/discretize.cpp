@@ -1,0 +1,504 @@
+// Stage 1 (paper §3.1): TetGen tetrahedralization, label transfer to the
+// boundary tets, and the split of boundary tets with differently labelled
+// faces (Fig. 4).
+#include "volseg/discretize.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <unordered_map>
+#include <utility>
+
+#include "detail/tetgen_runner.h"
+
+namespace volseg {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using Tet = std::array<uint32_t, 4>;
+
+// TetGen's count for a max volume a, fitted to measurements (sphere, cube,
+// torus, dumbbell fixtures; CGAL's elephant, fandisk, knot1 at 50k..1M tets):
+//   N(a) ~ kBulk V / a + kSkin S / a^(2/3)
+// the bulk of near-bound tets plus the smaller tets TetGen grades towards
+// the boundary (S the surface area). Within about ±30% once the tets are not
+// finer than the input's triangles; a finer surface gives more tets.
+constexpr double kBulk = 1.44;
+constexpr double kSkin = 10.26;
+// TetGen's rough speed on one core (tets per second), for pseudo-progress.
+constexpr double kTetsPerSecond = 150'000;
+constexpr int kMaxSplitRounds = 64;
+
+// The max volume a with N(a) = wanted: with x = a^(-1/3) the model is
+// kBulk V x^3 + kSkin S x^2 = wanted, increasing in x; bisect.
+double max_volume_for(double wanted, double volume, double area) {
+  auto count = [&](double x) { return kBulk * volume * x * x * x + kSkin * area * x * x; };
+  double lo = 0, hi = 1;
+  while (count(hi) < wanted && hi < 1e12) hi *= 2;
+  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
+    double mid = 0.5 * (lo + hi);
+    (count(mid) < wanted ? lo : hi) = mid;
+  }
+  return 1 / (hi * hi * hi);
+}
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+Status check_input(const TriMesh& s) {
+  if (s.triangles.empty()) return make_error(ErrorCode::kNoFaces, "the surface has no triangles");
+  if (s.face_labels.size() != s.triangles.size())
+    return make_error(ErrorCode::kInvalidOption,
+                      std::to_string(s.face_labels.size()) + " face labels for " +
+                          std::to_string(s.triangles.size()) + " triangles");
+  if (s.triangles.size() >= 0x7fffffffu || s.positions.size() >= 0x7fffffffu)
+    return make_error(ErrorCode::kTooLarge, "too many triangles or vertices for TetGen");
+  for (size_t f = 0; f < s.triangles.size(); ++f)
+    for (uint32_t v : s.triangles[f])
+      if (v >= s.positions.size())
+        return make_error(ErrorCode::kIndexOutOfRange,
+                          "face " + std::to_string(f) + " refers to vertex " + std::to_string(v) +
+                              " of " + std::to_string(s.positions.size()));
+  for (size_t v = 0; v < s.positions.size(); ++v)
+    for (double c : s.positions[v])
+      if (!std::isfinite(c))
+        return make_error(ErrorCode::kNonFiniteVertex,
+                          "vertex " + std::to_string(v) + " has a non-finite coordinate");
+  return {};
+}
+
+Status check_options(const DiscretizeOptions& o) {
+  if (!(o.radius_edge_ratio >= 1.1) || !std::isfinite(o.radius_edge_ratio))
+    return make_error(ErrorCode::kInvalidOption,
+                      "radius_edge_ratio must be >= 1.1, got " + std::to_string(o.radius_edge_ratio));
+  if (!(o.max_edge_mm >= 0) || !std::isfinite(o.max_edge_mm))
+    return make_error(ErrorCode::kInvalidOption,
+                      "max_edge_mm must be >= 0, got " + std::to_string(o.max_edge_mm));
+  if (o.max_edge_mm == 0 && o.target_tets == 0)
+    return make_error(ErrorCode::kInvalidOption, "target_tets must be > 0 when max_edge_mm is 0");
+  if (!(o.timeout_s >= 0) || std::isnan(o.timeout_s))
+    return make_error(ErrorCode::kInvalidOption,
+                      "timeout_s must be >= 0, got " + std::to_string(o.timeout_s));
+  return {};
+}
+
+double det3(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+  double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+  double wx = d[0] - a[0], wy = d[1] - a[1], wz = d[2] - a[2];
+  return ux * (vy * wz - vz * wy) - uy * (vx * wz - vz * wx) + uz * (vx * wy - vy * wx);
+}
+
+// Vertex -> incident tets, compressed rows.
+struct Incidence {
+  std::vector<uint32_t> offset;  // #V+1
+  std::vector<uint32_t> tets;
+};
+
+Incidence build_incidence(size_t num_vertices, const std::vector<Tet>& tets) {
+  Incidence inc;
+  inc.offset.assign(num_vertices + 1, 0);
+  for (const Tet& t : tets)
+    for (uint32_t v : t) ++inc.offset[v + 1];
+  for (size_t v = 0; v < num_vertices; ++v) inc.offset[v + 1] += inc.offset[v];
+  inc.tets.resize(inc.offset.back());
+  std::vector<uint32_t> fill(inc.offset.begin(), inc.offset.end() - 1);
+  for (uint32_t t = 0; t < tets.size(); ++t)
+    for (uint32_t v : tets[t]) inc.tets[fill[v]++] = t;
+  return inc;
+}
+
+int local_index(const Tet& t, uint32_t v) {
+  for (int i = 0; i < 4; ++i)
+    if (t[i] == v) return i;
+  return -1;
+}
+
+// Sets tet t's four neighbours and the matching back pointers from the
+// incidence (which must describe the current tets).
+void link_tet(uint32_t t, const std::vector<Tet>& tets, const Incidence& inc,
+              std::vector<std::array<int32_t, 4>>& nb) {
+  for (int f = 0; f < 4; ++f) {
+    uint32_t a = tets[t][kTetFace[f][0]], b = tets[t][kTetFace[f][1]], c = tets[t][kTetFace[f][2]];
+    nb[t][f] = -1;
+    for (uint32_t k = inc.offset[a]; k < inc.offset[a + 1]; ++k) {
+      uint32_t u = inc.tets[k];
+      if (u == t) continue;
+      const Tet& tu = tets[u];
+      int ib = local_index(tu, b), ic = local_index(tu, c);
+      if (ib < 0 || ic < 0) continue;
+      int ia = local_index(tu, a);
+      nb[t][f] = static_cast<int32_t>(u);
+      nb[u][6 - ia - ib - ic] = static_cast<int32_t>(t);  // the corner not on the face
+      break;
+    }
+  }
+}
+
+// TetGen's neighbour list, if it matches "neighbour i is across the face
+// opposite corner i" and is symmetric; otherwise false.
+bool neighbors_consistent(const std::vector<Tet>& tets, const std::vector<std::array<int32_t, 4>>& nb) {
+  const int32_t n = static_cast<int32_t>(tets.size());
+  for (int32_t t = 0; t < n; ++t) {
+    for (int f = 0; f < 4; ++f) {
+      int32_t u = nb[t][f];
+      if (u == -1) continue;
+      if (u < 0 || u >= n || u == t) return false;
+      int back = -1;
+      for (int g = 0; g < 4; ++g)
+        if (nb[u][g] == t) back = g;
+      if (back < 0) return false;
+      for (int k = 0; k < 3; ++k)
+        if (local_index(tets[u], tets[t][kTetFace[f][k]]) < 0) return false;
+    }
+  }
+  return true;
+}
+
+struct FaceKey {
+  uint32_t a, b, c;
+  bool operator==(const FaceKey&) const = default;
+};
+struct FaceKeyHash {
+  size_t operator()(const FaceKey& k) const {
+    uint64_t h = (static_cast<uint64_t>(k.a) * 0x9E3779B97F4A7C15ull) ^
+                 (static_cast<uint64_t>(k.b) * 0xC2B2AE3D27D4EB4Full) ^
+                 (static_cast<uint64_t>(k.c) * 0x165667B19E3779F9ull);
+    return static_cast<size_t>(h ^ (h >> 29));
+  }
+};
+FaceKey sorted_key(uint32_t a, uint32_t b, uint32_t c) {
+  if (a > b) std::swap(a, b);
+  if (b > c) std::swap(b, c);
+  if (a > b) std::swap(a, b);
+  return {a, b, c};
+}
+
+Error failed(std::string message) {
+  return make_error(ErrorCode::kTetrahedralizationFailed, std::move(message));
+}
+
+// TetGen's flat output -> TetMesh with positive tets, neighbours and boundary.
+Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, Context& ctx) {
+  const size_t nv = raw.points.size() / 3, nt = raw.tets.size() / 4;
+  const size_t nin = surface.positions.size();
+  if (nt == 0) return failed("TetGen produced no tetrahedra (does the surface enclose a volume?)");
+  if (nv < nin)
+    return failed("TetGen returned " + std::to_string(nv) + " vertices for " +
+                  std::to_string(nin) + " input vertices");
+  TetMesh mesh;
+  mesh.positions.resize(nv);
+  for (size_t v = 0; v < nv; ++v)
+    mesh.positions[v] = {raw.points[3 * v], raw.points[3 * v + 1], raw.points[3 * v + 2]};
+  raw.points = {};
+  // The input vertices must come first, unchanged (-J keeps unused ones).
+  for (size_t v = 0; v < nin; ++v)
+    if (mesh.positions[v] != surface.positions[v])
+      return failed("TetGen moved input vertex " + std::to_string(v));
+
+  mesh.tets.resize(nt);
+  for (size_t t = 0; t < nt; ++t)
+    for (int k = 0; k < 4; ++k) {
+      int32_t v = raw.tets[4 * t + k];
+      if (v < 0 || static_cast<size_t>(v) >= nv)
+        return make_error(ErrorCode::kInternal, "TetGen tet " + std::to_string(t) +
+                                                    " refers to vertex " + std::to_string(v));
+      mesh.tets[t][k] = static_cast<uint32_t>(v);
+    }
+  raw.tets = {};
+  if (Status c = ctx.check(); !c.ok()) return c.error();
+  // TetGen silently merges duplicated points; a surface vertex no tet uses
+  // was merged away, and the boundary would no longer match the input's.
+  {
+    std::vector<char> used(nin, 0);
+    for (const Tet& t : mesh.tets)
+      for (uint32_t v : t)
+        if (v < nin) used[v] = 1;
+    size_t merged = 0, first = 0;
+    for (const Tri& tri : surface.triangles)
+      for (uint32_t v : tri)
+        if (!used[v]) {
+          if (merged++ == 0) first = v;
+          used[v] = 1;  // count each vertex once
+        }
+    if (merged > 0)
+      return failed(std::to_string(merged) + " surface vertices are in no tet (first: vertex " +
+                    std::to_string(first) + "): duplicated vertices merged by TetGen?");
+  }
+
+  // TetGen orients all tets alike; find which way by the total signed volume
+  // (a per-tet sign test could flip a sliver against its neighbours).
+  double total = 0;
+  for (const Tet& t : mesh.tets)
+    total += det3(mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]],
+                  mesh.positions[t[3]]);
+  const bool flip = total < 0;
+  if (flip)
+    for (Tet& t : mesh.tets) std::swap(t[2], t[3]);
+
+  bool have_nb = raw.neighbors.size() == 4 * nt;
+  if (have_nb) {
+    mesh.neighbors.resize(nt);
+    for (size_t t = 0; t < nt; ++t) {
+      for (int k = 0; k < 4; ++k) mesh.neighbors[t][k] = raw.neighbors[4 * t + k];
+      if (flip) std::swap(mesh.neighbors[t][2], mesh.neighbors[t][3]);
+    }
+    have_nb = neighbors_consistent(mesh.tets, mesh.neighbors);
+  }
+  raw.neighbors = {};
+  if (!have_nb) {
+    Incidence inc = build_incidence(nv, mesh.tets);
+    mesh.neighbors.assign(nt, {-1, -1, -1, -1});
+    for (uint32_t t = 0; t < nt; ++t) link_tet(t, mesh.tets, inc, mesh.neighbors);
+  }
+
+  // TetGen's Steiner points on segments are rounded, so a few tets are flat
+  // to rounding (volume ~1e-16 of the mean: positive by TetGen's exact
+  // predicates, of either sign in floating point). Later stages must cope.
+  const double flat_below = 1e-10 * std::abs(total) / 6 / static_cast<double>(nt);
+  size_t flat = 0, first_flat = 0;
+  for (size_t t = 0; t < nt; ++t)
+    if (tet_volume(mesh, t) < flat_below && flat++ == 0) first_flat = t;
+  if (flat > 0)
+    ctx.warn("discretize: TetGen made " + std::to_string(flat) +
+             " tets that are flat to rounding (first: tet " + std::to_string(first_flat) + ")");
+
+  // Boundary faces: every tet face without a neighbour is one of TetGen's
+  // boundary faces, whose marker is the input face index + 1.
+  const size_t nb = raw.faces.size() / 3;
+  if (raw.face_markers.size() != nb) return failed("TetGen returned no boundary face markers");
+  std::unordered_map<FaceKey, uint32_t, FaceKeyHash> marker;
+  marker.reserve(nb * 2);
+  for (size_t i = 0; i < nb; ++i) {
+    int32_t m = raw.face_markers[i];
+    if (m < 1 || static_cast<size_t>(m) > surface.triangles.size())
+      return failed("TetGen boundary face " + std::to_string(i) + " has marker " +
+                    std::to_string(m) + ", not an input face");
+    marker[sorted_key(static_cast<uint32_t>(raw.faces[3 * i]), static_cast<uint32_t>(raw.faces[3 * i + 1]),
+                      static_cast<uint32_t>(raw.faces[3 * i + 2]))] = static_cast<uint32_t>(m - 1);
+  }
+  for (uint32_t t = 0; t < nt; ++t)
+    for (int f = 0; f < 4; ++f) {
+      if (mesh.neighbors[t][f] != -1) continue;
+      const Tet& tt = mesh.tets[t];
+      auto it = marker.find(sorted_key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]));
+      if (it == marker.end())
+        return failed("face " + std::to_string(f) + " of tet " + std::to_string(t) +
+                      " is on the outside but lies on no input face");
+      mesh.boundary.push_back({t, static_cast<uint8_t>(f), it->second,
+                               surface.face_labels[it->second]});
+    }
+  if (mesh.boundary.size() != nb)
+    return failed(std::to_string(mesh.boundary.size()) + " open tet faces but " +
+                  std::to_string(nb) + " TetGen boundary faces");
+  mesh.tet_labels.assign(nt, kNoLabel);
+  return mesh;
+}
+
+// Paper Fig. 4: a tet whose boundary faces carry different labels would put
+// a sawtooth on the label boundary. Its two faces a, b share an edge; the
+// opposite edge (v_a, v_b) is bisected, together with every tet around it
+// (conforming), so faces a and b end up in different tets. Children keep the
+// (halves of the) parent's boundary faces: the midpoint of a boundary edge
+// lies on its input triangle, so input_face and label carry over.
+struct SplitResult {
+  uint64_t rounds = 0;
+  uint64_t edges = 0;
+};
+
+Result<SplitResult> split_multilabel(TetMesh& mesh, const std::vector<uint32_t>& face_labels,
+                                     Context& ctx) {
+  const size_t nt0 = mesh.tets.size();
+  std::vector<std::array<int32_t, 4>> bface(nt0, {-1, -1, -1, -1});  // input face per local face
+  for (const BoundaryFace& b : mesh.boundary) bface[b.tet][b.local] = static_cast<int32_t>(b.input_face);
+
+  // First pair of local faces with different labels, or {-1, -1}.
+  auto offending = [&](size_t t) -> std::pair<int, int> {
+    for (int i = 0; i < 4; ++i) {
+      if (bface[t][i] < 0) continue;
+      for (int j = i + 1; j < 4; ++j)
+        if (bface[t][j] >= 0 && face_labels[bface[t][i]] != face_labels[bface[t][j]]) return {i, j};
+    }
+    return {-1, -1};
+  };
+
+  SplitResult result;
+  std::vector<char> changed(nt0, 0);
+  std::vector<uint32_t> ring;
+  for (int round = 0;; ++round) {
+    if (Status c = ctx.check(); !c.ok()) return c.error();
+    const size_t nt = mesh.tets.size();
+    std::vector<uint32_t> todo;
+    for (size_t t = 0; t < nt; ++t)
+      if (offending(t).first >= 0) todo.push_back(static_cast<uint32_t>(t));
+    if (todo.empty()) break;
+    if (round == kMaxSplitRounds)
+      return make_error(ErrorCode::kInternal,
+                        std::to_string(todo.size()) + " tets still have differently labelled "
+                        "boundary faces after " + std::to_string(round) + " split rounds, first: tet " +
+                            std::to_string(todo[0]));
+    ++result.rounds;
+    // Rings are found in the tets as they were at the start of the round; an
+    // edge whose ring holds a tet already split this round waits for the
+    // next round (its children may hold the edge too).
+    const std::vector<Tet> start = mesh.tets;
+    Incidence inc = build_incidence(mesh.positions.size(), start);
+    std::vector<char> touched(nt, 0);
+    for (uint32_t t : todo) {
+      if (touched[t]) continue;
+      auto [i, j] = offending(t);
+      const uint32_t p = mesh.tets[t][i], q = mesh.tets[t][j];
+      ring.clear();
+      bool busy = false;
+      for (uint32_t k = inc.offset[p]; k < inc.offset[p + 1]; ++k) {
+        uint32_t u = inc.tets[k];
+        if (local_index(start[u], q) < 0) continue;
+        if (touched[u]) busy = true;
+        ring.push_back(u);
+      }
+      if (busy) continue;
+      const Vec3& a = mesh.positions[p];
+      const Vec3& b = mesh.positions[q];
+      const uint32_t m = static_cast<uint32_t>(mesh.positions.size());
+      mesh.positions.push_back({0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])});
+      for (uint32_t u : ring) {
+        touched[u] = 1;
+        const Tet parent = mesh.tets[u];
+        const auto pf = bface[u];
+        const int ip = local_index(parent, p), iq = local_index(parent, q);
+        // Child at u: p -> m (keeps the face opposite p); child appended: q -> m.
+        // Replacing a corner by a point of its edge halves the volume and
+        // keeps the orientation.
+        Tet keep_q = parent, keep_p = parent;
+        keep_q[ip] = m;
+        keep_p[iq] = m;
+        auto fq = pf, fp = pf;
+        fq[iq] = -1;  // the new face {m, s1, s2} between the two children
+        fp[ip] = -1;
+        mesh.tets[u] = keep_q;
+        bface[u] = fq;
+        changed[u] = 1;
+        mesh.tets.push_back(keep_p);
+        bface.push_back(fp);
+        changed.push_back(1);
+      }
+      ++result.edges;
+    }
+    ctx.progress("split", 1 - std::pow(0.5, round + 1));
+  }
+
+  const size_t nt = mesh.tets.size();
+  if (nt != nt0) {
+    // Re-link only the tets that changed; their untouched neighbours get
+    // their back pointers from link_tet.
+    Incidence inc = build_incidence(mesh.positions.size(), mesh.tets);
+    mesh.neighbors.resize(nt, {-1, -1, -1, -1});
+    for (uint32_t t = 0; t < nt; ++t)
+      if (changed[t]) link_tet(t, mesh.tets, inc, mesh.neighbors);
+  }
+  mesh.boundary.clear();
+  for (uint32_t t = 0; t < nt; ++t)
+    for (int f = 0; f < 4; ++f) {
+      const bool open = mesh.neighbors[t][f] == -1;
+      if (open != (bface[t][f] >= 0))
+        return make_error(ErrorCode::kInternal, "after the split, face " + std::to_string(f) +
+                                                    " of tet " + std::to_string(t) +
+                                                    (open ? " is open but on no input face"
+                                                          : " is on an input face but has a neighbour"));
+      if (open) {
+        uint32_t in = static_cast<uint32_t>(bface[t][f]);
+        mesh.boundary.push_back({t, static_cast<uint8_t>(f), in, face_labels[in]});
+      }
+    }
+  ctx.progress("split", 1);
+  return result;
+}
+
+Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeOptions& options,
+                                      Context& ctx, DiscretizeStats& stats) {
+  if (Status s = check_options(options); !s.ok()) return s.error();
+  if (Status s = check_input(surface); !s.ok()) return s.error();
+  if (Status c = ctx.check(); !c.ok()) return c.error();
+
+  const double volume = signed_volume(surface);
+  const double diag = bounding_box(surface.positions).diagonal();
+  if (!(volume > 1e-12 * diag * diag * diag))
+    return failed("the surface encloses no volume (" + std::to_string(volume) +
+                  " mm^3): is it closed and outward oriented?");
+  // max_edge_mm asks for tets of about that edge: as many as regular tets of
+  // that edge, e^3 / (6 sqrt 2), would need to fill the volume.
+  const double wanted =
+      options.max_edge_mm > 0
+          ? volume * 6 * std::sqrt(2.0) / std::pow(options.max_edge_mm, 3)
+          : static_cast<double>(options.target_tets);
+  const double max_volume = max_volume_for(wanted, volume, surface_area(surface));
+  if (!(max_volume > 0) || !std::isfinite(max_volume))
+    return make_error(ErrorCode::kInvalidOption, "the tet size works out to a max volume of " +
+                                                     std::to_string(max_volume) + " mm^3");
+  stats.max_volume_mm3 = max_volume;
+
+  // -p PLC, -q radius-edge bound, -a max volume: near-uniform tets.
+  // No -Y: TetGen may put Steiner points on the boundary. With -Y the input
+  // triangles would be kept whole, and tets near a coarse surface would be
+  // as large and flat as its triangles, which breaks uniform sizing; the
+  // extra boundary vertices lie on the input facets, so labels still map.
+  // -J keeps unused input vertices so the first #V output vertices are the
+  // input's; -n neighbours, -z zero-based, -Q quiet.
+  char switches[96];
+  std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ", options.radius_edge_ratio, max_volume);
+  detail::TetgenRequest req;
+  req.switches = switches;
+  req.isolate = options.isolate;
+  req.timeout_s = options.timeout_s;
+  req.expected_seconds = std::max(0.2, wanted / kTetsPerSecond);
+
+  auto raw = detail::run_tetgen_raw(surface, req, ctx);
+  if (!raw.ok()) return raw.error();
+  stats.tetgen_seconds = raw->seconds;
+  auto mesh = to_tet_mesh(surface, std::move(raw.value()), ctx);
+  if (!mesh.ok()) return mesh;
+  stats.tetgen_tets = mesh->num_tets();
+  const double ratio = static_cast<double>(stats.tetgen_tets) / wanted;
+  if (ratio > 1.3)
+    ctx.warn("discretize: TetGen made " + std::to_string(stats.tetgen_tets) + " tets for about " +
+             std::to_string(static_cast<uint64_t>(wanted)) +
+             " asked: the surface's triangles are finer than the requested tets");
+  else if (ratio < 0.7)
+    ctx.warn("discretize: TetGen made " + std::to_string(stats.tetgen_tets) + " tets for about " +
+             std::to_string(static_cast<uint64_t>(wanted)) + " asked");
+  return mesh;
+}
+
+}  // namespace
+
+Result<TetMesh> run_tetgen(const TriMesh& surface, const DiscretizeOptions& options, Context& ctx,
+                           double* max_volume_out) {
+  DiscretizeStats stats;
+  auto mesh = tetrahedralize_surface(surface, options, ctx, stats);
+  if (max_volume_out) *max_volume_out = stats.max_volume_mm3;
+  return mesh;
+}
+
+Result<Discretization> discretize(const TriMesh& surface, const DiscretizeOptions& options,
+                                  Context& ctx) {
+  Discretization d;
+  auto mesh = tetrahedralize_surface(surface, options, ctx, d.stats);
+  if (!mesh.ok()) return mesh.error();
+  d.tets = std::move(mesh.value());
+
+  auto t1 = Clock::now();
+  auto split = split_multilabel(d.tets, surface.face_labels, ctx);
+  if (!split.ok()) return split.error();
+  d.stats.split_tets = d.tets.num_tets() - d.stats.tetgen_tets;
+  d.stats.split_seconds = seconds_since(t1);
+
+  // §3.1: each boundary tet takes its (now unique) face label.
+  d.tets.tet_labels.assign(d.tets.num_tets(), kNoLabel);
+  for (const BoundaryFace& b : d.tets.boundary) d.tets.tet_labels[b.tet] = b.label;
+  return d;
+}
+
+}  // namespace volseg

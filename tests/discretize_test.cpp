@@ -332,15 +332,22 @@ TEST(DiscretizeSizing, TargetTetsLandsNearTheTarget) {
 }
 
 TEST(DiscretizeSizing, MaxEdgeGivesThatMeanEdgeLength) {
-  TriMesh surface = fixtures::sphere_with_cap().mesh;
-  for (double e : {1.5, 3.0}) {
+  // Edges not much coarser than the input's triangles (sphere: ~1.9 mm).
+  struct Case {
+    TriMesh surface;
+    double edge;
+  };
+  std::vector<Case> cases = {{fixtures::sphere_with_cap().mesh, 2.0},
+                             {fixtures::cube_six_colors().mesh, 1.0},
+                             {fixtures::cube_six_colors().mesh, 2.0}};
+  for (const Case& c : cases) {
     DiscretizeOptions options;
-    options.max_edge_mm = e;
+    options.max_edge_mm = c.edge;
     Context ctx;
-    auto t = run_tetgen(surface, options, ctx);
+    auto t = run_tetgen(c.surface, options, ctx);
     ASSERT_TRUE(t.ok()) << t.error().to_string();
     const double mean = mean_edge_length(*t);
-    EXPECT_NEAR(mean / e, 1.0, 0.2) << "edge " << e << ": mean " << mean;
+    EXPECT_NEAR(mean / c.edge, 1.0, 0.2) << "edge " << c.edge << ": mean " << mean;
   }
 }
 
@@ -531,7 +538,7 @@ TEST(DiscretizeInput, BadInputsAndOptionsAreTypedErrors) {
            [](DiscretizeOptions& o) { o.radius_edge_ratio = 1.0; },
            [](DiscretizeOptions& o) { o.max_edge_mm = -1; },
            [](DiscretizeOptions& o) { o.target_tets = 0; },
-           [](DiscretizeOptions& o) { o.timeout_s = -1; }}) {
+           [](DiscretizeOptions& o) { o.timeout_s = std::nan(""); }}) {
     DiscretizeOptions o;
     tweak(o);
     auto d = discretize(sphere, o, ctx);

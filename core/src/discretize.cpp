@@ -27,8 +27,9 @@ using Tet = std::array<uint32_t, 4>;
 // finer than the input's triangles; a finer surface gives more tets.
 constexpr double kBulk = 1.44;
 constexpr double kSkin = 10.26;
-// TetGen's rough speed on one core (tets per second), for pseudo-progress.
-constexpr double kTetsPerSecond = 150'000;
+// TetGen's speed on one core (tets per second; measured 25k..80k), for
+// pseudo-progress and the automatic timeout.
+constexpr double kTetsPerSecond = 50'000;
 constexpr int kMaxSplitRounds = 64;
 
 // The max volume a with N(a) = wanted: with x = a^(-1/3) the model is
@@ -79,9 +80,8 @@ Status check_options(const DiscretizeOptions& o) {
                       "max_edge_mm must be >= 0, got " + std::to_string(o.max_edge_mm));
   if (o.max_edge_mm == 0 && o.target_tets == 0)
     return make_error(ErrorCode::kInvalidOption, "target_tets must be > 0 when max_edge_mm is 0");
-  if (!(o.timeout_s >= 0) || std::isnan(o.timeout_s))
-    return make_error(ErrorCode::kInvalidOption,
-                      "timeout_s must be >= 0, got " + std::to_string(o.timeout_s));
+  if (std::isnan(o.timeout_s))
+    return make_error(ErrorCode::kInvalidOption, "timeout_s is NaN");
   return {};
 }
 
@@ -452,8 +452,13 @@ Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeO
   detail::TetgenRequest req;
   req.switches = switches;
   req.isolate = options.isolate;
-  req.timeout_s = options.timeout_s;
   req.expected_seconds = std::max(0.2, wanted / kTetsPerSecond);
+  // TetGen 1.5 sometimes never finishes (measured: torus_two_bands() at
+  // target 50k ran > 10 min where 40k takes seconds), so by default it gets
+  // a generous limit rather than none.
+  req.timeout_s = options.timeout_s > 0    ? options.timeout_s
+                  : options.timeout_s == 0 ? 60 + 30 * req.expected_seconds
+                                           : 0;
 
   auto raw = detail::run_tetgen_raw(surface, req, ctx);
   if (!raw.ok()) return raw.error();

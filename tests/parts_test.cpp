@@ -10,6 +10,8 @@
 
 #include "test_support.h"
 #include "tet_grid.h"
+#include "volseg/discretize.h"
+#include "volseg/fixtures.h"
 #include "volseg/verify.h"
 
 namespace volseg {
@@ -387,6 +389,135 @@ TEST(PartsTest, MillionTetGrid) {
   ASSERT_EQ(ps->parts.size(), 3u);
   EXPECT_LT(rel(check.volume_sum_mm3, double(n) * n * n), 1e-9);
 }
+
+
+// Every geometric flag holds, and single_label unless `except_label`.
+void expect_flags_except(const PartCheck& c, const std::string& except) {
+  EXPECT_TRUE(c.closed) << c.message;
+  EXPECT_TRUE(c.manifold_edges) << c.message;
+  EXPECT_TRUE(c.manifold_vertices) << c.message;
+  EXPECT_TRUE(c.oriented) << c.message;
+  EXPECT_TRUE(c.outward) << c.message;
+  EXPECT_TRUE(c.connected) << c.message;
+  EXPECT_TRUE(c.intersection_free) << c.message;
+  EXPECT_EQ(c.single_label, except != "single_label") << c.message;
+}
+
+// Regions grown from the input's label patches (edge-connected faces of one
+// label): boundary tets take their face's patch, the others the patch of the
+// nearest boundary tet by breadth-first search over shared faces. A stand-in
+// for the partition stage: it conforms by construction but may leave
+// non-manifold contacts between regions.
+std::vector<uint32_t> grow_patches(const TetMesh& tm, const TriMesh& input,
+                                   std::vector<uint32_t>& region_label) {
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<uint32_t>> edge_faces;
+  for (uint32_t f = 0; f < input.num_faces(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      uint32_t a = input.triangles[f][k], b = input.triangles[f][(k + 1) % 3];
+      edge_faces[{std::min(a, b), std::max(a, b)}].push_back(f);
+    }
+  std::vector<uint32_t> patch(input.num_faces(), kNoLabel);
+  region_label.clear();
+  for (uint32_t s = 0; s < input.num_faces(); ++s) {
+    if (patch[s] != kNoLabel) continue;
+    const uint32_t id = static_cast<uint32_t>(region_label.size());
+    region_label.push_back(input.face_labels[s]);
+    std::vector<uint32_t> stack{s};
+    patch[s] = id;
+    while (!stack.empty()) {
+      uint32_t f = stack.back();
+      stack.pop_back();
+      for (int k = 0; k < 3; ++k) {
+        uint32_t a = input.triangles[f][k], b = input.triangles[f][(k + 1) % 3];
+        for (uint32_t g : edge_faces[{std::min(a, b), std::max(a, b)}])
+          if (patch[g] == kNoLabel && input.face_labels[g] == input.face_labels[f]) {
+            patch[g] = id;
+            stack.push_back(g);
+          }
+      }
+    }
+  }
+  std::vector<uint32_t> region(tm.num_tets(), kNoLabel);
+  std::vector<uint32_t> queue;
+  for (const BoundaryFace& bf : tm.boundary)
+    if (region[bf.tet] == kNoLabel) {
+      region[bf.tet] = patch[bf.input_face];
+      queue.push_back(bf.tet);
+    }
+  for (size_t i = 0; i < queue.size(); ++i)
+    for (int32_t n : tm.neighbors[queue[i]])
+      if (n >= 0 && region[n] == kNoLabel) {
+        region[n] = region[queue[i]];
+        queue.push_back(static_cast<uint32_t>(n));
+      }
+  return region;
+}
+
+class PartsFixtures : public ::testing::TestWithParam<int> {};
+
+AttributedMesh fixture(int i) {
+  switch (i) {
+    case 0: return fixtures::sphere_with_cap(25, 3, 10);
+    case 1: return fixtures::cube_six_colors(20, 4);
+    case 2: return fixtures::torus_two_bands(20, 7, 48, 16, 0.7);
+    default: return fixtures::dumbbell_with_ring(12, 5, 25, 6, 32, 80);
+  }
+}
+
+TEST_P(PartsFixtures, TetrahedralizedFixturesGiveValidParts) {
+  const AttributedMesh input = fixture(GetParam());
+  DiscretizeOptions opt;
+  opt.target_tets = 20'000;
+  Context ctx;
+  auto d = discretize(input.mesh, opt, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  const TetMesh& tm = d->tets;
+  const double input_volume = signed_volume(input.mesh);
+
+  // The whole solid as one part: its surface re-tiles the input exactly.
+  auto one = extract_parts(tm, std::vector<uint32_t>(tm.num_tets(), 0), {0}, ctx);
+  ASSERT_TRUE(one.ok()) << one.error().to_string();
+  ASSERT_EQ(one->parts.size(), 1u);
+  PartSetCheck c1 = check_partset(*one, tm, input.mesh);
+  expect_flags_except(c1.parts[0], used_labels(input.mesh).size() > 1 ? "single_label" : "");
+  EXPECT_LT(std::fabs(one->parts[0].volume_mm3 - input_volume) / input_volume, 1e-9);
+  EXPECT_LT(c1.coverage_relative_error, 1e-9);
+  EXPECT_EQ(c1.missing_boundary_faces + c1.extra_outer_faces, 0u);
+  double label0 = 0;
+  for (size_t f = 0; f < input.mesh.num_faces(); ++f)
+    if (input.mesh.face_labels[f] == 0) label0 += triangle_area(input.mesh, f);
+  EXPECT_NEAR(c1.conformance, label0 / surface_area(input.mesh), 1e-9);
+
+  // Regions grown from the label patches: conforming by construction.
+  std::vector<uint32_t> labels;
+  std::vector<uint32_t> region = grow_patches(tm, input.mesh, labels);
+  auto ps = extract_parts(tm, region, labels, ctx);
+  ASSERT_TRUE(ps.ok()) << ps.error().to_string();
+  EXPECT_EQ(ps->parts.size(), labels.size());
+  PartSetCheck c = check_partset(*ps, tm, input.mesh);
+  EXPECT_EQ(c.conformance, 1.0);
+  EXPECT_LT(c.relative_volume_error, 1e-9);
+  EXPECT_LT(std::fabs(c.volume_sum_mm3 - total_volume(tm)) / total_volume(tm), 1e-9);
+  EXPECT_EQ(c.interface_mismatches, 0u);
+  EXPECT_EQ(c.interface_list_mismatches, 0u);
+  EXPECT_EQ(c.missing_boundary_faces + c.extra_outer_faces, 0u);
+  EXPECT_EQ(c.overlap.intersecting_pairs, 0u) << c.overlap.message;
+  size_t nonmanifold = 0;
+  for (const PartCheck& pc : c.parts) {
+    // Always true of a region's boundary; manifoldness depends on the partition.
+    EXPECT_TRUE(pc.closed) << pc.message;
+    EXPECT_TRUE(pc.oriented) << pc.message;
+    EXPECT_TRUE(pc.outward) << pc.message;
+    EXPECT_TRUE(pc.single_label) << pc.message;
+    EXPECT_GT(pc.volume_mm3, 0);
+    nonmanifold += pc.nonmanifold_edges + pc.nonmanifold_vertices;
+  }
+  std::printf("[ fixture ] %d: %zu tets, %zu parts, %zu non-manifold edges+vertices from the "
+              "grown partition\n",
+              GetParam(), tm.num_tets(), ps->parts.size(), nonmanifold);
+}
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, PartsFixtures, ::testing::Range(0, 4));
 
 }  // namespace
 }  // namespace volseg

@@ -406,6 +406,20 @@ TEST(DiscretizeIsolation, TimeoutKillsTetGen) {
   EXPECT_TRUE(no_children());
 }
 
+TEST(DiscretizeIsolation, RetriesWhenTetGenHangs) {
+  // TetGen 1.5 loops for minutes on this fixture at this size (and finishes
+  // in seconds at 45k or 55k): the automatic timeout retries with another
+  // max volume instead of hanging the job.
+  TriMesh surface = fixtures::torus_two_bands().mesh;
+  DiscretizeOptions options;
+  options.target_tets = 50'000;
+  Context ctx;
+  auto d = discretize(surface, options, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  expect_valid_discretization(surface, *d);
+  EXPECT_TRUE(no_children());
+}
+
 TEST(DiscretizeIsolation, ReportsProgressFromStartToEnd) {
   TriMesh surface = fixtures::sphere_with_cap().mesh;
   DiscretizeOptions options;

@@ -434,33 +434,47 @@ Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeO
       options.max_edge_mm > 0
           ? volume * 6 * std::sqrt(2.0) / std::pow(options.max_edge_mm, 3)
           : static_cast<double>(options.target_tets);
-  const double max_volume = max_volume_for(wanted, volume, surface_area(surface));
-  if (!(max_volume > 0) || !std::isfinite(max_volume))
+  const double base_volume = max_volume_for(wanted, volume, surface_area(surface));
+  if (!(base_volume > 0) || !std::isfinite(base_volume))
     return make_error(ErrorCode::kInvalidOption, "the tet size works out to a max volume of " +
-                                                     std::to_string(max_volume) + " mm^3");
-  stats.max_volume_mm3 = max_volume;
+                                                     std::to_string(base_volume) + " mm^3");
 
-  // -p PLC, -q radius-edge bound, -a max volume: near-uniform tets.
-  // No -Y: TetGen may put Steiner points on the boundary. With -Y the input
-  // triangles would be kept whole, and tets near a coarse surface would be
-  // as large and flat as its triangles, which breaks uniform sizing; the
-  // extra boundary vertices lie on the input facets, so labels still map.
-  // -J keeps unused input vertices so the first #V output vertices are the
-  // input's; -n neighbours, -z zero-based, -Q quiet.
-  char switches[96];
-  std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ", options.radius_edge_ratio, max_volume);
-  detail::TetgenRequest req;
-  req.switches = switches;
-  req.isolate = options.isolate;
-  req.expected_seconds = std::max(0.2, wanted / kTetsPerSecond);
-  // TetGen 1.5 sometimes never finishes (measured: torus_two_bands() at
-  // target 50k ran > 10 min where 40k takes seconds), so by default it gets
-  // a generous limit rather than none.
-  req.timeout_s = options.timeout_s > 0    ? options.timeout_s
-                  : options.timeout_s == 0 ? 60 + 30 * req.expected_seconds
-                                           : 0;
-
-  auto raw = detail::run_tetgen_raw(surface, req, ctx);
+  // TetGen 1.5 sometimes never finishes, and which max volumes hang is
+  // erratic (measured on torus_two_bands(): targets 50k, 70k, 100k ran for
+  // minutes, 45k, 55k took 5-9 s). With the automatic timeout a hung run is
+  // retried with a slightly different bound; an explicit timeout is final.
+  const bool automatic = options.timeout_s == 0;
+  const double expected_tets = wanted + 10.0 * static_cast<double>(surface.num_faces());
+  const double expected_seconds = std::max(0.2, expected_tets / kTetsPerSecond);
+  const double scales[] = {1.0, 0.87, 1.13};
+  const int attempts = options.isolate && automatic ? 3 : 1;
+  Result<detail::TetgenOutput> raw = make_error(ErrorCode::kInternal, "TetGen did not run");
+  for (int attempt = 0; attempt < attempts; ++attempt) {
+    const double max_volume = base_volume * scales[attempt];
+    stats.max_volume_mm3 = max_volume;
+    // -p PLC, -q radius-edge bound, -a max volume: near-uniform tets.
+    // No -Y: TetGen may put Steiner points on the boundary. With -Y the input
+    // triangles would be kept whole, and tets near a coarse surface would be
+    // as large and flat as its triangles, which breaks uniform sizing; the
+    // extra boundary vertices lie on the input facets, so labels still map.
+    // -J keeps unused input vertices so the first #V output vertices are the
+    // input's; -n neighbours, -z zero-based, -Q quiet.
+    char switches[96];
+    std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ", options.radius_edge_ratio,
+                  max_volume);
+    detail::TetgenRequest req;
+    req.switches = switches;
+    req.isolate = options.isolate;
+    req.expected_seconds = expected_seconds;
+    req.timeout_s = options.timeout_s > 0 ? options.timeout_s
+                    : automatic           ? 15 + 10 * expected_seconds
+                                          : 0;
+    raw = detail::run_tetgen_raw(surface, req, ctx);
+    if (raw.ok() || !automatic || raw.error().message.find("timeout") == std::string::npos) break;
+    ctx.warn("discretize: TetGen did not finish within " + std::to_string(req.timeout_s) +
+             " s with max volume " + std::to_string(max_volume) + " mm^3" +
+             (attempt + 1 < attempts ? "; retrying with a different bound" : ""));
+  }
   if (!raw.ok()) return raw.error();
   stats.tetgen_seconds = raw->seconds;
   auto mesh = to_tet_mesh(surface, std::move(raw.value()), ctx);

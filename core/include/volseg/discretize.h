@@ -13,11 +13,13 @@
 namespace volseg {
 
 struct DiscretizeOptions {
-  uint64_t target_tets = 50'000;  // approximate tet count (more if the surface is finer); used when max_edge_mm == 0
+  uint64_t target_tets = 50'000;  // approximate tet count (more if the surface is finer)
+                                  // used when max_edge_mm == 0
   double max_edge_mm = 0;         // > 0: tets of about this mean edge length instead
   double radius_edge_ratio = 1.6; // TetGen -q quality bound (>= 1.1)
   // > 0: TetGen taking longer fails (kTetrahedralizationFailed); 0: automatic,
-  // 60 s + 30 x the expected time (TetGen 1.5 can loop forever); < 0: none.
+  // 15 s + 10 x the expected time, then up to two retries with a slightly
+  // different max volume (TetGen 1.5 can loop forever); < 0: none.
   // Enforced only with isolate.
   double timeout_s = 0;
   bool isolate = true;            // run TetGen in a child process (survives aborts, cancellable)

@@ -1,0 +1,445 @@
+#include "detail/harmonic_proposal.h"
+
+#include <Eigen/IterativeLinearSolvers>
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+#include <tbb/partitioner.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <mutex>
+#include <string>
+
+namespace volseg::detail {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+std::string str(uint64_t v) { return std::to_string(v); }
+
+constexpr size_t kGrain = 4096;
+
+// The reduced system L_II x = -L_IB g of the graph Laplacian: unknowns are
+// the interior vertices, the surface vertices carry the Dirichlet data.
+struct System {
+  uint32_t n = 0;
+  std::vector<int32_t> unknown;      // #V unknown index, -1 for surface / unused vertices
+  std::vector<uint32_t> vertex_of;   // #n
+  std::vector<int32_t> row_start, col;  // CSR of L_II (with its diagonal)
+  std::vector<double> val, inv_diag;
+  std::vector<uint32_t> srow_start, scol;  // per row: surface neighbours and weights
+  std::vector<double> sw;
+  std::vector<uint32_t> dir_start, dir_region;  // #V+1: regions around each surface vertex
+  std::vector<uint32_t> nearest;     // #n nearest surface vertex in the graph (warm start)
+
+  // g_r(s): shared loop vertices split the unit evenly between their regions.
+  double dirichlet(uint32_t s, uint32_t r) const {
+    const uint32_t k = dir_start[s + 1] - dir_start[s];
+    for (uint32_t i = dir_start[s]; i < dir_start[s + 1]; ++i)
+      if (dir_region[i] == r) return 1.0 / k;
+    return 0;
+  }
+  bool on_surface(uint32_t v) const { return dir_start[v + 1] > dir_start[v]; }
+};
+
+void star_neighbors(const TetMesh& m, const TetTopology& topo, uint32_t v, std::vector<uint32_t>& out) {
+  out.clear();
+  for (uint32_t k = topo.star_start[v]; k < topo.star_start[v + 1]; ++k)
+    for (uint32_t w : m.tets[topo.star_tets[k]])
+      if (w != v) out.push_back(w);
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
+double weight(const TetMesh& m, HarmonicWeights kind, uint32_t a, uint32_t b) {
+  if (kind == HarmonicWeights::kUniform) return 1.0;
+  const Vec3& p = m.positions[a];
+  const Vec3& q = m.positions[b];
+  const double d2 = (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) + (p[2] - q[2]) * (p[2] - q[2]);
+  return d2 > 0 ? 1.0 / d2 : 1.0;
+}
+
+Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicWeights kind, Context& ctx) {
+  System S;
+  const uint32_t nv = static_cast<uint32_t>(m.positions.size());
+  // Dirichlet data: the regions of the boundary faces around each vertex.
+  std::vector<uint64_t> pairs;
+  pairs.reserve(3 * m.boundary.size());
+  for (const BoundaryFace& b : m.boundary) {
+    const uint32_t r = topo.boundary_region[b.tet];
+    for (int k = 0; k < 3; ++k)
+      pairs.push_back((static_cast<uint64_t>(m.tets[b.tet][kTetFace[b.local][k]]) << 32) | r);
+  }
+  std::sort(pairs.begin(), pairs.end());
+  pairs.erase(std::unique(pairs.begin(), pairs.end()), pairs.end());
+  S.dir_start.assign(nv + 1, 0);
+  S.dir_region.resize(pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    ++S.dir_start[(pairs[i] >> 32) + 1];
+    S.dir_region[i] = static_cast<uint32_t>(pairs[i]);
+  }
+  for (uint32_t v = 0; v < nv; ++v) S.dir_start[v + 1] += S.dir_start[v];
+
+  S.unknown.assign(nv, -1);
+  for (uint32_t v = 0; v < nv; ++v) {
+    if (topo.star_size(v) > 0 && !S.on_surface(v)) {
+      S.unknown[v] = static_cast<int32_t>(S.n++);
+      S.vertex_of.push_back(v);
+    }
+  }
+  if (Status s = ctx.check(); !s) return s.error();
+
+  // Rows in two parallel passes: count, then fill.
+  std::vector<int32_t> icount(S.n), scount(S.n);
+  auto for_rows = [&](auto&& body) {
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(0, S.n, 1024), [&](const tbb::blocked_range<uint32_t>& range) {
+      std::vector<uint32_t> nb;
+      for (uint32_t u = range.begin(); u != range.end(); ++u) {
+        star_neighbors(m, topo, S.vertex_of[u], nb);
+        body(u, nb);
+      }
+    });
+  };
+  for_rows([&](uint32_t u, const std::vector<uint32_t>& nb) {
+    int32_t ni = 1, ns = 0;  // 1: the diagonal
+    for (uint32_t w : nb) (S.unknown[w] >= 0 ? ni : ns)++;
+    icount[u] = ni;
+    scount[u] = ns;
+  });
+  S.row_start.assign(S.n + 1, 0);
+  S.srow_start.assign(S.n + 1, 0);
+  for (uint32_t u = 0; u < S.n; ++u) {
+    S.row_start[u + 1] = S.row_start[u] + icount[u];
+    S.srow_start[u + 1] = S.srow_start[u] + scount[u];
+  }
+  S.col.resize(S.row_start.back());
+  S.val.resize(S.row_start.back());
+  S.scol.resize(S.srow_start.back());
+  S.sw.resize(S.srow_start.back());
+  S.inv_diag.resize(S.n);
+  for_rows([&](uint32_t u, const std::vector<uint32_t>& nb) {
+    const uint32_t v = S.vertex_of[u];
+    int32_t k = S.row_start[u], ks = static_cast<int32_t>(S.srow_start[u]);
+    int32_t diag_at = -1;
+    double diag = 0;
+    for (uint32_t w : nb) {  // ascending vertices, so ascending unknowns
+      const double wt = weight(m, kind, v, w);
+      diag += wt;
+      if (S.unknown[w] >= 0) {
+        if (diag_at < 0 && S.unknown[w] > static_cast<int32_t>(u)) diag_at = k++;
+        S.col[k] = S.unknown[w];
+        S.val[k++] = -wt;
+      } else {
+        S.scol[ks] = w;
+        S.sw[ks++] = wt;
+      }
+    }
+    if (diag_at < 0) diag_at = k++;
+    S.col[diag_at] = static_cast<int32_t>(u);
+    S.val[diag_at] = diag;
+    S.inv_diag[u] = 1.0 / diag;
+  });
+  if (Status s = ctx.check(); !s) return s.error();
+
+  // Warm start: breadth-first nearest surface vertex through the graph.
+  S.nearest.assign(S.n, 0xFFFFFFFFu);
+  std::deque<uint32_t> queue;
+  for (uint32_t u = 0; u < S.n; ++u) {
+    if (S.srow_start[u + 1] > S.srow_start[u]) {
+      S.nearest[u] = S.scol[S.srow_start[u]];
+      queue.push_back(u);
+    }
+  }
+  while (!queue.empty()) {
+    const uint32_t u = queue.front();
+    queue.pop_front();
+    for (int32_t k = S.row_start[u]; k < S.row_start[u + 1]; ++k) {
+      const uint32_t w = static_cast<uint32_t>(S.col[k]);
+      if (S.nearest[w] == 0xFFFFFFFFu) {
+        S.nearest[w] = S.nearest[u];
+        queue.push_back(w);
+      }
+    }
+  }
+  for (uint32_t u = 0; u < S.n; ++u) {
+    if (S.nearest[u] == 0xFFFFFFFFu) {
+      return make_error(ErrorCode::kInternal, "partition: interior vertex " + str(S.vertex_of[u]) +
+                                                  " is not connected to the surface through tet edges");
+    }
+  }
+  return S;
+}
+
+// ---- Jacobi-preconditioned CG with deterministic parallel reductions --------
+
+double dot(const std::vector<double>& a, const std::vector<double>& b) {
+  return tbb::parallel_deterministic_reduce(
+      tbb::blocked_range<size_t>(0, a.size(), kGrain), 0.0,
+      [&](const tbb::blocked_range<size_t>& r, double acc) {
+        for (size_t i = r.begin(); i != r.end(); ++i) acc += a[i] * b[i];
+        return acc;
+      },
+      std::plus<double>(), tbb::simple_partitioner());
+}
+
+void matvec(const System& S, const std::vector<double>& x, std::vector<double>& y) {
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, S.n, kGrain),
+      [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t u = r.begin(); u != r.end(); ++u) {
+          double s = 0;
+          for (int32_t k = S.row_start[u]; k < S.row_start[u + 1]; ++k) s += S.val[k] * x[S.col[k]];
+          y[u] = s;
+        }
+      },
+      tbb::simple_partitioner());
+}
+
+void rhs(const System& S, uint32_t region, std::vector<double>& b) {
+  b.assign(S.n, 0.0);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, S.n, kGrain), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t u = r.begin(); u != r.end(); ++u) {
+      double s = 0;
+      for (uint32_t k = S.srow_start[u]; k < S.srow_start[u + 1]; ++k) s += S.sw[k] * S.dirichlet(S.scol[k], region);
+      b[u] = s;
+    }
+  });
+}
+
+void initial_guess(const System& S, uint32_t region, bool warm, std::vector<double>& x) {
+  x.assign(S.n, 0.0);
+  if (!warm) return;
+  for (uint32_t u = 0; u < S.n; ++u) x[u] = S.dirichlet(S.nearest[u], region);
+}
+
+struct SolveReport {
+  uint32_t iterations = 0;
+  double relative_residual = 0;
+};
+
+Status pcg(const System& S, const std::vector<double>& b, std::vector<double>& x, const PartitionOptions& o,
+           uint32_t region, SolveReport& rep, Context& ctx) {
+  const size_t n = S.n;
+  std::vector<double> r(n), z(n), p(n), q(n);
+  const double bnorm = std::sqrt(dot(b, b));
+  if (bnorm == 0) {  // no data of this region next to the interior: the field is 0 there
+    std::fill(x.begin(), x.end(), 0.0);
+    return Status::Ok();
+  }
+  matvec(S, x, q);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
+    for (size_t i = rg.begin(); i != rg.end(); ++i) {
+      r[i] = b[i] - q[i];
+      z[i] = S.inv_diag[i] * r[i];
+      p[i] = z[i];
+    }
+  });
+  double rz = dot(r, z);
+  double rnorm = std::sqrt(dot(r, r));
+  uint32_t it = 0;
+  while (rnorm > o.solver_tolerance * bnorm) {
+    if (it >= o.solver_max_iterations) {
+      return make_error(ErrorCode::kPartitionFailed,
+                        "partition: the harmonic field of region " + str(region) + " did not converge: residual " +
+                            std::to_string(rnorm / bnorm) + " after " + str(it) + " iterations");
+    }
+    if (it % 16 == 0) {
+      if (Status s = ctx.check(); !s) return s;
+    }
+    matvec(S, p, q);
+    const double alpha = rz / dot(p, q);
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
+      for (size_t i = rg.begin(); i != rg.end(); ++i) {
+        x[i] += alpha * p[i];
+        r[i] -= alpha * q[i];
+        z[i] = S.inv_diag[i] * r[i];
+      }
+    });
+    const double rz_new = dot(r, z);
+    rnorm = std::sqrt(dot(r, r));
+    const double beta = rz_new / rz;
+    rz = rz_new;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
+      for (size_t i = rg.begin(); i != rg.end(); ++i) p[i] = z[i] + beta * p[i];
+    });
+    ++it;
+  }
+  rep.iterations = it;
+  rep.relative_residual = rnorm / bnorm;
+  return Status::Ok();
+}
+
+using EigenMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
+
+EigenMatrix to_eigen(const System& S) {
+  // L_II is symmetric, so its CSR arrays read as CSC of the same matrix.
+  EigenMatrix A(S.n, S.n);
+  A.resizeNonZeros(static_cast<Eigen::Index>(S.col.size()));
+  std::copy(S.row_start.begin(), S.row_start.end(), A.outerIndexPtr());
+  std::copy(S.col.begin(), S.col.end(), A.innerIndexPtr());
+  std::copy(S.val.begin(), S.val.end(), A.valuePtr());
+  return A;
+}
+
+Status eigen_solve(const System& S, const std::vector<double>& b, std::vector<double>& x, const PartitionOptions& o,
+                   FieldSolver solver, SolveReport& rep, double& factor_seconds) {
+  const EigenMatrix A = to_eigen(S);
+  Eigen::Map<const Eigen::VectorXd> bb(b.data(), S.n);
+  Eigen::Map<Eigen::VectorXd> xx(x.data(), S.n);
+  const auto t0 = Clock::now();
+  try {
+    if (solver == FieldSolver::kEigenLdlt) {
+      Eigen::SimplicialLDLT<EigenMatrix> ldlt(A);
+      factor_seconds = seconds_since(t0);
+      if (ldlt.info() != Eigen::Success) return make_error(ErrorCode::kInternal, "partition: LDLT failed");
+      xx = ldlt.solve(bb);
+    } else if (solver == FieldSolver::kEigenCg) {
+      Eigen::ConjugateGradient<EigenMatrix, Eigen::Lower | Eigen::Upper> cg(A);
+      cg.setTolerance(o.solver_tolerance);
+      cg.setMaxIterations(o.solver_max_iterations);
+      factor_seconds = seconds_since(t0);
+      xx = cg.solveWithGuess(bb, Eigen::VectorXd(xx));
+      rep.iterations = static_cast<uint32_t>(cg.iterations());
+    } else {
+      Eigen::ConjugateGradient<EigenMatrix, Eigen::Lower | Eigen::Upper, Eigen::IncompleteCholesky<double>> cg(A);
+      cg.setTolerance(o.solver_tolerance);
+      cg.setMaxIterations(o.solver_max_iterations);
+      factor_seconds = seconds_since(t0);
+      xx = cg.solveWithGuess(bb, Eigen::VectorXd(xx));
+      rep.iterations = static_cast<uint32_t>(cg.iterations());
+    }
+  } catch (const std::exception& e) {
+    return make_error(ErrorCode::kInternal, std::string("partition: Eigen failed: ") + e.what());
+  }
+  Eigen::VectorXd res = bb - A * xx;
+  rep.relative_residual = bb.norm() > 0 ? res.norm() / bb.norm() : 0;
+  return Status::Ok();
+}
+
+// Field values at every vertex: Dirichlet data on the surface, x inside.
+void scatter(const System& S, uint32_t region, const std::vector<double>& x, std::vector<double>& phi) {
+  const size_t nv = S.unknown.size();
+  phi.assign(nv, 0.0);
+  for (size_t v = 0; v < nv; ++v)
+    phi[v] = S.unknown[v] >= 0 ? x[S.unknown[v]] : S.dirichlet(static_cast<uint32_t>(v), region);
+}
+
+}  // namespace
+
+Result<FieldResult> harmonic_field(const TetMesh& m, const TetTopology& topo, const PartitionOptions& o,
+                                   uint32_t region, FieldSolver solver, Context& ctx) {
+  auto sys = build_system(m, topo, o.weights, ctx);
+  if (!sys.ok()) return sys.error();
+  const System& S = *sys;
+  FieldResult out;
+  std::vector<double> b, x;
+  rhs(S, region, b);
+  initial_guess(S, region, o.warm_start, x);
+  SolveReport rep;
+  const auto t0 = Clock::now();
+  Status st = solver == FieldSolver::kPcg ? pcg(S, b, x, o, region, rep, ctx)
+                                          : eigen_solve(S, b, x, o, solver, rep, out.factor_seconds);
+  if (!st) return st.error();
+  out.solve_seconds = seconds_since(t0) - out.factor_seconds;
+  out.iterations = rep.iterations;
+  out.relative_residual = rep.relative_residual;
+  scatter(S, region, x, out.values);
+  return out;
+}
+
+Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const PartitionOptions& o,
+                         std::vector<uint32_t>& reg, HarmonicStats& st, Context& ctx) {
+  const uint32_t nt = static_cast<uint32_t>(m.tets.size());
+  const uint32_t K = topo.num_regions;
+  reg = topo.fixed;
+  st.region_iterations.assign(K, 0);
+  if (K == 1) {
+    std::fill(reg.begin(), reg.end(), 0u);
+    return Status::Ok();
+  }
+  auto t0 = Clock::now();
+  auto sys = build_system(m, topo, o.weights, ctx);
+  if (!sys.ok()) return sys.error();
+  const System& S = *sys;
+  st.unknowns = S.n;
+  st.nonzeros = S.col.size();
+  st.build_seconds = seconds_since(t0);
+  ctx.progress("partition", 0.1);
+
+  // The fields sum to one (the data do, and the system is linear), so the
+  // region with most boundary tets gets 1 - sum of the others.
+  uint32_t derived = 0;
+  for (uint32_t r = 1; r < K; ++r)
+    if (topo.region_fixed_count[r] > topo.region_fixed_count[derived]) derived = r;
+  std::vector<uint32_t> solved;
+  for (uint32_t r = 0; r < K; ++r)
+    if (r != derived) solved.push_back(r);
+
+  t0 = Clock::now();
+  std::vector<double> best(nt, -1.0), sum(m.positions.size(), 0.0);
+  // Fields in batches of the thread count, merged in region order so the
+  // result does not depend on scheduling.
+  const size_t batch = std::max<size_t>(1, static_cast<size_t>(tbb::info::default_concurrency()));
+  std::vector<std::vector<double>> phi(batch);
+  std::vector<Status> status(batch);
+  std::vector<SolveReport> reports(batch);
+  std::atomic<size_t> done{0};
+  double solve_s = 0, assign_s = 0;
+  auto merge = [&](uint32_t r, const std::vector<double>& f) {
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nt, kGrain), [&](const tbb::blocked_range<uint32_t>& rg) {
+      for (uint32_t t = rg.begin(); t != rg.end(); ++t) {
+        if (topo.fixed[t] != kNoRegion) continue;
+        const auto& tv = m.tets[t];
+        const double mean = (f[tv[0]] + f[tv[1]] + f[tv[2]] + f[tv[3]]) * 0.25;
+        if (mean > best[t] || (mean == best[t] && r < reg[t])) best[t] = mean, reg[t] = r;
+      }
+    });
+  };
+  for (size_t first = 0; first < solved.size(); first += batch) {
+    const size_t count = std::min(batch, solved.size() - first);
+    auto ts = Clock::now();
+    tbb::parallel_for(size_t{0}, count, [&](size_t i) {
+      const uint32_t r = solved[first + i];
+      std::vector<double> b, x;
+      rhs(S, r, b);
+      initial_guess(S, r, o.warm_start, x);
+      reports[i] = {};
+      status[i] = pcg(S, b, x, o, r, reports[i], ctx);
+      if (status[i]) scatter(S, r, x, phi[i]);
+      ctx.progress("partition", 0.1 + 0.7 * static_cast<double>(++done) / solved.size());
+    });
+    solve_s += seconds_since(ts);
+    ts = Clock::now();
+    for (size_t i = 0; i < count; ++i) {
+      if (!status[i]) return status[i];
+      const uint32_t r = solved[first + i];
+      st.region_iterations[r] = reports[i].iterations;
+      st.iterations += reports[i].iterations;
+      st.max_residual = std::max(st.max_residual, reports[i].relative_residual);
+      ++st.fields_solved;
+      for (size_t v = 0; v < sum.size(); ++v) sum[v] += phi[i][v];
+      merge(r, phi[i]);
+    }
+    assign_s += seconds_since(ts);
+  }
+  auto ts = Clock::now();
+  for (double& s : sum) s = 1.0 - s;
+  merge(derived, sum);
+  assign_s += seconds_since(ts);
+  st.solve_seconds = solve_s;
+  st.assign_seconds = assign_s;
+  for (uint32_t t = 0; t < nt; ++t) {
+    if (reg[t] >= K) return make_error(ErrorCode::kInternal, "partition: tet " + str(t) + " got no region");
+  }
+  return Status::Ok();
+}
+
+}  // namespace volseg::detail

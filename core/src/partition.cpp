@@ -1,0 +1,143 @@
+#include "volseg/partition.h"
+
+#include <chrono>
+#include <string>
+
+#include "detail/harmonic_proposal.h"
+#include "detail/partition_cleanup.h"
+#include "detail/rbf_proposal.h"
+
+namespace volseg {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+Status check_options(const PartitionOptions& o) {
+  auto bad = [](const std::string& s) { return make_error(ErrorCode::kInvalidOption, "partition: " + s); };
+  if (!(o.solver_tolerance > 0 && o.solver_tolerance < 1)) return bad("solver_tolerance must be in (0, 1)");
+  if (o.solver_max_iterations == 0) return bad("solver_max_iterations must be positive");
+  if (o.rbf_max_control_points < 3) return bad("rbf_max_control_points must be at least 3");
+  if (!(o.rbf_offset_rel > 0) && !(o.rbf_offset_mm > 0)) return bad("the RBF offset must be positive");
+  if (!(o.rbf_max_condition >= 1)) return bad("rbf_max_condition must be at least 1");
+  if (o.max_cleanup_rounds == 0) return bad("max_cleanup_rounds must be positive");
+  if (o.max_refine_rounds > 64) return bad("max_refine_rounds must be at most 64");
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const Regions& regions,
+                            const PartitionOptions& options, Context& ctx) {
+  const auto t_start = Clock::now();
+  if (Status s = check_options(options); !s) return s.error();
+  if (Status s = ctx.check(); !s) return s.error();
+  ctx.progress("partition", 0);
+  auto topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+  if (!topo.ok()) return topo.error();
+  Partition out;
+  // Tets forced into two regions (touching the inside of two patches) admit
+  // no valid part: bisect an edge between the two contacts, as stage 1 does
+  // for tets with two differently labelled faces (paper Fig. 4).
+  for (uint32_t round = 0; !topo->conflicts.empty(); ++round) {
+    if (Status s = ctx.check(); !s) return s.error();
+    const detail::Conflict& k = topo->conflicts.front();
+    if (round >= 4 * options.max_refine_rounds + 8) {
+      return make_error(ErrorCode::kPartitionFailed,
+                        "partition: " + std::to_string(topo->conflicts.size()) + " tets still touch two regions' " +
+                            "patches after " + std::to_string(round) + " bisection rounds; first: tet " +
+                            std::to_string(k.tet) + " (regions " + std::to_string(k.region_a) + ", " +
+                            std::to_string(k.region_b) + ")");
+    }
+    std::vector<std::pair<uint32_t, uint32_t>> edges;
+    for (const detail::Conflict& c : topo->conflicts) edges.push_back({c.a, c.b});
+    out.stats.bisected_edges += detail::bisect_edges(tets, edges);
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    if (!topo.ok()) return topo.error();
+  }
+
+  PartitionStats& st = out.stats;
+  st.method = options.method;
+  st.tets = tets.num_tets();
+  for (uint32_t r : topo->boundary_region) st.fixed_tets += r != detail::kNoRegion;
+  for (uint32_t r : topo->fixed) st.forced_tets += r != detail::kNoRegion;
+  st.setup_seconds = seconds_since(t_start);
+
+  auto t0 = Clock::now();
+  if (options.method == ProposalMethod::kHarmonic) {
+    detail::HarmonicStats hs;
+    if (Status s = detail::harmonic_proposal(tets, *topo, options, out.tet_region, hs, ctx); !s) return s.error();
+    st.solver_unknowns = hs.unknowns;
+    st.solver_nonzeros = hs.nonzeros;
+    st.solver_iterations = hs.iterations;
+    st.solver_max_residual = hs.max_residual;
+    st.regions.resize(topo->num_regions);
+    for (uint32_t r = 0; r < topo->num_regions; ++r) {
+      st.regions[r].region = r;
+      st.regions[r].solver_iterations = hs.region_iterations[r];
+    }
+  } else {
+    detail::RbfStats rs;
+    if (Status s = detail::rbf_proposal(tets, *topo, surface.mesh, regions, options, out.tet_region, rs,
+                                        st.regions, ctx);
+        !s)
+      return s.error();
+    st.conflict_tets = rs.conflict_tets;
+    st.unclaimed_tets = rs.unclaimed_tets;
+  }
+  st.proposal_seconds = seconds_since(t0);
+  ctx.progress("partition", 0.9);
+
+  t0 = Clock::now();
+  detail::CleanupStats cs;
+  std::vector<uint32_t> room;
+  for (uint32_t attempt = 0;; ++attempt) {
+    Status s = detail::cleanup_partition(tets, *topo, options.max_cleanup_rounds, out.tet_region, cs, room, ctx);
+    if (s) break;
+    if (room.empty() || attempt >= options.max_refine_rounds) return s.error();
+    // No reassignment can fix it: give the cleanup free tets where it is stuck.
+    st.refined_tets += detail::split_at_centroids(tets, room, out.tet_region);
+    ++st.refine_rounds;
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    if (!topo.ok()) return topo.error();
+  }
+  st.tets = tets.num_tets();
+  st.island_tets = cs.island_tets;
+  st.islands = cs.islands;
+  st.join_tets = cs.join_tets;
+  st.joins = cs.joins;
+  st.manifold_tets = cs.manifold_tets;
+  st.manifold_fixes = cs.manifold_fixes;
+  st.initial_nonmanifold_vertices = cs.initial_nonmanifold_vertices;
+  st.cleanup_rounds = cs.rounds;
+  st.cleanup_seconds = seconds_since(t0);
+
+  // The guarantees, verified once more (cheap next to the proposal).
+  detail::Defects d = detail::find_defects(tets, *topo, out.tet_region);
+  if (d.unassigned || d.nonconforming || d.extra_components || d.nonmanifold_vertices) {
+    return make_error(ErrorCode::kInternal, "partition: cleanup finished but " + d.first);
+  }
+  st.total_seconds = seconds_since(t_start);
+  ctx.progress("partition", 1);
+  return out;
+}
+
+Result<PartitionCheck> check_partition(const TetMesh& tets, const Regions& regions,
+                                       const std::vector<uint32_t>& tet_region) {
+  if (tet_region.size() != tets.num_tets()) {
+    return make_error(ErrorCode::kInvalidOption, "check_partition: " + std::to_string(tet_region.size()) +
+                                                     " regions for " + std::to_string(tets.num_tets()) + " tets");
+  }
+  auto topo = detail::build_tet_topology(tets, regions.face_region.size(), regions);
+  if (!topo.ok()) return topo.error();
+  detail::Defects d = detail::find_defects(tets, *topo, tet_region);
+  PartitionCheck c;
+  c.unassigned_tets = d.unassigned;
+  c.nonconforming_tets = d.nonconforming;
+  c.extra_components = d.extra_components;
+  c.nonmanifold_vertices = d.nonmanifold_vertices;
+  c.first_problem = d.first;
+  return c;
+}
+
+}  // namespace volseg

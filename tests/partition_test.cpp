@@ -1,0 +1,493 @@
+#include "volseg/partition.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <map>
+#include <set>
+#include <utility>
+
+#include "volseg/fixtures.h"
+#include "volseg/regions.h"
+
+namespace volseg {
+namespace {
+
+using Key3 = std::array<uint32_t, 3>;
+Key3 sorted(uint32_t a, uint32_t b, uint32_t c) {
+  Key3 k{a, b, c};
+  std::sort(k.begin(), k.end());
+  return k;
+}
+
+// Boundary faces of a tet mesh matched to the input triangles by vertex
+// index; labels from the input. Fails the test if a face has no match.
+void attach_boundary(TetMesh& t, const TriMesh& surface) {
+  build_neighbors(t);
+  std::map<Key3, uint32_t> face_of;
+  for (uint32_t f = 0; f < surface.num_faces(); ++f) {
+    const Tri& tri = surface.triangles[f];
+    face_of[sorted(tri[0], tri[1], tri[2])] = f;
+  }
+  t.tet_labels.assign(t.tets.size(), kNoLabel);
+  t.boundary.clear();
+  for (uint32_t i = 0; i < t.tets.size(); ++i) {
+    for (uint8_t f = 0; f < 4; ++f) {
+      if (t.neighbors[i][f] >= 0) continue;
+      const auto& q = t.tets[i];
+      auto it = face_of.find(sorted(q[kTetFace[f][0]], q[kTetFace[f][1]], q[kTetFace[f][2]]));
+      ASSERT_NE(it, face_of.end()) << "open tet face without an input triangle";
+      t.boundary.push_back({i, f, it->second, surface.face_labels[it->second]});
+      t.tet_labels[i] = surface.face_labels[it->second];
+    }
+  }
+}
+
+// Stand-in for stage 1's split (paper Fig. 4), as discretize() does it: a
+// tet whose boundary faces a, b carry different labels has the edge between
+// the vertices opposite a and b bisected, with every tet around that edge, so
+// the two faces end up in different tets. Children keep (halves of) their
+// parent's boundary faces and so their input faces.
+void split_multi_label_tets(TetMesh& t, const TriMesh& surface) {
+  std::vector<std::array<int32_t, 4>> bface(t.tets.size(), {-1, -1, -1, -1});
+  for (const BoundaryFace& b : t.boundary) bface[b.tet][b.local] = static_cast<int32_t>(b.input_face);
+  auto label = [&](int32_t f) { return surface.face_labels[f]; };
+  for (bool again = true; again;) {
+    again = false;
+    for (size_t i = 0; i < t.tets.size() && !again; ++i) {
+      for (int a = 0; a < 4 && !again; ++a)
+        for (int b = a + 1; b < 4 && !again; ++b) {
+          if (bface[i][a] < 0 || bface[i][b] < 0 || label(bface[i][a]) == label(bface[i][b])) continue;
+          const uint32_t p = t.tets[i][a], q = t.tets[i][b];
+          const Vec3 &pa = t.positions[p], &pb = t.positions[q];
+          t.positions.push_back({(pa[0] + pb[0]) / 2, (pa[1] + pb[1]) / 2, (pa[2] + pb[2]) / 2});
+          const uint32_t m = static_cast<uint32_t>(t.positions.size() - 1);
+          const size_t n = t.tets.size();
+          for (size_t u = 0; u < n; ++u) {
+            auto& tet = t.tets[u];
+            const int ip = static_cast<int>(std::find(tet.begin(), tet.end(), p) - tet.begin());
+            const int iq = static_cast<int>(std::find(tet.begin(), tet.end(), q) - tet.begin());
+            if (ip == 4 || iq == 4) continue;
+            auto keep_p = tet;
+            auto fp = bface[u];
+            keep_p[iq] = m;
+            fp[ip] = -1;
+            tet[ip] = m;
+            bface[u][iq] = -1;
+            t.tets.push_back(keep_p);
+            bface.push_back(fp);
+          }
+          again = true;
+        }
+    }
+  }
+  build_neighbors(t);
+  t.boundary.clear();
+  t.tet_labels.assign(t.tets.size(), kNoLabel);
+  for (uint32_t i = 0; i < t.tets.size(); ++i)
+    for (uint8_t f = 0; f < 4; ++f) {
+      ASSERT_EQ(t.neighbors[i][f] < 0, bface[i][f] >= 0) << "tet " << i << " face " << int(f);
+      if (bface[i][f] < 0) continue;
+      t.boundary.push_back({i, f, static_cast<uint32_t>(bface[i][f]), label(bface[i][f])});
+      t.tet_labels[i] = label(bface[i][f]);
+    }
+}
+
+// Freudenthal/Kuhn grid of the cube [-size/2, size/2]³, 6 tets per cell,
+// matching fixtures::cube_six_colors(size, n) (whose quads are split along
+// the (low, low)-(high, high) diagonal, as the Kuhn cells' faces are). The
+// surface's vertices come first, in order.
+TetMesh kuhn_box(const TriMesh& surface, double size, int n) {
+  TetMesh t;
+  t.positions = surface.positions;
+  auto grid = [&](double x) { return static_cast<int>(std::lround((x + size / 2) / size * n)); };
+  std::map<std::array<int, 3>, uint32_t> index;
+  for (uint32_t v = 0; v < surface.num_vertices(); ++v) {
+    const Vec3& p = surface.positions[v];
+    index[{grid(p[0]), grid(p[1]), grid(p[2])}] = v;
+  }
+  auto vertex = [&](std::array<int, 3> g) {
+    auto it = index.find(g);
+    if (it != index.end()) return it->second;
+    t.positions.push_back({-size / 2 + size * g[0] / n, -size / 2 + size * g[1] / n, -size / 2 + size * g[2] / n});
+    const uint32_t id = static_cast<uint32_t>(t.positions.size() - 1);
+    index.emplace(g, id);
+    return id;
+  };
+  const int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2}, {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      for (int k = 0; k < n; ++k)
+        for (const auto& p : perms) {
+          std::array<int, 3> g{i, j, k};
+          std::array<uint32_t, 4> tet;
+          tet[0] = vertex(g);
+          for (int s = 0; s < 3; ++s) {
+            ++g[p[s]];
+            tet[s + 1] = vertex(g);
+          }
+          t.tets.push_back(tet);
+          if (tet_volume(t, t.tets.size() - 1) < 0) std::swap(t.tets.back()[2], t.tets.back()[3]);
+        }
+  attach_boundary(t, surface);
+  split_multi_label_tets(t, surface);
+  return t;
+}
+
+struct Case {
+  AttributedMesh surface;
+  TetMesh tets;
+  Regions regions;
+};
+
+Case box_case(AttributedMesh surface, double size, int n) {
+  Case c{std::move(surface), {}, {}};
+  c.tets = kuhn_box(c.surface.mesh, size, n);
+  auto r = find_regions(c.surface.mesh);
+  EXPECT_TRUE(r.ok());
+  if (r.ok()) c.regions = std::move(*r);
+  return c;
+}
+
+Vec3 face_centroid(const TriMesh& m, size_t f) {
+  Vec3 c{0, 0, 0};
+  for (uint32_t v : m.triangles[f])
+    for (int k = 0; k < 3; ++k) c[k] += m.positions[v][k] / 3;
+  return c;
+}
+
+// A box whose faces above z = z0 (the top and a band of the sides) are label 1:
+// the loop is the square at z = z0 and the ideal interface is that plane.
+AttributedMesh box_with_top(double size, int n, double z0) {
+  auto m = fixtures::cube_six_colors(size, n);
+  for (size_t f = 0; f < m.mesh.num_faces(); ++f) m.mesh.face_labels[f] = face_centroid(m.mesh, f)[2] > z0;
+  m.palette.entries.resize(2);
+  return m;
+}
+
+// ---- independent checks of the guarantees -----------------------------------
+
+// Each region: one face-connected component, containing every tet with a
+// boundary face of that region.
+void expect_connected_parts(const Case& c, const std::vector<uint32_t>& reg) {
+  const size_t K = c.regions.regions.size();
+  std::vector<int> comp(reg.size(), -1);
+  std::vector<int> comps_of_region(K, 0);
+  for (size_t seed = 0; seed < reg.size(); ++seed) {
+    if (comp[seed] >= 0) continue;
+    ++comps_of_region[reg[seed]];
+    std::vector<size_t> stack{seed};
+    comp[seed] = static_cast<int>(seed);
+    while (!stack.empty()) {
+      size_t t = stack.back();
+      stack.pop_back();
+      for (int32_t nb : c.tets.neighbors[t])
+        if (nb >= 0 && comp[nb] < 0 && reg[nb] == reg[t]) comp[nb] = static_cast<int>(seed), stack.push_back(nb);
+    }
+  }
+  for (size_t r = 0; r < K; ++r) EXPECT_EQ(comps_of_region[r], 1) << "region " << r;
+}
+
+// Every boundary tet is in its face's region (attribute conformance).
+double conformance(const Case& c, const std::vector<uint32_t>& reg) {
+  size_t ok = 0;
+  for (const BoundaryFace& b : c.tets.boundary) ok += reg[b.tet] == c.regions.face_region[b.input_face];
+  return static_cast<double>(ok) / static_cast<double>(c.tets.boundary.size());
+}
+
+// Each part's boundary surface (tet faces between the part and anything else)
+// is a closed 2-manifold: every edge in exactly two triangles with opposite
+// directions, and the triangles around every vertex form one fan.
+void expect_manifold_parts(const Case& c, const std::vector<uint32_t>& reg) {
+  const size_t K = c.regions.regions.size();
+  for (uint32_t r = 0; r < K; ++r) {
+    std::vector<std::array<uint32_t, 3>> tris;
+    for (size_t t = 0; t < reg.size(); ++t) {
+      if (reg[t] != r) continue;
+      for (int f = 0; f < 4; ++f) {
+        int32_t nb = c.tets.neighbors[t][f];
+        if (nb >= 0 && reg[nb] == r) continue;
+        const auto& q = c.tets.tets[t];
+        tris.push_back({q[kTetFace[f][0]], q[kTetFace[f][1]], q[kTetFace[f][2]]});
+      }
+    }
+    std::map<std::pair<uint32_t, uint32_t>, int> directed;
+    for (const auto& tri : tris)
+      for (int k = 0; k < 3; ++k) ++directed[{tri[k], tri[(k + 1) % 3]}];
+    size_t bad_edges = 0;
+    for (const auto& [e, n] : directed)
+      if (n != 1 || !directed.count({e.second, e.first}) || directed.at({e.second, e.first}) != 1) ++bad_edges;
+    EXPECT_EQ(bad_edges, 0u) << "region " << r;
+    if (bad_edges) continue;
+    // Around vertex v, triangle (v, a, b) is followed by the one holding (v, b).
+    std::map<std::pair<uint32_t, uint32_t>, uint32_t> next;  // (v, a) -> b
+    std::map<uint32_t, int> tris_at;
+    for (const auto& tri : tris)
+      for (int k = 0; k < 3; ++k) {
+        next[{tri[k], tri[(k + 1) % 3]}] = tri[(k + 2) % 3];
+        ++tris_at[tri[k]];
+      }
+    size_t bad_vertices = 0;
+    for (const auto& [v, count] : tris_at) {
+      auto it = next.lower_bound({v, 0});
+      const uint32_t first = it->first.second;
+      uint32_t a = first;
+      int steps = 0;
+      do {
+        a = next.at({v, a});
+        ++steps;
+      } while (a != first && steps <= count);
+      if (steps != count) ++bad_vertices;
+    }
+    EXPECT_EQ(bad_vertices, 0u) << "region " << r;
+  }
+}
+
+void expect_volumes_add_up(const Case& c, const std::vector<uint32_t>& reg) {
+  std::vector<double> vol(c.regions.regions.size(), 0);
+  for (size_t t = 0; t < reg.size(); ++t) {
+    const double v = tet_volume(c.tets, t);
+    EXPECT_GT(v, 0);
+    vol[reg[t]] += v;
+  }
+  double sum = 0;
+  for (double v : vol) {
+    EXPECT_GT(v, 0);
+    sum += v;
+  }
+  EXPECT_NEAR(sum, signed_volume(c.surface.mesh), 1e-9 * sum);
+}
+
+void expect_valid(const Case& c, const Partition& p) {
+  ASSERT_EQ(p.tet_region.size(), c.tets.num_tets());
+  for (uint32_t r : p.tet_region) ASSERT_LT(r, c.regions.regions.size());
+  EXPECT_EQ(conformance(c, p.tet_region), 1.0);
+  expect_connected_parts(c, p.tet_region);
+  expect_manifold_parts(c, p.tet_region);
+  expect_volumes_add_up(c, p.tet_region);
+  auto check = check_partition(c.tets, c.regions, p.tet_region);
+  ASSERT_TRUE(check.ok());
+  EXPECT_TRUE(check->ok()) << check->first_problem;
+}
+
+// Vertices of faces between tets of regions a and b.
+std::vector<uint32_t> interface_vertices(const Case& c, const std::vector<uint32_t>& reg, uint32_t a, uint32_t b) {
+  std::set<uint32_t> vs;
+  for (size_t t = 0; t < reg.size(); ++t) {
+    if (reg[t] != a) continue;
+    for (int f = 0; f < 4; ++f) {
+      int32_t nb = c.tets.neighbors[t][f];
+      if (nb < 0 || reg[nb] != b) continue;
+      for (int k = 0; k < 3; ++k) vs.insert(c.tets.tets[t][kTetFace[f][k]]);
+    }
+  }
+  return {vs.begin(), vs.end()};
+}
+
+struct Deviation {
+  double max = 0, mean = 0;
+  size_t count = 0;
+};
+Deviation plane_deviation(const Case& c, const std::vector<uint32_t>& vs, int axis, double value) {
+  Deviation d;
+  for (uint32_t v : vs) {
+    const double e = std::fabs(c.tets.positions[v][axis] - value);
+    d.max = std::max(d.max, e);
+    d.mean += e;
+  }
+  d.count = vs.size();
+  if (!vs.empty()) d.mean /= static_cast<double>(vs.size());
+  return d;
+}
+
+double mean_loop_height(const Case& c) {
+  double z = 0;
+  size_t n = 0;
+  for (const auto& loop : c.regions.regions[0].loops)
+    for (uint32_t v : loop) z += c.surface.mesh.positions[v][2], ++n;
+  return z / static_cast<double>(n);
+}
+
+// Runs on c's mesh, which partition() may refine in place.
+void print_stats(const char* what, const PartitionStats& s) {
+  std::printf(
+      "[ measure  ] %s: %llu tets (%llu with a boundary face, %llu forced), %llu edges bisected, %llu refined; "
+      "proposal %.3f s cleanup %.3f s; islands %llu (%llu tets), joins %llu (%llu tets), manifold fixes %llu "
+      "(%llu tets, %llu bad vertices at first), rounds %u\n",
+      what, (unsigned long long)s.tets, (unsigned long long)s.fixed_tets, (unsigned long long)s.forced_tets,
+      (unsigned long long)s.bisected_edges, (unsigned long long)s.refined_tets, s.proposal_seconds,
+      s.cleanup_seconds, (unsigned long long)s.islands, (unsigned long long)s.island_tets,
+      (unsigned long long)s.joins, (unsigned long long)s.join_tets, (unsigned long long)s.manifold_fixes,
+      (unsigned long long)s.manifold_tets, (unsigned long long)s.initial_nonmanifold_vertices, s.cleanup_rounds);
+}
+
+Result<Partition> run(Case& c, ProposalMethod method = ProposalMethod::kHarmonic) {
+  PartitionOptions o;
+  o.method = method;
+  Context ctx;
+  auto p = partition(c.tets, c.surface, c.regions, o, ctx);
+  if (p.ok()) {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    std::string what = std::string(info->name()) + (method == ProposalMethod::kRbf ? " [rbf]" : " [harmonic]");
+    print_stats(what.c_str(), p->stats);
+  }
+  return p;
+}
+
+// ---- tests on structured boxes -------------------------------------------
+
+TEST(PartitionBox, KuhnGridMatchesTheCubeFixture) {
+  Case c = box_case(fixtures::cube_six_colors(20, 6), 20, 6);
+  // 6 tets per cell, plus two children for every tet around each edge the
+  // multi-label split bisected.
+  EXPECT_GE(c.tets.num_tets(), 6u * 216);
+  for (const auto& b : c.tets.boundary) EXPECT_EQ(b.label, c.surface.mesh.face_labels[b.input_face]);
+  EXPECT_EQ(c.tets.boundary.size(), c.surface.mesh.num_faces());
+  EXPECT_NEAR(total_volume(c.tets), 8000.0, 1e-9);
+}
+
+TEST(PartitionBox, SixColoursGiveSixValidParts) {
+  Case c = box_case(fixtures::cube_six_colors(20, 16), 20, 16);
+  auto p = run(c);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  expect_valid(c, *p);
+  EXPECT_EQ(p->stats.fixed_tets, std::set<uint32_t>([&] {
+              std::set<uint32_t> s;
+              for (const auto& b : c.tets.boundary) s.insert(b.tet);
+              return s;
+            }()).size());
+  // By symmetry each face's part holds about a sixth of the volume.
+  std::vector<double> vol(6, 0);
+  for (size_t t = 0; t < c.tets.num_tets(); ++t) vol[p->tet_region[t]] += tet_volume(c.tets, t);
+  for (double v : vol) EXPECT_NEAR(v / 8000.0, 1.0 / 6.0, 0.01);
+}
+
+TEST(PartitionBox, InterfaceOfATopBandIsThePlaneOfItsLoop) {
+  // Label 1 above z = 4 on a 20 mm box: the interface should be the plane
+  // z = 4; hugging the outer surface instead would put vertices 10-14 mm away.
+  Case c = box_case(box_with_top(20, 12, 4.0), 20, 12);
+  ASSERT_EQ(c.regions.regions.size(), 2u);
+  auto p = run(c);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  expect_valid(c, *p);
+  const auto vs = interface_vertices(c, p->tet_region, 0, 1);
+  ASSERT_FALSE(vs.empty());
+  // The loop zig-zags by one grid step h about its mean height, and the tets
+  // touching patch vertices are forced into the patch's part: within 1.5 h.
+  const double h = 20.0 / 12;
+  const Deviation d = plane_deviation(c, vs, 2, mean_loop_height(c));
+  std::printf("[ measure  ] box top band [harmonic]: interface |z - z_loop| max %.3f mean %.3f over %zu vertices\n",
+              d.max, d.mean, d.count);
+  EXPECT_LE(d.max, 1.5 * h + 1e-9);
+  EXPECT_LT(d.mean, 0.6 * h);
+  // The literal RBF, for the record (docs/method-partition.md).
+  Case r = box_case(box_with_top(20, 12, 4.0), 20, 12);
+  auto pr = run(r, ProposalMethod::kRbf);
+  ASSERT_TRUE(pr.ok()) << pr.error().to_string();
+  expect_valid(r, *pr);
+  const Deviation dr = plane_deviation(r, interface_vertices(r, pr->tet_region, 0, 1), 2, mean_loop_height(r));
+  std::printf("[ measure  ] box top band [rbf]: interface |z - z_loop| max %.3f mean %.3f over %zu vertices\n",
+              dr.max, dr.mean, dr.count);
+}
+
+TEST(PartitionBox, RegionTouchingItselfAtAVertexGetsAManifoldPart) {
+  // The painted ring of Regions.LoopsStayApart...: its part must join its two
+  // fans at the pinch vertex through the interior.
+  auto m = fixtures::cube_six_colors(8, 8);
+  const std::set<std::pair<int, int>> ring{{3, 3}, {2, 3}, {2, 4}, {2, 5}, {3, 5}, {4, 5}, {4, 4}};
+  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
+    if (m.mesh.face_labels[f] != 5) continue;
+    Vec3 cc = face_centroid(m.mesh, f);
+    if (ring.count({static_cast<int>(std::floor(cc[0] + 4)), static_cast<int>(std::floor(cc[1] + 4))}))
+      m.mesh.face_labels[f] = 7;
+  }
+  m.palette.ensure(7);
+  Case c = box_case(std::move(m), 8, 8);
+  ASSERT_EQ(c.regions.regions.size(), 8u);
+  for (auto method : {ProposalMethod::kHarmonic, ProposalMethod::kRbf}) {
+    Case mine = c;
+    auto p = run(mine, method);
+    ASSERT_TRUE(p.ok()) << p.error().to_string();
+    expect_valid(mine, *p);
+  }
+}
+
+TEST(PartitionBox, RbfRunsAndCleanupMakesItValid) {
+  Case c = box_case(box_with_top(20, 10, 4.0), 20, 10);
+  auto p = run(c, ProposalMethod::kRbf);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  expect_valid(c, *p);
+  ASSERT_EQ(p->stats.regions.size(), 2u);
+  for (const auto& rs : p->stats.regions) {
+    EXPECT_GT(rs.control_points, 0u);
+    EXPECT_GT(rs.eq5_condition, 0);
+    EXPECT_LT(rs.rbf_residual, 1e-6);
+  }
+}
+
+TEST(PartitionBox, DeterministicAcrossRuns) {
+  Case c = box_case(fixtures::cube_six_colors(20, 8), 20, 8);
+  for (auto method : {ProposalMethod::kHarmonic, ProposalMethod::kRbf}) {
+    Case a = c, b = c;
+    auto pa = run(a, method), pb = run(b, method);
+    ASSERT_TRUE(pa.ok() && pb.ok());
+    EXPECT_EQ(pa->tet_region, pb->tet_region);
+    EXPECT_EQ(a.tets.tets, b.tets.tets);
+  }
+}
+
+TEST(PartitionBox, CancelledContextStops) {
+  Case c = box_case(fixtures::cube_six_colors(20, 6), 20, 6);
+  Context ctx;
+  ctx.cancel();
+  auto p = partition(c.tets, c.surface, c.regions, {}, ctx);
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.error().code, ErrorCode::kCancelled);
+}
+
+TEST(PartitionBox, RejectsMismatchedInputs) {
+  Case c = box_case(fixtures::cube_six_colors(20, 4), 20, 4);
+  Context ctx;
+  Regions wrong = c.regions;
+  wrong.face_region.pop_back();
+  EXPECT_EQ(partition(c.tets, c.surface, wrong, {}, ctx).error().code, ErrorCode::kInternal);
+  TetMesh broken = c.tets;
+  broken.boundary.pop_back();
+  EXPECT_EQ(partition(broken, c.surface, c.regions, {}, ctx).error().code, ErrorCode::kInternal);
+  PartitionOptions bad;
+  bad.solver_tolerance = 0;
+  EXPECT_EQ(partition(c.tets, c.surface, c.regions, bad, ctx).error().code, ErrorCode::kInvalidOption);
+}
+
+TEST(PartitionBox, CheckPartitionFindsBrokenParts) {
+  Case c = box_case(fixtures::cube_six_colors(20, 6), 20, 6);
+  auto p = run(c);
+  ASSERT_TRUE(p.ok());
+  // A boundary tet moved to another region: nonconforming.
+  std::vector<uint32_t> reg = p->tet_region;
+  const auto& b = c.tets.boundary.front();
+  reg[b.tet] = (reg[b.tet] + 1) % 6;
+  auto check = check_partition(c.tets, c.regions, reg);
+  ASSERT_TRUE(check.ok());
+  EXPECT_GT(check->nonconforming_tets, 0u);
+  // An interior tet of one part given to another: an island.
+  reg = p->tet_region;
+  for (size_t t = 0; t < reg.size(); ++t) {
+    bool inner = true;
+    for (int32_t nb : c.tets.neighbors[t]) inner = inner && nb >= 0 && reg[nb] == reg[t];
+    for (const auto& bf : c.tets.boundary) inner = inner && bf.tet != t;
+    if (inner) {
+      reg[t] = (reg[t] + 1) % 6;
+      break;
+    }
+  }
+  check = check_partition(c.tets, c.regions, reg);
+  ASSERT_TRUE(check.ok());
+  EXPECT_GT(check->extra_components, 0u);
+}
+
+}  // namespace
+}  // namespace volseg

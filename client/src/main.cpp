@@ -1,1 +1,304 @@
-int main() { return 0; }
+// volseg: the command line. Local commands run the core in this process;
+// exit codes: 0 success, 2 bad input or options, 1 any other failure.
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <map>
+
+#include "progress.h"
+#include "volseg/export.h"
+#include "volseg/fixtures.h"
+#include "volseg/io.h"
+#include "volseg/paint.h"
+#include "volseg/pipeline.h"
+#include "volseg/regions.h"
+#include "volseg/validate.h"
+
+namespace {
+
+using namespace volseg;
+using nlohmann::json;
+
+Context* g_context = nullptr;
+
+void on_signal(int) {
+  if (g_context) g_context->cancel();
+}
+
+int exit_code(const Error& e) { return is_input_error(e.code) ? 2 : 1; }
+
+int fail(const Error& e) {
+  std::fprintf(stderr, "volseg: error: %s\n", e.to_string().c_str());
+  return exit_code(e);
+}
+
+// ---- inspect ---------------------------------------------------------------
+
+struct InspectArgs {
+  std::string input;
+  bool json = false;
+  uint32_t max_labels = ValidateOptions{}.max_labels;
+  bool no_self_intersections = false;
+};
+
+int run_inspect(const InspectArgs& args) {
+  auto read = read_mesh(args.input);
+  if (!read) return fail(read.error());
+  Context ctx;
+  ValidateOptions vopts;
+  vopts.max_labels = args.max_labels;
+  vopts.check_self_intersections = !args.no_self_intersections;
+  const size_t input_vertices = read->mesh.num_vertices();
+  ValidationResult v = validate(std::move(read.value()), vopts, ctx);
+  const TriMesh& m = v.mesh.mesh;
+
+  std::map<uint32_t, size_t> faces_per_label;
+  std::map<uint32_t, size_t> patches_per_label;
+  for (uint32_t l : m.face_labels) faces_per_label[l]++;
+  const bool topology_ok = std::none_of(v.report.problems.begin(), v.report.problems.end(),
+                                        [](const ValidationProblem& p) {
+                                          return p.code == ErrorCode::kIndexOutOfRange ||
+                                                 p.code == ErrorCode::kNoFaces ||
+                                                 p.code == ErrorCode::kParseError;
+                                        });
+  if (topology_ok) {
+    auto regions = find_regions(m);
+    if (regions)
+      for (const auto& r : regions->regions) patches_per_label[r.label]++;
+  }
+  BoundingBox box = bounding_box(m.positions);
+
+  json j;
+  j["file"] = args.input;
+  j["format"] = format_name(format_from_path(args.input));
+  j["vertices"] = input_vertices;
+  j["faces"] = m.num_faces();
+  j["bounding_box_mm"] = {{"min", box.min}, {"max", box.max}};
+  j["volume_mm3"] = v.report.ok() ? v.report.volume_mm3 : signed_volume(m);
+  j["area_mm2"] = surface_area(m);
+  j["components"] = v.report.components;
+  json labels = json::array();
+  for (const auto& [label, count] : faces_per_label) {
+    const PaletteEntry* e = v.mesh.palette.find(label);
+    labels.push_back({{"label", label},
+                      {"name", e ? e->name : "label " + std::to_string(label)},
+                      {"color", e ? to_hex(e->color) : to_hex(default_color(label))},
+                      {"faces", count},
+                      {"patches", patches_per_label.count(label) ? patches_per_label[label] : 0}});
+  }
+  j["labels"] = labels;
+  j["valid"] = v.report.ok();
+  json problems = json::array();
+  for (const auto& p : v.report.problems)
+    problems.push_back({{"code", error_code_name(p.code)}, {"message", p.message}, {"where", p.where}});
+  j["problems"] = problems;
+  j["warnings"] = v.report.warnings;
+
+  if (args.json) {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::printf("%s (%s)\n", args.input.c_str(), j["format"].get<std::string>().c_str());
+    std::printf("  vertices %zu, faces %zu, components %zu\n", input_vertices, m.num_faces(),
+                v.report.components);
+    std::printf("  bounding box [%.3f %.3f %.3f] .. [%.3f %.3f %.3f] mm\n", box.min[0], box.min[1],
+                box.min[2], box.max[0], box.max[1], box.max[2]);
+    std::printf("  volume %.3f mm^3, area %.3f mm^2\n", j["volume_mm3"].get<double>(),
+                j["area_mm2"].get<double>());
+    std::printf("  labels %zu:\n", faces_per_label.size());
+    for (const auto& l : labels)
+      std::printf("    %-4u %-20s %s  %zu faces, %zu patches\n", l["label"].get<uint32_t>(),
+                  l["name"].get<std::string>().c_str(), l["color"].get<std::string>().c_str(),
+                  l["faces"].get<size_t>(), l["patches"].get<size_t>());
+    for (const auto& w : v.report.warnings) std::printf("  warning: %s\n", w.c_str());
+    if (v.report.ok()) {
+      std::printf("  valid: yes\n");
+    } else {
+      std::printf("  valid: no\n");
+      for (const auto& p : v.report.problems)
+        std::printf("    %s: %s\n", error_code_name(p.code), p.message.c_str());
+    }
+  }
+  if (!v.report.ok()) return exit_code(v.report.first_error());
+  return 0;
+}
+
+// ---- segment ---------------------------------------------------------------
+
+struct SegmentArgs {
+  std::string input, outdir, format = "stl", proposal = "harmonic";
+  uint64_t target_tets = DiscretizeOptions{}.target_tets;
+  double max_edge = 0;
+  uint32_t rbf_max_points = PartitionOptions{}.rbf_max_control_points;
+  uint64_t seed = SegmentOptions{}.seed;
+  uint32_t max_labels = ValidateOptions{}.max_labels;
+  bool ascii = false, quiet = false, json_summary = false;
+};
+
+int run_segment(const SegmentArgs& args) {
+  SegmentOptions options;
+  options.validate.max_labels = args.max_labels;
+  options.discretize.target_tets = args.target_tets;
+  options.discretize.max_edge_mm = args.max_edge;
+  options.partition.rbf_max_control_points = args.rbf_max_points;
+  options.seed = args.seed;
+  if (args.proposal == "harmonic") {
+    options.partition.method = ProposalMethod::kHarmonic;
+  } else if (args.proposal == "rbf") {
+    options.partition.method = ProposalMethod::kRbf;
+  } else {
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--proposal must be harmonic or rbf, got '" + args.proposal + "'"));
+  }
+  ExportOptions eopts;
+  eopts.format = parse_format(args.format);
+  if (eopts.format == MeshFormat::kUnknown)
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--format must be stl, ply, obj, 3mf or drc, got '" + args.format + "'"));
+  eopts.write.binary = !args.ascii;
+  eopts.input_file = args.input;
+
+  auto read = read_mesh(args.input);
+  if (!read) return fail(read.error());
+
+  Context ctx;
+  cli::ProgressPrinter progress(args.quiet);
+  ctx.set_progress_callback([&](std::string_view stage, double f) { progress.update(stage, f); });
+  g_context = &ctx;
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+
+  auto seg = segment(std::move(read.value()), options, ctx);
+  progress.finish();
+  if (!seg) return fail(seg.error());
+  auto exported = export_segmentation(seg.value(), options, eopts, args.outdir);
+  g_context = nullptr;
+  if (!exported) return fail(exported.error());
+
+  for (const auto& w : seg->warnings) std::fprintf(stderr, "volseg: warning: %s\n", w.c_str());
+  if (options.verify && !seg->check.ok()) {
+    // Never claim success that the checks did not confirm: the files stay for inspection.
+    std::fprintf(stderr, "volseg: error: parts written to %s but verification failed: %s\n",
+                 args.outdir.c_str(), seg->check.message.c_str());
+    return 1;
+  }
+  if (!args.quiet) {
+    std::printf("%zu parts from %llu tets in %.2f s -> %s\n", seg->parts.parts.size(),
+                static_cast<unsigned long long>(seg->tets), seg->total_seconds,
+                args.outdir.c_str());
+    for (size_t i = 0; i < seg->parts.parts.size(); ++i) {
+      const auto& p = seg->parts.parts[i];
+      std::printf("  %s  volume %.1f mm^3, outer %.1f mm^2, interface %.1f mm^2\n",
+                  exported->part_files[i].filename().c_str(), p.volume_mm3, p.outer_area_mm2,
+                  p.interface_area_mm2);
+    }
+  }
+  return 0;
+}
+
+// ---- fixture / paint / convert ----------------------------------------------
+
+int write_or_fail(const std::string& path, const AttributedMesh& mesh) {
+  auto st = write_mesh(path, mesh);
+  if (!st) return fail(st.error());
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"volseg: split a coloured (multi-material) closed mesh into single-colour solid "
+               "parts that print separately and assemble (see README.md)."};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "volseg 0.1.0");
+
+  InspectArgs ia;
+  auto* inspect = app.add_subcommand("inspect", "Counts, labels, patches, bounding box, volume and "
+                                                "a validity verdict for a mesh file");
+  inspect->add_option("INPUT", ia.input, "Mesh file (obj, ply, off, stl, 3mf, drc)")->required();
+  inspect->add_flag("--json", ia.json, "Print JSON for machines");
+  inspect->add_option("--max-labels", ia.max_labels, "Refuse more distinct labels than this")
+      ->capture_default_str();
+  inspect->add_flag("--no-self-intersection-check", ia.no_self_intersections,
+                    "Skip the O(F log F) self-intersection test");
+
+  SegmentArgs sa;
+  auto* seg = app.add_subcommand("segment", "Segment a coloured mesh into single-label solid parts");
+  seg->add_option("INPUT", sa.input, "Mesh file (obj, ply, off, stl, 3mf, drc)")->required();
+  seg->add_option("-o,--output", sa.outdir, "Output directory (created)")->required();
+  seg->add_option("--format", sa.format, "Part file format: stl, ply, obj, 3mf, drc")
+      ->capture_default_str();
+  seg->add_flag("--ascii", sa.ascii, "ASCII STL/PLY instead of binary");
+  auto* tt = seg->add_option("--target-tets", sa.target_tets,
+                             "Approximate number of tetrahedra (resolution)")
+                 ->capture_default_str();
+  seg->add_option("--max-edge", sa.max_edge, "Tet edge length in mm (overrides --target-tets)")
+      ->excludes(tt);
+  seg->add_option("--proposal", sa.proposal,
+                  "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)")
+      ->capture_default_str();
+  seg->add_option("--rbf-max-points", sa.rbf_max_points,
+                  "Cap on RBF boundary control points per region (rbf proposal)")
+      ->capture_default_str();
+  seg->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)")
+      ->capture_default_str();
+  seg->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this")
+      ->capture_default_str();
+  seg->add_flag("-q,--quiet", sa.quiet, "No progress and no summary");
+
+  std::string fixture_name, fixture_out;
+  auto* fixture = app.add_subcommand("fixture", "Write a procedural test model");
+  fixture->add_option("NAME", fixture_name, "sphere-cap, cube, torus or dumbbell")
+      ->required()
+      ->check(CLI::IsMember({"sphere-cap", "cube", "torus", "dumbbell"}));
+  fixture->add_option("-o,--output", fixture_out, "Output file (format from extension)")->required();
+
+  std::string paint_in, paint_out, paint_method = "geodesic";
+  uint32_t paint_labels = 4;
+  auto* paint_cmd = app.add_subcommand("paint", "Label an uncoloured mesh deterministically");
+  paint_cmd->add_option("INPUT", paint_in, "Mesh file")->required();
+  paint_cmd->add_option("-o,--output", paint_out, "Output file (format from extension)")->required();
+  paint_cmd->add_option("--labels", paint_labels, "Number of labels")->capture_default_str();
+  paint_cmd->add_option("--method", paint_method, "geodesic (patches from farthest seeds) or bands "
+                                                  "(equal-count z bands)")
+      ->check(CLI::IsMember({"geodesic", "bands"}))
+      ->capture_default_str();
+
+  std::string conv_in, conv_out;
+  auto* convert = app.add_subcommand("convert", "Convert between mesh formats, keeping labels");
+  convert->add_option("INPUT", conv_in, "Mesh file")->required();
+  convert->add_option("-o,--output", conv_out, "Output file (format from extension)")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+
+  if (*inspect) return run_inspect(ia);
+  if (*seg) return run_segment(sa);
+  if (*fixture) {
+    AttributedMesh m = fixture_name == "sphere-cap" ? fixtures::sphere_with_cap()
+                       : fixture_name == "cube"     ? fixtures::cube_six_colors()
+                       : fixture_name == "torus"    ? fixtures::torus_two_bands()
+                                                    : fixtures::dumbbell_with_ring();
+    return write_or_fail(fixture_out, m);
+  }
+  if (*paint_cmd) {
+    auto read = read_mesh(paint_in);
+    if (!read) return fail(read.error());
+    PaintOptions po;
+    po.labels = paint_labels;
+    po.method = paint_method == "bands" ? PaintMethod::kHeightBands : PaintMethod::kGeodesic;
+    return write_or_fail(paint_out, paint(std::move(read->mesh), po));
+  }
+  if (*convert) {
+    auto read = read_mesh(conv_in);
+    if (!read) return fail(read.error());
+    return write_or_fail(conv_out, read.value());
+  }
+  return 1;
+}

@@ -1,0 +1,45 @@
+// Writing a segmentation to a directory: one mesh file per part, an
+// assembly.3mf with every part as a separate coloured object, and report.json
+// (schema: docs/report.md).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "volseg/io.h"
+#include "volseg/pipeline.h"
+
+namespace volseg {
+
+struct ExportOptions {
+  MeshFormat format = MeshFormat::kStl;  // part files: stl, ply, obj, 3mf or drc
+  WriteOptions write;                    // binary/ascii, Draco quantization
+  std::string input_file;                // recorded in report.json
+  bool assembly_3mf = true;              // also write assembly.3mf
+};
+
+struct ExportResult {
+  std::vector<std::filesystem::path> part_files;  // in part order
+  std::filesystem::path assembly, report;
+  double seconds = 0;
+};
+
+// File name of part i: "part-<ii>-<label name>.<ext>", the name reduced to
+// [a-z0-9-] so that it is safe on every file system.
+std::string part_file_name(const Segmentation& seg, size_t part, MeshFormat format);
+
+// One part as a single-label attributed mesh (its palette entry included).
+AttributedMesh part_mesh(const Segmentation& seg, size_t part);
+
+Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentOptions& options,
+                                         const ExportOptions& export_options,
+                                         const std::filesystem::path& outdir);
+
+// report.json's text. part_files may be empty (no files written, e.g. a
+// server job before export); export_seconds is recorded under timings_s.
+std::string report_json(const Segmentation& seg, const SegmentOptions& options,
+                        const std::string& input_file,
+                        const std::vector<std::string>& part_files, double export_seconds);
+
+}  // namespace volseg

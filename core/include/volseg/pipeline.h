@@ -1,0 +1,59 @@
+// The whole job: validate → discretize (§3.1) → partition (§3.2) → parts.
+// Later stages (smoothing §3.3, extraction refinement §3.4) plug in here.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "volseg/context.h"
+#include "volseg/discretize.h"
+#include "volseg/mesh.h"
+#include "volseg/partition.h"
+#include "volseg/parts.h"
+#include "volseg/regions.h"
+#include "volseg/result.h"
+#include "volseg/validate.h"
+#include "volseg/verify.h"
+
+namespace volseg {
+
+struct SegmentOptions {
+  ValidateOptions validate;
+  DiscretizeOptions discretize;
+  PartitionOptions partition;
+  VerifyOptions verify_options;  // tolerances of the final checks
+  bool verify = true;            // run the independent checks on the final parts (check_partset)
+  uint64_t seed = 1;             // for every random choice of every stage (deterministic per seed)
+};
+
+struct StageTiming {
+  std::string stage;  // "validate", "tetrahedralize", "label", "partition", "parts", "verify"
+  double seconds = 0;
+};
+
+struct Segmentation {
+  AttributedMesh input;          // validated; inward components flipped
+  ValidationReport validation;
+  Regions regions;               // input-surface patches, one part each
+  DiscretizeStats discretize;
+  uint64_t tets = 0;                  // tets of the final tet mesh
+  TetMesh tet_mesh;                   // the final tet mesh (PartSet::positions are its vertices)
+  std::vector<uint32_t> tet_region;   // region id per tet
+  PartitionStats partition;
+  PartSet parts;
+  PartSetCheck check;            // filled when options.verify
+  std::vector<StageTiming> timings;
+  std::vector<std::string> warnings;
+  double total_seconds = 0;
+};
+
+// Validation failures come back as the first problem's error (input errors);
+// every stage checks ctx for cancellation.
+Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options, Context& ctx);
+
+// Peak resident set size so far, in MiB: the larger of this process's and of
+// its largest finished child's (TetGen's), Linux; 0 elsewhere.
+double peak_rss_mb();
+
+}  // namespace volseg

@@ -1,0 +1,225 @@
+#include "volseg/export.h"
+
+#include <chrono>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "volseg/metrics.h"
+
+namespace volseg {
+namespace {
+
+using nlohmann::json;
+
+const char* extension(MeshFormat f) {
+  switch (f) {
+    case MeshFormat::kObj: return "obj";
+    case MeshFormat::kPly: return "ply";
+    case MeshFormat::kOff: return "off";
+    case MeshFormat::kStl: return "stl";
+    case MeshFormat::k3mf: return "3mf";
+    case MeshFormat::kDraco: return "drc";
+    default: return "bin";
+  }
+}
+
+std::string slug(const std::string& name) {
+  std::string s;
+  for (char c : name) {
+    if (std::isalnum(static_cast<unsigned char>(c))) {
+      s += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    } else if (!s.empty() && s.back() != '-') {
+      s += '-';
+    }
+  }
+  while (!s.empty() && s.back() == '-') s.pop_back();
+  return s.empty() ? "part" : s;
+}
+
+std::string label_name(const Segmentation& seg, uint32_t label) {
+  const PaletteEntry* e = seg.input.palette.find(label);
+  return e ? e->name : "label " + std::to_string(label);
+}
+
+json options_json(const SegmentOptions& o) {
+  const char* method = o.partition.method == ProposalMethod::kRbf ? "rbf" : "harmonic";
+  return {{"validate",
+           {{"max_labels", o.validate.max_labels},
+            {"check_self_intersections", o.validate.check_self_intersections},
+            {"degenerate_area_rel", o.validate.degenerate_area_rel}}},
+          {"discretize",
+           {{"target_tets", o.discretize.target_tets},
+            {"max_edge_mm", o.discretize.max_edge_mm},
+            {"radius_edge_ratio", o.discretize.radius_edge_ratio},
+            {"timeout_s", o.discretize.timeout_s},
+            {"isolate", o.discretize.isolate}}},
+          {"partition",
+           {{"proposal", method},
+            {"weights", o.partition.weights == HarmonicWeights::kUniform ? "uniform"
+                                                                          : "inverse_squared_length"},
+            {"solver_tolerance", o.partition.solver_tolerance},
+            {"solver_max_iterations", o.partition.solver_max_iterations},
+            {"rbf_max_control_points", o.partition.rbf_max_control_points},
+            {"rbf_offset_rel", o.partition.rbf_offset_rel},
+            {"rbf_offset_mm", o.partition.rbf_offset_mm},
+            {"max_cleanup_rounds", o.partition.max_cleanup_rounds},
+            {"max_refine_rounds", o.partition.max_refine_rounds}}},
+          {"verify", o.verify},
+          {"seed", o.seed}};
+}
+
+json check_json(const PartSetCheck& c) {
+  bool watertight = true, intersection_free = true, connected = true;
+  for (const auto& p : c.parts) {
+    watertight = watertight && p.closed && p.manifold_edges && p.manifold_vertices && p.oriented &&
+                 p.outward;
+    intersection_free = intersection_free && p.intersection_free;
+    connected = connected && p.connected;
+  }
+  return {{"verified", c.ok()},
+          {"message", c.message},
+          {"volume_sum_mm3", c.volume_sum_mm3},
+          {"input_volume_mm3", c.input_volume_mm3},
+          {"relative_volume_error", c.relative_volume_error},
+          {"attribute_conformance", c.conformance},
+          {"watertight", watertight},
+          {"connected", connected},
+          {"self_intersection_free", intersection_free},
+          {"parts_overlap_free", c.overlap.ok()},
+          {"interfaces_coincide", c.interface_mismatches == 0},
+          {"failed_parts", c.failed_parts}};
+}
+
+double stage_seconds(const Segmentation& seg, const std::string& stage) {
+  for (const auto& t : seg.timings)
+    if (t.stage == stage) return t.seconds;
+  return 0;
+}
+
+}  // namespace
+
+std::string part_file_name(const Segmentation& seg, size_t part, MeshFormat format) {
+  char index[16];
+  std::snprintf(index, sizeof index, "%02zu", part);
+  return std::string("part-") + index + "-" + slug(label_name(seg, seg.parts.parts[part].label)) +
+         "." + extension(format);
+}
+
+AttributedMesh part_mesh(const Segmentation& seg, size_t part) {
+  const Part& p = seg.parts.parts[part];
+  AttributedMesh m;
+  m.mesh = p.mesh;
+  if (const PaletteEntry* e = seg.input.palette.find(p.label)) m.palette.entries.push_back(*e);
+  complete_palette(m.mesh, m.palette);
+  return m;
+}
+
+std::string report_json(const Segmentation& seg, const SegmentOptions& options,
+                        const std::string& input_file, const std::vector<std::string>& part_files,
+                        double export_seconds) {
+  json j;
+  json labels = json::array();
+  for (const auto& e : seg.input.palette.entries)
+    labels.push_back({{"label", e.label}, {"name", e.name}, {"color", to_hex(e.color)}});
+  j["input"] = {{"file", input_file},
+                {"vertices", seg.input.mesh.num_vertices()},
+                {"faces", seg.input.mesh.num_faces()},
+                {"volume_mm3", seg.validation.volume_mm3},
+                {"area_mm2", surface_area(seg.input.mesh)},
+                {"components", seg.validation.components},
+                {"flipped", seg.validation.flipped},
+                {"regions", seg.regions.regions.size()},
+                {"labels", labels}};
+  j["parameters"] = options_json(options);
+  j["tets"] = seg.tets;
+  j["tetgen_tets"] = seg.discretize.tetgen_tets;
+  j["split_tets"] = seg.discretize.split_tets;
+
+  json parts = json::array();
+  for (size_t i = 0; i < seg.parts.parts.size(); ++i) {
+    const Part& p = seg.parts.parts[i];
+    parts.push_back({{"index", i},
+                     {"label", p.label},
+                     {"label_name", label_name(seg, p.label)},
+                     {"region", p.region},
+                     {"file", i < part_files.size() ? json(part_files[i]) : json(nullptr)},
+                     {"vertices", p.mesh.num_vertices()},
+                     {"faces", p.mesh.num_faces()},
+                     {"volume_mm3", p.volume_mm3},
+                     {"outer_area_mm2", p.outer_area_mm2},
+                     {"interface_area_mm2", p.interface_area_mm2},
+                     {"extraction_direction", nullptr},
+                     {"assembly_order", nullptr}});
+  }
+  j["parts"] = parts;
+
+  json interfaces = json::array();
+  for (const auto& f : seg.parts.interfaces) {
+    SurfaceMetrics m = surface_metrics(seg.parts.positions, f.triangles);
+    interfaces.push_back({{"parts", {f.a, f.b}},
+                          {"triangles", f.triangles.size()},
+                          {"area_mm2", f.area_mm2},
+                          {"mean_abs_curvature", m.mean_abs_curvature}});
+  }
+  j["interfaces"] = interfaces;
+
+  const double tetgen = seg.discretize.tetgen_seconds;
+  json timings = {{"validate", stage_seconds(seg, "validate")},
+                  {"tetrahedralize", tetgen},
+                  {"label", std::max(0.0, stage_seconds(seg, "tetrahedralize") - tetgen)},
+                  {"partition", stage_seconds(seg, "partition")},
+                  {"parts", stage_seconds(seg, "parts")},
+                  {"verify", stage_seconds(seg, "verify")},
+                  {"export", export_seconds},
+                  {"total", seg.total_seconds + export_seconds}};
+  j["timings_s"] = timings;
+  j["quality"] = options.verify ? check_json(seg.check) : json(nullptr);
+  j["partition"] = {{"fixed_tets", seg.partition.fixed_tets},
+                    {"island_tets", seg.partition.island_tets},
+                    {"join_tets", seg.partition.join_tets},
+                    {"manifold_tets", seg.partition.manifold_tets},
+                    {"refined_tets", seg.partition.refined_tets},
+                    {"solver_iterations", seg.partition.solver_iterations}};
+  j["warnings"] = seg.warnings;
+  j["peak_rss_mb"] = peak_rss_mb();
+  return j.dump(2) + "\n";
+}
+
+Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentOptions& options,
+                                         const ExportOptions& eo,
+                                         const std::filesystem::path& outdir) {
+  auto start = std::chrono::steady_clock::now();
+  std::error_code ec;
+  std::filesystem::create_directories(outdir, ec);
+  if (ec)
+    return make_error(ErrorCode::kIoError,
+                      "cannot create output directory " + outdir.string() + ": " + ec.message());
+  ExportResult out;
+  std::vector<std::string> names;
+  std::vector<AttributedMesh> meshes;
+  meshes.reserve(seg.parts.parts.size());
+  for (size_t i = 0; i < seg.parts.parts.size(); ++i) {
+    meshes.push_back(part_mesh(seg, i));
+    names.push_back(part_file_name(seg, i, eo.format));
+    auto path = outdir / names.back();
+    if (auto st = write_mesh(path, meshes.back(), eo.format, eo.write); !st) return st.error();
+    out.part_files.push_back(path);
+  }
+  if (eo.assembly_3mf) {
+    std::vector<NamedPart> objects;
+    for (size_t i = 0; i < meshes.size(); ++i)
+      objects.push_back({std::filesystem::path(names[i]).stem().string(), &meshes[i]});
+    out.assembly = outdir / "assembly.3mf";
+    if (auto st = write_3mf_objects(out.assembly, objects); !st) return st.error();
+  }
+  out.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  out.report = outdir / "report.json";
+  std::ofstream f(out.report);
+  f << report_json(seg, options, eo.input_file, names, out.seconds);
+  if (!f)
+    return make_error(ErrorCode::kIoError, "cannot write " + out.report.string());
+  return out;
+}
+
+}  // namespace volseg

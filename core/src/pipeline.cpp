@@ -1,0 +1,88 @@
+#include "volseg/pipeline.h"
+
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+
+namespace volseg {
+namespace {
+
+class Stopwatch {
+ public:
+  Stopwatch() : start_(std::chrono::steady_clock::now()) {}
+  double seconds() const {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace
+
+double peak_rss_mb() {
+  // TetGen runs in a child process (discretize.h): its peak counts too.
+  struct rusage self{}, children{};
+  if (getrusage(RUSAGE_SELF, &self) != 0) return 0;
+  if (getrusage(RUSAGE_CHILDREN, &children) != 0) children.ru_maxrss = 0;
+  return std::max(self.ru_maxrss, children.ru_maxrss) / 1024.0;  // Linux reports KiB
+}
+
+Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options, Context& ctx) {
+  Stopwatch total;
+  Segmentation seg;
+  auto timed = [&](const char* stage, auto&& fn) {
+    Stopwatch sw;
+    auto result = fn();
+    seg.timings.push_back({stage, sw.seconds()});
+    return result;
+  };
+
+  // Validation: every problem is an input error; the first one is returned.
+  ValidationResult validated =
+      timed("validate", [&] { return validate(std::move(input), options.validate, ctx); });
+  if (auto st = ctx.check(); !st) return st.error();
+  if (!validated.report.ok()) return validated.report.first_error();
+  seg.input = std::move(validated.mesh);
+  seg.validation = std::move(validated.report);
+  for (const auto& w : seg.validation.warnings) seg.warnings.push_back(w);
+
+  auto regions = find_regions(seg.input.mesh);
+  if (!regions) return regions.error();
+  seg.regions = std::move(regions.value());
+
+  // Stage 1 (§3.1).
+  auto disc = timed("tetrahedralize",
+                    [&] { return discretize(seg.input.mesh, options.discretize, ctx); });
+  if (!disc) return disc.error();
+  seg.discretize = disc->stats;
+  seg.tet_mesh = std::move(disc->tets);
+  TetMesh& tets = seg.tet_mesh;
+
+  // Stage 2 (§3.2). May refine boundary tets in place to make every part valid.
+  auto part = timed("partition", [&] {
+    return partition(tets, seg.input, seg.regions, options.partition, ctx);
+  });
+  if (!part) return part.error();
+  seg.partition = part->stats;
+  seg.tet_region = std::move(part->tet_region);
+  seg.tets = tets.num_tets();
+
+  std::vector<uint32_t> region_label(seg.regions.regions.size());
+  for (size_t r = 0; r < region_label.size(); ++r) region_label[r] = seg.regions.regions[r].label;
+  auto parts = timed("parts", [&] { return extract_parts(tets, seg.tet_region, region_label, ctx); });
+  if (!parts) return parts.error();
+  seg.parts = std::move(parts.value());
+
+  if (options.verify) {
+    Stopwatch sw;
+    seg.check = check_partset(seg.parts, tets, seg.input.mesh, options.verify_options);
+    seg.timings.push_back({"verify", sw.seconds()});
+  }
+  for (const auto& w : ctx.warnings()) seg.warnings.push_back(w);
+  seg.total_seconds = total.seconds();
+  return seg;
+}
+
+}  // namespace volseg

@@ -1,0 +1,8 @@
+#!/usr/bin/env bash
+# Install what is missing, build, and run every test (the CI entry point: .ci/run calls this).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+./scripts/install-deps.sh
+./scripts/build.sh
+cd "${VOLSEG_BUILD_DIR:-build}"
+ctest --output-on-failure -j "${VOLSEG_TEST_JOBS:-2}" --timeout 900

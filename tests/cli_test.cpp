@@ -1,0 +1,126 @@
+// The `volseg` command line as a user runs it: exit codes, --json, OUTDIR.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <string>
+
+#include "test_support.h"
+#include "volseg/fixtures.h"
+#include "volseg/io.h"
+
+namespace volseg {
+namespace {
+
+struct CliRun {
+  int code = -1;
+  std::string out;
+};
+
+CliRun run(const std::string& args) {
+  std::string cmd = std::string(VOLSEG_CLI_PATH) + " " + args + " 2>&1";
+  CliRun r;
+  FILE* p = popen(cmd.c_str(), "r");
+  if (!p) return r;
+  char buf[4096];
+  size_t n;
+  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
+  int status = pclose(p);
+  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return r;
+}
+
+TEST(Cli, InspectValidMeshAsJson) {
+  auto dir = test::temp_dir();
+  auto file = (dir / "cube.ply").string();
+  ASSERT_TRUE(write_mesh(file, fixtures::cube_six_colors(20, 4)).ok());
+  CliRun r = run("inspect --json " + file);
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["valid"].get<bool>());
+  EXPECT_EQ(j["faces"].get<size_t>(), 6u * 4 * 4 * 2);
+  EXPECT_EQ(j["labels"].size(), 6u);
+  EXPECT_NEAR(j["volume_mm3"].get<double>(), 8000.0, 1e-6);
+  for (const auto& l : j["labels"]) EXPECT_EQ(l["patches"].get<size_t>(), 1u);
+}
+
+TEST(Cli, InspectOpenMeshExitsTwoAndNamesTheProblem) {
+  auto dir = test::temp_dir();
+  auto cube = fixtures::cube_six_colors(20, 2);
+  cube.mesh.triangles.pop_back();
+  cube.mesh.face_labels.pop_back();
+  auto file = (dir / "open.off").string();
+  ASSERT_TRUE(write_mesh(file, cube).ok());
+  CliRun r = run("inspect " + file);
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("OPEN_BOUNDARY"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("valid: no"), std::string::npos) << r.out;
+}
+
+TEST(Cli, UnreadableFilesExitTwo) {
+  auto dir = test::temp_dir();
+  EXPECT_EQ(run("inspect " + (dir / "missing.stl").string()).code, 2);
+  std::ofstream(dir / "garbage.ply") << "this is not a ply file";
+  CliRun r = run("inspect " + (dir / "garbage.ply").string());
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("PARSE_ERROR"), std::string::npos) << r.out;
+  EXPECT_EQ(run("segment --no-such-flag x -o y").code, 2);
+  EXPECT_EQ(run("segment x.stl -o y --format nope").code, 2);
+}
+
+TEST(Cli, SegmentWritesPartsAssemblyAndReport) {
+  auto dir = test::temp_dir();
+  auto file = (dir / "sphere.obj").string();
+  ASSERT_TRUE(write_mesh(file, fixtures::sphere_with_cap()).ok());
+  auto out = dir / "out";
+  CliRun r = run("segment " + file + " -o " + out.string() + " --target-tets 15000 --quiet");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_TRUE(std::filesystem::exists(out / "part-00-body.stl"));
+  EXPECT_TRUE(std::filesystem::exists(out / "part-01-cap.stl"));
+  EXPECT_TRUE(std::filesystem::exists(out / "assembly.3mf"));
+  std::ifstream f(out / "report.json");
+  auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["parts"].size(), 2u);
+  EXPECT_TRUE(j["quality"]["verified"].get<bool>());
+  EXPECT_EQ(j["quality"]["attribute_conformance"].get<double>(), 1.0);
+  EXPECT_EQ(j["parameters"]["discretize"]["target_tets"].get<uint64_t>(), 15000u);
+  for (const char* key : {"validate", "tetrahedralize", "label", "partition", "export", "total"})
+    EXPECT_TRUE(j["timings_s"].contains(key)) << key;
+  // The part files read back as closed meshes whose volumes add up to the input's.
+  double sum = 0;
+  for (const auto& p : j["parts"]) {
+    auto part = read_mesh(out / p["file"].get<std::string>());
+    ASSERT_TRUE(part.ok()) << part.error().to_string();
+    EXPECT_TRUE(test::topology(part->mesh).closed_manifold_oriented());
+    sum += signed_volume(part->mesh);
+  }
+  EXPECT_NEAR(sum, j["input"]["volume_mm3"].get<double>(),
+              1e-6 * j["input"]["volume_mm3"].get<double>());
+  // --quiet prints nothing.
+  EXPECT_TRUE(r.out.empty()) << r.out;
+}
+
+TEST(Cli, SegmentBadInputExitsTwo) {
+  auto dir = test::temp_dir();
+  auto cube = fixtures::cube_six_colors(20, 2);
+  cube.mesh.triangles.pop_back();
+  cube.mesh.face_labels.pop_back();
+  auto file = (dir / "open.stl").string();
+  ASSERT_TRUE(write_mesh(file, cube).ok());
+  CliRun r = run("segment " + file + " -o " + (dir / "out").string() + " --quiet");
+  EXPECT_EQ(r.code, 2) << r.out;
+  EXPECT_NE(r.out.find("OPEN_BOUNDARY"), std::string::npos) << r.out;
+}
+
+TEST(Cli, HelpListsTheCommands) {
+  CliRun r = run("--help");
+  EXPECT_EQ(r.code, 0);
+  for (const char* cmd : {"inspect", "segment", "fixture", "paint", "convert"})
+    EXPECT_NE(r.out.find(cmd), std::string::npos) << cmd;
+}
+
+}  // namespace
+}  // namespace volseg

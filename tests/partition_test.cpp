@@ -16,6 +16,8 @@
 #include "volseg/discretize.h"
 #include "volseg/fixtures.h"
 #include "volseg/regions.h"
+#include "detail/partition_cleanup.h"
+#include "detail/rbf_proposal.h"
 
 namespace volseg {
 namespace {
@@ -604,6 +606,124 @@ TEST(PartitionReal, ElephantInThreeHeightBands) {
   auto p = run(c);
   ASSERT_TRUE(p.ok()) << p.error().to_string();
   expect_valid(c, *p);
+}
+
+// ---- internals -------------------------------------------------------------
+
+// Mesh invariants stage 1 promises and the in-place refinements must keep.
+void expect_consistent_mesh(const TetMesh& t, const TriMesh& surface) {
+  TetMesh rebuilt = t;
+  build_neighbors(rebuilt);
+  EXPECT_EQ(rebuilt.neighbors, t.neighbors);
+  size_t open = 0;
+  for (size_t i = 0; i < t.tets.size(); ++i) {
+    EXPECT_GT(tet_volume(t, i), 0) << "tet " << i;
+    for (int32_t nb : t.neighbors[i]) open += nb < 0;
+  }
+  EXPECT_EQ(open, t.boundary.size());
+  for (const BoundaryFace& b : t.boundary) {
+    ASSERT_LT(b.tet, t.tets.size());
+    EXPECT_LT(t.neighbors[b.tet][b.local], 0);
+    EXPECT_EQ(b.label, surface.face_labels[b.input_face]);
+    EXPECT_EQ(t.tet_labels[b.tet], b.label);
+  }
+}
+
+TEST(PartitionRefine, CentroidSplitKeepsTheMeshConsistent) {
+  Case c = box_case(fixtures::cube_six_colors(20, 4), 20, 4);
+  const double volume = total_volume(c.tets);
+  const size_t nt = c.tets.num_tets(), nb = c.tets.boundary.size();
+  std::vector<uint32_t> reg(nt);
+  for (size_t i = 0; i < nt; ++i) reg[i] = static_cast<uint32_t>(i % 3);
+  std::vector<uint32_t> list;
+  for (const BoundaryFace& b : c.tets.boundary) list.push_back(b.tet);
+  list.push_back(0);  // duplicates are ignored
+  const size_t split = detail::split_at_centroids(c.tets, list, reg);
+  EXPECT_LE(split, list.size());
+  EXPECT_EQ(c.tets.num_tets(), nt + 3 * split);
+  EXPECT_EQ(reg.size(), c.tets.num_tets());
+  EXPECT_EQ(c.tets.boundary.size(), nb);
+  EXPECT_NEAR(total_volume(c.tets), volume, 1e-9 * volume);
+  expect_consistent_mesh(c.tets, c.surface.mesh);
+  // Children inherit their parent's region; each boundary face is in exactly
+  // one sub-tet, which holds no other.
+  for (size_t i = nt; i < c.tets.num_tets(); ++i) EXPECT_LT(reg[i], 3u);
+  std::map<uint32_t, int> faces_per_tet;
+  for (const BoundaryFace& b : c.tets.boundary) ++faces_per_tet[b.tet];
+  for (auto [t, n] : faces_per_tet) EXPECT_TRUE(t < nt || n == 1) << "tet " << t;
+}
+
+TEST(PartitionRefine, BisectionSeparatesContactsWithTwoPatches) {
+  // After stage 1's split, Kuhn tets spanning a cube edge still touch the
+  // inside of both sides' patches (a vertex or an edge of each): conflicts.
+  // Bisecting the edges between the contacts removes them and keeps the
+  // mesh consistent.
+  Case c = box_case(fixtures::cube_six_colors(20, 4), 20, 4);
+  auto topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
+  ASSERT_TRUE(topo.ok());
+  const size_t before = topo->conflicts.size();
+  EXPECT_GT(before, 0u);  // tets spanning a cube edge touch both sides' patches
+  const double volume = total_volume(c.tets);
+  for (int round = 0; round < 10 && !topo->conflicts.empty(); ++round) {
+    std::vector<std::pair<uint32_t, uint32_t>> edges;
+    for (const auto& k : topo->conflicts) edges.push_back({k.a, k.b});
+    EXPECT_GT(detail::bisect_edges(c.tets, edges), 0u);
+    expect_consistent_mesh(c.tets, c.surface.mesh);
+    topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
+    ASSERT_TRUE(topo.ok());
+  }
+  EXPECT_TRUE(topo->conflicts.empty());
+  EXPECT_NEAR(total_volume(c.tets), volume, 1e-9 * volume);
+}
+
+TEST(PartitionRbf, Eq5FixedPointOfALoopOnASphereIsItsCentre) {
+  // method-notes §3.2.1: every chord of a curve on a sphere is perpendicular
+  // to the radius, so Eq. (5) is minimised (to zero) by the centre and the
+  // system is well conditioned: the normals become the sphere's own.
+  auto m = fixtures::sphere_with_cap(25, 4, 10);
+  auto regions = find_regions(m.mesh);
+  ASSERT_TRUE(regions.ok());
+  PartitionOptions o;
+  for (const Region& r : regions->regions) {
+    auto fit = detail::fit_region_rbf(m.mesh, r, o, 1.0);
+    ASSERT_TRUE(fit.ok()) << fit.error().to_string();
+    EXPECT_FALSE(fit->fallback);
+    EXPECT_LT(fit->condition, 10.0);
+    EXPECT_LT(std::hypot(fit->c[0], fit->c[1], fit->c[2]), 0.5);
+    EXPECT_LT(fit->residual, 1e-6);
+    // Interpolation: f = 0 on the loop.
+    for (uint32_t v : r.loops[0]) EXPECT_NEAR(fit->f(m.mesh.positions[v]), 0.0, 1e-6);
+  }
+  // The control point cap samples the loop evenly.
+  o.rbf_max_control_points = 20;
+  auto capped = detail::fit_region_rbf(m.mesh, regions->regions[0], o, 1.0);
+  ASSERT_TRUE(capped.ok());
+  EXPECT_EQ(capped->samples, 20u);
+}
+
+TEST(PartitionRbf, PlanarLoopFallsBackToTheCentroid) {
+  // A loop in a plane makes the Eq. (5) system singular (all chords in the
+  // plane): the paper's fallback, the centroid of the region's points.
+  Case c = box_case(box_with_top(20, 8, 5.0), 20, 8);  // z = 5 is a grid line: a planar loop
+  PartitionOptions o;
+  for (const Region& r : c.regions.regions) {
+    auto fit = detail::fit_region_rbf(c.surface.mesh, r, o, 1.0);
+    ASSERT_TRUE(fit.ok());
+    EXPECT_TRUE(fit->fallback) << "condition " << fit->condition;
+  }
+}
+
+TEST(PartitionBox, CancelDuringTheStageStopsIt) {
+  Case c = box_case(fixtures::cube_six_colors(20, 12), 20, 12);
+  Context ctx;
+  bool reported = false;
+  ctx.set_progress_callback([&](std::string_view stage, double f) {
+    if (stage == "partition" && f >= 0.1) reported = true, ctx.cancel();
+  });
+  auto p = partition(c.tets, c.surface, c.regions, {}, ctx);
+  EXPECT_TRUE(reported);
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.error().code, ErrorCode::kCancelled);
 }
 
 }  // namespace

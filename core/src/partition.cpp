@@ -71,6 +71,9 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     st.solver_nonzeros = hs.nonzeros;
     st.solver_iterations = hs.iterations;
     st.solver_max_residual = hs.max_residual;
+    st.build_seconds = hs.build_seconds;
+    st.solve_seconds = hs.solve_seconds;
+    st.assign_seconds = hs.assign_seconds;
     st.regions.resize(topo->num_regions);
     for (uint32_t r = 0; r < topo->num_regions; ++r) {
       st.regions[r].region = r;
@@ -83,6 +86,9 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
         !s)
       return s.error();
     st.conflict_tets = rs.conflict_tets;
+    st.build_seconds = rs.fit_seconds;
+    st.solve_seconds = rs.classify_seconds;
+    st.assign_seconds = rs.resolve_seconds;
     st.unclaimed_tets = rs.unclaimed_tets;
   }
   st.proposal_seconds = seconds_since(t0);

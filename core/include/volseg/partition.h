@@ -72,7 +72,10 @@ struct PartitionStats {
 
   // Timings, wall seconds.
   double setup_seconds = 0;     // topology, fixed regions
-  double proposal_seconds = 0;  // fields or RBF fits and classification
+  double proposal_seconds = 0;  // fields or RBF fits and classification, of which:
+  double build_seconds = 0;     //   kHarmonic: Laplacian system; kRbf: Eq. (5) and the dense fits
+  double solve_seconds = 0;     //   kHarmonic: CG solves; kRbf: evaluation and side choice
+  double assign_seconds = 0;    //   kHarmonic: argmax per tet; kRbf: Eq. (7) for conflicts/unclaimed
   double cleanup_seconds = 0;
   double total_seconds = 0;
 

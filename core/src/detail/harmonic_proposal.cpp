@@ -97,23 +97,31 @@ Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicW
   }
   if (Status s = ctx.check(); !s) return s.error();
 
-  // Rows in two parallel passes: count, then fill.
-  std::vector<int32_t> icount(S.n), scount(S.n);
+  // Each row's neighbours once, in a buffer with room for 3 per star tet.
+  std::vector<uint64_t> cap_start(S.n + 1, 0);
+  for (uint32_t u = 0; u < S.n; ++u) cap_start[u + 1] = cap_start[u] + 3ull * topo.star_size(S.vertex_of[u]);
+  std::vector<uint32_t> nbuf(cap_start.back());
+  std::vector<int32_t> ncount(S.n), icount(S.n), scount(S.n);
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, S.n, 1024), [&](const tbb::blocked_range<uint32_t>& range) {
+    std::vector<uint32_t> nb;
+    for (uint32_t u = range.begin(); u != range.end(); ++u) {
+      star_neighbors(m, topo, S.vertex_of[u], nb);
+      std::copy(nb.begin(), nb.end(), nbuf.begin() + static_cast<std::ptrdiff_t>(cap_start[u]));
+      ncount[u] = static_cast<int32_t>(nb.size());
+      int32_t ni = 1, ns = 0;  // 1: the diagonal
+      for (uint32_t w : nb) (S.unknown[w] >= 0 ? ni : ns)++;
+      icount[u] = ni;
+      scount[u] = ns;
+    }
+  });
   auto for_rows = [&](auto&& body) {
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, S.n, 1024), [&](const tbb::blocked_range<uint32_t>& range) {
-      std::vector<uint32_t> nb;
       for (uint32_t u = range.begin(); u != range.end(); ++u) {
-        star_neighbors(m, topo, S.vertex_of[u], nb);
-        body(u, nb);
+        const uint32_t* first = nbuf.data() + cap_start[u];
+        body(u, first, first + ncount[u]);
       }
     });
   };
-  for_rows([&](uint32_t u, const std::vector<uint32_t>& nb) {
-    int32_t ni = 1, ns = 0;  // 1: the diagonal
-    for (uint32_t w : nb) (S.unknown[w] >= 0 ? ni : ns)++;
-    icount[u] = ni;
-    scount[u] = ns;
-  });
   S.row_start.assign(S.n + 1, 0);
   S.srow_start.assign(S.n + 1, 0);
   for (uint32_t u = 0; u < S.n; ++u) {
@@ -125,12 +133,13 @@ Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicW
   S.scol.resize(S.srow_start.back());
   S.sw.resize(S.srow_start.back());
   S.inv_diag.resize(S.n);
-  for_rows([&](uint32_t u, const std::vector<uint32_t>& nb) {
+  for_rows([&](uint32_t u, const uint32_t* first, const uint32_t* last) {
     const uint32_t v = S.vertex_of[u];
     int32_t k = S.row_start[u], ks = static_cast<int32_t>(S.srow_start[u]);
     int32_t diag_at = -1;
     double diag = 0;
-    for (uint32_t w : nb) {  // ascending vertices, so ascending unknowns
+    for (const uint32_t* it = first; it != last; ++it) {  // ascending vertices, so ascending unknowns
+      const uint32_t w = *it;
       const double wt = weight(m, kind, v, w);
       diag += wt;
       if (S.unknown[w] >= 0) {

@@ -293,6 +293,13 @@ std::vector<uint32_t> violating_vertices(const TetMesh& m, const TetTopology& to
     StarScratch sc;
     for (uint32_t v = range.begin(); v != range.end(); ++v) {
       if (topo.star_size(v) == 0) continue;
+      // One region around v: its cells are the whole (connected) star and the
+      // complement is at most the outside cell. Most vertices end here.
+      const uint32_t r0 = reg[topo.star_tets[topo.star_start[v]]];
+      bool uniform = true;
+      for (uint32_t k = topo.star_start[v] + 1; k < topo.star_start[v + 1] && uniform; ++k)
+        uniform = reg[topo.star_tets[k]] == r0;
+      if (uniform) continue;
       build_vertex_star(m, topo, v, star);
       fill_cell_regions(star, reg, sc.cell_region);
       bad[v] = violation_in(star, sc.cell_region, sc.comp, sc.stack) != kNoRegion;

@@ -432,6 +432,19 @@ TEST(PartitionBox, RbfRunsAndCleanupMakesItValid) {
   }
 }
 
+TEST(PartitionBox, OneLabelIsOnePart) {
+  auto m = fixtures::cube_six_colors(20, 6);
+  std::fill(m.mesh.face_labels.begin(), m.mesh.face_labels.end(), 0u);
+  m.palette.entries.resize(1);
+  for (auto method : {ProposalMethod::kHarmonic, ProposalMethod::kRbf}) {
+    Case c = box_case(m, 20, 6);
+    ASSERT_EQ(c.regions.regions.size(), 1u);
+    auto p = run(c, method);
+    ASSERT_TRUE(p.ok()) << p.error().to_string();
+    expect_valid(c, *p);
+  }
+}
+
 TEST(PartitionBox, DeterministicAcrossRuns) {
   Case c = box_case(fixtures::cube_six_colors(20, 8), 20, 8);
   for (auto method : {ProposalMethod::kHarmonic, ProposalMethod::kRbf}) {

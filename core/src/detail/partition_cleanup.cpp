@@ -723,14 +723,30 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
       topo.fixed[t] = first.region;
       continue;
     }
-    auto has = [](const Contact& c, uint32_t v) { return std::find(c.v.begin(), c.v.begin() + c.n, v) != c.v.begin() + c.n; };
+    // The edge to bisect: x touching only region a's contacts, y only b's.
+    // Avoid surface edges (their midpoint would be a new point of the same
+    // patch, and the conflict would creep along the surface), and prefer
+    // endpoints inside their patch.
+    std::array<uint32_t, 4> in_a{}, in_b{};
+    for (const Contact& c : contacts) {
+      for (int i = 0; i < c.n; ++i) {
+        const int slot = static_cast<int>(std::find(q.begin(), q.end(), c.v[i]) - q.begin());
+        if (c.region == first.region) in_a[slot] = 1;
+        if (c.region == other->region) in_b[slot] = 1;
+      }
+    }
     Conflict k{t, 0, 0, first.region, other->region};
-    bool found_a = false, found_b = false;
-    for (int i = 0; i < first.n && !found_a; ++i)
-      if (!has(*other, first.v[i])) k.a = first.v[i], found_a = true;
-    for (int i = 0; i < other->n && !found_b; ++i)
-      if (!has(first, other->v[i])) k.b = other->v[i], found_b = true;
-    if (!found_a || !found_b || k.a == k.b) return internal("tet " + str(t) + " touches two regions at one point");
+    int best = -1;
+    for (int i = 0; i < 4; ++i) {
+      for (int j = 0; j < 4; ++j) {
+        if (i == j || !in_a[i] || in_b[i] || !in_b[j] || in_a[j]) continue;
+        const bool surface_edge = vreg[q[i]] != kNoRegion && vreg[q[j]] != kNoRegion &&
+                                  edge_region(q[i], q[j]) != kNoRegion;
+        const int penalty = 4 * surface_edge + (vreg[q[i]] != first.region) + (vreg[q[j]] != other->region);
+        if (best < 0 || penalty < best) best = penalty, k.a = q[i], k.b = q[j];
+      }
+    }
+    if (best < 0) return internal("tet " + str(t) + " touches two regions at one point");
     topo.conflicts.push_back(k);
   }
 
@@ -750,7 +766,8 @@ size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>
   std::vector<std::array<int32_t, 4>> bface(nt0, {-1, -1, -1, -1});  // boundary record per local face
   for (size_t i = 0; i < m.boundary.size(); ++i) bface[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
   const std::vector<BoundaryFace> records = m.boundary;
-  // Tets around each vertex, as they are before any bisection of this call.
+  // Tets around each vertex as they are before this call: a tet changed by an
+  // earlier bisection here matters to edge (p, q) only if it held q too.
   std::vector<uint32_t> start(m.positions.size() + 1, 0), around;
   for (const auto& t : m.tets)
     for (uint32_t v : t) ++start[v + 1];
@@ -762,19 +779,23 @@ size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>
       for (uint32_t v : m.tets[t]) around[fill[v]++] = t;
   }
   std::vector<uint8_t> touched(nt0, 0);
-  std::vector<uint32_t> ring;
+  std::vector<uint32_t> original_q;  // per ring tet: whether its original held q
+  std::vector<uint32_t> ring, child;
+  std::vector<std::array<uint32_t, 4>> original;  // tets as they were, only for touched ones
+  std::vector<int64_t> original_of(nt0, -1);
+  auto had = [&](uint32_t u, uint32_t v) {
+    const auto& t = original_of[u] >= 0 ? original[original_of[u]] : m.tets[u];
+    return std::find(t.begin(), t.end(), v) != t.end();
+  };
   size_t done = 0;
   for (auto [p, q] : list) {
-    if (p == q || p >= start.size() - 1 || q >= start.size() - 1) continue;
+    if (p == q || p + 1 >= start.size() || q + 1 >= start.size()) continue;
     ring.clear();
     bool busy = false;
     for (uint32_t k = start[p]; k < start[p + 1] && !busy; ++k) {
       const uint32_t u = around[k];
-      if (std::find(m.tets[u].begin(), m.tets[u].end(), q) == m.tets[u].end()) {
-        busy = touched[u] != 0;  // changed this call: p's tets are no longer what `around` says
-        continue;
-      }
-      if (touched[u]) busy = true;
+      if (!had(u, q)) continue;
+      if (touched[u]) busy = true;  // its children hold (p, q) in ways `around` does not know
       ring.push_back(u);
     }
     if (busy || ring.empty()) continue;
@@ -782,28 +803,57 @@ size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>
     const Vec3& b = m.positions[q];
     const uint32_t mid = static_cast<uint32_t>(m.positions.size());
     m.positions.push_back({0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])});
-    for (uint32_t u : ring) {
+    child.assign(ring.size(), 0);
+    const size_t first_child = m.tets.size();
+    for (size_t i = 0; i < ring.size(); ++i) {
+      const uint32_t u = ring[i];
       touched[u] = 1;
-      const auto parent = m.tets[u];
-      const auto pf = bface[u];
-      const int ip = static_cast<int>(std::find(parent.begin(), parent.end(), p) - parent.begin());
-      const int iq = static_cast<int>(std::find(parent.begin(), parent.end(), q) - parent.begin());
-      // Moving a vertex to a point of its edge keeps the orientation.
-      auto keep_q = parent, keep_p = parent;
-      keep_q[ip] = mid;  // keeps the face opposite p
-      keep_p[iq] = mid;  // keeps the face opposite q
-      auto fq = pf, fp = pf;
-      fq[iq] = -1;  // the new face {mid, s1, s2} between the children
-      fp[ip] = -1;
-      m.tets[u] = keep_q;
-      bface[u] = fq;
+      original_of[u] = static_cast<int64_t>(original.size());
+      original.push_back(m.tets[u]);
+      child[i] = static_cast<uint32_t>(first_child + i);
+      auto keep_p = m.tets[u];
+      auto fp = bface[u];
+      const int ip = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), p) - keep_p.begin());
+      const int iq = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), q) - keep_p.begin());
+      // Moving a vertex to a point of its edge keeps the orientation. The
+      // child keeping q stays at u (p -> mid, keeps the face opposite p); the
+      // child keeping p is appended (q -> mid, keeps the face opposite q).
+      keep_p[iq] = mid;
+      fp[ip] = -1;  // the new face {mid, s1, s2} between the children
+      m.tets[u][ip] = mid;
+      bface[u][iq] = -1;
       m.tets.push_back(keep_p);
       bface.push_back(fp);
+      m.neighbors.push_back({-1, -1, -1, -1});
+    }
+    // Neighbours: across the new face the two children; the face opposite q
+    // moves to the appended child; the halves of the faces through (p, q)
+    // pair with the matching children of the ring tets across them.
+    for (size_t i = 0; i < ring.size(); ++i) {
+      const uint32_t u = ring[i], w = child[i];
+      const auto nbs = m.neighbors[u];
+      const auto& t = m.tets[w];
+      const int ip = static_cast<int>(std::find(t.begin(), t.end(), p) - t.begin());
+      const int iq = static_cast<int>(std::find(t.begin(), t.end(), mid) - t.begin());
+      for (int f = 0; f < 4; ++f) {
+        if (f == ip) {
+          m.neighbors[w][f] = static_cast<int32_t>(u);
+        } else if (f == iq) {
+          m.neighbors[u][f] = static_cast<int32_t>(w);
+          m.neighbors[w][f] = nbs[f];
+          if (nbs[f] >= 0) {
+            for (int32_t& back : m.neighbors[nbs[f]])
+              if (back == static_cast<int32_t>(u)) back = static_cast<int32_t>(w);
+          }
+        } else if (nbs[f] >= 0) {
+          const auto it = std::find(ring.begin(), ring.end(), static_cast<uint32_t>(nbs[f]));
+          m.neighbors[w][f] = it == ring.end() ? -1 : static_cast<int32_t>(child[it - ring.begin()]);
+        }
+      }
     }
     ++done;
   }
   if (done == 0) return 0;
-  build_neighbors(m);
   m.boundary.clear();
   m.tet_labels.assign(m.tets.size(), kNoLabel);
   for (uint32_t t = 0; t < m.tets.size(); ++t) {

@@ -555,6 +555,22 @@ INSTANTIATE_TEST_SUITE_P(
                                   [] { return fixtures::dumbbell_with_ring(12, 5, 25, 6, 32, 60); }, 3}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
 
+TEST(PartitionFixtures, FineCubeConvergesAtItsSharpEdges) {
+  // At 300k tets, tets along the cube's edges touch both sides' patches; a
+  // bisection along a surface edge would make a new patch point nearer the
+  // edge and the conflict would creep along it for ever (seen before the
+  // choice of edge avoided surface edges).
+  Case c = discretized_case(fixtures::cube_six_colors(), 300'000);
+  auto p = run(c);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  EXPECT_GT(p->stats.bisected_edges, 0u);
+  EXPECT_EQ(conformance(c, p->tet_region), 1.0);
+  auto check = check_partition(c.tets, c.regions, p->tet_region);
+  ASSERT_TRUE(check.ok());
+  EXPECT_TRUE(check->ok()) << check->first_problem;
+  expect_connected_parts(c, p->tet_region);
+}
+
 TEST(PartitionFixtures, CapInterfaceSpansTheLoopInsteadOfHuggingTheSphere) {
   // The cap's loop lies near the plane z = 10 of a radius-25 sphere. An
   // interface hugging the outer surface instead would reach |z - 10| ~ 15.

@@ -1,9 +1,11 @@
 #include "detail/partition_cleanup.h"
 
 #include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <deque>
 #include <limits>
@@ -604,21 +606,44 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
   }
   TetTopology topo;
   topo.num_regions = static_cast<uint32_t>(regions.regions.size());
-  size_t open_faces = 0;
-  for (size_t t = 0; t < nt; ++t) {
+  // Indices and adjacency, in parallel; the first bad tet is described below.
+  std::atomic<size_t> open_total{0}, first_bad{nt};
+  auto tet_ok = [&](size_t t, size_t& open) {
+    for (int k = 0; k < 4; ++k) {
+      if (m.tets[t][k] >= nv) return false;
+      const int32_t nb = m.neighbors[t][k];
+      if (nb < 0) {
+        ++open;
+        continue;
+      }
+      if (static_cast<size_t>(nb) >= nt) return false;
+      const auto& back = m.neighbors[nb];
+      if (std::find(back.begin(), back.end(), static_cast<int32_t>(t)) == back.end()) return false;
+    }
+    return true;
+  };
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 8192), [&](const tbb::blocked_range<size_t>& r) {
+    size_t open = 0;
+    for (size_t t = r.begin(); t != r.end(); ++t) {
+      if (!tet_ok(t, open)) {
+        size_t cur = first_bad.load();
+        while (t < cur && !first_bad.compare_exchange_weak(cur, t)) {
+        }
+        break;
+      }
+    }
+    open_total += open;
+  });
+  if (first_bad < nt) {
+    const size_t t = first_bad;
     for (int k = 0; k < 4; ++k) {
       if (m.tets[t][k] >= nv) return internal("tet " + str(t) + " refers to vertex " + str(m.tets[t][k]));
       const int32_t nb = m.neighbors[t][k];
-      if (nb < 0) {
-        ++open_faces;
-        continue;
-      }
-      if (static_cast<size_t>(nb) >= nt) return internal("tet " + str(t) + " has neighbour " + str(nb));
-      const auto& back = m.neighbors[nb];
-      if (std::find(back.begin(), back.end(), static_cast<int32_t>(t)) == back.end())
-        return internal("tets " + str(t) + " and " + str(nb) + " disagree on adjacency");
+      if (nb >= 0 && static_cast<size_t>(nb) >= nt) return internal("tet " + str(t) + " has neighbour " + str(nb));
     }
+    return internal("tet " + str(t) + " and its neighbours disagree on adjacency");
   }
+  const size_t open_faces = open_total;
   if (open_faces != m.boundary.size()) {
     return internal(str(open_faces) + " open tet faces but " + str(m.boundary.size()) + " boundary faces");
   }
@@ -689,12 +714,14 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
     std::array<uint32_t, 3> v;
     int n;
   };
-  std::vector<Contact> contacts;
-  for (uint32_t t = 0; t < nt; ++t) {
+  // Per tet: its contacts; one region fixes it, two make a conflict.
+  tbb::combinable<std::vector<Conflict>> local_conflicts;
+  std::atomic<size_t> odd{nt};
+  auto classify_tet = [&](uint32_t t, std::vector<Contact>& contacts, std::vector<Conflict>& found) {
     const auto& q = m.tets[t];
     int on_surface = 0;
     for (uint32_t v : q) on_surface += vreg[v] != kNoRegion;
-    if (on_surface == 0) continue;
+    if (on_surface == 0) return true;
     contacts.clear();
     for (int f = 0; f < 4; ++f) {
       if (bface[t][f] < 0) continue;
@@ -710,7 +737,7 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
           if (r != kNoRegion && r != kMixed) contacts.push_back({r, {q[i], q[j], 0}, 2});
         }
     }
-    if (contacts.empty()) continue;
+    if (contacts.empty()) return true;
     const Contact& first = contacts[0];
     const Contact* other = nullptr;
     for (const Contact& c : contacts) {
@@ -721,7 +748,7 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
     }
     if (!other) {
       topo.fixed[t] = first.region;
-      continue;
+      return true;
     }
     // The edge to bisect: x touching only region a's contacts, y only b's.
     // Avoid surface edges (their midpoint would be a new point of the same
@@ -746,9 +773,28 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
         if (best < 0 || penalty < best) best = penalty, k.a = q[i], k.b = q[j];
       }
     }
-    if (best < 0) return internal("tet " + str(t) + " touches two regions at one point");
-    topo.conflicts.push_back(k);
-  }
+    if (best < 0) return false;
+    found.push_back(k);
+    return true;
+  };
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(nt), 4096),
+                    [&](const tbb::blocked_range<uint32_t>& r) {
+                      std::vector<Contact> contacts;
+                      std::vector<Conflict>& found = local_conflicts.local();
+                      for (uint32_t t = r.begin(); t != r.end(); ++t) {
+                        if (!classify_tet(t, contacts, found)) {
+                          size_t cur = odd.load();
+                          while (t < cur && !odd.compare_exchange_weak(cur, t)) {
+                          }
+                        }
+                      }
+                    });
+  if (odd < nt) return internal("tet " + str(odd) + " touches two regions at one point");
+  local_conflicts.combine_each([&](const std::vector<Conflict>& v) {
+    topo.conflicts.insert(topo.conflicts.end(), v.begin(), v.end());
+  });
+  std::sort(topo.conflicts.begin(), topo.conflicts.end(),
+            [](const Conflict& a, const Conflict& b) { return a.tet < b.tet; });
 
   topo.star_start.assign(nv + 1, 0);
   for (const auto& t : m.tets)

@@ -54,7 +54,7 @@ struct RegionProposalStats {
   double eq5_condition = 0;        // kRbf: condition number of the Eq. (5) 3x3 system (inf: singular)
   bool eq5_fallback = false;       // kRbf: c is the centroid of the region's surface points
   Vec3 fixed_point{0, 0, 0};       // kRbf: the point c of Eq. (5)/(6)
-  double rbf_residual = 0;         // kRbf: max |f - d| at the interpolation points
+  double rbf_residual = 0;         // kRbf: max |f - d| / offset at the interpolation points
   bool chose_inner = false;        // kRbf: the inner side (f < 0) had the smaller interface
   double inner_interface_mm2 = 0;  // kRbf: interface area of the inner side
   double outer_interface_mm2 = 0;  // kRbf: interface area of the outer side

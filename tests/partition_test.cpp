@@ -432,6 +432,19 @@ TEST(PartitionBox, RbfRunsAndCleanupMakesItValid) {
   }
 }
 
+TEST(PartitionBox, OneLabelIsOnePart) {
+  auto m = fixtures::cube_six_colors(20, 6);
+  std::fill(m.mesh.face_labels.begin(), m.mesh.face_labels.end(), 0u);
+  m.palette.entries.resize(1);
+  for (auto method : {ProposalMethod::kHarmonic, ProposalMethod::kRbf}) {
+    Case c = box_case(m, 20, 6);
+    ASSERT_EQ(c.regions.regions.size(), 1u);
+    auto p = run(c, method);
+    ASSERT_TRUE(p.ok()) << p.error().to_string();
+    expect_valid(c, *p);
+  }
+}
+
 TEST(PartitionBox, DeterministicAcrossRuns) {
   Case c = box_case(fixtures::cube_six_colors(20, 8), 20, 8);
   for (auto method : {ProposalMethod::kHarmonic, ProposalMethod::kRbf}) {
@@ -541,6 +554,22 @@ INSTANTIATE_TEST_SUITE_P(
                       FixtureCase{"dumbbell_with_ring",
                                   [] { return fixtures::dumbbell_with_ring(12, 5, 25, 6, 32, 60); }, 3}),
     [](const auto& param_info) { return std::string(param_info.param.name); });
+
+TEST(PartitionFixtures, FineCubeConvergesAtItsSharpEdges) {
+  // At 300k tets, tets along the cube's edges touch both sides' patches; a
+  // bisection along a surface edge would make a new patch point nearer the
+  // edge and the conflict would creep along it for ever (seen before the
+  // choice of edge avoided surface edges).
+  Case c = discretized_case(fixtures::cube_six_colors(), 300'000);
+  auto p = run(c);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  EXPECT_GT(p->stats.bisected_edges, 0u);
+  EXPECT_EQ(conformance(c, p->tet_region), 1.0);
+  auto check = check_partition(c.tets, c.regions, p->tet_region);
+  ASSERT_TRUE(check.ok());
+  EXPECT_TRUE(check->ok()) << check->first_problem;
+  expect_connected_parts(c, p->tet_region);
+}
 
 TEST(PartitionFixtures, CapInterfaceSpansTheLoopInsteadOfHuggingTheSphere) {
   // The cap's loop lies near the plane z = 10 of a radius-25 sphere. An

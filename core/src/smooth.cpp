@@ -167,6 +167,7 @@ Status check_options(const SmoothOptions& o) {
     return bad("junction_step must be in (0, 1]");
   if (!finite(o.min_volume_ratio) || o.min_volume_ratio < 0 || o.min_volume_ratio >= 1)
     return bad("min_volume_ratio must be in [0, 1)");
+  if (o.backtracking > 30) return bad("backtracking must be <= 30");
   if (o.population > 10000 || o.generations > 100000 || o.outer_iterations > 100000)
     return bad("population, generations or outer_iterations absurdly large");
   return {};
@@ -257,7 +258,8 @@ class Smoother {
 
   std::vector<uint8_t> role_;
   std::vector<uint32_t> owner_;       // the interface of a kFree/kKept vertex
-  std::vector<double> dist_;          // distance to the outer surface of movable surface vertices
+  std::vector<double> dist_;          // distance to the outer surface of movable surface vertices,
+  std::vector<uint8_t> exact_;        //   exact or (0) a lower bound
   std::vector<double> vol0_;          // initial tet volumes
   std::vector<uint32_t> vt_off_, vt_;  // vertex -> tets
   std::vector<IfaceMesh> ifaces_;
@@ -267,7 +269,7 @@ class Smoother {
   std::vector<uint8_t> moved_ever_, thick_hit_;
   std::vector<std::mt19937_64> rngs_;  // one stream per interface, kept across outer iterations
   std::vector<uint32_t> move_index_;   // vertex -> index in the current move list
-  std::vector<uint32_t> tet_stamp_;
+  std::vector<uint32_t> tet_stamp_, vertex_stamp_;
   uint32_t stamp_ = 0;
 
   SmoothStats stats_;
@@ -600,38 +602,67 @@ void Smoother::count_reject(uint32_t v, bool thickness) {
 }
 
 Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
+  const bool check_thickness = thickness && o_.min_thickness_mm > 0;
+  const uint32_t max_halvings = o_.backtracking;
   // Algorithm 1 lines 13-17: a vertex whose new position would leave the
   // offset volume (closer than min_thickness to the outer surface) keeps its
-  // previous position. With allow_moves_away, a vertex already too close may
-  // still move if it gets no closer, so no vertex ever starts violating.
-  std::vector<double> nd(moves.size(), std::numeric_limits<double>::infinity());
-  std::vector<uint8_t> keep(moves.size(), 1);
-  if (thickness && o_.min_thickness_mm > 0) {
-    for_each(moves.size(), [&](size_t k) { nd[k] = surface_distance(moves[k].to); });
-    for (size_t k = 0; k < moves.size(); ++k) {
-      const uint32_t v = moves[k].vertex;
-      const bool ok = nd[k] >= o_.min_thickness_mm || (o_.allow_moves_away && nd[k] >= dist_[v]);
-      if (!ok) {
-        keep[k] = 0;
-        thick_hit_[v] = 1;
-        count_reject(v, true);
+  // previous position. With allow_moves_away a vertex already too close may
+  // still move if it gets no closer, so no vertex ever starts violating; with
+  // backtracking the move is first halved up to `backtracking` times.
+  const size_t nm = moves.size();
+  std::vector<Vec3> old(nm);
+  std::vector<double> nd(nm, std::numeric_limits<double>::infinity());
+  std::vector<uint8_t> nexact(nm, 0);
+  std::vector<uint32_t> halvings(nm, 0);
+  std::vector<uint8_t> keep(nm, 1);
+  for (size_t k = 0; k < nm; ++k) old[k] = pos_[moves[k].vertex];
+  // May the vertex go from old[k] to `to`? Distance is 1-Lipschitz, so
+  // dist(to) >= dist(old) - |to - old| settles most cases without a query
+  // (queries from deep inside are slow: every triangle is almost as far).
+  auto accept = [&](size_t k, const Vec3& to, double& d_out, uint8_t& exact_out) {
+    const uint32_t v = moves[k].vertex;
+    const double step = norm(sub(to, old[k]));
+    if (dist_[v] - step >= o_.min_thickness_mm) {
+      d_out = dist_[v] - step;
+      exact_out = 0;
+      return true;
+    }
+    d_out = surface_distance(to);
+    exact_out = 1;
+    if (d_out >= o_.min_thickness_mm) return true;
+    if (!o_.allow_moves_away) return false;
+    const double from = exact_[v] ? dist_[v] : surface_distance(old[k]);
+    return d_out >= from;
+  };
+  if (check_thickness) {
+    for_each(nm, [&](size_t k) {
+      for (uint32_t h = 0; h <= max_halvings; ++h) {
+        if (accept(k, moves[k].to, nd[k], nexact[k])) {
+          halvings[k] = h;
+          return;
+        }
+        moves[k].to = add(old[k], mul(sub(moves[k].to, old[k]), 0.5));
       }
+      keep[k] = 0;
+    });
+    for (size_t k = 0; k < nm; ++k) {
+      if (halvings[k] || !keep[k]) thick_hit_[moves[k].vertex] = 1;
+      if (!keep[k]) count_reject(moves[k].vertex, true);
     }
   }
-  std::vector<Vec3> old(moves.size());
   std::vector<uint32_t> moved;
-  for (size_t k = 0; k < moves.size(); ++k) {
+  for (size_t k = 0; k < nm; ++k) {
     if (!keep[k]) continue;
     const uint32_t v = moves[k].vertex;
-    old[k] = pos_[v];
     pos_[v] = moves[k].to;
     move_index_[v] = static_cast<uint32_t>(k);
     moved.push_back(v);
   }
   // Inversion guard: every tet around a moved vertex must stay positive (and
   // above min_volume_ratio of its initial volume); otherwise the moved
-  // vertices of that tet go back. Only tets around reverted vertices change,
-  // so only they are checked again; the moved set shrinks, so this ends.
+  // vertices of that tet are pulled back (halved, then reverted). Only tets
+  // around changed vertices are checked again; each vertex changes at most
+  // backtracking + 1 times, so this ends, in the state before the call at worst.
   std::vector<uint32_t> cand;
   auto gather = [&](const std::vector<uint32_t>& verts) {
     cand.clear();
@@ -643,6 +674,10 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
   };
   gather(moved);
   std::vector<uint8_t> bad;
+  std::vector<uint32_t> changed;
+  std::vector<Vec3> trial;
+  std::vector<double> trial_d;
+  std::vector<uint8_t> trial_exact, trial_ok;
   while (!cand.empty()) {
     if (Status s = ctx_.check(); !s.ok()) {
       for (uint32_t v : moved) move_index_[v] = kNone;
@@ -650,27 +685,46 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
     }
     bad.assign(cand.size(), 0);
     for_each(cand.size(), [&](size_t k) { bad[k] = !tet_ok(cand[k]); });
-    std::vector<uint32_t> reverted;
+    changed.clear();
+    ++stamp_;  // marks vertices already pulled back in this round
     for (size_t k = 0; k < cand.size(); ++k) {
       if (!bad[k]) continue;
-      for (uint32_t v : tets_.tets[cand[k]]) {
-        const uint32_t idx = move_index_[v];
-        if (idx == kNone) continue;
-        pos_[v] = old[idx];
+      for (uint32_t v : tets_.tets[cand[k]])
+        if (move_index_[v] != kNone && vertex_stamp_[v] != stamp_) vertex_stamp_[v] = stamp_, changed.push_back(v);
+    }
+    if (changed.empty()) break;
+    std::sort(changed.begin(), changed.end());
+    trial.resize(changed.size());
+    trial_d.assign(changed.size(), std::numeric_limits<double>::infinity());
+    trial_exact.assign(changed.size(), 0);
+    trial_ok.assign(changed.size(), 0);
+    for_each(changed.size(), [&](size_t j) {
+      const uint32_t v = changed[j], k = move_index_[v];
+      if (halvings[k] >= max_halvings) return;
+      trial[j] = add(old[k], mul(sub(pos_[v], old[k]), 0.5));
+      trial_ok[j] = !check_thickness || accept(k, trial[j], trial_d[j], trial_exact[j]);
+    });
+    for (size_t j = 0; j < changed.size(); ++j) {
+      const uint32_t v = changed[j], k = move_index_[v];
+      if (trial_ok[j]) {
+        pos_[v] = trial[j];
+        nd[k] = trial_d[j];
+        nexact[k] = trial_exact[j];
+        halvings[k]++;
+      } else {
+        pos_[v] = old[k];
         move_index_[v] = kNone;
         count_reject(v, false);
-        reverted.push_back(v);
       }
     }
-    if (reverted.empty()) break;
-    gather(reverted);
+    gather(changed);
   }
   for (uint32_t v : moved) {
-    const uint32_t idx = move_index_[v];
-    if (idx == kNone) continue;
+    const uint32_t k = move_index_[v];
+    if (k == kNone) continue;
     move_index_[v] = kNone;
     moved_ever_[v] = 1;
-    if (thickness && o_.min_thickness_mm > 0) dist_[v] = nd[idx];
+    if (check_thickness) dist_[v] = nd[k], exact_[v] = nexact[k];
   }
   return {};
 }
@@ -708,9 +762,11 @@ Result<SmoothResult> Smoother::run() {
   }
   move_index_.assign(n, kNone);
   tet_stamp_.assign(tets_.tets.size(), 0);
+  vertex_stamp_.assign(n, 0);
   moved_ever_.assign(n, 0);
   thick_hit_.assign(n, 0);
   dist_.assign(n, std::numeric_limits<double>::infinity());
+  exact_.assign(n, 1);
   if (need_input) {
     std::vector<uint32_t> surf;
     for (uint32_t v = 0; v < n; ++v)
@@ -719,7 +775,11 @@ Result<SmoothResult> Smoother::run() {
   }
   auto thin = [&](const IfaceMesh& m) {
     size_t c = 0;
-    for (uint32_t v : m.free) c += dist_[m.global[v]] < o_.min_thickness_mm;
+    for (uint32_t v : m.free) {
+      const uint32_t g = m.global[v];
+      // A lower bound at or above the minimum is enough; otherwise measure.
+      c += dist_[g] < o_.min_thickness_mm && (exact_[g] || surface_distance(pos_[g]) < o_.min_thickness_mm);
+    }
     return c;
   };
   for_each(ni, [&](size_t i) {
@@ -733,6 +793,7 @@ Result<SmoothResult> Smoother::run() {
     rngs_.emplace_back(splitmix64(o_.seed) ^ splitmix64(0x5EED0000ull + i));
   }
 
+  stats_.setup_seconds = seconds_since(t0);
   // Fitness before the first iteration.
   std::vector<double> current(ni);
   auto local_positions = [&](const IfaceMesh& m) {

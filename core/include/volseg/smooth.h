@@ -61,8 +61,9 @@ struct SmoothOptions {
 
   JunctionMode junctions = JunctionMode::kCurve;  // how vertices of >= 3 parts are treated
   double junction_step = 0.5;    // 1-D Laplacian step along junction curves (0, 1]
-  bool relax_interior = true;    // Laplacian on tet vertices off every part surface, between iterations
+  bool relax_interior = false;   // Laplacian on tet vertices off every part surface, between iterations
   double min_volume_ratio = 0.02;  // a tet may not shrink below this fraction of its initial volume
+  uint32_t backtracking = 3;  // halvings of a rejected move before it is reverted (0: Algorithm 1)
 
   uint64_t seed = 1;      // with the interface index seeds each interface's std::mt19937_64
   bool parallel = true;   // TBB over interfaces and DE trials (results do not depend on it)
@@ -103,6 +104,7 @@ struct SmoothStats {
   double area_before_mm2 = 0, area_after_mm2 = 0;  // all interfaces
   uint64_t fitness_evaluations = 0;
   double seconds = 0;          // wall time of smooth_interfaces
+  double setup_seconds = 0;    // vertex classes, interface meshes, distance tree
   double optimize_seconds = 0; // DE / fairing proposals
   double guard_seconds = 0;    // thickness and inversion checks, interior relaxation
 };

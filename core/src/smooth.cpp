@@ -20,6 +20,7 @@
 #include <unordered_map>
 
 #include "detail/differential_evolution.h"
+#include "volseg/metrics.h"
 
 namespace volseg {
 namespace {
@@ -55,55 +56,6 @@ uint64_t splitmix64(uint64_t x) {
   return x ^ (x >> 31);
 }
 
-// Area and mean |H| of a triangle set, with the semantics of surface_metrics
-// (metrics.h): cotangent Laplacian, |H| = |Δx| / 2 with the barycentric area,
-// averaged over vertices not on an edge used other than twice.
-struct Measure {
-  double area = 0, mean_abs_h = 0;
-};
-Measure measure(const std::vector<Vec3>& pos, const std::vector<Tri>& tris) {
-  Measure m;
-  std::unordered_map<uint32_t, uint32_t> local;
-  for (const Tri& t : tris)
-    for (uint32_t v : t) local.emplace(v, static_cast<uint32_t>(local.size()));
-  const size_t n = local.size();
-  std::vector<Vec3> lap(n, Vec3{0, 0, 0});
-  std::vector<double> area(n, 0);
-  std::unordered_map<uint64_t, int> uses;
-  for (const Tri& t : tris) {
-    const Vec3* p[3] = {&pos[t[0]], &pos[t[1]], &pos[t[2]]};
-    const uint32_t id[3] = {local[t[0]], local[t[1]], local[t[2]]};
-    const double a = tri_area(*p[0], *p[1], *p[2]);
-    m.area += a;
-    for (int k = 0; k < 3; ++k) {
-      area[id[k]] += a / 3;
-      uses[edge_key(t[k], t[(k + 1) % 3])]++;
-    }
-    if (a <= 0) continue;
-    for (int k = 0; k < 3; ++k) {
-      const int i = (k + 1) % 3, j = (k + 2) % 3;
-      const Vec3 ei = sub(*p[i], *p[k]), ej = sub(*p[j], *p[k]);
-      const double cot = dot(ei, ej) / norm(cross(ei, ej));
-      const Vec3 d = mul(sub(*p[j], *p[i]), 0.5 * cot);
-      lap[id[i]] = add(lap[id[i]], d);
-      lap[id[j]] = sub(lap[id[j]], d);
-    }
-  }
-  std::vector<char> boundary(n, 0);
-  for (const Tri& t : tris)
-    for (int k = 0; k < 3; ++k)
-      if (uses[edge_key(t[k], t[(k + 1) % 3])] != 2) boundary[local[t[k]]] = boundary[local[t[(k + 1) % 3]]] = 1;
-  double sum = 0;
-  size_t count = 0;
-  for (size_t v = 0; v < n; ++v) {
-    if (boundary[v] || area[v] <= 0) continue;
-    sum += norm(lap[v]) / area[v] / 2;
-    ++count;
-  }
-  if (count) m.mean_abs_h = sum / count;
-  return m;
-}
-
 // Vertex roles in the whole tet mesh.
 enum Role : uint8_t {
   kInterior = 0,  // on no part surface
@@ -120,16 +72,44 @@ struct IfaceMesh {
   std::vector<uint32_t> global;           // local -> global vertex
   std::vector<Tri> tris;                  // local ids
   std::vector<uint32_t> adj_off, adj;     // CSR neighbours (Eq. 9's E)
+  std::vector<double> w;                  // Eq. 10 w_ij, parallel to adj, summing to 1 per vertex
+  std::vector<std::array<uint32_t, 2>> opposite;  // per adj entry: the corners facing edge ij (kNone: none)
   std::vector<uint32_t> free;             // local ids with a gene
   std::vector<double> loop_dist;          // along the interface from its outer vertices
 };
 
-// Eq. 9-10 with omega = 1: the uniform Laplacian vector of local vertex v.
+// Eq. 9: d_v = sum_j w_vj v_j - v_v with the normalised weights of Eq. 10.
 Vec3 laplacian(const IfaceMesh& m, const std::vector<Vec3>& p, uint32_t v) {
   const uint32_t b = m.adj_off[v], e = m.adj_off[v + 1];
   Vec3 c{0, 0, 0};
-  for (uint32_t k = b; k < e; ++k) c = add(c, p[m.adj[k]]);
-  return sub(mul(c, 1.0 / (e - b)), p[v]);
+  for (uint32_t k = b; k < e; ++k) c = add(c, mul(p[m.adj[k]], m.w[k]));
+  return sub(c, p[v]);
+}
+
+// Eq. 10 for the free vertices: omega = 1 (the paper), or omega_ij = cot a +
+// cot b of the corners facing edge ij (the area gradient's weights), clamped
+// at 0 so each d stays a step towards a convex combination of neighbours.
+void set_weights(IfaceMesh& m, const std::vector<Vec3>& p, LaplacianWeights kind) {
+  for (uint32_t v : m.free) {
+    const uint32_t b = m.adj_off[v], e = m.adj_off[v + 1];
+    double sum = 0;
+    for (uint32_t k = b; k < e; ++k) {
+      double om = 1;
+      if (kind == LaplacianWeights::kCotangent) {
+        om = 0;
+        for (uint32_t o : m.opposite[k]) {
+          if (o == kNone) continue;
+          const Vec3 a = sub(p[v], p[o]), c = sub(p[m.adj[k]], p[o]);
+          const double s = norm(cross(a, c));
+          if (s > 0) om += dot(a, c) / s;
+        }
+        om = std::max(om, 0.0);
+      }
+      m.w[k] = om;
+      sum += om;
+    }
+    for (uint32_t k = b; k < e; ++k) m.w[k] = sum > 0 ? m.w[k] / sum : 1.0 / (e - b);
+  }
 }
 
 // Eq. 11: f* = A + gamma * sum |d_i|, d_i on the given (candidate) positions,
@@ -221,7 +201,9 @@ class Smoother {
  public:
   Smoother(const TetMesh& tets, const PartSet& ps, const TriMesh& input, const SmoothOptions& o,
            Context& ctx)
-      : tets_(tets), ps_(ps), input_(input), o_(o), ctx_(ctx), pos_(ps.positions) {}
+      : tets_(tets), ps_(ps), input_(input), o_(o), ctx_(ctx),
+        weights_(o.method == SmoothMethod::kFairing ? o.fairing_weights : o.de_weights),
+        pos_(ps.positions) {}
 
   Result<SmoothResult> run();
 
@@ -251,6 +233,7 @@ class Smoother {
   const TriMesh& input_;
   const SmoothOptions& o_;
   Context& ctx_;
+  LaplacianWeights weights_ = LaplacianWeights::kUniform;
 
   std::vector<Vec3> pos_;
   Triangles input_tris_;
@@ -390,6 +373,22 @@ void Smoother::build_interface(size_t i, std::vector<uint32_t>& local_of) {
   for (size_t v = 0; v < n; ++v) m.adj_off[v + 1] += m.adj_off[v];
   m.adj.resize(e.size());
   for (size_t k = 0; k < e.size(); ++k) m.adj[k] = e[k].second;
+  m.w.assign(e.size(), 0);
+  for (uint32_t v = 0; v < n; ++v)
+    for (uint32_t k = m.adj_off[v]; k < m.adj_off[v + 1]; ++k) m.w[k] = 1.0 / (m.adj_off[v + 1] - m.adj_off[v]);
+  m.opposite.assign(e.size(), {kNone, kNone});
+  auto entry = [&](uint32_t u, uint32_t v) {
+    const auto b = m.adj.begin() + m.adj_off[u], en = m.adj.begin() + m.adj_off[u + 1];
+    return static_cast<size_t>(std::lower_bound(b, en, v) - m.adj.begin());
+  };
+  for (const Tri& t : m.tris)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t u = t[k], v = t[(k + 1) % 3], o = t[(k + 2) % 3];
+      for (size_t idx : {entry(u, v), entry(v, u)}) {
+        auto& slot = m.opposite[idx];
+        (slot[0] == kNone ? slot[0] : slot[1]) = o;  // a non-manifold edge keeps two corners
+      }
+    }
 
   InterfaceSmoothStats& s = stats_.interfaces[i];
   s.a = ps_.interfaces[i].a;
@@ -504,9 +503,11 @@ void Smoother::build_interior() {
 }
 
 Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness, uint64_t& evals) {
-  const IfaceMesh& m = ifaces_[i];
+  IfaceMesh& m = ifaces_[i];
   std::vector<Vec3> base(m.global.size());
   for (size_t v = 0; v < base.size(); ++v) base[v] = pos_[m.global[v]];
+  // Weights from the base positions, fixed during this iteration's DE.
+  if (weights_ == LaplacianWeights::kCotangent) set_weights(m, base, weights_);
   const double current = fitness(m, base, o_.gamma);
   best_fitness = current;
   if (m.free.empty()) return {};
@@ -541,6 +542,7 @@ Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness,
     // Jacobi sweeps of Eq. 8 with alpha = fairing_step for every free vertex.
     std::vector<Vec3> next = target;
     for (uint32_t s = 0; s < o_.fairing_sweeps; ++s) {
+      if (s > 0 && weights_ == LaplacianWeights::kCotangent) set_weights(m, target, weights_);
       for (uint32_t v : m.free) next[v] = add(target[v], mul(laplacian(m, target, v), o_.fairing_step));
       std::swap(target, next);
       next = target;
@@ -783,9 +785,9 @@ Result<SmoothResult> Smoother::run() {
     return c;
   };
   for_each(ni, [&](size_t i) {
-    const Measure me = measure(pos_, ps_.interfaces[i].triangles);
-    stats_.interfaces[i].area_before_mm2 = me.area;
-    stats_.interfaces[i].mean_abs_h_before = me.mean_abs_h;
+    const SurfaceMetrics me = surface_metrics(pos_, ps_.interfaces[i].triangles);
+    stats_.interfaces[i].area_before_mm2 = me.area_mm2;
+    stats_.interfaces[i].mean_abs_h_before = me.mean_abs_curvature;
   });
   for (size_t i = 0; i < ni; ++i) {
     stats_.interfaces[i].thin_vertices_before = need_input ? thin(ifaces_[i]) : 0;
@@ -801,7 +803,14 @@ Result<SmoothResult> Smoother::run() {
     for (size_t v = 0; v < p.size(); ++v) p[v] = pos_[m.global[v]];
     return p;
   };
-  for_each(ni, [&](size_t i) { current[i] = fitness(ifaces_[i], local_positions(ifaces_[i]), o_.gamma); });
+  // Eq. 11 on given positions; cotangent weights are those of the same positions.
+  auto fitness_now = [&](size_t i) {
+    IfaceMesh& m = ifaces_[i];
+    const std::vector<Vec3> p = local_positions(m);
+    if (weights_ == LaplacianWeights::kCotangent) set_weights(m, p, weights_);
+    return fitness(m, p, o_.gamma);
+  };
+  for_each(ni, [&](size_t i) { current[i] = fitness_now(i); });
   std::vector<uint8_t> active(ni);
   for (size_t i = 0; i < ni; ++i) {
     stats_.interfaces[i].fitness.push_back(current[i]);
@@ -847,9 +856,7 @@ Result<SmoothResult> Smoother::run() {
     // Δ of Algorithm 1 line 19, per interface; line 8 read as "continue while
     // t <= T_N and the last iteration improved f* by at least delta * f*".
     std::vector<double> next(act.size());
-    for_each(act.size(), [&](size_t k) {
-      next[k] = fitness(ifaces_[act[k]], local_positions(ifaces_[act[k]]), o_.gamma);
-    });
+    for_each(act.size(), [&](size_t k) { next[k] = fitness_now(act[k]); });
     for (size_t k = 0; k < act.size(); ++k) {
       const uint32_t i = act[k];
       InterfaceSmoothStats& s = stats_.interfaces[i];
@@ -865,9 +872,9 @@ Result<SmoothResult> Smoother::run() {
   }
 
   for_each(ni, [&](size_t i) {
-    const Measure me = measure(pos_, ps_.interfaces[i].triangles);
-    stats_.interfaces[i].area_after_mm2 = me.area;
-    stats_.interfaces[i].mean_abs_h_after = me.mean_abs_h;
+    const SurfaceMetrics me = surface_metrics(pos_, ps_.interfaces[i].triangles);
+    stats_.interfaces[i].area_after_mm2 = me.area_mm2;
+    stats_.interfaces[i].mean_abs_h_after = me.mean_abs_curvature;
   });
   for (size_t i = 0; i < ni; ++i) {
     InterfaceSmoothStats& s = stats_.interfaces[i];

@@ -33,6 +33,11 @@ enum class SmoothMethod {
   kFairing,                // iterated uniform Laplacian steps (Eq. 8 with alpha = fairing_step)
 };
 
+enum class LaplacianWeights {
+  kUniform,    // Eq. 10 with omega_ij = 1 (the paper's choice)
+  kCotangent,  // omega_ij = cot a + cot b, clamped at 0: steps along the area gradient
+};
+
 enum class JunctionMode {
   kFixed,  // vertices where three or more parts meet never move
   kCurve,  // 1-D Laplacian along each junction curve, curve ends fixed
@@ -49,6 +54,7 @@ struct SmoothOptions {
   double de_f = 0.5;          // F, differential weight (0, 2]
   double de_cr = 0.9;         // CR, crossover probability [0, 1]
   uint32_t generations = 30;  // DE generations per outer iteration (>= 1)
+  LaplacianWeights de_weights = LaplacianWeights::kUniform;  // d_i of Eqs. 8-11
 
   // Algorithm 1 outer loop (line 8 read as: stop after T_N or once an
   // iteration improves f* by less than delta * f*).
@@ -57,7 +63,8 @@ struct SmoothOptions {
 
   // kFairing
   double fairing_step = 0.5;     // alpha of every free vertex per sweep (0, 1]
-  uint32_t fairing_sweeps = 5;   // Jacobi sweeps per outer iteration (>= 1)
+  uint32_t fairing_sweeps = 1;   // Jacobi sweeps per outer iteration (>= 1)
+  LaplacianWeights fairing_weights = LaplacianWeights::kUniform;  // d_i of the fairing steps
 
   JunctionMode junctions = JunctionMode::kCurve;  // how vertices of >= 3 parts are treated
   double junction_step = 0.5;    // 1-D Laplacian step along junction curves (0, 1]
@@ -77,7 +84,7 @@ struct InterfaceSmoothStats {
   size_t junction_vertices = 0;     // on two or more interfaces
   size_t closed_component_vertices = 0;  // free but in a component with no fixed vertex: kept
   double area_before_mm2 = 0, area_after_mm2 = 0;
-  // Mean |H| over the interface's interior vertices (cotangent Laplacian, as surface_metrics).
+  // surface_metrics (metrics.h): mean |H| over the interface's interior vertices.
   double mean_abs_h_before = 0, mean_abs_h_after = 0;  // 1/mm
   std::vector<double> fitness;      // Eq. 11 f* before the first and after each outer iteration
   uint32_t iterations = 0;          // outer iterations in which the interface took part

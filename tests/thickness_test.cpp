@@ -76,6 +76,18 @@ TEST(ThicknessTest, SlabMeasuresItsThickness) {
   EXPECT_NEAR(st.median_mm, 2.0, 1e-9);
   EXPECT_EQ(st.fraction_ok, 1.0);
 
+  // Contours along the grid lines put samples on mesh edges: the ray must not
+  // stop at the neighbouring face it starts on.
+  ThicknessOptions on_grid = o;
+  on_grid.spacing_mm = 0.5;
+  auto g = part_thickness(s.ps.parts[0], on_grid, ctx);
+  ASSERT_TRUE(g.ok());
+  ASSERT_FALSE(g->samples.empty());
+  for (const ThicknessSample& smp : g->samples) {
+    const double expected = std::fabs(smp.inward[2]) > 0.5 ? 2.0 : 10.0;
+    EXPECT_NEAR(smp.thickness_mm, expected, 1e-6) << smp.position[0] << " " << smp.position[1];
+  }
+
   // Above the slab's thickness only the samples measured across y pass.
   o.min_thickness_mm = 3.0;
   auto r3 = part_thickness(s.ps.parts[0], o, ctx);

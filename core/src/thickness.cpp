@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <exception>
+#include <iterator>
 #include <limits>
 #include <queue>
 #include <string>
@@ -167,30 +168,41 @@ Result<ThicknessStats> measure_part(const Part& part, const ThicknessOptions& o,
   // Rays along the inward normal against the part's own surface.
   Triangles tris;
   std::vector<int64_t> tree_index(T.size(), -1);
+  std::vector<Vec3> unit_normal;  // per tree triangle
   for (size_t f = 0; f < T.size(); ++f) {
     const Vec3 &a = P[T[f][0]], &b = P[T[f][1]], &c = P[T[f][2]];
     K::Triangle_3 tri(K::Point_3(a[0], a[1], a[2]), K::Point_3(b[0], b[1], b[2]), K::Point_3(c[0], c[1], c[2]));
     if (tri.is_degenerate()) continue;
     tree_index[f] = static_cast<int64_t>(tris.size());
     tris.push_back(tri);
+    const Vec3 nf = cross(sub(b, a), sub(c, a));
+    const double l = norm(nf);
+    unit_normal.push_back({nf[0] / l, nf[1] / l, nf[2] / l});
   }
   Tree tree(tris.begin(), tris.end());
   tree.build();
   const auto begin = tris.cbegin();
+  // A contour through mesh vertices puts samples on edges: started exactly
+  // there the ray would hit the neighbouring face at its origin. Start it a
+  // hair inside and add that back.
+  const double eps = 1e-7 * bounding_box(P).diagonal();
   tbb::parallel_for(size_t(0), st.samples.size(), [&](size_t i) {
     ThicknessSample& s = st.samples[i];
-    const K::Point_3 p(s.position[0], s.position[1], s.position[2]);
+    const K::Point_3 p(s.position[0] + eps * s.inward[0], s.position[1] + eps * s.inward[1],
+                       s.position[2] + eps * s.inward[2]);
     const K::Ray_3 ray(p, K::Vector_3(s.inward[0], s.inward[1], s.inward[2]));
+    // Nearest crossing. Faces parallel to the ray are grazed, not crossed
+    // (a sample on a convex crease runs along the other face): ignored.
+    using Hit = Tree::Intersection_and_primitive_id<K::Ray_3>::Type;
+    std::vector<Hit> hits;
+    tree.all_intersections(ray, std::back_inserter(hits));
     const int64_t self = tree_index[s.face];
-    auto skip = [&](Triangles::const_iterator id) { return id - begin == self; };
-    auto hit = tree.first_intersection(ray, skip);
     s.thickness_mm = kInf;
-    if (!hit) return;
-    if (const K::Point_3* q = boost::get<K::Point_3>(&hit->first)) {
-      s.thickness_mm = std::sqrt(CGAL::squared_distance(p, *q));
-    } else if (const K::Segment_3* g = boost::get<K::Segment_3>(&hit->first)) {
-      s.thickness_mm = std::sqrt(std::min(CGAL::squared_distance(p, g->source()),
-                                          CGAL::squared_distance(p, g->target())));
+    for (const Hit& h : hits) {
+      const int64_t id = h.second - begin;
+      if (id == self || std::fabs(dot(unit_normal[id], s.inward)) < 1e-9) continue;
+      if (const K::Point_3* q = boost::get<K::Point_3>(&h.first))
+        s.thickness_mm = std::min(s.thickness_mm, eps + std::sqrt(CGAL::squared_distance(p, *q)));
     }
   });
   if (Status s = ctx.check(); !s.ok()) return s.error();

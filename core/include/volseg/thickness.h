@@ -5,8 +5,8 @@
 // the part's boundary loops (where its outer faces meet its interface faces).
 // Each face a contour crosses gives one sample, at the midpoint of the
 // contour's segment in that face. The thickness at a sample is the distance
-// along the face's inward normal to the part's own surface (first hit of the
-// ray, the sample's face excluded).
+// along the face's inward normal to the part's own surface (nearest crossing
+// of the ray; the sample's face and faces the ray only grazes are ignored).
 //
 // Geodesic distances: a fast-marching style update on the outer faces
 // (planar wavefront through each triangle, Dijkstra edge updates where the

@@ -279,7 +279,7 @@ void expect_smoothed(const TetMesh& tm, const PartSet& ps0, const TriMesh& input
     EXPECT_NEAR(st.area_after_mm2, h1.area, 1e-9 * h0.area);
     EXPECT_NEAR(st.mean_abs_h_before, h0.mean_abs_h, 1e-6 * h0.mean_abs_h);
     EXPECT_EQ(st.vertices, st.free_vertices + st.outer_vertices + st.junction_vertices +
-                               st.closed_component_vertices);
+                               st.kept_vertices);
     if (st.free_vertices == 0) continue;
     EXPECT_LT(h1.area, h0.area) << "interface " << st.a << "-" << st.b;
     EXPECT_LT(h1.mean_abs_h, h0.mean_abs_h) << "interface " << st.a << "-" << st.b;
@@ -298,7 +298,7 @@ void print_stats(const char* name, const SmoothResult& r) {
     std::printf("  %u-%u: %zu v (%zu free, %zu outer, %zu junction, %zu kept) area %.2f -> %.2f, |H| %.4f -> %.4f, "
                 "it %u, rejected thickness %llu inversion %llu, thin %zu -> %zu, frozen %zu band max %.2f mean %.2f\n",
                 i.a, i.b, i.vertices, i.free_vertices, i.outer_vertices, i.junction_vertices,
-                i.closed_component_vertices, i.area_before_mm2, i.area_after_mm2, i.mean_abs_h_before,
+                i.kept_vertices, i.area_before_mm2, i.area_after_mm2, i.mean_abs_h_before,
                 i.mean_abs_h_after, i.iterations, static_cast<unsigned long long>(i.thickness_rejections),
                 static_cast<unsigned long long>(i.inversion_rejections), i.thin_vertices_before,
                 i.thin_vertices_after, i.frozen_vertices, i.frozen_band_max_mm, i.frozen_band_mean_mm);
@@ -498,7 +498,32 @@ TEST(SmoothTest, EnclosedInterfaceIsKept) {
   EXPECT_EQ(r->positions, s.ps.positions);
   ASSERT_EQ(r->stats.interfaces.size(), 1u);
   EXPECT_EQ(r->stats.interfaces[0].free_vertices, 0u);
-  EXPECT_EQ(r->stats.interfaces[0].closed_component_vertices, r->stats.interfaces[0].vertices);
+  EXPECT_EQ(r->stats.interfaces[0].kept_vertices, r->stats.interfaces[0].vertices);
+}
+
+TEST(SmoothTest, NonPositiveInputTetFreezesItsVertices) {
+  Scene s = oblique();
+  // Invert one tet touching the interface: the tiling argument no longer holds
+  // around it, so its vertices must stay where they are.
+  const Tri& t0 = s.ps.interfaces[0].triangles[s.ps.interfaces[0].triangles.size() / 2];
+  TetMesh tm = s.g.tets;
+  size_t bad = tm.num_tets();
+  for (size_t t = 0; t < tm.num_tets() && bad == tm.num_tets(); ++t)
+    for (uint32_t v : tm.tets[t])
+      if (v == t0[0]) bad = t;
+  ASSERT_LT(bad, tm.num_tets());
+  std::swap(tm.tets[bad][0], tm.tets[bad][1]);
+  Context ctx;
+  auto r = smooth_interfaces(tm, s.ps, s.g.input, {}, ctx);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->stats.degenerate_tets, 1u);
+  for (uint32_t v : tm.tets[bad]) EXPECT_EQ(r->positions[v], s.ps.positions[v]);
+  EXPECT_NE(r->positions, s.ps.positions);
+  ASSERT_FALSE(ctx.warnings().empty());
+  EXPECT_NE(ctx.warnings()[0].find("non-positive"), std::string::npos);
+  const InterfaceSmoothStats& st = r->stats.interfaces[0];
+  EXPECT_GT(st.kept_vertices, 0u);
+  EXPECT_EQ(st.vertices, st.free_vertices + st.outer_vertices + st.junction_vertices + st.kept_vertices);
 }
 
 class SmoothMeshes : public ::testing::TestWithParam<int> {};

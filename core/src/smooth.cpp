@@ -7,7 +7,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -418,7 +417,7 @@ void Smoother::build_interface(size_t i, std::vector<uint32_t>& local_of) {
     if (r == kFree) m.free.push_back(v);
     if (r == kOuter) s.outer_vertices++;
     if (r == kJunctionCurve || r == kJunctionFixed) s.junction_vertices++;
-    if (r == kKept) s.closed_component_vertices++;
+    if (r == kKept || r == kFrozen) s.kept_vertices++;
   }
   s.free_vertices = m.free.size();
   // Distance along the interface from its outer loop (Dijkstra over edges).

@@ -82,7 +82,8 @@ struct InterfaceSmoothStats {
   size_t free_vertices = 0;         // vertices with a gene
   size_t outer_vertices = 0;        // on the outer surface (fixed)
   size_t junction_vertices = 0;     // on two or more interfaces
-  size_t closed_component_vertices = 0;  // free but in a component with no fixed vertex: kept
+  size_t kept_vertices = 0;         // would be free, kept: in a component with no fixed vertex
+                                    //   (it would shrink to a point) or on a non-positive input tet
   double area_before_mm2 = 0, area_after_mm2 = 0;
   // surface_metrics (metrics.h): mean |H| over the interface's interior vertices.
   double mean_abs_h_before = 0, mean_abs_h_after = 0;  // 1/mm

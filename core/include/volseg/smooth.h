@@ -30,7 +30,7 @@ namespace volseg {
 
 enum class SmoothMethod {
   kDifferentialEvolution,  // Algorithm 1: DE/rand/1/bin over per-vertex Laplacian steps
-  kFairing,                // iterated uniform Laplacian steps (Eq. 8 with alpha = fairing_step)
+  kFairing,                // iterated Laplacian steps (Eq. 8 with alpha = fairing_step), same guards
 };
 
 enum class LaplacianWeights {

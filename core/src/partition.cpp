@@ -96,16 +96,31 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
 
   t0 = Clock::now();
   detail::CleanupStats cs;
-  std::vector<uint32_t> room;
+  detail::Stuck stuck;
+  std::vector<std::pair<uint32_t, uint32_t>> split;
   for (uint32_t attempt = 0;; ++attempt) {
-    Status s = detail::cleanup_partition(tets, *topo, options.max_cleanup_rounds, out.tet_region, cs, room, ctx);
+    Status s = detail::cleanup_partition(tets, *topo, options.max_cleanup_rounds, out.tet_region, cs, stuck, ctx);
     if (s) break;
-    if (room.empty() || attempt >= options.max_refine_rounds) return s.error();
-    // No reassignment can fix it: give the cleanup free tets where it is stuck.
-    st.refined_tets += detail::split_at_centroids(tets, room, out.tet_region);
+    if (attempt >= options.max_refine_rounds) return s.error();
+    // No reassignment can fix it. At a vertex, forced tets of other regions
+    // block every way through its star: split the star so that it touches
+    // the surface only where the vertex does. Elsewhere (or if the star is
+    // already split), give the cleanup free tets by centroid splits.
+    split.clear();
+    for (uint32_t v : stuck.vertices) detail::star_split_edges(tets, *topo, v, split);
+    const size_t bisected = split.empty() ? 0 : detail::bisect_all(tets, split, &out.tet_region);
+    if (bisected > 0) {
+      st.split_stars += stuck.vertices.size();
+      st.star_split_edges += bisected;
+    } else {
+      if (stuck.tets.empty()) return s.error();
+      st.refined_tets += detail::split_at_centroids(tets, stuck.tets, out.tet_region);
+    }
     ++st.refine_rounds;
     topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
     if (!topo.ok()) return topo.error();
+    // Interior edges were split: no tet can have gained a second region's contact.
+    if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: refinement made a conflict");
   }
   st.tets = tets.num_tets();
   st.island_tets = cs.island_tets;

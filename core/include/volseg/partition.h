@@ -99,7 +99,9 @@ struct PartitionStats {
   uint64_t initial_nonmanifold_vertices = 0;  // before the first manifold repair
   uint32_t cleanup_rounds = 0;
   uint64_t refined_tets = 0;   // boundary tets split at their centroid to give the cleanup room
-  uint32_t refine_rounds = 0;  // attempts that needed such splits
+  uint64_t split_stars = 0;       // stuck vertices whose star was split off the surface
+  uint64_t star_split_edges = 0;  // edges bisected for those splits
+  uint32_t refine_rounds = 0;     // attempts that needed such refinements
 
   std::vector<RegionProposalStats> regions;  // one per region
 };

@@ -327,7 +327,7 @@ void room_at_vertex(const VertexStar& star, const TetTopology& topo, std::vector
 // anything changed. Vertices no local reassignment can fix are collected;
 // their stars' tets go to `room` and the result is kPartitionFailed.
 Result<bool> fix_manifold(const TetMesh& m, const TetTopology& topo, std::vector<uint32_t>& reg,
-                          CleanupStats& st, bool first_round, std::vector<uint32_t>& room, Context& ctx) {
+                          CleanupStats& st, bool first_round, Stuck& out, Context& ctx) {
   std::vector<uint32_t> initial = violating_vertices(m, topo, reg);
   if (first_round) st.initial_nonmanifold_vertices = initial.size();
   if (initial.empty()) return false;
@@ -358,7 +358,8 @@ Result<bool> fix_manifold(const TetMesh& m, const TetTopology& topo, std::vector
     if (!planned && steps <= budget && tries <= 20) planned = plan_flood(star, topo, sc.cell_region, plan);
     if (!planned) {
       stuck.push_back({v, r});
-      room_at_vertex(star, topo, room);
+      out.vertices.push_back(v);
+      room_at_vertex(star, topo, out.tets);
       continue;
     }
     for (const Flip& f : plan) {
@@ -672,8 +673,9 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
   }
 
   // Surface vertices and edges inside one region's patch (kMixed: on a loop).
-  constexpr uint32_t kMixed = kNoRegion - 2;
-  std::vector<uint32_t> vreg(nv, kNoRegion);
+  constexpr uint32_t kMixed = kLoop;
+  std::vector<uint32_t>& vreg = topo.vertex_region;
+  vreg.assign(nv, kNoRegion);
   std::vector<std::pair<uint64_t, uint32_t>> edges;
   edges.reserve(3 * m.boundary.size());
   for (size_t i = 0; i < m.boundary.size(); ++i) {
@@ -699,6 +701,7 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
       ereg.push_back(edges[i].second);
     }
   }
+  topo.surface_edges = ekey;
   auto edge_region = [&](uint32_t a, uint32_t c) {
     const uint64_t key = (static_cast<uint64_t>(std::min(a, c)) << 32) | std::max(a, c);
     auto it = std::lower_bound(ekey.begin(), ekey.end(), key);
@@ -807,7 +810,7 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
   return topo;
 }
 
-size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>& list) {
+size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>& list, std::vector<uint32_t>* reg) {
   const size_t nt0 = m.tets.size();
   std::vector<std::array<int32_t, 4>> bface(nt0, {-1, -1, -1, -1});  // boundary record per local face
   for (size_t i = 0; i < m.boundary.size(); ++i) bface[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
@@ -869,6 +872,7 @@ size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>
       m.tets[u][ip] = mid;
       bface[u][iq] = -1;
       m.tets.push_back(keep_p);
+      if (reg) reg->push_back((*reg)[u]);
       bface.push_back(fp);
       m.neighbors.push_back({-1, -1, -1, -1});
     }
@@ -915,6 +919,40 @@ size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>
   return done;
 }
 
+size_t bisect_all(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>& list, std::vector<uint32_t>* reg) {
+  size_t total = 0;
+  // Each pass splits at least one listed edge that is still there; a split
+  // edge is gone, so at most list.size() passes.
+  for (size_t pass = 0; pass <= list.size(); ++pass) {
+    const size_t done = bisect_edges(m, list, reg);
+    if (done == 0) break;
+    total += done;
+  }
+  return total;
+}
+
+bool TetTopology::is_surface_edge(uint32_t a, uint32_t b) const {
+  const uint64_t key = (static_cast<uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
+  return std::binary_search(surface_edges.begin(), surface_edges.end(), key);
+}
+
+void star_split_edges(const TetMesh& m, const TetTopology& topo, uint32_t v,
+                      std::vector<std::pair<uint32_t, uint32_t>>& out) {
+  const bool surface = topo.on_surface(v);
+  for (uint32_t k = topo.star_start[v]; k < topo.star_start[v + 1]; ++k) {
+    const auto& t = m.tets[topo.star_tets[k]];
+    for (uint32_t s : t) {
+      if (s == v || !topo.on_surface(s)) continue;
+      if (!surface || !topo.is_surface_edge(v, s)) out.push_back({v, s});
+      if (!surface) continue;
+      for (uint32_t w : t)
+        if (w != v && !topo.on_surface(w)) out.push_back({w, s});
+    }
+  }
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+}
+
 void build_vertex_star(const TetMesh& m, const TetTopology& topo, uint32_t v, VertexStar& s) {
   s.tets.assign(topo.star_tets.begin() + topo.star_start[v], topo.star_tets.begin() + topo.star_start[v + 1]);
   const int32_t n = static_cast<int32_t>(s.tets.size());
@@ -950,14 +988,14 @@ uint32_t star_violation(const VertexStar& star, const std::vector<uint32_t>& tet
 }
 
 Status cleanup_partition(const TetMesh& m, const TetTopology& topo, uint32_t max_rounds,
-                         std::vector<uint32_t>& reg, CleanupStats& st, std::vector<uint32_t>& room, Context& ctx) {
-  room.clear();
+                         std::vector<uint32_t>& reg, CleanupStats& st, Stuck& stuck, Context& ctx) {
+  stuck.clear();
   std::vector<uint8_t> join_flips(m.tets.size(), 0);
   for (uint32_t round = 0; round < std::max(1u, max_rounds); ++round) {
     ++st.rounds;
-    auto a = fix_connectivity(m, topo, reg, st, join_flips, room, ctx);
+    auto a = fix_connectivity(m, topo, reg, st, join_flips, stuck.tets, ctx);
     if (!a.ok()) return a.error();
-    auto b = fix_manifold(m, topo, reg, st, st.rounds == 1, room, ctx);
+    auto b = fix_manifold(m, topo, reg, st, st.rounds == 1, stuck, ctx);
     if (!b.ok()) return b.error();
     ctx.progress("partition", 0.9 + 0.1 * (round + 1) / std::max(1u, max_rounds));
     if (!*b) return Status::Ok();  // (a) held before (b), and (b) changed nothing
@@ -967,7 +1005,8 @@ Status cleanup_partition(const TetMesh& m, const TetTopology& topo, uint32_t max
   VertexStar star;
   for (uint32_t v : violating_vertices(m, topo, reg)) {
     build_vertex_star(m, topo, v, star);
-    room_at_vertex(star, topo, room);
+    stuck.vertices.push_back(v);
+    room_at_vertex(star, topo, stuck.tets);
   }
   return make_error(ErrorCode::kPartitionFailed,
                     "partition: connectivity and manifold repair did not settle after " + str(max_rounds) +

@@ -16,6 +16,7 @@
 namespace volseg::detail {
 
 inline constexpr uint32_t kNoRegion = 0xFFFFFFFFu;
+inline constexpr uint32_t kLoop = kNoRegion - 2;  // vertex_region of a surface vertex on a loop
 
 // A tet that would have to belong to two regions: its surface contact
 // includes a face, an edge or a vertex inside region_a's patch and one inside
@@ -37,8 +38,13 @@ struct TetTopology {
   std::vector<uint32_t> fixed;
   std::vector<uint32_t> region_fixed_count;     // #regions tets with a boundary face of each region
   std::vector<Conflict> conflicts;              // tets forced into two regions (fixed: kNoRegion)
+  // #V kNoRegion off the surface, the region of a vertex inside one patch, kLoop on a loop.
+  std::vector<uint32_t> vertex_region;
+  std::vector<uint64_t> surface_edges;  // sorted keys (min << 32 | max) of the boundary faces' edges
 
   uint32_t star_size(uint32_t v) const { return star_start[v + 1] - star_start[v]; }
+  bool on_surface(uint32_t v) const { return vertex_region[v] != kNoRegion; }
+  bool is_surface_edge(uint32_t a, uint32_t b) const;
 };
 
 // Checks that tets, surface faces and regions fit together (sizes, indices,
@@ -50,9 +56,25 @@ Result<TetTopology> build_tet_topology(const TetMesh& mesh, size_t num_input_fac
 // child keeping p replaces the tet, the one keeping q is appended); boundary
 // faces through the edge are halved and both halves keep their input face.
 // Edges whose tets another bisection in the same call already changed are
-// skipped. Rebuilds neighbours, boundary records and tet labels. Returns the
-// number of edges bisected.
-size_t bisect_edges(TetMesh& mesh, const std::vector<std::pair<uint32_t, uint32_t>>& edges);
+// skipped, as are edges no longer in the mesh. Rebuilds neighbours, boundary
+// records and tet labels; `tet_region`, if given, grows with the mesh (children
+// take their parent's region). Returns the number of edges bisected.
+size_t bisect_edges(TetMesh& mesh, const std::vector<std::pair<uint32_t, uint32_t>>& edges,
+                    std::vector<uint32_t>* tet_region = nullptr);
+
+// Bisects the listed edges until each is gone (several passes: bisect_edges
+// skips edges next to one it just split). Returns the number bisected.
+size_t bisect_all(TetMesh& mesh, const std::vector<std::pair<uint32_t, uint32_t>>& edges,
+                  std::vector<uint32_t>* tet_region = nullptr);
+
+// The edges whose bisection leaves the star of v touching the surface only
+// where v itself does: every edge from v to a surface vertex that is not a
+// surface edge, and, for v on the surface, every edge of v's link from a
+// vertex off the surface to one on it. The tets around v then carry only the
+// contacts of v's own surface neighbourhood, and their forced cells no
+// longer meet across v's link (see docs/method-partition.md).
+void star_split_edges(const TetMesh& mesh, const TetTopology& topo, uint32_t v,
+                      std::vector<std::pair<uint32_t, uint32_t>>& out);
 
 double tet_face_area(const TetMesh& mesh, uint32_t tet, int local_face);
 
@@ -91,16 +113,23 @@ struct CleanupStats {
   uint32_t rounds = 0;
 };
 
+// Where the cleanup is stuck for lack of free tets, and what refinement may
+// give it room.
+struct Stuck {
+  std::vector<uint32_t> vertices;  // vertices no reassignment makes manifold (star_split_edges)
+  std::vector<uint32_t> tets;      // tets whose split_at_centroids() gives room
+  void clear() { vertices.clear(), tets.clear(); }
+};
+
 // tet_region must have every tet assigned and the fixed tets in their region.
 // Alternates (a) connectivity (islands to their best neighbour, split boundary
 // tets joined by cheapest paths) and (b) per-vertex manifold repair until both
 // hold, at most max_rounds times; fails with kPartitionFailed naming the
 // vertex / region it could not fix. When the failure is for lack of free
 // tets (boundary tets of other regions wall a piece in, or fix a vertex's
-// star), `room` lists the tets whose split_at_centroids() gives room.
+// star), `stuck` says where.
 Status cleanup_partition(const TetMesh& mesh, const TetTopology& topo, uint32_t max_rounds,
-                         std::vector<uint32_t>& tet_region, CleanupStats& stats, std::vector<uint32_t>& room,
-                         Context& ctx);
+                         std::vector<uint32_t>& tet_region, CleanupStats& stats, Stuck& stuck, Context& ctx);
 
 struct Defects {
   uint64_t unassigned = 0, nonconforming = 0, extra_components = 0, nonmanifold_vertices = 0;

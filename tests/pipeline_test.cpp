@@ -1,0 +1,153 @@
+// End-to-end properties of segment() on the procedural fixtures and on real
+// meshes painted deterministically (issue 3's acceptance tests).
+#include "volseg/pipeline.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+#include <set>
+
+#include "test_support.h"
+#include "volseg/fixtures.h"
+#include "volseg/io.h"
+#include "volseg/paint.h"
+
+namespace volseg {
+namespace {
+
+SegmentOptions small_options(uint64_t target_tets = 20'000) {
+  SegmentOptions o;
+  o.discretize.target_tets = target_tets;
+  return o;
+}
+
+Segmentation run(AttributedMesh mesh, const SegmentOptions& options) {
+  Context ctx;
+  auto seg = segment(std::move(mesh), options, ctx);
+  EXPECT_TRUE(seg.ok()) << seg.error().to_string();
+  if (!seg.ok()) return {};
+  return std::move(seg.value());
+}
+
+// The properties every segmentation must have, checked here on top of (and
+// partly independently of) verify.h's check_partset.
+void expect_valid(const Segmentation& seg) {
+  ASSERT_FALSE(seg.parts.parts.empty());
+  EXPECT_TRUE(seg.check.ok()) << seg.check.message;
+  // Volumes add up (independent sum over part meshes).
+  double sum = 0;
+  for (const auto& p : seg.parts.parts) sum += signed_volume(p.mesh);
+  const double input = signed_volume(seg.input.mesh);
+  EXPECT_LT(std::fabs(sum - input) / input, 1e-6);
+  // One part per region, each single-label, closed, manifold, outward, connected.
+  EXPECT_EQ(seg.parts.parts.size(), seg.regions.regions.size());
+  for (const auto& p : seg.parts.parts) {
+    auto topo = test::topology(p.mesh);
+    EXPECT_TRUE(topo.closed_manifold_oriented()) << "part " << p.index;
+    EXPECT_GT(signed_volume(p.mesh), 0) << "part " << p.index;
+    for (uint32_t l : p.mesh.face_labels) ASSERT_EQ(l, p.label);
+    EXPECT_TRUE(seg.check.parts[p.index].connected) << "part " << p.index;
+  }
+  // Attribute conformance: every input face's area lands on a part of its label.
+  EXPECT_EQ(seg.check.conformance, 1.0);
+  std::map<uint32_t, double> input_area, outer_area;
+  for (size_t f = 0; f < seg.input.mesh.num_faces(); ++f)
+    input_area[seg.input.mesh.face_labels[f]] += triangle_area(seg.input.mesh, f);
+  for (const auto& p : seg.parts.parts)
+    for (size_t f = 0; f < p.mesh.num_faces(); ++f)
+      if (p.face_neighbor[f] < 0) outer_area[p.label] += triangle_area(p.mesh, f);
+  for (const auto& [label, area] : input_area)
+    EXPECT_NEAR(outer_area[label], area, 1e-9 * area) << "label " << label;
+  // Neighbouring parts' interface triangles coincide.
+  EXPECT_EQ(seg.check.interface_mismatches, 0u);
+}
+
+TEST(Pipeline, SphereWithCapInterfaceSpansTheLoop) {
+  Segmentation seg = run(fixtures::sphere_with_cap(25, 4, 10), small_options(30'000));
+  expect_valid(seg);
+  ASSERT_EQ(seg.parts.parts.size(), 2u);
+  ASSERT_EQ(seg.parts.interfaces.size(), 1u);
+  // The interface should span the cap's boundary circle (z ≈ 10, radius ≈ 22.9) near its
+  // plane. A wrong side choice (an interface hugging the sphere) reaches |z - 10| ≈ 15.
+  std::set<uint32_t> verts;
+  for (const auto& t : seg.parts.interfaces[0].triangles) verts.insert(t.begin(), t.end());
+  double max_dev = 0, mean_dev = 0;
+  for (uint32_t v : verts) {
+    double d = std::fabs(seg.parts.positions[v][2] - 10.0);
+    max_dev = std::max(max_dev, d);
+    mean_dev += d / verts.size();
+  }
+  RecordProperty("interface_max_dev_mm", std::to_string(max_dev));
+  RecordProperty("interface_mean_dev_mm", std::to_string(mean_dev));
+  EXPECT_LT(max_dev, 7.0);
+  EXPECT_LT(mean_dev, 3.0);
+  // The interface is a disk-like sheet: its area is near the flat disk's, far from the
+  // cap's outer area (an interface hugging the surface would have the cap's area).
+  const double disk = M_PI * (25.0 * 25.0 - 10.0 * 10.0);
+  EXPECT_LT(seg.parts.interfaces[0].area_mm2, 2.0 * disk);
+  EXPECT_GT(seg.parts.interfaces[0].area_mm2, 0.9 * disk);
+}
+
+TEST(Pipeline, CubeSixColorsGivesSixParts) {
+  Segmentation seg = run(fixtures::cube_six_colors(20, 8), small_options());
+  expect_valid(seg);
+  EXPECT_EQ(seg.parts.parts.size(), 6u);
+}
+
+TEST(Pipeline, TorusTwoBands) {
+  // Three regions: two bands and the body between them? No: the body is split by the two
+  // bands into two patches, so there are four regions.
+  Segmentation seg = run(fixtures::torus_two_bands(), small_options(30'000));
+  expect_valid(seg);
+  EXPECT_EQ(seg.parts.parts.size(), 4u);
+}
+
+TEST(Pipeline, DumbbellWithRing) {
+  Segmentation seg = run(fixtures::dumbbell_with_ring(), small_options(30'000));
+  expect_valid(seg);
+  EXPECT_EQ(seg.parts.parts.size(), 3u);  // two ends, one ring
+}
+
+TEST(Pipeline, RealMeshesPaintedGeodesically) {
+  for (const char* name : {"elephant.off", "fandisk.off", "knot1.off"}) {
+    SCOPED_TRACE(name);
+    auto read = read_mesh(test::real_mesh_path(name));
+    ASSERT_TRUE(read.ok()) << read.error().to_string();
+    AttributedMesh painted = paint(read->mesh, {PaintMethod::kGeodesic, 4});
+    Segmentation seg = run(std::move(painted), small_options(40'000));
+    expect_valid(seg);
+    EXPECT_EQ(seg.parts.parts.size(), 4u);
+  }
+}
+
+TEST(Pipeline, DeterministicForTheSameOptions) {
+  auto a = run(fixtures::sphere_with_cap(), small_options(15'000));
+  auto b = run(fixtures::sphere_with_cap(), small_options(15'000));
+  ASSERT_EQ(a.parts.parts.size(), b.parts.parts.size());
+  EXPECT_EQ(a.tet_region, b.tet_region);
+  for (size_t i = 0; i < a.parts.parts.size(); ++i)
+    EXPECT_EQ(a.parts.parts[i].mesh.triangles, b.parts.parts[i].mesh.triangles);
+}
+
+TEST(Pipeline, BadInputIsAnInputError) {
+  auto cube = fixtures::cube_six_colors(20, 2);
+  cube.mesh.triangles.pop_back();
+  cube.mesh.face_labels.pop_back();
+  Context ctx;
+  auto seg = segment(std::move(cube), small_options(), ctx);
+  ASSERT_FALSE(seg.ok());
+  EXPECT_EQ(seg.error().code, ErrorCode::kOpenBoundary);
+  EXPECT_TRUE(is_input_error(seg.error().code));
+}
+
+TEST(Pipeline, CancelledContextStops) {
+  Context ctx;
+  ctx.cancel();
+  auto seg = segment(fixtures::sphere_with_cap(), small_options(), ctx);
+  ASSERT_FALSE(seg.ok());
+  EXPECT_EQ(seg.error().code, ErrorCode::kCancelled);
+}
+
+}  // namespace
+}  // namespace volseg

@@ -96,8 +96,7 @@ TEST(Pipeline, CubeSixColorsGivesSixParts) {
 }
 
 TEST(Pipeline, TorusTwoBands) {
-  // Three regions: two bands and the body between them? No: the body is split by the two
-  // bands into two patches, so there are four regions.
+  // The two bands cut the body's tube into two patches: four regions, four parts.
   Segmentation seg = run(fixtures::torus_two_bands(), small_options(30'000));
   expect_valid(seg);
   EXPECT_EQ(seg.parts.parts.size(), 4u);

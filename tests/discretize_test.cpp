@@ -17,6 +17,7 @@
 #include <thread>
 
 #include "test_support.h"
+#include "volseg/io.h"
 #include "volseg/fixtures.h"
 #include "volseg/tet_mesh.h"
 
@@ -25,24 +26,11 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// The I/O module is written in parallel; a minimal OFF reader (triangles only).
+// elephant.off's triangles through the I/O module.
 TriMesh read_off_triangles(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::string magic;
-  size_t nv = 0, nf = 0, ne = 0;
-  in >> magic >> nv >> nf >> ne;
-  TriMesh m;
-  m.positions.resize(nv);
-  for (Vec3& p : m.positions) in >> p[0] >> p[1] >> p[2];
-  for (size_t f = 0; f < nf; ++f) {
-    int k = 0;
-    Tri t{};
-    in >> k >> t[0] >> t[1] >> t[2];
-    if (k == 3) m.triangles.push_back(t);
-  }
-  EXPECT_TRUE(in) << path;
-  m.face_labels.assign(m.triangles.size(), 0);
-  return m;
+  auto read = read_mesh(path);
+  EXPECT_TRUE(read.ok()) << read.error().to_string();
+  return read.ok() ? read->mesh : TriMesh{};
 }
 
 // The elephant painted with three labels by height bands (y is up).

@@ -11,18 +11,6 @@ namespace {
 
 using nlohmann::json;
 
-const char* extension(MeshFormat f) {
-  switch (f) {
-    case MeshFormat::kObj: return "obj";
-    case MeshFormat::kPly: return "ply";
-    case MeshFormat::kOff: return "off";
-    case MeshFormat::kStl: return "stl";
-    case MeshFormat::k3mf: return "3mf";
-    case MeshFormat::kDraco: return "drc";
-    default: return "bin";
-  }
-}
-
 std::string slug(const std::string& name) {
   std::string s;
   for (char c : name) {
@@ -102,7 +90,7 @@ std::string part_file_name(const Segmentation& seg, size_t part, MeshFormat form
   char index[16];
   std::snprintf(index, sizeof index, "%02zu", part);
   return std::string("part-") + index + "-" + slug(label_name(seg, seg.parts.parts[part].label)) +
-         "." + extension(format);
+         "." + format_name(format);
 }
 
 AttributedMesh part_mesh(const Segmentation& seg, size_t part) {

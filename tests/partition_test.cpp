@@ -15,7 +15,12 @@
 #include "test_support.h"
 #include "volseg/discretize.h"
 #include "volseg/fixtures.h"
+#include "volseg/io.h"
+#include "volseg/paint.h"
+#include "volseg/parts.h"
 #include "volseg/regions.h"
+#include "volseg/validate.h"
+#include "volseg/verify.h"
 #include "detail/partition_cleanup.h"
 #include "detail/rbf_proposal.h"
 
@@ -637,6 +642,95 @@ TEST(PartitionReal, ElephantInThreeHeightBands) {
   expect_valid(c, *p);
 }
 
+// ---- sweep of painted real meshes --------------------------------------------
+
+// Real meshes painted deterministically, through stage 1 and the partition
+// as the pipeline runs them. The cases are the ones that failed before the
+// star split (each needs it once) plus one per mesh that never did; the full
+// sweep (4 meshes x 5 paintings x 3 sizes, 4 fixtures x 3 sizes) and its
+// table are in docs/method-partition.md.
+struct SweepCase {
+  const char* name;
+  const char* mesh;
+  PaintMethod paint;
+  uint32_t labels;
+  uint64_t target_tets;
+};
+
+class PartitionSweep : public ::testing::TestWithParam<SweepCase> {};
+
+TEST_P(PartitionSweep, PaintedRealMeshGivesValidParts) {
+  const SweepCase& sc = GetParam();
+  auto read = read_mesh(test::real_mesh_path(sc.mesh));
+  ASSERT_TRUE(read.ok()) << read.error().to_string();
+  Context ctx;
+  ValidationResult valid = validate(paint(read->mesh, {sc.paint, sc.labels}), {}, ctx);
+  ASSERT_TRUE(valid.report.ok());
+  Case c = discretized_case(std::move(valid.mesh), sc.target_tets);
+  ASSERT_GT(c.tets.num_tets(), 0u);
+  const uint64_t stage1_tets = c.tets.num_tets();
+  auto p = run(c);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  const PartitionStats& st = p->stats;
+  std::printf("[ measure  ] %s: %zu regions, %llu -> %llu tets, %.2f s (setup %.2f, proposal %.2f, cleanup %.2f); "
+              "bisected %llu, stars split %llu (%llu edges), centroid splits %llu, refine rounds %u, islands %llu, "
+              "joins %llu, manifold fixes %llu (%llu tets, %llu bad vertices)\n",
+              sc.name, c.regions.regions.size(), (unsigned long long)stage1_tets, (unsigned long long)st.tets,
+              st.total_seconds, st.setup_seconds, st.proposal_seconds, st.cleanup_seconds,
+              (unsigned long long)st.bisected_edges, (unsigned long long)st.split_stars,
+              (unsigned long long)st.star_split_edges, (unsigned long long)st.refined_tets, st.refine_rounds,
+              (unsigned long long)st.islands, (unsigned long long)st.joins, (unsigned long long)st.manifold_fixes,
+              (unsigned long long)st.manifold_tets, (unsigned long long)st.initial_nonmanifold_vertices);
+  // check_partition (tets) and check_partset (the extracted part surfaces)
+  // must both hold: they share no code with the cleanup.
+  expect_valid(c, *p);
+  std::vector<uint32_t> region_label(c.regions.regions.size());
+  for (size_t r = 0; r < region_label.size(); ++r) region_label[r] = c.regions.regions[r].label;
+  auto parts = extract_parts(c.tets, p->tet_region, region_label, ctx);
+  ASSERT_TRUE(parts.ok()) << parts.error().to_string();
+  ASSERT_EQ(parts->parts.size(), c.regions.regions.size());
+  const PartSetCheck check = check_partset(*parts, c.tets, c.surface.mesh);
+  EXPECT_TRUE(check.ok()) << check.message;
+  EXPECT_EQ(check.conformance, 1.0);
+  for (const PartCheck& pc : check.parts) EXPECT_TRUE(pc.ok() && pc.connected) << "part " << pc.part << ": " << pc.message;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Real, PartitionSweep,
+    ::testing::Values(SweepCase{"knot1_geodesic4_40k", "knot1.off", PaintMethod::kGeodesic, 4, 40'000},
+                      SweepCase{"knot1_geodesic6_20k", "knot1.off", PaintMethod::kGeodesic, 6, 20'000},
+                      SweepCase{"knot1_bands5_40k", "knot1.off", PaintMethod::kHeightBands, 5, 40'000},
+                      SweepCase{"knot1_geodesic2_100k", "knot1.off", PaintMethod::kGeodesic, 2, 100'000},
+                      SweepCase{"elephant_geodesic6_20k", "elephant.off", PaintMethod::kGeodesic, 6, 20'000},
+                      SweepCase{"elephant_bands5_40k", "elephant.off", PaintMethod::kHeightBands, 5, 40'000},
+                      SweepCase{"fandisk_geodesic2_40k", "fandisk.off", PaintMethod::kGeodesic, 2, 40'000},
+                      SweepCase{"fandisk_bands5_40k", "fandisk.off", PaintMethod::kHeightBands, 5, 40'000}),
+    [](const auto& param_info) { return std::string(param_info.param.name); });
+
+TEST(PartitionReal, WithoutRefinementAStuckVertexIsNamed) {
+  // knot1 in four geodesic patches at 40k tets: without star splits the
+  // cleanup is stuck (an interior edge whose ring of forced tets reads
+  // 1 3 1 3); the error must say where, and a success must still be valid.
+  auto read = read_mesh(test::real_mesh_path("knot1.off"));
+  ASSERT_TRUE(read.ok()) << read.error().to_string();
+  Context ctx;
+  ValidationResult valid = validate(paint(read->mesh, {PaintMethod::kGeodesic, 4}), {}, ctx);
+  ASSERT_TRUE(valid.report.ok());
+  Case c = discretized_case(std::move(valid.mesh), 40'000);
+  PartitionOptions o;
+  o.max_refine_rounds = 0;
+  auto p = partition(c.tets, c.surface, c.regions, o, ctx);
+  if (p.ok()) {
+    expect_valid(c, *p);
+    return;
+  }
+  EXPECT_EQ(p.error().code, ErrorCode::kPartitionFailed) << p.error().to_string();
+  const std::string& m = p.error().message;
+  EXPECT_NE(m.find("vertex "), std::string::npos) << m;
+  EXPECT_NE(m.find(" at ("), std::string::npos) << m;
+  EXPECT_NE(m.find("forced regions "), std::string::npos) << m;
+}
+
 // ---- internals -------------------------------------------------------------
 
 // Mesh invariants stage 1 promises and the in-place refinements must keep.
@@ -703,6 +797,65 @@ TEST(PartitionRefine, BisectionSeparatesContactsWithTwoPatches) {
   }
   EXPECT_TRUE(topo->conflicts.empty());
   EXPECT_NEAR(total_volume(c.tets), volume, 1e-9 * volume);
+}
+
+uint32_t vertex_at(const TetMesh& t, Vec3 p) {
+  for (uint32_t v = 0; v < t.positions.size(); ++v) {
+    const Vec3& q = t.positions[v];
+    if (std::fabs(q[0] - p[0]) + std::fabs(q[1] - p[1]) + std::fabs(q[2] - p[2]) < 1e-9) return v;
+  }
+  ADD_FAILURE() << "no vertex at (" << p[0] << ", " << p[1] << ", " << p[2] << ")";
+  return 0;
+}
+
+TEST(PartitionRefine, StarSplitLeavesOnlyTheVertexsOwnSurfaceContacts) {
+  // The cleanup's last resort at a stuck vertex: afterwards an interior
+  // vertex's tets touch no surface at all, and a surface vertex's tets touch
+  // it only at its surface neighbours, through new interior vertices; the
+  // mesh stays consistent and no tet gains a second region's contact.
+  const double h = 20.0 / 6;
+  for (const bool on_surface : {false, true}) {
+    SCOPED_TRACE(on_surface ? "loop vertex" : "interior vertex");
+    Case c = box_case(box_with_top(20, 6, 0.1), 20, 6);  // loop at z = 0
+    const uint32_t v = on_surface ? vertex_at(c.tets, {-10, 0, 0}) : vertex_at(c.tets, {-10 + h, -10 + h, 0});
+    auto topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
+    ASSERT_TRUE(topo.ok());
+    ASSERT_TRUE(topo->conflicts.empty());
+    ASSERT_EQ(topo->on_surface(v), on_surface);
+    const double volume = total_volume(c.tets);
+    const size_t nv = c.tets.positions.size(), nt = c.tets.num_tets();
+    std::vector<uint32_t> reg(nt);
+    for (size_t i = 0; i < nt; ++i) reg[i] = static_cast<uint32_t>(i % 2);
+    const std::vector<uint32_t> reg_before = reg;
+    std::vector<std::pair<uint32_t, uint32_t>> edges;
+    detail::star_split_edges(c.tets, *topo, v, edges);
+    ASSERT_FALSE(edges.empty());
+    EXPECT_EQ(detail::bisect_all(c.tets, edges, &reg), edges.size());
+    expect_consistent_mesh(c.tets, c.surface.mesh);
+    EXPECT_NEAR(total_volume(c.tets), volume, 1e-9 * volume);
+    ASSERT_EQ(reg.size(), c.tets.num_tets());
+    for (size_t i = 0; i < nt; ++i) EXPECT_EQ(reg[i], reg_before[i]);  // parents keep their index and region
+    topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
+    ASSERT_TRUE(topo.ok());
+    EXPECT_TRUE(topo->conflicts.empty());
+    size_t star = 0;
+    for (uint32_t k = topo->star_start[v]; k < topo->star_start[v + 1]; ++k, ++star) {
+      const uint32_t t = topo->star_tets[k];
+      if (!on_surface) {
+        EXPECT_EQ(topo->fixed[t], detail::kNoRegion) << "tet " << t;
+      }
+      for (uint32_t s : c.tets.tets[t]) {
+        if (s == v || !topo->on_surface(s)) continue;
+        EXPECT_TRUE(on_surface && topo->is_surface_edge(v, s)) << "tet " << t << " reaches surface vertex " << s;
+        for (uint32_t w : c.tets.tets[t]) {
+          if (w != v && !topo->on_surface(w)) {
+            EXPECT_GE(w, nv) << "old interior vertex " << w << " next to " << s;
+          }
+        }
+      }
+    }
+    EXPECT_GT(star, 0u);
+  }
 }
 
 TEST(PartitionRbf, Eq5FixedPointOfALoopOnASphereIsItsCentre) {

@@ -1,5 +1,6 @@
 #include "volseg/partition.h"
 
+#include <algorithm>
 #include <chrono>
 #include <string>
 
@@ -101,19 +102,28 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
   for (uint32_t attempt = 0;; ++attempt) {
     Status s = detail::cleanup_partition(tets, *topo, options.max_cleanup_rounds, out.tet_region, cs, stuck, ctx);
     if (s) break;
-    if (attempt >= options.max_refine_rounds) return s.error();
+    auto give_up = [&] {
+      Error e = s.error();
+      if (attempt > 0)
+        e.message += " (after " + std::to_string(attempt) + " refinement rounds: " + std::to_string(st.split_stars) +
+                     " stars split, " + std::to_string(st.refined_tets) + " tets split at centroids)";
+      return e;
+    };
+    if (attempt >= options.max_refine_rounds) return give_up();
     // No reassignment can fix it. At a vertex, forced tets of other regions
     // block every way through its star: split the star so that it touches
     // the surface only where the vertex does. Elsewhere (or if the star is
     // already split), give the cleanup free tets by centroid splits.
     split.clear();
+    std::sort(stuck.vertices.begin(), stuck.vertices.end());
+    stuck.vertices.erase(std::unique(stuck.vertices.begin(), stuck.vertices.end()), stuck.vertices.end());
     for (uint32_t v : stuck.vertices) detail::star_split_edges(tets, *topo, v, split);
     const size_t bisected = split.empty() ? 0 : detail::bisect_all(tets, split, &out.tet_region);
     if (bisected > 0) {
       st.split_stars += stuck.vertices.size();
       st.star_split_edges += bisected;
     } else {
-      if (stuck.tets.empty()) return s.error();
+      if (stuck.tets.empty()) return give_up();
       st.refined_tets += detail::split_at_centroids(tets, stuck.tets, out.tet_region);
     }
     ++st.refine_rounds;

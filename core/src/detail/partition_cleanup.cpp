@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstdio>
 #include <deque>
 #include <limits>
 #include <map>
@@ -323,6 +324,25 @@ void room_at_vertex(const VertexStar& star, const TetTopology& topo, std::vector
   if (room.size() == before) room.insert(room.end(), star.tets.begin(), star.tets.end());
 }
 
+// "vertex 12 at (x, y, z), interior, region 3's part; forced regions 1, 3 in its star".
+std::string describe_vertex(const TetMesh& m, const TetTopology& topo, uint32_t v, uint32_t r) {
+  char pos[96];
+  const Vec3& p = m.positions[v];
+  std::snprintf(pos, sizeof pos, " at (%.6g, %.6g, %.6g)", p[0], p[1], p[2]);
+  std::vector<uint32_t> forced;
+  for (uint32_t k = topo.star_start[v]; k < topo.star_start[v + 1]; ++k)
+    if (topo.fixed[topo.star_tets[k]] != kNoRegion) forced.push_back(topo.fixed[topo.star_tets[k]]);
+  std::sort(forced.begin(), forced.end());
+  forced.erase(std::unique(forced.begin(), forced.end()), forced.end());
+  const uint32_t vr = topo.vertex_region[v];
+  std::string s = "vertex " + str(v) + pos + ", " +
+                  (vr == kNoRegion ? "interior" : vr == kLoop ? "on a loop" : "inside region " + str(vr) + "'s patch") +
+                  ", region " + str(r) + "'s part; forced regions";
+  for (size_t i = 0; i < forced.size(); ++i) s += (i ? ", " : " ") + str(forced[i]);
+  if (forced.empty()) s += " none";
+  return s + " in its star";
+}
+
 // (b): worklist of violating vertices until none is left. Returns whether
 // anything changed. Vertices no local reassignment can fix are collected;
 // their stars' tets go to `room` and the result is kPartitionFailed.
@@ -375,10 +395,11 @@ Result<bool> fix_manifold(const TetMesh& m, const TetTopology& topo, std::vector
   }
   if (!stuck.empty()) {
     std::sort(stuck.begin(), stuck.end());
+    stuck.erase(std::unique(stuck.begin(), stuck.end()), stuck.end());
     return make_error(ErrorCode::kPartitionFailed,
                       "partition: " + str(stuck.size()) + " tet vertices where no reassignment of non-boundary tets " +
-                          "makes every part's boundary a manifold; first: vertex " + str(stuck[0].first) +
-                          " (region " + str(stuck[0].second) + ")");
+                          "makes every part's boundary a manifold; first: " +
+                          describe_vertex(m, topo, stuck[0].first, stuck[0].second));
   }
   return changed;
 }
@@ -1043,7 +1064,7 @@ Defects find_defects(const TetMesh& m, const TetTopology& topo, const std::vecto
     VertexStar star;
     std::vector<uint32_t> cr;
     const uint32_t r = star_violation((build_vertex_star(m, topo, bad[0], star), star), reg, cr);
-    d.first = "region " + str(r) + "'s boundary is not a manifold at tet vertex " + str(bad[0]);
+    d.first = "region " + str(r) + "'s boundary is not a manifold at " + describe_vertex(m, topo, bad[0], r);
   }
   return d;
 }

@@ -624,3 +624,41 @@ TEST(ExtractTest, BadInputAndCancellation) {
 
 }  // namespace
 }  // namespace volseg
+
+namespace volseg {
+namespace {
+
+// Timings go to the test log (per 100k tets); the plan must still verify.
+TEST(ExtractTest, TimingRingOnBarFine) {
+  const int k = 4;  // 215,040 tets
+  auto t0 = std::chrono::steady_clock::now();
+  Case c = ring_on_bar(k);
+  auto t1 = std::chrono::steady_clock::now();
+  const size_t tets_before = c.tets.num_tets();
+  ExtractionPlan plan = run(c);
+  auto t2 = std::chrono::steady_clock::now();
+  std::vector<uint32_t> none;
+  double check_ms = 0;
+  for (size_t i = 0; i < plan.extraction_order.size(); ++i) {
+    auto a = std::chrono::steady_clock::now();
+    std::vector<uint32_t> after(plan.extraction_order.begin() + static_cast<std::ptrdiff_t>(i) + 1,
+                                plan.extraction_order.end());
+    const uint32_t p = plan.extraction_order[i];
+    EXPECT_TRUE(check_extractable(c.parts, p, plan.parts[p].direction, after).ok());
+    check_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
+  }
+  auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+  const double per100k = 1e5 / static_cast<double>(tets_before);
+  std::printf("[ timing ] %zu tets (%zu after cuts), %zu parts, %zu splits: build %.0f ms, "
+              "refine_extraction %.0f ms (%.0f ms per 100k tets), independent re-check %.0f ms "
+              "(%.0f ms per 100k tets)\n",
+              tets_before, c.tets.num_tets(), c.parts.parts.size(), plan.splits.size(), ms(t0, t1),
+              ms(t1, t2), ms(t1, t2) * per100k, check_ms, check_ms * per100k);
+  ::testing::Test::RecordProperty("refine_extraction_ms", static_cast<int>(ms(t1, t2)));
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_GE(plan.splits.size(), 1u);
+  expect_valid(c);
+}
+
+}  // namespace
+}  // namespace volseg

@@ -579,7 +579,9 @@ Status check_options(const ExtractOptions& o) {
   auto bad = [](const std::string& what) { return make_error(ErrorCode::kInvalidOption, what); };
   if (o.direction_samples < 0 || o.direction_samples > 100000)
     return bad("direction_samples must be in [0, 100000]");
-  if (!(o.min_clearance >= 0 && o.min_clearance < 1)) return bad("min_clearance must be in [0, 1)");
+  // Sliding contact (clearance 0) is not accepted: the collision test counts
+  // a ray grazing along a shared face as a hit.
+  if (!(o.min_clearance > 0 && o.min_clearance < 1)) return bad("min_clearance must be in (0, 1)");
   if (o.max_global_tests < 1) return bad("max_global_tests must be >= 1");
   if (!(o.surround_min_convexity >= 0 && o.surround_min_convexity <= 1))
     return bad("surround_min_convexity must be in [0, 1]");

@@ -19,7 +19,7 @@ namespace volseg {
 
 struct ExtractOptions {
   int direction_samples = 300;           // Fibonacci directions on the sphere tried per part
-  double min_clearance = 1e-3;           // ε: faces shared with a part in place need -d·n_out >= ε
+  double min_clearance = 1e-3;           // ε > 0: faces shared with a part in place need -d·n_out >= ε
   int max_global_tests = 16;             // locally valid directions collision-tested per part, best first
   double surround_min_convexity = 0.05;  // |s_c| / Σ|v_k - c| below this: flat, no surround edge
   int max_splits = 16;                   // bi-splits allowed over the whole job

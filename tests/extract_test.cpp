@@ -442,7 +442,8 @@ TEST(ExtractTest, PlaneCutAlongExistingFacesChangesNothing) {
   ASSERT_EQ(pcs.pieces.size(), 2u);
   EXPECT_NEAR(pcs.pieces[0].volume_mm3, 32, 1e-9);
   EXPECT_NEAR(pcs.pieces[1].volume_mm3, 32, 1e-9);
-  EXPECT_GT(pcs.shared[0][1], 0u);
+  EXPECT_GT(pcs.shared[0].at(1), 0u);
+  EXPECT_EQ(pcs.shared[0].at(1), pcs.shared[1].at(0));
 }
 
 // ---------------------------------------------------------------- refine_extraction

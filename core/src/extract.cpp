@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <map>
 #include <cmath>
 #include <memory>
 #include <numeric>
@@ -247,7 +248,7 @@ Grouping group_pieces(const detail::Pieces& pcs, double part_volume, const Extra
   std::vector<double> reach(n);
   std::vector<size_t> members(n, 1);
   for (size_t i = 0; i < n; ++i) vol[i] = pcs.pieces[i].volume_mm3, reach[i] = pcs.pieces[i].reach_mm;
-  std::vector<std::vector<size_t>> shared = pcs.shared;
+  std::vector<std::map<uint32_t, size_t>> shared = pcs.shared;
   std::vector<char> alive(n, 1);
   const double min_vol = std::max(opt.min_piece_volume_mm3, opt.min_piece_fraction * part_volume);
   auto small = [&](size_t i) {
@@ -258,29 +259,33 @@ Grouping group_pieces(const detail::Pieces& pcs, double part_volume, const Extra
     for (size_t i = 0; i < n; ++i)
       if (alive[i] && small(i) && (s < 0 || vol[i] < vol[static_cast<size_t>(s)])) s = static_cast<int64_t>(i);
     if (s < 0) break;
-    const auto si = static_cast<size_t>(s);
+    const auto si = static_cast<uint32_t>(s);
     int64_t into = -1;
-    for (size_t j = 0; j < n; ++j) {
-      if (!alive[j] || j == si || shared[si][j] == 0) continue;
-      if (into < 0 || shared[si][j] > shared[si][static_cast<size_t>(into)] ||
-          (shared[si][j] == shared[si][static_cast<size_t>(into)] && vol[j] > vol[static_cast<size_t>(into)]))
-        into = static_cast<int64_t>(j);
+    size_t into_faces = 0;
+    for (const auto& [j, faces] : shared[si]) {
+      if (!alive[j] || j == si || faces == 0) continue;
+      if (into < 0 || faces > into_faces ||
+          (faces == into_faces && vol[j] > vol[static_cast<size_t>(into)]))
+        into = j, into_faces = faces;
     }
     if (into < 0) break;  // not adjacent to any piece (cannot happen in a connected part)
-    const auto t = static_cast<size_t>(into);
+    const auto t = static_cast<uint32_t>(into);
     alive[si] = 0;
     --alive_count;
     ++g.merged;
     vol[t] += vol[si];
     reach[t] = std::max(reach[t], reach[si]);
     members[t] += members[si];
-    for (size_t j = 0; j < n; ++j) {
-      shared[t][j] += shared[si][j];
-      shared[j][t] += shared[j][si];
+    for (const auto& [j, faces] : shared[si]) {
+      if (j == t) continue;
+      shared[t][j] += faces;
+      shared[j][t] += faces;
+      shared[j].erase(si);
     }
-    shared[t][t] = 0;
+    shared[t].erase(si);
+    shared[si].clear();
     for (uint32_t& x : g.group)
-      if (x == si) x = static_cast<uint32_t>(t);
+      if (x == si) x = t;
   }
   for (size_t i = 0; i < n; ++i)
     if (alive[i]) g.roots.push_back(static_cast<uint32_t>(i));

@@ -285,7 +285,7 @@ Pieces pieces_by_side(const TetMesh& m, const std::vector<uint32_t>& tet_region,
   out.pieces = std::move(sorted);
   for (uint32_t& p : out.piece_of_tet)
     if (p != kNoPiece) p = rank[p];
-  out.shared.assign(out.pieces.size(), std::vector<size_t>(out.pieces.size(), 0));
+  out.shared.assign(out.pieces.size(), {});
   for (size_t t = 0; t < m.tets.size(); ++t) {
     const uint32_t a = out.piece_of_tet[t];
     if (a == kNoPiece) continue;

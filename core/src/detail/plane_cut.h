@@ -11,6 +11,7 @@
 #pragma once
 
 #include <cstdint>
+#include <map>
 #include <vector>
 
 #include "volseg/context.h"
@@ -54,8 +55,9 @@ struct Piece {
 struct Pieces {
   std::vector<Piece> pieces;            // largest volume first
   std::vector<uint32_t> piece_of_tet;   // #T, kNoPiece outside the region
-  // shared[i][j]: tet faces between pieces i and j
-  std::vector<std::vector<size_t>> shared;
+  // shared[i][j]: tet faces between pieces i and j (sparse: a jagged part
+  // can fall into many small components)
+  std::vector<std::map<uint32_t, size_t>> shared;
 };
 inline constexpr uint32_t kNoPiece = 0xFFFFFFFFu;
 Pieces pieces_by_side(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,

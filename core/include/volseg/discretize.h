@@ -13,10 +13,15 @@
 namespace volseg {
 
 struct DiscretizeOptions {
-  uint64_t target_tets = 50'000;  // approximate tet count; used when max_edge_mm == 0
-  double max_edge_mm = 0;         // > 0: tets of about this edge length instead
+  uint64_t target_tets = 50'000;  // approximate tet count (more if the surface is finer)
+                                  // used when max_edge_mm == 0
+  double max_edge_mm = 0;         // > 0: tets of about this mean edge length instead
   double radius_edge_ratio = 1.6; // TetGen -q quality bound (>= 1.1)
-  double timeout_s = 0;           // > 0: TetGen taking longer fails (kTetrahedralizationFailed)
+  // > 0: TetGen taking longer fails (kTetrahedralizationFailed); 0: automatic,
+  // 15 s + 10 x the expected time, then up to two retries with a slightly
+  // different max volume (TetGen 1.5 can loop forever); < 0: none.
+  // Enforced only with isolate.
+  double timeout_s = 0;
   bool isolate = true;            // run TetGen in a child process (survives aborts, cancellable)
 };
 
@@ -24,6 +29,7 @@ struct DiscretizeStats {
   uint64_t tetgen_tets = 0;      // tets TetGen produced
   uint64_t split_tets = 0;       // tets added by the multi-label split
   double tetgen_seconds = 0;     // wall time inside TetGen
+  double split_seconds = 0;      // wall time of the multi-label split
   double max_volume_mm3 = 0;     // the -a bound given to TetGen
 };
 

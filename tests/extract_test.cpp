@@ -138,6 +138,13 @@ double sampled_sweep_collision(const PartSet& set, uint32_t part, const Vec3& di
     }
   }
   const Part& moving = set.parts[part];
+  // Beyond the point where the part has passed every remaining vertex along d
+  // nothing can meet any more.
+  double p_min = 1e300, r_max = -1e300;
+  for (const Vec3& x : moving.mesh.positions) p_min = std::min(p_min, dot(x, d));
+  for (const Tri& t : fixed)
+    for (uint32_t v : t) r_max = std::max(r_max, dot(set.positions[v], d));
+  distance = std::min(distance, r_max - p_min + step);
   const auto base = static_cast<uint32_t>(set.positions.size());
   for (double t = step; t <= distance; t += step) {
     std::vector<Vec3> pos = set.positions;
@@ -537,6 +544,42 @@ TEST(ExtractTest, LockedRingIsSplitAndThenVerifies) {
   EXPECT_EQ(plan.assembly_order[0], 0u);
 }
 
+// Two halves of a box, and a hook: the upper part reaches down through the
+// lower one (a column) and under one of its cubes (a foot), so neither can
+// leave in one piece. The hook is interior (no outer face): moving its tets
+// across the interface frees the parts without a split.
+TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
+  auto rule = [](const Vec3& p) {
+    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+              k = static_cast<int>(std::floor(p[2]));
+    if (k >= 3) return 1u;
+    if (j == 2 && ((i == 3 && k >= 1) || (i == 2 && k == 1))) return 1u;  // column and foot
+    return 0u;
+  };
+  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  for (Vec3 d : {Vec3{0, 0, 1}, Vec3{0.3, 0.2, 1}})
+    EXPECT_FALSE(check_extractable(c.parts, 1, d, {0}).ok()) << "the foot is under a cube of part 0";
+  EXPECT_FALSE(check_extractable(c.parts, 0, {0, 0, -1}, {1}).ok());
+  ExtractionPlan plan = run(c);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_TRUE(plan.splits.empty());
+  EXPECT_EQ(plan.peeled_parts, 1u);
+  EXPECT_GT(plan.peeled_tets, 0u);
+  EXPECT_EQ(c.parts.parts.size(), 2u);
+  expect_valid(c);
+  expect_plan_holds(c.parts, plan, 0.25);
+  // Only interior tets moved: the outer faces keep their labels (expect_valid's
+  // conformance), and the volumes still add up to the box.
+  EXPECT_NEAR(c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3, 216, 1e-9);
+  ExtractOptions no_peel;
+  no_peel.peel = false;
+  no_peel.max_splits = 2;
+  Case d = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ExtractionPlan split_plan = run(d, no_peel);
+  EXPECT_FALSE(split_plan.splits.empty()) << "without peeling only a split helps";
+}
+
 // A voxel ball in a box: every piece of the box keeps cavity walls parallel
 // to any direction it could leave in, so the strict local filter (ε > 0)
 // cannot pass; the plan must say so, not claim success.
@@ -660,6 +703,97 @@ TEST(ExtractTest, TimingRingOnBarFine) {
   EXPECT_GE(plan.splits.size(), 1u);
   expect_valid(c);
 }
+
+}  // namespace
+}  // namespace volseg
+
+#include "volseg/discretize.h"
+#include "volseg/fixtures.h"
+#include "volseg/partition.h"
+#include "volseg/regions.h"
+
+namespace volseg {
+namespace {
+
+// A fixture through the pipeline's stages 1-2 and extract_parts.
+Case pipeline_case(const AttributedMesh& input, uint64_t target_tets) {
+  Case c;
+  Context ctx;
+  DiscretizeOptions dopt;
+  dopt.target_tets = target_tets;
+  auto d = discretize(input.mesh, dopt, ctx);
+  EXPECT_TRUE(d.ok()) << d.error().to_string();
+  if (!d.ok()) return c;
+  c.tets = std::move(d->tets);
+  auto regions = find_regions(input.mesh);
+  EXPECT_TRUE(regions.ok()) << regions.error().to_string();
+  if (!regions.ok()) return c;
+  auto part = partition(c.tets, input, *regions, PartitionOptions{}, ctx);
+  EXPECT_TRUE(part.ok()) << part.error().to_string();
+  if (!part.ok()) return c;
+  c.region = std::move(part->tet_region);
+  for (const Region& r : regions->regions) c.region_label.push_back(r.label);
+  c.input = input.mesh;
+  finish(c);
+  return c;
+}
+
+struct FixtureCase {
+  const char* name;
+  std::function<AttributedMesh()> make;
+  bool must_verify_unsplit;  // false: only an honest report is required
+};
+
+class ExtractFixtures : public ::testing::TestWithParam<int> {};
+
+// Measured on the partition as it comes from stage 2, before smoothing:
+// cube_six_colors' tet-face interfaces interlock at tet scale on about 10 %
+// of their area and peeling frees none of its parts, so it is only required to
+// report honestly (docs/method-extraction.md). The dumbbell's ring region gets
+// the bar's whole cross-section (flat disk interfaces), so it is not locked.
+FixtureCase fixture_case(int i) {
+  switch (i) {
+    case 0: return {"sphere_with_cap", [] { return fixtures::sphere_with_cap(25, 3, 10); }, true};
+    case 1: return {"cube_six_colors", [] { return fixtures::cube_six_colors(20, 4); }, false};
+    case 2: return {"torus_two_bands", [] { return fixtures::torus_two_bands(20, 7, 48, 16, 0.7); }, true};
+    default: return {"dumbbell_with_ring", [] { return fixtures::dumbbell_with_ring(12, 5, 25, 6, 32, 80); }, true};
+  }
+}
+
+TEST_P(ExtractFixtures, PipelineFixture) {
+  const FixtureCase fc = fixture_case(GetParam());
+  SCOPED_TRACE(fc.name);
+  Case c = pipeline_case(fc.make(), 20'000);
+  ASSERT_FALSE(c.parts.parts.empty());
+  const size_t parts_before = c.parts.parts.size();
+  const size_t tets_before = c.tets.num_tets();
+  detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+  for (const auto& ic : g.interfaces)
+    std::printf("[ surround ] %s: interface %u-%u normalized %.3f\n", fc.name, ic.a, ic.b, ic.normalized);
+  ExtractOptions opt;
+  if (!fc.must_verify_unsplit) opt.max_splits = 4;  // keeps the honest-report case short
+  auto t0 = std::chrono::steady_clock::now();
+  ExtractionPlan plan = run(c, opt);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("[ fixture ] %s: %zu tets, %zu -> %zu parts, %zu splits, %zu parts peeled (%zu tets), "
+              "verified %d, %.0f ms (%.0f ms per 100k tets)\n",
+              fc.name, tets_before, parts_before, c.parts.parts.size(), plan.splits.size(),
+              plan.peeled_parts, plan.peeled_tets, plan.verified ? 1 : 0, ms,
+              ms * 1e5 / static_cast<double>(tets_before));
+  if (fc.must_verify_unsplit) {
+    EXPECT_TRUE(plan.verified) << plan.message;
+    EXPECT_TRUE(plan.splits.empty());
+    EXPECT_EQ(c.parts.parts.size(), parts_before);
+  } else if (!plan.verified) {
+    EXPECT_FALSE(plan.unextractable.empty());
+  }
+  expect_valid(c);
+  for (const SplitRecord& s : plan.splits)
+    for (uint32_t piece : s.pieces) EXPECT_EQ(c.parts.parts[piece].label, s.label);
+  expect_plan_holds(c.parts, plan, bounding_box(c.parts.positions).diagonal() / 60);
+}
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, ExtractFixtures, ::testing::Range(0, 4));
 
 }  // namespace
 }  // namespace volseg

@@ -28,6 +28,10 @@ struct ExtractOptions {
   double min_piece_thickness_mm = 1.0;   // nor pieces reaching less than this far from the cut plane
   int plane_trials = 13;                 // planes tried per split: the paper's, rotated about o_i, offset
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it
+  bool peel = true;                      // before splitting, move interior tets off tet-scale interlocks
+  double peel_max_violating = 0.25;      // peel only when at most this share of the shared area blocks
+  double peel_max_tets = 0.25;           // tets moved per peel, as a fraction of the part's tets
+  int peel_max_rounds = 30;              // rounds of moves per peel
 };
 
 // One part's extraction, by part index.
@@ -69,6 +73,8 @@ struct ExtractionPlan {
   bool verified = false;                   // every part passed check_extractable in order
   std::string message;                     // summary; names the failing parts and why
 
+  size_t peeled_parts = 0;       // parts freed by moving interior tets across their interfaces
+  size_t peeled_tets = 0;        // tets those peels moved
   size_t directions_tested = 0;  // local-filter evaluations
   size_t collision_tests = 0;    // global tests run during the search
   double seconds = 0;

@@ -11,3 +11,14 @@ target_link_libraries(volseg_server_lib
 add_executable(volseg-server src/main.cpp)
 target_link_libraries(volseg-server PRIVATE volseg_server_lib volseg_warnings CLI11::CLI11)
 install(TARGETS volseg-server RUNTIME DESTINATION bin)
+
+# The service benchmark (bench/service_bench.cpp): defined here so that it is
+# built only with the server; off by default like every benchmark.
+if(VOLSEG_BUILD_BENCH)
+  find_package(benchmark CONFIG REQUIRED)
+  add_executable(volseg_service_bench ${PROJECT_SOURCE_DIR}/bench/service_bench.cpp)
+  target_link_libraries(volseg_service_bench PRIVATE volseg::core volseg_warnings benchmark::benchmark)
+  target_compile_definitions(volseg_service_bench PRIVATE
+    VOLSEG_CLI_PATH="$<TARGET_FILE:volseg>" VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
+  add_dependencies(volseg_service_bench volseg volseg-server)
+endif()

@@ -474,6 +474,44 @@ int health_status(const std::shared_ptr<grpc::Channel>& channel, const std::stri
   return bytes.size() == 2 && bytes[0] == 0x08 ? bytes[1] : -100;
 }
 
+// grpc.reflection.v1alpha list_services through a generic bidi stream.
+std::string reflection_services(const std::shared_ptr<grpc::Channel>& channel) {
+  grpc::GenericStub stub(channel);
+  grpc::CompletionQueue cq;
+  grpc::ClientContext ctx;
+  ctx.set_deadline(std::chrono::system_clock::now() + 10s);
+  auto call = stub.PrepareCall(&ctx, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &cq);
+  void* tag;
+  bool ok;
+  auto step = [&](intptr_t t) { return cq.Next(&tag, &ok) && tag == reinterpret_cast<void*>(t) && ok; };
+  call->StartCall(reinterpret_cast<void*>(1));
+  if (!step(1)) return "";
+  const std::string req = std::string("\x3a\x01*", 3);  // field 7 list_services = "*"
+  grpc::Slice slice(req);
+  grpc::ByteBuffer request(&slice, 1), response;
+  call->Write(request, reinterpret_cast<void*>(2));
+  if (!step(2)) return "";
+  call->Read(&response, reinterpret_cast<void*>(3));
+  if (!step(3)) return "";
+  std::vector<grpc::Slice> slices;
+  (void)response.Dump(&slices);
+  std::string bytes;
+  for (const auto& sl : slices) bytes.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
+  call->WritesDone(reinterpret_cast<void*>(4));
+  step(4);
+  grpc::Status st;
+  call->Finish(&st, reinterpret_cast<void*>(5));
+  step(5);
+  return bytes;
+}
+
+TEST(Service, ReflectionListsTheService) {
+  Harness h(config(1));
+  const std::string listed = reflection_services(h.channel);
+  EXPECT_NE(listed.find("volseg.v1.Segmentation"), std::string::npos);
+  EXPECT_NE(listed.find("grpc.health.v1.Health"), std::string::npos);
+}
+
 TEST(Service, HealthIsServing) {
   Harness h(config(1));
   EXPECT_EQ(health_status(h.channel), 1);  // SERVING

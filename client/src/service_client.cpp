@@ -43,6 +43,8 @@ std::string describe(const grpc::Status& s) {
 ServiceClient::ServiceClient(const ConnectOptions& o) : token_(o.token) {
   std::shared_ptr<grpc::ChannelCredentials> creds;
   grpc::ChannelArguments args;
+  // A job's report grows with its parts and interfaces; gRPC's 4 MiB default is too tight.
+  args.SetMaxReceiveMessageSize(64 << 20);
   if (o.tls || !o.tls_ca_pem.empty()) {
     grpc::SslCredentialsOptions ssl;
     ssl.pem_root_certs = o.tls_ca_pem;

@@ -343,11 +343,13 @@ class Harness {
   }
 
   grpc::Status submit(std::string_view draco, const v1::SegmentOptions& o, v1::Job* job,
-                      const std::string& key = "", size_t chunk = size_t{1} << 20) {
+                      const std::string& key = "", size_t chunk = size_t{1} << 20,
+                      v1::InputFormat format = v1::INPUT_FORMAT_DRACO) {
     grpc::ClientContext ctx;
     auth(ctx);
     auto w = stub->SubmitJob(&ctx, job);
     v1::SubmitJobRequest r;
+    r.mutable_header()->set_input_format(format);
     *r.mutable_header()->mutable_options() = o;
     r.mutable_header()->set_idempotency_key(key);
     r.mutable_header()->set_input_name("test.drc");
@@ -667,6 +669,33 @@ TEST(Service, BadUploadsGetTheirStatusAndTheServerKeepsServing) {
   EXPECT_EQ(h.job_count(), 0u);  // none of them became a job
   ASSERT_TRUE(h.submit(small_draco(), small_options(), &job).ok());
   EXPECT_EQ(h.wait_final(job.id()).state(), v1::SUCCEEDED);
+}
+
+TEST(Service, LosslessPlyUploadsSegmentTheExactInput) {
+  Harness h(config(1));
+  const AttributedMesh mesh = fixtures::sphere_with_cap(25, 3);
+  auto ply = write_mesh_to_memory(mesh, MeshFormat::kPly);
+  ASSERT_TRUE(ply.ok());
+  v1::Job job;
+  ASSERT_TRUE(h.submit(ply.value(), small_options(), &job, "", size_t{1} << 20, v1::INPUT_FORMAT_PLY).ok());
+  v1::Job done = h.wait_final(job.id());
+  ASSERT_EQ(done.state(), v1::SUCCEEDED);
+  // Double positions arrive unchanged: the result is the core's on the very mesh.
+  Context ctx;
+  auto local = segment(mesh, to_core(small_options())->options, ctx);
+  ASSERT_TRUE(local.ok());
+  EXPECT_EQ(done.result().tets(), local->tets);
+  ASSERT_EQ(static_cast<size_t>(done.result().parts_size()), local->parts.parts.size());
+  for (size_t i = 0; i < local->parts.parts.size(); ++i)
+    EXPECT_EQ(done.result().parts(static_cast<int>(i)).volume_mm3(), local->parts.parts[i].volume_mm3);
+
+  std::string broken = ply.value().substr(0, ply->size() / 2);
+  grpc::Status s = h.submit(broken, small_options(), &job, "", size_t{1} << 20, v1::INPUT_FORMAT_PLY);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("PARSE_ERROR"), std::string::npos) << s.error_message();
+  s = h.submit(ply.value(), small_options(), &job, "", size_t{1} << 20, static_cast<v1::InputFormat>(7));
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("input_format"), std::string::npos) << s.error_message();
 }
 
 TEST(Service, MalformedStreamsAreRefused) {

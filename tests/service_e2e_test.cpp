@@ -231,13 +231,18 @@ std::map<std::string, AttributedMesh> part_meshes(const fs::path& dir) {
   return out;
 }
 
-class SameOutdir : public ::testing::TestWithParam<const char*> {};
+// (input file, part format). A .drc is uploaded as it is, an OBJ as lossless PLY.
+class SameOutdir : public ::testing::TestWithParam<std::pair<const char*, const char*>> {};
 
 TEST_P(SameOutdir, SubmitWritesWhatLocalSegmentWrites) {
   const fs::path dir = test::temp_dir();
   Server server({"--workers", "2"}, dir);
-  const fs::path input = sample_drc(dir);
-  const std::string format = GetParam();
+  const std::string kind = GetParam().first, format = GetParam().second;
+  fs::path input = sample_drc(dir);
+  if (kind == "obj") {
+    input = dir / "sphere.obj";  // with its .mtl
+    ASSERT_TRUE(write_mesh(input, fixtures::sphere_with_cap(25, 4)).ok());
+  }
   const std::string opts = " --target-tets 8000 --seed 3 --format " + format;
   CliRun local = volseg_cli("segment " + input.string() + " -o " + (dir / "local").string() + opts);
   ASSERT_EQ(local.code, 0) << local.err;
@@ -299,7 +304,9 @@ TEST_P(SameOutdir, SubmitWritesWhatLocalSegmentWrites) {
 }
 
 // Float32 part formats (STL, 3MF, Draco) carry the same coordinates either way.
-INSTANTIATE_TEST_SUITE_P(Formats, SameOutdir, ::testing::Values("stl", "3mf", "drc"));
+INSTANTIATE_TEST_SUITE_P(InputsAndFormats, SameOutdir,
+                         ::testing::Values(std::pair{"drc", "stl"}, std::pair{"drc", "3mf"},
+                                           std::pair{"drc", "drc"}, std::pair{"obj", "stl"}));
 
 TEST(ServiceE2E, BadInputsGetTheirStatusAndTheServerKeepsServing) {
   const fs::path dir = test::temp_dir();
@@ -317,9 +324,11 @@ TEST(ServiceE2E, BadInputsGetTheirStatusAndTheServerKeepsServing) {
   open.mesh.triangles.resize(open.mesh.triangles.size() - 3);
   open.mesh.face_labels.resize(open.mesh.triangles.size());
   ASSERT_TRUE(write_mesh(dir / "open.ply", open).ok());
-  r = volseg_cli("submit " + (dir / "open.ply").string() + to);
-  EXPECT_EQ(r.code, 2) << r.err;
-  EXPECT_NE(r.err.find("INVALID_ARGUMENT: OPEN_BOUNDARY"), std::string::npos) << r.err;
+  for (const char* upload : {"ply", "drc"}) {
+    r = volseg_cli("submit " + (dir / "open.ply").string() + to + " --upload-format " + upload);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("INVALID_ARGUMENT: OPEN_BOUNDARY"), std::string::npos) << upload << ": " << r.err;
+  }
 
   std::ofstream(dir / "big.drc", std::ios::binary) << "DRACO" + std::string(3 << 20, '\x07');
   r = volseg_cli("submit " + (dir / "big.drc").string() + to);

@@ -40,6 +40,7 @@ struct SubmitArgs {
   double max_edge = 0;
   uint32_t rbf_max_points = 0, max_labels = 0;
   int upload_bits = -1;
+  std::string upload_format = "auto";
   bool ascii = false, quiet = false, detach = false;
   CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *proposal_opt = nullptr,
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr;
@@ -332,19 +333,23 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   header.set_client_label(a.label);
   header.set_idempotency_key(a.key);
 
-  // The upload: a Draco file as it is, anything else converted (float32, not
-  // quantized unless --upload-bits).
-  std::string draco;
-  if (format_from_path(a.input) == MeshFormat::kDraco) {
-    if (!read_file(a.input, draco)) return fail_msg("IO_ERROR: cannot read " + a.input, 2);
+  // The upload: a Draco file as it is; anything else as lossless binary PLY
+  // (auto, ply) so that the server segments exactly what `segment` reads, or
+  // converted to Draco (drc: float32 unless --upload-bits).
+  std::string upload;
+  const bool is_draco = format_from_path(a.input) == MeshFormat::kDraco;
+  if (is_draco && a.upload_format != "ply") {
+    if (!read_file(a.input, upload)) return fail_msg("IO_ERROR: cannot read " + a.input, 2);
   } else {
     auto mesh = read_mesh(a.input);
     if (!mesh) return fail_error(mesh.error());
+    const bool ply = a.upload_format != "drc";
     WriteOptions wo;
     wo.draco_position_bits = a.upload_bits;
-    auto bytes = write_mesh_to_memory(mesh.value(), MeshFormat::kDraco, wo);
+    auto bytes = write_mesh_to_memory(mesh.value(), ply ? MeshFormat::kPly : MeshFormat::kDraco, wo);
     if (!bytes) return fail_error(bytes.error());
-    draco = std::move(bytes.value());
+    upload = std::move(bytes.value());
+    if (ply) header.set_input_format(v1::INPUT_FORMAT_PLY);
   }
 
   ConnectOptions co;
@@ -354,7 +359,7 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   guard.watch(client);
   ProgressPrinter progress(a.quiet);
   v1::Job job;
-  grpc::Status s = client.submit(header, draco, &job, [&](uint64_t sent, uint64_t total) {
+  grpc::Status s = client.submit(header, upload, &job, [&](uint64_t sent, uint64_t total) {
     progress.update("upload", total ? static_cast<double>(sent) / static_cast<double>(total) : 1.0);
   });
   if (!s.ok()) {
@@ -531,9 +536,13 @@ void RemoteCommands::add_to(CLI::App& app) {
   sub->add_option("--label", sa.label, "Client label shown in `jobs list` and the server's logs");
   sub->add_option("--idempotency-key", sa.key,
                   "Submitting again with the same key returns the same job (while it is retained)");
+  sub->add_option("--upload-format", sa.upload_format,
+                  "auto: a .drc as it is, other inputs as lossless PLY (the result equals `segment`'s); "
+                  "drc: convert to Draco (float32 positions); ply: always lossless PLY")
+      ->check(CLI::IsMember({"auto", "drc", "ply"}))
+      ->capture_default_str();
   sub->add_option("--upload-bits", sa.upload_bits,
-                  "Draco position bits of the upload for non-Draco inputs: -1 float32 (lossless "
-                  "for float32 data), 0 auto (0.5 um), 1..30")
+                  "With --upload-format drc: Draco position bits, -1 float32, 0 auto (0.5 um), 1..30")
       ->check(CLI::Range(-1, 30))
       ->capture_default_str();
   sub->add_flag("--detach", sa.detach, "Print the job id after the upload and exit (no -o needed)");

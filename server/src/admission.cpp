@@ -7,19 +7,20 @@
 
 namespace volseg::server {
 
-Expected<AdmittedInput> admit_upload(std::string_view draco, const SegmentOptions& options,
-                                     const AdmissionLimits& limits, Context& ctx) {
+Expected<AdmittedInput> admit_upload(std::string_view bytes, MeshFormat format,
+                                     const SegmentOptions& options, const AdmissionLimits& limits,
+                                     Context& ctx) {
   if (options.discretize.target_tets > limits.max_tets)
     return service_error(Error{ErrorCode::kInvalidOption,
                                "target_tets " + std::to_string(options.discretize.target_tets) +
                                    " is over this server's limit of " +
                                    std::to_string(limits.max_tets) + " (--max-tets)"});
   ReadOptions ro;
-  ro.format = MeshFormat::kDraco;
+  ro.format = format;
   ro.max_faces = limits.max_faces;
   ro.max_vertices = 3 * limits.max_faces;  // a triangle soup has three points per face
   ro.max_bytes = limits.max_upload_bytes;
-  auto mesh = read_mesh_from_memory(draco, MeshFormat::kDraco, ro);
+  auto mesh = read_mesh_from_memory(bytes, format, ro);
   if (!mesh) return service_error(mesh.error());
 
   AttributedMesh copy = mesh.value();

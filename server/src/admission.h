@@ -1,4 +1,4 @@
-// Admission of an upload: decode the Draco bytes under the server's limits
+// Admission of an upload: decode the Draco (or PLY) bytes under the server's limits
 // and run the cheap input checks, so that a corrupt or invalid mesh is
 // refused before it becomes a job. The worker's segment() repeats the full
 // validation (with the self-intersection test, O(F log F)).
@@ -9,6 +9,7 @@
 
 #include "errors.h"
 #include "volseg/context.h"
+#include "volseg/io.h"
 #include "volseg/mesh.h"
 #include "volseg/pipeline.h"
 
@@ -25,7 +26,9 @@ struct AdmittedInput {
   uint64_t faces = 0;
 };
 
-Expected<AdmittedInput> admit_upload(std::string_view draco, const SegmentOptions& options,
-                                     const AdmissionLimits& limits, Context& ctx);
+// format: MeshFormat::kDraco or kPly (JobHeader.input_format).
+Expected<AdmittedInput> admit_upload(std::string_view bytes, MeshFormat format,
+                                     const SegmentOptions& options, const AdmissionLimits& limits,
+                                     Context& ctx);
 
 }  // namespace volseg::server

@@ -80,6 +80,8 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::SubmitJobRequest>
       return service_error(ServiceCode::kBadRequest, "client_label has " + std::to_string(header_.client_label().size()) + " bytes, at most 256");
     if (header_.input_name().size() > 1024)
       return service_error(ServiceCode::kBadRequest, "input_name has " + std::to_string(header_.input_name().size()) + " bytes, at most 1024");
+    if (header_.input_format() != v1::INPUT_FORMAT_DRACO && header_.input_format() != v1::INPUT_FORMAT_PLY)
+      return service_error(ServiceCode::kBadRequest, "input_format " + std::to_string(header_.input_format()) + " is unknown");
     auto core = to_core(header_.options());
     if (!core) return core.error();
     core_ = std::move(core.value());
@@ -119,7 +121,8 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::SubmitJobRequest>
   }
 
   void admit() {
-    auto admitted = admit_upload(bytes_, core_.options, svc_.limits().admission, admission_ctx_);
+    const MeshFormat format = header_.input_format() == v1::INPUT_FORMAT_PLY ? MeshFormat::kPly : MeshFormat::kDraco;
+    auto admitted = admit_upload(bytes_, format, core_.options, svc_.limits().admission, admission_ctx_);
     if (!admitted) return refuse(admitted.error());
     // Checked last: a client gone by now leaves no job behind.
     if (ctx_->IsCancelled()) return refuse(service_error(ServiceCode::kClientGone, "the client went away before the job was accepted"));

@@ -197,6 +197,7 @@ const MeshScene& mesh_scene(int which) {
   }
   SegmentOptions opt;
   opt.discretize.target_tets = 20'000;
+  opt.smoothing = false;  // the parts as the partition left them: smoothing them is the test
   opt.verify = false;
   Context ctx;
   auto seg = segment(std::move(input), opt, ctx);

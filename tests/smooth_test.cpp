@@ -168,10 +168,11 @@ struct MeshScene {
   PartSet ps;
 };
 
-// Stages 1-2 and the parts, once per process (TetGen is the slow part).
-const MeshScene& mesh_scene(int which) {
-  static std::map<int, MeshScene> cache;
-  auto it = cache.find(which);
+// Stages 1-2 and the parts, once per process (TetGen is the slow part);
+// smoothed: with segment()'s own smoothing stage as well.
+const MeshScene& mesh_scene(int which, bool smoothed = false) {
+  static std::map<std::pair<int, bool>, MeshScene> cache;
+  auto it = cache.find({which, smoothed});
   if (it != cache.end()) return it->second;
   MeshScene f;
   AttributedMesh input;
@@ -197,7 +198,7 @@ const MeshScene& mesh_scene(int which) {
   }
   SegmentOptions opt;
   opt.discretize.target_tets = 20'000;
-  opt.smoothing = false;  // the parts as the partition left them: smoothing them is the test
+  opt.smoothing = smoothed;  // off: the parts as the partition left them
   opt.verify = false;
   Context ctx;
   auto seg = segment(std::move(input), opt, ctx);
@@ -207,7 +208,7 @@ const MeshScene& mesh_scene(int which) {
     f.tets = std::move(seg->tet_mesh);
     f.ps = std::move(seg->parts);
   }
-  return cache.emplace(which, std::move(f)).first->second;
+  return cache.emplace(std::make_pair(which, smoothed), std::move(f)).first->second;
 }
 
 std::set<uint32_t> outer_vertices(const TetMesh& tm) {
@@ -219,8 +220,10 @@ std::set<uint32_t> outer_vertices(const TetMesh& tm) {
 
 // Every property smoothing must keep or bring, checked from the positions
 // alone (nothing from the stats is trusted except where compared).
+// must_improve: area and mean |H| strictly lower on every interface with free
+// vertices (off for parts smoothed already, where only f* must not rise).
 void expect_smoothed(const TetMesh& tm, const PartSet& ps0, const TriMesh& input,
-                     const SmoothOptions& o, const SmoothResult& r) {
+                     const SmoothOptions& o, const SmoothResult& r, bool must_improve = true) {
   ASSERT_EQ(r.positions.size(), ps0.positions.size());
   // The outer surface never moves.
   for (uint32_t v : outer_vertices(tm)) ASSERT_EQ(r.positions[v], ps0.positions[v]) << "outer vertex " << v;
@@ -281,12 +284,20 @@ void expect_smoothed(const TetMesh& tm, const PartSet& ps0, const TriMesh& input
     EXPECT_NEAR(st.mean_abs_h_before, h0.mean_abs_h, 1e-6 * h0.mean_abs_h);
     EXPECT_EQ(st.vertices, st.free_vertices + st.outer_vertices + st.junction_vertices +
                                st.kept_vertices);
+    // Eq. 11 never rises from one outer iteration to the next (Fig. 18).
+    for (size_t k = 1; k < st.fitness.size(); ++k)
+      EXPECT_LE(st.fitness[k], st.fitness[k - 1]) << "interface " << st.a << "-" << st.b << " iteration " << k;
     if (st.free_vertices == 0) continue;
+    ASSERT_GE(st.fitness.size(), 2u);
+    EXPECT_LE(st.fitness.back(), st.fitness.front());
+    if (!must_improve) continue;
     EXPECT_LT(h1.area, h0.area) << "interface " << st.a << "-" << st.b;
     EXPECT_LT(h1.mean_abs_h, h0.mean_abs_h) << "interface " << st.a << "-" << st.b;
-    ASSERT_GE(st.fitness.size(), 2u);
     EXPECT_LT(st.fitness.back(), st.fitness.front());
   }
+  // Summed over all interfaces, stopped ones included (junction curves next to
+  // them may still move): no rise either.
+  for (size_t k = 1; k < r.stats.fitness.size(); ++k) EXPECT_LE(r.stats.fitness[k], r.stats.fitness[k - 1]) << k;
 }
 
 // Per-interface numbers, printed with SMOOTH_VERBOSE=1 (for docs/method-smoothing.md).
@@ -297,17 +308,19 @@ void print_stats(const char* name, const SmoothResult& r) {
               static_cast<unsigned long long>(s.fitness_evaluations));
   for (const auto& i : s.interfaces) {
     std::printf("  %u-%u: %zu v (%zu free, %zu outer, %zu junction, %zu kept) area %.2f -> %.2f, |H| %.4f -> %.4f, "
-                "it %u, rejected thickness %llu inversion %llu, thin %zu -> %zu, frozen %zu band max %.2f mean %.2f\n",
+                "it %u, rejected thickness %llu inversion %llu fitness %llu, thin %zu -> %zu, frozen %zu band max %.2f mean %.2f\n",
                 i.a, i.b, i.vertices, i.free_vertices, i.outer_vertices, i.junction_vertices,
                 i.kept_vertices, i.area_before_mm2, i.area_after_mm2, i.mean_abs_h_before,
                 i.mean_abs_h_after, i.iterations, static_cast<unsigned long long>(i.thickness_rejections),
-                static_cast<unsigned long long>(i.inversion_rejections), i.thin_vertices_before,
+                static_cast<unsigned long long>(i.inversion_rejections),
+                static_cast<unsigned long long>(i.fitness_rejections), i.thin_vertices_before,
                 i.thin_vertices_after, i.frozen_vertices, i.frozen_band_max_mm, i.frozen_band_mean_mm);
   }
-  std::printf("  junction curve %zu fixed %zu (rejected %llu / %llu), interior %zu (rejected %llu)\n",
+  std::printf("  junction curve %zu fixed %zu (rejected %llu / %llu / %llu), interior %zu (rejected %llu)\n",
               s.junction_curve_vertices, s.junction_fixed_vertices,
               static_cast<unsigned long long>(s.junction_thickness_rejections),
-              static_cast<unsigned long long>(s.junction_inversion_rejections), s.interior_vertices,
+              static_cast<unsigned long long>(s.junction_inversion_rejections),
+              static_cast<unsigned long long>(s.junction_fitness_rejections), s.interior_vertices,
               static_cast<unsigned long long>(s.interior_inversion_rejections));
 }
 
@@ -585,6 +598,28 @@ TEST_P(SmoothMeshes, SmootherValidAndThick) {
 }
 
 INSTANTIATE_TEST_SUITE_P(FixturesAndKnot, SmoothMeshes, ::testing::Range(0, 6));
+
+// segment() smooths by default; smoothing its parts again is a pass that starts
+// near where the guards stopped the first. The state after the guards is not
+// the one the DE evaluated, and the cube's junction curves keep moving next to
+// stopped interfaces, so without the per-interface acceptance this pass raised
+// f* and the area of cube interfaces. It must keep every property and never
+// raise any interface's f*.
+TEST(SmoothTest, SmoothingSmoothedPartsNeverRaisesFitness) {
+  const MeshScene& f = mesh_scene(1, /*smoothed=*/true);
+  ASSERT_FALSE(f.ps.parts.empty());
+  for (SmoothMethod method : {SmoothMethod::kDifferentialEvolution, SmoothMethod::kFairing}) {
+    SmoothOptions o;
+    o.method = method;
+    Context ctx;
+    auto r = smooth_interfaces(f.tets, f.ps, f.input.mesh, o, ctx);
+    ASSERT_TRUE(r.ok()) << r.error().to_string();
+    expect_smoothed(f.tets, f.ps, f.input.mesh, o, *r, /*must_improve=*/false);
+    EXPECT_GT(r->stats.junction_curve_vertices, 0u);
+    report(std::string("cube again") + (method == SmoothMethod::kFairing ? " fair" : " DE"), f.tets.num_tets(), *r);
+    if (std::getenv("SMOOTH_VERBOSE")) print_stats("cube again", *r);
+  }
+}
 
 // The measurements of docs/method-smoothing.md: every variant on every scene.
 // Run with --gtest_also_run_disabled_tests --gtest_filter=*Variants*.

@@ -219,6 +219,10 @@ class Smoother {
   std::vector<Move> interior_moves() const;
   // Thickness filter, apply, inversion guard. Counts rejections by role.
   Status apply(std::vector<Move>& moves, bool thickness);
+  // apply(), then undo and retry without the moves on any interface whose f*
+  // rose, until none rose; current[i] becomes the f* of every touched interface.
+  Status apply_monotone(std::vector<Move> moves, std::vector<double>& current);
+  double fitness_now(size_t i);
   void count_reject(uint32_t v, bool thickness);
   bool parallel() const { return o_.parallel; }
   template <class F>
@@ -253,6 +257,7 @@ class Smoother {
   std::vector<uint32_t> move_index_;   // vertex -> index in the current move list
   std::vector<uint32_t> tet_stamp_, vertex_stamp_;
   uint32_t stamp_ = 0;
+  std::vector<uint8_t> in_moves_;      // vertex is in the move list apply_monotone is trying
 
   SmoothStats stats_;
 };
@@ -730,6 +735,107 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
   return {};
 }
 
+// Eq. 11 at the current positions; cotangent weights are those of the same positions.
+double Smoother::fitness_now(size_t i) {
+  IfaceMesh& m = ifaces_[i];
+  std::vector<Vec3> p(m.global.size());
+  for (size_t v = 0; v < p.size(); ++v) p[v] = pos_[m.global[v]];
+  if (weights_ == LaplacianWeights::kCotangent) set_weights(m, p, weights_);
+  return fitness(m, p, o_.gamma);
+}
+
+Status Smoother::apply_monotone(std::vector<Move> moves, std::vector<double>& current) {
+  // The guarded state is not the one the DE evaluated: halved and reverted
+  // moves leave an interface part-way, and junction moves change interfaces
+  // (stopped ones too) that nothing evaluated. So an interface's f* can rise.
+  // Then: undo, drop the moves on each interface whose f* rose (its junction
+  // moves first, as nothing evaluated them; else its own proposal), and guard
+  // again. Each round drops at least one move, and no move at all is the
+  // previous state, so this ends with no interface's f* above its last value.
+  const size_t ni = ifaces_.size();
+  struct Saved {
+    uint32_t v;
+    Vec3 pos;
+    double dist;
+    uint8_t exact, moved_ever, thick_hit;
+  };
+  auto counters = [&] {
+    std::vector<uint64_t> c;
+    c.reserve(2 * ni + 2);
+    for (const InterfaceSmoothStats& st : stats_.interfaces)
+      c.push_back(st.thickness_rejections), c.push_back(st.inversion_rejections);
+    c.push_back(stats_.junction_thickness_rejections);
+    c.push_back(stats_.junction_inversion_rejections);
+    return c;
+  };
+  auto set_counters = [&](const std::vector<uint64_t>& c) {
+    for (size_t i = 0; i < ni; ++i)
+      stats_.interfaces[i].thickness_rejections = c[2 * i], stats_.interfaces[i].inversion_rejections = c[2 * i + 1];
+    stats_.junction_thickness_rejections = c[2 * ni];
+    stats_.junction_inversion_rejections = c[2 * ni + 1];
+  };
+  std::vector<Saved> saved;
+  std::vector<uint8_t> touched(ni);
+  std::vector<uint32_t> list;
+  std::vector<double> next;
+  while (true) {
+    saved.clear();
+    for (const Move& mv : moves) {
+      const uint32_t v = mv.vertex;
+      saved.push_back({v, pos_[v], dist_[v], exact_[v], moved_ever_[v], thick_hit_[v]});
+    }
+    const std::vector<uint64_t> c0 = counters();
+    std::vector<Move> trial = moves;  // apply() halves the targets it backtracks
+    if (Status s = apply(trial, true); !s.ok()) return s;
+    ++stamp_;
+    for (const Saved& sv : saved)
+      if (pos_[sv.v] != sv.pos) vertex_stamp_[sv.v] = stamp_;
+    list.clear();
+    for (uint32_t i = 0; i < ni; ++i)
+      for (uint32_t g : ifaces_[i].global)
+        if (vertex_stamp_[g] == stamp_) {
+          list.push_back(i);
+          break;
+        }
+    next.assign(list.size(), 0);
+    for_each(list.size(), [&](size_t k) { next[k] = fitness_now(list[k]); });
+    std::fill(touched.begin(), touched.end(), 0);
+    bool rose = false;
+    for (size_t k = 0; k < list.size(); ++k)
+      if (next[k] > current[list[k]]) touched[list[k]] = 1, rose = true;
+    if (!rose) {
+      for (size_t k = 0; k < list.size(); ++k) current[list[k]] = next[k];
+      return {};
+    }
+    if (Status s = ctx_.check(); !s.ok()) return s;
+    for (auto it = saved.rbegin(); it != saved.rend(); ++it) {
+      pos_[it->v] = it->pos;
+      dist_[it->v] = it->dist;
+      exact_[it->v] = it->exact;
+      moved_ever_[it->v] = it->moved_ever;
+      thick_hit_[it->v] = it->thick_hit;
+    }
+    set_counters(c0);
+    for (const Move& mv : moves) in_moves_[mv.vertex] = 1;
+    ++stamp_;  // now marks the vertices whose moves are dropped
+    for (uint32_t i = 0; i < ni; ++i) {
+      if (!touched[i]) continue;
+      const IfaceMesh& m = ifaces_[i];
+      bool junction = false;
+      for (uint32_t g : m.global)
+        if (role_[g] == kJunctionCurve && in_moves_[g]) vertex_stamp_[g] = stamp_, junction = true;
+      if (junction) {
+        stats_.junction_fitness_rejections++;
+      } else {
+        for (uint32_t v : m.free) vertex_stamp_[m.global[v]] = stamp_;
+        stats_.interfaces[i].fitness_rejections++;
+      }
+    }
+    for (const Move& mv : moves) in_moves_[mv.vertex] = 0;
+    std::erase_if(moves, [&](const Move& mv) { return vertex_stamp_[mv.vertex] == stamp_; });
+  }
+}
+
 Result<SmoothResult> Smoother::run() {
   const auto t0 = std::chrono::steady_clock::now();
   if (Status s = check_options(o_); !s.ok()) return s.error();
@@ -762,6 +868,7 @@ Result<SmoothResult> Smoother::run() {
               " non-positive tets in the input; their vertices were not moved");
   }
   move_index_.assign(n, kNone);
+  in_moves_.assign(n, 0);
   tet_stamp_.assign(tets_.tets.size(), 0);
   vertex_stamp_.assign(n, 0);
   moved_ever_.assign(n, 0);
@@ -797,18 +904,6 @@ Result<SmoothResult> Smoother::run() {
   stats_.setup_seconds = seconds_since(t0);
   // Fitness before the first iteration.
   std::vector<double> current(ni);
-  auto local_positions = [&](const IfaceMesh& m) {
-    std::vector<Vec3> p(m.global.size());
-    for (size_t v = 0; v < p.size(); ++v) p[v] = pos_[m.global[v]];
-    return p;
-  };
-  // Eq. 11 on given positions; cotangent weights are those of the same positions.
-  auto fitness_now = [&](size_t i) {
-    IfaceMesh& m = ifaces_[i];
-    const std::vector<Vec3> p = local_positions(m);
-    if (weights_ == LaplacianWeights::kCotangent) set_weights(m, p, weights_);
-    return fitness(m, p, o_.gamma);
-  };
   for_each(ni, [&](size_t i) { current[i] = fitness_now(i); });
   std::vector<uint8_t> active(ni);
   for (size_t i = 0; i < ni; ++i) {
@@ -845,7 +940,8 @@ Result<SmoothResult> Smoother::run() {
     }
     std::vector<Move> jm = junction_moves();
     moves.insert(moves.end(), jm.begin(), jm.end());
-    if (Status s = apply(moves, true); !s.ok()) return s.error();
+    const std::vector<double> previous = current;
+    if (Status s = apply_monotone(std::move(moves), current); !s.ok()) return s.error();
     if (o_.relax_interior) {
       std::vector<Move> im = interior_moves();
       if (Status s = apply(im, false); !s.ok()) return s.error();
@@ -854,16 +950,13 @@ Result<SmoothResult> Smoother::run() {
 
     // Δ of Algorithm 1 line 19, per interface; line 8 read as "continue while
     // t <= T_N and the last iteration improved f* by at least delta * f*".
-    std::vector<double> next(act.size());
-    for_each(act.size(), [&](size_t k) { next[k] = fitness_now(act[k]); });
-    for (size_t k = 0; k < act.size(); ++k) {
-      const uint32_t i = act[k];
+    // current[] holds the guarded f* of every interface the moves touched.
+    for (const uint32_t i : act) {
       InterfaceSmoothStats& s = stats_.interfaces[i];
-      const double improvement = current[i] - next[k];
-      current[i] = next[k];
-      s.fitness.push_back(next[k]);
+      const double improvement = previous[i] - current[i];
+      s.fitness.push_back(current[i]);
       s.iterations = t;
-      if (!(improvement >= o_.delta * std::fabs(s.fitness[s.fitness.size() - 2]))) active[i] = 0;
+      if (!(improvement >= o_.delta * std::fabs(previous[i]))) active[i] = 0;
     }
     stats_.fitness.push_back(std::accumulate(current.begin(), current.end(), 0.0));
     stats_.iterations = t;

@@ -91,6 +91,7 @@ struct InterfaceSmoothStats {
   uint32_t iterations = 0;          // outer iterations in which the interface took part
   uint64_t thickness_rejections = 0;  // free-vertex moves rejected by the thickness constraint
   uint64_t inversion_rejections = 0;  // free-vertex moves rejected to keep tets positive
+  uint64_t fitness_rejections = 0;    // iterations whose proposal was undone: f* rose after the guards
   size_t thin_vertices_before = 0;  // free vertices closer than min_thickness at the start
   size_t thin_vertices_after = 0;   // ... and at the end
   size_t frozen_vertices = 0;       // free vertices that never moved and hit the thickness limit
@@ -106,6 +107,7 @@ struct SmoothStats {
   size_t junction_curve_vertices = 0;  // junction vertices smoothed along their curve
   size_t junction_fixed_vertices = 0;  // junction vertices kept (curve ends, branchings)
   uint64_t junction_thickness_rejections = 0, junction_inversion_rejections = 0;
+  uint64_t junction_fitness_rejections = 0;  // junction moves on an interface undone: its f* rose
   size_t interior_vertices = 0;         // tet vertices relaxed between iterations
   uint64_t interior_inversion_rejections = 0;
   size_t degenerate_tets = 0;   // non-positive tets in the input: their vertices never move

@@ -819,7 +819,8 @@ TEST_P(CancelRunning, EndsWithinOneSecondAndFreesTheWorker) {
   EXPECT_EQ(h.server->store().stats().running, 0u);
 }
 
-INSTANTIATE_TEST_SUITE_P(InStage, CancelRunning, ::testing::Values("tetrahedralize", "partition"));
+INSTANTIATE_TEST_SUITE_P(InStage, CancelRunning, ::testing::Values("tetrahedralize", "partition"),
+                         [](const auto& p) { return std::string(p.param); });
 
 TEST(Service, DroppedClientDuringUploadLeavesNoJob) {
   Harness h(config(1));

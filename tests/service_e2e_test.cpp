@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <fstream>
@@ -25,6 +26,10 @@
 #include "volseg/pipeline.h"
 
 extern char** environ;
+
+// LeakSanitizer (asan preset): reading assembly.3mf leaks 36 small blocks
+// inside libzip, below lib3mf and the core's 3MF reader, not in the service.
+extern "C" const char* __lsan_default_suppressions() { return "leak:libzip.so\n"; }
 
 namespace volseg {
 namespace {
@@ -306,7 +311,8 @@ TEST_P(SameOutdir, SubmitWritesWhatLocalSegmentWrites) {
 // Float32 part formats (STL, 3MF, Draco) carry the same coordinates either way.
 INSTANTIATE_TEST_SUITE_P(InputsAndFormats, SameOutdir,
                          ::testing::Values(std::pair{"drc", "stl"}, std::pair{"drc", "3mf"},
-                                           std::pair{"drc", "drc"}, std::pair{"obj", "stl"}));
+                                           std::pair{"drc", "drc"}, std::pair{"obj", "stl"}),
+                         [](const auto& p) { return std::string(p.param.first) + "_to_" + p.param.second; });
 
 TEST(ServiceE2E, BadInputsGetTheirStatusAndTheServerKeepsServing) {
   const fs::path dir = test::temp_dir();
@@ -391,6 +397,7 @@ TEST(ServiceE2E, EightClientsAtOnceAllGetCorrectResults) {
     }
   }
   std::vector<std::string> failures(8);
+  std::atomic<int> retried_jobs{0};
   std::vector<std::thread> clients;
   for (int c = 0; c < 8; ++c) {
     clients.emplace_back([&, c] {
@@ -415,16 +422,32 @@ TEST(ServiceE2E, EightClientsAtOnceAllGetCorrectResults) {
       if (!s.ok()) return void(failures[c] = "fetch: " + client::describe(s));
       const Reference& ref = refs[c % 2];
       if (parts.size() != ref.faces.size()) return void(failures[c] = "part count");
+      // The core retries a TetGen run that passes its automatic timeout with
+      // another size bound, which makes other tets (seen under ASan with eight
+      // jobs on two cores). Such a job must still partition the same solid.
+      bool retried = false;
+      for (const auto& w : last.result().warnings()) retried = retried || w.find("TetGen did not finish") != std::string::npos;
+      double sum = 0, ref_sum = 0;
       for (size_t i = 0; i < parts.size(); ++i) {
         auto m = read_mesh_from_memory(parts[i], MeshFormat::kDraco);
-        if (!m.ok() || m->mesh.num_faces() != ref.faces[i]) return void(failures[c] = "faces of part " + std::to_string(i));
-        if (rel(last.result().parts(static_cast<int>(i)).volume_mm3(), ref.volumes[i]) > 1e-9)
-          return void(failures[c] = "volume of part " + std::to_string(i));
+        if (!m.ok() || !test::topology(m->mesh).closed_manifold_oriented())
+          return void(failures[c] = "part " + std::to_string(i) + " is not a closed oriented mesh");
+        const double v = last.result().parts(static_cast<int>(i)).volume_mm3();
+        sum += v;
+        ref_sum += ref.volumes[i];
+        if (retried) continue;
+        if (m->mesh.num_faces() != ref.faces[i])
+          return void(failures[c] = "part " + std::to_string(i) + " has " + std::to_string(m->mesh.num_faces()) +
+                                    " faces, locally " + std::to_string(ref.faces[i]));
+        if (rel(v, ref.volumes[i]) > 1e-9) return void(failures[c] = "volume of part " + std::to_string(i));
       }
+      if (rel(sum, ref_sum) > 1e-9) return void(failures[c] = "the parts' volumes do not add up to the solid's");
+      if (retried) retried_jobs++;
     });
   }
   for (auto& t : clients) t.join();
   for (int c = 0; c < 8; ++c) EXPECT_EQ(failures[c], "") << "client " << c;
+  RecordProperty("tetgen_retries", retried_jobs.load());
 }
 
 TEST(ServiceE2E, TokenIsRequiredWhenAuthIsOn) {

@@ -149,13 +149,23 @@ void to_event(const JobSnapshot& s, const Transition* t, bool with_result, v1::J
   out->set_job_id(s.id);
   const JobState state = t ? t->state : s.state;
   out->set_state(to_proto(state));
-  out->set_stage(s.stage);
-  out->set_progress(s.progress);
+  // A watcher that wakes late gets older transitions too: their own stage, not today's.
+  if (state == JobState::kQueued) {
+    out->set_stage("queued");
+    out->set_progress(0);
+  } else if (state == JobState::kRunning && t && t != &s.transitions.back()) {
+    out->set_stage("starting");
+    out->set_progress(0);
+  } else {
+    out->set_stage(s.stage);
+    out->set_progress(s.progress);
+  }
   if (t) {
     out->set_message(t->message);
     set_time(t->time, out->mutable_time());
   } else {
-    out->set_message("stage " + s.stage);
+    out->set_message(state == JobState::kQueued ? "queued at position " + std::to_string(s.queue_position)
+                                                : "stage " + s.stage);
     set_time(Clock::now(), out->mutable_time());
   }
   if (is_final(state) && s.error) to_proto(*s.error, out->mutable_error());

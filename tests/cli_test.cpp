@@ -103,6 +103,40 @@ TEST(Cli, SegmentWritesPartsAssemblyAndReport) {
   EXPECT_TRUE(r.out.empty()) << r.out;
 }
 
+TEST(Cli, SegmentReportsSmoothingAndWritesPlots) {
+  auto dir = test::temp_dir();
+  auto file = (dir / "sphere.ply").string();
+  ASSERT_TRUE(write_mesh(file, fixtures::sphere_with_cap()).ok());
+  auto out = dir / "out";
+  CliRun r = run("segment " + file + " -o " + out.string() +
+                 " --target-tets 15000 --quiet --plots --min-thickness 1.5");
+  ASSERT_EQ(r.code, 0) << r.out;
+  for (const char* png : {"fitness.png", "thickness.png"}) {
+    ASSERT_TRUE(std::filesystem::exists(out / png)) << png;
+    std::ifstream f(out / png, std::ios::binary);
+    char magic[4] = {};
+    f.read(magic, 4);
+    EXPECT_EQ(std::string(magic + 1, 3), "PNG") << png;
+  }
+  std::ifstream f(out / "report.json");
+  auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["parameters"]["smoothing"]["min_thickness_mm"].get<double>(), 1.5);
+  ASSERT_EQ(j["interfaces"].size(), 1u);
+  const auto& i = j["interfaces"][0];
+  // Smoothing lowered the interface's area and mean curvature, and the fitness history fell.
+  EXPECT_LT(i["area_mm2"].get<double>(), i["before_smoothing"]["area_mm2"].get<double>());
+  EXPECT_LT(i["mean_abs_curvature"].get<double>(),
+            i["before_smoothing"]["mean_abs_curvature"].get<double>());
+  auto fit = i["smoothing"]["fitness"].get<std::vector<double>>();
+  ASSERT_GE(fit.size(), 2u);
+  EXPECT_LT(fit.back(), fit.front());
+  for (const auto& p : j["parts"]) {
+    EXPECT_GT(p["wall_thickness"]["after_smoothing"]["samples"].get<size_t>(), 0u);
+    EXPECT_GE(p["wall_thickness"]["after_smoothing"]["fraction_ok"].get<double>(), 0.99);
+  }
+  EXPECT_TRUE(j["quality"]["verified"].get<bool>());
+}
+
 TEST(Cli, SegmentBadInputExitsTwo) {
   auto dir = test::temp_dir();
   auto cube = fixtures::cube_six_colors(20, 2);

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 
+#include "plots.h"
 #include "progress.h"
 #include "volseg/export.h"
 #include "volseg/fixtures.h"
@@ -134,7 +135,9 @@ struct SegmentArgs {
   uint32_t rbf_max_points = PartitionOptions{}.rbf_max_control_points;
   uint64_t seed = SegmentOptions{}.seed;
   uint32_t max_labels = ValidateOptions{}.max_labels;
-  bool ascii = false, quiet = false, json_summary = false;
+  std::string smoothing = "de";
+  double min_thickness = SmoothOptions{}.min_thickness_mm;
+  bool ascii = false, quiet = false, plots = false;
 };
 
 int run_segment(const SegmentArgs& args) {
@@ -152,6 +155,19 @@ int run_segment(const SegmentArgs& args) {
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--proposal must be harmonic or rbf, got '" + args.proposal + "'"));
   }
+  if (args.smoothing == "de") {
+    options.smooth.method = SmoothMethod::kDifferentialEvolution;
+  } else if (args.smoothing == "fairing") {
+    options.smooth.method = SmoothMethod::kFairing;
+  } else if (args.smoothing == "none") {
+    options.smoothing = false;
+  } else {
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--smoothing must be de, fairing or none, got '" + args.smoothing + "'"));
+  }
+  if (!(args.min_thickness >= 0))
+    return fail(make_error(ErrorCode::kInvalidOption, "--min-thickness must be >= 0 mm"));
+  options.smooth.min_thickness_mm = args.min_thickness;
   ExportOptions eopts;
   eopts.format = parse_format(args.format);
   if (eopts.format == MeshFormat::kUnknown)
@@ -177,6 +193,10 @@ int run_segment(const SegmentArgs& args) {
   g_context = nullptr;
   if (!exported) return fail(exported.error());
 
+  if (args.plots) {
+    auto plots = cli::write_plots(seg.value(), options.smooth.min_thickness_mm, args.outdir);
+    if (!plots) return fail(plots.error());
+  }
   for (const auto& w : seg->warnings) std::fprintf(stderr, "volseg: warning: %s\n", w.c_str());
   if (options.verify && !seg->check.ok()) {
     // Never claim success that the checks did not confirm: the files stay for inspection.
@@ -242,6 +262,17 @@ int main(int argc, char** argv) {
   seg->add_option("--rbf-max-points", sa.rbf_max_points,
                   "Cap on RBF boundary control points per region (rbf proposal)")
       ->capture_default_str();
+  seg->add_option("--smoothing", sa.smoothing,
+                  "Interface smoothing (§3.3): de (the paper's differential evolution), fairing "
+                  "(guarded Laplacian steps, faster) or none")
+      ->capture_default_str();
+  seg->add_option("--min-thickness", sa.min_thickness,
+                  "Minimum wall thickness in mm: smoothing keeps interfaces this far from the "
+                  "outer surface")
+      ->capture_default_str();
+  seg->add_flag("--plots", sa.plots,
+                "Also write fitness.png (DE fitness history) and thickness.png (wall thickness "
+                "samples) with gnuplot");
   seg->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)")
       ->capture_default_str();
   seg->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this")

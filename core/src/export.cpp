@@ -29,6 +29,10 @@ std::string label_name(const Segmentation& seg, uint32_t label) {
   return e ? e->name : "label " + std::to_string(label);
 }
 
+const char* smooth_method_name(const SmoothOptions& o) {
+  return o.method == SmoothMethod::kFairing ? "fairing" : "differential_evolution";
+}
+
 json options_json(const SegmentOptions& o) {
   const char* method = o.partition.method == ProposalMethod::kRbf ? "rbf" : "harmonic";
   return {{"validate",
@@ -52,6 +56,23 @@ json options_json(const SegmentOptions& o) {
             {"rbf_offset_mm", o.partition.rbf_offset_mm},
             {"max_cleanup_rounds", o.partition.max_cleanup_rounds},
             {"max_refine_rounds", o.partition.max_refine_rounds}}},
+          {"smoothing",
+           {{"enabled", o.smoothing},
+            {"method", smooth_method_name(o.smooth)},
+            {"min_thickness_mm", o.smooth.min_thickness_mm},
+            {"allow_moves_away", o.smooth.allow_moves_away},
+            {"gamma", o.smooth.gamma},
+            {"population", o.smooth.population},
+            {"F", o.smooth.de_f},
+            {"CR", o.smooth.de_cr},
+            {"generations", o.smooth.generations},
+            {"outer_iterations", o.smooth.outer_iterations},
+            {"delta", o.smooth.delta},
+            {"junctions", o.smooth.junctions == JunctionMode::kCurve ? "curve" : "fixed"},
+            {"backtracking", o.smooth.backtracking},
+            {"min_volume_ratio", o.smooth.min_volume_ratio}}},
+          {"thickness",
+           {{"spacing_mm", o.thickness.spacing_mm}, {"contours", o.thickness.contours}}},
           {"verify", o.verify},
           {"seed", o.seed}};
 }
@@ -79,10 +100,22 @@ json check_json(const PartSetCheck& c) {
 }
 
 double stage_seconds(const Segmentation& seg, const std::string& stage) {
+  double sum = 0;  // a stage may run more than once (thickness before and after smoothing)
   for (const auto& t : seg.timings)
-    if (t.stage == stage) return t.seconds;
-  return 0;
+    if (t.stage == stage) sum += t.seconds;
+  return sum;
 }
+
+json thickness_json(const std::vector<ThicknessStats>& all, size_t part) {
+  if (part >= all.size()) return nullptr;
+  const ThicknessStats& t = all[part];
+  return {{"samples", t.samples.size() - t.misses},
+          {"misses", t.misses},
+          {"min_mm", t.min_mm},
+          {"median_mm", t.median_mm},
+          {"fraction_ok", t.fraction_ok}};
+}
+
 
 }  // namespace
 
@@ -136,20 +169,48 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                      {"volume_mm3", p.volume_mm3},
                      {"outer_area_mm2", p.outer_area_mm2},
                      {"interface_area_mm2", p.interface_area_mm2},
+                     {"wall_thickness",
+                      {{"before_smoothing", thickness_json(seg.thickness_before, i)},
+                       {"after_smoothing", thickness_json(seg.thickness_after, i)}}},
                      {"extraction_direction", nullptr},
                      {"assembly_order", nullptr}});
   }
   j["parts"] = parts;
 
   json interfaces = json::array();
-  for (const auto& f : seg.parts.interfaces) {
+  for (size_t k = 0; k < seg.parts.interfaces.size(); ++k) {
+    const auto& f = seg.parts.interfaces[k];
     SurfaceMetrics m = surface_metrics(seg.parts.positions, f.triangles);
-    interfaces.push_back({{"parts", {f.a, f.b}},
-                          {"triangles", f.triangles.size()},
-                          {"area_mm2", f.area_mm2},
-                          {"mean_abs_curvature", m.mean_abs_curvature}});
+    json entry = {{"parts", {f.a, f.b}},
+                  {"triangles", f.triangles.size()},
+                  {"area_mm2", m.area_mm2},
+                  {"mean_abs_curvature", m.mean_abs_curvature}};
+    if (k < seg.smoothing.interfaces.size()) {
+      const auto& st = seg.smoothing.interfaces[k];
+      entry["before_smoothing"] = {{"area_mm2", st.area_before_mm2},
+                                   {"mean_abs_curvature", st.mean_abs_h_before}};
+      entry["smoothing"] = {{"free_vertices", st.free_vertices},
+                            {"iterations", st.iterations},
+                            {"fitness", st.fitness},
+                            {"thickness_rejections", st.thickness_rejections},
+                            {"inversion_rejections", st.inversion_rejections},
+                            {"fitness_rejections", st.fitness_rejections},
+                            {"frozen_vertices", st.frozen_vertices},
+                            {"frozen_band_max_mm", st.frozen_band_max_mm},
+                            {"thin_vertices_before", st.thin_vertices_before},
+                            {"thin_vertices_after", st.thin_vertices_after}};
+    }
+    interfaces.push_back(entry);
   }
   j["interfaces"] = interfaces;
+  if (options.smoothing)
+    j["smoothing"] = {{"method", smooth_method_name(options.smooth)},
+                      {"iterations", seg.smoothing.iterations},
+                      {"area_before_mm2", seg.smoothing.area_before_mm2},
+                      {"area_after_mm2", seg.smoothing.area_after_mm2},
+                      {"fitness", seg.smoothing.fitness},
+                      {"fitness_evaluations", seg.smoothing.fitness_evaluations},
+                      {"degenerate_tets", seg.smoothing.degenerate_tets}};
 
   const double tetgen = seg.discretize.tetgen_seconds;
   json timings = {{"validate", stage_seconds(seg, "validate")},
@@ -157,6 +218,8 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                   {"label", std::max(0.0, stage_seconds(seg, "tetrahedralize") - tetgen)},
                   {"partition", stage_seconds(seg, "partition")},
                   {"parts", stage_seconds(seg, "parts")},
+                  {"smooth", stage_seconds(seg, "smooth")},
+                  {"thickness", stage_seconds(seg, "thickness")},
                   {"verify", stage_seconds(seg, "verify")},
                   {"export", export_seconds},
                   {"total", seg.total_seconds + export_seconds}};

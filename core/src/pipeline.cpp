@@ -75,6 +75,28 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
   if (!parts) return parts.error();
   seg.parts = std::move(parts.value());
 
+  // Stage 3 (§3.3), with the wall thickness measured before and after (Fig. 20).
+  ThicknessOptions topts = options.thickness;
+  topts.min_thickness_mm = options.smooth.min_thickness_mm;
+  auto before = timed("thickness", [&] { return measure_thickness(seg.parts, topts, ctx); });
+  if (!before) return before.error();
+  seg.thickness_before = std::move(before.value());
+  if (options.smoothing) {
+    SmoothOptions sopts = options.smooth;
+    sopts.seed = options.seed;
+    auto smoothed =
+        timed("smooth", [&] { return smooth_interfaces(tets, seg.parts, seg.input.mesh, sopts, ctx); });
+    if (!smoothed) return smoothed.error();
+    if (auto st = update_positions(seg.parts, smoothed->positions); !st) return st.error();
+    tets.positions = std::move(smoothed->positions);
+    seg.smoothing = std::move(smoothed->stats);
+    auto after = timed("thickness", [&] { return measure_thickness(seg.parts, topts, ctx); });
+    if (!after) return after.error();
+    seg.thickness_after = std::move(after.value());
+  } else {
+    seg.thickness_after = seg.thickness_before;
+  }
+
   if (options.verify) {
     Stopwatch sw;
     seg.check = check_partset(seg.parts, tets, seg.input.mesh, options.verify_options);

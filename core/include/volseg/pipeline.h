@@ -1,5 +1,5 @@
-// The whole job: validate → discretize (§3.1) → partition (§3.2) → parts.
-// Later stages (smoothing §3.3, extraction refinement §3.4) plug in here.
+// The whole job: validate → discretize (§3.1) → partition (§3.2) → parts →
+// smoothing (§3.3) → verify. Extraction refinement (§3.4) plugs in next.
 #pragma once
 
 #include <cstdint>
@@ -13,6 +13,8 @@
 #include "volseg/parts.h"
 #include "volseg/regions.h"
 #include "volseg/result.h"
+#include "volseg/smooth.h"
+#include "volseg/thickness.h"
 #include "volseg/validate.h"
 #include "volseg/verify.h"
 
@@ -22,6 +24,10 @@ struct SegmentOptions {
   ValidateOptions validate;
   DiscretizeOptions discretize;
   PartitionOptions partition;
+  bool smoothing = true;         // §3.3 interface smoothing (smooth.min_thickness_mm also sets
+                                 // the threshold of the wall-thickness measure)
+  SmoothOptions smooth;          // its seed is replaced by `seed` below
+  ThicknessOptions thickness;    // Fig. 20 samples; min_thickness_mm follows smooth's
   VerifyOptions verify_options;  // tolerances of the final checks
   bool verify = true;            // run the independent checks on the final parts (check_partset)
   uint64_t seed = 1;             // for every random choice of every stage (deterministic per seed)
@@ -42,6 +48,8 @@ struct Segmentation {
   std::vector<uint32_t> tet_region;   // region id per tet
   PartitionStats partition;
   PartSet parts;
+  SmoothStats smoothing;                      // empty when options.smoothing is off
+  std::vector<ThicknessStats> thickness_before, thickness_after;  // per part, around smoothing
   PartSetCheck check;            // filled when options.verify
   std::vector<StageTiming> timings;
   std::vector<std::string> warnings;

@@ -51,12 +51,25 @@ set_target_properties(tetgen::tetgen PROPERTIES IMPORTED_LOCATION "${TETGEN_LIBR
                       INTERFACE_INCLUDE_DIRECTORIES "${TETGEN_INCLUDE_DIR}"
                       INTERFACE_COMPILE_DEFINITIONS TETLIBRARY)
 
+# The service: protocol, server and the client's remote commands.
+find_package(Protobuf REQUIRED)
+find_package(gRPC CONFIG REQUIRED)
+find_package(spdlog CONFIG REQUIRED)
+find_package(OpenSSL REQUIRED)  # SHA-256 of streamed parts
+
 add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(server)
 add_subdirectory(client)
 
 if(VOLSEG_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  # The service suites also need the server and client libraries and the server binary.
+  target_link_libraries(server_test PRIVATE volseg_server_lib)
+  target_link_libraries(service_e2e_test PRIVATE volseg_client)
+  target_compile_definitions(service_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
+  add_dependencies(service_e2e_test volseg-server)
 endif()
 if(VOLSEG_BUILD_BENCH)
   add_subdirectory(bench)

@@ -11,8 +11,8 @@ PACKAGES=(
   libboost-dev libboost-graph-dev libtbb-dev
   # mesh formats
   libdraco-dev lib3mf-dev libzip-dev libtinyobjloader-dev
-  # service
-  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  # service (libssl-dev: SHA-256 of streamed parts; openssl: the TLS test's certificate)
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev openssl
   # utilities
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes

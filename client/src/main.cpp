@@ -10,6 +10,7 @@
 
 #include "plots.h"
 #include "progress.h"
+#include "remote_commands.h"
 #include "volseg/export.h"
 #include "volseg/fixtures.h"
 #include "volseg/io.h"
@@ -302,6 +303,9 @@ int main(int argc, char** argv) {
   convert->add_option("INPUT", conv_in, "Mesh file")->required();
   convert->add_option("-o,--output", conv_out, "Output file (format from extension)")->required();
 
+  cli::RemoteCommands remote;  // submit, jobs ...: through volseg-server
+  remote.add_to(app);
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -309,6 +313,7 @@ int main(int argc, char** argv) {
     return rc == 0 ? 0 : 2;
   }
 
+  if (auto rc = remote.run()) return *rc;
   if (*inspect) return run_inspect(ia);
   if (*seg) return run_segment(sa);
   if (*fixture) {

@@ -1,0 +1,24 @@
+# volseg_server_lib: the service (everything but main) so that tests can run a
+# server in-process; volseg-server: the executable.
+file(GLOB VOLSEG_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+list(REMOVE_ITEM VOLSEG_SERVER_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
+add_library(volseg_server_lib STATIC ${VOLSEG_SERVER_SOURCES})
+target_include_directories(volseg_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(volseg_server_lib
+  PUBLIC volseg::core volseg::proto gRPC::grpc++
+  PRIVATE volseg_warnings gRPC::grpc++_reflection spdlog::spdlog nlohmann_json::nlohmann_json)
+
+add_executable(volseg-server src/main.cpp)
+target_link_libraries(volseg-server PRIVATE volseg_server_lib volseg_warnings CLI11::CLI11)
+install(TARGETS volseg-server RUNTIME DESTINATION bin)
+
+# The service benchmark (bench/service_bench.cpp): defined here so that it is
+# built only with the server; off by default like every benchmark.
+if(VOLSEG_BUILD_BENCH)
+  find_package(benchmark CONFIG REQUIRED)
+  add_executable(volseg_service_bench ${PROJECT_SOURCE_DIR}/bench/service_bench.cpp)
+  target_link_libraries(volseg_service_bench PRIVATE volseg::core volseg_warnings benchmark::benchmark)
+  target_compile_definitions(volseg_service_bench PRIVATE
+    VOLSEG_CLI_PATH="$<TARGET_FILE:volseg>" VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
+  add_dependencies(volseg_service_bench volseg volseg-server)
+endif()

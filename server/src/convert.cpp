@@ -1,0 +1,185 @@
+#include "convert.h"
+
+#include <google/protobuf/util/time_util.h>
+
+#include <cmath>
+
+#include "part_checksum.h"
+
+namespace volseg::server {
+namespace {
+
+using google::protobuf::util::TimeUtil;
+
+void set_time(Clock::time_point t, google::protobuf::Timestamp* out) {
+  *out = TimeUtil::NanosecondsToTimestamp(
+      std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count());
+}
+
+Error invalid(std::string message) { return make_error(ErrorCode::kInvalidOption, std::move(message)); }
+
+}  // namespace
+
+Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
+  CoreOptions out;
+  SegmentOptions& o = out.options;
+  if (in.has_validate()) {
+    const auto& v = in.validate();
+    if (v.has_max_labels()) {
+      if (v.max_labels() == 0) return service_error(invalid("validate.max_labels must be at least 1"));
+      o.validate.max_labels = v.max_labels();
+    }
+    if (v.has_check_self_intersections()) o.validate.check_self_intersections = v.check_self_intersections();
+  }
+  if (in.has_discretize()) {
+    const auto& d = in.discretize();
+    if (d.has_target_tets()) {
+      if (d.target_tets() == 0) return service_error(invalid("discretize.target_tets must be at least 1"));
+      o.discretize.target_tets = d.target_tets();
+    }
+    if (d.has_max_edge_mm()) {
+      if (!std::isfinite(d.max_edge_mm()) || d.max_edge_mm() < 0)
+        return service_error(invalid("discretize.max_edge_mm must be finite and >= 0, got " +
+                                     std::to_string(d.max_edge_mm())));
+      o.discretize.max_edge_mm = d.max_edge_mm();
+    }
+  }
+  if (in.has_partition()) {
+    const auto& p = in.partition();
+    switch (p.proposal()) {
+      case v1::PROPOSAL_UNSPECIFIED: break;
+      case v1::PROPOSAL_HARMONIC: o.partition.method = ProposalMethod::kHarmonic; break;
+      case v1::PROPOSAL_RBF: o.partition.method = ProposalMethod::kRbf; break;
+      default:
+        return service_error(invalid("partition.proposal " + std::to_string(p.proposal()) + " is unknown"));
+    }
+    if (p.has_rbf_max_points()) {
+      if (p.rbf_max_points() == 0) return service_error(invalid("partition.rbf_max_points must be at least 1"));
+      o.partition.rbf_max_control_points = p.rbf_max_points();
+    }
+  }
+  if (in.has_seed()) o.seed = in.seed();
+  if (in.has_verify()) o.verify = in.verify();
+  switch (in.part_format()) {
+    case v1::PART_FORMAT_UNSPECIFIED:
+    case v1::PART_FORMAT_STL: out.part_format = MeshFormat::kStl; break;
+    case v1::PART_FORMAT_PLY: out.part_format = MeshFormat::kPly; break;
+    case v1::PART_FORMAT_OBJ: out.part_format = MeshFormat::kObj; break;
+    case v1::PART_FORMAT_3MF: out.part_format = MeshFormat::k3mf; break;
+    case v1::PART_FORMAT_DRACO: out.part_format = MeshFormat::kDraco; break;
+    case v1::PART_FORMAT_OFF: out.part_format = MeshFormat::kOff; break;
+    default:
+      return service_error(invalid("part_format " + std::to_string(in.part_format()) + " is unknown"));
+  }
+  return out;
+}
+
+v1::JobState to_proto(JobState s) {
+  switch (s) {
+    case JobState::kQueued: return v1::QUEUED;
+    case JobState::kRunning: return v1::RUNNING;
+    case JobState::kSucceeded: return v1::SUCCEEDED;
+    case JobState::kFailed: return v1::FAILED;
+    case JobState::kCancelled: return v1::CANCELLED;
+  }
+  return v1::JOB_STATE_UNSPECIFIED;
+}
+
+std::optional<JobState> from_proto(v1::JobState s) {
+  switch (s) {
+    case v1::QUEUED: return JobState::kQueued;
+    case v1::RUNNING: return JobState::kRunning;
+    case v1::SUCCEEDED: return JobState::kSucceeded;
+    case v1::FAILED: return JobState::kFailed;
+    case v1::CANCELLED: return JobState::kCancelled;
+    default: return std::nullopt;
+  }
+}
+
+void to_proto(const ServiceError& e, v1::JobError* out) {
+  out->set_grpc_code(grpc_code_number(e));
+  out->set_code(e.code_name());
+  out->set_message(e.message);
+}
+
+void to_proto(const PartData& p, v1::PartInfo* out) {
+  out->set_index(p.index);
+  out->set_label(p.label);
+  out->set_label_name(p.label_name);
+  out->set_color(p.color);
+  out->set_file_name(p.file_name);
+  out->set_vertices(p.vertices);
+  out->set_faces(p.faces);
+  out->set_volume_mm3(p.volume_mm3);
+  out->set_draco_bytes(p.draco.size());
+  out->set_sha256(std::string(proto::as_bytes(p.sha256)));
+}
+
+void to_proto(const JobResult& r, v1::JobResult* out) {
+  out->set_report_json(r.report_json);
+  for (const auto& p : r.parts) to_proto(p, out->add_parts());
+  out->set_tets(r.tets);
+  out->set_verified(r.verified);
+  out->set_verify_message(r.verify_message);
+  for (const auto& w : r.warnings) out->add_warnings(w);
+  out->set_pipeline_seconds(r.pipeline_seconds);
+}
+
+void to_proto(const JobSnapshot& s, bool with_result, v1::Job* out) {
+  out->set_id(s.id);
+  out->set_state(to_proto(s.state));
+  out->set_client_label(s.spec.client_label);
+  out->set_idempotency_key(s.spec.idempotency_key);
+  out->set_input_name(s.spec.input_name);
+  out->mutable_options()->ParseFromString(s.spec.options_wire);
+  out->set_input_bytes(s.spec.input_bytes);
+  out->set_input_faces(s.spec.input_faces);
+  out->set_stage(s.stage);
+  out->set_progress(s.progress);
+  out->set_cancel_requested(s.cancel_requested);
+  set_time(s.create_time, out->mutable_create_time());
+  if (s.start_time != Clock::time_point{}) set_time(s.start_time, out->mutable_start_time());
+  if (s.end_time != Clock::time_point{}) set_time(s.end_time, out->mutable_end_time());
+  if (s.error) to_proto(*s.error, out->mutable_error());
+  if (with_result && s.result) to_proto(*s.result, out->mutable_result());
+  out->set_queue_position(s.state == JobState::kQueued ? s.queue_position : 0);
+}
+
+void to_event(const JobSnapshot& s, const Transition* t, bool with_result, v1::JobEvent* out) {
+  out->set_job_id(s.id);
+  const JobState state = t ? t->state : s.state;
+  out->set_state(to_proto(state));
+  // A watcher that wakes late gets older transitions too: their own stage, not today's.
+  if (state == JobState::kQueued) {
+    out->set_stage("queued");
+    out->set_progress(0);
+  } else if (state == JobState::kRunning && t && t != &s.transitions.back()) {
+    out->set_stage("starting");
+    out->set_progress(0);
+  } else {
+    out->set_stage(s.stage);
+    out->set_progress(s.progress);
+  }
+  if (t) {
+    out->set_message(t->message);
+    set_time(t->time, out->mutable_time());
+  } else {
+    out->set_message(state == JobState::kQueued ? "queued at position " + std::to_string(s.queue_position)
+                                                : "stage " + s.stage);
+    set_time(Clock::now(), out->mutable_time());
+  }
+  if (is_final(state) && s.error) to_proto(*s.error, out->mutable_error());
+  if (with_result && state == JobState::kSucceeded && s.result) to_proto(*s.result, out->mutable_result());
+}
+
+void to_chunk(const PartData& p, uint64_t offset, uint64_t size, v1::PartChunk* out) {
+  out->set_part_index(p.index);
+  out->set_label(p.label);
+  out->set_offset(offset);
+  out->set_data(p.draco.data() + offset, size);
+  out->set_part_bytes(p.draco.size());
+  out->set_sha256(std::string(proto::as_bytes(p.sha256)));
+  out->set_last(offset + size == p.draco.size());
+}
+
+}  // namespace volseg::server

@@ -1,0 +1,76 @@
+// Service errors: the core's ErrorCode plus the conditions only the service
+// knows (unknown job, full queue, ...). to_grpc_status() is the one place that
+// turns any of them into a gRPC status.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <utility>
+#include <variant>
+
+#include "volseg/result.h"
+
+namespace grpc {
+class Status;
+}
+
+namespace volseg::server {
+
+enum class ServiceCode {
+  kBadRequest,        // malformed request: no header, empty chunk, bad field
+  kUploadTooLarge,    // over --max-upload-mb (or a chunk over 1 MiB)
+  kNotFound,          // no such job
+  kEvicted,           // the job existed but the retention policy removed it
+  kAlreadyExists,     // idempotency key reused with different options
+  kNotReady,          // the job is not in the state the call needs (FetchParts before SUCCEEDED)
+  kQueueFull,         // --queue-size jobs are already waiting
+  kStreamLimit,       // --max-streams streaming calls are already open
+  kUnauthenticated,   // missing or wrong bearer token
+  kShuttingDown,      // the server no longer accepts jobs
+  kClientGone,        // the caller cancelled or its deadline passed
+};
+
+const char* service_code_name(ServiceCode code);
+
+struct ServiceError {
+  std::variant<ErrorCode, ServiceCode> code = ErrorCode::kInternal;
+  std::string message;
+
+  // The code's stable name: "OPEN_BOUNDARY", "QUEUE_FULL", ...
+  std::string code_name() const;
+};
+
+inline ServiceError service_error(ServiceCode code, std::string message) {
+  return {code, std::move(message)};
+}
+inline ServiceError service_error(const Error& core) { return {core.code, core.message}; }
+
+// THE mapping (docs/service.md, "Errors", has the table).
+grpc::Status to_grpc_status(const ServiceError& error);
+// The numeric gRPC code of to_grpc_status (for JobError.grpc_code).
+int grpc_code_number(const ServiceError& error);
+
+// A value or a ServiceError.
+template <class T>
+class [[nodiscard]] Expected {
+ public:
+  Expected(T value) : value_(std::move(value)) {}            // NOLINT: implicit by design
+  Expected(ServiceError error) : error_(std::move(error)) {}  // NOLINT
+
+  bool ok() const { return value_.has_value(); }
+  explicit operator bool() const { return ok(); }
+  T& value() & { return *value_; }
+  const T& value() const& { return *value_; }
+  T&& value() && { return std::move(*value_); }
+  T* operator->() { return &*value_; }
+  const T* operator->() const { return &*value_; }
+  T& operator*() & { return *value_; }
+  const T& operator*() const& { return *value_; }
+  const ServiceError& error() const { return error_; }
+
+ private:
+  std::optional<T> value_;
+  ServiceError error_;
+};
+
+}  // namespace volseg::server

@@ -1,0 +1,139 @@
+// volseg-server: the segmentation service (docs/service.md).
+// Exit codes: 0 after a graceful shutdown, 2 bad flags, 1 cannot start.
+#include <CLI/CLI.hpp>
+
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "auth.h"
+#include "log.h"
+#include "server.h"
+
+namespace {
+
+using namespace volseg::server;
+
+bool read_file(const std::string& path, std::string& out) {
+  std::ifstream f(path, std::ios::binary);
+  if (!f) return false;
+  std::stringstream ss;
+  ss << f.rdbuf();
+  out = ss.str();
+  return true;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"volseg-server: the volseg segmentation service over gRPC (volseg.v1.Segmentation, "
+               "grpc.health.v1, reflection). See docs/service.md."};
+  app.set_version_flag("--version", "volseg-server 0.1.0");
+  ServerConfig cfg;
+  uint64_t max_upload_mb = cfg.limits.admission.max_upload_bytes >> 20;
+  uint64_t retention_mb = cfg.store.retention_bytes >> 20;
+  std::string token_file, cert_file, key_file, shutdown_mode = "finish", log_level = "info";
+  bool log_json = false;
+
+  app.add_option("--listen", cfg.listen, "HOST:PORT to listen on; port 0 picks a free port (printed)")
+      ->capture_default_str();
+  app.add_option("--workers", cfg.workers, "Jobs run at once (0: one per core)")->capture_default_str();
+  app.add_option("--queue-size", cfg.store.queue_size,
+                 "Jobs that may wait for a worker; more get RESOURCE_EXHAUSTED")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-upload-mb", max_upload_mb, "Largest Draco upload in MiB (INVALID_ARGUMENT above)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-faces", cfg.limits.admission.max_faces, "Largest input in triangles (INVALID_ARGUMENT above)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-tets", cfg.limits.admission.max_tets,
+                 "Largest target_tets, or tets estimated from max_edge_mm (INVALID_ARGUMENT above)")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-streams", cfg.limits.max_streams,
+                 "Open SubmitJob/WatchJob/FetchParts calls at once; more get RESOURCE_EXHAUSTED")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--retention-s", cfg.store.retention_s, "Seconds a finished job and its parts are kept")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--retention-mb", retention_mb,
+                 "MiB of finished results kept; the oldest are evicted first")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+  app.add_option("--auth-token-file", token_file,
+                 "File holding a bearer token; every volseg.v1 call must then send "
+                 "'authorization: Bearer <token>'")
+      ->check(CLI::ExistingFile);
+  auto* cert = app.add_option("--tls-cert", cert_file, "PEM certificate chain: serve TLS")->check(CLI::ExistingFile);
+  auto* key = app.add_option("--tls-key", key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
+  cert->needs(key);
+  key->needs(cert);
+  app.add_option("--shutdown-mode", shutdown_mode,
+                 "On SIGTERM/SIGINT: finish running jobs, or cancel them (queued jobs are cancelled "
+                 "either way; a second signal cancels running jobs)")
+      ->check(CLI::IsMember({"finish", "cancel"}))
+      ->capture_default_str();
+  app.add_option("--log-level", log_level, "debug, info, warn, error or off")
+      ->check(CLI::IsMember({"debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+  app.add_flag("--log-json", log_json, "Logs as one JSON object per line");
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int rc = app.exit(e);
+    return rc == 0 ? 0 : 2;
+  }
+  log::init(log_level, log_json);
+  cfg.limits.admission.max_upload_bytes = max_upload_mb << 20;
+  cfg.store.retention_bytes = retention_mb << 20;
+  cfg.shutdown_mode = shutdown_mode == "cancel" ? ShutdownMode::kCancel : ShutdownMode::kFinish;
+  if (!token_file.empty()) {
+    auto t = read_token_file(token_file);
+    if (!t) {
+      std::fprintf(stderr, "volseg-server: error: %s\n", t.error().message.c_str());
+      return 2;
+    }
+    cfg.auth_token = t.value();
+  }
+  if (!cert_file.empty() && (!read_file(cert_file, cfg.tls_cert_pem) || !read_file(key_file, cfg.tls_key_pem))) {
+    std::fprintf(stderr, "volseg-server: error: cannot read %s or %s\n", cert_file.c_str(), key_file.c_str());
+    return 2;
+  }
+
+  // Signals go to the sigwait below, not to whichever thread gRPC runs.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+  std::signal(SIGPIPE, SIG_IGN);
+
+  auto server = VolsegServer::start(cfg);
+  if (!server) {
+    std::fprintf(stderr, "volseg-server: error: %s\n", server.error().to_string().c_str());
+    return 1;
+  }
+  // Tests and scripts read this line to learn the port.
+  std::printf("volseg-server listening on %s\n", server.value()->address().c_str());
+  std::fflush(stdout);
+
+  int sig = 0;
+  sigwait(&signals, &sig);
+  log::info("server.signal", {{"signal", std::string(sig == SIGTERM ? "SIGTERM" : "SIGINT")}});
+  VolsegServer* s = server.value().get();
+  std::thread second([&] {
+    int again = 0;
+    sigwait(&signals, &again);  // a second signal: stop waiting for running jobs
+    s->escalate();
+  });
+  s->shutdown();
+  // The watcher thread blocks in sigwait; it is detached, exiting the process ends it.
+  second.detach();
+  return 0;
+}

@@ -1,0 +1,121 @@
+#include "server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+
+#include "log.h"
+#include "worker_pool.h"
+
+namespace volseg::server {
+
+VolsegServer::VolsegServer(ServerConfig config) : config_(std::move(config)) {}
+
+VolsegServer::~VolsegServer() { shutdown(); }
+
+Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
+  if (config.tls_cert_pem.empty() != config.tls_key_pem.empty())
+    return make_error(ErrorCode::kInvalidOption, "TLS needs both a certificate and a key");
+  if (config.store.queue_size == 0)
+    return make_error(ErrorCode::kInvalidOption, "the queue size must be at least 1");
+  if (config.limits.max_streams == 0)
+    return make_error(ErrorCode::kInvalidOption, "the stream limit must be at least 1");
+  if (config.workers == 0) config.workers = std::max(1u, std::thread::hardware_concurrency());
+
+  std::unique_ptr<VolsegServer> s(new VolsegServer(std::move(config)));
+  const ServerConfig& c = s->config_;
+  s->store_ = std::make_unique<InMemoryJobStore>(c.store);
+  s->intake_ = std::make_unique<Executor>(c.intake_threads);
+  s->service_ = std::make_unique<SegmentationService>(*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  std::shared_ptr<grpc::ServerCredentials> creds;
+  if (!c.tls_cert_pem.empty()) {
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({c.tls_key_pem, c.tls_cert_pem});
+    creds = grpc::SslServerCredentials(ssl);
+  } else {
+    creds = grpc::InsecureServerCredentials();
+  }
+  // Without this Linux lets a second server bind the same port silently.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.AddListeningPort(c.listen, creds, &s->port_);
+  builder.RegisterService(s->service_.get());
+  s->server_ = builder.BuildAndStart();
+  if (!s->server_ || s->port_ == 0) {
+    s->server_.reset();
+    return make_error(ErrorCode::kIoError, "cannot listen on " + c.listen +
+                                               " (address in use, or not HOST:PORT)");
+  }
+  if (auto* health = s->server_->GetHealthCheckService()) {
+    health->SetServingStatus(true);
+    health->SetServingStatus("volseg.v1.Segmentation", true);
+  }
+  s->pool_ = std::make_unique<WorkerPool>(*s->store_, c.workers, c.runner);
+  s->janitor_ = std::thread([p = s.get()] { p->janitor(); });
+  log::info("server.started", {{"address", s->address()}, {"workers", uint64_t{c.workers}},
+                               {"queue_size", uint64_t{c.store.queue_size}},
+                               {"tls", !c.tls_cert_pem.empty()}, {"auth", !c.auth_token.empty()}});
+  return s;
+}
+
+std::string VolsegServer::address() const {
+  const std::string& l = config_.listen;
+  const auto colon = l.rfind(':');
+  return (colon == std::string::npos ? l : l.substr(0, colon)) + ":" + std::to_string(port_);
+}
+
+unsigned VolsegServer::workers() const { return pool_ ? pool_->size() : 0; }
+
+void VolsegServer::janitor() {
+  // Eviction a few times per retention period, at most once a second.
+  const double period = std::clamp(config_.store.retention_s / 4, 0.01, 1.0);
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!stopping_) {
+    janitor_cv_.wait_for(lock, std::chrono::duration<double>(period));
+    lock.unlock();
+    store_->evict(Clock::now());
+    lock.lock();
+  }
+}
+
+void VolsegServer::escalate() {
+  log::warn("server.cancelling_running_jobs", {});
+  store_->cancel_all("cancelled: the server is shutting down", /*running=*/true);
+}
+
+void VolsegServer::shutdown() {
+  std::call_once(shutdown_once_, [this] {
+    if (!server_) return;
+    const bool cancel = config_.shutdown_mode == ShutdownMode::kCancel;
+    const StoreStats before = store_->stats();
+    log::info("server.stopping", {{"mode", std::string(cancel ? "cancel" : "finish")},
+                                  {"running", uint64_t{before.running}}, {"queued", uint64_t{before.queued}}});
+    if (auto* health = server_->GetHealthCheckService()) {
+      health->SetServingStatus(false);
+      health->SetServingStatus("volseg.v1.Segmentation", false);
+    }
+    store_->close_intake();
+    store_->cancel_all(cancel ? "cancelled: the server is shutting down (--shutdown-mode cancel)"
+                              : "cancelled: the server is shutting down before the job started",
+                       cancel);
+    store_->close_workers();
+    pool_->join();  // running jobs finish (or stop, when cancelled)
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stopping_ = true;
+    }
+    janitor_cv_.notify_all();
+    janitor_.join();
+    // Watchers have their final events queued; give open streams a moment.
+    server_->Shutdown(std::chrono::system_clock::now() +
+                      std::chrono::milliseconds(static_cast<int64_t>(config_.shutdown_grace_s * 1000)));
+    intake_->stop();
+    server_->Wait();
+    log::info("server.stopped", {});
+  });
+}
+
+}  // namespace volseg::server

@@ -1,0 +1,77 @@
+// volseg-server assembled: store, worker pool, intake executor, janitor
+// (retention), the gRPC service with health and reflection. main.cpp and the
+// in-process tests both build one of these.
+#pragma once
+
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "job_runner.h"
+#include "memory_job_store.h"
+#include "service.h"
+
+namespace grpc {
+class Server;
+}
+
+namespace volseg::server {
+
+enum class ShutdownMode {
+  kFinish,  // running jobs finish; queued jobs are cancelled
+  kCancel,  // running and queued jobs are cancelled
+};
+
+struct ServerConfig {
+  std::string listen = "127.0.0.1:50051";  // HOST:PORT; port 0 picks a free port
+  unsigned workers = 0;                    // 0: one per core
+  StoreOptions store;                      // queue size, retention
+  ServiceLimits limits;                    // upload, faces, tets, streams
+  std::string auth_token;                  // empty: no authentication
+  std::string tls_cert_pem, tls_key_pem;   // both set: TLS; both empty: plaintext
+  ShutdownMode shutdown_mode = ShutdownMode::kFinish;
+  double shutdown_grace_s = 5;             // open streams may finish this long after the jobs ended
+  unsigned intake_threads = 2;             // decode + check uploads
+  JobRunner runner = run_segmentation_job;
+};
+
+class VolsegServer {
+ public:
+  // Binds and starts serving. kInvalidOption for a bad config, kIoError when
+  // the address cannot be bound.
+  static Result<std::unique_ptr<VolsegServer>> start(ServerConfig config);
+  ~VolsegServer();  // shutdown()
+
+  int port() const { return port_; }
+  std::string address() const;  // HOST:PORT with the bound port
+  unsigned workers() const;
+  JobStore& store() { return *store_; }
+  SegmentationService& service() { return *service_; }
+
+  // Stop accepting jobs, then finish or cancel them per the mode, then stop
+  // the gRPC server. Blocks until done; later calls return at once.
+  void shutdown();
+  // During shutdown(): cancel the running jobs too (a second SIGTERM).
+  void escalate();
+
+ private:
+  explicit VolsegServer(ServerConfig config);
+  void janitor();
+
+  ServerConfig config_;
+  std::unique_ptr<InMemoryJobStore> store_;
+  std::unique_ptr<Executor> intake_;
+  std::unique_ptr<SegmentationService> service_;
+  std::unique_ptr<class WorkerPool> pool_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+  std::thread janitor_;
+  std::mutex mutex_;
+  std::condition_variable janitor_cv_;
+  bool stopping_ = false, stopped_ = false;
+  std::once_flag shutdown_once_;
+};
+
+}  // namespace volseg::server

@@ -74,6 +74,9 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(d->options.seed, def.seed);
   EXPECT_EQ(d->options.partition.method, def.partition.method);
   EXPECT_EQ(d->part_format, MeshFormat::kStl);
+  EXPECT_EQ(d->options.smoothing, def.smoothing);
+  EXPECT_EQ(d->options.smooth.method, def.smooth.method);
+  EXPECT_EQ(d->options.smooth.min_thickness_mm, def.smooth.min_thickness_mm);
 
   o.mutable_validate()->set_max_labels(7);
   o.mutable_discretize()->set_target_tets(12345);
@@ -83,6 +86,8 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   o.set_seed(42);
   o.set_verify(false);
   o.set_part_format(v1::PART_FORMAT_3MF);
+  o.mutable_smoothing()->set_method(v1::SMOOTHING_FAIRING);
+  o.mutable_smoothing()->set_min_thickness_mm(2.5);
   auto c = to_core(o);
   ASSERT_TRUE(c.ok());
   EXPECT_EQ(c->options.validate.max_labels, 7u);
@@ -93,6 +98,11 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(c->options.seed, 42u);
   EXPECT_FALSE(c->options.verify);
   EXPECT_EQ(c->part_format, MeshFormat::k3mf);
+  EXPECT_TRUE(c->options.smoothing);
+  EXPECT_EQ(c->options.smooth.method, SmoothMethod::kFairing);
+  EXPECT_EQ(c->options.smooth.min_thickness_mm, 2.5);
+  o.mutable_smoothing()->set_method(v1::SMOOTHING_NONE);
+  EXPECT_FALSE(to_core(o)->options.smoothing);
 
   v1::SegmentOptions bad;
   bad.mutable_discretize()->set_max_edge_mm(-1);
@@ -102,6 +112,14 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_NE(e.error().message.find("max_edge_mm"), std::string::npos);
   bad.Clear();
   bad.mutable_discretize()->set_target_tets(0);
+  EXPECT_FALSE(to_core(bad).ok());
+  bad.Clear();
+  bad.mutable_smoothing()->set_min_thickness_mm(-0.5);
+  auto t = to_core(bad);
+  ASSERT_FALSE(t.ok());
+  EXPECT_NE(t.error().message.find("min_thickness_mm"), std::string::npos);
+  bad.Clear();
+  bad.mutable_smoothing()->set_method(static_cast<v1::SmoothingMethod>(77));
   EXPECT_FALSE(to_core(bad).ok());
 }
 
@@ -819,7 +837,7 @@ TEST_P(CancelRunning, EndsWithinOneSecondAndFreesTheWorker) {
   EXPECT_EQ(h.server->store().stats().running, 0u);
 }
 
-INSTANTIATE_TEST_SUITE_P(InStage, CancelRunning, ::testing::Values("tetrahedralize", "partition"),
+INSTANTIATE_TEST_SUITE_P(InStage, CancelRunning, ::testing::Values("tetrahedralize", "partition", "smooth"),
                          [](const auto& p) { return std::string(p.param); });
 
 TEST(Service, DroppedClientDuringUploadLeavesNoJob) {

@@ -35,15 +35,16 @@ struct Connection {
 };
 
 struct SubmitArgs {
-  std::string input, outdir, format = "stl", proposal = "harmonic", label, key;
+  std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", label, key;
   uint64_t target_tets = 0, seed = 0;
-  double max_edge = 0;
+  double max_edge = 0, min_thickness = 0;
   uint32_t rbf_max_points = 0, max_labels = 0;
   int upload_bits = -1;
   std::string upload_format = "auto";
   bool ascii = false, quiet = false, detach = false;
   CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *proposal_opt = nullptr,
-              *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr;
+              *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
+              *smoothing_opt = nullptr, *min_thickness_opt = nullptr;
 };
 
 struct JobsArgs {
@@ -323,6 +324,14 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
     else return fail_msg("INVALID_OPTION: --proposal must be harmonic or rbf, got '" + a.proposal + "'", 2);
   }
   if (a.rbf_opt->count()) o.mutable_partition()->set_rbf_max_points(a.rbf_max_points);
+  if (a.smoothing_opt->count()) {
+    if (a.smoothing == "de") o.mutable_smoothing()->set_method(v1::SMOOTHING_DE);
+    else if (a.smoothing == "fairing") o.mutable_smoothing()->set_method(v1::SMOOTHING_FAIRING);
+    else if (a.smoothing == "none") o.mutable_smoothing()->set_method(v1::SMOOTHING_NONE);
+    else
+      return fail_msg("INVALID_OPTION: --smoothing must be de, fairing or none, got '" + a.smoothing + "'", 2);
+  }
+  if (a.min_thickness_opt->count()) o.mutable_smoothing()->set_min_thickness_mm(a.min_thickness);
   if (a.seed_opt->count()) o.set_seed(a.seed);
   const MeshFormat format = parse_format(a.format);
   if (format == MeshFormat::kUnknown)
@@ -531,6 +540,10 @@ void RemoteCommands::add_to(CLI::App& app) {
                                     "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)");
   sa.rbf_opt = sub->add_option("--rbf-max-points", sa.rbf_max_points,
                                "Cap on RBF boundary control points per region (rbf proposal)");
+  sa.smoothing_opt = sub->add_option("--smoothing", sa.smoothing,
+                                     "Interface smoothing (§3.3): de, fairing or none (server default: de)");
+  sa.min_thickness_opt = sub->add_option("--min-thickness", sa.min_thickness,
+                                         "Minimum wall thickness in mm (server default: 1.0)");
   sa.seed_opt = sub->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)");
   sa.max_labels_opt = sub->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this");
   sub->add_option("--label", sa.label, "Client label shown in `jobs list` and the server's logs");

@@ -58,6 +58,23 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
       o.partition.rbf_max_control_points = p.rbf_max_points();
     }
   }
+  if (in.has_smoothing()) {
+    const auto& sm = in.smoothing();
+    switch (sm.method()) {
+      case v1::SMOOTHING_UNSPECIFIED: break;
+      case v1::SMOOTHING_DE: o.smooth.method = SmoothMethod::kDifferentialEvolution; break;
+      case v1::SMOOTHING_FAIRING: o.smooth.method = SmoothMethod::kFairing; break;
+      case v1::SMOOTHING_NONE: o.smoothing = false; break;
+      default:
+        return service_error(invalid("smoothing.method " + std::to_string(sm.method()) + " is unknown"));
+    }
+    if (sm.has_min_thickness_mm()) {
+      if (!std::isfinite(sm.min_thickness_mm()) || sm.min_thickness_mm() < 0)
+        return service_error(invalid("smoothing.min_thickness_mm must be finite and >= 0, got " +
+                                     std::to_string(sm.min_thickness_mm())));
+      o.smooth.min_thickness_mm = sm.min_thickness_mm();
+    }
+  }
   if (in.has_seed()) o.seed = in.seed();
   if (in.has_verify()) o.verify = in.verify();
   switch (in.part_format()) {

@@ -70,6 +70,10 @@ if(VOLSEG_BUILD_TESTS)
   target_link_libraries(service_e2e_test PRIVATE volseg_client)
   target_compile_definitions(service_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
   add_dependencies(service_e2e_test volseg-server)
+  # The README's main-job command, minus install and build: server, submit, parts, stop.
+  add_test(NAME quickstart COMMAND ${CMAKE_SOURCE_DIR}/scripts/quickstart.sh)
+  set_tests_properties(quickstart PROPERTIES TIMEOUT 300 ENVIRONMENT
+    "VOLSEG_QUICKSTART_RUN_ONLY=1;VOLSEG_BUILD_DIR=${CMAKE_BINARY_DIR};VOLSEG_QUICKSTART_OUT=${CMAKE_BINARY_DIR}/quickstart/sample")
 endif()
 if(VOLSEG_BUILD_BENCH)
   add_subdirectory(bench)

@@ -187,6 +187,18 @@ const MeshScene& mesh_scene(int which, bool smoothed = false) {
       f.name = "knot1 3 patches", input = painted_real("knot1.off", po);
       break;
     }
+    case 6: {
+      PaintOptions po;
+      po.labels = 4;
+      f.name = "elephant 4 patches", input = painted_real("elephant.off", po);
+      break;
+    }
+    case 7: {
+      PaintOptions po;
+      po.labels = 3;
+      f.name = "fandisk 3 patches", input = painted_real("fandisk.off", po);
+      break;
+    }
     default: {
       // Height bands cut the knot's tube many times: 12 interfaces with junctions.
       PaintOptions po;
@@ -597,7 +609,7 @@ TEST_P(SmoothMeshes, SmootherValidAndThick) {
   }
 }
 
-INSTANTIATE_TEST_SUITE_P(FixturesAndKnot, SmoothMeshes, ::testing::Range(0, 6));
+INSTANTIATE_TEST_SUITE_P(FixturesAndRealMeshes, SmoothMeshes, ::testing::Range(0, 8));
 
 // segment() smooths by default; smoothing its parts again is a pass that starts
 // near where the guards stopped the first. The state after the guards is not

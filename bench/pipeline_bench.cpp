@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "volseg/discretize.h"
@@ -50,28 +51,42 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// TetGen alone on the validated input with the pipeline's switches (TetGen
+// needs a valid input), then the whole pipeline on the same input, in one run.
+// nullopt after SkipWithError.
+struct Measured {
+  double tetgen_alone_s = 0;
+  Segmentation seg;
+};
+std::optional<Measured> tetgen_then_segment(benchmark::State& state, const SegmentOptions& options,
+                                            Context& ctx) {
+  ValidationResult v = validate(model(), options.validate, ctx);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto alone = run_tetgen(v.mesh.mesh, options.discretize, ctx);
+  const double tetgen_alone = seconds_since(t0);
+  if (!alone) {
+    state.SkipWithError(alone.error().to_string().c_str());
+    return std::nullopt;
+  }
+  auto seg = segment(model(), options, ctx);
+  if (!seg) {
+    state.SkipWithError(seg.error().to_string().c_str());
+    return std::nullopt;
+  }
+  state.counters["tets"] = static_cast<double>(seg->tets);
+  state.counters["tetgen_alone_s"] = tetgen_alone;
+  return Measured{tetgen_alone, std::move(seg.value())};
+}
+
 void BM_Pipeline(benchmark::State& state) {
   SegmentOptions options;
   options.discretize.target_tets = static_cast<uint64_t>(state.range(0));
   for (auto _ : state) {
     Context ctx;
-    // TetGen alone, same input and switches (validated input first: TetGen needs it).
-    ValidationResult v = validate(model(), options.validate, ctx);
-    auto t0 = std::chrono::steady_clock::now();
-    auto alone = run_tetgen(v.mesh.mesh, options.discretize, ctx);
-    double tetgen_alone =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    if (!alone) {
-      state.SkipWithError(alone.error().to_string().c_str());
-      return;
-    }
-    auto seg = segment(model(), options, ctx);
-    if (!seg) {
-      state.SkipWithError(seg.error().to_string().c_str());
-      return;
-    }
-    state.counters["tets"] = static_cast<double>(seg->tets);
-    state.counters["tetgen_alone_s"] = tetgen_alone;
+    auto m = tetgen_then_segment(state, options, ctx);
+    if (!m) return;
+    const double tetgen_alone = m->tetgen_alone_s;
+    const Segmentation* seg = &m->seg;
     state.counters["validate_s"] = stage(*seg, "validate");
     state.counters["discretize_s"] = stage(*seg, "tetrahedralize");
     state.counters["partition_s"] = stage(*seg, "partition");
@@ -99,21 +114,11 @@ void BM_Smoothing(benchmark::State& state) {
   options.verify = false;
   for (auto _ : state) {
     Context ctx;
-    ValidationResult v = validate(model(), options.validate, ctx);
-    auto t0 = std::chrono::steady_clock::now();
-    auto alone = run_tetgen(v.mesh.mesh, options.discretize, ctx);
-    const double tetgen_alone = seconds_since(t0);
-    if (!alone) {
-      state.SkipWithError(alone.error().to_string().c_str());
-      return;
-    }
-    auto seg = segment(model(), options, ctx);
-    if (!seg) {
-      state.SkipWithError(seg.error().to_string().c_str());
-      return;
-    }
-    state.counters["tets"] = static_cast<double>(seg->tets);
-    state.counters["tetgen_alone_s"] = tetgen_alone;
+    auto m = tetgen_then_segment(state, options, ctx);
+    if (!m) return;
+    const double tetgen_alone = m->tetgen_alone_s;
+    const Segmentation* seg = &m->seg;
+    std::chrono::steady_clock::time_point t0;
     for (SmoothMethod method : {SmoothMethod::kDifferentialEvolution, SmoothMethod::kFairing}) {
       const std::string name = method == SmoothMethod::kFairing ? "fairing" : "de";
       SmoothOptions sopts;

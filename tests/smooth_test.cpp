@@ -14,7 +14,7 @@
 #include <set>
 
 #include "test_support.h"
-#include "tet_grid.h"
+#include "grid_scene.h"
 #include "volseg/fixtures.h"
 #include "volseg/io.h"
 #include "volseg/paint.h"
@@ -25,6 +25,8 @@
 
 namespace volseg {
 namespace {
+
+using Scene = test::GridScene;
 
 using test::TetGrid;
 
@@ -112,35 +114,17 @@ AreaH area_and_h(const std::vector<Vec3>& pos, const std::vector<Tri>& tris) {
   return r;
 }
 
-struct Scene {
-  TetGrid g;
-  std::vector<uint32_t> region, labels;
-  PartSet ps;
-};
-
-Scene make_scene(TetGrid g, const std::function<uint32_t(const Vec3&)>& rule,
-                 std::vector<uint32_t> labels) {
-  Scene s{std::move(g), {}, std::move(labels), {}};
-  s.region = test::regions_by_cube(s.g, rule);
-  test::use_fine_input(s.g, [&](size_t t) { return s.labels[s.region[t]]; });
-  Context ctx;
-  auto ps = extract_parts(s.g.tets, s.region, s.labels, ctx);
-  EXPECT_TRUE(ps.ok()) << ps.error().to_string();
-  if (ps.ok()) s.ps = std::move(ps.value());
-  return s;
-}
-
 // A staircase interface: two parts split by an oblique plane through whole cubes.
 Scene oblique(int n = 12) {
   const double c = 0.5 * n * (1 + 0.6 + 0.3);
-  return make_scene(test::make_tet_grid(n, n, n),
+  return test::partition_grid(test::make_tet_grid(n, n, n),
                     [c](const Vec3& p) { return p[0] + 0.6 * p[1] + 0.3 * p[2] < c ? 0u : 1u; }, {0, 1});
 }
 
 // Three parts around a vertical axis: a junction curve along it.
 Scene sectors(int n = 12) {
   const double m = 0.5 * n;
-  return make_scene(test::make_tet_grid(n, n, n), [m](const Vec3& p) {
+  return test::partition_grid(test::make_tet_grid(n, n, n), [m](const Vec3& p) {
     const double a = std::atan2(p[1] - m + 0.3 * (p[2] - m), p[0] - m);
     return a < -1.0 ? 0u : (a < 1.3 ? 1u : 2u);
   }, {0, 1, 2});
@@ -514,7 +498,7 @@ TEST(SmoothTest, BadOptionsAndMismatchedInputsAreErrors) {
 TEST(SmoothTest, EnclosedInterfaceIsKept) {
   // A ball inside a box: its interface has no fixed vertex, and a minimal
   // surface without a boundary is a point, so it must not move.
-  Scene s = make_scene(test::make_tet_grid(8, 8, 8), [](const Vec3& p) {
+  Scene s = test::partition_grid(test::make_tet_grid(8, 8, 8), [](const Vec3& p) {
     const double dx = p[0] - 4, dy = p[1] - 4, dz = p[2] - 4;
     return dx * dx + dy * dy + dz * dz < 2.5 * 2.5 ? 1u : 0u;
   }, {0, 1});

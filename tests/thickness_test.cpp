@@ -5,29 +5,13 @@
 #include <cmath>
 #include <functional>
 
-#include "tet_grid.h"
+#include "grid_scene.h"
 #include "volseg/parts.h"
 
 namespace volseg {
 namespace {
 
-struct Scene {
-  test::TetGrid g;
-  std::vector<uint32_t> region, labels;
-  PartSet ps;
-};
-
-Scene make_scene(test::TetGrid g, const std::function<uint32_t(const Vec3&)>& rule,
-                 std::vector<uint32_t> labels) {
-  Scene s{std::move(g), {}, std::move(labels), {}};
-  s.region = test::regions_by_cube(s.g, rule);
-  test::use_fine_input(s.g, [&](size_t t) { return s.labels[s.region[t]]; });
-  Context ctx;
-  auto ps = extract_parts(s.g.tets, s.region, s.labels, ctx);
-  EXPECT_TRUE(ps.ok()) << ps.error().to_string();
-  if (ps.ok()) s.ps = std::move(ps.value());
-  return s;
-}
+using Scene = test::GridScene;
 
 // Length of the first stretch of the ray p + t u (t > 0) inside `inside`,
 // by marching: independent of the mesh and of CGAL.
@@ -45,7 +29,7 @@ double march(const std::function<bool(const Vec3&)>& inside, const Vec3& p, cons
 // A 10 x 10 x 2 slab split at x = 5: the part x < 5 is 2 mm thick between its
 // top and bottom faces, 10 mm across y.
 TEST(ThicknessTest, SlabMeasuresItsThickness) {
-  Scene s = make_scene(test::make_tet_grid(20, 20, 4, {0.5, 0.5, 0.5}),
+  Scene s = test::partition_grid(test::make_tet_grid(20, 20, 4, {0.5, 0.5, 0.5}),
                        [](const Vec3& p) { return p[0] < 5 ? 0u : 1u; }, {0, 1});
   ThicknessOptions o;
   o.spacing_mm = 0.6;  // contours at x = 4.4, 3.8, 3.2, 2.6: off the grid lines
@@ -99,7 +83,7 @@ TEST(ThicknessTest, SlabMeasuresItsThickness) {
 // samples thicker than 2 mm is the fraction whose ray stays in the part longer.
 TEST(ThicknessTest, FractionOnAPartThinOnOneSide) {
   auto floor_z = [](double y) { return y < 5 ? 3.0 : 1.0; };
-  Scene s = make_scene(test::make_tet_grid(20, 20, 8, {0.5, 0.5, 0.5}),
+  Scene s = test::partition_grid(test::make_tet_grid(20, 20, 8, {0.5, 0.5, 0.5}),
                        [&](const Vec3& p) { return p[2] > floor_z(p[1]) ? 1u : 0u; }, {0, 1});
   const Part& top = s.ps.parts[1];
   auto inside = [&](const Vec3& q) {
@@ -137,7 +121,7 @@ TEST(ThicknessTest, FractionOnAPartThinOnOneSide) {
 }
 
 TEST(ThicknessTest, EnclosedPartHasNoSamplesAndBadOptionsAreErrors) {
-  Scene s = make_scene(test::make_tet_grid(8, 8, 8), [](const Vec3& p) {
+  Scene s = test::partition_grid(test::make_tet_grid(8, 8, 8), [](const Vec3& p) {
     const double dx = p[0] - 4, dy = p[1] - 4, dz = p[2] - 4;
     return dx * dx + dy * dy + dz * dz < 2.5 * 2.5 ? 1u : 0u;
   }, {0, 1});

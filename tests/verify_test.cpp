@@ -7,35 +7,18 @@
 #include <cstdio>
 #include <set>
 
-#include "tet_grid.h"
+#include "grid_scene.h"
 #include "volseg/parts.h"
 
 namespace volseg {
 namespace {
 
+using Scene = test::GridScene;
+
 using test::TetGrid;
 
-struct Scene {
-  TetGrid g;
-  std::vector<uint32_t> region, labels;
-  PartSet ps;
-};
-
-// A grid partitioned by a rule on cube centres, the input labelled to match.
-Scene partitioned(TetGrid g, const std::function<uint32_t(const Vec3&)>& rule,
-                  std::vector<uint32_t> labels) {
-  Scene s{std::move(g), {}, std::move(labels), {}};
-  s.region = test::regions_by_cube(s.g, rule);
-  test::use_fine_input(s.g, [&](size_t t) { return s.labels[s.region[t]]; });
-  Context ctx;
-  auto ps = extract_parts(s.g.tets, s.region, s.labels, ctx);
-  EXPECT_TRUE(ps.ok()) << ps.error().to_string();
-  if (ps.ok()) s.ps = std::move(ps.value());
-  return s;
-}
-
 Scene halves() {
-  return partitioned(test::make_tet_grid(5, 4, 6, {1, 1.2, 0.9}),
+  return test::partition_grid(test::make_tet_grid(5, 4, 6, {1, 1.2, 0.9}),
                      [](const Vec3& p) { return p[0] < 2 ? 0u : 1u; }, {0, 1});
 }
 
@@ -69,16 +52,16 @@ void expect_only_failing(const PartCheck& c, const std::set<std::string>& failin
 TEST(VerifyTest, GridPartitionsPass) {
   std::vector<Scene> cases;
   cases.push_back(halves());
-  cases.push_back(partitioned(test::make_tet_grid(7, 6, 8, {1, 1.1, 0.8}),
+  cases.push_back(test::partition_grid(test::make_tet_grid(7, 6, 8, {1, 1.1, 0.8}),
                               [](const Vec3& p) {
                                 double dx = p[0] - 3.4, dy = p[1] - 3.2, dz = p[2] - 3.1;
                                 return dx * dx + dy * dy + dz * dz < 2.2 * 2.2 ? 1u : 0u;
                               },
                               {0, 1}));
-  cases.push_back(partitioned(test::make_tet_grid(4, 5, 9),
+  cases.push_back(test::partition_grid(test::make_tet_grid(4, 5, 9),
                               [](const Vec3& p) { return p[2] < 3 ? 0u : (p[2] < 6 ? 1u : 2u); },
                               {4, 2, 4}));
-  cases.push_back(partitioned(test::make_tet_grid(6, 6, 6),
+  cases.push_back(test::partition_grid(test::make_tet_grid(6, 6, 6),
                               [](const Vec3& p) { return p[0] + 0.5 * p[1] - 0.7 * p[2] < 1 ? 0u : 1u; },
                               {1, 0}));
   for (size_t i = 0; i < cases.size(); ++i) {

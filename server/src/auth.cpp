@@ -29,7 +29,16 @@ std::optional<ServiceError> AuthCheck::check(const grpc::CallbackServerContext& 
   if (it == md.end())
     return service_error(ServiceCode::kUnauthenticated,
                          "this server requires the metadata 'authorization: Bearer <token>'");
-  std::string_view value(it->second.data(), it->second.size());
+  const std::string value(it->second.data(), it->second.size());
+  return check_header(&value);
+}
+
+std::optional<ServiceError> AuthCheck::check_header(const std::string* authorization) const {
+  if (!enabled()) return std::nullopt;
+  if (!authorization)
+    return service_error(ServiceCode::kUnauthenticated,
+                         "this server requires the header 'Authorization: Bearer <token>'");
+  std::string_view value(*authorization);
   constexpr std::string_view kBearer = "Bearer ";
   if (value.substr(0, kBearer.size()) != kBearer ||
       !constant_time_equal(value.substr(kBearer.size()), token_))

@@ -19,6 +19,8 @@ class AuthCheck {
   bool enabled() const { return !token_.empty(); }
   // nullopt when the call may proceed, else kUnauthenticated.
   std::optional<ServiceError> check(const grpc::CallbackServerContext& ctx) const;
+  // The same check on an HTTP Authorization header (nullptr: absent); the REST face.
+  std::optional<ServiceError> check_header(const std::string* authorization) const;
 
  private:
   std::string token_;

@@ -1,6 +1,7 @@
 // Service errors: the core's ErrorCode plus the conditions only the service
-// knows (unknown job, full queue, ...). to_grpc_status() is the one place that
-// turns any of them into a gRPC status.
+// knows (unknown job, full queue, ...). error_mapping() is the one table that
+// gives each of them its gRPC status and its HTTP status and problem title;
+// to_grpc_status() and the REST face's problem+json both read it.
 #pragma once
 
 #include <optional>
@@ -28,6 +29,9 @@ enum class ServiceCode {
   kUnauthenticated,   // missing or wrong bearer token
   kShuttingDown,      // the server no longer accepts jobs
   kClientGone,        // the caller cancelled or its deadline passed
+  kUnsupportedMedia,  // REST: a Content-Type or input_format the server does not read
+  kNoRoute,           // REST: no such path or method
+  kRangeNotSatisfiable,  // REST: a Range outside the part's bytes
 };
 
 const char* service_code_name(ServiceCode code);
@@ -45,7 +49,14 @@ inline ServiceError service_error(ServiceCode code, std::string message) {
 }
 inline ServiceError service_error(const Error& core) { return {core.code, core.message}; }
 
-// THE mapping (docs/service.md, "Errors", has the table).
+// One row of THE mapping (docs/service.md, "Errors", has the table).
+struct ErrorMapping {
+  int grpc_code = 13;        // grpc::StatusCode numbering (google.rpc.Code)
+  int http_status = 500;     // the REST face's status
+  const char* title = "";    // problem+json "title": fixed per row
+};
+ErrorMapping error_mapping(const ServiceError& error);
+
 grpc::Status to_grpc_status(const ServiceError& error);
 // The numeric gRPC code of to_grpc_status (for JobError.grpc_code).
 int grpc_code_number(const ServiceError& error);

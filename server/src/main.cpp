@@ -29,7 +29,8 @@ bool read_file(const std::string& path, std::string& out) {
 
 int main(int argc, char** argv) {
   CLI::App app{"volseg-server: the volseg segmentation service over gRPC (volseg.v1.Segmentation, "
-               "grpc.health.v1, reflection). See docs/service.md."};
+               "grpc.health.v1, reflection) and, with --http-listen, REST/JSON with Prometheus /metrics "
+               "and /healthz, /readyz on the same job queue. See docs/service.md."};
   app.set_version_flag("--version", "volseg-server 0.1.0");
   ServerConfig cfg;
   uint64_t max_upload_mb = cfg.limits.admission.max_upload_bytes >> 20;
@@ -39,12 +40,19 @@ int main(int argc, char** argv) {
 
   app.add_option("--listen", cfg.listen, "HOST:PORT to listen on; port 0 picks a free port (printed)")
       ->capture_default_str();
+  app.add_option("--http-listen", cfg.http_listen,
+                 "HOST:PORT of the REST face, /metrics, /healthz and /readyz (off unless given); port 0 "
+                 "picks a free port (printed); TLS and the token as for gRPC");
+  app.add_option("--http-threads", cfg.http_threads,
+                 "REST connections served at once; event streams hold one each, at most this minus 2")
+      ->check(CLI::Range(4u, 1024u))
+      ->capture_default_str();
   app.add_option("--workers", cfg.workers, "Jobs run at once (0: one per core)")->capture_default_str();
   app.add_option("--queue-size", cfg.store.queue_size,
                  "Jobs that may wait for a worker; more get RESOURCE_EXHAUSTED")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  app.add_option("--max-upload-mb", max_upload_mb, "Largest Draco upload in MiB (INVALID_ARGUMENT above)")
+  app.add_option("--max-upload-mb", max_upload_mb, "Largest upload in MiB (INVALID_ARGUMENT, HTTP 413 above)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--max-faces", cfg.limits.admission.max_faces, "Largest input in triangles (INVALID_ARGUMENT above)")
@@ -66,10 +74,10 @@ int main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
   app.add_option("--auth-token-file", token_file,
-                 "File holding a bearer token; every volseg.v1 call must then send "
-                 "'authorization: Bearer <token>'")
+                 "File holding a bearer token; every volseg.v1 call and /v1 request must then send "
+                 "'authorization: Bearer <token>' (health, /metrics stay open)")
       ->check(CLI::ExistingFile);
-  auto* cert = app.add_option("--tls-cert", cert_file, "PEM certificate chain: serve TLS")->check(CLI::ExistingFile);
+  auto* cert = app.add_option("--tls-cert", cert_file, "PEM certificate chain: serve TLS (gRPC and HTTPS)")->check(CLI::ExistingFile);
   auto* key = app.add_option("--tls-key", key_file, "PEM private key of --tls-cert")->check(CLI::ExistingFile);
   cert->needs(key);
   key->needs(cert);
@@ -121,6 +129,8 @@ int main(int argc, char** argv) {
   }
   // Tests and scripts read this line to learn the port.
   std::printf("volseg-server listening on %s\n", server.value()->address().c_str());
+  if (!cfg.http_listen.empty())
+    std::printf("volseg-server http listening on %s\n", server.value()->http_address().c_str());
   std::fflush(stdout);
 
   int sig = 0;

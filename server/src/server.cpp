@@ -4,6 +4,7 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include "http_service.h"
 #include "log.h"
 #include "worker_pool.h"
 
@@ -24,9 +25,11 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
 
   std::unique_ptr<VolsegServer> s(new VolsegServer(std::move(config)));
   const ServerConfig& c = s->config_;
+  s->metrics_ = std::make_unique<Metrics>();
   s->store_ = std::make_unique<InMemoryJobStore>(c.store);
   s->intake_ = std::make_unique<Executor>(c.intake_threads);
   s->service_ = std::make_unique<SegmentationService>(*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits);
+  s->service_->set_metrics(s->metrics_.get());
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -53,12 +56,68 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     health->SetServingStatus(true);
     health->SetServingStatus("volseg.v1.Segmentation", true);
   }
-  s->pool_ = std::make_unique<WorkerPool>(*s->store_, c.workers, c.runner);
+  if (!c.http_listen.empty()) {
+    HttpConfig hc;
+    hc.listen = c.http_listen;
+    hc.threads = c.http_threads;
+    hc.tls_cert_pem = c.tls_cert_pem;
+    hc.tls_key_pem = c.tls_key_pem;
+    auto http = HttpService::start(std::move(hc), HttpDeps{*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits,
+                                                           *s->metrics_, [p = s.get()] { return p->sample(); }});
+    if (!http) {
+      s->server_->Shutdown();
+      s->server_->Wait();
+      s->server_.reset();
+      return http.error();
+    }
+    s->http_ = std::move(http.value());
+  }
+  // The runner, timed for the metrics: job durations by outcome, stage durations from the report.
+  JobRunner timed = [runner = c.runner, m = s->metrics_.get()](const JobSpec& spec, Context& ctx) {
+    const auto start = std::chrono::steady_clock::now();
+    JobOutcome out = runner(spec, ctx);
+    const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (out.result) {
+      m->job_finished("succeeded", seconds);
+      m->stage_seconds_from_report(out.result->report_json);
+    } else {
+      m->job_finished(out.error && out.error->code == ErrorCode::kCancelled ? "cancelled" : "failed", seconds);
+    }
+    return out;
+  };
+  s->pool_ = std::make_unique<WorkerPool>(*s->store_, c.workers, std::move(timed));
   s->janitor_ = std::thread([p = s.get()] { p->janitor(); });
   log::info("server.started", {{"address", s->address()}, {"workers", uint64_t{c.workers}},
                                {"queue_size", uint64_t{c.store.queue_size}},
-                               {"tls", !c.tls_cert_pem.empty()}, {"auth", !c.auth_token.empty()}});
+                               {"tls", !c.tls_cert_pem.empty()}, {"auth", !c.auth_token.empty()},
+                               {"http_address", s->http_address()}});
   return s;
+}
+
+int VolsegServer::http_port() const { return http_ ? http_->port() : 0; }
+
+std::string VolsegServer::http_address() const { return http_ ? http_->address() : std::string(); }
+
+MetricsSample VolsegServer::sample() {
+  MetricsSample m;
+  const StoreStats st = store_->stats();
+  m.retained_bytes = st.retained_bytes;
+  m.evicted_total = st.evicted;
+  m.queue_capacity = config_.store.queue_size;
+  m.workers = pool_ ? pool_->size() : 0;
+  m.workers_busy = pool_ ? pool_->busy() : 0;
+  m.grpc_streams = service_->open_streams();
+  // Jobs by state: one pass over the retained jobs (pages of 500).
+  ListQuery q;
+  q.page_size = 500;
+  for (;;) {
+    ListPage page = store_->list(q);
+    for (const auto& j : page.jobs) m.jobs_by_state[static_cast<size_t>(j.state)]++;
+    if (!page.next_after_seq) break;
+    q.after_seq = page.next_after_seq;
+  }
+  m.ready = http_ ? http_->ready() : true;
+  return m;
 }
 
 std::string VolsegServer::address() const {
@@ -97,6 +156,7 @@ void VolsegServer::shutdown() {
       health->SetServingStatus(false);
       health->SetServingStatus("volseg.v1.Segmentation", false);
     }
+    if (http_) http_->set_ready(false);
     store_->close_intake();
     store_->cancel_all(cancel ? "cancelled: the server is shutting down (--shutdown-mode cancel)"
                               : "cancelled: the server is shutting down before the job started",
@@ -109,6 +169,11 @@ void VolsegServer::shutdown() {
     }
     janitor_cv_.notify_all();
     janitor_.join();
+    // Every job is final now: event streams send their last event and end.
+    if (http_) {
+      http_->end_streams();
+      http_->stop();
+    }
     // Watchers have their final events queued; give open streams a moment.
     server_->Shutdown(std::chrono::system_clock::now() +
                       std::chrono::milliseconds(static_cast<int64_t>(config_.shutdown_grace_s * 1000)));

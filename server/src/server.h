@@ -1,6 +1,7 @@
 // volseg-server assembled: store, worker pool, intake executor, janitor
-// (retention), the gRPC service with health and reflection. main.cpp and the
-// in-process tests both build one of these.
+// (retention), the gRPC service with health and reflection, and, with
+// http_listen, the REST face with /metrics and health (http_service.h) on the
+// same store. main.cpp and the in-process tests both build one of these.
 #pragma once
 
 #include <condition_variable>
@@ -11,6 +12,7 @@
 
 #include "job_runner.h"
 #include "memory_job_store.h"
+#include "metrics.h"
 #include "service.h"
 
 namespace grpc {
@@ -33,7 +35,9 @@ struct ServerConfig {
   std::string tls_cert_pem, tls_key_pem;   // both set: TLS; both empty: plaintext
   ShutdownMode shutdown_mode = ShutdownMode::kFinish;
   double shutdown_grace_s = 5;             // open streams may finish this long after the jobs ended
-  unsigned intake_threads = 2;             // decode + check uploads
+  unsigned intake_threads = 2;             // decode + check uploads (both faces)
+  std::string http_listen;                 // HOST:PORT of the REST face; empty: none
+  unsigned http_threads = 16;              // REST connections served at once
   JobRunner runner = run_segmentation_job;
 };
 
@@ -49,6 +53,12 @@ class VolsegServer {
   unsigned workers() const;
   JobStore& store() { return *store_; }
   SegmentationService& service() { return *service_; }
+  Metrics& metrics() { return *metrics_; }
+  // The REST face's bound port and HOST:PORT; 0 and "" without http_listen.
+  int http_port() const;
+  std::string http_address() const;
+  // The gauges /metrics reports now.
+  MetricsSample sample();
 
   // Stop accepting jobs, then finish or cancel them per the mode, then stop
   // the gRPC server. Blocks until done; later calls return at once.
@@ -61,11 +71,13 @@ class VolsegServer {
   void janitor();
 
   ServerConfig config_;
+  std::unique_ptr<Metrics> metrics_;
   std::unique_ptr<InMemoryJobStore> store_;
   std::unique_ptr<Executor> intake_;
   std::unique_ptr<SegmentationService> service_;
   std::unique_ptr<class WorkerPool> pool_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<class HttpService> http_;
   int port_ = 0;
   std::thread janitor_;
   std::mutex mutex_;

@@ -10,8 +10,6 @@
 namespace volseg::server {
 namespace {
 
-grpc::Status status_of(const ServiceError& e) { return to_grpc_status(e); }
-
 std::string peer_of(const grpc::CallbackServerContext& ctx) { return ctx.peer(); }
 
 // A streaming call refused before it starts (stream limit, auth).
@@ -106,7 +104,7 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::SubmitJobRequest>
     if (log_it)
       log::info("submit.refused", {{"code", e.code_name()}, {"message", e.message}, {"peer", peer_of(*ctx_)},
                                    {"client_label", header_.client_label()}});
-    finish(status_of(e));
+    finish(svc_.reject(e));
   }
 
   void end_of_upload() {
@@ -140,6 +138,7 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::SubmitJobRequest>
     auto snap = svc_.store().submit(std::move(spec));
     if (!snap) return refuse(snap.error());
     to_proto(*snap, false, response_);
+    if (svc_.metrics()) svc_.metrics()->job_accepted("grpc", received_);
     log::info("job.accepted", {{"job_id", snap->id}, {"bytes", received_}, {"faces", snap->spec.input_faces},
                                {"client_label", snap->spec.client_label}, {"peer", peer_of(*ctx_)},
                                {"queue_position", uint64_t{snap->queue_position}}});
@@ -174,7 +173,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
     std::lock_guard<std::mutex> lock(mutex_);
     auto snap = svc_.store().get(id_);
     if (!snap) {
-      finish_locked(status_of(snap.error()));
+      finish_locked(svc_.reject(snap.error()));
       return;
     }
     // Start from the latest state change: "the current state first".
@@ -211,7 +210,7 @@ class WatchReactor final : public grpc::ServerWriteReactor<v1::JobEvent> {
     if (cancelled_) return finish_locked(grpc::Status(grpc::StatusCode::CANCELLED, "the watch was cancelled"));
     if (final_sent_) return finish_locked(grpc::Status::OK);
     auto snap = svc_.store().get(id_);
-    if (!snap) return finish_locked(status_of(snap.error()));
+    if (!snap) return finish_locked(svc_.reject(snap.error()));
     event_.Clear();
     if (next_transition_ < snap->transitions.size()) {
       const Transition& t = snap->transitions[next_transition_++];
@@ -296,7 +295,7 @@ class FetchReactor final : public grpc::ServerWriteReactor<v1::PartChunk> {
   void OnDone() override { delete this; }
 
  private:
-  void fail(const ServiceError& e) { finish(status_of(e)); }
+  void fail(const ServiceError& e) { finish(svc_.reject(e)); }
   void finish(grpc::Status s) {
     svc_.release_stream();
     Finish(std::move(s));
@@ -313,6 +312,7 @@ class FetchReactor final : public grpc::ServerWriteReactor<v1::PartChunk> {
     const uint64_t n = std::min<uint64_t>(chunk_size_, p.draco.size() - offset_);
     chunk_.Clear();
     to_chunk(p, offset_, n, &chunk_);
+    if (svc_.metrics()) svc_.metrics()->bytes_sent("grpc", n);
     offset_ += n;
     if (offset_ == p.draco.size()) {
       part_++;
@@ -334,6 +334,11 @@ SegmentationService::SegmentationService(JobStore& store, Executor& intake, Auth
                                          ServiceLimits limits)
     : store_(store), intake_(intake), auth_(std::move(auth)), limits_(limits) {}
 
+grpc::Status SegmentationService::reject(const ServiceError& e) const {
+  if (metrics_) metrics_->request_rejected("grpc", e.code_name());
+  return to_grpc_status(e);
+}
+
 std::optional<ServiceError> SegmentationService::admit_stream(const grpc::CallbackServerContext& ctx) {
   if (auto e = auth_.check(ctx)) return e;
   const uint32_t open = streams_.fetch_add(1) + 1;
@@ -349,20 +354,20 @@ grpc::ServerReadReactor<v1::SubmitJobRequest>* SegmentationService::SubmitJob(
     grpc::CallbackServerContext* ctx, v1::Job* response) {
   if (auto e = admit_stream(*ctx)) {
     log::info("submit.refused", {{"code", e->code_name()}, {"message", e->message}, {"peer", ctx->peer()}});
-    return new RefusedReactor<grpc::ServerReadReactor<v1::SubmitJobRequest>>(status_of(*e));
+    return new RefusedReactor<grpc::ServerReadReactor<v1::SubmitJobRequest>>(reject(*e));
   }
   return new SubmitReactor(*this, ctx, response);
 }
 
 grpc::ServerWriteReactor<v1::JobEvent>* SegmentationService::WatchJob(
     grpc::CallbackServerContext* ctx, const v1::WatchJobRequest* req) {
-  if (auto e = admit_stream(*ctx)) return new RefusedReactor<grpc::ServerWriteReactor<v1::JobEvent>>(status_of(*e));
+  if (auto e = admit_stream(*ctx)) return new RefusedReactor<grpc::ServerWriteReactor<v1::JobEvent>>(reject(*e));
   return new WatchReactor(*this, ctx, req->job_id());
 }
 
 grpc::ServerWriteReactor<v1::PartChunk>* SegmentationService::FetchParts(
     grpc::CallbackServerContext* ctx, const v1::FetchPartsRequest* req) {
-  if (auto e = admit_stream(*ctx)) return new RefusedReactor<grpc::ServerWriteReactor<v1::PartChunk>>(status_of(*e));
+  if (auto e = admit_stream(*ctx)) return new RefusedReactor<grpc::ServerWriteReactor<v1::PartChunk>>(reject(*e));
   return new FetchReactor(*this, *req);
 }
 
@@ -370,12 +375,12 @@ grpc::ServerUnaryReactor* SegmentationService::GetJob(grpc::CallbackServerContex
                                                       const v1::GetJobRequest* req, v1::Job* response) {
   auto* r = ctx->DefaultReactor();
   if (auto e = auth_.check(*ctx)) {
-    r->Finish(status_of(*e));
+    r->Finish(reject(*e));
     return r;
   }
   auto snap = store_.get(req->job_id());
   if (!snap) {
-    r->Finish(status_of(snap.error()));
+    r->Finish(reject(snap.error()));
     return r;
   }
   to_proto(*snap, true, response);
@@ -388,14 +393,14 @@ grpc::ServerUnaryReactor* SegmentationService::ListJobs(grpc::CallbackServerCont
                                                         v1::ListJobsResponse* response) {
   auto* r = ctx->DefaultReactor();
   if (auto e = auth_.check(*ctx)) {
-    r->Finish(status_of(*e));
+    r->Finish(reject(*e));
     return r;
   }
   ListQuery q;
   for (int s : req->states()) {
     auto st = from_proto(static_cast<v1::JobState>(s));
     if (!st) {
-      r->Finish(status_of(service_error(ServiceCode::kBadRequest, "states: " + std::to_string(s) + " is not a job state")));
+      r->Finish(reject(service_error(ServiceCode::kBadRequest, "states: " + std::to_string(s) + " is not a job state")));
       return r;
     }
     q.states.push_back(*st);
@@ -406,7 +411,7 @@ grpc::ServerUnaryReactor* SegmentationService::ListJobs(grpc::CallbackServerCont
     char* end = nullptr;
     const unsigned long long v = t.size() > 1 && t[0] == 's' ? std::strtoull(t.c_str() + 1, &end, 10) : 0;
     if (!end || *end != '\0' || v == 0) {
-      r->Finish(status_of(service_error(ServiceCode::kBadRequest, "page_token '" + t + "' is not one this server issued")));
+      r->Finish(reject(service_error(ServiceCode::kBadRequest, "page_token '" + t + "' is not one this server issued")));
       return r;
     }
     q.after_seq = v;
@@ -423,12 +428,12 @@ grpc::ServerUnaryReactor* SegmentationService::CancelJob(grpc::CallbackServerCon
                                                          v1::Job* response) {
   auto* r = ctx->DefaultReactor();
   if (auto e = auth_.check(*ctx)) {
-    r->Finish(status_of(*e));
+    r->Finish(reject(*e));
     return r;
   }
   auto snap = store_.cancel(req->job_id());
   if (!snap) {
-    r->Finish(status_of(snap.error()));
+    r->Finish(reject(snap.error()));
     return r;
   }
   log::info("job.cancel_requested", {{"job_id", snap->id}, {"state", std::string(job_state_name(snap->state))},

@@ -9,6 +9,7 @@
 #include "auth.h"
 #include "executor.h"
 #include "job_store.h"
+#include "metrics.h"
 #include "volseg/v1/service.grpc.pb.h"
 
 namespace volseg::server {
@@ -47,6 +48,11 @@ class SegmentationService final : public v1::Segmentation::CallbackService {
   // A stream slot, or kStreamLimit / kUnauthenticated; release_stream() in OnDone.
   std::optional<ServiceError> admit_stream(const grpc::CallbackServerContext& ctx);
   void release_stream() { streams_--; }
+  // Counters of accepted jobs, bytes and refusals (optional; the server sets it).
+  void set_metrics(Metrics* metrics) { metrics_ = metrics; }
+  Metrics* metrics() const { return metrics_; }
+  // to_grpc_status(e), counted as a refused request.
+  grpc::Status reject(const ServiceError& e) const;
 
  private:
   JobStore& store_;
@@ -54,6 +60,7 @@ class SegmentationService final : public v1::Segmentation::CallbackService {
   AuthCheck auth_;
   ServiceLimits limits_;
   std::atomic<uint32_t> streams_{0};
+  Metrics* metrics_ = nullptr;
 };
 
 }  // namespace volseg::server

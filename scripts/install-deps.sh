@@ -13,11 +13,17 @@ PACKAGES=(
   libdraco-dev lib3mf-dev libzip-dev libtinyobjloader-dev
   # service (libssl-dev: SHA-256 of streamed parts; openssl: the TLS test's certificate)
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev openssl
+  # REST face and /metrics (cpp-httplib, prometheus-cpp)
+  libcpp-httplib-dev prometheus-cpp-dev
   # utilities
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
 )
+
+# npm runs the OpenAPI linter (scripts/lint-openapi.sh): Debian's nodejs + npm unless a
+# Node.js with npm (e.g. NodeSource's, which bundles npm) is already there.
+if ! command -v npm >/dev/null 2>&1; then PACKAGES+=(nodejs npm); fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

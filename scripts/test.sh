@@ -4,5 +4,6 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/install-deps.sh
 ./scripts/build.sh
+./scripts/lint-openapi.sh  # docs/openapi.yaml (npm registry only)
 cd "${VOLSEG_BUILD_DIR:-build}"
 ctest --output-on-failure -j "${VOLSEG_TEST_JOBS:-2}" --timeout 900

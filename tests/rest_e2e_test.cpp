@@ -431,6 +431,11 @@ TEST(RestE2E, CancelFullQueueStreamLimitAndShutdown) {
   auto b = submit(c, sphere_drc(3));
   ASSERT_TRUE(b && b->status == 202) << (b ? b->body : "");
   const std::string b_id = body_json(b).value("id", "");
+  std::string m = metrics_text(c);  // while A runs and B waits
+  EXPECT_EQ(metric(m, "volseg_jobs{state=\"running\"}"), 1);
+  EXPECT_EQ(metric(m, "volseg_queue_depth"), 1);
+  EXPECT_EQ(metric(m, "volseg_workers_busy"), 1);
+  EXPECT_EQ(metric(m, "volseg_worker_utilization"), 1);
   auto full = submit(c, sphere_drc(3));
   expect_problem(full, 503, "QUEUE_FULL");
   EXPECT_FALSE(full->get_header_value("Retry-After").empty());
@@ -478,7 +483,7 @@ TEST(RestE2E, CancelFullQueueStreamLimitAndShutdown) {
   EXPECT_EQ(events.back().data["error"].value("code", ""), "CANCELLED");
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 10);
   expect_problem(c.Get(("/v1/jobs/" + a_id + "/report").c_str()), 409, "JOB_NOT_READY", "CANCELLED");
-  std::string m = metrics_text(c);
+  m = metrics_text(c);
   EXPECT_EQ(metric(m, "volseg_jobs{state=\"cancelled\"}"), 2);
   EXPECT_EQ(metric(m, "volseg_jobs_finished_total{outcome=\"cancelled\"}"), 1);
   EXPECT_EQ(metric(m, "volseg_requests_rejected_total{api=\"http\",reason=\"QUEUE_FULL\"}"), 1);

@@ -552,6 +552,7 @@ struct HttpService::Impl {
     {
       std::lock_guard<std::mutex> lock(streams_mutex);
       st->stopping = stopping;
+      std::erase_if(streams, [](const std::weak_ptr<SseStream>& w) { return w.expired(); });
       streams.push_back(st);
     }
     st->token = deps.store.subscribe(id, [w = std::weak_ptr<SseStream>(st)] {

@@ -56,22 +56,6 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     health->SetServingStatus(true);
     health->SetServingStatus("volseg.v1.Segmentation", true);
   }
-  if (!c.http_listen.empty()) {
-    HttpConfig hc;
-    hc.listen = c.http_listen;
-    hc.threads = c.http_threads;
-    hc.tls_cert_pem = c.tls_cert_pem;
-    hc.tls_key_pem = c.tls_key_pem;
-    auto http = HttpService::start(std::move(hc), HttpDeps{*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits,
-                                                           *s->metrics_, [p = s.get()] { return p->sample(); }});
-    if (!http) {
-      s->server_->Shutdown();
-      s->server_->Wait();
-      s->server_.reset();
-      return http.error();
-    }
-    s->http_ = std::move(http.value());
-  }
   // The runner, timed for the metrics: job durations by outcome, stage durations from the report.
   JobRunner timed = [runner = c.runner, m = s->metrics_.get()](const JobSpec& spec, Context& ctx) {
     const auto start = std::chrono::steady_clock::now();
@@ -87,6 +71,21 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
   };
   s->pool_ = std::make_unique<WorkerPool>(*s->store_, c.workers, std::move(timed));
   s->janitor_ = std::thread([p = s.get()] { p->janitor(); });
+  // Last, so that /metrics never sees a half-built server.
+  if (!c.http_listen.empty()) {
+    HttpConfig hc;
+    hc.listen = c.http_listen;
+    hc.threads = c.http_threads;
+    hc.tls_cert_pem = c.tls_cert_pem;
+    hc.tls_key_pem = c.tls_key_pem;
+    auto http = HttpService::start(std::move(hc), HttpDeps{*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits,
+                                                           *s->metrics_, [p = s.get()] { return p->sample(); }});
+    if (!http) {
+      s->shutdown();  // the gRPC side is up already: stop it the normal way
+      return http.error();
+    }
+    s->http_ = std::move(http.value());
+  }
   log::info("server.started", {{"address", s->address()}, {"workers", uint64_t{c.workers}},
                                {"queue_size", uint64_t{c.store.queue_size}},
                                {"tls", !c.tls_cert_pem.empty()}, {"auth", !c.auth_token.empty()},
@@ -156,8 +155,8 @@ void VolsegServer::shutdown() {
       health->SetServingStatus(false);
       health->SetServingStatus("volseg.v1.Segmentation", false);
     }
-    if (http_) http_->set_ready(false);
     store_->close_intake();
+    if (http_) http_->set_ready(false);  // after: a probe that sees 503 also sees submits refused
     store_->cancel_all(cancel ? "cancelled: the server is shutting down (--shutdown-mode cancel)"
                               : "cancelled: the server is shutting down before the job started",
                        cancel);

@@ -362,6 +362,41 @@ TEST(RestE2E, IdempotencyKeyReturnsTheSameJob) {
   expect_problem(submit(c, mesh, "", {{"Idempotency-Key", std::string(129, 'k')}}), 400, "BAD_REQUEST", "129 bytes");
 }
 
+TEST(RestE2E, OtherFormatsAndMultipart) {
+  const fs::path dir = test::temp_dir();
+  RestServer server({"--workers", "1"}, dir);
+  auto c = server.client();
+  const AttributedMesh sphere = fixtures::sphere_with_cap(25, 3);
+  // PLY named by its Content-Type; STL recognised from its bytes.
+  auto ply = submit(c, write_mesh_to_memory(sphere, MeshFormat::kPly).value(), "discretize.target_tets=3000", {},
+                    "application/x-ply");
+  ASSERT_TRUE(ply);
+  EXPECT_EQ(ply->status, 202) << ply->body;
+  EXPECT_EQ(body_json(ply).value("input_name", ""), "upload.ply");
+  auto stl = submit(c, write_mesh_to_memory(sphere, MeshFormat::kStl).value(), "discretize.target_tets=3000", {},
+                    "application/octet-stream");
+  ASSERT_TRUE(stl);
+  EXPECT_EQ(stl->status, 202) << stl->body;
+  EXPECT_EQ(body_json(stl).value("input_name", ""), "upload.stl");
+  EXPECT_EQ(body_json(stl).value("input_faces", ""), std::to_string(sphere.mesh.num_faces()));
+  // multipart/form-data: the file part names format and input, the options part is JSON.
+  httplib::MultipartFormDataItems form = {
+      {"mesh", write_mesh_to_memory(sphere, MeshFormat::k3mf).value(), "sphere.3mf", "application/octet-stream"},
+      {"options", R"({"discretize":{"target_tets":3000},"seed":9})", "", "application/json"},
+  };
+  auto mp = c.Post("/v1/jobs?client_label=form", form);
+  ASSERT_TRUE(mp);
+  EXPECT_EQ(mp->status, 202) << mp->body;
+  const json job = body_json(mp);
+  EXPECT_EQ(job.value("input_name", ""), "sphere.3mf");
+  EXPECT_EQ(job.value("client_label", ""), "form");
+  EXPECT_EQ(job["options"].value("seed", ""), "9");
+  EXPECT_EQ(job["options"]["discretize"].value("target_tets", ""), "3000");
+  expect_problem(c.Post("/v1/jobs", httplib::MultipartFormDataItems{{"file", "x", "x.stl", "model/stl"}}), 400,
+                 "BAD_REQUEST", "'mesh'");
+  EXPECT_TRUE(wait_state(c, job.value("id", ""), "SUCCEEDED")) << server.log();
+}
+
 TEST(RestE2E, EveryErrorIsProblemJson) {
   const fs::path dir = test::temp_dir();
   RestServer server({"--workers", "1", "--max-upload-mb", "1", "--max-faces", "3000"}, dir);

@@ -49,13 +49,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--workers", cfg.workers, "Jobs run at once (0: one per core)")->capture_default_str();
   app.add_option("--queue-size", cfg.store.queue_size,
-                 "Jobs that may wait for a worker; more get RESOURCE_EXHAUSTED")
+                 "Jobs that may wait for a worker; more get RESOURCE_EXHAUSTED (HTTP 503)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--max-upload-mb", max_upload_mb, "Largest upload in MiB (INVALID_ARGUMENT, HTTP 413 above)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
-  app.add_option("--max-faces", cfg.limits.admission.max_faces, "Largest input in triangles (INVALID_ARGUMENT above)")
+  app.add_option("--max-faces", cfg.limits.admission.max_faces, "Largest input in triangles (INVALID_ARGUMENT, HTTP 413 above)")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--max-tets", cfg.limits.admission.max_tets,

@@ -389,7 +389,15 @@ paths:
             ETag:
               $ref: '#/components/headers/ETag'
           content:
-            application/octet-stream:
+            application/x-draco:
+              schema:
+                type: string
+                format: binary
+            model/stl:
+              schema:
+                type: string
+                format: binary
+            model/3mf:
               schema:
                 type: string
                 format: binary

@@ -5,6 +5,7 @@
 #include <openssl/pem.h>
 #include <openssl/ssl.h>
 
+#include <cerrno>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -452,8 +453,8 @@ struct HttpService::Impl {
     if (n_text.empty() || n_text.size() > 9 || n_text.find_first_not_of("0123456789") != std::string::npos ||
         std::stoul(n_text) >= parts.size())
       return problem(req, res, service_error(ServiceCode::kNotFound, "job " + id + " has no part '" + n_text + "'; it has " +
-                                                                         std::to_string(parts.size()) + " parts, 0 … " +
-                                                                         std::to_string(parts.size() - 1)));
+                                                                         std::to_string(parts.size()) + " parts" +
+                                                                         (parts.empty() ? std::string() : ", 0 … " + std::to_string(parts.size() - 1))));
     const PartData& p = parts[std::stoul(n_text)];
     std::string fmt_name = req.get_param_value("format");
     if (fmt_name.empty()) fmt_name = "drc";

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 
+#include "health_command.h"
 #include "plots.h"
 #include "progress.h"
 #include "remote_commands.h"
@@ -305,6 +306,8 @@ int main(int argc, char** argv) {
 
   cli::RemoteCommands remote;  // submit, jobs ...: through volseg-server
   remote.add_to(app);
+  cli::HealthCommand health;  // health: grpc.health.v1 probe of a volseg-server
+  health.add_to(app);
 
   try {
     app.parse(argc, argv);
@@ -314,6 +317,7 @@ int main(int argc, char** argv) {
   }
 
   if (auto rc = remote.run()) return *rc;
+  if (auto rc = health.run()) return *rc;
   if (*inspect) return run_inspect(ia);
   if (*seg) return run_segment(sa);
   if (*fixture) {

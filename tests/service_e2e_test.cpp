@@ -497,6 +497,67 @@ TEST(ServiceE2E, HealthIsServing) {
   EXPECT_EQ(health_status(server.address()), 1);
 }
 
+// `volseg health` (the image's HEALTHCHECK): 0 only on SERVING, never a hang.
+TEST(ServiceE2E, HealthCommandExitsZeroOnlyWhenServing) {
+  const fs::path dir = test::temp_dir();
+  std::string address;
+  {
+    Server server({"--workers", "1"}, dir);
+    address = server.address();
+    const std::string at = " --server " + address;
+    CliRun r = volseg_cli("health" + at);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.out, address + ": SERVING\n");
+    r = volseg_cli("health -q --service volseg.v1.Segmentation" + at);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.out, "");
+    r = volseg_cli("health --service no.such.Service" + at);
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("NOT_FOUND"), std::string::npos) << r.err;
+    // Without --server the address comes from VOLSEG_SERVER (the image sets it).
+    setenv("VOLSEG_SERVER", address.c_str(), 1);
+    r = volseg_cli("health");
+    unsetenv("VOLSEG_SERVER");
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.out, address + ": SERVING\n");
+  }
+  // The server is gone: a prompt failure that says why, not the 5 s timeout.
+  const auto start = std::chrono::steady_clock::now();
+  CliRun r = volseg_cli("health --server " + address);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.out, "");
+  EXPECT_NE(r.err.find("no health answer from " + address), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("UNAVAILABLE"), std::string::npos) << r.err;
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 4.0);
+  r = volseg_cli("health --server " + address + " --timeout 0");
+  EXPECT_EQ(r.code, 2) << r.err;
+}
+
+// While SIGTERM drains running jobs the server still answers, NOT_SERVING, so
+// readiness probes take it out of load balancing before it goes away.
+TEST(ServiceE2E, HealthCommandFailsWhileTheServerDrains) {
+  const fs::path dir = test::temp_dir();
+  Server server({"--workers", "1"}, dir);
+  const std::string at = " --server " + server.address();
+  CliRun s = volseg_cli("submit " + sample_drc(dir, 4).string() + at + " --detach --target-tets 300000");
+  ASSERT_EQ(s.code, 0) << s.err;
+  const std::string id = s.out.substr(0, s.out.find('\n'));
+  for (int i = 0; i < 500 && volseg_cli("jobs get " + id + at).out.find("RUNNING") == std::string::npos; ++i)
+    std::this_thread::sleep_for(10ms);
+  EXPECT_EQ(volseg_cli("health -q" + at).code, 0);
+  server.process().signal(SIGTERM);
+  CliRun r;
+  for (int i = 0; i < 100; ++i) {  // the signal is handled on the server's own thread
+    r = volseg_cli("health" + at);
+    if (r.code != 0) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("is NOT_SERVING"), std::string::npos) << r.err;
+  server.process().signal(SIGTERM);  // a second signal cancels the running job
+  EXPECT_EQ(server.process().wait(30), 0);
+}
+
 TEST(ServiceE2E, JobsCommandsAndLogsWithTheJobId) {
   const fs::path dir = test::temp_dir();
   Server server({"--workers", "1", "--log-json"}, dir);

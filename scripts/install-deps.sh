@@ -17,6 +17,8 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
+  # docker/check-manifests.py (compose/k8s YAML check; containers themselves need podman or docker)
+  python3-yaml
 )
 
 missing=()

@@ -1,0 +1,12 @@
+# kubectl apply -k docker/k8s   (set the image to your registry's copy below)
+apiVersion: kustomize.config.k8s.io/v1beta1
+kind: Kustomization
+labels:
+  - pairs: {app.kubernetes.io/part-of: volseg}
+resources:
+  - configmap.yaml
+  - deployment.yaml
+  - service.yaml
+images:
+  - name: localhost/volseg
+    newTag: latest

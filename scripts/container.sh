@@ -98,17 +98,16 @@ done
 ready_s=$(( $(date +%s) - t0 ))
 say "SERVING after ${ready_s} s ($("${ENG[@]}" exec "$NAME" volseg health))"
 
-# The image's own HEALTHCHECK, as the engine runs it.
+# The image's own HEALTHCHECK, as the engine runs it (podman schedules it with
+# systemd timers; without systemd it runs only on request, as here).
 if [ "$ENGINE" = podman ]; then
   "${ENG[@]}" healthcheck run "$NAME" || die "podman healthcheck run: unhealthy"
-  health=$("${ENG[@]}" inspect --format '{{.State.Healthcheck.Status}}' "$NAME")
-else
-  for _ in $(seq 60); do
-    health=$(docker inspect --format '{{.State.Health.Status}}' "$NAME")
-    [ "$health" = starting ] || break
-    sleep 1
-  done
 fi
+for _ in $(seq 60); do
+  health=$("${ENG[@]}" inspect --format '{{.State.Health.Status}}' "$NAME")
+  [ "$health" = starting ] || break
+  sleep 1
+done
 [ "$health" = healthy ] || die "HEALTHCHECK status '$health'"
 
 # ---- drive it with the reference client ---------------------------------------

@@ -5,7 +5,7 @@
 # podman without a registry: scripts/container.sh (docs/deployment.md).
 
 # Build and runtime base images; scripts/container.sh sets both to a local
-# mmdebstrap import (localhost/debian:bookworm) when no registry is reachable.
+# mmdebstrap import (localhost/debian:bookworm-slim) when no registry is reachable.
 ARG BASE_IMAGE=debian:bookworm
 ARG RUNTIME_IMAGE=debian:bookworm-slim
 

@@ -9,12 +9,12 @@
 #   CONTAINER_ENGINE   docker or podman (default: docker when its engine answers, else podman)
 #   VOLSEG_IMAGE       image tag to build and run (default localhost/volseg:latest)
 #   VOLSEG_BASE_IMAGE  base for both stages; default: Docker's debian:bookworm and
-#                      debian:bookworm-slim, or with podman localhost/debian:bookworm made
+#                      debian:bookworm-slim, or with podman localhost/debian:bookworm-slim made
 #                      here by mmdebstrap + podman import when missing (no registry needed)
 #   VOLSEG_JOBS        compile jobs in the image build (default 2)
 #   VOLSEG_PORT        gRPC port on 127.0.0.1 (default: a free one)
 #   VOLSEG_CLIENT      `volseg` to drive the server with (default build/client/volseg when
-#                      it exists, else the one inside the image)
+#                      it exists, else the one inside the image; "image" forces that one)
 #   VOLSEG_SKIP_BUILD  1: run the existing VOLSEG_IMAGE without building it
 #   VOLSEG_CONTAINER_OUT  where the parts go (default out/container)
 set -euo pipefail
@@ -48,17 +48,24 @@ fi
 # ---- base image --------------------------------------------------------------
 BASE_ARGS=()
 BASE=${VOLSEG_BASE_IMAGE:-}
-if [ -z "$BASE" ] && [ "$ENGINE" = podman ]; then BASE=localhost/debian:bookworm; fi
+LOCAL_BASE=localhost/debian:bookworm-slim
+if [ -z "$BASE" ] && [ "$ENGINE" = podman ]; then BASE=$LOCAL_BASE; fi
 if [ -n "$BASE" ]; then
   if ! "${ENG[@]}" image inspect "$BASE" >/dev/null 2>&1; then
-    [ "$BASE" = localhost/debian:bookworm ] || die "base image $BASE not found"
+    [ "$BASE" = "$LOCAL_BASE" ] || die "base image $BASE not found"
     command -v mmdebstrap >/dev/null || die "mmdebstrap is needed to make $BASE (apt-get install mmdebstrap)"
     # The mirror this machine's apt uses (deb.debian.org unless configured otherwise).
     MIRROR=${VOLSEG_DEBIAN_MIRROR:-http://deb.debian.org/debian}
     SECURITY=${VOLSEG_DEBIAN_SECURITY:-http://deb.debian.org/debian-security}
     tar=$(mktemp --suffix=.tar)
     say "making $BASE with mmdebstrap --variant=minbase bookworm ($MIRROR)"
-    mmdebstrap --quiet --variant=minbase --include=ca-certificates bookworm "$tar" \
+    # Like Docker's bookworm-slim: no manuals, documentation or translations, now or
+    # for packages installed later (the options stay in /etc/dpkg/dpkg.cfg.d/).
+    mmdebstrap --quiet --variant=minbase \
+      --dpkgopt='path-exclude=/usr/share/man/*' --dpkgopt='path-exclude=/usr/share/info/*' \
+      --dpkgopt='path-exclude=/usr/share/doc/*' --dpkgopt='path-include=/usr/share/doc/*/copyright' \
+      --dpkgopt='path-exclude=/usr/share/locale/*' --dpkgopt='path-include=/usr/share/locale/locale.alias' \
+      bookworm "$tar" \
       "deb $MIRROR bookworm main" "deb $MIRROR bookworm-updates main" \
       "deb $SECURITY bookworm-security main"
     "${ENG[@]}" import --change 'CMD ["/bin/bash"]' "$tar" "$BASE" >/dev/null
@@ -116,6 +123,7 @@ mkdir -p "$(dirname "$OUT")"
 CLIENT=${VOLSEG_CLIENT:-}
 if [ -z "$CLIENT" ] && [ -x build/client/volseg ]; then CLIENT=build/client/volseg; fi
 t0=$(date +%s)
+if [ "$CLIENT" = image ]; then CLIENT=""; fi
 if [ -n "$CLIENT" ]; then
   say "submitting samples/sphere_cap.obj with $CLIENT"
   "$CLIENT" submit samples/sphere_cap.obj --server "$ADDR" -q -o "$OUT"

@@ -49,7 +49,8 @@ RUN apt-get update -qq \
  && xargs -a /usr/local/share/volseg/runtime-packages.txt \
       apt-get install -y -qq --no-install-recommends \
  && rm -rf /var/lib/apt/lists/* /var/cache/apt/*.bin \
- && useradd --system --uid 10001 --user-group --home-dir /var/lib/volseg --create-home \
+ && groupadd --system --gid 10001 volseg \
+ && useradd --system --uid 10001 --gid 10001 --home-dir /var/lib/volseg --create-home \
       --shell /usr/sbin/nologin volseg
 COPY --from=build /opt/volseg/bin/volseg-server /opt/volseg/bin/volseg /usr/local/bin/
 COPY --from=build /src/samples /usr/local/share/volseg/samples

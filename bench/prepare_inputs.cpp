@@ -1,0 +1,178 @@
+// Prepares one benchmark input from a libcgal-demo mesh (bench/README.md):
+//   1. close every hole (CGAL triangulate_refine_and_fair_hole; lion and the
+//      dragon are open scans),
+//   2. scale uniformly so that the longest bounding-box side is --size-mm and
+//      centre the box at the origin (the minimum wall thickness and the slicer
+//      work in millimetres, so every model is printed at the same size),
+//   3. unless --no-remesh, isotropic remeshing (CGAL, 3 iterations, sharp
+//      edges of more than 60 degrees kept as constraints so fandisk stays
+//      crisp) to about --target-vertices vertices,
+//   4. repair self-intersections locally (CGAL remove_self_intersections) and
+//      refuse a result that is still open or self-intersecting.
+// Deterministic: same source and switches, same output bytes.
+//
+//   prepare_inputs SRC.off OUT.off [--target-vertices N] [--size-mm S] [--no-remesh]
+//
+// Prints one JSON line describing the result (vertices, faces, holes filled,
+// genus, sharp edges) on stdout.
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Polygon_mesh_processing/border.h>
+#include <CGAL/Polygon_mesh_processing/bbox.h>
+#include <CGAL/Polygon_mesh_processing/connected_components.h>
+#include <CGAL/Polygon_mesh_processing/detect_features.h>
+#include <CGAL/Polygon_mesh_processing/measure.h>
+#include <CGAL/Polygon_mesh_processing/orientation.h>
+#include <CGAL/Polygon_mesh_processing/remesh.h>
+#include <CGAL/Polygon_mesh_processing/repair_self_intersections.h>
+#include <CGAL/Polygon_mesh_processing/self_intersections.h>
+#include <CGAL/Polygon_mesh_processing/triangulate_faces.h>
+#include <CGAL/Polygon_mesh_processing/triangulate_hole.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/boost/graph/IO/OFF.h>
+#include <CGAL/boost/graph/helpers.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+#include <iterator>
+#include <string>
+#include <vector>
+
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = Kernel::Point_3;
+using Mesh = CGAL::Surface_mesh<Point>;
+namespace PMP = CGAL::Polygon_mesh_processing;
+
+int fail(const std::string& what) {
+  std::fprintf(stderr, "prepare_inputs: %s\n", what.c_str());
+  return 1;
+}
+
+// Closes every hole; returns how many there were.
+int fill_holes(Mesh& mesh) {
+  std::vector<Mesh::Halfedge_index> borders;
+  PMP::extract_boundary_cycles(mesh, std::back_inserter(borders));
+  for (auto h : borders) {
+    std::vector<Mesh::Face_index> faces;
+    std::vector<Mesh::Vertex_index> vertices;
+    PMP::triangulate_refine_and_fair_hole(mesh, h, std::back_inserter(faces),
+                                          std::back_inserter(vertices));
+  }
+  return static_cast<int>(borders.size());
+}
+
+void normalize(Mesh& mesh, double size_mm) {
+  CGAL::Bbox_3 box = PMP::bbox(mesh);
+  const double side = std::max({box.xmax() - box.xmin(), box.ymax() - box.ymin(),
+                                box.zmax() - box.zmin()});
+  const double s = size_mm / side;
+  const double cx = (box.xmin() + box.xmax()) / 2, cy = (box.ymin() + box.ymax()) / 2,
+               cz = (box.zmin() + box.zmax()) / 2;
+  for (auto v : mesh.vertices()) {
+    const Point& p = mesh.point(v);
+    mesh.point(v) = Point((p.x() - cx) * s, (p.y() - cy) * s, (p.z() - cz) * s);
+  }
+}
+
+// Remeshes a copy of `source` to edge length e; returns it with the sharp-edge count.
+Mesh remesh(const Mesh& source, double e, size_t& sharp_edges) {
+  Mesh mesh = source;
+  auto eif = mesh.add_property_map<Mesh::Edge_index, bool>("e:sharp", false).first;
+  PMP::detect_sharp_edges(mesh, 60.0, eif);
+  sharp_edges = 0;
+  for (auto ed : mesh.edges()) sharp_edges += eif[ed] ? 1 : 0;
+  PMP::isotropic_remeshing(faces(mesh), e, mesh,
+                           PMP::parameters::number_of_iterations(3)
+                               .edge_is_constrained_map(eif)
+                               .protect_constraints(false)
+                               .relax_constraints(false));
+  mesh.collect_garbage();
+  return mesh;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 3) {
+    std::fprintf(stderr,
+                 "usage: prepare_inputs SRC.off OUT.off [--target-vertices N] [--size-mm S] "
+                 "[--no-remesh]\n");
+    return 2;
+  }
+  const std::string src = argv[1], out = argv[2];
+  double target_vertices = 60'000, size_mm = 100;
+  bool do_remesh = true;
+  for (int i = 3; i < argc; ++i) {
+    std::string a = argv[i];
+    if (a == "--target-vertices" && i + 1 < argc) target_vertices = std::atof(argv[++i]);
+    else if (a == "--size-mm" && i + 1 < argc) size_mm = std::atof(argv[++i]);
+    else if (a == "--no-remesh") do_remesh = false;
+    else return fail("unknown argument " + a);
+  }
+  if (!(target_vertices >= 100) || !(size_mm > 0)) return fail("bad --target-vertices/--size-mm");
+
+  try {
+    Mesh mesh;
+    if (!CGAL::IO::read_OFF(src, mesh) || mesh.is_empty())
+      return fail("cannot read " + src + " as a polygon mesh");
+    if (!CGAL::is_triangle_mesh(mesh)) PMP::triangulate_faces(mesh);
+    const size_t source_vertices = mesh.number_of_vertices();
+    const int holes = fill_holes(mesh);
+    normalize(mesh, size_mm);
+
+    size_t sharp = 0;
+    if (do_remesh) {
+      // Equilateral triangles of edge e: F ~ 2V, area = F * sqrt(3)/4 e^2.
+      const double area = PMP::area(mesh);
+      double e = std::sqrt(2 * area / (std::sqrt(3.0) * target_vertices));
+      Mesh result = remesh(mesh, e, sharp);
+      // One correction: remeshing lands within tens of percent of the estimate.
+      const double got = static_cast<double>(result.number_of_vertices());
+      if (got < 0.85 * target_vertices || got > 1.15 * target_vertices) {
+        e *= std::sqrt(got / target_vertices);
+        result = remesh(mesh, e, sharp);
+      }
+      mesh = std::move(result);
+    }
+
+    std::vector<Mesh::Halfedge_index> borders;
+    PMP::extract_boundary_cycles(mesh, std::back_inserter(borders));
+    if (!borders.empty()) return fail(src + ": still " + std::to_string(borders.size()) + " holes");
+    // Coarse remeshing of thin features (armadillo's ears) and the filled
+    // holes of the dragon can leave a few intersecting faces: CGAL repairs
+    // them locally (smoothing or re-filling the faces involved).
+    bool repaired = false;
+    if (PMP::does_self_intersect(mesh)) {
+      PMP::experimental::remove_self_intersections(mesh, PMP::parameters::preserve_genus(true));
+      mesh.collect_garbage();
+      repaired = true;
+      if (PMP::does_self_intersect(mesh)) return fail(src + ": the result self-intersects");
+    }
+    if (PMP::volume(mesh) < 0) PMP::reverse_face_orientations(mesh);
+
+    std::ofstream os(out);
+    os << std::setprecision(17);
+    if (!os || !CGAL::IO::write_OFF(os, mesh)) return fail("cannot write " + out);
+
+    const long V = static_cast<long>(mesh.number_of_vertices());
+    const long E = static_cast<long>(mesh.number_of_edges());
+    const long F = static_cast<long>(mesh.number_of_faces());
+    auto fccmap = mesh.add_property_map<Mesh::Face_index, std::size_t>("f:cc", 0).first;
+    const long components = static_cast<long>(PMP::connected_components(mesh, fccmap));
+    // Euler characteristic V - E + F = 2 (components - genus) for closed surfaces.
+    const long genus = components - (V - E + F) / 2;
+    std::printf(
+        "{\"source\": \"%s\", \"source_vertices\": %zu, \"holes_filled\": %d, \"remeshed\": %s, "
+        "\"self_intersections_repaired\": %s, \"sharp_edges\": %zu, \"vertices\": %ld, \"faces\": %ld, \"components\": %ld, "
+        "\"genus\": %ld, \"size_mm\": %g, \"volume_mm3\": %.6g}\n",
+        src.c_str(), source_vertices, holes, do_remesh ? "true" : "false", repaired ? "true" : "false", sharp, V, F, components,
+        genus, size_mm, static_cast<double>(PMP::volume(mesh)));
+    return 0;
+  } catch (const std::exception& e) {
+    return fail(src + ": CGAL: " + e.what());
+  }
+}

@@ -1,0 +1,174 @@
+#!/usr/bin/env bash
+# The real-model benchmark in one command (bench/README.md):
+#
+#   bench/run.sh            # everything: ~hours on a 2-core machine; resumable
+#   bench/run.sh --quick    # 2 small models at ~100k tets, into bench/results-quick/
+#   bench/run.sh --summary  # only rewrite summary.md and the plots from the JSONs
+#
+# Installs what it needs from Debian (libcgal-demo, prusa-slicer, gnuplot),
+# builds the release tools, prepares the inputs (cached in bench/inputs/),
+# runs each model x resolution in its own process (so peak RSS is per run),
+# slices the part sets, and writes bench/results/: runs/*.json, summary.md,
+# plots/*.png. A run whose JSON exists is skipped: rerun to resume.
+set -euo pipefail
+
+ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+BENCH="$ROOT/bench"
+BUILD="$ROOT/build-release"
+MODE=full
+case "${1:-}" in
+  --quick) MODE=quick ;;
+  --summary) MODE=summary ;;
+  "") ;;
+  *) echo "usage: bench/run.sh [--quick|--summary]" >&2; exit 2 ;;
+esac
+RESULTS="$BENCH/results"
+[ "$MODE" = quick ] && RESULTS="$BENCH/results-quick"
+INPUTS="$BENCH/inputs"
+WORK="$BENCH/work"   # part STLs for slicing (large, gitignored)
+mkdir -p "$RESULTS/runs" "$RESULTS/logs" "$INPUTS" "$WORK"
+log() { echo "[$(date -u +%H:%M:%S)] $*"; }
+
+if [ "$MODE" = summary ]; then
+  python3 "$BENCH/summarize.py" "$RESULTS"
+  exit 0
+fi
+
+# ---- Debian packages the benchmark needs beyond the normal build ----
+need=()
+for p in libcgal-demo prusa-slicer gnuplot-nox; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || need+=("$p")
+done
+if [ ${#need[@]} -gt 0 ]; then
+  log "installing ${need[*]}"
+  SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need[@]}"
+fi
+TARBALL=/usr/share/doc/libcgal-dev/data.tar.gz
+MESHES="$WORK/cgal-data/data/meshes"
+if [ ! -d "$MESHES" ]; then
+  mkdir -p "$WORK/cgal-data"
+  tar -xzf "$TARBALL" -C "$WORK/cgal-data" data/meshes
+fi
+
+# ---- build ----
+if [ ! -f "$BUILD/build.ninja" ]; then
+  cmake -S "$ROOT" -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release -DVOLSEG_BUILD_BENCH=ON \
+        -DVOLSEG_BUILD_TESTS=OFF >/dev/null
+fi
+log "building prepare_inputs, volseg_eval"
+ninja -C "$BUILD" -j"${VOLSEG_BENCH_JOBS:-2}" prepare_inputs volseg_eval >/dev/null
+PREP="$BUILD/bench/prepare_inputs"
+EVAL="$BUILD/bench/volseg_eval"
+
+# ---- inputs ----
+# Resolutions: volseg's stage 1 keeps every input vertex (TetGen -J) and
+# grades tets to the surface, so a surface of F faces alone gives about 17 F
+# tets. The two resolutions are therefore two remeshings of each model, the
+# same for every model: ~8k vertices with target 300k tets ("300k") and ~30k
+# vertices with target 1.2M tets ("1.2M"). The scaling inputs are the
+# unremeshed sources (closed and scaled only) so that 100k tets is reachable.
+SIZE_MM=100
+declare -A RES_VERTICES=([300k]=8000 [1.2M]=30000)
+declare -A RES_TETS=([300k]=300000 [1.2M]=1200000)
+prepare() {  # name source out [switches...]
+  local name=$1 src=$2 out=$3; shift 3
+  if [ ! -s "$out" ]; then
+    log "preparing $(basename "$out")"
+    "$PREP" "$MESHES/$src" "$out" --size-mm $SIZE_MM "$@" > "$out.json.tmp"
+    mv "$out.json.tmp" "$out.json"
+  fi
+}
+mapfile -t MODELS < <(grep -v '^#' "$BENCH/models.tsv" | awk 'NF')
+if [ "$MODE" = quick ]; then
+  MODELS=("elephant elephant.off 4 geodesic" "fandisk fandisk.off 3 bands")
+fi
+for line in "${MODELS[@]}"; do
+  read -r name src labels painter <<<"$line"
+  if [ "$MODE" = full ]; then
+    for res in 300k 1.2M; do
+      prepare "$name" "$src" "$INPUTS/$name-$res.off" --target-vertices "${RES_VERTICES[$res]}"
+    done
+  fi
+  prepare "$name" "$src" "$INPUTS/$name-raw.off" --no-remesh
+done
+FIXTURES=(sphere-cap cube torus dumbbell)
+[ "$MODE" = quick ] && FIXTURES=()
+# Input descriptions for the summary.
+python3 - "$INPUTS" "$RESULTS/inputs.json" "${MODELS[@]}" <<'PY'
+import json, os, sys
+inputs, out, models = sys.argv[1], sys.argv[2], sys.argv[3:]
+table = {}
+for line in models:
+    name, src, labels, painter = line.split()
+    for f in sorted(os.listdir(inputs)):
+        if f.startswith(name + "-") and f.endswith(".off.json"):
+            d = json.load(open(os.path.join(inputs, f)))
+            d.update(painter=painter, labels=int(labels))
+            table[f[:-len(".off.json")]] = d
+json.dump(table, open(out, "w"), indent=2)
+PY
+
+# ---- the run plan, in priority order (what finishes first is most useful) ----
+PLAN="$RESULTS/plan.txt"
+: > "$PLAN"
+plan() { echo "$*" >> "$PLAN"; }   # name input labels painter target [flags]
+for line in "${MODELS[@]}"; do
+  read -r name src labels painter <<<"$line"
+  if [ "$MODE" = full ]; then
+    plan "$name-300k $INPUTS/$name-300k.off $labels $painter 300000 --parts"
+  else
+    plan "$name-100k $INPUTS/$name-raw.off $labels $painter 100000 --parts"
+  fi
+done
+for f in "${FIXTURES[@]}"; do plan "fixture-$f-300k fixture:$f 1 none 300000"; done
+if [ "$MODE" = full ]; then
+  for t in 100000 200000 400000; do
+    for m in elephant knot; do
+      plan "scaling-$m-$((t / 1000))k $INPUTS/$m-raw.off 4 geodesic $t --no-baseline"
+    done
+  done
+  for line in "${MODELS[@]}"; do
+    read -r name src labels painter <<<"$line"
+    plan "$name-1.2M $INPUTS/$name-1.2M.off $labels $painter 1200000"
+  done
+  for t in 800000 1200000; do
+    for m in elephant knot; do
+      plan "scaling-$m-$((t / 1000))k $INPUTS/$m-raw.off 4 geodesic $t --no-baseline"
+    done
+  done
+fi
+
+# ---- runs ----
+while read -r -u 3 name input labels painter target flags; do
+  json="$RESULTS/runs/$name.json"
+  parts_args=()
+  extra=()
+  case "$flags" in
+    *--parts*) parts_args=(--parts-dir "$WORK/parts/$name") ;;
+  esac
+  case "$flags" in
+    *--no-baseline*) extra=(--no-baseline) ;;
+  esac
+  if [ ! -s "$json" ]; then
+    log "run $name ($target tets)"
+    rm -rf "$WORK/parts/$name"
+    if ! "$EVAL" --input "$input" --labels "$labels" --painter "$painter" --target-tets "$target" \
+         --name "$name" --out "$json" "${parts_args[@]}" "${extra[@]}" \
+         > "$RESULTS/logs/$name.log" 2>&1; then
+      log "run $name FAILED (see $RESULTS/logs/$name.log)"
+      continue
+    fi
+    tail -1 "$RESULTS/logs/$name.log"
+  fi
+  if [ ${#parts_args[@]} -gt 0 ] && [ ! -s "$RESULTS/runs/$name.print.json" ] && [ -d "$WORK/parts/$name" ]; then
+    log "slicing $name"
+    python3 "$BENCH/slice.py" "$WORK/parts/$name" "$RESULTS/runs/$name.print.json" \
+      >> "$RESULTS/logs/$name.log" 2>&1 || log "slicing $name FAILED"
+  fi
+  python3 "$BENCH/summarize.py" "$RESULTS" > /dev/null || true
+done 3< "$PLAN"
+
+python3 "$BENCH/summarize.py" "$RESULTS"
+log "done: $RESULTS/summary.md"

@@ -1,0 +1,419 @@
+#!/usr/bin/env python3
+"""Writes bench/results/summary.md and the PNG plots from the run JSONs.
+
+    bench/summarize.py [RESULTS_DIR] [--plan bench/results/plan.txt]
+
+Reads RESULTS_DIR/runs/*.json (volseg_eval), *.print.json (slice.py) and
+inputs.json (prepare_inputs), and the run plan (one run name per line, as
+bench/run.sh wrote it) to say which planned runs did not finish. Plots need
+gnuplot. Goals are the issue's; a missed goal is said so, not hidden.
+"""
+import argparse
+import datetime
+import glob
+import json
+import math
+import os
+import subprocess
+
+GIB = 1024.0
+
+
+def load(path):
+    with open(path) as f:
+        return json.load(f)
+
+
+def fmt(x, digits=3):
+    if x is None:
+        return "n/a"
+    if isinstance(x, bool):
+        return "yes" if x else "no"
+    if isinstance(x, int):
+        return "{:,}".format(x)
+    if x != 0 and (abs(x) < 1e-3 or abs(x) >= 1e6):
+        return "%.2e" % x
+    return ("%." + str(digits) + "g") % x
+
+
+def hms(seconds):
+    if seconds is None:
+        return "n/a"
+    h, rem = divmod(int(round(seconds)), 3600)
+    return "%dh%02dm" % (h, rem // 60)
+
+
+def loglog_fit(xs, ys):
+    """Least squares of log y = a log x + b; returns (a, b, r2)."""
+    pts = [(math.log(x), math.log(y)) for x, y in zip(xs, ys) if x > 0 and y > 0]
+    n = len(pts)
+    if n < 2:
+        return None
+    mx = sum(p[0] for p in pts) / n
+    my = sum(p[1] for p in pts) / n
+    sxx = sum((p[0] - mx) ** 2 for p in pts)
+    if sxx == 0:
+        return None
+    a = sum((p[0] - mx) * (p[1] - my) for p in pts) / sxx
+    b = my - a * mx
+    ss_tot = sum((p[1] - my) ** 2 for p in pts)
+    ss_res = sum((p[1] - (a * p[0] + b)) ** 2 for p in pts)
+    return a, b, (1 - ss_res / ss_tot) if ss_tot > 0 else 1.0
+
+
+def gnuplot(script, cwd):
+    try:
+        subprocess.run(["gnuplot"], input=script, text=True, cwd=cwd, check=True,
+                       capture_output=True)
+        return True
+    except (OSError, subprocess.CalledProcessError) as e:
+        print("summarize: gnuplot failed: %s" % getattr(e, "stderr", e))
+        return False
+
+
+STAGES = ["validate", "tetrahedralize", "label", "partition", "parts", "smooth", "thickness",
+          "verify"]
+
+
+def main():
+    here = os.path.dirname(os.path.abspath(__file__))
+    ap = argparse.ArgumentParser()
+    ap.add_argument("results", nargs="?", default=os.path.join(here, "results"))
+    ap.add_argument("--plan", default=None)
+    args = ap.parse_args()
+    res = args.results
+    runs_dir = os.path.join(res, "runs")
+    plan_path = args.plan or os.path.join(res, "plan.txt")
+
+    runs = {}
+    for p in sorted(glob.glob(os.path.join(runs_dir, "*.json"))):
+        if p.endswith(".print.json"):
+            continue
+        r = load(p)
+        r.pop("volseg_report", None)  # not needed here; keeps memory small
+        runs[r["name"]] = r
+        pp = p[:-5] + ".print.json"
+        if os.path.exists(pp):
+            r["print"] = load(pp)
+    inputs = load(os.path.join(res, "inputs.json")) if os.path.exists(
+        os.path.join(res, "inputs.json")) else {}
+    plan = []
+    if os.path.exists(plan_path):
+        plan = [l.split()[0] for l in open(plan_path) if l.strip() and not l.startswith("#")]
+    missing = [n for n in plan if n not in runs]
+
+    main_runs = [r for n, r in runs.items() if not n.startswith("scaling-")]
+    scaling_runs = [r for n, r in runs.items() if n.startswith("scaling-")]
+
+    def key(r):
+        return (r["name"].rsplit("-", 1)[0], r["volseg"]["tets"])
+    main_runs.sort(key=key)
+
+    out = []
+    w = out.append
+    w("# volseg benchmark: real models at the paper's scale\n")
+    w("Generated %s by `bench/summarize.py` from `bench/results/runs/*.json` "
+      "(one JSON per run; field meanings in bench/README.md).\n" %
+      datetime.datetime.utcnow().strftime("%Y-%m-%d %H:%M UTC"))
+    loads = [r["machine"].get("load_average_start", 0) for r in runs.values()]
+    if runs:
+        any_run = next(iter(runs.values()))
+        w("Machine: %d hardware threads, shared with other jobs: the 1-minute load average "
+          "at the start of the runs ranged %.1f-%.1f, so absolute times are inflated; the ratios "
+          "to TetGen alone, measured in the same process, are what to read.\n" %
+          (any_run["machine"]["hardware_threads"], min(loads), max(loads)))
+    w("## Completion\n")
+    w("%d runs finished%s." % (len(runs), (" of %d planned" % len(plan)) if plan else ""))
+    if missing:
+        w(" **Not finished (no JSON):** %s." % ", ".join(missing))
+    else:
+        w(" Every planned run finished.")
+    stage4 = any(r["volseg"]["stage4"]["available"] for r in runs.values())
+    if not stage4:
+        w(" Extraction refinement (stage 4) is not in this build: splits and "
+          "\"extractable verified\" read **n/a (stage 4 not in this build)**.")
+    w("\n")
+
+    # ---- goals ----
+    w("## Goals\n")
+    w("| goal | measured | met? |")
+    w("| --- | --- | --- |")
+
+    def goal(text, measured, ok):
+        w("| %s | %s | %s |" % (text, measured, "n/a" if ok is None else ("yes" if ok else "**NO**")))
+
+    big = [r for r in main_runs + scaling_runs if r["volseg"]["tets"] >= 1_000_000]
+    if big:
+        worst = max(big, key=lambda r: r["volseg"]["total_s"])
+        goal("runs with >= 1M tets end to end <= 60 s",
+             "slowest: %s, %s tets, %.0f s (%d runs)" % (worst["name"], fmt(worst["volseg"]["tets"]),
+                                                         worst["volseg"]["total_s"], len(big)),
+             all(r["volseg"]["total_s"] <= 60 for r in big))
+    else:
+        goal("runs with >= 1M tets end to end <= 60 s", "no run reached 1M tets", None)
+    allr = main_runs + scaling_runs
+    if allr:
+        worst = max(allr, key=lambda r: r["volseg"]["total_over_tetgen"])
+        goal("total / TetGen alone <= 2 (every run)",
+             "worst: %s %.2f" % (worst["name"], worst["volseg"]["total_over_tetgen"]),
+             all(r["volseg"]["total_over_tetgen"] <= 2 for r in allr))
+    if big:
+        worst = max(big, key=lambda r: r["volseg"]["peak_rss_mb"])
+        goal("peak RSS <= 4 GiB at >= 1M tets", "worst: %s %.2f GiB" % (
+            worst["name"], worst["volseg"]["peak_rss_mb"] / GIB),
+            all(r["volseg"]["peak_rss_mb"] <= 4 * GIB for r in big))
+    qs = [(r["name"], r["volseg"]["quality"]) for r in main_runs]
+    if qs:
+        bad = [n for n, q in qs if q["attribute_conformance"] != 1.0]
+        goal("attribute conformance 100%", "min %.6f%s" % (
+            min(q["attribute_conformance"] for _, q in qs),
+            (" (below: %s)" % ", ".join(bad)) if bad else ""), not bad)
+        bad = [n for n, q in qs if not q["relative_volume_error"] < 1e-6]
+        goal("volume error < 1e-6", "max %s%s" % (
+            fmt(max(q["relative_volume_error"] for _, q in qs)),
+            (" (over: %s)" % ", ".join(bad)) if bad else ""), not bad)
+        bad = [n for n, q in qs if q["watertight_parts"] != q["parts"]]
+        goal("every part watertight", "%d of %d runs%s" % (
+            len(qs) - len(bad), len(qs), (" (not: %s)" % ", ".join(bad)) if bad else ""), not bad)
+        ext = [q.get("extractable_verified") for _, q in qs]
+        if all(e is None for e in ext):
+            goal("every plan verified extractable", "n/a (stage 4 not in this build)", None)
+        else:
+            bad = [n for n, q in qs if q.get("extractable_verified") is not True]
+            goal("every plan verified extractable", "%d of %d" % (len(qs) - len(bad), len(qs)), not bad)
+        bad = [n for n, q in qs if q["thickness_fraction_ok"] < 0.99]
+        goal(">= 99% of wall-thickness samples meet the minimum", "min %.1f%%%s" % (
+            100 * min(q["thickness_fraction_ok"] for _, q in qs),
+            (" (below: %s)" % ", ".join(bad)) if bad else ""), not bad)
+        with_base = [r for r in main_runs if r.get("baseline")]
+        bad_a = [r["name"] for r in with_base if not r["volseg"]["quality"]["interface_area_mm2"] <
+                 r["baseline"]["quality"]["interface_area_mm2"]]
+        goal("interface area below the baseline's (every run)",
+             "%d of %d%s" % (len(with_base) - len(bad_a), len(with_base),
+                             (" (not: %s)" % ", ".join(bad_a)) if bad_a else ""), not bad_a)
+        bad_h = [r["name"] for r in with_base if not r["volseg"]["quality"]["interface_mean_abs_curvature"]
+                 < r["baseline"]["quality"]["interface_mean_abs_curvature"]]
+        goal("interface mean |H| below the baseline's (every run)",
+             "%d of %d%s" % (len(with_base) - len(bad_h), len(with_base),
+                             (" (not: %s)" % ", ".join(bad_h)) if bad_h else ""), not bad_h)
+    w("")
+
+    # ---- inputs ----
+    if inputs:
+        w("## Inputs\n")
+        w("| model | source | holes filled | remeshed | vertices | faces | genus | painter | labels |")
+        w("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
+        for name, i in sorted(inputs.items()):
+            w("| %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+                name, os.path.basename(i.get("source", "")), fmt(i.get("holes_filled")),
+                fmt(i.get("remeshed")), fmt(i.get("vertices")), fmt(i.get("faces")),
+                fmt(i.get("genus")), i.get("painter", ""), fmt(i.get("labels"))))
+        w("")
+
+    # ---- performance ----
+    w("## Time and memory (volseg)\n")
+    w("| run | input V | tets | parts | splits | TetGen alone s | volseg total s | total / TetGen | "
+      "peak RSS MiB | " + " | ".join(s + " s" for s in STAGES) + " |")
+    w("| --- " * (9 + len(STAGES)) + "|")
+    for r in main_runs + sorted(scaling_runs, key=key):
+        v = r["volseg"]
+        t = v["timings_s"]
+        splits = v["quality"].get("splits")
+        w("| %s | %s | %s | %s | %s | %.1f | %.1f | %.2f | %.0f | %s |" % (
+            r["name"], fmt(r["input"]["vertices"]), fmt(v["tets"]), fmt(v["parts"]),
+            "n/a" if splits is None else fmt(splits), r["tetgen_alone"]["seconds"], v["total_s"],
+            v["total_over_tetgen"], v["peak_rss_mb"],
+            " | ".join("%.2f" % (t.get(s) or 0) for s in STAGES)))
+    w("\nTetGen switches: `%s` (max volume per input), same in volseg's stage 1 and in TetGen alone.\n"
+      % (main_runs[0]["tetgen_alone"]["switches"].split("a")[0] + "a<max volume>JnzQ"
+         if main_runs else "n/a"))
+
+    # ---- quality ----
+    w("## Quality: volseg | baseline (nearest painted face, no smoothing)\n")
+    w("| run | parts | conformance | volume error | watertight parts | valid parts | "
+      "thickness >= min | interface area mm2 | interface mean abs H 1/mm | extractable verified |")
+    w("| --- " * 10 + "|")
+
+    def pair(r, f, cell=fmt):
+        v = r["volseg"]["quality"].get(f)
+        b = r["baseline"]["quality"].get(f) if r.get("baseline") else None
+        return "%s \\| %s" % (cell(v), cell(b))
+    for r in main_runs:
+        vq = r["volseg"]["quality"]
+        bq = r["baseline"]["quality"] if r.get("baseline") else None
+        ext = vq.get("extractable_verified")
+        w("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+            r["name"], pair(r, "parts"),
+            pair(r, "attribute_conformance", lambda x: "n/a" if x is None else "%.6f" % x),
+            pair(r, "relative_volume_error"),
+            "%d/%d \\| %s" % (vq["watertight_parts"], vq["parts"],
+                              "%d/%d" % (bq["watertight_parts"], bq["parts"]) if bq else "n/a"),
+            "%d/%d \\| %s" % (vq["valid_parts"], vq["parts"],
+                              "%d/%d" % (bq["valid_parts"], bq["parts"]) if bq else "n/a"),
+            pair(r, "thickness_fraction_ok", lambda x: "n/a" if x is None else "%.1f%%" % (100 * x)),
+            pair(r, "interface_area_mm2", lambda x: "n/a" if x is None else "%.0f" % x),
+            pair(r, "interface_mean_abs_curvature", lambda x: "n/a" if x is None else "%.3f" % x),
+            ("n/a (stage 4 not in this build)" if ext is None and not r["volseg"]["stage4"]["available"]
+             else fmt(ext)) + " \\| not attempted"))
+    w("\nThe baseline has no assembly plan (nothing to verify). \"valid parts\" is verify.h's "
+      "PartCheck::ok(): watertight, connected, single-label, free of self-intersections.\n")
+
+    # ---- print time ----
+    printed = [r for r in main_runs if r.get("print")]
+    if printed:
+        w("## Print time (PrusaSlicer estimate, bench/print_profile.ini)\n")
+        w("| run | volseg parts sliced | volseg print time | baseline parts sliced | "
+          "baseline print time | volseg / baseline |")
+        w("| --- | --- | --- | --- | --- | --- |")
+        for r in printed:
+            p = r["print"]
+            v, b = p.get("volseg"), p.get("baseline")
+
+            def cell(m):
+                return "n/a" if not m else "%d (%d failed)" % (m["parts_sliced"], m["parts_failed"])
+            ratio = (v["print_time_s"] / b["print_time_s"]) if v and b and b["print_time_s"] else None
+            w("| %s | %s | %s | %s | %s | %s |" % (r["name"], cell(v), hms(v and v["print_time_s"]),
+                                                  cell(b), hms(b and b["print_time_s"]),
+                                                  "n/a" if ratio is None else "%.2f" % ratio))
+        w("\nEach part sliced on its own, as placed, with automatic supports; a part PrusaSlicer "
+          "cannot slice (thinner than a layer) is counted as failed and adds no time.\n")
+
+    # ---- scaling ----
+    plots = os.path.join(res, "plots")
+    os.makedirs(plots, exist_ok=True)
+    models = sorted({r["name"].split("-")[1] for r in scaling_runs})
+    fits = {}
+    if scaling_runs:
+        w("## Scaling (volseg, 2 models, raw surfaces)\n")
+        w("Fitted exponents: least squares of log y = a log(tets) + b.\n")
+        w("| model | points | tets range | time exponent (R2) | TetGen-alone exponent (R2) | "
+          "memory exponent (R2) |")
+        w("| --- | --- | --- | --- | --- | --- |")
+        for m in models:
+            rs = sorted([r for r in scaling_runs if r["name"].split("-")[1] == m],
+                        key=lambda r: r["volseg"]["tets"])
+            xs = [r["volseg"]["tets"] for r in rs]
+            ft = loglog_fit(xs, [r["volseg"]["total_s"] for r in rs])
+            fg = loglog_fit(xs, [r["tetgen_alone"]["seconds"] for r in rs])
+            fm = loglog_fit(xs, [r["volseg"]["peak_rss_mb"] for r in rs])
+            fits[m] = (ft, fm)
+            with open(os.path.join(plots, "scaling-%s.dat" % m), "w") as f:
+                f.write("# tets total_s tetgen_s peak_rss_mb\n")
+                for r in rs:
+                    f.write("%d %g %g %g\n" % (r["volseg"]["tets"], r["volseg"]["total_s"],
+                                              r["tetgen_alone"]["seconds"], r["volseg"]["peak_rss_mb"]))
+
+            def c(fit):
+                return "n/a" if not fit else "%.2f (%.3f)" % (fit[0], fit[2])
+            w("| %s | %d | %s-%s | %s | %s | %s |" % (m, len(rs), fmt(xs[0]), fmt(xs[-1]), c(ft), c(fg),
+                                                     c(fm)))
+        w("\n![scaling time](plots/scaling_time.png) ![scaling memory](plots/scaling_memory.png)\n")
+
+    # ---- plots ----
+    made = []
+    if main_runs:
+        with open(os.path.join(plots, "stages.dat"), "w") as f:
+            f.write("run tetgen_alone " + " ".join(STAGES) + "\n")
+            for r in main_runs:
+                t = r["volseg"]["timings_s"]
+                f.write("%s %g %s\n" % (r["name"], r["tetgen_alone"]["seconds"],
+                                        " ".join("%g" % (t.get(s) or 0) for s in STAGES)))
+        cols = len(STAGES) + 2
+        ok = gnuplot("""set terminal pngcairo size 1400,600 font ',10'
+set output 'stages.png'
+set title 'volseg wall time per stage (stacked) next to TetGen alone (black line)'
+set style data histograms
+set style histogram rowstacked
+set style fill solid 0.85 border -1
+set boxwidth 0.75
+set key outside right top
+set ylabel 'seconds'
+set xtics rotate by -40 scale 0
+plot 'stages.dat' using 3:xtic(1) title columnheader(3), for [i=4:%d] '' using i title columnheader(i), \
+     '' using 0:2 with linespoints lw 2 lc rgb 'black' pt 7 title 'TetGen alone'
+""" % cols, plots)
+        if ok:
+            made.append("stages.png")
+        with open(os.path.join(plots, "quality.dat"), "w") as f:
+            f.write("run volseg_area baseline_area volseg_H baseline_H volseg_thick baseline_thick\n")
+            for r in main_runs:
+                if not r.get("baseline"):
+                    continue
+                vq, bq = r["volseg"]["quality"], r["baseline"]["quality"]
+                f.write("%s %g %g %g %g %g %g\n" % (
+                    r["name"], vq["interface_area_mm2"], bq["interface_area_mm2"],
+                    vq["interface_mean_abs_curvature"], bq["interface_mean_abs_curvature"],
+                    100 * vq["thickness_fraction_ok"], 100 * bq["thickness_fraction_ok"]))
+        ok = gnuplot("""set terminal pngcairo size 1400,1200 font ',10'
+set output 'quality.png'
+set multiplot layout 3,1
+set style data histograms
+set style histogram clustered gap 1
+set style fill solid 0.85 border -1
+set xtics rotate by -40 scale 0
+set key top left
+set title 'interface area (mm^2): volseg vs baseline'
+plot 'quality.dat' using 2:xtic(1) title 'volseg', '' using 3 title 'baseline'
+set title 'interface mean |H| (1/mm)'
+plot 'quality.dat' using 4:xtic(1) title 'volseg', '' using 5 title 'baseline'
+set title 'wall-thickness samples meeting the minimum (%)'
+set yrange [0:105]
+plot 'quality.dat' using 6:xtic(1) title 'volseg', '' using 7 title 'baseline'
+unset multiplot
+""", plots)
+        if ok:
+            made.append("quality.png")
+    if printed:
+        with open(os.path.join(plots, "print.dat"), "w") as f:
+            f.write("run volseg_h baseline_h\n")
+            for r in printed:
+                v, b = r["print"].get("volseg"), r["print"].get("baseline")
+                f.write("%s %g %g\n" % (r["name"], (v["print_time_s"] if v else 0) / 3600,
+                                        (b["print_time_s"] if b else 0) / 3600))
+        if gnuplot("""set terminal pngcairo size 1200,500 font ',10'
+set output 'print_time.png'
+set title 'FDM print time estimate, sum over parts (h)'
+set style data histograms
+set style histogram clustered gap 1
+set style fill solid 0.85 border -1
+set xtics rotate by -40 scale 0
+plot 'print.dat' using 2:xtic(1) title 'volseg', '' using 3 title 'baseline'
+""", plots):
+            made.append("print_time.png")
+    if models:
+        def plot_scaling(col, ylabel, out_name, which):
+            lines, fit_defs = [], []
+            for i, m in enumerate(models):
+                fit = fits[m][which]
+                lines.append("'scaling-%s.dat' using 1:%d with points pt 7 ps 1.5 lc %d title '%s'" %
+                             (m, col, i + 1, m))
+                if fit:
+                    lines.append("exp(%g)*x**%g with lines lc %d title '%s fit: exponent %.2f'" %
+                                 (fit[1], fit[0], i + 1, m, fit[0]))
+            return gnuplot("""set terminal pngcairo size 900,600 font ',10'
+set output '%s'
+set logscale xy
+set xlabel 'tets'
+set ylabel '%s'
+set key top left
+set grid
+plot %s
+""" % (out_name, ylabel, ", ".join(lines)), plots)
+        if plot_scaling(2, "volseg total seconds", "scaling_time.png", 0):
+            made.append("scaling_time.png")
+        if plot_scaling(4, "peak RSS MiB", "scaling_memory.png", 1):
+            made.append("scaling_memory.png")
+    if made:
+        w("## Plots\n")
+        for m in made:
+            if not m.startswith("scaling"):
+                w("![%s](plots/%s)\n" % (m[:-4], m))
+
+    with open(os.path.join(res, "summary.md"), "w") as f:
+        f.write("\n".join(out) + "\n")
+    print("summarize: %d runs, %d missing, wrote %s" % (len(runs), len(missing),
+                                                       os.path.join(res, "summary.md")))
+
+
+if __name__ == "__main__":
+    main()

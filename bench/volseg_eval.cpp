@@ -1,0 +1,242 @@
+// One benchmark run: one model at one resolution, volseg and the baseline,
+// TetGen alone in the same process (bench/README.md has the JSON fields).
+//
+//   volseg_eval --input bench/inputs/armadillo.off --labels 4 --painter geodesic
+//               --target-tets 300000 --name armadillo-300k --out RUN.json [--parts-dir DIR]
+//
+// Order, so that the peak RSS is volseg's: paint + validate, segment() (its
+// TetGen child counts), record the peak; then TetGen alone with the same
+// switches (timed), then the baseline on that very TetGen mesh.
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <thread>
+
+#include "volseg/baseline.h"
+#include "volseg/discretize.h"
+#include "volseg/export.h"
+#include "volseg/fixtures.h"
+#include "volseg/io.h"
+#include "volseg/paint.h"
+#include "volseg/pipeline.h"
+
+namespace {
+
+using namespace volseg;
+using json = nlohmann::json;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+
+// This process's own peak RSS in MiB (VmHWM), without children.
+double self_peak_mb() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line))
+    if (line.rfind("VmHWM:", 0) == 0) return std::stod(line.substr(6)) / 1024.0;
+  return 0;
+}
+double children_peak_mb() {
+  struct rusage r{};
+  return getrusage(RUSAGE_CHILDREN, &r) == 0 ? r.ru_maxrss / 1024.0 : 0;
+}
+
+double load_average() {
+  std::ifstream in("/proc/loadavg");
+  double l = 0;
+  in >> l;
+  return l;
+}
+
+int fail(const std::string& what) {
+  std::fprintf(stderr, "volseg_eval: %s\n", what.c_str());
+  return 1;
+}
+
+Status write_parts(const PartSet& set, const Palette& palette, const fs::path& dir) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) return make_error(ErrorCode::kIoError, "cannot create " + dir.string());
+  for (const Part& p : set.parts) {
+    AttributedMesh m;
+    m.mesh = p.mesh;
+    m.palette = palette;
+    char name[64];
+    std::snprintf(name, sizeof name, "part-%04u-label-%u.stl", p.index, p.label);
+    if (Status s = write_mesh(dir / name, m, MeshFormat::kStl); !s.ok()) return s;
+  }
+  return Status::Ok();
+}
+
+json stage4(const json& report) {
+  // Stage 4 (extraction refinement) adds "assembly"; until it lands the fields are null.
+  json out = {{"available", false}, {"verified", nullptr}, {"splits", nullptr}};
+  if (report.contains("assembly") && report["assembly"].is_object()) {
+    const json& a = report["assembly"];
+    out["available"] = true;
+    if (a.contains("verified")) out["verified"] = a["verified"];
+    if (a.contains("splits")) out["splits"] = a["splits"].is_array() ? json(a["splits"].size())
+                                                                      : a["splits"];
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
+  std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de";
+  uint32_t labels = 4;
+  uint64_t target_tets = 300'000;
+  bool no_baseline = false;
+  double min_thickness = 1.0;
+  app.add_option("--input", input, "Prepared mesh (bench/inputs/*), or fixture:NAME (sphere-cap, cube, torus, dumbbell)")->required();
+  app.add_option("--labels", labels, "Labels to paint (2-6)")->check(CLI::Range(1, 64));
+  app.add_option("--painter", painter, "geodesic, bands, or none (keep the file's labels)")
+      ->check(CLI::IsMember({"geodesic", "bands", "none"}));
+  app.add_option("--target-tets", target_tets, "Approximate tet count");
+  app.add_option("--smoothing", smoothing, "de, fairing or none")
+      ->check(CLI::IsMember({"de", "fairing", "none"}));
+  app.add_option("--min-thickness", min_thickness, "Minimum wall thickness, mm");
+  app.add_option("--name", name, "Run name recorded in the JSON")->required();
+  app.add_option("--out", out, "Run JSON to write")->required();
+  app.add_option("--parts-dir", parts_dir, "Also write each method's part STLs under DIR/{volseg,baseline}");
+  app.add_flag("--no-baseline", no_baseline, "Only volseg and TetGen alone (scaling runs)");
+  CLI11_PARSE(app, argc, argv);
+
+  json run;
+  run["name"] = name;
+  run["target_tets"] = target_tets;
+  run["machine"] = {{"hardware_threads", std::thread::hardware_concurrency()},
+                    {"load_average_start", load_average()}};
+
+  AttributedMesh model;
+  if (input.rfind("fixture:", 0) == 0) {
+    // The procedural fixtures (volseg/fixtures.h), already labelled, default sizes.
+    const std::string f = input.substr(8);
+    if (f == "sphere-cap") model = fixtures::sphere_with_cap();
+    else if (f == "cube") model = fixtures::cube_six_colors();
+    else if (f == "torus") model = fixtures::torus_two_bands();
+    else if (f == "dumbbell") model = fixtures::dumbbell_with_ring();
+    else return fail("unknown fixture " + f + " (sphere-cap, cube, torus, dumbbell)");
+  } else {
+    auto read = read_mesh(input);
+    if (!read) return fail(read.error().to_string());
+    model = std::move(read.value());
+  }
+  if (painter != "none") {
+    PaintOptions po;
+    po.method = painter == "bands" ? PaintMethod::kHeightBands : PaintMethod::kGeodesic;
+    po.labels = labels;
+    model = paint(std::move(model.mesh), po);
+  }
+  run["input"] = {{"file", input}, {"painter", painter}, {"labels", used_labels(model.mesh).size()}};
+  run["input"]["vertices"] = model.mesh.num_vertices();
+  run["input"]["faces"] = model.mesh.num_faces();
+
+  SegmentOptions options;
+  options.discretize.target_tets = target_tets;
+  options.smooth.min_thickness_mm = min_thickness;
+  options.smoothing = smoothing != "none";
+  if (smoothing == "fairing") options.smooth.method = SmoothMethod::kFairing;
+
+  Context ctx;
+  // ---- volseg ----
+  auto seg = segment(model, options, ctx);
+  if (!seg) return fail("segment: " + seg.error().to_string());
+  const double volseg_self_peak = self_peak_mb(), volseg_child_peak = children_peak_mb();
+  const json report = json::parse(report_json(*seg, options, input, {}, 0));
+  const QualityFigures vq = quality_figures(seg->parts, seg->check, seg->thickness_after, min_thickness);
+  const json st4 = stage4(report);
+  run["input"]["volume_mm3"] = seg->validation.volume_mm3;
+  run["input"]["regions"] = seg->regions.regions.size();
+  json volseg = {{"tets", seg->tets},
+                 {"tetgen_tets", seg->discretize.tetgen_tets},
+                 {"split_tets", seg->discretize.split_tets},
+                 {"parts", seg->parts.parts.size()},
+                 {"timings_s", report["timings_s"]},
+                 {"total_s", seg->total_seconds},
+                 {"peak_rss_mb", std::max(volseg_self_peak, volseg_child_peak)},
+                 {"peak_rss_self_mb", volseg_self_peak},
+                 {"peak_rss_tetgen_child_mb", volseg_child_peak},
+                 {"quality", json::parse(quality_figures_json(vq))},
+                 {"stage4", st4},
+                 {"warnings", seg->warnings},
+                 {"partition", report["partition"]},
+                 {"smoothing", report.contains("smoothing") ? report["smoothing"] : json(nullptr)}};
+  volseg["quality"]["extractable_verified"] = st4["verified"];
+  volseg["quality"]["splits"] = st4["splits"];
+  if (!parts_dir.empty())
+    if (Status s = write_parts(seg->parts, seg->input.palette, fs::path(parts_dir) / "volseg"); !s.ok())
+      return fail(s.error().to_string());
+  const TriMesh validated = seg->input.mesh;
+  const Palette palette = seg->input.palette;
+  seg = make_error(ErrorCode::kCancelled, "released");  // free the segmentation
+
+  // ---- TetGen alone, same validated input and switches ----
+  auto t0 = Clock::now();
+  double max_volume = 0;
+  auto alone = run_tetgen(validated, options.discretize, ctx, &max_volume);
+  const double tetgen_s = since(t0);
+  if (!alone) return fail("run_tetgen: " + alone.error().to_string());
+  char switches[96];
+  std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ", options.discretize.radius_edge_ratio,
+                max_volume);
+  run["tetgen_alone"] = {{"seconds", tetgen_s}, {"tets", alone->num_tets()}, {"switches", switches}};
+  volseg["total_over_tetgen"] = volseg["total_s"].get<double>() / tetgen_s;
+  run["volseg"] = volseg;
+
+  // ---- baseline on the same TetGen mesh ----
+  if (!no_baseline) {
+    BaselineOptions bo;
+    bo.thickness = options.thickness;
+    bo.thickness.min_thickness_mm = min_thickness;
+    bo.verify = options.verify_options;
+    auto base = nearest_face_baseline(std::move(alone.value()), validated, bo, ctx);
+    if (!base) return fail("baseline: " + base.error().to_string());
+    const QualityFigures bq = quality_figures(base->parts, base->check, base->thickness, min_thickness);
+    json b = {{"tets", base->tet_mesh.num_tets()},
+              {"parts", base->parts.parts.size()},
+              {"timings_s",
+               {{"tetrahedralize", tetgen_s},
+                {"label", base->label_seconds},
+                {"parts", base->parts_seconds},
+                {"thickness", base->thickness_seconds},
+                {"verify", base->verify_seconds}}},
+              {"total_s", tetgen_s + base->label_seconds + base->parts_seconds},
+              {"quality", json::parse(quality_figures_json(bq))}};
+    b["quality"]["extractable_verified"] = nullptr;  // no assembly plan: not attempted
+    b["quality"]["splits"] = 0;
+    if (!parts_dir.empty())
+      if (Status s = write_parts(base->parts, palette, fs::path(parts_dir) / "baseline"); !s.ok())
+        return fail(s.error().to_string());
+    run["baseline"] = b;
+  } else {
+    run["baseline"] = nullptr;
+  }
+  run["machine"]["load_average_end"] = load_average();
+  run["peak_rss_process_mb"] = std::max(self_peak_mb(), children_peak_mb());
+  run["volseg_report"] = report;
+
+  const fs::path tmp = fs::path(out).concat(".tmp");
+  {
+    std::ofstream os(tmp);
+    os << run.dump(2) << "\n";
+    if (!os) return fail("cannot write " + tmp.string());
+  }
+  fs::rename(tmp, out);
+  std::printf("%s: %zu tets, volseg %.1f s (TetGen alone %.1f s, ratio %.2f), %s\n", name.c_str(),
+              static_cast<size_t>(run["volseg"]["tets"].get<uint64_t>()),
+              run["volseg"]["total_s"].get<double>(), tetgen_s,
+              run["volseg"]["total_over_tetgen"].get<double>(), out.c_str());
+  return 0;
+}

@@ -11,6 +11,7 @@ slice (e.g. a fragment thinner than a layer) is listed under "failed" and
 adds nothing to the sum.
 """
 import argparse
+import concurrent.futures
 import json
 import os
 import re
@@ -41,7 +42,7 @@ def slice_part(stl, profile, timeout):
             return None, "timeout after %d s" % timeout
         if proc.returncode != 0 or not os.path.exists(gcode):
             lines = (proc.stderr or proc.stdout or "").strip().splitlines()
-            return None, lines[-1] if lines else "exit %d" % proc.returncode
+            return None, " ".join(lines[-2:]) if lines else "exit %d" % proc.returncode
         with open(gcode, errors="replace") as f:
             for line in f:
                 m = TIME_RE.match(line)
@@ -56,6 +57,7 @@ def main():
     ap.add_argument("out")
     ap.add_argument("--profile", default=os.path.join(os.path.dirname(__file__), "print_profile.ini"))
     ap.add_argument("--timeout", type=int, default=600, help="seconds per part")
+    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="slicers at a time")
     args = ap.parse_args()
 
     result = {"profile": os.path.basename(args.profile), "slicer": "prusa-slicer"}
@@ -71,10 +73,12 @@ def main():
             continue
         parts, failed, total = [], [], 0
         t0 = time.time()
-        for name in sorted(os.listdir(d)):
-            if not name.endswith(".stl"):
-                continue
-            seconds, error = slice_part(os.path.join(d, name), args.profile, args.timeout)
+        names = sorted(n for n in os.listdir(d) if n.endswith(".stl"))
+        # Parts are independent: slice them args.jobs at a time (results in name order).
+        with concurrent.futures.ThreadPoolExecutor(max_workers=args.jobs) as pool:
+            estimates = list(pool.map(
+                lambda n: slice_part(os.path.join(d, n), args.profile, args.timeout), names))
+        for name, (seconds, error) in zip(names, estimates):
             if seconds is None:
                 failed.append({"part": name, "error": error})
             else:

@@ -128,6 +128,7 @@ def main():
         w(" **Not finished (no JSON):** %s." % ", ".join(missing))
     else:
         w(" Every planned run finished.")
+    w("")
     stage4 = any(r["volseg"]["stage4"]["available"] for r in runs.values())
     if not stage4:
         w(" Extraction refinement (stage 4) is not in this build: splits and "
@@ -193,7 +194,7 @@ def main():
                              (" (not: %s)" % ", ".join(bad_a)) if bad_a else ""), not bad_a)
         bad_h = [r["name"] for r in with_base if not r["volseg"]["quality"]["interface_mean_abs_curvature"]
                  < r["baseline"]["quality"]["interface_mean_abs_curvature"]]
-        goal("interface mean |H| below the baseline's (every run)",
+        goal("interface mean abs curvature below the baseline's (every run)",
              "%d of %d%s" % (len(with_base) - len(bad_h), len(with_base),
                              (" (not: %s)" % ", ".join(bad_h)) if bad_h else ""), not bad_h)
     w("")
@@ -321,7 +322,7 @@ def main():
         cols = len(STAGES) + 2
         ok = gnuplot("""set terminal pngcairo size 1400,600 font ',10'
 set output 'stages.png'
-set title 'volseg wall time per stage (stacked) next to TetGen alone (black line)'
+set title 'volseg wall time per stage (stacked) next to TetGen alone on the same input (black dot)'
 set style data histograms
 set style histogram rowstacked
 set style fill solid 0.85 border -1
@@ -329,8 +330,9 @@ set boxwidth 0.75
 set key outside right top
 set ylabel 'seconds'
 set xtics rotate by -40 scale 0
-plot 'stages.dat' using 3:xtic(1) title columnheader(3), for [i=4:%d] '' using i title columnheader(i), \
-     '' using 0:2 with linespoints lw 2 lc rgb 'black' pt 7 title 'TetGen alone'
+set key autotitle columnheader
+plot 'stages.dat' using 3:xtic(1), for [i=4:%d] '' using i, \
+     '' using 0:2 with points lc rgb 'black' pt 7 ps 2 title 'TetGen alone'
 """ % cols, plots)
         if ok:
             made.append("stages.png")
@@ -352,12 +354,14 @@ set style histogram clustered gap 1
 set style fill solid 0.85 border -1
 set xtics rotate by -40 scale 0
 set key top left
+set key autotitle columnheader
+set yrange [0:*]
 set title 'interface area (mm^2): volseg vs baseline'
 plot 'quality.dat' using 2:xtic(1) title 'volseg', '' using 3 title 'baseline'
 set title 'interface mean |H| (1/mm)'
 plot 'quality.dat' using 4:xtic(1) title 'volseg', '' using 5 title 'baseline'
-set title 'wall-thickness samples meeting the minimum (%)'
-set yrange [0:105]
+set title 'wall-thickness samples meeting the 1 mm minimum (%; axis from 90)'
+set yrange [90:100.5]
 plot 'quality.dat' using 6:xtic(1) title 'volseg', '' using 7 title 'baseline'
 unset multiplot
 """, plots)
@@ -377,6 +381,8 @@ set style data histograms
 set style histogram clustered gap 1
 set style fill solid 0.85 border -1
 set xtics rotate by -40 scale 0
+set key autotitle columnheader
+set yrange [0:*]
 plot 'print.dat' using 2:xtic(1) title 'volseg', '' using 3 title 'baseline'
 """, plots):
             made.append("print_time.png")

@@ -162,12 +162,18 @@ while read -r -u 3 name input labels painter target flags; do
     fi
     tail -1 "$RESULTS/logs/$name.log"
   fi
-  if [ ${#parts_args[@]} -gt 0 ] && [ ! -s "$RESULTS/runs/$name.print.json" ] && [ -d "$WORK/parts/$name" ]; then
+  python3 "$BENCH/summarize.py" "$RESULTS" > /dev/null || true
+done 3< "$PLAN"
+
+# ---- print time: after every timed run, so that slicing never overlaps one ----
+while read -r -u 3 name input labels painter target flags; do
+  case "$flags" in *--parts*) ;; *) continue ;; esac
+  if [ ! -s "$RESULTS/runs/$name.print.json" ] && [ -d "$WORK/parts/$name" ]; then
     log "slicing $name"
     python3 "$BENCH/slice.py" "$WORK/parts/$name" "$RESULTS/runs/$name.print.json" \
       >> "$RESULTS/logs/$name.log" 2>&1 || log "slicing $name FAILED"
+    python3 "$BENCH/summarize.py" "$RESULTS" > /dev/null || true
   fi
-  python3 "$BENCH/summarize.py" "$RESULTS" > /dev/null || true
 done 3< "$PLAN"
 
 python3 "$BENCH/summarize.py" "$RESULTS"

@@ -57,13 +57,13 @@ double tri_area(const Vec3& a, const Vec3& b, const Vec3& c) {
 }
 
 // The sphere with its cap: two labels, small enough for brute force.
-struct Setup {
+struct Fixture {
   TriMesh input;
   TetMesh tets;
 };
-const Setup& setup() {
-  static const Setup s = [] {
-    Setup out;
+const Fixture& setup() {
+  static const Fixture s = [] {
+    Fixture out;
     Context ctx;
     ValidationResult v = validate(fixtures::sphere_with_cap(), {}, ctx);
     EXPECT_TRUE(v.report.ok());
@@ -89,7 +89,7 @@ const Baseline& baseline() {
 }
 
 TEST(Baseline, EveryTetHasTheLabelOfTheNearestInputFace) {
-  const Setup& s = setup();
+  const Fixture& s = setup();
   const Baseline& b = baseline();
   ASSERT_EQ(b.tet_label.size(), s.tets.num_tets());
   const double scale = bounding_box(s.input.positions).diagonal();
@@ -121,7 +121,7 @@ TEST(Baseline, EveryTetHasTheLabelOfTheNearestInputFace) {
 }
 
 TEST(Baseline, PartsAreTheMaximalFaceConnectedSingleLabelGroups) {
-  const Setup& s = setup();
+  const Fixture& s = setup();
   const Baseline& b = baseline();
   ASSERT_EQ(b.tet_region.size(), s.tets.num_tets());
   std::vector<int64_t> region_label(b.parts.parts.size() + 1, -1);
@@ -132,9 +132,11 @@ TEST(Baseline, PartsAreTheMaximalFaceConnectedSingleLabelGroups) {
   for (size_t t = 0; t < s.tets.num_tets(); ++t) {
     ASSERT_LT(b.tet_region[t], region_label.size());
     EXPECT_EQ(region_label[b.tet_region[t]], b.tet_label[t]) << "tet " << t;
-    for (int32_t n : s.tets.neighbors[t])
-      if (n >= 0 && b.tet_label[n] == b.tet_label[t])
+    for (int32_t n : s.tets.neighbors[t]) {
+      if (n >= 0 && b.tet_label[n] == b.tet_label[t]) {
         EXPECT_EQ(b.tet_region[n], b.tet_region[t]) << "tets " << t << ", " << n;
+      }
+    }
   }
   std::set<uint32_t> labels(b.tet_label.begin(), b.tet_label.end());
   EXPECT_EQ(labels, std::set<uint32_t>({0, 1}));
@@ -142,7 +144,7 @@ TEST(Baseline, PartsAreTheMaximalFaceConnectedSingleLabelGroups) {
 }
 
 TEST(Baseline, PartVolumesAddUpToTheInput) {
-  const Setup& s = setup();
+  const Fixture& s = setup();
   const Baseline& b = baseline();
   double sum = 0;
   for (const Part& p : b.parts.parts) sum += p.volume_mm3;
@@ -153,7 +155,7 @@ TEST(Baseline, PartVolumesAddUpToTheInput) {
 }
 
 TEST(QualityFigures, ConformanceMatchesACountOverBoundaryFaces) {
-  const Setup& s = setup();
+  const Fixture& s = setup();
   const Baseline& b = baseline();
   // Per input face: the area of the tet boundary faces on it whose tet carries its label.
   std::vector<double> on(s.input.num_faces(), 0), good(s.input.num_faces(), 0);

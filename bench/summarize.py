@@ -90,7 +90,12 @@ def main():
         if p.endswith(".print.json"):
             continue
         r = load(p)
-        r.pop("volseg_report", None)  # not needed here; keeps memory small
+        rep = r.pop("volseg_report", None) or {}  # keep only what the notes need
+        worst = None
+        for f in rep.get("interfaces", []):
+            if worst is None or f["mean_abs_curvature"] > worst["mean_abs_curvature"]:
+                worst = f
+        r["worst_interface"] = worst
         runs[r["name"]] = r
         pp = p[:-5] + ".print.json"
         if os.path.exists(pp):
@@ -126,6 +131,13 @@ def main():
     w("%d runs finished%s." % (len(runs), (" of %d planned" % len(plan)) if plan else ""))
     if missing:
         w(" **Not finished (no JSON):** %s." % ", ".join(missing))
+        w("")
+        for n in missing:
+            lp = os.path.join(res, "logs", n + ".log")
+            last = [l.strip() for l in open(lp)] if os.path.exists(lp) else []
+            last = [l for l in last if l]
+            w("- %s: %s" % (n, ("`%s`" % last[-1][:300]) if last else "not started (the run was "
+                              "stopped before it)"))
     else:
         w(" Every planned run finished.")
     w("")
@@ -146,17 +158,21 @@ def main():
     big = [r for r in main_runs + scaling_runs if r["volseg"]["tets"] >= 1_000_000]
     if big:
         worst = max(big, key=lambda r: r["volseg"]["total_s"])
+        within = sum(1 for r in big if r["volseg"]["total_s"] <= 60)
         goal("runs with >= 1M tets end to end <= 60 s",
-             "slowest: %s, %s tets, %.0f s (%d runs)" % (worst["name"], fmt(worst["volseg"]["tets"]),
-                                                         worst["volseg"]["total_s"], len(big)),
+             "%d of %d; slowest: %s, %s tets, %.0f s" % (within, len(big), worst["name"],
+                                                        fmt(worst["volseg"]["tets"]),
+                                                        worst["volseg"]["total_s"]),
              all(r["volseg"]["total_s"] <= 60 for r in big))
     else:
         goal("runs with >= 1M tets end to end <= 60 s", "no run reached 1M tets", None)
     allr = main_runs + scaling_runs
     if allr:
         worst = max(allr, key=lambda r: r["volseg"]["total_over_tetgen"])
+        within = sum(1 for r in allr if r["volseg"]["total_over_tetgen"] <= 2)
         goal("total / TetGen alone <= 2 (every run)",
-             "worst: %s %.2f" % (worst["name"], worst["volseg"]["total_over_tetgen"]),
+             "%d of %d; worst: %s %.2f" % (within, len(allr), worst["name"],
+                                          worst["volseg"]["total_over_tetgen"]),
              all(r["volseg"]["total_over_tetgen"] <= 2 for r in allr))
     if big:
         worst = max(big, key=lambda r: r["volseg"]["peak_rss_mb"])
@@ -213,18 +229,32 @@ def main():
 
     # ---- performance ----
     w("## Time and memory (volseg)\n")
-    w("| run | input V | tets | parts | splits | TetGen alone s | volseg total s | total / TetGen | "
-      "peak RSS MiB | " + " | ".join(s + " s" for s in STAGES) + " |")
-    w("| --- " * (9 + len(STAGES)) + "|")
+    w("| run | input V | tets | parts | splits | TetGen alone s | volseg total s | total / TetGen | total / own TetGen | "
+      "peak RSS MiB | load | " + " | ".join(s + " s" for s in STAGES) + " |")
+    w("| --- " * (11 + len(STAGES)) + "|")
     for r in main_runs + sorted(scaling_runs, key=key):
         v = r["volseg"]
         t = v["timings_s"]
         splits = v["quality"].get("splits")
-        w("| %s | %s | %s | %s | %s | %.1f | %.1f | %.2f | %.0f | %s |" % (
+        own = t.get("tetrahedralize") or 0
+        w("| %s | %s | %s | %s | %s | %.1f | %.1f | %.2f | %s | %.0f | %.1f | %s |" % (
             r["name"], fmt(r["input"]["vertices"]), fmt(v["tets"]), fmt(v["parts"]),
             "n/a" if splits is None else fmt(splits), r["tetgen_alone"]["seconds"], v["total_s"],
-            v["total_over_tetgen"], v["peak_rss_mb"],
+            v["total_over_tetgen"], "%.2f" % (v["total_s"] / own) if own > 0 else "n/a", v["peak_rss_mb"], r["machine"].get("load_average_start", 0),
             " | ".join("%.2f" % (t.get(s) or 0) for s in STAGES)))
+    w("\n\"total / TetGen\" is the goal's ratio: volseg's total over TetGen alone, run right after "
+      "in the same process. The machine's load changes between the two, so TetGen's own time "
+      "differs between them by up to 1.6x here; \"total / own TetGen\" divides by the TetGen run "
+      "inside volseg's stage 1 instead, which shared the load of the rest of the run.")
+    w("\n\"load\": the machine's 1-minute load average when the run started (2 cores). "
+      "\"tetrahedralize\" is TetGen inside volseg's stage 1 (its successful attempt), \"label\" "
+      "the rest of stage 1 (labels, multi-label split, and any TetGen attempt that timed out).")
+    notes = [(r["name"], x) for r in main_runs + scaling_runs for x in r["volseg"].get("warnings", [])
+             if "did not finish" in x or "flat" in x]
+    if notes:
+        w("\nStage-1 warnings (TetGen):\n")
+        for n, x in notes:
+            w("- %s: %s" % (n, x))
     w("\nTetGen switches: `%s` (max volume per input), same in volseg's stage 1 and in TetGen alone.\n"
       % (main_runs[0]["tetgen_alone"]["switches"].split("a")[0] + "a<max volume>JnzQ"
          if main_runs else "n/a"))
@@ -256,6 +286,16 @@ def main():
             pair(r, "interface_mean_abs_curvature", lambda x: "n/a" if x is None else "%.3f" % x),
             ("n/a (stage 4 not in this build)" if ext is None and not r["volseg"]["stage4"]["available"]
              else fmt(ext)) + " \\| not attempted"))
+    high = [r for r in main_runs if r.get("baseline") and r["worst_interface"] and
+            r["volseg"]["quality"]["interface_mean_abs_curvature"] >=
+            r["baseline"]["quality"]["interface_mean_abs_curvature"]]
+    for r in high:
+        f = r["worst_interface"]
+        b = f.get("before_smoothing") or {}
+        w("\n%s: volseg's mean |H| is above the baseline's; its worst interface, parts %s "
+          "(%d triangles, %.0f mm2), has mean |H| %.2f 1/mm after smoothing (%s before)." % (
+              r["name"], f["parts"], f["triangles"], f["area_mm2"], f["mean_abs_curvature"],
+              "%.2f" % b["mean_abs_curvature"] if "mean_abs_curvature" in b else "n/a"))
     w("\nThe baseline has no assembly plan (nothing to verify). \"valid parts\" is verify.h's "
       "PartCheck::ok(): watertight, connected, single-label, free of self-intersections.\n")
 

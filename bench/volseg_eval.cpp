@@ -79,8 +79,13 @@ Status write_parts(const PartSet& set, const Palette& palette, const fs::path& d
 
 json stage4(const json& report) {
   // Stage 4 (extraction refinement) adds "assembly"; until it lands the fields are null.
-  json out = {{"available", false}, {"verified", nullptr}, {"splits", nullptr}};
+  json out = {{"available", false}, {"verified", nullptr}, {"splits", nullptr},
+              {"parts_with_direction", nullptr}};
   if (report.contains("assembly") && report["assembly"].is_object()) {
+    size_t directed = 0;
+    for (const json& p : report["parts"])
+      if (p.contains("extraction_direction") && !p["extraction_direction"].is_null()) ++directed;
+    out["parts_with_direction"] = directed;  // parts that got an extraction_direction
     const json& a = report["assembly"];
     out["available"] = true;
     if (a.contains("verified")) out["verified"] = a["verified"];

@@ -218,6 +218,13 @@ def main():
     # ---- inputs ----
     if inputs:
         w("## Inputs\n")
+        w("**Input size goal missed:** the issue asks for 50k-200k-vertex inputs; these have about "
+          "8k (`-300k` runs) and 30k (`-1.2M` runs) vertices. volseg's stage 1 keeps every input "
+          "vertex and grades the tets to the surface triangles, about 17 tets per input face "
+          "(raw armadillo, 52k faces, target 300k: 880k tets), so a 50k-vertex input cannot be "
+          "discretized into fewer than about 1.7M tets. The tet count, the paper's 300k-1.2M, was "
+          "kept instead (bench/README.md, \"Resolutions\"). `-raw`: the source, closed and scaled "
+          "only (the scaling runs). Every model is scaled to a 100 mm longest side.\n")
         w("| model | source | holes filled | remeshed | vertices | faces | genus | painter | labels |")
         w("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for name, i in sorted(inputs.items()):
@@ -304,8 +311,8 @@ def main():
     if printed:
         w("## Print time (PrusaSlicer estimate, bench/print_profile.ini)\n")
         w("| run | volseg parts sliced | volseg print time | baseline parts sliced | "
-          "baseline print time | volseg / baseline |")
-        w("| --- | --- | --- | --- | --- | --- |")
+          "baseline print time | volseg / baseline | baseline, longest piece per label only |")
+        w("| --- | --- | --- | --- | --- | --- | --- |")
         for r in printed:
             p = r["print"]
             v, b = p.get("volseg"), p.get("baseline")
@@ -313,11 +320,23 @@ def main():
             def cell(m):
                 return "n/a" if not m else "%d (%d failed)" % (m["parts_sliced"], m["parts_failed"])
             ratio = (v["print_time_s"] / b["print_time_s"]) if v and b and b["print_time_s"] else None
-            w("| %s | %s | %s | %s | %s | %s |" % (r["name"], cell(v), hms(v and v["print_time_s"]),
-                                                  cell(b), hms(b and b["print_time_s"]),
-                                                  "n/a" if ratio is None else "%.2f" % ratio))
+            main = None
+            if b:
+                longest = {}
+                for part in b["per_part"]:
+                    label = part["part"].rsplit("-label-", 1)[-1].split(".")[0]
+                    longest[label] = max(longest.get(label, 0), part["print_s"])
+                main = sum(longest.values())
+            w("| %s | %s | %s | %s | %s | %s | %s |" % (r["name"], cell(v), hms(v and v["print_time_s"]),
+                                                       cell(b), hms(b and b["print_time_s"]),
+                                                       "n/a" if ratio is None else "%.2f" % ratio,
+                                                       hms(main)))
         w("\nEach part sliced on its own, as placed, with automatic supports; a part PrusaSlicer "
-          "cannot slice (thinner than a layer) is counted as failed and adds no time.\n")
+          "cannot slice (\"There is an object with no extrusions in the first layer\": fragments a "
+          "few tets thick) is counted as failed and adds no time. The baseline's part sets are the "
+          "face-connected pieces of each label, so its sum includes every small fragment's own "
+          "print; the last column keeps only the longest print per label, which separates the "
+          "fragments' cost from that of the main pieces.\n")
 
     # ---- scaling ----
     plots = os.path.join(res, "plots")

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The real-model benchmark in one command (bench/README.md):
 #
-#   bench/run.sh            # everything: ~hours on a 2-core machine; resumable
-#   bench/run.sh --quick    # 2 small models at ~100k tets, into bench/results-quick/
+#   bench/run.sh            # everything: ~45 min on a loaded 2-core machine; resumable
+#   bench/run.sh --quick    # 2 small models (unremeshed) at target 100k tets, into bench/results-quick/
 #   bench/run.sh --summary  # only rewrite summary.md and the plots from the JSONs
 #
 # Installs what it needs from Debian (libcgal-demo, prusa-slicer, gnuplot),

@@ -128,9 +128,12 @@ def main():
           "to TetGen alone, measured in the same process, are what to read.\n" %
           (any_run["machine"]["hardware_threads"], min(loads), max(loads)))
     w("## Completion\n")
-    w("%d runs finished%s." % (len(runs), (" of %d planned" % len(plan)) if plan else ""))
+    w("%d runs finished%s: %s." % (len(runs), (" of %d planned" % len(plan)) if plan else "",
+                                   ", ".join(n for n in (plan or sorted(runs)) if n in runs)))
+    sliced = [n for n, r in runs.items() if r.get("print")]
+    w("\nPrint time estimated for: %s." % (", ".join(sorted(sliced)) if sliced else "none"))
     if missing:
-        w(" **Not finished (no JSON):** %s." % ", ".join(missing))
+        w("\n**Not finished (no JSON):** %s." % ", ".join(missing))
         w("")
         for n in missing:
             lp = os.path.join(res, "logs", n + ".log")
@@ -139,11 +142,11 @@ def main():
             w("- %s: %s" % (n, ("`%s`" % last[-1][:300]) if last else "not started (the run was "
                               "stopped before it)"))
     else:
-        w(" Every planned run finished.")
+        w("\nEvery planned run finished.")
     w("")
     stage4 = any(r["volseg"]["stage4"]["available"] for r in runs.values())
     if not stage4:
-        w(" Extraction refinement (stage 4) is not in this build: splits and "
+        w("\nExtraction refinement (stage 4) is not in this build: splits and "
           "\"extractable verified\" read **n/a (stage 4 not in this build)**.")
     w("\n")
 
@@ -436,6 +439,7 @@ unset multiplot
         if gnuplot("""set terminal pngcairo size 1200,500 font ',10'
 set output 'print_time.png'
 set title 'FDM print time estimate, sum over parts (h)'
+set key top left
 set style data histograms
 set style histogram clustered gap 1
 set style fill solid 0.85 border -1

@@ -1,0 +1,121 @@
+// Stage 4 (paper §3.4): extraction refinement. Orders the parts from the
+// outermost inward (the surround graph, Eq. 12-14), finds for each part a
+// straight-line direction in which it leaves the parts still in place, splits
+// parts that have none by a plane (Fig. 15), and verifies the whole plan with
+// an independent collision test. Assembly is the reverse of extraction.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "volseg/context.h"
+#include "volseg/mesh.h"
+#include "volseg/parts.h"
+#include "volseg/result.h"
+#include "volseg/tet_mesh.h"
+
+namespace volseg {
+
+struct ExtractOptions {
+  int direction_samples = 300;           // Fibonacci directions on the sphere tried per part
+  double min_clearance = 1e-3;           // ε > 0: faces shared with a part in place need -d·n_out >= ε
+  int max_global_tests = 16;             // locally valid directions collision-tested per part, best first
+  double surround_min_convexity = 0.05;  // |s_c| / Σ|v_k - c| below this: flat, no surround edge
+  int max_splits = 16;                   // bi-splits allowed over the whole job
+  double min_piece_volume_mm3 = 1.0;     // pieces smaller than this are not created
+  double min_piece_fraction = 0.02;      // nor pieces below this fraction of the split part's volume
+  double min_piece_thickness_mm = 1.0;   // nor pieces reaching less than this far from the cut plane
+  int plane_trials = 13;                 // planes tried per split: the paper's, rotated about o_i, offset
+  double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it
+  bool peel = true;                      // before splitting, move interior tets off tet-scale interlocks
+  double peel_max_violating = 0.25;      // peel only when at most this share of the shared area blocks
+  double peel_max_tets = 0.25;           // tets moved per peel, as a fraction of the part's tets
+  int peel_max_rounds = 30;              // rounds of moves per peel
+};
+
+// One part's extraction, by part index.
+struct PartExtraction {
+  Vec3 direction{0, 0, 1};   // unit; the part leaves along it
+  double clearance = 0;      // min over faces shared with parts still in place of -d·n_out (1 if none)
+  int32_t order = -1;        // position in extraction_order
+  bool verified = false;     // check_extractable passed against the parts extracted after it
+  std::string problem;       // why not, when not verified
+};
+
+// One bi-split (§3.4, Fig. 15). The split part keeps its region id for the
+// largest piece; the others get new region ids with the same label.
+struct SplitRecord {
+  uint32_t part = 0;             // part index (stable: new pieces are appended)
+  uint32_t region = 0, label = 0;
+  Vec3 blocked_direction{0, 0, 0};  // o_i: the best direction found, which failed
+  Vec3 diameter{0, 0, 0};           // r_i: between the two interface vertices farthest apart
+  Vec3 anchor{0, 0, 0}, normal{0, 0, 0};  // the cut plane actually used
+  int plane_trial = 0;           // 0: the paper's plane (normal o_i × r_i); else a variant
+  std::vector<uint32_t> pieces;  // part indices of the resulting pieces, `part` first
+  std::vector<double> piece_volumes_mm3;
+  uint32_t merged_pieces = 0;    // small components merged back into a neighbouring piece
+  size_t split_edges = 0, new_tets = 0;
+};
+
+struct ExtractionPlan {
+  std::vector<uint32_t> extraction_order;  // part indices; the first is pulled off first
+  std::vector<uint32_t> assembly_order;    // reverse of extraction_order
+  std::vector<PartExtraction> parts;       // by part index
+  struct Edge {
+    uint32_t outer = 0, inner = 0;  // outer surrounds inner (Eq. 14)
+    double convexity = 0;           // |s_c| / Σ|v_k - c| of their interface
+  };
+  std::vector<Edge> surround;              // the surround graph of the final parts
+  std::vector<uint32_t> cycle_breaks;      // parts taken first as the largest of a cycle
+  std::vector<SplitRecord> splits;
+  std::vector<uint32_t> unextractable;     // parts for which no verified direction exists
+  bool verified = false;                   // every part passed check_extractable in order
+  std::string message;                     // summary; names the failing parts and why
+
+  size_t peeled_parts = 0;       // parts freed by moving interior tets across their interfaces
+  size_t peeled_tets = 0;        // tets those peels moved
+  size_t directions_tested = 0;  // local-filter evaluations
+  size_t collision_tests = 0;    // global tests run during the search
+  double seconds = 0;
+};
+
+// Rewrites the partition so every part can be taken off in order: may cut
+// tets (tets, tet_region grow; new regions are appended to region_label) and
+// then replaces `parts` with extract_parts of the result. A plan that could
+// not be completed is returned with verified = false and the parts listed in
+// unextractable (a warning goes to ctx); errors are inconsistent inputs
+// (kInvalidOption), a broken mesh (kInternal) and cancellation.
+Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                         std::vector<uint32_t>& region_label, PartSet& parts,
+                                         const ExtractOptions& options, Context& ctx);
+
+// The collision test on its own: moving `part` along `direction` to infinity
+// against the parts in `remaining` (global positions). Rays from the part's
+// vertices along d and from the remaining parts' vertices along -d, and the
+// part's edges swept along d against their edges; shared faces must separate
+// (min_clearance > 0).
+struct ExtractabilityCheck {
+  size_t forward_rays = 0, backward_rays = 0, edge_pairs = 0;  // work done
+  size_t forward_hits = 0;      // part vertices whose ray hits a remaining face
+  size_t backward_hits = 0;     // remaining vertices whose reverse ray hits the part
+  size_t edge_hits = 0;         // swept part edges crossing a remaining edge
+  size_t shared_faces = 0;      // part faces shared with a remaining part
+  double min_clearance = 1;     // min of -d·n_out over them (1 when none)
+  size_t degenerate_faces = 0;  // zero-area faces left out of the ray tests
+  std::string message;          // the first problem; empty when ok()
+  bool ok() const {
+    return message.empty() && forward_hits == 0 && backward_hits == 0 && edge_hits == 0 &&
+           (shared_faces == 0 || min_clearance > 0);
+  }
+};
+ExtractabilityCheck check_extractable(const PartSet& parts, uint32_t part, const Vec3& direction,
+                                      const std::vector<uint32_t>& remaining);
+
+// Each part's mesh moved along its direction by factor × model diagonal ×
+// (1 - order / #parts): the first part off moves farthest. Parts without a
+// direction in the plan stay put.
+std::vector<TriMesh> exploded_view(const PartSet& parts, const ExtractionPlan& plan,
+                                   double factor = 0.5);
+
+}  // namespace volseg

@@ -1,0 +1,385 @@
+// The only file that builds AABB trees for the extraction test.
+#include "detail/extractability.h"
+
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/box_intersection_d.h>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <exception>
+#include <limits>
+
+namespace volseg::detail {
+namespace {
+
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Point = K::Point_3;
+using Triangle = K::Triangle_3;
+using Ray = K::Ray_3;
+using Segment = K::Segment_3;
+using TriIt = std::vector<Triangle>::const_iterator;
+using Primitive = CGAL::AABB_triangle_primitive<K, TriIt>;
+using Tree = CGAL::AABB_tree<CGAL::AABB_traits<K, Primitive>>;
+using Box2 = CGAL::Box_intersection_d::Box_with_info_d<double, 2, uint32_t,
+                                                       CGAL::Box_intersection_d::ID_EXPLICIT>;
+using Edge = std::array<uint32_t, 2>;
+
+constexpr uint32_t kSecondSet = 0x80000000u;  // Box2 info tag: an edge of R
+
+Point to_point(const Vec3& v) { return Point(v[0], v[1], v[2]); }
+double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+Vec3 cross(const Vec3& a, const Vec3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+Vec3 axpy(const Vec3& x, double s, const Vec3& d) {
+  return {x[0] + s * d[0], x[1] + s * d[1], x[2] + s * d[2]};
+}
+
+// Faces of some parts with their global vertices, owning part and local index.
+// Not movable once built: the tree refers into `tris`.
+struct FaceSet {
+  std::vector<Triangle> tris;
+  std::vector<Tri> verts;
+  std::vector<uint32_t> part, face;
+  std::vector<uint32_t> degenerate_part;  // owner of each face left out
+  Tree tree;
+
+  void add_part(const PartSet& set, uint32_t p) {
+    const Part& part_ref = set.parts[p];
+    for (uint32_t f = 0; f < part_ref.mesh.triangles.size(); ++f) {
+      const Tri& t = part_ref.mesh.triangles[f];
+      const Tri g{part_ref.global_vertex[t[0]], part_ref.global_vertex[t[1]],
+                  part_ref.global_vertex[t[2]]};
+      Point a = to_point(set.positions[g[0]]), b = to_point(set.positions[g[1]]),
+            c = to_point(set.positions[g[2]]);
+      if (CGAL::collinear(a, b, c)) {  // CGAL's ray-triangle test requires a proper triangle
+        degenerate_part.push_back(p);
+        continue;
+      }
+      tris.emplace_back(a, b, c);
+      verts.push_back(g);
+      part.push_back(p);
+      face.push_back(f);
+    }
+  }
+  void build() {
+    tree.insert(tris.begin(), tris.end());
+    tree.build();
+  }
+};
+
+// AABB traversal that stops at the first face the ray meets, skipping the
+// faces skip(i) names (CGAL's Do_intersect_traits with a filter).
+template <class Skip>
+struct FirstHit {
+  const FaceSet& fs;
+  Skip skip;
+  bool found = false;
+  uint32_t hit = 0;
+
+  bool go_further() const { return !found; }
+  void intersection(const Ray& q, const Primitive& p) {
+    const auto i = static_cast<uint32_t>(p.id() - fs.tris.begin());
+    if (skip(i)) return;
+    if (CGAL::do_intersect(q, fs.tris[i])) found = true, hit = i;
+  }
+  template <class Node>
+  bool do_intersect(const Ray& q, const Node& node) const {
+    return CGAL::do_intersect(q, node.bbox());
+  }
+};
+
+template <class Skip>
+FirstHit<Skip> first_hit(const FaceSet& fs, const Ray& ray, Skip skip) {
+  FirstHit<Skip> traits{fs, skip};
+  fs.tree.traversal(ray, traits);
+  return traits;
+}
+
+bool incident(const Tri& t, uint32_t v) { return t[0] == v || t[1] == v || t[2] == v; }
+
+void add_edges(const Part& p, std::vector<Edge>& out) {
+  for (const Tri& t : p.mesh.triangles)
+    for (int k = 0; k < 3; ++k) {
+      uint32_t a = p.global_vertex[t[k]], b = p.global_vertex[t[(k + 1) % 3]];
+      out.push_back({std::min(a, b), std::max(a, b)});
+    }
+}
+
+void unique_sorted(std::vector<Edge>& e) {
+  std::sort(e.begin(), e.end());
+  e.erase(std::unique(e.begin(), e.end()), e.end());
+}
+
+}  // namespace
+
+struct PartScene::Impl {
+  FaceSet faces;
+  std::vector<char> contains;  // by part index
+  std::string error;
+};
+
+PartScene::PartScene(const PartSet& set, const std::vector<uint32_t>& parts)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->contains.assign(set.parts.size(), 0);
+  for (uint32_t p : parts) {
+    if (p >= set.parts.size() || impl_->contains[p]) continue;
+    impl_->contains[p] = 1;
+    impl_->faces.add_part(set, p);
+  }
+  try {
+    impl_->faces.build();
+  } catch (const std::exception& e) {
+    impl_->error = std::string("CGAL: ") + e.what();
+  }
+}
+PartScene::~PartScene() = default;
+
+struct SweepTester::Impl {
+  const PartSet* set = nullptr;
+  uint32_t part = 0;
+  std::vector<char> in_r;  // by part index
+  std::shared_ptr<const PartScene> scene;
+  FaceSet p_faces;
+  std::vector<uint32_t> p_vertices, r_vertices;
+  std::vector<Edge> p_edges, r_edges;
+  size_t r_degenerate = 0;
+  std::string error;
+};
+
+SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
+                         std::shared_ptr<const PartScene> scene)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& m = *impl_;
+  m.set = &set;
+  m.part = part;
+  m.scene = std::move(scene);
+  if (part >= set.parts.size()) {
+    m.error = "part " + std::to_string(part) + " out of range (" +
+              std::to_string(set.parts.size()) + " parts)";
+    return;
+  }
+  m.in_r.assign(set.parts.size(), 0);
+  for (uint32_t r : remaining) {
+    if (r >= set.parts.size() || r == part) {
+      m.error = "remaining part " + std::to_string(r) + " is " +
+                (r == part ? "the part itself" : "out of range");
+      return;
+    }
+    m.in_r[r] = 1;
+  }
+  try {
+    m.p_faces.add_part(set, part);
+    m.p_faces.build();
+  } catch (const std::exception& e) {
+    m.error = std::string("CGAL: ") + e.what();
+    return;
+  }
+  const Part& p = set.parts[part];
+  m.p_vertices = p.global_vertex;
+  add_edges(p, m.p_edges);
+  unique_sorted(m.p_edges);
+  std::vector<char> seen(set.positions.size(), 0);
+  for (uint32_t r = 0; r < set.parts.size(); ++r) {
+    if (!m.in_r[r]) continue;
+    for (uint32_t g : set.parts[r].global_vertex)
+      if (!seen[g]) seen[g] = 1, m.r_vertices.push_back(g);
+    add_edges(set.parts[r], m.r_edges);
+  }
+  unique_sorted(m.r_edges);
+  if (!m.scene) {
+    m.error = "no scene";
+    return;
+  }
+  if (!m.scene->impl().error.empty()) {
+    m.error = m.scene->impl().error;
+    return;
+  }
+  for (uint32_t r = 0; r < set.parts.size(); ++r) {
+    if (m.in_r[r] && (r >= m.scene->impl().contains.size() || !m.scene->impl().contains[r])) {
+      m.error = "remaining part " + std::to_string(r) + " is not in the scene";
+      return;
+    }
+  }
+  for (uint32_t q : m.scene->impl().faces.degenerate_part) m.r_degenerate += m.in_r[q] ? 1 : 0;
+}
+SweepTester::~SweepTester() = default;
+
+SweepHits SweepTester::test(const Vec3& dir, bool stop_at_first) const {
+  const Impl& m = *impl_;
+  SweepHits out;
+  if (!m.error.empty()) {
+    out.error = m.error;
+    return out;
+  }
+  const double len = std::sqrt(dot(dir, dir));
+  if (!(len > 0) || !std::isfinite(len)) {
+    out.error = "direction has no length";
+    return out;
+  }
+  const Vec3 d{dir[0] / len, dir[1] / len, dir[2] / len};
+  const PartSet& set = *m.set;
+  const FaceSet& scene = m.scene->impl().faces;
+  out.degenerate_faces = m.p_faces.degenerate_part.size() + m.r_degenerate;
+
+  // Coordinates across (e1, e2) and along d, to cull what cannot meet.
+  const int small = std::fabs(d[0]) <= std::fabs(d[1])
+                        ? (std::fabs(d[0]) <= std::fabs(d[2]) ? 0 : 2)
+                        : (std::fabs(d[1]) <= std::fabs(d[2]) ? 1 : 2);
+  Vec3 axis{0, 0, 0};
+  axis[small] = 1;
+  Vec3 e1 = cross(d, axis);
+  const double l1 = std::sqrt(dot(e1, e1));
+  e1 = {e1[0] / l1, e1[1] / l1, e1[2] / l1};
+  const Vec3 e2 = cross(d, e1);
+  struct Range {
+    double lo[3] = {std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity(),
+                    std::numeric_limits<double>::infinity()};
+    double hi[3] = {-std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
+                    -std::numeric_limits<double>::infinity()};
+    void add(const double c[3]) {
+      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], c[k]), hi[k] = std::max(hi[k], c[k]);
+    }
+    bool covers2(const double c[3], double tol) const {
+      return c[0] >= lo[0] - tol && c[0] <= hi[0] + tol && c[1] >= lo[1] - tol &&
+             c[1] <= hi[1] + tol;
+    }
+  };
+  auto coords = [&](uint32_t g, double c[3]) {
+    const Vec3& x = set.positions[g];
+    c[0] = dot(x, e1), c[1] = dot(x, e2), c[2] = dot(x, d);
+  };
+  Range pr, rr;
+  double c[3];
+  for (uint32_t g : m.p_vertices) coords(g, c), pr.add(c);
+  for (uint32_t g : m.r_vertices) coords(g, c), rr.add(c);
+  if (m.r_vertices.empty() || m.p_vertices.empty()) return out;
+  double scale = 1;
+  for (int k = 0; k < 3; ++k)
+    scale = std::max(scale, std::max(pr.hi[k], rr.hi[k]) - std::min(pr.lo[k], rr.lo[k]));
+  const double tol = 1e-9 * scale;
+  // Nothing of R ahead of P along d, or their shadows across d apart: no contact.
+  if (rr.hi[2] < pr.lo[2] - tol) return out;
+  if (rr.hi[0] < pr.lo[0] - tol || pr.hi[0] < rr.lo[0] - tol || rr.hi[1] < pr.lo[1] - tol ||
+      pr.hi[1] < rr.lo[1] - tol)
+    return out;
+
+  try {
+    // Rays from P's vertices along d against R's faces.
+    for (uint32_t g : m.p_vertices) {
+      coords(g, c);
+      if (c[2] > rr.hi[2] + tol || !rr.covers2(c, tol)) continue;
+      ++out.forward_rays;
+      const Vec3& x = set.positions[g];
+      Ray ray(to_point(x), to_point(axpy(x, scale, d)));
+      auto h = first_hit(scene, ray, [&](uint32_t i) {
+        return !m.in_r[scene.part[i]] || incident(scene.verts[i], g);
+      });
+      if (!h.found) continue;
+      if (out.first.empty()) {
+        out.first = "vertex " + std::to_string(g) + " of part " + std::to_string(m.part) +
+                    " moving along d hits face " + std::to_string(scene.face[h.hit]) +
+                    " of part " + std::to_string(scene.part[h.hit]);
+      }
+      ++out.forward_hits;
+      if (stop_at_first) return out;
+    }
+    // Rays from R's vertices along -d against P's faces.
+    for (uint32_t g : m.r_vertices) {
+      coords(g, c);
+      if (c[2] < pr.lo[2] - tol || !pr.covers2(c, tol)) continue;
+      ++out.backward_rays;
+      const Vec3& x = set.positions[g];
+      Ray ray(to_point(x), to_point(axpy(x, -scale, d)));
+      auto h = first_hit(m.p_faces, ray, [&](uint32_t i) { return incident(m.p_faces.verts[i], g); });
+      if (!h.found) continue;
+      if (out.first.empty()) {
+        out.first = "face " + std::to_string(m.p_faces.face[h.hit]) + " of part " +
+                    std::to_string(m.part) + " moving along d hits vertex " + std::to_string(g) +
+                    " of a remaining part";
+      }
+      ++out.backward_hits;
+      if (stop_at_first) return out;
+    }
+    // Edges of P swept along d (to beyond R) against R's edges: pairs whose
+    // shadows across d overlap, then the exact test on the swept strip.
+    const double L = (rr.hi[2] - pr.lo[2]) + 0.01 * scale;
+    std::vector<Box2> boxes;
+    boxes.reserve(m.p_edges.size() + m.r_edges.size());
+    auto edge_box = [&](const Edge& e, uint32_t info) {
+      double a[3], b[3];
+      coords(e[0], a);
+      coords(e[1], b);
+      CGAL::Bbox_2 bb(std::min(a[0], b[0]) - tol, std::min(a[1], b[1]) - tol,
+                      std::max(a[0], b[0]) + tol, std::max(a[1], b[1]) + tol);
+      boxes.emplace_back(bb, info);
+      return std::max(a[2], b[2]);
+    };
+    for (uint32_t i = 0; i < m.p_edges.size(); ++i) {
+      double a[3], b[3];
+      coords(m.p_edges[i][0], a);
+      coords(m.p_edges[i][1], b);
+      if (!rr.covers2(a, tol) && !rr.covers2(b, tol)) {
+        // Both ends outside R's shadow: the edge may still cross it; keep it
+        // unless its whole box misses.
+        if (std::max(a[0], b[0]) < rr.lo[0] - tol || std::min(a[0], b[0]) > rr.hi[0] + tol ||
+            std::max(a[1], b[1]) < rr.lo[1] - tol || std::min(a[1], b[1]) > rr.hi[1] + tol)
+          continue;
+      }
+      edge_box(m.p_edges[i], i);
+    }
+    const size_t n_p = boxes.size();
+    for (uint32_t i = 0; i < m.r_edges.size(); ++i) {
+      double a[3], b[3];
+      coords(m.r_edges[i][0], a);
+      coords(m.r_edges[i][1], b);
+      if (std::max(a[2], b[2]) < pr.lo[2] - tol) continue;  // behind P
+      if (std::max(a[0], b[0]) < pr.lo[0] - tol || std::min(a[0], b[0]) > pr.hi[0] + tol ||
+          std::max(a[1], b[1]) < pr.lo[1] - tol || std::min(a[1], b[1]) > pr.hi[1] + tol)
+        continue;
+      edge_box(m.r_edges[i], i | kSecondSet);
+    }
+    bool stop = false;
+    auto callback = [&](const Box2& x, const Box2& y) {
+      if (stop) return;
+      uint32_t pi = x.info(), ri = y.info();
+      if (pi & kSecondSet) std::swap(pi, ri);
+      if ((pi & kSecondSet) || !(ri & kSecondSet)) return;  // both from one set
+      ri &= ~kSecondSet;
+      const Edge& e = m.p_edges[pi];
+      const Edge& g = m.r_edges[ri];
+      if (e[0] == g[0] || e[0] == g[1] || e[1] == g[0] || e[1] == g[1]) return;
+      ++out.edge_pairs;
+      const Vec3 &a = set.positions[e[0]], &b = set.positions[e[1]];
+      const Point A = to_point(a), B = to_point(b), A2 = to_point(axpy(a, L, d)),
+                  B2 = to_point(axpy(b, L, d));
+      if (CGAL::collinear(A, B, B2)) return;  // parallel to d: its ends' rays cover it
+      const Point P = to_point(set.positions[g[0]]), Q = to_point(set.positions[g[1]]);
+      if (P == Q) return;
+      const Segment s(P, Q);
+      if (CGAL::do_intersect(Triangle(A, B, B2), s) || CGAL::do_intersect(Triangle(A, B2, A2), s)) {
+        if (out.first.empty()) {
+          out.first = "edge (" + std::to_string(e[0]) + "," + std::to_string(e[1]) + ") of part " +
+                      std::to_string(m.part) + " swept along d crosses edge (" +
+                      std::to_string(g[0]) + "," + std::to_string(g[1]) + ") of a remaining part";
+        }
+        ++out.edge_hits;
+        if (stop_at_first) stop = true;
+      }
+    };
+    if (n_p > 0 && boxes.size() > n_p) {
+      CGAL::box_intersection_d(boxes.begin(), boxes.begin() + static_cast<std::ptrdiff_t>(n_p),
+                               boxes.begin() + static_cast<std::ptrdiff_t>(n_p), boxes.end(),
+                               callback);
+    }
+  } catch (const std::exception& e) {
+    out.error = std::string("CGAL: ") + e.what();
+  }
+  return out;
+}
+
+}  // namespace volseg::detail

@@ -1,0 +1,72 @@
+// Paper §3.4, extractability test (the vertex test of Surface2Volume, made
+// symmetric and completed by an edge sweep): part P moving along d to
+// infinity collides with none of the remaining parts R when
+//   - no ray from a vertex of P along d hits a triangle of R,
+//   - no ray from a vertex of R along -d hits a triangle of P,
+//   - no edge of P swept along d crosses an edge of R.
+// The first two catch vertex-face contacts; two thin bars crossing each
+// other can touch edge against edge with every vertex outside the other's
+// sweep, which only the third catches. A ray starting at a vertex shared with
+// the other side ignores the faces incident to that vertex (it starts on
+// them; the local filter on shared faces decides those), and edge pairs that
+// share a vertex are not swept against each other. CGAL AABB trees and
+// exact predicates (Epick) on the global positions.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "volseg/mesh.h"
+#include "volseg/parts.h"
+
+namespace volseg::detail {
+
+struct SweepHits {
+  size_t forward_rays = 0;   // rays cast from P's vertices (after culling)
+  size_t backward_rays = 0;  // rays cast from R's vertices (after culling)
+  size_t edge_pairs = 0;     // edge pairs whose projections along d overlap
+  size_t forward_hits = 0;   // vertices of P whose ray along d hits R
+  size_t backward_hits = 0;  // vertices of R whose ray along -d hits P
+  size_t edge_hits = 0;      // edge pairs (P, R) whose sweep crosses
+  size_t degenerate_faces = 0;  // zero-area faces left out of the trees (their edges stay)
+  std::string first;  // the first hit, e.g. "vertex 17 of part 2 hits part 0 face 40"
+  std::string error;  // non-empty when the test could not run (then collides() is true)
+  bool collides() const { return forward_hits + backward_hits + edge_hits > 0 || !error.empty(); }
+};
+
+// All faces of some parts in one AABB tree, tagged by part (global positions).
+class PartScene {
+ public:
+  PartScene(const PartSet& set, const std::vector<uint32_t>& parts);
+  ~PartScene();
+  PartScene(const PartScene&) = delete;
+  PartScene& operator=(const PartScene&) = delete;
+  struct Impl;
+  const Impl& impl() const { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+// P against the parts `remaining`, which the scene must contain (faces of
+// other parts in the scene, P's included, are skipped). Build once per
+// (P, remaining) and test many directions.
+class SweepTester {
+ public:
+  SweepTester(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
+              std::shared_ptr<const PartScene> scene);
+  ~SweepTester();
+  SweepTester(const SweepTester&) = delete;
+  SweepTester& operator=(const SweepTester&) = delete;
+
+  // d need not be unit. stop_at_first: return at the first hit (for the search).
+  SweepHits test(const Vec3& d, bool stop_at_first) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace volseg::detail

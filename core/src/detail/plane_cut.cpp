@@ -1,0 +1,321 @@
+#include "detail/plane_cut.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <string>
+#include <unordered_map>
+
+namespace volseg::detail {
+namespace {
+
+using Edge = std::array<uint32_t, 2>;
+constexpr uint32_t kNone = 0xFFFFFFFFu;
+constexpr int kTetEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+
+double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+
+std::array<uint32_t, 3> face_key(const std::array<uint32_t, 4>& t, int f) {
+  std::array<uint32_t, 3> k{t[kTetFace[f][0]], t[kTetFace[f][1]], t[kTetFace[f][2]]};
+  std::sort(k.begin(), k.end());
+  return k;
+}
+
+int position(const std::array<uint32_t, 4>& t, uint32_t v) {
+  for (int i = 0; i < 4; ++i)
+    if (t[i] == v) return i;
+  return -1;
+}
+
+}  // namespace
+
+Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint32_t region,
+                            const Plane& plane, double tol, Context& ctx) {
+  const double nn = dot(plane.normal, plane.normal);
+  if (!(nn > 0) || !std::isfinite(nn)) {
+    return make_error(ErrorCode::kInvalidOption, "cut plane has no normal");
+  }
+  if (tet_region.size() != m.tets.size() || m.neighbors.size() != m.tets.size()) {
+    return make_error(ErrorCode::kInternal, "cut_region: " + std::to_string(tet_region.size()) +
+                                                " regions and " +
+                                                std::to_string(m.neighbors.size()) +
+                                                " neighbour entries for " +
+                                                std::to_string(m.tets.size()) + " tets");
+  }
+  const double inv = 1 / std::sqrt(nn);
+  const Vec3 n{plane.normal[0] * inv, plane.normal[1] * inv, plane.normal[2] * inv};
+  const size_t nt0 = m.tets.size(), nv0 = m.positions.size();
+  PlaneCut out;
+  out.side.resize(nv0);
+  std::vector<char> in_region(nv0, 0);
+  for (size_t t = 0; t < nt0; ++t)
+    if (tet_region[t] == region)
+      for (uint32_t v : m.tets[t]) in_region[v] = 1;
+  for (size_t v = 0; v < nv0; ++v) {
+    const Vec3& p = m.positions[v];
+    double s = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
+               (p[2] - plane.anchor[2]) * n[2];
+    if (std::fabs(s) <= tol) {  // "snap": on the plane, without moving the vertex
+      if (in_region[v] && s != 0) ++out.snapped;
+      s = 0;
+    }
+    out.side[v] = s;
+  }
+
+  // Region edges crossing strictly, in one global order.
+  std::vector<Edge> cut;
+  for (size_t t = 0; t < nt0; ++t) {
+    if (tet_region[t] != region) continue;
+    for (const auto& e : kTetEdge) {
+      uint32_t a = m.tets[t][e[0]], b = m.tets[t][e[1]];
+      if ((out.side[a] < 0 && out.side[b] > 0) || (out.side[a] > 0 && out.side[b] < 0))
+        cut.push_back({std::min(a, b), std::max(a, b)});
+    }
+  }
+  std::sort(cut.begin(), cut.end());
+  cut.erase(std::unique(cut.begin(), cut.end()), cut.end());
+  out.split_edges = cut.size();
+  if (cut.empty()) return out;
+
+  // Tets around each endpoint (any region: neighbours' tets are split too).
+  std::vector<uint32_t> slot(nv0, kNone);
+  uint32_t nslots = 0;
+  for (const Edge& e : cut)
+    for (uint32_t v : e)
+      if (slot[v] == kNone) slot[v] = nslots++;
+  std::vector<std::vector<uint32_t>> inc(nslots);
+  for (uint32_t t = 0; t < nt0; ++t)
+    for (uint32_t v : m.tets[t])
+      if (slot[v] != kNone) inc[slot[v]].push_back(t);
+
+  // Boundary records of the tets that may be split.
+  std::unordered_map<uint32_t, std::vector<uint32_t>> records;
+  {
+    std::vector<char> touched(nt0, 0);
+    for (const auto& list : inc)
+      for (uint32_t t : list) touched[t] = 1;
+    for (uint32_t i = 0; i < m.boundary.size(); ++i) {
+      const BoundaryFace& bf = m.boundary[i];
+      if (bf.tet < nt0 && touched[bf.tet]) records[bf.tet].push_back(i);
+    }
+  }
+
+  const bool labels = m.tet_labels.size() == nt0;
+  std::vector<char> split(nt0, 0);  // grows with the tets: 1 for every tet made or changed
+  std::vector<uint32_t> around;
+  for (size_t ei = 0; ei < cut.size(); ++ei) {
+    if (ei % 4096 == 0) {
+      if (Status s = ctx.check(); !s) return s.error();
+    }
+    const uint32_t u = cut[ei][0], v = cut[ei][1];
+    // The intersection point, always interpolated from the lower index.
+    const double su = out.side[u], sv = out.side[v];
+    const double lambda = su / (su - sv);
+    const Vec3 &pu = m.positions[u], &pv = m.positions[v];
+    const auto w = static_cast<uint32_t>(m.positions.size());
+    m.positions.push_back({pu[0] + lambda * (pv[0] - pu[0]), pu[1] + lambda * (pv[1] - pu[1]),
+                           pu[2] + lambda * (pv[2] - pu[2])});
+    out.side.push_back(0);
+
+    const auto& iu_list = inc[slot[u]];
+    const auto& iv_list = inc[slot[v]];
+    const auto& shorter = iu_list.size() <= iv_list.size() ? iu_list : iv_list;
+    const uint32_t other = iu_list.size() <= iv_list.size() ? v : u;
+    around.clear();
+    for (uint32_t t : shorter)
+      if (position(m.tets[t], other) >= 0) around.push_back(t);
+    for (uint32_t t : around) {
+      const int iu = position(m.tets[t], u), jv = position(m.tets[t], v);
+      const auto c = static_cast<uint32_t>(m.tets.size());
+      std::array<uint32_t, 4> child = m.tets[t];
+      child[iu] = w;        // the new tet keeps v
+      m.tets[t][jv] = w;    // tet t keeps u
+      m.tets.push_back(child);
+      m.neighbors.push_back({-1, -1, -1, -1});
+      tet_region.push_back(tet_region[t]);
+      if (labels) m.tet_labels.push_back(m.tet_labels[t]);
+      split[t] = 1;
+      split.push_back(1);
+      ++out.new_tets;
+      // Incidence: v now belongs to c instead of t; the other two vertices to both.
+      auto& lv = inc[slot[v]];
+      std::replace(lv.begin(), lv.end(), t, c);
+      for (int k = 0; k < 4; ++k) {
+        if (k == iu || k == jv) continue;
+        uint32_t x = child[k];
+        if (x < nv0 && slot[x] != kNone) inc[slot[x]].push_back(c);
+      }
+      // Local face k of a child lies in face k of its parent, except the new
+      // face between the two (face iu of t, face jv of c).
+      auto it = records.find(t);
+      if (it != records.end()) {
+        std::vector<uint32_t> keep, moved;
+        for (uint32_t r : it->second) {
+          const int k = m.boundary[r].local;
+          if (k == iu) {
+            m.boundary[r].tet = c;
+            moved.push_back(r);
+          } else if (k == jv) {
+            keep.push_back(r);
+          } else {
+            BoundaryFace copy = m.boundary[r];
+            copy.tet = c;
+            moved.push_back(static_cast<uint32_t>(m.boundary.size()));
+            m.boundary.push_back(copy);
+            keep.push_back(r);
+          }
+        }
+        it->second = std::move(keep);
+        if (!moved.empty()) records[c] = std::move(moved);
+      }
+    }
+  }
+
+  // Neighbours of the changed tets and of the tets next to them.
+  struct FaceRef {
+    std::array<uint32_t, 3> key;
+    uint32_t tet;
+    int local;
+  };
+  std::vector<FaceRef> faces;
+  std::vector<uint32_t> fixed_neighbors;  // unchanged tets whose neighbour was split
+  for (uint32_t t = 0; t < m.tets.size(); ++t) {
+    if (!split[t]) continue;
+    for (int f = 0; f < 4; ++f) faces.push_back({face_key(m.tets[t], f), t, f});
+    if (t < nt0) {
+      for (int f = 0; f < 4; ++f) {
+        int32_t nb = m.neighbors[t][f];
+        if (nb >= 0 && !split[static_cast<size_t>(nb)]) fixed_neighbors.push_back(static_cast<uint32_t>(nb));
+      }
+    }
+  }
+  std::sort(fixed_neighbors.begin(), fixed_neighbors.end());
+  fixed_neighbors.erase(std::unique(fixed_neighbors.begin(), fixed_neighbors.end()),
+                        fixed_neighbors.end());
+  for (uint32_t t : fixed_neighbors)
+    for (int f = 0; f < 4; ++f) {
+      int32_t nb = m.neighbors[t][f];
+      if (nb >= 0 && split[static_cast<size_t>(nb)]) faces.push_back({face_key(m.tets[t], f), t, f});
+    }
+  std::sort(faces.begin(), faces.end(), [](const FaceRef& a, const FaceRef& b) {
+    return a.key != b.key ? a.key < b.key : a.tet < b.tet;
+  });
+  for (uint32_t t = 0; t < m.tets.size(); ++t)
+    if (split[t]) m.neighbors[t] = {-1, -1, -1, -1};
+  for (size_t i = 0; i < faces.size();) {
+    size_t j = i + 1;
+    while (j < faces.size() && faces[j].key == faces[i].key) ++j;
+    if (j - i > 2) {
+      return make_error(ErrorCode::kInternal,
+                        "plane cut: face (" + std::to_string(faces[i].key[0]) + "," +
+                            std::to_string(faces[i].key[1]) + "," +
+                            std::to_string(faces[i].key[2]) + ") shared by " +
+                            std::to_string(j - i) + " tets");
+    }
+    if (j - i == 2) {
+      m.neighbors[faces[i].tet][faces[i].local] = static_cast<int32_t>(faces[i + 1].tet);
+      m.neighbors[faces[i + 1].tet][faces[i + 1].local] = static_cast<int32_t>(faces[i].tet);
+    } else if (!split[faces[i].tet]) {
+      return make_error(ErrorCode::kInternal, "plane cut: tet " + std::to_string(faces[i].tet) +
+                                                  " lost its neighbour across face " +
+                                                  std::to_string(faces[i].local));
+    }
+    i = j;
+  }
+  return out;
+}
+
+int tet_side(const TetMesh& m, const std::vector<double>& side, size_t t) {
+  double lo = 0, hi = 0;
+  for (uint32_t v : m.tets[t]) lo = std::min(lo, side[v]), hi = std::max(hi, side[v]);
+  if (hi > 0) return lo < 0 ? 0 : 1;  // both signs: the tet was not cut (a bug upstream)
+  return lo < 0 ? -1 : 0;
+}
+
+Pieces pieces_by_side(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region,
+                      const std::vector<double>& side) {
+  Pieces out;
+  out.piece_of_tet.assign(m.tets.size(), kNoPiece);
+  std::vector<uint32_t> stack;
+  std::vector<int> tside(m.tets.size(), 0);
+  for (size_t t = 0; t < m.tets.size(); ++t)
+    if (tet_region[t] == region) tside[t] = tet_side(m, side, t);
+  for (uint32_t seed = 0; seed < m.tets.size(); ++seed) {
+    if (tet_region[seed] != region || out.piece_of_tet[seed] != kNoPiece) continue;
+    const auto id = static_cast<uint32_t>(out.pieces.size());
+    Piece& piece = out.pieces.emplace_back();
+    piece.side = tside[seed];
+    out.piece_of_tet[seed] = id;
+    stack.assign(1, seed);
+    while (!stack.empty()) {
+      uint32_t t = stack.back();
+      stack.pop_back();
+      piece.tets.push_back(t);
+      for (int32_t nb : m.neighbors[t]) {
+        if (nb < 0) continue;
+        const auto u = static_cast<uint32_t>(nb);
+        if (tet_region[u] != region || out.piece_of_tet[u] != kNoPiece || tside[u] != piece.side)
+          continue;
+        out.piece_of_tet[u] = id;
+        stack.push_back(u);
+      }
+    }
+  }
+  for (Piece& p : out.pieces) {
+    std::sort(p.tets.begin(), p.tets.end());
+    for (uint32_t t : p.tets) {
+      p.volume_mm3 += tet_volume(m, t);
+      for (uint32_t v : m.tets[t]) p.reach_mm = std::max(p.reach_mm, std::fabs(side[v]));
+    }
+  }
+  // Largest first, ties by first tet: a fixed order for the merges.
+  std::vector<uint32_t> perm(out.pieces.size());
+  for (uint32_t i = 0; i < perm.size(); ++i) perm[i] = i;
+  std::sort(perm.begin(), perm.end(), [&](uint32_t a, uint32_t b) {
+    const Piece &x = out.pieces[a], &y = out.pieces[b];
+    return x.volume_mm3 != y.volume_mm3 ? x.volume_mm3 > y.volume_mm3 : x.tets[0] < y.tets[0];
+  });
+  std::vector<uint32_t> rank(perm.size());
+  std::vector<Piece> sorted;
+  sorted.reserve(perm.size());
+  for (uint32_t i = 0; i < perm.size(); ++i) {
+    rank[perm[i]] = i;
+    sorted.push_back(std::move(out.pieces[perm[i]]));
+  }
+  out.pieces = std::move(sorted);
+  for (uint32_t& p : out.piece_of_tet)
+    if (p != kNoPiece) p = rank[p];
+  out.shared.assign(out.pieces.size(), {});
+  for (size_t t = 0; t < m.tets.size(); ++t) {
+    const uint32_t a = out.piece_of_tet[t];
+    if (a == kNoPiece) continue;
+    for (int32_t nb : m.neighbors[t]) {
+      if (nb < 0) continue;
+      const uint32_t b = out.piece_of_tet[static_cast<size_t>(nb)];
+      if (b != kNoPiece && b != a) ++out.shared[a][b];
+    }
+  }
+  return out;
+}
+
+TetMesh region_submesh(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                       uint32_t region, std::vector<uint32_t>* origin) {
+  TetMesh sub;
+  if (origin) origin->clear();
+  std::unordered_map<uint32_t, uint32_t> local;
+  for (size_t t = 0; t < m.tets.size(); ++t) {
+    if (tet_region[t] != region) continue;
+    std::array<uint32_t, 4> lt{};
+    for (int k = 0; k < 4; ++k) {
+      auto [it, inserted] = local.try_emplace(m.tets[t][k], static_cast<uint32_t>(sub.positions.size()));
+      if (inserted) sub.positions.push_back(m.positions[m.tets[t][k]]);
+      lt[k] = it->second;
+    }
+    sub.tets.push_back(lt);
+    if (origin) origin->push_back(static_cast<uint32_t>(t));
+  }
+  build_neighbors(sub);
+  return sub;
+}
+
+}  // namespace volseg::detail

@@ -1,0 +1,73 @@
+// Paper §3.4 "Division plane generation": cutting one region of a tet mesh
+// exactly along a plane, keeping the mesh conforming.
+//
+// Every tet edge of the region crossing the plane strictly is bisected at its
+// intersection point, and with it every tet around that edge, whatever its
+// region (conforming edge bisection, in one global edge order so shared faces
+// are split the same way from both sides). Afterwards each tet of the region
+// lies in one closed half-space; the cut surface is made of tet faces whose
+// vertices are new intersection points or old vertices within the snap
+// tolerance. No vertex moves, so outer faces stay on their input faces.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <vector>
+
+#include "volseg/context.h"
+#include "volseg/mesh.h"
+#include "volseg/result.h"
+#include "volseg/tet_mesh.h"
+
+namespace volseg::detail {
+
+struct Plane {
+  Vec3 anchor{0, 0, 0};
+  Vec3 normal{0, 0, 1};  // unit
+};
+
+struct PlaneCut {
+  size_t split_edges = 0;    // region edges crossing the plane strictly (one new vertex each)
+  size_t new_tets = 0;       // tets added, in the region and around it
+  size_t snapped = 0;        // region vertices within the tolerance, taken as on the plane
+  std::vector<double> side;  // #V after the cut: signed distance, 0 on the plane and at new vertices
+};
+
+// Cuts the tets of `region`. Children keep their parent's region and tet
+// label; neighbours and boundary records follow (BoundaryFace entries are
+// split along with their faces). Fails with kInternal if the result is not
+// conforming (a face shared by more than two tets or a lost neighbour), and
+// with kInvalidOption on a zero normal.
+Result<PlaneCut> cut_region(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
+                            const Plane& plane, double snap_tolerance, Context& ctx);
+
+// +1 / -1: the side of the plane tet t lies on after the cut (from PlaneCut::side);
+// 0 when all four vertices are on the plane (a flat tet).
+int tet_side(const TetMesh& mesh, const std::vector<double>& side, size_t tet);
+
+// The region's tets grouped into face-connected pieces on one side each.
+struct Piece {
+  int side = 0;
+  std::vector<uint32_t> tets;
+  double volume_mm3 = 0;
+  double reach_mm = 0;  // largest distance of a vertex from the plane (a thickness proxy)
+};
+struct Pieces {
+  std::vector<Piece> pieces;            // largest volume first
+  std::vector<uint32_t> piece_of_tet;   // #T, kNoPiece outside the region
+  // shared[i][j]: tet faces between pieces i and j (sparse: a jagged part
+  // can fall into many small components)
+  std::vector<std::map<uint32_t, size_t>> shared;
+};
+inline constexpr uint32_t kNoPiece = 0xFFFFFFFFu;
+Pieces pieces_by_side(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
+                      uint32_t region, const std::vector<double>& side);
+
+// The tets of one region as a mesh of their own (positions of the used
+// vertices, neighbours rebuilt, no boundary records): a scratch copy to try a
+// plane on before cutting the real mesh. origin (if given) receives the
+// mesh's tet index of each scratch tet (same vertex order, so same local faces).
+TetMesh region_submesh(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
+                       uint32_t region, std::vector<uint32_t>* origin = nullptr);
+
+}  // namespace volseg::detail

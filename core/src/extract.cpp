@@ -1,0 +1,1284 @@
+#include "volseg/extract.h"
+
+#include <algorithm>
+#include <chrono>
+#include <map>
+#include <cmath>
+#include <memory>
+#include <numeric>
+#include <sstream>
+#include <string>
+
+#include "detail/extractability.h"
+#include "detail/plane_cut.h"
+#include "detail/surround_graph.h"
+#include "volseg/verify.h"
+
+namespace volseg {
+namespace {
+
+using detail::PartScene;
+using detail::SweepTester;
+
+constexpr double kPi = 3.14159265358979323846;
+
+Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+Vec3 add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
+Vec3 scale(const Vec3& a, double s) { return {a[0] * s, a[1] * s, a[2] * s}; }
+double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+Vec3 cross(const Vec3& a, const Vec3& b) {
+  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+}
+double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+bool normalize(Vec3& a) {
+  const double l = norm(a);
+  if (!(l > 1e-300) || !std::isfinite(l)) return false;
+  a = scale(a, 1 / l);
+  return true;
+}
+
+std::string fmt(const Vec3& v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << "(" << v[0] << ", " << v[1] << ", " << v[2] << ")";
+  return s.str();
+}
+
+// Deterministic, nearly uniform directions (Fibonacci lattice).
+std::vector<Vec3> fibonacci_sphere(int n) {
+  std::vector<Vec3> out;
+  out.reserve(static_cast<size_t>(std::max(n, 0)));
+  const double golden = kPi * (3 - std::sqrt(5.0));
+  for (int i = 0; i < n; ++i) {
+    const double z = 1 - (2.0 * i + 1) / n;
+    const double r = std::sqrt(std::max(0.0, 1 - z * z));
+    const double phi = golden * i;
+    out.push_back({r * std::cos(phi), r * std::sin(phi), z});
+  }
+  return out;
+}
+
+// A part's faces shared with parts still in place: unit outward normals
+// (duplicates removed: only the minimum over them matters) and per
+// neighbour the area-weighted normal sum.
+struct SharedFaces {
+  std::vector<Vec3> normals;
+  std::vector<std::pair<uint32_t, Vec3>> per_neighbor;  // (part, Σ area·n_out)
+  Vec3 total{0, 0, 0};                                   // Σ area·n_out over them
+  Vec3 all_interfaces{0, 0, 0};                          // the same over every interface face
+  size_t faces = 0;
+  uint32_t first_face = 0;  // for messages
+};
+
+SharedFaces shared_faces(const PartSet& set, uint32_t part, const std::vector<char>& in_r) {
+  SharedFaces out;
+  const Part& p = set.parts[part];
+  std::vector<Vec3> per(set.parts.size(), Vec3{0, 0, 0});
+  std::vector<char> seen(set.parts.size(), 0);
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0) continue;
+    const Tri& t = p.mesh.triangles[f];
+    const Vec3& a = set.positions[p.global_vertex[t[0]]];
+    const Vec3& b = set.positions[p.global_vertex[t[1]]];
+    const Vec3& c = set.positions[p.global_vertex[t[2]]];
+    Vec3 n2 = cross(sub(b, a), sub(c, a));  // 2 · area · n_out
+    out.all_interfaces = add(out.all_interfaces, n2);
+    const auto r = static_cast<uint32_t>(nb);
+    if (r >= in_r.size() || !in_r[r]) continue;
+    if (out.faces++ == 0) out.first_face = static_cast<uint32_t>(f);
+    per[r] = add(per[r], n2);
+    seen[r] = 1;
+    out.total = add(out.total, n2);
+    if (normalize(n2)) out.normals.push_back(n2);
+  }
+  std::sort(out.normals.begin(), out.normals.end());
+  out.normals.erase(std::unique(out.normals.begin(), out.normals.end()), out.normals.end());
+  for (uint32_t r = 0; r < set.parts.size(); ++r)
+    if (seen[r]) out.per_neighbor.emplace_back(r, per[r]);
+  return out;
+}
+
+// min over shared faces of -d·n_out: how squarely the part leaves them.
+double clearance(const SharedFaces& sf, const Vec3& d) {
+  double c = 1;
+  for (const Vec3& n : sf.normals) c = std::min(c, -dot(d, n));
+  return c;
+}
+
+Vec3 part_centroid(const PartSet& set, const Part& p) {
+  Vec3 c{0, 0, 0};
+  for (uint32_t g : p.global_vertex) c = add(c, set.positions[g]);
+  return p.global_vertex.empty() ? c : scale(c, 1.0 / static_cast<double>(p.global_vertex.size()));
+}
+
+struct Candidates {
+  std::vector<Vec3> dirs;
+  void add_dir(Vec3 v) {
+    if (!normalize(v)) return;
+    for (const Vec3& d : dirs)
+      if (dot(d, v) > 1 - 1e-12) return;
+    dirs.push_back(v);
+  }
+};
+
+// §3.4 direction search for one part against the parts `remaining`.
+struct Search {
+  bool found = false;
+  Vec3 direction{0, 0, 1};
+  double clearance = 0;
+  Vec3 best{0, 0, 1};  // o_i when not found: best clearance among the failures
+  double best_clearance = -2;
+  size_t locally_valid = 0, collision_tests = 0, directions = 0;
+  std::string reason;
+};
+
+Search search_direction(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
+                        const std::shared_ptr<const PartScene>& scene,
+                        const std::vector<Vec3>& sphere, const ExtractOptions& opt) {
+  Search out;
+  std::vector<char> in_r(set.parts.size(), 0);
+  for (uint32_t r : remaining) in_r[r] = 1;
+  const SharedFaces sf = shared_faces(set, part, in_r);
+
+  // Candidates: the negated mean normals first (the natural pulls), then the
+  // axes, then the sphere; earlier ones win ties.
+  Candidates cand;
+  if (sf.faces > 0) {
+    cand.add_dir(scale(sf.total, -1));
+    for (const auto& [r, n] : sf.per_neighbor) cand.add_dir(scale(n, -1));
+  } else {
+    // Nothing shared any more: away from where its neighbours were, else
+    // away from the model's centre.
+    cand.add_dir(scale(sf.all_interfaces, -1));
+    BoundingBox bb = bounding_box(set.positions);
+    cand.add_dir(sub(part_centroid(set, set.parts[part]),
+                     scale(add(bb.min, bb.max), 0.5)));
+  }
+  for (int a = 0; a < 3; ++a)
+    for (double s : {1.0, -1.0}) {
+      Vec3 e{0, 0, 0};
+      e[a] = s;
+      cand.add_dir(e);
+    }
+  for (const Vec3& d : sphere) cand.add_dir(d);
+  out.directions = cand.dirs.size();
+
+  std::vector<double> cl(cand.dirs.size());
+  for (size_t i = 0; i < cand.dirs.size(); ++i) cl[i] = clearance(sf, cand.dirs[i]);
+  std::vector<uint32_t> rank(cand.dirs.size());
+  std::iota(rank.begin(), rank.end(), 0u);
+  std::stable_sort(rank.begin(), rank.end(),
+                   [&](uint32_t a, uint32_t b) { return cl[a] > cl[b] + 1e-12; });
+  out.best = cand.dirs[rank[0]];
+  out.best_clearance = cl[rank[0]];
+  for (uint32_t i : rank) out.locally_valid += cl[i] >= opt.min_clearance ? 1 : 0;
+  if (out.locally_valid == 0) {
+    out.reason = "no direction leaves all " + std::to_string(sf.faces) +
+                 " shared faces (best clearance " + std::to_string(out.best_clearance) + " at " +
+                 fmt(out.best) + ")";
+    return out;
+  }
+  if (remaining.empty()) {
+    out.found = true;
+    out.direction = out.best;
+    out.clearance = out.best_clearance;
+    return out;
+  }
+  SweepTester tester(set, part, remaining, scene);
+  std::string first_hit;
+  for (uint32_t i : rank) {
+    if (cl[i] < opt.min_clearance || out.collision_tests >= static_cast<size_t>(opt.max_global_tests))
+      break;
+    ++out.collision_tests;
+    detail::SweepHits h = tester.test(cand.dirs[i], true);
+    if (!h.collides()) {
+      out.found = true;
+      out.direction = cand.dirs[i];
+      out.clearance = cl[i];
+      return out;
+    }
+    if (first_hit.empty()) first_hit = h.error.empty() ? h.first : h.error;
+  }
+  out.reason = std::to_string(out.locally_valid) + " directions leave the shared faces; the best " +
+               std::to_string(out.collision_tests) + " collide (first: " + first_hit + ")";
+  return out;
+}
+
+// r_i: two points farthest apart, exact among the extremes along many
+// directions (the true pair is within cos(spacing) of it).
+std::pair<Vec3, Vec3> farthest_pair(const std::vector<Vec3>& pts) {
+  if (pts.empty()) return {};
+  std::vector<size_t> idx;
+  for (const Vec3& d : fibonacci_sphere(96)) {
+    size_t lo = 0, hi = 0;
+    for (size_t i = 1; i < pts.size(); ++i) {
+      if (dot(pts[i], d) < dot(pts[lo], d)) lo = i;
+      if (dot(pts[i], d) > dot(pts[hi], d)) hi = i;
+    }
+    idx.push_back(lo), idx.push_back(hi);
+  }
+  std::sort(idx.begin(), idx.end());
+  idx.erase(std::unique(idx.begin(), idx.end()), idx.end());
+  double best = -1;
+  std::pair<Vec3, Vec3> out{pts[0], pts[0]};
+  for (size_t a = 0; a < idx.size(); ++a)
+    for (size_t b = a + 1; b < idx.size(); ++b) {
+      const Vec3 d = sub(pts[idx[b]], pts[idx[a]]);
+      if (dot(d, d) > best) best = dot(d, d), out = {pts[idx[a]], pts[idx[b]]};
+    }
+  return out;
+}
+
+// Which pieces of a cut become parts: components too small or too thin are
+// merged into the neighbouring piece they share most faces with (all pieces
+// carry the split part's label, so a merge never mixes labels).
+struct Grouping {
+  std::vector<uint32_t> group;  // per piece: the piece it was merged into (a root)
+  std::vector<uint32_t> roots;  // surviving pieces, largest first
+  uint32_t merged = 0;
+};
+
+Grouping group_pieces(const detail::Pieces& pcs, double part_volume, const ExtractOptions& opt) {
+  const size_t n = pcs.pieces.size();
+  Grouping g;
+  g.group.resize(n);
+  std::iota(g.group.begin(), g.group.end(), 0u);
+  std::vector<double> vol(n);
+  std::vector<double> reach(n);
+  std::vector<size_t> members(n, 1);
+  for (size_t i = 0; i < n; ++i) vol[i] = pcs.pieces[i].volume_mm3, reach[i] = pcs.pieces[i].reach_mm;
+  std::vector<std::map<uint32_t, size_t>> shared = pcs.shared;
+  std::vector<char> alive(n, 1);
+  const double min_vol = std::max(opt.min_piece_volume_mm3, opt.min_piece_fraction * part_volume);
+  auto small = [&](size_t i) {
+    return vol[i] < min_vol || (members[i] == 1 && reach[i] < opt.min_piece_thickness_mm);
+  };
+  for (size_t alive_count = n; alive_count > 1;) {
+    int64_t s = -1;
+    for (size_t i = 0; i < n; ++i)
+      if (alive[i] && small(i) && (s < 0 || vol[i] < vol[static_cast<size_t>(s)])) s = static_cast<int64_t>(i);
+    if (s < 0) break;
+    const auto si = static_cast<uint32_t>(s);
+    int64_t into = -1;
+    size_t into_faces = 0;
+    for (const auto& [j, faces] : shared[si]) {
+      if (!alive[j] || j == si || faces == 0) continue;
+      if (into < 0 || faces > into_faces ||
+          (faces == into_faces && vol[j] > vol[static_cast<size_t>(into)]))
+        into = j, into_faces = faces;
+    }
+    if (into < 0) break;  // not adjacent to any piece (cannot happen in a connected part)
+    const auto t = static_cast<uint32_t>(into);
+    alive[si] = 0;
+    --alive_count;
+    ++g.merged;
+    vol[t] += vol[si];
+    reach[t] = std::max(reach[t], reach[si]);
+    members[t] += members[si];
+    for (const auto& [j, faces] : shared[si]) {
+      if (j == t) continue;
+      shared[t][j] += faces;
+      shared[j][t] += faces;
+      shared[j].erase(si);
+    }
+    shared[t].erase(si);
+    shared[si].clear();
+    for (uint32_t& x : g.group)
+      if (x == si) x = t;
+  }
+  for (size_t i = 0; i < n; ++i)
+    if (alive[i]) g.roots.push_back(static_cast<uint32_t>(i));
+  std::sort(g.roots.begin(), g.roots.end(), [&](uint32_t a, uint32_t b) {
+    return vol[a] != vol[b] ? vol[a] > vol[b] : a < b;
+  });
+  // Every surviving group must be large enough, or the plane is rejected.
+  for (uint32_t r : g.roots)
+    if (vol[r] < min_vol) g.roots.clear();
+  return g;
+}
+
+struct SplitAttempt {
+  bool done = false;
+  std::string reason;
+  SplitRecord record;
+};
+
+// max over candidate directions of min over `normals` of -d·n: how well a
+// piece with these shared faces could leave them (the local filter alone).
+double best_local_clearance(std::vector<Vec3> normals, const Vec3& area_sum,
+                            const std::vector<Vec3>& sphere) {
+  if (normals.empty()) return 1;
+  std::sort(normals.begin(), normals.end());
+  normals.erase(std::unique(normals.begin(), normals.end()), normals.end());
+  Candidates cand;
+  cand.add_dir(scale(area_sum, -1));
+  for (const Vec3& d : sphere) cand.add_dir(d);
+  double best = -2;
+  for (const Vec3& d : cand.dirs) {
+    double c = 1;
+    for (const Vec3& n : normals) {
+      c = std::min(c, -dot(d, n));
+      if (c <= best) break;
+    }
+    best = std::max(best, c);
+  }
+  return best;
+}
+
+// §3.4 division plane: anchor at the centroid of the part's interface
+// vertices, normal o_i × r_i. Variants rotate the normal about o_i and move
+// the anchor; each is tried on a scratch copy of the part, and the one whose
+// pieces can best leave their shared faces (the paper: "extractability is
+// optimized") is cut for real, the paper's plane winning ties.
+Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                std::vector<uint32_t>& region_label, PartSet& set, uint32_t part,
+                                const std::vector<char>& in_r, const Vec3& o,
+                                const std::vector<Vec3>& sphere, const ExtractOptions& opt,
+                                Context& ctx) {
+  constexpr uint32_t kOutside = 0xFFFFFFFFu;
+  SplitAttempt out;
+  const Part& p = set.parts[part];
+  const uint32_t region = p.region, label = p.label;
+  const double part_volume = p.volume_mm3;
+  for (size_t t = 0; t < tets.tets.size(); ++t) {
+    if (tet_region[t] == region && !(tet_volume(tets, t) > 0)) {
+      out.reason = "tet " + std::to_string(t) + " of the part is inverted; it cannot be cut";
+      return out;
+    }
+  }
+
+  // Interface vertices: with the parts in place, else all, else every vertex.
+  std::vector<char> mark(set.positions.size(), 0);
+  std::vector<Vec3> pts;
+  for (int pass = 0; pass < 3 && pts.empty(); ++pass) {
+    for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+      const int32_t nb = p.face_neighbor[f];
+      if (pass == 0 && (nb < 0 || !in_r[static_cast<size_t>(nb)])) continue;
+      if (pass == 1 && nb < 0) continue;
+      for (uint32_t v : p.mesh.triangles[f]) {
+        const uint32_t g = p.global_vertex[v];
+        if (!mark[g]) mark[g] = 1, pts.push_back(set.positions[g]);
+      }
+    }
+  }
+  Vec3 anchor{0, 0, 0};
+  for (const Vec3& x : pts) anchor = add(anchor, x);
+  anchor = scale(anchor, 1.0 / static_cast<double>(pts.size()));
+  auto [r0, r1] = farthest_pair(pts);
+  Vec3 r = sub(r1, r0);
+  Vec3 n0 = cross(o, r);
+  if (!(norm(n0) > 1e-9 * norm(r))) {
+    // r_i along o_i: the widest pair across o_i instead.
+    std::vector<Vec3> flat;
+    for (const Vec3& x : pts) flat.push_back(sub(x, scale(o, dot(x, o))));
+    auto [f0, f1] = farthest_pair(flat);
+    r = sub(f1, f0);
+    n0 = cross(o, r);
+  }
+  if (!normalize(n0)) {
+    Vec3 axis{0, 0, 0};
+    axis[std::fabs(o[0]) < 0.6 ? 0 : (std::fabs(o[1]) < 0.6 ? 1 : 2)] = 1;
+    n0 = cross(o, axis);
+    normalize(n0);
+  }
+  Vec3 m0 = cross(o, n0);
+  normalize(m0);
+  out.record.part = part;
+  out.record.region = region;
+  out.record.label = label;
+  out.record.blocked_direction = o;
+  out.record.diameter = r;
+
+  // Trials: the paper's plane, the normal rotated about o_i, then offsets.
+  double lo = 1e300, hi = -1e300;
+  for (uint32_t g : p.global_vertex) {
+    lo = std::min(lo, dot(sub(set.positions[g], anchor), n0));
+    hi = std::max(hi, dot(sub(set.positions[g], anchor), n0));
+  }
+  struct Trial {
+    double angle, offset;
+  };
+  std::vector<Trial> trials{{0, 0}};
+  for (int k = 1; k <= 3; ++k) trials.push_back({k * kPi / 8, 0}), trials.push_back({-k * kPi / 8, 0});
+  trials.push_back({kPi / 2, 0});
+  for (double f : {0.25, -0.25, 0.5, -0.5, 0.75, -0.75})
+    trials.push_back({0, f * (f > 0 ? hi : -lo)});
+  if (trials.size() > static_cast<size_t>(opt.plane_trials)) trials.resize(static_cast<size_t>(opt.plane_trials));
+  auto plane_of = [&](const Trial& tr) {
+    detail::Plane plane;
+    plane.normal = add(scale(n0, std::cos(tr.angle)), scale(m0, std::sin(tr.angle)));
+    normalize(plane.normal);
+    plane.anchor = add(anchor, scale(plane.normal, tr.offset));
+    return plane;
+  };
+
+  // The scratch copy remembers, per boundary face, the part across it
+  // (BoundaryFace::input_face; cut_region splits these records with the faces).
+  std::vector<uint32_t> part_of_region(region_label.size(), kOutside);
+  for (const Part& q : set.parts) part_of_region[q.region] = q.index;
+  std::vector<uint32_t> origin;
+  TetMesh scratch = detail::region_submesh(tets, tet_region, region, &origin);
+  for (uint32_t i = 0; i < scratch.tets.size(); ++i)
+    for (int f = 0; f < 4; ++f) {
+      if (scratch.neighbors[i][f] != -1) continue;
+      const int32_t nb = tets.neighbors[origin[i]][f];
+      const uint32_t across =
+          nb < 0 ? kOutside : part_of_region[tet_region[static_cast<size_t>(nb)]];
+      scratch.boundary.push_back({i, static_cast<uint8_t>(f), across, 0});
+    }
+
+  const double tol = opt.snap_rel_tol * bounding_box(set.positions).diagonal();
+  double edge_sum = 0;
+  size_t edge_count = 0;
+  for (const Tri& t : p.mesh.triangles)
+    for (int k = 0; k < 3; ++k)
+      edge_sum += norm(sub(p.mesh.positions[t[k]], p.mesh.positions[t[(k + 1) % 3]])), ++edge_count;
+  const double mean_edge = edge_count ? edge_sum / static_cast<double>(edge_count) : 1;
+
+  // One plane on the scratch copy: the pieces it leaves (after merging small
+  // ones), whether each is a valid solid, and how well each could leave.
+  struct Evaluation {
+    bool usable = false, pinched = false;
+    size_t passing = 0;
+    double worst = -3;
+    std::string reason;
+  };
+  auto evaluate = [&](const detail::Plane& plane) -> Result<Evaluation> {
+    Evaluation ev;
+    TetMesh tm = scratch;
+    std::vector<uint32_t> tr(tm.tets.size(), 0);
+    auto cut = detail::cut_region(tm, tr, 0, plane, tol, ctx);
+    if (!cut.ok()) return cut.error();
+    detail::Pieces pcs = detail::pieces_by_side(tm, tr, 0, cut->side);
+    Grouping grp = group_pieces(pcs, part_volume, opt);
+    if (grp.roots.size() < 2) {
+      ev.reason = std::to_string(pcs.pieces.size()) + " pieces, " +
+                  (grp.roots.empty() ? std::string("some too small") : std::string("one after merging"));
+      return ev;
+    }
+    // A plane through vertices of the part's surface can pinch a piece at a
+    // vertex or an edge: check each piece as a part of its own.
+    std::vector<uint32_t> piece_region(tm.tets.size());
+    for (uint32_t t = 0; t < tm.tets.size(); ++t) piece_region[t] = grp.group[pcs.piece_of_tet[t]];
+    std::vector<uint32_t> labels(pcs.pieces.size(), 0);
+    auto solids = extract_parts(tm, piece_region, labels, ctx);
+    if (!solids.ok()) return solids.error();
+    VerifyOptions vo;
+    vo.self_intersections = false;
+    for (const Part& q : solids->parts) {
+      PartCheck pc = check_part(q, vo);
+      if (!(pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
+            pc.connected)) {
+        ev.pinched = true;
+        ev.reason = "a piece is not a valid solid (" + pc.message + ")";
+        return ev;
+      }
+    }
+    // Each piece's faces shared with parts in place or with a sibling piece.
+    std::vector<uint32_t> across(4 * tm.tets.size(), kOutside);
+    for (const BoundaryFace& bf : tm.boundary) across[4 * size_t{bf.tet} + bf.local] = bf.input_face;
+    std::vector<std::vector<Vec3>> normals(pcs.pieces.size());
+    std::vector<Vec3> sums(pcs.pieces.size(), Vec3{0, 0, 0});
+    for (uint32_t t = 0; t < tm.tets.size(); ++t) {
+      const uint32_t g = piece_region[t];
+      for (int f = 0; f < 4; ++f) {
+        const int32_t nb = tm.neighbors[t][f];
+        const uint32_t a = across[4 * size_t{t} + static_cast<size_t>(f)];
+        const bool shared = nb >= 0 ? piece_region[static_cast<size_t>(nb)] != g
+                                    : a != kOutside && a < in_r.size() && in_r[a];
+        if (!shared) continue;
+        const auto& tt = tm.tets[t];
+        const Vec3& v0 = tm.positions[tt[kTetFace[f][0]]];
+        Vec3 n = cross(sub(tm.positions[tt[kTetFace[f][1]]], v0),
+                       sub(tm.positions[tt[kTetFace[f][2]]], v0));
+        sums[g] = add(sums[g], n);
+        if (normalize(n)) normals[g].push_back(n);
+      }
+    }
+    ev.usable = true;
+    ev.worst = 2;
+    for (uint32_t root : grp.roots) {
+      const double c = best_local_clearance(normals[root], sums[root], sphere);
+      ev.passing += c >= opt.min_clearance ? 1 : 0;
+      ev.worst = std::min(ev.worst, c);
+    }
+    return ev;
+  };
+
+  int best = -1;
+  detail::Plane best_plane;
+  Evaluation best_ev;
+  std::string last;
+  for (size_t ti = 0; ti < trials.size(); ++ti) {
+    if (Status s = ctx.check(); !s) return s.error();
+    detail::Plane plane = plane_of(trials[ti]);
+    auto ev = evaluate(plane);
+    if (!ev.ok()) return ev.error();
+    if (ev->pinched) {
+      // Off the vertices it went through: a plane in general position cuts
+      // a manifold solid into manifold pieces.
+      plane.anchor = add(plane.anchor, scale(plane.normal, 0.0137 * mean_edge));
+      ev = evaluate(plane);
+      if (!ev.ok()) return ev.error();
+    }
+    if (!ev->usable) {
+      last = ev->reason;
+      continue;
+    }
+    if (best < 0 || ev->passing > best_ev.passing ||
+        (ev->passing == best_ev.passing && ev->worst > best_ev.worst + 1e-9)) {
+      best = static_cast<int>(ti);
+      best_plane = plane;
+      best_ev = *ev;
+    }
+  }
+  if (best < 0) {
+    out.reason = "no plane of " + std::to_string(trials.size()) +
+                 " gives two printable pieces (" + last + ")";
+    return out;
+  }
+
+  // Cut the real mesh with the chosen plane.
+  const detail::Plane plane = best_plane;
+  auto real = detail::cut_region(tets, tet_region, region, plane, tol, ctx);
+  if (!real.ok()) return real.error();
+  detail::Pieces rp = detail::pieces_by_side(tets, tet_region, region, real->side);
+  Grouping rg = group_pieces(rp, part_volume, opt);
+  if (rg.roots.size() < 2) {
+    // Cannot differ from the scratch copy; the refinement would stay harmless.
+    return make_error(ErrorCode::kInternal, "plane cut of part " + std::to_string(part) +
+                                                " gave " + std::to_string(rg.roots.size()) +
+                                                " pieces on the mesh but more on its copy");
+  }
+  std::vector<uint32_t> region_of_root(rp.pieces.size(), region);
+  for (size_t k = 1; k < rg.roots.size(); ++k) {
+    region_of_root[rg.roots[k]] = static_cast<uint32_t>(region_label.size());
+    region_label.push_back(label);
+  }
+  for (size_t i = 0; i < rp.pieces.size(); ++i)
+    for (uint32_t t : rp.pieces[i].tets) tet_region[t] = region_of_root[rg.group[i]];
+  out.record.anchor = plane.anchor;
+  out.record.normal = plane.normal;
+  out.record.plane_trial = best;
+  out.record.merged_pieces = rg.merged;
+  out.record.split_edges = real->split_edges;
+  out.record.new_tets = real->new_tets;
+  std::vector<uint32_t> piece_regions;
+  for (uint32_t root : rg.roots) piece_regions.push_back(region_of_root[root]);
+
+  auto fresh = extract_parts(tets, tet_region, region_label, ctx);
+  if (!fresh.ok()) return fresh.error();
+  set = std::move(*fresh);
+  for (uint32_t reg : piece_regions)
+    for (const Part& q : set.parts)
+      if (q.region == reg) {
+        out.record.pieces.push_back(q.index);
+        out.record.piece_volumes_mm3.push_back(q.volume_mm3);
+      }
+  out.done = true;
+  return out;
+}
+
+// ---------------------------------------------------------------- peeling
+//
+// Interfaces from the partition are made of tet faces: a staircase whose
+// faces point every way, so neighbouring parts interlock at the scale of a
+// tet even where the interface as a whole would let them part. Cutting such
+// a part by planes cannot help (every piece keeps the staircase). Instead,
+// interior tets (no outer face, so the parts stay conforming) are moved
+// across the faces that block the chosen direction, one move per face,
+// the move that removes the most blocking faces first. Every round is
+// validated (each touched part closed, manifold, connected) and undone if it
+// breaks a part.
+
+// The direction for a peel: the candidate under which the least shared area blocks.
+struct PeelTarget {
+  Vec3 direction{0, 0, 1};
+  double blocking_fraction = 1;  // of the shared area
+};
+
+PeelTarget peel_target(const PartSet& set, uint32_t part, const std::vector<char>& in_r,
+                       const std::vector<Vec3>& sphere, const ExtractOptions& opt) {
+  PeelTarget out;
+  const Part& p = set.parts[part];
+  std::vector<Vec3> n2;  // 2·area·n_out of the shared faces
+  Vec3 total{0, 0, 0};
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0 || !in_r[static_cast<size_t>(nb)]) continue;
+    const Tri& t = p.mesh.triangles[f];
+    const Vec3& a = set.positions[p.global_vertex[t[0]]];
+    n2.push_back(cross(sub(set.positions[p.global_vertex[t[1]]], a),
+                       sub(set.positions[p.global_vertex[t[2]]], a)));
+    total = add(total, n2.back());
+  }
+  if (n2.empty()) return out;
+  Candidates cand;
+  cand.add_dir(scale(total, -1));
+  for (const Vec3& d : sphere) cand.add_dir(d);
+  double area = 0;
+  for (const Vec3& n : n2) area += norm(n);
+  double best = -1;
+  for (const Vec3& d : cand.dirs) {
+    double ok = 0;
+    for (const Vec3& n : n2) {
+      const double l = norm(n);
+      if (l > 0 && -dot(d, n) / l >= opt.min_clearance) ok += l;
+    }
+    if (ok > best + 1e-12 * area) best = ok, out.direction = d;
+  }
+  out.blocking_fraction = 1 - best / area;
+  return out;
+}
+
+struct PeelResult {
+  size_t moved = 0;
+  size_t blocking_left = 0;
+  bool rejected = false;  // the final check found a broken part (the caller restores)
+};
+
+Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                             const std::vector<uint32_t>& region_label, PartSet& set,
+                             uint32_t part, const std::vector<char>& in_r_part, const Vec3& d,
+                             const ExtractOptions& opt, Context& ctx) {
+  PeelResult out;
+  const uint32_t rp = set.parts[part].region;
+  std::vector<char> in_r(region_label.size(), 0);  // by region
+  for (const Part& q : set.parts)
+    if (q.index < in_r_part.size() && in_r_part[q.index]) in_r[q.region] = 1;
+  const size_t nt = tets.tets.size();
+  std::vector<char> forced(nt, 0);
+  for (const BoundaryFace& bf : tets.boundary) forced[bf.tet] = 1;
+  size_t part_tets = 0;
+  for (uint32_t r : tet_region) part_tets += r == rp ? 1 : 0;
+  const size_t budget = std::max<size_t>(16, static_cast<size_t>(opt.peel_max_tets * static_cast<double>(part_tets)));
+  std::vector<uint8_t> moved(nt, 0);  // moves per tet, bounded so peeling cannot cycle
+  constexpr uint8_t kMaxMovesPerTet = 4;
+
+  auto clearance_of = [&](uint32_t t, int f) {  // -d·n of face f of tet t, n out of t
+    const auto& tt = tets.tets[t];
+    const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
+    Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a), sub(tets.positions[tt[kTetFace[f][2]]], a));
+    return normalize(n) ? -dot(d, n) : 1.0;
+  };
+  // Does the face between tets t and u (face f of t) block, given regions?
+  auto blocks = [&](uint32_t t, int f, uint32_t u) {
+    if (tet_region[t] == rp && in_r[tet_region[u]]) return clearance_of(t, f) < opt.min_clearance;
+    if (tet_region[u] == rp && in_r[tet_region[t]]) return clearance_of(t, f) > -opt.min_clearance;
+    return false;
+  };
+  // Blocking faces among the faces of the tets in `set` (each face once).
+  auto blocking_in = [&](const std::vector<uint32_t>& cluster) {
+    int count = 0;
+    for (uint32_t t : cluster)
+      for (int f = 0; f < 4; ++f) {
+        const int32_t nb = tets.neighbors[t][f];
+        if (nb < 0) continue;
+        const auto u = static_cast<uint32_t>(nb);
+        // A face between two tets of the set is seen twice: count it from the lower one.
+        if (u < t && std::find(cluster.begin(), cluster.end(), u) != cluster.end()) continue;
+        count += blocks(t, f, u) ? 1 : 0;
+      }
+    return count;
+  };
+  // A move of a small cluster: the seed tet to region `to`, grown along the
+  // blocking faces the move itself would create (a tooth two or three tets
+  // deep moves as a whole). Returns the cluster and the change in blocking faces.
+  struct Cluster {
+    std::vector<uint32_t> tets;
+    int delta = 1;
+  };
+  auto grow = [&](uint32_t seed, uint32_t to, size_t max_size) {
+    Cluster best;
+    std::vector<uint32_t> grown{seed};
+    if (forced[seed] || moved[seed] >= kMaxMovesPerTet) return best;
+    for (;;) {
+      const int before = blocking_in(grown);
+      std::vector<uint32_t> saved;
+      for (uint32_t t : grown) saved.push_back(tet_region[t]), tet_region[t] = to;
+      const int after = blocking_in(grown);
+      // Tets across the faces this move makes blocking: a tet of any part in
+      // place when the cluster joins the part (a tooth can reach into a third
+      // part where three meet), a tet of the part when it leaves it. All of
+      // them join the cluster at once (breadth first).
+      std::vector<uint32_t> next;
+      for (uint32_t t : grown) {
+        for (int f = 0; f < 4; ++f) {
+          const int32_t nb = tets.neighbors[t][f];
+          if (nb < 0) continue;
+          const auto u = static_cast<uint32_t>(nb);
+          const bool candidate = to == rp ? in_r[tet_region[u]] != 0 : tet_region[u] == rp;
+          if (candidate && blocks(t, f, u) && std::find(next.begin(), next.end(), u) == next.end())
+            next.push_back(u);
+        }
+      }
+      for (size_t i = 0; i < grown.size(); ++i) tet_region[grown[i]] = saved[i];
+      if (after - before < best.delta) best.delta = after - before, best.tets = grown;
+      if (next.empty() || best.delta < 0 || grown.size() + next.size() > max_size) break;
+      bool stuck = false;
+      for (uint32_t u : next) {
+        if (forced[u] || moved[u] >= kMaxMovesPerTet) stuck = true;
+        grown.push_back(u);
+      }
+      if (stuck) break;
+    }
+    return best;
+  };
+  // Local validity after a move, at every vertex and edge of the moved tets:
+  // around each, the tets of every region involved must form one fan, and so
+  // must the rest (with the outside, at the surface), which is what makes a
+  // part's boundary a disk there. A region that lost tets must still connect
+  // the neighbours of the moved tets (searched within a bound, else refused).
+  std::vector<uint32_t> region_tets(region_label.size(), 0);
+  for (uint32_t r : tet_region) ++region_tets[r];
+  auto contains_all = [&](uint32_t t, const uint32_t* key, int nk) {
+    for (int i = 0; i < nk; ++i)
+      if (std::find(tets.tets[t].begin(), tets.tets[t].end(), key[i]) == tets.tets[t].end())
+        return false;
+    return true;
+  };
+  // The tets around a vertex (nk = 1) or an edge (nk = 2), found from tet `seed`,
+  // and whether each region in `regions` forms one fan there.
+  std::vector<uint32_t> fan, fan_parent;
+  auto fans_ok = [&](uint32_t seed, const uint32_t* key, int nk, const std::vector<uint32_t>& regions) {
+    fan.assign(1, seed);
+    for (size_t i = 0; i < fan.size(); ++i)
+      for (int f = 0; f < 4; ++f) {
+        const int32_t nb = tets.neighbors[fan[i]][f];
+        if (nb < 0) continue;
+        const auto u = static_cast<uint32_t>(nb);
+        // Only across faces that contain the key (the face opposite vertex f).
+        bool through = true;
+        for (int k = 0; k < nk; ++k) through = through && tets.tets[fan[i]][f] != key[k];
+        if (through && contains_all(u, key, nk) && std::find(fan.begin(), fan.end(), u) == fan.end())
+          fan.push_back(u);
+      }
+    const auto n = static_cast<uint32_t>(fan.size());  // node n: the outside
+    auto find = [&](uint32_t x) {
+      while (fan_parent[x] != x) x = fan_parent[x] = fan_parent[fan_parent[x]];
+      return x;
+    };
+    for (uint32_t x : regions) {
+      fan_parent.resize(n + 1);
+      for (uint32_t i = 0; i <= n; ++i) fan_parent[i] = i;
+      bool outside_used = false;
+      for (uint32_t i = 0; i < n; ++i)
+        for (int f = 0; f < 4; ++f) {
+          bool through = true;
+          for (int k = 0; k < nk; ++k) through = through && tets.tets[fan[i]][f] != key[k];
+          if (!through) continue;
+          const int32_t nb = tets.neighbors[fan[i]][f];
+          const bool in_x = tet_region[fan[i]] == x;
+          uint32_t j = n;  // across a surface face: the outside, never in x
+          if (nb >= 0) {
+            const auto it = std::find(fan.begin(), fan.end(), static_cast<uint32_t>(nb));
+            j = static_cast<uint32_t>(it - fan.begin());
+            if (j == n) continue;
+          }
+          const bool j_in_x = j < n && tet_region[fan[j]] == x;
+          if (j == n) outside_used = true;
+          if (in_x == j_in_x) fan_parent[find(i)] = find(j);
+        }
+      std::vector<uint32_t> roots_x, roots_other;
+      for (uint32_t i = 0; i < n; ++i) {
+        auto& roots = tet_region[fan[i]] == x ? roots_x : roots_other;
+        const uint32_t r = find(i);
+        if (std::find(roots.begin(), roots.end(), r) == roots.end()) roots.push_back(r);
+      }
+      if (outside_used) {
+        const uint32_t r = find(n);
+        if (std::find(roots_other.begin(), roots_other.end(), r) == roots_other.end())
+          roots_other.push_back(r);
+      }
+      if (roots_x.size() > 1 || roots_other.size() > 1) return false;
+    }
+    return true;
+  };
+  std::vector<uint32_t> seen_stamp(nt, 0);
+  uint32_t stamp = 0;
+  auto still_connected = [&](const std::vector<uint32_t>& cluster, uint32_t region) {
+    // The region's tets next to the cluster, joined through the region.
+    std::vector<uint32_t> ends;
+    for (uint32_t t : cluster)
+      for (int32_t nb : tets.neighbors[t])
+        if (nb >= 0 && tet_region[static_cast<size_t>(nb)] == region) ends.push_back(static_cast<uint32_t>(nb));
+    if (ends.size() < 2) return true;
+    ++stamp;
+    std::vector<uint32_t> queue{ends[0]};
+    seen_stamp[ends[0]] = stamp;
+    for (size_t i = 0; i < queue.size() && queue.size() < 4000; ++i)
+      for (int32_t nb : tets.neighbors[queue[i]]) {
+        if (nb < 0 || tet_region[static_cast<size_t>(nb)] != region) continue;
+        const auto u = static_cast<uint32_t>(nb);
+        if (seen_stamp[u] == stamp) continue;
+        seen_stamp[u] = stamp;
+        queue.push_back(u);
+      }
+    for (uint32_t e : ends)
+      if (seen_stamp[e] != stamp) return false;  // not reached (or beyond the search bound)
+    return true;
+  };
+  auto move_is_valid = [&](const std::vector<uint32_t>& cluster, const std::vector<uint32_t>& from,
+                           uint32_t to) {
+    std::vector<uint32_t> regions{to};
+    for (uint32_t r : from)
+      if (std::find(regions.begin(), regions.end(), r) == regions.end()) regions.push_back(r);
+    for (uint32_t r : from)
+      if (region_tets[r] == 0) return false;  // a part would vanish
+    for (uint32_t t : cluster) {
+      const auto& tt = tets.tets[t];
+      for (int k = 0; k < 4; ++k)
+        if (!fans_ok(t, &tt[k], 1, regions)) return false;
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) {
+          const uint32_t key[2] = {tt[i], tt[j]};
+          if (!fans_ok(t, key, 2, regions)) return false;
+        }
+    }
+    for (uint32_t r : from)
+      if (r != to && !still_connected(cluster, r)) return false;
+    return true;
+  };
+
+  for (int round = 0; round < opt.peel_max_rounds; ++round) {
+    if (Status s = ctx.check(); !s) return s.error();
+    // Blocking faces, from the part's tets.
+    struct Face {
+      uint32_t a, b;
+    };
+    std::vector<Face> blocking;
+    for (uint32_t t = 0; t < nt; ++t) {
+      if (tet_region[t] != rp) continue;
+      for (int f = 0; f < 4; ++f) {
+        const int32_t nb = tets.neighbors[t][f];
+        if (nb >= 0 && in_r[tet_region[static_cast<size_t>(nb)]] && clearance_of(t, f) < opt.min_clearance)
+          blocking.push_back({t, static_cast<uint32_t>(nb)});
+      }
+    }
+    out.blocking_left = blocking.size();
+    if (blocking.empty() || out.moved >= budget) break;
+    size_t moved_this_round = 0;
+    for (const Face& fc : blocking) {
+      if (out.moved >= budget) break;
+      if (tet_region[fc.a] != rp || !in_r[tet_region[fc.b]]) continue;  // changed this round
+      const uint32_t rq = tet_region[fc.b];
+      // Either the neighbour's tets join the part or the part's tets join the
+      // neighbour; only moves that remove blocking faces (so no cycling).
+      Cluster into_part = grow(fc.b, rp, 12);
+      Cluster into_neighbor = grow(fc.a, rq, 12);
+      for (int attempt = 0; attempt < 2; ++attempt) {
+        const bool first = (into_part.delta < into_neighbor.delta ||
+                            (into_part.delta == into_neighbor.delta &&
+                             into_part.tets.size() <= into_neighbor.tets.size())) == (attempt == 0);
+        const Cluster& c = first ? into_part : into_neighbor;
+        if (c.delta >= 0 || c.tets.empty()) continue;
+        const uint32_t to = first ? rp : rq;
+        std::vector<uint32_t> from;
+        for (uint32_t t : c.tets) {
+          from.push_back(tet_region[t]);
+          --region_tets[tet_region[t]];
+          tet_region[t] = to;
+          ++region_tets[to];
+        }
+        if (move_is_valid(c.tets, from, to)) {
+          for (uint32_t t : c.tets) ++moved[t];
+          out.moved += c.tets.size();
+          moved_this_round += c.tets.size();
+          break;
+        }
+        for (size_t i = 0; i < c.tets.size(); ++i) {
+          --region_tets[to];
+          tet_region[c.tets[i]] = from[i];
+          ++region_tets[from[i]];
+        }
+      }
+    }
+    if (moved_this_round == 0) break;
+  }
+  if (out.moved == 0) return out;
+  // The local checks should have kept every part valid; confirm once.
+  std::vector<uint32_t> touched;
+  for (uint32_t t = 0; t < nt; ++t)
+    if (moved[t]) touched.push_back(tet_region[t]);
+  touched.push_back(rp);
+  for (const Part& q : set.parts)
+    if (q.index < in_r_part.size() && in_r_part[q.index]) touched.push_back(q.region);
+  std::sort(touched.begin(), touched.end());
+  touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
+  auto fresh = extract_parts(tets, tet_region, region_label, ctx);
+  if (!fresh.ok()) return fresh.error();
+  bool ok = fresh->parts.size() == set.parts.size();
+  VerifyOptions vo;
+  vo.self_intersections = false;
+  for (const Part& q : fresh->parts) {
+    if (!ok) break;
+    if (!std::binary_search(touched.begin(), touched.end(), q.region)) continue;
+    const PartCheck pc = check_part(q, vo);
+    ok = pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
+         pc.connected;
+  }
+  if (!ok) {
+    out.moved = 0;
+    out.rejected = true;
+    return out;  // the caller restores the partition
+  }
+  set = std::move(*fresh);
+  return out;
+}
+
+Status check_options(const ExtractOptions& o) {
+  auto bad = [](const std::string& what) { return make_error(ErrorCode::kInvalidOption, what); };
+  if (o.direction_samples < 0 || o.direction_samples > 100000)
+    return bad("direction_samples must be in [0, 100000]");
+  // Sliding contact (clearance 0) is not accepted: the collision test counts
+  // a ray grazing along a shared face as a hit.
+  if (!(o.min_clearance > 0 && o.min_clearance < 1)) return bad("min_clearance must be in (0, 1)");
+  if (o.max_global_tests < 1) return bad("max_global_tests must be >= 1");
+  if (!(o.surround_min_convexity >= 0 && o.surround_min_convexity <= 1))
+    return bad("surround_min_convexity must be in [0, 1]");
+  if (o.max_splits < 0) return bad("max_splits must be >= 0");
+  if (!(o.min_piece_volume_mm3 >= 0) || !std::isfinite(o.min_piece_volume_mm3))
+    return bad("min_piece_volume_mm3 must be >= 0");
+  if (!(o.min_piece_fraction >= 0 && o.min_piece_fraction < 0.5))
+    return bad("min_piece_fraction must be in [0, 0.5)");
+  if (!(o.min_piece_thickness_mm >= 0) || !std::isfinite(o.min_piece_thickness_mm))
+    return bad("min_piece_thickness_mm must be >= 0");
+  if (o.plane_trials < 1) return bad("plane_trials must be >= 1");
+  if (!(o.snap_rel_tol >= 0 && o.snap_rel_tol < 1e-3)) return bad("snap_rel_tol must be in [0, 1e-3)");
+  if (!(o.peel_max_violating >= 0 && o.peel_max_violating <= 1))
+    return bad("peel_max_violating must be in [0, 1]");
+  if (!(o.peel_max_tets >= 0 && o.peel_max_tets <= 1)) return bad("peel_max_tets must be in [0, 1]");
+  if (o.peel_max_rounds < 0) return bad("peel_max_rounds must be >= 0");
+  return {};
+}
+
+}  // namespace
+
+ExtractabilityCheck check_extractable(const PartSet& set, uint32_t part, const Vec3& direction,
+                                      const std::vector<uint32_t>& remaining_in) {
+  ExtractabilityCheck out;
+  if (part >= set.parts.size()) {
+    out.message = "part " + std::to_string(part) + " out of range (" +
+                  std::to_string(set.parts.size()) + " parts)";
+    return out;
+  }
+  Vec3 d = direction;
+  if (!normalize(d)) {
+    out.message = "direction " + fmt(direction) + " has no length";
+    return out;
+  }
+  std::vector<uint32_t> remaining = remaining_in;
+  std::sort(remaining.begin(), remaining.end());
+  remaining.erase(std::unique(remaining.begin(), remaining.end()), remaining.end());
+  std::vector<char> in_r(set.parts.size(), 0);
+  for (uint32_t r : remaining) {
+    if (r >= set.parts.size() || r == part) {
+      out.message = "remaining part " + std::to_string(r) +
+                    (r == part ? " is the part itself" : " out of range");
+      return out;
+    }
+    in_r[r] = 1;
+  }
+  // Shared faces must separate, recomputed here from the part's faces.
+  const Part& p = set.parts[part];
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0 || static_cast<size_t>(nb) >= in_r.size() || !in_r[static_cast<size_t>(nb)]) continue;
+    const Tri& t = p.mesh.triangles[f];
+    Vec3 n = cross(sub(set.positions[p.global_vertex[t[1]]], set.positions[p.global_vertex[t[0]]]),
+                   sub(set.positions[p.global_vertex[t[2]]], set.positions[p.global_vertex[t[0]]]));
+    ++out.shared_faces;
+    if (!normalize(n)) continue;
+    const double c = -dot(d, n);
+    if (c < out.min_clearance) {
+      out.min_clearance = c;
+      if (c <= 0 && out.message.empty()) {
+        out.message = "face " + std::to_string(f) + " shared with part " + std::to_string(nb) +
+                      " does not separate: -d·n = " + std::to_string(c);
+      }
+    }
+  }
+  auto scene = std::make_shared<const PartScene>(set, remaining);
+  SweepTester tester(set, part, remaining, scene);
+  detail::SweepHits h = tester.test(d, false);
+  out.forward_rays = h.forward_rays;
+  out.backward_rays = h.backward_rays;
+  out.edge_pairs = h.edge_pairs;
+  out.forward_hits = h.forward_hits;
+  out.backward_hits = h.backward_hits;
+  out.edge_hits = h.edge_hits;
+  out.degenerate_faces = h.degenerate_faces;
+  if (!h.error.empty()) {
+    out.message = h.error;
+  } else if (out.message.empty() && h.collides()) {
+    out.message = std::to_string(h.forward_hits) + " vertex, " + std::to_string(h.backward_hits) +
+                  " reverse-vertex and " + std::to_string(h.edge_hits) + " edge collisions; first: " +
+                  h.first;
+  }
+  return out;
+}
+
+Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                         std::vector<uint32_t>& region_label, PartSet& set,
+                                         const ExtractOptions& opt, Context& ctx) {
+  const auto t_start = std::chrono::steady_clock::now();
+  if (Status s = check_options(opt); !s) return s.error();
+  if (set.positions.size() != tets.positions.size()) {
+    return make_error(ErrorCode::kInvalidOption,
+                      "part set has " + std::to_string(set.positions.size()) +
+                          " positions, tet mesh " + std::to_string(tets.positions.size()));
+  }
+  if (tet_region.size() != tets.tets.size()) {
+    return make_error(ErrorCode::kInvalidOption, "tet_region has " +
+                                                     std::to_string(tet_region.size()) +
+                                                     " entries for " +
+                                                     std::to_string(tets.tets.size()) + " tets");
+  }
+  for (const Part& p : set.parts) {
+    if (p.region >= region_label.size()) {
+      return make_error(ErrorCode::kInvalidOption, "part " + std::to_string(p.index) +
+                                                       " has region " + std::to_string(p.region) +
+                                                       " without a label");
+    }
+  }
+  // The part set carries the geometry (a smoothing stage moves its vertices).
+  tets.positions = set.positions;
+
+  ExtractionPlan plan;
+  const std::vector<Vec3> sphere = fibonacci_sphere(opt.direction_samples);
+  std::vector<char> gone(set.parts.size(), 0);
+  std::vector<std::string> failure(set.parts.size());
+  plan.parts.assign(set.parts.size(), {});
+  int splits_left = opt.max_splits;
+  // A failed peel is retried only after the part or a neighbour changed.
+  uint64_t version = 1;
+  std::vector<uint64_t> changed_at(set.parts.size(), 1), peel_failed_at(set.parts.size(), 0);
+  auto touch_neighbors = [&](uint32_t q) {
+    ++version;
+    changed_at[q] = version;
+    for (const Interface& in : set.interfaces) {
+      if (in.a == q) changed_at[in.b] = version;
+      if (in.b == q) changed_at[in.a] = version;
+    }
+  };
+
+  for (;;) {
+    if (Status s = ctx.check(); !s) return s.error();
+    std::vector<uint32_t> remaining;
+    for (uint32_t i = 0; i < set.parts.size(); ++i)
+      if (!gone[i]) remaining.push_back(i);
+    ctx.progress("extract", 1.0 - static_cast<double>(remaining.size()) /
+                                      static_cast<double>(std::max<size_t>(set.parts.size(), 1)));
+    if (remaining.empty()) break;
+
+    // Processing sequence (§3.4): outermost first, the largest of a cycle.
+    detail::SurroundGraph graph = detail::build_surround_graph(set, opt.surround_min_convexity);
+    std::vector<double> volume(set.parts.size());
+    for (const Part& p : set.parts) volume[p.index] = p.volume_mm3;
+    std::vector<char> active(set.parts.size());
+    for (size_t i = 0; i < active.size(); ++i) active[i] = gone[i] ? 0 : 1;
+    detail::SurroundOrder order = detail::surround_order(set.parts.size(), graph.edges, volume, active);
+    if (!order.cycle_breaks.empty() && order.cycle_breaks[0] == order.order[0] &&
+        std::find(plan.cycle_breaks.begin(), plan.cycle_breaks.end(), order.order[0]) ==
+            plan.cycle_breaks.end())
+      plan.cycle_breaks.push_back(order.order[0]);
+
+    // Any part that can leave now is taken: removing a part only removes
+    // obstacles, so taking one never blocks another. The graph order is the
+    // preference; a part is split only when none can leave.
+    auto scene = std::make_shared<const PartScene>(set, remaining);
+    std::vector<Search> searches;
+    int64_t taken = -1;
+    for (uint32_t p : order.order) {
+      if (Status s = ctx.check(); !s) return s.error();
+      std::vector<uint32_t> others;
+      for (uint32_t r : remaining)
+        if (r != p) others.push_back(r);
+      Search s = search_direction(set, p, others, scene, sphere, opt);
+      plan.directions_tested += s.directions;
+      plan.collision_tests += s.collision_tests;
+      if (s.found) {
+        taken = p;
+        PartExtraction& pe = plan.parts[p];
+        pe.direction = s.direction;
+        pe.clearance = s.clearance;
+        break;
+      }
+      searches.push_back(std::move(s));
+    }
+    if (taken >= 0) {
+      const auto p = static_cast<uint32_t>(taken);
+      plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
+      plan.extraction_order.push_back(p);
+      gone[p] = 1;
+      touch_neighbors(p);
+      continue;
+    }
+
+    // Nothing can leave. Tet-scale interlocks first: peel, outermost first.
+    if (opt.peel) {
+      std::vector<char> in_r_all(set.parts.size(), 0);
+      for (uint32_t r : remaining) in_r_all[r] = 1;
+      for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
+        const uint32_t p = order.order[k];
+        if (peel_failed_at[p] >= changed_at[p]) continue;  // nothing new since it failed
+        std::vector<char> in_r_p = in_r_all;
+        in_r_p[p] = 0;
+        const PeelTarget target = peel_target(set, p, in_r_p, sphere, opt);
+        if (target.blocking_fraction > opt.peel_max_violating || target.blocking_fraction <= 0)
+          continue;
+        const std::vector<uint32_t> saved = tet_region;
+        auto peeled = peel_part(tets, tet_region, region_label, set, p, in_r_p, target.direction,
+                                opt, ctx);
+        if (!peeled.ok()) return peeled.error();
+        if (peeled->moved > 0) {
+          std::vector<uint32_t> others;
+          for (uint32_t r : remaining)
+            if (r != p) others.push_back(r);
+          auto peeled_scene = std::make_shared<const PartScene>(set, remaining);
+          Search s = search_direction(set, p, others, peeled_scene, sphere, opt);
+          plan.directions_tested += s.directions;
+          plan.collision_tests += s.collision_tests;
+          if (s.found) {
+            taken = p;
+            plan.parts[p].direction = s.direction;
+            plan.parts[p].clearance = s.clearance;
+            ++plan.peeled_parts;
+            plan.peeled_tets += peeled->moved;
+            break;
+          }
+        }
+        peel_failed_at[p] = version;
+        if (tet_region != saved) {  // no use: the partition goes back as it was
+          tet_region = saved;
+          auto back = extract_parts(tets, tet_region, region_label, ctx);
+          if (!back.ok()) return back.error();
+          set = std::move(*back);
+        }
+      }
+      if (taken >= 0) {
+        const auto p = static_cast<uint32_t>(taken);
+        plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
+        plan.extraction_order.push_back(p);
+        gone[p] = 1;
+        touch_neighbors(p);
+        continue;
+      }
+    }
+
+    // Still nothing can leave: bi-split, outermost first.
+    bool split_done = false;
+    std::vector<std::string> why(order.order.size());
+    std::vector<char> in_r(set.parts.size(), 0);
+    for (uint32_t r : remaining) in_r[r] = 1;
+    for (size_t k = 0; k < order.order.size() && splits_left > 0; ++k) {
+      const uint32_t p = order.order[k];
+      std::vector<char> in_r_p = in_r;
+      in_r_p[p] = 0;
+      auto attempt = split_part(tets, tet_region, region_label, set, p, in_r_p, searches[k].best,
+                                sphere, opt, ctx);
+      if (!attempt.ok()) return attempt.error();
+      if (!attempt->done) {
+        why[k] = attempt->reason;
+        continue;
+      }
+      --splits_left;
+      plan.splits.push_back(std::move(attempt->record));
+      split_done = true;
+      break;
+    }
+    if (split_done) {
+      // New pieces are appended; earlier part indices are unchanged.
+      gone.resize(set.parts.size(), 0);
+      failure.resize(set.parts.size());
+      plan.parts.resize(set.parts.size());
+      changed_at.resize(set.parts.size(), version);
+      peel_failed_at.resize(set.parts.size(), 0);
+      for (uint32_t piece : plan.splits.back().pieces) touch_neighbors(piece);
+      continue;
+    }
+    // Give up on the outermost part: it goes with its best direction, unverified.
+    const uint32_t p = order.order[0];
+    std::string reason = searches[0].reason;
+    if (splits_left <= 0) reason += "; max_splits (" + std::to_string(opt.max_splits) + ") reached";
+    else if (!why[0].empty()) reason += "; split: " + why[0];
+    failure[p] = reason;
+    plan.unextractable.push_back(p);
+    plan.parts[p].direction = searches[0].best;
+    plan.parts[p].clearance = searches[0].best_clearance;
+    plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
+    plan.extraction_order.push_back(p);
+    gone[p] = 1;
+    touch_neighbors(p);
+  }
+
+  // Verification: each part against the parts after it, by the standalone
+  // test on the final meshes (later splits refined some of them).
+  const auto& order = plan.extraction_order;
+  size_t verified = 0;
+  std::string first_problem;
+  for (size_t k = 0; k < order.size(); ++k) {
+    if (Status s = ctx.check(); !s) return s.error();
+    const uint32_t p = order[k];
+    std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
+    PartExtraction& pe = plan.parts[p];
+    ExtractabilityCheck chk = check_extractable(set, p, pe.direction, after);
+    if (!chk.ok() && failure[p].empty()) {
+      // A later split refined the meshes: search again on the final ones.
+      auto scene = std::make_shared<const PartScene>(set, after);
+      Search s = search_direction(set, p, after, scene, sphere, opt);
+      if (s.found) {
+        ExtractabilityCheck again = check_extractable(set, p, s.direction, after);
+        if (again.ok()) pe.direction = s.direction, pe.clearance = s.clearance, chk = again;
+      }
+    }
+    pe.verified = chk.ok() && failure[p].empty() && chk.min_clearance >= opt.min_clearance;
+    if (pe.verified) {
+      ++verified;
+    } else {
+      pe.problem = !failure[p].empty() ? failure[p]
+                   : !chk.ok()         ? chk.message
+                                       : "clearance " + std::to_string(chk.min_clearance) +
+                                             " below min_clearance";
+      if (failure[p].empty()) plan.unextractable.push_back(p);
+      if (first_problem.empty()) first_problem = "part " + std::to_string(p) + ": " + pe.problem;
+    }
+  }
+  std::sort(plan.unextractable.begin(), plan.unextractable.end());
+  plan.assembly_order.assign(order.rbegin(), order.rend());
+  detail::SurroundGraph final_graph = detail::build_surround_graph(set, opt.surround_min_convexity);
+  for (const auto& e : final_graph.edges) plan.surround.push_back({e.outer, e.inner, e.convexity});
+  plan.verified = verified == order.size() && order.size() == set.parts.size();
+  plan.message = std::to_string(verified) + " of " + std::to_string(set.parts.size()) +
+                 " parts verified extractable in order after " + std::to_string(plan.splits.size()) +
+                 " splits";
+  if (!plan.verified) {
+    plan.message += "; unextractable:";
+    for (uint32_t p : plan.unextractable) plan.message += " " + std::to_string(p);
+    plan.message += " (" + first_problem + ")";
+    ctx.warn("extraction: " + plan.message);
+  }
+  ctx.progress("extract", 1.0);
+  plan.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return plan;
+}
+
+std::vector<TriMesh> exploded_view(const PartSet& set, const ExtractionPlan& plan, double factor) {
+  std::vector<TriMesh> out;
+  out.reserve(set.parts.size());
+  const double diag = bounding_box(set.positions).diagonal();
+  const double n = static_cast<double>(std::max<size_t>(set.parts.size(), 1));
+  for (const Part& p : set.parts) {
+    TriMesh m = p.mesh;
+    if (p.index < plan.parts.size() && plan.parts[p.index].order >= 0) {
+      const PartExtraction& pe = plan.parts[p.index];
+      const Vec3 shift = scale(pe.direction, factor * diag * (1 - pe.order / n));
+      for (Vec3& x : m.positions) x = add(x, shift);
+    }
+    out.push_back(std::move(m));
+  }
+  return out;
+}
+
+}  // namespace volseg

@@ -1,0 +1,799 @@
+#include "volseg/extract.h"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <set>
+
+#include "detail/extractability.h"
+#include "detail/plane_cut.h"
+#include "detail/surround_graph.h"
+#include "tet_grid.h"
+#include "volseg/parts.h"
+#include "volseg/verify.h"
+
+namespace volseg {
+namespace {
+
+using test::TetGrid;
+
+double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+Vec3 unit(Vec3 a) {
+  const double l = norm(a);
+  return {a[0] / l, a[1] / l, a[2] / l};
+}
+
+// A partitioned tet mesh with its input surface, ready for the stage.
+struct Case {
+  TetMesh tets;
+  TriMesh input;
+  std::vector<uint32_t> region, region_label;
+  PartSet parts;
+};
+
+void finish(Case& c) {
+  Context ctx;
+  auto ps = extract_parts(c.tets, c.region, c.region_label, ctx);
+  ASSERT_TRUE(ps.ok()) << ps.error().to_string();
+  c.parts = std::move(*ps);
+}
+
+// The whole box of a grid, regions by a rule on cube centres.
+Case box_case(int nx, int ny, int nz, Vec3 h, Vec3 origin,
+              const std::function<uint32_t(const Vec3&)>& rule, std::vector<uint32_t> labels,
+              bool by_cube = true) {
+  TetGrid g = test::make_tet_grid(nx, ny, nz, h, origin);
+  Case c;
+  c.region = by_cube ? test::regions_by_cube(g, rule) : test::regions_by(g, rule);
+  c.region_label = std::move(labels);
+  test::use_fine_input(g, [&](size_t t) { return c.region_label[c.region[t]]; });
+  c.tets = std::move(g.tets);
+  c.input = std::move(g.input);
+  finish(c);
+  return c;
+}
+
+// Whole cubes of a grid kept by a rule on their centres (-1: empty space);
+// the surface of what is kept becomes the input, one triangle per face.
+Case carved_case(int nx, int ny, int nz, Vec3 h, Vec3 origin,
+                 const std::function<int(const Vec3&)>& rule, std::vector<uint32_t> labels) {
+  TetGrid g = test::make_tet_grid(nx, ny, nz, h, origin);
+  Case c;
+  c.region_label = std::move(labels);
+  std::vector<uint32_t> new_index(g.tets.positions.size(), 0xFFFFFFFFu);
+  for (size_t t = 0; t < g.tets.num_tets(); ++t) {
+    Vec3 ctr;
+    for (int k = 0; k < 3; ++k) ctr[k] = origin[k] + (g.tet_cube[t][k] + 0.5) * h[k];
+    const int r = rule(ctr);
+    if (r < 0) continue;
+    std::array<uint32_t, 4> tet{};
+    for (int k = 0; k < 4; ++k) {
+      uint32_t& v = new_index[g.tets.tets[t][k]];
+      if (v == 0xFFFFFFFFu) {
+        v = static_cast<uint32_t>(c.tets.positions.size());
+        c.tets.positions.push_back(g.tets.positions[g.tets.tets[t][k]]);
+      }
+      tet[k] = v;
+    }
+    c.tets.tets.push_back(tet);
+    c.region.push_back(static_cast<uint32_t>(r));
+  }
+  build_neighbors(c.tets);
+  c.input.positions = c.tets.positions;
+  for (uint32_t t = 0; t < c.tets.num_tets(); ++t)
+    for (int f = 0; f < 4; ++f) {
+      if (c.tets.neighbors[t][f] != -1) continue;
+      const auto& tt = c.tets.tets[t];
+      const uint32_t label = c.region_label[c.region[t]];
+      c.tets.boundary.push_back(
+          {t, static_cast<uint8_t>(f), static_cast<uint32_t>(c.input.triangles.size()), label});
+      c.input.triangles.push_back({tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]});
+      c.input.face_labels.push_back(label);
+    }
+  finish(c);
+  return c;
+}
+
+// A bar along z (|x| <= 1, |y| <= 2) between two end blocks (|x| <= 4,
+// |y| <= 5, 5 <= |z| <= 7), region 0; a ring around the middle of the bar
+// (|x| <= 3, |y| <= 4, |z| <= 2, outside the bar), region 1. The ring is
+// locked: the bar holds it across, the blocks along the axis. The bar's
+// cross-section is not square in cubes, so a cut through its diagonal is
+// not along the grid's tet faces. cubes_per_unit refines the grid.
+Case ring_on_bar(int cubes_per_unit = 1, Vec3 stretch = {1.0, 0.9, 1.1}) {
+  const int k = cubes_per_unit;
+  const Vec3 h{stretch[0] / k, stretch[1] / k, stretch[2] / k};
+  const Vec3 origin{-4 * stretch[0], -5 * stretch[1], -7 * stretch[2]};
+  return carved_case(8 * k, 10 * k, 14 * k, h, origin, [&](const Vec3& p) {
+    const double x = std::fabs(p[0] / stretch[0]), y = std::fabs(p[1] / stretch[1]),
+                 z = std::fabs(p[2] / stretch[2]);
+    if (z >= 5) return 0;                  // end blocks
+    if (x <= 1 && y <= 2) return 0;        // bar
+    if (x <= 3 && y <= 4 && z <= 2) return 1;  // ring
+    return -1;
+  }, {0, 1});
+}
+
+// Independent of the stage's collision test: move the part along d in small
+// steps and test its faces against the remaining parts' faces with verify.h's
+// exact triangle-pair test. Returns the first step that intersects, or 0.
+double sampled_sweep_collision(const PartSet& set, uint32_t part, const Vec3& dir,
+                               const std::vector<uint32_t>& remaining, double step,
+                               double distance) {
+  const Vec3 d = unit(dir);
+  std::set<uint32_t> in_r(remaining.begin(), remaining.end());
+  std::vector<Tri> fixed;
+  for (uint32_t r : remaining) {
+    const Part& p = set.parts[r];
+    for (size_t f = 0; f < p.mesh.num_faces(); ++f) {
+      const int32_t nb = p.face_neighbor[f];
+      if (nb >= 0 && in_r.count(static_cast<uint32_t>(nb)) && static_cast<uint32_t>(nb) < r) continue;
+      const Tri& t = p.mesh.triangles[f];
+      fixed.push_back({p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]});
+    }
+  }
+  const Part& moving = set.parts[part];
+  // Beyond the point where the part has passed every remaining vertex along d
+  // nothing can meet any more.
+  double p_min = 1e300, r_max = -1e300;
+  for (const Vec3& x : moving.mesh.positions) p_min = std::min(p_min, dot(x, d));
+  for (const Tri& t : fixed)
+    for (uint32_t v : t) r_max = std::max(r_max, dot(set.positions[v], d));
+  distance = std::min(distance, r_max - p_min + step);
+  const auto base = static_cast<uint32_t>(set.positions.size());
+  for (double t = step; t <= distance; t += step) {
+    std::vector<Vec3> pos = set.positions;
+    for (const Vec3& x : moving.mesh.positions)
+      pos.push_back({x[0] + t * d[0], x[1] + t * d[1], x[2] + t * d[2]});
+    std::vector<Tri> soup = fixed;
+    for (const Tri& f : moving.mesh.triangles) soup.push_back({base + f[0], base + f[1], base + f[2]});
+    SoupIntersections si = soup_self_intersections(pos, soup, 1);
+    EXPECT_TRUE(si.error.empty()) << si.error;
+    if (si.pairs > 0) return t;
+  }
+  return 0;
+}
+
+// The plan, re-checked from scratch: in the reported order, each part with
+// its direction against the parts after it, by check_extractable and (when
+// sweep_step > 0) by the sampled sweep.
+void expect_plan_holds(const PartSet& set, const ExtractionPlan& plan, double sweep_step) {
+  ASSERT_EQ(plan.parts.size(), set.parts.size());
+  ASSERT_EQ(plan.extraction_order.size(), set.parts.size());
+  std::set<uint32_t> seen(plan.extraction_order.begin(), plan.extraction_order.end());
+  EXPECT_EQ(seen.size(), set.parts.size()) << "every part exactly once";
+  std::vector<uint32_t> rev(plan.extraction_order.rbegin(), plan.extraction_order.rend());
+  EXPECT_EQ(plan.assembly_order, rev);
+  const double diag = bounding_box(set.positions).diagonal();
+  size_t verified = 0;
+  for (size_t k = 0; k < plan.extraction_order.size(); ++k) {
+    const uint32_t p = plan.extraction_order[k];
+    SCOPED_TRACE("part " + std::to_string(p) + " at position " + std::to_string(k));
+    EXPECT_EQ(plan.parts[p].order, static_cast<int32_t>(k));
+    EXPECT_NEAR(norm(plan.parts[p].direction), 1.0, 1e-12);
+    std::vector<uint32_t> after(plan.extraction_order.begin() + static_cast<std::ptrdiff_t>(k) + 1,
+                                plan.extraction_order.end());
+    ExtractabilityCheck chk = check_extractable(set, p, plan.parts[p].direction, after);
+    EXPECT_EQ(chk.ok(), plan.parts[p].verified) << chk.message << " / " << plan.parts[p].problem;
+    if (plan.parts[p].verified) {
+      ++verified;
+      EXPECT_EQ(chk.degenerate_faces, 0u);
+      if (sweep_step > 0 && !after.empty()) {
+        EXPECT_EQ(sampled_sweep_collision(set, p, plan.parts[p].direction, after, sweep_step,
+                                          1.2 * diag),
+                  0.0);
+      }
+    }
+  }
+  EXPECT_EQ(plan.verified, verified == set.parts.size() && plan.unextractable.empty());
+}
+
+void expect_valid(const Case& c) {
+  PartSetCheck chk = check_partset(c.parts, c.tets, c.input);
+  EXPECT_TRUE(chk.ok()) << chk.message;
+  EXPECT_EQ(chk.conformance, 1.0);
+  EXPECT_LT(chk.relative_volume_error, 1e-9);
+  for (size_t t = 0; t < c.tets.num_tets(); ++t)
+    ASSERT_GT(tet_volume(c.tets, t), 0) << "tet " << t << " is inverted or flat";
+}
+
+ExtractionPlan run(Case& c, const ExtractOptions& opt = {}) {
+  Context ctx;
+  auto plan = refine_extraction(c.tets, c.region, c.region_label, c.parts, opt, ctx);
+  EXPECT_TRUE(plan.ok()) << plan.error().to_string();
+  if (!plan.ok()) return {};
+  std::printf("[ plan ] %s; %zu directions, %zu collision tests, %.3f s\n", plan->message.c_str(),
+              plan->directions_tested, plan->collision_tests, plan->seconds);
+  return std::move(*plan);
+}
+
+// ---------------------------------------------------------------- surround graph
+
+double ball_rule_r = 2.6;
+uint32_t ball_in_box(const Vec3& p, uint32_t inside, uint32_t outside) {
+  const double dx = p[0] - 4, dy = p[1] - 4, dz = p[2] - 4;
+  return dx * dx + dy * dy + dz * dz < ball_rule_r * ball_rule_r ? inside : outside;
+}
+
+TEST(ExtractTest, SurroundConventionBallInBox) {
+  for (bool ball_first : {false, true}) {
+    SCOPED_TRACE(ball_first ? "ball is region 0" : "box is region 0");
+    const uint32_t ball = ball_first ? 0 : 1, box = 1 - ball;
+    Case c = box_case(8, 8, 8, {1, 1, 1}, {0, 0, 0},
+                      [&](const Vec3& p) { return ball_in_box(p, ball, box); }, {0, 1});
+    ASSERT_EQ(c.parts.parts.size(), 2u);
+    ASSERT_EQ(c.parts.interfaces.size(), 1u);
+    const detail::InterfaceConvexity ic =
+        detail::interface_convexity(c.parts, c.parts.interfaces[0]);
+    std::printf("[ surround ] ball in box, seen from part %u (%s): s_c %.3f, normalized %.3f\n",
+                ic.a, ic.a == ball ? "ball" : "box", ic.s_c, ic.normalized);
+    // From the ball the interface is convex (normals point away from c), from the box concave.
+    if (ic.a == ball) EXPECT_GT(ic.normalized, 0.3);
+    else EXPECT_LT(ic.normalized, -0.3);
+    // The centroid of the interface is the ball's centre.
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(ic.centroid[k], 4, 0.05);
+    detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+    ASSERT_EQ(g.edges.size(), 1u);
+    EXPECT_EQ(g.edges[0].outer, box);
+    EXPECT_EQ(g.edges[0].inner, ball);
+    detail::SurroundOrder o = detail::surround_order(2, g.edges, {1, 1}, {1, 1});
+    EXPECT_EQ(o.order, (std::vector<uint32_t>{box, ball}));
+    EXPECT_TRUE(o.cycle_breaks.empty());
+  }
+}
+
+TEST(ExtractTest, SurroundRingAroundBar) {
+  Case c = ring_on_bar();
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+  ASSERT_EQ(g.interfaces.size(), 1u);
+  std::printf("[ surround ] ring on bar, seen from the bar: normalized %.3f\n",
+              g.interfaces[0].normalized);
+  ASSERT_EQ(g.edges.size(), 1u);
+  EXPECT_EQ(g.edges[0].outer, 1u) << "the ring surrounds the bar";
+  EXPECT_EQ(g.edges[0].inner, 0u);
+}
+
+TEST(ExtractTest, FlatInterfacesGiveNoSurroundEdge) {
+  struct Rule {
+    const char* name;
+    std::function<uint32_t(const Vec3&)> f;
+    bool by_cube;
+  };
+  std::vector<Rule> rules{
+      {"axis plane", [](const Vec3& p) { return p[2] < 3 ? 0u : 1u; }, true},
+      {"oblique staircase", [](const Vec3& p) { return p[0] + 0.4 * p[1] - 0.3 * p[2] < 2 ? 0u : 1u; }, true},
+      {"oblique Kuhn plane", [](const Vec3& p) { return p[0] - p[2] < 0 ? 0u : 1u; }, false},
+  };
+  for (const Rule& r : rules) {
+    SCOPED_TRACE(r.name);
+    Case c = box_case(6, 5, 7, {1, 1, 1}, {0, 0, 0}, r.f, {0, 1}, r.by_cube);
+    ASSERT_EQ(c.parts.interfaces.size(), 1u);
+    detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+    std::printf("[ surround ] %s: normalized %.4f\n", r.name, g.interfaces[0].normalized);
+    EXPECT_LT(std::fabs(g.interfaces[0].normalized), 0.05);
+    EXPECT_TRUE(g.edges.empty());
+  }
+}
+
+TEST(ExtractTest, SurroundOrderStartsACycleAtTheLargestPart) {
+  // 3 -> 0 -> 1 -> 2 -> 0: part 3 is outermost, then the cycle {0, 1, 2}.
+  std::vector<detail::SurroundEdge> e{{3, 0, 1}, {0, 1, 1}, {1, 2, 1}, {2, 0, 1}};
+  detail::SurroundOrder o = detail::surround_order(4, e, {1, 5, 2, 0.5}, {1, 1, 1, 1});
+  EXPECT_EQ(o.order, (std::vector<uint32_t>{3, 1, 2, 0}));
+  EXPECT_EQ(o.cycle_breaks, (std::vector<uint32_t>{1}));
+  EXPECT_EQ(o.in_cycles, (std::vector<uint32_t>{0, 1, 2}));
+  // Without part 1: 3 and 2 both surround 0; the larger of the two first.
+  detail::SurroundOrder o2 = detail::surround_order(4, e, {1, 5, 2, 0.5}, {1, 0, 1, 1});
+  EXPECT_EQ(o2.order, (std::vector<uint32_t>{2, 3, 0}));
+  EXPECT_TRUE(o2.cycle_breaks.empty());
+  EXPECT_TRUE(o2.in_cycles.empty());
+}
+
+// ---------------------------------------------------------------- collision test
+
+// Two boxes of 8 vertices as parts: P along x, R along y above it. Moving P up,
+// their edges cross while every vertex stays outside the other's sweep.
+PartSet crossed_bars() {
+  PartSet set;
+  auto box = [&](Vec3 lo, Vec3 hi, uint32_t index) {
+    Part p;
+    p.index = index;
+    p.region = index;
+    p.label = index;
+    const auto base = static_cast<uint32_t>(set.positions.size());
+    for (int k = 0; k < 8; ++k) {
+      Vec3 x{(k & 1) ? hi[0] : lo[0], (k & 2) ? hi[1] : lo[1], (k & 4) ? hi[2] : lo[2]};
+      set.positions.push_back(x);
+      p.mesh.positions.push_back(x);
+      p.global_vertex.push_back(base + static_cast<uint32_t>(k));
+    }
+    // Faces counter-clockwise from outside.
+    const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+    for (const auto& q : quads) {
+      p.mesh.triangles.push_back({uint32_t(q[0]), uint32_t(q[1]), uint32_t(q[2])});
+      p.mesh.triangles.push_back({uint32_t(q[0]), uint32_t(q[2]), uint32_t(q[3])});
+    }
+    const size_t nf = p.mesh.triangles.size();
+    p.mesh.face_labels.assign(nf, index);
+    p.face_neighbor.assign(nf, -1);
+    p.face_input.assign(nf, kNoInputFace);
+    p.face_tet.assign(nf, 0);
+    p.volume_mm3 = signed_volume(p.mesh);
+    set.parts.push_back(std::move(p));
+  };
+  box({0, 4, 0}, {10, 5, 1}, 0);
+  box({4, 0, 3}, {5, 10, 4}, 1);
+  return set;
+}
+
+TEST(ExtractTest, CollisionTestCatchesEdgeAgainstEdge) {
+  PartSet set = crossed_bars();
+  ASSERT_GT(set.parts[0].volume_mm3, 0);
+  ExtractabilityCheck up = check_extractable(set, 0, {0, 0, 1}, {1});
+  EXPECT_FALSE(up.ok());
+  EXPECT_EQ(up.forward_hits, 0u) << "no vertex of P passes under R";
+  EXPECT_EQ(up.backward_hits, 0u) << "no vertex of R passes over P";
+  EXPECT_GT(up.edge_hits, 0u);
+  EXPECT_FALSE(up.message.empty());
+  // The other way round, and a tilt that still crosses.
+  EXPECT_FALSE(check_extractable(set, 1, {0, 0, -1}, {0}).ok());
+  EXPECT_FALSE(check_extractable(set, 0, {0.1, 0.1, 1}, {1}).ok());
+  // Away from each other, or sideways past each other, they do not meet.
+  for (Vec3 d : {Vec3{0, 0, -1}, Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{1, 1, 0.2}}) {
+    ExtractabilityCheck c = check_extractable(set, 0, d, {1});
+    EXPECT_TRUE(c.ok()) << c.message;
+  }
+  // Bad arguments are reported, not crashed on.
+  EXPECT_FALSE(check_extractable(set, 7, {0, 0, 1}, {1}).ok());
+  EXPECT_FALSE(check_extractable(set, 0, {0, 0, 0}, {1}).ok());
+  EXPECT_FALSE(check_extractable(set, 0, {0, 0, 1}, {0}).ok());
+  EXPECT_FALSE(check_extractable(set, 0, {0, 0, 1}, {5}).ok());
+  EXPECT_TRUE(check_extractable(set, 0, {0, 0, 1}, {}).ok()) << "nothing left to hit";
+}
+
+TEST(ExtractTest, EnclosedBallCannotLeaveInAnyDirection) {
+  Case c = box_case(8, 8, 8, {1, 1, 1}, {0, 0, 0},
+                    [&](const Vec3& p) { return ball_in_box(p, 1, 0); }, {0, 1});
+  for (int i = 0; i < 40; ++i) {
+    const double z = 1 - (2.0 * i + 1) / 40, r = std::sqrt(1 - z * z), phi = 2.4 * i;
+    const Vec3 d{r * std::cos(phi), r * std::sin(phi), z};
+    ExtractabilityCheck ball = check_extractable(c.parts, 1, d, {0});
+    EXPECT_FALSE(ball.ok());
+    EXPECT_GT(ball.forward_hits + ball.backward_hits, 0u);
+    EXPECT_FALSE(check_extractable(c.parts, 0, d, {1}).ok());
+  }
+}
+
+// ---------------------------------------------------------------- plane cut
+
+TEST(ExtractTest, PlaneCutIsExactAndConforming) {
+  // Region 1 is a box [2,8]x[1,6]x[1,7] inside region 0; the plane crosses
+  // only its vertical edges, so the volume below it is area × height at the centre.
+  Case c = box_case(10, 7, 8, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
+    return p[0] > 2 && p[0] < 8 && p[1] > 1 && p[1] < 6 && p[2] > 1 && p[2] < 7 ? 1u : 0u;
+  }, {0, 1});
+  const double before0 = c.parts.parts[0].volume_mm3, before1 = c.parts.parts[1].volume_mm3;
+  const size_t tets_before = c.tets.num_tets();
+  detail::Plane plane{{5.1, 3.37, 4.23}, unit({0.13, -0.21, 1})};
+  Context ctx;
+  auto cut = detail::cut_region(c.tets, c.region, 1, plane, 1e-12, ctx);
+  ASSERT_TRUE(cut.ok()) << cut.error().to_string();
+  EXPECT_GT(cut->split_edges, 0u);
+  EXPECT_GT(c.tets.num_tets(), tets_before);
+  EXPECT_EQ(c.region.size(), c.tets.num_tets());
+  EXPECT_EQ(cut->side.size(), c.tets.positions.size());
+
+  // Neighbours as build_neighbors finds them from scratch.
+  TetMesh fresh = c.tets;
+  build_neighbors(fresh);
+  EXPECT_EQ(fresh.neighbors, c.tets.neighbors);
+  double below = 0, above = 0;
+  for (size_t t = 0; t < c.tets.num_tets(); ++t) {
+    ASSERT_GT(tet_volume(c.tets, t), 0) << "tet " << t;
+    if (c.region[t] != 1) continue;
+    double lo = 1e9, hi = -1e9;
+    for (uint32_t v : c.tets.tets[t]) {
+      const Vec3& x = c.tets.positions[v];
+      const double s = dot({x[0] - plane.anchor[0], x[1] - plane.anchor[1], x[2] - plane.anchor[2]},
+                           plane.normal);
+      lo = std::min(lo, s), hi = std::max(hi, s);
+    }
+    EXPECT_FALSE(lo < -1e-9 && hi > 1e-9) << "tet " << t << " still crosses the plane";
+    (hi > 1e-9 ? above : below) += tet_volume(c.tets, t);
+  }
+  // z of the plane over the box's centre (5, 3.5).
+  const Vec3& n = plane.normal;
+  const double zc = plane.anchor[2] - (n[0] * (5 - plane.anchor[0]) + n[1] * (3.5 - plane.anchor[1])) / n[2];
+  const double expect_below = 6 * 5 * (zc - 1);
+  EXPECT_NEAR(below, expect_below, 1e-9 * before1);
+  EXPECT_NEAR(below + above, before1, 1e-9 * before1);
+
+  // Relabel one side and re-extract: three valid parts, volumes unchanged in sum.
+  for (size_t t = 0; t < c.tets.num_tets(); ++t)
+    if (c.region[t] == 1 && detail::tet_side(c.tets, cut->side, t) > 0) c.region[t] = 2;
+  c.region_label.push_back(1);
+  finish(c);
+  ASSERT_EQ(c.parts.parts.size(), 3u);
+  expect_valid(c);
+  EXPECT_NEAR(c.parts.parts[0].volume_mm3, before0, 1e-9 * before0) << "the neighbour keeps its shape";
+  EXPECT_NEAR(c.parts.parts[1].volume_mm3, expect_below, 1e-9 * before1);
+  // The cut faces lie on the plane.
+  for (const Interface& in : c.parts.interfaces) {
+    if (!(in.a == 1 && in.b == 2)) continue;
+    EXPECT_NEAR(in.area_mm2, 6 * 5 / n[2], 1e-9 * 30);
+    for (const Tri& t : in.triangles)
+      for (uint32_t v : t) {
+        const Vec3& x = c.parts.positions[v];
+        EXPECT_NEAR(dot({x[0] - plane.anchor[0], x[1] - plane.anchor[1], x[2] - plane.anchor[2]},
+                        plane.normal),
+                    0, 1e-12);
+      }
+  }
+}
+
+TEST(ExtractTest, PlaneCutAlongExistingFacesChangesNothing) {
+  Case c = box_case(4, 4, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3&) { return 0u; }, {0});
+  const size_t nt = c.tets.num_tets();
+  Context ctx;
+  auto cut = detail::cut_region(c.tets, c.region, 0, {{2, 2, 2}, {0, 0, 1}}, 1e-12, ctx);
+  ASSERT_TRUE(cut.ok());
+  EXPECT_EQ(cut->split_edges, 0u);
+  EXPECT_EQ(c.tets.num_tets(), nt);
+  detail::Pieces pcs = detail::pieces_by_side(c.tets, c.region, 0, cut->side);
+  ASSERT_EQ(pcs.pieces.size(), 2u);
+  EXPECT_NEAR(pcs.pieces[0].volume_mm3, 32, 1e-9);
+  EXPECT_NEAR(pcs.pieces[1].volume_mm3, 32, 1e-9);
+  EXPECT_GT(pcs.shared[0].at(1), 0u);
+  EXPECT_EQ(pcs.shared[0].at(1), pcs.shared[1].at(0));
+}
+
+// ---------------------------------------------------------------- refine_extraction
+
+TEST(ExtractTest, HalvesAreNotSplitAndLeaveAwayFromEachOther) {
+  struct Rule {
+    const char* name;
+    std::function<uint32_t(const Vec3&)> f;
+    bool by_cube;
+    Vec3 gradient;  // from region 0 towards region 1
+  };
+  std::vector<Rule> rules{
+      {"axis plane", [](const Vec3& p) { return p[2] < 3 ? 0u : 1u; }, true, {0, 0, 1}},
+      {"oblique staircase", [](const Vec3& p) { return p[0] + 0.4 * p[1] - 0.3 * p[2] < 2 ? 0u : 1u; }, true, {1, 0.4, -0.3}},
+      {"oblique Kuhn plane", [](const Vec3& p) { return p[0] - p[2] < 0 ? 0u : 1u; }, false, {1, 0, -1}},
+  };
+  for (const Rule& r : rules) {
+    SCOPED_TRACE(r.name);
+    Case c = box_case(6, 5, 7, {1, 1, 1}, {0, 0, 0}, r.f, {0, 1}, r.by_cube);
+    ExtractionPlan plan = run(c);
+    EXPECT_TRUE(plan.verified) << plan.message;
+    EXPECT_TRUE(plan.splits.empty());
+    EXPECT_EQ(c.parts.parts.size(), 2u);
+    expect_plan_holds(c.parts, plan, 0.25);
+    expect_valid(c);
+    // The first part off moves away from the other.
+    const uint32_t first = plan.extraction_order[0];
+    const double s = dot(plan.parts[first].direction, unit(r.gradient));
+    EXPECT_GT(first == 0 ? -s : s, 0.2) << "direction " << plan.parts[first].direction[0] << ","
+                                        << plan.parts[first].direction[1] << ","
+                                        << plan.parts[first].direction[2];
+  }
+}
+
+TEST(ExtractTest, KuhnPlaneHalfLeavesAlongThePlaneNormal) {
+  Case c = box_case(6, 5, 7, {1, 1, 1}, {0, 0, 0},
+                    [](const Vec3& p) { return p[0] - p[2] < 0 ? 0u : 1u; }, {0, 1}, false);
+  ExtractionPlan plan = run(c);
+  ASSERT_TRUE(plan.verified);
+  const uint32_t first = plan.extraction_order[0];
+  const Vec3 n = unit({1, 0, -1});  // out of region 0
+  EXPECT_NEAR(dot(plan.parts[first].direction, first == 0 ? n : Vec3{-n[0], -n[1], -n[2]}), -1, 1e-9);
+  EXPECT_NEAR(plan.parts[first].clearance, 1, 1e-9);
+}
+
+TEST(ExtractTest, ThreeSlabsComeOffFromTheOutside) {
+  Case c = box_case(5, 6, 9, {1, 1, 1}, {0, 0, 0},
+                    [](const Vec3& p) { return p[2] < 3 ? 0u : (p[2] < 6 ? 1u : 2u); }, {0, 1, 0});
+  ExtractionPlan plan = run(c);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_TRUE(plan.splits.empty());
+  expect_plan_holds(c.parts, plan, 0.25);
+  EXPECT_NE(plan.extraction_order[0], 1u) << "the middle slab is held from above and below";
+}
+
+TEST(ExtractTest, LockedRingIsSplitAndThenVerifies) {
+  Case c = ring_on_bar();
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  const double total = c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3;
+  const double ring_volume = c.parts.parts[1].volume_mm3;
+  // Locked before: neither along the axis nor across it.
+  for (Vec3 d : {Vec3{0, 0, 1}, Vec3{0, 0, -1}, Vec3{1, 0, 0}, Vec3{0.7, 0.7, 0}, Vec3{0, 0.3, 1}}) {
+    EXPECT_FALSE(check_extractable(c.parts, 1, d, {0}).ok());
+    EXPECT_FALSE(check_extractable(c.parts, 0, d, {1}).ok());
+  }
+  ExtractionPlan plan = run(c);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  ASSERT_GE(plan.splits.size(), 1u);
+  for (const SplitRecord& s : plan.splits) {
+    std::printf("[ split ] part %u: trial %d, normal (%.3f %.3f %.3f), o_i (%.3f %.3f %.3f), "
+                "%zu pieces, %zu edges cut, %zu tets added\n",
+                s.part, s.plane_trial, s.normal[0], s.normal[1], s.normal[2],
+                s.blocked_direction[0], s.blocked_direction[1], s.blocked_direction[2],
+                s.pieces.size(), s.split_edges, s.new_tets);
+    EXPECT_EQ(s.label, 1u) << "only the ring needs cutting";
+    EXPECT_GE(s.pieces.size(), 2u);
+    EXPECT_NEAR(dot(s.normal, s.blocked_direction), 0, 1e-9) << "the plane contains o_i";
+    for (uint32_t piece : s.pieces) EXPECT_EQ(c.parts.parts[piece].label, 1u);
+  }
+  expect_valid(c);
+  double sum = 0, ring_sum = 0;
+  for (const Part& p : c.parts.parts) {
+    sum += p.volume_mm3;
+    if (p.label == 1) ring_sum += p.volume_mm3;
+  }
+  EXPECT_NEAR(sum, total, 1e-9 * total);
+  EXPECT_NEAR(ring_sum, ring_volume, 1e-9 * total);
+  EXPECT_EQ(c.parts.parts[0].label, 0u);
+  expect_plan_holds(c.parts, plan, 0.2);
+  // The bar with its blocks goes last: it is what the ring pieces leave.
+  EXPECT_EQ(plan.assembly_order[0], 0u);
+}
+
+// Two halves of a box, and a hook: the upper part reaches down through the
+// lower one (a column) and under one of its cubes (a foot), so neither can
+// leave in one piece. The hook is interior (no outer face): moving its tets
+// across the interface frees the parts without a split.
+TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
+  auto rule = [](const Vec3& p) {
+    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+              k = static_cast<int>(std::floor(p[2]));
+    if (k >= 3) return 1u;
+    if (j == 2 && ((i == 3 && k >= 1) || (i == 2 && k == 1))) return 1u;  // column and foot
+    return 0u;
+  };
+  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  for (Vec3 d : {Vec3{0, 0, 1}, Vec3{0.3, 0.2, 1}})
+    EXPECT_FALSE(check_extractable(c.parts, 1, d, {0}).ok()) << "the foot is under a cube of part 0";
+  EXPECT_FALSE(check_extractable(c.parts, 0, {0, 0, -1}, {1}).ok());
+  ExtractionPlan plan = run(c);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_TRUE(plan.splits.empty());
+  EXPECT_EQ(plan.peeled_parts, 1u);
+  EXPECT_GT(plan.peeled_tets, 0u);
+  EXPECT_EQ(c.parts.parts.size(), 2u);
+  expect_valid(c);
+  expect_plan_holds(c.parts, plan, 0.25);
+  // Only interior tets moved: the outer faces keep their labels (expect_valid's
+  // conformance), and the volumes still add up to the box.
+  EXPECT_NEAR(c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3, 216, 1e-9);
+  ExtractOptions no_peel;
+  no_peel.peel = false;
+  no_peel.max_splits = 2;
+  Case d = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ExtractionPlan split_plan = run(d, no_peel);
+  EXPECT_FALSE(split_plan.splits.empty()) << "without peeling only a split helps";
+}
+
+// A voxel ball in a box: every piece of the box keeps cavity walls parallel
+// to any direction it could leave in, so the strict local filter (ε > 0)
+// cannot pass; the plan must say so, not claim success.
+TEST(ExtractTest, BallInVoxelBoxIsReportedHonestly) {
+  Case c = box_case(8, 8, 8, {1, 1, 1}, {0, 0, 0},
+                    [&](const Vec3& p) { return ball_in_box(p, 1, 0); }, {0, 1});
+  ExtractOptions opt;
+  opt.max_splits = 4;
+  ExtractionPlan plan = run(c, opt);
+  expect_valid(c);
+  expect_plan_holds(c.parts, plan, 0);
+  std::printf("[ ball in box ] verified %d, %zu splits, %zu parts, unextractable %zu\n",
+              plan.verified ? 1 : 0, plan.splits.size(), c.parts.parts.size(),
+              plan.unextractable.size());
+  EXPECT_GE(plan.splits.size(), 1u) << "the closed box must be opened";
+  for (const SplitRecord& s : plan.splits) EXPECT_EQ(s.label, 0u) << "the ball itself is never cut first";
+}
+
+TEST(ExtractTest, NoSplitsAllowedReportsTheLockedPart) {
+  Case c = ring_on_bar();
+  ExtractOptions opt;
+  opt.max_splits = 0;
+  ExtractionPlan plan = run(c, opt);
+  EXPECT_FALSE(plan.verified);
+  EXPECT_TRUE(plan.splits.empty());
+  ASSERT_FALSE(plan.unextractable.empty());
+  EXPECT_EQ(plan.unextractable[0], 1u) << "the ring, outermost, is the one given up";
+  EXPECT_NE(plan.parts[1].problem.find("max_splits"), std::string::npos) << plan.parts[1].problem;
+  EXPECT_NE(plan.message.find("unextractable"), std::string::npos);
+  expect_plan_holds(c.parts, plan, 0);
+}
+
+TEST(ExtractTest, ExplodedViewMovesEachPartAlongItsDirection) {
+  Case c = box_case(5, 6, 9, {1, 1, 1}, {0, 0, 0},
+                    [](const Vec3& p) { return p[2] < 3 ? 0u : (p[2] < 6 ? 1u : 2u); }, {0, 1, 0});
+  ExtractionPlan plan = run(c);
+  ASSERT_TRUE(plan.verified);
+  std::vector<TriMesh> ex = exploded_view(c.parts, plan, 0.5);
+  ASSERT_EQ(ex.size(), 3u);
+  const double diag = bounding_box(c.parts.positions).diagonal();
+  for (const Part& p : c.parts.parts) {
+    const PartExtraction& pe = plan.parts[p.index];
+    const double dist = 0.5 * diag * (1 - pe.order / 3.0);
+    ASSERT_EQ(ex[p.index].positions.size(), p.mesh.positions.size());
+    EXPECT_EQ(ex[p.index].triangles, p.mesh.triangles);
+    for (size_t v = 0; v < p.mesh.positions.size(); ++v)
+      for (int k = 0; k < 3; ++k)
+        EXPECT_NEAR(ex[p.index].positions[v][k], p.mesh.positions[v][k] + dist * pe.direction[k], 1e-9);
+  }
+}
+
+TEST(ExtractTest, BadInputAndCancellation) {
+  Case c = ring_on_bar();
+  Context ctx;
+  {
+    std::vector<uint32_t> short_region(3, 0);
+    Case d = c;
+    auto r = refine_extraction(d.tets, short_region, d.region_label, d.parts, {}, ctx);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, ErrorCode::kInvalidOption);
+  }
+  {
+    Case d = c;
+    d.parts.positions.pop_back();
+    auto r = refine_extraction(d.tets, d.region, d.region_label, d.parts, {}, ctx);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, ErrorCode::kInvalidOption);
+  }
+  {
+    Case d = c;
+    ExtractOptions bad;
+    bad.min_clearance = -1;
+    auto r = refine_extraction(d.tets, d.region, d.region_label, d.parts, bad, ctx);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, ErrorCode::kInvalidOption);
+  }
+  {
+    Case d = c;
+    Context cancelled;
+    cancelled.cancel();
+    auto r = refine_extraction(d.tets, d.region, d.region_label, d.parts, {}, cancelled);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, ErrorCode::kCancelled);
+  }
+}
+
+}  // namespace
+}  // namespace volseg
+
+namespace volseg {
+namespace {
+
+// Timings go to the test log (per 100k tets); the plan must still verify.
+TEST(ExtractTest, TimingRingOnBarFine) {
+  const int k = 4;  // 215,040 tets
+  auto t0 = std::chrono::steady_clock::now();
+  Case c = ring_on_bar(k);
+  auto t1 = std::chrono::steady_clock::now();
+  const size_t tets_before = c.tets.num_tets();
+  ExtractionPlan plan = run(c);
+  auto t2 = std::chrono::steady_clock::now();
+  std::vector<uint32_t> none;
+  double check_ms = 0;
+  for (size_t i = 0; i < plan.extraction_order.size(); ++i) {
+    auto a = std::chrono::steady_clock::now();
+    std::vector<uint32_t> after(plan.extraction_order.begin() + static_cast<std::ptrdiff_t>(i) + 1,
+                                plan.extraction_order.end());
+    const uint32_t p = plan.extraction_order[i];
+    EXPECT_TRUE(check_extractable(c.parts, p, plan.parts[p].direction, after).ok());
+    check_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - a).count();
+  }
+  auto ms = [](auto a, auto b) { return std::chrono::duration<double, std::milli>(b - a).count(); };
+  const double per100k = 1e5 / static_cast<double>(tets_before);
+  std::printf("[ timing ] %zu tets (%zu after cuts), %zu parts, %zu splits: build %.0f ms, "
+              "refine_extraction %.0f ms (%.0f ms per 100k tets), independent re-check %.0f ms "
+              "(%.0f ms per 100k tets)\n",
+              tets_before, c.tets.num_tets(), c.parts.parts.size(), plan.splits.size(), ms(t0, t1),
+              ms(t1, t2), ms(t1, t2) * per100k, check_ms, check_ms * per100k);
+  ::testing::Test::RecordProperty("refine_extraction_ms", static_cast<int>(ms(t1, t2)));
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_GE(plan.splits.size(), 1u);
+  expect_valid(c);
+}
+
+}  // namespace
+}  // namespace volseg
+
+#include "volseg/discretize.h"
+#include "volseg/fixtures.h"
+#include "volseg/partition.h"
+#include "volseg/regions.h"
+
+namespace volseg {
+namespace {
+
+// A fixture through the pipeline's stages 1-2 and extract_parts.
+Case pipeline_case(const AttributedMesh& input, uint64_t target_tets) {
+  Case c;
+  Context ctx;
+  DiscretizeOptions dopt;
+  dopt.target_tets = target_tets;
+  auto d = discretize(input.mesh, dopt, ctx);
+  EXPECT_TRUE(d.ok()) << d.error().to_string();
+  if (!d.ok()) return c;
+  c.tets = std::move(d->tets);
+  auto regions = find_regions(input.mesh);
+  EXPECT_TRUE(regions.ok()) << regions.error().to_string();
+  if (!regions.ok()) return c;
+  auto part = partition(c.tets, input, *regions, PartitionOptions{}, ctx);
+  EXPECT_TRUE(part.ok()) << part.error().to_string();
+  if (!part.ok()) return c;
+  c.region = std::move(part->tet_region);
+  for (const Region& r : regions->regions) c.region_label.push_back(r.label);
+  c.input = input.mesh;
+  finish(c);
+  return c;
+}
+
+struct FixtureCase {
+  const char* name;
+  std::function<AttributedMesh()> make;
+  bool must_verify_unsplit;  // false: only an honest report is required
+};
+
+class ExtractFixtures : public ::testing::TestWithParam<int> {};
+
+// Measured on the partition as it comes from stage 2, before smoothing:
+// cube_six_colors' tet-face interfaces interlock at tet scale on about 10 %
+// of their area and peeling frees none of its parts, so it is only required to
+// report honestly (docs/method-extraction.md). The dumbbell's ring region gets
+// the bar's whole cross-section (flat disk interfaces), so it is not locked.
+FixtureCase fixture_case(int i) {
+  switch (i) {
+    case 0: return {"sphere_with_cap", [] { return fixtures::sphere_with_cap(25, 3, 10); }, true};
+    case 1: return {"cube_six_colors", [] { return fixtures::cube_six_colors(20, 4); }, false};
+    case 2: return {"torus_two_bands", [] { return fixtures::torus_two_bands(20, 7, 48, 16, 0.7); }, true};
+    default: return {"dumbbell_with_ring", [] { return fixtures::dumbbell_with_ring(12, 5, 25, 6, 32, 80); }, true};
+  }
+}
+
+TEST_P(ExtractFixtures, PipelineFixture) {
+  const FixtureCase fc = fixture_case(GetParam());
+  SCOPED_TRACE(fc.name);
+  Case c = pipeline_case(fc.make(), 20'000);
+  ASSERT_FALSE(c.parts.parts.empty());
+  const size_t parts_before = c.parts.parts.size();
+  const size_t tets_before = c.tets.num_tets();
+  detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+  for (const auto& ic : g.interfaces)
+    std::printf("[ surround ] %s: interface %u-%u normalized %.3f\n", fc.name, ic.a, ic.b, ic.normalized);
+  ExtractOptions opt;
+  if (!fc.must_verify_unsplit) opt.max_splits = 4;  // keeps the honest-report case short
+  auto t0 = std::chrono::steady_clock::now();
+  ExtractionPlan plan = run(c, opt);
+  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("[ fixture ] %s: %zu tets, %zu -> %zu parts, %zu splits, %zu parts peeled (%zu tets), "
+              "verified %d, %.0f ms (%.0f ms per 100k tets)\n",
+              fc.name, tets_before, parts_before, c.parts.parts.size(), plan.splits.size(),
+              plan.peeled_parts, plan.peeled_tets, plan.verified ? 1 : 0, ms,
+              ms * 1e5 / static_cast<double>(tets_before));
+  if (fc.must_verify_unsplit) {
+    EXPECT_TRUE(plan.verified) << plan.message;
+    EXPECT_TRUE(plan.splits.empty());
+    EXPECT_EQ(c.parts.parts.size(), parts_before);
+  } else if (!plan.verified) {
+    EXPECT_FALSE(plan.unextractable.empty());
+  }
+  expect_valid(c);
+  for (const SplitRecord& s : plan.splits)
+    for (uint32_t piece : s.pieces) EXPECT_EQ(c.parts.parts[piece].label, s.label);
+  expect_plan_holds(c.parts, plan, bounding_box(c.parts.positions).diagonal() / 60);
+}
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, ExtractFixtures, ::testing::Range(0, 4));
+
+}  // namespace
+}  // namespace volseg

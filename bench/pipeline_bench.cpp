@@ -65,6 +65,10 @@ void BM_Pipeline(benchmark::State& state) {
     state.counters["partition_s"] = stage(*seg, "partition");
     state.counters["parts_s"] = stage(*seg, "parts");
     state.counters["verify_s"] = stage(*seg, "verify");
+    state.counters["extract_s"] = stage(*seg, "extract");
+    state.counters["extract_over_tetgen"] = stage(*seg, "extract") / tetgen_alone;
+    state.counters["extract_splits"] = static_cast<double>(seg->extraction.splits.size());
+    state.counters["extract_verified"] = seg->extraction.verified ? 1 : 0;
     state.counters["total_s"] = seg->total_seconds;
     state.counters["partition_over_tetgen"] = stage(*seg, "partition") / tetgen_alone;
     state.counters["total_over_tetgen"] = seg->total_seconds / tetgen_alone;

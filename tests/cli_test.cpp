@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -83,7 +84,9 @@ TEST(Cli, SegmentWritesPartsAssemblyAndReport) {
   EXPECT_TRUE(std::filesystem::exists(out / "assembly.3mf"));
   std::ifstream f(out / "report.json");
   auto j = nlohmann::json::parse(f);
-  EXPECT_EQ(j["parts"].size(), 2u);
+  size_t extra_pieces = 0;  // §3.4 bi-splits append pieces after the two regions' parts
+  for (const auto& s : j["assembly"]["splits"]) extra_pieces += s["pieces"].size() - 1;
+  EXPECT_EQ(j["parts"].size(), 2u + extra_pieces);
   EXPECT_TRUE(j["quality"]["verified"].get<bool>());
   EXPECT_EQ(j["quality"]["attribute_conformance"].get<double>(), 1.0);
   EXPECT_EQ(j["parameters"]["discretize"]["target_tets"].get<uint64_t>(), 15000u);
@@ -135,6 +138,84 @@ TEST(Cli, SegmentReportsSmoothingAndWritesPlots) {
     EXPECT_GE(p["wall_thickness"]["after_smoothing"]["fraction_ok"].get<double>(), 0.99);
   }
   EXPECT_TRUE(j["quality"]["verified"].get<bool>());
+}
+
+// --exploded: exploded.3mf holds the same parts moved apart along the reported
+// directions, exploded.png is a real PNG of the configured size, and
+// report.json carries the assembly plan.
+TEST(Cli, SegmentExplodedWritesTheViewAndThePlan) {
+  auto dir = test::temp_dir();
+  auto file = (dir / "sphere.obj").string();
+  ASSERT_TRUE(write_mesh(file, fixtures::sphere_with_cap()).ok());
+  auto out = dir / "out";
+  CliRun r = run("segment " + file + " -o " + out.string() + " --target-tets 15000 --exploded");
+  ASSERT_EQ(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("assembly plan verified"), std::string::npos) << r.out;
+  std::ifstream f(out / "report.json");
+  auto j = nlohmann::json::parse(f);
+  ASSERT_TRUE(j["assembly"].is_object());
+  EXPECT_TRUE(j["assembly"]["verified"].get<bool>());
+  EXPECT_EQ(j["assembly"]["sequence"].size(), j["parts"].size());
+  auto together = read_3mf_objects(out / "assembly.3mf");
+  auto apart = read_3mf_objects(out / "exploded.3mf");
+  ASSERT_TRUE(together.ok()) << together.error().to_string();
+  ASSERT_TRUE(apart.ok()) << apart.error().to_string();
+  ASSERT_EQ(apart->size(), together->size());
+  ASSERT_EQ(apart->size(), j["parts"].size());
+  ASSERT_GE(apart->size(), 2u);
+  // Each object moved rigidly along its part's extraction direction (the
+  // first off farthest), and the boxes' centres moved apart.
+  auto centre = [](const TriMesh& m) {
+    BoundingBox b = bounding_box(m.positions);
+    return Vec3{(b.min[0] + b.max[0]) / 2, (b.min[1] + b.max[1]) / 2, (b.min[2] + b.max[2]) / 2};
+  };
+  auto dist = [](const Vec3& a, const Vec3& b) {
+    return std::sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) +
+                     (a[2] - b[2]) * (a[2] - b[2]));
+  };
+  for (size_t i = 0; i < apart->size(); ++i) {
+    const TriMesh &a = (*apart)[i].mesh.mesh, &t = (*together)[i].mesh.mesh;
+    ASSERT_EQ(a.positions.size(), t.positions.size());
+    const Vec3 shift{a.positions[0][0] - t.positions[0][0], a.positions[0][1] - t.positions[0][1],
+                     a.positions[0][2] - t.positions[0][2]};
+    const auto d = j["parts"][i]["extraction_direction"].get<std::vector<double>>();
+    const double len = dist(shift, {0, 0, 0});
+    EXPECT_GT(len, 1.0) << "part " << i << " moved";
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(shift[k], len * d[k], 1e-3 * len) << "part " << i;
+  }
+  double spread_apart = 0, spread_together = 0;  // sum of pairwise centre distances
+  for (size_t a = 0; a < apart->size(); ++a)
+    for (size_t b = a + 1; b < apart->size(); ++b) {
+      spread_apart += dist(centre((*apart)[a].mesh.mesh), centre((*apart)[b].mesh.mesh));
+      spread_together += dist(centre((*together)[a].mesh.mesh), centre((*together)[b].mesh.mesh));
+    }
+  EXPECT_GT(spread_apart, spread_together + 1.0);
+  std::ifstream png(out / "exploded.png", std::ios::binary);
+  ASSERT_TRUE(png.good());
+  unsigned char head[24] = {};
+  png.read(reinterpret_cast<char*>(head), 24);
+  EXPECT_EQ(std::string(reinterpret_cast<char*>(head) + 1, 3), "PNG");
+  EXPECT_EQ(std::string(reinterpret_cast<char*>(head) + 12, 4), "IHDR");
+  EXPECT_EQ((head[16] << 24) | (head[17] << 16) | (head[18] << 8) | head[19], 1000);
+  EXPECT_EQ((head[20] << 24) | (head[21] << 16) | (head[22] << 8) | head[23], 750);
+}
+
+TEST(Cli, ExtractionOffAndBadExtractionOptions) {
+  auto dir = test::temp_dir();
+  auto file = (dir / "sphere.obj").string();
+  ASSERT_TRUE(write_mesh(file, fixtures::sphere_with_cap()).ok());
+  CliRun r = run("segment " + file + " -o " + (dir / "off").string() +
+                 " --target-tets 15000 --quiet --extraction off");
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream f(dir / "off" / "report.json");
+  auto j = nlohmann::json::parse(f);
+  EXPECT_TRUE(j["assembly"].is_null());
+  EXPECT_FALSE(j["parameters"]["extraction"]["enabled"].get<bool>());
+  EXPECT_TRUE(j["parts"][0]["extraction_direction"].is_null());
+  EXPECT_EQ(run("segment " + file + " -o " + (dir / "x").string() +
+                " --extraction off --exploded").code, 2);
+  EXPECT_EQ(run("segment " + file + " -o " + (dir / "y").string() + " --max-splits -1").code, 2);
+  EXPECT_EQ(run("segment " + file + " -o " + (dir / "z").string() + " --extraction maybe").code, 2);
 }
 
 TEST(Cli, SegmentBadInputExitsTwo) {

@@ -12,6 +12,7 @@
 #include "detail/extractability.h"
 #include "detail/plane_cut.h"
 #include "detail/surround_graph.h"
+#include "plan_check.h"
 #include "tet_grid.h"
 #include "volseg/parts.h"
 #include "volseg/verify.h"
@@ -20,6 +21,8 @@ namespace volseg {
 namespace {
 
 using test::TetGrid;
+using test::expect_plan_holds;
+using test::sampled_sweep_collision;
 
 double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
@@ -117,80 +120,6 @@ Case ring_on_bar(int cubes_per_unit = 1, Vec3 stretch = {1.0, 0.9, 1.1}) {
     if (x <= 3 && y <= 4 && z <= 2) return 1;  // ring
     return -1;
   }, {0, 1});
-}
-
-// Independent of the stage's collision test: move the part along d in small
-// steps and test its faces against the remaining parts' faces with verify.h's
-// exact triangle-pair test. Returns the first step that intersects, or 0.
-double sampled_sweep_collision(const PartSet& set, uint32_t part, const Vec3& dir,
-                               const std::vector<uint32_t>& remaining, double step,
-                               double distance) {
-  const Vec3 d = unit(dir);
-  std::set<uint32_t> in_r(remaining.begin(), remaining.end());
-  std::vector<Tri> fixed;
-  for (uint32_t r : remaining) {
-    const Part& p = set.parts[r];
-    for (size_t f = 0; f < p.mesh.num_faces(); ++f) {
-      const int32_t nb = p.face_neighbor[f];
-      if (nb >= 0 && in_r.count(static_cast<uint32_t>(nb)) && static_cast<uint32_t>(nb) < r) continue;
-      const Tri& t = p.mesh.triangles[f];
-      fixed.push_back({p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]});
-    }
-  }
-  const Part& moving = set.parts[part];
-  // Beyond the point where the part has passed every remaining vertex along d
-  // nothing can meet any more.
-  double p_min = 1e300, r_max = -1e300;
-  for (const Vec3& x : moving.mesh.positions) p_min = std::min(p_min, dot(x, d));
-  for (const Tri& t : fixed)
-    for (uint32_t v : t) r_max = std::max(r_max, dot(set.positions[v], d));
-  distance = std::min(distance, r_max - p_min + step);
-  const auto base = static_cast<uint32_t>(set.positions.size());
-  for (double t = step; t <= distance; t += step) {
-    std::vector<Vec3> pos = set.positions;
-    for (const Vec3& x : moving.mesh.positions)
-      pos.push_back({x[0] + t * d[0], x[1] + t * d[1], x[2] + t * d[2]});
-    std::vector<Tri> soup = fixed;
-    for (const Tri& f : moving.mesh.triangles) soup.push_back({base + f[0], base + f[1], base + f[2]});
-    SoupIntersections si = soup_self_intersections(pos, soup, 1);
-    EXPECT_TRUE(si.error.empty()) << si.error;
-    if (si.pairs > 0) return t;
-  }
-  return 0;
-}
-
-// The plan, re-checked from scratch: in the reported order, each part with
-// its direction against the parts after it, by check_extractable and (when
-// sweep_step > 0) by the sampled sweep.
-void expect_plan_holds(const PartSet& set, const ExtractionPlan& plan, double sweep_step) {
-  ASSERT_EQ(plan.parts.size(), set.parts.size());
-  ASSERT_EQ(plan.extraction_order.size(), set.parts.size());
-  std::set<uint32_t> seen(plan.extraction_order.begin(), plan.extraction_order.end());
-  EXPECT_EQ(seen.size(), set.parts.size()) << "every part exactly once";
-  std::vector<uint32_t> rev(plan.extraction_order.rbegin(), plan.extraction_order.rend());
-  EXPECT_EQ(plan.assembly_order, rev);
-  const double diag = bounding_box(set.positions).diagonal();
-  size_t verified = 0;
-  for (size_t k = 0; k < plan.extraction_order.size(); ++k) {
-    const uint32_t p = plan.extraction_order[k];
-    SCOPED_TRACE("part " + std::to_string(p) + " at position " + std::to_string(k));
-    EXPECT_EQ(plan.parts[p].order, static_cast<int32_t>(k));
-    EXPECT_NEAR(norm(plan.parts[p].direction), 1.0, 1e-12);
-    std::vector<uint32_t> after(plan.extraction_order.begin() + static_cast<std::ptrdiff_t>(k) + 1,
-                                plan.extraction_order.end());
-    ExtractabilityCheck chk = check_extractable(set, p, plan.parts[p].direction, after);
-    EXPECT_EQ(chk.ok(), plan.parts[p].verified) << chk.message << " / " << plan.parts[p].problem;
-    if (plan.parts[p].verified) {
-      ++verified;
-      EXPECT_EQ(chk.degenerate_faces, 0u);
-      if (sweep_step > 0 && !after.empty()) {
-        EXPECT_EQ(sampled_sweep_collision(set, p, plan.parts[p].direction, after, sweep_step,
-                                          1.2 * diag),
-                  0.0);
-      }
-    }
-  }
-  EXPECT_EQ(plan.verified, verified == set.parts.size() && plan.unextractable.empty());
 }
 
 void expect_valid(const Case& c) {

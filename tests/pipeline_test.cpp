@@ -8,6 +8,7 @@
 #include <map>
 #include <set>
 
+#include "plan_check.h"
 #include "test_support.h"
 #include "volseg/fixtures.h"
 #include "volseg/io.h"
@@ -40,8 +41,11 @@ void expect_valid(const Segmentation& seg) {
   for (const auto& p : seg.parts.parts) sum += signed_volume(p.mesh);
   const double input = signed_volume(seg.input.mesh);
   EXPECT_LT(std::fabs(sum - input) / input, 1e-6);
-  // One part per region, each single-label, closed, manifold, outward, connected.
-  EXPECT_EQ(seg.parts.parts.size(), seg.regions.regions.size());
+  // One part per region plus one per extra piece of a bi-split (§3.4), each
+  // single-label, closed, manifold, outward, connected.
+  size_t extra_pieces = 0;
+  for (const auto& s : seg.extraction.splits) extra_pieces += s.pieces.size() - 1;
+  EXPECT_EQ(seg.parts.parts.size(), seg.regions.regions.size() + extra_pieces);
   for (const auto& p : seg.parts.parts) {
     auto topo = test::topology(p.mesh);
     EXPECT_TRUE(topo.closed_manifold_oriented()) << "part " << p.index;
@@ -61,6 +65,36 @@ void expect_valid(const Segmentation& seg) {
     EXPECT_NEAR(outer_area[label], area, 1e-9 * area) << "label " << label;
   // Neighbouring parts' interface triangles coincide.
   EXPECT_EQ(seg.check.interface_mismatches, 0u);
+}
+
+// The extraction plan of a segmentation, re-checked independently in the
+// reported order (check_extractable and a sampled sweep): every part the plan
+// calls verified passes, every other one fails and is listed with its reason.
+// Split pieces keep their part's label.
+enum class PlanExpect {
+  kUnsplit,   // verified without any split
+  kVerified,  // verified, splits allowed
+  kHonest,    // may be unverified, but then it must say which parts and why
+};
+void expect_plan(const Segmentation& seg, PlanExpect expect) {
+  const ExtractionPlan& plan = seg.extraction;
+  std::printf("[ plan ] %zu parts: %s (%.2f s)\n", seg.parts.parts.size(), plan.message.c_str(),
+              plan.seconds);
+  if (expect != PlanExpect::kHonest) {
+    EXPECT_TRUE(plan.verified) << plan.message;
+    EXPECT_TRUE(plan.unextractable.empty());
+  }
+  if (expect == PlanExpect::kUnsplit) {
+    EXPECT_TRUE(plan.splits.empty()) << plan.splits.size() << " splits";
+  }
+  if (!plan.verified) {
+    EXPECT_FALSE(plan.unextractable.empty()) << "an unverified plan names its parts";
+    for (uint32_t p : plan.unextractable) EXPECT_FALSE(plan.parts[p].problem.empty()) << p;
+    EXPECT_NE(plan.message.find("unextractable"), std::string::npos) << plan.message;
+  }
+  for (const auto& s : plan.splits)
+    for (uint32_t piece : s.pieces) EXPECT_EQ(seg.parts.parts[piece].label, s.label);
+  test::expect_plan_holds(seg.parts, plan, bounding_box(seg.parts.positions).diagonal() / 40);
 }
 
 TEST(Pipeline, SphereWithCapInterfaceSpansTheLoop) {
@@ -87,12 +121,17 @@ TEST(Pipeline, SphereWithCapInterfaceSpansTheLoop) {
   const double disk = M_PI * (25.0 * 25.0 - 10.0 * 10.0);
   EXPECT_LT(seg.parts.interfaces[0].area_mm2, 2.0 * disk);
   EXPECT_GT(seg.parts.interfaces[0].area_mm2, 0.9 * disk);
+  expect_plan(seg, PlanExpect::kUnsplit);
 }
 
-TEST(Pipeline, CubeSixColorsGivesSixParts) {
+// Six regions; the interfaces meet the cube's edges and corners in a band that
+// smoothing leaves as tet faces (the thickness limit), and their tet-scale
+// overhangs lock some parts, which are split (docs/method-extraction.md).
+TEST(Pipeline, CubeSixColorsGivesSixRegions) {
   Segmentation seg = run(fixtures::cube_six_colors(20, 8), small_options());
   expect_valid(seg);
-  EXPECT_EQ(seg.parts.parts.size(), 6u);
+  EXPECT_EQ(seg.regions.regions.size(), 6u);
+  expect_plan(seg, PlanExpect::kVerified);
 }
 
 TEST(Pipeline, TorusTwoBands) {
@@ -100,12 +139,51 @@ TEST(Pipeline, TorusTwoBands) {
   Segmentation seg = run(fixtures::torus_two_bands(), small_options(30'000));
   expect_valid(seg);
   EXPECT_EQ(seg.parts.parts.size(), 4u);
+  expect_plan(seg, PlanExpect::kUnsplit);
 }
 
 TEST(Pipeline, DumbbellWithRing) {
   Segmentation seg = run(fixtures::dumbbell_with_ring(), small_options(30'000));
   expect_valid(seg);
   EXPECT_EQ(seg.parts.parts.size(), 3u);  // two ends, one ring
+  // The painted band's region is a slab across the bar (fixtures.h): not locked.
+  expect_plan(seg, PlanExpect::kUnsplit);
+}
+
+// The collar is an annulus around the bar, held by the balls: it must be cut
+// into pieces of its own label, and then the plan verifies.
+TEST(Pipeline, DumbbellCollarIsSplitAndVerifies) {
+  // Locked before any split: without extraction the collar's part cannot
+  // leave along the axis, across it or obliquely.
+  {
+    SegmentOptions off = small_options(30'000);
+    off.extraction = false;
+    Segmentation before = run(fixtures::dumbbell_with_collar(), off);
+    ASSERT_EQ(before.parts.parts.size(), 2u);  // the body (one region, thanks to the key), the ring
+    EXPECT_TRUE(before.extraction.extraction_order.empty());
+    for (const auto& p : before.parts.parts) {
+      if (p.label != 1) continue;
+      std::vector<uint32_t> others;
+      for (const auto& q : before.parts.parts)
+        if (q.index != p.index) others.push_back(q.index);
+      for (Vec3 d : {Vec3{0, 0, 1}, Vec3{0, 0, -1}, Vec3{1, 0, 0}, Vec3{0, -1, 0},
+                     Vec3{0.6, 0.6, 0.529}, Vec3{-0.3, 0.2, -0.933}})
+        EXPECT_FALSE(check_extractable(before.parts, p.index, d, others).ok())
+            << "direction " << d[0] << " " << d[1] << " " << d[2];
+    }
+  }
+  Segmentation seg = run(fixtures::dumbbell_with_collar(), small_options(30'000));
+  expect_valid(seg);
+  ASSERT_EQ(seg.regions.regions.size(), 2u);
+  size_t ring_pieces = 0;
+  for (const auto& p : seg.parts.parts) ring_pieces += p.label == 1;
+  EXPECT_GE(ring_pieces, 2u) << "the collar is cut into pieces";
+  ASSERT_GE(seg.extraction.splits.size(), 1u);
+  for (const auto& s : seg.extraction.splits) EXPECT_EQ(s.label, 1u) << "only the collar is cut";
+  expect_plan(seg, PlanExpect::kVerified);
+  // The body parts (the two balls and the bar) go last in extraction.
+  const auto& order = seg.extraction.extraction_order;
+  EXPECT_EQ(seg.parts.parts[order.back()].label, 0u);
 }
 
 TEST(Pipeline, RealMeshesPaintedGeodesically) {
@@ -116,7 +194,10 @@ TEST(Pipeline, RealMeshesPaintedGeodesically) {
     AttributedMesh painted = paint(read->mesh, {PaintMethod::kGeodesic, 4});
     Segmentation seg = run(std::move(painted), small_options(40'000));
     expect_valid(seg);
-    EXPECT_EQ(seg.parts.parts.size(), 4u);
+    EXPECT_EQ(seg.regions.regions.size(), 4u);
+    // Not yet verified on these meshes (docs/method-extraction.md): the plan
+    // must then name the locked parts, and the re-check must agree.
+    expect_plan(seg, PlanExpect::kHonest);
   }
 }
 

@@ -138,7 +138,9 @@ struct SegmentArgs {
   uint32_t max_labels = ValidateOptions{}.max_labels;
   std::string smoothing = "de";
   double min_thickness = SmoothOptions{}.min_thickness_mm;
-  bool ascii = false, quiet = false, plots = false;
+  std::string extraction = "on";
+  int max_splits = ExtractOptions{}.max_splits;
+  bool ascii = false, quiet = false, plots = false, exploded = false;
 };
 
 int run_segment(const SegmentArgs& args) {
@@ -169,7 +171,19 @@ int run_segment(const SegmentArgs& args) {
   if (!(args.min_thickness >= 0))
     return fail(make_error(ErrorCode::kInvalidOption, "--min-thickness must be >= 0 mm"));
   options.smooth.min_thickness_mm = args.min_thickness;
+  if (args.extraction != "on" && args.extraction != "off")
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--extraction must be on or off, got '" + args.extraction + "'"));
+  options.extraction = args.extraction == "on";
+  if (args.max_splits < 0)
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--max-splits must be >= 0, got " + std::to_string(args.max_splits)));
+  options.extract.max_splits = args.max_splits;
+  if (args.exploded && !options.extraction)
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--exploded needs the extraction plan: drop --extraction off"));
   ExportOptions eopts;
+  eopts.exploded = args.exploded;
   eopts.format = parse_format(args.format);
   if (eopts.format == MeshFormat::kUnknown)
     return fail(make_error(ErrorCode::kInvalidOption,
@@ -198,6 +212,12 @@ int run_segment(const SegmentArgs& args) {
     auto plots = cli::write_plots(seg.value(), options.smooth.min_thickness_mm, args.outdir);
     if (!plots) return fail(plots.error());
   }
+  if (args.exploded) {
+    auto moved = exploded_part_meshes(seg.value(), eopts.exploded_factor);
+    if (!moved) return fail(moved.error());
+    auto png = cli::write_exploded_png(moved.value(), std::filesystem::path(args.outdir) / "exploded.png");
+    if (!png) return fail(png.error());
+  }
   for (const auto& w : seg->warnings) std::fprintf(stderr, "volseg: warning: %s\n", w.c_str());
   if (options.verify && !seg->check.ok()) {
     // Never claim success that the checks did not confirm: the files stay for inspection.
@@ -214,6 +234,11 @@ int run_segment(const SegmentArgs& args) {
       std::printf("  %s  volume %.1f mm^3, outer %.1f mm^2, interface %.1f mm^2\n",
                   exported->part_files[i].filename().c_str(), p.volume_mm3, p.outer_area_mm2,
                   p.interface_area_mm2);
+    }
+    if (options.extraction) {
+      const ExtractionPlan& plan = seg->extraction;
+      std::printf("  assembly plan %s: %s\n", plan.verified ? "verified" : "NOT verified",
+                  plan.message.c_str());
     }
   }
   return 0;
@@ -271,6 +296,17 @@ int main(int argc, char** argv) {
                   "Minimum wall thickness in mm: smoothing keeps interfaces this far from the "
                   "outer surface")
       ->capture_default_str();
+  seg->add_option("--extraction", sa.extraction,
+                  "Extraction refinement (§3.4): on (assembly order, a direction per part, "
+                  "bi-splits of locked parts, verified collision-free) or off")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
+  seg->add_option("--max-splits", sa.max_splits,
+                  "Most bi-splits extraction may make over the whole job")
+      ->capture_default_str();
+  seg->add_flag("--exploded", sa.exploded,
+                "Also write exploded.3mf and exploded.png: every part moved out along its "
+                "extraction direction");
   seg->add_flag("--plots", sa.plots,
                 "Also write fitness.png (DE fitness history) and thickness.png (wall thickness "
                 "samples) with gnuplot");
@@ -282,9 +318,11 @@ int main(int argc, char** argv) {
 
   std::string fixture_name, fixture_out;
   auto* fixture = app.add_subcommand("fixture", "Write a procedural test model");
-  fixture->add_option("NAME", fixture_name, "sphere-cap, cube, torus or dumbbell")
+  fixture->add_option("NAME", fixture_name,
+                      "sphere-cap, cube, torus, dumbbell (painted band) or collar (dumbbell "
+                      "with a locked raised ring)")
       ->required()
-      ->check(CLI::IsMember({"sphere-cap", "cube", "torus", "dumbbell"}));
+      ->check(CLI::IsMember({"sphere-cap", "cube", "torus", "dumbbell", "collar"}));
   fixture->add_option("-o,--output", fixture_out, "Output file (format from extension)")->required();
 
   std::string paint_in, paint_out, paint_method = "geodesic";
@@ -320,6 +358,7 @@ int main(int argc, char** argv) {
     AttributedMesh m = fixture_name == "sphere-cap" ? fixtures::sphere_with_cap()
                        : fixture_name == "cube"     ? fixtures::cube_six_colors()
                        : fixture_name == "torus"    ? fixtures::torus_two_bands()
+                       : fixture_name == "collar"   ? fixtures::dumbbell_with_collar()
                                                     : fixtures::dumbbell_with_ring();
     return write_or_fail(fixture_out, m);
   }

@@ -1,6 +1,7 @@
 #include "volseg/export.h"
 
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -73,6 +74,19 @@ json options_json(const SegmentOptions& o) {
             {"min_volume_ratio", o.smooth.min_volume_ratio}}},
           {"thickness",
            {{"spacing_mm", o.thickness.spacing_mm}, {"contours", o.thickness.contours}}},
+          {"extraction",
+           {{"enabled", o.extraction},
+            {"direction_samples", o.extract.direction_samples},
+            {"min_clearance", o.extract.min_clearance},
+            {"max_global_tests", o.extract.max_global_tests},
+            {"surround_min_convexity", o.extract.surround_min_convexity},
+            {"max_splits", o.extract.max_splits},
+            {"min_piece_volume_mm3", o.extract.min_piece_volume_mm3},
+            {"min_piece_fraction", o.extract.min_piece_fraction},
+            {"min_piece_thickness_mm", o.extract.min_piece_thickness_mm},
+            {"plane_trials", o.extract.plane_trials},
+            {"peel", o.extract.peel},
+            {"straighten", o.extract.straighten}}},
           {"verify", o.verify},
           {"seed", o.seed}};
 }
@@ -116,6 +130,58 @@ json thickness_json(const std::vector<ThicknessStats>& all, size_t part) {
           {"fraction_ok", t.fraction_ok}};
 }
 
+json vec_json(const Vec3& v) { return json::array({v[0], v[1], v[2]}); }
+
+// The assembly section (docs/report.md): null when extraction did not run.
+json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
+  const ExtractionPlan& plan = seg.extraction;
+  if (!options.extraction) return nullptr;
+  json splits = json::array();
+  for (const SplitRecord& s : plan.splits)
+    splits.push_back({{"part", s.part},
+                      {"region", s.region},
+                      {"label", s.label},
+                      {"blocked_direction", vec_json(s.blocked_direction)},
+                      {"diameter", vec_json(s.diameter)},
+                      {"plane", {{"point", vec_json(s.anchor)}, {"normal", vec_json(s.normal)}}},
+                      {"plane_trial", s.plane_trial},
+                      {"pieces", s.pieces},
+                      {"piece_volumes_mm3", s.piece_volumes_mm3},
+                      {"merged_pieces", s.merged_pieces},
+                      {"split_edges", s.split_edges},
+                      {"new_tets", s.new_tets}});
+  json unextractable = json::array();
+  for (uint32_t p : plan.unextractable)
+    unextractable.push_back(
+        {{"part", p}, {"reason", p < plan.parts.size() ? plan.parts[p].problem : std::string()}});
+  json surround = json::array();
+  for (const auto& e : plan.surround)
+    surround.push_back({{"outer", e.outer}, {"inner", e.inner}, {"convexity", e.convexity}});
+  return {{"verified", plan.verified},
+          {"message", plan.message},
+          {"sequence", plan.assembly_order},
+          {"extraction_order", plan.extraction_order},
+          {"splits", splits},
+          {"unextractable", unextractable},
+          {"cycle_breaks", plan.cycle_breaks},
+          {"surround_edges", surround},
+          {"peeled_parts", plan.peeled_parts},
+          {"peeled_tets", plan.peeled_tets},
+          {"straightened_parts", plan.straightened_parts},
+          {"straightened_vertices", plan.straightened_vertices},
+          {"directions_tested", plan.directions_tested},
+          {"collision_tests", plan.collision_tests}};
+}
+
+// Parts that a bi-split changed or created: their interfaces are no longer
+// the ones smoothing measured.
+std::vector<char> split_parts(const Segmentation& seg) {
+  std::vector<char> out(seg.parts.parts.size(), 0);
+  for (const SplitRecord& s : seg.extraction.splits)
+    for (uint32_t p : s.pieces)
+      if (p < out.size()) out[p] = 1;
+  return out;
+}
 
 }  // namespace
 
@@ -133,6 +199,27 @@ AttributedMesh part_mesh(const Segmentation& seg, size_t part) {
   if (const PaletteEntry* e = seg.input.palette.find(p.label)) m.palette.entries.push_back(*e);
   complete_palette(m.mesh, m.palette);
   return m;
+}
+
+Result<std::vector<AttributedMesh>> exploded_part_meshes(const Segmentation& seg, double factor) {
+  if (seg.extraction.parts.size() != seg.parts.parts.size() ||
+      seg.extraction.extraction_order.size() != seg.parts.parts.size())
+    return make_error(ErrorCode::kInvalidOption,
+                      "exploded view: no extraction plan for the " +
+                          std::to_string(seg.parts.parts.size()) +
+                          " parts (extraction is off?)");
+  if (!(factor >= 0) || !std::isfinite(factor))
+    return make_error(ErrorCode::kInvalidOption,
+                      "exploded view: factor must be finite and >= 0, got " + std::to_string(factor));
+  std::vector<TriMesh> moved = exploded_view(seg.parts, seg.extraction, factor);
+  std::vector<AttributedMesh> out;
+  out.reserve(moved.size());
+  for (size_t i = 0; i < moved.size(); ++i) {
+    AttributedMesh m = part_mesh(seg, i);
+    m.mesh.positions = std::move(moved[i].positions);
+    out.push_back(std::move(m));
+  }
+  return out;
 }
 
 std::string report_json(const Segmentation& seg, const SegmentOptions& options,
@@ -173,11 +260,23 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                       {{"before_smoothing", thickness_json(seg.thickness_before, i)},
                        {"after_smoothing", thickness_json(seg.thickness_after, i)}}},
                      {"extraction_direction", nullptr},
-                     {"assembly_order", nullptr}});
+                     {"assembly_order", nullptr},
+                     {"extraction_verified", nullptr}});
+    if (i < seg.extraction.parts.size() && seg.extraction.parts[i].order >= 0) {
+      const PartExtraction& pe = seg.extraction.parts[i];
+      json& entry = parts.back();
+      entry["extraction_direction"] = vec_json(pe.direction);
+      // Assembly is extraction reversed: the last part off is placed first.
+      entry["assembly_order"] = seg.parts.parts.size() - 1 - static_cast<size_t>(pe.order);
+      entry["extraction_verified"] = pe.verified;
+      entry["extraction_clearance"] = pe.clearance;
+      if (!pe.problem.empty()) entry["extraction_problem"] = pe.problem;
+    }
   }
   j["parts"] = parts;
 
   json interfaces = json::array();
+  const std::vector<char> split = split_parts(seg);
   for (size_t k = 0; k < seg.parts.interfaces.size(); ++k) {
     const auto& f = seg.parts.interfaces[k];
     SurfaceMetrics m = surface_metrics(seg.parts.positions, f.triangles);
@@ -185,8 +284,13 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                   {"triangles", f.triangles.size()},
                   {"area_mm2", m.area_mm2},
                   {"mean_abs_curvature", m.mean_abs_curvature}};
-    if (k < seg.smoothing.interfaces.size()) {
-      const auto& st = seg.smoothing.interfaces[k];
+    // Smoothing's numbers belong to the interface as it was before any split.
+    const InterfaceSmoothStats* found = nullptr;
+    if (!split[f.a] && !split[f.b])
+      for (const auto& st : seg.smoothing.interfaces)
+        if (st.a == f.a && st.b == f.b) found = &st;
+    if (found) {
+      const auto& st = *found;
       entry["before_smoothing"] = {{"area_mm2", st.area_before_mm2},
                                    {"mean_abs_curvature", st.mean_abs_h_before}};
       entry["smoothing"] = {{"free_vertices", st.free_vertices},
@@ -220,10 +324,12 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                   {"parts", stage_seconds(seg, "parts")},
                   {"smooth", stage_seconds(seg, "smooth")},
                   {"thickness", stage_seconds(seg, "thickness")},
+                  {"extract", stage_seconds(seg, "extract")},
                   {"verify", stage_seconds(seg, "verify")},
                   {"export", export_seconds},
                   {"total", seg.total_seconds + export_seconds}};
   j["timings_s"] = timings;
+  j["assembly"] = assembly_json(seg, options);
   j["quality"] = options.verify ? check_json(seg.check) : json(nullptr);
   j["partition"] = {{"fixed_tets", seg.partition.fixed_tets},
                     {"island_tets", seg.partition.island_tets},
@@ -262,6 +368,15 @@ Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentO
       objects.push_back({std::filesystem::path(names[i]).stem().string(), &meshes[i]});
     out.assembly = outdir / "assembly.3mf";
     if (auto st = write_3mf_objects(out.assembly, objects); !st) return st.error();
+  }
+  if (eo.exploded) {
+    auto moved = exploded_part_meshes(seg, eo.exploded_factor);
+    if (!moved) return moved.error();
+    std::vector<NamedPart> objects;
+    for (size_t i = 0; i < moved->size(); ++i)
+      objects.push_back({std::filesystem::path(names[i]).stem().string(), &(*moved)[i]});
+    out.exploded = outdir / "exploded.3mf";
+    if (auto st = write_3mf_objects(out.exploded, objects); !st) return st.error();
   }
   out.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <map>
 #include <cmath>
 #include <memory>
@@ -927,6 +929,160 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
   return out;
 }
 
+// Straightening: a smoothed interface keeps tet-scale overhangs where
+// smoothing could not move its vertices (the frozen band near the outer loop,
+// paper Fig. 20's thickness limit), and a single face tilted against every
+// direction locks a part. Here interior interface vertices of the faces that
+// block `d` slide along ±d, a fraction of their shortest edge, until those
+// faces clear d. Outer-surface vertices never move (attribute conformance),
+// every incident tet stays positive (no fold, no overlap), and only vertices
+// of parts still in place move. The caller rebuilds the parts' geometry.
+struct StraightenResult {
+  size_t moved_vertices = 0;
+  size_t blocking_before = 0, blocking_after = 0;  // blocking faces of the part
+};
+
+StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                                 const PartSet& set, uint32_t part,
+                                 const std::vector<char>& in_r_part, const Vec3& d,
+                                 const ExtractOptions& opt) {
+  StraightenResult out;
+  const uint32_t rp = set.parts[part].region;
+  uint32_t regions = 0;
+  for (uint32_t r : tet_region) regions = std::max(regions, r + 1);
+  std::vector<char> in_r(regions, 0), movable_region(regions, 0);
+  for (const Part& q : set.parts) {
+    if (q.region >= regions) continue;
+    if (q.index < in_r_part.size() && in_r_part[q.index]) in_r[q.region] = 1;
+    if (q.index == part || (q.index < in_r_part.size() && in_r_part[q.index]))
+      movable_region[q.region] = 1;
+  }
+  const size_t nv = tets.positions.size(), nt = tets.tets.size();
+  std::vector<char> outer(nv, 0);
+  for (const BoundaryFace& bf : tets.boundary)
+    for (int k = 0; k < 3; ++k) outer[tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
+  std::vector<uint32_t> start(nv + 1, 0), incident;  // vertex -> tets (CSR)
+  for (const auto& t : tets.tets)
+    for (uint32_t v : t) ++start[v + 1];
+  for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+  incident.resize(start[nv]);
+  {
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (uint32_t t = 0; t < nt; ++t)
+      for (uint32_t v : tets.tets[t]) incident[fill[v]++] = t;
+  }
+  const double target = 2 * opt.min_clearance;  // a margin over the filter's ε
+  auto face_clearance = [&](uint32_t t, int f) {  // -d·n, n out of t
+    const auto& tt = tets.tets[t];
+    const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
+    Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a),
+                   sub(tets.positions[tt[kTetFace[f][2]]], a));
+    return normalize(n) ? -dot(d, n) : -1.0;
+  };
+  auto shared = [&](uint32_t t, int f) {  // face f of a tet of the part, against a part in place
+    const int32_t nb = tets.neighbors[t][f];
+    return tet_region[t] == rp && nb >= 0 && in_r[tet_region[static_cast<size_t>(nb)]];
+  };
+  // Blocking faces at v and their worst clearance.
+  auto score = [&](uint32_t v) {
+    std::pair<int, double> sc{0, 1.0};
+    for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
+      const uint32_t t = incident[i];
+      if (tet_region[t] != rp) continue;
+      for (int f = 0; f < 4; ++f) {
+        if (!shared(t, f)) continue;
+        const auto& tt = tets.tets[t];
+        if (tt[kTetFace[f][0]] != v && tt[kTetFace[f][1]] != v && tt[kTetFace[f][2]] != v) continue;
+        const double c = face_clearance(t, f);
+        if (c < target) ++sc.first;
+        sc.second = std::min(sc.second, c);
+      }
+    }
+    return sc;
+  };
+  std::vector<uint32_t> candidates;
+  {
+    std::vector<char> seen(nv, 0);
+    for (uint32_t t = 0; t < nt; ++t) {
+      if (tet_region[t] != rp) continue;
+      for (int f = 0; f < 4; ++f) {
+        if (!shared(t, f) || face_clearance(t, f) >= target) continue;
+        ++out.blocking_before;
+        for (int k = 0; k < 3; ++k) {
+          const uint32_t v = tets.tets[t][kTetFace[f][k]];
+          if (seen[v] || outer[v]) continue;
+          seen[v] = 1;
+          bool ok = true;  // only parts still in place may change
+          for (uint32_t i = start[v]; i < start[v + 1] && ok; ++i)
+            ok = movable_region[tet_region[incident[i]]] != 0;
+          if (ok) candidates.push_back(v);
+        }
+      }
+    }
+  }
+  out.blocking_after = out.blocking_before;
+  if (candidates.empty()) return out;
+  std::vector<char> moved(nv, 0);
+  for (int round = 0; round < 6; ++round) {
+    bool changed = false;
+    for (uint32_t v : candidates) {
+      const auto before = score(v);
+      if (before.first == 0) continue;
+      const Vec3 x = tets.positions[v];
+      double h = 1e300;
+      std::vector<double> vol0;
+      for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
+        const uint32_t t = incident[i];
+        vol0.push_back(tet_volume(tets, t));
+        for (uint32_t w : tets.tets[t])
+          if (w != v) h = std::min(h, norm(sub(tets.positions[w], x)));
+      }
+      // Move directions: along ±d, and across each blocking face at v.
+      std::vector<Vec3> dirs{d, scale(d, -1)};
+      for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
+        const uint32_t t = incident[i];
+        if (tet_region[t] != rp) continue;
+        for (int f = 0; f < 4; ++f) {
+          if (!shared(t, f) || face_clearance(t, f) >= target) continue;
+          const auto& tt = tets.tets[t];
+          if (tt[kTetFace[f][0]] != v && tt[kTetFace[f][1]] != v && tt[kTetFace[f][2]] != v) continue;
+          const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
+          Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a), sub(tets.positions[tt[kTetFace[f][2]]], a));
+          if (normalize(n)) dirs.push_back(n), dirs.push_back(scale(n, -1));
+        }
+      }
+      Vec3 best_x = x;
+      std::pair<int, double> best = before;
+      for (double step : {0.05, 0.1, 0.2, 0.3, 0.45, 0.6}) {
+        for (const Vec3& m : dirs) {
+          tets.positions[v] = add(x, scale(m, step * h));
+          bool positive = true;
+          for (uint32_t i = start[v]; i < start[v + 1] && positive; ++i)
+            positive = tet_volume(tets, incident[i]) > 0.05 * std::fabs(vol0[i - start[v]]);
+          if (positive) {
+            const auto sc = score(v);
+            if (sc.first < best.first || (sc.first == best.first && sc.second > best.second + 1e-9))
+              best = sc, best_x = tets.positions[v];
+          }
+        }
+        if (best.first == 0) break;  // the smallest move that clears every face here
+      }
+      tets.positions[v] = best_x;
+      if (best_x != x) {
+        changed = true;
+        if (!moved[v]) moved[v] = 1, ++out.moved_vertices;
+      }
+    }
+    if (!changed) break;
+  }
+  out.blocking_after = 0;
+  for (uint32_t t = 0; t < nt; ++t)
+    if (tet_region[t] == rp)
+      for (int f = 0; f < 4; ++f)
+        if (shared(t, f) && face_clearance(t, f) < target) ++out.blocking_after;
+  return out;
+}
+
 Status check_options(const ExtractOptions& o) {
   auto bad = [](const std::string& what) { return make_error(ErrorCode::kInvalidOption, what); };
   if (o.direction_samples < 0 || o.direction_samples > 100000)
@@ -1054,6 +1210,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   // A failed peel is retried only after the part or a neighbour changed.
   uint64_t version = 1;
   std::vector<uint64_t> changed_at(set.parts.size(), 1), peel_failed_at(set.parts.size(), 0);
+  std::vector<uint64_t> straighten_failed_at(set.parts.size(), 0);
   auto touch_neighbors = [&](uint32_t q) {
     ++version;
     changed_at[q] = version;
@@ -1167,6 +1324,51 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       }
     }
 
+    // Tet-scale overhangs left by smoothing: straighten, outermost first.
+    if (opt.straighten) {
+      std::vector<char> in_r_all(set.parts.size(), 0);
+      for (uint32_t r : remaining) in_r_all[r] = 1;
+      for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
+        const uint32_t p = order.order[k];
+        if (straighten_failed_at[p] >= changed_at[p]) continue;
+        straighten_failed_at[p] = version;
+        std::vector<char> in_r_p = in_r_all;
+        in_r_p[p] = 0;
+        const PeelTarget target = peel_target(set, p, in_r_p, sphere, opt);
+        if (target.blocking_fraction > opt.straighten_max_blocking || target.blocking_fraction <= 0)
+          continue;
+        const std::vector<Vec3> saved = tets.positions;
+        StraightenResult st = straighten_part(tets, tet_region, set, p, in_r_p, target.direction, opt);
+        if (st.moved_vertices == 0) continue;
+        if (Status u = update_positions(set, tets.positions); !u) return u.error();
+        std::vector<uint32_t> others;
+        for (uint32_t r : remaining)
+          if (r != p) others.push_back(r);
+        auto fresh_scene = std::make_shared<const PartScene>(set, remaining);
+        Search s = search_direction(set, p, others, fresh_scene, sphere, opt);
+        plan.directions_tested += s.directions;
+        plan.collision_tests += s.collision_tests;
+        if (s.found) {
+          taken = p;
+          plan.parts[p].direction = s.direction;
+          plan.parts[p].clearance = s.clearance;
+          ++plan.straightened_parts;
+          plan.straightened_vertices += st.moved_vertices;
+          break;
+        }
+        tets.positions = saved;  // no use: the geometry goes back
+        if (Status u = update_positions(set, tets.positions); !u) return u.error();
+      }
+      if (taken >= 0) {
+        const auto p = static_cast<uint32_t>(taken);
+        plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
+        plan.extraction_order.push_back(p);
+        gone[p] = 1;
+        touch_neighbors(p);
+        continue;
+      }
+    }
+
     // Still nothing can leave: bi-split, outermost first.
     bool split_done = false;
     std::vector<std::string> why(order.order.size());
@@ -1195,6 +1397,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       plan.parts.resize(set.parts.size());
       changed_at.resize(set.parts.size(), version);
       peel_failed_at.resize(set.parts.size(), 0);
+      straighten_failed_at.resize(set.parts.size(), 0);
       for (uint32_t piece : plan.splits.back().pieces) touch_neighbors(piece);
       continue;
     }

@@ -211,4 +211,49 @@ AttributedMesh dumbbell_with_ring(double ball, double bar, double half_length,
   return out;
 }
 
+AttributedMesh dumbbell_with_collar(double ball, double bar, double half_length, double collar,
+                                    double collar_half_width, double key_degrees, int segments,
+                                    double step) {
+  const double w = collar_half_width;
+  const double theta_join = kPi - std::asin(bar / ball);  // from the top pole of the top ball
+  const double z_join = half_length + ball * std::cos(theta_join);
+  // Profile (r, z) from the top pole down, piece by piece, about `step` apart.
+  std::vector<std::pair<double, double>> profile{{0, half_length + ball}};
+  auto line_to = [&](double r, double z) {
+    const auto [r0, z0] = profile.back();
+    const int n = std::max(1, static_cast<int>(std::ceil(std::hypot(r - r0, z - z0) / step)));
+    for (int k = 1; k <= n; ++k)
+      profile.push_back({r0 + (r - r0) * k / n, z0 + (z - z0) * k / n});
+  };
+  auto arc = [&](double centre_z, double th0, double th1) {  // polar angle from +z
+    const int n = std::max(1, static_cast<int>(std::ceil(ball * std::fabs(th1 - th0) / step)));
+    for (int k = 1; k <= n; ++k) {
+      const double th = th0 + (th1 - th0) * k / n;
+      profile.push_back({ball * std::sin(th), centre_z + ball * std::cos(th)});
+    }
+  };
+  arc(half_length, 0, theta_join);
+  line_to(bar, w);
+  line_to(collar, w);
+  line_to(collar, -w);
+  line_to(bar, -w);
+  line_to(bar, -z_join);
+  arc(-half_length, kPi - theta_join, kPi);
+  profile.back().first = 0;
+  TriMesh m = revolve(profile, segments);
+  // The collar's outer cylinder and both of its flanks (|z| <= w) are
+  // painted, except a sector around +x (a key) that joins the two ends'
+  // surfaces into one body region: the body is one part reaching through the
+  // collar, and the ring wraps it on all but the key.
+  const double eps = 1e-9 * (half_length + ball);
+  for (size_t f = 0; f < m.triangles.size(); ++f) {
+    const Vec3 c = centroid(m, f);
+    const bool key = std::fabs(std::atan2(c[1], c[0])) < 0.5 * key_degrees * kPi / 180;
+    m.face_labels[f] = std::fabs(c[2]) <= w + eps && !key ? 1 : 0;
+  }
+  AttributedMesh out{std::move(m), {}};
+  out.palette.entries = {entry(0, "body", {230, 230, 230, 255}), entry(1, "ring", {203, 75, 22, 255})};
+  return out;
+}
+
 }  // namespace volseg::fixtures

@@ -97,6 +97,22 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
     seg.thickness_after = seg.thickness_before;
   }
 
+  // Stage 4 (§3.4). Cuts keep the smoothed positions: they interpolate on
+  // tets.positions, which smoothing already replaced, and rebuild seg.parts.
+  if (options.extraction) {
+    auto plan = timed("extract", [&] {
+      return refine_extraction(tets, seg.tet_region, region_label, seg.parts, options.extract, ctx);
+    });
+    if (!plan) return plan.error();
+    seg.extraction = std::move(plan.value());
+    seg.tets = tets.num_tets();
+    if (!seg.extraction.splits.empty()) {  // the split parts and their new pieces changed
+      auto after = timed("thickness", [&] { return measure_thickness(seg.parts, topts, ctx); });
+      if (!after) return after.error();
+      seg.thickness_after = std::move(after.value());
+    }
+  }
+
   if (options.verify) {
     Stopwatch sw;
     seg.check = check_partset(seg.parts, tets, seg.input.mesh, options.verify_options);

@@ -1,6 +1,7 @@
 // Writing a segmentation to a directory: one mesh file per part, an
-// assembly.3mf with every part as a separate coloured object, and report.json
-// (schema: docs/report.md).
+// assembly.3mf with every part as a separate coloured object, optionally an
+// exploded.3mf (each part moved out along its extraction direction), and
+// report.json (schema: docs/report.md).
 #pragma once
 
 #include <filesystem>
@@ -17,11 +18,14 @@ struct ExportOptions {
   WriteOptions write;                    // binary/ascii, Draco quantization
   std::string input_file;                // recorded in report.json
   bool assembly_3mf = true;              // also write assembly.3mf
+  bool exploded = false;                 // also write exploded.3mf (needs the extraction plan)
+  double exploded_factor = 0.5;          // the first part off moves this × model diagonal
 };
 
 struct ExportResult {
   std::vector<std::filesystem::path> part_files;  // in part order
   std::filesystem::path assembly, report;
+  std::filesystem::path exploded;  // empty unless ExportOptions::exploded
   double seconds = 0;
 };
 
@@ -31,6 +35,10 @@ std::string part_file_name(const Segmentation& seg, size_t part, MeshFormat form
 
 // One part as a single-label attributed mesh (its palette entry included).
 AttributedMesh part_mesh(const Segmentation& seg, size_t part);
+
+// Every part moved out along its extraction direction (extract.h's
+// exploded_view), as part_mesh does. kInvalidOption without a plan.
+Result<std::vector<AttributedMesh>> exploded_part_meshes(const Segmentation& seg, double factor);
 
 Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentOptions& options,
                                          const ExportOptions& export_options,

@@ -32,6 +32,9 @@ struct ExtractOptions {
   double peel_max_violating = 0.25;      // peel only when at most this share of the shared area blocks
   double peel_max_tets = 0.25;           // tets moved per peel, as a fraction of the part's tets
   int peel_max_rounds = 30;              // rounds of moves per peel
+  bool straighten = true;                // before splitting, slide interior interface vertices
+                                         // along d off tet-scale overhangs (smoothed meshes)
+  double straighten_max_blocking = 0.05; // only when at most this share of the shared area blocks
 };
 
 // One part's extraction, by part index.
@@ -75,6 +78,8 @@ struct ExtractionPlan {
 
   size_t peeled_parts = 0;       // parts freed by moving interior tets across their interfaces
   size_t peeled_tets = 0;        // tets those peels moved
+  size_t straightened_parts = 0;     // parts freed by sliding interface vertices off overhangs
+  size_t straightened_vertices = 0;  // vertices those moves changed
   size_t directions_tested = 0;  // local-filter evaluations
   size_t collision_tests = 0;    // global tests run during the search
   double seconds = 0;

@@ -21,9 +21,22 @@ AttributedMesh torus_two_bands(double R = 20, double r = 7, int nu = 96, int nv 
 
 // Surface of revolution about z: two balls of radius `ball` at z = ±half_length
 // joined by a bar of radius `bar`; faces on the bar with |z| < ring_half_width
-// carry label 1 ("ring"), the rest label 0. The ring is locked between the
-// two ends: it cannot be pulled off in one piece.
+// carry label 1 ("ring"), the rest label 0. The painted band is only on the
+// surface: stage 2 gives the ring region the bar's whole cross-section (a
+// slab between two flat disks), so the ring part is not locked.
 AttributedMesh dumbbell_with_ring(double ball = 12, double bar = 5, double half_length = 25,
                                   double ring_half_width = 6, int segments = 64, int rings = 160);
+
+// The same dumbbell whose bar carries a raised collar (radius `collar`,
+// |z| <= collar_half_width): the collar's cylinder and flanks carry label 1
+// ("ring") except a sector of `key_degrees` around +x, the rest label 0. The
+// key joins both ends' surfaces into one body region, and the collar is thin
+// against the bar's radius, so stage 2 gives the body the bar's core: the ring
+// part wraps the body's bar between the balls and can only come off cut in
+// pieces. Profile points are about `step` mm apart.
+AttributedMesh dumbbell_with_collar(double ball = 12, double bar = 6, double half_length = 25,
+                                    double collar = 9, double collar_half_width = 2,
+                                    double key_degrees = 30, int segments = 48,
+                                    double step = 1.0);
 
 }  // namespace volseg::fixtures

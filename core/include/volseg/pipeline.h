@@ -1,5 +1,5 @@
 // The whole job: validate → discretize (§3.1) → partition (§3.2) → parts →
-// smoothing (§3.3) → verify. Extraction refinement (§3.4) plugs in next.
+// smoothing (§3.3) → extraction refinement (§3.4) → verify.
 #pragma once
 
 #include <cstdint>
@@ -8,6 +8,7 @@
 
 #include "volseg/context.h"
 #include "volseg/discretize.h"
+#include "volseg/extract.h"
 #include "volseg/mesh.h"
 #include "volseg/partition.h"
 #include "volseg/parts.h"
@@ -28,13 +29,16 @@ struct SegmentOptions {
                                  // the threshold of the wall-thickness measure)
   SmoothOptions smooth;          // its seed is replaced by `seed` below
   ThicknessOptions thickness;    // Fig. 20 samples; min_thickness_mm follows smooth's
+  bool extraction = true;        // §3.4: assembly order, directions, bi-splits of locked parts
+  ExtractOptions extract;        // its search, split and peel limits
   VerifyOptions verify_options;  // tolerances of the final checks
   bool verify = true;            // run the independent checks on the final parts (check_partset)
   uint64_t seed = 1;             // for every random choice of every stage (deterministic per seed)
 };
 
 struct StageTiming {
-  std::string stage;  // "validate", "tetrahedralize", "label", "partition", "parts", "verify"
+  std::string stage;  // "validate", "tetrahedralize", "partition", "parts", "thickness",
+                      // "smooth", "extract", "verify"
   double seconds = 0;
 };
 
@@ -50,6 +54,8 @@ struct Segmentation {
   PartSet parts;
   SmoothStats smoothing;                      // empty when options.smoothing is off
   std::vector<ThicknessStats> thickness_before, thickness_after;  // per part, around smoothing
+                                 // (after: re-measured on the final parts when extraction split)
+  ExtractionPlan extraction;     // empty (no order) when options.extraction is off
   PartSetCheck check;            // filled when options.verify
   std::vector<StageTiming> timings;
   std::vector<std::string> warnings;

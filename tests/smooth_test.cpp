@@ -199,6 +199,7 @@ const MeshScene& mesh_scene(int which, bool smoothed = false) {
   SegmentOptions opt;
   opt.discretize.target_tets = 20'000;
   opt.smoothing = smoothed;  // off: the parts as the partition left them
+  opt.extraction = false;    // stage 3 alone: §3.4's plane cuts would add flat interfaces
   opt.verify = false;
   Context ctx;
   auto seg = segment(std::move(input), opt, ctx);

@@ -235,10 +235,11 @@ int run_segment(const SegmentArgs& args) {
                   exported->part_files[i].filename().c_str(), p.volume_mm3, p.outer_area_mm2,
                   p.interface_area_mm2);
     }
+    // On stderr: stdout's summary stays the one `volseg submit` prints.
     if (options.extraction) {
       const ExtractionPlan& plan = seg->extraction;
-      std::printf("  assembly plan %s: %s\n", plan.verified ? "verified" : "NOT verified",
-                  plan.message.c_str());
+      std::fprintf(stderr, "volseg: assembly plan %s: %s\n",
+                   plan.verified ? "verified" : "NOT verified", plan.message.c_str());
     }
   }
   return 0;

@@ -541,6 +541,24 @@ TEST(ExtractTest, NoSplitsAllowedReportsTheLockedPart) {
   expect_plan_holds(c.parts, plan, 0);
 }
 
+// A part smaller than two printable pieces is not cut at all: no trial plane
+// is tried, and the plan says why the part stays locked.
+TEST(ExtractTest, TooSmallToSplitIsReportedWithoutTrials) {
+  Case c = ring_on_bar();
+  ExtractOptions opt;  // two pieces of either part would need more than the whole
+  opt.min_piece_volume_mm3 = c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3;
+  ExtractionPlan plan = run(c, opt);
+  EXPECT_FALSE(plan.verified);
+  EXPECT_TRUE(plan.splits.empty());
+  ASSERT_FALSE(plan.unextractable.empty());
+  for (uint32_t p : plan.unextractable)
+    EXPECT_NE(plan.parts[p].problem.find("below two printable pieces"), std::string::npos)
+        << plan.parts[p].problem;
+  EXPECT_EQ(c.parts.parts.size(), 2u);
+  expect_valid(c);
+  expect_plan_holds(c.parts, plan, 0);
+}
+
 TEST(ExtractTest, ExplodedViewMovesEachPartAlongItsDirection) {
   Case c = box_case(5, 6, 9, {1, 1, 1}, {0, 0, 0},
                     [](const Vec3& p) { return p[2] < 3 ? 0u : (p[2] < 6 ? 1u : 2u); }, {0, 1, 0});

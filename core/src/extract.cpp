@@ -343,6 +343,14 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   const Part& p = set.parts[part];
   const uint32_t region = p.region, label = p.label;
   const double part_volume = p.volume_mm3;
+  // Two printable pieces need twice the smallest printable volume: no trial cut can help.
+  if (part_volume < 2 * opt.min_piece_volume_mm3) {
+    std::ostringstream why;
+    why << "part volume " << part_volume << " mm^3 is below two printable pieces (2 x "
+        << opt.min_piece_volume_mm3 << " mm^3)";
+    out.reason = why.str();
+    return out;
+  }
   for (size_t t = 0; t < tets.tets.size(); ++t) {
     if (tet_region[t] == region && !(tet_volume(tets, t) > 0)) {
       out.reason = "tet " + std::to_string(t) + " of the part is inverted; it cannot be cut";

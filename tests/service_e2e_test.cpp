@@ -19,6 +19,7 @@
 #include <thread>
 #include <utility>
 
+#include "server_process.h"
 #include "service_client.h"
 #include "test_support.h"
 #include "volseg/fixtures.h"
@@ -37,102 +38,6 @@ namespace {
 using namespace std::chrono_literals;
 using nlohmann::json;
 namespace fs = std::filesystem;
-
-std::string slurp(const fs::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  return ss.str();
-}
-
-// A child process: argv[0] is the program; stdout through a pipe, stderr to a file.
-class Process {
- public:
-  Process(const std::vector<std::string>& argv, const fs::path& stderr_file) {
-    int fds[2];
-    EXPECT_EQ(pipe(fds), 0);
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_adddup2(&fa, fds[1], STDOUT_FILENO);
-    posix_spawn_file_actions_addclose(&fa, fds[0]);
-    posix_spawn_file_actions_addopen(&fa, STDERR_FILENO, stderr_file.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    std::vector<char*> args;
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    EXPECT_EQ(posix_spawn(&pid_, args[0], &fa, nullptr, args.data(), environ), 0) << argv[0];
-    posix_spawn_file_actions_destroy(&fa);
-    close(fds[1]);
-    out_ = fds[0];
-    stderr_file_ = stderr_file;
-  }
-  ~Process() {
-    if (pid_ > 0 && !exited_) {
-      kill(pid_, SIGKILL);
-      waitpid(pid_, nullptr, 0);
-    }
-    if (out_ >= 0) close(out_);
-  }
-
-  // One line of stdout, or "" after the timeout.
-  std::string read_line(double timeout_s) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    for (;;) {
-      auto nl = buffer_.find('\n');
-      if (nl != std::string::npos) {
-        std::string line = buffer_.substr(0, nl);
-        buffer_.erase(0, nl + 1);
-        return line;
-      }
-      const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
-      if (left.count() <= 0) return "";
-      pollfd p{out_, POLLIN, 0};
-      if (poll(&p, 1, static_cast<int>(left.count())) <= 0) continue;
-      char buf[4096];
-      const ssize_t n = read(out_, buf, sizeof buf);
-      if (n <= 0) return "";
-      buffer_.append(buf, static_cast<size_t>(n));
-    }
-  }
-
-  // All of stdout until the process closes it (or the timeout).
-  std::string read_all(double timeout_s) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (std::chrono::steady_clock::now() < end) {
-      pollfd p{out_, POLLIN, 0};
-      if (poll(&p, 1, 100) <= 0) continue;
-      char buf[4096];
-      const ssize_t n = read(out_, buf, sizeof buf);
-      if (n <= 0) break;
-      buffer_.append(buf, static_cast<size_t>(n));
-    }
-    return std::exchange(buffer_, std::string());
-  }
-
-  void signal(int sig) { kill(pid_, sig); }
-
-  // The exit code, -signal when killed, or -1000 when still running after the timeout.
-  int wait(double timeout_s) {
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (std::chrono::steady_clock::now() < end) {
-      int status = 0;
-      if (waitpid(pid_, &status, WNOHANG) == pid_) {
-        exited_ = true;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
-      }
-      std::this_thread::sleep_for(10ms);
-    }
-    return -1000;
-  }
-
-  std::string stderr_text() const { return slurp(stderr_file_); }
-
- private:
-  pid_t pid_ = -1;
-  int out_ = -1;
-  bool exited_ = false;
-  std::string buffer_;
-  fs::path stderr_file_;
-};
 
 class Server {
  public:
@@ -155,30 +60,6 @@ class Server {
   std::unique_ptr<Process> process_;
   std::string address_;
 };
-
-struct CliRun {
-  int code = -1;
-  std::string out, err;
-};
-
-CliRun volseg_cli(const std::string& args) {
-  char name[] = "/tmp/volseg-e2e-stderr-XXXXXX";
-  const int fd = mkstemp(name);
-  if (fd >= 0) close(fd);
-  const fs::path err = name;
-  const std::string cmd = std::string(VOLSEG_CLI_PATH) + " " + args + " 2>" + err.string();
-  CliRun r;
-  FILE* p = popen(cmd.c_str(), "r");
-  if (!p) return r;
-  char buf[4096];
-  size_t n;
-  while ((n = fread(buf, 1, sizeof buf, p)) > 0) r.out.append(buf, n);
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.err = slurp(err);
-  fs::remove(err);
-  return r;
-}
 
 // A Draco file of the sphere with a cap (5,120 faces): `volseg submit` sends a
 // .drc as it is, so local and remote runs see the same bytes.
@@ -248,7 +129,9 @@ TEST_P(SameOutdir, SubmitWritesWhatLocalSegmentWrites) {
     input = dir / "sphere.obj";  // with its .mtl
     ASSERT_TRUE(write_mesh(input, fixtures::sphere_with_cap(25, 4)).ok());
   }
-  const std::string opts = " --target-tets 8000 --seed 3 --format " + format;
+  // The OBJ case also sends the smoothing options over the wire.
+  const std::string opts = " --target-tets 8000 --seed 3 --format " + format +
+                           (kind == "obj" ? " --smoothing fairing --min-thickness 0.8" : "");
   CliRun local = volseg_cli("segment " + input.string() + " -o " + (dir / "local").string() + opts);
   ASSERT_EQ(local.code, 0) << local.err;
   CliRun remote = volseg_cli("submit " + input.string() + " --server " + server.address() + " -o " +
@@ -495,6 +378,67 @@ TEST(ServiceE2E, TlsWithTheServersCertificate) {
 TEST(ServiceE2E, HealthIsServing) {
   Server server({"--workers", "1"}, test::temp_dir());
   EXPECT_EQ(health_status(server.address()), 1);
+}
+
+// `volseg health` (the image's HEALTHCHECK): 0 only on SERVING, never a hang.
+TEST(ServiceE2E, HealthCommandExitsZeroOnlyWhenServing) {
+  const fs::path dir = test::temp_dir();
+  std::string address;
+  {
+    Server server({"--workers", "1"}, dir);
+    address = server.address();
+    const std::string at = " --server " + address;
+    CliRun r = volseg_cli("health" + at);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.out, address + ": SERVING\n");
+    r = volseg_cli("health -q --service volseg.v1.Segmentation" + at);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.out, "");
+    r = volseg_cli("health --service no.such.Service" + at);
+    EXPECT_EQ(r.code, 1);
+    EXPECT_NE(r.err.find("NOT_FOUND"), std::string::npos) << r.err;
+    // Without --server the address comes from VOLSEG_SERVER (the image sets it).
+    setenv("VOLSEG_SERVER", address.c_str(), 1);
+    r = volseg_cli("health");
+    unsetenv("VOLSEG_SERVER");
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_EQ(r.out, address + ": SERVING\n");
+  }
+  // The server is gone: a prompt failure that says why, not the 5 s timeout.
+  const auto start = std::chrono::steady_clock::now();
+  CliRun r = volseg_cli("health --server " + address);
+  EXPECT_EQ(r.code, 1);
+  EXPECT_EQ(r.out, "");
+  EXPECT_NE(r.err.find("no health answer from " + address), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("UNAVAILABLE"), std::string::npos) << r.err;
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count(), 4.0);
+  r = volseg_cli("health --server " + address + " --timeout 0");
+  EXPECT_EQ(r.code, 2) << r.err;
+}
+
+// While SIGTERM drains running jobs the server still answers, NOT_SERVING, so
+// readiness probes take it out of load balancing before it goes away.
+TEST(ServiceE2E, HealthCommandFailsWhileTheServerDrains) {
+  const fs::path dir = test::temp_dir();
+  Server server({"--workers", "1"}, dir);
+  const std::string at = " --server " + server.address();
+  CliRun s = volseg_cli("submit " + sample_drc(dir, 4).string() + at + " --detach --target-tets 300000");
+  ASSERT_EQ(s.code, 0) << s.err;
+  const std::string id = s.out.substr(0, s.out.find('\n'));
+  for (int i = 0; i < 500 && volseg_cli("jobs get " + id + at).out.find("RUNNING") == std::string::npos; ++i)
+    std::this_thread::sleep_for(10ms);
+  EXPECT_EQ(volseg_cli("health -q" + at).code, 0);
+  server.process().signal(SIGTERM);
+  CliRun r;
+  for (int i = 0; i < 100; ++i) {  // the signal is handled on the server's own thread
+    r = volseg_cli("health" + at);
+    if (r.code != 0) break;
+    std::this_thread::sleep_for(20ms);
+  }
+  EXPECT_EQ(r.code, 1);
+  EXPECT_NE(r.err.find("is NOT_SERVING"), std::string::npos) << r.err;
+  server.process().signal(SIGTERM);  // a second signal cancels the running job
+  EXPECT_EQ(server.process().wait(30), 0);
 }
 
 TEST(ServiceE2E, JobsCommandsAndLogsWithTheJobId) {

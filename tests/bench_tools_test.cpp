@@ -226,7 +226,10 @@ TEST(QualityFigures, OfVolsegsSegmentationShowAConformingVerifiedSet) {
   EXPECT_EQ(q.watertight_parts, q.parts);
   EXPECT_EQ(q.valid_parts, q.parts);
   EXPECT_LT(q.relative_volume_error, 1e-9);
-  EXPECT_EQ(q.parts, 2u);
+  // Two regions, plus the pieces stage 4's bi-splits added.
+  size_t added = 0;
+  for (const SplitRecord& s : seg->extraction.splits) added += s.pieces.size() - 1;
+  EXPECT_EQ(q.parts, 2u + added);
 }
 
 TEST(QualityFigures, JsonHasEveryField) {

@@ -42,7 +42,8 @@ paths:
         name names the format) and an optional part `options` (JSON). Options come from the
         JSON (`options` query parameter or part) and then from one query parameter per
         field of `SegmentOptions`, by its path: `discretize.target_tets=3000`,
-        `partition.proposal=rbf`, `seed=7`, `verify=false`.
+        `partition.proposal=rbf`, `smoothing.method=fairing`, `extraction.max_splits=4`,
+        `seed=7`, `verify=false`.
 
         The job exists once the answer is `202`: the upload was decoded, is under the
         server's limits and passed the cheap validation (everything but the
@@ -91,6 +92,30 @@ paths:
           schema:
             type: string
             enum: [harmonic, rbf, PROPOSAL_HARMONIC, PROPOSAL_RBF]
+        - name: smoothing.method
+          in: query
+          description: Interface smoothing (CLI --smoothing).
+          schema:
+            type: string
+            enum: [de, fairing, none, SMOOTHING_DE, SMOOTHING_FAIRING, SMOOTHING_NONE]
+        - name: smoothing.min_thickness_mm
+          in: query
+          description: Minimum wall thickness in mm (CLI --min-thickness).
+          schema:
+            type: number
+            minimum: 0
+        - name: extraction.enabled
+          in: query
+          description: Plan the assembly, splitting locked parts (CLI --extraction on|off).
+          schema:
+            type: boolean
+        - name: extraction.max_splits
+          in: query
+          description: Most bi-splits over the whole job (CLI --max-splits).
+          schema:
+            type: integer
+            minimum: 0
+            maximum: 10000
         - name: seed
           in: query
           description: Seed of every random choice.

@@ -234,7 +234,9 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   EXPECT_EQ(accepted_before, 0);
 
   const std::string mesh = sphere_drc(3);
-  auto r = submit(c, mesh, "discretize.target_tets=3000&seed=5&client_label=rest-e2e");
+  auto r = submit(c, mesh,
+                  "discretize.target_tets=3000&seed=5&client_label=rest-e2e&smoothing.method=fairing"
+                  "&extraction.max_splits=4");
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 202) << r->body;
   const json job = body_json(r);
@@ -242,6 +244,8 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   ASSERT_FALSE(id.empty());
   EXPECT_EQ(r->get_header_value("Location"), "/v1/jobs/" + id);
   EXPECT_EQ(job["options"]["discretize"]["target_tets"], "3000");  // uint64 as a string (proto3 JSON)
+  EXPECT_EQ(job["options"]["smoothing"]["method"], "SMOOTHING_FAIRING");
+  EXPECT_EQ(job["options"]["extraction"]["max_splits"], 4);
   EXPECT_EQ(job.value("client_label", ""), "rest-e2e");
 
   // Events until the final state: states in life-cycle order, progress within [0, 1].

@@ -77,6 +77,8 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(d->options.smoothing, def.smoothing);
   EXPECT_EQ(d->options.smooth.method, def.smooth.method);
   EXPECT_EQ(d->options.smooth.min_thickness_mm, def.smooth.min_thickness_mm);
+  EXPECT_EQ(d->options.extraction, def.extraction);
+  EXPECT_EQ(d->options.extract.max_splits, def.extract.max_splits);
 
   o.mutable_validate()->set_max_labels(7);
   o.mutable_discretize()->set_target_tets(12345);
@@ -88,6 +90,8 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   o.set_part_format(v1::PART_FORMAT_3MF);
   o.mutable_smoothing()->set_method(v1::SMOOTHING_FAIRING);
   o.mutable_smoothing()->set_min_thickness_mm(2.5);
+  o.mutable_extraction()->set_enabled(false);
+  o.mutable_extraction()->set_max_splits(3);
   auto c = to_core(o);
   ASSERT_TRUE(c.ok());
   EXPECT_EQ(c->options.validate.max_labels, 7u);
@@ -101,6 +105,8 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_TRUE(c->options.smoothing);
   EXPECT_EQ(c->options.smooth.method, SmoothMethod::kFairing);
   EXPECT_EQ(c->options.smooth.min_thickness_mm, 2.5);
+  EXPECT_FALSE(c->options.extraction);
+  EXPECT_EQ(c->options.extract.max_splits, 3);
   o.mutable_smoothing()->set_method(v1::SMOOTHING_NONE);
   EXPECT_FALSE(to_core(o)->options.smoothing);
 
@@ -120,6 +126,9 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_NE(t.error().message.find("min_thickness_mm"), std::string::npos);
   bad.Clear();
   bad.mutable_smoothing()->set_method(static_cast<v1::SmoothingMethod>(77));
+  EXPECT_FALSE(to_core(bad).ok());
+  bad.Clear();
+  bad.mutable_extraction()->set_max_splits(1'000'000);
   EXPECT_FALSE(to_core(bad).ok());
 }
 

@@ -129,9 +129,9 @@ TEST_P(SameOutdir, SubmitWritesWhatLocalSegmentWrites) {
     input = dir / "sphere.obj";  // with its .mtl
     ASSERT_TRUE(write_mesh(input, fixtures::sphere_with_cap(25, 4)).ok());
   }
-  // The OBJ case also sends the smoothing options over the wire.
+  // The OBJ case also sends smoothing and extraction options over the wire.
   const std::string opts = " --target-tets 8000 --seed 3 --format " + format +
-                           (kind == "obj" ? " --smoothing fairing --min-thickness 0.8" : "");
+                           (kind == "obj" ? " --smoothing fairing --min-thickness 0.8 --max-splits 4" : "");
   CliRun local = volseg_cli("segment " + input.string() + " -o " + (dir / "local").string() + opts);
   ASSERT_EQ(local.code, 0) << local.err;
   CliRun remote = volseg_cli("submit " + input.string() + " --server " + server.address() + " -o " +

@@ -35,16 +35,18 @@ struct Connection {
 };
 
 struct SubmitArgs {
-  std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", label, key;
+  std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", extraction = "on",
+              label, key;
   uint64_t target_tets = 0, seed = 0;
   double max_edge = 0, min_thickness = 0;
-  uint32_t rbf_max_points = 0, max_labels = 0;
+  uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
   int upload_bits = -1;
   std::string upload_format = "auto";
   bool ascii = false, quiet = false, detach = false;
   CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *proposal_opt = nullptr,
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
-              *smoothing_opt = nullptr, *min_thickness_opt = nullptr;
+              *smoothing_opt = nullptr, *min_thickness_opt = nullptr, *extraction_opt = nullptr,
+              *max_splits_opt = nullptr;
 };
 
 struct JobsArgs {
@@ -332,6 +334,12 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
       return fail_msg("INVALID_OPTION: --smoothing must be de, fairing or none, got '" + a.smoothing + "'", 2);
   }
   if (a.min_thickness_opt->count()) o.mutable_smoothing()->set_min_thickness_mm(a.min_thickness);
+  if (a.extraction_opt->count()) {
+    if (a.extraction != "on" && a.extraction != "off")
+      return fail_msg("INVALID_OPTION: --extraction must be on or off, got '" + a.extraction + "'", 2);
+    o.mutable_extraction()->set_enabled(a.extraction == "on");
+  }
+  if (a.max_splits_opt->count()) o.mutable_extraction()->set_max_splits(a.max_splits);
   if (a.seed_opt->count()) o.set_seed(a.seed);
   const MeshFormat format = parse_format(a.format);
   if (format == MeshFormat::kUnknown)
@@ -544,6 +552,10 @@ void RemoteCommands::add_to(CLI::App& app) {
                                      "Interface smoothing (§3.3): de, fairing or none (server default: de)");
   sa.min_thickness_opt = sub->add_option("--min-thickness", sa.min_thickness,
                                          "Minimum wall thickness in mm (server default: 1.0)");
+  sa.extraction_opt = sub->add_option("--extraction", sa.extraction,
+                                      "Extraction refinement (§3.4): on or off (server default: on)");
+  sa.max_splits_opt = sub->add_option("--max-splits", sa.max_splits,
+                                      "Most bi-splits extraction may make over the whole job (server default: 16)");
   sa.seed_opt = sub->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)");
   sa.max_labels_opt = sub->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this");
   sub->add_option("--label", sa.label, "Client label shown in `jobs list` and the server's logs");

@@ -75,6 +75,16 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
       o.smooth.min_thickness_mm = sm.min_thickness_mm();
     }
   }
+  if (in.has_extraction()) {
+    const auto& ex = in.extraction();
+    if (ex.has_enabled()) o.extraction = ex.enabled();
+    if (ex.has_max_splits()) {
+      if (ex.max_splits() > 10'000)
+        return service_error(invalid("extraction.max_splits must be at most 10000, got " +
+                                     std::to_string(ex.max_splits())));
+      o.extract.max_splits = static_cast<int>(ex.max_splits());
+    }
+  }
   if (in.has_seed()) o.seed = in.seed();
   if (in.has_verify()) o.verify = in.verify();
   switch (in.part_format()) {

@@ -25,7 +25,9 @@ namespace {
 
 using namespace volseg;
 
-// elephant.off (libcgal-demo) painted with 4 geodesic patches.
+// elephant.off (libcgal-demo) scaled to a 100 mm longest side (it is about
+// 1 mm across as shipped, thinner than the 1 mm minimum wall), painted with 4
+// geodesic patches.
 const AttributedMesh& model() {
   static AttributedMesh m = [] {
     auto read = read_mesh(std::filesystem::path(VOLSEG_TESTDATA_DIR) / "elephant.off");
@@ -34,7 +36,14 @@ const AttributedMesh& model() {
                    read.error().to_string().c_str());
       std::exit(1);
     }
-    return paint(read->mesh, {PaintMethod::kGeodesic, 4});
+    TriMesh mesh = std::move(read->mesh);
+    Vec3 lo = mesh.positions.front(), hi = lo;
+    for (const Vec3& p : mesh.positions)
+      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
+    const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
+    for (Vec3& p : mesh.positions)
+      for (int k = 0; k < 3; ++k) p[k] = (p[k] - lo[k]) * 100 / extent;
+    return paint(std::move(mesh), {PaintMethod::kGeodesic, 4});
   }();
   return m;
 }

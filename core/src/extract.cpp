@@ -1227,6 +1227,13 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       if (in.b == q) changed_at[in.a] = version;
     }
   };
+  // Part p leaves next: its place in the order, and its neighbours may move now.
+  auto take_off = [&](uint32_t p) {
+    plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
+    plan.extraction_order.push_back(p);
+    gone[p] = 1;
+    touch_neighbors(p);
+  };
 
   for (;;) {
     if (Status s = ctx.check(); !s) return s.error();
@@ -1273,11 +1280,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       searches.push_back(std::move(s));
     }
     if (taken >= 0) {
-      const auto p = static_cast<uint32_t>(taken);
-      plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
-      plan.extraction_order.push_back(p);
-      gone[p] = 1;
-      touch_neighbors(p);
+      take_off(static_cast<uint32_t>(taken));
       continue;
     }
 
@@ -1323,11 +1326,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         }
       }
       if (taken >= 0) {
-        const auto p = static_cast<uint32_t>(taken);
-        plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
-        plan.extraction_order.push_back(p);
-        gone[p] = 1;
-        touch_neighbors(p);
+        take_off(static_cast<uint32_t>(taken));
         continue;
       }
     }
@@ -1368,11 +1367,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         if (Status u = update_positions(set, tets.positions); !u) return u.error();
       }
       if (taken >= 0) {
-        const auto p = static_cast<uint32_t>(taken);
-        plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
-        plan.extraction_order.push_back(p);
-        gone[p] = 1;
-        touch_neighbors(p);
+        take_off(static_cast<uint32_t>(taken));
         continue;
       }
     }
@@ -1418,10 +1413,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     plan.unextractable.push_back(p);
     plan.parts[p].direction = searches[0].best;
     plan.parts[p].clearance = searches[0].best_clearance;
-    plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
-    plan.extraction_order.push_back(p);
-    gone[p] = 1;
-    touch_neighbors(p);
+    take_off(p);
   }
 
   // Verification: each part against the parts after it, by the standalone

@@ -217,7 +217,7 @@ std::set<uint32_t> outer_vertices(const TetMesh& tm) {
 // Every property smoothing must keep or bring, checked from the positions
 // alone (nothing from the stats is trusted except where compared).
 // must_improve: area and mean |H| strictly lower on every interface with free
-// vertices (off for parts smoothed already, where only f* must not rise).
+// vertices (off for parts smoothed already, where they only must not rise).
 void expect_smoothed(const TetMesh& tm, const PartSet& ps0, const TriMesh& input,
                      const SmoothOptions& o, const SmoothResult& r, bool must_improve = true) {
   ASSERT_EQ(r.positions.size(), ps0.positions.size());
@@ -286,6 +286,11 @@ void expect_smoothed(const TetMesh& tm, const PartSet& ps0, const TriMesh& input
     if (st.free_vertices == 0) continue;
     ASSERT_GE(st.fitness.size(), 2u);
     EXPECT_LE(st.fitness.back(), st.fitness.front());
+    // By construction (step 5): neither rises on any interface, even when
+    // smoothing what was smoothed already (the tolerance covers the two ways
+    // of computing the cotangents).
+    EXPECT_LE(h1.area, h0.area * (1 + 1e-9)) << "interface " << st.a << "-" << st.b;
+    EXPECT_LE(h1.mean_abs_h, h0.mean_abs_h * (1 + 1e-9)) << "interface " << st.a << "-" << st.b;
     if (!must_improve) continue;
     EXPECT_LT(h1.area, h0.area) << "interface " << st.a << "-" << st.b;
     EXPECT_LT(h1.mean_abs_h, h0.mean_abs_h) << "interface " << st.a << "-" << st.b;
@@ -671,6 +676,39 @@ TEST(SmoothMeasure, DISABLED_Variants) {
                   -100 * (1 - s.area_after_mm2 / s.area_before_mm2), -100 * (1 - h1 / h0), 100 * worst,
                   s.seconds, s.seconds * 1e5 / f.tets.num_tets(), s.iterations, frozen, band);
     }
+  }
+}
+
+}  // namespace
+}  // namespace volseg
+
+namespace volseg {
+namespace {
+
+// The benchmark's counterexample (bench/README.md, dragon-300k): a closed
+// 100 mm OFF outside the test data, painted as the benchmark paints it and
+// segmented with default options. Before step 5 also judged area and mean |H|,
+// one interface's mean |H| rose 4.38 -> 6.34 1/mm: a cluster of tiny tets
+// whose vertices f* hardly sees. Run with
+//   VOLSEG_SMOOTH_INPUT=bench/inputs/dragon-300k.off smooth_test \
+//     --gtest_also_run_disabled_tests --gtest_filter=*RealInput*
+TEST(SmoothMeasure, DISABLED_RealInputEveryInterfaceImproves) {
+  const char* path = std::getenv("VOLSEG_SMOOTH_INPUT");
+  ASSERT_NE(path, nullptr) << "set VOLSEG_SMOOTH_INPUT to a closed OFF";
+  auto rm = read_mesh(path);
+  ASSERT_TRUE(rm.ok()) << rm.error().to_string();
+  SegmentOptions opt;
+  opt.discretize.target_tets = 300'000;
+  opt.verify = false;
+  Context ctx;
+  auto seg = segment(paint(std::move(rm.value().mesh), {PaintMethod::kGeodesic, 4}), opt, ctx);
+  ASSERT_TRUE(seg.ok()) << seg.error().to_string();
+  SmoothResult r{seg->parts.positions, seg->smoothing};
+  print_stats(path, r);
+  for (const InterfaceSmoothStats& st : seg->smoothing.interfaces) {
+    if (!st.free_vertices) continue;
+    EXPECT_LT(st.area_after_mm2, st.area_before_mm2) << st.a << "-" << st.b;
+    EXPECT_LT(st.mean_abs_h_after, st.mean_abs_h_before) << st.a << "-" << st.b;
   }
 }
 

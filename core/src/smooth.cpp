@@ -121,6 +121,36 @@ double fitness(const IfaceMesh& m, const std::vector<Vec3>& p, double gamma) {
   return a + gamma * l;
 }
 
+// |H| per local vertex as surface_metrics (metrics.h) has it: cotangent
+// Laplacian over the barycentric area, halved; -1 on the boundary (edges not
+// used twice) and at zero area. Only used to find which moves raised the mean.
+std::vector<double> vertex_abs_h(const IfaceMesh& m, const std::vector<Vec3>& pos) {
+  const size_t n = m.global.size();
+  std::vector<Vec3> lap(n, Vec3{0, 0, 0});
+  std::vector<double> area(n, 0), h(n, -1);
+  for (const Tri& t : m.tris) {
+    const Vec3* p[3] = {&pos[m.global[t[0]]], &pos[m.global[t[1]]], &pos[m.global[t[2]]]};
+    const double a = tri_area(*p[0], *p[1], *p[2]);
+    for (int k = 0; k < 3; ++k) area[t[k]] += a / 3;
+    if (a <= 0) continue;
+    for (int k = 0; k < 3; ++k) {
+      const int i = (k + 1) % 3, j = (k + 2) % 3;
+      const Vec3 ei = sub(*p[i], *p[k]), ej = sub(*p[j], *p[k]);
+      const double cot = dot(ei, ej) / norm(cross(ei, ej));
+      const Vec3 d = mul(sub(*p[j], *p[i]), 0.5 * cot);
+      lap[t[i]] = add(lap[t[i]], d);
+      lap[t[j]] = sub(lap[t[j]], d);
+    }
+  }
+  std::vector<uint8_t> boundary(n, 0);
+  for (uint32_t v = 0; v < n; ++v)
+    for (uint32_t k = m.adj_off[v]; k < m.adj_off[v + 1]; ++k)
+      if (m.opposite[k][0] == kNone || m.opposite[k][1] == kNone) boundary[v] = 1;
+  for (uint32_t v = 0; v < n; ++v)
+    if (!boundary[v] && area[v] > 0) h[v] = norm(lap[v]) / area[v] / 2;
+  return h;
+}
+
 struct Move {
   uint32_t vertex;
   Vec3 to;
@@ -221,6 +251,8 @@ class Smoother {
   Status apply(std::vector<Move>& moves, bool thickness);
   // apply(), then undo and retry without the moves on any interface whose f*
   // rose, until none rose; current[i] becomes the f* of every touched interface.
+  // Also undone: moves on an interface whose area or mean |H| (surface_metrics,
+  // the numbers the stats and issue 4 judge) rose; quality_ follows the state.
   Status apply_monotone(std::vector<Move> moves, std::vector<double>& current);
   double fitness_now(size_t i);
   void count_reject(uint32_t v, bool thickness);
@@ -258,6 +290,7 @@ class Smoother {
   std::vector<uint32_t> tet_stamp_, vertex_stamp_;
   uint32_t stamp_ = 0;
   std::vector<uint8_t> in_moves_;      // vertex is in the move list apply_monotone is trying
+  std::vector<SurfaceMetrics> quality_;  // per interface at the current positions
 
   SmoothStats stats_;
 };
@@ -778,6 +811,8 @@ Status Smoother::apply_monotone(std::vector<Move> moves, std::vector<double>& cu
   std::vector<uint8_t> touched(ni);
   std::vector<uint32_t> list;
   std::vector<double> next;
+  std::vector<SurfaceMetrics> next_q, next_q_of;
+  std::vector<std::vector<double>> h_after;
   while (true) {
     saved.clear();
     for (const Move& mv : moves) {
@@ -798,16 +833,34 @@ Status Smoother::apply_monotone(std::vector<Move> moves, std::vector<double>& cu
           break;
         }
     next.assign(list.size(), 0);
-    for_each(list.size(), [&](size_t k) { next[k] = fitness_now(list[k]); });
+    next_q.assign(list.size(), {});
+    for_each(list.size(), [&](size_t k) {
+      next[k] = fitness_now(list[k]);
+      next_q[k] = surface_metrics(pos_, ps_.interfaces[list[k]].triangles);
+    });
     std::fill(touched.begin(), touched.end(), 0);
     bool rose = false;
-    for (size_t k = 0; k < list.size(); ++k)
-      if (next[k] > current[list[k]]) touched[list[k]] = 1, rose = true;
+    for (size_t k = 0; k < list.size(); ++k) {
+      const uint32_t i = list[k];
+      if (next[k] > current[i]) {
+        touched[i] = 1, rose = true;
+      } else if ((next_q[k].area_mm2 > quality_[i].area_mm2 ||
+                 next_q[k].mean_abs_curvature > quality_[i].mean_abs_curvature)) {
+        touched[i] = 2, rose = true;
+      }
+    }
     if (!rose) {
-      for (size_t k = 0; k < list.size(); ++k) current[list[k]] = next[k];
+      for (size_t k = 0; k < list.size(); ++k) current[list[k]] = next[k], quality_[list[k]] = next_q[k];
       return {};
     }
     if (Status s = ctx_.check(); !s.ok()) return s;
+    // f* fell but area or mean |H| rose: |H| per vertex now, compared with the
+    // previous state below, to drop only the moves around vertices whose |H| rose.
+    h_after.assign(ni, {});
+    next_q_of.assign(ni, {});
+    for (size_t k = 0; k < list.size(); ++k) next_q_of[list[k]] = next_q[k];
+    for (uint32_t i = 0; i < ni; ++i)
+      if (touched[i] == 2) h_after[i] = vertex_abs_h(ifaces_[i], pos_);
     for (auto it = saved.rbegin(); it != saved.rend(); ++it) {
       pos_[it->v] = it->pos;
       dist_[it->v] = it->dist;
@@ -821,6 +874,45 @@ Status Smoother::apply_monotone(std::vector<Move> moves, std::vector<double>& cu
     for (uint32_t i = 0; i < ni; ++i) {
       if (!touched[i]) continue;
       const IfaceMesh& m = ifaces_[i];
+      if (touched[i] == 2) {
+        // Many vertices' |H| rises in a step that lowers the mean, so only the
+        // worst rises are blamed: the largest per-vertex rises that together
+        // make up the net rise of the sum. Their moves and their neighbours'
+        // (a move changes its neighbours' |H|) are dropped. Nothing to blame
+        // (an area rise, no net rise of the sum, or no move next to it): the
+        // whole proposal and the junction moves on it, as for f*.
+        const std::vector<double> h0 = vertex_abs_h(m, pos_);
+        const std::vector<double>& h1 = h_after[i];
+        std::vector<std::pair<double, uint32_t>> rise;
+        double net = 0;
+        for (uint32_t v = 0; v < m.global.size(); ++v) {
+          const double d = std::max(h1[v], 0.0) - std::max(h0[v], 0.0);
+          net += d;
+          if (d > 0) rise.emplace_back(d, v);
+        }
+        std::sort(rise.begin(), rise.end(), [](const auto& x, const auto& y) {
+          return x.first != y.first ? x.first > y.first : x.second < y.second;
+        });
+        bool any = false;
+        auto movable = [&](uint32_t g) { return in_moves_[g] && (role_[g] == kFree || role_[g] == kJunctionCurve); };
+        if (next_q_of[i].area_mm2 <= quality_[i].area_mm2 && net > 0) {
+          double blamed = 0;
+          for (const auto& [d, v] : rise) {
+            if (blamed >= net) break;
+            blamed += d;
+            auto mark = [&](uint32_t u) {
+              if (movable(m.global[u])) vertex_stamp_[m.global[u]] = stamp_, any = true;
+            };
+            mark(v);
+            for (uint32_t k = m.adj_off[v]; k < m.adj_off[v + 1]; ++k) mark(m.adj[k]);
+          }
+        }
+        if (!any)
+          for (uint32_t g : m.global)
+            if (movable(g)) vertex_stamp_[g] = stamp_;
+        stats_.interfaces[i].quality_rejections++;
+        continue;
+      }
       bool junction = false;
       for (uint32_t g : m.global)
         if (role_[g] == kJunctionCurve && in_moves_[g]) vertex_stamp_[g] = stamp_, junction = true;
@@ -890,10 +982,11 @@ Result<SmoothResult> Smoother::run() {
     }
     return c;
   };
+  quality_.resize(ni);
   for_each(ni, [&](size_t i) {
-    const SurfaceMetrics me = surface_metrics(pos_, ps_.interfaces[i].triangles);
-    stats_.interfaces[i].area_before_mm2 = me.area_mm2;
-    stats_.interfaces[i].mean_abs_h_before = me.mean_abs_curvature;
+    quality_[i] = surface_metrics(pos_, ps_.interfaces[i].triangles);
+    stats_.interfaces[i].area_before_mm2 = quality_[i].area_mm2;
+    stats_.interfaces[i].mean_abs_h_before = quality_[i].mean_abs_curvature;
   });
   for (size_t i = 0; i < ni; ++i) {
     stats_.interfaces[i].thin_vertices_before = need_input ? thin(ifaces_[i]) : 0;

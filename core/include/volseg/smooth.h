@@ -92,6 +92,7 @@ struct InterfaceSmoothStats {
   uint64_t thickness_rejections = 0;  // free-vertex moves rejected by the thickness constraint
   uint64_t inversion_rejections = 0;  // free-vertex moves rejected to keep tets positive
   uint64_t fitness_rejections = 0;    // iterations whose proposal was undone: f* rose after the guards
+  uint64_t quality_rejections = 0;    // rounds that undid moves because area or mean |H| rose (f* fell)
   size_t thin_vertices_before = 0;  // free vertices closer than min_thickness at the start
   size_t thin_vertices_after = 0;   // ... and at the end
   size_t frozen_vertices = 0;       // free vertices that never moved and hit the thickness limit

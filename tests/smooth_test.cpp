@@ -689,9 +689,9 @@ namespace {
 // 100 mm OFF outside the test data, painted as the benchmark paints it and
 // segmented with default options. Before step 5 also judged area and mean |H|,
 // one interface's mean |H| rose 4.38 -> 6.34 1/mm: a cluster of tiny tets
-// whose vertices f* hardly sees. Run with
-//   VOLSEG_SMOOTH_INPUT=bench/inputs/dragon-300k.off smooth_test \
-//     --gtest_also_run_disabled_tests --gtest_filter=*RealInput*
+// whose vertices f* hardly sees. Run with VOLSEG_SMOOTH_INPUT set to
+// bench/inputs/dragon-300k.off and
+// --gtest_also_run_disabled_tests --gtest_filter=*RealInput*
 TEST(SmoothMeasure, DISABLED_RealInputEveryInterfaceImproves) {
   const char* path = std::getenv("VOLSEG_SMOOTH_INPUT");
   ASSERT_NE(path, nullptr) << "set VOLSEG_SMOOTH_INPUT to a closed OFF";

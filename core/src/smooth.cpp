@@ -142,10 +142,18 @@ std::vector<double> vertex_abs_h(const IfaceMesh& m, const std::vector<Vec3>& po
       lap[t[j]] = sub(lap[t[j]], d);
     }
   }
-  std::vector<uint8_t> boundary(n, 0);
+  // Boundary as surface_metrics has it: an edge not used by exactly two triangles.
+  std::vector<uint8_t> uses(m.adj.size(), 0), boundary(n, 0);
+  for (const Tri& t : m.tris)
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t u = std::min(t[k], t[(k + 1) % 3]), v = std::max(t[k], t[(k + 1) % 3]);
+      const auto b = m.adj.begin() + m.adj_off[u], e = m.adj.begin() + m.adj_off[u + 1];
+      uint8_t& c = uses[std::lower_bound(b, e, v) - m.adj.begin()];
+      c = static_cast<uint8_t>(std::min(c + 1, 3));
+    }
   for (uint32_t v = 0; v < n; ++v)
     for (uint32_t k = m.adj_off[v]; k < m.adj_off[v + 1]; ++k)
-      if (m.opposite[k][0] == kNone || m.opposite[k][1] == kNone) boundary[v] = 1;
+      if (v < m.adj[k] && uses[k] != 2) boundary[v] = 1, boundary[m.adj[k]] = 1;
   for (uint32_t v = 0; v < n; ++v)
     if (!boundary[v] && area[v] > 0) h[v] = norm(lap[v]) / area[v] / 2;
   return h;

@@ -124,6 +124,7 @@ void BM_Smoothing(benchmark::State& state) {
   SegmentOptions options;
   options.discretize.target_tets = static_cast<uint64_t>(state.range(0));
   options.smoothing = false;
+  options.extraction = false;  // the partition's parts, as smoothing sees them in segment()
   options.verify = false;
   for (auto _ : state) {
     Context ctx;

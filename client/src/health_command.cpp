@@ -81,17 +81,7 @@ const char* serving_status_name(ServingStatus s) {
 }
 
 HealthReply check_health(const ConnectOptions& o, const std::string& service, double timeout_s) {
-  std::shared_ptr<grpc::ChannelCredentials> creds;
-  grpc::ChannelArguments args;
-  if (o.tls || !o.tls_ca_pem.empty()) {
-    grpc::SslCredentialsOptions ssl;
-    ssl.pem_root_certs = o.tls_ca_pem;
-    creds = grpc::SslCredentials(ssl);
-    if (!o.tls_server_name.empty()) args.SetSslTargetNameOverride(o.tls_server_name);
-  } else {
-    creds = grpc::InsecureChannelCredentials();
-  }
-  grpc::GenericStub stub(grpc::CreateCustomChannel(o.server, creds, args));
+  grpc::GenericStub stub(make_channel(o));
 
   const std::string body = encode_request(service);
   grpc::Slice slice(body);

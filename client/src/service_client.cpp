@@ -40,11 +40,8 @@ std::string describe(const grpc::Status& s) {
   return std::string(status_code_name(s.error_code())) + ": " + s.error_message();
 }
 
-ServiceClient::ServiceClient(const ConnectOptions& o) : token_(o.token) {
+std::shared_ptr<grpc::Channel> make_channel(const ConnectOptions& o, grpc::ChannelArguments args) {
   std::shared_ptr<grpc::ChannelCredentials> creds;
-  grpc::ChannelArguments args;
-  // A job's report grows with its parts and interfaces; gRPC's 4 MiB default is too tight.
-  args.SetMaxReceiveMessageSize(64 << 20);
   if (o.tls || !o.tls_ca_pem.empty()) {
     grpc::SslCredentialsOptions ssl;
     ssl.pem_root_certs = o.tls_ca_pem;
@@ -53,7 +50,14 @@ ServiceClient::ServiceClient(const ConnectOptions& o) : token_(o.token) {
   } else {
     creds = grpc::InsecureChannelCredentials();
   }
-  stub_ = v1::Segmentation::NewStub(grpc::CreateCustomChannel(o.server, creds, args));
+  return grpc::CreateCustomChannel(o.server, creds, args);
+}
+
+ServiceClient::ServiceClient(const ConnectOptions& o) : token_(o.token) {
+  grpc::ChannelArguments args;
+  // A job's report grows with its parts and interfaces; gRPC's 4 MiB default is too tight.
+  args.SetMaxReceiveMessageSize(64 << 20);
+  stub_ = v1::Segmentation::NewStub(make_channel(o, args));
 }
 
 void ServiceClient::prepare(grpc::ClientContext& ctx) {

@@ -24,6 +24,11 @@ struct ConnectOptions {
   std::string tls_server_name;             // name to check in the certificate instead of HOST
 };
 
+// A channel to options.server: TLS as the options say (system roots or
+// tls_ca_pem, tls_server_name), else plaintext; args carry any channel tuning.
+std::shared_ptr<grpc::Channel> make_channel(const ConnectOptions& options,
+                                            grpc::ChannelArguments args = {});
+
 class ServiceClient {
  public:
   explicit ServiceClient(const ConnectOptions& options);

@@ -1227,6 +1227,22 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       if (in.b == q) changed_at[in.a] = version;
     }
   };
+  // After a local fix (peel, straighten) of part p: a fresh direction search
+  // against the other parts in place; a verified direction is recorded.
+  auto search_again = [&](uint32_t p, const std::vector<uint32_t>& remaining) {
+    std::vector<uint32_t> others;
+    for (uint32_t r : remaining)
+      if (r != p) others.push_back(r);
+    auto scene = std::make_shared<const PartScene>(set, remaining);
+    Search s = search_direction(set, p, others, scene, sphere, opt);
+    plan.directions_tested += s.directions;
+    plan.collision_tests += s.collision_tests;
+    if (s.found) {
+      plan.parts[p].direction = s.direction;
+      plan.parts[p].clearance = s.clearance;
+    }
+    return s.found;
+  };
   // Part p leaves next: its place in the order, and its neighbours may move now.
   auto take_off = [&](uint32_t p) {
     plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
@@ -1301,17 +1317,8 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
                                 opt, ctx);
         if (!peeled.ok()) return peeled.error();
         if (peeled->moved > 0) {
-          std::vector<uint32_t> others;
-          for (uint32_t r : remaining)
-            if (r != p) others.push_back(r);
-          auto peeled_scene = std::make_shared<const PartScene>(set, remaining);
-          Search s = search_direction(set, p, others, peeled_scene, sphere, opt);
-          plan.directions_tested += s.directions;
-          plan.collision_tests += s.collision_tests;
-          if (s.found) {
+          if (search_again(p, remaining)) {
             taken = p;
-            plan.parts[p].direction = s.direction;
-            plan.parts[p].clearance = s.clearance;
             ++plan.peeled_parts;
             plan.peeled_tets += peeled->moved;
             break;
@@ -1348,17 +1355,8 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         StraightenResult st = straighten_part(tets, tet_region, set, p, in_r_p, target.direction, opt);
         if (st.moved_vertices == 0) continue;
         if (Status u = update_positions(set, tets.positions); !u) return u.error();
-        std::vector<uint32_t> others;
-        for (uint32_t r : remaining)
-          if (r != p) others.push_back(r);
-        auto fresh_scene = std::make_shared<const PartScene>(set, remaining);
-        Search s = search_direction(set, p, others, fresh_scene, sphere, opt);
-        plan.directions_tested += s.directions;
-        plan.collision_tests += s.collision_tests;
-        if (s.found) {
+        if (search_again(p, remaining)) {
           taken = p;
-          plan.parts[p].direction = s.direction;
-          plan.parts[p].clearance = s.clearance;
           ++plan.straightened_parts;
           plan.straightened_vertices += st.moved_vertices;
           break;

@@ -37,12 +37,7 @@ const AttributedMesh& model() {
       std::exit(1);
     }
     TriMesh mesh = std::move(read->mesh);
-    Vec3 lo = mesh.positions.front(), hi = lo;
-    for (const Vec3& p : mesh.positions)
-      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], p[k]), hi[k] = std::max(hi[k], p[k]);
-    const double extent = std::max({hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]});
-    for (Vec3& p : mesh.positions)
-      for (int k = 0; k < 3; ++k) p[k] = (p[k] - lo[k]) * 100 / extent;
+    scale_to_longest_side(mesh.positions, 100);
     return paint(std::move(mesh), {PaintMethod::kGeodesic, 4});
   }();
   return m;

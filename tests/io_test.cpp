@@ -230,6 +230,23 @@ TEST_P(IoRoundTrip, SphereWithCap) {
 INSTANTIATE_TEST_SUITE_P(Formats, IoRoundTrip, ::testing::ValuesIn(format_cases()),
                          [](const auto& param_info) { return std::string(param_info.param.name); });
 
+// The real meshes are about 1 mm across; tests and benchmarks scale them to
+// print size with the helper the core provides.
+TEST(MeshGeometry, ScaleToLongestSide) {
+  std::vector<Vec3> p{{1, 2, 3}, {1.5, 2, 3}, {1, 2.25, 3.1}};
+  scale_to_longest_side(p, 100);
+  const BoundingBox b = bounding_box(p);
+  EXPECT_DOUBLE_EQ(b.min[0], 0);
+  EXPECT_DOUBLE_EQ(b.min[1], 0);
+  EXPECT_DOUBLE_EQ(b.min[2], 0);
+  EXPECT_DOUBLE_EQ(b.max[0], 100);  // the longest side, 0.5
+  EXPECT_DOUBLE_EQ(b.max[1], 50);   // uniform: 0.25 -> 50
+  EXPECT_NEAR(b.max[2], 20, 1e-12);
+  std::vector<Vec3> flat{{1, 1, 1}, {1, 1, 1}};
+  scale_to_longest_side(flat, 100);  // no extent: left alone, no division by zero
+  EXPECT_EQ(flat[0], (Vec3{1, 1, 1}));
+}
+
 TEST(IoObj, NamesWithSpacesSurviveThroughMtl) {
   auto m = fixtures::torus_two_bands(20, 7, 24, 8);
   ASSERT_EQ(m.palette.find(1)->name, "band A");

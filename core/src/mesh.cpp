@@ -89,6 +89,15 @@ BoundingBox bounding_box(const std::vector<Vec3>& positions) {
   return box;
 }
 
+void scale_to_longest_side(std::vector<Vec3>& positions, double size_mm) {
+  const BoundingBox box = bounding_box(positions);
+  const double side = std::max({box.max[0] - box.min[0], box.max[1] - box.min[1],
+                                box.max[2] - box.min[2]});
+  if (!(side > 0)) return;
+  for (Vec3& p : positions)
+    for (int k = 0; k < 3; ++k) p[k] = (p[k] - box.min[k]) * size_mm / side;
+}
+
 double signed_volume(const TriMesh& mesh) {
   // Sum of signed tets against the centroid of the bounding box: translation
   // invariant in exact arithmetic, and better conditioned than the origin.

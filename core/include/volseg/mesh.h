@@ -57,6 +57,9 @@ struct BoundingBox {
 };
 
 BoundingBox bounding_box(const std::vector<Vec3>& positions);
+// Moves the box's min corner to the origin and scales uniformly so the
+// longest side is size_mm (libcgal-demo's meshes are about 1 mm across).
+void scale_to_longest_side(std::vector<Vec3>& positions, double size_mm);
 // Divergence theorem; positive for a closed outward-oriented mesh.
 double signed_volume(const TriMesh& mesh);
 double surface_area(const TriMesh& mesh);

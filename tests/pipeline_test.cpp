@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 #include <map>
 #include <set>
 
@@ -78,8 +79,8 @@ enum class PlanExpect {
 };
 void expect_plan(const Segmentation& seg, PlanExpect expect) {
   const ExtractionPlan& plan = seg.extraction;
-  std::printf("[ plan ] %zu parts: %s (%.2f s)\n", seg.parts.parts.size(), plan.message.c_str(),
-              plan.seconds);
+  std::printf("[ plan ] %zu parts, %llu tets: %s (%.2f s)\n", seg.parts.parts.size(),
+              static_cast<unsigned long long>(seg.tets), plan.message.c_str(), plan.seconds);
   if (expect != PlanExpect::kHonest) {
     EXPECT_TRUE(plan.verified) << plan.message;
     EXPECT_TRUE(plan.unextractable.empty());
@@ -186,19 +187,51 @@ TEST(Pipeline, DumbbellCollarIsSplitAndVerifies) {
   EXPECT_EQ(seg.parts.parts[order.back()].label, 0u);
 }
 
-TEST(Pipeline, RealMeshesPaintedGeodesically) {
-  for (const char* name : {"elephant.off", "fandisk.off", "knot1.off"}) {
+// libcgal-demo meshes scaled to 100 mm (as shipped they are about 1 mm
+// across, thinner than the minimum wall) and painted with 4 geodesic patches.
+Segmentation real_mesh_run(const char* name, int max_splits = 16) {
+  auto read = read_mesh(test::real_mesh_path(name));
+  EXPECT_TRUE(read.ok()) << read.error().to_string();
+  if (!read.ok()) return {};
+  scale_to_longest_side(read->mesh.positions, 100);
+  AttributedMesh painted = paint(read->mesh, {PaintMethod::kGeodesic, 4});
+  SegmentOptions options = small_options(40'000);
+  options.extract.max_splits = max_splits;
+  Segmentation seg = run(std::move(painted), options);
+  expect_valid(seg);
+  EXPECT_EQ(seg.regions.regions.size(), 4u);
+  return seg;
+}
+
+TEST(Pipeline, RealMeshesPaintedGeodesicallyVerify) {
+  for (const char* name : {"elephant.off", "knot1.off"}) {
     SCOPED_TRACE(name);
-    auto read = read_mesh(test::real_mesh_path(name));
-    ASSERT_TRUE(read.ok()) << read.error().to_string();
-    AttributedMesh painted = paint(read->mesh, {PaintMethod::kGeodesic, 4});
-    Segmentation seg = run(std::move(painted), small_options(40'000));
-    expect_valid(seg);
-    EXPECT_EQ(seg.regions.regions.size(), 4u);
-    // Not yet verified on these meshes (docs/method-extraction.md): the plan
-    // must then name the locked parts, and the re-check must agree.
-    expect_plan(seg, PlanExpect::kHonest);
+    expect_plan(real_mesh_run(name), PlanExpect::kVerified);
   }
+}
+
+// fandisk's patches meet its creases the way the six-colour cube's meet its
+// edges, and 16 splits do not free it yet (docs/method-extraction.md): the
+// plan must then name the locked parts, and the re-check must agree. Four
+// splits keep the test short; the property does not depend on the count.
+TEST(Pipeline, FandiskPlanIsHonest) {
+  expect_plan(real_mesh_run("fandisk.off", 4), PlanExpect::kHonest);
+}
+
+// The quick start's sample with the defaults. Its locks are one tet across,
+// at the loop, where the painted boundary zigzags along the mesh edges; the
+// least blocked direction can run along such an edge, where no face clears it,
+// so straightening also tries the runners-up. 6 splits without them, 3 with.
+TEST(Pipeline, BundledSampleSplitsLittle) {
+  auto read = read_mesh(std::filesystem::path(VOLSEG_SOURCE_DIR) / "samples" / "sphere_cap.obj");
+  ASSERT_TRUE(read.ok()) << read.error().to_string();
+  Context ctx;
+  auto seg = segment(std::move(*read), SegmentOptions{}, ctx);
+  ASSERT_TRUE(seg.ok()) << seg.error().to_string();
+  expect_valid(*seg);
+  expect_plan(*seg, PlanExpect::kVerified);
+  EXPECT_LE(seg->extraction.splits.size(), 3u);
+  EXPECT_GE(seg->extraction.straightened_parts, 1u);
 }
 
 TEST(Pipeline, DeterministicForTheSameOptions) {

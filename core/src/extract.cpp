@@ -124,6 +124,24 @@ struct Candidates {
   }
 };
 
+// The collision scene of the parts in place, built on the first global test:
+// most searches fail on their shared faces before they need one, and building
+// it is a tree over every remaining part's triangles. The part set must not
+// change while it is in use.
+class LazyScene {
+ public:
+  LazyScene(const PartSet& set, std::vector<uint32_t> parts) : set_(set), parts_(std::move(parts)) {}
+  const std::shared_ptr<const PartScene>& get() {
+    if (!scene_) scene_ = std::make_shared<const PartScene>(set_, parts_);
+    return scene_;
+  }
+
+ private:
+  const PartSet& set_;
+  std::vector<uint32_t> parts_;
+  std::shared_ptr<const PartScene> scene_;
+};
+
 // §3.4 direction search for one part against the parts `remaining`.
 struct Search {
   bool found = false;
@@ -136,8 +154,8 @@ struct Search {
 };
 
 Search search_direction(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
-                        const std::shared_ptr<const PartScene>& scene,
-                        const std::vector<Vec3>& sphere, const ExtractOptions& opt) {
+                        LazyScene& scene, const std::vector<Vec3>& sphere,
+                        const ExtractOptions& opt) {
   Search out;
   std::vector<char> in_r(set.parts.size(), 0);
   for (uint32_t r : remaining) in_r[r] = 1;
@@ -187,7 +205,7 @@ Search search_direction(const PartSet& set, uint32_t part, const std::vector<uin
     out.clearance = out.best_clearance;
     return out;
   }
-  SweepTester tester(set, part, remaining, scene);
+  SweepTester tester(set, part, remaining, scene.get());
   std::string first_hit;
   for (uint32_t i : rank) {
     if (cl[i] < opt.min_clearance || out.collision_tests >= static_cast<size_t>(opt.max_global_tests))
@@ -606,6 +624,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
 struct PeelTarget {
   Vec3 direction{0, 0, 1};
   double blocking_fraction = 1;  // of the shared area
+  std::vector<Vec3> runners_up;  // the next best directions, at least 15° apart, best first
 };
 
 PeelTarget peel_target(const PartSet& set, uint32_t part, const std::vector<char>& in_r,
@@ -630,22 +649,36 @@ PeelTarget peel_target(const PartSet& set, uint32_t part, const std::vector<char
   double area = 0;
   for (const Vec3& n : n2) area += norm(n);
   double best = -1;
-  for (const Vec3& d : cand.dirs) {
+  std::vector<std::pair<double, uint32_t>> passing;  // (-area passing, candidate)
+  for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
+    const Vec3& d = cand.dirs[i];
     double ok = 0;
     for (const Vec3& n : n2) {
       const double l = norm(n);
       if (l > 0 && -dot(d, n) / l >= opt.min_clearance) ok += l;
     }
+    passing.emplace_back(-ok, i);
     if (ok > best + 1e-12 * area) best = ok, out.direction = d;
   }
   out.blocking_fraction = 1 - best / area;
+  std::stable_sort(passing.begin(), passing.end(),
+                   [](const auto& a, const auto& b) { return a.first < b.first; });
+  const double apart = std::cos(15.0 * 3.14159265358979323846 / 180);
+  for (const auto& [neg, i] : passing) {
+    if (out.runners_up.size() >= static_cast<size_t>(opt.straighten_directions) - 1) break;
+    const Vec3& d = cand.dirs[i];
+    bool far = dot(d, out.direction) < apart;
+    for (const Vec3& e : out.runners_up) far = far && dot(d, e) < apart;
+    if (far && 1 + neg / area <= opt.straighten_max_blocking) out.runners_up.push_back(d);
+  }
   return out;
 }
 
 struct PeelResult {
   size_t moved = 0;
-  size_t blocking_left = 0;
+  size_t blocking_left = 0;  // blocking faces after the last move
   bool rejected = false;  // the final check found a broken part (the caller restores)
+  bool rebuilt = false;   // `set` was replaced by the peeled partition's parts
 };
 
 Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
@@ -907,6 +940,18 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
     if (moved_this_round == 0) break;
   }
   if (out.moved == 0) return out;
+  out.blocking_left = 0;
+  for (uint32_t t = 0; t < nt; ++t) {
+    if (tet_region[t] != rp) continue;
+    for (int f = 0; f < 4; ++f) {
+      const int32_t nb = tets.neighbors[t][f];
+      if (nb >= 0 && in_r[tet_region[static_cast<size_t>(nb)]] && clearance_of(t, f) < opt.min_clearance)
+        ++out.blocking_left;
+    }
+  }
+  // Faces still block d: the direction search would fail on them, so the
+  // parts are not rebuilt for it (the caller restores the partition).
+  if (out.blocking_left > 0) return out;
   // The local checks should have kept every part valid; confirm once.
   std::vector<uint32_t> touched;
   for (uint32_t t = 0; t < nt; ++t)
@@ -934,6 +979,7 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
     return out;  // the caller restores the partition
   }
   set = std::move(*fresh);
+  out.rebuilt = true;
   return out;
 }
 
@@ -1099,6 +1145,7 @@ Status check_options(const ExtractOptions& o) {
   // a ray grazing along a shared face as a hit.
   if (!(o.min_clearance > 0 && o.min_clearance < 1)) return bad("min_clearance must be in (0, 1)");
   if (o.max_global_tests < 1) return bad("max_global_tests must be >= 1");
+  if (o.straighten_directions < 1) return bad("straighten_directions must be >= 1");
   if (!(o.surround_min_convexity >= 0 && o.surround_min_convexity <= 1))
     return bad("surround_min_convexity must be in [0, 1]");
   if (o.max_splits < 0) return bad("max_splits must be >= 0");
@@ -1163,8 +1210,7 @@ ExtractabilityCheck check_extractable(const PartSet& set, uint32_t part, const V
       }
     }
   }
-  auto scene = std::make_shared<const PartScene>(set, remaining);
-  SweepTester tester(set, part, remaining, scene);
+  SweepTester tester(set, part, remaining, std::make_shared<const PartScene>(set, remaining));
   detail::SweepHits h = tester.test(d, false);
   out.forward_rays = h.forward_rays;
   out.backward_rays = h.backward_rays;
@@ -1233,7 +1279,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     std::vector<uint32_t> others;
     for (uint32_t r : remaining)
       if (r != p) others.push_back(r);
-    auto scene = std::make_shared<const PartScene>(set, remaining);
+    LazyScene scene(set, remaining);
     Search s = search_direction(set, p, others, scene, sphere, opt);
     plan.directions_tested += s.directions;
     plan.collision_tests += s.collision_tests;
@@ -1275,7 +1321,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     // Any part that can leave now is taken: removing a part only removes
     // obstacles, so taking one never blocks another. The graph order is the
     // preference; a part is split only when none can leave.
-    auto scene = std::make_shared<const PartScene>(set, remaining);
+    LazyScene scene(set, remaining);
     std::vector<Search> searches;
     int64_t taken = -1;
     for (uint32_t p : order.order) {
@@ -1316,17 +1362,15 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         auto peeled = peel_part(tets, tet_region, region_label, set, p, in_r_p, target.direction,
                                 opt, ctx);
         if (!peeled.ok()) return peeled.error();
-        if (peeled->moved > 0) {
-          if (search_again(p, remaining)) {
-            taken = p;
-            ++plan.peeled_parts;
-            plan.peeled_tets += peeled->moved;
-            break;
-          }
+        if (peeled->rebuilt && search_again(p, remaining)) {
+          taken = p;
+          ++plan.peeled_parts;
+          plan.peeled_tets += peeled->moved;
+          break;
         }
         peel_failed_at[p] = version;
-        if (tet_region != saved) {  // no use: the partition goes back as it was
-          tet_region = saved;
+        tet_region = saved;  // no use: the partition goes back as it was
+        if (peeled->rebuilt) {
           auto back = extract_parts(tets, tet_region, region_label, ctx);
           if (!back.ok()) return back.error();
           set = std::move(*back);
@@ -1352,7 +1396,20 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         if (target.blocking_fraction > opt.straighten_max_blocking || target.blocking_fraction <= 0)
           continue;
         const std::vector<Vec3> saved = tets.positions;
+        // The direction that blocks the least area may run along the loop's
+        // edges, where no face can clear it: the runners-up are tried too.
         StraightenResult st = straighten_part(tets, tet_region, set, p, in_r_p, target.direction, opt);
+        for (const Vec3& alt : target.runners_up) {
+          if (st.blocking_after == 0) break;
+          std::vector<Vec3> kept = tets.positions;
+          tets.positions = saved;
+          StraightenResult other = straighten_part(tets, tet_region, set, p, in_r_p, alt, opt);
+          if (other.blocking_after < st.blocking_after) {
+            st = other;
+          } else {
+            tets.positions = std::move(kept);
+          }
+        }
         if (st.moved_vertices == 0) continue;
         if (Status u = update_positions(set, tets.positions); !u) return u.error();
         if (search_again(p, remaining)) {
@@ -1427,7 +1484,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     ExtractabilityCheck chk = check_extractable(set, p, pe.direction, after);
     if (!chk.ok() && failure[p].empty()) {
       // A later split refined the meshes: search again on the final ones.
-      auto scene = std::make_shared<const PartScene>(set, after);
+      LazyScene scene(set, after);
       Search s = search_direction(set, p, after, scene, sphere, opt);
       if (s.found) {
         ExtractabilityCheck again = check_extractable(set, p, s.direction, after);

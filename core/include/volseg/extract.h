@@ -35,6 +35,7 @@ struct ExtractOptions {
   bool straighten = true;                // before splitting, slide interior interface vertices
                                          // along d off tet-scale overhangs (smoothed meshes)
   double straighten_max_blocking = 0.05; // only when at most this share of the shared area blocks
+  int straighten_directions = 4;         // directions tried: the least blocked one, then runners-up
 };
 
 // One part's extraction, by part index.

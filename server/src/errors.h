@@ -61,27 +61,8 @@ grpc::Status to_grpc_status(const ServiceError& error);
 // The numeric gRPC code of to_grpc_status (for JobError.grpc_code).
 int grpc_code_number(const ServiceError& error);
 
-// A value or a ServiceError.
+// A value or a ServiceError: the core's Result with the service's error type.
 template <class T>
-class [[nodiscard]] Expected {
- public:
-  Expected(T value) : value_(std::move(value)) {}            // NOLINT: implicit by design
-  Expected(ServiceError error) : error_(std::move(error)) {}  // NOLINT
-
-  bool ok() const { return value_.has_value(); }
-  explicit operator bool() const { return ok(); }
-  T& value() & { return *value_; }
-  const T& value() const& { return *value_; }
-  T&& value() && { return std::move(*value_); }
-  T* operator->() { return &*value_; }
-  const T* operator->() const { return &*value_; }
-  T& operator*() & { return *value_; }
-  const T& operator*() const& { return *value_; }
-  const ServiceError& error() const { return error_; }
-
- private:
-  std::optional<T> value_;
-  ServiceError error_;
-};
+using Expected = volseg::Result<T, ServiceError>;
 
 }  // namespace volseg::server

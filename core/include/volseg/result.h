@@ -53,11 +53,13 @@ struct Error {
   std::string to_string() const;
 };
 
-template <class T>
+// A value or an error. E is Error at the core's boundary; the server uses the
+// same template with its own error type (server/src/errors.h, Expected<T>).
+template <class T, class E = Error>
 class [[nodiscard]] Result {
  public:
   Result(T value) : value_(std::move(value)) {}  // NOLINT: implicit by design
-  Result(Error error) : error_(std::move(error)) {}  // NOLINT
+  Result(E error) : error_(std::move(error)) {}  // NOLINT
 
   bool ok() const { return value_.has_value(); }
   explicit operator bool() const { return ok(); }
@@ -70,11 +72,11 @@ class [[nodiscard]] Result {
   T& operator*() & { return *value_; }
   const T& operator*() const& { return *value_; }
 
-  const Error& error() const { return error_; }
+  const E& error() const { return error_; }  // meaningful only when !ok()
 
  private:
   std::optional<T> value_;
-  Error error_{ErrorCode::kOk, {}};
+  E error_{};
 };
 
 class [[nodiscard]] Status {

@@ -12,6 +12,7 @@
 
 #include "convert.h"
 #include "errors.h"
+#include "grpc_health.h"
 #include "memory_job_store.h"
 #include "part_checksum.h"
 #include "server.h"
@@ -478,30 +479,7 @@ ServerConfig config(unsigned workers, size_t queue = 16) {
   return c;
 }
 
-// grpc.health.v1.Health/Check through a generic stub: the response's field 1 is the status.
-int health_status(const std::shared_ptr<grpc::Channel>& channel, const std::string& service = "") {
-  grpc::GenericStub stub(channel);
-  std::string req;
-  if (!service.empty()) {
-    req.push_back(0x0a);  // field 1, length-delimited
-    req.push_back(static_cast<char>(service.size()));
-    req += service;
-  }
-  grpc::Slice slice(req);
-  grpc::ByteBuffer request(&slice, 1), response;
-  grpc::ClientContext ctx;
-  std::promise<grpc::Status> done;
-  stub.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &request, &response,
-                 [&](grpc::Status s) { done.set_value(s); });
-  grpc::Status s = done.get_future().get();
-  if (!s.ok()) return -static_cast<int>(s.error_code());
-  std::vector<grpc::Slice> slices;
-  (void)response.Dump(&slices);
-  std::string bytes;
-  for (const auto& sl : slices) bytes.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
-  if (bytes.empty()) return 0;  // UNKNOWN (the default value is not sent)
-  return bytes.size() == 2 && bytes[0] == 0x08 ? bytes[1] : -100;
-}
+using test::health_status;
 
 // grpc.reflection.v1alpha list_services through a generic bidi stream.
 std::string reflection_services(const std::shared_ptr<grpc::Channel>& channel) {

@@ -1,7 +1,6 @@
 // End to end: a real volseg-server process on 127.0.0.1 (port 0, the printed
 // port), driven by the `volseg` command line and the client library.
 #include <fcntl.h>
-#include <grpcpp/generic/generic_stub.h>
 #include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
@@ -13,12 +12,12 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
-#include <future>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
 #include <utility>
 
+#include "grpc_health.h"
 #include "server_process.h"
 #include "service_client.h"
 #include "test_support.h"
@@ -69,24 +68,7 @@ fs::path sample_drc(const fs::path& dir, int subdivisions = 4) {
   return f;
 }
 
-int health_status(const std::string& address) {
-  auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
-  grpc::GenericStub stub(channel);
-  grpc::ByteBuffer request, response;  // an empty HealthCheckRequest: the whole server
-  grpc::Slice empty("");
-  request = grpc::ByteBuffer(&empty, 1);
-  grpc::ClientContext ctx;
-  std::promise<grpc::Status> done;
-  stub.UnaryCall(&ctx, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &request, &response,
-                 [&](grpc::Status s) { done.set_value(s); });
-  grpc::Status s = done.get_future().get();
-  if (!s.ok()) return -static_cast<int>(s.error_code());
-  std::vector<grpc::Slice> slices;
-  (void)response.Dump(&slices);
-  std::string bytes;
-  for (const auto& sl : slices) bytes.append(reinterpret_cast<const char*>(sl.begin()), sl.size());
-  return bytes.size() == 2 && bytes[0] == 0x08 ? bytes[1] : -100;  // field 1: the status
-}
+using test::health_status;
 
 double rel(double a, double b) { return std::abs(a - b) / std::max(std::abs(b), 1e-300); }
 

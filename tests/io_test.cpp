@@ -247,6 +247,27 @@ TEST(MeshGeometry, ScaleToLongestSide) {
   EXPECT_EQ(flat[0], (Vec3{1, 1, 1}));
 }
 
+// The one file reader behind read_mesh, the CLI's key/token/upload reads and
+// the server's PEM and token files.
+TEST(IoFile, ReadFileBytesSaysWhatFailed) {
+  const auto dir = test::temp_dir();
+  const auto file = dir / "token.txt";
+  { std::ofstream(file, std::ios::binary) << std::string("ab\0c", 4); }
+  auto ok = read_file_bytes(file);
+  ASSERT_TRUE(ok.ok()) << ok.error().to_string();
+  EXPECT_EQ(*ok, std::string("ab\0c", 4));
+  auto missing = read_file_bytes(dir / "nope.pem");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_EQ(missing.error().code, ErrorCode::kIoError);
+  EXPECT_NE(missing.error().message.find("nope.pem"), std::string::npos);
+  auto directory = read_file_bytes(dir);
+  ASSERT_FALSE(directory.ok());
+  EXPECT_NE(directory.error().message.find("not a regular file"), std::string::npos);
+  auto big = read_file_bytes(file, 3);
+  ASSERT_FALSE(big.ok());
+  EXPECT_EQ(big.error().code, ErrorCode::kTooLarge);
+}
+
 TEST(IoObj, NamesWithSpacesSurviveThroughMtl) {
   auto m = fixtures::torus_two_bands(20, 7, 24, 8);
   ASSERT_EQ(m.palette.find(1)->name, "band A");

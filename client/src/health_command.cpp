@@ -6,11 +6,10 @@
 
 #include <chrono>
 #include <cstdio>
-#include <fstream>
 #include <future>
-#include <sstream>
 
 #include "service_client.h"
+#include "volseg/io.h"
 
 namespace volseg::client {
 namespace {
@@ -156,14 +155,12 @@ std::optional<int> HealthCommand::run() {
   o.tls = a.tls || !a.tls_ca.empty();
   o.tls_server_name = a.tls_server_name;
   if (!a.tls_ca.empty()) {
-    std::ifstream f(a.tls_ca, std::ios::binary);
-    std::stringstream ss;
-    ss << f.rdbuf();
-    if (!f && !f.eof()) {
-      std::fprintf(stderr, "volseg: error: cannot read %s\n", a.tls_ca.c_str());
+    auto pem = read_file_bytes(a.tls_ca);
+    if (!pem) {
+      std::fprintf(stderr, "volseg: error: %s\n", pem.error().to_string().c_str());
       return 2;
     }
-    o.tls_ca_pem = ss.str();
+    o.tls_ca_pem = std::move(*pem);
   }
   const std::string what = a.service.empty() ? a.server : a.server + " (" + a.service + ")";
   const client::HealthReply r = client::check_health(o, a.service, a.timeout_s);

@@ -11,7 +11,6 @@
 #include <cstdio>
 #include <ctime>
 #include <fstream>
-#include <sstream>
 #include <thread>
 
 #include "part_checksum.h"
@@ -67,15 +66,6 @@ int fail_status(const grpc::Status& s) {
 
 int fail_error(const Error& e) { return fail_msg(e.to_string(), is_input_error(e.code) ? 2 : 1); }
 
-bool read_file(const std::string& path, std::string& out) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return false;
-  std::stringstream ss;
-  ss << f.rdbuf();
-  out = ss.str();
-  return static_cast<bool>(f) || f.eof();
-}
-
 void add_connection_options(CLI::App* cmd, Connection& c) {
   cmd->add_option("--server", c.server, "volseg-server address HOST:PORT (env VOLSEG_SERVER)")
       ->envname("VOLSEG_SERVER")
@@ -95,11 +85,15 @@ std::optional<int> connect_options(const Connection& c, ConnectOptions& out) {
   out.server = c.server;
   out.tls = c.tls || !c.tls_ca.empty();
   out.tls_server_name = c.tls_server_name;
-  if (!c.tls_ca.empty() && !read_file(c.tls_ca, out.tls_ca_pem))
-    return fail_msg("cannot read " + c.tls_ca, 2);
+  if (!c.tls_ca.empty()) {
+    auto pem = read_file_bytes(c.tls_ca);
+    if (!pem) return fail_error(pem.error());
+    out.tls_ca_pem = std::move(*pem);
+  }
   if (!c.token_file.empty()) {
-    std::string t;
-    if (!read_file(c.token_file, t)) return fail_msg("cannot read the token file " + c.token_file, 2);
+    auto bytes = read_file_bytes(c.token_file);
+    if (!bytes) return fail_error(bytes.error());
+    const std::string& t = *bytes;
     const auto first = t.find_first_not_of(" \t\r\n");
     const auto last = t.find_last_not_of(" \t\r\n");
     out.token = first == std::string::npos ? "" : t.substr(first, last - first + 1);
@@ -356,7 +350,9 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   std::string upload;
   const bool is_draco = format_from_path(a.input) == MeshFormat::kDraco;
   if (is_draco && a.upload_format != "ply") {
-    if (!read_file(a.input, upload)) return fail_msg("IO_ERROR: cannot read " + a.input, 2);
+    auto bytes = read_file_bytes(a.input);
+    if (!bytes) return fail_error(bytes.error());
+    upload = std::move(*bytes);
   } else {
     auto mesh = read_mesh(a.input);
     if (!mesh) return fail_error(mesh.error());

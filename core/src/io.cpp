@@ -90,30 +90,6 @@ AttributedMesh with_complete_palette(const AttributedMesh& m) {
   return out;
 }
 
-Result<std::string> load_file(const std::filesystem::path& path, uint64_t max_bytes) {
-  std::error_code ec;
-  auto status = std::filesystem::status(path, ec);
-  if (ec || !std::filesystem::exists(status))
-    return make_error(ErrorCode::kIoError, path.string() + ": no such file");
-  if (!std::filesystem::is_regular_file(status))
-    return make_error(ErrorCode::kIoError, path.string() + ": not a regular file");
-  uint64_t size = std::filesystem::file_size(path, ec);
-  if (ec) return make_error(ErrorCode::kIoError, path.string() + ": cannot stat: " + ec.message());
-  if (size > max_bytes)
-    return make_error(ErrorCode::kTooLarge, path.string() + ": " + std::to_string(size) +
-                                                " bytes, more than the limit " +
-                                                std::to_string(max_bytes));
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return make_error(ErrorCode::kIoError, path.string() + ": cannot open for reading");
-  std::string bytes(size, '\0');
-  in.read(bytes.data(), static_cast<std::streamsize>(size));
-  if (static_cast<uint64_t>(in.gcount()) != size)
-    return make_error(ErrorCode::kIoError, path.string() + ": read " +
-                                               std::to_string(in.gcount()) + " of " +
-                                               std::to_string(size) + " bytes");
-  return bytes;
-}
-
 Status save_file(const std::filesystem::path& path, std::string_view bytes) {
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) return make_error(ErrorCode::kIoError, path.string() + ": cannot open for writing");
@@ -222,13 +198,37 @@ MeshFormat sniff_format(std::string_view head, uint64_t total_size) {
 }
 
 Result<AttributedMesh> read_mesh(const std::filesystem::path& path, const ReadOptions& options) {
-  auto bytes = load_file(path, options.max_bytes);
+  auto bytes = read_file_bytes(path, options.max_bytes);
   if (!bytes) return bytes.error();
   MeshFormat format = options.format;
   if (format == MeshFormat::kUnknown) format = format_from_path(path);
   detail::ReadInput in{*bytes, path.string(), path.parent_path()};
   if (in.dir.empty()) in.dir = ".";
   return read_bytes(in, format, options);
+}
+
+Result<std::string> read_file_bytes(const std::filesystem::path& path, uint64_t max_bytes) {
+  std::error_code ec;
+  auto status = std::filesystem::status(path, ec);
+  if (ec || !std::filesystem::exists(status))
+    return make_error(ErrorCode::kIoError, path.string() + ": no such file");
+  if (!std::filesystem::is_regular_file(status))
+    return make_error(ErrorCode::kIoError, path.string() + ": not a regular file");
+  uint64_t size = std::filesystem::file_size(path, ec);
+  if (ec) return make_error(ErrorCode::kIoError, path.string() + ": cannot stat: " + ec.message());
+  if (size > max_bytes)
+    return make_error(ErrorCode::kTooLarge, path.string() + ": " + std::to_string(size) +
+                                                " bytes, more than the limit " +
+                                                std::to_string(max_bytes));
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return make_error(ErrorCode::kIoError, path.string() + ": cannot open for reading");
+  std::string bytes(size, '\0');
+  in.read(bytes.data(), static_cast<std::streamsize>(size));
+  if (static_cast<uint64_t>(in.gcount()) != size)
+    return make_error(ErrorCode::kIoError, path.string() + ": read " +
+                                               std::to_string(in.gcount()) + " of " +
+                                               std::to_string(size) + " bytes");
+  return bytes;
 }
 
 Result<AttributedMesh> read_mesh_from_memory(std::string_view bytes, MeshFormat format,
@@ -239,7 +239,7 @@ Result<AttributedMesh> read_mesh_from_memory(std::string_view bytes, MeshFormat 
 
 Result<std::vector<NamedMesh>> read_3mf_objects(const std::filesystem::path& path,
                                                 const ReadOptions& options) {
-  auto bytes = load_file(path, options.max_bytes);
+  auto bytes = read_file_bytes(path, options.max_bytes);
   if (!bytes) return bytes.error();
   return detail::read_3mf(detail::ReadInput{*bytes, path.string(), path.parent_path()}, options);
 }

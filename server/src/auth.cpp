@@ -3,8 +3,8 @@
 #include <grpcpp/server_context.h>
 
 #include <algorithm>
-#include <fstream>
-#include <sstream>
+
+#include "volseg/io.h"
 
 namespace volseg::server {
 namespace {
@@ -47,11 +47,9 @@ std::optional<ServiceError> AuthCheck::check_header(const std::string* authoriza
 }
 
 Result<std::string> read_token_file(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return make_error(ErrorCode::kIoError, "cannot read the token file " + path);
-  std::stringstream ss;
-  ss << f.rdbuf();
-  std::string t = ss.str();
+  auto bytes = read_file_bytes(path);
+  if (!bytes) return make_error(ErrorCode::kIoError, "the token file: " + bytes.error().message);
+  std::string t = std::move(*bytes);
   const auto first = t.find_first_not_of(" \t\r\n");
   const auto last = t.find_last_not_of(" \t\r\n");
   t = first == std::string::npos ? "" : t.substr(first, last - first + 1);

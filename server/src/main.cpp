@@ -4,24 +4,25 @@
 
 #include <csignal>
 #include <cstdio>
-#include <fstream>
-#include <sstream>
 #include <thread>
 
 #include "auth.h"
 #include "log.h"
 #include "server.h"
+#include "volseg/io.h"
 
 namespace {
 
 using namespace volseg::server;
 
-bool read_file(const std::string& path, std::string& out) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return false;
-  std::stringstream ss;
-  ss << f.rdbuf();
-  out = ss.str();
+// The PEM file's bytes into out, or false after saying why on stderr.
+bool read_pem(const std::string& path, std::string& out) {
+  auto bytes = volseg::read_file_bytes(path);
+  if (!bytes) {
+    std::fprintf(stderr, "volseg-server: error: %s\n", bytes.error().to_string().c_str());
+    return false;
+  }
+  out = std::move(*bytes);
   return true;
 }
 
@@ -109,10 +110,8 @@ int main(int argc, char** argv) {
     }
     cfg.auth_token = t.value();
   }
-  if (!cert_file.empty() && (!read_file(cert_file, cfg.tls_cert_pem) || !read_file(key_file, cfg.tls_key_pem))) {
-    std::fprintf(stderr, "volseg-server: error: cannot read %s or %s\n", cert_file.c_str(), key_file.c_str());
+  if (!cert_file.empty() && (!read_pem(cert_file, cfg.tls_cert_pem) || !read_pem(key_file, cfg.tls_key_pem)))
     return 2;
-  }
 
   // Signals go to the sigwait below, not to whichever thread gRPC runs.
   sigset_t signals;

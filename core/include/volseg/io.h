@@ -53,6 +53,10 @@ struct ReadOptions {
 
 Result<AttributedMesh> read_mesh(const std::filesystem::path& path,
                                  const ReadOptions& options = {});
+// A whole regular file's bytes (meshes, keys, certificates, tokens): kIoError
+// naming the path and what failed, kTooLarge above max_bytes.
+Result<std::string> read_file_bytes(const std::filesystem::path& path,
+                                    uint64_t max_bytes = uint64_t{2} << 30);
 // For uploads; format kUnknown sniffs the bytes. OBJ from memory has no MTL:
 // usemtl names only, default colours. 3MF is read from the buffer directly.
 Result<AttributedMesh> read_mesh_from_memory(std::string_view bytes, MeshFormat format,

@@ -14,30 +14,24 @@
 #include "detail/extractability.h"
 #include "detail/plane_cut.h"
 #include "detail/surround_graph.h"
+#include "detail/vec3_ops.h"
 #include "volseg/verify.h"
 
 namespace volseg {
 namespace {
 
+using detail::sub;
+using detail::add;
+using detail::scale;
+using detail::dot;
+using detail::cross;
+using detail::norm;
+using detail::normalize;
+
 using detail::PartScene;
 using detail::SweepTester;
 
 constexpr double kPi = 3.14159265358979323846;
-
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
-Vec3 scale(const Vec3& a, double s) { return {a[0] * s, a[1] * s, a[2] * s}; }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
-bool normalize(Vec3& a) {
-  const double l = norm(a);
-  if (!(l > 1e-300) || !std::isfinite(l)) return false;
-  a = scale(a, 1 / l);
-  return true;
-}
 
 std::string fmt(const Vec3& v) {
   std::ostringstream s;

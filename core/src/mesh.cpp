@@ -6,13 +6,13 @@
 #include <cstring>
 #include <unordered_map>
 
+#include "detail/vec3_ops.h"
+
 namespace volseg {
 namespace {
 
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
+using detail::sub;
+using detail::cross;
 
 struct Vec3Hash {
   size_t operator()(const Vec3& v) const {

@@ -3,15 +3,15 @@
 #include <cmath>
 #include <unordered_map>
 
+#include "detail/vec3_ops.h"
+
 namespace volseg {
 namespace {
 
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
+using detail::sub;
+using detail::dot;
+using detail::cross;
+using detail::norm;
 
 }  // namespace
 

@@ -19,10 +19,18 @@
 #include <unordered_map>
 
 #include "detail/differential_evolution.h"
+#include "detail/vec3_ops.h"
 #include "volseg/metrics.h"
 
 namespace volseg {
 namespace {
+
+using detail::sub;
+using detail::add;
+using detail::scale;
+using detail::dot;
+using detail::cross;
+using detail::norm;
 
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Triangles = std::vector<K::Triangle_3>;
@@ -31,14 +39,6 @@ using Tree = CGAL::AABB_tree<CGAL::AABB_traits<K, Primitive>>;
 
 constexpr uint32_t kNone = 0xFFFFFFFFu;
 
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
-Vec3 add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
-Vec3 mul(const Vec3& a, double s) { return {a[0] * s, a[1] * s, a[2] * s}; }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
 double tri_area(const Vec3& a, const Vec3& b, const Vec3& c) {
   return 0.5 * norm(cross(sub(b, a), sub(c, a)));
 }
@@ -81,7 +81,7 @@ struct IfaceMesh {
 Vec3 laplacian(const IfaceMesh& m, const std::vector<Vec3>& p, uint32_t v) {
   const uint32_t b = m.adj_off[v], e = m.adj_off[v + 1];
   Vec3 c{0, 0, 0};
-  for (uint32_t k = b; k < e; ++k) c = add(c, mul(p[m.adj[k]], m.w[k]));
+  for (uint32_t k = b; k < e; ++k) c = add(c, scale(p[m.adj[k]], m.w[k]));
   return sub(c, p[v]);
 }
 
@@ -137,7 +137,7 @@ std::vector<double> vertex_abs_h(const IfaceMesh& m, const std::vector<Vec3>& po
       const int i = (k + 1) % 3, j = (k + 2) % 3;
       const Vec3 ei = sub(*p[i], *p[k]), ej = sub(*p[j], *p[k]);
       const double cot = dot(ei, ej) / norm(cross(ei, ej));
-      const Vec3 d = mul(sub(*p[j], *p[i]), 0.5 * cot);
+      const Vec3 d = scale(sub(*p[j], *p[i]), 0.5 * cot);
       lap[t[i]] = add(lap[t[i]], d);
       lap[t[j]] = sub(lap[t[j]], d);
     }
@@ -564,7 +564,7 @@ Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness,
     // Eq. 8: candidate v'_i = v_i + alpha_i d_i, alpha_i in [0, 2] (the genes).
     auto f = [&](std::span<const double> alpha) {
       std::vector<Vec3> p = base;
-      for (size_t k = 0; k < m.free.size(); ++k) p[m.free[k]] = add(base[m.free[k]], mul(d[k], alpha[k]));
+      for (size_t k = 0; k < m.free.size(); ++k) p[m.free[k]] = add(base[m.free[k]], scale(d[k], alpha[k]));
       return fitness(m, p, o_.gamma);
     };
     detail::DeOptions de;
@@ -582,13 +582,13 @@ Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness,
     if (r.stopped) return ctx_.check();
     if (!(r.best_fitness < current)) return {};  // no individual beats the current interface
     best_fitness = r.best_fitness;
-    for (size_t k = 0; k < m.free.size(); ++k) target[m.free[k]] = add(base[m.free[k]], mul(d[k], r.best[k]));
+    for (size_t k = 0; k < m.free.size(); ++k) target[m.free[k]] = add(base[m.free[k]], scale(d[k], r.best[k]));
   } else {
     // Jacobi sweeps of Eq. 8 with alpha = fairing_step for every free vertex.
     std::vector<Vec3> next = target;
     for (uint32_t s = 0; s < o_.fairing_sweeps; ++s) {
       if (s > 0 && weights_ == LaplacianWeights::kCotangent) set_weights(m, target, weights_);
-      for (uint32_t v : m.free) next[v] = add(target[v], mul(laplacian(m, target, v), o_.fairing_step));
+      for (uint32_t v : m.free) next[v] = add(target[v], scale(laplacian(m, target, v), o_.fairing_step));
       std::swap(target, next);
       next = target;
     }
@@ -610,8 +610,8 @@ std::vector<Move> Smoother::junction_moves() const {
   std::vector<Move> out;
   for (size_t k = 0; k < curve_.size(); ++k) {
     const uint32_t v = curve_[k];
-    const Vec3 mid = mul(add(pos_[curve_nbrs_[k][0]], pos_[curve_nbrs_[k][1]]), 0.5);
-    const Vec3 to = add(pos_[v], mul(sub(mid, pos_[v]), o_.junction_step));
+    const Vec3 mid = scale(add(pos_[curve_nbrs_[k][0]], pos_[curve_nbrs_[k][1]]), 0.5);
+    const Vec3 to = add(pos_[v], scale(sub(mid, pos_[v]), o_.junction_step));
     if (to != pos_[v]) out.push_back({v, to});
   }
   return out;
@@ -627,7 +627,7 @@ std::vector<Move> Smoother::interior_moves() const {
     if (b == e) continue;
     Vec3 c{0, 0, 0};
     for (uint32_t j = b; j < e; ++j) c = add(c, pos_[in_adj_[j]]);
-    const Vec3 to = add(pos_[v], mul(sub(mul(c, 1.0 / (e - b)), pos_[v]), 0.5));
+    const Vec3 to = add(pos_[v], scale(sub(scale(c, 1.0 / (e - b)), pos_[v]), 0.5));
     if (to != pos_[v]) out.push_back({v, to});
   }
   return out;
@@ -688,7 +688,7 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
           halvings[k] = h;
           return;
         }
-        moves[k].to = add(old[k], mul(sub(moves[k].to, old[k]), 0.5));
+        moves[k].to = add(old[k], scale(sub(moves[k].to, old[k]), 0.5));
       }
       keep[k] = 0;
     });
@@ -748,7 +748,7 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
     for_each(changed.size(), [&](size_t j) {
       const uint32_t v = changed[j], k = move_index_[v];
       if (halvings[k] >= max_halvings) return;
-      trial[j] = add(old[k], mul(sub(pos_[v], old[k]), 0.5));
+      trial[j] = add(old[k], scale(sub(pos_[v], old[k]), 0.5));
       trial_ok[j] = !check_thickness || accept(k, trial[j], trial_d[j], trial_exact[j]);
     });
     for (size_t j = 0; j < changed.size(); ++j) {

@@ -14,8 +14,15 @@
 #include <queue>
 #include <string>
 
+#include "detail/vec3_ops.h"
+
 namespace volseg {
 namespace {
+
+using detail::sub;
+using detail::dot;
+using detail::cross;
+using detail::norm;
 
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Triangles = std::vector<K::Triangle_3>;
@@ -24,15 +31,9 @@ using Tree = CGAL::AABB_tree<CGAL::AABB_traits<K, Primitive>>;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 Vec3 lerp(const Vec3& a, const Vec3& b, double t) {
   return {a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2])};
 }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
-double norm(const Vec3& a) { return std::sqrt(dot(a, a)); }
 
 // Distance at C from a planar wavefront known at A and B (the fast-marching
 // update on a triangle). +inf when the front's characteristic through C does

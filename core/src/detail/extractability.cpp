@@ -13,6 +13,8 @@
 #include <exception>
 #include <limits>
 
+#include "detail/vec3_ops.h"
+
 namespace volseg::detail {
 namespace {
 
@@ -31,10 +33,6 @@ using Edge = std::array<uint32_t, 2>;
 constexpr uint32_t kSecondSet = 0x80000000u;  // Box2 info tag: an edge of R
 
 Point to_point(const Vec3& v) { return Point(v[0], v[1], v[2]); }
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
-Vec3 cross(const Vec3& a, const Vec3& b) {
-  return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
-}
 Vec3 axpy(const Vec3& x, double s, const Vec3& d) {
   return {x[0] + s * d[0], x[1] + s * d[1], x[2] + s * d[2]};
 }

@@ -6,14 +6,14 @@
 #include <string>
 #include <unordered_map>
 
+#include "detail/vec3_ops.h"
+
 namespace volseg::detail {
 namespace {
 
 using Edge = std::array<uint32_t, 2>;
 constexpr uint32_t kNone = 0xFFFFFFFFu;
 constexpr int kTetEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
-
-double dot(const Vec3& a, const Vec3& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
 std::array<uint32_t, 3> face_key(const std::array<uint32_t, 4>& t, int f) {
   std::array<uint32_t, 3> k{t[kTetFace[f][0]], t[kTetFace[f][1]], t[kTetFace[f][2]]};

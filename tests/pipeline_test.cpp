@@ -210,6 +210,25 @@ TEST(Pipeline, RealMeshesPaintedGeodesicallyVerify) {
   }
 }
 
+// A finer mesh has more tet-scale locks at the loops; the part-sized planes
+// leave such a lock inside one piece and the same part is cut again. Planes
+// through the blocking faces are tried for them: here some split uses one, and
+// every property of the earlier stages and of the plan still holds. (Not yet
+// verified at this resolution: docs/method-extraction.md, "Local planes".)
+TEST(Pipeline, ElephantFineMeshUsesLocalPlanes) {
+  auto read = read_mesh(test::real_mesh_path("elephant.off"));
+  ASSERT_TRUE(read.ok()) << read.error().to_string();
+  scale_to_longest_side(read->mesh.positions, 100);
+  SegmentOptions options;
+  options.discretize.target_tets = 300'000;
+  Segmentation seg = run(paint(read->mesh, {PaintMethod::kGeodesic, 4}), options);
+  expect_valid(seg);
+  expect_plan(seg, PlanExpect::kHonest);
+  bool local = false;
+  for (const auto& s : seg.extraction.splits) local = local || s.plane_trial >= options.extract.plane_trials;
+  EXPECT_TRUE(local) << "no split used a plane through a lock's blocking faces";
+}
+
 // fandisk's patches meet its creases the way the six-colour cube's meet its
 // edges, and 16 splits do not free it yet (docs/method-extraction.md): the
 // plan must then name the locked parts, and the re-check must agree. Four

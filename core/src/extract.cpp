@@ -427,6 +427,12 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   for (double f : {0.25, -0.25, 0.5, -0.5, 0.75, -0.75})
     trials.push_back({0, f * (f > 0 ? hi : -lo)});
   if (trials.size() > static_cast<size_t>(opt.plane_trials)) trials.resize(static_cast<size_t>(opt.plane_trials));
+  double edge_sum = 0;
+  size_t edge_count = 0;
+  for (const Tri& t : p.mesh.triangles)
+    for (int k = 0; k < 3; ++k)
+      edge_sum += norm(sub(p.mesh.positions[t[k]], p.mesh.positions[t[(k + 1) % 3]])), ++edge_count;
+  const double mean_edge = edge_count ? edge_sum / static_cast<double>(edge_count) : 1;
   auto plane_of = [&](const Trial& tr) {
     detail::Plane plane;
     plane.normal = add(scale(n0, std::cos(tr.angle)), scale(m0, std::sin(tr.angle)));
@@ -434,6 +440,43 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     plane.anchor = add(anchor, scale(plane.normal, tr.offset));
     return plane;
   };
+  std::vector<detail::Plane> planes;
+  for (const Trial& tr : trials) planes.push_back(plane_of(tr));
+  {
+    // A tet-scale lock (at most straighten_max_blocking of the shared area
+    // blocks o_i): planes through the blocking faces' area-weighted centroid,
+    // normal to o_i, to the paper's normal and to the third axis, through it
+    // and 2 and 4 mean edge lengths to either side. The paper's plane through
+    // the part's centroid tends to leave such a lock inside one piece, which
+    // is then cut again (method-extraction.md, "Local planes").
+    Vec3 c{0, 0, 0};
+    double w = 0, shared_area = 0;
+    for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+      const int32_t nb = p.face_neighbor[f];
+      if (nb < 0 || !in_r[static_cast<size_t>(nb)]) continue;
+      const Tri& t = p.mesh.triangles[f];
+      const Vec3& a = set.positions[p.global_vertex[t[0]]];
+      const Vec3& b = set.positions[p.global_vertex[t[1]]];
+      const Vec3& cc = set.positions[p.global_vertex[t[2]]];
+      Vec3 n = cross(sub(b, a), sub(cc, a));
+      const double l = norm(n);
+      shared_area += l;
+      if (!(l > 0) || -dot(o, n) / l >= opt.min_clearance) continue;
+      c = add(c, scale(add(add(a, b), cc), l / 3));
+      w += l;
+    }
+    if (w > 0 && w <= opt.straighten_max_blocking * shared_area) {
+      c = scale(c, 1 / w);
+      for (const Vec3& nrm : {o, n0, m0}) {
+        for (double off : {0.0, 2.0, -2.0, 4.0, -4.0}) {
+          detail::Plane pl;
+          pl.normal = nrm;
+          pl.anchor = add(c, scale(nrm, off * mean_edge));
+          planes.push_back(pl);
+        }
+      }
+    }
+  }
 
   // The scratch copy remembers, per boundary face, the part across it
   // (BoundaryFace::input_face; cut_region splits these records with the faces).
@@ -451,12 +494,6 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     }
 
   const double tol = opt.snap_rel_tol * bounding_box(set.positions).diagonal();
-  double edge_sum = 0;
-  size_t edge_count = 0;
-  for (const Tri& t : p.mesh.triangles)
-    for (int k = 0; k < 3; ++k)
-      edge_sum += norm(sub(p.mesh.positions[t[k]], p.mesh.positions[t[(k + 1) % 3]])), ++edge_count;
-  const double mean_edge = edge_count ? edge_sum / static_cast<double>(edge_count) : 1;
 
   // One plane on the scratch copy: the pieces it leaves (after merging small
   // ones), whether each is a valid solid, and how well each could leave.
@@ -532,9 +569,9 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   detail::Plane best_plane;
   Evaluation best_ev;
   std::string last;
-  for (size_t ti = 0; ti < trials.size(); ++ti) {
+  for (size_t ti = 0; ti < planes.size(); ++ti) {
     if (Status s = ctx.check(); !s) return s.error();
-    detail::Plane plane = plane_of(trials[ti]);
+    detail::Plane plane = planes[ti];
     auto ev = evaluate(plane);
     if (!ev.ok()) return ev.error();
     if (ev->pinched) {
@@ -556,7 +593,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     }
   }
   if (best < 0) {
-    out.reason = "no plane of " + std::to_string(trials.size()) +
+    out.reason = "no plane of " + std::to_string(planes.size()) +
                  " gives two printable pieces (" + last + ")";
     return out;
   }

@@ -27,6 +27,7 @@ struct ExtractOptions {
   double min_piece_fraction = 0.02;      // nor pieces below this fraction of the split part's volume
   double min_piece_thickness_mm = 1.0;   // nor pieces reaching less than this far from the cut plane
   int plane_trials = 13;                 // planes tried per split: the paper's, rotated about o_i, offset
+                                         // (plus 15 through a tet-scale lock's blocking faces)
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it
   bool peel = true;                      // before splitting, move interior tets off tet-scale interlocks
   double peel_max_violating = 0.25;      // peel only when at most this share of the shared area blocks
@@ -56,6 +57,7 @@ struct SplitRecord {
   Vec3 diameter{0, 0, 0};           // r_i: between the two interface vertices farthest apart
   Vec3 anchor{0, 0, 0}, normal{0, 0, 0};  // the cut plane actually used
   int plane_trial = 0;           // 0: the paper's plane (normal o_i × r_i); else a variant
+                                 // (>= plane_trials: a local plane through the blocking faces)
   std::vector<uint32_t> pieces;  // part indices of the resulting pieces, `part` first
   std::vector<double> piece_volumes_mm3;
   uint32_t merged_pieces = 0;    // small components merged back into a neighbouring piece

@@ -86,7 +86,8 @@ json options_json(const SegmentOptions& o) {
             {"min_piece_thickness_mm", o.extract.min_piece_thickness_mm},
             {"plane_trials", o.extract.plane_trials},
             {"peel", o.extract.peel},
-            {"straighten", o.extract.straighten}}},
+            {"straighten", o.extract.straighten},
+            {"straighten_directions", o.extract.straighten_directions}}},
           {"verify", o.verify},
           {"seed", o.seed}};
 }

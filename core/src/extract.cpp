@@ -20,14 +20,6 @@
 namespace volseg {
 namespace {
 
-using detail::sub;
-using detail::add;
-using detail::scale;
-using detail::dot;
-using detail::cross;
-using detail::norm;
-using detail::normalize;
-
 using detail::PartScene;
 using detail::SweepTester;
 

@@ -11,9 +11,6 @@
 namespace volseg {
 namespace {
 
-using detail::sub;
-using detail::cross;
-
 struct Vec3Hash {
   size_t operator()(const Vec3& v) const {
     size_t h = 1469598103934665603ull;

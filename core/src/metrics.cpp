@@ -8,11 +8,6 @@
 namespace volseg {
 namespace {
 
-using detail::sub;
-using detail::dot;
-using detail::cross;
-using detail::norm;
-
 }  // namespace
 
 SurfaceMetrics surface_metrics(const std::vector<Vec3>& positions,

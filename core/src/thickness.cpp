@@ -19,11 +19,6 @@
 namespace volseg {
 namespace {
 
-using detail::sub;
-using detail::dot;
-using detail::cross;
-using detail::norm;
-
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Triangles = std::vector<K::Triangle_3>;
 using Primitive = CGAL::AABB_triangle_primitive<K, Triangles::const_iterator>;

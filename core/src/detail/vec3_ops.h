@@ -1,11 +1,13 @@
-// Vec3 (std::array<double, 3>) arithmetic shared by the core's sources.
+// Vec3 (std::array<double, 3>) arithmetic shared by the core's sources. In
+// namespace volseg itself, so the sources use it unqualified; an internal
+// header only (not installed).
 #pragma once
 
 #include <cmath>
 
 #include "volseg/mesh.h"
 
-namespace volseg::detail {
+namespace volseg {
 
 inline Vec3 sub(const Vec3& a, const Vec3& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
 inline Vec3 add(const Vec3& a, const Vec3& b) { return {a[0] + b[0], a[1] + b[1], a[2] + b[2]}; }
@@ -23,4 +25,4 @@ inline bool normalize(Vec3& a) {
   return true;
 }
 
-}  // namespace volseg::detail
+}  // namespace volseg

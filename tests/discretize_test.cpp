@@ -16,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "detail/tetgen_runner.h"
 #include "test_support.h"
 #include "volseg/io.h"
 #include "volseg/fixtures.h"
@@ -406,6 +407,40 @@ TEST(DiscretizeIsolation, RetriesWhenTetGenHangs) {
   ASSERT_TRUE(d.ok()) << d.error().to_string();
   expect_valid_discretization(surface, *d);
   EXPECT_TRUE(no_children());
+}
+
+TEST(DiscretizeIsolation, RetriesWhenTetGenAborts) {
+  // TetGen 1.5 fails an assertion in checkfac4split on this fixture at this
+  // size, at every nearby max volume: the last retry keeps the input
+  // triangles whole (-Y), which gives a mesh instead of an error.
+  TriMesh surface = fixtures::dumbbell_with_ring().mesh;
+  DiscretizeOptions options;
+  options.target_tets = 300'000;
+  Context ctx;
+  auto d = discretize(surface, options, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  expect_valid_discretization(surface, *d);
+  EXPECT_GT(d->stats.tetgen_attempts, 1);
+  EXPECT_NE(d->stats.tetgen_switches.find('Y'), std::string::npos) << d->stats.tetgen_switches;
+  bool warned = false;
+  for (const auto& w : ctx.warnings()) warned = warned || w.find("SIGABRT") != std::string::npos;
+  EXPECT_TRUE(warned) << "the abort before the retry is not reported";
+  EXPECT_TRUE(no_children());
+}
+
+TEST(DiscretizeIsolation, OnlyHangsAndCrashesAreRetried) {
+  using detail::retry_may_help;
+  auto failed = [](std::string m) { return make_error(ErrorCode::kTetrahedralizationFailed, m); };
+  EXPECT_TRUE(retry_may_help(failed("TetGen did not finish within the timeout of 3.0 s")));
+  EXPECT_TRUE(retry_may_help(
+      failed("TetGen's process was killed by signal 6 (SIGABRT: a failed internal assertion)")));
+  EXPECT_TRUE(retry_may_help(
+      failed("TetGen's process was killed by signal 11 (SIGSEGV: a crash inside TetGen)")));
+  EXPECT_FALSE(retry_may_help(failed(
+      "TetGen's process was killed by signal 9 (SIGKILL: killed from outside, e.g. out of memory)")));
+  EXPECT_FALSE(retry_may_help(failed("TetGen failed with code 3: self-intersection")));
+  EXPECT_FALSE(retry_may_help(
+      make_error(ErrorCode::kCancelled, "TetGen did not finish within the timeout of 3.0 s")));
 }
 
 TEST(DiscretizeIsolation, ReportsProgressFromStartToEnd) {

@@ -441,27 +441,33 @@ Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeO
 
   // TetGen 1.5 sometimes never finishes, and which max volumes hang is
   // erratic (measured on torus_two_bands(): targets 50k, 70k, 100k ran for
-  // minutes, 45k, 55k took 5-9 s). With the automatic timeout a hung run is
-  // retried with a slightly different bound; an explicit timeout is final.
+  // minutes, 45k, 55k took 5-9 s); it also aborts on a failed assertion for
+  // some bounds (the dumbbell fixture at 300k tets). With the automatic
+  // timeout a hung or aborted run is retried with a slightly different bound;
+  // an explicit timeout is final.
   const bool automatic = options.timeout_s == 0;
   const double expected_tets = wanted + 10.0 * static_cast<double>(surface.num_faces());
   const double expected_seconds = std::max(0.2, expected_tets / kTetsPerSecond);
-  const double scales[] = {1.0, 0.87, 1.13};
-  const int attempts = options.isolate && automatic ? 3 : 1;
+  // The last attempt also keeps the input triangles whole (-Y): TetGen's
+  // aborts seen so far (checkfac4split) are in splitting boundary facets.
+  const double scales[] = {1.0, 0.87, 1.13, 1.0};
+  const int attempts = options.isolate && automatic ? 4 : 1;
   Result<detail::TetgenOutput> raw = make_error(ErrorCode::kInternal, "TetGen did not run");
   for (int attempt = 0; attempt < attempts; ++attempt) {
     const double max_volume = base_volume * scales[attempt];
     stats.max_volume_mm3 = max_volume;
     // -p PLC, -q radius-edge bound, -a max volume: near-uniform tets.
-    // No -Y: TetGen may put Steiner points on the boundary. With -Y the input
-    // triangles would be kept whole, and tets near a coarse surface would be
-    // as large and flat as its triangles, which breaks uniform sizing; the
-    // extra boundary vertices lie on the input facets, so labels still map.
+    // No -Y (but for the last retry): TetGen may put Steiner points on the
+    // boundary. With -Y the input triangles would be kept whole, and tets
+    // near a coarse surface would be as large and flat as its triangles,
+    // which breaks uniform sizing; the extra boundary vertices lie on the
+    // input facets, so labels still map.
     // -J keeps unused input vertices so the first #V output vertices are the
     // input's; -n neighbours, -z zero-based, -Q quiet.
     char switches[96];
-    std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ", options.radius_edge_ratio,
-                  max_volume);
+    const bool keep_boundary = attempt == 3;
+    std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ%s", options.radius_edge_ratio,
+                  max_volume, keep_boundary ? "Y" : "");
     detail::TetgenRequest req;
     req.switches = switches;
     req.isolate = options.isolate;
@@ -470,10 +476,13 @@ Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeO
                     : automatic           ? 15 + 10 * expected_seconds
                                           : 0;
     raw = detail::run_tetgen_raw(surface, req, ctx);
-    if (raw.ok() || !automatic || raw.error().message.find("timeout") == std::string::npos) break;
-    ctx.warn("discretize: TetGen did not finish within " + std::to_string(req.timeout_s) +
-             " s with max volume " + std::to_string(max_volume) + " mm^3" +
-             (attempt + 1 < attempts ? "; retrying with a different bound" : ""));
+    stats.tetgen_attempts = attempt + 1;
+    stats.tetgen_switches = req.switches;
+    if (raw.ok() || !automatic || !detail::retry_may_help(raw.error())) break;
+    ctx.warn("discretize: " + raw.error().message + " with -" + req.switches +
+             (attempt + 2 < attempts   ? "; retrying with a different max volume"
+              : attempt + 1 < attempts ? "; retrying with the input triangles kept whole (-Y)"
+                                       : ""));
   }
   if (!raw.ok()) return raw.error();
   stats.tetgen_seconds = raw->seconds;
@@ -494,10 +503,10 @@ Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeO
 }  // namespace
 
 Result<TetMesh> run_tetgen(const TriMesh& surface, const DiscretizeOptions& options, Context& ctx,
-                           double* max_volume_out) {
+                           DiscretizeStats* stats_out) {
   DiscretizeStats stats;
   auto mesh = tetrahedralize_surface(surface, options, ctx, stats);
-  if (max_volume_out) *max_volume_out = stats.max_volume_mm3;
+  if (stats_out) *stats_out = stats;
   return mesh;
 }
 

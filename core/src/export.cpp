@@ -242,6 +242,8 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
   j["parameters"] = options_json(options);
   j["tets"] = seg.tets;
   j["tetgen_tets"] = seg.discretize.tetgen_tets;
+  j["tetgen_switches"] = seg.discretize.tetgen_switches;
+  j["tetgen_attempts"] = seg.discretize.tetgen_attempts;
   j["split_tets"] = seg.discretize.split_tets;
 
   json parts = json::array();

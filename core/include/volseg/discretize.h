@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 
 #include "volseg/context.h"
 #include "volseg/mesh.h"
@@ -31,6 +32,8 @@ struct DiscretizeStats {
   double tetgen_seconds = 0;     // wall time inside TetGen
   double split_seconds = 0;      // wall time of the multi-label split
   double max_volume_mm3 = 0;     // the -a bound given to TetGen
+  std::string tetgen_switches;   // TetGen's command line (without the dash) that succeeded
+  int tetgen_attempts = 0;       // runs it took: > 1 after a hang or an abort was retried
 };
 
 struct Discretization {
@@ -44,8 +47,9 @@ struct Discretization {
 Result<Discretization> discretize(const TriMesh& surface, const DiscretizeOptions& options,
                                   Context& ctx);
 
-// TetGen alone, with the same switches as discretize() (for benchmarks).
+// TetGen alone, with the same switches and retries as discretize() (for
+// benchmarks); stats_out, if given, gets the TetGen fields of the stats.
 Result<TetMesh> run_tetgen(const TriMesh& surface, const DiscretizeOptions& options,
-                           Context& ctx, double* max_volume_out = nullptr);
+                           Context& ctx, DiscretizeStats* stats_out = nullptr);
 
 }  // namespace volseg

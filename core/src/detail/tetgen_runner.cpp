@@ -183,12 +183,16 @@ void kill_and_reap(pid_t pid) {
   }
 }
 
+constexpr const char* kTimeoutText = "TetGen did not finish within the timeout of ";
+constexpr const char* kAbortText = " (SIGABRT: a failed internal assertion)";
+constexpr const char* kCrashText = " (SIGSEGV: a crash inside TetGen)";
+
 std::string describe_status(int status) {
   if (WIFSIGNALED(status)) {
     int sig = WTERMSIG(status);
     std::string s = "TetGen's process was killed by signal " + std::to_string(sig);
-    if (sig == SIGABRT) s += " (SIGABRT: a failed internal assertion)";
-    else if (sig == SIGSEGV) s += " (SIGSEGV: a crash inside TetGen)";
+    if (sig == SIGABRT) s += kAbortText;
+    else if (sig == SIGSEGV) s += kCrashText;
     else if (sig == SIGKILL) s += " (SIGKILL: killed from outside, e.g. out of memory)";
     return s;
   }
@@ -310,7 +314,7 @@ Result<TetgenOutput> run_isolated(const TriMesh& surface, const TetgenRequest& r
     if (req.timeout_s > 0 && elapsed > req.timeout_s) {
       kill_and_reap(pid);
       return make_error(ErrorCode::kTetrahedralizationFailed,
-                        "TetGen did not finish within the timeout of " +
+                        kTimeoutText +
                             std::to_string(req.timeout_s) + " s");
     }
     // Elapsed-time pseudo-progress: TetGen reports nothing while it runs.
@@ -387,6 +391,13 @@ Result<TetgenOutput> run_in_process(const TriMesh& surface, const TetgenRequest&
 }
 
 }  // namespace
+
+bool retry_may_help(const Error& error) {
+  if (error.code != ErrorCode::kTetrahedralizationFailed) return false;
+  const std::string& m = error.message;
+  return m.rfind(kTimeoutText, 0) == 0 || m.find(kAbortText) != std::string::npos ||
+         m.find(kCrashText) != std::string::npos;
+}
 
 const char* tetgen_error_meaning(int code) {
   switch (code) {

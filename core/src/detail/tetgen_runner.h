@@ -45,6 +45,12 @@ struct TetgenOutput {
 Result<TetgenOutput> run_tetgen_raw(const TriMesh& surface, const TetgenRequest& request,
                                     Context& ctx);
 
+// Whether running TetGen again with a slightly different max volume may
+// succeed: it hung past the timeout or died on an internal assertion or a
+// crash (TetGen 1.5 does both on some bounds and not on their neighbours).
+// Not for its own error codes (bad input) or being killed from outside.
+bool retry_may_help(const Error& error);
+
 // "self-intersection", "out of memory", ... for TetGen's terminatetetgen() codes.
 const char* tetgen_error_meaning(int code);
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The real-model benchmark in one command (bench/README.md):
 #
-#   bench/run.sh            # everything: ~45 min on a loaded 2-core machine; resumable
+#   bench/run.sh            # everything: about an hour on a 2-core machine; resumable
 #   bench/run.sh --quick    # 2 small models (unremeshed) at target 100k tets, into bench/results-quick/
 #   bench/run.sh --summary  # only rewrite summary.md and the plots from the JSONs
 #
@@ -63,15 +63,16 @@ PREP="$BUILD/bench/prepare_inputs"
 EVAL="$BUILD/bench/volseg_eval"
 
 # ---- inputs ----
-# Resolutions: volseg's stage 1 keeps every input vertex (TetGen -J) and
-# grades tets to the surface, so a surface of F faces alone gives about 17 F
-# tets. The two resolutions are therefore two remeshings of each model, the
-# same for every model: ~8k vertices with target 300k tets ("300k") and ~30k
-# vertices with target 1.2M tets ("1.2M"). The scaling inputs are the
-# unremeshed sources (closed and scaled only) so that 100k tets is reachable.
+# The paper's scale: 300k-1.2M tets from 50k-200k-vertex inputs. Every model
+# is remeshed to 50k vertices (the same rule for all), and both resolutions
+# are tetrahedralized from that one input: target 300k and 1.2M tets with a
+# TetGen radius-edge bound of 2.0 (volseg's default 1.6 adds enough Steiner
+# points near a 50k-vertex surface to give about 1.5x the target: armadillo
+# 451k for 300k). The scaling inputs are the unremeshed sources (closed and
+# scaled only, 2.8k-3.2k vertices) so that 100k tets is reachable.
 SIZE_MM=100
-declare -A RES_VERTICES=([300k]=8000 [1.2M]=30000)
-declare -A RES_TETS=([300k]=300000 [1.2M]=1200000)
+INPUT_VERTICES=50000
+RADIUS_EDGE=2.0
 prepare() {  # name source out [switches...]
   local name=$1 src=$2 out=$3; shift 3
   if [ ! -s "$out" ]; then
@@ -87,9 +88,7 @@ fi
 for line in "${MODELS[@]}"; do
   read -r name src labels painter <<<"$line"
   if [ "$MODE" = full ]; then
-    for res in 300k 1.2M; do
-      prepare "$name" "$src" "$INPUTS/$name-$res.off" --target-vertices "${RES_VERTICES[$res]}"
-    done
+    prepare "$name" "$src" "$INPUTS/$name-50k.off" --target-vertices $INPUT_VERTICES
   fi
   prepare "$name" "$src" "$INPUTS/$name-raw.off" --no-remesh
 done
@@ -117,7 +116,7 @@ plan() { echo "$*" >> "$PLAN"; }   # name input labels painter target [flags]
 for line in "${MODELS[@]}"; do
   read -r name src labels painter <<<"$line"
   if [ "$MODE" = full ]; then
-    plan "$name-300k $INPUTS/$name-300k.off $labels $painter 300000 --parts"
+    plan "$name-300k $INPUTS/$name-50k.off $labels $painter 300000 --parts"
   else
     plan "$name-100k $INPUTS/$name-raw.off $labels $painter 100000 --parts"
   fi
@@ -131,7 +130,7 @@ if [ "$MODE" = full ]; then
   done
   for line in "${MODELS[@]}"; do
     read -r name src labels painter <<<"$line"
-    plan "$name-1.2M $INPUTS/$name-1.2M.off $labels $painter 1200000"
+    plan "$name-1.2M $INPUTS/$name-50k.off $labels $painter 1200000"
   done
   for t in 800000 1200000; do
     for m in elephant knot; do
@@ -155,7 +154,7 @@ while read -r -u 3 name input labels painter target flags; do
     log "run $name ($target tets)"
     rm -rf "$WORK/parts/$name"
     if ! "$EVAL" --input "$input" --labels "$labels" --painter "$painter" --target-tets "$target" \
-         --name "$name" --out "$json" "${parts_args[@]}" "${extra[@]}" \
+         --radius-edge-ratio $RADIUS_EDGE --name "$name" --out "$json" "${parts_args[@]}" "${extra[@]}" \
          > "$RESULTS/logs/$name.log" 2>&1; then
       log "run $name FAILED (see $RESULTS/logs/$name.log)"
       continue

@@ -221,13 +221,17 @@ def main():
     # ---- inputs ----
     if inputs:
         w("## Inputs\n")
-        w("**Input size goal missed:** the issue asks for 50k-200k-vertex inputs; these have about "
-          "8k (`-300k` runs) and 30k (`-1.2M` runs) vertices. volseg's stage 1 keeps every input "
-          "vertex and grades the tets to the surface triangles, about 17 tets per input face "
-          "(raw armadillo, 52k faces, target 300k: 880k tets), so a 50k-vertex input cannot be "
-          "discretized into fewer than about 1.7M tets. The tet count, the paper's 300k-1.2M, was "
-          "kept instead (bench/README.md, \"Resolutions\"). `-raw`: the source, closed and scaled "
-          "only (the scaling runs). Every model is scaled to a 100 mm longest side.\n")
+        model_runs = [r for r in main_runs if not r["name"].startswith("fixture-")]
+        sizes = [r["input"]["vertices"] for r in model_runs]
+        if sizes:
+            ok = all(50_000 <= v <= 200_000 for v in sizes)
+            w("**Input size (50k-200k vertices, the paper's): %s** — the model runs' inputs have "
+              "%s-%s vertices. Both resolutions of a model are tetrahedralized from the same "
+              "remeshed input (`-50k`) with TetGen's radius-edge bound %s (bench/README.md, "
+              "\"Resolutions\"). `-raw`: the source, closed and scaled only (the scaling runs). "
+              "Every model is scaled to a 100 mm longest side.\n" % (
+                  "met" if ok else "missed", fmt(min(sizes)), fmt(max(sizes)),
+                  ", ".join(sorted({"%.1f" % r.get("radius_edge_ratio", 1.6) for r in model_runs}))))
         w("| model | source | holes filled | remeshed | vertices | faces | genus | painter | labels |")
         w("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
         for name, i in sorted(inputs.items()):

@@ -104,11 +104,15 @@ int main(int argc, char** argv) {
   uint64_t target_tets = 300'000;
   bool no_baseline = false;
   double min_thickness = 1.0;
+  double radius_edge_ratio = DiscretizeOptions{}.radius_edge_ratio;
   app.add_option("--input", input, "Prepared mesh (bench/inputs/*), or fixture:NAME (sphere-cap, cube, torus, dumbbell)")->required();
   app.add_option("--labels", labels, "Labels to paint (2-6)")->check(CLI::Range(1, 64));
   app.add_option("--painter", painter, "geodesic, bands, or none (keep the file's labels)")
       ->check(CLI::IsMember({"geodesic", "bands", "none"}));
   app.add_option("--target-tets", target_tets, "Approximate tet count");
+  app.add_option("--radius-edge-ratio", radius_edge_ratio,
+                 "TetGen -q quality bound (volseg's default 1.6; looser bounds add fewer Steiner points)")
+      ->check(CLI::Range(1.1, 100.0));
   app.add_option("--smoothing", smoothing, "de, fairing or none")
       ->check(CLI::IsMember({"de", "fairing", "none"}));
   app.add_option("--min-thickness", min_thickness, "Minimum wall thickness, mm");
@@ -121,6 +125,7 @@ int main(int argc, char** argv) {
   json run;
   run["name"] = name;
   run["target_tets"] = target_tets;
+  run["radius_edge_ratio"] = radius_edge_ratio;
   run["machine"] = {{"hardware_threads", std::thread::hardware_concurrency()},
                     {"load_average_start", load_average()}};
 
@@ -150,6 +155,7 @@ int main(int argc, char** argv) {
 
   SegmentOptions options;
   options.discretize.target_tets = target_tets;
+  options.discretize.radius_edge_ratio = radius_edge_ratio;
   options.smooth.min_thickness_mm = min_thickness;
   options.smoothing = smoothing != "none";
   if (smoothing == "fairing") options.smooth.method = SmoothMethod::kFairing;
@@ -189,14 +195,14 @@ int main(int argc, char** argv) {
 
   // ---- TetGen alone, same validated input and switches ----
   auto t0 = Clock::now();
-  double max_volume = 0;
-  auto alone = run_tetgen(validated, options.discretize, ctx, &max_volume);
+  DiscretizeStats alone_stats;
+  auto alone = run_tetgen(validated, options.discretize, ctx, &alone_stats);
   const double tetgen_s = since(t0);
   if (!alone) return fail("run_tetgen: " + alone.error().to_string());
-  char switches[96];
-  std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ", options.discretize.radius_edge_ratio,
-                max_volume);
-  run["tetgen_alone"] = {{"seconds", tetgen_s}, {"tets", alone->num_tets()}, {"switches", switches}};
+  run["tetgen_alone"] = {{"seconds", tetgen_s},
+                         {"tets", alone->num_tets()},
+                         {"switches", alone_stats.tetgen_switches},
+                         {"attempts", alone_stats.tetgen_attempts}};
   volseg["total_over_tetgen"] = volseg["total_s"].get<double>() / tetgen_s;
   run["volseg"] = volseg;
 

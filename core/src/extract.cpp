@@ -8,8 +8,11 @@
 #include <cmath>
 #include <memory>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <string>
+
+#include <tbb/parallel_for.h>
 
 #include "detail/extractability.h"
 #include "detail/plane_cut.h"
@@ -495,11 +498,11 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     double worst = -3;
     std::string reason;
   };
-  auto evaluate = [&](const detail::Plane& plane) -> Result<Evaluation> {
+  auto evaluate = [&](const detail::Plane& plane, Context& trial_ctx) -> Result<Evaluation> {
     Evaluation ev;
     TetMesh tm = scratch;
     std::vector<uint32_t> tr(tm.tets.size(), 0);
-    auto cut = detail::cut_region(tm, tr, 0, plane, tol, ctx);
+    auto cut = detail::cut_region(tm, tr, 0, plane, tol, trial_ctx);
     if (!cut.ok()) return cut.error();
     detail::Pieces pcs = detail::pieces_by_side(tm, tr, 0, cut->side);
     Grouping grp = group_pieces(pcs, part_volume, opt);
@@ -513,7 +516,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     std::vector<uint32_t> piece_region(tm.tets.size());
     for (uint32_t t = 0; t < tm.tets.size(); ++t) piece_region[t] = grp.group[pcs.piece_of_tet[t]];
     std::vector<uint32_t> labels(pcs.pieces.size(), 0);
-    auto solids = extract_parts(tm, piece_region, labels, ctx);
+    auto solids = extract_parts(tm, piece_region, labels, trial_ctx);
     if (!solids.ok()) return solids.error();
     VerifyOptions vo;
     vo.self_intersections = false;
@@ -557,22 +560,35 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     return ev;
   };
 
+  // The trials are independent (each cuts its own copy), so they run in
+  // parallel; the choice below goes through them in order, so the plan does
+  // not depend on the schedule. Each trial gets a quiet context (extract_parts
+  // would report "parts" progress from worker threads); the job's context is
+  // checked before each trial and after all of them.
+  std::vector<detail::Plane> used = planes;
+  std::vector<std::optional<Result<Evaluation>>> evals(planes.size());
+  tbb::parallel_for(size_t(0), planes.size(), [&](size_t ti) {
+    if (!ctx.check().ok()) return;
+    Context quiet;
+    detail::Plane& plane = used[ti];
+    auto ev = evaluate(plane, quiet);
+    if (ev.ok() && ev->pinched) {
+      // Off the vertices it went through: a plane in general position cuts
+      // a manifold solid into manifold pieces.
+      plane.anchor = add(plane.anchor, scale(plane.normal, 0.0137 * mean_edge));
+      ev = evaluate(plane, quiet);
+    }
+    evals[ti] = std::move(ev);
+  });
+  if (Status s = ctx.check(); !s) return s.error();
+
   int best = -1;
   detail::Plane best_plane;
   Evaluation best_ev;
   std::string last;
   for (size_t ti = 0; ti < planes.size(); ++ti) {
-    if (Status s = ctx.check(); !s) return s.error();
-    detail::Plane plane = planes[ti];
-    auto ev = evaluate(plane);
+    const Result<Evaluation>& ev = *evals[ti];
     if (!ev.ok()) return ev.error();
-    if (ev->pinched) {
-      // Off the vertices it went through: a plane in general position cuts
-      // a manifold solid into manifold pieces.
-      plane.anchor = add(plane.anchor, scale(plane.normal, 0.0137 * mean_edge));
-      ev = evaluate(plane);
-      if (!ev.ok()) return ev.error();
-    }
     if (!ev->usable) {
       last = ev->reason;
       continue;
@@ -580,7 +596,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     if (best < 0 || ev->passing > best_ev.passing ||
         (ev->passing == best_ev.passing && ev->worst > best_ev.worst + 1e-9)) {
       best = static_cast<int>(ti);
-      best_plane = plane;
+      best_plane = used[ti];
       best_ev = *ev;
     }
   }

@@ -80,6 +80,8 @@ if(VOLSEG_BUILD_TESTS)
   target_compile_definitions(rest_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
   add_dependencies(rest_e2e_test volseg-server)
 endif()
-if(VOLSEG_BUILD_BENCH)
+# bench/: the benchmarks with VOLSEG_BUILD_BENCH; prepare_inputs also with the
+# tests (its repair steps are tested).
+if(VOLSEG_BUILD_BENCH OR VOLSEG_BUILD_TESTS)
   add_subdirectory(bench)
 endif()

@@ -7,8 +7,10 @@
 //   3. unless --no-remesh, isotropic remeshing (CGAL, 3 iterations, sharp
 //      edges of more than 60 degrees kept as constraints so fandisk stays
 //      crisp) to about --target-vertices vertices,
-//   4. repair self-intersections locally (CGAL remove_self_intersections) and
-//      refuse a result that is still open or self-intersecting.
+//   4. repair self-intersections locally (CGAL remove_self_intersections),
+//      flip or collapse the faces of (near) zero area that volseg's validation
+//      refuses, and refuse a result that is still open, self-intersecting or
+//      degenerate.
 // Deterministic: same source and switches, same output bytes.
 //
 //   prepare_inputs SRC.off OUT.off [--target-vertices N] [--size-mm S] [--no-remesh]
@@ -28,6 +30,7 @@
 #include <CGAL/Polygon_mesh_processing/triangulate_faces.h>
 #include <CGAL/Polygon_mesh_processing/triangulate_hole.h>
 #include <CGAL/Surface_mesh.h>
+#include <CGAL/boost/graph/Euler_operations.h>
 #include <CGAL/boost/graph/IO/OFF.h>
 #include <CGAL/boost/graph/helpers.h>
 
@@ -94,6 +97,59 @@ Mesh remesh(const Mesh& source, double e, size_t& sharp_edges) {
   return mesh;
 }
 
+double face_area(const Mesh& mesh, Mesh::Face_index f) {
+  const auto h = mesh.halfedge(f);
+  return std::sqrt(CGAL::squared_area(mesh.point(mesh.source(h)), mesh.point(mesh.target(h)),
+                                      mesh.point(mesh.target(mesh.next(h)))));
+}
+
+std::vector<Mesh::Face_index> faces_below(const Mesh& mesh, double min_area) {
+  std::vector<Mesh::Face_index> out;
+  for (auto f : mesh.faces())
+    if (!(face_area(mesh, f) >= min_area)) out.push_back(f);
+  return out;
+}
+
+// Faces of (near) zero area, as the self-intersection repair can leave them
+// (the dragon at 50k vertices: one face of 1e-15 mm^2, its apex on the
+// opposite edge). A cap (a vertex on the opposite edge) goes by flipping that
+// edge, a needle (two vertices together) by collapsing the short edge, when
+// the mesh stays a manifold. Returns how many operations were made.
+size_t fix_degenerate_faces(Mesh& mesh, double min_area) {
+  size_t fixed = 0;
+  for (int round = 0; round < 8; ++round) {
+    bool any = false;
+    for (auto f : faces_below(mesh, min_area)) {
+      if (mesh.is_removed(f) || face_area(mesh, f) >= min_area) continue;
+      Mesh::Halfedge_index hs = mesh.halfedge(f), hl = hs;
+      auto length = [&](Mesh::Halfedge_index h) {
+        return std::sqrt(CGAL::squared_distance(mesh.point(mesh.source(h)), mesh.point(mesh.target(h))));
+      };
+      for (auto h : CGAL::halfedges_around_face(mesh.halfedge(f), mesh)) {
+        if (length(h) < length(hs)) hs = h;
+        if (length(h) > length(hl)) hl = h;
+      }
+      if (length(hs) < 1e-3 * length(hl)) {
+        const auto e = mesh.edge(hs);
+        if (CGAL::Euler::does_satisfy_link_condition(e, mesh)) {
+          CGAL::Euler::collapse_edge(e, mesh);
+          any = true, ++fixed;
+        }
+      } else if (!mesh.is_border(mesh.opposite(hl))) {
+        const auto p = mesh.target(mesh.next(hl));
+        const auto q = mesh.target(mesh.next(mesh.opposite(hl)));
+        if (p != q && !CGAL::halfedge(p, q, mesh).second) {
+          CGAL::Euler::flip_edge(hl, mesh);
+          any = true, ++fixed;
+        }
+      }
+    }
+    if (!any) break;
+  }
+  mesh.collect_garbage();
+  return fixed;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -152,6 +208,18 @@ int main(int argc, char** argv) {
       repaired = true;
       if (PMP::does_self_intersect(mesh)) return fail(src + ": the result self-intersects");
     }
+    // volseg refuses faces below 1e-14 x diagonal^2; leave a margin of 100.
+    const CGAL::Bbox_3 box = PMP::bbox(mesh);
+    const double diag2 = CGAL::square(box.xmax() - box.xmin()) + CGAL::square(box.ymax() - box.ymin()) +
+                         CGAL::square(box.zmax() - box.zmin());
+    const double min_area = 1e-12 * diag2;
+    size_t degenerate_fixed = 0;
+    if (!faces_below(mesh, min_area).empty()) {
+      degenerate_fixed = fix_degenerate_faces(mesh, min_area);
+      const size_t left = faces_below(mesh, min_area).size();
+      if (left > 0) return fail(src + ": " + std::to_string(left) + " faces of (near) zero area are left");
+      if (PMP::does_self_intersect(mesh)) return fail(src + ": the result self-intersects after fixing degenerate faces");
+    }
     if (PMP::volume(mesh) < 0) PMP::reverse_face_orientations(mesh);
 
     std::ofstream os(out);
@@ -167,9 +235,9 @@ int main(int argc, char** argv) {
     const long genus = components - (V - E + F) / 2;
     std::printf(
         "{\"source\": \"%s\", \"source_vertices\": %zu, \"holes_filled\": %d, \"remeshed\": %s, "
-        "\"self_intersections_repaired\": %s, \"sharp_edges\": %zu, \"vertices\": %ld, \"faces\": %ld, \"components\": %ld, "
+        "\"self_intersections_repaired\": %s, \"degenerate_faces_fixed\": %zu, \"sharp_edges\": %zu, \"vertices\": %ld, \"faces\": %ld, \"components\": %ld, "
         "\"genus\": %ld, \"size_mm\": %g, \"volume_mm3\": %.6g}\n",
-        src.c_str(), source_vertices, holes, do_remesh ? "true" : "false", repaired ? "true" : "false", sharp, V, F, components,
+        src.c_str(), source_vertices, holes, do_remesh ? "true" : "false", repaired ? "true" : "false", degenerate_fixed, sharp, V, F, components,
         genus, size_mm, static_cast<double>(PMP::volume(mesh)));
     return 0;
   } catch (const std::exception& e) {

@@ -32,3 +32,8 @@ foreach(src ${VOLSEG_TEST_SOURCES})
   add_dependencies(${name} volseg)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
+
+# bench/prepare_inputs' repair of (near) zero-area faces, checked with the CLI's validation.
+add_test(NAME BenchTools.PrepareInputsFixesDegenerateFaces
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/prepare_inputs_test.sh $<TARGET_FILE:prepare_inputs>
+                 $<TARGET_FILE:volseg>)

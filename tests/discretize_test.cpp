@@ -395,37 +395,37 @@ TEST(DiscretizeIsolation, TimeoutKillsTetGen) {
   EXPECT_TRUE(no_children());
 }
 
+// discretize() with the automatic retries must recover from what `failure`
+// names (in the warning about the failed attempt) and give a valid mesh.
+Discretization expect_recovers(const TriMesh& surface, uint64_t target_tets, const char* failure) {
+  DiscretizeOptions options;
+  options.target_tets = target_tets;
+  Context ctx;
+  auto d = discretize(surface, options, ctx);
+  EXPECT_TRUE(d.ok()) << d.error().to_string();
+  if (!d.ok()) return {};
+  expect_valid_discretization(surface, *d);
+  EXPECT_GT(d->stats.tetgen_attempts, 1);
+  bool warned = false;
+  for (const auto& w : ctx.warnings()) warned = warned || w.find(failure) != std::string::npos;
+  EXPECT_TRUE(warned) << "no warning names the failed attempt (" << failure << ")";
+  EXPECT_TRUE(no_children());
+  return std::move(*d);
+}
+
 TEST(DiscretizeIsolation, RetriesWhenTetGenHangs) {
   // TetGen 1.5 loops for minutes on this fixture at this size (and finishes
   // in seconds at 45k or 55k): the automatic timeout retries with another
   // max volume instead of hanging the job.
-  TriMesh surface = fixtures::torus_two_bands().mesh;
-  DiscretizeOptions options;
-  options.target_tets = 50'000;
-  Context ctx;
-  auto d = discretize(surface, options, ctx);
-  ASSERT_TRUE(d.ok()) << d.error().to_string();
-  expect_valid_discretization(surface, *d);
-  EXPECT_TRUE(no_children());
+  expect_recovers(fixtures::torus_two_bands().mesh, 50'000, "timeout");
 }
 
 TEST(DiscretizeIsolation, RetriesWhenTetGenAborts) {
   // TetGen 1.5 fails an assertion in checkfac4split on this fixture at this
   // size, at every nearby max volume: the last retry keeps the input
   // triangles whole (-Y), which gives a mesh instead of an error.
-  TriMesh surface = fixtures::dumbbell_with_ring().mesh;
-  DiscretizeOptions options;
-  options.target_tets = 300'000;
-  Context ctx;
-  auto d = discretize(surface, options, ctx);
-  ASSERT_TRUE(d.ok()) << d.error().to_string();
-  expect_valid_discretization(surface, *d);
-  EXPECT_GT(d->stats.tetgen_attempts, 1);
-  EXPECT_NE(d->stats.tetgen_switches.find('Y'), std::string::npos) << d->stats.tetgen_switches;
-  bool warned = false;
-  for (const auto& w : ctx.warnings()) warned = warned || w.find("SIGABRT") != std::string::npos;
-  EXPECT_TRUE(warned) << "the abort before the retry is not reported";
-  EXPECT_TRUE(no_children());
+  Discretization d = expect_recovers(fixtures::dumbbell_with_ring().mesh, 300'000, "SIGABRT");
+  EXPECT_NE(d.stats.tetgen_switches.find('Y'), std::string::npos) << d.stats.tetgen_switches;
 }
 
 TEST(DiscretizeIsolation, OnlyHangsAndCrashesAreRetried) {

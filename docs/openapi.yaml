@@ -86,6 +86,13 @@ paths:
           schema:
             type: number
             minimum: 0
+        - name: discretize.radius_edge_ratio
+          in: query
+          description: TetGen -q quality bound (CLI --radius-edge-ratio); larger adds fewer Steiner points near the surface, so fewer tets beyond target_tets. Unset means the core default, 1.6.
+          schema:
+            type: number
+            minimum: 1.1
+            maximum: 100
         - name: partition.proposal
           in: query
           description: Proposal method.
@@ -656,6 +663,10 @@ components:
               $ref: '#/components/schemas/Uint64'
             max_edge_mm:
               type: number
+            radius_edge_ratio:
+              type: number
+              minimum: 1.1
+              maximum: 100
         partition:
           type: object
           properties:

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <future>
+#include <limits>
 #include <set>
 #include <thread>
 
@@ -72,6 +73,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   ASSERT_TRUE(d.ok());
   const SegmentOptions def;
   EXPECT_EQ(d->options.discretize.target_tets, def.discretize.target_tets);
+  EXPECT_EQ(d->options.discretize.radius_edge_ratio, def.discretize.radius_edge_ratio);
   EXPECT_EQ(d->options.seed, def.seed);
   EXPECT_EQ(d->options.partition.method, def.partition.method);
   EXPECT_EQ(d->part_format, MeshFormat::kStl);
@@ -84,6 +86,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   o.mutable_validate()->set_max_labels(7);
   o.mutable_discretize()->set_target_tets(12345);
   o.mutable_discretize()->set_max_edge_mm(1.5);
+  o.mutable_discretize()->set_radius_edge_ratio(2.5);
   o.mutable_partition()->set_proposal(v1::PROPOSAL_RBF);
   o.mutable_partition()->set_rbf_max_points(99);
   o.set_seed(42);
@@ -98,6 +101,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(c->options.validate.max_labels, 7u);
   EXPECT_EQ(c->options.discretize.target_tets, 12345u);
   EXPECT_EQ(c->options.discretize.max_edge_mm, 1.5);
+  EXPECT_EQ(c->options.discretize.radius_edge_ratio, 2.5);
   EXPECT_EQ(c->options.partition.method, ProposalMethod::kRbf);
   EXPECT_EQ(c->options.partition.rbf_max_control_points, 99u);
   EXPECT_EQ(c->options.seed, 42u);
@@ -131,6 +135,27 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   bad.Clear();
   bad.mutable_extraction()->set_max_splits(1'000'000);
   EXPECT_FALSE(to_core(bad).ok());
+}
+
+TEST(Convert, RadiusEdgeRatioOutOfRangeIsInvalidArgumentNamingTheField) {
+  for (const double bad : {1.0, std::numeric_limits<double>::quiet_NaN(), 1000.0,
+                           std::numeric_limits<double>::infinity()}) {
+    v1::SegmentOptions o;
+    o.mutable_discretize()->set_radius_edge_ratio(bad);
+    auto e = to_core(o);
+    ASSERT_FALSE(e.ok()) << bad;
+    EXPECT_EQ(to_grpc_status(e.error()).error_code(), grpc::StatusCode::INVALID_ARGUMENT) << bad;
+    EXPECT_NE(e.error().message.find("discretize.radius_edge_ratio"), std::string::npos) << e.error().message;
+    EXPECT_NE(e.error().message.find(std::to_string(bad)), std::string::npos) << e.error().message;
+  }
+  // The bounds themselves are accepted.
+  for (const double ok : {1.1, 100.0}) {
+    v1::SegmentOptions o;
+    o.mutable_discretize()->set_radius_edge_ratio(ok);
+    auto c = to_core(o);
+    ASSERT_TRUE(c.ok()) << ok;
+    EXPECT_EQ(c->options.discretize.radius_edge_ratio, ok);
+  }
 }
 
 // ---- the in-memory store -----------------------------------------------------------

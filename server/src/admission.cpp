@@ -10,6 +10,9 @@ namespace volseg::server {
 Expected<AdmittedInput> admit_upload(std::string_view bytes, MeshFormat format,
                                      const SegmentOptions& options, const AdmissionLimits& limits,
                                      Context& ctx) {
+  // Checks the requested resolution, not TetGen's output: the -q bound's Steiner points come on
+  // top, more the tighter discretize.radius_edge_ratio (sphere-cap at 20k: 14.5k tets at 1.6,
+  // 22.6k at 1.1). Not estimated here; the discretize timeout bounds the run.
   if (options.discretize.target_tets > limits.max_tets)
     return service_error(Error{ErrorCode::kInvalidOption,
                                "target_tets " + std::to_string(options.discretize.target_tets) +

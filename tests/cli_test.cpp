@@ -218,6 +218,25 @@ TEST(Cli, ExtractionOffAndBadExtractionOptions) {
   EXPECT_EQ(run("segment " + file + " -o " + (dir / "z").string() + " --extraction maybe").code, 2);
 }
 
+TEST(Cli, RadiusEdgeRatioReachesTetGenAndTheReport) {
+  auto dir = test::temp_dir();
+  auto file = (dir / "sphere.obj").string();
+  ASSERT_TRUE(write_mesh(file, fixtures::sphere_with_cap()).ok());
+  CliRun r = run("segment " + file + " -o " + (dir / "q").string() +
+                 " --target-tets 15000 --radius-edge-ratio 2.5 --smoothing none --extraction off --quiet");
+  ASSERT_EQ(r.code, 0) << r.out;
+  std::ifstream f(dir / "q" / "report.json");
+  auto j = nlohmann::json::parse(f);
+  EXPECT_EQ(j["parameters"]["discretize"]["radius_edge_ratio"].get<double>(), 2.5);
+  const std::string switches = j["tetgen_switches"].get<std::string>();
+  EXPECT_NE(switches.find("q2.5"), std::string::npos) << switches;
+  // Below the core's floor of 1.1 the command line refuses it before reading the input.
+  CliRun bad = run("segment " + file + " -o " + (dir / "bad").string() + " --radius-edge-ratio 1.0");
+  EXPECT_NE(bad.code, 0) << bad.out;
+  EXPECT_NE(bad.out.find("--radius-edge-ratio"), std::string::npos) << bad.out;
+  EXPECT_FALSE(std::filesystem::exists(dir / "bad"));
+}
+
 TEST(Cli, SegmentBadInputExitsTwo) {
   auto dir = test::temp_dir();
   auto cube = fixtures::cube_six_colors(20, 2);

@@ -236,7 +236,7 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   const std::string mesh = sphere_drc(3);
   auto r = submit(c, mesh,
                   "discretize.target_tets=3000&seed=5&client_label=rest-e2e&smoothing.method=fairing"
-                  "&extraction.max_splits=4");
+                  "&extraction.max_splits=4&discretize.radius_edge_ratio=2.5");
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 202) << r->body;
   const json job = body_json(r);
@@ -246,6 +246,7 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   EXPECT_EQ(job["options"]["discretize"]["target_tets"], "3000");  // uint64 as a string (proto3 JSON)
   EXPECT_EQ(job["options"]["smoothing"]["method"], "SMOOTHING_FAIRING");
   EXPECT_EQ(job["options"]["extraction"]["max_splits"], 4);
+  EXPECT_EQ(job["options"]["discretize"]["radius_edge_ratio"], 2.5);
   EXPECT_EQ(job.value("client_label", ""), "rest-e2e");
 
   // Events until the final state: states in life-cycle order, progress within [0, 1].
@@ -277,6 +278,9 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   const json report = body_json(rep);
   EXPECT_EQ(report["parts"].size(), parts);
   EXPECT_TRUE(report.contains("timings_s"));
+  // The query parameter reached TetGen (-q) through to_core(), as the gRPC field does.
+  EXPECT_EQ(report["parameters"]["discretize"]["radius_edge_ratio"], 2.5);
+  EXPECT_NE(report.value("tetgen_switches", "").find("q2.5"), std::string::npos) << report.dump();
 
   // Each format parses back into a closed solid; Draco is the stored bytes (ETag = SHA-256).
   for (const char* fmt : {"stl", "3mf", "drc"}) {
@@ -310,12 +314,13 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   // The gRPC face's job is visible here, and both are in the list.
   std::ofstream(dir / "in.drc", std::ios::binary) << mesh;
   CliRun s = volseg_cli("submit " + (dir / "in.drc").string() + " --server " + server.grpc_address() +
-                        " --detach -q --target-tets 3000");
+                        " --detach -q --target-tets 3000 --radius-edge-ratio 2");
   ASSERT_EQ(s.code, 0) << s.err;
   const std::string grpc_id = s.out.substr(0, s.out.find('\n'));
   const auto grpc_events = read_events(c, grpc_id);
   ASSERT_FALSE(grpc_events.empty());
   EXPECT_EQ(grpc_events.back().data.value("state", ""), "SUCCEEDED");
+  EXPECT_EQ(get_job(c, grpc_id)["options"]["discretize"]["radius_edge_ratio"], 2.0);  // submit --radius-edge-ratio
   const json list = body_json(c.Get("/v1/jobs?page_size=1"));
   ASSERT_EQ(list["jobs"].size(), 1u);
   EXPECT_EQ(list["jobs"][0].value("id", ""), id);
@@ -436,6 +441,7 @@ TEST(RestE2E, EveryErrorIsProblemJson) {
   expect_problem(submit(c, mesh, "discretize.target_tetz=5"), 400, "BAD_REQUEST", "target_tetz");
   expect_problem(submit(c, mesh, "discretize.target_tets=many"), 400, "BAD_REQUEST", "many");
   expect_problem(submit(c, mesh, "discretize.target_tets=0"), 400, "INVALID_OPTION", "target_tets");
+  expect_problem(submit(c, mesh, "discretize.radius_edge_ratio=1.0"), 400, "INVALID_OPTION", "radius_edge_ratio");
   expect_problem(submit(c, mesh, "partition.proposal=magic"), 400, "BAD_REQUEST", "magic");
   expect_problem(submit(c, mesh, "options=%7Bnot-json"), 400, "BAD_REQUEST", "options");
   expect_problem(c.Get("/v1/jobs?page_token=zzz"), 400, "BAD_REQUEST", "zzz");

@@ -134,6 +134,7 @@ struct SegmentArgs {
   std::string input, outdir, format = "stl", proposal = "harmonic";
   uint64_t target_tets = DiscretizeOptions{}.target_tets;
   double max_edge = 0;
+  double radius_edge_ratio = DiscretizeOptions{}.radius_edge_ratio;
   uint32_t rbf_max_points = PartitionOptions{}.rbf_max_control_points;
   uint64_t seed = SegmentOptions{}.seed;
   uint32_t max_labels = ValidateOptions{}.max_labels;
@@ -149,6 +150,7 @@ int run_segment(const SegmentArgs& args) {
   options.validate.max_labels = args.max_labels;
   options.discretize.target_tets = args.target_tets;
   options.discretize.max_edge_mm = args.max_edge;
+  options.discretize.radius_edge_ratio = args.radius_edge_ratio;
   options.partition.rbf_max_control_points = args.rbf_max_points;
   options.seed = args.seed;
   if (args.proposal == "harmonic") {
@@ -284,6 +286,11 @@ int main(int argc, char** argv) {
                  ->capture_default_str();
   seg->add_option("--max-edge", sa.max_edge, "Tet edge length in mm (overrides --target-tets)")
       ->excludes(tt);
+  seg->add_option("--radius-edge-ratio", sa.radius_edge_ratio,
+                  "TetGen -q quality bound (circumradius / shortest edge, 1.1-100): larger adds "
+                  "fewer Steiner points near the surface, so fewer tets over --target-tets")
+      ->check(CLI::Range(1.1, 100.0))
+      ->capture_default_str();
   seg->add_option("--proposal", sa.proposal,
                   "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)")
       ->capture_default_str();

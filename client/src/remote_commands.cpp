@@ -37,12 +37,12 @@ struct SubmitArgs {
   std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", extraction = "on",
               label, key;
   uint64_t target_tets = 0, seed = 0;
-  double max_edge = 0, min_thickness = 0;
+  double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0;
   uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
   int upload_bits = -1;
   std::string upload_format = "auto";
   bool ascii = false, quiet = false, detach = false;
-  CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *proposal_opt = nullptr,
+  CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *radius_edge_opt = nullptr, *proposal_opt = nullptr,
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
               *smoothing_opt = nullptr, *min_thickness_opt = nullptr, *extraction_opt = nullptr,
               *max_splits_opt = nullptr;
@@ -314,6 +314,7 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   if (a.max_labels_opt->count()) o.mutable_validate()->set_max_labels(a.max_labels);
   if (a.target_tets_opt->count()) o.mutable_discretize()->set_target_tets(a.target_tets);
   if (a.max_edge_opt->count()) o.mutable_discretize()->set_max_edge_mm(a.max_edge);
+  if (a.radius_edge_opt->count()) o.mutable_discretize()->set_radius_edge_ratio(a.radius_edge_ratio);
   if (a.proposal_opt->count()) {
     if (a.proposal == "harmonic") o.mutable_partition()->set_proposal(v1::PROPOSAL_HARMONIC);
     else if (a.proposal == "rbf") o.mutable_partition()->set_proposal(v1::PROPOSAL_RBF);
@@ -540,6 +541,10 @@ void RemoteCommands::add_to(CLI::App& app) {
                                        "Approximate number of tetrahedra (resolution; server default if unset)");
   sa.max_edge_opt = sub->add_option("--max-edge", sa.max_edge, "Tet edge length in mm (overrides --target-tets)")
                         ->excludes(sa.target_tets_opt);
+  sa.radius_edge_opt = sub->add_option("--radius-edge-ratio", sa.radius_edge_ratio,
+                                       "TetGen -q quality bound (1.1-100; larger, fewer tets over "
+                                       "--target-tets; server default: 1.6)")
+                           ->check(CLI::Range(1.1, 100.0));
   sa.proposal_opt = sub->add_option("--proposal", sa.proposal,
                                     "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)");
   sa.rbf_opt = sub->add_option("--rbf-max-points", sa.rbf_max_points,

@@ -64,14 +64,16 @@ EVAL="$BUILD/bench/volseg_eval"
 
 # ---- inputs ----
 # The paper's scale: 300k-1.2M tets from 50k-200k-vertex inputs. Every model
-# is remeshed to 50k vertices (the same rule for all), and both resolutions
+# is remeshed to 52k vertices (the same rule for all; the remesher lands
+# within about 2% of its target, so 50k would leave some below 50k), and both resolutions
 # are tetrahedralized from that one input: target 300k and 1.2M tets with a
 # TetGen radius-edge bound of 2.0 (volseg's default 1.6 adds enough Steiner
 # points near a 50k-vertex surface to give about 1.5x the target: armadillo
 # 451k for 300k). The scaling inputs are the unremeshed sources (closed and
 # scaled only, 2.8k-3.2k vertices) so that 100k tets is reachable.
 SIZE_MM=100
-INPUT_VERTICES=50000
+INPUT_VERTICES=52000
+INPUT_TAG="$((INPUT_VERTICES / 1000))k"
 RADIUS_EDGE=2.0
 prepare() {  # name source out [switches...]
   local name=$1 src=$2 out=$3; shift 3
@@ -88,7 +90,7 @@ fi
 for line in "${MODELS[@]}"; do
   read -r name src labels painter <<<"$line"
   if [ "$MODE" = full ]; then
-    prepare "$name" "$src" "$INPUTS/$name-50k.off" --target-vertices $INPUT_VERTICES
+    prepare "$name" "$src" "$INPUTS/$name-$INPUT_TAG.off" --target-vertices $INPUT_VERTICES
   fi
   prepare "$name" "$src" "$INPUTS/$name-raw.off" --no-remesh
 done
@@ -116,7 +118,7 @@ plan() { echo "$*" >> "$PLAN"; }   # name input labels painter target [flags]
 for line in "${MODELS[@]}"; do
   read -r name src labels painter <<<"$line"
   if [ "$MODE" = full ]; then
-    plan "$name-300k $INPUTS/$name-50k.off $labels $painter 300000 --parts"
+    plan "$name-300k $INPUTS/$name-$INPUT_TAG.off $labels $painter 300000 --parts"
   else
     plan "$name-100k $INPUTS/$name-raw.off $labels $painter 100000 --parts"
   fi
@@ -130,7 +132,7 @@ if [ "$MODE" = full ]; then
   done
   for line in "${MODELS[@]}"; do
     read -r name src labels painter <<<"$line"
-    plan "$name-1.2M $INPUTS/$name-50k.off $labels $painter 1200000"
+    plan "$name-1.2M $INPUTS/$name-$INPUT_TAG.off $labels $painter 1200000"
   done
   for t in 800000 1200000; do
     for m in elephant knot; do

@@ -72,7 +72,14 @@ def gnuplot(script, cwd):
 
 
 STAGES = ["validate", "tetrahedralize", "label", "partition", "parts", "smooth", "thickness",
-          "verify"]
+          "extract", "verify"]
+
+
+def extract_ratio(r):
+    """Stage 4's time over TetGen alone in the same run (issue 5's benchmark figure)."""
+    t = r["volseg"]["timings_s"].get("extract")
+    tg = r["tetgen_alone"]["seconds"]
+    return None if t is None or not tg > 0 else t / tg
 
 
 def main():
@@ -169,6 +176,13 @@ def main():
              all(r["volseg"]["total_s"] <= 60 for r in big))
     else:
         goal("runs with >= 1M tets end to end <= 60 s", "no run reached 1M tets", None)
+    big_ext = [r for r in big if extract_ratio(r) is not None]
+    if big_ext:
+        worst = max(big_ext, key=extract_ratio)
+        within = sum(1 for r in big_ext if extract_ratio(r) <= 0.25)
+        goal("extraction / TetGen alone <= 0.25 at >= 1M tets (issue 5)",
+             "%d of %d; worst: %s %.2f" % (within, len(big_ext), worst["name"], extract_ratio(worst)),
+             within == len(big_ext))
     allr = main_runs + scaling_runs
     if allr:
         worst = max(allr, key=lambda r: r["volseg"]["total_over_tetgen"])
@@ -227,7 +241,7 @@ def main():
             ok = all(50_000 <= v <= 200_000 for v in sizes)
             w("**Input size (50k-200k vertices, the paper's): %s** — the model runs' inputs have "
               "%s-%s vertices. Both resolutions of a model are tetrahedralized from the same "
-              "remeshed input (`-50k`) with TetGen's radius-edge bound %s (bench/README.md, "
+              "remeshed input (`<model>-<N>k`) with TetGen's radius-edge bound %s (bench/README.md, "
               "\"Resolutions\"). `-raw`: the source, closed and scaled only (the scaling runs). "
               "Every model is scaled to a 100 mm longest side.\n" % (
                   "met" if ok else "missed", fmt(min(sizes)), fmt(max(sizes)),
@@ -244,17 +258,19 @@ def main():
     # ---- performance ----
     w("## Time and memory (volseg)\n")
     w("| run | input V | tets | parts | splits | TetGen alone s | volseg total s | total / TetGen | total / own TetGen | "
-      "peak RSS MiB | load | " + " | ".join(s + " s" for s in STAGES) + " |")
-    w("| --- " * (11 + len(STAGES)) + "|")
+      "extract / TetGen | peak RSS MiB | load | " + " | ".join(s + " s" for s in STAGES) + " |")
+    w("| --- " * (12 + len(STAGES)) + "|")
     for r in main_runs + sorted(scaling_runs, key=key):
         v = r["volseg"]
         t = v["timings_s"]
         splits = v["quality"].get("splits")
         own = t.get("tetrahedralize") or 0
-        w("| %s | %s | %s | %s | %s | %.1f | %.1f | %.2f | %s | %.0f | %.1f | %s |" % (
+        w("| %s | %s | %s | %s | %s | %.1f | %.1f | %.2f | %s | %s | %.0f | %.1f | %s |" % (
             r["name"], fmt(r["input"]["vertices"]), fmt(v["tets"]), fmt(v["parts"]),
             "n/a" if splits is None else fmt(splits), r["tetgen_alone"]["seconds"], v["total_s"],
-            v["total_over_tetgen"], "%.2f" % (v["total_s"] / own) if own > 0 else "n/a", v["peak_rss_mb"], r["machine"].get("load_average_start", 0),
+            v["total_over_tetgen"], "%.2f" % (v["total_s"] / own) if own > 0 else "n/a",
+            "%.2f" % extract_ratio(r) if extract_ratio(r) is not None else "n/a",
+            v["peak_rss_mb"], r["machine"].get("load_average_start", 0),
             " | ".join("%.2f" % (t.get(s) or 0) for s in STAGES)))
     w("\n\"total / TetGen\" is the goal's ratio: volseg's total over TetGen alone, run right after "
       "in the same process. The machine's load changes between the two, so TetGen's own time "

@@ -97,17 +97,19 @@ done
 FIXTURES=(sphere-cap cube torus dumbbell)
 [ "$MODE" = quick ] && FIXTURES=()
 # Input descriptions for the summary.
-python3 - "$INPUTS" "$RESULTS/inputs.json" "${MODELS[@]}" <<'PY'
+# Only this configuration's inputs (the cache may hold others).
+python3 - "$INPUTS" "$RESULTS/inputs.json" "$INPUT_TAG" "$MODE" "${MODELS[@]}" <<'PY'
 import json, os, sys
-inputs, out, models = sys.argv[1], sys.argv[2], sys.argv[3:]
+inputs, out, tag, mode, models = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], sys.argv[5:]
 table = {}
 for line in models:
     name, src, labels, painter = line.split()
-    for f in sorted(os.listdir(inputs)):
-        if f.startswith(name + "-") and f.endswith(".off.json"):
-            d = json.load(open(os.path.join(inputs, f)))
+    for kind in ([tag] if mode == "full" else []) + ["raw"]:
+        f = os.path.join(inputs, "%s-%s.off.json" % (name, kind))
+        if os.path.exists(f):
+            d = json.load(open(f))
             d.update(painter=painter, labels=int(labels))
-            table[f[:-len(".off.json")]] = d
+            table["%s-%s" % (name, kind)] = d
 json.dump(table, open(out, "w"), indent=2)
 PY
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The real-model benchmark in one command (bench/README.md):
 #
-#   bench/run.sh            # everything: about an hour on a 2-core machine; resumable
+#   bench/run.sh            # everything: about 40 min on an idle 2-core machine; resumable
 #   bench/run.sh --quick    # 2 small models (unremeshed) at target 100k tets, into bench/results-quick/
 #   bench/run.sh --summary  # only rewrite summary.md and the plots from the JSONs
 #

@@ -118,8 +118,10 @@ std::vector<Mesh::Face_index> faces_below(const Mesh& mesh, double min_area) {
 size_t fix_degenerate_faces(Mesh& mesh, double min_area) {
   size_t fixed = 0;
   for (int round = 0; round < 8; ++round) {
+    const auto below = faces_below(mesh, min_area);
+    if (below.empty()) break;
     bool any = false;
-    for (auto f : faces_below(mesh, min_area)) {
+    for (auto f : below) {
       if (mesh.is_removed(f) || face_area(mesh, f) >= min_area) continue;
       Mesh::Halfedge_index hs = mesh.halfedge(f), hl = hs;
       auto length = [&](Mesh::Halfedge_index h) {
@@ -213,13 +215,11 @@ int main(int argc, char** argv) {
     const double diag2 = CGAL::square(box.xmax() - box.xmin()) + CGAL::square(box.ymax() - box.ymin()) +
                          CGAL::square(box.zmax() - box.zmin());
     const double min_area = 1e-12 * diag2;
-    size_t degenerate_fixed = 0;
-    if (!faces_below(mesh, min_area).empty()) {
-      degenerate_fixed = fix_degenerate_faces(mesh, min_area);
-      const size_t left = faces_below(mesh, min_area).size();
-      if (left > 0) return fail(src + ": " + std::to_string(left) + " faces of (near) zero area are left");
-      if (PMP::does_self_intersect(mesh)) return fail(src + ": the result self-intersects after fixing degenerate faces");
-    }
+    const size_t degenerate_fixed = fix_degenerate_faces(mesh, min_area);
+    if (const size_t left = faces_below(mesh, min_area).size(); left > 0)
+      return fail(src + ": " + std::to_string(left) + " faces of (near) zero area are left");
+    if (degenerate_fixed > 0 && PMP::does_self_intersect(mesh))
+      return fail(src + ": the result self-intersects after fixing degenerate faces");
     if (PMP::volume(mesh) < 0) PMP::reverse_face_orientations(mesh);
 
     std::ofstream os(out);

@@ -112,7 +112,7 @@ int main(int argc, char** argv) {
   app.add_option("--target-tets", target_tets, "Approximate tet count");
   app.add_option("--radius-edge-ratio", radius_edge_ratio,
                  "TetGen -q quality bound (volseg's default 1.6; looser bounds add fewer Steiner points)")
-      ->check(CLI::Range(1.1, 100.0));
+      ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
   app.add_option("--smoothing", smoothing, "de, fairing or none")
       ->check(CLI::IsMember({"de", "fairing", "none"}));
   app.add_option("--min-thickness", min_thickness, "Minimum wall thickness, mm");

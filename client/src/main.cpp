@@ -289,7 +289,7 @@ int main(int argc, char** argv) {
   seg->add_option("--radius-edge-ratio", sa.radius_edge_ratio,
                   "TetGen -q quality bound (circumradius / shortest edge, 1.1-100): larger adds "
                   "fewer Steiner points near the surface, so fewer tets over --target-tets")
-      ->check(CLI::Range(1.1, 100.0))
+      ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio))
       ->capture_default_str();
   seg->add_option("--proposal", sa.proposal,
                   "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)")

@@ -16,6 +16,7 @@
 #include "part_checksum.h"
 #include "progress.h"
 #include "service_client.h"
+#include "volseg/discretize.h"
 #include "volseg/io.h"
 
 namespace volseg::cli {
@@ -544,7 +545,7 @@ void RemoteCommands::add_to(CLI::App& app) {
   sa.radius_edge_opt = sub->add_option("--radius-edge-ratio", sa.radius_edge_ratio,
                                        "TetGen -q quality bound (1.1-100; larger, fewer tets over "
                                        "--target-tets; server default: 1.6)")
-                           ->check(CLI::Range(1.1, 100.0));
+                           ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
   sa.proposal_opt = sub->add_option("--proposal", sa.proposal,
                                     "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)");
   sa.rbf_opt = sub->add_option("--rbf-max-points", sa.rbf_max_points,

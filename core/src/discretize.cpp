@@ -72,9 +72,9 @@ Status check_input(const TriMesh& s) {
 }
 
 Status check_options(const DiscretizeOptions& o) {
-  if (!(o.radius_edge_ratio >= 1.1) || !std::isfinite(o.radius_edge_ratio))
-    return make_error(ErrorCode::kInvalidOption,
-                      "radius_edge_ratio must be >= 1.1, got " + std::to_string(o.radius_edge_ratio));
+  if (!(o.radius_edge_ratio >= kMinRadiusEdgeRatio) || !std::isfinite(o.radius_edge_ratio))
+    return make_error(ErrorCode::kInvalidOption, "radius_edge_ratio must be >= 1.1, got " +
+                                                     std::to_string(o.radius_edge_ratio));
   if (!(o.max_edge_mm >= 0) || !std::isfinite(o.max_edge_mm))
     return make_error(ErrorCode::kInvalidOption,
                       "max_edge_mm must be >= 0, got " + std::to_string(o.max_edge_mm));

@@ -44,8 +44,8 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
       o.discretize.max_edge_mm = d.max_edge_mm();
     }
     if (d.has_radius_edge_ratio()) {
-      // 1.1 is the core's floor; past 100 -q bounds next to nothing, so such a value is a slip.
-      if (!std::isfinite(d.radius_edge_ratio()) || d.radius_edge_ratio() < 1.1 || d.radius_edge_ratio() > 100)
+      const double q = d.radius_edge_ratio();
+      if (!std::isfinite(q) || q < kMinRadiusEdgeRatio || q > kMaxRadiusEdgeRatio)
         return service_error(invalid("discretize.radius_edge_ratio must be finite and in [1.1, 100], got " +
                                      std::to_string(d.radius_edge_ratio())));
       o.discretize.radius_edge_ratio = d.radius_edge_ratio();

@@ -13,6 +13,12 @@
 
 namespace volseg {
 
+// The range front ends accept for radius_edge_ratio: below 1.1 TetGen's
+// refinement may not terminate (the core refuses it); past 100 the bound
+// limits next to nothing, so such a value is a slip.
+constexpr double kMinRadiusEdgeRatio = 1.1;
+constexpr double kMaxRadiusEdgeRatio = 100;
+
 struct DiscretizeOptions {
   uint64_t target_tets = 50'000;  // approximate tet count (more if the surface is finer)
                                   // used when max_edge_mm == 0

@@ -9,6 +9,7 @@
 #include <map>
 #include <set>
 
+#include "detail/carve.h"
 #include "detail/extractability.h"
 #include "detail/plane_cut.h"
 #include "detail/surround_graph.h"
@@ -383,6 +384,123 @@ TEST(ExtractTest, PlaneCutAlongExistingFacesChangesNothing) {
 }
 
 // ---------------------------------------------------------------- refine_extraction
+
+// ---------------------------------------------------------------- carving
+
+// A 6^3 box; region 1 is the top layer with a column hanging from it
+// ((2,2,3) and (2,2,4)) and a foot on the column at `foot`; region 0, the
+// rest, must leave downwards. The cube of region 0 above the foot, between
+// it and the top layer, locks it; every wall of the column is vertical
+// (sliding contact). Carving under the locking tets of region 1 gives that
+// cube to region 1 and tilts the walls.
+Case column_with_foot(std::array<int, 3> foot) {
+  return box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [foot](const Vec3& p) {
+    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+              k = static_cast<int>(std::floor(p[2]));
+    if (k == 5 || (i == 2 && j == 2 && k >= 3) || (i == foot[0] && j == foot[1] && k == foot[2]))
+      return 1u;
+    return 0u;
+  }, {0, 1});
+}
+
+// The tets of region 1 across a face of region 0 that does not clear d by 2ε.
+std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
+  std::set<uint32_t> tets;
+  for (uint32_t t = 0; t < c.tets.num_tets(); ++t) {
+    if (c.region[t] != 0) continue;
+    for (int f = 0; f < 4; ++f) {
+      const int32_t nb = c.tets.neighbors[t][f];
+      if (nb < 0 || c.region[static_cast<size_t>(nb)] != 1) continue;
+      const auto& tt = c.tets.tets[t];
+      const Vec3 &a = c.tets.positions[tt[kTetFace[f][0]]], &b = c.tets.positions[tt[kTetFace[f][1]]],
+                 &e = c.tets.positions[tt[kTetFace[f][2]]];
+      const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{e[0] - a[0], e[1] - a[1], e[2] - a[2]};
+      const Vec3 n = unit({u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]});
+      if (-dot(d, n) < 2e-3) tets.insert(static_cast<uint32_t>(nb));
+    }
+  }
+  std::vector<detail::CarveSource> out;
+  for (uint32_t t : tets) {
+    detail::CarveSource s;
+    for (int k = 0; k < 4; ++k) s.corners[k] = c.tets.positions[c.tets.tets[t][k]];
+    s.region = 1;
+    out.push_back(s);
+  }
+  return out;
+}
+
+TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {
+  Case c = column_with_foot({3, 2, 3});
+  const Vec3 down{0, 0, -1};
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  ASSERT_EQ(c.parts.parts[0].region, 0u);
+  EXPECT_FALSE(check_extractable(c.parts, 0, down, {1}).ok()) << "the cube above the foot is caught";
+  const double v0 = c.parts.parts[0].volume_mm3, v1 = c.parts.parts[1].volume_mm3;
+  const std::vector<detail::CarveSource> sources = locking_sources(c, down);
+  ASSERT_FALSE(sources.empty());
+  Context ctx;
+  detail::CarveOptions co;
+  co.sin_tilt = 3e-3;
+  co.snap_tolerance = 1e-9;
+  auto carved = detail::carve_under(c.tets, c.region, 0, 2, sources, down, co, ctx);
+  ASSERT_TRUE(carved.ok()) << carved.error().to_string();
+  std::printf("[ carve ] %zu sources used, %zu empty, %zu skipped; %zu tets, %.4f mm3 moved; %zu cuts, %zu new tets\n",
+              carved->sources_used, carved->sources_empty, carved->sources_skipped,
+              carved->moved_tets, carved->moved_volume_mm3, carved->cuts, carved->new_tets);
+  EXPECT_EQ(carved->sources_skipped, 0u) << carved->last_skip;
+  // The cube above the foot, and slivers of the walls' tilt.
+  EXPECT_GT(carved->moved_volume_mm3, 1.0 - 1e-9);
+  EXPECT_LT(carved->moved_volume_mm3, 1.1);
+  for (uint32_t r : c.region) EXPECT_LT(r, 2u) << "the scratch region is free again";
+  TetMesh fresh = c.tets;
+  build_neighbors(fresh);
+  EXPECT_EQ(fresh.neighbors, c.tets.neighbors) << "the cuts keep the mesh conforming";
+  finish(c);
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  expect_valid(c);  // outer faces kept their labels, volumes add up, no tet flat
+  EXPECT_NEAR(c.parts.parts[0].volume_mm3, v0 - carved->moved_volume_mm3, 1e-9 * v0);
+  EXPECT_NEAR(c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3, v0 + v1, 1e-9 * v0);
+  const ExtractabilityCheck after = check_extractable(c.parts, 0, down, {1});
+  EXPECT_TRUE(after.ok()) << after.message;
+  EXPECT_GT(after.min_clearance, 2e-3) << "the new faces lean away from d";
+  EXPECT_EQ(sampled_sweep_collision(c.parts, 0, down, {1}, 0.2, 12), 0.0) << "an independent sweep agrees";
+}
+
+TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
+  Case edge = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
+    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+              k = static_cast<int>(std::floor(p[2]));
+    // A column at the box's side (j = 0) with a foot along it: the cube above
+    // the foot has an outer face (y = 0) of label 0.
+    if (k == 5 || (i == 2 && j == 0 && k >= 3) || (i == 3 && j == 0 && k == 3)) return 1u;
+    return 0u;
+  }, {0, 1});
+  const Vec3 down{0, 0, -1};
+  expect_valid(edge);
+  const double v0 = edge.parts.parts[0].volume_mm3, v1 = edge.parts.parts[1].volume_mm3;
+  ASSERT_FALSE(check_extractable(edge.parts, 0, down, {1}).ok());
+  Context ctx;
+  detail::CarveOptions co;
+  auto carved = detail::carve_under(edge.tets, edge.region, 0, 2, locking_sources(edge, down), down, co, ctx);
+  ASSERT_TRUE(carved.ok()) << carved.error().to_string();
+  EXPECT_GE(carved->sources_skipped, 1u);
+  EXPECT_NE(carved->last_skip.find("outer surface"), std::string::npos) << carved->last_skip;
+  // Every outer face is still in the region of its label, and the volumes add up.
+  for (const BoundaryFace& bf : edge.tets.boundary)
+    ASSERT_EQ(edge.region[bf.tet], bf.label) << "outer face of input face " << bf.input_face;
+  double r0 = 0, r1 = 0;
+  for (size_t t = 0; t < edge.tets.num_tets(); ++t) {
+    ASSERT_GT(tet_volume(edge.tets, t), 0);
+    ASSERT_LT(edge.region[t], 2u);
+    (edge.region[t] == 0 ? r0 : r1) += tet_volume(edge.tets, t);
+  }
+  EXPECT_NEAR(r0, v0 - carved->moved_volume_mm3, 1e-9 * v0);
+  EXPECT_NEAR(r0 + r1, v0 + v1, 1e-9 * v0);
+  // Its tets with the outer face stay (asserted above), so region 0 still
+  // cannot leave: the carving does not claim what it could not do.
+  finish(edge);
+  EXPECT_FALSE(check_extractable(edge.parts, 0, down, {1}).ok());
+}
 
 TEST(ExtractTest, HalvesAreNotSplitAndLeaveAwayFromEachOther) {
   struct Rule {

@@ -210,12 +210,13 @@ TEST(Pipeline, RealMeshesPaintedGeodesicallyVerify) {
   }
 }
 
-// A finer mesh has more tet-scale locks at the loops; the part-sized planes
-// leave such a lock inside one piece and the same part is cut again. Planes
-// through the blocking faces are tried for them: here some split uses one, and
-// every property of the earlier stages and of the plan still holds. (Not yet
-// verified at this resolution: docs/method-extraction.md, "Local planes".)
-TEST(Pipeline, ElephantFineMeshUsesLocalPlanes) {
+// A finer mesh has more tet-scale locks at the loops (370k tets here). Carving
+// the material under the locking tets frees every part without a split.
+// Without carving, the part-sized planes leave such a lock inside one piece
+// and the same part is cut again; planes through the blocking faces are tried
+// for them, and some split uses one. Either way every property of the
+// earlier stages and of the plan holds (docs/method-extraction.md).
+TEST(Pipeline, ElephantFineMeshIsFreedByCarving) {
   auto read = read_mesh(test::real_mesh_path("elephant.off"));
   ASSERT_TRUE(read.ok()) << read.error().to_string();
   scale_to_longest_side(read->mesh.positions, 100);
@@ -223,9 +224,17 @@ TEST(Pipeline, ElephantFineMeshUsesLocalPlanes) {
   options.discretize.target_tets = 300'000;
   Segmentation seg = run(paint(read->mesh, {PaintMethod::kGeodesic, 4}), options);
   expect_valid(seg);
-  expect_plan(seg, PlanExpect::kHonest);
+  expect_plan(seg, PlanExpect::kVerified);
+  EXPECT_TRUE(seg.extraction.splits.empty());
+  EXPECT_GE(seg.extraction.carved_parts, 1u);
+
+  options.extract.carve = false;
+  Segmentation planes = run(paint(read->mesh, {PaintMethod::kGeodesic, 4}), options);
+  expect_valid(planes);
+  expect_plan(planes, PlanExpect::kHonest);
   bool local = false;
-  for (const auto& s : seg.extraction.splits) local = local || s.plane_trial >= options.extract.plane_trials;
+  for (const auto& sp : planes.extraction.splits)
+    local = local || sp.plane_trial >= options.extract.plane_trials;
   EXPECT_TRUE(local) << "no split used a plane through a lock's blocking faces";
 }
 
@@ -238,19 +247,29 @@ TEST(Pipeline, FandiskPlanIsHonest) {
 }
 
 // The quick start's sample with the defaults. Its locks are one tet across,
-// at the loop, where the painted boundary zigzags along the mesh edges; the
-// least blocked direction can run along such an edge, where no face clears it,
-// so straightening also tries the runners-up. 6 splits without them, 3 with.
+// at the loop, where the painted boundary zigzags along the mesh edges.
+// Carving frees both parts without a split. Without carving, straightening
+// (which tries the least blocked direction's runners-up too) leaves 3 splits.
 TEST(Pipeline, BundledSampleSplitsLittle) {
   auto read = read_mesh(std::filesystem::path(VOLSEG_SOURCE_DIR) / "samples" / "sphere_cap.obj");
   ASSERT_TRUE(read.ok()) << read.error().to_string();
-  Context ctx;
-  auto seg = segment(std::move(*read), SegmentOptions{}, ctx);
-  ASSERT_TRUE(seg.ok()) << seg.error().to_string();
-  expect_valid(*seg);
-  expect_plan(*seg, PlanExpect::kVerified);
-  EXPECT_LE(seg->extraction.splits.size(), 3u);
-  EXPECT_GE(seg->extraction.straightened_parts, 1u);
+  for (bool carve : {true, false}) {
+    SCOPED_TRACE(carve ? "carving" : "no carving");
+    SegmentOptions options;
+    options.extract.carve = carve;
+    Context ctx;
+    auto seg = segment(*read, options, ctx);
+    ASSERT_TRUE(seg.ok()) << seg.error().to_string();
+    expect_valid(*seg);
+    expect_plan(*seg, PlanExpect::kVerified);
+    if (carve) {
+      EXPECT_TRUE(seg->extraction.splits.empty());
+      EXPECT_GE(seg->extraction.carved_parts, 1u);
+    } else {
+      EXPECT_LE(seg->extraction.splits.size(), 3u);
+      EXPECT_GE(seg->extraction.straightened_parts, 1u);
+    }
+  }
 }
 
 TEST(Pipeline, DeterministicForTheSameOptions) {

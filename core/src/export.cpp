@@ -87,7 +87,9 @@ json options_json(const SegmentOptions& o) {
             {"plane_trials", o.extract.plane_trials},
             {"peel", o.extract.peel},
             {"straighten", o.extract.straighten},
-            {"straighten_directions", o.extract.straighten_directions}}},
+            {"straighten_directions", o.extract.straighten_directions},
+            {"carve", o.extract.carve},
+            {"carve_max_volume", o.extract.carve_max_volume}}},
           {"verify", o.verify},
           {"seed", o.seed}};
 }
@@ -170,6 +172,8 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
           {"peeled_tets", plan.peeled_tets},
           {"straightened_parts", plan.straightened_parts},
           {"straightened_vertices", plan.straightened_vertices},
+          {"carved_parts", plan.carved_parts},
+          {"carved_tets", plan.carved_tets},
           {"directions_tested", plan.directions_tested},
           {"collision_tests", plan.collision_tests}};
 }

@@ -14,6 +14,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "detail/carve.h"
 #include "detail/extractability.h"
 #include "detail/plane_cut.h"
 #include "detail/surround_graph.h"
@@ -1176,6 +1177,242 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
   return out;
 }
 
+// Directions to carve along: the least blocked ones (as for a peel), but only
+// those for which every loop edge can carry an interface face that clears d.
+// At a loop edge e between the part's outer face A and a remaining part's
+// outer face B, the solid is a wedge of angle W between A and B. An interface
+// half-plane at angle θ from A (the part on A's side) has the outward normal
+// n(θ) = -sin θ u0 - cos θ n_A (u0: into A, perpendicular to e; n_A: A's
+// outer normal), so its clearance is g(θ) = sin θ (d·u0) + cos θ (d·n_A).
+// If g stays below 2ε over the wedge (kept a tenth of W away from A and B,
+// so tets there are not flat), no interface through e clears d, and no
+// carving (or anything that keeps the outer surface) can free the part.
+std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                                   const std::vector<uint32_t>& region_label, const PartSet& set,
+                                   uint32_t part, const std::vector<char>& in_r_part,
+                                   const std::vector<uint32_t>& remaining, LazyScene& scene,
+                                   const std::vector<Vec3>& sphere, const ExtractOptions& opt) {
+  const uint32_t rp = set.parts[part].region;
+  std::vector<char> in_r(region_label.size(), 0);
+  for (const Part& q : set.parts)
+    if (q.index < in_r_part.size() && in_r_part[q.index] && q.region < in_r.size()) in_r[q.region] = 1;
+  struct Side {
+    uint32_t third, tet;
+    bool mine;
+  };
+  std::map<std::pair<uint32_t, uint32_t>, std::vector<Side>> edges;
+  for (const BoundaryFace& bf : tets.boundary) {
+    const uint32_t r = tet_region[bf.tet];
+    if (r != rp && !(r < in_r.size() && in_r[r])) continue;
+    const auto& tt = tets.tets[bf.tet];
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t a = tt[kTetFace[bf.local][k]], b = tt[kTetFace[bf.local][(k + 1) % 3]];
+      edges[{std::min(a, b), std::max(a, b)}].push_back({tt[kTetFace[bf.local][(k + 2) % 3]], bf.tet, r == rp});
+    }
+  }
+  struct Loop {
+    Vec3 u0, n_a;   // unit: into A across e, A's outer normal
+    double lo, hi;  // the wedge's usable angles
+  };
+  std::vector<Loop> loop;
+  for (const auto& [key, sides] : edges) {
+    if (sides.size() != 2 || sides[0].mine == sides[1].mine) continue;
+    const Side& mine = sides[0].mine ? sides[0] : sides[1];
+    const Side& theirs = sides[0].mine ? sides[1] : sides[0];
+    const Vec3& a = tets.positions[key.first];
+    Vec3 e = sub(tets.positions[key.second], a);
+    if (!normalize(e)) continue;
+    auto across = [&](uint32_t third) {  // unit, perpendicular to e, towards `third`
+      Vec3 w = sub(tets.positions[third], a);
+      w = sub(w, scale(e, dot(w, e)));
+      return normalize(w) ? w : Vec3{0, 0, 0};
+    };
+    Loop l;
+    l.u0 = across(mine.third);
+    const Vec3 ub = across(theirs.third);
+    // A's outer normal: perpendicular to e and u0, pointing away from the solid,
+    // which lies on B's side of A's plane... unless the wedge is reflex.
+    Vec3 n = cross(e, l.u0);
+    // Orient n by the wedge: B's direction seen from A, taken the short way
+    // round through the inside, is a rotation of u0 towards -n_A.
+    const Vec3 tet_inside = [&] {
+      const auto& tt = tets.tets[mine.tet];
+      Vec3 c{0, 0, 0};
+      for (uint32_t v : tt) c = add(c, scale(tets.positions[v], 0.25));
+      return sub(c, a);
+    }();
+    if (dot(n, tet_inside) > 0) n = scale(n, -1);
+    l.n_a = n;
+    double w = std::atan2(dot(ub, scale(n, -1)), dot(ub, l.u0));
+    if (w <= 0) w += 2 * 3.14159265358979323846;
+    l.lo = 0.1 * w;
+    l.hi = 0.9 * w;
+    loop.push_back(l);
+  }
+  const Part& p = set.parts[part];
+  std::vector<Vec3> n2;
+  Vec3 total{0, 0, 0};
+  double area = 0;
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0 || !in_r_part[static_cast<size_t>(nb)]) continue;
+    const Tri& t = p.mesh.triangles[f];
+    const Vec3& a = set.positions[p.global_vertex[t[0]]];
+    n2.push_back(cross(sub(set.positions[p.global_vertex[t[1]]], a),
+                       sub(set.positions[p.global_vertex[t[2]]], a)));
+    total = add(total, n2.back());
+    area += norm(n2.back());
+  }
+  if (n2.empty() || !(area > 0)) return {};
+  Candidates cand;
+  cand.add_dir(scale(total, -1));
+  for (const Vec3& d : sphere) cand.add_dir(d);
+  std::vector<std::pair<double, uint32_t>> ranked;  // (blocked fraction, candidate)
+  for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
+    const Vec3& d = cand.dirs[i];
+    bool folds = false;
+    for (const Loop& l : loop) {
+      const double su = dot(d, l.u0), cn = dot(d, l.n_a);
+      auto g = [&](double t) { return std::sin(t) * su + std::cos(t) * cn; };
+      double best = std::max(g(l.lo), g(l.hi));
+      for (double t = std::atan2(su, cn); t < l.hi + 7; t += 3.14159265358979323846)
+        if (t > l.lo && t < l.hi) best = std::max(best, g(t));
+      if (best < 2 * opt.min_clearance) {
+        folds = true;
+        break;
+      }
+    }
+    if (folds) continue;
+    double ok = 0;
+    for (const Vec3& n : n2) {
+      const double l = norm(n);
+      if (l > 0 && -dot(d, n) / l >= opt.min_clearance) ok += l;
+    }
+    const double blocked = 1 - ok / area;
+    if (blocked > 0 && blocked <= opt.straighten_max_blocking) ranked.emplace_back(blocked, i);
+  }
+  std::stable_sort(ranked.begin(), ranked.end());
+  // A carving only mends tet-scale locks: a direction along which the part's
+  // bulk runs into another part (vertex hits on more than 2 % of its
+  // vertices) is left out. At most twice the wanted number are tested.
+  const double apart = std::cos(15.0 * 3.14159265358979323846 / 180);
+  std::vector<Vec3> out;
+  std::optional<SweepTester> tester;
+  const size_t wanted = static_cast<size_t>(opt.straighten_directions);
+  size_t tested = 0;
+  for (const auto& [blocked, i] : ranked) {
+    if (out.size() >= wanted || tested >= 2 * wanted) break;
+    bool far = true;
+    for (const Vec3& e : out) far = far && dot(cand.dirs[i], e) < apart;
+    if (!far) continue;
+    if (!remaining.empty()) {
+      if (!tester) tester.emplace(set, part, remaining, scene.get());
+      ++tested;
+      const detail::SweepHits h = tester->test(cand.dirs[i], false);
+      if (!h.error.empty() ||
+          static_cast<double>(h.forward_hits + h.backward_hits) > 0.02 * p.mesh.positions.size())
+        continue;
+    }
+    out.push_back(cand.dirs[i]);
+  }
+  return out;
+}
+
+// Carving (detail/carve.h): the material of part `part` under each tet of a
+// part in place across a face that blocks d goes to that tet's part, cut
+// exactly. `set` is rebuilt when something moved and every touched part is
+// still a valid solid; otherwise the caller restores the mesh.
+struct CarveOutcome {
+  size_t moved_tets = 0;
+  bool rebuilt = false;
+};
+
+Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                const std::vector<uint32_t>& region_label, PartSet& set,
+                                uint32_t part, const std::vector<char>& in_r_part, const Vec3& d,
+                                const ExtractOptions& opt, Context& ctx) {
+  CarveOutcome out;
+  const uint32_t rp = set.parts[part].region;
+  std::vector<char> in_r(region_label.size(), 0);  // by region
+  for (const Part& q : set.parts)
+    if (q.index < in_r_part.size() && in_r_part[q.index] && q.region < in_r.size()) in_r[q.region] = 1;
+  const double target = 2 * opt.min_clearance;
+  detail::CarveOptions co;
+  co.sin_tilt = 3 * opt.min_clearance;
+  co.snap_tolerance = opt.snap_rel_tol * bounding_box(set.positions).diagonal();
+  co.max_volume_mm3 = opt.carve_max_volume * set.parts[part].volume_mm3;
+  const uint32_t scratch = static_cast<uint32_t>(region_label.size());
+  auto source_of = [&](uint32_t t) {
+    detail::CarveSource src;
+    for (int k = 0; k < 4; ++k) src.corners[k] = tets.positions[tets.tets[t][k]];
+    src.region = tet_region[t];
+    return src;
+  };
+  std::vector<char> touched(region_label.size(), 0);  // regions that gave or took tets
+  touched[rp] = 1;
+  {
+    // Blocking faces as (part tet, locking tet) pairs.
+    std::vector<std::pair<uint32_t, uint32_t>> pairs;
+    for (uint32_t t = 0; t < tets.tets.size(); ++t) {
+      if (tet_region[t] != rp) continue;
+      for (int f = 0; f < 4; ++f) {
+        const int32_t nb = tets.neighbors[t][f];
+        if (nb < 0 || !in_r[tet_region[static_cast<size_t>(nb)]]) continue;
+        const auto& tt = tets.tets[t];
+        const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
+        Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a), sub(tets.positions[tt[kTetFace[f][2]]], a));
+        if (!normalize(n) || -dot(d, n) < target) pairs.emplace_back(t, static_cast<uint32_t>(nb));
+      }
+    }
+    if (pairs.empty()) return out;
+    std::vector<uint32_t> locking;
+    for (const auto& pr : pairs) locking.push_back(pr.second);
+    std::sort(locking.begin(), locking.end());
+    locking.erase(std::unique(locking.begin(), locking.end()), locking.end());
+    std::vector<detail::CarveSource> sources;
+    for (uint32_t t : locking) sources.push_back(source_of(t));
+    for (const detail::CarveSource& src : sources) touched[src.region] = 1;
+    std::map<uint32_t, std::vector<detail::CarveSource>> mine_by_lock;  // part tets at each lock
+    for (const auto& pr : pairs) mine_by_lock[pr.second].push_back(source_of(pr.first));
+    // The part's material under each locking tet goes to the lock's part...
+    auto carved = detail::carve_under(tets, tet_region, rp, scratch, sources, d, co, ctx);
+    if (!carved.ok()) return carved.error();
+    size_t moved = carved->moved_tets;
+    // ... unless that would take the part's outer surface (its outer face
+    // faces away from d at the loop): then the lock's material above the
+    // part's tets comes to the part instead.
+    std::map<uint32_t, std::vector<detail::CarveSource>> reverse;  // by the lock's region
+    for (uint32_t k : carved->skipped) {
+      const auto& list = mine_by_lock[locking[k]];
+      auto& into = reverse[sources[k].region];
+      into.insert(into.end(), list.begin(), list.end());
+    }
+    for (auto& [q, srcs] : reverse) {
+      auto back = detail::carve_under(tets, tet_region, q, scratch, srcs, scale(d, -1), co, ctx);
+      if (!back.ok()) return back.error();
+      moved += back->moved_tets;
+    }
+    out.moved_tets = moved;
+  }
+  if (out.moved_tets == 0) return out;
+  auto fresh = extract_parts(tets, tet_region, region_label, ctx);
+  if (!fresh.ok()) return fresh.error();
+  if (fresh->parts.size() != set.parts.size()) return out;
+  VerifyOptions vo;
+  vo.self_intersections = false;
+  for (const Part& q : fresh->parts) {
+    if (!touched[q.region]) continue;
+    const PartCheck pc = check_part(q, vo);
+    if (!(pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
+          pc.connected)) {
+      return out;
+    }
+  }
+  set = std::move(*fresh);
+  out.rebuilt = true;
+  return out;
+}
+
 Status check_options(const ExtractOptions& o) {
   auto bad = [](const std::string& what) { return make_error(ErrorCode::kInvalidOption, what); };
   if (o.direction_samples < 0 || o.direction_samples > 100000)
@@ -1304,6 +1541,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   uint64_t version = 1;
   std::vector<uint64_t> changed_at(set.parts.size(), 1), peel_failed_at(set.parts.size(), 0);
   std::vector<uint64_t> straighten_failed_at(set.parts.size(), 0);
+  std::vector<uint64_t> carve_failed_at(set.parts.size(), 0);
   auto touch_neighbors = [&](uint32_t q) {
     ++version;
     changed_at[q] = version;
@@ -1459,6 +1697,48 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         }
         tets.positions = saved;  // no use: the geometry goes back
         if (Status u = update_positions(set, tets.positions); !u) return u.error();
+      }
+      if (taken >= 0) {
+        take_off(static_cast<uint32_t>(taken));
+        continue;
+      }
+    }
+
+    // Tet-scale locks left: carve the material under the locking tets out of
+    // the part (exact cuts), outermost first.
+    if (opt.carve) {
+      std::vector<char> in_r_all(set.parts.size(), 0);
+      for (uint32_t r : remaining) in_r_all[r] = 1;
+      for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
+        const uint32_t p = order.order[k];
+        if (carve_failed_at[p] >= changed_at[p]) continue;
+        carve_failed_at[p] = version;
+        std::vector<char> in_r_p = in_r_all;
+        in_r_p[p] = 0;
+        std::vector<uint32_t> others;
+        for (uint32_t r : remaining)
+          if (r != p) others.push_back(r);
+        LazyScene others_scene(set, remaining);
+        const std::vector<Vec3> dirs = carve_directions(tets, tet_region, region_label, set, p, in_r_p,
+                                                        others, others_scene, sphere, opt);
+        for (const Vec3& d : dirs) {
+          if (Status s = ctx.check(); !s) return s.error();
+          TetMesh saved_tets = tets;
+          std::vector<uint32_t> saved_region = tet_region;
+          PartSet saved_set = set;
+          auto carved = carve_part(tets, tet_region, region_label, set, p, in_r_p, d, opt, ctx);
+          if (!carved.ok()) return carved.error();
+          const bool found = carved->rebuilt && search_again(p, remaining);
+          if (found) {
+            taken = p;
+            ++plan.carved_parts;
+            plan.carved_tets += carved->moved_tets;
+            break;
+          }
+          tets = std::move(saved_tets);
+          tet_region = std::move(saved_region);
+          set = std::move(saved_set);
+        }
       }
       if (taken >= 0) {
         take_off(static_cast<uint32_t>(taken));

@@ -37,6 +37,9 @@ struct ExtractOptions {
                                          // along d off tet-scale overhangs (smoothed meshes)
   double straighten_max_blocking = 0.05; // only when at most this share of the shared area blocks
   int straighten_directions = 4;         // directions tried: the least blocked one, then runners-up
+  bool carve = true;                     // before splitting, cut out exactly the material under the
+                                         // tets that lock a part and give it to their parts
+  double carve_max_volume = 0.02;        // per locking tet, at most this fraction of the part's volume
 };
 
 // One part's extraction, by part index.
@@ -83,6 +86,8 @@ struct ExtractionPlan {
   size_t peeled_tets = 0;        // tets those peels moved
   size_t straightened_parts = 0;     // parts freed by sliding interface vertices off overhangs
   size_t straightened_vertices = 0;  // vertices those moves changed
+  size_t carved_parts = 0;       // parts freed by carving out the material under locking tets
+  size_t carved_tets = 0;        // tets those carvings moved (after their cuts)
   size_t directions_tested = 0;  // local-filter evaluations
   size_t collision_tests = 0;    // global tests run during the search
   double seconds = 0;

@@ -1,0 +1,62 @@
+// Carving tet-scale interlocks out of a part (stage 4, before any split).
+//
+// A part P that must leave along d is locked where a tet S of a part still in
+// place lies above some of P's material: moving P along d pushes that
+// material into S. The material of P that collides with S is exactly
+// P ∩ (S ⊕ K), with K the ray along -d; here K is a cone of small half-angle
+// around -d, so the new faces lean away from d and clear it by a margin.
+// That set is cut out exactly (plane cuts along the facets of the convex
+// polyhedron S ⊕ K) and given to S's region. The idea: cones compose, so the
+// material moved cannot lock P again, and every face it leaves between P
+// and S's part lies on a facet of S ⊕ K, whose normal leans towards d.
+// Nothing moves and no outer face changes region: a source whose carved set
+// would take an outer face of P is skipped (its cuts stay, as a harmless
+// refinement).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "volseg/context.h"
+#include "volseg/mesh.h"
+#include "volseg/result.h"
+#include "volseg/tet_mesh.h"
+#include "detail/plane_cut.h"
+
+namespace volseg::detail {
+
+struct CarveSource {
+  std::array<Vec3, 4> corners{};  // the locking tet's vertices
+  uint32_t region = 0;            // its region, which receives the carved material
+};
+
+struct CarveOptions {
+  double sin_tilt = 3e-3;        // the cone's half-angle (sine): new faces clear d by about this
+  int generators = 6;            // rays spanning the polyhedral cone
+  double snap_tolerance = 1e-9;  // mm: vertices this close to a facet are on it
+  double max_volume_mm3 = 0;     // per source: larger carved sets are skipped (0: no limit)
+};
+
+struct CarveResult {
+  size_t sources_used = 0, sources_skipped = 0, sources_empty = 0;
+  size_t moved_tets = 0;
+  double moved_volume_mm3 = 0;
+  size_t cuts = 0, new_tets = 0;
+  std::string last_skip;  // why the last skipped source was skipped
+  std::vector<uint32_t> skipped;  // indices into the sources
+};
+
+// The facets of S ⊕ K as planes (outward unit normals): x is inside when
+// n·(x - anchor) <= 0 for every plane. `d` is unit.
+std::vector<Plane> minkowski_cone_facets(const std::array<Vec3, 4>& corners, const Vec3& d,
+                                         double sin_tilt, int generators);
+
+// Carves each source in turn out of `region` (see above). `scratch` is a
+// region id not in use; it is free again afterwards.
+Result<CarveResult> carve_under(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
+                                uint32_t scratch, const std::vector<CarveSource>& sources,
+                                const Vec3& d, const CarveOptions& options, Context& ctx);
+
+}  // namespace volseg::detail

@@ -424,6 +424,7 @@ std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
     detail::CarveSource s;
     for (int k = 0; k < 4; ++k) s.corners[k] = c.tets.positions[c.tets.tets[t][k]];
     s.region = 1;
+    s.tet = t;
     out.push_back(s);
   }
   return out;

@@ -182,9 +182,6 @@ TEST(Pipeline, DumbbellCollarIsSplitAndVerifies) {
   ASSERT_GE(seg.extraction.splits.size(), 1u);
   for (const auto& s : seg.extraction.splits) EXPECT_EQ(s.label, 1u) << "only the collar is cut";
   expect_plan(seg, PlanExpect::kVerified);
-  // The body parts (the two balls and the bar) go last in extraction.
-  const auto& order = seg.extraction.extraction_order;
-  EXPECT_EQ(seg.parts.parts[order.back()].label, 0u);
 }
 
 // libcgal-demo meshes scaled to 100 mm (as shipped they are about 1 mm

@@ -175,7 +175,14 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
           {"carved_parts", plan.carved_parts},
           {"carved_tets", plan.carved_tets},
           {"directions_tested", plan.directions_tested},
-          {"collision_tests", plan.collision_tests}};
+          {"collision_tests", plan.collision_tests},
+          {"seconds_by_step",
+           {{"search", plan.step_seconds.search},
+            {"peel", plan.step_seconds.peel},
+            {"straighten", plan.step_seconds.straighten},
+            {"carve", plan.step_seconds.carve},
+            {"split", plan.step_seconds.split},
+            {"verify", plan.step_seconds.verify}}}};
 }
 
 // Parts that a bi-split changed or created: their interfaces are no longer

@@ -1200,15 +1200,25 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     uint32_t third, tet;
     bool mine;
   };
-  std::map<std::pair<uint32_t, uint32_t>, std::vector<Side>> edges;
+  // Outer edges of the part's faces and of the remaining parts' faces, by key.
+  std::vector<std::pair<std::pair<uint32_t, uint32_t>, Side>> half;
   for (const BoundaryFace& bf : tets.boundary) {
     const uint32_t r = tet_region[bf.tet];
     if (r != rp && !(r < in_r.size() && in_r[r])) continue;
     const auto& tt = tets.tets[bf.tet];
     for (int k = 0; k < 3; ++k) {
       const uint32_t a = tt[kTetFace[bf.local][k]], b = tt[kTetFace[bf.local][(k + 1) % 3]];
-      edges[{std::min(a, b), std::max(a, b)}].push_back({tt[kTetFace[bf.local][(k + 2) % 3]], bf.tet, r == rp});
+      half.push_back({{std::min(a, b), std::max(a, b)}, {tt[kTetFace[bf.local][(k + 2) % 3]], bf.tet, r == rp}});
     }
+  }
+  std::sort(half.begin(), half.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  std::vector<std::pair<std::pair<uint32_t, uint32_t>, std::vector<Side>>> edges;
+  for (size_t i = 0; i < half.size();) {
+    size_t j = i;
+    std::vector<Side> sides;
+    while (j < half.size() && half[j].first == half[i].first) sides.push_back(half[j++].second);
+    edges.emplace_back(half[i].first, std::move(sides));
+    i = j;
   }
   struct Loop {
     Vec3 u0, n_a;   // unit: into A across e, A's outer normal
@@ -1308,10 +1318,9 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     if (!remaining.empty()) {
       if (!tester) tester.emplace(set, part, remaining, scene.get());
       ++tested;
-      const detail::SweepHits h = tester->test(cand.dirs[i], false);
-      if (!h.error.empty() ||
-          static_cast<double>(h.forward_hits + h.backward_hits) > 0.02 * p.mesh.positions.size())
-        continue;
+      const auto limit = static_cast<size_t>(0.02 * static_cast<double>(p.mesh.positions.size()));
+      const detail::SweepHits h = tester->vertex_hits(cand.dirs[i], limit);
+      if (!h.error.empty() || h.forward_hits + h.backward_hits > limit) continue;
     }
     out.push_back(cand.dirs[i]);
   }
@@ -1346,6 +1355,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     detail::CarveSource src;
     for (int k = 0; k < 4; ++k) src.corners[k] = tets.positions[tets.tets[t][k]];
     src.region = tet_region[t];
+    src.tet = t;  // a cut keeps the index for one of its pieces
     return src;
   };
   std::vector<char> touched(region_label.size(), 0);  // regions that gave or took tets
@@ -1532,6 +1542,13 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   tets.positions = set.positions;
 
   ExtractionPlan plan;
+  // Seconds per step, for the report: the clock runs from here to the next lap.
+  auto lap_start = std::chrono::steady_clock::now();
+  auto lap = [&lap_start](double& into) {
+    const auto now = std::chrono::steady_clock::now();
+    into += std::chrono::duration<double>(now - lap_start).count();
+    lap_start = now;
+  };
   const std::vector<Vec3> sphere = fibonacci_sphere(opt.direction_samples);
   std::vector<char> gone(set.parts.size(), 0);
   std::vector<std::string> failure(set.parts.size());
@@ -1618,6 +1635,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       }
       searches.push_back(std::move(s));
     }
+    lap(plan.step_seconds.search);
     if (taken >= 0) {
       take_off(static_cast<uint32_t>(taken));
       continue;
@@ -1653,6 +1671,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
           set = std::move(*back);
         }
       }
+      lap(plan.step_seconds.peel);
       if (taken >= 0) {
         take_off(static_cast<uint32_t>(taken));
         continue;
@@ -1698,6 +1717,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         tets.positions = saved;  // no use: the geometry goes back
         if (Status u = update_positions(set, tets.positions); !u) return u.error();
       }
+      lap(plan.step_seconds.straighten);
       if (taken >= 0) {
         take_off(static_cast<uint32_t>(taken));
         continue;
@@ -1740,6 +1760,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
           set = std::move(saved_set);
         }
       }
+      lap(plan.step_seconds.carve);
       if (taken >= 0) {
         take_off(static_cast<uint32_t>(taken));
         continue;
@@ -1767,6 +1788,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       split_done = true;
       break;
     }
+    lap(plan.step_seconds.split);
     if (split_done) {
       // New pieces are appended; earlier part indices are unchanged.
       gone.resize(set.parts.size(), 0);
@@ -1775,6 +1797,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       changed_at.resize(set.parts.size(), version);
       peel_failed_at.resize(set.parts.size(), 0);
       straighten_failed_at.resize(set.parts.size(), 0);
+      carve_failed_at.resize(set.parts.size(), 0);
       for (uint32_t piece : plan.splits.back().pieces) touch_neighbors(piece);
       continue;
     }
@@ -1792,6 +1815,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
 
   // Verification: each part against the parts after it, by the standalone
   // test on the final meshes (later splits refined some of them).
+  lap_start = std::chrono::steady_clock::now();
   const auto& order = plan.extraction_order;
   size_t verified = 0;
   std::string first_problem;
@@ -1837,6 +1861,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     ctx.warn("extraction: " + plan.message);
   }
   ctx.progress("extract", 1.0);
+  lap(plan.step_seconds.verify);
   plan.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return plan;
 }

@@ -91,6 +91,9 @@ struct ExtractionPlan {
   size_t directions_tested = 0;  // local-filter evaluations
   size_t collision_tests = 0;    // global tests run during the search
   double seconds = 0;
+  struct StepSeconds {           // where the time went (the loop's steps, then the final check)
+    double search = 0, peel = 0, straighten = 0, carve = 0, split = 0, verify = 0;
+  } step_seconds;
 };
 
 // Rewrites the partition so every part can be taken off in order: may cut

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <unordered_set>
 
 #include "detail/vec3_ops.h"
 
@@ -119,35 +120,77 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
                                 const Vec3& d, const CarveOptions& opt, Context& ctx) {
   CarveResult out;
   const double tol = opt.snap_tolerance;
-  std::vector<uint32_t> part_tets;  // tets of `region`, refreshed as cuts add tets
-  for (uint32_t t = 0; t < m.tets.size(); ++t)
-    if (tet_region[t] == region) part_tets.push_back(t);
+  // Outer vertices, and those also on another region's outer face. No tet
+  // with an outer face changes region here, so the flags only grow with the
+  // records the cuts append (a split outer face keeps its record for the
+  // piece without the new vertex and appends one for the piece with it).
+  std::vector<char> on_outer, foreign;
+  size_t records_seen = 0;
+  auto update_outer = [&] {
+    on_outer.resize(m.positions.size(), 0);
+    foreign.resize(m.positions.size(), 0);
+    for (; records_seen < m.boundary.size(); ++records_seen) {
+      const BoundaryFace& bf = m.boundary[records_seen];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t v = m.tets[bf.tet][kTetFace[bf.local][k]];
+        on_outer[v] = 1;
+        if (tet_region[bf.tet] != region) foreign[v] = 1;
+      }
+    }
+  };
+  update_outer();
   for (uint32_t si = 0; si < sources.size(); ++si) {
     const CarveSource& src = sources[si];
     if (Status s = ctx.check(); !s) return s.error();
-    std::sort(part_tets.begin(), part_tets.end());
-    part_tets.erase(std::unique(part_tets.begin(), part_tets.end()), part_tets.end());
     const std::vector<Plane> facets = minkowski_cone_facets(src.corners, d, opt.sin_tilt, opt.generators);
-    if (facets.empty()) continue;
-    // Tets that may meet the interior: no facet has all four corners outside.
-    std::vector<uint32_t> inside;
-    for (uint32_t t : part_tets) {
-      if (tet_region[t] != region) continue;
-      bool maybe = true;
+    if (facets.empty() || src.tet >= m.tets.size()) continue;
+    // A tet that may meet the interior: no facet has all four corners outside.
+    auto may_meet = [&](uint32_t t) {
       for (const Plane& f : facets) {
         double lo = 1e300;
         for (uint32_t v : m.tets[t]) lo = std::min(lo, signed_dist(f, m.positions[v]));
-        if (!(lo < -tol)) {
-          maybe = false;
-          break;
+        if (!(lo < -tol)) return false;
+      }
+      return true;
+    };
+    // Only what is face-connected to the source through such tets: the
+    // column below S runs through the whole model, but what the column meets
+    // beyond a gap is a collision of its own, with a source of its own. So
+    // the search floods out from the source's pieces instead of scanning.
+    std::vector<uint32_t> inside;
+    {
+      std::unordered_set<uint32_t> seen;
+      std::vector<uint32_t> cells{src.tet};  // the pieces of S (earlier cuts may have split it)
+      seen.insert(src.tet);
+      for (size_t k = 0; k < cells.size(); ++k)
+        for (int32_t nb : m.neighbors[cells[k]]) {
+          if (nb < 0 || seen.count(static_cast<uint32_t>(nb))) continue;
+          const auto u = static_cast<uint32_t>(nb);
+          Vec3 c{0, 0, 0};
+          for (uint32_t v : m.tets[u]) c = add(c, scale(m.positions[v], 0.25));
+          if (in_tet(src.corners, c)) {
+            seen.insert(u);
+            cells.push_back(u);
+          }
+        }
+      for (uint32_t c : cells) {
+        if (tet_region[c] != src.region) continue;
+        for (int32_t nb : m.neighbors[c]) {
+          if (nb < 0 || seen.count(static_cast<uint32_t>(nb))) continue;
+          const auto u = static_cast<uint32_t>(nb);
+          seen.insert(u);
+          if (tet_region[u] == region && may_meet(u)) inside.push_back(u);
         }
       }
-      if (maybe) inside.push_back(t);
+      for (size_t k = 0; k < inside.size(); ++k)
+        for (int32_t nb : m.neighbors[inside[k]]) {
+          if (nb < 0 || seen.count(static_cast<uint32_t>(nb))) continue;
+          const auto u = static_cast<uint32_t>(nb);
+          if (tet_region[u] != region) continue;
+          seen.insert(u);
+          if (may_meet(u)) inside.push_back(u);
+        }
     }
-    // Only what is face-connected to the source through candidates: the
-    // column below S runs through the whole model, but what the column meets
-    // beyond a gap is a collision of its own, with a source of its own.
-    inside = connected_to_source(m, tet_region, inside, src, region, scratch);
     if (inside.empty()) {
       ++out.sources_empty;
       continue;
@@ -169,14 +212,12 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
       }
       const size_t before = m.tets.size();
       if (crosses) {
-        auto cut = cut_region(m, tet_region, scratch, f, tol, ctx);
+        auto cut = cut_region(m, tet_region, scratch, f, tol, ctx, &inside);
         if (!cut.ok()) return cut.error();
         ++out.cuts;
         out.new_tets += cut->new_tets;
-        for (size_t t = before; t < m.tets.size(); ++t) {
+        for (size_t t = before; t < m.tets.size(); ++t)
           if (tet_region[t] == scratch) inside.push_back(static_cast<uint32_t>(t));
-          if (tet_region[t] == region) part_tets.push_back(static_cast<uint32_t>(t));
-        }
       }
       // After the cut no tet crosses: one outside the facet has a corner beyond it.
       std::vector<uint32_t> kept;
@@ -187,7 +228,6 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
           kept.push_back(t);
         } else {
           tet_region[t] = region;
-          part_tets.push_back(t);
         }
       }
       inside = std::move(kept);
@@ -215,16 +255,10 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
     // The carved set may touch the outer surface only where another region
     // does (the painted loop): an outer face, or an outer vertex inside
     // this region's painting, would leave a part pinched at an edge or vertex.
+    update_outer();
     bool outer = false;
-    std::vector<char> on_outer(m.positions.size(), 0), foreign(m.positions.size(), 0);
-    for (const BoundaryFace& bf : m.boundary) {
-      if (std::binary_search(inside.begin(), inside.end(), bf.tet)) outer = true;
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t v = m.tets[bf.tet][kTetFace[bf.local][k]];
-        on_outer[v] = 1;
-        if (tet_region[bf.tet] != region && tet_region[bf.tet] != scratch) foreign[v] = 1;
-      }
-    }
+    for (uint32_t t : inside)  // an outer face has no neighbour
+      for (int32_t nb : m.neighbors[t]) outer = outer || nb < 0;
     for (uint32_t t : inside)
       for (uint32_t v : m.tets[t]) outer = outer || (on_outer[v] && !foreign[v]);
     if (outer || (opt.max_volume_mm3 > 0 && volume > opt.max_volume_mm3)) {

@@ -30,6 +30,7 @@ namespace volseg::detail {
 struct CarveSource {
   std::array<Vec3, 4> corners{};  // the locking tet's vertices
   uint32_t region = 0;            // its region, which receives the carved material
+  uint32_t tet = 0;               // a tet of the mesh inside S (S itself, or a piece of it)
 };
 
 struct CarveOptions {

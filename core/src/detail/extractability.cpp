@@ -208,6 +208,16 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
 SweepTester::~SweepTester() = default;
 
 SweepHits SweepTester::test(const Vec3& dir, bool stop_at_first) const {
+  return run(dir, stop_at_first ? 0 : std::numeric_limits<size_t>::max(), true);
+}
+
+SweepHits SweepTester::vertex_hits(const Vec3& dir, size_t give_up_after) const {
+  return run(dir, give_up_after, false);
+}
+
+SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) const {
+  const bool stop_at_first = give_up_after == 0;
+  auto enough = [&](const SweepHits& h) { return h.forward_hits + h.backward_hits > give_up_after; };
   const Impl& m = *impl_;
   SweepHits out;
   if (!m.error.empty()) {
@@ -284,7 +294,7 @@ SweepHits SweepTester::test(const Vec3& dir, bool stop_at_first) const {
                     " of part " + std::to_string(scene.part[h.hit]);
       }
       ++out.forward_hits;
-      if (stop_at_first) return out;
+      if (enough(out)) return out;
     }
     // Rays from R's vertices along -d against P's faces.
     for (uint32_t g : m.r_vertices) {
@@ -301,8 +311,9 @@ SweepHits SweepTester::test(const Vec3& dir, bool stop_at_first) const {
                     " of a remaining part";
       }
       ++out.backward_hits;
-      if (stop_at_first) return out;
+      if (enough(out)) return out;
     }
+    if (!edges) return out;
     // Edges of P swept along d (to beyond R) against R's edges: pairs whose
     // shadows across d overlap, then the exact test on the swept strip.
     const double L = (rr.hi[2] - pr.lo[2]) + 0.01 * scale;

@@ -63,8 +63,12 @@ class SweepTester {
 
   // d need not be unit. stop_at_first: return at the first hit (for the search).
   SweepHits test(const Vec3& d, bool stop_at_first) const;
+  // Only the vertex rays (both ways), and only until more than give_up_after
+  // of them hit: a cheap count of how much of P runs into R along d.
+  SweepHits vertex_hits(const Vec3& d, size_t give_up_after) const;
 
  private:
+  SweepHits run(const Vec3& d, size_t give_up_after, bool edges) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

@@ -30,7 +30,8 @@ int position(const std::array<uint32_t, 4>& t, uint32_t v) {
 }  // namespace
 
 Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint32_t region,
-                            const Plane& plane, double tol, Context& ctx) {
+                            const Plane& plane, double tol, Context& ctx,
+                            const std::vector<uint32_t>* region_tets) {
   const double nn = dot(plane.normal, plane.normal);
   if (!(nn > 0) || !std::isfinite(nn)) {
     return make_error(ErrorCode::kInvalidOption, "cut plane has no normal");
@@ -46,26 +47,40 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   const Vec3 n{plane.normal[0] * inv, plane.normal[1] * inv, plane.normal[2] * inv};
   const size_t nt0 = m.tets.size(), nv0 = m.positions.size();
   PlaneCut out;
-  out.side.resize(nv0);
-  std::vector<char> in_region(nv0, 0);
-  for (size_t t = 0; t < nt0; ++t)
-    if (tet_region[t] == region)
-      for (uint32_t v : m.tets[t]) in_region[v] = 1;
-  for (size_t v = 0; v < nv0; ++v) {
-    const Vec3& p = m.positions[v];
-    double s = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
+  out.side.assign(nv0, 0);
+  // The region's tets: the caller's list, or a scan.
+  std::vector<uint32_t> scanned;
+  if (!region_tets) {
+    for (uint32_t t = 0; t < nt0; ++t)
+      if (tet_region[t] == region) scanned.push_back(t);
+    region_tets = &scanned;
+  }
+  const std::vector<uint32_t>& mine = *region_tets;
+  auto side_of = [&](const Vec3& p) {
+    double x = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
                (p[2] - plane.anchor[2]) * n[2];
-    if (std::fabs(s) <= tol) {  // "snap": on the plane, without moving the vertex
-      if (in_region[v] && s != 0) ++out.snapped;
-      s = 0;
-    }
-    out.side[v] = s;
+    return std::fabs(x) <= tol ? 0.0 : x;  // "snap": on the plane, without moving the vertex
+  };
+  if (region_tets == &scanned) {  // every vertex, as documented
+    for (size_t v = 0; v < nv0; ++v) out.side[v] = side_of(m.positions[v]);
+  }
+  {
+    std::vector<char> seen(nv0, 0);
+    for (uint32_t t : mine)
+      for (uint32_t v : m.tets[t]) {
+        if (seen[v]) continue;
+        seen[v] = 1;
+        const Vec3& p = m.positions[v];
+        const double raw = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
+                           (p[2] - plane.anchor[2]) * n[2];
+        out.side[v] = side_of(p);
+        if (out.side[v] == 0 && raw != 0) ++out.snapped;
+      }
   }
 
   // Region edges crossing strictly, in one global order.
   std::vector<Edge> cut;
-  for (size_t t = 0; t < nt0; ++t) {
-    if (tet_region[t] != region) continue;
+  for (uint32_t t : mine) {
     for (const auto& e : kTetEdge) {
       uint32_t a = m.tets[t][e[0]], b = m.tets[t][e[1]];
       if ((out.side[a] < 0 && out.side[b] > 0) || (out.side[a] > 0 && out.side[b] < 0))
@@ -77,31 +92,56 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   out.split_edges = cut.size();
   if (cut.empty()) return out;
 
-  // Tets around each endpoint (any region: neighbours' tets are split too).
+  // Tets around each endpoint (any region: neighbours' tets are split too),
+  // found by walking across the faces through the vertex from a region tet.
   std::vector<uint32_t> slot(nv0, kNone);
   uint32_t nslots = 0;
   for (const Edge& e : cut)
     for (uint32_t v : e)
       if (slot[v] == kNone) slot[v] = nslots++;
   std::vector<std::vector<uint32_t>> inc(nslots);
-  for (uint32_t t = 0; t < nt0; ++t)
-    for (uint32_t v : m.tets[t])
-      if (slot[v] != kNone) inc[slot[v]].push_back(t);
+  {
+    std::vector<uint32_t> seed(nslots, kNone);
+    for (uint32_t t : mine)
+      for (uint32_t v : m.tets[t])
+        if (slot[v] != kNone && seed[slot[v]] == kNone) seed[slot[v]] = t;
+    for (const Edge& e : cut)
+      for (uint32_t v : e) {
+        std::vector<uint32_t>& star = inc[slot[v]];
+        if (!star.empty()) continue;
+        star.push_back(seed[slot[v]]);
+        for (size_t i = 0; i < star.size(); ++i) {
+          const uint32_t t = star[i];
+          const int at = position(m.tets[t], v);
+          for (int f = 0; f < 4; ++f) {
+            if (f == at) continue;  // the face opposite v does not contain it
+            const int32_t nb = m.neighbors[t][f];
+            if (nb < 0 || std::find(star.begin(), star.end(), static_cast<uint32_t>(nb)) != star.end())
+              continue;
+            star.push_back(static_cast<uint32_t>(nb));
+          }
+        }
+        std::sort(star.begin(), star.end());  // index order, so the split order does not depend on the walk
+      }
+  }
 
   // Boundary records of the tets that may be split.
   std::unordered_map<uint32_t, std::vector<uint32_t>> records;
   {
-    std::vector<char> touched(nt0, 0);
-    for (const auto& list : inc)
-      for (uint32_t t : list) touched[t] = 1;
+    std::vector<uint32_t> touched;
+    for (const auto& list : inc) touched.insert(touched.end(), list.begin(), list.end());
+    std::sort(touched.begin(), touched.end());
+    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
     for (uint32_t i = 0; i < m.boundary.size(); ++i) {
       const BoundaryFace& bf = m.boundary[i];
-      if (bf.tet < nt0 && touched[bf.tet]) records[bf.tet].push_back(i);
+      if (bf.tet < nt0 && std::binary_search(touched.begin(), touched.end(), bf.tet))
+        records[bf.tet].push_back(i);
     }
   }
 
   const bool labels = m.tet_labels.size() == nt0;
   std::vector<char> split(nt0, 0);  // grows with the tets: 1 for every tet made or changed
+  std::vector<uint32_t> parents;    // the tets of before the cut that were split
   std::vector<uint32_t> around;
   for (size_t ei = 0; ei < cut.size(); ++ei) {
     if (ei % 4096 == 0) {
@@ -134,6 +174,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       m.neighbors.push_back({-1, -1, -1, -1});
       tet_region.push_back(tet_region[t]);
       if (labels) m.tet_labels.push_back(m.tet_labels[t]);
+      if (t < nt0 && !split[t]) parents.push_back(t);
       split[t] = 1;
       split.push_back(1);
       ++out.new_tets;
@@ -179,8 +220,9 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   };
   std::vector<FaceRef> faces;
   std::vector<uint32_t> fixed_neighbors;  // unchanged tets whose neighbour was split
-  for (uint32_t t = 0; t < m.tets.size(); ++t) {
-    if (!split[t]) continue;
+  std::vector<uint32_t> changed = parents;
+  for (size_t t = nt0; t < m.tets.size(); ++t) changed.push_back(static_cast<uint32_t>(t));
+  for (uint32_t t : changed) {
     for (int f = 0; f < 4; ++f) faces.push_back({face_key(m.tets[t], f), t, f});
     if (t < nt0) {
       for (int f = 0; f < 4; ++f) {
@@ -200,8 +242,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   std::sort(faces.begin(), faces.end(), [](const FaceRef& a, const FaceRef& b) {
     return a.key != b.key ? a.key < b.key : a.tet < b.tet;
   });
-  for (uint32_t t = 0; t < m.tets.size(); ++t)
-    if (split[t]) m.neighbors[t] = {-1, -1, -1, -1};
+  for (uint32_t t : changed) m.neighbors[t] = {-1, -1, -1, -1};
   for (size_t i = 0; i < faces.size();) {
     size_t j = i + 1;
     while (j < faces.size() && faces[j].key == faces[i].key) ++j;

@@ -38,8 +38,12 @@ struct PlaneCut {
 // split along with their faces). Fails with kInternal if the result is not
 // conforming (a face shared by more than two tets or a lost neighbour), and
 // with kInvalidOption on a zero normal.
+// region_tets, when given, must list exactly the region's tets: the cut
+// then touches only them and the tets around their cut edges (no pass over
+// the whole mesh), and PlaneCut::side is filled for their vertices only.
 Result<PlaneCut> cut_region(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
-                            const Plane& plane, double snap_tolerance, Context& ctx);
+                            const Plane& plane, double snap_tolerance, Context& ctx,
+                            const std::vector<uint32_t>* region_tets = nullptr);
 
 // +1 / -1: the side of the plane tet t lies on after the cut (from PlaneCut::side);
 // 0 when all four vertices are on the plane (a flat tet).

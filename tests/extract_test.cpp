@@ -722,6 +722,14 @@ TEST(ExtractTest, BadInputAndCancellation) {
     ASSERT_FALSE(r.ok());
     EXPECT_EQ(r.error().code, ErrorCode::kInvalidOption);
   }
+  for (double v : {0.0, -0.5, std::nan("")}) {
+    Case d = c;
+    ExtractOptions bad;
+    bad.carve_max_new_tets = v;
+    auto r = refine_extraction(d.tets, d.region, d.region_label, d.parts, bad, ctx);
+    ASSERT_FALSE(r.ok());
+    EXPECT_NE(r.error().message.find("carve_max_new_tets"), std::string::npos) << r.error().message;
+  }
   {
     Case d = c;
     Context cancelled;

@@ -236,11 +236,13 @@ TEST(Pipeline, ElephantFineMeshIsFreedByCarving) {
 }
 
 // fandisk's patches meet its creases the way the six-colour cube's meet its
-// edges, and 16 splits do not free it yet (docs/method-extraction.md): the
-// plan must then name the locked parts, and the re-check must agree. Four
-// splits keep the test short; the property does not depend on the count.
-TEST(Pipeline, FandiskPlanIsHonest) {
-  expect_plan(real_mesh_run("fandisk.off", 4), PlanExpect::kHonest);
+// edges. Before carving, 16 splits did not free it (docs/method-extraction.md);
+// carving frees it without any (four allowed keep a regression short).
+TEST(Pipeline, FandiskIsFreedWithoutSplits) {
+  Segmentation seg = real_mesh_run("fandisk.off", 4);
+  expect_plan(seg, PlanExpect::kVerified);
+  EXPECT_TRUE(seg.extraction.splits.empty());
+  EXPECT_GE(seg.extraction.carved_parts, 1u);
 }
 
 // The quick start's sample with the defaults. Its locks are one tet across,

@@ -89,7 +89,8 @@ json options_json(const SegmentOptions& o) {
             {"straighten", o.extract.straighten},
             {"straighten_directions", o.extract.straighten_directions},
             {"carve", o.extract.carve},
-            {"carve_max_volume", o.extract.carve_max_volume}}},
+            {"carve_max_volume", o.extract.carve_max_volume},
+            {"carve_max_new_tets", o.extract.carve_max_new_tets}}},
           {"verify", o.verify},
           {"seed", o.seed}};
 }

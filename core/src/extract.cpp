@@ -1350,6 +1350,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   co.sin_tilt = 3 * opt.min_clearance;
   co.snap_tolerance = opt.snap_rel_tol * bounding_box(set.positions).diagonal();
   co.max_volume_mm3 = opt.carve_max_volume * set.parts[part].volume_mm3;
+  co.max_new_tets = static_cast<size_t>(opt.carve_max_new_tets * static_cast<double>(tets.tets.size()));
   const uint32_t scratch = static_cast<uint32_t>(region_label.size());
   auto source_of = [&](uint32_t t) {
     detail::CarveSource src;
@@ -1387,6 +1388,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     // The part's material under each locking tet goes to the lock's part...
     auto carved = detail::carve_under(tets, tet_region, rp, scratch, sources, d, co, ctx);
     if (!carved.ok()) return carved.error();
+    if (carved->over_budget) return out;  // the caller restores the mesh
     size_t moved = carved->moved_tets;
     // ... unless that would take the part's outer surface (its outer face
     // faces away from d at the loop): then the lock's material above the
@@ -1447,6 +1449,10 @@ Status check_options(const ExtractOptions& o) {
     return bad("peel_max_violating must be in [0, 1]");
   if (!(o.peel_max_tets >= 0 && o.peel_max_tets <= 1)) return bad("peel_max_tets must be in [0, 1]");
   if (o.peel_max_rounds < 0) return bad("peel_max_rounds must be >= 0");
+  if (!(o.carve_max_volume > 0 && o.carve_max_volume <= 1))
+    return bad("carve_max_volume must be in (0, 1]");
+  if (!(o.carve_max_new_tets > 0 && o.carve_max_new_tets <= 10))
+    return bad("carve_max_new_tets must be in (0, 10]");
   return {};
 }
 
@@ -1819,12 +1825,19 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   const auto& order = plan.extraction_order;
   size_t verified = 0;
   std::string first_problem;
+  // The parts' checks are independent of each other: in parallel, then read in order.
+  if (Status s = ctx.check(); !s) return s.error();
+  std::vector<ExtractabilityCheck> checks(order.size());
+  tbb::parallel_for(size_t{0}, order.size(), [&](size_t k) {
+    std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
+    checks[k] = check_extractable(set, order[k], plan.parts[order[k]].direction, after);
+  });
   for (size_t k = 0; k < order.size(); ++k) {
     if (Status s = ctx.check(); !s) return s.error();
     const uint32_t p = order[k];
     std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
     PartExtraction& pe = plan.parts[p];
-    ExtractabilityCheck chk = check_extractable(set, p, pe.direction, after);
+    ExtractabilityCheck chk = std::move(checks[k]);
     if (!chk.ok() && failure[p].empty()) {
       // A later split refined the meshes: search again on the final ones.
       LazyScene scene(set, after);

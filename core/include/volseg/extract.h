@@ -40,6 +40,7 @@ struct ExtractOptions {
   bool carve = true;                     // before splitting, cut out exactly the material under the
                                          // tets that lock a part and give it to their parts
   double carve_max_volume = 0.02;        // per locking tet, at most this fraction of the part's volume
+  double carve_max_new_tets = 0.25;      // per carving, at most this fraction of the mesh's tets added by cuts
 };
 
 // One part's extraction, by part index.

@@ -142,6 +142,12 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
   for (uint32_t si = 0; si < sources.size(); ++si) {
     const CarveSource& src = sources[si];
     if (Status s = ctx.check(); !s) return s.error();
+    if (opt.max_new_tets > 0 && out.new_tets > opt.max_new_tets) {
+      // Cuts through the same loop edges make fans of slivers whose cost
+      // grows with every further cut: give the part up to the splits instead.
+      out.over_budget = true;
+      break;
+    }
     const std::vector<Plane> facets = minkowski_cone_facets(src.corners, d, opt.sin_tilt, opt.generators);
     if (facets.empty() || src.tet >= m.tets.size()) continue;
     // A tet that may meet the interior: no facet has all four corners outside.

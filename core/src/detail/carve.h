@@ -38,6 +38,7 @@ struct CarveOptions {
   int generators = 6;            // rays spanning the polyhedral cone
   double snap_tolerance = 1e-9;  // mm: vertices this close to a facet are on it
   double max_volume_mm3 = 0;     // per source: larger carved sets are skipped (0: no limit)
+  size_t max_new_tets = 0;       // stop taking sources once the cuts made this many tets (0: no limit)
 };
 
 struct CarveResult {
@@ -47,6 +48,7 @@ struct CarveResult {
   size_t cuts = 0, new_tets = 0;
   std::string last_skip;  // why the last skipped source was skipped
   std::vector<uint32_t> skipped;  // indices into the sources
+  bool over_budget = false;       // stopped at max_new_tets; later sources were not tried
 };
 
 // The facets of S ⊕ K as planes (outward unit normals): x is inside when

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <string>
 #include <unordered_map>
+#include <unordered_set>
 
 #include "detail/vec3_ops.h"
 
@@ -47,35 +48,38 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   const Vec3 n{plane.normal[0] * inv, plane.normal[1] * inv, plane.normal[2] * inv};
   const size_t nt0 = m.tets.size(), nv0 = m.positions.size();
   PlaneCut out;
-  out.side.assign(nv0, 0);
-  // The region's tets: the caller's list, or a scan.
+  // The region's tets: the caller's list (then only their vertices get a
+  // side, in a map: no pass or allocation over the whole mesh), or a scan.
   std::vector<uint32_t> scanned;
-  if (!region_tets) {
+  const bool local = region_tets != nullptr;
+  if (!local) {
     for (uint32_t t = 0; t < nt0; ++t)
       if (tet_region[t] == region) scanned.push_back(t);
     region_tets = &scanned;
   }
   const std::vector<uint32_t>& mine = *region_tets;
-  auto side_of = [&](const Vec3& p) {
-    double x = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
-               (p[2] - plane.anchor[2]) * n[2];
-    return std::fabs(x) <= tol ? 0.0 : x;  // "snap": on the plane, without moving the vertex
+  auto raw_side = [&](const Vec3& p) {
+    return (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
+           (p[2] - plane.anchor[2]) * n[2];
   };
-  if (region_tets == &scanned) {  // every vertex, as documented
-    for (size_t v = 0; v < nv0; ++v) out.side[v] = side_of(m.positions[v]);
+  auto snapped = [&](double x) { return std::fabs(x) <= tol ? 0.0 : x; };  // on the plane, not moved
+  std::unordered_map<uint32_t, double> side_map;
+  if (!local) {
+    out.side.resize(nv0);
+    for (size_t v = 0; v < nv0; ++v) out.side[v] = snapped(raw_side(m.positions[v]));
   }
+  for (uint32_t t : mine)
+    for (uint32_t v : m.tets[t]) {
+      if (local && side_map.count(v)) continue;
+      const double raw = raw_side(m.positions[v]);
+      if (local) side_map.emplace(v, snapped(raw));
+    }
+  auto side = [&](uint32_t v) { return local ? side_map.at(v) : out.side[v]; };
   {
-    std::vector<char> seen(nv0, 0);
+    std::unordered_set<uint32_t> counted;
     for (uint32_t t : mine)
-      for (uint32_t v : m.tets[t]) {
-        if (seen[v]) continue;
-        seen[v] = 1;
-        const Vec3& p = m.positions[v];
-        const double raw = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
-                           (p[2] - plane.anchor[2]) * n[2];
-        out.side[v] = side_of(p);
-        if (out.side[v] == 0 && raw != 0) ++out.snapped;
-      }
+      for (uint32_t v : m.tets[t])
+        if (counted.insert(v).second && side(v) == 0 && raw_side(m.positions[v]) != 0) ++out.snapped;
   }
 
   // Region edges crossing strictly, in one global order.
@@ -83,8 +87,8 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   for (uint32_t t : mine) {
     for (const auto& e : kTetEdge) {
       uint32_t a = m.tets[t][e[0]], b = m.tets[t][e[1]];
-      if ((out.side[a] < 0 && out.side[b] > 0) || (out.side[a] > 0 && out.side[b] < 0))
-        cut.push_back({std::min(a, b), std::max(a, b)});
+      const double sa = side(a), sb = side(b);
+      if ((sa < 0 && sb > 0) || (sa > 0 && sb < 0)) cut.push_back({std::min(a, b), std::max(a, b)});
     }
   }
   std::sort(cut.begin(), cut.end());
@@ -94,30 +98,33 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
 
   // Tets around each endpoint (any region: neighbours' tets are split too),
   // found by walking across the faces through the vertex from a region tet.
-  std::vector<uint32_t> slot(nv0, kNone);
-  uint32_t nslots = 0;
+  std::unordered_map<uint32_t, uint32_t> slot_map;
   for (const Edge& e : cut)
-    for (uint32_t v : e)
-      if (slot[v] == kNone) slot[v] = nslots++;
+    for (uint32_t v : e) slot_map.emplace(v, static_cast<uint32_t>(slot_map.size()));
+  const auto nslots = static_cast<uint32_t>(slot_map.size());
+  auto slot_of = [&](uint32_t v) {
+    auto it = slot_map.find(v);
+    return it == slot_map.end() ? kNone : it->second;
+  };
   std::vector<std::vector<uint32_t>> inc(nslots);
   {
     std::vector<uint32_t> seed(nslots, kNone);
     for (uint32_t t : mine)
       for (uint32_t v : m.tets[t])
-        if (slot[v] != kNone && seed[slot[v]] == kNone) seed[slot[v]] = t;
+        if (const uint32_t sl = slot_of(v); sl != kNone && seed[sl] == kNone) seed[sl] = t;
     for (const Edge& e : cut)
       for (uint32_t v : e) {
-        std::vector<uint32_t>& star = inc[slot[v]];
+        std::vector<uint32_t>& star = inc[slot_of(v)];
         if (!star.empty()) continue;
-        star.push_back(seed[slot[v]]);
+        star.push_back(seed[slot_of(v)]);
+        std::unordered_set<uint32_t> in_star{star[0]};  // stars grow large where cuts meet
         for (size_t i = 0; i < star.size(); ++i) {
           const uint32_t t = star[i];
           const int at = position(m.tets[t], v);
           for (int f = 0; f < 4; ++f) {
             if (f == at) continue;  // the face opposite v does not contain it
             const int32_t nb = m.neighbors[t][f];
-            if (nb < 0 || std::find(star.begin(), star.end(), static_cast<uint32_t>(nb)) != star.end())
-              continue;
+            if (nb < 0 || !in_star.insert(static_cast<uint32_t>(nb)).second) continue;
             star.push_back(static_cast<uint32_t>(nb));
           }
         }
@@ -140,8 +147,8 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   }
 
   const bool labels = m.tet_labels.size() == nt0;
-  std::vector<char> split(nt0, 0);  // grows with the tets: 1 for every tet made or changed
-  std::vector<uint32_t> parents;    // the tets of before the cut that were split
+  std::unordered_set<uint32_t> split;  // every tet made or changed
+  std::vector<uint32_t> parents;       // the tets of before the cut that were split
   std::vector<uint32_t> around;
   for (size_t ei = 0; ei < cut.size(); ++ei) {
     if (ei % 4096 == 0) {
@@ -149,16 +156,20 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     }
     const uint32_t u = cut[ei][0], v = cut[ei][1];
     // The intersection point, always interpolated from the lower index.
-    const double su = out.side[u], sv = out.side[v];
+    const double su = side(u), sv = side(v);
     const double lambda = su / (su - sv);
     const Vec3 &pu = m.positions[u], &pv = m.positions[v];
     const auto w = static_cast<uint32_t>(m.positions.size());
     m.positions.push_back({pu[0] + lambda * (pv[0] - pu[0]), pu[1] + lambda * (pv[1] - pu[1]),
                            pu[2] + lambda * (pv[2] - pu[2])});
-    out.side.push_back(0);
+    if (local) {
+      side_map[w] = 0;
+    } else {
+      out.side.push_back(0);
+    }
 
-    const auto& iu_list = inc[slot[u]];
-    const auto& iv_list = inc[slot[v]];
+    const auto& iu_list = inc[slot_of(u)];
+    const auto& iv_list = inc[slot_of(v)];
     const auto& shorter = iu_list.size() <= iv_list.size() ? iu_list : iv_list;
     const uint32_t other = iu_list.size() <= iv_list.size() ? v : u;
     around.clear();
@@ -174,17 +185,16 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       m.neighbors.push_back({-1, -1, -1, -1});
       tet_region.push_back(tet_region[t]);
       if (labels) m.tet_labels.push_back(m.tet_labels[t]);
-      if (t < nt0 && !split[t]) parents.push_back(t);
-      split[t] = 1;
-      split.push_back(1);
+      if (split.insert(t).second) parents.push_back(t);
+      split.insert(c);
       ++out.new_tets;
       // Incidence: v now belongs to c instead of t; the other two vertices to both.
-      auto& lv = inc[slot[v]];
+      auto& lv = inc[slot_of(v)];
       std::replace(lv.begin(), lv.end(), t, c);
       for (int k = 0; k < 4; ++k) {
         if (k == iu || k == jv) continue;
         uint32_t x = child[k];
-        if (x < nv0 && slot[x] != kNone) inc[slot[x]].push_back(c);
+        if (const uint32_t sl = x < nv0 ? slot_of(x) : kNone; sl != kNone) inc[sl].push_back(c);
       }
       // Local face k of a child lies in face k of its parent, except the new
       // face between the two (face iu of t, face jv of c).
@@ -227,7 +237,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     if (t < nt0) {
       for (int f = 0; f < 4; ++f) {
         int32_t nb = m.neighbors[t][f];
-        if (nb >= 0 && !split[static_cast<size_t>(nb)]) fixed_neighbors.push_back(static_cast<uint32_t>(nb));
+        if (nb >= 0 && !split.count(static_cast<uint32_t>(nb))) fixed_neighbors.push_back(static_cast<uint32_t>(nb));
       }
     }
   }
@@ -237,7 +247,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   for (uint32_t t : fixed_neighbors)
     for (int f = 0; f < 4; ++f) {
       int32_t nb = m.neighbors[t][f];
-      if (nb >= 0 && split[static_cast<size_t>(nb)]) faces.push_back({face_key(m.tets[t], f), t, f});
+      if (nb >= 0 && split.count(static_cast<uint32_t>(nb))) faces.push_back({face_key(m.tets[t], f), t, f});
     }
   std::sort(faces.begin(), faces.end(), [](const FaceRef& a, const FaceRef& b) {
     return a.key != b.key ? a.key < b.key : a.tet < b.tet;
@@ -256,7 +266,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     if (j - i == 2) {
       m.neighbors[faces[i].tet][faces[i].local] = static_cast<int32_t>(faces[i + 1].tet);
       m.neighbors[faces[i + 1].tet][faces[i + 1].local] = static_cast<int32_t>(faces[i].tet);
-    } else if (!split[faces[i].tet]) {
+    } else if (!split.count(faces[i].tet)) {
       return make_error(ErrorCode::kInternal, "plane cut: tet " + std::to_string(faces[i].tet) +
                                                   " lost its neighbour across face " +
                                                   std::to_string(faces[i].local));

@@ -40,7 +40,7 @@ struct PlaneCut {
 // with kInvalidOption on a zero normal.
 // region_tets, when given, must list exactly the region's tets: the cut
 // then touches only them and the tets around their cut edges (no pass over
-// the whole mesh), and PlaneCut::side is filled for their vertices only.
+// the whole mesh, no allocation of its size), and PlaneCut::side stays empty.
 Result<PlaneCut> cut_region(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
                             const Plane& plane, double snap_tolerance, Context& ctx,
                             const std::vector<uint32_t>* region_tets = nullptr);

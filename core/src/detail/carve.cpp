@@ -41,7 +41,7 @@ bool in_tet(const std::array<Vec3, 4>& c, const Vec3& x) {
 // returned tets are in region `from` again; `from` may be `region`.
 std::vector<uint32_t> connected_to_source(const TetMesh& m, std::vector<uint32_t>& tet_region,
                                           const std::vector<uint32_t>& set, const CarveSource& src,
-                                          uint32_t from, uint32_t /*scratch*/) {
+                                          uint32_t from) {
   std::vector<uint32_t> reach;
   for (uint32_t t : set) tet_region[t] = kMember;
   for (uint32_t t : set)
@@ -246,7 +246,7 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
     // Again after the cuts: a sliver of the cone's tilt that meets the
     // source at an edge at most would pinch both parts there.
     {
-      std::vector<uint32_t> reach = connected_to_source(m, tet_region, inside, src, scratch, scratch);
+      std::vector<uint32_t> reach = connected_to_source(m, tet_region, inside, src, scratch);
       for (uint32_t t : inside) tet_region[t] = region;
       for (uint32_t t : reach) tet_region[t] = scratch;
       inside = std::move(reach);

@@ -92,6 +92,15 @@ SharedFaces shared_faces(const PartSet& set, uint32_t part, const std::vector<ch
 }
 
 // min over shared faces of -d·n_out: how squarely the part leaves them.
+// -d·n for face f of tet t, n its unit normal out of t; `if_flat` for a
+// zero-area face (the callers differ on whether such a face blocks).
+double tet_face_clearance(const TetMesh& tets, uint32_t t, int f, const Vec3& d, double if_flat) {
+  const auto& tt = tets.tets[t];
+  const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
+  Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a), sub(tets.positions[tt[kTetFace[f][2]]], a));
+  return normalize(n) ? -dot(d, n) : if_flat;
+}
+
 double clearance(const SharedFaces& sf, const Vec3& d) {
   double c = 1;
   for (const Vec3& n : sf.normals) c = std::min(c, -dot(d, n));
@@ -739,12 +748,7 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
   std::vector<uint8_t> moved(nt, 0);  // moves per tet, bounded so peeling cannot cycle
   constexpr uint8_t kMaxMovesPerTet = 4;
 
-  auto clearance_of = [&](uint32_t t, int f) {  // -d·n of face f of tet t, n out of t
-    const auto& tt = tets.tets[t];
-    const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
-    Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a), sub(tets.positions[tt[kTetFace[f][2]]], a));
-    return normalize(n) ? -dot(d, n) : 1.0;
-  };
+  auto clearance_of = [&](uint32_t t, int f) { return tet_face_clearance(tets, t, f, d, 1.0); };
   // Does the face between tets t and u (face f of t) block, given regions?
   auto blocks = [&](uint32_t t, int f, uint32_t u) {
     if (tet_region[t] == rp && in_r[tet_region[u]]) return clearance_of(t, f) < opt.min_clearance;
@@ -1066,13 +1070,7 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
       for (uint32_t v : tets.tets[t]) incident[fill[v]++] = t;
   }
   const double target = 2 * opt.min_clearance;  // a margin over the filter's ε
-  auto face_clearance = [&](uint32_t t, int f) {  // -d·n, n out of t
-    const auto& tt = tets.tets[t];
-    const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
-    Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a),
-                   sub(tets.positions[tt[kTetFace[f][2]]], a));
-    return normalize(n) ? -dot(d, n) : -1.0;
-  };
+  auto face_clearance = [&](uint32_t t, int f) { return tet_face_clearance(tets, t, f, d, -1.0); };
   auto shared = [&](uint32_t t, int f) {  // face f of a tet of the part, against a part in place
     const int32_t nb = tets.neighbors[t][f];
     return tet_region[t] == rp && nb >= 0 && in_r[tet_region[static_cast<size_t>(nb)]];
@@ -1369,10 +1367,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
       for (int f = 0; f < 4; ++f) {
         const int32_t nb = tets.neighbors[t][f];
         if (nb < 0 || !in_r[tet_region[static_cast<size_t>(nb)]]) continue;
-        const auto& tt = tets.tets[t];
-        const Vec3& a = tets.positions[tt[kTetFace[f][0]]];
-        Vec3 n = cross(sub(tets.positions[tt[kTetFace[f][1]]], a), sub(tets.positions[tt[kTetFace[f][2]]], a));
-        if (!normalize(n) || -dot(d, n) < target) pairs.emplace_back(t, static_cast<uint32_t>(nb));
+        if (tet_face_clearance(tets, t, f, d, -1.0) < target) pairs.emplace_back(t, static_cast<uint32_t>(nb));
       }
     }
     if (pairs.empty()) return out;

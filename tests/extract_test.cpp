@@ -12,6 +12,7 @@
 #include "detail/carve.h"
 #include "detail/extractability.h"
 #include "detail/plane_cut.h"
+#include "detail/rebuild_parts.h"
 #include "detail/surround_graph.h"
 #include "plan_check.h"
 #include "tet_grid.h"
@@ -383,6 +384,61 @@ TEST(ExtractTest, PlaneCutAlongExistingFacesChangesNothing) {
   EXPECT_EQ(pcs.shared[0].at(1), pcs.shared[1].at(0));
 }
 
+// A caller making many cuts keeps one boundary index: the cuts must come
+// out exactly as with the scan of the records, and the index must still
+// describe the records afterwards.
+TEST(ExtractTest, PlaneCutsWithABoundaryIndexMatchTheScan) {
+  // Region 1 reaches the outer surface (x >= 6), so the cuts split outer faces.
+  Case a = box_case(8, 5, 5, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) { return p[0] > 5 ? 1u : 0u; },
+                    {0, 1});
+  Case b = a;
+  const size_t records_before = a.tets.boundary.size();
+  detail::BoundaryIndex index(b.tets);
+  const std::vector<detail::Plane> planes{{{6.3, 2.2, 2.4}, unit({1, 0.31, -0.17})},
+                                          {{6.9, 2.6, 2.5}, unit({0.2, 1, 0.45})},
+                                          {{7.1, 2.5, 3.1}, unit({-0.3, 0.1, 1})}};
+  Context ctx;
+  for (const detail::Plane& plane : planes) {
+    auto x = detail::cut_region(a.tets, a.region, 1, plane, 1e-12, ctx);
+    ASSERT_TRUE(x.ok()) << x.error().to_string();
+    std::vector<uint32_t> mine;
+    for (uint32_t t = 0; t < b.tets.num_tets(); ++t)
+      if (b.region[t] == 1) mine.push_back(t);
+    auto y = detail::cut_region(b.tets, b.region, 1, plane, 1e-12, ctx, &mine, &index);
+    ASSERT_TRUE(y.ok()) << y.error().to_string();
+    EXPECT_GT(y->split_edges, 0u);
+    EXPECT_EQ(x->split_edges, y->split_edges);
+  }
+  EXPECT_EQ(a.tets.tets, b.tets.tets);
+  EXPECT_EQ(a.tets.neighbors, b.tets.neighbors);
+  EXPECT_EQ(a.tets.positions, b.tets.positions);
+  ASSERT_EQ(a.tets.boundary.size(), b.tets.boundary.size());
+  EXPECT_GT(b.tets.boundary.size(), records_before);  // outer faces were split
+  for (size_t i = 0; i < a.tets.boundary.size(); ++i) {
+    EXPECT_EQ(a.tets.boundary[i].tet, b.tets.boundary[i].tet) << "record " << i;
+    EXPECT_EQ(a.tets.boundary[i].local, b.tets.boundary[i].local) << "record " << i;
+    EXPECT_EQ(a.tets.boundary[i].input_face, b.tets.boundary[i].input_face) << "record " << i;
+  }
+  const detail::BoundaryIndex fresh(b.tets);
+  for (uint32_t t = 0; t < b.tets.num_tets(); ++t) {
+    std::vector<uint32_t> kept, built;
+    index.for_each(t, [&](uint32_t r) { kept.push_back(r); });
+    fresh.for_each(t, [&](uint32_t r) { built.push_back(r); });
+    std::sort(kept.begin(), kept.end());
+    EXPECT_EQ(kept, built) << "tet " << t;
+  }
+  // The part extraction stage 4 uses after its own cuts gives the same parts.
+  auto checked = extract_parts(b.tets, b.region, b.region_label, ctx);
+  auto trusted = detail::rebuild_parts(b.tets, b.region, b.region_label, ctx);
+  ASSERT_TRUE(checked.ok() && trusted.ok());
+  ASSERT_EQ(checked->parts.size(), trusted->parts.size());
+  for (size_t i = 0; i < checked->parts.size(); ++i) {
+    EXPECT_EQ(checked->parts[i].mesh.triangles, trusted->parts[i].mesh.triangles);
+    EXPECT_EQ(checked->parts[i].global_vertex, trusted->parts[i].global_vertex);
+    EXPECT_EQ(checked->parts[i].face_neighbor, trusted->parts[i].face_neighbor);
+  }
+}
+
 // ---------------------------------------------------------------- refine_extraction
 
 // ---------------------------------------------------------------- carving
@@ -428,6 +484,57 @@ std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
     out.push_back(s);
   }
   return out;
+}
+
+// ---------------------------------------------------------------- collision trees
+
+// The cache hands back a part's tree while the part is unchanged, a new one
+// as soon as a face or a vertex position differs, and the tests it serves
+// find exactly what uncached ones find.
+TEST(ExtractTest, PartTreeCacheFollowsEveryChange) {
+  Case c = column_with_foot({2, 3, 3});
+  detail::PartTreeCache cache;
+  const auto t0 = cache.get(c.parts, 0), t1 = cache.get(c.parts, 1);
+  EXPECT_EQ(cache.get(c.parts, 0), t0);
+  EXPECT_EQ(cache.get(c.parts, 1), t1);
+
+  const Vec3 down{0, 0, -1};
+  auto hits = [&](detail::PartTreeCache* with) {
+    auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{1}, with);
+    detail::SweepTester tester(c.parts, 0, {1}, scene, with);
+    return tester.test(down, false);
+  };
+  const detail::SweepHits plain = hits(nullptr), cached = hits(&cache);
+  EXPECT_TRUE(plain.collides());  // the foot locks part 0
+  EXPECT_EQ(plain.forward_hits, cached.forward_hits);
+  EXPECT_EQ(plain.backward_hits, cached.backward_hits);
+  EXPECT_EQ(plain.edge_hits, cached.edge_hits);
+  EXPECT_EQ(plain.forward_rays, cached.forward_rays);
+  EXPECT_EQ(cache.get(c.parts, 1), t1);  // used, not rebuilt
+
+  // Move one vertex that only part 0 has (a bottom corner of the box).
+  uint32_t g = 0;
+  for (uint32_t v : c.parts.parts[0].global_vertex)
+    if (c.parts.positions[v] == Vec3{0, 0, 0}) g = v;
+  ASSERT_EQ(c.parts.positions[g], (Vec3{0, 0, 0}));
+  std::vector<Vec3> moved = c.parts.positions;
+  moved[g] = {0.01, 0.02, 0.03};
+  ASSERT_TRUE(update_positions(c.parts, moved).ok());
+  EXPECT_NE(cache.get(c.parts, 0), t0);
+  EXPECT_EQ(cache.get(c.parts, 1), t1);
+
+  // New faces (a fresh extraction after a cut) make a new tree too.
+  Context ctx;
+  auto cut = detail::cut_region(c.tets, c.region, 1, {{2.5, 2.5, 4.4}, unit({0.3, 0.2, 1})}, 1e-12, ctx);
+  ASSERT_TRUE(cut.ok());
+  auto fresh = extract_parts(c.tets, c.region, c.region_label, ctx);
+  ASSERT_TRUE(fresh.ok());
+  c.parts = std::move(*fresh);
+  EXPECT_NE(cache.get(c.parts, 1), t1);
+  const detail::SweepHits after_plain = hits(nullptr), after_cached = hits(&cache);
+  EXPECT_EQ(after_plain.forward_hits, after_cached.forward_hits);
+  EXPECT_EQ(after_plain.backward_hits, after_cached.backward_hits);
+  EXPECT_EQ(after_plain.edge_hits, after_cached.edge_hits);
 }
 
 TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {

@@ -17,6 +17,7 @@
 #include "detail/carve.h"
 #include "detail/extractability.h"
 #include "detail/plane_cut.h"
+#include "detail/rebuild_parts.h"
 #include "detail/surround_graph.h"
 #include "detail/vec3_ops.h"
 #include "volseg/verify.h"
@@ -129,15 +130,18 @@ struct Candidates {
 // change while it is in use.
 class LazyScene {
  public:
-  LazyScene(const PartSet& set, std::vector<uint32_t> parts) : set_(set), parts_(std::move(parts)) {}
+  LazyScene(const PartSet& set, std::vector<uint32_t> parts, detail::PartTreeCache* cache)
+      : set_(set), parts_(std::move(parts)), cache_(cache) {}
   const std::shared_ptr<const PartScene>& get() {
-    if (!scene_) scene_ = std::make_shared<const PartScene>(set_, parts_);
+    if (!scene_) scene_ = std::make_shared<const PartScene>(set_, parts_, cache_);
     return scene_;
   }
+  detail::PartTreeCache* cache() const { return cache_; }
 
  private:
   const PartSet& set_;
   std::vector<uint32_t> parts_;
+  detail::PartTreeCache* cache_;
   std::shared_ptr<const PartScene> scene_;
 };
 
@@ -204,7 +208,7 @@ Search search_direction(const PartSet& set, uint32_t part, const std::vector<uin
     out.clearance = out.best_clearance;
     return out;
   }
-  SweepTester tester(set, part, remaining, scene.get());
+  SweepTester tester(set, part, remaining, scene.get(), scene.cache());
   std::string first_hit;
   for (uint32_t i : rank) {
     if (cl[i] < opt.min_clearance || out.collision_tests >= static_cast<size_t>(opt.max_global_tests))
@@ -526,7 +530,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     std::vector<uint32_t> piece_region(tm.tets.size());
     for (uint32_t t = 0; t < tm.tets.size(); ++t) piece_region[t] = grp.group[pcs.piece_of_tet[t]];
     std::vector<uint32_t> labels(pcs.pieces.size(), 0);
-    auto solids = extract_parts(tm, piece_region, labels, trial_ctx);
+    auto solids = detail::rebuild_parts(tm, piece_region, labels, trial_ctx);
     if (!solids.ok()) return solids.error();
     VerifyOptions vo;
     vo.self_intersections = false;
@@ -644,7 +648,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   std::vector<uint32_t> piece_regions;
   for (uint32_t root : rg.roots) piece_regions.push_back(region_of_root[root]);
 
-  auto fresh = extract_parts(tets, tet_region, region_label, ctx);
+  auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);
   if (!fresh.ok()) return fresh.error();
   set = std::move(*fresh);
   for (uint32_t reg : piece_regions)
@@ -1005,7 +1009,7 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
     if (q.index < in_r_part.size() && in_r_part[q.index]) touched.push_back(q.region);
   std::sort(touched.begin(), touched.end());
   touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-  auto fresh = extract_parts(tets, tet_region, region_label, ctx);
+  auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);
   if (!fresh.ok()) return fresh.error();
   bool ok = fresh->parts.size() == set.parts.size();
   VerifyOptions vo;
@@ -1040,8 +1044,25 @@ struct StraightenResult {
   size_t blocking_before = 0, blocking_after = 0;  // blocking faces of the part
 };
 
+// The tets at each vertex (CSR). Straightening moves vertices only, so one
+// serves every straightening until the tets change.
+struct VertexTets {
+  std::vector<uint32_t> start, incident;  // tets of v: incident[start[v] .. start[v + 1])
+  explicit VertexTets(const TetMesh& tets) {
+    const size_t nv = tets.positions.size();
+    start.assign(nv + 1, 0);
+    for (const auto& t : tets.tets)
+      for (uint32_t v : t) ++start[v + 1];
+    for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+    incident.resize(start[nv]);
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    for (uint32_t t = 0; t < tets.tets.size(); ++t)
+      for (uint32_t v : tets.tets[t]) incident[fill[v]++] = t;
+  }
+};
+
 StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet_region,
-                                 const PartSet& set, uint32_t part,
+                                 const VertexTets& stars, const PartSet& set, uint32_t part,
                                  const std::vector<char>& in_r_part, const Vec3& d,
                                  const ExtractOptions& opt) {
   StraightenResult out;
@@ -1059,16 +1080,8 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
   std::vector<char> outer(nv, 0);
   for (const BoundaryFace& bf : tets.boundary)
     for (int k = 0; k < 3; ++k) outer[tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
-  std::vector<uint32_t> start(nv + 1, 0), incident;  // vertex -> tets (CSR)
-  for (const auto& t : tets.tets)
-    for (uint32_t v : t) ++start[v + 1];
-  for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-  incident.resize(start[nv]);
-  {
-    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
-    for (uint32_t t = 0; t < nt; ++t)
-      for (uint32_t v : tets.tets[t]) incident[fill[v]++] = t;
-  }
+  const std::vector<uint32_t>& start = stars.start;
+  const std::vector<uint32_t>& incident = stars.incident;
   const double target = 2 * opt.min_clearance;  // a margin over the filter's ε
   auto face_clearance = [&](uint32_t t, int f) { return tet_face_clearance(tets, t, f, d, -1.0); };
   auto shared = [&](uint32_t t, int f) {  // face f of a tet of the part, against a part in place
@@ -1198,7 +1211,16 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     uint32_t third, tet;
     bool mine;
   };
-  // Outer edges of the part's faces and of the remaining parts' faces, by key.
+  // Outer edges of the part's faces and of the remaining parts' faces, by
+  // key; only those with both ends on both (a loop edge's), so the sort
+  // below sees the loop and not the whole outer surface.
+  std::vector<uint8_t> on(tets.positions.size(), 0);  // 1: on the part's outer faces, 2: on R's
+  for (const BoundaryFace& bf : tets.boundary) {
+    const uint32_t r = tet_region[bf.tet];
+    const uint8_t bit = r == rp ? 1 : (r < in_r.size() && in_r[r]) ? 2 : 0;
+    if (bit == 0) continue;
+    for (int k = 0; k < 3; ++k) on[tets.tets[bf.tet][kTetFace[bf.local][k]]] |= bit;
+  }
   std::vector<std::pair<std::pair<uint32_t, uint32_t>, Side>> half;
   for (const BoundaryFace& bf : tets.boundary) {
     const uint32_t r = tet_region[bf.tet];
@@ -1206,6 +1228,7 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     const auto& tt = tets.tets[bf.tet];
     for (int k = 0; k < 3; ++k) {
       const uint32_t a = tt[kTetFace[bf.local][k]], b = tt[kTetFace[bf.local][(k + 1) % 3]];
+      if (on[a] != 3 || on[b] != 3) continue;
       half.push_back({{std::min(a, b), std::max(a, b)}, {tt[kTetFace[bf.local][(k + 2) % 3]], bf.tet, r == rp}});
     }
   }
@@ -1314,7 +1337,7 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     for (const Vec3& e : out) far = far && dot(cand.dirs[i], e) < apart;
     if (!far) continue;
     if (!remaining.empty()) {
-      if (!tester) tester.emplace(set, part, remaining, scene.get());
+      if (!tester) tester.emplace(set, part, remaining, scene.get(), scene.cache());
       ++tested;
       const auto limit = static_cast<size_t>(0.02 * static_cast<double>(p.mesh.positions.size()));
       const detail::SweepHits h = tester->vertex_hits(cand.dirs[i], limit);
@@ -1402,19 +1425,21 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     out.moved_tets = moved;
   }
   if (out.moved_tets == 0) return out;
-  auto fresh = extract_parts(tets, tet_region, region_label, ctx);
+  auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);
   if (!fresh.ok()) return fresh.error();
   if (fresh->parts.size() != set.parts.size()) return out;
   VerifyOptions vo;
   vo.self_intersections = false;
-  for (const Part& q : fresh->parts) {
-    if (!touched[q.region]) continue;
-    const PartCheck pc = check_part(q, vo);
-    if (!(pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
-          pc.connected)) {
-      return out;
-    }
-  }
+  std::vector<uint32_t> to_check;
+  for (const Part& q : fresh->parts)
+    if (touched[q.region]) to_check.push_back(q.index);
+  std::vector<char> valid(to_check.size(), 0);
+  tbb::parallel_for(size_t{0}, to_check.size(), [&](size_t i) {
+    const PartCheck pc = check_part(fresh->parts[to_check[i]], vo);
+    valid[i] = pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented &&
+               pc.outward && pc.connected;
+  });
+  if (std::find(valid.begin(), valid.end(), 0) != valid.end()) return out;
   set = std::move(*fresh);
   out.rebuilt = true;
   return out;
@@ -1453,8 +1478,22 @@ Status check_options(const ExtractOptions& o) {
 
 }  // namespace
 
+namespace {
+ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, const Vec3& direction,
+                                           const std::vector<uint32_t>& remaining_in,
+                                           detail::PartTreeCache* cache);
+}  // namespace
+
 ExtractabilityCheck check_extractable(const PartSet& set, uint32_t part, const Vec3& direction,
                                       const std::vector<uint32_t>& remaining_in) {
+  return check_extractable_with(set, part, direction, remaining_in, nullptr);
+}
+
+namespace {
+// check_extractable, taking the parts' trees from `cache` (nullptr: its own).
+ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, const Vec3& direction,
+                                           const std::vector<uint32_t>& remaining_in,
+                                           detail::PartTreeCache* cache) {
   ExtractabilityCheck out;
   if (part >= set.parts.size()) {
     out.message = "part " + std::to_string(part) + " out of range (" +
@@ -1497,7 +1536,8 @@ ExtractabilityCheck check_extractable(const PartSet& set, uint32_t part, const V
       }
     }
   }
-  SweepTester tester(set, part, remaining, std::make_shared<const PartScene>(set, remaining));
+  SweepTester tester(set, part, remaining, std::make_shared<const PartScene>(set, remaining, cache),
+                     cache);
   detail::SweepHits h = tester.test(d, false);
   out.forward_rays = h.forward_rays;
   out.backward_rays = h.backward_rays;
@@ -1515,6 +1555,7 @@ ExtractabilityCheck check_extractable(const PartSet& set, uint32_t part, const V
   }
   return out;
 }
+}  // namespace
 
 Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& tet_region,
                                          std::vector<uint32_t>& region_label, PartSet& set,
@@ -1551,6 +1592,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     lap_start = now;
   };
   const std::vector<Vec3> sphere = fibonacci_sphere(opt.direction_samples);
+  detail::PartTreeCache trees;  // the parts' collision trees, rebuilt only where a part changed
   std::vector<char> gone(set.parts.size(), 0);
   std::vector<std::string> failure(set.parts.size());
   plan.parts.assign(set.parts.size(), {});
@@ -1574,7 +1616,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     std::vector<uint32_t> others;
     for (uint32_t r : remaining)
       if (r != p) others.push_back(r);
-    LazyScene scene(set, remaining);
+    LazyScene scene(set, remaining, &trees);
     Search s = search_direction(set, p, others, scene, sphere, opt);
     plan.directions_tested += s.directions;
     plan.collision_tests += s.collision_tests;
@@ -1616,7 +1658,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     // Any part that can leave now is taken: removing a part only removes
     // obstacles, so taking one never blocks another. The graph order is the
     // preference; a part is split only when none can leave.
-    LazyScene scene(set, remaining);
+    LazyScene scene(set, remaining, &trees);
     std::vector<Search> searches;
     int64_t taken = -1;
     for (uint32_t p : order.order) {
@@ -1667,7 +1709,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         peel_failed_at[p] = version;
         tet_region = saved;  // no use: the partition goes back as it was
         if (peeled->rebuilt) {
-          auto back = extract_parts(tets, tet_region, region_label, ctx);
+          auto back = detail::rebuild_parts(tets, tet_region, region_label, ctx);
           if (!back.ok()) return back.error();
           set = std::move(*back);
         }
@@ -1681,6 +1723,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
 
     // Tet-scale overhangs left by smoothing: straighten, outermost first.
     if (opt.straighten) {
+      std::optional<VertexTets> stars;  // built on the first straightening of this round
       std::vector<char> in_r_all(set.parts.size(), 0);
       for (uint32_t r : remaining) in_r_all[r] = 1;
       for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
@@ -1695,12 +1738,14 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         const std::vector<Vec3> saved = tets.positions;
         // The direction that blocks the least area may run along the loop's
         // edges, where no face can clear it: the runners-up are tried too.
-        StraightenResult st = straighten_part(tets, tet_region, set, p, in_r_p, target.direction, opt);
+        if (!stars) stars.emplace(tets);
+        StraightenResult st =
+            straighten_part(tets, tet_region, *stars, set, p, in_r_p, target.direction, opt);
         for (const Vec3& alt : target.runners_up) {
           if (st.blocking_after == 0) break;
           std::vector<Vec3> kept = tets.positions;
           tets.positions = saved;
-          StraightenResult other = straighten_part(tets, tet_region, set, p, in_r_p, alt, opt);
+          StraightenResult other = straighten_part(tets, tet_region, *stars, set, p, in_r_p, alt, opt);
           if (other.blocking_after < st.blocking_after) {
             st = other;
           } else {
@@ -1739,7 +1784,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         std::vector<uint32_t> others;
         for (uint32_t r : remaining)
           if (r != p) others.push_back(r);
-        LazyScene others_scene(set, remaining);
+        LazyScene others_scene(set, remaining, &trees);
         const std::vector<Vec3> dirs = carve_directions(tets, tet_region, region_label, set, p, in_r_p,
                                                         others, others_scene, sphere, opt);
         for (const Vec3& d : dirs) {
@@ -1823,9 +1868,10 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   // The parts' checks are independent of each other: in parallel, then read in order.
   if (Status s = ctx.check(); !s) return s.error();
   std::vector<ExtractabilityCheck> checks(order.size());
+  trees.prepare(set, order);
   tbb::parallel_for(size_t{0}, order.size(), [&](size_t k) {
     std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
-    checks[k] = check_extractable(set, order[k], plan.parts[order[k]].direction, after);
+    checks[k] = check_extractable_with(set, order[k], plan.parts[order[k]].direction, after, &trees);
   });
   for (size_t k = 0; k < order.size(); ++k) {
     if (Status s = ctx.check(); !s) return s.error();
@@ -1835,10 +1881,10 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     ExtractabilityCheck chk = std::move(checks[k]);
     if (!chk.ok() && failure[p].empty()) {
       // A later split refined the meshes: search again on the final ones.
-      LazyScene scene(set, after);
+      LazyScene scene(set, after, &trees);
       Search s = search_direction(set, p, after, scene, sphere, opt);
       if (s.found) {
-        ExtractabilityCheck again = check_extractable(set, p, s.direction, after);
+        ExtractabilityCheck again = check_extractable_with(set, p, s.direction, after, &trees);
         if (again.ok()) pe.direction = s.direction, pe.clearance = s.clearance, chk = again;
       }
     }

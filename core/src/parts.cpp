@@ -1,5 +1,7 @@
 #include "volseg/parts.h"
 
+#include "detail/rebuild_parts.h"
+
 #include <algorithm>
 #include <cmath>
 #include <string>
@@ -38,9 +40,11 @@ void measure(Interface& iface, const std::vector<Vec3>& positions) {
 }
 
 // Input consistency; every index used later is checked here once.
+// mutual_neighbors: also that neighbours list each other back and share the
+// face (random access across the mesh: the costly part of the check).
 Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                     const std::vector<uint32_t>& region_label,
-                    std::vector<uint32_t>& boundary_of) {
+                    std::vector<uint32_t>& boundary_of, bool mutual_neighbors) {
   const size_t nt = m.tets.size(), nv = m.positions.size();
   if (tet_region.size() != nt) {
     return make_error(ErrorCode::kInvalidOption,
@@ -70,7 +74,7 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
         return make_error(ErrorCode::kInternal,
                           face_name(t, k) + " has neighbour " + std::to_string(n));
       }
-      if (n >= 0) {
+      if (n >= 0 && mutual_neighbors) {
         const auto& back = m.neighbors[static_cast<size_t>(n)];
         if (std::find(back.begin(), back.end(), static_cast<int32_t>(t)) == back.end()) {
           return make_error(ErrorCode::kInternal, face_name(t, k) + " has neighbour tet " +
@@ -112,12 +116,12 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
   return {};
 }
 
-}  // namespace
-
-Result<PartSet> extract_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
-                              const std::vector<uint32_t>& region_label, Context& ctx) {
+Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                            const std::vector<uint32_t>& region_label, Context& ctx,
+                            bool check_neighbors) {
   std::vector<uint32_t> boundary_of;
-  if (Status s = check_inputs(m, tet_region, region_label, boundary_of); !s) return s.error();
+  if (Status s = check_inputs(m, tet_region, region_label, boundary_of, check_neighbors); !s)
+    return s.error();
   const size_t nt = m.tets.size();
   constexpr size_t kCheckEvery = 1 << 16;
 
@@ -227,6 +231,20 @@ Result<PartSet> extract_parts(const TetMesh& m, const std::vector<uint32_t>& tet
   for (Interface& iface : out.interfaces) measure(iface, out.positions);
   return out;
 }
+
+}  // namespace
+
+Result<PartSet> extract_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                              const std::vector<uint32_t>& region_label, Context& ctx) {
+  return build_parts(m, tet_region, region_label, ctx, true);
+}
+
+namespace detail {
+Result<PartSet> rebuild_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                              const std::vector<uint32_t>& region_label, Context& ctx) {
+  return build_parts(m, tet_region, region_label, ctx, false);
+}
+}  // namespace detail
 
 Status update_positions(PartSet& set, const std::vector<Vec3>& new_positions) {
   if (new_positions.size() != set.positions.size()) {

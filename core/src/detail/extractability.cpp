@@ -12,6 +12,9 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <mutex>
+
+#include <tbb/parallel_for.h>
 
 #include "detail/vec3_ops.h"
 
@@ -37,44 +40,82 @@ Vec3 axpy(const Vec3& x, double s, const Vec3& d) {
   return {x[0] + s * d[0], x[1] + s * d[1], x[2] + s * d[2]};
 }
 
-// Faces of some parts with their global vertices, owning part and local index.
-// Not movable once built: the tree refers into `tris`.
-struct FaceSet {
+void unique_sorted(std::vector<Edge>& e) {
+  std::sort(e.begin(), e.end());
+  e.erase(std::unique(e.begin(), e.end()), e.end());
+}
+
+}  // namespace
+
+// One part's faces with their global vertices and local index. Not movable
+// once built: the tree refers into `tris`.
+struct PartFaces {
+  uint32_t part = 0;
+  // What it was built from, to tell whether it is stale.
+  std::vector<Tri> local_tris;
+  std::vector<uint32_t> global_vertex;
+  std::vector<Vec3> positions;  // of global_vertex
   std::vector<Triangle> tris;
   std::vector<Tri> verts;
-  std::vector<uint32_t> part, face;
-  std::vector<uint32_t> degenerate_part;  // owner of each face left out
+  std::vector<uint32_t> face;
+  size_t degenerate = 0;    // zero-area faces left out (CGAL's ray test needs proper triangles)
+  std::vector<Edge> edges;  // sorted, unique
   Tree tree;
+  std::string error;
 
-  void add_part(const PartSet& set, uint32_t p) {
-    const Part& part_ref = set.parts[p];
-    for (uint32_t f = 0; f < part_ref.mesh.triangles.size(); ++f) {
-      const Tri& t = part_ref.mesh.triangles[f];
-      const Tri g{part_ref.global_vertex[t[0]], part_ref.global_vertex[t[1]],
-                  part_ref.global_vertex[t[2]]};
+  PartFaces(const PartSet& set, uint32_t p) : part(p) {
+    const Part& pr = set.parts[p];
+    local_tris = pr.mesh.triangles;
+    global_vertex = pr.global_vertex;
+    positions.reserve(global_vertex.size());
+    for (uint32_t g : global_vertex) positions.push_back(set.positions[g]);
+    tris.reserve(local_tris.size());
+    for (uint32_t f = 0; f < local_tris.size(); ++f) {
+      const Tri& t = local_tris[f];
+      const Tri g{global_vertex[t[0]], global_vertex[t[1]], global_vertex[t[2]]};
       Point a = to_point(set.positions[g[0]]), b = to_point(set.positions[g[1]]),
             c = to_point(set.positions[g[2]]);
-      if (CGAL::collinear(a, b, c)) {  // CGAL's ray-triangle test requires a proper triangle
-        degenerate_part.push_back(p);
+      if (CGAL::collinear(a, b, c)) {
+        ++degenerate;
         continue;
       }
       tris.emplace_back(a, b, c);
       verts.push_back(g);
-      part.push_back(p);
       face.push_back(f);
     }
+    edges.reserve(3 * local_tris.size());
+    for (const Tri& t : local_tris)
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = global_vertex[t[k]], b = global_vertex[t[(k + 1) % 3]];
+        edges.push_back({std::min(a, b), std::max(a, b)});
+      }
+    unique_sorted(edges);
+    try {
+      tree.insert(tris.begin(), tris.end());
+      tree.build();
+    } catch (const std::exception& e) {
+      error = std::string("CGAL: ") + e.what();
+    }
   }
-  void build() {
-    tree.insert(tris.begin(), tris.end());
-    tree.build();
+  PartFaces(const PartFaces&) = delete;
+  PartFaces& operator=(const PartFaces&) = delete;
+
+  bool matches(const PartSet& set, uint32_t p) const {
+    const Part& pr = set.parts[p];
+    if (pr.mesh.triangles != local_tris || pr.global_vertex != global_vertex) return false;
+    for (size_t i = 0; i < global_vertex.size(); ++i)
+      if (set.positions[global_vertex[i]] != positions[i]) return false;
+    return true;
   }
 };
+
+namespace {
 
 // AABB traversal that stops at the first face the ray meets, skipping the
 // faces skip(i) names (CGAL's Do_intersect_traits with a filter).
 template <class Skip>
 struct FirstHit {
-  const FaceSet& fs;
+  const PartFaces& fs;
   Skip skip;
   bool found = false;
   uint32_t hit = 0;
@@ -92,47 +133,62 @@ struct FirstHit {
 };
 
 template <class Skip>
-FirstHit<Skip> first_hit(const FaceSet& fs, const Ray& ray, Skip skip) {
+FirstHit<Skip> first_hit(const PartFaces& fs, const Ray& ray, Skip skip) {
   FirstHit<Skip> traits{fs, skip};
-  fs.tree.traversal(ray, traits);
+  if (!fs.tree.empty()) fs.tree.traversal(ray, traits);
   return traits;
 }
 
 bool incident(const Tri& t, uint32_t v) { return t[0] == v || t[1] == v || t[2] == v; }
 
-void add_edges(const Part& p, std::vector<Edge>& out) {
-  for (const Tri& t : p.mesh.triangles)
-    for (int k = 0; k < 3; ++k) {
-      uint32_t a = p.global_vertex[t[k]], b = p.global_vertex[t[(k + 1) % 3]];
-      out.push_back({std::min(a, b), std::max(a, b)});
-    }
-}
-
-void unique_sorted(std::vector<Edge>& e) {
-  std::sort(e.begin(), e.end());
-  e.erase(std::unique(e.begin(), e.end()), e.end());
-}
-
 }  // namespace
 
+struct PartTreeCache::Impl {
+  std::mutex mutex;
+  std::vector<std::shared_ptr<const PartFaces>> entries;  // by part index
+};
+
+PartTreeCache::PartTreeCache() : impl_(std::make_unique<Impl>()) {}
+PartTreeCache::~PartTreeCache() = default;
+
+std::shared_ptr<const PartFaces> PartTreeCache::get(const PartSet& set, uint32_t p) {
+  std::shared_ptr<const PartFaces> have;
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    if (p < impl_->entries.size()) have = impl_->entries[p];
+  }
+  if (have && have->matches(set, p)) return have;
+  auto fresh = std::make_shared<const PartFaces>(set, p);
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  if (impl_->entries.size() <= p) impl_->entries.resize(p + 1);
+  impl_->entries[p] = fresh;
+  return fresh;
+}
+
+void PartTreeCache::prepare(const PartSet& set, const std::vector<uint32_t>& parts) {
+  tbb::parallel_for(size_t{0}, parts.size(), [&](size_t i) {
+    if (parts[i] < set.parts.size()) get(set, parts[i]);
+  });
+}
+
 struct PartScene::Impl {
-  FaceSet faces;
-  std::vector<char> contains;  // by part index
+  std::vector<std::shared_ptr<const PartFaces>> by_part;  // null: not in the scene
   std::string error;
 };
 
-PartScene::PartScene(const PartSet& set, const std::vector<uint32_t>& parts)
+PartScene::PartScene(const PartSet& set, const std::vector<uint32_t>& parts, PartTreeCache* cache)
     : impl_(std::make_unique<Impl>()) {
-  impl_->contains.assign(set.parts.size(), 0);
-  for (uint32_t p : parts) {
-    if (p >= set.parts.size() || impl_->contains[p]) continue;
-    impl_->contains[p] = 1;
-    impl_->faces.add_part(set, p);
-  }
-  try {
-    impl_->faces.build();
-  } catch (const std::exception& e) {
-    impl_->error = std::string("CGAL: ") + e.what();
+  impl_->by_part.assign(set.parts.size(), nullptr);
+  std::vector<uint32_t> wanted;
+  for (uint32_t p : parts)
+    if (p < set.parts.size() && std::find(wanted.begin(), wanted.end(), p) == wanted.end())
+      wanted.push_back(p);
+  PartTreeCache own;
+  PartTreeCache& from = cache ? *cache : own;
+  from.prepare(set, wanted);
+  for (uint32_t p : wanted) {
+    impl_->by_part[p] = from.get(set, p);
+    if (impl_->error.empty()) impl_->error = impl_->by_part[p]->error;
   }
 }
 PartScene::~PartScene() = default;
@@ -142,15 +198,16 @@ struct SweepTester::Impl {
   uint32_t part = 0;
   std::vector<char> in_r;  // by part index
   std::shared_ptr<const PartScene> scene;
-  FaceSet p_faces;
+  std::shared_ptr<const PartFaces> p_faces;
+  std::vector<const PartFaces*> r_faces;  // the scene's parts that are in R
   std::vector<uint32_t> p_vertices, r_vertices;
-  std::vector<Edge> p_edges, r_edges;
+  std::vector<Edge> r_edges;  // R's parts' edges one after the other (an edge two share, twice)
   size_t r_degenerate = 0;
   std::string error;
 };
 
 SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
-                         std::shared_ptr<const PartScene> scene)
+                         std::shared_ptr<const PartScene> scene, PartTreeCache* cache)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.set = &set;
@@ -170,25 +227,12 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
     }
     m.in_r[r] = 1;
   }
-  try {
-    m.p_faces.add_part(set, part);
-    m.p_faces.build();
-  } catch (const std::exception& e) {
-    m.error = std::string("CGAL: ") + e.what();
+  m.p_faces = cache ? cache->get(set, part) : std::make_shared<const PartFaces>(set, part);
+  if (!m.p_faces->error.empty()) {
+    m.error = m.p_faces->error;
     return;
   }
-  const Part& p = set.parts[part];
-  m.p_vertices = p.global_vertex;
-  add_edges(p, m.p_edges);
-  unique_sorted(m.p_edges);
-  std::vector<char> seen(set.positions.size(), 0);
-  for (uint32_t r = 0; r < set.parts.size(); ++r) {
-    if (!m.in_r[r]) continue;
-    for (uint32_t g : set.parts[r].global_vertex)
-      if (!seen[g]) seen[g] = 1, m.r_vertices.push_back(g);
-    add_edges(set.parts[r], m.r_edges);
-  }
-  unique_sorted(m.r_edges);
+  m.p_vertices = set.parts[part].global_vertex;
   if (!m.scene) {
     m.error = "no scene";
     return;
@@ -197,13 +241,20 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
     m.error = m.scene->impl().error;
     return;
   }
+  const auto& by_part = m.scene->impl().by_part;
+  std::vector<char> seen(set.positions.size(), 0);
   for (uint32_t r = 0; r < set.parts.size(); ++r) {
-    if (m.in_r[r] && (r >= m.scene->impl().contains.size() || !m.scene->impl().contains[r])) {
+    if (!m.in_r[r]) continue;
+    if (r >= by_part.size() || !by_part[r]) {
       m.error = "remaining part " + std::to_string(r) + " is not in the scene";
       return;
     }
+    m.r_faces.push_back(by_part[r].get());
+    m.r_degenerate += by_part[r]->degenerate;
+    for (uint32_t g : set.parts[r].global_vertex)
+      if (!seen[g]) seen[g] = 1, m.r_vertices.push_back(g);
+    m.r_edges.insert(m.r_edges.end(), by_part[r]->edges.begin(), by_part[r]->edges.end());
   }
-  for (uint32_t q : m.scene->impl().faces.degenerate_part) m.r_degenerate += m.in_r[q] ? 1 : 0;
 }
 SweepTester::~SweepTester() = default;
 
@@ -231,8 +282,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
   }
   const Vec3 d{dir[0] / len, dir[1] / len, dir[2] / len};
   const PartSet& set = *m.set;
-  const FaceSet& scene = m.scene->impl().faces;
-  out.degenerate_faces = m.p_faces.degenerate_part.size() + m.r_degenerate;
+  out.degenerate_faces = m.p_faces->degenerate + m.r_degenerate;
 
   // Coordinates across (e1, e2) and along d, to cull what cannot meet.
   const int small = std::fabs(d[0]) <= std::fabs(d[1])
@@ -284,14 +334,20 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       ++out.forward_rays;
       const Vec3& x = set.positions[g];
       Ray ray(to_point(x), to_point(axpy(x, scale, d)));
-      auto h = first_hit(scene, ray, [&](uint32_t i) {
-        return !m.in_r[scene.part[i]] || incident(scene.verts[i], g);
-      });
-      if (!h.found) continue;
+      const PartFaces* hit_part = nullptr;
+      uint32_t hit = 0;
+      for (const PartFaces* rf : m.r_faces) {
+        auto h = first_hit(*rf, ray, [&](uint32_t i) { return incident(rf->verts[i], g); });
+        if (h.found) {
+          hit_part = rf, hit = h.hit;
+          break;
+        }
+      }
+      if (!hit_part) continue;
       if (out.first.empty()) {
         out.first = "vertex " + std::to_string(g) + " of part " + std::to_string(m.part) +
-                    " moving along d hits face " + std::to_string(scene.face[h.hit]) +
-                    " of part " + std::to_string(scene.part[h.hit]);
+                    " moving along d hits face " + std::to_string(hit_part->face[hit]) +
+                    " of part " + std::to_string(hit_part->part);
       }
       ++out.forward_hits;
       if (enough(out)) return out;
@@ -303,10 +359,10 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       ++out.backward_rays;
       const Vec3& x = set.positions[g];
       Ray ray(to_point(x), to_point(axpy(x, -scale, d)));
-      auto h = first_hit(m.p_faces, ray, [&](uint32_t i) { return incident(m.p_faces.verts[i], g); });
+      auto h = first_hit(*m.p_faces, ray, [&](uint32_t i) { return incident(m.p_faces->verts[i], g); });
       if (!h.found) continue;
       if (out.first.empty()) {
-        out.first = "face " + std::to_string(m.p_faces.face[h.hit]) + " of part " +
+        out.first = "face " + std::to_string(m.p_faces->face[h.hit]) + " of part " +
                     std::to_string(m.part) + " moving along d hits vertex " + std::to_string(g) +
                     " of a remaining part";
       }
@@ -318,7 +374,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // shadows across d overlap, then the exact test on the swept strip.
     const double L = (rr.hi[2] - pr.lo[2]) + 0.01 * scale;
     std::vector<Box2> boxes;
-    boxes.reserve(m.p_edges.size() + m.r_edges.size());
+    boxes.reserve(m.p_faces->edges.size() + m.r_edges.size());
     auto edge_box = [&](const Edge& e, uint32_t info) {
       double a[3], b[3];
       coords(e[0], a);
@@ -328,10 +384,11 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       boxes.emplace_back(bb, info);
       return std::max(a[2], b[2]);
     };
-    for (uint32_t i = 0; i < m.p_edges.size(); ++i) {
+    const std::vector<Edge>& p_edges = m.p_faces->edges;
+    for (uint32_t i = 0; i < p_edges.size(); ++i) {
       double a[3], b[3];
-      coords(m.p_edges[i][0], a);
-      coords(m.p_edges[i][1], b);
+      coords(p_edges[i][0], a);
+      coords(p_edges[i][1], b);
       if (!rr.covers2(a, tol) && !rr.covers2(b, tol)) {
         // Both ends outside R's shadow: the edge may still cross it; keep it
         // unless its whole box misses.
@@ -339,7 +396,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
             std::max(a[1], b[1]) < rr.lo[1] - tol || std::min(a[1], b[1]) > rr.hi[1] + tol)
           continue;
       }
-      edge_box(m.p_edges[i], i);
+      edge_box(p_edges[i], i);
     }
     const size_t n_p = boxes.size();
     for (uint32_t i = 0; i < m.r_edges.size(); ++i) {
@@ -359,7 +416,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       if (pi & kSecondSet) std::swap(pi, ri);
       if ((pi & kSecondSet) || !(ri & kSecondSet)) return;  // both from one set
       ri &= ~kSecondSet;
-      const Edge& e = m.p_edges[pi];
+      const Edge& e = p_edges[pi];
       const Edge& g = m.r_edges[ri];
       if (e[0] == g[0] || e[0] == g[1] || e[1] == g[0] || e[1] == g[1]) return;
       ++out.edge_pairs;

@@ -36,10 +36,34 @@ struct SweepHits {
   bool collides() const { return forward_hits + backward_hits + edge_hits > 0 || !error.empty(); }
 };
 
-// All faces of some parts in one AABB tree, tagged by part (global positions).
+// One part's faces in an AABB tree, with its sorted edges (global vertices).
+struct PartFaces;
+
+// PartFaces by part index, reused while a part's faces and vertex positions
+// stay the same (checked exactly on every use, not by a hash): stage 4 tests
+// the same parts against each other again and again, and the trees are most
+// of a test's cost. Thread-safe.
+class PartTreeCache {
+ public:
+  PartTreeCache();
+  ~PartTreeCache();
+  PartTreeCache(const PartTreeCache&) = delete;
+  PartTreeCache& operator=(const PartTreeCache&) = delete;
+  // The faces of part p as they are now; built when missing or stale.
+  std::shared_ptr<const PartFaces> get(const PartSet& set, uint32_t p);
+  // get() for each of `parts`, in parallel.
+  void prepare(const PartSet& set, const std::vector<uint32_t>& parts);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The faces of some parts (one tree each), tagged by part.
 class PartScene {
  public:
-  PartScene(const PartSet& set, const std::vector<uint32_t>& parts);
+  // cache: where to take the parts' trees from (nullptr: build them here).
+  PartScene(const PartSet& set, const std::vector<uint32_t>& parts, PartTreeCache* cache = nullptr);
   ~PartScene();
   PartScene(const PartScene&) = delete;
   PartScene& operator=(const PartScene&) = delete;
@@ -56,7 +80,7 @@ class PartScene {
 class SweepTester {
  public:
   SweepTester(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
-              std::shared_ptr<const PartScene> scene);
+              std::shared_ptr<const PartScene> scene, PartTreeCache* cache = nullptr);
   ~SweepTester();
   SweepTester(const SweepTester&) = delete;
   SweepTester& operator=(const SweepTester&) = delete;

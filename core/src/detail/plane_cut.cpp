@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <optional>
 #include <string>
 #include <unordered_map>
 #include <unordered_set>
@@ -32,7 +33,7 @@ int position(const std::array<uint32_t, 4>& t, uint32_t v) {
 
 Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint32_t region,
                             const Plane& plane, double tol, Context& ctx,
-                            const std::vector<uint32_t>* region_tets) {
+                            const std::vector<uint32_t>* region_tets, BoundaryIndex* boundary_index) {
   const double nn = dot(plane.normal, plane.normal);
   if (!(nn > 0) || !std::isfinite(nn)) {
     return make_error(ErrorCode::kInvalidOption, "cut plane has no normal");
@@ -133,18 +134,9 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   }
 
   // Boundary records of the tets that may be split.
-  std::unordered_map<uint32_t, std::vector<uint32_t>> records;
-  {
-    std::vector<uint32_t> touched;
-    for (const auto& list : inc) touched.insert(touched.end(), list.begin(), list.end());
-    std::sort(touched.begin(), touched.end());
-    touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-    for (uint32_t i = 0; i < m.boundary.size(); ++i) {
-      const BoundaryFace& bf = m.boundary[i];
-      if (bf.tet < nt0 && std::binary_search(touched.begin(), touched.end(), bf.tet))
-        records[bf.tet].push_back(i);
-    }
-  }
+  std::optional<BoundaryIndex> own_records;
+  if (!boundary_index) own_records.emplace(m);
+  BoundaryIndex& records = boundary_index ? *boundary_index : *own_records;
 
   const bool labels = m.tet_labels.size() == nt0;
   std::unordered_set<uint32_t> split;  // every tet made or changed
@@ -198,10 +190,10 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       }
       // Local face k of a child lies in face k of its parent, except the new
       // face between the two (face iu of t, face jv of c).
-      auto it = records.find(t);
-      if (it != records.end()) {
-        std::vector<uint32_t> keep, moved;
-        for (uint32_t r : it->second) {
+      if (t < records.head.size() && records.head[t] != BoundaryIndex::kEnd) {
+        std::vector<uint32_t> keep, moved, list;
+        records.for_each(t, [&](uint32_t r) { list.push_back(r); });
+        for (uint32_t r : list) {
           const int k = m.boundary[r].local;
           if (k == iu) {
             m.boundary[r].tet = c;
@@ -216,8 +208,8 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
             keep.push_back(r);
           }
         }
-        it->second = std::move(keep);
-        if (!moved.empty()) records[c] = std::move(moved);
+        records.assign(t, keep);
+        records.assign(c, moved);
       }
     }
   }
@@ -274,6 +266,27 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     i = j;
   }
   return out;
+}
+
+BoundaryIndex::BoundaryIndex(const TetMesh& m) : head(m.tets.size(), kEnd), next(m.boundary.size(), kEnd) {
+  for (uint32_t i = static_cast<uint32_t>(m.boundary.size()); i-- > 0;) {
+    const uint32_t t = m.boundary[i].tet;
+    if (t >= head.size()) continue;  // cut_region reports such records before using the index
+    next[i] = head[t];
+    head[t] = i;
+  }
+}
+
+void BoundaryIndex::assign(uint32_t tet, const std::vector<uint32_t>& records) {
+  if (tet >= head.size()) head.resize(tet + 1, kEnd);
+  uint32_t first = kEnd;
+  for (size_t i = records.size(); i-- > 0;) {
+    const uint32_t r = records[i];
+    if (r >= next.size()) next.resize(r + 1, kEnd);
+    next[r] = first;
+    first = r;
+  }
+  head[tet] = first;
 }
 
 int tet_side(const TetMesh& m, const std::vector<double>& side, size_t t) {

@@ -38,12 +38,30 @@ struct PlaneCut {
 // split along with their faces). Fails with kInternal if the result is not
 // conforming (a face shared by more than two tets or a lost neighbour), and
 // with kInvalidOption on a zero normal.
+// boundary_index, when given, must index mesh.boundary; the cut keeps it up
+// to date instead of scanning the records, so a caller making many cuts
+// pays for the scan once.
 // region_tets, when given, must list exactly the region's tets: the cut
 // then touches only them and the tets around their cut edges (no pass over
 // the whole mesh, no allocation of its size), and PlaneCut::side stays empty.
+// The boundary records of each tet, as lists threaded through flat arrays
+// (one pass over the records to build, no allocation per tet).
+struct BoundaryIndex {
+  static constexpr uint32_t kEnd = 0xFFFFFFFFu;
+  std::vector<uint32_t> head;  // #T first record of each tet, kEnd if none
+  std::vector<uint32_t> next;  // #records the tet's next record, kEnd at the last
+  explicit BoundaryIndex(const TetMesh& mesh);
+  template <class F>
+  void for_each(uint32_t tet, F f) const {
+    for (uint32_t r = tet < head.size() ? head[tet] : kEnd; r != kEnd; r = next[r]) f(r);
+  }
+  void assign(uint32_t tet, const std::vector<uint32_t>& records);  // replaces the tet's list
+};
+
 Result<PlaneCut> cut_region(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
                             const Plane& plane, double snap_tolerance, Context& ctx,
-                            const std::vector<uint32_t>* region_tets = nullptr);
+                            const std::vector<uint32_t>* region_tets = nullptr,
+                            BoundaryIndex* boundary_index = nullptr);
 
 // +1 / -1: the side of the plane tet t lies on after the cut (from PlaneCut::side);
 // 0 when all four vertices are on the plane (a flat tet).

@@ -1044,12 +1044,16 @@ struct StraightenResult {
   size_t blocking_before = 0, blocking_after = 0;  // blocking faces of the part
 };
 
-// The tets at each vertex (CSR). Straightening moves vertices only, so one
-// serves every straightening until the tets change.
+// The tets at each vertex (CSR) and the outer vertices. Straightening moves
+// vertices only, so one serves every straightening until the tets change.
 struct VertexTets {
   std::vector<uint32_t> start, incident;  // tets of v: incident[start[v] .. start[v + 1])
+  std::vector<char> outer;                // on an outer face
   explicit VertexTets(const TetMesh& tets) {
     const size_t nv = tets.positions.size();
+    outer.assign(nv, 0);
+    for (const BoundaryFace& bf : tets.boundary)
+      for (int k = 0; k < 3; ++k) outer[tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
     start.assign(nv + 1, 0);
     for (const auto& t : tets.tets)
       for (uint32_t v : t) ++start[v + 1];
@@ -1061,14 +1065,43 @@ struct VertexTets {
   }
 };
 
+// The faces of `part` shared with the parts in_r_part marks, as (tet of the
+// part, local face), sorted.
+std::vector<std::pair<uint32_t, int>> shared_tet_faces(const TetMesh& tets, const PartSet& set,
+                                                       uint32_t part,
+                                                       const std::vector<char>& in_r_part) {
+  std::vector<std::pair<uint32_t, int>> out;
+  const Part& p = set.parts[part];
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0 || static_cast<size_t>(nb) >= in_r_part.size() || !in_r_part[static_cast<size_t>(nb)])
+      continue;
+    const uint32_t t = p.face_tet[f];
+    const Tri& lt = p.mesh.triangles[f];
+    std::array<uint32_t, 3> g{p.global_vertex[lt[0]], p.global_vertex[lt[1]], p.global_vertex[lt[2]]};
+    std::sort(g.begin(), g.end());
+    for (int k = 0; k < 4; ++k) {
+      std::array<uint32_t, 3> h{tets.tets[t][kTetFace[k][0]], tets.tets[t][kTetFace[k][1]],
+                                tets.tets[t][kTetFace[k][2]]};
+      std::sort(h.begin(), h.end());
+      if (h == g) {
+        out.emplace_back(t, k);
+        break;
+      }
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet_region,
                                  const VertexTets& stars, const PartSet& set, uint32_t part,
                                  const std::vector<char>& in_r_part, const Vec3& d,
                                  const ExtractOptions& opt) {
   StraightenResult out;
   const uint32_t rp = set.parts[part].region;
-  uint32_t regions = 0;
-  for (uint32_t r : tet_region) regions = std::max(regions, r + 1);
+  uint32_t regions = 0;  // every region with tets is a part
+  for (const Part& q : set.parts) regions = std::max(regions, q.region + 1);
   std::vector<char> in_r(regions, 0), movable_region(regions, 0);
   for (const Part& q : set.parts) {
     if (q.region >= regions) continue;
@@ -1076,10 +1109,8 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
     if (q.index == part || (q.index < in_r_part.size() && in_r_part[q.index]))
       movable_region[q.region] = 1;
   }
-  const size_t nv = tets.positions.size(), nt = tets.tets.size();
-  std::vector<char> outer(nv, 0);
-  for (const BoundaryFace& bf : tets.boundary)
-    for (int k = 0; k < 3; ++k) outer[tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
+  const size_t nv = tets.positions.size();
+  const std::vector<char>& outer = stars.outer;
   const std::vector<uint32_t>& start = stars.start;
   const std::vector<uint32_t>& incident = stars.incident;
   const double target = 2 * opt.min_clearance;  // a margin over the filter's ε
@@ -1105,13 +1136,15 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
     }
     return sc;
   };
+  // The part's faces against parts in place, as (tet, local face): from the
+  // part's mesh, not a pass over the tets (same order as such a pass).
+  const std::vector<std::pair<uint32_t, int>> faces = shared_tet_faces(tets, set, part, in_r_part);
   std::vector<uint32_t> candidates;
   {
     std::vector<char> seen(nv, 0);
-    for (uint32_t t = 0; t < nt; ++t) {
-      if (tet_region[t] != rp) continue;
-      for (int f = 0; f < 4; ++f) {
-        if (!shared(t, f) || face_clearance(t, f) >= target) continue;
+    for (const auto& [t, f] : faces) {
+      {
+        if (face_clearance(t, f) >= target) continue;
         ++out.blocking_before;
         for (int k = 0; k < 3; ++k) {
           const uint32_t v = tets.tets[t][kTetFace[f][k]];
@@ -1181,10 +1214,8 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
     if (!changed) break;
   }
   out.blocking_after = 0;
-  for (uint32_t t = 0; t < nt; ++t)
-    if (tet_region[t] == rp)
-      for (int f = 0; f < 4; ++f)
-        if (shared(t, f) && face_clearance(t, f) < target) ++out.blocking_after;
+  for (const auto& [t, f] : faces)
+    if (face_clearance(t, f) < target) ++out.blocking_after;
   return out;
 }
 

@@ -9,11 +9,13 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <exception>
 #include <limits>
 #include <mutex>
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include "detail/vec3_ops.h"
@@ -40,10 +42,6 @@ Vec3 axpy(const Vec3& x, double s, const Vec3& d) {
   return {x[0] + s * d[0], x[1] + s * d[1], x[2] + s * d[2]};
 }
 
-void unique_sorted(std::vector<Edge>& e) {
-  std::sort(e.begin(), e.end());
-  e.erase(std::unique(e.begin(), e.end()), e.end());
-}
 
 }  // namespace
 
@@ -59,7 +57,15 @@ struct PartFaces {
   std::vector<Tri> verts;
   std::vector<uint32_t> face;
   size_t degenerate = 0;    // zero-area faces left out (CGAL's ray test needs proper triangles)
-  std::vector<Edge> edges;  // sorted, unique
+  // The edges the sweep needs, sorted and unique: every edge but those whose
+  // two faces meet flat or reflex (exact predicate). Where P first touches R
+  // with neither a vertex nor a face, it touches at an edge of each, and
+  // there the solid is strictly convex: at a flat edge the two faces form one
+  // plane (any first contact with it is at a vertex or at its border), and at
+  // a reflex edge the faces beside the contact point rise ahead of it. On a
+  // fine, smooth surface about half the edges are convex, so this quarters
+  // the pairs to test.
+  std::vector<Edge> edges;
   Tree tree;
   std::string error;
 
@@ -83,13 +89,40 @@ struct PartFaces {
       verts.push_back(g);
       face.push_back(f);
     }
-    edges.reserve(3 * local_tris.size());
-    for (const Tri& t : local_tris)
+    struct Half {
+      Edge key;
+      uint32_t face, opposite;  // local face, its vertex off the edge (global)
+    };
+    std::vector<Half> half;
+    half.reserve(3 * local_tris.size());
+    for (uint32_t f = 0; f < local_tris.size(); ++f) {
+      const Tri& t = local_tris[f];
       for (int k = 0; k < 3; ++k) {
         const uint32_t a = global_vertex[t[k]], b = global_vertex[t[(k + 1) % 3]];
-        edges.push_back({std::min(a, b), std::max(a, b)});
+        half.push_back({{std::min(a, b), std::max(a, b)}, f, global_vertex[t[(k + 2) % 3]]});
       }
-    unique_sorted(edges);
+    }
+    std::sort(half.begin(), half.end(), [](const Half& x, const Half& y) {
+      return x.key != y.key ? x.key < y.key : x.face < y.face;
+    });
+    edges.reserve(half.size() / 2);
+    for (size_t i = 0; i < half.size();) {
+      size_t j = i + 1;
+      while (j < half.size() && half[j].key == half[i].key) ++j;
+      bool keep = true;  // a non-manifold edge stays (the parts are checked manifold elsewhere)
+      if (j - i == 2) {
+        // Face i's plane, oriented outward (counter-clockwise seen from outside):
+        // the other face's far vertex strictly inside means a convex edge.
+        const Tri& t = local_tris[half[i].face];
+        const Point a = to_point(set.positions[global_vertex[t[0]]]),
+                    b = to_point(set.positions[global_vertex[t[1]]]),
+                    c = to_point(set.positions[global_vertex[t[2]]]);
+        keep = CGAL::orientation(a, b, c, to_point(set.positions[half[i + 1].opposite])) ==
+               CGAL::NEGATIVE;
+      }
+      if (keep) edges.push_back(half[i].key);
+      i = j;
+    }
     try {
       tree.insert(tris.begin(), tris.end());
       tree.build();
@@ -253,8 +286,12 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
     m.r_degenerate += by_part[r]->degenerate;
     for (uint32_t g : set.parts[r].global_vertex)
       if (!seen[g]) seen[g] = 1, m.r_vertices.push_back(g);
+    // Each part's list is sorted: merge, then drop the edges two parts share.
+    const auto mid = static_cast<std::ptrdiff_t>(m.r_edges.size());
     m.r_edges.insert(m.r_edges.end(), by_part[r]->edges.begin(), by_part[r]->edges.end());
+    std::inplace_merge(m.r_edges.begin(), m.r_edges.begin() + mid, m.r_edges.end());
   }
+  m.r_edges.erase(std::unique(m.r_edges.begin(), m.r_edges.end()), m.r_edges.end());
 }
 SweepTester::~SweepTester() = default;
 
@@ -267,7 +304,6 @@ SweepHits SweepTester::vertex_hits(const Vec3& dir, size_t give_up_after) const 
 }
 
 SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) const {
-  const bool stop_at_first = give_up_after == 0;
   auto enough = [&](const SweepHits& h) { return h.forward_hits + h.backward_hits > give_up_after; };
   const Impl& m = *impl_;
   SweepHits out;
@@ -327,48 +363,79 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     return out;
 
   try {
-    // Rays from P's vertices along d against R's faces.
-    for (uint32_t g : m.p_vertices) {
-      coords(g, c);
-      if (c[2] > rr.hi[2] + tol || !rr.covers2(c, tol)) continue;
-      ++out.forward_rays;
-      const Vec3& x = set.positions[g];
-      Ray ray(to_point(x), to_point(axpy(x, scale, d)));
-      const PartFaces* hit_part = nullptr;
-      uint32_t hit = 0;
-      for (const PartFaces* rf : m.r_faces) {
-        auto h = first_hit(*rf, ray, [&](uint32_t i) { return incident(rf->verts[i], g); });
-        if (h.found) {
-          hit_part = rf, hit = h.hit;
-          break;
+    // Rays run in chunks: a chunk's rays are cast in parallel, then read in
+    // order, so the counts, where the test stops and the first hit reported
+    // are exactly those of one ray after the other.
+    constexpr size_t kChunk = 4096;
+    std::vector<int64_t> hit(kChunk);  // per ray of a chunk: -1, or what it hit
+    auto cast = [&](const std::vector<uint32_t>& from, auto&& wanted, auto&& first_hit_of,
+                    size_t& rays, size_t& hits, auto&& describe) {
+      std::vector<uint32_t> todo;
+      for (uint32_t g : from)
+        if (wanted(g)) todo.push_back(g);
+      for (size_t c0 = 0; c0 < todo.size(); c0 += kChunk) {
+        const size_t n = std::min(kChunk, todo.size() - c0);
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+          for (size_t i = r.begin(); i != r.end(); ++i) hit[i] = first_hit_of(todo[c0 + i]);
+        });
+        for (size_t i = 0; i < n; ++i) {
+          ++rays;
+          if (hit[i] < 0) continue;
+          if (out.first.empty()) out.first = describe(todo[c0 + i], hit[i]);
+          ++hits;
+          if (enough(out)) return true;
         }
       }
-      if (!hit_part) continue;
-      if (out.first.empty()) {
-        out.first = "vertex " + std::to_string(g) + " of part " + std::to_string(m.part) +
-                    " moving along d hits face " + std::to_string(hit_part->face[hit]) +
-                    " of part " + std::to_string(hit_part->part);
-      }
-      ++out.forward_hits;
-      if (enough(out)) return out;
-    }
+      return false;
+    };
+    // Rays from P's vertices along d against R's faces.
+    const bool stop_forward = cast(
+        m.p_vertices,
+        [&](uint32_t g) {
+          double cg[3];
+          coords(g, cg);
+          return !(cg[2] > rr.hi[2] + tol || !rr.covers2(cg, tol));
+        },
+        [&](uint32_t g) -> int64_t {
+          const Vec3& x = set.positions[g];
+          const Ray ray(to_point(x), to_point(axpy(x, scale, d)));
+          for (size_t k = 0; k < m.r_faces.size(); ++k) {
+            const PartFaces* rf = m.r_faces[k];
+            auto h = first_hit(*rf, ray, [&](uint32_t i) { return incident(rf->verts[i], g); });
+            if (h.found) return static_cast<int64_t>((uint64_t{k} << 32) | h.hit);
+          }
+          return -1;
+        },
+        out.forward_rays, out.forward_hits,
+        [&](uint32_t g, int64_t h) {
+          const PartFaces* rf = m.r_faces[static_cast<uint64_t>(h) >> 32];
+          const auto face = static_cast<uint32_t>(h & 0xFFFFFFFF);
+          return "vertex " + std::to_string(g) + " of part " + std::to_string(m.part) +
+                 " moving along d hits face " + std::to_string(rf->face[face]) + " of part " +
+                 std::to_string(rf->part);
+        });
+    if (stop_forward) return out;
     // Rays from R's vertices along -d against P's faces.
-    for (uint32_t g : m.r_vertices) {
-      coords(g, c);
-      if (c[2] < pr.lo[2] - tol || !pr.covers2(c, tol)) continue;
-      ++out.backward_rays;
-      const Vec3& x = set.positions[g];
-      Ray ray(to_point(x), to_point(axpy(x, -scale, d)));
-      auto h = first_hit(*m.p_faces, ray, [&](uint32_t i) { return incident(m.p_faces->verts[i], g); });
-      if (!h.found) continue;
-      if (out.first.empty()) {
-        out.first = "face " + std::to_string(m.p_faces->face[h.hit]) + " of part " +
-                    std::to_string(m.part) + " moving along d hits vertex " + std::to_string(g) +
-                    " of a remaining part";
-      }
-      ++out.backward_hits;
-      if (enough(out)) return out;
-    }
+    const bool stop_backward = cast(
+        m.r_vertices,
+        [&](uint32_t g) {
+          double cg[3];
+          coords(g, cg);
+          return !(cg[2] < pr.lo[2] - tol || !pr.covers2(cg, tol));
+        },
+        [&](uint32_t g) -> int64_t {
+          const Vec3& x = set.positions[g];
+          const Ray ray(to_point(x), to_point(axpy(x, -scale, d)));
+          auto h = first_hit(*m.p_faces, ray, [&](uint32_t i) { return incident(m.p_faces->verts[i], g); });
+          return h.found ? static_cast<int64_t>(h.hit) : -1;
+        },
+        out.backward_rays, out.backward_hits,
+        [&](uint32_t g, int64_t h) {
+          return "face " + std::to_string(m.p_faces->face[static_cast<size_t>(h)]) + " of part " +
+                 std::to_string(m.part) + " moving along d hits vertex " + std::to_string(g) +
+                 " of a remaining part";
+        });
+    if (stop_backward) return out;
     if (!edges) return out;
     // Edges of P swept along d (to beyond R) against R's edges: pairs whose
     // shadows across d overlap, then the exact test on the swept strip.
@@ -409,9 +476,13 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         continue;
       edge_box(m.r_edges[i], i | kSecondSet);
     }
-    bool stop = false;
+    // In parallel (CGAL's segment tree on TBB): every pair is tested, and
+    // the first hit reported is the least (P edge, R edge) pair, so the
+    // result does not depend on the schedule.
+    std::atomic<size_t> pairs{0}, crossings{0};
+    std::mutex least_mutex;
+    std::pair<uint32_t, uint32_t> least{std::numeric_limits<uint32_t>::max(), 0};
     auto callback = [&](const Box2& x, const Box2& y) {
-      if (stop) return;
       uint32_t pi = x.info(), ri = y.info();
       if (pi & kSecondSet) std::swap(pi, ri);
       if ((pi & kSecondSet) || !(ri & kSecondSet)) return;  // both from one set
@@ -419,7 +490,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       const Edge& e = p_edges[pi];
       const Edge& g = m.r_edges[ri];
       if (e[0] == g[0] || e[0] == g[1] || e[1] == g[0] || e[1] == g[1]) return;
-      ++out.edge_pairs;
+      pairs.fetch_add(1, std::memory_order_relaxed);
       const Vec3 &a = set.positions[e[0]], &b = set.positions[e[1]];
       const Point A = to_point(a), B = to_point(b), A2 = to_point(axpy(a, L, d)),
                   B2 = to_point(axpy(b, L, d));
@@ -428,19 +499,24 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       if (P == Q) return;
       const Segment s(P, Q);
       if (CGAL::do_intersect(Triangle(A, B, B2), s) || CGAL::do_intersect(Triangle(A, B2, A2), s)) {
-        if (out.first.empty()) {
-          out.first = "edge (" + std::to_string(e[0]) + "," + std::to_string(e[1]) + ") of part " +
-                      std::to_string(m.part) + " swept along d crosses edge (" +
-                      std::to_string(g[0]) + "," + std::to_string(g[1]) + ") of a remaining part";
-        }
-        ++out.edge_hits;
-        if (stop_at_first) stop = true;
+        crossings.fetch_add(1, std::memory_order_relaxed);
+        std::lock_guard<std::mutex> lock(least_mutex);
+        least = std::min(least, std::pair<uint32_t, uint32_t>{pi, ri});
       }
     };
     if (n_p > 0 && boxes.size() > n_p) {
-      CGAL::box_intersection_d(boxes.begin(), boxes.begin() + static_cast<std::ptrdiff_t>(n_p),
-                               boxes.begin() + static_cast<std::ptrdiff_t>(n_p), boxes.end(),
-                               callback);
+      CGAL::box_intersection_d<CGAL::Sequential_tag>(
+          boxes.begin(), boxes.begin() + static_cast<std::ptrdiff_t>(n_p),
+          boxes.begin() + static_cast<std::ptrdiff_t>(n_p), boxes.end(), callback);
+    }
+    out.edge_pairs = pairs.load();
+    out.edge_hits = crossings.load();
+    if (out.edge_hits > 0 && out.first.empty()) {
+      const Edge& e = p_edges[least.first];
+      const Edge& g = m.r_edges[least.second];
+      out.first = "edge (" + std::to_string(e[0]) + "," + std::to_string(e[1]) + ") of part " +
+                  std::to_string(m.part) + " swept along d crosses edge (" + std::to_string(g[0]) +
+                  "," + std::to_string(g[1]) + ") of a remaining part";
     }
   } catch (const std::exception& e) {
     out.error = std::string("CGAL: ") + e.what();

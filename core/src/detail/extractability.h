@@ -85,7 +85,10 @@ class SweepTester {
   SweepTester(const SweepTester&) = delete;
   SweepTester& operator=(const SweepTester&) = delete;
 
-  // d need not be unit. stop_at_first: return at the first hit (for the search).
+  // d need not be unit. stop_at_first: return at the first vertex-ray hit
+  // (for the search; the edge sweep always tests every pair). Rays and edge
+  // pairs are tested in parallel; counts and the first hit reported do not
+  // depend on the schedule.
   SweepHits test(const Vec3& d, bool stop_at_first) const;
   // Only the vertex rays (both ways), and only until more than give_up_after
   // of them hit: a cheap count of how much of P runs into R along d.

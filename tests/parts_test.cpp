@@ -355,6 +355,49 @@ TEST(PartsTest, UpdatePositionsMovesSharedVerticesOnBothSides) {
   EXPECT_EQ(ps->positions, moved) << "a failed update must change nothing";
 }
 
+// update_positions measures again only what moved: the result must be that
+// of measuring everything, whichever vertices moved.
+TEST(PartsTest, UpdatePositionsMeasuresLikeAFreshExtraction) {
+  Case c = make_case(4, [](const Vec3& p) { return p[0] < -1 ? 0u : (p[1] < 3 ? 1u : 2u); }, {0, 1, 2});
+  Context ctx;
+  auto ps = extract_parts(c.g.tets, c.region, c.region_label, ctx);
+  ASSERT_TRUE(ps.ok());
+  ASSERT_EQ(ps->parts.size(), 3u);
+  auto expect_as_fresh = [&](const std::vector<Vec3>& positions) {
+    TetMesh moved_mesh = c.g.tets;
+    moved_mesh.positions = positions;
+    auto fresh = extract_parts(moved_mesh, c.region, c.region_label, ctx);
+    ASSERT_TRUE(fresh.ok());
+    for (size_t i = 0; i < fresh->parts.size(); ++i) {
+      EXPECT_NEAR(ps->parts[i].volume_mm3, fresh->parts[i].volume_mm3, 1e-12) << "part " << i;
+      EXPECT_NEAR(ps->parts[i].outer_area_mm2, fresh->parts[i].outer_area_mm2, 1e-12) << "part " << i;
+      EXPECT_NEAR(ps->parts[i].interface_area_mm2, fresh->parts[i].interface_area_mm2, 1e-12);
+      EXPECT_EQ(ps->parts[i].mesh.positions, fresh->parts[i].mesh.positions);
+    }
+    for (size_t i = 0; i < fresh->interfaces.size(); ++i)
+      EXPECT_NEAR(ps->interfaces[i].area_mm2, fresh->interfaces[i].area_mm2, 1e-12);
+  };
+  // One vertex of part 0's interface with part 1 only (away from part 2).
+  std::vector<Vec3> moved = ps->positions;
+  uint32_t pick = 0xFFFFFFFFu;
+  for (const Interface& in : ps->interfaces)
+    if (in.a == 0 && in.b == 1)
+      for (const Tri& t : in.triangles)
+        for (uint32_t v : t)
+          if (moved[v][1] < 2.5 && moved[v][1] > 1.0 && moved[v][2] > 1 && moved[v][2] < 6) pick = v;
+  ASSERT_NE(pick, 0xFFFFFFFFu);
+  moved[pick][0] += 0.2;
+  const double v2 = ps->parts[2].volume_mm3;
+  ASSERT_TRUE(update_positions(*ps, moved).ok());
+  expect_as_fresh(moved);
+  EXPECT_EQ(ps->parts[2].volume_mm3, v2);
+  // Back, and then nothing at all.
+  ASSERT_TRUE(update_positions(*ps, c.g.tets.positions).ok());
+  expect_as_fresh(c.g.tets.positions);
+  ASSERT_TRUE(update_positions(*ps, c.g.tets.positions).ok());
+  expect_as_fresh(c.g.tets.positions);
+}
+
 // 1M tets: extract_parts is linear; the timings go to the test log.
 TEST(PartsTest, MillionTetGrid) {
   const int n = 55;  // 55³ · 6 = 998,250 tets

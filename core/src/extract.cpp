@@ -673,6 +673,35 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
 // validated (each touched part closed, manifold, connected) and undone if it
 // breaks a part.
 
+// The faces of `part` shared with the parts in_r_part marks, as (tet of the
+// part, local face), sorted.
+std::vector<std::pair<uint32_t, int>> shared_tet_faces(const TetMesh& tets, const PartSet& set,
+                                                       uint32_t part,
+                                                       const std::vector<char>& in_r_part) {
+  std::vector<std::pair<uint32_t, int>> out;
+  const Part& p = set.parts[part];
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0 || static_cast<size_t>(nb) >= in_r_part.size() || !in_r_part[static_cast<size_t>(nb)])
+      continue;
+    const uint32_t t = p.face_tet[f];
+    const Tri& lt = p.mesh.triangles[f];
+    std::array<uint32_t, 3> g{p.global_vertex[lt[0]], p.global_vertex[lt[1]], p.global_vertex[lt[2]]};
+    std::sort(g.begin(), g.end());
+    for (int k = 0; k < 4; ++k) {
+      std::array<uint32_t, 3> h{tets.tets[t][kTetFace[k][0]], tets.tets[t][kTetFace[k][1]],
+                                tets.tets[t][kTetFace[k][2]]};
+      std::sort(h.begin(), h.end());
+      if (h == g) {
+        out.emplace_back(t, k);
+        break;
+      }
+    }
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
 // The direction for a peel: the candidate under which the least shared area blocks.
 struct PeelTarget {
   Vec3 direction{0, 0, 1};
@@ -700,15 +729,16 @@ PeelTarget peel_target(const PartSet& set, uint32_t part, const std::vector<char
   cand.add_dir(scale(total, -1));
   for (const Vec3& d : sphere) cand.add_dir(d);
   double area = 0;
-  for (const Vec3& n : n2) area += norm(n);
+  std::vector<double> len(n2.size());
+  for (size_t k = 0; k < n2.size(); ++k) area += len[k] = norm(n2[k]);
   double best = -1;
   std::vector<std::pair<double, uint32_t>> passing;  // (-area passing, candidate)
   for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
     const Vec3& d = cand.dirs[i];
     double ok = 0;
-    for (const Vec3& n : n2) {
-      const double l = norm(n);
-      if (l > 0 && -dot(d, n) / l >= opt.min_clearance) ok += l;
+    for (size_t k = 0; k < n2.size(); ++k) {
+      const double l = len[k];
+      if (l > 0 && -dot(d, n2[k]) / l >= opt.min_clearance) ok += l;
     }
     passing.emplace_back(-ok, i);
     if (ok > best + 1e-12 * area) best = ok, out.direction = d;
@@ -932,6 +962,25 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
     return true;
   };
 
+  // The tets where a face between the part and a part in place can be: those
+  // of the part's shared faces now, and every moved tet with its neighbours
+  // (a face changes sides only when a tet next to it moves). Kept sorted, so
+  // the faces come in the order of a pass over all tets.
+  std::vector<uint32_t> frontier;
+  for (const auto& tf : shared_tet_faces(tets, set, part, in_r_part)) frontier.push_back(tf.first);
+  frontier.erase(std::unique(frontier.begin(), frontier.end()), frontier.end());
+  auto widen = [&](const std::vector<uint32_t>& cluster) {
+    for (uint32_t t : cluster) {
+      frontier.push_back(t);
+      for (int32_t nb : tets.neighbors[t])
+        if (nb >= 0) frontier.push_back(static_cast<uint32_t>(nb));
+    }
+  };
+  auto settle = [&] {
+    std::sort(frontier.begin(), frontier.end());
+    frontier.erase(std::unique(frontier.begin(), frontier.end()), frontier.end());
+  };
+
   for (int round = 0; round < opt.peel_max_rounds; ++round) {
     if (Status s = ctx.check(); !s) return s.error();
     // Blocking faces, from the part's tets.
@@ -939,7 +988,7 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
       uint32_t a, b;
     };
     std::vector<Face> blocking;
-    for (uint32_t t = 0; t < nt; ++t) {
+    for (uint32_t t : frontier) {
       if (tet_region[t] != rp) continue;
       for (int f = 0; f < 4; ++f) {
         const int32_t nb = tets.neighbors[t][f];
@@ -974,6 +1023,7 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
         }
         if (move_is_valid(c.tets, from, to)) {
           for (uint32_t t : c.tets) ++moved[t];
+          widen(c.tets);
           out.moved += c.tets.size();
           moved_this_round += c.tets.size();
           break;
@@ -986,10 +1036,12 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
       }
     }
     if (moved_this_round == 0) break;
+    settle();
   }
   if (out.moved == 0) return out;
+  settle();
   out.blocking_left = 0;
-  for (uint32_t t = 0; t < nt; ++t) {
+  for (uint32_t t : frontier) {
     if (tet_region[t] != rp) continue;
     for (int f = 0; f < 4; ++f) {
       const int32_t nb = tets.neighbors[t][f];
@@ -1064,35 +1116,6 @@ struct VertexTets {
       for (uint32_t v : tets.tets[t]) incident[fill[v]++] = t;
   }
 };
-
-// The faces of `part` shared with the parts in_r_part marks, as (tet of the
-// part, local face), sorted.
-std::vector<std::pair<uint32_t, int>> shared_tet_faces(const TetMesh& tets, const PartSet& set,
-                                                       uint32_t part,
-                                                       const std::vector<char>& in_r_part) {
-  std::vector<std::pair<uint32_t, int>> out;
-  const Part& p = set.parts[part];
-  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
-    const int32_t nb = p.face_neighbor[f];
-    if (nb < 0 || static_cast<size_t>(nb) >= in_r_part.size() || !in_r_part[static_cast<size_t>(nb)])
-      continue;
-    const uint32_t t = p.face_tet[f];
-    const Tri& lt = p.mesh.triangles[f];
-    std::array<uint32_t, 3> g{p.global_vertex[lt[0]], p.global_vertex[lt[1]], p.global_vertex[lt[2]]};
-    std::sort(g.begin(), g.end());
-    for (int k = 0; k < 4; ++k) {
-      std::array<uint32_t, 3> h{tets.tets[t][kTetFace[k][0]], tets.tets[t][kTetFace[k][1]],
-                                tets.tets[t][kTetFace[k][2]]};
-      std::sort(h.begin(), h.end());
-      if (h == g) {
-        out.emplace_back(t, k);
-        break;
-      }
-    }
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
 
 StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet_region,
                                  const VertexTets& stars, const PartSet& set, uint32_t part,
@@ -1326,6 +1349,8 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     area += norm(n2.back());
   }
   if (n2.empty() || !(area > 0)) return {};
+  std::vector<double> len(n2.size());
+  for (size_t k = 0; k < n2.size(); ++k) len[k] = norm(n2[k]);
   Candidates cand;
   cand.add_dir(scale(total, -1));
   for (const Vec3& d : sphere) cand.add_dir(d);
@@ -1346,9 +1371,9 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     }
     if (folds) continue;
     double ok = 0;
-    for (const Vec3& n : n2) {
-      const double l = norm(n);
-      if (l > 0 && -dot(d, n) / l >= opt.min_clearance) ok += l;
+    for (size_t k = 0; k < n2.size(); ++k) {
+      const double l = len[k];
+      if (l > 0 && -dot(d, n2[k]) / l >= opt.min_clearance) ok += l;
     }
     const double blocked = 1 - ok / area;
     if (blocked > 0 && blocked <= opt.straighten_max_blocking) ranked.emplace_back(blocked, i);

@@ -271,14 +271,27 @@ Status update_positions(PartSet& set, const std::vector<Vec3>& new_positions) {
                                                       " refers to global vertex " +
                                                       std::to_string(g));
         }
+  // Only what moved is measured again (stage 4 moves a few hundred vertices
+  // of a million-tet mesh at a time); the measures are a function of the
+  // positions, so the result is the same as measuring everything.
+  std::vector<char> moved(new_positions.size(), 0);
+  for (size_t v = 0; v < new_positions.size(); ++v) moved[v] = set.positions[v] != new_positions[v];
   set.positions = new_positions;
   for (Part& p : set.parts) {
+    bool changed = p.mesh.positions.size() != p.global_vertex.size();
     p.mesh.positions.resize(p.global_vertex.size());
-    for (size_t i = 0; i < p.global_vertex.size(); ++i)
-      p.mesh.positions[i] = new_positions[p.global_vertex[i]];
-    measure(p);
+    for (size_t i = 0; i < p.global_vertex.size(); ++i) {
+      const Vec3& x = new_positions[p.global_vertex[i]];
+      if (p.mesh.positions[i] != x) p.mesh.positions[i] = x, changed = true;
+    }
+    if (changed) measure(p);
   }
-  for (Interface& iface : set.interfaces) measure(iface, set.positions);
+  for (Interface& iface : set.interfaces) {
+    bool changed = false;
+    for (const Tri& t : iface.triangles)
+      changed = changed || moved[t[0]] || moved[t[1]] || moved[t[2]];
+    if (changed) measure(iface, set.positions);
+  }
   return {};
 }
 

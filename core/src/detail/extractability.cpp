@@ -17,6 +17,7 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "detail/vec3_ops.h"
 
@@ -89,8 +90,24 @@ struct PartFaces {
       verts.push_back(g);
       face.push_back(f);
     }
+    // The tree and the convex edges are independent: build them side by side.
+    tbb::parallel_invoke(
+        [&] {
+          try {
+            tree.insert(tris.begin(), tris.end());
+            tree.build();
+          } catch (const std::exception& e) {
+            error = std::string("CGAL: ") + e.what();
+          }
+        },
+        [&] { find_convex_edges(set); });
+  }
+  PartFaces(const PartFaces&) = delete;
+  PartFaces& operator=(const PartFaces&) = delete;
+
+  void find_convex_edges(const PartSet& set) {
     struct Half {
-      Edge key;
+      uint64_t key;  // (low vertex << 32) | high vertex
       uint32_t face, opposite;  // local face, its vertex off the edge (global)
     };
     std::vector<Half> half;
@@ -99,7 +116,8 @@ struct PartFaces {
       const Tri& t = local_tris[f];
       for (int k = 0; k < 3; ++k) {
         const uint32_t a = global_vertex[t[k]], b = global_vertex[t[(k + 1) % 3]];
-        half.push_back({{std::min(a, b), std::max(a, b)}, f, global_vertex[t[(k + 2) % 3]]});
+        half.push_back({(uint64_t{std::min(a, b)} << 32) | std::max(a, b), f,
+                        global_vertex[t[(k + 2) % 3]]});
       }
     }
     std::sort(half.begin(), half.end(), [](const Half& x, const Half& y) {
@@ -120,18 +138,10 @@ struct PartFaces {
         keep = CGAL::orientation(a, b, c, to_point(set.positions[half[i + 1].opposite])) ==
                CGAL::NEGATIVE;
       }
-      if (keep) edges.push_back(half[i].key);
+      if (keep) edges.push_back({static_cast<uint32_t>(half[i].key >> 32), static_cast<uint32_t>(half[i].key)});
       i = j;
     }
-    try {
-      tree.insert(tris.begin(), tris.end());
-      tree.build();
-    } catch (const std::exception& e) {
-      error = std::string("CGAL: ") + e.what();
-    }
   }
-  PartFaces(const PartFaces&) = delete;
-  PartFaces& operator=(const PartFaces&) = delete;
 
   bool matches(const PartSet& set, uint32_t p) const {
     const Part& pr = set.parts[p];

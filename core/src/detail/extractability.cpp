@@ -43,7 +43,6 @@ Vec3 axpy(const Vec3& x, double s, const Vec3& d) {
   return {x[0] + s * d[0], x[1] + s * d[1], x[2] + s * d[2]};
 }
 
-
 }  // namespace
 
 // One part's faces with their global vertices and local index. Not movable
@@ -244,7 +243,7 @@ struct SweepTester::Impl {
   std::shared_ptr<const PartFaces> p_faces;
   std::vector<const PartFaces*> r_faces;  // the scene's parts that are in R
   std::vector<uint32_t> p_vertices, r_vertices;
-  std::vector<Edge> r_edges;  // R's parts' edges one after the other (an edge two share, twice)
+  std::vector<Edge> r_edges;  // R's parts' swept edges, merged (an edge two parts share, once)
   size_t r_degenerate = 0;
   std::string error;
 };

@@ -3,10 +3,11 @@
 // infinity collides with none of the remaining parts R when
 //   - no ray from a vertex of P along d hits a triangle of R,
 //   - no ray from a vertex of R along -d hits a triangle of P,
-//   - no edge of P swept along d crosses an edge of R.
+//   - no convex edge of P swept along d crosses a convex edge of R.
 // The first two catch vertex-face contacts; two thin bars crossing each
 // other can touch edge against edge with every vertex outside the other's
-// sweep, which only the third catches. A ray starting at a vertex shared with
+// sweep, which only the third catches (a first edge-edge contact is always
+// between strictly convex edges: PartFaces in the .cpp). A ray starting at a vertex shared with
 // the other side ignores the faces incident to that vertex (it starts on
 // them; the local filter on shared faces decides those), and edge pairs that
 // share a vertex are not swept against each other. CGAL AABB trees and

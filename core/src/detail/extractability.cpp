@@ -32,11 +32,11 @@ using Segment = K::Segment_3;
 using TriIt = std::vector<Triangle>::const_iterator;
 using Primitive = CGAL::AABB_triangle_primitive<K, TriIt>;
 using Tree = CGAL::AABB_tree<CGAL::AABB_traits<K, Primitive>>;
-using Box2 = CGAL::Box_intersection_d::Box_with_info_d<double, 2, uint32_t,
+using Box3 = CGAL::Box_intersection_d::Box_with_info_d<double, 3, uint32_t,
                                                        CGAL::Box_intersection_d::ID_EXPLICIT>;
 using Edge = std::array<uint32_t, 2>;
 
-constexpr uint32_t kSecondSet = 0x80000000u;  // Box2 info tag: an edge of R
+constexpr uint32_t kSecondSet = 0x80000000u;  // Box3 info tag: an edge of R
 
 Point to_point(const Vec3& v) { return Point(v[0], v[1], v[2]); }
 Vec3 axpy(const Vec3& x, double s, const Vec3& d) {
@@ -447,18 +447,22 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     if (stop_backward) return out;
     if (!edges) return out;
     // Edges of P swept along d (to beyond R) against R's edges: pairs whose
-    // shadows across d overlap, then the exact test on the swept strip.
+    // shadows across d overlap and whose R edge is not wholly behind the P
+    // edge along d (the swept strip starts at the edge), then the exact test
+    // on the strip.
     const double L = (rr.hi[2] - pr.lo[2]) + 0.01 * scale;
-    std::vector<Box2> boxes;
+    std::vector<Box3> boxes;
     boxes.reserve(m.p_faces->edges.size() + m.r_edges.size());
     auto edge_box = [&](const Edge& e, uint32_t info) {
       double a[3], b[3];
       coords(e[0], a);
       coords(e[1], b);
-      CGAL::Bbox_2 bb(std::min(a[0], b[0]) - tol, std::min(a[1], b[1]) - tol,
-                      std::max(a[0], b[0]) + tol, std::max(a[1], b[1]) + tol);
+      const bool swept = (info & kSecondSet) == 0;  // an edge of P reaches to beyond R along d
+      CGAL::Bbox_3 bb(std::min(a[0], b[0]) - tol, std::min(a[1], b[1]) - tol,
+                      std::min(a[2], b[2]) - tol, std::max(a[0], b[0]) + tol,
+                      std::max(a[1], b[1]) + tol,
+                      (swept ? std::max(a[2], b[2]) + L : std::max(a[2], b[2])) + tol);
       boxes.emplace_back(bb, info);
-      return std::max(a[2], b[2]);
     };
     const std::vector<Edge>& p_edges = m.p_faces->edges;
     for (uint32_t i = 0; i < p_edges.size(); ++i) {
@@ -491,7 +495,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     std::atomic<size_t> pairs{0}, crossings{0};
     std::mutex least_mutex;
     std::pair<uint32_t, uint32_t> least{std::numeric_limits<uint32_t>::max(), 0};
-    auto callback = [&](const Box2& x, const Box2& y) {
+    auto callback = [&](const Box3& x, const Box3& y) {
       uint32_t pi = x.info(), ri = y.info();
       if (pi & kSecondSet) std::swap(pi, ri);
       if ((pi & kSecondSet) || !(ri & kSecondSet)) return;  // both from one set

@@ -27,7 +27,7 @@ namespace volseg::detail {
 struct SweepHits {
   size_t forward_rays = 0;   // rays cast from P's vertices (after culling)
   size_t backward_rays = 0;  // rays cast from R's vertices (after culling)
-  size_t edge_pairs = 0;     // edge pairs whose projections along d overlap
+  size_t edge_pairs = 0;     // edge pairs whose boxes overlap (across d, and not behind along d)
   size_t forward_hits = 0;   // vertices of P whose ray along d hits R
   size_t backward_hits = 0;  // vertices of R whose ray along -d hits P
   size_t edge_hits = 0;      // edge pairs (P, R) whose sweep crosses

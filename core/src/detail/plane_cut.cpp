@@ -92,8 +92,12 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       if ((sa < 0 && sb > 0) || (sa > 0 && sb < 0)) cut.push_back({std::min(a, b), std::max(a, b)});
     }
   }
-  std::sort(cut.begin(), cut.end());
-  cut.erase(std::unique(cut.begin(), cut.end()), cut.end());
+  std::sort(cut.begin(), cut.end(), [](const Edge& a, const Edge& b) {
+    return a[0] != b[0] ? a[0] < b[0] : a[1] < b[1];
+  });
+  cut.erase(std::unique(cut.begin(), cut.end(),
+                        [](const Edge& a, const Edge& b) { return a[0] == b[0] && a[1] == b[1]; }),
+            cut.end());
   out.split_edges = cut.size();
   if (cut.empty()) return out;
 
@@ -241,13 +245,20 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       int32_t nb = m.neighbors[t][f];
       if (nb >= 0 && split.count(static_cast<uint32_t>(nb))) faces.push_back({face_key(m.tets[t], f), t, f});
     }
+  // Element by element: std::array's == and != call memcmp, which showed in profiles.
+  auto same_key = [](const FaceRef& a, const FaceRef& b) {
+    return a.key[0] == b.key[0] && a.key[1] == b.key[1] && a.key[2] == b.key[2];
+  };
   std::sort(faces.begin(), faces.end(), [](const FaceRef& a, const FaceRef& b) {
-    return a.key != b.key ? a.key < b.key : a.tet < b.tet;
+    if (a.key[0] != b.key[0]) return a.key[0] < b.key[0];
+    if (a.key[1] != b.key[1]) return a.key[1] < b.key[1];
+    if (a.key[2] != b.key[2]) return a.key[2] < b.key[2];
+    return a.tet < b.tet;
   });
   for (uint32_t t : changed) m.neighbors[t] = {-1, -1, -1, -1};
   for (size_t i = 0; i < faces.size();) {
     size_t j = i + 1;
-    while (j < faces.size() && faces[j].key == faces[i].key) ++j;
+    while (j < faces.size() && same_key(faces[j], faces[i])) ++j;
     if (j - i > 2) {
       return make_error(ErrorCode::kInternal,
                         "plane cut: face (" + std::to_string(faces[i].key[0]) + "," +

@@ -207,10 +207,13 @@ std::shared_ptr<const PartFaces> PartTreeCache::get(const PartSet& set, uint32_t
   return fresh;
 }
 
-void PartTreeCache::prepare(const PartSet& set, const std::vector<uint32_t>& parts) {
+std::vector<std::shared_ptr<const PartFaces>> PartTreeCache::prepare(
+    const PartSet& set, const std::vector<uint32_t>& parts) {
+  std::vector<std::shared_ptr<const PartFaces>> out(parts.size());
   tbb::parallel_for(size_t{0}, parts.size(), [&](size_t i) {
-    if (parts[i] < set.parts.size()) get(set, parts[i]);
+    if (parts[i] < set.parts.size()) out[i] = get(set, parts[i]);
   });
+  return out;
 }
 
 struct PartScene::Impl {
@@ -227,10 +230,10 @@ PartScene::PartScene(const PartSet& set, const std::vector<uint32_t>& parts, Par
       wanted.push_back(p);
   PartTreeCache own;
   PartTreeCache& from = cache ? *cache : own;
-  from.prepare(set, wanted);
-  for (uint32_t p : wanted) {
-    impl_->by_part[p] = from.get(set, p);
-    if (impl_->error.empty()) impl_->error = impl_->by_part[p]->error;
+  const auto entries = from.prepare(set, wanted);
+  for (size_t i = 0; i < wanted.size(); ++i) {
+    impl_->by_part[wanted[i]] = entries[i];
+    if (impl_->error.empty()) impl_->error = entries[i]->error;
   }
 }
 PartScene::~PartScene() = default;

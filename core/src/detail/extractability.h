@@ -52,8 +52,9 @@ class PartTreeCache {
   PartTreeCache& operator=(const PartTreeCache&) = delete;
   // The faces of part p as they are now; built when missing or stale.
   std::shared_ptr<const PartFaces> get(const PartSet& set, uint32_t p);
-  // get() for each of `parts`, in parallel.
-  void prepare(const PartSet& set, const std::vector<uint32_t>& parts);
+  // get() for each of `parts`, in parallel; the entries in the order of `parts`.
+  std::vector<std::shared_ptr<const PartFaces>> prepare(const PartSet& set,
+                                                        const std::vector<uint32_t>& parts);
 
  private:
   struct Impl;

@@ -95,6 +95,7 @@ class Process {
   }
 
   void signal(int sig) { kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
 
   // The exit code, -signal when killed, or -1000 when still running after the timeout.
   int wait(double timeout_s) {

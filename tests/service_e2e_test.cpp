@@ -215,6 +215,62 @@ TEST(ServiceE2E, BadInputsGetTheirStatusAndTheServerKeepsServing) {
   EXPECT_TRUE(fs::exists(dir / "out" / "report.json"));
 }
 
+// Processes whose parent is `parent`, and whether a process still runs (a
+// zombie waiting for init to reap it does not).
+std::vector<pid_t> children_of(pid_t parent) {
+  std::vector<pid_t> out;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream stat(e.path() / "stat");
+    std::string line;
+    if (!std::getline(stat, line)) continue;
+    const auto close = line.rfind(')');
+    if (close == std::string::npos) continue;
+    std::istringstream rest(line.substr(close + 2));
+    char state = 0;
+    pid_t ppid = 0;
+    rest >> state >> ppid;
+    if (ppid == parent) out.push_back(static_cast<pid_t>(std::stol(name)));
+  }
+  return out;
+}
+bool still_running(pid_t pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string line;
+  if (!std::getline(stat, line)) return false;
+  const auto close = line.rfind(')');
+  return close != std::string::npos && close + 2 < line.size() && line[close + 2] != 'Z' &&
+         line[close + 2] != 'X';
+}
+
+// A server killed outright (SIGKILL: no shutdown code runs) while TetGen
+// runs in its forked child must not leave that child behind.
+TEST(ServiceE2E, KilledServerLeavesNoTetGenChild) {
+  const fs::path dir = test::temp_dir();
+  Server server({"--workers", "1"}, dir);
+  const std::string at = " --server " + server.address();
+  CliRun a = volseg_cli("submit " + sample_drc(dir, 5).string() + at + " --detach --target-tets 2000000");
+  ASSERT_EQ(a.code, 0) << a.err;
+  std::vector<pid_t> kids;
+  for (int i = 0; i < 1000 && kids.empty(); ++i) {
+    kids = children_of(server.process().pid());
+    if (kids.empty()) std::this_thread::sleep_for(10ms);
+  }
+  ASSERT_FALSE(kids.empty()) << "the job's TetGen child never started";
+  server.process().signal(SIGKILL);
+  EXPECT_EQ(server.process().wait(10), -SIGKILL);
+  bool gone = false;
+  for (int i = 0; i < 500 && !gone; ++i) {
+    gone = true;
+    for (pid_t k : kids) gone = gone && !still_running(k);
+    if (!gone) std::this_thread::sleep_for(10ms);
+  }
+  EXPECT_TRUE(gone) << "a forked TetGen child outlived its killed server";
+  for (pid_t k : kids)
+    if (still_running(k)) kill(k, SIGKILL);
+}
+
 TEST(ServiceE2E, FullQueueAnswersResourceExhausted) {
   const fs::path dir = test::temp_dir();
   Server server({"--workers", "1", "--queue-size", "1"}, dir);

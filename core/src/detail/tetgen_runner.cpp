@@ -6,6 +6,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -134,7 +135,16 @@ bool write_all(int fd, const void* data, size_t n) {
 // The forked child. The parent may be multi-threaded, so from here on only
 // TetGen and write(2)/dup2/_exit run: no locks the parent's other threads
 // might have held, no stdio flush, no destructors.
-[[noreturn]] void child_main(int fd, int devnull, char* switches, tetgenio* in) {
+// parent: the pid that forked it. The child must not outlive its parent: a
+// server killed with SIGKILL (or crashing) mid-job would otherwise leave its
+// TetGen running or blocked on the pipe for ever, holding the job's memory.
+// read_end: the pipe's other end, which the child closes: holding it, a
+// child whose parent died would block for ever writing into its own pipe.
+[[noreturn]] void child_main(int fd, int read_end, int devnull, char* switches, tetgenio* in,
+                             pid_t parent) {
+  ::prctl(PR_SET_PDEATHSIG, SIGKILL);
+  if (::getppid() != parent) _exit(4);  // the parent died before prctl took effect
+  ::close(read_end);
   if (devnull >= 0) ::dup2(devnull, STDOUT_FILENO);  // TetGen printf()s even with -Q at times
   tetgenio out;
   int64_t error = 0;
@@ -216,6 +226,7 @@ Result<TetgenOutput> run_isolated(const TriMesh& surface, const TetgenRequest& r
                       std::string("pipe2 failed: ") + std::strerror(errno));
   int devnull = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
   const auto start = Clock::now();
+  const pid_t parent = ::getpid();
   pid_t pid = ::fork();
   if (pid < 0) {
     int e = errno;
@@ -225,7 +236,7 @@ Result<TetgenOutput> run_isolated(const TriMesh& surface, const TetgenRequest& r
     return make_error(ErrorCode::kTetrahedralizationFailed,
                       std::string("fork failed: ") + std::strerror(e));
   }
-  if (pid == 0) child_main(fds[1], devnull, switches.data(), in.get());
+  if (pid == 0) child_main(fds[1], fds[0], devnull, switches.data(), in.get(), parent);
 
   ::close(fds[1]);
   if (devnull >= 0) ::close(devnull);

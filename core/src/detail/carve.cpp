@@ -140,6 +140,7 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
   };
   update_outer();
   BoundaryIndex records(m);  // kept up to date by the cuts
+  CutScratch cut_scratch;    // the cuts' marks, reused
   for (uint32_t si = 0; si < sources.size(); ++si) {
     const CarveSource& src = sources[si];
     if (Status s = ctx.check(); !s) return s.error();
@@ -219,7 +220,7 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
       }
       const size_t before = m.tets.size();
       if (crosses) {
-        auto cut = cut_region(m, tet_region, scratch, f, tol, ctx, &inside, &records);
+        auto cut = cut_region(m, tet_region, scratch, f, tol, ctx, &inside, &records, &cut_scratch);
         if (!cut.ok()) return cut.error();
         ++out.cuts;
         out.new_tets += cut->new_tets;

@@ -6,7 +6,6 @@
 #include <optional>
 #include <string>
 #include <unordered_map>
-#include <unordered_set>
 
 #include "detail/vec3_ops.h"
 
@@ -33,7 +32,8 @@ int position(const std::array<uint32_t, 4>& t, uint32_t v) {
 
 Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint32_t region,
                             const Plane& plane, double tol, Context& ctx,
-                            const std::vector<uint32_t>* region_tets, BoundaryIndex* boundary_index) {
+                            const std::vector<uint32_t>* region_tets, BoundaryIndex* boundary_index,
+                            CutScratch* scratch) {
   const double nn = dot(plane.normal, plane.normal);
   if (!(nn > 0) || !std::isfinite(nn)) {
     return make_error(ErrorCode::kInvalidOption, "cut plane has no normal");
@@ -64,24 +64,24 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
            (p[2] - plane.anchor[2]) * n[2];
   };
   auto snapped = [&](double x) { return std::fabs(x) <= tol ? 0.0 : x; };  // on the plane, not moved
-  std::unordered_map<uint32_t, double> side_map;
+  std::optional<CutScratch> own_scratch;
+  if (!scratch) scratch = &own_scratch.emplace();
+  CutScratch& sc = *scratch;
   if (!local) {
     out.side.resize(nv0);
     for (size_t v = 0; v < nv0; ++v) out.side[v] = snapped(raw_side(m.positions[v]));
-  }
-  for (uint32_t t : mine)
-    for (uint32_t v : m.tets[t]) {
-      if (local && side_map.count(v)) continue;
-      const double raw = raw_side(m.positions[v]);
-      if (local) side_map.emplace(v, snapped(raw));
-    }
-  auto side = [&](uint32_t v) { return local ? side_map.at(v) : out.side[v]; };
-  {
-    std::unordered_set<uint32_t> counted;
+  } else {
+    sc.side_known.begin(nv0);
+    if (sc.side.size() < nv0) sc.side.resize(nv0);
     for (uint32_t t : mine)
       for (uint32_t v : m.tets[t])
-        if (counted.insert(v).second && side(v) == 0 && raw_side(m.positions[v]) != 0) ++out.snapped;
+        if (sc.side_known.insert(v)) sc.side[v] = snapped(raw_side(m.positions[v]));
   }
+  auto side = [&](uint32_t v) { return local ? sc.side[v] : out.side[v]; };
+  sc.counted.begin(nv0);
+  for (uint32_t t : mine)
+    for (uint32_t v : m.tets[t])
+      if (sc.counted.insert(v) && side(v) == 0 && raw_side(m.positions[v]) != 0) ++out.snapped;
 
   // Region edges crossing strictly, in one global order.
   std::vector<Edge> cut;
@@ -103,14 +103,13 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
 
   // Tets around each endpoint (any region: neighbours' tets are split too),
   // found by walking across the faces through the vertex from a region tet.
-  std::unordered_map<uint32_t, uint32_t> slot_map;
+  sc.slotted.begin(nv0);
+  if (sc.slot.size() < nv0) sc.slot.resize(nv0);
+  uint32_t nslots = 0;
   for (const Edge& e : cut)
-    for (uint32_t v : e) slot_map.emplace(v, static_cast<uint32_t>(slot_map.size()));
-  const auto nslots = static_cast<uint32_t>(slot_map.size());
-  auto slot_of = [&](uint32_t v) {
-    auto it = slot_map.find(v);
-    return it == slot_map.end() ? kNone : it->second;
-  };
+    for (uint32_t v : e)
+      if (sc.slotted.insert(v)) sc.slot[v] = nslots++;
+  auto slot_of = [&](uint32_t v) { return sc.slotted.has(v) ? sc.slot[v] : kNone; };
   std::vector<std::vector<uint32_t>> inc(nslots);
   {
     std::vector<uint32_t> seed(nslots, kNone);
@@ -122,14 +121,15 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
         std::vector<uint32_t>& star = inc[slot_of(v)];
         if (!star.empty()) continue;
         star.push_back(seed[slot_of(v)]);
-        std::unordered_set<uint32_t> in_star{star[0]};  // stars grow large where cuts meet
+        sc.in_star.begin(nt0);  // stars grow large where cuts meet
+        sc.in_star.insert(star[0]);
         for (size_t i = 0; i < star.size(); ++i) {
           const uint32_t t = star[i];
           const int at = position(m.tets[t], v);
           for (int f = 0; f < 4; ++f) {
             if (f == at) continue;  // the face opposite v does not contain it
             const int32_t nb = m.neighbors[t][f];
-            if (nb < 0 || !in_star.insert(static_cast<uint32_t>(nb)).second) continue;
+            if (nb < 0 || !sc.in_star.insert(static_cast<uint32_t>(nb))) continue;
             star.push_back(static_cast<uint32_t>(nb));
           }
         }
@@ -143,7 +143,8 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   BoundaryIndex& records = boundary_index ? *boundary_index : *own_records;
 
   const bool labels = m.tet_labels.size() == nt0;
-  std::unordered_set<uint32_t> split;  // every tet made or changed
+  StampSet& split = sc.split;  // every tet made or changed
+  split.begin(nt0);
   std::vector<uint32_t> parents;       // the tets of before the cut that were split
   std::vector<uint32_t> around;
   for (size_t ei = 0; ei < cut.size(); ++ei) {
@@ -159,7 +160,9 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     m.positions.push_back({pu[0] + lambda * (pv[0] - pu[0]), pu[1] + lambda * (pv[1] - pu[1]),
                            pu[2] + lambda * (pv[2] - pu[2])});
     if (local) {
-      side_map[w] = 0;
+      if (sc.side.size() <= w) sc.side.resize(w + 1);
+      sc.side[w] = 0;
+      sc.side_known.insert(w);
     } else {
       out.side.push_back(0);
     }
@@ -181,7 +184,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       m.neighbors.push_back({-1, -1, -1, -1});
       tet_region.push_back(tet_region[t]);
       if (labels) m.tet_labels.push_back(m.tet_labels[t]);
-      if (split.insert(t).second) parents.push_back(t);
+      if (split.insert(t)) parents.push_back(t);
       split.insert(c);
       ++out.new_tets;
       // Incidence: v now belongs to c instead of t; the other two vertices to both.
@@ -233,7 +236,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     if (t < nt0) {
       for (int f = 0; f < 4; ++f) {
         int32_t nb = m.neighbors[t][f];
-        if (nb >= 0 && !split.count(static_cast<uint32_t>(nb))) fixed_neighbors.push_back(static_cast<uint32_t>(nb));
+        if (nb >= 0 && !split.has(static_cast<uint32_t>(nb))) fixed_neighbors.push_back(static_cast<uint32_t>(nb));
       }
     }
   }
@@ -243,7 +246,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   for (uint32_t t : fixed_neighbors)
     for (int f = 0; f < 4; ++f) {
       int32_t nb = m.neighbors[t][f];
-      if (nb >= 0 && split.count(static_cast<uint32_t>(nb))) faces.push_back({face_key(m.tets[t], f), t, f});
+      if (nb >= 0 && split.has(static_cast<uint32_t>(nb))) faces.push_back({face_key(m.tets[t], f), t, f});
     }
   // Element by element: std::array's == and != call memcmp, which showed in profiles.
   auto same_key = [](const FaceRef& a, const FaceRef& b) {
@@ -269,7 +272,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     if (j - i == 2) {
       m.neighbors[faces[i].tet][faces[i].local] = static_cast<int32_t>(faces[i + 1].tet);
       m.neighbors[faces[i + 1].tet][faces[i + 1].local] = static_cast<int32_t>(faces[i].tet);
-    } else if (!split.count(faces[i].tet)) {
+    } else if (!split.has(faces[i].tet)) {
       return make_error(ErrorCode::kInternal, "plane cut: tet " + std::to_string(faces[i].tet) +
                                                   " lost its neighbour across face " +
                                                   std::to_string(faces[i].local));
@@ -277,6 +280,21 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     i = j;
   }
   return out;
+}
+
+void StampSet::begin(size_t n) {
+  if (++stamp == 0) {  // wrapped: old marks could equal new stamps
+    std::fill(mark.begin(), mark.end(), 0);
+    stamp = 1;
+  }
+  if (mark.size() < n) mark.resize(n, 0);
+}
+
+bool StampSet::insert(size_t i) {
+  if (i >= mark.size()) mark.resize(std::max(i + 1, mark.size() + mark.size() / 2), 0);
+  if (mark[i] == stamp) return false;
+  mark[i] = stamp;
+  return true;
 }
 
 BoundaryIndex::BoundaryIndex(const TetMesh& m) : head(m.tets.size(), kEnd), next(m.boundary.size(), kEnd) {

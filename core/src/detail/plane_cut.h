@@ -38,12 +38,31 @@ struct PlaneCut {
 // split along with their faces). Fails with kInternal if the result is not
 // conforming (a face shared by more than two tets or a lost neighbour), and
 // with kInvalidOption on a zero normal.
+// Sets of tets and vertices as stamped arrays: a new use is a new stamp, so
+// starting one costs nothing, and the arrays grow with the mesh. cut_region
+// keeps its bookkeeping here instead of hash sets; a caller making many cuts
+// passes one CutScratch to all of them.
+struct StampSet {
+  std::vector<uint32_t> mark;
+  uint32_t stamp = 0;
+  void begin(size_t n);  // empty, sized for indices below n
+  bool has(size_t i) const { return i < mark.size() && mark[i] == stamp; }
+  bool insert(size_t i);  // true if i was not in the set
+};
+struct CutScratch {
+  StampSet side_known, counted, slotted;  // vertices
+  StampSet in_star, split;                // tets
+  std::vector<double> side;               // by vertex, where side_known (local mode)
+  std::vector<uint32_t> slot;             // by vertex, where slotted
+};
+
 // boundary_index, when given, must index mesh.boundary; the cut keeps it up
 // to date instead of scanning the records, so a caller making many cuts
 // pays for the scan once.
 // region_tets, when given, must list exactly the region's tets: the cut
 // then touches only them and the tets around their cut edges (no pass over
-// the whole mesh, no allocation of its size), and PlaneCut::side stays empty.
+// the whole mesh), and PlaneCut::side stays empty. scratch, when given, is
+// reused (without it each call allocates marks the size of the mesh).
 // The boundary records of each tet, as lists threaded through flat arrays
 // (one pass over the records to build, no allocation per tet).
 struct BoundaryIndex {
@@ -61,7 +80,8 @@ struct BoundaryIndex {
 Result<PlaneCut> cut_region(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
                             const Plane& plane, double snap_tolerance, Context& ctx,
                             const std::vector<uint32_t>* region_tets = nullptr,
-                            BoundaryIndex* boundary_index = nullptr);
+                            BoundaryIndex* boundary_index = nullptr,
+                            CutScratch* scratch = nullptr);
 
 // +1 / -1: the side of the plane tet t lies on after the cut (from PlaneCut::side);
 // 0 when all four vertices are on the plane (a flat tet).

@@ -215,33 +215,34 @@ TEST(ServiceE2E, BadInputsGetTheirStatusAndTheServerKeepsServing) {
   EXPECT_TRUE(fs::exists(dir / "out" / "report.json"));
 }
 
-// Processes whose parent is `parent`, and whether a process still runs (a
-// zombie waiting for init to reap it does not).
+// A process's state letter and parent from /proc/<pid>/stat (state 0 when it
+// is gone); the command name may hold spaces and parentheses, so parse after
+// its last ')'.
+std::pair<char, pid_t> proc_state(const std::string& pid) {
+  std::ifstream stat("/proc/" + pid + "/stat");
+  std::string line;
+  if (!std::getline(stat, line)) return {0, 0};
+  const auto close = line.rfind(')');
+  if (close == std::string::npos) return {0, 0};
+  std::istringstream rest(line.substr(close + 2));
+  char state = 0;
+  pid_t ppid = 0;
+  rest >> state >> ppid;
+  return {state, ppid};
+}
 std::vector<pid_t> children_of(pid_t parent) {
   std::vector<pid_t> out;
   for (const auto& e : fs::directory_iterator("/proc")) {
     const std::string name = e.path().filename().string();
     if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::ifstream stat(e.path() / "stat");
-    std::string line;
-    if (!std::getline(stat, line)) continue;
-    const auto close = line.rfind(')');
-    if (close == std::string::npos) continue;
-    std::istringstream rest(line.substr(close + 2));
-    char state = 0;
-    pid_t ppid = 0;
-    rest >> state >> ppid;
-    if (ppid == parent) out.push_back(static_cast<pid_t>(std::stol(name)));
+    if (proc_state(name).second == parent) out.push_back(static_cast<pid_t>(std::stol(name)));
   }
   return out;
 }
+// Still running: a zombie waiting for init to reap it does not count.
 bool still_running(pid_t pid) {
-  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-  std::string line;
-  if (!std::getline(stat, line)) return false;
-  const auto close = line.rfind(')');
-  return close != std::string::npos && close + 2 < line.size() && line[close + 2] != 'Z' &&
-         line[close + 2] != 'X';
+  const char state = proc_state(std::to_string(pid)).first;
+  return state != 0 && state != 'Z' && state != 'X';
 }
 
 // A server killed outright (SIGKILL: no shutdown code runs) while TetGen

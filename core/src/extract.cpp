@@ -1649,6 +1649,9 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   };
   const std::vector<Vec3> sphere = fibonacci_sphere(opt.direction_samples);
   detail::PartTreeCache trees;  // the parts' collision trees, rebuilt only where a part changed
+  TetMesh saved_tets;           // a carving attempt's undo, kept to reuse its buffers
+  std::vector<uint32_t> saved_region;
+  PartSet saved_set;
   std::vector<char> gone(set.parts.size(), 0);
   std::vector<std::string> failure(set.parts.size());
   plan.parts.assign(set.parts.size(), {});
@@ -1845,9 +1848,10 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
                                                         others, others_scene, sphere, opt);
         for (const Vec3& d : dirs) {
           if (Status s = ctx.check(); !s) return s.error();
-          TetMesh saved_tets = tets;
-          std::vector<uint32_t> saved_region = tet_region;
-          PartSet saved_set = set;
+          // Copied into the buffers of the attempt before (no fresh pages).
+          saved_tets = tets;
+          saved_region = tet_region;
+          saved_set = set;
           auto carved = carve_part(tets, tet_region, region_label, set, p, in_r_p, d, opt, ctx);
           if (!carved.ok()) return carved.error();
           const bool found = carved->rebuilt && search_again(p, remaining);
@@ -1857,9 +1861,9 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
             plan.carved_tets += carved->moved_tets;
             break;
           }
-          tets = std::move(saved_tets);
-          tet_region = std::move(saved_region);
-          set = std::move(saved_set);
+          std::swap(tets, saved_tets);  // back; the buffers stay for the next attempt
+          std::swap(tet_region, saved_region);
+          std::swap(set, saved_set);
         }
       }
       lap(plan.step_seconds.carve);

@@ -702,6 +702,38 @@ std::vector<std::pair<uint32_t, int>> shared_tet_faces(const TetMesh& tets, cons
   return out;
 }
 
+// 2·area·n_out of a part's faces shared with the parts in_r marks, with their
+// lengths, sum and total length (twice the shared area).
+struct SharedNormals {
+  std::vector<Vec3> n2;
+  std::vector<double> len;
+  Vec3 total{0, 0, 0};
+  double area = 0;
+  // Twice the shared area whose faces d leaves with clearance >= eps.
+  double passing_area(const Vec3& d, double eps) const {
+    double ok = 0;
+    for (size_t k = 0; k < n2.size(); ++k)
+      if (len[k] > 0 && -dot(d, n2[k]) / len[k] >= eps) ok += len[k];
+    return ok;
+  }
+};
+SharedNormals shared_normals(const PartSet& set, uint32_t part, const std::vector<char>& in_r) {
+  SharedNormals out;
+  const Part& p = set.parts[part];
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0 || !in_r[static_cast<size_t>(nb)]) continue;
+    const Tri& t = p.mesh.triangles[f];
+    const Vec3& a = set.positions[p.global_vertex[t[0]]];
+    out.n2.push_back(cross(sub(set.positions[p.global_vertex[t[1]]], a),
+                           sub(set.positions[p.global_vertex[t[2]]], a)));
+    out.total = add(out.total, out.n2.back());
+    out.len.push_back(norm(out.n2.back()));
+    out.area += out.len.back();
+  }
+  return out;
+}
+
 // The direction for a peel: the candidate under which the least shared area blocks.
 struct PeelTarget {
   Vec3 direction{0, 0, 1};
@@ -712,34 +744,17 @@ struct PeelTarget {
 PeelTarget peel_target(const PartSet& set, uint32_t part, const std::vector<char>& in_r,
                        const std::vector<Vec3>& sphere, const ExtractOptions& opt) {
   PeelTarget out;
-  const Part& p = set.parts[part];
-  std::vector<Vec3> n2;  // 2·area·n_out of the shared faces
-  Vec3 total{0, 0, 0};
-  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
-    const int32_t nb = p.face_neighbor[f];
-    if (nb < 0 || !in_r[static_cast<size_t>(nb)]) continue;
-    const Tri& t = p.mesh.triangles[f];
-    const Vec3& a = set.positions[p.global_vertex[t[0]]];
-    n2.push_back(cross(sub(set.positions[p.global_vertex[t[1]]], a),
-                       sub(set.positions[p.global_vertex[t[2]]], a)));
-    total = add(total, n2.back());
-  }
-  if (n2.empty()) return out;
+  const SharedNormals sn = shared_normals(set, part, in_r);
+  if (sn.n2.empty()) return out;
+  const double area = sn.area;
   Candidates cand;
-  cand.add_dir(scale(total, -1));
+  cand.add_dir(scale(sn.total, -1));
   for (const Vec3& d : sphere) cand.add_dir(d);
-  double area = 0;
-  std::vector<double> len(n2.size());
-  for (size_t k = 0; k < n2.size(); ++k) area += len[k] = norm(n2[k]);
   double best = -1;
   std::vector<std::pair<double, uint32_t>> passing;  // (-area passing, candidate)
   for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
     const Vec3& d = cand.dirs[i];
-    double ok = 0;
-    for (size_t k = 0; k < n2.size(); ++k) {
-      const double l = len[k];
-      if (l > 0 && -dot(d, n2[k]) / l >= opt.min_clearance) ok += l;
-    }
+    const double ok = sn.passing_area(d, opt.min_clearance);
     passing.emplace_back(-ok, i);
     if (ok > best + 1e-12 * area) best = ok, out.direction = d;
   }
@@ -1335,24 +1350,10 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     loop.push_back(l);
   }
   const Part& p = set.parts[part];
-  std::vector<Vec3> n2;
-  Vec3 total{0, 0, 0};
-  double area = 0;
-  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
-    const int32_t nb = p.face_neighbor[f];
-    if (nb < 0 || !in_r_part[static_cast<size_t>(nb)]) continue;
-    const Tri& t = p.mesh.triangles[f];
-    const Vec3& a = set.positions[p.global_vertex[t[0]]];
-    n2.push_back(cross(sub(set.positions[p.global_vertex[t[1]]], a),
-                       sub(set.positions[p.global_vertex[t[2]]], a)));
-    total = add(total, n2.back());
-    area += norm(n2.back());
-  }
-  if (n2.empty() || !(area > 0)) return {};
-  std::vector<double> len(n2.size());
-  for (size_t k = 0; k < n2.size(); ++k) len[k] = norm(n2[k]);
+  const SharedNormals sn = shared_normals(set, part, in_r_part);
+  if (sn.n2.empty() || !(sn.area > 0)) return {};
   Candidates cand;
-  cand.add_dir(scale(total, -1));
+  cand.add_dir(scale(sn.total, -1));
   for (const Vec3& d : sphere) cand.add_dir(d);
   std::vector<std::pair<double, uint32_t>> ranked;  // (blocked fraction, candidate)
   for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
@@ -1370,12 +1371,7 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
       }
     }
     if (folds) continue;
-    double ok = 0;
-    for (size_t k = 0; k < n2.size(); ++k) {
-      const double l = len[k];
-      if (l > 0 && -dot(d, n2[k]) / l >= opt.min_clearance) ok += l;
-    }
-    const double blocked = 1 - ok / area;
+    const double blocked = 1 - sn.passing_area(d, opt.min_clearance) / sn.area;
     if (blocked > 0 && blocked <= opt.straighten_max_blocking) ranked.emplace_back(blocked, i);
   }
   std::stable_sort(ranked.begin(), ranked.end());

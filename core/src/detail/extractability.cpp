@@ -153,11 +153,82 @@ struct PartFaces {
 
 namespace {
 
+// The line through p and q misses the closed triangle abc when the three
+// orientations of (p, q) against its edges have strictly opposite signs: an
+// exact answer (each orientation is an exact predicate) that avoids CGAL's
+// composite ray- and segment-triangle tests in the common near-degenerate
+// case. A ray starting on a flat interface patch, or an edge of a carved
+// patch, lies almost in the plane of the faces around it; CGAL's composite
+// test first asks which side of the face's plane the ray's start lies on,
+// which its interval filter cannot decide there, and then redoes the whole
+// test in exact arithmetic. The line test decides such a face from the
+// separate orientations, each filtered on its own.
+bool line_misses(const Point& p, const Point& q, const Point& a, const Point& b, const Point& c) {
+  const CGAL::Orientation s1 = CGAL::orientation(p, q, a, b);
+  const CGAL::Orientation s2 = CGAL::orientation(p, q, b, c);
+  const CGAL::Orientation s3 = CGAL::orientation(p, q, c, a);
+  const bool pos = s1 == CGAL::POSITIVE || s2 == CGAL::POSITIVE || s3 == CGAL::POSITIVE;
+  const bool neg = s1 == CGAL::NEGATIVE || s2 == CGAL::NEGATIVE || s3 == CGAL::NEGATIVE;
+  return pos && neg;
+}
+
+bool ray_meets(const Ray& r, const Triangle& t) {
+  if (line_misses(r.source(), r.second_point(), t[0], t[1], t[2])) return false;
+  return CGAL::do_intersect(r, t);
+}
+
+bool segment_meets(const Point& a, const Point& b, const Point& c, const Point& p, const Point& q) {
+  const CGAL::Orientation op = CGAL::orientation(a, b, c, p);
+  if (op != CGAL::COPLANAR && op == CGAL::orientation(a, b, c, q)) return false;  // one side
+  if (line_misses(p, q, a, b, c)) return false;
+  return CGAL::do_intersect(Triangle(a, b, c), Segment(p, q));
+}
+
+// A ray's slab test against the tree's boxes, with boxes grown by `margin`:
+// conservative (a box it rejects does not meet the ray), so the exact test on
+// the triangles the traversal reaches decides. All the rays of a sweep share
+// one direction, so its inverse is computed once; CGAL's own ray-box test
+// works out the slabs, with error bounds, at every node, and a grazing ray
+// (one leaving a shared face at a small angle) crosses many nodes.
+struct RaySlabs {
+  double origin[3], inv[3];
+  bool along[3];  // the direction has no component on this axis
+  double margin;
+
+  // `m` covers the rounding of the ray's second point, far along d; the
+  // coordinates' own size covers the subtractions below.
+  RaySlabs(const Vec3& o, const Vec3& d, double m)
+      : margin(m + 1e-12 * std::max({std::fabs(o[0]), std::fabs(o[1]), std::fabs(o[2])})) {
+    for (int k = 0; k < 3; ++k) {
+      origin[k] = o[k];
+      along[k] = std::fabs(d[k]) < 1e-300;
+      inv[k] = along[k] ? 0 : 1 / d[k];
+    }
+  }
+  bool meets(const CGAL::Bbox_3& b) const {
+    double lo = 0, hi = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < 3; ++k) {
+      const double a = b.min(k) - margin, c = b.max(k) + margin;
+      if (along[k]) {
+        if (origin[k] < a || origin[k] > c) return false;
+        continue;
+      }
+      double t0 = (a - origin[k]) * inv[k], t1 = (c - origin[k]) * inv[k];
+      if (t0 > t1) std::swap(t0, t1);
+      lo = std::max(lo, t0);
+      hi = std::min(hi, t1);
+      if (lo > hi) return false;
+    }
+    return true;
+  }
+};
+
 // AABB traversal that stops at the first face the ray meets, skipping the
 // faces skip(i) names (CGAL's Do_intersect_traits with a filter).
 template <class Skip>
 struct FirstHit {
   const PartFaces& fs;
+  const RaySlabs& slabs;
   Skip skip;
   bool found = false;
   uint32_t hit = 0;
@@ -166,17 +237,17 @@ struct FirstHit {
   void intersection(const Ray& q, const Primitive& p) {
     const auto i = static_cast<uint32_t>(p.id() - fs.tris.begin());
     if (skip(i)) return;
-    if (CGAL::do_intersect(q, fs.tris[i])) found = true, hit = i;
+    if (ray_meets(q, fs.tris[i])) found = true, hit = i;
   }
   template <class Node>
-  bool do_intersect(const Ray& q, const Node& node) const {
-    return CGAL::do_intersect(q, node.bbox());
+  bool do_intersect(const Ray&, const Node& node) const {
+    return slabs.meets(node.bbox());
   }
 };
 
 template <class Skip>
-FirstHit<Skip> first_hit(const PartFaces& fs, const Ray& ray, Skip skip) {
-  FirstHit<Skip> traits{fs, skip};
+FirstHit<Skip> first_hit(const PartFaces& fs, const Ray& ray, const RaySlabs& slabs, Skip skip) {
+  FirstHit<Skip> traits{fs, slabs, skip};
   if (!fs.tree.empty()) fs.tree.traversal(ray, traits);
   return traits;
 }
@@ -411,9 +482,10 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         [&](uint32_t g) -> int64_t {
           const Vec3& x = set.positions[g];
           const Ray ray(to_point(x), to_point(axpy(x, scale, d)));
+          const RaySlabs slabs(x, d, tol);
           for (size_t k = 0; k < m.r_faces.size(); ++k) {
             const PartFaces* rf = m.r_faces[k];
-            auto h = first_hit(*rf, ray, [&](uint32_t i) { return incident(rf->verts[i], g); });
+            auto h = first_hit(*rf, ray, slabs, [&](uint32_t i) { return incident(rf->verts[i], g); });
             if (h.found) return static_cast<int64_t>((uint64_t{k} << 32) | h.hit);
           }
           return -1;
@@ -438,7 +510,9 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         [&](uint32_t g) -> int64_t {
           const Vec3& x = set.positions[g];
           const Ray ray(to_point(x), to_point(axpy(x, -scale, d)));
-          auto h = first_hit(*m.p_faces, ray, [&](uint32_t i) { return incident(m.p_faces->verts[i], g); });
+          const RaySlabs slabs(x, Vec3{-d[0], -d[1], -d[2]}, tol);
+          auto h = first_hit(*m.p_faces, ray, slabs,
+                             [&](uint32_t i) { return incident(m.p_faces->verts[i], g); });
           return h.found ? static_cast<int64_t>(h.hit) : -1;
         },
         out.backward_rays, out.backward_hits,
@@ -513,8 +587,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       if (CGAL::collinear(A, B, B2)) return;  // parallel to d: its ends' rays cover it
       const Point P = to_point(set.positions[g[0]]), Q = to_point(set.positions[g[1]]);
       if (P == Q) return;
-      const Segment s(P, Q);
-      if (CGAL::do_intersect(Triangle(A, B, B2), s) || CGAL::do_intersect(Triangle(A, B2, A2), s)) {
+      if (segment_meets(A, B, B2, P, Q) || segment_meets(A, B2, A2, P, Q)) {
         crossings.fetch_add(1, std::memory_order_relaxed);
         std::lock_guard<std::mutex> lock(least_mutex);
         least = std::min(least, std::pair<uint32_t, uint32_t>{pi, ri});

@@ -1409,22 +1409,30 @@ struct CarveOutcome {
   bool rebuilt = false;
 };
 
-Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
-                                const std::vector<uint32_t>& region_label, PartSet& set,
-                                uint32_t part, const std::vector<char>& in_r_part, const Vec3& d,
-                                const ExtractOptions& opt, Context& ctx) {
-  CarveOutcome out;
+// The carving's inputs along d: its options, and the locks as pairs of a
+// part tet and the tet in place across a face of it that blocks d.
+struct CarvePlan {
+  detail::CarveOptions options;
+  std::vector<char> touched;  // by region: the part's and the locks'
+  std::vector<uint32_t> locking;
+  std::vector<detail::CarveSource> sources;  // one per locking tet
+  std::map<uint32_t, std::vector<detail::CarveSource>> mine_by_lock;  // part tets at each lock
+};
+
+CarvePlan plan_carving(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                       const std::vector<uint32_t>& region_label, const PartSet& set, uint32_t part,
+                       const std::vector<char>& in_r_part, const Vec3& d, const ExtractOptions& opt) {
+  CarvePlan cp;
   const uint32_t rp = set.parts[part].region;
   std::vector<char> in_r(region_label.size(), 0);  // by region
   for (const Part& q : set.parts)
     if (q.index < in_r_part.size() && in_r_part[q.index] && q.region < in_r.size()) in_r[q.region] = 1;
   const double target = 2 * opt.min_clearance;
-  detail::CarveOptions co;
+  detail::CarveOptions& co = cp.options;
   co.sin_tilt = 3 * opt.min_clearance;
   co.snap_tolerance = opt.snap_rel_tol * bounding_box(set.positions).diagonal();
   co.max_volume_mm3 = opt.carve_max_volume * set.parts[part].volume_mm3;
   co.max_new_tets = static_cast<size_t>(opt.carve_max_new_tets * static_cast<double>(tets.tets.size()));
-  const uint32_t scratch = static_cast<uint32_t>(region_label.size());
   auto source_of = [&](uint32_t t) {
     detail::CarveSource src;
     for (int k = 0; k < 4; ++k) src.corners[k] = tets.positions[tets.tets[t][k]];
@@ -1432,29 +1440,38 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     src.tet = t;  // a cut keeps the index for one of its pieces
     return src;
   };
-  std::vector<char> touched(region_label.size(), 0);  // regions that gave or took tets
-  touched[rp] = 1;
-  {
-    // Blocking faces as (part tet, locking tet) pairs.
-    std::vector<std::pair<uint32_t, uint32_t>> pairs;
-    for (uint32_t t = 0; t < tets.tets.size(); ++t) {
-      if (tet_region[t] != rp) continue;
-      for (int f = 0; f < 4; ++f) {
-        const int32_t nb = tets.neighbors[t][f];
-        if (nb < 0 || !in_r[tet_region[static_cast<size_t>(nb)]]) continue;
-        if (tet_face_clearance(tets, t, f, d, -1.0) < target) pairs.emplace_back(t, static_cast<uint32_t>(nb));
-      }
+  cp.touched.assign(region_label.size(), 0);
+  cp.touched[rp] = 1;
+  std::vector<std::pair<uint32_t, uint32_t>> pairs;
+  for (uint32_t t = 0; t < tets.tets.size(); ++t) {
+    if (tet_region[t] != rp) continue;
+    for (int f = 0; f < 4; ++f) {
+      const int32_t nb = tets.neighbors[t][f];
+      if (nb < 0 || !in_r[tet_region[static_cast<size_t>(nb)]]) continue;
+      if (tet_face_clearance(tets, t, f, d, -1.0) < target) pairs.emplace_back(t, static_cast<uint32_t>(nb));
     }
-    if (pairs.empty()) return out;
-    std::vector<uint32_t> locking;
-    for (const auto& pr : pairs) locking.push_back(pr.second);
-    std::sort(locking.begin(), locking.end());
-    locking.erase(std::unique(locking.begin(), locking.end()), locking.end());
-    std::vector<detail::CarveSource> sources;
-    for (uint32_t t : locking) sources.push_back(source_of(t));
-    for (const detail::CarveSource& src : sources) touched[src.region] = 1;
-    std::map<uint32_t, std::vector<detail::CarveSource>> mine_by_lock;  // part tets at each lock
-    for (const auto& pr : pairs) mine_by_lock[pr.second].push_back(source_of(pr.first));
+  }
+  for (const auto& pr : pairs) cp.locking.push_back(pr.second);
+  std::sort(cp.locking.begin(), cp.locking.end());
+  cp.locking.erase(std::unique(cp.locking.begin(), cp.locking.end()), cp.locking.end());
+  for (uint32_t t : cp.locking) cp.sources.push_back(source_of(t));
+  for (const detail::CarveSource& src : cp.sources) cp.touched[src.region] = 1;
+  for (const auto& pr : pairs) cp.mine_by_lock[pr.second].push_back(source_of(pr.first));
+  return cp;
+}
+
+Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                const std::vector<uint32_t>& region_label, PartSet& set,
+                                uint32_t part, const CarvePlan& cp, const Vec3& d, Context& ctx) {
+  CarveOutcome out;
+  const uint32_t rp = set.parts[part].region;
+  const detail::CarveOptions& co = cp.options;
+  const std::vector<char>& touched = cp.touched;
+  const std::vector<uint32_t>& locking = cp.locking;
+  const std::vector<detail::CarveSource>& sources = cp.sources;
+  const uint32_t scratch = static_cast<uint32_t>(region_label.size());
+  if (sources.empty()) return out;
+  {
     // The part's material under each locking tet goes to the lock's part...
     auto carved = detail::carve_under(tets, tet_region, rp, scratch, sources, d, co, ctx);
     if (!carved.ok()) return carved.error();
@@ -1465,7 +1482,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     // part's tets comes to the part instead.
     std::map<uint32_t, std::vector<detail::CarveSource>> reverse;  // by the lock's region
     for (uint32_t k : carved->skipped) {
-      const auto& list = mine_by_lock[locking[k]];
+      const auto& list = cp.mine_by_lock.at(locking[k]);
       auto& into = reverse[sources[k].region];
       into.insert(into.end(), list.begin(), list.end());
     }
@@ -1842,13 +1859,24 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         LazyScene others_scene(set, remaining, &trees);
         const std::vector<Vec3> dirs = carve_directions(tets, tet_region, region_label, set, p, in_r_p,
                                                         others, others_scene, sphere, opt);
-        for (const Vec3& d : dirs) {
+        // Cheapest first: the carvings that would clip the fewest tets.
+        std::vector<CarvePlan> plans;
+        std::vector<std::pair<size_t, size_t>> by_reach;  // (reach, index in dirs)
+        for (size_t i = 0; i < dirs.size(); ++i) {
+          plans.push_back(plan_carving(tets, tet_region, region_label, set, p, in_r_p, dirs[i], opt));
+          by_reach.emplace_back(detail::carve_reach(tets, tet_region, set.parts[p].region,
+                                                    plans.back().sources, dirs[i], plans.back().options),
+                                i);
+        }
+        std::stable_sort(by_reach.begin(), by_reach.end());
+        for (const auto& [reach, i] : by_reach) {
+          const Vec3& d = dirs[i];
           if (Status s = ctx.check(); !s) return s.error();
           // Copied into the buffers of the attempt before (no fresh pages).
           saved_tets = tets;
           saved_region = tet_region;
           saved_set = set;
-          auto carved = carve_part(tets, tet_region, region_label, set, p, in_r_p, d, opt, ctx);
+          auto carved = carve_part(tets, tet_region, region_label, set, p, plans[i], d, ctx);
           if (!carved.ok()) return carved.error();
           const bool found = carved->rebuilt && search_again(p, remaining);
           if (found) {

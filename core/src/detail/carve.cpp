@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <unordered_set>
 
 #include "detail/vec3_ops.h"
 
@@ -63,6 +62,60 @@ std::vector<uint32_t> connected_to_source(const TetMesh& m, std::vector<uint32_t
       }
   for (uint32_t t : set) tet_region[t] = from;
   return reach;
+}
+
+// The tets of `region` that may meet S ⊕ K (may_meet), face-connected to the
+// source. The column below S runs through the whole model, but what it meets
+// beyond a gap is a collision of its own, with a source of its own; so the
+// search floods out from the source's pieces instead of scanning.
+template <class MayMeet>
+std::vector<uint32_t> flood_under(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                                  uint32_t region, const CarveSource& src, MayMeet&& may_meet,
+                                  StampSet& seen) {
+  std::vector<uint32_t> inside;
+  seen.begin(m.tets.size());
+  std::vector<uint32_t> cells{src.tet};  // the pieces of S (earlier cuts may have split it)
+  seen.insert(src.tet);
+  for (size_t k = 0; k < cells.size(); ++k)
+    for (int32_t nb : m.neighbors[cells[k]]) {
+      if (nb < 0 || seen.has(static_cast<uint32_t>(nb))) continue;
+      const auto u = static_cast<uint32_t>(nb);
+      Vec3 c{0, 0, 0};
+      for (uint32_t v : m.tets[u]) c = add(c, scale(m.positions[v], 0.25));
+      if (in_tet(src.corners, c)) {
+        seen.insert(u);
+        cells.push_back(u);
+      }
+    }
+  for (uint32_t c : cells) {
+    if (tet_region[c] != src.region) continue;
+    for (int32_t nb : m.neighbors[c]) {
+      if (nb < 0 || seen.has(static_cast<uint32_t>(nb))) continue;
+      const auto u = static_cast<uint32_t>(nb);
+      seen.insert(u);
+      if (tet_region[u] == region && may_meet(u)) inside.push_back(u);
+    }
+  }
+  for (size_t k = 0; k < inside.size(); ++k)
+    for (int32_t nb : m.neighbors[inside[k]]) {
+      if (nb < 0 || seen.has(static_cast<uint32_t>(nb))) continue;
+      const auto u = static_cast<uint32_t>(nb);
+      if (tet_region[u] != region) continue;
+      seen.insert(u);
+      if (may_meet(u)) inside.push_back(u);
+    }
+  return inside;
+}
+
+// A tet that may meet the interior of the facets' polyhedron: no facet has
+// all four corners outside.
+bool may_meet(const TetMesh& m, uint32_t t, const std::vector<Plane>& facets, double tol) {
+  for (const Plane& f : facets) {
+    double lo = 1e300;
+    for (uint32_t v : m.tets[t]) lo = std::min(lo, signed_dist(f, m.positions[v]));
+    if (!(lo < -tol)) return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -141,6 +194,7 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
   update_outer();
   BoundaryIndex records(m);  // kept up to date by the cuts
   CutScratch cut_scratch;    // the cuts' marks, reused
+  StampSet seen;             // the floods' marks, reused
   for (uint32_t si = 0; si < sources.size(); ++si) {
     const CarveSource& src = sources[si];
     if (Status s = ctx.check(); !s) return s.error();
@@ -152,53 +206,8 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
     }
     const std::vector<Plane> facets = minkowski_cone_facets(src.corners, d, opt.sin_tilt, opt.generators);
     if (facets.empty() || src.tet >= m.tets.size()) continue;
-    // A tet that may meet the interior: no facet has all four corners outside.
-    auto may_meet = [&](uint32_t t) {
-      for (const Plane& f : facets) {
-        double lo = 1e300;
-        for (uint32_t v : m.tets[t]) lo = std::min(lo, signed_dist(f, m.positions[v]));
-        if (!(lo < -tol)) return false;
-      }
-      return true;
-    };
-    // Only what is face-connected to the source through such tets: the
-    // column below S runs through the whole model, but what the column meets
-    // beyond a gap is a collision of its own, with a source of its own. So
-    // the search floods out from the source's pieces instead of scanning.
-    std::vector<uint32_t> inside;
-    {
-      std::unordered_set<uint32_t> seen;
-      std::vector<uint32_t> cells{src.tet};  // the pieces of S (earlier cuts may have split it)
-      seen.insert(src.tet);
-      for (size_t k = 0; k < cells.size(); ++k)
-        for (int32_t nb : m.neighbors[cells[k]]) {
-          if (nb < 0 || seen.count(static_cast<uint32_t>(nb))) continue;
-          const auto u = static_cast<uint32_t>(nb);
-          Vec3 c{0, 0, 0};
-          for (uint32_t v : m.tets[u]) c = add(c, scale(m.positions[v], 0.25));
-          if (in_tet(src.corners, c)) {
-            seen.insert(u);
-            cells.push_back(u);
-          }
-        }
-      for (uint32_t c : cells) {
-        if (tet_region[c] != src.region) continue;
-        for (int32_t nb : m.neighbors[c]) {
-          if (nb < 0 || seen.count(static_cast<uint32_t>(nb))) continue;
-          const auto u = static_cast<uint32_t>(nb);
-          seen.insert(u);
-          if (tet_region[u] == region && may_meet(u)) inside.push_back(u);
-        }
-      }
-      for (size_t k = 0; k < inside.size(); ++k)
-        for (int32_t nb : m.neighbors[inside[k]]) {
-          if (nb < 0 || seen.count(static_cast<uint32_t>(nb))) continue;
-          const auto u = static_cast<uint32_t>(nb);
-          if (tet_region[u] != region) continue;
-          seen.insert(u);
-          if (may_meet(u)) inside.push_back(u);
-        }
-    }
+    auto meets = [&](uint32_t t) { return may_meet(m, t, facets, tol); };
+    std::vector<uint32_t> inside = flood_under(m, tet_region, region, src, meets, seen);
     if (inside.empty()) {
       ++out.sources_empty;
       continue;
@@ -283,6 +292,19 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
     out.moved_volume_mm3 += volume;
   }
   return out;
+}
+
+size_t carve_reach(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region,
+                   const std::vector<CarveSource>& sources, const Vec3& d, const CarveOptions& opt) {
+  StampSet seen;
+  size_t reach = 0;
+  for (const CarveSource& src : sources) {
+    const std::vector<Plane> facets = minkowski_cone_facets(src.corners, d, opt.sin_tilt, opt.generators);
+    if (facets.empty() || src.tet >= m.tets.size()) continue;
+    auto meets = [&](uint32_t t) { return may_meet(m, t, facets, opt.snap_tolerance); };
+    reach += flood_under(m, tet_region, region, src, meets, seen).size();
+  }
+  return reach;
 }
 
 }  // namespace volseg::detail

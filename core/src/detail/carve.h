@@ -62,4 +62,11 @@ Result<CarveResult> carve_under(TetMesh& mesh, std::vector<uint32_t>& tet_region
                                 uint32_t scratch, const std::vector<CarveSource>& sources,
                                 const Vec3& d, const CarveOptions& options, Context& ctx);
 
+// How much a carving along d would clip, before any cut: the number of the
+// region's tets that each source's flood reaches, summed over the sources.
+// Cheap (no cut is made), and it grows with the columns the cuts must go
+// through, so it ranks the directions a carving can take by their cost.
+size_t carve_reach(const TetMesh& mesh, const std::vector<uint32_t>& tet_region, uint32_t region,
+                   const std::vector<CarveSource>& sources, const Vec3& d, const CarveOptions& options);
+
 }  // namespace volseg::detail

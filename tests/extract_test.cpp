@@ -384,6 +384,115 @@ TEST(ExtractTest, PlaneCutAlongExistingFacesChangesNothing) {
   EXPECT_EQ(pcs.shared[0].at(1), pcs.shared[1].at(0));
 }
 
+// The split ranks its trial planes by the pieces worked out without a cut:
+// they must be the pieces the cut makes (count, sides, volumes, reach, which
+// touch which), for planes in general position, through grid vertices and
+// along tet faces, and where the plane leaves several pieces on one side.
+TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
+  const Case ring = ring_on_bar();
+  const Case box = box_case(6, 5, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3&) { return 0u; }, {0});
+  // Two tets on the face (a, b, c), a and b on the plane z = 0 and c above
+  // it, their other corners below: the material below is two pieces that
+  // touch at the edge ab only.
+  Case pair;
+  pair.tets.positions = {{0, 0, 0}, {1, 0, 0}, {0.5, 0, 1}, {0.5, 1, -1}, {0.5, -1, -1}};
+  for (uint32_t d : {3u, 4u}) {
+    std::array<uint32_t, 4> t{0, 1, 2, d};
+    pair.tets.tets.push_back(t);
+    if (tet_volume(pair.tets, pair.tets.tets.size() - 1) < 0) std::swap(pair.tets.tets.back()[0], pair.tets.tets.back()[1]);
+  }
+  build_neighbors(pair.tets);
+  pair.region = {0, 0};
+  struct Trial {
+    const Case* c;
+    uint32_t region;
+    detail::Plane plane;
+  };
+  const std::vector<Trial> trials{
+      {&ring, 0, {{2.1, 0.1, 0.3}, unit({1, 0.03, 0.02})}},   // the blocks' ends: two pieces a side
+      {&ring, 1, {{0.0, 0.0, 0.2}, unit({1, 0.02, 0.0})}},    // the ring in two
+      {&ring, 0, {{0.0, 0.0, 5.5}, unit({0.0, 0.0, 1})}},     // through grid vertices
+      {&box, 0, {{3, 2, 2}, unit({1, 1, 1})}},                // through vertices, across tets
+      {&box, 0, {{3, 2, 2}, {0, 0, 1}}},                      // along tet faces
+      {&box, 0, {{2.31, 2.47, 1.9}, unit({0.37, -0.61, 0.7})}},
+      {&pair, 0, {{0, 0, 0}, {0, 0, 1}}}};
+  for (size_t i = 0; i < trials.size(); ++i) {
+    const Trial& tr = trials[i];
+    const detail::PiecesAcross est =
+        detail::pieces_across(tr.c->tets, tr.c->region, tr.region, tr.plane, 1e-9);
+    ASSERT_FALSE(est.flat) << "trial " << i;
+    TetMesh m = tr.c->tets;
+    std::vector<uint32_t> region = tr.c->region;
+    Context ctx;
+    auto cut = detail::cut_region(m, region, tr.region, tr.plane, 1e-9, ctx);
+    ASSERT_TRUE(cut.ok()) << cut.error().to_string();
+    const detail::Pieces real = detail::pieces_by_side(m, region, tr.region, cut->side);
+    ASSERT_EQ(est.pieces.pieces.size(), real.pieces.size()) << "trial " << i;
+    ASSERT_GE(real.pieces.size(), 2u) << "trial " << i;
+    if (i == 0) {
+      EXPECT_EQ(real.pieces.size(), 3u) << "the ends of both blocks, and the rest";
+    }
+    if (i + 1 == trials.size()) {
+      EXPECT_EQ(real.pieces.size(), 3u) << "one above, two below";
+    }
+    // Same order (largest first); volumes may tie, so compare in order of volume.
+    for (size_t k = 0; k < real.pieces.size(); ++k) {
+      EXPECT_NEAR(est.pieces.pieces[k].volume_mm3, real.pieces[k].volume_mm3, 1e-9) << i << "/" << k;
+      EXPECT_NEAR(est.pieces.pieces[k].reach_mm, real.pieces[k].reach_mm, 1e-9) << i << "/" << k;
+    }
+    // Which piece touches which, as (side, volume) pairs.
+    auto touching = [](const detail::Pieces& p) {
+      std::multiset<std::pair<long long, long long>> out;
+      for (size_t a = 0; a < p.pieces.size(); ++a)
+        for (const auto& [b, faces] : p.shared[a])
+          if (faces > 0)
+            out.insert({std::llround(p.pieces[a].volume_mm3 * 1e6) * p.pieces[a].side,
+                        std::llround(p.pieces[b].volume_mm3 * 1e6) * p.pieces[b].side});
+      return out;
+    };
+    EXPECT_EQ(touching(est.pieces), touching(real)) << "trial " << i;
+    // Every tet with material on a side is in a piece of that side.
+    for (uint32_t t = 0; t < tr.c->tets.num_tets(); ++t) {
+      if (tr.c->region[t] != tr.region) continue;
+      double lo = 0, hi = 0;
+      for (uint32_t v : tr.c->tets.tets[t]) lo = std::min(lo, est.side[v]), hi = std::max(hi, est.side[v]);
+      EXPECT_EQ(est.plus[t] != detail::kNoPiece, hi > 0) << "tet " << t;
+      EXPECT_EQ(est.minus[t] != detail::kNoPiece, lo < 0) << "tet " << t;
+    }
+  }
+  // The clipped measure of a simplex: a cube's corner tet at the plane
+  // x + y + z = 1/2 keeps 1/8 of its volume below; a triangle cut at half
+  // height keeps a quarter above.
+  const double s4[4] = {-0.5, 0.5, 0.5, 0.5};
+  EXPECT_NEAR(detail::fraction_above(s4, 4), 1 - 0.125, 1e-15);
+  const double s3[3] = {1, -1, -1};
+  EXPECT_NEAR(detail::fraction_above(s3, 3), 0.25, 1e-15);
+  const double s22[4] = {1, 1, -1, -1};  // symmetric: half
+  EXPECT_NEAR(detail::fraction_above(s22, 4), 0.5, 1e-15);
+  // A section's area is the rate at which the clipped volume changes with
+  // the plane's offset: checked by a central difference on tets cut 1-3 and 2-2.
+  const std::array<Vec3, 4> corners{Vec3{0.1, 0.2, -0.3}, Vec3{1.3, 0.1, 0.2}, Vec3{0.2, 1.1, 0.4},
+                                    Vec3{0.4, 0.3, 1.2}};
+  for (const Vec3& nrm : {unit({0, 0, 1}), unit({0.3, -0.5, 0.8}), unit({1, 1, 0.1})}) {
+    double lo = 1e9, hi = -1e9;
+    for (const Vec3& x : corners) lo = std::min(lo, dot(x, nrm)), hi = std::max(hi, dot(x, nrm));
+    for (double f : {0.2, 0.45, 0.7}) {
+      const double off = lo + f * (hi - lo), h = 1e-6;
+      double sd[4], up[4], dn[4];
+      for (int k = 0; k < 4; ++k) {
+        sd[k] = dot(corners[k], nrm) - off;
+        up[k] = sd[k] + h, dn[k] = sd[k] - h;
+      }
+      TetMesh one;
+      one.positions.assign(corners.begin(), corners.end());
+      one.tets = {{0, 1, 2, 3}};
+      const double vol = std::fabs(tet_volume(one, 0));
+      const double rate = vol * (detail::fraction_above(up, 4) - detail::fraction_above(dn, 4)) / (2 * h);
+      EXPECT_NEAR(detail::section_area(corners, sd), rate, 1e-6) << f;
+    }
+  }
+}
+
 // A caller making many cuts keeps one boundary index: the cuts must come
 // out exactly as with the scan of the records, and the index must still
 // describe the records afterwards.

@@ -493,6 +493,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   for (const Part& q : set.parts) part_of_region[q.region] = q.index;
   std::vector<uint32_t> origin;
   TetMesh scratch = detail::region_submesh(tets, tet_region, region, &origin);
+  const std::vector<uint32_t> scratch_region(scratch.tets.size(), 0);
   for (uint32_t i = 0; i < scratch.tets.size(); ++i)
     for (int f = 0; f < 4; ++f) {
       if (scratch.neighbors[i][f] != -1) continue;
@@ -574,17 +575,126 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     return ev;
   };
 
-  // The trials are independent (each cuts its own copy), so they run in
-  // parallel; the choice below goes through them in order, so the plan does
-  // not depend on the schedule. Each trial gets a quiet context (extract_parts
-  // would report "parts" progress from worker threads); the job's context is
-  // checked before each trial and after all of them.
-  std::vector<detail::Plane> used = planes;
-  std::vector<std::optional<Result<Evaluation>>> evals(planes.size());
+  // The same, worked out without cutting (detail::pieces_across): the
+  // pieces, their grouping and their faces' normals. Only whether a piece is
+  // a valid solid needs the cut (a plane through the part's surface vertices
+  // can pinch one); `exact` is false when a tet lies in the plane.
+  auto estimate = [&](const detail::Plane& plane, bool& exact) -> Evaluation {
+    Evaluation ev;
+    const detail::PiecesAcross pa = detail::pieces_across(scratch, scratch_region, 0, plane, tol);
+    exact = !pa.flat;
+    if (pa.flat) return ev;
+    const detail::Pieces& pcs = pa.pieces;
+    Grouping grp = group_pieces(pcs, part_volume, opt);
+    if (grp.roots.size() < 2) {
+      ev.reason = std::to_string(pcs.pieces.size()) + " pieces, " +
+                  (grp.roots.empty() ? std::string("some too small") : std::string("one after merging"));
+      return ev;
+    }
+    std::vector<std::vector<Vec3>> normals(pcs.pieces.size());
+    std::vector<Vec3> sums(pcs.pieces.size(), Vec3{0, 0, 0});
+    auto group_of = [&](uint32_t piece) { return grp.group[piece]; };
+    // Faces shared with the parts in place, clipped to each side.
+    for (const BoundaryFace& bf : scratch.boundary) {
+      if (!(bf.input_face < in_r.size() && in_r[bf.input_face])) continue;
+      const auto& tt = scratch.tets[bf.tet];
+      const Vec3& v0 = scratch.positions[tt[kTetFace[bf.local][0]]];
+      Vec3 n = cross(sub(scratch.positions[tt[kTetFace[bf.local][1]]], v0),
+                     sub(scratch.positions[tt[kTetFace[bf.local][2]]], v0));
+      for (int sign : {1, -1}) {
+        const uint32_t piece = sign > 0 ? pa.plus[bf.tet] : pa.minus[bf.tet];
+        if (piece == detail::kNoPiece) continue;
+        double sd[3];
+        for (int k = 0; k < 3; ++k) sd[k] = sign * pa.side[tt[kTetFace[bf.local][k]]];
+        const double frac = detail::fraction_above(sd, 3);
+        if (!(frac > 0)) continue;
+        const uint32_t g = group_of(piece);
+        sums[g] = add(sums[g], scale(n, frac));
+        Vec3 u = n;
+        if (normalize(u)) normals[g].push_back(u);
+      }
+    }
+    // Faces between pieces of two groups: in the plane, facing out of each.
+    Vec3 pn = plane.normal;
+    normalize(pn);
+    for (uint32_t t = 0; t < scratch.tets.size(); ++t) {
+      const uint32_t a = pa.plus[t];
+      if (a == detail::kNoPiece) continue;
+      auto across_plane = [&](uint32_t b, double area2) {  // area2: twice the area
+        const uint32_t ga = group_of(a), gb = group_of(b);
+        if (ga == gb) return;
+        sums[ga] = add(sums[ga], scale(pn, -area2));
+        sums[gb] = add(sums[gb], scale(pn, area2));
+        normals[ga].push_back(scale(pn, -1));
+        normals[gb].push_back(pn);
+      };
+      const auto& tt = scratch.tets[t];
+      if (pa.minus[t] != detail::kNoPiece) {
+        std::array<Vec3, 4> corners;
+        double sd[4];
+        for (int k = 0; k < 4; ++k) corners[k] = scratch.positions[tt[k]], sd[k] = pa.side[tt[k]];
+        across_plane(pa.minus[t], 2 * detail::section_area(corners, sd));
+      }
+      for (int f = 0; f < 4; ++f) {  // a face in the plane, material below it
+        const int32_t nb = scratch.neighbors[t][f];
+        if (nb < 0 || pa.minus[static_cast<size_t>(nb)] == detail::kNoPiece) continue;
+        bool in_plane = true;
+        for (int k = 0; k < 3; ++k) in_plane = in_plane && pa.side[tt[kTetFace[f][k]]] == 0;
+        if (!in_plane) continue;
+        const Vec3& v0 = scratch.positions[tt[kTetFace[f][0]]];
+        across_plane(pa.minus[static_cast<size_t>(nb)],
+                     norm(cross(sub(scratch.positions[tt[kTetFace[f][1]]], v0),
+                                sub(scratch.positions[tt[kTetFace[f][2]]], v0))));
+      }
+    }
+    ev.usable = true;
+    ev.worst = 2;
+    for (uint32_t root : grp.roots) {
+      const double c = best_local_clearance(normals[root], sums[root], sphere);
+      ev.passing += c >= opt.min_clearance ? 1 : 0;
+      ev.worst = std::min(ev.worst, c);
+    }
+    return ev;
+  };
+
+  // Every plane is estimated (in parallel); then, best estimate first, the
+  // planes are cut on the scratch copy until one gives valid pieces. A cut
+  // evaluation costs about ten estimates (copy, cut, rebuild and check the
+  // pieces), and the trials used to cut every plane. Each trial gets a quiet
+  // context (extract_parts would report "parts" progress from worker
+  // threads); the job's context is checked between the steps.
+  std::vector<Evaluation> est(planes.size());
+  std::vector<char> exact(planes.size(), 0);
   tbb::parallel_for(size_t(0), planes.size(), [&](size_t ti) {
-    if (!ctx.check().ok()) return;
+    bool ex = false;
+    est[ti] = estimate(planes[ti], ex);
+    exact[ti] = ex;
+  });
+  if (Status s = ctx.check(); !s) return s.error();
+  auto better = [](const Evaluation& x, const Evaluation& y) {  // x ranks before y
+    if (x.usable != y.usable) return x.usable;
+    if (x.passing != y.passing) return x.passing > y.passing;
+    return x.worst > y.worst + 1e-9;
+  };
+  std::vector<size_t> order(planes.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  // Planes the estimate cannot work out go first (their cut decides); then
+  // by estimate, the earlier trial winning ties (the paper's plane first).
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    if (exact[a] != exact[b]) return !exact[a];
+    return exact[a] && better(est[a], est[b]);
+  });
+  int best = -1;
+  detail::Plane best_plane;
+  std::string last;
+  for (size_t ti : order) {
+    if (exact[ti] && !est[ti].usable) {
+      last = est[ti].reason;
+      continue;
+    }
+    if (Status s = ctx.check(); !s) return s.error();
     Context quiet;
-    detail::Plane& plane = used[ti];
+    detail::Plane plane = planes[ti];
     auto ev = evaluate(plane, quiet);
     if (ev.ok() && ev->pinched) {
       // Off the vertices it went through: a plane in general position cuts
@@ -592,27 +702,14 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
       plane.anchor = add(plane.anchor, scale(plane.normal, 0.0137 * mean_edge));
       ev = evaluate(plane, quiet);
     }
-    evals[ti] = std::move(ev);
-  });
-  if (Status s = ctx.check(); !s) return s.error();
-
-  int best = -1;
-  detail::Plane best_plane;
-  Evaluation best_ev;
-  std::string last;
-  for (size_t ti = 0; ti < planes.size(); ++ti) {
-    const Result<Evaluation>& ev = *evals[ti];
     if (!ev.ok()) return ev.error();
     if (!ev->usable) {
       last = ev->reason;
       continue;
     }
-    if (best < 0 || ev->passing > best_ev.passing ||
-        (ev->passing == best_ev.passing && ev->worst > best_ev.worst + 1e-9)) {
-      best = static_cast<int>(ti);
-      best_plane = used[ti];
-      best_ev = *ev;
-    }
+    best = static_cast<int>(ti);
+    best_plane = plane;
+    break;
   }
   if (best < 0) {
     out.reason = "no plane of " + std::to_string(planes.size()) +

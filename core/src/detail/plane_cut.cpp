@@ -391,23 +391,256 @@ Pieces pieces_by_side(const TetMesh& m, const std::vector<uint32_t>& tet_region,
   return out;
 }
 
+double fraction_above(const double* s, int n) {
+  int np = 0, nm = 0;
+  for (int i = 0; i < n; ++i) np += s[i] > 0, nm += s[i] < 0;
+  if (nm == 0) return np > 0 ? 1 : 0;
+  if (np == 0) return 0;
+  // One corner alone on its side: its corner simplex, scaled along each edge.
+  auto corner = [&](int sign) {
+    int a = 0;
+    for (int i = 0; i < n; ++i)
+      if ((sign > 0 ? s[i] > 0 : s[i] < 0)) a = i;
+    double f = 1;
+    for (int j = 0; j < n; ++j)
+      if (j != a) f *= s[a] / (s[a] - s[j]);
+    return f;
+  };
+  if (np == 1) return corner(1);
+  if (nm == 1) return 1 - corner(-1);
+  // A tet with two corners on each side: the + part is a prism with the two
+  // + corners' edge triangles as ends. Its volume over the tet's, in the
+  // tet's barycentric frame (corners a, b above; c, d below).
+  int a = -1, b = -1, c = -1, d = -1;
+  for (int i = 0; i < 4; ++i) {
+    if (s[i] > 0) (a < 0 ? a : b) = i;
+    else (c < 0 ? c : d) = i;
+  }
+  auto t = [&](int u, int v) { return s[u] / (s[u] - s[v]); };  // from u towards v
+  // Barycentric points: corner u is e_u; the cut point on (u, v) is (1-t) e_u + t e_v.
+  using P = std::array<double, 4>;
+  auto pt = [&](int u, int v) {
+    P x{0, 0, 0, 0};
+    const double tv = t(u, v);
+    x[u] = 1 - tv, x[v] = tv;
+    return x;
+  };
+  P ea{0, 0, 0, 0}, eb{0, 0, 0, 0};
+  ea[a] = 1, eb[b] = 1;
+  // Volume of a tet of barycentric points over the reference tet's: |det| of
+  // the last three coordinates' differences (the first is implied).
+  auto vol = [&](const P& p0, const P& p1, const P& p2, const P& p3) {
+    double m[3][3];
+    const P* q[3] = {&p1, &p2, &p3};
+    int cols[3], k = 0;
+    for (int i = 0; i < 4 && k < 3; ++i)
+      if (i != a) cols[k++] = i;
+    for (int r = 0; r < 3; ++r)
+      for (int cc = 0; cc < 3; ++cc) m[r][cc] = (*q[r])[cols[cc]] - p0[cols[cc]];
+    const double det = m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) -
+                       m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0]) +
+                       m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0]);
+    return std::fabs(det);
+  };
+  const P ac = pt(a, c), ad = pt(a, d), bc = pt(b, c), bd = pt(b, d);
+  // Prism (a, ac, ad) - (b, bc, bd) as three tets.
+  return vol(ea, ac, ad, eb) + vol(ac, ad, eb, bc) + vol(ad, eb, bc, bd);
+}
+
+double section_area(const std::array<Vec3, 4>& c, const double* s) {
+  // The section's corners: a point on each edge with ends strictly apart,
+  // and each corner on the plane.
+  std::vector<Vec3> pts;
+  int above = -1;
+  for (int i = 0; i < 4; ++i) {
+    if (s[i] == 0) pts.push_back(c[i]);
+    if (s[i] > 0) above = i;
+  }
+  bool below = false;
+  for (int i = 0; i < 4; ++i) below = below || s[i] < 0;
+  if (above < 0 || !below) return 0;
+  for (int i = 0; i < 4; ++i)
+    for (int j = i + 1; j < 4; ++j)
+      if ((s[i] > 0 && s[j] < 0) || (s[i] < 0 && s[j] > 0)) {
+        const double t = s[i] / (s[i] - s[j]);
+        pts.push_back(add(c[i], scale(sub(c[j], c[i]), t)));
+      }
+  if (pts.size() < 3) return 0;
+  // A convex polygon of 3 or 4 corners in the plane: order a quad around
+  // its centroid (angles in the plane's frame), then fan it.
+  if (pts.size() == 4) {
+    Vec3 m{0, 0, 0};
+    for (const Vec3& p : pts) m = add(m, scale(p, 0.25));
+    Vec3 n = cross(sub(pts[1], pts[0]), sub(pts[2], pts[0]));
+    if (!(dot(n, n) > 0)) n = cross(sub(pts[1], pts[0]), sub(pts[3], pts[0]));
+    Vec3 u = sub(pts[0], m);
+    normalize(u);
+    normalize(n);
+    const Vec3 w = cross(n, u);
+    std::sort(pts.begin(), pts.end(), [&](const Vec3& a, const Vec3& b) {
+      return std::atan2(dot(sub(a, m), w), dot(sub(a, m), u)) <
+             std::atan2(dot(sub(b, m), w), dot(sub(b, m), u));
+    });
+  }
+  Vec3 area{0, 0, 0};
+  for (size_t k = 1; k + 1 < pts.size(); ++k)
+    area = add(area, cross(sub(pts[k], pts[0]), sub(pts[k + 1], pts[0])));
+  return 0.5 * norm(area);
+}
+
+PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                           uint32_t region, const Plane& plane, double tol) {
+  PiecesAcross out;
+  const double inv = 1 / std::sqrt(dot(plane.normal, plane.normal));
+  const Vec3 n{plane.normal[0] * inv, plane.normal[1] * inv, plane.normal[2] * inv};
+  out.side.resize(m.positions.size());
+  for (size_t v = 0; v < m.positions.size(); ++v) {
+    const Vec3& p = m.positions[v];
+    const double x = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
+                     (p[2] - plane.anchor[2]) * n[2];
+    out.side[v] = std::fabs(x) <= tol ? 0.0 : x;
+  }
+  const size_t nt = m.tets.size();
+  out.plus.assign(nt, kNoPiece);
+  out.minus.assign(nt, kNoPiece);
+  // Per tet, which corners lie strictly above and below (bit k: corner k).
+  std::vector<uint8_t> above(nt, 0), below(nt, 0);
+  for (uint32_t t = 0; t < nt; ++t) {
+    if (tet_region[t] != region) continue;
+    for (int k = 0; k < 4; ++k) {
+      const double x = out.side[m.tets[t][k]];
+      above[t] |= static_cast<uint8_t>((x > 0) << k);
+      below[t] |= static_cast<uint8_t>((x < 0) << k);
+    }
+    if (!above[t] && !below[t]) {
+      out.flat = true;
+      return out;
+    }
+  }
+  // Components by union-find over the faces, in one pass in tet order; a
+  // face f (opposite corner f) joins two tets' material on a side when one
+  // of its corners is strictly there.
+  std::vector<uint32_t> parent(2 * nt);
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (uint32_t i = 0; i < 2 * nt; ++i) parent[i] = i;
+  for (uint32_t t = 0; t < nt; ++t) {
+    if (tet_region[t] != region) continue;
+    for (int f = 0; f < 4; ++f) {
+      const int32_t nb = m.neighbors[t][f];
+      if (nb < 0 || static_cast<uint32_t>(nb) < t) continue;
+      const auto u = static_cast<uint32_t>(nb);
+      if (tet_region[u] != region) continue;
+      const auto face = static_cast<uint8_t>(0xF & ~(1 << f));
+      for (int s = 0; s < 2; ++s) {
+        const std::vector<uint8_t>& on = s == 0 ? above : below;
+        if (!(on[t] & face) || !on[u]) continue;
+        const uint32_t a = find(2 * t + s), b = find(2 * u + s);
+        if (a != b) parent[std::max(a, b)] = std::min(a, b);
+      }
+    }
+  }
+  std::vector<uint32_t> id_of(2 * nt, kNoPiece);
+  for (uint32_t t = 0; t < nt; ++t) {
+    if (tet_region[t] != region) continue;
+    for (int s = 0; s < 2; ++s) {
+      if (!(s == 0 ? above[t] : below[t])) continue;
+      const uint32_t root = find(2 * t + s);
+      if (id_of[root] == kNoPiece) {
+        id_of[root] = static_cast<uint32_t>(out.pieces.pieces.size());
+        out.pieces.pieces.emplace_back().side = s == 0 ? 1 : -1;
+      }
+      const uint32_t id = id_of[root];
+      (s == 0 ? out.plus : out.minus)[t] = id;
+      Piece& p = out.pieces.pieces[id];
+      p.tets.push_back(t);  // in increasing order
+      double sd[4];
+      for (int k = 0; k < 4; ++k) sd[k] = (s == 0 ? 1 : -1) * out.side[m.tets[t][k]];
+      p.volume_mm3 += tet_volume(m, t) * fraction_above(sd, 4);
+      for (int k = 0; k < 4; ++k) p.reach_mm = std::max(p.reach_mm, sd[k]);
+    }
+  }
+  // Largest first, ties by first tet, as pieces_by_side.
+  std::vector<uint32_t> perm(out.pieces.pieces.size());
+  for (uint32_t i = 0; i < perm.size(); ++i) perm[i] = i;
+  auto& ps = out.pieces.pieces;
+  std::sort(perm.begin(), perm.end(), [&](uint32_t a, uint32_t b) {
+    return ps[a].volume_mm3 != ps[b].volume_mm3 ? ps[a].volume_mm3 > ps[b].volume_mm3
+                                                : ps[a].tets[0] < ps[b].tets[0];
+  });
+  std::vector<uint32_t> rank(perm.size());
+  std::vector<Piece> sorted;
+  sorted.reserve(perm.size());
+  for (uint32_t i = 0; i < perm.size(); ++i) {
+    rank[perm[i]] = i;
+    sorted.push_back(std::move(ps[perm[i]]));
+  }
+  ps = std::move(sorted);
+  for (auto* v : {&out.plus, &out.minus})
+    for (uint32_t& p : *v)
+      if (p != kNoPiece) p = rank[p];
+  auto& shared = out.pieces.shared;
+  shared.assign(ps.size(), {});
+  for (uint32_t t = 0; t < nt; ++t) {
+    if (tet_region[t] != region) continue;
+    if (out.plus[t] != kNoPiece && out.minus[t] != kNoPiece) {
+      ++shared[out.plus[t]][out.minus[t]];
+      ++shared[out.minus[t]][out.plus[t]];
+    }
+    if (out.plus[t] == kNoPiece) continue;
+    for (int f = 0; f < 4; ++f) {  // a face in the plane with material below it
+      const int32_t nb = m.neighbors[t][f];
+      if (nb < 0 || tet_region[static_cast<size_t>(nb)] != region) continue;
+      const uint32_t under = out.minus[static_cast<size_t>(nb)];
+      if (under == kNoPiece) continue;
+      bool in_plane = true;
+      for (int k = 0; k < 3; ++k) in_plane = in_plane && out.side[m.tets[t][kTetFace[f][k]]] == 0;
+      if (!in_plane) continue;
+      ++shared[out.plus[t]][under];
+      ++shared[under][out.plus[t]];
+    }
+  }
+  return out;
+}
+
 TetMesh region_submesh(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                        uint32_t region, std::vector<uint32_t>* origin) {
+  constexpr uint32_t kNone = 0xFFFFFFFFu;
   TetMesh sub;
   if (origin) origin->clear();
-  std::unordered_map<uint32_t, uint32_t> local;
+  std::vector<uint32_t> local(m.positions.size(), kNone), tet_local(m.tets.size(), kNone);
   for (size_t t = 0; t < m.tets.size(); ++t) {
     if (tet_region[t] != region) continue;
     std::array<uint32_t, 4> lt{};
     for (int k = 0; k < 4; ++k) {
-      auto [it, inserted] = local.try_emplace(m.tets[t][k], static_cast<uint32_t>(sub.positions.size()));
-      if (inserted) sub.positions.push_back(m.positions[m.tets[t][k]]);
-      lt[k] = it->second;
+      uint32_t& v = local[m.tets[t][k]];
+      if (v == kNone) {
+        v = static_cast<uint32_t>(sub.positions.size());
+        sub.positions.push_back(m.positions[m.tets[t][k]]);
+      }
+      lt[k] = v;
     }
+    tet_local[t] = static_cast<uint32_t>(sub.tets.size());
     sub.tets.push_back(lt);
     if (origin) origin->push_back(static_cast<uint32_t>(t));
   }
-  build_neighbors(sub);
+  if (m.neighbors.size() != m.tets.size()) {
+    build_neighbors(sub);
+    return sub;
+  }
+  // The mesh's neighbours, where they are in the region (same vertex order,
+  // so the same local faces).
+  sub.neighbors.assign(sub.tets.size(), {-1, -1, -1, -1});
+  for (size_t t = 0; t < m.tets.size(); ++t) {
+    if (tet_local[t] == kNone) continue;
+    for (int f = 0; f < 4; ++f) {
+      const int32_t nb = m.neighbors[t][f];
+      if (nb >= 0 && static_cast<size_t>(nb) < m.tets.size() && tet_local[static_cast<size_t>(nb)] != kNone)
+        sub.neighbors[tet_local[t]][f] = static_cast<int32_t>(tet_local[static_cast<size_t>(nb)]);
+    }
+  }
   return sub;
 }
 

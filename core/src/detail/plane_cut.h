@@ -10,6 +10,7 @@
 // tolerance. No vertex moves, so outer faces stay on their input faces.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <vector>
@@ -104,6 +105,32 @@ struct Pieces {
 inline constexpr uint32_t kNoPiece = 0xFFFFFFFFu;
 Pieces pieces_by_side(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
                       uint32_t region, const std::vector<double>& side);
+
+// The pieces cut_region and then pieces_by_side would leave, worked out on
+// the uncut mesh, at a fraction of the cost (no new tets): a tet with
+// corners strictly on both sides (after snapping, as cut_region does) has
+// material in a piece on each side. Two tets' materials on one side join
+// when their shared face has area on that side. Volumes are the clipped
+// tets' volumes; `shared` counts the tets crossing between two pieces and
+// the faces lying in the plane between them. The split's plane trials use
+// it to rank the planes; the plane chosen is still cut and checked.
+struct PiecesAcross {
+  Pieces pieces;               // tets: those with material in the piece; piece_of_tet is empty
+  std::vector<uint32_t> plus;  // #T: the piece holding the tet's material on the + side, or kNoPiece
+  std::vector<uint32_t> minus;
+  std::vector<double> side;    // #V: snapped signed distance
+  bool flat = false;           // a tet of the region lies in the plane: nothing is worked out
+};
+PiecesAcross pieces_across(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
+                           uint32_t region, const Plane& plane, double snap_tolerance);
+
+// The fraction of a simplex's measure (a triangle's area, a tet's volume) on
+// the + side of a plane, from its corners' signed distances (`n` of 3 or 4).
+double fraction_above(const double* side, int n);
+
+// The area of a tet's section by the plane, from its corners and their
+// signed distances (0 unless corners lie strictly on both sides).
+double section_area(const std::array<Vec3, 4>& corners, const double* side);
 
 // The tets of one region as a mesh of their own (positions of the used
 // vertices, neighbours rebuilt, no boundary records): a scratch copy to try a

@@ -646,6 +646,54 @@ TEST(ExtractTest, PartTreeCacheFollowsEveryChange) {
   EXPECT_EQ(after_plain.edge_hits, after_cached.edge_hits);
 }
 
+// A passing test is kept with the trees it ran on and answers the same test
+// again (the final verification's re-check of a part nothing changed since
+// it left), but only while every one of those parts is exactly unchanged,
+// and only for the same parts and direction; a collision is never kept.
+TEST(ExtractTest, PassingTestsAreReusedOnlyWhileNothingChanged) {
+  Case c = box_case(6, 4, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) { return p[0] > 3 ? 1u : 0u; },
+                    {0, 1});
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  const uint32_t right = c.parts.parts[0].region == 1 ? 0 : 1, left = 1 - right;
+  detail::PartTreeCache cache;
+  auto test = [&](const Vec3& d, detail::PartTreeCache* with) {
+    auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{left}, with);
+    detail::SweepTester tester(c.parts, right, {left}, scene, with);
+    return tester.test(d, true);
+  };
+  const Vec3 out{1, 0, 0}, in{-1, 0, 0};
+  const detail::SweepHits first = test(out, &cache);
+  ASSERT_FALSE(first.collides()) << first.first;
+  EXPECT_GT(first.forward_rays + first.backward_rays, 0u);
+  EXPECT_EQ(cache.reused_verdicts(), 0u);
+  const detail::SweepHits again = test(out, &cache);
+  EXPECT_EQ(cache.reused_verdicts(), 1u);
+  EXPECT_EQ(again.forward_rays, first.forward_rays);
+  EXPECT_EQ(again.backward_rays, first.backward_rays);
+  EXPECT_EQ(again.edge_pairs, first.edge_pairs);
+  // Another direction, or a collision: run, not reused.
+  EXPECT_FALSE(test(unit({1, 0.01, 0}), &cache).collides());
+  EXPECT_TRUE(test(in, &cache).collides());
+  EXPECT_TRUE(test(in, &cache).collides());
+  EXPECT_EQ(cache.reused_verdicts(), 1u);
+  // Move a vertex of the other part only: the kept verdict no longer
+  // applies, and the test that runs gives what an uncached one gives.
+  uint32_t g = 0;
+  bool found = false;
+  for (uint32_t v : c.parts.parts[left].global_vertex)
+    if (c.parts.positions[v] == Vec3{0, 0, 4}) g = v, found = true;
+  ASSERT_TRUE(found);
+  std::vector<Vec3> moved = c.parts.positions;
+  moved[g] = {5.5, 0, 4};  // a far corner of the left part pulled over the right one
+  ASSERT_TRUE(update_positions(c.parts, moved).ok());
+  const detail::SweepHits changed = test(out, &cache), plain = test(out, nullptr);
+  EXPECT_EQ(cache.reused_verdicts(), 1u);
+  EXPECT_EQ(changed.collides(), plain.collides());
+  EXPECT_EQ(changed.forward_hits, plain.forward_hits);
+  EXPECT_EQ(changed.backward_hits, plain.backward_hits);
+  EXPECT_EQ(changed.edge_hits, plain.edge_hits);
+}
+
 TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {
   Case c = column_with_foot({3, 2, 3});
   const Vec3 down{0, 0, -1};

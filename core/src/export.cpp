@@ -177,6 +177,7 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
           {"carved_tets", plan.carved_tets},
           {"directions_tested", plan.directions_tested},
           {"collision_tests", plan.collision_tests},
+          {"reused_checks", plan.reused_checks},
           {"seconds_by_step",
            {{"search", plan.step_seconds.search},
             {"peel", plan.step_seconds.peel},

@@ -2050,6 +2050,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   if (Status s = ctx.check(); !s) return s.error();
   std::vector<ExtractabilityCheck> checks(order.size());
   trees.prepare(set, order);
+  const size_t reused_before = trees.reused_verdicts();
   tbb::parallel_for(size_t{0}, order.size(), [&](size_t k) {
     std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
     checks[k] = check_extractable_with(set, order[k], plan.parts[order[k]].direction, after, &trees);
@@ -2081,6 +2082,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       if (first_problem.empty()) first_problem = "part " + std::to_string(p) + ": " + pe.problem;
     }
   }
+  plan.reused_checks = trees.reused_verdicts() - reused_before;
   std::sort(plan.unextractable.begin(), plan.unextractable.end());
   plan.assembly_order.assign(order.rbegin(), order.rend());
   detail::SurroundGraph final_graph = detail::build_surround_graph(set, opt.surround_min_convexity);

@@ -91,6 +91,8 @@ struct ExtractionPlan {
   size_t carved_tets = 0;        // tets those carvings moved (after their cuts)
   size_t directions_tested = 0;  // local-filter evaluations
   size_t collision_tests = 0;    // global tests run during the search
+  size_t reused_checks = 0;      // final checks answered by the part's passing test when it left
+                                 // (it and the parts after it exactly unchanged since)
   double seconds = 0;
   struct StepSeconds {           // where the time went (the loop's steps, then the final check)
     double search = 0, peel = 0, straighten = 0, carve = 0, split = 0, verify = 0;

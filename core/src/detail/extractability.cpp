@@ -259,7 +259,24 @@ bool incident(const Tri& t, uint32_t v) { return t[0] == v || t[1] == v || t[2] 
 struct PartTreeCache::Impl {
   std::mutex mutex;
   std::vector<std::shared_ptr<const PartFaces>> entries;  // by part index
+  // A passing full test: what it ran on (weak: a replaced entry expires or
+  // differs, and the verdict no longer applies) and its counts.
+  struct Verdict {
+    uint32_t part = 0;
+    std::vector<char> in_r;
+    Vec3 d{0, 0, 0};
+    std::weak_ptr<const PartFaces> p_faces;
+    std::vector<std::weak_ptr<const PartFaces>> r_faces;
+    SweepHits hits;
+  };
+  std::vector<Verdict> verdicts;  // the latest few, oldest first
+  size_t reused = 0;
 };
+
+size_t PartTreeCache::reused_verdicts() const {
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  return impl_->reused;
+}
 
 PartTreeCache::PartTreeCache() : impl_(std::make_unique<Impl>()) {}
 PartTreeCache::~PartTreeCache() = default;
@@ -312,10 +329,12 @@ PartScene::~PartScene() = default;
 struct SweepTester::Impl {
   const PartSet* set = nullptr;
   uint32_t part = 0;
+  PartTreeCache* cache = nullptr;
   std::vector<char> in_r;  // by part index
   std::shared_ptr<const PartScene> scene;
   std::shared_ptr<const PartFaces> p_faces;
   std::vector<const PartFaces*> r_faces;  // the scene's parts that are in R
+  std::vector<std::weak_ptr<const PartFaces>> r_owned;  // the same, for the verdicts
   std::vector<uint32_t> p_vertices, r_vertices;
   std::vector<Edge> r_edges;  // R's parts' swept edges, merged (an edge two parts share, once)
   size_t r_degenerate = 0;
@@ -328,6 +347,7 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
   Impl& m = *impl_;
   m.set = &set;
   m.part = part;
+  m.cache = cache;
   m.scene = std::move(scene);
   if (part >= set.parts.size()) {
     m.error = "part " + std::to_string(part) + " out of range (" +
@@ -366,6 +386,7 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
       return;
     }
     m.r_faces.push_back(by_part[r].get());
+    m.r_owned.push_back(by_part[r]);
     m.r_degenerate += by_part[r]->degenerate;
     for (uint32_t g : set.parts[r].global_vertex)
       if (!seen[g]) seen[g] = 1, m.r_vertices.push_back(g);
@@ -379,7 +400,45 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
 SweepTester::~SweepTester() = default;
 
 SweepHits SweepTester::test(const Vec3& dir, bool stop_at_first) const {
-  return run(dir, stop_at_first ? 0 : std::numeric_limits<size_t>::max(), true);
+  const Impl& m = *impl_;
+  const double len = std::sqrt(dot(dir, dir));
+  if (!m.cache || !m.error.empty() || !(len > 0) || !std::isfinite(len))
+    return run(dir, stop_at_first ? 0 : std::numeric_limits<size_t>::max(), true);
+  const Vec3 d{dir[0] / len, dir[1] / len, dir[2] / len};
+  using Verdict = PartTreeCache::Impl::Verdict;
+  auto same = [&](const Verdict& v) {
+    if (v.part != m.part || v.d != d || v.in_r != m.in_r || v.r_faces.size() != m.r_faces.size())
+      return false;
+    if (v.p_faces.lock().get() != m.p_faces.get()) return false;
+    for (size_t k = 0; k < m.r_faces.size(); ++k)
+      if (v.r_faces[k].lock().get() != m.r_faces[k]) return false;
+    return true;
+  };
+  PartTreeCache::Impl& c = *m.cache->impl_;
+  {
+    std::lock_guard<std::mutex> lock(c.mutex);
+    for (const Verdict& v : c.verdicts)
+      if (same(v)) {
+        ++c.reused;
+        return v.hits;
+      }
+  }
+  // A passing test ran every ray and pair whether or not it was to stop at
+  // the first hit, so its counts are those of a full test.
+  SweepHits h = run(dir, stop_at_first ? 0 : std::numeric_limits<size_t>::max(), true);
+  if (h.collides()) return h;
+  Verdict v;
+  v.part = m.part;
+  v.in_r = m.in_r;
+  v.d = d;
+  v.p_faces = m.p_faces;
+  v.r_faces = m.r_owned;
+  v.hits = h;
+  std::lock_guard<std::mutex> lock(c.mutex);
+  constexpr size_t kKept = 256;
+  if (c.verdicts.size() >= kKept) c.verdicts.erase(c.verdicts.begin());
+  c.verdicts.push_back(std::move(v));
+  return h;
 }
 
 SweepHits SweepTester::vertex_hits(const Vec3& dir, size_t give_up_after) const {

@@ -55,8 +55,16 @@ class PartTreeCache {
   // get() for each of `parts`, in parallel; the entries in the order of `parts`.
   std::vector<std::shared_ptr<const PartFaces>> prepare(const PartSet& set,
                                                         const std::vector<uint32_t>& parts);
+  // Full tests that found no collision, kept by (part, parts against, unit
+  // direction) with the entries they ran on: while every one of those
+  // entries is still the cache's entry (the parts exactly unchanged), the
+  // same test is the same computation, and SweepTester::test returns the
+  // kept result. The final verification re-tests each part against the parts
+  // after it; those that nothing changed since the part left are not run twice.
+  size_t reused_verdicts() const;
 
  private:
+  friend class SweepTester;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

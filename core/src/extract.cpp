@@ -1559,7 +1559,8 @@ CarvePlan plan_carving(const TetMesh& tets, const std::vector<uint32_t>& tet_reg
 
 Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
                                 const std::vector<uint32_t>& region_label, PartSet& set,
-                                uint32_t part, const CarvePlan& cp, const Vec3& d, Context& ctx) {
+                                uint32_t part, const CarvePlan& cp, const Vec3& d, Context& ctx,
+                                detail::CarveScratch& marks) {
   CarveOutcome out;
   const uint32_t rp = set.parts[part].region;
   const detail::CarveOptions& co = cp.options;
@@ -1570,7 +1571,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   if (sources.empty()) return out;
   {
     // The part's material under each locking tet goes to the lock's part...
-    auto carved = detail::carve_under(tets, tet_region, rp, scratch, sources, d, co, ctx);
+    auto carved = detail::carve_under(tets, tet_region, rp, scratch, sources, d, co, ctx, &marks);
     if (!carved.ok()) return carved.error();
     if (carved->over_budget) return out;  // the caller restores the mesh
     size_t moved = carved->moved_tets;
@@ -1584,7 +1585,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
       into.insert(into.end(), list.begin(), list.end());
     }
     for (auto& [q, srcs] : reverse) {
-      auto back = detail::carve_under(tets, tet_region, q, scratch, srcs, scale(d, -1), co, ctx);
+      auto back = detail::carve_under(tets, tet_region, q, scratch, srcs, scale(d, -1), co, ctx, &marks);
       if (!back.ok()) return back.error();
       moved += back->moved_tets;
     }
@@ -1771,6 +1772,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   std::vector<uint64_t> changed_at(set.parts.size(), 1), peel_failed_at(set.parts.size(), 0);
   std::vector<uint64_t> straighten_failed_at(set.parts.size(), 0);
   std::vector<uint64_t> carve_failed_at(set.parts.size(), 0);
+  detail::CarveScratch carve_marks;  // the carvings' marks, sized for the mesh once
   auto touch_neighbors = [&](uint32_t q) {
     ++version;
     changed_at[q] = version;
@@ -1962,7 +1964,8 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         for (size_t i = 0; i < dirs.size(); ++i) {
           plans.push_back(plan_carving(tets, tet_region, region_label, set, p, in_r_p, dirs[i], opt));
           by_reach.emplace_back(detail::carve_reach(tets, tet_region, set.parts[p].region,
-                                                    plans.back().sources, dirs[i], plans.back().options),
+                                                    plans.back().sources, dirs[i], plans.back().options,
+                                                    &carve_marks.seen),
                                 i);
         }
         std::stable_sort(by_reach.begin(), by_reach.end());
@@ -1973,7 +1976,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
           saved_tets = tets;
           saved_region = tet_region;
           saved_set = set;
-          auto carved = carve_part(tets, tet_region, region_label, set, p, plans[i], d, ctx);
+          auto carved = carve_part(tets, tet_region, region_label, set, p, plans[i], d, ctx, carve_marks);
           if (!carved.ok()) return carved.error();
           const bool found = carved->rebuilt && search_again(p, remaining);
           if (found) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "detail/vec3_ops.h"
 
@@ -170,7 +171,8 @@ std::vector<Plane> minkowski_cone_facets(const std::array<Vec3, 4>& s, const Vec
 
 Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, uint32_t region,
                                 uint32_t scratch, const std::vector<CarveSource>& sources,
-                                const Vec3& d, const CarveOptions& opt, Context& ctx) {
+                                const Vec3& d, const CarveOptions& opt, Context& ctx,
+                                CarveScratch* marks) {
   CarveResult out;
   const double tol = opt.snap_tolerance;
   // Outer vertices, and those also on another region's outer face. No tet
@@ -192,9 +194,12 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
     }
   };
   update_outer();
-  BoundaryIndex records(m);  // kept up to date by the cuts
-  CutScratch cut_scratch;    // the cuts' marks, reused
-  StampSet seen;             // the floods' marks, reused
+  std::optional<CarveScratch> own;
+  CarveScratch& sc = marks ? *marks : own.emplace();
+  BoundaryIndex& records = sc.records;  // kept up to date by the cuts
+  records.reset(m);
+  CutScratch& cut_scratch = sc.cut;     // the cuts' marks
+  StampSet& seen = sc.seen;             // the floods' marks
   for (uint32_t si = 0; si < sources.size(); ++si) {
     const CarveSource& src = sources[si];
     if (Status s = ctx.check(); !s) return s.error();
@@ -295,8 +300,10 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
 }
 
 size_t carve_reach(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region,
-                   const std::vector<CarveSource>& sources, const Vec3& d, const CarveOptions& opt) {
-  StampSet seen;
+                   const std::vector<CarveSource>& sources, const Vec3& d, const CarveOptions& opt,
+                   StampSet* marks) {
+  StampSet own;
+  StampSet& seen = marks ? *marks : own;
   size_t reach = 0;
   for (const CarveSource& src : sources) {
     const std::vector<Plane> facets = minkowski_cone_facets(src.corners, d, opt.sin_tilt, opt.generators);

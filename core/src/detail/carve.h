@@ -51,6 +51,14 @@ struct CarveResult {
   bool over_budget = false;       // stopped at max_new_tets; later sources were not tried
 };
 
+// Marks and indexes sized for the mesh, reused by the carvings of a stage
+// (allocating and zeroing them per carving cost as much as its cuts).
+struct CarveScratch {
+  CutScratch cut;
+  StampSet seen;
+  BoundaryIndex records;
+};
+
 // The facets of S ⊕ K as planes (outward unit normals): x is inside when
 // n·(x - anchor) <= 0 for every plane. `d` is unit.
 std::vector<Plane> minkowski_cone_facets(const std::array<Vec3, 4>& corners, const Vec3& d,
@@ -60,13 +68,15 @@ std::vector<Plane> minkowski_cone_facets(const std::array<Vec3, 4>& corners, con
 // region id not in use; it is free again afterwards.
 Result<CarveResult> carve_under(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
                                 uint32_t scratch, const std::vector<CarveSource>& sources,
-                                const Vec3& d, const CarveOptions& options, Context& ctx);
+                                const Vec3& d, const CarveOptions& options, Context& ctx,
+                                CarveScratch* scratch_marks = nullptr);
 
 // How much a carving along d would clip, before any cut: the number of the
 // region's tets that each source's flood reaches, summed over the sources.
 // Cheap (no cut is made), and it grows with the columns the cuts must go
 // through, so it ranks the directions a carving can take by their cost.
 size_t carve_reach(const TetMesh& mesh, const std::vector<uint32_t>& tet_region, uint32_t region,
-                   const std::vector<CarveSource>& sources, const Vec3& d, const CarveOptions& options);
+                   const std::vector<CarveSource>& sources, const Vec3& d, const CarveOptions& options,
+                   StampSet* seen = nullptr);
 
 }  // namespace volseg::detail

@@ -297,7 +297,9 @@ bool StampSet::insert(size_t i) {
   return true;
 }
 
-BoundaryIndex::BoundaryIndex(const TetMesh& m) : head(m.tets.size(), kEnd), next(m.boundary.size(), kEnd) {
+void BoundaryIndex::reset(const TetMesh& m) {
+  head.assign(m.tets.size(), kEnd);
+  next.assign(m.boundary.size(), kEnd);
   for (uint32_t i = static_cast<uint32_t>(m.boundary.size()); i-- > 0;) {
     const uint32_t t = m.boundary[i].tet;
     if (t >= head.size()) continue;  // cut_region reports such records before using the index

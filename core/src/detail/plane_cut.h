@@ -70,7 +70,9 @@ struct BoundaryIndex {
   static constexpr uint32_t kEnd = 0xFFFFFFFFu;
   std::vector<uint32_t> head;  // #T first record of each tet, kEnd if none
   std::vector<uint32_t> next;  // #records the tet's next record, kEnd at the last
-  explicit BoundaryIndex(const TetMesh& mesh);
+  BoundaryIndex() = default;
+  explicit BoundaryIndex(const TetMesh& mesh) { reset(mesh); }
+  void reset(const TetMesh& mesh);  // indexes the mesh's records now (keeps the buffers)
   template <class F>
   void for_each(uint32_t tet, F f) const {
     for (uint32_t r = tet < head.size() ? head[tet] : kEnd; r != kEnd; r = next[r]) f(r);

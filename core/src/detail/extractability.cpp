@@ -105,41 +105,58 @@ struct PartFaces {
   PartFaces& operator=(const PartFaces&) = delete;
 
   void find_convex_edges(const PartSet& set) {
+    // Half-edges bucketed by their lower local vertex (a counting sort: the
+    // local vertices are dense), then each bucket's few by the other end.
+    const size_t nv = global_vertex.size();
     struct Half {
-      uint64_t key;  // (low vertex << 32) | high vertex
+      uint32_t hi;              // the other end (local)
       uint32_t face, opposite;  // local face, its vertex off the edge (global)
     };
-    std::vector<Half> half;
-    half.reserve(3 * local_tris.size());
+    std::vector<uint32_t> start(nv + 1, 0);
+    for (const Tri& t : local_tris)
+      for (int k = 0; k < 3; ++k) ++start[std::min(t[k], t[(k + 1) % 3]) + 1];
+    for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
+    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+    std::vector<Half> half(start[nv]);
     for (uint32_t f = 0; f < local_tris.size(); ++f) {
       const Tri& t = local_tris[f];
       for (int k = 0; k < 3; ++k) {
-        const uint32_t a = global_vertex[t[k]], b = global_vertex[t[(k + 1) % 3]];
-        half.push_back({(uint64_t{std::min(a, b)} << 32) | std::max(a, b), f,
-                        global_vertex[t[(k + 2) % 3]]});
+        const uint32_t a = t[k], b = t[(k + 1) % 3];
+        half[fill[std::min(a, b)]++] = {std::max(a, b), f, global_vertex[t[(k + 2) % 3]]};
       }
     }
-    std::sort(half.begin(), half.end(), [](const Half& x, const Half& y) {
-      return x.key != y.key ? x.key < y.key : x.face < y.face;
-    });
-    edges.reserve(half.size() / 2);
-    for (size_t i = 0; i < half.size();) {
-      size_t j = i + 1;
-      while (j < half.size() && half[j].key == half[i].key) ++j;
-      bool keep = true;  // a non-manifold edge stays (the parts are checked manifold elsewhere)
-      if (j - i == 2) {
-        // Face i's plane, oriented outward (counter-clockwise seen from outside):
-        // the other face's far vertex strictly inside means a convex edge.
-        const Tri& t = local_tris[half[i].face];
-        const Point a = to_point(set.positions[global_vertex[t[0]]]),
-                    b = to_point(set.positions[global_vertex[t[1]]]),
-                    c = to_point(set.positions[global_vertex[t[2]]]);
-        keep = CGAL::orientation(a, b, c, to_point(set.positions[half[i + 1].opposite])) ==
-               CGAL::NEGATIVE;
+    std::vector<uint64_t> keys;  // kept edges as (low global << 32) | high global
+    keys.reserve(half.size() / 2);
+    for (size_t v = 0; v < nv; ++v) {
+      const auto b0 = half.begin() + start[v], b1 = half.begin() + start[v + 1];
+      std::sort(b0, b1, [](const Half& x, const Half& y) {
+        return x.hi != y.hi ? x.hi < y.hi : x.face < y.face;
+      });
+      for (auto it = b0; it != b1;) {
+        auto jt = it + 1;
+        while (jt != b1 && jt->hi == it->hi) ++jt;
+        bool keep = true;  // a non-manifold edge stays (the parts are checked manifold elsewhere)
+        if (jt - it == 2) {
+          // The first face's plane, oriented outward (counter-clockwise seen
+          // from outside): the other face's far vertex strictly inside means
+          // a convex edge.
+          const Tri& t = local_tris[it->face];
+          const Point a = to_point(set.positions[global_vertex[t[0]]]),
+                      b = to_point(set.positions[global_vertex[t[1]]]),
+                      c = to_point(set.positions[global_vertex[t[2]]]);
+          keep = CGAL::orientation(a, b, c, to_point(set.positions[(it + 1)->opposite])) ==
+                 CGAL::NEGATIVE;
+        }
+        if (keep) {
+          const uint32_t ga = global_vertex[v], gb = global_vertex[it->hi];
+          keys.push_back((uint64_t{std::min(ga, gb)} << 32) | std::max(ga, gb));
+        }
+        it = jt;
       }
-      if (keep) edges.push_back({static_cast<uint32_t>(half[i].key >> 32), static_cast<uint32_t>(half[i].key)});
-      i = j;
     }
+    std::sort(keys.begin(), keys.end());
+    edges.reserve(keys.size());
+    for (uint64_t k : keys) edges.push_back({static_cast<uint32_t>(k >> 32), static_cast<uint32_t>(k)});
   }
 
   bool matches(const PartSet& set, uint32_t p) const {

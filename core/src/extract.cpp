@@ -1773,6 +1773,11 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   std::vector<uint64_t> straighten_failed_at(set.parts.size(), 0);
   std::vector<uint64_t> carve_failed_at(set.parts.size(), 0);
   detail::CarveScratch carve_marks;  // the carvings' marks, sized for the mesh once
+  // Vertex stars for straightening: they depend on the tets and the outer
+  // faces only, which only carving and splits change (straightening moves
+  // vertices, peeling relabels tets), so one table serves until then.
+  uint64_t topology = 0, stars_topology = 0;
+  std::optional<VertexTets> stars;
   auto touch_neighbors = [&](uint32_t q) {
     ++version;
     changed_at[q] = version;
@@ -1894,7 +1899,6 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
 
     // Tet-scale overhangs left by smoothing: straighten, outermost first.
     if (opt.straighten) {
-      std::optional<VertexTets> stars;  // built on the first straightening of this round
       std::vector<char> in_r_all(set.parts.size(), 0);
       for (uint32_t r : remaining) in_r_all[r] = 1;
       for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
@@ -1909,7 +1913,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         const std::vector<Vec3> saved = tets.positions;
         // The direction that blocks the least area may run along the loop's
         // edges, where no face can clear it: the runners-up are tried too.
-        if (!stars) stars.emplace(tets);
+        if (!stars || stars_topology != topology) stars.emplace(tets), stars_topology = topology;
         StraightenResult st =
             straighten_part(tets, tet_region, *stars, set, p, in_r_p, target.direction, opt);
         for (const Vec3& alt : target.runners_up) {
@@ -1973,6 +1977,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
           const Vec3& d = dirs[i];
           if (Status s = ctx.check(); !s) return s.error();
           // Copied into the buffers of the attempt before (no fresh pages).
+          ++topology;  // the cuts change it, and so does the undo
           saved_tets = tets;
           saved_region = tet_region;
           saved_set = set;
@@ -2006,6 +2011,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       const uint32_t p = order.order[k];
       std::vector<char> in_r_p = in_r;
       in_r_p[p] = 0;
+      ++topology;
       auto attempt = split_part(tets, tet_region, region_label, set, p, in_r_p, searches[k].best,
                                 sphere, opt, ctx);
       if (!attempt.ok()) return attempt.error();

@@ -519,37 +519,48 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
       return out;
     }
   }
-  // Components by union-find over the faces, in one pass in tet order; a
-  // face f (opposite corner f) joins two tets' material on a side when one
-  // of its corners is strictly there.
-  std::vector<uint32_t> parent(2 * nt);
+  // Components by union-find over the vertices strictly on a side, joined
+  // along the tets' edges: a tet's material on a side holds its corners
+  // there, and two tets' materials join exactly when they share such a
+  // corner, because the star of a vertex of a valid (manifold) solid is
+  // face-connected and every face in it has that corner. (Two tets whose
+  // material below the plane meets at an edge on the plane share no corner
+  // below it.) A vertex is on one side only, so one forest serves both.
+  std::vector<uint32_t> parent(m.positions.size());
   auto find = [&](uint32_t x) {
     while (parent[x] != x) x = parent[x] = parent[parent[x]];
     return x;
   };
-  for (uint32_t i = 0; i < 2 * nt; ++i) parent[i] = i;
+  for (uint32_t v = 0; v < parent.size(); ++v) parent[v] = v;
   for (uint32_t t = 0; t < nt; ++t) {
     if (tet_region[t] != region) continue;
-    for (int f = 0; f < 4; ++f) {
-      const int32_t nb = m.neighbors[t][f];
-      if (nb < 0 || static_cast<uint32_t>(nb) < t) continue;
-      const auto u = static_cast<uint32_t>(nb);
-      if (tet_region[u] != region) continue;
-      const auto face = static_cast<uint8_t>(0xF & ~(1 << f));
-      for (int s = 0; s < 2; ++s) {
-        const std::vector<uint8_t>& on = s == 0 ? above : below;
-        if (!(on[t] & face) || !on[u]) continue;
-        const uint32_t a = find(2 * t + s), b = find(2 * u + s);
-        if (a != b) parent[std::max(a, b)] = std::min(a, b);
+    for (const uint8_t on : {above[t], below[t]}) {
+      uint32_t first = kNoPiece;
+      for (int k = 0; k < 4; ++k) {
+        if (!(on & (1 << k))) continue;
+        const uint32_t v = m.tets[t][k];
+        if (first == kNoPiece) {
+          first = find(v);
+          continue;
+        }
+        const uint32_t r = find(v);
+        if (r != first) {
+          parent[std::max(r, first)] = std::min(r, first);
+          first = std::min(r, first);
+        }
       }
     }
   }
-  std::vector<uint32_t> id_of(2 * nt, kNoPiece);
+  std::vector<uint32_t> id_of(m.positions.size(), kNoPiece);
   for (uint32_t t = 0; t < nt; ++t) {
     if (tet_region[t] != region) continue;
+    const double volume = tet_volume(m, t);
     for (int s = 0; s < 2; ++s) {
-      if (!(s == 0 ? above[t] : below[t])) continue;
-      const uint32_t root = find(2 * t + s);
+      const uint8_t on = s == 0 ? above[t] : below[t];
+      if (!on) continue;
+      int k0 = 0;
+      while (!(on & (1 << k0))) ++k0;
+      const uint32_t root = find(m.tets[t][k0]);
       if (id_of[root] == kNoPiece) {
         id_of[root] = static_cast<uint32_t>(out.pieces.pieces.size());
         out.pieces.pieces.emplace_back().side = s == 0 ? 1 : -1;
@@ -560,7 +571,7 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
       p.tets.push_back(t);  // in increasing order
       double sd[4];
       for (int k = 0; k < 4; ++k) sd[k] = (s == 0 ? 1 : -1) * out.side[m.tets[t][k]];
-      p.volume_mm3 += tet_volume(m, t) * fraction_above(sd, 4);
+      p.volume_mm3 += volume * fraction_above(sd, 4);
       for (int k = 0; k < 4; ++k) p.reach_mm = std::max(p.reach_mm, sd[k]);
     }
   }

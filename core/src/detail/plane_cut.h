@@ -112,7 +112,8 @@ Pieces pieces_by_side(const TetMesh& mesh, const std::vector<uint32_t>& tet_regi
 // the uncut mesh, at a fraction of the cost (no new tets): a tet with
 // corners strictly on both sides (after snapping, as cut_region does) has
 // material in a piece on each side. Two tets' materials on one side join
-// when their shared face has area on that side. Volumes are the clipped
+// when their shared face has area on that side, which for a valid
+// (manifold) region is when they share a corner strictly on that side. Volumes are the clipped
 // tets' volumes; `shared` counts the tets crossing between two pieces and
 // the faces lying in the plane between them. The split's plane trials use
 // it to rank the planes; the plane chosen is still cut and checked.

@@ -235,6 +235,17 @@ TEST(Cli, RadiusEdgeRatioReachesTetGenAndTheReport) {
   EXPECT_NE(bad.code, 0) << bad.out;
   EXPECT_NE(bad.out.find("--radius-edge-ratio"), std::string::npos) << bad.out;
   EXPECT_FALSE(std::filesystem::exists(dir / "bad"));
+  // NaN passes every range comparison: the command line must still refuse
+  // it, and infinities, here and for the other lengths, locally and remotely.
+  for (const std::string opt : {"--radius-edge-ratio nan", "--radius-edge-ratio inf", "--max-edge nan",
+                                "--min-thickness -inf", "--min-thickness nan"}) {
+    for (const std::string cmd : {"segment", "submit"}) {
+      CliRun nan = run(cmd + " " + file + " -o " + (dir / "nan").string() + " " + opt);
+      EXPECT_NE(nan.code, 0) << cmd << " " << opt << ": " << nan.out;
+      EXPECT_NE(nan.out.find("finite"), std::string::npos) << cmd << " " << opt << ": " << nan.out;
+      EXPECT_FALSE(std::filesystem::exists(dir / "nan")) << cmd << " " << opt;
+    }
+  }
 }
 
 TEST(Cli, SegmentBadInputExitsTwo) {

@@ -8,6 +8,7 @@
 #include <iostream>
 #include <map>
 
+#include "cli_checks.h"
 #include "health_command.h"
 #include "plots.h"
 #include "progress.h"
@@ -285,10 +286,12 @@ int main(int argc, char** argv) {
                              "Approximate number of tetrahedra (resolution)")
                  ->capture_default_str();
   seg->add_option("--max-edge", sa.max_edge, "Tet edge length in mm (overrides --target-tets)")
+      ->check(cli::finite_number())
       ->excludes(tt);
   seg->add_option("--radius-edge-ratio", sa.radius_edge_ratio,
                   "TetGen -q quality bound (circumradius / shortest edge, 1.1-100): larger adds "
                   "fewer Steiner points near the surface, so fewer tets over --target-tets")
+      ->check(cli::finite_number())
       ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio))
       ->capture_default_str();
   seg->add_option("--proposal", sa.proposal,
@@ -304,6 +307,7 @@ int main(int argc, char** argv) {
   seg->add_option("--min-thickness", sa.min_thickness,
                   "Minimum wall thickness in mm: smoothing keeps interfaces this far from the "
                   "outer surface")
+      ->check(cli::finite_number())
       ->capture_default_str();
   seg->add_option("--extraction", sa.extraction,
                   "Extraction refinement (§3.4): on (assembly order, a direction per part, "

@@ -1,3 +1,4 @@
+#include "cli_checks.h"
 #include "remote_commands.h"
 
 #include <CLI/CLI.hpp>
@@ -541,11 +542,13 @@ void RemoteCommands::add_to(CLI::App& app) {
   sa.target_tets_opt = sub->add_option("--target-tets", sa.target_tets,
                                        "Approximate number of tetrahedra (resolution; server default if unset)");
   sa.max_edge_opt = sub->add_option("--max-edge", sa.max_edge, "Tet edge length in mm (overrides --target-tets)")
+                        ->check(cli::finite_number())
                         ->excludes(sa.target_tets_opt);
   sa.radius_edge_opt = sub->add_option("--radius-edge-ratio", sa.radius_edge_ratio,
                                        "TetGen -q quality bound (1.1-100; larger, fewer tets over "
                                        "--target-tets; server default: 1.6)")
-                           ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
+                           ->check(cli::finite_number())
+      ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
   sa.proposal_opt = sub->add_option("--proposal", sa.proposal,
                                     "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)");
   sa.rbf_opt = sub->add_option("--rbf-max-points", sa.rbf_max_points,
@@ -553,7 +556,8 @@ void RemoteCommands::add_to(CLI::App& app) {
   sa.smoothing_opt = sub->add_option("--smoothing", sa.smoothing,
                                      "Interface smoothing (§3.3): de, fairing or none (server default: de)");
   sa.min_thickness_opt = sub->add_option("--min-thickness", sa.min_thickness,
-                                         "Minimum wall thickness in mm (server default: 1.0)");
+                                         "Minimum wall thickness in mm (server default: 1.0)")
+                              ->check(cli::finite_number());
   sa.extraction_opt = sub->add_option("--extraction", sa.extraction,
                                       "Extraction refinement (§3.4): on or off (server default: on)");
   sa.max_splits_opt = sub->add_option("--max-splits", sa.max_splits,

@@ -1499,11 +1499,13 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
 
 // Carving (detail/carve.h): the material of part `part` under each tet of a
 // part in place across a face that blocks d goes to that tet's part, cut
-// exactly. `set` is rebuilt when something moved and every touched part is
-// still a valid solid; otherwise the caller restores the mesh.
+// exactly. The parts are rebuilt into `fresh` when something moved and every
+// touched part is still a valid solid; the mesh is changed either way, and
+// the caller restores it when the carving is not kept.
 struct CarveOutcome {
   size_t moved_tets = 0;
   bool rebuilt = false;
+  PartSet fresh;  // when rebuilt
 };
 
 // The carving's inputs along d: its options, and the locks as pairs of a
@@ -1558,7 +1560,7 @@ CarvePlan plan_carving(const TetMesh& tets, const std::vector<uint32_t>& tet_reg
 }
 
 Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
-                                const std::vector<uint32_t>& region_label, PartSet& set,
+                                const std::vector<uint32_t>& region_label, const PartSet& set,
                                 uint32_t part, const CarvePlan& cp, const Vec3& d, Context& ctx,
                                 detail::CarveScratch& marks) {
   CarveOutcome out;
@@ -1607,7 +1609,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
                pc.outward && pc.connected;
   });
   if (std::find(valid.begin(), valid.end(), 0) != valid.end()) return out;
-  set = std::move(*fresh);
+  out.fresh = std::move(*fresh);
   out.rebuilt = true;
   return out;
 }
@@ -1762,7 +1764,6 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   detail::PartTreeCache trees;  // the parts' collision trees, rebuilt only where a part changed
   TetMesh saved_tets;           // a carving attempt's undo, kept to reuse its buffers
   std::vector<uint32_t> saved_region;
-  PartSet saved_set;
   std::vector<char> gone(set.parts.size(), 0);
   std::vector<std::string> failure(set.parts.size());
   plan.parts.assign(set.parts.size(), {});
@@ -1980,19 +1981,20 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
           ++topology;  // the cuts change it, and so does the undo
           saved_tets = tets;
           saved_region = tet_region;
-          saved_set = set;
           auto carved = carve_part(tets, tet_region, region_label, set, p, plans[i], d, ctx, carve_marks);
           if (!carved.ok()) return carved.error();
-          const bool found = carved->rebuilt && search_again(p, remaining);
-          if (found) {
-            taken = p;
-            ++plan.carved_parts;
-            plan.carved_tets += carved->moved_tets;
-            break;
+          if (carved->rebuilt) {
+            std::swap(set, carved->fresh);  // the old parts wait in the outcome
+            if (search_again(p, remaining)) {
+              taken = p;
+              ++plan.carved_parts;
+              plan.carved_tets += carved->moved_tets;
+              break;
+            }
+            std::swap(set, carved->fresh);
           }
           std::swap(tets, saved_tets);  // back; the buffers stay for the next attempt
           std::swap(tet_region, saved_region);
-          std::swap(set, saved_set);
         }
       }
       lap(plan.step_seconds.carve);

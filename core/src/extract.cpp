@@ -1541,14 +1541,12 @@ CarvePlan plan_carving(const TetMesh& tets, const std::vector<uint32_t>& tet_reg
   };
   cp.touched.assign(region_label.size(), 0);
   cp.touched[rp] = 1;
+  // From the part's shared faces (sorted as a scan of the tets would meet them).
   std::vector<std::pair<uint32_t, uint32_t>> pairs;
-  for (uint32_t t = 0; t < tets.tets.size(); ++t) {
-    if (tet_region[t] != rp) continue;
-    for (int f = 0; f < 4; ++f) {
-      const int32_t nb = tets.neighbors[t][f];
-      if (nb < 0 || !in_r[tet_region[static_cast<size_t>(nb)]]) continue;
-      if (tet_face_clearance(tets, t, f, d, -1.0) < target) pairs.emplace_back(t, static_cast<uint32_t>(nb));
-    }
+  for (const auto& [t, f] : shared_tet_faces(tets, set, part, in_r_part)) {
+    const int32_t nb = tets.neighbors[t][f];
+    if (nb < 0 || !in_r[tet_region[static_cast<size_t>(nb)]]) continue;
+    if (tet_face_clearance(tets, t, f, d, -1.0) < target) pairs.emplace_back(t, static_cast<uint32_t>(nb));
   }
   for (const auto& pr : pairs) cp.locking.push_back(pr.second);
   std::sort(cp.locking.begin(), cp.locking.end());

@@ -513,6 +513,18 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     double worst = -3;
     std::string reason;
   };
+  // A usable plane's score: how many of its pieces can leave their shared
+  // faces locally, and the worst of their best clearances.
+  auto score = [&](Evaluation& ev, const Grouping& grp, const std::vector<std::vector<Vec3>>& normals,
+                   const std::vector<Vec3>& sums) {
+    ev.usable = true;
+    ev.worst = 2;
+    for (uint32_t root : grp.roots) {
+      const double c = best_local_clearance(normals[root], sums[root], sphere);
+      ev.passing += c >= opt.min_clearance ? 1 : 0;
+      ev.worst = std::min(ev.worst, c);
+    }
+  };
   auto evaluate = [&](const detail::Plane& plane, Context& trial_ctx) -> Result<Evaluation> {
     Evaluation ev;
     TetMesh tm = scratch;
@@ -565,13 +577,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
         if (normalize(n)) normals[g].push_back(n);
       }
     }
-    ev.usable = true;
-    ev.worst = 2;
-    for (uint32_t root : grp.roots) {
-      const double c = best_local_clearance(normals[root], sums[root], sphere);
-      ev.passing += c >= opt.min_clearance ? 1 : 0;
-      ev.worst = std::min(ev.worst, c);
-    }
+    score(ev, grp, normals, sums);
     return ev;
   };
 
@@ -647,13 +653,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
                                 sub(scratch.positions[tt[kTetFace[f][2]]], v0))));
       }
     }
-    ev.usable = true;
-    ev.worst = 2;
-    for (uint32_t root : grp.roots) {
-      const double c = best_local_clearance(normals[root], sums[root], sphere);
-      ev.passing += c >= opt.min_clearance ? 1 : 0;
-      ev.worst = std::min(ev.worst, c);
-    }
+    score(ev, grp, normals, sums);
     return ev;
   };
 

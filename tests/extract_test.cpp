@@ -707,10 +707,27 @@ TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {
   detail::CarveOptions co;
   co.sin_tilt = 3e-3;
   co.snap_tolerance = 1e-9;
+  // The floods without cuts (what ranks a carving's directions): each
+  // source's reaches into the locked cube and the tets around it that the
+  // cone's tilt grazes, never far into the part (1,060 tets); the sources
+  // are flooded independently (one set of marks serves them all); no
+  // source, no reach.
+  const size_t reach = detail::carve_reach(c.tets, c.region, 0, sources, down, co);
+  size_t sum = 0;
+  for (const detail::CarveSource& src : sources) {
+    const size_t one = detail::carve_reach(c.tets, c.region, 0, {src}, down, co);
+    EXPECT_GT(one, 0u);
+    EXPECT_LE(one, 60u) << "a flood ran beyond the cube above the foot";
+    sum += one;
+  }
+  EXPECT_EQ(reach, sum);
+  EXPECT_GE(reach, 6u);
+  EXPECT_EQ(detail::carve_reach(c.tets, c.region, 0, {}, down, co), 0u);
   auto carved = detail::carve_under(c.tets, c.region, 0, 2, sources, down, co, ctx);
   ASSERT_TRUE(carved.ok()) << carved.error().to_string();
-  std::printf("[ carve ] %zu sources used, %zu empty, %zu skipped; %zu tets, %.4f mm3 moved; %zu cuts, %zu new tets\n",
-              carved->sources_used, carved->sources_empty, carved->sources_skipped,
+  EXPECT_GE(carved->moved_tets, 6u);
+  std::printf("[ carve ] reach %zu; %zu sources used, %zu empty, %zu skipped; %zu tets, %.4f mm3 moved; %zu cuts, %zu new tets\n",
+              reach, carved->sources_used, carved->sources_empty, carved->sources_skipped,
               carved->moved_tets, carved->moved_volume_mm3, carved->cuts, carved->new_tets);
   EXPECT_EQ(carved->sources_skipped, 0u) << carved->last_skip;
   // The cube above the foot, and slivers of the walls' tilt.

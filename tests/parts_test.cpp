@@ -279,6 +279,25 @@ TEST(PartsTest, BadInputIsAnErrorNotACrash) {
   auto missing = extract_parts(open, region, {0}, ctx);
   ASSERT_FALSE(missing.ok());
   EXPECT_EQ(missing.error().code, ErrorCode::kInternal);
+  EXPECT_NE(missing.error().message.find("no boundary record"), std::string::npos)
+      << missing.error().message;
+
+  // Two records for one face; and two for one tet's two faces is fine.
+  TetMesh twice = g.tets;
+  twice.boundary.push_back(twice.boundary[3]);
+  auto doubled = extract_parts(twice, region, {0}, ctx);
+  ASSERT_FALSE(doubled.ok());
+  EXPECT_EQ(doubled.error().code, ErrorCode::kInternal);
+  EXPECT_NE(doubled.error().message.find("boundary faces 3 and " +
+                                         std::to_string(twice.boundary.size() - 1) + " are both"),
+            std::string::npos)
+      << doubled.error().message;
+  bool two_faces = false;
+  for (size_t i = 0; i < g.tets.boundary.size() && !two_faces; ++i)
+    for (size_t j = i + 1; j < g.tets.boundary.size(); ++j)
+      two_faces = two_faces || g.tets.boundary[i].tet == g.tets.boundary[j].tet;
+  EXPECT_TRUE(two_faces) << "the grid has a tet with two outer faces";
+  EXPECT_TRUE(extract_parts(g.tets, region, {0}, ctx).ok());
 
   TetMesh one_sided = g.tets;
   const auto last = static_cast<int32_t>(one_sided.num_tets() - 1);

@@ -1,5 +1,6 @@
 #include "volseg/parts.h"
 
+#include "detail/plane_cut.h"
 #include "detail/rebuild_parts.h"
 
 #include <algorithm>
@@ -44,7 +45,7 @@ void measure(Interface& iface, const std::vector<Vec3>& positions) {
 // face (random access across the mesh: the costly part of the check).
 Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                     const std::vector<uint32_t>& region_label,
-                    std::vector<uint32_t>& boundary_of, bool mutual_neighbors) {
+                    detail::BoundaryIndex& boundary_of, bool mutual_neighbors) {
   const size_t nt = m.tets.size(), nv = m.positions.size();
   if (tet_region.size() != nt) {
     return make_error(ErrorCode::kInvalidOption,
@@ -92,7 +93,11 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
       }
     }
   }
-  boundary_of.assign(4 * nt, kNone);
+  // Each tet's records as a list (a head per tet, not a slot per face: a
+  // quarter of the memory to clear, on every rebuild of stage 4).
+  constexpr uint32_t kEnd = detail::BoundaryIndex::kEnd;
+  boundary_of.head.assign(nt, kEnd);
+  boundary_of.next.assign(m.boundary.size(), kEnd);
   for (size_t i = 0; i < m.boundary.size(); ++i) {
     const BoundaryFace& bf = m.boundary[i];
     if (bf.tet >= nt || bf.local > 3) {
@@ -105,13 +110,15 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                         "boundary face " + std::to_string(i) + " (" +
                             face_name(bf.tet, bf.local) + ") has a neighbour tet");
     }
-    uint32_t& slot = boundary_of[4 * size_t{bf.tet} + bf.local];
-    if (slot != kNone) {
-      return make_error(ErrorCode::kInternal, "boundary faces " + std::to_string(slot) + " and " +
-                                                  std::to_string(i) + " are both " +
-                                                  face_name(bf.tet, bf.local));
+    for (uint32_t r = boundary_of.head[bf.tet]; r != kEnd; r = boundary_of.next[r]) {
+      if (m.boundary[r].local == bf.local) {
+        return make_error(ErrorCode::kInternal, "boundary faces " + std::to_string(r) + " and " +
+                                                    std::to_string(i) + " are both " +
+                                                    face_name(bf.tet, bf.local));
+      }
     }
-    slot = static_cast<uint32_t>(i);
+    boundary_of.next[i] = boundary_of.head[bf.tet];
+    boundary_of.head[bf.tet] = static_cast<uint32_t>(i);
   }
   return {};
 }
@@ -119,7 +126,7 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
 Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                             const std::vector<uint32_t>& region_label, Context& ctx,
                             bool check_neighbors) {
-  std::vector<uint32_t> boundary_of;
+  detail::BoundaryIndex boundary_of;
   if (Status s = check_inputs(m, tet_region, region_label, boundary_of, check_neighbors); !s)
     return s.error();
   const size_t nt = m.tets.size();
@@ -179,7 +186,10 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
       p.mesh.triangles.push_back(tri);
       p.face_tet.push_back(static_cast<uint32_t>(t));
       if (b == kNone) {
-        uint32_t bi = boundary_of[4 * t + static_cast<size_t>(k)];
+        uint32_t bi = kNone;
+        boundary_of.for_each(static_cast<uint32_t>(t), [&](uint32_t r) {
+          if (m.boundary[r].local == k) bi = r;
+        });
         if (bi == kNone) {
           return make_error(ErrorCode::kInternal,
                             face_name(t, k) + " has no neighbour and no boundary record");

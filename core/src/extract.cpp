@@ -349,6 +349,14 @@ double best_local_clearance(std::vector<Vec3> normals, const Vec3& area_sum,
   return best;
 }
 
+// What stage 4 asks of a part it changed (check_part without the
+// self-intersection test): a valid solid, closed, manifold, oriented
+// outward, in one piece.
+bool valid_solid(const PartCheck& pc) {
+  return pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
+         pc.connected;
+}
+
 // §3.4 division plane: anchor at the centroid of the part's interface
 // vertices, normal o_i × r_i. Variants rotate the normal about o_i and move
 // the anchor; each is tried on a scratch copy of the part, and the one whose
@@ -548,9 +556,8 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     VerifyOptions vo;
     vo.self_intersections = false;
     for (const Part& q : solids->parts) {
-      PartCheck pc = check_part(q, vo);
-      if (!(pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
-            pc.connected)) {
+      const PartCheck pc = check_part(q, vo);
+      if (!valid_solid(pc)) {
         ev.pinched = true;
         ev.reason = "a piece is not a valid solid (" + pc.message + ")";
         return ev;
@@ -1181,9 +1188,7 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
   for (const Part& q : fresh->parts) {
     if (!ok) break;
     if (!std::binary_search(touched.begin(), touched.end(), q.region)) continue;
-    const PartCheck pc = check_part(q, vo);
-    ok = pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
-         pc.connected;
+    ok = valid_solid(check_part(q, vo));
   }
   if (!ok) {
     out.moved = 0;
@@ -1563,33 +1568,26 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
                                 detail::CarveScratch& marks) {
   CarveOutcome out;
   const uint32_t rp = set.parts[part].region;
-  const detail::CarveOptions& co = cp.options;
-  const std::vector<char>& touched = cp.touched;
-  const std::vector<uint32_t>& locking = cp.locking;
-  const std::vector<detail::CarveSource>& sources = cp.sources;
   const uint32_t scratch = static_cast<uint32_t>(region_label.size());
-  if (sources.empty()) return out;
-  {
-    // The part's material under each locking tet goes to the lock's part...
-    auto carved = detail::carve_under(tets, tet_region, rp, scratch, sources, d, co, ctx, &marks);
-    if (!carved.ok()) return carved.error();
-    if (carved->over_budget) return out;  // the caller restores the mesh
-    size_t moved = carved->moved_tets;
-    // ... unless that would take the part's outer surface (its outer face
-    // faces away from d at the loop): then the lock's material above the
-    // part's tets comes to the part instead.
-    std::map<uint32_t, std::vector<detail::CarveSource>> reverse;  // by the lock's region
-    for (uint32_t k : carved->skipped) {
-      const auto& list = cp.mine_by_lock.at(locking[k]);
-      auto& into = reverse[sources[k].region];
-      into.insert(into.end(), list.begin(), list.end());
-    }
-    for (auto& [q, srcs] : reverse) {
-      auto back = detail::carve_under(tets, tet_region, q, scratch, srcs, scale(d, -1), co, ctx, &marks);
-      if (!back.ok()) return back.error();
-      moved += back->moved_tets;
-    }
-    out.moved_tets = moved;
+  if (cp.sources.empty()) return out;
+  // The part's material under each locking tet goes to the lock's part...
+  auto carved = detail::carve_under(tets, tet_region, rp, scratch, cp.sources, d, cp.options, ctx, &marks);
+  if (!carved.ok()) return carved.error();
+  if (carved->over_budget) return out;  // the caller restores the mesh
+  out.moved_tets = carved->moved_tets;
+  // ... unless that would take the part's outer surface (its outer face
+  // faces away from d at the loop): then the lock's material above the
+  // part's tets comes to the part instead.
+  std::map<uint32_t, std::vector<detail::CarveSource>> reverse;  // by the lock's region
+  for (uint32_t k : carved->skipped) {
+    const auto& list = cp.mine_by_lock.at(cp.locking[k]);
+    auto& into = reverse[cp.sources[k].region];
+    into.insert(into.end(), list.begin(), list.end());
+  }
+  for (auto& [q, srcs] : reverse) {
+    auto back = detail::carve_under(tets, tet_region, q, scratch, srcs, scale(d, -1), cp.options, ctx, &marks);
+    if (!back.ok()) return back.error();
+    out.moved_tets += back->moved_tets;
   }
   if (out.moved_tets == 0) return out;
   auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);
@@ -1599,12 +1597,10 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   vo.self_intersections = false;
   std::vector<uint32_t> to_check;
   for (const Part& q : fresh->parts)
-    if (touched[q.region]) to_check.push_back(q.index);
+    if (cp.touched[q.region]) to_check.push_back(q.index);
   std::vector<char> valid(to_check.size(), 0);
   tbb::parallel_for(size_t{0}, to_check.size(), [&](size_t i) {
-    const PartCheck pc = check_part(fresh->parts[to_check[i]], vo);
-    valid[i] = pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented &&
-               pc.outward && pc.connected;
+    valid[i] = valid_solid(check_part(fresh->parts[to_check[i]], vo));
   });
   if (std::find(valid.begin(), valid.end(), 0) != valid.end()) return out;
   out.fresh = std::move(*fresh);

@@ -548,6 +548,60 @@ TEST(ExtractTest, PlaneCutsWithABoundaryIndexMatchTheScan) {
   }
 }
 
+// A carving attempt that is not kept undoes its cuts from the journal: the
+// mesh must come back exactly (every entry and size), whether the cuts split
+// outer faces, split tets of other regions or cut tets made by an earlier
+// cut of the same attempt; and a second attempt on the restored mesh must
+// cut exactly as the first did.
+TEST(ExtractTest, AJournalUndoesCutsExactly) {
+  Case a = box_case(8, 5, 5, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) { return p[0] > 5 ? 1u : 0u; },
+                    {0, 1});
+  a.tets.tet_labels.assign(a.tets.num_tets(), 7);
+  const TetMesh before = a.tets;
+  const std::vector<detail::Plane> planes{{{6.3, 2.2, 2.4}, unit({1, 0.31, -0.17})},
+                                          {{6.9, 2.6, 2.5}, unit({0.2, 1, 0.45})},
+                                          {{7.1, 2.5, 3.1}, unit({-0.3, 0.1, 1})}};
+  Context ctx;
+  detail::CutScratch scratch;
+  TetMesh first_attempt;
+  for (int attempt = 0; attempt < 2; ++attempt) {
+    std::vector<uint32_t> region = a.region;
+    detail::BoundaryIndex index(a.tets);
+    scratch.journal.begin(a.tets);
+    for (const detail::Plane& plane : planes) {
+      std::vector<uint32_t> mine;
+      for (uint32_t t = 0; t < a.tets.num_tets(); ++t)
+        if (region[t] == 1) mine.push_back(t);
+      auto cut = detail::cut_region(a.tets, region, 1, plane, 1e-12, ctx, &mine, &index, &scratch);
+      ASSERT_TRUE(cut.ok()) << cut.error().to_string();
+      EXPECT_GT(cut->split_edges, 0u);
+    }
+    ASSERT_GT(a.tets.num_tets(), before.num_tets());
+    ASSERT_GT(a.tets.boundary.size(), before.boundary.size());
+    if (attempt == 0) {
+      first_attempt = a.tets;
+    } else {
+      EXPECT_EQ(a.tets.tets, first_attempt.tets);
+      EXPECT_EQ(a.tets.neighbors, first_attempt.neighbors);
+    }
+    scratch.journal.restore(a.tets);
+    EXPECT_FALSE(scratch.journal.active);
+    EXPECT_EQ(a.tets.positions, before.positions);
+    EXPECT_EQ(a.tets.tets, before.tets);
+    EXPECT_EQ(a.tets.neighbors, before.neighbors);
+    EXPECT_EQ(a.tets.tet_labels, before.tet_labels);
+    ASSERT_EQ(a.tets.boundary.size(), before.boundary.size());
+    for (size_t i = 0; i < before.boundary.size(); ++i) {
+      EXPECT_EQ(a.tets.boundary[i].tet, before.boundary[i].tet) << "record " << i;
+      EXPECT_EQ(a.tets.boundary[i].local, before.boundary[i].local) << "record " << i;
+    }
+  }
+  // Not active: cuts log nothing.
+  auto cut = detail::cut_region(a.tets, a.region, 1, planes[0], 1e-12, ctx, nullptr, nullptr, &scratch);
+  ASSERT_TRUE(cut.ok());
+  EXPECT_TRUE(scratch.journal.tets_before.empty() && scratch.journal.neighbors_before.empty());
+}
+
 // ---------------------------------------------------------------- refine_extraction
 
 // ---------------------------------------------------------------- carving

@@ -1756,8 +1756,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   };
   const std::vector<Vec3> sphere = fibonacci_sphere(opt.direction_samples);
   detail::PartTreeCache trees;  // the parts' collision trees, rebuilt only where a part changed
-  TetMesh saved_tets;           // a carving attempt's undo, kept to reuse its buffers
-  std::vector<uint32_t> saved_region;
+  std::vector<uint32_t> saved_region;  // a carving attempt's undo (the mesh's: a journal)
   std::vector<char> gone(set.parts.size(), 0);
   std::vector<std::string> failure(set.parts.size());
   plan.parts.assign(set.parts.size(), {});
@@ -1971,15 +1970,16 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         for (const auto& [reach, i] : by_reach) {
           const Vec3& d = dirs[i];
           if (Status s = ctx.check(); !s) return s.error();
-          // Copied into the buffers of the attempt before (no fresh pages).
           ++topology;  // the cuts change it, and so does the undo
-          saved_tets = tets;
-          saved_region = tet_region;
+          detail::MeshJournal& journal = carve_marks.cut.journal;
+          journal.begin(tets);  // the cuts log what they overwrite
+          saved_region = tet_region;  // into the buffer of the attempt before
           auto carved = carve_part(tets, tet_region, region_label, set, p, plans[i], d, ctx, carve_marks);
           if (!carved.ok()) return carved.error();
           if (carved->rebuilt) {
             std::swap(set, carved->fresh);  // the old parts wait in the outcome
             if (search_again(p, remaining)) {
+              journal.end();
               taken = p;
               ++plan.carved_parts;
               plan.carved_tets += carved->moved_tets;
@@ -1987,7 +1987,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
             }
             std::swap(set, carved->fresh);
           }
-          std::swap(tets, saved_tets);  // back; the buffers stay for the next attempt
+          journal.restore(tets);  // back; the buffers stay for the next attempt
           std::swap(tet_region, saved_region);
         }
       }

@@ -179,6 +179,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       const auto c = static_cast<uint32_t>(m.tets.size());
       std::array<uint32_t, 4> child = m.tets[t];
       child[iu] = w;        // the new tet keeps v
+      sc.journal.tet(m, t);
       m.tets[t][jv] = w;    // tet t keeps u
       m.tets.push_back(child);
       m.neighbors.push_back({-1, -1, -1, -1});
@@ -203,6 +204,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
         for (uint32_t r : list) {
           const int k = m.boundary[r].local;
           if (k == iu) {
+            sc.journal.record(m, r);
             m.boundary[r].tet = c;
             moved.push_back(r);
           } else if (k == jv) {
@@ -258,6 +260,8 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     if (a.key[2] != b.key[2]) return a.key[2] < b.key[2];
     return a.tet < b.tet;
   });
+  for (uint32_t t : parents) sc.journal.neighbors(m, t);
+  for (uint32_t t : fixed_neighbors) sc.journal.neighbors(m, t);
   for (uint32_t t : changed) m.neighbors[t] = {-1, -1, -1, -1};
   for (size_t i = 0; i < faces.size();) {
     size_t j = i + 1;
@@ -280,6 +284,39 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     i = j;
   }
   return out;
+}
+
+void MeshJournal::begin(const TetMesh& m) {
+  active = true;
+  positions = m.positions.size();
+  tets = m.tets.size();
+  tet_labels = m.tet_labels.size();
+  boundary = m.boundary.size();
+  tets_before.clear();
+  neighbors_before.clear();
+  record_tet_before.clear();
+}
+
+void MeshJournal::restore(TetMesh& m) {
+  // Latest first: an entry overwritten twice gets its first value back.
+  for (auto it = tets_before.rbegin(); it != tets_before.rend(); ++it) m.tets[it->first] = it->second;
+  for (auto it = neighbors_before.rbegin(); it != neighbors_before.rend(); ++it)
+    m.neighbors[it->first] = it->second;
+  for (auto it = record_tet_before.rbegin(); it != record_tet_before.rend(); ++it)
+    m.boundary[it->first].tet = it->second;
+  m.positions.resize(positions);
+  m.tets.resize(tets);
+  m.neighbors.resize(tets);
+  m.tet_labels.resize(tet_labels);
+  m.boundary.resize(boundary);
+  end();
+}
+
+void MeshJournal::end() {
+  active = false;
+  tets_before.clear();
+  neighbors_before.clear();
+  record_tet_before.clear();
 }
 
 void StampSet::begin(size_t n) {

@@ -50,11 +50,38 @@ struct StampSet {
   bool has(size_t i) const { return i < mark.size() && mark[i] == stamp; }
   bool insert(size_t i);  // true if i was not in the set
 };
+// An undo log of the cuts made since begin(): what they overwrote in the
+// mesh's existing entries, and its sizes then (cuts only append otherwise).
+// restore() puts the mesh back as it was at begin(), keeping the buffers'
+// capacity; a carving attempt that is not kept undoes its cuts this way
+// instead of copying the whole mesh before it. tet_region is the caller's.
+struct MeshJournal {
+  bool active = false;
+  size_t positions = 0, tets = 0, tet_labels = 0, boundary = 0;  // sizes at begin()
+  std::vector<std::pair<uint32_t, std::array<uint32_t, 4>>> tets_before;
+  std::vector<std::pair<uint32_t, std::array<int32_t, 4>>> neighbors_before;
+  std::vector<std::pair<uint32_t, uint32_t>> record_tet_before;  // BoundaryFace::tet
+  void begin(const TetMesh& mesh);
+  void restore(TetMesh& mesh);  // and ends the log
+  void end();                   // keeps the cuts; the log is emptied
+  // Called by cut_region before it overwrites an entry.
+  void tet(const TetMesh& m, uint32_t t) {
+    if (active && t < tets) tets_before.emplace_back(t, m.tets[t]);
+  }
+  void neighbors(const TetMesh& m, uint32_t t) {
+    if (active && t < tets) neighbors_before.emplace_back(t, m.neighbors[t]);
+  }
+  void record(const TetMesh& m, uint32_t r) {
+    if (active && r < boundary) record_tet_before.emplace_back(r, m.boundary[r].tet);
+  }
+};
+
 struct CutScratch {
   StampSet side_known, counted, slotted;  // vertices
   StampSet in_star, split;                // tets
   std::vector<double> side;               // by vertex, where side_known (local mode)
   std::vector<uint32_t> slot;             // by vertex, where slotted
+  MeshJournal journal;                    // logs the cuts while active
 };
 
 // boundary_index, when given, must index mesh.boundary; the cut keeps it up

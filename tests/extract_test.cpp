@@ -301,6 +301,49 @@ TEST(ExtractTest, EnclosedBallCannotLeaveInAnyDirection) {
   }
 }
 
+// The edge sweep of a part with many edges runs in strips side by side. The
+// crossed bars with P's part grown by 2000 small tets above R (in R's
+// shadow, so their edges are swept, but clear of it: moving up, they only
+// move away) must give the bars' edge pairs and crossings, no more, no fewer.
+TEST(ExtractTest, EdgeSweepInStripsFindsWhatOneSweepFinds) {
+  const PartSet bars = crossed_bars();
+  const ExtractabilityCheck alone = check_extractable(bars, 0, {0, 0, 1}, {1});
+  ASSERT_GT(alone.edge_hits, 0u);
+  PartSet set = bars;
+  Part& p = set.parts[0];
+  const double h = 0.04;
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 50; ++j)
+      for (int k = 0; k < 10; ++k) {
+        const Vec3 o{4.05 + 0.22 * i, 0.1 + 0.196 * j, 5 + 0.2 * k};
+        const auto base = static_cast<uint32_t>(p.mesh.positions.size());
+        for (const Vec3& c : {o, Vec3{o[0] + h, o[1], o[2]}, Vec3{o[0], o[1] + h, o[2]},
+                              Vec3{o[0], o[1], o[2] + h}}) {
+          p.global_vertex.push_back(static_cast<uint32_t>(set.positions.size()));
+          set.positions.push_back(c);
+          p.mesh.positions.push_back(c);
+        }
+        // Counter-clockwise from outside (the tet's fourth corner is above its first).
+        for (const Tri& t : {Tri{0, 2, 1}, Tri{0, 1, 3}, Tri{0, 3, 2}, Tri{1, 2, 3}})
+          p.mesh.triangles.push_back({base + t[0], base + t[1], base + t[2]});
+      }
+  const size_t nf = p.mesh.triangles.size();
+  p.mesh.face_labels.assign(nf, 0);
+  p.face_neighbor.assign(nf, -1);
+  p.face_input.assign(nf, kNoInputFace);
+  p.face_tet.assign(nf, 0);
+  p.volume_mm3 = signed_volume(p.mesh);
+  ASSERT_GT(p.volume_mm3, bars.parts[0].volume_mm3) << "the small tets are oriented outward";
+  const ExtractabilityCheck grown = check_extractable(set, 0, {0, 0, 1}, {1});
+  EXPECT_EQ(grown.forward_hits, 0u);
+  EXPECT_EQ(grown.backward_hits, 0u);
+  EXPECT_EQ(grown.edge_pairs, alone.edge_pairs);
+  EXPECT_EQ(grown.edge_hits, alone.edge_hits);
+  EXPECT_EQ(grown.message, alone.message);
+  // Downwards the small tets run into R.
+  EXPECT_GT(check_extractable(set, 0, {0, 0, -1}, {1}).forward_hits, 0u);
+}
+
 // ---------------------------------------------------------------- plane cut
 
 TEST(ExtractTest, PlaneCutIsExactAndConforming) {
@@ -421,6 +464,17 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
     const detail::PiecesAcross est =
         detail::pieces_across(tr.c->tets, tr.c->region, tr.region, tr.plane, 1e-9);
     ASSERT_FALSE(est.flat) << "trial " << i;
+    {  // with the volumes given, as the split's trials call it: the same pieces
+      std::vector<double> volumes(tr.c->tets.num_tets());
+      for (size_t t = 0; t < volumes.size(); ++t) volumes[t] = tet_volume(tr.c->tets, t);
+      const detail::PiecesAcross given =
+          detail::pieces_across(tr.c->tets, tr.c->region, tr.region, tr.plane, 1e-9, &volumes);
+      ASSERT_EQ(given.pieces.pieces.size(), est.pieces.pieces.size()) << "trial " << i;
+      for (size_t k = 0; k < est.pieces.pieces.size(); ++k) {
+        EXPECT_EQ(given.pieces.pieces[k].volume_mm3, est.pieces.pieces[k].volume_mm3) << i << "/" << k;
+        EXPECT_EQ(given.pieces.pieces[k].tets, est.pieces.pieces[k].tets) << i << "/" << k;
+      }
+    }
     TetMesh m = tr.c->tets;
     std::vector<uint32_t> region = tr.c->region;
     Context ctx;

@@ -271,6 +271,40 @@ FirstHit<Skip> first_hit(const PartFaces& fs, const Ray& ray, const RaySlabs& sl
 
 bool incident(const Tri& t, uint32_t v) { return t[0] == v || t[1] == v || t[2] == v; }
 
+// CGAL's box intersection of boxes[0, n_p) against boxes[n_p, end), in
+// strips along the first axis run side by side: the first set, sorted by
+// its boxes' low ends, is cut into strips of equal counts, and each strip
+// is intersected with the boxes of the second set that overlap its extent
+// along that axis. A pair that intersects overlaps along every axis, so it
+// is reported exactly once, by the strip of its first box. (CGAL's own
+// Parallel_tag copies both sets four times and splits them by index, not
+// by place; strips split the work where it is.) Reorders `boxes`.
+template <class Callback>
+void sweep_in_strips(std::vector<Box3>& boxes, size_t n_p, Callback& callback) {
+  const auto mid = boxes.begin() + static_cast<std::ptrdiff_t>(n_p);
+  constexpr size_t kMinPerStrip = 2048;
+  const size_t strips = std::min<size_t>(8, n_p / kMinPerStrip);
+  if (strips < 2) {
+    CGAL::box_intersection_d<CGAL::Sequential_tag>(boxes.begin(), mid, mid, boxes.end(), callback);
+    return;
+  }
+  auto lo_x = [](const Box3& b) { return b.min_coord(0); };
+  std::sort(boxes.begin(), mid, [&](const Box3& a, const Box3& b) { return lo_x(a) < lo_x(b); });
+  tbb::parallel_for(size_t{0}, strips, [&](size_t k) {
+    const size_t i0 = n_p * k / strips, i1 = n_p * (k + 1) / strips;
+    std::vector<Box3> mine(boxes.begin() + static_cast<std::ptrdiff_t>(i0),
+                           boxes.begin() + static_cast<std::ptrdiff_t>(i1));
+    double x0 = std::numeric_limits<double>::infinity(), x1 = -x0;
+    for (const Box3& b : mine) x0 = std::min(x0, b.min_coord(0)), x1 = std::max(x1, b.max_coord(0));
+    std::vector<Box3> theirs;
+    for (auto it = mid; it != boxes.end(); ++it)
+      if (it->max_coord(0) >= x0 && it->min_coord(0) <= x1) theirs.push_back(*it);
+    if (theirs.empty()) return;
+    CGAL::box_intersection_d<CGAL::Sequential_tag>(mine.begin(), mine.end(), theirs.begin(),
+                                                   theirs.end(), callback);
+  });
+}
+
 }  // namespace
 
 struct PartTreeCache::Impl {
@@ -642,9 +676,9 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         continue;
       edge_box(m.r_edges[i], i | kSecondSet);
     }
-    // In parallel (CGAL's segment tree on TBB): every pair is tested, and
-    // the first hit reported is the least (P edge, R edge) pair, so the
-    // result does not depend on the schedule.
+    // In parallel, in strips across d: every pair is tested, and the first
+    // hit reported is the least (P edge, R edge) pair, so the result does not
+    // depend on the schedule.
     std::atomic<size_t> pairs{0}, crossings{0};
     std::mutex least_mutex;
     std::pair<uint32_t, uint32_t> least{std::numeric_limits<uint32_t>::max(), 0};
@@ -669,11 +703,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         least = std::min(least, std::pair<uint32_t, uint32_t>{pi, ri});
       }
     };
-    if (n_p > 0 && boxes.size() > n_p) {
-      CGAL::box_intersection_d<CGAL::Sequential_tag>(
-          boxes.begin(), boxes.begin() + static_cast<std::ptrdiff_t>(n_p),
-          boxes.begin() + static_cast<std::ptrdiff_t>(n_p), boxes.end(), callback);
-    }
+    if (n_p > 0 && boxes.size() > n_p) sweep_in_strips(boxes, n_p, callback);
     out.edge_pairs = pairs.load();
     out.edge_hits = crossings.load();
     if (out.edge_hits > 0 && out.first.empty()) {

@@ -502,6 +502,8 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   std::vector<uint32_t> origin;
   TetMesh scratch = detail::region_submesh(tets, tet_region, region, &origin);
   const std::vector<uint32_t> scratch_region(scratch.tets.size(), 0);
+  std::vector<double> scratch_volume(scratch.tets.size());
+  for (uint32_t i = 0; i < scratch.tets.size(); ++i) scratch_volume[i] = tet_volume(scratch, i);
   for (uint32_t i = 0; i < scratch.tets.size(); ++i)
     for (int f = 0; f < 4; ++f) {
       if (scratch.neighbors[i][f] != -1) continue;
@@ -594,7 +596,8 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   // can pinch one); `exact` is false when a tet lies in the plane.
   auto estimate = [&](const detail::Plane& plane, bool& exact) -> Evaluation {
     Evaluation ev;
-    const detail::PiecesAcross pa = detail::pieces_across(scratch, scratch_region, 0, plane, tol);
+    const detail::PiecesAcross pa =
+        detail::pieces_across(scratch, scratch_region, 0, plane, tol, &scratch_volume);
     exact = !pa.flat;
     if (pa.flat) return ev;
     const detail::Pieces& pcs = pa.pieces;

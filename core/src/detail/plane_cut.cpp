@@ -528,7 +528,9 @@ double section_area(const std::array<Vec3, 4>& c, const double* s) {
 }
 
 PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_region,
-                           uint32_t region, const Plane& plane, double tol) {
+                           uint32_t region, const Plane& plane, double tol,
+                           const std::vector<double>* volumes) {
+  if (volumes && volumes->size() != m.tets.size()) volumes = nullptr;
   PiecesAcross out;
   const double inv = 1 / std::sqrt(dot(plane.normal, plane.normal));
   const Vec3 n{plane.normal[0] * inv, plane.normal[1] * inv, plane.normal[2] * inv};
@@ -591,7 +593,7 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
   std::vector<uint32_t> id_of(m.positions.size(), kNoPiece);
   for (uint32_t t = 0; t < nt; ++t) {
     if (tet_region[t] != region) continue;
-    const double volume = tet_volume(m, t);
+    const double volume = volumes ? (*volumes)[t] : tet_volume(m, t);
     for (int s = 0; s < 2; ++s) {
       const uint8_t on = s == 0 ? above[t] : below[t];
       if (!on) continue;

@@ -151,8 +151,11 @@ struct PiecesAcross {
   std::vector<double> side;    // #V: snapped signed distance
   bool flat = false;           // a tet of the region lies in the plane: nothing is worked out
 };
+// volumes, when given, holds tet_volume of every tet (a caller trying many
+// planes on one mesh computes them once).
 PiecesAcross pieces_across(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
-                           uint32_t region, const Plane& plane, double snap_tolerance);
+                           uint32_t region, const Plane& plane, double snap_tolerance,
+                           const std::vector<double>* volumes = nullptr);
 
 // The fraction of a simplex's measure (a triangle's area, a tet's volume) on
 // the + side of a plane, from its corners' signed distances (`n` of 3 or 4).

@@ -575,6 +575,11 @@ TEST(ExtractTest, PlaneCutsWithABoundaryIndexMatchTheScan) {
   EXPECT_EQ(a.tets.tets, b.tets.tets);
   EXPECT_EQ(a.tets.neighbors, b.tets.neighbors);
   EXPECT_EQ(a.tets.positions, b.tets.positions);
+  {  // the cuts link the neighbours locally: as a rebuild from the tets would
+    TetMesh rebuilt = b.tets;
+    build_neighbors(rebuilt);
+    EXPECT_EQ(rebuilt.neighbors, b.tets.neighbors);
+  }
   ASSERT_EQ(a.tets.boundary.size(), b.tets.boundary.size());
   EXPECT_GT(b.tets.boundary.size(), records_before);  // outer faces were split
   for (size_t i = 0; i < a.tets.boundary.size(); ++i) {
@@ -632,6 +637,9 @@ TEST(ExtractTest, AJournalUndoesCutsExactly) {
     }
     ASSERT_GT(a.tets.num_tets(), before.num_tets());
     ASSERT_GT(a.tets.boundary.size(), before.boundary.size());
+    TetMesh rebuilt = a.tets;
+    build_neighbors(rebuilt);
+    EXPECT_EQ(rebuilt.neighbors, a.tets.neighbors);
     if (attempt == 0) {
       first_attempt = a.tets;
     } else {

@@ -16,13 +16,9 @@ using Edge = std::array<uint32_t, 2>;
 constexpr uint32_t kNone = 0xFFFFFFFFu;
 constexpr int kTetEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
 
-std::array<uint32_t, 3> face_key(const std::array<uint32_t, 4>& t, int f) {
-  std::array<uint32_t, 3> k{t[kTetFace[f][0]], t[kTetFace[f][1]], t[kTetFace[f][2]]};
-  std::sort(k.begin(), k.end());
-  return k;
-}
 
-int position(const std::array<uint32_t, 4>& t, uint32_t v) {
+template <class T>
+int position(const std::array<T, 4>& t, T v) {
   for (int i = 0; i < 4; ++i)
     if (t[i] == v) return i;
   return -1;
@@ -143,10 +139,16 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   BoundaryIndex& records = boundary_index ? *boundary_index : *own_records;
 
   const bool labels = m.tet_labels.size() == nt0;
-  StampSet& split = sc.split;  // every tet made or changed
+  StampSet& split = sc.split;  // the tets of before the cut that were split
   split.begin(nt0);
-  std::vector<uint32_t> parents;       // the tets of before the cut that were split
+  std::vector<uint32_t> parents;  // the same, as a list
+  std::vector<uint32_t> across;   // tets whose neighbour entry moved to a child
   std::vector<uint32_t> around;
+  struct Halves {
+    uint32_t t, c;  // t keeps u, its child c keeps v
+    int iu, jv;     // local positions of u and v in t (c has the new vertex at iu, t at jv)
+  };
+  std::vector<Halves> halves;
   for (size_t ei = 0; ei < cut.size(); ++ei) {
     if (ei % 4096 == 0) {
       if (Status s = ctx.check(); !s) return s.error();
@@ -174,6 +176,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
     around.clear();
     for (uint32_t t : shorter)
       if (position(m.tets[t], other) >= 0) around.push_back(t);
+    halves.clear();
     for (uint32_t t : around) {
       const int iu = position(m.tets[t], u), jv = position(m.tets[t], v);
       const auto c = static_cast<uint32_t>(m.tets.size());
@@ -185,9 +188,31 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       m.neighbors.push_back({-1, -1, -1, -1});
       tet_region.push_back(tet_region[t]);
       if (labels) m.tet_labels.push_back(m.tet_labels[t]);
-      if (split.insert(t)) parents.push_back(t);
-      split.insert(c);
+      if (t < nt0 && split.insert(t)) parents.push_back(t);
       ++out.new_tets;
+      // Neighbours, locally: the face opposite u (u's position holds the new
+      // vertex in c) goes to c with its neighbour X, which now faces c; the
+      // new face between t and c; the two faces through the edge are halved
+      // with the ring's tets, below.
+      sc.journal.neighbors(m, t);
+      const int32_t opp = m.neighbors[t][iu];
+      m.neighbors[c][iu] = opp;
+      m.neighbors[c][jv] = static_cast<int32_t>(t);
+      m.neighbors[t][iu] = static_cast<int32_t>(c);
+      if (opp >= 0) {
+        const auto xt = static_cast<uint32_t>(opp);
+        sc.journal.neighbors(m, xt);
+        const int back = position(m.neighbors[xt], static_cast<int32_t>(t));
+        if (back < 0) {
+          return make_error(ErrorCode::kInternal, "plane cut: tet " + std::to_string(opp) +
+                                                      " across face " + std::to_string(iu) +
+                                                      " of tet " + std::to_string(t) +
+                                                      " does not list it back");
+        }
+        m.neighbors[xt][back] = static_cast<int32_t>(c);
+        across.push_back(xt);
+      }
+      halves.push_back({t, c, iu, jv});
       // Incidence: v now belongs to c instead of t; the other two vertices to both.
       auto& lv = inc[slot_of(v)];
       std::replace(lv.begin(), lv.end(), t, c);
@@ -221,68 +246,49 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
         records.assign(c, moved);
       }
     }
-  }
-
-  // Neighbours of the changed tets and of the tets next to them.
-  struct FaceRef {
-    std::array<uint32_t, 3> key;
-    uint32_t tet;
-    int local;
-  };
-  std::vector<FaceRef> faces;
-  std::vector<uint32_t> fixed_neighbors;  // unchanged tets whose neighbour was split
-  std::vector<uint32_t> changed = parents;
-  for (size_t t = nt0; t < m.tets.size(); ++t) changed.push_back(static_cast<uint32_t>(t));
-  for (uint32_t t : changed) {
-    for (int f = 0; f < 4; ++f) faces.push_back({face_key(m.tets[t], f), t, f});
-    if (t < nt0) {
-      for (int f = 0; f < 4; ++f) {
-        int32_t nb = m.neighbors[t][f];
-        if (nb >= 0 && !split.has(static_cast<uint32_t>(nb))) fixed_neighbors.push_back(static_cast<uint32_t>(nb));
+    // The faces through the edge: t and its ring neighbour keep their u
+    // halves (the entry stays), the children share the v halves.
+    for (const Halves& h : halves) {
+      for (int k = 0; k < 4; ++k) {
+        if (k == h.iu || k == h.jv) continue;
+        const int32_t nb = m.neighbors[h.t][k];
+        if (nb < 0) continue;
+        const auto it = std::find_if(halves.begin(), halves.end(),
+                                     [&](const Halves& o) { return o.t == static_cast<uint32_t>(nb); });
+        if (it == halves.end()) {
+          return make_error(ErrorCode::kInternal,
+                            "plane cut: tet " + std::to_string(nb) + " across face " +
+                                std::to_string(k) + " of tet " + std::to_string(h.t) +
+                                " holds the cut edge but was not split with it");
+        }
+        m.neighbors[h.c][k] = static_cast<int32_t>(it->c);
       }
     }
   }
-  std::sort(fixed_neighbors.begin(), fixed_neighbors.end());
-  fixed_neighbors.erase(std::unique(fixed_neighbors.begin(), fixed_neighbors.end()),
-                        fixed_neighbors.end());
-  for (uint32_t t : fixed_neighbors)
+
+  // Every link made or moved must be mutual and across a shared face: the
+  // changed tets' links, and those of the tets whose entry moved to a child.
+  auto check_links = [&](uint32_t t) -> Status {
     for (int f = 0; f < 4; ++f) {
-      int32_t nb = m.neighbors[t][f];
-      if (nb >= 0 && split.has(static_cast<uint32_t>(nb))) faces.push_back({face_key(m.tets[t], f), t, f});
+      const int32_t nb = m.neighbors[t][f];
+      if (nb < 0) continue;
+      const auto& other = m.tets[static_cast<size_t>(nb)];
+      bool shares = position(m.neighbors[static_cast<size_t>(nb)], static_cast<int32_t>(t)) >= 0;
+      for (int q = 0; q < 3 && shares; ++q) shares = position(other, m.tets[t][kTetFace[f][q]]) >= 0;
+      if (!shares) {
+        return make_error(ErrorCode::kInternal, "plane cut: tet " + std::to_string(t) + " face " +
+                                                    std::to_string(f) + " and its neighbour tet " +
+                                                    std::to_string(nb) + " do not match");
+      }
     }
-  // Element by element: std::array's == and != call memcmp, which showed in profiles.
-  auto same_key = [](const FaceRef& a, const FaceRef& b) {
-    return a.key[0] == b.key[0] && a.key[1] == b.key[1] && a.key[2] == b.key[2];
+    return {};
   };
-  std::sort(faces.begin(), faces.end(), [](const FaceRef& a, const FaceRef& b) {
-    if (a.key[0] != b.key[0]) return a.key[0] < b.key[0];
-    if (a.key[1] != b.key[1]) return a.key[1] < b.key[1];
-    if (a.key[2] != b.key[2]) return a.key[2] < b.key[2];
-    return a.tet < b.tet;
-  });
-  for (uint32_t t : parents) sc.journal.neighbors(m, t);
-  for (uint32_t t : fixed_neighbors) sc.journal.neighbors(m, t);
-  for (uint32_t t : changed) m.neighbors[t] = {-1, -1, -1, -1};
-  for (size_t i = 0; i < faces.size();) {
-    size_t j = i + 1;
-    while (j < faces.size() && same_key(faces[j], faces[i])) ++j;
-    if (j - i > 2) {
-      return make_error(ErrorCode::kInternal,
-                        "plane cut: face (" + std::to_string(faces[i].key[0]) + "," +
-                            std::to_string(faces[i].key[1]) + "," +
-                            std::to_string(faces[i].key[2]) + ") shared by " +
-                            std::to_string(j - i) + " tets");
-    }
-    if (j - i == 2) {
-      m.neighbors[faces[i].tet][faces[i].local] = static_cast<int32_t>(faces[i + 1].tet);
-      m.neighbors[faces[i + 1].tet][faces[i + 1].local] = static_cast<int32_t>(faces[i].tet);
-    } else if (!split.has(faces[i].tet)) {
-      return make_error(ErrorCode::kInternal, "plane cut: tet " + std::to_string(faces[i].tet) +
-                                                  " lost its neighbour across face " +
-                                                  std::to_string(faces[i].local));
-    }
-    i = j;
-  }
+  for (uint32_t t : parents)
+    if (Status st = check_links(t); !st) return st.error();
+  for (uint32_t t : across)
+    if (Status st = check_links(t); !st) return st.error();
+  for (size_t t = nt0; t < m.tets.size(); ++t)
+    if (Status st = check_links(static_cast<uint32_t>(t)); !st) return st.error();
   return out;
 }
 

@@ -36,9 +36,12 @@ struct PlaneCut {
 
 // Cuts the tets of `region`. Children keep their parent's region and tet
 // label; neighbours and boundary records follow (BoundaryFace entries are
-// split along with their faces). Fails with kInternal if the result is not
-// conforming (a face shared by more than two tets or a lost neighbour), and
-// with kInvalidOption on a zero normal.
+// split along with their faces). Neighbours are linked locally at each
+// bisection (the face opposite the kept vertex moves to the child, the faces
+// through the edge are halved with the ring's tets), and every link the cut
+// made or moved is checked afterwards to be mutual and across a shared face.
+// Fails with kInternal if not (an inconsistent input mesh), and with
+// kInvalidOption on a zero normal.
 // Sets of tets and vertices as stamped arrays: a new use is a new stamp, so
 // starting one costs nothing, and the arrays grow with the mesh. cut_region
 // keeps its bookkeeping here instead of hash sets; a caller making many cuts

@@ -388,7 +388,6 @@ Pieces pieces_by_side(const TetMesh& m, const std::vector<uint32_t>& tet_region,
     while (!stack.empty()) {
       uint32_t t = stack.back();
       stack.pop_back();
-      piece.tets.push_back(t);
       for (int32_t nb : m.neighbors[t]) {
         if (nb < 0) continue;
         const auto u = static_cast<uint32_t>(nb);
@@ -399,8 +398,10 @@ Pieces pieces_by_side(const TetMesh& m, const std::vector<uint32_t>& tet_region,
       }
     }
   }
+  // Each piece's tets in index order: one pass, no sort.
+  for (uint32_t t = 0; t < m.tets.size(); ++t)
+    if (out.piece_of_tet[t] != kNoPiece) out.pieces[out.piece_of_tet[t]].tets.push_back(t);
   for (Piece& p : out.pieces) {
-    std::sort(p.tets.begin(), p.tets.end());
     for (uint32_t t : p.tets) {
       p.volume_mm3 += tet_volume(m, t);
       for (uint32_t v : m.tets[t]) p.reach_mm = std::max(p.reach_mm, std::fabs(side[v]));
@@ -550,8 +551,15 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
   const size_t nt = m.tets.size();
   out.plus.assign(nt, kNoPiece);
   out.minus.assign(nt, kNoPiece);
-  // Per tet, which corners lie strictly above and below (bit k: corner k).
+  // Per tet, which corners lie strictly above and below (bit k: corner k),
+  // and in the same pass the components (below).
   std::vector<uint8_t> above(nt, 0), below(nt, 0);
+  std::vector<uint32_t> parent(m.positions.size());
+  auto find = [&](uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  for (uint32_t v = 0; v < parent.size(); ++v) parent[v] = v;
   for (uint32_t t = 0; t < nt; ++t) {
     if (tet_region[t] != region) continue;
     for (int k = 0; k < 4; ++k) {
@@ -563,22 +571,6 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
       out.flat = true;
       return out;
     }
-  }
-  // Components by union-find over the vertices strictly on a side, joined
-  // along the tets' edges: a tet's material on a side holds its corners
-  // there, and two tets' materials join exactly when they share such a
-  // corner, because the star of a vertex of a valid (manifold) solid is
-  // face-connected and every face in it has that corner. (Two tets whose
-  // material below the plane meets at an edge on the plane share no corner
-  // below it.) A vertex is on one side only, so one forest serves both.
-  std::vector<uint32_t> parent(m.positions.size());
-  auto find = [&](uint32_t x) {
-    while (parent[x] != x) x = parent[x] = parent[parent[x]];
-    return x;
-  };
-  for (uint32_t v = 0; v < parent.size(); ++v) parent[v] = v;
-  for (uint32_t t = 0; t < nt; ++t) {
-    if (tet_region[t] != region) continue;
     for (const uint8_t on : {above[t], below[t]}) {
       uint32_t first = kNoPiece;
       for (int k = 0; k < 4; ++k) {
@@ -596,6 +588,13 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
       }
     }
   }
+  // The components: union-find over the vertices strictly on a side, joined
+  // along the tets' edges: a tet's material on a side holds its corners
+  // there, and two tets' materials join exactly when they share such a
+  // corner, because the star of a vertex of a valid (manifold) solid is
+  // face-connected and every face in it has that corner. (Two tets whose
+  // material below the plane meets at an edge on the plane share no corner
+  // below it.) A vertex is on one side only, so one forest serves both.
   std::vector<uint32_t> id_of(m.positions.size(), kNoPiece);
   for (uint32_t t = 0; t < nt; ++t) {
     if (tet_region[t] != region) continue;
@@ -648,6 +647,8 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
       ++shared[out.minus[t]][out.plus[t]];
     }
     if (out.plus[t] == kNoPiece) continue;
+    // A face in the plane has three corners on it.
+    if (__builtin_popcount(~(above[t] | below[t]) & 0xF) < 3) continue;
     for (int f = 0; f < 4; ++f) {  // a face in the plane with material below it
       const int32_t nb = m.neighbors[t][f];
       if (nb < 0 || tet_region[static_cast<size_t>(nb)] != region) continue;

@@ -651,6 +651,9 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
         for (int k = 0; k < 4; ++k) corners[k] = scratch.positions[tt[k]], sd[k] = pa.side[tt[k]];
         across_plane(pa.minus[t], 2 * detail::section_area(corners, sd));
       }
+      int on_plane = 0;  // a face in the plane has three corners on it
+      for (uint32_t v : tt) on_plane += pa.side[v] == 0 ? 1 : 0;
+      if (on_plane < 3) continue;
       for (int f = 0; f < 4; ++f) {  // a face in the plane, material below it
         const int32_t nb = scratch.neighbors[t][f];
         if (nb < 0 || pa.minus[static_cast<size_t>(nb)] == detail::kNoPiece) continue;
@@ -858,10 +861,15 @@ PeelTarget peel_target(const PartSet& set, uint32_t part, const std::vector<char
   cand.add_dir(scale(sn.total, -1));
   for (const Vec3& d : sphere) cand.add_dir(d);
   double best = -1;
+  // Each candidate against every shared face: in parallel, then read in order.
+  std::vector<double> ok_of(cand.dirs.size());
+  tbb::parallel_for(size_t{0}, cand.dirs.size(), [&](size_t i) {
+    ok_of[i] = sn.passing_area(cand.dirs[i], opt.min_clearance);
+  });
   std::vector<std::pair<double, uint32_t>> passing;  // (-area passing, candidate)
   for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
     const Vec3& d = cand.dirs[i];
-    const double ok = sn.passing_area(d, opt.min_clearance);
+    const double ok = ok_of[i];
     passing.emplace_back(-ok, i);
     if (ok > best + 1e-12 * area) best = ok, out.direction = d;
   }
@@ -1221,7 +1229,10 @@ struct StraightenResult {
 struct VertexTets {
   std::vector<uint32_t> start, incident;  // tets of v: incident[start[v] .. start[v + 1])
   std::vector<char> outer;                // on an outer face
-  explicit VertexTets(const TetMesh& tets) {
+  explicit VertexTets(const TetMesh& tets) { rebuild(tets); }
+  // In the buffers of the table before (every entry is written again; the
+  // incidence list alone is 16 bytes a tet, zeroed afresh by a new table).
+  void rebuild(const TetMesh& tets) {
     const size_t nv = tets.positions.size();
     outer.assign(nv, 0);
     for (const BoundaryFace& bf : tets.boundary)
@@ -1460,8 +1471,10 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
   Candidates cand;
   cand.add_dir(scale(sn.total, -1));
   for (const Vec3& d : sphere) cand.add_dir(d);
-  std::vector<std::pair<double, uint32_t>> ranked;  // (blocked fraction, candidate)
-  for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
+  // Each candidate against the loop and the shared faces: in parallel, then
+  // read in order (-1: folds at the loop).
+  std::vector<double> blocked_of(cand.dirs.size(), -1);
+  tbb::parallel_for(size_t{0}, cand.dirs.size(), [&](size_t i) {
     const Vec3& d = cand.dirs[i];
     bool folds = false;
     for (const Loop& l : loop) {
@@ -1475,8 +1488,11 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
         break;
       }
     }
-    if (folds) continue;
-    const double blocked = 1 - sn.passing_area(d, opt.min_clearance) / sn.area;
+    if (!folds) blocked_of[i] = 1 - sn.passing_area(d, opt.min_clearance) / sn.area;
+  });
+  std::vector<std::pair<double, uint32_t>> ranked;  // (blocked fraction, candidate)
+  for (uint32_t i = 0; i < cand.dirs.size(); ++i) {
+    const double blocked = blocked_of[i];
     if (blocked > 0 && blocked <= opt.straighten_max_blocking) ranked.emplace_back(blocked, i);
   }
   std::stable_sort(ranked.begin(), ranked.end());
@@ -1910,7 +1926,12 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         const std::vector<Vec3> saved = tets.positions;
         // The direction that blocks the least area may run along the loop's
         // edges, where no face can clear it: the runners-up are tried too.
-        if (!stars || stars_topology != topology) stars.emplace(tets), stars_topology = topology;
+        if (!stars) {
+          stars.emplace(tets);
+        } else if (stars_topology != topology) {
+          stars->rebuild(tets);
+        }
+        stars_topology = topology;
         StraightenResult st =
             straighten_part(tets, tet_region, *stars, set, p, in_r_p, target.direction, opt);
         for (const Vec3& alt : target.runners_up) {

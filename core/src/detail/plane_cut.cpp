@@ -16,7 +16,6 @@ using Edge = std::array<uint32_t, 2>;
 constexpr uint32_t kNone = 0xFFFFFFFFu;
 constexpr int kTetEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
 
-
 template <class T>
 int position(const std::array<T, 4>& t, T v) {
   for (int i = 0; i < 4; ++i)
@@ -191,9 +190,9 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
       if (t < nt0 && split.insert(t)) parents.push_back(t);
       ++out.new_tets;
       // Neighbours, locally: the face opposite u (u's position holds the new
-      // vertex in c) goes to c with its neighbour X, which now faces c; the
-      // new face between t and c; the two faces through the edge are halved
-      // with the ring's tets, below.
+      // vertex in c) goes to c with its neighbour `opp`, whose entry now
+      // names c; the new face joins t and c; the two faces through the edge
+      // are halved with the ring's tets, below.
       sc.journal.neighbors(m, t);
       const int32_t opp = m.neighbors[t][iu];
       m.neighbors[c][iu] = opp;

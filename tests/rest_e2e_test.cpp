@@ -477,10 +477,10 @@ TEST(RestE2E, CancelFullQueueStreamLimitAndShutdown) {
   ASSERT_TRUE(b && b->status == 202) << (b ? b->body : "");
   const std::string b_id = body_json(b).value("id", "");
   std::string m = metrics_text(c);  // while A runs and B waits
-  EXPECT_EQ(metric(m, "volseg_jobs{state=\"running\"}"), 1);
-  EXPECT_EQ(metric(m, "volseg_queue_depth"), 1);
-  EXPECT_EQ(metric(m, "volseg_workers_busy"), 1);
-  EXPECT_EQ(metric(m, "volseg_worker_utilization"), 1);
+  EXPECT_EQ(metric(m, "volseg_jobs{state=\"running\"}"), 1) << m;
+  EXPECT_EQ(metric(m, "volseg_queue_depth"), 1) << m;
+  EXPECT_EQ(metric(m, "volseg_workers_busy"), 1) << m;
+  EXPECT_EQ(metric(m, "volseg_worker_utilization"), 1) << m;
   auto full = submit(c, sphere_drc(3));
   expect_problem(full, 503, "QUEUE_FULL");
   EXPECT_FALSE(full->get_header_value("Retry-After").empty());
@@ -501,7 +501,7 @@ TEST(RestE2E, CancelFullQueueStreamLimitAndShutdown) {
       });
     });
   for (int i = 0; i < 100 && opened < 2; ++i) std::this_thread::sleep_for(50ms);
-  ASSERT_EQ(opened.load(), 2);
+  ASSERT_EQ(opened.load(), 2) << server.log();
   EXPECT_EQ(metric(metrics_text(c), "volseg_open_streams{api=\"http\"}"), 2);
   expect_problem(c.Get(("/v1/jobs/" + b_id + "/events").c_str()), 503, "TOO_MANY_STREAMS");
   quit = true;  // the receivers return false at the next heartbeat (2 s): the clients disconnect
@@ -512,33 +512,34 @@ TEST(RestE2E, CancelFullQueueStreamLimitAndShutdown) {
     if (open_streams == 0) break;
     std::this_thread::sleep_for(100ms);
   }
-  EXPECT_EQ(open_streams, 0);
+  EXPECT_EQ(open_streams, 0) << server.log();
 
   // Cancel: QUEUED B at once; RUNNING A within seconds, its stream ending CANCELLED.
   auto cb = c.Post(("/v1/jobs/" + b_id + ":cancel").c_str(), "", "text/plain");
-  ASSERT_TRUE(cb && cb->status == 200);
-  EXPECT_EQ(body_json(cb).value("state", ""), "CANCELLED");
+  ASSERT_TRUE(cb && cb->status == 200) << (cb ? cb->body : "") << server.log();
+  EXPECT_EQ(body_json(cb).value("state", ""), "CANCELLED") << cb->body;
   auto ca = c.Post(("/v1/jobs/" + a_id + ":cancel").c_str(), "", "text/plain");
-  ASSERT_TRUE(ca && ca->status == 200);
-  EXPECT_TRUE(body_json(ca).value("cancel_requested", false));
+  // A must still be running here (about 4 s in); its state says if it finished first.
+  ASSERT_TRUE(ca && ca->status == 200) << (ca ? ca->body : "") << server.log();
+  EXPECT_TRUE(body_json(ca).value("cancel_requested", false)) << ca->body;
   const auto t0 = std::chrono::steady_clock::now();
   const auto events = read_events(c, a_id);
   ASSERT_FALSE(events.empty());
-  EXPECT_EQ(events.back().data.value("state", ""), "CANCELLED");
-  EXPECT_EQ(events.back().data["error"].value("code", ""), "CANCELLED");
+  EXPECT_EQ(events.back().data.value("state", ""), "CANCELLED") << events.back().data.dump();
+  EXPECT_EQ(events.back().data["error"].value("code", ""), "CANCELLED") << events.back().data.dump();
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 10);
   expect_problem(c.Get(("/v1/jobs/" + a_id + "/report").c_str()), 409, "JOB_NOT_READY", "CANCELLED");
   m = metrics_text(c);
-  EXPECT_EQ(metric(m, "volseg_jobs{state=\"cancelled\"}"), 2);
-  EXPECT_EQ(metric(m, "volseg_jobs_finished_total{outcome=\"cancelled\"}"), 1);
-  EXPECT_EQ(metric(m, "volseg_requests_rejected_total{api=\"http\",reason=\"QUEUE_FULL\"}"), 1);
-  EXPECT_EQ(metric(m, "volseg_queue_capacity"), 1);
+  EXPECT_EQ(metric(m, "volseg_jobs{state=\"cancelled\"}"), 2) << m;
+  EXPECT_EQ(metric(m, "volseg_jobs_finished_total{outcome=\"cancelled\"}"), 1) << m;
+  EXPECT_EQ(metric(m, "volseg_requests_rejected_total{api=\"http\",reason=\"QUEUE_FULL\"}"), 1) << m;
+  EXPECT_EQ(metric(m, "volseg_queue_capacity"), 1) << m;
 
   // Shutdown with a job running: not ready, no new jobs, the watcher gets the final event.
   auto d = submit(c, sphere_drc(4), "discretize.target_tets=60000");
   ASSERT_TRUE(d && d->status == 202);
   const std::string d_id = body_json(d).value("id", "");
-  ASSERT_TRUE(wait_state(c, d_id, "RUNNING"));
+  ASSERT_TRUE(wait_state(c, d_id, "RUNNING")) << server.log();
   std::vector<SseEvent> d_events;
   std::thread watcher([&] {
     auto wc = server.client();
@@ -556,10 +557,11 @@ TEST(RestE2E, CancelFullQueueStreamLimitAndShutdown) {
     }
     std::this_thread::sleep_for(20ms);
   }
-  EXPECT_TRUE(saw_not_ready);
+  // D (60k tets) must outlive SIGTERM + 200 ms for /readyz to say 503.
+  EXPECT_TRUE(saw_not_ready) << server.log();
   watcher.join();
-  ASSERT_FALSE(d_events.empty());
-  EXPECT_EQ(d_events.back().data.value("state", ""), "SUCCEEDED");
+  ASSERT_FALSE(d_events.empty()) << server.log();
+  EXPECT_EQ(d_events.back().data.value("state", ""), "SUCCEEDED") << d_events.back().data.dump();
   EXPECT_EQ(server.process().wait(30), 0) << server.log();
 }
 

@@ -380,12 +380,6 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     out.reason = why.str();
     return out;
   }
-  for (size_t t = 0; t < tets.tets.size(); ++t) {
-    if (tet_region[t] == region && !(tet_volume(tets, t) > 0)) {
-      out.reason = "tet " + std::to_string(t) + " of the part is inverted; it cannot be cut";
-      return out;
-    }
-  }
 
   // Interface vertices: with the parts in place, else all, else every vertex.
   std::vector<char> mark(set.positions.size(), 0);
@@ -502,8 +496,14 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   std::vector<uint32_t> origin;
   TetMesh scratch = detail::region_submesh(tets, tet_region, region, &origin);
   const std::vector<uint32_t> scratch_region(scratch.tets.size(), 0);
-  std::vector<double> scratch_volume(scratch.tets.size());
-  for (uint32_t i = 0; i < scratch.tets.size(); ++i) scratch_volume[i] = tet_volume(scratch, i);
+  std::vector<double> scratch_volume(scratch.tets.size());  // once, for every plane's estimate
+  for (uint32_t i = 0; i < scratch.tets.size(); ++i) {
+    scratch_volume[i] = tet_volume(scratch, i);
+    if (!(scratch_volume[i] > 0)) {
+      out.reason = "tet " + std::to_string(origin[i]) + " of the part is inverted; it cannot be cut";
+      return out;
+    }
+  }
   for (uint32_t i = 0; i < scratch.tets.size(); ++i)
     for (int f = 0; f < 4; ++f) {
       if (scratch.neighbors[i][f] != -1) continue;

@@ -33,6 +33,10 @@ foreach(src ${VOLSEG_TEST_SOURCES})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
 
+# bench/ab.sh (alternating runs of two builds) with stand-in builds.
+add_test(NAME BenchTools.AbScriptComparesAlternatingRuns
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ab_test.sh ${PROJECT_SOURCE_DIR}/bench/ab.sh)
+
 # bench/prepare_inputs' repair of (near) zero-area faces, checked with the CLI's validation.
 add_test(NAME BenchTools.PrepareInputsFixesDegenerateFaces
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/prepare_inputs_test.sh $<TARGET_FILE:prepare_inputs>

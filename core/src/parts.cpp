@@ -93,11 +93,6 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
       }
     }
   }
-  // Each tet's records as a list (a head per tet, not a slot per face: a
-  // quarter of the memory to clear, on every rebuild of stage 4).
-  constexpr uint32_t kEnd = detail::BoundaryIndex::kEnd;
-  boundary_of.head.assign(nt, kEnd);
-  boundary_of.next.assign(m.boundary.size(), kEnd);
   for (size_t i = 0; i < m.boundary.size(); ++i) {
     const BoundaryFace& bf = m.boundary[i];
     if (bf.tet >= nt || bf.local > 3) {
@@ -110,15 +105,20 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                         "boundary face " + std::to_string(i) + " (" +
                             face_name(bf.tet, bf.local) + ") has a neighbour tet");
     }
-    for (uint32_t r = boundary_of.head[bf.tet]; r != kEnd; r = boundary_of.next[r]) {
+  }
+  // Each tet's records as a list (a head per tet, not a slot per face: a
+  // quarter of the memory to clear, on every rebuild of stage 4), in record
+  // order; a face named by two records is an error.
+  boundary_of.reset(m);
+  for (size_t i = 0; i < m.boundary.size(); ++i) {
+    const BoundaryFace& bf = m.boundary[i];
+    for (uint32_t r = boundary_of.head[bf.tet]; r < i; r = boundary_of.next[r]) {
       if (m.boundary[r].local == bf.local) {
         return make_error(ErrorCode::kInternal, "boundary faces " + std::to_string(r) + " and " +
                                                     std::to_string(i) + " are both " +
                                                     face_name(bf.tet, bf.local));
       }
     }
-    boundary_of.next[i] = boundary_of.head[bf.tet];
-    boundary_of.head[bf.tet] = static_cast<uint32_t>(i);
   }
   return {};
 }

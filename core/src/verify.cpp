@@ -16,6 +16,8 @@
 #include <tuple>
 #include <unordered_map>
 
+#include "detail/edge_buckets.h"
+
 namespace volseg {
 namespace {
 
@@ -252,27 +254,13 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
     uint32_t lo, hi, face;
     bool forward;
   };
-  // A counting sort on lo (the vertices are dense), then each lo's few
-  // records by (hi, face): the order of one full sort, at a fraction of it.
-  std::vector<EdgeRec> edges(3 * nf);
-  {
-    std::vector<uint32_t> at(nv + 1, 0);
-    for (const Tri& t : m.triangles)
-      for (int k = 0; k < 3; ++k) ++at[std::min(t[k], t[(k + 1) % 3]) + 1];
-    for (size_t v = 0; v < nv; ++v) at[v + 1] += at[v];
-    std::vector<uint32_t> fill(at.begin(), at.end() - 1);
-    for (uint32_t f = 0; f < nf; ++f) {
-      const Tri& t = m.triangles[f];
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t a = t[k], b = t[(k + 1) % 3];
-        edges[fill[std::min(a, b)]++] = {std::min(a, b), std::max(a, b), f, a < b};
-      }
-    }
-    for (size_t v = 0; v < nv; ++v)
-      std::sort(edges.begin() + at[v], edges.begin() + at[v + 1], [](const EdgeRec& x, const EdgeRec& y) {
-        return x.hi != y.hi ? x.hi < y.hi : x.face < y.face;
-      });
-  }
+  std::vector<uint32_t> lo_start;
+  const std::vector<EdgeRec> edges = detail::edges_by_low_vertex<EdgeRec>(
+      m.triangles, nv,
+      [&](uint32_t f, int k, uint32_t lo, uint32_t hi) {
+        return EdgeRec{lo, hi, f, m.triangles[f][k] < m.triangles[f][(k + 1) % 3]};
+      },
+      lo_start);
   Dsu faces(nf);
   std::vector<std::string> boundary_list, nonmanifold_list, misoriented_list;
   auto edge_name = [&](const EdgeRec& e) {

@@ -19,6 +19,7 @@
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
 
+#include "detail/edge_buckets.h"
 #include "detail/vec3_ops.h"
 
 namespace volseg::detail {
@@ -105,33 +106,23 @@ struct PartFaces {
   PartFaces& operator=(const PartFaces&) = delete;
 
   void find_convex_edges(const PartSet& set) {
-    // Half-edges bucketed by their lower local vertex (a counting sort: the
-    // local vertices are dense), then each bucket's few by the other end.
+    // Half-edges by their lower local vertex, each vertex's by the other end.
     const size_t nv = global_vertex.size();
     struct Half {
       uint32_t hi;              // the other end (local)
       uint32_t face, opposite;  // local face, its vertex off the edge (global)
     };
-    std::vector<uint32_t> start(nv + 1, 0);
-    for (const Tri& t : local_tris)
-      for (int k = 0; k < 3; ++k) ++start[std::min(t[k], t[(k + 1) % 3]) + 1];
-    for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
-    std::vector<Half> half(start[nv]);
-    for (uint32_t f = 0; f < local_tris.size(); ++f) {
-      const Tri& t = local_tris[f];
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t a = t[k], b = t[(k + 1) % 3];
-        half[fill[std::min(a, b)]++] = {std::max(a, b), f, global_vertex[t[(k + 2) % 3]]};
-      }
-    }
+    std::vector<uint32_t> start;
+    const std::vector<Half> half = edges_by_low_vertex<Half>(
+        local_tris, nv,
+        [&](uint32_t f, int k, uint32_t, uint32_t hi) {
+          return Half{hi, f, global_vertex[local_tris[f][(k + 2) % 3]]};
+        },
+        start);
     std::vector<uint64_t> keys;  // kept edges as (low global << 32) | high global
     keys.reserve(half.size() / 2);
     for (size_t v = 0; v < nv; ++v) {
       const auto b0 = half.begin() + start[v], b1 = half.begin() + start[v + 1];
-      std::sort(b0, b1, [](const Half& x, const Half& y) {
-        return x.hi != y.hi ? x.hi < y.hi : x.face < y.face;
-      });
       for (auto it = b0; it != b1;) {
         auto jt = it + 1;
         while (jt != b1 && jt->hi == it->hi) ++jt;
@@ -291,17 +282,17 @@ void sweep_in_strips(std::vector<Box3>& boxes, size_t n_p, Callback& callback) {
   auto lo_x = [](const Box3& b) { return b.min_coord(0); };
   std::sort(boxes.begin(), mid, [&](const Box3& a, const Box3& b) { return lo_x(a) < lo_x(b); });
   tbb::parallel_for(size_t{0}, strips, [&](size_t k) {
-    const size_t i0 = n_p * k / strips, i1 = n_p * (k + 1) / strips;
-    std::vector<Box3> mine(boxes.begin() + static_cast<std::ptrdiff_t>(i0),
-                           boxes.begin() + static_cast<std::ptrdiff_t>(i1));
+    // Each strip is its own slice of the first set (the intersection
+    // reorders only its slice); the second set is shared, so each strip copies its part.
+    const auto first = boxes.begin() + static_cast<std::ptrdiff_t>(n_p * k / strips);
+    const auto last = boxes.begin() + static_cast<std::ptrdiff_t>(n_p * (k + 1) / strips);
     double x0 = std::numeric_limits<double>::infinity(), x1 = -x0;
-    for (const Box3& b : mine) x0 = std::min(x0, b.min_coord(0)), x1 = std::max(x1, b.max_coord(0));
+    for (auto b = first; b != last; ++b) x0 = std::min(x0, b->min_coord(0)), x1 = std::max(x1, b->max_coord(0));
     std::vector<Box3> theirs;
     for (auto it = mid; it != boxes.end(); ++it)
       if (it->max_coord(0) >= x0 && it->min_coord(0) <= x1) theirs.push_back(*it);
     if (theirs.empty()) return;
-    CGAL::box_intersection_d<CGAL::Sequential_tag>(mine.begin(), mine.end(), theirs.begin(),
-                                                   theirs.end(), callback);
+    CGAL::box_intersection_d<CGAL::Sequential_tag>(first, last, theirs.begin(), theirs.end(), callback);
   });
 }
 

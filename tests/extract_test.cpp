@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -711,20 +713,20 @@ std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
   return out;
 }
 
-// ---------------------------------------------------------------- collision trees
+// ---------------------------------------------------------------- collision faces
 
-// The cache hands back a part's tree while the part is unchanged, a new one
+// The cache hands back a part's faces while the part is unchanged, a new one
 // as soon as a face or a vertex position differs, and the tests it serves
 // find exactly what uncached ones find.
-TEST(ExtractTest, PartTreeCacheFollowsEveryChange) {
+TEST(ExtractTest, PartFacesCacheFollowsEveryChange) {
   Case c = column_with_foot({2, 3, 3});
-  detail::PartTreeCache cache;
+  detail::PartFacesCache cache;
   const auto t0 = cache.get(c.parts, 0), t1 = cache.get(c.parts, 1);
   EXPECT_EQ(cache.get(c.parts, 0), t0);
   EXPECT_EQ(cache.get(c.parts, 1), t1);
 
   const Vec3 down{0, 0, -1};
-  auto hits = [&](detail::PartTreeCache* with) {
+  auto hits = [&](detail::PartFacesCache* with) {
     auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{1}, with);
     detail::SweepTester tester(c.parts, 0, {1}, scene, with);
     return tester.test(down, false);
@@ -748,7 +750,7 @@ TEST(ExtractTest, PartTreeCacheFollowsEveryChange) {
   EXPECT_NE(cache.get(c.parts, 0), t0);
   EXPECT_EQ(cache.get(c.parts, 1), t1);
 
-  // New faces (a fresh extraction after a cut) make a new tree too.
+  // New faces (a fresh extraction after a cut) make a new entry too.
   Context ctx;
   auto cut = detail::cut_region(c.tets, c.region, 1, {{2.5, 2.5, 4.4}, unit({0.3, 0.2, 1})}, 1e-12, ctx);
   ASSERT_TRUE(cut.ok());
@@ -762,7 +764,7 @@ TEST(ExtractTest, PartTreeCacheFollowsEveryChange) {
   EXPECT_EQ(after_plain.edge_hits, after_cached.edge_hits);
 }
 
-// A passing test is kept with the trees it ran on and answers the same test
+// A passing test is kept with the faces it ran on and answers the same test
 // again (the final verification's re-check of a part nothing changed since
 // it left), but only while every one of those parts is exactly unchanged,
 // and only for the same parts and direction; a collision is never kept.
@@ -771,8 +773,8 @@ TEST(ExtractTest, PassingTestsAreReusedOnlyWhileNothingChanged) {
                     {0, 1});
   ASSERT_EQ(c.parts.parts.size(), 2u);
   const uint32_t right = c.parts.parts[0].region == 1 ? 0 : 1, left = 1 - right;
-  detail::PartTreeCache cache;
-  auto test = [&](const Vec3& d, detail::PartTreeCache* with) {
+  detail::PartFacesCache cache;
+  auto test = [&](const Vec3& d, detail::PartFacesCache* with) {
     auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{left}, with);
     detail::SweepTester tester(c.parts, right, {left}, scene, with);
     return tester.test(d, true);
@@ -808,6 +810,90 @@ TEST(ExtractTest, PassingTestsAreReusedOnlyWhileNothingChanged) {
   EXPECT_EQ(changed.forward_hits, plain.forward_hits);
   EXPECT_EQ(changed.backward_hits, plain.backward_hits);
   EXPECT_EQ(changed.edge_hits, plain.edge_hits);
+}
+
+// The vertex rays of the collision test, cast one by one against every
+// face with CGAL's exact ray-triangle test: the vertices of `from` whose ray
+// along d meets a face of `into` that does not contain the vertex.
+size_t brute_force_ray_hits(const PartSet& set, const std::vector<uint32_t>& from,
+                            const std::vector<uint32_t>& into, const Vec3& d) {
+  using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+  auto pt = [&](const Vec3& x) { return K::Point_3(x[0], x[1], x[2]); };
+  std::vector<std::pair<K::Triangle_3, Tri>> faces;
+  for (uint32_t r : into) {
+    const Part& p = set.parts[r];
+    for (const Tri& t : p.mesh.triangles) {
+      const Tri g{p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]};
+      const K::Triangle_3 tri(pt(set.positions[g[0]]), pt(set.positions[g[1]]), pt(set.positions[g[2]]));
+      if (!tri.is_degenerate()) faces.emplace_back(tri, g);
+    }
+  }
+  std::set<uint32_t> vertices;
+  for (uint32_t q : from) vertices.insert(set.parts[q].global_vertex.begin(), set.parts[q].global_vertex.end());
+  size_t hits = 0;
+  for (uint32_t v : vertices) {
+    const Vec3& x = set.positions[v];
+    const K::Ray_3 ray(pt(x), pt({x[0] + d[0], x[1] + d[1], x[2] + d[2]}));
+    for (const auto& [tri, g] : faces) {
+      if (g[0] == v || g[1] == v || g[2] == v) continue;
+      if (CGAL::do_intersect(ray, tri)) {
+        ++hits;
+        break;
+      }
+    }
+  }
+  return hits;
+}
+
+// The rays go through shadow grids, a filter in front of the exact test:
+// every vertex whose ray meets a face must still be found, both ways, on
+// flat and curved interfaces, for rays along the axes (which run inside the
+// grid's faces), oblique ones, and a model far from the origin.
+TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
+  std::vector<std::pair<std::string, Case>> cases;
+  cases.emplace_back("column with a foot", column_with_foot({2, 3, 3}));
+  cases.emplace_back("two halves", box_case(6, 4, 4, {1, 1, 1}, {0, 0, 0},
+                                            [](const Vec3& p) { return p[0] > 3 ? 1u : 0u; }, {0, 1}));
+  cases.emplace_back("ball in a box", box_case(8, 8, 8, {1, 1, 1}, {0, 0, 0},
+                                               [](const Vec3& p) { return ball_in_box(p, 1, 0); }, {0, 1}));
+  cases.emplace_back("ball in a box, far away",
+                     box_case(8, 8, 8, {1, 1, 1}, {3e5, -2e5, 1e5}, [](const Vec3& p) {
+                       return ball_in_box({p[0] - 3e5, p[1] + 2e5, p[2] - 1e5}, 1, 0);
+                     }, {0, 1}));
+  std::vector<Vec3> dirs;
+  for (int a = 0; a < 3; ++a)
+    for (double s : {1.0, -1.0}) {
+      Vec3 e{0, 0, 0};
+      e[a] = s;
+      dirs.push_back(e);
+    }
+  for (int i = 0; i < 24; ++i) {
+    const double z = 1 - (2.0 * i + 1) / 24, r = std::sqrt(1 - z * z), phi = 2.39996 * i;
+    dirs.push_back({r * std::cos(phi), r * std::sin(phi), z});
+  }
+  size_t with_hits = 0, without = 0;
+  for (const auto& [name, c] : cases) {
+    ASSERT_EQ(c.parts.parts.size(), 2u) << name;
+    for (uint32_t p = 0; p < 2; ++p) {
+      const uint32_t r = 1 - p;
+      auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{r});
+      detail::SweepTester tester(c.parts, p, {r}, scene);
+      for (const Vec3& d : dirs) {
+        const detail::SweepHits h = tester.test(d, false);
+        ASSERT_TRUE(h.error.empty()) << h.error;
+        const size_t forward = brute_force_ray_hits(c.parts, {p}, {r}, d);
+        const size_t backward = brute_force_ray_hits(c.parts, {r}, {p}, {-d[0], -d[1], -d[2]});
+        EXPECT_EQ(h.forward_hits, forward) << name << ", part " << p << " along " << d[0] << " "
+                                           << d[1] << " " << d[2];
+        EXPECT_EQ(h.backward_hits, backward) << name << ", part " << p << " along " << d[0] << " "
+                                             << d[1] << " " << d[2];
+        (forward + backward > 0 ? with_hits : without) += 1;
+      }
+    }
+  }
+  // Both kinds of answer were checked.
+  EXPECT_GT(with_hits, 20u);
+  EXPECT_GT(without, 5u);
 }
 
 TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {

@@ -126,22 +126,22 @@ struct Candidates {
 
 // The collision scene of the parts in place, built on the first global test:
 // most searches fail on their shared faces before they need one, and building
-// it is a tree over every remaining part's triangles. The part set must not
-// change while it is in use.
+// it takes every remaining part's triangles and convex edges (from the cache
+// where a part is unchanged). The part set must not change while it is in use.
 class LazyScene {
  public:
-  LazyScene(const PartSet& set, std::vector<uint32_t> parts, detail::PartTreeCache* cache)
+  LazyScene(const PartSet& set, std::vector<uint32_t> parts, detail::PartFacesCache* cache)
       : set_(set), parts_(std::move(parts)), cache_(cache) {}
   const std::shared_ptr<const PartScene>& get() {
     if (!scene_) scene_ = std::make_shared<const PartScene>(set_, parts_, cache_);
     return scene_;
   }
-  detail::PartTreeCache* cache() const { return cache_; }
+  detail::PartFacesCache* cache() const { return cache_; }
 
  private:
   const PartSet& set_;
   std::vector<uint32_t> parts_;
-  detail::PartTreeCache* cache_;
+  detail::PartFacesCache* cache_;
   std::shared_ptr<const PartScene> scene_;
 };
 
@@ -1663,7 +1663,7 @@ Status check_options(const ExtractOptions& o) {
 namespace {
 ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, const Vec3& direction,
                                            const std::vector<uint32_t>& remaining_in,
-                                           detail::PartTreeCache* cache);
+                                           detail::PartFacesCache* cache);
 }  // namespace
 
 ExtractabilityCheck check_extractable(const PartSet& set, uint32_t part, const Vec3& direction,
@@ -1672,10 +1672,10 @@ ExtractabilityCheck check_extractable(const PartSet& set, uint32_t part, const V
 }
 
 namespace {
-// check_extractable, taking the parts' trees from `cache` (nullptr: its own).
+// check_extractable, taking the parts' faces from `cache` (nullptr: its own).
 ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, const Vec3& direction,
                                            const std::vector<uint32_t>& remaining_in,
-                                           detail::PartTreeCache* cache) {
+                                           detail::PartFacesCache* cache) {
   ExtractabilityCheck out;
   if (part >= set.parts.size()) {
     out.message = "part " + std::to_string(part) + " out of range (" +
@@ -1774,7 +1774,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     lap_start = now;
   };
   const std::vector<Vec3> sphere = fibonacci_sphere(opt.direction_samples);
-  detail::PartTreeCache trees;  // the parts' collision trees, rebuilt only where a part changed
+  detail::PartFacesCache part_faces;  // the parts' collision faces, rebuilt only where a part changed
   std::vector<uint32_t> saved_region;  // a carving attempt's undo (the mesh's: a journal)
   std::vector<char> gone(set.parts.size(), 0);
   std::vector<std::string> failure(set.parts.size());
@@ -1805,7 +1805,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     std::vector<uint32_t> others;
     for (uint32_t r : remaining)
       if (r != p) others.push_back(r);
-    LazyScene scene(set, remaining, &trees);
+    LazyScene scene(set, remaining, &part_faces);
     Search s = search_direction(set, p, others, scene, sphere, opt);
     plan.directions_tested += s.directions;
     plan.collision_tests += s.collision_tests;
@@ -1847,7 +1847,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     // Any part that can leave now is taken: removing a part only removes
     // obstacles, so taking one never blocks another. The graph order is the
     // preference; a part is split only when none can leave.
-    LazyScene scene(set, remaining, &trees);
+    LazyScene scene(set, remaining, &part_faces);
     std::vector<Search> searches;
     int64_t taken = -1;
     for (uint32_t p : order.order) {
@@ -1977,7 +1977,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         std::vector<uint32_t> others;
         for (uint32_t r : remaining)
           if (r != p) others.push_back(r);
-        LazyScene others_scene(set, remaining, &trees);
+        LazyScene others_scene(set, remaining, &part_faces);
         const std::vector<Vec3> dirs = carve_directions(tets, tet_region, region_label, set, p, in_r_p,
                                                         others, others_scene, sphere, opt);
         // Cheapest first: the carvings that would clip the fewest tets.
@@ -2078,11 +2078,11 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   // The parts' checks are independent of each other: in parallel, then read in order.
   if (Status s = ctx.check(); !s) return s.error();
   std::vector<ExtractabilityCheck> checks(order.size());
-  trees.prepare(set, order);
-  const size_t reused_before = trees.reused_verdicts();
+  part_faces.prepare(set, order);
+  const size_t reused_before = part_faces.reused_verdicts();
   tbb::parallel_for(size_t{0}, order.size(), [&](size_t k) {
     std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
-    checks[k] = check_extractable_with(set, order[k], plan.parts[order[k]].direction, after, &trees);
+    checks[k] = check_extractable_with(set, order[k], plan.parts[order[k]].direction, after, &part_faces);
   });
   for (size_t k = 0; k < order.size(); ++k) {
     if (Status s = ctx.check(); !s) return s.error();
@@ -2092,10 +2092,10 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
     ExtractabilityCheck chk = std::move(checks[k]);
     if (!chk.ok() && failure[p].empty()) {
       // A later split refined the meshes: search again on the final ones.
-      LazyScene scene(set, after, &trees);
+      LazyScene scene(set, after, &part_faces);
       Search s = search_direction(set, p, after, scene, sphere, opt);
       if (s.found) {
-        ExtractabilityCheck again = check_extractable_with(set, p, s.direction, after, &trees);
+        ExtractabilityCheck again = check_extractable_with(set, p, s.direction, after, &part_faces);
         if (again.ok()) pe.direction = s.direction, pe.clearance = s.clearance, chk = again;
       }
     }
@@ -2111,7 +2111,7 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
       if (first_problem.empty()) first_problem = "part " + std::to_string(p) + ": " + pe.problem;
     }
   }
-  plan.reused_checks = trees.reused_verdicts() - reused_before;
+  plan.reused_checks = part_faces.reused_verdicts() - reused_before;
   std::sort(plan.unextractable.begin(), plan.unextractable.end());
   plan.assembly_order.assign(order.rbegin(), order.rend());
   detail::SurroundGraph final_graph = detail::build_surround_graph(set, opt.surround_min_convexity);

@@ -1,9 +1,6 @@
-// The only file that builds AABB trees for the extraction test.
+// The extraction test: vertex rays through shadow grids, edges by box intersection.
 #include "detail/extractability.h"
 
-#include <CGAL/AABB_traits.h>
-#include <CGAL/AABB_tree.h>
-#include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/box_intersection_d.h>
 
@@ -14,6 +11,7 @@
 #include <exception>
 #include <limits>
 #include <mutex>
+#include <optional>
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
@@ -30,9 +28,6 @@ using Point = K::Point_3;
 using Triangle = K::Triangle_3;
 using Ray = K::Ray_3;
 using Segment = K::Segment_3;
-using TriIt = std::vector<Triangle>::const_iterator;
-using Primitive = CGAL::AABB_triangle_primitive<K, TriIt>;
-using Tree = CGAL::AABB_tree<CGAL::AABB_traits<K, Primitive>>;
 using Box3 = CGAL::Box_intersection_d::Box_with_info_d<double, 3, uint32_t,
                                                        CGAL::Box_intersection_d::ID_EXPLICIT>;
 using Edge = std::array<uint32_t, 2>;
@@ -46,8 +41,7 @@ Vec3 axpy(const Vec3& x, double s, const Vec3& d) {
 
 }  // namespace
 
-// One part's faces with their global vertices and local index. Not movable
-// once built: the tree refers into `tris`.
+// One part's faces with their global vertices and local index.
 struct PartFaces {
   uint32_t part = 0;
   // What it was built from, to tell whether it is stale.
@@ -67,8 +61,6 @@ struct PartFaces {
   // fine, smooth surface about half the edges are convex, so this quarters
   // the pairs to test.
   std::vector<Edge> edges;
-  Tree tree;
-  std::string error;
 
   PartFaces(const PartSet& set, uint32_t p) : part(p) {
     const Part& pr = set.parts[p];
@@ -76,28 +68,22 @@ struct PartFaces {
     global_vertex = pr.global_vertex;
     positions.reserve(global_vertex.size());
     for (uint32_t g : global_vertex) positions.push_back(set.positions[g]);
-    tris.reserve(local_tris.size());
-    for (uint32_t f = 0; f < local_tris.size(); ++f) {
-      const Tri& t = local_tris[f];
-      const Tri g{global_vertex[t[0]], global_vertex[t[1]], global_vertex[t[2]]};
-      Point a = to_point(set.positions[g[0]]), b = to_point(set.positions[g[1]]),
-            c = to_point(set.positions[g[2]]);
-      if (CGAL::collinear(a, b, c)) {
-        ++degenerate;
-        continue;
-      }
-      tris.emplace_back(a, b, c);
-      verts.push_back(g);
-      face.push_back(f);
-    }
-    // The tree and the convex edges are independent: build them side by side.
+    // The triangles and the convex edges are independent: side by side.
     tbb::parallel_invoke(
         [&] {
-          try {
-            tree.insert(tris.begin(), tris.end());
-            tree.build();
-          } catch (const std::exception& e) {
-            error = std::string("CGAL: ") + e.what();
+          tris.reserve(local_tris.size());
+          for (uint32_t f = 0; f < local_tris.size(); ++f) {
+            const Tri& t = local_tris[f];
+            const Tri g{global_vertex[t[0]], global_vertex[t[1]], global_vertex[t[2]]};
+            Point a = to_point(set.positions[g[0]]), b = to_point(set.positions[g[1]]),
+                  c = to_point(set.positions[g[2]]);
+            if (CGAL::collinear(a, b, c)) {
+              ++degenerate;
+              continue;
+            }
+            tris.emplace_back(a, b, c);
+            verts.push_back(g);
+            face.push_back(f);
           }
         },
         [&] { find_convex_edges(set); });
@@ -192,73 +178,156 @@ bool segment_meets(const Point& a, const Point& b, const Point& c, const Point& 
   return CGAL::do_intersect(Triangle(a, b, c), Segment(p, q));
 }
 
-// A ray's slab test against the tree's boxes, with boxes grown by `margin`:
-// conservative (a box it rejects does not meet the ray), so the exact test on
-// the triangles the traversal reaches decides. All the rays of a sweep share
-// one direction, so its inverse is computed once; CGAL's own ray-box test
-// works out the slabs, with error bounds, at every node, and a grazing ray
-// (one leaving a shared face at a small angle) crosses many nodes.
-struct RaySlabs {
-  double origin[3], inv[3];
-  bool along[3];  // the direction has no component on this axis
-  double margin;
-
-  // `m` covers the rounding of the ray's second point, far along d; the
-  // coordinates' own size covers the subtractions below.
-  RaySlabs(const Vec3& o, const Vec3& d, double m)
-      : margin(m + 1e-12 * std::max({std::fabs(o[0]), std::fabs(o[1]), std::fabs(o[2])})) {
-    for (int k = 0; k < 3; ++k) {
-      origin[k] = o[k];
-      along[k] = std::fabs(d[k]) < 1e-300;
-      inv[k] = along[k] ? 0 : 1 / d[k];
-    }
+// Coordinates across d (e1, e2) and along it, from an origin on the parts,
+// so that their size is the model's and not its distance from zero.
+struct Frame {
+  Vec3 o{0, 0, 0}, e1{1, 0, 0}, e2{0, 1, 0}, d{0, 0, 1};
+  void of(const Vec3& x, double c[3]) const {
+    const Vec3 y{x[0] - o[0], x[1] - o[1], x[2] - o[2]};
+    c[0] = dot(y, e1), c[1] = dot(y, e2), c[2] = dot(y, d);
   }
-  bool meets(const CGAL::Bbox_3& b) const {
-    double lo = 0, hi = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < 3; ++k) {
-      const double a = b.min(k) - margin, c = b.max(k) + margin;
-      if (along[k]) {
-        if (origin[k] < a || origin[k] > c) return false;
-        continue;
-      }
-      double t0 = (a - origin[k]) * inv[k], t1 = (c - origin[k]) * inv[k];
-      if (t0 > t1) std::swap(t0, t1);
-      lo = std::max(lo, t0);
-      hi = std::min(hi, t1);
-      if (lo > hi) return false;
-    }
-    return true;
-  }
+  void of(const Point& x, double c[3]) const { of(Vec3{x.x(), x.y(), x.z()}, c); }
 };
 
-// AABB traversal that stops at the first face the ray meets, skipping the
-// faces skip(i) names (CGAL's Do_intersect_traits with a filter).
-template <class Skip>
-struct FirstHit {
-  const PartFaces& fs;
-  const RaySlabs& slabs;
-  Skip skip;
-  bool found = false;
-  uint32_t hit = 0;
-
-  bool go_further() const { return !found; }
-  void intersection(const Ray& q, const Primitive& p) {
-    const auto i = static_cast<uint32_t>(p.id() - fs.tris.begin());
-    if (skip(i)) return;
-    if (ray_meets(q, fs.tris[i])) found = true, hit = i;
-  }
-  template <class Node>
-  bool do_intersect(const Ray&, const Node& node) const {
-    return slabs.meets(node.bbox());
-  }
-};
-
-template <class Skip>
-FirstHit<Skip> first_hit(const PartFaces& fs, const Ray& ray, const RaySlabs& slabs, Skip skip) {
-  FirstHit<Skip> traits{fs, slabs, skip};
-  if (!fs.tree.empty()) fs.tree.traversal(ray, traits);
-  return traits;
+float float_down(double v) {
+  const float f = static_cast<float>(v);
+  return static_cast<double>(f) > v ? std::nextafter(f, -std::numeric_limits<float>::infinity()) : f;
 }
+float float_up(double v) {
+  const float f = static_cast<float>(v);
+  return static_cast<double>(f) < v ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
+}
+
+// The faces of some parts as rays along d (or -d) see them: each face's
+// shadow box across d and the depth along d it reaches, grown by a margin
+// and rounded outward to floats, in a uniform grid over the window where
+// rays can meet them. Each cell lists, in face order, the faces whose box
+// meets it. A ray can meet a face only if the face's box holds the ray's
+// start and its depth reaches ahead of it, and then the face is listed in
+// the start's cell: a conservative filter, and the exact test on what
+// passes decides. A ray looks at one cell's list, where a walk down an AABB
+// tree visited every box along its way; those boxes are aligned with the
+// axes, not with d, and a ray that grazes the surface it starts on crosses
+// many. Built for each test in one pass over the faces, which costs less
+// than a tree and needs no cache.
+class ShadowGrid {
+ public:
+  // ahead: rays run along +d and can meet only faces reaching depth
+  // z_limit or more; else along -d, faces reaching z_limit or less. window:
+  // (lo e1, lo e2, hi e1, hi e2), where the rays start.
+  ShadowGrid(const std::vector<const PartFaces*>& parts, const Frame& frame, const double window[4],
+             bool ahead, double z_limit, double margin)
+      : ahead_(ahead) {
+    offset_.push_back(0);
+    for (const PartFaces* pf : parts) offset_.push_back(offset_.back() + static_cast<uint32_t>(pf->tris.size()));
+    const uint32_t n_all = offset_.back();
+    std::vector<Face> all(n_all);
+    std::vector<char> keep(n_all, 0);
+    tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n_all, 4096), [&](const tbb::blocked_range<uint32_t>& r) {
+      uint32_t slot = static_cast<uint32_t>(
+          std::upper_bound(offset_.begin(), offset_.end(), r.begin()) - offset_.begin() - 1);
+      for (uint32_t ref = r.begin(); ref != r.end(); ++ref) {
+        while (ref >= offset_[slot + 1]) ++slot;
+        const Triangle& t = parts[slot]->tris[ref - offset_[slot]];
+        double lo[3], hi[3], c[3];
+        frame.of(t[0], lo);
+        std::copy(lo, lo + 3, hi);
+        for (int k = 1; k < 3; ++k) {
+          frame.of(t[k], c);
+          for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], c[a]), hi[a] = std::max(hi[a], c[a]);
+        }
+        for (int a = 0; a < 3; ++a) lo[a] -= margin, hi[a] += margin;
+        if (hi[0] < window[0] || lo[0] > window[2] || hi[1] < window[1] || lo[1] > window[3]) continue;
+        if (ahead ? hi[2] < z_limit : lo[2] > z_limit) continue;
+        all[ref] = Face{{float_down(lo[0]), float_down(lo[1])},
+                        {float_up(hi[0]), float_up(hi[1])},
+                        ahead ? float_up(hi[2]) : float_down(lo[2]),
+                        ref};
+        keep[ref] = 1;
+      }
+    });
+    for (uint32_t ref = 0; ref < n_all; ++ref)
+      if (keep[ref]) faces_.push_back(all[ref]);
+    if (faces_.empty()) return;
+
+    // About one cell per face over the window, fewer when big faces would
+    // be listed in too many cells.
+    x0_ = window[0], y0_ = window[1];
+    const double wx = std::max(0.0, window[2] - window[0]), wy = std::max(0.0, window[3] - window[1]);
+    const auto n = static_cast<double>(faces_.size());
+    const double h = wx * wy > 0 ? std::sqrt(wx * wy / n) : std::max(wx, wy) / n;
+    constexpr double kMaxSide = 4096;
+    auto side = [&](double w) { return h > 0 && w > 0 ? std::clamp(std::ceil(w / h), 1.0, kMaxSide) : 1.0; };
+    nx_ = static_cast<uint32_t>(side(wx)), ny_ = static_cast<uint32_t>(side(wy));
+    for (;;) {
+      inv_x_ = wx > 0 ? nx_ / wx : 0, inv_y_ = wy > 0 ? ny_ / wy : 0;
+      size_t items = 0;
+      for (const Face& f : faces_) {
+        const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(f);
+        items += size_t{x_hi - x_lo + 1} * (y_hi - y_lo + 1);
+      }
+      if (items <= 16 * faces_.size() + 4096 || (nx_ == 1 && ny_ == 1)) break;
+      nx_ = std::max(1u, nx_ / 2), ny_ = std::max(1u, ny_ / 2);
+    }
+    start_.assign(size_t{nx_} * ny_ + 1, 0);
+    for (const Face& f : faces_) {
+      const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(f);
+      for (uint32_t y = y_lo; y <= y_hi; ++y)
+        for (uint32_t x = x_lo; x <= x_hi; ++x) ++start_[size_t{y} * nx_ + x + 1];
+    }
+    for (size_t i = 1; i < start_.size(); ++i) start_[i] += start_[i - 1];
+    items_.resize(start_.back());
+    std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
+    for (uint32_t i = 0; i < faces_.size(); ++i) {
+      const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(faces_[i]);
+      for (uint32_t y = y_lo; y <= y_hi; ++y)
+        for (uint32_t x = x_lo; x <= x_hi; ++x) items_[fill[size_t{y} * nx_ + x]++] = i;
+    }
+  }
+
+  // visit(slot, tri) for each face a ray from the point at coordinates c can
+  // meet, in face order, until it returns true; whether one did.
+  template <class Visit>
+  bool visit(const double c[3], Visit&& v) const {
+    if (faces_.empty()) return false;
+    const size_t cell = size_t{cell_y(c[1])} * nx_ + cell_x(c[0]);
+    for (uint32_t k = start_[cell]; k != start_[cell + 1]; ++k) {
+      const Face& f = faces_[items_[k]];
+      if (ahead_ ? c[2] > f.z : c[2] < f.z) continue;
+      if (c[0] < f.lo[0] || c[0] > f.hi[0] || c[1] < f.lo[1] || c[1] > f.hi[1]) continue;
+      const auto slot = static_cast<uint32_t>(
+          std::upper_bound(offset_.begin(), offset_.end(), f.ref) - offset_.begin() - 1);
+      if (v(slot, f.ref - offset_[slot])) return true;
+    }
+    return false;
+  }
+
+ private:
+  struct Face {
+    float lo[2], hi[2];
+    float z;       // the depth it reaches: its far end (rays along d) or its near end
+    uint32_t ref;  // into the parts' faces, one after the other
+  };
+  // Cell indices are monotonic in the coordinate (a rounded subtraction and
+  // product, then clamped), so a point in a face's box is in one of its cells.
+  uint32_t cell_x(double x) const { return clamp_cell((x - x0_) * inv_x_, nx_); }
+  uint32_t cell_y(double y) const { return clamp_cell((y - y0_) * inv_y_, ny_); }
+  static uint32_t clamp_cell(double t, uint32_t n) {
+    if (!(t > 0)) return 0;
+    if (t >= n) return n - 1;
+    return static_cast<uint32_t>(t);
+  }
+  std::array<uint32_t, 4> cells_of(const Face& f) const {
+    return {cell_x(f.lo[0]), cell_x(f.hi[0]), cell_y(f.lo[1]), cell_y(f.hi[1])};
+  }
+
+  bool ahead_;
+  std::vector<uint32_t> offset_;  // per part: its first face's ref
+  std::vector<Face> faces_;       // those that can be met, in ref order
+  double x0_ = 0, y0_ = 0, inv_x_ = 0, inv_y_ = 0;
+  uint32_t nx_ = 1, ny_ = 1;
+  std::vector<uint32_t> start_, items_;  // per cell: its range of items (indices into faces_)
+};
 
 bool incident(const Tri& t, uint32_t v) { return t[0] == v || t[1] == v || t[2] == v; }
 
@@ -298,7 +367,7 @@ void sweep_in_strips(std::vector<Box3>& boxes, size_t n_p, Callback& callback) {
 
 }  // namespace
 
-struct PartTreeCache::Impl {
+struct PartFacesCache::Impl {
   std::mutex mutex;
   std::vector<std::shared_ptr<const PartFaces>> entries;  // by part index
   // A passing full test: what it ran on (weak: a replaced entry expires or
@@ -315,15 +384,15 @@ struct PartTreeCache::Impl {
   size_t reused = 0;
 };
 
-size_t PartTreeCache::reused_verdicts() const {
+size_t PartFacesCache::reused_verdicts() const {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   return impl_->reused;
 }
 
-PartTreeCache::PartTreeCache() : impl_(std::make_unique<Impl>()) {}
-PartTreeCache::~PartTreeCache() = default;
+PartFacesCache::PartFacesCache() : impl_(std::make_unique<Impl>()) {}
+PartFacesCache::~PartFacesCache() = default;
 
-std::shared_ptr<const PartFaces> PartTreeCache::get(const PartSet& set, uint32_t p) {
+std::shared_ptr<const PartFaces> PartFacesCache::get(const PartSet& set, uint32_t p) {
   std::shared_ptr<const PartFaces> have;
   {
     std::lock_guard<std::mutex> lock(impl_->mutex);
@@ -337,7 +406,7 @@ std::shared_ptr<const PartFaces> PartTreeCache::get(const PartSet& set, uint32_t
   return fresh;
 }
 
-std::vector<std::shared_ptr<const PartFaces>> PartTreeCache::prepare(
+std::vector<std::shared_ptr<const PartFaces>> PartFacesCache::prepare(
     const PartSet& set, const std::vector<uint32_t>& parts) {
   std::vector<std::shared_ptr<const PartFaces>> out(parts.size());
   tbb::parallel_for(size_t{0}, parts.size(), [&](size_t i) {
@@ -348,22 +417,20 @@ std::vector<std::shared_ptr<const PartFaces>> PartTreeCache::prepare(
 
 struct PartScene::Impl {
   std::vector<std::shared_ptr<const PartFaces>> by_part;  // null: not in the scene
-  std::string error;
 };
 
-PartScene::PartScene(const PartSet& set, const std::vector<uint32_t>& parts, PartTreeCache* cache)
+PartScene::PartScene(const PartSet& set, const std::vector<uint32_t>& parts, PartFacesCache* cache)
     : impl_(std::make_unique<Impl>()) {
   impl_->by_part.assign(set.parts.size(), nullptr);
   std::vector<uint32_t> wanted;
   for (uint32_t p : parts)
     if (p < set.parts.size() && std::find(wanted.begin(), wanted.end(), p) == wanted.end())
       wanted.push_back(p);
-  PartTreeCache own;
-  PartTreeCache& from = cache ? *cache : own;
+  PartFacesCache own;
+  PartFacesCache& from = cache ? *cache : own;
   const auto entries = from.prepare(set, wanted);
   for (size_t i = 0; i < wanted.size(); ++i) {
     impl_->by_part[wanted[i]] = entries[i];
-    if (impl_->error.empty()) impl_->error = entries[i]->error;
   }
 }
 PartScene::~PartScene() = default;
@@ -371,7 +438,7 @@ PartScene::~PartScene() = default;
 struct SweepTester::Impl {
   const PartSet* set = nullptr;
   uint32_t part = 0;
-  PartTreeCache* cache = nullptr;
+  PartFacesCache* cache = nullptr;
   std::vector<char> in_r;  // by part index
   std::shared_ptr<const PartScene> scene;
   std::shared_ptr<const PartFaces> p_faces;
@@ -384,7 +451,7 @@ struct SweepTester::Impl {
 };
 
 SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
-                         std::shared_ptr<const PartScene> scene, PartTreeCache* cache)
+                         std::shared_ptr<const PartScene> scene, PartFacesCache* cache)
     : impl_(std::make_unique<Impl>()) {
   Impl& m = *impl_;
   m.set = &set;
@@ -406,17 +473,9 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
     m.in_r[r] = 1;
   }
   m.p_faces = cache ? cache->get(set, part) : std::make_shared<const PartFaces>(set, part);
-  if (!m.p_faces->error.empty()) {
-    m.error = m.p_faces->error;
-    return;
-  }
   m.p_vertices = set.parts[part].global_vertex;
   if (!m.scene) {
     m.error = "no scene";
-    return;
-  }
-  if (!m.scene->impl().error.empty()) {
-    m.error = m.scene->impl().error;
     return;
   }
   const auto& by_part = m.scene->impl().by_part;
@@ -447,7 +506,7 @@ SweepHits SweepTester::test(const Vec3& dir, bool stop_at_first) const {
   if (!m.cache || !m.error.empty() || !(len > 0) || !std::isfinite(len))
     return run(dir, stop_at_first ? 0 : std::numeric_limits<size_t>::max(), true);
   const Vec3 d{dir[0] / len, dir[1] / len, dir[2] / len};
-  using Verdict = PartTreeCache::Impl::Verdict;
+  using Verdict = PartFacesCache::Impl::Verdict;
   auto same = [&](const Verdict& v) {
     if (v.part != m.part || v.d != d || v.in_r != m.in_r || v.r_faces.size() != m.r_faces.size())
       return false;
@@ -456,7 +515,7 @@ SweepHits SweepTester::test(const Vec3& dir, bool stop_at_first) const {
       if (v.r_faces[k].lock().get() != m.r_faces[k]) return false;
     return true;
   };
-  PartTreeCache::Impl& c = *m.cache->impl_;
+  PartFacesCache::Impl& c = *m.cache->impl_;
   {
     std::lock_guard<std::mutex> lock(c.mutex);
     for (const Verdict& v : c.verdicts)
@@ -527,19 +586,29 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
              c[1] <= hi[1] + tol;
     }
   };
-  auto coords = [&](uint32_t g, double c[3]) {
-    const Vec3& x = set.positions[g];
-    c[0] = dot(x, e1), c[1] = dot(x, e2), c[2] = dot(x, d);
-  };
-  Range pr, rr;
-  double c[3];
-  for (uint32_t g : m.p_vertices) coords(g, c), pr.add(c);
-  for (uint32_t g : m.r_vertices) coords(g, c), rr.add(c);
   if (m.r_vertices.empty() || m.p_vertices.empty()) return out;
+  Frame frame;
+  frame.o = set.positions[m.p_vertices[0]];
+  frame.e1 = e1, frame.e2 = e2, frame.d = d;
+  auto coords = [&](uint32_t g, double c[3]) { frame.of(set.positions[g], c); };
+  Range pr, rr;
+  double c[3], far = 0;  // far: the largest coordinate, for the rounding of the differences
+  auto add = [&](Range& range, uint32_t g) {
+    coords(g, c);
+    range.add(c);
+    const Vec3& x = set.positions[g];
+    far = std::max({far, std::fabs(x[0]), std::fabs(x[1]), std::fabs(x[2])});
+  };
+  for (uint32_t g : m.p_vertices) add(pr, g);
+  for (uint32_t g : m.r_vertices) add(rr, g);
   double scale = 1;
   for (int k = 0; k < 3; ++k)
     scale = std::max(scale, std::max(pr.hi[k], rr.hi[k]) - std::min(pr.lo[k], rr.lo[k]));
   const double tol = 1e-9 * scale;
+  // What the shadow grids grow the faces' boxes by: the tolerance, which
+  // also covers the rounding of a ray's second point, far along d, and the
+  // rounding of the coordinates' differences from the frame's origin.
+  const double margin = tol + 1e-12 * far;
   // Nothing of R ahead of P along d, or their shadows across d apart: no contact.
   if (rr.hi[2] < pr.lo[2] - tol) return out;
   if (rr.hi[0] < pr.lo[0] - tol || pr.hi[0] < rr.lo[0] - tol || rr.hi[1] < pr.lo[1] - tol ||
@@ -552,11 +621,14 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // are exactly those of one ray after the other.
     constexpr size_t kChunk = 4096;
     std::vector<int64_t> hit(kChunk);  // per ray of a chunk: -1, or what it hit
+    // prepare: builds what first_hit_of reads, once there are rays to cast.
     auto cast = [&](const std::vector<uint32_t>& from, auto&& wanted, auto&& first_hit_of,
-                    size_t& rays, size_t& hits, auto&& describe) {
+                    auto&& prepare, size_t& rays, size_t& hits, auto&& describe) {
       std::vector<uint32_t> todo;
       for (uint32_t g : from)
         if (wanted(g)) todo.push_back(g);
+      if (todo.empty()) return false;
+      prepare();
       for (size_t c0 = 0; c0 < todo.size(); c0 += kChunk) {
         const size_t n = std::min(kChunk, todo.size() - c0);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
@@ -572,7 +644,11 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       }
       return false;
     };
-    // Rays from P's vertices along d against R's faces.
+    // Rays from P's vertices along d against R's faces, in the window where
+    // both shadows are.
+    const double window[4] = {std::max(pr.lo[0], rr.lo[0]) - tol, std::max(pr.lo[1], rr.lo[1]) - tol,
+                              std::min(pr.hi[0], rr.hi[0]) + tol, std::min(pr.hi[1], rr.hi[1]) + tol};
+    std::optional<ShadowGrid> r_grid;
     const bool stop_forward = cast(
         m.p_vertices,
         [&](uint32_t g) {
@@ -582,15 +658,21 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         },
         [&](uint32_t g) -> int64_t {
           const Vec3& x = set.positions[g];
-          const Ray ray(to_point(x), to_point(axpy(x, scale, d)));
-          const RaySlabs slabs(x, d, tol);
-          for (size_t k = 0; k < m.r_faces.size(); ++k) {
+          double cg[3];
+          coords(g, cg);
+          std::optional<Ray> ray;
+          int64_t found = -1;
+          r_grid->visit(cg, [&](uint32_t k, uint32_t i) {
             const PartFaces* rf = m.r_faces[k];
-            auto h = first_hit(*rf, ray, slabs, [&](uint32_t i) { return incident(rf->verts[i], g); });
-            if (h.found) return static_cast<int64_t>((uint64_t{k} << 32) | h.hit);
-          }
-          return -1;
+            if (incident(rf->verts[i], g)) return false;
+            if (!ray) ray.emplace(to_point(x), to_point(axpy(x, scale, d)));
+            if (!ray_meets(*ray, rf->tris[i])) return false;
+            found = static_cast<int64_t>((uint64_t{k} << 32) | i);
+            return true;
+          });
+          return found;
         },
+        [&] { r_grid.emplace(m.r_faces, frame, window, true, pr.lo[2] - tol, margin); },
         out.forward_rays, out.forward_hits,
         [&](uint32_t g, int64_t h) {
           const PartFaces* rf = m.r_faces[static_cast<uint64_t>(h) >> 32];
@@ -601,6 +683,8 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         });
     if (stop_forward) return out;
     // Rays from R's vertices along -d against P's faces.
+    std::optional<ShadowGrid> p_grid;
+    const std::vector<const PartFaces*> p_only{m.p_faces.get()};
     const bool stop_backward = cast(
         m.r_vertices,
         [&](uint32_t g) {
@@ -610,12 +694,20 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         },
         [&](uint32_t g) -> int64_t {
           const Vec3& x = set.positions[g];
-          const Ray ray(to_point(x), to_point(axpy(x, -scale, d)));
-          const RaySlabs slabs(x, Vec3{-d[0], -d[1], -d[2]}, tol);
-          auto h = first_hit(*m.p_faces, ray, slabs,
-                             [&](uint32_t i) { return incident(m.p_faces->verts[i], g); });
-          return h.found ? static_cast<int64_t>(h.hit) : -1;
+          double cg[3];
+          coords(g, cg);
+          std::optional<Ray> ray;
+          int64_t found = -1;
+          p_grid->visit(cg, [&](uint32_t, uint32_t i) {
+            if (incident(m.p_faces->verts[i], g)) return false;
+            if (!ray) ray.emplace(to_point(x), to_point(axpy(x, -scale, d)));
+            if (!ray_meets(*ray, m.p_faces->tris[i])) return false;
+            found = static_cast<int64_t>(i);
+            return true;
+          });
+          return found;
         },
+        [&] { p_grid.emplace(p_only, frame, window, false, rr.hi[2] + tol, margin); },
         out.backward_rays, out.backward_hits,
         [&](uint32_t g, int64_t h) {
           return "face " + std::to_string(m.p_faces->face[static_cast<size_t>(h)]) + " of part " +

@@ -10,8 +10,10 @@
 // between strictly convex edges: PartFaces in the .cpp). A ray starting at a vertex shared with
 // the other side ignores the faces incident to that vertex (it starts on
 // them; the local filter on shared faces decides those), and edge pairs that
-// share a vertex are not swept against each other. CGAL AABB trees and
-// exact predicates (Epick) on the global positions.
+// share a vertex are not swept against each other. Exact predicates
+// (CGAL Epick) on the global positions decide; in front of them, the rays
+// go through a grid of the faces' shadows across d (ShadowGrid in the
+// .cpp) and the edges through CGAL's box intersection.
 #pragma once
 
 #include <cstdint>
@@ -31,25 +33,25 @@ struct SweepHits {
   size_t forward_hits = 0;   // vertices of P whose ray along d hits R
   size_t backward_hits = 0;  // vertices of R whose ray along -d hits P
   size_t edge_hits = 0;      // edge pairs (P, R) whose sweep crosses
-  size_t degenerate_faces = 0;  // zero-area faces left out of the trees (their edges stay)
+  size_t degenerate_faces = 0;  // zero-area faces left out of the ray tests (their edges stay)
   std::string first;  // the first hit, e.g. "vertex 17 of part 2 hits part 0 face 40"
   std::string error;  // non-empty when the test could not run (then collides() is true)
   bool collides() const { return forward_hits + backward_hits + edge_hits > 0 || !error.empty(); }
 };
 
-// One part's faces in an AABB tree, with its sorted edges (global vertices).
+// One part's faces as exact triangles, with its sorted edges (global vertices).
 struct PartFaces;
 
 // PartFaces by part index, reused while a part's faces and vertex positions
 // stay the same (checked exactly on every use, not by a hash): stage 4 tests
-// the same parts against each other again and again, and the trees are most
-// of a test's cost. Thread-safe.
-class PartTreeCache {
+// the same parts against each other again and again, and the convex edges
+// take an exact predicate per edge. Thread-safe.
+class PartFacesCache {
  public:
-  PartTreeCache();
-  ~PartTreeCache();
-  PartTreeCache(const PartTreeCache&) = delete;
-  PartTreeCache& operator=(const PartTreeCache&) = delete;
+  PartFacesCache();
+  ~PartFacesCache();
+  PartFacesCache(const PartFacesCache&) = delete;
+  PartFacesCache& operator=(const PartFacesCache&) = delete;
   // The faces of part p as they are now; built when missing or stale.
   std::shared_ptr<const PartFaces> get(const PartSet& set, uint32_t p);
   // get() for each of `parts`, in parallel; the entries in the order of `parts`.
@@ -72,8 +74,8 @@ class PartTreeCache {
 // The faces of some parts (one tree each), tagged by part.
 class PartScene {
  public:
-  // cache: where to take the parts' trees from (nullptr: build them here).
-  PartScene(const PartSet& set, const std::vector<uint32_t>& parts, PartTreeCache* cache = nullptr);
+  // cache: where to take the parts' faces from (nullptr: build them here).
+  PartScene(const PartSet& set, const std::vector<uint32_t>& parts, PartFacesCache* cache = nullptr);
   ~PartScene();
   PartScene(const PartScene&) = delete;
   PartScene& operator=(const PartScene&) = delete;
@@ -90,7 +92,7 @@ class PartScene {
 class SweepTester {
  public:
   SweepTester(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
-              std::shared_ptr<const PartScene> scene, PartTreeCache* cache = nullptr);
+              std::shared_ptr<const PartScene> scene, PartFacesCache* cache = nullptr);
   ~SweepTester();
   SweepTester(const SweepTester&) = delete;
   SweepTester& operator=(const SweepTester&) = delete;

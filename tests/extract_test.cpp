@@ -16,6 +16,7 @@
 #include "detail/plane_cut.h"
 #include "detail/rebuild_parts.h"
 #include "detail/surround_graph.h"
+#include "detail/vertex_stars.h"
 #include "plan_check.h"
 #include "tet_grid.h"
 #include "volseg/parts.h"
@@ -714,6 +715,39 @@ std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
 }
 
 // ---------------------------------------------------------------- collision faces
+
+// Straightening's vertex stars, found by walking from one tet, are every
+// tet that has the vertex, in index order, on a grid after two plane cuts
+// (which bisect tets into irregular stars); the outer flags are the
+// vertices of the boundary faces.
+TEST(ExtractTest, VertexStarsAreEveryTetAtTheVertex) {
+  Case c = column_with_foot({2, 3, 3});
+  Context ctx;
+  ASSERT_TRUE(detail::cut_region(c.tets, c.region, 1, {{2.5, 2.5, 4.4}, unit({0.3, 0.2, 1})}, 1e-12, ctx).ok());
+  ASSERT_TRUE(detail::cut_region(c.tets, c.region, 0, {{1.7, 3.1, 2.2}, unit({1, -0.4, 0.3})}, 1e-12, ctx).ok());
+  const size_t nv = c.tets.positions.size();
+  std::vector<std::vector<uint32_t>> full(nv);
+  for (uint32_t t = 0; t < c.tets.num_tets(); ++t)
+    for (uint32_t v : c.tets.tets[t]) full[v].push_back(t);
+  std::vector<char> outer(nv, 0);
+  for (const BoundaryFace& bf : c.tets.boundary)
+    for (int k = 0; k < 3; ++k) outer[c.tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
+  detail::VertexStars stars;
+  stars.reset(c.tets);
+  size_t checked = 0, outer_count = 0;
+  for (uint32_t v = 0; v < nv; ++v) {
+    if (full[v].empty()) continue;
+    // Seeded from the last tet at v, then asked again without a useful seed.
+    EXPECT_EQ(stars.at(c.tets, v, full[v].back()), full[v]) << "vertex " << v;
+    EXPECT_EQ(stars.at(c.tets, v, 0), full[v]) << "vertex " << v << ", kept";
+    EXPECT_EQ(stars.outer(v), outer[v] != 0) << "vertex " << v;
+    ++checked;
+    outer_count += outer[v] ? 1 : 0;
+  }
+  EXPECT_GT(checked, 300u);
+  EXPECT_GT(outer_count, 100u);
+  EXPECT_LT(outer_count, checked);
+}
 
 // The cache hands back a part's faces while the part is unchanged, a new one
 // as soon as a face or a vertex position differs, and the tests it serves

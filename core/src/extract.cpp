@@ -11,6 +11,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <unordered_map>
 
 #include <tbb/parallel_for.h>
 
@@ -19,6 +20,7 @@
 #include "detail/plane_cut.h"
 #include "detail/rebuild_parts.h"
 #include "detail/surround_graph.h"
+#include "detail/vertex_stars.h"
 #include "detail/vec3_ops.h"
 #include "volseg/verify.h"
 
@@ -1224,32 +1226,8 @@ struct StraightenResult {
   size_t blocking_before = 0, blocking_after = 0;  // blocking faces of the part
 };
 
-// The tets at each vertex (CSR) and the outer vertices. Straightening moves
-// vertices only, so one serves every straightening until the tets change.
-struct VertexTets {
-  std::vector<uint32_t> start, incident;  // tets of v: incident[start[v] .. start[v + 1])
-  std::vector<char> outer;                // on an outer face
-  explicit VertexTets(const TetMesh& tets) { rebuild(tets); }
-  // In the buffers of the table before (every entry is written again; the
-  // incidence list alone is 16 bytes a tet, zeroed afresh by a new table).
-  void rebuild(const TetMesh& tets) {
-    const size_t nv = tets.positions.size();
-    outer.assign(nv, 0);
-    for (const BoundaryFace& bf : tets.boundary)
-      for (int k = 0; k < 3; ++k) outer[tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
-    start.assign(nv + 1, 0);
-    for (const auto& t : tets.tets)
-      for (uint32_t v : t) ++start[v + 1];
-    for (size_t v = 0; v < nv; ++v) start[v + 1] += start[v];
-    incident.resize(start[nv]);
-    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
-    for (uint32_t t = 0; t < tets.tets.size(); ++t)
-      for (uint32_t v : tets.tets[t]) incident[fill[v]++] = t;
-  }
-};
-
 StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet_region,
-                                 const VertexTets& stars, const PartSet& set, uint32_t part,
+                                 detail::VertexStars& stars, const PartSet& set, uint32_t part,
                                  const std::vector<char>& in_r_part, const Vec3& d,
                                  const ExtractOptions& opt) {
   StraightenResult out;
@@ -1264,9 +1242,6 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
       movable_region[q.region] = 1;
   }
   const size_t nv = tets.positions.size();
-  const std::vector<char>& outer = stars.outer;
-  const std::vector<uint32_t>& start = stars.start;
-  const std::vector<uint32_t>& incident = stars.incident;
   const double target = 2 * opt.min_clearance;  // a margin over the filter's ε
   auto face_clearance = [&](uint32_t t, int f) { return tet_face_clearance(tets, t, f, d, -1.0); };
   auto shared = [&](uint32_t t, int f) {  // face f of a tet of the part, against a part in place
@@ -1274,10 +1249,9 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
     return tet_region[t] == rp && nb >= 0 && in_r[tet_region[static_cast<size_t>(nb)]];
   };
   // Blocking faces at v and their worst clearance.
-  auto score = [&](uint32_t v) {
+  auto score = [&](const std::vector<uint32_t>& star, uint32_t v) {
     std::pair<int, double> sc{0, 1.0};
-    for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
-      const uint32_t t = incident[i];
+    for (const uint32_t t : star) {
       if (tet_region[t] != rp) continue;
       for (int f = 0; f < 4; ++f) {
         if (!shared(t, f)) continue;
@@ -1294,6 +1268,7 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
   // part's mesh, not a pass over the tets (same order as such a pass).
   const std::vector<std::pair<uint32_t, int>> faces = shared_tet_faces(tets, set, part, in_r_part);
   std::vector<uint32_t> candidates;
+  std::vector<const std::vector<uint32_t>*> star_of;  // per candidate: its tets
   {
     std::vector<char> seen(nv, 0);
     for (const auto& [t, f] : faces) {
@@ -1302,12 +1277,12 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
         ++out.blocking_before;
         for (int k = 0; k < 3; ++k) {
           const uint32_t v = tets.tets[t][kTetFace[f][k]];
-          if (seen[v] || outer[v]) continue;
+          if (seen[v] || stars.outer(v)) continue;
           seen[v] = 1;
+          const std::vector<uint32_t>& star = stars.at(tets, v, t);
           bool ok = true;  // only parts still in place may change
-          for (uint32_t i = start[v]; i < start[v + 1] && ok; ++i)
-            ok = movable_region[tet_region[incident[i]]] != 0;
-          if (ok) candidates.push_back(v);
+          for (size_t i = 0; i < star.size() && ok; ++i) ok = movable_region[tet_region[star[i]]] != 0;
+          if (ok) candidates.push_back(v), star_of.push_back(&star);
         }
       }
     }
@@ -1317,22 +1292,22 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
   std::vector<char> moved(nv, 0);
   for (int round = 0; round < 6; ++round) {
     bool changed = false;
-    for (uint32_t v : candidates) {
-      const auto before = score(v);
+    for (size_t c = 0; c < candidates.size(); ++c) {
+      const uint32_t v = candidates[c];
+      const std::vector<uint32_t>& star = *star_of[c];
+      const auto before = score(star, v);
       if (before.first == 0) continue;
       const Vec3 x = tets.positions[v];
       double h = 1e300;
       std::vector<double> vol0;
-      for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
-        const uint32_t t = incident[i];
+      for (const uint32_t t : star) {
         vol0.push_back(tet_volume(tets, t));
         for (uint32_t w : tets.tets[t])
           if (w != v) h = std::min(h, norm(sub(tets.positions[w], x)));
       }
       // Move directions: along ±d, and across each blocking face at v.
       std::vector<Vec3> dirs{d, scale(d, -1)};
-      for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
-        const uint32_t t = incident[i];
+      for (const uint32_t t : star) {
         if (tet_region[t] != rp) continue;
         for (int f = 0; f < 4; ++f) {
           if (!shared(t, f) || face_clearance(t, f) >= target) continue;
@@ -1349,10 +1324,10 @@ StraightenResult straighten_part(TetMesh& tets, const std::vector<uint32_t>& tet
         for (const Vec3& m : dirs) {
           tets.positions[v] = add(x, scale(m, step * h));
           bool positive = true;
-          for (uint32_t i = start[v]; i < start[v + 1] && positive; ++i)
-            positive = tet_volume(tets, incident[i]) > 0.05 * std::fabs(vol0[i - start[v]]);
+          for (size_t i = 0; i < star.size() && positive; ++i)
+            positive = tet_volume(tets, star[i]) > 0.05 * std::fabs(vol0[i]);
           if (positive) {
-            const auto sc = score(v);
+            const auto sc = score(star, v);
             if (sc.first < best.first || (sc.first == best.first && sc.second > best.second + 1e-9))
               best = sc, best_x = tets.positions[v];
           }
@@ -1788,9 +1763,9 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   detail::CarveScratch carve_marks;  // the carvings' marks, sized for the mesh once
   // Vertex stars for straightening: they depend on the tets and the outer
   // faces only, which only carving and splits change (straightening moves
-  // vertices, peeling relabels tets), so one table serves until then.
+  // vertices, peeling relabels tets), so the stars found serve until then.
   uint64_t topology = 0, stars_topology = 0;
-  std::optional<VertexTets> stars;
+  std::optional<detail::VertexStars> stars;
   auto touch_neighbors = [&](uint32_t q) {
     ++version;
     changed_at[q] = version;
@@ -1926,10 +1901,9 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
         const std::vector<Vec3> saved = tets.positions;
         // The direction that blocks the least area may run along the loop's
         // edges, where no face can clear it: the runners-up are tried too.
-        if (!stars) {
-          stars.emplace(tets);
-        } else if (stars_topology != topology) {
-          stars->rebuild(tets);
+        if (!stars || stars_topology != topology) {
+          if (!stars) stars.emplace();
+          stars->reset(tets);
         }
         stars_topology = topology;
         StraightenResult st =

@@ -882,12 +882,17 @@ size_t brute_force_ray_hits(const PartSet& set, const std::vector<uint32_t>& fro
 // The rays go through shadow grids, a filter in front of the exact test:
 // every vertex whose ray meets a face must still be found, both ways, on
 // flat and curved interfaces, for rays along the axes (which run inside the
-// grid's faces), oblique ones, and a model far from the origin.
+// grid's faces), oblique ones, a model far from the origin, and faces
+// crowded into a cell.
 TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
   std::vector<std::pair<std::string, Case>> cases;
   cases.emplace_back("column with a foot", column_with_foot({2, 3, 3}));
   cases.emplace_back("two halves", box_case(6, 4, 4, {1, 1, 1}, {0, 0, 0},
                                             [](const Vec3& p) { return p[0] > 3 ? 1u : 0u; }, {0, 1}));
+  // Seen along z, each wall and the interface stack 48 faces over a line:
+  // crowded cells, and faces seen edge-on by the shadow test.
+  cases.emplace_back("two tall halves", box_case(4, 4, 24, {1, 1, 0.25}, {0, 0, 0},
+                                                 [](const Vec3& p) { return p[0] > 2 ? 1u : 0u; }, {0, 1}));
   cases.emplace_back("ball in a box", box_case(8, 8, 8, {1, 1, 1}, {0, 0, 0},
                                                [](const Vec3& p) { return ball_in_box(p, 1, 0); }, {0, 1}));
   cases.emplace_back("ball in a box, far away",

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <exception>
 #include <limits>
+#include <memory>
 #include <mutex>
 #include <optional>
 
@@ -203,52 +204,78 @@ float float_up(double v) {
 // and rounded outward to floats, in a uniform grid over the window where
 // rays can meet them. Each cell lists, in face order, the faces whose box
 // meets it. A ray can meet a face only if the face's box holds the ray's
-// start and its depth reaches ahead of it, and then the face is listed in
-// the start's cell: a conservative filter, and the exact test on what
-// passes decides. A ray looks at one cell's list, where a walk down an AABB
-// tree visited every box along its way; those boxes are aligned with the
-// axes, not with d, and a ray that grazes the surface it starts on crosses
-// many. Built for each test in one pass over the faces, which costs less
-// than a tree and needs no cache.
+// start, its depth reaches ahead of it and its shadow triangle (grown by the
+// margin) holds the start, and then the face is listed in the start's cell:
+// a conservative filter, and the exact test on what passes decides. A ray
+// looks at one cell's list, where a walk down an AABB tree visited every
+// box along its way; those boxes are aligned with the axes, not with d, and
+// a ray that grazes the surface it starts on crosses many. Built for each
+// test in two passes over the faces, which costs less than a tree and needs
+// no cache. The shadow triangle is worked out when a face gets that far (a
+// copy for every face made tests that cast few rays slower).
 class ShadowGrid {
  public:
   // ahead: rays run along +d and can meet only faces reaching depth
   // z_limit or more; else along -d, faces reaching z_limit or less. window:
-  // (lo e1, lo e2, hi e1, hi e2), where the rays start.
+  // (lo e1, lo e2, hi e1, hi e2), where the rays start. `parts` and `frame`
+  // must outlive the grid.
   ShadowGrid(const std::vector<const PartFaces*>& parts, const Frame& frame, const double window[4],
              bool ahead, double z_limit, double margin)
       : ahead_(ahead) {
     offset_.push_back(0);
     for (const PartFaces* pf : parts) offset_.push_back(offset_.back() + static_cast<uint32_t>(pf->tris.size()));
     const uint32_t n_all = offset_.back();
-    std::vector<Face> all(n_all);
+    auto triangle = [&](uint32_t ref, uint32_t& slot) -> const Triangle& {
+      while (ref >= offset_[slot + 1]) ++slot;
+      return parts[slot]->tris[ref - offset_[slot]];
+    };
+    auto first_slot = [&](uint32_t ref) {
+      return static_cast<uint32_t>(std::upper_bound(offset_.begin(), offset_.end(), ref) - offset_.begin() - 1);
+    };
+    // The corners across d and the box grown by the margin (lo, hi: e1, e2, d).
+    auto project = [&](const Triangle& t, double q[6], double lo[3], double hi[3]) {
+      for (int k = 0; k < 3; ++k) {
+        double c[3];
+        frame.of(t[k], c);
+        q[2 * k] = c[0], q[2 * k + 1] = c[1];
+        for (int a = 0; a < 3; ++a) {
+          lo[a] = k == 0 ? c[a] : std::min(lo[a], c[a]);
+          hi[a] = k == 0 ? c[a] : std::max(hi[a], c[a]);
+        }
+      }
+      for (int a = 0; a < 3; ++a) lo[a] -= margin, hi[a] += margin;
+    };
+    // Which faces can be met at all (a pass over every face), then those
+    // faces' entries (a pass over the kept ones).
     std::vector<char> keep(n_all, 0);
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n_all, 4096), [&](const tbb::blocked_range<uint32_t>& r) {
-      uint32_t slot = static_cast<uint32_t>(
-          std::upper_bound(offset_.begin(), offset_.end(), r.begin()) - offset_.begin() - 1);
+      uint32_t slot = first_slot(r.begin());
       for (uint32_t ref = r.begin(); ref != r.end(); ++ref) {
-        while (ref >= offset_[slot + 1]) ++slot;
-        const Triangle& t = parts[slot]->tris[ref - offset_[slot]];
-        double lo[3], hi[3], c[3];
-        frame.of(t[0], lo);
-        std::copy(lo, lo + 3, hi);
-        for (int k = 1; k < 3; ++k) {
-          frame.of(t[k], c);
-          for (int a = 0; a < 3; ++a) lo[a] = std::min(lo[a], c[a]), hi[a] = std::max(hi[a], c[a]);
-        }
-        for (int a = 0; a < 3; ++a) lo[a] -= margin, hi[a] += margin;
-        if (hi[0] < window[0] || lo[0] > window[2] || hi[1] < window[1] || lo[1] > window[3]) continue;
-        if (ahead ? hi[2] < z_limit : lo[2] > z_limit) continue;
-        all[ref] = Face{{float_down(lo[0]), float_down(lo[1])},
-                        {float_up(hi[0]), float_up(hi[1])},
-                        ahead ? float_up(hi[2]) : float_down(lo[2]),
-                        ref};
-        keep[ref] = 1;
+        double q[6], lo[3], hi[3];
+        project(triangle(ref, slot), q, lo, hi);
+        keep[ref] = !(hi[0] < window[0] || lo[0] > window[2] || hi[1] < window[1] || lo[1] > window[3] ||
+                      (ahead ? hi[2] < z_limit : lo[2] > z_limit));
       }
     });
+    std::vector<uint32_t> kept;
     for (uint32_t ref = 0; ref < n_all; ++ref)
-      if (keep[ref]) faces_.push_back(all[ref]);
-    if (faces_.empty()) return;
+      if (keep[ref]) kept.push_back(ref);
+    if (kept.empty()) return;
+    margin_ = margin;
+    frame_ = &frame;
+    parts_ = &parts;
+    faces_.resize(kept.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, kept.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
+      uint32_t slot = first_slot(kept[r.begin()]);
+      for (size_t i = r.begin(); i != r.end(); ++i) {
+        double q[6], lo[3], hi[3];
+        project(triangle(kept[i], slot), q, lo, hi);
+        faces_[i] = Face{{float_down(lo[0]), float_down(lo[1])},
+                         {float_up(hi[0]), float_up(hi[1])},
+                         ahead ? float_up(hi[2]) : float_down(lo[2]),
+                         kept[i]};
+      }
+    });
 
     // About one cell per face over the window, fewer when big faces would
     // be listed in too many cells.
@@ -283,6 +310,18 @@ class ShadowGrid {
       for (uint32_t y = y_lo; y <= y_hi; ++y)
         for (uint32_t x = x_lo; x <= x_hi; ++x) items_[fill[size_t{y} * nx_ + x]++] = i;
     }
+    // Faces are not spread evenly: fine interfaces pile many small faces
+    // into a cell sized for the average. A crowded cell gets a grid of its
+    // own over its extent, made when a ray first reads the cell (a test that
+    // gives up after a few hits reads few cells). Faces stacked along d at
+    // one place stay together in any grid; the depth and shadow tests sort those.
+    sub_of_.assign(size_t{nx_} * ny_, -1);
+    cell_w_ = wx / nx_, cell_h_ = wy / ny_;
+    for (size_t cell = 0; cell + 1 < start_.size(); ++cell)
+      if (start_[cell + 1] - start_[cell] > kCrowded) {
+        sub_of_[cell] = static_cast<int32_t>(subs_.size());
+        subs_.push_back(std::make_unique<Sub>());
+      }
   }
 
   // visit(slot, tri) for each face a ray from the point at coordinates c can
@@ -291,12 +330,32 @@ class ShadowGrid {
   bool visit(const double c[3], Visit&& v) const {
     if (faces_.empty()) return false;
     const size_t cell = size_t{cell_y(c[1])} * nx_ + cell_x(c[0]);
-    for (uint32_t k = start_[cell]; k != start_[cell + 1]; ++k) {
-      const Face& f = faces_[items_[k]];
+    const uint32_t* first = items_.data() + start_[cell];
+    const uint32_t* last = items_.data() + start_[cell + 1];
+    if (sub_of_[cell] >= 0) {
+      Sub& sub = *subs_[static_cast<size_t>(sub_of_[cell])];
+      std::call_once(sub.once, [&] { fill_sub(sub, cell); });
+      const size_t sc = size_t{clamp_cell((c[1] - sub.y0) * sub.inv_y, sub.ny)} * sub.nx +
+                        clamp_cell((c[0] - sub.x0) * sub.inv_x, sub.nx);
+      first = sub.items.data() + sub.start[sc];
+      last = sub.items.data() + sub.start[sc + 1];
+    }
+    for (const uint32_t* it = first; it != last; ++it) {
+      const Face& f = faces_[*it];
       if (ahead_ ? c[2] > f.z : c[2] < f.z) continue;
       if (c[0] < f.lo[0] || c[0] > f.hi[0] || c[1] < f.lo[1] || c[1] > f.hi[1]) continue;
       const auto slot = static_cast<uint32_t>(
           std::upper_bound(offset_.begin(), offset_.end(), f.ref) - offset_.begin() - 1);
+      {
+        const Triangle& t = (*parts_)[slot]->tris[f.ref - offset_[slot]];
+        std::array<double, 6> q;
+        for (int k = 0; k < 3; ++k) {
+          double p[3];
+          frame_->of(t[k], p);
+          q[2 * k] = p[0], q[2 * k + 1] = p[1];
+        }
+        if (!in_shadow(q, c)) continue;
+      }
       if (v(slot, f.ref - offset_[slot])) return true;
     }
     return false;
@@ -308,6 +367,35 @@ class ShadowGrid {
     float z;       // the depth it reaches: its far end (rays along d) or its near end
     uint32_t ref;  // into the parts' faces, one after the other
   };
+  // Whether the point (c[0], c[1]) can be in the face's shadow, the triangle
+  // of its corners across d grown by the margin: against each edge whose
+  // third corner lies clearly off its line, the point must not be more than
+  // the margin beyond the line on the other side. The coordinates are within
+  // 4e-16 × (the largest coordinate + the scene's extent) of the exact ones,
+  // at most 1/2000 of the margin, so a face that fails cannot be met: an edge
+  // shorter than 1/1000 of the face's longest (where that error, seen from
+  // the far corner, would grow past the margin) does not count, nor does an
+  // edge with its third corner within the margin of its line (a face seen
+  // edge-on).
+  bool in_shadow(const std::array<double, 6>& q, const double c[3]) const {
+    double ex[3], ey[3], len[3], longest = 0;
+    for (int j = 0; j < 3; ++j) {
+      const int n = (j + 1) % 3;
+      ex[j] = q[2 * n] - q[2 * j], ey[j] = q[2 * n + 1] - q[2 * j + 1];
+      len[j] = std::sqrt(ex[j] * ex[j] + ey[j] * ey[j]);
+      longest = std::max(longest, len[j]);
+    }
+    for (int j = 0; j < 3; ++j) {
+      if (!(len[j] >= 1e-3 * longest) || !(len[j] > 0)) continue;
+      const double ax = q[2 * j], ay = q[2 * j + 1];
+      const int o = (j + 2) % 3;
+      const double third = (ex[j] * (q[2 * o + 1] - ay) - ey[j] * (q[2 * o] - ax)) / len[j];
+      if (!(std::fabs(third) > margin_)) continue;
+      const double point = (ex[j] * (c[1] - ay) - ey[j] * (c[0] - ax)) / len[j];
+      if ((third > 0 ? point : -point) < -margin_) return false;
+    }
+    return true;
+  }
   // Cell indices are monotonic in the coordinate (a rounded subtraction and
   // product, then clamped), so a point in a face's box is in one of its cells.
   uint32_t cell_x(double x) const { return clamp_cell((x - x0_) * inv_x_, nx_); }
@@ -321,9 +409,53 @@ class ShadowGrid {
     return {cell_x(f.lo[0]), cell_x(f.hi[0]), cell_y(f.lo[1]), cell_y(f.hi[1])};
   }
 
+  // A crowded cell's own grid over the cell's extent, indexed the same way
+  // (so a point in a face's box is in one of the face's sub-cells too).
+  struct Sub {
+    std::once_flag once;
+    double x0 = 0, y0 = 0, inv_x = 0, inv_y = 0;
+    uint32_t nx = 1, ny = 1;
+    std::vector<uint32_t> start, items;
+    std::array<uint32_t, 4> cells_of(const Face& f) const {
+      return {clamp_cell((f.lo[0] - x0) * inv_x, nx), clamp_cell((f.hi[0] - x0) * inv_x, nx),
+              clamp_cell((f.lo[1] - y0) * inv_y, ny), clamp_cell((f.hi[1] - y0) * inv_y, ny)};
+    }
+  };
+  static constexpr uint32_t kCrowded = 32;  // faces in a cell above which it gets its own grid
+
+  // About four faces a sub-cell, up to 64 × 64.
+  void fill_sub(Sub& sub, size_t cell) const {
+    const uint32_t b = start_[cell], e = start_[cell + 1];
+    const auto side = static_cast<uint32_t>(std::clamp(std::ceil(std::sqrt((e - b) / 4.0)), 2.0, 64.0));
+    sub.x0 = x0_ + static_cast<double>(cell % nx_) * cell_w_;
+    sub.y0 = y0_ + static_cast<double>(cell / nx_) * cell_h_;
+    sub.nx = cell_w_ > 0 ? side : 1, sub.ny = cell_h_ > 0 ? side : 1;
+    sub.inv_x = cell_w_ > 0 ? sub.nx / cell_w_ : 0, sub.inv_y = cell_h_ > 0 ? sub.ny / cell_h_ : 0;
+    sub.start.assign(size_t{sub.nx} * sub.ny + 1, 0);
+    for (uint32_t k = b; k != e; ++k) {
+      const auto [x_lo, x_hi, y_lo, y_hi] = sub.cells_of(faces_[items_[k]]);
+      for (uint32_t y = y_lo; y <= y_hi; ++y)
+        for (uint32_t x = x_lo; x <= x_hi; ++x) ++sub.start[size_t{y} * sub.nx + x + 1];
+    }
+    for (size_t i = 1; i < sub.start.size(); ++i) sub.start[i] += sub.start[i - 1];
+    sub.items.resize(sub.start.back());
+    std::vector<uint32_t> at(sub.start.begin(), sub.start.end() - 1);
+    for (uint32_t k = b; k != e; ++k) {
+      const auto [x_lo, x_hi, y_lo, y_hi] = sub.cells_of(faces_[items_[k]]);
+      for (uint32_t y = y_lo; y <= y_hi; ++y)
+        for (uint32_t x = x_lo; x <= x_hi; ++x) sub.items[at[size_t{y} * sub.nx + x]++] = items_[k];
+    }
+  }
+
   bool ahead_;
+  std::vector<int32_t> sub_of_;  // per cell: its Sub, or -1
+  std::vector<std::unique_ptr<Sub>> subs_;  // filled on first use (call_once)
+  double cell_w_ = 0, cell_h_ = 0;
   std::vector<uint32_t> offset_;  // per part: its first face's ref
   std::vector<Face> faces_;       // those that can be met, in ref order
+  const Frame* frame_ = nullptr;
+  const std::vector<const PartFaces*>* parts_ = nullptr;
+  double margin_ = 0;
   double x0_ = 0, y0_ = 0, inv_x_ = 0, inv_y_ = 0;
   uint32_t nx_ = 1, ny_ = 1;
   std::vector<uint32_t> start_, items_;  // per cell: its range of items (indices into faces_)

@@ -279,46 +279,32 @@ class ShadowGrid {
 
     // About one cell per face over the window, fewer when big faces would
     // be listed in too many cells.
-    x0_ = window[0], y0_ = window[1];
-    const double wx = std::max(0.0, window[2] - window[0]), wy = std::max(0.0, window[3] - window[1]);
+    bins_.x0 = window[0], bins_.y0 = window[1];
+    bins_.w = std::max(0.0, window[2] - window[0]), bins_.h = std::max(0.0, window[3] - window[1]);
+    const double wx = bins_.w, wy = bins_.h;
     const auto n = static_cast<double>(faces_.size());
     const double h = wx * wy > 0 ? std::sqrt(wx * wy / n) : std::max(wx, wy) / n;
     constexpr double kMaxSide = 4096;
     auto side = [&](double w) { return h > 0 && w > 0 ? std::clamp(std::ceil(w / h), 1.0, kMaxSide) : 1.0; };
-    nx_ = static_cast<uint32_t>(side(wx)), ny_ = static_cast<uint32_t>(side(wy));
+    bins_.shape(static_cast<uint32_t>(side(wx)), static_cast<uint32_t>(side(wy)));
     for (;;) {
-      inv_x_ = wx > 0 ? nx_ / wx : 0, inv_y_ = wy > 0 ? ny_ / wy : 0;
       size_t items = 0;
       for (const Face& f : faces_) {
-        const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(f);
+        const auto [x_lo, x_hi, y_lo, y_hi] = bins_.cells_of(f);
         items += size_t{x_hi - x_lo + 1} * (y_hi - y_lo + 1);
       }
-      if (items <= 16 * faces_.size() + 4096 || (nx_ == 1 && ny_ == 1)) break;
-      nx_ = std::max(1u, nx_ / 2), ny_ = std::max(1u, ny_ / 2);
+      if (items <= 16 * faces_.size() + 4096 || (bins_.nx == 1 && bins_.ny == 1)) break;
+      bins_.shape(std::max(1u, bins_.nx / 2), std::max(1u, bins_.ny / 2));
     }
-    start_.assign(size_t{nx_} * ny_ + 1, 0);
-    for (const Face& f : faces_) {
-      const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(f);
-      for (uint32_t y = y_lo; y <= y_hi; ++y)
-        for (uint32_t x = x_lo; x <= x_hi; ++x) ++start_[size_t{y} * nx_ + x + 1];
-    }
-    for (size_t i = 1; i < start_.size(); ++i) start_[i] += start_[i - 1];
-    items_.resize(start_.back());
-    std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
-    for (uint32_t i = 0; i < faces_.size(); ++i) {
-      const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(faces_[i]);
-      for (uint32_t y = y_lo; y <= y_hi; ++y)
-        for (uint32_t x = x_lo; x <= x_hi; ++x) items_[fill[size_t{y} * nx_ + x]++] = i;
-    }
+    bins_.fill(faces_, faces_.size(), [](size_t k) { return static_cast<uint32_t>(k); });
     // Faces are not spread evenly: fine interfaces pile many small faces
     // into a cell sized for the average. A crowded cell gets a grid of its
     // own over its extent, made when a ray first reads the cell (a test that
     // gives up after a few hits reads few cells). Faces stacked along d at
     // one place stay together in any grid; the depth and shadow tests sort those.
-    sub_of_.assign(size_t{nx_} * ny_, -1);
-    cell_w_ = wx / nx_, cell_h_ = wy / ny_;
-    for (size_t cell = 0; cell + 1 < start_.size(); ++cell)
-      if (start_[cell + 1] - start_[cell] > kCrowded) {
+    sub_of_.assign(size_t{bins_.nx} * bins_.ny, -1);
+    for (size_t cell = 0; cell < sub_of_.size(); ++cell)
+      if (bins_.start[cell + 1] - bins_.start[cell] > kCrowded) {
         sub_of_[cell] = static_cast<int32_t>(subs_.size());
         subs_.push_back(std::make_unique<Sub>());
       }
@@ -329,17 +315,17 @@ class ShadowGrid {
   template <class Visit>
   bool visit(const double c[3], Visit&& v) const {
     if (faces_.empty()) return false;
-    const size_t cell = size_t{cell_y(c[1])} * nx_ + cell_x(c[0]);
-    const uint32_t* first = items_.data() + start_[cell];
-    const uint32_t* last = items_.data() + start_[cell + 1];
+    const size_t cell = bins_.cell_of(c);
+    const Bins* bins = &bins_;
+    size_t at = cell;
     if (sub_of_[cell] >= 0) {
       Sub& sub = *subs_[static_cast<size_t>(sub_of_[cell])];
-      std::call_once(sub.once, [&] { fill_sub(sub, cell); });
-      const size_t sc = size_t{clamp_cell((c[1] - sub.y0) * sub.inv_y, sub.ny)} * sub.nx +
-                        clamp_cell((c[0] - sub.x0) * sub.inv_x, sub.nx);
-      first = sub.items.data() + sub.start[sc];
-      last = sub.items.data() + sub.start[sc + 1];
+      std::call_once(sub.once, [&] { fill_sub(sub.bins, cell); });
+      bins = &sub.bins;
+      at = sub.bins.cell_of(c);
     }
+    const uint32_t* first = bins->items.data() + bins->start[at];
+    const uint32_t* last = bins->items.data() + bins->start[at + 1];
     for (const uint32_t* it = first; it != last; ++it) {
       const Face& f = faces_[*it];
       if (ahead_ ? c[2] > f.z : c[2] < f.z) continue;
@@ -396,69 +382,80 @@ class ShadowGrid {
     }
     return true;
   }
-  // Cell indices are monotonic in the coordinate (a rounded subtraction and
-  // product, then clamped), so a point in a face's box is in one of its cells.
-  uint32_t cell_x(double x) const { return clamp_cell((x - x0_) * inv_x_, nx_); }
-  uint32_t cell_y(double y) const { return clamp_cell((y - y0_) * inv_y_, ny_); }
-  static uint32_t clamp_cell(double t, uint32_t n) {
-    if (!(t > 0)) return 0;
-    if (t >= n) return n - 1;
-    return static_cast<uint32_t>(t);
-  }
-  std::array<uint32_t, 4> cells_of(const Face& f) const {
-    return {cell_x(f.lo[0]), cell_x(f.hi[0]), cell_y(f.lo[1]), cell_y(f.hi[1])};
-  }
-
-  // A crowded cell's own grid over the cell's extent, indexed the same way
-  // (so a point in a face's box is in one of the face's sub-cells too).
-  struct Sub {
-    std::once_flag once;
-    double x0 = 0, y0 = 0, inv_x = 0, inv_y = 0;
+  // A uniform grid over a rectangle, each cell listing faces (indices into
+  // faces_) whose box meets it. Cell indices are monotonic in the coordinate
+  // (a rounded subtraction and product, then clamped), so a point in a
+  // face's box is in one of the face's cells.
+  struct Bins {
+    double x0 = 0, y0 = 0, w = 0, h = 0;  // the rectangle
+    double inv_x = 0, inv_y = 0;
     uint32_t nx = 1, ny = 1;
-    std::vector<uint32_t> start, items;
+    std::vector<uint32_t> start, items;  // per cell: its range of items
+
+    void shape(uint32_t cells_x, uint32_t cells_y) {
+      nx = cells_x, ny = cells_y;
+      inv_x = w > 0 ? nx / w : 0, inv_y = h > 0 ? ny / h : 0;
+    }
+    static uint32_t clamp_cell(double t, uint32_t n) {
+      if (!(t > 0)) return 0;
+      if (t >= n) return n - 1;
+      return static_cast<uint32_t>(t);
+    }
+    size_t cell_of(const double c[3]) const {
+      return size_t{clamp_cell((c[1] - y0) * inv_y, ny)} * nx + clamp_cell((c[0] - x0) * inv_x, nx);
+    }
     std::array<uint32_t, 4> cells_of(const Face& f) const {
       return {clamp_cell((f.lo[0] - x0) * inv_x, nx), clamp_cell((f.hi[0] - x0) * inv_x, nx),
               clamp_cell((f.lo[1] - y0) * inv_y, ny), clamp_cell((f.hi[1] - y0) * inv_y, ny)};
     }
+    // Lists faces[index(k)] for k < n in the cells their boxes meet, in that order.
+    template <class Index>
+    void fill(const std::vector<Face>& faces, size_t n, Index index) {
+      start.assign(size_t{nx} * ny + 1, 0);
+      for (size_t k = 0; k < n; ++k) {
+        const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(faces[index(k)]);
+        for (uint32_t y = y_lo; y <= y_hi; ++y)
+          for (uint32_t x = x_lo; x <= x_hi; ++x) ++start[size_t{y} * nx + x + 1];
+      }
+      for (size_t i = 1; i < start.size(); ++i) start[i] += start[i - 1];
+      items.resize(start.back());
+      std::vector<uint32_t> at(start.begin(), start.end() - 1);
+      for (size_t k = 0; k < n; ++k) {
+        const uint32_t i = index(k);
+        const auto [x_lo, x_hi, y_lo, y_hi] = cells_of(faces[i]);
+        for (uint32_t y = y_lo; y <= y_hi; ++y)
+          for (uint32_t x = x_lo; x <= x_hi; ++x) items[at[size_t{y} * nx + x]++] = i;
+      }
+    }
+  };
+
+  // A crowded cell's own grid over the cell's extent.
+  struct Sub {
+    std::once_flag once;
+    Bins bins;
   };
   static constexpr uint32_t kCrowded = 32;  // faces in a cell above which it gets its own grid
 
   // About four faces a sub-cell, up to 64 × 64.
-  void fill_sub(Sub& sub, size_t cell) const {
-    const uint32_t b = start_[cell], e = start_[cell + 1];
+  void fill_sub(Bins& sub, size_t cell) const {
+    const uint32_t b = bins_.start[cell], e = bins_.start[cell + 1];
     const auto side = static_cast<uint32_t>(std::clamp(std::ceil(std::sqrt((e - b) / 4.0)), 2.0, 64.0));
-    sub.x0 = x0_ + static_cast<double>(cell % nx_) * cell_w_;
-    sub.y0 = y0_ + static_cast<double>(cell / nx_) * cell_h_;
-    sub.nx = cell_w_ > 0 ? side : 1, sub.ny = cell_h_ > 0 ? side : 1;
-    sub.inv_x = cell_w_ > 0 ? sub.nx / cell_w_ : 0, sub.inv_y = cell_h_ > 0 ? sub.ny / cell_h_ : 0;
-    sub.start.assign(size_t{sub.nx} * sub.ny + 1, 0);
-    for (uint32_t k = b; k != e; ++k) {
-      const auto [x_lo, x_hi, y_lo, y_hi] = sub.cells_of(faces_[items_[k]]);
-      for (uint32_t y = y_lo; y <= y_hi; ++y)
-        for (uint32_t x = x_lo; x <= x_hi; ++x) ++sub.start[size_t{y} * sub.nx + x + 1];
-    }
-    for (size_t i = 1; i < sub.start.size(); ++i) sub.start[i] += sub.start[i - 1];
-    sub.items.resize(sub.start.back());
-    std::vector<uint32_t> at(sub.start.begin(), sub.start.end() - 1);
-    for (uint32_t k = b; k != e; ++k) {
-      const auto [x_lo, x_hi, y_lo, y_hi] = sub.cells_of(faces_[items_[k]]);
-      for (uint32_t y = y_lo; y <= y_hi; ++y)
-        for (uint32_t x = x_lo; x <= x_hi; ++x) sub.items[at[size_t{y} * sub.nx + x]++] = items_[k];
-    }
+    sub.w = bins_.w / bins_.nx, sub.h = bins_.h / bins_.ny;
+    sub.x0 = bins_.x0 + static_cast<double>(cell % bins_.nx) * sub.w;
+    sub.y0 = bins_.y0 + static_cast<double>(cell / bins_.nx) * sub.h;
+    sub.shape(sub.w > 0 ? side : 1, sub.h > 0 ? side : 1);
+    sub.fill(faces_, e - b, [&](size_t k) { return bins_.items[b + k]; });
   }
 
   bool ahead_;
-  std::vector<int32_t> sub_of_;  // per cell: its Sub, or -1
+  Bins bins_;                    // over the window
+  std::vector<int32_t> sub_of_;  // per cell of bins_: its Sub, or -1
   std::vector<std::unique_ptr<Sub>> subs_;  // filled on first use (call_once)
-  double cell_w_ = 0, cell_h_ = 0;
   std::vector<uint32_t> offset_;  // per part: its first face's ref
   std::vector<Face> faces_;       // those that can be met, in ref order
   const Frame* frame_ = nullptr;
   const std::vector<const PartFaces*>* parts_ = nullptr;
   double margin_ = 0;
-  double x0_ = 0, y0_ = 0, inv_x_ = 0, inv_y_ = 0;
-  uint32_t nx_ = 1, ny_ = 1;
-  std::vector<uint32_t> start_, items_;  // per cell: its range of items (indices into faces_)
 };
 
 bool incident(const Tri& t, uint32_t v) { return t[0] == v || t[1] == v || t[2] == v; }

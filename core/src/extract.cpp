@@ -11,7 +11,6 @@
 #include <optional>
 #include <sstream>
 #include <string>
-#include <unordered_map>
 
 #include <tbb/parallel_for.h>
 

@@ -1056,9 +1056,17 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
       for (int32_t nb : tets.neighbors[t])
         if (nb >= 0 && tet_region[static_cast<size_t>(nb)] == region) ends.push_back(static_cast<uint32_t>(nb));
     if (ends.size() < 2) return true;
+    // Breadth first from the first end, within a bound; done as soon as the
+    // last end is reached (the search visits what it did when it ran to the
+    // bound, in the same order, up to that point).
+    const uint32_t first = ends[0];
+    std::sort(ends.begin(), ends.end());
+    ends.erase(std::unique(ends.begin(), ends.end()), ends.end());
+    size_t unreached = ends.size() - 1;
+    if (unreached == 0) return true;
     ++stamp;
-    std::vector<uint32_t> queue{ends[0]};
-    seen_stamp[ends[0]] = stamp;
+    std::vector<uint32_t> queue{first};
+    seen_stamp[first] = stamp;
     for (size_t i = 0; i < queue.size() && queue.size() < 4000; ++i)
       for (int32_t nb : tets.neighbors[queue[i]]) {
         if (nb < 0 || tet_region[static_cast<size_t>(nb)] != region) continue;
@@ -1066,10 +1074,9 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
         if (seen_stamp[u] == stamp) continue;
         seen_stamp[u] = stamp;
         queue.push_back(u);
+        if (std::binary_search(ends.begin(), ends.end(), u) && --unreached == 0) return true;
       }
-    for (uint32_t e : ends)
-      if (seen_stamp[e] != stamp) return false;  // not reached (or beyond the search bound)
-    return true;
+    return false;  // an end not reached, or beyond the search bound
   };
   auto move_is_valid = [&](const std::vector<uint32_t>& cluster, const std::vector<uint32_t>& from,
                            uint32_t to) {

@@ -773,6 +773,26 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       }
       return false;
     };
+    // The ray from vertex g to `reach` along d (negative: along -d) against
+    // the faces the grid lists: (part slot << 32 | face) of the first it
+    // meets, skipping those at g, or -1.
+    auto shoot = [&](const ShadowGrid& grid, const std::vector<const PartFaces*>& faces, uint32_t g,
+                     double reach) -> int64_t {
+      const Vec3& x = set.positions[g];
+      double cg[3];
+      coords(g, cg);
+      std::optional<Ray> ray;
+      int64_t found = -1;
+      grid.visit(cg, [&](uint32_t k, uint32_t i) {
+        const PartFaces* pf = faces[k];
+        if (incident(pf->verts[i], g)) return false;
+        if (!ray) ray.emplace(to_point(x), to_point(axpy(x, reach, d)));
+        if (!ray_meets(*ray, pf->tris[i])) return false;
+        found = static_cast<int64_t>((uint64_t{k} << 32) | i);
+        return true;
+      });
+      return found;
+    };
     // Rays from P's vertices along d against R's faces, in the window where
     // both shadows are.
     const double window[4] = {std::max(pr.lo[0], rr.lo[0]) - tol, std::max(pr.lo[1], rr.lo[1]) - tol,
@@ -785,22 +805,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] > rr.hi[2] + tol || !rr.covers2(cg, tol));
         },
-        [&](uint32_t g) -> int64_t {
-          const Vec3& x = set.positions[g];
-          double cg[3];
-          coords(g, cg);
-          std::optional<Ray> ray;
-          int64_t found = -1;
-          r_grid->visit(cg, [&](uint32_t k, uint32_t i) {
-            const PartFaces* rf = m.r_faces[k];
-            if (incident(rf->verts[i], g)) return false;
-            if (!ray) ray.emplace(to_point(x), to_point(axpy(x, scale, d)));
-            if (!ray_meets(*ray, rf->tris[i])) return false;
-            found = static_cast<int64_t>((uint64_t{k} << 32) | i);
-            return true;
-          });
-          return found;
-        },
+        [&](uint32_t g) { return shoot(*r_grid, m.r_faces, g, scale); },
         [&] { r_grid.emplace(m.r_faces, frame, window, true, pr.lo[2] - tol, margin); },
         out.forward_rays, out.forward_hits,
         [&](uint32_t g, int64_t h) {
@@ -821,21 +826,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] < pr.lo[2] - tol || !pr.covers2(cg, tol));
         },
-        [&](uint32_t g) -> int64_t {
-          const Vec3& x = set.positions[g];
-          double cg[3];
-          coords(g, cg);
-          std::optional<Ray> ray;
-          int64_t found = -1;
-          p_grid->visit(cg, [&](uint32_t, uint32_t i) {
-            if (incident(m.p_faces->verts[i], g)) return false;
-            if (!ray) ray.emplace(to_point(x), to_point(axpy(x, -scale, d)));
-            if (!ray_meets(*ray, m.p_faces->tris[i])) return false;
-            found = static_cast<int64_t>(i);
-            return true;
-          });
-          return found;
-        },
+        [&](uint32_t g) { return shoot(*p_grid, p_only, g, -scale); },
         [&] { p_grid.emplace(p_only, frame, window, false, rr.hi[2] + tol, margin); },
         out.backward_rays, out.backward_hits,
         [&](uint32_t g, int64_t h) {

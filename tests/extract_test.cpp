@@ -4,11 +4,13 @@
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <functional>
 #include <map>
+#include <random>
 #include <set>
 
 #include "detail/carve.h"
@@ -231,20 +233,20 @@ TEST(ExtractTest, SurroundOrderStartsACycleAtTheLargestPart) {
 
 // ---------------------------------------------------------------- collision test
 
-// Two boxes of 8 vertices as parts: P along x, R along y above it. Moving P up,
-// their edges cross while every vertex stays outside the other's sweep.
-PartSet crossed_bars() {
+// Two boxes of 8 corners each (corner k at bit 0: x, bit 1: y, bit 2: z of
+// an axis box, moved by any rotation) as parts 0 and 1.
+using Corners = std::array<Vec3, 8>;
+PartSet two_boxes(const Corners& first, const Corners& second) {
   PartSet set;
-  auto box = [&](Vec3 lo, Vec3 hi, uint32_t index) {
+  auto box = [&](const Corners& corners, uint32_t index) {
     Part p;
     p.index = index;
     p.region = index;
     p.label = index;
     const auto base = static_cast<uint32_t>(set.positions.size());
     for (int k = 0; k < 8; ++k) {
-      Vec3 x{(k & 1) ? hi[0] : lo[0], (k & 2) ? hi[1] : lo[1], (k & 4) ? hi[2] : lo[2]};
-      set.positions.push_back(x);
-      p.mesh.positions.push_back(x);
+      set.positions.push_back(corners[k]);
+      p.mesh.positions.push_back(corners[k]);
       p.global_vertex.push_back(base + static_cast<uint32_t>(k));
     }
     // Faces counter-clockwise from outside.
@@ -261,10 +263,26 @@ PartSet crossed_bars() {
     p.volume_mm3 = signed_volume(p.mesh);
     set.parts.push_back(std::move(p));
   };
-  box({0, 4, 0}, {10, 5, 1}, 0);
-  box({4, 0, 3}, {5, 10, 4}, 1);
+  box(first, 0);
+  box(second, 1);
   return set;
 }
+
+// The corners of the axis box [lo, hi], rotated by `rot` (rows) about `centre`.
+Corners box_corners(Vec3 lo, Vec3 hi, const std::array<Vec3, 3>& rot = {Vec3{1, 0, 0}, Vec3{0, 1, 0}, Vec3{0, 0, 1}},
+                    Vec3 centre = {0, 0, 0}) {
+  Corners c;
+  for (int k = 0; k < 8; ++k) {
+    const Vec3 x{((k & 1) ? hi[0] : lo[0]) - centre[0], ((k & 2) ? hi[1] : lo[1]) - centre[1],
+                 ((k & 4) ? hi[2] : lo[2]) - centre[2]};
+    c[k] = {dot(rot[0], x) + centre[0], dot(rot[1], x) + centre[1], dot(rot[2], x) + centre[2]};
+  }
+  return c;
+}
+
+// Two boxes as parts: P along x, R along y above it. Moving P up, their
+// edges cross while every vertex stays outside the other's sweep.
+PartSet crossed_bars() { return two_boxes(box_corners({0, 4, 0}, {10, 5, 1}), box_corners({4, 0, 3}, {5, 10, 4})); }
 
 TEST(ExtractTest, CollisionTestCatchesEdgeAgainstEdge) {
   PartSet set = crossed_bars();
@@ -933,6 +951,232 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
   // Both kinds of answer were checked.
   EXPECT_GT(with_hits, 20u);
   EXPECT_GT(without, 5u);
+}
+
+// Every edge of part p swept along d (far beyond the model) against every
+// edge of part r that shares no vertex with it, by CGAL's exact
+// triangle-segment test: the crossings, with no filter of any kind.
+size_t brute_force_edge_crossings(const PartSet& set, uint32_t p, uint32_t r, const Vec3& d) {
+  using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+  auto pt = [&](const Vec3& x) { return K::Point_3(x[0], x[1], x[2]); };
+  auto edges_of = [&](uint32_t q) {
+    std::set<std::array<uint32_t, 2>> out;
+    const Part& part = set.parts[q];
+    for (const Tri& t : part.mesh.triangles)
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = part.global_vertex[t[k]], b = part.global_vertex[t[(k + 1) % 3]];
+        out.insert({std::min(a, b), std::max(a, b)});
+      }
+    return out;
+  };
+  const double far = 1e3;
+  size_t crossings = 0;
+  for (const auto& e : edges_of(p)) {
+    const Vec3 &a = set.positions[e[0]], &b = set.positions[e[1]];
+    const K::Point_3 A = pt(a), B = pt(b), A2 = pt({a[0] + far * d[0], a[1] + far * d[1], a[2] + far * d[2]}),
+                     B2 = pt({b[0] + far * d[0], b[1] + far * d[1], b[2] + far * d[2]});
+    if (CGAL::collinear(A, B, B2)) continue;
+    const K::Triangle_3 strip[2] = {K::Triangle_3(A, B, B2), K::Triangle_3(A, B2, A2)};
+    for (const auto& g : edges_of(r)) {
+      if (g[0] == e[0] || g[0] == e[1] || g[1] == e[0] || g[1] == e[1]) continue;
+      const K::Segment_3 seg(pt(set.positions[g[0]]), pt(set.positions[g[1]]));
+      if (CGAL::do_intersect(strip[0], seg) || CGAL::do_intersect(strip[1], seg)) ++crossings;
+    }
+  }
+  return crossings;
+}
+
+// The edge sweep keeps only the edges where a first contact can push in
+// (convex, and facing the motion: PartFaces::edge_normals). Against a
+// brute force over every edge and face, on bars crossed at random (turned
+// about every axis, offset so that some pass clear, some meet at a vertex,
+// and many meet edge against edge only), the verdict must be the same, and
+// so must the sampled sweep's, which moves the part and looks for
+// intersecting faces.
+TEST(ExtractTest, EdgeSweepFindsWhatABruteForceSweepFinds) {
+  std::mt19937 rng(20261213);
+  std::uniform_real_distribution<double> unit_interval(0, 1);
+  auto in = [&](double lo, double hi) { return lo + (hi - lo) * unit_interval(rng); };
+  auto rotation = [&](double tilt) {
+    const double z = in(0, 2 * M_PI), x = in(-tilt, tilt), y = in(-tilt, tilt);
+    const std::array<Vec3, 3> rz{Vec3{std::cos(z), -std::sin(z), 0}, Vec3{std::sin(z), std::cos(z), 0}, Vec3{0, 0, 1}};
+    const std::array<Vec3, 3> rx{Vec3{1, 0, 0}, Vec3{0, std::cos(x), -std::sin(x)}, Vec3{0, std::sin(x), std::cos(x)}};
+    const std::array<Vec3, 3> ry{Vec3{std::cos(y), 0, std::sin(y)}, Vec3{0, 1, 0}, Vec3{-std::sin(y), 0, std::cos(y)}};
+    auto mul = [](const std::array<Vec3, 3>& a, const std::array<Vec3, 3>& b) {
+      std::array<Vec3, 3> c{};
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) c[i][j] = a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j];
+      return c;
+    };
+    return mul(rz, mul(rx, ry));
+  };
+  size_t clear = 0, by_vertex = 0, edge_only = 0;
+  for (int i = 0; i < 240; ++i) {
+    // Bars 10 long, tilted by at most 0.05: P below z = 1, R above z = 2.
+    const Vec3 rc{in(-6, 6), in(-6, 6), 3};
+    const PartSet set = two_boxes(box_corners({-5, -0.5, -0.5}, {5, 0.5, 0.5}, rotation(0.05)),
+                                  box_corners({rc[0] - 0.5, rc[1] - 5, 2.5}, {rc[0] + 0.5, rc[1] + 5, 3.5},
+                                              rotation(0.05), rc));
+    const Vec3 d = unit({in(-0.3, 0.3), in(-0.3, 0.3), 1});
+    auto scene = std::make_shared<const detail::PartScene>(set, std::vector<uint32_t>{1});
+    detail::SweepTester tester(set, 0, {1}, scene);
+    const detail::SweepHits h = tester.test(d, false);
+    ASSERT_TRUE(h.error.empty()) << h.error;
+    const size_t rays = brute_force_ray_hits(set, {0}, {1}, d) +
+                        brute_force_ray_hits(set, {1}, {0}, {-d[0], -d[1], -d[2]});
+    const size_t crossings = brute_force_edge_crossings(set, 0, 1, d);
+    const bool brute = rays + crossings > 0;
+    EXPECT_EQ(h.collides(), brute) << "case " << i << ": " << rays << " rays and " << crossings
+                                   << " edge crossings by brute force; the test's: " << h.first;
+    const bool sampled = test::sampled_sweep_collision(set, 0, d, {1}, 0.02, 20) > 0;
+    EXPECT_EQ(sampled, brute) << "case " << i;
+    if (!brute) {
+      ++clear;
+    } else if (rays > 0) {
+      ++by_vertex;
+    } else {
+      ++edge_only;
+      EXPECT_GT(h.edge_hits, 0u) << "case " << i;
+    }
+  }
+  std::printf("turned bars: %zu pass clear, %zu meet at a vertex, %zu meet edge against edge only\n", clear,
+              by_vertex, edge_only);
+  // Every kind of answer was checked, edge against edge alone many times.
+  EXPECT_GT(clear, 20u);
+  EXPECT_GT(by_vertex, 20u);
+  EXPECT_GT(edge_only, 20u);
+}
+
+// Two slabs over [0, 6]² meeting at a wavy height field (bumps and
+// saddles, so each side has convex and reflex edges there): P from z = 0 up
+// to it, R from it up to z = 3, the wave's vertices shared. n cells a side.
+PartSet wavy_slabs(int n) {
+  PartSet set;
+  const double w = 6;
+  auto grid_vertex = [&](int i, int j, double z) {
+    set.positions.push_back({w * i / n, w * j / n, z});
+    return static_cast<uint32_t>(set.positions.size() - 1);
+  };
+  std::vector<uint32_t> bottom, wave, top;  // (i, j) at i * (n + 1) + j
+  for (int i = 0; i <= n; ++i)
+    for (int j = 0; j <= n; ++j) {
+      const double x = w * i / n, y = w * j / n;
+      bottom.push_back(grid_vertex(i, j, 0));
+      wave.push_back(grid_vertex(i, j, 1.5 + 0.3 * std::sin(x) * std::cos(y)));
+      top.push_back(grid_vertex(i, j, 3));
+    }
+  // The slab between `lower` and `upper`, faces counter-clockwise from outside.
+  auto slab = [&](const std::vector<uint32_t>& lower, const std::vector<uint32_t>& upper, uint32_t index) {
+    std::vector<Tri> global;
+    auto at = [&](const std::vector<uint32_t>& g, int i, int j) { return g[static_cast<size_t>(i * (n + 1) + j)]; };
+    for (int i = 0; i < n; ++i)
+      for (int j = 0; j < n; ++j) {
+        const bool flip = (i + j) % 2 != 0;  // both diagonals occur
+        for (int s = 0; s < 2; ++s) {
+          const auto& g = s == 0 ? upper : lower;
+          const uint32_t a = at(g, i, j), b = at(g, i + 1, j), c = at(g, i + 1, j + 1), d = at(g, i, j + 1);
+          std::array<Tri, 2> t = flip ? std::array<Tri, 2>{Tri{a, b, d}, Tri{b, c, d}}
+                                      : std::array<Tri, 2>{Tri{a, b, c}, Tri{a, c, d}};
+          for (Tri f : t) global.push_back(s == 0 ? f : Tri{f[0], f[2], f[1]});  // up top, down below
+        }
+      }
+    for (int k = 0; k < n; ++k) {
+      auto wall = [&](uint32_t l0, uint32_t l1, uint32_t u0, uint32_t u1) {  // l0 -> l1 runs counter-clockwise
+        global.push_back({l0, l1, u1});
+        global.push_back({l0, u1, u0});
+      };
+      wall(at(lower, k, 0), at(lower, k + 1, 0), at(upper, k, 0), at(upper, k + 1, 0));  // y = 0
+      wall(at(lower, k + 1, n), at(lower, k, n), at(upper, k + 1, n), at(upper, k, n));  // y = w
+      wall(at(lower, 0, k + 1), at(lower, 0, k), at(upper, 0, k + 1), at(upper, 0, k));  // x = 0
+      wall(at(lower, n, k), at(lower, n, k + 1), at(upper, n, k), at(upper, n, k + 1));  // x = w
+    }
+    Part p;
+    p.index = p.region = p.label = index;
+    std::map<uint32_t, uint32_t> local;
+    for (const Tri& f : global) {
+      Tri t;
+      for (int k = 0; k < 3; ++k) {
+        auto [it, fresh] = local.emplace(f[k], static_cast<uint32_t>(local.size()));
+        if (fresh) {
+          p.global_vertex.push_back(f[k]);
+          p.mesh.positions.push_back(set.positions[f[k]]);
+        }
+        t[k] = it->second;
+      }
+      p.mesh.triangles.push_back(t);
+    }
+    const size_t nf = p.mesh.triangles.size();
+    p.mesh.face_labels.assign(nf, index);
+    p.face_neighbor.assign(nf, -1);
+    p.face_input.assign(nf, kNoInputFace);
+    p.face_tet.assign(nf, 0);
+    p.volume_mm3 = signed_volume(p.mesh);
+    set.parts.push_back(std::move(p));
+  };
+  slab(bottom, wave, 0);
+  slab(wave, top, 1);
+  return set;
+}
+
+// Where a part leaves its neighbour across a curved interface, the
+// interface's edges only move apart: on each side both faces of such an
+// edge face away from the motion, so none enters the sweep (on fine parts
+// these were nearly all the edge pairs), whether convex or not, while the
+// rays still run.
+TEST(ExtractTest, LeavingAcrossAnInterfaceSweepsNoInterfaceEdge) {
+  const PartSet set = wavy_slabs(24);
+  ASSERT_GT(set.parts[0].volume_mm3, 0);
+  ASSERT_NEAR(set.parts[0].volume_mm3 + set.parts[1].volume_mm3, 6 * 6 * 3, 1e-9);
+  // Edges with a face off the wave where two planes meet (the rims and the
+  // slabs' corners): only these may be swept.
+  auto off_wave_edges = [&](uint32_t q) {
+    std::map<std::array<uint32_t, 2>, std::vector<size_t>> faces;  // edge -> its faces
+    const Part& part = set.parts[q];
+    for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
+      const Tri& t = part.mesh.triangles[f];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = part.global_vertex[t[k]], b = part.global_vertex[t[(k + 1) % 3]];
+        faces[{std::min(a, b), std::max(a, b)}].push_back(f);
+      }
+    }
+    auto normal = [&](size_t f) {
+      const Tri& t = part.mesh.triangles[f];
+      const Vec3 &a = part.mesh.positions[t[0]], &b = part.mesh.positions[t[1]], &c = part.mesh.positions[t[2]];
+      const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+      return unit({u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]});
+    };
+    auto on_wave = [&](size_t f) {
+      for (uint32_t v : part.mesh.triangles[f])
+        if (std::fabs(part.mesh.positions[v][2] - 1.5) > 0.31) return false;
+      return true;
+    };
+    size_t n = 0;
+    for (const auto& [e, fs] : faces) {
+      if (fs.size() != 2 || (on_wave(fs[0]) && on_wave(fs[1]))) continue;
+      n += dot(normal(fs[0]), normal(fs[1])) < 1 - 1e-12 ? 1 : 0;
+    }
+    return std::make_pair(n, faces.size());
+  };
+  const auto [p_off, p_all] = off_wave_edges(0);
+  const auto [r_off, r_all] = off_wave_edges(1);
+  ASSERT_LT(p_off + 1000, p_all) << "the wave has most of the edges";
+  ASSERT_LT(r_off + 1000, r_all);
+  auto scene_p = std::make_shared<const detail::PartScene>(set, std::vector<uint32_t>{0});
+  auto scene_r = std::make_shared<const detail::PartScene>(set, std::vector<uint32_t>{1});
+  detail::SweepTester down(set, 0, {1}, scene_r), up(set, 1, {0}, scene_p);
+  for (const Vec3& d : {Vec3{0, 0, -1}, unit({0.2, 0.1, -1}), unit({-0.15, 0.2, -1})}) {
+    const detail::SweepHits h = down.test(d, false);
+    EXPECT_FALSE(h.collides()) << h.first;
+    EXPECT_LE(h.p_edges_swept, p_off);
+    EXPECT_LE(h.r_edges_swept, r_off);
+    EXPECT_GT(h.forward_rays + h.backward_rays, 1000u);
+    const detail::SweepHits g = up.test({-d[0], -d[1], -d[2]}, false);
+    EXPECT_FALSE(g.collides()) << g.first;
+    EXPECT_LE(g.p_edges_swept, r_off);
+    EXPECT_LE(g.r_edges_swept, p_off);
+  }
+  // Sideways, the wave locks them: the test still says so.
+  EXPECT_TRUE(down.test({1, 0, 0}, false).collides());
 }
 
 TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {

@@ -62,6 +62,14 @@ struct PartFaces {
   // fine, smooth surface about half the edges are convex, so this quarters
   // the pairs to test.
   std::vector<Edge> edges;
+  // Per edge, the unit outward normals of its two faces, or zero where a
+  // face is too thin for its normal to be trusted (within 1e-5 of a line)
+  // or the edge is not manifold. A first contact at an edge of P can only
+  // push into R if P's wedge there is not carried into itself by a small
+  // step along d, that is if one of its faces faces d (n·d > 0); likewise R's
+  // wedge must have a face facing -d. SweepTester keeps the edges that pass
+  // (within a tolerance, and zero normals always).
+  std::vector<std::array<Vec3, 2>> edge_normals;
 
   PartFaces(const PartSet& set, uint32_t p) : part(p) {
     const Part& pr = set.parts[p];
@@ -106,14 +114,26 @@ struct PartFaces {
           return Half{hi, f, global_vertex[local_tris[f][(k + 2) % 3]]};
         },
         start);
-    std::vector<uint64_t> keys;  // kept edges as (low global << 32) | high global
+    // Kept edges as (low global << 32) | high global, with their faces' normals.
+    std::vector<std::pair<uint64_t, std::array<Vec3, 2>>> keys;
     keys.reserve(half.size() / 2);
+    auto unit_normal = [&](uint32_t f) {
+      const Tri& t = local_tris[f];
+      const Vec3 &a = set.positions[global_vertex[t[0]]], &b = set.positions[global_vertex[t[1]]],
+                 &c = set.positions[global_vertex[t[2]]];
+      const Vec3 u = sub(b, a), v = sub(c, a);
+      Vec3 n = cross(u, v);
+      const double len = std::sqrt(dot(n, n));
+      if (!(len > 1e-5 * std::sqrt(dot(u, u) * dot(v, v)))) return Vec3{0, 0, 0};
+      return Vec3{n[0] / len, n[1] / len, n[2] / len};
+    };
     for (size_t v = 0; v < nv; ++v) {
       const auto b0 = half.begin() + start[v], b1 = half.begin() + start[v + 1];
       for (auto it = b0; it != b1;) {
         auto jt = it + 1;
         while (jt != b1 && jt->hi == it->hi) ++jt;
         bool keep = true;  // a non-manifold edge stays (the parts are checked manifold elsewhere)
+        std::array<Vec3, 2> normals{Vec3{0, 0, 0}, Vec3{0, 0, 0}};
         if (jt - it == 2) {
           // The first face's plane, oriented outward (counter-clockwise seen
           // from outside): the other face's far vertex strictly inside means
@@ -124,17 +144,22 @@ struct PartFaces {
                       c = to_point(set.positions[global_vertex[t[2]]]);
           keep = CGAL::orientation(a, b, c, to_point(set.positions[(it + 1)->opposite])) ==
                  CGAL::NEGATIVE;
+          if (keep) normals = {unit_normal(it->face), unit_normal((it + 1)->face)};
         }
         if (keep) {
           const uint32_t ga = global_vertex[v], gb = global_vertex[it->hi];
-          keys.push_back((uint64_t{std::min(ga, gb)} << 32) | std::max(ga, gb));
+          keys.emplace_back((uint64_t{std::min(ga, gb)} << 32) | std::max(ga, gb), normals);
         }
         it = jt;
       }
     }
-    std::sort(keys.begin(), keys.end());
+    std::sort(keys.begin(), keys.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
     edges.reserve(keys.size());
-    for (uint64_t k : keys) edges.push_back({static_cast<uint32_t>(k >> 32), static_cast<uint32_t>(k)});
+    edge_normals.reserve(keys.size());
+    for (const auto& [k, normals] : keys) {
+      edges.push_back({static_cast<uint32_t>(k >> 32), static_cast<uint32_t>(k)});
+      edge_normals.push_back(normals);
+    }
   }
 
   bool matches(const PartSet& set, uint32_t p) const {
@@ -574,7 +599,6 @@ struct SweepTester::Impl {
   std::vector<const PartFaces*> r_faces;  // the scene's parts that are in R
   std::vector<std::weak_ptr<const PartFaces>> r_owned;  // the same, for the verdicts
   std::vector<uint32_t> p_vertices, r_vertices;
-  std::vector<Edge> r_edges;  // R's parts' swept edges, merged (an edge two parts share, once)
   size_t r_degenerate = 0;
   std::string error;
 };
@@ -620,12 +644,7 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
     m.r_degenerate += by_part[r]->degenerate;
     for (uint32_t g : set.parts[r].global_vertex)
       if (!seen[g]) seen[g] = 1, m.r_vertices.push_back(g);
-    // Each part's list is sorted: merge, then drop the edges two parts share.
-    const auto mid = static_cast<std::ptrdiff_t>(m.r_edges.size());
-    m.r_edges.insert(m.r_edges.end(), by_part[r]->edges.begin(), by_part[r]->edges.end());
-    std::inplace_merge(m.r_edges.begin(), m.r_edges.begin() + mid, m.r_edges.end());
   }
-  m.r_edges.erase(std::unique(m.r_edges.begin(), m.r_edges.end()), m.r_edges.end());
 }
 SweepTester::~SweepTester() = default;
 
@@ -841,8 +860,26 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // edge along d (the swept strip starts at the edge), then the exact test
     // on the strip.
     const double L = (rr.hi[2] - pr.lo[2]) + 0.01 * scale;
+    // Only edges whose wedge a small step along d can push into the other
+    // side (PartFaces::edge_normals): P's with a face facing d, R's with a
+    // face facing -d. The tolerance covers the normals' rounding and how far
+    // the strips' rounded far ends turn the sweep from d; a zero normal
+    // always passes.
+    const double facing_tol = 1e-8 + 1e-15 * (far + L) / L;
+    auto faces_along = [&](const std::array<Vec3, 2>& n, double sign) {
+      return std::max(sign * dot(n[0], d), sign * dot(n[1], d)) > -facing_tol;
+    };
+    // R's kept edges, merged (an edge two parts share, once: kept if either keeps it).
+    std::vector<Edge> r_edges;
+    for (const PartFaces* rf : m.r_faces) {
+      const auto mid = static_cast<std::ptrdiff_t>(r_edges.size());
+      for (size_t i = 0; i < rf->edges.size(); ++i)
+        if (faces_along(rf->edge_normals[i], -1)) r_edges.push_back(rf->edges[i]);
+      std::inplace_merge(r_edges.begin(), r_edges.begin() + mid, r_edges.end());
+    }
+    r_edges.erase(std::unique(r_edges.begin(), r_edges.end()), r_edges.end());
     std::vector<Box3> boxes;
-    boxes.reserve(m.p_faces->edges.size() + m.r_edges.size());
+    boxes.reserve(m.p_faces->edges.size() + r_edges.size());
     auto edge_box = [&](const Edge& e, uint32_t info) {
       double a[3], b[3];
       coords(e[0], a);
@@ -856,6 +893,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     };
     const std::vector<Edge>& p_edges = m.p_faces->edges;
     for (uint32_t i = 0; i < p_edges.size(); ++i) {
+      if (!faces_along(m.p_faces->edge_normals[i], 1)) continue;
       double a[3], b[3];
       coords(p_edges[i][0], a);
       coords(p_edges[i][1], b);
@@ -869,15 +907,15 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       edge_box(p_edges[i], i);
     }
     const size_t n_p = boxes.size();
-    for (uint32_t i = 0; i < m.r_edges.size(); ++i) {
+    for (uint32_t i = 0; i < r_edges.size(); ++i) {
       double a[3], b[3];
-      coords(m.r_edges[i][0], a);
-      coords(m.r_edges[i][1], b);
+      coords(r_edges[i][0], a);
+      coords(r_edges[i][1], b);
       if (std::max(a[2], b[2]) < pr.lo[2] - tol) continue;  // behind P
       if (std::max(a[0], b[0]) < pr.lo[0] - tol || std::min(a[0], b[0]) > pr.hi[0] + tol ||
           std::max(a[1], b[1]) < pr.lo[1] - tol || std::min(a[1], b[1]) > pr.hi[1] + tol)
         continue;
-      edge_box(m.r_edges[i], i | kSecondSet);
+      edge_box(r_edges[i], i | kSecondSet);
     }
     // In parallel, in strips across d: every pair is tested, and the first
     // hit reported is the least (P edge, R edge) pair, so the result does not
@@ -891,7 +929,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       if ((pi & kSecondSet) || !(ri & kSecondSet)) return;  // both from one set
       ri &= ~kSecondSet;
       const Edge& e = p_edges[pi];
-      const Edge& g = m.r_edges[ri];
+      const Edge& g = r_edges[ri];
       if (e[0] == g[0] || e[0] == g[1] || e[1] == g[0] || e[1] == g[1]) return;
       pairs.fetch_add(1, std::memory_order_relaxed);
       const Vec3 &a = set.positions[e[0]], &b = set.positions[e[1]];
@@ -907,11 +945,13 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       }
     };
     if (n_p > 0 && boxes.size() > n_p) sweep_in_strips(boxes, n_p, callback);
+    out.p_edges_swept = n_p;
+    out.r_edges_swept = boxes.size() - n_p;
     out.edge_pairs = pairs.load();
     out.edge_hits = crossings.load();
     if (out.edge_hits > 0 && out.first.empty()) {
       const Edge& e = p_edges[least.first];
-      const Edge& g = m.r_edges[least.second];
+      const Edge& g = r_edges[least.second];
       out.first = "edge (" + std::to_string(e[0]) + "," + std::to_string(e[1]) + ") of part " +
                   std::to_string(m.part) + " swept along d crosses edge (" + std::to_string(g[0]) +
                   "," + std::to_string(g[1]) + ") of a remaining part";

@@ -3,11 +3,13 @@
 // infinity collides with none of the remaining parts R when
 //   - no ray from a vertex of P along d hits a triangle of R,
 //   - no ray from a vertex of R along -d hits a triangle of P,
-//   - no convex edge of P swept along d crosses a convex edge of R.
+//   - no convex edge of P with a face facing d, swept along d, crosses a
+//     convex edge of R with a face facing -d.
 // The first two catch vertex-face contacts; two thin bars crossing each
 // other can touch edge against edge with every vertex outside the other's
-// sweep, which only the third catches (a first edge-edge contact is always
-// between strictly convex edges: PartFaces in the .cpp). A ray starting at a vertex shared with
+// sweep, which only the third catches (a first edge-edge contact that
+// pushes in is always between strictly convex edges whose wedges a small
+// step does not carry into themselves: PartFaces in the .cpp). A ray starting at a vertex shared with
 // the other side ignores the faces incident to that vertex (it starts on
 // them; the local filter on shared faces decides those), and edge pairs that
 // share a vertex are not swept against each other. Exact predicates
@@ -30,6 +32,8 @@ struct SweepHits {
   size_t forward_rays = 0;   // rays cast from P's vertices (after culling)
   size_t backward_rays = 0;  // rays cast from R's vertices (after culling)
   size_t edge_pairs = 0;     // edge pairs whose boxes overlap (across d, and not behind along d)
+  size_t p_edges_swept = 0;  // edges of P in the sweep (convex, facing d, near R's shadow)
+  size_t r_edges_swept = 0;  // edges of R swept against (convex, facing -d, near P and ahead of it)
   size_t forward_hits = 0;   // vertices of P whose ray along d hits R
   size_t backward_hits = 0;  // vertices of R whose ray along -d hits P
   size_t edge_hits = 0;      // edge pairs (P, R) whose sweep crosses

@@ -233,38 +233,49 @@ TEST(ExtractTest, SurroundOrderStartsACycleAtTheLargestPart) {
 
 // ---------------------------------------------------------------- collision test
 
+// A part of `set` from faces over its global vertices (counter-clockwise
+// from outside), appended with the next index.
+void add_part(PartSet& set, const std::vector<Tri>& global) {
+  Part p;
+  p.index = p.region = p.label = static_cast<uint32_t>(set.parts.size());
+  std::map<uint32_t, uint32_t> local;
+  for (const Tri& f : global) {
+    Tri t;
+    for (int k = 0; k < 3; ++k) {
+      auto [it, fresh] = local.emplace(f[k], static_cast<uint32_t>(local.size()));
+      if (fresh) {
+        p.global_vertex.push_back(f[k]);
+        p.mesh.positions.push_back(set.positions[f[k]]);
+      }
+      t[k] = it->second;
+    }
+    p.mesh.triangles.push_back(t);
+  }
+  const size_t nf = p.mesh.triangles.size();
+  p.mesh.face_labels.assign(nf, p.label);
+  p.face_neighbor.assign(nf, -1);
+  p.face_input.assign(nf, kNoInputFace);
+  p.face_tet.assign(nf, 0);
+  p.volume_mm3 = signed_volume(p.mesh);
+  set.parts.push_back(std::move(p));
+}
+
 // Two boxes of 8 corners each (corner k at bit 0: x, bit 1: y, bit 2: z of
 // an axis box, moved by any rotation) as parts 0 and 1.
 using Corners = std::array<Vec3, 8>;
 PartSet two_boxes(const Corners& first, const Corners& second) {
   PartSet set;
-  auto box = [&](const Corners& corners, uint32_t index) {
-    Part p;
-    p.index = index;
-    p.region = index;
-    p.label = index;
+  for (const Corners& corners : {first, second}) {
     const auto base = static_cast<uint32_t>(set.positions.size());
-    for (int k = 0; k < 8; ++k) {
-      set.positions.push_back(corners[k]);
-      p.mesh.positions.push_back(corners[k]);
-      p.global_vertex.push_back(base + static_cast<uint32_t>(k));
-    }
-    // Faces counter-clockwise from outside.
-    const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+    set.positions.insert(set.positions.end(), corners.begin(), corners.end());
+    std::vector<Tri> faces;
+    const uint32_t quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4}, {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
     for (const auto& q : quads) {
-      p.mesh.triangles.push_back({uint32_t(q[0]), uint32_t(q[1]), uint32_t(q[2])});
-      p.mesh.triangles.push_back({uint32_t(q[0]), uint32_t(q[2]), uint32_t(q[3])});
+      faces.push_back({base + q[0], base + q[1], base + q[2]});
+      faces.push_back({base + q[0], base + q[2], base + q[3]});
     }
-    const size_t nf = p.mesh.triangles.size();
-    p.mesh.face_labels.assign(nf, index);
-    p.face_neighbor.assign(nf, -1);
-    p.face_input.assign(nf, kNoInputFace);
-    p.face_tet.assign(nf, 0);
-    p.volume_mm3 = signed_volume(p.mesh);
-    set.parts.push_back(std::move(p));
-  };
-  box(first, 0);
-  box(second, 1);
+    add_part(set, faces);
+  }
   return set;
 }
 
@@ -897,6 +908,25 @@ size_t brute_force_ray_hits(const PartSet& set, const std::vector<uint32_t>& fro
   return hits;
 }
 
+// Two square pyramids, one point up and one point down, touching at their
+// shared apex, the upper one turned by 45°. Moving the lower one up pushes
+// its apex into the upper one at the ray's very start, where the ray skips
+// the faces at its vertex; the only faces it meets after that face along d.
+PartSet hourglass() {
+  PartSet set;
+  const double r = std::sqrt(2.0);
+  set.positions = {{0, 0, 0},  {-1, -1, -1}, {1, -1, -1}, {1, 1, -1}, {-1, 1, -1},
+                   {r, 0, 1}, {0, r, 1},    {-r, 0, 1},  {0, -r, 1}};
+  std::vector<Tri> lower{{1, 4, 3}, {1, 3, 2}}, upper{{5, 6, 7}, {5, 7, 8}};
+  for (uint32_t i = 0; i < 4; ++i) {
+    lower.push_back({1 + i, 1 + (i + 1) % 4, 0});
+    upper.push_back({5 + (i + 1) % 4, 5 + i, 0});
+  }
+  add_part(set, lower);
+  add_part(set, upper);
+  return set;
+}
+
 // The rays go through shadow grids, a filter in front of the exact test:
 // every vertex whose ray meets a face must still be found, both ways, on
 // flat and curved interfaces, for rays along the axes (which run inside the
@@ -917,6 +947,11 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
                      box_case(8, 8, 8, {1, 1, 1}, {3e5, -2e5, 1e5}, [](const Vec3& p) {
                        return ball_in_box({p[0] - 3e5, p[1] + 2e5, p[2] - 1e5}, 1, 0);
                      }, {0, 1}));
+  Case touching;
+  touching.parts = hourglass();
+  ASSERT_GT(touching.parts.parts[0].volume_mm3, 0);
+  ASSERT_GT(touching.parts.parts[1].volume_mm3, 0);
+  cases.emplace_back("hourglass", std::move(touching));
   std::vector<Vec3> dirs;
   for (int a = 0; a < 3; ++a)
     for (double s : {1.0, -1.0}) {
@@ -1066,7 +1101,7 @@ PartSet wavy_slabs(int n) {
       top.push_back(grid_vertex(i, j, 3));
     }
   // The slab between `lower` and `upper`, faces counter-clockwise from outside.
-  auto slab = [&](const std::vector<uint32_t>& lower, const std::vector<uint32_t>& upper, uint32_t index) {
+  auto slab = [&](const std::vector<uint32_t>& lower, const std::vector<uint32_t>& upper) {
     std::vector<Tri> global;
     auto at = [&](const std::vector<uint32_t>& g, int i, int j) { return g[static_cast<size_t>(i * (n + 1) + j)]; };
     for (int i = 0; i < n; ++i)
@@ -1090,31 +1125,10 @@ PartSet wavy_slabs(int n) {
       wall(at(lower, 0, k + 1), at(lower, 0, k), at(upper, 0, k + 1), at(upper, 0, k));  // x = 0
       wall(at(lower, n, k), at(lower, n, k + 1), at(upper, n, k), at(upper, n, k + 1));  // x = w
     }
-    Part p;
-    p.index = p.region = p.label = index;
-    std::map<uint32_t, uint32_t> local;
-    for (const Tri& f : global) {
-      Tri t;
-      for (int k = 0; k < 3; ++k) {
-        auto [it, fresh] = local.emplace(f[k], static_cast<uint32_t>(local.size()));
-        if (fresh) {
-          p.global_vertex.push_back(f[k]);
-          p.mesh.positions.push_back(set.positions[f[k]]);
-        }
-        t[k] = it->second;
-      }
-      p.mesh.triangles.push_back(t);
-    }
-    const size_t nf = p.mesh.triangles.size();
-    p.mesh.face_labels.assign(nf, index);
-    p.face_neighbor.assign(nf, -1);
-    p.face_input.assign(nf, kNoInputFace);
-    p.face_tet.assign(nf, 0);
-    p.volume_mm3 = signed_volume(p.mesh);
-    set.parts.push_back(std::move(p));
+    add_part(set, global);
   };
-  slab(bottom, wave, 0);
-  slab(wave, top, 1);
+  slab(bottom, wave);
+  slab(wave, top);
   return set;
 }
 

@@ -224,6 +224,21 @@ float float_up(double v) {
   return static_cast<double>(f) < v ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
 }
 
+// Whether a ray along `ray` (unit) can enter the solid through face t from
+// outside: the face's outward normal is against the ray, or within `tol` of
+// square to it (relative to the product of two edges' lengths, so that thin
+// faces pass). A ray that enters a closed solid anywhere but at its own
+// start meets such a face, even where it enters at an edge or a vertex.
+bool faces_ray(const Triangle& t, const Vec3& ray, double tol) {
+  const Vec3 a{t[0].x(), t[0].y(), t[0].z()};
+  const Vec3 u{t[1].x() - a[0], t[1].y() - a[1], t[1].z() - a[2]};
+  const Vec3 v{t[2].x() - a[0], t[2].y() - a[1], t[2].z() - a[2]};
+  return dot(cross(u, v), ray) < tol * std::sqrt(dot(u, u) * dot(v, v));
+}
+
+// Which of the faces a shadow grid lists (faces_ray).
+enum class Facing { kAll, kFront, kBack };
+
 // The faces of some parts as rays along d (or -d) see them: each face's
 // shadow box across d and the depth along d it reaches, grown by a margin
 // and rounded outward to floats, in a uniform grid over the window where
@@ -244,9 +259,13 @@ class ShadowGrid {
   // z_limit or more; else along -d, faces reaching z_limit or less. window:
   // (lo e1, lo e2, hi e1, hi e2), where the rays start. `parts` and `frame`
   // must outlive the grid.
+  // facing: all faces, or only those a ray can enter through (kFront,
+  // faces_ray with facing_tol), or only the others (kBack).
   ShadowGrid(const std::vector<const PartFaces*>& parts, const Frame& frame, const double window[4],
-             bool ahead, double z_limit, double margin)
+             bool ahead, double z_limit, double margin, Facing facing = Facing::kAll,
+             double facing_tol = 0)
       : ahead_(ahead) {
+    const Vec3 ray = ahead ? frame.d : Vec3{-frame.d[0], -frame.d[1], -frame.d[2]};
     offset_.push_back(0);
     for (const PartFaces* pf : parts) offset_.push_back(offset_.back() + static_cast<uint32_t>(pf->tris.size()));
     const uint32_t n_all = offset_.back();
@@ -277,9 +296,11 @@ class ShadowGrid {
       uint32_t slot = first_slot(r.begin());
       for (uint32_t ref = r.begin(); ref != r.end(); ++ref) {
         double q[6], lo[3], hi[3];
-        project(triangle(ref, slot), q, lo, hi);
+        const Triangle& t = triangle(ref, slot);
+        project(t, q, lo, hi);
         keep[ref] = !(hi[0] < window[0] || lo[0] > window[2] || hi[1] < window[1] || lo[1] > window[3] ||
-                      (ahead ? hi[2] < z_limit : lo[2] > z_limit));
+                      (ahead ? hi[2] < z_limit : lo[2] > z_limit)) &&
+                    (facing == Facing::kAll || faces_ray(t, ray, facing_tol) == (facing == Facing::kFront));
       }
     });
     std::vector<uint32_t> kept;
@@ -769,14 +790,14 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // are exactly those of one ray after the other.
     constexpr size_t kChunk = 4096;
     std::vector<int64_t> hit(kChunk);  // per ray of a chunk: -1, or what it hit
-    // prepare: builds what first_hit_of reads, once there are rays to cast.
+    // prepare(rays): builds what first_hit_of reads, once there are rays to cast.
     auto cast = [&](const std::vector<uint32_t>& from, auto&& wanted, auto&& first_hit_of,
                     auto&& prepare, size_t& rays, size_t& hits, auto&& describe) {
       std::vector<uint32_t> todo;
       for (uint32_t g : from)
         if (wanted(g)) todo.push_back(g);
       if (todo.empty()) return false;
-      prepare();
+      prepare(todo);
       for (size_t c0 = 0; c0 < todo.size(); c0 += kChunk) {
         const size_t n = std::min(kChunk, todo.size() - c0);
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
@@ -792,31 +813,61 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       }
       return false;
     };
+    // Only faces a ray can enter through (faces_ray) are cast against, since
+    // a ray that enters the other side anywhere past its start meets one;
+    // the tolerance also covers the turn that the rounding of the ray's far
+    // point gives it. A ray that may enter at its very start, where it skips
+    // the faces at its vertex, is one from a vertex with such a face of the
+    // other side at it ("open"): that ray is cast against every face, as it
+    // leaves through one that is not at its vertex.
+    const double ray_tol = 1e-8 + 1e-15 * (far + scale) / scale;
+    // The vertices of the faces of `parts` that a ray along `ray` can enter through.
+    auto open_vertices = [&](const std::vector<const PartFaces*>& parts, const Vec3& ray) {
+      std::vector<char> open(set.positions.size(), 0);
+      for (const PartFaces* pf : parts)
+        for (size_t i = 0; i < pf->tris.size(); ++i)
+          if (faces_ray(pf->tris[i], ray, ray_tol))
+            for (uint32_t v : pf->verts[i]) open[v] = 1;
+      return open;
+    };
     // The ray from vertex g to `reach` along d (negative: along -d) against
-    // the faces the grid lists: (part slot << 32 | face) of the first it
-    // meets, skipping those at g, or -1.
-    auto shoot = [&](const ShadowGrid& grid, const std::vector<const PartFaces*>& faces, uint32_t g,
-                     double reach) -> int64_t {
+    // the faces the grids list (`back` too when g is open): (part slot << 32
+    // | face) of the first it meets, skipping those at g, or -1.
+    auto shoot = [&](const ShadowGrid& front, const std::optional<ShadowGrid>& back,
+                     const std::vector<char>& open, const std::vector<const PartFaces*>& faces,
+                     uint32_t g, double reach) -> int64_t {
       const Vec3& x = set.positions[g];
       double cg[3];
       coords(g, cg);
       std::optional<Ray> ray;
       int64_t found = -1;
-      grid.visit(cg, [&](uint32_t k, uint32_t i) {
+      auto meets = [&](uint32_t k, uint32_t i) {
         const PartFaces* pf = faces[k];
         if (incident(pf->verts[i], g)) return false;
         if (!ray) ray.emplace(to_point(x), to_point(axpy(x, reach, d)));
         if (!ray_meets(*ray, pf->tris[i])) return false;
         found = static_cast<int64_t>((uint64_t{k} << 32) | i);
         return true;
-      });
+      };
+      if (!front.visit(cg, meets) && open[g] && back) back->visit(cg, meets);
       return found;
     };
     // Rays from P's vertices along d against R's faces, in the window where
     // both shadows are.
     const double window[4] = {std::max(pr.lo[0], rr.lo[0]) - tol, std::max(pr.lo[1], rr.lo[1]) - tol,
                               std::min(pr.hi[0], rr.hi[0]) + tol, std::min(pr.hi[1], rr.hi[1]) + tol};
-    std::optional<ShadowGrid> r_grid;
+    // Builds the grids for rays from `rays` along `ray` against `faces`:
+    // the back faces' only when one of the rays is open.
+    auto grids = [&](const std::vector<uint32_t>& rays, const std::vector<const PartFaces*>& faces,
+                     const Vec3& ray, bool ahead, double z_limit, std::optional<ShadowGrid>& front,
+                     std::optional<ShadowGrid>& back, std::vector<char>& open) {
+      open = open_vertices(faces, ray);
+      front.emplace(faces, frame, window, ahead, z_limit, margin, Facing::kFront, ray_tol);
+      if (std::any_of(rays.begin(), rays.end(), [&](uint32_t g) { return open[g] != 0; }))
+        back.emplace(faces, frame, window, ahead, z_limit, margin, Facing::kBack, ray_tol);
+    };
+    std::optional<ShadowGrid> r_grid, r_back;
+    std::vector<char> r_open;
     const bool stop_forward = cast(
         m.p_vertices,
         [&](uint32_t g) {
@@ -824,8 +875,10 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] > rr.hi[2] + tol || !rr.covers2(cg, tol));
         },
-        [&](uint32_t g) { return shoot(*r_grid, m.r_faces, g, scale); },
-        [&] { r_grid.emplace(m.r_faces, frame, window, true, pr.lo[2] - tol, margin); },
+        [&](uint32_t g) { return shoot(*r_grid, r_back, r_open, m.r_faces, g, scale); },
+        [&](const std::vector<uint32_t>& rays) {
+          grids(rays, m.r_faces, d, true, pr.lo[2] - tol, r_grid, r_back, r_open);
+        },
         out.forward_rays, out.forward_hits,
         [&](uint32_t g, int64_t h) {
           const PartFaces* rf = m.r_faces[static_cast<uint64_t>(h) >> 32];
@@ -836,7 +889,8 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         });
     if (stop_forward) return out;
     // Rays from R's vertices along -d against P's faces.
-    std::optional<ShadowGrid> p_grid;
+    std::optional<ShadowGrid> p_grid, p_back;
+    std::vector<char> p_open;
     const std::vector<const PartFaces*> p_only{m.p_faces.get()};
     const bool stop_backward = cast(
         m.r_vertices,
@@ -845,8 +899,10 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] < pr.lo[2] - tol || !pr.covers2(cg, tol));
         },
-        [&](uint32_t g) { return shoot(*p_grid, p_only, g, -scale); },
-        [&] { p_grid.emplace(p_only, frame, window, false, rr.hi[2] + tol, margin); },
+        [&](uint32_t g) { return shoot(*p_grid, p_back, p_open, p_only, g, -scale); },
+        [&](const std::vector<uint32_t>& rays) {
+          grids(rays, p_only, {-d[0], -d[1], -d[2]}, false, rr.hi[2] + tol, p_grid, p_back, p_open);
+        },
         out.backward_rays, out.backward_hits,
         [&](uint32_t g, int64_t h) {
           return "face " + std::to_string(m.p_faces->face[static_cast<size_t>(h)]) + " of part " +

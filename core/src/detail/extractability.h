@@ -12,7 +12,11 @@
 // step does not carry into themselves: PartFaces in the .cpp). A ray starting at a vertex shared with
 // the other side ignores the faces incident to that vertex (it starts on
 // them; the local filter on shared faces decides those), and edge pairs that
-// share a vertex are not swept against each other. Exact predicates
+// share a vertex are not swept against each other. A ray is cast only
+// against the faces it could enter through (their normal against it), which
+// any ray entering the other side past its start meets; a ray from a vertex
+// with such a face of the other side at it may enter at its start, and is
+// cast against every face (it then leaves through one). Exact predicates
 // (CGAL Epick) on the global positions decide; in front of them, the rays
 // go through a grid of the faces' shadows across d (ShadowGrid in the
 // .cpp) and the edges through CGAL's box intersection.

@@ -62,14 +62,20 @@ struct PartFaces {
   // fine, smooth surface about half the edges are convex, so this quarters
   // the pairs to test.
   std::vector<Edge> edges;
-  // Per edge, the unit outward normals of its two faces, or zero where a
-  // face is too thin for its normal to be trusted (within 1e-5 of a line)
-  // or the edge is not manifold. A first contact at an edge of P can only
-  // push into R if P's wedge there is not carried into itself by a small
-  // step along d, that is if one of its faces faces d (n·d > 0); likewise R's
-  // wedge must have a face facing -d. SweepTester keeps the edges that pass
-  // (within a tolerance, and zero normals always).
-  std::vector<std::array<Vec3, 2>> edge_normals;
+  // Per edge, its two faces (local; kNoFace for a non-manifold edge). A
+  // first contact at an edge of P can only push into R if P's wedge there
+  // is not carried into itself by a small step along d, that is if one of
+  // its faces faces d (n·d > 0); likewise R's wedge must have a face facing
+  // -d. SweepTester keeps the edges that pass (`faces`).
+  static constexpr uint32_t kNoFace = 0xFFFFFFFFu;
+  std::vector<std::array<uint32_t, 2>> edge_faces;
+  // Per local face, its unit outward normal, or zero where the face is too
+  // thin for it to be trusted (within 1e-5 of a line).
+  std::vector<Vec3> normals;
+  const Vec3& normal_of(uint32_t f) const {
+    static const Vec3 kNone{0, 0, 0};
+    return f == kNoFace ? kNone : normals[f];
+  }
 
   PartFaces(const PartSet& set, uint32_t p) : part(p) {
     const Part& pr = set.parts[p];
@@ -81,9 +87,14 @@ struct PartFaces {
     tbb::parallel_invoke(
         [&] {
           tris.reserve(local_tris.size());
+          normals.resize(local_tris.size());
           for (uint32_t f = 0; f < local_tris.size(); ++f) {
             const Tri& t = local_tris[f];
             const Tri g{global_vertex[t[0]], global_vertex[t[1]], global_vertex[t[2]]};
+            const Vec3 u = sub(set.positions[g[1]], set.positions[g[0]]),
+                       v = sub(set.positions[g[2]], set.positions[g[0]]), n = cross(u, v);
+            const double len = std::sqrt(dot(n, n));
+            normals[f] = len > 1e-5 * std::sqrt(dot(u, u) * dot(v, v)) ? scale(n, 1 / len) : Vec3{0, 0, 0};
             Point a = to_point(set.positions[g[0]]), b = to_point(set.positions[g[1]]),
                   c = to_point(set.positions[g[2]]);
             if (CGAL::collinear(a, b, c)) {
@@ -114,26 +125,16 @@ struct PartFaces {
           return Half{hi, f, global_vertex[local_tris[f][(k + 2) % 3]]};
         },
         start);
-    // Kept edges as (low global << 32) | high global, with their faces' normals.
-    std::vector<std::pair<uint64_t, std::array<Vec3, 2>>> keys;
+    // Kept edges as (low global << 32) | high global, with their faces.
+    std::vector<std::pair<uint64_t, std::array<uint32_t, 2>>> keys;
     keys.reserve(half.size() / 2);
-    auto unit_normal = [&](uint32_t f) {
-      const Tri& t = local_tris[f];
-      const Vec3 &a = set.positions[global_vertex[t[0]]], &b = set.positions[global_vertex[t[1]]],
-                 &c = set.positions[global_vertex[t[2]]];
-      const Vec3 u = sub(b, a), v = sub(c, a);
-      Vec3 n = cross(u, v);
-      const double len = std::sqrt(dot(n, n));
-      if (!(len > 1e-5 * std::sqrt(dot(u, u) * dot(v, v)))) return Vec3{0, 0, 0};
-      return Vec3{n[0] / len, n[1] / len, n[2] / len};
-    };
     for (size_t v = 0; v < nv; ++v) {
       const auto b0 = half.begin() + start[v], b1 = half.begin() + start[v + 1];
       for (auto it = b0; it != b1;) {
         auto jt = it + 1;
         while (jt != b1 && jt->hi == it->hi) ++jt;
         bool keep = true;  // a non-manifold edge stays (the parts are checked manifold elsewhere)
-        std::array<Vec3, 2> normals{Vec3{0, 0, 0}, Vec3{0, 0, 0}};
+        std::array<uint32_t, 2> faces{kNoFace, kNoFace};
         if (jt - it == 2) {
           // The first face's plane, oriented outward (counter-clockwise seen
           // from outside): the other face's far vertex strictly inside means
@@ -144,21 +145,21 @@ struct PartFaces {
                       c = to_point(set.positions[global_vertex[t[2]]]);
           keep = CGAL::orientation(a, b, c, to_point(set.positions[(it + 1)->opposite])) ==
                  CGAL::NEGATIVE;
-          if (keep) normals = {unit_normal(it->face), unit_normal((it + 1)->face)};
+          faces = {it->face, (it + 1)->face};
         }
         if (keep) {
           const uint32_t ga = global_vertex[v], gb = global_vertex[it->hi];
-          keys.emplace_back((uint64_t{std::min(ga, gb)} << 32) | std::max(ga, gb), normals);
+          keys.emplace_back((uint64_t{std::min(ga, gb)} << 32) | std::max(ga, gb), faces);
         }
         it = jt;
       }
     }
     std::sort(keys.begin(), keys.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
     edges.reserve(keys.size());
-    edge_normals.reserve(keys.size());
-    for (const auto& [k, normals] : keys) {
+    edge_faces.reserve(keys.size());
+    for (const auto& [k, faces] : keys) {
       edges.push_back({static_cast<uint32_t>(k >> 32), static_cast<uint32_t>(k)});
-      edge_normals.push_back(normals);
+      edge_faces.push_back(faces);
     }
   }
 
@@ -224,20 +225,17 @@ float float_up(double v) {
   return static_cast<double>(f) < v ? std::nextafter(f, std::numeric_limits<float>::infinity()) : f;
 }
 
-// Whether a ray along `ray` (unit) can enter the solid through face t from
-// outside: the face's outward normal is against the ray, or within `tol` of
-// square to it (relative to the product of two edges' lengths, so that thin
-// faces pass). A ray that enters a closed solid anywhere but at its own
-// start meets such a face, even where it enters at an edge or a vertex.
-bool faces_ray(const Triangle& t, const Vec3& ray, double tol) {
-  const Vec3 a{t[0].x(), t[0].y(), t[0].z()};
-  const Vec3 u{t[1].x() - a[0], t[1].y() - a[1], t[1].z() - a[2]};
-  const Vec3 v{t[2].x() - a[0], t[2].y() - a[1], t[2].z() - a[2]};
-  return dot(cross(u, v), ray) < tol * std::sqrt(dot(u, u) * dot(v, v));
-}
+// Whether a face with unit normal n (PartFaces::normals) faces along v:
+// n·v > 0, or within `tol` of square to it; a face without a trusted
+// normal always does. Both facing filters of the test ask this: a ray along
+// r can enter a solid through a face that faces -r (and a ray that enters
+// a closed solid anywhere but at its own start meets such a face, even where
+// it enters at an edge or a vertex), and an edge's wedge can push along v
+// only if one of its faces faces v.
+bool faces(const Vec3& n, const Vec3& v, double tol) { return dot(n, v) > -tol; }
 
-// Which of the faces a shadow grid lists (faces_ray).
-enum class Facing { kAll, kFront, kBack };
+// Which of the faces a shadow grid lists: those a ray can enter through, or the others.
+enum class Facing { kFront, kBack };
 
 // The faces of some parts as rays along d (or -d) see them: each face's
 // shadow box across d and the depth along d it reaches, grown by a margin
@@ -259,19 +257,22 @@ class ShadowGrid {
   // z_limit or more; else along -d, faces reaching z_limit or less. window:
   // (lo e1, lo e2, hi e1, hi e2), where the rays start. `parts` and `frame`
   // must outlive the grid.
-  // facing: all faces, or only those a ray can enter through (kFront,
-  // faces_ray with facing_tol), or only the others (kBack).
+  // facing: only the faces a ray can enter through (kFront: `faces` -ray
+  // within facing_tol), or only the others (kBack).
   ShadowGrid(const std::vector<const PartFaces*>& parts, const Frame& frame, const double window[4],
-             bool ahead, double z_limit, double margin, Facing facing = Facing::kAll,
-             double facing_tol = 0)
+             bool ahead, double z_limit, double margin, Facing facing, double facing_tol)
       : ahead_(ahead) {
-    const Vec3 ray = ahead ? frame.d : Vec3{-frame.d[0], -frame.d[1], -frame.d[2]};
+    const Vec3 against = ahead ? Vec3{-frame.d[0], -frame.d[1], -frame.d[2]} : frame.d;  // -ray
     offset_.push_back(0);
     for (const PartFaces* pf : parts) offset_.push_back(offset_.back() + static_cast<uint32_t>(pf->tris.size()));
     const uint32_t n_all = offset_.back();
     auto triangle = [&](uint32_t ref, uint32_t& slot) -> const Triangle& {
       while (ref >= offset_[slot + 1]) ++slot;
       return parts[slot]->tris[ref - offset_[slot]];
+    };
+    auto front = [&](uint32_t ref, uint32_t slot) {  // slot: ref's, as `triangle` left it
+      const PartFaces& pf = *parts[slot];
+      return faces(pf.normals[pf.face[ref - offset_[slot]]], against, facing_tol);
     };
     auto first_slot = [&](uint32_t ref) {
       return static_cast<uint32_t>(std::upper_bound(offset_.begin(), offset_.end(), ref) - offset_.begin() - 1);
@@ -296,11 +297,10 @@ class ShadowGrid {
       uint32_t slot = first_slot(r.begin());
       for (uint32_t ref = r.begin(); ref != r.end(); ++ref) {
         double q[6], lo[3], hi[3];
-        const Triangle& t = triangle(ref, slot);
-        project(t, q, lo, hi);
+        project(triangle(ref, slot), q, lo, hi);
         keep[ref] = !(hi[0] < window[0] || lo[0] > window[2] || hi[1] < window[1] || lo[1] > window[3] ||
                       (ahead ? hi[2] < z_limit : lo[2] > z_limit)) &&
-                    (facing == Facing::kAll || faces_ray(t, ray, facing_tol) == (facing == Facing::kFront));
+                    front(ref, slot) == (facing == Facing::kFront);
       }
     });
     std::vector<uint32_t> kept;
@@ -813,7 +813,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       }
       return false;
     };
-    // Only faces a ray can enter through (faces_ray) are cast against, since
+    // Only faces a ray can enter through (`faces`) are cast against, since
     // a ray that enters the other side anywhere past its start meets one;
     // the tolerance also covers the turn that the rounding of the ray's far
     // point gives it. A ray that may enter at its very start, where it skips
@@ -824,9 +824,10 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // The vertices of the faces of `parts` that a ray along `ray` can enter through.
     auto open_vertices = [&](const std::vector<const PartFaces*>& parts, const Vec3& ray) {
       std::vector<char> open(set.positions.size(), 0);
+      const Vec3 against{-ray[0], -ray[1], -ray[2]};
       for (const PartFaces* pf : parts)
         for (size_t i = 0; i < pf->tris.size(); ++i)
-          if (faces_ray(pf->tris[i], ray, ray_tol))
+          if (faces(pf->normals[pf->face[i]], against, ray_tol))
             for (uint32_t v : pf->verts[i]) open[v] = 1;
       return open;
     };
@@ -917,20 +918,21 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // on the strip.
     const double L = (rr.hi[2] - pr.lo[2]) + 0.01 * scale;
     // Only edges whose wedge a small step along d can push into the other
-    // side (PartFaces::edge_normals): P's with a face facing d, R's with a
+    // side (PartFaces::edge_faces): P's with a face facing d, R's with a
     // face facing -d. The tolerance covers the normals' rounding and how far
-    // the strips' rounded far ends turn the sweep from d; a zero normal
-    // always passes.
+    // the strips' rounded far ends turn the sweep from d.
     const double facing_tol = 1e-8 + 1e-15 * (far + L) / L;
-    auto faces_along = [&](const std::array<Vec3, 2>& n, double sign) {
-      return std::max(sign * dot(n[0], d), sign * dot(n[1], d)) > -facing_tol;
+    auto pushes = [&](const PartFaces& pf, size_t i, const Vec3& v) {
+      const auto& [f0, f1] = pf.edge_faces[i];
+      return faces(pf.normal_of(f0), v, facing_tol) || faces(pf.normal_of(f1), v, facing_tol);
     };
+    const Vec3 back_d{-d[0], -d[1], -d[2]};
     // R's kept edges, merged (an edge two parts share, once: kept if either keeps it).
     std::vector<Edge> r_edges;
     for (const PartFaces* rf : m.r_faces) {
       const auto mid = static_cast<std::ptrdiff_t>(r_edges.size());
       for (size_t i = 0; i < rf->edges.size(); ++i)
-        if (faces_along(rf->edge_normals[i], -1)) r_edges.push_back(rf->edges[i]);
+        if (pushes(*rf, i, back_d)) r_edges.push_back(rf->edges[i]);
       std::inplace_merge(r_edges.begin(), r_edges.begin() + mid, r_edges.end());
     }
     r_edges.erase(std::unique(r_edges.begin(), r_edges.end()), r_edges.end());
@@ -949,7 +951,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     };
     const std::vector<Edge>& p_edges = m.p_faces->edges;
     for (uint32_t i = 0; i < p_edges.size(); ++i) {
-      if (!faces_along(m.p_faces->edge_normals[i], 1)) continue;
+      if (!pushes(*m.p_faces, i, d)) continue;
       double a[3], b[3];
       coords(p_edges[i][0], a);
       coords(p_edges[i][1], b);

@@ -790,25 +790,39 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // are exactly those of one ray after the other.
     constexpr size_t kChunk = 4096;
     std::vector<int64_t> hit(kChunk);  // per ray of a chunk: -1, or what it hit
-    // prepare(rays): builds what first_hit_of reads, once there are rays to cast.
+    // prepare: builds what first_hit_of reads, once there are rays to cast.
+    // first_hit_of(g, false) may defer a ray (kDeferred) that needs the grid
+    // prepare_rest builds: those rays run after all the others, so that a
+    // test which gives up early (or stops at a hit) need not build it.
+    constexpr int64_t kDeferred = -2;
     auto cast = [&](const std::vector<uint32_t>& from, auto&& wanted, auto&& first_hit_of,
-                    auto&& prepare, size_t& rays, size_t& hits, auto&& describe) {
+                    auto&& prepare, auto&& prepare_rest, size_t& rays, size_t& hits, auto&& describe) {
       std::vector<uint32_t> todo;
       for (uint32_t g : from)
         if (wanted(g)) todo.push_back(g);
       if (todo.empty()) return false;
-      prepare(todo);
-      for (size_t c0 = 0; c0 < todo.size(); c0 += kChunk) {
-        const size_t n = std::min(kChunk, todo.size() - c0);
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
-          for (size_t i = r.begin(); i != r.end(); ++i) hit[i] = first_hit_of(todo[c0 + i]);
-        });
-        for (size_t i = 0; i < n; ++i) {
-          ++rays;
-          if (hit[i] < 0) continue;
-          if (out.first.empty()) out.first = describe(todo[c0 + i], hit[i]);
-          ++hits;
-          if (enough(out)) return true;
+      prepare();
+      std::vector<uint32_t> deferred;
+      for (bool rest : {false, true}) {
+        const std::vector<uint32_t>& list = rest ? deferred : todo;
+        if (list.empty()) break;
+        if (rest) prepare_rest();
+        for (size_t c0 = 0; c0 < list.size(); c0 += kChunk) {
+          const size_t n = std::min(kChunk, list.size() - c0);
+          tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t i = r.begin(); i != r.end(); ++i) hit[i] = first_hit_of(list[c0 + i], rest);
+          });
+          for (size_t i = 0; i < n; ++i) {
+            if (hit[i] == kDeferred) {
+              deferred.push_back(list[c0 + i]);
+              continue;
+            }
+            ++rays;
+            if (hit[i] < 0) continue;
+            if (out.first.empty()) out.first = describe(list[c0 + i], hit[i]);
+            ++hits;
+            if (enough(out)) return true;
+          }
         }
       }
       return false;
@@ -832,11 +846,12 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       return open;
     };
     // The ray from vertex g to `reach` along d (negative: along -d) against
-    // the faces the grids list (`back` too when g is open): (part slot << 32
-    // | face) of the first it meets, skipping those at g, or -1.
+    // the faces the grids list (`back` too when g is open; without it, an
+    // open ray that meets no facing face is deferred): (part slot << 32 |
+    // face) of the first it meets, skipping those at g, or -1.
     auto shoot = [&](const ShadowGrid& front, const std::optional<ShadowGrid>& back,
                      const std::vector<char>& open, const std::vector<const PartFaces*>& faces,
-                     uint32_t g, double reach) -> int64_t {
+                     uint32_t g, double reach, bool with_back) -> int64_t {
       const Vec3& x = set.positions[g];
       double cg[3];
       coords(g, cg);
@@ -850,23 +865,16 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         found = static_cast<int64_t>((uint64_t{k} << 32) | i);
         return true;
       };
-      if (!front.visit(cg, meets) && open[g] && back) back->visit(cg, meets);
+      if (!front.visit(cg, meets) && open[g]) {
+        if (!with_back) return kDeferred;
+        if (back) back->visit(cg, meets);
+      }
       return found;
     };
     // Rays from P's vertices along d against R's faces, in the window where
     // both shadows are.
     const double window[4] = {std::max(pr.lo[0], rr.lo[0]) - tol, std::max(pr.lo[1], rr.lo[1]) - tol,
                               std::min(pr.hi[0], rr.hi[0]) + tol, std::min(pr.hi[1], rr.hi[1]) + tol};
-    // Builds the grids for rays from `rays` along `ray` against `faces`:
-    // the back faces' only when one of the rays is open.
-    auto grids = [&](const std::vector<uint32_t>& rays, const std::vector<const PartFaces*>& faces,
-                     const Vec3& ray, bool ahead, double z_limit, std::optional<ShadowGrid>& front,
-                     std::optional<ShadowGrid>& back, std::vector<char>& open) {
-      open = open_vertices(faces, ray);
-      front.emplace(faces, frame, window, ahead, z_limit, margin, Facing::kFront, ray_tol);
-      if (std::any_of(rays.begin(), rays.end(), [&](uint32_t g) { return open[g] != 0; }))
-        back.emplace(faces, frame, window, ahead, z_limit, margin, Facing::kBack, ray_tol);
-    };
     std::optional<ShadowGrid> r_grid, r_back;
     std::vector<char> r_open;
     const bool stop_forward = cast(
@@ -876,10 +884,12 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] > rr.hi[2] + tol || !rr.covers2(cg, tol));
         },
-        [&](uint32_t g) { return shoot(*r_grid, r_back, r_open, m.r_faces, g, scale); },
-        [&](const std::vector<uint32_t>& rays) {
-          grids(rays, m.r_faces, d, true, pr.lo[2] - tol, r_grid, r_back, r_open);
+        [&](uint32_t g, bool rest) { return shoot(*r_grid, r_back, r_open, m.r_faces, g, scale, rest); },
+        [&] {
+          r_open = open_vertices(m.r_faces, d);
+          r_grid.emplace(m.r_faces, frame, window, true, pr.lo[2] - tol, margin, Facing::kFront, ray_tol);
         },
+        [&] { r_back.emplace(m.r_faces, frame, window, true, pr.lo[2] - tol, margin, Facing::kBack, ray_tol); },
         out.forward_rays, out.forward_hits,
         [&](uint32_t g, int64_t h) {
           const PartFaces* rf = m.r_faces[static_cast<uint64_t>(h) >> 32];
@@ -900,10 +910,12 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] < pr.lo[2] - tol || !pr.covers2(cg, tol));
         },
-        [&](uint32_t g) { return shoot(*p_grid, p_back, p_open, p_only, g, -scale); },
-        [&](const std::vector<uint32_t>& rays) {
-          grids(rays, p_only, {-d[0], -d[1], -d[2]}, false, rr.hi[2] + tol, p_grid, p_back, p_open);
+        [&](uint32_t g, bool rest) { return shoot(*p_grid, p_back, p_open, p_only, g, -scale, rest); },
+        [&] {
+          p_open = open_vertices(p_only, {-d[0], -d[1], -d[2]});
+          p_grid.emplace(p_only, frame, window, false, rr.hi[2] + tol, margin, Facing::kFront, ray_tol);
         },
+        [&] { p_back.emplace(p_only, frame, window, false, rr.hi[2] + tol, margin, Facing::kBack, ray_tol); },
         out.backward_rays, out.backward_hits,
         [&](uint32_t g, int64_t h) {
           return "face " + std::to_string(m.p_faces->face[static_cast<size_t>(h)]) + " of part " +

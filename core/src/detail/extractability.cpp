@@ -845,13 +845,34 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
             for (uint32_t v : pf->verts[i]) open[v] = 1;
       return open;
     };
-    // The ray from vertex g to `reach` along d (negative: along -d) against
-    // the faces the grids list (`back` too when g is open; without it, an
-    // open ray that meets no facing face is deferred): (part slot << 32 |
-    // face) of the first it meets, skipping those at g, or -1.
-    auto shoot = [&](const ShadowGrid& front, const std::optional<ShadowGrid>& back,
-                     const std::vector<char>& open, const std::vector<const PartFaces*>& faces,
-                     uint32_t g, double reach, bool with_back) -> int64_t {
+    // What the rays one way are cast against: the grid of the faces they can
+    // enter through and which vertices are open (prepare), then, for the
+    // deferred rays, the grid of the others (prepare_rest).
+    struct Target {
+      const std::vector<const PartFaces*>& faces;
+      bool ahead;      // rays along +d
+      double z_limit;  // ShadowGrid's
+      std::optional<ShadowGrid> front, back;
+      std::vector<char> open;
+    };
+    // Rays start where both shadows are.
+    const double window[4] = {std::max(pr.lo[0], rr.lo[0]) - tol, std::max(pr.lo[1], rr.lo[1]) - tol,
+                              std::min(pr.hi[0], rr.hi[0]) + tol, std::min(pr.hi[1], rr.hi[1]) + tol};
+    auto prepare = [&](Target& t) {
+      t.open = open_vertices(t.faces, t.ahead ? d : Vec3{-d[0], -d[1], -d[2]});
+      t.front.emplace(t.faces, frame, window, t.ahead, t.z_limit, margin, Facing::kFront, ray_tol);
+    };
+    auto prepare_rest = [&](Target& t) {
+      t.back.emplace(t.faces, frame, window, t.ahead, t.z_limit, margin, Facing::kBack, ray_tol);
+    };
+    // The ray from vertex g along d (or -d: the target's way) against
+    // the faces the target's grids list (the back grid too when g is open;
+    // before that grid is made, an open ray that meets no facing face is
+    // deferred): (part slot << 32 | face) of the first it meets, skipping
+    // those at g, or -1.
+    auto shoot = [&](const Target& t, uint32_t g, bool with_back) -> int64_t {
+      const std::vector<const PartFaces*>& faces = t.faces;
+      const double reach = t.ahead ? scale : -scale;
       const Vec3& x = set.positions[g];
       double cg[3];
       coords(g, cg);
@@ -865,18 +886,14 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         found = static_cast<int64_t>((uint64_t{k} << 32) | i);
         return true;
       };
-      if (!front.visit(cg, meets) && open[g]) {
+      if (!t.front->visit(cg, meets) && t.open[g]) {
         if (!with_back) return kDeferred;
-        if (back) back->visit(cg, meets);
+        t.back->visit(cg, meets);
       }
       return found;
     };
-    // Rays from P's vertices along d against R's faces, in the window where
-    // both shadows are.
-    const double window[4] = {std::max(pr.lo[0], rr.lo[0]) - tol, std::max(pr.lo[1], rr.lo[1]) - tol,
-                              std::min(pr.hi[0], rr.hi[0]) + tol, std::min(pr.hi[1], rr.hi[1]) + tol};
-    std::optional<ShadowGrid> r_grid, r_back;
-    std::vector<char> r_open;
+    // Rays from P's vertices along d against R's faces.
+    Target r_target{m.r_faces, true, pr.lo[2] - tol, {}, {}, {}};
     const bool stop_forward = cast(
         m.p_vertices,
         [&](uint32_t g) {
@@ -884,12 +901,8 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] > rr.hi[2] + tol || !rr.covers2(cg, tol));
         },
-        [&](uint32_t g, bool rest) { return shoot(*r_grid, r_back, r_open, m.r_faces, g, scale, rest); },
-        [&] {
-          r_open = open_vertices(m.r_faces, d);
-          r_grid.emplace(m.r_faces, frame, window, true, pr.lo[2] - tol, margin, Facing::kFront, ray_tol);
-        },
-        [&] { r_back.emplace(m.r_faces, frame, window, true, pr.lo[2] - tol, margin, Facing::kBack, ray_tol); },
+        [&](uint32_t g, bool rest) { return shoot(r_target, g, rest); },
+        [&] { prepare(r_target); }, [&] { prepare_rest(r_target); },
         out.forward_rays, out.forward_hits,
         [&](uint32_t g, int64_t h) {
           const PartFaces* rf = m.r_faces[static_cast<uint64_t>(h) >> 32];
@@ -900,9 +913,8 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         });
     if (stop_forward) return out;
     // Rays from R's vertices along -d against P's faces.
-    std::optional<ShadowGrid> p_grid, p_back;
-    std::vector<char> p_open;
     const std::vector<const PartFaces*> p_only{m.p_faces.get()};
+    Target p_target{p_only, false, rr.hi[2] + tol, {}, {}, {}};
     const bool stop_backward = cast(
         m.r_vertices,
         [&](uint32_t g) {
@@ -910,12 +922,8 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
           coords(g, cg);
           return !(cg[2] < pr.lo[2] - tol || !pr.covers2(cg, tol));
         },
-        [&](uint32_t g, bool rest) { return shoot(*p_grid, p_back, p_open, p_only, g, -scale, rest); },
-        [&] {
-          p_open = open_vertices(p_only, {-d[0], -d[1], -d[2]});
-          p_grid.emplace(p_only, frame, window, false, rr.hi[2] + tol, margin, Facing::kFront, ray_tol);
-        },
-        [&] { p_back.emplace(p_only, frame, window, false, rr.hi[2] + tol, margin, Facing::kBack, ray_tol); },
+        [&](uint32_t g, bool rest) { return shoot(p_target, g, rest); },
+        [&] { prepare(p_target); }, [&] { prepare_rest(p_target); },
         out.backward_rays, out.backward_hits,
         [&](uint32_t g, int64_t h) {
           return "face " + std::to_string(m.p_faces->face[static_cast<size_t>(h)]) + " of part " +

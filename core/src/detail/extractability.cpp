@@ -49,10 +49,12 @@ struct PartFaces {
   std::vector<Tri> local_tris;
   std::vector<uint32_t> global_vertex;
   std::vector<Vec3> positions;  // of global_vertex
-  std::vector<Triangle> tris;
+  // The faces the rays are cast against, their corners (global) and local
+  // index: all but the zero-area ones (CGAL's ray test needs proper
+  // triangles). The exact tests read the corners from the part set.
   std::vector<Tri> verts;
   std::vector<uint32_t> face;
-  size_t degenerate = 0;    // zero-area faces left out (CGAL's ray test needs proper triangles)
+  size_t degenerate = 0;    // zero-area faces left out
   // The edges the sweep needs, sorted and unique: every edge but those whose
   // two faces meet flat or reflex (exact predicate). Where P first touches R
   // with neither a vertex nor a face, it touches at an edge of each, and
@@ -72,6 +74,14 @@ struct PartFaces {
   // Per local face, its unit outward normal, or zero where the face is too
   // thin for it to be trusted (within 1e-5 of a line).
   std::vector<Vec3> normals;
+  // Per face of verts, a ball holding it: its corners' mean and the
+  // largest distance to a corner, rounded up. A shadow grid rejects most
+  // faces from the ball's projection alone, which reads no corner.
+  struct Ball {
+    Vec3 c;
+    double r;
+  };
+  std::vector<Ball> balls;
   const Vec3& normal_of(uint32_t f) const {
     static const Vec3 kNone{0, 0, 0};
     return f == kNoFace ? kNone : normals[f];
@@ -86,7 +96,9 @@ struct PartFaces {
     // The triangles and the convex edges are independent: side by side.
     tbb::parallel_invoke(
         [&] {
-          tris.reserve(local_tris.size());
+          verts.reserve(local_tris.size());
+          face.reserve(local_tris.size());
+          balls.reserve(local_tris.size());
           normals.resize(local_tris.size());
           for (uint32_t f = 0; f < local_tris.size(); ++f) {
             const Tri& t = local_tris[f];
@@ -101,7 +113,10 @@ struct PartFaces {
               ++degenerate;
               continue;
             }
-            tris.emplace_back(a, b, c);
+            Ball ball{scale(add(add(set.positions[g[0]], set.positions[g[1]]), set.positions[g[2]]), 1.0 / 3), 0};
+            for (uint32_t k : g) ball.r = std::max(ball.r, norm(sub(set.positions[k], ball.c)));
+            ball.r *= 1 + 1e-12;
+            balls.push_back(ball);
             verts.push_back(g);
             face.push_back(f);
           }
@@ -112,54 +127,66 @@ struct PartFaces {
   PartFaces& operator=(const PartFaces&) = delete;
 
   void find_convex_edges(const PartSet& set) {
-    // Half-edges by their lower local vertex, each vertex's by the other end.
-    const size_t nv = global_vertex.size();
+    // Half-edges by their lower global vertex, each vertex's by the other
+    // end: the kept edges come out sorted.
     struct Half {
-      uint32_t hi;              // the other end (local)
+      uint32_t hi;              // the other end (global)
       uint32_t face, opposite;  // local face, its vertex off the edge (global)
     };
+    std::vector<Tri> global_tris(local_tris.size());
+    for (size_t f = 0; f < local_tris.size(); ++f)
+      for (int k = 0; k < 3; ++k) global_tris[f][k] = global_vertex[local_tris[f][k]];
     std::vector<uint32_t> start;
     const std::vector<Half> half = edges_by_low_vertex<Half>(
-        local_tris, nv,
-        [&](uint32_t f, int k, uint32_t, uint32_t hi) {
-          return Half{hi, f, global_vertex[local_tris[f][(k + 2) % 3]]};
-        },
+        global_tris, set.positions.size(),
+        [&](uint32_t f, int k, uint32_t, uint32_t hi) { return Half{hi, f, global_tris[f][(k + 2) % 3]}; },
         start);
-    // Kept edges as (low global << 32) | high global, with their faces.
-    std::vector<std::pair<uint64_t, std::array<uint32_t, 2>>> keys;
-    keys.reserve(half.size() / 2);
-    for (size_t v = 0; v < nv; ++v) {
-      const auto b0 = half.begin() + start[v], b1 = half.begin() + start[v + 1];
-      for (auto it = b0; it != b1;) {
-        auto jt = it + 1;
-        while (jt != b1 && jt->hi == it->hi) ++jt;
-        bool keep = true;  // a non-manifold edge stays (the parts are checked manifold elsewhere)
-        std::array<uint32_t, 2> faces{kNoFace, kNoFace};
-        if (jt - it == 2) {
-          // The first face's plane, oriented outward (counter-clockwise seen
-          // from outside): the other face's far vertex strictly inside means
-          // a convex edge.
-          const Tri& t = local_tris[it->face];
-          const Point a = to_point(set.positions[global_vertex[t[0]]]),
-                      b = to_point(set.positions[global_vertex[t[1]]]),
-                      c = to_point(set.positions[global_vertex[t[2]]]);
-          keep = CGAL::orientation(a, b, c, to_point(set.positions[(it + 1)->opposite])) ==
-                 CGAL::NEGATIVE;
-          faces = {it->face, (it + 1)->face};
+    // The buckets in fixed slices of about equal numbers of half-edges, side
+    // by side (the exact predicate per edge is most of the cost), joined in order.
+    constexpr uint32_t kSlices = 16;
+    auto slice_start = [&](uint32_t s) {  // the first bucket of slice s
+      const uint64_t want = uint64_t{start.back()} * s / kSlices;
+      return static_cast<uint32_t>(std::lower_bound(start.begin(), start.end() - 1, want) - start.begin());
+    };
+    std::vector<std::vector<Edge>> slice_edges(kSlices);
+    std::vector<std::vector<std::array<uint32_t, 2>>> slice_faces(kSlices);
+    tbb::parallel_for(uint32_t{0}, kSlices, [&](uint32_t s) {
+      const uint32_t g0 = slice_start(s), g1 = s + 1 == kSlices ? static_cast<uint32_t>(start.size() - 1)
+                                                               : slice_start(s + 1);
+      std::vector<Edge>& out_edges = slice_edges[s];
+      std::vector<std::array<uint32_t, 2>>& out_faces = slice_faces[s];
+      for (uint32_t g = g0; g < g1; ++g) {  // most buckets are empty: the part's vertices only
+        const auto b0 = half.begin() + start[g], b1 = half.begin() + start[g + 1];
+        for (auto it = b0; it != b1;) {
+          auto jt = it + 1;
+          while (jt != b1 && jt->hi == it->hi) ++jt;
+          bool keep = true;  // a non-manifold edge stays (the parts are checked manifold elsewhere)
+          std::array<uint32_t, 2> faces{kNoFace, kNoFace};
+          if (jt - it == 2) {
+            // The first face's plane, oriented outward (counter-clockwise seen
+            // from outside): the other face's far vertex strictly inside means
+            // a convex edge.
+            const Tri& t = global_tris[it->face];
+            keep = CGAL::orientation(to_point(set.positions[t[0]]), to_point(set.positions[t[1]]),
+                                     to_point(set.positions[t[2]]),
+                                     to_point(set.positions[(it + 1)->opposite])) == CGAL::NEGATIVE;
+            faces = {it->face, (it + 1)->face};
+          }
+          if (keep) {
+            out_edges.push_back({g, it->hi});
+            out_faces.push_back(faces);
+          }
+          it = jt;
         }
-        if (keep) {
-          const uint32_t ga = global_vertex[v], gb = global_vertex[it->hi];
-          keys.emplace_back((uint64_t{std::min(ga, gb)} << 32) | std::max(ga, gb), faces);
-        }
-        it = jt;
       }
-    }
-    std::sort(keys.begin(), keys.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
-    edges.reserve(keys.size());
-    edge_faces.reserve(keys.size());
-    for (const auto& [k, faces] : keys) {
-      edges.push_back({static_cast<uint32_t>(k >> 32), static_cast<uint32_t>(k)});
-      edge_faces.push_back(faces);
+    });
+    size_t total = 0;
+    for (const auto& e : slice_edges) total += e.size();
+    edges.reserve(total);
+    edge_faces.reserve(total);
+    for (uint32_t s = 0; s < kSlices; ++s) {
+      edges.insert(edges.end(), slice_edges[s].begin(), slice_edges[s].end());
+      edge_faces.insert(edge_faces.end(), slice_faces[s].begin(), slice_faces[s].end());
     }
   }
 
@@ -213,7 +240,14 @@ struct Frame {
     const Vec3 y{x[0] - o[0], x[1] - o[1], x[2] - o[2]};
     c[0] = dot(y, e1), c[1] = dot(y, e2), c[2] = dot(y, d);
   }
-  void of(const Point& x, double c[3]) const { of(Vec3{x.x(), x.y(), x.z()}, c); }
+};
+
+// The vertices' coordinates in a frame, worked out once per direction: by
+// slot, a dense numbering of the vertices of P and R (SweepTester::Impl).
+struct Projected {
+  const std::vector<uint32_t>* slot_of = nullptr;  // by global vertex
+  std::vector<std::array<double, 3>> at;           // by slot
+  const double* of(uint32_t g) const { return at[(*slot_of)[g]].data(); }
 };
 
 float float_down(double v) {
@@ -255,20 +289,22 @@ class ShadowGrid {
  public:
   // ahead: rays run along +d and can meet only faces reaching depth
   // z_limit or more; else along -d, faces reaching z_limit or less. window:
-  // (lo e1, lo e2, hi e1, hi e2), where the rays start. `parts` and `frame`
+  // (lo e1, lo e2, hi e1, hi e2), where the rays start. `xyz` holds the
+  // coordinates of every vertex of `parts` in `frame`; `parts` and `xyz`
   // must outlive the grid.
   // facing: only the faces a ray can enter through (kFront: `faces` -ray
   // within facing_tol), or only the others (kBack).
-  ShadowGrid(const std::vector<const PartFaces*>& parts, const Frame& frame, const double window[4],
-             bool ahead, double z_limit, double margin, Facing facing, double facing_tol)
+  ShadowGrid(const std::vector<const PartFaces*>& parts, const Frame& frame, const Projected& xyz,
+             const double window[4], bool ahead, double z_limit, double margin, Facing facing,
+             double facing_tol)
       : ahead_(ahead) {
     const Vec3 against = ahead ? Vec3{-frame.d[0], -frame.d[1], -frame.d[2]} : frame.d;  // -ray
     offset_.push_back(0);
-    for (const PartFaces* pf : parts) offset_.push_back(offset_.back() + static_cast<uint32_t>(pf->tris.size()));
+    for (const PartFaces* pf : parts) offset_.push_back(offset_.back() + static_cast<uint32_t>(pf->verts.size()));
     const uint32_t n_all = offset_.back();
-    auto triangle = [&](uint32_t ref, uint32_t& slot) -> const Triangle& {
+    auto corners = [&](uint32_t ref, uint32_t& slot) -> const Tri& {
       while (ref >= offset_[slot + 1]) ++slot;
-      return parts[slot]->tris[ref - offset_[slot]];
+      return parts[slot]->verts[ref - offset_[slot]];
     };
     auto front = [&](uint32_t ref, uint32_t slot) {  // slot: ref's, as `triangle` left it
       const PartFaces& pf = *parts[slot];
@@ -278,11 +314,9 @@ class ShadowGrid {
       return static_cast<uint32_t>(std::upper_bound(offset_.begin(), offset_.end(), ref) - offset_.begin() - 1);
     };
     // The corners across d and the box grown by the margin (lo, hi: e1, e2, d).
-    auto project = [&](const Triangle& t, double q[6], double lo[3], double hi[3]) {
+    auto project = [&](const Tri& t, double lo[3], double hi[3]) {
       for (int k = 0; k < 3; ++k) {
-        double c[3];
-        frame.of(t[k], c);
-        q[2 * k] = c[0], q[2 * k + 1] = c[1];
+        const double* c = xyz.of(t[k]);
         for (int a = 0; a < 3; ++a) {
           lo[a] = k == 0 ? c[a] : std::min(lo[a], c[a]);
           hi[a] = k == 0 ? c[a] : std::max(hi[a], c[a]);
@@ -290,17 +324,30 @@ class ShadowGrid {
       }
       for (int a = 0; a < 3; ++a) lo[a] -= margin, hi[a] += margin;
     };
+    // Whether a face's box (lo, hi) can hold a ray's start and reach its depth.
+    auto can_meet = [&](const double lo[3], const double hi[3]) {
+      return !(hi[0] < window[0] || lo[0] > window[2] || hi[1] < window[1] || lo[1] > window[3] ||
+               (ahead ? hi[2] < z_limit : lo[2] > z_limit));
+    };
     // Which faces can be met at all (a pass over every face), then those
-    // faces' entries (a pass over the kept ones).
+    // faces' entries (a pass over the kept ones). The pass asks the facing
+    // first, then the face's ball, and only then its corners: a ball's
+    // projection holds the corners' (whose rounding is far below the
+    // margin), so a box grown from it by one more margin holds the face's
+    // box, and a face whose ball's box misses cannot be met.
     std::vector<char> keep(n_all, 0);
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, n_all, 4096), [&](const tbb::blocked_range<uint32_t>& r) {
       uint32_t slot = first_slot(r.begin());
       for (uint32_t ref = r.begin(); ref != r.end(); ++ref) {
-        double q[6], lo[3], hi[3];
-        project(triangle(ref, slot), q, lo, hi);
-        keep[ref] = !(hi[0] < window[0] || lo[0] > window[2] || hi[1] < window[1] || lo[1] > window[3] ||
-                      (ahead ? hi[2] < z_limit : lo[2] > z_limit)) &&
-                    front(ref, slot) == (facing == Facing::kFront);
+        const Tri& t = corners(ref, slot);
+        if (front(ref, slot) != (facing == Facing::kFront)) continue;
+        const PartFaces::Ball& ball = parts[slot]->balls[ref - offset_[slot]];
+        double lo[3], hi[3];
+        frame.of(ball.c, lo);
+        for (int a = 0; a < 3; ++a) hi[a] = lo[a] + ball.r + 2 * margin, lo[a] -= ball.r + 2 * margin;
+        if (!can_meet(lo, hi)) continue;
+        project(t, lo, hi);
+        keep[ref] = can_meet(lo, hi);
       }
     });
     std::vector<uint32_t> kept;
@@ -308,14 +355,14 @@ class ShadowGrid {
       if (keep[ref]) kept.push_back(ref);
     if (kept.empty()) return;
     margin_ = margin;
-    frame_ = &frame;
+    xyz_ = &xyz;
     parts_ = &parts;
     faces_.resize(kept.size());
     tbb::parallel_for(tbb::blocked_range<size_t>(0, kept.size(), 4096), [&](const tbb::blocked_range<size_t>& r) {
       uint32_t slot = first_slot(kept[r.begin()]);
       for (size_t i = r.begin(); i != r.end(); ++i) {
-        double q[6], lo[3], hi[3];
-        project(triangle(kept[i], slot), q, lo, hi);
+        double lo[3], hi[3];
+        project(corners(kept[i], slot), lo, hi);
         faces_[i] = Face{{float_down(lo[0]), float_down(lo[1])},
                          {float_up(hi[0]), float_up(hi[1])},
                          ahead ? float_up(hi[2]) : float_down(lo[2]),
@@ -356,6 +403,16 @@ class ShadowGrid {
       }
   }
 
+  // f(global corners) for each face the grid lists.
+  template <class F>
+  void each_face(F&& f) const {
+    uint32_t slot = 0;
+    for (const Face& face : faces_) {  // in ref order
+      while (face.ref >= offset_[slot + 1]) ++slot;
+      f((*parts_)[slot]->verts[face.ref - offset_[slot]]);
+    }
+  }
+
   // visit(slot, tri) for each face a ray from the point at coordinates c can
   // meet, in face order, until it returns true; whether one did.
   template <class Visit>
@@ -379,11 +436,10 @@ class ShadowGrid {
       const auto slot = static_cast<uint32_t>(
           std::upper_bound(offset_.begin(), offset_.end(), f.ref) - offset_.begin() - 1);
       {
-        const Triangle& t = (*parts_)[slot]->tris[f.ref - offset_[slot]];
+        const Tri& t = (*parts_)[slot]->verts[f.ref - offset_[slot]];
         std::array<double, 6> q;
         for (int k = 0; k < 3; ++k) {
-          double p[3];
-          frame_->of(t[k], p);
+          const double* p = xyz_->of(t[k]);
           q[2 * k] = p[0], q[2 * k + 1] = p[1];
         }
         if (!in_shadow(q, c)) continue;
@@ -499,7 +555,7 @@ class ShadowGrid {
   std::vector<std::unique_ptr<Sub>> subs_;  // filled on first use (call_once)
   std::vector<uint32_t> offset_;  // per part: its first face's ref
   std::vector<Face> faces_;       // those that can be met, in ref order
-  const Frame* frame_ = nullptr;
+  const Projected* xyz_ = nullptr;
   const std::vector<const PartFaces*>* parts_ = nullptr;
   double margin_ = 0;
 };
@@ -620,6 +676,11 @@ struct SweepTester::Impl {
   std::vector<const PartFaces*> r_faces;  // the scene's parts that are in R
   std::vector<std::weak_ptr<const PartFaces>> r_owned;  // the same, for the verdicts
   std::vector<uint32_t> p_vertices, r_vertices;
+  // P's and R's vertices numbered densely (Projected): global of each slot,
+  // slot of each global vertex (kNoSlot elsewhere).
+  static constexpr uint32_t kNoSlot = 0xFFFFFFFFu;
+  std::vector<uint32_t> slot_vertex, slot_of;
+  double far = 0;  // the largest coordinate of those vertices, for the rounding of the differences
   size_t r_degenerate = 0;
   std::string error;
 };
@@ -666,6 +727,15 @@ SweepTester::SweepTester(const PartSet& set, uint32_t part, const std::vector<ui
     for (uint32_t g : set.parts[r].global_vertex)
       if (!seen[g]) seen[g] = 1, m.r_vertices.push_back(g);
   }
+  m.slot_of.assign(set.positions.size(), Impl::kNoSlot);
+  for (const std::vector<uint32_t>* list : {&m.p_vertices, &m.r_vertices})
+    for (uint32_t g : *list)
+      if (m.slot_of[g] == Impl::kNoSlot) {
+        m.slot_of[g] = static_cast<uint32_t>(m.slot_vertex.size());
+        m.slot_vertex.push_back(g);
+        const Vec3& x = set.positions[g];
+        m.far = std::max({m.far, std::fabs(x[0]), std::fabs(x[1]), std::fabs(x[2])});
+      }
 }
 SweepTester::~SweepTester() = default;
 
@@ -759,17 +829,22 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
   Frame frame;
   frame.o = set.positions[m.p_vertices[0]];
   frame.e1 = e1, frame.e2 = e2, frame.d = d;
-  auto coords = [&](uint32_t g, double c[3]) { frame.of(set.positions[g], c); };
-  Range pr, rr;
-  double c[3], far = 0;  // far: the largest coordinate, for the rounding of the differences
-  auto add = [&](Range& range, uint32_t g) {
-    coords(g, c);
-    range.add(c);
-    const Vec3& x = set.positions[g];
-    far = std::max({far, std::fabs(x[0]), std::fabs(x[1]), std::fabs(x[2])});
+  // Every vertex of P and R in the frame, once: the grids, the rays and the
+  // edges read them from here.
+  Projected xyz;
+  xyz.slot_of = &m.slot_of;
+  xyz.at.resize(m.slot_vertex.size());
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, xyz.at.size(), 8192), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t i = r.begin(); i != r.end(); ++i) frame.of(set.positions[m.slot_vertex[i]], xyz.at[i].data());
+  });
+  auto coords = [&](uint32_t g, double c[3]) {
+    const double* x = xyz.of(g);
+    c[0] = x[0], c[1] = x[1], c[2] = x[2];
   };
-  for (uint32_t g : m.p_vertices) add(pr, g);
-  for (uint32_t g : m.r_vertices) add(rr, g);
+  Range pr, rr;
+  const double far = m.far;
+  for (uint32_t g : m.p_vertices) pr.add(xyz.of(g));
+  for (uint32_t g : m.r_vertices) rr.add(xyz.of(g));
   double scale = 1;
   for (int k = 0; k < 3; ++k)
     scale = std::max(scale, std::max(pr.hi[k], rr.hi[k]) - std::min(pr.lo[k], rr.lo[k]));
@@ -835,16 +910,6 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     // other side at it ("open"): that ray is cast against every face, as it
     // leaves through one that is not at its vertex.
     const double ray_tol = 1e-8 + 1e-15 * (far + scale) / scale;
-    // The vertices of the faces of `parts` that a ray along `ray` can enter through.
-    auto open_vertices = [&](const std::vector<const PartFaces*>& parts, const Vec3& ray) {
-      std::vector<char> open(set.positions.size(), 0);
-      const Vec3 against{-ray[0], -ray[1], -ray[2]};
-      for (const PartFaces* pf : parts)
-        for (size_t i = 0; i < pf->tris.size(); ++i)
-          if (faces(pf->normals[pf->face[i]], against, ray_tol))
-            for (uint32_t v : pf->verts[i]) open[v] = 1;
-      return open;
-    };
     // What the rays one way are cast against: the grid of the faces they can
     // enter through and which vertices are open (prepare), then, for the
     // deferred rays, the grid of the others (prepare_rest).
@@ -859,11 +924,17 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     const double window[4] = {std::max(pr.lo[0], rr.lo[0]) - tol, std::max(pr.lo[1], rr.lo[1]) - tol,
                               std::min(pr.hi[0], rr.hi[0]) + tol, std::min(pr.hi[1], rr.hi[1]) + tol};
     auto prepare = [&](Target& t) {
-      t.open = open_vertices(t.faces, t.ahead ? d : Vec3{-d[0], -d[1], -d[2]});
-      t.front.emplace(t.faces, frame, window, t.ahead, t.z_limit, margin, Facing::kFront, ray_tol);
+      t.front.emplace(t.faces, frame, xyz, window, t.ahead, t.z_limit, margin, Facing::kFront, ray_tol);
+      // The open vertices a ray can start from: those of the front grid's
+      // faces. A face at a ray's start reaches the start's depth and its
+      // box holds the start, which lies in the window, so the grid kept it.
+      t.open.assign(m.slot_vertex.size(), 0);  // by slot
+      t.front->each_face([&](const Tri& v) {
+        for (uint32_t g : v) t.open[m.slot_of[g]] = 1;
+      });
     };
     auto prepare_rest = [&](Target& t) {
-      t.back.emplace(t.faces, frame, window, t.ahead, t.z_limit, margin, Facing::kBack, ray_tol);
+      t.back.emplace(t.faces, frame, xyz, window, t.ahead, t.z_limit, margin, Facing::kBack, ray_tol);
     };
     // The ray from vertex g along d (or -d: the target's way) against
     // the faces the target's grids list (the back grid too when g is open;
@@ -882,11 +953,14 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         const PartFaces* pf = faces[k];
         if (incident(pf->verts[i], g)) return false;
         if (!ray) ray.emplace(to_point(x), to_point(axpy(x, reach, d)));
-        if (!ray_meets(*ray, pf->tris[i])) return false;
+        const Tri& v = pf->verts[i];
+        if (!ray_meets(*ray, Triangle(to_point(set.positions[v[0]]), to_point(set.positions[v[1]]),
+                                      to_point(set.positions[v[2]]))))
+          return false;
         found = static_cast<int64_t>((uint64_t{k} << 32) | i);
         return true;
       };
-      if (!t.front->visit(cg, meets) && t.open[g]) {
+      if (!t.front->visit(cg, meets) && t.open[m.slot_of[g]]) {
         if (!with_back) return kDeferred;
         t.back->visit(cg, meets);
       }

@@ -8,6 +8,9 @@
 #include <string>
 #include <unordered_map>
 
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
 namespace volseg {
 namespace {
 
@@ -130,7 +133,6 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
   if (Status s = check_inputs(m, tet_region, region_label, boundary_of, check_neighbors); !s)
     return s.error();
   const size_t nt = m.tets.size();
-  constexpr size_t kCheckEvery = 1 << 16;
 
   // Regions with tets, in id order, become parts 0..P-1.
   std::vector<uint32_t> part_of_region(region_label.size(), kNone);
@@ -147,79 +149,107 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
   }
   const size_t np = out.parts.size();
 
-  // Pass 1: count each part's faces so the arrays are allocated once.
-  std::vector<size_t> count(np, 0);
-  for (size_t t = 0; t < nt; ++t) {
-    for (int k = 0; k < 4; ++k) {
-      int32_t n = m.neighbors[t][k];
-      if (n < 0 || tet_region[static_cast<size_t>(n)] != tet_region[t])
-        ++count[part_of_region[tet_region[t]]];
+  // The faces, in blocks of tets side by side: each block lists its faces
+  // per part and its interface triangles, in tet order, and the blocks are
+  // joined in order, so every list is what one pass over the tets gives.
+  struct Block {
+    struct Faces {
+      std::vector<Tri> triangles;
+      std::vector<uint32_t> labels, input, tet;
+      std::vector<int32_t> neighbor;
+    };
+    std::vector<Faces> by_part;
+    std::vector<std::pair<uint64_t, Tri>> interface;  // (a << 32 | b, triangle), a < b
+    size_t error_tet = kNone;  // the first tet with a face that has no neighbour and no record
+    int error_face = 0;
+  };
+  constexpr size_t kBlock = 1 << 15;
+  const size_t nb = (nt + kBlock - 1) / kBlock;
+  std::vector<Block> blocks(nb);
+  if (Status s = ctx.check(); !s) return s.error();
+  tbb::parallel_for(size_t{0}, nb, [&](size_t bi) {
+    Block& blk = blocks[bi];
+    blk.by_part.resize(np);
+    for (size_t t = bi * kBlock, t_end = std::min(nt, t + kBlock); t < t_end; ++t) {
+      const uint32_t a = part_of_region[tet_region[t]];
+      Block::Faces& f = blk.by_part[a];
+      for (int k = 0; k < 4; ++k) {
+        const int32_t n = m.neighbors[t][k];
+        uint32_t b = kNone;
+        if (n >= 0) {
+          b = part_of_region[tet_region[static_cast<size_t>(n)]];
+          if (b == a) continue;
+        }
+        // kTetFace is counter-clockwise seen from outside the tet, so from outside the part.
+        const Tri tri{m.tets[t][kTetFace[k][0]], m.tets[t][kTetFace[k][1]], m.tets[t][kTetFace[k][2]]};
+        if (b == kNone) {
+          uint32_t rec = kNone;
+          boundary_of.for_each(static_cast<uint32_t>(t), [&](uint32_t r) {
+            if (m.boundary[r].local == k) rec = r;
+          });
+          if (rec == kNone) {
+            blk.error_tet = t, blk.error_face = k;
+            return;
+          }
+          f.labels.push_back(m.boundary[rec].label);
+          f.neighbor.push_back(-1);
+          f.input.push_back(m.boundary[rec].input_face);
+        } else {
+          f.labels.push_back(out.parts[a].label);
+          f.neighbor.push_back(static_cast<int32_t>(b));
+          f.input.push_back(kNoInputFace);
+          // recorded once, from the lower part, oriented outward from it
+          if (a < b) blk.interface.emplace_back((uint64_t{a} << 32) | b, tri);
+        }
+        f.triangles.push_back(tri);
+        f.tet.push_back(static_cast<uint32_t>(t));
+      }
     }
-  }
-  for (size_t i = 0; i < np; ++i) {
+  });
+  if (Status s = ctx.check(); !s) return s.error();
+  for (const Block& blk : blocks)
+    if (blk.error_tet != kNone)
+      return make_error(ErrorCode::kInternal,
+                        face_name(blk.error_tet, blk.error_face) + " has no neighbour and no boundary record");
+  ctx.progress("parts", 0.8);
+  // Each part's lists, joined (parts side by side).
+  tbb::parallel_for(size_t{0}, np, [&](size_t i) {
     Part& p = out.parts[i];
-    p.mesh.triangles.reserve(count[i]);
-    p.mesh.face_labels.reserve(count[i]);
-    p.face_neighbor.reserve(count[i]);
-    p.face_input.reserve(count[i]);
-    p.face_tet.reserve(count[i]);
-  }
-
-  // Pass 2: faces (in global indices for now) and interfaces.
+    size_t count = 0;
+    for (const Block& blk : blocks) count += blk.by_part[i].triangles.size();
+    p.mesh.triangles.reserve(count);
+    p.mesh.face_labels.reserve(count);
+    p.face_neighbor.reserve(count);
+    p.face_input.reserve(count);
+    p.face_tet.reserve(count);
+    for (const Block& blk : blocks) {
+      const Block::Faces& f = blk.by_part[i];
+      p.mesh.triangles.insert(p.mesh.triangles.end(), f.triangles.begin(), f.triangles.end());
+      p.mesh.face_labels.insert(p.mesh.face_labels.end(), f.labels.begin(), f.labels.end());
+      p.face_neighbor.insert(p.face_neighbor.end(), f.neighbor.begin(), f.neighbor.end());
+      p.face_input.insert(p.face_input.end(), f.input.begin(), f.input.end());
+      p.face_tet.insert(p.face_tet.end(), f.tet.begin(), f.tet.end());
+    }
+  });
   std::unordered_map<uint64_t, uint32_t> iface_of_pair;  // (a << 32 | b) -> index
-  for (size_t t = 0; t < nt; ++t) {
-    if (t % kCheckEvery == 0) {
-      if (Status s = ctx.check(); !s) return s.error();
-      ctx.progress("parts", 0.8 * static_cast<double>(t) / static_cast<double>(nt));
+  for (const Block& blk : blocks)
+    for (const auto& [key, tri] : blk.interface) {
+      auto [it, inserted] = iface_of_pair.try_emplace(key, static_cast<uint32_t>(out.interfaces.size()));
+      if (inserted) out.interfaces.push_back(Interface{static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key), {}, 0});
+      out.interfaces[it->second].triangles.push_back(tri);
     }
-    const uint32_t a = part_of_region[tet_region[t]];
-    Part& p = out.parts[a];
-    for (int k = 0; k < 4; ++k) {
-      const int32_t n = m.neighbors[t][k];
-      uint32_t b = kNone;
-      if (n >= 0) {
-        b = part_of_region[tet_region[static_cast<size_t>(n)]];
-        if (b == a) continue;
-      }
-      // kTetFace is counter-clockwise seen from outside the tet, so from outside the part.
-      Tri tri{m.tets[t][kTetFace[k][0]], m.tets[t][kTetFace[k][1]], m.tets[t][kTetFace[k][2]]};
-      p.mesh.triangles.push_back(tri);
-      p.face_tet.push_back(static_cast<uint32_t>(t));
-      if (b == kNone) {
-        uint32_t bi = kNone;
-        boundary_of.for_each(static_cast<uint32_t>(t), [&](uint32_t r) {
-          if (m.boundary[r].local == k) bi = r;
-        });
-        if (bi == kNone) {
-          return make_error(ErrorCode::kInternal,
-                            face_name(t, k) + " has no neighbour and no boundary record");
-        }
-        p.mesh.face_labels.push_back(m.boundary[bi].label);
-        p.face_neighbor.push_back(-1);
-        p.face_input.push_back(m.boundary[bi].input_face);
-      } else {
-        p.mesh.face_labels.push_back(p.label);
-        p.face_neighbor.push_back(static_cast<int32_t>(b));
-        p.face_input.push_back(kNoInputFace);
-        if (a < b) {  // recorded once, from the lower part, oriented outward from it
-          uint64_t key = (uint64_t{a} << 32) | b;
-          auto [it, inserted] =
-              iface_of_pair.try_emplace(key, static_cast<uint32_t>(out.interfaces.size()));
-          if (inserted) out.interfaces.push_back(Interface{a, b, {}, 0});
-          out.interfaces[it->second].triangles.push_back(tri);
-        }
-      }
-    }
-  }
+  blocks.clear();
   std::sort(out.interfaces.begin(), out.interfaces.end(), [](const Interface& x, const Interface& y) {
     return x.a != y.a ? x.a < y.a : x.b < y.b;
   });
 
-  // Local vertices in order of first use; `local` is reset after each part,
-  // so the whole loop stays linear in the number of faces.
-  std::vector<uint32_t> local(m.positions.size(), kNone);
-  for (size_t i = 0; i < np; ++i) {
-    if (Status s = ctx.check(); !s) return s.error();
+  // Local vertices in order of first use, parts side by side; each thread's
+  // `local` is reset after each part, so the work stays linear in the
+  // number of faces.
+  tbb::enumerable_thread_specific<std::vector<uint32_t>> locals(
+      [&] { return std::vector<uint32_t>(m.positions.size(), kNone); });
+  tbb::parallel_for(size_t{0}, np, [&](size_t i) {
+    std::vector<uint32_t>& local = locals.local();
     Part& p = out.parts[i];
     for (Tri& tri : p.mesh.triangles) {
       for (uint32_t& v : tri) {
@@ -236,8 +266,9 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
       local[g] = kNone;
     }
     measure(p);
-    ctx.progress("parts", 0.8 + 0.2 * static_cast<double>(i + 1) / static_cast<double>(np));
-  }
+  });
+  if (Status s = ctx.check(); !s) return s.error();
+  ctx.progress("parts", 1.0);
   for (Interface& iface : out.interfaces) measure(iface, out.positions);
   return out;
 }

@@ -190,6 +190,13 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
     return failed("TetGen returned " + std::to_string(nv) + " vertices for " +
                   std::to_string(nin) + " input vertices");
   TetMesh mesh;
+  // Room for the tets and vertices later stages add (the multi-label split,
+  // stage 4's carvings and cuts), so that their growth does not copy the
+  // arrays; reserving only takes address space until it is used.
+  mesh.positions.reserve(nv + nv / 4);
+  mesh.tets.reserve(nt + nt / 4);
+  mesh.neighbors.reserve(nt + nt / 4);
+  mesh.tet_labels.reserve(nt + nt / 4);
   mesh.positions.resize(nv);
   for (size_t v = 0; v < nv; ++v)
     mesh.positions[v] = {raw.points[3 * v], raw.points[3 * v + 1], raw.points[3 * v + 2]};

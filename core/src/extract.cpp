@@ -538,7 +538,12 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   };
   auto evaluate = [&](const detail::Plane& plane, Context& trial_ctx) -> Result<Evaluation> {
     Evaluation ev;
-    TetMesh tm = scratch;
+    TetMesh tm;  // a copy with room for the cut's new tets (a copy has none, and the cut would copy it again)
+    tm.positions.reserve(scratch.positions.size() + scratch.positions.size() / 4);
+    tm.tets.reserve(scratch.tets.size() + scratch.tets.size() / 4);
+    tm.neighbors.reserve(scratch.tets.size() + scratch.tets.size() / 4);
+    tm.boundary.reserve(scratch.boundary.size() + scratch.boundary.size() / 4);
+    tm = scratch;
     std::vector<uint32_t> tr(tm.tets.size(), 0);
     auto cut = detail::cut_region(tm, tr, 0, plane, tol, trial_ctx);
     if (!cut.ok()) return cut.error();

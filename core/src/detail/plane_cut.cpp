@@ -7,6 +7,9 @@
 #include <string>
 #include <unordered_map>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include "detail/vec3_ops.h"
 
 namespace volseg::detail {
@@ -374,9 +377,11 @@ Pieces pieces_by_side(const TetMesh& m, const std::vector<uint32_t>& tet_region,
   Pieces out;
   out.piece_of_tet.assign(m.tets.size(), kNoPiece);
   std::vector<uint32_t> stack;
-  std::vector<int> tside(m.tets.size(), 0);
-  for (size_t t = 0; t < m.tets.size(); ++t)
-    if (tet_region[t] == region) tside[t] = tet_side(m, side, t);
+  std::vector<int8_t> tside(m.tets.size(), 0);  // each region tet's side, side by side
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, m.tets.size(), 16384), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t t = r.begin(); t != r.end(); ++t)
+      if (tet_region[t] == region) tside[t] = static_cast<int8_t>(tet_side(m, side, t));
+  });
   for (uint32_t seed = 0; seed < m.tets.size(); ++seed) {
     if (tet_region[seed] != region || out.piece_of_tet[seed] != kNoPiece) continue;
     const auto id = static_cast<uint32_t>(out.pieces.size());

@@ -562,6 +562,25 @@ class ShadowGrid {
 
 bool incident(const Tri& t, uint32_t v) { return t[0] == v || t[1] == v || t[2] == v; }
 
+// The i < n with keep(i), in increasing order, as item(i): blocks side by
+// side, joined in order.
+template <class T, class Keep, class Item>
+std::vector<T> filter_in_order(size_t n, Keep keep, Item item) {
+  constexpr size_t kBlock = 16384;
+  const size_t blocks = (n + kBlock - 1) / kBlock;
+  std::vector<std::vector<T>> kept(blocks);
+  tbb::parallel_for(size_t{0}, blocks, [&](size_t b) {
+    for (size_t i = b * kBlock, end = std::min(n, i + kBlock); i < end; ++i)
+      if (keep(i)) kept[b].push_back(item(i));
+  });
+  std::vector<T> out;
+  size_t total = 0;
+  for (const auto& k : kept) total += k.size();
+  out.reserve(total);
+  for (const auto& k : kept) out.insert(out.end(), k.begin(), k.end());
+  return out;
+}
+
 // CGAL's box intersection of boxes[0, n_p) against boxes[n_p, end), in
 // strips along the first axis run side by side: the first set, sorted by
 // its boxes' low ends, is cut into strips of equal counts, and each strip
@@ -843,8 +862,21 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
   };
   Range pr, rr;
   const double far = m.far;
-  for (uint32_t g : m.p_vertices) pr.add(xyz.of(g));
-  for (uint32_t g : m.r_vertices) rr.add(xyz.of(g));
+  // Each side's extent, in blocks side by side (min and max: any order gives the same).
+  auto extent = [&](const std::vector<uint32_t>& vertices) {
+    constexpr size_t kBlock = 16384;
+    std::vector<Range> parts((vertices.size() + kBlock - 1) / kBlock);
+    tbb::parallel_for(size_t{0}, parts.size(), [&](size_t b) {
+      for (size_t i = b * kBlock, end = std::min(vertices.size(), i + kBlock); i < end; ++i)
+        parts[b].add(xyz.of(vertices[i]));
+    });
+    Range all;
+    for (const Range& r : parts)
+      for (int k = 0; k < 3; ++k) all.lo[k] = std::min(all.lo[k], r.lo[k]), all.hi[k] = std::max(all.hi[k], r.hi[k]);
+    return all;
+  };
+  pr = extent(m.p_vertices);
+  rr = extent(m.r_vertices);
   double scale = 1;
   for (int k = 0; k < 3; ++k)
     scale = std::max(scale, std::max(pr.hi[k], rr.hi[k]) - std::min(pr.lo[k], rr.lo[k]));
@@ -872,9 +904,8 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     constexpr int64_t kDeferred = -2;
     auto cast = [&](const std::vector<uint32_t>& from, auto&& wanted, auto&& first_hit_of,
                     auto&& prepare, auto&& prepare_rest, size_t& rays, size_t& hits, auto&& describe) {
-      std::vector<uint32_t> todo;
-      for (uint32_t g : from)
-        if (wanted(g)) todo.push_back(g);
+      const std::vector<uint32_t> todo = filter_in_order<uint32_t>(
+          from.size(), [&](size_t i) { return wanted(from[i]); }, [&](size_t i) { return from[i]; });
       if (todo.empty()) return false;
       prepare();
       std::vector<uint32_t> deferred;
@@ -1025,8 +1056,10 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     std::vector<Edge> r_edges;
     for (const PartFaces* rf : m.r_faces) {
       const auto mid = static_cast<std::ptrdiff_t>(r_edges.size());
-      for (size_t i = 0; i < rf->edges.size(); ++i)
-        if (pushes(*rf, i, back_d)) r_edges.push_back(rf->edges[i]);
+      const std::vector<Edge> kept = filter_in_order<Edge>(
+          rf->edges.size(), [&](size_t i) { return pushes(*rf, i, back_d); },
+          [&](size_t i) { return rf->edges[i]; });
+      r_edges.insert(r_edges.end(), kept.begin(), kept.end());
       std::inplace_merge(r_edges.begin(), r_edges.begin() + mid, r_edges.end());
     }
     r_edges.erase(std::unique(r_edges.begin(), r_edges.end()), r_edges.end());

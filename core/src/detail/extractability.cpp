@@ -839,6 +839,9 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     void add(const double c[3]) {
       for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], c[k]), hi[k] = std::max(hi[k], c[k]);
     }
+    void add(const Range& r) {
+      for (int k = 0; k < 3; ++k) lo[k] = std::min(lo[k], r.lo[k]), hi[k] = std::max(hi[k], r.hi[k]);
+    }
     bool covers2(const double c[3], double tol) const {
       return c[0] >= lo[0] - tol && c[0] <= hi[0] + tol && c[1] >= lo[1] - tol &&
              c[1] <= hi[1] + tol;
@@ -856,10 +859,6 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
   tbb::parallel_for(tbb::blocked_range<size_t>(0, xyz.at.size(), 8192), [&](const tbb::blocked_range<size_t>& r) {
     for (size_t i = r.begin(); i != r.end(); ++i) frame.of(set.positions[m.slot_vertex[i]], xyz.at[i].data());
   });
-  auto coords = [&](uint32_t g, double c[3]) {
-    const double* x = xyz.of(g);
-    c[0] = x[0], c[1] = x[1], c[2] = x[2];
-  };
   Range pr, rr;
   const double far = m.far;
   // Each side's extent, in blocks side by side (min and max: any order gives the same).
@@ -871,8 +870,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
         parts[b].add(xyz.of(vertices[i]));
     });
     Range all;
-    for (const Range& r : parts)
-      for (int k = 0; k < 3; ++k) all.lo[k] = std::min(all.lo[k], r.lo[k]), all.hi[k] = std::max(all.hi[k], r.hi[k]);
+    for (const Range& r : parts) all.add(r);
     return all;
   };
   pr = extent(m.p_vertices);
@@ -976,8 +974,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
       const std::vector<const PartFaces*>& faces = t.faces;
       const double reach = t.ahead ? scale : -scale;
       const Vec3& x = set.positions[g];
-      double cg[3];
-      coords(g, cg);
+      const double* cg = xyz.of(g);
       std::optional<Ray> ray;
       int64_t found = -1;
       auto meets = [&](uint32_t k, uint32_t i) {
@@ -1002,8 +999,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     const bool stop_forward = cast(
         m.p_vertices,
         [&](uint32_t g) {
-          double cg[3];
-          coords(g, cg);
+          const double* cg = xyz.of(g);
           return !(cg[2] > rr.hi[2] + tol || !rr.covers2(cg, tol));
         },
         [&](uint32_t g, bool rest) { return shoot(r_target, g, rest); },
@@ -1023,8 +1019,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     const bool stop_backward = cast(
         m.r_vertices,
         [&](uint32_t g) {
-          double cg[3];
-          coords(g, cg);
+          const double* cg = xyz.of(g);
           return !(cg[2] < pr.lo[2] - tol || !pr.covers2(cg, tol));
         },
         [&](uint32_t g, bool rest) { return shoot(p_target, g, rest); },
@@ -1065,10 +1060,8 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     r_edges.erase(std::unique(r_edges.begin(), r_edges.end()), r_edges.end());
     std::vector<Box3> boxes;
     boxes.reserve(m.p_faces->edges.size() + r_edges.size());
-    auto edge_box = [&](const Edge& e, uint32_t info) {
-      double a[3], b[3];
-      coords(e[0], a);
-      coords(e[1], b);
+    // a, b: the edge's ends' coordinates.
+    auto edge_box = [&](const double* a, const double* b, uint32_t info) {
       const bool swept = (info & kSecondSet) == 0;  // an edge of P reaches to beyond R along d
       CGAL::Bbox_3 bb(std::min(a[0], b[0]) - tol, std::min(a[1], b[1]) - tol,
                       std::min(a[2], b[2]) - tol, std::max(a[0], b[0]) + tol,
@@ -1079,9 +1072,7 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
     const std::vector<Edge>& p_edges = m.p_faces->edges;
     for (uint32_t i = 0; i < p_edges.size(); ++i) {
       if (!pushes(*m.p_faces, i, d)) continue;
-      double a[3], b[3];
-      coords(p_edges[i][0], a);
-      coords(p_edges[i][1], b);
+      const double *a = xyz.of(p_edges[i][0]), *b = xyz.of(p_edges[i][1]);
       if (!rr.covers2(a, tol) && !rr.covers2(b, tol)) {
         // Both ends outside R's shadow: the edge may still cross it; keep it
         // unless its whole box misses.
@@ -1089,18 +1080,16 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
             std::max(a[1], b[1]) < rr.lo[1] - tol || std::min(a[1], b[1]) > rr.hi[1] + tol)
           continue;
       }
-      edge_box(p_edges[i], i);
+      edge_box(a, b, i);
     }
     const size_t n_p = boxes.size();
     for (uint32_t i = 0; i < r_edges.size(); ++i) {
-      double a[3], b[3];
-      coords(r_edges[i][0], a);
-      coords(r_edges[i][1], b);
+      const double *a = xyz.of(r_edges[i][0]), *b = xyz.of(r_edges[i][1]);
       if (std::max(a[2], b[2]) < pr.lo[2] - tol) continue;  // behind P
       if (std::max(a[0], b[0]) < pr.lo[0] - tol || std::min(a[0], b[0]) > pr.hi[0] + tol ||
           std::max(a[1], b[1]) < pr.lo[1] - tol || std::min(a[1], b[1]) > pr.hi[1] + tol)
         continue;
-      edge_box(r_edges[i], i | kSecondSet);
+      edge_box(a, b, i | kSecondSet);
     }
     // In parallel, in strips across d: every pair is tested, and the first
     // hit reported is the least (P edge, R edge) pair, so the result does not

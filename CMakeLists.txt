@@ -44,6 +44,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS graph)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)  # 3MF: zip sizes, slicer paint, painted output
+find_package(EXPAT REQUIRED)                              # 3MF model XML (slicer paint)
 find_path(TETGEN_INCLUDE_DIR tetgen.h REQUIRED)
 find_library(TETGEN_LIBRARY NAMES tet REQUIRED)
 add_library(tetgen::tetgen UNKNOWN IMPORTED)

@@ -8,6 +8,6 @@ target_include_directories(volseg_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/includ
 target_link_libraries(volseg_core
   PUBLIC Eigen3::Eigen
   PRIVATE volseg_warnings CGAL::CGAL CGAL::TBB_support TBB::tbb draco::draco tinyobjloader::tinyobjloader_double
-          PkgConfig::LIB3MF tetgen::tetgen nlohmann_json::nlohmann_json Boost::graph)
+          PkgConfig::LIB3MF PkgConfig::LIBZIP EXPAT::EXPAT tetgen::tetgen nlohmann_json::nlohmann_json Boost::graph)
 target_compile_definitions(volseg_core PRIVATE CGAL_DISABLE_ROUNDING_MATH_CHECK)
 set_target_properties(volseg_core PROPERTIES POSITION_INDEPENDENT_CODE ON)

@@ -10,7 +10,7 @@ PACKAGES=(
   libtet1.5-dev libeigen3-dev libcgal-dev libgmp-dev libmpfr-dev
   libboost-dev libboost-graph-dev libtbb-dev
   # mesh formats
-  libdraco-dev lib3mf-dev libzip-dev libtinyobjloader-dev
+  libdraco-dev lib3mf-dev libzip-dev libexpat1-dev libtinyobjloader-dev draco
   # service (libssl-dev: SHA-256 of streamed parts; openssl: the TLS test's certificate)
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev openssl
   # REST face and /metrics (cpp-httplib, prometheus-cpp)
@@ -19,6 +19,8 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
+  # slicing test of painted 3MF output
+  prusa-slicer
   # docker/check-manifests.py (compose/k8s YAML check; containers themselves need podman or docker)
   python3-yaml
 )

@@ -17,8 +17,11 @@
 #include <set>
 #include <unordered_map>
 
+#include "detail/slicer_paint.h"
+#include "detail/zip_archive.h"
 #include "test_support.h"
 #include "volseg/fixtures.h"
+#include "volseg/validate.h"
 
 namespace volseg {
 namespace {
@@ -744,6 +747,341 @@ TEST(Io3mf, SeveralObjects) {
             2 * cube.mesh.triangles.size() + sphere.mesh.triangles.size());
   EXPECT_EQ(used_labels(merged->mesh).size(), 8u);
   EXPECT_TRUE(test::topology(merged->mesh).closed_manifold_oriented());
+}
+
+// ---------------------------------------------------------- slicer paint --
+
+using detail::Bary;
+using detail::kPaintScale;
+using detail::PaintLeaf;
+
+uint32_t whole_state(const std::string& code) {
+  std::vector<PaintLeaf> leaves;
+  Status s = detail::decode_paint(code, leaves);
+  EXPECT_TRUE(s.ok()) << code << ": " << s.error().message;
+  EXPECT_EQ(leaves.size(), 1u) << code;
+  return leaves.empty() ? ~0u : leaves[0].state;
+}
+
+TEST(SlicerPaint, WholeTriangleStates) {
+  EXPECT_EQ(whole_state(""), 0u);
+  EXPECT_EQ(whole_state("4"), 1u);
+  EXPECT_EQ(whole_state("8"), 2u);
+  EXPECT_EQ(whole_state("0C"), 3u);
+  EXPECT_EQ(whole_state("1C"), 4u);
+  EXPECT_EQ(whole_state("DC"), 16u);
+  // From 17 on, newer PrusaSlicer: 0b1110 after the 0b11 leaf, then 8 bits.
+  EXPECT_EQ(whole_state("03EC"), 20u);
+  EXPECT_EQ(whole_state("00EC"), 17u);
+  for (uint32_t st = 0; st <= 272; ++st) EXPECT_EQ(whole_state(detail::encode_paint_state(st)), st);
+}
+
+double bary_area(const std::array<Bary, 3>& c) {  // in units of the source triangle's area
+  const double s = static_cast<double>(kPaintScale);
+  const double ux = (c[1][1] - c[0][1]) / s, uy = (c[1][2] - c[0][2]) / s;
+  const double vx = (c[2][1] - c[0][1]) / s, vy = (c[2][2] - c[0][2]) / s;
+  return ux * vy - uy * vx;  // positive: same winding as the source
+}
+
+TEST(SlicerPaint, SplitChildrenDepthFirstLastChildFirst) {
+  // '3' = four children; read from the end: child 3, 2, 1 (state 1), then child 0
+  // (the corner at vertex 0) in state 2.
+  std::vector<PaintLeaf> leaves;
+  ASSERT_TRUE(detail::decode_paint("84443", leaves).ok());
+  ASSERT_EQ(leaves.size(), 4u);
+  const Bary v0{kPaintScale, 0, 0};
+  const Bary m01{kPaintScale / 2, kPaintScale / 2, 0}, m20{kPaintScale / 2, 0, kPaintScale / 2};
+  const PaintLeaf& corner = leaves.back();  // decoded last
+  EXPECT_EQ(corner.state, 2u);
+  EXPECT_EQ(corner.corners, (std::array<Bary, 3>{v0, m01, m20}));
+  double area = 0;
+  for (const auto& l : leaves) {
+    EXPECT_NEAR(bary_area(l.corners), 0.25, 1e-12);
+    area += bary_area(l.corners);
+  }
+  EXPECT_NEAR(area, 1.0, 1e-12);
+  // '5' = one split side, special side 1: the corners rotate to (1, 2, 0) and
+  // side 1-2 of the rotated triangle (source 2-0) is halved.
+  ASSERT_TRUE(detail::decode_paint("485", leaves).ok());
+  ASSERT_EQ(leaves.size(), 2u);
+  EXPECT_EQ(leaves[0].state, 2u);  // child 1, read first
+  EXPECT_EQ(leaves[1].state, 1u);
+  const Bary v1{0, kPaintScale, 0}, v2{0, 0, kPaintScale};
+  EXPECT_EQ(leaves[1].corners, (std::array<Bary, 3>{v1, v2, m20}));
+  EXPECT_EQ(leaves[0].corners, (std::array<Bary, 3>{m20, v0, v1}));
+  // Nested: child 3 of the root split again into three (special side 0).
+  ASSERT_TRUE(detail::decode_paint("44488423", leaves).ok());
+  EXPECT_EQ(leaves.size(), 6u);
+  area = 0;
+  for (const auto& l : leaves) area += bary_area(l.corners);
+  EXPECT_NEAR(area, 1.0, 1e-12);
+}
+
+TEST(SlicerPaint, MalformedStringsAreParseErrors) {
+  std::vector<PaintLeaf> leaves;
+  for (const char* bad : {"G", "3", "443", "44", "F", "C"}) {
+    Status s = detail::decode_paint(bad, leaves);
+    ASSERT_FALSE(s.ok()) << bad;
+    EXPECT_EQ(s.error().code, ErrorCode::kParseError) << bad;
+  }
+  // 31 nested levels of four children: past the depth limit, refused.
+  std::string deep;
+  for (int i = 0; i < 31; ++i) deep = "444" + deep + "3";
+  deep = "4" + deep;
+  Status s = detail::decode_paint(deep, leaves);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.error().message.find("deeper"), std::string::npos) << s.error().message;
+}
+
+// The PrusaSlicer layout: a model part with painted triangles, a model config
+// with object and volume extruders, and the project config with colours.
+std::string prusa_3mf(const std::string& objects, const std::string& build,
+                      const std::string& model_config, const std::string& config) {
+  const std::string model =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+      "<model unit=\"millimeter\" xml:lang=\"en-US\" "
+      "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\" "
+      "xmlns:slic3rpe=\"http://schemas.slic3r.org/3mf/2017/06\">"
+      "<metadata name=\"slic3rpe:Version3mf\">1</metadata><resources>" + objects +
+      "</resources><build>" + build + "</build></model>";
+  std::vector<std::pair<std::string, std::string>> files = {{"3D/3dmodel.model", model}};
+  if (!model_config.empty()) files.push_back({"Metadata/Slic3r_PE_model.config", model_config});
+  if (!config.empty()) files.push_back({"Metadata/Slic3r_PE.config", config});
+  return zip_store(files);
+}
+
+// A mesh as 3MF <object> XML; paint(f) gives triangle f's attribute value.
+std::string object_xml(int id, const std::string& name, const TriMesh& m, const char* attr,
+                       const std::function<std::string(size_t)>& paint) {
+  std::string x = "<object id=\"" + std::to_string(id) + "\" type=\"model\" name=\"" + name + "\"><mesh><vertices>";
+  char buf[128];
+  for (const auto& p : m.positions) {
+    std::snprintf(buf, sizeof buf, "<vertex x=\"%.9g\" y=\"%.9g\" z=\"%.9g\"/>", p[0], p[1], p[2]);
+    x += buf;
+  }
+  x += "</vertices><triangles>";
+  for (size_t f = 0; f < m.triangles.size(); ++f) {
+    std::snprintf(buf, sizeof buf, "<triangle v1=\"%u\" v2=\"%u\" v3=\"%u\"", m.triangles[f][0],
+                  m.triangles[f][1], m.triangles[f][2]);
+    x += buf;
+    const std::string code = paint(f);
+    if (!code.empty()) x += std::string(" ") + attr + "=\"" + code + "\"";
+    x += "/>";
+  }
+  return x + "</triangles></mesh></object>";
+}
+
+std::map<uint32_t, double> label_areas(const TriMesh& m) {
+  std::map<uint32_t, double> a;
+  for (size_t f = 0; f < m.triangles.size(); ++f) a[m.face_labels[f]] += triangle_area(m, f);
+  return a;
+}
+
+void expect_valid_solid(const AttributedMesh& m) {
+  EXPECT_TRUE(test::topology(m.mesh).closed_manifold_oriented());
+  Context ctx;
+  ValidationResult v = validate(m, {}, ctx);
+  EXPECT_TRUE(v.report.ok()) << (v.report.ok() ? "" : v.report.first_error().to_string());
+}
+
+TEST(Io3mfSlicer, SubdividedPaintIsSplitConformingly) {
+  const auto cube = fixtures::cube_six_colors(20, 2);  // 48 triangles
+  const TriMesh& m = cube.mesh;
+  // Triangle 0: a corner in extruder 2, the rest 1; triangle 5: nested three-way
+  // split; triangle 9: one side halved; the others unpainted (object extruder 1).
+  auto paint = [](size_t f) -> std::string {
+    if (f == 0) return "84443";
+    if (f == 5) return "44488423";
+    if (f == 9) return "0C85";
+    return "";
+  };
+  const std::string bytes = prusa_3mf(object_xml(1, "cube", m, "slic3rpe:mmu_segmentation", paint),
+                                      "<item objectid=\"1\"/>", "", "");
+  auto r = read_mesh_from_memory(bytes, MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_valid_solid(*r);
+  // Leaves: 4 + 6 + 2 instead of 3 triangles; each neighbour across a halved
+  // edge is split at the new vertex (no T-junction left).
+  EXPECT_GT(r->mesh.triangles.size(), m.triangles.size() + 9);
+  EXPECT_NEAR(surface_area(r->mesh), surface_area(m), 1e-9);
+  EXPECT_NEAR(signed_volume(r->mesh), signed_volume(m), 1e-6);
+  auto areas = label_areas(r->mesh);
+  ASSERT_EQ(areas.size(), 3u);  // extruders 1, 2, 3
+  const double a0 = triangle_area(m, 0), a5 = triangle_area(m, 5), a9 = triangle_area(m, 9);
+  // Extruder 2: a quarter of triangle 0, three twelfths... of triangle 5 (the
+  // nested split's middle child 1/4·1/2... computed from the leaves below).
+  std::vector<PaintLeaf> leaves;
+  ASSERT_TRUE(detail::decode_paint(paint(5), leaves).ok());
+  double a5_two = 0;
+  for (const auto& l : leaves)
+    if (l.state == 2) a5_two += bary_area(l.corners);
+  EXPECT_NEAR(areas[2], 0.25 * a0 + a5_two * a5 + 0.5 * a9, 1e-9);
+  EXPECT_NEAR(areas[3], 0.5 * a9, 1e-9);
+  EXPECT_EQ(r->palette.find(1)->name, "label 1");
+}
+
+TEST(Io3mfSlicer, ExtrudersNamesColoursObjectsAndTransforms) {
+  const auto cube = fixtures::cube_six_colors(10, 1);  // 12 triangles
+  // Object 1: object extruder 2, its second volume (triangles 6-11) extruder 4,
+  // triangle 0 painted extruder 3. Object 2: no extruder (1), placed twice.
+  auto none = [](size_t) { return std::string(); };
+  auto first = [](size_t f) { return f == 0 ? std::string("0C") : std::string(); };
+  const std::string objects = object_xml(1, "left", cube.mesh, "slic3rpe:mmu_segmentation", first) +
+                              object_xml(2, "right", cube.mesh, "slic3rpe:mmu_segmentation", none);
+  const std::string build =
+      "<item objectid=\"1\"/>"
+      "<item objectid=\"2\" transform=\"1 0 0 0 1 0 0 0 1 30 0 0\"/>"
+      "<item objectid=\"2\" transform=\"-1 0 0 0 1 0 0 0 1 0 40 0\"/>";
+  const std::string model_config =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<config>"
+      "<object id=\"1\" instances_count=\"1\"><metadata type=\"object\" key=\"extruder\" value=\"2\"/>"
+      "<volume firstid=\"0\" lastid=\"5\"><metadata type=\"volume\" key=\"extruder\" value=\"0\"/></volume>"
+      "<volume firstid=\"6\" lastid=\"11\"><metadata type=\"volume\" key=\"extruder\" value=\"4\"/></volume>"
+      "</object><object id=\"2\" instances_count=\"2\"></object></config>";
+  const std::string config =
+      "; generated by PrusaSlicer\n"
+      "; extruder_colour = \"#FF0000\";\"\";\"#0000FF\";\"\"\n"
+      "; filament_colour = \"#111111\";\"#00FF00\";\"#222222\";\"#333333\"\n"
+      "; filament_settings_id = \"Prusament PLA\";\"Prusament PETG\";\"Prusament PLA\";\"\"\n";
+  auto r = read_mesh_from_memory(prusa_3mf(objects, build, model_config, config), MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_valid_solid(*r);
+  ASSERT_EQ(r->mesh.triangles.size(), 36u);
+  auto areas = label_areas(r->mesh);
+  const double face = 10 * 10 / 2.0;  // one triangle of the 10 mm cube
+  EXPECT_NEAR(areas[1], 24 * face, 1e-9);  // the two instances of "right"
+  EXPECT_NEAR(areas[2], 5 * face, 1e-9);   // first volume minus the painted triangle
+  EXPECT_NEAR(areas[3], 1 * face, 1e-9);
+  EXPECT_NEAR(areas[4], 6 * face, 1e-9);
+  ASSERT_EQ(r->palette.entries.size(), 4u);
+  EXPECT_EQ(r->palette.find(1)->name, "Prusament PLA (extruder 1)");
+  EXPECT_EQ(to_hex(r->palette.find(1)->color), "#ff0000ff");  // extruder colour
+  EXPECT_EQ(r->palette.find(2)->name, "Prusament PETG");
+  EXPECT_EQ(to_hex(r->palette.find(2)->color), "#00ff00ff");  // empty: filament colour
+  EXPECT_EQ(to_hex(r->palette.find(3)->color), "#0000ffff");
+  EXPECT_EQ(r->palette.find(4)->name, "label 4");
+  // Transforms: one copy moved by x + 30, one mirrored and moved by y + 40.
+  const BoundingBox box = bounding_box(r->mesh.positions);
+  EXPECT_NEAR(box.max[0], 35, 1e-6);
+  EXPECT_NEAR(box.max[1], 45, 1e-6);
+  EXPECT_NEAR(box.min[0], -5, 1e-6);
+  const auto path = test::temp_dir() / "prusa.3mf";
+  write_bytes(path, prusa_3mf(objects, build, model_config, config));
+  auto each = read_3mf_objects(path);
+  ASSERT_TRUE(each.ok()) << each.error().to_string();
+  ASSERT_EQ(each->size(), 3u);
+  EXPECT_EQ((*each)[0].name, "left");
+  EXPECT_EQ((*each)[2].name, "right");
+  EXPECT_EQ(used_labels((*each)[0].mesh.mesh), (std::vector<uint32_t>{2, 3, 4}));
+  EXPECT_EQ(used_labels((*each)[1].mesh.mesh), (std::vector<uint32_t>{1}));
+}
+
+TEST(Io3mfSlicer, BambuComponentsInAnotherModelPart) {
+  // Bambu Studio / OrcaSlicer: the build names an assembly whose component lives
+  // in 3D/Objects/object_1.model (production extension p:path); paint is
+  // `paint_color`; colours are JSON in project_settings.config; extruders in
+  // model_settings.config.
+  const auto cube = fixtures::cube_six_colors(10, 1);
+  auto paint = [](size_t f) { return f < 2 ? std::string("8") : std::string(); };
+  const std::string part =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" "
+      "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\"><resources>" +
+      object_xml(1, "", cube.mesh, "paint_color", paint) + "</resources><build/></model>";
+  const std::string main =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" "
+      "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\" "
+      "xmlns:p=\"http://schemas.microsoft.com/3dmanufacturing/production/2015/06\"><resources>"
+      "<object id=\"2\" type=\"model\" name=\"widget\"><components>"
+      "<component p:path=\"/3D/Objects/object_1.model\" objectid=\"1\" "
+      "transform=\"1 0 0 0 1 0 0 0 1 0 0 5\"/></components></object></resources>"
+      "<build><item objectid=\"2\" transform=\"1 0 0 0 1 0 0 0 1 100 100 0\"/></build></model>";
+  const std::string settings =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<config><object id=\"2\">"
+      "<metadata key=\"name\" value=\"widget\"/><metadata key=\"extruder\" value=\"3\"/>"
+      "<part id=\"1\" subtype=\"normal_part\"><metadata key=\"name\" value=\"cube\"/></part>"
+      "</object></config>";
+  const std::string project =
+      R"({"filament_colour": ["#FFFFFF", "#C80000", "#0000C8"], "filament_settings_id": ["PLA Basic", "PLA Matte", "PETG HF"]})";
+  auto r = read_mesh_from_memory(zip_store({{"3D/3dmodel.model", main},
+                                            {"3D/Objects/object_1.model", part},
+                                            {"Metadata/model_settings.config", settings},
+                                            {"Metadata/project_settings.config", project}}),
+                                 MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_valid_solid(*r);
+  EXPECT_EQ(used_labels(r->mesh), (std::vector<uint32_t>{2, 3}));
+  auto areas = label_areas(r->mesh);
+  EXPECT_NEAR(areas[2], 2 * 50.0, 1e-9);
+  EXPECT_NEAR(areas[3], 10 * 50.0, 1e-9);
+  EXPECT_EQ(r->palette.find(2)->name, "PLA Matte");
+  EXPECT_EQ(to_hex(r->palette.find(2)->color), "#c80000ff");
+  EXPECT_EQ(r->palette.find(3)->name, "PETG HF");
+  const BoundingBox box = bounding_box(r->mesh.positions);
+  EXPECT_NEAR(box.min[0], 95, 1e-6);
+  EXPECT_NEAR(box.min[2], 0, 1e-6);  // -5 + 5
+}
+
+TEST(Io3mfSlicer, ErrorsNameTheTriangleAndTheFile) {
+  const auto cube = fixtures::cube_six_colors(10, 1);
+  auto bad = [](size_t f) { return f == 7 ? std::string("4G") : std::string("4"); };
+  auto r = read_mesh_from_memory(
+      prusa_3mf(object_xml(1, "cube", cube.mesh, "slic3rpe:mmu_segmentation", bad), "<item objectid=\"1\"/>", "", ""),
+      MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kParseError);
+  EXPECT_NE(r.error().message.find("triangle 7"), std::string::npos) << r.error().message;
+  // A build item naming an object that does not exist.
+  r = read_mesh_from_memory(prusa_3mf(object_xml(1, "cube", cube.mesh, "paint_color", bad),
+                                      "<item objectid=\"9\"/>", "", ""),
+                            MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("no object 9"), std::string::npos) << r.error().message;
+}
+
+// A zip bomb: a small 3MF whose model unpacks to far more than the limit is
+// refused from the central directory, before anything is inflated.
+TEST(Io3mfZip, UnpackedSizeIsCheckedBeforeParsing) {
+  const auto cube = fixtures::cube_six_colors(10, 1);
+  std::string model = "<?xml version=\"1.0\"?>\n<model unit=\"millimeter\"><resources>" +
+                      object_xml(1, "cube", cube.mesh, "paint_color", [](size_t) { return std::string("4"); }) +
+                      "</resources><build><item objectid=\"1\"/></build></model>";
+  model += std::string(size_t{24} << 20, ' ');  // 24 MiB of padding deflates to about 24 KiB
+  auto zip = detail::write_zip({{"3D/3dmodel.model", model}});
+  ASSERT_TRUE(zip.ok());
+  EXPECT_LT(zip->size(), size_t{1} << 20);
+  ReadOptions small;
+  small.max_unpacked_bytes = 8 << 20;
+  auto r = read_mesh_from_memory(*zip, MeshFormat::k3mf, small);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kTooLarge);
+  EXPECT_NE(r.error().message.find("unpacks to more than"), std::string::npos) << r.error().message;
+  // Within the limit the same file reads.
+  r = read_mesh_from_memory(*zip, MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->mesh.triangles.size(), 12u);
+
+  // A central directory claiming 3 GiB for a 1 KiB entry: refused at once with
+  // the default limit (2 GiB).
+  std::string stored = zip_store({{"3D/3dmodel.model", std::string(1024, ' ')}});
+  const size_t cd = stored.find("PK\x01\x02");
+  ASSERT_NE(cd, std::string::npos);
+  const uint32_t huge = 3u << 30;
+  std::memcpy(&stored[cd + 24], &huge, 4);  // uncompressed size (little endian host)
+  r = read_mesh_from_memory(stored, MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kTooLarge) << r.error().to_string();
+
+  // An entry that lies the other way (declares less than it inflates to) is
+  // never inflated past what it declares.
+  std::string deflated = *zip;
+  const size_t cd2 = deflated.find("PK\x01\x02");
+  ASSERT_NE(cd2, std::string::npos);
+  const uint32_t small_size = 4096;
+  std::memcpy(&deflated[cd2 + 24], &small_size, 4);
+  r = read_mesh_from_memory(deflated, MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_TRUE(r.error().code == ErrorCode::kTooLarge || r.error().code == ErrorCode::kParseError)
+      << r.error().to_string();
 }
 
 // ------------------------------------------------------------------ Draco --

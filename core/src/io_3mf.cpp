@@ -1,6 +1,8 @@
-// 3MF through lib3mf 1.8.1's C interface (NMR::lib3mf_*).
+// 3MF reading. Slicer projects (paint, extruders) go to io_3mf_slicer.cpp;
+// other files through lib3mf 1.8.1's C interface (NMR::lib3mf_*). Writing is
+// io_3mf_write.cpp.
 //
-// Reading: every build item (its transform applied; components objects are
+// Reading with lib3mf: every build item (its transform applied; components objects are
 // followed with their transforms), coordinates converted to mm. Each
 // triangle's property decides its label: a basematerial (group, index), a
 // colorgroup colour (the first corner's), else the object's default property,
@@ -19,7 +21,10 @@
 #include <map>
 #include <tuple>
 
+#include "detail/affine3.h"
+#include "detail/io_3mf_slicer.h"
 #include "detail/io_formats.h"
+#include "detail/zip_archive.h"
 
 namespace volseg::detail {
 namespace {
@@ -48,33 +53,11 @@ std::string last_error(Handle h, HRESULT r) {
   return (s.empty() ? std::string("lib3mf error") : s) + " (" + buf + ")";
 }
 
-using Affine = std::array<std::array<double, 4>, 3>;  // rows; column 3 is the translation
-
-Affine identity() { return {{{1, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}}}; }
-
 Affine from_lib3mf(const NMR::MODELTRANSFORM& t) {
   Affine a;
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 4; ++c) a[r][c] = t.m_fFields[r][c];
   return a;
-}
-
-Affine compose(const Affine& a, const Affine& b) {  // a ∘ b
-  Affine c{};
-  for (int r = 0; r < 3; ++r) {
-    for (int k = 0; k < 4; ++k) {
-      double s = 0;
-      for (int j = 0; j < 3; ++j) s += a[r][j] * b[j][k];
-      c[r][k] = s + (k == 3 ? a[r][3] : 0);
-    }
-  }
-  return c;
-}
-
-double determinant(const Affine& a) {
-  return a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1]) -
-         a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0]) +
-         a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0]);
 }
 
 std::string object_name(Handle obj) {
@@ -135,7 +118,7 @@ class Reader {
         return io_error(ErrorCode::kParseError, in_.source, last_error(comp.p, r));
       if (HRESULT r = NMR::lib3mf_component_getobjectresourceid(c.p, &child); r != LIB3MF_OK)
         return io_error(ErrorCode::kParseError, in_.source, last_error(c.p, r));
-      Affine local = identity();
+      Affine local = identity_affine();
       if (NMR::lib3mf_component_hastransform(c.p, &has) == LIB3MF_OK && has &&
           NMR::lib3mf_component_gettransform(c.p, &t) == LIB3MF_OK)
         local = from_lib3mf(t);
@@ -314,7 +297,7 @@ Result<std::vector<NamedMesh>> read_model(const ReadInput& in, const ReadOptions
     DWORD id = 0;
     if (HRESULT r = NMR::lib3mf_builditem_getobjectresourceid(item.p, &id); r != LIB3MF_OK)
       return io_error(ErrorCode::kParseError, in.source, "3MF: " + last_error(item.p, r));
-    Affine t = identity();
+    Affine t = identity_affine();
     BOOL has_t = false;
     NMR::MODELTRANSFORM mt;
     if (NMR::lib3mf_builditem_hasobjecttransform(item.p, &has_t) == LIB3MF_OK && has_t &&
@@ -376,6 +359,13 @@ Result<std::vector<NamedMesh>> read_3mf(const ReadInput& in, const ReadOptions& 
   if (in.bytes.size() < 4 || in.bytes.substr(0, 4) != std::string_view("PK\x03\x04", 4))
     return io_error(ErrorCode::kParseError, in.source, "byte 0: not a 3MF file (no zip 'PK' magic)");
   try {
+    // Sizes first: the central directory's unpacked sizes against the limit,
+    // then every entry inflated (bounded by its declared size) once.
+    auto zip = ZipReader::open(in.bytes, in.source, options.max_unpacked_bytes);
+    if (!zip) return zip.error();
+    auto slicer = is_slicer_3mf(*zip);
+    if (!slicer) return slicer.error();
+    if (*slicer) return read_slicer_3mf(*zip, in, options);
     return read_model(in, options);
   } catch (const std::bad_alloc&) {
     return io_error(ErrorCode::kTooLarge, in.source, "3MF: out of memory");
@@ -383,117 +373,6 @@ Result<std::vector<NamedMesh>> read_3mf(const ReadInput& in, const ReadOptions& 
     return io_error(ErrorCode::kParseError, in.source, std::string("3MF: ") + e.what());
   } catch (...) {
     return io_error(ErrorCode::kParseError, in.source, "3MF: lib3mf failed");
-  }
-}
-
-namespace {
-
-bool same_palette(const Palette& a, const Palette& b) {
-  if (a.entries.size() != b.entries.size()) return false;
-  for (size_t i = 0; i < a.entries.size(); ++i)
-    if (a.entries[i].label != b.entries[i].label || a.entries[i].name != b.entries[i].name ||
-        !(a.entries[i].color == b.entries[i].color))
-      return false;
-  return true;
-}
-
-Result<std::string> write_model(const std::vector<NamedPart>& parts) {
-  Ref model;
-  if (NMR::lib3mf_createmodel(model.out()) != LIB3MF_OK)
-    return make_error(ErrorCode::kInternal, "lib3mf: cannot create a model");
-  NMR::lib3mf_model_setunit(model.p, NMR::MODELUNIT_MILLIMETER);
-  auto fail = [&](Handle h, HRESULT r) { return make_error(ErrorCode::kInternal, "lib3mf: " + last_error(h, r)); };
-
-  struct Group {
-    const Palette* palette;
-    DWORD id;
-    std::map<uint32_t, DWORD> index;  // label -> material index
-  };
-  std::vector<Group> groups;
-  std::deque<Ref> keep;  // handles released after writing (deque: Refs never move)
-  for (const auto& part : parts) {
-    const Palette& pal = part.mesh->palette;
-    const Group* g = nullptr;
-    for (const auto& x : groups)
-      if (same_palette(*x.palette, pal)) g = &x;
-    if (!g) {
-      Ref& bm = keep.emplace_back();
-      if (HRESULT r = NMR::lib3mf_model_addbasematerialgroup(model.p, bm.out()); r != LIB3MF_OK)
-        return fail(model.p, r);
-      Group ng{&pal, 0, {}};
-      if (HRESULT r = NMR::lib3mf_basematerial_getresourceid(bm.p, &ng.id); r != LIB3MF_OK)
-        return fail(bm.p, r);
-      for (const auto& e : pal.entries) {
-        DWORD idx = 0;
-        const std::string name = e.name.empty() ? "label " + std::to_string(e.label) : e.name;
-        if (HRESULT r = NMR::lib3mf_basematerial_addmaterialutf8(bm.p, name.c_str(), e.color.r,
-                                                                 e.color.g, e.color.b, &idx);
-            r != LIB3MF_OK)
-          return fail(bm.p, r);
-        NMR::lib3mf_basematerial_setdisplaycolorrgba(bm.p, idx, e.color.r, e.color.g, e.color.b,
-                                                     e.color.a);
-        ng.index[e.label] = idx;
-      }
-      groups.push_back(std::move(ng));
-      g = &groups.back();
-    }
-    const TriMesh& mesh = part.mesh->mesh;
-    std::vector<NMR::MODELMESHVERTEX> verts(mesh.positions.size());
-    for (size_t i = 0; i < verts.size(); ++i)
-      for (int k = 0; k < 3; ++k) verts[i].m_fPosition[k] = static_cast<float>(mesh.positions[i][k]);
-    std::vector<NMR::MODELMESHTRIANGLE> tris(mesh.triangles.size());
-    std::vector<NMR::ModelResourceID> gids(tris.size(), g->id);
-    std::vector<DWORD> idxs(tris.size());
-    for (size_t f = 0; f < tris.size(); ++f) {
-      for (int k = 0; k < 3; ++k) tris[f].m_nIndices[k] = mesh.triangles[f][k];
-      idxs[f] = g->index.at(mesh.face_labels[f]);
-    }
-    Ref& obj = keep.emplace_back();
-    if (HRESULT r = NMR::lib3mf_model_addmeshobject(model.p, obj.out()); r != LIB3MF_OK)
-      return fail(model.p, r);
-    NMR::lib3mf_object_setnameutf8(obj.p, part.name.c_str());
-    if (HRESULT r = NMR::lib3mf_meshobject_setgeometry(obj.p, verts.data(), static_cast<DWORD>(verts.size()),
-                                                       tris.data(), static_cast<DWORD>(tris.size()));
-        r != LIB3MF_OK)
-      return fail(obj.p, r);
-    if (!tris.empty()) {
-      Ref ph;
-      if (HRESULT r = NMR::lib3mf_meshobject_createpropertyhandler(obj.p, ph.out()); r != LIB3MF_OK)
-        return fail(obj.p, r);
-      if (HRESULT r = NMR::lib3mf_propertyhandler_setbasematerialarray(ph.p, gids.data(), idxs.data());
-          r != LIB3MF_OK)
-        return fail(ph.p, r);
-      // 3MF core spec: triangle properties need an object-level pid as well.
-      Ref dph;
-      if (NMR::lib3mf_object_createdefaultpropertyhandler(obj.p, dph.out()) == LIB3MF_OK && dph.p)
-        NMR::lib3mf_defaultpropertyhandler_setbasematerial(dph.p, g->id, idxs[0]);
-    }
-    Ref item;
-    if (HRESULT r = NMR::lib3mf_model_addbuilditem(model.p, obj.p, nullptr, item.out()); r != LIB3MF_OK)
-      return fail(model.p, r);
-  }
-  Ref writer;
-  if (HRESULT r = NMR::lib3mf_model_querywriter(model.p, "3mf", writer.out()); r != LIB3MF_OK)
-    return fail(model.p, r);
-  ULONG64 size = 0;
-  if (HRESULT r = NMR::lib3mf_writer_getstreamsize(writer.p, &size); r != LIB3MF_OK)
-    return fail(writer.p, r);
-  std::string bytes(size, '\0');
-  if (HRESULT r = NMR::lib3mf_writer_writetobuffer(writer.p, reinterpret_cast<BYTE*>(bytes.data()), size);
-      r != LIB3MF_OK)
-    return fail(writer.p, r);
-  return bytes;
-}
-
-}  // namespace
-
-Result<std::string> write_3mf(const std::vector<NamedPart>& parts) {
-  try {
-    return write_model(parts);
-  } catch (const std::exception& e) {
-    return make_error(ErrorCode::kInternal, std::string("3MF: ") + e.what());
-  } catch (...) {
-    return make_error(ErrorCode::kInternal, "3MF: lib3mf failed");
   }
 }
 

@@ -5,7 +5,8 @@
 //   PLY     per-face `label` (any int type) or rgb[a]    `label` + rgba per face, ascii/binary
 //   OFF     per-face colours (0-255 or 0-1), plain OFF   rgba per face
 //   STL     ascii/binary, one label, welded              binary or ascii, labels dropped
-//   3MF     basematerials, colorgroups, object defaults  one object per part, basematerials
+//   3MF     slicer paint/extruders (PrusaSlicer, Bambu); one object per part: basematerials
+//           else basematerials, colorgroups, defaults    + PrusaSlicer paint, one extruder per label
 //   Draco   GENERIC int32 per-face attribute "label"     same; palette as JSON metadata
 //
 // Every reader returns millimetres, triangles (polygons are triangulated), one
@@ -49,6 +50,9 @@ struct ReadOptions {
   uint64_t max_faces = 20'000'000;           // refuse larger inputs (kTooLarge)
   uint64_t max_vertices = 20'000'000;        // refuse larger inputs (kTooLarge)
   uint64_t max_bytes = uint64_t{2} << 30;    // refuse larger files / uploads (kTooLarge)
+  // 3MF: refuse a zip whose entries declare more unpacked bytes in all (kTooLarge,
+  // before anything is inflated; an entry inflating past its declared size too).
+  uint64_t max_unpacked_bytes = uint64_t{2} << 30;
 };
 
 Result<AttributedMesh> read_mesh(const std::filesystem::path& path,

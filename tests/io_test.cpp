@@ -15,6 +15,7 @@
 #include <map>
 #include <memory>
 #include <set>
+#include <sstream>
 #include <unordered_map>
 
 #include "detail/slicer_paint.h"
@@ -1082,6 +1083,131 @@ TEST(Io3mfZip, UnpackedSizeIsCheckedBeforeParsing) {
   ASSERT_FALSE(r.ok());
   EXPECT_TRUE(r.error().code == ErrorCode::kTooLarge || r.error().code == ErrorCode::kParseError)
       << r.error().to_string();
+}
+
+// ------------------------------------------- painted 3MF, sliced by PrusaSlicer --
+
+// Per layer (its top z), the tools that extrude in it, from PrusaSlicer's G-code
+// (absolute E, ";Z:" at each layer change, "Tn" tool changes).
+std::map<double, std::set<int>> tools_per_layer(const std::string& gcode, int& tool_changes) {
+  std::map<double, std::set<int>> out;
+  double z = 0, e = 0;
+  int tool = 0;
+  tool_changes = 0;
+  bool printing = false;
+  std::istringstream in(gcode);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(";Z:", 0) == 0) {
+      z = std::stod(line.substr(3));
+      printing = true;
+    } else if (line.size() >= 2 && line[0] == 'T' && std::isdigit(static_cast<unsigned char>(line[1]))) {
+      const int t = std::stoi(line.substr(1));
+      if (printing && t != tool) ++tool_changes;
+      tool = t;
+    } else if (line.rfind("G92", 0) == 0 && line.find(" E") != std::string::npos) {
+      e = std::stod(line.substr(line.find(" E") + 2));
+    } else if (printing && (line.rfind("G1 ", 0) == 0)) {
+      const size_t ep = line.find(" E");
+      const bool moves = line.find(" X") != std::string::npos || line.find(" Y") != std::string::npos;
+      if (ep == std::string::npos) continue;
+      const double ne = std::stod(line.substr(ep + 2));
+      if (moves && ne > e + 1e-9) out[z].insert(tool);
+      e = ne;
+    }
+  }
+  return out;
+}
+
+// Labels of the triangles crossing the plane at height h.
+std::set<uint32_t> labels_at(const TriMesh& m, double h) {
+  std::set<uint32_t> out;
+  for (size_t f = 0; f < m.triangles.size(); ++f) {
+    double lo = 1e300, hi = -1e300;
+    for (uint32_t v : m.triangles[f]) {
+      lo = std::min(lo, m.positions[v][2]);
+      hi = std::max(hi, m.positions[v][2]);
+    }
+    if (lo <= h && h <= hi) out.insert(m.face_labels[f]);
+  }
+  return out;
+}
+
+std::string run(const std::string& command) {
+  std::string out;
+  FILE* p = popen((command + " 2>&1").c_str(), "r");
+  if (!p) return "popen failed";
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int rc = pclose(p);
+  if (rc != 0) out = "exit " + std::to_string(rc) + ": " + out;
+  return out;
+}
+
+// `volseg convert` to 3MF writes labels as PrusaSlicer paint; Debian's
+// prusa-slicer, set up for three extruders, slices the output, and every layer
+// is printed with the extruders of the labels its cross-section meets.
+TEST(IoPrusaSlicer, ConvertedPaintSlicesWithOneExtruderPerLabel) {
+  auto model = fixtures::sphere_with_cap(10, 3, 5);
+  // Three bands (label values 3 < 7 < 9: extruders 1, 2, 3 = T0, T1, T2).
+  for (size_t f = 0; f < model.mesh.triangles.size(); ++f) {
+    double z = 0;
+    for (uint32_t v : model.mesh.triangles[f]) z += model.mesh.positions[v][2] / 3;
+    model.mesh.face_labels[f] = z < -4 ? 7 : z < 4 ? 3 : 9;
+  }
+  model.palette.entries = {{3, "middle", {40, 200, 40, 255}}, {7, "bottom", {200, 40, 40, 255}},
+                           {9, "top", {40, 40, 200, 255}}};
+  const auto dir = test::temp_dir();
+  ASSERT_TRUE(write_mesh(dir / "bands.ply", model).ok());
+  ASSERT_EQ(run(std::string(VOLSEG_CLI_PATH) + " convert " + (dir / "bands.ply").string() + " -o " +
+                (dir / "bands.3mf").string()),
+            "");
+  write_bytes(dir / "three.ini",
+              "printer_technology = FFF\nbed_shape = 0x0,200x0,200x200,0x200\n"
+              "nozzle_diameter = 0.6,0.6,0.6\nlayer_height = 0.5\nfirst_layer_height = 0.5\n"
+              "perimeters = 1\ntop_solid_layers = 0\nbottom_solid_layers = 0\nfill_density = 0%\n"
+              "skirts = 0\nwipe_tower = 0\n");
+  const std::string log = run("prusa-slicer --export-gcode --load " + (dir / "three.ini").string() + " -o " +
+                              (dir / "bands.gcode").string() + " " + (dir / "bands.3mf").string());
+  ASSERT_TRUE(std::filesystem::exists(dir / "bands.gcode")) << log;
+  int changes = 0;
+  const auto layers = tools_per_layer(read_bytes(dir / "bands.gcode"), changes);
+  // PrusaSlicer puts the model on the bed: G-code z = model z - zmin.
+  const double zmin = bounding_box(model.mesh.positions).min[2];
+  const std::map<uint32_t, int> tool_of = {{3, 0}, {7, 1}, {9, 2}};
+  size_t compared = 0;
+  std::map<int, int> layers_of_tool;
+  for (const auto& [top, tools] : layers) {
+    for (int t : tools) ++layers_of_tool[t];
+    // Compare where the labels do not change within a layer and a half (the
+    // slicer projects paint a little into the neighbouring layers).
+    const auto here = labels_at(model.mesh, zmin + top - 0.25);
+    if (labels_at(model.mesh, zmin + top - 1.0) != here || labels_at(model.mesh, zmin + top + 0.5) != here)
+      continue;
+    std::set<int> want;
+    for (uint32_t l : here) want.insert(tool_of.at(l));
+    EXPECT_EQ(tools, want) << "layer at z " << top;
+    ++compared;
+  }
+  EXPECT_GE(layers.size(), 38u);  // 20 mm at 0.5 mm
+  EXPECT_GE(compared, 25u);
+  for (int t = 0; t < 3; ++t) EXPECT_GE(layers_of_tool[t], 5) << "T" << t;
+  // Bottom to top: T1, T0, T2. A tool changes only where two bands share a
+  // layer (the slicer orders each layer's tools to save changes).
+  std::map<int, double> first, last;
+  size_t mixed = 0;
+  for (const auto& [top, tools] : layers) {
+    mixed += tools.size() > 1;
+    for (int t : tools) {
+      if (!first.count(t)) first[t] = top;
+      last[t] = top;
+    }
+  }
+  EXPECT_LT(first[1], first[0]);
+  EXPECT_LT(first[0], first[2]);
+  EXPECT_LT(last[1], last[0]);
+  EXPECT_LT(last[0], last[2]);
+  EXPECT_GE(changes, 2);
+  EXPECT_LE(static_cast<size_t>(changes), mixed + 2);
 }
 
 // ------------------------------------------------------------------ Draco --

@@ -352,7 +352,10 @@ int main(int argc, char** argv) {
   std::string conv_in, conv_out;
   auto* convert = app.add_subcommand("convert", "Convert between mesh formats, keeping labels");
   convert->add_option("INPUT", conv_in, "Mesh file")->required();
-  convert->add_option("-o,--output", conv_out, "Output file (format from extension)")->required();
+  convert->add_option("-o,--output", conv_out,
+                      "Output file (format from extension; .3mf keeps labels as basematerials and as "
+                      "PrusaSlicer paint, one extruder per label)")
+      ->required();
 
   cli::RemoteCommands remote;  // submit, jobs ...: through volseg-server
   remote.add_to(app);

@@ -1043,3 +1043,288 @@ TEST(IoFuzz, TruncateAndFlipEveryReader) {
 
 }  // namespace
 }  // namespace volseg
+
+// ===================================================================
+// Issue 23 (fuzz23): PLY, OFF, STL and Draco refuse out-of-range numbers
+// with the exact value, and read in memory bounded by a small multiple of the
+// input plus the mesh. Peak heap is measured by counting operator new below
+// (only while a HeapPeak is alive).
+// ===================================================================
+
+#include <malloc.h>
+
+#include <atomic>
+#include <new>
+
+namespace volseg::issue23 {
+
+std::atomic<bool> g_counting{false};
+std::atomic<int64_t> g_live{0}, g_peak{0};
+
+void count_alloc(void* p) {
+  if (!p || !g_counting.load(std::memory_order_relaxed)) return;
+  const int64_t now = g_live += static_cast<int64_t>(malloc_usable_size(p));
+  int64_t peak = g_peak.load();
+  while (now > peak && !g_peak.compare_exchange_weak(peak, now)) {
+  }
+}
+
+// Peak heap bytes allocated (net) between construction and peak().
+class HeapPeak {
+ public:
+  HeapPeak() {
+    g_live = 0;
+    g_peak = 0;
+    g_counting = true;
+  }
+  ~HeapPeak() { g_counting = false; }
+  int64_t peak() const { return g_peak.load(); }
+};
+
+}  // namespace volseg::issue23
+
+namespace volseg::issue23 {
+// Out of line, so that the compiler does not pair malloc with operator delete.
+[[gnu::noinline]] void* counted_malloc(size_t n) {
+  void* p = std::malloc(n ? n : 1);
+  if (!p) throw std::bad_alloc();
+  count_alloc(p);
+  return p;
+}
+[[gnu::noinline]] void counted_free(void* p) {
+  if (p && g_counting.load(std::memory_order_relaxed)) g_live -= static_cast<int64_t>(malloc_usable_size(p));
+  std::free(p);
+}
+}  // namespace volseg::issue23
+
+void* operator new(size_t n) { return volseg::issue23::counted_malloc(n); }
+void* operator new[](size_t n) { return volseg::issue23::counted_malloc(n); }
+void operator delete(void* p) noexcept { volseg::issue23::counted_free(p); }
+void operator delete[](void* p) noexcept { operator delete(p); }
+void operator delete(void* p, size_t) noexcept { operator delete(p); }
+void operator delete[](void* p, size_t) noexcept { operator delete(p); }
+
+namespace volseg::issue23 {
+namespace {
+
+// The mesh's own bytes: what the reader returns.
+int64_t mesh_bytes(const AttributedMesh& m) {
+  return static_cast<int64_t>(m.mesh.positions.capacity() * sizeof(Vec3) +
+                              m.mesh.triangles.capacity() * sizeof(Tri) +
+                              m.mesh.face_labels.capacity() * sizeof(uint32_t));
+}
+
+// Reads `bytes`, which must succeed, and checks the peak heap: at most 4× the
+// input plus the mesh plus 1 MiB of fixed costs.
+void expect_bounded(const std::string& bytes, MeshFormat f, const char* what) {
+  ReadOptions o;
+  o.max_faces = o.max_vertices = UINT64_MAX;
+  int64_t peak = 0, mesh = 0;
+  {
+    HeapPeak heap;
+    auto r = read_mesh_from_memory(bytes, f, o);
+    ASSERT_TRUE(r.ok()) << what << ": " << r.error().to_string();
+    mesh = mesh_bytes(*r);
+    peak = heap.peak();
+  }
+  const auto input = static_cast<int64_t>(bytes.size());
+  EXPECT_LE(peak, 4 * input + mesh + (1 << 20))
+      << what << ": input " << input << " B, mesh " << mesh << " B, peak " << peak << " B";
+  std::printf("[ memory ] %s: input %lld B, mesh %lld B, peak heap %lld B\n", what,
+              static_cast<long long>(input), static_cast<long long>(mesh), static_cast<long long>(peak));
+}
+
+// The refusal of `bytes`: its code, and each of `words` in its message.
+void expect_refused(const std::string& bytes, MeshFormat f, ErrorCode code,
+                    const std::vector<std::string>& words, const ReadOptions& o = {}) {
+  auto r = read_mesh_from_memory(bytes, f, o);
+  ASSERT_FALSE(r.ok()) << bytes.substr(0, 200);
+  EXPECT_EQ(r.error().code, code) << r.error().to_string();
+  for (const auto& w : words)
+    EXPECT_NE(r.error().message.find(w), std::string::npos) << "'" << w << "' not in: " << r.error().message;
+}
+
+std::string ply_tet(const std::string& vertex_type, const std::string& face_props,
+                    const std::vector<std::string>& vertices, const std::vector<std::string>& faces) {
+  std::string s = "ply\nformat ascii 1.0\nelement vertex " + std::to_string(vertices.size()) + "\n";
+  for (const char* c : {"x", "y", "z"}) s += "property " + vertex_type + " " + c + "\n";
+  s += "element face " + std::to_string(faces.size()) + "\nproperty list uchar int vertex_indices\n" +
+       face_props + "end_header\n";
+  for (const auto& v : vertices) s += v + "\n";
+  for (const auto& f : faces) s += f + "\n";
+  return s;
+}
+
+const std::vector<std::string> kTetVertices = {"0 0 0", "1 0 0", "0 1 0", "0 0 1"};
+
+TEST(Issue23Ply, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
+  ReadOptions unlimited;
+  unlimited.max_faces = unlimited.max_vertices = UINT64_MAX;
+  const std::string head = "ply\nformat binary_little_endian 1.0\nelement vertex 2147483648\n"
+                           "property float x\nproperty float y\nproperty float z\n"
+                           "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  HeapPeak heap;
+  expect_refused(head + std::string(64, '\0'), MeshFormat::kPly, ErrorCode::kTooLarge, {"2147483648"});
+  expect_refused(head + std::string(64, '\0'), MeshFormat::kPly, ErrorCode::kParseError,
+                 {"2147483648", "64 bytes"}, unlimited);
+  // "end_header" as the file's last bytes, without a newline: nothing follows.
+  std::string no_newline = head;
+  no_newline.pop_back();
+  expect_refused(no_newline, MeshFormat::kPly, ErrorCode::kParseError, {"2147483648", "0 bytes"},
+                 unlimited);
+  EXPECT_LT(heap.peak(), 1 << 20);
+}
+
+TEST(Issue23Ply, OutOfRangeValuesNameTheValue) {
+  const std::vector<std::string> faces = {"3 0 2 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"};
+  auto with_face = [&](int f, const std::string& text) {
+    auto v = faces;
+    v[f] = text;
+    return v;
+  };
+  // An index past int's range; an index in range but past the vertices.
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(1, "3 0 1 4294967300")), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"'4294967300'", "out of range for int"});
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(1, "3 0 1 99999999999999999999")),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"'99999999999999999999'", "out of range"});
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(1, "3 0 1 2147483647")), MeshFormat::kPly,
+                 ErrorCode::kIndexOutOfRange, {"face 1", "vertex 2147483647"});
+  // A list count past uchar, a label past uint, a negative uint.
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(2, "259 0 1 2")), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"'259'", "uchar"});
+  expect_refused(ply_tet("float", "property uint label\n", kTetVertices,
+                         {"3 0 2 1 1", "3 0 1 3 4294967296", "3 0 3 2 1", "3 1 2 3 1"}),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"'4294967296'", "uint"});
+  // Colours: an int channel past 255, a float channel past 1.
+  expect_refused(ply_tet("float", "property int red\nproperty int green\nproperty int blue\n", kTetVertices,
+                         {"3 0 2 1 1 2 3", "3 0 1 3 1 300 3", "3 0 3 2 1 2 3", "3 1 2 3 1 2 3"}),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"face 1", "green 300", "0..255"});
+  expect_refused(ply_tet("float", "property float red\nproperty float green\nproperty float blue\n",
+                         kTetVertices, {"3 0 2 1 1 0 0", "3 0 1 3 1 0 0", "3 0 3 2 1.5 0 0", "3 1 2 3 1 0 0"}),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"face 2", "red 1.5", "0..1"});
+  // Coordinates past float's or double's range.
+  expect_refused(ply_tet("float", "", {"0 0 0", "1 0 0", "0 1e39 0", "0 0 1"}, faces), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"vertex 2", "'1e39'", "out of range for float"});
+  expect_refused(ply_tet("double", "", {"0 0 0", "1 0 0", "0 1 0", "0 0 1e999"}, faces), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"vertex 3", "'1e999'", "out of range for double"});
+  // The same values in range are read.
+  auto ok = read_mesh_from_memory(ply_tet("double", "property uint label\n", {"0 0 0", "1 0 0", "0 1e300 0", "0 0 1"},
+                                          {"3 0 2 1 4294967295", "3 0 1 3 0", "3 0 3 2 0", "3 1 2 3 0"}),
+                                  MeshFormat::kPly);
+  ASSERT_TRUE(ok.ok()) << ok.error().to_string();
+  EXPECT_EQ(ok->mesh.face_labels[0], 4294967295u);
+}
+
+// Binary PLY: n vertices of uchar coordinates, one polygon of all of them
+// (uint count, uchar indices), so each input byte is one triangle.
+std::string ply_one_polygon(uint32_t n) {
+  std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(n) +
+                  "\nproperty uchar x\nproperty uchar y\nproperty uchar z\nelement face 1\n"
+                  "property list uint uchar vertex_indices\nend_header\n";
+  for (uint32_t i = 0; i < n; ++i) {
+    s.push_back(static_cast<char>(i % 200));
+    s.push_back(static_cast<char>((i * 7) % 200));
+    s.push_back(0);
+  }
+  s.append(reinterpret_cast<const char*>(&n), 4);
+  for (uint32_t i = 0; i < n; ++i) s.push_back(static_cast<char>(i % 256));
+  return s;
+}
+
+TEST(Issue23Ply, MemoryIsBoundedByTheInputAndTheMesh) {
+  expect_bounded(ply_one_polygon(256), MeshFormat::kPly, "ply: a 256-gon");
+  expect_bounded(ply_one_polygon(200000), MeshFormat::kPly, "ply: one 200000-gon");
+  // Many triangles, binary and ascii.
+  AttributedMesh grid = fixtures::sphere_with_cap();
+  for (bool binary : {true, false}) {
+    WriteOptions w;
+    w.binary = binary;
+    auto bytes = write_mesh_to_memory(grid, MeshFormat::kPly, w);
+    ASSERT_TRUE(bytes.ok());
+    expect_bounded(*bytes, MeshFormat::kPly, binary ? "ply: sphere, binary" : "ply: sphere, ascii");
+  }
+}
+
+TEST(Issue23Off, HugeCountsAndOverflowingNumbersAreRefused) {
+  ReadOptions unlimited;
+  unlimited.max_faces = unlimited.max_vertices = UINT64_MAX;
+  HeapPeak heap;
+  expect_refused("OFF\n2147483648 1 0\n0 0 0\n", MeshFormat::kOff, ErrorCode::kParseError,
+                 {"2147483648", "bytes"}, unlimited);
+  expect_refused("OFF\n99999999999999999999 1 0\n", MeshFormat::kOff, ErrorCode::kParseError,
+                 {"'99999999999999999999'", "out of range"});
+  // A face's vertex count at 2^64 - 1 (n + 1 wrapped to 0 before).
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n18446744073709551615 0 1 2\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "18446744073709551615"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 4294967300\n", MeshFormat::kOff,
+                 ErrorCode::kIndexOutOfRange, {"face 0", "vertex 4294967300"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "'99999999999999999999'", "out of range"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1e999 0 0\n0 1 0\n3 0 1 2\n", MeshFormat::kOff, ErrorCode::kParseError,
+                 {"vertex 1", "'1e999'", "out of range"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 255 256 0\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "256", "0..255"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 0.5 -0.25 0\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "-0.25", "0..1"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 4294967296\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "'4294967296'", "out of range"});
+  EXPECT_LT(heap.peak(), 1 << 20);
+}
+
+TEST(Issue23Off, MemoryIsBoundedByTheInputAndTheMesh) {
+  // One polygon of 300000 corners on one line.
+  const uint32_t n = 300000;
+  std::string s = "OFF\n" + std::to_string(n) + " 1 0\n";
+  for (uint32_t i = 0; i < n; ++i) s += std::to_string(i % 97) + " " + std::to_string(i % 89) + " 0\n";
+  s += std::to_string(n);
+  for (uint32_t i = 0; i < n; ++i) s += " " + std::to_string(i);
+  s += "\n";
+  expect_bounded(s, MeshFormat::kOff, "off: one 300000-gon");
+  auto sphere = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kOff);
+  ASSERT_TRUE(sphere.ok());
+  expect_bounded(*sphere, MeshFormat::kOff, "off: sphere");
+}
+
+TEST(Issue23Stl, OutOfRangeNumbersAndCountsAreRefused) {
+  expect_refused("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1e999 0 0\nvertex 0 1 0\n"
+                 "endloop\nendfacet\nendsolid x\n",
+                 MeshFormat::kStl, ErrorCode::kParseError, {"line 5", "'1e999'", "out of range"});
+  std::string bin(84, '\0');
+  const uint32_t n = 2147483648u;
+  std::memcpy(bin.data() + 80, &n, 4);
+  HeapPeak heap;
+  expect_refused(bin, MeshFormat::kStl, ErrorCode::kParseError, {"2147483648", "84 + 50"});
+  EXPECT_LT(heap.peak(), 1 << 20);
+}
+
+TEST(Issue23Stl, MemoryIsBoundedByTheInputAndTheMesh) {
+  for (bool binary : {true, false}) {
+    WriteOptions w;
+    w.binary = binary;
+    auto bytes = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kStl, w);
+    ASSERT_TRUE(bytes.ok());
+    expect_bounded(*bytes, MeshFormat::kStl, binary ? "stl: sphere, binary" : "stl: sphere, ascii");
+  }
+}
+
+TEST(Issue23Draco, MemoryIsBoundedByTheInputAndTheMesh) {
+  auto bytes = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kDraco);
+  ASSERT_TRUE(bytes.ok());
+  // Draco compresses about 10x, so its decoder's own copy of the mesh is most of the peak.
+  ReadOptions o;
+  int64_t peak = 0, mesh = 0;
+  {
+    HeapPeak heap;
+    auto r = read_mesh_from_memory(*bytes, MeshFormat::kDraco, o);
+    ASSERT_TRUE(r.ok()) << r.error().to_string();
+    mesh = mesh_bytes(*r);
+    peak = heap.peak();
+  }
+  EXPECT_LE(peak, 4 * static_cast<int64_t>(bytes->size()) + 3 * mesh + (1 << 20))
+      << "input " << bytes->size() << " B, mesh " << mesh << " B, peak " << peak << " B";
+  std::printf("[ memory ] draco: sphere: input %zu B, mesh %lld B, peak heap %lld B\n", bytes->size(),
+              static_cast<long long>(mesh), static_cast<long long>(peak));
+}
+
+}  // namespace
+}  // namespace volseg::issue23

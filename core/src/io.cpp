@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -303,6 +304,12 @@ Error io_error(ErrorCode code, const std::string& source, const std::string& wha
   return make_error(code, source + ": " + what);
 }
 
+std::string exact_number(double v) {
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
 Status check_count(const std::string& source, const char* what, uint64_t count, uint64_t limit,
                    uint64_t available, uint64_t min_bytes_each) {
   if (count > limit)
@@ -324,7 +331,7 @@ void triangulate_polygon(const std::vector<Vec3>& positions, const std::vector<u
   auto fan = [&](const std::vector<uint32_t>& p) {
     for (size_t i = 1; i + 1 < p.size(); ++i) out.push_back({p[0], p[i], p[i + 1]});
   };
-  if (n == 3 || n > 256) return fan(poly);  // ear clipping is O(n^3) in the worst case
+  if (n == 3 || n > kEarClippingMaxCorners) return fan(poly);
   // Newell normal: the polygon's best-fit plane and its winding.
   Vec3 nrm{0, 0, 0};
   for (size_t i = 0; i < n; ++i) {

@@ -182,6 +182,7 @@ Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& option
   }
   out.palette.entries = std::move(palette);
   if (!lab) out.palette.entries = {{0, "default", default_color(0)}};
+  dm.reset();  // libdraco's copy of the mesh goes before welding needs memory
   weld_exact(mesh);
   finish_palette(out);
   return out;

@@ -11,6 +11,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <optional>
 #include <unordered_map>
 
@@ -44,6 +45,40 @@ int type_size(PType t) {
 }
 
 bool is_integer(PType t) { return t != PType::kFloat32 && t != PType::kFloat64; }
+
+const char* type_name(PType t) {
+  switch (t) {
+    case PType::kInt8: return "char";
+    case PType::kUint8: return "uchar";
+    case PType::kInt16: return "short";
+    case PType::kUint16: return "ushort";
+    case PType::kInt32: return "int";
+    case PType::kUint32: return "uint";
+    case PType::kFloat32: return "float";
+    case PType::kFloat64: return "double";
+  }
+  return "?";
+}
+
+// The range of an integer type (an ascii value outside it is refused).
+int64_t type_min(PType t) {
+  switch (t) {
+    case PType::kInt8: return INT8_MIN;
+    case PType::kInt16: return INT16_MIN;
+    case PType::kInt32: return INT32_MIN;
+    default: return 0;
+  }
+}
+int64_t type_max(PType t) {
+  switch (t) {
+    case PType::kInt8: return INT8_MAX;
+    case PType::kUint8: return UINT8_MAX;
+    case PType::kInt16: return INT16_MAX;
+    case PType::kUint16: return UINT16_MAX;
+    case PType::kInt32: return INT32_MAX;
+    default: return UINT32_MAX;
+  }
+}
 
 struct Property {
   std::string name;
@@ -172,7 +207,7 @@ Result<Header> parse_header(const ReadInput& in) {
   }
   if (!have_format)
     return io_error(ErrorCode::kParseError, in.source, "header has no 'format' line");
-  h.body = pos;
+  h.body = std::min(pos, b.size());  // "end_header" may end the file without a newline
   h.body_line = line_no + 1;
   return h;
 }
@@ -232,18 +267,25 @@ class Body {
     const char* first = b_.data() + pos_;
     const char* last = b_.data() + end;
     if (*first == '+') ++first;
-    std::string_view token = b_.substr(pos_, end - pos_);
+    const std::string token(b_.substr(pos_, std::min<size_t>(end - pos_, 40)));
     std::from_chars_result r{};
     if (is_integer(t)) {
       int64_t v = 0;
       r = std::from_chars(first, last, v);
+      if (r.ptr == last && (r.ec == std::errc::result_out_of_range ||
+                            (r.ec == std::errc() && (v < type_min(t) || v > type_max(t)))))
+        return fail("'" + token + "' is out of range for " + type_name(t) + " (" +
+                    std::to_string(type_min(t)) + ".." + std::to_string(type_max(t)) + ")");
       out = static_cast<double>(v);
     } else {
       r = std::from_chars(first, last, out);
+      if (r.ptr == last && (r.ec == std::errc::result_out_of_range ||
+                            (t == PType::kFloat32 && std::isfinite(out) &&
+                             std::fabs(out) > std::numeric_limits<float>::max())))
+        return fail("'" + token + "' is out of range for " + type_name(t));
     }
     if (r.ec != std::errc() || r.ptr != last)
-      return fail("'" + std::string(token.substr(0, 32)) + "' is not a " +
-                  (is_integer(t) ? "integer" : "number"));
+      return fail("'" + token + "' is not a" + (is_integer(t) ? "n integer" : " number"));
     pos_ = end;
     return true;
   }
@@ -255,9 +297,16 @@ class Body {
   std::string error_;
 };
 
-uint8_t to_channel(double v, PType t) {
-  if (!is_integer(t)) v = std::round(std::clamp(std::isnan(v) ? 0.0 : v, 0.0, 1.0) * 255.0);
-  return static_cast<uint8_t>(std::clamp(v, 0.0, 255.0));
+// A colour channel: 0..255 for integer types, 0..1 for float types; false
+// outside that range (or NaN).
+bool to_channel(double v, PType t, uint8_t& out) {
+  if (!is_integer(t)) {
+    if (!(v >= 0 && v <= 1)) return false;
+    v = std::round(v * 255.0);
+  }
+  if (!(v >= 0 && v <= 255)) return false;
+  out = static_cast<uint8_t>(v);
+  return true;
 }
 
 // Smallest size of one item of `e` (so a count can be checked against the
@@ -273,211 +322,251 @@ uint64_t min_item_bytes(const Element& e, bool ascii) {
   return n;
 }
 
-}  // namespace
+// The elements and properties read_ply uses, found in the header.
+struct Layout {
+  const Element* vertex = nullptr;
+  const Element* face = nullptr;
+  int px = -1, py = -1, pz = -1;  // vertex x, y, z
+  int pidx = -1;                  // face vertex_indices
+  int plabel = -1;                // face label
+  int pc[4] = {-1, -1, -1, -1};   // face red, green, blue, alpha
+  bool colors = false;
+};
 
-Result<AttributedMesh> read_ply(const ReadInput& in, const ReadOptions& options) {
-  auto header = parse_header(in);
-  if (!header) return header.error();
-  const Header& h = *header;
-  const bool ascii = h.encoding == Encoding::kAscii;
-
-  const Element* vertex_el = nullptr;
-  const Element* face_el = nullptr;
+Result<Layout> find_layout(const ReadInput& in, const Header& h) {
+  Layout l;
   for (const auto& e : h.elements) {
     if (e.name == "vertex") {
-      if (vertex_el) return io_error(ErrorCode::kParseError, in.source, "two 'vertex' elements");
-      vertex_el = &e;
+      if (l.vertex) return io_error(ErrorCode::kParseError, in.source, "two 'vertex' elements");
+      l.vertex = &e;
     } else if (e.name == "face") {
-      if (face_el) return io_error(ErrorCode::kParseError, in.source, "two 'face' elements");
-      face_el = &e;
+      if (l.face) return io_error(ErrorCode::kParseError, in.source, "two 'face' elements");
+      l.face = &e;
     }
   }
-  if (!vertex_el || !face_el)
+  if (!l.vertex || !l.face)
     return io_error(ErrorCode::kParseError, in.source, "header lacks a 'vertex' or 'face' element");
-  int px = vertex_el->find("x"), py = vertex_el->find("y"), pz = vertex_el->find("z");
-  if (px < 0 || py < 0 || pz < 0 || vertex_el->props[px].is_list || vertex_el->props[py].is_list ||
-      vertex_el->props[pz].is_list)
+  const auto& vp = l.vertex->props;
+  l.px = l.vertex->find("x"), l.py = l.vertex->find("y"), l.pz = l.vertex->find("z");
+  if (l.px < 0 || l.py < 0 || l.pz < 0 || vp[l.px].is_list || vp[l.py].is_list || vp[l.pz].is_list)
     return io_error(ErrorCode::kParseError, in.source, "vertex element lacks x, y or z");
-  int pidx = face_el->find("vertex_indices");
-  if (pidx < 0) pidx = face_el->find("vertex_index");
-  if (pidx < 0 || !face_el->props[pidx].is_list || !is_integer(face_el->props[pidx].type))
+  const auto& fp = l.face->props;
+  l.pidx = l.face->find("vertex_indices");
+  if (l.pidx < 0) l.pidx = l.face->find("vertex_index");
+  if (l.pidx < 0 || !fp[l.pidx].is_list || !is_integer(fp[l.pidx].type))
     return io_error(ErrorCode::kParseError, in.source,
                     "face element lacks an integer list 'vertex_indices'");
-  int plabel = face_el->find("label");
-  if (plabel >= 0 && (face_el->props[plabel].is_list || !is_integer(face_el->props[plabel].type)))
+  l.plabel = l.face->find("label");
+  if (l.plabel >= 0 && (fp[l.plabel].is_list || !is_integer(fp[l.plabel].type)))
     return io_error(ErrorCode::kParseError, in.source,
                     "face property 'label' must be a single integer (any int type)");
-  int pc[4] = {face_el->find("red"), face_el->find("green"), face_el->find("blue"),
-               face_el->find("alpha")};
-  const bool colors = pc[0] >= 0 && pc[1] >= 0 && pc[2] >= 0;
-  for (int k = 0; k < 4; ++k)
-    if (pc[k] >= 0 && face_el->props[pc[k]].is_list)
+  const char* channels[4] = {"red", "green", "blue", "alpha"};
+  for (int k = 0; k < 4; ++k) {
+    l.pc[k] = l.face->find(channels[k]);
+    if (l.pc[k] >= 0 && fp[l.pc[k]].is_list)
       return io_error(ErrorCode::kParseError, in.source, "face colour properties must not be lists");
-
-  // Counts against limits and the bytes available, before anything is allocated.
-  {
-    uint64_t needed = 0;
-    for (const auto& e : h.elements) {
-      uint64_t limit = &e == vertex_el ? options.max_vertices
-                       : &e == face_el ? options.max_faces
-                                       : UINT64_MAX;
-      const uint64_t available = in.bytes.size() - h.body;
-      const uint64_t each = min_item_bytes(e, ascii);
-      const std::string what = "'" + e.name + "' items";
-      if (Status s = check_count(in.source, what.c_str(), e.count, limit,
-                                 available > needed ? available - needed : 0, each);
-          !s)
-        return s.error();
-      needed += e.count * each;
-    }
   }
+  l.colors = l.pc[0] >= 0 && l.pc[1] >= 0 && l.pc[2] >= 0;
+  return l;
+}
 
-  AttributedMesh out;
-  TriMesh& mesh = out.mesh;
-  const uint64_t nv = vertex_el->count;
+// Every element's count against the limits and the bytes available, before
+// anything is allocated.
+Status check_counts(const ReadInput& in, const Header& h, const Layout& l,
+                    const ReadOptions& options) {
+  const bool ascii = h.encoding == Encoding::kAscii;
+  const uint64_t available = in.bytes.size() - h.body;
+  uint64_t needed = 0;
+  for (const auto& e : h.elements) {
+    const uint64_t limit = &e == l.vertex ? options.max_vertices
+                           : &e == l.face ? options.max_faces
+                                          : UINT64_MAX;
+    const uint64_t each = min_item_bytes(e, ascii);
+    const std::string what = "'" + e.name + "' items";
+    if (Status s = check_count(in.source, what.c_str(), e.count, limit,
+                               available > needed ? available - needed : 0, each);
+        !s)
+      return s;
+    needed += e.count * each;
+  }
+  return Status::Ok();
+}
+
+// What the faces carry besides their triangles (which go straight into the
+// mesh as fans, so that a polygon costs no more than its triangles).
+struct Faces {
+  std::vector<uint32_t> start;  // first triangle of each face
+  std::vector<Rgba> colors;     // per face, when the faces have colours
+};
+
+// Room for `extra` more triangles (and labels): a polygon's exactly when it
+// is larger than what is left, doubling otherwise.
+void reserve_more(TriMesh& mesh, uint64_t extra) {
+  const size_t want = mesh.triangles.size() + extra;
+  if (want <= mesh.triangles.capacity()) return;
+  const size_t n = std::max(want, 2 * mesh.triangles.capacity());
+  mesh.triangles.reserve(n);
+  mesh.face_labels.reserve(n);
+}
+
+// Reads every element's items: positions and faces into `mesh` (labels as
+// read, 0 without a label property), face colours into `faces`.
+Status read_elements(const ReadInput& in, const Header& h, const Layout& l,
+                     const ReadOptions& options, TriMesh& mesh, Faces& faces) {
+  const bool ascii = h.encoding == Encoding::kAscii;
+  const uint64_t nv = l.vertex->count;
   mesh.positions.resize(nv);
-  mesh.triangles.reserve(face_el->count);
-  mesh.face_labels.reserve(face_el->count);
-  std::vector<Rgba> face_colors;
-  std::vector<uint32_t> face_start;  // first triangle of each polygon
-  std::vector<uint32_t> poly;
+  mesh.triangles.reserve(l.face->count);
+  mesh.face_labels.reserve(l.face->count);
+  faces.start.reserve(l.face->count);
+  if (l.colors) faces.colors.reserve(l.face->count);
   std::vector<double> values;
   Body body(in, h);
-
+  auto fail = [&](ErrorCode code, const std::string& what) {
+    return Status(io_error(code, in.source, what));
+  };
   for (const auto& e : h.elements) {
-    const bool is_v = &e == vertex_el, is_f = &e == face_el;
+    const bool is_v = &e == l.vertex, is_f = &e == l.face;
     if (e.props.empty()) continue;  // nothing stored, whatever the count
     values.assign(e.props.size(), 0.0);
     for (uint64_t i = 0; i < e.count; ++i) {
       auto where = [&] { return e.name + " " + std::to_string(i) + ": "; };
+      const size_t first_tri = mesh.triangles.size();
+      uint64_t corners = 0;
       for (size_t k = 0; k < e.props.size(); ++k) {
         const Property& p = e.props[k];
         if (!p.is_list) {
-          if (!body.read(p.type, values[k]))
-            return io_error(ErrorCode::kParseError, in.source, where() + body.error());
+          if (!body.read(p.type, values[k])) return fail(ErrorCode::kParseError, where() + body.error());
           continue;
         }
         double count;
-        if (!body.read(p.count_type, count))
-          return io_error(ErrorCode::kParseError, in.source, where() + body.error());
+        if (!body.read(p.count_type, count)) return fail(ErrorCode::kParseError, where() + body.error());
         const uint64_t each = ascii ? 2 : static_cast<uint64_t>(type_size(p.type));
         if (count < 0 || static_cast<uint64_t>(count) > body.remaining() / each)
-          return io_error(ErrorCode::kParseError, in.source,
-                          where() + body.where() + ": list of " + std::to_string(int64_t(count)) +
-                              " entries does not fit in the data left");
-        const bool indices = is_f && static_cast<int>(k) == pidx;
-        if (indices) poly.clear();
+          return fail(ErrorCode::kParseError,
+                      where() + body.where() + ": list of " + std::to_string(int64_t(count)) +
+                          " entries does not fit in the data left");
+        const bool indices = is_f && static_cast<int>(k) == l.pidx;
+        if (indices && count > 2) {
+          const uint64_t more = static_cast<uint64_t>(count) - 2;
+          if (mesh.triangles.size() + more > options.max_faces)
+            return fail(ErrorCode::kTooLarge, where() + std::to_string(int64_t(count)) +
+                                                  " corners make more than " +
+                                                  std::to_string(options.max_faces) + " triangles");
+          reserve_more(mesh, more);
+        }
+        uint32_t fan[2] = {0, 0};
         for (uint64_t j = 0; j < static_cast<uint64_t>(count); ++j) {
           double v;
-          if (!body.read(p.type, v))
-            return io_error(ErrorCode::kParseError, in.source, where() + body.error());
+          if (!body.read(p.type, v)) return fail(ErrorCode::kParseError, where() + body.error());
           if (!indices) continue;
           if (!(v >= 0 && v < static_cast<double>(nv)))
-            return io_error(ErrorCode::kIndexOutOfRange, in.source,
-                            "face " + std::to_string(i) + " refers to vertex " +
-                                std::to_string(static_cast<int64_t>(v)) + " but there are " +
-                                std::to_string(nv) + " vertices");
-          poly.push_back(static_cast<uint32_t>(v));
+            return fail(ErrorCode::kIndexOutOfRange,
+                        "face " + std::to_string(i) + " refers to vertex " +
+                            std::to_string(static_cast<int64_t>(v)) + " but there are " +
+                            std::to_string(nv) + " vertices");
+          const auto vi = static_cast<uint32_t>(v);
+          if (j >= 2) mesh.triangles.push_back({fan[0], fan[1], vi});
+          fan[j == 0 ? 0 : 1] = vi;
         }
+        if (indices) corners = static_cast<uint64_t>(count);
       }
       if (is_v) {
-        mesh.positions[i] = {values[px], values[py], values[pz]};
-      } else if (is_f) {
-        if (poly.size() < 3)
-          return io_error(ErrorCode::kParseError, in.source,
-                          "face " + std::to_string(i) + " has " + std::to_string(poly.size()) +
-                              " vertices (needs at least 3)");
-        // Vertices may not be read yet (faces before vertices): triangulate later.
-        face_start.push_back(static_cast<uint32_t>(mesh.triangles.size()));
-        if (poly.size() == 3) {
-          mesh.triangles.push_back({poly[0], poly[1], poly[2]});
-        } else {
-          // Store the polygon as a fan now; re-triangulated below once positions exist.
-          for (size_t j = 1; j + 1 < poly.size(); ++j)
-            mesh.triangles.push_back({poly[0], poly[j], poly[j + 1]});
-        }
-        if (mesh.triangles.size() > options.max_faces)
-          return io_error(ErrorCode::kTooLarge, in.source,
-                          "more than " + std::to_string(options.max_faces) +
-                              " triangles after triangulating polygons");
-        uint32_t label = 0;
-        if (plabel >= 0) {
-          double l = values[plabel];
-          if (l < 0 || l > UINT32_MAX)
-            return io_error(ErrorCode::kParseError, in.source,
-                            "face " + std::to_string(i) + ": label " +
-                                std::to_string(static_cast<int64_t>(l)) +
-                                " is not in 0..4294967295");
-          label = static_cast<uint32_t>(l);
-        }
-        Rgba c;
-        if (colors) {
-          c = {to_channel(values[pc[0]], e.props[pc[0]].type),
-               to_channel(values[pc[1]], e.props[pc[1]].type),
-               to_channel(values[pc[2]], e.props[pc[2]].type),
-               pc[3] >= 0 ? to_channel(values[pc[3]], e.props[pc[3]].type) : uint8_t{255}};
-        }
-        const size_t added = mesh.triangles.size() - face_start.back();
-        for (size_t j = 0; j < added; ++j) {
-          mesh.face_labels.push_back(label);
-          if (colors) face_colors.push_back(c);
-        }
+        mesh.positions[i] = {values[l.px], values[l.py], values[l.pz]};
+        continue;
       }
+      if (!is_f) continue;
+      if (corners < 3)
+        return fail(ErrorCode::kParseError, "face " + std::to_string(i) + " has " +
+                                                std::to_string(corners) + " vertices (needs at least 3)");
+      faces.start.push_back(static_cast<uint32_t>(first_tri));
+      uint32_t label = 0;
+      if (l.plabel >= 0) {
+        const double lv = values[l.plabel];
+        if (lv < 0 || lv > UINT32_MAX)
+          return fail(ErrorCode::kParseError, "face " + std::to_string(i) + ": label " +
+                                                  std::to_string(static_cast<int64_t>(lv)) +
+                                                  " is not in 0..4294967295");
+        label = static_cast<uint32_t>(lv);
+      }
+      mesh.face_labels.resize(mesh.triangles.size(), label);
+      if (!l.colors) continue;
+      uint8_t ch[4] = {0, 0, 0, 255};
+      for (int c = 0; c < 4; ++c) {
+        if (l.pc[c] < 0) continue;
+        const PType t = e.props[l.pc[c]].type;
+        if (!to_channel(values[l.pc[c]], t, ch[c]))
+          return fail(ErrorCode::kParseError,
+                      "face " + std::to_string(i) + ": " + e.props[l.pc[c]].name + " " +
+                          exact_number(values[l.pc[c]]) + " is not in " +
+                          (is_integer(t) ? "0..255" : "0..1"));
+      }
+      faces.colors.push_back({ch[0], ch[1], ch[2], ch[3]});
     }
   }
+  return Status::Ok();
+}
 
-  // Polygons other than triangles: ear clipping now that positions are known.
-  {
-    std::vector<Tri> tris;
-    std::vector<uint32_t> labels;
-    std::vector<Rgba> cols;
-    bool any = false;
-    for (size_t f = 0; f < face_start.size() && !any; ++f) {
-      size_t end = f + 1 < face_start.size() ? face_start[f + 1] : mesh.triangles.size();
-      any = end - face_start[f] > 1;
-    }
-    if (any) {
-      for (size_t f = 0; f < face_start.size(); ++f) {
-        size_t begin = face_start[f];
-        size_t end = f + 1 < face_start.size() ? face_start[f + 1] : mesh.triangles.size();
-        size_t before = tris.size();
-        if (end - begin == 1) {
-          tris.push_back(mesh.triangles[begin]);
-        } else {
-          poly.assign({mesh.triangles[begin][0], mesh.triangles[begin][1]});
-          for (size_t t = begin; t < end; ++t) poly.push_back(mesh.triangles[t][2]);
-          triangulate_polygon(mesh.positions, poly, tris);
-        }
-        for (size_t t = before; t < tris.size(); ++t) {
-          labels.push_back(mesh.face_labels[begin]);
-          if (colors) cols.push_back(face_colors[begin]);
-        }
-      }
-      mesh.triangles = std::move(tris);
-      mesh.face_labels = std::move(labels);
-      face_colors = std::move(cols);
-    }
+// Polygons were stored as fans; ear clipping now that the positions are known
+// gives the same number of triangles, so each polygon is redone in place.
+void triangulate_polygons(TriMesh& mesh, const std::vector<uint32_t>& start) {
+  std::vector<uint32_t> poly;
+  std::vector<Tri> tris;
+  for (size_t f = 0; f < start.size(); ++f) {
+    const size_t begin = start[f];
+    const size_t end = f + 1 < start.size() ? start[f + 1] : mesh.triangles.size();
+    // A triangle, or a polygon that stays a fan.
+    if (end - begin < 2 || end - begin + 2 > kEarClippingMaxCorners) continue;
+    poly.assign({mesh.triangles[begin][0], mesh.triangles[begin][1]});
+    for (size_t t = begin; t < end; ++t) poly.push_back(mesh.triangles[t][2]);
+    tris.clear();
+    triangulate_polygon(mesh.positions, poly, tris);
+    if (tris.size() == end - begin) std::copy(tris.begin(), tris.end(), mesh.triangles.begin() + begin);
   }
+}
 
-  // Labels and palette (docs/formats.md, PLY).
-  if (plabel >= 0) {
+// Labels and palette (docs/formats.md, PLY): a label property as stored (the
+// colours name the palette), else one label per distinct colour, else label 0.
+void assign_labels(const Header& h, const Layout& l, const Faces& faces, AttributedMesh& out) {
+  TriMesh& mesh = out.mesh;
+  auto end_of = [&](size_t f) {
+    return f + 1 < faces.start.size() ? faces.start[f + 1] : mesh.triangles.size();
+  };
+  if (l.plabel >= 0) {
     for (const auto& c : h.comments) out.palette.entries.push_back(c);
-    if (colors) {
+    if (l.colors) {
       std::unordered_map<uint32_t, Rgba> first;
-      for (size_t f = 0; f < mesh.face_labels.size(); ++f)
-        first.emplace(mesh.face_labels[f], face_colors[f]);
-      for (const auto& [l, c] : first)
-        out.palette.entries.push_back({l, "label " + std::to_string(l), c});
+      for (size_t f = 0; f < faces.start.size(); ++f)
+        if (faces.start[f] < end_of(f)) first.emplace(mesh.face_labels[faces.start[f]], faces.colors[f]);
+      for (const auto& [label, c] : first)
+        out.palette.entries.push_back({label, "label " + std::to_string(label), c});
     }
-  } else if (colors) {
+  } else if (l.colors) {
     ColorLabeler labeler(h.comments);
-    for (size_t f = 0; f < mesh.face_labels.size(); ++f)
-      mesh.face_labels[f] = labeler.label_for(face_colors[f]);
+    for (size_t f = 0; f < faces.start.size(); ++f) {
+      const uint32_t label = labeler.label_for(faces.colors[f]);
+      std::fill(mesh.face_labels.begin() + faces.start[f], mesh.face_labels.begin() + end_of(f), label);
+    }
     out.palette = labeler.take_palette();
   } else {
     out.palette.entries.push_back({0, "default", default_color(0)});
   }
   finish_palette(out);
+}
+
+}  // namespace
+
+Result<AttributedMesh> read_ply(const ReadInput& in, const ReadOptions& options) {
+  auto header = parse_header(in);
+  if (!header) return header.error();
+  auto layout = find_layout(in, *header);
+  if (!layout) return layout.error();
+  if (Status s = check_counts(in, *header, *layout, options); !s) return s.error();
+  AttributedMesh out;
+  Faces faces;
+  if (Status s = read_elements(in, *header, *layout, options, out.mesh, faces); !s) return s.error();
+  triangulate_polygons(out.mesh, faces.start);
+  assign_labels(*header, *layout, faces, out);
   return out;
 }
 

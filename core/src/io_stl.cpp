@@ -123,9 +123,12 @@ Result<AttributedMesh> read_ascii(const ReadInput& in, const ReadOptions& option
     const char* first = t.data();
     if (*first == '+') ++first;
     auto r = std::from_chars(first, t.data() + t.size(), v);
-    if (r.ec != std::errc() || r.ptr != t.data() + t.size())
+    const bool whole = r.ptr == t.data() + t.size();
+    if (r.ec != std::errc() || !whole)
       return io_error(ErrorCode::kParseError, in.source,
-                      at() + "'" + std::string(t.substr(0, 32)) + "' is not a number");
+                      at() + "'" + std::string(t.substr(0, 40)) + "' is " +
+                          (whole && r.ec == std::errc::result_out_of_range ? "out of range"
+                                                                           : "not a number"));
     return Status::Ok();
   };
 

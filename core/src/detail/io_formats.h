@@ -45,6 +45,10 @@ Result<std::string> write_draco(const AttributedMesh& mesh, const WriteOptions& 
 // "<source>: <what>" with the given code.
 Error io_error(ErrorCode code, const std::string& source, const std::string& what);
 
+// A number as the shortest text that reads back as the same double ("0.1",
+// "1e+300", "nan"): out-of-range values are named exactly in messages.
+std::string exact_number(double v);
+
 // kTooLarge when a header announces more vertices/faces than the options allow,
 // kParseError when the remaining `available` bytes cannot hold `count` items
 // of at least `min_bytes_each` bytes. Checked before anything is allocated.
@@ -57,6 +61,8 @@ Status check_count(const std::string& source, const char* what, uint64_t count, 
 // winding.
 void triangulate_polygon(const std::vector<Vec3>& positions, const std::vector<uint32_t>& poly,
                          std::vector<Tri>& out);
+// Larger polygons are fanned: ear clipping is O(n^3) in the worst case.
+constexpr size_t kEarClippingMaxCorners = 256;
 
 // Final step of every reader: palette entries for unused labels dropped,
 // missing ones added, sorted by label.

@@ -14,6 +14,8 @@ option(VOLSEG_WERROR "Treat warnings as errors" OFF)
 option(VOLSEG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VOLSEG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VOLSEG_BUILD_BENCH "Build the Google Benchmark targets" OFF)
+# The libFuzzer harnesses alone (fuzz/, scripts/fuzz.sh): a separate clang build.
+option(VOLSEG_FUZZ "Build only the libFuzzer harnesses (needs clang)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -57,6 +59,15 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # SHA-256 of streamed parts
 
+if(VOLSEG_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+  add_subdirectory(proto)
+  add_subdirectory(fuzz)
+  return()
+endif()
+
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(server)
@@ -79,6 +90,8 @@ if(VOLSEG_BUILD_TESTS)
   target_include_directories(rest_e2e_test PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
   target_compile_definitions(rest_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
   add_dependencies(rest_e2e_test volseg-server)
+  # The fuzz harnesses over their saved corpora and crash reproducers (fuzz/README.md).
+  add_subdirectory(fuzz)
 endif()
 # bench/: the benchmarks with VOLSEG_BUILD_BENCH; prepare_inputs also with the
 # tests (its repair steps are tested).

@@ -19,6 +19,9 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
+  # fuzzing (fuzz/, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes;
+  # draco (draco_encoder) for fuzz/make_seeds.py
+  clang libclang-rt-14-dev draco
   # docker/check-manifests.py (compose/k8s YAML check; containers themselves need podman or docker)
   python3-yaml
 )

@@ -1,0 +1,85 @@
+#!/usr/bin/env bash
+# scripts/fuzz.sh SECONDS [HARNESS...]: builds the libFuzzer harnesses (clang,
+# -fsanitize=fuzzer,address,undefined) into build-fuzz/ (or $VOLSEG_FUZZ_BUILD_DIR)
+# and runs each for SECONDS under `nice -n 19`, one after the other (all of them
+# when none is named). Each run starts from fuzz/corpus/<harness>/ and adds
+# what it finds to build-fuzz/corpus/<harness>/ (merge new inputs into the saved
+# corpus with `fuzz.sh merge`); a crash is written to fuzz/crashes/<harness>/,
+# where the fuzz_<harness> ctest replays it. Logs: build-fuzz/logs/<harness>.log,
+# whose last "#N ... exec/s" line is the run's count and speed.
+#   VOLSEG_FUZZ_JOBS=N   fuzzing processes at once (default 1)
+#   scripts/fuzz.sh merge [HARNESS...]   minimise build-fuzz/corpus into fuzz/corpus
+set -euo pipefail
+cd "$(dirname "$0")/.."
+ROOT=$PWD
+BUILD_DIR=${VOLSEG_FUZZ_BUILD_DIR:-build-fuzz}
+ALL=(read_obj read_ply_ascii read_ply_binary read_off read_stl_ascii read_stl_binary read_3mf
+     read_draco validate submit_upload rest_request)
+
+usage() { echo "usage: scripts/fuzz.sh SECONDS|merge [HARNESS...]" >&2; exit 2; }
+[ $# -ge 1 ] || usage
+MODE=$1; shift
+if [ "$MODE" != merge ] && ! [[ "$MODE" =~ ^[0-9]+$ ]]; then usage; fi
+HARNESSES=("$@")
+[ ${#HARNESSES[@]} -gt 0 ] || HARNESSES=("${ALL[@]}")
+
+cmake -S . -B "$BUILD_DIR" -G Ninja -DVOLSEG_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_C_COMPILER=clang -DCMAKE_CXX_COMPILER=clang++ >/dev/null
+targets=()
+for h in "${HARNESSES[@]}"; do targets+=("fuzz_$h"); done
+nice -n 19 ninja -C "$BUILD_DIR" -j "${VOLSEG_JOBS:-2}" "${targets[@]}"
+
+# Per harness: the largest input (bytes), and libFuzzer's memory limits: no
+# single allocation above -malloc_limit_mb, RSS below -rss_limit_mb.
+max_len() {
+  case $1 in
+    read_3mf|read_draco|submit_upload) echo 65536 ;;
+    validate|rest_request) echo 4096 ;;
+    *) echo 16384 ;;
+  esac
+}
+
+mkdir -p "$BUILD_DIR/logs"
+if [ "$MODE" = merge ]; then
+  for h in "${HARNESSES[@]}"; do
+    mkdir -p "fuzz/corpus/$h" "$BUILD_DIR/corpus/$h"
+    nice -n 19 "$BUILD_DIR/fuzz/fuzz_$h" -merge=1 -max_len="$(max_len "$h")" \
+      "fuzz/corpus/$h" "$BUILD_DIR/corpus/$h" >"$BUILD_DIR/logs/$h.merge.log" 2>&1
+    echo "$h: $(ls "fuzz/corpus/$h" | wc -l) files, $(du -sk "fuzz/corpus/$h" | cut -f1) KB"
+  done
+  exit 0
+fi
+
+run_one() {
+  local h=$1 log=$BUILD_DIR/logs/$1.log
+  mkdir -p "$BUILD_DIR/corpus/$h" "fuzz/crashes/$h"
+  : >"$log"
+  # One libFuzzer process at a time until SECONDS are up: a crash or an OOM ends
+  # a process (its input saved in fuzz/crashes/<harness>/), the next goes on
+  # from the grown corpus.
+  local deadline=$((SECONDS + MODE)) execs=0 runs=0 left n
+  while left=$((deadline - SECONDS)); [ "$left" -gt 0 ] && [ "$runs" -lt 50 ]; do
+    nice -n 19 "$BUILD_DIR/fuzz/fuzz_$h" "$BUILD_DIR/corpus/$h" "fuzz/corpus/$h" \
+      -max_total_time="$left" -max_len="$(max_len "$h")" -timeout=10 \
+      -rss_limit_mb=2048 -malloc_limit_mb=256 -print_final_stats=1 -print_funcs=0 \
+      -artifact_prefix="$ROOT/fuzz/crashes/$h/" >"$log.part" 2>&1 || true
+    # The final stats, or (killed by a signal) the last status line.
+    n=$(grep -E '^stat::number_of_executed_units' "$log.part" | awk '{print $2}')
+    [ -n "$n" ] || n=$(grep -oE '^#[0-9]+' "$log.part" | tail -1 | tr -d '#')
+    cat "$log.part" >>"$log" && rm -f "$log.part"
+    execs=$((execs + ${n:-0})); runs=$((runs + 1))
+    echo "fuzz.sh: process $runs ended, $execs executions so far" >>"$log"
+  done
+  local cov speed
+  cov=$(grep -oE 'cov: [0-9]+' "$log" | tail -1 | awk '{print $2}')
+  speed=$((execs / (MODE > 0 ? MODE : 1)))
+  echo "$h: $execs executions in ${MODE} s ($speed exec/s), cov ${cov:-?}, $runs processes," \
+       "crash files: $(ls "fuzz/crashes/$h" | wc -l)"
+}
+
+JOBS=${VOLSEG_FUZZ_JOBS:-1}
+for h in "${HARNESSES[@]}"; do
+  run_one "$h" &
+  while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n; done
+done
+wait

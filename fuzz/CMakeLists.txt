@@ -32,7 +32,8 @@ if(VOLSEG_FUZZ)
   # included by rest_request.cpp), and what they call.
   pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
   add_library(volseg_fuzz_server STATIC ${_server}/admission.cpp ${_server}/convert.cpp
-              ${_server}/errors.cpp ${_server}/log.cpp ${_server}/metrics.cpp ${_server}/auth.cpp)
+              ${_server}/errors.cpp ${_server}/log.cpp ${_server}/metrics.cpp ${_server}/auth.cpp
+              ${_server}/memory_job_store.cpp)
   target_include_directories(volseg_fuzz_server PUBLIC ${_server})
   target_link_libraries(volseg_fuzz_server
     PUBLIC volseg_fuzz_core volseg::proto gRPC::grpc++ spdlog::spdlog nlohmann_json::nlohmann_json

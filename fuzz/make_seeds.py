@@ -149,7 +149,10 @@ open('rest_request/octet_suffix_range.txt','w').write("application/octet-stream\
 open('rest_request/bad_params.txt','w').write("Model/X-PLY \nbytes=5-\ndiscretize=3\nnope.x=1\nvalidate.max_labels=99999999999\ndiscretize.radius_edge_ratio=1e400\n--\nOFF\n")
 
 if len(sys.argv) > 1:
-    for harness, ext in (("read_obj", "obj"), ("read_ply_binary", "ply"), ("read_off", "off"),
-                         ("read_stl_binary", "stl"), ("read_3mf", "3mf"), ("read_draco", "drc")):
+    # The others are over the readers' 16 KB max_len.
+    for harness, ext in (("read_3mf", "3mf"), ("read_draco", "drc")):
         subprocess.run([sys.argv[1], "fixture", "cube", "-o", "%s/volseg_cube.%s" % (harness, ext)], check=True,
                        stdout=subprocess.DEVNULL)
+    drc = open('read_draco/volseg_cube.drc', 'rb').read()
+    open('submit_upload/volseg_cube_three_chunks.bin', 'wb').write(
+        delim(header(0, len(drc))) + b"".join(delim(chunk(drc[i:i + 400])) for i in range(0, len(drc), 400)))

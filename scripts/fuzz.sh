@@ -39,6 +39,9 @@ max_len() {
   esac
 }
 
+# lib3mf's known per-read leak (fuzz/lsan.supp) is not ours to report.
+export LSAN_OPTIONS="suppressions=$ROOT/fuzz/lsan.supp:print_suppressions=0"
+
 mkdir -p "$BUILD_DIR/logs"
 if [ "$MODE" = merge ]; then
   for h in "${HARNESSES[@]}"; do

@@ -1307,6 +1307,33 @@ TEST(Issue23Stl, MemoryIsBoundedByTheInputAndTheMesh) {
   }
 }
 
+// A Draco header (2.2, triangular mesh, sequential or edgebreaker) followed by
+// counts that the few bytes after it cannot hold.
+std::string draco_claiming(uint8_t method, const std::vector<uint64_t>& counts, uint8_t after) {
+  std::string s = std::string("DRACO") + char(2) + char(2) + char(1) + char(method) + std::string(2, '\0');
+  if (method == 1) s.push_back('\0');  // edgebreaker: standard traversal
+  for (uint64_t n : counts) {
+    do {
+      s.push_back(static_cast<char>((n & 0x7f) | (n > 0x7f ? 0x80 : 0)));
+      n >>= 7;
+    } while (n);
+  }
+  s.push_back(static_cast<char>(after));
+  return s + std::string(32, '\0');
+}
+
+TEST(Issue23Draco, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
+  HeapPeak heap;
+  for (const std::string& bytes :
+       {draco_claiming(0, {2147483648u, 3}, 0), draco_claiming(0, {1, 2147483648u}, 1),
+        draco_claiming(0, {700000000, 3}, 1), draco_claiming(1, {1u << 30, 1u << 30, 5}, 0)}) {
+    auto r = read_mesh_from_memory(bytes, MeshFormat::kDraco);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, ErrorCode::kParseError) << r.error().to_string();
+  }
+  EXPECT_LT(heap.peak(), 1 << 20);
+}
+
 TEST(Issue23Draco, MemoryIsBoundedByTheInputAndTheMesh) {
   auto bytes = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kDraco);
   ASSERT_TRUE(bytes.ok());

@@ -1173,6 +1173,10 @@ TEST(Issue23Ply, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
   expect_refused(no_newline, MeshFormat::kPly, ErrorCode::kParseError, {"2147483648", "0 bytes"},
                  unlimited);
   EXPECT_LT(heap.peak(), 1 << 20);
+  // A header of 100000 declarations.
+  std::string many = "ply\nformat ascii 1.0\n";
+  for (int i = 0; i < 100000; ++i) many += "element e 0\n";
+  expect_refused(many + "end_header\n", MeshFormat::kPly, ErrorCode::kTooLarge, {"line 4099", "4096"});
 }
 
 TEST(Issue23Ply, OutOfRangeValuesNameTheValue) {

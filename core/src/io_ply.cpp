@@ -121,12 +121,16 @@ std::vector<std::string_view> split(std::string_view line) {
   return out;
 }
 
+// Element and property lines a header may have (real files have a dozen):
+// each costs more memory than its line.
+constexpr size_t kMaxDeclarations = 4096;
+
 Result<Header> parse_header(const ReadInput& in) {
   std::string_view b = in.bytes;
   if (b.size() < 4 || b.substr(0, 3) != "ply" || (b[3] != '\n' && b[3] != '\r'))
     return io_error(ErrorCode::kParseError, in.source, "byte 0: not a PLY file (no 'ply' magic)");
   Header h;
-  size_t pos = 0, line_no = 0;
+  size_t pos = 0, line_no = 0, declared = 0;
   bool have_format = false;
   while (true) {
     if (pos >= b.size())
@@ -163,6 +167,10 @@ Result<Header> parse_header(const ReadInput& in) {
       have_format = true;
       continue;
     }
+    if ((tok[0] == "element" || tok[0] == "property") && ++declared > kMaxDeclarations)
+      return io_error(ErrorCode::kTooLarge, in.source,
+                      where() + "more than " + std::to_string(kMaxDeclarations) +
+                          " element and property lines");
     if (tok[0] == "element") {
       Element e;
       std::from_chars_result r{};

@@ -21,6 +21,9 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
   # slicing test of painted 3MF output
   prusa-slicer
+  # fuzzing (fuzz/, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes;
+  # draco (draco_encoder) for fuzz/make_seeds.py
+  clang libclang-rt-14-dev draco
   # docker/check-manifests.py (compose/k8s YAML check; containers themselves need podman or docker)
   python3-yaml
 )

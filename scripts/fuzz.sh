@@ -59,11 +59,12 @@ run_one() {
   : >"$log"
   # One libFuzzer process at a time until SECONDS are up: a crash or an OOM ends
   # a process (its input saved in fuzz/crashes/<harness>/), the next goes on
-  # from the grown corpus.
+  # from the grown corpus. -timeout is generous: at nice 19 on a busy machine a
+  # 2 ms input once waited 10 s for the CPU.
   local deadline=$((SECONDS + MODE)) execs=0 runs=0 left n
   while left=$((deadline - SECONDS)); [ "$left" -gt 0 ] && [ "$runs" -lt 50 ]; do
     nice -n 19 "$BUILD_DIR/fuzz/fuzz_$h" "$BUILD_DIR/corpus/$h" "fuzz/corpus/$h" \
-      -max_total_time="$left" -max_len="$(max_len "$h")" -timeout=10 \
+      -max_total_time="$left" -max_len="$(max_len "$h")" -timeout=60 \
       -rss_limit_mb=2048 -malloc_limit_mb=256 -print_final_stats=1 -print_funcs=0 \
       -artifact_prefix="$ROOT/fuzz/crashes/$h/" >"$log.part" 2>&1 || true
     # The final stats, or (killed by a signal) the last status line.

@@ -1,12 +1,15 @@
-// OBJ + MTL through tinyobjloader: `usemtl` groups become labels.
+// OBJ + MTL: vertices and materials through tinyobjloader, faces parsed here.
 //
 // tinyobjloader resolves `usemtl` names only against materials loaded from an
 // `mtllib`, and a name it cannot resolve gets material -1, so two unknown
 // materials would merge. We therefore pre-scan the text for `mtllib` files and
 // `usemtl` names and hand tinyobjloader, through a MaterialReader called from a
 // synthetic first `mtllib` line, every MTL material plus a placeholder for each
-// name no MTL defines. Polygons are triangulated here (not by tinyobjloader,
-// which skips quads with bad indices silently) after every index is checked.
+// name no MTL defines. The pre-scan also bounds the work: line length, polygon
+// size and the vertex and triangle counts are checked before anything is
+// parsed. tinyobjloader never sees the `f` statements (it reads indices with
+// atoi, which wraps): they are parsed, range-checked as written and
+// triangulated here.
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
@@ -16,9 +19,11 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <istream>
+#include <optional>
+#include <streambuf>
 #include <map>
 #include <set>
-#include <sstream>
 #include <unordered_map>
 
 #include "detail/io_formats.h"
@@ -27,10 +32,16 @@ namespace volseg::detail {
 namespace {
 
 constexpr const char* kSyntheticMtl = "__volseg_usemtl_names__";
+// No OBJ statement volseg reads needs more: 255 vertices of "v/vt/vn" with
+// ten-digit indices are about 8.5 KB. A longer line is refused before
+// anything is parsed (a 100 MB one-line face would otherwise cost gigabytes).
+constexpr size_t kMaxLineBytes = 64 * 1024;
+constexpr size_t kMaxPolygonVertices = 255;
 
 struct Prescan {
   std::vector<std::string> mtllibs;  // in order of appearance, deduplicated
   std::vector<std::string> usemtl;   // names, in order of first appearance
+  uint64_t vertices = 0, triangles = 0;  // `v` statements; triangles the `f` statements make
 };
 
 // Splits a text into lines the way tinyobjloader's safeGetline does
@@ -44,7 +55,7 @@ void for_each_line(std::string_view text, Fn fn) {
     std::string_view line = text.substr(pos, end - pos);
     if (size_t z = line.find('\0'); z != std::string_view::npos) line = line.substr(0, z);
     ++line_no;
-    if (!fn(line, line_no)) return;
+    if (!fn(line, line_no, end - pos)) return;
     pos = end + 1;
     if (end < text.size() && text[end] == '\r' && end + 1 < text.size() && text[end + 1] == '\n') ++pos;
   }
@@ -55,12 +66,58 @@ std::string_view skip_space(std::string_view s) {
   return b == std::string_view::npos ? std::string_view{} : s.substr(b);
 }
 
-Prescan prescan(std::string_view text) {
+// `line` (leading space skipped) is the statement `word` followed by a space or
+// tab, as tinyobjloader tests it.
+bool is_statement(std::string_view line, std::string_view word) {
+  return line.size() > word.size() && line.substr(0, word.size()) == word &&
+         (line[word.size()] == ' ' || line[word.size()] == '\t');
+}
+
+// The whitespace-separated words of a face statement after its `f`.
+template <class Fn>
+void for_each_word(std::string_view rest, Fn fn) {
+  size_t pos = 0;
+  while (pos < rest.size()) {
+    const size_t b = rest.find_first_not_of(" \t\r", pos);
+    if (b == std::string_view::npos) return;
+    const size_t e = std::min(rest.find_first_of(" \t\r", b), rest.size());
+    fn(rest.substr(b, e - b));
+    pos = e;
+  }
+}
+
+// One pass before anything is parsed: line lengths, polygon sizes and the
+// vertex and triangle counts against the limits, plus the MTL names.
+Result<Prescan> prescan(const ReadInput& in, const ReadOptions& options) {
   Prescan p;
+  std::optional<Error> error;
   std::set<std::string> seen_names, seen_libs;
-  for_each_line(text, [&](std::string_view line, size_t) {
+  for_each_line(in.bytes, [&](std::string_view line, size_t no, size_t raw_length) {
+    if (raw_length > kMaxLineBytes) {
+      error = io_error(ErrorCode::kTooLarge, in.source,
+                       "line " + std::to_string(no) + " has " + std::to_string(raw_length) +
+                           " bytes, more than the " + std::to_string(kMaxLineBytes) +
+                           " an OBJ line may have");
+      return false;
+    }
     line = skip_space(line);
-    if (line.substr(0, 6) == "usemtl") {  // tinyobjloader: name = first word after it
+    if (is_statement(line, "v")) {
+      ++p.vertices;
+    } else if (is_statement(line, "f")) {
+      size_t n = 0;
+      for_each_word(line.substr(2), [&](std::string_view) { ++n; });
+      if (n > kMaxPolygonVertices)
+        error = io_error(ErrorCode::kTooLarge, in.source,
+                         "line " + std::to_string(no) + ": a face with " + std::to_string(n) +
+                             " vertices, more than the " + std::to_string(kMaxPolygonVertices) +
+                             " a polygon may have");
+      else if (n < 3)
+        error = io_error(ErrorCode::kParseError, in.source,
+                         "line " + std::to_string(no) + ": a face with " + std::to_string(n) +
+                             " vertices (at least 3)");
+      if (error) return false;
+      p.triangles += n - 2;
+    } else if (line.substr(0, 6) == "usemtl") {  // tinyobjloader: name = first word after it
       std::string_view rest = skip_space(line.substr(6));
       std::string name(rest.substr(0, std::min(rest.find_first_of(" \t\r"), rest.size())));
       if (seen_names.insert(name).second) p.usemtl.push_back(name);
@@ -82,23 +139,134 @@ Prescan prescan(std::string_view text) {
     }
     return true;
   });
+  if (error) return *error;
+  if (p.vertices > options.max_vertices)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    std::to_string(p.vertices) + " vertices, more than the limit " +
+                        std::to_string(options.max_vertices));
+  if (p.triangles > options.max_faces)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    "the faces make " + std::to_string(p.triangles) + " triangles, more than the limit " +
+                        std::to_string(options.max_faces));
   return p;
 }
 
-// Line number of the k-th `f` statement (for messages about face k).
-size_t face_line(std::string_view text, size_t k) {
-  size_t found = 0, result = 0;
-  for_each_line(text, [&](std::string_view line, size_t no) {
+// What tinyobjloader reads: a first line, then the text with the statements
+// volseg parses itself (`f`) or ignores (`vt`, `vn`, `l`, `p`) blanked, their
+// line ends kept so that line numbers stay right. No copy of the text.
+class StatementFilter : public std::streambuf {
+ public:
+  StatementFilter(std::string_view first_line, std::string_view text) : first_(first_line), text_(text) {}
+
+ protected:
+  int_type underflow() override {
+    if (gptr() < egptr()) return traits_type::to_int_type(*gptr());
+    if (!first_served_) {
+      first_served_ = true;
+      return serve(first_.data(), first_.size());
+    }
+    while (pos_ < text_.size()) {
+      const size_t start = pos_;
+      size_t end = text_.find_first_of("\r\n", start);
+      if (end == std::string_view::npos) end = text_.size();
+      pos_ = end == text_.size() ? end : end + 1;
+      if (end < text_.size() && text_[end] == '\r' && pos_ < text_.size() && text_[pos_] == '\n') ++pos_;
+      std::string_view line = text_.substr(start, end - start);
+      if (size_t z = line.find('\0'); z != std::string_view::npos) line = line.substr(0, z);
+      line = skip_space(line);
+      const bool blank = is_statement(line, "f") || is_statement(line, "vt") || is_statement(line, "vn") ||
+                         is_statement(line, "l") || is_statement(line, "p");
+      const size_t from = blank ? end : start;
+      if (pos_ > from) return serve(text_.data() + from, pos_ - from);
+    }
+    return traits_type::eof();
+  }
+
+ private:
+  int_type serve(const char* p, size_t n) {
+    char* b = const_cast<char*>(p);  // a get area only: never written
+    setg(b, b, b + n);
+    return n ? traits_type::to_int_type(*b) : underflow();
+  }
+
+  std::string_view first_, text_;
+  size_t pos_ = 0;
+  bool first_served_ = false;
+};
+
+// The vertex index of one face word ("7", "-2", "7/1/3", "7//3") as written,
+// resolved against `before` (vertices above this line, for relative indices)
+// and `total`. No wrap-around, no saturation: a value outside the vertices is
+// refused as written.
+Result<uint32_t> face_index(std::string_view word, uint64_t before, uint64_t total, const ReadInput& in,
+                            size_t line_no, size_t face) {
+  const std::string_view written = word.substr(0, std::min(word.find('/'), word.size()));
+  const std::string where = "line " + std::to_string(line_no) + ": face " + std::to_string(face);
+  std::string_view digits = written;
+  const bool relative = !digits.empty() && digits[0] == '-';
+  if (!digits.empty() && (digits[0] == '-' || digits[0] == '+')) digits.remove_prefix(1);
+  if (digits.empty() || digits.find_first_not_of("0123456789") != std::string_view::npos)
+    return io_error(ErrorCode::kParseError, in.source,
+                    where + ": '" + std::string(word) + "' is not a vertex index");
+  uint64_t v = 0;
+  bool huge = false;
+  for (char c : digits) {
+    if (v > (UINT64_MAX - 9) / 10) huge = true;
+    else v = v * 10 + static_cast<uint64_t>(c - '0');
+  }
+  if (!huge && v == 0)
+    return io_error(ErrorCode::kParseError, in.source,
+                    where + ": vertex index " + std::string(written) +
+                        "; OBJ indices start at 1 (negative ones count back from the last vertex)");
+  if (relative) {
+    if (huge || v > before)
+      return io_error(ErrorCode::kIndexOutOfRange, in.source,
+                      where + " refers to vertex " + std::string(written) + " (relative) but " +
+                          std::to_string(before) + " vertices precede it");
+    return static_cast<uint32_t>(before - v);
+  }
+  if (huge || v > total)
+    return io_error(ErrorCode::kIndexOutOfRange, in.source,
+                    where + " refers to vertex " + std::string(written) + " (1-based) but there are " +
+                        std::to_string(total) + " vertices");
+  return static_cast<uint32_t>(v - 1);
+}
+
+// The `f` statements into triangles, each with the material of the last
+// `usemtl` before it (-1: none, or a name with no material).
+Status read_faces(const ReadInput& in, const std::map<std::string, int>& material_ids, TriMesh& mesh,
+                  std::vector<int>& face_material) {
+  const uint64_t total = mesh.positions.size();
+  uint64_t before = 0;
+  size_t face = 0;
+  int material = -1;
+  std::optional<Error> error;
+  std::vector<uint32_t> poly;
+  for_each_line(in.bytes, [&](std::string_view line, size_t no, size_t) {
     line = skip_space(line);
-    if (line.size() >= 2 && line[0] == 'f' && (line[1] == ' ' || line[1] == '\t')) {
-      if (found++ == k) {
-        result = no;
-        return false;
-      }
+    if (is_statement(line, "v")) {
+      ++before;
+    } else if (line.substr(0, 6) == "usemtl") {
+      std::string_view rest = skip_space(line.substr(6));
+      auto it = material_ids.find(std::string(rest.substr(0, std::min(rest.find_first_of(" \t\r"), rest.size()))));
+      material = it == material_ids.end() ? -1 : it->second;
+    } else if (is_statement(line, "f")) {
+      poly.clear();
+      for_each_word(line.substr(2), [&](std::string_view word) {
+        if (error) return;
+        auto v = face_index(word, before, total, in, no, face);
+        if (!v) error = v.error();
+        else poly.push_back(*v);
+      });
+      if (error) return false;
+      triangulate_polygon(mesh.positions, poly, mesh.triangles);
+      face_material.resize(mesh.triangles.size(), material);
+      ++face;
     }
     return true;
   });
-  return result;
+  if (error) return *error;
+  return {};
 }
 
 // tinyobjloader counts our synthetic first line; its messages say "line N".
@@ -144,8 +312,12 @@ class Materials : public tinyobj::MaterialReader {
       materials->push_back(m);
       placeholders_.insert(name);
     }
+    ids_ = *map;
     return true;
   }
+
+  // usemtl name -> material index, every name of the text included.
+  const std::map<std::string, int>& ids() const { return ids_; }
 
   bool is_placeholder(const std::string& name) const { return placeholders_.count(name) > 0; }
   const std::vector<std::string>& missing() const { return missing_; }
@@ -180,6 +352,7 @@ class Materials : public tinyobj::MaterialReader {
   std::filesystem::path dir_;
   uint64_t max_bytes_;
   std::set<std::string> placeholders_;
+  std::map<std::string, int> ids_;
   std::vector<std::string> missing_;
 };
 
@@ -202,10 +375,12 @@ bool parse_u32(const std::string& s, uint32_t& out) {
 }  // namespace
 
 Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options) {
-  const Prescan scan = prescan(in.bytes);
-  std::string text = std::string("mtllib ") + kSyntheticMtl + "\n";
-  text.append(in.bytes.data(), in.bytes.size());
-  std::istringstream stream(std::move(text));
+  auto scanned = prescan(in, options);
+  if (!scanned) return scanned.error();
+  const Prescan& scan = scanned.value();
+  const std::string first_line = std::string("mtllib ") + kSyntheticMtl + "\n";
+  StatementFilter filter(first_line, in.bytes);
+  std::istream stream(&filter);
   Materials reader(scan, in.dir, options.max_bytes);
   tinyobj::attrib_t attrib;
   std::vector<tinyobj::shape_t> shapes;
@@ -215,22 +390,16 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
   try {
     ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &stream, &reader,
                           /*triangulate=*/false, /*default_vcols_fallback=*/false);
+  } catch (const std::bad_alloc&) {
+    return io_error(ErrorCode::kTooLarge, in.source, "out of memory while reading the vertices");
   } catch (const std::exception& e) {
     return io_error(ErrorCode::kParseError, in.source, std::string("tinyobjloader: ") + e.what());
   }
   if (!ok || !err.empty())
     return io_error(ErrorCode::kParseError, in.source, shift_line_numbers(err.empty() ? warn : err, 1));
-  if (warn.find("Degenerated face") != std::string::npos)
-    return io_error(ErrorCode::kParseError, in.source, "a face has fewer than 3 vertices");
 
   const uint64_t nv = attrib.vertices.size() / 3;
-  if (nv > options.max_vertices)
-    return io_error(ErrorCode::kTooLarge, in.source,
-                    std::to_string(nv) + " vertices, more than the limit " +
-                        std::to_string(options.max_vertices));
-  size_t polygons = 0;
-  for (const auto& s : shapes) polygons += s.mesh.num_face_vertices.size();
-  if (nv == 0 && polygons == 0)
+  if (nv == 0 && scan.triangles == 0)
     return io_error(ErrorCode::kParseError, in.source, "no vertex or face statements: not an OBJ file");
 
   AttributedMesh out;
@@ -238,39 +407,12 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
   mesh.positions.resize(nv);
   for (size_t i = 0; i < nv; ++i)
     mesh.positions[i] = {attrib.vertices[3 * i], attrib.vertices[3 * i + 1], attrib.vertices[3 * i + 2]};
+  attrib = tinyobj::attrib_t();  // free the float copy before the faces
 
   std::vector<int> face_material;  // per triangle
-  std::vector<uint32_t> poly;
-  size_t face = 0;
-  for (const auto& s : shapes) {
-    const auto& m = s.mesh;
-    size_t total = 0;
-    for (unsigned char n : m.num_face_vertices) total += n;
-    if (total != m.indices.size() || m.material_ids.size() != m.num_face_vertices.size())
-      return io_error(ErrorCode::kParseError, in.source,
-                      "shape '" + s.name + "' has a polygon with more than 255 vertices "
-                      "(tinyobjloader's limit)");
-    size_t offset = 0;
-    for (size_t f = 0; f < m.num_face_vertices.size(); ++f, ++face) {
-      poly.clear();
-      for (size_t k = 0; k < m.num_face_vertices[f]; ++k) {
-        int v = m.indices[offset + k].vertex_index;
-        if (v < 0 || static_cast<uint64_t>(v) >= nv)
-          return io_error(ErrorCode::kIndexOutOfRange, in.source,
-                          "line " + std::to_string(face_line(in.bytes, face)) + ": face " +
-                              std::to_string(face) + " refers to vertex " +
-                              std::to_string(static_cast<int64_t>(v) + 1) +
-                              " (1-based) but there are " + std::to_string(nv) + " vertices");
-        poly.push_back(static_cast<uint32_t>(v));
-      }
-      offset += m.num_face_vertices[f];
-      triangulate_polygon(mesh.positions, poly, mesh.triangles);
-      if (mesh.triangles.size() > options.max_faces)
-        return io_error(ErrorCode::kTooLarge, in.source,
-                        "more than " + std::to_string(options.max_faces) + " triangles");
-      face_material.resize(mesh.triangles.size(), m.material_ids[f]);
-    }
-  }
+  mesh.triangles.reserve(scan.triangles);
+  face_material.reserve(scan.triangles);
+  if (Status st = read_faces(in, reader.ids(), mesh, face_material); !st.ok()) return st.error();
 
   // Labels: a material's `volseg_label` when it has one (our own MTL), else
   // the smallest free value in order of first use; no material -> "default".

@@ -75,10 +75,12 @@ if(VOLSEG_BUILD_TESTS)
   set_tests_properties(quickstart PROPERTIES TIMEOUT 300 ENVIRONMENT
     "VOLSEG_QUICKSTART_RUN_ONLY=1;VOLSEG_BUILD_DIR=${CMAKE_BINARY_DIR};VOLSEG_QUICKSTART_OUT=${CMAKE_BINARY_DIR}/quickstart/sample")
   # The REST face end to end: httplib's client, the route table (server/src/http_routes.h).
-  target_link_libraries(rest_e2e_test PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
-  target_include_directories(rest_e2e_test PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
-  target_compile_definitions(rest_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
-  add_dependencies(rest_e2e_test volseg-server)
+  foreach(t rest_e2e_test http_service_test)
+    target_link_libraries(${t} PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
+    target_include_directories(${t} PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
+    target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
+    add_dependencies(${t} volseg-server)
+  endforeach()
 endif()
 # bench/: the benchmarks with VOLSEG_BUILD_BENCH; prepare_inputs also with the
 # tests (its repair steps are tested).

@@ -13,7 +13,16 @@ info:
     With `--auth-token-file`, every `/v1` request needs `Authorization: Bearer <token>`;
     `/healthz`, `/readyz` and `/metrics` stay open. With `--tls-cert`/`--tls-key` this face
     is HTTPS. Every error is `application/problem+json` (RFC 9457) with the stable `code`
-    that the gRPC face puts at the start of its messages.
+    that the gRPC face puts at the start of its messages. A path below with a method it
+    does not list is `405 METHOD_NOT_ALLOWED` with an `Allow` header; an unknown path is
+    `404 NO_SUCH_ROUTE`.
+
+    CORS is off by default. With `--cors-origin ORIGIN` (an origin, or `*`) every answer
+    carries `Access-Control-Allow-Origin: ORIGIN` and `Access-Control-Expose-Headers`
+    (Location, ETag, Content-Range, Content-Disposition, Retry-After,
+    X-Volseg-Part-Sha256), and `OPTIONS` on any of these paths is the preflight: 204 with
+    `Access-Control-Allow-Methods`, `-Allow-Headers` (Authorization, Content-Type,
+    Idempotency-Key, Range, If-Range, Last-Event-ID) and `-Max-Age: 600`.
   license:
     name: AGPL-3.0-only
     identifier: AGPL-3.0-only
@@ -37,8 +46,12 @@ paths:
       summary: Submit a mesh
       description: |
         The body is the mesh: STL, PLY, OBJ (no MTL), OFF, 3MF or Draco, named by
-        `Content-Type` or `input_format`, or recognised from its bytes
-        (`application/octet-stream`). Or `multipart/form-data` with a part `mesh` (its file
+        `input_format` (which wins over any `Content-Type`, such as the form type
+        `curl --data-binary` sends), else by `Content-Type`, or recognised from its bytes
+        (`application/octet-stream`); any other type is 415. The body is read as it
+        arrives (chunked too) and refused with 413 once it passes `--max-upload-mb`; a
+        `Content-Length` over it is refused before a byte is read (also in answer to
+        `Expect: 100-continue`), and the connection closes after that answer. Or `multipart/form-data` with a part `mesh` (its file
         name names the format) and an optional part `options` (JSON). Options come from the
         JSON (`options` query parameter or part) and then from one query parameter per
         field of `SegmentOptions`, by its path: `discretize.target_tets=3000`,
@@ -278,7 +291,8 @@ paths:
       summary: Cancel a job
       description: |
         QUEUED → CANCELLED at once; RUNNING → `cancel_requested`, CANCELLED within about a
-        second; a finished job is returned unchanged.
+        second; a finished job is returned unchanged. No body is needed (nor a
+        `Content-Length`); one that is sent (at most 64 KiB) is ignored.
       responses:
         '200':
           description: The job after the request.
@@ -292,6 +306,8 @@ paths:
           $ref: '#/components/responses/NotFound'
         '410':
           $ref: '#/components/responses/Gone'
+        '413':
+          $ref: '#/components/responses/TooLarge'
   /v1/jobs/{id}/events:
     parameters:
       - $ref: '#/components/parameters/JobId'
@@ -304,7 +320,15 @@ paths:
         and progress step (`event: progress`, coalesced to ≥ 1 % and ≥ 100 ms); `data` is a
         JobEvent as JSON. The stream ends after the final state, whose event carries the result
         or the error. Idle streams get a comment line every 2 s. At most `--http-threads`
-        minus 2 streams are open at once.
+        minus 2 streams are open at once. A request with `Last-Event-ID` (an EventSource
+        reconnecting after the stream ended) for a job in a final state is answered 204:
+        EventSource stops reconnecting on a 204.
+      parameters:
+        - name: Last-Event-ID
+          in: header
+          description: Sent by EventSource when it reconnects; only its presence is used.
+          schema:
+            type: string
       responses:
         '200':
           description: The event stream.
@@ -320,6 +344,8 @@ paths:
                 id: 1
                 event: state
                 data: {"job_id":"j-000001-4f2a","state":"QUEUED","stage":"queued","progress":0}
+        '204':
+          description: The job is final and the client had its stream (Last-Event-ID); nothing more will come.
         '401':
           $ref: '#/components/responses/Unauthenticated'
         '404':
@@ -563,7 +589,7 @@ components:
           schema:
             $ref: '#/components/schemas/Problem'
     NotFound:
-      description: No such job (JOB_NOT_FOUND), part or route (NO_SUCH_ROUTE).
+      description: No such job (JOB_NOT_FOUND), part (PART_NOT_FOUND) or route (NO_SUCH_ROUTE).
       content:
         application/problem+json:
           schema:

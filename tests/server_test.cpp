@@ -4,6 +4,7 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <future>
@@ -1009,6 +1010,80 @@ TEST(Service, ShutdownCancelModeStopsRunningJobsPromptly) {
   h.server->shutdown();
   EXPECT_LT(seconds_since(start), 2.0);
   EXPECT_EQ(store.get(running.id())->state, JobState::kCancelled);
+}
+
+}  // namespace
+}  // namespace volseg::server
+
+// ---- robustness: the intake after stop, workers, requests during shutdown ------
+
+namespace volseg::server {
+namespace {
+
+TEST(Executor, RefusesWorkAfterStopAndRunsWhatCameBefore) {
+  std::atomic<int> ran{0};
+  Executor e(2);
+  for (int i = 0; i < 10; ++i) ASSERT_TRUE(e.post([&] { ran++; }));
+  ASSERT_TRUE(e.post([] { throw 7; }));  // a throwing task ends no thread
+  e.stop();
+  EXPECT_EQ(ran.load(), 10);
+  // Before, a task posted now was queued and never run: its caller waited forever.
+  EXPECT_FALSE(e.post([&] { ran++; }));
+  EXPECT_EQ(ran.load(), 10);
+}
+
+TEST(Service, WorkerCatchesEverythingAndFailsTheJobInternal) {
+  ServerConfig c = config(1);
+  std::atomic<int> calls{0};
+  c.runner = [&calls](const JobSpec& spec, Context& ctx) -> JobOutcome {
+    if (calls++ == 0) throw 42;  // not a std::exception: before, std::terminate ended the server
+    return run_segmentation_job(spec, ctx);
+  };
+  Harness h(std::move(c));
+  v1::Job first, second;
+  ASSERT_TRUE(h.submit(small_draco(), small_options(), &first).ok());
+  const v1::Job f = h.wait_final(first.id());
+  EXPECT_EQ(f.state(), v1::FAILED);
+  EXPECT_EQ(f.error().code(), "INTERNAL") << f.error().message();
+  EXPECT_NE(f.error().message().find("unexpected exception"), std::string::npos) << f.error().message();
+  // The same worker takes the next job.
+  ASSERT_TRUE(h.submit(small_draco(), small_options(), &second).ok());
+  EXPECT_EQ(h.wait_final(second.id()).state(), v1::SUCCEEDED);
+}
+
+TEST(Service, RequestsDuringShutdownAllEnd) {
+  // Submitters and readers keep going while the server shuts down: each call
+  // ends (accepted, or refused with UNAVAILABLE / a closed channel), and
+  // shutdown() returns. A hang shows as a future not ready after a minute.
+  Harness h(config(1, 64));
+  std::atomic<bool> stop{false};
+  std::atomic<int> accepted{0}, refused{0};
+  auto submitter = [&] {
+    while (!stop) {
+      v1::Job j;
+      const grpc::Status st = h.submit(small_draco(), small_options(), &j, "", 4096);
+      (st.ok() ? accepted : refused)++;
+      if (!st.ok() && st.error_code() != grpc::StatusCode::UNAVAILABLE &&
+          st.error_code() != grpc::StatusCode::CANCELLED && st.error_code() != grpc::StatusCode::RESOURCE_EXHAUSTED)
+        ADD_FAILURE() << "submit during shutdown: " << st.error_code() << " " << st.error_message();
+      v1::Job g;
+      if (st.ok()) (void)h.get(j.id(), &g);
+    }
+  };
+  std::vector<std::future<void>> clients;
+  for (int i = 0; i < 4; ++i) clients.push_back(std::async(std::launch::async, submitter));
+  while (accepted < 2) std::this_thread::sleep_for(10ms);
+  auto down = std::async(std::launch::async, [&] { h.server->shutdown(); });
+  ASSERT_EQ(down.wait_for(120s), std::future_status::ready) << "shutdown() hangs";
+  std::this_thread::sleep_for(200ms);  // calls made after shutdown too
+  stop = true;
+  for (auto& f : clients) ASSERT_EQ(f.wait_for(60s), std::future_status::ready) << "a call hangs";
+  EXPECT_GE(accepted.load(), 2);
+  EXPECT_GT(refused.load(), 0);
+  // Every accepted job ended in a final state.
+  ListQuery q;
+  q.page_size = 500;
+  for (const auto& j : h.server->store().list(q).jobs) EXPECT_TRUE(is_final(j.state)) << j.id;
 }
 
 }  // namespace

@@ -1,15 +1,18 @@
 #include "admission.h"
 
 #include <cmath>
+#include <exception>
+#include <new>
 
 #include "volseg/io.h"
 #include "volseg/validate.h"
 
 namespace volseg::server {
 
-Expected<AdmittedInput> admit_upload(std::string_view bytes, MeshFormat format,
-                                     const SegmentOptions& options, const AdmissionLimits& limits,
-                                     Context& ctx) {
+namespace {
+
+Expected<AdmittedInput> admit(std::string_view bytes, MeshFormat format, const SegmentOptions& options,
+                              const AdmissionLimits& limits, Context& ctx) {
   // Checks the requested resolution, not TetGen's output: the -q bound's Steiner points come on
   // top, more the tighter discretize.radius_edge_ratio (sphere-cap at 20k: 14.5k tets at 1.6,
   // 22.6k at 1.1). Not estimated here; the discretize timeout bounds the run.
@@ -49,6 +52,23 @@ Expected<AdmittedInput> admit_upload(std::string_view bytes, MeshFormat format,
   out.faces = mesh->mesh.num_faces();
   out.mesh = std::make_shared<const AttributedMesh>(std::move(mesh.value()));
   return out;
+}
+
+}  // namespace
+
+Expected<AdmittedInput> admit_upload(std::string_view bytes, MeshFormat format,
+                                     const SegmentOptions& options, const AdmissionLimits& limits,
+                                     Context& ctx) {
+  // Runs on the intake threads for a request that waits for the answer: nothing may escape.
+  try {
+    return admit(bytes, format, options, limits, ctx);
+  } catch (const std::bad_alloc&) {
+    return service_error(Error{ErrorCode::kTooLarge, "out of memory while decoding and checking the upload"});
+  } catch (const std::exception& e) {
+    return service_error(Error{ErrorCode::kInternal, std::string("unexpected exception in admission: ") + e.what()});
+  } catch (...) {
+    return service_error(Error{ErrorCode::kInternal, "unexpected exception in admission"});
+  }
 }
 
 }  // namespace volseg::server

@@ -19,6 +19,8 @@ const char* service_code_name(ServiceCode code) {
     case ServiceCode::kClientGone: return "CLIENT_GONE";
     case ServiceCode::kUnsupportedMedia: return "UNSUPPORTED_MEDIA_TYPE";
     case ServiceCode::kNoRoute: return "NO_SUCH_ROUTE";
+    case ServiceCode::kMethodNotAllowed: return "METHOD_NOT_ALLOWED";
+    case ServiceCode::kNoSuchPart: return "PART_NOT_FOUND";
     case ServiceCode::kRangeNotSatisfiable: return "RANGE_NOT_SATISFIABLE";
   }
   return "UNKNOWN";
@@ -75,6 +77,8 @@ ErrorMapping map_service(ServiceCode code) {
     case ServiceCode::kClientGone: return row(S::CANCELLED, 499, "The client went away");
     case ServiceCode::kUnsupportedMedia: return row(S::INVALID_ARGUMENT, 415, "Unsupported media type");
     case ServiceCode::kNoRoute: return row(S::UNIMPLEMENTED, 404, "No such route");
+    case ServiceCode::kMethodNotAllowed: return row(S::UNIMPLEMENTED, 405, "Method not allowed");
+    case ServiceCode::kNoSuchPart: return row(S::NOT_FOUND, 404, "No such part");
     case ServiceCode::kRangeNotSatisfiable: return row(S::OUT_OF_RANGE, 416, "Range not satisfiable");
   }
   return row(S::INTERNAL, 500, "Internal error");

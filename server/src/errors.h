@@ -30,7 +30,9 @@ enum class ServiceCode {
   kShuttingDown,      // the server no longer accepts jobs
   kClientGone,        // the caller cancelled or its deadline passed
   kUnsupportedMedia,  // REST: a Content-Type or input_format the server does not read
-  kNoRoute,           // REST: no such path or method
+  kNoRoute,           // REST: no such path
+  kMethodNotAllowed,  // REST: the path exists, not with this method
+  kNoSuchPart,        // REST: a part index the job does not have
   kRangeNotSatisfiable,  // REST: a Range outside the part's bytes
 };
 

@@ -9,6 +9,8 @@
 #include <thread>
 #include <vector>
 
+#include "log.h"
+
 namespace volseg::server {
 
 class Executor {
@@ -21,15 +23,19 @@ class Executor {
   Executor(const Executor&) = delete;
   Executor& operator=(const Executor&) = delete;
 
-  void post(std::function<void()> task) {
+  // False once stop() began: the task is not taken and will never run, so the
+  // caller must answer its request itself (SHUTTING_DOWN).
+  [[nodiscard]] bool post(std::function<void()> task) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
+      if (stopping_) return false;
       tasks_.push_back(std::move(task));
     }
     cv_.notify_one();
+    return true;
   }
 
-  // Runs what was posted, then joins.
+  // Runs what was posted before, refuses what comes after, then joins.
   void stop() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -51,7 +57,13 @@ class Executor {
         task = std::move(tasks_.front());
         tasks_.pop_front();
       }
-      task();
+      try {
+        task();
+      } catch (...) {
+        // Tasks catch their own errors (admit_upload does) and answer their
+        // request; one that throws anyway must not end the process.
+        log::error("intake.exception", {});
+      }
     }
   }
 

@@ -5,13 +5,20 @@
 #include <openssl/pem.h>
 #include <openssl/ssl.h>
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+
 #include <cerrno>
+#include <filesystem>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
 #include <future>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <regex>
 #include <set>
 #include <thread>
 
@@ -30,6 +37,7 @@ namespace {
 
 constexpr size_t kMaxKeyBytes = 128, kMaxLabelBytes = 256, kMaxNameBytes = 1024;
 constexpr uint64_t kWriteSlice = uint64_t{1} << 20;  // part bytes per write
+constexpr uint64_t kMaxIgnoredBody = 64 * 1024;     // a body sent to a route that takes none
 
 std::string to_json(const google::protobuf::Message& m) {
   pbu::JsonPrintOptions o;
@@ -63,7 +71,7 @@ std::optional<MeshFormat> format_of_content_type(std::string type) {
       {"model/x.stl-ascii", MeshFormat::kStl}, {"application/sla", MeshFormat::kStl},
       {"model/3mf", MeshFormat::k3mf},
       {"application/vnd.ms-package.3dmanufacturing-3dmodel+xml", MeshFormat::k3mf},
-      {"model/obj", MeshFormat::kObj}, {"text/plain", MeshFormat::kObj},
+      {"model/obj", MeshFormat::kObj},
       {"application/x-ply", MeshFormat::kPly}, {"model/x-ply", MeshFormat::kPly},
       {"model/x-off", MeshFormat::kOff}, {"application/x-off", MeshFormat::kOff},
   };
@@ -203,6 +211,48 @@ std::optional<ByteRange> parse_range(const std::string& header, uint64_t size) {
   return r;
 }
 
+// The socket of the connection that carries `req`: httplib does not expose
+// it, so it is found by its two addresses among this process's descriptors.
+// -1 if not found. Valid while the request's handler runs.
+int connection_fd(const httplib::Request& req) {
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    const int fd = std::stoi(name);
+    sockaddr_storage local{}, peer{};
+    socklen_t ll = sizeof local, pl = sizeof peer;
+    if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &ll) != 0 ||
+        getpeername(fd, reinterpret_cast<sockaddr*>(&peer), &pl) != 0)
+      continue;
+    auto port_and_host = [](const sockaddr_storage& a) -> std::pair<int, std::string> {
+      char host[INET6_ADDRSTRLEN] = {};
+      if (a.ss_family == AF_INET) {
+        const auto& v4 = reinterpret_cast<const sockaddr_in&>(a);
+        inet_ntop(AF_INET, &v4.sin_addr, host, sizeof host);
+        return {ntohs(v4.sin_port), host};
+      }
+      if (a.ss_family == AF_INET6) {
+        const auto& v6 = reinterpret_cast<const sockaddr_in6&>(a);
+        inet_ntop(AF_INET6, &v6.sin6_addr, host, sizeof host);
+        return {ntohs(v6.sin6_port), host};
+      }
+      return {-1, ""};
+    };
+    const auto [lport, lhost] = port_and_host(local);
+    const auto [pport, phost] = port_and_host(peer);
+    if (lport == req.local_port && pport == req.remote_port && phost == req.remote_addr) return fd;
+  }
+  return -1;
+}
+
+// The peer closed its side (or the connection broke). Bytes waiting to be
+// read (a pipelined request) do not count.
+bool peer_closed(int fd) {
+  pollfd p{fd, POLLRDHUP, 0};
+  return poll(&p, 1, 0) > 0 && (p.revents & (POLLRDHUP | POLLHUP | POLLERR));
+}
+
 }  // namespace
 
 // One open event stream: woken by the store's subscription.
@@ -236,6 +286,8 @@ struct HttpService::Impl {
   std::deque<Converted> cache;
   static constexpr size_t kCacheEntries = 8;
 
+  std::vector<std::regex> route_regex;  // kHttpRoutes' patterns, in order
+
   Impl(HttpService& s, HttpConfig c, HttpDeps d) : self(s), config(std::move(c)), deps(std::move(d)) {}
 
   // ---- responses -----------------------------------------------------------
@@ -261,70 +313,175 @@ struct HttpService::Impl {
 
   // ---- routes --------------------------------------------------------------
 
-  void submit(const httplib::Request& req, httplib::Response& res) {
-    // Options: JSON (query "options" or the multipart part "options"), then one
-    // query parameter per field ("discretize.target_tets=3000").
-    v1::SegmentOptions options;
-    std::string options_json = req.get_param_value("options");
-    std::string body_copy;  // multipart: the mesh part
-    const std::string* body = &req.body;
-    std::string file_name, client_label = req.get_param_value("client_label"),
-                input_name = req.get_param_value("input_name");
-    std::string content_type = req.get_header_value("Content-Type");
+  // ---- uploads -------------------------------------------------------------
+
+  // The body of POST /v1/jobs as it arrives: the mesh (the whole body, or the
+  // multipart part "mesh") and the multipart part "options".
+  struct Upload {
+    std::string mesh, options_json, file_name, content_type;
+    uint64_t received = 0;  // every body byte, other multipart parts included
+  };
+
+  ServiceError upload_too_large(uint64_t bytes, bool announced) const {
+    const uint64_t limit = deps.limits.admission.max_upload_bytes;
+    return service_error(ServiceCode::kUploadTooLarge,
+                         std::string(announced ? "Content-Length announces " : "the body has ") +
+                             std::to_string(bytes) + (announced ? " bytes" : " bytes or more") +
+                             ", over this server's limit of " + std::to_string(limit) + " bytes (--max-upload-mb " +
+                             std::to_string(limit >> 20) + ")");
+  }
+
+  // Streams the body into `up`, never holding more than --max-upload-mb:
+  // chunked bodies are counted as they arrive, a Content-Length over the limit
+  // is refused before a byte is read.
+  std::optional<ServiceError> read_upload(const httplib::Request& req, const httplib::ContentReader& reader,
+                                          Upload& up) {
+    const uint64_t limit = deps.limits.admission.max_upload_bytes;
+    if (req.has_header("Content-Length")) {
+      const uint64_t announced = req.get_header_value<uint64_t>("Content-Length");
+      if (announced > limit) return upload_too_large(announced, true);
+      if (announced == 0) return std::nullopt;
+      if (!req.is_multipart_form_data()) up.mesh.reserve(announced);  // pages are touched only as bytes arrive
+    } else if (req.get_header_value("Transfer-Encoding").find("chunked") == std::string::npos) {
+      return std::nullopt;  // no body
+    }
+    uint64_t over = 0;  // the byte count that went past the limit
+    std::string* into = &up.mesh;
+    auto append = [&](const char* data, size_t n) {
+      if (up.received + n > limit) {
+        over = up.received + n;
+        return false;
+      }
+      up.received += n;
+      if (!into) return true;
+      if (into->size() + n > into->capacity())  // grow, but never past the limit
+        into->reserve(std::min<uint64_t>(limit, std::max<uint64_t>(2 * into->capacity(), into->size() + n)));
+      into->append(data, n);
+      return true;
+    };
+    bool ok = false;
     if (req.is_multipart_form_data()) {
-      if (!req.has_file("mesh"))
-        return problem(req, res, service_error(ServiceCode::kBadRequest, "a multipart upload needs a part named 'mesh'"));
-      const auto mesh = req.get_file_value("mesh");
-      body_copy = mesh.content;
-      body = &body_copy;
-      file_name = mesh.filename;
-      content_type = mesh.content_type;
-      if (req.has_file("options")) options_json = req.get_file_value("options").content;
-    }
-    // The format: ?input_format=, else the Content-Type, else the file name, else the bytes.
-    MeshFormat format = MeshFormat::kUnknown;
-    if (const std::string f = req.get_param_value("input_format"); !f.empty() && f != "auto") {
-      format = parse_format(f);
-      if (format == MeshFormat::kUnknown)
-        return problem(req, res, service_error(ServiceCode::kUnsupportedMedia, "input_format '" + f +
-                                                                                   "' is not one of stl, ply, obj, off, 3mf, drc, auto"));
+      ok = reader(
+          [&](const httplib::MultipartFormData& part) {
+            into = part.name == "mesh" ? &up.mesh : part.name == "options" ? &up.options_json : nullptr;
+            if (part.name == "mesh") {
+              up.file_name = part.filename;
+              up.content_type = part.content_type;
+              up.mesh.clear();
+            }
+            return true;
+          },
+          append);
     } else {
-      const auto ct = format_of_content_type(content_type);
-      if (!ct)
-        return problem(req, res, service_error(ServiceCode::kUnsupportedMedia,
-                                               "Content-Type '" + content_type +
-                                                   "' is not a mesh type this server reads (model/stl, model/3mf, "
-                                                   "model/obj, application/x-ply, model/x-off, application/x-draco, "
-                                                   "application/octet-stream)"));
-      format = *ct;
-      if (format == MeshFormat::kUnknown && !file_name.empty()) format = format_from_path(file_name);
+      ok = reader(append);
     }
+    if (over) return upload_too_large(over, false);
+    if (!ok)
+      return service_error(ServiceCode::kBadRequest,
+                           "the body ended after " + std::to_string(up.received) +
+                               " bytes: the client went away, or a chunked or multipart body is malformed");
+    return std::nullopt;
+  }
+
+  // The mesh format: ?input_format= wins (over a form type curl sends by
+  // default too), else the Content-Type (of the part "mesh" in a multipart
+  // body), else its file name; kUnknown: recognise the bytes.
+  Expected<MeshFormat> upload_format(const httplib::Request& req, const Upload& up, bool multipart) {
+    if (const std::string f = req.get_param_value("input_format"); !f.empty() && f != "auto") {
+      const MeshFormat format = parse_format(f);
+      if (format == MeshFormat::kUnknown)
+        return service_error(ServiceCode::kUnsupportedMedia,
+                             "input_format '" + f + "' is not one of stl, ply, obj, off, 3mf, drc, auto");
+      return format;
+    }
+    const std::string type = multipart ? up.content_type : req.get_header_value("Content-Type");
+    const auto ct = format_of_content_type(type);
+    if (!ct)
+      return service_error(ServiceCode::kUnsupportedMedia,
+                           "Content-Type '" + type +
+                               "' is not a mesh type this server reads (model/stl, model/3mf, model/obj, "
+                               "application/x-ply, model/x-off, application/x-draco, application/octet-stream); "
+                               "or name the format with ?input_format=");
+    if (*ct == MeshFormat::kUnknown && !up.file_name.empty()) return format_from_path(up.file_name);
+    return *ct;
+  }
+
+  // The options of a submit: JSON (query "options" or the multipart part
+  // "options"), then one query parameter per field ("discretize.target_tets=3000").
+  Expected<v1::SegmentOptions> upload_options(const httplib::Request& req, const std::string& options_json) {
+    v1::SegmentOptions options;
     if (!options_json.empty()) {
       const auto st = pbu::JsonStringToMessage(options_json, &options);
-      if (!st.ok())
-        return problem(req, res, service_error(ServiceCode::kBadRequest, "options: " + std::string(st.message())));
+      if (!st.ok()) return service_error(ServiceCode::kBadRequest, "options: " + std::string(st.message()));
     }
     static const std::set<std::string> kMeta = {"options", "client_label", "input_name", "input_format",
                                                 "idempotency_key"};
     for (const auto& [k, v] : req.params) {
       if (kMeta.count(k)) continue;
-      if (auto err = set_option(options, k, v)) return problem(req, res, service_error(ServiceCode::kBadRequest, *err));
+      if (auto err = set_option(options, k, v)) return service_error(ServiceCode::kBadRequest, *err);
     }
+    return options;
+  }
+
+  // Decode and check on the intake threads, as for gRPC (they bound the
+  // decoding work of both faces); cancelled when the client goes away.
+  Expected<AdmittedInput> admit(const httplib::Request& req, const std::string& body, MeshFormat format,
+                                const SegmentOptions& options) {
+    std::promise<Expected<AdmittedInput>> done;
+    auto admitted = done.get_future();
+    Context ctx;
+    if (!deps.intake.post([&] { done.set_value(admit_upload(body, format, options, deps.limits.admission, ctx)); }))
+      return service_error(ServiceCode::kShuttingDown, "the server is shutting down");
+    const int fd = connection_fd(req);
+    bool gone = false;
+    while (admitted.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
+      if (!gone && fd >= 0 && peer_closed(fd)) {
+        gone = true;
+        ctx.cancel();  // the task still ends (and is waited for): it holds references into this frame
+      }
+    }
+    auto result = admitted.get();
+    // Checked last: a client gone by now leaves no job behind.
+    if (gone || (fd >= 0 && peer_closed(fd)))
+      return service_error(ServiceCode::kClientGone, "the client went away before the job was accepted");
+    return result;
+  }
+
+  void refused(const httplib::Request& req, httplib::Response& res, const ServiceError& e,
+               const std::string& client_label) {
+    log::info("submit.refused", {{"code", e.code_name()}, {"message", e.message}, {"peer", req.remote_addr},
+                                 {"client_label", client_label}, {"api", std::string("http")}});
+    problem(req, res, e);
+  }
+
+  void submit(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader) {
+    const bool multipart = req.is_multipart_form_data();
+    std::string client_label = req.get_param_value("client_label"), input_name = req.get_param_value("input_name");
     std::string key = req.get_header_value("Idempotency-Key");
     if (key.empty()) key = req.get_param_value("idempotency_key");
     if (key.size() > kMaxKeyBytes)
       return problem(req, res, service_error(ServiceCode::kBadRequest, "Idempotency-Key has " + std::to_string(key.size()) + " bytes, at most 128"));
     if (client_label.size() > kMaxLabelBytes)
       return problem(req, res, service_error(ServiceCode::kBadRequest, "client_label has " + std::to_string(client_label.size()) + " bytes, at most 256"));
-    if (input_name.empty()) input_name = file_name;
     if (input_name.size() > kMaxNameBytes)
       return problem(req, res, service_error(ServiceCode::kBadRequest, "input_name has " + std::to_string(input_name.size()) + " bytes, at most 1024"));
-
-
-    auto core = to_core(options);
+    Upload up;
+    // Everything that does not need the body is checked before reading it.
+    if (!multipart) {
+      if (auto f = upload_format(req, up, false); !f) return refuse_unread(req, res, &reader, f.error());
+    }
+    if (auto e = read_upload(req, reader, up)) {
+      refused(req, res, *e, client_label);
+      return close_connection(res);
+    }
+    std::string options_json = req.get_param_value("options");
+    if (multipart && !up.options_json.empty()) options_json = up.options_json;
+    auto options = upload_options(req, options_json);
+    if (!options) return problem(req, res, options.error());
+    auto core = to_core(*options);
     if (!core) return problem(req, res, core.error());
     std::string options_wire;
-    options.SerializeToString(&options_wire);
+    options->SerializeToString(&options_wire);
     if (!key.empty()) {
       auto existing = deps.store.find_by_key(key, options_wire);
       if (!existing) return problem(req, res, existing.error());
@@ -335,30 +492,27 @@ struct HttpService::Impl {
         return job_response(res, **existing, false, 200);
       }
     }
-    if (body->empty()) return problem(req, res, service_error(ServiceCode::kBadRequest, "the request has no mesh in its body"));
-    if (format == MeshFormat::kUnknown) {
-      format = sniff_format(std::string_view(*body).substr(0, 4096), body->size());
-      if (format == MeshFormat::kUnknown)
+    if (multipart && up.file_name.empty() && up.content_type.empty() && up.mesh.empty())
+      return problem(req, res, service_error(ServiceCode::kBadRequest, "a multipart upload needs a part named 'mesh'"));
+    auto format = upload_format(req, up, multipart);
+    if (!format) return problem(req, res, format.error());
+    const std::string& body = up.mesh;
+    if (body.empty()) return problem(req, res, service_error(ServiceCode::kBadRequest, "the request has no mesh in its body"));
+    if (*format == MeshFormat::kUnknown) {
+      *format = sniff_format(std::string_view(body).substr(0, 4096), body.size());
+      if (*format == MeshFormat::kUnknown)
         return problem(req, res, service_error(ServiceCode::kUnsupportedMedia,
                                                "the body is not a mesh format this server recognises (" +
-                                                   std::to_string(body->size()) +
+                                                   std::to_string(body.size()) +
                                                    " bytes); name it with Content-Type or ?input_format="));
     }
-    if (input_name.empty()) input_name = std::string("upload.") + format_name(format);
+    if (input_name.empty()) input_name = up.file_name;
+    if (input_name.size() > kMaxNameBytes)
+      return problem(req, res, service_error(ServiceCode::kBadRequest, "the mesh part's file name has " + std::to_string(input_name.size()) + " bytes, at most 1024"));
+    if (input_name.empty()) input_name = std::string("upload.") + format_name(*format);
 
-    // Admission on the intake threads, as for gRPC: they bound the decoding work of both faces.
-    std::promise<Expected<AdmittedInput>> done;
-    auto admitted_future = done.get_future();
-    Context admission_ctx;
-    deps.intake.post([&] {
-      done.set_value(admit_upload(*body, format, core->options, deps.limits.admission, admission_ctx));
-    });
-    auto admitted = admitted_future.get();
-    if (!admitted) {
-      log::info("submit.refused", {{"code", admitted.error().code_name()}, {"message", admitted.error().message},
-                                   {"peer", req.remote_addr}, {"client_label", client_label}, {"api", std::string("http")}});
-      return problem(req, res, admitted.error());
-    }
+    auto admitted = admit(req, body, *format, core->options);
+    if (!admitted) return refused(req, res, admitted.error(), client_label);
     JobSpec spec;
     spec.idempotency_key = key;
     spec.client_label = client_label;
@@ -366,22 +520,31 @@ struct HttpService::Impl {
     spec.options_wire = options_wire;
     spec.options = core->options;
     spec.part_format = core->part_format;
-    spec.input_bytes = body->size();
+    spec.input_bytes = body.size();
     spec.input_faces = admitted->faces;
     spec.input = std::move(admitted->mesh);
     auto snap = deps.store.submit(std::move(spec));
-    if (!snap) {
-      log::info("submit.refused", {{"code", snap.error().code_name()}, {"message", snap.error().message},
-                                   {"peer", req.remote_addr}, {"client_label", client_label}, {"api", std::string("http")}});
-      return problem(req, res, snap.error());
-    }
-    deps.metrics.job_accepted("http", body->size());
-    log::info("job.accepted", {{"job_id", snap->id}, {"bytes", uint64_t{body->size()}}, {"faces", snap->spec.input_faces},
+    if (!snap) return refused(req, res, snap.error(), client_label);
+    deps.metrics.job_accepted("http", body.size());
+    log::info("job.accepted", {{"job_id", snap->id}, {"bytes", uint64_t{body.size()}}, {"faces", snap->spec.input_faces},
                                {"client_label", snap->spec.client_label}, {"peer", req.remote_addr},
                                {"queue_position", uint64_t{snap->queue_position}}, {"api", std::string("http")}});
     res.set_header("Location", "/v1/jobs/" + snap->id);
     job_response(res, *snap, false, 202);
   }
+
+  // An answer before the body was read. The body is read and dropped (up to
+  // the upload limit; nothing is kept), so that a client still sending it
+  // gets the answer and the connection stays usable; past the limit the
+  // connection closes after the answer (the unread rest would be parsed as a
+  // request).
+  void refuse_unread(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader* reader,
+                     const ServiceError& e) {
+    if (!reader || drain_body(req, *reader, deps.limits.admission.max_upload_bytes)) close_connection(res);
+    problem(req, res, e);
+  }
+  static void close_connection(httplib::Response& res) { res.set_header("Connection", "close"); }
+
 
   void list(const httplib::Request& req, httplib::Response& res) {
     ListQuery q;
@@ -423,12 +586,34 @@ struct HttpService::Impl {
     job_response(res, *snap, true);
   }
 
-  void cancel(const httplib::Request& req, httplib::Response& res, const std::string& id) {
+  // POST …:cancel takes no body (no Content-Length either); one sent anyway
+  // (a JSON "{}", at most 64 KiB) is read and ignored.
+  void cancel(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader,
+              const std::string& id) {
+    if (auto e = drain_body(req, reader, kMaxIgnoredBody)) {
+      close_connection(res);
+      return problem(req, res, *e);
+    }
     auto snap = deps.store.cancel(id);
     if (!snap) return problem(req, res, snap.error());
     log::info("job.cancel_requested", {{"job_id", snap->id}, {"state", std::string(job_state_name(snap->state))},
                                        {"peer", req.remote_addr}, {"api", std::string("http")}});
     job_response(res, *snap, true);
+  }
+
+  std::optional<ServiceError> drain_body(const httplib::Request& req, const httplib::ContentReader& reader,
+                                         uint64_t cap) {
+    const bool chunked = req.get_header_value("Transfer-Encoding").find("chunked") != std::string::npos;
+    const uint64_t announced = req.has_header("Content-Length") ? req.get_header_value<uint64_t>("Content-Length") : 0;
+    const auto too_large = service_error(ServiceCode::kUploadTooLarge, "this route takes no body; at most " +
+                                                                           std::to_string(cap) + " bytes are ignored");
+    if (announced > cap) return too_large;
+    if (announced == 0 && !chunked) return std::nullopt;
+    uint64_t n = 0;
+    const bool ok = reader([&](const char*, size_t len) { return (n += len) <= cap; });
+    if (n > cap) return too_large;
+    if (!ok) return service_error(ServiceCode::kBadRequest, "the body could not be read");
+    return std::nullopt;
   }
 
   Expected<JobSnapshot> succeeded(const std::string& id) {
@@ -452,7 +637,7 @@ struct HttpService::Impl {
     const auto& parts = snap->result->parts;
     if (n_text.empty() || n_text.size() > 9 || n_text.find_first_not_of("0123456789") != std::string::npos ||
         std::stoul(n_text) >= parts.size())
-      return problem(req, res, service_error(ServiceCode::kNotFound, "job " + id + " has no part '" + n_text + "'; it has " +
+      return problem(req, res, service_error(ServiceCode::kNoSuchPart, "job " + id + " has no part '" + n_text + "'; it has " +
                                                                          std::to_string(parts.size()) + " parts" +
                                                                          (parts.empty() ? std::string() : ", 0 … " + std::to_string(parts.size() - 1))));
     const PartData& p = parts[std::stoul(n_text)];
@@ -539,6 +724,14 @@ struct HttpService::Impl {
   void events(const httplib::Request& req, httplib::Response& res, const std::string& id) {
     auto snap = deps.store.get(id);
     if (!snap) return problem(req, res, snap.error());
+    // An EventSource reconnects after the stream ends, sending the last id it
+    // saw; the stream of a finished job has nothing more: 204 tells it to stop
+    // (WHATWG HTML, server-sent events). A first request (no Last-Event-ID)
+    // still gets the final event.
+    if (req.has_header("Last-Event-ID") && is_final(snap->state)) {
+      res.status = 204;
+      return;
+    }
     const uint32_t max_streams = std::max(1u, config.threads > 2 ? config.threads - 2 : 1u);
     if (self.streams_.fetch_add(1) + 1 > max_streams) {
       self.streams_--;
@@ -616,23 +809,50 @@ struct HttpService::Impl {
 
   // ---- assembly ------------------------------------------------------------
 
-  void install() {
-    httplib::Server& s = *server;
-    const unsigned threads = std::max(2u, config.threads);
-    s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
-    s.set_payload_max_length(deps.limits.admission.max_upload_bytes);
-    s.set_keep_alive_timeout(5);
-    s.set_pre_routing_handler([](const httplib::Request& req, httplib::Response&) {
-      // Ranges are applied by the part route alone (with 416 as problem+json);
-      // httplib would otherwise slice every body, error bodies included.
-      const_cast<httplib::Request&>(req).ranges.clear();
-      return httplib::Server::HandlerResponse::Unhandled;
+  // The methods of the routes whose pattern matches `path` ("GET, POST").
+  std::string methods_of(const std::string& path) const {
+    std::string out;
+    for (size_t i = 0; i < kHttpRoutes.size(); ++i)
+      if (std::regex_match(path, route_regex[i]) && out.find(kHttpRoutes[i].method) == std::string::npos)
+        out += (out.empty() ? "" : ", ") + std::string(kHttpRoutes[i].method);
+    return out;
+  }
+
+  void install_cors(httplib::Server& s) {
+    if (config.cors_origin.empty()) return;  // off by default: same-origin only
+    httplib::Headers h = {
+        {"Access-Control-Allow-Origin", config.cors_origin},
+        {"Access-Control-Expose-Headers",
+         "Location, ETag, Content-Range, Content-Disposition, Retry-After, X-Volseg-Part-Sha256"},
+    };
+    if (config.cors_origin != "*") h.emplace("Vary", "Origin");
+    s.set_default_headers(h);
+    s.Options(R"(/.*)", [this](const httplib::Request& req, httplib::Response& res) {
+      const std::string methods = methods_of(req.path);
+      if (methods.empty())
+        return problem(req, res, service_error(ServiceCode::kNoRoute, "no route OPTIONS " + req.path));
+      res.status = 204;
+      res.set_header("Allow", methods + ", OPTIONS");
+      res.set_header("Access-Control-Allow-Methods", methods + ", OPTIONS");
+      res.set_header("Access-Control-Allow-Headers",
+                     "Authorization, Content-Type, Idempotency-Key, Range, If-Range, Last-Event-ID");
+      res.set_header("Access-Control-Max-Age", "600");
     });
+  }
+
+  void install_errors(httplib::Server& s) {
     s.set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
-      if (!res.body.empty() || res.is_chunked_content_provider_ || res.content_length_ > 0) return;
+      if (!res.body.empty() || res.is_chunked_content_provider_ || res.content_length_ > 0 || res.status == 204) return;
       switch (res.status) {
-        case 404:
+        case 404: {
+          // A path that exists with other methods: 405 and the ones it has.
+          if (const std::string methods = methods_of(req.path); !methods.empty()) {
+            res.set_header("Allow", methods);
+            return problem(req, res, service_error(ServiceCode::kMethodNotAllowed,
+                                                   req.method + " " + req.path + ": the route takes " + methods));
+          }
           return problem(req, res, service_error(ServiceCode::kNoRoute, "no route " + req.method + " " + req.path));
+        }
         case 413:
           return problem(req, res, service_error(ServiceCode::kUploadTooLarge,
                                                  "the body is over this server's limit of " +
@@ -658,13 +878,43 @@ struct HttpService::Impl {
       log::error("http.exception", {{"path", req.path}, {"message", what}});
       problem(req, res, service_error(Error{ErrorCode::kInternal, "unexpected exception: " + what}));
     });
+  }
+
+  void install() {
+    httplib::Server& s = *server;
+    const unsigned threads = std::max(2u, config.threads);
+    s.new_task_queue = [threads] { return new httplib::ThreadPool(threads); };
+    s.set_payload_max_length(deps.limits.admission.max_upload_bytes);
+    s.set_keep_alive_timeout(5);
+    s.set_keep_alive_max_count(100);  // httplib's default, 5, reconnects a polling client every 5 requests
+    // Headers and body go out in separate writes: with Nagle, a kept-alive
+    // connection's next answer waited for the client's delayed ACK (~40 ms).
+    s.set_tcp_nodelay(true);
+    // An announced body over the limit is refused before the client sends it.
+    s.set_expect_100_continue_handler([this](const httplib::Request& req, httplib::Response& res) {
+      const uint64_t announced = req.has_header("Content-Length") ? req.get_header_value<uint64_t>("Content-Length") : 0;
+      if (announced <= deps.limits.admission.max_upload_bytes) return 100;
+      problem(req, res, upload_too_large(announced, true));
+      close_connection(res);
+      return res.status;
+    });
+    s.set_pre_routing_handler([](const httplib::Request& req, httplib::Response&) {
+      // Ranges are applied by the part route alone (with 416 as problem+json);
+      // httplib would otherwise slice every body, error bodies included.
+      const_cast<httplib::Request&>(req).ranges.clear();
+      return httplib::Server::HandlerResponse::Unhandled;
+    });
+    install_errors(s);
+    install_cors(s);
     s.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
       deps.metrics.http_request(req.method, res.status);
       log::debug("http.request", {{"method", req.method}, {"path", req.path}, {"status", int64_t{res.status}},
                                   {"peer", req.remote_addr}});
     });
     for (const HttpRouteInfo& r : kHttpRoutes) {
-      auto handler = [this, r](const httplib::Request& req, httplib::Response& res) {
+      route_regex.emplace_back(std::string(r.pattern));
+      auto handler = [this, r](const httplib::Request& req, httplib::Response& res,
+                               const httplib::ContentReader* reader) {
         if (r.authenticated && deps.auth.enabled()) {
           const std::string* value = nullptr;
           std::string header;
@@ -672,23 +922,28 @@ struct HttpService::Impl {
             header = req.get_header_value("Authorization");
             value = &header;
           }
-          if (auto e = deps.auth.check_header(value)) return problem(req, res, *e);
+          if (auto e = deps.auth.check_header(value)) return reader ? refuse_unread(req, res, reader, *e) : problem(req, res, *e);
         }
-        dispatch(r.route, req, res);
+        dispatch(r.route, req, res, reader);
       };
       const std::string pattern(r.pattern);
-      if (r.method == "GET") s.Get(pattern, handler);
-      else s.Post(pattern, handler);
+      // POST routes read their bodies themselves (streamed, against the limit).
+      if (r.method == "GET")
+        s.Get(pattern, [handler](const httplib::Request& req, httplib::Response& res) { handler(req, res, nullptr); });
+      else
+        s.Post(pattern, [handler](const httplib::Request& req, httplib::Response& res,
+                                  const httplib::ContentReader& reader) { handler(req, res, &reader); });
     }
   }
 
-  void dispatch(HttpRoute route, const httplib::Request& req, httplib::Response& res) {
+  void dispatch(HttpRoute route, const httplib::Request& req, httplib::Response& res,
+                const httplib::ContentReader* reader) {
     auto arg = [&](size_t i) { return i < req.matches.size() ? std::string(req.matches[i]) : std::string(); };
     switch (route) {
-      case HttpRoute::kSubmit: return submit(req, res);
+      case HttpRoute::kSubmit: return submit(req, res, *reader);
       case HttpRoute::kList: return list(req, res);
       case HttpRoute::kGet: return get(req, res, arg(1));
-      case HttpRoute::kCancel: return cancel(req, res, arg(1));
+      case HttpRoute::kCancel: return cancel(req, res, *reader, arg(1));
       case HttpRoute::kEvents: return events(req, res, arg(1));
       case HttpRoute::kReport: return report(req, res, arg(1));
       case HttpRoute::kPart: return part(req, res, arg(1), arg(2));

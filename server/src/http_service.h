@@ -21,6 +21,7 @@ struct HttpConfig {
   unsigned threads = 16;                   // connections served at once (event streams hold one each)
   std::string tls_cert_pem, tls_key_pem;   // both set: HTTPS (the gRPC face's certificate)
   double sse_heartbeat_s = 2;              // comment line on idle event streams; finds gone clients
+  std::string cors_origin;                 // Access-Control-Allow-Origin ("*" or an origin); empty: no CORS
 };
 
 struct HttpDeps {

@@ -48,6 +48,9 @@ int main(int argc, char** argv) {
                  "REST connections served at once; event streams hold one each, at most this minus 2")
       ->check(CLI::Range(4u, 1024u))
       ->capture_default_str();
+  app.add_option("--cors-origin", cfg.http_cors_origin,
+                 "Let browser pages from this origin (e.g. https://farm.example, or *) use the REST face: "
+                 "CORS headers and OPTIONS preflight (off unless given)");
   app.add_option("--workers", cfg.workers, "Jobs run at once (0: one per core)")->capture_default_str();
   app.add_option("--queue-size", cfg.store.queue_size,
                  "Jobs that may wait for a worker; more get RESOURCE_EXHAUSTED (HTTP 503)")

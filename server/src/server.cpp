@@ -76,6 +76,7 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     HttpConfig hc;
     hc.listen = c.http_listen;
     hc.threads = c.http_threads;
+    hc.cors_origin = c.http_cors_origin;
     hc.tls_cert_pem = c.tls_cert_pem;
     hc.tls_key_pem = c.tls_key_pem;
     auto http = HttpService::start(std::move(hc), HttpDeps{*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits,

@@ -38,6 +38,7 @@ struct ServerConfig {
   unsigned intake_threads = 2;             // decode + check uploads (both faces)
   std::string http_listen;                 // HOST:PORT of the REST face; empty: none
   unsigned http_threads = 16;              // REST connections served at once
+  std::string http_cors_origin;            // --cors-origin: "*" or an origin; empty: no CORS headers
   JobRunner runner = run_segmentation_job;
 };
 

@@ -114,8 +114,10 @@ class SubmitReactor final : public grpc::ServerReadReactor<v1::SubmitJobRequest>
       return refuse(service_error(ServiceCode::kBadRequest, "the upload ended after " + std::to_string(received_) +
                                                                 " of the " + std::to_string(header_.total_bytes()) +
                                                                 " bytes the header announced"));
-    // Decoding and checking can take a while: not on gRPC's thread.
-    svc_.intake().post([this] { admit(); });
+    // Decoding and checking can take a while: not on gRPC's thread. The intake
+    // refuses work once the server stops; the call must still end.
+    if (!svc_.intake().post([this] { admit(); }))
+      refuse(service_error(ServiceCode::kShuttingDown, "the server is shutting down"));
   }
 
   void admit() {

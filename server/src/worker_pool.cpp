@@ -38,6 +38,9 @@ void WorkerPool::loop(unsigned index) {
     } catch (const std::exception& e) {
       // A bug, but the job must still end visibly (never silently lost).
       outcome.error = make_error(ErrorCode::kInternal, std::string("unexpected exception: ") + e.what());
+    } catch (...) {
+      // Not a std::exception (a thrown int, a foreign library's type): the same.
+      outcome.error = make_error(ErrorCode::kInternal, "unexpected exception of a type that is not std::exception");
     }
     const double seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

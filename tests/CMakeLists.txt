@@ -41,3 +41,9 @@ add_test(NAME BenchTools.AbScriptComparesAlternatingRuns
 add_test(NAME BenchTools.PrepareInputsFixesDegenerateFaces
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/prepare_inputs_test.sh $<TARGET_FILE:prepare_inputs>
                  $<TARGET_FILE:volseg>)
+
+# The REST face's answers against docs/openapi.yaml (Prism's validating proxy) and
+# its event stream through a real EventSource; npm packages pinned in tests/node/.
+add_test(NAME RestContract.AnswersMatchOpenApiAndEventSourceStops
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rest_contract_test.sh $<TARGET_FILE:volseg-server> ${PROJECT_SOURCE_DIR})
+set_tests_properties(RestContract.AnswersMatchOpenApiAndEventSourceStops PROPERTIES TIMEOUT 600)

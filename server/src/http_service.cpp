@@ -21,6 +21,7 @@
 #include <regex>
 #include <set>
 #include <thread>
+#include <utility>
 
 #include "admission.h"
 #include "convert.h"
@@ -38,6 +39,9 @@ namespace {
 constexpr size_t kMaxKeyBytes = 128, kMaxLabelBytes = 256, kMaxNameBytes = 1024;
 constexpr uint64_t kWriteSlice = uint64_t{1} << 20;  // part bytes per write
 constexpr uint64_t kMaxIgnoredBody = 64 * 1024;     // a body sent to a route that takes none
+// Set by an answer given before the request's body was read, on the
+// connection's thread, for the logger (after the answer is written) to linger().
+thread_local bool t_linger_after_answer = false;
 
 std::string to_json(const google::protobuf::Message& m) {
   pbu::JsonPrintOptions o;
@@ -251,6 +255,26 @@ int connection_fd(const httplib::Request& req) {
 bool peer_closed(int fd) {
   pollfd p{fd, POLLRDHUP, 0};
   return poll(&p, 1, 0) > 0 && (p.revents & (POLLRDHUP | POLLHUP | POLLERR));
+}
+
+// Lingering close (as nginx's): after an answer sent before the request's body
+// was read, stop writing and read and drop what the client still sends, for a
+// while, so that the close does not reset the connection under the answer
+// (a client still writing would then lose it: EPIPE or ECONNRESET).
+void linger(int fd) {
+  constexpr auto kLinger = std::chrono::seconds(2);
+  constexpr uint64_t kMaxBytes = uint64_t{64} << 20;
+  shutdown(fd, SHUT_WR);
+  const auto end = std::chrono::steady_clock::now() + kLinger;
+  char scratch[65536];
+  for (uint64_t dropped = 0; dropped < kMaxBytes;) {
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
+    pollfd p{fd, POLLIN, 0};
+    if (left.count() <= 0 || poll(&p, 1, static_cast<int>(left.count())) <= 0) return;
+    const ssize_t n = recv(fd, scratch, sizeof scratch, MSG_DONTWAIT);
+    if (n <= 0) return;  // the client closed (or the connection broke)
+    dropped += static_cast<uint64_t>(n);
+  }
 }
 
 }  // namespace
@@ -543,7 +567,10 @@ struct HttpService::Impl {
     if (!reader || drain_body(req, *reader, deps.limits.admission.max_upload_bytes)) close_connection(res);
     problem(req, res, e);
   }
-  static void close_connection(httplib::Response& res) { res.set_header("Connection", "close"); }
+  static void close_connection(httplib::Response& res) {
+    res.set_header("Connection", "close");
+    t_linger_after_answer = true;
+  }
 
 
   void list(const httplib::Request& req, httplib::Response& res) {
@@ -907,6 +934,9 @@ struct HttpService::Impl {
     install_errors(s);
     install_cors(s);
     s.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
+      // Called after the answer was written, before httplib closes the socket.
+      if (std::exchange(t_linger_after_answer, false))
+        if (const int fd = connection_fd(req); fd >= 0) linger(fd);
       deps.metrics.http_request(req.method, res.status);
       log::debug("http.request", {{"method", req.method}, {"path", req.path}, {"status", int64_t{res.status}},
                                   {"peer", req.remote_addr}});

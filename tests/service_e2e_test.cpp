@@ -598,3 +598,97 @@ TEST(ServiceE2E, InterruptingSubmitCancelsTheJob) {
 
 }  // namespace
 }  // namespace volseg
+
+// ---- faults ------------------------------------------------------------------
+
+namespace volseg {
+namespace {
+
+// The state of a job by `volseg jobs get --json` (empty when it cannot be read).
+json job_json(const std::string& id, const std::string& at) {
+  CliRun g = volseg_cli("jobs get " + id + at + " --json");
+  return g.code == 0 ? json::parse(g.out, nullptr, false) : json();
+}
+
+// TetGen's child killed from outside (as the OOM killer would): the job fails
+// with a message saying so, the worker and the server go on.
+TEST(ServiceE2E, TetGenChildKilledFromOutsideFailsTheJobAndTheServerGoesOn) {
+  const fs::path dir = test::temp_dir();
+  Server server({"--workers", "1"}, dir);
+  const std::string at = " --server " + server.address();
+  CliRun a = volseg_cli("submit " + sample_drc(dir, 5).string() + at + " --detach --target-tets 2000000");
+  ASSERT_EQ(a.code, 0) << a.err;
+  const std::string id = a.out.substr(0, a.out.find('\n'));
+  std::vector<pid_t> kids;
+  for (int i = 0; i < 1000 && kids.empty(); ++i) {
+    kids = children_of(server.process().pid());
+    if (kids.empty()) std::this_thread::sleep_for(10ms);
+  }
+  ASSERT_EQ(kids.size(), 1u) << "the job's TetGen child never started";
+  ASSERT_EQ(kill(kids[0], SIGKILL), 0);
+  json j;
+  for (int i = 0; i < 600; ++i) {
+    j = job_json(id, at);
+    if (j.value("state", "") == "FAILED" || j.value("state", "") == "SUCCEEDED") break;
+    std::this_thread::sleep_for(100ms);
+  }
+  ASSERT_EQ(j.value("state", ""), "FAILED") << j.dump() << server.log();
+  EXPECT_EQ(j["error"].value("code", ""), "TETRAHEDRALIZATION_FAILED") << j.dump();
+  EXPECT_NE(j["error"].value("message", "").find("killed by signal 9"), std::string::npos) << j.dump();
+  // Not retried as if TetGen had hung: killed from outside is final.
+  EXPECT_TRUE(children_of(server.process().pid()).empty());
+  CliRun b = volseg_cli("submit " + sample_drc(dir, 3).string() + at + " --target-tets 3000 -q -o " +
+                        (dir / "after").string());
+  EXPECT_EQ(b.code, 0) << b.err;
+  EXPECT_TRUE(fs::exists(dir / "after" / "report.json"));
+}
+
+// A small tmpfs mounted for the test (root and CAP_SYS_ADMIN needed), unmounted after.
+class SmallTmpfs {
+ public:
+  SmallTmpfs(const fs::path& at, const std::string& size) : at_(at) {
+    fs::create_directories(at_);
+    mounted_ = std::system(("mount -t tmpfs -o size=" + size + " tmpfs " + at_.string() + " 2>/dev/null").c_str()) == 0;
+  }
+  ~SmallTmpfs() {
+    if (mounted_) (void)std::system(("umount " + at_.string()).c_str());
+  }
+  bool mounted() const { return mounted_; }
+
+ private:
+  fs::path at_;
+  bool mounted_ = false;
+};
+
+// The disk fills while parts are written: the command fails naming the file
+// and the cause; the job stays SUCCEEDED on the server, which keeps serving,
+// and a fetch into a directory with room writes everything. The same for
+// `volseg segment`.
+TEST(ServiceE2E, DiskFullDuringExportFailsClearlyAndTheServerKeepsServing) {
+  const fs::path dir = test::temp_dir();
+  SmallTmpfs full(dir / "full", "96k");
+  if (!full.mounted()) GTEST_SKIP() << "cannot mount a tmpfs here (needs root and CAP_SYS_ADMIN)";
+  Server server({"--workers", "1"}, dir);
+  const std::string at = " --server " + server.address();
+  CliRun s = volseg_cli("submit " + sample_drc(dir, 4).string() + at + " --target-tets 3000 -q --format stl -o " +
+                        (dir / "full" / "out").string());
+  EXPECT_NE(s.code, 0) << s.out;
+  EXPECT_NE(s.err.find("No space left on device"), std::string::npos) << s.err;
+  EXPECT_NE(s.err.find((dir / "full" / "out").string()), std::string::npos) << s.err;
+  CliRun l = volseg_cli("jobs list" + at + " --state SUCCEEDED --json");
+  ASSERT_EQ(l.code, 0) << l.err;
+  json list = json::parse(l.out);
+  ASSERT_EQ(list.size(), 1u) << l.out;
+  const std::string id = list[0]["id"];
+  CliRun f = volseg_cli("jobs fetch " + id + at + " -o " + (dir / "room").string() + " --format stl -q");
+  EXPECT_EQ(f.code, 0) << f.err;
+  EXPECT_TRUE(fs::exists(dir / "room" / "report.json"));
+  CliRun local = volseg_cli("segment " + sample_drc(dir, 4).string() + " --target-tets 3000 -q --format stl -o " +
+                            (dir / "full" / "local").string());
+  EXPECT_NE(local.code, 0);
+  EXPECT_NE(local.err.find("No space left on device"), std::string::npos) << local.err;
+  EXPECT_EQ(job_json(id, at).value("state", ""), "SUCCEEDED");
+}
+
+}  // namespace
+}  // namespace volseg

@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -91,11 +92,17 @@ AttributedMesh with_complete_palette(const AttributedMesh& m) {
 }
 
 Status save_file(const std::filesystem::path& path, std::string_view bytes) {
+  errno = 0;
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) return make_error(ErrorCode::kIoError, path.string() + ": cannot open for writing");
+  if (!out)
+    return make_error(ErrorCode::kIoError, path.string() + ": cannot open for writing" +
+                                               (errno ? std::string(": ") + std::strerror(errno) : std::string()));
   out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   out.close();
-  if (!out) return make_error(ErrorCode::kIoError, path.string() + ": write failed");
+  // errno says why (ENOSPC: "No space left on device" when the disk is full).
+  if (!out)
+    return make_error(ErrorCode::kIoError, path.string() + ": write failed" +
+                                               (errno ? std::string(": ") + std::strerror(errno) : std::string()));
   return Status::Ok();
 }
 

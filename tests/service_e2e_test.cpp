@@ -239,6 +239,15 @@ std::vector<pid_t> children_of(pid_t parent) {
   }
   return out;
 }
+// The children of `parent` once it has some (or none after 10 s).
+std::vector<pid_t> wait_for_children(pid_t parent) {
+  std::vector<pid_t> kids;
+  for (int i = 0; i < 1000 && kids.empty(); ++i) {
+    kids = children_of(parent);
+    if (kids.empty()) std::this_thread::sleep_for(10ms);
+  }
+  return kids;
+}
 // Still running: a zombie waiting for init to reap it does not count.
 bool still_running(pid_t pid) {
   const char state = proc_state(std::to_string(pid)).first;
@@ -253,11 +262,7 @@ TEST(ServiceE2E, KilledServerLeavesNoTetGenChild) {
   const std::string at = " --server " + server.address();
   CliRun a = volseg_cli("submit " + sample_drc(dir, 5).string() + at + " --detach --target-tets 2000000");
   ASSERT_EQ(a.code, 0) << a.err;
-  std::vector<pid_t> kids;
-  for (int i = 0; i < 1000 && kids.empty(); ++i) {
-    kids = children_of(server.process().pid());
-    if (kids.empty()) std::this_thread::sleep_for(10ms);
-  }
+  const std::vector<pid_t> kids = wait_for_children(server.process().pid());
   ASSERT_FALSE(kids.empty()) << "the job's TetGen child never started";
   server.process().signal(SIGKILL);
   EXPECT_EQ(server.process().wait(10), -SIGKILL);
@@ -619,11 +624,7 @@ TEST(ServiceE2E, TetGenChildKilledFromOutsideFailsTheJobAndTheServerGoesOn) {
   CliRun a = volseg_cli("submit " + sample_drc(dir, 5).string() + at + " --detach --target-tets 2000000");
   ASSERT_EQ(a.code, 0) << a.err;
   const std::string id = a.out.substr(0, a.out.find('\n'));
-  std::vector<pid_t> kids;
-  for (int i = 0; i < 1000 && kids.empty(); ++i) {
-    kids = children_of(server.process().pid());
-    if (kids.empty()) std::this_thread::sleep_for(10ms);
-  }
+  const std::vector<pid_t> kids = wait_for_children(server.process().pid());
   ASSERT_EQ(kids.size(), 1u) << "the job's TetGen child never started";
   ASSERT_EQ(kill(kids[0], SIGKILL), 0);
   json j;

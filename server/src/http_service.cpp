@@ -5,11 +5,6 @@
 #include <openssl/pem.h>
 #include <openssl/ssl.h>
 
-#include <arpa/inet.h>
-#include <netinet/in.h>
-#include <poll.h>
-#include <sys/socket.h>
-
 #include <cerrno>
 #include <filesystem>
 #include <chrono>
@@ -25,6 +20,7 @@
 
 #include "admission.h"
 #include "convert.h"
+#include "http_request.h"
 #include "http_routes.h"
 #include "log.h"
 #include "part_checksum.h"
@@ -60,221 +56,6 @@ std::string hex(const std::array<uint8_t, 32>& d) {
     s.push_back(digits[b & 15]);
   }
   return s;
-}
-
-// Content-Type (parameters dropped) -> the format it names; kUnknown: sniff the
-// bytes; nullopt: a type the server does not read.
-std::optional<MeshFormat> format_of_content_type(std::string type) {
-  if (auto semi = type.find(';'); semi != std::string::npos) type.resize(semi);
-  while (!type.empty() && type.back() == ' ') type.pop_back();
-  for (auto& c : type) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-  if (type.empty() || type == "application/octet-stream") return MeshFormat::kUnknown;
-  static const std::vector<std::pair<std::string_view, MeshFormat>> kTypes = {
-      {"application/x-draco", MeshFormat::kDraco}, {"model/x-draco", MeshFormat::kDraco},
-      {"model/stl", MeshFormat::kStl}, {"model/x.stl-binary", MeshFormat::kStl},
-      {"model/x.stl-ascii", MeshFormat::kStl}, {"application/sla", MeshFormat::kStl},
-      {"model/3mf", MeshFormat::k3mf},
-      {"application/vnd.ms-package.3dmanufacturing-3dmodel+xml", MeshFormat::k3mf},
-      {"model/obj", MeshFormat::kObj},
-      {"application/x-ply", MeshFormat::kPly}, {"model/x-ply", MeshFormat::kPly},
-      {"model/x-off", MeshFormat::kOff}, {"application/x-off", MeshFormat::kOff},
-  };
-  for (const auto& [t, f] : kTypes)
-    if (type == t) return f;
-  return std::nullopt;
-}
-
-const char* content_type_of(MeshFormat f) {
-  switch (f) {
-    case MeshFormat::kStl: return "model/stl";
-    case MeshFormat::k3mf: return "model/3mf";
-    case MeshFormat::kDraco: return "application/x-draco";
-    default: return "application/octet-stream";
-  }
-}
-
-// Sets "a.b.c" = text on the options message via reflection, so that every
-// field of SegmentOptions (those added later too) is a query parameter.
-std::optional<std::string> set_option(google::protobuf::Message& root, const std::string& path,
-                                      const std::string& text) {
-  using google::protobuf::FieldDescriptor;
-  google::protobuf::Message* msg = &root;
-  size_t start = 0;
-  for (;;) {
-    const size_t dot = path.find('.', start);
-    const std::string name = path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
-    const FieldDescriptor* f = msg->GetDescriptor()->FindFieldByName(name);
-    if (!f || f->is_repeated()) return "unknown query parameter '" + path + "'";
-    const auto* r = msg->GetReflection();
-    if (dot != std::string::npos) {
-      if (f->cpp_type() != FieldDescriptor::CPPTYPE_MESSAGE) return "'" + path + "': " + name + " is not a group of options";
-      msg = r->MutableMessage(msg, f);
-      start = dot + 1;
-      continue;
-    }
-    if (f->cpp_type() == FieldDescriptor::CPPTYPE_MESSAGE) return "'" + path + "' names a group of options, not one";
-    const std::string bad = "'" + path + "': '" + text + "' is not a valid " + f->cpp_type_name();
-    char* end = nullptr;
-    errno = 0;
-    switch (f->cpp_type()) {
-      case FieldDescriptor::CPPTYPE_BOOL:
-        if (text == "true" || text == "1") r->SetBool(msg, f, true);
-        else if (text == "false" || text == "0") r->SetBool(msg, f, false);
-        else return bad;
-        return std::nullopt;
-      case FieldDescriptor::CPPTYPE_UINT32:
-      case FieldDescriptor::CPPTYPE_UINT64: {
-        if (text.empty() || text[0] == '-') return bad;
-        const unsigned long long v = std::strtoull(text.c_str(), &end, 10);
-        if (*end || errno) return bad;
-        if (f->cpp_type() == FieldDescriptor::CPPTYPE_UINT32) {
-          if (v > UINT32_MAX) return bad;
-          r->SetUInt32(msg, f, static_cast<uint32_t>(v));
-        } else {
-          r->SetUInt64(msg, f, v);
-        }
-        return std::nullopt;
-      }
-      case FieldDescriptor::CPPTYPE_INT32:
-      case FieldDescriptor::CPPTYPE_INT64: {
-        const long long v = std::strtoll(text.c_str(), &end, 10);
-        if (text.empty() || *end || errno) return bad;
-        if (f->cpp_type() == FieldDescriptor::CPPTYPE_INT32) {
-          if (v < INT32_MIN || v > INT32_MAX) return bad;
-          r->SetInt32(msg, f, static_cast<int32_t>(v));
-        } else {
-          r->SetInt64(msg, f, v);
-        }
-        return std::nullopt;
-      }
-      case FieldDescriptor::CPPTYPE_DOUBLE:
-      case FieldDescriptor::CPPTYPE_FLOAT: {
-        const double v = std::strtod(text.c_str(), &end);
-        if (text.empty() || *end) return bad;
-        if (f->cpp_type() == FieldDescriptor::CPPTYPE_DOUBLE) r->SetDouble(msg, f, v);
-        else r->SetFloat(msg, f, static_cast<float>(v));
-        return std::nullopt;
-      }
-      case FieldDescriptor::CPPTYPE_ENUM: {
-        // By name, with or without the enum's prefix, any case: PROPOSAL_RBF, rbf.
-        std::string upper = text;
-        for (auto& c : upper) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
-        const auto* e = f->enum_type();
-        const auto* v = e->FindValueByName(upper);
-        for (int i = 0; !v && i < e->value_count(); ++i) {
-          const std::string& n = e->value(i)->name();
-          if (n.size() > upper.size() && n.compare(n.size() - upper.size(), upper.size(), upper) == 0 &&
-              n[n.size() - upper.size() - 1] == '_')
-            v = e->value(i);
-        }
-        if (!v) return "'" + path + "': '" + text + "' is not one of the values of " + e->name();
-        r->SetEnum(msg, f, v);
-        return std::nullopt;
-      }
-      case FieldDescriptor::CPPTYPE_STRING: r->SetString(msg, f, text); return std::nullopt;
-      default: return "'" + path + "' cannot be set from a query parameter";
-    }
-  }
-}
-
-// "bytes=a-b", "bytes=a-", "bytes=-n" against size; nullopt: serve it all (no
-// Range, several ranges or a malformed one, which RFC 9110 lets a server ignore).
-struct ByteRange {
-  uint64_t first = 0, last = 0;
-  bool satisfiable = true;
-};
-std::optional<ByteRange> parse_range(const std::string& header, uint64_t size) {
-  constexpr std::string_view kUnit = "bytes=";
-  if (header.rfind(kUnit, 0) != 0) return std::nullopt;
-  const std::string spec = header.substr(kUnit.size());
-  if (spec.find(',') != std::string::npos) return std::nullopt;
-  const auto dash = spec.find('-');
-  if (dash == std::string::npos) return std::nullopt;
-  auto number = [](const std::string& s, uint64_t& out) {
-    if (s.empty() || s.find_first_not_of("0123456789") != std::string::npos || s.size() > 19) return false;
-    out = std::stoull(s);
-    return true;
-  };
-  const std::string a = spec.substr(0, dash), b = spec.substr(dash + 1);
-  ByteRange r;
-  uint64_t x = 0, y = 0;
-  if (a.empty()) {  // the last y bytes
-    if (!number(b, y)) return std::nullopt;
-    if (y == 0 || size == 0) return ByteRange{0, 0, false};
-    r.first = size - std::min(y, size);
-    r.last = size - 1;
-    return r;
-  }
-  if (!number(a, x)) return std::nullopt;
-  if (b.empty()) y = UINT64_MAX;
-  else if (!number(b, y)) return std::nullopt;
-  if (y < x) return std::nullopt;
-  if (x >= size) return ByteRange{0, 0, false};
-  r.first = x;
-  r.last = std::min(y, size - 1);
-  return r;
-}
-
-// The socket of the connection that carries `req`: httplib does not expose
-// it, so it is found by its two addresses among this process's descriptors.
-// -1 if not found. Valid while the request's handler runs.
-int connection_fd(const httplib::Request& req) {
-  std::error_code ec;
-  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/fd", ec)) {
-    const std::string name = entry.path().filename().string();
-    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    const int fd = std::stoi(name);
-    sockaddr_storage local{}, peer{};
-    socklen_t ll = sizeof local, pl = sizeof peer;
-    if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &ll) != 0 ||
-        getpeername(fd, reinterpret_cast<sockaddr*>(&peer), &pl) != 0)
-      continue;
-    auto port_and_host = [](const sockaddr_storage& a) -> std::pair<int, std::string> {
-      char host[INET6_ADDRSTRLEN] = {};
-      if (a.ss_family == AF_INET) {
-        const auto& v4 = reinterpret_cast<const sockaddr_in&>(a);
-        inet_ntop(AF_INET, &v4.sin_addr, host, sizeof host);
-        return {ntohs(v4.sin_port), host};
-      }
-      if (a.ss_family == AF_INET6) {
-        const auto& v6 = reinterpret_cast<const sockaddr_in6&>(a);
-        inet_ntop(AF_INET6, &v6.sin6_addr, host, sizeof host);
-        return {ntohs(v6.sin6_port), host};
-      }
-      return {-1, ""};
-    };
-    const auto [lport, lhost] = port_and_host(local);
-    const auto [pport, phost] = port_and_host(peer);
-    if (lport == req.local_port && pport == req.remote_port && phost == req.remote_addr) return fd;
-  }
-  return -1;
-}
-
-// The peer closed its side (or the connection broke). Bytes waiting to be
-// read (a pipelined request) do not count.
-bool peer_closed(int fd) {
-  pollfd p{fd, POLLRDHUP, 0};
-  return poll(&p, 1, 0) > 0 && (p.revents & (POLLRDHUP | POLLHUP | POLLERR));
-}
-
-// Lingering close (as nginx's): after an answer sent before the request's body
-// was read, stop writing and read and drop what the client still sends, for a
-// while, so that the close does not reset the connection under the answer
-// (a client still writing would then lose it: EPIPE or ECONNRESET).
-void linger(int fd) {
-  constexpr auto kLinger = std::chrono::seconds(2);
-  constexpr uint64_t kMaxBytes = uint64_t{64} << 20;
-  shutdown(fd, SHUT_WR);
-  const auto end = std::chrono::steady_clock::now() + kLinger;
-  char scratch[65536];
-  for (uint64_t dropped = 0; dropped < kMaxBytes;) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(end - std::chrono::steady_clock::now());
-    pollfd p{fd, POLLIN, 0};
-    if (left.count() <= 0 || poll(&p, 1, static_cast<int>(left.count())) <= 0) return;
-    const ssize_t n = recv(fd, scratch, sizeof scratch, MSG_DONTWAIT);
-    if (n <= 0) return;  // the client closed (or the connection broke)
-    dropped += static_cast<uint64_t>(n);
-  }
 }
 
 }  // namespace
@@ -456,7 +237,7 @@ struct HttpService::Impl {
     Context ctx;
     if (!deps.intake.post([&] { done.set_value(admit_upload(body, format, options, deps.limits.admission, ctx)); }))
       return service_error(ServiceCode::kShuttingDown, "the server is shutting down");
-    const int fd = connection_fd(req);
+    const int fd = connection_fd(req.local_port, req.remote_port, req.remote_addr);
     bool gone = false;
     while (admitted.wait_for(std::chrono::milliseconds(50)) != std::future_status::ready) {
       if (!gone && fd >= 0 && peer_closed(fd)) {
@@ -936,7 +717,7 @@ struct HttpService::Impl {
     s.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
       // Called after the answer was written, before httplib closes the socket.
       if (std::exchange(t_linger_after_answer, false))
-        if (const int fd = connection_fd(req); fd >= 0) linger(fd);
+        if (const int fd = connection_fd(req.local_port, req.remote_port, req.remote_addr); fd >= 0) linger(fd);
       deps.metrics.http_request(req.method, res.status);
       log::debug("http.request", {{"method", req.method}, {"path", req.path}, {"status", int64_t{res.status}},
                                   {"peer", req.remote_addr}});

@@ -15,6 +15,8 @@ PACKAGES=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev openssl
   # REST face and /metrics (cpp-httplib, prometheus-cpp)
   libcpp-httplib-dev prometheus-cpp-dev
+  # the Redis job store (libhiredis-dev) and its tests (redis-server, started by the tests themselves)
+  libhiredis-dev redis-server
   # utilities
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes

@@ -3,15 +3,18 @@
 # The REST face: cpp-httplib (Debian's shared build, with OpenSSL) and prometheus-cpp
 # for /metrics. GLOBAL: the REST end-to-end test uses httplib's client too.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
+# The Redis job store (redis_job_store.h): hiredis, only inside redis_client.cpp.
+pkg_check_modules(HIREDIS REQUIRED IMPORTED_TARGET hiredis)
 find_package(prometheus-cpp CONFIG REQUIRED)
 file(GLOB VOLSEG_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-list(REMOVE_ITEM VOLSEG_SERVER_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
+list(REMOVE_ITEM VOLSEG_SERVER_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp
+     ${CMAKE_CURRENT_SOURCE_DIR}/src/worker_main.cpp)
 add_library(volseg_server_lib STATIC ${VOLSEG_SERVER_SOURCES})
 target_include_directories(volseg_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(volseg_server_lib
   PUBLIC volseg::core volseg::proto gRPC::grpc++
   PRIVATE volseg_warnings gRPC::grpc++_reflection spdlog::spdlog nlohmann_json::nlohmann_json
-          PkgConfig::HTTPLIB prometheus-cpp::core OpenSSL::SSL OpenSSL::Crypto)
+          PkgConfig::HTTPLIB PkgConfig::HIREDIS prometheus-cpp::core OpenSSL::SSL OpenSSL::Crypto)
 
 add_executable(volseg-server src/main.cpp)
 target_link_libraries(volseg-server PRIVATE volseg_server_lib volseg_warnings CLI11::CLI11)

@@ -20,6 +20,7 @@ const char* service_code_name(ServiceCode code) {
     case ServiceCode::kUnsupportedMedia: return "UNSUPPORTED_MEDIA_TYPE";
     case ServiceCode::kNoRoute: return "NO_SUCH_ROUTE";
     case ServiceCode::kRangeNotSatisfiable: return "RANGE_NOT_SATISFIABLE";
+    case ServiceCode::kStoreUnavailable: return "STORE_UNAVAILABLE";
   }
   return "UNKNOWN";
 }
@@ -76,6 +77,7 @@ ErrorMapping map_service(ServiceCode code) {
     case ServiceCode::kUnsupportedMedia: return row(S::INVALID_ARGUMENT, 415, "Unsupported media type");
     case ServiceCode::kNoRoute: return row(S::UNIMPLEMENTED, 404, "No such route");
     case ServiceCode::kRangeNotSatisfiable: return row(S::OUT_OF_RANGE, 416, "Range not satisfiable");
+    case ServiceCode::kStoreUnavailable: return row(S::UNAVAILABLE, 503, "The job store is unavailable");
   }
   return row(S::INTERNAL, 500, "Internal error");
 }

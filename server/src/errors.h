@@ -32,6 +32,7 @@ enum class ServiceCode {
   kUnsupportedMedia,  // REST: a Content-Type or input_format the server does not read
   kNoRoute,           // REST: no such path or method
   kRangeNotSatisfiable,  // REST: a Range outside the part's bytes
+  kStoreUnavailable,  // the job store (Redis) cannot be reached; retry later
 };
 
 const char* service_code_name(ServiceCode code);

@@ -211,7 +211,7 @@ struct SseStream {
   std::condition_variable cv;
   bool dirty = true, stopping = false, final_sent = false;
   size_t next_transition = 0;
-  uint64_t sent_version = 0, token = 0, event_id = 0;
+  uint64_t sent_version = 0, token = 0;
   std::string id;
 };
 
@@ -411,6 +411,7 @@ struct HttpService::Impl {
       q.after_seq = v;
     }
     ListPage page = deps.store.list(q);
+    if (page.error) return problem(req, res, *page.error);
     v1::ListJobsResponse out;
     for (const auto& s : page.jobs) to_proto(s, false, out.add_jobs());
     if (page.next_after_seq) out.set_next_page_token("s" + std::to_string(page.next_after_seq));
@@ -536,6 +537,18 @@ struct HttpService::Impl {
 
   // ---- server-sent events ---------------------------------------------------
 
+  // Last-Event-ID (a reconnect, to this front end or another on the same store):
+  // only what came after that version; a finished job's final event again.
+  static void resume_after(const std::string& last, const JobSnapshot& snap, SseStream& st) {
+    if (last.empty() || last.size() > 19 || last.find_first_not_of("0123456789") != std::string::npos) return;
+    const uint64_t v = std::stoull(last);
+    size_t i = 0;
+    while (i < snap.transitions.size() && snap.transitions[i].version <= v) ++i;
+    if (i == snap.transitions.size() && is_final(snap.state)) --i;
+    st.next_transition = i;
+    st.sent_version = v;
+  }
+
   void events(const httplib::Request& req, httplib::Response& res, const std::string& id) {
     auto snap = deps.store.get(id);
     if (!snap) return problem(req, res, snap.error());
@@ -550,6 +563,7 @@ struct HttpService::Impl {
     st->id = id;
     // Start from the latest state change: "the current state first", as WatchJob.
     st->next_transition = snap->transitions.empty() ? 0 : snap->transitions.size() - 1;
+    resume_after(req.get_header_value("Last-Event-ID"), *snap, *st);
     {
       std::lock_guard<std::mutex> lock(streams_mutex);
       st->stopping = stopping;
@@ -589,8 +603,10 @@ struct HttpService::Impl {
           for (;;) {
             v1::JobEvent ev;
             const char* kind = "progress";
+            uint64_t event_id = s->version;  // the job's version: the same on every front end
             if (st->next_transition < s->transitions.size()) {
               const Transition& t = s->transitions[st->next_transition++];
+              event_id = t.version;
               to_event(*s, &t, /*with_result=*/true, &ev);
               st->final_sent = is_final(t.state);
               kind = "state";
@@ -600,7 +616,7 @@ struct HttpService::Impl {
               break;
             }
             st->sent_version = s->version;
-            const std::string msg = "id: " + std::to_string(++st->event_id) + "\nevent: " + kind +
+            const std::string msg = "id: " + std::to_string(event_id) + "\nevent: " + kind +
                                     "\ndata: " + to_json(ev) + "\n\n";
             if (!sink.write(msg.data(), msg.size())) return false;
             if (st->final_sent) break;
@@ -696,6 +712,7 @@ struct HttpService::Impl {
       case HttpRoute::kHealthReady:
         if (!self.ready())
           return problem(req, res, service_error(ServiceCode::kShuttingDown, "the server is shutting down"));
+        if (auto down = deps.store.unavailable()) return problem(req, res, *down);
         return res.set_content("{\"status\":\"ready\"}", "application/json");
       case HttpRoute::kMetrics: {
         MetricsSample sample = deps.sample ? deps.sample() : MetricsSample{};

@@ -67,6 +67,7 @@ struct Transition {
   JobState state = JobState::kQueued;
   Clock::time_point time{};
   std::string message;
+  uint64_t version = 0;  // the job's version after this change (SSE event ids)
 };
 
 // A consistent copy of one job, taken under the store's lock.

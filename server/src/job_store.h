@@ -1,9 +1,9 @@
 // The job store and queue behind one interface. InMemoryJobStore
-// (memory_job_store.h) is the default; a durable store or a distributed queue
-// implements the same calls. Every method is thread-safe.
+// (memory_job_store.h) is the default; RedisJobStore (redis_job_store.h) is the
+// durable, shared one. Every method is thread-safe.
 //
 // Guarantees an implementation must keep (tests/server_test.cpp checks them
-// on the in-memory store):
+// on the in-memory store, tests/redis_store_test.cpp on RedisJobStore):
 //  * an accepted job ends SUCCEEDED, FAILED or CANCELLED, and that state stays
 //    readable until the retention policy evicts the job; afterwards get()
 //    answers kEvicted, never a silent kNotFound;
@@ -32,6 +32,7 @@ struct ListQuery {
 struct ListPage {
   std::vector<JobSnapshot> jobs;  // without results
   uint64_t next_after_seq = 0;    // 0 on the last page
+  std::optional<ServiceError> error;  // the store could not be read (jobs is empty then)
 };
 
 // A job handed to a worker.
@@ -94,6 +95,9 @@ class JobStore {
   // Evicts finished jobs past the retention time or over the retention size.
   virtual void evict(Clock::time_point now) = 0;
   virtual StoreStats stats() = 0;
+  // Why the store cannot serve now (its backend is unreachable), or nullopt;
+  // /readyz and gRPC health report it. The in-memory store always serves.
+  virtual std::optional<ServiceError> unavailable() { return std::nullopt; }
 };
 
 }  // namespace volseg::server

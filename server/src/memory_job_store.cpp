@@ -69,6 +69,7 @@ void InMemoryJobStore::transition(Record& r, JobState state, std::string message
   r.snap.state = state;
   r.snap.transitions.push_back({state, Clock::now(), std::move(message)});
   changed(r, pending);
+  r.snap.transitions.back().version = r.snap.version;
 }
 
 void InMemoryJobStore::end(Record& r, JobState state, std::optional<ServiceError> error,

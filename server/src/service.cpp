@@ -417,6 +417,10 @@ grpc::ServerUnaryReactor* SegmentationService::ListJobs(grpc::CallbackServerCont
     q.after_seq = v;
   }
   ListPage page = store_.list(q);
+  if (page.error) {
+    r->Finish(reject(*page.error));
+    return r;
+  }
   for (const auto& s : page.jobs) to_proto(s, false, response->add_jobs());
   if (page.next_after_seq) response->set_next_page_token("s" + std::to_string(page.next_after_seq));
   r->Finish(grpc::Status::OK);

@@ -79,12 +79,23 @@ if(VOLSEG_BUILD_TESTS)
   target_include_directories(rest_e2e_test PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
   target_compile_definitions(rest_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
   add_dependencies(rest_e2e_test volseg-server)
-  # The Redis job store against redis-server processes the test starts (skipped with the
-  # reason when redis-server is missing).
+  # The Redis job store, in-process and as processes, against redis-server processes the
+  # tests start (skipped with the reason when redis-server is missing).
   find_program(REDIS_SERVER_PATH redis-server PATHS /usr/bin /usr/sbin)
-  target_link_libraries(redis_store_test PRIVATE volseg_server_lib)
-  target_include_directories(redis_store_test PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
-  target_compile_definitions(redis_store_test PRIVATE REDIS_SERVER_PATH="${REDIS_SERVER_PATH}")
+  foreach(t redis_store_test redis_e2e_test redis_netns_test)
+    if(NOT TARGET ${t})
+      continue()
+    endif()
+    target_link_libraries(${t} PRIVATE volseg_server_lib)
+    target_include_directories(${t} PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
+    target_compile_definitions(${t} PRIVATE REDIS_SERVER_PATH="${REDIS_SERVER_PATH}")
+    if(NOT t STREQUAL redis_store_test)  # the process tests: both programs and an HTTP client
+      target_link_libraries(${t} PRIVATE PkgConfig::HTTPLIB)
+      target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>"
+                                 VOLSEG_WORKER_PATH="$<TARGET_FILE:volseg-worker>")
+      add_dependencies(${t} volseg-server volseg-worker)
+    endif()
+  endforeach()
 endif()
 # bench/: the benchmarks with VOLSEG_BUILD_BENCH; prepare_inputs also with the
 # tests (its repair steps are tested).

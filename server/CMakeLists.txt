@@ -18,7 +18,10 @@ target_link_libraries(volseg_server_lib
 
 add_executable(volseg-server src/main.cpp)
 target_link_libraries(volseg-server PRIVATE volseg_server_lib volseg_warnings CLI11::CLI11)
-install(TARGETS volseg-server RUNTIME DESTINATION bin)
+# volseg-worker: workers only, on a shared Redis store (docs/service.md, "Several processes").
+add_executable(volseg-worker src/worker_main.cpp)
+target_link_libraries(volseg-worker PRIVATE volseg_server_lib volseg_warnings CLI11::CLI11)
+install(TARGETS volseg-server volseg-worker RUNTIME DESTINATION bin)
 
 # The service benchmark (bench/service_bench.cpp): defined here so that it is
 # built only with the server; off by default like every benchmark.

@@ -49,13 +49,11 @@ class RedisServer {
   std::string url() const { return "redis://" + bind_ + ":" + std::to_string(port_); }
   server::RedisAddress address() const { return {bind_, port_, 0}; }
 
-  // Answers PING within timeout_s.
+  // Answers PING within timeout_s (asked from inside the prefix, e.g. its namespace, with redis-cli).
   bool wait_ready(double timeout_s = 10) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
     while (std::chrono::steady_clock::now() < end) {
-      server::RedisConnection c(address(), 0.5);
-      auto r = c.command({"PING"});
-      if (r && r->str == "PONG") return true;
+      if (ping()) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     return false;
@@ -73,6 +71,22 @@ class RedisServer {
   std::string log() const { return slurp(dir_ / "redis.log"); }
 
  private:
+  bool ping() const {
+    if (prefix_.empty()) {
+      server::RedisConnection c(address(), 0.5);
+      auto r = c.command({"PING"});
+      return r && r->str == "PONG";
+    }
+    std::string cmd;
+    for (const auto& a : prefix_) cmd += a + " ";
+    cmd += "redis-cli -h " + bind_ + " -p " + std::to_string(port_) + " ping 2>/dev/null";
+    FILE* p = popen(cmd.c_str(), "r");
+    if (!p) return false;
+    char buf[64] = {};
+    const bool pong = fgets(buf, sizeof buf, p) && std::string(buf).rfind("PONG", 0) == 0;
+    pclose(p);
+    return pong;
+  }
   void start() {
     std::vector<std::string> argv = prefix_;
     argv.insert(argv.end(), {REDIS_SERVER_PATH, "--port", std::to_string(port_), "--bind", bind_, "--dir", dir_.string(),

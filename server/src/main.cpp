@@ -31,7 +31,8 @@ bool read_pem(const std::string& path, std::string& out) {
 int main(int argc, char** argv) {
   CLI::App app{"volseg-server: the volseg segmentation service over gRPC (volseg.v1.Segmentation, "
                "grpc.health.v1, reflection) and, with --http-listen, REST/JSON with Prometheus /metrics "
-               "and /healthz, /readyz on the same job queue. See docs/service.md."};
+               "and /healthz, /readyz on the same job queue. With --store redis://... several servers "
+               "and volseg-worker processes share one durable queue. See docs/service.md."};
   app.set_version_flag("--version", "volseg-server 0.1.0");
   ServerConfig cfg;
   uint64_t max_upload_mb = cfg.limits.admission.max_upload_bytes >> 20;
@@ -48,7 +49,16 @@ int main(int argc, char** argv) {
                  "REST connections served at once; event streams hold one each, at most this minus 2")
       ->check(CLI::Range(4u, 1024u))
       ->capture_default_str();
-  app.add_option("--workers", cfg.workers, "Jobs run at once (0: one per core)")->capture_default_str();
+  app.add_option("--workers", cfg.workers,
+                 "Jobs run at once (0: one per core; with --store redis://...: none, a front end only)")
+      ->capture_default_str();
+  app.add_option("--store", cfg.store_url,
+                 "Job store: in this process' memory (default), or redis://HOST:PORT[/DB], shared with other "
+                 "volseg-server and volseg-worker processes; jobs survive restarts");
+  app.add_option("--visibility-s", cfg.redis.visibility_s,
+                 "With --store redis: a running job whose worker sent no heartbeat this long runs again elsewhere")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--queue-size", cfg.store.queue_size,
                  "Jobs that may wait for a worker; more get RESOURCE_EXHAUSTED (HTTP 503)")
       ->check(CLI::PositiveNumber)
@@ -84,7 +94,8 @@ int main(int argc, char** argv) {
   key->needs(cert);
   app.add_option("--shutdown-mode", shutdown_mode,
                  "On SIGTERM/SIGINT: finish running jobs, or cancel them (queued jobs are cancelled "
-                 "either way; a second signal cancels running jobs)")
+                 "either way; a second signal cancels running jobs). With --store redis nothing is "
+                 "cancelled: queued jobs stay queued, running ones finish or go back to the queue")
       ->check(CLI::IsMember({"finish", "cancel"}))
       ->capture_default_str();
   app.add_option("--log-level", log_level, "debug, info, warn, error or off")

@@ -21,12 +21,21 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     return make_error(ErrorCode::kInvalidOption, "the queue size must be at least 1");
   if (config.limits.max_streams == 0)
     return make_error(ErrorCode::kInvalidOption, "the stream limit must be at least 1");
-  if (config.workers == 0) config.workers = std::max(1u, std::thread::hardware_concurrency());
+  if (config.workers == 0 && config.store_url.empty())
+    config.workers = std::max(1u, std::thread::hardware_concurrency());
 
   std::unique_ptr<VolsegServer> s(new VolsegServer(std::move(config)));
   const ServerConfig& c = s->config_;
   s->metrics_ = std::make_unique<Metrics>();
-  s->store_ = std::make_unique<InMemoryJobStore>(c.store);
+  if (c.store_url.empty()) {
+    s->store_ = std::make_unique<InMemoryJobStore>(c.store);
+  } else {
+    RedisStoreOptions ro = c.redis;
+    ro.store = c.store;
+    auto store = open_redis_store(c.store_url, std::move(ro));
+    if (!store) return store.error();
+    s->store_ = std::move(store.value());
+  }
   s->intake_ = std::make_unique<Executor>(c.intake_threads);
   s->service_ = std::make_unique<SegmentationService>(*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits);
   s->service_->set_metrics(s->metrics_.get());
@@ -87,6 +96,7 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     s->http_ = std::move(http.value());
   }
   log::info("server.started", {{"address", s->address()}, {"workers", uint64_t{c.workers}},
+                               {"store", c.store_url.empty() ? std::string("memory") : c.store_url},
                                {"queue_size", uint64_t{c.store.queue_size}},
                                {"tls", !c.tls_cert_pem.empty()}, {"auth", !c.auth_token.empty()},
                                {"http_address", s->http_address()}});
@@ -115,7 +125,7 @@ MetricsSample VolsegServer::sample() {
     if (!page.next_after_seq) break;
     q.after_seq = page.next_after_seq;
   }
-  m.ready = http_ ? http_->ready() : true;
+  m.ready = (http_ ? http_->ready() : true) && !store_->unavailable();
   return m;
 }
 
@@ -131,11 +141,20 @@ void VolsegServer::janitor() {
   // Eviction a few times per retention period, at most once a second.
   const double period = std::clamp(config_.store.retention_s / 4, 0.01, 1.0);
   std::unique_lock<std::mutex> lock(mutex_);
+  bool serving = true;
   while (!stopping_) {
     janitor_cv_.wait_for(lock, std::chrono::duration<double>(period));
     lock.unlock();
     store_->evict(Clock::now());
+    const bool up = !store_->unavailable();
     lock.lock();
+    // gRPC health follows the store: NOT_SERVING while Redis is unreachable.
+    if (up != serving && !draining_)
+      if (auto* health = server_->GetHealthCheckService()) {
+        health->SetServingStatus(up);
+        health->SetServingStatus("volseg.v1.Segmentation", up);
+      }
+    serving = up;
   }
 }
 
@@ -151,9 +170,13 @@ void VolsegServer::shutdown() {
     const StoreStats before = store_->stats();
     log::info("server.stopping", {{"mode", std::string(cancel ? "cancel" : "finish")},
                                   {"running", uint64_t{before.running}}, {"queued", uint64_t{before.queued}}});
-    if (auto* health = server_->GetHealthCheckService()) {
-      health->SetServingStatus(false);
-      health->SetServingStatus("volseg.v1.Segmentation", false);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);  // the janitor sets health too
+      draining_ = true;
+      if (auto* health = server_->GetHealthCheckService()) {
+        health->SetServingStatus(false);
+        health->SetServingStatus("volseg.v1.Segmentation", false);
+      }
     }
     store_->close_intake();
     if (http_) http_->set_ready(false);  // after: a probe that sees 503 also sees submits refused

@@ -1,5 +1,5 @@
-// volseg-server assembled: store, worker pool, intake executor, janitor
-// (retention), the gRPC service with health and reflection, and, with
+// volseg-server assembled: store (in memory or Redis), worker pool, intake
+// executor, janitor (retention, store health), the gRPC service with health and reflection, and, with
 // http_listen, the REST face with /metrics and health (http_service.h) on the
 // same store. main.cpp and the in-process tests both build one of these.
 #pragma once
@@ -13,6 +13,7 @@
 #include "job_runner.h"
 #include "memory_job_store.h"
 #include "metrics.h"
+#include "redis_job_store.h"
 #include "service.h"
 
 namespace grpc {
@@ -28,8 +29,10 @@ enum class ShutdownMode {
 
 struct ServerConfig {
   std::string listen = "127.0.0.1:50051";  // HOST:PORT; port 0 picks a free port
-  unsigned workers = 0;                    // 0: one per core
+  unsigned workers = 0;                    // 0: one per core (in-memory store), none (Redis store: a front end)
   StoreOptions store;                      // queue size, retention
+  std::string store_url;                   // "": in memory; redis://HOST:PORT[/DB]: RedisJobStore
+  RedisStoreOptions redis;                 // visibility timeout, heartbeat ... (address and store set from the above)
   ServiceLimits limits;                    // upload, faces, tets, streams
   std::string auth_token;                  // empty: no authentication
   std::string tls_cert_pem, tls_key_pem;   // both set: TLS; both empty: plaintext
@@ -72,7 +75,7 @@ class VolsegServer {
 
   ServerConfig config_;
   std::unique_ptr<Metrics> metrics_;
-  std::unique_ptr<InMemoryJobStore> store_;
+  std::unique_ptr<JobStore> store_;
   std::unique_ptr<Executor> intake_;
   std::unique_ptr<SegmentationService> service_;
   std::unique_ptr<class WorkerPool> pool_;
@@ -82,7 +85,7 @@ class VolsegServer {
   std::thread janitor_;
   std::mutex mutex_;
   std::condition_variable janitor_cv_;
-  bool stopping_ = false, stopped_ = false;
+  bool stopping_ = false, stopped_ = false, draining_ = false;
   std::once_flag shutdown_once_;
 };
 

@@ -33,11 +33,11 @@ ENV CCACHE_DIR=/ccache CCACHE_MAXSIZE=3G
 RUN --mount=type=cache,target=/ccache,id=volseg-ccache \
     cmake -S /src -B /build -G Ninja -DCMAKE_BUILD_TYPE=Release \
           -DVOLSEG_BUILD_TESTS=OFF -DVOLSEG_BUILD_BENCH=OFF \
- && ninja -C /build -j "${JOBS}" volseg volseg-server \
+ && ninja -C /build -j "${JOBS}" volseg volseg-server volseg-worker \
  && cmake --install /build --prefix /opt/volseg --strip \
  && { ccache --show-stats || true; }
-RUN test -x /opt/volseg/bin/volseg-server && test -x /opt/volseg/bin/volseg \
- && /src/docker/runtime-packages.sh /opt/volseg/bin/volseg-server /opt/volseg/bin/volseg \
+RUN test -x /opt/volseg/bin/volseg-server && test -x /opt/volseg/bin/volseg-worker && test -x /opt/volseg/bin/volseg \
+ && /src/docker/runtime-packages.sh /opt/volseg/bin/volseg-server /opt/volseg/bin/volseg-worker /opt/volseg/bin/volseg \
       > /opt/volseg/runtime-packages.txt \
  && echo "runtime packages:" $(cat /opt/volseg/runtime-packages.txt)
 
@@ -52,11 +52,11 @@ RUN apt-get update -qq \
  && groupadd --system --gid 10001 volseg \
  && useradd --system --uid 10001 --gid 10001 --home-dir /var/lib/volseg --create-home \
       --shell /usr/sbin/nologin volseg
-COPY --from=build /opt/volseg/bin/volseg-server /opt/volseg/bin/volseg /usr/local/bin/
+COPY --from=build /opt/volseg/bin/volseg-server /opt/volseg/bin/volseg-worker /opt/volseg/bin/volseg /usr/local/bin/
 COPY --from=build /src/samples /usr/local/share/volseg/samples
 # Nothing the binaries load may be missing from the slim image.
-RUN ! ldd /usr/local/bin/volseg-server /usr/local/bin/volseg | grep -F "not found" \
- && volseg-server --version && volseg --version
+RUN ! ldd /usr/local/bin/volseg-server /usr/local/bin/volseg-worker /usr/local/bin/volseg | grep -F "not found" \
+ && volseg-server --version && volseg-worker --version && volseg --version
 
 USER 10001:10001
 WORKDIR /var/lib/volseg
@@ -68,5 +68,6 @@ ENV VOLSEG_SERVER=127.0.0.1:50051
 HEALTHCHECK --interval=10s --timeout=5s --start-period=5s --retries=3 \
   CMD ["volseg", "health", "--quiet", "--timeout", "3"]
 STOPSIGNAL SIGTERM
+# Workers (docs/deployment.md): the same image with the entrypoint volseg-worker.
 ENTRYPOINT ["volseg-server"]
 CMD ["--listen", "0.0.0.0:50051"]

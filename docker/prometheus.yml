@@ -1,5 +1,6 @@
 # Prometheus scraping volseg-server's HTTP face (GET /metrics on --http-listen).
-# In docker/compose.yaml the server is the host name volseg-server; for a server
+# In docker/compose.yaml the front ends are the host names volseg-server and
+# volseg-server-b (both report the shared queue's depth); for a server
 # on the host (podman --network host, or Debian's `prometheus` package) use
 # 127.0.0.1:8080 instead.
 global:
@@ -9,4 +10,4 @@ scrape_configs:
   - job_name: volseg-server
     metrics_path: /metrics
     static_configs:
-      - targets: ["volseg-server:8080"]
+      - targets: ["volseg-server:8080", "volseg-server-b:8080"]

@@ -1,5 +1,6 @@
-# volseg-server pods: gRPC on 50051 (volseg.v1, grpc.health.v1), HTTP on 8080
-# (REST, /metrics, /healthz, /readyz). Native gRPC probes need Kubernetes >= 1.24
+# volseg-server pods, front ends on the shared Redis store (redis.yaml): gRPC on
+# 50051 (volseg.v1, grpc.health.v1), HTTP on 8080 (REST, /metrics, /healthz,
+# /readyz). They run no jobs (--workers 0); worker.yaml's pods do. Native gRPC probes need Kubernetes >= 1.24
 # (GA in 1.27); they speak plaintext, so a TLS server needs exec probes running
 # `volseg health --tls-ca ...` instead (docs/deployment.md).
 apiVersion: apps/v1
@@ -25,9 +26,9 @@ spec:
         prometheus.io/port: "8080"
         prometheus.io/path: /metrics
     spec:
-      # SIGTERM: health turns NOT_SERVING at once (readiness drops the pod), running
-      # jobs finish, then the process exits 0. Longer jobs than this are killed.
-      terminationGracePeriodSeconds: 300
+      # SIGTERM: health turns NOT_SERVING at once (readiness drops the pod) and the
+      # process exits 0; its jobs are in Redis, so nothing waits for it.
+      terminationGracePeriodSeconds: 30
       automountServiceAccountToken: false
       securityContext:
         runAsNonRoot: true
@@ -44,7 +45,9 @@ spec:
           args:
             - --listen=0.0.0.0:50051
             - --http-listen=0.0.0.0:8080
-            - --workers=$(VOLSEG_WORKERS)
+            - --store=$(VOLSEG_STORE)
+            - --workers=0
+            - --visibility-s=$(VOLSEG_VISIBILITY_S)
             - --queue-size=$(VOLSEG_QUEUE_SIZE)
             - --max-upload-mb=$(VOLSEG_MAX_UPLOAD_MB)
             - --max-faces=$(VOLSEG_MAX_FACES)
@@ -58,14 +61,15 @@ spec:
           ports:
             - {name: grpc, containerPort: 50051, protocol: TCP}
             - {name: http, containerPort: 8080, protocol: TCP}
-          # Ready: the Segmentation service is SERVING (NOT_SERVING from SIGTERM on).
+          # Ready: the Segmentation service is SERVING (NOT_SERVING from SIGTERM on,
+          # and while Redis is unreachable).
           readinessProbe:
             grpc: {port: 50051, service: volseg.v1.Segmentation}
             periodSeconds: 5
             timeoutSeconds: 3
             failureThreshold: 2
-          # Alive: the server answers health at all. Jobs run on worker threads, so
-          # a busy server still answers; only a wedged one is restarted.
+          # Alive: the server answers health at all (also while Redis is down: it
+          # reconnects by itself); only a wedged one is restarted.
           livenessProbe:
             grpc: {port: 50051}
             initialDelaySeconds: 5
@@ -76,11 +80,11 @@ spec:
           lifecycle:
             preStop:
               exec: {command: ["sleep", "5"]}
-          # One worker peaks at about a core; memory holds running jobs plus up to
-          # VOLSEG_RETENTION_MB of finished results. Measure with your meshes.
+          # Uploads are decoded here before they go to Redis; results pass through
+          # on their way to clients. Measure with your meshes.
           resources:
-            requests: {cpu: "2", memory: 2Gi}
-            limits: {cpu: "2", memory: 4Gi}
+            requests: {cpu: "1", memory: 1Gi}
+            limits: {cpu: "2", memory: 2Gi}
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true

@@ -5,8 +5,11 @@ labels:
   - pairs: {app.kubernetes.io/part-of: volseg}
 resources:
   - configmap.yaml
+  - redis.yaml
   - deployment.yaml
+  - worker.yaml
   - service.yaml
+  - hpa.yaml
 images:
   - name: localhost/volseg
     newTag: latest

@@ -8,6 +8,7 @@
 
 #include "auth.h"
 #include "log.h"
+#include "program.h"
 #include "server.h"
 #include "volseg/io.h"
 
@@ -98,18 +99,9 @@ int main(int argc, char** argv) {
                  "cancelled: queued jobs stay queued, running ones finish or go back to the queue")
       ->check(CLI::IsMember({"finish", "cancel"}))
       ->capture_default_str();
-  app.add_option("--log-level", log_level, "debug, info, warn, error or off")
-      ->check(CLI::IsMember({"debug", "info", "warn", "error", "off"}))
-      ->capture_default_str();
-  app.add_flag("--log-json", log_json, "Logs as one JSON object per line");
+  add_log_flags(app, log_level, log_json);
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
-  }
-  log::init(log_level, log_json);
+  if (auto rc = parse_flags(app, argc, argv, log_level, log_json)) return *rc;
   cfg.limits.admission.max_upload_bytes = max_upload_mb << 20;
   cfg.store.retention_bytes = retention_mb << 20;
   cfg.shutdown_mode = shutdown_mode == "cancel" ? ShutdownMode::kCancel : ShutdownMode::kFinish;
@@ -125,12 +117,7 @@ int main(int argc, char** argv) {
     return 2;
 
   // Signals go to the sigwait below, not to whichever thread gRPC runs.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::signal(SIGPIPE, SIG_IGN);
+  ShutdownSignals signals;
 
   auto server = VolsegServer::start(cfg);
   if (!server) {
@@ -143,17 +130,9 @@ int main(int argc, char** argv) {
     std::printf("volseg-server http listening on %s\n", server.value()->http_address().c_str());
   std::fflush(stdout);
 
-  int sig = 0;
-  sigwait(&signals, &sig);
-  log::info("server.signal", {{"signal", std::string(sig == SIGTERM ? "SIGTERM" : "SIGINT")}});
+  signals.wait("server");
   VolsegServer* s = server.value().get();
-  std::thread second([&] {
-    int again = 0;
-    sigwait(&signals, &again);  // a second signal: stop waiting for running jobs
-    s->escalate();
-  });
+  signals.on_second([s] { s->escalate(); });  // a second signal: stop waiting for running jobs
   s->shutdown();
-  // The watcher thread blocks in sigwait; it is detached, exiting the process ends it.
-  second.detach();
   return 0;
 }

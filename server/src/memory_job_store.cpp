@@ -57,11 +57,7 @@ void InMemoryJobStore::changed(Record& r, Pending& pending) {
   r.snap.version++;
   r.last_notify = std::chrono::steady_clock::now();
   r.notified_progress = r.snap.progress;
-  auto range = subscribers_by_job_.equal_range(r.snap.id);
-  for (auto it = range.first; it != range.second; ++it) {
-    auto s = subscribers_.find(it->second);
-    if (s != subscribers_.end()) pending.push_back(s->second.second);
-  }
+  subscribers_.of(r.snap.id, pending);
 }
 
 void InMemoryJobStore::transition(Record& r, JobState state, std::string message,
@@ -83,13 +79,6 @@ void InMemoryJobStore::end(Record& r, JobState state, std::optional<ServiceError
   r.input.reset();  // the upload is not needed any more
   r.context.reset();
   transition(r, state, std::move(message), pending);
-}
-
-void InMemoryJobStore::run(const Pending& pending) {
-  for (const auto& s : pending) {
-    std::lock_guard<std::mutex> lock(s->mutex);
-    if (s->active) s->on_change();
-  }
 }
 
 Expected<JobSnapshot> InMemoryJobStore::submit(JobSpec spec) {
@@ -132,7 +121,7 @@ Expected<JobSnapshot> InMemoryJobStore::submit(JobSpec spec) {
     out = snapshot(it->second);
   }
   work_cv_.notify_one();
-  run(pending);
+  Subscribers::run(pending);
   return out;
 }
 
@@ -205,39 +194,17 @@ Expected<JobSnapshot> InMemoryJobStore::cancel(const std::string& id) {
     }
     out = snapshot(r);
   }
-  run(pending);
+  Subscribers::run(pending);
   return out;
 }
 
 uint64_t InMemoryJobStore::subscribe(const std::string& id, std::function<void()> on_change) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (!jobs_.count(id)) return 0;
-  auto s = std::make_shared<Subscriber>();
-  s->on_change = std::move(on_change);
-  const uint64_t token = next_token_++;
-  subscribers_[token] = {id, std::move(s)};
-  subscribers_by_job_.emplace(id, token);
-  return token;
+  return subscribers_.add(id, std::move(on_change));
 }
 
-void InMemoryJobStore::unsubscribe(uint64_t token) {
-  std::shared_ptr<Subscriber> s;
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    auto it = subscribers_.find(token);
-    if (it == subscribers_.end()) return;
-    s = it->second.second;
-    auto range = subscribers_by_job_.equal_range(it->second.first);
-    for (auto j = range.first; j != range.second; ++j)
-      if (j->second == token) {
-        subscribers_by_job_.erase(j);
-        break;
-      }
-    subscribers_.erase(it);
-  }
-  std::lock_guard<std::mutex> lock(s->mutex);  // waits for a running on_change
-  s->active = false;
-}
+void InMemoryJobStore::unsubscribe(uint64_t token) { subscribers_.remove(token); }
 
 std::optional<ClaimedJob> InMemoryJobStore::claim() {
   Pending pending;
@@ -261,7 +228,7 @@ std::optional<ClaimedJob> InMemoryJobStore::claim() {
     // Queue positions of the others moved.
     for (const auto& q : queue_) changed(jobs_.at(q), pending);
   }
-  run(pending);
+  Subscribers::run(pending);
   return job;
 }
 
@@ -281,7 +248,7 @@ void InMemoryJobStore::progress(const std::string& id, std::string_view stage, d
         (fraction - r.notified_progress >= 0.01 && now - r.last_notify >= std::chrono::milliseconds(100)))
       changed(r, pending);
   }
-  run(pending);
+  Subscribers::run(pending);
 }
 
 void InMemoryJobStore::finish(const std::string& id, JobOutcome outcome) {
@@ -307,7 +274,7 @@ void InMemoryJobStore::finish(const std::string& id, JobOutcome outcome) {
     }
     evict_locked(Clock::now(), pending);
   }
-  run(pending);
+  Subscribers::run(pending);
 }
 
 void InMemoryJobStore::close_intake() {
@@ -331,7 +298,7 @@ void InMemoryJobStore::cancel_all(const std::string& reason, bool running) {
           changed(r, pending);
         }
   }
-  run(pending);
+  Subscribers::run(pending);
 }
 
 void InMemoryJobStore::close_workers() {
@@ -389,7 +356,7 @@ void InMemoryJobStore::evict(Clock::time_point now) {
     std::lock_guard<std::mutex> lock(mutex_);
     evict_locked(now, pending);
   }
-  run(pending);
+  Subscribers::run(pending);
 }
 
 StoreStats InMemoryJobStore::stats() {

@@ -10,6 +10,7 @@
 #include <unordered_map>
 
 #include "job_store.h"
+#include "subscribers.h"
 
 namespace volseg::server {
 
@@ -51,12 +52,7 @@ class InMemoryJobStore final : public JobStore {
     std::chrono::steady_clock::time_point last_notify{};
     double notified_progress = -1;
   };
-  struct Subscriber {
-    std::mutex mutex;  // held while on_change runs; unsubscribe() waits for it
-    std::function<void()> on_change;
-    bool active = true;
-  };
-  using Pending = std::vector<std::shared_ptr<Subscriber>>;
+  using Pending = Subscribers::Batch;
 
   std::string new_id(uint64_t seq);
   JobSnapshot snapshot(const Record& r) const;  // mutex_ held
@@ -66,7 +62,6 @@ class InMemoryJobStore final : public JobStore {
            std::shared_ptr<const JobResult> result, std::string message, Pending& pending);
   void evict_locked(Clock::time_point now, Pending& pending);
   void forget(const std::string& id, const std::string& why);
-  static void run(const Pending& pending);
 
   const StoreOptions options_;
   std::mutex mutex_;
@@ -77,9 +72,8 @@ class InMemoryJobStore final : public JobStore {
   std::unordered_map<std::string, std::string> by_key_;
   std::unordered_map<std::string, std::string> tombstones_;  // id -> why it was evicted
   std::deque<std::string> tombstone_order_;
-  std::unordered_map<uint64_t, std::pair<std::string, std::shared_ptr<Subscriber>>> subscribers_;
-  std::unordered_multimap<std::string, uint64_t> subscribers_by_job_;
-  uint64_t next_seq_ = 1, next_token_ = 1, evicted_ = 0, retained_bytes_ = 0;
+  Subscribers subscribers_;
+  uint64_t next_seq_ = 1, evicted_ = 0, retained_bytes_ = 0;
   size_t running_ = 0;
   bool intake_closed_ = false, workers_closed_ = false;
   std::mt19937_64 rng_;

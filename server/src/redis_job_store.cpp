@@ -352,29 +352,15 @@ uint64_t RedisJobStore::subscribe(const std::string& id, std::function<void()> o
   std::string last_id = "0-0";
   if (last && !last->elements.empty() && !last->elements[0].elements.empty())
     last_id = last->elements[0].elements[0].str;
-  auto s = std::make_shared<Subscriber>();
-  s->on_change = std::move(on_change);
   std::lock_guard<std::mutex> lock(subs_mutex_);
-  const uint64_t token = next_token_++;
-  subs_[token] = {id, std::move(s)};
   last_event_.try_emplace(id, last_id);
-  return token;
+  return subs_.add(id, std::move(on_change));
 }
 
 void RedisJobStore::unsubscribe(uint64_t token) {
-  std::shared_ptr<Subscriber> s;
-  {
-    std::lock_guard<std::mutex> lock(subs_mutex_);
-    auto it = subs_.find(token);
-    if (it == subs_.end()) return;
-    s = it->second.second;
-    const std::string id = it->second.first;
-    subs_.erase(it);
-    if (std::none_of(subs_.begin(), subs_.end(), [&](const auto& e) { return e.second.first == id; }))
-      last_event_.erase(id);
-  }
-  std::lock_guard<std::mutex> lock(s->mutex);  // waits for a running on_change
-  s->active = false;
+  const std::string id = subs_.remove(token);
+  std::lock_guard<std::mutex> lock(subs_mutex_);
+  if (!id.empty() && !subs_.watched(id)) last_event_.erase(id);
 }
 
 void RedisJobStore::watch_loop() {
@@ -406,7 +392,7 @@ void RedisJobStore::watch_loop() {
       cv_.wait_for(lock, std::chrono::milliseconds(200));
       continue;
     }
-    std::vector<std::shared_ptr<Subscriber>> wake;
+    Subscribers::Batch wake;
     {
       std::lock_guard<std::mutex> lock(subs_mutex_);
       for (const auto& stream : r->elements) {
@@ -415,14 +401,10 @@ void RedisJobStore::watch_loop() {
         auto it = last_event_.find(job);
         if (it == last_event_.end()) continue;
         it->second = stream.elements[1].elements.back().elements[0].str;
-        for (const auto& [token, sub] : subs_)
-          if (sub.first == job) wake.push_back(sub.second);
+        subs_.of(job, wake);
       }
     }
-    for (const auto& s : wake) {
-      std::lock_guard<std::mutex> lock(s->mutex);
-      if (s->active) s->on_change();
-    }
+    Subscribers::run(wake);
   }
 }
 
@@ -505,7 +487,9 @@ std::optional<ClaimedJob> RedisJobStore::start(const std::string& id, const std:
   job.spec.input_faces = static_cast<uint64_t>(f[6].as_int());
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    running_[id] = Running{msg, job.context};
+    Running& run = running_[id];
+    run.msg = msg;
+    run.context = job.context;
   }
   if (f[9].str == "1") job.context->cancel();
   // The options and the upload, decoded here; a job that cannot be read ends FAILED, visibly.
@@ -631,9 +615,12 @@ void RedisJobStore::end_run(const std::string& id, const JobOutcome& outcome, co
 }
 
 void RedisJobStore::heartbeat_loop() {
-  auto last_ping = std::chrono::steady_clock::now();
+  auto last_ping = std::chrono::steady_clock::now(), last_renew = last_ping;
+  // Cancel flags are read every heartbeat; claims (a write, an fsync with
+  // appendfsync always) are renewed four times per visibility timeout.
+  const auto renew_every = std::chrono::duration<double>(options_.visibility_s / 4);
   for (;;) {
-    std::vector<std::string> args = {options_.prefix, options_.consumer};
+    std::vector<std::string> args = {options_.prefix, options_.consumer, "0"};
     std::vector<std::string> ids;
     {
       std::unique_lock<std::mutex> lock(mutex_);
@@ -648,6 +635,10 @@ void RedisJobStore::heartbeat_loop() {
     }
     const auto now = std::chrono::steady_clock::now();
     if (ids.empty() && now - last_ping < std::chrono::seconds(1)) continue;
+    if (now - last_renew >= renew_every) {
+      args[2] = "1";
+      last_renew = now;
+    }
     Expected<RedisReply> r = ids.empty() ? pool_.command({"PING"}) : pool_.eval(scripts::heartbeat(), {}, args);
     last_ping = now;
     // Health: say once when Redis went away and when it came back.

@@ -16,12 +16,12 @@
 // front ends and workers never see or make half a change.
 //
 // Delivery is at least once: a worker claims a message with XREADGROUP,
-// heartbeats it (XCLAIM JUSTID, every heartbeat_s) and acknowledges it when the
+// renews the claim (XCLAIM JUSTID, four times per visibility_s) and acknowledges it when the
 // job ends; a message idle for visibility_s (its worker died or lost Redis) is
 // taken over with XAUTOCLAIM and the job runs again. Only the job's current
 // owner can report progress or a result, so a late worker's result is dropped.
-// The same heartbeat reads the job's cancel flag: a CancelJob on any front end
-// reaches the running worker within heartbeat_s.
+// The heartbeat (every heartbeat_s) reads the job's cancel flag: a CancelJob
+// on any front end reaches the running worker within heartbeat_s.
 //
 // Differences from the in-memory store, by design: close_intake()/cancel_all()
 // act on this process only. Queued jobs belong to the shared queue and are
@@ -42,6 +42,7 @@
 #include "job_store.h"
 #include "memory_job_store.h"  // StoreOptions
 #include "redis_client.h"
+#include "subscribers.h"
 
 namespace volseg::server {
 
@@ -50,7 +51,7 @@ struct RedisStoreOptions {
   RedisAddress address;                   // --store redis://HOST:PORT[/DB]
   std::string prefix = "volseg:";         // every key starts with it
   double visibility_s = 10;               // a running job without a heartbeat this long runs again elsewhere
-  double heartbeat_s = 0.25;              // claims renewed and cancel flags read this often
+  double heartbeat_s = 0.25;              // cancel flags read this often (claims: visibility_s / 4)
   uint64_t chunk_bytes = uint64_t{4} << 20;  // blobs are stored in chunks of at most this
   double tombstone_ttl_s = 7 * 86400;     // evicted ids answer JOB_EVICTED this long
   double timeout_s = 5;                   // connect and reply timeout of one command
@@ -96,11 +97,6 @@ class RedisJobStore final : public JobStore {
     std::chrono::steady_clock::time_point last_notify{};
     double notified_progress = -1;
   };
-  struct Subscriber {
-    std::mutex mutex;  // held while on_change runs; unsubscribe() waits for it
-    std::function<void()> on_change;
-    bool active = true;
-  };
 
   std::string key(std::string_view what) const { return options_.prefix + std::string(what); }
   std::string blob_key(const std::string& name, uint64_t i) const;
@@ -130,10 +126,9 @@ class RedisJobStore final : public JobStore {
   std::thread heartbeat_;
 
   // Subscriptions: one thread blocks on the event streams of every watched job.
-  std::mutex subs_mutex_;
-  std::unordered_map<uint64_t, std::pair<std::string, std::shared_ptr<Subscriber>>> subs_;
-  std::unordered_map<std::string, std::string> last_event_;  // job id -> last stream id seen
-  uint64_t next_token_ = 1;
+  Subscribers subs_;
+  std::mutex subs_mutex_;                                     // last_event_
+  std::unordered_map<std::string, std::string> last_event_;  // watched job id -> last stream id seen
   std::thread watcher_;
   std::atomic<bool> was_down_{false};
 };

@@ -178,15 +178,16 @@ return redis.call('HMGET', j, 'key', 'label', 'iname', 'opts', 'pfmt', 'ibytes',
   return s;
 }
 
-// ARGV: P, consumer, then id, message id pairs -> per job: its cancel flag
-// (0/1), or -1 when this consumer no longer owns it.
+// ARGV: P, consumer, renew (1: reset the claims' idle time, a write; 0: only
+// read), then id, message id pairs -> per job: its cancel flag (0/1), or -1
+// when this consumer no longer owns it.
 const RedisScript& heartbeat() {
   static const RedisScript s = make(R"lua(
 local me, out = ARGV[2], {}
-for i = 3, #ARGV, 2 do
+for i = 4, #ARGV, 2 do
   local h = redis.call('HMGET', jk(ARGV[i]), 'owner', 'state', 'cancel', 'msg')
   if h[1] == me and h[2] == '1' and h[4] == ARGV[i + 1] then
-    redis.call('XCLAIM', P .. 'queue', 'workers', me, 0, ARGV[i + 1], 'JUSTID')
+    if ARGV[3] == '1' then redis.call('XCLAIM', P .. 'queue', 'workers', me, 0, ARGV[i + 1], 'JUSTID') end
     out[#out + 1] = tonumber(h[3])
   else
     out[#out + 1] = -1

@@ -3,12 +3,13 @@
 // 2 bad flags, 1 cannot start.
 #include <CLI/CLI.hpp>
 
-#include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <thread>
 
 #include "job_runner.h"
 #include "log.h"
+#include "program.h"
 #include "redis_job_store.h"
 #include "worker_pool.h"
 
@@ -35,25 +36,11 @@ int main(int argc, char** argv) {
                  "Results expire from Redis this long (plus 300 s) after the job ended (use the front ends' value)")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  app.add_option("--log-level", log_level, "debug, info, warn, error or off")
-      ->check(CLI::IsMember({"debug", "info", "warn", "error", "off"}))
-      ->capture_default_str();
-  app.add_flag("--log-json", log_json, "Logs as one JSON object per line");
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
-  }
-  log::init(log_level, log_json);
+  add_log_flags(app, log_level, log_json);
+  if (auto rc = parse_flags(app, argc, argv, log_level, log_json)) return *rc;
   if (workers == 0) workers = std::max(1u, std::thread::hardware_concurrency());
 
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::signal(SIGPIPE, SIG_IGN);
+  ShutdownSignals signals;
 
   auto store = open_redis_store(url, ro);
   if (!store) {
@@ -67,17 +54,11 @@ int main(int argc, char** argv) {
   std::printf("volseg-worker running %u workers on %s as %s\n", workers, url.c_str(), s.consumer().c_str());
   std::fflush(stdout);
 
-  int sig = 0;
-  sigwait(&signals, &sig);
-  log::info("worker.signal", {{"signal", std::string(sig == SIGTERM ? "SIGTERM" : "SIGINT")}});
-  std::thread second([&] {
-    int again = 0;
-    sigwait(&signals, &again);  // a second signal: hand the running jobs back
-    s.cancel_all("the worker is shutting down", /*running=*/true);
-  });
+  signals.wait("worker");
+  // A second signal: hand the running jobs back.
+  signals.on_second([&s] { s.cancel_all("the worker is shutting down", /*running=*/true); });
   s.close_workers();
   pool.join();
   log::info("worker.stopped", {});
-  second.detach();  // blocked in sigwait; exiting ends it
-  return 0;
+  std::_Exit(0);  // the signal thread may still block in sigwait; nothing is left to flush
 }

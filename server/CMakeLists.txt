@@ -32,4 +32,7 @@ if(VOLSEG_BUILD_BENCH)
   target_compile_definitions(volseg_service_bench PRIVATE
     VOLSEG_CLI_PATH="$<TARGET_FILE:volseg>" VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
   add_dependencies(volseg_service_bench volseg volseg-server)
+  # The job store's per-job cost, in memory and in Redis (bench/store_bench.cpp).
+  add_executable(volseg_store_bench ${PROJECT_SOURCE_DIR}/bench/store_bench.cpp)
+  target_link_libraries(volseg_store_bench PRIVATE volseg_server_lib volseg_warnings benchmark::benchmark)
 endif()

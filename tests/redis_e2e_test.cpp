@@ -106,6 +106,25 @@ TEST_F(RedisE2E, AJobSubmittedOnOneFrontEndIsWatchedAndFetchedOnAnother) {
   EXPECT_NE(list.out.find(id), std::string::npos) << list.out;
 }
 
+// A sample's value in a /metrics text, -1 when absent.
+double metric(const std::string& text, const std::string& series) {
+  std::istringstream in(text);
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(series + " ", 0) == 0) return std::stod(line.substr(series.size() + 1));
+  return -1;
+}
+
+TEST_F(RedisE2E, EveryFrontEndReportsTheSharedQueueDepth) {
+  auto a = front("a"), b = front("b");
+  for (int i = 0; i < 3; ++i) ASSERT_FALSE(submit_detached(input_, a->grpc(), kSmall).empty());
+  // No worker yet: the autoscaler's gauge is the same on both front ends.
+  EXPECT_EQ(metric(a->get("/metrics").second, "volseg_queue_depth"), 3);
+  EXPECT_EQ(metric(b->get("/metrics").second, "volseg_queue_depth"), 3);
+  EXPECT_EQ(metric(b->get("/metrics").second, "volseg_workers"), 0);
+  auto w = worker("w");
+  EXPECT_TRUE(eventually([&] { return metric(b->get("/metrics").second, "volseg_queue_depth") == 0; }, 60));
+}
+
 TEST_F(RedisE2E, AKilledWorkersJobIsFinishedByAnother) {
   auto a = front("a");
   auto w1 = worker("w1");

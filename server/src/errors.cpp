@@ -22,6 +22,7 @@ const char* service_code_name(ServiceCode code) {
     case ServiceCode::kMethodNotAllowed: return "METHOD_NOT_ALLOWED";
     case ServiceCode::kNoSuchPart: return "PART_NOT_FOUND";
     case ServiceCode::kRangeNotSatisfiable: return "RANGE_NOT_SATISFIABLE";
+    case ServiceCode::kStoreUnavailable: return "STORE_UNAVAILABLE";
   }
   return "UNKNOWN";
 }
@@ -80,6 +81,7 @@ ErrorMapping map_service(ServiceCode code) {
     case ServiceCode::kMethodNotAllowed: return row(S::UNIMPLEMENTED, 405, "Method not allowed");
     case ServiceCode::kNoSuchPart: return row(S::NOT_FOUND, 404, "No such part");
     case ServiceCode::kRangeNotSatisfiable: return row(S::OUT_OF_RANGE, 416, "Range not satisfiable");
+    case ServiceCode::kStoreUnavailable: return row(S::UNAVAILABLE, 503, "The job store is unavailable");
   }
   return row(S::INTERNAL, 500, "Internal error");
 }

@@ -34,6 +34,7 @@ enum class ServiceCode {
   kMethodNotAllowed,  // REST: the path exists, not with this method
   kNoSuchPart,        // REST: a part index the job does not have
   kRangeNotSatisfiable,  // REST: a Range outside the part's bytes
+  kStoreUnavailable,  // the job store (Redis) cannot be reached; retry later
 };
 
 const char* service_code_name(ServiceCode code);

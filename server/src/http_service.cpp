@@ -66,7 +66,7 @@ struct SseStream {
   std::condition_variable cv;
   bool dirty = true, stopping = false, final_sent = false;
   size_t next_transition = 0;
-  uint64_t sent_version = 0, token = 0, event_id = 0;
+  uint64_t sent_version = 0, token = 0;
   std::string id;
 };
 
@@ -382,6 +382,7 @@ struct HttpService::Impl {
       q.after_seq = v;
     }
     ListPage page = deps.store.list(q);
+    if (page.error) return problem(req, res, *page.error);
     v1::ListJobsResponse out;
     for (const auto& s : page.jobs) to_proto(s, false, out.add_jobs());
     if (page.next_after_seq) out.set_next_page_token("s" + std::to_string(page.next_after_seq));
@@ -529,14 +530,32 @@ struct HttpService::Impl {
 
   // ---- server-sent events ---------------------------------------------------
 
+  // Last-Event-ID (a reconnect, to this front end or another on the same store):
+  // only what came after that version; a finished job's final event again.
+  static void resume_after(const std::string& last, const JobSnapshot& snap, SseStream& st) {
+    if (last.empty() || last.size() > 19 || last.find_first_not_of("0123456789") != std::string::npos) return;
+    const uint64_t v = std::stoull(last);
+    size_t i = 0;
+    while (i < snap.transitions.size() && snap.transitions[i].version <= v) ++i;
+    if (i == snap.transitions.size() && is_final(snap.state)) --i;
+    st.next_transition = i;
+    st.sent_version = v;
+  }
+
+  // Whether Last-Event-ID names the version of the job's final state change or a later one.
+  static bool saw_final_event(const std::string& last, const JobSnapshot& snap) {
+    if (last.empty() || last.size() > 19 || last.find_first_not_of("0123456789") != std::string::npos) return false;
+    return !snap.transitions.empty() && std::stoull(last) >= snap.transitions.back().version;
+  }
+
   void events(const httplib::Request& req, httplib::Response& res, const std::string& id) {
     auto snap = deps.store.get(id);
     if (!snap) return problem(req, res, snap.error());
     // An EventSource reconnects after the stream ends, sending the last id it
-    // saw; the stream of a finished job has nothing more: 204 tells it to stop
-    // (WHATWG HTML, server-sent events). A first request (no Last-Event-ID)
-    // still gets the final event.
-    if (req.has_header("Last-Event-ID") && is_final(snap->state)) {
+    // saw; a finished job's stream whose final event that client already has
+    // holds nothing more: 204 tells it to stop (WHATWG HTML, server-sent
+    // events). A first request, or one that missed the final event, gets it.
+    if (is_final(snap->state) && saw_final_event(req.get_header_value("Last-Event-ID"), *snap)) {
       res.status = 204;
       return;
     }
@@ -551,6 +570,7 @@ struct HttpService::Impl {
     st->id = id;
     // Start from the latest state change: "the current state first", as WatchJob.
     st->next_transition = snap->transitions.empty() ? 0 : snap->transitions.size() - 1;
+    resume_after(req.get_header_value("Last-Event-ID"), *snap, *st);
     {
       std::lock_guard<std::mutex> lock(streams_mutex);
       st->stopping = stopping;
@@ -590,8 +610,10 @@ struct HttpService::Impl {
           for (;;) {
             v1::JobEvent ev;
             const char* kind = "progress";
+            uint64_t event_id = s->version;  // the job's version: the same on every front end
             if (st->next_transition < s->transitions.size()) {
               const Transition& t = s->transitions[st->next_transition++];
+              event_id = t.version;
               to_event(*s, &t, /*with_result=*/true, &ev);
               st->final_sent = is_final(t.state);
               kind = "state";
@@ -601,7 +623,7 @@ struct HttpService::Impl {
               break;
             }
             st->sent_version = s->version;
-            const std::string msg = "id: " + std::to_string(++st->event_id) + "\nevent: " + kind +
+            const std::string msg = "id: " + std::to_string(event_id) + "\nevent: " + kind +
                                     "\ndata: " + to_json(ev) + "\n\n";
             if (!sink.write(msg.data(), msg.size())) return false;
             if (st->final_sent) break;
@@ -762,6 +784,7 @@ struct HttpService::Impl {
       case HttpRoute::kHealthReady:
         if (!self.ready())
           return problem(req, res, service_error(ServiceCode::kShuttingDown, "the server is shutting down"));
+        if (auto down = deps.store.unavailable()) return problem(req, res, *down);
         return res.set_content("{\"status\":\"ready\"}", "application/json");
       case HttpRoute::kMetrics: {
         MetricsSample sample = deps.sample ? deps.sample() : MetricsSample{};

@@ -14,6 +14,8 @@ option(VOLSEG_WERROR "Treat warnings as errors" OFF)
 option(VOLSEG_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(VOLSEG_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(VOLSEG_BUILD_BENCH "Build the Google Benchmark targets" OFF)
+# The libFuzzer harnesses alone (fuzz/, scripts/fuzz.sh): a separate clang build.
+option(VOLSEG_FUZZ "Build only the libFuzzer harnesses (needs clang)" OFF)
 
 find_program(CCACHE_PROGRAM ccache)
 if(CCACHE_PROGRAM)
@@ -44,6 +46,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS graph)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)  # 3MF: zip sizes, slicer paint, painted output
+find_package(EXPAT REQUIRED)                              # 3MF model XML (slicer paint)
 find_path(TETGEN_INCLUDE_DIR tetgen.h REQUIRED)
 find_library(TETGEN_LIBRARY NAMES tet REQUIRED)
 add_library(tetgen::tetgen UNKNOWN IMPORTED)
@@ -56,6 +60,15 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(spdlog CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # SHA-256 of streamed parts
+
+if(VOLSEG_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+  add_subdirectory(proto)
+  add_subdirectory(fuzz)
+  return()
+endif()
 
 add_subdirectory(core)
 add_subdirectory(proto)
@@ -75,10 +88,12 @@ if(VOLSEG_BUILD_TESTS)
   set_tests_properties(quickstart PROPERTIES TIMEOUT 300 ENVIRONMENT
     "VOLSEG_QUICKSTART_RUN_ONLY=1;VOLSEG_BUILD_DIR=${CMAKE_BINARY_DIR};VOLSEG_QUICKSTART_OUT=${CMAKE_BINARY_DIR}/quickstart/sample")
   # The REST face end to end: httplib's client, the route table (server/src/http_routes.h).
-  target_link_libraries(rest_e2e_test PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
-  target_include_directories(rest_e2e_test PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
-  target_compile_definitions(rest_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
-  add_dependencies(rest_e2e_test volseg-server)
+  foreach(t rest_e2e_test http_service_test)
+    target_link_libraries(${t} PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
+    target_include_directories(${t} PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
+    target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
+    add_dependencies(${t} volseg-server)
+  endforeach()
   # The Redis job store, in-process and as processes, against redis-server processes the
   # tests start (skipped with the reason when redis-server is missing).
   find_program(REDIS_SERVER_PATH redis-server PATHS /usr/bin /usr/sbin)
@@ -96,6 +111,8 @@ if(VOLSEG_BUILD_TESTS)
       add_dependencies(${t} volseg-server volseg-worker)
     endif()
   endforeach()
+  # The fuzz harnesses over their saved corpora and crash reproducers (fuzz/README.md).
+  add_subdirectory(fuzz)
 endif()
 # bench/: the benchmarks with VOLSEG_BUILD_BENCH; prepare_inputs also with the
 # tests (its repair steps are tested).

@@ -15,10 +15,14 @@
 #include <map>
 #include <memory>
 #include <set>
+#include <sstream>
 #include <unordered_map>
 
+#include "detail/slicer_paint.h"
+#include "detail/zip_archive.h"
 #include "test_support.h"
 #include "volseg/fixtures.h"
+#include "volseg/validate.h"
 
 namespace volseg {
 namespace {
@@ -746,6 +750,466 @@ TEST(Io3mf, SeveralObjects) {
   EXPECT_TRUE(test::topology(merged->mesh).closed_manifold_oriented());
 }
 
+// ---------------------------------------------------------- slicer paint --
+
+using detail::Bary;
+using detail::kPaintScale;
+using detail::PaintLeaf;
+
+uint32_t whole_state(const std::string& code) {
+  std::vector<PaintLeaf> leaves;
+  Status s = detail::decode_paint(code, leaves);
+  EXPECT_TRUE(s.ok()) << code << ": " << s.error().message;
+  EXPECT_EQ(leaves.size(), 1u) << code;
+  return leaves.empty() ? ~0u : leaves[0].state;
+}
+
+TEST(SlicerPaint, WholeTriangleStates) {
+  EXPECT_EQ(whole_state(""), 0u);
+  EXPECT_EQ(whole_state("4"), 1u);
+  EXPECT_EQ(whole_state("8"), 2u);
+  EXPECT_EQ(whole_state("0C"), 3u);
+  EXPECT_EQ(whole_state("1C"), 4u);
+  EXPECT_EQ(whole_state("DC"), 16u);
+  // From 17 on, newer PrusaSlicer: 0b1110 after the 0b11 leaf, then 8 bits.
+  EXPECT_EQ(whole_state("03EC"), 20u);
+  EXPECT_EQ(whole_state("00EC"), 17u);
+  for (uint32_t st = 0; st <= 272; ++st) EXPECT_EQ(whole_state(detail::encode_paint_state(st)), st);
+}
+
+double bary_area(const std::array<Bary, 3>& c) {  // in units of the source triangle's area
+  const double s = static_cast<double>(kPaintScale);
+  const double ux = (c[1][1] - c[0][1]) / s, uy = (c[1][2] - c[0][2]) / s;
+  const double vx = (c[2][1] - c[0][1]) / s, vy = (c[2][2] - c[0][2]) / s;
+  return ux * vy - uy * vx;  // positive: same winding as the source
+}
+
+TEST(SlicerPaint, SplitChildrenDepthFirstLastChildFirst) {
+  // '3' = four children; read from the end: child 3, 2, 1 (state 1), then child 0
+  // (the corner at vertex 0) in state 2.
+  std::vector<PaintLeaf> leaves;
+  ASSERT_TRUE(detail::decode_paint("84443", leaves).ok());
+  ASSERT_EQ(leaves.size(), 4u);
+  const Bary v0{kPaintScale, 0, 0};
+  const Bary m01{kPaintScale / 2, kPaintScale / 2, 0}, m20{kPaintScale / 2, 0, kPaintScale / 2};
+  const PaintLeaf& corner = leaves.back();  // decoded last
+  EXPECT_EQ(corner.state, 2u);
+  EXPECT_EQ(corner.corners, (std::array<Bary, 3>{v0, m01, m20}));
+  double area = 0;
+  for (const auto& l : leaves) {
+    EXPECT_NEAR(bary_area(l.corners), 0.25, 1e-12);
+    area += bary_area(l.corners);
+  }
+  EXPECT_NEAR(area, 1.0, 1e-12);
+  // '5' = one split side, special side 1: the corners rotate to (1, 2, 0) and
+  // side 1-2 of the rotated triangle (source 2-0) is halved.
+  ASSERT_TRUE(detail::decode_paint("485", leaves).ok());
+  ASSERT_EQ(leaves.size(), 2u);
+  EXPECT_EQ(leaves[0].state, 2u);  // child 1, read first
+  EXPECT_EQ(leaves[1].state, 1u);
+  const Bary v1{0, kPaintScale, 0}, v2{0, 0, kPaintScale};
+  EXPECT_EQ(leaves[1].corners, (std::array<Bary, 3>{v1, v2, m20}));
+  EXPECT_EQ(leaves[0].corners, (std::array<Bary, 3>{m20, v0, v1}));
+  // Nested: child 3 of the root split again into three (special side 0).
+  ASSERT_TRUE(detail::decode_paint("44488423", leaves).ok());
+  EXPECT_EQ(leaves.size(), 6u);
+  area = 0;
+  for (const auto& l : leaves) area += bary_area(l.corners);
+  EXPECT_NEAR(area, 1.0, 1e-12);
+}
+
+TEST(SlicerPaint, MalformedStringsAreParseErrors) {
+  std::vector<PaintLeaf> leaves;
+  for (const char* bad : {"G", "3", "443", "44", "F", "C"}) {
+    Status s = detail::decode_paint(bad, leaves);
+    ASSERT_FALSE(s.ok()) << bad;
+    EXPECT_EQ(s.error().code, ErrorCode::kParseError) << bad;
+  }
+  // 31 nested levels of four children: past the depth limit, refused.
+  std::string deep;
+  for (int i = 0; i < 31; ++i) deep = "444" + deep + "3";
+  deep = "4" + deep;
+  Status s = detail::decode_paint(deep, leaves);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.error().message.find("deeper"), std::string::npos) << s.error().message;
+}
+
+// The PrusaSlicer layout: a model part with painted triangles, a model config
+// with object and volume extruders, and the project config with colours.
+std::string prusa_3mf(const std::string& objects, const std::string& build,
+                      const std::string& model_config, const std::string& config) {
+  const std::string model =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"
+      "<model unit=\"millimeter\" xml:lang=\"en-US\" "
+      "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\" "
+      "xmlns:slic3rpe=\"http://schemas.slic3r.org/3mf/2017/06\">"
+      "<metadata name=\"slic3rpe:Version3mf\">1</metadata><resources>" + objects +
+      "</resources><build>" + build + "</build></model>";
+  std::vector<std::pair<std::string, std::string>> files = {{"3D/3dmodel.model", model}};
+  if (!model_config.empty()) files.push_back({"Metadata/Slic3r_PE_model.config", model_config});
+  if (!config.empty()) files.push_back({"Metadata/Slic3r_PE.config", config});
+  return zip_store(files);
+}
+
+// A mesh as 3MF <object> XML; paint(f) gives triangle f's attribute value.
+std::string object_xml(int id, const std::string& name, const TriMesh& m, const char* attr,
+                       const std::function<std::string(size_t)>& paint) {
+  std::string x = "<object id=\"" + std::to_string(id) + "\" type=\"model\" name=\"" + name + "\"><mesh><vertices>";
+  char buf[128];
+  for (const auto& p : m.positions) {
+    std::snprintf(buf, sizeof buf, "<vertex x=\"%.9g\" y=\"%.9g\" z=\"%.9g\"/>", p[0], p[1], p[2]);
+    x += buf;
+  }
+  x += "</vertices><triangles>";
+  for (size_t f = 0; f < m.triangles.size(); ++f) {
+    std::snprintf(buf, sizeof buf, "<triangle v1=\"%u\" v2=\"%u\" v3=\"%u\"", m.triangles[f][0],
+                  m.triangles[f][1], m.triangles[f][2]);
+    x += buf;
+    const std::string code = paint(f);
+    if (!code.empty()) x += std::string(" ") + attr + "=\"" + code + "\"";
+    x += "/>";
+  }
+  return x + "</triangles></mesh></object>";
+}
+
+std::map<uint32_t, double> label_areas(const TriMesh& m) {
+  std::map<uint32_t, double> a;
+  for (size_t f = 0; f < m.triangles.size(); ++f) a[m.face_labels[f]] += triangle_area(m, f);
+  return a;
+}
+
+void expect_valid_solid(const AttributedMesh& m) {
+  EXPECT_TRUE(test::topology(m.mesh).closed_manifold_oriented());
+  Context ctx;
+  ValidationResult v = validate(m, {}, ctx);
+  EXPECT_TRUE(v.report.ok()) << (v.report.ok() ? "" : v.report.first_error().to_string());
+}
+
+TEST(Io3mfSlicer, SubdividedPaintIsSplitConformingly) {
+  const auto cube = fixtures::cube_six_colors(20, 2);  // 48 triangles
+  const TriMesh& m = cube.mesh;
+  // Triangle 0: a corner in extruder 2, the rest 1; triangle 5: nested three-way
+  // split; triangle 9: one side halved; the others unpainted (object extruder 1).
+  auto paint = [](size_t f) -> std::string {
+    if (f == 0) return "84443";
+    if (f == 5) return "44488423";
+    if (f == 9) return "0C85";
+    return "";
+  };
+  const std::string bytes = prusa_3mf(object_xml(1, "cube", m, "slic3rpe:mmu_segmentation", paint),
+                                      "<item objectid=\"1\"/>", "", "");
+  auto r = read_mesh_from_memory(bytes, MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_valid_solid(*r);
+  // Leaves: 4 + 6 + 2 instead of 3 triangles; each neighbour across a halved
+  // edge is split at the new vertex (no T-junction left).
+  EXPECT_GT(r->mesh.triangles.size(), m.triangles.size() + 9);
+  EXPECT_NEAR(surface_area(r->mesh), surface_area(m), 1e-9);
+  EXPECT_NEAR(signed_volume(r->mesh), signed_volume(m), 1e-6);
+  auto areas = label_areas(r->mesh);
+  ASSERT_EQ(areas.size(), 3u);  // extruders 1, 2, 3
+  const double a0 = triangle_area(m, 0), a5 = triangle_area(m, 5), a9 = triangle_area(m, 9);
+  // Extruder 2: a quarter of triangle 0, three twelfths... of triangle 5 (the
+  // nested split's middle child 1/4·1/2... computed from the leaves below).
+  std::vector<PaintLeaf> leaves;
+  ASSERT_TRUE(detail::decode_paint(paint(5), leaves).ok());
+  double a5_two = 0;
+  for (const auto& l : leaves)
+    if (l.state == 2) a5_two += bary_area(l.corners);
+  EXPECT_NEAR(areas[2], 0.25 * a0 + a5_two * a5 + 0.5 * a9, 1e-9);
+  EXPECT_NEAR(areas[3], 0.5 * a9, 1e-9);
+  EXPECT_EQ(r->palette.find(1)->name, "label 1");
+}
+
+TEST(Io3mfSlicer, ExtrudersNamesColoursObjectsAndTransforms) {
+  const auto cube = fixtures::cube_six_colors(10, 1);  // 12 triangles
+  // Object 1: object extruder 2, its second volume (triangles 6-11) extruder 4,
+  // triangle 0 painted extruder 3. Object 2: no extruder (1), placed twice.
+  auto none = [](size_t) { return std::string(); };
+  auto first = [](size_t f) { return f == 0 ? std::string("0C") : std::string(); };
+  const std::string objects = object_xml(1, "left", cube.mesh, "slic3rpe:mmu_segmentation", first) +
+                              object_xml(2, "right", cube.mesh, "slic3rpe:mmu_segmentation", none);
+  const std::string build =
+      "<item objectid=\"1\"/>"
+      "<item objectid=\"2\" transform=\"1 0 0 0 1 0 0 0 1 30 0 0\"/>"
+      "<item objectid=\"2\" transform=\"-1 0 0 0 1 0 0 0 1 0 40 0\"/>";
+  const std::string model_config =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<config>"
+      "<object id=\"1\" instances_count=\"1\"><metadata type=\"object\" key=\"extruder\" value=\"2\"/>"
+      "<volume firstid=\"0\" lastid=\"5\"><metadata type=\"volume\" key=\"extruder\" value=\"0\"/></volume>"
+      "<volume firstid=\"6\" lastid=\"11\"><metadata type=\"volume\" key=\"extruder\" value=\"4\"/></volume>"
+      "</object><object id=\"2\" instances_count=\"2\"></object></config>";
+  const std::string config =
+      "; generated by PrusaSlicer\n"
+      "; extruder_colour = \"#FF0000\";\"\";\"#0000FF\";\"\"\n"
+      "; filament_colour = \"#111111\";\"#00FF00\";\"#222222\";\"#333333\"\n"
+      "; filament_settings_id = \"Prusament PLA\";\"Prusament PETG\";\"Prusament PLA\";\"\"\n";
+  auto r = read_mesh_from_memory(prusa_3mf(objects, build, model_config, config), MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_valid_solid(*r);
+  ASSERT_EQ(r->mesh.triangles.size(), 36u);
+  auto areas = label_areas(r->mesh);
+  const double face = 10 * 10 / 2.0;  // one triangle of the 10 mm cube
+  EXPECT_NEAR(areas[1], 24 * face, 1e-9);  // the two instances of "right"
+  EXPECT_NEAR(areas[2], 5 * face, 1e-9);   // first volume minus the painted triangle
+  EXPECT_NEAR(areas[3], 1 * face, 1e-9);
+  EXPECT_NEAR(areas[4], 6 * face, 1e-9);
+  ASSERT_EQ(r->palette.entries.size(), 4u);
+  EXPECT_EQ(r->palette.find(1)->name, "Prusament PLA (extruder 1)");
+  EXPECT_EQ(to_hex(r->palette.find(1)->color), "#ff0000ff");  // extruder colour
+  EXPECT_EQ(r->palette.find(2)->name, "Prusament PETG");
+  EXPECT_EQ(to_hex(r->palette.find(2)->color), "#00ff00ff");  // empty: filament colour
+  EXPECT_EQ(to_hex(r->palette.find(3)->color), "#0000ffff");
+  EXPECT_EQ(r->palette.find(4)->name, "label 4");
+  // Transforms: one copy moved by x + 30, one mirrored and moved by y + 40.
+  const BoundingBox box = bounding_box(r->mesh.positions);
+  EXPECT_NEAR(box.max[0], 35, 1e-6);
+  EXPECT_NEAR(box.max[1], 45, 1e-6);
+  EXPECT_NEAR(box.min[0], -5, 1e-6);
+  const auto path = test::temp_dir() / "prusa.3mf";
+  write_bytes(path, prusa_3mf(objects, build, model_config, config));
+  auto each = read_3mf_objects(path);
+  ASSERT_TRUE(each.ok()) << each.error().to_string();
+  ASSERT_EQ(each->size(), 3u);
+  EXPECT_EQ((*each)[0].name, "left");
+  EXPECT_EQ((*each)[2].name, "right");
+  EXPECT_EQ(used_labels((*each)[0].mesh.mesh), (std::vector<uint32_t>{2, 3, 4}));
+  EXPECT_EQ(used_labels((*each)[1].mesh.mesh), (std::vector<uint32_t>{1}));
+}
+
+TEST(Io3mfSlicer, BambuComponentsInAnotherModelPart) {
+  // Bambu Studio / OrcaSlicer: the build names an assembly whose component lives
+  // in 3D/Objects/object_1.model (production extension p:path); paint is
+  // `paint_color`; colours are JSON in project_settings.config; extruders in
+  // model_settings.config.
+  const auto cube = fixtures::cube_six_colors(10, 1);
+  auto paint = [](size_t f) { return f < 2 ? std::string("8") : std::string(); };
+  const std::string part =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" "
+      "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\"><resources>" +
+      object_xml(1, "", cube.mesh, "paint_color", paint) + "</resources><build/></model>";
+  const std::string main =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<model unit=\"millimeter\" "
+      "xmlns=\"http://schemas.microsoft.com/3dmanufacturing/core/2015/02\" "
+      "xmlns:p=\"http://schemas.microsoft.com/3dmanufacturing/production/2015/06\"><resources>"
+      "<object id=\"2\" type=\"model\" name=\"widget\"><components>"
+      "<component p:path=\"/3D/Objects/object_1.model\" objectid=\"1\" "
+      "transform=\"1 0 0 0 1 0 0 0 1 0 0 5\"/></components></object></resources>"
+      "<build><item objectid=\"2\" transform=\"1 0 0 0 1 0 0 0 1 100 100 0\"/></build></model>";
+  const std::string settings =
+      "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<config><object id=\"2\">"
+      "<metadata key=\"name\" value=\"widget\"/><metadata key=\"extruder\" value=\"3\"/>"
+      "<part id=\"1\" subtype=\"normal_part\"><metadata key=\"name\" value=\"cube\"/></part>"
+      "</object></config>";
+  const std::string project =
+      R"({"filament_colour": ["#FFFFFF", "#C80000", "#0000C8"], "filament_settings_id": ["PLA Basic", "PLA Matte", "PETG HF"]})";
+  auto r = read_mesh_from_memory(zip_store({{"3D/3dmodel.model", main},
+                                            {"3D/Objects/object_1.model", part},
+                                            {"Metadata/model_settings.config", settings},
+                                            {"Metadata/project_settings.config", project}}),
+                                 MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  expect_valid_solid(*r);
+  EXPECT_EQ(used_labels(r->mesh), (std::vector<uint32_t>{2, 3}));
+  auto areas = label_areas(r->mesh);
+  EXPECT_NEAR(areas[2], 2 * 50.0, 1e-9);
+  EXPECT_NEAR(areas[3], 10 * 50.0, 1e-9);
+  EXPECT_EQ(r->palette.find(2)->name, "PLA Matte");
+  EXPECT_EQ(to_hex(r->palette.find(2)->color), "#c80000ff");
+  EXPECT_EQ(r->palette.find(3)->name, "PETG HF");
+  const BoundingBox box = bounding_box(r->mesh.positions);
+  EXPECT_NEAR(box.min[0], 95, 1e-6);
+  EXPECT_NEAR(box.min[2], 0, 1e-6);  // -5 + 5
+}
+
+TEST(Io3mfSlicer, ErrorsNameTheTriangleAndTheFile) {
+  const auto cube = fixtures::cube_six_colors(10, 1);
+  auto bad = [](size_t f) { return f == 7 ? std::string("4G") : std::string("4"); };
+  auto r = read_mesh_from_memory(
+      prusa_3mf(object_xml(1, "cube", cube.mesh, "slic3rpe:mmu_segmentation", bad), "<item objectid=\"1\"/>", "", ""),
+      MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kParseError);
+  EXPECT_NE(r.error().message.find("triangle 7"), std::string::npos) << r.error().message;
+  // A build item naming an object that does not exist.
+  r = read_mesh_from_memory(prusa_3mf(object_xml(1, "cube", cube.mesh, "paint_color", bad),
+                                      "<item objectid=\"9\"/>", "", ""),
+                            MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.error().message.find("no object 9"), std::string::npos) << r.error().message;
+}
+
+// A zip bomb: a small 3MF whose model unpacks to far more than the limit is
+// refused from the central directory, before anything is inflated.
+TEST(Io3mfZip, UnpackedSizeIsCheckedBeforeParsing) {
+  const auto cube = fixtures::cube_six_colors(10, 1);
+  std::string model = "<?xml version=\"1.0\"?>\n<model unit=\"millimeter\"><resources>" +
+                      object_xml(1, "cube", cube.mesh, "paint_color", [](size_t) { return std::string("4"); }) +
+                      "</resources><build><item objectid=\"1\"/></build></model>";
+  model += std::string(size_t{24} << 20, ' ');  // 24 MiB of padding deflates to about 24 KiB
+  auto zip = detail::write_zip({{"3D/3dmodel.model", model}});
+  ASSERT_TRUE(zip.ok());
+  EXPECT_LT(zip->size(), size_t{1} << 20);
+  ReadOptions small;
+  small.max_unpacked_bytes = 8 << 20;
+  auto r = read_mesh_from_memory(*zip, MeshFormat::k3mf, small);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kTooLarge);
+  EXPECT_NE(r.error().message.find("unpacks to more than"), std::string::npos) << r.error().message;
+  // Within the limit the same file reads.
+  r = read_mesh_from_memory(*zip, MeshFormat::k3mf);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(r->mesh.triangles.size(), 12u);
+
+  // A central directory claiming 3 GiB for a 1 KiB entry: refused at once with
+  // the default limit (2 GiB).
+  std::string stored = zip_store({{"3D/3dmodel.model", std::string(1024, ' ')}});
+  const size_t cd = stored.find("PK\x01\x02");
+  ASSERT_NE(cd, std::string::npos);
+  const uint32_t huge = 3u << 30;
+  std::memcpy(&stored[cd + 24], &huge, 4);  // uncompressed size (little endian host)
+  r = read_mesh_from_memory(stored, MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.error().code, ErrorCode::kTooLarge) << r.error().to_string();
+
+  // An entry that lies the other way (declares less than it inflates to) is
+  // never inflated past what it declares.
+  std::string deflated = *zip;
+  const size_t cd2 = deflated.find("PK\x01\x02");
+  ASSERT_NE(cd2, std::string::npos);
+  const uint32_t small_size = 4096;
+  std::memcpy(&deflated[cd2 + 24], &small_size, 4);
+  r = read_mesh_from_memory(deflated, MeshFormat::k3mf);
+  ASSERT_FALSE(r.ok());
+  EXPECT_TRUE(r.error().code == ErrorCode::kTooLarge || r.error().code == ErrorCode::kParseError)
+      << r.error().to_string();
+}
+
+// ------------------------------------------- painted 3MF, sliced by PrusaSlicer --
+
+// Per layer (its top z), the tools that extrude in it, from PrusaSlicer's G-code
+// (absolute E, ";Z:" at each layer change, "Tn" tool changes).
+std::map<double, std::set<int>> tools_per_layer(const std::string& gcode, int& tool_changes) {
+  std::map<double, std::set<int>> out;
+  double z = 0, e = 0;
+  int tool = 0;
+  tool_changes = 0;
+  bool printing = false;
+  std::istringstream in(gcode);
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind(";Z:", 0) == 0) {
+      z = std::stod(line.substr(3));
+      printing = true;
+    } else if (line.size() >= 2 && line[0] == 'T' && std::isdigit(static_cast<unsigned char>(line[1]))) {
+      const int t = std::stoi(line.substr(1));
+      if (printing && t != tool) ++tool_changes;
+      tool = t;
+    } else if (line.rfind("G92", 0) == 0 && line.find(" E") != std::string::npos) {
+      e = std::stod(line.substr(line.find(" E") + 2));
+    } else if (printing && (line.rfind("G1 ", 0) == 0)) {
+      const size_t ep = line.find(" E");
+      const bool moves = line.find(" X") != std::string::npos || line.find(" Y") != std::string::npos;
+      if (ep == std::string::npos) continue;
+      const double ne = std::stod(line.substr(ep + 2));
+      if (moves && ne > e + 1e-9) out[z].insert(tool);
+      e = ne;
+    }
+  }
+  return out;
+}
+
+// Labels of the triangles crossing the plane at height h.
+std::set<uint32_t> labels_at(const TriMesh& m, double h) {
+  std::set<uint32_t> out;
+  for (size_t f = 0; f < m.triangles.size(); ++f) {
+    double lo = 1e300, hi = -1e300;
+    for (uint32_t v : m.triangles[f]) {
+      lo = std::min(lo, m.positions[v][2]);
+      hi = std::max(hi, m.positions[v][2]);
+    }
+    if (lo <= h && h <= hi) out.insert(m.face_labels[f]);
+  }
+  return out;
+}
+
+std::string run(const std::string& command) {
+  std::string out;
+  FILE* p = popen((command + " 2>&1").c_str(), "r");
+  if (!p) return "popen failed";
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+  const int rc = pclose(p);
+  if (rc != 0) out = "exit " + std::to_string(rc) + ": " + out;
+  return out;
+}
+
+// `volseg convert` to 3MF writes labels as PrusaSlicer paint; Debian's
+// prusa-slicer, set up for three extruders, slices the output, and every layer
+// is printed with the extruders of the labels its cross-section meets.
+TEST(IoPrusaSlicer, ConvertedPaintSlicesWithOneExtruderPerLabel) {
+  auto model = fixtures::sphere_with_cap(10, 3, 5);
+  // Three bands (label values 3 < 7 < 9: extruders 1, 2, 3 = T0, T1, T2).
+  for (size_t f = 0; f < model.mesh.triangles.size(); ++f) {
+    double z = 0;
+    for (uint32_t v : model.mesh.triangles[f]) z += model.mesh.positions[v][2] / 3;
+    model.mesh.face_labels[f] = z < -4 ? 7 : z < 4 ? 3 : 9;
+  }
+  model.palette.entries = {{3, "middle", {40, 200, 40, 255}}, {7, "bottom", {200, 40, 40, 255}},
+                           {9, "top", {40, 40, 200, 255}}};
+  const auto dir = test::temp_dir();
+  ASSERT_TRUE(write_mesh(dir / "bands.ply", model).ok());
+  ASSERT_EQ(run(std::string(VOLSEG_CLI_PATH) + " convert " + (dir / "bands.ply").string() + " -o " +
+                (dir / "bands.3mf").string()),
+            "");
+  write_bytes(dir / "three.ini",
+              "printer_technology = FFF\nbed_shape = 0x0,200x0,200x200,0x200\n"
+              "nozzle_diameter = 0.6,0.6,0.6\nlayer_height = 0.5\nfirst_layer_height = 0.5\n"
+              "perimeters = 1\ntop_solid_layers = 0\nbottom_solid_layers = 0\nfill_density = 0%\n"
+              "skirts = 0\nwipe_tower = 0\n");
+  const std::string log = run("prusa-slicer --export-gcode --load " + (dir / "three.ini").string() + " -o " +
+                              (dir / "bands.gcode").string() + " " + (dir / "bands.3mf").string());
+  ASSERT_TRUE(std::filesystem::exists(dir / "bands.gcode")) << log;
+  int changes = 0;
+  const auto layers = tools_per_layer(read_bytes(dir / "bands.gcode"), changes);
+  // PrusaSlicer puts the model on the bed: G-code z = model z - zmin.
+  const double zmin = bounding_box(model.mesh.positions).min[2];
+  const std::map<uint32_t, int> tool_of = {{3, 0}, {7, 1}, {9, 2}};
+  size_t compared = 0;
+  std::map<int, int> layers_of_tool;
+  for (const auto& [top, tools] : layers) {
+    for (int t : tools) ++layers_of_tool[t];
+    // Compare where the labels do not change within a layer and a half (the
+    // slicer projects paint a little into the neighbouring layers).
+    const auto here = labels_at(model.mesh, zmin + top - 0.25);
+    if (labels_at(model.mesh, zmin + top - 1.0) != here || labels_at(model.mesh, zmin + top + 0.5) != here)
+      continue;
+    std::set<int> want;
+    for (uint32_t l : here) want.insert(tool_of.at(l));
+    EXPECT_EQ(tools, want) << "layer at z " << top;
+    ++compared;
+  }
+  EXPECT_GE(layers.size(), 38u);  // 20 mm at 0.5 mm
+  EXPECT_GE(compared, 25u);
+  for (int t = 0; t < 3; ++t) EXPECT_GE(layers_of_tool[t], 5) << "T" << t;
+  // Bottom to top: T1, T0, T2. A tool changes only where two bands share a
+  // layer (the slicer orders each layer's tools to save changes).
+  std::map<int, double> first, last;
+  size_t mixed = 0;
+  for (const auto& [top, tools] : layers) {
+    mixed += tools.size() > 1;
+    for (int t : tools) {
+      if (!first.count(t)) first[t] = top;
+      last[t] = top;
+    }
+  }
+  EXPECT_LT(first[1], first[0]);
+  EXPECT_LT(first[0], first[2]);
+  EXPECT_LT(last[1], last[0]);
+  EXPECT_LT(last[0], last[2]);
+  EXPECT_GE(changes, 2);
+  EXPECT_LE(static_cast<size_t>(changes), mixed + 2);
+}
+
 // ------------------------------------------------------------------ Draco --
 
 TEST(IoDraco, ErrorBelowOneMicronOn300mmModel) {
@@ -1043,3 +1507,319 @@ TEST(IoFuzz, TruncateAndFlipEveryReader) {
 
 }  // namespace
 }  // namespace volseg
+
+// ===================================================================
+// Issue 23 (fuzz23): PLY, OFF, STL and Draco refuse out-of-range numbers
+// with the exact value, and read in memory bounded by a small multiple of the
+// input plus the mesh. Peak heap is measured by counting operator new below
+// (only while a HeapPeak is alive).
+// ===================================================================
+
+#include <malloc.h>
+
+#include <atomic>
+#include <new>
+
+namespace volseg::issue23 {
+
+std::atomic<bool> g_counting{false};
+std::atomic<int64_t> g_live{0}, g_peak{0};
+
+void count_alloc(void* p) {
+  if (!p || !g_counting.load(std::memory_order_relaxed)) return;
+  const int64_t now = g_live += static_cast<int64_t>(malloc_usable_size(p));
+  int64_t peak = g_peak.load();
+  while (now > peak && !g_peak.compare_exchange_weak(peak, now)) {
+  }
+}
+
+// Peak heap bytes allocated (net) between construction and peak().
+class HeapPeak {
+ public:
+  HeapPeak() {
+    g_live = 0;
+    g_peak = 0;
+    g_counting = true;
+  }
+  ~HeapPeak() { g_counting = false; }
+  int64_t peak() const { return g_peak.load(); }
+};
+
+}  // namespace volseg::issue23
+
+namespace volseg::issue23 {
+// Out of line, so that the compiler does not pair malloc with operator delete.
+[[gnu::noinline]] void* counted_malloc(size_t n) {
+  void* p = std::malloc(n ? n : 1);
+  if (!p) throw std::bad_alloc();
+  count_alloc(p);
+  return p;
+}
+[[gnu::noinline]] void counted_free(void* p) {
+  if (p && g_counting.load(std::memory_order_relaxed)) g_live -= static_cast<int64_t>(malloc_usable_size(p));
+  std::free(p);
+}
+}  // namespace volseg::issue23
+
+void* operator new(size_t n) { return volseg::issue23::counted_malloc(n); }
+void* operator new[](size_t n) { return volseg::issue23::counted_malloc(n); }
+void operator delete(void* p) noexcept { volseg::issue23::counted_free(p); }
+void operator delete[](void* p) noexcept { operator delete(p); }
+void operator delete(void* p, size_t) noexcept { operator delete(p); }
+void operator delete[](void* p, size_t) noexcept { operator delete(p); }
+
+namespace volseg::issue23 {
+namespace {
+
+// The mesh's own bytes: what the reader returns.
+int64_t mesh_bytes(const AttributedMesh& m) {
+  return static_cast<int64_t>(m.mesh.positions.capacity() * sizeof(Vec3) +
+                              m.mesh.triangles.capacity() * sizeof(Tri) +
+                              m.mesh.face_labels.capacity() * sizeof(uint32_t));
+}
+
+// Reads `bytes`, which must succeed, and checks the peak heap: at most 4× the
+// input plus the mesh plus 1 MiB of fixed costs.
+void expect_bounded(const std::string& bytes, MeshFormat f, const char* what) {
+  ReadOptions o;
+  o.max_faces = o.max_vertices = UINT64_MAX;
+  int64_t peak = 0, mesh = 0;
+  {
+    HeapPeak heap;
+    auto r = read_mesh_from_memory(bytes, f, o);
+    ASSERT_TRUE(r.ok()) << what << ": " << r.error().to_string();
+    mesh = mesh_bytes(*r);
+    peak = heap.peak();
+  }
+  const auto input = static_cast<int64_t>(bytes.size());
+  EXPECT_LE(peak, 4 * input + mesh + (1 << 20))
+      << what << ": input " << input << " B, mesh " << mesh << " B, peak " << peak << " B";
+  std::printf("[ memory ] %s: input %lld B, mesh %lld B, peak heap %lld B\n", what,
+              static_cast<long long>(input), static_cast<long long>(mesh), static_cast<long long>(peak));
+}
+
+// The refusal of `bytes`: its code, and each of `words` in its message.
+void expect_refused(const std::string& bytes, MeshFormat f, ErrorCode code,
+                    const std::vector<std::string>& words, const ReadOptions& o = {}) {
+  auto r = read_mesh_from_memory(bytes, f, o);
+  ASSERT_FALSE(r.ok()) << bytes.substr(0, 200);
+  EXPECT_EQ(r.error().code, code) << r.error().to_string();
+  for (const auto& w : words)
+    EXPECT_NE(r.error().message.find(w), std::string::npos) << "'" << w << "' not in: " << r.error().message;
+}
+
+std::string ply_tet(const std::string& vertex_type, const std::string& face_props,
+                    const std::vector<std::string>& vertices, const std::vector<std::string>& faces) {
+  std::string s = "ply\nformat ascii 1.0\nelement vertex " + std::to_string(vertices.size()) + "\n";
+  for (const char* c : {"x", "y", "z"}) s += "property " + vertex_type + " " + c + "\n";
+  s += "element face " + std::to_string(faces.size()) + "\nproperty list uchar int vertex_indices\n" +
+       face_props + "end_header\n";
+  for (const auto& v : vertices) s += v + "\n";
+  for (const auto& f : faces) s += f + "\n";
+  return s;
+}
+
+const std::vector<std::string> kTetVertices = {"0 0 0", "1 0 0", "0 1 0", "0 0 1"};
+
+TEST(Issue23Ply, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
+  ReadOptions unlimited;
+  unlimited.max_faces = unlimited.max_vertices = UINT64_MAX;
+  const std::string head = "ply\nformat binary_little_endian 1.0\nelement vertex 2147483648\n"
+                           "property float x\nproperty float y\nproperty float z\n"
+                           "element face 1\nproperty list uchar int vertex_indices\nend_header\n";
+  HeapPeak heap;
+  expect_refused(head + std::string(64, '\0'), MeshFormat::kPly, ErrorCode::kTooLarge, {"2147483648"});
+  expect_refused(head + std::string(64, '\0'), MeshFormat::kPly, ErrorCode::kParseError,
+                 {"2147483648", "64 bytes"}, unlimited);
+  // "end_header" as the file's last bytes, without a newline: nothing follows.
+  std::string no_newline = head;
+  no_newline.pop_back();
+  expect_refused(no_newline, MeshFormat::kPly, ErrorCode::kParseError, {"2147483648", "0 bytes"},
+                 unlimited);
+  EXPECT_LT(heap.peak(), 1 << 20);
+  // A header of 100000 declarations.
+  std::string many = "ply\nformat ascii 1.0\n";
+  for (int i = 0; i < 100000; ++i) many += "element e 0\n";
+  expect_refused(many + "end_header\n", MeshFormat::kPly, ErrorCode::kTooLarge, {"line 4099", "4096"});
+}
+
+TEST(Issue23Ply, OutOfRangeValuesNameTheValue) {
+  const std::vector<std::string> faces = {"3 0 2 1", "3 0 1 3", "3 0 3 2", "3 1 2 3"};
+  auto with_face = [&](int f, const std::string& text) {
+    auto v = faces;
+    v[f] = text;
+    return v;
+  };
+  // An index past int's range; an index in range but past the vertices.
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(1, "3 0 1 4294967300")), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"'4294967300'", "out of range for int"});
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(1, "3 0 1 99999999999999999999")),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"'99999999999999999999'", "out of range"});
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(1, "3 0 1 2147483647")), MeshFormat::kPly,
+                 ErrorCode::kIndexOutOfRange, {"face 1", "vertex 2147483647"});
+  // A list count past uchar, a label past uint, a negative uint.
+  expect_refused(ply_tet("float", "", kTetVertices, with_face(2, "259 0 1 2")), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"'259'", "uchar"});
+  expect_refused(ply_tet("float", "property uint label\n", kTetVertices,
+                         {"3 0 2 1 1", "3 0 1 3 4294967296", "3 0 3 2 1", "3 1 2 3 1"}),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"'4294967296'", "uint"});
+  // Colours: an int channel past 255, a float channel past 1.
+  expect_refused(ply_tet("float", "property int red\nproperty int green\nproperty int blue\n", kTetVertices,
+                         {"3 0 2 1 1 2 3", "3 0 1 3 1 300 3", "3 0 3 2 1 2 3", "3 1 2 3 1 2 3"}),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"face 1", "green 300", "0..255"});
+  expect_refused(ply_tet("float", "property float red\nproperty float green\nproperty float blue\n",
+                         kTetVertices, {"3 0 2 1 1 0 0", "3 0 1 3 1 0 0", "3 0 3 2 1.5 0 0", "3 1 2 3 1 0 0"}),
+                 MeshFormat::kPly, ErrorCode::kParseError, {"face 2", "red 1.5", "0..1"});
+  // Coordinates past float's or double's range.
+  expect_refused(ply_tet("float", "", {"0 0 0", "1 0 0", "0 1e39 0", "0 0 1"}, faces), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"vertex 2", "'1e39'", "out of range for float"});
+  expect_refused(ply_tet("double", "", {"0 0 0", "1 0 0", "0 1 0", "0 0 1e999"}, faces), MeshFormat::kPly,
+                 ErrorCode::kParseError, {"vertex 3", "'1e999'", "out of range for double"});
+  // The same values in range are read.
+  auto ok = read_mesh_from_memory(ply_tet("double", "property uint label\n", {"0 0 0", "1 0 0", "0 1e300 0", "0 0 1"},
+                                          {"3 0 2 1 4294967295", "3 0 1 3 0", "3 0 3 2 0", "3 1 2 3 0"}),
+                                  MeshFormat::kPly);
+  ASSERT_TRUE(ok.ok()) << ok.error().to_string();
+  EXPECT_EQ(ok->mesh.face_labels[0], 4294967295u);
+}
+
+// Binary PLY: n vertices of uchar coordinates, one polygon of all of them
+// (uint count, uchar indices), so each input byte is one triangle.
+std::string ply_one_polygon(uint32_t n) {
+  std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex " + std::to_string(n) +
+                  "\nproperty uchar x\nproperty uchar y\nproperty uchar z\nelement face 1\n"
+                  "property list uint uchar vertex_indices\nend_header\n";
+  for (uint32_t i = 0; i < n; ++i) {
+    s.push_back(static_cast<char>(i % 200));
+    s.push_back(static_cast<char>((i * 7) % 200));
+    s.push_back(0);
+  }
+  s.append(reinterpret_cast<const char*>(&n), 4);
+  for (uint32_t i = 0; i < n; ++i) s.push_back(static_cast<char>(i % 256));
+  return s;
+}
+
+TEST(Issue23Ply, MemoryIsBoundedByTheInputAndTheMesh) {
+  expect_bounded(ply_one_polygon(256), MeshFormat::kPly, "ply: a 256-gon");
+  expect_bounded(ply_one_polygon(200000), MeshFormat::kPly, "ply: one 200000-gon");
+  // Many triangles, binary and ascii.
+  AttributedMesh grid = fixtures::sphere_with_cap();
+  for (bool binary : {true, false}) {
+    WriteOptions w;
+    w.binary = binary;
+    auto bytes = write_mesh_to_memory(grid, MeshFormat::kPly, w);
+    ASSERT_TRUE(bytes.ok());
+    expect_bounded(*bytes, MeshFormat::kPly, binary ? "ply: sphere, binary" : "ply: sphere, ascii");
+  }
+}
+
+TEST(Issue23Off, HugeCountsAndOverflowingNumbersAreRefused) {
+  ReadOptions unlimited;
+  unlimited.max_faces = unlimited.max_vertices = UINT64_MAX;
+  HeapPeak heap;
+  expect_refused("OFF\n2147483648 1 0\n0 0 0\n", MeshFormat::kOff, ErrorCode::kParseError,
+                 {"2147483648", "bytes"}, unlimited);
+  expect_refused("OFF\n99999999999999999999 1 0\n", MeshFormat::kOff, ErrorCode::kParseError,
+                 {"'99999999999999999999'", "out of range"});
+  // A face's vertex count at 2^64 - 1 (n + 1 wrapped to 0 before).
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n18446744073709551615 0 1 2\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "18446744073709551615"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 4294967300\n", MeshFormat::kOff,
+                 ErrorCode::kIndexOutOfRange, {"face 0", "vertex 4294967300"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 99999999999999999999\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "'99999999999999999999'", "out of range"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1e999 0 0\n0 1 0\n3 0 1 2\n", MeshFormat::kOff, ErrorCode::kParseError,
+                 {"vertex 1", "'1e999'", "out of range"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 255 256 0\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "256", "0..255"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 0.5 -0.25 0\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "-0.25", "0..1"});
+  expect_refused("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 4294967296\n", MeshFormat::kOff,
+                 ErrorCode::kParseError, {"face 0", "'4294967296'", "out of range"});
+  EXPECT_LT(heap.peak(), 1 << 20);
+}
+
+TEST(Issue23Off, MemoryIsBoundedByTheInputAndTheMesh) {
+  // One polygon of 300000 corners on one line.
+  const uint32_t n = 300000;
+  std::string s = "OFF\n" + std::to_string(n) + " 1 0\n";
+  for (uint32_t i = 0; i < n; ++i) s += std::to_string(i % 97) + " " + std::to_string(i % 89) + " 0\n";
+  s += std::to_string(n);
+  for (uint32_t i = 0; i < n; ++i) s += " " + std::to_string(i);
+  s += "\n";
+  expect_bounded(s, MeshFormat::kOff, "off: one 300000-gon");
+  auto sphere = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kOff);
+  ASSERT_TRUE(sphere.ok());
+  expect_bounded(*sphere, MeshFormat::kOff, "off: sphere");
+}
+
+TEST(Issue23Stl, OutOfRangeNumbersAndCountsAreRefused) {
+  expect_refused("solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1e999 0 0\nvertex 0 1 0\n"
+                 "endloop\nendfacet\nendsolid x\n",
+                 MeshFormat::kStl, ErrorCode::kParseError, {"line 5", "'1e999'", "out of range"});
+  std::string bin(84, '\0');
+  const uint32_t n = 2147483648u;
+  std::memcpy(bin.data() + 80, &n, 4);
+  HeapPeak heap;
+  expect_refused(bin, MeshFormat::kStl, ErrorCode::kParseError, {"2147483648", "84 + 50"});
+  EXPECT_LT(heap.peak(), 1 << 20);
+}
+
+TEST(Issue23Stl, MemoryIsBoundedByTheInputAndTheMesh) {
+  for (bool binary : {true, false}) {
+    WriteOptions w;
+    w.binary = binary;
+    auto bytes = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kStl, w);
+    ASSERT_TRUE(bytes.ok());
+    expect_bounded(*bytes, MeshFormat::kStl, binary ? "stl: sphere, binary" : "stl: sphere, ascii");
+  }
+}
+
+// A Draco header (2.2, triangular mesh, sequential or edgebreaker) followed by
+// counts that the few bytes after it cannot hold.
+std::string draco_claiming(uint8_t method, const std::vector<uint64_t>& counts, uint8_t after) {
+  std::string s = std::string("DRACO") + char(2) + char(2) + char(1) + char(method) + std::string(2, '\0');
+  if (method == 1) s.push_back('\0');  // edgebreaker: standard traversal
+  for (uint64_t n : counts) {
+    do {
+      s.push_back(static_cast<char>((n & 0x7f) | (n > 0x7f ? 0x80 : 0)));
+      n >>= 7;
+    } while (n);
+  }
+  s.push_back(static_cast<char>(after));
+  return s + std::string(32, '\0');
+}
+
+TEST(Issue23Draco, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
+  HeapPeak heap;
+  for (const std::string& bytes :
+       {draco_claiming(0, {2147483648u, 3}, 0), draco_claiming(0, {1, 2147483648u}, 1),
+        draco_claiming(0, {700000000, 3}, 1), draco_claiming(1, {1u << 30, 1u << 30, 5}, 0)}) {
+    auto r = read_mesh_from_memory(bytes, MeshFormat::kDraco);
+    ASSERT_FALSE(r.ok());
+    EXPECT_EQ(r.error().code, ErrorCode::kParseError) << r.error().to_string();
+  }
+  EXPECT_LT(heap.peak(), 1 << 20);
+}
+
+TEST(Issue23Draco, MemoryIsBoundedByTheInputAndTheMesh) {
+  auto bytes = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kDraco);
+  ASSERT_TRUE(bytes.ok());
+  // Draco compresses about 10x, so its decoder's own copy of the mesh is most of the peak.
+  ReadOptions o;
+  int64_t peak = 0, mesh = 0;
+  {
+    HeapPeak heap;
+    auto r = read_mesh_from_memory(*bytes, MeshFormat::kDraco, o);
+    ASSERT_TRUE(r.ok()) << r.error().to_string();
+    mesh = mesh_bytes(*r);
+    peak = heap.peak();
+  }
+  EXPECT_LE(peak, 4 * static_cast<int64_t>(bytes->size()) + 3 * mesh + (1 << 20))
+      << "input " << bytes->size() << " B, mesh " << mesh << " B, peak " << peak << " B";
+  std::printf("[ memory ] draco: sphere: input %zu B, mesh %lld B, peak heap %lld B\n", bytes->size(),
+              static_cast<long long>(mesh), static_cast<long long>(peak));
+}
+
+}  // namespace
+}  // namespace volseg::issue23

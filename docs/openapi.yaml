@@ -499,7 +499,7 @@ paths:
       tags: [operations]
       operationId: readiness
       summary: Readiness
-      description: 200 while the server accepts jobs, 503 once it is shutting down.
+      description: 200 while the server accepts jobs; 503 once it is shutting down, or while its job store (Redis) is unreachable.
       security: []
       responses:
         '200':
@@ -623,7 +623,7 @@ components:
           schema:
             $ref: '#/components/schemas/Problem'
     Unavailable:
-      description: The queue is full (QUEUE_FULL), too many event streams (TOO_MANY_STREAMS) or the server is shutting down (SHUTTING_DOWN); retry later.
+      description: The queue is full (QUEUE_FULL), too many event streams (TOO_MANY_STREAMS), the server is shutting down (SHUTTING_DOWN) or its job store (Redis) is unreachable (STORE_UNAVAILABLE); retry later.
       headers:
         Retry-After:
           $ref: '#/components/headers/RetryAfter'

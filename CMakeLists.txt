@@ -94,8 +94,6 @@ if(VOLSEG_BUILD_TESTS)
     target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
     add_dependencies(${t} volseg-server)
   endforeach()
-  # The fuzz harnesses over their saved corpora and crash reproducers (fuzz/README.md).
-  add_subdirectory(fuzz)
   # The Redis job store, in-process and as processes, against redis-server processes the
   # tests start (skipped with the reason when redis-server is missing).
   find_program(REDIS_SERVER_PATH redis-server PATHS /usr/bin /usr/sbin)
@@ -113,6 +111,8 @@ if(VOLSEG_BUILD_TESTS)
       add_dependencies(${t} volseg-server volseg-worker)
     endif()
   endforeach()
+  # The fuzz harnesses over their saved corpora and crash reproducers (fuzz/README.md).
+  add_subdirectory(fuzz)
 endif()
 # bench/: the benchmarks with VOLSEG_BUILD_BENCH; prepare_inputs also with the
 # tests (its repair steps are tested).

@@ -274,7 +274,7 @@ TEST(HttpService, FinishedStreamTellsAReconnectingClientToStop) {
   ASSERT_EQ(events.size(), 1u);
   EXPECT_EQ(events[0].data.value("state", ""), "SUCCEEDED");
   // ...an EventSource reconnecting afterwards (it sends the last id) gets 204: stop.
-  auto again = c.Get(("/v1/jobs/" + id + "/events").c_str(), {{"Last-Event-ID", "1"}});
+  auto again = c.Get(("/v1/jobs/" + id + "/events").c_str(), {{"Last-Event-ID", events[0].id}});
   ASSERT_TRUE(again);
   EXPECT_EQ(again->status, 204);
   EXPECT_TRUE(again->body.empty());

@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 
 #include "redis_cluster.h"
+#include "rest_support.h"
 #include "test_support.h"
 #include "volseg/fixtures.h"
 #include "volseg/io.h"
@@ -104,14 +105,6 @@ TEST_F(RedisE2E, AJobSubmittedOnOneFrontEndIsWatchedAndFetchedOnAnother) {
   EXPECT_NE(w->log().find("\"job.succeeded\""), std::string::npos);
   CliRun list = volseg_cli("jobs list --server " + b->grpc());
   EXPECT_NE(list.out.find(id), std::string::npos) << list.out;
-}
-
-// A sample's value in a /metrics text, -1 when absent.
-double metric(const std::string& text, const std::string& series) {
-  std::istringstream in(text);
-  for (std::string line; std::getline(in, line);)
-    if (line.rfind(series + " ", 0) == 0) return std::stod(line.substr(series.size() + 1));
-  return -1;
 }
 
 TEST_F(RedisE2E, EveryFrontEndReportsTheSharedQueueDepth) {

@@ -133,6 +133,7 @@ inline bool wait_state(Client& c, const std::string& id, const std::string& stat
 struct SseEvent {
   std::string kind;
   json data;
+  std::string id;  // the `id:` line (the job's version after the event)
 };
 
 // The events of /v1/jobs/{id}/events until the stream ends (or `stop` says so).
@@ -151,6 +152,7 @@ std::vector<SseEvent> read_events(Client& c, const std::string& id, httplib::Hea
       std::istringstream lines(block);
       for (std::string line; std::getline(lines, line);) {
         if (line.rfind("event: ", 0) == 0) e.kind = line.substr(7);
+        if (line.rfind("id: ", 0) == 0) e.id = line.substr(4);
         if (line.rfind("data: ", 0) == 0) e.data = json::parse(line.substr(6), nullptr, false);
       }
       if (!e.kind.empty()) events.push_back(std::move(e));

@@ -530,32 +530,34 @@ struct HttpService::Impl {
 
   // ---- server-sent events ---------------------------------------------------
 
-  // Last-Event-ID (a reconnect, to this front end or another on the same store):
-  // only what came after that version; a finished job's final event again.
-  static void resume_after(const std::string& last, const JobSnapshot& snap, SseStream& st) {
-    if (last.empty() || last.size() > 19 || last.find_first_not_of("0123456789") != std::string::npos) return;
-    const uint64_t v = std::stoull(last);
+  // Last-Event-ID: the job version of the last event a client saw (event ids
+  // are versions, the same on every front end of a shared store); nullopt
+  // when absent or not one of ours.
+  static std::optional<uint64_t> last_event_id(const httplib::Request& req) {
+    const std::string last = req.get_header_value("Last-Event-ID");
+    if (last.empty() || last.size() > 19 || last.find_first_not_of("0123456789") != std::string::npos)
+      return std::nullopt;
+    return std::stoull(last);
+  }
+  // A reconnect (to this front end or another): only what came after version v.
+  static void resume_after(uint64_t v, const JobSnapshot& snap, SseStream& st) {
     size_t i = 0;
     while (i < snap.transitions.size() && snap.transitions[i].version <= v) ++i;
-    if (i == snap.transitions.size() && is_final(snap.state)) --i;
     st.next_transition = i;
     st.sent_version = v;
-  }
-
-  // Whether Last-Event-ID names the version of the job's final state change or a later one.
-  static bool saw_final_event(const std::string& last, const JobSnapshot& snap) {
-    if (last.empty() || last.size() > 19 || last.find_first_not_of("0123456789") != std::string::npos) return false;
-    return !snap.transitions.empty() && std::stoull(last) >= snap.transitions.back().version;
   }
 
   void events(const httplib::Request& req, httplib::Response& res, const std::string& id) {
     auto snap = deps.store.get(id);
     if (!snap) return problem(req, res, snap.error());
     // An EventSource reconnects after the stream ends, sending the last id it
-    // saw; a finished job's stream whose final event that client already has
-    // holds nothing more: 204 tells it to stop (WHATWG HTML, server-sent
-    // events). A first request, or one that missed the final event, gets it.
-    if (is_final(snap->state) && saw_final_event(req.get_header_value("Last-Event-ID"), *snap)) {
+    // saw; when that was the finished job's final event there is nothing more:
+    // 204 tells it to stop (WHATWG HTML, server-sent events). A first request
+    // (no Last-Event-ID) still gets the final event, and so does a client that
+    // lost its stream before the end (on any front end).
+    const std::optional<uint64_t> last = last_event_id(req);
+    if (req.has_header("Last-Event-ID") && is_final(snap->state) &&
+        (!last || snap->transitions.empty() || *last >= snap->transitions.back().version)) {
       res.status = 204;
       return;
     }
@@ -570,7 +572,7 @@ struct HttpService::Impl {
     st->id = id;
     // Start from the latest state change: "the current state first", as WatchJob.
     st->next_transition = snap->transitions.empty() ? 0 : snap->transitions.size() - 1;
-    resume_after(req.get_header_value("Last-Event-ID"), *snap, *st);
+    if (last) resume_after(*last, *snap, *st);
     {
       std::lock_guard<std::mutex> lock(streams_mutex);
       st->stopping = stopping;

@@ -1338,6 +1338,31 @@ TEST(Issue23Draco, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
   EXPECT_LT(heap.peak(), 1 << 20);
 }
 
+// One triangle whose GENERIC attribute (the label) is the float `label`.
+std::string draco_float_label(float label) {
+  draco::TriangleSoupMeshBuilder b;
+  b.Start(1);
+  const int pos = b.AddAttribute(draco::GeometryAttribute::POSITION, 3, draco::DT_FLOAT32);
+  const int lab = b.AddAttribute(draco::GeometryAttribute::GENERIC, 1, draco::DT_FLOAT32);
+  const float p[3][3] = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}};
+  b.SetAttributeValuesForFace(pos, draco::FaceIndex(0), p[0], p[1], p[2]);
+  b.SetPerFaceAttributeValueForFace(lab, draco::FaceIndex(0), &label);
+  std::unique_ptr<draco::Mesh> dm = b.Finalize();
+  draco::Encoder encoder;
+  draco::EncoderBuffer buffer;
+  EXPECT_TRUE(encoder.EncodeMeshToBuffer(*dm, &buffer).ok());
+  return std::string(buffer.data(), buffer.size());
+}
+
+TEST(Issue23Draco, LabelsOutsideInt32AreRefusedWithTheValue) {
+  auto three = read_mesh_from_memory(draco_float_label(3), MeshFormat::kDraco);
+  ASSERT_TRUE(three.ok()) << three.error().to_string();
+  EXPECT_EQ(three->mesh.face_labels, std::vector<uint32_t>{3});
+  expect_refused(draco_float_label(3.5f), MeshFormat::kDraco, ErrorCode::kParseError, {"face 0", "label 3.5"});
+  expect_refused(draco_float_label(5e9f), MeshFormat::kDraco, ErrorCode::kParseError,
+                 {"face 0", "label 5e+09"});
+}
+
 TEST(Issue23Draco, MemoryIsBoundedByTheInputAndTheMesh) {
   auto bytes = write_mesh_to_memory(fixtures::sphere_with_cap(), MeshFormat::kDraco);
   ASSERT_TRUE(bytes.ok());

@@ -12,6 +12,7 @@
 // the vertices are welded again with weld_exact.
 #include <draco/compression/decode.h>
 #include <draco/compression/encode.h>
+#include <draco/core/draco_types.h>
 #include <draco/mesh/triangle_soup_mesh_builder.h>
 #include <draco/metadata/geometry_metadata.h>
 
@@ -71,10 +72,46 @@ std::string palette_json(const Palette& palette) {
   return j.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
+template <class T>
+T read_as(const uint8_t* p) {
+  T v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
 // Half an ulp of a float32 at magnitude m: the error of storing a coordinate.
 double float_half_ulp(double m) {
   float f = static_cast<float>(m);
   return (std::nextafter(f, INFINITY) - f) / 2.0;
+}
+
+// The first n components of value `vi` of attribute `a`, read from its buffer
+// with bounds checks. Not through libdraco's ConvertValue: that reads the
+// attribute's `normalized` flag, a bool libdraco decodes from the file
+// unchecked (a byte such as 32 there is undefined behaviour). Normalization is
+// ignored: positions and labels are plain numbers.
+bool read_values(const draco::PointAttribute& a, draco::AttributeValueIndex vi, int n, double* out) {
+  const int64_t size = draco::DataTypeLength(a.data_type());
+  if (size <= 0 || a.num_components() < n || !a.buffer() || vi.value() >= a.size()) return false;
+  const int64_t at = a.byte_offset() + a.byte_stride() * static_cast<int64_t>(vi.value());
+  if (at < 0 || at + size * n > static_cast<int64_t>(a.buffer()->data_size())) return false;
+  const uint8_t* p = a.buffer()->data() + at;
+  for (int k = 0; k < n; ++k, p += size) {
+    switch (a.data_type()) {
+      case draco::DT_INT8: out[k] = read_as<int8_t>(p); break;
+      case draco::DT_UINT8: out[k] = read_as<uint8_t>(p); break;
+      case draco::DT_INT16: out[k] = read_as<int16_t>(p); break;
+      case draco::DT_UINT16: out[k] = read_as<uint16_t>(p); break;
+      case draco::DT_INT32: out[k] = read_as<int32_t>(p); break;
+      case draco::DT_UINT32: out[k] = read_as<uint32_t>(p); break;
+      case draco::DT_INT64: out[k] = static_cast<double>(read_as<int64_t>(p)); break;
+      case draco::DT_UINT64: out[k] = static_cast<double>(read_as<uint64_t>(p)); break;
+      case draco::DT_FLOAT32: out[k] = read_as<float>(p); break;
+      case draco::DT_FLOAT64: out[k] = read_as<double>(p); break;
+      default: return false;  // bool, invalid
+    }
+  }
+  return true;
 }
 
 }  // namespace
@@ -154,9 +191,8 @@ Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& option
                             " but there are " + std::to_string(np));
       mesh.triangles[f][k] = p;
       if (have[p]) continue;
-      const auto vi = pos->mapped_index(draco::PointIndex(p));
-      float xyz[3];
-      if (vi.value() >= pos->size() || !pos->ConvertValue<float, 3>(vi, xyz))
+      double xyz[3];
+      if (!read_values(*pos, pos->mapped_index(draco::PointIndex(p)), 3, xyz))
         return io_error(ErrorCode::kParseError, in.source,
                         "point " + std::to_string(p) + " has no valid position");
       mesh.positions[p] = {xyz[0], xyz[1], xyz[2]};
@@ -164,20 +200,16 @@ Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& option
     }
     if (lab) {
       // Per-face by construction; for foreign files the first corner decides.
-      const auto li = lab->mapped_index(face[0]);
-      int32_t l32 = 0;
-      bool ok = li.value() < lab->size();
-      if (ok && lab->data_type() == draco::DT_UINT32) {
-        uint32_t u = 0;
-        ok = lab->ConvertValue<uint32_t, 1>(li, &u);
-        l32 = static_cast<int32_t>(u);
-      } else if (ok) {
-        ok = lab->ConvertValue<int32_t, 1>(li, &l32);
-      }
-      if (!ok)
+      double l = 0;
+      if (!read_values(*lab, lab->mapped_index(face[0]), 1, &l))
         return io_error(ErrorCode::kParseError, in.source,
                         "face " + std::to_string(f) + " has no valid label value");
-      mesh.face_labels[f] = static_cast<uint32_t>(l32);
+      // A 32-bit integer, signed (the uint32's bit pattern, as we write it) or not.
+      if (!(l == std::floor(l) && l >= INT32_MIN && l <= UINT32_MAX))
+        return io_error(ErrorCode::kParseError, in.source,
+                        "face " + std::to_string(f) + ": label " + exact_number(l) +
+                            " is not a 32-bit integer");
+      mesh.face_labels[f] = static_cast<uint32_t>(static_cast<int64_t>(l));
     }
   }
   out.palette.entries = std::move(palette);

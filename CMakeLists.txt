@@ -46,6 +46,8 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(Boost 1.74 REQUIRED COMPONENTS graph)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIB3MF REQUIRED IMPORTED_TARGET lib3MF)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)  # 3MF: zip sizes, slicer paint, painted output
+find_package(EXPAT REQUIRED)                              # 3MF model XML (slicer paint)
 find_path(TETGEN_INCLUDE_DIR tetgen.h REQUIRED)
 find_library(TETGEN_LIBRARY NAMES tet REQUIRED)
 add_library(tetgen::tetgen UNKNOWN IMPORTED)
@@ -86,12 +88,31 @@ if(VOLSEG_BUILD_TESTS)
   set_tests_properties(quickstart PROPERTIES TIMEOUT 300 ENVIRONMENT
     "VOLSEG_QUICKSTART_RUN_ONLY=1;VOLSEG_BUILD_DIR=${CMAKE_BINARY_DIR};VOLSEG_QUICKSTART_OUT=${CMAKE_BINARY_DIR}/quickstart/sample")
   # The REST face end to end: httplib's client, the route table (server/src/http_routes.h).
-  target_link_libraries(rest_e2e_test PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
-  target_include_directories(rest_e2e_test PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
-  target_compile_definitions(rest_e2e_test PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
-  add_dependencies(rest_e2e_test volseg-server)
+  foreach(t rest_e2e_test http_service_test)
+    target_link_libraries(${t} PRIVATE PkgConfig::HTTPLIB OpenSSL::Crypto)
+    target_include_directories(${t} PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
+    target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
+    add_dependencies(${t} volseg-server)
+  endforeach()
   # The fuzz harnesses over their saved corpora and crash reproducers (fuzz/README.md).
   add_subdirectory(fuzz)
+  # The Redis job store, in-process and as processes, against redis-server processes the
+  # tests start (skipped with the reason when redis-server is missing).
+  find_program(REDIS_SERVER_PATH redis-server PATHS /usr/bin /usr/sbin)
+  foreach(t redis_store_test redis_e2e_test redis_netns_test)
+    if(NOT TARGET ${t})
+      continue()
+    endif()
+    target_link_libraries(${t} PRIVATE volseg_server_lib)
+    target_include_directories(${t} PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
+    target_compile_definitions(${t} PRIVATE REDIS_SERVER_PATH="${REDIS_SERVER_PATH}")
+    if(NOT t STREQUAL redis_store_test)  # the process tests: both programs and an HTTP client
+      target_link_libraries(${t} PRIVATE PkgConfig::HTTPLIB)
+      target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>"
+                                 VOLSEG_WORKER_PATH="$<TARGET_FILE:volseg-worker>")
+      add_dependencies(${t} volseg-server volseg-worker)
+    endif()
+  endforeach()
 endif()
 # bench/: the benchmarks with VOLSEG_BUILD_BENCH; prepare_inputs also with the
 # tests (its repair steps are tested).

@@ -10,15 +10,19 @@ PACKAGES=(
   libtet1.5-dev libeigen3-dev libcgal-dev libgmp-dev libmpfr-dev
   libboost-dev libboost-graph-dev libtbb-dev
   # mesh formats
-  libdraco-dev lib3mf-dev libzip-dev libtinyobjloader-dev
+  libdraco-dev lib3mf-dev libzip-dev libexpat1-dev libtinyobjloader-dev draco
   # service (libssl-dev: SHA-256 of streamed parts; openssl: the TLS test's certificate)
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler libssl-dev openssl
   # REST face and /metrics (cpp-httplib, prometheus-cpp)
   libcpp-httplib-dev prometheus-cpp-dev
+  # the Redis job store (libhiredis-dev) and its tests (redis-server, started by the tests themselves)
+  libhiredis-dev redis-server
   # utilities
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
+  # slicing test of painted 3MF output
+  prusa-slicer
   # fuzzing (fuzz/, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes;
   # draco (draco_encoder) for fuzz/make_seeds.py
   clang libclang-rt-14-dev draco

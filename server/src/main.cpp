@@ -8,6 +8,7 @@
 
 #include "auth.h"
 #include "log.h"
+#include "program.h"
 #include "server.h"
 #include "volseg/io.h"
 
@@ -31,7 +32,8 @@ bool read_pem(const std::string& path, std::string& out) {
 int main(int argc, char** argv) {
   CLI::App app{"volseg-server: the volseg segmentation service over gRPC (volseg.v1.Segmentation, "
                "grpc.health.v1, reflection) and, with --http-listen, REST/JSON with Prometheus /metrics "
-               "and /healthz, /readyz on the same job queue. See docs/service.md."};
+               "and /healthz, /readyz on the same job queue. With --store redis://... several servers "
+               "and volseg-worker processes share one durable queue. See docs/service.md."};
   app.set_version_flag("--version", "volseg-server 0.1.0");
   ServerConfig cfg;
   uint64_t max_upload_mb = cfg.limits.admission.max_upload_bytes >> 20;
@@ -48,7 +50,19 @@ int main(int argc, char** argv) {
                  "REST connections served at once; event streams hold one each, at most this minus 2")
       ->check(CLI::Range(4u, 1024u))
       ->capture_default_str();
-  app.add_option("--workers", cfg.workers, "Jobs run at once (0: one per core)")->capture_default_str();
+  app.add_option("--cors-origin", cfg.http_cors_origin,
+                 "Let browser pages from this origin (e.g. https://farm.example, or *) use the REST face: "
+                 "CORS headers and OPTIONS preflight (off unless given)");
+  app.add_option("--workers", cfg.workers,
+                 "Jobs run at once (0: one per core; with --store redis://...: none, a front end only)")
+      ->capture_default_str();
+  app.add_option("--store", cfg.store_url,
+                 "Job store: in this process' memory (default), or redis://HOST:PORT[/DB], shared with other "
+                 "volseg-server and volseg-worker processes; jobs survive restarts");
+  app.add_option("--visibility-s", cfg.redis.visibility_s,
+                 "With --store redis: a running job whose worker sent no heartbeat this long runs again elsewhere")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
   app.add_option("--queue-size", cfg.store.queue_size,
                  "Jobs that may wait for a worker; more get RESOURCE_EXHAUSTED (HTTP 503)")
       ->check(CLI::PositiveNumber)
@@ -84,21 +98,13 @@ int main(int argc, char** argv) {
   key->needs(cert);
   app.add_option("--shutdown-mode", shutdown_mode,
                  "On SIGTERM/SIGINT: finish running jobs, or cancel them (queued jobs are cancelled "
-                 "either way; a second signal cancels running jobs)")
+                 "either way; a second signal cancels running jobs). With --store redis nothing is "
+                 "cancelled: queued jobs stay queued, running ones finish or go back to the queue")
       ->check(CLI::IsMember({"finish", "cancel"}))
       ->capture_default_str();
-  app.add_option("--log-level", log_level, "debug, info, warn, error or off")
-      ->check(CLI::IsMember({"debug", "info", "warn", "error", "off"}))
-      ->capture_default_str();
-  app.add_flag("--log-json", log_json, "Logs as one JSON object per line");
+  add_log_flags(app, log_level, log_json);
 
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int rc = app.exit(e);
-    return rc == 0 ? 0 : 2;
-  }
-  log::init(log_level, log_json);
+  if (auto rc = parse_flags(app, argc, argv, log_level, log_json)) return *rc;
   cfg.limits.admission.max_upload_bytes = max_upload_mb << 20;
   cfg.store.retention_bytes = retention_mb << 20;
   cfg.shutdown_mode = shutdown_mode == "cancel" ? ShutdownMode::kCancel : ShutdownMode::kFinish;
@@ -114,12 +120,7 @@ int main(int argc, char** argv) {
     return 2;
 
   // Signals go to the sigwait below, not to whichever thread gRPC runs.
-  sigset_t signals;
-  sigemptyset(&signals);
-  sigaddset(&signals, SIGTERM);
-  sigaddset(&signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
-  std::signal(SIGPIPE, SIG_IGN);
+  ShutdownSignals signals;
 
   auto server = VolsegServer::start(cfg);
   if (!server) {
@@ -132,17 +133,9 @@ int main(int argc, char** argv) {
     std::printf("volseg-server http listening on %s\n", server.value()->http_address().c_str());
   std::fflush(stdout);
 
-  int sig = 0;
-  sigwait(&signals, &sig);
-  log::info("server.signal", {{"signal", std::string(sig == SIGTERM ? "SIGTERM" : "SIGINT")}});
+  signals.wait("server");
   VolsegServer* s = server.value().get();
-  std::thread second([&] {
-    int again = 0;
-    sigwait(&signals, &again);  // a second signal: stop waiting for running jobs
-    s->escalate();
-  });
+  signals.on_second([s] { s->escalate(); });  // a second signal: stop waiting for running jobs
   s->shutdown();
-  // The watcher thread blocks in sigwait; it is detached, exiting the process ends it.
-  second.detach();
   return 0;
 }

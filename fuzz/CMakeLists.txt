@@ -11,33 +11,29 @@ set(VOLSEG_FUZZ_HARNESSES ${VOLSEG_FUZZ_READERS} validate submit_upload rest_req
 set(_core ${PROJECT_SOURCE_DIR}/core/src)
 set(_server ${PROJECT_SOURCE_DIR}/server/src)
 
-find_package(prometheus-cpp CONFIG REQUIRED)  # rest_request.cpp includes http_service.cpp
 if(VOLSEG_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
     message(FATAL_ERROR "VOLSEG_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
   endif()
   # The readers and the validator, and what they call.
-  add_library(volseg_fuzz_core STATIC
-    ${_core}/io.cpp ${_core}/io_obj.cpp ${_core}/io_ply.cpp ${_core}/io_off.cpp ${_core}/io_stl.cpp
-    ${_core}/io_3mf.cpp ${_core}/io_draco.cpp ${_core}/mesh.cpp ${_core}/result.cpp
-    ${_core}/context.cpp ${_core}/validate.cpp ${_core}/detail/validate_cgal.cpp)
+  file(GLOB _io_sources CONFIGURE_DEPENDS ${_core}/io*.cpp ${_core}/detail/zip*.cpp
+       ${_core}/detail/slicer_paint.cpp)
+  add_library(volseg_fuzz_core STATIC ${_io_sources}
+    ${_core}/mesh.cpp ${_core}/result.cpp ${_core}/context.cpp ${_core}/validate.cpp
+    ${_core}/detail/validate_cgal.cpp)
   target_include_directories(volseg_fuzz_core PUBLIC ${PROJECT_SOURCE_DIR}/core/include
                              PRIVATE ${_core})
   target_link_libraries(volseg_fuzz_core
     PUBLIC Eigen3::Eigen
     PRIVATE CGAL::CGAL CGAL::TBB_support TBB::tbb draco::draco tinyobjloader::tinyobjloader_double
-            PkgConfig::LIB3MF nlohmann_json::nlohmann_json)
+            PkgConfig::LIB3MF PkgConfig::LIBZIP EXPAT::EXPAT nlohmann_json::nlohmann_json)
   target_compile_definitions(volseg_fuzz_core PRIVATE CGAL_DISABLE_ROUNDING_MATH_CHECK)
-  # The server's upload admission and REST parsing (http_service.cpp itself is
-  # included by rest_request.cpp), and what they call.
-  pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+  # The server's upload admission and REST request parsing, and what they call.
   add_library(volseg_fuzz_server STATIC ${_server}/admission.cpp ${_server}/convert.cpp
-              ${_server}/errors.cpp ${_server}/log.cpp ${_server}/metrics.cpp ${_server}/auth.cpp
-              ${_server}/memory_job_store.cpp)
+              ${_server}/errors.cpp ${_server}/http_request.cpp)
   target_include_directories(volseg_fuzz_server PUBLIC ${_server})
   target_link_libraries(volseg_fuzz_server
-    PUBLIC volseg_fuzz_core volseg::proto gRPC::grpc++ spdlog::spdlog nlohmann_json::nlohmann_json
-           PkgConfig::HTTPLIB prometheus-cpp::core OpenSSL::SSL OpenSSL::Crypto)
+    PUBLIC volseg_fuzz_core volseg::proto gRPC::grpc++ OpenSSL::Crypto)
   add_library(volseg_fuzz_support STATIC support.cpp)
   target_link_libraries(volseg_fuzz_support PUBLIC volseg_fuzz_core)
   foreach(h ${VOLSEG_FUZZ_HARNESSES})
@@ -59,8 +55,7 @@ foreach(h ${VOLSEG_FUZZ_HARNESSES})
   list(APPEND _harness_sources ${h}.cpp)
 endforeach()
 add_executable(fuzz_replay replay_main.cpp support.cpp ${_harness_sources})
-target_link_libraries(fuzz_replay PRIVATE volseg_server_lib volseg_warnings nlohmann_json::nlohmann_json
-                      spdlog::spdlog PkgConfig::HTTPLIB prometheus-cpp::core OpenSSL::SSL OpenSSL::Crypto)
+target_link_libraries(fuzz_replay PRIVATE volseg_server_lib volseg_warnings)
 foreach(h ${VOLSEG_FUZZ_HARNESSES})
   set(_paths ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${h})
   file(GLOB _crashes CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/crashes/${h}/*)

@@ -1,16 +1,14 @@
-// The REST face's request parsing (server/src/http_service.cpp): the
+// The REST face's request parsing (server/src/http_request.h): the
 // Content-Type -> format table, the options set from query parameters
-// (set_option, then to_core), the Range header, and the body sniffing. The
-// functions live in http_service.cpp's anonymous namespace, so this file
-// includes that .cpp and sees them as they are built into the server.
+// (set_option, then to_core), the Range header, and the body sniffing.
 // Bytes: lines (split at '\n'):
 //   line 1    the Content-Type
-//   line 2    the Range header; its first byte (mod 64) also picks the part size
+//   line 2    the Range header; its first byte (mod 7) also picks the part size
 //   line 3..  query parameters "name=value" for the options; a line "--" ends
 //             them, the rest is the body to sniff
-#include "../server/src/http_service.cpp"  // NOLINT: the functions under test are file-local
-
+#include "convert.h"
 #include "harness.h"
+#include "http_request.h"
 #include "support.h"
 
 namespace {

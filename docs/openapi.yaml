@@ -656,6 +656,10 @@ components:
               type: integer
             check_self_intersections:
               type: boolean
+            allow_single_label:
+              type: boolean
+            repair:
+              type: boolean
         discretize:
           type: object
           properties:

@@ -1505,5 +1505,51 @@ TEST(IoFuzz, TruncateAndFlipEveryReader) {
   }
 }
 
+
+// Third-party route from docs/formats.md: Debian's draco_encoder keeps an
+// OBJ's materials as a per-face GENERIC attribute, which volseg reads as
+// labels; from a PLY it drops the face `label` property, and the single label
+// left is refused as "nothing to segment".
+TEST(IoDraco, DracoEncoderRoutes) {
+  const auto dir = test::temp_dir();
+  const auto model = fixtures::sphere_with_cap(20, 3, 8);
+  ASSERT_TRUE(write_mesh(dir / "m.obj", model).ok());
+  {  // draco_encoder reads float32 or int32 positions only (our writer uses double)
+    std::string ply = "ply\nformat ascii 1.0\nelement vertex " + std::to_string(model.mesh.num_vertices()) +
+                      "\nproperty float x\nproperty float y\nproperty float z\nelement face " +
+                      std::to_string(model.mesh.num_faces()) +
+                      "\nproperty list uchar int vertex_indices\nproperty int label\nend_header\n";
+    char buf[128];
+    for (const auto& p : model.mesh.positions) {
+      std::snprintf(buf, sizeof buf, "%.9g %.9g %.9g\n", p[0], p[1], p[2]);
+      ply += buf;
+    }
+    for (size_t f = 0; f < model.mesh.num_faces(); ++f) {
+      const Tri& t = model.mesh.triangles[f];
+      std::snprintf(buf, sizeof buf, "3 %u %u %u %u\n", t[0], t[1], t[2], model.mesh.face_labels[f]);
+      ply += buf;
+    }
+    write_bytes(dir / "m.ply", ply);
+    auto direct = read_mesh(dir / "m.ply");  // volseg itself reads the labels
+    ASSERT_TRUE(direct.ok());
+    EXPECT_EQ(used_labels(direct->mesh).size(), 2u);
+  }
+  for (const char* in : {"m.obj", "m.ply"}) {
+    const std::string out = std::string(in) + ".drc";
+    const std::string log = run("draco_encoder -qp 0 -i " + (dir / in).string() + " -o " + (dir / out).string());
+    ASSERT_TRUE(std::filesystem::exists(dir / out)) << log;
+  }
+  auto obj = read_mesh(dir / "m.obj.drc");
+  ASSERT_TRUE(obj.ok()) << obj.error().to_string();
+  // Same faces, same partition into labels (names become "label N"), exact positions.
+  expect_round_trip(model, *obj, {2e-6, false, false, false});
+  auto ply = read_mesh(dir / "m.ply.drc");
+  ASSERT_TRUE(ply.ok()) << ply.error().to_string();
+  EXPECT_EQ(used_labels(ply->mesh).size(), 1u);
+  Context ctx;
+  ValidationResult v = validate(*ply, {}, ctx);
+  ASSERT_FALSE(v.report.ok());
+  EXPECT_EQ(v.report.first_error().code, ErrorCode::kSingleLabel);
+}
 }  // namespace
 }  // namespace volseg

@@ -107,8 +107,15 @@ std::map<std::pair<uint32_t, uint32_t>, std::vector<uint32_t>> edge_faces(const 
   return e;
 }
 
-void expect_valid_unchanged(const AttributedMesh& m, size_t components) {
-  auto r = run(m);
+// Real meshes without colours have one label: allowed explicitly.
+ValidateOptions single_label_allowed() {
+  ValidateOptions o;
+  o.allow_single_label = true;
+  return o;
+}
+
+void expect_valid_unchanged(const AttributedMesh& m, size_t components, ValidateOptions opt = {}) {
+  auto r = run(m, opt);
   ASSERT_TRUE(r.report.ok()) << r.report.first_error().to_string();
   EXPECT_EQ(r.report.components, components);
   EXPECT_FALSE(r.report.flipped);
@@ -129,14 +136,138 @@ TEST(ValidateValid, ProceduralFixtures) {
 TEST(ValidateValid, RealMeshElephant) {
   AttributedMesh m = read_off(test::real_mesh_path("elephant.off"));
   ASSERT_EQ(m.mesh.num_faces(), 5558u);
-  expect_valid_unchanged(m, 1);
+  expect_valid_unchanged(m, 1, single_label_allowed());
 }
 
 TEST(ValidateValid, OtherRealMeshes) {
   for (const char* name : {"fandisk.off", "knot1.off", "armadillo.off"}) {
     SCOPED_TRACE(name);
-    expect_valid_unchanged(read_off(test::real_mesh_path(name)), 1);
+    expect_valid_unchanged(read_off(test::real_mesh_path(name)), 1, single_label_allowed());
   }
+}
+
+TEST(ValidateErrors, SingleLabelIsNothingToSegment) {
+  AttributedMesh m = read_off(test::real_mesh_path("elephant.off"));
+  auto r = run(m);
+  ASSERT_EQ(r.report.problems.size(), 1u);
+  const auto& p = expect_problem(r.report, ErrorCode::kSingleLabel);
+  EXPECT_TRUE(contains(p.message, "nothing to segment")) << p.message;
+  EXPECT_TRUE(contains(p.message, "--allow-single-label")) << p.message;
+  EXPECT_TRUE(run(m, single_label_allowed()).report.ok());
+  // Two labels need no flag; a geometric error still comes first.
+  EXPECT_TRUE(run(fixtures::sphere_with_cap()).report.ok());
+  auto lion = run(read_off(test::real_mesh_path("lion.off")));
+  EXPECT_EQ(lion.report.first_error().code, ErrorCode::kOpenBoundary);
+}
+
+// The command line: an STL (one label) is refused by inspect and segment unless
+// --allow-single-label is given.
+TEST(ValidateErrors, SingleLabelOnTheCommandLine) {
+  const auto dir = test::temp_dir();
+  const std::string cli = VOLSEG_CLI_PATH;
+  auto sh = [](const std::string& c) { return std::system((c + " >/dev/null 2>&1").c_str()); };
+  ASSERT_EQ(sh(cli + " fixture cube -o " + (dir / "cube.stl").string()), 0);
+  const std::string stl = (dir / "cube.stl").string();
+  EXPECT_EQ(WEXITSTATUS(sh(cli + " inspect " + stl)), 2);
+  EXPECT_EQ(WEXITSTATUS(sh(cli + " inspect --allow-single-label " + stl)), 0);
+  const std::string out = (dir / "err.txt").string();
+  EXPECT_EQ(WEXITSTATUS(std::system((cli + " segment -q " + stl + " -o " + (dir / "out").string() + " 2>" + out).c_str())), 2);
+  std::ifstream in(out);
+  const std::string err{std::istreambuf_iterator<char>(in), {}};
+  EXPECT_TRUE(contains(err, "SINGLE_LABEL")) << err;
+  EXPECT_TRUE(contains(err, "nothing to segment")) << err;
+}
+
+// ------------------------------------------------------------------- --repair
+
+// A closed cube whose triangle (a, b, c) is split at the midpoint m of a-b, with
+// the zero-area cap (a, b, m) closing the T-junction: DEGENERATE_FACE.
+AttributedMesh cube_with_cap() {
+  AttributedMesh m = cube(20, {0, 0, 0}, 2);
+  const Tri t = m.mesh.triangles[0];
+  const uint32_t a = t[0], b = t[1], c = t[2];
+  const uint32_t mid = static_cast<uint32_t>(m.mesh.positions.size());
+  Vec3 pm;
+  for (int k = 0; k < 3; ++k) pm[k] = (m.mesh.positions[a][k] + m.mesh.positions[b][k]) / 2;
+  m.mesh.positions.push_back(pm);
+  const uint32_t l = m.mesh.face_labels[0];
+  m.mesh.triangles[0] = {a, mid, c};
+  m.mesh.triangles.push_back({mid, b, c});
+  m.mesh.triangles.push_back({a, b, mid});
+  m.mesh.face_labels.push_back(l);
+  m.mesh.face_labels.push_back(l);
+  return m;
+}
+
+ValidateOptions with_repair() {
+  ValidateOptions o;
+  o.repair = true;
+  return o;
+}
+
+TEST(ValidateRepair, ZeroAreaFaceIsRemoved) {
+  const AttributedMesh m = cube_with_cap();
+  auto plain = run(m);
+  const auto& p = expect_problem(plain.report, ErrorCode::kDegenerateFace);
+  EXPECT_TRUE(contains(p.message, "--repair")) << p.message;
+  EXPECT_FALSE(plain.report.repair.ran);
+  auto r = run(m, with_repair());
+  ASSERT_TRUE(r.report.ok()) << r.report.first_error().to_string();
+  EXPECT_TRUE(r.report.repair.ran);
+  EXPECT_GE(r.report.repair.degenerate_faces_removed, 1u);
+  EXPECT_NEAR(r.report.volume_mm3, 8000.0, 1e-6);
+  EXPECT_TRUE(test::topology(r.mesh.mesh).closed_manifold_oriented());
+  EXPECT_EQ(used_labels(r.mesh.mesh).size(), 6u);  // every label kept
+  ASSERT_FALSE(r.report.warnings.empty());
+  EXPECT_TRUE(contains(r.report.warnings[0], "zero-area faces removed")) << r.report.warnings[0];
+}
+
+TEST(ValidateRepair, SmallHoleIsFilledWithTheRimLabel) {
+  AttributedMesh m = cube(20, {0, 0, 0}, 4);
+  const uint32_t l = m.mesh.face_labels[5];
+  m.mesh.triangles.erase(m.mesh.triangles.begin() + 5);
+  m.mesh.face_labels.erase(m.mesh.face_labels.begin() + 5);
+  auto plain = run(m);
+  EXPECT_TRUE(contains(expect_problem(plain.report, ErrorCode::kOpenBoundary).message, "--repair"));
+  auto r = run(m, with_repair());
+  ASSERT_TRUE(r.report.ok()) << r.report.first_error().to_string();
+  EXPECT_EQ(r.report.repair.holes_filled, 1u);
+  EXPECT_GE(r.report.repair.hole_faces_added, 1u);
+  EXPECT_NEAR(r.report.volume_mm3, 8000.0, 1e-3);
+  // The patch lies in the face's plane and has the face's label.
+  std::map<uint32_t, double> area;
+  for (size_t f = 0; f < r.mesh.mesh.num_faces(); ++f) area[r.mesh.mesh.face_labels[f]] += triangle_area(r.mesh.mesh, f);
+  EXPECT_NEAR(area[l], 400.0, 1e-3);
+}
+
+TEST(ValidateRepair, WhatCannotBeRepairedIsAClearError) {
+  AttributedMesh m = cube(20, {0, 0, 0}, 4);
+  // A hole of 4 edges (the two triangles of one grid square), over a limit of 3.
+  m.mesh.triangles.erase(m.mesh.triangles.begin(), m.mesh.triangles.begin() + 2);
+  m.mesh.face_labels.erase(m.mesh.face_labels.begin(), m.mesh.face_labels.begin() + 2);
+  ValidateOptions o = with_repair();
+  o.repair_max_hole_edges = 3;
+  auto r = run(m, o);
+  ASSERT_FALSE(r.report.ok());
+  EXPECT_EQ(r.report.first_error().code, ErrorCode::kOpenBoundary);
+  EXPECT_EQ(r.report.first_error().message.rfind("after --repair", 0), 0u) << r.report.first_error().message;
+  EXPECT_TRUE(contains(r.report.first_error().message, "too large to fill")) << r.report.first_error().message;
+}
+
+// CGAL's camel (libcgal-demo): a real scan whose surface crosses itself.
+TEST(ValidateRepair, CamelSelfIntersectionsAreRemoved) {
+  AttributedMesh m = read_off(test::real_mesh_path("camel.off"));
+  auto plain = run(m, single_label_allowed());
+  const auto& p = expect_problem(plain.report, ErrorCode::kSelfIntersection);
+  EXPECT_TRUE(contains(p.message, "--repair")) << p.message;
+  ValidateOptions o = with_repair();
+  o.allow_single_label = true;
+  auto r = run(m, o);
+  ASSERT_TRUE(r.report.ok()) << r.report.first_error().to_string();
+  EXPECT_EQ(r.report.repair.self_intersections_found, p.count);
+  std::printf("  camel: %s\n", r.report.repair.summary().c_str());
+  const double before = std::fabs(signed_volume(m.mesh));
+  EXPECT_NEAR(r.report.volume_mm3, before, 0.01 * before);
 }
 
 TEST(ValidateErrors, RealOpenMeshLion) {

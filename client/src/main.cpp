@@ -46,6 +46,8 @@ struct InspectArgs {
   bool json = false;
   uint32_t max_labels = ValidateOptions{}.max_labels;
   bool no_self_intersections = false;
+  bool allow_single_label = false;
+  bool repair = false;
 };
 
 int run_inspect(const InspectArgs& args) {
@@ -55,6 +57,8 @@ int run_inspect(const InspectArgs& args) {
   ValidateOptions vopts;
   vopts.max_labels = args.max_labels;
   vopts.check_self_intersections = !args.no_self_intersections;
+  vopts.allow_single_label = args.allow_single_label;
+  vopts.repair = args.repair;
   const size_t input_vertices = read->mesh.num_vertices();
   ValidationResult v = validate(std::move(read.value()), vopts, ctx);
   const TriMesh& m = v.mesh.mesh;
@@ -144,11 +148,14 @@ struct SegmentArgs {
   std::string extraction = "on";
   int max_splits = ExtractOptions{}.max_splits;
   bool ascii = false, quiet = false, plots = false, exploded = false;
+  bool allow_single_label = false, repair = false;
 };
 
 int run_segment(const SegmentArgs& args) {
   SegmentOptions options;
   options.validate.max_labels = args.max_labels;
+  options.validate.allow_single_label = args.allow_single_label;
+  options.validate.repair = args.repair;
   options.discretize.target_tets = args.target_tets;
   options.discretize.max_edge_mm = args.max_edge;
   options.discretize.radius_edge_ratio = args.radius_edge_ratio;
@@ -274,6 +281,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   inspect->add_flag("--no-self-intersection-check", ia.no_self_intersections,
                     "Skip the O(F log F) self-intersection test");
+  inspect->add_flag("--allow-single-label", ia.allow_single_label,
+                    "Accept a mesh with one label (else SINGLE_LABEL: nothing to segment)");
+  inspect->add_flag("--repair", ia.repair,
+                    "Repair with CGAL first (zero-area faces, small holes, self-intersections) "
+                    "and inspect the result");
 
   SegmentArgs sa;
   auto* seg = app.add_subcommand("segment", "Segment a coloured mesh into single-label solid parts");
@@ -327,6 +339,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   seg->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this")
       ->capture_default_str();
+  seg->add_flag("--allow-single-label", sa.allow_single_label,
+                "Accept a mesh with one label and write it as one part (else SINGLE_LABEL: "
+                "nothing to segment)");
+  seg->add_flag("--repair", sa.repair,
+                "Repair the input with CGAL before validation: zero-area faces removed, holes of "
+                "up to 1000 edges filled, self-intersections re-meshed (report.json input.repair)");
   seg->add_flag("-q,--quiet", sa.quiet, "No progress and no summary");
 
   std::string fixture_name, fixture_out;

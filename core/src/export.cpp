@@ -34,11 +34,27 @@ const char* smooth_method_name(const SmoothOptions& o) {
   return o.method == SmoothMethod::kFairing ? "fairing" : "differential_evolution";
 }
 
+// What --repair did (validate.h RepairReport); null without --repair.
+json repair_json(const RepairReport& r) {
+  if (!r.ran) return nullptr;
+  return {{"faces_before", r.faces_before},
+          {"faces_after", r.faces_after},
+          {"duplicate_faces_removed", r.duplicate_faces_removed},
+          {"degenerate_faces_removed", r.degenerate_faces_removed},
+          {"holes_filled", r.holes_filled},
+          {"hole_faces_added", r.hole_faces_added},
+          {"holes_left", r.holes_left},
+          {"self_intersections_found", r.self_intersections_found},
+          {"note", r.note}};
+}
+
 json options_json(const SegmentOptions& o) {
   const char* method = o.partition.method == ProposalMethod::kRbf ? "rbf" : "harmonic";
   return {{"validate",
            {{"max_labels", o.validate.max_labels},
             {"check_self_intersections", o.validate.check_self_intersections},
+            {"allow_single_label", o.validate.allow_single_label},
+            {"repair", o.validate.repair},
             {"degenerate_area_rel", o.validate.degenerate_area_rel}}},
           {"discretize",
            {{"target_tets", o.discretize.target_tets},
@@ -250,6 +266,7 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                 {"area_mm2", surface_area(seg.input.mesh)},
                 {"components", seg.validation.components},
                 {"flipped", seg.validation.flipped},
+                {"repair", repair_json(seg.validation.repair)},
                 {"regions", seg.regions.regions.size()},
                 {"labels", labels}};
   j["parameters"] = options_json(options);

@@ -19,6 +19,7 @@ const char* error_code_name(ErrorCode code) {
     case ErrorCode::kSelfIntersection: return "SELF_INTERSECTION";
     case ErrorCode::kNestedComponents: return "NESTED_COMPONENTS";
     case ErrorCode::kTooManyLabels: return "TOO_MANY_LABELS";
+    case ErrorCode::kSingleLabel: return "SINGLE_LABEL";
     case ErrorCode::kTooLarge: return "TOO_LARGE";
     case ErrorCode::kInvalidOption: return "INVALID_OPTION";
     case ErrorCode::kTetrahedralizationFailed: return "TETRAHEDRALIZATION_FAILED";
@@ -46,6 +47,7 @@ bool is_input_error(ErrorCode code) {
     case ErrorCode::kSelfIntersection:
     case ErrorCode::kNestedComponents:
     case ErrorCode::kTooManyLabels:
+    case ErrorCode::kSingleLabel:
     case ErrorCode::kTooLarge:
     case ErrorCode::kInvalidOption:
       return true;

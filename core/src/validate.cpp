@@ -90,6 +90,7 @@ class Validator {
     // need a closed oriented surface.
     if (zero_area || !closed_) return;
     if (!check_geometry()) return;
+    check_single_label();
     if (!report_.ok()) return;  // e.g. too many labels: the geometry was still checked
     orient_components();
     ctx_.progress("validate", 1);
@@ -113,6 +114,8 @@ class Validator {
     report_.warnings.clear();
     report_.problems.push_back({e.code, e.message, 0, {}});
   }
+
+  size_t distinct_labels_ = 0;
 
   void add(ErrorCode code, std::string message, uint64_t count, std::vector<uint64_t> where) {
     report_.problems.push_back({code, std::move(message), count, std::move(where)});
@@ -216,6 +219,7 @@ class Validator {
         items.push_back("label " + std::to_string(l) + " in face " + std::to_string(f));
       }
     }
+    distinct_labels_ = seen.size();
     if (seen.size() > opt_.max_labels) {
       uint64_t over = seen.size() - opt_.max_labels;
       std::string head = count_of(seen.size(), "distinct face label", "distinct face labels") +
@@ -224,6 +228,19 @@ class Validator {
       add(ErrorCode::kTooManyLabels, head + listing(items, over), over, std::move(where));
     }
     return true;
+  }
+
+  // After the geometry: one label leaves nothing to segment (a file without
+  // labels reads as one), unless allowed.
+  void check_single_label() {
+    if (distinct_labels_ != 1 || opt_.allow_single_label) return;
+    const uint32_t l = m_.face_labels.empty() ? 0 : m_.face_labels[0];
+    add(ErrorCode::kSingleLabel,
+        "nothing to segment: every face has label " + std::to_string(l) +
+            ", and a segmentation needs at least two (a file without labels reads as one: STL, or PLY, "
+            "OFF and Draco without a label attribute or face colours; docs/formats.md lists ways to add "
+            "them); --allow-single-label accepts it as one part",
+        1, {0});
   }
 
   // 4. Repeated index, or area below degenerate_area_rel × diagonal².
@@ -575,9 +592,45 @@ const ValidationProblem* ValidationReport::find(ErrorCode code) const {
   return nullptr;
 }
 
+namespace {
+
+// Problems --repair is meant for: without it, their message says so; with it,
+// every remaining problem says it is what the repair left.
+bool repairable(ErrorCode c) {
+  return c == ErrorCode::kDegenerateFace || c == ErrorCode::kOpenBoundary || c == ErrorCode::kSelfIntersection ||
+         c == ErrorCode::kNonManifoldEdge || c == ErrorCode::kNonManifoldVertex ||
+         c == ErrorCode::kInconsistentOrientation;
+}
+
+}  // namespace
+
 ValidationResult validate(AttributedMesh mesh, const ValidateOptions& options, Context& ctx) {
   ValidationResult result{std::move(mesh), {}};
+  // Repair needs well-formed arrays; malformed ones are reported unrepaired.
+  const TriMesh& in = result.mesh.mesh;
+  const bool arrays_ok = in.face_labels.size() == in.triangles.size() &&
+                         std::all_of(in.triangles.begin(), in.triangles.end(), [&](const Tri& t) {
+                           return t[0] < in.positions.size() && t[1] < in.positions.size() && t[2] < in.positions.size();
+                         });
+  if (options.repair && arrays_ok && !in.triangles.empty()) {
+    auto repaired = repair_mesh(result.mesh.mesh, options, result.report.repair, ctx);
+    if (!repaired) {
+      result.report.problems.push_back({repaired.error().code, repaired.error().message, 0, {}});
+      return result;
+    }
+    result.mesh.mesh = std::move(*repaired);
+  }
   Validator(result.mesh.mesh, options, ctx, result.report).run();
+  for (auto& p : result.report.problems) {
+    if (result.report.repair.ran)
+      p.message = "after --repair (" + result.report.repair.summary() + "): " + p.message;
+    else if (repairable(p.code))
+      p.message += " (--repair may fix this)";
+  }
+  if (result.report.repair.ran) {
+    result.report.warnings.insert(result.report.warnings.begin(), result.report.repair.summary());
+    ctx.warn(result.report.repair.summary());
+  }
   return result;
 }
 

@@ -30,6 +30,8 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
       o.validate.max_labels = v.max_labels();
     }
     if (v.has_check_self_intersections()) o.validate.check_self_intersections = v.check_self_intersections();
+    if (v.has_allow_single_label()) o.validate.allow_single_label = v.allow_single_label();
+    if (v.has_repair()) o.validate.repair = v.repair();
   }
   if (in.has_discretize()) {
     const auto& d = in.discretize();

@@ -29,6 +29,7 @@ enum class ErrorCode {
   kSelfIntersection,         // faces intersect
   kNestedComponents,         // a closed component lies inside another
   kTooManyLabels,            // more labels than the configured limit
+  kSingleLabel,              // one label only: nothing to segment
   kTooLarge,                 // over a configured size limit
   kInvalidOption,            // an option value is out of range
   // Processing errors (exit code 1, gRPC INTERNAL / FAILED_PRECONDITION).

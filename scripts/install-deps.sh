@@ -19,6 +19,8 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
+  # PrusaSlicer's mesh check of the delivered part files (tests/delivery_test.cpp)
+  prusa-slicer
   # docker/check-manifests.py (compose/k8s YAML check; containers themselves need podman or docker)
   python3-yaml
 )

@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -143,6 +144,8 @@ struct SegmentArgs {
   double min_thickness = SmoothOptions{}.min_thickness_mm;
   std::string extraction = "on";
   int max_splits = ExtractOptions{}.max_splits;
+  double min_feature = ExtractOptions{}.min_feature_mm;
+  double min_feature_rel = ExtractOptions{}.min_feature_rel;
   bool ascii = false, quiet = false, plots = false, exploded = false;
 };
 
@@ -183,6 +186,12 @@ int run_segment(const SegmentArgs& args) {
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--max-splits must be >= 0, got " + std::to_string(args.max_splits)));
   options.extract.max_splits = args.max_splits;
+  if (!(args.min_feature >= 0) || !std::isfinite(args.min_feature))
+    return fail(make_error(ErrorCode::kInvalidOption, "--min-feature must be >= 0 mm"));
+  if (!(args.min_feature_rel >= 0 && args.min_feature_rel < 0.5))
+    return fail(make_error(ErrorCode::kInvalidOption, "--min-feature-rel must be in [0, 0.5)"));
+  options.extract.min_feature_mm = args.min_feature;
+  options.extract.min_feature_rel = args.min_feature_rel;
   if (args.exploded && !options.extraction)
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--exploded needs the extraction plan: drop --extraction off"));
@@ -223,6 +232,12 @@ int run_segment(const SegmentArgs& args) {
     if (!png) return fail(png.error());
   }
   for (const auto& w : seg->warnings) std::fprintf(stderr, "volseg: warning: %s\n", w.c_str());
+  if (!exported->delivery.ok()) {
+    // A part file a slicer would reject or repair: the files stay for inspection.
+    std::fprintf(stderr, "volseg: error: a part file as written is not clean: %s\n",
+                 exported->delivery.message.c_str());
+    return 1;
+  }
   if (options.verify && !seg->check.ok()) {
     // Never claim success that the checks did not confirm: the files stay for inspection.
     std::fprintf(stderr, "volseg: error: parts written to %s but verification failed: %s\n",
@@ -316,6 +331,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   seg->add_option("--max-splits", sa.max_splits,
                   "Most bi-splits extraction may make over the whole job")
+      ->capture_default_str();
+  seg->add_option("--min-feature", sa.min_feature,
+                  "Minimum feature size of extraction's bi-split cuts (mm): a cut point this close "
+                  "to an edge end goes through that end instead (docs/method.md)")
+      ->capture_default_str();
+  seg->add_option("--min-feature-rel", sa.min_feature_rel,
+                  "The same as a fraction of the cut edge's length, for bi-split planes")
       ->capture_default_str();
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "

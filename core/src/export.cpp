@@ -90,7 +90,12 @@ json options_json(const SegmentOptions& o) {
             {"straighten_directions", o.extract.straighten_directions},
             {"carve", o.extract.carve},
             {"carve_max_volume", o.extract.carve_max_volume},
-            {"carve_max_new_tets", o.extract.carve_max_new_tets}}},
+            {"carve_max_new_tets", o.extract.carve_max_new_tets},
+            {"carve_sin_tilt", o.extract.carve_sin_tilt},
+            {"min_feature_mm", o.extract.min_feature_mm},
+            {"min_feature_rel", o.extract.min_feature_rel},
+            {"carve_min_feature_rel", o.extract.carve_min_feature_rel},
+            {"carve_min_feature_mm", o.extract.carve_min_feature_mm}}},
           {"verify", o.verify},
           {"seed", o.seed}};
 }
@@ -187,6 +192,32 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
             {"verify", plan.step_seconds.verify}}}};
 }
 
+// The part files as read back (delivery.h).
+json delivery_json(const DeliveryCheck& c) {
+  json parts = json::array();
+  for (const DeliveredPart& p : c.parts)
+    parts.push_back({{"file", p.file},
+                     {"faces", p.faces},
+                     {"vertices", p.vertices},
+                     {"degenerate_faces", p.repeated_vertex_faces + p.zero_area_faces},
+                     {"boundary_edges", p.boundary_edges},
+                     {"nonmanifold_edges", p.nonmanifold_edges},
+                     {"nonmanifold_vertices", p.nonmanifold_vertices},
+                     {"misoriented_edges", p.misoriented_edges},
+                     {"volume_mm3", p.volume_mm3},
+                     {"short_edges", p.short_edges},
+                     {"small_angle_faces", p.small_angle_faces},
+                     {"min_edge_mm", p.min_edge_mm},
+                     {"min_angle_deg", p.min_angle_deg},
+                     {"ok", p.ok()}});
+  return {{"ok", c.ok()},
+          {"message", c.message},
+          {"failed_parts", c.failed_parts},
+          {"volume_sum_mm3", c.volume_sum_mm3},
+          {"relative_volume_error", c.relative_volume_error},
+          {"parts", parts}};
+}
+
 // Parts that a bi-split changed or created: their interfaces are no longer
 // the ones smoothing measured.
 std::vector<char> split_parts(const Segmentation& seg) {
@@ -238,7 +269,7 @@ Result<std::vector<AttributedMesh>> exploded_part_meshes(const Segmentation& seg
 
 std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                         const std::string& input_file, const std::vector<std::string>& part_files,
-                        double export_seconds) {
+                        double export_seconds, const DeliveryCheck* delivery) {
   json j;
   json labels = json::array();
   for (const auto& e : seg.input.palette.entries)
@@ -354,6 +385,7 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                     {"manifold_tets", seg.partition.manifold_tets},
                     {"refined_tets", seg.partition.refined_tets},
                     {"solver_iterations", seg.partition.solver_iterations}};
+  j["delivery"] = delivery ? delivery_json(*delivery) : json(nullptr);
   j["warnings"] = seg.warnings;
   j["peak_rss_mb"] = peak_rss_mb();
   return j.dump(2) + "\n";
@@ -395,11 +427,15 @@ Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentO
     out.exploded = outdir / "exploded.3mf";
     if (auto st = write_3mf_objects(out.exploded, objects); !st) return st.error();
   }
+  if (eo.check_delivery)
+    out.delivery = check_delivered_files(out.part_files, seg.parts.parts,
+                                         seg.validation.volume_mm3, eo.delivery);
   out.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.report = outdir / "report.json";
   std::ofstream f(out.report);
-  f << report_json(seg, options, eo.input_file, names, out.seconds);
+  f << report_json(seg, options, eo.input_file, names, out.seconds,
+                   eo.check_delivery ? &out.delivery : nullptr);
   if (!f)
     return make_error(ErrorCode::kIoError, "cannot write " + out.report.string());
   return out;

@@ -514,7 +514,8 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
       scratch.boundary.push_back({i, static_cast<uint8_t>(f), across, 0});
     }
 
-  const double tol = opt.snap_rel_tol * bounding_box(set.positions).diagonal();
+  const tet_edit::FeatureSize tol(opt.snap_rel_tol * bounding_box(set.positions).diagonal(),
+                                  opt.min_feature_rel, opt.min_feature_mm);
 
   // One plane on the scratch copy: the pieces it leaves (after merging small
   // ones), whether each is a valid solid, and how well each could leave.
@@ -1540,6 +1541,9 @@ CarvePlan plan_carving(const TetMesh& tets, const std::vector<uint32_t>& tet_reg
   detail::CarveOptions& co = cp.options;
   co.sin_tilt = 3 * opt.min_clearance;
   co.snap_tolerance = opt.snap_rel_tol * bounding_box(set.positions).diagonal();
+  co.feature_rel = opt.carve_min_feature_rel;
+  co.feature_mm = opt.carve_min_feature_mm;
+  co.sin_tilt = std::max(co.sin_tilt, opt.carve_sin_tilt);
   co.max_volume_mm3 = opt.carve_max_volume * set.parts[part].volume_mm3;
   co.max_new_tets = static_cast<size_t>(opt.carve_max_new_tets * static_cast<double>(tets.tets.size()));
   auto source_of = [&](uint32_t t) {
@@ -1633,6 +1637,15 @@ Status check_options(const ExtractOptions& o) {
     return bad("min_piece_thickness_mm must be >= 0");
   if (o.plane_trials < 1) return bad("plane_trials must be >= 1");
   if (!(o.snap_rel_tol >= 0 && o.snap_rel_tol < 1e-3)) return bad("snap_rel_tol must be in [0, 1e-3)");
+  if (!(o.min_feature_rel >= 0 && o.min_feature_rel < 0.5))
+    return bad("min_feature_rel must be in [0, 0.5)");
+  if (!(o.min_feature_mm >= 0) || !std::isfinite(o.min_feature_mm))
+    return bad("min_feature_mm must be >= 0");
+  if (!(o.carve_min_feature_rel >= 0 && o.carve_min_feature_rel < 0.5))
+    return bad("carve_min_feature_rel must be in [0, 0.5)");
+  if (!(o.carve_min_feature_mm >= 0) || !std::isfinite(o.carve_min_feature_mm))
+    return bad("carve_min_feature_mm must be >= 0");
+  if (!(o.carve_sin_tilt >= 0 && o.carve_sin_tilt < 1)) return bad("carve_sin_tilt must be in [0, 1)");
   if (!(o.peel_max_violating >= 0 && o.peel_max_violating <= 1))
     return bad("peel_max_violating must be in [0, 1]");
   if (!(o.peel_max_tets >= 0 && o.peel_max_tets <= 1)) return bad("peel_max_tets must be in [0, 1]");

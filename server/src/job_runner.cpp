@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "part_checksum.h"
+#include "volseg/delivery.h"
 #include "volseg/export.h"
 
 namespace volseg::server {
@@ -53,11 +54,22 @@ JobOutcome run_segmentation_job(const JobSpec& spec, Context& ctx) {
     names.push_back(d.file_name);
     result->parts.push_back(std::move(d));
   }
+  // What the client receives, decoded as it will be (delivery.h): a part a slicer
+  // would reject or repair fails the job, as it fails `volseg segment`.
+  std::vector<std::string_view> delivered_bytes;
+  for (const PartData& d : result->parts) delivered_bytes.emplace_back(d.draco);
+  const DeliveryCheck delivered = check_delivered_bytes(
+      delivered_bytes, names, MeshFormat::kDraco, seg->parts.parts, seg->validation.volume_mm3);
+  if (!delivered.ok()) {
+    out.error = make_error(ErrorCode::kInternal, "a delivered part is not clean: " + delivered.message);
+    return out;
+  }
   ctx.progress("encode", 1);
   const double encode_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - encode_start).count();
   // The same report `volseg segment` writes; "export" is the encoding time here.
-  result->report_json = report_json(seg.value(), spec.options, spec.input_name, names, encode_s);
+  result->report_json =
+      report_json(seg.value(), spec.options, spec.input_name, names, encode_s, &delivered);
   result->tets = seg->tets;
   result->verified = !spec.options.verify || seg->check.ok();
   result->verify_message = seg->check.message;

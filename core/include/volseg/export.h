@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "volseg/delivery.h"
 #include "volseg/io.h"
 #include "volseg/pipeline.h"
 
@@ -20,12 +21,15 @@ struct ExportOptions {
   bool assembly_3mf = true;              // also write assembly.3mf
   bool exploded = false;                 // also write exploded.3mf (needs the extraction plan)
   double exploded_factor = 0.5;          // the first part off moves this × model diagonal
+  bool check_delivery = true;            // read every part file back and check it (delivery.h)
+  DeliveryOptions delivery;              // its tolerances
 };
 
 struct ExportResult {
   std::vector<std::filesystem::path> part_files;  // in part order
   std::filesystem::path assembly, report;
   std::filesystem::path exploded;  // empty unless ExportOptions::exploded
+  DeliveryCheck delivery;          // the part files as read back (empty when not checked)
   double seconds = 0;
 };
 
@@ -45,9 +49,11 @@ Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentO
                                          const std::filesystem::path& outdir);
 
 // report.json's text. part_files may be empty (no files written, e.g. a
-// server job before export); export_seconds is recorded under timings_s.
+// server job before export); export_seconds is recorded under timings_s;
+// delivery (when given) is recorded under "delivery".
 std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                         const std::string& input_file,
-                        const std::vector<std::string>& part_files, double export_seconds);
+                        const std::vector<std::string>& part_files, double export_seconds,
+                        const DeliveryCheck* delivery = nullptr);
 
 }  // namespace volseg

@@ -29,6 +29,16 @@ struct ExtractOptions {
   int plane_trials = 13;                 // planes tried per split: the paper's, rotated about o_i, offset
                                          // (plus 15 through a tet-scale lock's blocking faces)
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it
+  // Minimum feature size of the cuts (docs/method.md "Minimum feature size"):
+  // a cut point within max(rel × its edge's length, min_feature_mm) of an
+  // edge end goes through that end instead (all 0: exact plane cuts).
+  double min_feature_mm = 1e-3;          // mm, bi-split planes
+  double min_feature_rel = 0.05;         // × edge length, bi-split planes
+  // Carving's cuts: exact by default. 0.01 / 1e-3 with carve_sin_tilt 0.03
+  // removes most of its slivers but loses carvings on fine meshes (method.md).
+  double carve_min_feature_rel = 0;      // × edge length
+  double carve_min_feature_mm = 0;       // mm
+  double carve_sin_tilt = 0;             // carving cone half-angle (sine); at least 3 × min_clearance
   bool peel = true;                      // before splitting, move interior tets off tet-scale interlocks
   double peel_max_violating = 0.25;      // peel only when at most this share of the shared area blocks
   double peel_max_tets = 0.25;           // tets moved per peel, as a fraction of the part's tets

@@ -175,6 +175,7 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
                                 CarveScratch* marks) {
   CarveResult out;
   const double tol = opt.snap_tolerance;
+  const tet_edit::FeatureSize feature(tol, opt.feature_rel, opt.feature_mm);
   // Outer vertices, and those also on another region's outer face. No tet
   // with an outer face changes region here, so the flags only grow with the
   // records the cuts append (a split outer face keeps its record for the
@@ -234,19 +235,23 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
       }
       const size_t before = m.tets.size();
       if (crosses) {
-        auto cut = cut_region(m, tet_region, scratch, f, tol, ctx, &inside, &records, &cut_scratch);
+        auto cut = cut_region(m, tet_region, scratch, f, feature, ctx, &inside, &records, &cut_scratch);
         if (!cut.ok()) return cut.error();
         ++out.cuts;
         out.new_tets += cut->new_tets;
         for (size_t t = before; t < m.tets.size(); ++t)
           if (tet_region[t] == scratch) inside.push_back(static_cast<uint32_t>(t));
       }
-      // After the cut no tet crosses: one outside the facet has a corner beyond it.
+      // After the cut no tet crosses: one outside the facet has a corner beyond
+      // it, on the side the cut gave it (a corner snapped onto the cut is on it).
       std::vector<uint32_t> kept;
       for (uint32_t t : inside) {
         double hi = -1e300;
-        for (uint32_t v : m.tets[t]) hi = std::max(hi, signed_dist(f, m.positions[v]));
-        if (hi <= tol) {
+        for (uint32_t v : m.tets[t]) {
+          const double x = crosses ? cut_scratch.side[v] : signed_dist(f, m.positions[v]);
+          hi = std::max(hi, crosses ? x : (x <= tol ? 0 : x));
+        }
+        if (hi <= 0) {
           kept.push_back(t);
         } else {
           tet_region[t] = region;

@@ -37,6 +37,8 @@ struct CarveOptions {
   double sin_tilt = 3e-3;        // the cone's half-angle (sine): new faces clear d by about this
   int generators = 6;            // rays spanning the polyhedral cone
   double snap_tolerance = 1e-9;  // mm: vertices this close to a facet are on it
+  double feature_rel = 0;        // minimum feature size of the cuts (tet_edit/feature_size.h):
+  double feature_mm = 0;         // a cut point within max(rel × edge, mm) of an edge end snaps to it
   double max_volume_mm3 = 0;     // per source: larger carved sets are skipped (0: no limit)
   size_t max_new_tets = 0;       // stop taking sources once the cuts made this many tets (0: no limit)
 };

@@ -29,9 +29,10 @@ int position(const std::array<T, 4>& t, T v) {
 }  // namespace
 
 Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint32_t region,
-                            const Plane& plane, double tol, Context& ctx,
-                            const std::vector<uint32_t>* region_tets, BoundaryIndex* boundary_index,
-                            CutScratch* scratch) {
+                            const Plane& plane, const tet_edit::FeatureSize& feature,
+                            Context& ctx, const std::vector<uint32_t>* region_tets,
+                            BoundaryIndex* boundary_index, CutScratch* scratch) {
+  const double tol = feature.on_plane_mm;
   const double nn = dot(plane.normal, plane.normal);
   if (!(nn > 0) || !std::isfinite(nn)) {
     return make_error(ErrorCode::kInvalidOption, "cut plane has no normal");
@@ -76,6 +77,9 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
         if (sc.side_known.insert(v)) sc.side[v] = snapped(raw_side(m.positions[v]));
   }
   auto side = [&](uint32_t v) { return local ? sc.side[v] : out.side[v]; };
+  // A cut point within the minimum feature size of an edge end goes to that end.
+  tet_edit::snap_crossings(m, mine, feature, side,
+                           [&](uint32_t v) { (local ? sc.side[v] : out.side[v]) = 0; });
   sc.counted.begin(nv0);
   for (uint32_t t : mine)
     for (uint32_t v : m.tets[t])
@@ -539,8 +543,10 @@ double section_area(const std::array<Vec3, 4>& c, const double* s) {
 }
 
 PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_region,
-                           uint32_t region, const Plane& plane, double tol,
+                           uint32_t region, const Plane& plane,
+                           const tet_edit::FeatureSize& feature,
                            const std::vector<double>* volumes) {
+  const double tol = feature.on_plane_mm;
   if (volumes && volumes->size() != m.tets.size()) volumes = nullptr;
   PiecesAcross out;
   const double inv = 1 / std::sqrt(dot(plane.normal, plane.normal));
@@ -553,6 +559,14 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
     out.side[v] = std::fabs(x) <= tol ? 0.0 : x;
   }
   const size_t nt = m.tets.size();
+  if (feature.snaps_along_edges()) {  // as cut_region does
+    std::vector<uint32_t> mine;
+    for (uint32_t t = 0; t < nt; ++t)
+      if (tet_region[t] == region) mine.push_back(t);
+    tet_edit::snap_crossings(
+        m, mine, feature, [&](uint32_t v) { return out.side[v]; },
+        [&](uint32_t v) { out.side[v] = 0; });
+  }
   out.plus.assign(nt, kNoPiece);
   out.minus.assign(nt, kNoPiece);
   // Per tet, which corners lie strictly above and below (bit k: corner k),

@@ -6,8 +6,11 @@
 // region (conforming edge bisection, in one global edge order so shared faces
 // are split the same way from both sides). Afterwards each tet of the region
 // lies in one closed half-space; the cut surface is made of tet faces whose
-// vertices are new intersection points or old vertices within the snap
-// tolerance. No vertex moves, so outer faces stay on their input faces.
+// vertices are new intersection points or old vertices within the plane
+// tolerance, or within the minimum feature size of a crossing edge's cut
+// point (tet_edit/feature_size.h: the cut goes through that end instead, so
+// the surface leaves the plane by at most ε there). No vertex moves, so outer
+// faces stay on their input faces.
 #pragma once
 
 #include <array>
@@ -19,6 +22,7 @@
 #include "volseg/mesh.h"
 #include "volseg/result.h"
 #include "volseg/tet_mesh.h"
+#include "tet_edit/feature_size.h"
 
 namespace volseg::detail {
 
@@ -111,7 +115,7 @@ struct BoundaryIndex {
 };
 
 Result<PlaneCut> cut_region(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
-                            const Plane& plane, double snap_tolerance, Context& ctx,
+                            const Plane& plane, const tet_edit::FeatureSize& feature, Context& ctx,
                             const std::vector<uint32_t>* region_tets = nullptr,
                             BoundaryIndex* boundary_index = nullptr,
                             CutScratch* scratch = nullptr);
@@ -157,7 +161,8 @@ struct PiecesAcross {
 // volumes, when given, holds tet_volume of every tet (a caller trying many
 // planes on one mesh computes them once).
 PiecesAcross pieces_across(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
-                           uint32_t region, const Plane& plane, double snap_tolerance,
+                           uint32_t region, const Plane& plane,
+                           const tet_edit::FeatureSize& feature,
                            const std::vector<double>* volumes = nullptr);
 
 // The fraction of a simplex's measure (a triangle's area, a tet's volume) on

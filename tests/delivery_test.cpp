@@ -1,0 +1,250 @@
+// delivery.h: the part files read back as written, and the pipeline's files
+// checked by PrusaSlicer's own mesh check.
+#include "volseg/delivery.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include "test_support.h"
+#include "volseg/export.h"
+#include "volseg/fixtures.h"
+#include "volseg/io.h"
+#include "volseg/pipeline.h"
+
+namespace volseg {
+namespace {
+
+// A closed outward box [0, 10]^3 as a one-part set's part.
+Part box_part() {
+  Part p;
+  TriMesh& m = p.mesh;
+  for (int i = 0; i < 8; ++i)
+    m.positions.push_back({10.0 * (i & 1), 10.0 * ((i >> 1) & 1), 10.0 * ((i >> 2) & 1)});
+  const int quads[6][4] = {{0, 2, 3, 1}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                           {2, 6, 7, 3}, {0, 4, 6, 2}, {1, 3, 7, 5}};
+  for (const auto& q : quads) {
+    m.triangles.push_back({uint32_t(q[0]), uint32_t(q[1]), uint32_t(q[2])});
+    m.triangles.push_back({uint32_t(q[0]), uint32_t(q[2]), uint32_t(q[3])});
+  }
+  m.face_labels.assign(m.triangles.size(), 0);
+  return p;
+}
+
+// The box with edge (0, 1) split at a point `offset` mm from vertex 1 (at
+// x = 10): the two faces on that edge become four. Valid in double; with
+// offset below float32's step there the new vertex falls onto vertex 1.
+Part box_with_split_edge(double offset) {
+  Part p = box_part();
+  TriMesh& m = p.mesh;
+  const uint32_t s = static_cast<uint32_t>(m.positions.size());
+  m.positions.push_back({10 - offset, 0, 0});
+  std::vector<Tri> out;
+  for (const Tri& t : m.triangles) {
+    int k = -1;
+    for (int i = 0; i < 3; ++i)
+      if ((t[i] == 0 && t[(i + 1) % 3] == 1) || (t[i] == 1 && t[(i + 1) % 3] == 0)) k = i;
+    if (k < 0) {
+      out.push_back(t);
+      continue;
+    }
+    const uint32_t a = t[k], b = t[(k + 1) % 3], c = t[(k + 2) % 3];
+    out.push_back({a, s, c});
+    out.push_back({s, b, c});
+  }
+  m.triangles = out;
+  m.face_labels.assign(m.triangles.size(), 0);
+  return p;
+}
+
+AttributedMesh attributed(const Part& p) {
+  AttributedMesh a;
+  a.mesh = p.mesh;
+  complete_palette(a.mesh, a.palette);
+  return a;
+}
+
+TEST(Delivery, CleanPartPassesInEveryFormat) {
+  const Part part = box_part();
+  const auto dir = test::temp_dir();
+  for (MeshFormat f : {MeshFormat::kStl, MeshFormat::k3mf, MeshFormat::kDraco, MeshFormat::kObj,
+                       MeshFormat::kPly}) {
+    const auto path = dir / (std::string("box.") + format_name(f));
+    ASSERT_TRUE(write_mesh(path, attributed(part), f).ok()) << format_name(f);
+    DeliveryCheck c = check_delivered_files({path}, {part}, 1000.0);
+    EXPECT_TRUE(c.ok()) << format_name(f) << ": " << c.message;
+    EXPECT_NEAR(c.volume_sum_mm3, 1000.0, 1e-6);
+    ASSERT_EQ(c.parts.size(), 1u);
+    EXPECT_EQ(c.parts[0].faces, 12u);
+  }
+}
+
+TEST(Delivery, VerticesFallingTogetherInFloat32FailNamingTheFile) {
+  const Part sliver = box_with_split_edge(1e-7);  // below float32's step at 10 mm (9.5e-7)
+  const auto dir = test::temp_dir();
+  for (MeshFormat f : {MeshFormat::kStl, MeshFormat::kDraco}) {
+    const auto path = dir / (std::string("part-00-body.") + format_name(f));
+    WriteOptions wo;
+    wo.draco_position_bits = -1;  // float32, as the service sends
+    ASSERT_TRUE(write_mesh(path, attributed(sliver), f, wo).ok());
+    DeliveryCheck c = check_delivered_files({path}, {sliver}, 1000.0);
+    EXPECT_FALSE(c.ok()) << format_name(f);
+    EXPECT_EQ(c.failed_parts, 1u);
+    EXPECT_NE(c.message.find(path.filename().string()), std::string::npos) << c.message;
+  }
+  // The same split far enough from the corner is a clean part.
+  const Part fine = box_with_split_edge(0.5);
+  const auto path = dir / "fine.stl";
+  ASSERT_TRUE(write_mesh(path, attributed(fine)).ok());
+  DeliveryCheck c = check_delivered_files({path}, {fine}, 1000.0);
+  EXPECT_TRUE(c.ok()) << c.message;
+}
+
+TEST(Delivery, OpenSurfaceAndMissingVolumeAreDefects) {
+  const Part part = box_part();
+  AttributedMesh open = attributed(part);
+  open.mesh.triangles.pop_back();
+  open.mesh.face_labels.pop_back();
+  DeliveredPart d = check_delivered_mesh(open, part, "open.stl");
+  EXPECT_FALSE(d.ok());
+  EXPECT_NE(d.message.find("open.stl"), std::string::npos);
+
+  Part lost = part;  // same face count as delivered: the defect is the open surface itself
+  lost.mesh = open.mesh;
+  d = check_delivered_mesh(open, lost, "open.stl");
+  EXPECT_EQ(d.boundary_edges, 3u);
+  EXPECT_NE(d.message.find("boundary edges"), std::string::npos) << d.message;
+
+  const auto path = test::temp_dir() / "box.stl";
+  ASSERT_TRUE(write_mesh(path, attributed(part)).ok());
+  DeliveryCheck c = check_delivered_files({path}, {part}, 2000.0);
+  EXPECT_FALSE(c.ok());
+  EXPECT_NE(c.message.find("volumes add up"), std::string::npos) << c.message;
+}
+
+TEST(Delivery, UnreadableFileIsADefect) {
+  const auto path = test::temp_dir() / "part-00-x.stl";
+  std::ofstream(path) << "not an stl";
+  DeliveryCheck c = check_delivered_files({path}, {box_part()}, 1000.0);
+  EXPECT_FALSE(c.ok());
+  EXPECT_NE(c.message.find("cannot be read back"), std::string::npos) << c.message;
+}
+
+// sphere_with_cap with a third band: faces with centroid z < -10 get label 2.
+AttributedMesh three_band_sphere() {
+  AttributedMesh m = fixtures::sphere_with_cap(25, 4, 10);
+  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
+    double z = 0;
+    for (uint32_t v : m.mesh.triangles[f]) z += m.mesh.positions[v][2] / 3;
+    if (z < -10) m.mesh.face_labels[f] = 2;
+  }
+  m.palette.ensure(2).name = "base";
+  return m;
+}
+
+// The files PrusaSlicer's own load-and-check repairs or finds non-manifold:
+// "manifold = no" or a repair counted (degenerate facets, open or fixed edges,
+// reversed facets). Adds a "[?]" entry when it cannot be run or skips a file.
+std::set<std::string> prusa_flagged(const std::vector<std::filesystem::path>& stls) {
+  std::string cmd = "prusa-slicer --loglevel 1 --info";
+  for (const auto& p : stls) cmd += " '" + p.string() + "'";
+  cmd += " 2>&1";
+  std::set<std::string> flagged;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return {"[?] cannot run prusa-slicer"};
+  std::string text;
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, pipe)) text.append(buf, n);
+  if (pclose(pipe) != 0) return {"[?] prusa-slicer failed: " + text};
+  std::istringstream in(text);
+  std::string line, file;
+  size_t sections = 0;
+  while (std::getline(in, line)) {
+    if (line.size() > 2 && line.front() == '[' && line.back() == ']') {
+      file = line.substr(1, line.size() - 2);
+      ++sections;
+    }
+    for (const char* key : {"manifold = no", "degenerate_facets", "open_edges", "edges_fixed",
+                            "facets_removed", "facets_added", "facets_reversed",
+                            "backwards_edges", "normals_fixed"})
+      if (line.find(key) != std::string::npos) flagged.insert(file);
+  }
+  if (sections != stls.size()) flagged.insert("[?] " + std::to_string(sections) + " of " +
+                                              std::to_string(stls.size()) + " files reported");
+  return flagged;
+}
+
+struct FixtureCase {
+  const char* name;
+  AttributedMesh (*make)();
+  bool snap_carving;  // carving's cuts with the minimum feature size (ExtractOptions)
+  bool expect_clean;  // measured clean with these options (docs/method.md)
+};
+
+class DeliveredFixture : public ::testing::TestWithParam<FixtureCase> {};
+
+// Every file PrusaSlicer would repair fails the delivered-file check too; the
+// service's lossless Draco parts pass or fail with the STL files, and when
+// they pass they hold exactly the part's faces.
+TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
+  SegmentOptions options;  // the defaults, as a user runs it
+  if (GetParam().snap_carving) {
+    options.extract.carve_min_feature_rel = 0.01;
+    options.extract.carve_min_feature_mm = 1e-3;
+    options.extract.carve_sin_tilt = 0.03;
+  }
+  Context ctx;
+  auto seg = segment(GetParam().make(), options, ctx);
+  ASSERT_TRUE(seg.ok()) << seg.error().message;
+  ASSERT_TRUE(seg->check.ok()) << seg->check.message;
+  EXPECT_TRUE(seg->extraction.verified) << seg->extraction.message;
+
+  const auto dir = test::temp_dir();
+  auto exported = export_segmentation(seg.value(), options, ExportOptions{}, dir);
+  ASSERT_TRUE(exported.ok()) << exported.error().message;
+  const DeliveryCheck& stl = exported->delivery;
+  ASSERT_EQ(stl.parts.size(), seg->parts.parts.size());
+  if (GetParam().expect_clean) EXPECT_TRUE(stl.ok()) << stl.message;
+  std::set<std::string> ours;
+  for (const DeliveredPart& p : stl.parts)
+    if (!p.ok()) ours.insert(p.file);
+  for (const std::string& f : prusa_flagged(exported->part_files))
+    EXPECT_TRUE(ours.count(f)) << f << " is flagged by PrusaSlicer, not by the check";
+
+  // The service's path: lossless Draco in memory.
+  WriteOptions wo;
+  wo.draco_position_bits = -1;
+  std::vector<std::string> bytes, names;
+  for (size_t i = 0; i < seg->parts.parts.size(); ++i) {
+    auto b = write_mesh_to_memory(part_mesh(seg.value(), i), MeshFormat::kDraco, wo);
+    ASSERT_TRUE(b.ok());
+    bytes.push_back(std::move(b.value()));
+    names.push_back(part_file_name(seg.value(), i, MeshFormat::kDraco));
+  }
+  std::vector<std::string_view> views(bytes.begin(), bytes.end());
+  DeliveryCheck drc = check_delivered_bytes(views, names, MeshFormat::kDraco, seg->parts.parts,
+                                            seg->validation.volume_mm3);
+  ASSERT_EQ(drc.parts.size(), stl.parts.size());
+  for (size_t i = 0; i < drc.parts.size(); ++i) {
+    EXPECT_EQ(drc.parts[i].ok(), stl.parts[i].ok()) << names[i] << ": " << drc.parts[i].message;
+    if (drc.parts[i].ok()) EXPECT_EQ(drc.parts[i].faces, seg->parts.parts[i].mesh.num_faces());
+  }
+}
+
+AttributedMesh sample() {
+  return read_mesh(std::string(VOLSEG_SOURCE_DIR) + "/samples/sphere_cap.obj").value();
+}
+AttributedMesh cube() { return fixtures::cube_six_colors(); }
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, DeliveredFixture,
+                         ::testing::Values(FixtureCase{"sphere_cap_sample", sample, false, true},
+                                           FixtureCase{"three_bands", three_band_sphere, false, false},
+                                           FixtureCase{"cube", cube, false, false},
+                                           FixtureCase{"cube_snapped_carving", cube, true, true}),
+                         [](const auto& info) { return std::string(info.param.name); });
+
+}  // namespace
+}  // namespace volseg

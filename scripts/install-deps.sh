@@ -21,6 +21,7 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests, benchmarks, plots, real sample meshes
   libgtest-dev libgmock-dev libbenchmark-dev gnuplot-nox libcgal-demo
+  # PrusaSlicer: its mesh check of the delivered part files (tests/delivery_test.cpp) and the
   # slicing test of painted 3MF output
   prusa-slicer
   # fuzzing (fuzz/, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes;

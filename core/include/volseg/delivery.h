@@ -6,8 +6,9 @@
 // vertices as the part in memory (a writer or a format must not drop or merge
 // any), and the delivered volumes adding up to the input's.
 //
-// `volseg segment` exits 1 and a service job ends FAILED when a part fails;
-// the message names the file and its first defect (docs/report.md "delivery").
+// `volseg segment` exits 1 when a part fails, the message naming the file and
+// its first defect; the service records the check in the job's report
+// (docs/report.md "delivery", docs/method.md "Verification").
 #pragma once
 
 #include <cstddef>

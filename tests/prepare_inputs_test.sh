@@ -30,6 +30,6 @@ grep -q "DEGENERATE_FACE" "$dir/raw.txt" || fail "the fixture is not refused as 
 "$prep" "$dir/cap.off" "$dir/out.off" --no-remesh > "$dir/out.json" || fail "prepare_inputs failed"
 grep -q '"degenerate_faces_fixed": 1,' "$dir/out.json" || fail "no degenerate face fixed: $(cat "$dir/out.json")"
 grep -q '"faces": 6,' "$dir/out.json" || fail "a flip keeps the face count: $(cat "$dir/out.json")"
-"$cli" inspect "$dir/out.off" > "$dir/fixed.txt" || fail "volseg inspect refused the result: $(cat "$dir/fixed.txt")"
+"$cli" inspect --allow-single-label "$dir/out.off" > "$dir/fixed.txt" || fail "volseg inspect refused the result: $(cat "$dir/fixed.txt")"
 grep -q "valid: yes" "$dir/fixed.txt" || fail "the result does not validate: $(cat "$dir/fixed.txt")"
 echo "ok"

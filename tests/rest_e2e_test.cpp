@@ -382,8 +382,9 @@ TEST(RestE2E, OtherFormatsAndMultipart) {
   ASSERT_TRUE(ply);
   EXPECT_EQ(ply->status, 202) << ply->body;
   EXPECT_EQ(body_json(ply).value("input_name", ""), "upload.ply");
-  auto stl = submit(c, write_mesh_to_memory(sphere, MeshFormat::kStl).value(), "discretize.target_tets=3000", {},
-                    "application/octet-stream");
+  // STL has no labels: one part, on purpose.
+  auto stl = submit(c, write_mesh_to_memory(sphere, MeshFormat::kStl).value(),
+                    "discretize.target_tets=3000&validate.allow_single_label=true", {}, "application/octet-stream");
   ASSERT_TRUE(stl);
   EXPECT_EQ(stl->status, 202) << stl->body;
   EXPECT_EQ(body_json(stl).value("input_name", ""), "upload.stl");

@@ -161,8 +161,8 @@ TEST_F(RedisE2E, ARedisRestartLosesNoAcceptedJob) {
   CliRun r = volseg_cli("submit " + input_ + " --server " + a->grpc() + " --detach -q");
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("UNAVAILABLE"), std::string::npos) << r.err;
-  CliRun health = volseg_cli("health -q --server " + a->grpc());
-  EXPECT_NE(health.code, 0);
+  // gRPC health follows the store on the janitor's next pass (at most a second later).
+  EXPECT_TRUE(eventually([&] { return volseg_cli("health -q --server " + a->grpc()).code != 0; }, 5));
   redis_->restart();
   EXPECT_TRUE(eventually([&] { return a->get("/readyz").first == 200; }, 15));
   for (const auto& id : ids) EXPECT_TRUE(ends(*a, id, "SUCCEEDED", 120)) << id << " " << a->state(id);

@@ -66,8 +66,11 @@ async function contract() {
   await call('GET', `/v1/jobs/${id}/parts/0`, { status: 416, headers: { Range: 'bytes=999999999-' } });
   await call('GET', `/v1/jobs/${id}/parts/99`, { status: 404 });
   await call('GET', `/v1/jobs/${id}/parts/0?format=obj`, { status: 400 });
-  await call('GET', `/v1/jobs/${id}/events`, { status: 200 });
-  await call('GET', `/v1/jobs/${id}/events`, { status: 204, headers: { 'Last-Event-ID': '1' } });
+  const stream = await call('GET', `/v1/jobs/${id}/events`, { status: 200 });
+  // Reconnecting with the id of the final event it saw (event ids are job versions): 204.
+  const ids = [...stream.bytes.toString().matchAll(/^id: (\d+)$/gm)].map((m) => m[1]);
+  check(ids.length === 1, `a finished job's stream has its final event only: ids ${ids}`);
+  await call('GET', `/v1/jobs/${id}/events`, { status: 204, headers: { 'Last-Event-ID': ids[ids.length - 1] || '0' } });
   await call('POST', `/v1/jobs/${id}:cancel`, { status: 200 });  // no body
   await call('GET', '/v1/jobs/j-nope', { status: 404 });
   await call('GET', '/v1/jobs/j-nope/report', { status: 404 });

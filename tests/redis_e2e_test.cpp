@@ -152,8 +152,12 @@ TEST_F(RedisE2E, ARedisRestartLosesNoAcceptedJob) {
   auto a = front("a");
   auto w = worker("w");
   std::vector<std::string> ids;
-  for (int i = 0; i < 3; ++i) ids.push_back(submit_detached(input_, a->grpc(), kSmall));
-  ASSERT_NE(a->state(ids.back()), "SUCCEEDED");  // one worker: the last one still waits
+  // One worker busy with a long job, two small ones queued behind it: Redis dies
+  // with a job running and jobs waiting, however fast this machine runs them.
+  ids.push_back(submit_detached(input_, a->grpc(), kLong));
+  ASSERT_TRUE(ends(*a, ids.front(), "RUNNING", 30));
+  for (int i = 0; i < 2; ++i) ids.push_back(submit_detached(input_, a->grpc(), kSmall));
+  ASSERT_EQ(a->state(ids.back()), "QUEUED");
   redis_->stop_hard();  // SIGKILL; appendfsync always: every acknowledged write is in the AOF
   // Meanwhile: not ready, submits refused as UNAVAILABLE, nobody exits.
   EXPECT_TRUE(eventually([&] { return a->get("/readyz").first == 503; }, 5));

@@ -1210,6 +1210,49 @@ TEST(IoPrusaSlicer, ConvertedPaintSlicesWithOneExtruderPerLabel) {
   EXPECT_LE(static_cast<size_t>(changes), mixed + 2);
 }
 
+// A 3MF that PrusaSlicer itself saved: our painted output loaded and exported
+// again by `prusa-slicer --export-3mf` (which moves the model onto the bed and
+// writes the paint with its own TriangleSelector) reads back with the same
+// faces per label and the same area per label.
+TEST(IoPrusaSlicer, PaintSavedByPrusaSlicerReadsBack) {
+  auto model = fixtures::sphere_with_cap(10, 3, 5);
+  for (size_t f = 0; f < model.mesh.triangles.size(); ++f) {
+    double z = 0;
+    for (uint32_t v : model.mesh.triangles[f]) z += model.mesh.positions[v][2] / 3;
+    model.mesh.face_labels[f] = z < -4 ? 2 : z < 4 ? 1 : 3;
+  }
+  model.palette.entries = {{1, "middle", {40, 200, 40, 255}}, {2, "bottom", {200, 40, 40, 255}},
+                           {3, "top", {40, 40, 200, 255}}};
+  const auto dir = test::temp_dir();
+  ASSERT_TRUE(write_mesh(dir / "bands.3mf", model).ok());
+  const std::string log = run("prusa-slicer --export-3mf -o " + (dir / "resaved.3mf").string() + " " +
+                              (dir / "bands.3mf").string());
+  ASSERT_TRUE(std::filesystem::exists(dir / "resaved.3mf")) << log;
+  auto back = read_mesh(dir / "resaved.3mf");
+  ASSERT_TRUE(back.ok()) << back.error().to_string();
+  ASSERT_EQ(back->mesh.triangles.size(), model.mesh.triangles.size());
+  auto per_label = [](const TriMesh& m) {
+    std::map<uint32_t, std::pair<size_t, double>> out;
+    for (size_t f = 0; f < m.triangles.size(); ++f) {
+      const auto& t = m.triangles[f];
+      const Vec3 &a = m.positions[t[0]], &b = m.positions[t[1]], &c = m.positions[t[2]];
+      const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+      const double x = u[1] * v[2] - u[2] * v[1], y = u[2] * v[0] - u[0] * v[2], z = u[0] * v[1] - u[1] * v[0];
+      auto& [n, area] = out[m.face_labels[f]];
+      ++n;
+      area += std::sqrt(x * x + y * y + z * z) / 2;
+    }
+    return out;
+  };
+  const auto want = per_label(model.mesh), got = per_label(back->mesh);
+  ASSERT_EQ(got.size(), 3u);
+  for (const auto& [label, na] : want) {
+    ASSERT_TRUE(got.count(label)) << "label " << label;
+    EXPECT_EQ(got.at(label).first, na.first) << "label " << label;
+    EXPECT_NEAR(got.at(label).second, na.second, 1e-3 * na.second) << "label " << label;
+  }
+}
+
 // ------------------------------------------------------------------ Draco --
 
 TEST(IoDraco, ErrorBelowOneMicronOn300mmModel) {

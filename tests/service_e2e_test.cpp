@@ -215,6 +215,41 @@ TEST(ServiceE2E, BadInputsGetTheirStatusAndTheServerKeepsServing) {
   EXPECT_TRUE(fs::exists(dir / "out" / "report.json"));
 }
 
+// `volseg submit --allow-single-label` and `--repair` reach the server's
+// validation: a one-label mesh is refused without the flag and segmented as
+// one part with it; a mesh with a zero-area face is repaired only on request.
+TEST(ServiceE2E, SubmitPassesSingleLabelAndRepairToTheServer) {
+  const fs::path dir = test::temp_dir();
+  Server server({"--workers", "1"}, dir);
+  const std::string at = " --server " + server.address() + " --target-tets 3000 -q -o ";
+  AttributedMesh one = fixtures::sphere_with_cap(25, 3);
+  std::fill(one.mesh.face_labels.begin(), one.mesh.face_labels.end(), one.mesh.face_labels.front());
+  ASSERT_TRUE(write_mesh(dir / "one.ply", one).ok());
+  CliRun r = volseg_cli("submit " + (dir / "one.ply").string() + at + (dir / "a").string());
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("SINGLE_LABEL"), std::string::npos) << r.err;
+  r = volseg_cli("submit " + (dir / "one.ply").string() + at + (dir / "b").string() + " --allow-single-label");
+  EXPECT_EQ(r.code, 0) << r.err;
+  size_t parts = 0;
+  for (const auto& e : fs::directory_iterator(dir / "b")) parts += e.path().filename().string().rfind("part-", 0) == 0;
+  EXPECT_EQ(parts, 1u);
+
+  // One extra face with a repeated corner (zero area): refused, the message
+  // suggests --repair, and --repair drops it.
+  AttributedMesh bad = fixtures::sphere_with_cap(25, 3);
+  TriMesh& m = bad.mesh;
+  const auto t = m.triangles[0];
+  m.triangles.push_back({t[0], t[1], t[1]});
+  m.face_labels.push_back(m.face_labels[0]);
+  ASSERT_TRUE(write_mesh(dir / "bad.ply", bad).ok());
+  r = volseg_cli("submit " + (dir / "bad.ply").string() + at + (dir / "c").string());
+  EXPECT_EQ(r.code, 2) << r.err;
+  EXPECT_NE(r.err.find("--repair"), std::string::npos) << r.err;
+  r = volseg_cli("submit " + (dir / "bad.ply").string() + at + (dir / "d").string() + " --repair");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(dir / "d" / "report.json"));
+}
+
 // A process's state letter and parent from /proc/<pid>/stat (state 0 when it
 // is gone); the command name may hold spaces and parentheses, so parse after
 // its last ')'.

@@ -43,7 +43,7 @@ struct SubmitArgs {
   uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
   int upload_bits = -1;
   std::string upload_format = "auto";
-  bool ascii = false, quiet = false, detach = false;
+  bool ascii = false, quiet = false, detach = false, allow_single_label = false, repair = false;
   CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *radius_edge_opt = nullptr, *proposal_opt = nullptr,
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
               *smoothing_opt = nullptr, *min_thickness_opt = nullptr, *extraction_opt = nullptr,
@@ -314,6 +314,8 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   v1::SegmentOptions& o = *header.mutable_options();
   // Only what was given on the command line: the server's defaults apply to the rest.
   if (a.max_labels_opt->count()) o.mutable_validate()->set_max_labels(a.max_labels);
+  if (a.allow_single_label) o.mutable_validate()->set_allow_single_label(true);
+  if (a.repair) o.mutable_validate()->set_repair(true);
   if (a.target_tets_opt->count()) o.mutable_discretize()->set_target_tets(a.target_tets);
   if (a.max_edge_opt->count()) o.mutable_discretize()->set_max_edge_mm(a.max_edge);
   if (a.radius_edge_opt->count()) o.mutable_discretize()->set_radius_edge_ratio(a.radius_edge_ratio);
@@ -564,6 +566,10 @@ void RemoteCommands::add_to(CLI::App& app) {
                                       "Most bi-splits extraction may make over the whole job (server default: 16)");
   sa.seed_opt = sub->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)");
   sa.max_labels_opt = sub->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this");
+  sub->add_flag("--allow-single-label", sa.allow_single_label,
+                "Accept a mesh with one label and get it back as one part (else SINGLE_LABEL: nothing to segment)");
+  sub->add_flag("--repair", sa.repair,
+                "Let the server repair the input with CGAL before validation (as `segment --repair`)");
   sub->add_option("--label", sa.label, "Client label shown in `jobs list` and the server's logs");
   sub->add_option("--idempotency-key", sa.key,
                   "Submitting again with the same key returns the same job (while it is retained)");

@@ -24,8 +24,8 @@ info:
     `Access-Control-Allow-Methods`, `-Allow-Headers` (Authorization, Content-Type,
     Idempotency-Key, Range, If-Range, Last-Event-ID) and `-Max-Age: 600`.
   license:
-    name: AGPL-3.0-only
-    identifier: AGPL-3.0-only
+    name: AGPL-3.0-or-later
+    identifier: AGPL-3.0-or-later
 servers:
   - url: http://127.0.0.1:8080
     description: volseg-server --http-listen 127.0.0.1:8080

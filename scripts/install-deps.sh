@@ -24,9 +24,9 @@ PACKAGES=(
   # PrusaSlicer: its mesh check of the delivered part files (tests/delivery_test.cpp) and the
   # slicing test of painted 3MF output
   prusa-slicer
-  # fuzzing (fuzz/, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes;
-  # draco (draco_encoder) for fuzz/make_seeds.py
-  clang libclang-rt-14-dev draco
+  # fuzzing (fuzz/, scripts/fuzz.sh): clang with libFuzzer and the sanitizer runtimes
+  # (draco, above, gives draco_encoder for fuzz/make_seeds.py and the formats tests)
+  clang libclang-rt-14-dev
   # docker/check-manifests.py (compose/k8s YAML check; containers themselves need podman or docker)
   python3-yaml
 )

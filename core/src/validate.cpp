@@ -239,7 +239,7 @@ class Validator {
         "nothing to segment: every face has label " + std::to_string(l) +
             ", and a segmentation needs at least two (a file without labels reads as one: STL, or PLY, "
             "OFF and Draco without a label attribute or face colours; docs/formats.md lists ways to add "
-            "them); --allow-single-label accepts it as one part",
+            "them); --allow-single-label (service option validate.allow_single_label) accepts it as one part",
         1, {0});
   }
 
@@ -625,7 +625,7 @@ ValidationResult validate(AttributedMesh mesh, const ValidateOptions& options, C
     if (result.report.repair.ran)
       p.message = "after --repair (" + result.report.repair.summary() + "): " + p.message;
     else if (repairable(p.code))
-      p.message += " (--repair may fix this)";
+      p.message += " (--repair, service option validate.repair, may fix this)";
   }
   if (result.report.repair.ran) {
     result.report.warnings.insert(result.report.warnings.begin(), result.report.repair.summary());

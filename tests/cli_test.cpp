@@ -260,6 +260,18 @@ TEST(Cli, SegmentBadInputExitsTwo) {
   EXPECT_NE(r.out.find("OPEN_BOUNDARY"), std::string::npos) << r.out;
 }
 
+// A report that cannot be written (here: report.json is /dev/full, a disk
+// with no room) fails the command with the file and the reason.
+TEST(Cli, SegmentSaysWhyTheReportCouldNotBeWritten) {
+  auto dir = test::temp_dir();
+  std::filesystem::create_directories(dir / "out");
+  std::filesystem::create_symlink("/dev/full", dir / "out" / "report.json");
+  CliRun r = run("segment " + std::string(VOLSEG_SOURCE_DIR) + "/samples/sphere_cap.obj -o " +
+                 (dir / "out").string() + " --quiet");
+  EXPECT_NE(r.code, 0) << r.out;
+  EXPECT_NE(r.out.find("report.json: No space left on device"), std::string::npos) << r.out;
+}
+
 TEST(Cli, HelpListsTheCommands) {
   CliRun r = run("--help");
   EXPECT_EQ(r.code, 0);

@@ -11,6 +11,8 @@
 #include <csignal>
 #include <cstdio>
 #include <ctime>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <thread>
 
@@ -272,7 +274,8 @@ int write_outdir(ServiceClient& client, const std::string& id, const v1::JobResu
   }
   std::ofstream f(std::filesystem::path(outdir) / "report.json");
   f << report;
-  if (!f) return fail_msg("cannot write " + outdir + "/report.json");
+  f.close();  // the last bytes reach the disk here: a full disk shows only now
+  if (!f) return fail_msg("cannot write " + outdir + "/report.json: " + std::strerror(errno));
   if (written_names) *written_names = names;
   return 0;
 }

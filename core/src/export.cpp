@@ -2,6 +2,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <cerrno>
+#include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -453,8 +455,9 @@ Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentO
   std::ofstream f(out.report);
   f << report_json(seg, options, eo.input_file, names, out.seconds,
                    eo.check_delivery ? &out.delivery : nullptr);
+  f.close();  // the last bytes reach the disk here: a full disk shows only now
   if (!f)
-    return make_error(ErrorCode::kIoError, "cannot write " + out.report.string());
+    return make_error(ErrorCode::kIoError, "cannot write " + out.report.string() + ": " + std::strerror(errno));
   return out;
 }
 

@@ -1143,19 +1143,26 @@ std::string run(const std::string& command) {
   return out;
 }
 
+// A sphere r = 10 mm centred at z = 5 painted in three bands by face centroid:
+// `bottom` below z = -4, `middle` up to 4, `top` above, with these label values.
+AttributedMesh three_bands(uint32_t bottom, uint32_t middle, uint32_t top) {
+  auto model = fixtures::sphere_with_cap(10, 3, 5);
+  for (size_t f = 0; f < model.mesh.triangles.size(); ++f) {
+    double z = 0;
+    for (uint32_t v : model.mesh.triangles[f]) z += model.mesh.positions[v][2] / 3;
+    model.mesh.face_labels[f] = z < -4 ? bottom : z < 4 ? middle : top;
+  }
+  model.palette.entries = {{middle, "middle", {40, 200, 40, 255}}, {bottom, "bottom", {200, 40, 40, 255}},
+                           {top, "top", {40, 40, 200, 255}}};
+  return model;
+}
+
 // `volseg convert` to 3MF writes labels as PrusaSlicer paint; Debian's
 // prusa-slicer, set up for three extruders, slices the output, and every layer
 // is printed with the extruders of the labels its cross-section meets.
 TEST(IoPrusaSlicer, ConvertedPaintSlicesWithOneExtruderPerLabel) {
-  auto model = fixtures::sphere_with_cap(10, 3, 5);
   // Three bands (label values 3 < 7 < 9: extruders 1, 2, 3 = T0, T1, T2).
-  for (size_t f = 0; f < model.mesh.triangles.size(); ++f) {
-    double z = 0;
-    for (uint32_t v : model.mesh.triangles[f]) z += model.mesh.positions[v][2] / 3;
-    model.mesh.face_labels[f] = z < -4 ? 7 : z < 4 ? 3 : 9;
-  }
-  model.palette.entries = {{3, "middle", {40, 200, 40, 255}}, {7, "bottom", {200, 40, 40, 255}},
-                           {9, "top", {40, 40, 200, 255}}};
+  const auto model = three_bands(7, 3, 9);
   const auto dir = test::temp_dir();
   ASSERT_TRUE(write_mesh(dir / "bands.ply", model).ok());
   ASSERT_EQ(run(std::string(VOLSEG_CLI_PATH) + " convert " + (dir / "bands.ply").string() + " -o " +
@@ -1215,14 +1222,7 @@ TEST(IoPrusaSlicer, ConvertedPaintSlicesWithOneExtruderPerLabel) {
 // writes the paint with its own TriangleSelector) reads back with the same
 // faces per label and the same area per label.
 TEST(IoPrusaSlicer, PaintSavedByPrusaSlicerReadsBack) {
-  auto model = fixtures::sphere_with_cap(10, 3, 5);
-  for (size_t f = 0; f < model.mesh.triangles.size(); ++f) {
-    double z = 0;
-    for (uint32_t v : model.mesh.triangles[f]) z += model.mesh.positions[v][2] / 3;
-    model.mesh.face_labels[f] = z < -4 ? 2 : z < 4 ? 1 : 3;
-  }
-  model.palette.entries = {{1, "middle", {40, 200, 40, 255}}, {2, "bottom", {200, 40, 40, 255}},
-                           {3, "top", {40, 40, 200, 255}}};
+  const auto model = three_bands(2, 1, 3);
   const auto dir = test::temp_dir();
   ASSERT_TRUE(write_mesh(dir / "bands.3mf", model).ok());
   const std::string log = run("prusa-slicer --export-3mf -o " + (dir / "resaved.3mf").string() + " " +

@@ -16,10 +16,12 @@ if(VOLSEG_FUZZ)
     message(FATAL_ERROR "VOLSEG_FUZZ needs clang (libFuzzer): configure with -DCMAKE_CXX_COMPILER=clang++")
   endif()
   # The readers and the validator, and what they call.
-  file(GLOB _io_sources CONFIGURE_DEPENDS ${_core}/io*.cpp ${_core}/detail/zip*.cpp
-       ${_core}/detail/slicer_paint.cpp)
+  # The readers and the validator with --repair (validate*.cpp), by pattern so
+  # that a new reader or validation file joins the fuzz build by itself.
+  file(GLOB _io_sources CONFIGURE_DEPENDS ${_core}/io*.cpp ${_core}/validate*.cpp
+       ${_core}/detail/zip*.cpp ${_core}/detail/slicer_paint.cpp)
   add_library(volseg_fuzz_core STATIC ${_io_sources}
-    ${_core}/mesh.cpp ${_core}/result.cpp ${_core}/context.cpp ${_core}/validate.cpp
+    ${_core}/mesh.cpp ${_core}/result.cpp ${_core}/context.cpp
     ${_core}/detail/validate_cgal.cpp)
   target_include_directories(volseg_fuzz_core PUBLIC ${PROJECT_SOURCE_DIR}/core/include
                              PRIVATE ${_core})

@@ -6,6 +6,7 @@
 #include <sys/socket.h>
 
 #include <cctype>
+#include <charconv>
 #include <cerrno>
 #include <chrono>
 #include <cstdlib>
@@ -126,6 +127,14 @@ std::optional<std::string> set_option(google::protobuf::Message& root, const std
   }
 }
 
+std::optional<uint64_t> parse_decimal(std::string_view s, size_t max_digits) {
+  if (s.empty() || s.size() > max_digits || s.find_first_not_of("0123456789") != std::string_view::npos)
+    return std::nullopt;
+  uint64_t v = 0;
+  std::from_chars(s.data(), s.data() + s.size(), v);  // ≤ 19 digits: below 2^64
+  return v;
+}
+
 std::optional<ByteRange> parse_range(const std::string& header, uint64_t size) {
   constexpr std::string_view kUnit = "bytes=";
   if (header.rfind(kUnit, 0) != 0) return std::nullopt;
@@ -134,9 +143,9 @@ std::optional<ByteRange> parse_range(const std::string& header, uint64_t size) {
   const auto dash = spec.find('-');
   if (dash == std::string::npos) return std::nullopt;
   auto number = [](const std::string& s, uint64_t& out) {
-    if (s.empty() || s.find_first_not_of("0123456789") != std::string::npos || s.size() > 19) return false;
-    out = std::stoull(s);
-    return true;
+    const auto v = parse_decimal(s);
+    if (v) out = *v;
+    return v.has_value();
   };
   const std::string a = spec.substr(0, dash), b = spec.substr(dash + 1);
   ByteRange r;

@@ -8,10 +8,16 @@
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <string_view>
 
 #include "volseg/io.h"
 
 namespace volseg::server {
+
+// A number written in at most max_digits decimal digits and nothing else
+// (no sign, no space); nullopt otherwise. Every number in a path, a parameter
+// or a header of the REST face is read by this.
+std::optional<uint64_t> parse_decimal(std::string_view s, size_t max_digits = 19);
 
 // Content-Type (parameters dropped) -> the format it names; kUnknown: sniff the
 // bytes; nullopt: a type the server does not read.

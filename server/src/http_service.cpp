@@ -369,9 +369,10 @@ struct HttpService::Impl {
       q.states.push_back(*js);
     }
     if (const std::string ps = req.get_param_value("page_size"); !ps.empty()) {
-      if (ps.find_first_not_of("0123456789") != std::string::npos || ps.size() > 9)
+      const auto parsed = parse_decimal(ps, 9);
+      if (!parsed)
         return problem(req, res, service_error(ServiceCode::kBadRequest, "page_size '" + ps + "' is not a number"));
-      const uint32_t n = static_cast<uint32_t>(std::stoul(ps));
+      const uint32_t n = static_cast<uint32_t>(*parsed);
       q.page_size = n == 0 ? 50 : std::min<uint32_t>(n, 500);
     }
     if (const std::string t = req.get_param_value("page_token"); !t.empty()) {
@@ -444,12 +445,12 @@ struct HttpService::Impl {
     auto snap = succeeded(id);
     if (!snap) return problem(req, res, snap.error());
     const auto& parts = snap->result->parts;
-    if (n_text.empty() || n_text.size() > 9 || n_text.find_first_not_of("0123456789") != std::string::npos ||
-        std::stoul(n_text) >= parts.size())
+    const auto n = parse_decimal(n_text, 9);
+    if (!n || *n >= parts.size())
       return problem(req, res, service_error(ServiceCode::kNoSuchPart, "job " + id + " has no part '" + n_text + "'; it has " +
                                                                          std::to_string(parts.size()) + " parts" +
                                                                          (parts.empty() ? std::string() : ", 0 … " + std::to_string(parts.size() - 1))));
-    const PartData& p = parts[std::stoul(n_text)];
+    const PartData& p = parts[*n];
     std::string fmt_name = req.get_param_value("format");
     if (fmt_name.empty()) fmt_name = "drc";
     const MeshFormat fmt = parse_format(fmt_name);
@@ -534,10 +535,7 @@ struct HttpService::Impl {
   // are versions, the same on every front end of a shared store); nullopt
   // when absent or not one of ours.
   static std::optional<uint64_t> last_event_id(const httplib::Request& req) {
-    const std::string last = req.get_header_value("Last-Event-ID");
-    if (last.empty() || last.size() > 19 || last.find_first_not_of("0123456789") != std::string::npos)
-      return std::nullopt;
-    return std::stoull(last);
+    return parse_decimal(req.get_header_value("Last-Event-ID"));
   }
   // A reconnect (to this front end or another): only what came after version v.
   static void resume_after(uint64_t v, const JobSnapshot& snap, SseStream& st) {
@@ -856,8 +854,7 @@ Result<std::unique_ptr<HttpService>> HttpService::start(HttpConfig config, HttpD
     return make_error(ErrorCode::kInvalidOption, "--http-listen '" + config.listen + "' is not HOST:PORT");
   std::string host = config.listen.substr(0, colon);
   const std::string port_text = config.listen.substr(colon + 1);
-  if (port_text.find_first_not_of("0123456789") != std::string::npos || port_text.size() > 5 ||
-      std::stoul(port_text) > 65535)
+  if (const auto port = parse_decimal(port_text, 5); !port || *port > 65535)
     return make_error(ErrorCode::kInvalidOption, "--http-listen '" + config.listen + "': the port is not 0 … 65535");
   if (host.size() > 2 && host.front() == '[' && host.back() == ']') host = host.substr(1, host.size() - 2);
   const int port = static_cast<int>(std::stoul(port_text));

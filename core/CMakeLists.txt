@@ -1,7 +1,6 @@
 # volseg_core: the geometry pipeline. Knows nothing of gRPC or protobuf.
-file(GLOB VOLSEG_CORE_SOURCES CONFIGURE_DEPENDS
-     ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp ${CMAKE_CURRENT_SOURCE_DIR}/src/detail/*.cpp
-     ${CMAKE_CURRENT_SOURCE_DIR}/src/tet_edit/*.cpp)
+# Every .cpp under src/, folders included (a stage that outgrows one file gets a folder).
+file(GLOB_RECURSE VOLSEG_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(volseg_core STATIC ${VOLSEG_CORE_SOURCES})
 add_library(volseg::core ALIAS volseg_core)
 target_include_directories(volseg_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include

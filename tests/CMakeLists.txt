@@ -23,8 +23,11 @@ target_compile_definitions(volseg_test_support PUBLIC
   VOLSEG_SOURCE_DIR="${CMAKE_SOURCE_DIR}"
   VOLSEG_CLI_PATH="$<TARGET_FILE:volseg>")
 
-# One test executable per module: tests/<module>_test.cpp mirrors core/src/<module>.cpp.
-file(GLOB VOLSEG_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+# One test executable per module: tests/<module>_test.cpp mirrors core/src/<module>.cpp, and
+# tests/<folder>/<algorithm>_test.cpp mirrors core/src/<folder>/<algorithm>.cpp. File names are
+# the executable names, so they must be unique across folders.
+file(GLOB_RECURSE VOLSEG_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+list(FILTER VOLSEG_TEST_SOURCES EXCLUDE REGEX "/tests/node/")
 foreach(src ${VOLSEG_TEST_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})

@@ -17,3 +17,9 @@ target_compile_definitions(volseg_bench PRIVATE
 # The real-model benchmark's runs (bench/README.md, bench/run.sh).
 add_executable(volseg_eval volseg_eval.cpp)
 target_link_libraries(volseg_eval PRIVATE volseg::core volseg_warnings nlohmann_json::nlohmann_json CLI11::CLI11)
+
+# TetGen's count and time for given switches on one input (the sizing model's
+# measurements, docs/method.md §3.1).
+add_executable(tetgen_probe tetgen_probe.cpp)
+target_include_directories(tetgen_probe PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
+target_link_libraries(tetgen_probe PRIVATE volseg::core volseg_warnings)

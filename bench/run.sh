@@ -36,7 +36,7 @@ fi
 
 # ---- Debian packages the benchmark needs beyond the normal build ----
 need=()
-for p in libcgal-demo prusa-slicer gnuplot-nox; do
+for p in libcgal-demo prusa-slicer gnuplot-nox kicad-packages3d; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || need+=("$p")
 done
 if [ ${#need[@]} -gt 0 ]; then
@@ -83,10 +83,23 @@ prepare() {  # name source out [switches...]
     mv "$out.json.tmp" "$out.json"
   fi
 }
-mapfile -t MODELS < <(grep -v '^#' "$BENCH/models.tsv" | awk 'NF')
+mapfile -t MODELS < <(grep -v '^#' "$BENCH/models.tsv" | awk 'NF && $2 !~ /^kicad:/')
+# CAD models (bench/models.tsv, kicad:...): converted once to OBJ + MTL, one
+# label per material, scaled to the same 100 mm (bench/kicad_to_obj.py).
+mapfile -t CAD < <(grep -v '^#' "$BENCH/models.tsv" | awk 'NF && $2 ~ /^kicad:/')
+KICAD=/usr/share/kicad/3dmodels
 if [ "$MODE" = quick ]; then
   MODELS=("elephant elephant.off 4 geodesic" "fandisk fandisk.off 3 bands")
+  CAD=()
 fi
+for line in "${CAD[@]}"; do
+  read -r name src labels painter <<<"$line"
+  out="$INPUTS/$name.obj"
+  if [ ! -s "$out" ]; then
+    log "converting ${src#kicad:}"
+    python3 "$BENCH/kicad_to_obj.py" "$KICAD/${src#kicad:}" "$out" --size-mm $SIZE_MM >/dev/null
+  fi
+done
 for line in "${MODELS[@]}"; do
   read -r name src labels painter <<<"$line"
   if [ "$MODE" = full ]; then
@@ -124,6 +137,10 @@ for line in "${MODELS[@]}"; do
   else
     plan "$name-100k $INPUTS/$name-raw.off $labels $painter 100000 --parts"
   fi
+done
+for line in "${CAD[@]}"; do
+  read -r name src labels painter <<<"$line"
+  plan "cad-$name-300k $INPUTS/$name.obj $labels none 300000"
 done
 for f in "${FIXTURES[@]}"; do plan "fixture-$f-300k fixture:$f 1 none 300000"; done
 if [ "$MODE" = full ]; then

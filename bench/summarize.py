@@ -103,6 +103,8 @@ def main():
             if worst is None or f["mean_abs_curvature"] > worst["mean_abs_curvature"]:
                 worst = f
         r["worst_interface"] = worst
+        r["tetgen_choice"] = rep.get("tetgen_choice")
+        r["tetgen_switches_used"] = rep.get("tetgen_switches")
         runs[r["name"]] = r
         pp = p[:-5] + ".print.json"
         if os.path.exists(pp):
@@ -288,6 +290,38 @@ def main():
     w("\nTetGen switches: `%s` (max volume per input), same in volseg's stage 1 and in TetGen alone.\n"
       % (main_runs[0]["tetgen_alone"]["switches"].split("a")[0] + "a<max volume>JnzQ"
          if main_runs else "n/a"))
+
+    # ---- size asked and switches (issue 25) ----
+    sized = [r for r in main_runs + sorted(scaling_runs, key=key) if r.get("tetgen_choice")]
+    if sized:
+        w("## Size asked for and TetGen's switches (issue 25)\n")
+        inside = [r for r in sized if abs(r["volseg"]["tets"] / r["target_tets"] - 1) <= 0.25]
+        wasted = [r for r in sized
+                  if r["tetgen_choice"].get("discarded_s", 0) > 0.10 * r["volseg"]["total_s"]]
+        w("Delivered tets (stage 4's splits included) within 25%% of `--target-tets`: **%d of %d** "
+          "runs (a run whose surface alone forces more counts as in range when it used the fewest "
+          "possible: %s). Time in thrown-away TetGen attempts above 10%% of the run: **%d of %d** "
+          "runs.\n" % (
+              len(inside) + sum(1 for r in sized if r not in inside
+                                and r["tetgen_choice"].get("surface_bound_tets")),
+              len(sized),
+              ", ".join(r["name"] for r in sized if r["tetgen_choice"].get("surface_bound_tets"))
+              or "none", len(wasted), len(sized)))
+        w("| run | target | TetGen tets | delivered | delivered / target | boundary | switches | "
+          "thrown away s | thrown away / total | race's other run s |")
+        w("| --- " * 10 + "|")
+        for r in sized:
+            c = r["tetgen_choice"]
+            v = r["volseg"]
+            w("| %s | %s | %s | %s | %.2f | %s | `%s` | %.2f | %.1f%% | %.2f |" % (
+                r["name"], fmt(r["target_tets"]), fmt(v["tetgen_tets"]), fmt(v["tets"]),
+                v["tets"] / r["target_tets"], c.get("boundary", "n/a"),
+                r.get("tetgen_switches_used") or "", c.get("discarded_s", 0),
+                100 * c.get("discarded_s", 0) / v["total_s"], c.get("race_loser_s", 0)))
+        w("\nWhy each choice (report.json `tetgen_choice.reason`):\n")
+        for r in sized:
+            w("- %s: %s" % (r["name"], r["tetgen_choice"].get("reason", "")))
+        w("")
 
     # ---- quality ----
     w("## Quality: volseg | baseline (nearest painted face, no smoothing)\n")

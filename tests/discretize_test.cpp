@@ -283,6 +283,7 @@ TEST(DiscretizeSplit, CubeEdgesAreSplitUntilOneLabelPerTet) {
   TriMesh surface = fixtures::cube_six_colors(20, 8).mesh;
   DiscretizeOptions options;
   options.target_tets = 20'000;
+  options.boundary = TetgenBoundary::kRefine;  // -Y keeps the sides' triangles, which need no split
   Context ctx;
   auto raw = run_tetgen(surface, options, ctx);
   ASSERT_TRUE(raw.ok()) << raw.error().to_string();
@@ -400,6 +401,7 @@ TEST(DiscretizeIsolation, TimeoutKillsTetGen) {
 Discretization expect_recovers(const TriMesh& surface, uint64_t target_tets, const char* failure) {
   DiscretizeOptions options;
   options.target_tets = target_tets;
+  options.boundary = TetgenBoundary::kRefine;  // -q first: the switch that hangs and aborts
   Context ctx;
   auto d = discretize(surface, options, ctx);
   EXPECT_TRUE(d.ok()) << d.error().to_string();
@@ -414,15 +416,15 @@ Discretization expect_recovers(const TriMesh& surface, uint64_t target_tets, con
 }
 
 TEST(DiscretizeIsolation, RetriesWhenTetGenHangs) {
-  // TetGen 1.5 loops for minutes on this fixture at this size (and finishes
-  // in seconds at 45k or 55k): the automatic timeout retries with another
-  // max volume instead of hanging the job.
+  // TetGen 1.5 loops for minutes on this fixture at this size with -q (and
+  // finishes in seconds at 45k or 55k): the automatic timeout retries with
+  // -Y instead of hanging the job.
   expect_recovers(fixtures::torus_two_bands().mesh, 50'000, "timeout");
 }
 
 TEST(DiscretizeIsolation, RetriesWhenTetGenAborts) {
   // TetGen 1.5 fails an assertion in checkfac4split on this fixture at this
-  // size, at every nearby max volume: the last retry keeps the input
+  // size with -q, at every nearby max volume: the retry keeps the input
   // triangles whole (-Y), which gives a mesh instead of an error.
   Discretization d = expect_recovers(fixtures::dumbbell_with_ring().mesh, 300'000, "SIGABRT");
   EXPECT_NE(d.stats.tetgen_switches.find('Y'), std::string::npos) << d.stats.tetgen_switches;

@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "detail/tetgen_runner.h"
+#include "tetrahedralize/tetgen_attempts.h"
 
 namespace volseg {
 namespace {
@@ -19,31 +20,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using Tet = std::array<uint32_t, 4>;
 
-// TetGen's count for a max volume a, fitted to measurements (sphere, cube,
-// torus, dumbbell fixtures; CGAL's elephant, fandisk, knot1 at 50k..1M tets):
-//   N(a) ~ kBulk V / a + kSkin S / a^(2/3)
-// the bulk of near-bound tets plus the smaller tets TetGen grades towards
-// the boundary (S the surface area). Within about ±30% once the tets are not
-// finer than the input's triangles; a finer surface gives more tets.
-constexpr double kBulk = 1.44;
-constexpr double kSkin = 10.26;
-// TetGen's speed on one core (tets per second; measured 25k..80k), for
-// pseudo-progress and the automatic timeout.
-constexpr double kTetsPerSecond = 50'000;
 constexpr int kMaxSplitRounds = 64;
-
-// The max volume a with N(a) = wanted: with x = a^(-1/3) the model is
-// kBulk V x^3 + kSkin S x^2 = wanted, increasing in x; bisect.
-double max_volume_for(double wanted, double volume, double area) {
-  auto count = [&](double x) { return kBulk * volume * x * x * x + kSkin * area * x * x; };
-  double lo = 0, hi = 1;
-  while (count(hi) < wanted && hi < 1e12) hi *= 2;
-  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
-    double mid = 0.5 * (lo + hi);
-    (count(mid) < wanted ? lo : hi) = mid;
-  }
-  return 1 / (hi * hi * hi);
-}
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -435,75 +412,12 @@ Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeO
   if (!(volume > 1e-12 * diag * diag * diag))
     return failed("the surface encloses no volume (" + std::to_string(volume) +
                   " mm^3): is it closed and outward oriented?");
-  // max_edge_mm asks for tets of about that edge: as many as regular tets of
-  // that edge, e^3 / (6 sqrt 2), would need to fill the volume.
-  const double wanted =
-      options.max_edge_mm > 0
-          ? volume * 6 * std::sqrt(2.0) / std::pow(options.max_edge_mm, 3)
-          : static_cast<double>(options.target_tets);
-  const double base_volume = max_volume_for(wanted, volume, surface_area(surface));
-  if (!(base_volume > 0) || !std::isfinite(base_volume))
-    return make_error(ErrorCode::kInvalidOption, "the tet size works out to a max volume of " +
-                                                     std::to_string(base_volume) + " mm^3");
-
-  // TetGen 1.5 sometimes never finishes, and which max volumes hang is
-  // erratic (measured on torus_two_bands(): targets 50k, 70k, 100k ran for
-  // minutes, 45k, 55k took 5-9 s); it also aborts on a failed assertion for
-  // some bounds (the dumbbell fixture at 300k tets). With the automatic
-  // timeout a hung or aborted run is retried with a slightly different bound;
-  // an explicit timeout is final.
-  const bool automatic = options.timeout_s == 0;
-  const double expected_tets = wanted + 10.0 * static_cast<double>(surface.num_faces());
-  const double expected_seconds = std::max(0.2, expected_tets / kTetsPerSecond);
-  // The last attempt also keeps the input triangles whole (-Y): TetGen's
-  // aborts seen so far (checkfac4split) are in splitting boundary facets.
-  const double scales[] = {1.0, 0.87, 1.13, 1.0};
-  const int attempts = options.isolate && automatic ? 4 : 1;
-  Result<detail::TetgenOutput> raw = make_error(ErrorCode::kInternal, "TetGen did not run");
-  for (int attempt = 0; attempt < attempts; ++attempt) {
-    const double max_volume = base_volume * scales[attempt];
-    stats.max_volume_mm3 = max_volume;
-    // -p PLC, -q radius-edge bound, -a max volume: near-uniform tets.
-    // No -Y (but for the last retry): TetGen may put Steiner points on the
-    // boundary. With -Y the input triangles would be kept whole, and tets
-    // near a coarse surface would be as large and flat as its triangles,
-    // which breaks uniform sizing; the extra boundary vertices lie on the
-    // input facets, so labels still map.
-    // -J keeps unused input vertices so the first #V output vertices are the
-    // input's; -n neighbours, -z zero-based, -Q quiet.
-    char switches[96];
-    const bool keep_boundary = attempt == 3;
-    std::snprintf(switches, sizeof switches, "pq%.4fa%.6eJnzQ%s", options.radius_edge_ratio,
-                  max_volume, keep_boundary ? "Y" : "");
-    detail::TetgenRequest req;
-    req.switches = switches;
-    req.isolate = options.isolate;
-    req.expected_seconds = expected_seconds;
-    req.timeout_s = options.timeout_s > 0 ? options.timeout_s
-                    : automatic           ? 15 + 10 * expected_seconds
-                                          : 0;
-    raw = detail::run_tetgen_raw(surface, req, ctx);
-    stats.tetgen_attempts = attempt + 1;
-    stats.tetgen_switches = req.switches;
-    if (raw.ok() || !automatic || !detail::retry_may_help(raw.error())) break;
-    ctx.warn("discretize: " + raw.error().message + " with -" + req.switches +
-             (attempt + 2 < attempts   ? "; retrying with a different max volume"
-              : attempt + 1 < attempts ? "; retrying with the input triangles kept whole (-Y)"
-                                       : ""));
-  }
+  auto raw = tetra::run_tetgen_planned(surface, options, ctx, stats);
   if (!raw.ok()) return raw.error();
   stats.tetgen_seconds = raw->seconds;
   auto mesh = to_tet_mesh(surface, std::move(raw.value()), ctx);
   if (!mesh.ok()) return mesh;
   stats.tetgen_tets = mesh->num_tets();
-  const double ratio = static_cast<double>(stats.tetgen_tets) / wanted;
-  if (ratio > 1.3)
-    ctx.warn("discretize: TetGen made " + std::to_string(stats.tetgen_tets) + " tets for about " +
-             std::to_string(static_cast<uint64_t>(wanted)) +
-             " asked: the surface's triangles are finer than the requested tets");
-  else if (ratio < 0.7)
-    ctx.warn("discretize: TetGen made " + std::to_string(stats.tetgen_tets) + " tets for about " +
-             std::to_string(static_cast<uint64_t>(wanted)) + " asked");
   return mesh;
 }
 

@@ -62,6 +62,9 @@ json options_json(const SegmentOptions& o) {
            {{"target_tets", o.discretize.target_tets},
             {"max_edge_mm", o.discretize.max_edge_mm},
             {"radius_edge_ratio", o.discretize.radius_edge_ratio},
+            {"boundary", o.discretize.boundary == TetgenBoundary::kKeep     ? "keep"
+                         : o.discretize.boundary == TetgenBoundary::kRefine ? "refine"
+                                                                            : "auto"},
             {"timeout_s", o.discretize.timeout_s},
             {"isolate", o.discretize.isolate}}},
           {"partition",
@@ -307,6 +310,12 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
   j["tetgen_tets"] = seg.discretize.tetgen_tets;
   j["tetgen_switches"] = seg.discretize.tetgen_switches;
   j["tetgen_attempts"] = seg.discretize.tetgen_attempts;
+  j["tetgen_choice"] = {{"boundary", seg.discretize.tetgen_boundary},
+                        {"reason", seg.discretize.tetgen_choice_reason},
+                        {"discarded_s", seg.discretize.discarded_seconds},
+                        {"race_loser_s", seg.discretize.race_loser_seconds},
+                        {"recalibrated", seg.discretize.recalibrated},
+                        {"surface_bound_tets", seg.discretize.surface_bound_tets}};
   j["split_tets"] = seg.discretize.split_tets;
 
   json parts = json::array();

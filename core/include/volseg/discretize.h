@@ -19,14 +19,24 @@ namespace volseg {
 constexpr double kMinRadiusEdgeRatio = 1.1;
 constexpr double kMaxRadiusEdgeRatio = 100;
 
+// Whether TetGen may refine the input surface (docs/method.md §3.1).
+enum class TetgenBoundary {
+  kAuto,    // decided per input from its edge lengths, slivers and walls (report.json says why);
+            // -q and -Y race where that is unclear
+  kRefine,  // -q: Steiner points on the surface, near-uniform tets up to it
+  kKeep,    // -Y: the input triangles kept whole
+};
+
 struct DiscretizeOptions {
-  uint64_t target_tets = 50'000;  // approximate tet count (more if the surface is finer)
-                                  // used when max_edge_mm == 0
+  uint64_t target_tets = 50'000;  // tets delivered (the splits included), within about 25%,
+                                  // or the fewest the surface allows; used when max_edge_mm == 0
   double max_edge_mm = 0;         // > 0: tets of about this mean edge length instead
   double radius_edge_ratio = 1.6; // TetGen -q quality bound (>= 1.1)
+  TetgenBoundary boundary = TetgenBoundary::kAuto;  // -q, -Y, or chosen per input
   // > 0: TetGen taking longer fails (kTetrahedralizationFailed); 0: automatic,
-  // 15 s + 10 x the expected time, then up to two retries with a slightly
-  // different max volume (TetGen 1.5 can loop forever); < 0: none.
+  // 15 s + 10 x the expected time, then one retry with the other boundary
+  // switch (TetGen 1.5 can loop forever or abort), and one rerun with a
+  // recalibrated max volume if the count misses the target; < 0: none.
   // Enforced only with isolate.
   double timeout_s = 0;
   bool isolate = true;            // run TetGen in a child process (survives aborts, cancellable)
@@ -39,7 +49,14 @@ struct DiscretizeStats {
   double split_seconds = 0;      // wall time of the multi-label split
   double max_volume_mm3 = 0;     // the -a bound given to TetGen
   std::string tetgen_switches;   // TetGen's command line (without the dash) that succeeded
-  int tetgen_attempts = 0;       // runs it took: > 1 after a hang or an abort was retried
+  int tetgen_attempts = 0;       // runs it took: > 1 after a retry, a race or a rerun
+  std::string tetgen_boundary;   // "refine" (-q), "keep" (-Y), "race: keep won", ...
+  std::string tetgen_choice_reason;  // the figures that decided it
+  double discarded_seconds = 0;  // wall time of TetGen runs whose output was not used
+  double race_loser_seconds = 0; // how long the race's other run ran beside the winner
+  uint64_t surface_bound_tets = 0;  // > 0: the surface alone forces this many, the fewest
+                                    // possible, more than asked (what was used)
+  bool recalibrated = false;     // rerun with a max volume from the first run's count
 };
 
 struct Discretization {

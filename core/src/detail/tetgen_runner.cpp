@@ -18,6 +18,7 @@
 #include <limits>
 #include <memory>
 #include <new>
+#include <optional>
 #include <string>
 #include <thread>
 
@@ -210,90 +211,110 @@ std::string describe_status(int status) {
   return "TetGen's process ended with wait status " + std::to_string(status);
 }
 
-Result<TetgenOutput> run_isolated(const TriMesh& surface, const TetgenRequest& req, Context& ctx) {
-  std::unique_ptr<tetgenio> in;
-  try {
-    in = make_input(surface);
-  } catch (const std::bad_alloc&) {
-    return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory building TetGen's input");
+// One TetGen child process: forked by start(), advanced by step() until it
+// returns the outcome; the destructor kills and reaps a child still running.
+class Child {
+ public:
+  Child() = default;
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+  ~Child() {
+    if (pid_ > 0) kill_and_reap(pid_);
+    if (fd_ >= 0) ::close(fd_);
   }
-  std::vector<char> switches(req.switches.begin(), req.switches.end());
-  switches.push_back('\0');
 
-  int fds[2];
-  if (::pipe2(fds, O_CLOEXEC) != 0)
-    return make_error(ErrorCode::kTetrahedralizationFailed,
-                      std::string("pipe2 failed: ") + std::strerror(errno));
-  int devnull = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
-  const auto start = Clock::now();
-  const pid_t parent = ::getpid();
-  pid_t pid = ::fork();
-  if (pid < 0) {
-    int e = errno;
-    ::close(fds[0]);
+  Status start(const TriMesh& surface, const TetgenRequest& req) {
+    req_ = req;
+    std::unique_ptr<tetgenio> in;
+    try {
+      in = make_input(surface);
+    } catch (const std::bad_alloc&) {
+      return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory building TetGen's input");
+    }
+    std::vector<char> switches(req.switches.begin(), req.switches.end());
+    switches.push_back('\0');
+    int fds[2];
+    if (::pipe2(fds, O_CLOEXEC) != 0)
+      return make_error(ErrorCode::kTetrahedralizationFailed,
+                        std::string("pipe2 failed: ") + std::strerror(errno));
+    int devnull = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+    start_ = Clock::now();
+    const pid_t parent = ::getpid();
+    pid_t pid = ::fork();
+    if (pid < 0) {
+      int e = errno;
+      ::close(fds[0]);
+      ::close(fds[1]);
+      if (devnull >= 0) ::close(devnull);
+      return make_error(ErrorCode::kTetrahedralizationFailed,
+                        std::string("fork failed: ") + std::strerror(e));
+    }
+    if (pid == 0) child_main(fds[1], fds[0], devnull, switches.data(), in.get(), parent);
+    pid_ = pid;
     ::close(fds[1]);
     if (devnull >= 0) ::close(devnull);
-    return make_error(ErrorCode::kTetrahedralizationFailed,
-                      std::string("fork failed: ") + std::strerror(e));
+    fd_ = fds[0];
+    ::fcntl(fd_, F_SETFL, ::fcntl(fd_, F_GETFL) | O_NONBLOCK);
+    return {};
   }
-  if (pid == 0) child_main(fds[1], fds[0], devnull, switches.data(), in.get(), parent);
 
-  ::close(fds[1]);
-  if (devnull >= 0) ::close(devnull);
-  in.reset();  // the child has its own copy
-  const int fd = fds[0];
-  ::fcntl(fd, F_SETFL, ::fcntl(fd, F_GETFL) | O_NONBLOCK);
-  struct FdCloser {
-    int fd;
-    ~FdCloser() { ::close(fd); }
-  } closer{fd};
+  int fd() const { return fd_; }
+  double elapsed() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
+  const TetgenRequest& request() const { return req_; }
 
-  WireHeader header;
-  bool have_header = false;
-  std::vector<char> payload;
-  size_t got = 0;       // bytes of the header, then of the payload
-  uint64_t need = 0;    // payload bytes once the header is known
-  bool eof = false, reaped = false, complete = false;
-  int status = 0;
+  // Reads what the child sent; the outcome once it is known (the output, or
+  // why there is none: a timeout, a crash, TetGen's error), nullopt while it runs.
+  std::optional<Result<TetgenOutput>> step() {
+    if (Status s = drain(); !s.ok()) return stop(s.error());
+    if (!(complete_ || eof_ || reaped_)) {
+      pid_t w = ::waitpid(pid_, &status_, WNOHANG);
+      if (w == pid_ || (w < 0 && errno == ECHILD)) {
+        if (w != pid_) status_ = -1;  // ECHILD: SIGCHLD ignored, the child reaped itself
+        reaped_ = true;
+        pid_ = 0;
+        if (Status s = drain(); !s.ok()) return stop(s.error());  // it may have written before exiting
+      }
+    }
+    if (complete_ || eof_ || reaped_) return finish();
+    if (req_.timeout_s > 0 && elapsed() > req_.timeout_s)
+      return stop(make_error(ErrorCode::kTetrahedralizationFailed,
+                             kTimeoutText + std::to_string(req_.timeout_s) + " s"));
+    return std::nullopt;
+  }
 
+  // Kills the child (a cancel, or the race's other runner won).
+  Error stop(Error why) {
+    if (pid_ > 0) kill_and_reap(pid_);
+    pid_ = 0;
+    return why;
+  }
+
+ private:
   // A leaked copy of the write end (another thread's fork) can delay EOF, so
   // completion is decided by the byte count and by the child's exit.
-  auto drain = [&]() -> Status {
+  Status drain() {
     while (true) {
       char* dst;
       size_t room;
-      if (!have_header) {
-        dst = reinterpret_cast<char*>(&header) + got;
-        room = sizeof header - got;
+      if (!have_header_) {
+        dst = reinterpret_cast<char*>(&header_) + got_;
+        room = sizeof header_ - got_;
       } else {
-        dst = payload.data() + got;
-        room = need - got;
+        dst = payload_.data() + got_;
+        room = need_ - got_;
       }
       if (room == 0) return {};
-      ssize_t n = ::read(fd, dst, room);
+      ssize_t n = ::read(fd_, dst, room);
       if (n > 0) {
-        got += static_cast<size_t>(n);
-        if (!have_header && got == sizeof header) {
-          if (header.magic != kMagic || header.num_points < 0 || header.num_tets < 0 ||
-              header.num_faces < 0 || header.num_points > std::numeric_limits<int32_t>::max() ||
-              header.num_tets > std::numeric_limits<int32_t>::max() ||
-              header.num_faces > std::numeric_limits<int32_t>::max())
-            return make_error(ErrorCode::kInternal, "garbled reply from TetGen's process");
-          have_header = true;
-          need = payload_bytes(header);
-          try {
-            payload.resize(need);
-          } catch (const std::bad_alloc&) {
-            return make_error(ErrorCode::kTetrahedralizationFailed,
-                              "out of memory receiving TetGen's output");
-          }
-          got = 0;
+        got_ += static_cast<size_t>(n);
+        if (!have_header_ && got_ == sizeof header_) {
+          if (Status s = accept_header(); !s.ok()) return s;
         }
-        if (have_header && got == need) complete = true;
+        if (have_header_ && got_ == need_) complete_ = true;
         continue;
       }
       if (n == 0) {
-        eof = true;
+        eof_ = true;
         return {};
       }
       if (errno == EINTR) continue;
@@ -301,74 +322,103 @@ Result<TetgenOutput> run_isolated(const TriMesh& surface, const TetgenRequest& r
       return make_error(ErrorCode::kInternal, std::string("reading from TetGen's process: ") +
                                                   std::strerror(errno));
     }
-  };
+  }
 
+  Status accept_header() {
+    const WireHeader& h = header_;
+    if (h.magic != kMagic || h.num_points < 0 || h.num_tets < 0 || h.num_faces < 0 ||
+        h.num_points > std::numeric_limits<int32_t>::max() ||
+        h.num_tets > std::numeric_limits<int32_t>::max() ||
+        h.num_faces > std::numeric_limits<int32_t>::max())
+      return make_error(ErrorCode::kInternal, "garbled reply from TetGen's process");
+    have_header_ = true;
+    need_ = payload_bytes(h);
+    try {
+      payload_.resize(need_);
+    } catch (const std::bad_alloc&) {
+      return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory receiving TetGen's output");
+    }
+    got_ = 0;
+    return {};
+  }
+
+  Result<TetgenOutput> finish() {
+    if (pid_ > 0) {
+      // The child exits right after its last write; give it a moment, then insist.
+      const auto limit = Clock::now() + std::chrono::seconds(2);
+      while (true) {
+        pid_t w = ::waitpid(pid_, &status_, WNOHANG);
+        if (w == pid_) break;
+        if (w < 0 && errno != EINTR) {
+          status_ = -1;  // ECHILD
+          break;
+        }
+        if (Clock::now() > limit) {
+          kill_and_reap(pid_);
+          status_ = -1;
+          break;
+        }
+        std::this_thread::sleep_for(std::chrono::milliseconds(2));
+      }
+      pid_ = 0;
+    }
+    const int status = status_;
+    const bool exited_ok = status == -1 || (WIFEXITED(status) && WEXITSTATUS(status) == 0);
+    if (status != -1 && WIFSIGNALED(status))
+      return make_error(ErrorCode::kTetrahedralizationFailed, describe_status(status));
+    if (have_header_ && header_.error != 0) return tetgen_error(header_.error);
+    if (!exited_ok || !complete_) {
+      std::string what =
+          status == -1 ? std::string("TetGen's process ended") : describe_status(status);
+      return make_error(ErrorCode::kTetrahedralizationFailed,
+                        what + " before sending its output (" +
+                            (have_header_ ? std::to_string(got_) + " of " + std::to_string(need_) +
+                                                " bytes"
+                                          : std::string("no header")) +
+                            ")");
+    }
+    return parse_payload(header_, payload_.data());
+  }
+
+  TetgenRequest req_;
+  pid_t pid_ = 0;
+  int fd_ = -1;
+  Clock::time_point start_;
+  WireHeader header_;
+  bool have_header_ = false;
+  std::vector<char> payload_;
+  size_t got_ = 0;     // bytes of the header, then of the payload
+  uint64_t need_ = 0;  // payload bytes once the header is known
+  bool eof_ = false, reaped_ = false, complete_ = false;
+  int status_ = 0;
+};
+
+// Elapsed-time pseudo-progress: TetGen reports nothing while it runs.
+void report_progress(const Child& c, Context& ctx) {
+  ctx.progress("tetrahedralize",
+               0.95 * (1 - std::exp(-c.elapsed() / std::max(c.request().expected_seconds, 0.1))));
+}
+
+void wait_for(const int* fds, int n) {
+  pollfd p[2];
+  for (int i = 0; i < n; ++i) p[i] = {fds[i], POLLIN, 0};
+  ::poll(p, static_cast<nfds_t>(n), 50);
+}
+
+Result<TetgenOutput> run_isolated(const TriMesh& surface, const TetgenRequest& req, Context& ctx) {
+  Child child;
+  if (Status s = child.start(surface, req); !s.ok()) return s.error();
   ctx.progress("tetrahedralize", 0);
   while (true) {
-    Status s = drain();
-    if (!s.ok()) {
-      kill_and_reap(pid);
-      return s.error();
+    if (auto outcome = child.step()) {
+      if (outcome->ok()) ctx.progress("tetrahedralize", 1);
+      return std::move(*outcome);
     }
-    if (complete || eof || reaped) break;
-    pid_t w = ::waitpid(pid, &status, WNOHANG);
-    if (w == pid || (w < 0 && errno == ECHILD)) {
-      if (w != pid) status = -1;  // ECHILD: SIGCHLD ignored, the child reaped itself
-      reaped = true;
-      continue;  // drain once more: the child may have written before exiting
-    }
-    if (Status c = ctx.check(); !c.ok()) {
-      kill_and_reap(pid);
-      return c.error();
-    }
-    double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
-    if (req.timeout_s > 0 && elapsed > req.timeout_s) {
-      kill_and_reap(pid);
-      return make_error(ErrorCode::kTetrahedralizationFailed,
-                        kTimeoutText +
-                            std::to_string(req.timeout_s) + " s");
-    }
-    // Elapsed-time pseudo-progress: TetGen reports nothing while it runs.
-    ctx.progress("tetrahedralize",
-                 0.95 * (1 - std::exp(-elapsed / std::max(req.expected_seconds, 0.1))));
-    pollfd p{fd, POLLIN, 0};
-    ::poll(&p, 1, 50);
+    if (Status c = ctx.check(); !c.ok()) return child.stop(c.error());
+    report_progress(child, ctx);
+    const int fd = child.fd();
+    wait_for(&fd, 1);
   }
-
-  if (!reaped) {
-    // The child exits right after its last write; give it a moment, then insist.
-    const auto limit = Clock::now() + std::chrono::seconds(2);
-    while (true) {
-      pid_t w = ::waitpid(pid, &status, WNOHANG);
-      if (w == pid) break;
-      if (w < 0 && errno != EINTR) {
-        status = -1;  // ECHILD
-        break;
-      }
-      if (Clock::now() > limit) {
-        kill_and_reap(pid);
-        status = -1;
-        break;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(2));
-    }
-  }
-
-  const bool exited_ok = status == -1 || (WIFEXITED(status) && WEXITSTATUS(status) == 0);
-  if (status != -1 && WIFSIGNALED(status))
-    return make_error(ErrorCode::kTetrahedralizationFailed, describe_status(status));
-  if (have_header && header.error != 0) return tetgen_error(header.error);
-  if (!exited_ok || !complete) {
-    std::string what = status == -1 ? std::string("TetGen's process ended") : describe_status(status);
-    return make_error(ErrorCode::kTetrahedralizationFailed,
-                      what + " before sending its output (" +
-                          (have_header ? std::to_string(got) + " of " + std::to_string(need) +
-                                             " bytes"
-                                       : std::string("no header")) +
-                          ")");
-  }
-  ctx.progress("tetrahedralize", 1);
-  return parse_payload(header, payload.data());
 }
 
 Result<TetgenOutput> run_in_process(const TriMesh& surface, const TetgenRequest& req,
@@ -428,6 +478,74 @@ Result<TetgenOutput> run_tetgen_raw(const TriMesh& surface, const TetgenRequest&
                                     Context& ctx) {
   return request.isolate ? run_isolated(surface, request, ctx)
                          : run_in_process(surface, request, ctx);
+}
+
+RaceOutcome run_tetgen_race(const TriMesh& surface, const TetgenRequest& first,
+                            const TetgenRequest& second,
+                            const std::function<bool(const TetgenOutput&)>& good, Context& ctx) {
+  RaceOutcome race;
+  Child children[2];
+  const TetgenRequest* reqs[2] = {&first, &second};
+  bool running[2] = {false, false};
+  std::optional<Result<TetgenOutput>> outcome[2];
+  for (int i = 0; i < 2; ++i) {
+    if (Status s = children[i].start(surface, *reqs[i]); !s.ok()) {
+      outcome[i].emplace(s.error());
+      continue;
+    }
+    running[i] = true;
+  }
+  ctx.progress("tetrahedralize", 0);
+  // The first good output wins; an output that is not good waits for the
+  // other runner and is kept only if that one fails too.
+  int fallback = -1;
+  while (running[0] || running[1]) {
+    for (int i = 0; i < 2; ++i) {
+      if (!running[i]) continue;
+      auto o = children[i].step();
+      if (!o) continue;
+      running[i] = false;
+      race.seconds[i] = children[i].elapsed();
+      outcome[i] = std::move(*o);
+      if (!outcome[i]->ok()) continue;
+      if (good(outcome[i]->value())) {
+        race.winner = i;
+        const int other = 1 - i;
+        if (running[other]) {
+          race.seconds[other] = children[other].elapsed();
+          outcome[other].emplace(children[other].stop(make_error(
+              ErrorCode::kTetrahedralizationFailed, "stopped: the other switches finished first")));
+          running[other] = false;
+        }
+        break;
+      }
+      if (fallback < 0) fallback = i;
+    }
+    if (race.winner >= 0) break;
+    if (Status c = ctx.check(); !c.ok()) {
+      for (int i = 0; i < 2; ++i)
+        if (running[i]) (void)children[i].stop(c.error());
+      race.output = c.error();
+      return race;
+    }
+    int fds[2], n = 0;
+    for (int i = 0; i < 2; ++i)
+      if (running[i]) {
+        report_progress(children[i], ctx);
+        fds[n++] = children[i].fd();
+      }
+    if (n > 0) wait_for(fds, n);
+  }
+  if (race.winner < 0) race.winner = fallback;
+  for (int i = 0; i < 2; ++i)
+    if (i != race.winner && outcome[i] && !outcome[i]->ok()) race.loser_error[i] = outcome[i]->error().message;
+  if (race.winner < 0) {  // both failed
+    race.output = std::move(*outcome[0]);
+    return race;
+  }
+  race.output = std::move(*outcome[race.winner]);
+  ctx.progress("tetrahedralize", 1);
+  return race;
 }
 
 }  // namespace volseg::detail

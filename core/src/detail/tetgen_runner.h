@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -44,6 +45,21 @@ struct TetgenOutput {
 // kCancelled / kDeadlineExceeded (from ctx, isolated mode only), kInternal.
 Result<TetgenOutput> run_tetgen_raw(const TriMesh& surface, const TetgenRequest& request,
                                     Context& ctx);
+
+// Two TetGen runs at once, each in its own child process (isolated mode
+// only): the first whose output is good() is kept and the other is killed.
+// An output that is not good waits for the other run, and is kept only when
+// that one fails. Both failing gives the first request's error.
+struct RaceOutcome {
+  Result<TetgenOutput> output = make_error(ErrorCode::kInternal, "TetGen did not run");
+  int winner = -1;                   // 0 or 1: whose output it is; -1: none
+  double seconds[2] = {0, 0};        // wall time each ran until it ended or was stopped
+  std::string loser_error[2];        // why a run that did not win ended (empty: it won or
+                                     // finished with an output that was not good)
+};
+RaceOutcome run_tetgen_race(const TriMesh& surface, const TetgenRequest& first,
+                            const TetgenRequest& second,
+                            const std::function<bool(const TetgenOutput&)>& good, Context& ctx);
 
 // Whether running TetGen again with a slightly different max volume may
 // succeed: it hung past the timeout or died on an internal assertion or a

@@ -1,0 +1,235 @@
+#include "tetrahedralize/tetgen_attempts.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <utility>
+
+#include "tetrahedralize/surface_features.h"
+#include "tetrahedralize/tetgen_plan.h"
+
+namespace volseg::tetra {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// TetGen's speed on one core (tets per second; measured 25k..80k), for
+// pseudo-progress and the automatic timeout.
+constexpr double kTetsPerSecond = 50'000;
+
+struct Attempt {
+  Boundary boundary = Boundary::kRefine;
+  double max_volume = 0;  // 0: no -a
+};
+
+// -p PLC, -q radius-edge bound, -a max volume (near-uniform tets), -Y keeps
+// the input triangles whole (no Steiner points on the surface); -J keeps
+// unused input vertices so the first #V output vertices are the input's; -n
+// neighbours, -z zero-based, -Q quiet. Without -Y the extra boundary vertices
+// lie on the input facets, so labels still map.
+std::string switches_for(const Attempt& a, double ratio) {
+  char s[96];
+  char bound[40] = "";
+  if (a.max_volume > 0) std::snprintf(bound, sizeof bound, "a%.6e", a.max_volume);
+  std::snprintf(s, sizeof s, "pq%.4f%sJnzQ%s", ratio, bound,
+                a.boundary == Boundary::kKeep ? "Y" : "");
+  return s;
+}
+
+size_t tets_of(const detail::TetgenOutput& out) { return out.tets.size() / 4; }
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+class Planner {
+ public:
+  Planner(const TriMesh& surface, const DiscretizeOptions& o, Context& ctx, DiscretizeStats& stats)
+      : surface_(surface), o_(o), ctx_(ctx), stats_(stats), f_(measure_surface(surface)) {
+    // max_edge_mm asks for tets of about that edge: as many as regular tets
+    // of that edge, e^3 / (6 sqrt 2), would need to fill the volume. A target
+    // count is what the job delivers, so TetGen aims below it by the growth
+    // of the splits that follow.
+    asked_ = o.max_edge_mm > 0 ? f_.volume_mm3 * 6 * std::sqrt(2.0) / std::pow(o.max_edge_mm, 3)
+                               : static_cast<double>(o.target_tets);
+    wanted_ = o.max_edge_mm > 0 ? asked_ : asked_ / kSplitGrowth;
+    automatic_ = o.timeout_s == 0;
+  }
+
+  Result<detail::TetgenOutput> run() {
+    const double a_refine = max_volume_for(Boundary::kRefine, f_, wanted_, o_.radius_edge_ratio);
+    if (!(a_refine > 0) || !std::isfinite(a_refine))
+      return make_error(ErrorCode::kInvalidOption, "the tet size works out to a max volume of " +
+                                                       std::to_string(a_refine) + " mm^3");
+    BoundaryChoice choice = decide(tet_edge_for(a_refine));
+    stats_.tetgen_boundary = choice.race ? "race" : boundary_name(choice.boundary);
+    stats_.tetgen_choice_reason = choice.reason;
+    Attempt first{choice.boundary, volume_for(choice.boundary)};
+    Attempt other{choice.boundary == Boundary::kKeep ? Boundary::kRefine : Boundary::kKeep, 0};
+    other.max_volume = volume_for(other.boundary);
+
+    Result<detail::TetgenOutput> out =
+        choice.race && o_.isolate && automatic_ ? race(first, other) : sequence(first, other);
+    if (!out.ok()) return out;
+    if (o_.max_edge_mm == 0 && automatic_) recalibrate(out);
+    warn_about_count(tets_of(*out));
+    return out;
+  }
+
+ private:
+  BoundaryChoice decide(double tet_edge) {
+    if (o_.boundary == TetgenBoundary::kAuto) return choose_boundary(f_, tet_edge);
+    BoundaryChoice c;
+    c.boundary = o_.boundary == TetgenBoundary::kKeep ? Boundary::kKeep : Boundary::kRefine;
+    c.reason = std::string("set by the options (tetgen_boundary = ") + boundary_name(c.boundary) + ")";
+    return c;
+  }
+
+  double volume_for(Boundary b) const {
+    return max_volume_for(b, f_, wanted_, o_.radius_edge_ratio);
+  }
+
+  detail::TetgenRequest request(const Attempt& a) const {
+    detail::TetgenRequest req;
+    req.switches = switches_for(a, o_.radius_edge_ratio);
+    req.isolate = o_.isolate;
+    const double expected_tets =
+        std::max(predicted_tets(a.boundary, f_, a.max_volume, o_.radius_edge_ratio), wanted_);
+    req.expected_seconds = std::max(0.2, expected_tets / kTetsPerSecond);
+    req.timeout_s = o_.timeout_s > 0 ? o_.timeout_s
+                    : automatic_     ? 15 + 10 * req.expected_seconds
+                                     : 0;
+    return req;
+  }
+
+  void record(const Attempt& a, const detail::TetgenRequest& req) {
+    stats_.max_volume_mm3 = a.max_volume;
+    stats_.tetgen_switches = req.switches;
+  }
+
+  // One attempt, then (automatic timeout only) the other switches after a
+  // hang, an abort or a crash: -Y avoids the boundary refinement where
+  // TetGen's aborts (checkfac4split) and most hangs happen.
+  Result<detail::TetgenOutput> sequence(const Attempt& first, const Attempt& other) {
+    const Attempt attempts[2] = {first, other};
+    const int n = o_.isolate && automatic_ ? 2 : 1;
+    Result<detail::TetgenOutput> raw = make_error(ErrorCode::kInternal, "TetGen did not run");
+    for (int i = 0; i < n; ++i) {
+      const detail::TetgenRequest req = request(attempts[i]);
+      const auto t0 = Clock::now();
+      raw = detail::run_tetgen_raw(surface_, req, ctx_);
+      ++stats_.tetgen_attempts;
+      record(attempts[i], req);
+      last_ = attempts[i];
+      if (raw.ok() || !automatic_ || !detail::retry_may_help(raw.error())) break;
+      stats_.discarded_seconds += seconds_since(t0);
+      ctx_.warn("discretize: " + raw.error().message + " with -" + req.switches +
+                (i + 1 < n ? std::string("; retrying with -") + switches_for(attempts[i + 1], o_.radius_edge_ratio)
+                           : std::string()));
+    }
+    return raw;
+  }
+
+  // Both at once; the first output wins (its count is corrected after, by
+  // the rerun, which for -Y costs little): waiting for a better count from
+  // the other would wait for the very hang the race is there to avoid.
+  Result<detail::TetgenOutput> race(const Attempt& first, const Attempt& other) {
+    const detail::TetgenRequest reqs[2] = {request(first), request(other)};
+    auto good = [](const detail::TetgenOutput&) { return true; };
+    detail::RaceOutcome r = detail::run_tetgen_race(surface_, reqs[0], reqs[1], good, ctx_);
+    stats_.tetgen_attempts += 2;
+    if (r.winner < 0) return std::move(r.output);
+    const Attempt& won = r.winner == 0 ? first : other;
+    record(won, reqs[r.winner]);
+    last_ = won;
+    stats_.race_loser_seconds = r.seconds[1 - r.winner];
+    stats_.tetgen_boundary = std::string("race: ") + boundary_name(won.boundary) + " won";
+    const std::string& why = r.loser_error[1 - r.winner];
+    ctx_.warn("discretize: -q and -Y raced; -" + reqs[r.winner].switches + " won after " +
+              std::to_string(r.seconds[r.winner]) + " s, -" + reqs[1 - r.winner].switches +
+              (why.empty() ? std::string(" finished too") : " " + why) + " after " +
+              std::to_string(r.seconds[1 - r.winner]) + " s");
+    return std::move(r.output);
+  }
+
+  // Whether TetGen's count is within `tolerance` of the count aimed at.
+  bool in_range(double tets, double tolerance) const {
+    return tets >= (1 - tolerance) * wanted_ && tets <= (1 + tolerance) * wanted_;
+  }
+
+  // A count outside the tolerance means the model missed this input: one
+  // more run with the bound the measured count implies (same switches
+  // otherwise); the first output is kept if that one fails.
+  void recalibrate(Result<detail::TetgenOutput>& out) {
+    const double n1 = static_cast<double>(tets_of(*out));
+    if (in_range(n1, kRerunTolerance)) return;
+    const Attempt a1 = last_;
+    Attempt a2 = a1;
+    a2.max_volume = recalibrated_max_volume(a1.boundary, f_, a1.max_volume, n1, wanted_,
+                                            o_.radius_edge_ratio);
+    if (a2.max_volume == a1.max_volume ||
+        (a1.max_volume > 0 && a2.max_volume > 0 &&
+         std::abs(a2.max_volume / a1.max_volume - 1) < 0.05))
+      return;  // nothing to gain (e.g. the kept surface alone gives more than asked)
+    const detail::TetgenRequest req = request(a2);
+    const auto t0 = Clock::now();
+    auto again = detail::run_tetgen_raw(surface_, req, ctx_);
+    ++stats_.tetgen_attempts;
+    if (!again.ok()) {
+      stats_.discarded_seconds += seconds_since(t0);
+      ctx_.warn("discretize: the rerun for the asked size failed (" + again.error().message +
+                "); keeping the first mesh");
+      return;
+    }
+    stats_.discarded_seconds += out->seconds;
+    stats_.recalibrated = true;
+    ctx_.warn("discretize: -" + switches_for(a1, o_.radius_edge_ratio) + " made " +
+              std::to_string(static_cast<uint64_t>(n1)) + " tets for about " +
+              std::to_string(static_cast<uint64_t>(wanted_)) + " wanted; rerun with -" +
+              req.switches + ": " + std::to_string(tets_of(*again)) + " tets");
+    record(a2, req);
+    last_ = a2;
+    out = std::move(again);
+  }
+
+  void warn_about_count(size_t tets) {
+    const double n = static_cast<double>(tets);
+    if (in_range(n, kCountTolerance)) return;
+    const bool over = n > (1 + kCountTolerance) * wanted_;
+    if (over && last_.boundary == Boundary::kKeep && last_.max_volume == 0) {
+      // -Y without -a is the fewest tets TetGen can make of this surface.
+      stats_.surface_bound_tets = tets;
+      ctx_.warn("discretize: the surface alone forces " + std::to_string(tets) +
+                " tets (TetGen keeping its triangles, no volume bound: the smallest size this "
+                "input can have), more than the " + std::to_string(static_cast<uint64_t>(asked_)) +
+                " asked; using that");
+      return;
+    }
+    ctx_.warn("discretize: TetGen made " + std::to_string(tets) + " tets for about " +
+              std::to_string(static_cast<uint64_t>(wanted_)) + " wanted (" +
+              std::to_string(static_cast<uint64_t>(asked_)) + " asked)" +
+              (over ? ": the surface's triangles are finer than the requested tets" : ""));
+  }
+
+  const TriMesh& surface_;
+  const DiscretizeOptions& o_;
+  Context& ctx_;
+  DiscretizeStats& stats_;
+  SurfaceFeatures f_;
+  double asked_ = 0, wanted_ = 0;
+  bool automatic_ = true;
+  Attempt last_;
+};
+
+}  // namespace
+
+Result<detail::TetgenOutput> run_tetgen_planned(const TriMesh& surface,
+                                                const DiscretizeOptions& options, Context& ctx,
+                                                DiscretizeStats& stats) {
+  Planner planner(surface, options, ctx, stats);
+  return planner.run();
+}
+
+}  // namespace volseg::tetra

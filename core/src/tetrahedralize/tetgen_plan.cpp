@@ -1,0 +1,118 @@
+#include "tetrahedralize/tetgen_plan.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+namespace volseg::tetra {
+namespace {
+
+// Fitted to TetGen 1.5 counts (docs/method.md §3.1, "Size"): refine on the
+// sphere, cube, torus, dumbbell fixtures and CGAL's elephant, fandisk, knot1
+// at 50k..1M tets (radius-edge 1.6; the knot and elephant at 2.0 gave 0.8x);
+// keep on the armadillo (26k and 52k vertices) at 1.6 and 2.0, no bound and
+// bounds for 300k and 1M.
+constexpr double kBulk = 1.44;
+constexpr double kSkin = 10.26;
+constexpr double kRatioRef = 1.6;
+constexpr double kKeepPerFace = 3.8;  // / ratio: 2.4-3.2 per face at 1.6, 1.9-2.6 at 2.0
+constexpr double kKeepNorm = 1.1;     // p of the p-norm joining surface and bulk
+constexpr double kKeepBulk = 1.6;     // -Y's bulk: within 5% on the armadillo at 240k-1.26M
+
+double bulk(const SurfaceFeatures& f, double a) { return a > 0 ? kKeepBulk * f.volume_mm3 / a : 0; }
+
+// The count for a = x^-3 of the refine model, increasing in x.
+double refine_count(const SurfaceFeatures& f, double x, double ratio) {
+  return kBulk * std::pow(kRatioRef / ratio, 1.3) * f.volume_mm3 * x * x * x + kSkin * f.area_mm2 * x * x;
+}
+
+double p_norm(double s, double b) {
+  return std::pow(std::pow(s, kKeepNorm) + std::pow(b, kKeepNorm), 1 / kKeepNorm);
+}
+
+// The bulk count that joined with surface count s gives n: inverse of p_norm.
+double bulk_for(double n, double s) {
+  const double r = std::pow(n, kKeepNorm) - std::pow(s, kKeepNorm);
+  return r > 0 ? std::pow(r, 1 / kKeepNorm) : 0;
+}
+
+// A keep run's max volume for `wanted` given the surface's own count s: 0
+// (no bound) when the bulk would add under a tenth of s.
+double keep_volume(const SurfaceFeatures& f, double s, double wanted) {
+  const double b = bulk_for(wanted, s);
+  if (b < 0.1 * s || b <= 0) return 0;
+  return kKeepBulk * f.volume_mm3 / b;
+}
+
+}  // namespace
+
+const char* boundary_name(Boundary b) { return b == Boundary::kKeep ? "keep" : "refine"; }
+
+double tet_edge_for(double a) { return std::cbrt(6 * std::sqrt(2.0) * a); }
+
+double surface_bound_tets(const SurfaceFeatures& f, double ratio) {
+  return kKeepPerFace / ratio * static_cast<double>(f.faces);
+}
+
+double predicted_tets(Boundary b, const SurfaceFeatures& f, double a, double ratio) {
+  if (b == Boundary::kKeep) return p_norm(surface_bound_tets(f, ratio), bulk(f, a));
+  if (a <= 0) return 0;  // refine without a bound: not used
+  return refine_count(f, 1 / std::cbrt(a), ratio);
+}
+
+double max_volume_for(Boundary b, const SurfaceFeatures& f, double wanted, double ratio) {
+  if (b == Boundary::kKeep) return keep_volume(f, surface_bound_tets(f, ratio), wanted);
+  // x = a^(-1/3): bisect the increasing cubic.
+  double lo = 0, hi = 1;
+  while (refine_count(f, hi, ratio) < wanted && hi < 1e12) hi *= 2;
+  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
+    double mid = 0.5 * (lo + hi);
+    (refine_count(f, mid, ratio) < wanted ? lo : hi) = mid;
+  }
+  return 1 / (hi * hi * hi);
+}
+
+double recalibrated_max_volume(Boundary b, const SurfaceFeatures& f, double a1, double n1,
+                               double wanted, double ratio) {
+  // Scale the model by what it missed at a1, then solve at that scale.
+  const double scale = n1 / std::max(1.0, predicted_tets(b, f, a1, ratio));
+  return max_volume_for(b, f, wanted / std::max(scale, 1e-3), ratio);
+}
+
+BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm) {
+  BoundaryChoice c;
+  c.coarse_fraction = area_fraction_coarser_than(f, kCoarseEdges * tet_edge_mm);
+  const double sliver_fraction =
+      f.faces > 0 ? static_cast<double>(f.sliver_faces) / static_cast<double>(f.faces) : 0;
+  const bool cad = sliver_fraction >= kCadSliverFraction || f.min_angle_deg < kNeedleAngleDeg;
+  const bool thin = f.thin_mm > 0 && f.thin_mm < tet_edge_mm;
+  char buf[512];
+  if (c.coarse_fraction <= kKeepCoarseFraction) {
+    c.boundary = Boundary::kKeep;
+    std::snprintf(buf, sizeof buf,
+                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm: the "
+                  "surface is as fine as the tets, so it is kept (-Y); refining it would only add "
+                  "tets and time",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm);
+  } else if (cad || thin) {
+    c.boundary = Boundary::kRefine;
+    c.race = true;
+    std::snprintf(buf, sizeof buf,
+                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm (refine), "
+                  "but %zu faces (%.2f%%) have a corner below %.0f deg (smallest %.2g deg)%s: "
+                  "TetGen's boundary refinement may stall there, so -q and -Y race",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.sliver_faces,
+                  100 * sliver_fraction, kSliverAngleDeg, f.min_angle_deg,
+                  thin ? " and walls look thinner than a tet (4V/S below the tet edge)" : "");
+  } else {
+    c.boundary = Boundary::kRefine;
+    std::snprintf(buf, sizeof buf,
+                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm, and no "
+                  "slivers (smallest corner %.2g deg): the surface is refined (-q) to the tet size",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.min_angle_deg);
+  }
+  c.reason = buf;
+  return c;
+}
+
+}  // namespace volseg::tetra

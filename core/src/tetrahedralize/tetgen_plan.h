@@ -1,0 +1,75 @@
+// TetGen's switches and max volume for one input (docs/method.md §3.1):
+// whether to refine the boundary (-q) or keep it as it is (-Y), or to race
+// both, and the -a bound that gives the tet count asked for. Plain functions
+// of the measured surface (surface_features.h); discretize.cpp runs them.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "tetrahedralize/surface_features.h"
+
+namespace volseg::tetra {
+
+enum class Boundary {
+  kRefine,  // -q: TetGen may put Steiner points on the surface (near-uniform tets)
+  kKeep,    // -Y: the input triangles are kept whole (no boundary refinement)
+};
+
+const char* boundary_name(Boundary b);  // "refine" / "keep"
+
+// What the job delivers over what TetGen makes: the multi-label split (Fig. 4),
+// the partition's repairs and stage 4's carvings and cuts. The median of
+// delivered / TetGen over the 26 committed benchmark runs (1.00-1.52).
+constexpr double kSplitGrowth = 1.1;
+// The delivered count is wanted within this fraction of the target.
+constexpr double kCountTolerance = 0.25;
+// TetGen's count is rerun for (once) when it misses the count aimed at by
+// more than this fraction: the model's own spread is about 15%, the splits'
+// growth another 0-40%, so within 20% the delivered count is usually in range.
+constexpr double kRerunTolerance = 0.20;
+
+// TetGen's tet count for max volume a (mm^3) with radius-edge bound `ratio`;
+// a == 0 means no volume bound.
+//   refine: kBulk V / a + kSkin S / a^(2/3) (the bulk plus the graded layer at
+//           the surface), the bulk scaled by (1.6 / ratio)^1.3;
+//   keep:   (N0^p + (kKeepBulk V / a)^p)^(1/p), N0 = kKeepPerFace / ratio * F the
+//           tets the kept surface alone forces (measured: -pYq, no -a).
+double predicted_tets(Boundary b, const SurfaceFeatures& f, double a, double ratio);
+
+// The fewest tets TetGen gives with the surface kept (-pYq without -a), predicted.
+double surface_bound_tets(const SurfaceFeatures& f, double ratio);
+
+// The max volume with predicted_tets(b, f, a, ratio) = wanted; 0 when the
+// kept surface alone forces about that many (no -a: the fewest available).
+double max_volume_for(Boundary b, const SurfaceFeatures& f, double wanted, double ratio);
+
+// The max volume for `wanted` after a run with bound a1 (0: none) gave n1
+// tets: the model scaled by n1 / its prediction at a1, solved for `wanted`.
+// 0 (keep) when the kept surface alone gives about `wanted` or more.
+double recalibrated_max_volume(Boundary b, const SurfaceFeatures& f, double a1, double n1,
+                               double wanted, double ratio);
+
+// Mean edge of regular tets of volume a: (6 sqrt 2 a)^(1/3).
+double tet_edge_for(double a);
+
+struct BoundaryChoice {
+  Boundary boundary = Boundary::kRefine;  // the one to run (or prefer, when racing)
+  bool race = false;          // unclear: run -q and -Y at once, keep the first good one
+  std::string reason;         // for report.json: which figures decided
+  double coarse_fraction = 0; // area fraction in faces longer than kCoarseEdges x the tet edge
+};
+
+// A face is coarse when its longest edge exceeds this many tet edges.
+constexpr double kCoarseEdges = 1.5;
+// Keep (-Y) when at most this fraction of the area is coarse.
+constexpr double kKeepCoarseFraction = 0.25;
+// CAD-like: at least this fraction of the faces are slivers (a corner below
+// kSliverAngleDeg), or any corner below kNeedleAngleDeg.
+constexpr double kCadSliverFraction = 0.01;
+constexpr double kNeedleAngleDeg = 1;
+
+// From the surface and the tet edge the target asks for.
+BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm);
+
+}  // namespace volseg::tetra

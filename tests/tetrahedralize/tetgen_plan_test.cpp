@@ -1,0 +1,197 @@
+// The choice of TetGen's switches and size (core/src/tetrahedralize/,
+// docs/method.md §3.1): the figures that decide -q or -Y, the count the job
+// delivers against the target, the surface-bound warning, and the race.
+#include "tetrahedralize/tetgen_plan.h"
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cerrno>
+#include <cmath>
+#include <string>
+
+#include "detail/tetgen_runner.h"
+#include "tetrahedralize/surface_features.h"
+#include "volseg/discretize.h"
+#include "volseg/fixtures.h"
+#include "volseg/pipeline.h"
+
+namespace volseg::tetra {
+namespace {
+
+bool no_children() {
+  errno = 0;
+  return ::waitpid(-1, nullptr, WNOHANG) == -1 && errno == ECHILD;
+}
+
+// A 20 mm box whose six sides are fans of needles: each side's 4 corners plus
+// n points along one edge, all joined to the opposite corner, so most
+// triangles have a corner of a few degrees (as CAD exports tessellate).
+TriMesh needle_box(int n) {
+  TriMesh m = fixtures::cube_six_colors(20, 1).mesh;  // 12 triangles, 2 per side
+  // Each side's diagonal is shared by its two triangles: put n points on it.
+  TriMesh out = m;
+  std::vector<Tri> tris;
+  std::vector<uint32_t> labels;
+  for (size_t f = 0; f + 1 < m.triangles.size(); f += 2) {
+    // cube_six_colors(…, 1) writes each side as two triangles sharing a diagonal.
+    const Tri& a = m.triangles[f];
+    const Tri& b = m.triangles[f + 1];
+    uint32_t shared[2], ai = 0, bi = 0;
+    int s = 0;
+    for (uint32_t v : a)
+      if ((v == b[0] || v == b[1] || v == b[2]) && s < 2) shared[s++] = v;
+    if (s != 2) {  // not a pair: keep both as they are
+      tris.push_back(a), tris.push_back(b);
+      labels.push_back(m.face_labels[f]), labels.push_back(m.face_labels[f + 1]);
+      continue;
+    }
+    for (uint32_t v : a)
+      if (v != shared[0] && v != shared[1]) ai = v;
+    for (uint32_t v : b)
+      if (v != shared[0] && v != shared[1]) bi = v;
+    // Points along the diagonal p = shared[0] .. q = shared[1], in a's order.
+    int ia = 0;
+    while (a[ia] != ai) ++ia;
+    const uint32_t p = a[(ia + 1) % 3], q = a[(ia + 2) % 3];
+    std::vector<uint32_t> chain{p};
+    for (int i = 1; i <= n; ++i) {
+      const double w = static_cast<double>(i) / (n + 1);
+      const Vec3 &P = out.positions[p], &Q = out.positions[q];
+      chain.push_back(static_cast<uint32_t>(out.positions.size()));
+      out.positions.push_back({P[0] + w * (Q[0] - P[0]), P[1] + w * (Q[1] - P[1]), P[2] + w * (Q[2] - P[2])});
+    }
+    chain.push_back(q);
+    for (size_t i = 0; i + 1 < chain.size(); ++i) {
+      tris.push_back({ai, chain[i], chain[i + 1]});  // a's orientation: ai, p, q
+      tris.push_back({bi, chain[i + 1], chain[i]});  // b runs the other way along it
+      labels.push_back(m.face_labels[f]);
+      labels.push_back(m.face_labels[f + 1]);
+    }
+  }
+  out.triangles = tris;
+  out.face_labels = labels;
+  return out;
+}
+
+TEST(SurfaceFeatures, MeasuresEdgesAnglesAndCoarseArea) {
+  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
+  const SurfaceFeatures f = measure_surface(sphere);
+  EXPECT_NEAR(f.volume_mm3, 4.0 / 3 * M_PI * 25 * 25 * 25, 0.02 * f.volume_mm3);
+  EXPECT_EQ(f.faces, sphere.triangles.size());
+  EXPECT_GT(f.min_angle_deg, 30);  // a subdivided icosahedron
+  EXPECT_EQ(f.sliver_faces, 0u);
+  EXPECT_NEAR(area_fraction_coarser_than(f, 0), 1, 1e-12);
+  EXPECT_NEAR(area_fraction_coarser_than(f, 2 * f.edge_max_mm), 0, 1e-12);
+  const SurfaceFeatures needles = measure_surface(needle_box(20));
+  EXPECT_LT(needles.min_angle_deg, kSliverAngleDeg);
+  EXPECT_GT(needles.sliver_faces, needles.faces / 2);
+}
+
+TEST(BoundaryChoice, FineSurfaceKeptCoarseRefinedNeedlesRaced) {
+  const SurfaceFeatures sphere = measure_surface(fixtures::sphere_with_cap().mesh);  // ~1.9 mm edges
+  BoundaryChoice fine = choose_boundary(sphere, 3.0);
+  EXPECT_EQ(fine.boundary, Boundary::kKeep) << fine.reason;
+  EXPECT_FALSE(fine.race);
+  BoundaryChoice coarse = choose_boundary(sphere, 0.5);
+  EXPECT_EQ(coarse.boundary, Boundary::kRefine) << coarse.reason;
+  EXPECT_FALSE(coarse.race);
+  EXPECT_NE(coarse.reason.find("refined (-q)"), std::string::npos) << coarse.reason;
+  BoundaryChoice needles = choose_boundary(measure_surface(needle_box(20)), 1.0);
+  EXPECT_TRUE(needles.race) << needles.reason;
+  EXPECT_NE(needles.reason.find("race"), std::string::npos) << needles.reason;
+}
+
+TEST(CountModel, MaxVolumeInvertsThePrediction) {
+  const SurfaceFeatures f = measure_surface(fixtures::sphere_with_cap().mesh);
+  for (Boundary b : {Boundary::kRefine, Boundary::kKeep})
+    for (double wanted : {40e3, 200e3}) {
+      const double a = max_volume_for(b, f, wanted, 1.6);
+      ASSERT_GT(a, 0);
+      EXPECT_NEAR(predicted_tets(b, f, a, 1.6) / wanted, 1, 0.01) << boundary_name(b);
+    }
+  // Below what the kept surface alone forces: no volume bound at all.
+  EXPECT_EQ(max_volume_for(Boundary::kKeep, f, 0.5 * surface_bound_tets(f, 1.6), 1.6), 0);
+  // A run that gave twice the model's count asks for a larger bound next.
+  const double a1 = max_volume_for(Boundary::kRefine, f, 100e3, 1.6);
+  EXPECT_GT(recalibrated_max_volume(Boundary::kRefine, f, a1, 200e3, 100e3, 1.6), 1.5 * a1);
+}
+
+// The tets segment() delivers (the splits included) against the target.
+void expect_delivered_near(const AttributedMesh& model, uint64_t target, const char* name) {
+  SegmentOptions o;
+  o.discretize.target_tets = target;
+  Context ctx;
+  auto seg = segment(model, o, ctx);
+  ASSERT_TRUE(seg.ok()) << name << ": " << seg.error().to_string();
+  const double ratio = static_cast<double>(seg->tets) / static_cast<double>(target);
+  EXPECT_GE(ratio, 1 - kCountTolerance) << name << " " << target << ": " << seg->tets << " tets, -"
+                                        << seg->discretize.tetgen_switches;
+  EXPECT_LE(ratio, 1 + kCountTolerance) << name << " " << target << ": " << seg->tets << " tets, -"
+                                        << seg->discretize.tetgen_switches;
+  EXPECT_FALSE(seg->discretize.tetgen_choice_reason.empty());
+}
+
+TEST(DeliveredCount, WithinTheToleranceOfTheTarget) {
+  // A coarse surface (refined) at two targets, and one finer than the tets (kept).
+  const AttributedMesh cap = fixtures::sphere_with_cap();
+  expect_delivered_near(cap, 20'000, "sphere_with_cap");
+  expect_delivered_near(cap, 60'000, "sphere_with_cap");
+  expect_delivered_near(fixtures::sphere_with_cap(25, 5), 40'000, "sphere_with_cap, 20k faces");
+}
+
+TEST(DeliveredCount, SurfaceFinerThanAskedGivesTheFewestAndSaysSo) {
+  const TriMesh fine = fixtures::sphere_with_cap(25, 5).mesh;  // 20,480 faces
+  DiscretizeOptions o;
+  o.target_tets = 5'000;
+  Context ctx;
+  auto d = discretize(fine, o, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  EXPECT_EQ(d->stats.tetgen_boundary, "keep");
+  EXPECT_EQ(d->stats.tetgen_switches.find('a'), std::string::npos) << d->stats.tetgen_switches;
+  EXPECT_EQ(d->stats.surface_bound_tets, d->stats.tetgen_tets);
+  bool warned = false;
+  for (const auto& w : ctx.warnings())
+    warned = warned || (w.find("smallest size") != std::string::npos &&
+                        w.find(std::to_string(d->stats.tetgen_tets)) != std::string::npos);
+  EXPECT_TRUE(warned) << "no warning gives the smallest size";
+}
+
+TEST(Race, NeedleSurfaceRacesBothAndKeepsOneValidMesh) {
+  const TriMesh box = needle_box(30);
+  DiscretizeOptions o;
+  o.target_tets = 20'000;
+  Context ctx;
+  auto d = discretize(box, o, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  EXPECT_EQ(d->stats.tetgen_boundary.rfind("race: ", 0), 0u) << d->stats.tetgen_boundary;
+  EXPECT_GE(d->stats.tetgen_attempts, 2);
+  EXPECT_TRUE(no_children());
+}
+
+TEST(Race, FirstGoodOutputWinsAndTheOtherIsKilled) {
+  const TriMesh cap = fixtures::sphere_with_cap().mesh;
+  detail::TetgenRequest slow, quick;
+  slow.switches = "pq1.6a1e-3JnzQ";  // millions of tets: minutes
+  quick.switches = "pq1.6a5JnzQ";
+  Context ctx;
+  auto r = detail::run_tetgen_race(cap, slow, quick, [](const detail::TetgenOutput&) { return true; }, ctx);
+  ASSERT_TRUE(r.output.ok()) << r.output.error().to_string();
+  EXPECT_EQ(r.winner, 1);
+  EXPECT_NE(r.loser_error[0].find("stopped"), std::string::npos) << r.loser_error[0];
+  EXPECT_LT(r.seconds[0], 30);
+  EXPECT_TRUE(no_children());
+  // An output that is not good waits for the other; if that one fails, it is kept.
+  detail::TetgenRequest broken = quick;
+  broken.switches = "pq1.6a5JnzQ";
+  broken.timeout_s = 1e-3;  // fails at once
+  auto only_bad = detail::run_tetgen_race(
+      cap, broken, quick, [](const detail::TetgenOutput&) { return false; }, ctx);
+  ASSERT_TRUE(only_bad.output.ok()) << only_bad.output.error().to_string();
+  EXPECT_EQ(only_bad.winner, 1);
+  EXPECT_NE(only_bad.loser_error[0].find("timeout"), std::string::npos) << only_bad.loser_error[0];
+  EXPECT_TRUE(no_children());
+}
+
+}  // namespace
+}  // namespace volseg::tetra

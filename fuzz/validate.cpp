@@ -51,10 +51,9 @@ VOLSEG_FUZZ_TARGET(validate) {
     fuzz::check_mesh(v.mesh, "validate");
     if (v.mesh.mesh.triangles.size() != faces) fuzz::fuzz_fail("validate changed the face count");
     if (v.report.components == 0) fuzz::fuzz_fail("a valid mesh with no components");
-    // Without the self-intersection test a closed sheet (a triangle and its
-    // reverse) passes with volume 0; nothing passes with less.
-    const bool positive = options.check_self_intersections ? v.report.volume_mm3 > 0 : v.report.volume_mm3 >= 0;
-    if (!positive) fuzz::fuzz_fail("a valid mesh of volume " + std::to_string(v.report.volume_mm3));
+    // A closed sheet (a triangle and its reverse) is refused with or without
+    // the self-intersection test (crashes/validate/ holds two such inputs).
+    if (!(v.report.volume_mm3 > 0)) fuzz::fuzz_fail("a valid mesh of volume " + std::to_string(v.report.volume_mm3));
   } else {
     for (const ValidationProblem& p : v.report.problems) {
       if (p.message.empty()) fuzz::fuzz_fail("a problem without a message");

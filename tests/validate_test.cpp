@@ -333,6 +333,33 @@ TEST(ValidateValid, OnlyTheInwardComponentIsFlipped) {
 
 // ------------------------------------------------------------------ bad input
 
+// A triangle and its reverse: closed, manifold and consistently wound, but it
+// encloses nothing. The self-intersection test reports it; admission runs
+// without that test, so the volume check must refuse it too.
+TEST(ValidateErrors, FlatClosedSheetBesideACube) {
+  AttributedMesh m = cube(20);
+  const auto v0 = static_cast<uint32_t>(m.mesh.positions.size());
+  m.mesh.positions.push_back({40, 0, 0});
+  m.mesh.positions.push_back({50, 0, 0});
+  m.mesh.positions.push_back({40, 10, 0});
+  m.mesh.triangles.push_back({v0, v0 + 1, v0 + 2});
+  m.mesh.triangles.push_back({v0, v0 + 2, v0 + 1});
+  m.mesh.face_labels.push_back(0);
+  m.mesh.face_labels.push_back(0);
+  ValidateOptions off;
+  off.check_self_intersections = false;
+  for (const ValidateOptions& o : {ValidateOptions{}, off}) {
+    auto r = run(m, o);
+    const auto& p = expect_problem(r.report, ErrorCode::kSelfIntersection);
+    if (!o.check_self_intersections) {
+      EXPECT_EQ(p.count, 1u);
+      EXPECT_TRUE(contains(p.message, "encloses no volume")) << p.message;
+      EXPECT_TRUE(contains(p.message, "component 1 (2 faces from face 12)")) << p.message;
+    }
+  }
+}
+
+
 TEST(ValidateErrors, EmptyMesh) {
   auto r = run({});
   EXPECT_EQ(r.report.first_error().code, ErrorCode::kNoFaces);

@@ -529,10 +529,13 @@ class Validator {
   }
 
   // 10. Signed volume per component (divergence theorem, origin at one of its
-  // own vertices for conditioning); inward components get reversed.
+  // own vertices for conditioning); inward components get reversed. A closed
+  // component that encloses no volume (a triangle and its reverse, or any sheet
+  // folded onto itself) is refused: its faces lie on each other, which the
+  // self-intersection test would report, but admission may run without it.
   void orient_components() {
     const size_t k = component_faces_.size();
-    std::vector<double> volume(k, 0);
+    std::vector<double> volume(k, 0), area(k, 0);
     std::vector<Vec3> origin(k);
     for (size_t c = 0; c < k; ++c)
       origin[c] = m_.positions[m_.triangles[component_first_face_[c]][0]];
@@ -548,7 +551,9 @@ class Validator {
                     p[0][1] * (p[1][0] * p[2][2] - p[1][2] * p[2][0]) +
                     p[0][2] * (p[1][0] * p[2][1] - p[1][1] * p[2][0])) /
                    6.0;
+      area[c] += triangle_area(m_, f);
     }
+    if (!refuse_flat_components(volume, area)) return;
     for (size_t f = 0; f < m_.num_faces(); ++f)
       if (volume[face_component_[f]] < 0) std::swap(m_.triangles[f][1], m_.triangles[f][2]);
     double total = 0;
@@ -564,6 +569,26 @@ class Validator {
     }
     report_.components = k;
     report_.volume_mm3 = total;
+  }
+
+  // |V| below 1e-9 A^1.5 (a sphere has 0.094, a 0.01 mm plate of 100 mm 3.5e-5):
+  // nothing printable is that flat, so it is a sheet lying on itself.
+  bool refuse_flat_components(const std::vector<double>& volume, const std::vector<double>& area) {
+    std::vector<std::string> items;
+    std::vector<uint64_t> where;
+    for (uint32_t c = 0; c < volume.size(); ++c) {
+      if (std::fabs(volume[c]) > 1e-9 * std::pow(area[c], 1.5)) continue;
+      items.push_back(component_str(c) + " (volume " + fmt_double(volume[c]) + " mm^3, area " +
+                      fmt_double(area[c]) + " mm^2)");
+      where.push_back(component_first_face_[c]);
+    }
+    if (items.empty()) return true;
+    const uint64_t n = items.size();
+    add(ErrorCode::kSelfIntersection,
+        count_of(n, "closed component encloses", "closed components enclose") +
+            " no volume: its faces lie on top of each other" + listing(items, n),
+        n, std::move(where));
+    return false;
   }
 
   TriMesh& m_;

@@ -13,12 +13,12 @@
 #include <random>
 #include <set>
 
-#include "detail/carve.h"
-#include "detail/extractability.h"
-#include "detail/plane_cut.h"
+#include "extract/carve_cone.h"
+#include "extract/collision.h"
+#include "tet_edit/plane_cut.h"
 #include "detail/rebuild_parts.h"
-#include "detail/surround_graph.h"
-#include "detail/vertex_stars.h"
+#include "extract/surround_graph.h"
+#include "tet_edit/vertex_stars.h"
 #include "plan_check.h"
 #include "tet_grid.h"
 #include "volseg/parts.h"
@@ -164,8 +164,8 @@ TEST(ExtractTest, SurroundConventionBallInBox) {
                       [&](const Vec3& p) { return ball_in_box(p, ball, box); }, {0, 1});
     ASSERT_EQ(c.parts.parts.size(), 2u);
     ASSERT_EQ(c.parts.interfaces.size(), 1u);
-    const detail::InterfaceConvexity ic =
-        detail::interface_convexity(c.parts, c.parts.interfaces[0]);
+    const extract::InterfaceConvexity ic =
+        extract::interface_convexity(c.parts, c.parts.interfaces[0]);
     std::printf("[ surround ] ball in box, seen from part %u (%s): s_c %.3f, normalized %.3f\n",
                 ic.a, ic.a == ball ? "ball" : "box", ic.s_c, ic.normalized);
     // From the ball the interface is convex (normals point away from c), from the box concave.
@@ -173,11 +173,11 @@ TEST(ExtractTest, SurroundConventionBallInBox) {
     else EXPECT_LT(ic.normalized, -0.3);
     // The centroid of the interface is the ball's centre.
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(ic.centroid[k], 4, 0.05);
-    detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+    extract::SurroundGraph g = extract::build_surround_graph(c.parts, 0.05);
     ASSERT_EQ(g.edges.size(), 1u);
     EXPECT_EQ(g.edges[0].outer, box);
     EXPECT_EQ(g.edges[0].inner, ball);
-    detail::SurroundOrder o = detail::surround_order(2, g.edges, {1, 1}, {1, 1});
+    extract::SurroundOrder o = extract::surround_order(2, g.edges, {1, 1}, {1, 1});
     EXPECT_EQ(o.order, (std::vector<uint32_t>{box, ball}));
     EXPECT_TRUE(o.cycle_breaks.empty());
   }
@@ -186,7 +186,7 @@ TEST(ExtractTest, SurroundConventionBallInBox) {
 TEST(ExtractTest, SurroundRingAroundBar) {
   Case c = ring_on_bar();
   ASSERT_EQ(c.parts.parts.size(), 2u);
-  detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+  extract::SurroundGraph g = extract::build_surround_graph(c.parts, 0.05);
   ASSERT_EQ(g.interfaces.size(), 1u);
   std::printf("[ surround ] ring on bar, seen from the bar: normalized %.3f\n",
               g.interfaces[0].normalized);
@@ -210,7 +210,7 @@ TEST(ExtractTest, FlatInterfacesGiveNoSurroundEdge) {
     SCOPED_TRACE(r.name);
     Case c = box_case(6, 5, 7, {1, 1, 1}, {0, 0, 0}, r.f, {0, 1}, r.by_cube);
     ASSERT_EQ(c.parts.interfaces.size(), 1u);
-    detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+    extract::SurroundGraph g = extract::build_surround_graph(c.parts, 0.05);
     std::printf("[ surround ] %s: normalized %.4f\n", r.name, g.interfaces[0].normalized);
     EXPECT_LT(std::fabs(g.interfaces[0].normalized), 0.05);
     EXPECT_TRUE(g.edges.empty());
@@ -219,13 +219,13 @@ TEST(ExtractTest, FlatInterfacesGiveNoSurroundEdge) {
 
 TEST(ExtractTest, SurroundOrderStartsACycleAtTheLargestPart) {
   // 3 -> 0 -> 1 -> 2 -> 0: part 3 is outermost, then the cycle {0, 1, 2}.
-  std::vector<detail::SurroundEdge> e{{3, 0, 1}, {0, 1, 1}, {1, 2, 1}, {2, 0, 1}};
-  detail::SurroundOrder o = detail::surround_order(4, e, {1, 5, 2, 0.5}, {1, 1, 1, 1});
+  std::vector<extract::SurroundEdge> e{{3, 0, 1}, {0, 1, 1}, {1, 2, 1}, {2, 0, 1}};
+  extract::SurroundOrder o = extract::surround_order(4, e, {1, 5, 2, 0.5}, {1, 1, 1, 1});
   EXPECT_EQ(o.order, (std::vector<uint32_t>{3, 1, 2, 0}));
   EXPECT_EQ(o.cycle_breaks, (std::vector<uint32_t>{1}));
   EXPECT_EQ(o.in_cycles, (std::vector<uint32_t>{0, 1, 2}));
   // Without part 1: 3 and 2 both surround 0; the larger of the two first.
-  detail::SurroundOrder o2 = detail::surround_order(4, e, {1, 5, 2, 0.5}, {1, 0, 1, 1});
+  extract::SurroundOrder o2 = extract::surround_order(4, e, {1, 5, 2, 0.5}, {1, 0, 1, 1});
   EXPECT_EQ(o2.order, (std::vector<uint32_t>{2, 3, 0}));
   EXPECT_TRUE(o2.cycle_breaks.empty());
   EXPECT_TRUE(o2.in_cycles.empty());
@@ -386,9 +386,9 @@ TEST(ExtractTest, PlaneCutIsExactAndConforming) {
   }, {0, 1});
   const double before0 = c.parts.parts[0].volume_mm3, before1 = c.parts.parts[1].volume_mm3;
   const size_t tets_before = c.tets.num_tets();
-  detail::Plane plane{{5.1, 3.37, 4.23}, unit({0.13, -0.21, 1})};
+  tet_edit::Plane plane{{5.1, 3.37, 4.23}, unit({0.13, -0.21, 1})};
   Context ctx;
-  auto cut = detail::cut_region(c.tets, c.region, 1, plane, 1e-12, ctx);
+  auto cut = tet_edit::cut_region(c.tets, c.region, 1, plane, 1e-12, ctx);
   ASSERT_TRUE(cut.ok()) << cut.error().to_string();
   EXPECT_GT(cut->split_edges, 0u);
   EXPECT_GT(c.tets.num_tets(), tets_before);
@@ -422,7 +422,7 @@ TEST(ExtractTest, PlaneCutIsExactAndConforming) {
 
   // Relabel one side and re-extract: three valid parts, volumes unchanged in sum.
   for (size_t t = 0; t < c.tets.num_tets(); ++t)
-    if (c.region[t] == 1 && detail::tet_side(c.tets, cut->side, t) > 0) c.region[t] = 2;
+    if (c.region[t] == 1 && tet_edit::tet_side(c.tets, cut->side, t) > 0) c.region[t] = 2;
   c.region_label.push_back(1);
   finish(c);
   ASSERT_EQ(c.parts.parts.size(), 3u);
@@ -447,11 +447,11 @@ TEST(ExtractTest, PlaneCutAlongExistingFacesChangesNothing) {
   Case c = box_case(4, 4, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3&) { return 0u; }, {0});
   const size_t nt = c.tets.num_tets();
   Context ctx;
-  auto cut = detail::cut_region(c.tets, c.region, 0, {{2, 2, 2}, {0, 0, 1}}, 1e-12, ctx);
+  auto cut = tet_edit::cut_region(c.tets, c.region, 0, {{2, 2, 2}, {0, 0, 1}}, 1e-12, ctx);
   ASSERT_TRUE(cut.ok());
   EXPECT_EQ(cut->split_edges, 0u);
   EXPECT_EQ(c.tets.num_tets(), nt);
-  detail::Pieces pcs = detail::pieces_by_side(c.tets, c.region, 0, cut->side);
+  tet_edit::Pieces pcs = tet_edit::pieces_by_side(c.tets, c.region, 0, cut->side);
   ASSERT_EQ(pcs.pieces.size(), 2u);
   EXPECT_NEAR(pcs.pieces[0].volume_mm3, 32, 1e-9);
   EXPECT_NEAR(pcs.pieces[1].volume_mm3, 32, 1e-9);
@@ -481,7 +481,7 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
   struct Trial {
     const Case* c;
     uint32_t region;
-    detail::Plane plane;
+    tet_edit::Plane plane;
   };
   const std::vector<Trial> trials{
       {&ring, 0, {{2.1, 0.1, 0.3}, unit({1, 0.03, 0.02})}},   // the blocks' ends: two pieces a side
@@ -493,14 +493,14 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
       {&pair, 0, {{0, 0, 0}, {0, 0, 1}}}};
   for (size_t i = 0; i < trials.size(); ++i) {
     const Trial& tr = trials[i];
-    const detail::PiecesAcross est =
-        detail::pieces_across(tr.c->tets, tr.c->region, tr.region, tr.plane, 1e-9);
+    const tet_edit::PiecesAcross est =
+        tet_edit::pieces_across(tr.c->tets, tr.c->region, tr.region, tr.plane, 1e-9);
     ASSERT_FALSE(est.flat) << "trial " << i;
     {  // with the volumes given, as the split's trials call it: the same pieces
       std::vector<double> volumes(tr.c->tets.num_tets());
       for (size_t t = 0; t < volumes.size(); ++t) volumes[t] = tet_volume(tr.c->tets, t);
-      const detail::PiecesAcross given =
-          detail::pieces_across(tr.c->tets, tr.c->region, tr.region, tr.plane, 1e-9, &volumes);
+      const tet_edit::PiecesAcross given =
+          tet_edit::pieces_across(tr.c->tets, tr.c->region, tr.region, tr.plane, 1e-9, &volumes);
       ASSERT_EQ(given.pieces.pieces.size(), est.pieces.pieces.size()) << "trial " << i;
       for (size_t k = 0; k < est.pieces.pieces.size(); ++k) {
         EXPECT_EQ(given.pieces.pieces[k].volume_mm3, est.pieces.pieces[k].volume_mm3) << i << "/" << k;
@@ -510,9 +510,9 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
     TetMesh m = tr.c->tets;
     std::vector<uint32_t> region = tr.c->region;
     Context ctx;
-    auto cut = detail::cut_region(m, region, tr.region, tr.plane, 1e-9, ctx);
+    auto cut = tet_edit::cut_region(m, region, tr.region, tr.plane, 1e-9, ctx);
     ASSERT_TRUE(cut.ok()) << cut.error().to_string();
-    const detail::Pieces real = detail::pieces_by_side(m, region, tr.region, cut->side);
+    const tet_edit::Pieces real = tet_edit::pieces_by_side(m, region, tr.region, cut->side);
     ASSERT_EQ(est.pieces.pieces.size(), real.pieces.size()) << "trial " << i;
     ASSERT_GE(real.pieces.size(), 2u) << "trial " << i;
     if (i == 0) {
@@ -527,7 +527,7 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
       EXPECT_NEAR(est.pieces.pieces[k].reach_mm, real.pieces[k].reach_mm, 1e-9) << i << "/" << k;
     }
     // Which piece touches which, as (side, volume) pairs.
-    auto touching = [](const detail::Pieces& p) {
+    auto touching = [](const tet_edit::Pieces& p) {
       std::multiset<std::pair<long long, long long>> out;
       for (size_t a = 0; a < p.pieces.size(); ++a)
         for (const auto& [b, faces] : p.shared[a])
@@ -542,19 +542,19 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
       if (tr.c->region[t] != tr.region) continue;
       double lo = 0, hi = 0;
       for (uint32_t v : tr.c->tets.tets[t]) lo = std::min(lo, est.side[v]), hi = std::max(hi, est.side[v]);
-      EXPECT_EQ(est.plus[t] != detail::kNoPiece, hi > 0) << "tet " << t;
-      EXPECT_EQ(est.minus[t] != detail::kNoPiece, lo < 0) << "tet " << t;
+      EXPECT_EQ(est.plus[t] != tet_edit::kNoPiece, hi > 0) << "tet " << t;
+      EXPECT_EQ(est.minus[t] != tet_edit::kNoPiece, lo < 0) << "tet " << t;
     }
   }
   // The clipped measure of a simplex: a cube's corner tet at the plane
   // x + y + z = 1/2 keeps 1/8 of its volume below; a triangle cut at half
   // height keeps a quarter above.
   const double s4[4] = {-0.5, 0.5, 0.5, 0.5};
-  EXPECT_NEAR(detail::fraction_above(s4, 4), 1 - 0.125, 1e-15);
+  EXPECT_NEAR(tet_edit::fraction_above(s4, 4), 1 - 0.125, 1e-15);
   const double s3[3] = {1, -1, -1};
-  EXPECT_NEAR(detail::fraction_above(s3, 3), 0.25, 1e-15);
+  EXPECT_NEAR(tet_edit::fraction_above(s3, 3), 0.25, 1e-15);
   const double s22[4] = {1, 1, -1, -1};  // symmetric: half
-  EXPECT_NEAR(detail::fraction_above(s22, 4), 0.5, 1e-15);
+  EXPECT_NEAR(tet_edit::fraction_above(s22, 4), 0.5, 1e-15);
   // A section's area is the rate at which the clipped volume changes with
   // the plane's offset: checked by a central difference on tets cut 1-3 and 2-2.
   const std::array<Vec3, 4> corners{Vec3{0.1, 0.2, -0.3}, Vec3{1.3, 0.1, 0.2}, Vec3{0.2, 1.1, 0.4},
@@ -573,8 +573,8 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
       one.positions.assign(corners.begin(), corners.end());
       one.tets = {{0, 1, 2, 3}};
       const double vol = std::fabs(tet_volume(one, 0));
-      const double rate = vol * (detail::fraction_above(up, 4) - detail::fraction_above(dn, 4)) / (2 * h);
-      EXPECT_NEAR(detail::section_area(corners, sd), rate, 1e-6) << f;
+      const double rate = vol * (tet_edit::fraction_above(up, 4) - tet_edit::fraction_above(dn, 4)) / (2 * h);
+      EXPECT_NEAR(tet_edit::section_area(corners, sd), rate, 1e-6) << f;
     }
   }
 }
@@ -588,18 +588,18 @@ TEST(ExtractTest, PlaneCutsWithABoundaryIndexMatchTheScan) {
                     {0, 1});
   Case b = a;
   const size_t records_before = a.tets.boundary.size();
-  detail::BoundaryIndex index(b.tets);
-  const std::vector<detail::Plane> planes{{{6.3, 2.2, 2.4}, unit({1, 0.31, -0.17})},
+  tet_edit::BoundaryIndex index(b.tets);
+  const std::vector<tet_edit::Plane> planes{{{6.3, 2.2, 2.4}, unit({1, 0.31, -0.17})},
                                           {{6.9, 2.6, 2.5}, unit({0.2, 1, 0.45})},
                                           {{7.1, 2.5, 3.1}, unit({-0.3, 0.1, 1})}};
   Context ctx;
-  for (const detail::Plane& plane : planes) {
-    auto x = detail::cut_region(a.tets, a.region, 1, plane, 1e-12, ctx);
+  for (const tet_edit::Plane& plane : planes) {
+    auto x = tet_edit::cut_region(a.tets, a.region, 1, plane, 1e-12, ctx);
     ASSERT_TRUE(x.ok()) << x.error().to_string();
     std::vector<uint32_t> mine;
     for (uint32_t t = 0; t < b.tets.num_tets(); ++t)
       if (b.region[t] == 1) mine.push_back(t);
-    auto y = detail::cut_region(b.tets, b.region, 1, plane, 1e-12, ctx, &mine, &index);
+    auto y = tet_edit::cut_region(b.tets, b.region, 1, plane, 1e-12, ctx, &mine, &index);
     ASSERT_TRUE(y.ok()) << y.error().to_string();
     EXPECT_GT(y->split_edges, 0u);
     EXPECT_EQ(x->split_edges, y->split_edges);
@@ -619,7 +619,7 @@ TEST(ExtractTest, PlaneCutsWithABoundaryIndexMatchTheScan) {
     EXPECT_EQ(a.tets.boundary[i].local, b.tets.boundary[i].local) << "record " << i;
     EXPECT_EQ(a.tets.boundary[i].input_face, b.tets.boundary[i].input_face) << "record " << i;
   }
-  const detail::BoundaryIndex fresh(b.tets);
+  const tet_edit::BoundaryIndex fresh(b.tets);
   for (uint32_t t = 0; t < b.tets.num_tets(); ++t) {
     std::vector<uint32_t> kept, built;
     index.for_each(t, [&](uint32_t r) { kept.push_back(r); });
@@ -649,21 +649,21 @@ TEST(ExtractTest, AJournalUndoesCutsExactly) {
                     {0, 1});
   a.tets.tet_labels.assign(a.tets.num_tets(), 7);
   const TetMesh before = a.tets;
-  const std::vector<detail::Plane> planes{{{6.3, 2.2, 2.4}, unit({1, 0.31, -0.17})},
+  const std::vector<tet_edit::Plane> planes{{{6.3, 2.2, 2.4}, unit({1, 0.31, -0.17})},
                                           {{6.9, 2.6, 2.5}, unit({0.2, 1, 0.45})},
                                           {{7.1, 2.5, 3.1}, unit({-0.3, 0.1, 1})}};
   Context ctx;
-  detail::CutScratch scratch;
+  tet_edit::CutScratch scratch;
   TetMesh first_attempt;
   for (int attempt = 0; attempt < 2; ++attempt) {
     std::vector<uint32_t> region = a.region;
-    detail::BoundaryIndex index(a.tets);
+    tet_edit::BoundaryIndex index(a.tets);
     scratch.journal.begin(a.tets);
-    for (const detail::Plane& plane : planes) {
+    for (const tet_edit::Plane& plane : planes) {
       std::vector<uint32_t> mine;
       for (uint32_t t = 0; t < a.tets.num_tets(); ++t)
         if (region[t] == 1) mine.push_back(t);
-      auto cut = detail::cut_region(a.tets, region, 1, plane, 1e-12, ctx, &mine, &index, &scratch);
+      auto cut = tet_edit::cut_region(a.tets, region, 1, plane, 1e-12, ctx, &mine, &index, &scratch);
       ASSERT_TRUE(cut.ok()) << cut.error().to_string();
       EXPECT_GT(cut->split_edges, 0u);
     }
@@ -691,7 +691,7 @@ TEST(ExtractTest, AJournalUndoesCutsExactly) {
     }
   }
   // Not active: cuts log nothing.
-  auto cut = detail::cut_region(a.tets, a.region, 1, planes[0], 1e-12, ctx, nullptr, nullptr, &scratch);
+  auto cut = tet_edit::cut_region(a.tets, a.region, 1, planes[0], 1e-12, ctx, nullptr, nullptr, &scratch);
   ASSERT_TRUE(cut.ok());
   EXPECT_TRUE(scratch.journal.tets_before.empty() && scratch.journal.neighbors_before.empty());
 }
@@ -717,7 +717,7 @@ Case column_with_foot(std::array<int, 3> foot) {
 }
 
 // The tets of region 1 across a face of region 0 that does not clear d by 2ε.
-std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
+std::vector<extract::CarveSource> locking_sources(const Case& c, const Vec3& d) {
   std::set<uint32_t> tets;
   for (uint32_t t = 0; t < c.tets.num_tets(); ++t) {
     if (c.region[t] != 0) continue;
@@ -732,9 +732,9 @@ std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
       if (-dot(d, n) < 2e-3) tets.insert(static_cast<uint32_t>(nb));
     }
   }
-  std::vector<detail::CarveSource> out;
+  std::vector<extract::CarveSource> out;
   for (uint32_t t : tets) {
-    detail::CarveSource s;
+    extract::CarveSource s;
     for (int k = 0; k < 4; ++k) s.corners[k] = c.tets.positions[c.tets.tets[t][k]];
     s.region = 1;
     s.tet = t;
@@ -752,8 +752,8 @@ std::vector<detail::CarveSource> locking_sources(const Case& c, const Vec3& d) {
 TEST(ExtractTest, VertexStarsAreEveryTetAtTheVertex) {
   Case c = column_with_foot({2, 3, 3});
   Context ctx;
-  ASSERT_TRUE(detail::cut_region(c.tets, c.region, 1, {{2.5, 2.5, 4.4}, unit({0.3, 0.2, 1})}, 1e-12, ctx).ok());
-  ASSERT_TRUE(detail::cut_region(c.tets, c.region, 0, {{1.7, 3.1, 2.2}, unit({1, -0.4, 0.3})}, 1e-12, ctx).ok());
+  ASSERT_TRUE(tet_edit::cut_region(c.tets, c.region, 1, {{2.5, 2.5, 4.4}, unit({0.3, 0.2, 1})}, 1e-12, ctx).ok());
+  ASSERT_TRUE(tet_edit::cut_region(c.tets, c.region, 0, {{1.7, 3.1, 2.2}, unit({1, -0.4, 0.3})}, 1e-12, ctx).ok());
   const size_t nv = c.tets.positions.size();
   std::vector<std::vector<uint32_t>> full(nv);
   for (uint32_t t = 0; t < c.tets.num_tets(); ++t)
@@ -761,7 +761,7 @@ TEST(ExtractTest, VertexStarsAreEveryTetAtTheVertex) {
   std::vector<char> outer(nv, 0);
   for (const BoundaryFace& bf : c.tets.boundary)
     for (int k = 0; k < 3; ++k) outer[c.tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
-  detail::VertexStars stars;
+  tet_edit::VertexStars stars;
   stars.reset(c.tets);
   size_t checked = 0, outer_count = 0;
   for (uint32_t v = 0; v < nv; ++v) {
@@ -783,18 +783,18 @@ TEST(ExtractTest, VertexStarsAreEveryTetAtTheVertex) {
 // find exactly what uncached ones find.
 TEST(ExtractTest, PartFacesCacheFollowsEveryChange) {
   Case c = column_with_foot({2, 3, 3});
-  detail::PartFacesCache cache;
+  extract::PartFacesCache cache;
   const auto t0 = cache.get(c.parts, 0), t1 = cache.get(c.parts, 1);
   EXPECT_EQ(cache.get(c.parts, 0), t0);
   EXPECT_EQ(cache.get(c.parts, 1), t1);
 
   const Vec3 down{0, 0, -1};
-  auto hits = [&](detail::PartFacesCache* with) {
-    auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{1}, with);
-    detail::SweepTester tester(c.parts, 0, {1}, scene, with);
+  auto hits = [&](extract::PartFacesCache* with) {
+    auto scene = std::make_shared<const extract::PartScene>(c.parts, std::vector<uint32_t>{1}, with);
+    extract::SweepTester tester(c.parts, 0, {1}, scene, with);
     return tester.test(down, false);
   };
-  const detail::SweepHits plain = hits(nullptr), cached = hits(&cache);
+  const extract::SweepHits plain = hits(nullptr), cached = hits(&cache);
   EXPECT_TRUE(plain.collides());  // the foot locks part 0
   EXPECT_EQ(plain.forward_hits, cached.forward_hits);
   EXPECT_EQ(plain.backward_hits, cached.backward_hits);
@@ -815,13 +815,13 @@ TEST(ExtractTest, PartFacesCacheFollowsEveryChange) {
 
   // New faces (a fresh extraction after a cut) make a new entry too.
   Context ctx;
-  auto cut = detail::cut_region(c.tets, c.region, 1, {{2.5, 2.5, 4.4}, unit({0.3, 0.2, 1})}, 1e-12, ctx);
+  auto cut = tet_edit::cut_region(c.tets, c.region, 1, {{2.5, 2.5, 4.4}, unit({0.3, 0.2, 1})}, 1e-12, ctx);
   ASSERT_TRUE(cut.ok());
   auto fresh = extract_parts(c.tets, c.region, c.region_label, ctx);
   ASSERT_TRUE(fresh.ok());
   c.parts = std::move(*fresh);
   EXPECT_NE(cache.get(c.parts, 1), t1);
-  const detail::SweepHits after_plain = hits(nullptr), after_cached = hits(&cache);
+  const extract::SweepHits after_plain = hits(nullptr), after_cached = hits(&cache);
   EXPECT_EQ(after_plain.forward_hits, after_cached.forward_hits);
   EXPECT_EQ(after_plain.backward_hits, after_cached.backward_hits);
   EXPECT_EQ(after_plain.edge_hits, after_cached.edge_hits);
@@ -836,18 +836,18 @@ TEST(ExtractTest, PassingTestsAreReusedOnlyWhileNothingChanged) {
                     {0, 1});
   ASSERT_EQ(c.parts.parts.size(), 2u);
   const uint32_t right = c.parts.parts[0].region == 1 ? 0 : 1, left = 1 - right;
-  detail::PartFacesCache cache;
-  auto test = [&](const Vec3& d, detail::PartFacesCache* with) {
-    auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{left}, with);
-    detail::SweepTester tester(c.parts, right, {left}, scene, with);
+  extract::PartFacesCache cache;
+  auto test = [&](const Vec3& d, extract::PartFacesCache* with) {
+    auto scene = std::make_shared<const extract::PartScene>(c.parts, std::vector<uint32_t>{left}, with);
+    extract::SweepTester tester(c.parts, right, {left}, scene, with);
     return tester.test(d, true);
   };
   const Vec3 out{1, 0, 0}, in{-1, 0, 0};
-  const detail::SweepHits first = test(out, &cache);
+  const extract::SweepHits first = test(out, &cache);
   ASSERT_FALSE(first.collides()) << first.first;
   EXPECT_GT(first.forward_rays + first.backward_rays, 0u);
   EXPECT_EQ(cache.reused_verdicts(), 0u);
-  const detail::SweepHits again = test(out, &cache);
+  const extract::SweepHits again = test(out, &cache);
   EXPECT_EQ(cache.reused_verdicts(), 1u);
   EXPECT_EQ(again.forward_rays, first.forward_rays);
   EXPECT_EQ(again.backward_rays, first.backward_rays);
@@ -867,7 +867,7 @@ TEST(ExtractTest, PassingTestsAreReusedOnlyWhileNothingChanged) {
   std::vector<Vec3> moved = c.parts.positions;
   moved[g] = {5.5, 0, 4};  // a far corner of the left part pulled over the right one
   ASSERT_TRUE(update_positions(c.parts, moved).ok());
-  const detail::SweepHits changed = test(out, &cache), plain = test(out, nullptr);
+  const extract::SweepHits changed = test(out, &cache), plain = test(out, nullptr);
   EXPECT_EQ(cache.reused_verdicts(), 1u);
   EXPECT_EQ(changed.collides(), plain.collides());
   EXPECT_EQ(changed.forward_hits, plain.forward_hits);
@@ -968,10 +968,10 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
     ASSERT_EQ(c.parts.parts.size(), 2u) << name;
     for (uint32_t p = 0; p < 2; ++p) {
       const uint32_t r = 1 - p;
-      auto scene = std::make_shared<const detail::PartScene>(c.parts, std::vector<uint32_t>{r});
-      detail::SweepTester tester(c.parts, p, {r}, scene);
+      auto scene = std::make_shared<const extract::PartScene>(c.parts, std::vector<uint32_t>{r});
+      extract::SweepTester tester(c.parts, p, {r}, scene);
       for (const Vec3& d : dirs) {
-        const detail::SweepHits h = tester.test(d, false);
+        const extract::SweepHits h = tester.test(d, false);
         ASSERT_TRUE(h.error.empty()) << h.error;
         const size_t forward = brute_force_ray_hits(c.parts, {p}, {r}, d);
         const size_t backward = brute_force_ray_hits(c.parts, {r}, {p}, {-d[0], -d[1], -d[2]});
@@ -1053,9 +1053,9 @@ TEST(ExtractTest, EdgeSweepFindsWhatABruteForceSweepFinds) {
                                   box_corners({rc[0] - 0.5, rc[1] - 5, 2.5}, {rc[0] + 0.5, rc[1] + 5, 3.5},
                                               rotation(0.05), rc));
     const Vec3 d = unit({in(-0.3, 0.3), in(-0.3, 0.3), 1});
-    auto scene = std::make_shared<const detail::PartScene>(set, std::vector<uint32_t>{1});
-    detail::SweepTester tester(set, 0, {1}, scene);
-    const detail::SweepHits h = tester.test(d, false);
+    auto scene = std::make_shared<const extract::PartScene>(set, std::vector<uint32_t>{1});
+    extract::SweepTester tester(set, 0, {1}, scene);
+    const extract::SweepHits h = tester.test(d, false);
     ASSERT_TRUE(h.error.empty()) << h.error;
     const size_t rays = brute_force_ray_hits(set, {0}, {1}, d) +
                         brute_force_ray_hits(set, {1}, {0}, {-d[0], -d[1], -d[2]});
@@ -1175,16 +1175,16 @@ TEST(ExtractTest, LeavingAcrossAnInterfaceSweepsNoInterfaceEdge) {
   const auto [r_off, r_all] = off_wave_edges(1);
   ASSERT_LT(p_off + 1000, p_all) << "the wave has most of the edges";
   ASSERT_LT(r_off + 1000, r_all);
-  auto scene_p = std::make_shared<const detail::PartScene>(set, std::vector<uint32_t>{0});
-  auto scene_r = std::make_shared<const detail::PartScene>(set, std::vector<uint32_t>{1});
-  detail::SweepTester down(set, 0, {1}, scene_r), up(set, 1, {0}, scene_p);
+  auto scene_p = std::make_shared<const extract::PartScene>(set, std::vector<uint32_t>{0});
+  auto scene_r = std::make_shared<const extract::PartScene>(set, std::vector<uint32_t>{1});
+  extract::SweepTester down(set, 0, {1}, scene_r), up(set, 1, {0}, scene_p);
   for (const Vec3& d : {Vec3{0, 0, -1}, unit({0.2, 0.1, -1}), unit({-0.15, 0.2, -1})}) {
-    const detail::SweepHits h = down.test(d, false);
+    const extract::SweepHits h = down.test(d, false);
     EXPECT_FALSE(h.collides()) << h.first;
     EXPECT_LE(h.p_edges_swept, p_off);
     EXPECT_LE(h.r_edges_swept, r_off);
     EXPECT_GT(h.forward_rays + h.backward_rays, 1000u);
-    const detail::SweepHits g = up.test({-d[0], -d[1], -d[2]}, false);
+    const extract::SweepHits g = up.test({-d[0], -d[1], -d[2]}, false);
     EXPECT_FALSE(g.collides()) << g.first;
     EXPECT_LE(g.p_edges_swept, r_off);
     EXPECT_LE(g.r_edges_swept, p_off);
@@ -1200,10 +1200,10 @@ TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {
   ASSERT_EQ(c.parts.parts[0].region, 0u);
   EXPECT_FALSE(check_extractable(c.parts, 0, down, {1}).ok()) << "the cube above the foot is caught";
   const double v0 = c.parts.parts[0].volume_mm3, v1 = c.parts.parts[1].volume_mm3;
-  const std::vector<detail::CarveSource> sources = locking_sources(c, down);
+  const std::vector<extract::CarveSource> sources = locking_sources(c, down);
   ASSERT_FALSE(sources.empty());
   Context ctx;
-  detail::CarveOptions co;
+  extract::CarveOptions co;
   co.sin_tilt = 3e-3;
   co.snap_tolerance = 1e-9;
   // The floods without cuts (what ranks a carving's directions): each
@@ -1211,18 +1211,18 @@ TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {
   // cone's tilt grazes, never far into the part (1,060 tets); the sources
   // are flooded independently (one set of marks serves them all); no
   // source, no reach.
-  const size_t reach = detail::carve_reach(c.tets, c.region, 0, sources, down, co);
+  const size_t reach = extract::carve_reach(c.tets, c.region, 0, sources, down, co);
   size_t sum = 0;
-  for (const detail::CarveSource& src : sources) {
-    const size_t one = detail::carve_reach(c.tets, c.region, 0, {src}, down, co);
+  for (const extract::CarveSource& src : sources) {
+    const size_t one = extract::carve_reach(c.tets, c.region, 0, {src}, down, co);
     EXPECT_GT(one, 0u);
     EXPECT_LE(one, 60u) << "a flood ran beyond the cube above the foot";
     sum += one;
   }
   EXPECT_EQ(reach, sum);
   EXPECT_GE(reach, 6u);
-  EXPECT_EQ(detail::carve_reach(c.tets, c.region, 0, {}, down, co), 0u);
-  auto carved = detail::carve_under(c.tets, c.region, 0, 2, sources, down, co, ctx);
+  EXPECT_EQ(extract::carve_reach(c.tets, c.region, 0, {}, down, co), 0u);
+  auto carved = extract::carve_under(c.tets, c.region, 0, 2, sources, down, co, ctx);
   ASSERT_TRUE(carved.ok()) << carved.error().to_string();
   EXPECT_GE(carved->moved_tets, 6u);
   std::printf("[ carve ] reach %zu; %zu sources used, %zu empty, %zu skipped; %zu tets, %.4f mm3 moved; %zu cuts, %zu new tets\n",
@@ -1261,8 +1261,8 @@ TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
   const double v0 = edge.parts.parts[0].volume_mm3, v1 = edge.parts.parts[1].volume_mm3;
   ASSERT_FALSE(check_extractable(edge.parts, 0, down, {1}).ok());
   Context ctx;
-  detail::CarveOptions co;
-  auto carved = detail::carve_under(edge.tets, edge.region, 0, 2, locking_sources(edge, down), down, co, ctx);
+  extract::CarveOptions co;
+  auto carved = extract::carve_under(edge.tets, edge.region, 0, 2, locking_sources(edge, down), down, co, ctx);
   ASSERT_TRUE(carved.ok()) << carved.error().to_string();
   EXPECT_GE(carved->sources_skipped, 1u);
   EXPECT_NE(carved->last_skip.find("outer surface"), std::string::npos) << carved->last_skip;
@@ -1621,7 +1621,7 @@ TEST_P(ExtractFixtures, PipelineFixture) {
   ASSERT_FALSE(c.parts.parts.empty());
   const size_t parts_before = c.parts.parts.size();
   const size_t tets_before = c.tets.num_tets();
-  detail::SurroundGraph g = detail::build_surround_graph(c.parts, 0.05);
+  extract::SurroundGraph g = extract::build_surround_graph(c.parts, 0.05);
   for (const auto& ic : g.interfaces)
     std::printf("[ surround ] %s: interface %u-%u normalized %.3f\n", fc.name, ic.a, ic.b, ic.normalized);
   ExtractOptions opt;

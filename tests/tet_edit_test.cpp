@@ -1,5 +1,5 @@
 // tet_edit/feature_size.h: the minimum feature size of the cuts, on its own
-// and through cut_region (detail/plane_cut.cpp).
+// and through cut_region (tet_edit/plane_cut.cpp).
 #include "tet_edit/feature_size.h"
 
 #include <gtest/gtest.h>
@@ -7,7 +7,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "detail/plane_cut.h"
+#include "tet_edit/plane_cut.h"
 #include "detail/vec3_ops.h"
 #include "tet_grid.h"
 
@@ -51,9 +51,9 @@ TEST(TetEdit, CutNearVerticesSnapsInsteadOfMakingSlivers) {
     const std::vector<Vec3> before = g.tets.positions;
     double volume_before = 0;
     for (size_t t = 0; t < g.tets.num_tets(); ++t) volume_before += tet_volume(g.tets, t);
-    const detail::Plane plane{{0, 0, 2.0001}, {0.001, 0.002, 1}};
+    const tet_edit::Plane plane{{0, 0, 2.0001}, {0.001, 0.002, 1}};
     const FeatureSize f = snap ? FeatureSize(1e-12, 0.05, 1e-3) : FeatureSize(1e-12);
-    auto cut = detail::cut_region(g.tets, region, 0, plane, f, ctx);
+    auto cut = tet_edit::cut_region(g.tets, region, 0, plane, f, ctx);
     ASSERT_TRUE(cut.ok()) << cut.error().to_string();
     double edge = 0, smallest = 0, volume_after = 0;
     shortest(g.tets, edge, smallest);
@@ -81,12 +81,12 @@ TEST(TetEdit, PiecesAcrossSnapsAsTheCutDoes) {
   Context ctx;
   test::TetGrid g = test::make_tet_grid(4, 4, 4);
   std::vector<uint32_t> region(g.tets.num_tets(), 0);
-  const detail::Plane plane{{0, 0, 2.0001}, {0.001, 0.002, 1}};
+  const tet_edit::Plane plane{{0, 0, 2.0001}, {0.001, 0.002, 1}};
   const FeatureSize f(1e-12, 0.05, 1e-3);
-  const detail::PiecesAcross pa = detail::pieces_across(g.tets, region, 0, plane, f);
-  auto cut = detail::cut_region(g.tets, region, 0, plane, f, ctx);
+  const tet_edit::PiecesAcross pa = tet_edit::pieces_across(g.tets, region, 0, plane, f);
+  auto cut = tet_edit::cut_region(g.tets, region, 0, plane, f, ctx);
   ASSERT_TRUE(cut.ok());
-  const detail::Pieces real = detail::pieces_by_side(g.tets, region, 0, cut->side);
+  const tet_edit::Pieces real = tet_edit::pieces_by_side(g.tets, region, 0, cut->side);
   ASSERT_EQ(pa.pieces.pieces.size(), real.pieces.size());
   for (size_t i = 0; i < real.pieces.size(); ++i)
     EXPECT_NEAR(pa.pieces.pieces[i].volume_mm3, real.pieces[i].volume_mm3, 1e-9);

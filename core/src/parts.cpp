@@ -1,6 +1,6 @@
 #include "volseg/parts.h"
 
-#include "detail/plane_cut.h"
+#include "tet_edit/plane_cut.h"
 #include "detail/rebuild_parts.h"
 
 #include <algorithm>
@@ -48,7 +48,7 @@ void measure(Interface& iface, const std::vector<Vec3>& positions) {
 // face (random access across the mesh: the costly part of the check).
 Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                     const std::vector<uint32_t>& region_label,
-                    detail::BoundaryIndex& boundary_of, bool mutual_neighbors) {
+                    tet_edit::BoundaryIndex& boundary_of, bool mutual_neighbors) {
   const size_t nt = m.tets.size(), nv = m.positions.size();
   if (tet_region.size() != nt) {
     return make_error(ErrorCode::kInvalidOption,
@@ -129,7 +129,7 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
 Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                             const std::vector<uint32_t>& region_label, Context& ctx,
                             bool check_neighbors) {
-  detail::BoundaryIndex boundary_of;
+  tet_edit::BoundaryIndex boundary_of;
   if (Status s = check_inputs(m, tet_region, region_label, boundary_of, check_neighbors); !s)
     return s.error();
   const size_t nt = m.tets.size();

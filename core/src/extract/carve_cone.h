@@ -23,9 +23,14 @@
 #include "volseg/mesh.h"
 #include "volseg/result.h"
 #include "volseg/tet_mesh.h"
-#include "detail/plane_cut.h"
+#include "tet_edit/plane_cut.h"
 
-namespace volseg::detail {
+namespace volseg::extract {
+
+using tet_edit::BoundaryIndex;
+using tet_edit::CutScratch;
+using tet_edit::Plane;
+using tet_edit::StampSet;
 
 struct CarveSource {
   std::array<Vec3, 4> corners{};  // the locking tet's vertices
@@ -81,4 +86,4 @@ size_t carve_reach(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
                    const std::vector<CarveSource>& sources, const Vec3& d, const CarveOptions& options,
                    StampSet* seen = nullptr);
 
-}  // namespace volseg::detail
+}  // namespace volseg::extract

@@ -30,7 +30,7 @@
 #include "volseg/mesh.h"
 #include "volseg/parts.h"
 
-namespace volseg::detail {
+namespace volseg::extract {
 
 struct SweepHits {
   size_t forward_rays = 0;   // rays cast from P's vertices (after culling)
@@ -120,4 +120,4 @@ class SweepTester {
   std::unique_ptr<Impl> impl_;
 };
 
-}  // namespace volseg::detail
+}  // namespace volseg::extract

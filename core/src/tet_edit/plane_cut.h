@@ -24,7 +24,7 @@
 #include "volseg/tet_mesh.h"
 #include "tet_edit/feature_size.h"
 
-namespace volseg::detail {
+namespace volseg::tet_edit {
 
 struct Plane {
   Vec3 anchor{0, 0, 0};
@@ -115,7 +115,7 @@ struct BoundaryIndex {
 };
 
 Result<PlaneCut> cut_region(TetMesh& mesh, std::vector<uint32_t>& tet_region, uint32_t region,
-                            const Plane& plane, const tet_edit::FeatureSize& feature, Context& ctx,
+                            const Plane& plane, const FeatureSize& feature, Context& ctx,
                             const std::vector<uint32_t>* region_tets = nullptr,
                             BoundaryIndex* boundary_index = nullptr,
                             CutScratch* scratch = nullptr);
@@ -162,7 +162,7 @@ struct PiecesAcross {
 // planes on one mesh computes them once).
 PiecesAcross pieces_across(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
                            uint32_t region, const Plane& plane,
-                           const tet_edit::FeatureSize& feature,
+                           const FeatureSize& feature,
                            const std::vector<double>* volumes = nullptr);
 
 // The fraction of a simplex's measure (a triangle's area, a tet's volume) on
@@ -180,4 +180,4 @@ double section_area(const std::array<Vec3, 4>& corners, const double* side);
 TetMesh region_submesh(const TetMesh& mesh, const std::vector<uint32_t>& tet_region,
                        uint32_t region, std::vector<uint32_t>* origin = nullptr);
 
-}  // namespace volseg::detail
+}  // namespace volseg::tet_edit

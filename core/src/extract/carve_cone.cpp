@@ -1,12 +1,13 @@
-#include "detail/carve.h"
+#include "extract/carve_cone.h"
 
 #include <algorithm>
 #include <cmath>
 #include <optional>
 
 #include "detail/vec3_ops.h"
+#include "tet_edit/convex_cut.h"
 
-namespace volseg::detail {
+namespace volseg::extract {
 namespace {
 
 constexpr uint32_t kReached = 0xFFFFFFFEu;  // marks while flooding
@@ -220,46 +221,12 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
     }
     for (uint32_t t : inside) tet_region[t] = scratch;
     // Clip by one facet after the other; what falls outside goes back.
-    for (const Plane& f : facets) {
-      bool crosses = false;
-      for (uint32_t t : inside) {
-        double lo = 1e300, hi = -1e300;
-        for (uint32_t v : m.tets[t]) {
-          const double x = signed_dist(f, m.positions[v]);
-          lo = std::min(lo, x), hi = std::max(hi, x);
-        }
-        if (lo < -tol && hi > tol) {
-          crosses = true;
-          break;
-        }
-      }
-      const size_t before = m.tets.size();
-      if (crosses) {
-        auto cut = cut_region(m, tet_region, scratch, f, feature, ctx, &inside, &records, &cut_scratch);
-        if (!cut.ok()) return cut.error();
-        ++out.cuts;
-        out.new_tets += cut->new_tets;
-        for (size_t t = before; t < m.tets.size(); ++t)
-          if (tet_region[t] == scratch) inside.push_back(static_cast<uint32_t>(t));
-      }
-      // After the cut no tet crosses: one outside the facet has a corner beyond
-      // it, on the side the cut gave it (a corner snapped onto the cut is on it).
-      std::vector<uint32_t> kept;
-      for (uint32_t t : inside) {
-        double hi = -1e300;
-        for (uint32_t v : m.tets[t]) {
-          const double x = crosses ? cut_scratch.side[v] : signed_dist(f, m.positions[v]);
-          hi = std::max(hi, crosses ? x : (x <= tol ? 0 : x));
-        }
-        if (hi <= 0) {
-          kept.push_back(t);
-        } else {
-          tet_region[t] = region;
-        }
-      }
-      inside = std::move(kept);
-      if (inside.empty()) break;
-    }
+    auto clipped = tet_edit::cut_to_convex(m, tet_region, scratch, region, std::move(inside), facets,
+                                           feature, ctx, records, cut_scratch);
+    if (!clipped.ok()) return clipped.error();
+    out.cuts += clipped->cuts;
+    out.new_tets += clipped->new_tets;
+    inside = std::move(clipped->inside);
     if (inside.empty()) {
       ++out.sources_empty;
       continue;
@@ -319,4 +286,4 @@ size_t carve_reach(const TetMesh& m, const std::vector<uint32_t>& tet_region, ui
   return reach;
 }
 
-}  // namespace volseg::detail
+}  // namespace volseg::extract

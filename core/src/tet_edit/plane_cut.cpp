@@ -1,4 +1,4 @@
-#include "detail/plane_cut.h"
+#include "tet_edit/plane_cut.h"
 
 #include <algorithm>
 #include <array>
@@ -12,7 +12,7 @@
 
 #include "detail/vec3_ops.h"
 
-namespace volseg::detail {
+namespace volseg::tet_edit {
 namespace {
 
 using Edge = std::array<uint32_t, 2>;
@@ -29,7 +29,7 @@ int position(const std::array<T, 4>& t, T v) {
 }  // namespace
 
 Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint32_t region,
-                            const Plane& plane, const tet_edit::FeatureSize& feature,
+                            const Plane& plane, const FeatureSize& feature,
                             Context& ctx, const std::vector<uint32_t>* region_tets,
                             BoundaryIndex* boundary_index, CutScratch* scratch) {
   const double tol = feature.on_plane_mm;
@@ -78,7 +78,7 @@ Result<PlaneCut> cut_region(TetMesh& m, std::vector<uint32_t>& tet_region, uint3
   }
   auto side = [&](uint32_t v) { return local ? sc.side[v] : out.side[v]; };
   // A cut point within the minimum feature size of an edge end goes to that end.
-  tet_edit::snap_crossings(m, mine, feature, side,
+  snap_crossings(m, mine, feature, side,
                            [&](uint32_t v) { (local ? sc.side[v] : out.side[v]) = 0; });
   sc.counted.begin(nv0);
   for (uint32_t t : mine)
@@ -544,7 +544,7 @@ double section_area(const std::array<Vec3, 4>& c, const double* s) {
 
 PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                            uint32_t region, const Plane& plane,
-                           const tet_edit::FeatureSize& feature,
+                           const FeatureSize& feature,
                            const std::vector<double>* volumes) {
   const double tol = feature.on_plane_mm;
   if (volumes && volumes->size() != m.tets.size()) volumes = nullptr;
@@ -563,7 +563,7 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
     std::vector<uint32_t> mine;
     for (uint32_t t = 0; t < nt; ++t)
       if (tet_region[t] == region) mine.push_back(t);
-    tet_edit::snap_crossings(
+    snap_crossings(
         m, mine, feature, [&](uint32_t v) { return out.side[v]; },
         [&](uint32_t v) { out.side[v] = 0; });
   }
@@ -721,4 +721,4 @@ TetMesh region_submesh(const TetMesh& m, const std::vector<uint32_t>& tet_region
   return sub;
 }
 
-}  // namespace volseg::detail
+}  // namespace volseg::tet_edit

@@ -8,7 +8,7 @@
 #include "volseg/mesh.h"
 #include "volseg/parts.h"
 
-namespace volseg::detail {
+namespace volseg::extract {
 
 // Eq. (12)-(13) for one interface I_ab, evaluated from part a.
 // Convention: n_k is the area-weighted normal at v_k of the interface faces
@@ -53,4 +53,4 @@ struct SurroundOrder {
 SurroundOrder surround_order(size_t nodes, const std::vector<SurroundEdge>& edges,
                              const std::vector<double>& weight, const std::vector<char>& active);
 
-}  // namespace volseg::detail
+}  // namespace volseg::extract

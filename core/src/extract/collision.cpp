@@ -1,5 +1,5 @@
 // The extraction test: vertex rays through shadow grids, edges by box intersection.
-#include "detail/extractability.h"
+#include "extract/collision.h"
 
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/box_intersection_d.h>
@@ -21,7 +21,7 @@
 #include "detail/edge_buckets.h"
 #include "detail/vec3_ops.h"
 
-namespace volseg::detail {
+namespace volseg::extract {
 namespace {
 
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
@@ -137,7 +137,7 @@ struct PartFaces {
     for (size_t f = 0; f < local_tris.size(); ++f)
       for (int k = 0; k < 3; ++k) global_tris[f][k] = global_vertex[local_tris[f][k]];
     std::vector<uint32_t> start;
-    const std::vector<Half> half = edges_by_low_vertex<Half>(
+    const std::vector<Half> half = detail::edges_by_low_vertex<Half>(
         global_tris, set.positions.size(),
         [&](uint32_t f, int k, uint32_t, uint32_t hi) { return Half{hi, f, global_tris[f][(k + 2) % 3]}; },
         start);
@@ -1136,4 +1136,4 @@ SweepHits SweepTester::run(const Vec3& dir, size_t give_up_after, bool edges) co
   return out;
 }
 
-}  // namespace volseg::detail
+}  // namespace volseg::extract

@@ -1,4 +1,4 @@
-#include "detail/surround_graph.h"
+#include "extract/surround_graph.h"
 
 #include <boost/graph/adjacency_list.hpp>
 #include <boost/graph/strong_components.hpp>
@@ -9,7 +9,7 @@
 
 #include "detail/vec3_ops.h"
 
-namespace volseg::detail {
+namespace volseg::extract {
 namespace {
 
 }  // namespace
@@ -126,4 +126,4 @@ SurroundOrder surround_order(size_t nodes, const std::vector<SurroundEdge>& edge
   return out;
 }
 
-}  // namespace volseg::detail
+}  // namespace volseg::extract

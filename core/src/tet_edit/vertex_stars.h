@@ -9,7 +9,7 @@
 
 #include "volseg/tet_mesh.h"
 
-namespace volseg::detail {
+namespace volseg::tet_edit {
 
 // The outer vertices, and the tets at a vertex, found when first asked for
 // by a walk across the faces at the vertex from a tet that has it (a
@@ -51,4 +51,4 @@ class VertexStars {
   std::unordered_map<uint32_t, std::vector<uint32_t>> stars_;
 };
 
-}  // namespace volseg::detail
+}  // namespace volseg::tet_edit

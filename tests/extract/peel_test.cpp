@@ -1,0 +1,74 @@
+// Peeling (extract/peel.cpp).
+#include <gtest/gtest.h>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <map>
+#include <random>
+#include <set>
+
+#include "detail/rebuild_parts.h"
+#include "extract/carve_cone.h"
+#include "extract/collision.h"
+#include "extract/surround_graph.h"
+#include "plan_check.h"
+#include "stage4_cases.h"
+#include "tet_edit/plane_cut.h"
+#include "tet_edit/vertex_stars.h"
+#include "tet_grid.h"
+#include "volseg/extract.h"
+#include "volseg/parts.h"
+#include "volseg/verify.h"
+
+namespace volseg {
+namespace {
+
+using namespace test;  // NOLINT: the shared cases
+using test::TetGrid;
+using test::expect_plan_holds;
+using test::sampled_sweep_collision;
+
+// Two halves of a box, and a hook: the upper part reaches down through the
+// lower one (a column) and under one of its cubes (a foot), so neither can
+// leave in one piece. The hook is interior (no outer face): moving its tets
+// across the interface frees the parts without a split.
+TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
+  auto rule = [](const Vec3& p) {
+    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+              k = static_cast<int>(std::floor(p[2]));
+    if (k >= 3) return 1u;
+    if (j == 2 && ((i == 3 && k >= 1) || (i == 2 && k == 1))) return 1u;  // column and foot
+    return 0u;
+  };
+  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  for (Vec3 d : {Vec3{0, 0, 1}, Vec3{0.3, 0.2, 1}})
+    EXPECT_FALSE(check_extractable(c.parts, 1, d, {0}).ok()) << "the foot is under a cube of part 0";
+  EXPECT_FALSE(check_extractable(c.parts, 0, {0, 0, -1}, {1}).ok());
+  ExtractionPlan plan = run(c);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_TRUE(plan.splits.empty());
+  EXPECT_EQ(plan.peeled_parts, 1u);
+  EXPECT_GT(plan.peeled_tets, 0u);
+  EXPECT_EQ(c.parts.parts.size(), 2u);
+  expect_valid(c);
+  expect_plan_holds(c.parts, plan, 0.25);
+  // Only interior tets moved: the outer faces keep their labels (expect_valid's
+  // conformance), and the volumes still add up to the box.
+  EXPECT_NEAR(c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3, 216, 1e-9);
+  ExtractOptions no_peel;
+  no_peel.peel = false;
+  no_peel.max_splits = 2;
+  Case d = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ExtractionPlan split_plan = run(d, no_peel);
+  EXPECT_FALSE(split_plan.splits.empty()) << "without peeling only a split helps";
+}
+
+
+}  // namespace
+}  // namespace volseg

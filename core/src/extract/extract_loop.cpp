@@ -1,8 +1,10 @@
+// Stage 4's driver (§3.4): take off every part that can leave, and when none
+// can, mend the outermost locked part (peel, straighten, carve) or bi-split
+// it; at the end, verify the plan on the final meshes.
 #include "extract/internal.h"
 
 #include <algorithm>
 #include <chrono>
-#include <cmath>
 #include <optional>
 
 #include <tbb/parallel_for.h>
@@ -11,58 +13,450 @@
 #include "extract/surround_graph.h"
 
 namespace volseg::extract {
+namespace {
 
-Status check_options(const ExtractOptions& o) {
-  auto bad = [](const std::string& what) { return make_error(ErrorCode::kInvalidOption, what); };
-  if (o.direction_samples < 0 || o.direction_samples > 100000)
-    return bad("direction_samples must be in [0, 100000]");
-  // Sliding contact (clearance 0) is not accepted: the collision test counts
-  // a ray grazing along a shared face as a hit.
-  if (!(o.min_clearance > 0 && o.min_clearance < 1)) return bad("min_clearance must be in (0, 1)");
-  if (o.max_global_tests < 1) return bad("max_global_tests must be >= 1");
-  if (o.straighten_directions < 1) return bad("straighten_directions must be >= 1");
-  if (!(o.surround_min_convexity >= 0 && o.surround_min_convexity <= 1))
-    return bad("surround_min_convexity must be in [0, 1]");
-  if (o.max_splits < 0) return bad("max_splits must be >= 0");
-  if (!(o.min_piece_volume_mm3 >= 0) || !std::isfinite(o.min_piece_volume_mm3))
-    return bad("min_piece_volume_mm3 must be >= 0");
-  if (!(o.min_piece_fraction >= 0 && o.min_piece_fraction < 0.5))
-    return bad("min_piece_fraction must be in [0, 0.5)");
-  if (!(o.min_piece_thickness_mm >= 0) || !std::isfinite(o.min_piece_thickness_mm))
-    return bad("min_piece_thickness_mm must be >= 0");
-  if (o.plane_trials < 1) return bad("plane_trials must be >= 1");
-  if (!(o.snap_rel_tol >= 0 && o.snap_rel_tol < 1e-3)) return bad("snap_rel_tol must be in [0, 1e-3)");
-  if (!(o.min_feature_rel >= 0 && o.min_feature_rel < 0.5))
-    return bad("min_feature_rel must be in [0, 0.5)");
-  if (!(o.min_feature_mm >= 0) || !std::isfinite(o.min_feature_mm))
-    return bad("min_feature_mm must be >= 0");
-  if (!(o.carve_min_feature_rel >= 0 && o.carve_min_feature_rel < 0.5))
-    return bad("carve_min_feature_rel must be in [0, 0.5)");
-  if (!(o.carve_min_feature_mm >= 0) || !std::isfinite(o.carve_min_feature_mm))
-    return bad("carve_min_feature_mm must be >= 0");
-  if (!(o.carve_sin_tilt >= 0 && o.carve_sin_tilt < 1)) return bad("carve_sin_tilt must be in [0, 1)");
-  if (!(o.peel_max_violating >= 0 && o.peel_max_violating <= 1))
-    return bad("peel_max_violating must be in [0, 1]");
-  if (!(o.peel_max_tets >= 0 && o.peel_max_tets <= 1)) return bad("peel_max_tets must be in [0, 1]");
-  if (o.peel_max_rounds < 0) return bad("peel_max_rounds must be >= 0");
-  if (!(o.carve_max_volume > 0 && o.carve_max_volume <= 1))
-    return bad("carve_max_volume must be in (0, 1]");
-  if (!(o.carve_max_new_tets > 0 && o.carve_max_new_tets <= 10))
-    return bad("carve_max_new_tets must be in (0, 10]");
+// What each round of the loop works on: the parts still in place, in the
+// surround graph's order, with the search that failed for each.
+struct Round {
+  std::vector<uint32_t> remaining;
+  SurroundOrder order;
+  std::vector<Search> searches;  // by position in order.order, up to the first found
+  std::vector<char> in_r;        // by part: still in place
+  // in_r without part p.
+  std::vector<char> others_than(uint32_t p) const {
+    std::vector<char> out = in_r;
+    out[p] = 0;
+    return out;
+  }
+  std::vector<uint32_t> remaining_but(uint32_t p) const {
+    std::vector<uint32_t> out;
+    for (uint32_t r : remaining)
+      if (r != p) out.push_back(r);
+    return out;
+  }
+};
+
+class ExtractionLoop {
+ public:
+  ExtractionLoop(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                 std::vector<uint32_t>& region_label, PartSet& set, const ExtractOptions& opt,
+                 Context& ctx)
+      : tets_(tets), tet_region_(tet_region), region_label_(region_label), set_(set), opt_(opt),
+        ctx_(ctx), sphere_(fibonacci_sphere(opt.direction_samples)) {
+    const size_t n = set.parts.size();
+    gone_.assign(n, 0);
+    failure_.resize(n);
+    plan_.parts.assign(n, {});
+    splits_left_ = opt.max_splits;
+    changed_at_.assign(n, 1);
+    peel_failed_at_.assign(n, 0);
+    straighten_failed_at_.assign(n, 0);
+    carve_failed_at_.assign(n, 0);
+  }
+
+  Result<ExtractionPlan> run();
+
+ private:
+  // One round: a part leaves, or the mesh changed and the next round decides.
+  Status round_with(Round& r);
+  Round start_round(std::vector<uint32_t> remaining);
+  Result<int64_t> search_all(Round& r);
+  Result<int64_t> peel(const Round& r);
+  Result<int64_t> straighten(const Round& r);
+  Result<int64_t> carve(const Round& r);
+  Result<bool> carve_along(uint32_t p, const Round& r, const CarvePlan& cp, const Vec3& d);
+  Result<bool> split(const Round& r);
+  void give_up(const Round& r, const std::vector<std::string>& why);
+  Status verify();
+  bool verify_part(size_t k, ExtractabilityCheck chk, std::string& first_problem);
+  void touch_neighbors(uint32_t q);
+  bool search_again(uint32_t p, const std::vector<uint32_t>& remaining);
+  void take_off(uint32_t p);
+  // Seconds per step, for the report: the clock runs from the last lap to now.
+  void lap(double& into) {
+    const auto now = std::chrono::steady_clock::now();
+    into += std::chrono::duration<double>(now - lap_start_).count();
+    lap_start_ = now;
+  }
+
+  TetMesh& tets_;
+  std::vector<uint32_t>& tet_region_;
+  std::vector<uint32_t>& region_label_;
+  PartSet& set_;
+  const ExtractOptions& opt_;
+  Context& ctx_;
+  const std::vector<Vec3> sphere_;
+  ExtractionPlan plan_;
+  std::chrono::steady_clock::time_point lap_start_ = std::chrono::steady_clock::now();
+  PartFacesCache part_faces_;  // the parts' collision faces, rebuilt only where a part changed
+  std::vector<uint32_t> saved_region_;  // a carving attempt's undo (the mesh's: a journal)
+  std::vector<char> gone_;
+  std::vector<std::string> failure_;
+  int splits_left_ = 0;
+  // A failed peel (straightening, carving) is retried only after the part or
+  // a neighbour changed.
+  uint64_t version_ = 1;
+  std::vector<uint64_t> changed_at_, peel_failed_at_, straighten_failed_at_, carve_failed_at_;
+  CarveScratch carve_marks_;  // the carvings' marks, sized for the mesh once
+  // Vertex stars for straightening: they depend on the tets and the outer
+  // faces only, which only carving and splits change (straightening moves
+  // vertices, peeling relabels tets), so the stars found serve until then.
+  uint64_t topology_ = 0, stars_topology_ = 0;
+  std::optional<tet_edit::VertexStars> stars_;
+};
+
+void ExtractionLoop::touch_neighbors(uint32_t q) {
+  ++version_;
+  changed_at_[q] = version_;
+  for (const Interface& in : set_.interfaces) {
+    if (in.a == q) changed_at_[in.b] = version_;
+    if (in.b == q) changed_at_[in.a] = version_;
+  }
+}
+
+// After a local fix (peel, straighten, carve) of part p: a fresh direction
+// search against the other parts in place; a verified direction is recorded.
+bool ExtractionLoop::search_again(uint32_t p, const std::vector<uint32_t>& remaining) {
+  std::vector<uint32_t> others;
+  for (uint32_t r : remaining)
+    if (r != p) others.push_back(r);
+  LazyScene scene(set_, remaining, &part_faces_);
+  Search s = search_direction(set_, p, others, scene, sphere_, opt_);
+  plan_.directions_tested += s.directions;
+  plan_.collision_tests += s.collision_tests;
+  if (s.found) {
+    plan_.parts[p].direction = s.direction;
+    plan_.parts[p].clearance = s.clearance;
+  }
+  return s.found;
+}
+
+// Part p leaves next: its place in the order, and its neighbours may move now.
+void ExtractionLoop::take_off(uint32_t p) {
+  plan_.parts[p].order = static_cast<int32_t>(plan_.extraction_order.size());
+  plan_.extraction_order.push_back(p);
+  gone_[p] = 1;
+  touch_neighbors(p);
+}
+
+Result<ExtractionPlan> ExtractionLoop::run() {
+  for (;;) {
+    if (Status s = ctx_.check(); !s) return s.error();
+    std::vector<uint32_t> remaining;
+    for (uint32_t i = 0; i < set_.parts.size(); ++i)
+      if (!gone_[i]) remaining.push_back(i);
+    ctx_.progress("extract", 1.0 - static_cast<double>(remaining.size()) /
+                                       static_cast<double>(std::max<size_t>(set_.parts.size(), 1)));
+    if (remaining.empty()) break;
+    Round r = start_round(std::move(remaining));
+    if (Status s = round_with(r); !s) return s.error();
+  }
+  if (Status s = verify(); !s) return s.error();
+  return std::move(plan_);
+}
+
+// Processing sequence (§3.4): outermost first, the largest of a cycle.
+Round ExtractionLoop::start_round(std::vector<uint32_t> remaining) {
+  Round r;
+  r.remaining = std::move(remaining);
+  SurroundGraph graph = build_surround_graph(set_, opt_.surround_min_convexity);
+  std::vector<double> volume(set_.parts.size());
+  for (const Part& p : set_.parts) volume[p.index] = p.volume_mm3;
+  std::vector<char> active(set_.parts.size());
+  for (size_t i = 0; i < active.size(); ++i) active[i] = gone_[i] ? 0 : 1;
+  r.order = surround_order(set_.parts.size(), graph.edges, volume, active);
+  const auto& order = r.order;
+  if (!order.cycle_breaks.empty() && order.cycle_breaks[0] == order.order[0] &&
+      std::find(plan_.cycle_breaks.begin(), plan_.cycle_breaks.end(), order.order[0]) ==
+          plan_.cycle_breaks.end())
+    plan_.cycle_breaks.push_back(order.order[0]);
+  r.in_r.assign(set_.parts.size(), 0);
+  for (uint32_t q : r.remaining) r.in_r[q] = 1;
+  return r;
+}
+
+Status ExtractionLoop::round_with(Round& r) {
+  Result<int64_t> taken = search_all(r);
+  lap(plan_.step_seconds.search);
+  // Nothing can leave. Tet-scale interlocks first (peel), then the overhangs
+  // smoothing left (straighten), then the locks left (carve), outermost first.
+  using Step = Result<int64_t> (ExtractionLoop::*)(const Round&);
+  const std::pair<bool, Step> fixes[] = {{opt_.peel, &ExtractionLoop::peel},
+                                         {opt_.straighten, &ExtractionLoop::straighten},
+                                         {opt_.carve, &ExtractionLoop::carve}};
+  double* laps[] = {&plan_.step_seconds.peel, &plan_.step_seconds.straighten,
+                    &plan_.step_seconds.carve};
+  for (size_t i = 0; i < 3 && taken.ok() && *taken < 0; ++i) {
+    if (!fixes[i].first) continue;
+    taken = (this->*fixes[i].second)(r);
+    lap(*laps[i]);
+  }
+  if (!taken.ok()) return taken.error();
+  if (*taken >= 0) {
+    take_off(static_cast<uint32_t>(*taken));
+    return {};
+  }
+  Result<bool> split_done = split(r);
+  lap(plan_.step_seconds.split);
+  if (!split_done.ok()) return split_done.error();
   return {};
 }
 
-}  // namespace volseg::extract
+// Any part that can leave now is taken: removing a part only removes
+// obstacles, so taking one never blocks another. The graph order is the
+// preference; a part is mended or split only when none can leave.
+Result<int64_t> ExtractionLoop::search_all(Round& r) {
+  LazyScene scene(set_, r.remaining, &part_faces_);
+  for (uint32_t p : r.order.order) {
+    if (Status s = ctx_.check(); !s) return s.error();
+    Search s = search_direction(set_, p, r.remaining_but(p), scene, sphere_, opt_);
+    plan_.directions_tested += s.directions;
+    plan_.collision_tests += s.collision_tests;
+    if (s.found) {
+      plan_.parts[p].direction = s.direction;
+      plan_.parts[p].clearance = s.clearance;
+      return int64_t{p};
+    }
+    r.searches.push_back(std::move(s));
+  }
+  return int64_t{-1};
+}
 
-namespace volseg {
+Result<int64_t> ExtractionLoop::peel(const Round& r) {
+  for (uint32_t p : r.order.order) {
+    if (peel_failed_at_[p] >= changed_at_[p]) continue;  // nothing new since it failed
+    const std::vector<char> in_r_p = r.others_than(p);
+    const PeelTarget target = peel_target(set_, p, in_r_p, sphere_, opt_);
+    if (target.blocking_fraction > opt_.peel_max_violating || target.blocking_fraction <= 0)
+      continue;
+    const std::vector<uint32_t> saved = tet_region_;
+    auto peeled = peel_part(tets_, tet_region_, region_label_, set_, p, in_r_p, target.direction,
+                            opt_, ctx_);
+    if (!peeled.ok()) return peeled.error();
+    if (peeled->rebuilt && search_again(p, r.remaining)) {
+      ++plan_.peeled_parts;
+      plan_.peeled_tets += peeled->moved;
+      return int64_t{p};
+    }
+    peel_failed_at_[p] = version_;
+    tet_region_ = saved;  // no use: the partition goes back as it was
+    if (peeled->rebuilt) {
+      auto back = detail::rebuild_parts(tets_, tet_region_, region_label_, ctx_);
+      if (!back.ok()) return back.error();
+      set_ = std::move(*back);
+    }
+  }
+  return int64_t{-1};
+}
 
-using namespace extract;  // NOLINT: the stage's own internals
+Result<int64_t> ExtractionLoop::straighten(const Round& r) {
+  for (uint32_t p : r.order.order) {
+    if (straighten_failed_at_[p] >= changed_at_[p]) continue;
+    straighten_failed_at_[p] = version_;
+    const std::vector<char> in_r_p = r.others_than(p);
+    const PeelTarget target = peel_target(set_, p, in_r_p, sphere_, opt_);
+    if (target.blocking_fraction > opt_.straighten_max_blocking || target.blocking_fraction <= 0)
+      continue;
+    const std::vector<Vec3> saved = tets_.positions;
+    if (!stars_ || stars_topology_ != topology_) {
+      if (!stars_) stars_.emplace();
+      stars_->reset(tets_);
+    }
+    stars_topology_ = topology_;
+    // The direction that blocks the least area may run along the loop's
+    // edges, where no face can clear it: the runners-up are tried too.
+    StraightenResult st =
+        straighten_part(tets_, tet_region_, *stars_, set_, p, in_r_p, target.direction, opt_);
+    for (const Vec3& alt : target.runners_up) {
+      if (st.blocking_after == 0) break;
+      std::vector<Vec3> kept = tets_.positions;
+      tets_.positions = saved;
+      StraightenResult other = straighten_part(tets_, tet_region_, *stars_, set_, p, in_r_p, alt, opt_);
+      if (other.blocking_after < st.blocking_after) {
+        st = other;
+      } else {
+        tets_.positions = std::move(kept);
+      }
+    }
+    if (st.moved_vertices == 0) continue;
+    if (Status u = update_positions(set_, tets_.positions); !u) return u.error();
+    if (search_again(p, r.remaining)) {
+      ++plan_.straightened_parts;
+      plan_.straightened_vertices += st.moved_vertices;
+      return int64_t{p};
+    }
+    tets_.positions = saved;  // no use: the geometry goes back
+    if (Status u = update_positions(set_, tets_.positions); !u) return u.error();
+  }
+  return int64_t{-1};
+}
 
-Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& tet_region,
-                                         std::vector<uint32_t>& region_label, PartSet& set,
-                                         const ExtractOptions& opt, Context& ctx) {
-  const auto t_start = std::chrono::steady_clock::now();
-  if (Status s = check_options(opt); !s) return s.error();
+// Carve the material under the locking tets out of the part (exact cuts),
+// outermost part first, the carvings that would clip the fewest tets first.
+Result<int64_t> ExtractionLoop::carve(const Round& r) {
+  for (uint32_t p : r.order.order) {
+    if (carve_failed_at_[p] >= changed_at_[p]) continue;
+    carve_failed_at_[p] = version_;
+    const std::vector<char> in_r_p = r.others_than(p);
+    LazyScene others_scene(set_, r.remaining, &part_faces_);
+    const std::vector<Vec3> dirs = carve_directions(tets_, tet_region_, region_label_, set_, p, in_r_p,
+                                                    r.remaining_but(p), others_scene, sphere_, opt_);
+    std::vector<CarvePlan> plans;
+    std::vector<std::pair<size_t, size_t>> by_reach;  // (reach, index in dirs)
+    for (size_t i = 0; i < dirs.size(); ++i) {
+      plans.push_back(plan_carving(tets_, tet_region_, region_label_, set_, p, in_r_p, dirs[i], opt_));
+      by_reach.emplace_back(carve_reach(tets_, tet_region_, set_.parts[p].region, plans.back().sources,
+                                        dirs[i], plans.back().options, &carve_marks_.seen),
+                            i);
+    }
+    std::stable_sort(by_reach.begin(), by_reach.end());
+    for (const auto& [reach, i] : by_reach) {
+      if (Status s = ctx_.check(); !s) return s.error();
+      auto kept = carve_along(p, r, plans[i], dirs[i]);
+      if (!kept.ok()) return kept.error();
+      if (*kept) return int64_t{p};
+    }
+  }
+  return int64_t{-1};
+}
+
+// One carving of part p along d: kept when p can leave afterwards, else undone.
+Result<bool> ExtractionLoop::carve_along(uint32_t p, const Round& r, const CarvePlan& cp,
+                                         const Vec3& d) {
+  ++topology_;  // the cuts change it, and so does the undo
+  tet_edit::MeshJournal& journal = carve_marks_.cut.journal;
+  journal.begin(tets_);  // the cuts log what they overwrite
+  saved_region_ = tet_region_;  // into the buffer of the attempt before
+  auto carved = carve_part(tets_, tet_region_, region_label_, set_, p, cp, d, ctx_, carve_marks_);
+  if (!carved.ok()) return carved.error();
+  if (carved->rebuilt) {
+    std::swap(set_, carved->fresh);  // the old parts wait in the outcome
+    if (search_again(p, r.remaining)) {
+      journal.end();
+      ++plan_.carved_parts;
+      plan_.carved_tets += carved->moved_tets;
+      return true;
+    }
+    std::swap(set_, carved->fresh);
+  }
+  journal.restore(tets_);  // back; the buffers stay for the next attempt
+  std::swap(tet_region_, saved_region_);
+  return false;
+}
+
+// Still nothing can leave: bi-split, outermost first; when no split is
+// possible, the outermost part goes unverified.
+Result<bool> ExtractionLoop::split(const Round& r) {
+  std::vector<std::string> why(r.order.order.size());
+  for (size_t k = 0; k < r.order.order.size() && splits_left_ > 0; ++k) {
+    const uint32_t p = r.order.order[k];
+    ++topology_;
+    auto attempt = split_part(tets_, tet_region_, region_label_, set_, p, r.others_than(p),
+                              r.searches[k].best, sphere_, opt_, ctx_);
+    if (!attempt.ok()) return attempt.error();
+    if (!attempt->done) {
+      why[k] = attempt->reason;
+      continue;
+    }
+    --splits_left_;
+    plan_.splits.push_back(std::move(attempt->record));
+    // New pieces are appended; earlier part indices are unchanged.
+    const size_t n = set_.parts.size();
+    gone_.resize(n, 0);
+    failure_.resize(n);
+    plan_.parts.resize(n);
+    changed_at_.resize(n, version_);
+    peel_failed_at_.resize(n, 0);
+    straighten_failed_at_.resize(n, 0);
+    carve_failed_at_.resize(n, 0);
+    for (uint32_t piece : plan_.splits.back().pieces) touch_neighbors(piece);
+    return true;
+  }
+  give_up(r, why);
+  return false;
+}
+
+// The outermost part goes with its best direction, unverified.
+void ExtractionLoop::give_up(const Round& r, const std::vector<std::string>& why) {
+  const uint32_t p = r.order.order[0];
+  std::string reason = r.searches[0].reason;
+  if (splits_left_ <= 0) reason += "; max_splits (" + std::to_string(opt_.max_splits) + ") reached";
+  else if (!why[0].empty()) reason += "; split: " + why[0];
+  failure_[p] = reason;
+  plan_.unextractable.push_back(p);
+  plan_.parts[p].direction = r.searches[0].best;
+  plan_.parts[p].clearance = r.searches[0].best_clearance;
+  take_off(p);
+}
+
+// Verification: each part against the parts after it, by the standalone
+// test on the final meshes (later splits refined some of them).
+Status ExtractionLoop::verify() {
+  lap_start_ = std::chrono::steady_clock::now();
+  const auto& order = plan_.extraction_order;
+  // The parts' checks are independent of each other: in parallel, then read in order.
+  if (Status s = ctx_.check(); !s) return s;
+  std::vector<ExtractabilityCheck> checks(order.size());
+  part_faces_.prepare(set_, order);
+  const size_t reused_before = part_faces_.reused_verdicts();
+  tbb::parallel_for(size_t{0}, order.size(), [&](size_t k) {
+    std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
+    checks[k] = check_extractable_with(set_, order[k], plan_.parts[order[k]].direction, after, &part_faces_);
+  });
+  size_t verified = 0;
+  std::string first_problem;
+  for (size_t k = 0; k < order.size(); ++k) {
+    if (Status s = ctx_.check(); !s) return s;
+    if (verify_part(k, std::move(checks[k]), first_problem)) ++verified;
+  }
+  plan_.reused_checks = part_faces_.reused_verdicts() - reused_before;
+  std::sort(plan_.unextractable.begin(), plan_.unextractable.end());
+  plan_.assembly_order.assign(order.rbegin(), order.rend());
+  SurroundGraph final_graph = build_surround_graph(set_, opt_.surround_min_convexity);
+  for (const auto& e : final_graph.edges) plan_.surround.push_back({e.outer, e.inner, e.convexity});
+  plan_.verified = verified == order.size() && order.size() == set_.parts.size();
+  plan_.message = std::to_string(verified) + " of " + std::to_string(set_.parts.size()) +
+                  " parts verified extractable in order after " + std::to_string(plan_.splits.size()) +
+                  " splits";
+  if (!plan_.verified) {
+    plan_.message += "; unextractable:";
+    for (uint32_t p : plan_.unextractable) plan_.message += " " + std::to_string(p);
+    plan_.message += " (" + first_problem + ")";
+    ctx_.warn("extraction: " + plan_.message);
+  }
+  ctx_.progress("extract", 1.0);
+  lap(plan_.step_seconds.verify);
+  return {};
+}
+
+// The k-th part of the order against the parts after it, from its check.
+bool ExtractionLoop::verify_part(size_t k, ExtractabilityCheck chk, std::string& first_problem) {
+  const auto& order = plan_.extraction_order;
+  const uint32_t p = order[k];
+  std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
+  PartExtraction& pe = plan_.parts[p];
+  if (!chk.ok() && failure_[p].empty()) {
+    // A later split refined the meshes: search again on the final ones.
+    LazyScene scene(set_, after, &part_faces_);
+    Search s = search_direction(set_, p, after, scene, sphere_, opt_);
+    if (s.found) {
+      ExtractabilityCheck again = check_extractable_with(set_, p, s.direction, after, &part_faces_);
+      if (again.ok()) pe.direction = s.direction, pe.clearance = s.clearance, chk = again;
+    }
+  }
+  pe.verified = chk.ok() && failure_[p].empty() && chk.min_clearance >= opt_.min_clearance;
+  if (pe.verified) return true;
+  pe.problem = !failure_[p].empty() ? failure_[p]
+               : !chk.ok()          ? chk.message
+                                    : "clearance " + std::to_string(chk.min_clearance) +
+                                          " below min_clearance";
+  if (failure_[p].empty()) plan_.unextractable.push_back(p);
+  if (first_problem.empty()) first_problem = "part " + std::to_string(p) + ": " + pe.problem;
+  return false;
+}
+
+Status check_inputs(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                    const std::vector<uint32_t>& region_label, const PartSet& set) {
   if (set.positions.size() != tets.positions.size()) {
     return make_error(ErrorCode::kInvalidOption,
                       "part set has " + std::to_string(set.positions.size()) +
@@ -81,373 +475,27 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
                                                        " without a label");
     }
   }
+  return {};
+}
+
+}  // namespace
+}  // namespace volseg::extract
+
+namespace volseg {
+
+Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                         std::vector<uint32_t>& region_label, PartSet& set,
+                                         const ExtractOptions& opt, Context& ctx) {
+  const auto t_start = std::chrono::steady_clock::now();
+  if (Status s = extract::check_options(opt); !s) return s.error();
+  if (Status s = extract::check_inputs(tets, tet_region, region_label, set); !s) return s.error();
   // The part set carries the geometry (a smoothing stage moves its vertices).
   tets.positions = set.positions;
-
-  ExtractionPlan plan;
-  // Seconds per step, for the report: the clock runs from here to the next lap.
-  auto lap_start = std::chrono::steady_clock::now();
-  auto lap = [&lap_start](double& into) {
-    const auto now = std::chrono::steady_clock::now();
-    into += std::chrono::duration<double>(now - lap_start).count();
-    lap_start = now;
-  };
-  const std::vector<Vec3> sphere = fibonacci_sphere(opt.direction_samples);
-  PartFacesCache part_faces;  // the parts' collision faces, rebuilt only where a part changed
-  std::vector<uint32_t> saved_region;  // a carving attempt's undo (the mesh's: a journal)
-  std::vector<char> gone(set.parts.size(), 0);
-  std::vector<std::string> failure(set.parts.size());
-  plan.parts.assign(set.parts.size(), {});
-  int splits_left = opt.max_splits;
-  // A failed peel is retried only after the part or a neighbour changed.
-  uint64_t version = 1;
-  std::vector<uint64_t> changed_at(set.parts.size(), 1), peel_failed_at(set.parts.size(), 0);
-  std::vector<uint64_t> straighten_failed_at(set.parts.size(), 0);
-  std::vector<uint64_t> carve_failed_at(set.parts.size(), 0);
-  CarveScratch carve_marks;  // the carvings' marks, sized for the mesh once
-  // Vertex stars for straightening: they depend on the tets and the outer
-  // faces only, which only carving and splits change (straightening moves
-  // vertices, peeling relabels tets), so the stars found serve until then.
-  uint64_t topology = 0, stars_topology = 0;
-  std::optional<tet_edit::VertexStars> stars;
-  auto touch_neighbors = [&](uint32_t q) {
-    ++version;
-    changed_at[q] = version;
-    for (const Interface& in : set.interfaces) {
-      if (in.a == q) changed_at[in.b] = version;
-      if (in.b == q) changed_at[in.a] = version;
-    }
-  };
-  // After a local fix (peel, straighten) of part p: a fresh direction search
-  // against the other parts in place; a verified direction is recorded.
-  auto search_again = [&](uint32_t p, const std::vector<uint32_t>& remaining) {
-    std::vector<uint32_t> others;
-    for (uint32_t r : remaining)
-      if (r != p) others.push_back(r);
-    LazyScene scene(set, remaining, &part_faces);
-    Search s = search_direction(set, p, others, scene, sphere, opt);
-    plan.directions_tested += s.directions;
-    plan.collision_tests += s.collision_tests;
-    if (s.found) {
-      plan.parts[p].direction = s.direction;
-      plan.parts[p].clearance = s.clearance;
-    }
-    return s.found;
-  };
-  // Part p leaves next: its place in the order, and its neighbours may move now.
-  auto take_off = [&](uint32_t p) {
-    plan.parts[p].order = static_cast<int32_t>(plan.extraction_order.size());
-    plan.extraction_order.push_back(p);
-    gone[p] = 1;
-    touch_neighbors(p);
-  };
-
-  for (;;) {
-    if (Status s = ctx.check(); !s) return s.error();
-    std::vector<uint32_t> remaining;
-    for (uint32_t i = 0; i < set.parts.size(); ++i)
-      if (!gone[i]) remaining.push_back(i);
-    ctx.progress("extract", 1.0 - static_cast<double>(remaining.size()) /
-                                      static_cast<double>(std::max<size_t>(set.parts.size(), 1)));
-    if (remaining.empty()) break;
-
-    // Processing sequence (§3.4): outermost first, the largest of a cycle.
-    SurroundGraph graph = build_surround_graph(set, opt.surround_min_convexity);
-    std::vector<double> volume(set.parts.size());
-    for (const Part& p : set.parts) volume[p.index] = p.volume_mm3;
-    std::vector<char> active(set.parts.size());
-    for (size_t i = 0; i < active.size(); ++i) active[i] = gone[i] ? 0 : 1;
-    SurroundOrder order = surround_order(set.parts.size(), graph.edges, volume, active);
-    if (!order.cycle_breaks.empty() && order.cycle_breaks[0] == order.order[0] &&
-        std::find(plan.cycle_breaks.begin(), plan.cycle_breaks.end(), order.order[0]) ==
-            plan.cycle_breaks.end())
-      plan.cycle_breaks.push_back(order.order[0]);
-
-    // Any part that can leave now is taken: removing a part only removes
-    // obstacles, so taking one never blocks another. The graph order is the
-    // preference; a part is split only when none can leave.
-    LazyScene scene(set, remaining, &part_faces);
-    std::vector<Search> searches;
-    int64_t taken = -1;
-    for (uint32_t p : order.order) {
-      if (Status s = ctx.check(); !s) return s.error();
-      std::vector<uint32_t> others;
-      for (uint32_t r : remaining)
-        if (r != p) others.push_back(r);
-      Search s = search_direction(set, p, others, scene, sphere, opt);
-      plan.directions_tested += s.directions;
-      plan.collision_tests += s.collision_tests;
-      if (s.found) {
-        taken = p;
-        PartExtraction& pe = plan.parts[p];
-        pe.direction = s.direction;
-        pe.clearance = s.clearance;
-        break;
-      }
-      searches.push_back(std::move(s));
-    }
-    lap(plan.step_seconds.search);
-    if (taken >= 0) {
-      take_off(static_cast<uint32_t>(taken));
-      continue;
-    }
-
-    // Nothing can leave. Tet-scale interlocks first: peel, outermost first.
-    if (opt.peel) {
-      std::vector<char> in_r_all(set.parts.size(), 0);
-      for (uint32_t r : remaining) in_r_all[r] = 1;
-      for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
-        const uint32_t p = order.order[k];
-        if (peel_failed_at[p] >= changed_at[p]) continue;  // nothing new since it failed
-        std::vector<char> in_r_p = in_r_all;
-        in_r_p[p] = 0;
-        const PeelTarget target = peel_target(set, p, in_r_p, sphere, opt);
-        if (target.blocking_fraction > opt.peel_max_violating || target.blocking_fraction <= 0)
-          continue;
-        const std::vector<uint32_t> saved = tet_region;
-        auto peeled = peel_part(tets, tet_region, region_label, set, p, in_r_p, target.direction,
-                                opt, ctx);
-        if (!peeled.ok()) return peeled.error();
-        if (peeled->rebuilt && search_again(p, remaining)) {
-          taken = p;
-          ++plan.peeled_parts;
-          plan.peeled_tets += peeled->moved;
-          break;
-        }
-        peel_failed_at[p] = version;
-        tet_region = saved;  // no use: the partition goes back as it was
-        if (peeled->rebuilt) {
-          auto back = detail::rebuild_parts(tets, tet_region, region_label, ctx);
-          if (!back.ok()) return back.error();
-          set = std::move(*back);
-        }
-      }
-      lap(plan.step_seconds.peel);
-      if (taken >= 0) {
-        take_off(static_cast<uint32_t>(taken));
-        continue;
-      }
-    }
-
-    // Tet-scale overhangs left by smoothing: straighten, outermost first.
-    if (opt.straighten) {
-      std::vector<char> in_r_all(set.parts.size(), 0);
-      for (uint32_t r : remaining) in_r_all[r] = 1;
-      for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
-        const uint32_t p = order.order[k];
-        if (straighten_failed_at[p] >= changed_at[p]) continue;
-        straighten_failed_at[p] = version;
-        std::vector<char> in_r_p = in_r_all;
-        in_r_p[p] = 0;
-        const PeelTarget target = peel_target(set, p, in_r_p, sphere, opt);
-        if (target.blocking_fraction > opt.straighten_max_blocking || target.blocking_fraction <= 0)
-          continue;
-        const std::vector<Vec3> saved = tets.positions;
-        // The direction that blocks the least area may run along the loop's
-        // edges, where no face can clear it: the runners-up are tried too.
-        if (!stars || stars_topology != topology) {
-          if (!stars) stars.emplace();
-          stars->reset(tets);
-        }
-        stars_topology = topology;
-        StraightenResult st =
-            straighten_part(tets, tet_region, *stars, set, p, in_r_p, target.direction, opt);
-        for (const Vec3& alt : target.runners_up) {
-          if (st.blocking_after == 0) break;
-          std::vector<Vec3> kept = tets.positions;
-          tets.positions = saved;
-          StraightenResult other = straighten_part(tets, tet_region, *stars, set, p, in_r_p, alt, opt);
-          if (other.blocking_after < st.blocking_after) {
-            st = other;
-          } else {
-            tets.positions = std::move(kept);
-          }
-        }
-        if (st.moved_vertices == 0) continue;
-        if (Status u = update_positions(set, tets.positions); !u) return u.error();
-        if (search_again(p, remaining)) {
-          taken = p;
-          ++plan.straightened_parts;
-          plan.straightened_vertices += st.moved_vertices;
-          break;
-        }
-        tets.positions = saved;  // no use: the geometry goes back
-        if (Status u = update_positions(set, tets.positions); !u) return u.error();
-      }
-      lap(plan.step_seconds.straighten);
-      if (taken >= 0) {
-        take_off(static_cast<uint32_t>(taken));
-        continue;
-      }
-    }
-
-    // Tet-scale locks left: carve the material under the locking tets out of
-    // the part (exact cuts), outermost first.
-    if (opt.carve) {
-      std::vector<char> in_r_all(set.parts.size(), 0);
-      for (uint32_t r : remaining) in_r_all[r] = 1;
-      for (size_t k = 0; k < order.order.size() && taken < 0; ++k) {
-        const uint32_t p = order.order[k];
-        if (carve_failed_at[p] >= changed_at[p]) continue;
-        carve_failed_at[p] = version;
-        std::vector<char> in_r_p = in_r_all;
-        in_r_p[p] = 0;
-        std::vector<uint32_t> others;
-        for (uint32_t r : remaining)
-          if (r != p) others.push_back(r);
-        LazyScene others_scene(set, remaining, &part_faces);
-        const std::vector<Vec3> dirs = carve_directions(tets, tet_region, region_label, set, p, in_r_p,
-                                                        others, others_scene, sphere, opt);
-        // Cheapest first: the carvings that would clip the fewest tets.
-        std::vector<CarvePlan> plans;
-        std::vector<std::pair<size_t, size_t>> by_reach;  // (reach, index in dirs)
-        for (size_t i = 0; i < dirs.size(); ++i) {
-          plans.push_back(plan_carving(tets, tet_region, region_label, set, p, in_r_p, dirs[i], opt));
-          by_reach.emplace_back(carve_reach(tets, tet_region, set.parts[p].region,
-                                                    plans.back().sources, dirs[i], plans.back().options,
-                                                    &carve_marks.seen),
-                                i);
-        }
-        std::stable_sort(by_reach.begin(), by_reach.end());
-        for (const auto& [reach, i] : by_reach) {
-          const Vec3& d = dirs[i];
-          if (Status s = ctx.check(); !s) return s.error();
-          ++topology;  // the cuts change it, and so does the undo
-          tet_edit::MeshJournal& journal = carve_marks.cut.journal;
-          journal.begin(tets);  // the cuts log what they overwrite
-          saved_region = tet_region;  // into the buffer of the attempt before
-          auto carved = carve_part(tets, tet_region, region_label, set, p, plans[i], d, ctx, carve_marks);
-          if (!carved.ok()) return carved.error();
-          if (carved->rebuilt) {
-            std::swap(set, carved->fresh);  // the old parts wait in the outcome
-            if (search_again(p, remaining)) {
-              journal.end();
-              taken = p;
-              ++plan.carved_parts;
-              plan.carved_tets += carved->moved_tets;
-              break;
-            }
-            std::swap(set, carved->fresh);
-          }
-          journal.restore(tets);  // back; the buffers stay for the next attempt
-          std::swap(tet_region, saved_region);
-        }
-      }
-      lap(plan.step_seconds.carve);
-      if (taken >= 0) {
-        take_off(static_cast<uint32_t>(taken));
-        continue;
-      }
-    }
-
-    // Still nothing can leave: bi-split, outermost first.
-    bool split_done = false;
-    std::vector<std::string> why(order.order.size());
-    std::vector<char> in_r(set.parts.size(), 0);
-    for (uint32_t r : remaining) in_r[r] = 1;
-    for (size_t k = 0; k < order.order.size() && splits_left > 0; ++k) {
-      const uint32_t p = order.order[k];
-      std::vector<char> in_r_p = in_r;
-      in_r_p[p] = 0;
-      ++topology;
-      auto attempt = split_part(tets, tet_region, region_label, set, p, in_r_p, searches[k].best,
-                                sphere, opt, ctx);
-      if (!attempt.ok()) return attempt.error();
-      if (!attempt->done) {
-        why[k] = attempt->reason;
-        continue;
-      }
-      --splits_left;
-      plan.splits.push_back(std::move(attempt->record));
-      split_done = true;
-      break;
-    }
-    lap(plan.step_seconds.split);
-    if (split_done) {
-      // New pieces are appended; earlier part indices are unchanged.
-      gone.resize(set.parts.size(), 0);
-      failure.resize(set.parts.size());
-      plan.parts.resize(set.parts.size());
-      changed_at.resize(set.parts.size(), version);
-      peel_failed_at.resize(set.parts.size(), 0);
-      straighten_failed_at.resize(set.parts.size(), 0);
-      carve_failed_at.resize(set.parts.size(), 0);
-      for (uint32_t piece : plan.splits.back().pieces) touch_neighbors(piece);
-      continue;
-    }
-    // Give up on the outermost part: it goes with its best direction, unverified.
-    const uint32_t p = order.order[0];
-    std::string reason = searches[0].reason;
-    if (splits_left <= 0) reason += "; max_splits (" + std::to_string(opt.max_splits) + ") reached";
-    else if (!why[0].empty()) reason += "; split: " + why[0];
-    failure[p] = reason;
-    plan.unextractable.push_back(p);
-    plan.parts[p].direction = searches[0].best;
-    plan.parts[p].clearance = searches[0].best_clearance;
-    take_off(p);
-  }
-
-  // Verification: each part against the parts after it, by the standalone
-  // test on the final meshes (later splits refined some of them).
-  lap_start = std::chrono::steady_clock::now();
-  const auto& order = plan.extraction_order;
-  size_t verified = 0;
-  std::string first_problem;
-  // The parts' checks are independent of each other: in parallel, then read in order.
-  if (Status s = ctx.check(); !s) return s.error();
-  std::vector<ExtractabilityCheck> checks(order.size());
-  part_faces.prepare(set, order);
-  const size_t reused_before = part_faces.reused_verdicts();
-  tbb::parallel_for(size_t{0}, order.size(), [&](size_t k) {
-    std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
-    checks[k] = check_extractable_with(set, order[k], plan.parts[order[k]].direction, after, &part_faces);
-  });
-  for (size_t k = 0; k < order.size(); ++k) {
-    if (Status s = ctx.check(); !s) return s.error();
-    const uint32_t p = order[k];
-    std::vector<uint32_t> after(order.begin() + static_cast<std::ptrdiff_t>(k) + 1, order.end());
-    PartExtraction& pe = plan.parts[p];
-    ExtractabilityCheck chk = std::move(checks[k]);
-    if (!chk.ok() && failure[p].empty()) {
-      // A later split refined the meshes: search again on the final ones.
-      LazyScene scene(set, after, &part_faces);
-      Search s = search_direction(set, p, after, scene, sphere, opt);
-      if (s.found) {
-        ExtractabilityCheck again = check_extractable_with(set, p, s.direction, after, &part_faces);
-        if (again.ok()) pe.direction = s.direction, pe.clearance = s.clearance, chk = again;
-      }
-    }
-    pe.verified = chk.ok() && failure[p].empty() && chk.min_clearance >= opt.min_clearance;
-    if (pe.verified) {
-      ++verified;
-    } else {
-      pe.problem = !failure[p].empty() ? failure[p]
-                   : !chk.ok()         ? chk.message
-                                       : "clearance " + std::to_string(chk.min_clearance) +
-                                             " below min_clearance";
-      if (failure[p].empty()) plan.unextractable.push_back(p);
-      if (first_problem.empty()) first_problem = "part " + std::to_string(p) + ": " + pe.problem;
-    }
-  }
-  plan.reused_checks = part_faces.reused_verdicts() - reused_before;
-  std::sort(plan.unextractable.begin(), plan.unextractable.end());
-  plan.assembly_order.assign(order.rbegin(), order.rend());
-  SurroundGraph final_graph = build_surround_graph(set, opt.surround_min_convexity);
-  for (const auto& e : final_graph.edges) plan.surround.push_back({e.outer, e.inner, e.convexity});
-  plan.verified = verified == order.size() && order.size() == set.parts.size();
-  plan.message = std::to_string(verified) + " of " + std::to_string(set.parts.size()) +
-                 " parts verified extractable in order after " + std::to_string(plan.splits.size()) +
-                 " splits";
-  if (!plan.verified) {
-    plan.message += "; unextractable:";
-    for (uint32_t p : plan.unextractable) plan.message += " " + std::to_string(p);
-    plan.message += " (" + first_problem + ")";
-    ctx.warn("extraction: " + plan.message);
-  }
-  ctx.progress("extract", 1.0);
-  lap(plan.step_seconds.verify);
-  plan.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  extract::ExtractionLoop loop(tets, tet_region, region_label, set, opt, ctx);
+  auto plan = loop.run();
+  if (plan.ok())
+    plan->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return plan;
 }
 
-}  // namespace volseg::extract
+}  // namespace volseg

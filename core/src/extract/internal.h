@@ -1,6 +1,6 @@
 // Stage 4's internal declarations (paper §3.4, docs/method-extraction.md):
 // what the files of core/src/extract/ share. One algorithm per file:
-// extract_loop.cpp (the driver, refine_extraction), direction_search.cpp,
+// extract_loop.cpp (the driver, refine_extraction), options.cpp, direction_search.cpp,
 // shared_faces.cpp (a part's faces against the parts in place),
 // collision.cpp (the sweep test) and check_extractable.cpp, split.cpp (the
 // bi-split's plane), peel.cpp, straighten.cpp, carve.cpp (directions and
@@ -263,7 +263,7 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
                                 uint32_t part, const CarvePlan& cp, const Vec3& d, Context& ctx,
                                 CarveScratch& marks);
 
-// ---- extract_loop.cpp
+// ---- options.cpp
 
 // The options' ranges (kInvalidOption naming the field).
 Status check_options(const ExtractOptions& o);

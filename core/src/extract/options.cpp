@@ -1,0 +1,48 @@
+#include "extract/internal.h"
+
+#include <cmath>
+#include <string>
+
+namespace volseg::extract {
+
+Status check_options(const ExtractOptions& o) {
+  auto bad = [](const std::string& what) { return make_error(ErrorCode::kInvalidOption, what); };
+  if (o.direction_samples < 0 || o.direction_samples > 100000)
+    return bad("direction_samples must be in [0, 100000]");
+  // Sliding contact (clearance 0) is not accepted: the collision test counts
+  // a ray grazing along a shared face as a hit.
+  if (!(o.min_clearance > 0 && o.min_clearance < 1)) return bad("min_clearance must be in (0, 1)");
+  if (o.max_global_tests < 1) return bad("max_global_tests must be >= 1");
+  if (o.straighten_directions < 1) return bad("straighten_directions must be >= 1");
+  if (!(o.surround_min_convexity >= 0 && o.surround_min_convexity <= 1))
+    return bad("surround_min_convexity must be in [0, 1]");
+  if (o.max_splits < 0) return bad("max_splits must be >= 0");
+  if (!(o.min_piece_volume_mm3 >= 0) || !std::isfinite(o.min_piece_volume_mm3))
+    return bad("min_piece_volume_mm3 must be >= 0");
+  if (!(o.min_piece_fraction >= 0 && o.min_piece_fraction < 0.5))
+    return bad("min_piece_fraction must be in [0, 0.5)");
+  if (!(o.min_piece_thickness_mm >= 0) || !std::isfinite(o.min_piece_thickness_mm))
+    return bad("min_piece_thickness_mm must be >= 0");
+  if (o.plane_trials < 1) return bad("plane_trials must be >= 1");
+  if (!(o.snap_rel_tol >= 0 && o.snap_rel_tol < 1e-3)) return bad("snap_rel_tol must be in [0, 1e-3)");
+  if (!(o.min_feature_rel >= 0 && o.min_feature_rel < 0.5))
+    return bad("min_feature_rel must be in [0, 0.5)");
+  if (!(o.min_feature_mm >= 0) || !std::isfinite(o.min_feature_mm))
+    return bad("min_feature_mm must be >= 0");
+  if (!(o.carve_min_feature_rel >= 0 && o.carve_min_feature_rel < 0.5))
+    return bad("carve_min_feature_rel must be in [0, 0.5)");
+  if (!(o.carve_min_feature_mm >= 0) || !std::isfinite(o.carve_min_feature_mm))
+    return bad("carve_min_feature_mm must be >= 0");
+  if (!(o.carve_sin_tilt >= 0 && o.carve_sin_tilt < 1)) return bad("carve_sin_tilt must be in [0, 1)");
+  if (!(o.peel_max_violating >= 0 && o.peel_max_violating <= 1))
+    return bad("peel_max_violating must be in [0, 1]");
+  if (!(o.peel_max_tets >= 0 && o.peel_max_tets <= 1)) return bad("peel_max_tets must be in [0, 1]");
+  if (o.peel_max_rounds < 0) return bad("peel_max_rounds must be >= 0");
+  if (!(o.carve_max_volume > 0 && o.carve_max_volume <= 1))
+    return bad("carve_max_volume must be in (0, 1]");
+  if (!(o.carve_max_new_tets > 0 && o.carve_max_new_tets <= 10))
+    return bad("carve_max_new_tets must be in (0, 10]");
+  return {};
+}
+
+}  // namespace volseg::extract

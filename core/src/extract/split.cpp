@@ -108,33 +108,8 @@ Grouping group_pieces(const tet_edit::Pieces& pcs, double part_volume, const Ext
   return g;
 }
 
-}  // namespace
-
-// §3.4 division plane: anchor at the centroid of the part's interface
-// vertices, normal o_i × r_i. Variants rotate the normal about o_i and move
-// the anchor; each is tried on a scratch copy of the part, and the one whose
-// pieces can best leave their shared faces (the paper: "extractability is
-// optimized") is cut for real, the paper's plane winning ties.
-Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
-                                std::vector<uint32_t>& region_label, PartSet& set, uint32_t part,
-                                const std::vector<char>& in_r, const Vec3& o,
-                                const std::vector<Vec3>& sphere, const ExtractOptions& opt,
-                                Context& ctx) {
-  constexpr uint32_t kOutside = 0xFFFFFFFFu;
-  SplitAttempt out;
-  const Part& p = set.parts[part];
-  const uint32_t region = p.region, label = p.label;
-  const double part_volume = p.volume_mm3;
-  // Two printable pieces need twice the smallest printable volume: no trial cut can help.
-  if (part_volume < 2 * opt.min_piece_volume_mm3) {
-    std::ostringstream why;
-    why << "part volume " << part_volume << " mm^3 is below two printable pieces (2 x "
-        << opt.min_piece_volume_mm3 << " mm^3)";
-    out.reason = why.str();
-    return out;
-  }
-
-  // Interface vertices: with the parts in place, else all, else every vertex.
+// The part's interface vertices: with the parts in place, else all, else every vertex.
+std::vector<Vec3> interface_points(const PartSet& set, const Part& p, const std::vector<char>& in_r) {
   std::vector<char> mark(set.positions.size(), 0);
   std::vector<Vec3> pts;
   for (int pass = 0; pass < 3 && pts.empty(); ++pass) {
@@ -148,19 +123,29 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
       }
     }
   }
-  Vec3 anchor{0, 0, 0};
-  for (const Vec3& x : pts) anchor = add(anchor, x);
-  anchor = scale(anchor, 1.0 / static_cast<double>(pts.size()));
+  return pts;
+}
+
+// The paper's plane: anchor at the centroid of the interface vertices,
+// normal n0 = o_i × r_i; m0 completes o_i and n0 to a frame.
+struct PaperPlane {
+  Vec3 anchor{0, 0, 0}, n0{0, 0, 1}, m0{1, 0, 0}, r{0, 0, 0};
+};
+
+PaperPlane paper_plane(const std::vector<Vec3>& pts, const Vec3& o) {
+  PaperPlane pp;
+  for (const Vec3& x : pts) pp.anchor = add(pp.anchor, x);
+  pp.anchor = scale(pp.anchor, 1.0 / static_cast<double>(pts.size()));
   auto [r0, r1] = farthest_pair(pts);
-  Vec3 r = sub(r1, r0);
-  Vec3 n0 = cross(o, r);
-  if (!(norm(n0) > 1e-9 * norm(r))) {
+  pp.r = sub(r1, r0);
+  Vec3 n0 = cross(o, pp.r);
+  if (!(norm(n0) > 1e-9 * norm(pp.r))) {
     // r_i along o_i: the widest pair across o_i instead.
     std::vector<Vec3> flat;
     for (const Vec3& x : pts) flat.push_back(sub(x, scale(o, dot(x, o))));
     auto [f0, f1] = farthest_pair(flat);
-    r = sub(f1, f0);
-    n0 = cross(o, r);
+    pp.r = sub(f1, f0);
+    n0 = cross(o, pp.r);
   }
   if (!normalize(n0)) {
     Vec3 axis{0, 0, 0};
@@ -168,19 +153,28 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     n0 = cross(o, axis);
     normalize(n0);
   }
-  Vec3 m0 = cross(o, n0);
-  normalize(m0);
-  out.record.part = part;
-  out.record.region = region;
-  out.record.label = label;
-  out.record.blocked_direction = o;
-  out.record.diameter = r;
+  pp.n0 = n0;
+  pp.m0 = cross(o, n0);
+  normalize(pp.m0);
+  return pp;
+}
 
-  // Trials: the paper's plane, the normal rotated about o_i, then offsets.
+double mean_edge_length(const TriMesh& m) {
+  double edge_sum = 0;
+  size_t edge_count = 0;
+  for (const Tri& t : m.triangles)
+    for (int k = 0; k < 3; ++k)
+      edge_sum += norm(sub(m.positions[t[k]], m.positions[t[(k + 1) % 3]])), ++edge_count;
+  return edge_count ? edge_sum / static_cast<double>(edge_count) : 1;
+}
+
+// Trials: the paper's plane, the normal rotated about o_i, then offsets.
+std::vector<Plane> trial_planes(const PartSet& set, const Part& p, const PaperPlane& pp,
+                                const ExtractOptions& opt) {
   double lo = 1e300, hi = -1e300;
   for (uint32_t g : p.global_vertex) {
-    lo = std::min(lo, dot(sub(set.positions[g], anchor), n0));
-    hi = std::max(hi, dot(sub(set.positions[g], anchor), n0));
+    lo = std::min(lo, dot(sub(set.positions[g], pp.anchor), pp.n0));
+    hi = std::max(hi, dot(sub(set.positions[g], pp.anchor), pp.n0));
   }
   struct Trial {
     double angle, offset;
@@ -191,263 +185,313 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   for (double f : {0.25, -0.25, 0.5, -0.5, 0.75, -0.75})
     trials.push_back({0, f * (f > 0 ? hi : -lo)});
   if (trials.size() > static_cast<size_t>(opt.plane_trials)) trials.resize(static_cast<size_t>(opt.plane_trials));
-  double edge_sum = 0;
-  size_t edge_count = 0;
-  for (const Tri& t : p.mesh.triangles)
-    for (int k = 0; k < 3; ++k)
-      edge_sum += norm(sub(p.mesh.positions[t[k]], p.mesh.positions[t[(k + 1) % 3]])), ++edge_count;
-  const double mean_edge = edge_count ? edge_sum / static_cast<double>(edge_count) : 1;
-  auto plane_of = [&](const Trial& tr) {
-    tet_edit::Plane plane;
-    plane.normal = add(scale(n0, std::cos(tr.angle)), scale(m0, std::sin(tr.angle)));
+  std::vector<Plane> planes;
+  for (const Trial& tr : trials) {
+    Plane plane;
+    plane.normal = add(scale(pp.n0, std::cos(tr.angle)), scale(pp.m0, std::sin(tr.angle)));
     normalize(plane.normal);
-    plane.anchor = add(anchor, scale(plane.normal, tr.offset));
-    return plane;
-  };
-  std::vector<tet_edit::Plane> planes;
-  for (const Trial& tr : trials) planes.push_back(plane_of(tr));
-  {
-    // A tet-scale lock (at most straighten_max_blocking of the shared area
-    // blocks o_i): planes through the blocking faces' area-weighted centroid,
-    // normal to o_i, to the paper's normal and to the third axis, through it
-    // and 2 and 4 mean edge lengths to either side. The paper's plane through
-    // the part's centroid tends to leave such a lock inside one piece, which
-    // is then cut again (method-extraction.md, "Local planes").
-    Vec3 c{0, 0, 0};
-    double w = 0, shared_area = 0;
-    for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
-      const int32_t nb = p.face_neighbor[f];
-      if (nb < 0 || !in_r[static_cast<size_t>(nb)]) continue;
-      const Tri& t = p.mesh.triangles[f];
-      const Vec3& a = set.positions[p.global_vertex[t[0]]];
-      const Vec3& b = set.positions[p.global_vertex[t[1]]];
-      const Vec3& cc = set.positions[p.global_vertex[t[2]]];
-      Vec3 n = cross(sub(b, a), sub(cc, a));
-      const double l = norm(n);
-      shared_area += l;
-      if (!(l > 0) || -dot(o, n) / l >= opt.min_clearance) continue;
-      c = add(c, scale(add(add(a, b), cc), l / 3));
-      w += l;
-    }
-    if (w > 0 && w <= opt.straighten_max_blocking * shared_area) {
-      c = scale(c, 1 / w);
-      for (const Vec3& nrm : {o, n0, m0}) {
-        for (double off : {0.0, 2.0, -2.0, 4.0, -4.0}) {
-          tet_edit::Plane pl;
-          pl.normal = nrm;
-          pl.anchor = add(c, scale(nrm, off * mean_edge));
-          planes.push_back(pl);
-        }
-      }
+    plane.anchor = add(pp.anchor, scale(plane.normal, tr.offset));
+    planes.push_back(plane);
+  }
+  return planes;
+}
+
+// A tet-scale lock (at most straighten_max_blocking of the shared area
+// blocks o_i): planes through the blocking faces' area-weighted centroid,
+// normal to o_i, to the paper's normal and to the third axis, through it
+// and 2 and 4 mean edge lengths to either side. The paper's plane through
+// the part's centroid tends to leave such a lock inside one piece, which
+// is then cut again (method-extraction.md, "Local planes").
+void add_local_planes(const PartSet& set, const Part& p, const std::vector<char>& in_r, const Vec3& o,
+                      const PaperPlane& pp, double mean_edge, const ExtractOptions& opt,
+                      std::vector<Plane>& planes) {
+  Vec3 c{0, 0, 0};
+  double w = 0, shared_area = 0;
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
+    const int32_t nb = p.face_neighbor[f];
+    if (nb < 0 || !in_r[static_cast<size_t>(nb)]) continue;
+    const Tri& t = p.mesh.triangles[f];
+    const Vec3& a = set.positions[p.global_vertex[t[0]]];
+    const Vec3& b = set.positions[p.global_vertex[t[1]]];
+    const Vec3& cc = set.positions[p.global_vertex[t[2]]];
+    Vec3 n = cross(sub(b, a), sub(cc, a));
+    const double l = norm(n);
+    shared_area += l;
+    if (!(l > 0) || -dot(o, n) / l >= opt.min_clearance) continue;
+    c = add(c, scale(add(add(a, b), cc), l / 3));
+    w += l;
+  }
+  if (!(w > 0 && w <= opt.straighten_max_blocking * shared_area)) return;
+  c = scale(c, 1 / w);
+  for (const Vec3& nrm : {o, pp.n0, pp.m0}) {
+    for (double off : {0.0, 2.0, -2.0, 4.0, -4.0}) {
+      Plane pl;
+      pl.normal = nrm;
+      pl.anchor = add(c, scale(nrm, off * mean_edge));
+      planes.push_back(pl);
     }
   }
+}
 
-  // The scratch copy remembers, per boundary face, the part across it
-  // (BoundaryFace::input_face; cut_region splits these records with the faces).
+constexpr uint32_t kOutside = 0xFFFFFFFFu;
+
+// One plane on the scratch copy: the pieces it leaves (after merging small
+// ones), whether each is a valid solid, and how well each could leave.
+struct Evaluation {
+  bool usable = false, pinched = false;
+  size_t passing = 0;
+  double worst = -3;
+  std::string reason;
+};
+
+bool better(const Evaluation& x, const Evaluation& y) {  // x ranks before y
+  if (x.usable != y.usable) return x.usable;
+  if (x.passing != y.passing) return x.passing > y.passing;
+  return x.worst > y.worst + 1e-9;
+}
+
+std::string too_few_pieces(const tet_edit::Pieces& pcs, const Grouping& grp) {
+  return std::to_string(pcs.pieces.size()) + " pieces, " +
+         (grp.roots.empty() ? std::string("some too small") : std::string("one after merging"));
+}
+
+// The split part's tets as a mesh of their own, on which the trial planes are
+// tried. It remembers, per boundary face, the part across it
+// (BoundaryFace::input_face; cut_region splits these records with the faces).
+class TrialMesh {
+ public:
+  TrialMesh(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+            const std::vector<uint32_t>& region_label, const PartSet& set, uint32_t part,
+            const std::vector<char>& in_r, const std::vector<Vec3>& sphere, const tet_edit::FeatureSize& tol,
+            const ExtractOptions& opt);
+  const std::string& problem() const { return problem_; }  // non-empty: no plane can be tried
+  Result<Evaluation> evaluate(const Plane& plane, Context& trial_ctx) const;
+  Evaluation estimate(const Plane& plane, bool& exact) const;
+
+ private:
+  void score(Evaluation& ev, const Grouping& grp, const std::vector<std::vector<Vec3>>& normals,
+             const std::vector<Vec3>& sums) const;
+  void add_plane_faces(const tet_edit::PiecesAcross& pa, const Grouping& grp, const Plane& plane,
+                       std::vector<std::vector<Vec3>>& normals, std::vector<Vec3>& sums) const;
+
+  const std::vector<char>& in_r_;
+  const std::vector<Vec3>& sphere_;
+  const tet_edit::FeatureSize& tol_;
+  const ExtractOptions& opt_;
+  double part_volume_;
+  TetMesh scratch_;
+  std::vector<uint32_t> scratch_region_;
+  std::vector<double> scratch_volume_;  // once, for every plane's estimate
+  std::string problem_;
+};
+
+TrialMesh::TrialMesh(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                     const std::vector<uint32_t>& region_label, const PartSet& set, uint32_t part,
+                     const std::vector<char>& in_r, const std::vector<Vec3>& sphere,
+                     const tet_edit::FeatureSize& tol, const ExtractOptions& opt)
+    : in_r_(in_r), sphere_(sphere), tol_(tol), opt_(opt), part_volume_(set.parts[part].volume_mm3) {
   std::vector<uint32_t> part_of_region(region_label.size(), kOutside);
   for (const Part& q : set.parts) part_of_region[q.region] = q.index;
   std::vector<uint32_t> origin;
-  TetMesh scratch = tet_edit::region_submesh(tets, tet_region, region, &origin);
-  const std::vector<uint32_t> scratch_region(scratch.tets.size(), 0);
-  std::vector<double> scratch_volume(scratch.tets.size());  // once, for every plane's estimate
-  for (uint32_t i = 0; i < scratch.tets.size(); ++i) {
-    scratch_volume[i] = tet_volume(scratch, i);
-    if (!(scratch_volume[i] > 0)) {
-      out.reason = "tet " + std::to_string(origin[i]) + " of the part is inverted; it cannot be cut";
-      return out;
+  scratch_ = tet_edit::region_submesh(tets, tet_region, set.parts[part].region, &origin);
+  scratch_region_.assign(scratch_.tets.size(), 0);
+  scratch_volume_.resize(scratch_.tets.size());
+  for (uint32_t i = 0; i < scratch_.tets.size(); ++i) {
+    scratch_volume_[i] = tet_volume(scratch_, i);
+    if (!(scratch_volume_[i] > 0)) {
+      problem_ = "tet " + std::to_string(origin[i]) + " of the part is inverted; it cannot be cut";
+      return;
     }
   }
-  for (uint32_t i = 0; i < scratch.tets.size(); ++i)
+  for (uint32_t i = 0; i < scratch_.tets.size(); ++i)
     for (int f = 0; f < 4; ++f) {
-      if (scratch.neighbors[i][f] != -1) continue;
+      if (scratch_.neighbors[i][f] != -1) continue;
       const int32_t nb = tets.neighbors[origin[i]][f];
       const uint32_t across =
           nb < 0 ? kOutside : part_of_region[tet_region[static_cast<size_t>(nb)]];
-      scratch.boundary.push_back({i, static_cast<uint8_t>(f), across, 0});
+      scratch_.boundary.push_back({i, static_cast<uint8_t>(f), across, 0});
     }
+}
 
-  const tet_edit::FeatureSize tol(opt.snap_rel_tol * bounding_box(set.positions).diagonal(),
-                                  opt.min_feature_rel, opt.min_feature_mm);
+// A usable plane's score: how many of its pieces can leave their shared
+// faces locally, and the worst of their best clearances.
+void TrialMesh::score(Evaluation& ev, const Grouping& grp, const std::vector<std::vector<Vec3>>& normals,
+                      const std::vector<Vec3>& sums) const {
+  ev.usable = true;
+  ev.worst = 2;
+  for (uint32_t root : grp.roots) {
+    const double c = best_local_clearance(normals[root], sums[root], sphere_);
+    ev.passing += c >= opt_.min_clearance ? 1 : 0;
+    ev.worst = std::min(ev.worst, c);
+  }
+}
 
-  // One plane on the scratch copy: the pieces it leaves (after merging small
-  // ones), whether each is a valid solid, and how well each could leave.
-  struct Evaluation {
-    bool usable = false, pinched = false;
-    size_t passing = 0;
-    double worst = -3;
-    std::string reason;
-  };
-  // A usable plane's score: how many of its pieces can leave their shared
-  // faces locally, and the worst of their best clearances.
-  auto score = [&](Evaluation& ev, const Grouping& grp, const std::vector<std::vector<Vec3>>& normals,
-                   const std::vector<Vec3>& sums) {
-    ev.usable = true;
-    ev.worst = 2;
-    for (uint32_t root : grp.roots) {
-      const double c = best_local_clearance(normals[root], sums[root], sphere);
-      ev.passing += c >= opt.min_clearance ? 1 : 0;
-      ev.worst = std::min(ev.worst, c);
-    }
-  };
-  auto evaluate = [&](const tet_edit::Plane& plane, Context& trial_ctx) -> Result<Evaluation> {
-    Evaluation ev;
-    TetMesh tm;  // a copy with room for the cut's new tets (a copy has none, and the cut would copy it again)
-    tm.positions.reserve(scratch.positions.size() + scratch.positions.size() / 4);
-    tm.tets.reserve(scratch.tets.size() + scratch.tets.size() / 4);
-    tm.neighbors.reserve(scratch.tets.size() + scratch.tets.size() / 4);
-    tm.boundary.reserve(scratch.boundary.size() + scratch.boundary.size() / 4);
-    tm = scratch;
-    std::vector<uint32_t> tr(tm.tets.size(), 0);
-    auto cut = tet_edit::cut_region(tm, tr, 0, plane, tol, trial_ctx);
-    if (!cut.ok()) return cut.error();
-    tet_edit::Pieces pcs = tet_edit::pieces_by_side(tm, tr, 0, cut->side);
-    Grouping grp = group_pieces(pcs, part_volume, opt);
-    if (grp.roots.size() < 2) {
-      ev.reason = std::to_string(pcs.pieces.size()) + " pieces, " +
-                  (grp.roots.empty() ? std::string("some too small") : std::string("one after merging"));
+// The plane cut on a copy of the scratch mesh, its pieces rebuilt and checked.
+Result<Evaluation> TrialMesh::evaluate(const Plane& plane, Context& trial_ctx) const {
+  Evaluation ev;
+  TetMesh tm;  // a copy with room for the cut's new tets (a copy has none, and the cut would copy it again)
+  tm.positions.reserve(scratch_.positions.size() + scratch_.positions.size() / 4);
+  tm.tets.reserve(scratch_.tets.size() + scratch_.tets.size() / 4);
+  tm.neighbors.reserve(scratch_.tets.size() + scratch_.tets.size() / 4);
+  tm.boundary.reserve(scratch_.boundary.size() + scratch_.boundary.size() / 4);
+  tm = scratch_;
+  std::vector<uint32_t> tr(tm.tets.size(), 0);
+  auto cut = tet_edit::cut_region(tm, tr, 0, plane, tol_, trial_ctx);
+  if (!cut.ok()) return cut.error();
+  tet_edit::Pieces pcs = tet_edit::pieces_by_side(tm, tr, 0, cut->side);
+  Grouping grp = group_pieces(pcs, part_volume_, opt_);
+  if (grp.roots.size() < 2) {
+    ev.reason = too_few_pieces(pcs, grp);
+    return ev;
+  }
+  // A plane through vertices of the part's surface can pinch a piece at a
+  // vertex or an edge: check each piece as a part of its own.
+  std::vector<uint32_t> piece_region(tm.tets.size());
+  for (uint32_t t = 0; t < tm.tets.size(); ++t) piece_region[t] = grp.group[pcs.piece_of_tet[t]];
+  std::vector<uint32_t> labels(pcs.pieces.size(), 0);
+  auto solids = detail::rebuild_parts(tm, piece_region, labels, trial_ctx);
+  if (!solids.ok()) return solids.error();
+  VerifyOptions vo;
+  vo.self_intersections = false;
+  for (const Part& q : solids->parts) {
+    const PartCheck pc = check_part(q, vo);
+    if (!valid_solid(pc)) {
+      ev.pinched = true;
+      ev.reason = "a piece is not a valid solid (" + pc.message + ")";
       return ev;
     }
-    // A plane through vertices of the part's surface can pinch a piece at a
-    // vertex or an edge: check each piece as a part of its own.
-    std::vector<uint32_t> piece_region(tm.tets.size());
-    for (uint32_t t = 0; t < tm.tets.size(); ++t) piece_region[t] = grp.group[pcs.piece_of_tet[t]];
-    std::vector<uint32_t> labels(pcs.pieces.size(), 0);
-    auto solids = detail::rebuild_parts(tm, piece_region, labels, trial_ctx);
-    if (!solids.ok()) return solids.error();
-    VerifyOptions vo;
-    vo.self_intersections = false;
-    for (const Part& q : solids->parts) {
-      const PartCheck pc = check_part(q, vo);
-      if (!valid_solid(pc)) {
-        ev.pinched = true;
-        ev.reason = "a piece is not a valid solid (" + pc.message + ")";
-        return ev;
-      }
+  }
+  // Each piece's faces shared with parts in place or with a sibling piece.
+  std::vector<uint32_t> across(4 * tm.tets.size(), kOutside);
+  for (const BoundaryFace& bf : tm.boundary) across[4 * size_t{bf.tet} + bf.local] = bf.input_face;
+  std::vector<std::vector<Vec3>> normals(pcs.pieces.size());
+  std::vector<Vec3> sums(pcs.pieces.size(), Vec3{0, 0, 0});
+  for (uint32_t t = 0; t < tm.tets.size(); ++t) {
+    const uint32_t g = piece_region[t];
+    for (int f = 0; f < 4; ++f) {
+      const int32_t nb = tm.neighbors[t][f];
+      const uint32_t a = across[4 * size_t{t} + static_cast<size_t>(f)];
+      const bool shared = nb >= 0 ? piece_region[static_cast<size_t>(nb)] != g
+                                  : a != kOutside && a < in_r_.size() && in_r_[a];
+      if (!shared) continue;
+      const auto& tt = tm.tets[t];
+      const Vec3& v0 = tm.positions[tt[kTetFace[f][0]]];
+      Vec3 n = cross(sub(tm.positions[tt[kTetFace[f][1]]], v0),
+                     sub(tm.positions[tt[kTetFace[f][2]]], v0));
+      sums[g] = add(sums[g], n);
+      if (normalize(n)) normals[g].push_back(n);
     }
-    // Each piece's faces shared with parts in place or with a sibling piece.
-    std::vector<uint32_t> across(4 * tm.tets.size(), kOutside);
-    for (const BoundaryFace& bf : tm.boundary) across[4 * size_t{bf.tet} + bf.local] = bf.input_face;
-    std::vector<std::vector<Vec3>> normals(pcs.pieces.size());
-    std::vector<Vec3> sums(pcs.pieces.size(), Vec3{0, 0, 0});
-    for (uint32_t t = 0; t < tm.tets.size(); ++t) {
-      const uint32_t g = piece_region[t];
-      for (int f = 0; f < 4; ++f) {
-        const int32_t nb = tm.neighbors[t][f];
-        const uint32_t a = across[4 * size_t{t} + static_cast<size_t>(f)];
-        const bool shared = nb >= 0 ? piece_region[static_cast<size_t>(nb)] != g
-                                    : a != kOutside && a < in_r.size() && in_r[a];
-        if (!shared) continue;
-        const auto& tt = tm.tets[t];
-        const Vec3& v0 = tm.positions[tt[kTetFace[f][0]]];
-        Vec3 n = cross(sub(tm.positions[tt[kTetFace[f][1]]], v0),
-                       sub(tm.positions[tt[kTetFace[f][2]]], v0));
-        sums[g] = add(sums[g], n);
-        if (normalize(n)) normals[g].push_back(n);
-      }
-    }
-    score(ev, grp, normals, sums);
-    return ev;
-  };
+  }
+  score(ev, grp, normals, sums);
+  return ev;
+}
 
-  // The same, worked out without cutting (tet_edit::pieces_across): the
-  // pieces, their grouping and their faces' normals. Only whether a piece is
-  // a valid solid needs the cut (a plane through the part's surface vertices
-  // can pinch one); `exact` is false when a tet lies in the plane.
-  auto estimate = [&](const tet_edit::Plane& plane, bool& exact) -> Evaluation {
-    Evaluation ev;
-    const tet_edit::PiecesAcross pa =
-        tet_edit::pieces_across(scratch, scratch_region, 0, plane, tol, &scratch_volume);
-    exact = !pa.flat;
-    if (pa.flat) return ev;
-    const tet_edit::Pieces& pcs = pa.pieces;
-    Grouping grp = group_pieces(pcs, part_volume, opt);
-    if (grp.roots.size() < 2) {
-      ev.reason = std::to_string(pcs.pieces.size()) + " pieces, " +
-                  (grp.roots.empty() ? std::string("some too small") : std::string("one after merging"));
-      return ev;
-    }
-    std::vector<std::vector<Vec3>> normals(pcs.pieces.size());
-    std::vector<Vec3> sums(pcs.pieces.size(), Vec3{0, 0, 0});
-    auto group_of = [&](uint32_t piece) { return grp.group[piece]; };
-    // Faces shared with the parts in place, clipped to each side.
-    for (const BoundaryFace& bf : scratch.boundary) {
-      if (!(bf.input_face < in_r.size() && in_r[bf.input_face])) continue;
-      const auto& tt = scratch.tets[bf.tet];
-      const Vec3& v0 = scratch.positions[tt[kTetFace[bf.local][0]]];
-      Vec3 n = cross(sub(scratch.positions[tt[kTetFace[bf.local][1]]], v0),
-                     sub(scratch.positions[tt[kTetFace[bf.local][2]]], v0));
-      for (int sign : {1, -1}) {
-        const uint32_t piece = sign > 0 ? pa.plus[bf.tet] : pa.minus[bf.tet];
-        if (piece == tet_edit::kNoPiece) continue;
-        double sd[3];
-        for (int k = 0; k < 3; ++k) sd[k] = sign * pa.side[tt[kTetFace[bf.local][k]]];
-        const double frac = tet_edit::fraction_above(sd, 3);
-        if (!(frac > 0)) continue;
-        const uint32_t g = group_of(piece);
-        sums[g] = add(sums[g], scale(n, frac));
-        Vec3 u = n;
-        if (normalize(u)) normals[g].push_back(u);
-      }
-    }
-    // Faces between pieces of two groups: in the plane, facing out of each.
-    Vec3 pn = plane.normal;
-    normalize(pn);
-    for (uint32_t t = 0; t < scratch.tets.size(); ++t) {
-      const uint32_t a = pa.plus[t];
-      if (a == tet_edit::kNoPiece) continue;
-      auto across_plane = [&](uint32_t b, double area2) {  // area2: twice the area
-        const uint32_t ga = group_of(a), gb = group_of(b);
-        if (ga == gb) return;
-        sums[ga] = add(sums[ga], scale(pn, -area2));
-        sums[gb] = add(sums[gb], scale(pn, area2));
-        normals[ga].push_back(scale(pn, -1));
-        normals[gb].push_back(pn);
-      };
-      const auto& tt = scratch.tets[t];
-      if (pa.minus[t] != tet_edit::kNoPiece) {
-        std::array<Vec3, 4> corners;
-        double sd[4];
-        for (int k = 0; k < 4; ++k) corners[k] = scratch.positions[tt[k]], sd[k] = pa.side[tt[k]];
-        across_plane(pa.minus[t], 2 * tet_edit::section_area(corners, sd));
-      }
-      int on_plane = 0;  // a face in the plane has three corners on it
-      for (uint32_t v : tt) on_plane += pa.side[v] == 0 ? 1 : 0;
-      if (on_plane < 3) continue;
-      for (int f = 0; f < 4; ++f) {  // a face in the plane, material below it
-        const int32_t nb = scratch.neighbors[t][f];
-        if (nb < 0 || pa.minus[static_cast<size_t>(nb)] == tet_edit::kNoPiece) continue;
-        bool in_plane = true;
-        for (int k = 0; k < 3; ++k) in_plane = in_plane && pa.side[tt[kTetFace[f][k]]] == 0;
-        if (!in_plane) continue;
-        const Vec3& v0 = scratch.positions[tt[kTetFace[f][0]]];
-        across_plane(pa.minus[static_cast<size_t>(nb)],
-                     norm(cross(sub(scratch.positions[tt[kTetFace[f][1]]], v0),
-                                sub(scratch.positions[tt[kTetFace[f][2]]], v0))));
-      }
-    }
-    score(ev, grp, normals, sums);
+// The same, worked out without cutting (tet_edit::pieces_across): the
+// pieces, their grouping and their faces' normals. Only whether a piece is
+// a valid solid needs the cut (a plane through the part's surface vertices
+// can pinch one); `exact` is false when a tet lies in the plane.
+Evaluation TrialMesh::estimate(const Plane& plane, bool& exact) const {
+  Evaluation ev;
+  const tet_edit::PiecesAcross pa =
+      tet_edit::pieces_across(scratch_, scratch_region_, 0, plane, tol_, &scratch_volume_);
+  exact = !pa.flat;
+  if (pa.flat) return ev;
+  const tet_edit::Pieces& pcs = pa.pieces;
+  Grouping grp = group_pieces(pcs, part_volume_, opt_);
+  if (grp.roots.size() < 2) {
+    ev.reason = too_few_pieces(pcs, grp);
     return ev;
-  };
+  }
+  std::vector<std::vector<Vec3>> normals(pcs.pieces.size());
+  std::vector<Vec3> sums(pcs.pieces.size(), Vec3{0, 0, 0});
+  // Faces shared with the parts in place, clipped to each side.
+  for (const BoundaryFace& bf : scratch_.boundary) {
+    if (!(bf.input_face < in_r_.size() && in_r_[bf.input_face])) continue;
+    const auto& tt = scratch_.tets[bf.tet];
+    const Vec3& v0 = scratch_.positions[tt[kTetFace[bf.local][0]]];
+    Vec3 n = cross(sub(scratch_.positions[tt[kTetFace[bf.local][1]]], v0),
+                   sub(scratch_.positions[tt[kTetFace[bf.local][2]]], v0));
+    for (int sign : {1, -1}) {
+      const uint32_t piece = sign > 0 ? pa.plus[bf.tet] : pa.minus[bf.tet];
+      if (piece == tet_edit::kNoPiece) continue;
+      double sd[3];
+      for (int k = 0; k < 3; ++k) sd[k] = sign * pa.side[tt[kTetFace[bf.local][k]]];
+      const double frac = tet_edit::fraction_above(sd, 3);
+      if (!(frac > 0)) continue;
+      const uint32_t g = grp.group[piece];
+      sums[g] = add(sums[g], scale(n, frac));
+      Vec3 u = n;
+      if (normalize(u)) normals[g].push_back(u);
+    }
+  }
+  add_plane_faces(pa, grp, plane, normals, sums);
+  score(ev, grp, normals, sums);
+  return ev;
+}
 
-  // Every plane is estimated (in parallel); then, best estimate first, the
-  // planes are cut on the scratch copy until one gives valid pieces. A cut
-  // evaluation costs about ten estimates (copy, cut, rebuild and check the
-  // pieces), and the trials used to cut every plane. Each trial gets a quiet
-  // context (extract_parts would report "parts" progress from worker
-  // threads); the job's context is checked between the steps.
+// Faces between pieces of two groups: in the plane, facing out of each.
+void TrialMesh::add_plane_faces(const tet_edit::PiecesAcross& pa, const Grouping& grp,
+                                const Plane& plane, std::vector<std::vector<Vec3>>& normals,
+                                std::vector<Vec3>& sums) const {
+  Vec3 pn = plane.normal;
+  normalize(pn);
+  for (uint32_t t = 0; t < scratch_.tets.size(); ++t) {
+    const uint32_t a = pa.plus[t];
+    if (a == tet_edit::kNoPiece) continue;
+    auto across_plane = [&](uint32_t b, double area2) {  // area2: twice the area
+      const uint32_t ga = grp.group[a], gb = grp.group[b];
+      if (ga == gb) return;
+      sums[ga] = add(sums[ga], scale(pn, -area2));
+      sums[gb] = add(sums[gb], scale(pn, area2));
+      normals[ga].push_back(scale(pn, -1));
+      normals[gb].push_back(pn);
+    };
+    const auto& tt = scratch_.tets[t];
+    if (pa.minus[t] != tet_edit::kNoPiece) {
+      std::array<Vec3, 4> corners;
+      double sd[4];
+      for (int k = 0; k < 4; ++k) corners[k] = scratch_.positions[tt[k]], sd[k] = pa.side[tt[k]];
+      across_plane(pa.minus[t], 2 * tet_edit::section_area(corners, sd));
+    }
+    int on_plane = 0;  // a face in the plane has three corners on it
+    for (uint32_t v : tt) on_plane += pa.side[v] == 0 ? 1 : 0;
+    if (on_plane < 3) continue;
+    for (int f = 0; f < 4; ++f) {  // a face in the plane, material below it
+      const int32_t nb = scratch_.neighbors[t][f];
+      if (nb < 0 || pa.minus[static_cast<size_t>(nb)] == tet_edit::kNoPiece) continue;
+      bool in_plane = true;
+      for (int k = 0; k < 3; ++k) in_plane = in_plane && pa.side[tt[kTetFace[f][k]]] == 0;
+      if (!in_plane) continue;
+      const Vec3& v0 = scratch_.positions[tt[kTetFace[f][0]]];
+      across_plane(pa.minus[static_cast<size_t>(nb)],
+                   norm(cross(sub(scratch_.positions[tt[kTetFace[f][1]]], v0),
+                              sub(scratch_.positions[tt[kTetFace[f][2]]], v0))));
+    }
+  }
+}
+
+struct Chosen {
+  int trial = -1;  // -1: none gives two printable pieces
+  Plane plane;
+  std::string last;  // why the last plane rejected was
+};
+
+// Every plane is estimated (in parallel); then, best estimate first, the
+// planes are cut on the scratch copy until one gives valid pieces. A cut
+// evaluation costs about ten estimates (copy, cut, rebuild and check the
+// pieces), and the trials used to cut every plane. Each trial gets a quiet
+// context (extract_parts would report "parts" progress from worker
+// threads); the job's context is checked between the steps.
+Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& planes,
+                            double mean_edge, Context& ctx) {
   std::vector<Evaluation> est(planes.size());
   std::vector<char> exact(planes.size(), 0);
   tbb::parallel_for(size_t(0), planes.size(), [&](size_t ti) {
     bool ex = false;
-    est[ti] = estimate(planes[ti], ex);
+    est[ti] = trial.estimate(planes[ti], ex);
     exact[ti] = ex;
   });
   if (Status s = ctx.check(); !s) return s.error();
-  auto better = [](const Evaluation& x, const Evaluation& y) {  // x ranks before y
-    if (x.usable != y.usable) return x.usable;
-    if (x.passing != y.passing) return x.passing > y.passing;
-    return x.worst > y.worst + 1e-9;
-  };
   std::vector<size_t> order(planes.size());
   std::iota(order.begin(), order.end(), size_t{0});
   // Planes the estimate cannot work out go first (their cut decides); then
@@ -456,45 +500,45 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     if (exact[a] != exact[b]) return !exact[a];
     return exact[a] && better(est[a], est[b]);
   });
-  int best = -1;
-  tet_edit::Plane best_plane;
-  std::string last;
+  Chosen out;
   for (size_t ti : order) {
     if (exact[ti] && !est[ti].usable) {
-      last = est[ti].reason;
+      out.last = est[ti].reason;
       continue;
     }
     if (Status s = ctx.check(); !s) return s.error();
     Context quiet;
-    tet_edit::Plane plane = planes[ti];
-    auto ev = evaluate(plane, quiet);
+    Plane plane = planes[ti];
+    auto ev = trial.evaluate(plane, quiet);
     if (ev.ok() && ev->pinched) {
       // Off the vertices it went through: a plane in general position cuts
       // a manifold solid into manifold pieces.
       plane.anchor = add(plane.anchor, scale(plane.normal, 0.0137 * mean_edge));
-      ev = evaluate(plane, quiet);
+      ev = trial.evaluate(plane, quiet);
     }
     if (!ev.ok()) return ev.error();
     if (!ev->usable) {
-      last = ev->reason;
+      out.last = ev->reason;
       continue;
     }
-    best = static_cast<int>(ti);
-    best_plane = plane;
-    break;
-  }
-  if (best < 0) {
-    out.reason = "no plane of " + std::to_string(planes.size()) +
-                 " gives two printable pieces (" + last + ")";
+    out.trial = static_cast<int>(ti);
+    out.plane = plane;
     return out;
   }
+  return out;
+}
 
-  // Cut the real mesh with the chosen plane.
-  const tet_edit::Plane plane = best_plane;
+// Cuts the real mesh with the chosen plane; the pieces become parts (the
+// largest keeps the region) and the part set is rebuilt.
+Status cut_for_real(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                    std::vector<uint32_t>& region_label, PartSet& set, uint32_t part,
+                    const Plane& plane, const tet_edit::FeatureSize& tol, const ExtractOptions& opt,
+                    Context& ctx, SplitRecord& record) {
+  const uint32_t region = set.parts[part].region, label = set.parts[part].label;
   auto real = tet_edit::cut_region(tets, tet_region, region, plane, tol, ctx);
   if (!real.ok()) return real.error();
   tet_edit::Pieces rp = tet_edit::pieces_by_side(tets, tet_region, region, real->side);
-  Grouping rg = group_pieces(rp, part_volume, opt);
+  Grouping rg = group_pieces(rp, set.parts[part].volume_mm3, opt);
   if (rg.roots.size() < 2) {
     // Cannot differ from the scratch copy; the refinement would stay harmless.
     return make_error(ErrorCode::kInternal, "plane cut of part " + std::to_string(part) +
@@ -508,12 +552,11 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   }
   for (size_t i = 0; i < rp.pieces.size(); ++i)
     for (uint32_t t : rp.pieces[i].tets) tet_region[t] = region_of_root[rg.group[i]];
-  out.record.anchor = plane.anchor;
-  out.record.normal = plane.normal;
-  out.record.plane_trial = best;
-  out.record.merged_pieces = rg.merged;
-  out.record.split_edges = real->split_edges;
-  out.record.new_tets = real->new_tets;
+  record.anchor = plane.anchor;
+  record.normal = plane.normal;
+  record.merged_pieces = rg.merged;
+  record.split_edges = real->split_edges;
+  record.new_tets = real->new_tets;
   std::vector<uint32_t> piece_regions;
   for (uint32_t root : rg.roots) piece_regions.push_back(region_of_root[root]);
 
@@ -523,9 +566,63 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   for (uint32_t reg : piece_regions)
     for (const Part& q : set.parts)
       if (q.region == reg) {
-        out.record.pieces.push_back(q.index);
-        out.record.piece_volumes_mm3.push_back(q.volume_mm3);
+        record.pieces.push_back(q.index);
+        record.piece_volumes_mm3.push_back(q.volume_mm3);
       }
+  return {};
+}
+
+}  // namespace
+
+// §3.4 division plane: anchor at the centroid of the part's interface
+// vertices, normal o_i × r_i. Variants rotate the normal about o_i and move
+// the anchor; each is tried on a scratch copy of the part, and the one whose
+// pieces can best leave their shared faces (the paper: "extractability is
+// optimized") is cut for real, the paper's plane winning ties.
+Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                std::vector<uint32_t>& region_label, PartSet& set, uint32_t part,
+                                const std::vector<char>& in_r, const Vec3& o,
+                                const std::vector<Vec3>& sphere, const ExtractOptions& opt,
+                                Context& ctx) {
+  SplitAttempt out;
+  const Part& p = set.parts[part];
+  // Two printable pieces need twice the smallest printable volume: no trial cut can help.
+  if (p.volume_mm3 < 2 * opt.min_piece_volume_mm3) {
+    std::ostringstream why;
+    why << "part volume " << p.volume_mm3 << " mm^3 is below two printable pieces (2 x "
+        << opt.min_piece_volume_mm3 << " mm^3)";
+    out.reason = why.str();
+    return out;
+  }
+  const PaperPlane pp = paper_plane(interface_points(set, p, in_r), o);
+  out.record.part = part;
+  out.record.region = p.region;
+  out.record.label = p.label;
+  out.record.blocked_direction = o;
+  out.record.diameter = pp.r;
+  const double mean_edge = mean_edge_length(p.mesh);
+  std::vector<Plane> planes = trial_planes(set, p, pp, opt);
+  add_local_planes(set, p, in_r, o, pp, mean_edge, opt, planes);
+
+  const tet_edit::FeatureSize tol(opt.snap_rel_tol * bounding_box(set.positions).diagonal(),
+                                  opt.min_feature_rel, opt.min_feature_mm);
+  const TrialMesh trial(tets, tet_region, region_label, set, part, in_r, sphere, tol, opt);
+  if (!trial.problem().empty()) {
+    out.reason = trial.problem();
+    return out;
+  }
+  auto chosen = choose_plane(trial, planes, mean_edge, ctx);
+  if (!chosen.ok()) return chosen.error();
+  if (chosen->trial < 0) {
+    out.reason = "no plane of " + std::to_string(planes.size()) +
+                 " gives two printable pieces (" + chosen->last + ")";
+    return out;
+  }
+  out.record.plane_trial = chosen->trial;
+  if (Status s = cut_for_real(tets, tet_region, region_label, set, part, chosen->plane, tol, opt,
+                              ctx, out.record);
+      !s)
+    return s.error();
   out.done = true;
   return out;
 }

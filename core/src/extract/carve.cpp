@@ -10,11 +10,17 @@
 
 namespace volseg::extract {
 
-std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
-                                   const std::vector<uint32_t>& region_label, const PartSet& set,
-                                   uint32_t part, const std::vector<char>& in_r_part,
-                                   const std::vector<uint32_t>& remaining, LazyScene& scene,
-                                   const std::vector<Vec3>& sphere, const ExtractOptions& opt) {
+namespace {
+
+// A loop edge e between the part's outer face A and a remaining part's outer face B.
+struct Loop {
+  Vec3 u0, n_a;   // unit: into A across e, A's outer normal
+  double lo, hi;  // the wedge's usable angles
+};
+
+std::vector<Loop> loop_wedges(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                              const std::vector<uint32_t>& region_label, const PartSet& set,
+                              uint32_t part, const std::vector<char>& in_r_part) {
   const uint32_t rp = set.parts[part].region;
   std::vector<char> in_r(region_label.size(), 0);
   for (const Part& q : set.parts)
@@ -53,10 +59,6 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     edges.emplace_back(half[i].first, std::move(sides));
     i = j;
   }
-  struct Loop {
-    Vec3 u0, n_a;   // unit: into A across e, A's outer normal
-    double lo, hi;  // the wedge's usable angles
-  };
   std::vector<Loop> loop;
   for (const auto& [key, sides] : edges) {
     if (sides.size() != 2 || sides[0].mine == sides[1].mine) continue;
@@ -92,6 +94,30 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
     l.hi = 0.9 * w;
     loop.push_back(l);
   }
+  return loop;
+}
+
+// Whether no interface face through some loop edge can clear d.
+bool folds_at_loop(const std::vector<Loop>& loop, const Vec3& d, const ExtractOptions& opt) {
+  for (const Loop& l : loop) {
+    const double su = dot(d, l.u0), cn = dot(d, l.n_a);
+    auto g = [&](double t) { return std::sin(t) * su + std::cos(t) * cn; };
+    double best = std::max(g(l.lo), g(l.hi));
+    for (double t = std::atan2(su, cn); t < l.hi + 7; t += 3.14159265358979323846)
+      if (t > l.lo && t < l.hi) best = std::max(best, g(t));
+    if (best < 2 * opt.min_clearance) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                                   const std::vector<uint32_t>& region_label, const PartSet& set,
+                                   uint32_t part, const std::vector<char>& in_r_part,
+                                   const std::vector<uint32_t>& remaining, LazyScene& scene,
+                                   const std::vector<Vec3>& sphere, const ExtractOptions& opt) {
+  const std::vector<Loop> loop = loop_wedges(tets, tet_region, region_label, set, part, in_r_part);
   const Part& p = set.parts[part];
   const SharedNormals sn = shared_normals(set, part, in_r_part);
   if (sn.n2.empty() || !(sn.area > 0)) return {};
@@ -103,19 +129,7 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
   std::vector<double> blocked_of(cand.dirs.size(), -1);
   tbb::parallel_for(size_t{0}, cand.dirs.size(), [&](size_t i) {
     const Vec3& d = cand.dirs[i];
-    bool folds = false;
-    for (const Loop& l : loop) {
-      const double su = dot(d, l.u0), cn = dot(d, l.n_a);
-      auto g = [&](double t) { return std::sin(t) * su + std::cos(t) * cn; };
-      double best = std::max(g(l.lo), g(l.hi));
-      for (double t = std::atan2(su, cn); t < l.hi + 7; t += 3.14159265358979323846)
-        if (t > l.lo && t < l.hi) best = std::max(best, g(t));
-      if (best < 2 * opt.min_clearance) {
-        folds = true;
-        break;
-      }
-    }
-    if (!folds) blocked_of[i] = 1 - sn.passing_area(d, opt.min_clearance) / sn.area;
+    if (!folds_at_loop(loop, d, opt)) blocked_of[i] = 1 - sn.passing_area(d, opt.min_clearance) / sn.area;
   });
   std::vector<std::pair<double, uint32_t>> ranked;  // (blocked fraction, candidate)
   for (uint32_t i = 0; i < cand.dirs.size(); ++i) {

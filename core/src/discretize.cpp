@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "detail/tetgen_runner.h"
+#include "tet_edit/multilabel_split.h"
 
 namespace volseg {
 namespace {
@@ -30,7 +31,6 @@ constexpr double kSkin = 10.26;
 // TetGen's speed on one core (tets per second; measured 25k..80k), for
 // pseudo-progress and the automatic timeout.
 constexpr double kTetsPerSecond = 50'000;
-constexpr int kMaxSplitRounds = 64;
 
 // The max volume a with N(a) = wanted: with x = a^(-1/3) the model is
 // kBulk V x^3 + kSkin S x^2 = wanted, increasing in x; bisect.
@@ -305,125 +305,6 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   return mesh;
 }
 
-// Paper Fig. 4: a tet whose boundary faces carry different labels would put
-// a sawtooth on the label boundary. Its two faces a, b share an edge; the
-// opposite edge (v_a, v_b) is bisected, together with every tet around it
-// (conforming), so faces a and b end up in different tets. Children keep the
-// (halves of the) parent's boundary faces: the midpoint of a boundary edge
-// lies on its input triangle, so input_face and label carry over.
-struct SplitResult {
-  uint64_t rounds = 0;
-  uint64_t edges = 0;
-};
-
-Result<SplitResult> split_multilabel(TetMesh& mesh, const std::vector<uint32_t>& face_labels,
-                                     Context& ctx) {
-  const size_t nt0 = mesh.tets.size();
-  std::vector<std::array<int32_t, 4>> bface(nt0, {-1, -1, -1, -1});  // input face per local face
-  for (const BoundaryFace& b : mesh.boundary) bface[b.tet][b.local] = static_cast<int32_t>(b.input_face);
-
-  // First pair of local faces with different labels, or {-1, -1}.
-  auto offending = [&](size_t t) -> std::pair<int, int> {
-    for (int i = 0; i < 4; ++i) {
-      if (bface[t][i] < 0) continue;
-      for (int j = i + 1; j < 4; ++j)
-        if (bface[t][j] >= 0 && face_labels[bface[t][i]] != face_labels[bface[t][j]]) return {i, j};
-    }
-    return {-1, -1};
-  };
-
-  SplitResult result;
-  std::vector<char> changed(nt0, 0);
-  std::vector<uint32_t> ring;
-  for (int round = 0;; ++round) {
-    if (Status c = ctx.check(); !c.ok()) return c.error();
-    const size_t nt = mesh.tets.size();
-    std::vector<uint32_t> todo;
-    for (size_t t = 0; t < nt; ++t)
-      if (offending(t).first >= 0) todo.push_back(static_cast<uint32_t>(t));
-    if (todo.empty()) break;
-    if (round == kMaxSplitRounds)
-      return make_error(ErrorCode::kInternal,
-                        std::to_string(todo.size()) + " tets still have differently labelled "
-                        "boundary faces after " + std::to_string(round) + " split rounds, first: tet " +
-                            std::to_string(todo[0]));
-    ++result.rounds;
-    // Rings are found in the tets as they were at the start of the round; an
-    // edge whose ring holds a tet already split this round waits for the
-    // next round (its children may hold the edge too).
-    const std::vector<Tet> start = mesh.tets;
-    Incidence inc = build_incidence(mesh.positions.size(), start);
-    std::vector<char> touched(nt, 0);
-    for (uint32_t t : todo) {
-      if (touched[t]) continue;
-      auto [i, j] = offending(t);
-      const uint32_t p = mesh.tets[t][i], q = mesh.tets[t][j];
-      ring.clear();
-      bool busy = false;
-      for (uint32_t k = inc.offset[p]; k < inc.offset[p + 1]; ++k) {
-        uint32_t u = inc.tets[k];
-        if (local_index(start[u], q) < 0) continue;
-        if (touched[u]) busy = true;
-        ring.push_back(u);
-      }
-      if (busy) continue;
-      const Vec3& a = mesh.positions[p];
-      const Vec3& b = mesh.positions[q];
-      const uint32_t m = static_cast<uint32_t>(mesh.positions.size());
-      mesh.positions.push_back({0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])});
-      for (uint32_t u : ring) {
-        touched[u] = 1;
-        const Tet parent = mesh.tets[u];
-        const auto pf = bface[u];
-        const int ip = local_index(parent, p), iq = local_index(parent, q);
-        // Child at u: p -> m (keeps the face opposite p); child appended: q -> m.
-        // Replacing a corner by a point of its edge halves the volume and
-        // keeps the orientation.
-        Tet keep_q = parent, keep_p = parent;
-        keep_q[ip] = m;
-        keep_p[iq] = m;
-        auto fq = pf, fp = pf;
-        fq[iq] = -1;  // the new face {m, s1, s2} between the two children
-        fp[ip] = -1;
-        mesh.tets[u] = keep_q;
-        bface[u] = fq;
-        changed[u] = 1;
-        mesh.tets.push_back(keep_p);
-        bface.push_back(fp);
-        changed.push_back(1);
-      }
-      ++result.edges;
-    }
-    ctx.progress("split", 1 - std::pow(0.5, round + 1));
-  }
-
-  const size_t nt = mesh.tets.size();
-  if (nt != nt0) {
-    // Re-link only the tets that changed; their untouched neighbours get
-    // their back pointers from link_tet.
-    Incidence inc = build_incidence(mesh.positions.size(), mesh.tets);
-    mesh.neighbors.resize(nt, {-1, -1, -1, -1});
-    for (uint32_t t = 0; t < nt; ++t)
-      if (changed[t]) link_tet(t, mesh.tets, inc, mesh.neighbors);
-  }
-  mesh.boundary.clear();
-  for (uint32_t t = 0; t < nt; ++t)
-    for (int f = 0; f < 4; ++f) {
-      const bool open = mesh.neighbors[t][f] == -1;
-      if (open != (bface[t][f] >= 0))
-        return make_error(ErrorCode::kInternal, "after the split, face " + std::to_string(f) +
-                                                    " of tet " + std::to_string(t) +
-                                                    (open ? " is open but on no input face"
-                                                          : " is on an input face but has a neighbour"));
-      if (open) {
-        uint32_t in = static_cast<uint32_t>(bface[t][f]);
-        mesh.boundary.push_back({t, static_cast<uint8_t>(f), in, face_labels[in]});
-      }
-    }
-  ctx.progress("split", 1);
-  return result;
-}
-
 Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeOptions& options,
                                       Context& ctx, DiscretizeStats& stats) {
   if (Status s = check_options(options); !s.ok()) return s.error();
@@ -525,7 +406,7 @@ Result<Discretization> discretize(const TriMesh& surface, const DiscretizeOption
   d.tets = std::move(mesh.value());
 
   auto t1 = Clock::now();
-  auto split = split_multilabel(d.tets, surface.face_labels, ctx);
+  auto split = tet_edit::split_multilabel(d.tets, surface.face_labels, ctx);
   if (!split.ok()) return split.error();
   d.stats.split_tets = d.tets.num_tets() - d.stats.tetgen_tets;
   d.stats.split_seconds = seconds_since(t1);

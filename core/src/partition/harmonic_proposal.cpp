@@ -1,4 +1,4 @@
-#include "detail/harmonic_proposal.h"
+#include "partition/harmonic_proposal.h"
 
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>

@@ -10,7 +10,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "detail/partition_cleanup.h"
+#include "partition/topology.h"
 #include "volseg/context.h"
 #include "volseg/partition.h"
 #include "volseg/result.h"

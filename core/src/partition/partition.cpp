@@ -4,9 +4,12 @@
 #include <chrono>
 #include <string>
 
-#include "detail/harmonic_proposal.h"
-#include "detail/partition_cleanup.h"
-#include "detail/rbf_proposal.h"
+#include "partition/cleanup.h"
+#include "partition/harmonic_proposal.h"
+#include "partition/rbf_proposal.h"
+#include "partition/vertex_star.h"
+#include "tet_edit/centroid_split.h"
+#include "tet_edit/edge_bisection.h"
 
 namespace volseg {
 namespace {
@@ -52,7 +55,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     }
     std::vector<std::pair<uint32_t, uint32_t>> edges;
     for (const detail::Conflict& c : topo->conflicts) edges.push_back({c.a, c.b});
-    out.stats.bisected_edges += detail::bisect_edges(tets, edges);
+    out.stats.bisected_edges += tet_edit::bisect_edges(tets, edges);
     topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
     if (!topo.ok()) return topo.error();
   }
@@ -118,13 +121,13 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     std::sort(stuck.vertices.begin(), stuck.vertices.end());
     stuck.vertices.erase(std::unique(stuck.vertices.begin(), stuck.vertices.end()), stuck.vertices.end());
     for (uint32_t v : stuck.vertices) detail::star_split_edges(tets, *topo, v, split);
-    const size_t bisected = split.empty() ? 0 : detail::bisect_all(tets, split, &out.tet_region);
+    const size_t bisected = split.empty() ? 0 : tet_edit::bisect_all(tets, split, &out.tet_region);
     if (bisected > 0) {
       st.split_stars += stuck.vertices.size();
       st.star_split_edges += bisected;
     } else {
       if (stuck.tets.empty()) return give_up();
-      st.refined_tets += detail::split_at_centroids(tets, stuck.tets, out.tet_region);
+      st.refined_tets += tet_edit::split_at_centroids(tets, stuck.tets, out.tet_region);
     }
     ++st.refine_rounds;
     topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);

@@ -1,4 +1,4 @@
-#include "detail/rbf_proposal.h"
+#include "partition/rbf_proposal.h"
 
 #include <CGAL/Orthogonal_k_neighbor_search.h>
 #include <CGAL/Search_traits_3.h>

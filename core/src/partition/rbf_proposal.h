@@ -14,7 +14,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "detail/partition_cleanup.h"
+#include "partition/topology.h"
 #include "volseg/context.h"
 #include "volseg/mesh.h"
 #include "volseg/partition.h"

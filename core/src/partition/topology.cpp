@@ -1,0 +1,253 @@
+#include "partition/topology.h"
+
+#include <tbb/blocked_range.h>
+#include <tbb/combinable.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <string>
+
+namespace volseg::detail {
+namespace {
+
+std::string str(uint64_t v) { return std::to_string(v); }
+
+Error internal(const std::string& what) { return make_error(ErrorCode::kInternal, "partition: " + what); }
+
+}  // namespace
+
+double tet_face_area(const TetMesh& m, uint32_t tet, int f) {
+  const auto& t = m.tets[tet];
+  const Vec3& a = m.positions[t[kTetFace[f][0]]];
+  const Vec3& b = m.positions[t[kTetFace[f][1]]];
+  const Vec3& c = m.positions[t[kTetFace[f][2]]];
+  const double ux = b[0] - a[0], uy = b[1] - a[1], uz = b[2] - a[2];
+  const double vx = c[0] - a[0], vy = c[1] - a[1], vz = c[2] - a[2];
+  const double x = uy * vz - uz * vy, y = uz * vx - ux * vz, z = ux * vy - uy * vx;
+  return 0.5 * std::sqrt(x * x + y * y + z * z);
+}
+
+Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces, const Regions& regions) {
+  const size_t nt = m.tets.size(), nv = m.positions.size();
+  if (nt == 0) return internal("the tet mesh has no tets");
+  if (nt >= kOutside) return internal("too many tets (" + str(nt) + ")");
+  if (m.neighbors.size() != nt) {
+    return internal(str(m.neighbors.size()) + " neighbour entries for " + str(nt) + " tets");
+  }
+  if (regions.face_region.size() != num_input_faces || regions.regions.empty()) {
+    return internal("regions cover " + str(regions.face_region.size()) + " faces, the surface has " +
+                    str(num_input_faces));
+  }
+  TetTopology topo;
+  topo.num_regions = static_cast<uint32_t>(regions.regions.size());
+  // Indices and adjacency, in parallel; the first bad tet is described below.
+  std::atomic<size_t> open_total{0}, first_bad{nt};
+  auto tet_ok = [&](size_t t, size_t& open) {
+    for (int k = 0; k < 4; ++k) {
+      if (m.tets[t][k] >= nv) return false;
+      const int32_t nb = m.neighbors[t][k];
+      if (nb < 0) {
+        ++open;
+        continue;
+      }
+      if (static_cast<size_t>(nb) >= nt) return false;
+      const auto& back = m.neighbors[nb];
+      if (std::find(back.begin(), back.end(), static_cast<int32_t>(t)) == back.end()) return false;
+    }
+    return true;
+  };
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 8192), [&](const tbb::blocked_range<size_t>& r) {
+    size_t open = 0;
+    for (size_t t = r.begin(); t != r.end(); ++t) {
+      if (!tet_ok(t, open)) {
+        size_t cur = first_bad.load();
+        while (t < cur && !first_bad.compare_exchange_weak(cur, t)) {
+        }
+        break;
+      }
+    }
+    open_total += open;
+  });
+  if (first_bad < nt) {
+    const size_t t = first_bad;
+    for (int k = 0; k < 4; ++k) {
+      if (m.tets[t][k] >= nv) return internal("tet " + str(t) + " refers to vertex " + str(m.tets[t][k]));
+      const int32_t nb = m.neighbors[t][k];
+      if (nb >= 0 && static_cast<size_t>(nb) >= nt) return internal("tet " + str(t) + " has neighbour " + str(nb));
+    }
+    return internal("tet " + str(t) + " and its neighbours disagree on adjacency");
+  }
+  const size_t open_faces = open_total;
+  if (open_faces != m.boundary.size()) {
+    return internal(str(open_faces) + " open tet faces but " + str(m.boundary.size()) + " boundary faces");
+  }
+  topo.boundary_region.assign(nt, kNoRegion);
+  std::vector<uint8_t> seen(4 * nt, 0);
+  std::vector<uint32_t> face_reg(m.boundary.size());
+  for (size_t i = 0; i < m.boundary.size(); ++i) {
+    const BoundaryFace& b = m.boundary[i];
+    if (b.tet >= nt || b.local > 3 || m.neighbors[b.tet][b.local] >= 0 || seen[4 * b.tet + b.local]++) {
+      return internal("boundary face " + str(i) + " (tet " + str(b.tet) + ", face " + str(b.local) +
+                      ") is not a distinct open tet face");
+    }
+    if (b.input_face >= num_input_faces)
+      return internal("boundary face " + str(i) + " lies on input face " + str(b.input_face));
+    const uint32_t r = regions.face_region[b.input_face];
+    if (r >= topo.num_regions) return internal("input face " + str(b.input_face) + " has region " + str(r));
+    face_reg[i] = r;
+    topo.boundary_region[b.tet] = r;  // two different ones become a conflict below
+  }
+  topo.region_fixed_count.assign(topo.num_regions, 0);
+  for (uint32_t r : topo.boundary_region)
+    if (r != kNoRegion) ++topo.region_fixed_count[r];
+  for (uint32_t r = 0; r < topo.num_regions; ++r) {
+    if (topo.region_fixed_count[r] == 0)
+      return internal("region " + str(r) + " has no tet with a boundary face on it");
+  }
+
+  // Surface vertices and edges inside one region's patch (kMixed: on a loop).
+  constexpr uint32_t kMixed = kLoop;
+  std::vector<uint32_t>& vreg = topo.vertex_region;
+  vreg.assign(nv, kNoRegion);
+  std::vector<std::pair<uint64_t, uint32_t>> edges;
+  edges.reserve(3 * m.boundary.size());
+  for (size_t i = 0; i < m.boundary.size(); ++i) {
+    const BoundaryFace& b = m.boundary[i];
+    const uint32_t r = face_reg[i];
+    uint32_t fv[3];
+    for (int k = 0; k < 3; ++k) fv[k] = m.tets[b.tet][kTetFace[b.local][k]];
+    for (int k = 0; k < 3; ++k) {
+      uint32_t& vr = vreg[fv[k]];
+      vr = vr == kNoRegion || vr == r ? r : kMixed;
+      const uint32_t a = std::min(fv[k], fv[(k + 1) % 3]), c = std::max(fv[k], fv[(k + 1) % 3]);
+      edges.push_back({(static_cast<uint64_t>(a) << 32) | c, r});
+    }
+  }
+  std::sort(edges.begin(), edges.end());
+  std::vector<uint64_t> ekey;
+  std::vector<uint32_t> ereg;
+  for (size_t i = 0; i < edges.size(); ++i) {
+    if (!ekey.empty() && ekey.back() == edges[i].first) {
+      if (ereg.back() != edges[i].second) ereg.back() = kMixed;
+    } else {
+      ekey.push_back(edges[i].first);
+      ereg.push_back(edges[i].second);
+    }
+  }
+  topo.surface_edges = ekey;
+  auto edge_region = [&](uint32_t a, uint32_t c) {
+    const uint64_t key = (static_cast<uint64_t>(std::min(a, c)) << 32) | std::max(a, c);
+    auto it = std::lower_bound(ekey.begin(), ekey.end(), key);
+    return it != ekey.end() && *it == key ? ereg[it - ekey.begin()] : kNoRegion;
+  };
+  std::vector<std::array<int32_t, 4>> bface(nt, {-1, -1, -1, -1});
+  for (size_t i = 0; i < m.boundary.size(); ++i) bface[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
+
+  // Forced regions: every contact of a tet with the inside of a patch.
+  topo.fixed.assign(nt, kNoRegion);
+  struct Contact {
+    uint32_t region;
+    std::array<uint32_t, 3> v;
+    int n;
+  };
+  // Per tet: its contacts; one region fixes it, two make a conflict.
+  tbb::combinable<std::vector<Conflict>> local_conflicts;
+  std::atomic<size_t> odd{nt};
+  auto classify_tet = [&](uint32_t t, std::vector<Contact>& contacts, std::vector<Conflict>& found) {
+    const auto& q = m.tets[t];
+    int on_surface = 0;
+    for (uint32_t v : q) on_surface += vreg[v] != kNoRegion;
+    if (on_surface == 0) return true;
+    contacts.clear();
+    for (int f = 0; f < 4; ++f) {
+      if (bface[t][f] < 0) continue;
+      contacts.push_back({face_reg[bface[t][f]], {q[kTetFace[f][0]], q[kTetFace[f][1]], q[kTetFace[f][2]]}, 3});
+    }
+    for (uint32_t v : q)
+      if (vreg[v] != kNoRegion && vreg[v] != kMixed) contacts.push_back({vreg[v], {v, 0, 0}, 1});
+    if (on_surface >= 2) {
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) {
+          if (vreg[q[i]] == kNoRegion || vreg[q[j]] == kNoRegion) continue;
+          const uint32_t r = edge_region(q[i], q[j]);
+          if (r != kNoRegion && r != kMixed) contacts.push_back({r, {q[i], q[j], 0}, 2});
+        }
+    }
+    if (contacts.empty()) return true;
+    const Contact& first = contacts[0];
+    const Contact* other = nullptr;
+    for (const Contact& c : contacts) {
+      if (c.region != first.region) {
+        other = &c;
+        break;
+      }
+    }
+    if (!other) {
+      topo.fixed[t] = first.region;
+      return true;
+    }
+    // The edge to bisect: x touching only region a's contacts, y only b's.
+    // Avoid surface edges (their midpoint would be a new point of the same
+    // patch, and the conflict would creep along the surface), and prefer
+    // endpoints inside their patch.
+    std::array<uint32_t, 4> in_a{}, in_b{};
+    for (const Contact& c : contacts) {
+      for (int i = 0; i < c.n; ++i) {
+        const int slot = static_cast<int>(std::find(q.begin(), q.end(), c.v[i]) - q.begin());
+        if (c.region == first.region) in_a[slot] = 1;
+        if (c.region == other->region) in_b[slot] = 1;
+      }
+    }
+    Conflict k{t, 0, 0, first.region, other->region};
+    int best = -1;
+    for (int i = 0; i < 4; ++i) {
+      for (int j = 0; j < 4; ++j) {
+        if (i == j || !in_a[i] || in_b[i] || !in_b[j] || in_a[j]) continue;
+        const bool surface_edge = vreg[q[i]] != kNoRegion && vreg[q[j]] != kNoRegion &&
+                                  edge_region(q[i], q[j]) != kNoRegion;
+        const int penalty = 4 * surface_edge + (vreg[q[i]] != first.region) + (vreg[q[j]] != other->region);
+        if (best < 0 || penalty < best) best = penalty, k.a = q[i], k.b = q[j];
+      }
+    }
+    if (best < 0) return false;
+    found.push_back(k);
+    return true;
+  };
+  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(nt), 4096),
+                    [&](const tbb::blocked_range<uint32_t>& r) {
+                      std::vector<Contact> contacts;
+                      std::vector<Conflict>& found = local_conflicts.local();
+                      for (uint32_t t = r.begin(); t != r.end(); ++t) {
+                        if (!classify_tet(t, contacts, found)) {
+                          size_t cur = odd.load();
+                          while (t < cur && !odd.compare_exchange_weak(cur, t)) {
+                          }
+                        }
+                      }
+                    });
+  if (odd < nt) return internal("tet " + str(odd) + " touches two regions at one point");
+  local_conflicts.combine_each([&](const std::vector<Conflict>& v) {
+    topo.conflicts.insert(topo.conflicts.end(), v.begin(), v.end());
+  });
+  std::sort(topo.conflicts.begin(), topo.conflicts.end(),
+            [](const Conflict& a, const Conflict& b) { return a.tet < b.tet; });
+
+  topo.star_start.assign(nv + 1, 0);
+  for (const auto& t : m.tets)
+    for (uint32_t v : t) ++topo.star_start[v + 1];
+  for (size_t v = 0; v < nv; ++v) topo.star_start[v + 1] += topo.star_start[v];
+  topo.star_tets.resize(topo.star_start.back());
+  std::vector<uint32_t> fill(topo.star_start.begin(), topo.star_start.end() - 1);
+  for (uint32_t t = 0; t < nt; ++t)
+    for (uint32_t v : m.tets[t]) topo.star_tets[fill[v]++] = t;
+  return topo;
+}
+
+bool TetTopology::is_surface_edge(uint32_t a, uint32_t b) const {
+  const uint64_t key = (static_cast<uint64_t>(std::min(a, b)) << 32) | std::max(a, b);
+  return std::binary_search(surface_edges.begin(), surface_edges.end(), key);
+}
+
+}  // namespace volseg::detail

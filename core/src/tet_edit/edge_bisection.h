@@ -1,0 +1,30 @@
+// Tet-mesh editing layer: conforming edge bisection. Every tet around the
+// edge is split at the same new point, so neighbours stay conforming, every
+// child stays positive (a corner moves to a point strictly inside its edge)
+// and boundary faces through the edge are halved on their own input face.
+#pragma once
+
+#include <cstdint>
+#include <utility>
+#include <vector>
+
+#include "volseg/tet_mesh.h"
+
+namespace volseg::tet_edit {
+
+// Conforming bisection of each edge (p, q) with every tet around it (the
+// child keeping p replaces the tet, the one keeping q is appended); boundary
+// faces through the edge are halved and both halves keep their input face.
+// Edges whose tets another bisection in the same call already changed are
+// skipped, as are edges no longer in the mesh. Rebuilds neighbours, boundary
+// records and tet labels; `tet_region`, if given, grows with the mesh (children
+// take their parent's region). Returns the number of edges bisected.
+size_t bisect_edges(TetMesh& mesh, const std::vector<std::pair<uint32_t, uint32_t>>& edges,
+                    std::vector<uint32_t>* tet_region = nullptr);
+
+// Bisects the listed edges until each is gone (several passes: bisect_edges
+// skips edges next to one it just split). Returns the number bisected.
+size_t bisect_all(TetMesh& mesh, const std::vector<std::pair<uint32_t, uint32_t>>& edges,
+                  std::vector<uint32_t>* tet_region = nullptr);
+
+}  // namespace volseg::tet_edit

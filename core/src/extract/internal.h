@@ -233,7 +233,7 @@ std::vector<Vec3> carve_directions(const TetMesh& tets, const std::vector<uint32
                                    const std::vector<uint32_t>& remaining, LazyScene& scene,
                                    const std::vector<Vec3>& sphere, const ExtractOptions& opt);
 
-// Carving (detail/carve.h): the material of part `part` under each tet of a
+// Carving (extract/carve.cpp): the material of part `part` under each tet of a
 // part in place across a face that blocks d goes to that tet's part, cut
 // exactly. The parts are rebuilt into `fresh` when something moved and every
 // touched part is still a valid solid; the mesh is changed either way, and

@@ -6,7 +6,7 @@
 // stays exactly the input surface (no vertex moves). The cut surface then
 // leaves the plane by at most ε at the snapped vertices.
 //
-// Used by every plane cut (detail/plane_cut.cpp: stage 4's bi-splits and
+// Used by every plane cut (tet_edit/plane_cut.cpp: stage 4's bi-splits and
 // carving, and the split's trial ranking). The other editors bisect edges at
 // their midpoints (discretize's multi-label split, partition cleanup), which
 // is never within ε of an end unless the edge is shorter than 2ε.

@@ -104,6 +104,20 @@ def main():
                 worst = f
         r["worst_interface"] = worst
         r["tetgen_choice"] = rep.get("tetgen_choice")
+        # Parts thinner than the minimum wall (or below 1 mm^3) that are not a
+        # whole painted patch: the pieces of stage 4's bi-splits.
+        splits = (rep.get("assembly") or {}).get("splits") or []
+        pieces = {q for sp in splits if isinstance(sp, dict) for q in sp.get("pieces", [])}
+        thin = []
+        for part in rep.get("parts", []):
+            if part.get("region") not in pieces:
+                continue
+            wt = (part.get("wall_thickness") or {}).get("after_smoothing") or {}
+            if (wt.get("min_mm") is not None and wt["min_mm"] < 1.0) or part.get("volume_mm3", 1) < 1.0:
+                thin.append(part["index"])
+        r["thin_pieces"] = thin
+        r["pieces"] = len(pieces)
+        r["regions"] = (rep.get("input") or {}).get("regions")
         r["tetgen_switches_used"] = rep.get("tetgen_switches")
         runs[r["name"]] = r
         pp = p[:-5] + ".print.json"
@@ -321,6 +335,25 @@ def main():
         w("\nWhy each choice (report.json `tetgen_choice.reason`):\n")
         for r in sized:
             w("- %s: %s" % (r["name"], r["tetgen_choice"].get("reason", "")))
+        w("")
+
+    # ---- CAD inputs (issue 25, item 3) ----
+    cad = [r for r in main_runs if r["name"].startswith("cad-")]
+    if cad:
+        w("## CAD inputs: KiCad models (kicad-packages3d, bench/kicad_to_obj.py)\n")
+        w("Goals: every plan verified; <= 60 s end to end; no part thinner than the 1 mm "
+          "minimum wall (or below 1 mm^3) unless it is a whole painted patch.\n")
+        w("| run | faces | labels | patches | parts | splits | plan verified | total s | "
+          "total / TetGen alone | split pieces below the minimum | tets (target) |")
+        w("| --- " * 11 + "|")
+        for r in cad:
+            v = r["volseg"]
+            w("| %s | %s | %s | %s | %s | %s | %s | %.1f | %.2f | %s | %s (%s) |" % (
+                r["name"], fmt(r["input"]["faces"]), r["input"]["labels"], r["regions"],
+                v["parts"], v["quality"].get("splits"), v["quality"].get("extractable_verified"),
+                v["total_s"], v["total_over_tetgen"],
+                "%d of %d" % (len(r["thin_pieces"]), r["pieces"]), fmt(v["tets"]),
+                fmt(r["target_tets"])))
         w("")
 
     # ---- quality ----

@@ -310,7 +310,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   seg->add_flag("--ascii", sa.ascii, "ASCII STL/PLY instead of binary");
   auto* tt = seg->add_option("--target-tets", sa.target_tets,
-                             "Approximate number of tetrahedra (resolution)")
+                             "Tetrahedra delivered (resolution; stage 1's and 4's splits included): "
+                             "within about 25%, or the fewest the surface allows (with a warning)")
                  ->capture_default_str();
   seg->add_option("--max-edge", sa.max_edge, "Tet edge length in mm (overrides --target-tets)")
       ->check(cli::finite_number())

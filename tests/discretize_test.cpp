@@ -419,7 +419,8 @@ TEST(DiscretizeIsolation, RetriesWhenTetGenHangs) {
   // TetGen 1.5 loops for minutes on this fixture at this size with -q (and
   // finishes in seconds at 45k or 55k): the automatic timeout retries with
   // -Y instead of hanging the job.
-  expect_recovers(fixtures::torus_two_bands().mesh, 50'000, "timeout");
+  // (TetGen aims at the target / 1.1, the growth of the splits after it: 50k.)
+  expect_recovers(fixtures::torus_two_bands().mesh, 55'000, "timeout");
 }
 
 TEST(DiscretizeIsolation, RetriesWhenTetGenAborts) {

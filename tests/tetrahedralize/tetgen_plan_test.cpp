@@ -90,9 +90,13 @@ TEST(SurfaceFeatures, MeasuresEdgesAnglesAndCoarseArea) {
 
 TEST(BoundaryChoice, FineSurfaceKeptCoarseRefinedNeedlesRaced) {
   const SurfaceFeatures sphere = measure_surface(fixtures::sphere_with_cap().mesh);  // ~1.9 mm edges
-  BoundaryChoice fine = choose_boundary(sphere, 3.0);
+  const SurfaceFeatures fine_sphere = measure_surface(fixtures::sphere_with_cap(25, 5).mesh);
+  BoundaryChoice fine = choose_boundary(fine_sphere, 3.0);  // 20,480 faces of ~0.95 mm
   EXPECT_EQ(fine.boundary, Boundary::kKeep) << fine.reason;
   EXPECT_FALSE(fine.race);
+  BoundaryChoice small = choose_boundary(sphere, 5.0);  // fine too, but only 5,120 faces
+  EXPECT_EQ(small.boundary, Boundary::kRefine) << small.reason;
+  EXPECT_FALSE(small.race);
   BoundaryChoice coarse = choose_boundary(sphere, 0.5);
   EXPECT_EQ(coarse.boundary, Boundary::kRefine) << coarse.reason;
   EXPECT_FALSE(coarse.race);

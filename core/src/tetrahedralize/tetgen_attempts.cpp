@@ -83,7 +83,7 @@ class Planner {
     if (o_.boundary == TetgenBoundary::kAuto) return choose_boundary(f_, tet_edge);
     BoundaryChoice c;
     c.boundary = o_.boundary == TetgenBoundary::kKeep ? Boundary::kKeep : Boundary::kRefine;
-    c.reason = std::string("set by the options (tetgen_boundary = ") + boundary_name(c.boundary) + ")";
+    c.reason = std::string("set by the options (discretize.boundary = ") + boundary_name(c.boundary) + ")";
     return c;
   }
 

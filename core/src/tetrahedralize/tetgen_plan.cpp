@@ -87,7 +87,7 @@ BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm) {
   const bool cad = sliver_fraction >= kCadSliverFraction || f.min_angle_deg < kNeedleAngleDeg;
   const bool thin = f.thin_mm > 0 && f.thin_mm < tet_edge_mm;
   char buf[512];
-  if (c.coarse_fraction <= kKeepCoarseFraction) {
+  if (c.coarse_fraction <= kKeepCoarseFraction && f.faces >= kKeepMinFaces) {
     c.boundary = Boundary::kKeep;
     std::snprintf(buf, sizeof buf,
                   "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm: the "
@@ -97,13 +97,22 @@ BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm) {
   } else if (cad || thin) {
     c.boundary = Boundary::kRefine;
     c.race = true;
+    char why[200] = "";
+    if (cad)
+      std::snprintf(why, sizeof why, "%zu faces (%.2f%%) have a corner below %.0f deg (smallest %.2g deg)",
+                    f.sliver_faces, 100 * sliver_fraction, kSliverAngleDeg, f.min_angle_deg);
+    else
+      std::snprintf(why, sizeof why, "the walls look thinner than a tet (4V/S %.3g mm)", f.thin_mm);
     std::snprintf(buf, sizeof buf,
                   "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm (refine), "
-                  "but %zu faces (%.2f%%) have a corner below %.0f deg (smallest %.2g deg)%s: "
-                  "TetGen's boundary refinement may stall there, so -q and -Y race",
-                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.sliver_faces,
-                  100 * sliver_fraction, kSliverAngleDeg, f.min_angle_deg,
-                  thin ? " and walls look thinner than a tet (4V/S below the tet edge)" : "");
+                  "but %s: TetGen's boundary refinement may stall there, so -q and -Y race",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, why);
+  } else if (c.coarse_fraction <= kKeepCoarseFraction) {
+    c.boundary = Boundary::kRefine;
+    std::snprintf(buf, sizeof buf,
+                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm, but only "
+                  "%zu faces (under %zu): refined (-q), which adds few tets to so small a surface",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.faces, kKeepMinFaces);
   } else {
     c.boundary = Boundary::kRefine;
     std::snprintf(buf, sizeof buf,

@@ -62,8 +62,13 @@ struct BoundaryChoice {
 
 // A face is coarse when its longest edge exceeds this many tet edges.
 constexpr double kCoarseEdges = 1.5;
-// Keep (-Y) when at most this fraction of the area is coarse.
+// Keep (-Y) when at most this fraction of the area is coarse, and the surface
+// has at least kKeepMinFaces faces: below that, -q's boundary refinement adds
+// few tets (the sphere fixture's 5,120 faces land within 30% of 20k-100k with
+// -q), and -Y's flat tets at the surface gave stage 4's exact cuts vertices
+// that fall together in float32 (the CLI's sphere at 15k: 4 degenerate faces).
 constexpr double kKeepCoarseFraction = 0.25;
+constexpr size_t kKeepMinFaces = 20'000;
 // CAD-like: at least this fraction of the faces are slivers (a corner below
 // kSliverAngleDeg), or any corner below kNeedleAngleDeg.
 constexpr double kCadSliverFraction = 0.01;

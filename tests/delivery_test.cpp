@@ -182,6 +182,7 @@ struct FixtureCase {
   AttributedMesh (*make)();
   bool snap_carving;  // carving's cuts with the minimum feature size (ExtractOptions)
   bool expect_clean;  // measured clean with these options (docs/method.md)
+  bool no_short_edges = false;  // no part edge below 1 µm (issue 21), measured with the collapse step
 };
 
 class DeliveredFixture : public ::testing::TestWithParam<FixtureCase> {};
@@ -208,6 +209,10 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   const DeliveryCheck& stl = exported->delivery;
   ASSERT_EQ(stl.parts.size(), seg->parts.parts.size());
   if (GetParam().expect_clean) EXPECT_TRUE(stl.ok()) << stl.message;
+  if (GetParam().no_short_edges) {
+    EXPECT_GT(seg->extraction.collapsed_edges, 0u);  // the cuts left some, the collapse took them
+    for (const DeliveredPart& p : stl.parts) EXPECT_EQ(p.short_edges, 0u) << p.file;
+  }
   std::set<std::string> ours;
   for (const DeliveredPart& p : stl.parts)
     if (!p.ok()) ours.insert(p.file);
@@ -240,9 +245,9 @@ AttributedMesh sample() {
 AttributedMesh cube() { return fixtures::cube_six_colors(); }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, DeliveredFixture,
-                         ::testing::Values(FixtureCase{"sphere_cap_sample", sample, false, true},
-                                           FixtureCase{"three_bands", three_band_sphere, false, false},
-                                           FixtureCase{"cube", cube, false, false},
+                         ::testing::Values(FixtureCase{"sphere_cap_sample", sample, false, true, true},
+                                           FixtureCase{"three_bands", three_band_sphere, false, true},
+                                           FixtureCase{"cube", cube, false, true},
                                            FixtureCase{"cube_snapped_carving", cube, true, true}),
                          [](const auto& info) { return std::string(info.param.name); });
 

@@ -113,7 +113,9 @@ json options_json(const SegmentOptions& o) {
             {"min_feature_mm", o.extract.min_feature_mm},
             {"min_feature_rel", o.extract.min_feature_rel},
             {"carve_min_feature_rel", o.extract.carve_min_feature_rel},
-            {"carve_min_feature_mm", o.extract.carve_min_feature_mm}}},
+            {"carve_min_feature_mm", o.extract.carve_min_feature_mm},
+            {"collapse_min_edge_mm", o.extract.collapse_min_edge_mm},
+            {"collapse_min_edge_rel", o.extract.collapse_min_edge_rel}}},
           {"verify", o.verify},
           {"seed", o.seed}};
 }
@@ -198,6 +200,8 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
           {"straightened_vertices", plan.straightened_vertices},
           {"carved_parts", plan.carved_parts},
           {"carved_tets", plan.carved_tets},
+          {"collapsed_edges", plan.collapsed_edges},
+          {"short_edges_left", plan.short_edges_left},
           {"directions_tested", plan.directions_tested},
           {"collision_tests", plan.collision_tests},
           {"reused_checks", plan.reused_checks},
@@ -207,6 +211,7 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
             {"straighten", plan.step_seconds.straighten},
             {"carve", plan.step_seconds.carve},
             {"split", plan.step_seconds.split},
+            {"collapse", plan.step_seconds.collapse},
             {"verify", plan.step_seconds.verify}}}};
 }
 

@@ -51,6 +51,11 @@ struct ExtractOptions {
                                          // tets that lock a part and give it to their parts
   double carve_max_volume = 0.02;        // per locking tet, at most this fraction of the part's volume
   double carve_max_new_tets = 0.25;      // per carving, at most this fraction of the mesh's tets added by cuts
+  // After the loop, before the verification: edges the cuts left shorter than
+  // max(collapse_min_edge_mm, collapse_min_edge_rel × a tet's longest edge) are
+  // collapsed (tet_edit/collapse.h; the outer surface stays the input surface).
+  double collapse_min_edge_mm = 2e-3;    // mm (0 and rel 0: no collapse)
+  double collapse_min_edge_rel = 0;      // × the longest edge of a tet at the edge
 };
 
 // One part's extraction, by part index.
@@ -99,13 +104,15 @@ struct ExtractionPlan {
   size_t straightened_vertices = 0;  // vertices those moves changed
   size_t carved_parts = 0;       // parts freed by carving out the material under locking tets
   size_t carved_tets = 0;        // tets those carvings moved (after their cuts)
+  size_t collapsed_edges = 0;    // short edges collapsed after the loop
+  size_t short_edges_left = 0;   // short edges no allowed collapse could remove
   size_t directions_tested = 0;  // local-filter evaluations
   size_t collision_tests = 0;    // global tests run during the search
   size_t reused_checks = 0;      // final checks answered by the part's passing test when it left
                                  // (it and the parts after it exactly unchanged since)
   double seconds = 0;
   struct StepSeconds {           // where the time went (the loop's steps, then the final check)
-    double search = 0, peel = 0, straighten = 0, carve = 0, split = 0, verify = 0;
+    double search = 0, peel = 0, straighten = 0, carve = 0, split = 0, collapse = 0, verify = 0;
   } step_seconds;
 };
 

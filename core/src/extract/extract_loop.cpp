@@ -11,6 +11,7 @@
 
 #include "detail/rebuild_parts.h"
 #include "extract/surround_graph.h"
+#include "tet_edit/collapse.h"
 
 namespace volseg::extract {
 namespace {
@@ -67,6 +68,7 @@ class ExtractionLoop {
   Result<bool> carve_along(uint32_t p, const Round& r, const CarvePlan& cp, const Vec3& d);
   Result<bool> split(const Round& r);
   void give_up(const Round& r, const std::vector<std::string>& why);
+  Status collapse();
   Status verify();
   bool verify_part(size_t k, ExtractabilityCheck chk, std::string& first_problem);
   void touch_neighbors(uint32_t q);
@@ -103,6 +105,11 @@ class ExtractionLoop {
   // vertices, peeling relabels tets), so the stars found serve until then.
   uint64_t topology_ = 0, stars_topology_ = 0;
   std::optional<tet_edit::VertexStars> stars_;
+  struct {
+    TetMesh tets;
+    std::vector<uint32_t> tet_region;
+    PartSet set;
+  } before_collapse_;  // the mesh as the loop left it, while the collapsed one is verified
 };
 
 void ExtractionLoop::touch_neighbors(uint32_t q) {
@@ -151,7 +158,23 @@ Result<ExtractionPlan> ExtractionLoop::run() {
     Round r = start_round(std::move(remaining));
     if (Status s = round_with(r); !s) return s.error();
   }
+  if (Status s = collapse(); !s) return s.error();
+  lap(plan_.step_seconds.collapse);
+  const ExtractionPlan unverified = plan_;
   if (Status s = verify(); !s) return s.error();
+  if (!plan_.verified && plan_.collapsed_edges > 0) {
+    // The collapses moved interfaces a part can no longer leave by: the plan
+    // is verified on the mesh as the loop left it.
+    plan_ = unverified;
+    tets_ = std::move(before_collapse_.tets);
+    tet_region_ = std::move(before_collapse_.tet_region);
+    set_ = std::move(before_collapse_.set);
+    plan_.collapsed_edges = 0;
+    plan_.short_edges_left = 0;
+    ctx_.warn("extraction: the short edges were kept (the plan did not verify after collapsing them)");
+    if (Status s = verify(); !s) return s.error();
+  }
+  if (!plan_.verified) ctx_.warn("extraction: " + plan_.message);
   return std::move(plan_);
 }
 
@@ -389,6 +412,65 @@ void ExtractionLoop::give_up(const Round& r, const std::vector<std::string>& why
   take_off(p);
 }
 
+
+// The short edges the cuts left are collapsed (tet_edit/collapse.h), and the
+// parts rebuilt, when every part is still a valid solid; else the mesh goes
+// back as it was. The verification then runs on the final meshes.
+Status ExtractionLoop::collapse() {
+  tet_edit::CollapseOptions co;
+  co.min_edge_mm = opt_.collapse_min_edge_mm;
+  co.min_edge_rel = opt_.collapse_min_edge_rel;
+  if (!(co.min_edge_mm > 0) && !(co.min_edge_rel > 0)) return {};
+  TetMesh saved = tets_;
+  std::vector<uint32_t> saved_region = tet_region_;
+  auto restore = [&](const std::string& why) {
+    tets_ = std::move(saved);
+    tet_region_ = std::move(saved_region);
+    ctx_.warn("extraction: the short edges were kept (" + why + ")");
+    return Status{};
+  };
+  // Every interface face a collapse changes still clears the direction of
+  // the part that leaves first across it (the plan's local filter).
+  std::vector<int64_t> part_of_region(region_label_.size(), -1);
+  for (const Part& q : set_.parts) part_of_region[q.region] = q.index;
+  auto keeps_clearance = [&](uint32_t inside, uint32_t outside, const Vec3& n_out) {
+    if (inside >= part_of_region.size() || outside >= part_of_region.size()) return false;
+    const int64_t p = part_of_region[inside], q = part_of_region[outside];
+    if (p < 0 || q < 0) return false;
+    const PartExtraction& pp = plan_.parts[static_cast<size_t>(p)];
+    const PartExtraction& pq = plan_.parts[static_cast<size_t>(q)];
+    const bool p_first = pp.order < pq.order;
+    const Vec3& d = p_first ? pp.direction : pq.direction;
+    const double c = p_first ? -dot(d, n_out) : dot(d, n_out);
+    return c >= opt_.min_clearance;
+  };
+  auto done = tet_edit::collapse_short_edges(tets_, tet_region_, co, ctx_, keeps_clearance);
+  if (!done.ok()) {
+    if (done.error().code == ErrorCode::kCancelled) return done.error();
+    return restore(done.error().message);
+  }
+  plan_.short_edges_left = done->refused;
+  if (done->collapsed == 0) return {};
+  auto fresh = detail::rebuild_parts(tets_, tet_region_, region_label_, ctx_);
+  if (!fresh.ok()) {
+    if (fresh.error().code == ErrorCode::kCancelled) return fresh.error();
+    return restore(fresh.error().message);
+  }
+  if (fresh->parts.size() != set_.parts.size()) return restore("a part vanished");
+  VerifyOptions vo;
+  vo.self_intersections = false;
+  std::vector<char> valid(fresh->parts.size(), 0);
+  tbb::parallel_for(size_t{0}, fresh->parts.size(), [&](size_t i) {
+    valid[i] = fresh->parts[i].region == set_.parts[i].region && valid_solid(check_part(fresh->parts[i], vo));
+  });
+  for (size_t i = 0; i < valid.size(); ++i)
+    if (!valid[i]) return restore("part " + std::to_string(i) + " would not be a valid solid");
+  before_collapse_ = {std::move(saved), std::move(saved_region), std::move(set_)};
+  set_ = std::move(*fresh);
+  plan_.collapsed_edges = done->collapsed;
+  return {};
+}
+
 // Verification: each part against the parts after it, by the standalone
 // test on the final meshes (later splits refined some of them).
 Status ExtractionLoop::verify() {
@@ -422,7 +504,6 @@ Status ExtractionLoop::verify() {
     plan_.message += "; unextractable:";
     for (uint32_t p : plan_.unextractable) plan_.message += " " + std::to_string(p);
     plan_.message += " (" + first_problem + ")";
-    ctx_.warn("extraction: " + plan_.message);
   }
   ctx_.progress("extract", 1.0);
   lap(plan_.step_seconds.verify);

@@ -1,0 +1,383 @@
+#include "tet_edit/collapse.h"
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+
+#include <algorithm>
+#include <array>
+#include <functional>
+#include <queue>
+#include <string>
+
+#include "detail/vec3_ops.h"
+
+namespace volseg::tet_edit {
+namespace {
+
+using K = CGAL::Exact_predicates_inexact_constructions_kernel;
+using Key = std::array<uint32_t, 3>;  // a link's simplex: sorted, padded with kPad
+constexpr uint32_t kPad = 0xFFFFFFFFu;
+constexpr uint32_t kOmega = 0xFFFFFFFEu;  // the vertex at infinity closing the outer surface
+constexpr int kEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+
+Key key(uint32_t a, uint32_t b = kPad, uint32_t c = kPad) {
+  Key k{a, b, c};
+  std::sort(k.begin(), k.end());
+  return k;
+}
+
+bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
+  return t[0] == v || t[1] == v || t[2] == v || t[3] == v;
+}
+
+// An outer face while the pass runs: its corners (in the tet's order) and record.
+struct Outer {
+  std::array<uint32_t, 3> v;
+  BoundaryFace record;
+  bool alive = true;
+};
+
+struct ShortEdge {
+  double length;
+  uint32_t a, b;
+  bool operator>(const ShortEdge& o) const {
+    return length != o.length ? length > o.length : (a != o.a ? a > o.a : b > o.b);
+  }
+};
+
+class Collapser {
+ public:
+  Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
+            const InterfaceFaceCheck& interface_ok);
+  Status run(Context& ctx);
+  Status finish();  // compacts the tets, rebuilds neighbours and boundary records
+  CollapseResult result;
+
+ private:
+  double length(uint32_t a, uint32_t b) const { return norm(sub(m_.positions[a], m_.positions[b])); }
+  void push_short_edges_of(uint32_t t);
+  bool edge_exists(uint32_t a, uint32_t b) const;
+  bool regions_stay(uint32_t a, uint32_t b) const;
+  bool outer_stays(uint32_t a, uint32_t b) const;
+  std::vector<Key> vertex_link(uint32_t v) const;
+  bool link_condition(uint32_t a, uint32_t b) const;
+  bool stays_positive(uint32_t a, uint32_t b) const;
+  bool interfaces_accepted(uint32_t a, uint32_t b) const;
+  bool try_collapse(uint32_t a, uint32_t b);
+  void apply(uint32_t a, uint32_t b);
+
+  TetMesh& m_;
+  std::vector<uint32_t>& region_;
+  const CollapseOptions& o_;
+  const InterfaceFaceCheck& interface_ok_;
+  std::vector<std::vector<uint32_t>> star_;    // alive tets at each vertex
+  std::vector<std::vector<uint32_t>> outers_;  // alive outer faces at each vertex
+  std::vector<Outer> outer_;
+  std::vector<char> dead_;
+  std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> queue_;
+};
+
+Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
+                     const InterfaceFaceCheck& interface_ok)
+    : m_(m), region_(region), o_(o), interface_ok_(interface_ok) {
+  star_.resize(m.positions.size());
+  outers_.resize(m.positions.size());
+  dead_.assign(m.tets.size(), 0);
+  for (uint32_t t = 0; t < m.tets.size(); ++t)
+    for (uint32_t v : m.tets[t]) star_[v].push_back(t);
+  for (const BoundaryFace& bf : m.boundary) {
+    Outer f;
+    for (int k = 0; k < 3; ++k) f.v[k] = m.tets[bf.tet][kTetFace[bf.local][k]];
+    f.record = bf;
+    for (uint32_t v : f.v) outers_[v].push_back(static_cast<uint32_t>(outer_.size()));
+    outer_.push_back(f);
+  }
+  for (uint32_t t = 0; t < m.tets.size(); ++t) push_short_edges_of(t);
+}
+
+// The tet's edges below the threshold: min_edge_mm, or min_edge_rel × its longest edge.
+void Collapser::push_short_edges_of(uint32_t t) {
+  const auto& tt = m_.tets[t];
+  double len[6], longest = 0;
+  for (int e = 0; e < 6; ++e) longest = std::max(longest, len[e] = length(tt[kEdge[e][0]], tt[kEdge[e][1]]));
+  const double limit = std::max(o_.min_edge_mm, o_.min_edge_rel * longest);
+  for (int e = 0; e < 6; ++e)
+    if (len[e] < limit) {
+      const uint32_t a = std::min(tt[kEdge[e][0]], tt[kEdge[e][1]]);
+      const uint32_t b = std::max(tt[kEdge[e][0]], tt[kEdge[e][1]]);
+      queue_.push({len[e], a, b});
+    }
+}
+
+bool Collapser::edge_exists(uint32_t a, uint32_t b) const {
+  for (uint32_t t : star_[a])
+    if (has(m_.tets[t], b)) return true;
+  return false;
+}
+
+// The regions around a are those around the edge: a stays on its interface
+// (or curve of interfaces), or inside its region.
+bool Collapser::regions_stay(uint32_t a, uint32_t b) const {
+  std::vector<uint32_t> at_a, at_ab;
+  for (uint32_t t : star_[a]) {
+    at_a.push_back(region_[t]);
+    if (has(m_.tets[t], b)) at_ab.push_back(region_[t]);
+  }
+  for (auto* v : {&at_a, &at_ab}) {
+    std::sort(v->begin(), v->end());
+    v->erase(std::unique(v->begin(), v->end()), v->end());
+  }
+  return at_a == at_ab;
+}
+
+// An outer vertex moves only along an outer edge, inside its one input
+// triangle or along the edge between its two (see the header).
+bool Collapser::outer_stays(uint32_t a, uint32_t b) const {
+  if (outers_[a].empty()) return true;
+  std::vector<uint32_t> inputs, across;  // input triangles at a; those of the faces at ab
+  for (uint32_t f : outers_[a]) {
+    const Outer& of = outer_[f];
+    inputs.push_back(of.record.input_face);
+    if (of.v[0] == b || of.v[1] == b || of.v[2] == b) across.push_back(of.record.input_face);
+  }
+  std::sort(inputs.begin(), inputs.end());
+  inputs.erase(std::unique(inputs.begin(), inputs.end()), inputs.end());
+  if (across.size() != 2) return false;  // ab is not an outer edge (or not a manifold one)
+  if (inputs.size() == 1) return true;
+  return inputs.size() == 2 && across[0] != across[1];
+}
+
+// Lk(v) with the outer surface closed by kOmega: the faces opposite v in its
+// tets, and (x, y, ω) for its outer faces (x, y), with their edges and vertices.
+std::vector<Key> Collapser::vertex_link(uint32_t v) const {
+  std::vector<Key> out;
+  auto add_triangle = [&](uint32_t x, uint32_t y, uint32_t z) {
+    out.push_back(key(x, y, z));
+    out.push_back(key(x, y)), out.push_back(key(x, z)), out.push_back(key(y, z));
+    out.push_back(key(x)), out.push_back(key(y)), out.push_back(key(z));
+  };
+  for (uint32_t t : star_[v]) {
+    std::array<uint32_t, 3> o{};
+    int n = 0;
+    for (uint32_t w : m_.tets[t])
+      if (w != v) o[n++] = w;
+    add_triangle(o[0], o[1], o[2]);
+  }
+  for (uint32_t f : outers_[v]) {
+    std::array<uint32_t, 2> o{};
+    int n = 0;
+    for (uint32_t w : outer_[f].v)
+      if (w != v) o[n++] = w;
+    add_triangle(o[0], o[1], kOmega);
+  }
+  std::sort(out.begin(), out.end());
+  out.erase(std::unique(out.begin(), out.end()), out.end());
+  return out;
+}
+
+// Lk(a) ∩ Lk(b) = Lk(ab) [Dey, Edelsbrunner, Guha, Nekhayev 1999].
+bool Collapser::link_condition(uint32_t a, uint32_t b) const {
+  const std::vector<Key> la = vertex_link(a), lb = vertex_link(b);
+  std::vector<Key> both;
+  std::set_intersection(la.begin(), la.end(), lb.begin(), lb.end(), std::back_inserter(both));
+  std::vector<Key> lab;
+  auto add_edge = [&](uint32_t x, uint32_t y) {
+    lab.push_back(key(x, y)), lab.push_back(key(x)), lab.push_back(key(y));
+  };
+  for (uint32_t t : star_[a]) {
+    if (!has(m_.tets[t], b)) continue;
+    std::array<uint32_t, 2> o{};
+    int n = 0;
+    for (uint32_t w : m_.tets[t])
+      if (w != a && w != b) o[n++] = w;
+    add_edge(o[0], o[1]);
+  }
+  for (uint32_t f : outers_[a]) {
+    const auto& v = outer_[f].v;
+    if (v[0] != b && v[1] != b && v[2] != b) continue;
+    for (uint32_t w : v)
+      if (w != a && w != b) add_edge(w, kOmega);
+  }
+  std::sort(lab.begin(), lab.end());
+  lab.erase(std::unique(lab.begin(), lab.end()), lab.end());
+  return both == lab;
+}
+
+// Every tet at a without b, with b for a, is positive (exact predicate).
+bool Collapser::stays_positive(uint32_t a, uint32_t b) const {
+  for (uint32_t t : star_[a]) {
+    const auto& tt = m_.tets[t];
+    if (has(tt, b)) continue;
+    std::array<K::Point_3, 4> p;
+    for (int k = 0; k < 4; ++k) {
+      const Vec3& x = m_.positions[tt[k] == a ? b : tt[k]];
+      p[k] = K::Point_3(x[0], x[1], x[2]);
+    }
+    if (CGAL::orientation(p[0], p[1], p[2], p[3]) != CGAL::POSITIVE) return false;
+  }
+  return true;
+}
+
+// The faces at b after the collapse that a tet with a new corner has, paired
+// with the tet across: those between two regions go to the caller's check.
+bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
+  if (!interface_ok_) return true;
+  struct Face {
+    Key k;
+    uint32_t region;
+    Vec3 n;  // 2 · area · n_out
+    bool moved;
+    bool operator<(const Face& o) const { return k < o.k; }
+  };
+  std::vector<Face> faces;
+  auto add = [&](const std::array<uint32_t, 4>& tt, uint32_t region, bool moved) {
+    for (int f = 0; f < 4; ++f) {
+      const uint32_t x = tt[kTetFace[f][0]], y = tt[kTetFace[f][1]], z = tt[kTetFace[f][2]];
+      if (x != b && y != b && z != b) continue;
+      const Vec3& p = m_.positions[x];
+      faces.push_back({key(x, y, z), region,
+                       cross(sub(m_.positions[y], p), sub(m_.positions[z], p)), moved});
+    }
+  };
+  for (uint32_t t : star_[b])
+    if (!has(m_.tets[t], a)) add(m_.tets[t], region_[t], false);
+  for (uint32_t t : star_[a]) {
+    std::array<uint32_t, 4> tt = m_.tets[t];
+    if (has(tt, b)) continue;
+    for (uint32_t& w : tt)
+      if (w == a) w = b;
+    add(tt, region_[t], true);
+  }
+  std::stable_sort(faces.begin(), faces.end());
+  for (size_t i = 0; i + 1 < faces.size(); ++i) {
+    const Face &f = faces[i], &g = faces[i + 1];
+    if (f.k != g.k || f.region == g.region || !(f.moved || g.moved)) continue;
+    Vec3 n = f.n;
+    if (!normalize(n) || !interface_ok_(f.region, g.region, n)) return false;
+  }
+  return true;
+}
+
+bool Collapser::try_collapse(uint32_t a, uint32_t b) {
+  if (!regions_stay(a, b) || !outer_stays(a, b) || !link_condition(a, b) || !stays_positive(a, b) ||
+      !interfaces_accepted(a, b))
+    return false;
+  apply(a, b);
+  return true;
+}
+
+void Collapser::apply(uint32_t a, uint32_t b) {
+  auto drop = [](std::vector<uint32_t>& list, uint32_t x) {
+    list.erase(std::remove(list.begin(), list.end(), x), list.end());
+  };
+  for (uint32_t t : star_[a]) {
+    auto& tt = m_.tets[t];
+    if (has(tt, b)) {
+      dead_[t] = 1;
+      ++result.removed_tets;
+      for (uint32_t w : tt)
+        if (w != a) drop(star_[w], t);
+      continue;
+    }
+    for (uint32_t& w : tt)
+      if (w == a) w = b;
+    star_[b].push_back(t);
+  }
+  for (uint32_t f : outers_[a]) {
+    Outer& of = outer_[f];
+    if (of.v[0] == b || of.v[1] == b || of.v[2] == b) {
+      of.alive = false;
+      for (uint32_t w : of.v)
+        if (w != a) drop(outers_[w], f);
+      continue;
+    }
+    for (uint32_t& w : of.v)
+      if (w == a) w = b;
+    outers_[b].push_back(f);
+  }
+  star_[a].clear();
+  outers_[a].clear();
+  ++result.collapsed;
+  for (uint32_t t : star_[b]) push_short_edges_of(t);
+}
+
+Status Collapser::run(Context& ctx) {
+  size_t steps = 0;
+  while (!queue_.empty()) {
+    if (++steps % 4096 == 0)
+      if (Status s = ctx.check(); !s) return s;
+    const ShortEdge e = queue_.top();
+    queue_.pop();
+    if (!edge_exists(e.a, e.b)) continue;  // gone with an earlier collapse
+    ++result.short_edges;
+    if (!try_collapse(e.a, e.b) && !try_collapse(e.b, e.a)) ++result.refused;
+  }
+  return {};
+}
+
+Status Collapser::finish() {
+  const size_t nt = m_.tets.size();
+  std::vector<uint32_t> new_index(nt, kPad);
+  uint32_t kept = 0;
+  for (uint32_t t = 0; t < nt; ++t)
+    if (!dead_[t]) {
+      new_index[t] = kept;
+      m_.tets[kept] = m_.tets[t];
+      region_[kept] = region_[t];
+      if (m_.tet_labels.size() == nt) m_.tet_labels[kept] = m_.tet_labels[t];
+      ++kept;
+    }
+  m_.tets.resize(kept);
+  region_.resize(kept);
+  if (m_.tet_labels.size() == nt) m_.tet_labels.resize(kept);
+  build_neighbors(m_);
+  // Each outer face left to the tet that has it as a face without a neighbour.
+  std::vector<std::pair<Key, std::pair<uint32_t, uint8_t>>> faces;
+  for (uint32_t t = 0; t < kept; ++t)
+    for (int f = 0; f < 4; ++f)
+      if (m_.neighbors[t][f] < 0) {
+        const auto& tt = m_.tets[t];
+        faces.push_back({key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]),
+                         {t, static_cast<uint8_t>(f)}});
+      }
+  std::sort(faces.begin(), faces.end());
+  std::vector<BoundaryFace> boundary;
+  for (const Outer& of : outer_) {
+    if (!of.alive) continue;
+    const Key k = key(of.v[0], of.v[1], of.v[2]);
+    auto it = std::lower_bound(faces.begin(), faces.end(), std::make_pair(k, std::pair<uint32_t, uint8_t>{0, 0}));
+    if (it == faces.end() || it->first != k)
+      return make_error(ErrorCode::kInternal, "collapse: outer face (" + std::to_string(of.v[0]) + ", " +
+                                                  std::to_string(of.v[1]) + ", " + std::to_string(of.v[2]) +
+                                                  ") has no tet face without a neighbour");
+    BoundaryFace bf = of.record;
+    bf.tet = it->second.first;
+    bf.local = it->second.second;
+    boundary.push_back(bf);
+  }
+  if (boundary.size() != faces.size())
+    return make_error(ErrorCode::kInternal, "collapse: " + std::to_string(faces.size()) +
+                                                " tet faces without a neighbour for " +
+                                                std::to_string(boundary.size()) + " outer faces");
+  m_.boundary = std::move(boundary);
+  return {};
+}
+
+}  // namespace
+
+Result<CollapseResult> collapse_short_edges(TetMesh& mesh, std::vector<uint32_t>& tet_region,
+                                            const CollapseOptions& options, Context& ctx,
+                                            const InterfaceFaceCheck& interface_ok) {
+  if (tet_region.size() != mesh.tets.size())
+    return make_error(ErrorCode::kInvalidOption, "collapse: tet_region has " +
+                                                     std::to_string(tet_region.size()) + " entries for " +
+                                                     std::to_string(mesh.tets.size()) + " tets");
+  if (!(options.min_edge_mm >= 0) || !(options.min_edge_rel >= 0 && options.min_edge_rel < 0.5))
+    return make_error(ErrorCode::kInvalidOption, "collapse: min_edge_mm must be >= 0, min_edge_rel in [0, 0.5)");
+  Collapser c(mesh, tet_region, options, interface_ok);
+  if (Status s = c.run(ctx); !s) return s.error();
+  if (c.result.collapsed == 0) return c.result;
+  if (Status s = c.finish(); !s) return s.error();
+  return c.result;
+}
+
+}  // namespace volseg::tet_edit

@@ -1,0 +1,56 @@
+// The editing layer's collapse step (issue 21): edges shorter than the
+// minimum feature size that the cuts still left are collapsed, one vertex
+// onto the other (the survivor does not move).
+//
+// A collapse of a onto b is made only when
+//   - topology stays: the link condition Lk(a) ∩ Lk(b) = Lk(ab), the outer
+//     surface closed by a vertex at infinity (Dey et al. 1999);
+//   - the regions stay: the regions around a are those around the edge
+//     (an interior vertex of one region goes anywhere in it, a vertex of an
+//     interface stays on it, one of an interface curve on that curve);
+//   - the outer surface stays exactly the input surface: a vertex on it moves
+//     only along an outer edge to another outer vertex, inside one input
+//     triangle (all its outer faces on one), or along the edge between two
+//     input triangles (its outer faces on exactly those two, the edge between
+//     them); a vertex of three or more input triangles never moves. The
+//     outer faces keep their input triangle and label, and their planes;
+//   - every tet left is positive (exact orientation predicate);
+//   - the caller accepts every interface face it changes (InterfaceFaceCheck).
+// Tets with both ends go; the others have a replaced by b. Positions are not
+// compacted (a removed vertex stays, unused); tets, tet_region, tet_labels
+// and the boundary records are, and neighbours are rebuilt.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "volseg/context.h"
+#include "volseg/result.h"
+#include "volseg/tet_mesh.h"
+
+namespace volseg::tet_edit {
+
+struct CollapseOptions {
+  double min_edge_mm = 2e-3;  // edges shorter than this are collapsed (0: none by length)
+  double min_edge_rel = 0;    // nor shorter than this × the longest edge of a tet at them
+};
+
+struct CollapseResult {
+  size_t short_edges = 0;  // edges below the threshold found (first pass and after collapses)
+  size_t collapsed = 0;    // collapses made
+  size_t refused = 0;      // short edges no collapse of which was allowed
+  size_t removed_tets = 0;
+};
+
+// A caller's say on the interface faces a collapse changes: a face between
+// regions `inside` and `outside`, n_out its unit normal out of `inside`.
+// False refuses the collapse (stage 4 keeps the plan's clearances this way).
+using InterfaceFaceCheck = std::function<bool(uint32_t inside, uint32_t outside, const Vec3& n_out)>;
+
+// Collapses the short edges of `mesh` (any region). tet_region is compacted with the tets.
+Result<CollapseResult> collapse_short_edges(TetMesh& mesh, std::vector<uint32_t>& tet_region,
+                                            const CollapseOptions& options, Context& ctx,
+                                            const InterfaceFaceCheck& interface_ok = nullptr);
+
+}  // namespace volseg::tet_edit

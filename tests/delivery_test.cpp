@@ -182,6 +182,7 @@ struct FixtureCase {
   AttributedMesh (*make)();
   bool snap_carving;  // carving's cuts with the minimum feature size (ExtractOptions)
   bool expect_clean;  // measured clean with these options (docs/method.md)
+  bool collapse = false;        // with the collapse step (collapse_min_edge_mm 2 µm, docs/method.md)
   bool no_short_edges = false;  // no part edge below 1 µm (issue 21), measured with the collapse step
 };
 
@@ -192,6 +193,7 @@ class DeliveredFixture : public ::testing::TestWithParam<FixtureCase> {};
 // they pass they hold exactly the part's faces.
 TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   SegmentOptions options;  // the defaults, as a user runs it
+  if (GetParam().collapse) options.extract.collapse_min_edge_mm = 2e-3;
   if (GetParam().snap_carving) {
     options.extract.carve_min_feature_rel = 0.01;
     options.extract.carve_min_feature_mm = 1e-3;
@@ -245,9 +247,12 @@ AttributedMesh sample() {
 AttributedMesh cube() { return fixtures::cube_six_colors(); }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, DeliveredFixture,
-                         ::testing::Values(FixtureCase{"sphere_cap_sample", sample, false, true, true},
-                                           FixtureCase{"three_bands", three_band_sphere, false, true},
-                                           FixtureCase{"cube", cube, false, true},
+                         ::testing::Values(FixtureCase{"sphere_cap_sample", sample, false, true},
+                                           FixtureCase{"sphere_cap_sample_collapsed", sample, false, true, true, true},
+                                           FixtureCase{"three_bands", three_band_sphere, false, false},
+                                           FixtureCase{"three_bands_collapsed", three_band_sphere, false, true, true},
+                                           FixtureCase{"cube", cube, false, false},
+                                           FixtureCase{"cube_collapsed", cube, false, true, true},
                                            FixtureCase{"cube_snapped_carving", cube, true, true}),
                          [](const auto& info) { return std::string(info.param.name); });
 

@@ -54,7 +54,9 @@ struct ExtractOptions {
   // After the loop, before the verification: edges the cuts left shorter than
   // max(collapse_min_edge_mm, collapse_min_edge_rel × a tet's longest edge) are
   // collapsed (tet_edit/collapse.h; the outer surface stays the input surface).
-  double collapse_min_edge_mm = 2e-3;    // mm (0 and rel 0: no collapse)
+  // Off by default: on the 370k-tet elephant the sampled sweep of the tests
+  // finds a collision the collision test passes after it (method-extraction.md).
+  double collapse_min_edge_mm = 0;       // mm, 2e-3 measured (0 and rel 0: no collapse)
   double collapse_min_edge_rel = 0;      // × the longest edge of a tet at the edge
 };
 

@@ -145,6 +145,7 @@ struct SegmentArgs {
   uint64_t seed = SegmentOptions{}.seed;
   uint32_t max_labels = ValidateOptions{}.max_labels;
   std::string smoothing = "de";
+  std::string interface = PartitionOptions{}.interface == InterfaceMethod::kLevelSet ? "level-set" : "staircase";
   double min_thickness = SmoothOptions{}.min_thickness_mm;
   std::string extraction = "on";
   int max_splits = ExtractOptions{}.max_splits;
@@ -171,6 +172,14 @@ int run_segment(const SegmentArgs& args) {
   } else {
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--proposal must be harmonic or rbf, got '" + args.proposal + "'"));
+  }
+  if (args.interface == "staircase") {
+    options.partition.interface = InterfaceMethod::kStaircase;
+  } else if (args.interface == "level-set") {
+    options.partition.interface = InterfaceMethod::kLevelSet;
+  } else {
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--interface must be staircase or level-set, got '" + args.interface + "'"));
   }
   if (args.smoothing == "de") {
     options.smooth.method = SmoothMethod::kDifferentialEvolution;
@@ -323,6 +332,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   seg->add_option("--proposal", sa.proposal,
                   "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)")
+      ->capture_default_str();
+  seg->add_option("--interface", sa.interface,
+                  "Interfaces from the harmonic fields: level-set (the mesh cut along their level sets, "
+                  "marching tets) or staircase (whole tets, interfaces on tet faces)")
       ->capture_default_str();
   seg->add_option("--rbf-max-points", sa.rbf_max_points,
                   "Cap on RBF boundary control points per region (rbf proposal)")

@@ -19,4 +19,21 @@ struct SurfaceMetrics {
 // triangles index into positions (which may hold many unused vertices).
 SurfaceMetrics surface_metrics(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles);
 
+// Folds of an interface (issue 21): an interior edge folds when the normals
+// of its two triangles differ by more than `fold_deg`. Fractions are
+// area-weighted (an edge weighs the area of its two triangles); the rim is
+// the edges with an end within `rim_mm` of the surface's boundary (the loop
+// where the interface meets the outer surface), the rest is the interior.
+struct FoldMetrics {
+  double fold_fraction = 0;      // all interior edges
+  double rim_fold_fraction = 0;  // edges near the boundary
+  double interior_fold_fraction = 0;
+  double flatness = 0;           // area / |vector area|: 1 for a flat disk, the ratio to a
+                                 // spanning plane polygon of the same boundary
+  double min_edge_mm = 0;        // shortest edge (0 without triangles)
+};
+
+FoldMetrics fold_metrics(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles,
+                         double fold_deg = 30, double rim_mm = 1);
+
 }  // namespace volseg

@@ -28,8 +28,16 @@ enum class HarmonicWeights {
   kInverseSquaredLength  // w = 1 / |edge|²
 };
 
+enum class InterfaceMethod {
+  kStaircase,  // whole tets to the largest mean field: interfaces are tet faces
+  kLevelSet,   // the mesh cut along the fields' level sets (marching tets; kHarmonic only)
+};
+
 struct PartitionOptions {
   ProposalMethod method = ProposalMethod::kHarmonic;  // proposal for the interior tets
+  InterfaceMethod interface = InterfaceMethod::kStaircase;  // how the harmonic fields become parts
+  double level_set_snap_rel = 0.05;  // kLevelSet: a cut within this fraction of its edge of an end ...
+  double level_set_snap_mm = 1e-3;   // ... or within this distance (mm) goes through that end
 
   // kHarmonic
   HarmonicWeights weights = HarmonicWeights::kUniform;  // positive: the maximum principle holds
@@ -69,6 +77,11 @@ struct PartitionStats {
   uint64_t forced_tets = 0;  // tets whose region the surface dictates (boundary face, or a vertex or
                              // edge inside a patch): only the rest is up to the proposal
   uint64_t bisected_edges = 0;  // edges split because a tet touched the inside of two patches
+  InterfaceMethod interface = InterfaceMethod::kStaircase;
+  uint64_t level_set_cut_edges = 0;   // kLevelSet: edges split at the level sets (new vertices)
+  uint64_t level_set_snapped = 0;     // kLevelSet: edge ends taken as on the level set instead
+  uint64_t level_set_forced_tets = 0; // kLevelSet: tets whose side the surface overruled
+  double level_set_seconds = 0;       // kLevelSet: the cut and the labels
 
   // Timings, wall seconds.
   double setup_seconds = 0;     // topology, fixed regions

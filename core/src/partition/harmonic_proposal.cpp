@@ -365,7 +365,9 @@ Result<FieldResult> harmonic_field(const TetMesh& m, const TetTopology& topo, co
 }
 
 Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const PartitionOptions& o,
-                         std::vector<uint32_t>& reg, HarmonicStats& st, Context& ctx) {
+                         std::vector<uint32_t>& reg, HarmonicStats& st, Context& ctx,
+                         std::vector<std::vector<double>>* fields) {
+  if (fields) fields->clear();
   const uint32_t nt = static_cast<uint32_t>(m.tets.size());
   const uint32_t K = topo.num_regions;
   reg = topo.fixed;
@@ -436,12 +438,14 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
       ++st.fields_solved;
       for (size_t v = 0; v < sum.size(); ++v) sum[v] += phi[i][v];
       merge(r, phi[i]);
+      if (fields) fields->resize(K), (*fields)[r] = phi[i];
     }
     assign_s += seconds_since(ts);
   }
   auto ts = Clock::now();
   for (double& s : sum) s = 1.0 - s;
   merge(derived, sum);
+  if (fields) fields->resize(K), (*fields)[derived] = std::move(sum);
   assign_s += seconds_since(ts);
   st.solve_seconds = solve_s;
   st.assign_seconds = assign_s;

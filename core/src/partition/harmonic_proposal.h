@@ -28,9 +28,11 @@ struct HarmonicStats {
 };
 
 // Sets tet_region for every tet: fixed tets keep their region, the others take
-// the region of the largest mean field.
+// the region of the largest mean field. fields, if given, receives each
+// region's field at every vertex (#regions x #V; with one region, empty).
 Status harmonic_proposal(const TetMesh& mesh, const TetTopology& topo, const PartitionOptions& options,
-                         std::vector<uint32_t>& tet_region, HarmonicStats& stats, Context& ctx);
+                         std::vector<uint32_t>& tet_region, HarmonicStats& stats, Context& ctx,
+                         std::vector<std::vector<double>>* fields = nullptr);
 
 // Solvers measured for the fields (docs/method-partition.md); the proposal
 // uses kPcg.

@@ -6,6 +6,7 @@
 
 #include "partition/cleanup.h"
 #include "partition/harmonic_proposal.h"
+#include "partition/level_set_labels.h"
 #include "partition/rbf_proposal.h"
 #include "partition/vertex_star.h"
 #include "tet_edit/centroid_split.h"
@@ -26,6 +27,43 @@ Status check_options(const PartitionOptions& o) {
   if (!(o.rbf_max_condition >= 1)) return bad("rbf_max_condition must be at least 1");
   if (o.max_cleanup_rounds == 0) return bad("max_cleanup_rounds must be positive");
   if (o.max_refine_rounds > 64) return bad("max_refine_rounds must be at most 64");
+  if (!(o.level_set_snap_rel >= 0 && o.level_set_snap_rel < 0.5)) return bad("level_set_snap_rel must be in [0, 0.5)");
+  if (!(o.level_set_snap_mm >= 0)) return bad("level_set_snap_mm must be non-negative");
+  if (o.interface == InterfaceMethod::kLevelSet && o.method != ProposalMethod::kHarmonic)
+    return bad("the level-set interface needs the harmonic proposal");
+  return Status::Ok();
+}
+
+void count_forced(const TetMesh& tets, const detail::TetTopology& topo, PartitionStats& st) {
+  st.tets = tets.num_tets();
+  st.fixed_tets = st.forced_tets = 0;
+  for (uint32_t r : topo.boundary_region) st.fixed_tets += r != detail::kNoRegion;
+  for (uint32_t r : topo.fixed) st.forced_tets += r != detail::kNoRegion;
+}
+
+// The level-set interface: cut the mesh along the fields' level sets, label
+// the tets by side, then let the surface's forced regions overrule (a tet with
+// a boundary face whose corners all lie on loops may fall on the wrong side).
+Status cut_at_level_sets(TetMesh& tets, const AttributedMesh& surface, const Regions& regions,
+                         const PartitionOptions& options, std::vector<std::vector<double>>& fields,
+                         Result<detail::TetTopology>& topo, Partition& out, Context& ctx) {
+  const auto t0 = Clock::now();
+  tet_edit::LevelSetCutOptions cut;
+  cut.feature = tet_edit::FeatureSize(0, options.level_set_snap_rel, options.level_set_snap_mm);
+  detail::LevelSetStats ls;
+  if (Status s = detail::level_set_labels(tets, *topo, fields, cut, out.tet_region, ls, ctx); !s) return s;
+  topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+  if (!topo.ok()) return topo.error();
+  if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: the level-set cut made a conflict");
+  PartitionStats& st = out.stats;
+  for (uint32_t t = 0; t < tets.num_tets(); ++t) {
+    const uint32_t f = topo->fixed[t];
+    if (f != detail::kNoRegion && out.tet_region[t] != f) out.tet_region[t] = f, ++st.level_set_forced_tets;
+  }
+  st.level_set_cut_edges = ls.edges_cut;
+  st.level_set_snapped = ls.snapped;
+  count_forced(tets, *topo, st);
+  st.level_set_seconds = seconds_since(t0);
   return Status::Ok();
 }
 
@@ -62,15 +100,21 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
 
   PartitionStats& st = out.stats;
   st.method = options.method;
-  st.tets = tets.num_tets();
-  for (uint32_t r : topo->boundary_region) st.fixed_tets += r != detail::kNoRegion;
-  for (uint32_t r : topo->fixed) st.forced_tets += r != detail::kNoRegion;
+  st.interface = options.interface;
+  count_forced(tets, *topo, st);
   st.setup_seconds = seconds_since(t_start);
 
   auto t0 = Clock::now();
   if (options.method == ProposalMethod::kHarmonic) {
     detail::HarmonicStats hs;
-    if (Status s = detail::harmonic_proposal(tets, *topo, options, out.tet_region, hs, ctx); !s) return s.error();
+    const bool level_set = options.interface == InterfaceMethod::kLevelSet && topo->num_regions > 1;
+    std::vector<std::vector<double>> fields;
+    if (Status s = detail::harmonic_proposal(tets, *topo, options, out.tet_region, hs, ctx, level_set ? &fields : nullptr);
+        !s)
+      return s.error();
+    if (level_set) {
+      if (Status s = cut_at_level_sets(tets, surface, regions, options, fields, topo, out, ctx); !s) return s.error();
+    }
     st.solver_unknowns = hs.unknowns;
     st.solver_nonzeros = hs.nonzeros;
     st.solver_iterations = hs.iterations;

@@ -5,6 +5,14 @@
 namespace volseg::tet_edit {
 
 size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>& list, std::vector<uint32_t>* reg) {
+  std::vector<EdgeCut> cuts;
+  cuts.reserve(list.size());
+  for (auto [p, q] : list) cuts.push_back({p, q, 0.5});
+  return split_edges(m, cuts, reg, nullptr);
+}
+
+size_t split_edges(TetMesh& m, const std::vector<EdgeCut>& list, std::vector<uint32_t>* reg,
+                   std::vector<EdgeCut>* done_cuts) {
   const size_t nt0 = m.tets.size();
   std::vector<std::array<int32_t, 4>> bface(nt0, {-1, -1, -1, -1});  // boundary record per local face
   for (size_t i = 0; i < m.boundary.size(); ++i) bface[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
@@ -31,7 +39,9 @@ size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>
     return std::find(t.begin(), t.end(), v) != t.end();
   };
   size_t done = 0;
-  for (auto [p, q] : list) {
+  if (done_cuts) done_cuts->clear();
+  for (const EdgeCut& cut : list) {
+    const uint32_t p = cut.p, q = cut.q;
     if (p == q || p + 1 >= start.size() || q + 1 >= start.size()) continue;
     ring.clear();
     bool busy = false;
@@ -45,7 +55,9 @@ size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>
     const Vec3& a = m.positions[p];
     const Vec3& b = m.positions[q];
     const uint32_t mid = static_cast<uint32_t>(m.positions.size());
-    m.positions.push_back({0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1]), 0.5 * (a[2] + b[2])});
+    const double at = cut.t, s = 1 - cut.t;  // at = 0.5: exactly the midpoint 0.5 * (a + b)
+    m.positions.push_back({s * a[0] + at * b[0], s * a[1] + at * b[1], s * a[2] + at * b[2]});
+    if (done_cuts) done_cuts->push_back(cut);
     child.assign(ring.size(), 0);
     const size_t first_child = m.tets.size();
     for (size_t i = 0; i < ring.size(); ++i) {

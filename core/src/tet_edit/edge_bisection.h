@@ -12,8 +12,22 @@
 
 namespace volseg::tet_edit {
 
-// Conforming bisection of each edge (p, q) with every tet around it (the
-// child keeping p replaces the tet, the one keeping q is appended); boundary
+// A cut of edge (p, q) at p + t (q - p), 0 < t < 1.
+struct EdgeCut {
+  uint32_t p = 0, q = 0;
+  double t = 0.5;
+};
+
+// Conforming split of each edge at its cut point with every tet around it
+// (the child keeping q replaces the tet, the one keeping p is appended): each
+// child keeps the parent's orientation and the fraction t or 1 - t of its
+// volume. The new vertex of the k-th edge done is appended k-th, and `done`,
+// if given, receives the edges done in that order. Otherwise as bisect_edges.
+size_t split_edges(TetMesh& mesh, const std::vector<EdgeCut>& cuts, std::vector<uint32_t>* tet_region = nullptr,
+                   std::vector<EdgeCut>* done = nullptr);
+
+// Conforming bisection of each edge (p, q) at its midpoint with every tet
+// around it (the child keeping q replaces the tet, the one keeping p is appended); boundary
 // faces through the edge are halved and both halves keep their input face.
 // Edges whose tets another bisection in the same call already changed are
 // skipped, as are edges no longer in the mesh. Rebuilds neighbours, boundary

@@ -1,0 +1,137 @@
+// The level-set interface (PartitionOptions::interface = kLevelSet): valid
+// parts, and interfaces measurably smoother and closer to the spanning disks
+// than the staircase, on the cap and the three-band sphere at 20k tets.
+#include <cmath>
+
+#include "partition/partition_support.h"
+#include "volseg/metrics.h"
+#include "volseg/pipeline.h"
+
+namespace volseg::ptest {
+namespace {
+
+// sphere_with_cap with a third band: faces with centroid z < -10 get label 2.
+AttributedMesh three_band_sphere() {
+  AttributedMesh m = fixtures::sphere_with_cap(25, 4, 10);
+  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
+    double z = 0;
+    for (uint32_t v : m.mesh.triangles[f]) z += m.mesh.positions[v][2] / 3;
+    if (z < -10) m.mesh.face_labels[f] = 2;
+  }
+  m.palette.ensure(2).name = "base";
+  return m;
+}
+
+struct Figures {
+  double area_over_disk = 0;  // interface area / |vector area| (the spanning plane polygons)
+  double folds = 0, interior_folds = 0;  // area-weighted fractions of edges folding > 30°
+  double thickness_ok = 0;
+  double min_edge_mm = 0;
+  bool verified = false;
+};
+
+Figures run_pipeline(const AttributedMesh& input, InterfaceMethod interface, bool smoothing) {
+  SegmentOptions o;
+  o.discretize.target_tets = 20'000;
+  o.partition.interface = interface;
+  o.smoothing = smoothing;
+  o.extraction = false;
+  Context ctx;
+  auto seg = segment(input, o, ctx);
+  EXPECT_TRUE(seg.ok()) << seg.error().to_string();
+  Figures f;
+  if (!seg.ok()) return f;
+  double area = 0, vector_area = 0, folds = 0, interior = 0;
+  f.min_edge_mm = 1e9;
+  for (const Interface& i : seg->parts.interfaces) {
+    const FoldMetrics m = fold_metrics(seg->parts.positions, i.triangles, 30, o.smooth.min_thickness_mm);
+    const double a = surface_metrics(seg->parts.positions, i.triangles).area_mm2;
+    area += a;
+    vector_area += a / m.flatness;
+    folds += m.fold_fraction * a;
+    interior += m.interior_fold_fraction * a;
+    f.min_edge_mm = std::min(f.min_edge_mm, m.min_edge_mm);
+  }
+  f.area_over_disk = area / vector_area;
+  f.folds = folds / area;
+  f.interior_folds = interior / area;
+  size_t ok = 0, n = 0;
+  for (const ThicknessStats& t : seg->thickness_after)
+    for (const ThicknessSample& s : t.samples)
+      if (std::isfinite(s.thickness_mm)) ++n, ok += s.thickness_mm >= o.smooth.min_thickness_mm;
+  f.thickness_ok = n ? static_cast<double>(ok) / n : 1;
+  f.verified = seg->check.ok();
+  std::printf("[ measure ] %s %s: area/disk %.4f, folds %.2f%% (interior %.2f%%), thickness ok %.4f, min edge %.3g mm\n",
+              interface == InterfaceMethod::kLevelSet ? "level-set" : "staircase", smoothing ? "smoothed" : "raw",
+              f.area_over_disk, 100 * f.folds, 100 * f.interior_folds, f.thickness_ok, f.min_edge_mm);
+  return f;
+}
+
+TEST(PartitionLevelSet, CapPartsAreValidAndCutAlongTheLevelSet) {
+  Case c = discretized_case(fixtures::sphere_with_cap(), 20'000);
+  const double volume = total_volume(c.tets);
+  PartitionOptions o;
+  o.interface = InterfaceMethod::kLevelSet;
+  Context ctx;
+  auto p = partition(c.tets, c.surface, c.regions, o, ctx);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  expect_valid(c, *p);  // conforming, connected, manifold, volumes adding up
+  EXPECT_NEAR(total_volume(c.tets), volume, 1e-9 * volume);
+  EXPECT_GT(p->stats.level_set_cut_edges, 0u);
+  EXPECT_EQ(p->stats.tets, c.tets.num_tets());
+}
+
+TEST(PartitionLevelSet, ThreeBandsAreValid) {
+  Case c = discretized_case(three_band_sphere(), 20'000);
+  PartitionOptions o;
+  o.interface = InterfaceMethod::kLevelSet;
+  Context ctx;
+  auto p = partition(c.tets, c.surface, c.regions, o, ctx);
+  ASSERT_TRUE(p.ok()) << p.error().to_string();
+  ASSERT_EQ(c.regions.regions.size(), 3u);
+  expect_valid(c, *p);
+  // Deterministic: the same mesh and labels again.
+  Case d = discretized_case(three_band_sphere(), 20'000);
+  auto q = partition(d.tets, d.surface, d.regions, o, ctx);
+  ASSERT_TRUE(q.ok());
+  EXPECT_EQ(q->tet_region, p->tet_region);
+  EXPECT_EQ(d.tets.positions, c.tets.positions);
+}
+
+TEST(PartitionLevelSet, NeedsTheHarmonicProposal) {
+  Case c = discretized_case(fixtures::sphere_with_cap(), 5'000);
+  PartitionOptions o;
+  o.interface = InterfaceMethod::kLevelSet;
+  o.method = ProposalMethod::kRbf;
+  Context ctx;
+  auto p = partition(c.tets, c.surface, c.regions, o, ctx);
+  ASSERT_FALSE(p.ok());
+  EXPECT_EQ(p.error().code, ErrorCode::kInvalidOption);
+}
+
+// The figures of docs/method.md at 20k tets, with margin: the raw level set
+// is already flatter than the staircase; after the DE it is within 7 % (cap)
+// and 11 % (bands) of the spanning disks, its interior barely folds, and
+// walls, edges and checks hold.
+TEST(PartitionLevelSet, SmoothedInterfacesBeatTheStaircase) {
+  for (const AttributedMesh& input : {fixtures::sphere_with_cap(), three_band_sphere()}) {
+    const bool cap = input.palette.entries.size() == 2;
+    const Figures raw_stair = run_pipeline(input, InterfaceMethod::kStaircase, false);
+    const Figures raw_level = run_pipeline(input, InterfaceMethod::kLevelSet, false);
+    EXPECT_LT(raw_level.area_over_disk, raw_stair.area_over_disk - 0.2);
+    EXPECT_LT(raw_level.folds, raw_stair.folds);
+    const Figures stair = run_pipeline(input, InterfaceMethod::kStaircase, true);
+    const Figures level = run_pipeline(input, InterfaceMethod::kLevelSet, true);
+    EXPECT_TRUE(level.verified);
+    EXPECT_LT(level.area_over_disk, stair.area_over_disk);
+    EXPECT_LE(level.area_over_disk, cap ? 1.07 : 1.11);
+    EXPECT_LT(level.folds, stair.folds);
+    EXPECT_LE(level.folds, 0.14);
+    EXPECT_LE(level.interior_folds, 0.03);
+    EXPECT_GE(level.thickness_ok, 0.99);
+    EXPECT_GE(level.min_edge_mm, 1e-3);
+  }
+}
+
+}  // namespace
+}  // namespace volseg::ptest

@@ -99,7 +99,7 @@ json stage4(const json& report) {
 
 int main(int argc, char** argv) {
   CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
-  std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de";
+  std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de", interface = "staircase";
   uint32_t labels = 4;
   uint64_t target_tets = 300'000;
   bool no_baseline = false;
@@ -113,6 +113,8 @@ int main(int argc, char** argv) {
   app.add_option("--radius-edge-ratio", radius_edge_ratio,
                  "TetGen -q quality bound (volseg's default 1.6; looser bounds add fewer Steiner points)")
       ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
+  app.add_option("--interface", interface, "staircase or level-set (PartitionOptions::interface)")
+      ->check(CLI::IsMember({"staircase", "level-set"}));
   app.add_option("--smoothing", smoothing, "de, fairing or none")
       ->check(CLI::IsMember({"de", "fairing", "none"}));
   app.add_option("--min-thickness", min_thickness, "Minimum wall thickness, mm");
@@ -158,6 +160,7 @@ int main(int argc, char** argv) {
   options.discretize.radius_edge_ratio = radius_edge_ratio;
   options.smooth.min_thickness_mm = min_thickness;
   options.smoothing = smoothing != "none";
+  options.partition.interface = interface == "level-set" ? InterfaceMethod::kLevelSet : InterfaceMethod::kStaircase;
   if (smoothing == "fairing") options.smooth.method = SmoothMethod::kFairing;
 
   Context ctx;

@@ -39,5 +39,50 @@ TEST(Metrics, FlatGridHasZeroCurvatureAndExcludesBoundary) {
   EXPECT_GT(surface_metrics(p, t).mean_abs_curvature, 0.01);
 }
 
+// An n x n grid of unit squares in the plane z = 0, bent up by `bend_deg`
+// about the line x = n/2 (0: flat).
+void bent_grid(int n, double bend_deg, std::vector<Vec3>& p, std::vector<Tri>& t) {
+  const double c = std::cos(bend_deg * std::numbers::pi / 180), s = std::sin(bend_deg * std::numbers::pi / 180);
+  for (int j = 0; j <= n; ++j)
+    for (int i = 0; i <= n; ++i) {
+      const double x = i - n / 2.0;
+      p.push_back(x <= 0 ? Vec3{x, double(j), 0} : Vec3{x * c, double(j), x * s});
+    }
+  auto id = [&](int i, int j) { return static_cast<uint32_t>(j * (n + 1) + i); };
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
+      t.push_back({id(i, j), id(i + 1, j), id(i + 1, j + 1)});
+      t.push_back({id(i, j), id(i + 1, j + 1), id(i, j + 1)});
+    }
+}
+
+TEST(FoldMetrics, FlatGridNeitherFoldsNorExceedsItsDisk) {
+  std::vector<Vec3> p;
+  std::vector<Tri> t;
+  bent_grid(8, 0, p, t);
+  const FoldMetrics m = fold_metrics(p, t, 30, 1);
+  EXPECT_EQ(m.fold_fraction, 0);
+  EXPECT_NEAR(m.flatness, 1, 1e-12);
+  EXPECT_NEAR(m.min_edge_mm, 1, 1e-12);
+}
+
+TEST(FoldMetrics, BentGridFoldsOnlyAtTheBendAndOnlyPastTheAngle) {
+  std::vector<Vec3> p;
+  std::vector<Tri> t;
+  bent_grid(8, 60, p, t);
+  const FoldMetrics m = fold_metrics(p, t, 30, 1);
+  // Only the 8 edges on the bend fold.
+  EXPECT_GT(m.fold_fraction, 0);
+  EXPECT_LT(m.fold_fraction, 0.1);
+  EXPECT_GT(m.rim_fold_fraction, 0);       // the bend reaches the grid's boundary
+  EXPECT_GT(m.interior_fold_fraction, 0);  // and crosses its middle
+  // Two halves of area 32 with normals 60° apart: |vector area| = 32 sqrt(3).
+  EXPECT_NEAR(m.flatness, 2 / std::sqrt(3.0), 1e-9);
+  std::vector<Vec3> q;
+  std::vector<Tri> u;
+  bent_grid(8, 20, q, u);
+  EXPECT_EQ(fold_metrics(q, u, 30, 1).fold_fraction, 0);  // 20° is not a fold
+}
+
 }  // namespace
 }  // namespace volseg

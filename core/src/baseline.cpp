@@ -143,15 +143,24 @@ QualityFigures quality_figures(const PartSet& parts, const PartSetCheck& check,
   q.verified = check.ok();
   q.message = check.message;
 
-  double weighted_h = 0;
+  double weighted_h = 0, folds = 0, rim_folds = 0, vector_area = 0;
   size_t interior = 0;
   for (const Interface& f : parts.interfaces) {
     const SurfaceMetrics m = surface_metrics(parts.positions, f.triangles);
     q.interface_area_mm2 += m.area_mm2;
     weighted_h += m.mean_abs_curvature * static_cast<double>(m.interior_vertices);
     interior += m.interior_vertices;
+    const FoldMetrics fm = fold_metrics(parts.positions, f.triangles, 30, min_thickness_mm);
+    folds += fm.fold_fraction * m.area_mm2;
+    rim_folds += fm.rim_fold_fraction * m.area_mm2;
+    if (fm.flatness > 0) vector_area += m.area_mm2 / fm.flatness;
   }
   q.interface_mean_abs_curvature = interior ? weighted_h / static_cast<double>(interior) : 0;
+  if (q.interface_area_mm2 > 0) {
+    q.interface_fold_fraction = folds / q.interface_area_mm2;
+    q.interface_rim_fold_fraction = rim_folds / q.interface_area_mm2;
+  }
+  q.interface_area_over_disk = vector_area > 0 ? q.interface_area_mm2 / vector_area : 0;
 
   q.min_thickness_mm = min_thickness_mm;
   for (const ThicknessStats& t : thickness)
@@ -177,6 +186,9 @@ std::string quality_figures_json(const QualityFigures& q) {
                       {"message", q.message},
                       {"interface_area_mm2", q.interface_area_mm2},
                       {"interface_mean_abs_curvature", q.interface_mean_abs_curvature},
+                      {"interface_fold_fraction", q.interface_fold_fraction},
+                      {"interface_rim_fold_fraction", q.interface_rim_fold_fraction},
+                      {"interface_area_over_disk", q.interface_area_over_disk},
                       {"thickness_samples", q.thickness_samples},
                       {"thickness_ok", q.thickness_ok},
                       {"thickness_fraction_ok", q.thickness_fraction_ok},

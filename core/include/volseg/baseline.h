@@ -62,6 +62,12 @@ struct QualityFigures {
   // Mean of |H| over the interior vertices of all interfaces (each interface's
   // surface_metrics mean weighted by its interior vertex count), 1/mm.
   double interface_mean_abs_curvature = 0;
+  // fold_metrics (metrics.h) over all interfaces, area-weighted: edges folding
+  // by more than 30°, in all, within min_thickness_mm of the loops (rim), and
+  // the interfaces' area over their vector area (1: flat spanning disks).
+  double interface_fold_fraction = 0;
+  double interface_rim_fold_fraction = 0;
+  double interface_area_over_disk = 0;
   size_t thickness_samples = 0;      // wall-thickness samples whose ray hit (all parts)
   size_t thickness_ok = 0;           // of those, at least min_thickness_mm
   double thickness_fraction_ok = 0;  // thickness_ok / thickness_samples (1 when no sample)

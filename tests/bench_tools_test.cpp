@@ -239,7 +239,8 @@ TEST(QualityFigures, JsonHasEveryField) {
   const std::set<std::string> expected = {
       "parts", "interfaces", "attribute_conformance", "relative_volume_error",
       "watertight_parts", "connected_parts", "valid_parts", "verified", "message",
-      "interface_area_mm2", "interface_mean_abs_curvature", "thickness_samples", "thickness_ok",
+      "interface_area_mm2", "interface_mean_abs_curvature", "interface_fold_fraction",
+      "interface_rim_fold_fraction", "interface_area_over_disk", "thickness_samples", "thickness_ok",
       "thickness_fraction_ok", "min_thickness_mm"};
   std::set<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.insert(it.key());
@@ -249,6 +250,9 @@ TEST(QualityFigures, JsonHasEveryField) {
   EXPECT_DOUBLE_EQ(j["attribute_conformance"].get<double>(), q.attribute_conformance);
   EXPECT_DOUBLE_EQ(j["interface_area_mm2"].get<double>(), q.interface_area_mm2);
   EXPECT_DOUBLE_EQ(j["thickness_fraction_ok"].get<double>(), q.thickness_fraction_ok);
+  EXPECT_DOUBLE_EQ(j["interface_fold_fraction"].get<double>(), q.interface_fold_fraction);
+  EXPECT_GE(q.interface_area_over_disk, 1.0);  // an area is never below its vector area
+  EXPECT_LE(q.interface_rim_fold_fraction, 1.0);
 }
 
 TEST(Baseline, RejectsEmptyInputs) {

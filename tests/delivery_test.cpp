@@ -133,18 +133,6 @@ TEST(Delivery, UnreadableFileIsADefect) {
   EXPECT_NE(c.message.find("cannot be read back"), std::string::npos) << c.message;
 }
 
-// sphere_with_cap with a third band: faces with centroid z < -10 get label 2.
-AttributedMesh three_band_sphere() {
-  AttributedMesh m = fixtures::sphere_with_cap(25, 4, 10);
-  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
-    double z = 0;
-    for (uint32_t v : m.mesh.triangles[f]) z += m.mesh.positions[v][2] / 3;
-    if (z < -10) m.mesh.face_labels[f] = 2;
-  }
-  m.palette.ensure(2).name = "base";
-  return m;
-}
-
 // The files PrusaSlicer's own load-and-check repairs or finds non-manifold:
 // "manifold = no" or a repair counted (degenerate facets, open or fixed edges,
 // reversed facets). Adds a "[?]" entry when it cannot be run or skips a file.
@@ -241,7 +229,7 @@ AttributedMesh cube() { return fixtures::cube_six_colors(); }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, DeliveredFixture,
                          ::testing::Values(FixtureCase{"sphere_cap_sample", sample, false, true},
-                                           FixtureCase{"three_bands", three_band_sphere, false, false},
+                                           FixtureCase{"three_bands", test::three_band_sphere, false, false},
                                            FixtureCase{"cube", cube, false, false},
                                            FixtureCase{"cube_snapped_carving", cube, true, true}),
                          [](const auto& info) { return std::string(info.param.name); });

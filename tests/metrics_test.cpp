@@ -56,21 +56,22 @@ void bent_grid(int n, double bend_deg, std::vector<Vec3>& p, std::vector<Tri>& t
     }
 }
 
-TEST(FoldMetrics, FlatGridNeitherFoldsNorExceedsItsDisk) {
+FoldMetrics bent_grid_folds(double bend_deg) {
   std::vector<Vec3> p;
   std::vector<Tri> t;
-  bent_grid(8, 0, p, t);
-  const FoldMetrics m = fold_metrics(p, t, 30, 1);
+  bent_grid(8, bend_deg, p, t);
+  return fold_metrics(p, t, 30, 1);
+}
+
+TEST(FoldMetrics, FlatGridNeitherFoldsNorExceedsItsDisk) {
+  const FoldMetrics m = bent_grid_folds(0);
   EXPECT_EQ(m.fold_fraction, 0);
   EXPECT_NEAR(m.flatness, 1, 1e-12);
   EXPECT_NEAR(m.min_edge_mm, 1, 1e-12);
 }
 
 TEST(FoldMetrics, BentGridFoldsOnlyAtTheBendAndOnlyPastTheAngle) {
-  std::vector<Vec3> p;
-  std::vector<Tri> t;
-  bent_grid(8, 60, p, t);
-  const FoldMetrics m = fold_metrics(p, t, 30, 1);
+  const FoldMetrics m = bent_grid_folds(60);
   // Only the 8 edges on the bend fold.
   EXPECT_GT(m.fold_fraction, 0);
   EXPECT_LT(m.fold_fraction, 0.1);
@@ -78,10 +79,7 @@ TEST(FoldMetrics, BentGridFoldsOnlyAtTheBendAndOnlyPastTheAngle) {
   EXPECT_GT(m.interior_fold_fraction, 0);  // and crosses its middle
   // Two halves of area 32 with normals 60° apart: |vector area| = 32 sqrt(3).
   EXPECT_NEAR(m.flatness, 2 / std::sqrt(3.0), 1e-9);
-  std::vector<Vec3> q;
-  std::vector<Tri> u;
-  bent_grid(8, 20, q, u);
-  EXPECT_EQ(fold_metrics(q, u, 30, 1).fold_fraction, 0);  // 20° is not a fold
+  EXPECT_EQ(bent_grid_folds(20).fold_fraction, 0);  // 20° is not a fold
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "test_support.h"
 
+#include "volseg/fixtures.h"
+
 #include <gtest/gtest.h>
 
 #include <map>
@@ -40,6 +42,17 @@ Topology topology(const TriMesh& mesh) {
     else if (c.first != 1) topo.misoriented_edges++;
   }
   return topo;
+}
+
+AttributedMesh three_band_sphere() {
+  AttributedMesh m = fixtures::sphere_with_cap(25, 4, 10);
+  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
+    double z = 0;
+    for (uint32_t v : m.mesh.triangles[f]) z += m.mesh.positions[v][2] / 3;
+    if (z < -10) m.mesh.face_labels[f] = 2;
+  }
+  m.palette.ensure(2).name = "base";
+  return m;
 }
 
 }  // namespace volseg::test

@@ -25,4 +25,8 @@ struct Topology {
 };
 Topology topology(const TriMesh& mesh);
 
+// fixtures::sphere_with_cap (r 25) with a third band: faces with centroid
+// z < -10 get label 2 ("base"). Three parts, two interfaces.
+AttributedMesh three_band_sphere();
+
 }  // namespace volseg::test

@@ -10,17 +10,6 @@
 namespace volseg::ptest {
 namespace {
 
-// sphere_with_cap with a third band: faces with centroid z < -10 get label 2.
-AttributedMesh three_band_sphere() {
-  AttributedMesh m = fixtures::sphere_with_cap(25, 4, 10);
-  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
-    double z = 0;
-    for (uint32_t v : m.mesh.triangles[f]) z += m.mesh.positions[v][2] / 3;
-    if (z < -10) m.mesh.face_labels[f] = 2;
-  }
-  m.palette.ensure(2).name = "base";
-  return m;
-}
 
 struct Figures {
   double area_over_disk = 0;  // interface area / |vector area| (the spanning plane polygons)
@@ -82,7 +71,7 @@ TEST(PartitionLevelSet, CapPartsAreValidAndCutAlongTheLevelSet) {
 }
 
 TEST(PartitionLevelSet, ThreeBandsAreValid) {
-  Case c = discretized_case(three_band_sphere(), 20'000);
+  Case c = discretized_case(test::three_band_sphere(), 20'000);
   PartitionOptions o;
   o.interface = InterfaceMethod::kLevelSet;
   Context ctx;
@@ -91,7 +80,7 @@ TEST(PartitionLevelSet, ThreeBandsAreValid) {
   ASSERT_EQ(c.regions.regions.size(), 3u);
   expect_valid(c, *p);
   // Deterministic: the same mesh and labels again.
-  Case d = discretized_case(three_band_sphere(), 20'000);
+  Case d = discretized_case(test::three_band_sphere(), 20'000);
   auto q = partition(d.tets, d.surface, d.regions, o, ctx);
   ASSERT_TRUE(q.ok());
   EXPECT_EQ(q->tet_region, p->tet_region);
@@ -114,7 +103,7 @@ TEST(PartitionLevelSet, NeedsTheHarmonicProposal) {
 // and 11 % (bands) of the spanning disks, its interior barely folds, and
 // walls, edges and checks hold.
 TEST(PartitionLevelSet, SmoothedInterfacesBeatTheStaircase) {
-  for (const AttributedMesh& input : {fixtures::sphere_with_cap(), three_band_sphere()}) {
+  for (const AttributedMesh& input : {fixtures::sphere_with_cap(), test::three_band_sphere()}) {
     const bool cap = input.palette.entries.size() == 2;
     const Figures raw_stair = run_pipeline(input, InterfaceMethod::kStaircase, false);
     const Figures raw_level = run_pipeline(input, InterfaceMethod::kLevelSet, false);

@@ -94,17 +94,18 @@ if(VOLSEG_BUILD_TESTS)
     target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>")
     add_dependencies(${t} volseg-server)
   endforeach()
-  # The Redis job store, in-process and as processes, against redis-server processes the
-  # tests start (skipped with the reason when redis-server is missing).
+  # The Redis job store, in-process and as processes, and the job API over both stores,
+  # against redis-server processes the tests start (skipped with the reason when
+  # redis-server is missing).
   find_program(REDIS_SERVER_PATH redis-server PATHS /usr/bin /usr/sbin)
-  foreach(t redis_store_test redis_e2e_test redis_netns_test)
+  foreach(t redis_store_test redis_e2e_test redis_netns_test job_api_test)
     if(NOT TARGET ${t})
       continue()
     endif()
     target_link_libraries(${t} PRIVATE volseg_server_lib)
     target_include_directories(${t} PRIVATE ${CMAKE_SOURCE_DIR}/server/src)
     target_compile_definitions(${t} PRIVATE REDIS_SERVER_PATH="${REDIS_SERVER_PATH}")
-    if(NOT t STREQUAL redis_store_test)  # the process tests: both programs and an HTTP client
+    if(NOT t MATCHES "^(redis_store_test|job_api_test)$")  # the process tests: both programs and an HTTP client
       target_link_libraries(${t} PRIVATE PkgConfig::HTTPLIB)
       target_compile_definitions(${t} PRIVATE VOLSEG_SERVER_PATH="$<TARGET_FILE:volseg-server>"
                                  VOLSEG_WORKER_PATH="$<TARGET_FILE:volseg-worker>")

@@ -85,15 +85,8 @@ class Worker {
   std::unique_ptr<Process> process_;
 };
 
-template <class F>
-bool eventually(F f, double seconds) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return f();
-}
+// How often tests ask the processes of a cluster (test::eventually's poll).
+inline constexpr std::chrono::milliseconds kClusterPoll{50};
 
 // `volseg submit FILE --detach` to a front end: the job id, or "" (with the reason in the test's output).
 inline std::string submit_detached(const std::string& file, const std::string& server, uint64_t tets) {

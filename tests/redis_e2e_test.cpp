@@ -41,7 +41,7 @@ class RedisE2E : public ::testing::Test {
     return std::make_unique<Worker>(redis_->url(), dir_ / (name + ".log"));
   }
   bool ends(const FrontEnd& f, const std::string& id, const std::string& state, double seconds = 60) {
-    return eventually([&] { return f.state(id) == state; }, seconds);
+    return eventually([&] { return f.state(id) == state; }, seconds, test::kClusterPoll);
   }
 
   fs::path dir_;
@@ -115,7 +115,8 @@ TEST_F(RedisE2E, EveryFrontEndReportsTheSharedQueueDepth) {
   EXPECT_EQ(metric(b->get("/metrics").second, "volseg_queue_depth"), 3);
   EXPECT_EQ(metric(b->get("/metrics").second, "volseg_workers"), 0);
   auto w = worker("w");
-  EXPECT_TRUE(eventually([&] { return metric(b->get("/metrics").second, "volseg_queue_depth") == 0; }, 60));
+  EXPECT_TRUE(eventually([&] { return metric(b->get("/metrics").second, "volseg_queue_depth") == 0; }, 60,
+                         test::kClusterPoll));
 }
 
 TEST_F(RedisE2E, AKilledWorkersJobIsFinishedByAnother) {
@@ -160,15 +161,16 @@ TEST_F(RedisE2E, ARedisRestartLosesNoAcceptedJob) {
   ASSERT_EQ(a->state(ids.back()), "QUEUED");
   redis_->stop_hard();  // SIGKILL; appendfsync always: every acknowledged write is in the AOF
   // Meanwhile: not ready, submits refused as UNAVAILABLE, nobody exits.
-  EXPECT_TRUE(eventually([&] { return a->get("/readyz").first == 503; }, 5));
+  EXPECT_TRUE(eventually([&] { return a->get("/readyz").first == 503; }, 5, test::kClusterPoll));
   EXPECT_NE(a->get("/readyz").second.find("STORE_UNAVAILABLE"), std::string::npos);
   CliRun r = volseg_cli("submit " + input_ + " --server " + a->grpc() + " --detach -q");
   EXPECT_NE(r.code, 0);
   EXPECT_NE(r.err.find("UNAVAILABLE"), std::string::npos) << r.err;
   // gRPC health follows the store on the janitor's next pass (at most a second later).
-  EXPECT_TRUE(eventually([&] { return volseg_cli("health -q --server " + a->grpc()).code != 0; }, 5));
+  EXPECT_TRUE(eventually([&] { return volseg_cli("health -q --server " + a->grpc()).code != 0; }, 5,
+                         test::kClusterPoll));
   redis_->restart();
-  EXPECT_TRUE(eventually([&] { return a->get("/readyz").first == 200; }, 15));
+  EXPECT_TRUE(eventually([&] { return a->get("/readyz").first == 200; }, 15, test::kClusterPoll));
   for (const auto& id : ids) EXPECT_TRUE(ends(*a, id, "SUCCEEDED", 120)) << id << " " << a->state(id);
   EXPECT_EQ(a->process().wait(0), -1000);  // still running
   EXPECT_EQ(w->process().wait(0), -1000);
@@ -182,7 +184,9 @@ TEST_F(RedisE2E, CancelOnOneFrontEndStopsTheJobOnAWorkerProcess) {
   CliRun c = volseg_cli("jobs cancel " + id + " --server " + b->grpc());
   EXPECT_EQ(c.code, 0) << c.err;
   ASSERT_TRUE(ends(*a, id, "CANCELLED", 20)) << a->state(id);
-  EXPECT_TRUE(eventually([&] { return w->log().find("\"job.cancelled\"") != std::string::npos; }, 5)) << w->log();
+  EXPECT_TRUE(eventually([&] { return w->log().find("\"job.cancelled\"") != std::string::npos; }, 5,
+                         test::kClusterPoll))
+      << w->log();
   // The worker is free again.
   const std::string next = submit_detached(input_, b->grpc(), kSmall);
   EXPECT_TRUE(ends(*a, next, "SUCCEEDED", 60));

@@ -113,7 +113,7 @@ class RedisNetns : public ::testing::Test {
     return code == 0 ? out : "";
   }
   bool ends(const std::string& id, const std::string& server, const std::string& s, double seconds) {
-    return test::eventually([&] { return state(id, server) == s; }, seconds);
+    return test::eventually([&] { return state(id, server) == s; }, seconds, test::kClusterPoll);
   }
 
   std::unique_ptr<Hosts> hosts_;  // first: removed after the processes below are gone

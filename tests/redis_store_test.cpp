@@ -82,15 +82,7 @@ class RedisStoreTest : public ::testing::Test {
   std::unique_ptr<test::RedisServer> redis_;
 };
 
-template <class F>
-bool eventually(F f, double seconds) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  while (std::chrono::steady_clock::now() < end) {
-    if (f()) return true;
-    std::this_thread::sleep_for(10ms);
-  }
-  return f();
-}
+using test::eventually;
 
 TEST(RedisUrl, ParsesHostPortAndDatabase) {
   auto a = parse_redis_url("redis://10.0.0.5:6380/3");

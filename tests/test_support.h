@@ -1,8 +1,10 @@
 // Shared helpers for the volseg tests: fixtures, real meshes, mesh checks.
 #pragma once
 
+#include <chrono>
 #include <filesystem>
 #include <string>
+#include <thread>
 
 #include "volseg/mesh.h"
 
@@ -24,5 +26,16 @@ struct Topology {
   }
 };
 Topology topology(const TriMesh& mesh);
+
+// f() became true within `seconds`, asked every `poll`.
+template <class F>
+bool eventually(F f, double seconds, std::chrono::milliseconds poll = std::chrono::milliseconds(10)) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (f()) return true;
+    std::this_thread::sleep_for(poll);
+  }
+  return f();
+}
 
 }  // namespace volseg::test

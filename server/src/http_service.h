@@ -1,6 +1,7 @@
-// The REST/JSON face (docs/service.md, "REST"): the same store, intake
-// threads, limits, auth and error table as the gRPC service, on cpp-httplib.
-// Routes are kHttpRoutes (http_routes.h); /metrics, /healthz and /readyz too.
+// The REST/JSON face (docs/service.md, "REST"): a thin transport over the job
+// API (job_api.h) that the gRPC service uses too, with the same auth and error
+// table, on cpp-httplib. Routes are kHttpRoutes (http_routes.h); /metrics,
+// /healthz and /readyz too. Its parts: http_service_impl.h.
 #pragma once
 
 #include <atomic>
@@ -9,10 +10,8 @@
 #include <string>
 
 #include "auth.h"
-#include "executor.h"
-#include "job_store.h"
+#include "job_api.h"
 #include "metrics.h"
-#include "service.h"
 
 namespace volseg::server {
 
@@ -25,10 +24,8 @@ struct HttpConfig {
 };
 
 struct HttpDeps {
-  JobStore& store;
-  Executor& intake;
+  JobApi& api;
   AuthCheck auth;
-  ServiceLimits limits;
   Metrics& metrics;
   std::function<MetricsSample()> sample;  // gauges for /metrics
 };

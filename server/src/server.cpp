@@ -27,17 +27,12 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
   std::unique_ptr<VolsegServer> s(new VolsegServer(std::move(config)));
   const ServerConfig& c = s->config_;
   s->metrics_ = std::make_unique<Metrics>();
-  if (c.store_url.empty()) {
-    s->store_ = std::make_unique<InMemoryJobStore>(c.store);
-  } else {
-    RedisStoreOptions ro = c.redis;
-    ro.store = c.store;
-    auto store = open_redis_store(c.store_url, std::move(ro));
-    if (!store) return store.error();
-    s->store_ = std::move(store.value());
-  }
+  auto store = open_job_store(c.store_url, c.store, c.redis);
+  if (!store) return store.error();
+  s->store_ = std::move(store.value());
   s->intake_ = std::make_unique<Executor>(c.intake_threads);
-  s->service_ = std::make_unique<SegmentationService>(*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits);
+  s->api_ = std::make_unique<JobApi>(*s->store_, *s->intake_, c.limits.admission, s->metrics_.get());
+  s->service_ = std::make_unique<SegmentationService>(*s->api_, AuthCheck(c.auth_token), c.limits);
   s->service_->set_metrics(s->metrics_.get());
 
   grpc::EnableDefaultHealthCheckService(true);
@@ -88,7 +83,7 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     hc.cors_origin = c.http_cors_origin;
     hc.tls_cert_pem = c.tls_cert_pem;
     hc.tls_key_pem = c.tls_key_pem;
-    auto http = HttpService::start(std::move(hc), HttpDeps{*s->store_, *s->intake_, AuthCheck(c.auth_token), c.limits,
+    auto http = HttpService::start(std::move(hc), HttpDeps{*s->api_, AuthCheck(c.auth_token),
                                                            *s->metrics_, [p = s.get()] { return p->sample(); }});
     if (!http) {
       s->shutdown();  // the gRPC side is up already: stop it the normal way

@@ -10,10 +10,9 @@
 #include <string>
 #include <thread>
 
+#include "job_api.h"
 #include "job_runner.h"
-#include "memory_job_store.h"
 #include "metrics.h"
-#include "redis_job_store.h"
 #include "service.h"
 
 namespace grpc {
@@ -56,6 +55,7 @@ class VolsegServer {
   std::string address() const;  // HOST:PORT with the bound port
   unsigned workers() const;
   JobStore& store() { return *store_; }
+  JobApi& api() { return *api_; }
   SegmentationService& service() { return *service_; }
   Metrics& metrics() { return *metrics_; }
   // The REST face's bound port and HOST:PORT; 0 and "" without http_listen.
@@ -78,6 +78,7 @@ class VolsegServer {
   std::unique_ptr<Metrics> metrics_;
   std::unique_ptr<JobStore> store_;
   std::unique_ptr<Executor> intake_;
+  std::unique_ptr<JobApi> api_;
   std::unique_ptr<SegmentationService> service_;
   std::unique_ptr<class WorkerPool> pool_;
   std::unique_ptr<grpc::Server> server_;

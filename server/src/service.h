@@ -1,20 +1,18 @@
-// volseg.v1.Segmentation on gRPC's callback API. Thin by design: each call
-// checks auth and limits, converts (convert.h), hands the work to the store
-// or the intake executor, and replies; errors go through to_grpc_status().
+// volseg.v1.Segmentation on gRPC's callback API, a thin transport over the job
+// API (job_api.h): each call checks auth, its stream slot and the stream's
+// framing, converts (convert.h), calls the API and replies; errors go through
+// to_grpc_status().
 #pragma once
 
 #include <atomic>
 
 #include "admission.h"
 #include "auth.h"
-#include "executor.h"
-#include "job_store.h"
+#include "job_api.h"
 #include "metrics.h"
 #include "volseg/v1/service.grpc.pb.h"
 
 namespace volseg::server {
-
-inline constexpr uint64_t kMaxChunkBytes = uint64_t{1} << 20;  // SubmitJob and FetchParts chunks
 
 struct ServiceLimits {
   AdmissionLimits admission;
@@ -23,7 +21,7 @@ struct ServiceLimits {
 
 class SegmentationService final : public v1::Segmentation::CallbackService {
  public:
-  SegmentationService(JobStore& store, Executor& intake, AuthCheck auth, ServiceLimits limits);
+  SegmentationService(JobApi& api, AuthCheck auth, ServiceLimits limits);
 
   grpc::ServerReadReactor<v1::SubmitJobRequest>* SubmitJob(grpc::CallbackServerContext* ctx,
                                                            v1::Job* response) override;
@@ -42,9 +40,7 @@ class SegmentationService final : public v1::Segmentation::CallbackService {
   uint32_t open_streams() const { return streams_.load(); }
 
   // For the reactors (service.cpp).
-  JobStore& store() { return store_; }
-  Executor& intake() { return intake_; }
-  const ServiceLimits& limits() const { return limits_; }
+  JobApi& api() { return api_; }
   // A stream slot, or kStreamLimit / kUnauthenticated; release_stream() in OnDone.
   std::optional<ServiceError> admit_stream(const grpc::CallbackServerContext& ctx);
   void release_stream() { streams_--; }
@@ -55,8 +51,10 @@ class SegmentationService final : public v1::Segmentation::CallbackService {
   grpc::Status reject(const ServiceError& e) const;
 
  private:
-  JobStore& store_;
-  Executor& intake_;
+  template <class F>
+  grpc::ServerUnaryReactor* unary(grpc::CallbackServerContext* ctx, F call);
+
+  JobApi& api_;
   AuthCheck auth_;
   ServiceLimits limits_;
   std::atomic<uint32_t> streams_{0};

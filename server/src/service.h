@@ -44,7 +44,8 @@ class SegmentationService final : public v1::Segmentation::CallbackService {
   // A stream slot, or kStreamLimit / kUnauthenticated; release_stream() in OnDone.
   std::optional<ServiceError> admit_stream(const grpc::CallbackServerContext& ctx);
   void release_stream() { streams_--; }
-  // Counters of accepted jobs, bytes and refusals (optional; the server sets it).
+  // Counters of refusals and part bytes sent (optional; the server sets it). The job
+  // API counts accepted jobs.
   void set_metrics(Metrics* metrics) { metrics_ = metrics; }
   Metrics* metrics() const { return metrics_; }
   // to_grpc_status(e), counted as a refused request.

@@ -1132,16 +1132,7 @@ std::set<uint32_t> labels_at(const TriMesh& m, double h) {
   return out;
 }
 
-std::string run(const std::string& command) {
-  std::string out;
-  FILE* p = popen((command + " 2>&1").c_str(), "r");
-  if (!p) return "popen failed";
-  char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-  const int rc = pclose(p);
-  if (rc != 0) out = "exit " + std::to_string(rc) + ": " + out;
-  return out;
-}
+std::string run(const std::string& command) { return test::run_command(command); }
 
 // A sphere r = 10 mm centred at z = 5 painted in three bands by face centroid:
 // `bottom` below z = -4, `middle` up to 4, `top` above, with these label values.

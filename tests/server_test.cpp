@@ -97,6 +97,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   o.mutable_smoothing()->set_min_thickness_mm(2.5);
   o.mutable_extraction()->set_enabled(false);
   o.mutable_extraction()->set_max_splits(3);
+  o.set_clearance_mm(0.25);
   auto c = to_core(o);
   ASSERT_TRUE(c.ok());
   EXPECT_EQ(c->options.validate.max_labels, 7u);
@@ -113,6 +114,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(c->options.smooth.min_thickness_mm, 2.5);
   EXPECT_FALSE(c->options.extraction);
   EXPECT_EQ(c->options.extract.max_splits, 3);
+  EXPECT_EQ(c->options.clearance.clearance_mm, 0.25);
   o.mutable_smoothing()->set_method(v1::SMOOTHING_NONE);
   EXPECT_FALSE(to_core(o)->options.smoothing);
 
@@ -122,6 +124,11 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   ASSERT_FALSE(e.ok());
   EXPECT_EQ(to_grpc_status(e.error()).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(e.error().message.find("max_edge_mm"), std::string::npos);
+  bad.Clear();
+  bad.set_clearance_mm(-0.1);
+  auto neg = to_core(bad);
+  ASSERT_FALSE(neg.ok());
+  EXPECT_NE(neg.error().message.find("clearance_mm"), std::string::npos);
   bad.Clear();
   bad.mutable_discretize()->set_target_tets(0);
   EXPECT_FALSE(to_core(bad).ok());

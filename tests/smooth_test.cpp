@@ -37,41 +37,7 @@ Vec3 cross(const Vec3& a, const Vec3& b) {
 }
 double len(const Vec3& a) { return std::sqrt(dot(a, a)); }
 
-// Closest-point distance from p to triangle abc (Ericson, Real-Time Collision
-// Detection §5.1.5), independent of the CGAL tree the smoother uses.
-double point_triangle_distance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
-  auto at = [&](double v, double w) {
-    Vec3 q{a[0] + ab[0] * v + ac[0] * w, a[1] + ab[1] * v + ac[1] * w, a[2] + ab[2] * v + ac[2] * w};
-    return len(sub(p, q));
-  };
-  const double d1 = dot(ab, ap), d2 = dot(ac, ap);
-  if (d1 <= 0 && d2 <= 0) return len(ap);
-  const Vec3 bp = sub(p, b);
-  const double d3 = dot(ab, bp), d4 = dot(ac, bp);
-  if (d3 >= 0 && d4 <= d3) return len(bp);
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) return at(d1 / (d1 - d3), 0);
-  const Vec3 cp = sub(p, c);
-  const double d5 = dot(ab, cp), d6 = dot(ac, cp);
-  if (d6 >= 0 && d5 <= d6) return len(cp);
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) return at(0, d2 / (d2 - d6));
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return at(1 - w, w);
-  }
-  const double denom = 1 / (va + vb + vc);
-  return at(vb * denom, vc * denom);
-}
-
-double surface_distance(const TriMesh& s, const Vec3& p) {
-  double best = std::numeric_limits<double>::infinity();
-  for (const Tri& t : s.triangles)
-    best = std::min(best, point_triangle_distance(p, s.positions[t[0]], s.positions[t[1]], s.positions[t[2]]));
-  return best;
-}
+using test::surface_distance;
 
 // Interface area and mean |H| computed here from angles (not from the
 // smoother's cotangent-of-cross-product code): |H| = |Σ (cot α + cot β)(xj - xi)| / (4 A_i).

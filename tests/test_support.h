@@ -25,4 +25,14 @@ struct Topology {
 };
 Topology topology(const TriMesh& mesh);
 
+// Closest-point distance from p to triangle abc (Ericson, Real-Time Collision
+// Detection §5.1.5) and to a mesh (brute force), independent of the CGAL
+// trees the core uses.
+double point_triangle_distance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
+double surface_distance(const TriMesh& s, const Vec3& p);
+
+// Runs a shell command, stderr joined to stdout: its output, prefixed with
+// "exit N: " when it failed.
+std::string run_command(const std::string& command);
+
 }  // namespace volseg::test

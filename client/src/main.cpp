@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <iostream>
 #include <map>
+#include <optional>
 
 #include "cli_checks.h"
 #include "health_command.h"
@@ -152,7 +153,28 @@ struct SegmentArgs {
   double min_feature_rel = ExtractOptions{}.min_feature_rel;
   bool ascii = false, quiet = false, plots = false, exploded = false;
   bool allow_single_label = false, repair = false;
+  bool plate = false;
+  std::string bed_size = "250,210", plate_orient = "best";
+  double clearance = 0;
 };
+
+// "X,Y" (mm, both positive and finite); nullopt otherwise.
+std::optional<std::array<double, 2>> parse_bed_size(const std::string& text) {
+  const size_t comma = text.find(',');
+  if (comma == std::string::npos) return std::nullopt;
+  std::array<double, 2> v{};
+  const std::string parts[2] = {text.substr(0, comma), text.substr(comma + 1)};
+  for (int i = 0; i < 2; ++i) {
+    size_t used = 0;
+    try {
+      v[i] = std::stod(parts[i], &used);
+    } catch (const std::exception&) {
+      return std::nullopt;
+    }
+    if (used != parts[i].size() || !(v[i] > 0) || !std::isfinite(v[i])) return std::nullopt;
+  }
+  return v;
+}
 
 int run_segment(const SegmentArgs& args) {
   SegmentOptions options;
@@ -202,8 +224,21 @@ int run_segment(const SegmentArgs& args) {
   if (args.exploded && !options.extraction)
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--exploded needs the extraction plan: drop --extraction off"));
+  if (!(args.clearance >= 0) || !std::isfinite(args.clearance))
+    return fail(make_error(ErrorCode::kInvalidOption, "--clearance must be >= 0 mm"));
+  options.clearance.clearance_mm = args.clearance;
   ExportOptions eopts;
   eopts.exploded = args.exploded;
+  eopts.plate = args.plate;
+  eopts.plate_options.orient = args.plate_orient == "best";
+  if (auto bed = parse_bed_size(args.bed_size)) {
+    eopts.plate_options.bed_x_mm = (*bed)[0];
+    eopts.plate_options.bed_y_mm = (*bed)[1];
+  } else {
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--bed-size must be X,Y in mm (two positive numbers), got '" +
+                               args.bed_size + "'"));
+  }
   eopts.format = parse_format(args.format);
   if (eopts.format == MeshFormat::kUnknown)
     return fail(make_error(ErrorCode::kInvalidOption,
@@ -354,6 +389,25 @@ int main(int argc, char** argv) {
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "
                 "extraction direction");
+  auto* plate = seg->add_flag("--plate", sa.plate,
+                               "Also write plate.3mf: every part laid flat (largest planar interface "
+                               "down, else least overhang) and arranged 5 mm apart on the bed "
+                               "(plate-2.3mf ... when one bed is full; docs/plate.md)");
+  seg->add_option("--bed-size", sa.bed_size, "Bed size X,Y in mm for --plate")
+      ->needs(plate)
+      ->capture_default_str();
+  seg->add_option("--plate-orient", sa.plate_orient,
+                  "best (the rules above) or keep (each part as placed in the model, only dropped "
+                  "onto the bed and arranged; for comparison)")
+      ->check(CLI::IsMember({"best", "keep"}))
+      ->needs(plate)
+      ->capture_default_str();
+  seg->add_option("--clearance", sa.clearance,
+                  "Fit clearance in mm: each part gives up half of it across every interface, "
+                  "the outer surface unchanged (docs/method.md)")
+      ->check(cli::finite_number())
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
   seg->add_flag("--plots", sa.plots,
                 "Also write fitness.png (DE fitness history) and thickness.png (wall thickness "
                 "samples) with gnuplot");

@@ -41,7 +41,7 @@ struct SubmitArgs {
   std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", extraction = "on",
               label, key;
   uint64_t target_tets = 0, seed = 0;
-  double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0;
+  double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0, clearance = 0;
   uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
   int upload_bits = -1;
   std::string upload_format = "auto";
@@ -49,7 +49,7 @@ struct SubmitArgs {
   CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *radius_edge_opt = nullptr, *proposal_opt = nullptr,
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
               *smoothing_opt = nullptr, *min_thickness_opt = nullptr, *extraction_opt = nullptr,
-              *max_splits_opt = nullptr;
+              *max_splits_opt = nullptr, *clearance_opt = nullptr;
 };
 
 struct JobsArgs {
@@ -343,6 +343,7 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   }
   if (a.max_splits_opt->count()) o.mutable_extraction()->set_max_splits(a.max_splits);
   if (a.seed_opt->count()) o.set_seed(a.seed);
+  if (a.clearance_opt->count()) o.set_clearance_mm(a.clearance);
   const MeshFormat format = parse_format(a.format);
   if (format == MeshFormat::kUnknown)
     return fail_msg("INVALID_OPTION: --format must be stl, ply, obj, 3mf or drc, got '" + a.format + "'", 2);
@@ -567,6 +568,9 @@ void RemoteCommands::add_to(CLI::App& app) {
                                       "Extraction refinement (§3.4): on or off (server default: on)");
   sa.max_splits_opt = sub->add_option("--max-splits", sa.max_splits,
                                       "Most bi-splits extraction may make over the whole job (server default: 16)");
+  sa.clearance_opt = sub->add_option("--clearance", sa.clearance,
+                                     "Fit clearance in mm between neighbouring parts (as `segment --clearance`)")
+                         ->check(cli::finite_number());
   sa.seed_opt = sub->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)");
   sa.max_labels_opt = sub->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this");
   sub->add_flag("--allow-single-label", sa.allow_single_label,

@@ -115,6 +115,7 @@ json options_json(const SegmentOptions& o) {
             {"carve_min_feature_rel", o.extract.carve_min_feature_rel},
             {"carve_min_feature_mm", o.extract.carve_min_feature_mm}}},
           {"verify", o.verify},
+          {"clearance_mm", o.clearance.clearance_mm},
           {"seed", o.seed}};
 }
 
@@ -236,6 +237,63 @@ json delivery_json(const DeliveryCheck& c) {
           {"parts", parts}};
 }
 
+// The fit clearance (clearance.h): null when none was asked for.
+json clearance_json(const ClearanceReport& r) {
+  if (!r.applied) return nullptr;
+  json gaps = json::array();
+  for (const InterfaceGap& g : r.gaps)
+    gaps.push_back({{"part", g.a},
+                    {"across", g.b},
+                    {"samples", g.gap.samples},
+                    {"min_mm", g.gap.min_mm},
+                    {"median_mm", g.gap.median_mm},
+                    {"max_mm", g.gap.max_mm},
+                    {"interior_samples", g.gap.interior_samples},
+                    {"interior_min_mm", g.gap.interior_min_mm},
+                    {"interior_max_mm", g.gap.interior_max_mm}});
+  return {{"clearance_mm", r.clearance_mm},
+          {"boundary", "fixed"},
+          {"moved_vertices", r.moved_vertices},
+          {"fixed_vertices", r.fixed_vertices},
+          {"stretched_vertices", r.stretched_vertices},
+          {"turned_faces", r.turned_faces},
+          {"invalid_parts", r.invalid_parts},
+          {"overlapping_pairs", r.overlapping_pairs},
+          {"outer_vertices_moved", r.outer_vertices_moved},
+          {"volume_before_mm3", r.volume_before_mm3},
+          {"volume_after_mm3", r.volume_after_mm3},
+          {"plan_checked", r.plan_checked},
+          {"plan_verified", r.plan_verified},
+          {"plan_message", r.plan_message},
+          {"gaps", gaps}};
+}
+
+json plate_entry_json(const PartPlacement& p) {
+  return {{"plate", p.plate},
+          {"rotation", {{p.rotation[0], p.rotation[1], p.rotation[2]},
+                        {p.rotation[3], p.rotation[4], p.rotation[5]},
+                        {p.rotation[6], p.rotation[7], p.rotation[8]}}},
+          {"translation", vec_json(p.translation)},
+          {"down", vec_json(p.down)},
+          {"criterion", p.criterion},
+          {"criterion_value", p.criterion_value},
+          {"overhang_area_mm2", p.overhang_area_mm2},
+          {"original_overhang_area_mm2", p.original_overhang_area_mm2},
+          {"footprint_mm", {p.footprint_x_mm, p.footprint_y_mm}},
+          {"height_mm", p.height_mm}};
+}
+
+json plate_json(const PlateLayout& l) {
+  const PlateOptions& o = l.options;
+  return {{"plates", l.plates},
+          {"files", l.files},
+          {"bed_mm", {o.bed_x_mm, o.bed_y_mm}},
+          {"gap_mm", o.gap_mm},
+          {"planar_min_fraction", o.planar_min_fraction},
+          {"overhang_angle_deg", o.overhang_angle_deg},
+          {"orient", o.orient}};
+}
+
 // Parts that a bi-split changed or created: their interfaces are no longer
 // the ones smoothing measured.
 std::vector<char> split_parts(const Segmentation& seg) {
@@ -264,6 +322,17 @@ AttributedMesh part_mesh(const Segmentation& seg, size_t part) {
   return m;
 }
 
+std::vector<std::vector<AttributedMesh>> plate_part_meshes(const Segmentation& seg,
+                                                           const PlateLayout& layout) {
+  std::vector<std::vector<AttributedMesh>> out(layout.plates);
+  for (const PartPlacement& p : layout.parts) {
+    AttributedMesh m = part_mesh(seg, p.part);
+    m.mesh = place_mesh(p, std::move(m.mesh));
+    out[p.plate].push_back(std::move(m));
+  }
+  return out;
+}
+
 Result<std::vector<AttributedMesh>> exploded_part_meshes(const Segmentation& seg, double factor) {
   if (seg.extraction.parts.size() != seg.parts.parts.size() ||
       seg.extraction.extraction_order.size() != seg.parts.parts.size())
@@ -287,7 +356,8 @@ Result<std::vector<AttributedMesh>> exploded_part_meshes(const Segmentation& seg
 
 std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                         const std::string& input_file, const std::vector<std::string>& part_files,
-                        double export_seconds, const DeliveryCheck* delivery) {
+                        double export_seconds, const DeliveryCheck* delivery,
+                        const PlateLayout* plate) {
   json j;
   json labels = json::array();
   for (const auto& e : seg.input.palette.entries)
@@ -338,6 +408,7 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
       entry["extraction_clearance"] = pe.clearance;
       if (!pe.problem.empty()) entry["extraction_problem"] = pe.problem;
     }
+    if (plate && i < plate->parts.size()) parts.back()["plate"] = plate_entry_json(plate->parts[i]);
   }
   j["parts"] = parts;
 
@@ -393,6 +464,7 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                   {"thickness", stage_seconds(seg, "thickness")},
                   {"extract", stage_seconds(seg, "extract")},
                   {"verify", stage_seconds(seg, "verify")},
+                  {"clearance", stage_seconds(seg, "clearance")},
                   {"export", export_seconds},
                   {"total", seg.total_seconds + export_seconds}};
   j["timings_s"] = timings;
@@ -405,6 +477,8 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                     {"refined_tets", seg.partition.refined_tets},
                     {"solver_iterations", seg.partition.solver_iterations}};
   j["delivery"] = delivery ? delivery_json(*delivery) : json(nullptr);
+  j["clearance"] = clearance_json(seg.clearance);
+  j["plate"] = plate ? plate_json(*plate) : json(nullptr);
   j["warnings"] = seg.warnings;
   j["peak_rss_mb"] = peak_rss_mb();
   return j.dump(2) + "\n";
@@ -446,15 +520,33 @@ Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentO
     out.exploded = outdir / "exploded.3mf";
     if (auto st = write_3mf_objects(out.exploded, objects); !st) return st.error();
   }
+  if (eo.plate) {
+    Context ctx;
+    auto layout = plan_plates(seg.parts, eo.plate_options, ctx);
+    if (!layout) return layout.error();
+    out.plate = std::move(layout.value());
+    const auto plates = plate_part_meshes(seg, out.plate);
+    for (size_t k = 0; k < plates.size(); ++k) {
+      std::vector<NamedPart> objects;
+      for (size_t i = 0; i < out.plate.parts.size(); ++i)
+        if (out.plate.parts[i].plate == k)
+          objects.push_back({std::filesystem::path(names[i]).stem().string(), nullptr});
+      for (size_t i = 0; i < objects.size(); ++i) objects[i].mesh = &plates[k][i];
+      const std::string file = k == 0 ? "plate.3mf" : "plate-" + std::to_string(k + 1) + ".3mf";
+      out.plates.push_back(outdir / file);
+      out.plate.files.push_back(file);
+      if (auto st = write_3mf_objects(out.plates.back(), objects); !st) return st.error();
+    }
+  }
   if (eo.check_delivery)
     out.delivery = check_delivered_files(out.part_files, seg.parts.parts,
-                                         seg.validation.volume_mm3, eo.delivery);
+                                         delivered_volume_mm3(seg), eo.delivery);
   out.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.report = outdir / "report.json";
   std::ofstream f(out.report);
   f << report_json(seg, options, eo.input_file, names, out.seconds,
-                   eo.check_delivery ? &out.delivery : nullptr);
+                   eo.check_delivery ? &out.delivery : nullptr, eo.plate ? &out.plate : nullptr);
   f.close();  // the last bytes reach the disk here: a full disk shows only now
   if (!f)
     return make_error(ErrorCode::kIoError, "cannot write " + out.report.string() + ": " + std::strerror(errno));

@@ -21,6 +21,10 @@ class Stopwatch {
 
 }  // namespace
 
+double delivered_volume_mm3(const Segmentation& seg) {
+  return seg.clearance.applied ? seg.clearance.volume_after_mm3 : seg.validation.volume_mm3;
+}
+
 double peak_rss_mb() {
   // TetGen runs in a child process (discretize.h): its peak counts too.
   struct rusage self{}, children{};
@@ -117,6 +121,19 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
     Stopwatch sw;
     seg.check = check_partset(seg.parts, tets, seg.input.mesh, options.verify_options);
     seg.timings.push_back({"verify", sw.seconds()});
+  }
+  // Fit clearance on the part surfaces (clearance.h): the checks above saw
+  // the exact parts, apply_clearance checks the shrunk ones and the plan.
+  if (options.clearance.clearance_mm != 0) {
+    auto cleared = timed("clearance", [&] {
+      return apply_clearance(seg.parts, options.extraction ? &seg.extraction : nullptr,
+                             options.clearance, ctx);
+    });
+    if (!cleared) return cleared.error();
+    seg.clearance = std::move(cleared.value());
+    if (seg.clearance.plan_checked && !seg.clearance.plan_verified)
+      seg.warnings.push_back("assembly plan not verified with the clearance: " +
+                             seg.clearance.plan_message);
   }
   for (const auto& w : ctx.warnings()) seg.warnings.push_back(w);
   seg.total_seconds = total.seconds();

@@ -96,6 +96,12 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
   }
   if (in.has_seed()) o.seed = in.seed();
   if (in.has_verify()) o.verify = in.verify();
+  if (in.has_clearance_mm()) {
+    if (!std::isfinite(in.clearance_mm()) || in.clearance_mm() < 0)
+      return service_error(invalid("clearance_mm must be finite and >= 0, got " +
+                                   std::to_string(in.clearance_mm())));
+    o.clearance.clearance_mm = in.clearance_mm();
+  }
   switch (in.part_format()) {
     case v1::PART_FORMAT_UNSPECIFIED:
     case v1::PART_FORMAT_STL: out.part_format = MeshFormat::kStl; break;

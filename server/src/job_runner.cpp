@@ -60,7 +60,7 @@ JobOutcome run_segmentation_job(const JobSpec& spec, Context& ctx) {
   std::vector<std::string_view> delivered_bytes;
   for (const PartData& d : result->parts) delivered_bytes.emplace_back(d.draco);
   const DeliveryCheck delivered = check_delivered_bytes(
-      delivered_bytes, names, MeshFormat::kDraco, seg->parts.parts, seg->validation.volume_mm3);
+      delivered_bytes, names, MeshFormat::kDraco, seg->parts.parts, delivered_volume_mm3(seg.value()));
   ctx.progress("encode", 1);
   const double encode_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - encode_start).count();

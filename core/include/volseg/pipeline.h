@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "volseg/clearance.h"
 #include "volseg/context.h"
 #include "volseg/discretize.h"
 #include "volseg/extract.h"
@@ -33,12 +34,13 @@ struct SegmentOptions {
   ExtractOptions extract;        // its search, split and peel limits
   VerifyOptions verify_options;  // tolerances of the final checks
   bool verify = true;            // run the independent checks on the final parts (check_partset)
+  ClearanceOptions clearance;    // fit clearance, applied to the part surfaces after verify
   uint64_t seed = 1;             // for every random choice of every stage (deterministic per seed)
 };
 
 struct StageTiming {
   std::string stage;  // "validate", "tetrahedralize", "partition", "parts", "thickness",
-                      // "smooth", "extract", "verify"
+                      // "smooth", "extract", "verify", "clearance"
   double seconds = 0;
 };
 
@@ -56,7 +58,8 @@ struct Segmentation {
   std::vector<ThicknessStats> thickness_before, thickness_after;  // per part, around smoothing
                                  // (after: re-measured on the final parts when extraction split)
   ExtractionPlan extraction;     // empty (no order) when options.extraction is off
-  PartSetCheck check;            // filled when options.verify
+  PartSetCheck check;            // filled when options.verify (on the exact parts, before clearance)
+  ClearanceReport clearance;     // applied when options.clearance.clearance_mm > 0
   std::vector<StageTiming> timings;
   std::vector<std::string> warnings;
   double total_seconds = 0;
@@ -65,6 +68,10 @@ struct Segmentation {
 // Validation failures come back as the first problem's error (input errors);
 // every stage checks ctx for cancellation.
 Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options, Context& ctx);
+
+// The volume the delivered parts add up to: the input's, less what the fit
+// clearance took (clearance.h).
+double delivered_volume_mm3(const Segmentation& seg);
 
 // Peak resident set size so far, in MiB: the larger of this process's and of
 // its largest finished child's (TetGen's), Linux; 0 elsewhere.

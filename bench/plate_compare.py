@@ -56,8 +56,11 @@ def gcode_figures(path):
 
 def run_case(volseg, model, orient, tmp, extra):
     outdir = os.path.join(tmp, os.path.basename(model) + "-" + orient)
-    subprocess.run([volseg, "segment", "-q", model, "-o", outdir, "--plate", "--plate-orient", orient] + extra,
-                   check=True)
+    # Exit 1 with the files written (a delivered part file with a defect, the
+    # collar's known zero-area face) still leaves a plate to slice.
+    proc = subprocess.run([volseg, "segment", "-q", model, "-o", outdir, "--plate", "--plate-orient", orient] + extra)
+    if proc.returncode not in (0, 1) or not os.path.exists(os.path.join(outdir, "report.json")):
+        raise RuntimeError("volseg segment failed on %s (exit %d)" % (model, proc.returncode))
     report = json.load(open(os.path.join(outdir, "report.json")))
     total = {"plates": report["plate"]["plates"], "time_s": 0, "filament_mm": 0.0, "filament_cm3": 0.0,
              "support_e_mm": 0.0, "overhang_area_mm2": 0.0}
@@ -72,6 +75,7 @@ def run_case(volseg, model, orient, tmp, extra):
         for k in ("time_s", "filament_mm", "filament_cm3", "support_e_mm"):
             total[k] += g[k]
     total["criteria"] = [p["plate"]["criterion"] for p in report["parts"]]
+    total["segment_exit"] = proc.returncode
     return total
 
 

@@ -102,6 +102,27 @@ TEST(Clearance, GapBetweenNeighboursIsTheClearance) {
   EXPECT_LT(shrunk.clearance.volume_after_mm3, shrunk.clearance.volume_before_mm3);
 }
 
+// The collar: bi-split ring pieces, junctions of three parts, acute creases.
+// Every part stays valid, none overlaps another, the outer surface is kept,
+// the plan holds with the clearance, and every interface side's median gap
+// is the clearance.
+TEST(Clearance, SplitPiecesAndJunctionsStayValid) {
+  const double c = 0.2;
+  const Segmentation seg = run(fixtures::dumbbell_with_collar(), small_options(c));
+  ASSERT_TRUE(seg.clearance.applied);
+  EXPECT_GE(seg.extraction.splits.size(), 1u);
+  EXPECT_TRUE(seg.clearance.plan_verified) << seg.clearance.plan_message;
+  EXPECT_EQ(seg.clearance.outer_vertices_moved, 0u);
+  for (const Part& p : seg.parts.parts) {
+    const PartCheck check = check_part(p);
+    EXPECT_TRUE(check.ok()) << check.message;
+  }
+  EXPECT_TRUE(check_overlap(seg.parts, seg.clearance.volume_after_mm3).ok());
+  ASSERT_FALSE(seg.clearance.gaps.empty());
+  for (const InterfaceGap& g : seg.clearance.gaps)
+    EXPECT_NEAR(g.gap.median_mm, c, 0.25 * c) << g.a << " across " << g.b;
+}
+
 // report.json records the clearance, and the delivered part files (read back)
 // add up to the shrunk volume.
 TEST(Clearance, RecordedInReportAndDelivered) {

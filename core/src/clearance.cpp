@@ -3,6 +3,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <set>
 #include <unordered_map>
 
 #include "detail/triangle_tree.h"
@@ -122,6 +123,30 @@ std::vector<Vec3> interface_moves(const Part& p, const VertexSides& sides, doubl
     move[v] = {d[0], d[1], d[2]};
   }
   return move;
+}
+
+constexpr int kShortenRounds = 10;  // halvings: a thousandth of the move is left
+
+// Scales the moves of t's moved corners by `factor` (0.5: halve, 0: pin).
+void shorten_moves(const Tri& t, double factor, std::vector<Vec3>& move, std::vector<char>& shortened,
+                   bool& any) {
+  for (uint32_t v : t)
+    if (move[v] != Vec3{0, 0, 0}) move[v] = scale(move[v], factor), shortened[v] = 1, any = true;
+}
+
+// Faces the moves would turn over (normal by 90° or more) get their moved
+// corners' moves halved until none does (marked in `shortened`). Such faces
+// sit where the interface folds within about a face of the seam or a crease.
+void shorten_turning_moves(const Part& p, std::vector<Vec3>& move, std::vector<char>& shortened) {
+  const std::vector<Vec3>& x = p.mesh.positions;
+  for (int round = 0; round < kShortenRounds; ++round) {
+    bool any = false;
+    for (const Tri& t : p.mesh.triangles) {
+      const Vec3 a = add(x[t[0]], move[t[0]]), b = add(x[t[1]], move[t[1]]), c = add(x[t[2]], move[t[2]]);
+      if (dot(cross(sub(b, a), sub(c, a)), face_normal(x, t)) <= 0) shorten_moves(t, 0.5, move, shortened, any);
+    }
+    if (!any) break;
+  }
 }
 
 double median(std::vector<double> v) {
@@ -256,6 +281,50 @@ PartSet shrunk_copy(const PartSet& set, const std::vector<std::vector<Vec3>>& mo
   return out;
 }
 
+// Faces the moves would make meet another face (of the part: an interface
+// vertex closer than its move to the part's outer surface, where the
+// interface meets it at an acute angle; or of the part across, where a move
+// capped at an acute crease of the interface points across a face of the
+// neighbour near a fixed vertex) get their moved corners' moves halved, the
+// union of the shrunk parts tested again; from the fifth round on the moves
+// are set to 0 instead (a crossing at a fixed vertex does not go away by
+// scaling: the vertex goes back to where it was, shared by both parts again).
+// Returns the number of vertices shortened.
+size_t shorten_intersecting_moves(const PartSet& set, std::vector<std::vector<Vec3>>& moves) {
+  std::vector<std::vector<char>> shortened(set.parts.size());
+  for (size_t p = 0; p < set.parts.size(); ++p) shortened[p].assign(moves[p].size(), 0);
+  for (int round = 0; round < kShortenRounds; ++round) {
+    std::vector<std::vector<char>> moved(set.parts.size());
+    const PartSet shrunk = shrunk_copy(set, moves, moved);
+    std::vector<Tri> soup;
+    std::vector<std::pair<uint32_t, uint32_t>> owner;  // (part, face) of each soup face
+    std::set<Tri> fixed_faces;  // interface faces with no corner moved are in both parts: once
+    for (uint32_t p = 0; p < shrunk.parts.size(); ++p) {
+      const Part& part = shrunk.parts[p];
+      for (uint32_t f = 0; f < part.mesh.triangles.size(); ++f) {
+        const Tri& t = part.mesh.triangles[f];
+        Tri g{part.global_vertex[t[0]], part.global_vertex[t[1]], part.global_vertex[t[2]]};
+        Tri key = g;
+        std::sort(key.begin(), key.end());
+        if (part.face_neighbor[f] >= 0 && !fixed_faces.insert(key).second) continue;
+        soup.push_back(g);
+        owner.emplace_back(p, f);
+      }
+    }
+    const SoupIntersections si = soup_self_intersections(shrunk.positions, soup, size_t{1} << 20);
+    bool any = false;
+    for (const auto& [f, g] : si.first)
+      for (uint32_t k : {f, g}) {
+        const auto [p, face] = owner[k];
+        shorten_moves(set.parts[p].mesh.triangles[face], round < 4 ? 0.5 : 0.0, moves[p], shortened[p], any);
+      }
+    if (!any) break;
+  }
+  size_t n = 0;
+  for (const auto& s : shortened) n += static_cast<size_t>(std::count(s.begin(), s.end(), 1));
+  return n;
+}
+
 // Validity of the shrunk parts; the first problem goes to r.message.
 void check_shrunk(const PartSet& before, const PartSet& after, const ClearanceOptions& o,
                   ClearanceReport& r) {
@@ -315,9 +384,13 @@ Result<ClearanceReport> apply_clearance(PartSet& parts, const ExtractionPlan* pl
     if (auto st = ctx.check(); !st) return st.error();
     const VertexSides sides = vertex_sides(parts.parts[p]);
     moves[p] = interface_moves(parts.parts[p], sides, h, o.max_stretch, r.stretched_vertices);
+    std::vector<char> shortened(moves[p].size(), 0);
+    shorten_turning_moves(parts.parts[p], moves[p], shortened);
+    r.shortened_vertices += static_cast<size_t>(std::count(shortened.begin(), shortened.end(), 1));
     for (size_t v = 0; v < sides.iface.size(); ++v) r.fixed_vertices += sides.iface[v] && sides.outer[v];
   }
   std::vector<std::vector<char>> moved(parts.parts.size());
+  if (o.self_intersections) r.shortened_vertices += shorten_intersecting_moves(parts, moves);
   PartSet shrunk = shrunk_copy(parts, moves, moved);
   for (const auto& m : moved) r.moved_vertices += static_cast<size_t>(std::count(m.begin(), m.end(), 1));
   if (auto st = ctx.check(); !st) return st.error();

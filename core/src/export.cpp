@@ -256,6 +256,7 @@ json clearance_json(const ClearanceReport& r) {
           {"moved_vertices", r.moved_vertices},
           {"fixed_vertices", r.fixed_vertices},
           {"stretched_vertices", r.stretched_vertices},
+          {"shortened_vertices", r.shortened_vertices},
           {"turned_faces", r.turned_faces},
           {"invalid_parts", r.invalid_parts},
           {"overlapping_pairs", r.overlapping_pairs},

@@ -10,7 +10,10 @@
 // and the gap tapers to zero across the first ring of interface faces at the
 // seam. Interface vertices become one copy per part. The shrunk parts are
 // checked (closed, manifold, oriented, outward, no self-intersection, no face
-// turned over, no two parts overlapping) and the assembly plan is checked
+// turned over, no two parts overlapping); where a move would turn a face over
+// (the interface folding within a face of the seam or a crease) or make it
+// meet another face of the part, the moves of its corners are halved until it
+// does not, and counted) and the assembly plan is checked
 // again on them with stage 4's collision test.
 #pragma once
 
@@ -51,6 +54,8 @@ struct ClearanceReport {
   size_t moved_vertices = 0;       // interface vertex copies moved (one per part)
   size_t fixed_vertices = 0;       // interface vertices on the outer surface, kept
   size_t stretched_vertices = 0;   // moves capped at max_stretch
+  size_t shortened_vertices = 0;   // moves halved (up to 10 times) so that no face turns over
+                                   // or meets another face of its part
   size_t turned_faces = 0;         // faces whose normal turned by 90° or more (must be 0)
   size_t invalid_parts = 0;        // parts failing check_part after the move (must be 0)
   size_t overlapping_pairs = 0;    // intersecting face pairs between shrunk parts (must be 0)

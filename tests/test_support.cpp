@@ -1,5 +1,7 @@
 #include "test_support.h"
 
+#include "volseg/fixtures.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -95,6 +97,17 @@ std::string run_command(const std::string& command) {
   const int rc = pclose(p);
   if (rc != 0) out = "exit " + std::to_string(rc) + ": " + out;
   return out;
+}
+
+AttributedMesh three_band_sphere() {
+  AttributedMesh m = fixtures::sphere_with_cap(25, 4, 10);
+  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
+    double z = 0;
+    for (uint32_t v : m.mesh.triangles[f]) z += m.mesh.positions[v][2] / 3;
+    if (z < -10) m.mesh.face_labels[f] = 2;
+  }
+  m.palette.ensure(2).name = "base";
+  return m;
 }
 
 }  // namespace volseg::test

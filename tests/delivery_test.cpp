@@ -198,7 +198,9 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   ASSERT_TRUE(exported.ok()) << exported.error().message;
   const DeliveryCheck& stl = exported->delivery;
   ASSERT_EQ(stl.parts.size(), seg->parts.parts.size());
-  if (GetParam().expect_clean) EXPECT_TRUE(stl.ok()) << stl.message;
+  if (GetParam().expect_clean) {
+    EXPECT_TRUE(stl.ok()) << stl.message;
+  }
   if (GetParam().no_short_edges) {
     EXPECT_GT(seg->extraction.collapsed_edges, 0u);  // the cuts left some, the collapse took them
     for (const DeliveredPart& p : stl.parts) EXPECT_EQ(p.short_edges, 0u) << p.file;
@@ -225,7 +227,9 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   ASSERT_EQ(drc.parts.size(), stl.parts.size());
   for (size_t i = 0; i < drc.parts.size(); ++i) {
     EXPECT_EQ(drc.parts[i].ok(), stl.parts[i].ok()) << names[i] << ": " << drc.parts[i].message;
-    if (drc.parts[i].ok()) EXPECT_EQ(drc.parts[i].faces, seg->parts.parts[i].mesh.num_faces());
+    if (drc.parts[i].ok()) {
+      EXPECT_EQ(drc.parts[i].faces, seg->parts.parts[i].mesh.num_faces());
+    }
   }
 }
 
@@ -242,7 +246,7 @@ INSTANTIATE_TEST_SUITE_P(Fixtures, DeliveredFixture,
                                            FixtureCase{"cube", cube, false, false},
                                            FixtureCase{"cube_collapsed", cube, false, true, true},
                                            FixtureCase{"cube_snapped_carving", cube, true, true}),
-                         [](const auto& info) { return std::string(info.param.name); });
+                         [](const auto& param_info) { return std::string(param_info.param.name); });
 
 }  // namespace
 }  // namespace volseg

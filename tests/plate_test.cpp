@@ -100,8 +100,9 @@ TEST(Plate, LargestPlanarInterfaceGoesDown) {
   // Every corner of the interface side lies on the bed.
   const TriMesh placed = place_mesh(p, s.parts[0].mesh);
   for (size_t f = 0; f < placed.triangles.size(); ++f)
-    if (s.parts[0].face_neighbor[f] >= 0)
+    if (s.parts[0].face_neighbor[f] >= 0) {
       for (uint32_t v : placed.triangles[f]) EXPECT_NEAR(placed.positions[v][2], 0, 1e-9);
+    }
   EXPECT_NEAR(p.height_mm, 30, 1e-9);
   expect_layout_holds(s, l, {});
 }

@@ -133,18 +133,6 @@ TEST(Delivery, UnreadableFileIsADefect) {
   EXPECT_NE(c.message.find("cannot be read back"), std::string::npos) << c.message;
 }
 
-// sphere_with_cap with a third band: faces with centroid z < -10 get label 2.
-AttributedMesh three_band_sphere() {
-  AttributedMesh m = fixtures::sphere_with_cap(25, 4, 10);
-  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
-    double z = 0;
-    for (uint32_t v : m.mesh.triangles[f]) z += m.mesh.positions[v][2] / 3;
-    if (z < -10) m.mesh.face_labels[f] = 2;
-  }
-  m.palette.ensure(2).name = "base";
-  return m;
-}
-
 // The files PrusaSlicer's own load-and-check repairs or finds non-manifold:
 // "manifold = no" or a repair counted (degenerate facets, open or fixed edges,
 // reversed facets). Adds a "[?]" entry when it cannot be run or skips a file.
@@ -182,6 +170,8 @@ struct FixtureCase {
   AttributedMesh (*make)();
   bool snap_carving;  // carving's cuts with the minimum feature size (ExtractOptions)
   bool expect_clean;  // measured clean with these options (docs/method.md)
+  bool collapse = false;        // with the collapse step (collapse_min_edge_mm 2 µm, docs/method.md)
+  bool no_short_edges = false;  // no part edge below 1 µm (issue 21), measured with the collapse step
 };
 
 class DeliveredFixture : public ::testing::TestWithParam<FixtureCase> {};
@@ -191,6 +181,7 @@ class DeliveredFixture : public ::testing::TestWithParam<FixtureCase> {};
 // they pass they hold exactly the part's faces.
 TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   SegmentOptions options;  // the defaults, as a user runs it
+  if (GetParam().collapse) options.extract.collapse_min_edge_mm = 2e-3;
   if (GetParam().snap_carving) {
     options.extract.carve_min_feature_rel = 0.01;
     options.extract.carve_min_feature_mm = 1e-3;
@@ -207,7 +198,13 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   ASSERT_TRUE(exported.ok()) << exported.error().message;
   const DeliveryCheck& stl = exported->delivery;
   ASSERT_EQ(stl.parts.size(), seg->parts.parts.size());
-  if (GetParam().expect_clean) EXPECT_TRUE(stl.ok()) << stl.message;
+  if (GetParam().expect_clean) {
+    EXPECT_TRUE(stl.ok()) << stl.message;
+  }
+  if (GetParam().no_short_edges) {
+    EXPECT_GT(seg->extraction.collapsed_edges, 0u);  // the cuts left some, the collapse took them
+    for (const DeliveredPart& p : stl.parts) EXPECT_EQ(p.short_edges, 0u) << p.file;
+  }
   std::set<std::string> ours;
   for (const DeliveredPart& p : stl.parts)
     if (!p.ok()) ours.insert(p.file);
@@ -230,7 +227,9 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   ASSERT_EQ(drc.parts.size(), stl.parts.size());
   for (size_t i = 0; i < drc.parts.size(); ++i) {
     EXPECT_EQ(drc.parts[i].ok(), stl.parts[i].ok()) << names[i] << ": " << drc.parts[i].message;
-    if (drc.parts[i].ok()) EXPECT_EQ(drc.parts[i].faces, seg->parts.parts[i].mesh.num_faces());
+    if (drc.parts[i].ok()) {
+      EXPECT_EQ(drc.parts[i].faces, seg->parts.parts[i].mesh.num_faces());
+    }
   }
 }
 
@@ -241,10 +240,13 @@ AttributedMesh cube() { return fixtures::cube_six_colors(); }
 
 INSTANTIATE_TEST_SUITE_P(Fixtures, DeliveredFixture,
                          ::testing::Values(FixtureCase{"sphere_cap_sample", sample, false, true},
-                                           FixtureCase{"three_bands", three_band_sphere, false, false},
+                                           FixtureCase{"sphere_cap_sample_collapsed", sample, false, true, true, true},
+                                           FixtureCase{"three_bands", test::three_band_sphere, false, false},
+                                           FixtureCase{"three_bands_collapsed", test::three_band_sphere, false, true, true},
                                            FixtureCase{"cube", cube, false, false},
+                                           FixtureCase{"cube_collapsed", cube, false, true, true},
                                            FixtureCase{"cube_snapped_carving", cube, true, true}),
-                         [](const auto& info) { return std::string(info.param.name); });
+                         [](const auto& param_info) { return std::string(param_info.param.name); });
 
 }  // namespace
 }  // namespace volseg

@@ -1,8 +1,10 @@
 // Shared helpers for the volseg tests: fixtures, real meshes, mesh checks.
 #pragma once
 
+#include <chrono>
 #include <filesystem>
 #include <string>
+#include <thread>
 
 #include "volseg/mesh.h"
 
@@ -24,5 +26,30 @@ struct Topology {
   }
 };
 Topology topology(const TriMesh& mesh);
+
+// Closest-point distance from p to triangle abc (Ericson, Real-Time Collision
+// Detection §5.1.5) and to a mesh (brute force), independent of the CGAL
+// trees the core uses.
+double point_triangle_distance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
+double surface_distance(const TriMesh& s, const Vec3& p);
+
+// Runs a shell command, stderr joined to stdout: its output, prefixed with
+// "exit N: " when it failed.
+std::string run_command(const std::string& command);
+
+// fixtures::sphere_with_cap (r 25) with a third band: faces with centroid
+// z < -10 get label 2 ("base"). Three parts, two interfaces.
+AttributedMesh three_band_sphere();
+
+// f() became true within `seconds`, asked every `poll`.
+template <class F>
+bool eventually(F f, double seconds, std::chrono::milliseconds poll = std::chrono::milliseconds(10)) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (f()) return true;
+    std::this_thread::sleep_for(poll);
+  }
+  return f();
+}
 
 }  // namespace volseg::test

@@ -159,12 +159,17 @@ class Planner {
     return tets >= (1 - tolerance) * wanted_ && tets <= (1 + tolerance) * wanted_;
   }
 
-  // A count outside the tolerance means the model missed this input: one
-  // more run with the bound the measured count implies (same switches
-  // otherwise); the first output is kept if that one fails.
+  // Whether TetGen's own count is outside the target's range (kRerunOver,
+  // kRerunUnder: wanted_ is the target over the growth).
+  bool needs_rerun(double tets) const {
+    return tets > kRerunOver * wanted_ || tets < kRerunUnder * wanted_;
+  }
+
+  // A count outside the target's range means the model missed this input: one more run with the bound the measured count implies (same
+  // switches otherwise); the first output is kept if that one fails.
   void recalibrate(Result<detail::TetgenOutput>& out) {
     const double n1 = static_cast<double>(tets_of(*out));
-    if (in_range(n1, kRerunTolerance)) return;
+    if (!needs_rerun(n1)) return;
     const Attempt a1 = last_;
     Attempt a2 = a1;
     a2.max_volume = recalibrated_max_volume(a1.boundary, f_, a1.max_volume, n1, wanted_,

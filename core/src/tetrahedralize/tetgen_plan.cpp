@@ -87,13 +87,22 @@ BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm) {
   const bool cad = sliver_fraction >= kCadSliverFraction || f.min_angle_deg < kNeedleAngleDeg;
   const bool thin = f.thin_mm > 0 && f.thin_mm < tet_edge_mm;
   char buf[512];
-  if (c.coarse_fraction <= kKeepCoarseFraction && f.faces >= kKeepMinFaces) {
+  const bool much_finer = f.edge_median_mm * kKeepEdgeRatio < tet_edge_mm &&
+                          f.edge_min_mm * kKeepEdgeSpread < f.edge_median_mm;
+  if (c.coarse_fraction <= kKeepCoarseFraction && (f.faces >= kKeepMinFaces || much_finer)) {
     c.boundary = Boundary::kKeep;
+    char why[160];
+    if (f.faces >= kKeepMinFaces)
+      std::snprintf(why, sizeof why, "the surface is as fine as the tets");
+    else
+      std::snprintf(why, sizeof why,
+                    "its edges (%.3g mm, median %.3g mm) are far finer than the tets and "
+                    "uneven: -q would grade the tets down to the shortest",
+                    f.edge_min_mm, f.edge_median_mm);
     std::snprintf(buf, sizeof buf,
-                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm: the "
-                  "surface is as fine as the tets, so it is kept (-Y); refining it would only add "
-                  "tets and time",
-                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm);
+                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm and %s, "
+                  "so it is kept (-Y); refining it would only add tets and time",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, why);
   } else if (cad || thin) {
     c.boundary = Boundary::kRefine;
     c.race = true;

@@ -24,10 +24,16 @@ const char* boundary_name(Boundary b);  // "refine" / "keep"
 constexpr double kSplitGrowth = 1.1;
 // The delivered count is wanted within this fraction of the target.
 constexpr double kCountTolerance = 0.25;
-// TetGen's count is rerun for (once) when it misses the count aimed at by
-// more than this fraction: the model's own spread is about 15%, the splits'
-// growth another 0-40%, so within 20% the delivered count is usually in range.
-constexpr double kRerunTolerance = 0.20;
+// TetGen is rerun (once) only when its own count, before any growth, is
+// outside the target +-kCountTolerance: the growth that follows only adds
+// tets (x1.00-1.52), and inside that band a rerun costs a whole TetGen run
+// (on the quick start's sample 43% of the job) for a count likely in range
+// already. Where the count is set by the surface's triangles it barely
+// answers the bound either (the sample: a 1.41x larger bound for 9% fewer
+// tets), so a rerun there would only coarsen the interior (the sample's
+// stage 4 went from 3 splits without carving to 14).
+constexpr double kRerunOver = kSplitGrowth * (1 + kCountTolerance);   // x the count aimed at
+constexpr double kRerunUnder = kSplitGrowth * (1 - kCountTolerance);  // x the count aimed at
 
 // TetGen's tet count for max volume a (mm^3) with radius-edge bound `ratio`;
 // a == 0 means no volume bound.
@@ -69,6 +75,16 @@ constexpr double kCoarseEdges = 1.5;
 // that fall together in float32 (the CLI's sphere at 15k: 4 degenerate faces).
 constexpr double kKeepCoarseFraction = 0.25;
 constexpr size_t kKeepMinFaces = 20'000;
+// ... or when the median face edge is under the tet edge over kKeepEdgeRatio
+// and the shortest edge under the median over kKeepEdgeSpread: -q then grades
+// the tets down to the surface's short edges whatever the bound (the collar
+// fixture, 9,504 faces, edges 0.13-1.85 mm, median 1 mm, for tets of 3.8 mm:
+// 120k tets from -q at every bound from 6.5 to 92 mm^3, 26k from -Y, for 18k
+// wanted). A uniform surface meets the radius-edge bound as it is, so -q adds
+// nothing over -Y there (the sphere, edges 1.73-1.96 mm: 10,939 tets either
+// way without a bound) and keeps its near-uniform tets at the surface.
+constexpr double kKeepEdgeRatio = 3;
+constexpr double kKeepEdgeSpread = 4;
 // CAD-like: at least this fraction of the faces are slivers (a corner below
 // kSliverAngleDeg), or any corner below kNeedleAngleDeg.
 constexpr double kCadSliverFraction = 0.01;

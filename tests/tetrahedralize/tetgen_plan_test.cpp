@@ -106,6 +106,35 @@ TEST(BoundaryChoice, FineSurfaceKeptCoarseRefinedNeedlesRaced) {
   EXPECT_NE(needles.reason.find("race"), std::string::npos) << needles.reason;
 }
 
+// Few faces, but far finer than the tets and uneven (the collar's 0.13 mm
+// edges beside 1 mm ones): kept, since -q would grade the tets down to the
+// short edges. A uniform surface as much finer stays refined.
+TEST(BoundaryChoice, UnevenFineSurfaceKeptUniformOneRefined) {
+  const SurfaceFeatures collar = measure_surface(fixtures::dumbbell_with_collar().mesh);
+  ASSERT_LT(collar.faces, kKeepMinFaces);
+  BoundaryChoice c = choose_boundary(collar, 3.8);
+  EXPECT_EQ(c.boundary, Boundary::kKeep) << c.reason;
+  EXPECT_NE(c.reason.find("uneven"), std::string::npos) << c.reason;
+  EXPECT_EQ(choose_boundary(collar, 2.0).boundary, Boundary::kRefine);  // tets as fine as the median edge
+  const SurfaceFeatures sphere = measure_surface(fixtures::sphere_with_cap().mesh);
+  EXPECT_EQ(choose_boundary(sphere, 7.0).boundary, Boundary::kRefine);  // uniform, 3.6x finer
+}
+
+// With the defaults, the collar at 20k gets the fewest tets its surface allows
+// (-Y, no bound) and says so, where -q gave 120k at every bound; and there is
+// no rerun that would only coarsen the interior.
+TEST(DeliveredCount, UnevenFineSurfaceGetsTheFewestWithoutARerun) {
+  DiscretizeOptions o;
+  o.target_tets = 20'000;
+  Context ctx;
+  auto d = discretize(fixtures::dumbbell_with_collar().mesh, o, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  EXPECT_EQ(d->stats.tetgen_boundary, "keep");
+  EXPECT_FALSE(d->stats.recalibrated);
+  EXPECT_EQ(d->stats.discarded_seconds, 0);
+  EXPECT_LT(d->stats.tetgen_tets, 40'000u);
+}
+
 TEST(CountModel, MaxVolumeInvertsThePrediction) {
   const SurfaceFeatures f = measure_surface(fixtures::sphere_with_cap().mesh);
   for (Boundary b : {Boundary::kRefine, Boundary::kKeep})

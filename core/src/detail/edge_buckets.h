@@ -3,7 +3,7 @@
 // then each vertex's few records by (higher vertex, face). The records come
 // out in the order a full sort by (low, high, face) would give, so the two
 // halves of an edge are adjacent and in face order. verify.cpp (manifold
-// checks) and extract/collision.cpp (convex edges) both read a mesh this way.
+// checks) and extract/part_faces.cpp (convex edges) both read a mesh this way.
 #pragma once
 
 #include <algorithm>

@@ -7,19 +7,24 @@
 //     convex edge of R with a face facing -d.
 // The first two catch vertex-face contacts; two thin bars crossing each
 // other can touch edge against edge with every vertex outside the other's
-// sweep, which only the third catches (a first edge-edge contact that
-// pushes in is always between strictly convex edges whose wedges a small
-// step does not carry into themselves: PartFaces in the .cpp). A ray starting at a vertex shared with
-// the other side ignores the faces incident to that vertex (it starts on
-// them; the local filter on shared faces decides those), and edge pairs that
-// share a vertex are not swept against each other. A ray is cast only
-// against the faces it could enter through (their normal against it), which
-// any ray entering the other side past its start meets; a ray from a vertex
-// with such a face of the other side at it may enter at its start, and is
-// cast against every face (it then leaves through one). Exact predicates
-// (CGAL Epick) on the global positions decide; in front of them, the rays
-// go through a grid of the faces' shadows across d (ShadowGrid in the
-// .cpp) and the edges through CGAL's box intersection.
+// sweep, which only the third catches (a first edge-edge contact that pushes
+// in is always between strictly convex edges whose wedges a small step does
+// not carry into themselves: PartFaces in collision_internal.h). A ray
+// starting at a vertex shared with the other side ignores the faces incident
+// to that vertex (it starts on them; the local filter on shared faces
+// decides those), and edge pairs that share a vertex are not swept against
+// each other. A ray is cast only against the faces it could enter through
+// (their normal against it), which any ray entering the other side past its
+// start meets; a ray from a vertex with such a face of the other side at it
+// may enter at its start, and is cast against every face (it then leaves
+// through one). Exact predicates (CGAL Epick) on the global positions
+// decide; in front of them, the rays go through a grid of the faces' shadows
+// across d (shadow_grid.h) and the edges through CGAL's box intersection.
+//
+// Files: part_faces.cpp (a part's faces, convex edges and the caches),
+// shadow_grid.{h,cpp}, vertex_rays.cpp, edge_sweep.cpp, exact_tests.{h,cpp}
+// (CGAL's predicates), collision.cpp (SweepTester: a direction's set-up and
+// the kept verdicts); collision_internal.h is what they share.
 #pragma once
 
 #include <cstdint>
@@ -113,10 +118,10 @@ class SweepTester {
   // Only the vertex rays (both ways), and only until more than give_up_after
   // of them hit: a cheap count of how much of P runs into R along d.
   SweepHits vertex_hits(const Vec3& d, size_t give_up_after) const;
+  struct Impl;  // collision_internal.h
 
  private:
   SweepHits run(const Vec3& d, size_t give_up_after, bool edges) const;
-  struct Impl;
   std::unique_ptr<Impl> impl_;
 };
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdio>
 #include <set>
 
 #include "detail/rebuild_parts.h"
@@ -123,6 +124,57 @@ TEST(TetEditCollapse, TheCallerCanKeepTheInterfaces) {
   c.parts = std::move(*parts);
   expect_valid(c);
   EXPECT_EQ(interface_keys(c), before);
+}
+
+// The least distance of a tet's corner from its opposite face's plane, over its longest edge.
+double flatness(const TetMesh& m, size_t t) {
+  const auto& q = m.tets[t];
+  double h = 1e300, longest = 0;
+  for (const auto& e : kEdge) {
+    const Vec3 &x = m.positions[q[e[0]]], &y = m.positions[q[e[1]]];
+    longest = std::max(longest, test::norm({x[0] - y[0], x[1] - y[1], x[2] - y[2]}));
+  }
+  for (int k = 0; k < 4; ++k) {
+    const Vec3 &o = m.positions[q[kTetFace[k][0]]], &p = m.positions[q[kTetFace[k][1]]],
+               &r = m.positions[q[kTetFace[k][2]]], &x = m.positions[q[k]];
+    const Vec3 u{p[0] - o[0], p[1] - o[1], p[2] - o[2]}, v{r[0] - o[0], r[1] - o[1], r[2] - o[2]};
+    const Vec3 n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    h = std::min(h, std::fabs(test::dot({x[0] - o[0], x[1] - o[1], x[2] - o[2]}, n)) / test::norm(n));
+  }
+  return h / longest;
+}
+
+// Planes within nanometres of grid vertices, at slants: collapses there can
+// put a corner nearly onto its opposite face. Exactly positive is not enough:
+// no collapse makes a tet flatter than a millionth of its longest edge (one
+// that the cuts made flatter may stay, no flatter), so the flattest tet after
+// the collapses is no flatter than that or than the flattest before.
+TEST(TetEditCollapse, NoCollapseMakesAFlatTet) {
+  Case c = box_case(4, 4, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) { return p[0] < 2 ? 0u : 1u; },
+                    {0, 1});
+  Context ctx;
+  for (int i = 0; i < 12; ++i) {
+    const double s = 1e-6 * (1 + i % 4);
+    const Vec3 n = unit({0.3 * std::sin(i), 0.2 * std::cos(3 * i), 1});
+    const tet_edit::Plane plane{{1.0 + 0.2 * (i % 3), 1.0 + 0.3 * (i % 2), 1.0 + s + 0.25 * (i / 4)}, n};
+    auto cut = tet_edit::cut_region(c.tets, c.region, i % 2, plane, 1e-12, ctx);
+    ASSERT_TRUE(cut.ok()) << cut.error().to_string();
+  }
+  tet_edit::CollapseOptions co;
+  co.min_edge_mm = 2e-3;
+  auto flattest = [&] {
+    double f = 1;
+    for (size_t t = 0; t < c.tets.num_tets(); ++t) f = std::min(f, flatness(c.tets, t));
+    return f;
+  };
+  const double flat_before = flattest();
+  ASSERT_GT(edges_below(c.tets, co.min_edge_mm), 50u);
+  auto r = tet_edit::collapse_short_edges(c.tets, c.region, co, ctx);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_GT(r->collapsed, 10u);
+  std::printf("[ measure ] %zu collapses; flattest tet (height / longest edge) %.3g before, %.3g after\n",
+              r->collapsed, flat_before, flattest());
+  EXPECT_GE(flattest(), std::min(1e-6, flat_before));
 }
 
 TEST(TetEditCollapse, BadOptionsAreTypedErrors) {

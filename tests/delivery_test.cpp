@@ -170,7 +170,7 @@ struct FixtureCase {
   AttributedMesh (*make)();
   bool snap_carving;  // carving's cuts with the minimum feature size (ExtractOptions)
   bool expect_clean;  // measured clean with these options (docs/method.md)
-  bool collapse = false;        // with the collapse step (collapse_min_edge_mm 2 µm, docs/method.md)
+  bool collapse = false;        // with the collapse step (the default, 2 µm; else --min-edge 0)
   bool no_short_edges = false;  // no part edge below 1 µm (issue 21), measured with the collapse step
 };
 
@@ -181,7 +181,7 @@ class DeliveredFixture : public ::testing::TestWithParam<FixtureCase> {};
 // they pass they hold exactly the part's faces.
 TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   SegmentOptions options;  // the defaults, as a user runs it
-  if (GetParam().collapse) options.extract.collapse_min_edge_mm = 2e-3;
+  if (!GetParam().collapse) options.extract.collapse_min_edge_mm = 0;  // the exact cuts' files
   if (GetParam().snap_carving) {
     options.extract.carve_min_feature_rel = 0.01;
     options.extract.carve_min_feature_mm = 1e-3;

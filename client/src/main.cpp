@@ -152,6 +152,7 @@ struct SegmentArgs {
   int max_splits = ExtractOptions{}.max_splits;
   double min_feature = ExtractOptions{}.min_feature_mm;
   double min_feature_rel = ExtractOptions{}.min_feature_rel;
+  double min_edge = ExtractOptions{}.collapse_min_edge_mm;
   bool ascii = false, quiet = false, plots = false, exploded = false;
   bool allow_single_label = false, repair = false;
   bool plate = false;
@@ -230,6 +231,9 @@ int run_segment(const SegmentArgs& args) {
     return fail(make_error(ErrorCode::kInvalidOption, "--min-feature-rel must be in [0, 0.5)"));
   options.extract.min_feature_mm = args.min_feature;
   options.extract.min_feature_rel = args.min_feature_rel;
+  if (!(args.min_edge >= 0) || !std::isfinite(args.min_edge))
+    return fail(make_error(ErrorCode::kInvalidOption, "--min-edge must be >= 0 mm"));
+  options.extract.collapse_min_edge_mm = args.min_edge;
   if (args.exploded && !options.extraction)
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--exploded needs the extraction plan: drop --extraction off"));
@@ -398,6 +402,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   seg->add_option("--min-feature-rel", sa.min_feature_rel,
                   "The same as a fraction of the cut edge's length, for bi-split planes")
+      ->capture_default_str();
+  seg->add_option("--min-edge", sa.min_edge,
+                  "After extraction, edges the cuts left shorter than this (mm) are collapsed, "
+                  "keeping the outer surface, the parts and the plan; 0 keeps them (docs/method.md)")
       ->capture_default_str();
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "

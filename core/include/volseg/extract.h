@@ -53,10 +53,9 @@ struct ExtractOptions {
   double carve_max_new_tets = 0.25;      // per carving, at most this fraction of the mesh's tets added by cuts
   // After the loop, before the verification: edges the cuts left shorter than
   // max(collapse_min_edge_mm, collapse_min_edge_rel × a tet's longest edge) are
-  // collapsed (tet_edit/collapse.h; the outer surface stays the input surface).
-  // Off by default: on the 370k-tet elephant the sampled sweep of the tests
-  // finds a collision the collision test passes after it (method-extraction.md).
-  double collapse_min_edge_mm = 0;       // mm, 2e-3 measured (0 and rel 0: no collapse)
+  // collapsed (tet_edit/collapse.h; the outer surface stays the input surface,
+  // no tet gets flatter than 1e-6 of its longest edge). `--min-edge` on the CLI.
+  double collapse_min_edge_mm = 2e-3;    // mm (0 and rel 0: no collapse)
   double collapse_min_edge_rel = 0;      // × the longest edge of a tet at the edge
 };
 

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cstdio>
 #include <cmath>
 #include <future>
 #include <limits>
@@ -1056,6 +1057,54 @@ TEST(Service, WorkerCatchesEverythingAndFailsTheJobInternal) {
   // The same worker takes the next job.
   ASSERT_TRUE(h.submit(small_draco(), small_options(), &second).ok());
   EXPECT_EQ(h.wait_final(second.id()).state(), v1::SUCCEEDED);
+}
+
+// The delivery check fails the job, as it makes `volseg segment` exit 1. The
+// same model far from the origin (1e8 mm: float32 keeps 8 mm there) is a
+// valid input in double, but its parts lose faces once written as float32.
+TEST(JobRunner, ABadDeliveredPartFailsTheJobNamingThePart) {
+  auto run = [](const Vec3& offset) {
+    AttributedMesh m = fixtures::sphere_with_cap(25, 3);
+    for (Vec3& x : m.mesh.positions)
+      for (int k = 0; k < 3; ++k) x[k] += offset[k];
+    JobSpec spec;
+    spec.input_name = "far.ply";
+    spec.options.discretize.target_tets = 3000;
+    spec.input = std::make_shared<const AttributedMesh>(std::move(m));
+    Context ctx;
+    return run_segmentation_job(spec, ctx);
+  };
+  const JobOutcome near = run({0, 0, 0});
+  ASSERT_FALSE(near.error) << near.error->to_string();
+  ASSERT_TRUE(near.result);
+  EXPECT_NE(near.result->report_json.find("\"delivery\""), std::string::npos);
+  const JobOutcome far = run({1e8, 0, 0});
+  ASSERT_TRUE(far.error);
+  EXPECT_FALSE(far.result);
+  EXPECT_EQ(far.error->code, ErrorCode::kInternal);
+  const std::string& msg = far.error->message;
+  EXPECT_NE(msg.find("delivered part"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("part-0"), std::string::npos) << "names the part: " << msg;
+  std::printf("[ message ] %s\n", msg.c_str());
+}
+
+// Through the service: the job ends FAILED with the delivery check's message.
+TEST(Service, ABadDeliveredPartIsAFailedJob) {
+  ServerConfig c = config(1);
+  c.runner = [](const JobSpec& spec, Context& ctx) -> JobOutcome {
+    JobSpec far = spec;  // the upload moved far from the origin, in double
+    AttributedMesh m = *spec.input;
+    for (Vec3& x : m.mesh.positions) x[0] += 1e8;
+    far.input = std::make_shared<const AttributedMesh>(std::move(m));
+    return run_segmentation_job(far, ctx);
+  };
+  Harness h(std::move(c));
+  v1::Job job;
+  ASSERT_TRUE(h.submit(small_draco(), small_options(), &job).ok());
+  const v1::Job f = h.wait_final(job.id());
+  EXPECT_EQ(f.state(), v1::FAILED);
+  EXPECT_EQ(f.error().code(), "INTERNAL") << f.error().message();
+  EXPECT_NE(f.error().message().find("delivered part"), std::string::npos) << f.error().message();
 }
 
 TEST(Service, RequestsDuringShutdownAllEnd) {

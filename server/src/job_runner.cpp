@@ -54,13 +54,18 @@ JobOutcome run_segmentation_job(const JobSpec& spec, Context& ctx) {
     names.push_back(d.file_name);
     result->parts.push_back(std::move(d));
   }
-  // What the client receives, decoded as it will be (delivery.h), recorded in
-  // the report. It does not fail the job yet: stage 4's slivers still make some
-  // fixture jobs' parts lose faces in float32 (docs/method.md).
+  // What the client receives, decoded as it will be (delivery.h): a part a
+  // slicer would reject or repair fails the job, as it makes `volseg segment`
+  // exit 1, with the message naming the part and its first defect.
   std::vector<std::string_view> delivered_bytes;
   for (const PartData& d : result->parts) delivered_bytes.emplace_back(d.draco);
   const DeliveryCheck delivered = check_delivered_bytes(
       delivered_bytes, names, MeshFormat::kDraco, seg->parts.parts, delivered_volume_mm3(seg.value()));
+  if (!delivered.ok()) {
+    out.error = make_error(ErrorCode::kInternal,
+                           "a delivered part is not clean (float32 Draco as sent): " + delivered.message);
+    return out;
+  }
   ctx.progress("encode", 1);
   const double encode_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - encode_start).count();

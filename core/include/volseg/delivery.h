@@ -7,8 +7,8 @@
 // any), and the delivered volumes adding up to the input's.
 //
 // `volseg segment` exits 1 when a part fails, the message naming the file and
-// its first defect; the service records the check in the job's report
-// (docs/report.md "delivery", docs/method.md "Verification").
+// its first defect; the service fails the job with that message and records
+// the check in the report (docs/report.md "delivery", docs/method.md "Verification").
 #pragma once
 
 #include <cstddef>

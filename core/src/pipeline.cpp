@@ -87,6 +87,11 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
   seg.thickness_before = std::move(before.value());
   if (options.smoothing) {
     SmoothOptions sopts = options.smooth;
+    // A level-set interface starts without a staircase and has 2-3x the free
+    // vertices: its DE stops at a looser relative improvement (method.md
+    // "Smooth interfaces": the same area within 0.5 %, a third of the time).
+    if (options.partition.interface == InterfaceMethod::kLevelSet)
+      sopts.delta = std::max(sopts.delta, options.level_set_smooth_delta);
     sopts.seed = options.seed;
     auto smoothed =
         timed("smooth", [&] { return smooth_interfaces(tets, seg.parts, seg.input.mesh, sopts, ctx); });

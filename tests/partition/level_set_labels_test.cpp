@@ -19,8 +19,10 @@ struct Figures {
   bool verified = false;
 };
 
-Figures run_pipeline(const AttributedMesh& input, InterfaceMethod interface, bool smoothing) {
+Figures run_pipeline(const AttributedMesh& input, InterfaceMethod interface, bool smoothing,
+                     uint32_t rim_levels = PartitionOptions{}.level_set_rim_levels) {
   SegmentOptions o;
+  o.partition.level_set_rim_levels = rim_levels;
   o.discretize.target_tets = 20'000;
   o.partition.interface = interface;
   o.smoothing = smoothing;
@@ -99,9 +101,11 @@ TEST(PartitionLevelSet, NeedsTheHarmonicProposal) {
 }
 
 // The figures of docs/method.md at 20k tets, with margin: the raw level set
-// is already flatter than the staircase; after the DE it is within 7 % (cap)
-// and 11 % (bands) of the spanning disks, its interior barely folds, and
-// walls, edges and checks hold.
+// is already flatter than the staircase; after the DE (with the rim refined,
+// the default) it is within 7 % (cap) and 11 % (bands) of the spanning disks,
+// folds on at most 7.5 % of its area (the staircase: 21-22 %, the level set
+// without rim refinement: 9.6-10.4 %), its interior barely folds, and walls,
+// edges and checks hold. (At 50k tets the folds are 2.8-2.9 %: docs/method.md.)
 TEST(PartitionLevelSet, SmoothedInterfacesBeatTheStaircase) {
   for (const AttributedMesh& input : {fixtures::sphere_with_cap(), test::three_band_sphere()}) {
     const bool cap = input.palette.entries.size() == 2;
@@ -114,12 +118,22 @@ TEST(PartitionLevelSet, SmoothedInterfacesBeatTheStaircase) {
     EXPECT_TRUE(level.verified);
     EXPECT_LT(level.area_over_disk, stair.area_over_disk);
     EXPECT_LE(level.area_over_disk, cap ? 1.07 : 1.11);
-    EXPECT_LT(level.folds, stair.folds);
-    EXPECT_LE(level.folds, 0.14);
+    EXPECT_GT(stair.folds, 0.15);
+    EXPECT_LE(level.folds, 0.075);
     EXPECT_LE(level.interior_folds, 0.03);
     EXPECT_GE(level.thickness_ok, 0.99);
     EXPECT_GE(level.min_edge_mm, 1e-3);
   }
+}
+
+// Without the rim refinement the ring of tet-sized triangles on the loop's
+// zigzag folds: the refinement is what takes the folds below 7.5 % here.
+TEST(PartitionLevelSet, RimRefinementTakesOutTheRimFolds) {
+  const Figures plain = run_pipeline(fixtures::sphere_with_cap(), InterfaceMethod::kLevelSet, true, 0);
+  const Figures refined = run_pipeline(fixtures::sphere_with_cap(), InterfaceMethod::kLevelSet, true, 1);
+  EXPECT_GT(plain.folds, 0.08);
+  EXPECT_LT(refined.folds, plain.folds - 0.025);
+  EXPECT_TRUE(refined.verified);
 }
 
 }  // namespace

@@ -38,6 +38,10 @@ struct PartitionOptions {
   InterfaceMethod interface = InterfaceMethod::kStaircase;  // how the harmonic fields become parts
   double level_set_snap_rel = 0.05;  // kLevelSet: a cut within this fraction of its edge of an end ...
   double level_set_snap_mm = 1e-3;   // ... or within this distance (mm) goes through that end
+  double level_set_data_mm = 0;      // kLevelSet: > 0: smooth Dirichlet data, a soft-max of signed
+                                     // geodesic distances to the loops at this scale (soft_dirichlet.h)
+  uint32_t level_set_rim_levels = 1;  // kLevelSet: times the interface edges from the outer surface are
+                                      // bisected after cleanup (partition/rim_refinement.h; 0: never)
 
   // kHarmonic
   HarmonicWeights weights = HarmonicWeights::kUniform;  // positive: the maximum principle holds
@@ -82,6 +86,7 @@ struct PartitionStats {
   uint64_t level_set_snapped = 0;     // kLevelSet: edge ends taken as on the level set instead
   uint64_t level_set_forced_tets = 0; // kLevelSet: tets whose side the surface overruled
   double level_set_seconds = 0;       // kLevelSet: the cut and the labels
+  uint64_t level_set_rim_edges = 0;   // kLevelSet: interface edges bisected next to the outer surface
 
   // Timings, wall seconds.
   double setup_seconds = 0;     // topology, fixed regions

@@ -29,6 +29,8 @@ struct SegmentOptions {
   bool smoothing = true;         // §3.3 interface smoothing (smooth.min_thickness_mm also sets
                                  // the threshold of the wall-thickness measure)
   SmoothOptions smooth;          // its seed is replaced by `seed` below
+  double level_set_smooth_delta = 1e-3;  // with partition.interface = kLevelSet, smooth.delta is
+                                         // raised to this (0: smooth.delta as given)
   ThicknessOptions thickness;    // Fig. 20 samples; min_thickness_mm follows smooth's
   bool extraction = true;        // §3.4: assembly order, directions, bi-splits of locked parts
   ExtractOptions extract;        // its search, split and peel limits

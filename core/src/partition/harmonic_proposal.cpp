@@ -1,5 +1,7 @@
 #include "partition/harmonic_proposal.h"
 
+#include "partition/soft_dirichlet.h"
+
 #include <Eigen/IterativeLinearSolvers>
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
@@ -40,8 +42,11 @@ struct System {
   std::vector<uint32_t> dir_start, dir_region;  // #V+1: regions around each surface vertex
   std::vector<uint32_t> nearest;     // #n nearest surface vertex in the graph (warm start)
 
+  const std::vector<std::vector<double>>* data = nullptr;  // #regions x #V, else the indicators
+
   // g_r(s): shared loop vertices split the unit evenly between their regions.
   double dirichlet(uint32_t s, uint32_t r) const {
+    if (data) return (*data)[r][s];
     const uint32_t k = dir_start[s + 1] - dir_start[s];
     for (uint32_t i = dir_start[s]; i < dir_start[s + 1]; ++i)
       if (dir_region[i] == r) return 1.0 / k;
@@ -379,6 +384,11 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
   auto t0 = Clock::now();
   auto sys = build_system(m, topo, o.weights, ctx);
   if (!sys.ok()) return sys.error();
+  std::vector<std::vector<double>> soft;
+  if (o.interface == InterfaceMethod::kLevelSet && o.level_set_data_mm > 0) {
+    soft = soft_region_data(m, topo, o.level_set_data_mm);
+    sys->data = &soft;
+  }
   const System& S = *sys;
   st.unknowns = S.n;
   st.nonzeros = S.col.size();

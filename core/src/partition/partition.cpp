@@ -6,7 +6,10 @@
 
 #include "partition/cleanup.h"
 #include "partition/harmonic_proposal.h"
+#include <cmath>
+
 #include "partition/level_set_labels.h"
+#include "partition/rim_refinement.h"
 #include "partition/rbf_proposal.h"
 #include "partition/vertex_star.h"
 #include "tet_edit/centroid_split.h"
@@ -29,6 +32,9 @@ Status check_options(const PartitionOptions& o) {
   if (o.max_refine_rounds > 64) return bad("max_refine_rounds must be at most 64");
   if (!(o.level_set_snap_rel >= 0 && o.level_set_snap_rel < 0.5)) return bad("level_set_snap_rel must be in [0, 0.5)");
   if (!(o.level_set_snap_mm >= 0)) return bad("level_set_snap_mm must be non-negative");
+  if (!(o.level_set_data_mm >= 0) || !std::isfinite(o.level_set_data_mm))
+    return bad("level_set_data_mm must be finite and non-negative");
+  if (o.level_set_rim_levels > 8) return bad("level_set_rim_levels must be at most 8");
   if (o.interface == InterfaceMethod::kLevelSet && o.method != ProposalMethod::kHarmonic)
     return bad("the level-set interface needs the harmonic proposal");
   return Status::Ok();
@@ -189,6 +195,14 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
   st.initial_nonmanifold_vertices = cs.initial_nonmanifold_vertices;
   st.cleanup_rounds = cs.rounds;
   st.cleanup_seconds = seconds_since(t0);
+  if (options.interface == InterfaceMethod::kLevelSet && options.level_set_rim_levels > 0 &&
+      topo->num_regions > 1) {
+    st.level_set_rim_edges =
+        detail::refine_interface_rims(tets, *topo, out.tet_region, options.level_set_rim_levels);
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    if (!topo.ok()) return topo.error();
+    st.tets = tets.num_tets();
+  }
 
   // The guarantees, verified once more (cheap next to the proposal).
   detail::Defects d = detail::find_defects(tets, *topo, out.tet_region);

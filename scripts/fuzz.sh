@@ -6,9 +6,13 @@
 # what it finds to build-fuzz/corpus/<harness>/ (merge new inputs into the saved
 # corpus with `fuzz.sh merge`); a crash is written to fuzz/crashes/<harness>/,
 # where the fuzz_<harness> ctest replays it. Logs: build-fuzz/logs/<harness>.log,
-# whose last "#N ... exec/s" line is the run's count and speed.
+# whose last "#N ... exec/s" line is the run's count and speed. Each harness's
+# run appends one line to the ledger fuzz/results.tsv (date, commit, harness,
+# executions, seconds, exec/s, cov, processes, new crash files; commit it).
 #   VOLSEG_FUZZ_JOBS=N   fuzzing processes at once (default 1)
+#   VOLSEG_FUZZ_LEDGER=F the ledger (default fuzz/results.tsv; /dev/null: none)
 #   scripts/fuzz.sh merge [HARNESS...]   minimise build-fuzz/corpus into fuzz/corpus
+#   scripts/fuzz.sh totals               the ledger summed per harness (no build)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ROOT=$PWD
@@ -16,10 +20,28 @@ BUILD_DIR=${VOLSEG_FUZZ_BUILD_DIR:-build-fuzz}
 ALL=(read_obj read_ply_ascii read_ply_binary read_off read_stl_ascii read_stl_binary read_3mf
      read_draco validate submit_upload rest_request)
 
-usage() { echo "usage: scripts/fuzz.sh SECONDS|merge [HARNESS...]" >&2; exit 2; }
+LEDGER=${VOLSEG_FUZZ_LEDGER:-fuzz/results.tsv}
+GOAL=10000000  # executions per harness, summed over the ledger (issue 23)
+
+usage() { echo "usage: scripts/fuzz.sh SECONDS|merge|totals [HARNESS...]" >&2; exit 2; }
 [ $# -ge 1 ] || usage
 MODE=$1; shift
-if [ "$MODE" != merge ] && ! [[ "$MODE" =~ ^[0-9]+$ ]]; then usage; fi
+if [ "$MODE" != merge ] && [ "$MODE" != totals ] && ! [[ "$MODE" =~ ^[0-9]+$ ]]; then usage; fi
+
+# The ledger summed per harness: runs, executions, seconds, the last cov, and
+# whether the executions reach GOAL.
+totals() {
+  awk -F'\t' -v goal="$GOAL" '
+    NR == 1 || /^#/ { next }
+    { if (!($3 in n)) order[k++] = $3; n[$3] += $4; s[$3] += $5; r[$3]++; if ($7 != "?") cov[$3] = $7 }
+    END {
+      printf "%-16s %5s %14s %8s %6s  %s\n", "harness", "runs", "executions", "seconds", "cov", "goal (" goal ")"
+      for (i = 0; i < k; i++) { h = order[i]
+        printf "%-16s %5d %14d %8d %6s  %s\n", h, r[h], n[h], s[h], cov[h], \
+               (n[h] >= goal ? "reached" : sprintf("%.1f%%", 100 * n[h] / goal)) }
+    }' "$LEDGER"
+}
+if [ "$MODE" = totals ]; then totals; exit 0; fi
 HARNESSES=("$@")
 [ ${#HARNESSES[@]} -gt 0 ] || HARNESSES=("${ALL[@]}")
 
@@ -57,6 +79,7 @@ run_one() {
   local h=$1 log=$BUILD_DIR/logs/$1.log
   mkdir -p "$BUILD_DIR/corpus/$h" "fuzz/crashes/$h"
   : >"$log"
+  local before; before=$(ls "fuzz/crashes/$h" | wc -l)
   # One libFuzzer process at a time until SECONDS are up: a crash or an OOM ends
   # a process (its input saved in fuzz/crashes/<harness>/), the next goes on
   # from the grown corpus. -timeout is generous: at nice 19 on a busy machine a
@@ -77,9 +100,20 @@ run_one() {
   local cov speed
   cov=$(grep -oE 'cov: [0-9]+' "$log" | tail -1 | awk '{print $2}')
   speed=$((execs / (MODE > 0 ? MODE : 1)))
+  local crashes; crashes=$(($(ls "fuzz/crashes/$h" | wc -l) - before))
   echo "$h: $execs executions in ${MODE} s ($speed exec/s), cov ${cov:-?}, $runs processes," \
-       "crash files: $(ls "fuzz/crashes/$h" | wc -l)"
+       "new crash files: $crashes"
+  # One line per run, written at once (O_APPEND): parallel jobs do not interleave.
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%Y-%m-%dT%H:%MZ)" "$COMMIT" "$h" \
+    "$execs" "$MODE" "$speed" "${cov:-?}" "$runs" "$crashes" "fuzz.sh, load ${LOAD_AT_START}" >>"$LEDGER"
 }
+
+# The commit the binaries were built from; "-dirty" when what they compile
+# (core, server, proto, fuzz) differs from it.
+COMMIT=$(git rev-parse --short=7 HEAD)
+git diff --quiet HEAD -- core server proto fuzz ':!fuzz/results.tsv' ':!fuzz/README.md' || COMMIT="$COMMIT-dirty"
+LOAD_AT_START=$(cut -d' ' -f1 /proc/loadavg)
+[ -s "$LEDGER" ] || printf 'date\tcommit\tharness\texecutions\tseconds\texec_per_s\tcov\tprocesses\tnew_crashes\tnote\n' >"$LEDGER"
 
 JOBS=${VOLSEG_FUZZ_JOBS:-1}
 for h in "${HARNESSES[@]}"; do
@@ -87,3 +121,4 @@ for h in "${HARNESSES[@]}"; do
   while [ "$(jobs -rp | wc -l)" -ge "$JOBS" ]; do wait -n; done
 done
 wait
+echo; totals

@@ -8,6 +8,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <string>
@@ -174,6 +175,31 @@ TEST(IoObj, ValidInputCostsTheMeshPlusLittle) {
   const long mesh_kib = static_cast<long>(kFaces * 16 / 1024);
   const long text_kib = static_cast<long>(text.size() / 1024);
   EXPECT_LT(peak - before, 4 * text_kib + mesh_kib) << "peak " << peak << " KiB, before " << before;
+}
+
+TEST(IoObj, ManyMaterialNamesCostTheInputPlusLittle) {
+  // Found profiling the read_obj fuzzer: each `usemtl` name no MTL defines
+  // cost a tinyobj::material_t (1.8 KB), so a 29 MB file of distinct names
+  // took 5.8 GB. 500,000 names (about 7 MB of text), then a tetrahedron:
+  // 1.4 GB before, 62 MB after (the names' maps; issue 23 asks 4x, not met here).
+  std::string text = kTetra;
+  for (int i = 0; i < 500'000; ++i) text += "usemtl m" + std::to_string(i) + "\n";
+  text += "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+  {
+    std::ofstream reset("/proc/self/clear_refs");
+    reset << "5";  // peak RSS := RSS now
+    if (!reset.flush()) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs)";
+  }
+  const long before = status_kib("VmRSS:");
+  auto r = read(text);
+  const long peak = status_kib("VmHWM:");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  ASSERT_EQ(r->mesh.num_faces(), 4u);
+  ASSERT_EQ(r->palette.entries.size(), 1u);
+  EXPECT_EQ(r->palette.entries[0].name, "m499999");  // the last usemtl before the faces
+  const long text_kib = static_cast<long>(text.size() / 1024);
+  EXPECT_LT(peak - before, 12 * text_kib) << "peak " << peak << " KiB, before " << before;
+  std::printf("[ memory ] %ld KiB of text, peak RSS growth %ld KiB\n", text_kib, peak - before);
 }
 
 }  // namespace

@@ -4,12 +4,12 @@
 // `mtllib`, and a name it cannot resolve gets material -1, so two unknown
 // materials would merge. We therefore pre-scan the text for `mtllib` files and
 // `usemtl` names and hand tinyobjloader, through a MaterialReader called from a
-// synthetic first `mtllib` line, every MTL material plus a placeholder for each
-// name no MTL defines. The pre-scan also bounds the work: line length, polygon
-// size and the vertex and triangle counts are checked before anything is
-// parsed. tinyobjloader never sees the `f` statements (it reads indices with
-// atoi, which wraps): they are parsed, range-checked as written and
-// triangulated here.
+// synthetic first `mtllib` line, every MTL material; a name no MTL defines gets
+// an index of its own past them. The pre-scan also bounds the work: line
+// length, polygon size and the vertex and triangle counts are checked before
+// anything is parsed. tinyobjloader never sees the `f` statements (it reads
+// indices with atoi, which wraps) nor `usemtl`: faces are parsed, range-checked
+// as written and triangulated here, each with the material of its `usemtl`.
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
@@ -174,8 +174,9 @@ class StatementFilter : public std::streambuf {
       std::string_view line = text_.substr(start, end - start);
       if (size_t z = line.find('\0'); z != std::string_view::npos) line = line.substr(0, z);
       line = skip_space(line);
+      // Faces and their materials are read here (read_faces), not by tinyobjloader.
       const bool blank = is_statement(line, "f") || is_statement(line, "vt") || is_statement(line, "vn") ||
-                         is_statement(line, "l") || is_statement(line, "p");
+                         is_statement(line, "l") || is_statement(line, "p") || line.substr(0, 6) == "usemtl";
       const size_t from = blank ? end : start;
       if (pos_ > from) return serve(text_.data() + from, pos_ - from);
     }
@@ -303,23 +304,28 @@ class Materials : public tinyobj::MaterialReader {
     if (!dir_.empty()) {
       for (const auto& lib : scan_.mtllibs) load(dir_ / lib, materials, map, warn);
     }
+    // A name no MTL defines gets an index past the materials and no
+    // material_t (1.8 KB each: a file of distinct `usemtl` lines would
+    // cost 100x its size).
+    ids_ = *map;
     for (const auto& name : scan_.usemtl) {
       if (map->count(name)) continue;
-      tinyobj::material_t m{};
-      m.name = name;
-      m.dissolve = 1;
-      map->emplace(name, static_cast<int>(materials->size()));
-      materials->push_back(m);
-      placeholders_.insert(name);
+      ids_.emplace(name, static_cast<int>(materials->size() + placeholders_.size()));
+      placeholders_.push_back(name);
     }
-    ids_ = *map;
+    first_placeholder_ = materials->size();
     return true;
   }
 
   // usemtl name -> material index, every name of the text included.
   const std::map<std::string, int>& ids() const { return ids_; }
 
-  bool is_placeholder(const std::string& name) const { return placeholders_.count(name) > 0; }
+  // The name of a material index past the loaded materials, else nullptr.
+  const std::string* placeholder(int id) const {
+    if (id < 0 || static_cast<size_t>(id) < first_placeholder_) return nullptr;
+    const size_t i = static_cast<size_t>(id) - first_placeholder_;
+    return i < placeholders_.size() ? &placeholders_[i] : nullptr;
+  }
   const std::vector<std::string>& missing() const { return missing_; }
 
  private:
@@ -351,7 +357,8 @@ class Materials : public tinyobj::MaterialReader {
   const Prescan& scan_;
   std::filesystem::path dir_;
   uint64_t max_bytes_;
-  std::set<std::string> placeholders_;
+  std::vector<std::string> placeholders_;  // names no MTL defines, by index - first_placeholder_
+  size_t first_placeholder_ = 0;
   std::map<std::string, int> ids_;
   std::vector<std::string> missing_;
 };
@@ -438,6 +445,10 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
   }
   for (int id : order) {
     const uint32_t l = label_of[id];
+    if (const std::string* name = reader.placeholder(id)) {
+      out.palette.entries.push_back({l, *name, default_color(l)});
+      continue;
+    }
     if (id < 0 || id >= static_cast<int>(materials.size())) {
       out.palette.entries.push_back({l, "default", default_color(l)});
       continue;
@@ -448,10 +459,8 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
       name = it->second;
       while (!name.empty() && (name.back() == '\r' || name.back() == ' ')) name.pop_back();
     }
-    Rgba c = default_color(l);
-    if (!reader.is_placeholder(mat.name))
-      c = {channel(mat.diffuse[0]), channel(mat.diffuse[1]), channel(mat.diffuse[2]),
-           channel(mat.dissolve)};
+    const Rgba c = {channel(mat.diffuse[0]), channel(mat.diffuse[1]), channel(mat.diffuse[2]),
+                    channel(mat.dissolve)};
     out.palette.entries.push_back({l, name, c});
   }
   mesh.face_labels.resize(face_material.size());

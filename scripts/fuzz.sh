@@ -8,7 +8,10 @@
 # where the fuzz_<harness> ctest replays it. Logs: build-fuzz/logs/<harness>.log,
 # whose last "#N ... exec/s" line is the run's count and speed. Each harness's
 # run appends one line to the ledger fuzz/results.tsv (date, commit, harness,
-# executions, seconds, exec/s, cov, processes, new crash files; commit it).
+# executions, seconds, CPU seconds, exec/s, cov, processes, new crash files;
+# commit it). CPU seconds (the fuzzers' user + system time) measure the cost of
+# an execution whatever the machine's load; `totals` uses them to estimate the
+# CPU time each harness still needs.
 #   VOLSEG_FUZZ_JOBS=N   fuzzing processes at once (default 1)
 #   VOLSEG_FUZZ_LEDGER=F the ledger (default fuzz/results.tsv; /dev/null: none)
 #   scripts/fuzz.sh merge [HARNESS...]   minimise build-fuzz/corpus into fuzz/corpus
@@ -28,17 +31,23 @@ usage() { echo "usage: scripts/fuzz.sh SECONDS|merge|totals [HARNESS...]" >&2; e
 MODE=$1; shift
 if [ "$MODE" != merge ] && [ "$MODE" != totals ] && ! [[ "$MODE" =~ ^[0-9]+$ ]]; then usage; fi
 
-# The ledger summed per harness: runs, executions, seconds, the last cov, and
-# whether the executions reach GOAL.
+# The ledger summed per harness: runs, executions, seconds, the last cov, the
+# CPU microseconds per execution (over the rows that measured CPU time) and
+# whether the executions reach GOAL, else the CPU time still needed at that cost.
 totals() {
   awk -F'\t' -v goal="$GOAL" '
     NR == 1 || /^#/ { next }
-    { if (!($3 in n)) order[k++] = $3; n[$3] += $4; s[$3] += $5; r[$3]++; if ($7 != "?") cov[$3] = $7 }
+    { if (!($3 in n)) order[k++] = $3; n[$3] += $4; s[$3] += $5; r[$3]++; if ($8 != "?") cov[$3] = $8
+      if ($6 != "?" && $6 > 0) { cn[$3] += $4; cs[$3] += $6 } }
     END {
-      printf "%-16s %5s %14s %8s %6s  %s\n", "harness", "runs", "executions", "seconds", "cov", "goal (" goal ")"
+      printf "%-16s %5s %14s %8s %6s %9s  %s\n", "harness", "runs", "executions", "seconds", "cov",
+             "us/exec", "goal (" goal ")"
       for (i = 0; i < k; i++) { h = order[i]
-        printf "%-16s %5d %14d %8d %6s  %s\n", h, r[h], n[h], s[h], cov[h], \
-               (n[h] >= goal ? "reached" : sprintf("%.1f%%", 100 * n[h] / goal)) }
+        us = cn[h] > 0 ? 1e6 * cs[h] / cn[h] : 0
+        left = n[h] >= goal ? "reached" : sprintf("%.1f%%", 100 * n[h] / goal)
+        if (n[h] < goal && us > 0) left = left sprintf(", %.1f CPU hours to go", (goal - n[h]) * us / 3.6e9)
+        printf "%-16s %5d %14d %8d %6s %9s  %s\n", h, r[h], n[h], s[h], cov[h], \
+               (us > 0 ? sprintf("%.0f", us) : "?"), left }
     }' "$LEDGER"
 }
 if [ "$MODE" = totals ]; then totals; exit 0; fi
@@ -97,15 +106,21 @@ run_one() {
     execs=$((execs + ${n:-0})); runs=$((runs + 1))
     echo "fuzz.sh: process $runs ended, $execs executions so far" >>"$log"
   done
-  local cov speed
+  local cov speed cpu
+  # CPU seconds of this subshell's children, the fuzzer processes (`times` in
+  # this shell: a command substitution would be a new process, without them).
+  times >"$log.times"
+  cpu=$(awk 'NR == 2 { split($1, u, /[ms]/); split($2, s, /[ms]/)
+                       printf "%.1f", 60 * u[1] + u[2] + 60 * s[1] + s[2] }' "$log.times")
+  rm -f "$log.times"
   cov=$(grep -oE 'cov: [0-9]+' "$log" | tail -1 | awk '{print $2}')
   speed=$((execs / (MODE > 0 ? MODE : 1)))
   local crashes; crashes=$(($(ls "fuzz/crashes/$h" | wc -l) - before))
   echo "$h: $execs executions in ${MODE} s ($speed exec/s), cov ${cov:-?}, $runs processes," \
        "new crash files: $crashes"
   # One line per run, written at once (O_APPEND): parallel jobs do not interleave.
-  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%Y-%m-%dT%H:%MZ)" "$COMMIT" "$h" \
-    "$execs" "$MODE" "$speed" "${cov:-?}" "$runs" "$crashes" "fuzz.sh, load ${LOAD_AT_START}" >>"$LEDGER"
+  printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%Y-%m-%dT%H:%MZ)" "$COMMIT" "$h" \
+    "$execs" "$MODE" "$cpu" "$speed" "${cov:-?}" "$runs" "$crashes" "fuzz.sh, load ${LOAD_AT_START}" >>"$LEDGER"
 }
 
 # The commit the binaries were built from; "-dirty" when what they compile
@@ -113,7 +128,7 @@ run_one() {
 COMMIT=$(git rev-parse --short=7 HEAD)
 git diff --quiet HEAD -- core server proto fuzz ':!fuzz/results.tsv' ':!fuzz/README.md' || COMMIT="$COMMIT-dirty"
 LOAD_AT_START=$(cut -d' ' -f1 /proc/loadavg)
-[ -s "$LEDGER" ] || printf 'date\tcommit\tharness\texecutions\tseconds\texec_per_s\tcov\tprocesses\tnew_crashes\tnote\n' >"$LEDGER"
+[ -s "$LEDGER" ] || printf 'date\tcommit\tharness\texecutions\tseconds\tcpu_s\texec_per_s\tcov\tprocesses\tnew_crashes\tnote\n' >"$LEDGER"
 
 JOBS=${VOLSEG_FUZZ_JOBS:-1}
 for h in "${HARNESSES[@]}"; do

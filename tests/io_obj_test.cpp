@@ -155,6 +155,20 @@ long status_kib(const char* field) {
   return -1;
 }
 
+// The growth of the peak RSS over the RSS before `fn`, in KiB; -1 when the
+// peak cannot be reset (/proc/self/clear_refs).
+template <class Fn>
+long peak_rss_growth_kib(Fn fn) {
+  {
+    std::ofstream reset("/proc/self/clear_refs");
+    reset << "5";  // peak RSS := RSS now
+    if (!reset.flush()) return -1;
+  }
+  const long before = status_kib("VmRSS:");
+  fn();
+  return status_kib("VmHWM:") - before;
+}
+
 TEST(IoObj, ValidInputCostsTheMeshPlusLittle) {
   // 2 million triangles over four vertices (16 MB of text). The reader's peak
   // beyond the text it reads: the mesh (12 + 4 bytes a triangle) and a
@@ -162,19 +176,14 @@ TEST(IoObj, ValidInputCostsTheMeshPlusLittle) {
   constexpr size_t kFaces = 2'000'000;
   std::string text = kTetra;
   for (size_t i = 0; i < kFaces / 4; ++i) text += "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
-  {
-    std::ofstream reset("/proc/self/clear_refs");
-    reset << "5";  // peak RSS := RSS now
-    if (!reset.flush()) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs)";
-  }
-  const long before = status_kib("VmRSS:");
-  auto r = read(text);
-  const long peak = status_kib("VmHWM:");
+  Result<AttributedMesh> r = AttributedMesh{};
+  const long growth = peak_rss_growth_kib([&] { r = read(text); });
+  if (growth < 0) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs)";
   ASSERT_TRUE(r.ok()) << r.error().message;
   ASSERT_EQ(r->mesh.num_faces(), kFaces);
   const long mesh_kib = static_cast<long>(kFaces * 16 / 1024);
   const long text_kib = static_cast<long>(text.size() / 1024);
-  EXPECT_LT(peak - before, 4 * text_kib + mesh_kib) << "peak " << peak << " KiB, before " << before;
+  EXPECT_LT(growth, 4 * text_kib + mesh_kib) << "peak RSS growth " << growth << " KiB";
 }
 
 TEST(IoObj, ManyMaterialNamesCostTheInputPlusLittle) {
@@ -185,21 +194,16 @@ TEST(IoObj, ManyMaterialNamesCostTheInputPlusLittle) {
   std::string text = kTetra;
   for (int i = 0; i < 500'000; ++i) text += "usemtl m" + std::to_string(i) + "\n";
   text += "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
-  {
-    std::ofstream reset("/proc/self/clear_refs");
-    reset << "5";  // peak RSS := RSS now
-    if (!reset.flush()) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs)";
-  }
-  const long before = status_kib("VmRSS:");
-  auto r = read(text);
-  const long peak = status_kib("VmHWM:");
+  Result<AttributedMesh> r = AttributedMesh{};
+  const long growth = peak_rss_growth_kib([&] { r = read(text); });
+  if (growth < 0) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs)";
   ASSERT_TRUE(r.ok()) << r.error().message;
   ASSERT_EQ(r->mesh.num_faces(), 4u);
   ASSERT_EQ(r->palette.entries.size(), 1u);
   EXPECT_EQ(r->palette.entries[0].name, "m499999");  // the last usemtl before the faces
   const long text_kib = static_cast<long>(text.size() / 1024);
-  EXPECT_LT(peak - before, 12 * text_kib) << "peak " << peak << " KiB, before " << before;
-  std::printf("[ memory ] %ld KiB of text, peak RSS growth %ld KiB\n", text_kib, peak - before);
+  EXPECT_LT(growth, 12 * text_kib) << "peak RSS growth " << growth << " KiB";
+  std::printf("[ memory ] %ld KiB of text, peak RSS growth %ld KiB\n", text_kib, growth);
 }
 
 }  // namespace

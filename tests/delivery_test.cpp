@@ -239,6 +239,22 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   }
 }
 
+// The collar meshed with a Steiner point within float32's step of an input
+// edge (test::collar_steiner_on_edge): the body's STL had a face of zero
+// area. The collapse step takes such a point onto a neighbour on the surface.
+TEST(Delivery, CollarPartsAreCleanAsWritten) {
+  SegmentOptions options;
+  options.discretize = test::collar_steiner_on_edge();
+  Context ctx;
+  auto seg = segment(fixtures::dumbbell_with_collar(), options, ctx);
+  ASSERT_TRUE(seg.ok()) << seg.error().message;
+  EXPECT_TRUE(seg->extraction.verified) << seg->extraction.message;
+  auto exported = export_segmentation(seg.value(), options, ExportOptions{}, test::temp_dir());
+  ASSERT_TRUE(exported.ok()) << exported.error().message;
+  EXPECT_TRUE(exported->delivery.ok()) << exported->delivery.message;
+  for (const DeliveredPart& p : exported->delivery.parts) EXPECT_EQ(p.zero_area_faces, 0u) << p.file;
+}
+
 AttributedMesh sample() {
   return read_mesh(std::string(VOLSEG_SOURCE_DIR) + "/samples/sphere_cap.obj").value();
 }

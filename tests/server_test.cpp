@@ -1088,6 +1088,20 @@ TEST(JobRunner, ABadDeliveredPartFailsTheJobNamingThePart) {
   std::printf("[ message ] %s\n", msg.c_str());
 }
 
+// The same collar mesh through the job runner (Draco, float32): the job
+// FAILED on the body's zero-area face; now it delivers clean parts.
+TEST(JobRunner, CollarJobDeliversCleanParts) {
+  JobSpec spec;
+  spec.input_name = "collar.ply";
+  spec.options.discretize = test::collar_steiner_on_edge();
+  spec.input = std::make_shared<const AttributedMesh>(fixtures::dumbbell_with_collar());
+  Context ctx;
+  const JobOutcome out = run_segmentation_job(spec, ctx);
+  ASSERT_FALSE(out.error) << out.error->to_string();
+  ASSERT_TRUE(out.result);
+  EXPECT_NE(out.result->report_json.find("\"delivery\""), std::string::npos);
+}
+
 // Through the service: the job ends FAILED with the delivery check's message.
 TEST(Service, ABadDeliveredPartIsAFailedJob) {
   ServerConfig c = config(1);

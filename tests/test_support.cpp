@@ -1,6 +1,8 @@
 #include "test_support.h"
 
 #include "volseg/fixtures.h"
+#include "tetrahedralize/surface_features.h"
+#include "tetrahedralize/tetgen_plan.h"
 
 #include <gtest/gtest.h>
 
@@ -108,6 +110,19 @@ AttributedMesh three_band_sphere() {
   }
   m.palette.ensure(2).name = "base";
   return m;
+}
+
+DiscretizeOptions collar_steiner_on_edge() {
+  // max_edge_mm asks TetGen for the tets a max volume of 1.703986 mm^3 is
+  // predicted to give (tetgen_plan.h), with no rerun.
+  using namespace tetra;  // NOLINT: the sizing model
+  const SurfaceFeatures f = measure_surface(fixtures::dumbbell_with_collar().mesh);
+  const double wanted = predicted_tets(Boundary::kRefine, f, 1.703986, 1.6);
+  DiscretizeOptions o;
+  o.boundary = TetgenBoundary::kRefine;
+  o.timeout_s = -1;
+  o.max_edge_mm = std::cbrt(f.volume_mm3 * 6 * std::sqrt(2.0) / wanted);
+  return o;
 }
 
 }  // namespace volseg::test

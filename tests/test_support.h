@@ -6,6 +6,7 @@
 #include <string>
 #include <thread>
 
+#include "volseg/discretize.h"
 #include "volseg/mesh.h"
 
 namespace volseg::test {
@@ -32,6 +33,12 @@ Topology topology(const TriMesh& mesh);
 // trees the core uses.
 double point_triangle_distance(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);
 double surface_distance(const TriMesh& s, const Vec3& p);
+
+// The collar (fixtures::dumbbell_with_collar) meshed as a default run did
+// before TetGen's sizing rerun: -pq1.6a1.703986, 157,649 tets, no timeout.
+// One of its Steiner points lies within float32's step of an input edge, so
+// an exact export gave the body a zero-area face (issue 21).
+DiscretizeOptions collar_steiner_on_edge();
 
 // Runs a shell command, stderr joined to stdout: its output, prefixed with
 // "exit N: " when it failed.

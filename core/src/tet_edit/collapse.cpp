@@ -51,6 +51,8 @@ class Collapser {
   Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
             const InterfaceFaceCheck& interface_ok);
   Status run(Context& ctx);
+  Status drain(Context& ctx);  // the short edges queued
+  Status collapse_flat_faces(Context& ctx);
   Status finish();  // compacts the tets, rebuilds neighbours and boundary records
   CollapseResult result;
 
@@ -67,6 +69,9 @@ class Collapser {
   static double floor_of(const std::array<Vec3, 4>& x);
   bool interfaces_accepted(uint32_t a, uint32_t b) const;
   bool try_collapse(uint32_t a, uint32_t b);
+  bool flat_in_float32(const std::array<uint32_t, 3>& v) const;
+  bool collapse_flat(std::array<uint32_t, 3> v);
+  std::vector<std::array<uint32_t, 3>> flat_part_faces() const;
   void apply(uint32_t a, uint32_t b);
 
   TetMesh& m_;
@@ -341,6 +346,12 @@ void Collapser::apply(uint32_t a, uint32_t b) {
 }
 
 Status Collapser::run(Context& ctx) {
+  if (Status s = drain(ctx); !s) return s;
+  if (Status s = collapse_flat_faces(ctx); !s) return s;
+  return drain(ctx);  // the short edges at the survivors
+}
+
+Status Collapser::drain(Context& ctx) {
   size_t steps = 0;
   while (!queue_.empty()) {
     if (++steps % 4096 == 0)
@@ -351,6 +362,80 @@ Status Collapser::run(Context& ctx) {
     ++result.short_edges;
     if (!try_collapse(e.a, e.b) && !try_collapse(e.b, e.a)) ++result.refused;
   }
+  return {};
+}
+
+// A face's corners collinear at float32's precision (STL, 3MF): rounded to
+// float, one corner lies within a float step (FLT_EPSILON x the largest
+// coordinate) of the line through the others. The delivery check's exact
+// zero-area test (delivery.cpp) on the file's values depends on which corner
+// its cross product starts from; this margin covers every start.
+bool Collapser::flat_in_float32(const std::array<uint32_t, 3>& v) const {
+  std::array<Vec3, 3> x;
+  double largest = 0;
+  for (int k = 0; k < 3; ++k)
+    for (int c = 0; c < 3; ++c) {
+      x[k][c] = static_cast<double>(static_cast<float>(m_.positions[v[k]][c]));
+      largest = std::max(largest, std::fabs(x[k][c]));
+    }
+  const double longest = std::max({norm(sub(x[1], x[0])), norm(sub(x[2], x[1])), norm(sub(x[0], x[2]))});
+  const double twice_area = norm(cross(sub(x[1], x[0]), sub(x[2], x[0])));
+  return twice_area <= std::numeric_limits<float>::epsilon() * largest * longest;
+}
+
+// One flat face: its corner with the widest angle (the one between the other
+// two, opposite the longest edge) onto the nearer of them, else any corner
+// onto any other. Such a corner is typically a Steiner point TetGen put on an
+// input edge; outer_stays lets it move only along that edge (or inside its one
+// input triangle), so the outer surface stays the input's.
+bool Collapser::collapse_flat(std::array<uint32_t, 3> v) {
+  auto opposite = [&](int k) { return length(v[(k + 1) % 3], v[(k + 2) % 3]); };
+  int mid = 0;
+  for (int k = 1; k < 3; ++k)
+    if (opposite(k) > opposite(mid)) mid = k;
+  std::swap(v[0], v[mid]);
+  if (length(v[0], v[2]) < length(v[0], v[1])) std::swap(v[1], v[2]);
+  const int order[6][2] = {{0, 1}, {0, 2}, {1, 0}, {1, 2}, {2, 0}, {2, 1}};
+  for (const auto& o : order)
+    if (edge_exists(v[o[0]], v[o[1]]) && try_collapse(v[o[0]], v[o[1]])) return true;
+  return false;
+}
+
+// The part faces (outer, and interfaces between two regions) whose corners
+// are collinear in float32, as corner triples.
+std::vector<std::array<uint32_t, 3>> Collapser::flat_part_faces() const {
+  std::vector<std::array<uint32_t, 3>> out;
+  for (const Outer& of : outer_)
+    if (of.alive && flat_in_float32(of.v)) out.push_back(of.v);
+  std::vector<std::pair<Key, uint32_t>> faces;  // every alive tet's faces, with its region
+  for (uint32_t t = 0; t < m_.tets.size(); ++t) {
+    if (dead_[t]) continue;
+    const auto& tt = m_.tets[t];
+    for (int f = 0; f < 4; ++f)
+      faces.push_back({key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]), region_[t]});
+  }
+  std::sort(faces.begin(), faces.end());
+  for (size_t i = 0; i + 1 < faces.size(); ++i)
+    if (faces[i].first == faces[i + 1].first && faces[i].second != faces[i + 1].second) {
+      const Key& k = faces[i].first;
+      if (flat_in_float32({k[0], k[1], k[2]})) out.push_back({k[0], k[1], k[2]});
+    }
+  return out;
+}
+
+// Part faces of zero area in float32 are made by vertices that double keeps
+// apart: such a face's corners are collapsed whatever the edge lengths, under
+// the same rules, until none is left or none can go (a few rounds at most).
+Status Collapser::collapse_flat_faces(Context& ctx) {
+  for (int round = 0; round < 4; ++round) {
+    if (Status s = ctx.check(); !s) return s;
+    const std::vector<std::array<uint32_t, 3>> flat = flat_part_faces();
+    if (round == 0) result.flat_faces = flat.size();
+    size_t made = 0;
+    for (const auto& v : flat) made += collapse_flat(v);
+    if (made == 0) break;
+  }
+  result.flat_refused = flat_part_faces().size();
   return {};
 }
 

@@ -16,6 +16,11 @@
 //     outer faces keep their input triangle and label, and their planes;
 //   - every tet left is positive (exact orientation predicate);
 //   - the caller accepts every interface face it changes (InterfaceFaceCheck).
+// Outer faces whose corners are collinear once rounded to float32 (a TetGen
+// Steiner point on an input edge, which double keeps apart from the edge's
+// line) are collapsed too, whatever their edge lengths, under the same rules:
+// their widest corner along its input edge onto a neighbour first. A file
+// would deliver them as zero-area faces (delivery.h).
 // Tets with both ends go; the others have a replaced by b. Positions are not
 // compacted (a removed vertex stays, unused); tets, tet_region, tet_labels
 // and the boundary records are, and neighbours are rebuilt.
@@ -41,6 +46,8 @@ struct CollapseResult {
   size_t collapsed = 0;    // collapses made
   size_t refused = 0;      // short edges no collapse of which was allowed
   size_t removed_tets = 0;
+  size_t flat_faces = 0;    // part faces (outer, interface) of zero area in float32 found
+  size_t flat_refused = 0;  // such faces left: no collapse of a corner was allowed
 };
 
 // A caller's say on the interface faces a collapse changes: a face between

@@ -16,11 +16,12 @@
 //     outer faces keep their input triangle and label, and their planes;
 //   - every tet left is positive (exact orientation predicate);
 //   - the caller accepts every interface face it changes (InterfaceFaceCheck).
-// Outer faces whose corners are collinear once rounded to float32 (a TetGen
-// Steiner point on an input edge, which double keeps apart from the edge's
-// line) are collapsed too, whatever their edge lengths, under the same rules:
-// their widest corner along its input edge onto a neighbour first. A file
-// would deliver them as zero-area faces (delivery.h).
+// Part faces (outer, interface) whose corners are collinear once rounded to
+// float32 -- a corner within a float step of the others' line, such as a
+// TetGen Steiner point that double keeps just off an input edge -- are
+// collapsed too, whatever their edge lengths, under the same rules: their
+// widest corner onto the nearer other corner first. A file would deliver them
+// as zero-area faces (delivery.h).
 // Tets with both ends go; the others have a replaced by b. Positions are not
 // compacted (a removed vertex stays, unused); tets, tet_region, tet_labels
 // and the boundary records are, and neighbours are rebuilt.

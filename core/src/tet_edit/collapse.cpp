@@ -430,12 +430,10 @@ Status Collapser::collapse_flat_faces(Context& ctx) {
   for (int round = 0; round < 4; ++round) {
     if (Status s = ctx.check(); !s) return s;
     const std::vector<std::array<uint32_t, 3>> flat = flat_part_faces();
-    if (round == 0) result.flat_faces = flat.size();
     size_t made = 0;
     for (const auto& v : flat) made += collapse_flat(v);
     if (made == 0) break;
   }
-  result.flat_refused = flat_part_faces().size();
   return {};
 }
 

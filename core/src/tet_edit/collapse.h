@@ -47,8 +47,6 @@ struct CollapseResult {
   size_t collapsed = 0;    // collapses made
   size_t refused = 0;      // short edges no collapse of which was allowed
   size_t removed_tets = 0;
-  size_t flat_faces = 0;    // part faces (outer, interface) of zero area in float32 found
-  size_t flat_refused = 0;  // such faces left: no collapse of a corner was allowed
 };
 
 // A caller's say on the interface faces a collapse changes: a face between

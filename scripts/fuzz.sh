@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # scripts/fuzz.sh SECONDS [HARNESS...]: builds the libFuzzer harnesses (clang,
 # -fsanitize=fuzzer,address,undefined) into build-fuzz/ (or $VOLSEG_FUZZ_BUILD_DIR)
-# and runs each for SECONDS under `nice -n 19`, one after the other (all of them
+# and runs each for SECONDS under `nice -n $VOLSEG_FUZZ_NICE` (19 by default), one after the other (all of them
 # when none is named). Each run starts from fuzz/corpus/<harness>/ and adds
 # what it finds to build-fuzz/corpus/<harness>/ (merge new inputs into the saved
 # corpus with `fuzz.sh merge`); a crash is written to fuzz/crashes/<harness>/,
@@ -13,6 +13,8 @@
 # an execution whatever the machine's load; `totals` uses them to estimate the
 # CPU time each harness still needs.
 #   VOLSEG_FUZZ_JOBS=N   fuzzing processes at once (default 1)
+#   VOLSEG_FUZZ_NICE=N   the fuzzers' niceness (default 19; root may give a negative one, so
+#                        that fuzzing keeps a core on a machine busy with builds)
 #   VOLSEG_FUZZ_LEDGER=F the ledger (default fuzz/results.tsv; /dev/null: none)
 #   scripts/fuzz.sh merge [HARNESS...]   minimise build-fuzz/corpus into fuzz/corpus
 #   scripts/fuzz.sh totals               the ledger summed per harness (no build)
@@ -24,6 +26,7 @@ ALL=(read_obj read_ply_ascii read_ply_binary read_off read_stl_ascii read_stl_bi
      read_draco validate submit_upload rest_request)
 
 LEDGER=${VOLSEG_FUZZ_LEDGER:-fuzz/results.tsv}
+NICE=${VOLSEG_FUZZ_NICE:-19}
 GOAL=10000000  # executions per harness, summed over the ledger (issue 23)
 
 usage() { echo "usage: scripts/fuzz.sh SECONDS|merge|totals [HARNESS...]" >&2; exit 2; }
@@ -95,7 +98,7 @@ run_one() {
   # 2 ms input once waited 10 s for the CPU.
   local deadline=$((SECONDS + MODE)) execs=0 runs=0 left n
   while left=$((deadline - SECONDS)); [ "$left" -gt 0 ] && [ "$runs" -lt 50 ]; do
-    nice -n 19 "$BUILD_DIR/fuzz/fuzz_$h" "$BUILD_DIR/corpus/$h" "fuzz/corpus/$h" \
+    nice -n "$NICE" "$BUILD_DIR/fuzz/fuzz_$h" "$BUILD_DIR/corpus/$h" "fuzz/corpus/$h" \
       -max_total_time="$left" -max_len="$(max_len "$h")" -timeout=60 \
       -rss_limit_mb=2048 -malloc_limit_mb=256 -print_final_stats=1 -print_funcs=0 \
       -artifact_prefix="$ROOT/fuzz/crashes/$h/" >"$log.part" 2>&1 || true
@@ -120,7 +123,7 @@ run_one() {
        "new crash files: $crashes"
   # One line per run, written at once (O_APPEND): parallel jobs do not interleave.
   printf '%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\t%s\n' "$(date -u +%Y-%m-%dT%H:%MZ)" "$COMMIT" "$h" \
-    "$execs" "$MODE" "$cpu" "$speed" "${cov:-?}" "$runs" "$crashes" "fuzz.sh, load ${LOAD_AT_START}" >>"$LEDGER"
+    "$execs" "$MODE" "$cpu" "$speed" "${cov:-?}" "$runs" "$crashes" "fuzz.sh, load ${LOAD_AT_START}, nice ${NICE}" >>"$LEDGER"
 }
 
 # The commit the binaries were built from; "-dirty" when what they compile

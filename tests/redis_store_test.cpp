@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <map>
 #include <thread>
 
 #include "redis_codec.h"
@@ -77,6 +78,24 @@ class RedisStoreTest : public ::testing::Test {
     JobOutcome o;
     o.error = Error{code, message};
     return o;
+  }
+
+  // The queue group's consumers: name -> pending messages.
+  std::map<std::string, long long> consumers() const {
+    RedisConnection c(redis_->address(), 1);
+    auto r = c.command({"XINFO", "CONSUMERS", "volseg:queue", "workers"});
+    std::map<std::string, long long> out;
+    if (!r || r->error()) return out;
+    for (const auto& e : r->elements) {
+      std::string name;
+      long long pending = -1;
+      for (size_t i = 0; i + 1 < e.elements.size(); i += 2) {
+        if (e.elements[i].str == "name") name = e.elements[i + 1].str;
+        if (e.elements[i].str == "pending") pending = e.elements[i + 1].as_int();
+      }
+      out[name] = pending;
+    }
+    return out;
   }
 
   std::unique_ptr<test::RedisServer> redis_;
@@ -247,6 +266,50 @@ TEST_F(RedisStoreTest, AJobWhoseWorkerStoppedHeartbeatingRunsAgainElsewhere) {
   rescuer->finish(job->id, success());
   EXPECT_EQ(front->get(snap->id)->state, JobState::kSucceeded);
   EXPECT_EQ(front->stats().running, 0u);
+}
+
+// Every worker process has its own consumer name: without removal the group
+// grows by one per restart, and XINFO/XPENDING with it.
+TEST_F(RedisStoreTest, AWorkerNameLeavesTheGroupWhenItHoldsNothing) {
+  auto front = store();
+  ASSERT_TRUE(front->submit(spec("a")).ok());
+  ASSERT_TRUE(front->submit(spec("b")).ok());
+  std::string clean, holder;
+  {
+    auto w = store();
+    clean = w->consumer();
+    auto job = w->claim();
+    ASSERT_TRUE(job);
+    w->finish(job->id, success());
+    EXPECT_EQ(consumers().count(clean), 1u);
+  }
+  EXPECT_EQ(consumers().count(clean), 0u) << "a worker that stopped cleanly left its name behind";
+  {
+    auto w = store({}, 1);
+    holder = w->consumer();
+    ASSERT_TRUE(w->claim());
+    // Gone while holding the message, as a killed worker or one that could not store its outcome.
+  }
+  ASSERT_EQ(consumers().count(holder), 1u) << "a name that holds a message was removed: the job would be lost";
+  EXPECT_EQ(consumers()[holder], 1);
+
+  RedisStoreOptions o;
+  o.address = redis_->address();
+  o.visibility_s = 1;
+  o.timeout_s = 1;
+  o.consumer_reap_s = 0.3;
+  auto rescuer = RedisJobStore::open(o);
+  ASSERT_TRUE(rescuer.ok());
+  auto job = (*rescuer)->claim();  // takes the held message over after the visibility timeout
+  ASSERT_TRUE(job);
+  std::this_thread::sleep_for(400ms);
+  EXPECT_GE((*rescuer)->reap_consumers(false), 1u);
+  auto left = consumers();
+  EXPECT_EQ(left.count(holder), 0u) << "the dead worker's name, now holding nothing, stayed";
+  ASSERT_EQ(left.count((*rescuer)->consumer()), 1u) << "the live worker holding a job lost its name";
+  EXPECT_EQ(left[(*rescuer)->consumer()], 1);
+  (*rescuer)->finish(job->id, success());
+  EXPECT_EQ(front->get(job->id)->state, JobState::kSucceeded);
 }
 
 TEST_F(RedisStoreTest, ARunningJobHandedBackIsQueuedAgainForAnotherWorker) {

@@ -90,6 +90,8 @@ Result<std::unique_ptr<RedisJobStore>> RedisJobStore::open(RedisStoreOptions opt
                       "the visibility timeout (" + num(options.visibility_s) +
                           " s) must be at least 4 heartbeats (" + num(options.heartbeat_s) + " s each)");
   if (options.chunk_bytes < 1024) return make_error(ErrorCode::kInvalidOption, "blob chunks must be at least 1 KiB");
+  if (!(options.consumer_reap_s > 0))
+    return make_error(ErrorCode::kInvalidOption, "the idle time after which a worker name is removed must be positive");
   std::unique_ptr<RedisJobStore> s(new RedisJobStore(std::move(options)));
   if (s->options_.consumer.empty()) {
     char host[256] = "host";
@@ -122,6 +124,19 @@ RedisJobStore::~RedisJobStore() {
   cv_.notify_all();
   if (heartbeat_.joinable()) heartbeat_.join();
   if (watcher_.joinable()) watcher_.join();
+  // A worker leaves the group unless it still holds a message (an outcome it
+  // could not store): that one is taken over, and the name reaped later.
+  if (claimed_ && !was_down_) (void)reap_consumers(true);
+}
+
+uint64_t RedisJobStore::reap_consumers(bool leaving) {
+  auto r = pool_.eval(scripts::reap_consumers(), {},
+                      {options_.prefix, std::to_string(static_cast<long long>(options_.consumer_reap_s * 1000)),
+                       leaving ? options_.consumer : std::string()});
+  if (!r || r->error()) return 0;
+  const auto n = static_cast<uint64_t>(r->as_int());
+  if (n > 0) log::info("store.consumers_removed", {{"removed", n}, {"leaving", leaving}});
+  return n;
 }
 
 std::string RedisJobStore::random_hex(int digits) {
@@ -419,6 +434,7 @@ void RedisJobStore::wait_backoff(double& backoff_s) {
 std::optional<ClaimedJob> RedisJobStore::claim() {
   double backoff = 0;
   const std::string vis_ms = std::to_string(static_cast<long long>(options_.visibility_s * 1000));
+  claimed_ = true;
   for (;;) {
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -615,7 +631,7 @@ void RedisJobStore::end_run(const std::string& id, const JobOutcome& outcome, co
 }
 
 void RedisJobStore::heartbeat_loop() {
-  auto last_ping = std::chrono::steady_clock::now(), last_renew = last_ping;
+  auto last_ping = std::chrono::steady_clock::now(), last_renew = last_ping, last_reap = last_ping;
   // Cancel flags are read every heartbeat; claims (a write, an fsync with
   // appendfsync always) are renewed four times per visibility timeout.
   const auto renew_every = std::chrono::duration<double>(options_.visibility_s / 4);
@@ -634,6 +650,10 @@ void RedisJobStore::heartbeat_loop() {
         }
     }
     const auto now = std::chrono::steady_clock::now();
+    if (claimed_ && now - last_reap >= std::chrono::minutes(1)) {  // crashed workers' names
+      last_reap = now;
+      (void)reap_consumers(false);
+    }
     if (ids.empty() && now - last_ping < std::chrono::seconds(1)) continue;
     if (now - last_renew >= renew_every) {
       args[2] = "1";

@@ -6,7 +6,9 @@
 //   P job:ID      hash: the job's fields (state, spec, stage, owner, blobs ...)
 //   P tr:ID       list: its state changes "state|time µs|version|message"
 //   P ev:ID       stream: one entry per change; watchers block on it (XREAD)
-//   P queue       stream + consumer group "workers": one message per pending run
+//   P queue       stream + consumer group "workers": one message per pending run;
+//                 a consumer per worker process, removed when it leaves or when
+//                 it holds nothing and was idle consumer_reap_s (a crashed one)
 //   P jobs / queued / running / done   sorted sets: creation order, the queue,
 //                 running jobs, finished jobs by end time (retention)
 //   P key:K       idempotency key -> id;  P tomb:ID  why the job was evicted (TTL)
@@ -56,6 +58,7 @@ struct RedisStoreOptions {
   double tombstone_ttl_s = 7 * 86400;     // evicted ids answer JOB_EVICTED this long
   double timeout_s = 5;                   // connect and reply timeout of one command
   std::string consumer;                   // this process' worker name; "" = HOST-PID-RANDOM
+  double consumer_reap_s = 3600;          // a worker name idle this long and holding nothing leaves the group
 };
 
 class RedisJobStore final : public JobStore {
@@ -84,6 +87,11 @@ class RedisJobStore final : public JobStore {
   std::optional<ServiceError> unavailable() override;
 
   const std::string& consumer() const { return options_.consumer; }
+  // Removes from the queue's group every worker name that holds no message and
+  // was idle for consumer_reap_s, and this process' own when `leaving` and it
+  // holds none. A worker store runs it once a minute and when it is destroyed.
+  // -> names removed (0 when Redis cannot be reached).
+  uint64_t reap_consumers(bool leaving);
 
  private:
   explicit RedisJobStore(RedisStoreOptions options);
@@ -122,6 +130,7 @@ class RedisJobStore final : public JobStore {
   std::unordered_map<std::string, Running> running_;
   std::list<std::pair<std::string, std::shared_ptr<const JobResult>>> results_;  // most recent first
   bool intake_closed_ = false, workers_closed_ = false, stopping_ = false;
+  std::atomic<bool> claimed_{false};  // this process is a worker: it has a name in the group
   std::mt19937_64 rng_;
   std::thread heartbeat_;
 

@@ -294,4 +294,29 @@ return n
   return s;
 }
 
+// ARGV: P, idle ms, this process' consumer name ("" for none) -> consumers
+// removed. A consumer name stays in the group after its process is gone (every
+// worker process has its own, HOST-PID-RANDOM), so the group would grow with
+// every restart. Only a consumer with no pending message is removed: nothing
+// it holds can be lost, and a live one that is removed anyway (idle between
+// jobs for longer than asked) is made again by its next XREADGROUP.
+const RedisScript& reap_consumers() {
+  static const RedisScript s = make(R"lua(
+local q, idle_ms, me = P .. 'queue', tonumber(ARGV[2]), ARGV[3]
+local cs = redis.pcall('XINFO', 'CONSUMERS', q, 'workers')
+if type(cs) ~= 'table' or cs.err then return 0 end
+local n = 0
+for _, c in ipairs(cs) do
+  local f = {}
+  for i = 1, #c, 2 do f[c[i]] = c[i + 1] end
+  if tonumber(f['pending']) == 0 and (f['name'] == me or tonumber(f['idle']) >= idle_ms) then
+    redis.call('XGROUP', 'DELCONSUMER', q, 'workers', f['name'])
+    n = n + 1
+  end
+end
+return n
+)lua");
+  return s;
+}
+
 }  // namespace volseg::server::redis_scripts

@@ -18,5 +18,6 @@ const RedisScript& progress();   // stage + fraction, only by the job's owner
 const RedisScript& finish();     // final state, only by the job's owner
 const RedisScript& release();    // hand a running job back to the queue
 const RedisScript& evict();      // retention: old or over-budget jobs become tombstones
+const RedisScript& reap_consumers();  // worker names that hold nothing and are gone (or are us, leaving)
 
 }  // namespace volseg::server::redis_scripts

@@ -13,8 +13,10 @@
 # an execution whatever the machine's load; `totals` uses them to estimate the
 # CPU time each harness still needs.
 #   VOLSEG_FUZZ_JOBS=N   fuzzing processes at once (default 1)
-#   VOLSEG_FUZZ_NICE=N   the fuzzers' niceness (default 19; root may give a negative one, so
-#                        that fuzzing keeps a core on a machine busy with builds)
+#   VOLSEG_FUZZ_NICE=N   the fuzzers' niceness (default 19). Where the kernel groups tasks by
+#                        session (/proc/sys/kernel/sched_autogroup_enabled = 1) a niceness
+#                        acts only inside the session: to keep a core for fuzzing on a busy
+#                        machine, root also sets the session's, `echo -10 >/proc/$$/autogroup`.
 #   VOLSEG_FUZZ_LEDGER=F the ledger (default fuzz/results.tsv; /dev/null: none)
 #   scripts/fuzz.sh merge [HARNESS...]   minimise build-fuzz/corpus into fuzz/corpus
 #   scripts/fuzz.sh totals               the ledger summed per harness (no build)

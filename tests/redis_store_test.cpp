@@ -268,6 +268,37 @@ TEST_F(RedisStoreTest, AJobWhoseWorkerStoppedHeartbeatingRunsAgainElsewhere) {
   EXPECT_EQ(front->stats().running, 0u);
 }
 
+// What /metrics reports as volseg_jobs{state}: counted inside Redis, for every front end.
+TEST_F(RedisStoreTest, StatsCountTheJobsOfEveryStateAcrossStores) {
+  auto front = store(), worker = store();
+  std::vector<std::string> ids;
+  for (const char* k : {"ok", "bad", "cancelled", "running", "queued"}) {
+    auto s = front->submit(spec(k));
+    ASSERT_TRUE(s.ok());
+    ids.push_back(s->id);
+  }
+  auto claim = [&](const std::string& id) {
+    auto job = worker->claim();
+    EXPECT_TRUE(job);
+    EXPECT_EQ(job ? job->id : std::string(), id);
+    return job;
+  };
+  ASSERT_TRUE(front->cancel(ids[2]).ok());  // QUEUED -> CANCELLED at once, before anyone claims it
+  auto a = claim(ids[0]);
+  worker->finish(a->id, success());
+  auto b = claim(ids[1]);
+  worker->finish(b->id, failure(ErrorCode::kPartitionFailed, "no split"));
+  auto running = claim(ids[3]);
+  const StoreStats st = store()->stats();  // a third process, which ran nothing
+  EXPECT_EQ(st.by_state[static_cast<size_t>(JobState::kQueued)], 1u);
+  EXPECT_EQ(st.by_state[static_cast<size_t>(JobState::kRunning)], 1u);
+  EXPECT_EQ(st.by_state[static_cast<size_t>(JobState::kSucceeded)], 1u);
+  EXPECT_EQ(st.by_state[static_cast<size_t>(JobState::kFailed)], 1u);
+  EXPECT_EQ(st.by_state[static_cast<size_t>(JobState::kCancelled)], 1u);
+  EXPECT_EQ(st.retained, 3u);
+  worker->finish(running->id, success());
+}
+
 // Every worker process has its own consumer name: without removal the group
 // grows by one per restart, and XINFO/XPENDING with it.
 TEST_F(RedisStoreTest, AWorkerNameLeavesTheGroupWhenItHoldsNothing) {

@@ -11,6 +11,8 @@
 //  * the same idempotency key returns the same job while it is retained.
 #pragma once
 
+#include <array>
+
 #include <functional>
 #include <memory>
 #include <optional>
@@ -52,6 +54,7 @@ struct StoreStats {
   size_t queued = 0, running = 0, retained = 0;
   uint64_t retained_bytes = 0;
   uint64_t evicted = 0;
+  std::array<uint64_t, 5> by_state{};  // jobs per JobState (QUEUED ... CANCELLED), retained ones included
 };
 
 class JobStore {

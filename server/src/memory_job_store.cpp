@@ -367,6 +367,7 @@ StoreStats InMemoryJobStore::stats() {
   s.retained = jobs_.size() - s.queued - s.running;
   s.retained_bytes = retained_bytes_;
   s.evicted = evicted_;
+  for (const auto& [id, r] : jobs_) s.by_state[static_cast<size_t>(r.snap.state)]++;
   return s;
 }
 

@@ -731,6 +731,13 @@ StoreStats RedisJobStore::stats() {
   st.retained = static_cast<size_t>((*r)[2].as_int());
   st.retained_bytes = static_cast<uint64_t>((*r)[3].as_int());
   st.evicted = static_cast<uint64_t>((*r)[4].as_int());
+  st.by_state[static_cast<size_t>(JobState::kQueued)] = st.queued;
+  st.by_state[static_cast<size_t>(JobState::kRunning)] = st.running;
+  // The finished ones by state, counted inside Redis (one HGET each, no snapshot sent).
+  auto f = pool_.eval(scripts::count_finished(), {}, {options_.prefix});
+  if (f && !f->error() && f->elements.size() == 3)
+    for (size_t i = 0; i < 3; ++i)
+      st.by_state[static_cast<size_t>(JobState::kSucceeded) + i] = static_cast<uint64_t>(f->elements[i].as_int());
   return st;
 }
 

@@ -319,4 +319,17 @@ return n
   return s;
 }
 
+// ARGV: P -> {SUCCEEDED, FAILED, CANCELLED}: the finished (retained) jobs by state.
+const RedisScript& count_finished() {
+  static const RedisScript s = make(R"lua(
+local n = {0, 0, 0}
+for _, id in ipairs(redis.call('ZRANGE', P .. 'done', 0, -1)) do
+  local st = tonumber(redis.call('HGET', jk(id), 'state') or '-1')
+  if st >= 2 and st <= 4 then n[st - 1] = n[st - 1] + 1 end
+end
+return n
+)lua");
+  return s;
+}
+
 }  // namespace volseg::server::redis_scripts

@@ -18,6 +18,7 @@ const RedisScript& progress();   // stage + fraction, only by the job's owner
 const RedisScript& finish();     // final state, only by the job's owner
 const RedisScript& release();    // hand a running job back to the queue
 const RedisScript& evict();      // retention: old or over-budget jobs become tombstones
+const RedisScript& count_finished();  // finished jobs by state (metrics), without snapshots
 const RedisScript& reap_consumers();  // worker names that hold nothing and are gone (or are us, leaving)
 
 }  // namespace volseg::server::redis_scripts

@@ -112,15 +112,7 @@ MetricsSample VolsegServer::sample() {
   m.workers = pool_ ? pool_->size() : 0;
   m.workers_busy = pool_ ? pool_->busy() : 0;
   m.grpc_streams = service_->open_streams();
-  // Jobs by state: one pass over the retained jobs (pages of 500).
-  ListQuery q;
-  q.page_size = 500;
-  for (;;) {
-    ListPage page = store_->list(q);
-    for (const auto& j : page.jobs) m.jobs_by_state[static_cast<size_t>(j.state)]++;
-    if (!page.next_after_seq) break;
-    q.after_seq = page.next_after_seq;
-  }
+  m.jobs_by_state = st.by_state;  // counted by the store: no snapshot of every retained job per scrape
   m.ready = (http_ ? http_->ready() : true) && !store_->unavailable();
   return m;
 }

@@ -1591,62 +1591,23 @@ TEST(IoDraco, DracoEncoderRoutes) {
 // ===================================================================
 // Issue 23 (fuzz23): PLY, OFF, STL and Draco refuse out-of-range numbers
 // with the exact value, and read in memory bounded by a small multiple of the
-// input plus the mesh. Peak heap is measured by counting operator new below
-// (only while a HeapPeak is alive).
+// input plus the mesh. Peak heap is measured by core's counting operator new
+// (detail/heap_budget.h; only while a HeapPeak is alive).
 // ===================================================================
 
-#include <malloc.h>
-
-#include <atomic>
-#include <new>
+#include "detail/heap_budget.h"
 
 namespace volseg::issue23 {
-
-std::atomic<bool> g_counting{false};
-std::atomic<int64_t> g_live{0}, g_peak{0};
-
-void count_alloc(void* p) {
-  if (!p || !g_counting.load(std::memory_order_relaxed)) return;
-  const int64_t now = g_live += static_cast<int64_t>(malloc_usable_size(p));
-  int64_t peak = g_peak.load();
-  while (now > peak && !g_peak.compare_exchange_weak(peak, now)) {
-  }
-}
 
 // Peak heap bytes allocated (net) between construction and peak().
 class HeapPeak {
  public:
-  HeapPeak() {
-    g_live = 0;
-    g_peak = 0;
-    g_counting = true;
-  }
-  ~HeapPeak() { g_counting = false; }
-  int64_t peak() const { return g_peak.load(); }
+  HeapPeak() { detail::heap_count::start(); }
+  ~HeapPeak() { detail::heap_count::stop(); }
+  int64_t peak() const { return detail::heap_count::peak(); }
 };
 
 }  // namespace volseg::issue23
-
-namespace volseg::issue23 {
-// Out of line, so that the compiler does not pair malloc with operator delete.
-[[gnu::noinline]] void* counted_malloc(size_t n) {
-  void* p = std::malloc(n ? n : 1);
-  if (!p) throw std::bad_alloc();
-  count_alloc(p);
-  return p;
-}
-[[gnu::noinline]] void counted_free(void* p) {
-  if (p && g_counting.load(std::memory_order_relaxed)) g_live -= static_cast<int64_t>(malloc_usable_size(p));
-  std::free(p);
-}
-}  // namespace volseg::issue23
-
-void* operator new(size_t n) { return volseg::issue23::counted_malloc(n); }
-void* operator new[](size_t n) { return volseg::issue23::counted_malloc(n); }
-void operator delete(void* p) noexcept { volseg::issue23::counted_free(p); }
-void operator delete[](void* p) noexcept { operator delete(p); }
-void operator delete(void* p, size_t) noexcept { operator delete(p); }
-void operator delete[](void* p, size_t) noexcept { operator delete(p); }
 
 namespace volseg::issue23 {
 namespace {
@@ -1877,9 +1838,87 @@ TEST(Issue23Draco, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
         draco_claiming(0, {700000000, 3}, 1), draco_claiming(1, {1u << 30, 1u << 30, 5}, 0)}) {
     auto r = read_mesh_from_memory(bytes, MeshFormat::kDraco);
     ASSERT_FALSE(r.ok());
-    EXPECT_EQ(r.error().code, ErrorCode::kParseError) << r.error().to_string();
+    // Above the limits (20 million): refused from the header; else libdraco's own check.
+    EXPECT_TRUE(r.error().code == ErrorCode::kParseError || r.error().code == ErrorCode::kTooLarge)
+        << r.error().to_string();
   }
   EXPECT_LT(heap.peak(), 1 << 20);
+}
+
+TEST(Issue23Draco, HeaderCountsAboveTheLimitsAreRefusedWithCountAndPlace) {
+  const auto cube = fixtures::cube_six_colors(20, 2);
+  auto bytes = write_mesh_to_memory(cube, MeshFormat::kDraco);
+  ASSERT_TRUE(bytes.ok());
+  const size_t faces = cube.mesh.num_faces();
+  ReadOptions o;
+  o.max_faces = faces - 1;
+  expect_refused(*bytes, MeshFormat::kDraco, ErrorCode::kTooLarge,
+                 {"byte ", "declares " + std::to_string(faces) + " faces", "limit " + std::to_string(faces - 1)}, o);
+  o.max_faces = faces;
+  EXPECT_TRUE(read_mesh_from_memory(*bytes, MeshFormat::kDraco, o).ok());
+  o = {};
+  o.max_vertices = 3;
+  expect_refused(*bytes, MeshFormat::kDraco, ErrorCode::kTooLarge, {"byte ", "points, more than the limit 3"}, o);
+  expect_refused(draco_claiming(0, {30000000, 3}, 0), MeshFormat::kDraco, ErrorCode::kTooLarge,
+                 {"byte 11", "declares 30000000 faces", "limit 20000000"});
+}
+
+// A fuzzer's find (fuzz/crashes/read_draco/): 1,069 bytes whose header declares
+// 768 faces and 386 points, but whose texture-coordinate predictor declares
+// 2^31 orientations: libdraco 1.5.5 allocated 214 MB and decoded for 4 s before
+// failing. Now its first allocation beyond the budget is refused.
+TEST(Issue23Draco, AnInnerCountOutOfProportionIsRefusedWithinTheBudget) {
+  const std::string bytes =
+      read_bytes(std::filesystem::path(VOLSEG_SOURCE_DIR) / "fuzz/crashes/read_draco/slow_1069_bytes_4s_214MB.drc");
+  ASSERT_EQ(bytes.size(), 1069u);
+  int64_t peak = 0;
+  {
+    HeapPeak heap;
+    expect_refused(bytes, MeshFormat::kDraco, ErrorCode::kTooLarge,
+                   {"draco: decoding wanted more than", "768 faces and 386 points", "1069 bytes of input",
+                    "an allocation of 213909504 bytes was refused"});
+    peak = heap.peak();
+  }
+  EXPECT_LT(peak, 16 << 20) << "peak heap " << peak << " B";
+  std::printf("[ memory ] draco: slow unit: input 1069 B, peak heap %lld B\n", static_cast<long long>(peak));
+}
+
+// Files from draco_encoder (sequential and edgebreaker, quantized or not, with
+// texture coordinates and normals) decode within the budget.
+TEST(Issue23Draco, DracoEncoderFilesDecodeWithinTheBudget) {
+  const auto dir = test::temp_dir();
+  std::string obj;
+  const int n = 60;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const double u = 2 * M_PI * i / n, v = 2 * M_PI * j / n;
+      obj += "v " + std::to_string((30 + 10 * std::cos(v)) * std::cos(u)) + " " +
+             std::to_string((30 + 10 * std::cos(v)) * std::sin(u)) + " " + std::to_string(10 * std::sin(v)) +
+             "\nvt " + std::to_string(1.0 * i / n) + " " + std::to_string(1.0 * j / n) + "\nvn " +
+             std::to_string(std::cos(v) * std::cos(u)) + " " + std::to_string(std::cos(v) * std::sin(u)) +
+             " " + std::to_string(std::sin(v)) + "\n";
+    }
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const int a = i * n + j + 1, b = (i + 1) % n * n + j + 1, c = (i + 1) % n * n + (j + 1) % n + 1,
+                d = i * n + (j + 1) % n + 1;
+      for (const auto& t : {std::array<int, 3>{a, b, c}, std::array<int, 3>{a, c, d}}) {
+        obj += "f";
+        for (int k : t) obj += " " + std::to_string(k) + "/" + std::to_string(k) + "/" + std::to_string(k);
+        obj += "\n";
+      }
+    }
+  write_bytes(dir / "torus.obj", obj);
+  for (const char* args : {"-cl 0", "-cl 0 -qp 0", "-cl 7", "-cl 7 -qp 0 -qt 0 -qn 0", "-cl 10"}) {
+    const auto out = dir / "torus.drc";
+    const std::string cmd = "draco_encoder -i " + (dir / "torus.obj").string() + " -o " + out.string() +
+                            " " + args + " >/dev/null 2>&1";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    auto r = read_mesh(out);
+    ASSERT_TRUE(r.ok()) << args << ": " << r.error().to_string();
+    EXPECT_EQ(r->mesh.num_faces(), 2u * n * n) << args;
+    EXPECT_EQ(r->mesh.num_vertices(), static_cast<size_t>(n * n)) << args;
+  }
 }
 
 // One triangle whose GENERIC attribute (the label) is the float `label`.

@@ -21,6 +21,7 @@
 #include <cstring>
 #include <nlohmann/json.hpp>
 
+#include "detail/heap_budget.h"
 #include "detail/io_formats.h"
 
 namespace volseg::detail {
@@ -114,32 +115,178 @@ bool read_values(const draco::PointAttribute& a, draco::AttributeValueIndex vi, 
   return true;
 }
 
+// The counts a Draco file's connectivity header declares, read before
+// libdraco decodes anything (libdraco trusts counts from the file, and some,
+// such as a texture-coordinate predictor's orientation count, make it
+// allocate and decode for each without checking them against the bytes).
+// Bitstream 2.x (libdraco 1.x writes 2.2):
+//   "DRACO" major minor type method flags:u16 [metadata] connectivity
+//   metadata (flags & 0x8000): varint n, n × (varint id, table), table;
+//     table: varint entries × (u8 len, name, varint len, value),
+//            varint subs × (u8 len, name, table)
+//   sequential (method 0): varint faces, varint points (u32 before 2.2)
+//   edgebreaker (method 1): u8 traversal, [varint new vertices before 2.2],
+//     varint vertices, varint faces
+struct DracoCounts {
+  bool known = false;       // false: a layout this parser does not follow
+  uint64_t faces = 0, points = 0;
+  size_t faces_at = 0, points_at = 0;  // byte offsets of the two counts
+};
+
+class DracoHeaderReader {
+ public:
+  explicit DracoHeaderReader(std::string_view b) : b_(b) {}
+  size_t at() const { return at_; }
+  bool skip(uint64_t n) {
+    if (n > b_.size() - at_) return false;
+    at_ += n;
+    return true;
+  }
+  bool u8(uint64_t& v) {
+    if (at_ >= b_.size()) return false;
+    v = static_cast<uint8_t>(b_[at_++]);
+    return true;
+  }
+  bool u32(uint64_t& v) {
+    v = 0;
+    for (int k = 0; k < 4; ++k) {
+      uint64_t byte = 0;
+      if (!u8(byte)) return false;
+      v |= byte << (8 * k);
+    }
+    return true;
+  }
+  bool varint(uint64_t& v) {
+    v = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      uint64_t byte = 0;
+      if (!u8(byte)) return false;
+      v |= (byte & 0x7f) << shift;
+      if (!(byte & 0x80)) return true;
+    }
+    return false;
+  }
+  // One metadata table; depth bounds the nesting (libdraco allows any).
+  bool metadata(int depth) {
+    uint64_t n = 0, len = 0;
+    if (depth > 32 || !varint(n)) return false;
+    for (uint64_t i = 0; i < n; ++i)
+      if (!u8(len) || !skip(len) || !varint(len) || !skip(len)) return false;
+    if (!varint(n)) return false;
+    for (uint64_t i = 0; i < n; ++i)
+      if (!u8(len) || !skip(len) || !metadata(depth + 1)) return false;
+    return true;
+  }
+
+ private:
+  std::string_view b_;
+  size_t at_ = 0;
+};
+
+DracoCounts draco_counts(std::string_view bytes) {
+  DracoCounts c;
+  DracoHeaderReader r(bytes);
+  uint64_t major = 0, minor = 0, type = 0, method = 0, flags = 0, n = 0, v = 0;
+  if (!r.skip(5) || !r.u8(major) || !r.u8(minor) || !r.u8(type) || !r.u8(method) || !r.u8(flags) ||
+      !r.u8(v))
+    return c;
+  flags |= v << 8;
+  if (major != 2 || type != draco::TRIANGULAR_MESH) return c;
+  if (flags & 0x8000) {
+    if (!r.varint(n)) return c;
+    for (uint64_t i = 0; i < n; ++i)
+      if (!r.varint(v) || !r.metadata(0)) return c;
+    if (!r.metadata(0)) return c;
+  }
+  const bool old = minor < 2;
+  auto count = [&](uint64_t& out, size_t& at) {
+    at = r.at();
+    return old ? r.u32(out) : r.varint(out);
+  };
+  if (method == 0) {
+    c.known = count(c.faces, c.faces_at) && count(c.points, c.points_at);
+  } else if (method == 1) {
+    if (!r.u8(v) || (old && !r.varint(v))) return c;
+    c.known = count(c.points, c.points_at) && count(c.faces, c.faces_at);
+  }
+  return c;
+}
+
+// The heap libdraco may take to decode a mesh of these counts: generously
+// above what it takes for real files (measured: KiB per face, io_draco tests),
+// far below what an unchecked count in the file can make it take.
+uint64_t draco_heap_budget(const DracoCounts& c, size_t input_bytes) {
+  constexpr uint64_t kFixed = 8u << 20, kPerFace = 400, kPerPoint = 200, kPerInputByte = 16;
+  return kFixed + kPerFace * c.faces + kPerPoint * c.points + kPerInputByte * input_bytes;
+}
+
+// libdraco's decode under a heap budget: a file whose inner counts would make
+// libdraco take more than `budget` bytes is refused as TOO_LARGE when the
+// first allocation past it is refused, before libdraco fills it.
+Result<std::unique_ptr<draco::Mesh>> decode_draco_mesh(const ReadInput& in, uint64_t budget,
+                                                        const DracoCounts& counts) {
+  std::unique_ptr<draco::Mesh> dm;
+  std::string failure;
+  bool exceeded = false;
+  uint64_t refused = 0;
+  try {
+    HeapBudget heap(budget);
+    try {
+      draco::DecoderBuffer buffer;
+      buffer.Init(in.bytes.data(), in.bytes.size());
+      auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
+      if (!type.ok()) {
+        failure = type.status().error_msg();
+      } else if (type.value() != draco::TRIANGULAR_MESH) {
+        return io_error(ErrorCode::kParseError, in.source, "the Draco file holds a point cloud, not a mesh");
+      } else {
+        draco::Decoder decoder;
+        auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
+        if (decoded.ok()) dm = std::move(decoded).value();
+        else failure = decoded.status().error_msg();
+      }
+    } catch (const std::bad_alloc&) {
+      failure = "out of memory";
+    }
+    exceeded = heap.exceeded();
+    refused = heap.refused_bytes();
+  } catch (const std::exception& e) {
+    return io_error(ErrorCode::kParseError, in.source, std::string("draco: ") + e.what());
+  }
+  if (exceeded)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    "draco: decoding wanted more than " + std::to_string(budget) +
+                        " bytes of memory (an allocation of " + std::to_string(refused) +
+                        " bytes was refused), the bound for the " + std::to_string(counts.faces) +
+                        " faces and " + std::to_string(counts.points) + " points its header declares and " +
+                        std::to_string(in.bytes.size()) + " bytes of input: a count inside the file is out of proportion");
+  if (!failure.empty() && failure == "out of memory")
+    return io_error(ErrorCode::kTooLarge, in.source, "draco: out of memory while decoding");
+  if (!failure.empty()) return io_error(ErrorCode::kParseError, in.source, "draco: " + failure);
+  if (!dm) return io_error(ErrorCode::kParseError, in.source, "draco: no mesh decoded");
+  return dm;
+}
+
 }  // namespace
 
 Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& options) {
   if (in.bytes.size() < 5 || in.bytes.substr(0, 5) != "DRACO")
     return io_error(ErrorCode::kParseError, in.source, "byte 0: not a Draco file (no 'DRACO' magic)");
-  std::unique_ptr<draco::Mesh> dm;
-  try {
-    draco::DecoderBuffer buffer;
-    buffer.Init(in.bytes.data(), in.bytes.size());
-    auto type = draco::Decoder::GetEncodedGeometryType(&buffer);
-    if (!type.ok())
-      return io_error(ErrorCode::kParseError, in.source, std::string("draco: ") + type.status().error_msg());
-    if (type.value() != draco::TRIANGULAR_MESH)
-      return io_error(ErrorCode::kParseError, in.source, "the Draco file holds a point cloud, not a mesh");
-    draco::Decoder decoder;
-    auto decoded = decoder.DecodeMeshFromBuffer(&buffer);
-    if (!decoded.ok())
-      return io_error(ErrorCode::kParseError, in.source,
-                      std::string("draco: ") + decoded.status().error_msg());
-    dm = std::move(decoded).value();
-  } catch (const std::bad_alloc&) {
-    return io_error(ErrorCode::kTooLarge, in.source, "draco: out of memory while decoding");
-  } catch (const std::exception& e) {
-    return io_error(ErrorCode::kParseError, in.source, std::string("draco: ") + e.what());
-  }
-  if (!dm) return io_error(ErrorCode::kParseError, in.source, "draco: no mesh decoded");
+  DracoCounts counts = draco_counts(in.bytes);
+  if (counts.known && counts.faces > options.max_faces)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    "byte " + std::to_string(counts.faces_at) + ": the Draco header declares " +
+                        std::to_string(counts.faces) + " faces, more than the limit " +
+                        std::to_string(options.max_faces));
+  if (counts.known && counts.points > options.max_vertices)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    "byte " + std::to_string(counts.points_at) + ": the Draco header declares " +
+                        std::to_string(counts.points) + " points, more than the limit " +
+                        std::to_string(options.max_vertices));
+  if (!counts.known) counts.faces = options.max_faces, counts.points = options.max_vertices;
+  auto decoded = decode_draco_mesh(in, draco_heap_budget(counts, in.bytes.size()), counts);
+  if (!decoded) return decoded.error();
+  std::unique_ptr<draco::Mesh> dm = std::move(*decoded);
   const uint64_t nf = dm->num_faces(), np = dm->num_points();
   if (nf > options.max_faces)
     return io_error(ErrorCode::kTooLarge, in.source,

@@ -190,7 +190,8 @@ TEST(IoObj, ManyMaterialNamesCostTheInputPlusLittle) {
   // Found profiling the read_obj fuzzer: each `usemtl` name no MTL defines
   // cost a tinyobj::material_t (1.8 KB), so a 29 MB file of distinct names
   // took 5.8 GB. 500,000 names (about 7 MB of text), then a tetrahedron:
-  // 1.4 GB before, 62 MB after (the names' maps; issue 23 asks 4x, not met here).
+  // 1.4 GB before, 62 MB with the names in maps and sets, 7.8 MB now (one
+  // sorted view into the text per name). Issue 23's bound: 4x the input.
   std::string text = kTetra;
   for (int i = 0; i < 500'000; ++i) text += "usemtl m" + std::to_string(i) + "\n";
   text += "f 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
@@ -202,8 +203,29 @@ TEST(IoObj, ManyMaterialNamesCostTheInputPlusLittle) {
   ASSERT_EQ(r->palette.entries.size(), 1u);
   EXPECT_EQ(r->palette.entries[0].name, "m499999");  // the last usemtl before the faces
   const long text_kib = static_cast<long>(text.size() / 1024);
-  EXPECT_LT(growth, 12 * text_kib) << "peak RSS growth " << growth << " KiB";
+  EXPECT_LT(growth, 4 * text_kib) << "peak RSS growth " << growth << " KiB";
   std::printf("[ memory ] %ld KiB of text, peak RSS growth %ld KiB\n", text_kib, growth);
+}
+
+TEST(IoObj, ManyUsedMaterialNamesCostTheInputPlusTheMeshAndPalette) {
+  // Each of 200,000 distinct names used by one face: every name becomes a
+  // label with a palette entry (part of what the reader returns).
+  std::string text = kTetra;
+  for (int i = 0; i < 200'000; ++i) text += "usemtl m" + std::to_string(i) + "\nf 1 3 2\n";
+  Result<AttributedMesh> r = AttributedMesh{};
+  const long growth = peak_rss_growth_kib([&] { r = read(text); });
+  if (growth < 0) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs)";
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  ASSERT_EQ(r->palette.entries.size(), 200'000u);
+  const auto& m = r->mesh;
+  size_t output = m.positions.capacity() * sizeof(Vec3) + m.triangles.capacity() * sizeof(Tri) +
+                  m.face_labels.capacity() * sizeof(uint32_t);
+  for (const auto& e : r->palette.entries) output += sizeof e + e.name.capacity() + 1;
+  const long text_kib = static_cast<long>(text.size() / 1024), output_kib = static_cast<long>(output / 1024);
+  // 4x the text plus what is returned, plus 2 MiB of allocator slack.
+  EXPECT_LT(growth, 4 * text_kib + output_kib + 2048) << "peak RSS growth " << growth << " KiB";
+  std::printf("[ memory ] %ld KiB of text, output %ld KiB, peak RSS growth %ld KiB\n", text_kib,
+              output_kib, growth);
 }
 
 }  // namespace

@@ -389,13 +389,19 @@ void triangulate_polygon(const std::vector<Vec3>& positions, const std::vector<u
 }
 
 void finish_palette(AttributedMesh& mesh) {
-  std::unordered_map<uint32_t, size_t> index;
-  for (size_t i = 0; i < mesh.palette.entries.size(); ++i)
-    index.emplace(mesh.palette.entries[i].label, i);
+  // (label, index) sorted: the first entry of a label wins. 8 bytes an entry,
+  // not a hash node: an OBJ may hold a label per face.
+  auto& entries = mesh.palette.entries;
+  std::vector<std::pair<uint32_t, uint32_t>> index(entries.size());
+  for (size_t i = 0; i < entries.size(); ++i) index[i] = {entries[i].label, static_cast<uint32_t>(i)};
+  std::sort(index.begin(), index.end());
   Palette out;
-  for (uint32_t l : used_labels(mesh.mesh)) {
-    auto it = index.find(l);
-    if (it != index.end()) out.entries.push_back(mesh.palette.entries[it->second]);
+  const std::vector<uint32_t> used = used_labels(mesh.mesh);
+  out.entries.reserve(used.size());
+  auto it = index.begin();
+  for (uint32_t l : used) {
+    while (it != index.end() && it->first < l) ++it;
+    if (it != index.end() && it->first == l) out.entries.push_back(std::move(entries[it->second]));
     else out.entries.push_back({l, "label " + std::to_string(l), default_color(l)});
   }
   mesh.palette = std::move(out);

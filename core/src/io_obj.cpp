@@ -40,7 +40,9 @@ constexpr size_t kMaxPolygonVertices = 255;
 
 struct Prescan {
   std::vector<std::string> mtllibs;  // in order of appearance, deduplicated
-  std::vector<std::string> usemtl;   // names, in order of first appearance
+  // `usemtl` names, sorted and unique: views into the text (16 bytes a
+  // statement at most, which is at least 7 bytes long: no copies, no nodes).
+  std::vector<std::string_view> usemtl;
   uint64_t vertices = 0, triangles = 0;  // `v` statements; triangles the `f` statements make
 };
 
@@ -86,12 +88,18 @@ void for_each_word(std::string_view rest, Fn fn) {
   }
 }
 
+// The name of a `usemtl` statement: tinyobjloader's, the first word after it.
+std::string_view usemtl_name(std::string_view line) {
+  const std::string_view rest = skip_space(line.substr(6));
+  return rest.substr(0, std::min(rest.find_first_of(" \t\r"), rest.size()));
+}
+
 // One pass before anything is parsed: line lengths, polygon sizes and the
 // vertex and triangle counts against the limits, plus the MTL names.
 Result<Prescan> prescan(const ReadInput& in, const ReadOptions& options) {
   Prescan p;
   std::optional<Error> error;
-  std::set<std::string> seen_names, seen_libs;
+  std::set<std::string> seen_libs;
   for_each_line(in.bytes, [&](std::string_view line, size_t no, size_t raw_length) {
     if (raw_length > kMaxLineBytes) {
       error = io_error(ErrorCode::kTooLarge, in.source,
@@ -118,9 +126,8 @@ Result<Prescan> prescan(const ReadInput& in, const ReadOptions& options) {
       if (error) return false;
       p.triangles += n - 2;
     } else if (line.substr(0, 6) == "usemtl") {  // tinyobjloader: name = first word after it
-      std::string_view rest = skip_space(line.substr(6));
-      std::string name(rest.substr(0, std::min(rest.find_first_of(" \t\r"), rest.size())));
-      if (seen_names.insert(name).second) p.usemtl.push_back(name);
+      const std::string_view name = usemtl_name(line);
+      if (p.usemtl.empty() || p.usemtl.back() != name) p.usemtl.push_back(name);
     } else if (line.size() > 6 && line.substr(0, 6) == "mtllib" && (line[6] == ' ' || line[6] == '\t')) {
       // tinyobjloader: file names split at spaces, '\' escapes a space
       std::string cur;
@@ -140,6 +147,9 @@ Result<Prescan> prescan(const ReadInput& in, const ReadOptions& options) {
     return true;
   });
   if (error) return *error;
+  std::sort(p.usemtl.begin(), p.usemtl.end());
+  p.usemtl.erase(std::unique(p.usemtl.begin(), p.usemtl.end()), p.usemtl.end());
+  p.usemtl.shrink_to_fit();
   if (p.vertices > options.max_vertices)
     return io_error(ErrorCode::kTooLarge, in.source,
                     std::to_string(p.vertices) + " vertices, more than the limit " +
@@ -235,7 +245,8 @@ Result<uint32_t> face_index(std::string_view word, uint64_t before, uint64_t tot
 
 // The `f` statements into triangles, each with the material of the last
 // `usemtl` before it (-1: none, or a name with no material).
-Status read_faces(const ReadInput& in, const std::map<std::string, int>& material_ids, TriMesh& mesh,
+template <class MaterialId>
+Status read_faces(const ReadInput& in, const MaterialId& material_id, TriMesh& mesh,
                   std::vector<int>& face_material) {
   const uint64_t total = mesh.positions.size();
   uint64_t before = 0;
@@ -248,9 +259,7 @@ Status read_faces(const ReadInput& in, const std::map<std::string, int>& materia
     if (is_statement(line, "v")) {
       ++before;
     } else if (line.substr(0, 6) == "usemtl") {
-      std::string_view rest = skip_space(line.substr(6));
-      auto it = material_ids.find(std::string(rest.substr(0, std::min(rest.find_first_of(" \t\r"), rest.size()))));
-      material = it == material_ids.end() ? -1 : it->second;
+      material = material_id(usemtl_name(line));
     } else if (is_statement(line, "f")) {
       poly.clear();
       for_each_word(line.substr(2), [&](std::string_view word) {
@@ -294,7 +303,7 @@ std::string shift_line_numbers(const std::string& msg, int by) {
 
 class Materials : public tinyobj::MaterialReader {
  public:
-  Materials(const Prescan& scan, std::filesystem::path dir, uint64_t max_bytes)
+  Materials(Prescan& scan, std::filesystem::path dir, uint64_t max_bytes)
       : scan_(scan), dir_(std::move(dir)), max_bytes_(max_bytes) {}
 
   // Called for each `mtllib` name; the synthetic first one loads everything.
@@ -304,24 +313,29 @@ class Materials : public tinyobj::MaterialReader {
     if (!dir_.empty()) {
       for (const auto& lib : scan_.mtllibs) load(dir_ / lib, materials, map, warn);
     }
-    // A name no MTL defines gets an index past the materials and no
-    // material_t (1.8 KB each: a file of distinct `usemtl` lines would
-    // cost 100x its size).
-    ids_ = *map;
-    for (const auto& name : scan_.usemtl) {
-      if (map->count(name)) continue;
-      ids_.emplace(name, static_cast<int>(materials->size() + placeholders_.size()));
-      placeholders_.push_back(name);
-    }
+    // A name no MTL defines gets an index past the materials, its place in
+    // the sorted names, and no material_t (1.8 KB each: a file of distinct
+    // `usemtl` lines would cost 100x its size) nor a map node.
+    mtl_ids_.insert(map->begin(), map->end());
+    placeholders_ = std::move(scan_.usemtl);
+    std::erase_if(placeholders_, [&](std::string_view n) { return mtl_ids_.count(n) != 0; });
+    placeholders_.shrink_to_fit();
     first_placeholder_ = materials->size();
     return true;
   }
 
-  // usemtl name -> material index, every name of the text included.
-  const std::map<std::string, int>& ids() const { return ids_; }
+  // usemtl name -> material index (-1: none), every name of the text included.
+  int id(std::string_view name) const {
+    if (auto it = mtl_ids_.find(name); it != mtl_ids_.end()) return it->second;
+    auto it = std::lower_bound(placeholders_.begin(), placeholders_.end(), name);
+    if (it == placeholders_.end() || *it != name) return -1;
+    return static_cast<int>(first_placeholder_ + static_cast<size_t>(it - placeholders_.begin()));
+  }
+  // The number of material indices: loaded materials, then the names no MTL defines.
+  size_t num_ids() const { return first_placeholder_ + placeholders_.size(); }
 
   // The name of a material index past the loaded materials, else nullptr.
-  const std::string* placeholder(int id) const {
+  const std::string_view* placeholder(int id) const {
     if (id < 0 || static_cast<size_t>(id) < first_placeholder_) return nullptr;
     const size_t i = static_cast<size_t>(id) - first_placeholder_;
     return i < placeholders_.size() ? &placeholders_[i] : nullptr;
@@ -354,12 +368,12 @@ class Materials : public tinyobj::MaterialReader {
     }
   }
 
-  const Prescan& scan_;
+  Prescan& scan_;
   std::filesystem::path dir_;
   uint64_t max_bytes_;
-  std::vector<std::string> placeholders_;  // names no MTL defines, by index - first_placeholder_
+  std::vector<std::string_view> placeholders_;  // names no MTL defines, sorted, by index - first_placeholder_
   size_t first_placeholder_ = 0;
-  std::map<std::string, int> ids_;
+  std::map<std::string, int, std::less<>> mtl_ids_;  // the MTL materials' names
   std::vector<std::string> missing_;
 };
 
@@ -384,7 +398,7 @@ bool parse_u32(const std::string& s, uint32_t& out) {
 Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options) {
   auto scanned = prescan(in, options);
   if (!scanned) return scanned.error();
-  const Prescan& scan = scanned.value();
+  Prescan& scan = scanned.value();
   const std::string first_line = std::string("mtllib ") + kSyntheticMtl + "\n";
   StatementFilter filter(first_line, in.bytes);
   std::istream stream(&filter);
@@ -419,34 +433,40 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
   std::vector<int> face_material;  // per triangle
   mesh.triangles.reserve(scan.triangles);
   face_material.reserve(scan.triangles);
-  if (Status st = read_faces(in, reader.ids(), mesh, face_material); !st.ok()) return st.error();
+  auto material_id = [&](std::string_view name) { return reader.id(name); };
+  if (Status st = read_faces(in, material_id, mesh, face_material); !st.ok()) return st.error();
 
   // Labels: a material's `volseg_label` when it has one (our own MTL), else
   // the smallest free value in order of first use; no material -> "default".
+  // Per material index + 1 (0: no material), 5 bytes each, no nodes.
   std::vector<int> order;
-  std::set<int> seen;
-  for (int id : face_material)
-    if (seen.insert(id).second) order.push_back(id);
-  std::map<int, uint32_t> label_of;
-  std::set<uint32_t> taken;
+  std::vector<uint32_t> label_of(reader.num_ids() + 1);
+  std::vector<char> has_label(reader.num_ids() + 1, 0);
+  {
+    std::vector<char> seen(reader.num_ids() + 1, 0);
+    for (int id : face_material)
+      if (!seen[static_cast<size_t>(id + 1)]++) order.push_back(id);
+  }
+  std::set<uint32_t> taken;  // `volseg_label` values of the MTL materials used
   for (int id : order) {
     if (id < 0 || id >= static_cast<int>(materials.size())) continue;
     auto it = materials[id].unknown_parameter.find("volseg_label");
     uint32_t l;
-    if (it != materials[id].unknown_parameter.end() && parse_u32(it->second, l) && taken.insert(l).second)
-      label_of[id] = l;
+    if (it != materials[id].unknown_parameter.end() && parse_u32(it->second, l) && taken.insert(l).second) {
+      label_of[static_cast<size_t>(id + 1)] = l;
+      has_label[static_cast<size_t>(id + 1)] = 1;
+    }
   }
   uint32_t next = 0;
   for (int id : order) {
-    if (label_of.count(id)) continue;
+    if (has_label[static_cast<size_t>(id + 1)]) continue;
     while (taken.count(next)) ++next;
-    label_of[id] = next;
-    taken.insert(next);
+    label_of[static_cast<size_t>(id + 1)] = next++;
   }
   for (int id : order) {
-    const uint32_t l = label_of[id];
-    if (const std::string* name = reader.placeholder(id)) {
-      out.palette.entries.push_back({l, *name, default_color(l)});
+    const uint32_t l = label_of[static_cast<size_t>(id + 1)];
+    if (const std::string_view* name = reader.placeholder(id)) {
+      out.palette.entries.push_back({l, std::string(*name), default_color(l)});
       continue;
     }
     if (id < 0 || id >= static_cast<int>(materials.size())) {
@@ -464,7 +484,8 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
     out.palette.entries.push_back({l, name, c});
   }
   mesh.face_labels.resize(face_material.size());
-  for (size_t f = 0; f < face_material.size(); ++f) mesh.face_labels[f] = label_of[face_material[f]];
+  for (size_t f = 0; f < face_material.size(); ++f)
+    mesh.face_labels[f] = label_of[static_cast<size_t>(face_material[f] + 1)];
   finish_palette(out);
   return out;
 }

@@ -388,6 +388,31 @@ void triangulate_polygon(const std::vector<Vec3>& positions, const std::vector<u
   fan(rest);
 }
 
+namespace {
+
+// used_labels(mesh), without its sorted copy of every face's label when each
+// label is one of `index` (sorted (label, entry) pairs): a flag an entry.
+std::vector<uint32_t> labels_used(const TriMesh& mesh,
+                                  const std::vector<std::pair<uint32_t, uint32_t>>& index) {
+  std::vector<char> flag(index.size(), 0);
+  bool have_last = false;
+  uint32_t last = 0;
+  for (uint32_t l : mesh.face_labels) {
+    if (have_last && l == last) continue;
+    auto it = std::lower_bound(index.begin(), index.end(), std::pair<uint32_t, uint32_t>{l, 0});
+    if (it == index.end() || it->first != l) return used_labels(mesh);  // a label with no entry
+    flag[static_cast<size_t>(it - index.begin())] = 1;
+    have_last = true;
+    last = l;
+  }
+  std::vector<uint32_t> used;
+  for (size_t i = 0; i < index.size(); ++i)
+    if (flag[i]) used.push_back(index[i].first);
+  return used;
+}
+
+}  // namespace
+
 void finish_palette(AttributedMesh& mesh) {
   // (label, index) sorted: the first entry of a label wins. 8 bytes an entry,
   // not a hash node: an OBJ may hold a label per face.
@@ -396,7 +421,7 @@ void finish_palette(AttributedMesh& mesh) {
   for (size_t i = 0; i < entries.size(); ++i) index[i] = {entries[i].label, static_cast<uint32_t>(i)};
   std::sort(index.begin(), index.end());
   Palette out;
-  const std::vector<uint32_t> used = used_labels(mesh.mesh);
+  const std::vector<uint32_t> used = labels_used(mesh.mesh, index);
   out.entries.reserve(used.size());
   auto it = index.begin();
   for (uint32_t l : used) {

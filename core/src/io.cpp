@@ -388,14 +388,45 @@ void triangulate_polygon(const std::vector<Vec3>& positions, const std::vector<u
   fan(rest);
 }
 
+namespace {
+
+// used_labels(mesh), without its sorted copy of every face's label when each
+// label is one of `index` (sorted (label, entry) pairs): a flag an entry.
+std::vector<uint32_t> labels_used(const TriMesh& mesh,
+                                  const std::vector<std::pair<uint32_t, uint32_t>>& index) {
+  std::vector<char> flag(index.size(), 0);
+  bool have_last = false;
+  uint32_t last = 0;
+  for (uint32_t l : mesh.face_labels) {
+    if (have_last && l == last) continue;
+    auto it = std::lower_bound(index.begin(), index.end(), std::pair<uint32_t, uint32_t>{l, 0});
+    if (it == index.end() || it->first != l) return used_labels(mesh);  // a label with no entry
+    flag[static_cast<size_t>(it - index.begin())] = 1;
+    have_last = true;
+    last = l;
+  }
+  std::vector<uint32_t> used;
+  for (size_t i = 0; i < index.size(); ++i)
+    if (flag[i]) used.push_back(index[i].first);
+  return used;
+}
+
+}  // namespace
+
 void finish_palette(AttributedMesh& mesh) {
-  std::unordered_map<uint32_t, size_t> index;
-  for (size_t i = 0; i < mesh.palette.entries.size(); ++i)
-    index.emplace(mesh.palette.entries[i].label, i);
+  // (label, index) sorted: the first entry of a label wins. 8 bytes an entry,
+  // not a hash node: an OBJ may hold a label per face.
+  auto& entries = mesh.palette.entries;
+  std::vector<std::pair<uint32_t, uint32_t>> index(entries.size());
+  for (size_t i = 0; i < entries.size(); ++i) index[i] = {entries[i].label, static_cast<uint32_t>(i)};
+  std::sort(index.begin(), index.end());
   Palette out;
-  for (uint32_t l : used_labels(mesh.mesh)) {
-    auto it = index.find(l);
-    if (it != index.end()) out.entries.push_back(mesh.palette.entries[it->second]);
+  const std::vector<uint32_t> used = labels_used(mesh.mesh, index);
+  out.entries.reserve(used.size());
+  auto it = index.begin();
+  for (uint32_t l : used) {
+    while (it != index.end() && it->first < l) ++it;
+    if (it != index.end() && it->first == l) out.entries.push_back(std::move(entries[it->second]));
     else out.entries.push_back({l, "label " + std::to_string(l), default_color(l)});
   }
   mesh.palette = std::move(out);

@@ -50,6 +50,14 @@ double children_peak_mb() {
   return getrusage(RUSAGE_CHILDREN, &r) == 0 ? r.ru_maxrss / 1024.0 : 0;
 }
 
+// User + system CPU seconds of the children waited for (TetGen runs in one).
+double children_cpu_s() {
+  struct rusage r{};
+  if (getrusage(RUSAGE_CHILDREN, &r) != 0) return 0;
+  auto s = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+  return s(r.ru_utime) + s(r.ru_stime);
+}
+
 double load_average() {
   std::ifstream in("/proc/loadavg");
   double l = 0;
@@ -178,6 +186,7 @@ int main(int argc, char** argv) {
                  {"split_tets", seg->discretize.split_tets},
                  {"parts", seg->parts.parts.size()},
                  {"timings_s", report["timings_s"]},
+                 {"timings_cpu_s", report["timings_cpu_s"]},
                  {"total_s", seg->total_seconds},
                  {"peak_rss_mb", std::max(volseg_self_peak, volseg_child_peak)},
                  {"peak_rss_self_mb", volseg_self_peak},
@@ -198,11 +207,13 @@ int main(int argc, char** argv) {
 
   // ---- TetGen alone, same validated input and switches ----
   auto t0 = Clock::now();
+  const double cpu0 = children_cpu_s();
   DiscretizeStats alone_stats;
   auto alone = run_tetgen(validated, options.discretize, ctx, &alone_stats);
-  const double tetgen_s = since(t0);
+  const double tetgen_s = since(t0), tetgen_cpu_s = children_cpu_s() - cpu0;
   if (!alone) return fail("run_tetgen: " + alone.error().to_string());
   run["tetgen_alone"] = {{"seconds", tetgen_s},
+                         {"cpu_seconds", tetgen_cpu_s},
                          {"tets", alone->num_tets()},
                          {"switches", alone_stats.tetgen_switches},
                          {"attempts", alone_stats.tetgen_attempts}};

@@ -153,6 +153,28 @@ double stage_seconds(const Segmentation& seg, const std::string& stage) {
   return sum;
 }
 
+// CPU seconds (user + system) of a stage: this process's threads, and with
+// `children` the TetGen children that ended in it.
+double stage_cpu_seconds(const Segmentation& seg, const std::string& stage, bool self, bool children) {
+  double sum = 0;
+  for (const auto& t : seg.timings)
+    if (t.stage == stage) sum += (self ? t.cpu_seconds : 0) + (children ? t.child_cpu_seconds : 0);
+  return sum;
+}
+
+// report.json "timings_cpu_s": "tetrahedralize" is TetGen's children (every
+// attempt), "label" the rest of stage 1 in this process.
+json cpu_timings_json(const Segmentation& seg) {
+  json j = {{"tetrahedralize", stage_cpu_seconds(seg, "tetrahedralize", false, true)},
+            {"label", stage_cpu_seconds(seg, "tetrahedralize", true, false)}};
+  double total = 0;
+  for (const char* s : {"validate", "partition", "parts", "smooth", "thickness", "extract", "verify", "clearance"})
+    j[s] = stage_cpu_seconds(seg, s, true, true);
+  for (const auto& t : seg.timings) total += t.cpu_seconds + t.child_cpu_seconds;
+  j["total"] = total;
+  return j;
+}
+
 json thickness_json(const std::vector<ThicknessStats>& all, size_t part) {
   if (part >= all.size()) return nullptr;
   const ThicknessStats& t = all[part];
@@ -483,6 +505,7 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                   {"export", export_seconds},
                   {"total", seg.total_seconds + export_seconds}};
   j["timings_s"] = timings;
+  j["timings_cpu_s"] = cpu_timings_json(seg);
   j["assembly"] = assembly_json(seg, options);
   j["quality"] = options.verify ? check_json(seg.check) : json(nullptr);
   j["partition"] = {{"fixed_tets", seg.partition.fixed_tets},

@@ -8,15 +8,31 @@
 namespace volseg {
 namespace {
 
+// User + system CPU seconds of this process (every thread) or of its
+// children that have ended and been waited for (TetGen, discretize.h).
+double cpu_seconds(int who) {
+  struct rusage r{};
+  if (getrusage(who, &r) != 0) return 0;
+  auto s = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+  return s(r.ru_utime) + s(r.ru_stime);
+}
+
 class Stopwatch {
  public:
-  Stopwatch() : start_(std::chrono::steady_clock::now()) {}
+  Stopwatch()
+      : start_(std::chrono::steady_clock::now()),
+        cpu_(cpu_seconds(RUSAGE_SELF)),
+        child_cpu_(cpu_seconds(RUSAGE_CHILDREN)) {}
   double seconds() const {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  }
+  StageTiming timing(const char* stage) const {
+    return {stage, seconds(), cpu_seconds(RUSAGE_SELF) - cpu_, cpu_seconds(RUSAGE_CHILDREN) - child_cpu_};
   }
 
  private:
   std::chrono::steady_clock::time_point start_;
+  double cpu_, child_cpu_;
 };
 
 }  // namespace
@@ -39,7 +55,7 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
   auto timed = [&](const char* stage, auto&& fn) {
     Stopwatch sw;
     auto result = fn();
-    seg.timings.push_back({stage, sw.seconds()});
+    seg.timings.push_back(sw.timing(stage));
     return result;
   };
 
@@ -125,7 +141,7 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
   if (options.verify) {
     Stopwatch sw;
     seg.check = check_partset(seg.parts, tets, seg.input.mesh, options.verify_options);
-    seg.timings.push_back({"verify", sw.seconds()});
+    seg.timings.push_back(sw.timing("verify"));
   }
   // Fit clearance on the part surfaces (clearance.h): the checks above saw
   // the exact parts, apply_clearance checks the shrunk ones and the plan.

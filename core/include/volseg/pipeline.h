@@ -43,7 +43,9 @@ struct SegmentOptions {
 struct StageTiming {
   std::string stage;  // "validate", "tetrahedralize", "partition", "parts", "thickness",
                       // "smooth", "extract", "verify", "clearance"
-  double seconds = 0;
+  double seconds = 0;          // wall clock
+  double cpu_seconds = 0;      // user + system CPU of this process, all its threads
+  double child_cpu_seconds = 0;  // user + system CPU of the children that ended in it (TetGen)
 };
 
 struct Segmentation {

@@ -1,7 +1,11 @@
 #include "volseg/tet_mesh.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
-#include <unordered_map>
+#include <cstdint>
+#include <span>
 
 namespace volseg {
 
@@ -29,38 +33,82 @@ double total_volume(const TetMesh& mesh) {
   return sum;
 }
 
-void build_neighbors(TetMesh& mesh) {
-  struct Key {
-    uint32_t a, b, c;
-    bool operator==(const Key&) const = default;
+namespace {
+
+using Face = std::array<uint32_t, 3>;
+
+Face sorted_face(const std::array<uint32_t, 4>& t, int f) {
+  Face v{t[kTetFace[f][0]], t[kTetFace[f][1]], t[kTetFace[f][2]]};
+  if (v[0] > v[1]) std::swap(v[0], v[1]);
+  if (v[1] > v[2]) std::swap(v[1], v[2]);
+  if (v[0] > v[1]) std::swap(v[0], v[1]);
+  return v;
+}
+
+// The tets at each vertex in tet order (a counting sort: offsets, then lists).
+struct VertexTets {
+  std::vector<uint32_t> offset, tets;
+  std::span<const uint32_t> at(uint32_t v) const { return {tets.data() + offset[v], offset[v + 1] - offset[v]}; }
+};
+
+VertexTets vertex_tets(const TetMesh& mesh) {
+  uint32_t nv = 0;
+  for (const auto& t : mesh.tets) nv = std::max({nv, t[0] + 1, t[1] + 1, t[2] + 1, t[3] + 1});
+  VertexTets s;
+  s.offset.assign(static_cast<size_t>(nv) + 1, 0);
+  auto each_corner = [&](const std::array<uint32_t, 4>& t, auto&& fn) {
+    for (int k = 0; k < 4; ++k)  // a repeated corner counts once
+      if (std::find(t.begin(), t.begin() + k, t[k]) == t.begin() + k) fn(t[k]);
   };
-  struct KeyHash {
-    size_t operator()(const Key& k) const {
-      return (static_cast<size_t>(k.a) * 73856093u) ^ (static_cast<size_t>(k.b) * 19349663u) ^
-             (static_cast<size_t>(k.c) * 83492791u);
+  for (const auto& t : mesh.tets) each_corner(t, [&](uint32_t v) { ++s.offset[v + 1]; });
+  for (size_t v = 0; v < nv; ++v) s.offset[v + 1] += s.offset[v];
+  s.tets.resize(s.offset[nv]);
+  std::vector<uint32_t> fill(s.offset.begin(), s.offset.end() - 1);
+  for (uint32_t t = 0; t < mesh.tets.size(); ++t) each_corner(mesh.tets[t], [&](uint32_t v) { s.tets[fill[v]++] = t; });
+  return s;
+}
+
+// The faces whose smallest corner is v (every face of v's tets that has it
+// so), as (other two corners, tet, local face) in that order: the tets with
+// one face, in (tet, local face) order, are paired first with second, third
+// with fourth (two in a valid mesh), as a single pass pairing open faces
+// would pair them.
+struct FaceUse {
+  uint32_t b, c, tet, local;
+  auto operator<=>(const FaceUse&) const = default;
+};
+
+void pair_faces_at(TetMesh& mesh, std::span<const uint32_t> star, uint32_t v, std::vector<FaceUse>& uses) {
+  uses.clear();
+  for (uint32_t t : star)
+    for (uint32_t f = 0; f < 4; ++f) {
+      const Face k = sorted_face(mesh.tets[t], static_cast<int>(f));
+      if (k[0] == v) uses.push_back({k[1], k[2], t, f});
     }
-  };
-  mesh.neighbors.assign(mesh.tets.size(), {-1, -1, -1, -1});
-  std::unordered_map<Key, uint64_t, KeyHash> open;
-  open.reserve(mesh.tets.size() * 2);
-  for (uint32_t t = 0; t < mesh.tets.size(); ++t) {
-    for (int f = 0; f < 4; ++f) {
-      std::array<uint32_t, 3> v{mesh.tets[t][kTetFace[f][0]], mesh.tets[t][kTetFace[f][1]],
-                                mesh.tets[t][kTetFace[f][2]]};
-      std::sort(v.begin(), v.end());
-      Key k{v[0], v[1], v[2]};
-      auto it = open.find(k);
-      if (it == open.end()) {
-        open.emplace(k, (static_cast<uint64_t>(t) << 2) | f);
-      } else {
-        uint32_t t2 = static_cast<uint32_t>(it->second >> 2);
-        int f2 = static_cast<int>(it->second & 3);
-        mesh.neighbors[t][f] = static_cast<int32_t>(t2);
-        mesh.neighbors[t2][f2] = static_cast<int32_t>(t);
-        open.erase(it);
-      }
+  std::sort(uses.begin(), uses.end());
+  for (size_t i = 0; i < uses.size();) {
+    size_t j = i + 1;
+    while (j < uses.size() && uses[j].b == uses[i].b && uses[j].c == uses[i].c) ++j;
+    for (size_t k = i; k < j; ++k) {
+      const size_t partner = (k - i) ^ 1;
+      mesh.neighbors[uses[k].tet][uses[k].local] =
+          i + partner < j ? static_cast<int32_t>(uses[i + partner].tet) : -1;
     }
+    i = j;
   }
+}
+
+}  // namespace
+
+void build_neighbors(TetMesh& mesh) {
+  const VertexTets stars = vertex_tets(mesh);
+  mesh.neighbors.resize(mesh.tets.size());
+  const size_t nv = stars.offset.size() - 1;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, nv, 1024), [&](const tbb::blocked_range<size_t>& r) {
+    std::vector<FaceUse> uses;
+    for (size_t v = r.begin(); v < r.end(); ++v)
+      pair_faces_at(mesh, stars.at(static_cast<uint32_t>(v)), static_cast<uint32_t>(v), uses);
+  });
 }
 
 }  // namespace volseg

@@ -91,6 +91,10 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
   star_.resize(m.positions.size());
   outers_.resize(m.positions.size());
   dead_.assign(m.tets.size(), 0);
+  std::vector<uint32_t> degree(m.positions.size(), 0);  // reserved: no regrowth
+  for (const auto& t : m.tets)
+    for (uint32_t v : t) ++degree[v];
+  for (size_t v = 0; v < degree.size(); ++v) star_[v].reserve(degree[v]);
   for (uint32_t t = 0; t < m.tets.size(); ++t)
     for (uint32_t v : m.tets[t]) star_[v].push_back(t);
   for (const BoundaryFace& bf : m.boundary) {
@@ -407,18 +411,22 @@ std::vector<std::array<uint32_t, 3>> Collapser::flat_part_faces() const {
   std::vector<std::array<uint32_t, 3>> out;
   for (const Outer& of : outer_)
     if (of.alive && flat_in_float32(of.v)) out.push_back(of.v);
-  std::vector<std::pair<Key, uint32_t>> faces;  // every alive tet's faces, with its region
+  // The alive tets' flat faces, with their regions (flatness is the sorted
+  // corners', so both copies of a face are in or out; few are flat).
+  std::vector<std::pair<Key, uint32_t>> faces;
   for (uint32_t t = 0; t < m_.tets.size(); ++t) {
     if (dead_[t]) continue;
     const auto& tt = m_.tets[t];
-    for (int f = 0; f < 4; ++f)
-      faces.push_back({key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]), region_[t]});
+    for (int f = 0; f < 4; ++f) {
+      const Key k = key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]);
+      if (flat_in_float32({k[0], k[1], k[2]})) faces.push_back({k, region_[t]});
+    }
   }
   std::sort(faces.begin(), faces.end());
   for (size_t i = 0; i + 1 < faces.size(); ++i)
     if (faces[i].first == faces[i + 1].first && faces[i].second != faces[i + 1].second) {
       const Key& k = faces[i].first;
-      if (flat_in_float32({k[0], k[1], k[2]})) out.push_back({k[0], k[1], k[2]});
+      out.push_back({k[0], k[1], k[2]});
     }
   return out;
 }

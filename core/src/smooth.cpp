@@ -710,7 +710,7 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
     for (uint32_t v : verts)
       for (uint32_t k = vt_off_[v]; k < vt_off_[v + 1]; ++k)
         if (tet_stamp_[vt_[k]] != stamp_) tet_stamp_[vt_[k]] = stamp_, cand.push_back(vt_[k]);
-    std::sort(cand.begin(), cand.end());
+    // No sort: the vertices pulled back are sorted below, whatever cand's order.
   };
   gather(moved);
   std::vector<uint8_t> bad;

@@ -4,6 +4,7 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -555,8 +556,11 @@ Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness,
   std::vector<Vec3> target = base;
   if (o_.method == SmoothMethod::kDifferentialEvolution) {
     // Eq. 8: candidate v'_i = v_i + alpha_i d_i, alpha_i in [0, 2] (the genes).
+    // One candidate buffer per thread, not a copy of base per evaluation:
+    // every evaluation rewrites all free vertices, the others stay base's.
+    tbb::enumerable_thread_specific<std::vector<Vec3>> scratch([&] { return base; });
     auto f = [&](std::span<const double> alpha) {
-      std::vector<Vec3> p = base;
+      std::vector<Vec3>& p = scratch.local();
       for (size_t k = 0; k < m.free.size(); ++k) p[m.free[k]] = add(base[m.free[k]], scale(d[k], alpha[k]));
       return fitness(m, p, o_.gamma);
     };

@@ -82,6 +82,48 @@ def extract_ratio(r):
     return None if t is None or not tg > 0 else t / tg
 
 
+REST = ["label", "partition", "parts", "smooth", "thickness", "extract", "verify"]
+
+
+def rest_ratio(r):
+    """Issue 25: the pipeline but TetGen and validation (wall) over TetGen alone."""
+    t = r["volseg"]["timings_s"]
+    return sum(t.get(s) or 0 for s in REST) / r["tetgen_alone"]["seconds"]
+
+
+def rest_profile(w, big):
+    """Per-stage CPU (user + system) of the rest of the pipeline at >= 1M tets,
+    against TetGen's CPU in the same run (runs with report.json timings_cpu_s)."""
+    prof = [r for r in big if r["volseg"].get("timings_cpu_s") and r["tetgen_alone"].get("cpu_seconds")]
+    w("## The rest of the pipeline against TetGen (issue 25)\n")
+    w("Goal: every stage but TetGen (label, partition, parts, smooth, thickness, extract, verify) "
+      "<= 0.3x TetGen alone at >= 1M tets, in the same run. Wall seconds (all runs at >= 1M tets):\n")
+    w("| run | tets | TetGen alone s | rest s | rest / TetGen | " + " | ".join(s + " s" for s in REST) + " |")
+    w("| --- " * (5 + len(REST)) + "|")
+    for r in big:
+        t = r["volseg"]["timings_s"]
+        w("| %s | %s | %.1f | %.1f | %.2f | %s |" % (
+            r["name"], fmt(r["volseg"]["tets"]), r["tetgen_alone"]["seconds"],
+            sum(t.get(s) or 0 for s in REST), rest_ratio(r), " | ".join("%.2f" % (t.get(s) or 0) for s in REST)))
+    if not prof:
+        w("")
+        return
+    w("\nCPU seconds (user + system, every thread; report.json `timings_cpu_s`), and each over "
+      "TetGen's CPU: TetGen alone, and (own) the TetGen child inside volseg's stage 1. CPU time "
+      "is less inflated than wall time by the other jobs on the machine:\n")
+    w("| run | TetGen alone CPU s | own TetGen CPU s | rest CPU s | rest / TetGen | rest / own TetGen | "
+      + " | ".join(s + " CPU s (/ TetGen)" for s in REST) + " |")
+    w("| --- " * (6 + len(REST)) + "|")
+    for r in prof:
+        c = r["volseg"]["timings_cpu_s"]
+        tg, own = r["tetgen_alone"]["cpu_seconds"], c.get("tetrahedralize") or 0
+        rest = sum(c.get(s) or 0 for s in REST)
+        w("| %s | %.2f | %.2f | %.2f | %.2f | %s | %s |" % (
+            r["name"], tg, own, rest, rest / tg, "%.2f" % (rest / own) if own > 0 else "n/a",
+            " | ".join("%.2f (%.2f)" % (c.get(s) or 0, (c.get(s) or 0) / tg) for s in REST)))
+    w("")
+
+
 def main():
     here = os.path.dirname(os.path.abspath(__file__))
     ap = argparse.ArgumentParser()
@@ -199,6 +241,12 @@ def main():
         goal("extraction / TetGen alone <= 0.25 at >= 1M tets (issue 5)",
              "%d of %d; worst: %s %.2f" % (within, len(big_ext), worst["name"], extract_ratio(worst)),
              within == len(big_ext))
+    if big:
+        worst = max(big, key=rest_ratio)
+        within = sum(1 for r in big if rest_ratio(r) <= 0.3)
+        goal("the rest of the pipeline (all but TetGen and validation) / TetGen alone <= 0.3 at >= 1M "
+             "tets (issue 25)", "%d of %d; worst: %s %.2f" % (within, len(big), worst["name"], rest_ratio(worst)),
+             within == len(big))
     allr = main_runs + scaling_runs
     if allr:
         worst = max(allr, key=lambda r: r["volseg"]["total_over_tetgen"])
@@ -304,6 +352,9 @@ def main():
     w("\nTetGen switches: `%s` (max volume per input), same in volseg's stage 1 and in TetGen alone.\n"
       % (main_runs[0]["tetgen_alone"]["switches"].split("a")[0] + "a<max volume>JnzQ"
          if main_runs else "n/a"))
+
+    if big:
+        rest_profile(w, sorted(big, key=lambda r: r["name"]))
 
     # ---- size asked and switches (issue 25) ----
     sized = [r for r in main_runs + sorted(scaling_runs, key=key) if r.get("tetgen_choice")]

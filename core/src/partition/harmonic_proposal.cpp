@@ -217,6 +217,44 @@ void matvec(const System& S, const std::vector<double>& x, std::vector<double>& 
       tbb::simple_partitioner());
 }
 
+// q = S p and p . q in one pass: the blocks and the order of dot()'s sum.
+double matvec_dot(const System& S, const std::vector<double>& p, std::vector<double>& q) {
+  return tbb::parallel_deterministic_reduce(
+      tbb::blocked_range<size_t>(0, S.n, kGrain), 0.0,
+      [&](const tbb::blocked_range<size_t>& r, double acc) {
+        for (size_t u = r.begin(); u != r.end(); ++u) {
+          double s = 0;
+          for (int32_t k = S.row_start[u]; k < S.row_start[u + 1]; ++k) s += S.val[k] * p[S.col[k]];
+          q[u] = s;
+          acc += p[u] * s;
+        }
+        return acc;
+      },
+      std::plus<double>(), tbb::simple_partitioner());
+}
+
+// One CG step's updates of x, r and z, with r . z and r . r, in one pass
+// (each sum in the blocks and order of dot()).
+std::pair<double, double> step_and_dots(const System& S, double alpha, const std::vector<double>& p,
+                                        const std::vector<double>& q, std::vector<double>& x,
+                                        std::vector<double>& r, std::vector<double>& z) {
+  using Sums = std::pair<double, double>;
+  return tbb::parallel_deterministic_reduce(
+      tbb::blocked_range<size_t>(0, S.n, kGrain), Sums{0.0, 0.0},
+      [&](const tbb::blocked_range<size_t>& rg, Sums acc) {
+        for (size_t i = rg.begin(); i != rg.end(); ++i) {
+          x[i] += alpha * p[i];
+          r[i] -= alpha * q[i];
+          z[i] = S.inv_diag[i] * r[i];
+          acc.first += r[i] * z[i];
+          acc.second += r[i] * r[i];
+        }
+        return acc;
+      },
+      [](const Sums& a, const Sums& b) { return Sums{a.first + b.first, a.second + b.second}; },
+      tbb::simple_partitioner());
+}
+
 void rhs(const System& S, uint32_t region, std::vector<double>& b) {
   b.assign(S.n, 0.0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, S.n, kGrain), [&](const tbb::blocked_range<size_t>& r) {
@@ -268,17 +306,9 @@ Status pcg(const System& S, const std::vector<double>& b, std::vector<double>& x
     if (it % 16 == 0) {
       if (Status s = ctx.check(); !s) return s;
     }
-    matvec(S, p, q);
-    const double alpha = rz / dot(p, q);
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
-      for (size_t i = rg.begin(); i != rg.end(); ++i) {
-        x[i] += alpha * p[i];
-        r[i] -= alpha * q[i];
-        z[i] = S.inv_diag[i] * r[i];
-      }
-    });
-    const double rz_new = dot(r, z);
-    rnorm = std::sqrt(dot(r, r));
+    const double alpha = rz / matvec_dot(S, p, q);
+    const auto [rz_new, rr] = step_and_dots(S, alpha, p, q, x, r, z);
+    rnorm = std::sqrt(rr);
     const double beta = rz_new / rz;
     rz = rz_new;
     tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {

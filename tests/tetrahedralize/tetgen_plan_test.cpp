@@ -74,6 +74,10 @@ TriMesh needle_box(int n) {
   return out;
 }
 
+// A torus of square section 0.7 mm across, 24 segments of 5.2 mm around:
+// coarse, thinner than the tets, and no corner below 8 deg.
+TriMesh thin_ring() { return fixtures::torus_two_bands(20, 0.5, 24, 4).mesh; }
+
 TEST(SurfaceFeatures, MeasuresEdgesAnglesAndCoarseArea) {
   const TriMesh sphere = fixtures::sphere_with_cap().mesh;
   const SurfaceFeatures f = measure_surface(sphere);
@@ -101,9 +105,15 @@ TEST(BoundaryChoice, FineSurfaceKeptCoarseRefinedNeedlesRaced) {
   EXPECT_EQ(coarse.boundary, Boundary::kRefine) << coarse.reason;
   EXPECT_FALSE(coarse.race);
   EXPECT_NE(coarse.reason.find("refined (-q)"), std::string::npos) << coarse.reason;
+  // Coarse and CAD-like: -q stalls at the small angles, so it is kept, no race.
   BoundaryChoice needles = choose_boundary(measure_surface(needle_box(20)), 1.0);
-  EXPECT_TRUE(needles.race) << needles.reason;
-  EXPECT_NE(needles.reason.find("race"), std::string::npos) << needles.reason;
+  EXPECT_EQ(needles.boundary, Boundary::kKeep) << needles.reason;
+  EXPECT_FALSE(needles.race) << needles.reason;
+  EXPECT_NE(needles.reason.find("refined (-r)"), std::string::npos) << needles.reason;
+  // Coarse and thinner than a tet, without slivers: the choice is unclear, both race.
+  BoundaryChoice thin = choose_boundary(measure_surface(thin_ring()), 1.5);
+  EXPECT_TRUE(thin.race) << thin.reason;
+  EXPECT_NE(thin.reason.find("race"), std::string::npos) << thin.reason;
 }
 
 // Few faces, but far finer than the tets and uneven (the collar's 0.13 mm
@@ -190,15 +200,50 @@ TEST(DeliveredCount, SurfaceFinerThanAskedGivesTheFewestAndSaysSo) {
   EXPECT_TRUE(warned) << "no warning gives the smallest size";
 }
 
-TEST(Race, NeedleSurfaceRacesBothAndKeepsOneValidMesh) {
-  const TriMesh box = needle_box(30);
+TEST(Race, ThinCoarseSurfaceRacesBothAndKeepsOneValidMesh) {
   DiscretizeOptions o;
-  o.target_tets = 20'000;
+  o.target_tets = 1'000;
   Context ctx;
-  auto d = discretize(box, o, ctx);
+  auto d = discretize(thin_ring(), o, ctx);
   ASSERT_TRUE(d.ok()) << d.error().to_string();
   EXPECT_EQ(d->stats.tetgen_boundary.rfind("race: ", 0), 0u) << d->stats.tetgen_boundary;
   EXPECT_GE(d->stats.tetgen_attempts, 2);
+  EXPECT_TRUE(no_children());
+}
+
+// The needle box is CAD-like: kept without a race (nothing thrown away).
+TEST(DeliveredCount, NeedleSurfaceKeptWithoutARace) {
+  DiscretizeOptions o;
+  o.target_tets = 20'000;
+  Context ctx;
+  auto d = discretize(needle_box(30), o, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  EXPECT_EQ(d->stats.tetgen_boundary, "keep");
+  EXPECT_EQ(d->stats.race_loser_seconds, 0);
+  EXPECT_EQ(d->stats.discarded_seconds, 0);
+  EXPECT_TRUE(no_children());
+}
+
+// A kept surface much coarser than the tets (a cube of 10 mm faces, 20k tets
+// asked): -Y's first mesh comes out small, since points near the big kept
+// faces would encroach on them. That mesh is refined (-r) to the size, not
+// thrown away and rerun; the boundary still maps to the input faces.
+TEST(DeliveredCount, SmallKeptMeshRefinedNotRerun) {
+  const TriMesh cube = fixtures::cube_six_colors(20, 8).mesh;
+  DiscretizeOptions o;
+  o.target_tets = 20'000;
+  o.boundary = TetgenBoundary::kKeep;
+  Context ctx;
+  auto d = discretize(cube, o, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  EXPECT_TRUE(d->stats.recalibrated);
+  EXPECT_EQ(d->stats.tetgen_switches.rfind("rq", 0), 0u) << d->stats.tetgen_switches;
+  EXPECT_EQ(d->stats.discarded_seconds, 0);
+  const double n = static_cast<double>(d->stats.tetgen_tets) * kSplitGrowth;
+  EXPECT_GE(n, (1 - kCountTolerance) * o.target_tets) << d->stats.tetgen_tets;
+  EXPECT_LE(n, (1 + kCountTolerance) * o.target_tets) << d->stats.tetgen_tets;
+  // The kept boundary: exactly the input's triangles.
+  EXPECT_EQ(d->tets.boundary.size(), cube.triangles.size());
   EXPECT_TRUE(no_children());
 }
 

@@ -11,6 +11,7 @@
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -52,8 +53,29 @@ uint64_t payload_bytes(const WireHeader& h) {
          f * 3 * sizeof(int32_t) + (h.has_markers ? f * sizeof(int32_t) : 0);
 }
 
+// -r's input: a mesh TetGen made, with its boundary faces and their markers
+// (which the refined mesh's boundary faces inherit).
+std::unique_ptr<tetgenio> make_mesh_input(const TetgenOutput& m) {
+  auto in = std::make_unique<tetgenio>();
+  in->firstnumber = 0;
+  in->numberofpoints = static_cast<int>(m.points.size() / 3);
+  in->pointlist = new REAL[m.points.size()];
+  std::copy(m.points.begin(), m.points.end(), in->pointlist);
+  in->numberofcorners = 4;
+  in->numberoftetrahedra = static_cast<int>(m.tets.size() / 4);
+  in->tetrahedronlist = new int[m.tets.size()];
+  std::copy(m.tets.begin(), m.tets.end(), in->tetrahedronlist);
+  in->numberoftrifaces = static_cast<int>(m.faces.size() / 3);
+  in->trifacelist = new int[m.faces.size()];
+  std::copy(m.faces.begin(), m.faces.end(), in->trifacelist);
+  in->trifacemarkerlist = new int[m.face_markers.size()];
+  std::copy(m.face_markers.begin(), m.face_markers.end(), in->trifacemarkerlist);
+  return in;
+}
+
 // Owns the input PLC; tetgenio's destructor frees what we allocate with new[].
-std::unique_ptr<tetgenio> make_input(const TriMesh& surface) {
+std::unique_ptr<tetgenio> make_input(const TriMesh& surface, const TetgenRequest& req) {
+  if (req.refine_from) return make_mesh_input(*req.refine_from);
   auto in = std::make_unique<tetgenio>();
   in->firstnumber = 0;
   in->numberofpoints = static_cast<int>(surface.positions.size());
@@ -227,7 +249,7 @@ class Child {
     req_ = req;
     std::unique_ptr<tetgenio> in;
     try {
-      in = make_input(surface);
+      in = make_input(surface, req);
     } catch (const std::bad_alloc&) {
       return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory building TetGen's input");
     }
@@ -428,7 +450,7 @@ Result<TetgenOutput> run_in_process(const TriMesh& surface, const TetgenRequest&
   std::vector<char> switches(req.switches.begin(), req.switches.end());
   switches.push_back('\0');
   try {
-    auto in = make_input(surface);
+    auto in = make_input(surface, req);
     tetgenio out;
     int64_t error = 0;
     double seconds = 0;

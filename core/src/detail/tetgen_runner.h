@@ -17,11 +17,16 @@
 
 namespace volseg::detail {
 
+struct TetgenOutput;
+
 struct TetgenRequest {
   std::string switches;          // TetGen command line without the dash, e.g. "pq1.6a0.1nzQ"
   bool isolate = true;           // run in a forked child (cancellable, survives aborts)
   double timeout_s = 0;          // > 0 and isolated: kill TetGen after this long
   double expected_seconds = 1;   // scale of the elapsed-time pseudo-progress
+  // With switches "r...": the mesh to refine instead of the surface (its
+  // points first, in order; its boundary faces keep their markers). Not owned.
+  const TetgenOutput* refine_from = nullptr;
 };
 
 // TetGen's output as flat arrays, indices zero-based.

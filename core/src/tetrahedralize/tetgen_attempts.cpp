@@ -18,6 +18,13 @@ using Clock = std::chrono::steady_clock;
 // TetGen's speed on one core (tets per second; measured 25k..80k), for
 // pseudo-progress and the automatic timeout.
 constexpr double kTetsPerSecond = 50'000;
+// Refining a kept mesh (refine_kept): at most this many steps, each bound at
+// least kRefineStepMin of the one before (a count cannot be taken back), and
+// none after a step whose count answered the bound by a log-log slope under
+// kRefineMinSlope (a bulk answers with 1).
+constexpr int kRefineSteps = 3;
+constexpr double kRefineStepMin = 0.125;
+constexpr double kRefineMinSlope = 0.2;
 
 struct Attempt {
   Boundary boundary = Boundary::kRefine;
@@ -29,11 +36,13 @@ struct Attempt {
 // unused input vertices so the first #V output vertices are the input's; -n
 // neighbours, -z zero-based, -Q quiet. Without -Y the extra boundary vertices
 // lie on the input facets, so labels still map.
-std::string switches_for(const Attempt& a, double ratio) {
+// refine: -r, TetGen refines a mesh it made (tetgen_runner.h refine_from)
+// instead of the surface's PLC (-p).
+std::string switches_for(const Attempt& a, double ratio, bool refine = false) {
   char s[96];
   char bound[40] = "";
   if (a.max_volume > 0) std::snprintf(bound, sizeof bound, "a%.6e", a.max_volume);
-  std::snprintf(s, sizeof s, "pq%.4f%sJnzQ%s", ratio, bound,
+  std::snprintf(s, sizeof s, "%sq%.4f%sJnzQ%s", refine ? "r" : "p", ratio, bound,
                 a.boundary == Boundary::kKeep ? "Y" : "");
   return s;
 }
@@ -165,11 +174,17 @@ class Planner {
     return tets > kRerunOver * wanted_ || tets < kRerunUnder * wanted_;
   }
 
-  // A count outside the target's range means the model missed this input: one more run with the bound the measured count implies (same
-  // switches otherwise); the first output is kept if that one fails.
+  // A count outside the target's range means the model missed this input:
+  // a kept mesh that is too small is refined (refine_kept); otherwise one
+  // more run with the bound the measured count implies (same switches
+  // otherwise); the first output is kept if that one fails.
   void recalibrate(Result<detail::TetgenOutput>& out) {
     const double n1 = static_cast<double>(tets_of(*out));
     if (!needs_rerun(n1)) return;
+    if (last_.boundary == Boundary::kKeep && n1 < kRerunUnder * wanted_) {
+      refine_kept(out);
+      return;
+    }
     const Attempt a1 = last_;
     Attempt a2 = a1;
     a2.max_volume = recalibrated_max_volume(a1.boundary, f_, a1.max_volume, n1, wanted_,
@@ -197,6 +212,59 @@ class Planner {
     record(a2, req);
     last_ = a2;
     out = std::move(again);
+  }
+
+  // The bound for the next refinement of a kept mesh that gave n tets with
+  // bound a: a x n / wanted, as if the count went as 1 / a (a bulk does; the
+  // slope measured on the KiCad models rises from 0.7-0.9 towards 1 as the
+  // bulk grows, so this errs on the side of too few, which the next step can
+  // still add to, where too many cannot be taken back), at most
+  // kRefineStepMin smaller.
+  double next_bound(double a, double n) const {
+    if (!(a > 0))
+      return recalibrated_max_volume(Boundary::kKeep, f_, a, n, wanted_, o_.radius_edge_ratio);
+    return std::max(a * n / wanted_, kRefineStepMin * a);
+  }
+
+  // A kept (-Y) mesh with too few tets: the CAD surfaces, whose coarse kept
+  // faces reject the points that would encroach on them, give 9-17 % of the
+  // model's count. TetGen refines that mesh (-r) with a smaller bound
+  // instead of starting over, so nothing is thrown away, up to kRefineSteps
+  // times while the count is below the target's range and still answers
+  // the bound (an LQFP stays at 6,930 tets whatever it is).
+  void refine_kept(Result<detail::TetgenOutput>& out) {
+    double a = last_.max_volume, n = static_cast<double>(tets_of(*out));
+    for (int step = 0; step < kRefineSteps && n < kRerunUnder * wanted_; ++step) {
+      Attempt next = last_;
+      next.max_volume = next_bound(a, n);
+      if (!(next.max_volume > 0) || (a > 0 && next.max_volume > 0.95 * a)) return;
+      detail::TetgenRequest req = request(next);
+      req.switches = switches_for(next, o_.radius_edge_ratio, true);
+      req.refine_from = &*out;
+      const auto t0 = Clock::now();
+      auto finer = detail::run_tetgen_raw(surface_, req, ctx_);
+      ++stats_.tetgen_attempts;
+      if (!finer.ok()) {
+        stats_.discarded_seconds += seconds_since(t0);
+        ctx_.warn("discretize: refining the kept mesh for the asked size failed (" +
+                  finer.error().message + "); keeping the mesh before");
+        return;
+      }
+      const double n2 = static_cast<double>(tets_of(*finer));
+      ctx_.warn("discretize: -" + stats_.tetgen_switches + " made " +
+                std::to_string(static_cast<uint64_t>(n)) + " tets for about " +
+                std::to_string(static_cast<uint64_t>(wanted_)) + " wanted; refined with -" +
+                req.switches + ": " + std::to_string(static_cast<uint64_t>(n2)) + " tets");
+      finer->seconds += out->seconds;  // TetGen's time is that of every step
+      record(next, req);
+      last_ = next;
+      stats_.recalibrated = true;
+      out = std::move(finer);
+      // How the count answered the bound (d log n / d log(1/a)).
+      const double slope = a > 0 && n2 > n ? std::log(n2 / n) / std::log(a / next.max_volume) : 0;
+      if (slope < kRefineMinSlope) return;
+      a = next.max_volume, n = n2;
+    }
   }
 
   void warn_about_count(size_t tets) {

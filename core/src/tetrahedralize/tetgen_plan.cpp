@@ -103,19 +103,22 @@ BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm) {
                   "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm and %s, "
                   "so it is kept (-Y); refining it would only add tets and time",
                   100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, why);
-  } else if (cad || thin) {
-    c.boundary = Boundary::kRefine;
-    c.race = true;
-    char why[200] = "";
-    if (cad)
-      std::snprintf(why, sizeof why, "%zu faces (%.2f%%) have a corner below %.0f deg (smallest %.2g deg)",
-                    f.sliver_faces, 100 * sliver_fraction, kSliverAngleDeg, f.min_angle_deg);
-    else
-      std::snprintf(why, sizeof why, "the walls look thinner than a tet (4V/S %.3g mm)", f.thin_mm);
+  } else if (cad) {
+    c.boundary = Boundary::kKeep;
     std::snprintf(buf, sizeof buf,
                   "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm (refine), "
-                  "but %s: TetGen's boundary refinement may stall there, so -q and -Y race",
-                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, why);
+                  "but %zu faces (%.2f%%) have a corner below %.0f deg (smallest %.2g deg), where "
+                  "TetGen's boundary refinement stalls: kept (-Y), its mesh refined (-r) to the size",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.sliver_faces,
+                  100 * sliver_fraction, kSliverAngleDeg, f.min_angle_deg);
+  } else if (thin) {
+    c.boundary = Boundary::kRefine;
+    c.race = true;
+    std::snprintf(buf, sizeof buf,
+                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm (refine), "
+                  "but the walls look thinner than a tet (4V/S %.3g mm): TetGen's boundary "
+                  "refinement may stall there, so -q and -Y race",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.thin_mm);
   } else if (c.coarse_fraction <= kKeepCoarseFraction) {
     c.boundary = Boundary::kRefine;
     std::snprintf(buf, sizeof buf,

@@ -23,6 +23,12 @@ constexpr double kTetsPerSecond = 50'000;
 // none after a step whose count answered the bound by a log-log slope under
 // kRefineMinSlope (a bulk answers with 1).
 constexpr int kRefineSteps = 3;
+// ... aimed at this many tets per tet asked: the growth that follows (x1.00-1.52
+// over the benchmark runs, x1.48 on the KiCad DIP switch) only adds, and
+// 0.8 keeps the delivered count within the target +-25 % for any growth
+// from 0.94 to 1.56, where aiming at target / kSplitGrowth (0.91) would
+// leave above x1.37 out.
+constexpr double kRefineAim = 0.8;
 constexpr double kRefineStepMin = 0.125;
 constexpr double kRefineMinSlope = 0.2;
 
@@ -215,15 +221,16 @@ class Planner {
   }
 
   // The bound for the next refinement of a kept mesh that gave n tets with
-  // bound a: a x n / wanted, as if the count went as 1 / a (a bulk does; the
+  // bound a: a x n / aim, as if the count went as 1 / a (a bulk does; the
   // slope measured on the KiCad models rises from 0.7-0.9 towards 1 as the
   // bulk grows, so this errs on the side of too few, which the next step can
   // still add to, where too many cannot be taken back), at most
-  // kRefineStepMin smaller.
+  // kRefineStepMin smaller. The aim is kRefineAim x the target.
   double next_bound(double a, double n) const {
+    const double aim = kRefineAim * asked_;
     if (!(a > 0))
-      return recalibrated_max_volume(Boundary::kKeep, f_, a, n, wanted_, o_.radius_edge_ratio);
-    return std::max(a * n / wanted_, kRefineStepMin * a);
+      return recalibrated_max_volume(Boundary::kKeep, f_, a, n, aim, o_.radius_edge_ratio);
+    return std::max(a * n / aim, kRefineStepMin * a);
   }
 
   // A kept (-Y) mesh with too few tets: the CAD surfaces, whose coarse kept
@@ -262,7 +269,10 @@ class Planner {
       out = std::move(finer);
       // How the count answered the bound (d log n / d log(1/a)).
       const double slope = a > 0 && n2 > n ? std::log(n2 / n) / std::log(a / next.max_volume) : 0;
-      if (slope < kRefineMinSlope) return;
+      if (slope < kRefineMinSlope) {
+        unanswered_ = true;
+        return;
+      }
       a = next.max_volume, n = n2;
     }
   }
@@ -283,7 +293,11 @@ class Planner {
     ctx_.warn("discretize: TetGen made " + std::to_string(tets) + " tets for about " +
               std::to_string(static_cast<uint64_t>(wanted_)) + " wanted (" +
               std::to_string(static_cast<uint64_t>(asked_)) + " asked)" +
-              (over ? ": the surface's triangles are finer than the requested tets" : ""));
+              (over ? ": the surface's triangles are finer than the requested tets"
+               : unanswered_
+                   ? ": the kept faces are too coarse for this size (TetGen keeping them cannot "
+                     "add points near them, whatever the bound)"
+                   : ""));
   }
 
   const TriMesh& surface_;
@@ -293,6 +307,7 @@ class Planner {
   SurfaceFeatures f_;
   double asked_ = 0, wanted_ = 0;
   bool automatic_ = true;
+  bool unanswered_ = false;  // a kept mesh's refinement no longer answered the bound
   Attempt last_;
 };
 

@@ -237,7 +237,9 @@ TEST(DeliveredCount, SmallKeptMeshRefinedNotRerun) {
   auto d = discretize(cube, o, ctx);
   ASSERT_TRUE(d.ok()) << d.error().to_string();
   EXPECT_TRUE(d->stats.recalibrated);
-  EXPECT_EQ(d->stats.tetgen_switches.rfind("rq", 0), 0u) << d->stats.tetgen_switches;
+  // -r (the first mesh refined), by the volume bound only, the boundary kept.
+  EXPECT_EQ(d->stats.tetgen_switches.rfind("ra", 0), 0u) << d->stats.tetgen_switches;
+  EXPECT_NE(d->stats.tetgen_switches.find('Y'), std::string::npos) << d->stats.tetgen_switches;
   EXPECT_EQ(d->stats.discarded_seconds, 0);
   const double n = static_cast<double>(d->stats.tetgen_tets) * kSplitGrowth;
   EXPECT_GE(n, (1 - kCountTolerance) * o.target_tets) << d->stats.tetgen_tets;

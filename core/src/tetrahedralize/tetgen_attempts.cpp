@@ -43,12 +43,17 @@ struct Attempt {
 // neighbours, -z zero-based, -Q quiet. Without -Y the extra boundary vertices
 // lie on the input facets, so labels still map.
 // refine: -r, TetGen refines a mesh it made (tetgen_runner.h refine_from)
-// instead of the surface's PLC (-p).
+// instead of the surface's PLC (-p), by the volume bound only: that mesh
+// already meets -q, and -q on a mesh without its PLC does not know the
+// input's sharp features (the KiCad socket, kept, -rq at a bound of 0.0136:
+// 3.2 GB and still refining after 8 minutes, where -ra gives 0.3M tets).
 std::string switches_for(const Attempt& a, double ratio, bool refine = false) {
   char s[96];
   char bound[40] = "";
+  char quality[24] = "";
   if (a.max_volume > 0) std::snprintf(bound, sizeof bound, "a%.6e", a.max_volume);
-  std::snprintf(s, sizeof s, "%sq%.4f%sJnzQ%s", refine ? "r" : "p", ratio, bound,
+  if (!refine) std::snprintf(quality, sizeof quality, "q%.4f", ratio);
+  std::snprintf(s, sizeof s, "%s%s%sJnzQ%s", refine ? "r" : "p", quality, bound,
                 a.boundary == Boundary::kKeep ? "Y" : "");
   return s;
 }
@@ -248,6 +253,10 @@ class Planner {
       detail::TetgenRequest req = request(next);
       req.switches = switches_for(next, o_.radius_edge_ratio, true);
       req.refine_from = &*out;
+      // Expected: about the aim (the keep model's bulk at this bound is far
+      // above what these surfaces give), so a hang is cut at the usual timeout.
+      req.expected_seconds = std::max(0.2, kRefineAim * asked_ / kTetsPerSecond);
+      req.timeout_s = 15 + 10 * req.expected_seconds;  // automatic: recalibrate() runs only then
       const auto t0 = Clock::now();
       auto finer = detail::run_tetgen_raw(surface_, req, ctx_);
       ++stats_.tetgen_attempts;
@@ -259,8 +268,8 @@ class Planner {
       }
       const double n2 = static_cast<double>(tets_of(*finer));
       ctx_.warn("discretize: -" + stats_.tetgen_switches + " made " +
-                std::to_string(static_cast<uint64_t>(n)) + " tets for about " +
-                std::to_string(static_cast<uint64_t>(wanted_)) + " wanted; refined with -" +
+                std::to_string(static_cast<uint64_t>(n)) + " tets, kept; refined for about " +
+                std::to_string(static_cast<uint64_t>(kRefineAim * asked_)) + " with -" +
                 req.switches + ": " + std::to_string(static_cast<uint64_t>(n2)) + " tets");
       finer->seconds += out->seconds;  // TetGen's time is that of every step
       record(next, req);

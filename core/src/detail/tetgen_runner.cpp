@@ -68,8 +68,10 @@ std::unique_ptr<tetgenio> make_mesh_input(const TetgenOutput& m) {
   in->numberoftrifaces = static_cast<int>(m.faces.size() / 3);
   in->trifacelist = new int[m.faces.size()];
   std::copy(m.faces.begin(), m.faces.end(), in->trifacelist);
-  in->trifacemarkerlist = new int[m.face_markers.size()];
-  std::copy(m.face_markers.begin(), m.face_markers.end(), in->trifacemarkerlist);
+  if (m.face_markers.size() == m.faces.size() / 3) {
+    in->trifacemarkerlist = new int[m.face_markers.size()];
+    std::copy(m.face_markers.begin(), m.face_markers.end(), in->trifacemarkerlist);
+  }
   return in;
 }
 

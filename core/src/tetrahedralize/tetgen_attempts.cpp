@@ -18,6 +18,19 @@ using Clock = std::chrono::steady_clock;
 // TetGen's speed on one core (tets per second; measured 25k..80k), for
 // pseudo-progress and the automatic timeout.
 constexpr double kTetsPerSecond = 50'000;
+// Refining a kept mesh (refine_kept): at most this many steps, each bound at
+// least kRefineStepMin of the one before (a count cannot be taken back), and
+// none after a step whose count answered the bound by a log-log slope under
+// kRefineMinSlope (a bulk answers with 1).
+constexpr int kRefineSteps = 3;
+// ... aimed at this many tets per tet asked: the growth that follows (x1.00-1.52
+// over the benchmark runs, x1.48 on the KiCad DIP switch) only adds, and
+// 0.8 keeps the delivered count within the target +-25 % for any growth
+// from 0.94 to 1.56, where aiming at target / kSplitGrowth (0.91) would
+// leave above x1.37 out.
+constexpr double kRefineAim = 0.8;
+constexpr double kRefineStepMin = 0.125;
+constexpr double kRefineMinSlope = 0.2;
 
 struct Attempt {
   Boundary boundary = Boundary::kRefine;
@@ -29,11 +42,18 @@ struct Attempt {
 // unused input vertices so the first #V output vertices are the input's; -n
 // neighbours, -z zero-based, -Q quiet. Without -Y the extra boundary vertices
 // lie on the input facets, so labels still map.
-std::string switches_for(const Attempt& a, double ratio) {
+// refine: -r, TetGen refines a mesh it made (tetgen_runner.h refine_from)
+// instead of the surface's PLC (-p), by the volume bound only: that mesh
+// already meets -q, and -q on a mesh without its PLC does not know the
+// input's sharp features (the KiCad socket, kept, -rq at a bound of 0.0136:
+// 3.2 GB and still refining after 8 minutes, where -ra gives 0.3M tets).
+std::string switches_for(const Attempt& a, double ratio, bool refine = false) {
   char s[96];
   char bound[40] = "";
+  char quality[24] = "";
   if (a.max_volume > 0) std::snprintf(bound, sizeof bound, "a%.6e", a.max_volume);
-  std::snprintf(s, sizeof s, "pq%.4f%sJnzQ%s", ratio, bound,
+  if (!refine) std::snprintf(quality, sizeof quality, "q%.4f", ratio);
+  std::snprintf(s, sizeof s, "%s%s%sJnzQ%s", refine ? "r" : "p", quality, bound,
                 a.boundary == Boundary::kKeep ? "Y" : "");
   return s;
 }
@@ -165,11 +185,17 @@ class Planner {
     return tets > kRerunOver * wanted_ || tets < kRerunUnder * wanted_;
   }
 
-  // A count outside the target's range means the model missed this input: one more run with the bound the measured count implies (same
-  // switches otherwise); the first output is kept if that one fails.
+  // A count outside the target's range means the model missed this input:
+  // a kept mesh that is too small is refined (refine_kept); otherwise one
+  // more run with the bound the measured count implies (same switches
+  // otherwise); the first output is kept if that one fails.
   void recalibrate(Result<detail::TetgenOutput>& out) {
     const double n1 = static_cast<double>(tets_of(*out));
     if (!needs_rerun(n1)) return;
+    if (last_.boundary == Boundary::kKeep && n1 < kRerunUnder * wanted_) {
+      refine_kept(out);
+      return;
+    }
     const Attempt a1 = last_;
     Attempt a2 = a1;
     a2.max_volume = recalibrated_max_volume(a1.boundary, f_, a1.max_volume, n1, wanted_,
@@ -199,6 +225,67 @@ class Planner {
     out = std::move(again);
   }
 
+  // The bound for the next refinement of a kept mesh that gave n tets with
+  // bound a: a x n / aim, as if the count went as 1 / a (a bulk does; the
+  // slope measured on the KiCad models rises from 0.7-0.9 towards 1 as the
+  // bulk grows, so this errs on the side of too few, which the next step can
+  // still add to, where too many cannot be taken back), at most
+  // kRefineStepMin smaller. The aim is kRefineAim x the target.
+  double next_bound(double a, double n) const {
+    const double aim = kRefineAim * asked_;
+    if (!(a > 0))
+      return recalibrated_max_volume(Boundary::kKeep, f_, a, n, aim, o_.radius_edge_ratio);
+    return std::max(a * n / aim, kRefineStepMin * a);
+  }
+
+  // A kept (-Y) mesh with too few tets: the CAD surfaces, whose coarse kept
+  // faces reject the points that would encroach on them, give 9-17 % of the
+  // model's count. TetGen refines that mesh (-r) with a smaller bound
+  // instead of starting over, so nothing is thrown away, up to kRefineSteps
+  // times while the count is below the target's range and still answers
+  // the bound (an LQFP stays at 6,930 tets whatever it is).
+  void refine_kept(Result<detail::TetgenOutput>& out) {
+    double a = last_.max_volume, n = static_cast<double>(tets_of(*out));
+    for (int step = 0; step < kRefineSteps && n < kRerunUnder * wanted_; ++step) {
+      Attempt next = last_;
+      next.max_volume = next_bound(a, n);
+      if (!(next.max_volume > 0) || (a > 0 && next.max_volume > 0.95 * a)) return;
+      detail::TetgenRequest req = request(next);
+      req.switches = switches_for(next, o_.radius_edge_ratio, true);
+      req.refine_from = &*out;
+      // Expected: about the aim (the keep model's bulk at this bound is far
+      // above what these surfaces give), so a hang is cut at the usual timeout.
+      req.expected_seconds = std::max(0.2, kRefineAim * asked_ / kTetsPerSecond);
+      req.timeout_s = 15 + 10 * req.expected_seconds;  // automatic: recalibrate() runs only then
+      const auto t0 = Clock::now();
+      auto finer = detail::run_tetgen_raw(surface_, req, ctx_);
+      ++stats_.tetgen_attempts;
+      if (!finer.ok()) {
+        stats_.discarded_seconds += seconds_since(t0);
+        ctx_.warn("discretize: refining the kept mesh for the asked size failed (" +
+                  finer.error().message + "); keeping the mesh before");
+        return;
+      }
+      const double n2 = static_cast<double>(tets_of(*finer));
+      ctx_.warn("discretize: -" + stats_.tetgen_switches + " made " +
+                std::to_string(static_cast<uint64_t>(n)) + " tets, kept; refined for about " +
+                std::to_string(static_cast<uint64_t>(kRefineAim * asked_)) + " with -" +
+                req.switches + ": " + std::to_string(static_cast<uint64_t>(n2)) + " tets");
+      finer->seconds += out->seconds;  // TetGen's time is that of every step
+      record(next, req);
+      last_ = next;
+      stats_.recalibrated = true;
+      out = std::move(finer);
+      // How the count answered the bound (d log n / d log(1/a)).
+      const double slope = a > 0 && n2 > n ? std::log(n2 / n) / std::log(a / next.max_volume) : 0;
+      if (slope < kRefineMinSlope) {
+        unanswered_ = true;
+        return;
+      }
+      a = next.max_volume, n = n2;
+    }
+  }
+
   void warn_about_count(size_t tets) {
     const double n = static_cast<double>(tets);
     if (in_range(n, kCountTolerance)) return;
@@ -215,7 +302,11 @@ class Planner {
     ctx_.warn("discretize: TetGen made " + std::to_string(tets) + " tets for about " +
               std::to_string(static_cast<uint64_t>(wanted_)) + " wanted (" +
               std::to_string(static_cast<uint64_t>(asked_)) + " asked)" +
-              (over ? ": the surface's triangles are finer than the requested tets" : ""));
+              (over ? ": the surface's triangles are finer than the requested tets"
+               : unanswered_
+                   ? ": the kept faces are too coarse for this size (TetGen keeping them cannot "
+                     "add points near them, whatever the bound)"
+                   : ""));
   }
 
   const TriMesh& surface_;
@@ -225,6 +316,7 @@ class Planner {
   SurfaceFeatures f_;
   double asked_ = 0, wanted_ = 0;
   bool automatic_ = true;
+  bool unanswered_ = false;  // a kept mesh's refinement no longer answered the bound
   Attempt last_;
 };
 

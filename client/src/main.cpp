@@ -234,6 +234,7 @@ int run_segment(const SegmentArgs& args) {
   if (!(args.min_edge >= 0) || !std::isfinite(args.min_edge))
     return fail(make_error(ErrorCode::kInvalidOption, "--min-edge must be >= 0 mm"));
   options.extract.collapse_min_edge_mm = args.min_edge;
+  if (args.min_edge == 0) options.extract.collapse_min_edge_rel = options.extract.collapse_min_angle_deg = 0;
   if (args.exploded && !options.extraction)
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--exploded needs the extraction plan: drop --extraction off"));
@@ -405,8 +406,9 @@ int main(int argc, char** argv) {
                   "The same as a fraction of the cut edge's length, for bi-split planes")
       ->capture_default_str();
   seg->add_option("--min-edge", sa.min_edge,
-                  "After extraction, edges the cuts left shorter than this (mm) are collapsed, "
-                  "keeping the outer surface, the parts and the plan; 0 keeps them (docs/method.md)")
+                  "After extraction, edges the cuts left shorter than this (mm) or than 2.5 % of a tet's "
+                  "longest edge are collapsed, and part faces with an angle below 1 degree edited away, "
+                  "keeping the outer surface, the parts and the plan; 0 keeps them all (docs/method.md)")
       ->capture_default_str();
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "

@@ -171,6 +171,7 @@ Result<ExtractionPlan> ExtractionLoop::run() {
     set_ = std::move(before_collapse_.set);
     plan_.collapsed_edges = 0;
     plan_.short_edges_left = 0;
+    plan_.small_angle_faces = plan_.small_angle_left = 0;
     ctx_.warn("extraction: the short edges were kept (the plan did not verify after collapsing them)");
     if (Status s = verify(); !s) return s.error();
   }
@@ -420,7 +421,8 @@ Status ExtractionLoop::collapse() {
   tet_edit::CollapseOptions co;
   co.min_edge_mm = opt_.collapse_min_edge_mm;
   co.min_edge_rel = opt_.collapse_min_edge_rel;
-  if (!(co.min_edge_mm > 0) && !(co.min_edge_rel > 0)) return {};
+  co.min_angle_deg = opt_.collapse_min_angle_deg;
+  if (!(co.min_edge_mm > 0) && !(co.min_edge_rel > 0) && !(co.min_angle_deg > 0)) return {};
   TetMesh saved = tets_;
   std::vector<uint32_t> saved_region = tet_region_;
   auto restore = [&](const std::string& why) {
@@ -450,6 +452,8 @@ Status ExtractionLoop::collapse() {
     return restore(done.error().message);
   }
   plan_.short_edges_left = done->refused;
+  plan_.small_angle_faces = done->small_angle_faces;
+  plan_.small_angle_left = done->small_angle_left;
   if (done->collapsed == 0) return {};
   auto fresh = detail::rebuild_parts(tets_, tet_region_, region_label_, ctx_);
   if (!fresh.ok()) {

@@ -406,9 +406,8 @@ int main(int argc, char** argv) {
                   "The same as a fraction of the cut edge's length, for bi-split planes")
       ->capture_default_str();
   seg->add_option("--min-edge", sa.min_edge,
-                  "After extraction, edges the cuts left shorter than this (mm) or than 2.5 % of a tet's "
-                  "longest edge are collapsed, and part faces with an angle below 1 degree edited away, "
-                  "keeping the outer surface, the parts and the plan; 0 keeps them all (docs/method.md)")
+                  "After extraction, edges the cuts left shorter than this (mm) are collapsed, "
+                  "keeping the outer surface, the parts and the plan; 0 keeps them (docs/method.md)")
       ->capture_default_str();
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "

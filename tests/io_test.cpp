@@ -1845,6 +1845,26 @@ TEST(Issue23Draco, HugeCountsInATinyFileAreRefusedBeforeAllocating) {
   EXPECT_LT(heap.peak(), 1 << 20);
 }
 
+// Found fuzzing after the budget came in: a header declaring a million faces
+// within the limits made the budget (400 B a face) let a few hundred bytes take
+// 600 MB. No Draco encoding holds more than about 27 faces a byte.
+TEST(Issue23Draco, CountsOutOfProportionToTheInputAreRefusedFromTheHeader) {
+  HeapPeak heap;
+  const std::string bytes = draco_claiming(0, {1000000, 3}, 0);
+  expect_refused(bytes, MeshFormat::kDraco, ErrorCode::kTooLarge,
+                 {"byte 11", "declares 1000000 faces in " + std::to_string(bytes.size()) + " bytes",
+                  "128 a byte"});
+  const std::string points = draco_claiming(0, {3, 1000000}, 0);
+  expect_refused(points, MeshFormat::kDraco, ErrorCode::kTooLarge, {"declares 1000000 points in"});
+  EXPECT_LT(heap.peak(), 1 << 20);
+  // Files at the proportion of real ones still read.
+  const auto cube = fixtures::cube_six_colors(20, 2);
+  auto real = write_mesh_to_memory(cube, MeshFormat::kDraco);
+  ASSERT_TRUE(real.ok());
+  EXPECT_LT(cube.mesh.num_faces(), 128 * real->size());
+  EXPECT_TRUE(read_mesh_from_memory(*real, MeshFormat::kDraco).ok());
+}
+
 TEST(Issue23Draco, HeaderCountsAboveTheLimitsAreRefusedWithCountAndPlace) {
   const auto cube = fixtures::cube_six_colors(20, 2);
   auto bytes = write_mesh_to_memory(cube, MeshFormat::kDraco);

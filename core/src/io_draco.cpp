@@ -17,6 +17,7 @@
 #include <draco/metadata/geometry_metadata.h>
 
 #include <algorithm>
+#include <tuple>
 #include <cmath>
 #include <cstring>
 #include <nlohmann/json.hpp>
@@ -212,6 +213,13 @@ DracoCounts draco_counts(std::string_view bytes) {
   return c;
 }
 
+// Draco packs no mesh tighter than about 27 faces (13 points) a byte: a
+// regular 700 x 700 grid, draco_encoder -cl 10 -qp 11, 980,000 faces in
+// 36.5 KB; real models 1-5 faces a byte. A header declaring more than this
+// many faces or points per byte of input is out of proportion: its budget
+// below would let a few hundred bytes take a gigabyte (found fuzzing).
+constexpr uint64_t kMaxCountPerInputByte = 128;
+
 // The heap libdraco may take to decode a mesh of these counts: generously
 // above what it takes for real files (measured: KiB per face, io_draco tests),
 // far below what an unchecked count in the file can make it take.
@@ -283,7 +291,18 @@ Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& option
                     "byte " + std::to_string(counts.points_at) + ": the Draco header declares " +
                         std::to_string(counts.points) + " points, more than the limit " +
                         std::to_string(options.max_vertices));
-  if (!counts.known) counts.faces = options.max_faces, counts.points = options.max_vertices;
+  const uint64_t most = kMaxCountPerInputByte * in.bytes.size();
+  for (auto [n, at, what] : {std::tuple{counts.faces, counts.faces_at, "faces"},
+                             std::tuple{counts.points, counts.points_at, "points"}})
+    if (counts.known && n > most)
+      return io_error(ErrorCode::kTooLarge, in.source,
+                      "byte " + std::to_string(at) + ": the Draco header declares " + std::to_string(n) + " " +
+                          what + " in " + std::to_string(in.bytes.size()) + " bytes, more than the " +
+                          std::to_string(kMaxCountPerInputByte) +
+                          " a byte that any Draco encoding holds (at most about 27 faces a byte)");
+  if (!counts.known)
+    counts.faces = std::min<uint64_t>(options.max_faces, most),
+    counts.points = std::min<uint64_t>(options.max_vertices, most);
   auto decoded = decode_draco_mesh(in, draco_heap_budget(counts, in.bytes.size()), counts);
   if (!decoded) return decoded.error();
   std::unique_ptr<draco::Mesh> dm = std::move(*decoded);

@@ -234,6 +234,7 @@ int run_segment(const SegmentArgs& args) {
   if (!(args.min_edge >= 0) || !std::isfinite(args.min_edge))
     return fail(make_error(ErrorCode::kInvalidOption, "--min-edge must be >= 0 mm"));
   options.extract.collapse_min_edge_mm = args.min_edge;
+  if (args.min_edge == 0) options.extract.collapse_min_edge_rel = options.extract.collapse_min_angle_deg = 0;
   if (args.exploded && !options.extraction)
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--exploded needs the extraction plan: drop --extraction off"));

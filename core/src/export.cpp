@@ -118,7 +118,8 @@ json options_json(const SegmentOptions& o) {
             {"carve_min_feature_rel", o.extract.carve_min_feature_rel},
             {"carve_min_feature_mm", o.extract.carve_min_feature_mm},
             {"collapse_min_edge_mm", o.extract.collapse_min_edge_mm},
-            {"collapse_min_edge_rel", o.extract.collapse_min_edge_rel}}},
+            {"collapse_min_edge_rel", o.extract.collapse_min_edge_rel},
+            {"collapse_min_angle_deg", o.extract.collapse_min_angle_deg}}},
           {"verify", o.verify},
           {"clearance_mm", o.clearance.clearance_mm},
           {"seed", o.seed}};
@@ -228,6 +229,8 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
           {"carved_tets", plan.carved_tets},
           {"collapsed_edges", plan.collapsed_edges},
           {"short_edges_left", plan.short_edges_left},
+          {"small_angle_faces", plan.small_angle_faces},
+          {"small_angle_left", plan.small_angle_left},
           {"directions_tested", plan.directions_tested},
           {"collision_tests", plan.collision_tests},
           {"reused_checks", plan.reused_checks},

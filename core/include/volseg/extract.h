@@ -54,9 +54,13 @@ struct ExtractOptions {
   // After the loop, before the verification: edges the cuts left shorter than
   // max(collapse_min_edge_mm, collapse_min_edge_rel × a tet's longest edge) are
   // collapsed (tet_edit/collapse.h; the outer surface stays the input surface,
-  // no tet gets flatter than 1e-6 of its longest edge). `--min-edge` on the CLI.
+  // no tet gets flatter than 1e-6 of its longest edge). `--min-edge` on the CLI
+  // (0 turns the whole step off, the small angles below included).
   double collapse_min_edge_mm = 2e-3;    // mm (0 and rel 0: no collapse)
-  double collapse_min_edge_rel = 0;      // × the longest edge of a tet at the edge
+  double collapse_min_edge_rel = 0;      // × the longest edge of a tet at the edge (0.025 measured, see docs)
+  // In the same step, part faces with an angle below this (caps and needles
+  // the cuts left) are edited away where the same rules allow (0: none).
+  double collapse_min_angle_deg = 0;     // degrees (1 measured, see docs; off: fandisk)
 };
 
 // One part's extraction, by part index.
@@ -107,6 +111,8 @@ struct ExtractionPlan {
   size_t carved_tets = 0;        // tets those carvings moved (after their cuts)
   size_t collapsed_edges = 0;    // short edges collapsed after the loop
   size_t short_edges_left = 0;   // short edges no allowed collapse could remove
+  size_t small_angle_faces = 0;  // part faces below collapse_min_angle_deg (or with a short edge) after the short edges
+  size_t small_angle_left = 0;   // ... of which no allowed edit removed
   size_t directions_tested = 0;  // local-filter evaluations
   size_t collision_tests = 0;    // global tests run during the search
   size_t reused_checks = 0;      // final checks answered by the part's passing test when it left

@@ -68,7 +68,7 @@ class ExtractionLoop {
   Result<bool> carve_along(uint32_t p, const Round& r, const CarvePlan& cp, const Vec3& d);
   Result<bool> split(const Round& r);
   void give_up(const Round& r, const std::vector<std::string>& why);
-  Status collapse();
+  Status collapse(bool short_edges_only = false);
   Status verify();
   bool verify_part(size_t k, ExtractabilityCheck chk, std::string& first_problem);
   void touch_neighbors(uint32_t q);
@@ -171,6 +171,7 @@ Result<ExtractionPlan> ExtractionLoop::run() {
     set_ = std::move(before_collapse_.set);
     plan_.collapsed_edges = 0;
     plan_.short_edges_left = 0;
+    plan_.small_angle_faces = plan_.small_angle_left = 0;
     ctx_.warn("extraction: the short edges were kept (the plan did not verify after collapsing them)");
     if (Status s = verify(); !s) return s.error();
   }
@@ -416,11 +417,12 @@ void ExtractionLoop::give_up(const Round& r, const std::vector<std::string>& why
 // The short edges the cuts left are collapsed (tet_edit/collapse.h), and the
 // parts rebuilt, when every part is still a valid solid; else the mesh goes
 // back as it was. The verification then runs on the final meshes.
-Status ExtractionLoop::collapse() {
+Status ExtractionLoop::collapse(bool short_edges_only) {
   tet_edit::CollapseOptions co;
   co.min_edge_mm = opt_.collapse_min_edge_mm;
-  co.min_edge_rel = opt_.collapse_min_edge_rel;
-  if (!(co.min_edge_mm > 0) && !(co.min_edge_rel > 0)) return {};
+  co.min_edge_rel = short_edges_only ? 0 : opt_.collapse_min_edge_rel;
+  co.min_angle_deg = short_edges_only ? 0 : opt_.collapse_min_angle_deg;
+  if (!(co.min_edge_mm > 0) && !(co.min_edge_rel > 0) && !(co.min_angle_deg > 0)) return {};
   TetMesh saved = tets_;
   std::vector<uint32_t> saved_region = tet_region_;
   auto restore = [&](const std::string& why) {
@@ -450,6 +452,8 @@ Status ExtractionLoop::collapse() {
     return restore(done.error().message);
   }
   plan_.short_edges_left = done->refused;
+  plan_.small_angle_faces = done->small_angle_faces;
+  plan_.small_angle_left = done->small_angle_left;
   if (done->collapsed == 0) return {};
   auto fresh = detail::rebuild_parts(tets_, tet_region_, region_label_, ctx_);
   if (!fresh.ok()) {
@@ -461,10 +465,23 @@ Status ExtractionLoop::collapse() {
   vo.self_intersections = false;
   std::vector<char> valid(fresh->parts.size(), 0);
   tbb::parallel_for(size_t{0}, fresh->parts.size(), [&](size_t i) {
-    valid[i] = fresh->parts[i].region == set_.parts[i].region && valid_solid(check_part(fresh->parts[i], vo));
+    const PartCheck pc = check_part(fresh->parts[i], vo);
+    valid[i] = fresh->parts[i].region == set_.parts[i].region && valid_solid(pc) && pc.single_label;
   });
   for (size_t i = 0; i < valid.size(); ++i)
-    if (!valid[i]) return restore("part " + std::to_string(i) + " would not be a valid solid");
+    if (!valid[i]) {
+      // The longer collapses of the relative threshold and the small-angle
+      // pass can leave an outer face on a part of another label (seen on the
+      // sphere cap at 15k tets); the step is then redone as it was before
+      // them, with the 2 µm edges only (report: small_angle_faces 0).
+      if (!short_edges_only && (co.min_edge_rel > 0 || co.min_angle_deg > 0) && co.min_edge_mm > 0) {
+        tets_ = std::move(saved);
+        tet_region_ = std::move(saved_region);
+        plan_.small_angle_faces = plan_.small_angle_left = 0;
+        return collapse(true);
+      }
+      return restore("part " + std::to_string(i) + " would not be a valid solid of its one label");
+    }
   before_collapse_ = {std::move(saved), std::move(saved_region), std::move(set_)};
   set_ = std::move(*fresh);
   plan_.collapsed_edges = done->collapsed;

@@ -46,6 +46,8 @@ Status check_options(const ExtractOptions& o) {
     return bad("collapse_min_edge_mm must be >= 0");
   if (!(o.collapse_min_edge_rel >= 0 && o.collapse_min_edge_rel < 0.5))
     return bad("collapse_min_edge_rel must be in [0, 0.5)");
+  if (!(o.collapse_min_angle_deg >= 0 && o.collapse_min_angle_deg < 30))
+    return bad("collapse_min_angle_deg must be in [0, 30)");
   return {};
 }
 

@@ -12,84 +12,19 @@
 
 #include "detail/vec3_ops.h"
 
+#include "tet_edit/collapser.h"
+
 namespace volseg::tet_edit {
-namespace {
+namespace detail {
 
 using K = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Key = std::array<uint32_t, 3>;  // a link's simplex: sorted, padded with kPad
-constexpr uint32_t kPad = 0xFFFFFFFFu;
-constexpr uint32_t kOmega = 0xFFFFFFFEu;  // the vertex at infinity closing the outer surface
-constexpr int kEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
-
-Key key(uint32_t a, uint32_t b = kPad, uint32_t c = kPad) {
-  Key k{a, b, c};
-  std::sort(k.begin(), k.end());
-  return k;
-}
-
-bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
-  return t[0] == v || t[1] == v || t[2] == v || t[3] == v;
-}
-
-// An outer face while the pass runs: its corners (in the tet's order) and record.
-struct Outer {
-  std::array<uint32_t, 3> v;
-  BoundaryFace record;
-  bool alive = true;
-};
-
-struct ShortEdge {
-  double length;
-  uint32_t a, b;
-  bool operator>(const ShortEdge& o) const {
-    return length != o.length ? length > o.length : (a != o.a ? a > o.a : b > o.b);
-  }
-};
-
-class Collapser {
- public:
-  Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
-            const InterfaceFaceCheck& interface_ok);
-  Status run(Context& ctx);
-  Status drain(Context& ctx);  // the short edges queued
-  Status collapse_flat_faces(Context& ctx);
-  Status finish();  // compacts the tets, rebuilds neighbours and boundary records
-  CollapseResult result;
-
- private:
-  double length(uint32_t a, uint32_t b) const { return norm(sub(m_.positions[a], m_.positions[b])); }
-  void push_short_edges_of(uint32_t t);
-  bool edge_exists(uint32_t a, uint32_t b) const;
-  bool regions_stay(uint32_t a, uint32_t b) const;
-  bool outer_stays(uint32_t a, uint32_t b) const;
-  std::vector<Key> vertex_link(uint32_t v) const;
-  bool link_condition(uint32_t a, uint32_t b) const;
-  bool stays_positive(uint32_t a, uint32_t b) const;
-  static double min_height(const std::array<Vec3, 4>& x);
-  static double floor_of(const std::array<Vec3, 4>& x);
-  bool interfaces_accepted(uint32_t a, uint32_t b) const;
-  bool try_collapse(uint32_t a, uint32_t b);
-  bool flat_in_float32(const std::array<uint32_t, 3>& v) const;
-  bool collapse_flat(std::array<uint32_t, 3> v);
-  std::vector<std::array<uint32_t, 3>> flat_part_faces() const;
-  void apply(uint32_t a, uint32_t b);
-
-  TetMesh& m_;
-  std::vector<uint32_t>& region_;
-  const CollapseOptions& o_;
-  const InterfaceFaceCheck& interface_ok_;
-  std::vector<std::vector<uint32_t>> star_;    // alive tets at each vertex
-  std::vector<std::vector<uint32_t>> outers_;  // alive outer faces at each vertex
-  std::vector<Outer> outer_;
-  std::vector<char> dead_;
-  std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> queue_;
-};
 
 Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
                      const InterfaceFaceCheck& interface_ok)
     : m_(m), region_(region), o_(o), interface_ok_(interface_ok) {
   star_.resize(m.positions.size());
   outers_.resize(m.positions.size());
+  edited_.assign(m.positions.size(), 0);
   dead_.assign(m.tets.size(), 0);
   std::vector<uint32_t> degree(m.positions.size(), 0);  // reserved: no regrowth
   for (const auto& t : m.tets)
@@ -346,13 +281,37 @@ void Collapser::apply(uint32_t a, uint32_t b) {
   star_[a].clear();
   outers_[a].clear();
   ++result.collapsed;
-  for (uint32_t t : star_[b]) push_short_edges_of(t);
+  for (uint32_t t : star_[b]) {
+    push_short_edges_of(t);
+    for (uint32_t w : m_.tets[t]) edited_[w] = edit_round_;
+  }
 }
 
 Status Collapser::run(Context& ctx) {
   if (Status s = drain(ctx); !s) return s;
   if (Status s = collapse_flat_faces(ctx); !s) return s;
-  return drain(ctx);  // the short edges at the survivors
+  if (Status s = drain(ctx); !s) return s;  // the short edges at the survivors
+  if (Status s = remove_small_angles(ctx); !s) return s;
+  result.refused = short_edges_left();
+  return {};
+}
+
+// The distinct edges of alive tets still below the threshold (each drain
+// counts the ones it refuses again).
+size_t Collapser::short_edges_left() const {
+  std::vector<std::pair<uint32_t, uint32_t>> out;
+  for (uint32_t t = 0; t < m_.tets.size(); ++t) {
+    if (dead_[t]) continue;
+    const auto& tt = m_.tets[t];
+    double len[6], longest = 0;
+    for (int e = 0; e < 6; ++e) longest = std::max(longest, len[e] = length(tt[kEdge[e][0]], tt[kEdge[e][1]]));
+    const double limit = std::max(o_.min_edge_mm, o_.min_edge_rel * longest);
+    for (int e = 0; e < 6; ++e)
+      if (len[e] < limit)
+        out.push_back({std::min(tt[kEdge[e][0]], tt[kEdge[e][1]]), std::max(tt[kEdge[e][0]], tt[kEdge[e][1]])});
+  }
+  std::sort(out.begin(), out.end());
+  return static_cast<size_t>(std::unique(out.begin(), out.end()) - out.begin());
 }
 
 Status Collapser::drain(Context& ctx) {
@@ -364,7 +323,7 @@ Status Collapser::drain(Context& ctx) {
     queue_.pop();
     if (!edge_exists(e.a, e.b)) continue;  // gone with an earlier collapse
     ++result.short_edges;
-    if (!try_collapse(e.a, e.b) && !try_collapse(e.b, e.a)) ++result.refused;
+    if (!try_collapse(e.a, e.b)) try_collapse(e.b, e.a);
   }
   return {};
 }
@@ -493,7 +452,7 @@ Status Collapser::finish() {
   return {};
 }
 
-}  // namespace
+}  // namespace detail
 
 Result<CollapseResult> collapse_short_edges(TetMesh& mesh, std::vector<uint32_t>& tet_region,
                                             const CollapseOptions& options, Context& ctx,
@@ -504,7 +463,9 @@ Result<CollapseResult> collapse_short_edges(TetMesh& mesh, std::vector<uint32_t>
                                                      std::to_string(mesh.tets.size()) + " tets");
   if (!(options.min_edge_mm >= 0) || !(options.min_edge_rel >= 0 && options.min_edge_rel < 0.5))
     return make_error(ErrorCode::kInvalidOption, "collapse: min_edge_mm must be >= 0, min_edge_rel in [0, 0.5)");
-  Collapser c(mesh, tet_region, options, interface_ok);
+  if (!(options.min_angle_deg >= 0 && options.min_angle_deg < 30))
+    return make_error(ErrorCode::kInvalidOption, "collapse: min_angle_deg must be in [0, 30)");
+  detail::Collapser c(mesh, tet_region, options, interface_ok);
   if (Status s = c.run(ctx); !s) return s.error();
   if (c.result.collapsed == 0) return c.result;
   if (Status s = c.finish(); !s) return s.error();

@@ -22,6 +22,15 @@
 // collapsed too, whatever their edge lengths, under the same rules: their
 // widest corner onto the nearer other corner first. A file would deliver them
 // as zero-area faces (delivery.h).
+// Last, part faces with an angle below min_angle_deg (caps: a corner nearly
+// on the opposite edge; needles: an edge short against the others) are
+// removed, each by the first of these local edits that passes every rule
+// above and leaves fewer such faces (or part edges below min_edge_mm) among
+// the faces at the vertices it touches, else by none (collapse_angles.cpp):
+//   - a cap's long edge split at the foot of the corner, then the new vertex
+//     collapsed onto the corner: the edge's tets are re-cut through the corner
+//     (an edge flip; on the outer surface only inside one input triangle);
+//   - a collapse of one of the face's edges, shortest first, either way.
 // Tets with both ends go; the others have a replaced by b. Positions are not
 // compacted (a removed vertex stays, unused); tets, tet_region, tet_labels
 // and the boundary records are, and neighbours are rebuilt.
@@ -40,13 +49,17 @@ namespace volseg::tet_edit {
 struct CollapseOptions {
   double min_edge_mm = 2e-3;  // edges shorter than this are collapsed (0: none by length)
   double min_edge_rel = 0;    // nor shorter than this × the longest edge of a tet at them
+  double min_angle_deg = 1;   // part faces with a smaller angle are edited away where allowed (0: none)
 };
 
 struct CollapseResult {
   size_t short_edges = 0;  // edges below the threshold found (first pass and after collapses)
   size_t collapsed = 0;    // collapses made
-  size_t refused = 0;      // short edges no collapse of which was allowed
+  size_t refused = 0;      // short edges left at the end (no collapse of them was allowed)
   size_t removed_tets = 0;
+  size_t small_angle_faces = 0;  // part faces below min_angle_deg found before their pass
+  size_t small_angle_left = 0;   // ... and left after it
+  size_t angle_edits = 0;        // edits made for them (each also counted in collapsed)
 };
 
 // A caller's say on the interface faces a collapse changes: a face between

@@ -1,0 +1,110 @@
+// The collapse step's pass over a tet mesh (tet_edit/collapse.h), shared by
+// collapse.cpp (short edges, faces flat in float32) and collapse_angles.cpp
+// (part faces with a small angle). Internal to the editing layer.
+#pragma once
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
+#include <queue>
+#include <vector>
+
+#include "detail/vec3_ops.h"
+#include "tet_edit/collapse.h"
+
+namespace volseg::tet_edit::detail {
+
+using Key = std::array<uint32_t, 3>;  // a link's simplex: sorted, padded with kPad
+constexpr uint32_t kPad = 0xFFFFFFFFu;
+constexpr uint32_t kOmega = 0xFFFFFFFEu;  // the vertex at infinity closing the outer surface
+constexpr int kEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+
+inline Key key(uint32_t a, uint32_t b = kPad, uint32_t c = kPad) {
+  Key k{a, b, c};
+  std::sort(k.begin(), k.end());
+  return k;
+}
+
+inline bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
+  return t[0] == v || t[1] == v || t[2] == v || t[3] == v;
+}
+
+// An outer face while the pass runs: its corners (in the tet's order) and record.
+struct Outer {
+  std::array<uint32_t, 3> v;
+  BoundaryFace record;
+  bool alive = true;
+};
+
+struct ShortEdge {
+  double length;
+  uint32_t a, b;
+  bool operator>(const ShortEdge& o) const {
+    return length != o.length ? length > o.length : (a != o.a ? a > o.a : b > o.b);
+  }
+};
+
+class Collapser {
+ public:
+  Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
+            const InterfaceFaceCheck& interface_ok);
+  Status run(Context& ctx);
+  Status drain(Context& ctx);  // the short edges queued
+  Status collapse_flat_faces(Context& ctx);
+  Status remove_small_angles(Context& ctx);  // collapse_angles.cpp
+  Status finish();  // compacts the tets, rebuilds neighbours and boundary records
+  CollapseResult result;
+
+ private:
+  double length(uint32_t a, uint32_t b) const { return norm(sub(m_.positions[a], m_.positions[b])); }
+  void push_short_edges_of(uint32_t t);
+  size_t short_edges_left() const;
+  bool edge_exists(uint32_t a, uint32_t b) const;
+  bool regions_stay(uint32_t a, uint32_t b) const;
+  bool outer_stays(uint32_t a, uint32_t b) const;
+  std::vector<Key> vertex_link(uint32_t v) const;
+  bool link_condition(uint32_t a, uint32_t b) const;
+  bool stays_positive(uint32_t a, uint32_t b) const;
+  static double min_height(const std::array<Vec3, 4>& x);
+  static double floor_of(const std::array<Vec3, 4>& x);
+  bool interfaces_accepted(uint32_t a, uint32_t b) const;
+  bool try_collapse(uint32_t a, uint32_t b);
+  bool flat_in_float32(const std::array<uint32_t, 3>& v) const;
+  bool collapse_flat(std::array<uint32_t, 3> v);
+  std::vector<std::array<uint32_t, 3>> flat_part_faces() const;
+  void apply(uint32_t a, uint32_t b);
+
+  // collapse_angles.cpp: part faces with an angle below min_angle_deg.
+  struct Journal;
+  bool part_face(uint32_t t, uint32_t x, uint32_t y, uint32_t z) const;
+  struct Poor {
+    size_t count = 0;
+    double poorness = 0;
+  };
+  double poorness(uint32_t x, uint32_t y, uint32_t z) const;
+  Poor poor_faces_at(const std::vector<uint32_t>& verts) const;
+  std::vector<std::array<uint32_t, 3>> poor_part_faces() const;
+  bool face_alive(const std::array<uint32_t, 3>& v) const;
+  Journal save(const std::vector<uint32_t>& verts) const;
+  void restore(Journal& j);
+  uint32_t split_edge(uint32_t a, uint32_t b, const Vec3& p);
+  template <class Op>
+  bool improving(const std::vector<uint32_t>& verts, Op op);
+  bool fix_cap(const std::array<uint32_t, 3>& v, int corner);
+  std::vector<std::pair<uint32_t, uint32_t>> collapse_candidates(const std::array<uint32_t, 3>& v) const;
+  bool fix_poor_face(const std::array<uint32_t, 3>& v);
+
+  TetMesh& m_;
+  std::vector<uint32_t>& region_;
+  const CollapseOptions& o_;
+  const InterfaceFaceCheck& interface_ok_;
+  std::vector<std::vector<uint32_t>> star_;    // alive tets at each vertex
+  std::vector<std::vector<uint32_t>> outers_;  // alive outer faces at each vertex
+  std::vector<Outer> outer_;
+  std::vector<char> dead_;
+  std::vector<uint32_t> edited_;  // at each vertex: the last small-angle round that changed a tet there
+  uint32_t edit_round_ = 0;
+  std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> queue_;
+};
+
+}  // namespace volseg::tet_edit::detail

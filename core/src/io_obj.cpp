@@ -246,10 +246,9 @@ Result<uint32_t> face_index(std::string_view word, uint64_t before, uint64_t tot
   return static_cast<uint32_t>(v - 1);
 }
 
-// One coordinate of a `v` statement, as a double (correctly rounded; the
-// double build of tinyobjloader this replaces was within a few ulps). A word
-// that is not a number, or not a finite float32 (every format volseg writes
-// can carry float32), is refused as written.
+// One coordinate of a `v` statement, rounded to float32 as tinyobjloader's
+// float build read it (docs/formats.md, "Precision"). A word that is not a
+// number, or not a finite float32, is refused as written.
 Result<double> vertex_coordinate(std::string_view word, const ReadInput& in, size_t line_no) {
   std::string_view w = word;
   if (!w.empty() && w[0] == '+') w.remove_prefix(1);
@@ -261,7 +260,7 @@ Result<double> vertex_coordinate(std::string_view word, const ReadInput& in, siz
   const auto f = static_cast<float>(v);
   if (ec == std::errc::result_out_of_range || !std::isfinite(v) || !std::isfinite(f))
     return io_error(ErrorCode::kParseError, in.source, where + " is not a finite float32 number");
-  return v;
+  return static_cast<double>(f);
 }
 
 // The `v` statements: their first three numbers (a weight or a colour after

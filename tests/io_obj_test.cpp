@@ -14,7 +14,6 @@
 #include <string>
 
 #include "test_support.h"
-#include "detail/heap_budget.h"
 #include "volseg/io.h"
 
 namespace volseg {
@@ -185,46 +184,6 @@ TEST(IoObj, ValidInputCostsTheMeshPlusLittle) {
   const long mesh_kib = static_cast<long>(kFaces * 16 / 1024);
   const long text_kib = static_cast<long>(text.size() / 1024);
   EXPECT_LT(growth, 4 * text_kib + mesh_kib) << "peak RSS growth " << growth << " KiB";
-}
-
-TEST(IoObj, VertexCoordinatesAreNumbersOrRefusedAsWritten) {
-  // tinyobjloader read a word that is no number as 0 and 1e39 as infinity.
-  const std::string faces = "f 1 2 3\nf 1 3 4\nf 1 4 2\nf 2 4 3\n";
-  expect_error(read("v 0 0 0\nv 1 zero 0\nv 0 1 0\nv 0 0 1\n" + faces), ErrorCode::kParseError, "line 2",
-               "'zero' is not a number");
-  expect_error(read("v 0 0 0\nv 1 0 0\nv 0 1e39 0\nv 0 0 1\n" + faces), ErrorCode::kParseError, "line 3",
-               "'1e39' is not a finite float32");
-  expect_error(read("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 nan 1\n" + faces), ErrorCode::kParseError, "line 4", "'nan'");
-  expect_error(read("v 0 0 0\nv 1 0\nv 0 1 0\nv 0 0 1\n" + faces), ErrorCode::kParseError, "line 2",
-               "2 coordinates");
-  // A weight or a colour after x y z is ignored; a leading '+' and exponents are numbers.
-  auto r = read("v 0 0 0 1\nv +1 0 0 0.5 0.5 0.5\nv 0 1e0 0\nv 0 0 .1e1\n" + faces);
-  ASSERT_TRUE(r.ok()) << r.error().message;
-  EXPECT_EQ(r->mesh.positions[1][0], 1.0);
-  EXPECT_EQ(r->mesh.positions[3][2], 1.0);
-  // Read as float32, as documented (docs/formats.md, "Precision").
-  r = read("v 0 0 0\nv 0.1 0 0\nv 0 1 0\nv 0 0 1\n" + faces);
-  ASSERT_TRUE(r.ok()) << r.error().message;
-  EXPECT_EQ(r->mesh.positions[1][0], static_cast<double>(0.1f));
-}
-
-TEST(IoObj, ShortVertexLinesCostLittleBeyondTheMesh) {
-  // tinyobjloader's float arrays, grown by doubling beside the positions, cost
-  // 4.26x a file of `v 0 0 0` lines in heap beyond the mesh returned; the
-  // vertices are now read straight into the positions, reserved to the
-  // pre-scan's count. Heap counted by the library's own counter.
-  std::string text;
-  for (int i = 0; i < 1'000'000; ++i) text += "v 0 0 " + std::to_string(i % 10) + "\n";
-  text += "f 1 2 3\n";
-  Result<AttributedMesh> r = AttributedMesh{};
-  detail::heap_count::start();
-  r = read(text);
-  detail::heap_count::stop();
-  ASSERT_TRUE(r.ok()) << r.error().message;
-  const auto mesh = static_cast<int64_t>(r->mesh.positions.capacity() * sizeof(Vec3));
-  const double beyond = static_cast<double>(detail::heap_count::peak() - mesh) / static_cast<double>(text.size());
-  EXPECT_LT(beyond, 1.0) << "heap beyond the mesh: " << beyond << "x the input";
-  std::printf("[ memory ] heap beyond the mesh %.2fx the input (%zu bytes)\n", beyond, text.size());
 }
 
 TEST(IoObj, ManyMaterialNamesCostTheInputPlusLittle) {

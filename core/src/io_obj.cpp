@@ -1,4 +1,4 @@
-// OBJ + MTL: materials through tinyobjloader, vertices and faces parsed here.
+// OBJ + MTL: vertices and materials through tinyobjloader, faces parsed here.
 //
 // tinyobjloader resolves `usemtl` names only against materials loaded from an
 // `mtllib`, and a name it cannot resolve gets material -1, so two unknown
@@ -10,8 +10,6 @@
 // anything is parsed. tinyobjloader never sees the `f` statements (it reads
 // indices with atoi, which wraps) nor `usemtl`: faces are parsed, range-checked
 // as written and triangulated here, each with the material of its `usemtl`.
-// Nor `v`: its vertex arrays, grown by doubling beside ours, cost up to 4x a
-// file of short `v` lines, and it reads a word that is no number as 0.
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
@@ -19,7 +17,6 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
-#include <charconv>
 #include <cstring>
 #include <fstream>
 #include <istream>
@@ -187,8 +184,8 @@ class StatementFilter : public std::streambuf {
       std::string_view line = text_.substr(start, end - start);
       if (size_t z = line.find('\0'); z != std::string_view::npos) line = line.substr(0, z);
       line = skip_space(line);
-      // Vertices, faces and their materials are read here (read_vertices, read_faces).
-      const bool blank = is_statement(line, "v") || is_statement(line, "f") || is_statement(line, "vt") || is_statement(line, "vn") ||
+      // Faces and their materials are read here (read_faces), not by tinyobjloader.
+      const bool blank = is_statement(line, "f") || is_statement(line, "vt") || is_statement(line, "vn") ||
                          is_statement(line, "l") || is_statement(line, "p") || line.substr(0, 6) == "usemtl";
       const size_t from = blank ? end : start;
       if (pos_ > from) return serve(text_.data() + from, pos_ - from);
@@ -244,51 +241,6 @@ Result<uint32_t> face_index(std::string_view word, uint64_t before, uint64_t tot
                     where + " refers to vertex " + std::string(written) + " (1-based) but there are " +
                         std::to_string(total) + " vertices");
   return static_cast<uint32_t>(v - 1);
-}
-
-// One coordinate of a `v` statement, rounded to float32 as tinyobjloader's
-// float build read it (docs/formats.md, "Precision"). A word that is not a
-// number, or not a finite float32, is refused as written.
-Result<double> vertex_coordinate(std::string_view word, const ReadInput& in, size_t line_no) {
-  std::string_view w = word;
-  if (!w.empty() && w[0] == '+') w.remove_prefix(1);
-  double v = 0;
-  const auto [end, ec] = std::from_chars(w.data(), w.data() + w.size(), v);
-  const std::string where = "line " + std::to_string(line_no) + ": vertex coordinate '" + std::string(word) + "'";
-  if (w.empty() || ec == std::errc::invalid_argument || end != w.data() + w.size())
-    return io_error(ErrorCode::kParseError, in.source, where + " is not a number");
-  const auto f = static_cast<float>(v);
-  if (ec == std::errc::result_out_of_range || !std::isfinite(v) || !std::isfinite(f))
-    return io_error(ErrorCode::kParseError, in.source, where + " is not a finite float32 number");
-  return static_cast<double>(f);
-}
-
-// The `v` statements: their first three numbers (a weight or a colour after
-// them is ignored), into `mesh.positions`, reserved to the pre-scan's count.
-Status read_vertices(const ReadInput& in, uint64_t count, TriMesh& mesh) {
-  mesh.positions.reserve(count);
-  std::optional<Error> error;
-  for_each_line(in.bytes, [&](std::string_view line, size_t no, size_t) {
-    line = skip_space(line);
-    if (!is_statement(line, "v")) return true;
-    double xyz[3];
-    int n = 0;
-    for_each_word(line.substr(2), [&](std::string_view word) {
-      if (error || n == 3) return;
-      auto c = vertex_coordinate(word, in, no);
-      if (!c) error = c.error();
-      else xyz[n++] = *c;
-    });
-    if (!error && n < 3)
-      error = io_error(ErrorCode::kParseError, in.source,
-                       "line " + std::to_string(no) + ": a vertex with " + std::to_string(n) +
-                           " coordinates (x y z needed)");
-    if (error) return false;
-    mesh.positions.push_back({xyz[0], xyz[1], xyz[2]});
-    return true;
-  });
-  if (error) return *error;
-  return {};
 }
 
 // The `f` statements into triangles, each with the material of the last
@@ -460,19 +412,23 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
     ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &stream, &reader,
                           /*triangulate=*/false, /*default_vcols_fallback=*/false);
   } catch (const std::bad_alloc&) {
-    return io_error(ErrorCode::kTooLarge, in.source, "out of memory while reading the materials");
+    return io_error(ErrorCode::kTooLarge, in.source, "out of memory while reading the vertices");
   } catch (const std::exception& e) {
     return io_error(ErrorCode::kParseError, in.source, std::string("tinyobjloader: ") + e.what());
   }
   if (!ok || !err.empty())
     return io_error(ErrorCode::kParseError, in.source, shift_line_numbers(err.empty() ? warn : err, 1));
 
-  if (scan.vertices == 0 && scan.triangles == 0)
+  const uint64_t nv = attrib.vertices.size() / 3;
+  if (nv == 0 && scan.triangles == 0)
     return io_error(ErrorCode::kParseError, in.source, "no vertex or face statements: not an OBJ file");
 
   AttributedMesh out;
   TriMesh& mesh = out.mesh;
-  if (Status st = read_vertices(in, scan.vertices, mesh); !st.ok()) return st.error();
+  mesh.positions.resize(nv);
+  for (size_t i = 0; i < nv; ++i)
+    mesh.positions[i] = {attrib.vertices[3 * i], attrib.vertices[3 * i + 1], attrib.vertices[3 * i + 2]};
+  attrib = tinyobj::attrib_t();  // free the float copy before the faces
 
   std::vector<int> face_material;  // per triangle
   mesh.triangles.reserve(scan.triangles);

@@ -33,6 +33,9 @@ foreach(src ${VOLSEG_TEST_SOURCES})
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE volseg_test_support volseg_warnings GTest::gtest_main GTest::gmock)
   add_dependencies(${name} volseg)
+  if(name STREQUAL "io_obj_test")  # compares the reader's coordinates with tinyobjloader's LoadObj
+    target_link_libraries(${name} PRIVATE tinyobjloader::tinyobjloader_double)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endforeach()
 

@@ -1,7 +1,8 @@
 // The OBJ reader against hostile input: face indices refused exactly as
 // written (no 32-bit wrap-around, no saturation), long lines and huge polygons
 // refused before anything is parsed, and the memory of a refusal bounded by
-// the input, measured in a child `volseg inspect`.
+// the input, measured in a child `volseg inspect`; vertex coordinates that are
+// no numbers refused, the others read bit for bit as tinyobjloader reads them.
 #include <gtest/gtest.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -11,7 +12,12 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <iterator>
+#include <sstream>
 #include <string>
+#include <vector>
+
+#include <tiny_obj_loader.h>
 
 #include "test_support.h"
 #include "volseg/io.h"
@@ -226,6 +232,71 @@ TEST(IoObj, ManyUsedMaterialNamesCostTheInputPlusTheMeshAndPalette) {
   EXPECT_LT(growth, 4 * text_kib + output_kib + 2048) << "peak RSS growth " << growth << " KiB";
   std::printf("[ memory ] %ld KiB of text, output %ld KiB, peak RSS growth %ld KiB\n", text_kib,
               output_kib, growth);
+}
+
+TEST(IoObj, ShortVertexLinesCostTheMeshPlusLittle) {
+  // 2 million `v` lines of 8 bytes (16 MB of text): the positions are 24 bytes
+  // a vertex. tinyobjloader's own arrays (LoadObj) cost 4.26x the text beyond
+  // the mesh; read through its callback API they cost nothing beyond it.
+  constexpr size_t kVertices = 2'000'000;
+  std::string text;
+  text.reserve(kVertices * 8 + 64);
+  for (size_t i = 0; i < kVertices; ++i) text += "v 1 2 3\n";
+  text += "f 1 2 3\n";
+  Result<AttributedMesh> r = AttributedMesh{};
+  const long growth = peak_rss_growth_kib([&] { r = read(text); });
+  if (growth < 0) GTEST_SKIP() << "cannot reset the peak RSS (/proc/self/clear_refs)";
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  ASSERT_EQ(r->mesh.num_vertices(), kVertices);
+  const long mesh_kib = static_cast<long>(kVertices * sizeof(Vec3) / 1024);
+  const long text_kib = static_cast<long>(text.size() / 1024);
+  EXPECT_LT(growth, 4 * text_kib + mesh_kib) << "peak RSS growth " << growth << " KiB";
+  std::printf("[ memory ] %ld KiB of text, mesh %ld KiB, peak RSS growth %ld KiB\n", text_kib, mesh_kib,
+              growth);
+}
+
+TEST(IoObj, VertexCoordinateThatIsNoNumberIsRefusedWithTheWord) {
+  // tinyobjloader reads such a word as 0: a silent misread.
+  expect_error(read("v 0 0 0\nv 1 zero 0\n"), ErrorCode::kParseError, "line 2", "'zero' is not a number");
+  expect_error(read("v 0 0 0\nv 1 2.5x 0\n"), ErrorCode::kParseError, "line 2", "'2.5x'");
+  expect_error(read("v nan 0 0\n"), ErrorCode::kParseError, "line 1", "'nan'");
+  expect_error(read("v 1 2\n"), ErrorCode::kParseError, "line 1", "2 coordinates");
+  expect_error(read("v 1 2 3e\n"), ErrorCode::kParseError, "'3e'");
+}
+
+TEST(IoObj, EveryNumberFormStillReads) {
+  // Signs, leading and trailing dots, exponents; a fourth word (w) and vertex
+  // colours are allowed and ignored.
+  auto r = read("v +1 -.5 2.\nv 1e2 -2.5E-1 .25 1.0\nv 0 0 1 0.1 0.2 0.3\nf 1 2 3\n");
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  ASSERT_EQ(r->mesh.num_vertices(), 3u);
+  EXPECT_EQ(r->mesh.positions[0], (Vec3{1, -0.5, 2}));
+  EXPECT_EQ(r->mesh.positions[1], (Vec3{100, -0.25, 0.25}));
+  EXPECT_EQ(r->mesh.positions[2], (Vec3{0, 0, 1}));
+}
+
+TEST(IoObj, CoordinatesAreTinyobjloadersLoadObjBitForBit) {
+  // The bundled sample's TetGen mesh changes with the last bit of a
+  // coordinate, so the reader must keep tinyobjloader's own parse (which is
+  // not correctly rounded), whatever path it takes through tinyobjloader.
+  const std::string path = std::string(VOLSEG_SOURCE_DIR) + "/samples/sphere_cap.obj";
+  std::ifstream f(path, std::ios::binary);
+  ASSERT_TRUE(f) << path;
+  const std::string text((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  tinyobj::attrib_t attrib;
+  std::vector<tinyobj::shape_t> shapes;
+  std::vector<tinyobj::material_t> materials;
+  std::string warn, err;
+  std::istringstream obj(text);
+  ASSERT_TRUE(tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &obj, nullptr, false));
+  auto r = read(text);
+  ASSERT_TRUE(r.ok()) << r.error().message;
+  ASSERT_EQ(r->mesh.num_vertices() * 3, attrib.vertices.size());
+  size_t differ = 0;
+  for (size_t i = 0; i < r->mesh.num_vertices(); ++i)
+    for (int k = 0; k < 3; ++k)
+      differ += std::memcmp(&r->mesh.positions[i][k], &attrib.vertices[3 * i + k], sizeof(double)) != 0;
+  EXPECT_EQ(differ, 0u) << "of " << attrib.vertices.size() << " coordinates";
 }
 
 }  // namespace

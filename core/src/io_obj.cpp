@@ -7,9 +7,13 @@
 // synthetic first `mtllib` line, every MTL material; a name no MTL defines gets
 // an index of its own past them. The pre-scan also bounds the work: line
 // length, polygon size and the vertex and triangle counts are checked before
-// anything is parsed. tinyobjloader never sees the `f` statements (it reads
-// indices with atoi, which wraps) nor `usemtl`: faces are parsed, range-checked
-// as written and triangulated here, each with the material of its `usemtl`.
+// anything is parsed, and every `v` statement is checked to hold three numbers
+// (tinyobjloader reads a word that is none as 0). tinyobjloader sees only the
+// `v` statements, through its callback API, so that the coordinates are its own
+// parse (bit for bit what LoadObj gave before) and go straight into the
+// reserved positions: no arrays of its own (4.26x a file of short `v` lines).
+// Faces (tinyobjloader reads indices with atoi, which wraps) and `usemtl` are
+// parsed, range-checked as written and triangulated here.
 #include <tiny_obj_loader.h>
 
 #include <algorithm>
@@ -94,6 +98,49 @@ std::string_view usemtl_name(std::string_view line) {
   return rest.substr(0, std::min(rest.find_first_of(" \t\r"), rest.size()));
 }
 
+// A decimal number as tinyobjloader's parser reads one whole:
+// [+-] (digits [. digits] | . digits) [(e|E) [+-] digits].
+bool is_obj_number(std::string_view w) {
+  size_t i = 0;
+  auto digits = [&] {
+    const size_t b = i;
+    while (i < w.size() && std::isdigit(static_cast<unsigned char>(w[i]))) ++i;
+    return i > b;
+  };
+  if (i < w.size() && (w[i] == '+' || w[i] == '-')) ++i;
+  const bool whole = digits();
+  bool fraction = false;
+  if (i < w.size() && w[i] == '.') {
+    ++i;
+    fraction = digits();
+  }
+  if (!whole && !fraction) return false;
+  if (i < w.size() && (w[i] == 'e' || w[i] == 'E')) {
+    ++i;
+    if (i < w.size() && (w[i] == '+' || w[i] == '-')) ++i;
+    if (!digits()) return false;
+  }
+  return i == w.size();
+}
+
+// A `v` statement's first three words (after the `v`) must be numbers; more
+// words (w, or a vertex colour) are tinyobjloader's and ignored.
+std::optional<Error> vertex_words_error(std::string_view rest, size_t line_no, const ReadInput& in) {
+  size_t n = 0;
+  std::optional<Error> error;
+  for_each_word(rest, [&](std::string_view word) {
+    if (error || n++ >= 3 || is_obj_number(word)) return;
+    error = io_error(ErrorCode::kParseError, in.source,
+                     "line " + std::to_string(line_no) + ": vertex coordinate " + std::to_string(n) + " '" +
+                         std::string(word.substr(0, 32)) + "' is not a number");
+  });
+  if (!error && n < 3)
+    error = io_error(ErrorCode::kParseError, in.source,
+                     "line " + std::to_string(line_no) + ": a vertex with " + std::to_string(n) +
+                         " coordinates (x y z needed)");
+  return error;
+}
+
 // One pass before anything is parsed: line lengths, polygon sizes and the
 // vertex and triangle counts against the limits, plus the MTL names.
 Result<Prescan> prescan(const ReadInput& in, const ReadOptions& options) {
@@ -111,6 +158,10 @@ Result<Prescan> prescan(const ReadInput& in, const ReadOptions& options) {
     line = skip_space(line);
     if (is_statement(line, "v")) {
       ++p.vertices;
+      if (auto bad = vertex_words_error(line.substr(2), no, in)) {
+        error = std::move(bad);
+        return false;
+      }
     } else if (is_statement(line, "f")) {
       size_t n = 0;
       for_each_word(line.substr(2), [&](std::string_view) { ++n; });
@@ -161,9 +212,10 @@ Result<Prescan> prescan(const ReadInput& in, const ReadOptions& options) {
   return p;
 }
 
-// What tinyobjloader reads: a first line, then the text with the statements
-// volseg parses itself (`f`) or ignores (`vt`, `vn`, `l`, `p`) blanked, their
-// line ends kept so that line numbers stay right. No copy of the text.
+// What tinyobjloader reads: a first line, then the text's `v` statements, every
+// other statement blanked (volseg parses `f`, `usemtl` and `mtllib` itself and
+// ignores the rest), line ends kept so that line numbers stay right. No copy of
+// the text.
 class StatementFilter : public std::streambuf {
  public:
   StatementFilter(std::string_view first_line, std::string_view text) : first_(first_line), text_(text) {}
@@ -184,10 +236,7 @@ class StatementFilter : public std::streambuf {
       std::string_view line = text_.substr(start, end - start);
       if (size_t z = line.find('\0'); z != std::string_view::npos) line = line.substr(0, z);
       line = skip_space(line);
-      // Faces and their materials are read here (read_faces), not by tinyobjloader.
-      const bool blank = is_statement(line, "f") || is_statement(line, "vt") || is_statement(line, "vn") ||
-                         is_statement(line, "l") || is_statement(line, "p") || line.substr(0, 6) == "usemtl";
-      const size_t from = blank ? end : start;
+      const size_t from = is_statement(line, "v") ? start : end;
       if (pos_ > from) return serve(text_.data() + from, pos_ - from);
     }
     return traits_type::eof();
@@ -321,8 +370,13 @@ class Materials : public tinyobj::MaterialReader {
     std::erase_if(placeholders_, [&](std::string_view n) { return mtl_ids_.count(n) != 0; });
     placeholders_.shrink_to_fit();
     first_placeholder_ = materials->size();
+    materials_ = std::move(*materials);  // tinyobjloader's copy is not read again (no mtllib_cb)
+    materials->clear();
     return true;
   }
+
+  // The MTL materials, by index.
+  const std::vector<tinyobj::material_t>& materials() const { return materials_; }
 
   // usemtl name -> material index (-1: none), every name of the text included.
   int id(std::string_view name) const {
@@ -371,6 +425,7 @@ class Materials : public tinyobj::MaterialReader {
   Prescan& scan_;
   std::filesystem::path dir_;
   uint64_t max_bytes_;
+  std::vector<tinyobj::material_t> materials_;
   std::vector<std::string_view> placeholders_;  // names no MTL defines, sorted, by index - first_placeholder_
   size_t first_placeholder_ = 0;
   std::map<std::string, int, std::less<>> mtl_ids_;  // the MTL materials' names
@@ -403,14 +458,16 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
   StatementFilter filter(first_line, in.bytes);
   std::istream stream(&filter);
   Materials reader(scan, in.dir, options.max_bytes);
-  tinyobj::attrib_t attrib;
-  std::vector<tinyobj::shape_t> shapes;
-  std::vector<tinyobj::material_t> materials;
+  AttributedMesh out;
+  TriMesh& mesh = out.mesh;
+  tinyobj::callback_t callback;
+  callback.vertex_cb = [](void* positions, tinyobj::real_t x, tinyobj::real_t y, tinyobj::real_t z,
+                          tinyobj::real_t) { static_cast<std::vector<Vec3>*>(positions)->push_back({x, y, z}); };
   std::string warn, err;
   bool ok = false;
   try {
-    ok = tinyobj::LoadObj(&attrib, &shapes, &materials, &warn, &err, &stream, &reader,
-                          /*triangulate=*/false, /*default_vcols_fallback=*/false);
+    mesh.positions.reserve(scan.vertices);
+    ok = tinyobj::LoadObjWithCallback(stream, callback, &mesh.positions, &reader, &warn, &err);
   } catch (const std::bad_alloc&) {
     return io_error(ErrorCode::kTooLarge, in.source, "out of memory while reading the vertices");
   } catch (const std::exception& e) {
@@ -419,16 +476,9 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
   if (!ok || !err.empty())
     return io_error(ErrorCode::kParseError, in.source, shift_line_numbers(err.empty() ? warn : err, 1));
 
-  const uint64_t nv = attrib.vertices.size() / 3;
-  if (nv == 0 && scan.triangles == 0)
+  if (mesh.positions.empty() && scan.triangles == 0)
     return io_error(ErrorCode::kParseError, in.source, "no vertex or face statements: not an OBJ file");
-
-  AttributedMesh out;
-  TriMesh& mesh = out.mesh;
-  mesh.positions.resize(nv);
-  for (size_t i = 0; i < nv; ++i)
-    mesh.positions[i] = {attrib.vertices[3 * i], attrib.vertices[3 * i + 1], attrib.vertices[3 * i + 2]};
-  attrib = tinyobj::attrib_t();  // free the float copy before the faces
+  const std::vector<tinyobj::material_t>& materials = reader.materials();
 
   std::vector<int> face_material;  // per triangle
   mesh.triangles.reserve(scan.triangles);

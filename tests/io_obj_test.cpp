@@ -256,12 +256,14 @@ TEST(IoObj, ShortVertexLinesCostTheMeshPlusLittle) {
 }
 
 TEST(IoObj, VertexCoordinateThatIsNoNumberIsRefusedWithTheWord) {
-  // tinyobjloader reads such a word as 0: a silent misread.
+  // tinyobjloader reads such a word as 0 (and 1e999 as inf): a silent misread.
   expect_error(read("v 0 0 0\nv 1 zero 0\n"), ErrorCode::kParseError, "line 2", "'zero' is not a number");
   expect_error(read("v 0 0 0\nv 1 2.5x 0\n"), ErrorCode::kParseError, "line 2", "'2.5x'");
   expect_error(read("v nan 0 0\n"), ErrorCode::kParseError, "line 1", "'nan'");
   expect_error(read("v 1 2\n"), ErrorCode::kParseError, "line 1", "2 coordinates");
   expect_error(read("v 1 2 3e\n"), ErrorCode::kParseError, "'3e'");
+  expect_error(read("v 0 0 0\nv 1 1e999 0\n"), ErrorCode::kParseError, "line 2", "'1e999' is past the range of double");
+  expect_error(read("v -" + std::string(400, '9') + " 0 0\n"), ErrorCode::kParseError, "past the range of double");
 }
 
 TEST(IoObj, EveryNumberFormStillReads) {

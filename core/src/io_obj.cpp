@@ -21,6 +21,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <istream>
@@ -123,16 +124,28 @@ bool is_obj_number(std::string_view w) {
   return i == w.size();
 }
 
+// A number (is_obj_number) too large for a double. Only a word with an
+// exponent or of 300 characters or more can be: the others are not parsed twice.
+bool past_double(std::string_view w) {
+  if (w.size() < 300 && w.find_first_of("eE") == std::string_view::npos) return false;
+  const std::string copy(w);
+  return std::isinf(std::strtod(copy.c_str(), nullptr));
+}
+
 // A `v` statement's first three words (after the `v`) must be numbers; more
 // words (w, or a vertex colour) are tinyobjloader's and ignored.
 std::optional<Error> vertex_words_error(std::string_view rest, size_t line_no, const ReadInput& in) {
   size_t n = 0;
   std::optional<Error> error;
   for_each_word(rest, [&](std::string_view word) {
-    if (error || n++ >= 3 || is_obj_number(word)) return;
-    error = io_error(ErrorCode::kParseError, in.source,
-                     "line " + std::to_string(line_no) + ": vertex coordinate " + std::to_string(n) + " '" +
-                         std::string(word.substr(0, 32)) + "' is not a number");
+    if (error || n++ >= 3) return;
+    const std::string where = "line " + std::to_string(line_no) + ": vertex coordinate " + std::to_string(n);
+    if (!is_obj_number(word))
+      error = io_error(ErrorCode::kParseError, in.source,
+                       where + " '" + std::string(word.substr(0, 32)) + "' is not a number");
+    else if (past_double(word))
+      error = io_error(ErrorCode::kParseError, in.source,
+                       where + " '" + std::string(word.substr(0, 32)) + "' is past the range of double");
   });
   if (!error && n < 3)
     error = io_error(ErrorCode::kParseError, in.source,

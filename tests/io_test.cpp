@@ -1903,6 +1903,66 @@ TEST(Issue23Draco, AnInnerCountOutOfProportionIsRefusedWithinTheBudget) {
   std::printf("[ memory ] draco: slow unit: input 1069 B, peak heap %lld B\n", static_cast<long long>(peak));
 }
 
+// From the read_draco fuzzer's corpus (2026-12-24): 10,058 bytes whose header
+// counts (1,287,424 faces and points) stay within 128 a byte, yet libdraco took
+// 678 MB (67 KB an input byte) before failing. Real files take at most about
+// 4 KB a byte, so the budget is now capped at 16 KiB an input byte.
+TEST(Issue23Draco, MemoryPerInputByteIsCappedWhateverTheCounts) {
+  const std::string bytes =
+      read_bytes(std::filesystem::path(VOLSEG_SOURCE_DIR) / "fuzz/crashes/read_draco/slow_10058_bytes_678MB.drc");
+  ASSERT_EQ(bytes.size(), 10058u);
+  int64_t peak = 0;
+  {
+    HeapPeak heap;
+    expect_refused(bytes, MeshFormat::kDraco, ErrorCode::kTooLarge,
+                   {"draco: decoding wanted more than", "1287424 faces", "10058 bytes of input"});
+    peak = heap.peak();
+  }
+  EXPECT_LE(peak, (8 << 20) + (16 << 10) * static_cast<int64_t>(bytes.size()) + (1 << 20))
+      << "peak heap " << peak << " B";
+  std::printf("[ memory ] draco: 10058-byte unit: peak heap %lld B\n", static_cast<long long>(peak));
+}
+
+// The densest Draco encoding known, a regular grid at -cl 10 -qp 11 (28 faces
+// a byte at 700 x 700, 14 at this 300 x 300), with constant normals and texture
+// coordinates (memory at almost no bytes): it must decode under the per-byte
+// cap, which is 4x what it takes at 700 x 700.
+TEST(Issue23Draco, TheDensestEncodingDecodesUnderTheCap) {
+  const auto dir = test::temp_dir();
+  const int n = 300;
+  std::string obj;
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) obj += "v " + std::to_string(i) + " " + std::to_string(j) + " 0\n";
+  obj += "vt 0 0\nvn 0 0 1\n";
+  for (int i = 0; i + 1 < n; ++i)
+    for (int j = 0; j + 1 < n; ++j) {
+      const int a = i * n + j + 1, b = a + n, c = b + 1, d = a + 1;
+      for (const auto& t : {std::array<int, 3>{a, b, c}, std::array<int, 3>{a, c, d}}) {
+        obj += "f";
+        for (int k : t) obj += " " + std::to_string(k) + "/1/1";
+        obj += "\n";
+      }
+    }
+  write_bytes(dir / "grid.obj", obj);
+  const auto out = dir / "grid.drc";
+  const std::string cmd = "draco_encoder -i " + (dir / "grid.obj").string() + " -o " + out.string() +
+                          " -cl 10 -qp 11 >/dev/null 2>&1";
+  ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  const std::string bytes = read_bytes(out);
+  int64_t peak = 0;
+  {
+    HeapPeak heap;
+    auto r = read_mesh_from_memory(bytes, MeshFormat::kDraco);
+    ASSERT_TRUE(r.ok()) << r.error().to_string();
+    EXPECT_EQ(r->mesh.num_faces(), 2u * (n - 1) * (n - 1));
+    peak = heap.peak();
+  }
+  EXPECT_GT(static_cast<double>(2 * (n - 1) * (n - 1)) / static_cast<double>(bytes.size()), 10.0)
+      << "not the dense case: " << bytes.size() << " bytes";
+  std::printf("[ memory ] draco: dense grid: input %zu B, peak heap %lld B (%.0f B a byte)\n", bytes.size(),
+              static_cast<long long>(peak), static_cast<double>(peak) / static_cast<double>(bytes.size()));
+}
+
 // Files from draco_encoder (sequential and edgebreaker, quantized or not, with
 // texture coordinates and normals) decode within the budget.
 TEST(Issue23Draco, DracoEncoderFilesDecodeWithinTheBudget) {

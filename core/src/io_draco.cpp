@@ -221,11 +221,19 @@ DracoCounts draco_counts(std::string_view bytes) {
 constexpr uint64_t kMaxCountPerInputByte = 128;
 
 // The heap libdraco may take to decode a mesh of these counts: generously
-// above what it takes for real files (measured: KiB per face, io_draco tests),
-// far below what an unchecked count in the file can make it take.
+// above what it takes for real files, far below what an unchecked count in the
+// file can make it take. Measured peaks of libdraco's decode (2026-12-24):
+// 80-150 B a face (points included) on real models and a torus with texture
+// coordinates and normals; per input byte, 2,224 B on the densest encoding
+// known (a regular 700 x 700 grid, -cl 10 -qp 11, 28 faces a byte) and 3,956 B
+// with constant normals and texture coordinates on it (they cost memory but
+// almost no bytes), against 67-82 KB a byte for fuzzer-made files whose counts
+// stay within kMaxCountPerInputByte. Hence the cap of 16 KiB an input byte.
 uint64_t draco_heap_budget(const DracoCounts& c, size_t input_bytes) {
   constexpr uint64_t kFixed = 8u << 20, kPerFace = 400, kPerPoint = 200, kPerInputByte = 16;
-  return kFixed + kPerFace * c.faces + kPerPoint * c.points + kPerInputByte * input_bytes;
+  constexpr uint64_t kMostPerInputByte = 16 << 10;
+  const uint64_t by_counts = kPerFace * c.faces + kPerPoint * c.points + kPerInputByte * input_bytes;
+  return kFixed + std::min<uint64_t>(by_counts, kMostPerInputByte * input_bytes);
 }
 
 // libdraco's decode under a heap budget: a file whose inner counts would make

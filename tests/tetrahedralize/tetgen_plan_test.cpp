@@ -78,6 +78,21 @@ TriMesh needle_box(int n) {
 // coarse, thinner than the tets, and no corner below 8 deg.
 TriMesh thin_ring() { return fixtures::torus_two_bands(20, 0.5, 24, 4).mesh; }
 
+// discretize() with the defaults but the target.
+Result<Discretization> discretize_for(const TriMesh& surface, uint64_t target_tets) {
+  DiscretizeOptions o;
+  o.target_tets = target_tets;
+  Context ctx;
+  return discretize(surface, o, ctx);
+}
+
+// TetGen's own count, grown by the usual split growth, within the target's band.
+void expect_tetgen_count_in_band(size_t tetgen_tets, uint64_t target_tets) {
+  const double n = static_cast<double>(tetgen_tets) * kSplitGrowth;
+  EXPECT_GE(n, (1 - kCountTolerance) * static_cast<double>(target_tets)) << tetgen_tets;
+  EXPECT_LE(n, (1 + kCountTolerance) * static_cast<double>(target_tets)) << tetgen_tets;
+}
+
 TEST(SurfaceFeatures, MeasuresEdgesAnglesAndCoarseArea) {
   const TriMesh sphere = fixtures::sphere_with_cap().mesh;
   const SurfaceFeatures f = measure_surface(sphere);
@@ -116,6 +131,61 @@ TEST(BoundaryChoice, FineSurfaceKeptCoarseRefinedNeedlesRaced) {
   EXPECT_NE(thin.reason.find("race"), std::string::npos) << thin.reason;
 }
 
+// The torus fixture is a grid of planar quads, each split in two: every face
+// is one of a coplanar pair. The cube's sides are flat too, but as patches of
+// 128 faces, and the sphere has no coplanar neighbours.
+TEST(SurfaceFeatures, CountsPlanarQuadsSplitInTwo) {
+  const TriMesh torus = fixtures::torus_two_bands().mesh;
+  EXPECT_EQ(measure_surface(torus).split_quad_faces, torus.triangles.size());
+  EXPECT_EQ(measure_surface(fixtures::cube_six_colors(20, 8).mesh).split_quad_faces, 0u);
+  EXPECT_EQ(measure_surface(fixtures::sphere_with_cap().mesh).split_quad_faces, 0u);
+  // A bend across the diagonals (one vertex lifted by 0.1 mm) makes them real edges.
+  TriMesh bent = fixtures::torus_two_bands(20, 7, 8, 4).mesh;
+  const size_t pairs_before = measure_surface(bent).split_quad_faces;
+  bent.positions[0][2] += 0.1;
+  EXPECT_EQ(measure_surface(bent).split_quad_faces, pairs_before - 8)
+      << "the 4 quads around vertex 0, two faces each";
+}
+
+// The torus at 300k tets (the bench row fixture-torus-300k: tet edge 1.19 mm
+// for a = 0.1965 mm^3): before, -q was chosen and hung until its 69.5 s
+// timeout, 92 % of the run thrown away. Now it is kept from the start; and a
+// much coarser split-quad surface races instead of being kept.
+TEST(BoundaryChoice, SplitQuadSurfaceKeptNotRefined) {
+  const SurfaceFeatures torus = measure_surface(fixtures::torus_two_bands().mesh);
+  ASSERT_LT(torus.faces, kKeepMinFaces);  // not kept as a fine surface
+  for (double tet_edge : {1.19, 0.8, 2.0}) {
+    BoundaryChoice c = choose_boundary(torus, tet_edge);
+    EXPECT_EQ(c.boundary, Boundary::kKeep) << tet_edge << ": " << c.reason;
+    EXPECT_FALSE(c.race) << c.reason;
+    EXPECT_NE(c.reason.find("split in two"), std::string::npos) << c.reason;
+  }
+  BoundaryChoice coarse = choose_boundary(torus, 0.3);  // faces ~4.6x the tets
+  EXPECT_TRUE(coarse.race) << coarse.reason;
+  // A bent grid (no coplanar pairs) of the same shape stays refined at 1.19 mm.
+  TriMesh bent = fixtures::torus_two_bands().mesh;
+  for (size_t v = 0; v < bent.positions.size(); ++v)
+    bent.positions[v][2] += 0.02 * static_cast<double>(v % 3);
+  const SurfaceFeatures b = measure_surface(bent);
+  EXPECT_LT(b.split_quad_faces, b.faces / 4);
+  EXPECT_EQ(choose_boundary(b, 1.19).boundary, Boundary::kRefine);
+}
+
+// With the defaults the torus is tetrahedralized in one -Y attempt, nothing
+// thrown away, within the target's band. At 55k tets -q loops for minutes on
+// it (discretize_test's RetriesWhenTetGenHangs), so before, this run threw
+// away the automatic timeout (25 s) before -Y.
+TEST(DeliveredCount, SplitQuadTorusKeptInOneAttempt) {
+  auto d = discretize_for(fixtures::torus_two_bands().mesh, 55'000);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  EXPECT_EQ(d->stats.tetgen_boundary, "keep") << d->stats.tetgen_choice_reason;
+  EXPECT_EQ(d->stats.discarded_seconds, 0);
+  EXPECT_EQ(d->stats.race_loser_seconds, 0);
+  EXPECT_EQ(d->stats.tetgen_attempts, 1);
+  expect_tetgen_count_in_band(d->stats.tetgen_tets, 55'000);
+  EXPECT_TRUE(no_children());
+}
+
 // Few faces, but far finer than the tets and uneven (the collar's 0.13 mm
 // edges beside 1 mm ones): kept, since -q would grade the tets down to the
 // short edges. A uniform surface as much finer stays refined.
@@ -125,7 +195,11 @@ TEST(BoundaryChoice, UnevenFineSurfaceKeptUniformOneRefined) {
   BoundaryChoice c = choose_boundary(collar, 3.8);
   EXPECT_EQ(c.boundary, Boundary::kKeep) << c.reason;
   EXPECT_NE(c.reason.find("uneven"), std::string::npos) << c.reason;
-  EXPECT_EQ(choose_boundary(collar, 2.0).boundary, Boundary::kRefine);  // tets as fine as the median edge
+  // Tets as fine as the median edge: not "much finer", but 63 % of the
+  // collar's faces are split quads (its rings of revolution), so kept too.
+  BoundaryChoice near = choose_boundary(collar, 2.0);
+  EXPECT_EQ(near.boundary, Boundary::kKeep) << near.reason;
+  EXPECT_NE(near.reason.find("split in two"), std::string::npos) << near.reason;
   const SurfaceFeatures sphere = measure_surface(fixtures::sphere_with_cap().mesh);
   EXPECT_EQ(choose_boundary(sphere, 7.0).boundary, Boundary::kRefine);  // uniform, 3.6x finer
 }
@@ -134,10 +208,7 @@ TEST(BoundaryChoice, UnevenFineSurfaceKeptUniformOneRefined) {
 // (-Y, no bound) and says so, where -q gave 120k at every bound; and there is
 // no rerun that would only coarsen the interior.
 TEST(DeliveredCount, UnevenFineSurfaceGetsTheFewestWithoutARerun) {
-  DiscretizeOptions o;
-  o.target_tets = 20'000;
-  Context ctx;
-  auto d = discretize(fixtures::dumbbell_with_collar().mesh, o, ctx);
+  auto d = discretize_for(fixtures::dumbbell_with_collar().mesh, 20'000);
   ASSERT_TRUE(d.ok()) << d.error().to_string();
   EXPECT_EQ(d->stats.tetgen_boundary, "keep");
   EXPECT_FALSE(d->stats.recalibrated);
@@ -213,10 +284,7 @@ TEST(Race, ThinCoarseSurfaceRacesBothAndKeepsOneValidMesh) {
 
 // The needle box is CAD-like: kept without a race (nothing thrown away).
 TEST(DeliveredCount, NeedleSurfaceKeptWithoutARace) {
-  DiscretizeOptions o;
-  o.target_tets = 20'000;
-  Context ctx;
-  auto d = discretize(needle_box(30), o, ctx);
+  auto d = discretize_for(needle_box(30), 20'000);
   ASSERT_TRUE(d.ok()) << d.error().to_string();
   EXPECT_EQ(d->stats.tetgen_boundary, "keep");
   EXPECT_EQ(d->stats.race_loser_seconds, 0);
@@ -241,9 +309,7 @@ TEST(DeliveredCount, SmallKeptMeshRefinedNotRerun) {
   EXPECT_EQ(d->stats.tetgen_switches.rfind("ra", 0), 0u) << d->stats.tetgen_switches;
   EXPECT_NE(d->stats.tetgen_switches.find('Y'), std::string::npos) << d->stats.tetgen_switches;
   EXPECT_EQ(d->stats.discarded_seconds, 0);
-  const double n = static_cast<double>(d->stats.tetgen_tets) * kSplitGrowth;
-  EXPECT_GE(n, (1 - kCountTolerance) * o.target_tets) << d->stats.tetgen_tets;
-  EXPECT_LE(n, (1 + kCountTolerance) * o.target_tets) << d->stats.tetgen_tets;
+  expect_tetgen_count_in_band(d->stats.tetgen_tets, o.target_tets);
   // The kept boundary: exactly the input's triangles.
   EXPECT_EQ(d->tets.boundary.size(), cube.triangles.size());
   EXPECT_TRUE(no_children());

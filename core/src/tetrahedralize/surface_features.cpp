@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numeric>
+#include <utility>
 
 namespace volseg::tetra {
 namespace {
@@ -18,6 +20,58 @@ double corner_deg(double opposite, double side1, double side2) {
   if (side1 <= 0 || side2 <= 0) return 0;
   double c = (side1 * side1 + side2 * side2 - opposite * opposite) / (2 * side1 * side2);
   return std::acos(std::clamp(c, -1.0, 1.0)) * 180 / M_PI;
+}
+
+Vec3 unit_normal(const TriMesh& s, size_t f) {
+  const auto& t = s.triangles[f];
+  const Vec3 &a = s.positions[t[0]], &b = s.positions[t[1]], &c = s.positions[t[2]];
+  const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+  const Vec3 n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+  const double l = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  return l > 0 ? Vec3{n[0] / l, n[1] / l, n[2] / l} : Vec3{0, 0, 0};
+}
+
+bool coplanar(const Vec3& m, const Vec3& n) {
+  const double dot = m[0] * n[0] + m[1] * n[1] + m[2] * n[2];
+  const double cx = m[1] * n[2] - m[2] * n[1], cy = m[2] * n[0] - m[0] * n[2],
+               cz = m[0] * n[1] - m[1] * n[0];
+  return dot > 0 && std::sqrt(cx * cx + cy * cy + cz * cz) < kCoplanarSine;
+}
+
+// The faces whose flat patch (faces joined across edges between coplanar
+// faces) is exactly two faces. Edges with other than two faces join nothing.
+size_t count_split_quad_faces(const TriMesh& s) {
+  const size_t nf = s.triangles.size();
+  std::vector<std::pair<uint64_t, uint32_t>> edges;  // (sorted vertex pair, face)
+  edges.reserve(3 * nf);
+  for (size_t f = 0; f < nf; ++f)
+    for (int k = 0; k < 3; ++k) {
+      const uint64_t a = s.triangles[f][k], b = s.triangles[f][(k + 1) % 3];
+      edges.push_back({std::min(a, b) << 32 | std::max(a, b), static_cast<uint32_t>(f)});
+    }
+  std::sort(edges.begin(), edges.end());
+  std::vector<Vec3> normals(nf);
+  for (size_t f = 0; f < nf; ++f) normals[f] = unit_normal(s, f);
+  std::vector<uint8_t> flat_neighbours(nf, 0);  // capped at 2
+  std::vector<uint32_t> partner(nf, 0);
+  for (size_t i = 0; i < edges.size();) {
+    size_t j = i;
+    while (j < edges.size() && edges[j].first == edges[i].first) ++j;
+    if (j - i == 2) {
+      const uint32_t f = edges[i].second, g = edges[i + 1].second;
+      if (f != g && coplanar(normals[f], normals[g])) {
+        for (auto [x, y] : {std::pair{f, g}, std::pair{g, f}}) {
+          if (flat_neighbours[x] < 2) ++flat_neighbours[x];
+          partner[x] = y;
+        }
+      }
+    }
+    i = j;
+  }
+  size_t n = 0;
+  for (size_t f = 0; f < nf; ++f)
+    n += flat_neighbours[f] == 1 && flat_neighbours[partner[f]] == 1;
+  return n;
 }
 
 }  // namespace
@@ -60,6 +114,7 @@ SurfaceFeatures measure_surface(const TriMesh& s) {
   f.edge_min_mm = *lo;
   f.edge_max_mm = *hi;
   f.thin_mm = f.area_mm2 > 0 ? 4 * f.volume_mm3 / f.area_mm2 : 0;
+  f.split_quad_faces = count_split_quad_faces(s);
   return f;
 }
 

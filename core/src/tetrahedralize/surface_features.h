@@ -27,9 +27,19 @@ struct SurfaceFeatures {
   double thin_mm = 0;  // an estimate of the thinnest wall: 4 V / S for a slab-like part
                        // (2 t for a plate of thickness t), the minimum of that and
                        // the median edge for a fine surface
+  // Faces that, with exactly one neighbour, make a flat patch of their own:
+  // a planar quad split along a diagonal on a curved surface (a grid on a
+  // torus or a body of revolution), whose diagonal TetGen keeps as a segment
+  // between two coplanar facets (each input face is a facet of its own).
+  // A large flat region (a cube's side) does not count.
+  size_t split_quad_faces = 0;
 };
 
 constexpr double kSliverAngleDeg = 5;
+// Two faces are coplanar when the sine of the angle between their normals is
+// below this: rounding only (the torus fixture's split quads: about 1e-15; a
+// remeshed smooth surface bends by 1e-2 across an edge).
+constexpr double kCoplanarSine = 1e-9;
 
 SurfaceFeatures measure_surface(const TriMesh& surface);
 

@@ -86,6 +86,9 @@ BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm) {
       f.faces > 0 ? static_cast<double>(f.sliver_faces) / static_cast<double>(f.faces) : 0;
   const bool cad = sliver_fraction >= kCadSliverFraction || f.min_angle_deg < kNeedleAngleDeg;
   const bool thin = f.thin_mm > 0 && f.thin_mm < tet_edge_mm;
+  const bool split_quads =
+      static_cast<double>(f.split_quad_faces) >= kSplitQuadFraction * static_cast<double>(f.faces) &&
+      f.faces > 0;
   char buf[512];
   const bool much_finer = f.edge_median_mm * kKeepEdgeRatio < tet_edge_mm &&
                           f.edge_min_mm * kKeepEdgeSpread < f.edge_median_mm;
@@ -119,6 +122,16 @@ BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm) {
                   "but the walls look thinner than a tet (4V/S %.3g mm): TetGen's boundary "
                   "refinement may stall there, so -q and -Y race",
                   100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.thin_mm);
+  } else if (split_quads) {
+    c.race = f.edge_median_mm > kSplitQuadKeepEdges * tet_edge_mm;
+    c.boundary = c.race ? Boundary::kRefine : Boundary::kKeep;
+    std::snprintf(buf, sizeof buf,
+                  "%.1f%% of the area is in faces longer than %.2gx the tet edge %.3g mm (refine), "
+                  "but %zu of %zu faces are planar quads split in two, whose diagonals TetGen's "
+                  "-q keeps as segments between coplanar facets and can refine forever: %s",
+                  100 * c.coarse_fraction, kCoarseEdges, tet_edge_mm, f.split_quad_faces, f.faces,
+                  c.race ? "the faces are much coarser than the tets (median edge), so -q and -Y race"
+                         : "kept (-Y), its mesh refined (-r) to the size if small");
   } else if (c.coarse_fraction <= kKeepCoarseFraction) {
     c.boundary = Boundary::kRefine;
     std::snprintf(buf, sizeof buf,

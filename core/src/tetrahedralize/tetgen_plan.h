@@ -90,6 +90,25 @@ constexpr double kKeepEdgeSpread = 4;
 constexpr double kCadSliverFraction = 0.01;
 constexpr double kNeedleAngleDeg = 1;
 
+// Split quads (SurfaceFeatures::split_quad_faces): when at least this fraction
+// of the faces are planar quads split in two, -q is not tried first. The
+// torus fixture (96 x 32 quads, all split; 300k tets asked, a = 0.1965 mm^3):
+// -q ran into the 69.5 s automatic timeout in "splitting bad quality tets"
+// (TetGen keeps the 3,072 diagonals as segments between coplanar facets and
+// needs 181 Steiner points to recover them), where -Y made 255,704 tets in
+// 3 s. Run alone, that -q took over 19 s of CPU (and was stopped) at
+// a = 0.1965, 0.21 and 0.23, and 3.6 s at 0.17-0.19: no bound is known to
+// be safe; at 55k tets it loops for minutes (discretize_test). With one
+// facet per quad (one marker: TetGen merges the pair) it takes 2 s at
+// 0.1965. A large flat region (the cube's sides, patches of 128 faces) does
+// not count: -q runs there in one attempt.
+constexpr double kSplitQuadFraction = 0.25;
+// ... kept (-Y) when the median edge is at most this many tet edges (the
+// torus at 300k: 1.37 mm against 1.19 mm), raced otherwise: kept faces much
+// coarser than the tets leave as coarse tets at the surface, and -q may
+// finish there.
+constexpr double kSplitQuadKeepEdges = 2;
+
 // From the surface and the tet edge the target asks for.
 BoundaryChoice choose_boundary(const SurfaceFeatures& f, double tet_edge_mm);
 

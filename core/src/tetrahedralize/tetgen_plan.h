@@ -98,9 +98,10 @@ constexpr double kNeedleAngleDeg = 1;
 // needs 181 Steiner points to recover them), where -Y made 255,704 tets in
 // 3 s. Run alone, that -q took over 19 s of CPU (and was stopped) at
 // a = 0.1965, 0.21 and 0.23, and 3.6 s at 0.17-0.19: no bound is known to
-// be safe; at 55k tets it loops for minutes (discretize_test). With one
-// facet per quad (one marker: TetGen merges the pair) it takes 2 s at
-// 0.1965. A large flat region (the cube's sides, patches of 128 faces) does
+// be safe; at 55k tets it loops for minutes (discretize_test). At those
+// three bounds it takes 2.1 s with one facet per quad (one marker: TetGen
+// merges the pair) and 2.6 s with the vertices moved by up to 1 um (no pair
+// coplanar any more): the coplanar facets are the cause. A large flat region (the cube's sides, patches of 128 faces) does
 // not count: -q runs there in one attempt.
 constexpr double kSplitQuadFraction = 0.25;
 // ... kept (-Y) when the median edge is at most this many tet edges (the

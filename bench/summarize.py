@@ -71,7 +71,7 @@ def gnuplot(script, cwd):
         return False
 
 
-STAGES = ["validate", "tetrahedralize", "label", "partition", "parts", "smooth", "thickness",
+STAGES = ["validate", "tetrahedralize", "tetrahedralize_discarded", "label", "partition", "parts", "smooth", "thickness",
           "extract", "verify"]
 
 
@@ -341,8 +341,10 @@ def main():
       "differs between them by up to 1.6x here; \"total / own TetGen\" divides by the TetGen run "
       "inside volseg's stage 1 instead, which shared the load of the rest of the run.")
     w("\n\"load\": the machine's 1-minute load average when the run started (2 cores). "
-      "\"tetrahedralize\" is TetGen inside volseg's stage 1 (its successful attempt), \"label\" "
-      "the rest of stage 1 (labels, multi-label split, and any TetGen attempt that timed out).")
+      "\"tetrahedralize\" is TetGen inside volseg's stage 1 (the attempt kept), "
+      "\"tetrahedralize_discarded\" the TetGen attempts thrown away, \"label\" the rest of stage 1 "
+      "(labels, multi-label split; in runs before 2026-12-24, whose report has no "
+      "\"tetrahedralize_discarded\", also the attempts thrown away).")
     notes = [(r["name"], x) for r in main_runs + scaling_runs for x in r["volseg"].get("warnings", [])
              if "did not finish" in x or "flat" in x]
     if notes:

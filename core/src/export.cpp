@@ -494,10 +494,12 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                       {"fitness_evaluations", seg.smoothing.fitness_evaluations},
                       {"degenerate_tets", seg.smoothing.degenerate_tets}};
 
-  const double tetgen = seg.discretize.tetgen_seconds;
+  // Stage 1's wall time: the TetGen run kept, the runs thrown away, the rest.
+  const double tetgen = seg.discretize.tetgen_seconds, discarded = seg.discretize.discarded_seconds;
   json timings = {{"validate", stage_seconds(seg, "validate")},
                   {"tetrahedralize", tetgen},
-                  {"label", std::max(0.0, stage_seconds(seg, "tetrahedralize") - tetgen)},
+                  {"tetrahedralize_discarded", discarded},
+                  {"label", std::max(0.0, stage_seconds(seg, "tetrahedralize") - tetgen - discarded)},
                   {"partition", stage_seconds(seg, "partition")},
                   {"parts", stage_seconds(seg, "parts")},
                   {"smooth", stage_seconds(seg, "smooth")},

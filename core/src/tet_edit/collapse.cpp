@@ -36,6 +36,7 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
     Outer f;
     for (int k = 0; k < 3; ++k) f.v[k] = m.tets[bf.tet][kTetFace[bf.local][k]];
     f.record = bf;
+    f.region = region[bf.tet];
     for (uint32_t v : f.v) outers_[v].push_back(static_cast<uint32_t>(outer_.size()));
     outer_.push_back(f);
   }
@@ -92,6 +93,48 @@ bool Collapser::outer_stays(uint32_t a, uint32_t b) const {
   if (across.size() != 2) return false;  // ab is not an outer edge (or not a manifold one)
   if (inputs.size() == 1) return true;
   return inputs.size() == 2 && across[0] != across[1];
+}
+
+// The alive outer face (v, x, y), as an index into outer_, or -1.
+int32_t Collapser::outer_face(uint32_t v, uint32_t x, uint32_t y) const {
+  for (uint32_t f : outers_[v]) {
+    const auto& w = outer_[f].v;
+    if ((w[0] == x || w[1] == x || w[2] == x) && (w[0] == y || w[1] == y || w[2] == y))
+      return static_cast<int32_t>(f);
+  }
+  return -1;
+}
+
+// The tet other than t with face (v, x, y), or -1.
+int32_t Collapser::tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const {
+  for (uint32_t u : star_[v])
+    if (u != t && has(m_.tets[u], x) && has(m_.tets[u], y)) return static_cast<int32_t>(u);
+  return -1;
+}
+
+// A tet (a, b, y, z) the collapse removes joins its faces (a, y, z) and
+// (b, y, z) into one. When one of them is outer, the tet across the other
+// bounds the outer face afterwards: it must be of the face's region. Else an
+// outer face lands on a part of another label, though the surface, the
+// regions at a and every tet pass the other rules (a on the loop where two
+// regions meet the outer surface, the removed tet and the one across of two
+// regions: fandisk at 4 patches with the small-angle pass; the test
+// TetEditCollapseOuter). Both outer: the link condition refuses.
+bool Collapser::outer_owners_stay(uint32_t a, uint32_t b) const {
+  for (uint32_t t : star_[a]) {
+    const auto& tt = m_.tets[t];
+    if (!has(tt, b)) continue;
+    std::array<uint32_t, 2> o{};
+    int n = 0;
+    for (uint32_t w : tt)
+      if (w != a && w != b) o[n++] = w;
+    const int32_t fa = outer_face(a, o[0], o[1]), fb = outer_face(b, o[0], o[1]);
+    if ((fa < 0) == (fb < 0)) continue;
+    const int32_t heir = fa >= 0 ? tet_across(t, b, o[0], o[1]) : tet_across(t, a, o[0], o[1]);
+    const uint32_t region = outer_[static_cast<size_t>(fa >= 0 ? fa : fb)].region;
+    if (heir < 0 || region_[static_cast<size_t>(heir)] != region) return false;
+  }
+  return true;
 }
 
 // Lk(v) with the outer surface closed by kOmega: the faces opposite v in its
@@ -242,8 +285,8 @@ bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
 }
 
 bool Collapser::try_collapse(uint32_t a, uint32_t b) {
-  if (!regions_stay(a, b) || !outer_stays(a, b) || !link_condition(a, b) || !stays_positive(a, b) ||
-      !interfaces_accepted(a, b))
+  if (!regions_stay(a, b) || !outer_stays(a, b) || !outer_owners_stay(a, b) || !link_condition(a, b) ||
+      !stays_positive(a, b) || !interfaces_accepted(a, b))
     return false;
   apply(a, b);
   return true;
@@ -439,6 +482,12 @@ Status Collapser::finish() {
       return make_error(ErrorCode::kInternal, "collapse: outer face (" + std::to_string(of.v[0]) + ", " +
                                                   std::to_string(of.v[1]) + ", " + std::to_string(of.v[2]) +
                                                   ") has no tet face without a neighbour");
+    if (region_[it->second.first] != of.region)
+      return make_error(ErrorCode::kInternal, "collapse: outer face (" + std::to_string(of.v[0]) + ", " +
+                                                  std::to_string(of.v[1]) + ", " + std::to_string(of.v[2]) +
+                                                  ") of region " + std::to_string(of.region) +
+                                                  " is left on a tet of region " +
+                                                  std::to_string(region_[it->second.first]));
     BoundaryFace bf = of.record;
     bf.tet = it->second.first;
     bf.local = it->second.second;

@@ -33,6 +33,7 @@ inline bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
 struct Outer {
   std::array<uint32_t, 3> v;
   BoundaryFace record;
+  uint32_t region = 0;  // of the tet it bounds: whichever tet has it, this one's
   bool alive = true;
 };
 
@@ -62,6 +63,9 @@ class Collapser {
   bool edge_exists(uint32_t a, uint32_t b) const;
   bool regions_stay(uint32_t a, uint32_t b) const;
   bool outer_stays(uint32_t a, uint32_t b) const;
+  int32_t outer_face(uint32_t v, uint32_t x, uint32_t y) const;
+  int32_t tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const;
+  bool outer_owners_stay(uint32_t a, uint32_t b) const;
   std::vector<Key> vertex_link(uint32_t v) const;
   bool link_condition(uint32_t a, uint32_t b) const;
   bool stays_positive(uint32_t a, uint32_t b) const;

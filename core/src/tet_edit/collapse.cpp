@@ -137,9 +137,33 @@ bool Collapser::outer_owners_stay(uint32_t a, uint32_t b) const {
   return true;
 }
 
-// Lk(v) with the outer surface closed by kOmega: the faces opposite v in its
-// tets, and (x, y, ω) for its outer faces (x, y), with their edges and vertices.
-std::vector<Key> Collapser::vertex_link(uint32_t v) const {
+// The faces at v that bound the complex of the tets of `region` (kPad: of
+// every tet): the outer faces, and for a region also its faces with no tet
+// of it across (its interfaces).
+std::vector<std::array<uint32_t, 3>> Collapser::rim_faces(uint32_t v, uint32_t region) const {
+  std::vector<std::array<uint32_t, 3>> out;
+  if (region == kPad) {
+    for (uint32_t f : outers_[v]) out.push_back(outer_[f].v);
+    return out;
+  }
+  for (uint32_t t : star_[v]) {
+    if (region_[t] != region) continue;
+    const auto& tt = m_.tets[t];
+    for (int f = 0; f < 4; ++f) {
+      const std::array<uint32_t, 3> face{tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]};
+      if (face[0] != v && face[1] != v && face[2] != v) continue;
+      const uint32_t x = face[0] == v ? face[1] : face[0], y = face[2] == v ? face[1] : face[2];
+      const int32_t u = tet_across(t, v, x, y);
+      if (u < 0 || region_[static_cast<size_t>(u)] != region) out.push_back(face);
+    }
+  }
+  return out;
+}
+
+// Lk(v) in the complex of `region`'s tets (kPad: every tet), its rim closed
+// by kOmega: the faces opposite v in its tets, and (x, y, ω) for its rim
+// faces (v, x, y), with their edges and vertices.
+std::vector<Key> Collapser::vertex_link(uint32_t v, uint32_t region) const {
   std::vector<Key> out;
   auto add_triangle = [&](uint32_t x, uint32_t y, uint32_t z) {
     out.push_back(key(x, y, z));
@@ -147,16 +171,17 @@ std::vector<Key> Collapser::vertex_link(uint32_t v) const {
     out.push_back(key(x)), out.push_back(key(y)), out.push_back(key(z));
   };
   for (uint32_t t : star_[v]) {
+    if (region != kPad && region_[t] != region) continue;
     std::array<uint32_t, 3> o{};
     int n = 0;
     for (uint32_t w : m_.tets[t])
       if (w != v) o[n++] = w;
     add_triangle(o[0], o[1], o[2]);
   }
-  for (uint32_t f : outers_[v]) {
+  for (const auto& face : rim_faces(v, region)) {
     std::array<uint32_t, 2> o{};
     int n = 0;
-    for (uint32_t w : outer_[f].v)
+    for (uint32_t w : face)
       if (w != v) o[n++] = w;
     add_triangle(o[0], o[1], kOmega);
   }
@@ -165,9 +190,10 @@ std::vector<Key> Collapser::vertex_link(uint32_t v) const {
   return out;
 }
 
-// Lk(a) ∩ Lk(b) = Lk(ab) [Dey, Edelsbrunner, Guha, Nekhayev 1999].
-bool Collapser::link_condition(uint32_t a, uint32_t b) const {
-  const std::vector<Key> la = vertex_link(a), lb = vertex_link(b);
+// Lk(a) ∩ Lk(b) = Lk(ab) [Dey, Edelsbrunner, Guha, Nekhayev 1999], in the
+// complex of `region`'s tets (kPad: every tet).
+bool Collapser::link_condition(uint32_t a, uint32_t b, uint32_t region) const {
+  const std::vector<Key> la = vertex_link(a, region), lb = vertex_link(b, region);
   std::vector<Key> both;
   std::set_intersection(la.begin(), la.end(), lb.begin(), lb.end(), std::back_inserter(both));
   std::vector<Key> lab;
@@ -175,15 +201,14 @@ bool Collapser::link_condition(uint32_t a, uint32_t b) const {
     lab.push_back(key(x, y)), lab.push_back(key(x)), lab.push_back(key(y));
   };
   for (uint32_t t : star_[a]) {
-    if (!has(m_.tets[t], b)) continue;
+    if (!has(m_.tets[t], b) || (region != kPad && region_[t] != region)) continue;
     std::array<uint32_t, 2> o{};
     int n = 0;
     for (uint32_t w : m_.tets[t])
       if (w != a && w != b) o[n++] = w;
     add_edge(o[0], o[1]);
   }
-  for (uint32_t f : outers_[a]) {
-    const auto& v = outer_[f].v;
+  for (const auto& v : rim_faces(a, region)) {
     if (v[0] != b && v[1] != b && v[2] != b) continue;
     for (uint32_t w : v)
       if (w != a && w != b) add_edge(w, kOmega);
@@ -191,6 +216,22 @@ bool Collapser::link_condition(uint32_t a, uint32_t b) const {
   std::sort(lab.begin(), lab.end());
   lab.erase(std::unique(lab.begin(), lab.end()), lab.end());
   return both == lab;
+}
+
+// The link condition in the whole mesh and in each region at a: each part's
+// surface (its outer faces and interfaces) stays a closed manifold of the
+// same topology. The whole mesh's alone let a collapse pinch a region at an
+// edge (the sample with the small-angle pass, under a load that changed its
+// TetGen mesh: an edge with four faces of one part).
+bool Collapser::links_stay(uint32_t a, uint32_t b) const {
+  if (!link_condition(a, b, kPad)) return false;
+  std::vector<uint32_t> regions;
+  for (uint32_t t : star_[a]) regions.push_back(region_[t]);
+  std::sort(regions.begin(), regions.end());
+  regions.erase(std::unique(regions.begin(), regions.end()), regions.end());
+  for (uint32_t r : regions)
+    if (!link_condition(a, b, r)) return false;
+  return true;
 }
 
 // Every tet at a without b, with b for a, is positive (exact predicate) and
@@ -285,7 +326,7 @@ bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
 }
 
 bool Collapser::try_collapse(uint32_t a, uint32_t b) {
-  if (!regions_stay(a, b) || !outer_stays(a, b) || !outer_owners_stay(a, b) || !link_condition(a, b) ||
+  if (!regions_stay(a, b) || !outer_stays(a, b) || !outer_owners_stay(a, b) || !links_stay(a, b) ||
       !stays_positive(a, b) || !interfaces_accepted(a, b))
     return false;
   apply(a, b);

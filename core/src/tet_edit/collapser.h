@@ -66,8 +66,10 @@ class Collapser {
   int32_t outer_face(uint32_t v, uint32_t x, uint32_t y) const;
   int32_t tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const;
   bool outer_owners_stay(uint32_t a, uint32_t b) const;
-  std::vector<Key> vertex_link(uint32_t v) const;
-  bool link_condition(uint32_t a, uint32_t b) const;
+  std::vector<std::array<uint32_t, 3>> rim_faces(uint32_t v, uint32_t region) const;
+  std::vector<Key> vertex_link(uint32_t v, uint32_t region) const;
+  bool link_condition(uint32_t a, uint32_t b, uint32_t region) const;
+  bool links_stay(uint32_t a, uint32_t b) const;
   bool stays_positive(uint32_t a, uint32_t b) const;
   static double min_height(const std::array<Vec3, 4>& x);
   static double floor_of(const std::array<Vec3, 4>& x);

@@ -57,10 +57,10 @@ struct ExtractOptions {
   // no tet gets flatter than 1e-6 of its longest edge). `--min-edge` on the CLI
   // (0 turns the whole step off, the small angles below included).
   double collapse_min_edge_mm = 2e-3;    // mm (0 and rel 0: no collapse)
-  double collapse_min_edge_rel = 0;      // × the longest edge of a tet at the edge (0.025 measured, see docs)
+  double collapse_min_edge_rel = 0.025;  // × the longest edge of a tet at the edge (0: by length only; see docs)
   // In the same step, part faces with an angle below this (caps and needles
   // the cuts left) are edited away where the same rules allow (0: none).
-  double collapse_min_angle_deg = 0;     // degrees (1 measured, see docs; off: fandisk)
+  double collapse_min_angle_deg = 1;     // degrees (see docs/method.md, "With the small-angle pass")
 };
 
 // One part's extraction, by part index.

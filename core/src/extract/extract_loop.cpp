@@ -464,17 +464,20 @@ Status ExtractionLoop::collapse(bool short_edges_only) {
   VerifyOptions vo;
   vo.self_intersections = false;
   std::vector<char> valid(fresh->parts.size(), 0);
+  std::vector<std::string> defect(fresh->parts.size());
   tbb::parallel_for(size_t{0}, fresh->parts.size(), [&](size_t i) {
     const PartCheck pc = check_part(fresh->parts[i], vo);
     valid[i] = fresh->parts[i].region == set_.parts[i].region && valid_solid(pc) && pc.single_label;
+    defect[i] = pc.message.empty() ? "part " + std::to_string(i) + " changed region" : pc.message;
   });
   for (size_t i = 0; i < valid.size(); ++i)
     if (!valid[i]) {
-      // The longer collapses of the relative threshold and the small-angle
-      // pass can leave an outer face on a part of another label (seen on the
-      // sphere cap at 15k tets); the step is then redone as it was before
-      // them, with the 2 µm edges only (report: small_angle_faces 0).
+      // A guard: should the longer collapses of the relative threshold and
+      // the small-angle pass leave a part invalid (an outer face of another
+      // label, before collapse.cpp's outer_owners_stay), the step is redone
+      // with the 2 µm edges only (report: small_angle_faces 0), with a warning.
       if (!short_edges_only && (co.min_edge_rel > 0 || co.min_angle_deg > 0) && co.min_edge_mm > 0) {
+        ctx_.warn("extraction: the small-angle collapses were undone (" + defect[i] + ")");
         tets_ = std::move(saved);
         tet_region_ = std::move(saved_region);
         plan_.small_angle_faces = plan_.small_angle_left = 0;

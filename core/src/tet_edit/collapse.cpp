@@ -36,6 +36,7 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
     Outer f;
     for (int k = 0; k < 3; ++k) f.v[k] = m.tets[bf.tet][kTetFace[bf.local][k]];
     f.record = bf;
+    f.region = region[bf.tet];
     for (uint32_t v : f.v) outers_[v].push_back(static_cast<uint32_t>(outer_.size()));
     outer_.push_back(f);
   }
@@ -94,9 +95,75 @@ bool Collapser::outer_stays(uint32_t a, uint32_t b) const {
   return inputs.size() == 2 && across[0] != across[1];
 }
 
-// Lk(v) with the outer surface closed by kOmega: the faces opposite v in its
-// tets, and (x, y, ω) for its outer faces (x, y), with their edges and vertices.
-std::vector<Key> Collapser::vertex_link(uint32_t v) const {
+// The alive outer face (v, x, y), as an index into outer_, or -1.
+int32_t Collapser::outer_face(uint32_t v, uint32_t x, uint32_t y) const {
+  for (uint32_t f : outers_[v]) {
+    const auto& w = outer_[f].v;
+    if ((w[0] == x || w[1] == x || w[2] == x) && (w[0] == y || w[1] == y || w[2] == y))
+      return static_cast<int32_t>(f);
+  }
+  return -1;
+}
+
+// The tet other than t with face (v, x, y), or -1.
+int32_t Collapser::tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const {
+  for (uint32_t u : star_[v])
+    if (u != t && has(m_.tets[u], x) && has(m_.tets[u], y)) return static_cast<int32_t>(u);
+  return -1;
+}
+
+// A tet (a, b, y, z) the collapse removes joins its faces (a, y, z) and
+// (b, y, z) into one. When one of them is outer, the tet across the other
+// bounds the outer face afterwards: it must be of the face's region. Else an
+// outer face lands on a part of another label, though the surface, the
+// regions at a and every tet pass the other rules (a on the loop where two
+// regions meet the outer surface, the removed tet and the one across of two
+// regions: fandisk at 4 patches with the small-angle pass; the test
+// TetEditCollapseOuter). Both outer: the link condition refuses.
+bool Collapser::outer_owners_stay(uint32_t a, uint32_t b) const {
+  for (uint32_t t : star_[a]) {
+    const auto& tt = m_.tets[t];
+    if (!has(tt, b)) continue;
+    std::array<uint32_t, 2> o{};
+    int n = 0;
+    for (uint32_t w : tt)
+      if (w != a && w != b) o[n++] = w;
+    const int32_t fa = outer_face(a, o[0], o[1]), fb = outer_face(b, o[0], o[1]);
+    if ((fa < 0) == (fb < 0)) continue;
+    const int32_t heir = fa >= 0 ? tet_across(t, b, o[0], o[1]) : tet_across(t, a, o[0], o[1]);
+    const uint32_t region = outer_[static_cast<size_t>(fa >= 0 ? fa : fb)].region;
+    if (heir < 0 || region_[static_cast<size_t>(heir)] != region) return false;
+  }
+  return true;
+}
+
+// The faces at v that bound the complex of the tets of `region` (kPad: of
+// every tet): the outer faces, and for a region also its faces with no tet
+// of it across (its interfaces).
+std::vector<std::array<uint32_t, 3>> Collapser::rim_faces(uint32_t v, uint32_t region) const {
+  std::vector<std::array<uint32_t, 3>> out;
+  if (region == kPad) {
+    for (uint32_t f : outers_[v]) out.push_back(outer_[f].v);
+    return out;
+  }
+  for (uint32_t t : star_[v]) {
+    if (region_[t] != region) continue;
+    const auto& tt = m_.tets[t];
+    for (int f = 0; f < 4; ++f) {
+      const std::array<uint32_t, 3> face{tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]};
+      if (face[0] != v && face[1] != v && face[2] != v) continue;
+      const uint32_t x = face[0] == v ? face[1] : face[0], y = face[2] == v ? face[1] : face[2];
+      const int32_t u = tet_across(t, v, x, y);
+      if (u < 0 || region_[static_cast<size_t>(u)] != region) out.push_back(face);
+    }
+  }
+  return out;
+}
+
+// Lk(v) in the complex of `region`'s tets (kPad: every tet), its rim closed
+// by kOmega: the faces opposite v in its tets, and (x, y, ω) for its rim
+// faces (v, x, y), with their edges and vertices.
+std::vector<Key> Collapser::vertex_link(uint32_t v, uint32_t region) const {
   std::vector<Key> out;
   auto add_triangle = [&](uint32_t x, uint32_t y, uint32_t z) {
     out.push_back(key(x, y, z));
@@ -104,16 +171,17 @@ std::vector<Key> Collapser::vertex_link(uint32_t v) const {
     out.push_back(key(x)), out.push_back(key(y)), out.push_back(key(z));
   };
   for (uint32_t t : star_[v]) {
+    if (region != kPad && region_[t] != region) continue;
     std::array<uint32_t, 3> o{};
     int n = 0;
     for (uint32_t w : m_.tets[t])
       if (w != v) o[n++] = w;
     add_triangle(o[0], o[1], o[2]);
   }
-  for (uint32_t f : outers_[v]) {
+  for (const auto& face : rim_faces(v, region)) {
     std::array<uint32_t, 2> o{};
     int n = 0;
-    for (uint32_t w : outer_[f].v)
+    for (uint32_t w : face)
       if (w != v) o[n++] = w;
     add_triangle(o[0], o[1], kOmega);
   }
@@ -122,9 +190,10 @@ std::vector<Key> Collapser::vertex_link(uint32_t v) const {
   return out;
 }
 
-// Lk(a) ∩ Lk(b) = Lk(ab) [Dey, Edelsbrunner, Guha, Nekhayev 1999].
-bool Collapser::link_condition(uint32_t a, uint32_t b) const {
-  const std::vector<Key> la = vertex_link(a), lb = vertex_link(b);
+// Lk(a) ∩ Lk(b) = Lk(ab) [Dey, Edelsbrunner, Guha, Nekhayev 1999], in the
+// complex of `region`'s tets (kPad: every tet).
+bool Collapser::link_condition(uint32_t a, uint32_t b, uint32_t region) const {
+  const std::vector<Key> la = vertex_link(a, region), lb = vertex_link(b, region);
   std::vector<Key> both;
   std::set_intersection(la.begin(), la.end(), lb.begin(), lb.end(), std::back_inserter(both));
   std::vector<Key> lab;
@@ -132,15 +201,14 @@ bool Collapser::link_condition(uint32_t a, uint32_t b) const {
     lab.push_back(key(x, y)), lab.push_back(key(x)), lab.push_back(key(y));
   };
   for (uint32_t t : star_[a]) {
-    if (!has(m_.tets[t], b)) continue;
+    if (!has(m_.tets[t], b) || (region != kPad && region_[t] != region)) continue;
     std::array<uint32_t, 2> o{};
     int n = 0;
     for (uint32_t w : m_.tets[t])
       if (w != a && w != b) o[n++] = w;
     add_edge(o[0], o[1]);
   }
-  for (uint32_t f : outers_[a]) {
-    const auto& v = outer_[f].v;
+  for (const auto& v : rim_faces(a, region)) {
     if (v[0] != b && v[1] != b && v[2] != b) continue;
     for (uint32_t w : v)
       if (w != a && w != b) add_edge(w, kOmega);
@@ -148,6 +216,22 @@ bool Collapser::link_condition(uint32_t a, uint32_t b) const {
   std::sort(lab.begin(), lab.end());
   lab.erase(std::unique(lab.begin(), lab.end()), lab.end());
   return both == lab;
+}
+
+// The link condition in the whole mesh and in each region at a: each part's
+// surface (its outer faces and interfaces) stays a closed manifold of the
+// same topology. The whole mesh's alone let a collapse pinch a region at an
+// edge (the sample with the small-angle pass, under a load that changed its
+// TetGen mesh: an edge with four faces of one part).
+bool Collapser::links_stay(uint32_t a, uint32_t b) const {
+  if (!link_condition(a, b, kPad)) return false;
+  std::vector<uint32_t> regions;
+  for (uint32_t t : star_[a]) regions.push_back(region_[t]);
+  std::sort(regions.begin(), regions.end());
+  regions.erase(std::unique(regions.begin(), regions.end()), regions.end());
+  for (uint32_t r : regions)
+    if (!link_condition(a, b, r)) return false;
+  return true;
 }
 
 // Every tet at a without b, with b for a, is positive (exact predicate) and
@@ -242,8 +326,8 @@ bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
 }
 
 bool Collapser::try_collapse(uint32_t a, uint32_t b) {
-  if (!regions_stay(a, b) || !outer_stays(a, b) || !link_condition(a, b) || !stays_positive(a, b) ||
-      !interfaces_accepted(a, b))
+  if (!regions_stay(a, b) || !outer_stays(a, b) || !outer_owners_stay(a, b) || !links_stay(a, b) ||
+      !stays_positive(a, b) || !interfaces_accepted(a, b))
     return false;
   apply(a, b);
   return true;
@@ -439,6 +523,12 @@ Status Collapser::finish() {
       return make_error(ErrorCode::kInternal, "collapse: outer face (" + std::to_string(of.v[0]) + ", " +
                                                   std::to_string(of.v[1]) + ", " + std::to_string(of.v[2]) +
                                                   ") has no tet face without a neighbour");
+    if (region_[it->second.first] != of.region)
+      return make_error(ErrorCode::kInternal, "collapse: outer face (" + std::to_string(of.v[0]) + ", " +
+                                                  std::to_string(of.v[1]) + ", " + std::to_string(of.v[2]) +
+                                                  ") of region " + std::to_string(of.region) +
+                                                  " is left on a tet of region " +
+                                                  std::to_string(region_[it->second.first]));
     BoundaryFace bf = of.record;
     bf.tet = it->second.first;
     bf.local = it->second.second;

@@ -407,7 +407,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   seg->add_option("--min-edge", sa.min_edge,
                   "After extraction, edges the cuts left shorter than this (mm) are collapsed, "
-                  "keeping the outer surface, the parts and the plan; 0 keeps them (docs/method.md)")
+                  "and then part faces with an angle below 1 degree edited away, keeping the outer "
+                  "surface, the parts and the plan; 0 keeps both (docs/method.md)")
       ->capture_default_str();
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "

@@ -53,8 +53,8 @@ FaceFigures part_faces(const PartSet& ps) {
       const double least = std::min({x[0], x[1], x[2]}), most = std::max({x[0], x[1], x[2]});
       if (least < 1) ++f.below_1deg;
       if (least < 1 && most > 170) ++f.caps;
-      for (const auto& [x, y] : {std::pair{a, b}, std::pair{b, c}, std::pair{c, a}})
-        if (norm(minus(x, y)) < 1e-3) ++f.edges_below_1um;
+      for (const auto& [u, v] : {std::pair{a, b}, std::pair{b, c}, std::pair{c, a}})
+        if (norm(minus(u, v)) < 1e-3) ++f.edges_below_1um;
     }
   return f;
 }

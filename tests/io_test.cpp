@@ -1887,18 +1887,23 @@ TEST(Issue23Draco, HeaderCountsAboveTheLimitsAreRefusedWithCountAndPlace) {
 // 768 faces and 386 points, but whose texture-coordinate predictor declares
 // 2^31 orientations: libdraco 1.5.5 allocated 214 MB and decoded for 4 s before
 // failing. Now its first allocation beyond the budget is refused.
-TEST(Issue23Draco, AnInnerCountOutOfProportionIsRefusedWithinTheBudget) {
+// Reads the reproducer fuzz/crashes/read_draco/<name>, which must be `size`
+// bytes and be refused as TOO_LARGE with `words` in the message; returns the
+// peak heap of the read.
+int64_t refused_draco_reproducer_peak(const std::string& name, size_t size, const std::vector<std::string>& words) {
   const std::string bytes =
-      read_bytes(std::filesystem::path(VOLSEG_SOURCE_DIR) / "fuzz/crashes/read_draco/slow_1069_bytes_4s_214MB.drc");
-  ASSERT_EQ(bytes.size(), 1069u);
-  int64_t peak = 0;
-  {
-    HeapPeak heap;
-    expect_refused(bytes, MeshFormat::kDraco, ErrorCode::kTooLarge,
-                   {"draco: decoding wanted more than", "768 faces and 386 points", "1069 bytes of input",
-                    "an allocation of 213909504 bytes was refused"});
-    peak = heap.peak();
-  }
+      read_bytes(std::filesystem::path(VOLSEG_SOURCE_DIR) / "fuzz/crashes/read_draco" / name);
+  EXPECT_EQ(bytes.size(), size);
+  HeapPeak heap;
+  expect_refused(bytes, MeshFormat::kDraco, ErrorCode::kTooLarge, words);
+  return heap.peak();
+}
+
+TEST(Issue23Draco, AnInnerCountOutOfProportionIsRefusedWithinTheBudget) {
+  const int64_t peak = refused_draco_reproducer_peak(
+      "slow_1069_bytes_4s_214MB.drc", 1069,
+      {"draco: decoding wanted more than", "768 faces and 386 points", "1069 bytes of input",
+       "an allocation of 213909504 bytes was refused"});
   EXPECT_LT(peak, 16 << 20) << "peak heap " << peak << " B";
   std::printf("[ memory ] draco: slow unit: input 1069 B, peak heap %lld B\n", static_cast<long long>(peak));
 }
@@ -1908,17 +1913,10 @@ TEST(Issue23Draco, AnInnerCountOutOfProportionIsRefusedWithinTheBudget) {
 // 678 MB (67 KB an input byte) before failing. Real files take at most about
 // 4 KB a byte, so the budget is now capped at 16 KiB an input byte.
 TEST(Issue23Draco, MemoryPerInputByteIsCappedWhateverTheCounts) {
-  const std::string bytes =
-      read_bytes(std::filesystem::path(VOLSEG_SOURCE_DIR) / "fuzz/crashes/read_draco/slow_10058_bytes_678MB.drc");
-  ASSERT_EQ(bytes.size(), 10058u);
-  int64_t peak = 0;
-  {
-    HeapPeak heap;
-    expect_refused(bytes, MeshFormat::kDraco, ErrorCode::kTooLarge,
-                   {"draco: decoding wanted more than", "1287424 faces", "10058 bytes of input"});
-    peak = heap.peak();
-  }
-  EXPECT_LE(peak, (8 << 20) + (16 << 10) * static_cast<int64_t>(bytes.size()) + (1 << 20))
+  const int64_t peak = refused_draco_reproducer_peak(
+      "slow_10058_bytes_678MB.drc", 10058,
+      {"draco: decoding wanted more than", "1287424 faces", "10058 bytes of input"});
+  EXPECT_LE(peak, (8 << 20) + (16 << 10) * int64_t{10058} + (1 << 20))
       << "peak heap " << peak << " B";
   std::printf("[ memory ] draco: 10058-byte unit: peak heap %lld B\n", static_cast<long long>(peak));
 }

@@ -139,13 +139,13 @@ std::optional<Error> vertex_words_error(std::string_view rest, size_t line_no, c
   std::optional<Error> error;
   for_each_word(rest, [&](std::string_view word) {
     if (error || n++ >= 3) return;
-    const std::string where = "line " + std::to_string(line_no) + ": vertex coordinate " + std::to_string(n);
-    if (!is_obj_number(word))
+    const char* wrong = !is_obj_number(word) ? "is not a number"
+                        : past_double(word)  ? "is past the range of double"
+                                             : nullptr;
+    if (wrong)
       error = io_error(ErrorCode::kParseError, in.source,
-                       where + " '" + std::string(word.substr(0, 32)) + "' is not a number");
-    else if (past_double(word))
-      error = io_error(ErrorCode::kParseError, in.source,
-                       where + " '" + std::string(word.substr(0, 32)) + "' is past the range of double");
+                       "line " + std::to_string(line_no) + ": vertex coordinate " + std::to_string(n) + " '" +
+                           std::string(word.substr(0, 32)) + "' " + wrong);
   });
   if (!error && n < 3)
     error = io_error(ErrorCode::kParseError, in.source,

@@ -8,6 +8,7 @@
 # Installs what it needs from Debian (libcgal-demo, prusa-slicer, gnuplot),
 # builds the release tools, prepares the inputs (cached in bench/inputs/),
 # runs each model x resolution in its own process (so peak RSS is per run),
+# checks every run's part files with PrusaSlicer's own mesh check (prusa_check.py),
 # slices the part sets, and writes bench/results/: runs/*.json, summary.md,
 # plots/*.png. A run whose JSON exists is skipped: rerun to resume.
 set -euo pipefail
@@ -163,11 +164,10 @@ fi
 # ---- runs ----
 while read -r -u 3 name input labels painter target flags; do
   json="$RESULTS/runs/$name.json"
-  parts_args=()
+  # Every run writes its part files: PrusaSlicer checks them below (issue 21),
+  # and the --parts runs are also sliced at the end.
+  parts_args=(--parts-dir "$WORK/parts/$name")
   extra=()
-  case "$flags" in
-    *--parts*) parts_args=(--parts-dir "$WORK/parts/$name") ;;
-  esac
   case "$flags" in
     *--no-baseline*) extra=(--no-baseline) ;;
   esac
@@ -181,6 +181,10 @@ while read -r -u 3 name input labels painter target flags; do
       continue
     fi
     tail -1 "$RESULTS/logs/$name.log"
+  fi
+  if [ ! -s "$RESULTS/runs/$name.prusa.json" ] && [ -d "$WORK/parts/$name/volseg" ]; then
+    python3 "$BENCH/prusa_check.py" "$WORK/parts/$name" "$RESULTS/runs/$name.prusa.json" \
+      >> "$RESULTS/logs/$name.log" 2>&1 || log "PrusaSlicer check of $name FAILED"
   fi
   python3 "$BENCH/summarize.py" "$RESULTS" > /dev/null || true
 done 3< "$PLAN"

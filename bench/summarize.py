@@ -136,7 +136,7 @@ def main():
 
     runs = {}
     for p in sorted(glob.glob(os.path.join(runs_dir, "*.json"))):
-        if p.endswith(".print.json"):
+        if p.endswith(".print.json") or p.endswith(".prusa.json"):
             continue
         r = load(p)
         rep = r.pop("volseg_report", None) or {}  # keep only what the notes need
@@ -165,6 +165,9 @@ def main():
         pp = p[:-5] + ".print.json"
         if os.path.exists(pp):
             r["print"] = load(pp)
+        pc = p[:-5] + ".prusa.json"
+        if os.path.exists(pc):
+            r["prusa"] = load(pc)
     inputs = load(os.path.join(res, "inputs.json")) if os.path.exists(
         os.path.join(res, "inputs.json")) else {}
     plan = []
@@ -222,6 +225,15 @@ def main():
 
     def goal(text, measured, ok):
         w("| %s | %s | %s |" % (text, measured, "n/a" if ok is None else ("yes" if ok else "**NO**")))
+
+    checked = [r for r in main_runs + scaling_runs if r.get("prusa")]
+    if checked:
+        clean = [r for r in checked if r["prusa"]["clean"] == r["prusa"]["files"]]
+        goal("PrusaSlicer's check clean on every part of every run (issue 21; runs checked so far)",
+             "%d of %d checked runs clean (%d of %d part files); %d runs not checked yet" % (
+                 len(clean), len(checked), sum(r["prusa"]["clean"] for r in checked),
+                 sum(r["prusa"]["files"] for r in checked), len(runs) - len(checked)),
+             len(clean) == len(checked))
 
     big = [r for r in main_runs + scaling_runs if r["volseg"]["tets"] >= 1_000_000]
     if big:
@@ -450,6 +462,19 @@ def main():
       "PartCheck::ok(): watertight, connected, single-label, free of self-intersections.\n")
 
     # ---- print time ----
+    if checked:
+        w("## PrusaSlicer's check of the part files (issue 21, bench/prusa_check.py)\n")
+        w("`prusa-slicer --info` on every volseg part STL as written; a file is clean when PrusaSlicer "
+          "reports it manifold and repaired nothing (no degenerate facets, open or fixed edges, "
+          "facets removed, added or reversed). Runs without a check ran before the check was added.\n")
+        w("| run | part files | clean | flagged (first findings) |")
+        w("| --- | --- | --- | --- |")
+        for r in sorted(checked, key=lambda r: r["name"]):
+            f = r["prusa"]["flagged"]
+            first = "; ".join("%s: %s" % (k, v[0][:80]) for k, v in list(f.items())[:2])
+            w("| %s | %d | %d | %s |" % (r["name"], r["prusa"]["files"], r["prusa"]["clean"], first or "-"))
+        w("")
+
     printed = [r for r in main_runs if r.get("print")]
     if printed:
         w("## Print time (PrusaSlicer estimate, bench/print_profile.ini)\n")

@@ -48,6 +48,11 @@ add_test(NAME BenchTools.PrepareInputsFixesDegenerateFaces
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/prepare_inputs_test.sh $<TARGET_FILE:prepare_inputs>
                  $<TARGET_FILE:volseg>)
 
+# bench/prusa_check.py (the benchmark's PrusaSlicer check of every run's part files) tells a
+# clean file from one PrusaSlicer repairs or cannot load.
+add_test(NAME BenchTools.PrusaCheckFlagsWhatPrusaSlicerRepairs
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/prusa_check_test.sh ${PROJECT_SOURCE_DIR}/bench/prusa_check.py)
+
 # The REST face's answers against docs/openapi.yaml (Prism's validating proxy) and
 # its event stream through a real EventSource; npm packages pinned in tests/node/.
 add_test(NAME RestContract.AnswersMatchOpenApiAndEventSourceStops

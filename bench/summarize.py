@@ -467,12 +467,20 @@ def main():
         w("`prusa-slicer --info` on every volseg part STL as written; a file is clean when PrusaSlicer "
           "reports it manifold and repaired nothing (no degenerate facets, open or fixed edges, "
           "facets removed, added or reversed). Runs without a check ran before the check was added.\n")
-        w("| run | part files | clean | flagged (first findings) |")
-        w("| --- | --- | --- | --- |")
+        w("\"volseg check\" is `volseg segment`'s own delivered-file check (delivery.h) of the same files, "
+          "which makes the CLI exit 1 and the service fail the job; \"faces < 1°\" and \"edges < 1 µm\" "
+          "are its figures over all parts (issue 21: at most 0.1 %, none).\n")
+        w("| run | part files | PrusaSlicer clean | flagged (first findings) | volseg check | faces < 1° | edges < 1 µm |")
+        w("| --- | --- | --- | --- | --- | --- | --- |")
         for r in sorted(checked, key=lambda r: r["name"]):
             f = r["prusa"]["flagged"]
             first = "; ".join("%s: %s" % (k, v[0][:80]) for k, v in list(f.items())[:2])
-            w("| %s | %d | %d | %s |" % (r["name"], r["prusa"]["files"], r["prusa"]["clean"], first or "-"))
+            d = r["volseg"].get("delivery")
+            own = ("ok" if d["ok"] else "**%d failed**" % d["failed_parts"]) if d else "n/a"
+            small = "%.3f %%" % (100.0 * d["small_angle_faces"] / d["faces"]) if d and d["faces"] else "n/a"
+            w("| %s | %d | %d | %s | %s | %s | %s |" % (r["name"], r["prusa"]["files"], r["prusa"]["clean"],
+                                                    first or "-", own, small,
+                                                    fmt(d["short_edges"]) if d else "n/a"))
         w("")
 
     printed = [r for r in main_runs if r.get("print")]

@@ -21,6 +21,7 @@
 #include <thread>
 
 #include "volseg/baseline.h"
+#include "volseg/delivery.h"
 #include "volseg/discretize.h"
 #include "volseg/export.h"
 #include "volseg/fixtures.h"
@@ -70,19 +71,31 @@ int fail(const std::string& what) {
   return 1;
 }
 
-Status write_parts(const PartSet& set, const Palette& palette, const fs::path& dir) {
+// Writes each part as STL into dir; the files, in part order.
+Result<std::vector<fs::path>> write_parts(const PartSet& set, const Palette& palette, const fs::path& dir) {
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) return make_error(ErrorCode::kIoError, "cannot create " + dir.string());
+  std::vector<fs::path> files;
   for (const Part& p : set.parts) {
     AttributedMesh m;
     m.mesh = p.mesh;
     m.palette = palette;
     char name[64];
     std::snprintf(name, sizeof name, "part-%04u-label-%u.stl", p.index, p.label);
-    if (Status s = write_mesh(dir / name, m, MeshFormat::kStl); !s.ok()) return s;
+    files.push_back(dir / name);
+    if (Status s = write_mesh(files.back(), m, MeshFormat::kStl); !s.ok()) return s.error();
   }
-  return Status::Ok();
+  return files;
+}
+
+// volseg segment's delivered-file check (delivery.h) of the written parts:
+// what the CLI would refuse with exit 1, and issue 21's feature figures.
+json delivery_figures(const DeliveryCheck& c) {
+  size_t faces = 0, small = 0, shorts = 0;
+  for (const DeliveredPart& p : c.parts) faces += p.faces, small += p.small_angle_faces, shorts += p.short_edges;
+  return {{"ok", c.ok()}, {"failed_parts", c.failed_parts}, {"message", c.message}, {"faces", faces},
+          {"small_angle_faces", small}, {"short_edges", shorts}};
 }
 
 json stage4(const json& report) {
@@ -198,9 +211,12 @@ int main(int argc, char** argv) {
                  {"smoothing", report.contains("smoothing") ? report["smoothing"] : json(nullptr)}};
   volseg["quality"]["extractable_verified"] = st4["verified"];
   volseg["quality"]["splits"] = st4["splits"];
-  if (!parts_dir.empty())
-    if (Status s = write_parts(seg->parts, seg->input.palette, fs::path(parts_dir) / "volseg"); !s.ok())
-      return fail(s.error().to_string());
+  if (!parts_dir.empty()) {
+    auto files = write_parts(seg->parts, seg->input.palette, fs::path(parts_dir) / "volseg");
+    if (!files) return fail(files.error().to_string());
+    volseg["delivery"] =
+        delivery_figures(check_delivered_files(*files, seg->parts.parts, delivered_volume_mm3(*seg)));
+  }
   const TriMesh validated = seg->input.mesh;
   const Palette palette = seg->input.palette;
   seg = make_error(ErrorCode::kCancelled, "released");  // free the segmentation
@@ -242,8 +258,8 @@ int main(int argc, char** argv) {
     b["quality"]["extractable_verified"] = nullptr;  // no assembly plan: not attempted
     b["quality"]["splits"] = 0;
     if (!parts_dir.empty())
-      if (Status s = write_parts(base->parts, palette, fs::path(parts_dir) / "baseline"); !s.ok())
-        return fail(s.error().to_string());
+      if (auto files = write_parts(base->parts, palette, fs::path(parts_dir) / "baseline"); !files)
+        return fail(files.error().to_string());
     run["baseline"] = b;
   } else {
     run["baseline"] = nullptr;

@@ -468,7 +468,7 @@ Status ExtractionLoop::collapse(bool short_edges_only) {
   tbb::parallel_for(size_t{0}, fresh->parts.size(), [&](size_t i) {
     const PartCheck pc = check_part(fresh->parts[i], vo);
     valid[i] = fresh->parts[i].region == set_.parts[i].region && valid_solid(pc) && pc.single_label;
-    defect[i] = pc.message.empty() ? "part " + std::to_string(i) + " changed region" : pc.message;
+    if (!valid[i]) defect[i] = pc.message.empty() ? "part " + std::to_string(i) + " changed region" : pc.message;
   });
   for (size_t i = 0; i < valid.size(); ++i)
     if (!valid[i]) {

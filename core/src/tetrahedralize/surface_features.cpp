@@ -6,6 +6,8 @@
 #include <numeric>
 #include <utility>
 
+#include "detail/vec3_ops.h"
+
 namespace volseg::tetra {
 namespace {
 
@@ -24,19 +26,13 @@ double corner_deg(double opposite, double side1, double side2) {
 
 Vec3 unit_normal(const TriMesh& s, size_t f) {
   const auto& t = s.triangles[f];
-  const Vec3 &a = s.positions[t[0]], &b = s.positions[t[1]], &c = s.positions[t[2]];
-  const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
-  const Vec3 n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
-  const double l = std::sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+  const Vec3& a = s.positions[t[0]];
+  const Vec3 n = cross(sub(s.positions[t[1]], a), sub(s.positions[t[2]], a));
+  const double l = norm(n);
   return l > 0 ? Vec3{n[0] / l, n[1] / l, n[2] / l} : Vec3{0, 0, 0};
 }
 
-bool coplanar(const Vec3& m, const Vec3& n) {
-  const double dot = m[0] * n[0] + m[1] * n[1] + m[2] * n[2];
-  const double cx = m[1] * n[2] - m[2] * n[1], cy = m[2] * n[0] - m[0] * n[2],
-               cz = m[0] * n[1] - m[1] * n[0];
-  return dot > 0 && std::sqrt(cx * cx + cy * cy + cz * cz) < kCoplanarSine;
-}
+bool coplanar(const Vec3& m, const Vec3& n) { return dot(m, n) > 0 && norm(cross(m, n)) < kCoplanarSine; }
 
 // The faces whose flat patch (faces joined across edges between coplanar
 // faces) is exactly two faces. Edges with other than two faces join nothing.

@@ -136,35 +136,6 @@ TEST(Delivery, UnreadableFileIsADefect) {
 // The files PrusaSlicer's own load-and-check repairs or finds non-manifold:
 // "manifold = no" or a repair counted (degenerate facets, open or fixed edges,
 // reversed facets). Adds a "[?]" entry when it cannot be run or skips a file.
-std::set<std::string> prusa_flagged(const std::vector<std::filesystem::path>& stls) {
-  std::string cmd = "prusa-slicer --loglevel 1 --info";
-  for (const auto& p : stls) cmd += " '" + p.string() + "'";
-  cmd += " 2>&1";
-  std::set<std::string> flagged;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) return {"[?] cannot run prusa-slicer"};
-  std::string text;
-  char buf[4096];
-  while (size_t n = fread(buf, 1, sizeof buf, pipe)) text.append(buf, n);
-  if (pclose(pipe) != 0) return {"[?] prusa-slicer failed: " + text};
-  std::istringstream in(text);
-  std::string line, file;
-  size_t sections = 0;
-  while (std::getline(in, line)) {
-    if (line.size() > 2 && line.front() == '[' && line.back() == ']') {
-      file = line.substr(1, line.size() - 2);
-      ++sections;
-    }
-    for (const char* key : {"manifold = no", "degenerate_facets", "open_edges", "edges_fixed",
-                            "facets_removed", "facets_added", "facets_reversed",
-                            "backwards_edges", "normals_fixed"})
-      if (line.find(key) != std::string::npos) flagged.insert(file);
-  }
-  if (sections != stls.size()) flagged.insert("[?] " + std::to_string(sections) + " of " +
-                                              std::to_string(stls.size()) + " files reported");
-  return flagged;
-}
-
 struct FixtureCase {
   const char* name;
   AttributedMesh (*make)();
@@ -214,7 +185,7 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
   std::set<std::string> ours;
   for (const DeliveredPart& p : stl.parts)
     if (!p.ok()) ours.insert(p.file);
-  for (const std::string& f : prusa_flagged(exported->part_files))
+  for (const std::string& f : test::prusa_flagged(exported->part_files))
     EXPECT_TRUE(ours.count(f)) << f << " is flagged by PrusaSlicer, not by the check";
 
   // The service's path: lossless Draco in memory.

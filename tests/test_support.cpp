@@ -11,6 +11,8 @@
 #include <cstdio>
 #include <limits>
 #include <map>
+#include <set>
+#include <sstream>
 
 namespace volseg::test {
 
@@ -123,6 +125,35 @@ DiscretizeOptions collar_steiner_on_edge() {
   o.timeout_s = -1;
   o.max_edge_mm = std::cbrt(f.volume_mm3 * 6 * std::sqrt(2.0) / wanted);
   return o;
+}
+
+std::set<std::string> prusa_flagged(const std::vector<std::filesystem::path>& stls) {
+  std::string cmd = "prusa-slicer --loglevel 1 --info";
+  for (const auto& p : stls) cmd += " '" + p.string() + "'";
+  cmd += " 2>&1";
+  std::set<std::string> flagged;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return {"[?] cannot run prusa-slicer"};
+  std::string text;
+  char buf[4096];
+  while (size_t n = fread(buf, 1, sizeof buf, pipe)) text.append(buf, n);
+  if (pclose(pipe) != 0) return {"[?] prusa-slicer failed: " + text};
+  std::istringstream in(text);
+  std::string line, file;
+  size_t sections = 0;
+  while (std::getline(in, line)) {
+    if (line.size() > 2 && line.front() == '[' && line.back() == ']') {
+      file = line.substr(1, line.size() - 2);
+      ++sections;
+    }
+    for (const char* key : {"manifold = no", "degenerate_facets", "open_edges", "edges_fixed",
+                            "facets_removed", "facets_added", "facets_reversed",
+                            "backwards_edges", "normals_fixed"})
+      if (line.find(key) != std::string::npos) flagged.insert(file);
+  }
+  if (sections != stls.size()) flagged.insert("[?] " + std::to_string(sections) + " of " +
+                                              std::to_string(stls.size()) + " files reported");
+  return flagged;
 }
 
 }  // namespace volseg::test

@@ -3,8 +3,10 @@
 
 #include <chrono>
 #include <filesystem>
+#include <set>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "volseg/discretize.h"
 #include "volseg/mesh.h"
@@ -43,6 +45,12 @@ DiscretizeOptions collar_steiner_on_edge();
 // Runs a shell command, stderr joined to stdout: its output, prefixed with
 // "exit N: " when it failed.
 std::string run_command(const std::string& command);
+
+// The STL files PrusaSlicer's own mesh check (`prusa-slicer --info`) flags
+// (non-manifold, degenerate facets, open or fixed edges, facets removed,
+// added or reversed, normals fixed), by the names it prints; "[?] ..." when
+// it could not run or reported fewer files.
+std::set<std::string> prusa_flagged(const std::vector<std::filesystem::path>& stls);
 
 // fixtures::sphere_with_cap (r 25) with a third band: faces with centroid
 // z < -10 get label 2 ("base"). Three parts, two interfaces.

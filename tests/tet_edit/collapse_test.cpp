@@ -147,8 +147,9 @@ double flatness(const TetMesh& m, size_t t) {
 // Planes within nanometres of grid vertices, at slants: collapses there can
 // put a corner nearly onto its opposite face. Exactly positive is not enough:
 // no collapse makes a tet flatter than a millionth of its longest edge (one
-// that the cuts made flatter may stay, no flatter), so the flattest tet after
-// the collapses is no flatter than that or than the flattest before.
+// that the cuts made flatter may lose at most half its height in a collapse,
+// never below 1e-9 of its longest edge); here the flattest tet after the
+// collapses is no flatter than that millionth or than the flattest before.
 TEST(TetEditCollapse, NoCollapseMakesAFlatTet) {
   Case c = box_case(4, 4, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) { return p[0] < 2 ? 0u : 1u; },
                     {0, 1});

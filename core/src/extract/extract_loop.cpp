@@ -105,7 +105,7 @@ class ExtractionLoop {
   // vertices, peeling relabels tets), so the stars found serve until then.
   uint64_t topology_ = 0, stars_topology_ = 0;
   std::optional<tet_edit::VertexStars> stars_;
-  struct {
+  struct Meshes {
     TetMesh tets;
     std::vector<uint32_t> tet_region;
     PartSet set;
@@ -163,8 +163,13 @@ Result<ExtractionPlan> ExtractionLoop::run() {
   const ExtractionPlan unverified = plan_;
   if (Status s = verify(); !s) return s.error();
   if (!plan_.verified && plan_.collapsed_edges > 0) {
-    // The collapses moved interfaces a part can no longer leave by: the plan
-    // is verified on the mesh as the loop left it.
+    // The collapses may have moved interfaces a part can no longer leave by:
+    // the plan is verified on the mesh as the loop left it, and that mesh is
+    // kept only when more parts verify there. (A plan the loop could not
+    // complete, max_splits reached, fails on both: the CAD models kept
+    // their float32-degenerate faces for nothing.)
+    ExtractionPlan collapsed_plan = std::move(plan_);
+    Meshes collapsed{std::move(tets_), std::move(tet_region_), std::move(set_)};
     plan_ = unverified;
     tets_ = std::move(before_collapse_.tets);
     tet_region_ = std::move(before_collapse_.tet_region);
@@ -172,8 +177,15 @@ Result<ExtractionPlan> ExtractionLoop::run() {
     plan_.collapsed_edges = 0;
     plan_.short_edges_left = 0;
     plan_.small_angle_faces = plan_.small_angle_left = 0;
-    ctx_.warn("extraction: the short edges were kept (the plan did not verify after collapsing them)");
     if (Status s = verify(); !s) return s.error();
+    if (plan_.verified || plan_.unextractable.size() < collapsed_plan.unextractable.size()) {
+      ctx_.warn("extraction: the short edges were kept (the plan did not verify after collapsing them)");
+    } else {
+      plan_ = std::move(collapsed_plan);
+      tets_ = std::move(collapsed.tets);
+      tet_region_ = std::move(collapsed.tet_region);
+      set_ = std::move(collapsed.set);
+    }
   }
   if (!plan_.verified) ctx_.warn("extraction: " + plan_.message);
   return std::move(plan_);

@@ -1,7 +1,5 @@
 #include "tet_edit/collapse.h"
 
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-
 #include <algorithm>
 #include <cmath>
 #include <array>
@@ -16,8 +14,6 @@
 
 namespace volseg::tet_edit {
 namespace detail {
-
-using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 
 Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
                      const InterfaceFaceCheck& interface_ok)
@@ -232,57 +228,6 @@ bool Collapser::links_stay(uint32_t a, uint32_t b) const {
   for (uint32_t r : regions)
     if (!link_condition(a, b, r)) return false;
   return true;
-}
-
-// Every tet at a without b, with b for a, is positive (exact predicate) and
-// not flat: each corner at least kFlatFraction of the longest edge off the
-// plane of its opposite face, or, for a tet that was flatter than that, no
-// flatter than it was. A positive sign alone let tets of 1e-20 mm³ through
-// (457 below 1e-9 mm on the fine elephant, 10 without the collapse), whose
-// needle faces any rounding turns over: a float32 file, or a part moved along
-// its direction (the tests' sampled sweep found such a part's own faces
-// crossing once its coordinates were translated by 24 mm).
-bool Collapser::stays_positive(uint32_t a, uint32_t b) const {
-  for (uint32_t t : star_[a]) {
-    const auto& tt = m_.tets[t];
-    if (has(tt, b)) continue;
-    std::array<K::Point_3, 4> p;
-    std::array<Vec3, 4> before, after;
-    for (int k = 0; k < 4; ++k) {
-      before[k] = m_.positions[tt[k]];
-      after[k] = m_.positions[tt[k] == a ? b : tt[k]];
-      p[k] = K::Point_3(after[k][0], after[k][1], after[k][2]);
-    }
-    if (CGAL::orientation(p[0], p[1], p[2], p[3]) != CGAL::POSITIVE) return false;
-    if (min_height(after) < std::min(floor_of(after), min_height(before))) return false;
-  }
-  return true;
-}
-
-// The least distance of a corner from the plane of the face opposite it.
-double Collapser::min_height(const std::array<Vec3, 4>& x) {
-  double h = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < 4; ++k) {
-    const Vec3& o = x[kTetFace[k][0]];
-    const Vec3 n = cross(sub(x[kTetFace[k][1]], o), sub(x[kTetFace[k][2]], o));
-    const double len = norm(n);
-    h = std::min(h, len > 0 ? std::fabs(dot(sub(x[k], o), n)) / len : 0.0);
-  }
-  return h;
-}
-
-// How far off the plane of its opposite face each corner of a changed tet
-// must stay, as a fraction of the tet's longest edge (a tet that was flatter
-// may stay so, no flatter). 1e-6 is far above double rounding (1e-16) and
-// refuses few collapses; on the fine elephant 1e-4 left 456 part edges below
-// 1 µm, 1e-6 105, and no floor 70 but with 457 tets below 1e-9 mm.
-constexpr double kFlatFraction = 1e-6;
-
-// The floor under a tet's heights.
-double Collapser::floor_of(const std::array<Vec3, 4>& x) {
-  double longest = 0;
-  for (int e = 0; e < 6; ++e) longest = std::max(longest, norm(sub(x[kEdge[e][0]], x[kEdge[e][1]])));
-  return kFlatFraction * longest;
 }
 
 // The faces at b after the collapse that a tet with a new corner has, paired

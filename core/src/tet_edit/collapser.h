@@ -72,7 +72,9 @@ class Collapser {
   bool links_stay(uint32_t a, uint32_t b) const;
   bool stays_positive(uint32_t a, uint32_t b) const;
   static double min_height(const std::array<Vec3, 4>& x);
+  static double longest_edge(const std::array<Vec3, 4>& x);
   static double floor_of(const std::array<Vec3, 4>& x);
+  static bool flat_enough(const std::array<Vec3, 4>& before, const std::array<Vec3, 4>& after);
   bool interfaces_accepted(uint32_t a, uint32_t b) const;
   bool try_collapse(uint32_t a, uint32_t b);
   bool flat_in_float32(const std::array<uint32_t, 3>& v) const;

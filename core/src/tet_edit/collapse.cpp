@@ -325,9 +325,14 @@ bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
   return true;
 }
 
+// The rules are pure tests of the mesh as it is, so their order changes only
+// the time: cheapest and most refusing first. The link condition costs about
+// 30 µs a call (it sorts each link) against 0.5 µs for stays_positive, which
+// refuses 9 in 10 candidates: tested last, it took the collapse step on the
+// coarse elephant at 200k tets from 4.7 s to 1.5 s, with the same collapses.
 bool Collapser::try_collapse(uint32_t a, uint32_t b) {
-  if (!regions_stay(a, b) || !outer_stays(a, b) || !outer_owners_stay(a, b) || !links_stay(a, b) ||
-      !stays_positive(a, b) || !interfaces_accepted(a, b))
+  if (!regions_stay(a, b) || !outer_stays(a, b) || !outer_owners_stay(a, b) || !stays_positive(a, b) ||
+      !interfaces_accepted(a, b) || !links_stay(a, b))
     return false;
   apply(a, b);
   return true;

@@ -7,6 +7,8 @@
 // removed by a local edit made through the collapse's own rules (link
 // condition, regions, outer surface, positive and not flat, the caller's
 // interface check), and kept only when it leaves fewer poor faces around it.
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 
@@ -77,14 +79,13 @@ double Collapser::poorness(uint32_t x, uint32_t y, uint32_t z) const {
   const double min_sq = o_.min_edge_mm * o_.min_edge_mm;
   for (int k = 0; k < 3; ++k)
     if (dot(e[k], e[k]) < min_sq) return 2;
-  const double limit = o_.min_angle_deg * M_PI / 180, tan_limit = std::tan(limit);
+  const double limit = angle_limit_, tan_limit = tan_limit_;
   // The least angle, opposite the shortest edge, has sine 2 area / (the two
   // longer edges' product): most faces pass this without a root.
   std::array<double, 3> sq{dot(e[0], e[0]), dot(e[1], e[1]), dot(e[2], e[2])};
   std::sort(sq.begin(), sq.end());
   const Vec3 n = cross(e[0], e[1]);
-  const double sin_limit = std::sin(limit);
-  if (dot(n, n) >= sin_limit * sin_limit * sq[1] * sq[2]) return 0;
+  if (dot(n, n) >= sin_limit_ * sin_limit_ * sq[1] * sq[2]) return 0;
   double least = limit;
   for (int k = 0; k < 3; ++k) {
     // The angle at corner k, between the edges leaving it: below the limit
@@ -117,20 +118,36 @@ Collapser::Poor Collapser::poor_faces_at(const std::vector<uint32_t>& verts) con
   return sum;
 }
 
-// Every poor part face with an angle below min_angle_deg, once each.
-std::vector<std::array<uint32_t, 3>> Collapser::poor_part_faces() const {
-  std::vector<Key> out;
-  for (uint32_t t = 0; t < m_.tets.size(); ++t) {
-    if (dead_[t]) continue;
-    const auto& tt = m_.tets[t];
-    for (int f = 0; f < 4; ++f) {
-      const uint32_t x = tt[kTetFace[f][0]], y = tt[kTetFace[f][1]], z = tt[kTetFace[f][2]];
-      if (poorness(x, y, z) > 0 && part_face(t, x, y, z)) out.push_back(key(x, y, z));
+// Every poor part face (an angle below min_angle_deg) once, sorted. A face
+// whose corners no edit has changed since round `since` (edited_: an edit
+// marks every corner of the tets it leaves at its vertex) is as poor and as
+// much a part face as at the last scan: such faces are kept from `before`,
+// and only the tets with an edited corner are read again. Same list as a
+// full scan, which since 0 is (4.8 M faces at 1.2 M tets, nine times); the
+// reading runs on every core in slices merged in order.
+std::vector<Key> Collapser::poor_part_faces(uint32_t since, const std::vector<Key>& before) const {
+  auto edited = [&](uint32_t v) { return since > 0 && edited_[v] >= since; };
+  const size_t n = m_.tets.size(), slices = std::max<size_t>(1, std::min<size_t>(64, n / 4096));
+  std::vector<std::vector<Key>> found(slices);
+  tbb::parallel_for(size_t{0}, slices, [&](size_t s) {
+    for (size_t t = n * s / slices; t < n * (s + 1) / slices; ++t) {
+      const auto& tt = m_.tets[t];
+      if (dead_[t] || (since > 0 && !edited(tt[0]) && !edited(tt[1]) && !edited(tt[2]) && !edited(tt[3])))
+        continue;
+      for (int f = 0; f < 4; ++f) {
+        const uint32_t x = tt[kTetFace[f][0]], y = tt[kTetFace[f][1]], z = tt[kTetFace[f][2]];
+        if (poorness(x, y, z) > 0 && part_face(static_cast<uint32_t>(t), x, y, z)) found[s].push_back(key(x, y, z));
+      }
     }
-  }
+  });
+  std::vector<Key> out;
+  if (since > 0)
+    for (const Key& k : before)
+      if (!edited(k[0]) && !edited(k[1]) && !edited(k[2])) out.push_back(k);
+  for (const auto& f : found) out.insert(out.end(), f.begin(), f.end());
   std::sort(out.begin(), out.end());
   out.erase(std::unique(out.begin(), out.end()), out.end());
-  return {out.begin(), out.end()};
+  return out;
 }
 
 bool Collapser::face_alive(const std::array<uint32_t, 3>& v) const {
@@ -268,25 +285,26 @@ bool Collapser::fix_poor_face(const std::array<uint32_t, 3>& v) {
 // with the short edges the edits queued drained after each.
 Status Collapser::remove_small_angles(Context& ctx) {
   if (!(o_.min_angle_deg > 0)) return {};
+  std::vector<Key> faces;
   for (int round = 0; round < 8; ++round) {
     if (Status s = ctx.check(); !s) return s;
-    const std::vector<std::array<uint32_t, 3>> faces = poor_part_faces();
-    if (round == 0) result.small_angle_faces = faces.size();
     // A face that no edit could fix is tried again only when an edit (or an
     // attempt) since the last round changed a tet at one of its corners.
     const uint32_t since = static_cast<uint32_t>(round);
+    faces = poor_part_faces(since, faces);
+    if (round == 0) result.small_angle_faces = faces.size();
     edit_round_ = since + 1;
-    auto retry = [&](const std::array<uint32_t, 3>& f) {
+    auto retry = [&](const Key& f) {
       return since == 0 || edited_[f[0]] >= since || edited_[f[1]] >= since || edited_[f[2]] >= since;
     };
     size_t made = 0;
-    for (const auto& f : faces)
+    for (const Key& f : faces)
       if (retry(f) && face_alive(f) && fix_poor_face(f)) ++made;
     result.angle_edits += made;
     if (Status s = drain(ctx); !s) return s;
     if (made == 0) break;
   }
-  result.small_angle_left = poor_part_faces().size();
+  result.small_angle_left = poor_part_faces(0, {}).size();
   return {};
 }
 

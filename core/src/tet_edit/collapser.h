@@ -5,7 +5,9 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstdint>
+#include <numbers>
 #include <queue>
 #include <vector>
 
@@ -89,7 +91,7 @@ class Collapser {
   };
   double poorness(uint32_t x, uint32_t y, uint32_t z) const;
   Poor poor_faces_at(const std::vector<uint32_t>& verts) const;
-  std::vector<std::array<uint32_t, 3>> poor_part_faces() const;
+  std::vector<Key> poor_part_faces(uint32_t since, const std::vector<Key>& before) const;
   bool face_alive(const std::array<uint32_t, 3>& v) const;
   Journal save(const std::vector<uint32_t>& verts) const;
   void restore(Journal& j);
@@ -103,6 +105,10 @@ class Collapser {
   TetMesh& m_;
   std::vector<uint32_t>& region_;
   const CollapseOptions& o_;
+  // min_angle_deg in radians, with its sine and tangent: poorness reads them
+  // for every face of the mesh.
+  const double angle_limit_ = o_.min_angle_deg * std::numbers::pi / 180;
+  const double sin_limit_ = std::sin(angle_limit_), tan_limit_ = std::tan(angle_limit_);
   const InterfaceFaceCheck& interface_ok_;
   std::vector<std::vector<uint32_t>> star_;    // alive tets at each vertex
   std::vector<std::vector<uint32_t>> outers_;  // alive outer faces at each vertex

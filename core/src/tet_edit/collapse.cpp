@@ -162,13 +162,13 @@ std::vector<std::array<uint32_t, 3>> Collapser::rim_faces(uint32_t v, uint32_t r
 
 // Lk(v) in the complex of `region`'s tets (kPad: every tet), its rim closed
 // by kOmega: the faces opposite v in its tets, and (x, y, ω) for its rim
-// faces (v, x, y), with their edges and vertices.
-std::vector<Key> Collapser::vertex_link(uint32_t v, uint32_t region) const {
-  std::vector<Key> out;
+// faces (v, x, y), with their edges and vertices, each dimension sorted.
+Link Collapser::vertex_link(uint32_t v, uint32_t region) const {
+  Link out;
   auto add_triangle = [&](uint32_t x, uint32_t y, uint32_t z) {
-    out.push_back(key(x, y, z));
-    out.push_back(key(x, y)), out.push_back(key(x, z)), out.push_back(key(y, z));
-    out.push_back(key(x)), out.push_back(key(y)), out.push_back(key(z));
+    out.triangles.push_back(key(x, y, z));
+    out.edges.push_back(edge_key(x, y)), out.edges.push_back(edge_key(x, z)), out.edges.push_back(edge_key(y, z));
+    out.vertices.push_back(x), out.vertices.push_back(y), out.vertices.push_back(z);
   };
   for (uint32_t t : star_[v]) {
     if (region != kPad && region_[t] != region) continue;
@@ -185,20 +185,19 @@ std::vector<Key> Collapser::vertex_link(uint32_t v, uint32_t region) const {
       if (w != v) o[n++] = w;
     add_triangle(o[0], o[1], kOmega);
   }
-  std::sort(out.begin(), out.end());
-  out.erase(std::unique(out.begin(), out.end()), out.end());
+  out.sort_unique();
   return out;
 }
 
 // Lk(a) ∩ Lk(b) = Lk(ab) [Dey, Edelsbrunner, Guha, Nekhayev 1999], in the
-// complex of `region`'s tets (kPad: every tet).
+// complex of `region`'s tets (kPad: every tet). Lk(ab) has vertices and
+// edges only, so the links may share no triangle; vertices are compared
+// first, being the fewest.
 bool Collapser::link_condition(uint32_t a, uint32_t b, uint32_t region) const {
-  const std::vector<Key> la = vertex_link(a, region), lb = vertex_link(b, region);
-  std::vector<Key> both;
-  std::set_intersection(la.begin(), la.end(), lb.begin(), lb.end(), std::back_inserter(both));
-  std::vector<Key> lab;
+  const Link la = vertex_link(a, region), lb = vertex_link(b, region);
+  Link lab;
   auto add_edge = [&](uint32_t x, uint32_t y) {
-    lab.push_back(key(x, y)), lab.push_back(key(x)), lab.push_back(key(y));
+    lab.edges.push_back(edge_key(x, y)), lab.vertices.push_back(x), lab.vertices.push_back(y);
   };
   for (uint32_t t : star_[a]) {
     if (!has(m_.tets[t], b) || (region != kPad && region_[t] != region)) continue;
@@ -213,9 +212,9 @@ bool Collapser::link_condition(uint32_t a, uint32_t b, uint32_t region) const {
     for (uint32_t w : v)
       if (w != a && w != b) add_edge(w, kOmega);
   }
-  std::sort(lab.begin(), lab.end());
-  lab.erase(std::unique(lab.begin(), lab.end()), lab.end());
-  return both == lab;
+  lab.sort_unique();
+  return meet(la.vertices, lb.vertices) == lab.vertices && meet(la.edges, lb.edges) == lab.edges &&
+         meet(la.triangles, lb.triangles).empty();
 }
 
 // The link condition in the whole mesh and in each region at a: each part's

@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <iterator>
 #include <numbers>
 #include <queue>
 #include <vector>
@@ -26,6 +27,32 @@ inline Key key(uint32_t a, uint32_t b = kPad, uint32_t c = kPad) {
   std::sort(k.begin(), k.end());
   return k;
 }
+
+inline std::array<uint32_t, 2> edge_key(uint32_t a, uint32_t b) {
+  return a < b ? std::array<uint32_t, 2>{a, b} : std::array<uint32_t, 2>{b, a};
+}
+
+// The sorted intersection of two sorted vectors.
+template <class T>
+std::vector<T> meet(const std::vector<T>& x, const std::vector<T>& y) {
+  std::vector<T> out;
+  std::set_intersection(x.begin(), x.end(), y.begin(), y.end(), std::back_inserter(out));
+  return out;
+}
+
+// A vertex link (Collapser::vertex_link) by dimension, each sorted, no repeats.
+struct Link {
+  std::vector<uint32_t> vertices;
+  std::vector<std::array<uint32_t, 2>> edges;
+  std::vector<Key> triangles;
+  void sort_unique() {
+    auto su = [](auto& v) {
+      std::sort(v.begin(), v.end());
+      v.erase(std::unique(v.begin(), v.end()), v.end());
+    };
+    su(vertices), su(edges), su(triangles);
+  }
+};
 
 inline bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
   return t[0] == v || t[1] == v || t[2] == v || t[3] == v;
@@ -69,7 +96,7 @@ class Collapser {
   int32_t tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const;
   bool outer_owners_stay(uint32_t a, uint32_t b) const;
   std::vector<std::array<uint32_t, 3>> rim_faces(uint32_t v, uint32_t region) const;
-  std::vector<Key> vertex_link(uint32_t v, uint32_t region) const;
+  Link vertex_link(uint32_t v, uint32_t region) const;
   bool link_condition(uint32_t a, uint32_t b, uint32_t region) const;
   bool links_stay(uint32_t a, uint32_t b) const;
   bool stays_positive(uint32_t a, uint32_t b) const;

@@ -39,9 +39,18 @@ class RedisServer {
   explicit RedisServer(std::filesystem::path dir, std::string bind = "127.0.0.1",
                        std::vector<std::string> prefix = {})
       : dir_(std::move(dir)), bind_(std::move(bind)), prefix_(std::move(prefix)) {
+    // A new server starts empty: a directory left by an earlier run (the job
+    // API tests name theirs by pid, and pids come round) would reload its AOF.
+    std::filesystem::remove_all(dir_);
     std::filesystem::create_directories(dir_);
-    port_ = free_port();
-    start();
+    // free_port()'s port was free when asked: another test's server can take
+    // it before ours binds, and then ours exits while the other answers.
+    for (int attempt = 0; attempt < 5; ++attempt) {
+      port_ = free_port();
+      if (start_once()) return;
+      stop_hard();
+    }
+    ADD_FAILURE() << "redis-server did not start on a free port\n" << log();
   }
   ~RedisServer() { stop_hard(); }
 
@@ -49,11 +58,14 @@ class RedisServer {
   std::string url() const { return "redis://" + bind_ + ":" + std::to_string(port_); }
   server::RedisAddress address() const { return {bind_, port_, 0}; }
 
-  // Answers PING within timeout_s (asked from inside the prefix, e.g. its namespace, with redis-cli).
+  // Answers PING within timeout_s (asked from inside the prefix, e.g. its
+  // namespace, with redis-cli), and is this object's process; false as soon as
+  // that process has exited (its port taken).
   bool wait_ready(double timeout_s = 10) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
     while (std::chrono::steady_clock::now() < end) {
       if (ping()) return true;
+      if (process_ && process_->wait(0) != -1000) return false;
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     return false;
@@ -66,16 +78,16 @@ class RedisServer {
   }
   void restart() {
     stop_hard();
-    start();
+    start_on_same_port();
   }
   std::string log() const { return slurp(dir_ / "redis.log"); }
 
  private:
   bool ping() const {
-    if (prefix_.empty()) {
+    if (prefix_.empty()) {  // the server on the port is ours: its process id is our child's
       server::RedisConnection c(address(), 0.5);
-      auto r = c.command({"PING"});
-      return r && r->str == "PONG";
+      auto r = c.command({"INFO", "server"});
+      return r && process_ && r->str.find("process_id:" + std::to_string(process_->pid()) + "\r") != std::string::npos;
     }
     std::string cmd;
     for (const auto& a : prefix_) cmd += a + " ";
@@ -93,6 +105,13 @@ class RedisServer {
                              "--appendonly", "yes", "--appendfsync", "always", "--save", "", "--logfile",
                              (dir_ / "redis.log").string(), "--protected-mode", "no"});
     process_ = std::make_unique<Process>(argv, dir_ / "redis.stderr");
+  }
+  bool start_once() {
+    start();
+    return wait_ready();
+  }
+  void start_on_same_port() {
+    start();
     EXPECT_TRUE(wait_ready()) << "redis-server did not start on port " << port_ << "\n" << log();
   }
 

@@ -434,4 +434,25 @@ TEST(RedisStoreDown, AnUnreachableRedisIsUnavailableNotAnExit) {
 }
 
 }  // namespace
+
+// The test server itself (tests/redis_process.h): a new one on a directory an
+// earlier server left starts empty, and it answers as our process on its own
+// port, whatever else holds ports nearby.
+TEST(RedisTestServer, ANewServerStartsEmptyOnALeftDirectory) {
+  if (!test::have_redis_server()) GTEST_SKIP() << "redis-server not installed (scripts/install-deps.sh installs it)";
+  const auto base = test::temp_dir(), dir = base / "redis";
+  {
+    test::RedisServer first(dir);
+    RedisConnection c(first.address(), 2);
+    ASSERT_TRUE(c.command({"SET", "left", "behind"}));
+  }
+  test::RedisServer second(dir);
+  RedisConnection c(second.address(), 2);
+  auto r = c.command({"EXISTS", "left"});
+  ASSERT_TRUE(r);
+  EXPECT_EQ(r->as_int(-1), 0) << "the new server reloaded the old one's data";
+  test::RedisServer third(base / "other");
+  EXPECT_NE(third.port(), second.port());
+}
+
 }  // namespace volseg::server

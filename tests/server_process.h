@@ -98,17 +98,19 @@ class Process {
   pid_t pid() const { return pid_; }
 
   // The exit code, -signal when killed, or -1000 when still running after the timeout.
+  // Asked at least once, so wait(0) polls; again after the exit, the same code.
   int wait(double timeout_s) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (std::chrono::steady_clock::now() < end) {
+    for (;;) {
+      if (exited_) return code_;
       int status = 0;
       if (waitpid(pid_, &status, WNOHANG) == pid_) {
         exited_ = true;
-        return WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
+        return code_ = WIFEXITED(status) ? WEXITSTATUS(status) : -WTERMSIG(status);
       }
+      if (std::chrono::steady_clock::now() >= end) return -1000;
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     }
-    return -1000;
   }
 
   std::string stderr_text() const { return slurp(stderr_file_); }
@@ -117,6 +119,7 @@ class Process {
   pid_t pid_ = -1;
   int out_ = -1;
   bool exited_ = false;
+  int code_ = 0;
   std::string buffer_;
   std::filesystem::path stderr_file_;
 };

@@ -6,7 +6,6 @@
 #include <gtest/gtest.h>
 
 #include <array>
-#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
@@ -16,7 +15,7 @@
 #include "stage4_cases.h"
 #include "test_support.h"
 #include "tet_edit/collapse.h"
-#include "tet_edit/plane_cut.h"
+#include "tet_edit/slanted_cuts.h"
 #include "volseg/delivery.h"
 #include "volseg/io.h"
 
@@ -36,29 +35,13 @@ size_t float32_merges(const PartSet& parts) {
   return merges;
 }
 
-// A 4×4×4 box of two regions (x < 2 and the rest) cut exactly, each region in
-// turn, by twelve slanted planes passing 100-400 nm off grid vertices
-// (float32's step there is 120-240 nm): 35 pairs of part vertices fall
-// together in float32. With the collapse's old flatness rule (no tet the cuts
-// left below its floor made any flatter) 24 stayed, 29 degenerate faces in
-// the files.
-Case nanometre_cuts() {
-  Case c = box_case(4, 4, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) { return p[0] < 2 ? 0u : 1u; },
-                    {0, 1});
-  Context ctx;
-  for (int i = 0; i < 12; ++i) {
-    const double s = 1e-7 * (1 + i % 4);
-    const Vec3 n = unit({0.3 * std::sin(i), 0.2 * std::cos(3 * i), 1});
-    const tet_edit::Plane plane{{1.0 + 0.2 * (i % 3), 1.0 + 0.3 * (i % 2), 1.0 + s + 0.25 * (i / 4)}, n};
-    auto cut = tet_edit::cut_region(c.tets, c.region, i % 2, plane, 1e-12, ctx);
-    EXPECT_TRUE(cut.ok()) << cut.error().to_string();
-  }
-  finish(c);
-  return c;
-}
-
 TEST(TetEditCollapseFloat32, PartsWrittenAsStlAreClean) {
-  Case c = nanometre_cuts();
+  // Planes 100-400 nm off grid vertices (float32's step there is 120-240
+  // nm): 35 pairs of part vertices fall together in float32. With the
+  // collapse's old flatness rule (no tet the cuts left below its floor made
+  // any flatter) 24 stayed, 29 degenerate faces in the files.
+  Case c = box_with_slanted_cuts(1e-7);
+  finish(c);
   ASSERT_GT(float32_merges(c.parts), 0u);  // the reproducer: the cuts' files would be degenerate
   const double volume0 = c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3;
 

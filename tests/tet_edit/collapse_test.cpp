@@ -12,6 +12,7 @@
 #include "stage4_cases.h"
 #include "tet_edit/collapse.h"
 #include "tet_edit/plane_cut.h"
+#include "tet_edit/slanted_cuts.h"
 #include "volseg/verify.h"
 
 namespace volseg {
@@ -151,16 +152,9 @@ double flatness(const TetMesh& m, size_t t) {
 // never below 1e-9 of its longest edge); here the flattest tet after the
 // collapses is no flatter than that millionth or than the flattest before.
 TEST(TetEditCollapse, NoCollapseMakesAFlatTet) {
-  Case c = box_case(4, 4, 4, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) { return p[0] < 2 ? 0u : 1u; },
-                    {0, 1});
+  Case c = box_with_slanted_cuts(1e-6);
+  ASSERT_FALSE(::testing::Test::HasFailure());
   Context ctx;
-  for (int i = 0; i < 12; ++i) {
-    const double s = 1e-6 * (1 + i % 4);
-    const Vec3 n = unit({0.3 * std::sin(i), 0.2 * std::cos(3 * i), 1});
-    const tet_edit::Plane plane{{1.0 + 0.2 * (i % 3), 1.0 + 0.3 * (i % 2), 1.0 + s + 0.25 * (i / 4)}, n};
-    auto cut = tet_edit::cut_region(c.tets, c.region, i % 2, plane, 1e-12, ctx);
-    ASSERT_TRUE(cut.ok()) << cut.error().to_string();
-  }
   tet_edit::CollapseOptions co;
   co.min_edge_mm = 2e-3;
   auto flattest = [&] {

@@ -297,9 +297,31 @@ size_t brute_force_ray_hits(const PartSet& set, const std::vector<uint32_t>& fro
   size_t hits = 0;
   for (uint32_t v : vertices) {
     const Vec3& x = set.positions[v];
-    const K::Ray_3 ray(pt(x), pt({x[0] + d[0], x[1] + d[1], x[2] + d[2]}));
+    const K::Point_3 far = pt({x[0] + d[0], x[1] + d[1], x[2] + d[2]});
+    const K::Ray_3 ray(pt(x), far);
+    // Sliding contact: a ray in a face's plane does not meet it, and a ray
+    // that starts along a face of the other side (into its corner at v) is
+    // on that side's surface: it enters only through a face facing it.
+    auto in_plane = [&](const K::Triangle_3& tri) {
+      return CGAL::orientation(tri[0], tri[1], tri[2], pt(x)) == CGAL::COPLANAR &&
+             CGAL::orientation(tri[0], tri[1], tri[2], far) == CGAL::COPLANAR;
+    };
+    bool along_surface = false;
+    for (const auto& [tri, g] : faces)
+      for (int k = 0; k < 3; ++k)
+        if (g[k] == v && in_plane(tri) &&
+            CGAL::coplanar_orientation(tri[k], tri[(k + 1) % 3], tri[(k + 2) % 3], far) != CGAL::NEGATIVE &&
+            CGAL::coplanar_orientation(tri[k], tri[(k + 2) % 3], tri[(k + 1) % 3], far) != CGAL::NEGATIVE)
+          along_surface = true;
     for (const auto& [tri, g] : faces) {
       if (g[0] == v || g[1] == v || g[2] == v) continue;
+      if (in_plane(tri)) continue;
+      if (along_surface) {
+        const K::Vector_3 n = CGAL::cross_product(tri[1] - tri[0], tri[2] - tri[0]);
+        const double nd = (n.x() * d[0] + n.y() * d[1] + n.z() * d[2]) /
+                          std::sqrt(n.squared_length() * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]));
+        if (nd > 1e-8) continue;  // faces away: the ray would leave through it
+      }
       if (CGAL::do_intersect(ray, tri)) {
         ++hits;
         break;

@@ -137,14 +137,15 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
 // against the parts in `remaining` (global positions). Rays from the part's
 // vertices along d and from the remaining parts' vertices along -d, and the
 // part's edges swept along d against their edges; shared faces must separate
-// (min_clearance > 0).
+// (min_clearance > 0) or slide, d lying exactly in their plane (CAD faces).
 struct ExtractabilityCheck {
   size_t forward_rays = 0, backward_rays = 0, edge_pairs = 0;  // work done
   size_t forward_hits = 0;      // part vertices whose ray hits a remaining face
   size_t backward_hits = 0;     // remaining vertices whose reverse ray hits the part
   size_t edge_hits = 0;         // swept part edges crossing a remaining edge
   size_t shared_faces = 0;      // part faces shared with a remaining part
-  double min_clearance = 1;     // min of -d·n_out over them (1 when none)
+  size_t sliding_faces = 0;     // of them, faces d lies in exactly (sliding contact, allowed)
+  double min_clearance = 1;     // min of -d·n_out over the others (1 when none)
   size_t degenerate_faces = 0;  // zero-area faces left out of the ray tests
   std::string message;          // the first problem; empty when ok()
   bool ok() const {

@@ -38,11 +38,17 @@ ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, co
     const int32_t nb = p.face_neighbor[f];
     if (nb < 0 || static_cast<size_t>(nb) >= in_r.size() || !in_r[static_cast<size_t>(nb)]) continue;
     const Tri& t = p.mesh.triangles[f];
-    Vec3 n = cross(sub(set.positions[p.global_vertex[t[1]]], set.positions[p.global_vertex[t[0]]]),
-                   sub(set.positions[p.global_vertex[t[2]]], set.positions[p.global_vertex[t[0]]]));
+    const Vec3& a = set.positions[p.global_vertex[t[0]]];
+    const Vec3& b = set.positions[p.global_vertex[t[1]]];
+    const Vec3& c2 = set.positions[p.global_vertex[t[2]]];
+    Vec3 n = cross(sub(b, a), sub(c2, a));
     ++out.shared_faces;
     if (!normalize(n)) continue;
     const double c = -dot(d, n);
+    if (slides_on(a, b, c2, d, c)) {
+      ++out.sliding_faces;  // moving along its plane: contact, no collision
+      continue;
+    }
     if (c < out.min_clearance) {
       out.min_clearance = c;
       if (c <= 0 && out.message.empty()) {

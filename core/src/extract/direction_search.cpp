@@ -28,6 +28,24 @@ std::vector<Vec3> fibonacci_sphere(int n) {
   return out;
 }
 
+// CAD parts slide along their flat faces (a pin in a slot touches it on two
+// opposite sides): the pulls (negated mean normals) projected onto the plane
+// of each axis-square shared face, which then slide on it exactly.
+static void add_sliding_pulls(const SharedFaces& sf, Candidates& cand) {
+  bool square[3] = {false, false, false};
+  for (const Vec3& n : sf.normals)
+    for (int k = 0; k < 3; ++k) square[k] |= n[(k + 1) % 3] == 0 && n[(k + 2) % 3] == 0;
+  for (int k = 0; k < 3; ++k) {
+    if (!square[k]) continue;
+    auto flat = [&](Vec3 v) {
+      v[k] = 0;
+      cand.add_dir(scale(v, -1));
+    };
+    flat(sf.total);
+    for (const auto& [r, n] : sf.per_neighbor) flat(n);
+  }
+}
+
 Search search_direction(const PartSet& set, uint32_t part, const std::vector<uint32_t>& remaining,
                         LazyScene& scene, const std::vector<Vec3>& sphere,
                         const ExtractOptions& opt) {
@@ -56,15 +74,22 @@ Search search_direction(const PartSet& set, uint32_t part, const std::vector<uin
       e[a] = s;
       cand.add_dir(e);
     }
+  add_sliding_pulls(sf, cand);
   for (const Vec3& d : sphere) cand.add_dir(d);
   out.directions = cand.dirs.size();
 
-  std::vector<double> cl(cand.dirs.size());
-  for (size_t i = 0; i < cand.dirs.size(); ++i) cl[i] = clearance(sf, cand.dirs[i]);
+  // A direction that slides on shared faces ranks after every one that
+  // leaves all of them strictly: sliding is for parts that have no other way.
+  std::vector<double> cl(cand.dirs.size()), key(cand.dirs.size());
+  for (size_t i = 0; i < cand.dirs.size(); ++i) {
+    bool slides = false;
+    cl[i] = clearance(sf, cand.dirs[i], &slides);
+    key[i] = slides ? cl[i] - 2 : cl[i];
+  }
   std::vector<uint32_t> rank(cand.dirs.size());
   std::iota(rank.begin(), rank.end(), 0u);
   std::stable_sort(rank.begin(), rank.end(),
-                   [&](uint32_t a, uint32_t b) { return cl[a] > cl[b] + 1e-12; });
+                   [&](uint32_t a, uint32_t b) { return key[a] > key[b] + 1e-12; });
   out.best = cand.dirs[rank[0]];
   out.best_clearance = cl[rank[0]];
   for (uint32_t i : rank) out.locally_valid += cl[i] >= opt.min_clearance ? 1 : 0;
@@ -83,8 +108,8 @@ Search search_direction(const PartSet& set, uint32_t part, const std::vector<uin
   SweepTester tester(set, part, remaining, scene.get(), scene.cache());
   std::string first_hit;
   for (uint32_t i : rank) {
-    if (cl[i] < opt.min_clearance || out.collision_tests >= static_cast<size_t>(opt.max_global_tests))
-      break;
+    if (out.collision_tests >= static_cast<size_t>(opt.max_global_tests)) break;
+    if (cl[i] < opt.min_clearance) continue;  // a sliding one may follow
     ++out.collision_tests;
     SweepHits h = tester.test(cand.dirs[i], true);
     if (!h.collides()) {

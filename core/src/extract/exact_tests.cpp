@@ -1,6 +1,7 @@
 // Exact predicates of the collision test (exact_tests.h).
 #include "extract/exact_tests.h"
 
+#include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
 namespace volseg::extract {
@@ -40,7 +41,13 @@ bool ray_meets(const Ray& r, const Triangle& t) {
 
 bool segment_meets(const Point& a, const Point& b, const Point& c, const Point& p, const Point& q) {
   const CGAL::Orientation op = CGAL::orientation(a, b, c, p);
-  if (op != CGAL::COPLANAR && op == CGAL::orientation(a, b, c, q)) return false;  // one side
+  const CGAL::Orientation oq = CGAL::orientation(a, b, c, q);
+  if (op != CGAL::COPLANAR && op == oq) return false;  // one side
+  if (op == CGAL::COPLANAR && oq == CGAL::COPLANAR && !CGAL::collinear(a, b, c))
+    return false;  // in the strip's plane: sliding contact
+  // Only an end in the strip's plane: the segment can touch it only there,
+  // a vertex against the swept edge, which the vertex rays decide.
+  if ((op == CGAL::COPLANAR) != (oq == CGAL::COPLANAR)) return false;
   if (line_misses(p, q, a, b, c)) return false;
   return CGAL::do_intersect(Triangle(a, b, c), Segment(p, q));
 }
@@ -56,9 +63,29 @@ bool strictly_below(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& p) 
   return CGAL::orientation(to_point(a), to_point(b), to_point(c), to_point(p)) == CGAL::NEGATIVE;
 }
 
+bool exactly_parallel(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d) {
+  using E = CGAL::Exact_predicates_exact_constructions_kernel;
+  const E::Point_3 A(a[0], a[1], a[2]), B(b[0], b[1], b[2]), C(c[0], c[1], c[2]);
+  const E::Vector_3 D(d[0], d[1], d[2]);
+  if (D == CGAL::NULL_VECTOR || CGAL::collinear(A, B, C)) return false;
+  return CGAL::orientation(B - A, C - A, D) == CGAL::COPLANAR;
+}
+
+bool ray_runs_in_corner(const Vec3& g, const Vec3& u, const Vec3& w, const Vec3& second) {
+  const Point G = to_point(g), U = to_point(u), W = to_point(w), S = to_point(second);
+  if (G == S || CGAL::collinear(G, U, W) || CGAL::orientation(G, U, W, S) != CGAL::COPLANAR)
+    return false;
+  return CGAL::coplanar_orientation(G, U, W, S) != CGAL::NEGATIVE &&
+         CGAL::coplanar_orientation(G, W, U, S) != CGAL::NEGATIVE;
+}
+
 bool ray_meets(const Vec3& source, const Vec3& second, const Vec3& a, const Vec3& b, const Vec3& c) {
-  return ray_meets(Ray(to_point(source), to_point(second)),
-                   Triangle(to_point(a), to_point(b), to_point(c)));
+  const Point A = to_point(a), B = to_point(b), C = to_point(c), S = to_point(source),
+              T = to_point(second);
+  if (CGAL::orientation(A, B, C, S) == CGAL::COPLANAR &&
+      CGAL::orientation(A, B, C, T) == CGAL::COPLANAR && !CGAL::collinear(A, B, C))
+    return false;  // in the face's plane: sliding on it
+  return ray_meets(Ray(S, T), Triangle(A, B, C));
 }
 
 bool strip_meets_segment(const Vec3& a, const Vec3& b, const Vec3& a2, const Vec3& b2,

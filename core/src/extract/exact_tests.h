@@ -12,11 +12,26 @@ bool exactly_collinear(const Vec3& a, const Vec3& b, const Vec3& c);
 // Whether p lies strictly below the plane of the triangle abc, counter-
 // clockwise seen from above (exact orientation, negative).
 bool strictly_below(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& p);
-// Whether the ray from `source` through `second` meets the closed triangle abc.
+// Whether the direction d lies exactly in the plane of the triangle abc
+// (det(b - a, c - a, d) = 0 in exact arithmetic): a face the motion along d
+// slides on. False for a degenerate triangle or d = 0.
+bool exactly_parallel(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
+// Whether the ray from the corner g of the triangle g u w through `second`
+// runs in the triangle's plane into its corner (the closed wedge at g): on a
+// solid whose face it is, such a ray starts along the surface, not inside.
+bool ray_runs_in_corner(const Vec3& g, const Vec3& u, const Vec3& w, const Vec3& second);
+// Whether the ray from `source` through `second` meets the closed triangle abc
+// other than by running in its plane: a ray lying exactly in the triangle's
+// plane slides on it and cannot enter the solid behind it there (where it
+// enters, it crosses a face that is not in its plane, or that face's edge).
 bool ray_meets(const Vec3& source, const Vec3& second, const Vec3& a, const Vec3& b, const Vec3& c);
 // Whether the strip swept by the edge ab moving to a2 b2 (a parallelogram,
 // as two triangles a b b2 and a b2 a2) meets the segment pq. False when ab
-// is parallel to the motion (its ends' rays cover it) or p = q.
+// is parallel to the motion (its ends' rays cover it) or p = q, and for a
+// triangle of the strip that pq lies in exactly (edges sliding in one plane
+// touch without pushing in: the faces that would be entered are not in it)
+// or meets at one end only (a vertex touching the swept edge: the vertex
+// rays decide such a contact).
 bool strip_meets_segment(const Vec3& a, const Vec3& b, const Vec3& a2, const Vec3& b2,
                          const Vec3& p, const Vec3& q);
 

@@ -13,6 +13,7 @@
 #include <memory>
 #include <string>
 #include <utility>
+#include <array>
 #include <vector>
 
 #include "volseg/context.h"
@@ -43,6 +44,10 @@ std::vector<Vec3> fibonacci_sphere(int n);
 // neighbour the area-weighted normal sum.
 struct SharedFaces {
   std::vector<Vec3> normals;
+  // Per normal, the corners of the faces with it: a face that a direction
+  // slides on exactly (extract/exact_tests.h exactly_parallel) does not
+  // bound the clearance (CAD parts slide along their flat faces).
+  std::vector<std::vector<std::array<Vec3, 3>>> normal_faces;
   std::vector<std::pair<uint32_t, Vec3>> per_neighbor;  // (part, Σ area·n_out)
   Vec3 total{0, 0, 0};                                   // Σ area·n_out over them
   Vec3 all_interfaces{0, 0, 0};                          // the same over every interface face
@@ -56,8 +61,13 @@ SharedFaces shared_faces(const PartSet& set, uint32_t part, const std::vector<ch
 // zero-area face (the callers differ on whether such a face blocks).
 double tet_face_clearance(const TetMesh& tets, uint32_t t, int f, const Vec3& d, double if_flat);
 
-// min over the shared faces of -d·n_out.
-double clearance(const SharedFaces& sf, const Vec3& d);
+// min over the shared faces of -d·n_out, leaving out the faces d slides on
+// exactly (1 when no face is left); *slides, when given, is set if one was.
+double clearance(const SharedFaces& sf, const Vec3& d, bool* slides = nullptr);
+// Whether moving along d slides exactly on the face abc whose -d·n_out is c:
+// |c| within rounding of 0 (kSlideTol) and d exactly in the face's plane.
+inline constexpr double kSlideTol = 1e-12;
+bool slides_on(const Vec3& a, const Vec3& b, const Vec3& c_, const Vec3& d, double c);
 
 // The mean of the part's vertices.
 Vec3 part_centroid(const PartSet& set, const Part& p);

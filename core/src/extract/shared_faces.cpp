@@ -1,7 +1,11 @@
 #include "extract/internal.h"
 
+#include <cmath>
+
 #include <algorithm>
 #include <array>
+
+#include "extract/exact_tests.h"
 
 namespace volseg::extract {
 
@@ -10,6 +14,7 @@ SharedFaces shared_faces(const PartSet& set, uint32_t part, const std::vector<ch
   const Part& p = set.parts[part];
   std::vector<Vec3> per(set.parts.size(), Vec3{0, 0, 0});
   std::vector<char> seen(set.parts.size(), 0);
+  std::vector<std::pair<Vec3, std::array<Vec3, 3>>> faces;  // (unit n_out, corners)
   for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
     const int32_t nb = p.face_neighbor[f];
     if (nb < 0) continue;
@@ -25,10 +30,17 @@ SharedFaces shared_faces(const PartSet& set, uint32_t part, const std::vector<ch
     per[r] = add(per[r], n2);
     seen[r] = 1;
     out.total = add(out.total, n2);
-    if (normalize(n2)) out.normals.push_back(n2);
+    if (normalize(n2)) faces.push_back({n2, {a, b, c}});
   }
-  std::sort(out.normals.begin(), out.normals.end());
-  out.normals.erase(std::unique(out.normals.begin(), out.normals.end()), out.normals.end());
+  std::sort(faces.begin(), faces.end(),
+            [](const auto& x, const auto& y) { return x.first < y.first; });
+  for (auto& [n, corners] : faces) {
+    if (out.normals.empty() || out.normals.back() != n) {
+      out.normals.push_back(n);
+      out.normal_faces.emplace_back();
+    }
+    out.normal_faces.back().push_back(corners);
+  }
   for (uint32_t r = 0; r < set.parts.size(); ++r)
     if (seen[r]) out.per_neighbor.emplace_back(r, per[r]);
   return out;
@@ -41,9 +53,23 @@ double tet_face_clearance(const TetMesh& tets, uint32_t t, int f, const Vec3& d,
   return normalize(n) ? -dot(d, n) : if_flat;
 }
 
-double clearance(const SharedFaces& sf, const Vec3& d) {
+bool slides_on(const Vec3& a, const Vec3& b, const Vec3& c_, const Vec3& d, double c) {
+  return std::abs(c) <= kSlideTol && exactly_parallel(a, b, c_, d);
+}
+
+double clearance(const SharedFaces& sf, const Vec3& d, bool* slides) {
   double c = 1;
-  for (const Vec3& n : sf.normals) c = std::min(c, -dot(d, n));
+  for (size_t i = 0; i < sf.normals.size(); ++i) {
+    const double ci = -dot(d, sf.normals[i]);
+    if (ci >= c) continue;
+    if (std::abs(ci) <= kSlideTol &&
+        std::all_of(sf.normal_faces[i].begin(), sf.normal_faces[i].end(),
+                    [&](const auto& f) { return exactly_parallel(f[0], f[1], f[2], d); })) {
+      if (slides) *slides = true;
+      continue;  // sliding contact
+    }
+    c = ci;
+  }
   return c;
 }
 

@@ -1,6 +1,7 @@
 // The collision test's vertex rays (collision_internal.h): from P's vertices
 // along d against R's faces, then from R's along -d against P's, each ray
 // through a shadow grid and the exact test on what the grid lists.
+#include <cmath>
 #include <optional>
 
 #include <tbb/blocked_range.h>
@@ -8,6 +9,7 @@
 
 #include "extract/collision_internal.h"
 #include "extract/exact_tests.h"
+#include "extract/internal.h"
 #include "extract/shadow_grid.h"
 
 namespace volseg::extract {
@@ -79,10 +81,31 @@ void RayCaster::prepare(Target& t) const {
   // The open vertices a ray can start from: those of the front grid's
   // faces. A face at a ray's start reaches the start's depth and its
   // box holds the start, which lies in the window, so the grid kept it.
+  // A face the rays slide on (d exactly in its plane, a CAD face) opens no
+  // vertex, and a ray that starts along such a face, into its corner, runs
+  // on the surface and is not open either (ray_runs_in_corner), whatever
+  // faces its vertex has: the pin sliding out of its slot.
   t.open.assign(s_.m.slot_vertex.size(), 0);  // by slot
+  const PartSet& set = s_.set;
+  const double reach = t.ahead ? s_.scale : -s_.scale;
+  std::vector<uint32_t> on_surface;
   t.front->each_face([&](const Tri& v) {
-    for (uint32_t g : v) t.open[s_.m.slot_of[g]] = 1;
+    const Vec3 &a = set.positions[v[0]], &b = set.positions[v[1]], &c = set.positions[v[2]];
+    Vec3 n = cross(sub(b, a), sub(c, a));
+    const bool square = normalize(n) && std::abs(dot(n, s_.d)) <= kSlideTol &&
+                        exactly_parallel(a, b, c, s_.d);
+    if (!square) {
+      for (uint32_t g : v) t.open[s_.m.slot_of[g]] = 1;
+      return;
+    }
+    for (int k = 0; k < 3; ++k) {
+      const Vec3& g = set.positions[v[k]];
+      if (ray_runs_in_corner(g, set.positions[v[(k + 1) % 3]], set.positions[v[(k + 2) % 3]],
+                             axpy(g, reach, s_.d)))
+        on_surface.push_back(v[k]);
+    }
   });
+  for (uint32_t g : on_surface) t.open[s_.m.slot_of[g]] = 0;
 }
 
 void RayCaster::prepare_rest(Target& t) const {

@@ -1,0 +1,102 @@
+// Sliding contact (issue 25, CAD inputs): a part leaves along a direction
+// that lies exactly in the plane of some of its shared faces, as a KiCad pin
+// leaves the slot of its body; the faces it slides on bound no clearance and
+// the collision test does not count the contact, while anything that is
+// really in the way still collides.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+
+#include "extract/collision.h"
+#include "plan_check.h"
+#include "stage4_cases.h"
+#include "volseg/extract.h"
+
+namespace volseg {
+namespace {
+
+using namespace test;  // NOLINT: the shared cases
+
+// A 6 mm cube (region 0) with a peg (region 1) in a blind 2 × 2 mm hole from
+// z = 2 to the top: the peg's top is its outer face, its four walls and its
+// floor are shared with the body. With `lip`, the peg ends at z = 4, the
+// hole is empty from z = 4 to 5, and a lip of the body (z 5-6) covers half
+// the hole: the peg cannot leave upwards.
+Case peg_in_hole(bool lip) {
+  return carved_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [&](const Vec3& p) {
+    const bool in_hole = p[0] > 2 && p[0] < 4 && p[1] > 2 && p[1] < 4 && p[2] > 2;
+    if (!in_hole) return 0;
+    if (!lip) return 1;
+    if (p[2] < 4) return 1;
+    if (p[2] > 5 && p[0] < 3) return 0;
+    return -1;
+  }, {0, 1});
+}
+
+uint32_t part_of_region(const Case& c, uint32_t region) {
+  for (const Part& p : c.parts.parts)
+    if (p.region == region) return p.index;
+  ADD_FAILURE() << "no part of region " << region;
+  return 0;
+}
+
+TEST(ExtractSlidingTest, PegSlidesOutOfItsHole) {
+  Case c = peg_in_hole(false);
+  const uint32_t peg = part_of_region(c, 1), body = part_of_region(c, 0);
+  ExtractabilityCheck up = check_extractable(c.parts, peg, {0, 0, 1}, {body});
+  EXPECT_TRUE(up.ok()) << up.message;
+  EXPECT_GT(up.sliding_faces, 0u) << "the walls are slid on";
+  EXPECT_EQ(up.min_clearance, 1.0) << "the floor is left squarely";
+  // Tilted off the x walls' planes by a little, the peg runs into one
+  // (it still slides on the y walls).
+  ExtractabilityCheck tilted = check_extractable(c.parts, peg, {0.01, 0, 1}, {body});
+  EXPECT_FALSE(tilted.ok());
+  EXPECT_GT(tilted.sliding_faces, 0u);
+  EXPECT_LT(tilted.sliding_faces, up.sliding_faces);
+  EXPECT_LT(tilted.min_clearance, 0.0);
+  // The same motion seen from the peg: the body slides down off it, but not
+  // sideways or up.
+  EXPECT_TRUE(check_extractable(c.parts, body, {0, 0, -1}, {peg}).ok());
+  EXPECT_FALSE(check_extractable(c.parts, body, {0, 0, 1}, {peg}).ok());
+  EXPECT_FALSE(check_extractable(c.parts, body, {1, 0, 0}, {peg}).ok());
+
+  // The loop takes the peg off first, straight up, without a split (today's
+  // main needed a strictly positive clearance on every shared face).
+  ExtractionPlan plan = run(c);
+  expect_valid(c);
+  expect_plan_holds(c.parts, plan, 0);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_EQ(plan.splits.size(), 0u);
+  ASSERT_EQ(plan.extraction_order.size(), 2u);
+  // Whichever leaves first, the peg goes up out of the body.
+  const uint32_t first = plan.extraction_order[0];
+  EXPECT_NEAR(plan.parts[first].direction[2], c.parts.parts[first].region == 1 ? 1.0 : -1.0, 1e-12);
+}
+
+// Independent of the stage's test: the peg shrunk across its walls by 1 µm
+// (what a fit clearance does), moved up in 0.25 mm steps, meets nothing;
+// under the lip it does.
+TEST(ExtractSlidingTest, ShrunkPegMovesFreelyUnlessALipCovers) {
+  for (bool lip : {false, true}) {
+    SCOPED_TRACE(lip ? "lip" : "open hole");
+    Case c = peg_in_hole(lip);
+    const uint32_t peg = part_of_region(c, 1), body = part_of_region(c, 0);
+    PartSet shrunk = c.parts;
+    for (Vec3& x : shrunk.parts[peg].mesh.positions)
+      for (int k = 0; k < 2; ++k) x[k] = 3 + (x[k] - 3) * (1 - 1e-3);
+    const double hit = sampled_sweep_collision(shrunk, peg, {0, 0, 1}, {body}, 0.25, 8);
+    ExtractabilityCheck chk = check_extractable(c.parts, peg, {0, 0, 1}, {body});
+    if (lip) {
+      EXPECT_GT(hit, 0.0);
+      EXPECT_FALSE(chk.ok()) << "the lip is in the way";
+      EXPECT_GT(chk.forward_hits + chk.backward_hits + chk.edge_hits, 0u);
+    } else {
+      EXPECT_EQ(hit, 0.0);
+      EXPECT_TRUE(chk.ok()) << chk.message;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace volseg

@@ -454,6 +454,10 @@ Status ExtractionLoop::collapse(bool short_edges_only) {
     const PartExtraction& pp = plan_.parts[static_cast<size_t>(p)];
     const PartExtraction& pq = plan_.parts[static_cast<size_t>(q)];
     const bool p_first = pp.order < pq.order;
+    // A part the loop gave up on leaves by no direction: there is no
+    // clearance of its to keep (the LQFP's float32-flat faces at a triple
+    // curve of such a part were refused here, and delivered degenerate).
+    if (!failure_[static_cast<size_t>(p_first ? p : q)].empty()) return true;
     const Vec3& d = p_first ? pp.direction : pq.direction;
     const double c = p_first ? -dot(d, n_out) : dot(d, n_out);
     return c >= opt_.min_clearance;

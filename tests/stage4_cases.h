@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <map>
 #include <vector>
 
 #include "extract/carve_cone.h"
@@ -114,6 +115,18 @@ inline Case ring_on_bar(int cubes_per_unit = 1, Vec3 stretch = {1.0, 0.9, 1.1}) 
     if (x <= 3 && y <= 4 && z <= 2) return 1;  // ring
     return -1;
   }, {0, 1});
+}
+
+// Distinct part vertices that float32 rounds to one point (counted per part):
+// corners that fall together in an STL or 3MF file.
+inline size_t float32_merges(const PartSet& parts) {
+  size_t merges = 0;
+  for (const Part& p : parts.parts) {
+    std::map<std::array<float, 3>, int> seen;
+    for (const Vec3& x : p.mesh.positions)
+      merges += seen[{static_cast<float>(x[0]), static_cast<float>(x[1]), static_cast<float>(x[2])}]++ > 0;
+  }
+  return merges;
 }
 
 inline void expect_valid(const Case& c) {

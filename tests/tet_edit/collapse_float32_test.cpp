@@ -8,7 +8,6 @@
 #include <array>
 #include <cstdio>
 #include <filesystem>
-#include <map>
 #include <string>
 
 #include "detail/rebuild_parts.h"
@@ -23,17 +22,6 @@ namespace volseg {
 namespace {
 
 using namespace test;  // NOLINT: the shared cases
-
-// Distinct part vertices that float32 rounds to one point (counted per part).
-size_t float32_merges(const PartSet& parts) {
-  size_t merges = 0;
-  for (const Part& p : parts.parts) {
-    std::map<std::array<float, 3>, int> seen;
-    for (const Vec3& x : p.mesh.positions)
-      merges += seen[{static_cast<float>(x[0]), static_cast<float>(x[1]), static_cast<float>(x[2])}]++ > 0;
-  }
-  return merges;
-}
 
 TEST(TetEditCollapseFloat32, PartsWrittenAsStlAreClean) {
   // Planes 100-400 nm off grid vertices (float32's step there is 120-240

@@ -5,7 +5,6 @@
 // flatter than its floor around them.
 #include <gtest/gtest.h>
 
-#include <array>
 #include <cstdio>
 #include <filesystem>
 #include <string>

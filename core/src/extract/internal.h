@@ -8,12 +8,12 @@
 // exploded_view.cpp. The tet cutting itself is tet_edit's.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <map>
 #include <memory>
 #include <string>
 #include <utility>
-#include <array>
 #include <vector>
 
 #include "volseg/context.h"

@@ -1,9 +1,8 @@
 #include "extract/internal.h"
 
-#include <cmath>
-
 #include <algorithm>
 #include <array>
+#include <cmath>
 
 #include "extract/exact_tests.h"
 
@@ -62,9 +61,8 @@ double clearance(const SharedFaces& sf, const Vec3& d, bool* slides) {
   for (size_t i = 0; i < sf.normals.size(); ++i) {
     const double ci = -dot(d, sf.normals[i]);
     if (ci >= c) continue;
-    if (std::abs(ci) <= kSlideTol &&
-        std::all_of(sf.normal_faces[i].begin(), sf.normal_faces[i].end(),
-                    [&](const auto& f) { return exactly_parallel(f[0], f[1], f[2], d); })) {
+    if (std::all_of(sf.normal_faces[i].begin(), sf.normal_faces[i].end(),
+                    [&](const auto& f) { return slides_on(f[0], f[1], f[2], d, ci); })) {
       if (slides) *slides = true;
       continue;  // sliding contact
     }

@@ -1,7 +1,6 @@
 // The collision test's vertex rays (collision_internal.h): from P's vertices
 // along d against R's faces, then from R's along -d against P's, each ray
 // through a shadow grid and the exact test on what the grid lists.
-#include <cmath>
 #include <optional>
 
 #include <tbb/blocked_range.h>
@@ -92,8 +91,7 @@ void RayCaster::prepare(Target& t) const {
   t.front->each_face([&](const Tri& v) {
     const Vec3 &a = set.positions[v[0]], &b = set.positions[v[1]], &c = set.positions[v[2]];
     Vec3 n = cross(sub(b, a), sub(c, a));
-    const bool square = normalize(n) && std::abs(dot(n, s_.d)) <= kSlideTol &&
-                        exactly_parallel(a, b, c, s_.d);
+    const bool square = normalize(n) && slides_on(a, b, c, s_.d, dot(n, s_.d));
     if (!square) {
       for (uint32_t g : v) t.open[s_.m.slot_of[g]] = 1;
       return;

@@ -306,6 +306,15 @@ def main():
         goal("interface mean abs curvature below the baseline's (every run)",
              "%d of %d%s" % (len(with_base) - len(bad_h), len(with_base),
                              (" (not: %s)" % ", ".join(bad_h)) if bad_h else ""), not bad_h)
+        key = "interface_mean_abs_curvature_at_scale"
+        scaled = [r for r in with_base if key in r["volseg"]["quality"] and key in r["baseline"]["quality"]]
+        if scaled:
+            bad_s = [r["name"] for r in scaled
+                     if not r["volseg"]["quality"][key] < r["baseline"]["quality"][key]]
+            goal("interface mean abs curvature at the printer's scale (1 mm balls) below the baseline's "
+                 "(every run)",
+                 "%d of %d%s" % (len(scaled) - len(bad_s), len(scaled),
+                                 (" (not: %s)" % ", ".join(bad_s)) if bad_s else ""), not bad_s)
     w("")
 
     # ---- inputs ----
@@ -424,8 +433,9 @@ def main():
     # ---- quality ----
     w("## Quality: volseg | baseline (nearest painted face, no smoothing)\n")
     w("| run | parts | conformance | volume error | watertight parts | valid parts | "
-      "thickness >= min | interface area mm2 | interface mean abs H 1/mm | extractable verified |")
-    w("| --- " * 10 + "|")
+      "thickness >= min | interface area mm2 | interface mean abs H 1/mm | "
+      "interface mean abs H at 1 mm 1/mm | extractable verified |")
+    w("| --- " * 11 + "|")
 
     def pair(r, f, cell=fmt):
         v = r["volseg"]["quality"].get(f)
@@ -435,7 +445,7 @@ def main():
         vq = r["volseg"]["quality"]
         bq = r["baseline"]["quality"] if r.get("baseline") else None
         ext = vq.get("extractable_verified")
-        w("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
+        w("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s |" % (
             r["name"], pair(r, "parts"),
             pair(r, "attribute_conformance", lambda x: "n/a" if x is None else "%.6f" % x),
             pair(r, "relative_volume_error"),
@@ -446,6 +456,7 @@ def main():
             pair(r, "thickness_fraction_ok", lambda x: "n/a" if x is None else "%.1f%%" % (100 * x)),
             pair(r, "interface_area_mm2", lambda x: "n/a" if x is None else "%.0f" % x),
             pair(r, "interface_mean_abs_curvature", lambda x: "n/a" if x is None else "%.3f" % x),
+            pair(r, "interface_mean_abs_curvature_at_scale", lambda x: "n/a" if x is None else "%.3f" % x),
             ("n/a (stage 4 not in this build)" if ext is None and not r["volseg"]["stage4"]["available"]
              else fmt(ext)) + " \\| not attempted"))
     high = [r for r in main_runs if r.get("baseline") and r["worst_interface"] and

@@ -192,6 +192,7 @@ TEST(QualityFigures, AreConsistentWithThePartsTheyDescribe) {
   EXPECT_NEAR(2 * q.interface_area_mm2, sides, 1e-9 * sides);
   EXPECT_GT(q.interface_area_mm2, 0);
   EXPECT_GT(q.interface_mean_abs_curvature, 0);
+  EXPECT_GT(q.interface_mean_abs_curvature_at_scale, 0);  // the staircase's steps show at 1 mm
   EXPECT_LE(q.valid_parts, q.watertight_parts);
   EXPECT_LE(q.watertight_parts, q.parts);
   EXPECT_LE(q.connected_parts, q.parts);
@@ -239,7 +240,8 @@ TEST(QualityFigures, JsonHasEveryField) {
   const std::set<std::string> expected = {
       "parts", "interfaces", "attribute_conformance", "relative_volume_error",
       "watertight_parts", "connected_parts", "valid_parts", "verified", "message",
-      "interface_area_mm2", "interface_mean_abs_curvature", "interface_fold_fraction",
+      "interface_area_mm2", "interface_mean_abs_curvature", "interface_mean_abs_curvature_at_scale",
+      "interface_fold_fraction",
       "interface_rim_fold_fraction", "interface_area_over_disk", "thickness_samples", "thickness_ok",
       "thickness_fraction_ok", "min_thickness_mm"};
   std::set<std::string> keys;

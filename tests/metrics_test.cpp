@@ -82,5 +82,52 @@ TEST(FoldMetrics, BentGridFoldsOnlyAtTheBendAndOnlyPastTheAngle) {
   EXPECT_EQ(bent_grid_folds(20).fold_fraction, 0);  // 20° is not a fold
 }
 
+
+// The printer-scale measure (issue 21): a sphere's 1/R, a real fold's
+// integral, and a 1 µm dent on needle triangles that the cotangent
+// Laplacian turns into a spike but no printer resolves.
+TEST(CurvatureAtScale, SphereHasOneOverRadius) {
+  auto m = fixtures::sphere_with_cap(25, 4, 100).mesh;
+  EXPECT_NEAR(mean_abs_curvature_at_scale(m.positions, m.triangles, 1.0), 1.0 / 25, 0.1 / 25);
+  EXPECT_NEAR(mean_abs_curvature_at_scale(m.positions, m.triangles, 3.0), 1.0 / 25, 0.1 / 25);
+}
+
+TEST(CurvatureAtScale, FlatIsZeroAndAFoldIsItsAngleOverTheArea) {
+  std::vector<Vec3> p;
+  std::vector<Tri> t;
+  bent_grid(8, 0, p, t);
+  EXPECT_NEAR(mean_abs_curvature_at_scale(p, t, 1.0), 0, 1e-12);
+  p.clear(), t.clear();
+  bent_grid(8, 60, p, t);
+  // ∫H dA = ½ · 8 mm · π/3 over 64 mm² (less near the grid's boundary, where balls are cut).
+  const double expected = 0.5 * 8 * std::numbers::pi / 3 / 64;
+  const double h = mean_abs_curvature_at_scale(p, t, 1.0);
+  EXPECT_GT(h, 0.8 * expected);
+  EXPECT_LT(h, 1.1 * expected);
+}
+
+TEST(CurvatureAtScale, AMicronDentOnNeedlesStaysSmall) {
+  std::vector<Vec3> p;
+  std::vector<Tri> t;
+  bent_grid(8, 0, p, t);
+  // Split the diagonal of the square at (4, 4) by a vertex 1 µm from its
+  // end (two needles and two slivers), lifted 1 µm.
+  const auto id = [](int i, int j) { return static_cast<uint32_t>(j * 9 + i); };
+  const uint32_t u = id(4, 4), w = id(5, 5), x = id(5, 4), y = id(4, 5);
+  const uint32_t m = static_cast<uint32_t>(p.size());
+  const double along = 1e-3 / std::sqrt(2.0);
+  p.push_back({p[u][0] + along, p[u][1] + along, p[u][2] + 1e-3});
+  std::vector<Tri> split;
+  for (const Tri& f : t) {
+    if (f == Tri{u, x, w}) split.push_back({u, x, m}), split.push_back({m, x, w});
+    else if (f == Tri{u, w, y}) split.push_back({u, m, y}), split.push_back({m, w, y});
+    else split.push_back(f);
+  }
+  ASSERT_EQ(split.size(), t.size() + 2);
+  // The cotangent Laplacian makes of it nearly what a 25 mm sphere has everywhere.
+  EXPECT_GT(surface_metrics(p, split).mean_abs_curvature, 0.75 / 25);
+  EXPECT_LT(mean_abs_curvature_at_scale(p, split, 1.0), 1e-3);
+}
+
 }  // namespace
 }  // namespace volseg

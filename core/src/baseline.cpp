@@ -143,12 +143,13 @@ QualityFigures quality_figures(const PartSet& parts, const PartSetCheck& check,
   q.verified = check.ok();
   q.message = check.message;
 
-  double weighted_h = 0, folds = 0, rim_folds = 0, vector_area = 0;
+  double weighted_h = 0, scale_h = 0, folds = 0, rim_folds = 0, vector_area = 0;
   size_t interior = 0;
   for (const Interface& f : parts.interfaces) {
     const SurfaceMetrics m = surface_metrics(parts.positions, f.triangles);
     q.interface_area_mm2 += m.area_mm2;
     weighted_h += m.mean_abs_curvature * static_cast<double>(m.interior_vertices);
+    scale_h += mean_abs_curvature_at_scale(parts.positions, f.triangles, min_thickness_mm) * m.area_mm2;
     interior += m.interior_vertices;
     const FoldMetrics fm = fold_metrics(parts.positions, f.triangles, 30, min_thickness_mm);
     folds += fm.fold_fraction * m.area_mm2;
@@ -157,6 +158,7 @@ QualityFigures quality_figures(const PartSet& parts, const PartSetCheck& check,
   }
   q.interface_mean_abs_curvature = interior ? weighted_h / static_cast<double>(interior) : 0;
   if (q.interface_area_mm2 > 0) {
+    q.interface_mean_abs_curvature_at_scale = scale_h / q.interface_area_mm2;
     q.interface_fold_fraction = folds / q.interface_area_mm2;
     q.interface_rim_fold_fraction = rim_folds / q.interface_area_mm2;
   }
@@ -186,6 +188,7 @@ std::string quality_figures_json(const QualityFigures& q) {
                       {"message", q.message},
                       {"interface_area_mm2", q.interface_area_mm2},
                       {"interface_mean_abs_curvature", q.interface_mean_abs_curvature},
+                      {"interface_mean_abs_curvature_at_scale", q.interface_mean_abs_curvature_at_scale},
                       {"interface_fold_fraction", q.interface_fold_fraction},
                       {"interface_rim_fold_fraction", q.interface_rim_fold_fraction},
                       {"interface_area_over_disk", q.interface_area_over_disk},

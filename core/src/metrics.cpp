@@ -10,7 +10,96 @@
 namespace volseg {
 namespace {
 
+// The length of segment pq inside the ball (c, r).
+double length_in_ball(const Vec3& p, const Vec3& q, const Vec3& c, double r) {
+  const Vec3 d = sub(q, p), f = sub(p, c);
+  const double a = dot(d, d), b = 2 * dot(f, d), k = dot(f, f) - r * r;
+  const double disc = b * b - 4 * a * k;
+  if (a <= 0 || disc <= 0) return 0;
+  const double root = std::sqrt(disc);
+  const double t0 = std::max(0.0, (-b - root) / (2 * a)), t1 = std::min(1.0, (-b + root) / (2 * a));
+  return t1 > t0 ? (t1 - t0) * std::sqrt(a) : 0;
+}
+
+// An interior edge: its ends and signed dihedral angle.
+struct DihedralEdge {
+  Vec3 p, q;
+  double beta;
+};
+
+// The interior edges of a surface with their signed dihedral angles
+// (positive where the surface turns towards its back, for the first
+// triangle's orientation).
+std::vector<DihedralEdge> dihedral_edges(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles) {
+  std::unordered_map<uint64_t, std::vector<uint32_t>> faces_of_edge;
+  std::vector<Vec3> normal(triangles.size());
+  for (uint32_t f = 0; f < triangles.size(); ++f) {
+    const Tri& t = triangles[f];
+    normal[f] = cross(sub(positions[t[1]], positions[t[0]]), sub(positions[t[2]], positions[t[0]]));
+    normalize(normal[f]);
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t u = t[k], w = t[(k + 1) % 3];
+      faces_of_edge[(static_cast<uint64_t>(std::min(u, w)) << 32) | std::max(u, w)].push_back(f);
+    }
+  }
+  std::vector<DihedralEdge> out;
+  for (const auto& [key, fs] : faces_of_edge) {
+    if (fs.size() != 2) continue;
+    const uint32_t u = static_cast<uint32_t>(key >> 32), w = static_cast<uint32_t>(key & 0xFFFFFFFFu);
+    const Tri& t0 = triangles[fs[0]];
+    int k = 0;
+    while (t0[k] != u) ++k;
+    Vec3 e = sub(positions[w], positions[u]);  // along the first triangle's orientation
+    if (t0[(k + 1) % 3] != w) e = scale(e, -1.0);
+    if (!normalize(e)) continue;
+    const Vec3 &n0 = normal[fs[0]], &n1 = normal[fs[1]];
+    out.push_back({positions[u], positions[w], std::atan2(dot(cross(n0, n1), e), dot(n0, n1))});
+  }
+  return out;
+}
+
 }  // namespace
+
+double mean_abs_curvature_at_scale(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles,
+                                   double radius_mm) {
+  const std::vector<DihedralEdge> edges = dihedral_edges(positions, triangles);
+  if (edges.empty() || !(radius_mm > 0)) return 0;
+  // A grid of cells radius_mm wide, each listing the edges whose box meets it.
+  auto cell = [&](double x) { return static_cast<int64_t>(std::floor(x / radius_mm)); };
+  auto cell_key = [](int64_t i, int64_t j, int64_t k) {
+    return (static_cast<uint64_t>(i & 0x1FFFFF) << 42) | (static_cast<uint64_t>(j & 0x1FFFFF) << 21) |
+           static_cast<uint64_t>(k & 0x1FFFFF);
+  };
+  std::unordered_map<uint64_t, std::vector<uint32_t>> grid;
+  for (uint32_t e = 0; e < edges.size(); ++e) {
+    const Vec3 &p = edges[e].p, &q = edges[e].q;
+    for (int64_t i = cell(std::min(p[0], q[0])); i <= cell(std::max(p[0], q[0])); ++i)
+      for (int64_t j = cell(std::min(p[1], q[1])); j <= cell(std::max(p[1], q[1])); ++j)
+        for (int64_t k = cell(std::min(p[2], q[2])); k <= cell(std::max(p[2], q[2])); ++k)
+          grid[cell_key(i, j, k)].push_back(e);
+  }
+  const double disk = 3.14159265358979323846 * radius_mm * radius_mm;
+  double weighted = 0, total_area = 0;
+  std::vector<uint32_t> seen;
+  for (const Tri& t : triangles) {
+    const Vec3 &a = positions[t[0]], &b = positions[t[1]], &c = positions[t[2]];
+    const double area = 0.5 * norm(cross(sub(b, a), sub(c, a)));
+    const Vec3 centre = scale(add(add(a, b), c), 1.0 / 3);
+    seen.clear();
+    for (int64_t i = cell(centre[0] - radius_mm); i <= cell(centre[0] + radius_mm); ++i)
+      for (int64_t j = cell(centre[1] - radius_mm); j <= cell(centre[1] + radius_mm); ++j)
+        for (int64_t k = cell(centre[2] - radius_mm); k <= cell(centre[2] + radius_mm); ++k)
+          if (auto it = grid.find(cell_key(i, j, k)); it != grid.end())
+            seen.insert(seen.end(), it->second.begin(), it->second.end());
+    std::sort(seen.begin(), seen.end());
+    seen.erase(std::unique(seen.begin(), seen.end()), seen.end());
+    double h = 0;
+    for (uint32_t e : seen) h += edges[e].beta * length_in_ball(edges[e].p, edges[e].q, centre, radius_mm);
+    weighted += area * std::fabs(h) / (2 * disk);
+    total_area += area;
+  }
+  return total_area > 0 ? weighted / total_area : 0;
+}
 
 SurfaceMetrics surface_metrics(const std::vector<Vec3>& positions,
                                const std::vector<Tri>& triangles) {

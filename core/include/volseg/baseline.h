@@ -62,6 +62,10 @@ struct QualityFigures {
   // Mean of |H| over the interior vertices of all interfaces (each interface's
   // surface_metrics mean weighted by its interior vertex count), 1/mm.
   double interface_mean_abs_curvature = 0;
+  // The same at the printer's scale (metrics.h, mean_abs_curvature_at_scale,
+  // balls of radius min_thickness_mm), area-weighted over all interfaces, 1/mm:
+  // what a print shows, where the cotangent figure above spikes on needles.
+  double interface_mean_abs_curvature_at_scale = 0;
   // fold_metrics (metrics.h) over all interfaces, area-weighted: edges folding
   // by more than 30°, in all, within min_thickness_mm of the loops (rim), and
   // the interfaces' area over their vector area (1: flat spanning disks).

@@ -36,4 +36,16 @@ struct FoldMetrics {
 FoldMetrics fold_metrics(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles,
                          double fold_deg = 30, double rim_mm = 1);
 
+// Mean |H| at a printer's scale (issue 21): the normal-cycle estimate of
+// Cohen-Steiner and Morvan (2003) over balls of radius `radius_mm`, H(B) =
+// Σ_e β_e |e ∩ B| / (2 π r²) with β_e the signed dihedral angle of interior
+// edge e, centred on every triangle's centroid and averaged with the
+// triangles' areas, 1/mm. Unlike the cotangent Laplacian it is bounded on
+// needle triangles: a fold smaller than the ball (a dent of 1 µm, which no
+// printer makes) cancels within it, while a tet staircase's steps at the
+// ball's scale do not. A sphere of radius R gives about 1/R. Triangles must
+// be consistently oriented; 0 without interior edges.
+double mean_abs_curvature_at_scale(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles,
+                                   double radius_mm);
+
 }  // namespace volseg

@@ -306,11 +306,11 @@ def main():
         goal("interface mean abs curvature below the baseline's (every run)",
              "%d of %d%s" % (len(with_base) - len(bad_h), len(with_base),
                              (" (not: %s)" % ", ".join(bad_h)) if bad_h else ""), not bad_h)
-        key = "interface_mean_abs_curvature_at_scale"
-        scaled = [r for r in with_base if key in r["volseg"]["quality"] and key in r["baseline"]["quality"]]
+        at_scale = "interface_mean_abs_curvature_at_scale"
+        scaled = [r for r in with_base if at_scale in r["volseg"]["quality"] and at_scale in r["baseline"]["quality"]]
         if scaled:
             bad_s = [r["name"] for r in scaled
-                     if not r["volseg"]["quality"][key] < r["baseline"]["quality"][key]]
+                     if not r["volseg"]["quality"][at_scale] < r["baseline"]["quality"][at_scale]]
             goal("interface mean abs curvature at the printer's scale (1 mm balls) below the baseline's "
                  "(every run)",
                  "%d of %d%s" % (len(scaled) - len(bad_s), len(scaled),

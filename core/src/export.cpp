@@ -416,7 +416,9 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                         {"discarded_s", seg.discretize.discarded_seconds},
                         {"race_loser_s", seg.discretize.race_loser_seconds},
                         {"recalibrated", seg.discretize.recalibrated},
-                        {"surface_bound_tets", seg.discretize.surface_bound_tets}};
+                        {"surface_bound_tets", seg.discretize.surface_bound_tets},
+                        {"interior_points", seg.discretize.interior_points},
+                        {"interior_points_reason", seg.discretize.interior_points_reason}};
   j["split_tets"] = seg.discretize.split_tets;
 
   json parts = json::array();

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <string>
 
+#include "cad_fixtures.h"
 #include "detail/tetgen_runner.h"
 #include "tetrahedralize/surface_features.h"
 #include "volseg/discretize.h"
@@ -22,56 +23,6 @@ namespace {
 bool no_children() {
   errno = 0;
   return ::waitpid(-1, nullptr, WNOHANG) == -1 && errno == ECHILD;
-}
-
-// A 20 mm box whose six sides are fans of needles: each side's 4 corners plus
-// n points along one edge, all joined to the opposite corner, so most
-// triangles have a corner of a few degrees (as CAD exports tessellate).
-TriMesh needle_box(int n) {
-  TriMesh m = fixtures::cube_six_colors(20, 1).mesh;  // 12 triangles, 2 per side
-  // Each side's diagonal is shared by its two triangles: put n points on it.
-  TriMesh out = m;
-  std::vector<Tri> tris;
-  std::vector<uint32_t> labels;
-  for (size_t f = 0; f + 1 < m.triangles.size(); f += 2) {
-    // cube_six_colors(…, 1) writes each side as two triangles sharing a diagonal.
-    const Tri& a = m.triangles[f];
-    const Tri& b = m.triangles[f + 1];
-    uint32_t shared[2], ai = 0, bi = 0;
-    int s = 0;
-    for (uint32_t v : a)
-      if ((v == b[0] || v == b[1] || v == b[2]) && s < 2) shared[s++] = v;
-    if (s != 2) {  // not a pair: keep both as they are
-      tris.push_back(a), tris.push_back(b);
-      labels.push_back(m.face_labels[f]), labels.push_back(m.face_labels[f + 1]);
-      continue;
-    }
-    for (uint32_t v : a)
-      if (v != shared[0] && v != shared[1]) ai = v;
-    for (uint32_t v : b)
-      if (v != shared[0] && v != shared[1]) bi = v;
-    // Points along the diagonal p = shared[0] .. q = shared[1], in a's order.
-    int ia = 0;
-    while (a[ia] != ai) ++ia;
-    const uint32_t p = a[(ia + 1) % 3], q = a[(ia + 2) % 3];
-    std::vector<uint32_t> chain{p};
-    for (int i = 1; i <= n; ++i) {
-      const double w = static_cast<double>(i) / (n + 1);
-      const Vec3 &P = out.positions[p], &Q = out.positions[q];
-      chain.push_back(static_cast<uint32_t>(out.positions.size()));
-      out.positions.push_back({P[0] + w * (Q[0] - P[0]), P[1] + w * (Q[1] - P[1]), P[2] + w * (Q[2] - P[2])});
-    }
-    chain.push_back(q);
-    for (size_t i = 0; i + 1 < chain.size(); ++i) {
-      tris.push_back({ai, chain[i], chain[i + 1]});  // a's orientation: ai, p, q
-      tris.push_back({bi, chain[i + 1], chain[i]});  // b runs the other way along it
-      labels.push_back(m.face_labels[f]);
-      labels.push_back(m.face_labels[f + 1]);
-    }
-  }
-  out.triangles = tris;
-  out.face_labels = labels;
-  return out;
 }
 
 // A torus of square section 0.7 mm across, 24 segments of 5.2 mm around:

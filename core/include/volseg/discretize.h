@@ -57,6 +57,8 @@ struct DiscretizeStats {
   uint64_t surface_bound_tets = 0;  // > 0: the surface alone forces this many, the fewest
                                     // possible, more than asked (what was used)
   bool recalibrated = false;     // rerun with a max volume from the first run's count
+  uint64_t interior_points = 0;  // points inserted into a kept mesh that was too small (-ri)
+  std::string interior_points_reason;  // how many and why, or why none (empty: not needed)
 };
 
 struct Discretization {

@@ -75,6 +75,22 @@ std::unique_ptr<tetgenio> make_mesh_input(const TetgenOutput& m) {
   return in;
 }
 
+// -i's input: the points TetGen inserts into its mesh (TetgenRequest::add_points).
+std::unique_ptr<tetgenio> make_added_points(const std::vector<double>& points) {
+  auto add = std::make_unique<tetgenio>();
+  add->firstnumber = 0;
+  add->numberofpoints = static_cast<int>(points.size() / 3);
+  add->pointlist = new REAL[points.size()];
+  std::copy(points.begin(), points.end(), add->pointlist);
+  return add;
+}
+
+// What TetGen reads: the mesh or PLC, and the points to insert (or null).
+struct TetgenInputs {
+  std::unique_ptr<tetgenio> in;
+  std::unique_ptr<tetgenio> add;
+};
+
 // Owns the input PLC; tetgenio's destructor frees what we allocate with new[].
 std::unique_ptr<tetgenio> make_input(const TriMesh& surface, const TetgenRequest& req) {
   if (req.refine_from) return make_mesh_input(*req.refine_from);
@@ -105,16 +121,24 @@ std::unique_ptr<tetgenio> make_input(const TriMesh& surface, const TetgenRequest
   return in;
 }
 
+TetgenInputs make_inputs(const TriMesh& surface, const TetgenRequest& req) {
+  TetgenInputs t;
+  t.in = make_input(surface, req);
+  if (req.add_points && !req.add_points->empty()) t.add = make_added_points(*req.add_points);
+  return t;
+}
+
 double seconds_between(const timespec& a, const timespec& b) {
   return static_cast<double>(b.tv_sec - a.tv_sec) + 1e-9 * static_cast<double>(b.tv_nsec - a.tv_nsec);
 }
 
 // Calls TetGen, catching what it throws; the error code lands in *error.
-void call_tetgen(char* switches, tetgenio* in, tetgenio* out, int64_t* error, double* seconds) {
+void call_tetgen(char* switches, const TetgenInputs& in, tetgenio* out, int64_t* error,
+                 double* seconds) {
   timespec t0{}, t1{};
   clock_gettime(CLOCK_MONOTONIC, &t0);  // async-signal-safe, fine in the child
   try {
-    tetrahedralize(switches, in, out);
+    tetrahedralize(switches, in.in.get(), out, in.add.get());
     *error = 0;
   } catch (int code) {
     *error = code == 0 ? 2 : code;
@@ -165,8 +189,8 @@ bool write_all(int fd, const void* data, size_t n) {
 // TetGen running or blocked on the pipe for ever, holding the job's memory.
 // read_end: the pipe's other end, which the child closes: holding it, a
 // child whose parent died would block for ever writing into its own pipe.
-[[noreturn]] void child_main(int fd, int read_end, int devnull, char* switches, tetgenio* in,
-                             pid_t parent) {
+[[noreturn]] void child_main(int fd, int read_end, int devnull, char* switches,
+                             const TetgenInputs& in, pid_t parent) {
   ::prctl(PR_SET_PDEATHSIG, SIGKILL);
   if (::getppid() != parent) _exit(4);  // the parent died before prctl took effect
   ::close(read_end);
@@ -249,9 +273,9 @@ class Child {
 
   Status start(const TriMesh& surface, const TetgenRequest& req) {
     req_ = req;
-    std::unique_ptr<tetgenio> in;
+    TetgenInputs in;
     try {
-      in = make_input(surface, req);
+      in = make_inputs(surface, req);
     } catch (const std::bad_alloc&) {
       return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory building TetGen's input");
     }
@@ -273,7 +297,7 @@ class Child {
       return make_error(ErrorCode::kTetrahedralizationFailed,
                         std::string("fork failed: ") + std::strerror(e));
     }
-    if (pid == 0) child_main(fds[1], fds[0], devnull, switches.data(), in.get(), parent);
+    if (pid == 0) child_main(fds[1], fds[0], devnull, switches.data(), in, parent);
     pid_ = pid;
     ::close(fds[1]);
     if (devnull >= 0) ::close(devnull);
@@ -452,11 +476,11 @@ Result<TetgenOutput> run_in_process(const TriMesh& surface, const TetgenRequest&
   std::vector<char> switches(req.switches.begin(), req.switches.end());
   switches.push_back('\0');
   try {
-    auto in = make_input(surface, req);
+    const TetgenInputs in = make_inputs(surface, req);
     tetgenio out;
     int64_t error = 0;
     double seconds = 0;
-    call_tetgen(switches.data(), in.get(), &out, &error, &seconds);
+    call_tetgen(switches.data(), in, &out, &error, &seconds);
     if (error != 0) return tetgen_error(error);
     WireHeader h = header_of(out, 0, seconds);
     if (h.error != 0) return tetgen_error(h.error);

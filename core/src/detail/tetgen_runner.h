@@ -27,6 +27,9 @@ struct TetgenRequest {
   // With switches "r...": the mesh to refine instead of the surface (its
   // points first, in order; its boundary faces keep their markers). Not owned.
   const TetgenOutput* refine_from = nullptr;
+  // With switches "...i...": points TetGen inserts into the mesh (x, y, z
+  // each), inside the domain and off its boundary. Not owned.
+  const std::vector<double>* add_points = nullptr;
 };
 
 // TetGen's output as flat arrays, indices zero-based.

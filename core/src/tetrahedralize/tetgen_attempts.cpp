@@ -7,6 +7,7 @@
 #include <string>
 #include <utility>
 
+#include "tetrahedralize/interior_points.h"
 #include "tetrahedralize/surface_features.h"
 #include "tetrahedralize/tetgen_plan.h"
 
@@ -23,13 +24,22 @@ constexpr double kTetsPerSecond = 50'000;
 // none after a step whose count answered the bound by a log-log slope under
 // kRefineMinSlope (a bulk answers with 1).
 constexpr int kRefineSteps = 3;
-// ... aimed at this many tets per tet asked: the growth that follows (x1.00-1.52
-// over the benchmark runs, x1.48 on the KiCad DIP switch) only adds, and
-// 0.8 keeps the delivered count within the target +-25 % for any growth
-// from 0.94 to 1.56, where aiming at target / kSplitGrowth (0.91) would
-// leave above x1.37 out.
-constexpr double kRefineAim = 0.8;
+// ... aimed at this many tets per tet asked: the growth that follows only
+// adds (x1.00-1.52 over the benchmark runs; on the kept KiCad rows, filled
+// with points: x1.00 the crystal, x1.26 the LQFP and the DIP socket, x1.79
+// the DIP switch, whose stage 4 splits 16 times). 0.85 keeps the delivered
+// count within the target +-25 % for any growth from 0.88 to 1.47, which
+// centres the first three (x0.85-1.07); no aim that keeps the crystal in
+// takes the DIP switch in too.
+constexpr double kRefineAim = 0.85;
 constexpr double kRefineStepMin = 0.125;
+// Tets TetGen adds per point inserted into a kept mesh (fill_kept, -ri):
+// 6.04 on the KiCad LQFP, 6.19 on the crystal, 6.37 on the DIP switch, 6.41
+// on the DIP socket (300k tets asked, radius-edge 2.0, 32k-40k points).
+constexpr double kTetsPerPoint = 6.2;
+// A kept mesh is filled only when the points would add at least this
+// fraction of its count: fewer are left to refine_kept's bound.
+constexpr double kFillMinGain = 0.25;
 constexpr double kRefineMinSlope = 0.2;
 
 struct Attempt {
@@ -193,7 +203,8 @@ class Planner {
     const double n1 = static_cast<double>(tets_of(*out));
     if (!needs_rerun(n1)) return;
     if (last_.boundary == Boundary::kKeep && n1 < kRerunUnder * wanted_) {
-      refine_kept(out);
+      fill_kept(out);
+      if (needs_rerun(static_cast<double>(tets_of(*out)))) refine_kept(out);
       return;
     }
     const Attempt a1 = last_;
@@ -286,6 +297,57 @@ class Planner {
     }
   }
 
+  // A kept (-Y) mesh with too few tets: TetGen inserts (-ri) points of our
+  // own into it (interior_points.h), as many as take the count to the aim at
+  // kTetsPerPoint each, off the kept faces that reject its own. The mesh is
+  // refined, not rebuilt, so nothing is thrown away; a failure keeps it as it
+  // was (refine_kept may still add to it).
+  void fill_kept(Result<detail::TetgenOutput>& out) {
+    const double n = static_cast<double>(tets_of(*out));
+    const double aim = kRefineAim * asked_;
+    if (aim - n < kFillMinGain * n) return;
+    const auto t0 = Clock::now();
+    auto pts = interior_points_for_count(surface_, static_cast<size_t>((aim - n) / kTetsPerPoint),
+                                         f_.volume_mm3, InteriorPointsOptions{}, ctx_);
+    if (!pts.ok() || pts->count() == 0) {
+      stats_.interior_points_reason = pts.ok() ? "the solid is too thin for points off its surface"
+                                               : pts.error().message;
+      return;
+    }
+    points_ = std::move(*pts);
+    Attempt next = last_;
+    next.max_volume = 0;  // the points set the size; a bound would add none near the faces
+    detail::TetgenRequest req = request(next);
+    req.switches = switches_for(next, o_.radius_edge_ratio, true) + "i";
+    req.refine_from = &*out;
+    req.add_points = &points_.xyz;
+    req.expected_seconds = std::max(0.2, aim / kTetsPerSecond);
+    req.timeout_s = 15 + 10 * req.expected_seconds;  // automatic: recalibrate() runs only then
+    auto filled = detail::run_tetgen_raw(surface_, req, ctx_);
+    ++stats_.tetgen_attempts;
+    char why[320];
+    std::snprintf(why, sizeof why,
+                  "-%s made %llu tets, kept: %zu points inserted (-ri), about %.3g tets each for "
+                  "about %llu, on a lattice of %.3g mm at least %.3g mm off the surface",
+                  stats_.tetgen_switches.c_str(), static_cast<unsigned long long>(n), points_.count(),
+                  kTetsPerPoint, static_cast<unsigned long long>(aim), points_.spacing_mm,
+                  points_.clearance_mm);
+    if (!filled.ok()) {
+      stats_.discarded_seconds += seconds_since(t0);
+      stats_.interior_points_reason = std::string(why) + "; TetGen failed: " + filled.error().message;
+      ctx_.warn("discretize: " + stats_.interior_points_reason + "; keeping the mesh before");
+      return;
+    }
+    stats_.interior_points = points_.count();
+    stats_.interior_points_reason = std::string(why) + ": " + std::to_string(tets_of(*filled)) + " tets";
+    ctx_.warn("discretize: " + stats_.interior_points_reason);
+    filled->seconds += out->seconds;  // TetGen's time is that of every step
+    record(next, req);
+    last_ = next;
+    stats_.recalibrated = true;
+    out = std::move(filled);
+  }
+
   void warn_about_count(size_t tets) {
     const double n = static_cast<double>(tets);
     if (in_range(n, kCountTolerance)) return;
@@ -318,6 +380,7 @@ class Planner {
   bool automatic_ = true;
   bool unanswered_ = false;  // a kept mesh's refinement no longer answered the bound
   Attempt last_;
+  InteriorPoints points_;  // inserted by fill_kept (the request points at them)
 };
 
 }  // namespace

@@ -1,12 +1,17 @@
 // CAD-like surfaces for the tests of TetGen's plan (tests/tetrahedralize/):
 // faces tessellated as fans of needles, as CAD exports do, which the plan
-// keeps (-Y).
+// keeps (-Y); and the check of the surface-bound warning.
 #pragma once
+
+#include <gtest/gtest.h>
 
 #include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
+#include "volseg/context.h"
+#include "volseg/discretize.h"
 #include "volseg/fixtures.h"
 #include "volseg/mesh.h"
 
@@ -104,6 +109,19 @@ inline TriMesh pin_plate(double l = 40, double b = 20, double t = 2, int k = 12,
   }
   m.face_labels.assign(m.triangles.size(), 0);
   return m;
+}
+
+// A surface that alone forces more tets than asked: TetGen ran without a
+// bound (the fewest it makes), that count is what was used, and a warning
+// gives it as the smallest size.
+inline void expect_surface_bound_used_and_said(const Discretization& d, const Context& ctx) {
+  EXPECT_EQ(d.stats.tetgen_switches.find('a'), std::string::npos) << d.stats.tetgen_switches;
+  EXPECT_EQ(d.stats.surface_bound_tets, d.stats.tetgen_tets);
+  bool warned = false;
+  for (const auto& w : ctx.warnings())
+    warned = warned || (w.find("smallest size") != std::string::npos &&
+                        w.find(std::to_string(d.stats.tetgen_tets)) != std::string::npos);
+  EXPECT_TRUE(warned) << "no warning gives the smallest size";
 }
 
 }  // namespace volseg::tetra

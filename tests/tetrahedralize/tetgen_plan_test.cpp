@@ -213,13 +213,7 @@ TEST(DeliveredCount, SurfaceFinerThanAskedGivesTheFewestAndSaysSo) {
   auto d = discretize(fine, o, ctx);
   ASSERT_TRUE(d.ok()) << d.error().to_string();
   EXPECT_EQ(d->stats.tetgen_boundary, "keep");
-  EXPECT_EQ(d->stats.tetgen_switches.find('a'), std::string::npos) << d->stats.tetgen_switches;
-  EXPECT_EQ(d->stats.surface_bound_tets, d->stats.tetgen_tets);
-  bool warned = false;
-  for (const auto& w : ctx.warnings())
-    warned = warned || (w.find("smallest size") != std::string::npos &&
-                        w.find(std::to_string(d->stats.tetgen_tets)) != std::string::npos);
-  EXPECT_TRUE(warned) << "no warning gives the smallest size";
+  expect_surface_bound_used_and_said(*d, ctx);
 }
 
 TEST(Race, ThinCoarseSurfaceRacesBothAndKeepsOneValidMesh) {

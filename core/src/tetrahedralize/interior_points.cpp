@@ -36,7 +36,7 @@ struct Box {
 
 class Lattice {
  public:
-  explicit Lattice(const TriMesh& s) : s_(s) {
+  explicit Lattice(const TriMesh& s) {
     tris_.reserve(s.triangles.size());
     for (const Tri& t : s.triangles) {
       auto p = [&](int c) {
@@ -125,7 +125,6 @@ class Lattice {
     }
   }
 
-  const TriMesh& s_;
   Triangles tris_;
   Tree tree_;
   Box box_;
@@ -133,13 +132,19 @@ class Lattice {
   std::vector<double> z_;
 };
 
+Status check_options(const InteriorPointsOptions& o) {
+  if (!(o.jitter >= 0) || !(o.clearance > 2 * o.jitter))
+    return make_error(ErrorCode::kInvalidOption,
+                      "interior points: the jitter (" + std::to_string(o.jitter) +
+                          ") must be under half the clearance (" + std::to_string(o.clearance) + ")");
+  return {};
+}
+
 }  // namespace
 
 Result<InteriorPoints> interior_points(const TriMesh& surface, const InteriorPointsOptions& o,
                                        Context& ctx, size_t max_points) {
-  if (!(o.jitter >= 0) || !(o.clearance > 2 * o.jitter))
-    return make_error(ErrorCode::kInvalidOption,
-                      "interior points: the jitter must be under half the clearance");
+  if (Status st = check_options(o); !st.ok()) return st.error();
   Lattice lattice(surface);
   return lattice.run(o, ctx, max_points);
 }
@@ -149,9 +154,7 @@ Result<InteriorPoints> interior_points_for_count(const TriMesh& surface, size_t 
                                                  Context& ctx) {
   if (count == 0 || !(volume_mm3 > 0))
     return make_error(ErrorCode::kInvalidOption, "interior points: no count or no volume");
-  if (!(o.jitter >= 0) || !(o.clearance > 2 * o.jitter))
-    return make_error(ErrorCode::kInvalidOption,
-                      "interior points: the jitter must be under half the clearance");
+  if (Status st = check_options(o); !st.ok()) return st.error();
   Lattice lattice(surface);
   o.spacing_mm = std::cbrt(2 * volume_mm3 / static_cast<double>(count));
   const size_t max_sites = std::max<size_t>(64 * count, 1'000'000);

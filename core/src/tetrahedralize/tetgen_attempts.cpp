@@ -25,13 +25,13 @@ constexpr double kTetsPerSecond = 50'000;
 // kRefineMinSlope (a bulk answers with 1).
 constexpr int kRefineSteps = 3;
 // ... aimed at this many tets per tet asked: the growth that follows only
-// adds (x1.00-1.52 over the benchmark runs; on the kept KiCad rows, filled
-// with points: x1.00 the crystal, x1.26 the LQFP and the DIP socket, x1.79
-// the DIP switch, whose stage 4 splits 16 times). 0.85 keeps the delivered
-// count within the target +-25 % for any growth from 0.88 to 1.47, which
-// centres the first three (x0.85-1.07); no aim that keeps the crystal in
-// takes the DIP switch in too.
-constexpr double kRefineAim = 0.85;
+// adds, x1.00-1.52 over the benchmark runs, and on the kept KiCad rows
+// filled with points (fill_kept) x1.00 the crystal, x1.26 the DIP socket,
+// x1.26 or x1.49 the LQFP (8 or 16 of stage 4's splits, at aims of 0.80
+// and 0.85) and x1.79-2.2 the DIP switch (16 splits). 0.82 keeps the
+// delivered count within the target +-25 % for any growth from 0.91 to
+// 1.52; no aim that keeps the crystal in takes the DIP switch in too.
+constexpr double kRefineAim = 0.82;
 constexpr double kRefineStepMin = 0.125;
 // Tets TetGen adds per point inserted into a kept mesh (fill_kept, -ri):
 // 6.04 on the KiCad LQFP, 6.19 on the crystal, 6.37 on the DIP switch, 6.41

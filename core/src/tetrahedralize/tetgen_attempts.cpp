@@ -352,13 +352,15 @@ class Planner {
     const double n = static_cast<double>(tets);
     if (in_range(n, kCountTolerance)) return;
     const bool over = n > (1 + kCountTolerance) * wanted_;
-    if (over && last_.boundary == Boundary::kKeep && last_.max_volume == 0) {
-      // -Y without -a is the fewest tets TetGen can make of this surface.
+    if (over && last_.boundary == Boundary::kKeep && last_.max_volume == 0 &&
+        stats_.interior_points == 0) {
+      // -Y without -a (nor points of ours) is the fewest tets TetGen can make
+      // of this surface. Stage 4's splits, if it makes any, add to that.
       stats_.surface_bound_tets = tets;
       ctx_.warn("discretize: the surface alone forces " + std::to_string(tets) +
                 " tets (TetGen keeping its triangles, no volume bound: the smallest size this "
-                "input can have), more than the " + std::to_string(static_cast<uint64_t>(asked_)) +
-                " asked; using that");
+                "input can have, before any of stage 4's splits), more than the " +
+                std::to_string(static_cast<uint64_t>(asked_)) + " asked; using that");
       return;
     }
     ctx_.warn("discretize: TetGen made " + std::to_string(tets) + " tets for about " +

@@ -52,7 +52,8 @@ inline TriMesh needle_box(int n) {
       const double w = static_cast<double>(i) / (n + 1);
       const Vec3 &P = out.positions[p], &Q = out.positions[q];
       chain.push_back(static_cast<uint32_t>(out.positions.size()));
-      out.positions.push_back({P[0] + w * (Q[0] - P[0]), P[1] + w * (Q[1] - P[1]), P[2] + w * (Q[2] - P[2])});
+      out.positions.push_back(
+          {P[0] + w * (Q[0] - P[0]), P[1] + w * (Q[1] - P[1]), P[2] + w * (Q[2] - P[2])});
     }
     chain.push_back(q);
     for (size_t i = 0; i + 1 < chain.size(); ++i) {

@@ -29,7 +29,8 @@ double point_triangle_distance(const Vec3& p, const Vec3& a, const Vec3& b, cons
   const Vec3 ab = sub(b, a), ac = sub(c, a), ap = sub(p, a);
   const double d1 = dot(ab, ap), d2 = dot(ac, ap);
   auto at = [&](double v, double w) {
-    Vec3 q{a[0] + v * ab[0] + w * ac[0], a[1] + v * ab[1] + w * ac[1], a[2] + v * ab[2] + w * ac[2]};
+    Vec3 q{a[0] + v * ab[0] + w * ac[0], a[1] + v * ab[1] + w * ac[1],
+           a[2] + v * ab[2] + w * ac[2]};
     return std::sqrt(dot(sub(p, q), sub(p, q)));
   };
   if (d1 <= 0 && d2 <= 0) return at(0, 0);
@@ -55,7 +56,8 @@ double point_triangle_distance(const Vec3& p, const Vec3& a, const Vec3& b, cons
 double distance_to(const TriMesh& m, const Vec3& p) {
   double d = INFINITY;
   for (const Tri& t : m.triangles)
-    d = std::min(d, point_triangle_distance(p, m.positions[t[0]], m.positions[t[1]], m.positions[t[2]]));
+    d = std::min(
+        d, point_triangle_distance(p, m.positions[t[0]], m.positions[t[1]], m.positions[t[2]]));
   return d;
 }
 
@@ -182,12 +184,16 @@ TEST(KeptFill, PinPlateGetsTheAskedSize) {
     EXPECT_GT(d->stats.interior_points, 0u) << d->stats.interior_points_reason;
     EXPECT_NE(d->stats.interior_points_reason.find("points inserted"), std::string::npos);
     const double n = static_cast<double>(d->tets.num_tets());
-    EXPECT_GE(n, (1 - kCountTolerance) * static_cast<double>(o.target_tets)) << d->stats.tetgen_switches;
-    EXPECT_LE(n, (1 + kCountTolerance) * static_cast<double>(o.target_tets)) << d->stats.tetgen_switches;
+    EXPECT_GE(n, (1 - kCountTolerance) * static_cast<double>(o.target_tets))
+        << d->stats.tetgen_switches;
+    EXPECT_LE(n, (1 + kCountTolerance) * static_cast<double>(o.target_tets))
+        << d->stats.tetgen_switches;
     EXPECT_EQ(d->stats.discarded_seconds, 0);
     EXPECT_EQ(d->tets.boundary.size(), slab.triangles.size());
-    if (run == 0) first = d->tets.num_tets();
-    else EXPECT_EQ(d->tets.num_tets(), first) << "not deterministic";
+    if (run == 0)
+      first = d->tets.num_tets();
+    else
+      EXPECT_EQ(d->tets.num_tets(), first) << "not deterministic";
   }
 }
 

@@ -41,7 +41,8 @@ class Lattice {
     for (const Tri& t : s.triangles) {
       auto p = [&](int c) {
         const Vec3& v = s.positions[t[c]];
-        for (int k = 0; k < 3; ++k) box_.lo[k] = std::min(box_.lo[k], v[k]), box_.hi[k] = std::max(box_.hi[k], v[k]);
+        for (int k = 0; k < 3; ++k)
+          box_.lo[k] = std::min(box_.lo[k], v[k]), box_.hi[k] = std::max(box_.hi[k], v[k]);
         return K::Point_3(v[0], v[1], v[2]);
       };
       tris_.emplace_back(p(0), p(1), p(2));
@@ -59,9 +60,10 @@ class Lattice {
     double sites = 2;
     for (int k = 0; k < 3; ++k) sites *= (box_.hi[k] - box_.lo[k]) / h + 1;
     if (!(sites <= static_cast<double>(max_points)))
-      return make_error(ErrorCode::kInvalidOption,
-                        "interior points: spacing " + std::to_string(h) + " mm gives " +
-                            std::to_string(sites) + " lattice sites, over " + std::to_string(max_points));
+      return make_error(ErrorCode::kInvalidOption, "interior points: spacing " + std::to_string(h) +
+                                                       " mm gives " + std::to_string(sites) +
+                                                       " lattice sites, over " +
+                                                       std::to_string(max_points));
     InteriorPoints out;
     out.spacing_mm = h;
     out.clearance_mm = o.clearance * std::sqrt(3.0) / 2 * h;
@@ -100,7 +102,8 @@ class Lattice {
     }
     std::sort(z.begin(), z.end());
     const double tol = 1e-9 * (box_.hi[2] - box_.lo[2] + 1);
-    z.erase(std::unique(z.begin(), z.end(), [tol](double p, double q) { return q - p < tol; }), z.end());
+    z.erase(std::unique(z.begin(), z.end(), [tol](double p, double q) { return q - p < tol; }),
+            z.end());
     return z.size() % 2 == 0;
   }
 
@@ -134,9 +137,10 @@ class Lattice {
 
 Status check_options(const InteriorPointsOptions& o) {
   if (!(o.jitter >= 0) || !(o.clearance > 2 * o.jitter))
-    return make_error(ErrorCode::kInvalidOption,
-                      "interior points: the jitter (" + std::to_string(o.jitter) +
-                          ") must be under half the clearance (" + std::to_string(o.clearance) + ")");
+    return make_error(ErrorCode::kInvalidOption, "interior points: the jitter (" +
+                                                     std::to_string(o.jitter) +
+                                                     ") must be under half the clearance (" +
+                                                     std::to_string(o.clearance) + ")");
   return {};
 }
 
@@ -164,8 +168,9 @@ Result<InteriorPoints> interior_points_for_count(const TriMesh& surface, size_t 
     if (!got.ok()) return best.ok() ? std::move(best) : std::move(got);
     const double n = static_cast<double>(got->count());
     const double miss = std::abs(n / static_cast<double>(count) - 1);
-    const bool better = !best.ok() || miss < std::abs(static_cast<double>(best->count()) /
-                                                          static_cast<double>(count) - 1);
+    const bool better =
+        !best.ok() ||
+        miss < std::abs(static_cast<double>(best->count()) / static_cast<double>(count) - 1);
     if (better) best = std::move(got);
     if (miss <= kCountSlack) break;
     // None: the solid is thinner than the clearance at this spacing.

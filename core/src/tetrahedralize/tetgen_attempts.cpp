@@ -33,14 +33,15 @@ constexpr int kRefineSteps = 3;
 // 1.52; no aim that keeps the crystal in takes the DIP switch in too.
 constexpr double kRefineAim = 0.82;
 constexpr double kRefineStepMin = 0.125;
+constexpr double kRefineMinSlope = 0.2;
 // Tets TetGen adds per point inserted into a kept mesh (fill_kept, -ri):
-// 6.04 on the KiCad LQFP, 6.19 on the crystal, 6.37 on the DIP switch, 6.41
-// on the DIP socket (300k tets asked, radius-edge 2.0, 32k-40k points).
+// 6.04 on the KiCad LQFP, 6.19 on the crystal, 6.35-6.37 on the DIP switch,
+// 6.39-6.41 on the DIP socket (300k tets asked, radius-edge 2.0, 31k-41k
+// points); 6.1 on the pin plate test fixture (3,700 points).
 constexpr double kTetsPerPoint = 6.2;
 // A kept mesh is filled only when the points would add at least this
 // fraction of its count: fewer are left to refine_kept's bound.
 constexpr double kFillMinGain = 0.25;
-constexpr double kRefineMinSlope = 0.2;
 
 struct Attempt {
   Boundary boundary = Boundary::kRefine;
@@ -315,6 +316,7 @@ class Planner {
       return;
     }
     points_ = std::move(*pts);
+    const double point_seconds = seconds_since(t0);
     Attempt next = last_;
     next.max_volume = 0;  // the points set the size; a bound would add none near the faces
     detail::TetgenRequest req = request(next);
@@ -328,10 +330,11 @@ class Planner {
     char why[320];
     std::snprintf(why, sizeof why,
                   "-%s made %llu tets, kept: %zu points inserted (-ri), about %.3g tets each for "
-                  "about %llu, on a lattice of %.3g mm at least %.3g mm off the surface",
+                  "about %llu, on a lattice of %.3g mm at least %.3g mm off the surface (made in "
+                  "%.2f s)",
                   stats_.tetgen_switches.c_str(), static_cast<unsigned long long>(n), points_.count(),
                   kTetsPerPoint, static_cast<unsigned long long>(aim), points_.spacing_mm,
-                  points_.clearance_mm);
+                  points_.clearance_mm, point_seconds);
     if (!filled.ok()) {
       stats_.discarded_seconds += seconds_since(t0);
       stats_.interior_points_reason = std::string(why) + "; TetGen failed: " + filled.error().message;

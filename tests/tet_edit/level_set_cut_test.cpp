@@ -137,5 +137,64 @@ TEST(LevelSetCut, OnlyActiveTetsAreCut) {
   EXPECT_EQ(bad.error().code, ErrorCode::kInternal);
 }
 
+// The cut keeps its tet lists from round to round (EdgeSplitter) and lists
+// each round's crossing edges from those the last round skipped, instead of
+// a pass over the mesh and a fresh split_edges per round. Same mesh, bit for
+// bit, as that plain loop, on a curved zero set (a sphere through a 10 mm
+// Kuhn box of 1 mm cells: many rounds), with part of the tets inactive and
+// the ends near the sphere snapped.
+TEST(LevelSetCut, RoundsGiveTheSameMeshAsAPassPerRound) {
+  for (const bool snap : {false, true}) {
+    Case fast = box_case(fixtures::cube_six_colors(10, 10), 10, 10);
+    Case plain = box_case(fixtures::cube_six_colors(10, 10), 10, 10);
+    auto sphere = [](const TetMesh& m) {
+      std::vector<double> f(m.positions.size());
+      for (size_t v = 0; v < f.size(); ++v) {
+        const Vec3& p = m.positions[v];
+        f[v] = std::sqrt((p[0] - 3.1) * (p[0] - 3.1) + (p[1] - 4.2) * (p[1] - 4.2) + (p[2] - 5.3) * (p[2] - 5.3)) - 3.7;
+      }
+      return f;
+    };
+    std::vector<double> f = sphere(fast.tets);
+    std::vector<uint32_t> tag(fast.tets.num_tets(), 0);
+    for (uint32_t t = 0; t < tag.size(); ++t) tag[t] = fast.tets.positions[fast.tets.tets[t][0]][1] > 7;  // y > 7 inactive
+    std::vector<uint32_t> plain_tag = tag;
+    auto active = [](uint32_t g) { return g == 0; };
+    tet_edit::LevelSetCutOptions o;
+    if (!snap) o.feature = tet_edit::FeatureSize();
+    Context ctx;
+    auto st = tet_edit::cut_level_set(fast.tets, f, tag, active, {}, nullptr, o, ctx);
+    ASSERT_TRUE(st.ok()) << st.error().to_string();
+    EXPECT_GT(st->rounds, 3u);
+    EXPECT_EQ(st->snapped > 0, snap);
+    // The plain loop, on the field as the cut left it at the old vertices
+    // (snapped ends at 0): a pass over all tets and split_edges per round.
+    std::vector<double> g = sphere(plain.tets);
+    for (size_t v = 0; v < g.size(); ++v) g[v] = f[v];
+    std::vector<tet_edit::EdgeCut> cuts, done;
+    uint32_t rounds = 0;
+    for (tet_edit::crossing_edges(plain.tets, g, plain_tag, active, cuts); !cuts.empty();
+         tet_edit::crossing_edges(plain.tets, g, plain_tag, active, cuts)) {
+      const size_t n = tet_edit::split_edges(plain.tets, cuts, &plain_tag, &done);
+      ASSERT_GT(n, 0u);
+      g.resize(g.size() + n, 0);
+      ++rounds;
+    }
+    EXPECT_EQ(st->rounds, rounds);
+    EXPECT_EQ(fast.tets.positions, plain.tets.positions);
+    EXPECT_EQ(fast.tets.tets, plain.tets.tets);
+    EXPECT_EQ(fast.tets.neighbors, plain.tets.neighbors);
+    EXPECT_EQ(fast.tets.tet_labels, plain.tets.tet_labels);
+    ASSERT_EQ(fast.tets.boundary.size(), plain.tets.boundary.size());
+    for (size_t i = 0; i < fast.tets.boundary.size(); ++i) {
+      const BoundaryFace &a = fast.tets.boundary[i], &b = plain.tets.boundary[i];
+      EXPECT_TRUE(a.tet == b.tet && a.local == b.local && a.input_face == b.input_face && a.label == b.label) << i;
+    }
+    EXPECT_EQ(tag, plain_tag);
+    EXPECT_EQ(f, g);
+    expect_consistent_mesh(fast.tets, fast.surface.mesh);
+  }
+}
+
 }  // namespace
 }  // namespace volseg::ptest

@@ -13,6 +13,12 @@ Status level_set_labels(TetMesh& m, const TetTopology& topo, std::vector<std::ve
   if (u.size() != K || K < 2) return make_error(ErrorCode::kInternal, "partition: level-set cut without fields");
   std::vector<uint8_t> locked(nv0, 0);
   for (size_t v = 0; v < nv0; ++v) locked[v] = topo.on_surface(static_cast<uint32_t>(v));
+  // The cuts and the rim refinement add 10-40 % of the tets: room for them
+  // once, not a fresh copy of the mesh's arrays for every cut.
+  const size_t room = m.tets.size() + m.tets.size() / 2;
+  m.tets.reserve(room);
+  m.neighbors.reserve(room);
+  reg.reserve(room);
   reg.assign(m.tets.size(), kNoRegion);
   // Forced tets (the surface dictates their region) constrain the fields'
   // signs at their corners: phi_r >= 0 at the corners of tets forced into r,

@@ -4,51 +4,72 @@
 
 namespace volseg::tet_edit {
 
-size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>& list, std::vector<uint32_t>* reg) {
-  std::vector<EdgeCut> cuts;
-  cuts.reserve(list.size());
-  for (auto [p, q] : list) cuts.push_back({p, q, 0.5});
-  return split_edges(m, cuts, reg, nullptr);
+EdgeSplitter::EdgeSplitter(TetMesh& m, std::vector<uint32_t>* reg) : m_(m), reg_(reg) {
+  bface_.reserve(m.tets.capacity());
+  bface_.assign(m.tets.size(), {-1, -1, -1, -1});
+  for (size_t i = 0; i < m.boundary.size(); ++i)
+    bface_[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
+  records_ = m.boundary;
+  std::vector<uint32_t> count(m.positions.size(), 0);
+  for (const auto& t : m.tets)
+    for (uint32_t v : t) ++count[v];
+  around_.resize(m.positions.size());
+  // Room for a few splits at each vertex before its list moves.
+  for (size_t v = 0; v < around_.size(); ++v) around_[v].reserve(count[v] + count[v] / 2 + 4);
+  for (uint32_t t = 0; t < m.tets.size(); ++t)
+    for (uint32_t v : m.tets[t]) around_[v].push_back(t);
 }
 
-size_t split_edges(TetMesh& m, const std::vector<EdgeCut>& list, std::vector<uint32_t>* reg,
-                   std::vector<EdgeCut>* done_cuts) {
-  const size_t nt0 = m.tets.size();
-  std::vector<std::array<int32_t, 4>> bface(nt0, {-1, -1, -1, -1});  // boundary record per local face
-  for (size_t i = 0; i < m.boundary.size(); ++i) bface[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
-  const std::vector<BoundaryFace> records = m.boundary;
-  // Tets around each vertex as they are before this call: a tet changed by an
-  // earlier bisection here matters to edge (p, q) only if it held q too.
-  std::vector<uint32_t> start(m.positions.size() + 1, 0), around;
-  for (const auto& t : m.tets)
-    for (uint32_t v : t) ++start[v + 1];
-  for (size_t v = 0; v + 1 < start.size(); ++v) start[v + 1] += start[v];
-  around.resize(start.back());
-  {
-    std::vector<uint32_t> fill(start.begin(), start.end() - 1);
-    for (uint32_t t = 0; t < nt0; ++t)
-      for (uint32_t v : m.tets[t]) around[fill[v]++] = t;
+void EdgeSplitter::tets_of_edge(uint32_t p, uint32_t q, std::vector<uint32_t>& out) const {
+  out.clear();
+  if (p >= around_.size()) return;
+  for (uint32_t u : around_[p]) {
+    const auto& t = m_.tets[u];
+    if (std::find(t.begin(), t.end(), q) != t.end()) out.push_back(u);
   }
-  std::vector<uint8_t> touched(nt0, 0);
-  std::vector<uint32_t> original_q;  // per ring tet: whether its original held q
-  std::vector<uint32_t> ring, child;
+}
+
+size_t EdgeSplitter::split(const std::vector<EdgeCut>& list, std::vector<EdgeCut>* done_cuts) {
+  TetMesh& m = m_;
+  const size_t nt0 = m.tets.size(), nv0 = around_.size();
+  // Per round, as one call of split_edges: the tets around each vertex are
+  // those of the round's start (around_ is updated at its end); a tet changed
+  // by an earlier split of this round matters to edge (p, q) only if it held q.
+  std::vector<int32_t>& original_of = original_of_;  // -1 for every tet between rounds
+  original_of.resize(nt0, -1);
   std::vector<std::array<uint32_t, 4>> original;  // tets as they were, only for touched ones
-  std::vector<int64_t> original_of(nt0, -1);
   auto had = [&](uint32_t u, uint32_t v) {
     const auto& t = original_of[u] >= 0 ? original[original_of[u]] : m.tets[u];
     return std::find(t.begin(), t.end(), v) != t.end();
   };
-  size_t done = 0;
+  struct Done {
+    uint32_t p, mid, first_child;
+    size_t ring_begin, ring_size;
+  };
+  std::vector<Done> splits;
+  std::vector<uint32_t> rings, ring, child;
+  {
+    // Room for every child the round can make (one per tet around each p).
+    size_t most = nt0;
+    for (const EdgeCut& cut : list) most += cut.p < nv0 ? around_[cut.p].size() : 0;
+    auto room = [&](auto& v) {
+      if (v.capacity() < most) v.reserve(std::max(most, v.capacity() + v.capacity() / 2));
+    };
+    room(m.tets);
+    room(m.neighbors);
+    room(bface_);
+    if (reg_) room(*reg_);
+  }
   if (done_cuts) done_cuts->clear();
   for (const EdgeCut& cut : list) {
     const uint32_t p = cut.p, q = cut.q;
-    if (p == q || p + 1 >= start.size() || q + 1 >= start.size()) continue;
+    if (p == q || p >= nv0 || q >= nv0) continue;
     ring.clear();
     bool busy = false;
-    for (uint32_t k = start[p]; k < start[p + 1] && !busy; ++k) {
-      const uint32_t u = around[k];
+    for (size_t k = 0; k < around_[p].size() && !busy; ++k) {
+      const uint32_t u = around_[p][k];
       if (!had(u, q)) continue;
-      if (touched[u]) busy = true;  // its children hold (p, q) in ways `around` does not know
+      if (original_of[u] >= 0) busy = true;  // its children hold (p, q) in ways around_ does not know yet
       ring.push_back(u);
     }
     if (busy || ring.empty()) continue;
@@ -60,14 +81,15 @@ size_t split_edges(TetMesh& m, const std::vector<EdgeCut>& list, std::vector<uin
     if (done_cuts) done_cuts->push_back(cut);
     child.assign(ring.size(), 0);
     const size_t first_child = m.tets.size();
+    splits.push_back({p, mid, static_cast<uint32_t>(first_child), rings.size(), ring.size()});
+    rings.insert(rings.end(), ring.begin(), ring.end());
     for (size_t i = 0; i < ring.size(); ++i) {
       const uint32_t u = ring[i];
-      touched[u] = 1;
-      original_of[u] = static_cast<int64_t>(original.size());
+      original_of[u] = static_cast<int32_t>(original.size());
       original.push_back(m.tets[u]);
       child[i] = static_cast<uint32_t>(first_child + i);
       auto keep_p = m.tets[u];
-      auto fp = bface[u];
+      auto fp = bface_[u];
       const int ip = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), p) - keep_p.begin());
       const int iq = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), q) - keep_p.begin());
       // Moving a vertex to a point of its edge keeps the orientation. The
@@ -76,10 +98,10 @@ size_t split_edges(TetMesh& m, const std::vector<EdgeCut>& list, std::vector<uin
       keep_p[iq] = mid;
       fp[ip] = -1;  // the new face {mid, s1, s2} between the children
       m.tets[u][ip] = mid;
-      bface[u][iq] = -1;
+      bface_[u][iq] = -1;
       m.tets.push_back(keep_p);
-      if (reg) reg->push_back((*reg)[u]);
-      bface.push_back(fp);
+      if (reg_) reg_->push_back((*reg_)[u]);
+      bface_.push_back(fp);
       m.neighbors.push_back({-1, -1, -1, -1});
     }
     // Neighbours: across the new face the two children; the face opposite q
@@ -107,30 +129,72 @@ size_t split_edges(TetMesh& m, const std::vector<EdgeCut>& list, std::vector<uin
         }
       }
     }
-    ++done;
   }
-  if (done == 0) return 0;
-  m.boundary.clear();
-  m.tet_labels.assign(m.tets.size(), kNoLabel);
-  for (uint32_t t = 0; t < m.tets.size(); ++t) {
-    for (uint8_t f = 0; f < 4; ++f) {
-      if (bface[t][f] < 0) continue;
-      BoundaryFace b = records[bface[t][f]];
-      b.tet = t;
-      b.local = f;
-      m.boundary.push_back(b);
-      m.tet_labels[t] = b.label;
+  // The round's end: each ring tet u now holds mid instead of p, its child w
+  // holds p, mid and u's other two corners. Children are appended in order,
+  // so pushing them keeps every list ascending.
+  around_.resize(m.positions.size());
+  for (uint32_t u : rings) original_of[u] = -1;
+  for (const Done& d : splits) {
+    std::vector<uint32_t>& at_mid = around_[d.mid];
+    at_mid.assign(rings.begin() + d.ring_begin, rings.begin() + d.ring_begin + d.ring_size);
+    for (size_t i = 0; i < d.ring_size; ++i) at_mid.push_back(d.first_child + static_cast<uint32_t>(i));
+    std::vector<uint32_t>& at_p = around_[d.p];
+    for (size_t i = 0; i < d.ring_size; ++i) {
+      const uint32_t u = rings[d.ring_begin + i], w = d.first_child + static_cast<uint32_t>(i);
+      at_p.erase(std::lower_bound(at_p.begin(), at_p.end(), u));
+      for (uint32_t x : m.tets[w])
+        if (x != d.mid) around_[x].push_back(w);
     }
   }
-  return done;
+  changed_ |= !splits.empty();
+  return splits.size();
+}
+
+void EdgeSplitter::finish() {
+  if (!changed_) return;
+  changed_ = false;
+  m_.boundary.clear();
+  m_.tet_labels.assign(m_.tets.size(), kNoLabel);
+  for (uint32_t t = 0; t < m_.tets.size(); ++t) {
+    for (uint8_t f = 0; f < 4; ++f) {
+      if (bface_[t][f] < 0) continue;
+      BoundaryFace b = records_[bface_[t][f]];
+      b.tet = t;
+      b.local = f;
+      m_.boundary.push_back(b);
+      m_.tet_labels[t] = b.label;
+    }
+  }
+  // Later rounds index records_ by the faces' new places.
+  records_ = m_.boundary;
+  for (size_t i = 0; i < m_.boundary.size(); ++i)
+    bface_[m_.boundary[i].tet][m_.boundary[i].local] = static_cast<int32_t>(i);
+}
+
+size_t split_edges(TetMesh& m, const std::vector<EdgeCut>& list, std::vector<uint32_t>* reg,
+                   std::vector<EdgeCut>* done_cuts) {
+  EdgeSplitter s(m, reg);
+  return s.split(list, done_cuts);
+}
+
+size_t bisect_edges(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>& list, std::vector<uint32_t>* reg) {
+  std::vector<EdgeCut> cuts;
+  cuts.reserve(list.size());
+  for (auto [p, q] : list) cuts.push_back({p, q, 0.5});
+  return split_edges(m, cuts, reg, nullptr);
 }
 
 size_t bisect_all(TetMesh& m, const std::vector<std::pair<uint32_t, uint32_t>>& list, std::vector<uint32_t>* reg) {
+  std::vector<EdgeCut> cuts;
+  cuts.reserve(list.size());
+  for (auto [p, q] : list) cuts.push_back({p, q, 0.5});
+  EdgeSplitter s(m, reg);
   size_t total = 0;
   // Each pass splits at least one listed edge that is still there; a split
   // edge is gone, so at most list.size() passes.
   for (size_t pass = 0; pass <= list.size(); ++pass) {
-    const size_t done = bisect_edges(m, list, reg);
+    const size_t done = s.split(cuts);
     if (done == 0) break;
     total += done;
   }

@@ -4,7 +4,9 @@
 // and boundary faces through the edge are halved on their own input face.
 #pragma once
 
+#include <array>
 #include <cstdint>
+#include <functional>
 #include <utility>
 #include <vector>
 
@@ -16,6 +18,41 @@ namespace volseg::tet_edit {
 struct EdgeCut {
   uint32_t p = 0, q = 0;
   double t = 0.5;
+};
+
+// Rounds of conforming edge splits on one mesh, each with split_edges'
+// semantics, keeping what split_edges builds per call (the tets around each
+// vertex, the boundary record of each tet face) from round to round, so a
+// round costs the tets it splits, not a pass over the mesh (issue 21: the
+// level-set cut makes 10-20 rounds). The mesh's tets, positions and
+// neighbours are updated by every round; its boundary records and tet labels
+// only by finish() (the destructor calls it), which writes them as
+// split_edges would have after the last round.
+class EdgeSplitter {
+ public:
+  // tet_region, if given, grows with the mesh (children take their parent's).
+  explicit EdgeSplitter(TetMesh& mesh, std::vector<uint32_t>* tet_region = nullptr);
+  ~EdgeSplitter() { finish(); }
+  EdgeSplitter(const EdgeSplitter&) = delete;
+  EdgeSplitter& operator=(const EdgeSplitter&) = delete;
+
+  // One round: as split_edges (edges whose tets this round already changed
+  // are skipped, as are edges no longer in the mesh; the new vertex of the
+  // k-th edge done is appended k-th, `done` receives the edges done).
+  size_t split(const std::vector<EdgeCut>& cuts, std::vector<EdgeCut>* done = nullptr);
+  // The tets holding both p and q now, ascending (empty if (p, q) is no edge).
+  void tets_of_edge(uint32_t p, uint32_t q, std::vector<uint32_t>& out) const;
+  // Writes the boundary records and tet labels (once, if any round split).
+  void finish();
+
+ private:
+  TetMesh& m_;
+  std::vector<uint32_t>* reg_;
+  std::vector<std::array<int32_t, 4>> bface_;  // boundary record per local face
+  std::vector<BoundaryFace> records_;
+  std::vector<std::vector<uint32_t>> around_;  // tets at each vertex, ascending
+  std::vector<int32_t> original_of_;           // per tet: its place in a round's copies of the tets it split, or -1
+  bool changed_ = false;
 };
 
 // Conforming split of each edge at its cut point with every tet around it

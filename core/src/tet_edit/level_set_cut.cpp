@@ -13,7 +13,41 @@ constexpr int kEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
 
 bool crosses(double a, double b) { return (a < 0 && b > 0) || (a > 0 && b < 0); }
 
-// The crossing edges of the active tets, each once (p < q), in tet order.
+
+// The edges of `cuts` a round of splits left, listed as crossing_edges would
+// list them on the mesh now (by the first active tet holding each, then its
+// local edge), without a pass over the mesh: a split only makes edges to the
+// new vertex, which is on the zero set, so the crossing edges after a round
+// are those it skipped (done is a subsequence of cuts, in its order).
+void crossings_left(const TetMesh& m, const EdgeSplitter& splitter, const std::vector<uint32_t>& tag,
+                    const std::function<bool(uint32_t)>& active, const std::vector<EdgeCut>& done,
+                    std::vector<EdgeCut>& cuts) {
+  std::vector<std::pair<uint64_t, EdgeCut>> left;
+  std::vector<uint32_t> around;
+  size_t j = 0;
+  for (const EdgeCut& c : cuts) {
+    if (j < done.size() && done[j].p == c.p && done[j].q == c.q) {
+      ++j;
+      continue;
+    }
+    splitter.tets_of_edge(c.p, c.q, around);
+    for (uint32_t t : around) {
+      if (!active(tag[t])) continue;
+      const auto& q = m.tets[t];
+      for (int e = 0; e < 6; ++e) {
+        const uint32_t a = q[kEdge[e][0]], b = q[kEdge[e][1]];
+        if ((a == c.p && b == c.q) || (a == c.q && b == c.p)) left.push_back({6 * static_cast<uint64_t>(t) + e, c});
+      }
+      break;
+    }
+  }
+  std::sort(left.begin(), left.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+  cuts.clear();
+  for (const auto& [key, c] : left) cuts.push_back(c);
+}
+
+}  // namespace
+
 void crossing_edges(const TetMesh& m, const std::vector<double>& f, const std::vector<uint32_t>& tag,
                     const std::function<bool(uint32_t)>& active, std::vector<EdgeCut>& out) {
   out.clear();
@@ -40,8 +74,6 @@ void crossing_edges(const TetMesh& m, const std::vector<double>& f, const std::v
     if (keep[i]) out[n++] = out[i];
   out.resize(n);
 }
-
-}  // namespace
 
 int tet_side(const TetMesh& m, const std::vector<double>& f, uint32_t t) {
   bool pos = false, neg = false;
@@ -80,9 +112,13 @@ Result<LevelSetCutStats> cut_level_set(TetMesh& m, std::vector<double>& f, std::
       ++st.snapped;
     }
   }
+  // Snapping only uncrosses edges: the crossing edges left are those of the
+  // list still crossing, in the same order (what a second scan would list).
+  cuts.erase(std::remove_if(cuts.begin(), cuts.end(), [&](const EdgeCut& c) { return !crosses(f[c.p], f[c.q]); }),
+             cuts.end());
+  EdgeSplitter splitter(m, &tag);
   for (;;) {
     if (Status s = ctx.check(); !s) return s.error();
-    crossing_edges(m, f, tag, active, cuts);
     if (cuts.empty()) break;
     if (st.rounds == o.max_rounds)
       return make_error(ErrorCode::kInternal, "level-set cut: " + std::to_string(cuts.size()) +
@@ -91,12 +127,13 @@ Result<LevelSetCutStats> cut_level_set(TetMesh& m, std::vector<double>& f, std::
                                                   std::to_string(cuts[0].q));
     ++st.rounds;
     const uint32_t first_new = static_cast<uint32_t>(m.positions.size());
-    const size_t n = split_edges(m, cuts, &tag, &done);
+    const size_t n = splitter.split(cuts, &done);
     for (size_t k = 0; k < n; ++k) {
       f.push_back(0);
       if (on_new_vertex) on_new_vertex(done[k].p, done[k].q, done[k].t, first_new + static_cast<uint32_t>(k));
     }
     st.edges_cut += n;
+    crossings_left(m, splitter, tag, active, done, cuts);
   }
   return st;
 }

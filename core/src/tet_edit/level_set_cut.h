@@ -18,6 +18,7 @@
 #include <functional>
 #include <vector>
 
+#include "tet_edit/edge_bisection.h"
 #include "tet_edit/feature_size.h"
 #include "volseg/context.h"
 #include "volseg/result.h"
@@ -48,6 +49,14 @@ Result<LevelSetCutStats> cut_level_set(TetMesh& mesh, std::vector<double>& field
                                        const std::vector<uint8_t>& locked,
                                        const std::function<void(uint32_t, uint32_t, double, uint32_t)>& on_new_vertex,
                                        const LevelSetCutOptions& options, Context& ctx);
+
+// The crossing edges (ends of strictly opposite signs) of the active tets,
+// each once with p < q and its zero t, in the order a pass over the tets
+// meets them first (by tet, then local edge). cut_level_set lists its first
+// round so; every later round's list is what this would give on the mesh
+// then (tested), without the pass.
+void crossing_edges(const TetMesh& mesh, const std::vector<double>& field, const std::vector<uint32_t>& tet_tag,
+                    const std::function<bool(uint32_t)>& active, std::vector<EdgeCut>& out);
 
 // The side of tet t after the cut: +1 if a corner is > 0, -1 if one is < 0,
 // 0 if all four are 0 (a crossing tet has both: the cut was not finished).

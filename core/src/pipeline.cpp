@@ -104,10 +104,14 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
   if (options.smoothing) {
     SmoothOptions sopts = options.smooth;
     // A level-set interface starts without a staircase and has 2-3x the free
-    // vertices: its DE stops at a looser relative improvement (method.md
-    // "Smooth interfaces": the same area within 0.5 %, a third of the time).
-    if (options.partition.interface == InterfaceMethod::kLevelSet)
+    // vertices: its DE stops at a looser relative improvement and runs fewer
+    // generations per iteration (method.md "Smooth interfaces": the same area
+    // and folds within 0.5 % and 0.1 points, a sixth of the evaluations).
+    if (options.partition.interface == InterfaceMethod::kLevelSet) {
       sopts.delta = std::max(sopts.delta, options.level_set_smooth_delta);
+      if (options.level_set_smooth_generations > 0)
+        sopts.generations = std::min(sopts.generations, options.level_set_smooth_generations);
+    }
     sopts.seed = options.seed;
     auto smoothed =
         timed("smooth", [&] { return smooth_interfaces(tets, seg.parts, seg.input.mesh, sopts, ctx); });

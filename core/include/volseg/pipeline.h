@@ -31,6 +31,9 @@ struct SegmentOptions {
   SmoothOptions smooth;          // its seed is replaced by `seed` below
   double level_set_smooth_delta = 1e-3;  // with partition.interface = kLevelSet, smooth.delta is
                                          // raised to this (0: smooth.delta as given)
+  uint32_t level_set_smooth_generations = 10;  // with kLevelSet, smooth.generations is lowered to
+                                               // this (0: as given): the same area and folds
+                                               // within 0.1 % (method.md "Smooth interfaces")
   ThicknessOptions thickness;    // Fig. 20 samples; min_thickness_mm follows smooth's
   bool extraction = true;        // §3.4: assembly order, directions, bi-splits of locked parts
   ExtractOptions extract;        // its search, split and peel limits

@@ -111,29 +111,48 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
   constexpr uint32_t kMixed = kLoop;
   std::vector<uint32_t>& vreg = topo.vertex_region;
   vreg.assign(nv, kNoRegion);
-  std::vector<std::pair<uint64_t, uint32_t>> edges;
-  edges.reserve(3 * m.boundary.size());
+  // The faces' edges (a < c) bucketed by a, each bucket sorted by c: the
+  // keys (a << 32 | c) in ascending order without sorting them all.
+  std::vector<uint32_t> edge_start(nv + 1, 0);
+  std::vector<std::array<uint32_t, 3>> face_vertices(m.boundary.size());
   for (size_t i = 0; i < m.boundary.size(); ++i) {
     const BoundaryFace& b = m.boundary[i];
     const uint32_t r = face_reg[i];
-    uint32_t fv[3];
+    uint32_t* fv = face_vertices[i].data();
     for (int k = 0; k < 3; ++k) fv[k] = m.tets[b.tet][kTetFace[b.local][k]];
     for (int k = 0; k < 3; ++k) {
       uint32_t& vr = vreg[fv[k]];
       vr = vr == kNoRegion || vr == r ? r : kMixed;
-      const uint32_t a = std::min(fv[k], fv[(k + 1) % 3]), c = std::max(fv[k], fv[(k + 1) % 3]);
-      edges.push_back({(static_cast<uint64_t>(a) << 32) | c, r});
+      ++edge_start[std::min(fv[k], fv[(k + 1) % 3]) + 1];
     }
   }
-  std::sort(edges.begin(), edges.end());
+  for (size_t v = 0; v < nv; ++v) edge_start[v + 1] += edge_start[v];
+  std::vector<std::pair<uint32_t, uint32_t>> far_end(edge_start.back());  // (c, region) per face edge
+  {
+    std::vector<uint32_t> fill(edge_start.begin(), edge_start.end() - 1);
+    for (size_t i = 0; i < m.boundary.size(); ++i) {
+      const auto& fv = face_vertices[i];
+      for (int k = 0; k < 3; ++k) {
+        const uint32_t a = std::min(fv[k], fv[(k + 1) % 3]), c = std::max(fv[k], fv[(k + 1) % 3]);
+        far_end[fill[a]++] = {c, face_reg[i]};
+      }
+    }
+  }
   std::vector<uint64_t> ekey;
   std::vector<uint32_t> ereg;
-  for (size_t i = 0; i < edges.size(); ++i) {
-    if (!ekey.empty() && ekey.back() == edges[i].first) {
-      if (ereg.back() != edges[i].second) ereg.back() = kMixed;
-    } else {
-      ekey.push_back(edges[i].first);
-      ereg.push_back(edges[i].second);
+  ekey.reserve(far_end.size() / 2 + 1);
+  ereg.reserve(far_end.size() / 2 + 1);
+  for (uint32_t a = 0; a < nv; ++a) {
+    const auto b = far_end.begin() + edge_start[a], e = far_end.begin() + edge_start[a + 1];
+    std::sort(b, e);
+    for (auto it = b; it != e; ++it) {
+      const uint64_t key = (static_cast<uint64_t>(a) << 32) | it->first;
+      if (!ekey.empty() && ekey.back() == key) {
+        if (ereg.back() != it->second) ereg.back() = kMixed;
+      } else {
+        ekey.push_back(key);
+        ereg.push_back(it->second);
+      }
     }
   }
   topo.surface_edges = ekey;

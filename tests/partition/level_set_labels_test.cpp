@@ -136,5 +136,52 @@ TEST(PartitionLevelSet, RimRefinementTakesOutTheRimFolds) {
   EXPECT_TRUE(refined.verified);
 }
 
+// Level-set interfaces run the DE for level_set_smooth_generations (10)
+// generations per outer iteration instead of smooth.generations (30): each
+// interface's evaluations are its iterations times NP (G + 1), the staircase
+// keeps 30, and on the level set the fewer generations change the smoothed
+// interface by less than 0.5 % of its area and 0.5 points of folds.
+TEST(PartitionLevelSet, SmoothingRunsFewerGenerationsOnTheLevelSet) {
+  struct Run {
+    double area = 0, folds = 0;
+    bool evaluations_match = false;
+  };
+  auto run = [](InterfaceMethod interface, uint32_t level_set_generations, uint32_t expect_generations) {
+    SegmentOptions o;
+    o.discretize.target_tets = 20'000;
+    o.partition.interface = interface;
+    o.level_set_smooth_generations = level_set_generations;
+    o.extraction = false;
+    Context ctx;
+    auto seg = segment(fixtures::sphere_with_cap(), o, ctx);
+    Run r;
+    EXPECT_TRUE(seg.ok()) << seg.error().to_string();
+    if (!seg.ok()) return r;
+    EXPECT_TRUE(seg->check.ok());
+    r.evaluations_match = !seg->smoothing.interfaces.empty();
+    for (const InterfaceSmoothStats& i : seg->smoothing.interfaces)
+      r.evaluations_match &= i.fitness_evaluations ==
+                             uint64_t{i.iterations} * o.smooth.population * (expect_generations + 1);
+    for (const Interface& i : seg->parts.interfaces) {
+      const double a = surface_metrics(seg->parts.positions, i.triangles).area_mm2;
+      r.area += a;
+      r.folds += fold_metrics(seg->parts.positions, i.triangles, 30, o.smooth.min_thickness_mm).fold_fraction * a;
+    }
+    r.folds /= r.area;
+    return r;
+  };
+  const Run fewer = run(InterfaceMethod::kLevelSet, SegmentOptions{}.level_set_smooth_generations, 10);
+  const Run all = run(InterfaceMethod::kLevelSet, 0, SmoothOptions{}.generations);
+  const Run stair = run(InterfaceMethod::kStaircase, SegmentOptions{}.level_set_smooth_generations, 30);
+  EXPECT_EQ(SegmentOptions{}.level_set_smooth_generations, 10u);
+  EXPECT_TRUE(fewer.evaluations_match);
+  EXPECT_TRUE(all.evaluations_match);
+  EXPECT_TRUE(stair.evaluations_match);
+  EXPECT_NEAR(fewer.area, all.area, 0.005 * all.area);
+  EXPECT_NEAR(fewer.folds, all.folds, 0.005);
+  std::printf("[ measure ] level set, 10 / 30 generations: area %.2f / %.2f mm^2, folds %.2f%% / %.2f%%\n", fewer.area,
+              all.area, 100 * fewer.folds, 100 * all.folds);
+}
+
 }  // namespace
 }  // namespace volseg::ptest

@@ -84,6 +84,7 @@ struct PartitionStats {
   InterfaceMethod interface = InterfaceMethod::kStaircase;
   uint64_t level_set_cut_edges = 0;   // kLevelSet: edges split at the level sets (new vertices)
   uint64_t level_set_snapped = 0;     // kLevelSet: edge ends taken as on the level set instead
+  uint32_t level_set_rounds = 0;      // kLevelSet: rounds of edge splits, over all regions' cuts
   uint64_t level_set_forced_tets = 0; // kLevelSet: tets whose side the surface overruled
   double level_set_seconds = 0;       // kLevelSet: the cut and the labels
   uint64_t level_set_rim_edges = 0;   // kLevelSet: interface edges bisected next to the outer surface

@@ -68,6 +68,7 @@ Status cut_at_level_sets(TetMesh& tets, const AttributedMesh& surface, const Reg
   }
   st.level_set_cut_edges = ls.edges_cut;
   st.level_set_snapped = ls.snapped;
+  st.level_set_rounds = ls.rounds;
   count_forced(tets, *topo, st);
   st.level_set_seconds = seconds_since(t0);
   return Status::Ok();

@@ -6,7 +6,9 @@
 // values >= 0 or all <= 0), and the faces with three zero corners tile the
 // piecewise-linear zero set. Tets stay positive (a corner moves to a point
 // strictly inside its edge) and conforming; the outer surface stays exactly
-// the input surface (a boundary face is only split on its own plane).
+// the input surface (a boundary face is only split on its own plane). The
+// rounds share one EdgeSplitter, and each round's edges are those the last
+// one skipped: a round costs the tets it splits, not a pass over the mesh.
 //
 // Minimum feature size (feature_size.h): a zero within ε of an edge end is
 // taken at that end instead (its value set to 0; no vertex moves), unless the

@@ -7,6 +7,7 @@
 #include <string>
 #include <utility>
 
+#include "tetrahedralize/interior_points.h"
 #include "tetrahedralize/surface_features.h"
 #include "tetrahedralize/tetgen_plan.h"
 
@@ -23,14 +24,24 @@ constexpr double kTetsPerSecond = 50'000;
 // none after a step whose count answered the bound by a log-log slope under
 // kRefineMinSlope (a bulk answers with 1).
 constexpr int kRefineSteps = 3;
-// ... aimed at this many tets per tet asked: the growth that follows (x1.00-1.52
-// over the benchmark runs, x1.48 on the KiCad DIP switch) only adds, and
-// 0.8 keeps the delivered count within the target +-25 % for any growth
-// from 0.94 to 1.56, where aiming at target / kSplitGrowth (0.91) would
-// leave above x1.37 out.
-constexpr double kRefineAim = 0.8;
+// ... aimed at this many tets per tet asked: the growth that follows only
+// adds, x1.00-1.52 over the benchmark runs, and on the kept KiCad rows
+// filled with points (fill_kept) x1.00 the crystal, x1.26 the DIP socket,
+// x1.26 or x1.49 the LQFP (8 or 16 of stage 4's splits, at aims of 0.80
+// and 0.85) and x1.79-2.2 the DIP switch (16 splits). 0.82 keeps the
+// delivered count within the target +-25 % for any growth from 0.91 to
+// 1.52; no aim that keeps the crystal in takes the DIP switch in too.
+constexpr double kRefineAim = 0.82;
 constexpr double kRefineStepMin = 0.125;
 constexpr double kRefineMinSlope = 0.2;
+// Tets TetGen adds per point inserted into a kept mesh (fill_kept, -ri):
+// 6.04 on the KiCad LQFP, 6.19 on the crystal, 6.35-6.37 on the DIP switch,
+// 6.39-6.41 on the DIP socket (300k tets asked, radius-edge 2.0, 31k-41k
+// points); 6.1 on the pin plate test fixture (3,700 points).
+constexpr double kTetsPerPoint = 6.2;
+// A kept mesh is filled only when the points would add at least this
+// fraction of its count: fewer are left to refine_kept's bound.
+constexpr double kFillMinGain = 0.25;
 
 struct Attempt {
   Boundary boundary = Boundary::kRefine;
@@ -193,7 +204,8 @@ class Planner {
     const double n1 = static_cast<double>(tets_of(*out));
     if (!needs_rerun(n1)) return;
     if (last_.boundary == Boundary::kKeep && n1 < kRerunUnder * wanted_) {
-      refine_kept(out);
+      fill_kept(out);
+      if (needs_rerun(static_cast<double>(tets_of(*out)))) refine_kept(out);
       return;
     }
     const Attempt a1 = last_;
@@ -286,17 +298,72 @@ class Planner {
     }
   }
 
+  // A kept (-Y) mesh with too few tets: TetGen inserts (-ri) points of our
+  // own into it (interior_points.h), as many as take the count to the aim at
+  // kTetsPerPoint each, off the kept faces that reject its own. The mesh is
+  // refined, not rebuilt, so nothing is thrown away; a failure keeps it as it
+  // was (refine_kept may still add to it).
+  void fill_kept(Result<detail::TetgenOutput>& out) {
+    const double n = static_cast<double>(tets_of(*out));
+    const double aim = kRefineAim * asked_;
+    if (aim - n < kFillMinGain * n) return;
+    const auto t0 = Clock::now();
+    auto pts = interior_points_for_count(surface_, static_cast<size_t>((aim - n) / kTetsPerPoint),
+                                         f_.volume_mm3, InteriorPointsOptions{}, ctx_);
+    if (!pts.ok() || pts->count() == 0) {
+      stats_.interior_points_reason = pts.ok() ? "the solid is too thin for points off its surface"
+                                               : pts.error().message;
+      return;
+    }
+    points_ = std::move(*pts);
+    const double point_seconds = seconds_since(t0);
+    Attempt next = last_;
+    next.max_volume = 0;  // the points set the size; a bound would add none near the faces
+    detail::TetgenRequest req = request(next);
+    req.switches = switches_for(next, o_.radius_edge_ratio, true) + "i";
+    req.refine_from = &*out;
+    req.add_points = &points_.xyz;
+    req.expected_seconds = std::max(0.2, aim / kTetsPerSecond);
+    req.timeout_s = 15 + 10 * req.expected_seconds;  // automatic: recalibrate() runs only then
+    auto filled = detail::run_tetgen_raw(surface_, req, ctx_);
+    ++stats_.tetgen_attempts;
+    char why[320];
+    std::snprintf(why, sizeof why,
+                  "-%s made %llu tets, kept: %zu points inserted (-ri), about %.3g tets each for "
+                  "about %llu, on a lattice of %.3g mm at least %.3g mm off the surface (made in "
+                  "%.2f s)",
+                  stats_.tetgen_switches.c_str(), static_cast<unsigned long long>(n), points_.count(),
+                  kTetsPerPoint, static_cast<unsigned long long>(aim), points_.spacing_mm,
+                  points_.clearance_mm, point_seconds);
+    if (!filled.ok()) {
+      stats_.discarded_seconds += seconds_since(t0);
+      stats_.interior_points_reason = std::string(why) + "; TetGen failed: " + filled.error().message;
+      ctx_.warn("discretize: " + stats_.interior_points_reason + "; keeping the mesh before");
+      return;
+    }
+    stats_.interior_points = points_.count();
+    stats_.interior_points_reason = std::string(why) + ": " + std::to_string(tets_of(*filled)) + " tets";
+    ctx_.warn("discretize: " + stats_.interior_points_reason);
+    filled->seconds += out->seconds;  // TetGen's time is that of every step
+    record(next, req);
+    last_ = next;
+    stats_.recalibrated = true;
+    out = std::move(filled);
+  }
+
   void warn_about_count(size_t tets) {
     const double n = static_cast<double>(tets);
     if (in_range(n, kCountTolerance)) return;
     const bool over = n > (1 + kCountTolerance) * wanted_;
-    if (over && last_.boundary == Boundary::kKeep && last_.max_volume == 0) {
-      // -Y without -a is the fewest tets TetGen can make of this surface.
+    if (over && last_.boundary == Boundary::kKeep && last_.max_volume == 0 &&
+        stats_.interior_points == 0) {
+      // -Y without -a (nor points of ours) is the fewest tets TetGen can make
+      // of this surface. Stage 4's splits, if it makes any, add to that.
       stats_.surface_bound_tets = tets;
       ctx_.warn("discretize: the surface alone forces " + std::to_string(tets) +
                 " tets (TetGen keeping its triangles, no volume bound: the smallest size this "
-                "input can have), more than the " + std::to_string(static_cast<uint64_t>(asked_)) +
-                " asked; using that");
+                "input can have, before any of stage 4's splits), more than the " +
+                std::to_string(static_cast<uint64_t>(asked_)) + " asked; using that");
       return;
     }
     ctx_.warn("discretize: TetGen made " + std::to_string(tets) + " tets for about " +
@@ -318,6 +385,7 @@ class Planner {
   bool automatic_ = true;
   bool unanswered_ = false;  // a kept mesh's refinement no longer answered the bound
   Attempt last_;
+  InteriorPoints points_;  // inserted by fill_kept (the request points at them)
 };
 
 }  // namespace

@@ -311,8 +311,9 @@ def main():
         if scaled:
             bad_s = [r["name"] for r in scaled
                      if not r["volseg"]["quality"][at_scale] < r["baseline"]["quality"][at_scale]]
-            goal("interface mean abs curvature at the printer's scale (1 mm balls) below the baseline's "
-                 "(every run)",
+            radii = sorted({r["volseg"]["quality"]["min_thickness_mm"] for r in scaled})
+            goal("interface mean abs curvature at the printer's scale (balls of %s mm, the minimum "
+                 "thickness) below the baseline's (every run)" % "/".join("%g" % x for x in radii),
                  "%d of %d%s" % (len(scaled) - len(bad_s), len(scaled),
                                  (" (not: %s)" % ", ".join(bad_s)) if bad_s else ""), not bad_s)
     w("")

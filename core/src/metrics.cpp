@@ -10,6 +10,29 @@
 namespace volseg {
 namespace {
 
+uint64_t edge_key(uint32_t u, uint32_t w) {
+  return (static_cast<uint64_t>(std::min(u, w)) << 32) | std::max(u, w);
+}
+
+// Each edge's triangles (edge_key), and each triangle's unit normal: what
+// fold_metrics and the dihedral angles read.
+struct EdgeFaces {
+  std::unordered_map<uint64_t, std::vector<uint32_t>> faces_of_edge;
+  std::vector<Vec3> normal;
+};
+
+EdgeFaces edge_faces(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles) {
+  EdgeFaces out;
+  out.normal.resize(triangles.size());
+  for (uint32_t f = 0; f < triangles.size(); ++f) {
+    const Tri& t = triangles[f];
+    out.normal[f] = cross(sub(positions[t[1]], positions[t[0]]), sub(positions[t[2]], positions[t[0]]));
+    normalize(out.normal[f]);
+    for (int k = 0; k < 3; ++k) out.faces_of_edge[edge_key(t[k], t[(k + 1) % 3])].push_back(f);
+  }
+  return out;
+}
+
 // The length of segment pq inside the ball (c, r).
 double length_in_ball(const Vec3& p, const Vec3& q, const Vec3& c, double r) {
   const Vec3 d = sub(q, p), f = sub(p, c);
@@ -31,19 +54,9 @@ struct DihedralEdge {
 // (positive where the surface turns towards its back, for the first
 // triangle's orientation).
 std::vector<DihedralEdge> dihedral_edges(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles) {
-  std::unordered_map<uint64_t, std::vector<uint32_t>> faces_of_edge;
-  std::vector<Vec3> normal(triangles.size());
-  for (uint32_t f = 0; f < triangles.size(); ++f) {
-    const Tri& t = triangles[f];
-    normal[f] = cross(sub(positions[t[1]], positions[t[0]]), sub(positions[t[2]], positions[t[0]]));
-    normalize(normal[f]);
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t u = t[k], w = t[(k + 1) % 3];
-      faces_of_edge[(static_cast<uint64_t>(std::min(u, w)) << 32) | std::max(u, w)].push_back(f);
-    }
-  }
+  const EdgeFaces ef = edge_faces(positions, triangles);
   std::vector<DihedralEdge> out;
-  for (const auto& [key, fs] : faces_of_edge) {
+  for (const auto& [key, fs] : ef.faces_of_edge) {
     if (fs.size() != 2) continue;
     const uint32_t u = static_cast<uint32_t>(key >> 32), w = static_cast<uint32_t>(key & 0xFFFFFFFFu);
     const Tri& t0 = triangles[fs[0]];
@@ -52,7 +65,7 @@ std::vector<DihedralEdge> dihedral_edges(const std::vector<Vec3>& positions, con
     Vec3 e = sub(positions[w], positions[u]);  // along the first triangle's orientation
     if (t0[(k + 1) % 3] != w) e = scale(e, -1.0);
     if (!normalize(e)) continue;
-    const Vec3 &n0 = normal[fs[0]], &n1 = normal[fs[1]];
+    const Vec3 &n0 = ef.normal[fs[0]], &n1 = ef.normal[fs[1]];
     out.push_back({positions[u], positions[w], std::atan2(dot(cross(n0, n1), e), dot(n0, n1))});
   }
   return out;
@@ -122,8 +135,7 @@ SurfaceMetrics surface_metrics(const std::vector<Vec3>& positions,
     for (int k = 0; k < 3; ++k) {
       area[id[k]] += a / 3;
       uint32_t u = t[k], w = t[(k + 1) % 3];
-      uint64_t key = (static_cast<uint64_t>(std::min(u, w)) << 32) | std::max(u, w);
-      edge_count[key]++;
+      edge_count[edge_key(u, w)]++;
     }
     if (a <= 0) continue;
     // Cotangent weights: the angle at corner k weighs the opposite edge.
@@ -142,8 +154,7 @@ SurfaceMetrics surface_metrics(const std::vector<Vec3>& positions,
   for (const auto& t : triangles)
     for (int k = 0; k < 3; ++k) {
       uint32_t u = t[k], w = t[(k + 1) % 3];
-      uint64_t key = (static_cast<uint64_t>(std::min(u, w)) << 32) | std::max(u, w);
-      if (edge_count[key] != 2) boundary[local[u]] = boundary[local[w]] = 1;
+      if (edge_count[edge_key(u, w)] != 2) boundary[local[u]] = boundary[local[w]] = 1;
     }
   double sum = 0;
   for (size_t v = 0; v < n; ++v) {
@@ -160,24 +171,19 @@ FoldMetrics fold_metrics(const std::vector<Vec3>& positions, const std::vector<T
                          double rim_mm) {
   FoldMetrics out;
   if (triangles.empty()) return out;
-  std::vector<Vec3> normal(triangles.size());
+  const EdgeFaces ef = edge_faces(positions, triangles);
+  const auto& faces_of_edge = ef.faces_of_edge;
+  const auto& normal = ef.normal;
   std::vector<double> area(triangles.size());
   Vec3 vector_area{0, 0, 0};
   double total_area = 0, min_edge = std::numeric_limits<double>::infinity();
-  std::unordered_map<uint64_t, std::vector<uint32_t>> faces_of_edge;
   for (uint32_t f = 0; f < triangles.size(); ++f) {
     const Tri& t = triangles[f];
     const Vec3 n = cross(sub(positions[t[1]], positions[t[0]]), sub(positions[t[2]], positions[t[0]]));
     area[f] = 0.5 * norm(n);
     total_area += area[f];
     vector_area = add(vector_area, scale(n, 0.5));
-    normal[f] = n;
-    normalize(normal[f]);
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t u = t[k], w = t[(k + 1) % 3];
-      min_edge = std::min(min_edge, norm(sub(positions[u], positions[w])));
-      faces_of_edge[(static_cast<uint64_t>(std::min(u, w)) << 32) | std::max(u, w)].push_back(f);
-    }
+    for (int k = 0; k < 3; ++k) min_edge = std::min(min_edge, norm(sub(positions[t[k]], positions[t[(k + 1) % 3]])));
   }
   std::vector<Vec3> loop;
   for (const auto& [key, fs] : faces_of_edge)

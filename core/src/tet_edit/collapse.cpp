@@ -53,6 +53,17 @@ void Collapser::push_short_edges_of(uint32_t t) {
     }
 }
 
+// The queue's entry e names the edge it was queued for. No vertex moves
+// here, so an edge keeps its length; an entry whose ends are now that far
+// apart is stale: its edge gone, and a later split reused a vertex id (an
+// edit the small-angle pass undid queued it). The entry's edge is tried even
+// if the tets around it changed since (the threshold relative to their
+// longest edge is not re-read): those retries are what left no face below 1°
+// in TetEditCollapseAngles.
+bool Collapser::is_queued_edge(const ShortEdge& e) const {
+  return length(e.a, e.b) == e.length && edge_exists(e.a, e.b);
+}
+
 bool Collapser::edge_exists(uint32_t a, uint32_t b) const {
   for (uint32_t t : star_[a])
     if (has(m_.tets[t], b)) return true;
@@ -314,10 +325,7 @@ void Collapser::apply(uint32_t a, uint32_t b) {
   star_[a].clear();
   outers_[a].clear();
   ++result.collapsed;
-  for (uint32_t t : star_[b]) {
-    push_short_edges_of(t);
-    for (uint32_t w : m_.tets[t]) edited_[w] = edit_round_;
-  }
+  changed_at(b);
 }
 
 Status Collapser::run(Context& ctx) {
@@ -354,9 +362,10 @@ Status Collapser::drain(Context& ctx) {
       if (Status s = ctx.check(); !s) return s;
     const ShortEdge e = queue_.top();
     queue_.pop();
-    if (!edge_exists(e.a, e.b)) continue;  // gone with an earlier collapse
+    if (!is_queued_edge(e)) continue;  // gone with an earlier collapse, or stale
     ++result.short_edges;
-    if (!try_collapse(e.a, e.b)) try_collapse(e.b, e.a);
+    if (!try_collapse(e.a, e.b) && !try_collapse(e.b, e.a) && o_.flips && !try_unblocked(e.a, e.b))
+      try_unblocked(e.b, e.a);
   }
   return {};
 }

@@ -50,6 +50,10 @@ struct CollapseOptions {
   double min_edge_mm = 2e-3;  // edges shorter than this are collapsed (0: none by length)
   double min_edge_rel = 0;    // nor shorter than this × the longest edge of a tet at them
   double min_angle_deg = 1;   // part faces with a smaller angle are edited away where allowed (0: none)
+  // A collapse refused because it would turn over (or flatten) a few tets is
+  // tried again after flips inside one region remove them (2-3 face flips,
+  // n-to-2n-4 edge removal; tet_edit/flips.h), all undone unless it is made.
+  bool flips = true;
 };
 
 struct CollapseResult {
@@ -60,6 +64,8 @@ struct CollapseResult {
   size_t small_angle_faces = 0;  // part faces below min_angle_deg found before their pass
   size_t small_angle_left = 0;   // ... and left after it
   size_t angle_edits = 0;        // edits made for them (each also counted in collapsed)
+  size_t unblocked = 0;          // collapses made after flips (each also counted in collapsed)
+  size_t flips = 0;              // flips kept for them
 };
 
 // A caller's say on the interface faces a collapse changes: a face between

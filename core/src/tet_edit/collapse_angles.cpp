@@ -16,52 +16,6 @@
 
 namespace volseg::tet_edit::detail {
 
-// What an edit may overwrite, saved before it: the tets and outer faces at
-// the vertices it touches, those vertices' lists, and the arrays' sizes (a
-// split appends). restore() writes it back.
-struct Collapser::Journal {
-  size_t positions = 0, tets = 0, labels = 0, outer = 0;
-  CollapseResult result;
-  std::vector<std::pair<uint32_t, std::array<uint32_t, 4>>> tet;
-  std::vector<std::pair<uint32_t, char>> dead;
-  std::vector<std::pair<uint32_t, Outer>> outer_face;
-  std::vector<std::pair<uint32_t, std::vector<uint32_t>>> star, outers;
-};
-
-Collapser::Journal Collapser::save(const std::vector<uint32_t>& verts) const {
-  Journal j;
-  j.positions = m_.positions.size(), j.tets = m_.tets.size(), j.labels = m_.tet_labels.size();
-  j.outer = outer_.size();
-  j.result = result;
-  std::vector<uint32_t> touched;  // every vertex of a tet at verts: their lists change
-  for (uint32_t v : verts) {
-    for (uint32_t t : star_[v]) {
-      j.tet.emplace_back(t, m_.tets[t]);
-      j.dead.emplace_back(t, dead_[t]);
-      touched.insert(touched.end(), m_.tets[t].begin(), m_.tets[t].end());
-    }
-    for (uint32_t f : outers_[v]) j.outer_face.emplace_back(f, outer_[f]);
-  }
-  std::sort(touched.begin(), touched.end());
-  touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
-  for (uint32_t w : touched) j.star.emplace_back(w, star_[w]), j.outers.emplace_back(w, outers_[w]);
-  return j;
-}
-
-void Collapser::restore(Journal& j) {
-  for (auto& [t, tt] : j.tet) m_.tets[t] = tt;
-  for (auto& [t, d] : j.dead) dead_[t] = d;
-  for (auto& [f, of] : j.outer_face) outer_[f] = of;
-  for (auto& [w, s] : j.star) star_[w] = std::move(s);
-  for (auto& [w, s] : j.outers) outers_[w] = std::move(s);
-  m_.positions.resize(j.positions), star_.resize(j.positions), outers_.resize(j.positions);
-  edited_.resize(j.positions);
-  m_.tets.resize(j.tets), region_.resize(j.tets), dead_.resize(j.tets);
-  m_.tet_labels.resize(j.labels);
-  outer_.resize(j.outer);
-  result = j.result;
-}
-
 // Face (x, y, z) of alive tet t is a part face: on the outer surface (no tet
 // across) or between two regions.
 bool Collapser::part_face(uint32_t t, uint32_t x, uint32_t y, uint32_t z) const {
@@ -215,12 +169,15 @@ uint32_t Collapser::split_edge(uint32_t a, uint32_t b, const Vec3& p) {
 template <class Op>
 bool Collapser::improving(const std::vector<uint32_t>& verts, Op op) {
   Journal j = save(verts);
+  open_.push_back(&j);
   const Poor before = poor_faces_at(verts);
+  bool keep = false;
   if (op()) {
     const Poor after = poor_faces_at(verts);
-    if (after.count < before.count || (after.count == before.count && after.poorness < before.poorness - 0.05))
-      return true;
+    keep = after.count < before.count || (after.count == before.count && after.poorness < before.poorness - 0.05);
   }
+  open_.pop_back();
+  if (keep) return true;
   restore(j);
   return false;
 }
@@ -275,8 +232,8 @@ bool Collapser::fix_poor_face(const std::array<uint32_t, 3>& v) {
   const int c = static_cast<int>(std::max_element(opposite.begin(), opposite.end()) - opposite.begin());
   if (fix_cap(v, c)) return true;
   for (const auto& [p, q] : collapse_candidates(v))
-    if (improving({p, q}, [&, p = p, q = q] { return try_collapse(p, q); }) ||
-        improving({p, q}, [&, p = p, q = q] { return try_collapse(q, p); }))
+    if (improving({p, q}, [&, p = p, q = q] { return collapse_edge(p, q); }) ||
+        improving({p, q}, [&, p = p, q = q] { return collapse_edge(q, p); }))
       return true;
   return false;
 }

@@ -24,20 +24,22 @@ using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 // its direction (the tests' sampled sweep found such a part's own faces
 // crossing once its coordinates were translated by 24 mm).
 bool Collapser::stays_positive(uint32_t a, uint32_t b) const {
-  for (uint32_t t : star_[a]) {
-    const auto& tt = m_.tets[t];
-    if (has(tt, b)) continue;
-    std::array<K::Point_3, 4> p;
-    std::array<Vec3, 4> before, after;
-    for (int k = 0; k < 4; ++k) {
-      before[k] = m_.positions[tt[k]];
-      after[k] = m_.positions[tt[k] == a ? b : tt[k]];
-      p[k] = K::Point_3(after[k][0], after[k][1], after[k][2]);
-    }
-    if (CGAL::orientation(p[0], p[1], p[2], p[3]) != CGAL::POSITIVE) return false;
-    if (!flat_enough(before, after)) return false;
-  }
+  for (uint32_t t : star_[a])
+    if (!has(m_.tets[t], b) && !moved_ok(t, a, b)) return false;
   return true;
+}
+
+// Tet t at a (without b), with b for a, is positive and not flat.
+bool Collapser::moved_ok(uint32_t t, uint32_t a, uint32_t b) const {
+  const auto& tt = m_.tets[t];
+  std::array<K::Point_3, 4> p;
+  std::array<Vec3, 4> before, after;
+  for (int k = 0; k < 4; ++k) {
+    before[k] = m_.positions[tt[k]];
+    after[k] = m_.positions[tt[k] == a ? b : tt[k]];
+    p[k] = K::Point_3(after[k][0], after[k][1], after[k][2]);
+  }
+  return CGAL::orientation(p[0], p[1], p[2], p[3]) == CGAL::POSITIVE && flat_enough(before, after);
 }
 
 // The least distance of a corner from the plane of the face opposite it.

@@ -83,6 +83,9 @@ class Collapser {
   Status collapse_flat_faces(Context& ctx);
   Status remove_small_angles(Context& ctx);  // collapse_angles.cpp
   Status finish();  // compacts the tets, rebuilds neighbours and boundary records
+  // Flips inside one region (tet_edit/flips.h): true when made.
+  bool flip_23(uint32_t t, uint32_t apex);  // flips.cpp: t's face opposite apex
+  bool remove_edge(uint32_t a, uint32_t b);  // edge_removal.cpp
   CollapseResult result;
 
  private:
@@ -110,9 +113,31 @@ class Collapser {
   bool collapse_flat(std::array<uint32_t, 3> v);
   std::vector<std::array<uint32_t, 3>> flat_part_faces() const;
   void apply(uint32_t a, uint32_t b);
+  bool is_queued_edge(const ShortEdge& e) const;
+  bool moved_ok(uint32_t t, uint32_t a, uint32_t b) const;
+
+  // collapse_journal.cpp: undo, and queueing once an edit is kept.
+  struct Journal;
+  Journal save(const std::vector<uint32_t>& verts) const;
+  void extend(Journal& j, const std::vector<uint32_t>& verts) const;
+  void capture(const std::vector<uint32_t>& verts);
+  void restore(Journal& j);
+  void changed_at(uint32_t v);
+  void commit();
+
+  // flips.cpp, edge_removal.cpp: flips inside one region.
+  double quality(const std::array<uint32_t, 4>& tt) const;
+  bool replace_tets(const std::vector<uint32_t>& old, const std::vector<std::array<uint32_t, 4>>& fresh);
+  bool face_exists(uint32_t x, uint32_t y, uint32_t z) const;
+  bool edge_ring(uint32_t a, uint32_t b, std::vector<uint32_t>& ring, std::vector<uint32_t>& tets) const;
+
+  // collapse_unblock.cpp: a refused collapse made after flips.
+  std::vector<uint32_t> blockers(uint32_t a, uint32_t b) const;
+  bool flip_a_blocker(uint32_t a, uint32_t b, size_t count);
+  bool try_unblocked(uint32_t a, uint32_t b);
+  bool collapse_edge(uint32_t a, uint32_t b);
 
   // collapse_angles.cpp: part faces with an angle below min_angle_deg.
-  struct Journal;
   bool part_face(uint32_t t, uint32_t x, uint32_t y, uint32_t z) const;
   struct Poor {
     size_t count = 0;
@@ -122,8 +147,6 @@ class Collapser {
   Poor poor_faces_at(const std::vector<uint32_t>& verts) const;
   std::vector<Key> poor_part_faces(uint32_t since, const std::vector<Key>& before) const;
   bool face_alive(const std::array<uint32_t, 3>& v) const;
-  Journal save(const std::vector<uint32_t>& verts) const;
-  void restore(Journal& j);
   uint32_t split_edge(uint32_t a, uint32_t b, const Vec3& p);
   template <class Op>
   bool improving(const std::vector<uint32_t>& verts, Op op);
@@ -146,6 +169,21 @@ class Collapser {
   std::vector<uint32_t> edited_;  // at each vertex: the last small-angle round that changed a tet there
   uint32_t edit_round_ = 0;
   std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> queue_;
+  std::vector<Journal*> open_;     // the edits that may still be undone, outermost first
+  std::vector<uint32_t> pending_;  // vertices whose short edges wait for commit()
+  int defer_ = 0;                  // collapses after flips under way (collapse_unblock.cpp)
+};
+
+// What an edit may overwrite, saved before it (Collapser::save,
+// collapse_journal.cpp): the tets and outer faces at the vertices it touches,
+// those vertices' lists, and the arrays' sizes (a split or a flip appends).
+struct Collapser::Journal {
+  size_t positions = 0, tets = 0, labels = 0, outer = 0, pending = 0;
+  CollapseResult result;
+  std::vector<std::pair<uint32_t, std::array<uint32_t, 4>>> tet;
+  std::vector<std::pair<uint32_t, char>> dead;
+  std::vector<std::pair<uint32_t, Outer>> outer_face;
+  std::vector<std::pair<uint32_t, std::vector<uint32_t>>> star, outers;
 };
 
 }  // namespace volseg::tet_edit::detail

@@ -1,0 +1,99 @@
+// Edge removal, the n-to-2n-4 flip (tet_edit/flips.h): the n tets around an
+// interior edge ab of one region become a fan from a and a fan from b over a
+// triangulation of the edge's ring, chosen by Shewchuk's dynamic program
+// (the triangulation whose worst tet is best; "Two Discrete Optimization
+// Algorithms for the Topological Improvement of Tetrahedral Meshes", 2002).
+// n = 3 is the 3-2 flip, n = 4 the 4-4 flip. Part of the Collapser.
+#include <algorithm>
+#include <limits>
+
+#include "tet_edit/collapser.h"
+
+namespace volseg::tet_edit::detail {
+
+namespace {
+
+// Larger rings are left: the program is cubic, and a ring of 10 makes 16 tets.
+constexpr size_t kMaxRing = 10;
+
+// (p, q) with (a, b, p, q) an even permutation of tt (so as positive).
+std::array<uint32_t, 2> ring_pair(const std::array<uint32_t, 4>& tt, uint32_t a, uint32_t b) {
+  std::array<uint32_t, 3> f;  // (a, f0, f1, f2) even
+  if (tt[0] == a) f = {tt[1], tt[2], tt[3]};
+  else if (tt[1] == a) f = {tt[0], tt[3], tt[2]};
+  else if (tt[2] == a) f = {tt[3], tt[0], tt[1]};
+  else f = {tt[2], tt[1], tt[0]};
+  if (f[0] == b) return {f[1], f[2]};
+  if (f[1] == b) return {f[2], f[0]};
+  return {f[0], f[1]};
+}
+
+}  // namespace
+
+// The tets at edge ab and its ring r0 .. r(n-1), each (a, b, ri, ri+1)
+// positive; false unless the ring is closed (ab interior) and 3 ≤ n ≤ kMaxRing.
+bool Collapser::edge_ring(uint32_t a, uint32_t b, std::vector<uint32_t>& ring, std::vector<uint32_t>& tets) const {
+  tets.clear(), ring.clear();
+  std::vector<std::array<uint32_t, 2>> pairs;
+  for (uint32_t t : star_[a])
+    if (has(m_.tets[t], b)) tets.push_back(t), pairs.push_back(ring_pair(m_.tets[t], a, b));
+  const size_t n = tets.size();
+  if (n < 3 || n > kMaxRing) return false;
+  std::vector<uint32_t> order{0};  // the tets in ring order
+  std::vector<char> used(n, 0);
+  used[0] = 1;
+  ring.push_back(pairs[0][0]);
+  while (ring.size() < n) {
+    const uint32_t at = pairs[order.back()][1];
+    size_t next = n;
+    for (size_t i = 0; i < n; ++i)
+      if (!used[i] && pairs[i][0] == at) next = i;
+    if (next == n) return false;
+    used[next] = 1, order.push_back(static_cast<uint32_t>(next)), ring.push_back(at);
+  }
+  if (pairs[order.back()][1] != ring[0]) return false;
+  for (size_t i = 0; i < n; ++i) order[i] = tets[order[i]];
+  tets = order;
+  return true;
+}
+
+// The program over the ring's sub-polygons: best[i][j], the best worst tet
+// of the two fans over a triangulation of ri .. rj (i < j), with the apex k
+// chosen for the triangle on ri rj. Triangle (i, k, j) gives the tets
+// (a, ri, rk, rj) and (b, ri, rj, rk).
+bool Collapser::remove_edge(uint32_t a, uint32_t b) {
+  std::vector<uint32_t> r, tets;
+  if (!edge_ring(a, b, r, tets)) return false;
+  const size_t n = r.size();
+  const double inf = std::numeric_limits<double>::infinity();
+  std::vector<std::vector<double>> best(n, std::vector<double>(n, inf));
+  std::vector<std::vector<size_t>> apex(n, std::vector<size_t>(n, 0));
+  for (size_t span = 2; span < n; ++span)
+    for (size_t i = 0; i + span < n; ++i) {
+      const size_t j = i + span;
+      best[i][j] = -inf;
+      for (size_t k = i + 1; k < j; ++k) {
+        const double q = std::min({best[i][k], best[k][j], quality({a, r[i], r[k], r[j]}),
+                                   quality({b, r[i], r[j], r[k]})});
+        if (q > best[i][j]) best[i][j] = q, apex[i][j] = k;
+      }
+    }
+  if (!(best[0][n - 1] > 0)) return false;
+  std::vector<std::array<uint32_t, 4>> fresh;
+  std::vector<std::array<size_t, 2>> todo{{0, n - 1}};
+  while (!todo.empty()) {
+    const auto [i, j] = todo.back();
+    todo.pop_back();
+    if (j < i + 2) continue;
+    const size_t k = apex[i][j];
+    // A diagonal of the ring already an edge elsewhere (or the 3-2 flip's
+    // face already a face) would make the mesh non-manifold.
+    if ((j - i < n - 1 && edge_exists(r[i], r[j])) || (n == 3 && face_exists(r[0], r[1], r[2]))) return false;
+    fresh.push_back({a, r[i], r[k], r[j]});
+    fresh.push_back({b, r[i], r[j], r[k]});
+    todo.push_back({i, k}), todo.push_back({k, j});
+  }
+  return replace_tets(tets, fresh);
+}
+
+}  // namespace volseg::tet_edit::detail

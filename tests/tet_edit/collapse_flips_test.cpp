@@ -1,0 +1,90 @@
+// The collapse step with flips (tet_edit/collapse.h, CollapseOptions::flips):
+// collapses refused because they would turn tets over are made after flips
+// inside one region, with every rule of a collapse kept; and the queue of
+// short edges tries only edges that are short now.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "detail/rebuild_parts.h"
+#include "extract/internal.h"
+#include "stage4_cases.h"
+#include "tet_edit/collapse.h"
+#include "tet_edit/collapser.h"
+#include "tet_edit/slanted_cuts.h"
+
+namespace volseg {
+namespace {
+
+using namespace test;  // NOLINT: the shared cases
+
+struct Outcome {
+  size_t refused = 0, unblocked = 0, flips = 0, small_left = 0, invalid = 0;
+};
+
+// The step on the slanted-cut boxes (small-angle pass on), flips on or off;
+// every part rebuilt and checked a valid single-label solid.
+Outcome run_cases(bool flips) {
+  Outcome out;
+  for (double offset : {1e-3, 3e-4, 1e-4, 1e-5}) {
+    Case c = box_with_slanted_cuts(offset);
+    const double volume0 = total_volume(c.tets);
+    Context ctx;
+    tet_edit::CollapseOptions co;
+    co.min_edge_rel = 0.025;
+    co.flips = flips;
+    auto r = tet_edit::collapse_short_edges(c.tets, c.region, co, ctx);
+    EXPECT_TRUE(r.ok()) << r.error().to_string();
+    if (!r.ok()) continue;
+    out.refused += r->refused, out.unblocked += r->unblocked, out.flips += r->flips;
+    out.small_left += r->small_angle_left;
+    for (size_t t = 0; t < c.tets.num_tets(); ++t) EXPECT_GT(tet_volume(c.tets, t), 0);
+    EXPECT_NEAR(total_volume(c.tets), volume0, 1e-9 * volume0);
+    auto parts = detail::rebuild_parts(c.tets, c.region, c.region_label, ctx);
+    EXPECT_TRUE(parts.ok()) << parts.error().to_string();
+    if (!parts.ok()) continue;
+    c.parts = std::move(*parts);
+    PartSetCheck chk = check_partset(c.parts, c.tets, c.input);
+    out.invalid += !chk.ok();
+    EXPECT_TRUE(chk.ok()) << chk.message;
+  }
+  return out;
+}
+
+TEST(TetEditCollapseFlips, FlipsUnblockCollapsesAndKeepThePartsValid) {
+  const Outcome off = run_cases(false), on = run_cases(true);
+  std::printf("[ measure ] short edges refused %zu without flips, %zu with (%zu collapses after %zu flips); "
+              "small-angle part faces left %zu, %zu\n",
+              off.refused, on.refused, on.unblocked, on.flips, off.small_left, on.small_left);
+  EXPECT_EQ(off.unblocked, 0u);
+  EXPECT_GT(on.unblocked, 0u);
+  EXPECT_GE(on.flips, on.unblocked);
+  EXPECT_LT(on.refused, off.refused);
+  EXPECT_EQ(on.invalid, 0u);
+}
+
+// A queued edge that is no longer short (here: the mesh scaled after the
+// queue was filled; in the step, a vertex id an undone edit queued and a
+// later split reused) is not tried.
+TEST(TetEditCollapseFlips, StaleQueueEntriesAreNotTried) {
+  for (double scale : {1.0, 2.0}) {
+    Case c = box_case(3, 3, 3, {1, 1, 1}, {0, 0, 0}, [](const Vec3&) { return 0u; }, {0});
+    tet_edit::CollapseOptions co;
+    co.min_edge_mm = 1.1;  // the unit edges
+    co.min_angle_deg = 0;
+    tet_edit::detail::Collapser k(c.tets, c.region, co, nullptr);
+    for (Vec3& p : c.tets.positions)
+      for (double& x : p) x *= scale;
+    Context ctx;
+    ASSERT_TRUE(k.drain(ctx).ok());
+    if (scale == 1.0) {
+      EXPECT_GT(k.result.short_edges, 0u);
+    } else {
+      EXPECT_EQ(k.result.short_edges, 0u);
+      EXPECT_EQ(k.result.collapsed, 0u);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace volseg

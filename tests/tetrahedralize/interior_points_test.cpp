@@ -183,6 +183,8 @@ TEST(KeptFill, PinPlateGetsTheAskedSize) {
     EXPECT_EQ(d->stats.tetgen_boundary, "keep") << d->stats.tetgen_choice_reason;
     EXPECT_GT(d->stats.interior_points, 0u) << d->stats.interior_points_reason;
     EXPECT_NE(d->stats.interior_points_reason.find("points inserted"), std::string::npos);
+    for (const std::string& w : ctx.warnings())  // a fill that worked is no warning
+      EXPECT_EQ(w.find("points inserted"), std::string::npos) << w;
     const double n = static_cast<double>(d->tets.num_tets());
     EXPECT_GE(n, (1 - kCountTolerance) * static_cast<double>(o.target_tets))
         << d->stats.tetgen_switches;

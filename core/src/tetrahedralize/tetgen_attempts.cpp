@@ -327,6 +327,26 @@ class Planner {
     req.timeout_s = 15 + 10 * req.expected_seconds;  // automatic: recalibrate() runs only then
     auto filled = detail::run_tetgen_raw(surface_, req, ctx_);
     ++stats_.tetgen_attempts;
+    const std::string why = fill_summary(n, aim, point_seconds);
+    if (!filled.ok()) {
+      stats_.discarded_seconds += seconds_since(t0);
+      stats_.interior_points_reason = why + "; TetGen failed: " + filled.error().message;
+      ctx_.warn("discretize: " + stats_.interior_points_reason + "; keeping the mesh before");
+      return;
+    }
+    stats_.interior_points = points_.count();
+    // Not a warning: filling a kept mesh is the normal way to its size. The
+    // reason stays in report.json (tetgen_choice.interior_points_reason).
+    stats_.interior_points_reason = why + ": " + std::to_string(tets_of(*filled)) + " tets";
+    filled->seconds += out->seconds;  // TetGen's time is that of every step
+    record(next, req);
+    last_ = next;
+    stats_.recalibrated = true;
+    out = std::move(filled);
+  }
+
+  // What fill_kept did, for report.json: the first mesh, the points and why.
+  std::string fill_summary(double n, double aim, double point_seconds) const {
     char why[320];
     std::snprintf(why, sizeof why,
                   "-%s made %llu tets, kept: %zu points inserted (-ri), about %.3g tets each for "
@@ -335,20 +355,7 @@ class Planner {
                   stats_.tetgen_switches.c_str(), static_cast<unsigned long long>(n), points_.count(),
                   kTetsPerPoint, static_cast<unsigned long long>(aim), points_.spacing_mm,
                   points_.clearance_mm, point_seconds);
-    if (!filled.ok()) {
-      stats_.discarded_seconds += seconds_since(t0);
-      stats_.interior_points_reason = std::string(why) + "; TetGen failed: " + filled.error().message;
-      ctx_.warn("discretize: " + stats_.interior_points_reason + "; keeping the mesh before");
-      return;
-    }
-    stats_.interior_points = points_.count();
-    stats_.interior_points_reason = std::string(why) + ": " + std::to_string(tets_of(*filled)) + " tets";
-    ctx_.warn("discretize: " + stats_.interior_points_reason);
-    filled->seconds += out->seconds;  // TetGen's time is that of every step
-    record(next, req);
-    last_ = next;
-    stats_.recalibrated = true;
-    out = std::move(filled);
+    return why;
   }
 
   void warn_about_count(size_t tets) {

@@ -21,6 +21,7 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
   star_.resize(m.positions.size());
   outers_.resize(m.positions.size());
   edited_.assign(m.positions.size(), 0);
+  stamp_.assign(m.positions.size(), 0);
   dead_.assign(m.tets.size(), 0);
   std::vector<uint32_t> degree(m.positions.size(), 0);  // reserved: no regrowth
   for (const auto& t : m.tets)
@@ -364,7 +365,8 @@ Status Collapser::drain(Context& ctx) {
     queue_.pop();
     if (!is_queued_edge(e)) continue;  // gone with an earlier collapse, or stale
     ++result.short_edges;
-    if (!try_collapse(e.a, e.b) && !try_collapse(e.b, e.a) && o_.flips && !try_unblocked(e.a, e.b))
+    if (!try_collapse(e.a, e.b) && !try_collapse(e.b, e.a) && o_.flips && e.length < o_.min_edge_mm &&
+        !try_unblocked(e.a, e.b))
       try_unblocked(e.b, e.a);
   }
   return {};

@@ -31,6 +31,13 @@
 //     collapsed onto the corner: the edge's tets are re-cut through the corner
 //     (an edge flip; on the outer surface only inside one input triangle);
 //   - a collapse of one of the face's edges, shortest first, either way.
+// A collapse that only the positive-and-not-flat rule refuses, because up
+// to four tets at a would turn over or flatten, is tried again after flips
+// inside one region (tet_edit/flips.h) at those tets: the 2-3 flip of the
+// face opposite a, the removal of that face's edges or of a's edges to it,
+// each kept only when fewer tets block; the collapse is then made under
+// every rule above, or all of it undone (collapse_unblock.cpp). A flip keeps
+// every part face, so the rules hold for the flips too.
 // Tets with both ends go; the others have a replaced by b. Positions are not
 // compacted (a removed vertex stays, unused); tets, tet_region, tet_labels
 // and the boundary records are, and neighbours are rebuilt.

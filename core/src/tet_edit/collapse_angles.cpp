@@ -119,6 +119,7 @@ uint32_t Collapser::split_edge(uint32_t a, uint32_t b, const Vec3& p) {
   const uint32_t s = static_cast<uint32_t>(m_.positions.size());
   m_.positions.push_back(p);
   edited_.push_back(edit_round_);
+  stamp_.push_back(++changes_);
   star_.emplace_back();
   outers_.emplace_back();
   auto drop = [](std::vector<uint32_t>& list, uint32_t x) {

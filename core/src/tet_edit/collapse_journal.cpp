@@ -43,6 +43,16 @@ void Collapser::capture(const std::vector<uint32_t>& verts) {
   for (Journal* j : open_) extend(*j, verts);
 }
 
+// What a flip changes, for every open journal: the tet lists at its
+// vertices and whether its old tets are alive (it writes no tet, and
+// appends the new ones).
+void Collapser::capture_flip(const std::vector<uint32_t>& verts, const std::vector<uint32_t>& old) {
+  for (Journal* j : open_) {
+    for (uint32_t v : verts) j->star.emplace_back(v, star_[v]);
+    for (uint32_t t : old) j->dead.emplace_back(t, dead_[t]);
+  }
+}
+
 void Collapser::restore(Journal& j) {
   auto back = [](auto& entries, auto write) {
     for (auto it = entries.rbegin(); it != entries.rend(); ++it) write(*it);
@@ -53,7 +63,7 @@ void Collapser::restore(Journal& j) {
   back(j.star, [&](auto& e) { star_[e.first] = e.second; });
   back(j.outers, [&](auto& e) { outers_[e.first] = e.second; });
   m_.positions.resize(j.positions), star_.resize(j.positions), outers_.resize(j.positions);
-  edited_.resize(j.positions);
+  edited_.resize(j.positions), stamp_.resize(j.positions);
   m_.tets.resize(j.tets), region_.resize(j.tets), dead_.resize(j.tets);
   m_.tet_labels.resize(j.labels);
   outer_.resize(j.outer);
@@ -69,8 +79,9 @@ void Collapser::restore(Journal& j) {
 // worth a retry once the round has changed the mesh; the queue checks that
 // an entry's edge is short now, as a split can reuse a vertex id.)
 void Collapser::changed_at(uint32_t v) {
+  ++changes_;
   for (uint32_t t : star_[v])
-    for (uint32_t w : m_.tets[t]) edited_[w] = edit_round_;
+    for (uint32_t w : m_.tets[t]) edited_[w] = edit_round_, stamp_[w] = changes_;
   if (defer_ == 0)
     for (uint32_t t : star_[v]) push_short_edges_of(t);
   else

@@ -29,6 +29,22 @@ std::vector<uint32_t> Collapser::blockers(uint32_t a, uint32_t b) const {
   return out;
 }
 
+// Fewer than `count` tets block.
+bool Collapser::fewer_blockers(uint32_t a, uint32_t b, size_t count) const {
+  size_t n = 0;
+  for (uint32_t t : star_[a])
+    if (!has(m_.tets[t], b) && !moved_ok(t, a, b) && ++n >= count) return false;
+  return true;
+}
+
+// The latest change at a vertex of a tet at a.
+uint64_t Collapser::last_change_at(uint32_t a) const {
+  uint64_t last = 0;
+  for (uint32_t t : star_[a])
+    for (uint32_t w : m_.tets[t]) last = std::max(last, stamp_[w]);
+  return last;
+}
+
 // The first flip at a blocker (a, p, q, r) that leaves fewer than `count`
 // blockers: the 2-3 flip of its face pqr, the removal of pq, qr or rp, of
 // ap, aq or ar. Each is undone unless it does.
@@ -36,7 +52,7 @@ bool Collapser::flip_a_blocker(uint32_t a, uint32_t b, size_t count) {
   auto fewer = [&](auto flip) {
     Journal j = save({});
     open_.push_back(&j);
-    const bool made = flip() && blockers(a, b).size() < count;
+    const bool made = flip() && fewer_blockers(a, b, count);
     open_.pop_back();
     if (!made) restore(j);
     return made;
@@ -61,6 +77,9 @@ bool Collapser::try_unblocked(uint32_t a, uint32_t b) {
   if (!outer_stays(a, b)) return false;  // flips move no outer face
   size_t count = blockers(a, b).size();
   if (count == 0 || count > kMaxBlockers) return false;
+  const uint64_t key = uint64_t{a} << 32 | b;
+  if (auto it = unblock_failed_.find(key); it != unblock_failed_.end() && last_change_at(a) <= it->second)
+    return false;  // tried, and nothing changed at a since
   Journal j = save({});
   open_.push_back(&j);
   ++defer_;
@@ -75,6 +94,7 @@ bool Collapser::try_unblocked(uint32_t a, uint32_t b) {
   --defer_;
   if (!made) {
     restore(j);
+    unblock_failed_[key] = changes_;
     return false;
   }
   result.flips += static_cast<size_t>(flips);

@@ -10,6 +10,7 @@
 #include <iterator>
 #include <numbers>
 #include <queue>
+#include <unordered_map>
 #include <vector>
 
 #include "detail/vec3_ops.h"
@@ -121,6 +122,7 @@ class Collapser {
   Journal save(const std::vector<uint32_t>& verts) const;
   void extend(Journal& j, const std::vector<uint32_t>& verts) const;
   void capture(const std::vector<uint32_t>& verts);
+  void capture_flip(const std::vector<uint32_t>& verts, const std::vector<uint32_t>& old);
   void restore(Journal& j);
   void changed_at(uint32_t v);
   void commit();
@@ -133,6 +135,8 @@ class Collapser {
 
   // collapse_unblock.cpp: a refused collapse made after flips.
   std::vector<uint32_t> blockers(uint32_t a, uint32_t b) const;
+  bool fewer_blockers(uint32_t a, uint32_t b, size_t count) const;
+  uint64_t last_change_at(uint32_t a) const;
   bool flip_a_blocker(uint32_t a, uint32_t b, size_t count);
   bool try_unblocked(uint32_t a, uint32_t b);
   bool collapse_edge(uint32_t a, uint32_t b);
@@ -172,6 +176,12 @@ class Collapser {
   std::vector<Journal*> open_;     // the edits that may still be undone, outermost first
   std::vector<uint32_t> pending_;  // vertices whose short edges wait for commit()
   int defer_ = 0;                  // collapses after flips under way (collapse_unblock.cpp)
+  // Each vertex's count of changes when a tet at it last changed, and each
+  // collapse after flips that failed with the count then: it is not tried
+  // again until a tet at its vertex changes.
+  uint64_t changes_ = 0;
+  std::vector<uint64_t> stamp_;
+  std::unordered_map<uint64_t, uint64_t> unblock_failed_;
 };
 
 // What an edit may overwrite, saved before it (Collapser::save,

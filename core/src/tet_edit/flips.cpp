@@ -57,7 +57,7 @@ bool Collapser::replace_tets(const std::vector<uint32_t>& old, const std::vector
   }
   std::sort(verts.begin(), verts.end());
   verts.erase(std::unique(verts.begin(), verts.end()), verts.end());
-  capture(verts);
+  capture_flip(verts, old);
   for (uint32_t t : old) {
     dead_[t] = 1;
     for (uint32_t w : m_.tets[t]) star_[w].erase(std::remove(star_[w].begin(), star_[w].end(), t), star_[w].end());

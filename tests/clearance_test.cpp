@@ -43,6 +43,18 @@ std::vector<uint32_t> interface_only(const Part& p) {
   return out;
 }
 
+// Vertices on a face that has a corner on an outer face (the seam's ring).
+std::vector<char> next_to_seam(const Part& p) {
+  std::vector<char> outer(p.mesh.positions.size(), 0), ring(p.mesh.positions.size(), 0);
+  for (size_t f = 0; f < p.mesh.triangles.size(); ++f)
+    if (p.face_neighbor[f] < 0)
+      for (uint32_t v : p.mesh.triangles[f]) outer[v] = 1;
+  for (const Tri& t : p.mesh.triangles)
+    if (outer[t[0]] || outer[t[1]] || outer[t[2]])
+      for (uint32_t v : t) ring[v] = 1;
+  return ring;
+}
+
 double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   return v.empty() ? 0 : v[v.size() / 2];
@@ -79,15 +91,23 @@ TEST(Clearance, GapBetweenNeighboursIsTheClearance) {
         }
     EXPECT_GT(outer, 100u);
     // The gap: exact parts touch, shrunk ones are c apart.
+    // Away from the seam every vertex has a gap; next to it (a face from a
+    // fixed vertex) a move that would make the part meet its own outer
+    // surface is set to 0 (docs/method.md, "The move"): counted as shortened.
+    const std::vector<char> by_seam = next_to_seam(a);
     std::vector<double> gap, touching;
+    size_t closed_by_seam = 0;
     for (uint32_t v : interface_only(a)) {
       gap.push_back(test::surface_distance(b.mesh, a.mesh.positions[v]));
       touching.push_back(test::surface_distance(exact.parts.parts[1 - i].mesh, e.mesh.positions[v]));
+      if (by_seam[v] && gap.back() == 0) ++closed_by_seam;
+      else EXPECT_GT(gap.back(), 0) << "part " << i << " vertex " << v;
     }
     ASSERT_GT(gap.size(), 50u);
     EXPECT_LT(*std::max_element(touching.begin(), touching.end()), 1e-9);
     EXPECT_NEAR(median(gap), c, 0.1 * c) << "part " << i;
-    EXPECT_GT(*std::min_element(gap.begin(), gap.end()), 0) << "part " << i;
+    EXPECT_LE(closed_by_seam, shrunk.clearance.shortened_vertices) << "part " << i;
+    EXPECT_LE(closed_by_seam, gap.size() / 100) << "part " << i;
     // The part's own interface moved by c/2: the lost volume is about that
     // times its interface area.
     const double lost = e.volume_mm3 - signed_volume(a.mesh);

@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 
 #include <boost/multiprecision/cpp_int.hpp>
+#include <tbb/global_control.h>
 
 #include <algorithm>
 #include <atomic>
@@ -12,6 +13,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <string>
 #include <thread>
@@ -355,6 +357,39 @@ TEST(DiscretizeIsolation, InProcessAndIsolatedAgree) {
   EXPECT_EQ(a->stats.tetgen_tets, b->stats.tetgen_tets);
   EXPECT_EQ(a->tets.tets, b->tets.tets);
   EXPECT_EQ(a->tets.positions, b->tets.positions);
+  EXPECT_TRUE(no_children());
+}
+
+// The reply is read from the pipe straight into its arrays and checked in
+// parallel: the same mesh (neighbours and boundary faces too) on one thread
+// and on all, and the neighbours TetGen sent are those build_neighbors finds.
+TEST(DiscretizeIsolation, SameMeshOnOneThreadAndOnAll) {
+  TriMesh surface = fixtures::torus_two_bands(20, 7, 48, 16).mesh;
+  DiscretizeOptions options;
+  options.target_tets = 20'000;
+  options.isolate = true;
+  Context ctx;
+  auto all = discretize(surface, options, ctx);
+  std::optional<Result<Discretization>> one;
+  {
+    tbb::global_control serial(tbb::global_control::max_allowed_parallelism, 1);
+    one.emplace(discretize(surface, options, ctx));
+  }
+  ASSERT_TRUE(all.ok()) << all.error().to_string();
+  ASSERT_TRUE(one->ok()) << one->error().to_string();
+  const TetMesh &a = all->tets, &b = (*one)->tets;
+  EXPECT_EQ(a.tets, b.tets);
+  EXPECT_EQ(a.positions, b.positions);
+  EXPECT_EQ(a.neighbors, b.neighbors);
+  ASSERT_EQ(a.boundary.size(), b.boundary.size());
+  for (size_t i = 0; i < a.boundary.size(); ++i) {
+    EXPECT_EQ(a.boundary[i].tet, b.boundary[i].tet);
+    EXPECT_EQ(a.boundary[i].local, b.boundary[i].local);
+    EXPECT_EQ(a.boundary[i].input_face, b.boundary[i].input_face);
+  }
+  TetMesh rebuilt = a;
+  build_neighbors(rebuilt);
+  EXPECT_EQ(rebuilt.neighbors, a.neighbors);
   EXPECT_TRUE(no_children());
 }
 

@@ -7,9 +7,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <functional>
 #include <string>
 #include <unordered_map>
 #include <utility>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
 
 #include "detail/tetgen_runner.h"
 #include "tet_edit/multilabel_split.h"
@@ -20,6 +25,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 using Tet = std::array<uint32_t, 4>;
+static_assert(sizeof(Tet) == 4 * sizeof(int32_t), "TetGen's tets are copied as they are");
 
 
 double seconds_since(Clock::time_point t0) {
@@ -115,24 +121,40 @@ void link_tet(uint32_t t, const std::vector<Tet>& tets, const Incidence& inc,
   }
 }
 
+// The smallest t < n with bad(t), or n: in parallel, the same index whatever
+// the thread count (the minimum over the blocks).
+template <class Pred>
+size_t first_where(size_t n, const Pred& bad) {
+  return tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, n, 16384), n,
+      [&](const tbb::blocked_range<size_t>& r, size_t first) {
+        for (size_t t = r.begin(); t < r.end() && t < first; ++t)
+          if (bad(t)) return t;
+        return first;
+      },
+      [](size_t a, size_t b) { return std::min(a, b); });
+}
+
 // TetGen's neighbour list, if it matches "neighbour i is across the face
 // opposite corner i" and is symmetric; otherwise false.
 bool neighbors_consistent(const std::vector<Tet>& tets, const std::vector<std::array<int32_t, 4>>& nb) {
   const int32_t n = static_cast<int32_t>(tets.size());
-  for (int32_t t = 0; t < n; ++t) {
+  auto bad = [&](size_t ti) {
+    const int32_t t = static_cast<int32_t>(ti);
     for (int f = 0; f < 4; ++f) {
       int32_t u = nb[t][f];
       if (u == -1) continue;
-      if (u < 0 || u >= n || u == t) return false;
+      if (u < 0 || u >= n || u == t) return true;
       int back = -1;
       for (int g = 0; g < 4; ++g)
         if (nb[u][g] == t) back = g;
-      if (back < 0) return false;
+      if (back < 0) return true;
       for (int k = 0; k < 3; ++k)
-        if (local_index(tets[u], tets[t][kTetFace[f][k]]) < 0) return false;
+        if (local_index(tets[u], tets[t][kTetFace[f][k]]) < 0) return true;
     }
-  }
-  return true;
+    return false;
+  };
+  return first_where(tets.size(), bad) == tets.size();
 }
 
 struct FaceKey {
@@ -183,15 +205,19 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
     if (mesh.positions[v] != surface.positions[v])
       return failed("TetGen moved input vertex " + std::to_string(v));
 
+  auto out_of_range = [&](size_t t) {
+    for (int k = 0; k < 4; ++k)
+      if (raw.tets[4 * t + k] < 0 || static_cast<size_t>(raw.tets[4 * t + k]) >= nv) return true;
+    return false;
+  };
+  if (const size_t t = first_where(nt, out_of_range); t < nt) {
+    int k = 0;
+    while (raw.tets[4 * t + k] >= 0 && static_cast<size_t>(raw.tets[4 * t + k]) < nv) ++k;
+    return make_error(ErrorCode::kInternal, "TetGen tet " + std::to_string(t) + " refers to vertex " +
+                                                std::to_string(raw.tets[4 * t + k]));
+  }
   mesh.tets.resize(nt);
-  for (size_t t = 0; t < nt; ++t)
-    for (int k = 0; k < 4; ++k) {
-      int32_t v = raw.tets[4 * t + k];
-      if (v < 0 || static_cast<size_t>(v) >= nv)
-        return make_error(ErrorCode::kInternal, "TetGen tet " + std::to_string(t) +
-                                                    " refers to vertex " + std::to_string(v));
-      mesh.tets[t][k] = static_cast<uint32_t>(v);
-    }
+  std::memcpy(mesh.tets.data(), raw.tets.data(), nt * sizeof(Tet));  // int32 in range = uint32
   raw.tets = {};
   if (Status c = ctx.check(); !c.ok()) return c.error();
   // TetGen silently merges duplicated points; a surface vertex no tet uses
@@ -226,10 +252,9 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   bool have_nb = raw.neighbors.size() == 4 * nt;
   if (have_nb) {
     mesh.neighbors.resize(nt);
-    for (size_t t = 0; t < nt; ++t) {
-      for (int k = 0; k < 4; ++k) mesh.neighbors[t][k] = raw.neighbors[4 * t + k];
-      if (flip) std::swap(mesh.neighbors[t][2], mesh.neighbors[t][3]);
-    }
+    std::memcpy(mesh.neighbors.data(), raw.neighbors.data(), nt * sizeof(mesh.neighbors[0]));
+    if (flip)
+      for (auto& nbt : mesh.neighbors) std::swap(nbt[2], nbt[3]);
     have_nb = neighbors_consistent(mesh.tets, mesh.neighbors);
   }
   raw.neighbors = {};
@@ -243,9 +268,16 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   // to rounding (volume ~1e-16 of the mean: positive by TetGen's exact
   // predicates, of either sign in floating point). Later stages must cope.
   const double flat_below = 1e-10 * std::abs(total) / 6 / static_cast<double>(nt);
-  size_t flat = 0, first_flat = 0;
-  for (size_t t = 0; t < nt; ++t)
-    if (tet_volume(mesh, t) < flat_below && flat++ == 0) first_flat = t;
+  auto is_flat = [&](size_t t) { return tet_volume(mesh, t) < flat_below; };
+  const size_t first_flat = first_where(nt, is_flat);
+  const size_t flat = first_flat == nt ? 0
+                                       : tbb::parallel_reduce(
+                                             tbb::blocked_range<size_t>(first_flat, nt, 16384), size_t{0},
+                                             [&](const tbb::blocked_range<size_t>& r, size_t c) {
+                                               for (size_t t = r.begin(); t < r.end(); ++t) c += is_flat(t);
+                                               return c;
+                                             },
+                                             std::plus<size_t>());
   if (flat > 0)
     ctx.warn("discretize: TetGen made " + std::to_string(flat) +
              " tets that are flat to rounding (first: tet " + std::to_string(first_flat) + ")");

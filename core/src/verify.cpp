@@ -7,6 +7,8 @@
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <CGAL/box_intersection_d.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <cmath>
@@ -504,10 +506,18 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
   std::string first_failed;
 
   // Per part; parts that are malformed are left out of everything below.
+  // The parts' own checks (in parallel, each into its slot) and the overlap
+  // test (which reads only the set) run side by side on the two cores.
+  pc.input_volume_mm3 = signed_volume(input);
+  pc.parts.resize(np);
+  tbb::parallel_invoke(
+      [&] {
+        tbb::parallel_for(size_t{0}, np, [&](size_t i) { pc.parts[i] = check_part(set.parts[i], options); });
+      },
+      [&] { pc.overlap = check_overlap(set, pc.input_volume_mm3, options); });
   std::vector<char> usable(np, 0);
   for (const Part& p : set.parts) {
-    pc.parts.push_back(check_part(p, options));
-    const PartCheck& c = pc.parts.back();
+    const PartCheck& c = pc.parts[static_cast<size_t>(&p - set.parts.data())];
     bool ok = c.invalid == 0 && p.global_vertex.size() == p.mesh.positions.size() &&
               p.face_neighbor.size() == p.mesh.triangles.size() &&
               p.face_input.size() == p.mesh.triangles.size() && p.index < np &&
@@ -523,7 +533,6 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
     for (size_t i = 0; i < p.global_vertex.size(); ++i)
       if (p.mesh.positions[i] != P[p.global_vertex[i]]) ++pc.stale_positions;
   }
-  pc.input_volume_mm3 = signed_volume(input);
   pc.tet_volume_mm3 = total_volume(tets);
   pc.relative_volume_error = std::fabs(pc.volume_sum_mm3 - pc.input_volume_mm3) /
                              std::max(std::fabs(pc.input_volume_mm3), 1e-300);
@@ -664,8 +673,6 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
                    std::to_string(it == listed.end() ? 0 : it->second) + " of " +
                    std::to_string(n) + " triangles";
   }
-
-  pc.overlap = check_overlap(set, pc.input_volume_mm3, options);
 
   std::ostringstream msg;
   if (pc.failed_parts) {

@@ -219,20 +219,25 @@ Error tetgen_error(int64_t code) {
                         tetgen_error_meaning(static_cast<int>(code)));
 }
 
-Result<TetgenOutput> parse_payload(const WireHeader& h, const char* p) {
-  TetgenOutput out;
-  out.seconds = h.seconds;
-  auto take = [&p](auto& vec, size_t n) {
+// The payload's arrays in the order the child writes them, sized from the
+// header: the reply is read straight into them (no staging buffer and copy).
+struct Segment {
+  char* data;
+  size_t bytes;
+};
+std::vector<Segment> size_output(const WireHeader& h, TetgenOutput& out) {
+  std::vector<Segment> seg;
+  auto add = [&seg](auto& vec, size_t n) {
     vec.resize(n);
-    std::memcpy(vec.data(), p, n * sizeof(vec[0]));
-    p += n * sizeof(vec[0]);
+    if (n) seg.push_back({reinterpret_cast<char*>(vec.data()), n * sizeof(vec[0])});
   };
-  take(out.points, 3 * static_cast<size_t>(h.num_points));
-  take(out.tets, 4 * static_cast<size_t>(h.num_tets));
-  if (h.has_neighbors) take(out.neighbors, 4 * static_cast<size_t>(h.num_tets));
-  take(out.faces, 3 * static_cast<size_t>(h.num_faces));
-  if (h.has_markers) take(out.face_markers, static_cast<size_t>(h.num_faces));
-  return out;
+  out.seconds = h.seconds;
+  add(out.points, 3 * static_cast<size_t>(h.num_points));
+  add(out.tets, 4 * static_cast<size_t>(h.num_tets));
+  if (h.has_neighbors) add(out.neighbors, 4 * static_cast<size_t>(h.num_tets));
+  add(out.faces, 3 * static_cast<size_t>(h.num_faces));
+  if (h.has_markers) add(out.face_markers, static_cast<size_t>(h.num_faces));
+  return seg;
 }
 
 void kill_and_reap(pid_t pid) {
@@ -348,13 +353,16 @@ class Child {
         dst = reinterpret_cast<char*>(&header_) + got_;
         room = sizeof header_ - got_;
       } else {
-        dst = payload_.data() + got_;
-        room = need_ - got_;
+        while (seg_ < segments_.size() && seg_got_ == segments_[seg_].bytes) ++seg_, seg_got_ = 0;
+        if (seg_ == segments_.size()) return {};
+        dst = segments_[seg_].data + seg_got_;
+        room = segments_[seg_].bytes - seg_got_;
       }
       if (room == 0) return {};
       ssize_t n = ::read(fd_, dst, room);
       if (n > 0) {
         got_ += static_cast<size_t>(n);
+        if (have_header_) seg_got_ += static_cast<size_t>(n);
         if (!have_header_ && got_ == sizeof header_) {
           if (Status s = accept_header(); !s.ok()) return s;
         }
@@ -382,7 +390,7 @@ class Child {
     have_header_ = true;
     need_ = payload_bytes(h);
     try {
-      payload_.resize(need_);
+      segments_ = size_output(h, out_);
     } catch (const std::bad_alloc&) {
       return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory receiving TetGen's output");
     }
@@ -425,7 +433,7 @@ class Child {
                                           : std::string("no header")) +
                             ")");
     }
-    return parse_payload(header_, payload_.data());
+    return std::move(out_);
   }
 
   TetgenRequest req_;
@@ -434,7 +442,9 @@ class Child {
   Clock::time_point start_;
   WireHeader header_;
   bool have_header_ = false;
-  std::vector<char> payload_;
+  TetgenOutput out_;                // the payload's arrays, filled by drain()
+  std::vector<Segment> segments_;   // out_'s arrays in the wire's order
+  size_t seg_ = 0, seg_got_ = 0;    // the segment being read, and its bytes read
   size_t got_ = 0;     // bytes of the header, then of the payload
   uint64_t need_ = 0;  // payload bytes once the header is known
   bool eof_ = false, reaped_ = false, complete_ = false;

@@ -1,6 +1,7 @@
 #include "volseg/parts.h"
 
 #include <gtest/gtest.h>
+#include <tbb/global_control.h>
 
 #include <chrono>
 #include <cstdio>
@@ -234,6 +235,30 @@ TEST(PartsTest, RegionIdsWithGapsAndOneRegion) {
   EXPECT_TRUE(whole->interfaces.empty());
   EXPECT_EQ(whole->parts[0].mesh.num_faces(), g.tets.boundary.size());
   EXPECT_NEAR(whole->parts[0].volume_mm3, 27, 1e-9);
+}
+
+// The input check runs over the tets in parallel; the error names the first
+// bad tet, as a scan in tet order would, on one thread and on all.
+TEST(PartsTest, BadTetsNameTheFirstOneOnAnyThreadCount) {
+  TetGrid g = test::make_tet_grid(40, 40, 20);  // 192k tets: many blocks
+  const size_t nt = g.tets.num_tets();
+  ASSERT_GT(nt, 100'000u);
+  std::vector<uint32_t> region(nt, 0);
+  region[nt - 10] = 7;  // a region past region_label
+  region[70'001] = 7;
+  g.tets.neighbors[150'000][2] = static_cast<int32_t>(nt);  // a neighbour out of range
+  for (int threads : {1, 2}) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, threads);
+    Context ctx;
+    auto ps = extract_parts(g.tets, region, {0}, ctx);
+    ASSERT_FALSE(ps.ok());
+    EXPECT_NE(ps.error().message.find("tet 70001 has region 7"), std::string::npos) << ps.error().message;
+  }
+  region.assign(nt, 0);
+  Context ctx;
+  auto ps = extract_parts(g.tets, region, {0}, ctx);
+  ASSERT_FALSE(ps.ok());
+  EXPECT_NE(ps.error().message.find("tet 150000"), std::string::npos) << ps.error().message;
 }
 
 TEST(PartsTest, CoarseInputFacesAreNamed) {

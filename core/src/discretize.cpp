@@ -16,6 +16,7 @@
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_reduce.h>
 
+#include "detail/first_where.h"
 #include "detail/tetgen_runner.h"
 #include "tet_edit/multilabel_split.h"
 #include "tetrahedralize/tetgen_attempts.h"
@@ -121,20 +122,6 @@ void link_tet(uint32_t t, const std::vector<Tet>& tets, const Incidence& inc,
   }
 }
 
-// The smallest t < n with bad(t), or n: in parallel, the same index whatever
-// the thread count (the minimum over the blocks).
-template <class Pred>
-size_t first_where(size_t n, const Pred& bad) {
-  return tbb::parallel_reduce(
-      tbb::blocked_range<size_t>(0, n, 16384), n,
-      [&](const tbb::blocked_range<size_t>& r, size_t first) {
-        for (size_t t = r.begin(); t < r.end() && t < first; ++t)
-          if (bad(t)) return t;
-        return first;
-      },
-      [](size_t a, size_t b) { return std::min(a, b); });
-}
-
 // TetGen's neighbour list, if it matches "neighbour i is across the face
 // opposite corner i" and is symmetric; otherwise false.
 bool neighbors_consistent(const std::vector<Tet>& tets, const std::vector<std::array<int32_t, 4>>& nb) {
@@ -154,7 +141,7 @@ bool neighbors_consistent(const std::vector<Tet>& tets, const std::vector<std::a
     }
     return false;
   };
-  return first_where(tets.size(), bad) == tets.size();
+  return detail::first_where(tets.size(), bad) == tets.size();
 }
 
 struct FaceKey {
@@ -210,7 +197,7 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
       if (raw.tets[4 * t + k] < 0 || static_cast<size_t>(raw.tets[4 * t + k]) >= nv) return true;
     return false;
   };
-  if (const size_t t = first_where(nt, out_of_range); t < nt) {
+  if (const size_t t = detail::first_where(nt, out_of_range); t < nt) {
     int k = 0;
     while (raw.tets[4 * t + k] >= 0 && static_cast<size_t>(raw.tets[4 * t + k]) < nv) ++k;
     return make_error(ErrorCode::kInternal, "TetGen tet " + std::to_string(t) + " refers to vertex " +
@@ -269,7 +256,7 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   // predicates, of either sign in floating point). Later stages must cope.
   const double flat_below = 1e-10 * std::abs(total) / 6 / static_cast<double>(nt);
   auto is_flat = [&](size_t t) { return tet_volume(mesh, t) < flat_below; };
-  const size_t first_flat = first_where(nt, is_flat);
+  const size_t first_flat = detail::first_where(nt, is_flat);
   const size_t flat = first_flat == nt ? 0
                                        : tbb::parallel_reduce(
                                              tbb::blocked_range<size_t>(first_flat, nt, 16384), size_t{0},

@@ -1,6 +1,7 @@
 #include "volseg/parts.h"
 
 #include "tet_edit/plane_cut.h"
+#include "detail/first_where.h"
 #include "detail/rebuild_parts.h"
 
 #include <algorithm>
@@ -60,7 +61,9 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
                                                 " neighbour entries for " + std::to_string(nt) +
                                                 " tets");
   }
-  for (size_t t = 0; t < nt; ++t) {
+  // Per tet; in parallel, and the first bad tet (the lowest index, whatever
+  // the thread count) is the one described.
+  auto check_tet = [&](size_t t) -> Status {
     if (tet_region[t] >= region_label.size()) {
       return make_error(ErrorCode::kInvalidOption,
                         "tet " + std::to_string(t) + " has region " +
@@ -95,7 +98,10 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
         }
       }
     }
-  }
+    return {};
+  };
+  const size_t first_bad = detail::first_where(nt, [&](size_t t) { return !check_tet(t).ok(); });
+  if (first_bad < nt) return check_tet(first_bad);
   for (size_t i = 0; i < m.boundary.size(); ++i) {
     const BoundaryFace& bf = m.boundary[i];
     if (bf.tet >= nt || bf.local > 3) {

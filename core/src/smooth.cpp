@@ -20,6 +20,7 @@
 #include <unordered_map>
 
 #include "detail/differential_evolution.h"
+#include "detail/first_where.h"
 #include "detail/vec3_ops.h"
 #include "volseg/metrics.h"
 
@@ -196,9 +197,14 @@ Status check_inputs(const TetMesh& tets, const PartSet& ps, const TriMesh& input
   for (size_t v = 0; v < n; ++v)
     for (double c : ps.positions[v])
       if (!std::isfinite(c)) return bad("position " + std::to_string(v) + " is not finite");
-  for (size_t t = 0; t < tets.tets.size(); ++t)
-    for (uint32_t v : tets.tets[t])
-      if (v >= n) return bad("tet " + std::to_string(t) + " refers to vertex " + std::to_string(v));
+  const size_t nt = tets.tets.size();
+  const size_t t_bad = detail::first_where(nt, [&](size_t t) {
+    const auto& q = tets.tets[t];
+    return q[0] >= n || q[1] >= n || q[2] >= n || q[3] >= n;
+  });
+  if (t_bad < nt)
+    for (uint32_t v : tets.tets[t_bad])
+      if (v >= n) return bad("tet " + std::to_string(t_bad) + " refers to vertex " + std::to_string(v));
   for (size_t i = 0; i < tets.boundary.size(); ++i) {
     const BoundaryFace& bf = tets.boundary[i];
     if (bf.tet >= tets.tets.size() || bf.local > 3)
@@ -356,20 +362,23 @@ void Smoother::classify() {
     }
   }
   // Vertices of non-positive tets never move: the tiling argument needs positive tets.
+  // The volumes and exact signs in parallel, the roles they change in tet order.
   vol0_.resize(tets_.tets.size());
-  for (size_t t = 0; t < tets_.tets.size(); ++t) {
+  std::vector<uint8_t> positive(tets_.tets.size());
+  for_each(tets_.tets.size(), [&](size_t t) {
     const auto& q = tets_.tets[t];
     vol0_[t] = dot(sub(pos_[q[1]], pos_[q[0]]), cross(sub(pos_[q[2]], pos_[q[0]]), sub(pos_[q[3]], pos_[q[0]]))) / 6;
-    const bool positive = CGAL::orientation(
-        K::Point_3(pos_[q[0]][0], pos_[q[0]][1], pos_[q[0]][2]),
-        K::Point_3(pos_[q[1]][0], pos_[q[1]][1], pos_[q[1]][2]),
-        K::Point_3(pos_[q[2]][0], pos_[q[2]][1], pos_[q[2]][2]),
-        K::Point_3(pos_[q[3]][0], pos_[q[3]][1], pos_[q[3]][2])) == CGAL::POSITIVE;
-    if (!positive || !(vol0_[t] > 0)) {
-      stats_.degenerate_tets++;
-      for (uint32_t v : q)
-        if (role_[v] != kOuter) role_[v] = kFrozen;
-    }
+    positive[t] = vol0_[t] > 0 &&
+                  CGAL::orientation(K::Point_3(pos_[q[0]][0], pos_[q[0]][1], pos_[q[0]][2]),
+                                    K::Point_3(pos_[q[1]][0], pos_[q[1]][1], pos_[q[1]][2]),
+                                    K::Point_3(pos_[q[2]][0], pos_[q[2]][1], pos_[q[2]][2]),
+                                    K::Point_3(pos_[q[3]][0], pos_[q[3]][1], pos_[q[3]][2])) == CGAL::POSITIVE;
+  });
+  for (size_t t = 0; t < tets_.tets.size(); ++t) {
+    if (positive[t]) continue;
+    stats_.degenerate_tets++;
+    for (uint32_t v : tets_.tets[t])
+      if (role_[v] != kOuter) role_[v] = kFrozen;
   }
   // vertex -> tets
   vt_off_.assign(n + 1, 0);

@@ -6,15 +6,19 @@
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/global_control.h>
+#include <tbb/info.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
 #include <tbb/partitioner.h>
 
 #include <algorithm>
-#include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <mutex>
 #include <string>
 
 namespace volseg::detail {
@@ -52,13 +56,16 @@ struct System {
   bool on_surface(uint32_t v) const { return dir_start[v + 1] > dir_start[v]; }
 };
 
-void star_neighbors(const TetMesh& m, const TetTopology& topo, uint32_t v, std::vector<uint32_t>& out) {
+// v's neighbours through its tets, ascending. mark (#V, per thread) is
+// stamped with v + 1 for the neighbours already taken: each is sorted once,
+// not once per tet it shares with v.
+void star_neighbors(const TetMesh& m, const TetTopology& topo, uint32_t v, std::vector<uint32_t>& mark,
+                    std::vector<uint32_t>& out) {
   out.clear();
   for (uint32_t k = topo.star_start[v]; k < topo.star_start[v + 1]; ++k)
     for (uint32_t w : m.tets[topo.star_tets[k]])
-      if (w != v) out.push_back(w);
+      if (w != v && mark[w] != v + 1) mark[w] = v + 1, out.push_back(w);
   std::sort(out.begin(), out.end());
-  out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
 double weight(const TetMesh& m, HarmonicWeights kind, uint32_t a, uint32_t b) {
@@ -104,10 +111,12 @@ Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicW
   for (uint32_t u = 0; u < S.n; ++u) cap_start[u + 1] = cap_start[u] + 3ull * topo.star_size(S.vertex_of[u]);
   std::vector<uint32_t> nbuf(cap_start.back());
   std::vector<int32_t> ncount(S.n), icount(S.n), scount(S.n);
+  tbb::enumerable_thread_specific<std::vector<uint32_t>> marks([nv] { return std::vector<uint32_t>(nv, 0); });
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, S.n, 1024), [&](const tbb::blocked_range<uint32_t>& range) {
     std::vector<uint32_t> nb;
+    std::vector<uint32_t>& mark = marks.local();
     for (uint32_t u = range.begin(); u != range.end(); ++u) {
-      star_neighbors(m, topo, S.vertex_of[u], nb);
+      star_neighbors(m, topo, S.vertex_of[u], mark, nb);
       std::copy(nb.begin(), nb.end(), nbuf.begin() + static_cast<std::ptrdiff_t>(cap_start[u]));
       ncount[u] = static_cast<int32_t>(nb.size());
       int32_t ni = 1, ns = 0;  // 1: the diagonal
@@ -214,38 +223,20 @@ void matvec(const System& S, const std::vector<double>& x, std::vector<double>& 
       tbb::simple_partitioner());
 }
 
-// Fields solved together: one pass over the matrix serves all of them.
-constexpr size_t kMaxBlock = 8;
-using Sums = std::array<double, kMaxBlock>;
-
-// q_f = S p_f and p_f . q_f for each of the m fields in one pass over the
-// matrix. Each field's arithmetic, its blocks and the order of its sum are
-// those of one field alone (and of dot()), so a field's iterates do not
-// depend on which fields share its pass.
-Sums matvec_dots(const System& S, const double* const* p, double* const* q, size_t m) {
+// q = S p and p . q in one pass: the blocks and the order of dot()'s sum.
+double matvec_dot(const System& S, const std::vector<double>& p, std::vector<double>& q) {
   return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<size_t>(0, S.n, kGrain), Sums{},
-      [&](const tbb::blocked_range<size_t>& r, Sums acc) {
+      tbb::blocked_range<size_t>(0, S.n, kGrain), 0.0,
+      [&](const tbb::blocked_range<size_t>& r, double acc) {
         for (size_t u = r.begin(); u != r.end(); ++u) {
-          double s[kMaxBlock] = {};
-          for (int32_t k = S.row_start[u]; k < S.row_start[u + 1]; ++k) {
-            const double v = S.val[k];
-            const int32_t c = S.col[k];
-            for (size_t f = 0; f < m; ++f) s[f] += v * p[f][c];
-          }
-          for (size_t f = 0; f < m; ++f) {
-            q[f][u] = s[f];
-            acc[f] += p[f][u] * s[f];
-          }
+          double s = 0;
+          for (int32_t k = S.row_start[u]; k < S.row_start[u + 1]; ++k) s += S.val[k] * p[S.col[k]];
+          q[u] = s;
+          acc += p[u] * s;
         }
         return acc;
       },
-      [](const Sums& a, const Sums& b) {
-        Sums c;
-        for (size_t f = 0; f < kMaxBlock; ++f) c[f] = a[f] + b[f];
-        return c;
-      },
-      tbb::simple_partitioner());
+      std::plus<double>(), tbb::simple_partitioner());
 }
 
 // One CG step's updates of x, r and z, with r . z and r . r, in one pass
@@ -253,10 +244,10 @@ Sums matvec_dots(const System& S, const double* const* p, double* const* q, size
 std::pair<double, double> step_and_dots(const System& S, double alpha, const std::vector<double>& p,
                                         const std::vector<double>& q, std::vector<double>& x,
                                         std::vector<double>& r, std::vector<double>& z) {
-  using Pair = std::pair<double, double>;
+  using Sums = std::pair<double, double>;
   return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<size_t>(0, S.n, kGrain), Pair{0.0, 0.0},
-      [&](const tbb::blocked_range<size_t>& rg, Pair acc) {
+      tbb::blocked_range<size_t>(0, S.n, kGrain), Sums{0.0, 0.0},
+      [&](const tbb::blocked_range<size_t>& rg, Sums acc) {
         for (size_t i = rg.begin(); i != rg.end(); ++i) {
           x[i] += alpha * p[i];
           r[i] -= alpha * q[i];
@@ -266,7 +257,7 @@ std::pair<double, double> step_and_dots(const System& S, double alpha, const std
         }
         return acc;
       },
-      [](const Pair& a, const Pair& b) { return Pair{a.first + b.first, a.second + b.second}; },
+      [](const Sums& a, const Sums& b) { return Sums{a.first + b.first, a.second + b.second}; },
       tbb::simple_partitioner());
 }
 
@@ -292,83 +283,48 @@ struct SolveReport {
   double relative_residual = 0;
 };
 
-// One field's CG state.
-struct Cg {
-  uint32_t region = 0;
-  std::vector<double> b, x, r, z, p, q;
-  double bnorm = 0, rz = 0, rnorm = 0;
-  uint32_t it = 0;
-  bool running = false;
-};
-
-void cg_start(const System& S, Cg& c) {
+Status pcg(const System& S, const std::vector<double>& b, std::vector<double>& x, const PartitionOptions& o,
+           uint32_t region, SolveReport& rep, Context& ctx) {
   const size_t n = S.n;
-  c.r.resize(n), c.z.resize(n), c.p.resize(n), c.q.resize(n);
-  c.bnorm = std::sqrt(dot(c.b, c.b));
-  if (c.bnorm == 0) {  // no data of this region next to the interior: the field is 0 there
-    std::fill(c.x.begin(), c.x.end(), 0.0);
-    return;
+  std::vector<double> r(n), z(n), p(n), q(n);
+  const double bnorm = std::sqrt(dot(b, b));
+  if (bnorm == 0) {  // no data of this region next to the interior: the field is 0 there
+    std::fill(x.begin(), x.end(), 0.0);
+    return Status::Ok();
   }
-  matvec(S, c.x, c.q);
+  matvec(S, x, q);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
     for (size_t i = rg.begin(); i != rg.end(); ++i) {
-      c.r[i] = c.b[i] - c.q[i];
-      c.z[i] = S.inv_diag[i] * c.r[i];
-      c.p[i] = c.z[i];
+      r[i] = b[i] - q[i];
+      z[i] = S.inv_diag[i] * r[i];
+      p[i] = z[i];
     }
   });
-  c.rz = dot(c.r, c.z);
-  c.rnorm = std::sqrt(dot(c.r, c.r));
-  c.running = true;
-}
-
-// Jacobi-preconditioned CG for up to kMaxBlock fields at once (each field's
-// x and b set): every field runs until its own residual is below tolerance,
-// with the iterates it would have alone (matvec_dots).
-Status pcg(const System& S, std::vector<Cg>& cgs, const PartitionOptions& o, Context& ctx) {
-  const size_t n = S.n;
-  for (Cg& c : cgs) cg_start(S, c);
-  std::vector<Cg*> live;
-  for (uint32_t round = 0;; ++round) {
-    live.clear();
-    for (Cg& c : cgs) {
-      if (!c.running) continue;
-      if (!(c.rnorm > o.solver_tolerance * c.bnorm)) {
-        c.running = false;
-        continue;
-      }
-      if (c.it >= o.solver_max_iterations) {
-        return make_error(ErrorCode::kPartitionFailed,
-                          "partition: the harmonic field of region " + str(c.region) + " did not converge: residual " +
-                              std::to_string(c.rnorm / c.bnorm) + " after " + str(c.it) + " iterations");
-      }
-      live.push_back(&c);
+  double rz = dot(r, z);
+  double rnorm = std::sqrt(dot(r, r));
+  uint32_t it = 0;
+  while (rnorm > o.solver_tolerance * bnorm) {
+    if (it >= o.solver_max_iterations) {
+      return make_error(ErrorCode::kPartitionFailed,
+                        "partition: the harmonic field of region " + str(region) + " did not converge: residual " +
+                            std::to_string(rnorm / bnorm) + " after " + str(it) + " iterations");
     }
-    if (live.empty()) return Status::Ok();
-    if (round % 16 == 0) {
+    if (it % 16 == 0) {
       if (Status s = ctx.check(); !s) return s;
     }
-    const double* p[kMaxBlock];
-    double* q[kMaxBlock];
-    for (size_t f = 0; f < live.size(); ++f) p[f] = live[f]->p.data(), q[f] = live[f]->q.data();
-    const Sums pq = matvec_dots(S, p, q, live.size());
-    for (size_t f = 0; f < live.size(); ++f) {
-      Cg& c = *live[f];
-      const double alpha = c.rz / pq[f];
-      const auto [rz_new, rr] = step_and_dots(S, alpha, c.p, c.q, c.x, c.r, c.z);
-      c.rnorm = std::sqrt(rr);
-      const double beta = rz_new / c.rz;
-      c.rz = rz_new;
-      tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
-        for (size_t i = rg.begin(); i != rg.end(); ++i) c.p[i] = c.z[i] + beta * c.p[i];
-      });
-      ++c.it;
-    }
+    const double alpha = rz / matvec_dot(S, p, q);
+    const auto [rz_new, rr] = step_and_dots(S, alpha, p, q, x, r, z);
+    rnorm = std::sqrt(rr);
+    const double beta = rz_new / rz;
+    rz = rz_new;
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
+      for (size_t i = rg.begin(); i != rg.end(); ++i) p[i] = z[i] + beta * p[i];
+    });
+    ++it;
   }
-}
-
-SolveReport report_of(const Cg& c) {
-  return {c.bnorm == 0 ? 0u : c.it, c.bnorm == 0 ? 0.0 : c.rnorm / c.bnorm};
+  rep.iterations = it;
+  rep.relative_residual = rnorm / bnorm;
+  return Status::Ok();
 }
 
 using EigenMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
@@ -439,16 +395,8 @@ Result<FieldResult> harmonic_field(const TetMesh& m, const TetTopology& topo, co
   initial_guess(S, region, o.warm_start, x);
   SolveReport rep;
   const auto t0 = Clock::now();
-  Status st;
-  if (solver == FieldSolver::kPcg) {
-    std::vector<Cg> one(1);
-    one[0].region = region, one[0].b = std::move(b), one[0].x = std::move(x);
-    st = pcg(S, one, o, ctx);
-    rep = report_of(one[0]);
-    x = std::move(one[0].x);
-  } else {
-    st = eigen_solve(S, b, x, o, solver, rep, out.factor_seconds);
-  }
+  Status st = solver == FieldSolver::kPcg ? pcg(S, b, x, o, region, rep, ctx)
+                                          : eigen_solve(S, b, x, o, solver, rep, out.factor_seconds);
   if (!st) return st.error();
   out.solve_seconds = seconds_since(t0) - out.factor_seconds;
   out.iterations = rep.iterations;
@@ -494,9 +442,13 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
 
   t0 = Clock::now();
   std::vector<double> best(nt, -1.0), sum(m.positions.size(), 0.0);
-  // Fields in blocks of up to kMaxBlock, solved together (one pass over the
-  // matrix per CG iteration for all of them), merged in region order.
-  std::vector<double> phi;
+  // Fields in batches of the thread count, merged in region order so the
+  // result does not depend on scheduling.
+  const size_t batch = std::max<size_t>(1, static_cast<size_t>(tbb::info::default_concurrency()));
+  std::vector<std::vector<double>> phi(batch);
+  std::vector<Status> status(batch);
+  std::vector<SolveReport> reports(batch);
+  std::atomic<size_t> done{0};
   double solve_s = 0, assign_s = 0;
   auto merge = [&](uint32_t r, const std::vector<double>& f) {
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nt, kGrain), [&](const tbb::blocked_range<uint32_t>& rg) {
@@ -508,31 +460,31 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
       }
     });
   };
-  for (size_t first = 0; first < solved.size(); first += kMaxBlock) {
-    const size_t count = std::min(kMaxBlock, solved.size() - first);
+  for (size_t first = 0; first < solved.size(); first += batch) {
+    const size_t count = std::min(batch, solved.size() - first);
     auto ts = Clock::now();
-    std::vector<Cg> cgs(count);
     tbb::parallel_for(size_t{0}, count, [&](size_t i) {
-      Cg& c = cgs[i];
-      c.region = solved[first + i];
-      rhs(S, c.region, c.b);
-      initial_guess(S, c.region, o.warm_start, c.x);
+      const uint32_t r = solved[first + i];
+      std::vector<double> b, x;
+      rhs(S, r, b);
+      initial_guess(S, r, o.warm_start, x);
+      reports[i] = {};
+      status[i] = pcg(S, b, x, o, r, reports[i], ctx);
+      if (status[i]) scatter(S, r, x, phi[i]);
+      ctx.progress("partition", 0.1 + 0.7 * static_cast<double>(++done) / solved.size());
     });
-    if (Status s = pcg(S, cgs, o, ctx); !s) return s;
-    ctx.progress("partition", 0.1 + 0.7 * static_cast<double>(first + count) / solved.size());
     solve_s += seconds_since(ts);
     ts = Clock::now();
     for (size_t i = 0; i < count; ++i) {
-      const uint32_t r = cgs[i].region;
-      const SolveReport rep = report_of(cgs[i]);
-      st.region_iterations[r] = rep.iterations;
-      st.iterations += rep.iterations;
-      st.max_residual = std::max(st.max_residual, rep.relative_residual);
+      if (!status[i]) return status[i];
+      const uint32_t r = solved[first + i];
+      st.region_iterations[r] = reports[i].iterations;
+      st.iterations += reports[i].iterations;
+      st.max_residual = std::max(st.max_residual, reports[i].relative_residual);
       ++st.fields_solved;
-      scatter(S, r, cgs[i].x, phi);
-      for (size_t v = 0; v < sum.size(); ++v) sum[v] += phi[v];
-      merge(r, phi);
-      if (fields) fields->resize(K), (*fields)[r] = phi;
+      for (size_t v = 0; v < sum.size(); ++v) sum[v] += phi[i][v];
+      merge(r, phi[i]);
+      if (fields) fields->resize(K), (*fields)[r] = phi[i];
     }
     assign_s += seconds_since(ts);
   }

@@ -1,6 +1,7 @@
-// The harmonic proposal solves its fields together (one pass over the matrix
-// per CG iteration for all of them): each field must come out bit for bit as
-// it does solved alone, and nothing may depend on the thread count.
+// The harmonic proposal solves its fields side by side (batches of the thread
+// count, each CG parallel inside, its neighbour lists built in parallel): each
+// field must come out bit for bit as it does solved alone, and nothing may
+// depend on the thread count.
 #include "partition/partition_support.h"
 
 #include <tbb/global_control.h>
@@ -25,8 +26,8 @@ Proposal propose(const Case& c, const detail::TetTopology& topo) {
   return p;
 }
 
-TEST(HarmonicBlock, FieldsSolvedTogetherEqualEachSolvedAlone) {
-  // Six regions: five fields in one block, each converging after its own count.
+TEST(HarmonicProposal, FieldsSideBySideEqualEachSolvedAlone) {
+  // Six regions: five fields, each converging after its own count.
   const Case c = discretized_case(fixtures::cube_six_colors(), 20'000);
   auto topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
   ASSERT_TRUE(topo.ok()) << topo.error().to_string();
@@ -55,7 +56,7 @@ TEST(HarmonicBlock, FieldsSolvedTogetherEqualEachSolvedAlone) {
               }().c_str());
 }
 
-TEST(HarmonicBlock, SameProposalOnOneThreadAndOnAll) {
+TEST(HarmonicProposal, SameProposalOnOneThreadAndOnAll) {
   const Case c = discretized_case(fixtures::torus_two_bands(20, 7, 48, 16), 20'000);
   auto topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
   ASSERT_TRUE(topo.ok()) << topo.error().to_string();

@@ -4,10 +4,12 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -716,35 +718,46 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
   // vertices of that tet are pulled back (halved, then reverted). Only tets
   // around changed vertices are checked again; each vertex changes at most
   // backtracking + 1 times, so this ends, in the state before the call at worst.
-  std::vector<uint32_t> cand;
-  auto gather = [&](const std::vector<uint32_t>& verts) {
-    cand.clear();
-    ++stamp_;
-    for (uint32_t v : verts)
-      for (uint32_t k = vt_off_[v]; k < vt_off_[v + 1]; ++k)
-        if (tet_stamp_[vt_[k]] != stamp_) tet_stamp_[vt_[k]] = stamp_, cand.push_back(vt_[k]);
-    // No sort: the vertices pulled back are sorted below, whatever cand's order.
+  // The tets around verts, each checked once (the first thread to stamp it
+  // checks it), in parallel; bad_tets gets those that fail, in no particular
+  // order: only the set is used (the vertices pulled back are sorted below).
+  std::vector<uint32_t> bad_tets;
+  tbb::enumerable_thread_specific<std::vector<uint32_t>> bad_local;
+  auto check_around = [&](const std::vector<uint32_t>& verts) {
+    const uint32_t st = ++stamp_;
+    for (std::vector<uint32_t>& l : bad_local) l.clear();
+    auto range = [&](size_t b, size_t e) {
+      std::vector<uint32_t>& out = bad_local.local();
+      for (size_t i = b; i < e; ++i)
+        for (uint32_t k = vt_off_[verts[i]]; k < vt_off_[verts[i] + 1]; ++k) {
+          const uint32_t t = vt_[k];
+          if (std::atomic_ref<uint32_t>(tet_stamp_[t]).exchange(st, std::memory_order_relaxed) != st && !tet_ok(t))
+            out.push_back(t);
+        }
+    };
+    if (parallel() && verts.size() > 256)
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, verts.size(), 256),
+                        [&](const tbb::blocked_range<size_t>& r) { range(r.begin(), r.end()); });
+    else
+      range(0, verts.size());
+    bad_tets.clear();
+    for (const std::vector<uint32_t>& l : bad_local) bad_tets.insert(bad_tets.end(), l.begin(), l.end());
   };
-  gather(moved);
-  std::vector<uint8_t> bad;
+  check_around(moved);
   std::vector<uint32_t> changed;
   std::vector<Vec3> trial;
   std::vector<double> trial_d;
   std::vector<uint8_t> trial_exact, trial_ok;
-  while (!cand.empty()) {
+  while (!bad_tets.empty()) {
     if (Status s = ctx_.check(); !s.ok()) {
       for (uint32_t v : moved) move_index_[v] = kNone;
       return s;
     }
-    bad.assign(cand.size(), 0);
-    for_each(cand.size(), [&](size_t k) { bad[k] = !tet_ok(cand[k]); });
     changed.clear();
     ++stamp_;  // marks vertices already pulled back in this round
-    for (size_t k = 0; k < cand.size(); ++k) {
-      if (!bad[k]) continue;
-      for (uint32_t v : tets_.tets[cand[k]])
+    for (uint32_t t : bad_tets)
+      for (uint32_t v : tets_.tets[t])
         if (move_index_[v] != kNone && vertex_stamp_[v] != stamp_) vertex_stamp_[v] = stamp_, changed.push_back(v);
-    }
     if (changed.empty()) break;
     std::sort(changed.begin(), changed.end());
     trial.resize(changed.size());
@@ -770,7 +783,7 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
         count_reject(v, false);
       }
     }
-    gather(changed);
+    check_around(changed);
   }
   for (uint32_t v : moved) {
     const uint32_t k = move_index_[v];

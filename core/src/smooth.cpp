@@ -4,10 +4,12 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <exception>
@@ -20,6 +22,7 @@
 #include <unordered_map>
 
 #include "detail/differential_evolution.h"
+#include "detail/first_where.h"
 #include "detail/vec3_ops.h"
 #include "volseg/metrics.h"
 
@@ -196,9 +199,14 @@ Status check_inputs(const TetMesh& tets, const PartSet& ps, const TriMesh& input
   for (size_t v = 0; v < n; ++v)
     for (double c : ps.positions[v])
       if (!std::isfinite(c)) return bad("position " + std::to_string(v) + " is not finite");
-  for (size_t t = 0; t < tets.tets.size(); ++t)
-    for (uint32_t v : tets.tets[t])
-      if (v >= n) return bad("tet " + std::to_string(t) + " refers to vertex " + std::to_string(v));
+  const size_t nt = tets.tets.size();
+  const size_t t_bad = detail::first_where(nt, [&](size_t t) {
+    const auto& q = tets.tets[t];
+    return q[0] >= n || q[1] >= n || q[2] >= n || q[3] >= n;
+  });
+  if (t_bad < nt)
+    for (uint32_t v : tets.tets[t_bad])
+      if (v >= n) return bad("tet " + std::to_string(t_bad) + " refers to vertex " + std::to_string(v));
   for (size_t i = 0; i < tets.boundary.size(); ++i) {
     const BoundaryFace& bf = tets.boundary[i];
     if (bf.tet >= tets.tets.size() || bf.local > 3)
@@ -356,20 +364,23 @@ void Smoother::classify() {
     }
   }
   // Vertices of non-positive tets never move: the tiling argument needs positive tets.
+  // The volumes and exact signs in parallel, the roles they change in tet order.
   vol0_.resize(tets_.tets.size());
-  for (size_t t = 0; t < tets_.tets.size(); ++t) {
+  std::vector<uint8_t> positive(tets_.tets.size());
+  for_each(tets_.tets.size(), [&](size_t t) {
     const auto& q = tets_.tets[t];
     vol0_[t] = dot(sub(pos_[q[1]], pos_[q[0]]), cross(sub(pos_[q[2]], pos_[q[0]]), sub(pos_[q[3]], pos_[q[0]]))) / 6;
-    const bool positive = CGAL::orientation(
-        K::Point_3(pos_[q[0]][0], pos_[q[0]][1], pos_[q[0]][2]),
-        K::Point_3(pos_[q[1]][0], pos_[q[1]][1], pos_[q[1]][2]),
-        K::Point_3(pos_[q[2]][0], pos_[q[2]][1], pos_[q[2]][2]),
-        K::Point_3(pos_[q[3]][0], pos_[q[3]][1], pos_[q[3]][2])) == CGAL::POSITIVE;
-    if (!positive || !(vol0_[t] > 0)) {
-      stats_.degenerate_tets++;
-      for (uint32_t v : q)
-        if (role_[v] != kOuter) role_[v] = kFrozen;
-    }
+    positive[t] = vol0_[t] > 0 &&
+                  CGAL::orientation(K::Point_3(pos_[q[0]][0], pos_[q[0]][1], pos_[q[0]][2]),
+                                    K::Point_3(pos_[q[1]][0], pos_[q[1]][1], pos_[q[1]][2]),
+                                    K::Point_3(pos_[q[2]][0], pos_[q[2]][1], pos_[q[2]][2]),
+                                    K::Point_3(pos_[q[3]][0], pos_[q[3]][1], pos_[q[3]][2])) == CGAL::POSITIVE;
+  });
+  for (size_t t = 0; t < tets_.tets.size(); ++t) {
+    if (positive[t]) continue;
+    stats_.degenerate_tets++;
+    for (uint32_t v : tets_.tets[t])
+      if (role_[v] != kOuter) role_[v] = kFrozen;
   }
   // vertex -> tets
   vt_off_.assign(n + 1, 0);
@@ -707,35 +718,46 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
   // vertices of that tet are pulled back (halved, then reverted). Only tets
   // around changed vertices are checked again; each vertex changes at most
   // backtracking + 1 times, so this ends, in the state before the call at worst.
-  std::vector<uint32_t> cand;
-  auto gather = [&](const std::vector<uint32_t>& verts) {
-    cand.clear();
-    ++stamp_;
-    for (uint32_t v : verts)
-      for (uint32_t k = vt_off_[v]; k < vt_off_[v + 1]; ++k)
-        if (tet_stamp_[vt_[k]] != stamp_) tet_stamp_[vt_[k]] = stamp_, cand.push_back(vt_[k]);
-    // No sort: the vertices pulled back are sorted below, whatever cand's order.
+  // The tets around verts, each checked once (the first thread to stamp it
+  // checks it), in parallel; bad_tets gets those that fail, in no particular
+  // order: only the set is used (the vertices pulled back are sorted below).
+  std::vector<uint32_t> bad_tets;
+  tbb::enumerable_thread_specific<std::vector<uint32_t>> bad_local;
+  auto check_around = [&](const std::vector<uint32_t>& verts) {
+    const uint32_t st = ++stamp_;
+    for (std::vector<uint32_t>& l : bad_local) l.clear();
+    auto range = [&](size_t b, size_t e) {
+      std::vector<uint32_t>& out = bad_local.local();
+      for (size_t i = b; i < e; ++i)
+        for (uint32_t k = vt_off_[verts[i]]; k < vt_off_[verts[i] + 1]; ++k) {
+          const uint32_t t = vt_[k];
+          if (std::atomic_ref<uint32_t>(tet_stamp_[t]).exchange(st, std::memory_order_relaxed) != st && !tet_ok(t))
+            out.push_back(t);
+        }
+    };
+    if (parallel() && verts.size() > 256)
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, verts.size(), 256),
+                        [&](const tbb::blocked_range<size_t>& r) { range(r.begin(), r.end()); });
+    else
+      range(0, verts.size());
+    bad_tets.clear();
+    for (const std::vector<uint32_t>& l : bad_local) bad_tets.insert(bad_tets.end(), l.begin(), l.end());
   };
-  gather(moved);
-  std::vector<uint8_t> bad;
+  check_around(moved);
   std::vector<uint32_t> changed;
   std::vector<Vec3> trial;
   std::vector<double> trial_d;
   std::vector<uint8_t> trial_exact, trial_ok;
-  while (!cand.empty()) {
+  while (!bad_tets.empty()) {
     if (Status s = ctx_.check(); !s.ok()) {
       for (uint32_t v : moved) move_index_[v] = kNone;
       return s;
     }
-    bad.assign(cand.size(), 0);
-    for_each(cand.size(), [&](size_t k) { bad[k] = !tet_ok(cand[k]); });
     changed.clear();
     ++stamp_;  // marks vertices already pulled back in this round
-    for (size_t k = 0; k < cand.size(); ++k) {
-      if (!bad[k]) continue;
-      for (uint32_t v : tets_.tets[cand[k]])
+    for (uint32_t t : bad_tets)
+      for (uint32_t v : tets_.tets[t])
         if (move_index_[v] != kNone && vertex_stamp_[v] != stamp_) vertex_stamp_[v] = stamp_, changed.push_back(v);
-    }
     if (changed.empty()) break;
     std::sort(changed.begin(), changed.end());
     trial.resize(changed.size());
@@ -761,7 +783,7 @@ Status Smoother::apply(std::vector<Move>& moves, bool thickness) {
         count_reject(v, false);
       }
     }
-    gather(changed);
+    check_around(changed);
   }
   for (uint32_t v : moved) {
     const uint32_t k = move_index_[v];

@@ -6,6 +6,7 @@
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 #include <tbb/blocked_range.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
@@ -55,13 +56,16 @@ struct System {
   bool on_surface(uint32_t v) const { return dir_start[v + 1] > dir_start[v]; }
 };
 
-void star_neighbors(const TetMesh& m, const TetTopology& topo, uint32_t v, std::vector<uint32_t>& out) {
+// v's neighbours through its tets, ascending. mark (#V, per thread) is
+// stamped with v + 1 for the neighbours already taken: each is sorted once,
+// not once per tet it shares with v.
+void star_neighbors(const TetMesh& m, const TetTopology& topo, uint32_t v, std::vector<uint32_t>& mark,
+                    std::vector<uint32_t>& out) {
   out.clear();
   for (uint32_t k = topo.star_start[v]; k < topo.star_start[v + 1]; ++k)
     for (uint32_t w : m.tets[topo.star_tets[k]])
-      if (w != v) out.push_back(w);
+      if (w != v && mark[w] != v + 1) mark[w] = v + 1, out.push_back(w);
   std::sort(out.begin(), out.end());
-  out.erase(std::unique(out.begin(), out.end()), out.end());
 }
 
 double weight(const TetMesh& m, HarmonicWeights kind, uint32_t a, uint32_t b) {
@@ -107,10 +111,12 @@ Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicW
   for (uint32_t u = 0; u < S.n; ++u) cap_start[u + 1] = cap_start[u] + 3ull * topo.star_size(S.vertex_of[u]);
   std::vector<uint32_t> nbuf(cap_start.back());
   std::vector<int32_t> ncount(S.n), icount(S.n), scount(S.n);
+  tbb::enumerable_thread_specific<std::vector<uint32_t>> marks([nv] { return std::vector<uint32_t>(nv, 0); });
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, S.n, 1024), [&](const tbb::blocked_range<uint32_t>& range) {
     std::vector<uint32_t> nb;
+    std::vector<uint32_t>& mark = marks.local();
     for (uint32_t u = range.begin(); u != range.end(); ++u) {
-      star_neighbors(m, topo, S.vertex_of[u], nb);
+      star_neighbors(m, topo, S.vertex_of[u], mark, nb);
       std::copy(nb.begin(), nb.end(), nbuf.begin() + static_cast<std::ptrdiff_t>(cap_start[u]));
       ncount[u] = static_cast<int32_t>(nb.size());
       int32_t ni = 1, ns = 0;  // 1: the diagonal

@@ -9,6 +9,7 @@
 #include <cstdio>
 
 #include "extract/collision.h"
+#include "extract/internal.h"
 #include "plan_check.h"
 #include "stage4_cases.h"
 #include "volseg/extract.h"
@@ -96,6 +97,48 @@ TEST(ExtractSlidingTest, ShrunkPegMovesFreelyUnlessALipCovers) {
       EXPECT_TRUE(chk.ok()) << chk.message;
     }
   }
+}
+
+// The pulls are mean normals: on walls whose areas round differently the
+// pull of a peg in its hole is +z up to 1e-16, and that near-copy must not
+// hide the axis, the one direction that slides on all four walls exactly
+// (the DIP switch's sliders, issue 25).
+TEST(ExtractSlidingTest, AnAxisIsKeptOverAPullThatIsItUpToRounding) {
+  extract::Candidates cand;
+  cand.add_dir({9.74e-17, -1.62e-17, 1});
+  cand.add_dir({0, 0, 1});
+  cand.add_dir({0, 1e-17, 1});  // fewer exact zeros than what is listed: the same one
+  ASSERT_EQ(cand.dirs.size(), 1u);
+  EXPECT_EQ(cand.dirs[0], (Vec3{0, 0, 1}));
+  cand.add_dir({0.6, 0, 0.8});  // a different direction is listed after it
+  EXPECT_EQ(cand.dirs.size(), 2u);
+}
+
+// The peg on a grid whose spacings are not binary fractions: its walls'
+// areas round differently, the pull is off +z by the rounding, and the peg
+// still leaves exactly straight up without a split.
+TEST(ExtractSlidingTest, PegLeavesStraightUpWhenItsPullIsRounded) {
+  const Vec3 h{0.3, 0.7, 0.1 * 3};
+  Case c = carved_case(6, 6, 6, h, {0.1, 0.2, 0.3}, [&](const Vec3& p) {
+    const double x = (p[0] - 0.1) / h[0], y = (p[1] - 0.2) / h[1], z = (p[2] - 0.3) / h[2];
+    return x > 2 && x < 4 && y > 2 && y < 4 && z > 2 ? 1 : 0;
+  }, {0, 1});
+  const uint32_t peg = part_of_region(c, 1);
+  std::vector<char> in_r(c.parts.parts.size(), 1);
+  in_r[peg] = 0;
+  const extract::SharedFaces sf = extract::shared_faces(c.parts, peg, in_r);
+  Vec3 pull = scale(sf.total, -1);
+  ASSERT_TRUE(normalize(pull));
+  EXPECT_GT(pull[2], 1 - 1e-12);
+  EXPECT_NE(pull, (Vec3{0, 0, 1})) << "the case is to round the pull";
+  ExtractionPlan plan = run(c);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_EQ(plan.splits.size(), 0u);
+  ASSERT_EQ(plan.extraction_order.size(), 2u);
+  const uint32_t first = plan.extraction_order[0];
+  const Vec3 up = c.parts.parts[first].region == 1 ? Vec3{0, 0, 1} : Vec3{0, 0, -1};
+  EXPECT_EQ(plan.parts[first].direction, up);
+  expect_plan_holds(c.parts, plan, 0);
 }
 
 }  // namespace

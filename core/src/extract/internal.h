@@ -107,10 +107,19 @@ inline bool valid_solid(const PartCheck& pc) {
 
 struct Candidates {
   std::vector<Vec3> dirs;
+  // A direction within 1e-12 of one listed is the same candidate, except that
+  // the one with more exactly zero coordinates is kept, in the earlier one's
+  // place: a pull that is an axis up to rounding (a slider between walls, its
+  // mean normal 1e-16 off +z) must not hide the axis itself, which slides on
+  // the walls exactly where the pull cuts into them.
   void add_dir(Vec3 v) {
     if (!normalize(v)) return;
-    for (const Vec3& d : dirs)
-      if (dot(d, v) > 1 - 1e-12) return;
+    auto zeros = [](const Vec3& x) { return (x[0] == 0) + (x[1] == 0) + (x[2] == 0); };
+    for (Vec3& d : dirs)
+      if (dot(d, v) > 1 - 1e-12) {
+        if (zeros(v) > zeros(d)) d = v;
+        return;
+      }
     dirs.push_back(v);
   }
 };

@@ -105,6 +105,7 @@ json options_json(const SegmentOptions& o) {
             {"min_piece_volume_mm3", o.extract.min_piece_volume_mm3},
             {"min_piece_fraction", o.extract.min_piece_fraction},
             {"min_piece_thickness_mm", o.extract.min_piece_thickness_mm},
+            {"split_max_thin_fraction", o.extract.split_max_thin_fraction},
             {"plane_trials", o.extract.plane_trials},
             {"peel", o.extract.peel},
             {"straighten", o.extract.straighten},

@@ -26,6 +26,11 @@ struct ExtractOptions {
   double min_piece_volume_mm3 = 1.0;     // pieces smaller than this are not created
   double min_piece_fraction = 0.02;      // nor pieces below this fraction of the split part's volume
   double min_piece_thickness_mm = 1.0;   // nor pieces reaching less than this far from the cut plane
+  double split_max_thin_fraction = 1;    // a chosen split plane leaving more of the part's surface than
+                                         // this in wedges thinner than min_piece_thickness_mm (it meets
+                                         // the surface at grazing angles) is tilted or moved to leave
+                                         // fewer, its pieces leaving as well (1: off, the default; 0.005
+                                         // thickens knot-1.2M but adds splits elsewhere, method-extraction.md)
   int plane_trials = 13;                 // planes tried per split: the paper's, rotated about o_i, offset
                                          // (plus 15 through a tet-scale lock's blocking faces)
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it

@@ -173,6 +173,13 @@ ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, co
 
 // ---- split.cpp
 
+// The part of a surface triangle (corners, their signed distances `side` to
+// a plane with unit normal `plane_normal`) that the plane leaves in a wedge
+// thinner than `wall`: the crossing's length × wall / tan(angle between the
+// plane and the face), the width at most 20 walls (split.cpp's plane choice).
+double thin_wedge_area(const std::array<Vec3, 3>& corner, const double* side, const Vec3& plane_normal,
+                       double wall);
+
 struct SplitAttempt {
   bool done = false;
   std::string reason;

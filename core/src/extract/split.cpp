@@ -13,6 +13,34 @@
 
 namespace volseg::extract {
 
+// The surface a plane leaves in wedges thinner than `wall` (an estimate
+// from the signed distances `side` of the corners, no cut): where the
+// plane crosses a surface face at the angle a from it, the piece on the
+// acute side is thinner than `wall` over a strip wall / tan a wide along
+// the face (at most 20 walls, a plane nearly in the face), so the strip's
+// area is the crossing's length times that width.
+double thin_wedge_area(const std::array<Vec3, 3>& corner, const double* side, const Vec3& plane_normal,
+                       double wall) {
+  Vec3 cross_pts[2];
+  int n = 0;
+  for (int k = 0; k < 3 && n < 2; ++k) {
+    const double a = side[k], b = side[(k + 1) % 3];
+    if ((a < 0 && b > 0) || (a > 0 && b < 0)) {
+      const double t = a / (a - b);
+      cross_pts[n++] = add(corner[k], scale(sub(corner[(k + 1) % 3], corner[k]), t));
+    } else if (a == 0 && b != 0) {
+      cross_pts[n++] = corner[k];
+    }
+  }
+  if (n < 2) return 0;
+  Vec3 fn = cross(sub(corner[1], corner[0]), sub(corner[2], corner[0]));
+  if (!normalize(fn)) return 0;
+  const double c = std::min(1.0, std::fabs(dot(fn, plane_normal)));  // cos of the angle to the face
+  const double sin_a = std::sqrt(std::max(0.0, 1 - c * c));
+  const double width = sin_a * 20 > c ? wall * c / sin_a : 20 * wall;
+  return norm(sub(cross_pts[1], cross_pts[0])) * width;
+}
+
 namespace {
 
 // r_i: two points farthest apart, exact among the extremes along many
@@ -241,6 +269,7 @@ struct Evaluation {
   bool usable = false, pinched = false;
   size_t passing = 0;
   double worst = -3;
+  double thin_fraction = 0;  // of the part's surface, in wedges thinner than min_piece_thickness_mm (estimate)
   std::string reason;
 };
 
@@ -282,6 +311,7 @@ class TrialMesh {
   TetMesh scratch_;
   std::vector<uint32_t> scratch_region_;
   std::vector<double> scratch_volume_;  // once, for every plane's estimate
+  double surface_area_ = 0;              // the part's whole surface, outer and shared
   std::string problem_;
 };
 
@@ -310,6 +340,10 @@ TrialMesh::TrialMesh(const TetMesh& tets, const std::vector<uint32_t>& tet_regio
       const uint32_t across =
           nb < 0 ? kOutside : part_of_region[tet_region[static_cast<size_t>(nb)]];
       scratch_.boundary.push_back({i, static_cast<uint8_t>(f), across, 0});
+      const auto& tt = scratch_.tets[i];
+      const Vec3& v0 = scratch_.positions[tt[kTetFace[f][0]]];
+      surface_area_ += 0.5 * norm(cross(sub(scratch_.positions[tt[kTetFace[f][1]]], v0),
+                                        sub(scratch_.positions[tt[kTetFace[f][2]]], v0)));
     }
 }
 
@@ -404,8 +438,20 @@ Evaluation TrialMesh::estimate(const Plane& plane, bool& exact) const {
   }
   std::vector<std::vector<Vec3>> normals(pcs.pieces.size());
   std::vector<Vec3> sums(pcs.pieces.size(), Vec3{0, 0, 0});
-  // Faces shared with the parts in place, clipped to each side.
+  Vec3 pn = plane.normal;
+  normalize(pn);
+  double thin = 0;
+  // Faces shared with the parts in place, clipped to each side; the thin
+  // wedges on the whole surface.
   for (const BoundaryFace& bf : scratch_.boundary) {
+    if (opt_.split_max_thin_fraction < 1) {
+      const auto& ft = scratch_.tets[bf.tet];
+      std::array<Vec3, 3> corner;
+      double sd[3];
+      for (int k = 0; k < 3; ++k)
+        corner[k] = scratch_.positions[ft[kTetFace[bf.local][k]]], sd[k] = pa.side[ft[kTetFace[bf.local][k]]];
+      thin += thin_wedge_area(corner, sd, pn, opt_.min_piece_thickness_mm);
+    }
     if (!(bf.input_face < in_r_.size() && in_r_[bf.input_face])) continue;
     const auto& tt = scratch_.tets[bf.tet];
     const Vec3& v0 = scratch_.positions[tt[kTetFace[bf.local][0]]];
@@ -426,6 +472,7 @@ Evaluation TrialMesh::estimate(const Plane& plane, bool& exact) const {
   }
   add_plane_faces(pa, grp, plane, normals, sums);
   score(ev, grp, normals, sums);
+  ev.thin_fraction = surface_area_ > 0 ? thin / surface_area_ : 0;
   return ev;
 }
 
@@ -528,6 +575,57 @@ Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& pl
   return out;
 }
 
+// The chosen plane, when it leaves more than split_max_thin_fraction of the
+// part's surface in thin wedges (it meets the surface at grazing angles):
+// the plane tilted by 5°, 10° and 15° either way about two axes in it, and
+// moved by one and two mean edges either way, are estimated; those whose
+// pieces leave at least as well (as many passing, a worst clearance no
+// lower) and that leave at most 0.8 of its wedges are cut, fewest wedges
+// first, and the first with valid pieces replaces it. Off by default
+// (method-extraction.md, "Thin wedges at the split planes").
+Result<Plane> thicken_wedges(const TrialMesh& trial, const Plane& chosen, double mean_edge,
+                             const ExtractOptions& opt, Context& ctx) {
+  if (!(opt.split_max_thin_fraction < 1)) return chosen;
+  bool exact = false;
+  const Evaluation base = trial.estimate(chosen, exact);
+  if (!exact || !base.usable || base.thin_fraction <= opt.split_max_thin_fraction) return chosen;
+  Vec3 n = chosen.normal;
+  normalize(n);
+  Vec3 u = cross(n, std::fabs(n[0]) < 0.6 ? Vec3{1, 0, 0} : Vec3{0, 1, 0});
+  normalize(u);
+  const Vec3 v = cross(n, u);
+  std::vector<Plane> variants;
+  for (const Vec3& axis : {u, v})
+    for (double deg : {5.0, -5.0, 10.0, -10.0, 15.0, -15.0}) {
+      const double a = deg * kPi / 180;
+      Plane p{chosen.anchor, add(scale(n, std::cos(a)), scale(axis, std::sin(a)))};
+      normalize(p.normal);
+      variants.push_back(p);
+    }
+  for (double off : {1.0, -1.0, 2.0, -2.0}) variants.push_back({add(chosen.anchor, scale(n, off * mean_edge)), n});
+  std::vector<Evaluation> est(variants.size());
+  std::vector<char> ok(variants.size(), 0);
+  tbb::parallel_for(size_t(0), variants.size(), [&](size_t i) {
+    bool ex = false;
+    est[i] = trial.estimate(variants[i], ex);
+    ok[i] = ex && est[i].usable && est[i].passing >= base.passing && est[i].worst >= base.worst - 1e-9 &&
+            est[i].thin_fraction <= 0.8 * base.thin_fraction;
+  });
+  std::vector<size_t> order;
+  for (size_t i = 0; i < variants.size(); ++i)
+    if (ok[i]) order.push_back(i);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return est[a].thin_fraction < est[b].thin_fraction; });
+  for (size_t i : order) {
+    if (Status s = ctx.check(); !s) return s.error();
+    Context quiet;
+    auto ev = trial.evaluate(variants[i], quiet);
+    if (!ev.ok()) return ev.error();
+    if (ev->usable) return variants[i];
+  }
+  return chosen;
+}
+
 // Cuts the real mesh with the chosen plane; the pieces become parts (the
 // largest keeps the region) and the part set is rebuilt.
 Status cut_for_real(TetMesh& tets, std::vector<uint32_t>& tet_region,
@@ -619,7 +717,9 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     return out;
   }
   out.record.plane_trial = chosen->trial;
-  if (Status s = cut_for_real(tets, tet_region, region_label, set, part, chosen->plane, tol, opt,
+  auto plane = thicken_wedges(trial, chosen->plane, mean_edge, opt, ctx);
+  if (!plane.ok()) return plane.error();
+  if (Status s = cut_for_real(tets, tet_region, region_label, set, part, *plane, tol, opt,
                               ctx, out.record);
       !s)
     return s.error();

@@ -107,10 +107,19 @@ inline bool valid_solid(const PartCheck& pc) {
 
 struct Candidates {
   std::vector<Vec3> dirs;
+  // A direction within 1e-12 of one listed is the same candidate, except that
+  // the one with more exactly zero coordinates is kept, in the earlier one's
+  // place: a pull that is an axis up to rounding (a slider between walls, its
+  // mean normal 1e-16 off +z) must not hide the axis itself, which slides on
+  // the walls exactly where the pull cuts into them.
   void add_dir(Vec3 v) {
     if (!normalize(v)) return;
-    for (const Vec3& d : dirs)
-      if (dot(d, v) > 1 - 1e-12) return;
+    auto zeros = [](const Vec3& x) { return (x[0] == 0) + (x[1] == 0) + (x[2] == 0); };
+    for (Vec3& d : dirs)
+      if (dot(d, v) > 1 - 1e-12) {
+        if (zeros(v) > zeros(d)) d = v;
+        return;
+      }
     dirs.push_back(v);
   }
 };
@@ -163,6 +172,13 @@ ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, co
                                            PartFacesCache* cache);
 
 // ---- split.cpp
+
+// The part of a surface triangle (corners, their signed distances `side` to
+// a plane with unit normal `plane_normal`) that the plane leaves in a wedge
+// thinner than `wall`: the crossing's length × wall / tan(angle between the
+// plane and the face), the width at most 20 walls (split.cpp's plane choice).
+double thin_wedge_area(const std::array<Vec3, 3>& corner, const double* side, const Vec3& plane_normal,
+                       double wall);
 
 struct SplitAttempt {
   bool done = false;

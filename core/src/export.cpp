@@ -520,6 +520,7 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                     {"join_tets", seg.partition.join_tets},
                     {"manifold_tets", seg.partition.manifold_tets},
                     {"refined_tets", seg.partition.refined_tets},
+                    {"thin_wall_tets", seg.partition.thin_wall_tets},
                     {"solver_iterations", seg.partition.solver_iterations}};
   j["delivery"] = delivery ? delivery_json(*delivery) : json(nullptr);
   j["clearance"] = clearance_json(seg.clearance);

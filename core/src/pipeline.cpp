@@ -82,7 +82,9 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
 
   // Stage 2 (§3.2). May refine boundary tets in place to make every part valid.
   auto part = timed("partition", [&] {
-    return partition(tets, seg.input, seg.regions, options.partition, ctx);
+    PartitionOptions popts = options.partition;
+    popts.min_thickness_mm = options.smooth.min_thickness_mm;  // the thickness step makes what §3.3 keeps
+    return partition(tets, seg.input, seg.regions, popts, ctx);
   });
   if (!part) return part.error();
   seg.partition = part->stats;

@@ -55,6 +55,12 @@ struct PartitionOptions {
   double rbf_offset_mm = 0;      // > 0: the offset in mm instead (the paper's Eq. (6) uses 1 unit)
   double rbf_max_condition = 1e8;  // Eq. (5) 3x3 system above this: centroid fallback (paper)
 
+  // Thickness step (partition/thin_walls.h), after the cleanup: from region r's painted faces at least
+  // this far from r's loops, rays along the inward normal of this length; the tets of other parts they
+  // enter (not forced, not needed by their own part's rays) go to r, and the cleanup runs again.
+  // 0: off. segment() sets it to smooth.min_thickness_mm.
+  double min_thickness_mm = 1.0;
+
   // Cleanup
   uint32_t max_cleanup_rounds = 30;  // rounds of (connectivity, manifold) repair per attempt
   uint32_t max_refine_rounds = 8;    // attempts that split boundary tets for room before failing
@@ -121,6 +127,12 @@ struct PartitionStats {
   uint64_t split_stars = 0;       // stuck vertices whose star was split off the surface
   uint64_t star_split_edges = 0;  // edges bisected for those splits
   uint32_t refine_rounds = 0;     // attempts that needed such refinements
+
+  // Thickness step (PartitionOptions::min_thickness_mm).
+  uint64_t thin_wall_tets = 0;            // tets moved to the region whose paint they were too close to
+  uint64_t thin_wall_ray_tets = 0;        // tets its rays entered, counted per ray
+  uint64_t thin_wall_cleanup_tets = 0;    // tets the cleanup after the step reassigned
+  double thin_wall_seconds = 0;           // the step itself (the cleanup after it is in cleanup_seconds)
 
   std::vector<RegionProposalStats> regions;  // one per region
 };

@@ -11,6 +11,7 @@
 #include "partition/level_set_labels.h"
 #include "partition/rim_refinement.h"
 #include "partition/rbf_proposal.h"
+#include "partition/thin_walls.h"
 #include "partition/vertex_star.h"
 #include "tet_edit/centroid_split.h"
 #include "tet_edit/edge_bisection.h"
@@ -34,6 +35,8 @@ Status check_options(const PartitionOptions& o) {
   if (!(o.level_set_snap_mm >= 0)) return bad("level_set_snap_mm must be non-negative");
   if (!(o.level_set_data_mm >= 0) || !std::isfinite(o.level_set_data_mm))
     return bad("level_set_data_mm must be finite and non-negative");
+  if (!(o.min_thickness_mm >= 0) || !std::isfinite(o.min_thickness_mm))
+    return bad("min_thickness_mm must be finite and non-negative");
   if (o.level_set_rim_levels > 8) return bad("level_set_rim_levels must be at most 8");
   if (o.interface == InterfaceMethod::kLevelSet && o.method != ProposalMethod::kHarmonic)
     return bad("the level-set interface needs the harmonic proposal");
@@ -71,6 +74,49 @@ Status cut_at_level_sets(TetMesh& tets, const AttributedMesh& surface, const Reg
   st.level_set_rounds = ls.rounds;
   count_forced(tets, *topo, st);
   st.level_set_seconds = seconds_since(t0);
+  return Status::Ok();
+}
+
+// The cleanup until the parts are valid, with refinement where no
+// reassignment can work (at most options.max_refine_rounds attempts).
+Status settle(TetMesh& tets, const AttributedMesh& surface, const Regions& regions, const PartitionOptions& options,
+              Result<detail::TetTopology>& topo, Partition& out, detail::CleanupStats& cs, Context& ctx) {
+  PartitionStats& st = out.stats;
+  detail::Stuck stuck;
+  std::vector<std::pair<uint32_t, uint32_t>> split;
+  for (uint32_t attempt = 0;; ++attempt) {
+    Status s = detail::cleanup_partition(tets, *topo, options.max_cleanup_rounds, out.tet_region, cs, stuck, ctx);
+    if (s) break;
+    auto give_up = [&] {
+      Error e = s.error();
+      if (attempt > 0)
+        e.message += " (after " + std::to_string(attempt) + " refinement rounds: " + std::to_string(st.split_stars) +
+                     " stars split, " + std::to_string(st.refined_tets) + " tets split at centroids)";
+      return e;
+    };
+    if (attempt >= options.max_refine_rounds) return give_up();
+    // No reassignment can fix it. At a vertex, forced tets of other regions
+    // block every way through its star: split the star so that it touches
+    // the surface only where the vertex does. Elsewhere (or if the star is
+    // already split), give the cleanup free tets by centroid splits.
+    split.clear();
+    std::sort(stuck.vertices.begin(), stuck.vertices.end());
+    stuck.vertices.erase(std::unique(stuck.vertices.begin(), stuck.vertices.end()), stuck.vertices.end());
+    for (uint32_t v : stuck.vertices) detail::star_split_edges(tets, *topo, v, split);
+    const size_t bisected = split.empty() ? 0 : tet_edit::bisect_all(tets, split, &out.tet_region);
+    if (bisected > 0) {
+      st.split_stars += stuck.vertices.size();
+      st.star_split_edges += bisected;
+    } else {
+      if (stuck.tets.empty()) return give_up();
+      st.refined_tets += tet_edit::split_at_centroids(tets, stuck.tets, out.tet_region);
+    }
+    ++st.refine_rounds;
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    if (!topo.ok()) return topo.error();
+    // Interior edges were split: no tet can have gained a second region's contact.
+    if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: refinement made a conflict");
+  }
   return Status::Ok();
 }
 
@@ -151,40 +197,23 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
 
   t0 = Clock::now();
   detail::CleanupStats cs;
-  detail::Stuck stuck;
-  std::vector<std::pair<uint32_t, uint32_t>> split;
-  for (uint32_t attempt = 0;; ++attempt) {
-    Status s = detail::cleanup_partition(tets, *topo, options.max_cleanup_rounds, out.tet_region, cs, stuck, ctx);
-    if (s) break;
-    auto give_up = [&] {
-      Error e = s.error();
-      if (attempt > 0)
-        e.message += " (after " + std::to_string(attempt) + " refinement rounds: " + std::to_string(st.split_stars) +
-                     " stars split, " + std::to_string(st.refined_tets) + " tets split at centroids)";
-      return e;
-    };
-    if (attempt >= options.max_refine_rounds) return give_up();
-    // No reassignment can fix it. At a vertex, forced tets of other regions
-    // block every way through its star: split the star so that it touches
-    // the surface only where the vertex does. Elsewhere (or if the star is
-    // already split), give the cleanup free tets by centroid splits.
-    split.clear();
-    std::sort(stuck.vertices.begin(), stuck.vertices.end());
-    stuck.vertices.erase(std::unique(stuck.vertices.begin(), stuck.vertices.end()), stuck.vertices.end());
-    for (uint32_t v : stuck.vertices) detail::star_split_edges(tets, *topo, v, split);
-    const size_t bisected = split.empty() ? 0 : tet_edit::bisect_all(tets, split, &out.tet_region);
-    if (bisected > 0) {
-      st.split_stars += stuck.vertices.size();
-      st.star_split_edges += bisected;
-    } else {
-      if (stuck.tets.empty()) return give_up();
-      st.refined_tets += tet_edit::split_at_centroids(tets, stuck.tets, out.tet_region);
+  if (Status s = settle(tets, surface, regions, options, topo, out, cs, ctx); !s) return s.error();
+  if (options.min_thickness_mm > 0 && topo->num_regions > 1) {
+    // The thickness step, then the cleanup again: the moves may leave a
+    // donor disconnected or a vertex non-manifold.
+    const auto t1 = Clock::now();
+    detail::ThinWallStats ts;
+    if (Status s = detail::thicken_thin_walls(tets, *topo, regions, options.min_thickness_mm, out.tet_region, ts, ctx);
+        !s)
+      return s.error();
+    st.thin_wall_tets = ts.moved_tets;
+    st.thin_wall_ray_tets = ts.ray_tets;
+    st.thin_wall_seconds = seconds_since(t1);
+    if (ts.moved_tets > 0) {
+      const uint64_t before = cs.island_tets + cs.join_tets + cs.manifold_tets;
+      if (Status s = settle(tets, surface, regions, options, topo, out, cs, ctx); !s) return s.error();
+      st.thin_wall_cleanup_tets = cs.island_tets + cs.join_tets + cs.manifold_tets - before;
     }
-    ++st.refine_rounds;
-    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
-    if (!topo.ok()) return topo.error();
-    // Interior edges were split: no tet can have gained a second region's contact.
-    if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: refinement made a conflict");
   }
   st.tets = tets.num_tets();
   st.island_tets = cs.island_tets;
@@ -195,7 +224,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
   st.manifold_fixes = cs.manifold_fixes;
   st.initial_nonmanifold_vertices = cs.initial_nonmanifold_vertices;
   st.cleanup_rounds = cs.rounds;
-  st.cleanup_seconds = seconds_since(t0);
+  st.cleanup_seconds = seconds_since(t0) - st.thin_wall_seconds;
   if (options.interface == InterfaceMethod::kLevelSet && options.level_set_rim_levels > 0 &&
       topo->num_regions > 1) {
     st.level_set_rim_edges =

@@ -226,6 +226,10 @@ TEST(Pipeline, ElephantFineMeshIsFreedByCarving) {
   EXPECT_GE(seg.extraction.carved_parts, 1u);
 
   options.extract.carve = false;
+  // Without the partition's thickness step: it moves one tet of this mesh,
+  // and with that tet moved no split of this run uses a plane through a
+  // lock's blocking faces (the property tested here).
+  options.partition.min_thickness_mm = 0;
   Segmentation planes = run(paint(read->mesh, {PaintMethod::kGeodesic, 4}), options);
   expect_valid(planes);
   expect_plan(planes, PlanExpect::kHonest);

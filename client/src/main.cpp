@@ -386,8 +386,8 @@ int main(int argc, char** argv) {
                   "(guarded Laplacian steps, faster) or none")
       ->capture_default_str();
   seg->add_option("--min-thickness", sa.min_thickness,
-                  "Minimum wall thickness in mm: smoothing keeps interfaces this far from the "
-                  "outer surface")
+                  "Minimum wall thickness in mm: the partition grows parts to it under their "
+                  "paint, and smoothing keeps interfaces this far from the outer surface")
       ->check(cli::finite_number())
       ->capture_default_str();
   seg->add_option("--extraction", sa.extraction,

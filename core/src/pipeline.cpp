@@ -83,7 +83,8 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
   // Stage 2 (§3.2). May refine boundary tets in place to make every part valid.
   auto part = timed("partition", [&] {
     PartitionOptions popts = options.partition;
-    popts.min_thickness_mm = options.smooth.min_thickness_mm;  // the thickness step makes what §3.3 keeps
+    // The thickness step makes what §3.3 keeps (0 in options.partition: off).
+    if (popts.min_thickness_mm > 0) popts.min_thickness_mm = options.smooth.min_thickness_mm;
     return partition(tets, seg.input, seg.regions, popts, ctx);
   });
   if (!part) return part.error();

@@ -58,7 +58,7 @@ struct PartitionOptions {
   // Thickness step (partition/thin_walls.h), after the cleanup: from region r's painted faces at least
   // this far from r's loops, rays along the inward normal of this length; the tets of other parts they
   // enter (not forced, not needed by their own part's rays) go to r, and the cleanup runs again.
-  // 0: off. segment() sets it to smooth.min_thickness_mm.
+  // 0: off. segment() replaces a positive value by smooth.min_thickness_mm.
   double min_thickness_mm = 1.0;
 
   // Cleanup

@@ -25,7 +25,7 @@ namespace volseg {
 struct SegmentOptions {
   ValidateOptions validate;
   DiscretizeOptions discretize;
-  PartitionOptions partition;    // its min_thickness_mm follows smooth's (the thickness step)
+  PartitionOptions partition;    // its min_thickness_mm follows smooth's (the thickness step; 0 here: off)
   bool smoothing = true;         // §3.3 interface smoothing (smooth.min_thickness_mm also sets
                                  // the threshold of the wall-thickness measure)
   SmoothOptions smooth;          // its seed is replaced by `seed` below

@@ -260,45 +260,6 @@ TEST(DeliveredCount, SmallKeptMeshRefinedNotRerun) {
   EXPECT_TRUE(no_children());
 }
 
-// A refined (-q) mesh that comes out small (the six-colour cube at radius-
-// edge 2.0: 24,497 tets for 36,363 wanted) is refined in place (-rq with the
-// bound its count implies), not thrown away and rerun; its boundary faces
-// still lie on the input's, each with the label of the face it lies on.
-TEST(DeliveredCount, SmallRefinedMeshRefinedNotRerun) {
-  const AttributedMesh cube = fixtures::cube_six_colors(20, 8);
-  DiscretizeOptions o;
-  o.target_tets = 40'000;
-  o.radius_edge_ratio = 2.0;
-  o.boundary = TetgenBoundary::kRefine;
-  Context ctx;
-  auto d = discretize(cube.mesh, o, ctx);
-  ASSERT_TRUE(d.ok()) << d.error().to_string();
-  EXPECT_TRUE(d->stats.recalibrated);
-  EXPECT_EQ(d->stats.tetgen_switches.rfind("rq2.0000a", 0), 0u) << d->stats.tetgen_switches;
-  EXPECT_EQ(d->stats.tetgen_switches.find('Y'), std::string::npos) << d->stats.tetgen_switches;
-  EXPECT_EQ(d->stats.discarded_seconds, 0);
-  EXPECT_EQ(d->stats.tetgen_attempts, 2);
-  expect_tetgen_count_in_band(d->stats.tetgen_tets, o.target_tets);
-  // Refined boundary: more faces than the input's, the same area.
-  EXPECT_GT(d->tets.boundary.size(), cube.mesh.triangles.size());
-  double area = 0;
-  for (const auto& b : d->tets.boundary) {
-    const auto& t = d->tets.tets[b.tet];
-    const Vec3& p0 = d->tets.positions[t[kTetFace[b.local][0]]];
-    const Vec3& p1 = d->tets.positions[t[kTetFace[b.local][1]]];
-    const Vec3& p2 = d->tets.positions[t[kTetFace[b.local][2]]];
-    const Vec3 e1 = {p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]};
-    const Vec3 e2 = {p2[0] - p0[0], p2[1] - p0[1], p2[2] - p0[2]};
-    const Vec3 c = {e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2],
-                    e1[0] * e2[1] - e1[1] * e2[0]};
-    area += 0.5 * std::sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
-    ASSERT_LT(b.input_face, cube.mesh.face_labels.size());
-    EXPECT_EQ(b.label, cube.mesh.face_labels[b.input_face]);
-  }
-  EXPECT_NEAR(area, 6 * 20.0 * 20.0, 1e-6);
-  EXPECT_TRUE(no_children());
-}
-
 TEST(Race, FirstGoodOutputWinsAndTheOtherIsKilled) {
   const TriMesh cap = fixtures::sphere_with_cap().mesh;
   detail::TetgenRequest slow, quick;

@@ -63,10 +63,7 @@ std::string switches_for(const Attempt& a, double ratio, bool refine = false) {
   char bound[40] = "";
   char quality[24] = "";
   if (a.max_volume > 0) std::snprintf(bound, sizeof bound, "a%.6e", a.max_volume);
-  // A kept mesh is refined by the bound alone (refine_kept below); a refined
-  // (-q) one keeps -q, which -r honours on its boundary faces given back.
-  if (!refine || a.boundary == Boundary::kRefine)
-    std::snprintf(quality, sizeof quality, "q%.4f", ratio);
+  if (!refine) std::snprintf(quality, sizeof quality, "q%.4f", ratio);
   std::snprintf(s, sizeof s, "%s%s%sJnzQ%s", refine ? "r" : "p", quality, bound,
                 a.boundary == Boundary::kKeep ? "Y" : "");
   return s;
@@ -200,11 +197,9 @@ class Planner {
   }
 
   // A count outside the target's range means the model missed this input:
-  // a mesh that is too small is refined in place (kept: fill_kept and
-  // refine_kept; refined: refine_short, at the bound the measured count
-  // implies); one that is too big gets one more run with that bound (same
-  // switches otherwise), as does a refined one whose -rq failed; the first
-  // output is kept if that one fails.
+  // a kept mesh that is too small is refined (refine_kept); otherwise one
+  // more run with the bound the measured count implies (same switches
+  // otherwise); the first output is kept if that one fails.
   void recalibrate(Result<detail::TetgenOutput>& out) {
     const double n1 = static_cast<double>(tets_of(*out));
     if (!needs_rerun(n1)) return;
@@ -221,8 +216,6 @@ class Planner {
         (a1.max_volume > 0 && a2.max_volume > 0 &&
          std::abs(a2.max_volume / a1.max_volume - 1) < 0.05))
       return;  // nothing to gain (e.g. the kept surface alone gives more than asked)
-    if (a1.boundary == Boundary::kRefine && n1 < kRerunUnder * wanted_ && refine_short(out, a2))
-      return;
     const detail::TetgenRequest req = request(a2);
     const auto t0 = Clock::now();
     auto again = detail::run_tetgen_raw(surface_, req, ctx_);
@@ -242,36 +235,6 @@ class Planner {
     record(a2, req);
     last_ = a2;
     out = std::move(again);
-  }
-
-  // A refined (-q) mesh with too few tets: TetGen refines it (-rq, the
-  // smaller bound a2) instead of starting over, so nothing is thrown away.
-  // Measured with TetGen 1.5 at q 1.6 on the raw knot, fandisk and
-  // elephant: within 1-6 % of a fresh run's count at that bound, a smallest
-  // dihedral angle of 3.8-4.1 deg against 2.3-3.3 fresh, in 0.8-0.9 of a
-  // fresh run's time (-ra alone made dihedral angles of 0.06 deg). False
-  // when TetGen fails: the caller then starts over.
-  bool refine_short(Result<detail::TetgenOutput>& out, const Attempt& a2) {
-    detail::TetgenRequest req = request(a2);
-    req.switches = switches_for(a2, o_.radius_edge_ratio, true);
-    req.refine_from = &*out;
-    const auto t0 = Clock::now();
-    auto finer = detail::run_tetgen_raw(surface_, req, ctx_);
-    ++stats_.tetgen_attempts;
-    if (!finer.ok()) {
-      stats_.discarded_seconds += seconds_since(t0);
-      return false;
-    }
-    ctx_.warn("discretize: -" + stats_.tetgen_switches + " made " + std::to_string(tets_of(*out)) +
-              " tets for about " + std::to_string(static_cast<uint64_t>(wanted_)) +
-              " wanted; refined with -" + req.switches + ": " + std::to_string(tets_of(*finer)) +
-              " tets");
-    finer->seconds += out->seconds;  // TetGen's time is that of both steps
-    record(a2, req);
-    last_ = a2;
-    stats_.recalibrated = true;
-    out = std::move(finer);
-    return true;
   }
 
   // The bound for the next refinement of a kept mesh that gave n tets with

@@ -4,11 +4,11 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <queue>
 #include <string>
 #include <utility>
 
 #include "detail/vec3_ops.h"
+#include "partition/surface_graph.h"
 
 namespace volseg::detail {
 namespace {
@@ -37,29 +37,10 @@ Vec3 outward_normal(const TetMesh& m, uint32_t tet, int f) {
 // on a component without loops. A patch's interior vertices are only joined
 // to its own faces, so one search serves every region.
 std::vector<double> loop_distance(const TetMesh& m, const TetTopology& topo) {
-  const uint32_t nv = static_cast<uint32_t>(m.positions.size());
-  std::vector<std::vector<uint32_t>> adj(nv);
-  for (const BoundaryFace& b : m.boundary)
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t u = m.tets[b.tet][kTetFace[b.local][k]], w = m.tets[b.tet][kTetFace[b.local][(k + 1) % 3]];
-      adj[u].push_back(w);
-      adj[w].push_back(u);
-    }
-  std::vector<double> d(nv, kInf);
-  using QE = std::pair<double, uint32_t>;
-  std::priority_queue<QE, std::vector<QE>, std::greater<>> q;
-  for (uint32_t v = 0; v < nv; ++v)
-    if (topo.vertex_region[v] == kLoop) d[v] = 0, q.emplace(0.0, v);
-  while (!q.empty()) {
-    const auto [dv, v] = q.top();
-    q.pop();
-    if (dv > d[v]) continue;
-    for (uint32_t w : adj[v]) {
-      const double nd = dv + norm(sub(m.positions[w], m.positions[v]));
-      if (nd < d[w]) d[w] = nd, q.emplace(nd, w);
-    }
-  }
-  return d;
+  std::vector<uint32_t> loop;
+  for (uint32_t v = 0; v < m.positions.size(); ++v)
+    if (topo.vertex_region[v] == kLoop) loop.push_back(v);
+  return distances(surface_graph(m), loop);
 }
 
 // What the rays found, per tet: whether a ray of its own region entered it,

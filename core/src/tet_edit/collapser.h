@@ -59,6 +59,14 @@ inline bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
   return t[0] == v || t[1] == v || t[2] == v || t[3] == v;
 }
 
+// (x, y, z) with (apex, x, y, z) an even permutation of tt: as positive.
+inline std::array<uint32_t, 3> opposite_face(const std::array<uint32_t, 4>& tt, uint32_t apex) {
+  if (tt[0] == apex) return {tt[1], tt[2], tt[3]};
+  if (tt[1] == apex) return {tt[0], tt[3], tt[2]};
+  if (tt[2] == apex) return {tt[3], tt[0], tt[1]};
+  return {tt[2], tt[1], tt[0]};
+}
+
 // An outer face while the pass runs: its corners (in the tet's order) and record.
 struct Outer {
   std::array<uint32_t, 3> v;

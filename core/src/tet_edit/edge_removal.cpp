@@ -18,11 +18,7 @@ constexpr size_t kMaxRing = 10;
 
 // (p, q) with (a, b, p, q) an even permutation of tt (so as positive).
 std::array<uint32_t, 2> ring_pair(const std::array<uint32_t, 4>& tt, uint32_t a, uint32_t b) {
-  std::array<uint32_t, 3> f;  // (a, f0, f1, f2) even
-  if (tt[0] == a) f = {tt[1], tt[2], tt[3]};
-  else if (tt[1] == a) f = {tt[0], tt[3], tt[2]};
-  else if (tt[2] == a) f = {tt[3], tt[0], tt[1]};
-  else f = {tt[2], tt[1], tt[0]};
+  const std::array<uint32_t, 3> f = opposite_face(tt, a);  // (a, f0, f1, f2) even
   if (f[0] == b) return {f[1], f[2]};
   if (f[1] == b) return {f[2], f[0]};
   return {f[0], f[1]};

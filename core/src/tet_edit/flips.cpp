@@ -74,14 +74,6 @@ bool Collapser::replace_tets(const std::vector<uint32_t>& old, const std::vector
   return true;
 }
 
-// (x, y, z) with (apex, x, y, z) an even permutation of tt: as positive.
-std::array<uint32_t, 3> opposite_face(const std::array<uint32_t, 4>& tt, uint32_t apex) {
-  if (tt[0] == apex) return {tt[1], tt[2], tt[3]};
-  if (tt[1] == apex) return {tt[0], tt[3], tt[2]};
-  if (tt[2] == apex) return {tt[3], tt[0], tt[1]};
-  return {tt[2], tt[1], tt[0]};
-}
-
 // The face of t opposite apex and the tet across it, (apex, x, y, z) and
 // (far, x, y, z), become (apex, far, x, y), (apex, far, y, z), (apex, far, z, x).
 bool Collapser::flip_23(uint32_t t, uint32_t apex) {

@@ -120,11 +120,13 @@ json stage4(const json& report) {
 
 int main(int argc, char** argv) {
   CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
-  std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de", interface = "staircase";
+  std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de", interface = "staircase",
+              thin_walls = "on", flips = "on";
   uint32_t labels = 4;
   uint64_t target_tets = 300'000;
   bool no_baseline = false;
   double min_thickness = 1.0;
+  double min_edge = ExtractOptions{}.collapse_min_edge_mm;
   double radius_edge_ratio = DiscretizeOptions{}.radius_edge_ratio;
   app.add_option("--input", input, "Prepared mesh (bench/inputs/*), or fixture:NAME (sphere-cap, cube, torus, dumbbell)")->required();
   app.add_option("--labels", labels, "Labels to paint (2-6)")->check(CLI::Range(1, 64));
@@ -139,6 +141,12 @@ int main(int argc, char** argv) {
   app.add_option("--smoothing", smoothing, "de, fairing or none")
       ->check(CLI::IsMember({"de", "fairing", "none"}));
   app.add_option("--min-thickness", min_thickness, "Minimum wall thickness, mm");
+  app.add_option("--thin-walls", thin_walls, "The partition's thickness step: on or off (as volseg segment)")
+      ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--min-edge", min_edge, "Collapse edges shorter than this after the plan, mm (0: off)")
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--flips", flips, "Flips for those collapses: on or off (as volseg segment)")
+      ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--name", name, "Run name recorded in the JSON")->required();
   app.add_option("--out", out, "Run JSON to write")->required();
   app.add_option("--parts-dir", parts_dir, "Also write each method's part STLs under DIR/{volseg,baseline}");
@@ -183,6 +191,9 @@ int main(int argc, char** argv) {
   options.smoothing = smoothing != "none";
   options.partition.interface = interface == "level-set" ? InterfaceMethod::kLevelSet : InterfaceMethod::kStaircase;
   if (smoothing == "fairing") options.smooth.method = SmoothMethod::kFairing;
+  set_thin_walls(options, thin_walls == "on");
+  set_min_edge(options, min_edge);
+  options.extract.collapse_flips = flips == "on";
 
   Context ctx;
   // ---- volseg ----

@@ -112,6 +112,11 @@ paths:
           schema:
             type: string
             enum: [harmonic, rbf, PROPOSAL_HARMONIC, PROPOSAL_RBF]
+        - name: partition.thin_walls
+          in: query
+          description: The partition's thickness step, growing each part to the minimum thickness under its paint (CLI --thin-walls on|off; default true).
+          schema:
+            type: boolean
         - name: smoothing.method
           in: query
           description: Interface smoothing (CLI --smoothing).
@@ -136,6 +141,17 @@ paths:
             type: integer
             minimum: 0
             maximum: 10000
+        - name: extraction.min_edge_mm
+          in: query
+          description: After the plan, collapse edges the cuts left shorter than this, in mm (CLI --min-edge; default 0.002; 0 keeps them).
+          schema:
+            type: number
+            minimum: 0
+        - name: extraction.flips
+          in: query
+          description: Let those collapses flip tets inside one part (CLI --flips on|off; default true).
+          schema:
+            type: boolean
         - name: seed
           in: query
           description: Seed of every random choice.
@@ -705,6 +721,34 @@ components:
               enum: [PROPOSAL_UNSPECIFIED, PROPOSAL_HARMONIC, PROPOSAL_RBF]
             rbf_max_points:
               type: integer
+            thin_walls:
+              type: boolean
+        smoothing:
+          type: object
+          properties:
+            method:
+              type: string
+              enum: [SMOOTHING_UNSPECIFIED, SMOOTHING_DE, SMOOTHING_FAIRING, SMOOTHING_NONE]
+            min_thickness_mm:
+              type: number
+              minimum: 0
+        extraction:
+          type: object
+          properties:
+            enabled:
+              type: boolean
+            max_splits:
+              type: integer
+              minimum: 0
+              maximum: 10000
+            min_edge_mm:
+              type: number
+              minimum: 0
+            flips:
+              type: boolean
+        clearance_mm:
+          type: number
+          minimum: 0
         seed:
           $ref: '#/components/schemas/Uint64'
         verify:

@@ -218,6 +218,43 @@ TEST(Cli, ExtractionOffAndBadExtractionOptions) {
   EXPECT_EQ(run("segment " + file + " -o " + (dir / "z").string() + " --extraction maybe").code, 2);
 }
 
+// The partition's thickness step and the collapse's flips, each switched off
+// from the command line: the report records the switch and the step's work.
+TEST(Cli, ThinWallsAndFlipsSwitchOff) {
+  auto dir = test::temp_dir();
+  auto cube = (dir / "cube.obj").string();
+  ASSERT_TRUE(write_mesh(cube, fixtures::cube_six_colors()).ok());
+  auto thin_wall_tets = [&](const std::string& name, const std::string& switch_) {
+    CliRun r = run("segment " + cube + " -o " + (dir / name).string() +
+                   " --target-tets 15000 --min-thickness 3 --extraction off --quiet" + switch_);
+    EXPECT_EQ(r.code, 0) << r.out;
+    std::ifstream f(dir / name / "report.json");
+    auto j = nlohmann::json::parse(f);
+    EXPECT_EQ(j["parameters"]["partition"]["thin_walls"].get<bool>(), switch_.empty());
+    return j["partition"]["thin_wall_tets"].get<uint64_t>();
+  };
+  // Each face of the cube is a part of its own, thinner than 3 mm at its rim.
+  EXPECT_GT(thin_wall_tets("on", ""), 0u);
+  EXPECT_EQ(thin_wall_tets("off", " --thin-walls off"), 0u);
+
+  auto sphere = (dir / "sphere.obj").string();
+  ASSERT_TRUE(write_mesh(sphere, fixtures::sphere_with_cap()).ok());
+  auto flips = [&](const std::string& name, const std::string& switch_) {
+    CliRun r = run("segment " + sphere + " -o " + (dir / name).string() + " --target-tets 30000 --quiet" + switch_);
+    EXPECT_EQ(r.code, 0) << r.out;
+    std::ifstream f(dir / name / "report.json");
+    auto j = nlohmann::json::parse(f);
+    EXPECT_EQ(j["parameters"]["extraction"]["collapse_flips"].get<bool>(), switch_.empty());
+    EXPECT_LE(j["assembly"]["unblocked_edges"].get<uint64_t>(), j["assembly"]["collapsed_edges"].get<uint64_t>());
+    return j["assembly"]["collapse_flips"].get<uint64_t>();
+  };
+  // At 30k tets the cap's cuts leave short edges only flips unblock (2-7 of them on seeds 1-4).
+  EXPECT_GT(flips("flips-on", ""), 0u);
+  EXPECT_EQ(flips("flips-off", " --flips off"), 0u);
+  EXPECT_EQ(run("segment " + sphere + " -o " + (dir / "x").string() + " --thin-walls maybe").code, 2);
+  EXPECT_EQ(run("segment " + sphere + " -o " + (dir / "y").string() + " --flips maybe").code, 2);
+}
+
 TEST(Cli, RadiusEdgeRatioReachesTetGenAndTheReport) {
   auto dir = test::temp_dir();
   auto file = (dir / "sphere.obj").string();

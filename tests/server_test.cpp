@@ -84,6 +84,9 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(d->options.smooth.min_thickness_mm, def.smooth.min_thickness_mm);
   EXPECT_EQ(d->options.extraction, def.extraction);
   EXPECT_EQ(d->options.extract.max_splits, def.extract.max_splits);
+  EXPECT_EQ(d->options.partition.min_thickness_mm, def.partition.min_thickness_mm);
+  EXPECT_EQ(d->options.extract.collapse_min_edge_mm, def.extract.collapse_min_edge_mm);
+  EXPECT_EQ(d->options.extract.collapse_flips, def.extract.collapse_flips);
 
   o.mutable_validate()->set_max_labels(7);
   o.mutable_discretize()->set_target_tets(12345);
@@ -98,6 +101,9 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   o.mutable_smoothing()->set_min_thickness_mm(2.5);
   o.mutable_extraction()->set_enabled(false);
   o.mutable_extraction()->set_max_splits(3);
+  o.mutable_partition()->set_thin_walls(false);
+  o.mutable_extraction()->set_min_edge_mm(0.01);
+  o.mutable_extraction()->set_flips(false);
   o.set_clearance_mm(0.25);
   auto c = to_core(o);
   ASSERT_TRUE(c.ok());
@@ -115,7 +121,20 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(c->options.smooth.min_thickness_mm, 2.5);
   EXPECT_FALSE(c->options.extraction);
   EXPECT_EQ(c->options.extract.max_splits, 3);
+  EXPECT_EQ(c->options.partition.min_thickness_mm, 0.0);  // the thickness step off
+  EXPECT_EQ(c->options.extract.collapse_min_edge_mm, 0.01);
+  EXPECT_EQ(c->options.extract.collapse_min_edge_rel, def.extract.collapse_min_edge_rel);
+  EXPECT_FALSE(c->options.extract.collapse_flips);
   EXPECT_EQ(c->options.clearance.clearance_mm, 0.25);
+  // On again: a positive value, which segment() replaces by the minimum thickness.
+  o.mutable_partition()->set_thin_walls(true);
+  EXPECT_GT(to_core(o)->options.partition.min_thickness_mm, 0.0);
+  // 0 turns the whole collapse step off, as the CLI's --min-edge 0.
+  o.mutable_extraction()->set_min_edge_mm(0);
+  auto off = to_core(o);
+  ASSERT_TRUE(off.ok());
+  EXPECT_EQ(off->options.extract.collapse_min_edge_rel, 0.0);
+  EXPECT_EQ(off->options.extract.collapse_min_angle_deg, 0.0);
   o.mutable_smoothing()->set_method(v1::SMOOTHING_NONE);
   EXPECT_FALSE(to_core(o)->options.smoothing);
 
@@ -144,6 +163,13 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   bad.Clear();
   bad.mutable_extraction()->set_max_splits(1'000'000);
   EXPECT_FALSE(to_core(bad).ok());
+  for (const double edge : {-1e-3, std::numeric_limits<double>::quiet_NaN()}) {
+    bad.Clear();
+    bad.mutable_extraction()->set_min_edge_mm(edge);
+    auto me = to_core(bad);
+    ASSERT_FALSE(me.ok()) << edge;
+    EXPECT_NE(me.error().message.find("extraction.min_edge_mm"), std::string::npos) << me.error().message;
+  }
 }
 
 TEST(Convert, RadiusEdgeRatioOutOfRangeIsInvalidArgumentNamingTheField) {

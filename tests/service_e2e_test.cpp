@@ -113,7 +113,9 @@ TEST_P(SameOutdir, SubmitWritesWhatLocalSegmentWrites) {
   }
   // The OBJ case also sends smoothing and extraction options over the wire.
   const std::string opts = " --target-tets 8000 --seed 3 --format " + format +
-                           (kind == "obj" ? " --smoothing fairing --min-thickness 0.8 --max-splits 4" : "");
+                           (kind == "obj" ? " --smoothing fairing --min-thickness 0.8 --max-splits 4 --thin-walls off"
+                                           " --min-edge 0.003 --flips off"
+                                         : "");
   CliRun local = volseg_cli("segment " + input.string() + " -o " + (dir / "local").string() + opts);
   ASSERT_EQ(local.code, 0) << local.err;
   CliRun remote = volseg_cli("submit " + input.string() + " --server " + server.address() + " -o " +

@@ -153,6 +153,8 @@ struct SegmentArgs {
   double min_feature = ExtractOptions{}.min_feature_mm;
   double min_feature_rel = ExtractOptions{}.min_feature_rel;
   double min_edge = ExtractOptions{}.collapse_min_edge_mm;
+  std::string thin_walls = PartitionOptions{}.min_thickness_mm > 0 ? "on" : "off";
+  std::string flips = ExtractOptions{}.collapse_flips ? "on" : "off";
   bool ascii = false, quiet = false, plots = false, exploded = false;
   bool allow_single_label = false, repair = false;
   bool plate = false;
@@ -217,6 +219,10 @@ int run_segment(const SegmentArgs& args) {
   if (!(args.min_thickness >= 0))
     return fail(make_error(ErrorCode::kInvalidOption, "--min-thickness must be >= 0 mm"));
   options.smooth.min_thickness_mm = args.min_thickness;
+  if (args.thin_walls != "on" && args.thin_walls != "off")
+    return fail(make_error(ErrorCode::kInvalidOption,
+                           "--thin-walls must be on or off, got '" + args.thin_walls + "'"));
+  set_thin_walls(options, args.thin_walls == "on");
   if (args.extraction != "on" && args.extraction != "off")
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--extraction must be on or off, got '" + args.extraction + "'"));
@@ -233,8 +239,10 @@ int run_segment(const SegmentArgs& args) {
   options.extract.min_feature_rel = args.min_feature_rel;
   if (!(args.min_edge >= 0) || !std::isfinite(args.min_edge))
     return fail(make_error(ErrorCode::kInvalidOption, "--min-edge must be >= 0 mm"));
-  options.extract.collapse_min_edge_mm = args.min_edge;
-  if (args.min_edge == 0) options.extract.collapse_min_edge_rel = options.extract.collapse_min_angle_deg = 0;
+  set_min_edge(options, args.min_edge);
+  if (args.flips != "on" && args.flips != "off")
+    return fail(make_error(ErrorCode::kInvalidOption, "--flips must be on or off, got '" + args.flips + "'"));
+  options.extract.collapse_flips = args.flips == "on";
   if (args.exploded && !options.extraction)
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--exploded needs the extraction plan: drop --extraction off"));
@@ -390,6 +398,12 @@ int main(int argc, char** argv) {
                   "paint, and smoothing keeps interfaces this far from the outer surface")
       ->check(cli::finite_number())
       ->capture_default_str();
+  seg->add_option("--thin-walls", sa.thin_walls,
+                  "The partition's thickness step: on grows each part to --min-thickness under its "
+                  "paint, taking tets from its neighbours (docs/method-partition.md); off keeps the "
+                  "cleaned-up partition as it is")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
   seg->add_option("--extraction", sa.extraction,
                   "Extraction refinement (§3.4): on (assembly order, a direction per part, "
                   "bi-splits of locked parts, verified collision-free) or off")
@@ -409,6 +423,12 @@ int main(int argc, char** argv) {
                   "After extraction, edges the cuts left shorter than this (mm) are collapsed, "
                   "and then part faces with an angle below 1 degree edited away, keeping the outer "
                   "surface, the parts and the plan; 0 keeps both (docs/method.md)")
+      ->capture_default_str();
+  seg->add_option("--flips", sa.flips,
+                  "Let --min-edge's collapses flip tets inside one part (2-3 flips, edge removal) "
+                  "when a collapse would turn a few tets over: on (fewer short edges left) or off "
+                  "(faster stage 4)")
+      ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "

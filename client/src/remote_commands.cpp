@@ -39,9 +39,9 @@ struct Connection {
 
 struct SubmitArgs {
   std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", extraction = "on",
-              label, key;
+              thin_walls = "on", flips = "on", label, key;
   uint64_t target_tets = 0, seed = 0;
-  double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0, clearance = 0;
+  double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0, clearance = 0, min_edge = 0;
   uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
   int upload_bits = -1;
   std::string upload_format = "auto";
@@ -49,7 +49,8 @@ struct SubmitArgs {
   CLI::Option *target_tets_opt = nullptr, *max_edge_opt = nullptr, *radius_edge_opt = nullptr, *proposal_opt = nullptr,
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
               *smoothing_opt = nullptr, *min_thickness_opt = nullptr, *extraction_opt = nullptr,
-              *max_splits_opt = nullptr, *clearance_opt = nullptr;
+              *max_splits_opt = nullptr, *clearance_opt = nullptr, *thin_walls_opt = nullptr,
+              *min_edge_opt = nullptr, *flips_opt = nullptr;
 };
 
 struct JobsArgs {
@@ -342,6 +343,9 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
     o.mutable_extraction()->set_enabled(a.extraction == "on");
   }
   if (a.max_splits_opt->count()) o.mutable_extraction()->set_max_splits(a.max_splits);
+  if (a.thin_walls_opt->count()) o.mutable_partition()->set_thin_walls(a.thin_walls == "on");
+  if (a.min_edge_opt->count()) o.mutable_extraction()->set_min_edge_mm(a.min_edge);
+  if (a.flips_opt->count()) o.mutable_extraction()->set_flips(a.flips == "on");
   if (a.seed_opt->count()) o.set_seed(a.seed);
   if (a.clearance_opt->count()) o.set_clearance_mm(a.clearance);
   const MeshFormat format = parse_format(a.format);
@@ -568,6 +572,16 @@ void RemoteCommands::add_to(CLI::App& app) {
                                       "Extraction refinement (§3.4): on or off (server default: on)");
   sa.max_splits_opt = sub->add_option("--max-splits", sa.max_splits,
                                       "Most bi-splits extraction may make over the whole job (server default: 16)");
+  sa.thin_walls_opt = sub->add_option("--thin-walls", sa.thin_walls,
+                                      "The partition's thickness step, as `segment --thin-walls` (server default: on)")
+                          ->check(CLI::IsMember({"on", "off"}));
+  sa.min_edge_opt = sub->add_option("--min-edge", sa.min_edge,
+                                    "Collapse edges the cuts left shorter than this (mm), as `segment --min-edge` "
+                                    "(server default: 0.002; 0 keeps them)")
+                        ->check(cli::finite_number());
+  sa.flips_opt = sub->add_option("--flips", sa.flips,
+                                 "Flips inside a part for those collapses, as `segment --flips` (server default: on)")
+                     ->check(CLI::IsMember({"on", "off"}));
   sa.clearance_opt = sub->add_option("--clearance", sa.clearance,
                                      "Fit clearance in mm between neighbouring parts (as `segment --clearance`)")
                          ->check(cli::finite_number());

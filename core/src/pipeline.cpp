@@ -49,6 +49,15 @@ double peak_rss_mb() {
   return std::max(self.ru_maxrss, children.ru_maxrss) / 1024.0;  // Linux reports KiB
 }
 
+void set_thin_walls(SegmentOptions& options, bool on) {
+  options.partition.min_thickness_mm = on ? 1.0 : 0.0;  // positive: follows smooth's
+}
+
+void set_min_edge(SegmentOptions& options, double mm) {
+  options.extract.collapse_min_edge_mm = mm;
+  if (mm == 0) options.extract.collapse_min_edge_rel = options.extract.collapse_min_angle_deg = 0;
+}
+
 Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options, Context& ctx) {
   Stopwatch total;
   Segmentation seg;

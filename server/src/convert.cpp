@@ -66,6 +66,7 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
       if (p.rbf_max_points() == 0) return service_error(invalid("partition.rbf_max_points must be at least 1"));
       o.partition.rbf_max_control_points = p.rbf_max_points();
     }
+    if (p.has_thin_walls()) set_thin_walls(o, p.thin_walls());
   }
   if (in.has_smoothing()) {
     const auto& sm = in.smoothing();
@@ -93,6 +94,13 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
                                      std::to_string(ex.max_splits())));
       o.extract.max_splits = static_cast<int>(ex.max_splits());
     }
+    if (ex.has_min_edge_mm()) {
+      if (!std::isfinite(ex.min_edge_mm()) || ex.min_edge_mm() < 0)
+        return service_error(invalid("extraction.min_edge_mm must be finite and >= 0, got " +
+                                     std::to_string(ex.min_edge_mm())));
+      set_min_edge(o, ex.min_edge_mm());
+    }
+    if (ex.has_flips()) o.extract.collapse_flips = ex.flips();
   }
   if (in.has_seed()) o.seed = in.seed();
   if (in.has_verify()) o.verify = in.verify();

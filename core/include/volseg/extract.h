@@ -66,6 +66,9 @@ struct ExtractOptions {
   // In the same step, part faces with an angle below this (caps and needles
   // the cuts left) are edited away where the same rules allow (0: none).
   double collapse_min_angle_deg = 1;     // degrees (see docs/method.md, "With the small-angle pass")
+  // A collapse refused because a few tets would turn over is tried again after
+  // flips inside one region (tet_edit/flips.h; `--flips on|off` on the CLI).
+  bool collapse_flips = true;
 };
 
 // One part's extraction, by part index.
@@ -115,6 +118,8 @@ struct ExtractionPlan {
   size_t carved_parts = 0;       // parts freed by carving out the material under locking tets
   size_t carved_tets = 0;        // tets those carvings moved (after their cuts)
   size_t collapsed_edges = 0;    // short edges collapsed after the loop
+  size_t unblocked_edges = 0;    // ... of which made after flips (ExtractOptions::collapse_flips)
+  size_t collapse_flips = 0;     // flips kept for those
   size_t short_edges_left = 0;   // short edges no allowed collapse could remove
   size_t small_angle_faces = 0;  // part faces below collapse_min_angle_deg (or with a short edge) after the short edges
   size_t small_angle_left = 0;   // ... of which no allowed edit removed

@@ -72,6 +72,13 @@ struct Segmentation {
   double total_seconds = 0;
 };
 
+// Switches every front end (CLI, service, bench) maps the same way.
+// The thickness step on (it then follows smooth.min_thickness_mm) or off.
+void set_thin_walls(SegmentOptions& options, bool on);
+// The collapse after the plan: edges shorter than mm; 0 turns the whole step
+// off, the relative length and the small-angle pass included.
+void set_min_edge(SegmentOptions& options, double mm);
+
 // Validation failures come back as the first problem's error (input errors);
 // every stage checks ctx for cancellation.
 Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options, Context& ctx);

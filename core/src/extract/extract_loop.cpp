@@ -174,7 +174,7 @@ Result<ExtractionPlan> ExtractionLoop::run() {
     tets_ = std::move(before_collapse_.tets);
     tet_region_ = std::move(before_collapse_.tet_region);
     set_ = std::move(before_collapse_.set);
-    plan_.collapsed_edges = 0;
+    plan_.collapsed_edges = plan_.unblocked_edges = plan_.collapse_flips = 0;
     plan_.short_edges_left = 0;
     plan_.small_angle_faces = plan_.small_angle_left = 0;
     if (Status s = verify(); !s) return s.error();
@@ -434,6 +434,7 @@ Status ExtractionLoop::collapse(bool short_edges_only) {
   co.min_edge_mm = opt_.collapse_min_edge_mm;
   co.min_edge_rel = short_edges_only ? 0 : opt_.collapse_min_edge_rel;
   co.min_angle_deg = short_edges_only ? 0 : opt_.collapse_min_angle_deg;
+  co.flips = opt_.collapse_flips;
   if (!(co.min_edge_mm > 0) && !(co.min_edge_rel > 0) && !(co.min_angle_deg > 0)) return {};
   TetMesh saved = tets_;
   std::vector<uint32_t> saved_region = tet_region_;
@@ -504,6 +505,8 @@ Status ExtractionLoop::collapse(bool short_edges_only) {
   before_collapse_ = {std::move(saved), std::move(saved_region), std::move(set_)};
   set_ = std::move(*fresh);
   plan_.collapsed_edges = done->collapsed;
+  plan_.unblocked_edges = done->unblocked;
+  plan_.collapse_flips = done->flips;
   return {};
 }
 

@@ -35,8 +35,8 @@ uint32_t patch_region(const Case& c) {
 }
 
 // The wall-thickness measure (thickness.h) of each region's part, contours
-// from kMin on (within kMin of its loop a wall is a wedge and thin anyway).
-std::vector<ThicknessStats> thickness_of(const Case& c, const std::vector<uint32_t>& reg) {
+// from the minimum on (within it of its loop a wall is a wedge and thin anyway).
+std::vector<ThicknessStats> thickness_of(const Case& c, const std::vector<uint32_t>& reg, double min_mm = kMin) {
   std::vector<uint32_t> label(c.regions.regions.size());
   for (size_t r = 0; r < label.size(); ++r) label[r] = c.regions.regions[r].label;
   Context ctx;
@@ -44,9 +44,9 @@ std::vector<ThicknessStats> thickness_of(const Case& c, const std::vector<uint32
   EXPECT_TRUE(parts.ok());
   if (!parts.ok()) return {};
   ThicknessOptions o;
-  o.spacing_mm = kMin;
+  o.spacing_mm = min_mm;
   o.contours = 2;
-  o.min_thickness_mm = kMin;
+  o.min_thickness_mm = min_mm;
   auto t = measure_thickness(*parts, o, ctx);
   EXPECT_TRUE(t.ok());
   return t.ok() ? *t : std::vector<ThicknessStats>{};
@@ -143,9 +143,14 @@ TEST(ThinWalls, KeepsWhatTheDonorsOwnPaintNeeds) {
     detail::ThinWallStats st;
     ASSERT_TRUE(detail::thicken_thin_walls(p.c.tets, p.topo, p.c.regions, 1.5, p.reg, st, ctx).ok());
     EXPECT_GT(st.moved_tets, 100u);
+    ASSERT_EQ(p.reg.size(), p.c.tets.num_tets());
+    // The cut at the depth split tets (appended): the topology of the new mesh.
+    auto topo = detail::build_tet_topology(p.c.tets, p.c.surface.mesh.num_faces(), p.c.regions);
+    ASSERT_TRUE(topo.ok());
+    p.topo = std::move(*topo);
     double lowest = 1e9, highest_kept = -1e9;
     for (uint32_t t = 0; t < p.reg.size(); ++t) {
-      if (p.reg[t] != before[t]) {
+      if (t >= before.size() ? p.reg[t] == p.top && p.topo.fixed[t] == detail::kNoRegion : p.reg[t] != before[t]) {
         EXPECT_EQ(p.reg[t], p.top);
         EXPECT_EQ(p.topo.fixed[t], detail::kNoRegion);
         lowest = std::min(lowest, centroid_z(p.c.tets, t));
@@ -166,6 +171,69 @@ TEST(ThinWalls, KeepsWhatTheDonorsOwnPaintNeeds) {
     EXPECT_GT(lowest, -0.5 - 0.25);
     EXPECT_LT(highest_kept, 0.5 + 0.25);
   }
+}
+
+// Depth (mm) below the slab's top (z = 4, the patch's paint) of a tet's deepest corner.
+double deepest_below_top(const TetMesh& m, uint32_t t) {
+  double d = 0;
+  for (uint32_t v : m.tets[t]) d = std::max(d, 4.0 - m.positions[v][2]);
+  return d;
+}
+
+// The rule behind the LQFP's lost plan (docs/method-partition.md): a ray
+// claims every tet it enters, and a tet is as tall as the minimum on CAD
+// meshes, so moved whole it takes material far deeper than the minimum: a
+// groove in the donor, deeper than the donor's surface beside it, in which
+// the claimant sits as a key. Here t = 3.6 mm on a grid 0.5 mm high: a ray
+// ending at z = 0.4 enters the tets of z in [0, 0.5], whole down to 4.0 mm.
+// The step now moves only what lies within 1.05 t, cutting the tets there
+// (tet_edit's level-set cut), and the minimum still holds on every sample.
+TEST(ThinWalls, MovesOnlyWhatLiesWithinTheDepth) {
+  constexpr double t = 3.6;
+  Case c = slab_with_patch();
+  const uint32_t r = patch_region(c);
+  auto p0 = run_with(c, 0);
+  ASSERT_TRUE(p0.ok()) << p0.error().to_string();
+  auto topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
+  ASSERT_TRUE(topo.ok());
+  std::vector<uint32_t> reg = p0->tet_region;
+  const std::vector<uint32_t> before = reg;
+  double deepest_before = 0;
+  for (uint32_t i = 0; i < reg.size(); ++i)
+    if (reg[i] == r) deepest_before = std::max(deepest_before, deepest_below_top(c.tets, i));
+  detail::ThinWallStats st;
+  Context ctx;
+  ASSERT_TRUE(detail::thicken_thin_walls(c.tets, *topo, c.regions, t, reg, st, ctx).ok());
+  ASSERT_EQ(reg.size(), c.tets.num_tets());
+  double deepest = 0;
+  for (uint32_t i = 0; i < reg.size(); ++i)
+    if (reg[i] == r && (i >= before.size() || before[i] != r)) deepest = std::max(deepest, deepest_below_top(c.tets, i));
+  std::printf("[ measure  ] slab patch, t %.1f mm: %llu tets moved, %llu edges cut; the patch's part reached %.2f mm "
+              "deep, its new tets reach %.2f mm\n",
+              t, (unsigned long long)st.moved_tets, (unsigned long long)st.cut_edges, deepest_before, deepest);
+  EXPECT_GT(st.moved_tets, 0u);
+  EXPECT_GT(st.cut_edges, 0u);
+  EXPECT_LT(deepest_before, t);
+  // Whole tets would reach 4.0 mm; the cut stops at 1.05 t, give or take the
+  // cut's snapping (5 % of an edge of at most 1.5 mm).
+  EXPECT_GT(deepest, t);
+  EXPECT_LE(deepest, 1.05 * t + 0.08);
+  // Through partition() (the cleanup after it): valid parts, and the patch's
+  // part thicker where the measure samples it (GrowsAThinPatchPartToTheMinimum
+  // checks the minimum on every sample, at 4 mm).
+  Case on = slab_with_patch();
+  auto p1 = run_with(on, t);
+  ASSERT_TRUE(p1.ok()) << p1.error().to_string();
+  expect_valid(on, *p1);
+  Case off = slab_with_patch();
+  auto p2 = run_with(off, 0);
+  ASSERT_TRUE(p2.ok()) << p2.error().to_string();
+  const auto th0 = thickness_of(off, p2->tet_region, t), th1 = thickness_of(on, p1->tet_region, t);
+  ASSERT_EQ(th0.size(), 2u);
+  ASSERT_EQ(th1.size(), 2u);
+  std::printf("[ measure  ] slab patch, t %.1f mm: patch part %.3f of %zu samples ok without the step, %.3f with it\n", t,
+              th0[r].fraction_ok, th0[r].samples.size(), th1[r].fraction_ok);
+  EXPECT_GT(th1[r].fraction_ok, th0[r].fraction_ok);
 }
 
 TEST(ThinWalls, OffOrOneRegionMovesNothing) {

@@ -2,7 +2,8 @@
 // regions, every 2-3 flip and edge removal made keeps each region's volume
 // exactly, every tet positive (exactly), the outer and interface triangles
 // as sets, and the mesh a manifold tet mesh; the flipped face or edge is
-// gone; what would change a part face is refused.
+// gone; what would change a part face is refused; edge removal makes the
+// best triangulation of the ring.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -13,6 +14,7 @@
 #include <map>
 #include <set>
 
+#include "detail/vec3_ops.h"
 #include "tet_edit/flips.h"
 #include "tet_grid.h"
 
@@ -159,6 +161,107 @@ TEST(TetEditFlips, EdgeRemovalKeepsVolumesPartFacesAndManifold) {
   EXPECT_GT(refused_part, 50u);
   EXPECT_GT(made_by_ring[4], 10u);  // 4-4 flips
   EXPECT_GT(made_by_ring[6], 10u);  // 6-8
+}
+
+// A tet's least height over its longest edge (the flips' quality), -1 unless
+// exactly positive.
+double quality(const TetMesh& m, const std::array<uint32_t, 4>& t) {
+  if (volume6(m, t) <= 0) return -1;
+  std::array<Vec3, 4> x;
+  for (int k = 0; k < 4; ++k) x[k] = m.positions[t[k]];
+  double h = 1e300, longest = 0;
+  for (int k = 0; k < 4; ++k) {
+    const Vec3& o = x[kTetFace[k][0]];
+    const Vec3 n = cross(sub(x[kTetFace[k][1]], o), sub(x[kTetFace[k][2]], o));
+    h = std::min(h, std::fabs(dot(sub(x[k], o), n)) / norm(n));
+  }
+  for (int i = 0; i < 4; ++i)
+    for (int j = i + 1; j < 4; ++j) longest = std::max(longest, norm(sub(x[i], x[j])));
+  return h / longest;
+}
+
+// Every triangulation of the polygon i .. j, as triangles (i, k, j) of ring positions.
+std::vector<std::vector<std::array<size_t, 3>>> triangulations(size_t i, size_t j) {
+  if (j < i + 2) return {{}};
+  std::vector<std::vector<std::array<size_t, 3>>> out;
+  for (size_t k = i + 1; k < j; ++k)
+    for (const auto& left : triangulations(i, k))
+      for (const auto& right : triangulations(k, j)) {
+        auto t = left;
+        t.insert(t.end(), right.begin(), right.end());
+        t.push_back({i, k, j});
+        out.push_back(std::move(t));
+      }
+  return out;
+}
+
+// Edge removal against every triangulation of the ring, enumerated: when it
+// is made, the new tets' worst is the best any triangulation has; when it is
+// refused with a ring of one region, the best is below the floor (the worst
+// old tet, or 1e-6), or an optimal triangulation has a diagonal that is an
+// edge already. (The program skips most evaluations; this checks it still
+// finds the optimum.)
+TEST(TetEditFlips, EdgeRemovalMakesTheBestTriangulationOfItsRing) {
+  const Grid g0 = perturbed_grid();
+  const auto edges = edges_of(g0.mesh);
+  size_t made = 0, checked = 0;
+  for (const auto& [a, b] : edges) {
+    std::vector<uint32_t> around;
+    std::map<uint32_t, uint32_t> next;  // ring: p -> q for each positive (a, b, p, q)
+    std::set<uint32_t> regions;
+    for (uint32_t t = 0; t < g0.mesh.tets.size(); ++t) {
+      const auto& tt = g0.mesh.tets[t];
+      if (!std::count(tt.begin(), tt.end(), a) || !std::count(tt.begin(), tt.end(), b)) continue;
+      around.push_back(t), regions.insert(g0.region[t]);
+      std::vector<uint32_t> o;
+      for (uint32_t w : tt)
+        if (w != a && w != b) o.push_back(w);
+      if (volume6(g0.mesh, {a, b, o[0], o[1]}) > 0) next[o[0]] = o[1];
+      else next[o[1]] = o[0];
+    }
+    if (regions.size() != 1 || next.size() != around.size() || around.size() < 3) continue;
+    std::vector<uint32_t> r{next.begin()->first};
+    while (r.size() < around.size() && next.count(r.back())) r.push_back(next[r.back()]);
+    if (r.size() != around.size() || !next.count(r.back()) || next[r.back()] != r[0]) continue;  // open ring
+    double worst = 1e300;
+    for (uint32_t t : around) worst = std::min(worst, quality(g0.mesh, g0.mesh.tets[t]));
+    double best = -1e300;
+    std::vector<std::vector<std::array<size_t, 3>>> optimal;
+    for (const auto& tri : triangulations(0, r.size() - 1)) {
+      double v = 1e300;
+      for (const auto& [i, k, j] : tri)
+        v = std::min({v, quality(g0.mesh, {a, r[i], r[k], r[j]}), quality(g0.mesh, {b, r[i], r[j], r[k]})});
+      if (v > best) best = v, optimal.clear();
+      if (v == best) optimal.push_back(tri);
+    }
+    Grid g = g0;
+    auto res = tet_edit::remove_edge(g.mesh, g.region, a, b);
+    ASSERT_TRUE(res.ok()) << res.error().to_string();
+    ++checked;
+    if (*res) {
+      ++made;
+      double v = 1e300;
+      for (size_t t = g0.mesh.tets.size() - around.size(); t < g.mesh.tets.size(); ++t)
+        v = std::min(v, quality(g.mesh, g.mesh.tets[t]));
+      EXPECT_NEAR(v, best, 1e-12 * best) << a << "-" << b << " ring " << r.size();
+      EXPECT_GE(v, std::min(worst, 1e-6));
+      continue;
+    }
+    const bool blocked = std::any_of(optimal.begin(), optimal.end(), [&](const auto& tri) {
+      for (const auto& [i, k, j] : tri)
+        if (j - i < r.size() - 1 && has_edge(g0.mesh, r[i], r[j])) return true;
+      return false;
+    });
+    const bool face3 = r.size() == 3 && std::any_of(g0.mesh.tets.begin(), g0.mesh.tets.end(), [&](const auto& t) {
+      return std::count(t.begin(), t.end(), r[0]) && std::count(t.begin(), t.end(), r[1]) &&
+             std::count(t.begin(), t.end(), r[2]);
+    });
+    EXPECT_TRUE(best < std::min(worst, 1e-6) * (1 + 1e-9) || blocked || face3)
+        << a << "-" << b << " ring " << r.size() << " best " << best << " worst " << worst;
+  }
+  std::printf("[ measure ] edges of one region checked: %zu, removed: %zu\n", checked, made);
+  EXPECT_GT(made, 50u);
+  EXPECT_GT(checked, made);
 }
 
 TEST(TetEditFlips, FaceFlipThenThreeTwoFlipGivesTheTetsBack) {

@@ -356,18 +356,29 @@ size_t Collapser::short_edges_left() const {
   return static_cast<size_t>(std::unique(out.begin(), out.end()) - out.begin());
 }
 
+// An edge queued again (by every change at a tet that has it) and refused
+// is not tried again until something changed: a refused try, undone flips
+// included, leaves the mesh as it was, so it would be refused again. A
+// change counts from changes_, which every edit and every undone flip
+// advances. On scaling-elephant-1200k 5.6 M entries were popped for 0.3 M
+// tries.
 Status Collapser::drain(Context& ctx) {
   size_t steps = 0;
+  ShortEdge refused{-1, kPad, kPad};
+  uint64_t refused_at = 0;
   while (!queue_.empty()) {
     if (++steps % 4096 == 0)
       if (Status s = ctx.check(); !s) return s;
     const ShortEdge e = queue_.top();
     queue_.pop();
+    if (e.a == refused.a && e.b == refused.b && e.length == refused.length && changes_ == refused_at) continue;
     if (!is_queued_edge(e)) continue;  // gone with an earlier collapse, or stale
     ++result.short_edges;
     if (!try_collapse(e.a, e.b) && !try_collapse(e.b, e.a) && o_.flips && e.length < o_.min_edge_mm &&
         !try_unblocked(e.a, e.b))
       try_unblocked(e.b, e.a);
+    if (!is_queued_edge(e)) continue;
+    refused = e, refused_at = changes_;
   }
   return {};
 }

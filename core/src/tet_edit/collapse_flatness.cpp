@@ -54,13 +54,6 @@ double Collapser::min_height(const std::array<Vec3, 4>& x) {
   return h;
 }
 
-// How far off the plane of its opposite face each corner of a changed tet
-// must stay, as a fraction of the tet's longest edge (a tet that was flatter
-// may stay so, no flatter). 1e-6 is far above double rounding (1e-16) and
-// refuses few collapses; on the fine elephant 1e-4 left 456 part edges below
-// 1 µm, 1e-6 105, and no floor 70 but with 457 tets below 1e-9 mm.
-constexpr double kFlatFraction = 1e-6;
-
 // A tet the cuts left flatter than the floor may lose up to half of its
 // least height in one collapse, down to kHardFraction of its longest edge
 // (seven orders of magnitude above double rounding). "No flatter at all"

@@ -47,7 +47,11 @@ uint64_t Collapser::last_change_at(uint32_t a) const {
 
 // The first flip at a blocker (a, p, q, r) that leaves fewer than `count`
 // blockers: the 2-3 flip of its face pqr, the removal of pq, qr or rp, of
-// ap, aq or ar. Each is undone unless it does.
+// ap, aq or ar. Each is undone unless it does. Blockers share edges (ap
+// often, pq sometimes): an edge whose removal was tried for one is not tried
+// again for the next, on the same mesh (an undone flip leaves every tet and
+// list as it was) and with the same count, so with the same outcome. That
+// skipped a third of the edge removals on scaling-elephant-1200k.
 bool Collapser::flip_a_blocker(uint32_t a, uint32_t b, size_t count) {
   auto fewer = [&](auto flip) {
     Journal j = save({});
@@ -57,6 +61,13 @@ bool Collapser::flip_a_blocker(uint32_t a, uint32_t b, size_t count) {
     if (!made) restore(j);
     return made;
   };
+  std::vector<std::array<uint32_t, 2>> tried;
+  auto removed = [&](uint32_t p, uint32_t q) {
+    const std::array<uint32_t, 2> e = edge_key(p, q);
+    if (std::find(tried.begin(), tried.end(), e) != tried.end()) return false;
+    tried.push_back(e);
+    return fewer([&] { return remove_edge(p, q); });
+  };
   for (uint32_t t : blockers(a, b)) {
     std::array<uint32_t, 3> o{};
     int n = 0;
@@ -64,9 +75,9 @@ bool Collapser::flip_a_blocker(uint32_t a, uint32_t b, size_t count) {
       if (w != a) o[n++] = w;
     if (fewer([&] { return flip_23(t, a); })) return true;
     for (int k = 0; k < 3; ++k)
-      if (fewer([&] { return remove_edge(o[k], o[(k + 1) % 3]); })) return true;
+      if (removed(o[k], o[(k + 1) % 3])) return true;
     for (int k = 0; k < 3; ++k)
-      if (fewer([&] { return remove_edge(a, o[k]); })) return true;
+      if (removed(a, o[k])) return true;
   }
   return false;
 }
@@ -75,11 +86,13 @@ bool Collapser::flip_a_blocker(uint32_t a, uint32_t b, size_t count) {
 // under every rule (try_collapse); all undone unless it is made.
 bool Collapser::try_unblocked(uint32_t a, uint32_t b) {
   if (!outer_stays(a, b)) return false;  // flips move no outer face
-  size_t count = blockers(a, b).size();
-  if (count == 0 || count > kMaxBlockers) return false;
+  // Tried, and nothing changed at a since: it would fail again (read first,
+  // as it needs no blocker count: the count is the one it failed with).
   const uint64_t key = uint64_t{a} << 32 | b;
   if (auto it = unblock_failed_.find(key); it != unblock_failed_.end() && last_change_at(a) <= it->second)
-    return false;  // tried, and nothing changed at a since
+    return false;
+  size_t count = blockers(a, b).size();
+  if (count == 0 || count > kMaxBlockers) return false;
   Journal j = save({});
   open_.push_back(&j);
   ++defer_;

@@ -23,6 +23,14 @@ constexpr uint32_t kPad = 0xFFFFFFFFu;
 constexpr uint32_t kOmega = 0xFFFFFFFEu;  // the vertex at infinity closing the outer surface
 constexpr int kEdge[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
 
+// How far off the plane of its opposite face each corner of a changed tet
+// must stay, as a fraction of the tet's longest edge (a tet that was flatter
+// may stay so, no flatter; collapse_flatness.cpp, and the flips' floor).
+// 1e-6 is far above double rounding (1e-16) and refuses few collapses; on
+// the fine elephant 1e-4 left 456 part edges below 1 µm, 1e-6 105, and no
+// floor 70 but with 457 tets below 1e-9 mm.
+constexpr double kFlatFraction = 1e-6;
+
 inline Key key(uint32_t a, uint32_t b = kPad, uint32_t c = kPad) {
   Key k{a, b, c};
   std::sort(k.begin(), k.end());
@@ -137,6 +145,7 @@ class Collapser {
 
   // flips.cpp, edge_removal.cpp: flips inside one region.
   double quality(const std::array<uint32_t, 4>& tt) const;
+  bool one_cluster(const std::vector<uint32_t>& old, double& worst) const;
   bool replace_tets(const std::vector<uint32_t>& old, const std::vector<std::array<uint32_t, 4>>& fresh);
   bool face_exists(uint32_t x, uint32_t y, uint32_t z) const;
   bool edge_ring(uint32_t a, uint32_t b, std::vector<uint32_t>& ring, std::vector<uint32_t>& tets) const;

@@ -5,6 +5,7 @@
 // Algorithms for the Topological Improvement of Tetrahedral Meshes", 2002).
 // n = 3 is the 3-2 flip, n = 4 the 4-4 flip. Part of the Collapser.
 #include <algorithm>
+#include <array>
 #include <limits>
 
 #include "tet_edit/collapser.h"
@@ -57,25 +58,48 @@ bool Collapser::edge_ring(uint32_t a, uint32_t b, std::vector<uint32_t>& ring, s
 // of the two fans over a triangulation of ri .. rj (i < j), with the apex k
 // chosen for the triangle on ri rj. Triangle (i, k, j) gives the tets
 // (a, ri, rk, rj) and (b, ri, rj, rk).
+// Two cuts leave the chosen triangulation as the full program's, and so
+// every flip made or refused as before; they spare most quality evaluations
+// (each an exact orientation and ten norms), which were most of the flips'
+// cost: 1.4 M edge removals tried on scaling-elephant-1200k, 60 % refused.
+//   - An apex k is not evaluated further once a bound of its value (the
+//     sub-polygons' best, then one of its two tets) is no better than the
+//     best apex so far: its value could not be strictly better.
+//   - A tet below `lowest`, under every new tet's floor in replace_tets (the
+//     worst old tet's quality, or kFlatFraction, less a margin for the
+//     rounding of the floor), is dropped: a triangulation with it is refused
+//     anyway, and the best one without it, if the best overall has it, has
+//     a worse value still, so it is refused too.
+// The one-region rule is read before the program, which it does not need.
 bool Collapser::remove_edge(uint32_t a, uint32_t b) {
   std::vector<uint32_t> r, tets;
   if (!edge_ring(a, b, r, tets)) return false;
+  double worst = 0;
+  if (!one_cluster(tets, worst)) return false;
+  const double lowest = std::min(worst, kFlatFraction) * (1 - 1e-9);
   const size_t n = r.size();
   const double inf = std::numeric_limits<double>::infinity();
-  std::vector<std::vector<double>> best(n, std::vector<double>(n, inf));
-  std::vector<std::vector<size_t>> apex(n, std::vector<size_t>(n, 0));
+  std::array<std::array<double, kMaxRing>, kMaxRing> best;
+  std::array<std::array<size_t, kMaxRing>, kMaxRing> apex{};
+  for (auto& row : best) row.fill(inf);
+  auto good = [&](double q, double bar) { return q >= lowest && q > bar; };
   for (size_t span = 2; span < n; ++span)
     for (size_t i = 0; i + span < n; ++i) {
       const size_t j = i + span;
-      best[i][j] = -inf;
+      double& top = best[i][j];
+      top = -inf;
       for (size_t k = i + 1; k < j; ++k) {
-        const double q = std::min({best[i][k], best[k][j], quality({a, r[i], r[k], r[j]}),
-                                   quality({b, r[i], r[j], r[k]})});
-        if (q > best[i][j]) best[i][j] = q, apex[i][j] = k;
+        double q = std::min(best[i][k], best[k][j]);
+        if (!good(q, top)) continue;
+        q = std::min(q, quality({a, r[i], r[k], r[j]}));
+        if (!good(q, top)) continue;
+        q = std::min(q, quality({b, r[i], r[j], r[k]}));
+        if (good(q, top)) top = q, apex[i][j] = k;
       }
     }
   if (!(best[0][n - 1] > 0)) return false;
   std::vector<std::array<uint32_t, 4>> fresh;
+  fresh.reserve(2 * n - 4);
   std::vector<std::array<size_t, 2>> todo{{0, n - 1}};
   while (!todo.empty()) {
     const auto [i, j] = todo.back();

@@ -36,19 +36,30 @@ bool Collapser::face_exists(uint32_t x, uint32_t y, uint32_t z) const {
   return false;
 }
 
-// The old tets (one region, one label) replaced by `fresh`, each positive
-// and not below the floor (the collapse's, or the worst old tet's quality).
-bool Collapser::replace_tets(const std::vector<uint32_t>& old, const std::vector<std::array<uint32_t, 4>>& fresh) {
+// A cluster of old tets a flip may replace: all of one region and one tet
+// label. Its worst tet's quality goes to `worst`.
+bool Collapser::one_cluster(const std::vector<uint32_t>& old, double& worst) const {
   const uint32_t region = region_[old[0]];
   const bool labels = m_.tet_labels.size() == m_.tets.size();
   const uint32_t label = labels ? m_.tet_labels[old[0]] : 0;
-  double worst = std::numeric_limits<double>::infinity();
-  std::vector<uint32_t> verts;
+  worst = std::numeric_limits<double>::infinity();
   for (uint32_t t : old) {
     if (region_[t] != region || (labels && m_.tet_labels[t] != label)) return false;
     worst = std::min(worst, quality(m_.tets[t]));
-    verts.insert(verts.end(), m_.tets[t].begin(), m_.tets[t].end());
   }
+  return true;
+}
+
+// The old tets (one region, one label) replaced by `fresh`, each positive
+// and not below the floor (the collapse's, or the worst old tet's quality).
+bool Collapser::replace_tets(const std::vector<uint32_t>& old, const std::vector<std::array<uint32_t, 4>>& fresh) {
+  double worst = 0;
+  if (!one_cluster(old, worst)) return false;
+  const uint32_t region = region_[old[0]];
+  const bool labels = m_.tet_labels.size() == m_.tets.size();
+  const uint32_t label = labels ? m_.tet_labels[old[0]] : 0;
+  std::vector<uint32_t> verts;
+  for (uint32_t t : old) verts.insert(verts.end(), m_.tets[t].begin(), m_.tets[t].end());
   for (const auto& f : fresh) {
     const double q = quality(f);
     std::array<Vec3, 4> x;

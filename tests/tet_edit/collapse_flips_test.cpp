@@ -6,12 +6,10 @@
 
 #include <cstdio>
 
-#include "detail/rebuild_parts.h"
-#include "extract/internal.h"
 #include "stage4_cases.h"
 #include "tet_edit/collapse.h"
 #include "tet_edit/collapser.h"
-#include "tet_edit/slanted_cuts.h"
+#include "tet_edit/slanted_collapse.h"
 
 namespace volseg {
 namespace {
@@ -26,28 +24,13 @@ struct Outcome {
 // every part rebuilt and checked a valid single-label solid.
 Outcome run_cases(bool flips) {
   Outcome out;
-  for (double offset : {1e-3, 3e-4, 1e-4, 1e-5}) {
-    Case c = box_with_slanted_cuts(offset);
-    const double volume0 = total_volume(c.tets);
-    Context ctx;
-    tet_edit::CollapseOptions co;
-    co.min_edge_rel = 0.025;
-    co.flips = flips;
-    auto r = tet_edit::collapse_short_edges(c.tets, c.region, co, ctx);
-    EXPECT_TRUE(r.ok()) << r.error().to_string();
-    if (!r.ok()) continue;
-    out.refused += r->refused, out.unblocked += r->unblocked, out.flips += r->flips;
-    out.small_left += r->small_angle_left;
-    for (size_t t = 0; t < c.tets.num_tets(); ++t) EXPECT_GT(tet_volume(c.tets, t), 0);
-    EXPECT_NEAR(total_volume(c.tets), volume0, 1e-9 * volume0);
-    auto parts = detail::rebuild_parts(c.tets, c.region, c.region_label, ctx);
-    EXPECT_TRUE(parts.ok()) << parts.error().to_string();
-    if (!parts.ok()) continue;
-    c.parts = std::move(*parts);
-    PartSetCheck chk = check_partset(c.parts, c.tets, c.input);
-    out.invalid += !chk.ok();
-    EXPECT_TRUE(chk.ok()) << chk.message;
-  }
+  tet_edit::CollapseOptions co;
+  co.min_edge_rel = 0.025;
+  co.flips = flips;
+  out.invalid = collapse_slanted_cases(co, [&](const tet_edit::CollapseResult& r, const Case&) {
+    out.refused += r.refused, out.unblocked += r.unblocked, out.flips += r.flips;
+    out.small_left += r.small_angle_left;
+  });
   return out;
 }
 

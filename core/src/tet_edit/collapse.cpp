@@ -334,6 +334,8 @@ Status Collapser::run(Context& ctx) {
   if (Status s = collapse_flat_faces(ctx); !s) return s;
   if (Status s = drain(ctx); !s) return s;  // the short edges at the survivors
   if (Status s = remove_small_angles(ctx); !s) return s;
+  if (o_.ends_elsewhere)
+    if (Status s = collapse_ends_elsewhere(ctx); !s) return s;
   result.refused = short_edges_left();
   return {};
 }

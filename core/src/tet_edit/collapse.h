@@ -61,6 +61,10 @@ struct CollapseOptions {
   // tried again after flips inside one region remove them (2-3 face flips,
   // n-to-2n-4 edge removal; tet_edit/flips.h), all undone unless it is made.
   bool flips = true;
+  // Last, an edge still below min_edge_mm goes with one of its ends
+  // collapsed onto another neighbour (nearest first), under the same rules
+  // (collapse_ends.cpp).
+  bool ends_elsewhere = true;
 };
 
 struct CollapseResult {
@@ -73,6 +77,7 @@ struct CollapseResult {
   size_t angle_edits = 0;        // edits made for them (each also counted in collapsed)
   size_t unblocked = 0;          // collapses made after flips (each also counted in collapsed)
   size_t flips = 0;              // flips kept for them
+  size_t collapsed_away = 0;     // short edges left that went with an end collapsed onto another neighbour
 };
 
 // A caller's say on the interface faces a collapse changes: a face between

@@ -99,6 +99,7 @@ class Collapser {
   Status drain(Context& ctx);  // the short edges queued
   Status collapse_flat_faces(Context& ctx);
   Status remove_small_angles(Context& ctx);  // collapse_angles.cpp
+  Status collapse_ends_elsewhere(Context& ctx);  // collapse_ends.cpp
   Status finish();  // compacts the tets, rebuilds neighbours and boundary records
   // Flips inside one region (tet_edit/flips.h): true when made.
   bool flip_23(uint32_t t, uint32_t apex);  // flips.cpp: t's face opposite apex
@@ -157,6 +158,10 @@ class Collapser {
   bool flip_a_blocker(uint32_t a, uint32_t b, size_t count);
   bool try_unblocked(uint32_t a, uint32_t b);
   bool collapse_edge(uint32_t a, uint32_t b);
+
+  // collapse_ends.cpp: short edges left, an end collapsed onto another neighbour.
+  std::vector<std::pair<uint32_t, uint32_t>> edges_below_min() const;
+  bool collapse_away(uint32_t a, uint32_t b);
 
   // collapse_angles.cpp: part faces with an angle below min_angle_deg.
   bool part_face(uint32_t t, uint32_t x, uint32_t y, uint32_t z) const;

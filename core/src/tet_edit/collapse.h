@@ -38,6 +38,9 @@
 // each kept only when fewer tets block; the collapse is then made under
 // every rule above, or all of it undone (collapse_unblock.cpp). A flip keeps
 // every part face, so the rules hold for the flips too.
+// An edge still below min_edge_mm after all this goes with one of its ends
+// collapsed onto another neighbour instead, nearest first, under every rule
+// above, flips included (collapse_ends.cpp).
 // Tets with both ends go; the others have a replaced by b. Positions are not
 // compacted (a removed vertex stays, unused); tets, tet_region, tet_labels
 // and the boundary records are, and neighbours are rebuilt.

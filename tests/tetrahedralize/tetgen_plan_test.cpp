@@ -8,6 +8,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "cad_fixtures.h"
@@ -123,9 +124,10 @@ TEST(BoundaryChoice, SplitQuadSurfaceKeptNotRefined) {
 }
 
 // With the defaults the torus is tetrahedralized in one -Y attempt, nothing
-// thrown away, within the target's band. At 55k tets -q loops for minutes on
-// it (discretize_test's RetriesWhenTetGenHangs), so before, this run threw
-// away the automatic timeout (25 s) before -Y.
+// thrown away, within the target's band. At the bound for 55k tets of the
+// count model then (1.97 mm^3) -q loops for minutes on it (discretize_test's
+// RetriesWhenTetGenHangs), so before, this run threw away the automatic
+// timeout (25 s) before -Y.
 TEST(DeliveredCount, SplitQuadTorusKeptInOneAttempt) {
   auto d = discretize_for(fixtures::torus_two_bands().mesh, 55'000);
   ASSERT_TRUE(d.ok()) << d.error().to_string();
@@ -180,6 +182,69 @@ TEST(CountModel, MaxVolumeInvertsThePrediction) {
   // A run that gave twice the model's count asks for a larger bound next.
   const double a1 = max_volume_for(Boundary::kRefine, f, 100e3, 1.6);
   EXPECT_GT(recalibrated_max_volume(Boundary::kRefine, f, a1, 200e3, 100e3, 1.6), 1.5 * a1);
+}
+
+// TetGen's own count, through discretize's PLC, at the bound the model gives
+// for `wanted` tets with radius-edge bound `ratio` (-q, refine).
+double tetgen_count_at_model_bound(const TriMesh& surface, double wanted, double ratio) {
+  const SurfaceFeatures f = measure_surface(surface);
+  const double a = max_volume_for(Boundary::kRefine, f, wanted, ratio);
+  char sw[64];
+  std::snprintf(sw, sizeof sw, "pq%.4fa%.6eJnzQ", ratio, a);
+  detail::TetgenRequest req;
+  req.switches = sw;
+  req.timeout_s = 60;
+  Context ctx;
+  auto out = detail::run_tetgen_raw(surface, req, ctx);
+  EXPECT_TRUE(out.ok()) << sw << ": " << out.error().to_string();
+  return out.ok() ? static_cast<double>(out->tets.size() / 4) : 0;
+}
+
+// The refine model against TetGen on the two refined fixtures, at the
+// default radius-edge bound (1.6) and the benchmark's (2.0), at 100k tets:
+// within +-20 % (measured 0.95-1.08; docs/method.md §3.1 "Size"). The old
+// fit (the bulk alone scaled by (1.6/q)^1.3) gave the bench's raw knot 0.79
+// at 2.0, which is why its 400k row reran.
+TEST(CountModel, PredictionWithinTwentyPercentOnTheFixtures) {
+  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
+  const TriMesh cube = fixtures::cube_six_colors().mesh;
+  for (double ratio : {1.6, 2.0}) {
+    const double s = tetgen_count_at_model_bound(sphere, 100e3, ratio);
+    EXPECT_NEAR(s / 100e3, 1, 0.2) << "sphere at " << ratio << ": " << s;
+    const double c = tetgen_count_at_model_bound(cube, 100e3, ratio);
+    EXPECT_NEAR(c / 100e3, 1, 0.2) << "cube at " << ratio << ": " << c;
+  }
+}
+
+// A count short of the one aimed at but inside the band is kept: no rerun,
+// nothing thrown away. The band edges, then a real run where TetGen comes
+// out under the model's prediction but within the band.
+TEST(DeliveredCount, ShortCountInsideTheBandIsNotRerun) {
+  const double wanted = 100e3;
+  EXPECT_FALSE(count_needs_rerun(0.83 * wanted, wanted));
+  EXPECT_TRUE(count_needs_rerun(0.82 * wanted, wanted));
+  EXPECT_FALSE(count_needs_rerun(1.37 * wanted, wanted));
+  EXPECT_TRUE(count_needs_rerun(1.38 * wanted, wanted));
+  EXPECT_FALSE(count_needs_rerun(wanted, wanted));
+
+  DiscretizeOptions o;
+  o.target_tets = 110'000;
+  o.radius_edge_ratio = 2.0;
+  Context ctx;
+  auto d = discretize(fixtures::sphere_with_cap().mesh, o, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  ASSERT_EQ(d->stats.tetgen_boundary, "refine") << d->stats.tetgen_choice_reason;
+  ASSERT_GT(d->stats.predicted_tets, 0u);
+  // Short of the prediction (TetGen's count at this bound, measured: 0.94x) ...
+  EXPECT_LT(d->stats.tetgen_tets, d->stats.predicted_tets);
+  // ... but within the band, so kept as it is.
+  EXPECT_FALSE(count_needs_rerun(static_cast<double>(d->stats.tetgen_tets),
+                                 static_cast<double>(o.target_tets) / kSplitGrowth));
+  EXPECT_EQ(d->stats.tetgen_attempts, 1);
+  EXPECT_FALSE(d->stats.recalibrated);
+  EXPECT_EQ(d->stats.discarded_seconds, 0);
+  expect_tetgen_count_in_band(d->stats.tetgen_tets, o.target_tets);
+  for (const auto& w : ctx.warnings()) EXPECT_EQ(w.find("TetGen made"), std::string::npos) << w;
 }
 
 // The tets segment() delivers (the splits included) against the target.

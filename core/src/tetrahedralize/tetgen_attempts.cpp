@@ -100,6 +100,8 @@ class Planner {
     Attempt first{choice.boundary, volume_for(choice.boundary)};
     Attempt other{choice.boundary == Boundary::kKeep ? Boundary::kRefine : Boundary::kKeep, 0};
     other.max_volume = volume_for(other.boundary);
+    stats_.predicted_tets = static_cast<uint64_t>(
+        predicted_tets(first.boundary, f_, first.max_volume, o_.radius_edge_ratio));
 
     Result<detail::TetgenOutput> out =
         choice.race && o_.isolate && automatic_ ? race(first, other) : sequence(first, other);
@@ -185,16 +187,9 @@ class Planner {
     return std::move(r.output);
   }
 
-  // Whether TetGen's count is within `tolerance` of the count aimed at.
-  bool in_range(double tets, double tolerance) const {
-    return tets >= (1 - tolerance) * wanted_ && tets <= (1 + tolerance) * wanted_;
-  }
-
   // Whether TetGen's own count is outside the target's range (kRerunOver,
   // kRerunUnder: wanted_ is the target over the growth).
-  bool needs_rerun(double tets) const {
-    return tets > kRerunOver * wanted_ || tets < kRerunUnder * wanted_;
-  }
+  bool needs_rerun(double tets) const { return count_needs_rerun(tets, wanted_); }
 
   // A count outside the target's range means the model missed this input:
   // a kept mesh that is too small is refined (refine_kept); otherwise one
@@ -359,9 +354,11 @@ class Planner {
   }
 
   void warn_about_count(size_t tets) {
+    // Inside the band that is not rerun (count_needs_rerun) the job is kept
+    // as it is, and so is not warned about either.
     const double n = static_cast<double>(tets);
-    if (in_range(n, kCountTolerance)) return;
-    const bool over = n > (1 + kCountTolerance) * wanted_;
+    if (!needs_rerun(n)) return;
+    const bool over = n > kRerunOver * wanted_;
     if (over && last_.boundary == Boundary::kKeep && last_.max_volume == 0 &&
         stats_.interior_points == 0) {
       // -Y without -a (nor points of ours) is the fewest tets TetGen can make

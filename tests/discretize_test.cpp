@@ -451,12 +451,11 @@ Discretization expect_recovers(const TriMesh& surface, uint64_t target_tets, con
 }
 
 TEST(DiscretizeIsolation, RetriesWhenTetGenHangs) {
-  // TetGen 1.5 loops for minutes on this fixture with -q at a bound of
-  // 1.97 mm^3, the count model's for this target (tetgen_plan.h; it aims at
-  // the target / 1.1, the growth of the splits after it), and finishes in
-  // seconds at 2.57 and 1.52: the automatic timeout retries with -Y instead
-  // of hanging the job.
-  expect_recovers(fixtures::torus_two_bands().mesh, 44'824, "timeout");
+  // TetGen 1.5 loops for minutes on this fixture at this size with -q (and
+  // finishes in seconds at 45k or 55k): the automatic timeout retries with
+  // -Y instead of hanging the job.
+  // (TetGen aims at the target / 1.1, the growth of the splits after it: 50k.)
+  expect_recovers(fixtures::torus_two_bands().mesh, 55'000, "timeout");
 }
 
 TEST(DiscretizeIsolation, RetriesWhenTetGenAborts) {

@@ -48,8 +48,10 @@ struct DiscretizeStats {
   double tetgen_seconds = 0;     // wall time inside TetGen
   double split_seconds = 0;      // wall time of the multi-label split
   double max_volume_mm3 = 0;     // the -a bound given to TetGen
-  uint64_t predicted_tets = 0;   // the count model's prediction for the first attempt
-                                 // (tetgen_plan.h predicted_tets)
+  uint64_t predicted_tets = 0;   // the count model's prediction (tetgen_plan.h) for the
+                                 // attempt that made the first mesh
+  std::string count_reason;      // TetGen's count against the band kept without a rerun,
+                                 // and what followed (kept, rerun, refined in place)
   std::string tetgen_switches;   // TetGen's command line (without the dash) that succeeded
   int tetgen_attempts = 0;       // runs it took: > 1 after a retry, a race or a rerun
   std::string tetgen_boundary;   // "refine" (-q), "keep" (-Y), "race: keep won", ...

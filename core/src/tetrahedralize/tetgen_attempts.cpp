@@ -100,13 +100,18 @@ class Planner {
     Attempt first{choice.boundary, volume_for(choice.boundary)};
     Attempt other{choice.boundary == Boundary::kKeep ? Boundary::kRefine : Boundary::kKeep, 0};
     other.max_volume = volume_for(other.boundary);
-    stats_.predicted_tets = static_cast<uint64_t>(
-        predicted_tets(first.boundary, f_, first.max_volume, o_.radius_edge_ratio));
 
     Result<detail::TetgenOutput> out =
         choice.race && o_.isolate && automatic_ ? race(first, other) : sequence(first, other);
     if (!out.ok()) return out;
-    if (o_.max_edge_mm == 0 && automatic_) recalibrate(out);
+    // The model's count for the attempt that made this mesh (the race's winner).
+    stats_.predicted_tets = static_cast<uint64_t>(
+        predicted_tets(last_.boundary, f_, last_.max_volume, o_.radius_edge_ratio));
+    if (o_.max_edge_mm == 0 && automatic_)
+      recalibrate(out);
+    else
+      stats_.count_reason = o_.max_edge_mm > 0 ? "no rerun: max_edge_mm sets the size"
+                                               : "no rerun: timeout_s is set (no automatic retries)";
     warn_about_count(tets_of(*out));
     return out;
   }
@@ -197,8 +202,13 @@ class Planner {
   // otherwise); the first output is kept if that one fails.
   void recalibrate(Result<detail::TetgenOutput>& out) {
     const double n1 = static_cast<double>(tets_of(*out));
-    if (!needs_rerun(n1)) return;
+    stats_.count_reason = band_summary(n1);
+    if (!needs_rerun(n1)) {
+      stats_.count_reason += ": inside, kept as it is (no rerun)";
+      return;
+    }
     if (last_.boundary == Boundary::kKeep && n1 < kRerunUnder * wanted_) {
+      stats_.count_reason += ": below, so the kept mesh is refined in place (see interior_points_reason)";
       fill_kept(out);
       if (needs_rerun(static_cast<double>(tets_of(*out)))) refine_kept(out);
       return;
@@ -209,8 +219,11 @@ class Planner {
                                             o_.radius_edge_ratio);
     if (a2.max_volume == a1.max_volume ||
         (a1.max_volume > 0 && a2.max_volume > 0 &&
-         std::abs(a2.max_volume / a1.max_volume - 1) < 0.05))
-      return;  // nothing to gain (e.g. the kept surface alone gives more than asked)
+         std::abs(a2.max_volume / a1.max_volume - 1) < 0.05)) {
+      // Nothing to gain (e.g. the kept surface alone gives more than asked).
+      stats_.count_reason += ": outside, but the bound it implies is within 5 % of this one: kept";
+      return;
+    }
     const detail::TetgenRequest req = request(a2);
     const auto t0 = Clock::now();
     auto again = detail::run_tetgen_raw(surface_, req, ctx_);
@@ -219,10 +232,14 @@ class Planner {
       stats_.discarded_seconds += seconds_since(t0);
       ctx_.warn("discretize: the rerun for the asked size failed (" + again.error().message +
                 "); keeping the first mesh");
+      stats_.count_reason += ": outside; the rerun with -" + req.switches + " failed (" +
+                             again.error().message + "), so the first mesh is kept";
       return;
     }
     stats_.discarded_seconds += out->seconds;
     stats_.recalibrated = true;
+    stats_.count_reason += ": outside, rerun from the surface with -" + req.switches + ": " +
+                           std::to_string(tets_of(*again)) + " tets (the first run thrown away)";
     ctx_.warn("discretize: -" + switches_for(a1, o_.radius_edge_ratio) + " made " +
               std::to_string(static_cast<uint64_t>(n1)) + " tets for about " +
               std::to_string(static_cast<uint64_t>(wanted_)) + " wanted; rerun with -" +
@@ -230,6 +247,22 @@ class Planner {
     record(a2, req);
     last_ = a2;
     out = std::move(again);
+  }
+
+  // TetGen's first count against the prediction and the band kept without
+  // a rerun, for report.json (tetgen_choice.count_reason).
+  std::string band_summary(double n) const {
+    char buf[256];
+    std::snprintf(buf, sizeof buf,
+                  "TetGen made %llu tets, %.2fx the %llu predicted; the band kept without a rerun "
+                  "is %llu-%llu (the target %llu +-%.0f %% over the growth x%.2g)",
+                  static_cast<unsigned long long>(n),
+                  n / std::max(1.0, static_cast<double>(stats_.predicted_tets)),
+                  static_cast<unsigned long long>(stats_.predicted_tets),
+                  static_cast<unsigned long long>(std::llround(kRerunUnder * wanted_)),
+                  static_cast<unsigned long long>(std::llround(kRerunOver * wanted_)),
+                  static_cast<unsigned long long>(asked_), 100 * kCountTolerance, kSplitGrowth);
+    return buf;
   }
 
   // The bound for the next refinement of a kept mesh that gave n tets with

@@ -7,27 +7,29 @@
 namespace volseg::tetra {
 namespace {
 
-// Fitted to TetGen 1.5 counts (docs/method.md §3.1, "Size"): refine on the
-// sphere and cube fixtures and the raw elephant and knot of the benchmark
-// (3-6k faces) at radius-edge 1.6 and 2.0, 2k-2M tets (84 runs through
-// discretize's own PLC). Here the skin term does not depend on the bound
-// and the bulk only weakly: at 2.0 the knot's count fell to 0.78-0.94 of its count at 1.6, the sphere's to
-// 0.85-0.98, where the old fit (bulk alone x (1.6/q)^1.3, kBulk 1.44, kSkin
-// 10.26) put the knot at 0.77-0.88 of its prediction and the 400k row
-// reran. Chosen among the fits of this form for the worst delivered count
-// over the 12 refined benchmark rows (TetGen's count there x each row's
-// growth in the bench: 0.82-1.19 of the target, none rerun; before, as
-// delivered, 0.80-1.12 with one rerun) and the q 1.6 sizing tests. At
-// tet sizes up to 8 mm^3 (71 runs, the elephant's from 1 mm^3 down, where
-// its 0.55 mm edges no longer set the count) TetGen gave 0.80-1.82x the
-// prediction, rms 16 % (before 0.70-1.54x, 17 %): its count is not smooth
-// in the bound (the sphere at 1.6: 16.8k tets at a = 10, 26k at 8.5, 55k
-// at 5.5). Larger bounds, where the surface sets the count, are
-// under-predicted more than before (the elephant at a = 8: 1.9x, was 1.4x).
-constexpr double kBulk = 1.52;
-constexpr double kSkin = 7.4;
+// Fitted to TetGen 1.5 counts (docs/method.md §3.1, "Size"). At radius-edge
+// 1.6 (the default) as before: the sphere, cube, torus and dumbbell fixtures
+// and CGAL's elephant, fandisk and knot1 at 50k..1M tets. The dependence on
+// q was refitted on 2026-12-24 from 84 runs through discretize's own PLC
+// (the sphere and cube fixtures, the benchmark's raw elephant and knot, at
+// 1.6 and 2.0, 2k-2M tets). The old exponents (the bulk alone x
+// (1.6/q)^1.3) put the raw knot at 2.0 at 0.77-0.98 of the prediction, and
+// scaling-knot-400k (287,509 for 363,636) reran. Of the fits of the form
+// kBulk (1.6/q)^p V/a + kSkin (1.6/q)^s S/a^(2/3), the one at 2.0 here keeps
+// the 12 refined benchmark rows farthest inside the band that is not rerun
+// and, with each row's growth after TetGen (up to x1.22 on the raw elephant
+// at 100k, x1.32 on the knot at 400k), inside the target +-25 %: measured at
+// the chosen bounds 0.84-1.21 of the count aimed at (the knot at 400k 0.84,
+// the elephant at 100k 1.09). No fit does much better: TetGen's count is not
+// smooth in the bound (the sphere at 1.6: 16.8k tets at a = 10, 26k at 8.5,
+// 55k at 5.5; the cube at 1.6: 66k at 0.3, 74k at 0.247, 116k at 0.2), and
+// at 2.0 the sphere comes out above the prediction (up to 1.5x) where the
+// knot comes out below it (down to 0.82x; before 0.77x).
+constexpr double kBulk = 1.44;
+constexpr double kSkin = 10.26;
 constexpr double kRatioRef = 1.6;
-constexpr double kBulkRatioPower = 0.3;
+constexpr double kBulkRatioPower = 1.67;
+constexpr double kSkinRatioPower = 0.2;
 constexpr double kKeepPerFace = 3.8;  // / ratio: 2.4-3.2 per face at 1.6, 1.9-2.6 at 2.0
 constexpr double kKeepNorm = 1.1;     // p of the p-norm joining surface and bulk
 constexpr double kKeepBulk = 1.6;     // -Y's bulk: within 5% on the armadillo at 240k-1.26M
@@ -37,7 +39,7 @@ double bulk(const SurfaceFeatures& f, double a) { return a > 0 ? kKeepBulk * f.v
 // The count for a = x^-3 of the refine model, increasing in x.
 double refine_count(const SurfaceFeatures& f, double x, double ratio) {
   return kBulk * std::pow(kRatioRef / ratio, kBulkRatioPower) * f.volume_mm3 * x * x * x +
-         kSkin * f.area_mm2 * x * x;
+         kSkin * std::pow(kRatioRef / ratio, kSkinRatioPower) * f.area_mm2 * x * x;
 }
 
 double p_norm(double s, double b) {

@@ -43,7 +43,8 @@ bool count_needs_rerun(double tets, double wanted);
 // TetGen's tet count for max volume a (mm^3) with radius-edge bound `ratio`;
 // a == 0 means no volume bound.
 //   refine: kBulk V / a + kSkin S / a^(2/3) (the bulk plus the graded layer at
-//           the surface), the bulk scaled by (1.6 / ratio)^0.3;
+//           the surface), the bulk scaled by (1.6 / ratio)^1.67 and the
+//           skin by (1.6 / ratio)^0.2;
 //   keep:   (N0^p + (kKeepBulk V / a)^p)^(1/p), N0 = kKeepPerFace / ratio * F the
 //           tets the kept surface alone forces (measured: -pYq, no -a).
 double predicted_tets(Boundary b, const SurfaceFeatures& f, double a, double ratio);
@@ -103,7 +104,7 @@ constexpr double kNeedleAngleDeg = 1;
 // needs 181 Steiner points to recover them), where -Y made 255,704 tets in
 // 3 s. Run alone, that -q took over 19 s of CPU (and was stopped) at
 // a = 0.1965, 0.21 and 0.23, and 3.6 s at 0.17-0.19: no bound is known to
-// be safe; at a = 1.97 it loops for minutes (discretize_test). At those
+// be safe; at 55k tets it loops for minutes (discretize_test). At those
 // three bounds it takes 2.1 s with one facet per quad (one marker: TetGen
 // merges the pair) and 2.6 s with the vertices moved by up to 1 um (no pair
 // coplanar any more): the coplanar facets are the cause. A large flat region (the cube's sides, patches of 128 faces) does

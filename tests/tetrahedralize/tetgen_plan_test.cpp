@@ -8,6 +8,7 @@
 
 #include <cerrno>
 #include <cmath>
+#include <cstdio>
 #include <string>
 
 #include "cad_fixtures.h"
@@ -180,6 +181,75 @@ TEST(CountModel, MaxVolumeInvertsThePrediction) {
   // A run that gave twice the model's count asks for a larger bound next.
   const double a1 = max_volume_for(Boundary::kRefine, f, 100e3, 1.6);
   EXPECT_GT(recalibrated_max_volume(Boundary::kRefine, f, a1, 200e3, 100e3, 1.6), 1.5 * a1);
+}
+
+// TetGen's own count, through discretize's PLC, at the bound the model gives
+// for `wanted` tets with radius-edge bound `ratio` (-q, refine).
+double tetgen_count_at_model_bound(const TriMesh& surface, double wanted, double ratio) {
+  const SurfaceFeatures f = measure_surface(surface);
+  const double a = max_volume_for(Boundary::kRefine, f, wanted, ratio);
+  char sw[64];
+  std::snprintf(sw, sizeof sw, "pq%.4fa%.6eJnzQ", ratio, a);
+  detail::TetgenRequest req;
+  req.switches = sw;
+  req.timeout_s = 60;
+  Context ctx;
+  auto out = detail::run_tetgen_raw(surface, req, ctx);
+  EXPECT_TRUE(out.ok()) << sw << ": " << out.error().to_string();
+  return out.ok() ? static_cast<double>(out->tets.size() / 4) : 0;
+}
+
+// The refine model against TetGen on the two refined fixtures at 100k tets:
+// within +-20 % at the benchmark's radius-edge 2.0, whose dependence on the
+// bound was refitted (measured: sphere 0.98, cube 0.96), and on the sphere
+// at the default 1.6 (0.88; docs/method.md §3.1 "Size"). Not the cube at
+// 1.6: its count jumps there (66k tets at a = 0.3, 69k at 0.275, 116k at
+// 0.2), and 0.69 is what the model gets. The old exponents (the bulk alone
+// scaled by (1.6/q)^1.3) gave the bench's raw knot 0.79 at 2.0, which is why
+// its 400k row reran.
+TEST(CountModel, PredictionWithinTwentyPercentOnTheFixtures) {
+  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
+  const TriMesh cube = fixtures::cube_six_colors().mesh;
+  const double s16 = tetgen_count_at_model_bound(sphere, 100e3, 1.6);
+  EXPECT_NEAR(s16 / 100e3, 1, 0.2) << "sphere at 1.6: " << s16;
+  const double s20 = tetgen_count_at_model_bound(sphere, 100e3, 2.0);
+  EXPECT_NEAR(s20 / 100e3, 1, 0.2) << "sphere at 2.0: " << s20;
+  const double c20 = tetgen_count_at_model_bound(cube, 100e3, 2.0);
+  EXPECT_NEAR(c20 / 100e3, 1, 0.2) << "cube at 2.0: " << c20;
+}
+
+// A count short of the one aimed at but inside the band is kept: no rerun,
+// nothing thrown away. The band edges, then a real run where TetGen comes
+// out under the model's prediction but within the band.
+TEST(DeliveredCount, ShortCountInsideTheBandIsNotRerun) {
+  const double wanted = 100e3;
+  EXPECT_FALSE(count_needs_rerun(0.83 * wanted, wanted));
+  EXPECT_TRUE(count_needs_rerun(0.82 * wanted, wanted));
+  EXPECT_FALSE(count_needs_rerun(1.37 * wanted, wanted));
+  EXPECT_TRUE(count_needs_rerun(1.38 * wanted, wanted));
+  EXPECT_FALSE(count_needs_rerun(wanted, wanted));
+
+  DiscretizeOptions o;
+  o.target_tets = 110'000;
+  o.radius_edge_ratio = 2.0;
+  Context ctx;
+  auto d = discretize(fixtures::cube_six_colors().mesh, o, ctx);
+  ASSERT_TRUE(d.ok()) << d.error().to_string();
+  ASSERT_EQ(d->stats.tetgen_boundary, "refine") << d->stats.tetgen_choice_reason;
+  ASSERT_GT(d->stats.predicted_tets, 0u);
+  // Short of the prediction (TetGen's count at this bound, measured: 0.96x) ...
+  EXPECT_LT(d->stats.tetgen_tets, d->stats.predicted_tets);
+  // ... but within the band, so kept as it is.
+  EXPECT_FALSE(count_needs_rerun(static_cast<double>(d->stats.tetgen_tets),
+                                 static_cast<double>(o.target_tets) / kSplitGrowth));
+  EXPECT_EQ(d->stats.tetgen_attempts, 1);
+  EXPECT_FALSE(d->stats.recalibrated);
+  EXPECT_EQ(d->stats.discarded_seconds, 0);
+  expect_tetgen_count_in_band(d->stats.tetgen_tets, o.target_tets);
+  for (const auto& w : ctx.warnings()) EXPECT_EQ(w.find("TetGen made"), std::string::npos) << w;
+  // report.json says why: the count, the band, and that it was kept.
+  EXPECT_NE(d->stats.count_reason.find("inside, kept as it is"), std::string::npos)
+      << d->stats.count_reason;
 }
 
 // The tets segment() delivers (the splits included) against the target.

@@ -35,10 +35,16 @@ constexpr double kCountTolerance = 0.25;
 constexpr double kRerunOver = kSplitGrowth * (1 + kCountTolerance);   // x the count aimed at
 constexpr double kRerunUnder = kSplitGrowth * (1 - kCountTolerance);  // x the count aimed at
 
+// Whether TetGen's own count `tets`, for `wanted` (the target over
+// kSplitGrowth), calls for a rerun: outside [kRerunUnder, kRerunOver] x
+// wanted. A short count inside that band is kept as it is.
+bool count_needs_rerun(double tets, double wanted);
+
 // TetGen's tet count for max volume a (mm^3) with radius-edge bound `ratio`;
 // a == 0 means no volume bound.
 //   refine: kBulk V / a + kSkin S / a^(2/3) (the bulk plus the graded layer at
-//           the surface), the bulk scaled by (1.6 / ratio)^1.3;
+//           the surface), the bulk scaled by (1.6 / ratio)^1.67 and the
+//           skin by (1.6 / ratio)^0.2;
 //   keep:   (N0^p + (kKeepBulk V / a)^p)^(1/p), N0 = kKeepPerFace / ratio * F the
 //           tets the kept surface alone forces (measured: -pYq, no -a).
 double predicted_tets(Boundary b, const SurfaceFeatures& f, double a, double ratio);

@@ -122,6 +122,54 @@ TEST(ExtractTest, CollisionTestCatchesEdgeAgainstEdge) {
   EXPECT_TRUE(check_extractable(set, 0, {0, 0, 1}, {}).ok()) << "nothing left to hit";
 }
 
+// A block P = [0, 1]³ moving up past a block R above it beside its right
+// face (R on x ≥ 1, from z = 2): P's right face and R's left face lie in one
+// plane, so the rays along it from each side's corners meet the other's
+// bottom or top on its border only, at a corner (R as deep as P) or inside an
+// edge (R narrower). That is sliding contact: the plane keeps them apart.
+TEST(ExtractContactTest, BlockSlidingPastAnEdgeOnlyTouchesIt) {
+  for (const auto& [y0, y1] : {std::pair{0.0, 1.0}, std::pair{0.25, 0.75}}) {
+    SCOPED_TRACE(y0 == 0 ? "meeting at corners" : "meeting inside edges");
+    const PartSet set = two_boxes(box_corners({0, 0, 0}, {1, 1, 1}), box_corners({1, y0, 2}, {2, y1, 3}));
+    ExtractabilityCheck up = check_extractable(set, 0, {0, 0, 1}, {1});
+    EXPECT_TRUE(up.ok()) << up.message;
+    EXPECT_GT(up.contact_rays, 0u);
+    EXPECT_EQ(up.forward_hits + up.backward_hits + up.edge_hits, 0u);
+    const ExtractabilityCheck down = check_extractable(set, 1, {0, 0, -1}, {0});
+    EXPECT_TRUE(down.ok()) << "R leaves down the same way: " << down.message;
+    // Towards R by a little, it is a collision; away from it, none.
+    EXPECT_FALSE(check_extractable(set, 0, {0.01, 0, 1}, {1}).ok());
+    EXPECT_TRUE(check_extractable(set, 0, {-0.01, 0, 1}, {1}).ok());
+    // Independent of the test: R moved off by 1 µm, P meets nothing; moved
+    // in by 1 µm, P hits it, and so does the test.
+    for (double shift : {1e-3, -1e-3}) {
+      const PartSet moved =
+          two_boxes(box_corners({0, 0, 0}, {1, 1, 1}), box_corners({1 + shift, y0, 2}, {2 + shift, y1, 3}));
+      const bool sampled = sampled_sweep_collision(moved, 0, {0, 0, 1}, {1}, 0.1, 4) > 0;
+      EXPECT_EQ(sampled, shift < 0);
+      EXPECT_EQ(check_extractable(moved, 0, {0, 0, 1}, {1}).ok(), shift > 0);
+    }
+  }
+}
+
+// A block R whose lower right corner edge enters P = [0, 1]³ at its upper
+// left edge, moving along (1, 0, -1) relative to P: every ray that meets
+// the other side meets it on a face's border (R's corner rays at P's edge),
+// and no edge pair crosses except end to end. The ray runs into P's wedge
+// there: a hit, which the contact test must not take for sliding.
+TEST(ExtractContactTest, CornerEnteringAtAnEdgeIsAHit) {
+  for (const auto& [y0, y1] : {std::pair{0.0, 1.0}, std::pair{0.25, 0.75}}) {
+    SCOPED_TRACE(y0 == 0 ? "meeting at corners" : "meeting inside edges");
+    const PartSet set = two_boxes(box_corners({0, 0, 0}, {1, 1, 1}), box_corners({-2, y0, 2}, {-1, y1, 3}));
+    const Vec3 d{-1, 0, 1};
+    ExtractabilityCheck c = check_extractable(set, 0, d, {1});
+    EXPECT_FALSE(c.ok());
+    EXPECT_GT(c.forward_hits + c.backward_hits, 0u) << c.message;
+    EXPECT_GT(sampled_sweep_collision(set, 0, d, {1}, 0.05, 6), 0.0) << "an independent sweep agrees";
+    EXPECT_FALSE(check_extractable(set, 1, {1, 0, -1}, {0}).ok());
+  }
+}
+
 TEST(ExtractTest, EnclosedBallCannotLeaveInAnyDirection) {
   Case c = box_case(8, 8, 8, {1, 1, 1}, {0, 0, 0},
                     [&](const Vec3& p) { return ball_in_box(p, 1, 0); }, {0, 1});
@@ -386,7 +434,7 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
     const double z = 1 - (2.0 * i + 1) / 24, r = std::sqrt(1 - z * z), phi = 2.39996 * i;
     dirs.push_back({r * std::cos(phi), r * std::sin(phi), z});
   }
-  size_t with_hits = 0, without = 0;
+  size_t with_hits = 0, without = 0, contacts = 0;
   for (const auto& [name, c] : cases) {
     ASSERT_EQ(c.parts.parts.size(), 2u) << name;
     for (uint32_t p = 0; p < 2; ++p) {
@@ -398,10 +446,13 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
         ASSERT_TRUE(h.error.empty()) << h.error;
         const size_t forward = brute_force_ray_hits(c.parts, {p}, {r}, d);
         const size_t backward = brute_force_ray_hits(c.parts, {r}, {p}, {-d[0], -d[1], -d[2]});
-        EXPECT_EQ(h.forward_hits, forward) << name << ", part " << p << " along " << d[0] << " "
-                                           << d[1] << " " << d[2];
-        EXPECT_EQ(h.backward_hits, backward) << name << ", part " << p << " along " << d[0] << " "
-                                             << d[1] << " " << d[2];
+        // The brute force counts every meeting; the test leaves out the
+        // rays that only touch a face's border in sliding contact.
+        EXPECT_EQ(h.forward_hits + h.forward_contacts, forward)
+            << name << ", part " << p << " along " << d[0] << " " << d[1] << " " << d[2];
+        EXPECT_EQ(h.backward_hits + h.backward_contacts, backward)
+            << name << ", part " << p << " along " << d[0] << " " << d[1] << " " << d[2];
+        contacts += h.forward_contacts + h.backward_contacts;
         (forward + backward > 0 ? with_hits : without) += 1;
       }
     }
@@ -409,6 +460,7 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
   // Both kinds of answer were checked.
   EXPECT_GT(with_hits, 20u);
   EXPECT_GT(without, 5u);
+  EXPECT_GT(contacts, 0u) << "some rays slide along a face into another's border";
 }
 
 // Every edge of part p swept along d (far beyond the model) against every

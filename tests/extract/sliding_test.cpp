@@ -99,6 +99,39 @@ TEST(ExtractSlidingTest, ShrunkPegMovesFreelyUnlessALipCovers) {
   }
 }
 
+// A slider in a window (the DIP switch's, issue 25): the peg fills its hole
+// only up to z = 4 and the hole is empty above it. Leaving up, the peg
+// slides on the walls; the rays from the body's rim down the walls meet the
+// peg's top only on its border, where the wall's plane keeps the two apart:
+// contact, not a hit (exact_tests.h touches_only). Before that test every
+// such ray was a hit and the peg needed a split.
+TEST(ExtractSlidingTest, SliderLeavesItsWindowPastTheRim) {
+  Case c = carved_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [&](const Vec3& p) {
+    const bool in_hole = p[0] > 2 && p[0] < 4 && p[1] > 2 && p[1] < 4 && p[2] > 2;
+    return !in_hole ? 0 : p[2] < 4 ? 1 : -1;
+  }, {0, 1});
+  const uint32_t slider = part_of_region(c, 1), body = part_of_region(c, 0);
+  ExtractabilityCheck up = check_extractable(c.parts, slider, {0, 0, 1}, {body});
+  EXPECT_TRUE(up.ok()) << up.message;
+  EXPECT_GT(up.contact_rays, 0u) << "the rim's rays run down the walls onto the slider's top";
+  EXPECT_GT(up.sliding_faces, 0u);
+  // Independent of the test: the slider shrunk across its walls by 1 µm
+  // moves up freely.
+  PartSet shrunk = c.parts;
+  for (Vec3& x : shrunk.parts[slider].mesh.positions)
+    for (int k = 0; k < 2; ++k) x[k] = 3 + (x[k] - 3) * (1 - 1e-3);
+  EXPECT_EQ(sampled_sweep_collision(shrunk, slider, {0, 0, 1}, {body}, 0.25, 8), 0.0);
+  // Tilted by a little it runs into a wall, border contacts or not.
+  EXPECT_FALSE(check_extractable(c.parts, slider, {0.01, 0, 1}, {body}).ok());
+  EXPECT_FALSE(check_extractable(c.parts, slider, {0, -0.01, 1}, {body}).ok());
+  // The body leaves it downwards the same way.
+  EXPECT_TRUE(check_extractable(c.parts, body, {0, 0, -1}, {slider}).ok());
+  ExtractionPlan plan = run(c);
+  EXPECT_TRUE(plan.verified) << plan.message;
+  EXPECT_EQ(plan.splits.size(), 0u);
+  expect_plan_holds(c.parts, plan, 0);
+}
+
 // The pulls are mean normals: on walls whose areas round differently the
 // pull of a peg in its hole is +z up to 1e-16, and that near-copy must not
 // hide the axis, the one direction that slides on all four walls exactly

@@ -152,6 +152,7 @@ struct ExtractabilityCheck {
   size_t sliding_faces = 0;     // of them, faces d lies in exactly (sliding contact, allowed)
   double min_clearance = 1;     // min of -d·n_out over the others (1 when none)
   size_t degenerate_faces = 0;  // zero-area faces left out of the ray tests
+  size_t contact_rays = 0;      // rays that only touched a face's border in sliding contact (no hits)
   std::string message;          // the first problem; empty when ok()
   bool ok() const {
     return message.empty() && forward_hits == 0 && backward_hits == 0 && edge_hits == 0 &&

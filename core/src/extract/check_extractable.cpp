@@ -67,6 +67,7 @@ ExtractabilityCheck check_extractable_with(const PartSet& set, uint32_t part, co
   out.backward_hits = h.backward_hits;
   out.edge_hits = h.edge_hits;
   out.degenerate_faces = h.degenerate_faces;
+  out.contact_rays = h.forward_contacts + h.backward_contacts;
   if (!h.error.empty()) {
     out.message = h.error;
   } else if (out.message.empty() && h.collides()) {

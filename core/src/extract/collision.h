@@ -47,6 +47,9 @@ struct SweepHits {
   size_t backward_hits = 0;  // vertices of R whose ray along -d hits P
   size_t edge_hits = 0;      // edge pairs (P, R) whose sweep crosses
   size_t degenerate_faces = 0;  // zero-area faces left out of the ray tests (their edges stay)
+  // Rays (from P's vertices, from R's) that met the other side only on a
+  // face's border, in sliding contact (exact_tests.h touches_only): no hits.
+  size_t forward_contacts = 0, backward_contacts = 0;
   std::string first;  // the first hit, e.g. "vertex 17 of part 2 hits part 0 face 40"
   std::string error;  // non-empty when the test could not run (then collides() is true)
   bool collides() const { return forward_hits + backward_hits + edge_hits > 0 || !error.empty(); }

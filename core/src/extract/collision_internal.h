@@ -13,6 +13,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "detail/vec3_ops.h"
@@ -77,10 +78,18 @@ struct PartFaces {
   PartFaces& operator=(const PartFaces&) = delete;
   // Whether part p of `set` is still exactly what this was built from.
   bool matches(const PartSet& set, uint32_t p) const;
+  // The faces at global vertex g (global corners, zero-area ones too) that
+  // also have global vertex `also` (kNoVertex: any), appended to `out`. The
+  // index is built on first use, since only a ray that meets a face on its
+  // border needs it (vertex_rays.cpp); thread-safe.
+  static constexpr uint32_t kNoVertex = 0xFFFFFFFFu;
+  void faces_at(uint32_t g, uint32_t also, std::vector<Tri>& out) const;
 
  private:
   void collect_faces(const PartSet& set);
   void find_convex_edges(const PartSet& set);
+  mutable std::once_flag at_once_;
+  mutable std::vector<std::pair<uint32_t, uint32_t>> at_;  // (global vertex, local face), sorted
 };
 
 struct PartFacesCache::Impl {

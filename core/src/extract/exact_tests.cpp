@@ -4,6 +4,8 @@
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
+#include "detail/vec3_ops.h"
+
 namespace volseg::extract {
 namespace {
 
@@ -39,7 +41,10 @@ bool ray_meets(const Ray& r, const Triangle& t) {
   return CGAL::do_intersect(r, t);
 }
 
-bool segment_meets(const Point& a, const Point& b, const Point& c, const Point& p, const Point& q) {
+// The triangle abc of a strip whose side (the path of one end of the swept
+// edge) is the line through s and t, against the segment pq.
+bool segment_meets(const Point& a, const Point& b, const Point& c, const Point& s, const Point& t,
+                   const Point& p, const Point& q) {
   const CGAL::Orientation op = CGAL::orientation(a, b, c, p);
   const CGAL::Orientation oq = CGAL::orientation(a, b, c, q);
   if (op != CGAL::COPLANAR && op == oq) return false;  // one side
@@ -48,6 +53,10 @@ bool segment_meets(const Point& a, const Point& b, const Point& c, const Point& 
   // Only an end in the strip's plane: the segment can touch it only there,
   // a vertex against the swept edge, which the vertex rays decide.
   if ((op == CGAL::COPLANAR) != (oq == CGAL::COPLANAR)) return false;
+  // Crossing the plane on the strip's side: the swept edge's end passes
+  // through the segment, a vertex against an edge, which that end's ray
+  // decides (touches_only, with both solids' faces there).
+  if (CGAL::orientation(s, t, p, q) == CGAL::COPLANAR) return false;
   if (line_misses(p, q, a, b, c)) return false;
   return CGAL::do_intersect(Triangle(a, b, c), Segment(p, q));
 }
@@ -88,13 +97,152 @@ bool ray_meets(const Vec3& source, const Vec3& second, const Vec3& a, const Vec3
   return ray_meets(Ray(S, T), Triangle(A, B, C));
 }
 
+RayMeeting ray_meeting(const Vec3& source, const Vec3& second, const Vec3& a, const Vec3& b,
+                       const Vec3& c) {
+  if (!ray_meets(source, second, a, b, c)) return {};
+  const Point S = to_point(source), T = to_point(second);
+  const Point P[3] = {to_point(a), to_point(b), to_point(c)};
+  // Not in the plane (ray_meets), the ray's line meets it once, on the
+  // line of edge k exactly when it is coplanar with that edge.
+  bool on[3];
+  int zeros = 0;
+  for (int k = 0; k < 3; ++k) zeros += on[k] = CGAL::orientation(S, T, P[k], P[(k + 1) % 3]) == CGAL::COPLANAR;
+  if (zeros == 1) return {RayMeeting::kEdge, on[0] ? 0 : on[1] ? 1 : 2};
+  if (zeros == 2) return {RayMeeting::kCorner, !on[0] ? 2 : !on[1] ? 0 : 1};  // the two lines' common corner
+  return {RayMeeting::kInside, 0};
+}
+
+namespace {
+
+// A plane through the ray, from a target face in it: H+ is its outer side,
+// the side of `up`.
+struct Side {
+  Point f[3];
+  Point up;
+  CGAL::Orientation of(const Point& p) const { return CGAL::orientation(f[0], f[1], f[2], p); }
+  bool holds(const Point g[3]) const {
+    return of(g[0]) == CGAL::COPLANAR && of(g[1]) == CGAL::COPLANAR && of(g[2]) == CGAL::COPLANAR;
+  }
+};
+using Sides = std::vector<const Side*>;
+
+Point corner(const Corners& c, int k) { return to_point(c[k]); }
+
+// Whether the open prism Q (the points strictly inside every side's H-)
+// meets the segment ab: u in [0, 1] with every h(a + u (b - a)) < 0, h the
+// sides' exact orientation determinants.
+bool segment_enters(const Sides& q, const Point& a, const Point& b) {
+  using E = CGAL::Exact_predicates_exact_constructions_kernel;
+  auto h = [](const Side& sd, const Point& p) {
+    const E::Point_3 o(sd.f[0].x(), sd.f[0].y(), sd.f[0].z());
+    auto v = [&](const Point& x) { return E::Point_3(x.x(), x.y(), x.z()) - o; };
+    return CGAL::determinant(v(sd.f[1]), v(sd.f[2]), v(p));
+  };
+  std::vector<E::FT> lower, upper;  // strict bounds on u
+  for (const Side* sd : q) {
+    const E::FT ha = h(*sd, a), hb = h(*sd, b);
+    if (ha >= 0 && hb >= 0) return false;
+    if (ha < 0 && hb < 0) continue;
+    (ha < 0 ? upper : lower).push_back(ha / (ha - hb));
+  }
+  for (const E::FT& l : lower)
+    for (const E::FT& u : upper)
+      if (!(l < u)) return false;
+  return true;
+}
+
+// Whether a solid's cone lies in the closed prism Q: its faces do, and one of
+// them lies in a side facing out of it (then the open outside of Q, which
+// its boundary does not reach, is outside the solid).
+bool cone_inside(const Cone& cone, const Sides& q) {
+  bool faced = false;
+  for (const Corners& c : cone) {
+    const Point g[3] = {corner(c, 0), corner(c, 1), corner(c, 2)};
+    for (const Side* sd : q)
+      for (const Point& v : g)
+        if (sd->of(v) == CGAL::POSITIVE) return false;
+    if (CGAL::collinear(g[0], g[1], g[2])) continue;
+    for (const Side* sd : q)
+      faced = faced || (sd->holds(g) && CGAL::orientation(g[0], g[1], g[2], sd->up) == CGAL::POSITIVE);
+  }
+  return faced;
+}
+
+// Whether a solid's cone at `x` keeps out of the open prism Q (whose edge
+// line holds x): no face (x a b) enters it, which for a cone with its apex on
+// Q's edge is whether ab does, and one face lies in a side, inside Q's other
+// sides, facing into Q (then Q, which no face enters, is outside the solid).
+bool cone_outside(const Cone& cone, const Point& x, const Sides& q) {
+  bool faced = false;
+  for (const Corners& c : cone) {
+    const Point g[3] = {corner(c, 0), corner(c, 1), corner(c, 2)};
+    int at = -1;
+    for (int k = 0; k < 3; ++k)
+      if (g[k] == x) at = k;
+    if (at < 0 || segment_enters(q, g[(at + 1) % 3], g[(at + 2) % 3])) return false;
+    if (CGAL::collinear(g[0], g[1], g[2])) continue;
+    for (const Side* sd : q) {
+      if (!sd->holds(g) || CGAL::orientation(g[0], g[1], g[2], sd->up) != CGAL::NEGATIVE) continue;
+      bool within = true;
+      for (const Side* other : q)
+        for (const Point& v : g) within = within && (other == sd || other->of(v) != CGAL::POSITIVE);
+      faced = faced || within;
+    }
+  }
+  return faced;
+}
+
+}  // namespace
+
+bool touches_only(const Vec3& source, const Vec3& second, const std::vector<Cone>& target,
+                  const std::vector<Cone>& origin) {
+  if (target.empty() || origin.empty()) return false;
+  const Point S = to_point(source), T = to_point(second);
+  // The distinct planes of target faces that hold the ray, each with its
+  // outer side; at most kMost (the prisms are their subsets).
+  constexpr size_t kMost = 4;
+  std::vector<Side> sides;
+  for (const Cone& cone : target)
+    for (const Corners& c : cone) {
+      Side sd{{corner(c, 0), corner(c, 1), corner(c, 2)}, Point()};
+      if (sides.size() == kMost || CGAL::collinear(sd.f[0], sd.f[1], sd.f[2]) ||
+          sd.of(S) != CGAL::COPLANAR || sd.of(T) != CGAL::COPLANAR)
+        continue;
+      // A point on the face's outer side (rounded, so checked exactly).
+      sd.up = to_point(add(c[0], cross(sub(c[1], c[0]), sub(c[2], c[0]))));
+      if (sd.of(sd.up) != CGAL::POSITIVE) continue;
+      bool known = false;
+      for (const Side& o : sides) known = known || (o.holds(sd.f) && o.of(sd.up) == CGAL::POSITIVE);
+      if (!known) sides.push_back(sd);
+    }
+  // Each prism Q, the intersection of the inner sides of some of them (a
+  // plane and its opposite make no prism): contact only if every target cone
+  // lies in Q and every origin cone keeps out of it, which moving along the
+  // ray (in every side's plane) does not change.
+  for (uint32_t mask = 1; mask < (1u << sides.size()); ++mask) {
+    Sides q;
+    bool flat = false;
+    for (size_t i = 0; i < sides.size(); ++i) {
+      if (!(mask >> i & 1)) continue;
+      for (const Side* o : q) flat = flat || o->holds(sides[i].f);
+      q.push_back(&sides[i]);
+    }
+    if (flat) continue;
+    bool apart = true;
+    for (const Cone& cone : target) apart = apart && cone_inside(cone, q);
+    for (const Cone& cone : origin) apart = apart && cone_outside(cone, S, q);
+    if (apart) return true;
+  }
+  return false;
+}
+
 bool strip_meets_segment(const Vec3& a, const Vec3& b, const Vec3& a2, const Vec3& b2,
                          const Vec3& p, const Vec3& q) {
   const Point A = to_point(a), B = to_point(b), A2 = to_point(a2), B2 = to_point(b2);
   if (CGAL::collinear(A, B, B2)) return false;  // parallel to d: its ends' rays cover it
   const Point P = to_point(p), Q = to_point(q);
   if (P == Q) return false;
-  return segment_meets(A, B, B2, P, Q) || segment_meets(A, B2, A2, P, Q);
+  return segment_meets(A, B, B2, B, B2, P, Q) || segment_meets(A, B2, A2, A, A2, P, Q);
 }
 
 }  // namespace volseg::extract

@@ -124,6 +124,21 @@ bool PartFaces::matches(const PartSet& set, uint32_t p) const {
   return true;
 }
 
+void PartFaces::faces_at(uint32_t g, uint32_t also, std::vector<Tri>& out) const {
+  std::call_once(at_once_, [&] {
+    at_.reserve(3 * local_tris.size());
+    for (uint32_t f = 0; f < local_tris.size(); ++f)
+      for (uint32_t k : local_tris[f]) at_.emplace_back(global_vertex[k], f);
+    std::sort(at_.begin(), at_.end());
+  });
+  auto it = std::lower_bound(at_.begin(), at_.end(), std::pair<uint32_t, uint32_t>{g, 0});
+  for (; it != at_.end() && it->first == g; ++it) {
+    const Tri& t = local_tris[it->second];
+    const Tri c{global_vertex[t[0]], global_vertex[t[1]], global_vertex[t[2]]};
+    if (also == kNoVertex || incident(c, also)) out.push_back(c);
+  }
+}
+
 size_t PartFacesCache::reused_verdicts() const {
   std::lock_guard<std::mutex> lock(impl_->mutex);
   return impl_->reused;

@@ -19,6 +19,7 @@ namespace {
 // deferred rays, the grid of the others (prepare_rest).
 struct Target {
   const std::vector<const PartFaces*>& faces;
+  const std::vector<const PartFaces*>& from;  // the parts the rays start from
   bool ahead;      // rays along +d
   double z_limit;  // ShadowGrid's
   std::optional<ShadowGrid> front, back;
@@ -37,12 +38,14 @@ class RayCaster {
   // and hits; true when the test is to stop.
   template <class Wanted, class Describe>
   bool cast(const std::vector<uint32_t>& from, Wanted&& wanted, Target& t, size_t& rays,
-            size_t& hits, Describe&& describe);
+            size_t& hits, size_t& contacts, Describe&& describe);
 
  private:
   void prepare(Target& t) const;
   void prepare_rest(Target& t) const;
-  int64_t shoot(const Target& t, uint32_t g, bool with_back) const;
+  int64_t shoot(const Target& t, uint32_t g, bool with_back, char& touched) const;
+  bool only_touches(const Target& t, uint32_t g, const Vec3& far, const Tri& v,
+                    const RayMeeting& at) const;
   bool enough() const { return out_.forward_hits + out_.backward_hits > give_up_after_; }
 
   const SweepSetup& s_;
@@ -55,10 +58,11 @@ class RayCaster {
   // are exactly those of one ray after the other.
   static constexpr size_t kChunk = 4096;
   std::vector<int64_t> hit_;  // per ray of a chunk: -1, or what it hit
+  std::vector<char> touched_;  // per ray of a chunk: it met a face's border in sliding contact
 };
 
 RayCaster::RayCaster(const SweepSetup& s, size_t give_up_after, SweepHits& out)
-    : s_(s), give_up_after_(give_up_after), out_(out), hit_(kChunk) {
+    : s_(s), give_up_after_(give_up_after), out_(out), hit_(kChunk), touched_(kChunk) {
   // Rays start where both shadows are.
   const Range &pr = s.pr, &rr = s.rr;
   const double tol = s.tol;
@@ -111,11 +115,35 @@ void RayCaster::prepare_rest(Target& t) const {
                  ray_tol_);
 }
 
+// Whether the ray from g that meets face v on its border (`at`) only touches
+// the target there (touches_only, with the faces of every target part at
+// the met edge or corner and those of every part it starts from at g).
+bool RayCaster::only_touches(const Target& t, uint32_t g, const Vec3& far, const Tri& v,
+                             const RayMeeting& at) const {
+  const uint32_t a = v[at.k], b = at.kind == RayMeeting::kEdge ? v[(at.k + 1) % 3] : PartFaces::kNoVertex;
+  const PartSet& set = s_.set;
+  std::vector<Tri> tris;
+  auto cones = [&](const std::vector<const PartFaces*>& parts, uint32_t x, uint32_t y) {
+    std::vector<Cone> out;
+    for (const PartFaces* pf : parts) {
+      tris.clear();
+      pf->faces_at(x, y, tris);
+      if (tris.empty()) continue;
+      Cone& c = out.emplace_back();
+      for (const Tri& f : tris) c.push_back({set.positions[f[0]], set.positions[f[1]], set.positions[f[2]]});
+    }
+    return out;
+  };
+  return touches_only(set.positions[g], far, cones(t.faces, a, b), cones(t.from, g, PartFaces::kNoVertex));
+}
+
 // The ray from vertex g along d (or -d: the target's way) against the faces
 // the target's grids list (the back grid too when g is open; before that
 // grid is made, an open ray that meets no facing face is deferred): (part
-// slot << 32 | face) of the first it meets, skipping those at g, or -1.
-int64_t RayCaster::shoot(const Target& t, uint32_t g, bool with_back) const {
+// slot << 32 | face) of the first it meets, skipping those at g, or -1. A
+// meeting on a face's border where the ray only touches (only_touches) is
+// no hit; `touched` says there was one.
+int64_t RayCaster::shoot(const Target& t, uint32_t g, bool with_back, char& touched) const {
   const PartSet& set = s_.set;
   const double reach = t.ahead ? s_.scale : -s_.scale;
   const Vec3& x = set.positions[g];
@@ -127,8 +155,13 @@ int64_t RayCaster::shoot(const Target& t, uint32_t g, bool with_back) const {
     if (incident(pf->verts[i], g)) return false;
     if (!far) far = axpy(x, reach, s_.d);
     const Tri& v = pf->verts[i];
-    if (!ray_meets(x, *far, set.positions[v[0]], set.positions[v[1]], set.positions[v[2]]))
+    const RayMeeting at =
+        ray_meeting(x, *far, set.positions[v[0]], set.positions[v[1]], set.positions[v[2]]);
+    if (at.kind == RayMeeting::kNone) return false;
+    if (at.kind != RayMeeting::kInside && only_touches(t, g, *far, v, at)) {
+      touched = 1;
       return false;
+    }
     found = static_cast<int64_t>((uint64_t{k} << 32) | i);
     return true;
   };
@@ -141,7 +174,7 @@ int64_t RayCaster::shoot(const Target& t, uint32_t g, bool with_back) const {
 
 template <class Wanted, class Describe>
 bool RayCaster::cast(const std::vector<uint32_t>& from, Wanted&& wanted, Target& t, size_t& rays,
-                     size_t& hits, Describe&& describe) {
+                     size_t& hits, size_t& contacts, Describe&& describe) {
   const std::vector<uint32_t> todo = filter_in_order<uint32_t>(
       from.size(), [&](size_t i) { return wanted(from[i]); }, [&](size_t i) { return from[i]; });
   if (todo.empty()) return false;
@@ -154,7 +187,10 @@ bool RayCaster::cast(const std::vector<uint32_t>& from, Wanted&& wanted, Target&
     for (size_t c0 = 0; c0 < list.size(); c0 += kChunk) {
       const size_t n = std::min(kChunk, list.size() - c0);
       tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 256), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t i = r.begin(); i != r.end(); ++i) hit_[i] = shoot(t, list[c0 + i], rest);
+        for (size_t i = r.begin(); i != r.end(); ++i) {
+          touched_[i] = 0;
+          hit_[i] = shoot(t, list[c0 + i], rest, touched_[i]);
+        }
       });
       for (size_t i = 0; i < n; ++i) {
         if (hit_[i] == kDeferred) {
@@ -162,7 +198,10 @@ bool RayCaster::cast(const std::vector<uint32_t>& from, Wanted&& wanted, Target&
           continue;
         }
         ++rays;
-        if (hit_[i] < 0) continue;
+        if (hit_[i] < 0) {
+          contacts += touched_[i] != 0;
+          continue;
+        }
         if (out_.first.empty()) out_.first = describe(list[c0 + i], hit_[i]);
         ++hits;
         if (enough()) return true;
@@ -179,14 +218,15 @@ bool cast_vertex_rays(const SweepSetup& s, size_t give_up_after, SweepHits& out)
   const Range &pr = s.pr, &rr = s.rr;
   const double tol = s.tol;
   // Rays from P's vertices along d against R's faces.
-  Target r_target{s.m.r_faces, true, pr.lo[2] - tol, {}, {}, {}};
+  const std::vector<const PartFaces*> p_only{s.m.p_faces.get()};
+  Target r_target{s.m.r_faces, p_only, true, pr.lo[2] - tol, {}, {}, {}};
   const bool stop_forward = caster.cast(
       s.m.p_vertices,
       [&](uint32_t g) {
         const double* cg = s.xyz.of(g);
         return !(cg[2] > rr.hi[2] + tol || !rr.covers2(cg, tol));
       },
-      r_target, out.forward_rays, out.forward_hits, [&](uint32_t g, int64_t h) {
+      r_target, out.forward_rays, out.forward_hits, out.forward_contacts, [&](uint32_t g, int64_t h) {
         const PartFaces* rf = s.m.r_faces[static_cast<uint64_t>(h) >> 32];
         const auto face = static_cast<uint32_t>(h & 0xFFFFFFFF);
         return "vertex " + std::to_string(g) + " of part " + std::to_string(s.m.part) +
@@ -195,15 +235,14 @@ bool cast_vertex_rays(const SweepSetup& s, size_t give_up_after, SweepHits& out)
       });
   if (stop_forward) return true;
   // Rays from R's vertices along -d against P's faces.
-  const std::vector<const PartFaces*> p_only{s.m.p_faces.get()};
-  Target p_target{p_only, false, rr.hi[2] + tol, {}, {}, {}};
+  Target p_target{p_only, s.m.r_faces, false, rr.hi[2] + tol, {}, {}, {}};
   return caster.cast(
       s.m.r_vertices,
       [&](uint32_t g) {
         const double* cg = s.xyz.of(g);
         return !(cg[2] < pr.lo[2] - tol || !pr.covers2(cg, tol));
       },
-      p_target, out.backward_rays, out.backward_hits, [&](uint32_t g, int64_t h) {
+      p_target, out.backward_rays, out.backward_hits, out.backward_contacts, [&](uint32_t g, int64_t h) {
         return "face " + std::to_string(s.m.p_faces->face[static_cast<size_t>(h)]) + " of part " +
                std::to_string(s.m.part) + " moving along d hits vertex " + std::to_string(g) +
                " of a remaining part";

@@ -15,6 +15,7 @@
 #include "detail/rebuild_parts.h"
 #include "extract/carve_cone.h"
 #include "extract/collision.h"
+#include "extract/exact_tests.h"
 #include "extract/surround_graph.h"
 #include "plan_check.h"
 #include "stage4_cases.h"
@@ -168,6 +169,44 @@ TEST(ExtractContactTest, CornerEnteringAtAnEdgeIsAHit) {
     EXPECT_GT(sampled_sweep_collision(set, 0, d, {1}, 0.05, 6), 0.0) << "an independent sweep agrees";
     EXPECT_FALSE(check_extractable(set, 1, {1, 0, -1}, {0}).ok());
   }
+}
+
+// The contact test on hand-made cones: a slider's corner (the octant x, y ≥
+// 0 below its top at z = -1) moving up the corner line of its window, whose
+// rim corner at the origin is reflex (the body is z ≤ 0 but for the
+// window's quadrant). No plane of the body's faces separates the two, the
+// slider's two walls do: contact. A body face reaching into the quadrant
+// makes it a hit.
+TEST(ExtractContactTest, SliderCornerPassesTheReflexRimCorner) {
+  auto out = [](Vec3 a, Vec3 b, Vec3 c, Vec3 n) {  // counter-clockwise seen from n
+    const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const Vec3 w{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    return dot(w, n) > 0 ? extract::Corners{a, b, c} : extract::Corners{a, c, b};
+  };
+  auto add = [](Vec3 a, Vec3 b) { return Vec3{a[0] + b[0], a[1] + b[1], a[2] + b[2]}; };
+  const Vec3 q{0, 0, 0}, ex{1, 0, 0}, ey{0, 1, 0}, mx{-1, 0, 0}, my{0, -1, 0}, down{0, 0, -1};
+  extract::Cone body{out(q, ey, mx, {0, 0, 1}), out(q, mx, my, {0, 0, 1}), out(q, my, ex, {0, 0, 1}),
+                     out(q, ey, down, {1, 0, 0}), out(q, ex, down, {0, 1, 0})};
+  const Vec3 s{0, 0, -1};
+  const extract::Cone slider{out(s, add(s, ex), add(s, ey), {0, 0, 1}),
+                             out(s, add(s, ey), add(s, down), {-1, 0, 0}),
+                             out(s, add(s, ex), add(s, down), {0, -1, 0})};
+  const Vec3 far{0, 0, 5};
+  EXPECT_TRUE(extract::touches_only(s, far, {body}, {q}, {slider}));
+  // Tilted off the walls' planes, the ray crosses the rim's wedge.
+  EXPECT_FALSE(extract::touches_only(s, {0.01, 0.01, 5}, {body}, {q}, {slider}));
+  // A sliver of the body's top over the window's quadrant is in the way.
+  extract::Cone lipped = body;
+  lipped.push_back(out(q, ex, {1, 0.1, 0}, {0, 0, 1}));
+  EXPECT_FALSE(extract::touches_only(s, far, {lipped}, {q}, {slider}));
+  // The body cut in two by a slanted plane through the corner (as a split
+  // leaves it): each piece keeps out of the slider's prism, so still contact.
+  const Vec3 cut{-1, 1, -1};
+  extract::Cone left{out(q, ey, mx, {0, 0, 1}), out(q, ey, down, {1, 0, 0}), out(q, cut, ey, {1, 1, 0})},
+      right{out(q, mx, my, {0, 0, 1}), out(q, my, ex, {0, 0, 1}), out(q, ex, down, {0, 1, 0})};
+  EXPECT_TRUE(extract::touches_only(s, far, {left, right}, {q}, {slider}));
+  // Without the slider's walls there is no prism to tell: a hit.
+  EXPECT_FALSE(extract::touches_only(s, far, {body}, {q}, {{slider[0]}}));
 }
 
 TEST(ExtractTest, EnclosedBallCannotLeaveInAnyDirection) {

@@ -1,6 +1,8 @@
 // Exact predicates of the collision test (exact_tests.h).
 #include "extract/exact_tests.h"
 
+#include <algorithm>
+
 #include <CGAL/Exact_predicates_exact_constructions_kernel.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 
@@ -168,18 +170,24 @@ bool cone_inside(const Cone& cone, const Sides& q) {
   return faced;
 }
 
-// Whether a solid's cone at `x` keeps out of the open prism Q (whose edge
-// line holds x): no face (x a b) enters it, which for a cone with its apex on
-// Q's edge is whether ab does, and one face lies in a side, inside Q's other
-// sides, facing into Q (then Q, which no face enters, is outside the solid).
-bool cone_outside(const Cone& cone, const Point& x, const Sides& q) {
+// Whether a solid's cone at `apex` (a corner of its faces, or an edge's two
+// ends) keeps out of the open prism Q, whose edge line holds the apex (or
+// crosses the edge): no face enters it, and one face lies in a side, inside
+// Q's other sides, facing into Q (then Q, which no face enters, is outside
+// the solid). Q is a cone about every point of its edge line, so a face
+// (x a b) at the corner x enters it if the segment ab does, and a face
+// (a b c) at the edge ab if ac or bc does.
+bool cone_outside(const Cone& cone, const std::vector<Point>& apex, const Sides& q) {
   bool faced = false;
   for (const Corners& c : cone) {
     const Point g[3] = {corner(c, 0), corner(c, 1), corner(c, 2)};
-    int at = -1;
-    for (int k = 0; k < 3; ++k)
-      if (g[k] == x) at = k;
-    if (at < 0 || segment_enters(q, g[(at + 1) % 3], g[(at + 2) % 3])) return false;
+    std::vector<Point> off;
+    for (const Point& v : g)
+      if (std::find(apex.begin(), apex.end(), v) == apex.end()) off.push_back(v);
+    if (off.size() + apex.size() != 3) return false;
+    if (apex.size() == 1 ? segment_enters(q, off[0], off[1])
+                         : segment_enters(q, apex[0], off[0]) || segment_enters(q, apex[1], off[0]))
+      return false;
     if (CGAL::collinear(g[0], g[1], g[2])) continue;
     for (const Side* sd : q) {
       if (!sd->holds(g) || CGAL::orientation(g[0], g[1], g[2], sd->up) != CGAL::NEGATIVE) continue;
@@ -192,17 +200,16 @@ bool cone_outside(const Cone& cone, const Point& x, const Sides& q) {
   return faced;
 }
 
-}  // namespace
-
-bool touches_only(const Vec3& source, const Vec3& second, const std::vector<Cone>& target,
-                  const std::vector<Cone>& origin) {
-  if (target.empty() || origin.empty()) return false;
-  const Point S = to_point(source), T = to_point(second);
-  // The distinct planes of target faces that hold the ray, each with its
-  // outer side; at most kMost (the prisms are their subsets).
+// Whether the planes of `inner`'s faces that hold the ray S T exactly (at
+// most kMost distinct ones, each with its outer side) bound a prism Q, the
+// points strictly inside some of them (a plane with its opposite makes none),
+// with every inner cone in the closed Q and every outer cone (at `apex`)
+// out of the open Q.
+bool prism_apart(const Point& S, const Point& T, const std::vector<Cone>& inner,
+                 const std::vector<Cone>& outer, const std::vector<Point>& apex) {
   constexpr size_t kMost = 4;
   std::vector<Side> sides;
-  for (const Cone& cone : target)
+  for (const Cone& cone : inner)
     for (const Corners& c : cone) {
       Side sd{{corner(c, 0), corner(c, 1), corner(c, 2)}, Point()};
       if (sides.size() == kMost || CGAL::collinear(sd.f[0], sd.f[1], sd.f[2]) ||
@@ -215,10 +222,6 @@ bool touches_only(const Vec3& source, const Vec3& second, const std::vector<Cone
       for (const Side& o : sides) known = known || (o.holds(sd.f) && o.of(sd.up) == CGAL::POSITIVE);
       if (!known) sides.push_back(sd);
     }
-  // Each prism Q, the intersection of the inner sides of some of them (a
-  // plane and its opposite make no prism): contact only if every target cone
-  // lies in Q and every origin cone keeps out of it, which moving along the
-  // ray (in every side's plane) does not change.
   for (uint32_t mask = 1; mask < (1u << sides.size()); ++mask) {
     Sides q;
     bool flat = false;
@@ -229,11 +232,24 @@ bool touches_only(const Vec3& source, const Vec3& second, const std::vector<Cone
     }
     if (flat) continue;
     bool apart = true;
-    for (const Cone& cone : target) apart = apart && cone_inside(cone, q);
-    for (const Cone& cone : origin) apart = apart && cone_outside(cone, S, q);
+    for (const Cone& cone : inner) apart = apart && cone_inside(cone, q);
+    for (const Cone& cone : outer) apart = apart && cone_outside(cone, apex, q);
     if (apart) return true;
   }
   return false;
+}
+
+}  // namespace
+
+bool touches_only(const Vec3& source, const Vec3& second, const std::vector<Cone>& target,
+                  const std::vector<Vec3>& met, const std::vector<Cone>& origin) {
+  if (target.empty() || origin.empty() || met.empty() || met.size() > 2) return false;
+  const Point S = to_point(source), T = to_point(second);
+  std::vector<Point> at;
+  for (const Vec3& v : met) at.push_back(to_point(v));
+  // Either side may be the one in the prism: the target past a window's
+  // edge, or the slider past the reflex corner of the window's rim.
+  return prism_apart(S, T, target, origin, {S}) || prism_apart(S, T, origin, target, at);
 }
 
 bool strip_meets_segment(const Vec3& a, const Vec3& b, const Vec3& a2, const Vec3& b2,

@@ -41,20 +41,21 @@ RayMeeting ray_meeting(const Vec3& source, const Vec3& second, const Vec3& a, co
 using Corners = std::array<Vec3, 3>;
 using Cone = std::vector<Corners>;
 // Whether the ray from `source` through `second` only touches where it meets
-// the border of a face: `target` holds each solid's faces at that point q
-// (those containing q's edge or vertex), `origin` each moving solid's faces
-// at `source` (a corner of each). True when some target faces whose planes
-// hold the ray exactly bound a prism Q along it (the points strictly inside
-// all of them) such that every target solid's cone lies in Q and every origin
-// solid's keeps out of it. Moving the origin along the ray, which lies in
-// every one of those planes, keeps the two apart: sliding contact (a block
-// past a floor's edge: one plane; a slider's corner passing the corner of its
-// window: the two walls). Each is decided from the faces: a cone whose faces
+// the border of a face: `met` is the edge (its two ends) or the corner the
+// ray meets, `target` each solid's faces there (those containing it),
+// `origin` each moving solid's faces at `source` (a corner of each). True
+// when the faces of one side whose planes hold the ray exactly bound a prism
+// Q along it (the points strictly inside some of them) such that every cone
+// of that side lies in Q and every cone of the other side keeps out of it.
+// Moving the origin along the ray, which lies in every one of those planes,
+// keeps the two apart: sliding contact (a block past a floor's edge: one
+// plane; a slider's corner passing the reflex corner of its window's rim:
+// the slider's two walls). Each is decided from the faces: a cone whose faces
 // lie in the closed Q (keep out of the open Q) has the outside of Q (Q) wholly
 // in or out of it, and a face of it in a plane of Q says which. False (a
 // hit) in every other case, the ray crossing a wedge included.
 bool touches_only(const Vec3& source, const Vec3& second, const std::vector<Cone>& target,
-                  const std::vector<Cone>& origin);
+                  const std::vector<Vec3>& met, const std::vector<Cone>& origin);
 // Whether the strip swept by the edge ab moving to a2 b2 (a parallelogram,
 // as two triangles a b b2 and a b2 a2) meets the segment pq. False when ab
 // is parallel to the motion (its ends' rays cover it) or p = q, and for a

@@ -134,7 +134,10 @@ bool RayCaster::only_touches(const Target& t, uint32_t g, const Vec3& far, const
     }
     return out;
   };
-  return touches_only(set.positions[g], far, cones(t.faces, a, b), cones(t.from, g, PartFaces::kNoVertex));
+  std::vector<Vec3> met{set.positions[a]};
+  if (b != PartFaces::kNoVertex) met.push_back(set.positions[b]);
+  return touches_only(set.positions[g], far, cones(t.faces, a, b), met,
+                      cones(t.from, g, PartFaces::kNoVertex));
 }
 
 // The ray from vertex g along d (or -d: the target's way) against the faces

@@ -205,6 +205,16 @@ TEST(ExtractContactTest, SliderCornerPassesTheReflexRimCorner) {
   extract::Cone left{out(q, ey, mx, {0, 0, 1}), out(q, ey, down, {1, 0, 0}), out(q, cut, ey, {1, 1, 0})},
       right{out(q, mx, my, {0, 0, 1}), out(q, my, ex, {0, 0, 1}), out(q, ex, down, {0, 1, 0})};
   EXPECT_TRUE(extract::touches_only(s, far, {left, right}, {q}, {slider}));
+  // Cut so that one piece has both walls and the other touches the corner
+  // line only at the rim (no face on a wall): the first piece's walls tell
+  // for both, since two parts' interiors do not overlap. Alone, the second
+  // tells nothing: a hit.
+  const Vec3 slant{-1, -1, -1};
+  extract::Cone walls{out(q, ey, mx, {0, 0, 1}), out(q, my, ex, {0, 0, 1}), out(q, ey, down, {1, 0, 0}),
+                      out(q, ex, down, {0, 1, 0}), out(q, mx, slant, {1, -1, 0}), out(q, slant, my, {-1, 1, 0})},
+      wedge{out(q, mx, my, {0, 0, 1}), out(q, slant, mx, {-1, 1, 0}), out(q, my, slant, {1, -1, 0})};
+  EXPECT_TRUE(extract::touches_only(s, far, {walls, wedge}, {q}, {slider}));
+  EXPECT_FALSE(extract::touches_only(s, far, {wedge}, {q}, {slider}));
   // Without the slider's walls there is no prism to tell: a hit.
   EXPECT_FALSE(extract::touches_only(s, far, {body}, {q}, {{slider[0]}}));
 }

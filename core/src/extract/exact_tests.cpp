@@ -170,34 +170,60 @@ bool cone_inside(const Cone& cone, const Sides& q) {
   return faced;
 }
 
-// Whether a solid's cone at `apex` (a corner of its faces, or an edge's two
-// ends) keeps out of the open prism Q, whose edge line holds the apex (or
-// crosses the edge): no face enters it, and one face lies in a side, inside
-// Q's other sides, facing into Q (then Q, which no face enters, is outside
-// the solid). Q is a cone about every point of its edge line, so a face
-// (x a b) at the corner x enters it if the segment ab does, and a face
+// How a solid's cone at `apex` (a corner of its faces, or an edge's two
+// ends) lies against the open prism Q, whose edge line holds the apex (or
+// crosses the edge): whether a face enters Q; whether one lies in a side,
+// inside Q's other sides, facing into Q (`faced`: then Q, which no face
+// enters, is outside the solid), and whether any face lies so whichever way
+// it faces (`on_side`). Q is a cone about every point of its edge line, so a
+// face (x a b) at the corner x enters it if the segment ab does, and a face
 // (a b c) at the edge ab if ac or bc does.
-bool cone_outside(const Cone& cone, const std::vector<Point>& apex, const Sides& q) {
-  bool faced = false;
+struct Outside {
+  bool enters = false, faced = false, on_side = false;
+};
+Outside cone_outside(const Cone& cone, const std::vector<Point>& apex, const Sides& q) {
+  Outside out;
   for (const Corners& c : cone) {
     const Point g[3] = {corner(c, 0), corner(c, 1), corner(c, 2)};
     std::vector<Point> off;
     for (const Point& v : g)
       if (std::find(apex.begin(), apex.end(), v) == apex.end()) off.push_back(v);
-    if (off.size() + apex.size() != 3) return false;
-    if (apex.size() == 1 ? segment_enters(q, off[0], off[1])
-                         : segment_enters(q, apex[0], off[0]) || segment_enters(q, apex[1], off[0]))
-      return false;
+    if (off.size() + apex.size() != 3 ||
+        (apex.size() == 1 ? segment_enters(q, off[0], off[1])
+                          : segment_enters(q, apex[0], off[0]) || segment_enters(q, apex[1], off[0]))) {
+      out.enters = true;
+      return out;
+    }
     if (CGAL::collinear(g[0], g[1], g[2])) continue;
     for (const Side* sd : q) {
-      if (!sd->holds(g) || CGAL::orientation(g[0], g[1], g[2], sd->up) != CGAL::NEGATIVE) continue;
+      if (!sd->holds(g)) continue;
       bool within = true;
       for (const Side* other : q)
         for (const Point& v : g) within = within && (other == sd || other->of(v) != CGAL::POSITIVE);
-      faced = faced || within;
+      out.on_side = out.on_side || within;
+      out.faced = out.faced || (within && CGAL::orientation(g[0], g[1], g[2], sd->up) == CGAL::NEGATIVE);
     }
   }
-  return faced;
+  return out;
+}
+
+// Whether every outer cone keeps out of the open Q. One that no face enters
+// has Q wholly in or out of it; its own face on a side says which, and so
+// does another cone's, for a cone with no face on Q's sides: the solids of
+// one side are parts of one mesh, with disjoint interiors, and one that held
+// Q would hold the other's face there (it has no boundary there) and the
+// other's interior behind it.
+bool cones_outside(const std::vector<Cone>& outer, const std::vector<Point>& apex, const Sides& q) {
+  std::vector<Outside> each;
+  bool any_faced = false;
+  for (const Cone& cone : outer) {
+    each.push_back(cone_outside(cone, apex, q));
+    if (each.back().enters) return false;
+    any_faced = any_faced || each.back().faced;
+  }
+  for (const Outside& o : each)
+    if (!o.faced && (o.on_side || !any_faced)) return false;
+  return true;
 }
 
 // Whether the planes of `inner`'s faces that hold the ray S T exactly (at
@@ -233,7 +259,7 @@ bool prism_apart(const Point& S, const Point& T, const std::vector<Cone>& inner,
     if (flat) continue;
     bool apart = true;
     for (const Cone& cone : inner) apart = apart && cone_inside(cone, q);
-    for (const Cone& cone : outer) apart = apart && cone_outside(cone, apex, q);
+    apart = apart && cones_outside(outer, apex, q);
     if (apart) return true;
   }
   return false;

@@ -15,6 +15,7 @@
 #include "detail/rebuild_parts.h"
 #include "extract/carve_cone.h"
 #include "extract/collision.h"
+#include "extract/exact_tests.h"
 #include "extract/surround_graph.h"
 #include "plan_check.h"
 #include "stage4_cases.h"
@@ -120,6 +121,102 @@ TEST(ExtractTest, CollisionTestCatchesEdgeAgainstEdge) {
   EXPECT_FALSE(check_extractable(set, 0, {0, 0, 1}, {0}).ok());
   EXPECT_FALSE(check_extractable(set, 0, {0, 0, 1}, {5}).ok());
   EXPECT_TRUE(check_extractable(set, 0, {0, 0, 1}, {}).ok()) << "nothing left to hit";
+}
+
+// A block P = [0, 1]³ moving up past a block R above it beside its right
+// face (R on x ≥ 1, from z = 2): P's right face and R's left face lie in one
+// plane, so the rays along it from each side's corners meet the other's
+// bottom or top on its border only, at a corner (R as deep as P) or inside an
+// edge (R narrower). That is sliding contact: the plane keeps them apart.
+TEST(ExtractContactTest, BlockSlidingPastAnEdgeOnlyTouchesIt) {
+  for (const auto& [y0, y1] : {std::pair{0.0, 1.0}, std::pair{0.25, 0.75}}) {
+    SCOPED_TRACE(y0 == 0 ? "meeting at corners" : "meeting inside edges");
+    const PartSet set = two_boxes(box_corners({0, 0, 0}, {1, 1, 1}), box_corners({1, y0, 2}, {2, y1, 3}));
+    ExtractabilityCheck up = check_extractable(set, 0, {0, 0, 1}, {1});
+    EXPECT_TRUE(up.ok()) << up.message;
+    EXPECT_GT(up.contact_rays, 0u);
+    EXPECT_EQ(up.forward_hits + up.backward_hits + up.edge_hits, 0u);
+    const ExtractabilityCheck down = check_extractable(set, 1, {0, 0, -1}, {0});
+    EXPECT_TRUE(down.ok()) << "R leaves down the same way: " << down.message;
+    // Towards R by a little, it is a collision; away from it, none.
+    EXPECT_FALSE(check_extractable(set, 0, {0.01, 0, 1}, {1}).ok());
+    EXPECT_TRUE(check_extractable(set, 0, {-0.01, 0, 1}, {1}).ok());
+    // Independent of the test: R moved off by 1 µm, P meets nothing; moved
+    // in by 1 µm, P hits it, and so does the test.
+    for (double shift : {1e-3, -1e-3}) {
+      const PartSet moved =
+          two_boxes(box_corners({0, 0, 0}, {1, 1, 1}), box_corners({1 + shift, y0, 2}, {2 + shift, y1, 3}));
+      const bool sampled = sampled_sweep_collision(moved, 0, {0, 0, 1}, {1}, 0.1, 4) > 0;
+      EXPECT_EQ(sampled, shift < 0);
+      EXPECT_EQ(check_extractable(moved, 0, {0, 0, 1}, {1}).ok(), shift > 0);
+    }
+  }
+}
+
+// A block R whose lower right corner edge enters P = [0, 1]³ at its upper
+// left edge, moving along (1, 0, -1) relative to P: every ray that meets
+// the other side meets it on a face's border (R's corner rays at P's edge),
+// and no edge pair crosses except end to end. The ray runs into P's wedge
+// there: a hit, which the contact test must not take for sliding.
+TEST(ExtractContactTest, CornerEnteringAtAnEdgeIsAHit) {
+  for (const auto& [y0, y1] : {std::pair{0.0, 1.0}, std::pair{0.25, 0.75}}) {
+    SCOPED_TRACE(y0 == 0 ? "meeting at corners" : "meeting inside edges");
+    const PartSet set = two_boxes(box_corners({0, 0, 0}, {1, 1, 1}), box_corners({-2, y0, 2}, {-1, y1, 3}));
+    const Vec3 d{-1, 0, 1};
+    ExtractabilityCheck c = check_extractable(set, 0, d, {1});
+    EXPECT_FALSE(c.ok());
+    EXPECT_GT(c.forward_hits + c.backward_hits, 0u) << c.message;
+    EXPECT_GT(sampled_sweep_collision(set, 0, d, {1}, 0.05, 6), 0.0) << "an independent sweep agrees";
+    EXPECT_FALSE(check_extractable(set, 1, {1, 0, -1}, {0}).ok());
+  }
+}
+
+// The contact test on hand-made cones: a slider's corner (the octant x, y ≥
+// 0 below its top at z = -1) moving up the corner line of its window, whose
+// rim corner at the origin is reflex (the body is z ≤ 0 but for the
+// window's quadrant). No plane of the body's faces separates the two, the
+// slider's two walls do: contact. A body face reaching into the quadrant
+// makes it a hit.
+TEST(ExtractContactTest, SliderCornerPassesTheReflexRimCorner) {
+  auto out = [](Vec3 a, Vec3 b, Vec3 c, Vec3 n) {  // counter-clockwise seen from n
+    const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const Vec3 w{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    return dot(w, n) > 0 ? extract::Corners{a, b, c} : extract::Corners{a, c, b};
+  };
+  auto add = [](Vec3 a, Vec3 b) { return Vec3{a[0] + b[0], a[1] + b[1], a[2] + b[2]}; };
+  const Vec3 q{0, 0, 0}, ex{1, 0, 0}, ey{0, 1, 0}, mx{-1, 0, 0}, my{0, -1, 0}, down{0, 0, -1};
+  extract::Cone body{out(q, ey, mx, {0, 0, 1}), out(q, mx, my, {0, 0, 1}), out(q, my, ex, {0, 0, 1}),
+                     out(q, ey, down, {1, 0, 0}), out(q, ex, down, {0, 1, 0})};
+  const Vec3 s{0, 0, -1};
+  const extract::Cone slider{out(s, add(s, ex), add(s, ey), {0, 0, 1}),
+                             out(s, add(s, ey), add(s, down), {-1, 0, 0}),
+                             out(s, add(s, ex), add(s, down), {0, -1, 0})};
+  const Vec3 far{0, 0, 5};
+  EXPECT_TRUE(extract::touches_only(s, far, {body}, {q}, {slider}));
+  // Tilted off the walls' planes, the ray crosses the rim's wedge.
+  EXPECT_FALSE(extract::touches_only(s, {0.01, 0.01, 5}, {body}, {q}, {slider}));
+  // A sliver of the body's top over the window's quadrant is in the way.
+  extract::Cone lipped = body;
+  lipped.push_back(out(q, ex, {1, 0.1, 0}, {0, 0, 1}));
+  EXPECT_FALSE(extract::touches_only(s, far, {lipped}, {q}, {slider}));
+  // The body cut in two by a slanted plane through the corner (as a split
+  // leaves it): each piece keeps out of the slider's prism, so still contact.
+  const Vec3 cut{-1, 1, -1};
+  extract::Cone left{out(q, ey, mx, {0, 0, 1}), out(q, ey, down, {1, 0, 0}), out(q, cut, ey, {1, 1, 0})},
+      right{out(q, mx, my, {0, 0, 1}), out(q, my, ex, {0, 0, 1}), out(q, ex, down, {0, 1, 0})};
+  EXPECT_TRUE(extract::touches_only(s, far, {left, right}, {q}, {slider}));
+  // Cut so that one piece has both walls and the other touches the corner
+  // line only at the rim (no face on a wall): the first piece's walls tell
+  // for both, since two parts' interiors do not overlap. Alone, the second
+  // tells nothing: a hit.
+  const Vec3 slant{-1, -1, -1};
+  extract::Cone walls{out(q, ey, mx, {0, 0, 1}), out(q, my, ex, {0, 0, 1}), out(q, ey, down, {1, 0, 0}),
+                      out(q, ex, down, {0, 1, 0}), out(q, mx, slant, {1, -1, 0}), out(q, slant, my, {-1, 1, 0})},
+      wedge{out(q, mx, my, {0, 0, 1}), out(q, slant, mx, {-1, 1, 0}), out(q, my, slant, {1, -1, 0})};
+  EXPECT_TRUE(extract::touches_only(s, far, {walls, wedge}, {q}, {slider}));
+  EXPECT_FALSE(extract::touches_only(s, far, {wedge}, {q}, {slider}));
+  // Without the slider's walls there is no prism to tell: a hit.
+  EXPECT_FALSE(extract::touches_only(s, far, {body}, {q}, {{slider[0]}}));
 }
 
 TEST(ExtractTest, EnclosedBallCannotLeaveInAnyDirection) {
@@ -386,7 +483,7 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
     const double z = 1 - (2.0 * i + 1) / 24, r = std::sqrt(1 - z * z), phi = 2.39996 * i;
     dirs.push_back({r * std::cos(phi), r * std::sin(phi), z});
   }
-  size_t with_hits = 0, without = 0;
+  size_t with_hits = 0, without = 0, contacts = 0;
   for (const auto& [name, c] : cases) {
     ASSERT_EQ(c.parts.parts.size(), 2u) << name;
     for (uint32_t p = 0; p < 2; ++p) {
@@ -398,10 +495,13 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
         ASSERT_TRUE(h.error.empty()) << h.error;
         const size_t forward = brute_force_ray_hits(c.parts, {p}, {r}, d);
         const size_t backward = brute_force_ray_hits(c.parts, {r}, {p}, {-d[0], -d[1], -d[2]});
-        EXPECT_EQ(h.forward_hits, forward) << name << ", part " << p << " along " << d[0] << " "
-                                           << d[1] << " " << d[2];
-        EXPECT_EQ(h.backward_hits, backward) << name << ", part " << p << " along " << d[0] << " "
-                                             << d[1] << " " << d[2];
+        // The brute force counts every meeting; the test leaves out the
+        // rays that only touch a face's border in sliding contact.
+        EXPECT_EQ(h.forward_hits + h.forward_contacts, forward)
+            << name << ", part " << p << " along " << d[0] << " " << d[1] << " " << d[2];
+        EXPECT_EQ(h.backward_hits + h.backward_contacts, backward)
+            << name << ", part " << p << " along " << d[0] << " " << d[1] << " " << d[2];
+        contacts += h.forward_contacts + h.backward_contacts;
         (forward + backward > 0 ? with_hits : without) += 1;
       }
     }
@@ -409,6 +509,7 @@ TEST(ExtractTest, VertexRaysFindWhatABruteForceCastFinds) {
   // Both kinds of answer were checked.
   EXPECT_GT(with_hits, 20u);
   EXPECT_GT(without, 5u);
+  EXPECT_GT(contacts, 0u) << "some rays slide along a face into another's border";
 }
 
 // Every edge of part p swept along d (far beyond the model) against every

@@ -39,6 +39,64 @@ TEST(Metrics, FlatGridHasZeroCurvatureAndExcludesBoundary) {
   EXPECT_GT(surface_metrics(p, t).mean_abs_curvature, 0.01);
 }
 
+// A quarter cylinder of radius r (|H| = 1 / (2r)) joined tangentially to a
+// flat strip of the same arc length (|H| = 0), both w mm wide: the surface's
+// mean |H| is 1 / (4r). The strip has `strip_refine` times the cylinder's
+// vertex spacing in each direction, so it holds most of the vertices.
+void cylinder_and_strip(double r, double w, int n, int strip_refine, std::vector<Vec3>& p, std::vector<Tri>& t) {
+  const double arc = r * std::numbers::pi / 2;
+  // Columns along the profile: the cylinder from angle π/2 to 0 in n steps,
+  // then the strip (x from 0 to -arc at z = r) in n * strip_refine steps.
+  std::vector<std::pair<Vec3, int>> columns;  // profile point (x, z) and rows across
+  for (int i = 0; i <= n; ++i) {
+    const double a = std::numbers::pi / 2 * (n - i) / n;  // ends at angle 0, where the strip starts
+    columns.push_back({{r * std::sin(a), 0, r - r * std::cos(a)}, n});
+  }
+  const int m = n * strip_refine;
+  for (int i = 1; i <= m; ++i) columns.push_back({{-arc * i / m, 0, 0}, m});
+  // Rows: each column has its own row count; join columns with the coarser
+  // spacing by fans where the counts differ.
+  std::vector<std::vector<uint32_t>> ids;
+  for (const auto& [q, rows] : columns) {
+    ids.emplace_back();
+    for (int j = 0; j <= rows; ++j) {
+      ids.back().push_back(static_cast<uint32_t>(p.size()));
+      p.push_back({q[0], w * j / rows, q[2]});
+    }
+  }
+  for (size_t c = 0; c + 1 < ids.size(); ++c) {
+    const auto &a = ids[c], &b = ids[c + 1];
+    const size_t na = a.size() - 1, nb = b.size() - 1;
+    // Walk both columns by their y, always advancing the one whose next
+    // vertex is lower (a strip triangulation of two polylines).
+    size_t i = 0, j = 0;
+    while (i < na || j < nb) {
+      const bool step_a = j == nb || (i < na && static_cast<double>(i + 1) / na <= static_cast<double>(j + 1) / nb);
+      if (step_a) t.push_back({a[i], a[i + 1], b[j]}), ++i;
+      else t.push_back({a[i], b[j + 1], b[j]}), ++j;
+    }
+  }
+}
+
+// The mean |H| is a mean over the surface (issue 21): where most vertices
+// lie must not matter. A mean over the vertices reads the finely meshed
+// flat strip's 0 for nearly all of them.
+TEST(Metrics, MeanCurvatureIsOverTheAreaNotTheVertices) {
+  const double r = 10, expected = 1 / (4 * r);
+  for (int refine : {1, 4}) {
+    std::vector<Vec3> p;
+    std::vector<Tri> t;
+    cylinder_and_strip(r, 20, 24, refine, p, t);
+    const SurfaceMetrics s = surface_metrics(p, t);
+    const double arc = r * std::numbers::pi / 2;
+    EXPECT_NEAR(s.area_mm2, 2 * arc * 20, 0.01 * 2 * arc * 20);
+    // Within 10 %: the column where the two meet reads half of each side.
+    EXPECT_NEAR(s.mean_abs_curvature, expected, 0.1 * expected) << "strip refined " << refine << "x";
+    // (A mean over the vertices gave 0.0029 with the strip refined 4x: its
+    // vertices outnumber the cylinder's 15 to 1.)
+  }
+}
+
 // An n x n grid of unit squares in the plane z = 0, bent up by `bend_deg`
 // about the line x = n/2 (0: flat).
 void bent_grid(int n, double bend_deg, std::vector<Vec3>& p, std::vector<Tri>& t) {
@@ -124,8 +182,10 @@ TEST(CurvatureAtScale, AMicronDentOnNeedlesStaysSmall) {
     else split.push_back(f);
   }
   ASSERT_EQ(split.size(), t.size() + 2);
-  // The cotangent Laplacian makes of it nearly what a 25 mm sphere has everywhere.
-  EXPECT_GT(surface_metrics(p, split).mean_abs_curvature, 0.75 / 25);
+  // The cotangent Laplacian makes of it 0.018 1/mm over the grid, nearly half
+  // of what a 25 mm sphere has everywhere (the needles do fold by 45° along
+  // their 1 mm edges: that is the surface at the scale of its vertices).
+  EXPECT_GT(surface_metrics(p, split).mean_abs_curvature, 0.4 / 25);
   EXPECT_LT(mean_abs_curvature_at_scale(p, split, 1.0), 1e-3);
 }
 

@@ -40,7 +40,8 @@ double len(const Vec3& a) { return std::sqrt(dot(a, a)); }
 using test::surface_distance;
 
 // Interface area and mean |H| computed here from angles (not from the
-// smoother's cotangent-of-cross-product code): |H| = |Σ (cot α + cot β)(xj - xi)| / (4 A_i).
+// smoother's cotangent-of-cross-product code): |H| = |Σ (cot α + cot β)(xj - xi)| / (4 A_i),
+// averaged with the vertex areas A_i (metrics.h: the mean over the surface).
 struct AreaH {
   double area = 0, mean_abs_h = 0;
 };
@@ -69,14 +70,13 @@ AreaH area_and_h(const std::vector<Vec3>& pos, const std::vector<Tri>& tris) {
   std::set<uint32_t> boundary;
   for (const auto& [e, n] : uses)
     if (n != 2) boundary.insert(e.first), boundary.insert(e.second);
-  double sum = 0;
-  size_t count = 0;
+  double sum = 0, weight = 0;
   for (const auto& [v, l] : lap) {
     if (boundary.count(v) || area[v] <= 0) continue;
-    sum += len(l) / (4 * area[v]);
-    ++count;
+    sum += len(l) / 4;
+    weight += area[v];
   }
-  if (count) r.mean_abs_h = sum / count;
+  if (weight > 0) r.mean_abs_h = sum / weight;
   return r;
 }
 

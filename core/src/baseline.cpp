@@ -144,19 +144,19 @@ QualityFigures quality_figures(const PartSet& parts, const PartSetCheck& check,
   q.message = check.message;
 
   double weighted_h = 0, scale_h = 0, folds = 0, rim_folds = 0, vector_area = 0;
-  size_t interior = 0;
+  double interior_area = 0;  // surface_metrics' weights: the mean |H| is over the interfaces' area
   for (const Interface& f : parts.interfaces) {
     const SurfaceMetrics m = surface_metrics(parts.positions, f.triangles);
     q.interface_area_mm2 += m.area_mm2;
-    weighted_h += m.mean_abs_curvature * static_cast<double>(m.interior_vertices);
+    weighted_h += m.mean_abs_curvature * m.interior_area_mm2;
     scale_h += mean_abs_curvature_at_scale(parts.positions, f.triangles, min_thickness_mm) * m.area_mm2;
-    interior += m.interior_vertices;
+    interior_area += m.interior_area_mm2;
     const FoldMetrics fm = fold_metrics(parts.positions, f.triangles, 30, min_thickness_mm);
     folds += fm.fold_fraction * m.area_mm2;
     rim_folds += fm.rim_fold_fraction * m.area_mm2;
     if (fm.flatness > 0) vector_area += m.area_mm2 / fm.flatness;
   }
-  q.interface_mean_abs_curvature = interior ? weighted_h / static_cast<double>(interior) : 0;
+  q.interface_mean_abs_curvature = interior_area > 0 ? weighted_h / interior_area : 0;
   if (q.interface_area_mm2 > 0) {
     q.interface_mean_abs_curvature_at_scale = scale_h / q.interface_area_mm2;
     q.interface_fold_fraction = folds / q.interface_area_mm2;

@@ -159,11 +159,12 @@ SurfaceMetrics surface_metrics(const std::vector<Vec3>& positions,
   double sum = 0;
   for (size_t v = 0; v < n; ++v) {
     if (boundary[v] || area[v] <= 0) continue;
-    // Δx = 2 H n: |H| = |Δx| / 2 with Δx = lap / area.
-    sum += norm(lap[v]) / area[v] / 2.0;
+    // Δx = 2 H n with Δx = lap / area: |H| A_v = |lap| / 2.
+    sum += norm(lap[v]) / 2.0;
+    m.interior_area_mm2 += area[v];
     m.interior_vertices++;
   }
-  if (m.interior_vertices) m.mean_abs_curvature = sum / m.interior_vertices;
+  if (m.interior_area_mm2 > 0) m.mean_abs_curvature = sum / m.interior_area_mm2;
   return m;
 }
 

@@ -118,9 +118,9 @@ double fitness(const IfaceMesh& m, const std::vector<Vec3>& p, double gamma) {
   return a + gamma * l;
 }
 
-// |H| per local vertex as surface_metrics (metrics.h) has it: cotangent
-// Laplacian over the barycentric area, halved; -1 on the boundary (edges not
-// used twice) and at zero area. Only used to find which moves raised the mean.
+// Each local vertex's share of surface_metrics' (metrics.h) Σ |H| A_v: the
+// cotangent Laplacian's |L x|_v / 2; -1 on the boundary (edges not used
+// twice) and at zero area. Only used to find which moves raised the mean.
 std::vector<double> vertex_abs_h(const IfaceMesh& m, const std::vector<Vec3>& pos) {
   const size_t n = m.global.size();
   std::vector<Vec3> lap(n, Vec3{0, 0, 0});
@@ -152,7 +152,7 @@ std::vector<double> vertex_abs_h(const IfaceMesh& m, const std::vector<Vec3>& po
     for (uint32_t k = m.adj_off[v]; k < m.adj_off[v + 1]; ++k)
       if (v < m.adj[k] && uses[k] != 2) boundary[v] = 1, boundary[m.adj[k]] = 1;
   for (uint32_t v = 0; v < n; ++v)
-    if (!boundary[v] && area[v] > 0) h[v] = norm(lap[v]) / area[v] / 2;
+    if (!boundary[v] && area[v] > 0) h[v] = norm(lap[v]) / 2;
   return h;
 }
 

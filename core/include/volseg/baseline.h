@@ -59,8 +59,8 @@ struct QualityFigures {
   bool verified = false;             // PartSetCheck::ok(): every independent check passed
   std::string message;               // the first failed check
   double interface_area_mm2 = 0;     // sum over interfaces
-  // Mean of |H| over the interior vertices of all interfaces (each interface's
-  // surface_metrics mean weighted by its interior vertex count), 1/mm.
+  // Mean of |H| over all interfaces (metrics.h, surface_metrics: ∫|H| dA / A
+  // by the cotangent Laplacian at the interior vertices), 1/mm.
   double interface_mean_abs_curvature = 0;
   // The same at the printer's scale (metrics.h, mean_abs_curvature_at_scale,
   // balls of radius min_thickness_mm), area-weighted over all interfaces, 1/mm:

@@ -9,10 +9,16 @@ namespace volseg {
 
 struct SurfaceMetrics {
   double area_mm2 = 0;
-  // Mean over interior vertices of |H|, H from the cotangent Laplacian
-  // (|Δx| / 2 with the barycentric vertex area); 1/mm. 0 when there is no
-  // interior vertex. Vertices on the surface's boundary are excluded.
+  // Mean |H| over the surface, ∫|H| dA / A, 1/mm: |H| at each interior
+  // vertex from the cotangent Laplacian (|Δx| / 2, Δx = L x / A_v with A_v
+  // the barycentric vertex area), averaged with the weights A_v, i.e.
+  // Σ |L x|_v / 2 over Σ A_v. Area-weighted so that it is a mean over the
+  // surface and not over its vertices: refining part of a surface without
+  // changing its shape leaves it as it is (docs/method.md, "Interface
+  // curvature"). 0 when there is no interior vertex. Vertices on the
+  // surface's boundary (edges not used twice) are excluded.
   double mean_abs_curvature = 0;
+  double interior_area_mm2 = 0;  // Σ A_v over the interior vertices: mean_abs_curvature's weight
   size_t interior_vertices = 0;
 };
 

@@ -138,8 +138,9 @@ void shoot_from_face(const TetMesh& m, const TetTopology& topo, const std::vecto
 // grown from their claimants' parts: a tet moves once it shares a face with a
 // tet of the region claiming it, so no claim behind another part's tets makes
 // an island. Breadth-first from the tets next to their claimant, in index
-// order. Returns the tets moved.
-std::vector<uint32_t> grow_fronts(const TetMesh& m, const Claims& claims, std::vector<uint32_t>& region) {
+// order. Returns the tets moved; donor[i] is the region moved[i] left.
+std::vector<uint32_t> grow_fronts(const TetMesh& m, const Claims& claims, std::vector<uint32_t>& region,
+                                  std::vector<uint32_t>& donor) {
   const uint32_t nt = static_cast<uint32_t>(m.tets.size());
   auto wanted = [&](uint32_t t) { return claims.region[t] != kNoRegion && !claims.own[t] && region[t] != claims.region[t]; };
   std::vector<uint8_t> queued(nt, 0);
@@ -154,6 +155,7 @@ std::vector<uint32_t> grow_fronts(const TetMesh& m, const Claims& claims, std::v
   }
   for (size_t head = 0; head < queue.size(); ++head) {
     const uint32_t t = queue[head];
+    donor.push_back(region[t]);
     region[t] = claims.region[t];
     for (int32_t nb : m.neighbors[t])
       if (nb >= 0 && !queued[nb] && wanted(static_cast<uint32_t>(nb)) && claims.region[nb] == region[t])
@@ -243,11 +245,9 @@ Status thicken_thin_walls(TetMesh& m, const TetTopology& topo, const Regions& re
   // its own paint needs); the others go, as fronts, to the region whose ray
   // entered them least deep, and then only as deep as the cut at the depth.
   st.ray_tets += claims.entered;
-  const std::vector<uint32_t> before = region;
-  const std::vector<uint32_t> moved = grow_fronts(m, claims, region);
+  std::vector<uint32_t> donor;
+  const std::vector<uint32_t> moved = grow_fronts(m, claims, region, donor);
   if (moved.empty()) return ctx.check();
-  std::vector<uint32_t> donor(moved.size());
-  for (size_t i = 0; i < moved.size(); ++i) donor[i] = before[moved[i]];
   if (Status s = cut_at_depth(m, topo, claims, moved, donor, t, region, st, ctx); !s) return s;
   return ctx.check();
 }

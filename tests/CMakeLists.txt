@@ -43,6 +43,10 @@ endforeach()
 add_test(NAME BenchTools.AbScriptComparesAlternatingRuns
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ab_test.sh ${PROJECT_SOURCE_DIR}/bench/ab.sh)
 
+# bench/regress.py (benchmark rows re-run against their recorded runs) with a stand-in build.
+add_test(NAME BenchTools.RegressFlagsALostPlanOrMoreSplits
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/regress_test.sh ${PROJECT_SOURCE_DIR}/bench/regress.py)
+
 # bench/prepare_inputs' repair of (near) zero-area faces, checked with the CLI's validation.
 add_test(NAME BenchTools.PrepareInputsFixesDegenerateFaces
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/prepare_inputs_test.sh $<TARGET_FILE:prepare_inputs>

@@ -107,7 +107,8 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
   if (!parts) return parts.error();
   seg.parts = std::move(parts.value());
 
-  // Stage 3 (§3.3), with the wall thickness measured before and after (Fig. 20).
+  // Stage 3 (§3.3), with the wall thickness measured before it (Fig. 20; the after
+  // figure is measured once, on the delivered parts, below stage 4).
   ThicknessOptions topts = options.thickness;
   topts.min_thickness_mm = options.smooth.min_thickness_mm;
   auto before = timed("thickness", [&] { return measure_thickness(seg.parts, topts, ctx); });
@@ -131,11 +132,6 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
     if (auto st = update_positions(seg.parts, smoothed->positions); !st) return st.error();
     tets.positions = std::move(smoothed->positions);
     seg.smoothing = std::move(smoothed->stats);
-    auto after = timed("thickness", [&] { return measure_thickness(seg.parts, topts, ctx); });
-    if (!after) return after.error();
-    seg.thickness_after = std::move(after.value());
-  } else {
-    seg.thickness_after = seg.thickness_before;
   }
 
   // Stage 4 (§3.4). Cuts keep the smoothed positions: they interpolate on
@@ -147,11 +143,15 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
     if (!plan) return plan.error();
     seg.extraction = std::move(plan.value());
     seg.tets = tets.num_tets();
-    if (!seg.extraction.splits.empty()) {  // the split parts and their new pieces changed
-      auto after = timed("thickness", [&] { return measure_thickness(seg.parts, topts, ctx); });
-      if (!after) return after.error();
-      seg.thickness_after = std::move(after.value());
-    }
+  }
+  // The walls as delivered: after smoothing and stage 4 (whose splits, carving and
+  // short-edge collapse change parts even when nothing is split), measured once.
+  if (options.smoothing || options.extraction) {
+    auto after = timed("thickness", [&] { return measure_thickness(seg.parts, topts, ctx); });
+    if (!after) return after.error();
+    seg.thickness_after = std::move(after.value());
+  } else {
+    seg.thickness_after = seg.thickness_before;
   }
 
   if (options.verify) {

@@ -1,0 +1,124 @@
+// The state of one smooth_interfaces() call (stage 3, §3.3), shared by the
+// files of this folder, one step of Algorithm 1 each:
+//   vertex_classes.cpp   the vertex roles, the input tets' signs, vertex -> tets
+//   interface_setup.cpp  each interface's mesh, kept components, loop distances
+//   junctions.cpp        junction curves and their 1-D Laplacian moves
+//   interior.cpp         the optional Laplacian of the tet vertices off every part surface
+//   propose.cpp          one interface's proposal: the DE of Eqs. 8-11, or fairing
+//   guards.cpp           the thickness rule (lines 13-17) and the inversion guard
+//   monotone.cpp         the guarded moves undone where f*, area or mean |H| rose
+//   smooth.cpp           the driver: setup, the outer loop, the statistics
+#pragma once
+
+#include <tbb/parallel_for.h>
+
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "smooth/interface_mesh.h"
+#include "smooth/surface_distance.h"
+#include "volseg/context.h"
+#include "volseg/metrics.h"
+#include "volseg/smooth.h"
+
+namespace volseg::smooth {
+
+// Vertex roles in the whole tet mesh.
+enum Role : uint8_t {
+  kInterior = 0,  // on no part surface
+  kOuter,         // on the outer surface
+  kFree,          // on exactly one interface, with a gene
+  kKept,          // on one interface but in a component without fixed vertices
+  kJunctionCurve, // on >= 2 interfaces, smoothed along its curve
+  kJunctionFixed, // on >= 2 interfaces, fixed
+  kFrozen,        // in a non-positive input tet: never moves
+};
+
+struct Move {
+  uint32_t vertex;
+  Vec3 to;
+};
+
+// options_check.cpp
+Status check_options(const SmoothOptions& o);
+Status check_inputs(const TetMesh& tets, const PartSet& ps, const TriMesh& input, bool need_input);
+
+// guards.cpp: the exact orientation of a, b, c, d is positive (CGAL's predicate).
+bool positively_oriented(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
+
+class Smoother {
+ public:
+  Smoother(const TetMesh& tets, const PartSet& ps, const TriMesh& input, const SmoothOptions& o,
+           Context& ctx)
+      : tets_(tets), ps_(ps), input_(input), o_(o), ctx_(ctx),
+        weights_(o.method == SmoothMethod::kFairing ? o.fairing_weights : o.de_weights),
+        pos_(ps.positions) {}
+
+  Result<SmoothResult> run();
+
+ private:
+  Status setup();
+  Status iterate(std::vector<double>& current);
+  void finish();
+  size_t thin_vertices(const IfaceMesh& m) const;
+  void classify();
+  void build_interface(size_t i, std::vector<uint32_t>& local_of);
+  void build_junctions();
+  void build_interior();
+  bool tet_ok(uint32_t t) const;
+  Status propose(size_t i, std::vector<Move>& out, double& best_fitness, uint64_t& evals);
+  std::vector<Move> junction_moves() const;
+  std::vector<Move> interior_moves() const;
+  // Thickness filter, apply, inversion guard. Counts rejections by role.
+  Status apply(std::vector<Move>& moves, bool thickness);
+  // apply(), then undo and retry without the moves on any interface whose f*
+  // rose, until none rose; current[i] becomes the f* of every touched interface.
+  // Also undone: moves on an interface whose area or mean |H| (surface_metrics,
+  // the numbers the stats and issue 4 judge) rose; quality_ follows the state.
+  Status apply_monotone(std::vector<Move> moves, std::vector<double>& current);
+  // Marks (vertex_stamp_ = stamp_) the moves of interface i to drop after its
+  // area or mean |H| rose; h_after: its vertex_abs_h in the rejected state,
+  // next: its metrics there. pos_ is the state before.
+  void blame_quality(uint32_t i, const std::vector<double>& h_after, const SurfaceMetrics& next);
+  double fitness_now(size_t i);
+  void count_reject(uint32_t v, bool thickness);
+  bool parallel() const { return o_.parallel; }
+  template <class F>
+  void for_each(size_t n, const F& f) const {
+    if (parallel() && n > 1) tbb::parallel_for(size_t(0), n, f);
+    else for (size_t i = 0; i < n; ++i) f(i);
+  }
+
+  const TetMesh& tets_;
+  const PartSet& ps_;
+  const TriMesh& input_;
+  const SmoothOptions& o_;
+  Context& ctx_;
+  LaplacianWeights weights_ = LaplacianWeights::kUniform;
+
+  std::vector<Vec3> pos_;
+  SurfaceDistance distance_;
+
+  std::vector<uint8_t> role_;
+  std::vector<uint32_t> owner_;       // the interface of a kFree/kKept vertex
+  std::vector<double> dist_;          // distance to the outer surface of movable surface vertices,
+  std::vector<uint8_t> exact_;        //   exact or (0) a lower bound
+  std::vector<double> vol0_;          // initial tet volumes
+  std::vector<uint32_t> vt_off_, vt_;  // vertex -> tets
+  std::vector<IfaceMesh> ifaces_;
+  std::vector<std::array<uint32_t, 2>> curve_nbrs_;  // per junction-curve vertex (indexed via curve_)
+  std::vector<uint32_t> curve_;                      // junction-curve vertices
+  std::vector<uint32_t> interior_, in_off_, in_adj_;  // interior vertices and tet-edge neighbours
+  std::vector<uint8_t> moved_ever_, thick_hit_;
+  std::vector<std::mt19937_64> rngs_;  // one stream per interface, kept across outer iterations
+  std::vector<uint32_t> move_index_;   // vertex -> index in the current move list
+  std::vector<uint32_t> tet_stamp_, vertex_stamp_;
+  uint32_t stamp_ = 0;
+  std::vector<uint8_t> in_moves_;      // vertex is in the move list apply_monotone is trying
+  std::vector<SurfaceMetrics> quality_;  // per interface at the current positions
+
+  SmoothStats stats_;
+};
+
+}  // namespace volseg::smooth

@@ -143,14 +143,10 @@ TEST(ThinWalls, KeepsWhatTheDonorsOwnPaintNeeds) {
     detail::ThinWallStats st;
     ASSERT_TRUE(detail::thicken_thin_walls(p.c.tets, p.topo, p.c.regions, 1.5, p.reg, st, ctx).ok());
     EXPECT_GT(st.moved_tets, 100u);
-    ASSERT_EQ(p.reg.size(), p.c.tets.num_tets());
-    // The cut at the depth split tets (appended): the topology of the new mesh.
-    auto topo = detail::build_tet_topology(p.c.tets, p.c.surface.mesh.num_faces(), p.c.regions);
-    ASSERT_TRUE(topo.ok());
-    p.topo = std::move(*topo);
+    ASSERT_EQ(p.reg.size(), before.size());
     double lowest = 1e9, highest_kept = -1e9;
     for (uint32_t t = 0; t < p.reg.size(); ++t) {
-      if (t >= before.size() ? p.reg[t] == p.top && p.topo.fixed[t] == detail::kNoRegion : p.reg[t] != before[t]) {
+      if (p.reg[t] != before[t]) {
         EXPECT_EQ(p.reg[t], p.top);
         EXPECT_EQ(p.topo.fixed[t], detail::kNoRegion);
         lowest = std::min(lowest, centroid_z(p.c.tets, t));
@@ -180,15 +176,24 @@ double deepest_below_top(const TetMesh& m, uint32_t t) {
   return d;
 }
 
-// The rule behind the LQFP's lost plan (docs/method-partition.md): a ray
-// claims every tet it enters, and a tet is as tall as the minimum on CAD
-// meshes, so moved whole it takes material far deeper than the minimum: a
-// groove in the donor, deeper than the donor's surface beside it, in which
-// the claimant sits as a key. Here t = 3.6 mm on a grid 0.5 mm high: a ray
-// ending at z = 0.4 enters the tets of z in [0, 0.5], whole down to 4.0 mm.
-// The step now moves only what lies within 1.05 t, cutting the tets there
-// (tet_edit's level-set cut), and the minimum still holds on every sample.
-TEST(ThinWalls, MovesOnlyWhatLiesWithinTheDepth) {
+// Height (z extent, mm) of a tet.
+double height(const TetMesh& m, uint32_t t) {
+  double lo = 1e9, hi = -1e9;
+  for (uint32_t v : m.tets[t]) lo = std::min(lo, m.positions[v][2]), hi = std::max(hi, m.positions[v][2]);
+  return hi - lo;
+}
+
+// The step moves whole tets of the mesh it is given and changes nothing else
+// of it: no tet or vertex added (the delivered size stays the asked one,
+// issue 25), and what a claimant gains reaches at most one of its tets
+// deeper than the minimum. The rule of 2026-12-24 cut the moved tets at
+// 1.05 t with tet_edit's level-set cut and appended the pieces (this test
+// fails on it: the mesh grows); on the LQFP that cut flattened the IC label's
+// top into a shelf and lost the plan on today's stage 4, 16 splits
+// unverified against 6 verified with whole tets (docs/method-partition.md).
+// Here t = 3.6 mm on a grid 0.5 mm high: a ray ending at z = 0.4 enters the
+// tets of z in [0, 0.5], so the patch's part reaches down to 4.0 mm.
+TEST(ThinWalls, MovesWholeTetsAndAddsNone) {
   constexpr double t = 3.6;
   Case c = slab_with_patch();
   const uint32_t r = patch_region(c);
@@ -198,26 +203,35 @@ TEST(ThinWalls, MovesOnlyWhatLiesWithinTheDepth) {
   ASSERT_TRUE(topo.ok());
   std::vector<uint32_t> reg = p0->tet_region;
   const std::vector<uint32_t> before = reg;
+  const auto tets_before = c.tets.tets;
+  const auto positions_before = c.tets.positions;
   double deepest_before = 0;
   for (uint32_t i = 0; i < reg.size(); ++i)
     if (reg[i] == r) deepest_before = std::max(deepest_before, deepest_below_top(c.tets, i));
   detail::ThinWallStats st;
   Context ctx;
   ASSERT_TRUE(detail::thicken_thin_walls(c.tets, *topo, c.regions, t, reg, st, ctx).ok());
-  ASSERT_EQ(reg.size(), c.tets.num_tets());
-  double deepest = 0;
-  for (uint32_t i = 0; i < reg.size(); ++i)
-    if (reg[i] == r && (i >= before.size() || before[i] != r)) deepest = std::max(deepest, deepest_below_top(c.tets, i));
-  std::printf("[ measure  ] slab patch, t %.1f mm: %llu tets moved, %llu edges cut; the patch's part reached %.2f mm "
-              "deep, its new tets reach %.2f mm\n",
-              t, (unsigned long long)st.moved_tets, (unsigned long long)st.cut_edges, deepest_before, deepest);
+  EXPECT_TRUE(c.tets.tets == tets_before) << c.tets.num_tets() << " tets after the step, " << tets_before.size() << " before";
+  EXPECT_TRUE(c.tets.positions == positions_before) << c.tets.positions.size() << " vertices after, " << positions_before.size() << " before";
+  ASSERT_EQ(reg.size(), before.size());
+  double deepest = 0, bound = 0;
+  uint64_t changed = 0;
+  for (uint32_t i = 0; i < reg.size(); ++i) {
+    if (reg[i] == before[i]) continue;
+    ++changed;
+    EXPECT_EQ(reg[i], r);
+    EXPECT_EQ(topo->fixed[i], detail::kNoRegion);
+    deepest = std::max(deepest, deepest_below_top(c.tets, i));
+    bound = std::max(bound, t + height(c.tets, i));
+  }
+  std::printf("[ measure  ] slab patch, t %.1f mm: %llu tets moved whole; the patch's part reached %.2f mm deep, "
+              "its new tets reach %.2f mm (bound t + a tet: %.2f)\n",
+              t, (unsigned long long)st.moved_tets, deepest_before, deepest, bound);
   EXPECT_GT(st.moved_tets, 0u);
-  EXPECT_GT(st.cut_edges, 0u);
+  EXPECT_EQ(changed, st.moved_tets);
   EXPECT_LT(deepest_before, t);
-  // Whole tets would reach 4.0 mm; the cut stops at 1.05 t, give or take the
-  // cut's snapping (5 % of an edge of at most 1.5 mm).
   EXPECT_GT(deepest, t);
-  EXPECT_LE(deepest, 1.05 * t + 0.08);
+  EXPECT_LE(deepest, bound + 1e-9);
   // Through partition() (the cleanup after it): valid parts, and the patch's
   // part thicker where the measure samples it (GrowsAThinPatchPartToTheMinimum
   // checks the minimum on every sample, at 4 mm).

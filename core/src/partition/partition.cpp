@@ -209,10 +209,6 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     st.thin_wall_tets = ts.moved_tets;
     st.thin_wall_ray_tets = ts.ray_tets;
     st.thin_wall_seconds = seconds_since(t1);
-    if (ts.cut_edges > 0) {  // the cut at the depth split tets: the topology is the new mesh's
-      topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
-      if (!topo.ok()) return topo.error();
-    }
     if (ts.moved_tets > 0) {
       const uint64_t before = cs.island_tets + cs.join_tets + cs.manifold_tets;
       if (Status s = settle(tets, surface, regions, options, topo, out, cs, ctx); !s) return s.error();

@@ -4,13 +4,10 @@
 #include <array>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <string>
-#include <utility>
 
 #include "detail/vec3_ops.h"
 #include "partition/surface_graph.h"
-#include "tet_edit/level_set_cut.h"
 
 namespace volseg::detail {
 namespace {
@@ -51,15 +48,13 @@ struct Claims {
   std::vector<uint8_t> own;
   std::vector<double> depth;
   std::vector<uint32_t> region;
-  std::vector<Vec3> origin, dir;  // the winning ray: p + λu
   uint64_t entered = 0;
 
-  explicit Claims(size_t nt) : own(nt, 0), depth(nt, kInf), region(nt, kNoRegion), origin(nt), dir(nt) {}
-  void add(uint32_t tet, uint32_t r, double d, const Vec3& p, const Vec3& u, const std::vector<uint32_t>& tet_region) {
+  explicit Claims(size_t nt) : own(nt, 0), depth(nt, kInf), region(nt, kNoRegion) {}
+  void add(uint32_t tet, uint32_t r, double d, const std::vector<uint32_t>& tet_region) {
     ++entered;
     if (tet_region[tet] == r) own[tet] = 1;
-    else if (d < depth[tet] || (d == depth[tet] && r < region[tet]))
-      depth[tet] = d, region[tet] = r, origin[tet] = p, dir[tet] = u;
+    else if (d < depth[tet] || (d == depth[tet] && r < region[tet])) depth[tet] = d, region[tet] = r;
   }
 };
 
@@ -72,7 +67,7 @@ void walk_ray(const TetMesh& m, const TetTopology& topo, const std::vector<uint3
   double depth = 0;
   for (int step = 0; step < kMaxWalk; ++step) {
     if (region[tet] != r && topo.fixed[tet] != kNoRegion) return;
-    claims.add(tet, r, depth, p, u, region);
+    claims.add(tet, r, depth, region);
     // The exit: the nearest of the other faces the ray heads out through.
     double exit = kInf;
     int through = -1;
@@ -134,13 +129,19 @@ void shoot_from_face(const TetMesh& m, const TetTopology& topo, const std::vecto
   }
 }
 
-// The claimed tets (those no ray of their own region entered) move as fronts
-// grown from their claimants' parts: a tet moves once it shares a face with a
-// tet of the region claiming it, so no claim behind another part's tets makes
-// an island. Breadth-first from the tets next to their claimant, in index
-// order. Returns the tets moved; donor[i] is the region moved[i] left.
-std::vector<uint32_t> grow_fronts(const TetMesh& m, const Claims& claims, std::vector<uint32_t>& region,
-                                  std::vector<uint32_t>& donor) {
+// The claimed tets (those no ray of their own region entered) move, whole,
+// as fronts grown from their claimants' parts: a tet moves once it shares a
+// face with a tet of the region claiming it, so no claim behind another
+// part's tets makes an island. Breadth-first from the tets next to their
+// claimant, in index order. Returns the number of tets moved.
+//
+// Whole tets, not only the part of them within the depth: a cut at 1.05 t
+// (tet_edit's level-set cut, merged 2026-12-24) flattened the LQFP label's
+// top into a shelf beside its rim and then lost that row's plan on today's
+// stage 4 (16 splits, not verified), which whole tets verify with 6; it also
+// added the cut's tets to the mesh (docs/method-partition.md, "The cut at the
+// depth, undone").
+uint64_t grow_fronts(const TetMesh& m, const Claims& claims, std::vector<uint32_t>& region) {
   const uint32_t nt = static_cast<uint32_t>(m.tets.size());
   auto wanted = [&](uint32_t t) { return claims.region[t] != kNoRegion && !claims.own[t] && region[t] != claims.region[t]; };
   std::vector<uint8_t> queued(nt, 0);
@@ -155,74 +156,17 @@ std::vector<uint32_t> grow_fronts(const TetMesh& m, const Claims& claims, std::v
   }
   for (size_t head = 0; head < queue.size(); ++head) {
     const uint32_t t = queue[head];
-    donor.push_back(region[t]);
     region[t] = claims.region[t];
     for (int32_t nb : m.neighbors[t])
       if (nb >= 0 && !queued[nb] && wanted(static_cast<uint32_t>(nb)) && claims.region[nb] == region[t])
         queued[nb] = 1, queue.push_back(static_cast<uint32_t>(nb));
   }
-  return queue;
-}
-
-// The moved tets are cut where the depth below their claimant's paint
-// (along the claiming ray, the least over the moved tets at a vertex) is
-// kCutDepth * t: only the part within that depth moves, the rest goes back
-// to its donor. A whole tet reaches deeper than t (tets are as large as t on
-// CAD meshes): moved whole, it digs a groove deeper than the donor's surface
-// beside it, in which the claimant sits as a key (the LQFP's IC label,
-// docs/method-partition.md). 5 % over t: the measure's samples then clear t.
-constexpr double kCutDepth = 1.05;
-
-// moved[i] went from donor[i] to region[moved[i]]. Cuts them (children take
-// their parent's tag: its region, or for a moved tet its (claimant, donor)
-// pair) and gives each piece within the depth to the claimant, the others
-// back to the donor.
-Status cut_at_depth(TetMesh& m, const TetTopology& topo, const Claims& claims, const std::vector<uint32_t>& moved,
-                    const std::vector<uint32_t>& donor, double t, std::vector<uint32_t>& region, ThinWallStats& st,
-                    Context& ctx) {
-  const uint32_t K = topo.num_regions;
-  const size_t nv0 = m.positions.size();
-  std::vector<double> phi(nv0, 1);  // vertices of no moved tet: no cut there
-  std::vector<uint8_t> seen(nv0, 0);
-  for (uint32_t tet : moved)
-    for (uint32_t v : m.tets[tet]) {
-      const double d = dot(sub(m.positions[v], claims.origin[tet]), claims.dir[tet]) - kCutDepth * t;
-      phi[v] = seen[v] ? std::min(phi[v], d) : d;
-      seen[v] = 1;
-    }
-  std::vector<std::pair<uint32_t, uint32_t>> pairs;  // (claimant, donor), tag K + index
-  std::map<std::pair<uint32_t, uint32_t>, uint32_t> pair_index;
-  std::vector<uint32_t> tag = region;
-  for (size_t i = 0; i < moved.size(); ++i) {
-    const std::pair<uint32_t, uint32_t> key{region[moved[i]], donor[i]};
-    auto [it, fresh] = pair_index.emplace(key, static_cast<uint32_t>(pairs.size()));
-    if (fresh) pairs.push_back(key);
-    tag[moved[i]] = K + it->second;
-  }
-  std::vector<uint8_t> locked(nv0, 0);
-  for (size_t v = 0; v < nv0; ++v) locked[v] = topo.on_surface(static_cast<uint32_t>(v));
-  auto cut = tet_edit::cut_level_set(
-      m, phi, tag, [K](uint32_t g) { return g >= K; }, locked, [](uint32_t, uint32_t, double, uint32_t) {},
-      tet_edit::LevelSetCutOptions{}, ctx);
-  if (!cut.ok()) return cut.error();
-  st.cut_edges += cut->edges_cut;
-  region.resize(m.tets.size());
-  for (uint32_t tet = 0; tet < m.tets.size(); ++tet) {
-    if (tag[tet] < K) {
-      region[tet] = tag[tet];
-      continue;
-    }
-    const bool within = tet_edit::tet_side(m, phi, tet) <= 0;
-    const auto& [claimant, from] = pairs[tag[tet] - K];
-    region[tet] = within ? claimant : from;
-    st.moved_tets += within;
-  }
-  return Status::Ok();
+  return queue.size();
 }
 
 }  // namespace
 
-Status thicken_thin_walls(TetMesh& m, const TetTopology& topo, const Regions& regions, double t,
+Status thicken_thin_walls(const TetMesh& m, const TetTopology& topo, const Regions& regions, double t,
                           std::vector<uint32_t>& region, ThinWallStats& st, Context& ctx) {
   if (!(t > 0) || topo.num_regions < 2) return Status::Ok();
   if (m.neighbors.size() != m.tets.size())
@@ -243,12 +187,9 @@ Status thicken_thin_walls(TetMesh& m, const TetTopology& topo, const Regions& re
   }
   // A tet any of its own region's rays entered stays (the donor keeps what
   // its own paint needs); the others go, as fronts, to the region whose ray
-  // entered them least deep, and then only as deep as the cut at the depth.
+  // entered them least deep.
   st.ray_tets += claims.entered;
-  std::vector<uint32_t> donor;
-  const std::vector<uint32_t> moved = grow_fronts(m, claims, region, donor);
-  if (moved.empty()) return ctx.check();
-  if (Status s = cut_at_depth(m, topo, claims, moved, donor, t, region, st, ctx); !s) return s;
+  st.moved_tets += grow_fronts(m, claims, region);
   return ctx.check();
 }
 

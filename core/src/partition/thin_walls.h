@@ -19,8 +19,7 @@ namespace volseg::detail {
 
 struct ThinWallStats {
   uint64_t ray_tets = 0;    // tets the rays entered, counted per ray
-  uint64_t moved_tets = 0;  // tets (after the cut) given to the region whose paint they were too close to
-  uint64_t cut_edges = 0;   // edges cut (new vertices) where the moved tets reached deeper than the depth
+  uint64_t moved_tets = 0;  // tets given to the region whose paint they were too close to
 };
 
 // Mirrors the wall-thickness measure (thickness.h, Fig. 20): from points on
@@ -36,15 +35,13 @@ struct ThinWallStats {
 // paint itself is that close: nothing behind it would help). The claims are
 // decided on the partition as given; the claimed tets then move as fronts
 // grown from their claimants' parts (a tet moves once it shares a face with
-// its claimant), so a move never makes an island of the claimant. Only the
-// part of a moved tet within 1.05 min_thickness_mm of its claimant's paint
-// (along the claiming ray) moves: the moved tets are cut there (tet_edit's
-// level-set cut, appending tets to mesh and tet_region; the caller's
-// topology is then stale), the rest stays its donor's, so that no claimant
-// digs a groove deeper than the donor's surface beside it. A donor may still
-// be left disconnected or a vertex non-manifold: the cleanup must run after
-// this. min_thickness_mm <= 0: nothing moves.
-Status thicken_thin_walls(TetMesh& mesh, const TetTopology& topo, const Regions& regions,
+// its claimant), so a move never makes an island of the claimant. The tets
+// move whole: the mesh is not changed, only tet_region (a cut of the moved
+// tets at 1.05 min_thickness_mm, tried, lost the LQFP's plan and added tets:
+// docs/method-partition.md). A donor may still be left disconnected or a
+// vertex non-manifold: the cleanup must run after this. min_thickness_mm <= 0:
+// nothing moves.
+Status thicken_thin_walls(const TetMesh& mesh, const TetTopology& topo, const Regions& regions,
                           double min_thickness_mm, std::vector<uint32_t>& tet_region, ThinWallStats& stats,
                           Context& ctx);
 

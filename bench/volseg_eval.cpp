@@ -121,7 +121,7 @@ json stage4(const json& report) {
 int main(int argc, char** argv) {
   CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
   std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de", interface = "staircase",
-              thin_walls = "on", flips = "on";
+              thin_walls = "on", flips = "on", outer_flips = "on";
   uint32_t labels = 4;
   uint64_t target_tets = 300'000;
   bool no_baseline = false;
@@ -145,6 +145,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--min-edge", min_edge, "Collapse edges shorter than this after the plan, mm (0: off)")
       ->check(CLI::NonNegativeNumber);
+  app.add_option("--outer-flips", outer_flips, "Coplanar flips of the parts' outer faces: on or off")
+      ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--flips", flips, "Flips for those collapses: on or off (as volseg segment)")
       ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--name", name, "Run name recorded in the JSON")->required();
@@ -194,6 +196,7 @@ int main(int argc, char** argv) {
   set_thin_walls(options, thin_walls == "on");
   set_min_edge(options, min_edge);
   options.extract.collapse_flips = flips == "on";
+  options.outer_flips = outer_flips == "on";
 
   Context ctx;
   // ---- volseg ----

@@ -516,6 +516,7 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                   {"thickness", stage_seconds(seg, "thickness")},
                   {"extract", stage_seconds(seg, "extract")},
                   {"verify", stage_seconds(seg, "verify")},
+                  {"outer_flips", stage_seconds(seg, "outer_flips")},
                   {"clearance", stage_seconds(seg, "clearance")},
                   {"export", export_seconds},
                   {"total", seg.total_seconds + export_seconds}};
@@ -531,6 +532,12 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                     {"thin_wall_tets", seg.partition.thin_wall_tets},
                     {"solver_iterations", seg.partition.solver_iterations}};
   j["delivery"] = delivery ? delivery_json(*delivery) : json(nullptr);
+  j["outer_flips"] = options.outer_flips
+                         ? json{{"flips", seg.outer_flips.flips},
+                                {"split_vertices", seg.outer_flips.split_vertices},
+                                {"small_angle_before", seg.outer_flips.small_angle_before},
+                                {"small_angle_after", seg.outer_flips.small_angle_after}}
+                         : json(nullptr);
   j["clearance"] = clearance_json(seg.clearance);
   j["plate"] = plate ? plate_json(*plate) : json(nullptr);
   j["warnings"] = seg.warnings;

@@ -159,6 +159,14 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
     seg.check = check_partset(seg.parts, tets, seg.input.mesh, options.verify_options);
     seg.timings.push_back(sw.timing("verify"));
   }
+  // After the check, which compares the part faces with the tet mesh's
+  // boundary faces: the splits and flips change the part meshes only
+  // (outer_flips.h).
+  if (options.outer_flips) {
+    Stopwatch sw;
+    seg.outer_flips = flip_outer_faces(seg.parts);
+    seg.timings.push_back(sw.timing("outer_flips"));
+  }
   // Fit clearance on the part surfaces (clearance.h): the checks above saw
   // the exact parts, apply_clearance checks the shrunk ones and the plan.
   if (options.clearance.clearance_mm != 0) {

@@ -11,6 +11,7 @@
 #include "volseg/discretize.h"
 #include "volseg/extract.h"
 #include "volseg/mesh.h"
+#include "volseg/outer_flips.h"
 #include "volseg/partition.h"
 #include "volseg/parts.h"
 #include "volseg/regions.h"
@@ -40,12 +41,14 @@ struct SegmentOptions {
   VerifyOptions verify_options;  // tolerances of the final checks
   bool verify = true;            // run the independent checks on the final parts (check_partset)
   ClearanceOptions clearance;    // fit clearance, applied to the part surfaces after verify
+  bool outer_flips = true;       // exact splits and coplanar flips of the parts' outer faces after
+                                 // verify (outer_flips.h: the outer surface stays the input surface)
   uint64_t seed = 1;             // for every random choice of every stage (deterministic per seed)
 };
 
 struct StageTiming {
   std::string stage;  // "validate", "tetrahedralize", "partition", "parts", "thickness",
-                      // "smooth", "extract", "verify", "clearance"
+                      // "smooth", "extract", "verify", "outer_flips", "clearance"
   double seconds = 0;          // wall clock
   double cpu_seconds = 0;      // user + system CPU of this process, all its threads
   double child_cpu_seconds = 0;  // user + system CPU of the children that ended in it (TetGen)
@@ -66,6 +69,7 @@ struct Segmentation {
                                  // (after: re-measured on the final parts when extraction split)
   ExtractionPlan extraction;     // empty (no order) when options.extraction is off
   PartSetCheck check;            // filled when options.verify (on the exact parts, before clearance)
+  OuterFlipStats outer_flips;    // options.outer_flips, after the check
   ClearanceReport clearance;     // applied when options.clearance.clearance_mm > 0
   std::vector<StageTiming> timings;
   std::vector<std::string> warnings;

@@ -147,9 +147,8 @@ OuterFlipStats flip_part(Part& p, const OuterFlipOptions& o) {
   };
   OuterFlipStats s;
   s.small_angle_before = small(p);
-  const bool try_split = o.split_strips && s.small_angle_before > 0;
-  Part split = try_split ? p : Part{};
-  const size_t added = try_split ? detail::split_outer_strips(split, o) : 0;
+  Part split;
+  const size_t added = o.split_strips && s.small_angle_before > 0 ? detail::split_outer_strips(p, o, split) : 0;
   s.flips = PartFlipper(p, o.min_improvement_deg).run();
   s.small_angle_after = small(p);
   if (added > 0) {

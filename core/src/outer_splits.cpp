@@ -118,18 +118,19 @@ void split_edge(Part& p, EdgeFaces& edges, uint32_t u, uint32_t v, int n) {
 
 namespace detail {
 
-size_t split_outer_strips(Part& p, const OuterFlipOptions& o) {
+size_t split_outer_strips(const Part& p, const OuterFlipOptions& o, Part& out) {
   if (p.face_neighbor.size() != p.mesh.triangles.size() || p.face_input.size() != p.face_neighbor.size() ||
       p.face_tet.size() != p.face_neighbor.size())
     return 0;
   EdgeFaces edges = edge_faces(p.mesh);
   const auto want = pieces(p, edges, o);
+  if (want.empty()) return 0;
   std::vector<std::pair<uint64_t, int>> order(want.begin(), want.end());
   std::sort(order.begin(), order.end());  // deterministic
-  const size_t before = p.mesh.positions.size();
+  out = p;
   for (const auto& [key, n] : order)
-    split_edge(p, edges, static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key), n);
-  return p.mesh.positions.size() - before;
+    split_edge(out, edges, static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key), n);
+  return out.mesh.positions.size() - p.mesh.positions.size();
 }
 
 }  // namespace detail

@@ -32,11 +32,13 @@ inline double min_angle_deg(const std::vector<Vec3>& p, const Tri& t) {
 // Splits each edge of an outer face of p with an angle below
 // o.small_angle_deg that is parallel to a coordinate axis and has two outer
 // faces of p, into pieces no longer than the face's height over it /
-// tan(o.piece_angle_deg) (at most o.max_pieces): new local vertices exactly
-// on the edge, appended to p.mesh.positions (not to global_vertex: the
-// caller numbers them), the faces at it split into fans with the same label,
+// tan(o.piece_angle_deg) (at most o.max_pieces), in `out`, a copy of p made
+// only when there is such an edge: new local vertices exactly on the edge,
+// appended to out.mesh.positions (not to global_vertex: the caller numbers
+// them), the faces at it split into fans with the same label,
 // face_neighbor, face_input and face_tet. Returns the vertices added; 0
-// (changing nothing) when p's per-face arrays do not match its faces.
-size_t split_outer_strips(Part& p, const OuterFlipOptions& o);
+// (out untouched) when there is none or p's per-face arrays do not match
+// its faces.
+size_t split_outer_strips(const Part& p, const OuterFlipOptions& o, Part& out);
 
 }  // namespace volseg::detail

@@ -172,7 +172,7 @@ TEST(PartitionLevelSet, SmoothingRunsFewerGenerationsOnTheLevelSet) {
   };
   const Run fewer = run(InterfaceMethod::kLevelSet, SegmentOptions{}.level_set_smooth_generations, 10);
   const Run all = run(InterfaceMethod::kLevelSet, 0, SmoothOptions{}.generations);
-  const Run stair = run(InterfaceMethod::kStaircase, SegmentOptions{}.level_set_smooth_generations, 30);
+  const Run stair = run(InterfaceMethod::kStaircase, SegmentOptions{}.level_set_smooth_generations, SmoothOptions{}.generations);
   EXPECT_EQ(SegmentOptions{}.level_set_smooth_generations, 10u);
   EXPECT_TRUE(fewer.evaluations_match);
   EXPECT_TRUE(all.evaluations_match);

@@ -33,6 +33,13 @@ enum class SmoothMethod {
   kFairing,                // iterated Laplacian steps (Eq. 8 with alpha = fairing_step), same guards
 };
 
+enum class DeScope {
+  kInterface,  // Algorithm 1 as written: one DE over all genes of an interface (the default)
+  kVertex,     // a DE per free vertex over the Eq. 11 terms its gene changes, colour class after
+               //   class, side by side within a class: cheaper evaluations, but it stalls at a
+               //   higher mean |H| (docs/method.md §3.3)
+};
+
 enum class LaplacianWeights {
   kUniform,    // Eq. 10 with omega_ij = 1 (the paper's choice)
   kCotangent,  // omega_ij = cot a + cot b, clamped at 0: steps along the area gradient
@@ -49,12 +56,19 @@ struct SmoothOptions {
   bool allow_moves_away = true;   // a vertex already too close may move if it gets no closer
   double gamma = 0.1;             // Eq. 11 weight of the summed Laplacian lengths
 
-  // DE/rand/1/bin [Storn & Price 1997], one run per interface and outer iteration.
-  uint32_t population = 16;   // NP, individuals (>= 4)
+  // DE/rand/1/bin [Storn & Price 1997] per outer iteration: one run per vertex or per interface.
+  DeScope de_scope = DeScope::kInterface;
   double de_f = 0.5;          // F, differential weight (0, 2]
-  double de_cr = 0.9;         // CR, crossover probability [0, 1]
-  uint32_t generations = 30;  // DE generations per outer iteration (>= 1)
   LaplacianWeights de_weights = LaplacianWeights::kUniform;  // d_i of Eqs. 8-11
+  // kVertex: one gene per run, populations seeded with alpha 0 (stay) and 1 (the Laplacian step).
+  uint32_t vertex_population = 8;   // NP (4-64)
+  uint32_t vertex_generations = 8;  // generations at most (>= 1)
+  double vertex_tolerance = 1e-3;   // a run stops once its genes span at most this (>= 0)
+  // kInterface: one run over all genes of an interface (NP 16, G 30 until issue 25: the same
+  // area and mean |H| within the seed-to-seed spread, in a fifth of the evaluations).
+  uint32_t population = 8;    // NP, individuals (>= 4)
+  double de_cr = 0.9;         // CR, crossover probability [0, 1]
+  uint32_t generations = 10;  // DE generations per outer iteration (>= 1)
 
   // Algorithm 1 outer loop (line 8 read as: stop after T_N or once an
   // iteration improves f* by less than delta * f*).
@@ -72,8 +86,8 @@ struct SmoothOptions {
   double min_volume_ratio = 0.02;  // a tet may not shrink below this fraction of its initial volume
   uint32_t backtracking = 3;  // halvings of a rejected move before it is reverted (0: Algorithm 1)
 
-  uint64_t seed = 1;      // with the interface index seeds each interface's std::mt19937_64
-  bool parallel = true;   // TBB over interfaces and DE trials (results do not depend on it)
+  uint64_t seed = 1;      // with the interface index (and kVertex: the iteration and vertex) seeds the DE's draws
+  bool parallel = true;   // TBB over interfaces, DE trials, vertices (results do not depend on it)
 };
 
 struct InterfaceSmoothStats {
@@ -98,7 +112,8 @@ struct InterfaceSmoothStats {
   size_t frozen_vertices = 0;       // free vertices that never moved and hit the thickness limit
   double frozen_band_max_mm = 0;    // largest distance along the interface from its outer loop
   double frozen_band_mean_mm = 0;   //   of a frozen vertex, and the mean (0: none frozen)
-  uint64_t fitness_evaluations = 0;
+  uint64_t fitness_evaluations = 0;  // kInterface: of Eq. 11 over the interface; kVertex: of one
+                                     //   vertex's terms (local_energy.h), plus 2 whole per iteration
 };
 
 struct SmoothStats {

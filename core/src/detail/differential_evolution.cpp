@@ -3,31 +3,18 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <limits>
 
 namespace volseg::detail {
 
-double uniform01(std::mt19937_64& rng) {
-  return static_cast<double>(rng() >> 11) * 0x1.0p-53;
-}
-
-size_t uniform_index(std::mt19937_64& rng, size_t n) {
-  // Rejection sampling: unbiased and the same on every platform.
-  const uint64_t limit = std::numeric_limits<uint64_t>::max() -
-                         std::numeric_limits<uint64_t>::max() % static_cast<uint64_t>(n);
-  uint64_t r;
-  do r = rng();
-  while (r >= limit);
-  return static_cast<size_t>(r % n);
-}
-
 namespace {
 
-void evaluate(const DeFitness& fitness, const std::vector<double>& genes, size_t dim, size_t count,
-              std::vector<double>& out, bool parallel) {
-  auto one = [&](size_t i) {
-    out[i] = fitness(std::span<const double>(genes.data() + i * dim, dim));
-  };
+// The stream of individual i in generation g (g = 0: the initial population).
+SplitMix64 stream(uint64_t seed, size_t g, size_t i) {
+  return SplitMix64(SplitMix64::mix(seed ^ SplitMix64::mix((uint64_t{g} << 32) ^ i)));
+}
+
+template <class F>
+void for_each_individual(size_t count, bool parallel, const F& one) {
   if (parallel && count > 1) {
     tbb::parallel_for(size_t(0), count, one);
   } else {
@@ -37,20 +24,26 @@ void evaluate(const DeFitness& fitness, const std::vector<double>& genes, size_t
 
 }  // namespace
 
-DeResult de_minimize(size_t dim, const DeFitness& fitness, const DeOptions& o,
-                     std::mt19937_64& rng, const std::function<bool()>& should_stop,
+DeResult de_minimize(size_t dim, const DeFitness& fitness, const DeOptions& o, uint64_t seed,
+                     const std::function<bool()>& should_stop,
                      const std::vector<std::vector<double>>& initial) {
   DeResult r;
   const size_t np = std::max<size_t>(o.population, 4);
   const double lo = o.lower, hi = o.upper;
   std::vector<double> pop(np * dim), trial(np * dim);
   std::vector<double> fit(np), trial_fit(np);
+  auto genes = [&](std::vector<double>& v, size_t i) { return std::span<const double>(v.data() + i * dim, dim); };
 
-  for (size_t i = 0; i < np; ++i)
-    for (size_t j = 0; j < dim; ++j) pop[i * dim + j] = lo + (hi - lo) * uniform01(rng);
-  for (size_t i = 0; i < std::min(np, initial.size()); ++i)
-    if (initial[i].size() == dim) std::copy(initial[i].begin(), initial[i].end(), pop.begin() + i * dim);
-  evaluate(fitness, pop, dim, np, fit, o.parallel);
+  for_each_individual(np, o.parallel, [&](size_t i) {
+    double* x = &pop[i * dim];
+    if (i < initial.size() && initial[i].size() == dim) {
+      std::copy(initial[i].begin(), initial[i].end(), x);
+    } else {
+      SplitMix64 rng = stream(seed, 0, i);
+      for (size_t j = 0; j < dim; ++j) x[j] = lo + (hi - lo) * uniform01(rng);
+    }
+    fit[i] = fitness(genes(pop, i));
+  });
   r.evaluations += np;
   auto best_of = [&] { return static_cast<size_t>(std::min_element(fit.begin(), fit.end()) - fit.begin()); };
   r.history.push_back(fit[best_of()]);
@@ -60,15 +53,11 @@ DeResult de_minimize(size_t dim, const DeFitness& fitness, const DeOptions& o,
       r.stopped = true;
       break;
     }
-    for (size_t i = 0; i < np; ++i) {
+    for_each_individual(np, o.parallel, [&](size_t i) {
+      SplitMix64 rng = stream(seed, g + 1, i);
       // DE/rand/1: three distinct donors, all different from the target i.
       size_t r1, r2, r3;
-      do r1 = uniform_index(rng, np);
-      while (r1 == i);
-      do r2 = uniform_index(rng, np);
-      while (r2 == i || r2 == r1);
-      do r3 = uniform_index(rng, np);
-      while (r3 == i || r3 == r1 || r3 == r2);
+      three_donors(rng, np, i, r1, r2, r3);
       const double* x1 = &pop[r1 * dim];
       const double* x2 = &pop[r2 * dim];
       const double* x3 = &pop[r3 * dim];
@@ -86,8 +75,8 @@ DeResult de_minimize(size_t dim, const DeFitness& fitness, const DeOptions& o,
           u[j] = xi[j];
         }
       }
-    }
-    evaluate(fitness, trial, dim, np, trial_fit, o.parallel);
+      trial_fit[i] = fitness(genes(trial, i));
+    });
     r.evaluations += np;
     // Selection: the trial replaces its target when not worse (Storn & Price).
     for (size_t i = 0; i < np; ++i) {

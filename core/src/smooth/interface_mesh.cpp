@@ -22,6 +22,16 @@ void build_iface_mesh(const std::vector<Tri>& triangles, std::vector<uint32_t>& 
   }
   for (uint32_t g : m.global) local_of[g] = kNone;
   const size_t n = m.global.size();
+  m.tri_off.assign(n + 1, 0);
+  for (const Tri& t : m.tris)
+    for (uint32_t v : t) m.tri_off[v + 1]++;
+  for (size_t v = 0; v < n; ++v) m.tri_off[v + 1] += m.tri_off[v];
+  m.tri_of.resize(m.tri_off[n]);
+  {
+    std::vector<uint32_t> fill(m.tri_off.begin(), m.tri_off.end() - 1);
+    for (uint32_t f = 0; f < m.tris.size(); ++f)
+      for (uint32_t v : m.tris[f]) m.tri_of[fill[v]++] = f;
+  }
   std::vector<std::pair<uint32_t, uint32_t>> e;
   e.reserve(m.tris.size() * 6);
   for (const Tri& t : m.tris)

@@ -24,14 +24,22 @@ struct IfaceMesh {
   std::vector<uint32_t> adj_off, adj;     // CSR neighbours (Eq. 9's E), sorted per vertex
   std::vector<double> w;                  // Eq. 10 w_ij, parallel to adj, summing to 1 per vertex
   std::vector<std::array<uint32_t, 2>> opposite;  // per adj entry: the corners facing edge ij (kNone: none)
+  std::vector<uint32_t> tri_off, tri_of;  // CSR vertex -> its triangles (indices into tris)
   std::vector<uint32_t> free;             // local ids with a gene
   std::vector<double> loop_dist;          // along the interface from its outer vertices
+  // colour_free_vertices (kVertex): a colour per free vertex (kNone: not free),
+  // and the free vertices by colour (CSR), each class in local-id order.
+  std::vector<uint32_t> colour, colour_off, by_colour;
 };
 
 // The local mesh of `triangles` (global ids): local ids in order of first
 // use, CSR one-rings, uniform weights, the corners facing each edge.
 // local_of: all kNone on entry and on return, one entry per global vertex.
 void build_iface_mesh(const std::vector<Tri>& triangles, std::vector<uint32_t>& local_of, IfaceMesh& m);
+
+// Colours of the free vertices (m.free set) such that no two of one colour
+// share a term of Eq. 11: neither neighbours nor with a free common neighbour.
+void colour_free_vertices(IfaceMesh& m);
 
 // Eq. 9: d_v = sum_j w_vj v_j - v_v with the normalised weights of Eq. 10.
 Vec3 laplacian(const IfaceMesh& m, const std::vector<Vec3>& p, uint32_t v);

@@ -46,6 +46,7 @@ void Smoother::build_interface(size_t i, std::vector<uint32_t>& local_of) {
     if (r == kKept || r == kFrozen) s.kept_vertices++;
   }
   s.free_vertices = m.free.size();
+  if (o_.method == SmoothMethod::kDifferentialEvolution && o_.de_scope == DeScope::kVertex) colour_free_vertices(m);
   // Distance along the interface from its outer loop (Dijkstra over edges).
   m.loop_dist.assign(n, std::numeric_limits<double>::infinity());
   using QE = std::pair<double, uint32_t>;

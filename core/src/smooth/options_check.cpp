@@ -16,6 +16,11 @@ Status check_options(const SmoothOptions& o) {
   if (!finite(o.min_thickness_mm) || o.min_thickness_mm < 0) return bad("min_thickness_mm must be >= 0");
   if (!finite(o.gamma) || o.gamma < 0) return bad("gamma must be >= 0");
   if (o.population < 4) return bad("population must be >= 4 (DE/rand/1 needs three donors)");
+  if (o.vertex_population < 4 || o.vertex_population > 64)
+    return bad("vertex_population must be in [4, 64] (DE/rand/1 needs three donors)");
+  if (o.vertex_generations < 1 || o.vertex_generations > 100000) return bad("vertex_generations must be in [1, 100000]");
+  if (!finite(o.vertex_tolerance) || o.vertex_tolerance < 0) return bad("vertex_tolerance must be >= 0");
+  if (o.de_scope != DeScope::kVertex && o.de_scope != DeScope::kInterface) return bad("unknown de_scope");
   if (!finite(o.de_f) || o.de_f <= 0 || o.de_f > 2) return bad("de_f must be in (0, 2]");
   if (!finite(o.de_cr) || o.de_cr < 0 || o.de_cr > 1) return bad("de_cr must be in [0, 1]");
   if (o.generations < 1) return bad("generations must be >= 1");

@@ -9,7 +9,10 @@
 
 namespace volseg::smooth {
 
-Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness, uint64_t& evals) {
+Status Smoother::propose(size_t i, uint32_t iteration, std::vector<Move>& out, double& best_fitness,
+                         uint64_t& evals) {
+  if (o_.method == SmoothMethod::kDifferentialEvolution && o_.de_scope == DeScope::kVertex)
+    return propose_per_vertex(i, iteration, out, best_fitness, evals);
   IfaceMesh& m = ifaces_[i];
   std::vector<Vec3> base(m.global.size());
   for (size_t v = 0; v < base.size(); ++v) base[v] = pos_[m.global[v]];
@@ -40,9 +43,8 @@ Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness,
     de.lower = 0;
     de.upper = 2;
     de.parallel = o_.parallel;
-    std::mt19937_64& rng = rngs_[i];
     auto stop = [&] { return !ctx_.check().ok(); };
-    detail::DeResult r = detail::de_minimize(m.free.size(), f, de, rng, stop);
+    detail::DeResult r = detail::de_minimize(m.free.size(), f, de, de_seed(i, iteration), stop);
     evals += r.evaluations;
     if (r.stopped) return ctx_.check();
     if (!(r.best_fitness < current)) return {};  // no individual beats the current interface
@@ -57,16 +59,24 @@ Status Smoother::propose(size_t i, std::vector<Move>& out, double& best_fitness,
       std::swap(target, next);
       next = target;
     }
-    best_fitness = fitness(m, target, o_.gamma);
-    evals += 1;
-    if (!(best_fitness < current)) {
-      best_fitness = current;
-      return {};
-    }
+    propose_if_lower(m, base, target, current, o_.gamma, out, best_fitness, evals);
+    return {};
   }
   for (uint32_t v : m.free)
     if (target[v] != base[v]) out.push_back({m.global[v], target[v]});
   return {};
+}
+
+void propose_if_lower(const IfaceMesh& m, const std::vector<Vec3>& base, const std::vector<Vec3>& target,
+                      double current, double gamma, std::vector<Move>& out, double& best_fitness, uint64_t& evals) {
+  best_fitness = fitness(m, target, gamma);
+  evals += 1;
+  if (!(best_fitness < current)) {
+    best_fitness = current;
+    return;
+  }
+  for (uint32_t v : m.free)
+    if (target[v] != base[v]) out.push_back({m.global[v], target[v]});
 }
 
 }  // namespace volseg::smooth

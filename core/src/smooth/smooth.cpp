@@ -11,6 +11,7 @@
 #include <numeric>
 #include <string>
 
+#include "detail/differential_evolution.h"
 #include "smooth/smoother.h"
 
 namespace volseg {
@@ -20,14 +21,14 @@ namespace {
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
-uint64_t splitmix64(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ull;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ull;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
-  return x ^ (x >> 31);
-}
-
 }  // namespace
+
+uint64_t Smoother::de_seed(size_t i, uint32_t iteration) const {
+  using detail::SplitMix64;
+  const uint64_t golden = 0x9E3779B97F4A7C15ull;
+  const uint64_t key = SplitMix64::mix(o_.seed + golden) ^ SplitMix64::mix(0x5EED0000ull + i + golden);
+  return SplitMix64::mix(key ^ SplitMix64::mix(uint64_t{iteration} + golden));
+}
 
 // Free vertices closer than the minimum thickness to the outer surface.
 size_t Smoother::thin_vertices(const IfaceMesh& m) const {
@@ -90,7 +91,6 @@ Status Smoother::setup() {
   for (size_t i = 0; i < ni; ++i) {
     stats_.interfaces[i].thin_vertices_before = need_input ? thin_vertices(ifaces_[i]) : 0;
     stats_.area_before_mm2 += stats_.interfaces[i].area_before_mm2;
-    rngs_.emplace_back(splitmix64(o_.seed) ^ splitmix64(0x5EED0000ull + i));
   }
   return {};
 }
@@ -114,7 +114,7 @@ Status Smoother::iterate(std::vector<double>& current) {
     std::vector<double> best(act.size());
     std::vector<uint64_t> evals(act.size(), 0);
     std::vector<Status> status(act.size());
-    for_each(act.size(), [&](size_t k) { status[k] = propose(act[k], props[k], best[k], evals[k]); });
+    for_each(act.size(), [&](size_t k) { status[k] = propose(act[k], t, props[k], best[k], evals[k]); });
     for (const Status& s : status)
       if (!s.ok()) return s;
     stats_.optimize_seconds += seconds_since(t_opt);

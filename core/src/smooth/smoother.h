@@ -4,7 +4,9 @@
 //   interface_setup.cpp  each interface's mesh, kept components, loop distances
 //   junctions.cpp        junction curves and their 1-D Laplacian moves
 //   interior.cpp         the optional Laplacian of the tet vertices off every part surface
-//   propose.cpp          one interface's proposal: the DE of Eqs. 8-11, or fairing
+//   propose.cpp          one interface's proposal: the DE of Eqs. 8-11 (interface-wide), or fairing
+//   vertex_de.cpp        ... the default per-vertex DE, over vertex_colouring.cpp's classes,
+//                        with local_energy.h's incremental Eq. 11
 //   guards.cpp           the thickness rule (lines 13-17) and the inversion guard
 //   monotone.cpp         the guarded moves undone where f*, area or mean |H| rose
 //   smooth.cpp           the driver: setup, the outer loop, the statistics
@@ -13,7 +15,6 @@
 #include <tbb/parallel_for.h>
 
 #include <cstdint>
-#include <random>
 #include <vector>
 
 #include "smooth/interface_mesh.h"
@@ -44,6 +45,12 @@ struct Move {
 Status check_options(const SmoothOptions& o);
 Status check_inputs(const TetMesh& tets, const PartSet& ps, const TriMesh& input, bool need_input);
 
+// propose.cpp: appends the moves from base to target of m's free vertices to
+// out if f* at target (best_fitness, one evaluation) is below current; else
+// best_fitness = current and nothing moves.
+void propose_if_lower(const IfaceMesh& m, const std::vector<Vec3>& base, const std::vector<Vec3>& target,
+                      double current, double gamma, std::vector<Move>& out, double& best_fitness, uint64_t& evals);
+
 // guards.cpp: the exact orientation of a, b, c, d is positive (CGAL's predicate).
 bool positively_oriented(const Vec3& a, const Vec3& b, const Vec3& c, const Vec3& d);
 
@@ -67,7 +74,10 @@ class Smoother {
   void build_junctions();
   void build_interior();
   bool tet_ok(uint32_t t) const;
-  Status propose(size_t i, std::vector<Move>& out, double& best_fitness, uint64_t& evals);
+  // Interface i's moves for outer iteration `iteration` (from 1), its f* after them, evaluations.
+  Status propose(size_t i, uint32_t iteration, std::vector<Move>& out, double& best_fitness, uint64_t& evals);
+  Status propose_per_vertex(size_t i, uint32_t iteration, std::vector<Move>& out, double& best_fitness,
+                            uint64_t& evals);
   std::vector<Move> junction_moves() const;
   std::vector<Move> interior_moves() const;
   // Thickness filter, apply, inversion guard. Counts rejections by role.
@@ -82,6 +92,8 @@ class Smoother {
   // next: its metrics there. pos_ is the state before.
   void blame_quality(uint32_t i, const std::vector<double>& h_after, const SurfaceMetrics& next);
   double fitness_now(size_t i);
+  // The DE's seed for interface i in outer iteration `iteration`, from SmoothOptions::seed.
+  uint64_t de_seed(size_t i, uint32_t iteration) const;
   void count_reject(uint32_t v, bool thickness);
   bool parallel() const { return o_.parallel; }
   template <class F>
@@ -111,7 +123,6 @@ class Smoother {
   std::vector<uint32_t> curve_;                      // junction-curve vertices
   std::vector<uint32_t> interior_, in_off_, in_adj_;  // interior vertices and tet-edge neighbours
   std::vector<uint8_t> moved_ever_, thick_hit_;
-  std::vector<std::mt19937_64> rngs_;  // one stream per interface, kept across outer iterations
   std::vector<uint32_t> move_index_;   // vertex -> index in the current move list
   std::vector<uint32_t> tet_stamp_, vertex_stamp_;
   uint32_t stamp_ = 0;

@@ -136,11 +136,12 @@ TEST(PartitionLevelSet, RimRefinementTakesOutTheRimFolds) {
   EXPECT_TRUE(refined.verified);
 }
 
-// Level-set interfaces run the DE for level_set_smooth_generations (10)
-// generations per outer iteration instead of smooth.generations (30): each
-// interface's evaluations are its iterations times NP (G + 1), the staircase
-// keeps 30, and on the level set the fewer generations change the smoothed
-// interface by less than 0.5 % of its area and 0.5 points of folds.
+// Level-set interfaces run the DE for at most level_set_smooth_generations (10)
+// generations per outer iteration (smooth.generations: 10 since issue 25, 30
+// before): each interface's evaluations are its iterations times NP (G + 1),
+// the staircase keeps smooth.generations, and on the level set the fewer
+// generations change the smoothed interface by less than 0.5 % of its area
+// and 0.5 points of folds.
 TEST(PartitionLevelSet, SmoothingRunsFewerGenerationsOnTheLevelSet) {
   struct Run {
     double area = 0, folds = 0;

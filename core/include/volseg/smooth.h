@@ -64,9 +64,9 @@ struct SmoothOptions {
   uint32_t vertex_population = 8;   // NP (4-64)
   uint32_t vertex_generations = 8;  // generations at most (>= 1)
   double vertex_tolerance = 1e-3;   // a run stops once its genes span at most this (>= 0)
-  // kInterface: one run over all genes of an interface (NP 16, G 30 until issue 25: the same
-  // area and mean |H| within the seed-to-seed spread, in a fifth of the evaluations).
-  uint32_t population = 8;    // NP, individuals (>= 4)
+  // kInterface: one run over all genes of an interface (G 30 until issue 25: the same area
+  // and mean |H| within the seed-to-seed spread, in a third of the evaluations).
+  uint32_t population = 16;   // NP, individuals (>= 4)
   double de_cr = 0.9;         // CR, crossover probability [0, 1]
   uint32_t generations = 10;  // DE generations per outer iteration (>= 1)
 

@@ -230,6 +230,9 @@ TEST(Pipeline, ElephantFineMeshIsFreedByCarving) {
   // and with that tet moved no split of this run uses a plane through a
   // lock's blocking faces (the property tested here).
   options.partition.min_thickness_mm = 0;
+  // Which split planes a run uses follows the smoothed positions closely: the
+  // DE's budget of before issue 25 (30 generations) gives a run that has one.
+  options.smooth.generations = 30;
   Segmentation planes = run(paint(read->mesh, {PaintMethod::kGeodesic, 4}), options);
   expect_valid(planes);
   expect_plan(planes, PlanExpect::kHonest);

@@ -121,7 +121,7 @@ json stage4(const json& report) {
 int main(int argc, char** argv) {
   CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
   std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de", interface = "staircase",
-              thin_walls = "on", flips = "on";
+              thin_walls = "on", flips = "on", trim = ExtractOptions{}.trim ? "on" : "off";
   uint32_t labels = 4;
   uint64_t target_tets = 300'000;
   bool no_baseline = false;
@@ -146,6 +146,8 @@ int main(int argc, char** argv) {
   app.add_option("--min-edge", min_edge, "Collapse edges shorter than this after the plan, mm (0: off)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--flips", flips, "Flips for those collapses: on or off (as volseg segment)")
+      ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--trim", trim, "Stage 4's trim to the hull of a part's painting: on or off")
       ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--name", name, "Run name recorded in the JSON")->required();
   app.add_option("--out", out, "Run JSON to write")->required();
@@ -194,6 +196,7 @@ int main(int argc, char** argv) {
   set_thin_walls(options, thin_walls == "on");
   set_min_edge(options, min_edge);
   options.extract.collapse_flips = flips == "on";
+  options.extract.trim = trim == "on";
 
   Context ctx;
   // ---- volseg ----

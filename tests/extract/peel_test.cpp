@@ -64,9 +64,17 @@ TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
   ExtractOptions no_peel;
   no_peel.peel = false;
   no_peel.max_splits = 2;
+  // The trim (extract/trim.cpp), later in the chain, frees it too: the foot
+  // lies beyond the hull of part 1's painting.
+  Case e = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ExtractionPlan trim_plan = run(e, no_peel);
+  EXPECT_TRUE(trim_plan.verified) << trim_plan.message;
+  EXPECT_TRUE(trim_plan.splits.empty());
+  EXPECT_EQ(trim_plan.trimmed_parts, 1u);
+  no_peel.trim = false;
   Case d = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
   ExtractionPlan split_plan = run(d, no_peel);
-  EXPECT_FALSE(split_plan.splits.empty()) << "without peeling only a split helps";
+  EXPECT_FALSE(split_plan.splits.empty()) << "without peeling and trimming only a split helps";
 }
 
 

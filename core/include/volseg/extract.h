@@ -56,6 +56,12 @@ struct ExtractOptions {
                                          // tets that lock a part and give it to their parts
   double carve_max_volume = 0.02;        // per locking tet, at most this fraction of the part's volume
   double carve_max_new_tets = 0.25;      // per carving, at most this fraction of the mesh's tets added by cuts
+  bool trim = true;                      // after carving, cut a locked part to the hull of its painting
+                                         // (docs/method-extraction.md, "Trimming a part to the hull of its patch")
+  int trim_max_facets = 64;              // a hull with more facets (a curved patch) gives way to its 26-DOP
+  double trim_max_volume = 0.25;         // per trim, at most this fraction of a neighbour's volume goes to the part
+  double trim_max_tets = 0.05;           // per trim, tets moved plus tets its cuts add, × the mesh's tets
+  double trim_budget = 0.5;              // the same summed over every trim tried in the job, × the mesh's tets
   // After the loop, before the verification: edges the cuts left shorter than
   // max(collapse_min_edge_mm, collapse_min_edge_rel × a tet's longest edge) are
   // collapsed (tet_edit/collapse.h; the outer surface stays the input surface,
@@ -117,6 +123,9 @@ struct ExtractionPlan {
   size_t straightened_vertices = 0;  // vertices those moves changed
   size_t carved_parts = 0;       // parts freed by carving out the material under locking tets
   size_t carved_tets = 0;        // tets those carvings moved (after their cuts)
+  size_t trimmed_parts = 0;      // parts freed by a trim to the hull of their painting
+  size_t trimmed_tets = 0;       // tets those trims moved (after their cuts)
+  size_t trims_tried = 0;        // trims cut and undone or kept
   size_t collapsed_edges = 0;    // short edges collapsed after the loop
   size_t unblocked_edges = 0;    // ... of which made after flips (ExtractOptions::collapse_flips)
   size_t collapse_flips = 0;     // flips kept for those
@@ -129,7 +138,7 @@ struct ExtractionPlan {
                                  // (it and the parts after it exactly unchanged since)
   double seconds = 0;
   struct StepSeconds {           // where the time went (the loop's steps, then the final check)
-    double search = 0, peel = 0, straighten = 0, carve = 0, split = 0, collapse = 0, verify = 0;
+    double search = 0, peel = 0, straighten = 0, carve = 0, trim = 0, split = 0, collapse = 0, verify = 0;
   } step_seconds;
 };
 

@@ -53,6 +53,8 @@ class ExtractionLoop {
     peel_failed_at_.assign(n, 0);
     straighten_failed_at_.assign(n, 0);
     carve_failed_at_.assign(n, 0);
+    trim_failed_at_.assign(n, 0);
+    trim_budget_ = opt.trim_budget * static_cast<double>(tets.tets.size());
   }
 
   Result<ExtractionPlan> run();
@@ -66,6 +68,8 @@ class ExtractionLoop {
   Result<int64_t> straighten(const Round& r);
   Result<int64_t> carve(const Round& r);
   Result<bool> carve_along(uint32_t p, const Round& r, const CarvePlan& cp, const Vec3& d);
+  Result<int64_t> trim(const Round& r);
+  Result<bool> trim_along(uint32_t p, const Round& r, const TrimHull& hull);
   Result<bool> split(const Round& r);
   void give_up(const Round& r, const std::vector<std::string>& why);
   Status collapse(bool short_edges_only = false);
@@ -98,7 +102,9 @@ class ExtractionLoop {
   // A failed peel (straightening, carving) is retried only after the part or
   // a neighbour changed.
   uint64_t version_ = 1;
-  std::vector<uint64_t> changed_at_, peel_failed_at_, straighten_failed_at_, carve_failed_at_;
+  std::vector<uint64_t> changed_at_, peel_failed_at_, straighten_failed_at_, carve_failed_at_,
+      trim_failed_at_;
+  double trim_budget_ = 0;  // tets the trims may still move or make, kept or not
   CarveScratch carve_marks_;  // the carvings' marks, sized for the mesh once
   // Vertex stars for straightening: they depend on the tets and the outer
   // faces only, which only carving and splits change (straightening moves
@@ -215,14 +221,16 @@ Status ExtractionLoop::round_with(Round& r) {
   Result<int64_t> taken = search_all(r);
   lap(plan_.step_seconds.search);
   // Nothing can leave. Tet-scale interlocks first (peel), then the overhangs
-  // smoothing left (straighten), then the locks left (carve), outermost first.
+  // smoothing left (straighten), then the locks left (carve), then the
+  // interfaces bulging past their patch (trim), outermost first.
   using Step = Result<int64_t> (ExtractionLoop::*)(const Round&);
   const std::pair<bool, Step> fixes[] = {{opt_.peel, &ExtractionLoop::peel},
                                          {opt_.straighten, &ExtractionLoop::straighten},
-                                         {opt_.carve, &ExtractionLoop::carve}};
+                                         {opt_.carve, &ExtractionLoop::carve},
+                                         {opt_.trim, &ExtractionLoop::trim}};
   double* laps[] = {&plan_.step_seconds.peel, &plan_.step_seconds.straighten,
-                    &plan_.step_seconds.carve};
-  for (size_t i = 0; i < 3 && taken.ok() && *taken < 0; ++i) {
+                    &plan_.step_seconds.carve, &plan_.step_seconds.trim};
+  for (size_t i = 0; i < 4 && taken.ok() && *taken < 0; ++i) {
     if (!fixes[i].first) continue;
     taken = (this->*fixes[i].second)(r);
     lap(*laps[i]);
@@ -380,6 +388,51 @@ Result<bool> ExtractionLoop::carve_along(uint32_t p, const Round& r, const Carve
   return false;
 }
 
+// Cut a locked part to the hull of its painting (extract/trim.cpp), outermost
+// part first, while the trims' budget lasts.
+Result<int64_t> ExtractionLoop::trim(const Round& r) {
+  for (uint32_t p : r.order.order) {
+    if (trim_budget_ <= 0) break;
+    if (trim_failed_at_[p] >= changed_at_[p]) continue;
+    trim_failed_at_[p] = version_;
+    const double tol = 1e-7 * bounding_box(set_.parts[p].mesh.positions).diagonal();
+    const TrimHull hull = trim_hull(set_.parts[p], 2 * opt_.min_piece_thickness_mm, tol,
+                                    static_cast<size_t>(opt_.trim_max_facets));
+    if (hull.facets.empty()) continue;
+    if (Status s = ctx_.check(); !s) return s.error();
+    auto kept = trim_along(p, r, hull);
+    if (!kept.ok()) return kept.error();
+    if (*kept) return int64_t{p};
+  }
+  return int64_t{-1};
+}
+
+// One trim of part p: kept when p can leave afterwards, else undone.
+Result<bool> ExtractionLoop::trim_along(uint32_t p, const Round& r, const TrimHull& hull) {
+  ++topology_;
+  ++plan_.trims_tried;
+  tet_edit::MeshJournal& journal = carve_marks_.cut.journal;
+  journal.begin(tets_);
+  saved_region_ = tet_region_;
+  auto trimmed = trim_part(tets_, tet_region_, region_label_, set_, p, r.others_than(p), hull, opt_,
+                           ctx_, carve_marks_);
+  if (!trimmed.ok()) return trimmed.error();
+  trim_budget_ -= static_cast<double>(trimmed->moved_tets + trimmed->new_tets);
+  if (trimmed->rebuilt) {
+    std::swap(set_, trimmed->fresh);
+    if (search_again(p, r.remaining)) {
+      journal.end();
+      ++plan_.trimmed_parts;
+      plan_.trimmed_tets += trimmed->moved_tets;  // p leaves: take_off touches its neighbours
+      return true;
+    }
+    std::swap(set_, trimmed->fresh);
+  }
+  journal.restore(tets_);
+  std::swap(tet_region_, saved_region_);
+  return false;
+}
+
 // Still nothing can leave: bi-split, outermost first; when no split is
 // possible, the outermost part goes unverified.
 Result<bool> ExtractionLoop::split(const Round& r) {
@@ -405,6 +458,7 @@ Result<bool> ExtractionLoop::split(const Round& r) {
     peel_failed_at_.resize(n, 0);
     straighten_failed_at_.resize(n, 0);
     carve_failed_at_.resize(n, 0);
+    trim_failed_at_.resize(n, 0);
     for (uint32_t piece : plan_.splits.back().pieces) touch_neighbors(piece);
     return true;
   }

@@ -4,7 +4,8 @@
 // shared_faces.cpp (a part's faces against the parts in place),
 // collision.cpp (the sweep test) and check_extractable.cpp, split.cpp (the
 // bi-split's plane), peel.cpp, straighten.cpp, carve.cpp (directions and
-// decisions) with carve_cone.cpp (the cone under a lock), surround_graph.cpp,
+// decisions) with carve_cone.cpp (the cone under a lock), trim.cpp (a part cut
+// to the hull of its painting) with trim_hull.cpp (that hull), surround_graph.cpp,
 // exploded_view.cpp. The tet cutting itself is tet_edit's.
 #pragma once
 
@@ -288,6 +289,41 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
                                 const std::vector<uint32_t>& region_label, const PartSet& set,
                                 uint32_t part, const CarvePlan& cp, const Vec3& d, Context& ctx,
                                 CarveScratch& marks);
+
+// ---- trim_hull.cpp, trim.cpp
+
+// The convex polyhedron a trim cuts a part to: the hull of its painted
+// vertices, with a plate of `plate_mm` behind each painted facet whose
+// material lies beyond it (a flat patch: behind the whole patch). Facets as
+// planes with outward unit normals; empty (with a reason) when there is none.
+// tol: how far a point may lie off a plane and be on it (mm). A hull of
+// more than max_facets facets gives way to its 26-DOP (`dop`).
+struct TrimHull {
+  std::vector<Plane> facets;
+  BoundingBox box;         // of the hull's points
+  bool flat = false;       // the painting is flat: the hull is its prism
+  bool dop = false;        // the hull had too many facets: these are its 26-DOP's
+  size_t plates = 0;       // painted faces that got a plate behind them
+  std::string reason;      // why there is no hull
+};
+TrimHull trim_hull(const Part& part, double plate_mm, double tol, size_t max_facets);
+
+// The trim of part `part` to `hull` (extract/trim.cpp): its material beyond
+// the hull goes to the parts in place it touches, theirs inside the hull and
+// off the outer surface to it, cut exactly. `reason` says why it was refused
+// (the mesh is changed either way: the caller undoes it unless it keeps
+// `fresh`, set when every part that changed hands is still a valid solid).
+struct TrimOutcome {
+  bool rebuilt = false;
+  size_t moved_tets = 0, new_tets = 0;
+  double moved_out_mm3 = 0, moved_in_mm3 = 0;
+  std::string reason;
+  PartSet fresh;
+};
+Result<TrimOutcome> trim_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                              const std::vector<uint32_t>& region_label, const PartSet& set,
+                              uint32_t part, const std::vector<char>& in_r_part, const TrimHull& hull,
+                              const ExtractOptions& opt, Context& ctx, CarveScratch& marks);
 
 // ---- options.cpp
 

@@ -44,6 +44,10 @@ Status check_options(const ExtractOptions& o) {
     return bad("carve_max_volume must be in (0, 1]");
   if (!(o.carve_max_new_tets > 0 && o.carve_max_new_tets <= 10))
     return bad("carve_max_new_tets must be in (0, 10]");
+  if (o.trim_max_facets < 4) return bad("trim_max_facets must be >= 4");
+  if (!(o.trim_max_volume >= 0 && o.trim_max_volume <= 1)) return bad("trim_max_volume must be in [0, 1]");
+  if (!(o.trim_max_tets > 0 && o.trim_max_tets <= 10)) return bad("trim_max_tets must be in (0, 10]");
+  if (!(o.trim_budget >= 0 && o.trim_budget <= 100)) return bad("trim_budget must be in [0, 100]");
   if (!(o.collapse_min_edge_mm >= 0) || !std::isfinite(o.collapse_min_edge_mm))
     return bad("collapse_min_edge_mm must be >= 0");
   if (!(o.collapse_min_edge_rel >= 0 && o.collapse_min_edge_rel < 0.5))

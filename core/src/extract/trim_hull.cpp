@@ -1,0 +1,151 @@
+// The hull a trim cuts a part to (docs/method-extraction.md, "Trimming a part
+// to the hull of its patch"): the convex hull of the part's painted (outer)
+// vertices, with a plate behind every painted facet. A facet of that hull on
+// which painted faces lie with their outer normals pointing into the hull has
+// the part's material beyond it (a slider's floor in its window): the faces'
+// corners are repeated `plate_mm` beyond the facet and the hull retaken, so
+// the floor keeps a plate under it. A flat patch (a label) spans no volume:
+// its points are repeated `plate_mm` behind it, into the solid, and its hull
+// is the prism of its outline. A hull of more than max_facets facets (a
+// curved patch: a round pin) is replaced by the 26-DOP around it, which
+// costs a few cuts instead of hundreds.
+#include "extract/internal.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Surface_mesh.h>
+#include <CGAL/convex_hull_3.h>
+
+namespace volseg::extract {
+namespace {
+
+using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using HullMesh = CGAL::Surface_mesh<Kernel::Point_3>;
+
+struct PaintedFace {
+  std::array<Vec3, 3> corner;
+  Vec3 normal;  // unit, out of the solid
+  double area = 0;
+};
+
+std::vector<PaintedFace> painted_faces(const Part& part) {
+  std::vector<PaintedFace> out;
+  for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
+    if (part.face_neighbor[f] != -1) continue;
+    PaintedFace pf;
+    for (int k = 0; k < 3; ++k) pf.corner[k] = part.mesh.positions[part.mesh.triangles[f][k]];
+    pf.normal = cross(sub(pf.corner[1], pf.corner[0]), sub(pf.corner[2], pf.corner[0]));
+    pf.area = 0.5 * norm(pf.normal);
+    if (!normalize(pf.normal)) continue;
+    out.push_back(pf);
+  }
+  return out;
+}
+
+// The facets of the points' hull, one plane per facet (the hull's triangles
+// merged by plane, the largest first, so a sliver triangle does not set a
+// facet's normal). Empty when the points span no volume or a plane found
+// leaves a point beyond it by more than tol.
+std::vector<Plane> hull_facets(const std::vector<Vec3>& pts, double tol) {
+  if (pts.size() < 4) return {};
+  std::vector<Kernel::Point_3> in;
+  in.reserve(pts.size());
+  for (const Vec3& p : pts) in.emplace_back(p[0], p[1], p[2]);
+  HullMesh hull;
+  CGAL::convex_hull_3(in.begin(), in.end(), hull);
+  std::vector<std::pair<double, std::array<Vec3, 3>>> tris;
+  for (auto f : hull.faces()) {
+    std::array<Vec3, 3> c{};
+    int k = 0;
+    for (auto v : CGAL::vertices_around_face(hull.halfedge(f), hull)) {
+      if (k == 3) return {};  // not a triangle: a flat hull
+      const auto& p = hull.point(v);
+      c[k++] = {p.x(), p.y(), p.z()};
+    }
+    if (k != 3) return {};
+    tris.emplace_back(norm(cross(sub(c[1], c[0]), sub(c[2], c[0]))), c);
+  }
+  std::stable_sort(tris.begin(), tris.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::vector<Plane> out;
+  for (const auto& [area2, c] : tris) {
+    bool known = false;
+    for (const Plane& p : out) {
+      bool on = true;
+      for (const Vec3& x : c) on = on && std::fabs(dot(p.normal, sub(x, p.anchor))) <= tol;
+      known = known || on;
+    }
+    if (known) continue;
+    Vec3 n = cross(sub(c[1], c[0]), sub(c[2], c[0]));
+    if (!normalize(n)) continue;
+    out.push_back({c[0], n});
+  }
+  for (const Plane& p : out)
+    for (const Vec3& x : pts)
+      if (dot(p.normal, sub(x, p.anchor)) > tol) return {};
+  return out;
+}
+
+// The 26-DOP of the points: their supporting planes along the axes, the
+// face diagonals and the corner diagonals, the ones that cut nothing off
+// (a direction whose plane repeats another's) left out.
+std::vector<Plane> dop_facets(const std::vector<Vec3>& pts) {
+  std::vector<Plane> out;
+  for (int a = -1; a <= 1; ++a)
+    for (int b = -1; b <= 1; ++b)
+      for (int c = -1; c <= 1; ++c) {
+        Vec3 d{double(a), double(b), double(c)};
+        if (!normalize(d)) continue;
+        size_t best = 0;
+        for (size_t i = 1; i < pts.size(); ++i)
+          if (dot(d, pts[i]) > dot(d, pts[best])) best = i;
+        out.push_back({pts[best], d});
+      }
+  return out;
+}
+
+}  // namespace
+
+TrimHull trim_hull(const Part& part, double plate_mm, double tol, size_t max_facets) {
+  TrimHull out;
+  const std::vector<PaintedFace> faces = painted_faces(part);
+  if (faces.empty()) {
+    out.reason = "no painted face";
+    return out;
+  }
+  std::vector<Vec3> pts;
+  Vec3 mean{0, 0, 0};
+  for (const PaintedFace& f : faces) {
+    pts.insert(pts.end(), f.corner.begin(), f.corner.end());
+    mean = add(mean, scale(f.normal, f.area));
+  }
+  bool flat = normalize(mean);
+  for (const Vec3& x : pts) flat = flat && std::fabs(dot(mean, sub(x, pts[0]))) <= tol;
+  const size_t painted = pts.size();
+  if (flat) {
+    for (size_t i = 0; i < painted; ++i) pts.push_back(sub(pts[i], scale(mean, plate_mm)));
+  } else {
+    for (const Plane& facet : hull_facets(pts, tol))
+      for (const PaintedFace& f : faces) {
+        if (!(dot(f.normal, facet.normal) < 0)) continue;
+        bool on = true;
+        for (const Vec3& x : f.corner) on = on && std::fabs(dot(facet.normal, sub(x, facet.anchor))) <= tol;
+        if (!on) continue;
+        ++out.plates;
+        for (const Vec3& x : f.corner) pts.push_back(add(x, scale(facet.normal, plate_mm)));
+      }
+  }
+  out.flat = flat;
+  out.box = bounding_box(pts);
+  out.facets = hull_facets(pts, tol);
+  if (out.facets.empty()) {
+    out.reason = "the painting spans no hull";
+  } else if (out.facets.size() > max_facets) {
+    out.facets = dop_facets(pts);  // a curved patch: its 26-DOP, which holds the hull
+    out.dop = true;
+  }
+  return out;
+}
+
+}  // namespace volseg::extract

@@ -66,6 +66,7 @@ TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
   no_peel.max_splits = 2;
   // The trim (extract/trim.cpp), later in the chain, frees it too: the foot
   // lies beyond the hull of part 1's painting.
+  no_peel.trim = true;
   Case e = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
   ExtractionPlan trim_plan = run(e, no_peel);
   EXPECT_TRUE(trim_plan.verified) << trim_plan.message;

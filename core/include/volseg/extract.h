@@ -56,9 +56,10 @@ struct ExtractOptions {
                                          // tets that lock a part and give it to their parts
   double carve_max_volume = 0.02;        // per locking tet, at most this fraction of the part's volume
   double carve_max_new_tets = 0.25;      // per carving, at most this fraction of the mesh's tets added by cuts
-  bool trim = true;                      // after carving, cut a locked part to the hull of its painting
+  bool trim = false;                     // after carving, cut a locked part to the hull of its painting
                                          // (docs/method-extraction.md, "Trimming a part to the hull of its patch")
-  int trim_max_facets = 64;              // a hull with more facets (a curved patch) gives way to its 26-DOP
+  int trim_max_facets = 64;              // a hull with more facets (a curved patch) is not trimmed to ...
+  bool trim_dop = false;                 // ... unless this is on: then to its 26-DOP (off: it costs, frees nothing)
   double trim_max_volume = 0.25;         // per trim, at most this fraction of a neighbour's volume goes to the part
   double trim_max_tets = 0.05;           // per trim, tets moved plus tets its cuts add, × the mesh's tets
   double trim_budget = 0.5;              // the same summed over every trim tried in the job, × the mesh's tets

@@ -398,7 +398,7 @@ Result<int64_t> ExtractionLoop::trim(const Round& r) {
     const double tol = 1e-7 * bounding_box(set_.parts[p].mesh.positions).diagonal();
     const TrimHull hull = trim_hull(set_.parts[p], 2 * opt_.min_piece_thickness_mm, tol,
                                     static_cast<size_t>(opt_.trim_max_facets));
-    if (hull.facets.empty()) continue;
+    if (hull.facets.empty() || (hull.dop && !opt_.trim_dop)) continue;
     if (Status s = ctx_.check(); !s) return s.error();
     auto kept = trim_along(p, r, hull);
     if (!kept.ok()) return kept.error();

@@ -121,7 +121,8 @@ json stage4(const json& report) {
 int main(int argc, char** argv) {
   CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
   std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de", interface = "staircase",
-              thin_walls = "on", flips = "on", outer_flips = "on";
+              thin_walls = "on", flips = "on", outer_flips = "on",
+              trim = ExtractOptions{}.trim ? "on" : "off";
   uint32_t labels = 4;
   uint64_t target_tets = 300'000;
   bool no_baseline = false;
@@ -148,6 +149,8 @@ int main(int argc, char** argv) {
   app.add_option("--outer-flips", outer_flips, "Coplanar flips of the parts' outer faces: on or off")
       ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--flips", flips, "Flips for those collapses: on or off (as volseg segment)")
+      ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--trim", trim, "Stage 4's trim to the hull of a part's painting: on or off")
       ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--name", name, "Run name recorded in the JSON")->required();
   app.add_option("--out", out, "Run JSON to write")->required();
@@ -197,6 +200,7 @@ int main(int argc, char** argv) {
   set_min_edge(options, min_edge);
   options.extract.collapse_flips = flips == "on";
   options.outer_flips = outer_flips == "on";
+  options.extract.trim = trim == "on";
 
   Context ctx;
   // ---- volseg ----

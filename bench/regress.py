@@ -6,6 +6,7 @@ splits without any test failing. Run this before and after a merge:
 
     bench/regress.py                       # the four KiCad rows and the sphere-cap fixture
     bench/regress.py --rows cad-lqfp48-300k,knot-300k --eval build/bench/volseg_eval
+    bench/regress.py --flags "--trim on"   # an option's effect on the recorded plans
 
 Each row runs with the flags of bench/results/plan.txt (the same as bench/run.sh, without the
 baseline) into a scratch directory; nothing under bench/results is written. Exit status 1 when a
@@ -74,12 +75,12 @@ def regressions(old, new, target):
     return out
 
 
-def run_row(evaluate, name, row, scratch):
+def run_row(evaluate, name, row, scratch, flags):
     out = os.path.join(scratch, name + ".json")
     cmd = [evaluate, "--name", name, "--input", row["input"], "--labels", row["labels"],
            "--painter", row["painter"], "--target-tets", str(row["target"]),
            "--radius-edge-ratio", RADIUS_EDGE, "--no-baseline",
-           "--parts-dir", os.path.join(scratch, name), "--out", out]
+           "--parts-dir", os.path.join(scratch, name), "--out", out] + flags
     done = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     if done.returncode != 0 or not os.path.exists(out):
         sys.stderr.write("%s: volseg_eval failed (exit %d):\n%s\n"
@@ -103,6 +104,8 @@ def main():
     ap.add_argument("--results", default=os.path.join(BENCH, "results"),
                     help="where plan.txt and runs/ are")
     ap.add_argument("--keep", help="keep the new runs' JSON and parts in this directory")
+    ap.add_argument("--flags", default="",
+                    help="more volseg_eval switches for every row, e.g. \"--trim on\"")
     args = ap.parse_args()
     if not os.access(args.eval, os.X_OK):
         return usage_error("%s is not an executable volseg_eval" % args.eval)
@@ -125,7 +128,7 @@ def main():
             continue
         with open(recorded) as f:
             old = figures(json.load(f))
-        run = run_row(args.eval, name, plan[name], scratch)
+        run = run_row(args.eval, name, plan[name], scratch, args.flags.split())
         if run is None:
             broken += 1
             continue

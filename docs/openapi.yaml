@@ -152,6 +152,11 @@ paths:
           description: Let those collapses flip tets inside one part (CLI --flips on|off; default true).
           schema:
             type: boolean
+        - name: extraction.trim
+          in: query
+          description: Before splitting a locked part, cut it to the convex hull of its painting (CLI --trim on|off; default false).
+          schema:
+            type: boolean
         - name: seed
           in: query
           description: Seed of every random choice.
@@ -745,6 +750,8 @@ components:
               type: number
               minimum: 0
             flips:
+              type: boolean
+            trim:
               type: boolean
         clearance_mm:
           type: number

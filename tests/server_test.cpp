@@ -87,6 +87,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(d->options.partition.min_thickness_mm, def.partition.min_thickness_mm);
   EXPECT_EQ(d->options.extract.collapse_min_edge_mm, def.extract.collapse_min_edge_mm);
   EXPECT_EQ(d->options.extract.collapse_flips, def.extract.collapse_flips);
+  EXPECT_EQ(d->options.extract.trim, def.extract.trim);
 
   o.mutable_validate()->set_max_labels(7);
   o.mutable_discretize()->set_target_tets(12345);
@@ -104,6 +105,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   o.mutable_partition()->set_thin_walls(false);
   o.mutable_extraction()->set_min_edge_mm(0.01);
   o.mutable_extraction()->set_flips(false);
+  o.mutable_extraction()->set_trim(!ExtractOptions{}.trim);
   o.set_clearance_mm(0.25);
   auto c = to_core(o);
   ASSERT_TRUE(c.ok());
@@ -125,6 +127,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(c->options.extract.collapse_min_edge_mm, 0.01);
   EXPECT_EQ(c->options.extract.collapse_min_edge_rel, def.extract.collapse_min_edge_rel);
   EXPECT_FALSE(c->options.extract.collapse_flips);
+  EXPECT_EQ(c->options.extract.trim, !ExtractOptions{}.trim);
   EXPECT_EQ(c->options.clearance.clearance_mm, 0.25);
   // On again: a positive value, which segment() replaces by the minimum thickness.
   o.mutable_partition()->set_thin_walls(true);

@@ -155,6 +155,7 @@ struct SegmentArgs {
   double min_edge = ExtractOptions{}.collapse_min_edge_mm;
   std::string thin_walls = PartitionOptions{}.min_thickness_mm > 0 ? "on" : "off";
   std::string flips = ExtractOptions{}.collapse_flips ? "on" : "off";
+  std::string trim = ExtractOptions{}.trim ? "on" : "off";
   bool ascii = false, quiet = false, plots = false, exploded = false;
   bool allow_single_label = false, repair = false;
   bool plate = false;
@@ -243,6 +244,9 @@ int run_segment(const SegmentArgs& args) {
   if (args.flips != "on" && args.flips != "off")
     return fail(make_error(ErrorCode::kInvalidOption, "--flips must be on or off, got '" + args.flips + "'"));
   options.extract.collapse_flips = args.flips == "on";
+  if (args.trim != "on" && args.trim != "off")
+    return fail(make_error(ErrorCode::kInvalidOption, "--trim must be on or off, got '" + args.trim + "'"));
+  options.extract.trim = args.trim == "on";
   if (args.exploded && !options.extraction)
     return fail(make_error(ErrorCode::kInvalidOption,
                            "--exploded needs the extraction plan: drop --extraction off"));
@@ -428,6 +432,12 @@ int main(int argc, char** argv) {
                   "Let --min-edge's collapses flip tets inside one part (2-3 flips, edge removal) "
                   "when a collapse would turn a few tets over: on (fewer short edges left) or off "
                   "(faster stage 4)")
+      ->check(CLI::IsMember({"on", "off"}))
+      ->capture_default_str();
+  seg->add_option("--trim", sa.trim,
+                  "Before splitting a locked part, cut it to the convex hull of its painting: on "
+                  "(frees flat CAD labels in windows, e.g. slide switches) or off (faster on organic "
+                  "models, docs/method-extraction.md)")
       ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
   seg->add_flag("--exploded", sa.exploded,

@@ -39,7 +39,7 @@ struct Connection {
 
 struct SubmitArgs {
   std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", extraction = "on",
-              thin_walls = "on", flips = "on", label, key;
+              thin_walls = "on", flips = "on", trim = "off", label, key;
   uint64_t target_tets = 0, seed = 0;
   double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0, clearance = 0, min_edge = 0;
   uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
@@ -50,7 +50,7 @@ struct SubmitArgs {
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
               *smoothing_opt = nullptr, *min_thickness_opt = nullptr, *extraction_opt = nullptr,
               *max_splits_opt = nullptr, *clearance_opt = nullptr, *thin_walls_opt = nullptr,
-              *min_edge_opt = nullptr, *flips_opt = nullptr;
+              *min_edge_opt = nullptr, *flips_opt = nullptr, *trim_opt = nullptr;
 };
 
 struct JobsArgs {
@@ -346,6 +346,7 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   if (a.thin_walls_opt->count()) o.mutable_partition()->set_thin_walls(a.thin_walls == "on");
   if (a.min_edge_opt->count()) o.mutable_extraction()->set_min_edge_mm(a.min_edge);
   if (a.flips_opt->count()) o.mutable_extraction()->set_flips(a.flips == "on");
+  if (a.trim_opt->count()) o.mutable_extraction()->set_trim(a.trim == "on");
   if (a.seed_opt->count()) o.set_seed(a.seed);
   if (a.clearance_opt->count()) o.set_clearance_mm(a.clearance);
   const MeshFormat format = parse_format(a.format);
@@ -582,6 +583,10 @@ void RemoteCommands::add_to(CLI::App& app) {
   sa.flips_opt = sub->add_option("--flips", sa.flips,
                                  "Flips inside a part for those collapses, as `segment --flips` (server default: on)")
                      ->check(CLI::IsMember({"on", "off"}));
+  sa.trim_opt = sub->add_option("--trim", sa.trim,
+                                "Trim a locked part to the hull of its painting before splitting it, as "
+                                "`segment --trim` (server default: off)")
+                    ->check(CLI::IsMember({"on", "off"}));
   sa.clearance_opt = sub->add_option("--clearance", sa.clearance,
                                      "Fit clearance in mm between neighbouring parts (as `segment --clearance`)")
                          ->check(cli::finite_number());

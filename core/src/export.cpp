@@ -123,7 +123,8 @@ json options_json(const SegmentOptions& o) {
             {"collapse_min_edge_mm", o.extract.collapse_min_edge_mm},
             {"collapse_min_edge_rel", o.extract.collapse_min_edge_rel},
             {"collapse_min_angle_deg", o.extract.collapse_min_angle_deg},
-            {"collapse_flips", o.extract.collapse_flips}}},
+            {"collapse_flips", o.extract.collapse_flips},
+            {"trim", o.extract.trim}}},
           {"verify", o.verify},
           {"clearance_mm", o.clearance.clearance_mm},
           {"seed", o.seed}};
@@ -234,6 +235,8 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
           {"collapsed_edges", plan.collapsed_edges},
           {"unblocked_edges", plan.unblocked_edges},
           {"collapse_flips", plan.collapse_flips},
+          {"trims_tried", plan.trims_tried},
+          {"trimmed_parts", plan.trimmed_parts},
           {"short_edges_left", plan.short_edges_left},
           {"small_angle_faces", plan.small_angle_faces},
           {"small_angle_left", plan.small_angle_left},

@@ -101,6 +101,7 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
       set_min_edge(o, ex.min_edge_mm());
     }
     if (ex.has_flips()) o.extract.collapse_flips = ex.flips();
+    if (ex.has_trim()) o.extract.trim = ex.trim();
   }
   if (in.has_seed()) o.seed = in.seed();
   if (in.has_verify()) o.verify = in.verify();

@@ -248,6 +248,7 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
             {"peel", plan.step_seconds.peel},
             {"straighten", plan.step_seconds.straighten},
             {"carve", plan.step_seconds.carve},
+            {"trim", plan.step_seconds.trim},
             {"split", plan.step_seconds.split},
             {"collapse", plan.step_seconds.collapse},
             {"verify", plan.step_seconds.verify}}}};

@@ -235,16 +235,10 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);
   if (!fresh.ok()) return fresh.error();
   if (fresh->parts.size() != set.parts.size()) return out;
-  VerifyOptions vo;
-  vo.self_intersections = false;
   std::vector<uint32_t> to_check;
   for (const Part& q : fresh->parts)
     if (cp.touched[q.region]) to_check.push_back(q.index);
-  std::vector<char> valid(to_check.size(), 0);
-  tbb::parallel_for(size_t{0}, to_check.size(), [&](size_t i) {
-    valid[i] = valid_solid(check_part(fresh->parts[to_check[i]], vo));
-  });
-  if (std::find(valid.begin(), valid.end(), 0) != valid.end()) return out;
+  if (first_invalid_part(*fresh, to_check, false) >= 0) return out;
   out.fresh = std::move(*fresh);
   out.rebuilt = true;
   return out;

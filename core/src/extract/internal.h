@@ -103,6 +103,10 @@ inline bool valid_solid(const PartCheck& pc) {
   return pc.closed && pc.manifold_edges && pc.manifold_vertices && pc.oriented && pc.outward &&
          pc.connected;
 }
+// The first of `parts` (indices into set.parts) that is not a valid solid, or
+// with single_label not of one label: checked side by side (valid_parts.cpp);
+// -1 when every one is. What carving and the trim ask of the parts they rebuilt.
+int64_t first_invalid_part(const PartSet& set, const std::vector<uint32_t>& parts, bool single_label);
 
 // ---- direction_search.cpp
 

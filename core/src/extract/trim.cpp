@@ -14,8 +14,6 @@
 #include <algorithm>
 #include <limits>
 
-#include <tbb/parallel_for.h>
-
 #include "detail/rebuild_parts.h"
 #include "tet_edit/convex_cut.h"
 
@@ -236,18 +234,10 @@ Result<TrimOutcome> trim_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
   std::vector<uint32_t> to_check;
   for (const Part& q : fresh->parts)
     if (q.region == tr.rp || tr.exchanged[q.region]) to_check.push_back(q.index);
-  VerifyOptions vo;
-  vo.self_intersections = false;
-  std::vector<char> valid(to_check.size(), 0);
-  tbb::parallel_for(size_t{0}, to_check.size(), [&](size_t i) {
-    const PartCheck pc = check_part(fresh->parts[to_check[i]], vo);
-    valid[i] = valid_solid(pc) && pc.single_label;
-  });
-  for (size_t i = 0; i < valid.size(); ++i)
-    if (!valid[i]) {
-      out.reason = "part " + std::to_string(to_check[i]) + " would not be a valid solid";
-      return out;
-    }
+  if (const int64_t bad = first_invalid_part(*fresh, to_check, true); bad >= 0) {
+    out.reason = "part " + std::to_string(bad) + " would not be a valid solid";
+    return out;
+  }
   out.fresh = std::move(*fresh);
   out.rebuilt = true;
   return out;

@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <nlohmann/json.hpp>
+#include <thread>
 #include <utility>
 
 #include "http_request.h"
@@ -371,8 +372,13 @@ HttpService::~HttpService() { stop(); }
 
 std::string HttpService::address() const { return host_ + ":" + std::to_string(port_); }
 
-void HttpService::end_streams() {
-  if (impl_) impl_->end_streams();
+uint32_t HttpService::end_streams(double grace_s) {
+  if (!impl_) return 0;
+  impl_->end_streams();
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(grace_s);
+  while (streams_.load() > 0 && std::chrono::steady_clock::now() < deadline)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  return streams_.load();
 }
 
 void HttpService::stop() {

@@ -43,8 +43,11 @@ class HttpService {
   // /readyz answers 503 once false (shutdown).
   void set_ready(bool ready) { ready_ = ready; }
   bool ready() const { return ready_.load(); }
-  // Event streams send what is pending (the final event, during shutdown) and end.
-  void end_streams();
+  // Event streams send what is pending (the final event, during shutdown) and
+  // end; waits up to grace_s for every open stream to close, because stop()
+  // makes the HTTP library drop a stream between two writes, final event unsent.
+  // Returns the streams still open when it gave up.
+  uint32_t end_streams(double grace_s = 0);
   // Stops listening, ends the streams, joins the threads; later calls return at once.
   void stop();
 

@@ -181,7 +181,8 @@ void VolsegServer::shutdown() {
     janitor_.join();
     // Every job is final now: event streams send their last event and end.
     if (http_) {
-      http_->end_streams();
+      if (const uint32_t left = http_->end_streams(config_.shutdown_grace_s))
+        log::warn("server.http_streams_cut", {{"open", uint64_t{left}}, {"grace_s", config_.shutdown_grace_s}});
       http_->stop();
     }
     // Watchers have their final events queued; give open streams a moment.

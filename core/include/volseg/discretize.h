@@ -33,8 +33,9 @@ struct DiscretizeOptions {
   double max_edge_mm = 0;         // > 0: tets of about this mean edge length instead
   double radius_edge_ratio = 1.6; // TetGen -q quality bound (>= 1.1)
   TetgenBoundary boundary = TetgenBoundary::kAuto;  // -q, -Y, or chosen per input
-  // > 0: TetGen taking longer fails (kTetrahedralizationFailed); 0: automatic,
-  // 15 s + 10 x the expected time, then one retry with the other boundary
+  // > 0: TetGen taking longer (wall time) fails (kTetrahedralizationFailed);
+  // 0: automatic, 15 s + 10 x the expected time of TetGen's CPU time (4 x
+  // that in wall time at most), then one retry with the other boundary
   // switch (TetGen 1.5 can loop forever or abort), and one rerun with a
   // recalibrated max volume if the count misses the target; < 0: none.
   // Enforced only with isolate.

@@ -16,10 +16,12 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <memory>
 #include <new>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <thread>
 
@@ -313,6 +315,21 @@ class Child {
 
   int fd() const { return fd_; }
   double elapsed() const { return std::chrono::duration<double>(Clock::now() - start_).count(); }
+  // The running child's user + system CPU seconds (/proc/PID/stat fields 14
+  // and 15); negative when it cannot be read.
+  double cpu_seconds() const {
+    std::ifstream in("/proc/" + std::to_string(pid_) + "/stat");
+    std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const size_t close = stat.rfind(')');  // the command name may hold spaces
+    if (pid_ <= 0 || close == std::string::npos) return -1;
+    std::istringstream fields(stat.substr(close + 1));
+    std::string skip;
+    for (int i = 3; i < 14; ++i) fields >> skip;  // state .. cmajflt
+    long long utime = -1, stime = -1;
+    fields >> utime >> stime;
+    if (!fields || utime < 0 || stime < 0) return -1;
+    return static_cast<double>(utime + stime) / static_cast<double>(::sysconf(_SC_CLK_TCK));
+  }
   const TetgenRequest& request() const { return req_; }
 
   // Reads what the child sent; the outcome once it is known (the output, or
@@ -329,9 +346,20 @@ class Child {
       }
     }
     if (complete_ || eof_ || reaped_) return finish();
-    if (req_.timeout_s > 0 && elapsed() > req_.timeout_s)
-      return stop(make_error(ErrorCode::kTetrahedralizationFailed,
-                             kTimeoutText + std::to_string(req_.timeout_s) + " s"));
+    if (auto late = past_timeout()) return stop(make_error(ErrorCode::kTetrahedralizationFailed, *late));
+    return std::nullopt;
+  }
+
+  // Why the child is past its timeout, nullopt while it is not.
+  std::optional<std::string> past_timeout() const {
+    if (req_.timeout_s <= 0) return std::nullopt;
+    const std::string limit = kTimeoutText + std::to_string(req_.timeout_s) + " s";
+    const double wall = elapsed();
+    if (wall <= req_.timeout_s) return std::nullopt;  // TetGen is one thread: CPU time <= wall time
+    if (!req_.timeout_on_cpu) return limit;
+    if (wall > 4 * req_.timeout_s) return limit + " (4 x that in wall time, without using the CPU)";
+    const double cpu = cpu_seconds();
+    if (cpu < 0 || cpu > req_.timeout_s) return limit + " of CPU time";
     return std::nullopt;
   }
 

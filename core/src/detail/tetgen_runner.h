@@ -23,6 +23,10 @@ struct TetgenRequest {
   std::string switches;          // TetGen command line without the dash, e.g. "pq1.6a0.1nzQ"
   bool isolate = true;           // run in a forked child (cancellable, survives aborts)
   double timeout_s = 0;          // > 0 and isolated: kill TetGen after this long
+  // The timeout counts the child's CPU time rather than wall time (the
+  // automatic timeouts: a hang in TetGen spins, while a loaded machine only
+  // slows it down); wall time past 4 x timeout_s still stops it.
+  bool timeout_on_cpu = false;
   double expected_seconds = 1;   // scale of the elapsed-time pseudo-progress
   // With switches "r...": the mesh to refine instead of the surface (its
   // points first, in order; its boundary faces keep their markers). Not owned.

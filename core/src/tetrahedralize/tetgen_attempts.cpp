@@ -139,6 +139,7 @@ class Planner {
     req.timeout_s = o_.timeout_s > 0 ? o_.timeout_s
                     : automatic_     ? 15 + 10 * req.expected_seconds
                                      : 0;
+    req.timeout_on_cpu = automatic_;  // an explicit timeout_s is wall time
     return req;
   }
 
@@ -297,6 +298,7 @@ class Planner {
       // above what these surfaces give), so a hang is cut at the usual timeout.
       req.expected_seconds = std::max(0.2, kRefineAim * asked_ / kTetsPerSecond);
       req.timeout_s = 15 + 10 * req.expected_seconds;  // automatic: recalibrate() runs only then
+      req.timeout_on_cpu = true;
       const auto t0 = Clock::now();
       auto finer = detail::run_tetgen_raw(surface_, req, ctx_);
       ++stats_.tetgen_attempts;
@@ -353,6 +355,7 @@ class Planner {
     req.add_points = &points_.xyz;
     req.expected_seconds = std::max(0.2, aim / kTetsPerSecond);
     req.timeout_s = 15 + 10 * req.expected_seconds;  // automatic: recalibrate() runs only then
+    req.timeout_on_cpu = true;
     auto filled = detail::run_tetgen_raw(surface_, req, ctx_);
     ++stats_.tetgen_attempts;
     const std::string why = fill_summary(n, aim, point_seconds);

@@ -1,0 +1,136 @@
+// The automatic TetGen timeout counts the child's CPU time: a child that is
+// held back (as a loaded machine holds it back) outlives a CPU timeout and
+// delivers, while a wall-time timeout (an explicit timeout_s) stops it.
+#include <dirent.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <thread>
+
+#include "detail/tetgen_runner.h"
+#include "volseg/fixtures.h"
+
+namespace volseg {
+namespace {
+
+// The parent pid in /proc/PID/stat (field 4, after the command's ')').
+pid_t parent_of(const std::string& pid) {
+  std::ifstream in("/proc/" + pid + "/stat");
+  const std::string stat((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t close = stat.rfind(')');
+  if (close == std::string::npos) return -1;
+  char state = 0;
+  int ppid = -1;
+  if (std::sscanf(stat.c_str() + close + 1, " %c %d", &state, &ppid) != 2) return -1;
+  return ppid;
+}
+
+pid_t first_child() {
+  DIR* d = ::opendir("/proc");
+  pid_t found = -1;
+  while (dirent* e = d ? ::readdir(d) : nullptr) {
+    const std::string name = e->d_name;
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    if (parent_of(name) == ::getpid()) {
+      found = static_cast<pid_t>(std::stol(name));
+      break;
+    }
+  }
+  if (d) ::closedir(d);
+  return found;
+}
+
+// Stops this process's TetGen child as soon as it appears, for `hold`.
+class Holder {
+ public:
+  explicit Holder(std::chrono::milliseconds hold)
+      : thread_([this, hold] {
+          const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+          pid_t pid = -1;
+          while ((pid = first_child()) < 0 && std::chrono::steady_clock::now() < give_up) {
+          }
+          if (pid < 0 || ::kill(pid, SIGSTOP) != 0) return;
+          held = true;
+          std::this_thread::sleep_for(hold);
+          ::kill(pid, SIGCONT);
+        }) {}
+  ~Holder() { thread_.join(); }
+  std::atomic<bool> held{false};
+
+ private:
+  std::thread thread_;
+};
+
+detail::TetgenRequest request(bool on_cpu) {
+  detail::TetgenRequest req;
+  req.switches = "pq1.4a2zQ";  // a few tenths of a second of CPU on the sphere fixture
+  req.timeout_s = 1.5;
+  req.timeout_on_cpu = on_cpu;
+  return req;
+}
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+TEST(TetgenTimeout, CpuTimeoutOutlivesAHeldBackChild) {
+  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
+  Context ctx;
+  const auto t0 = std::chrono::steady_clock::now();
+  Result<detail::TetgenOutput> out = make_error(ErrorCode::kInternal, "not run");
+  bool held = false;
+  {
+    Holder holder(std::chrono::milliseconds(3000));
+    out = detail::run_tetgen_raw(sphere, request(/*on_cpu=*/true), ctx);
+    held = holder.held;
+  }
+  ASSERT_TRUE(held) << "the child was never caught: the test proves nothing";
+  ASSERT_TRUE(out.ok()) << out.error().to_string();
+  EXPECT_GT(out->tets.size() / 4, 1000u);
+  EXPECT_GT(seconds_since(t0), 3.0);  // it did run past the timeout in wall time
+}
+
+TEST(TetgenTimeout, WallTimeoutStopsAHeldBackChild) {
+  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
+  Context ctx;
+  Result<detail::TetgenOutput> out = make_error(ErrorCode::kInternal, "not run");
+  bool held = false;
+  {
+    Holder holder(std::chrono::milliseconds(3000));
+    out = detail::run_tetgen_raw(sphere, request(/*on_cpu=*/false), ctx);
+    held = holder.held;
+  }
+  ASSERT_TRUE(held) << "the child was never caught: the test proves nothing";
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kTetrahedralizationFailed);
+  EXPECT_NE(out.error().message.find("timeout of 1.5"), std::string::npos) << out.error().message;
+  EXPECT_TRUE(detail::retry_may_help(out.error()));
+}
+
+// Held back for longer than 4 x the timeout, a CPU timeout stops it too: a
+// child that never runs again must not hang the job.
+TEST(TetgenTimeout, CpuTimeoutHasAWallBackstop) {
+  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
+  Context ctx;
+  detail::TetgenRequest req = request(/*on_cpu=*/true);
+  req.timeout_s = 0.5;
+  Result<detail::TetgenOutput> out = make_error(ErrorCode::kInternal, "not run");
+  bool held = false;
+  {
+    Holder holder(std::chrono::milliseconds(3000));
+    out = detail::run_tetgen_raw(sphere, req, ctx);
+    held = holder.held;
+  }
+  ASSERT_TRUE(held) << "the child was never caught: the test proves nothing";
+  ASSERT_FALSE(out.ok());
+  EXPECT_NE(out.error().message.find("wall time"), std::string::npos) << out.error().message;
+}
+
+}  // namespace
+}  // namespace volseg

@@ -7,8 +7,9 @@
 // the floor keeps a plate under it. A flat patch (a label) spans no volume:
 // its points are repeated `plate_mm` behind it, into the solid, and its hull
 // is the prism of its outline. A hull of more than max_facets facets (a
-// curved patch: a round pin) is replaced by the 26-DOP around it, which
-// costs a few cuts instead of hundreds.
+// curved patch: a round pin; found before the plates when the painting's own
+// hull has that many) is replaced by the 26-DOP around it, which costs a few
+// cuts instead of hundreds.
 #include "extract/internal.h"
 
 #include <algorithm>
@@ -47,8 +48,12 @@ std::vector<PaintedFace> painted_faces(const Part& part) {
 // The facets of the points' hull, one plane per facet (the hull's triangles
 // merged by plane, the largest first, so a sliver triangle does not set a
 // facet's normal). Empty when the points span no volume or a plane found
-// leaves a point beyond it by more than tol.
-std::vector<Plane> hull_facets(const std::vector<Vec3>& pts, double tol) {
+// leaves a point beyond it by more than tol. Past `limit` facets it stops
+// and says so in *too_many (a curved patch: merging its thousands of
+// triangles against each other was most of a trim's cost, and such a hull is
+// not cut along anyway).
+std::vector<Plane> hull_facets(const std::vector<Vec3>& pts, double tol, size_t limit, bool* too_many) {
+  *too_many = false;
   if (pts.size() < 4) return {};
   std::vector<Kernel::Point_3> in;
   in.reserve(pts.size());
@@ -80,6 +85,10 @@ std::vector<Plane> hull_facets(const std::vector<Vec3>& pts, double tol) {
     Vec3 n = cross(sub(c[1], c[0]), sub(c[2], c[0]));
     if (!normalize(n)) continue;
     out.push_back({c[0], n});
+    if (out.size() > limit) {
+      *too_many = true;
+      return out;
+    }
   }
   for (const Plane& p : out)
     for (const Vec3& x : pts)
@@ -123,10 +132,12 @@ TrimHull trim_hull(const Part& part, double plate_mm, double tol, size_t max_fac
   bool flat = normalize(mean);
   for (const Vec3& x : pts) flat = flat && std::fabs(dot(mean, sub(x, pts[0]))) <= tol;
   const size_t painted = pts.size();
+  bool too_many = false;
   if (flat) {
     for (size_t i = 0; i < painted; ++i) pts.push_back(sub(pts[i], scale(mean, plate_mm)));
   } else {
-    for (const Plane& facet : hull_facets(pts, tol))
+    const std::vector<Plane> first = hull_facets(pts, tol, max_facets, &too_many);
+    for (const Plane& facet : too_many ? std::vector<Plane>{} : first)
       for (const PaintedFace& f : faces) {
         if (!(dot(f.normal, facet.normal) < 0)) continue;
         bool on = true;
@@ -138,10 +149,10 @@ TrimHull trim_hull(const Part& part, double plate_mm, double tol, size_t max_fac
   }
   out.flat = flat;
   out.box = bounding_box(pts);
-  out.facets = hull_facets(pts, tol);
-  if (out.facets.empty()) {
+  if (!too_many) out.facets = hull_facets(pts, tol, max_facets, &too_many);
+  if (out.facets.empty() && !too_many) {
     out.reason = "the painting spans no hull";
-  } else if (out.facets.size() > max_facets) {
+  } else if (too_many) {
     out.facets = dop_facets(pts);  // a curved patch: its 26-DOP, which holds the hull
     out.dop = true;
   }

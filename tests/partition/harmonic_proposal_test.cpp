@@ -1,5 +1,6 @@
-// The harmonic proposal solves its fields side by side (batches of the thread
-// count, each CG parallel inside, its neighbour lists built in parallel): each
+// The harmonic proposal solves its fields side by side (CG in lockstep, up to
+// 8 fields a group, each step parallel inside, its neighbour lists built in
+// parallel): each
 // field must come out bit for bit as it does solved alone, and nothing may
 // depend on the thread count.
 #include "partition/partition_support.h"

@@ -1,5 +1,6 @@
 #include "partition/harmonic_proposal.h"
 
+#include "partition/lockstep_cg.h"
 #include "partition/soft_dirichlet.h"
 
 #include <Eigen/IterativeLinearSolvers>
@@ -7,18 +8,12 @@
 #include <Eigen/SparseCore>
 #include <tbb/blocked_range.h>
 #include <tbb/enumerable_thread_specific.h>
-#include <tbb/global_control.h>
-#include <tbb/info.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_reduce.h>
-#include <tbb/partitioner.h>
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <deque>
-#include <mutex>
 #include <string>
 
 namespace volseg::detail {
@@ -198,69 +193,6 @@ Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicW
   return S;
 }
 
-// ---- Jacobi-preconditioned CG with deterministic parallel reductions --------
-
-double dot(const std::vector<double>& a, const std::vector<double>& b) {
-  return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<size_t>(0, a.size(), kGrain), 0.0,
-      [&](const tbb::blocked_range<size_t>& r, double acc) {
-        for (size_t i = r.begin(); i != r.end(); ++i) acc += a[i] * b[i];
-        return acc;
-      },
-      std::plus<double>(), tbb::simple_partitioner());
-}
-
-void matvec(const System& S, const std::vector<double>& x, std::vector<double>& y) {
-  tbb::parallel_for(
-      tbb::blocked_range<size_t>(0, S.n, kGrain),
-      [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t u = r.begin(); u != r.end(); ++u) {
-          double s = 0;
-          for (int32_t k = S.row_start[u]; k < S.row_start[u + 1]; ++k) s += S.val[k] * x[S.col[k]];
-          y[u] = s;
-        }
-      },
-      tbb::simple_partitioner());
-}
-
-// q = S p and p . q in one pass: the blocks and the order of dot()'s sum.
-double matvec_dot(const System& S, const std::vector<double>& p, std::vector<double>& q) {
-  return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<size_t>(0, S.n, kGrain), 0.0,
-      [&](const tbb::blocked_range<size_t>& r, double acc) {
-        for (size_t u = r.begin(); u != r.end(); ++u) {
-          double s = 0;
-          for (int32_t k = S.row_start[u]; k < S.row_start[u + 1]; ++k) s += S.val[k] * p[S.col[k]];
-          q[u] = s;
-          acc += p[u] * s;
-        }
-        return acc;
-      },
-      std::plus<double>(), tbb::simple_partitioner());
-}
-
-// One CG step's updates of x, r and z, with r . z and r . r, in one pass
-// (each sum in the blocks and order of dot()).
-std::pair<double, double> step_and_dots(const System& S, double alpha, const std::vector<double>& p,
-                                        const std::vector<double>& q, std::vector<double>& x,
-                                        std::vector<double>& r, std::vector<double>& z) {
-  using Sums = std::pair<double, double>;
-  return tbb::parallel_deterministic_reduce(
-      tbb::blocked_range<size_t>(0, S.n, kGrain), Sums{0.0, 0.0},
-      [&](const tbb::blocked_range<size_t>& rg, Sums acc) {
-        for (size_t i = rg.begin(); i != rg.end(); ++i) {
-          x[i] += alpha * p[i];
-          r[i] -= alpha * q[i];
-          z[i] = S.inv_diag[i] * r[i];
-          acc.first += r[i] * z[i];
-          acc.second += r[i] * r[i];
-        }
-        return acc;
-      },
-      [](const Sums& a, const Sums& b) { return Sums{a.first + b.first, a.second + b.second}; },
-      tbb::simple_partitioner());
-}
-
 void rhs(const System& S, uint32_t region, std::vector<double>& b) {
   b.assign(S.n, 0.0);
   tbb::parallel_for(tbb::blocked_range<size_t>(0, S.n, kGrain), [&](const tbb::blocked_range<size_t>& r) {
@@ -283,49 +215,7 @@ struct SolveReport {
   double relative_residual = 0;
 };
 
-Status pcg(const System& S, const std::vector<double>& b, std::vector<double>& x, const PartitionOptions& o,
-           uint32_t region, SolveReport& rep, Context& ctx) {
-  const size_t n = S.n;
-  std::vector<double> r(n), z(n), p(n), q(n);
-  const double bnorm = std::sqrt(dot(b, b));
-  if (bnorm == 0) {  // no data of this region next to the interior: the field is 0 there
-    std::fill(x.begin(), x.end(), 0.0);
-    return Status::Ok();
-  }
-  matvec(S, x, q);
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
-    for (size_t i = rg.begin(); i != rg.end(); ++i) {
-      r[i] = b[i] - q[i];
-      z[i] = S.inv_diag[i] * r[i];
-      p[i] = z[i];
-    }
-  });
-  double rz = dot(r, z);
-  double rnorm = std::sqrt(dot(r, r));
-  uint32_t it = 0;
-  while (rnorm > o.solver_tolerance * bnorm) {
-    if (it >= o.solver_max_iterations) {
-      return make_error(ErrorCode::kPartitionFailed,
-                        "partition: the harmonic field of region " + str(region) + " did not converge: residual " +
-                            std::to_string(rnorm / bnorm) + " after " + str(it) + " iterations");
-    }
-    if (it % 16 == 0) {
-      if (Status s = ctx.check(); !s) return s;
-    }
-    const double alpha = rz / matvec_dot(S, p, q);
-    const auto [rz_new, rr] = step_and_dots(S, alpha, p, q, x, r, z);
-    rnorm = std::sqrt(rr);
-    const double beta = rz_new / rz;
-    rz = rz_new;
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, n, kGrain), [&](const tbb::blocked_range<size_t>& rg) {
-      for (size_t i = rg.begin(); i != rg.end(); ++i) p[i] = z[i] + beta * p[i];
-    });
-    ++it;
-  }
-  rep.iterations = it;
-  rep.relative_residual = rnorm / bnorm;
-  return Status::Ok();
-}
+CsrView csr(const System& S) { return {S.n, S.row_start.data(), S.col.data(), S.val.data(), S.inv_diag.data()}; }
 
 using EigenMatrix = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
 
@@ -395,9 +285,14 @@ Result<FieldResult> harmonic_field(const TetMesh& m, const TetTopology& topo, co
   initial_guess(S, region, o.warm_start, x);
   SolveReport rep;
   const auto t0 = Clock::now();
-  Status st = solver == FieldSolver::kPcg ? pcg(S, b, x, o, region, rep, ctx)
-                                          : eigen_solve(S, b, x, o, solver, rep, out.factor_seconds);
-  if (!st) return st.error();
+  if (solver == FieldSolver::kPcg) {
+    std::vector<CgField> one{{&b, &x, region, 0, 0, {}}};
+    if (Status s = lockstep_pcg(csr(S), one, o.solver_tolerance, o.solver_max_iterations, ctx); !s) return s.error();
+    if (!one[0].status) return one[0].status.error();
+    rep = {one[0].iterations, one[0].relative_residual};
+  } else if (Status s = eigen_solve(S, b, x, o, solver, rep, out.factor_seconds); !s) {
+    return s.error();
+  }
   out.solve_seconds = seconds_since(t0) - out.factor_seconds;
   out.iterations = rep.iterations;
   out.relative_residual = rep.relative_residual;
@@ -441,15 +336,20 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
     if (r != derived) solved.push_back(r);
 
   t0 = Clock::now();
-  std::vector<double> best(nt, -1.0), sum(m.positions.size(), 0.0);
-  // Fields in batches of the thread count, merged in region order so the
-  // result does not depend on scheduling.
-  const size_t batch = std::max<size_t>(1, static_cast<size_t>(tbb::info::default_concurrency()));
-  std::vector<std::vector<double>> phi(batch);
-  std::vector<Status> status(batch);
-  std::vector<SolveReport> reports(batch);
-  std::atomic<size_t> done{0};
-  double solve_s = 0, assign_s = 0;
+  // Every field solved in lockstep (lockstep_cg.h: each as it would come out
+  // alone), then merged in region order.
+  std::vector<std::vector<double>> bs(solved.size()), xs(solved.size());
+  std::vector<CgField> cg(solved.size());
+  for (size_t i = 0; i < solved.size(); ++i) {
+    rhs(S, solved[i], bs[i]);
+    initial_guess(S, solved[i], o.warm_start, xs[i]);
+    cg[i] = {&bs[i], &xs[i], solved[i], 0, 0, {}};
+  }
+  if (Status s = lockstep_pcg(csr(S), cg, o.solver_tolerance, o.solver_max_iterations, ctx); !s) return s;
+  const double solve_s = seconds_since(t0);
+  ctx.progress("partition", 0.8);
+  t0 = Clock::now();
+  std::vector<double> best(nt, -1.0), sum(m.positions.size(), 0.0), phi;
   auto merge = [&](uint32_t r, const std::vector<double>& f) {
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nt, kGrain), [&](const tbb::blocked_range<uint32_t>& rg) {
       for (uint32_t t = rg.begin(); t != rg.end(); ++t) {
@@ -460,34 +360,19 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
       }
     });
   };
-  for (size_t first = 0; first < solved.size(); first += batch) {
-    const size_t count = std::min(batch, solved.size() - first);
-    auto ts = Clock::now();
-    tbb::parallel_for(size_t{0}, count, [&](size_t i) {
-      const uint32_t r = solved[first + i];
-      std::vector<double> b, x;
-      rhs(S, r, b);
-      initial_guess(S, r, o.warm_start, x);
-      reports[i] = {};
-      status[i] = pcg(S, b, x, o, r, reports[i], ctx);
-      if (status[i]) scatter(S, r, x, phi[i]);
-      ctx.progress("partition", 0.1 + 0.7 * static_cast<double>(++done) / solved.size());
-    });
-    solve_s += seconds_since(ts);
-    ts = Clock::now();
-    for (size_t i = 0; i < count; ++i) {
-      if (!status[i]) return status[i];
-      const uint32_t r = solved[first + i];
-      st.region_iterations[r] = reports[i].iterations;
-      st.iterations += reports[i].iterations;
-      st.max_residual = std::max(st.max_residual, reports[i].relative_residual);
-      ++st.fields_solved;
-      for (size_t v = 0; v < sum.size(); ++v) sum[v] += phi[i][v];
-      merge(r, phi[i]);
-      if (fields) fields->resize(K), (*fields)[r] = phi[i];
-    }
-    assign_s += seconds_since(ts);
+  for (size_t i = 0; i < solved.size(); ++i) {
+    if (!cg[i].status) return cg[i].status;
+    const uint32_t r = solved[i];
+    st.region_iterations[r] = cg[i].iterations;
+    st.iterations += cg[i].iterations;
+    st.max_residual = std::max(st.max_residual, cg[i].relative_residual);
+    ++st.fields_solved;
+    scatter(S, r, xs[i], phi);
+    for (size_t v = 0; v < sum.size(); ++v) sum[v] += phi[v];
+    merge(r, phi);
+    if (fields) fields->resize(K), (*fields)[r] = phi;
   }
+  double assign_s = seconds_since(t0);
   auto ts = Clock::now();
   for (double& s : sum) s = 1.0 - s;
   merge(derived, sum);

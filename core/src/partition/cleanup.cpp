@@ -40,7 +40,8 @@ Status cleanup_partition(const TetMesh& m, const TetTopology& topo, uint32_t max
                         str(d.nonmanifold_vertices) + " non-manifold vertices; " + d.first);
 }
 
-Defects find_defects(const TetMesh& m, const TetTopology& topo, const std::vector<uint32_t>& reg) {
+Defects find_defects(const TetMesh& m, const TetTopology& topo, const std::vector<uint32_t>& reg,
+                     bool assignment_only) {
   Defects d;
   const uint32_t nt = static_cast<uint32_t>(m.tets.size());
   for (uint32_t t = 0; t < nt; ++t) {
@@ -52,7 +53,7 @@ Defects find_defects(const TetMesh& m, const TetTopology& topo, const std::vecto
                   " but is in region " + str(reg[t]);
     }
   }
-  if (d.unassigned > 0) return d;
+  if (d.unassigned > 0 || assignment_only) return d;
   Components c;
   compute_components(m, topo, reg, c);
   std::vector<uint32_t> per_region(topo.num_regions, 0);

@@ -43,7 +43,11 @@ struct Defects {
   uint64_t unassigned = 0, nonconforming = 0, extra_components = 0, nonmanifold_vertices = 0;
   std::string first;  // description of the first defect found
 };
-Defects find_defects(const TetMesh& mesh, const TetTopology& topo, const std::vector<uint32_t>& tet_region);
+// With assignment_only, only unassigned and nonconforming tets: for a
+// tet_region the cleanup has just settled on (its last round found one
+// component per region and no non-manifold vertex), the rest is known.
+Defects find_defects(const TetMesh& mesh, const TetTopology& topo, const std::vector<uint32_t>& tet_region,
+                     bool assignment_only = false);
 
 
 // (a) Islands to their neighbour, split boundary tets joined. Returns whether

@@ -225,8 +225,10 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
   st.initial_nonmanifold_vertices = cs.initial_nonmanifold_vertices;
   st.cleanup_rounds = cs.rounds;
   st.cleanup_seconds = seconds_since(t0) - st.thin_wall_seconds;
+  bool settled = true;  // tet_region as the cleanup's last round checked it
   if (options.interface == InterfaceMethod::kLevelSet && options.level_set_rim_levels > 0 &&
       topo->num_regions > 1) {
+    settled = false;
     st.level_set_rim_edges =
         detail::refine_interface_rims(tets, *topo, out.tet_region, options.level_set_rim_levels);
     topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
@@ -234,8 +236,11 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     st.tets = tets.num_tets();
   }
 
-  // The guarantees, verified once more (cheap next to the proposal).
-  detail::Defects d = detail::find_defects(tets, *topo, out.tet_region);
+  // The guarantees, verified once more: in full after the rim refinement;
+  // otherwise the cleanup's last round has just found one component per
+  // region and every vertex manifold (a second pass over the mesh's
+  // components and stars would only repeat it).
+  detail::Defects d = detail::find_defects(tets, *topo, out.tet_region, settled);
   if (d.unassigned || d.nonconforming || d.extra_components || d.nonmanifold_vertices) {
     return make_error(ErrorCode::kInternal, "partition: cleanup finished but " + d.first);
   }

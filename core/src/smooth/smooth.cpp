@@ -64,13 +64,13 @@ Status Smoother::setup() {
   }
   build_junctions();
   if (o_.relax_interior) build_interior();
+  build_guard();
   if (stats_.degenerate_tets) {
     ctx_.warn("smooth: " + std::to_string(stats_.degenerate_tets) +
               " non-positive tets in the input; their vertices were not moved");
   }
   move_index_.assign(n, kNone);
   in_moves_.assign(n, 0);
-  tet_stamp_.assign(tets_.tets.size(), 0);
   vertex_stamp_.assign(n, 0);
   moved_ever_.assign(n, 0);
   thick_hit_.assign(n, 0);

@@ -8,6 +8,7 @@
 //   vertex_de.cpp        ... the default per-vertex DE, over vertex_colouring.cpp's classes,
 //                        with local_energy.h's incremental Eq. 11
 //   guards.cpp           the thickness rule (lines 13-17) and the inversion guard
+//   tet_guard.cpp        ... the guard's tet test over per-vertex tet lists
 //   monotone.cpp         the guarded moves undone where f*, area or mean |H| rose
 //   smooth.cpp           the driver: setup, the outer loop, the statistics
 #pragma once
@@ -19,6 +20,7 @@
 
 #include "smooth/interface_mesh.h"
 #include "smooth/surface_distance.h"
+#include "smooth/tet_guard.h"
 #include "volseg/context.h"
 #include "volseg/metrics.h"
 #include "volseg/smooth.h"
@@ -73,7 +75,7 @@ class Smoother {
   void build_interface(size_t i, std::vector<uint32_t>& local_of);
   void build_junctions();
   void build_interior();
-  bool tet_ok(uint32_t t) const;
+  void build_guard();
   // Interface i's moves for outer iteration `iteration` (from 1), its f* after them, evaluations.
   Status propose(size_t i, uint32_t iteration, std::vector<Move>& out, double& best_fitness, uint64_t& evals);
   Status propose_per_vertex(size_t i, uint32_t iteration, std::vector<Move>& out, double& best_fitness,
@@ -82,6 +84,19 @@ class Smoother {
   std::vector<Move> interior_moves() const;
   // Thickness filter, apply, inversion guard. Counts rejections by role.
   Status apply(std::vector<Move>& moves, bool thickness);
+  // apply()'s state, indexed like its move list: the positions before, the
+  // distance at the target (exact or a lower bound), halvings, kept.
+  struct Pending {
+    std::vector<Vec3> old;
+    std::vector<double> dist;
+    std::vector<uint8_t> exact;
+    std::vector<uint32_t> halvings;
+    std::vector<uint8_t> keep;
+  };
+  bool thickness_ok(uint32_t v, const Vec3& from, const Vec3& to, double& d, uint8_t& exact) const;
+  void thickness_filter(std::vector<Move>& moves, Pending& st);
+  std::vector<uint32_t> place(const std::vector<Move>& moves, const Pending& st);
+  bool pull_back(const std::vector<uint32_t>& bad, bool check_thickness, Pending& st, std::vector<uint32_t>& changed);
   // apply(), then undo and retry without the moves on any interface whose f*
   // rose, until none rose; current[i] becomes the f* of every touched interface.
   // Also undone: moves on an interface whose area or mean |H| (surface_metrics,
@@ -116,15 +131,15 @@ class Smoother {
   std::vector<uint32_t> owner_;       // the interface of a kFree/kKept vertex
   std::vector<double> dist_;          // distance to the outer surface of movable surface vertices,
   std::vector<uint8_t> exact_;        //   exact or (0) a lower bound
-  std::vector<double> vol0_;          // initial tet volumes
-  std::vector<uint32_t> vt_off_, vt_;  // vertex -> tets
+  TetGuard guard_;                    // the tets around each movable vertex
+  std::vector<uint8_t> in_check_;     // TetGuard::failing's membership marks
   std::vector<IfaceMesh> ifaces_;
   std::vector<std::array<uint32_t, 2>> curve_nbrs_;  // per junction-curve vertex (indexed via curve_)
   std::vector<uint32_t> curve_;                      // junction-curve vertices
   std::vector<uint32_t> interior_, in_off_, in_adj_;  // interior vertices and tet-edge neighbours
   std::vector<uint8_t> moved_ever_, thick_hit_;
   std::vector<uint32_t> move_index_;   // vertex -> index in the current move list
-  std::vector<uint32_t> tet_stamp_, vertex_stamp_;
+  std::vector<uint32_t> vertex_stamp_;
   uint32_t stamp_ = 0;
   std::vector<uint8_t> in_moves_;      // vertex is in the move list apply_monotone is trying
   std::vector<SurfaceMetrics> quality_;  // per interface at the current positions

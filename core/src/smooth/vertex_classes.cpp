@@ -1,6 +1,6 @@
 // The vertex roles of smoothing (smoother.h, Role): outer, free (one
 // interface), junction (two or more), frozen (in a non-positive input tet);
-// the input tets' volumes and the vertex -> tets lists the guards use.
+// the input tets' signs and the guard's tet lists.
 #include "detail/vec3_ops.h"
 #include "smooth/smoother.h"
 
@@ -33,13 +33,13 @@ void Smoother::classify() {
     }
   }
   // Vertices of non-positive tets never move: the tiling argument needs positive tets.
-  // The volumes and exact signs in parallel, the roles they change in tet order.
-  vol0_.resize(tets_.tets.size());
+  // The exact signs in parallel, the roles they change in tet order.
   std::vector<uint8_t> positive(tets_.tets.size());
   for_each(tets_.tets.size(), [&](size_t t) {
     const auto& q = tets_.tets[t];
-    vol0_[t] = dot(sub(pos_[q[1]], pos_[q[0]]), cross(sub(pos_[q[2]], pos_[q[0]]), sub(pos_[q[3]], pos_[q[0]]))) / 6;
-    positive[t] = vol0_[t] > 0 && positively_oriented(pos_[q[0]], pos_[q[1]], pos_[q[2]], pos_[q[3]]);
+    const Vec3 &a = pos_[q[0]], &b = pos_[q[1]], &c = pos_[q[2]], &d = pos_[q[3]];
+    const double vol = dot(sub(b, a), cross(sub(c, a), sub(d, a))) / 6;
+    positive[t] = vol > 0 && positively_oriented(a, b, c, d);
   });
   for (size_t t = 0; t < tets_.tets.size(); ++t) {
     if (positive[t]) continue;
@@ -47,15 +47,16 @@ void Smoother::classify() {
     for (uint32_t v : tets_.tets[t])
       if (role_[v] != kOuter) role_[v] = kFrozen;
   }
-  // vertex -> tets
-  vt_off_.assign(n + 1, 0);
-  for (const auto& q : tets_.tets)
-    for (uint32_t v : q) vt_off_[v + 1]++;
-  for (size_t v = 0; v < n; ++v) vt_off_[v + 1] += vt_off_[v];
-  vt_.resize(vt_off_[n]);
-  std::vector<uint32_t> fill(vt_off_.begin(), vt_off_.end() - 1);
-  for (uint32_t t = 0; t < tets_.tets.size(); ++t)
-    for (uint32_t v : tets_.tets[t]) vt_[fill[v]++] = t;
+}
+
+// The guard's tet lists, for every vertex a move list can hold: free,
+// junction-curve and (relax_interior) interior vertices.
+void Smoother::build_guard() {
+  std::vector<uint8_t> movable(pos_.size());
+  for (size_t v = 0; v < pos_.size(); ++v)
+    movable[v] = role_[v] == kFree || role_[v] == kJunctionCurve || (o_.relax_interior && role_[v] == kInterior);
+  guard_.build(tets_, pos_, movable, o_.min_volume_ratio);
+  in_check_.assign(pos_.size(), 0);
 }
 
 }  // namespace volseg::smooth

@@ -76,12 +76,7 @@ Status Smoother::setup() {
   thick_hit_.assign(n, 0);
   dist_.assign(n, std::numeric_limits<double>::infinity());
   exact_.assign(n, 1);
-  if (need_input) {
-    std::vector<uint32_t> surf;
-    for (uint32_t v = 0; v < n; ++v)
-      if (role_[v] == kFree || role_[v] == kJunctionCurve) surf.push_back(v);
-    for_each(surf.size(), [&](size_t k) { dist_[surf[k]] = distance_(pos_[surf[k]]); });
-  }
+  if (need_input) initial_distances();
   quality_.resize(ni);
   for_each(ni, [&](size_t i) {
     quality_[i] = surface_metrics(pos_, ps_.interfaces[i].triangles);

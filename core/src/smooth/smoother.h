@@ -7,6 +7,7 @@
 //   propose.cpp          one interface's proposal: the DE of Eqs. 8-11 (interface-wide), or fairing
 //   vertex_de.cpp        ... the default per-vertex DE, over vertex_colouring.cpp's classes,
 //                        with local_energy.h's incremental Eq. 11
+//   distance_bounds.cpp  setup's distances to the outer surface, exact or a lower bound
 //   guards.cpp           the thickness rule (lines 13-17) and the inversion guard
 //   tet_guard.cpp        ... the guard's tet test over per-vertex tet lists
 //   monotone.cpp         the guarded moves undone where f*, area or mean |H| rose
@@ -76,6 +77,8 @@ class Smoother {
   void build_junctions();
   void build_interior();
   void build_guard();
+  // dist_ and exact_ of the free and junction-curve vertices (distance_bounds.cpp).
+  void initial_distances();
   // Interface i's moves for outer iteration `iteration` (from 1), its f* after them, evaluations.
   Status propose(size_t i, uint32_t iteration, std::vector<Move>& out, double& best_fitness, uint64_t& evals);
   Status propose_per_vertex(size_t i, uint32_t iteration, std::vector<Move>& out, double& best_fitness,

@@ -38,8 +38,8 @@ void Smoother::classify() {
   for_each(tets_.tets.size(), [&](size_t t) {
     const auto& q = tets_.tets[t];
     const Vec3 &a = pos_[q[0]], &b = pos_[q[1]], &c = pos_[q[2]], &d = pos_[q[3]];
-    const double vol = dot(sub(b, a), cross(sub(c, a), sub(d, a))) / 6;
-    positive[t] = vol > 0 && positively_oriented(a, b, c, d);
+    const double det = dot(sub(b, a), cross(sub(c, a), sub(d, a)));
+    positive[t] = det / 6 > 0 && positive_given_det(a, b, c, d, det);
   });
   for (size_t t = 0; t < tets_.tets.size(); ++t) {
     if (positive[t]) continue;

@@ -67,7 +67,7 @@ std::set<std::array<uint32_t, 4>> full_check(const TetMesh& tets, const std::vec
 }
 
 TEST(SmoothTetGuard, FailingAroundMovedVerticesIsTheFullCheck) {
-  const test::TetGrid g = test::make_tet_grid(9, 9, 9);
+  const test::TetGrid g = test::make_tet_grid(14, 14, 14);
   const std::vector<Vec3>& p0 = g.tets.positions;
   const size_t n = p0.size();
   const double ratio = 0.02;
@@ -92,6 +92,7 @@ TEST(SmoothTetGuard, FailingAroundMovedVerticesIsTheFullCheck) {
       verts.push_back(v);
       moved[v] = 1;
     }
+    ASSERT_GT(verts.size(), 256u);  // enough for failing()'s parallel path
     const std::set<std::array<uint32_t, 4>> want = full_check(g.tets, p0, p, moved, ratio);
     for (bool parallel : {false, true}) {
       std::vector<uint32_t> bad;

@@ -64,24 +64,19 @@ Status Smoother::setup() {
   }
   build_junctions();
   if (o_.relax_interior) build_interior();
+  build_guard();
   if (stats_.degenerate_tets) {
     ctx_.warn("smooth: " + std::to_string(stats_.degenerate_tets) +
               " non-positive tets in the input; their vertices were not moved");
   }
   move_index_.assign(n, kNone);
   in_moves_.assign(n, 0);
-  tet_stamp_.assign(tets_.tets.size(), 0);
   vertex_stamp_.assign(n, 0);
   moved_ever_.assign(n, 0);
   thick_hit_.assign(n, 0);
   dist_.assign(n, std::numeric_limits<double>::infinity());
   exact_.assign(n, 1);
-  if (need_input) {
-    std::vector<uint32_t> surf;
-    for (uint32_t v = 0; v < n; ++v)
-      if (role_[v] == kFree || role_[v] == kJunctionCurve) surf.push_back(v);
-    for_each(surf.size(), [&](size_t k) { dist_[surf[k]] = distance_(pos_[surf[k]]); });
-  }
+  if (need_input) initial_distances();
   quality_.resize(ni);
   for_each(ni, [&](size_t i) {
     quality_[i] = surface_metrics(pos_, ps_.interfaces[i].triangles);

@@ -37,6 +37,7 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
     for (uint32_t v : f.v) outers_[v].push_back(static_cast<uint32_t>(outer_.size()));
     outer_.push_back(f);
   }
+  find_input_corners();
   for (uint32_t t = 0; t < m.tets.size(); ++t) push_short_edges_of(t);
 }
 
@@ -87,7 +88,9 @@ bool Collapser::regions_stay(uint32_t a, uint32_t b) const {
 }
 
 // An outer vertex moves only along an outer edge, inside its one input
-// triangle or along the edge between its two (see the header).
+// triangle or along the edge between its two; or, off the input's corners,
+// by planes: anywhere in the one plane (of one label) of its input
+// triangles, along the crease between two (collapse_planes.cpp; see the header).
 bool Collapser::outer_stays(uint32_t a, uint32_t b) const {
   if (outers_[a].empty()) return true;
   std::vector<uint32_t> inputs, across;  // input triangles at a; those of the faces at ab
@@ -99,8 +102,9 @@ bool Collapser::outer_stays(uint32_t a, uint32_t b) const {
   std::sort(inputs.begin(), inputs.end());
   inputs.erase(std::unique(inputs.begin(), inputs.end()), inputs.end());
   if (across.size() != 2) return false;  // ab is not an outer edge (or not a manifold one)
-  if (inputs.size() == 1) return true;
-  return inputs.size() == 2 && across[0] != across[1];
+  if (inputs.size() == 1) return keeps_input_covered(a, b);
+  const bool edge = inputs.size() == 2 && across[0] != across[1];
+  return (edge || planes_allow(a, inputs, across)) && keeps_input_covered(a, b);
 }
 
 // The alive outer face (v, x, y), as an index into outer_, or -1.

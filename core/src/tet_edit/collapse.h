@@ -12,8 +12,12 @@
 //     only along an outer edge to another outer vertex, inside one input
 //     triangle (all its outer faces on one), or along the edge between two
 //     input triangles (its outer faces on exactly those two, the edge between
-//     them); a vertex of three or more input triangles never moves. The
-//     outer faces keep their input triangle and label, and their planes;
+//     them); a vertex of three or more input triangles never moves. A vertex
+//     whose input triangles are of one label and exactly coplanar (a flat
+//     patch the input triangulated finely) moves anywhere in that plane
+//     along an outer edge, each input triangle keeping an outer face
+//     (collapse_planes.cpp). The outer faces keep their input triangle and
+//     label, and their planes;
 //   - every tet left is positive (exact orientation predicate);
 //   - the caller accepts every interface face it changes (InterfaceFaceCheck).
 // Part faces (outer, interface) whose corners are collinear once rounded to

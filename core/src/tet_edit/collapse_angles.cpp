@@ -118,6 +118,7 @@ bool Collapser::face_alive(const std::array<uint32_t, 3>& v) const {
 uint32_t Collapser::split_edge(uint32_t a, uint32_t b, const Vec3& p) {
   const uint32_t s = static_cast<uint32_t>(m_.positions.size());
   m_.positions.push_back(p);
+  input_corner_.push_back(0);
   edited_.push_back(edit_round_);
   stamp_.push_back(++changes_);
   star_.emplace_back();
@@ -154,6 +155,7 @@ uint32_t Collapser::split_edge(uint32_t a, uint32_t b, const Vec3& p) {
     for (uint32_t& w : outer_[f].v)
       if (w == b) w = s;
     const uint32_t c = static_cast<uint32_t>(outer_.size());
+    faces_of_input_[child.record.input_face].push_back(c);
     outer_.push_back(child);
     drop(outers_[b], f);
     outers_[s].push_back(f);

@@ -63,7 +63,7 @@ void Collapser::restore(Journal& j) {
   back(j.star, [&](auto& e) { star_[e.first] = e.second; });
   back(j.outers, [&](auto& e) { outers_[e.first] = e.second; });
   m_.positions.resize(j.positions), star_.resize(j.positions), outers_.resize(j.positions);
-  edited_.resize(j.positions), stamp_.resize(j.positions);
+  edited_.resize(j.positions), stamp_.resize(j.positions), input_corner_.resize(j.positions);
   m_.tets.resize(j.tets), region_.resize(j.tets), dead_.resize(j.tets);
   m_.tet_labels.resize(j.labels);
   outer_.resize(j.outer);

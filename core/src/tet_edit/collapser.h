@@ -113,6 +113,10 @@ class Collapser {
   bool edge_exists(uint32_t a, uint32_t b) const;
   bool regions_stay(uint32_t a, uint32_t b) const;
   bool outer_stays(uint32_t a, uint32_t b) const;
+  void find_input_corners();  // collapse_planes.cpp
+  bool one_input_plane(uint32_t i, uint32_t j) const;
+  bool planes_allow(uint32_t a, const std::vector<uint32_t>& inputs, const std::vector<uint32_t>& across) const;
+  bool keeps_input_covered(uint32_t a, uint32_t b) const;
   int32_t outer_face(uint32_t v, uint32_t x, uint32_t y) const;
   int32_t tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const;
   bool outer_owners_stay(uint32_t a, uint32_t b) const;
@@ -191,6 +195,15 @@ class Collapser {
   std::vector<std::vector<uint32_t>> star_;    // alive tets at each vertex
   std::vector<std::vector<uint32_t>> outers_;  // alive outer faces at each vertex
   std::vector<Outer> outer_;
+  // Each input triangle's corners and label, as the pass starts (collapse_planes.cpp).
+  struct InputCorners {
+    std::array<uint32_t, 3> v{};
+    int n = 0;
+    uint32_t label = 0;
+  };
+  std::unordered_map<uint32_t, InputCorners> input_corners_;
+  std::vector<char> input_corner_;  // at each vertex: on three or more input triangles as the pass starts
+  std::unordered_map<uint32_t, std::vector<uint32_t>> faces_of_input_;  // outer faces by record, dead ones too
   std::vector<char> dead_;
   std::vector<uint32_t> edited_;  // at each vertex: the last small-angle round that changed a tet there
   uint32_t edit_round_ = 0;

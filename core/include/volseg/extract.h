@@ -23,6 +23,9 @@ struct ExtractOptions {
   int max_global_tests = 16;             // locally valid directions collision-tested per part, best first
   double surround_min_convexity = 0.05;  // |s_c| / Σ|v_k - c| below this: flat, no surround edge
   int max_splits = 16;                   // bi-splits allowed over the whole job
+  int split_retries = 6;                 // when the greedy plan fails: runs of stage 4 again, each one
+                                         // taking a runner-up plane at one split (method-extraction.md,
+                                         // "Searching over the split planes"); 0: the greedy plan only
   double min_piece_volume_mm3 = 1.0;     // pieces smaller than this are not created
   double min_piece_fraction = 0.02;      // nor pieces below this fraction of the split part's volume
   double min_piece_thickness_mm = 1.0;   // nor pieces reaching less than this far from the cut plane
@@ -127,6 +130,9 @@ struct ExtractionPlan {
   size_t trimmed_parts = 0;      // parts freed by a trim to the hull of their painting
   size_t trimmed_tets = 0;       // tets those trims moved (after their cuts)
   size_t trims_tried = 0;        // trims cut and undone or kept
+  size_t split_retries = 0;      // runs with a runner-up plane after the greedy plan failed
+                                 // (ExtractOptions::split_retries; 0 when the greedy plan verified)
+  std::vector<int> split_choices;  // per split of the plan kept: usable planes passed over (0: the best)
   size_t collapsed_edges = 0;    // short edges collapsed after the loop
   size_t unblocked_edges = 0;    // ... of which made after flips (ExtractOptions::collapse_flips)
   size_t collapse_flips = 0;     // flips kept for those
@@ -140,6 +146,7 @@ struct ExtractionPlan {
   double seconds = 0;
   struct StepSeconds {           // where the time went (the loop's steps, then the final check)
     double search = 0, peel = 0, straighten = 0, carve = 0, trim = 0, split = 0, collapse = 0, verify = 0;
+    double retries = 0;          // the search's runs after a failed greedy plan, kept or not
   } step_seconds;
 };
 

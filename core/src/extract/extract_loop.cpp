@@ -41,9 +41,9 @@ class ExtractionLoop {
  public:
   ExtractionLoop(TetMesh& tets, std::vector<uint32_t>& tet_region,
                  std::vector<uint32_t>& region_label, PartSet& set, const ExtractOptions& opt,
-                 Context& ctx)
+                 const LoopChoices& choices, Context& ctx)
       : tets_(tets), tet_region_(tet_region), region_label_(region_label), set_(set), opt_(opt),
-        ctx_(ctx), sphere_(fibonacci_sphere(opt.direction_samples)) {
+        choices_(choices), ctx_(ctx), sphere_(fibonacci_sphere(opt.direction_samples)) {
     const size_t n = set.parts.size();
     gone_.assign(n, 0);
     failure_.resize(n);
@@ -58,6 +58,7 @@ class ExtractionLoop {
   }
 
   Result<ExtractionPlan> run();
+  bool abandoned() const { return abandoned_; }
 
  private:
   // One round: a part leaves, or the mesh changed and the next round decides.
@@ -90,6 +91,8 @@ class ExtractionLoop {
   std::vector<uint32_t>& region_label_;
   PartSet& set_;
   const ExtractOptions& opt_;
+  const LoopChoices& choices_;
+  bool abandoned_ = false;  // a part was given up on with choices_.stop_at_give_up
   Context& ctx_;
   const std::vector<Vec3> sphere_;
   ExtractionPlan plan_;
@@ -163,6 +166,7 @@ Result<ExtractionPlan> ExtractionLoop::run() {
     if (remaining.empty()) break;
     Round r = start_round(std::move(remaining));
     if (Status s = round_with(r); !s) return s.error();
+    if (abandoned_) return std::move(plan_);  // a retry that cannot verify: no collapse, no check
   }
   if (Status s = collapse(); !s) return s.error();
   lap(plan_.step_seconds.collapse);
@@ -193,8 +197,7 @@ Result<ExtractionPlan> ExtractionLoop::run() {
       set_ = std::move(collapsed.set);
     }
   }
-  if (!plan_.verified) ctx_.warn("extraction: " + plan_.message);
-  return std::move(plan_);
+  return std::move(plan_);  // refine_extraction warns when the plan kept is not verified
 }
 
 // Processing sequence (§3.4): outermost first, the largest of a cycle.
@@ -437,11 +440,13 @@ Result<bool> ExtractionLoop::trim_along(uint32_t p, const Round& r, const TrimHu
 // possible, the outermost part goes unverified.
 Result<bool> ExtractionLoop::split(const Round& r) {
   std::vector<std::string> why(r.order.order.size());
+  const size_t at = plan_.splits.size();
+  const int skip = at < choices_.skip.size() ? choices_.skip[at] : 0;
   for (size_t k = 0; k < r.order.order.size() && splits_left_ > 0; ++k) {
     const uint32_t p = r.order.order[k];
     ++topology_;
     auto attempt = split_part(tets_, tet_region_, region_label_, set_, p, r.others_than(p),
-                              r.searches[k].best, sphere_, opt_, ctx_);
+                              r.searches[k].best, sphere_, opt_, skip, ctx_);
     if (!attempt.ok()) return attempt.error();
     if (!attempt->done) {
       why[k] = attempt->reason;
@@ -449,6 +454,7 @@ Result<bool> ExtractionLoop::split(const Round& r) {
     }
     --splits_left_;
     plan_.splits.push_back(std::move(attempt->record));
+    plan_.split_choices.push_back(skip);
     // New pieces are appended; earlier part indices are unchanged.
     const size_t n = set_.parts.size();
     gone_.resize(n, 0);
@@ -468,6 +474,7 @@ Result<bool> ExtractionLoop::split(const Round& r) {
 
 // The outermost part goes with its best direction, unverified.
 void ExtractionLoop::give_up(const Round& r, const std::vector<std::string>& why) {
+  if (choices_.stop_at_give_up) abandoned_ = true;
   const uint32_t p = r.order.order[0];
   std::string reason = r.searches[0].reason;
   if (splits_left_ <= 0) reason += "; max_splits (" + std::to_string(opt_.max_splits) + ") reached";
@@ -629,47 +636,15 @@ bool ExtractionLoop::verify_part(size_t k, ExtractabilityCheck chk, std::string&
   return false;
 }
 
-Status check_inputs(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
-                    const std::vector<uint32_t>& region_label, const PartSet& set) {
-  if (set.positions.size() != tets.positions.size()) {
-    return make_error(ErrorCode::kInvalidOption,
-                      "part set has " + std::to_string(set.positions.size()) +
-                          " positions, tet mesh " + std::to_string(tets.positions.size()));
-  }
-  if (tet_region.size() != tets.tets.size()) {
-    return make_error(ErrorCode::kInvalidOption, "tet_region has " +
-                                                     std::to_string(tet_region.size()) +
-                                                     " entries for " +
-                                                     std::to_string(tets.tets.size()) + " tets");
-  }
-  for (const Part& p : set.parts) {
-    if (p.region >= region_label.size()) {
-      return make_error(ErrorCode::kInvalidOption, "part " + std::to_string(p.index) +
-                                                       " has region " + std::to_string(p.region) +
-                                                       " without a label");
-    }
-  }
-  return {};
-}
-
 }  // namespace
-}  // namespace volseg::extract
 
-namespace volseg {
-
-Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& tet_region,
-                                         std::vector<uint32_t>& region_label, PartSet& set,
-                                         const ExtractOptions& opt, Context& ctx) {
-  const auto t_start = std::chrono::steady_clock::now();
-  if (Status s = extract::check_options(opt); !s) return s.error();
-  if (Status s = extract::check_inputs(tets, tet_region, region_label, set); !s) return s.error();
-  // The part set carries the geometry (a smoothing stage moves its vertices).
-  tets.positions = set.positions;
-  extract::ExtractionLoop loop(tets, tet_region, region_label, set, opt, ctx);
+Result<LoopOutcome> run_loop(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                             std::vector<uint32_t>& region_label, PartSet& set,
+                             const ExtractOptions& opt, const LoopChoices& choices, Context& ctx) {
+  ExtractionLoop loop(tets, tet_region, region_label, set, opt, choices, ctx);
   auto plan = loop.run();
-  if (plan.ok())
-    plan->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-  return plan;
+  if (!plan.ok()) return plan.error();
+  return LoopOutcome{std::move(*plan), loop.abandoned()};
 }
 
-}  // namespace volseg
+}  // namespace volseg::extract

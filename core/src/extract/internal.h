@@ -1,6 +1,7 @@
 // Stage 4's internal declarations (paper §3.4, docs/method-extraction.md):
 // what the files of core/src/extract/ share. One algorithm per file:
-// extract_loop.cpp (the driver, refine_extraction), options.cpp, direction_search.cpp,
+// plan_search.cpp (refine_extraction: the greedy run, then a bounded search
+// over the split planes when it fails), extract_loop.cpp (one run), options.cpp, direction_search.cpp,
 // shared_faces.cpp (a part's faces against the parts in place),
 // collision.cpp (the sweep test) and check_extractable.cpp, split.cpp (the
 // bi-split's plane), peel.cpp, straighten.cpp, carve.cpp (directions and
@@ -195,12 +196,14 @@ struct SplitAttempt {
 // vertices, normal o_i × r_i. Variants rotate the normal about o_i and move
 // the anchor; each is tried on a scratch copy of the part, and the one whose
 // pieces can best leave their shared faces (the paper: "extractability is
-// optimized") is cut for real, the paper's plane winning ties.
+// optimized") is cut for real, the paper's plane winning ties. `skip`: the
+// first usable planes in that ranking passed over (a retry of the plan
+// search, extract_loop.cpp; 0 for the best); none left: not done.
 Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
                                 std::vector<uint32_t>& region_label, PartSet& set, uint32_t part,
                                 const std::vector<char>& in_r, const Vec3& o,
                                 const std::vector<Vec3>& sphere, const ExtractOptions& opt,
-                                Context& ctx);
+                                int skip, Context& ctx);
 
 // ---- peel.cpp
 
@@ -328,6 +331,26 @@ Result<TrimOutcome> trim_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
                               const std::vector<uint32_t>& region_label, const PartSet& set,
                               uint32_t part, const std::vector<char>& in_r_part, const TrimHull& hull,
                               const ExtractOptions& opt, Context& ctx, CarveScratch& marks);
+
+// ---- extract_loop.cpp, plan_search.cpp
+
+// What a run of the loop is told beyond the options: per split (in the order
+// they are made), how many usable planes split_part passes over (missing: 0,
+// the greedy choice); and whether to stop at the first part given up on (a
+// retry that cannot verify any more: no collapse, no final check).
+struct LoopChoices {
+  std::vector<int> skip;
+  bool stop_at_give_up = false;
+};
+struct LoopOutcome {
+  ExtractionPlan plan;
+  bool abandoned = false;  // stopped at a part given up on: plan is partial
+};
+// One run of stage 4's loop on these meshes (changed in place), then the
+// collapse and the final check unless abandoned.
+Result<LoopOutcome> run_loop(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                             std::vector<uint32_t>& region_label, PartSet& set,
+                             const ExtractOptions& opt, const LoopChoices& choices, Context& ctx);
 
 // ---- options.cpp
 

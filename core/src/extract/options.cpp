@@ -17,6 +17,7 @@ Status check_options(const ExtractOptions& o) {
   if (!(o.surround_min_convexity >= 0 && o.surround_min_convexity <= 1))
     return bad("surround_min_convexity must be in [0, 1]");
   if (o.max_splits < 0) return bad("max_splits must be >= 0");
+  if (o.split_retries < 0 || o.split_retries > 1000) return bad("split_retries must be in [0, 1000]");
   if (!(o.min_piece_volume_mm3 >= 0) || !std::isfinite(o.min_piece_volume_mm3))
     return bad("min_piece_volume_mm3 must be >= 0");
   if (!(o.min_piece_fraction >= 0 && o.min_piece_fraction < 0.5))

@@ -528,9 +528,11 @@ struct Chosen {
 // evaluation costs about ten estimates (copy, cut, rebuild and check the
 // pieces), and the trials used to cut every plane. Each trial gets a quiet
 // context (extract_parts would report "parts" progress from worker
-// threads); the job's context is checked between the steps.
+// threads); the job's context is checked between the steps. The first
+// `skip` usable planes are passed over (a retry of the plan search,
+// extract_loop.cpp): the runner-up planes in the same ranking.
 Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& planes,
-                            double mean_edge, Context& ctx) {
+                            double mean_edge, int skip, Context& ctx) {
   std::vector<Evaluation> est(planes.size());
   std::vector<char> exact(planes.size(), 0);
   tbb::parallel_for(size_t(0), planes.size(), [&](size_t ti) {
@@ -566,6 +568,11 @@ Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& pl
     if (!ev.ok()) return ev.error();
     if (!ev->usable) {
       out.last = ev->reason;
+      continue;
+    }
+    if (skip > 0) {
+      --skip;
+      out.last = "usable, passed over for a runner-up";
       continue;
     }
     out.trial = static_cast<int>(ti);
@@ -676,12 +683,13 @@ Status cut_for_real(TetMesh& tets, std::vector<uint32_t>& tet_region,
 // vertices, normal o_i × r_i. Variants rotate the normal about o_i and move
 // the anchor; each is tried on a scratch copy of the part, and the one whose
 // pieces can best leave their shared faces (the paper: "extractability is
-// optimized") is cut for real, the paper's plane winning ties.
+// optimized") is cut for real, the paper's plane winning ties; `skip`
+// usable planes are passed over first (0: the best one is cut).
 Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
                                 std::vector<uint32_t>& region_label, PartSet& set, uint32_t part,
                                 const std::vector<char>& in_r, const Vec3& o,
                                 const std::vector<Vec3>& sphere, const ExtractOptions& opt,
-                                Context& ctx) {
+                                int skip, Context& ctx) {
   SplitAttempt out;
   const Part& p = set.parts[part];
   // Two printable pieces need twice the smallest printable volume: no trial cut can help.
@@ -709,7 +717,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     out.reason = trial.problem();
     return out;
   }
-  auto chosen = choose_plane(trial, planes, mean_edge, ctx);
+  auto chosen = choose_plane(trial, planes, mean_edge, skip, ctx);
   if (!chosen.ok()) return chosen.error();
   if (chosen->trial < 0) {
     out.reason = "no plane of " + std::to_string(planes.size()) +

@@ -1,0 +1,134 @@
+// Stage 4's entry (§3.4): the greedy run of the loop (extract_loop.cpp), and
+// when its plan fails, a bounded search over the split planes: the loop runs
+// again from the same input, taking at one split a runner-up of the planes
+// split.cpp ranks, and the first plan that verifies is kept
+// (method-extraction.md, "Searching over the split planes").
+#include "extract/internal.h"
+
+#include <chrono>
+#include <deque>
+#include <optional>
+
+namespace volseg::extract {
+namespace {
+
+// Runner-up planes tried at one split: the second and the third best.
+constexpr int kRunnerUps = 2;
+
+Status check_inputs(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+                    const std::vector<uint32_t>& region_label, const PartSet& set) {
+  if (set.positions.size() != tets.positions.size()) {
+    return make_error(ErrorCode::kInvalidOption,
+                      "part set has " + std::to_string(set.positions.size()) +
+                          " positions, tet mesh " + std::to_string(tets.positions.size()));
+  }
+  if (tet_region.size() != tets.tets.size()) {
+    return make_error(ErrorCode::kInvalidOption, "tet_region has " +
+                                                     std::to_string(tet_region.size()) +
+                                                     " entries for " +
+                                                     std::to_string(tets.tets.size()) + " tets");
+  }
+  for (const Part& p : set.parts) {
+    if (p.region >= region_label.size()) {
+      return make_error(ErrorCode::kInvalidOption, "part " + std::to_string(p.index) +
+                                                       " has region " + std::to_string(p.region) +
+                                                       " without a label");
+    }
+  }
+  return {};
+}
+
+// Stage 4's input, kept for the retries (each starts from it).
+struct Meshes {
+  TetMesh tets;
+  std::vector<uint32_t> tet_region, region_label;
+  PartSet set;
+};
+
+// The retries after `base` (its choices) made the splits `made`: at each
+// split after base's last runner-up, each runner-up in turn. Breadth first
+// over these, every retry differs from the greedy plan at as few splits as
+// the budget allows, the earliest splits first.
+void queue_children(const std::vector<int>& base, const std::vector<int>& made,
+                    std::deque<std::vector<int>>& queue) {
+  for (size_t i = base.size(); i < made.size(); ++i)
+    for (int s = 1; s <= kRunnerUps; ++s) {
+      std::vector<int> child = base;
+      child.resize(i, 0);
+      child.push_back(s);
+      queue.push_back(std::move(child));
+    }
+}
+
+// The search after a failed greedy plan: at most opt.split_retries runs,
+// each abandoned at the first part it gives up on; the first that verifies
+// replaces the meshes and the plan. Deterministic: the runs and their order
+// depend on the plans only.
+Status search_splits(const Meshes& input, TetMesh& tets, std::vector<uint32_t>& tet_region,
+                     std::vector<uint32_t>& region_label, PartSet& set, ExtractionPlan& plan,
+                     const ExtractOptions& opt, Context& ctx) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::deque<std::vector<int>> queue;
+  queue_children({}, plan.split_choices, queue);
+  size_t tried = 0;
+  std::optional<LoopOutcome> found;
+  std::optional<Meshes> found_meshes;
+  while (!queue.empty() && tried < static_cast<size_t>(opt.split_retries) && !found) {
+    LoopChoices choices{std::move(queue.front()), true};
+    queue.pop_front();
+    ++tried;
+    Meshes work = input;
+    // The job's context: a retry can be cancelled, and its progress runs
+    // from 0 again. Abandoned retries warn nothing (no collapse).
+    auto run = run_loop(work.tets, work.tet_region, work.region_label, work.set, opt, choices, ctx);
+    if (!run.ok()) return run.error();
+    if (run->plan.verified) {
+      found = std::move(*run);
+      found_meshes = std::move(work);
+    } else {
+      queue_children(choices.skip, run->plan.split_choices, queue);
+    }
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (found) {
+    tets = std::move(found_meshes->tets);
+    tet_region = std::move(found_meshes->tet_region);
+    region_label = std::move(found_meshes->region_label);
+    set = std::move(found_meshes->set);
+    ctx.warn("extraction: the greedy plan failed (" + plan.message + "); retry " +
+             std::to_string(tried) + " with runner-up split planes verified");
+    plan = std::move(found->plan);
+  }
+  plan.split_retries = tried;
+  plan.step_seconds.retries = seconds;
+  return {};
+}
+
+}  // namespace
+}  // namespace volseg::extract
+
+namespace volseg {
+
+Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& tet_region,
+                                         std::vector<uint32_t>& region_label, PartSet& set,
+                                         const ExtractOptions& opt, Context& ctx) {
+  const auto t_start = std::chrono::steady_clock::now();
+  if (Status s = extract::check_options(opt); !s) return s.error();
+  if (Status s = extract::check_inputs(tets, tet_region, region_label, set); !s) return s.error();
+  // The part set carries the geometry (a smoothing stage moves its vertices).
+  tets.positions = set.positions;
+  std::optional<extract::Meshes> input;
+  if (opt.split_retries > 0) input = extract::Meshes{tets, tet_region, region_label, set};
+  auto greedy = extract::run_loop(tets, tet_region, region_label, set, opt, {}, ctx);
+  if (!greedy.ok()) return greedy.error();
+  ExtractionPlan plan = std::move(greedy->plan);
+  if (!plan.verified && input) {
+    if (Status s = extract::search_splits(*input, tets, tet_region, region_label, set, plan, opt, ctx); !s)
+      return s.error();
+  }
+  if (!plan.verified) ctx.warn("extraction: " + plan.message);
+  plan.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  return plan;
+}
+
+}  // namespace volseg

@@ -73,6 +73,7 @@ TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
   EXPECT_TRUE(trim_plan.splits.empty());
   EXPECT_EQ(trim_plan.trimmed_parts, 1u);
   no_peel.trim = false;
+  no_peel.split_retries = 0;  // the search's first retry would turn the trim on
   Case d = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
   ExtractionPlan split_plan = run(d, no_peel);
   EXPECT_FALSE(split_plan.splits.empty()) << "without peeling and trimming only a split helps";

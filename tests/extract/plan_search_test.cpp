@@ -35,7 +35,8 @@ void print_plan(const char* what, const ExtractionPlan& plan) {
 // The voxel ball in a box with one split allowed: the best-ranked plane for
 // the box opens it so that two more splits are needed (the greedy plan makes
 // three), so with one the greedy plan is a dead end. The runner-up plane at
-// that split opens the box in one cut, and the search keeps that plan.
+// that split opens the box in one cut (the retry before it, with the trim, does
+// not), and the search keeps that plan.
 TEST(ExtractPlanSearch, RunnerUpPlaneFreesWhatTheGreedyPlanCannot) {
   ExtractOptions opt;
   opt.max_splits = 1;
@@ -57,6 +58,7 @@ TEST(ExtractPlanSearch, RunnerUpPlaneFreesWhatTheGreedyPlanCannot) {
   ASSERT_EQ(plan.split_choices.size(), plan.splits.size());
   ASSERT_LE(plan.splits.size(), 1u);
   EXPECT_GT(plan.split_choices[0], 0) << "a runner-up plane, not the greedy one";
+  EXPECT_FALSE(plan.retried_with_trim);
   EXPECT_TRUE(plan.unextractable.empty());
   EXPECT_NEAR(total_volume(c), before, 1e-9 * before);
   expect_valid(c);
@@ -94,18 +96,26 @@ TEST(ExtractPlanSearch, AVerifiedGreedyPlanPaysNoRetries) {
   EXPECT_EQ(b.tets.num_tets(), a.tets.num_tets());
 }
 
-// No retry can help when no split is allowed: the budget is spent on the
-// runs the greedy plan's splits offer, none here, and the failure stays
-// reported as the greedy run found it.
+// Without splits the only retry is the one with the trim on (the ring's
+// painting is the whole ring: the trim cannot free it); without that either,
+// there is nothing to retry. The failure stays reported as the greedy run
+// found it.
 TEST(ExtractPlanSearch, NothingToRetryWithoutSplits) {
-  ExtractOptions opt;
-  opt.max_splits = 0;
-  Case c = ring_on_bar();
-  const ExtractionPlan plan = run(c, opt);
-  EXPECT_FALSE(plan.verified);
-  EXPECT_EQ(plan.split_retries, 0u);
-  ASSERT_FALSE(plan.unextractable.empty());
-  EXPECT_NE(plan.parts[plan.unextractable[0]].problem.find("max_splits"), std::string::npos);
+  for (bool with_trim : {true, false}) {
+    ExtractOptions opt;
+    opt.max_splits = 0;
+    opt.retry_with_trim = with_trim;
+    Case c = ring_on_bar();
+    const size_t tets = c.tets.num_tets();
+    const ExtractionPlan plan = run(c, opt);
+    EXPECT_FALSE(plan.verified);
+    EXPECT_FALSE(plan.retried_with_trim);
+    EXPECT_EQ(plan.split_retries, with_trim ? 1u : 0u);
+    EXPECT_EQ(plan.trims_tried, 0u) << "the greedy run's plan, not the retry's";
+    EXPECT_EQ(c.tets.num_tets(), tets);
+    ASSERT_FALSE(plan.unextractable.empty());
+    EXPECT_NE(plan.parts[plan.unextractable[0]].problem.find("max_splits"), std::string::npos);
+  }
   ExtractOptions bad;
   bad.split_retries = -1;
   Context ctx;

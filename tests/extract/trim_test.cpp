@@ -95,9 +95,20 @@ TEST(ExtractTrimTest, FlatPaintingGetsThePrismOfItsOutline) {
 TEST(ExtractTrimTest, SliderBulgingUnderTheBodyVerifiesOnlyWithTheTrim) {
   {
     Case c = slider_with_bulge();
-    const ExtractionPlan plan = run(c, no_splits(false));
+    ExtractOptions greedy = no_splits(false);
+    greedy.split_retries = 0;
+    const ExtractionPlan plan = run(c, greedy);
     EXPECT_FALSE(plan.verified) << "without the trim nothing frees the slider: " << plan.message;
     EXPECT_EQ(plan.trims_tried, 0u);
+  }
+  {
+    // The trim off, but the search after the failed greedy plan retries with it on.
+    Case c = slider_with_bulge();
+    const ExtractionPlan plan = run(c, no_splits(false));
+    EXPECT_TRUE(plan.verified) << plan.message;
+    EXPECT_TRUE(plan.retried_with_trim);
+    EXPECT_EQ(plan.split_retries, 1u);
+    EXPECT_EQ(plan.trimmed_parts, 1u);
   }
   Case c = slider_with_bulge();
   const auto surface_before = outer_surface(c.parts);

@@ -23,9 +23,11 @@ struct ExtractOptions {
   int max_global_tests = 16;             // locally valid directions collision-tested per part, best first
   double surround_min_convexity = 0.05;  // |s_c| / Σ|v_k - c| below this: flat, no surround edge
   int max_splits = 16;                   // bi-splits allowed over the whole job
-  int split_retries = 6;                 // when the greedy plan fails: runs of stage 4 again, each one
-                                         // taking a runner-up plane at one split (method-extraction.md,
+  int split_retries = 4;                 // when the greedy plan fails: runs of stage 4 again, each one
+                                         // with the trim on (the first) or taking a runner-up plane at
+                                         // one split (method-extraction.md,
                                          // "Searching over the split planes"); 0: the greedy plan only
+  bool retry_with_trim = true;           // the search's first retry turns `trim` on (when it is off)
   double min_piece_volume_mm3 = 1.0;     // pieces smaller than this are not created
   double min_piece_fraction = 0.02;      // nor pieces below this fraction of the split part's volume
   double min_piece_thickness_mm = 1.0;   // nor pieces reaching less than this far from the cut plane
@@ -130,9 +132,10 @@ struct ExtractionPlan {
   size_t trimmed_parts = 0;      // parts freed by a trim to the hull of their painting
   size_t trimmed_tets = 0;       // tets those trims moved (after their cuts)
   size_t trims_tried = 0;        // trims cut and undone or kept
-  size_t split_retries = 0;      // runs with a runner-up plane after the greedy plan failed
+  size_t split_retries = 0;      // runs after the greedy plan failed (trim on, runner-up planes)
                                  // (ExtractOptions::split_retries; 0 when the greedy plan verified)
   std::vector<int> split_choices;  // per split of the plan kept: usable planes passed over (0: the best)
+  bool retried_with_trim = false;  // the plan kept is a retry's with the trim on
   size_t collapsed_edges = 0;    // short edges collapsed after the loop
   size_t unblocked_edges = 0;    // ... of which made after flips (ExtractOptions::collapse_flips)
   size_t collapse_flips = 0;     // flips kept for those

@@ -1,6 +1,7 @@
-// Stage 4's driver (§3.4): take off every part that can leave, and when none
-// can, mend the outermost locked part (peel, straighten, carve) or bi-split
-// it; at the end, verify the plan on the final meshes.
+// Stage 4's loop (§3.4), one run of it (plan_search.cpp runs it again when
+// the plan fails): take off every part that can leave, and when none can,
+// mend the outermost locked part (peel, straighten, carve) or bi-split it; at
+// the end, verify the plan on the final meshes.
 #include "extract/internal.h"
 
 #include <algorithm>
@@ -473,12 +474,17 @@ Result<bool> ExtractionLoop::split(const Round& r) {
 }
 
 // The outermost part goes with its best direction, unverified.
+// A retry stops here (choices_.stop_at_give_up), its message saying why.
 void ExtractionLoop::give_up(const Round& r, const std::vector<std::string>& why) {
-  if (choices_.stop_at_give_up) abandoned_ = true;
   const uint32_t p = r.order.order[0];
   std::string reason = r.searches[0].reason;
   if (splits_left_ <= 0) reason += "; max_splits (" + std::to_string(opt_.max_splits) + ") reached";
   else if (!why[0].empty()) reason += "; split: " + why[0];
+  if (choices_.stop_at_give_up) {
+    abandoned_ = true;
+    plan_.message = "part " + std::to_string(p) + " given up after " +
+                    std::to_string(plan_.splits.size()) + " splits: " + reason;
+  }
   failure_[p] = reason;
   plan_.unextractable.push_back(p);
   plan_.parts[p].direction = r.searches[0].best;

@@ -1,8 +1,8 @@
-// Stage 4's entry (§3.4): the greedy run of the loop (extract_loop.cpp), and
-// when its plan fails, a bounded search over the split planes: the loop runs
-// again from the same input, taking at one split a runner-up of the planes
-// split.cpp ranks, and the first plan that verifies is kept
-// (method-extraction.md, "Searching over the split planes").
+// Stage 4's entry (§3.4): the greedy run of the loop (extract/extract_loop.cpp),
+// and when its plan fails, a bounded search: the loop runs again from the same
+// input, first with the trim on (when it was off), then taking at one split a
+// runner-up of the planes split.cpp ranks, and the first plan that verifies
+// is kept (method-extraction.md, "Searching over the split planes").
 #include "extract/internal.h"
 
 #include <chrono>
@@ -45,17 +45,30 @@ struct Meshes {
   PartSet set;
 };
 
-// The retries after `base` (its choices) made the splits `made`: at each
-// split after base's last runner-up, each runner-up in turn. Breadth first
-// over these, every retry differs from the greedy plan at as few splits as
-// the budget allows, the earliest splits first.
-void queue_children(const std::vector<int>& base, const std::vector<int>& made,
-                    std::deque<std::vector<int>>& queue) {
-  for (size_t i = base.size(); i < made.size(); ++i)
+// One retry: the planes passed over per split, and whether the trim is on.
+struct Retry {
+  std::vector<int> skip;
+  bool trim = false;
+};
+
+// A retry for messages, e.g. "trim on, planes 0 2" (a runner-up at the second split).
+std::string describe(const Retry& r) {
+  std::string out = r.trim ? "trim on" : "trim off";
+  if (!r.skip.empty()) out += ", planes";
+  for (int s : r.skip) out += " " + std::to_string(s);
+  return out;
+}
+
+// The retries after `base` made the splits `made`: at each split after
+// base's last runner-up, each runner-up in turn. Breadth first over these,
+// every retry differs from the greedy plan at as few splits as the budget
+// allows, the earliest splits first.
+void queue_children(const Retry& base, const std::vector<int>& made, std::deque<Retry>& queue) {
+  for (size_t i = base.skip.size(); i < made.size(); ++i)
     for (int s = 1; s <= kRunnerUps; ++s) {
-      std::vector<int> child = base;
-      child.resize(i, 0);
-      child.push_back(s);
+      Retry child = base;
+      child.skip.resize(i, 0);
+      child.skip.push_back(s);
       queue.push_back(std::move(child));
     }
 }
@@ -68,25 +81,35 @@ Status search_splits(const Meshes& input, TetMesh& tets, std::vector<uint32_t>& 
                      std::vector<uint32_t>& region_label, PartSet& set, ExtractionPlan& plan,
                      const ExtractOptions& opt, Context& ctx) {
   const auto t0 = std::chrono::steady_clock::now();
-  std::deque<std::vector<int>> queue;
-  queue_children({}, plan.split_choices, queue);
+  std::deque<Retry> queue;
+  // The trim (off by default: organic models pay for it) frees parts whose
+  // interface bulges past their patch, which no plane choice does.
+  if (opt.retry_with_trim && !opt.trim) queue.push_back({{}, true});
+  queue_children({{}, opt.trim}, plan.split_choices, queue);
   size_t tried = 0;
+  std::string failures;  // why each retry stopped; then the one that verified
   std::optional<LoopOutcome> found;
   std::optional<Meshes> found_meshes;
   while (!queue.empty() && tried < static_cast<size_t>(opt.split_retries) && !found) {
-    LoopChoices choices{std::move(queue.front()), true};
+    const Retry retry = std::move(queue.front());
     queue.pop_front();
+    const LoopChoices choices{retry.skip, true};
+    ExtractOptions o = opt;
+    o.trim = retry.trim;
     ++tried;
     Meshes work = input;
     // The job's context: a retry can be cancelled, and its progress runs
     // from 0 again. Abandoned retries warn nothing (no collapse).
-    auto run = run_loop(work.tets, work.tet_region, work.region_label, work.set, opt, choices, ctx);
+    auto run = run_loop(work.tets, work.tet_region, work.region_label, work.set, o, choices, ctx);
     if (!run.ok()) return run.error();
     if (run->plan.verified) {
+      run->plan.retried_with_trim = retry.trim && !opt.trim;
       found = std::move(*run);
       found_meshes = std::move(work);
+      failures = describe(retry);
     } else {
-      queue_children(choices.skip, run->plan.split_choices, queue);
+      failures += "; " + describe(retry) + ": " + run->plan.message;
+      queue_children(retry, run->plan.split_choices, queue);
     }
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -96,8 +119,10 @@ Status search_splits(const Meshes& input, TetMesh& tets, std::vector<uint32_t>& 
     region_label = std::move(found_meshes->region_label);
     set = std::move(found_meshes->set);
     ctx.warn("extraction: the greedy plan failed (" + plan.message + "); retry " +
-             std::to_string(tried) + " with runner-up split planes verified");
+             std::to_string(tried) + " (" + failures + ") verified");
     plan = std::move(found->plan);
+  } else if (tried > 0) {
+    ctx.warn("extraction: " + std::to_string(tried) + " retries did not verify either" + failures);
   }
   plan.split_retries = tried;
   plan.step_seconds.retries = seconds;

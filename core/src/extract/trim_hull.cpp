@@ -26,6 +26,7 @@ using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using HullMesh = CGAL::Surface_mesh<Kernel::Point_3>;
 
 struct PaintedFace {
+  std::array<uint32_t, 3> vertex;  // in the part's mesh
   std::array<Vec3, 3> corner;
   Vec3 normal;  // unit, out of the solid
   double area = 0;
@@ -36,7 +37,10 @@ std::vector<PaintedFace> painted_faces(const Part& part) {
   for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
     if (part.face_neighbor[f] != -1) continue;
     PaintedFace pf;
-    for (int k = 0; k < 3; ++k) pf.corner[k] = part.mesh.positions[part.mesh.triangles[f][k]];
+    for (int k = 0; k < 3; ++k) {
+      pf.vertex[k] = part.mesh.triangles[f][k];
+      pf.corner[k] = part.mesh.positions[pf.vertex[k]];
+    }
     pf.normal = cross(sub(pf.corner[1], pf.corner[0]), sub(pf.corner[2], pf.corner[0]));
     pf.area = 0.5 * norm(pf.normal);
     if (!normalize(pf.normal)) continue;
@@ -123,10 +127,17 @@ TrimHull trim_hull(const Part& part, double plate_mm, double tol, size_t max_fac
     out.reason = "no painted face";
     return out;
   }
+  // Each painted vertex once (a corner repeated by its ~6 faces made the
+  // hulls of a fine mesh's patches 6 x the work), in the order first met.
   std::vector<Vec3> pts;
+  std::vector<char> seen(part.mesh.positions.size(), 0);
   Vec3 mean{0, 0, 0};
   for (const PaintedFace& f : faces) {
-    pts.insert(pts.end(), f.corner.begin(), f.corner.end());
+    for (int k = 0; k < 3; ++k)
+      if (!seen[f.vertex[k]]) {
+        seen[f.vertex[k]] = 1;
+        pts.push_back(f.corner[k]);
+      }
     mean = add(mean, scale(f.normal, f.area));
   }
   bool flat = normalize(mean);

@@ -154,7 +154,7 @@ paths:
             type: boolean
         - name: extraction.trim
           in: query
-          description: Before splitting a locked part, cut it to the convex hull of its painting (CLI --trim on|off; default false).
+          description: Before splitting a locked part, cut it to the convex hull of its painting (CLI --trim on|off; default true).
           schema:
             type: boolean
         - name: seed

@@ -245,14 +245,17 @@ TEST(Cli, ThinWallsAndFlipsSwitchOff) {
     std::ifstream f(dir / name / "report.json");
     auto j = nlohmann::json::parse(f);
     EXPECT_EQ(j["parameters"]["extraction"]["collapse_flips"].get<bool>(), switch_.empty());
-    EXPECT_EQ(j["parameters"]["extraction"]["trim"].get<bool>(), switch_.find("--trim on") != std::string::npos);
+    EXPECT_EQ(j["parameters"]["extraction"]["trim"].get<bool>(), switch_.find("--trim off") == std::string::npos);
     EXPECT_LE(j["assembly"]["trimmed_parts"].get<uint64_t>(), j["assembly"]["trims_tried"].get<uint64_t>());
+    EXPECT_EQ(j["assembly"]["split_choices"].size(), j["assembly"]["splits"].size());  // the search's record
+    EXPECT_LE(j["assembly"]["split_retries"].get<int>(), j["parameters"]["extraction"]["split_retries"].get<int>());
+    EXPECT_TRUE(j["assembly"]["seconds_by_step"]["retries"].is_number());
     EXPECT_LE(j["assembly"]["unblocked_edges"].get<uint64_t>(), j["assembly"]["collapsed_edges"].get<uint64_t>());
     return j["assembly"]["collapse_flips"].get<uint64_t>();
   };
   // At 30k tets the cap's cuts leave short edges only flips unblock (2-7 of them on seeds 1-4).
   EXPECT_GT(flips("flips-on", ""), 0u);
-  EXPECT_EQ(flips("flips-off", " --flips off --trim on"), 0u);
+  EXPECT_EQ(flips("flips-off", " --flips off --trim off"), 0u);
   EXPECT_EQ(run("segment " + sphere + " -o " + (dir / "x").string() + " --thin-walls maybe").code, 2);
   EXPECT_EQ(run("segment " + sphere + " -o " + (dir / "y").string() + " --flips maybe").code, 2);
   EXPECT_EQ(run("segment " + sphere + " -o " + (dir / "z").string() + " --trim maybe").code, 2);

@@ -39,7 +39,7 @@ struct Connection {
 
 struct SubmitArgs {
   std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", extraction = "on",
-              thin_walls = "on", flips = "on", trim = "off", label, key;
+              thin_walls = "on", flips = "on", trim = "on", label, key;
   uint64_t target_tets = 0, seed = 0;
   double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0, clearance = 0, min_edge = 0;
   uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
@@ -585,7 +585,7 @@ void RemoteCommands::add_to(CLI::App& app) {
                      ->check(CLI::IsMember({"on", "off"}));
   sa.trim_opt = sub->add_option("--trim", sa.trim,
                                 "Trim a locked part to the hull of its painting before splitting it, as "
-                                "`segment --trim` (server default: off)")
+                                "`segment --trim` (server default: on)")
                     ->check(CLI::IsMember({"on", "off"}));
   sa.clearance_opt = sub->add_option("--clearance", sa.clearance,
                                      "Fit clearance in mm between neighbouring parts (as `segment --clearance`)")

@@ -124,7 +124,9 @@ json options_json(const SegmentOptions& o) {
             {"collapse_min_edge_rel", o.extract.collapse_min_edge_rel},
             {"collapse_min_angle_deg", o.extract.collapse_min_angle_deg},
             {"collapse_flips", o.extract.collapse_flips},
-            {"trim", o.extract.trim}}},
+            {"trim", o.extract.trim},
+            {"split_retries", o.extract.split_retries},
+            {"retry_with_trim", o.extract.retry_with_trim}}},
           {"verify", o.verify},
           {"clearance_mm", o.clearance.clearance_mm},
           {"seed", o.seed}};
@@ -237,6 +239,9 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
           {"collapse_flips", plan.collapse_flips},
           {"trims_tried", plan.trims_tried},
           {"trimmed_parts", plan.trimmed_parts},
+          {"split_retries", plan.split_retries},
+          {"split_choices", plan.split_choices},
+          {"retried_with_trim", plan.retried_with_trim},
           {"short_edges_left", plan.short_edges_left},
           {"small_angle_faces", plan.small_angle_faces},
           {"small_angle_left", plan.small_angle_left},
@@ -251,7 +256,8 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
             {"trim", plan.step_seconds.trim},
             {"split", plan.step_seconds.split},
             {"collapse", plan.step_seconds.collapse},
-            {"verify", plan.step_seconds.verify}}}};
+            {"verify", plan.step_seconds.verify},
+            {"retries", plan.step_seconds.retries}}}};
 }
 
 // The part files as read back (delivery.h).

@@ -104,6 +104,7 @@ TEST(ExtractPlanSearch, NothingToRetryWithoutSplits) {
   for (bool with_trim : {true, false}) {
     ExtractOptions opt;
     opt.max_splits = 0;
+    opt.trim = false;  // as after --trim off: only then may a retry turn it on
     opt.retry_with_trim = with_trim;
     Case c = ring_on_bar();
     const size_t tets = c.tets.num_tets();

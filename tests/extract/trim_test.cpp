@@ -104,7 +104,9 @@ TEST(ExtractTrimTest, SliderBulgingUnderTheBodyVerifiesOnlyWithTheTrim) {
   {
     // The trim off, but the search after the failed greedy plan retries with it on.
     Case c = slider_with_bulge();
-    const ExtractionPlan plan = run(c, no_splits(false));
+    ExtractOptions retry = no_splits(false);
+    retry.retry_with_trim = true;
+    const ExtractionPlan plan = run(c, retry);
     EXPECT_TRUE(plan.verified) << plan.message;
     EXPECT_TRUE(plan.retried_with_trim);
     EXPECT_EQ(plan.split_retries, 1u);

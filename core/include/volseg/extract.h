@@ -27,7 +27,8 @@ struct ExtractOptions {
                                          // with the trim on (the first) or taking a runner-up plane at
                                          // one split (method-extraction.md,
                                          // "Searching over the split planes"); 0: the greedy plan only
-  bool retry_with_trim = true;           // the search's first retry turns `trim` on (when it is off)
+  bool retry_with_trim = false;          // the search's first retry turns `trim` on when it is off (off:
+                                         // `trim` is on by default, so it is off only when asked)
   double min_piece_volume_mm3 = 1.0;     // pieces smaller than this are not created
   double min_piece_fraction = 0.02;      // nor pieces below this fraction of the split part's volume
   double min_piece_thickness_mm = 1.0;   // nor pieces reaching less than this far from the cut plane
@@ -61,7 +62,7 @@ struct ExtractOptions {
                                          // tets that lock a part and give it to their parts
   double carve_max_volume = 0.02;        // per locking tet, at most this fraction of the part's volume
   double carve_max_new_tets = 0.25;      // per carving, at most this fraction of the mesh's tets added by cuts
-  bool trim = false;                     // after carving, cut a locked part to the hull of its painting
+  bool trim = true;                      // after carving, cut a locked part to the hull of its painting
                                          // (docs/method-extraction.md, "Trimming a part to the hull of its patch")
   int trim_max_facets = 64;              // a hull with more facets (a curved patch) is not trimmed to ...
   bool trim_dop = false;                 // ... unless this is on: then to its 26-DOP (off: it costs, frees nothing)

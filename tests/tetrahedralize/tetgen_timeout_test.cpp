@@ -75,21 +75,25 @@ detail::TetgenRequest request(bool on_cpu) {
   return req;
 }
 
+// TetGen on the sphere fixture, its child held back 3 s; `held` says whether
+// the holder caught it (else the test proves nothing).
+Result<detail::TetgenOutput> run_held_back(const detail::TetgenRequest& req, bool& held) {
+  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
+  Context ctx;
+  Holder holder(std::chrono::milliseconds(3000));
+  auto out = detail::run_tetgen_raw(sphere, req, ctx);
+  held = holder.held;
+  return out;
+}
+
 double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 TEST(TetgenTimeout, CpuTimeoutOutlivesAHeldBackChild) {
-  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
-  Context ctx;
   const auto t0 = std::chrono::steady_clock::now();
-  Result<detail::TetgenOutput> out = make_error(ErrorCode::kInternal, "not run");
   bool held = false;
-  {
-    Holder holder(std::chrono::milliseconds(3000));
-    out = detail::run_tetgen_raw(sphere, request(/*on_cpu=*/true), ctx);
-    held = holder.held;
-  }
+  const auto out = run_held_back(request(/*on_cpu=*/true), held);
   ASSERT_TRUE(held) << "the child was never caught: the test proves nothing";
   ASSERT_TRUE(out.ok()) << out.error().to_string();
   EXPECT_GT(out->tets.size() / 4, 1000u);
@@ -97,15 +101,8 @@ TEST(TetgenTimeout, CpuTimeoutOutlivesAHeldBackChild) {
 }
 
 TEST(TetgenTimeout, WallTimeoutStopsAHeldBackChild) {
-  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
-  Context ctx;
-  Result<detail::TetgenOutput> out = make_error(ErrorCode::kInternal, "not run");
   bool held = false;
-  {
-    Holder holder(std::chrono::milliseconds(3000));
-    out = detail::run_tetgen_raw(sphere, request(/*on_cpu=*/false), ctx);
-    held = holder.held;
-  }
+  const auto out = run_held_back(request(/*on_cpu=*/false), held);
   ASSERT_TRUE(held) << "the child was never caught: the test proves nothing";
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kTetrahedralizationFailed);
@@ -116,17 +113,10 @@ TEST(TetgenTimeout, WallTimeoutStopsAHeldBackChild) {
 // Held back for longer than 4 x the timeout, a CPU timeout stops it too: a
 // child that never runs again must not hang the job.
 TEST(TetgenTimeout, CpuTimeoutHasAWallBackstop) {
-  const TriMesh sphere = fixtures::sphere_with_cap().mesh;
-  Context ctx;
   detail::TetgenRequest req = request(/*on_cpu=*/true);
   req.timeout_s = 0.5;
-  Result<detail::TetgenOutput> out = make_error(ErrorCode::kInternal, "not run");
   bool held = false;
-  {
-    Holder holder(std::chrono::milliseconds(3000));
-    out = detail::run_tetgen_raw(sphere, req, ctx);
-    held = holder.held;
-  }
+  const auto out = run_held_back(req, held);
   ASSERT_TRUE(held) << "the child was never caught: the test proves nothing";
   ASSERT_FALSE(out.ok());
   EXPECT_NE(out.error().message.find("wall time"), std::string::npos) << out.error().message;

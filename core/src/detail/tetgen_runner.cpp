@@ -353,13 +353,14 @@ class Child {
   // Why the child is past its timeout, nullopt while it is not.
   std::optional<std::string> past_timeout() const {
     if (req_.timeout_s <= 0) return std::nullopt;
-    const std::string limit = kTimeoutText + std::to_string(req_.timeout_s) + " s";
     const double wall = elapsed();
     if (wall <= req_.timeout_s) return std::nullopt;  // TetGen is one thread: CPU time <= wall time
+    const std::string limit = kTimeoutText + std::to_string(req_.timeout_s) + " s";
     if (!req_.timeout_on_cpu) return limit;
     if (wall > 4 * req_.timeout_s) return limit + " (4 x that in wall time, without using the CPU)";
     const double cpu = cpu_seconds();
-    if (cpu < 0 || cpu > req_.timeout_s) return limit + " of CPU time";
+    if (cpu < 0) return limit + " (its CPU time unreadable: wall time)";
+    if (cpu > req_.timeout_s) return limit + " of CPU time";
     return std::nullopt;
   }
 

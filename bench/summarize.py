@@ -295,6 +295,13 @@ def main():
         goal(">= 99% of wall-thickness samples meet the minimum", "min %.1f%%%s" % (
             100 * min(q["thickness_fraction_ok"] for _, q in qs),
             (" (below: %s)" % ", ".join(bad)) if bad else ""), not bad)
+        att = [(n, q) for n, q in qs if "thickness_fraction_ok_attainable" in q]
+        if att:
+            bad = [n for n, q in att if q["thickness_fraction_ok_attainable"] < 0.99]
+            goal(">= 99% of the attainable wall-thickness samples meet the minimum (samples where "
+                 "the input itself is thinner left out)", "min %.1f%%%s; %d of %d runs measured" % (
+                     100 * min(q["thickness_fraction_ok_attainable"] for _, q in att),
+                     (" (below: %s)" % ", ".join(bad)) if bad else "", len(att), len(qs)), not bad)
         with_base = [r for r in main_runs if r.get("baseline")]
         bad_a = [r["name"] for r in with_base if not r["volseg"]["quality"]["interface_area_mm2"] <
                  r["baseline"]["quality"]["interface_area_mm2"]]

@@ -197,12 +197,17 @@ TEST(QualityFigures, AreConsistentWithThePartsTheyDescribe) {
   EXPECT_LE(q.watertight_parts, q.parts);
   EXPECT_LE(q.connected_parts, q.parts);
   EXPECT_EQ(q.verified, b.check.ok());
-  size_t hits = 0, ok = 0;
+  size_t hits = 0, ok = 0, thin = 0;
   for (const ThicknessStats& t : b.thickness) {
     hits += t.samples.size() - t.misses;
-    for (const ThicknessSample& smp : t.samples)
+    for (const ThicknessSample& smp : t.samples) {
       ok += std::isfinite(smp.thickness_mm) && smp.thickness_mm >= min_mm ? 1 : 0;
+      thin += std::isfinite(smp.thickness_mm) && smp.input_mm < min_mm ? 1 : 0;
+    }
   }
+  EXPECT_EQ(q.thickness_thin_input, thin);
+  EXPECT_DOUBLE_EQ(q.thickness_fraction_ok_attainable,
+                   thin < hits ? static_cast<double>(ok) / (hits - thin) : 1.0);
   EXPECT_EQ(q.thickness_samples, hits);
   EXPECT_GT(q.thickness_samples, 0u);
   EXPECT_EQ(q.thickness_ok, ok);
@@ -211,6 +216,8 @@ TEST(QualityFigures, AreConsistentWithThePartsTheyDescribe) {
   const QualityFigures strict = quality_figures(b.parts, b.check, b.thickness, 100.0);
   EXPECT_LE(strict.thickness_ok, q.thickness_ok);
   EXPECT_EQ(strict.thickness_ok, 0u);  // no wall of the 50 mm sphere is 100 mm thick
+  EXPECT_EQ(strict.thickness_thin_input, strict.thickness_samples);  // nor is the sphere
+  EXPECT_EQ(strict.thickness_fraction_ok_attainable, 1.0);
 }
 
 TEST(QualityFigures, OfVolsegsSegmentationShowAConformingVerifiedSet) {
@@ -243,7 +250,8 @@ TEST(QualityFigures, JsonHasEveryField) {
       "interface_area_mm2", "interface_mean_abs_curvature", "interface_mean_abs_curvature_at_scale",
       "interface_fold_fraction",
       "interface_rim_fold_fraction", "interface_area_over_disk", "thickness_samples", "thickness_ok",
-      "thickness_fraction_ok", "min_thickness_mm"};
+      "thickness_fraction_ok", "thickness_thin_input", "thickness_fraction_ok_attainable",
+      "min_thickness_mm"};
   std::set<std::string> keys;
   for (auto it = j.begin(); it != j.end(); ++it) keys.insert(it.key());
   EXPECT_EQ(keys, expected);

@@ -120,6 +120,56 @@ TEST(ThicknessTest, FractionOnAPartThinOnOneSide) {
   }
 }
 
+// A 10 x 10 x 4 box. Split at x = 5 with a 4.5 mm minimum, the samples whose
+// ray runs across z are thin because the box is (thin_input: the same ray
+// against the input surface is 4 mm), while those across x and y reach 5 and
+// 10 mm: every attainable sample meets the minimum. Split instead into a
+// 1 mm floor under the rest with a 2 mm minimum, the floor's rays across z
+// are 1 mm where the input gives 4 mm: attainable, and failed.
+TEST(ThicknessTest, SamplesWhereTheInputItselfIsThinAreToldApart) {
+  Context ctx;
+  ThicknessOptions o;
+  o.spacing_mm = 0.45;
+  o.contours = 4;
+  o.min_thickness_mm = 4.5;
+  Scene halves = test::partition_grid(test::make_tet_grid(20, 20, 8, {0.5, 0.5, 0.5}),
+                                      [](const Vec3& p) { return p[0] < 5 ? 0u : 1u; }, {0, 1});
+  auto h = measure_thickness(halves.ps, o, ctx);
+  ASSERT_TRUE(h.ok()) << h.error().to_string();
+  for (const ThicknessStats& st : *h) {
+    size_t across_z = 0;
+    for (const ThicknessSample& smp : st.samples) {
+      const bool z = std::fabs(smp.inward[2]) > 0.5;
+      across_z += z;
+      EXPECT_NEAR(smp.input_mm, z ? 4.0 : 10.0, 1e-6) << smp.position[0] << " " << smp.position[2];
+    }
+    ASSERT_GT(across_z, 0u);
+    ASSERT_LT(across_z, st.samples.size());
+    EXPECT_EQ(st.thin_input, across_z);
+    EXPECT_LT(st.fraction_ok, 1.0);
+    EXPECT_EQ(st.fraction_ok_attainable, 1.0);
+  }
+
+  o.min_thickness_mm = 2.0;
+  Scene floor = test::partition_grid(test::make_tet_grid(20, 20, 8, {0.5, 0.5, 0.5}),
+                                     [](const Vec3& p) { return p[2] < 1 ? 0u : 1u; }, {0, 1});
+  auto f = measure_thickness(floor.ps, o, ctx);
+  ASSERT_TRUE(f.ok()) << f.error().to_string();
+  const ThicknessStats& st = (*f)[0];
+  size_t across_z = 0;
+  for (const ThicknessSample& smp : st.samples) across_z += std::fabs(smp.inward[2]) > 0.5;
+  ASSERT_GT(across_z, 0u);
+  EXPECT_EQ(st.thin_input, 0u);
+  EXPECT_DOUBLE_EQ(st.fraction_ok_attainable, st.fraction_ok);
+  EXPECT_DOUBLE_EQ(st.fraction_ok, 1.0 - static_cast<double>(across_z) / st.samples.size());
+
+  // part_thickness alone has no input surface: nothing is thin_input.
+  auto alone = part_thickness(floor.ps.parts[0], o, ctx);
+  ASSERT_TRUE(alone.ok());
+  EXPECT_EQ(alone->thin_input, 0u);
+  for (const ThicknessSample& smp : alone->samples) EXPECT_TRUE(std::isinf(smp.input_mm));
+}
+
 TEST(ThicknessTest, EnclosedPartHasNoSamplesAndBadOptionsAreErrors) {
   Scene s = test::partition_grid(test::make_tet_grid(8, 8, 8), [](const Vec3& p) {
     const double dx = p[0] - 4, dy = p[1] - 4, dz = p[2] - 4;

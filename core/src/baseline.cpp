@@ -170,9 +170,14 @@ QualityFigures quality_figures(const PartSet& parts, const PartSetCheck& check,
       if (!std::isfinite(s.thickness_mm)) continue;  // misses are left out, as in thickness.h
       q.thickness_samples++;
       q.thickness_ok += s.thickness_mm >= min_thickness_mm ? 1 : 0;
+      q.thickness_thin_input += s.input_mm < min_thickness_mm ? 1 : 0;
     }
   q.thickness_fraction_ok =
       q.thickness_samples ? static_cast<double>(q.thickness_ok) / q.thickness_samples : 1.0;
+  // A thin_input sample is below the minimum (the part lies inside the input), so never ok.
+  const size_t attainable = q.thickness_samples - q.thickness_thin_input;
+  q.thickness_fraction_ok_attainable =
+      attainable ? static_cast<double>(std::min(q.thickness_ok, attainable)) / attainable : 1.0;
   return q;
 }
 
@@ -195,6 +200,8 @@ std::string quality_figures_json(const QualityFigures& q) {
                       {"thickness_samples", q.thickness_samples},
                       {"thickness_ok", q.thickness_ok},
                       {"thickness_fraction_ok", q.thickness_fraction_ok},
+                      {"thickness_thin_input", q.thickness_thin_input},
+                      {"thickness_fraction_ok_attainable", q.thickness_fraction_ok_attainable},
                       {"min_thickness_mm", q.min_thickness_mm}};
   return j.dump();
 }

@@ -190,7 +190,9 @@ json thickness_json(const std::vector<ThicknessStats>& all, size_t part) {
           {"misses", t.misses},
           {"min_mm", t.min_mm},
           {"median_mm", t.median_mm},
-          {"fraction_ok", t.fraction_ok}};
+          {"fraction_ok", t.fraction_ok},
+          {"thin_input", t.thin_input},
+          {"fraction_ok_attainable", t.fraction_ok_attainable}};
 }
 
 json vec_json(const Vec3& v) { return json::array({v[0], v[1], v[2]}); }

@@ -93,6 +93,53 @@ std::vector<double> loop_distance(const Part& part, const std::vector<uint32_t>&
   return d;
 }
 
+// A triangle surface for ray queries: the faces `keep` admits, skipping
+// degenerate ones; index maps a face to its tree triangle (-1: not in it).
+struct SurfaceTree {
+  Triangles tris;
+  std::vector<int64_t> index;
+  std::vector<Vec3> unit_normal;  // per tree triangle
+  Tree tree;
+
+  template <class Keep>
+  SurfaceTree(const std::vector<Vec3>& P, const std::vector<Tri>& T, Keep keep) : index(T.size(), -1) {
+    for (size_t f = 0; f < T.size(); ++f) {
+      if (!keep(f)) continue;
+      const Vec3 &a = P[T[f][0]], &b = P[T[f][1]], &c = P[T[f][2]];
+      K::Triangle_3 tri(K::Point_3(a[0], a[1], a[2]), K::Point_3(b[0], b[1], b[2]),
+                        K::Point_3(c[0], c[1], c[2]));
+      if (tri.is_degenerate()) continue;
+      index[f] = static_cast<int64_t>(tris.size());
+      tris.push_back(tri);
+      const Vec3 nf = cross(sub(b, a), sub(c, a));
+      const double l = norm(nf);
+      unit_normal.push_back({nf[0] / l, nf[1] / l, nf[2] / l});
+    }
+    tree.insert(tris.begin(), tris.end());
+    tree.build();
+  }
+
+  // Distance from `from` along the unit direction `dir` to the nearest face
+  // the ray crosses, the ray started `eps` inside (and that added back);
+  // face `self` and faces parallel to the ray (grazed, as on a convex crease)
+  // are ignored. +inf when it crosses none.
+  double crossing(const Vec3& from, const Vec3& dir, int64_t self, double eps) const {
+    const K::Point_3 p(from[0] + eps * dir[0], from[1] + eps * dir[1], from[2] + eps * dir[2]);
+    const K::Ray_3 ray(p, K::Vector_3(dir[0], dir[1], dir[2]));
+    using Hit = Tree::Intersection_and_primitive_id<K::Ray_3>::Type;
+    std::vector<Hit> hits;
+    tree.all_intersections(ray, std::back_inserter(hits));
+    double best = kInf;
+    for (const Hit& h : hits) {
+      const int64_t id = h.second - tris.cbegin();
+      if (id == self || std::fabs(dot(unit_normal[id], dir)) < 1e-9) continue;
+      if (const K::Point_3* q = boost::get<K::Point_3>(&h.first))
+        best = std::min(best, eps + std::sqrt(CGAL::squared_distance(p, *q)));
+    }
+    return best;
+  }
+};
+
 Status check_options(const ThicknessOptions& o) {
   if (!std::isfinite(o.spacing_mm) || o.spacing_mm <= 0)
     return make_error(ErrorCode::kInvalidOption, "thickness: spacing_mm must be > 0");
@@ -162,44 +209,14 @@ Result<ThicknessStats> measure_part(const Part& part, const ThicknessOptions& o,
   if (st.samples.empty()) return st;
 
   // Rays along the inward normal against the part's own surface.
-  Triangles tris;
-  std::vector<int64_t> tree_index(T.size(), -1);
-  std::vector<Vec3> unit_normal;  // per tree triangle
-  for (size_t f = 0; f < T.size(); ++f) {
-    const Vec3 &a = P[T[f][0]], &b = P[T[f][1]], &c = P[T[f][2]];
-    K::Triangle_3 tri(K::Point_3(a[0], a[1], a[2]), K::Point_3(b[0], b[1], b[2]), K::Point_3(c[0], c[1], c[2]));
-    if (tri.is_degenerate()) continue;
-    tree_index[f] = static_cast<int64_t>(tris.size());
-    tris.push_back(tri);
-    const Vec3 nf = cross(sub(b, a), sub(c, a));
-    const double l = norm(nf);
-    unit_normal.push_back({nf[0] / l, nf[1] / l, nf[2] / l});
-  }
-  Tree tree(tris.begin(), tris.end());
-  tree.build();
-  const auto begin = tris.cbegin();
+  const SurfaceTree own(P, T, [](size_t) { return true; });
   // A contour through mesh vertices puts samples on edges: started exactly
   // there the ray would hit the neighbouring face at its origin. Start it a
   // hair inside and add that back.
   const double eps = 1e-7 * bounding_box(P).diagonal();
   tbb::parallel_for(size_t(0), st.samples.size(), [&](size_t i) {
     ThicknessSample& s = st.samples[i];
-    const K::Point_3 p(s.position[0] + eps * s.inward[0], s.position[1] + eps * s.inward[1],
-                       s.position[2] + eps * s.inward[2]);
-    const K::Ray_3 ray(p, K::Vector_3(s.inward[0], s.inward[1], s.inward[2]));
-    // Nearest crossing. Faces parallel to the ray are grazed, not crossed
-    // (a sample on a convex crease runs along the other face): ignored.
-    using Hit = Tree::Intersection_and_primitive_id<K::Ray_3>::Type;
-    std::vector<Hit> hits;
-    tree.all_intersections(ray, std::back_inserter(hits));
-    const int64_t self = tree_index[s.face];
-    s.thickness_mm = kInf;
-    for (const Hit& h : hits) {
-      const int64_t id = h.second - begin;
-      if (id == self || std::fabs(dot(unit_normal[id], s.inward)) < 1e-9) continue;
-      if (const K::Point_3* q = boost::get<K::Point_3>(&h.first))
-        s.thickness_mm = std::min(s.thickness_mm, eps + std::sqrt(CGAL::squared_distance(p, *q)));
-    }
+    s.thickness_mm = own.crossing(s.position, s.inward, own.index[s.face], eps);
   });
   if (Status s = ctx.check(); !s.ok()) return s.error();
 
@@ -231,6 +248,49 @@ Result<ThicknessStats> part_thickness(const Part& part, const ThicknessOptions& 
   }
 }
 
+namespace {
+
+// Each sample's ray against the input surface (every part's outer faces):
+// where the input itself is thinner than the minimum no partition can give
+// the wall more, and the sample counts as thin_input.
+void measure_input_thickness(const PartSet& parts, double min_thickness_mm,
+                             std::vector<ThicknessStats>& stats) {
+  std::vector<Tri> T;
+  std::vector<size_t> first(parts.parts.size() + 1, 0);
+  std::vector<uint8_t> outer;
+  for (size_t p = 0; p < parts.parts.size(); ++p) {
+    const Part& part = parts.parts[p];
+    for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
+      const Tri& t = part.mesh.triangles[f];
+      T.push_back({part.global_vertex[t[0]], part.global_vertex[t[1]], part.global_vertex[t[2]]});
+      outer.push_back(part.face_neighbor[f] < 0);
+    }
+    first[p + 1] = T.size();
+  }
+  const SurfaceTree input(parts.positions, T, [&](size_t f) { return outer[f] != 0; });
+  const double eps = 1e-7 * bounding_box(parts.positions).diagonal();
+  for (size_t p = 0; p < stats.size(); ++p) {
+    ThicknessStats& st = stats[p];
+    tbb::parallel_for(size_t(0), st.samples.size(), [&](size_t i) {
+      ThicknessSample& s = st.samples[i];
+      s.input_mm = input.crossing(s.position, s.inward, input.index[first[p] + s.face], eps);
+    });
+    size_t attainable = 0, ok = 0;
+    for (const ThicknessSample& s : st.samples) {
+      if (!std::isfinite(s.thickness_mm)) continue;  // a miss, left out as in the stats
+      if (s.input_mm < min_thickness_mm) {
+        ++st.thin_input;
+        continue;
+      }
+      ++attainable;
+      ok += s.thickness_mm >= min_thickness_mm;
+    }
+    st.fraction_ok_attainable = attainable ? static_cast<double>(ok) / attainable : 1.0;
+  }
+}
+
+}  // namespace
+
 Result<std::vector<ThicknessStats>> measure_thickness(const PartSet& parts, const ThicknessOptions& options,
                                                       Context& ctx) {
   std::vector<ThicknessStats> out;
@@ -241,6 +301,12 @@ Result<std::vector<ThicknessStats>> measure_thickness(const PartSet& parts, cons
     out.push_back(std::move(r.value()));
     ctx.progress("thickness", static_cast<double>(out.size()) / parts.parts.size());
   }
+  try {
+    measure_input_thickness(parts, options.min_thickness_mm, out);
+  } catch (const std::exception& e) {
+    return make_error(ErrorCode::kInternal, std::string("thickness: CGAL failed: ") + e.what());
+  }
+  if (Status s = ctx.check(); !s.ok()) return s.error();
   return out;
 }
 

@@ -75,6 +75,11 @@ struct QualityFigures {
   size_t thickness_samples = 0;      // wall-thickness samples whose ray hit (all parts)
   size_t thickness_ok = 0;           // of those, at least min_thickness_mm
   double thickness_fraction_ok = 0;  // thickness_ok / thickness_samples (1 when no sample)
+  // Of the samples, those where the input itself is thinner than the minimum
+  // (ThicknessSample::input_mm), and thickness_ok over the others: what the
+  // partition could have met and did (1 when no sample is attainable).
+  size_t thickness_thin_input = 0;
+  double thickness_fraction_ok_attainable = 1;
   double min_thickness_mm = 0;       // the threshold used
 };
 

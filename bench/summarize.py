@@ -302,6 +302,22 @@ def main():
                  "the input itself is thinner left out)", "min %.1f%%%s; %d of %d runs measured" % (
                      100 * min(q["thickness_fraction_ok_attainable"] for _, q in att),
                      (" (below: %s)" % ", ".join(bad)) if bad else "", len(att), len(qs)), not bad)
+        bad = [n for n, q in qs if q.get("interface_fold_fraction", 0) > 0.03]
+        goal("interface edges folding by more than 30 deg (area-weighted) <= 3% (issue 21)",
+             "%d of %d; worst %.1f%%" % (len(qs) - len(bad), len(qs),
+                                       100 * max(q.get("interface_fold_fraction", 0) for _, q in qs)),
+             not bad)
+        delivered = [r for r in main_runs + scaling_runs if r["volseg"].get("delivery", {}).get("faces")]
+        if delivered:
+            share = lambda r: r["volseg"]["delivery"]["small_angle_faces"] / r["volseg"]["delivery"]["faces"]
+            bad = [r["name"] for r in delivered if share(r) > 0.001]
+            goal("part faces with an angle below 1 deg <= 0.1% (issue 21)", "%d of %d%s" % (
+                len(delivered) - len(bad), len(delivered), (" (over: %s)" % ", ".join(bad)) if bad else ""),
+                not bad)
+            bad = [r["name"] for r in delivered if r["volseg"]["delivery"]["short_edges"] > 0]
+            goal("no part edge shorter than 1 um (issue 21)", "%d of %d%s" % (
+                len(delivered) - len(bad), len(delivered), (" (not: %s)" % ", ".join(bad)) if bad else ""),
+                not bad)
         with_base = [r for r in main_runs if r.get("baseline")]
         bad_a = [r["name"] for r in with_base if not r["volseg"]["quality"]["interface_area_mm2"] <
                  r["baseline"]["quality"]["interface_area_mm2"]]

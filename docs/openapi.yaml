@@ -112,6 +112,12 @@ paths:
           schema:
             type: string
             enum: [harmonic, rbf, PROPOSAL_HARMONIC, PROPOSAL_RBF]
+        - name: partition.interface
+          in: query
+          description: Interfaces from the harmonic fields (CLI --interface); staircase (default) or level_set.
+          schema:
+            type: string
+            enum: [staircase, level_set, INTERFACE_STAIRCASE, INTERFACE_LEVEL_SET]
         - name: partition.thin_walls
           in: query
           description: The partition's thickness step, growing each part to the minimum thickness under its paint (CLI --thin-walls on|off; default true).
@@ -728,6 +734,9 @@ components:
               type: integer
             thin_walls:
               type: boolean
+            interface:
+              type: string
+              enum: [INTERFACE_UNSPECIFIED, INTERFACE_STAIRCASE, INTERFACE_LEVEL_SET]
         smoothing:
           type: object
           properties:

@@ -74,7 +74,7 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   auto r = submit(c, mesh,
                   "discretize.target_tets=3000&seed=5&client_label=rest-e2e&smoothing.method=fairing"
                   "&extraction.max_splits=4&discretize.radius_edge_ratio=2.5&partition.thin_walls=false"
-                  "&extraction.flips=false&extraction.trim=true");
+                  "&extraction.flips=false&extraction.trim=true&partition.interface=staircase");
   ASSERT_TRUE(r);
   ASSERT_EQ(r->status, 202) << r->body;
   const json job = body_json(r);
@@ -88,6 +88,7 @@ TEST(RestE2E, SubmitWatchFetchAcrossBothFaces) {
   EXPECT_EQ(job["options"]["partition"]["thin_walls"], false);
   EXPECT_EQ(job["options"]["extraction"]["flips"], false);
   EXPECT_EQ(job["options"]["extraction"]["trim"], true);
+  EXPECT_EQ(job["options"]["partition"]["interface"], "INTERFACE_STAIRCASE");
   EXPECT_EQ(job.value("client_label", ""), "rest-e2e");
 
   // Events until the final state: states in life-cycle order, progress within [0, 1].

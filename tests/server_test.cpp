@@ -78,6 +78,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(d->options.discretize.radius_edge_ratio, def.discretize.radius_edge_ratio);
   EXPECT_EQ(d->options.seed, def.seed);
   EXPECT_EQ(d->options.partition.method, def.partition.method);
+  EXPECT_EQ(d->options.partition.interface, def.partition.interface);
   EXPECT_EQ(d->part_format, MeshFormat::kStl);
   EXPECT_EQ(d->options.smoothing, def.smoothing);
   EXPECT_EQ(d->options.smooth.method, def.smooth.method);
@@ -95,6 +96,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   o.mutable_discretize()->set_radius_edge_ratio(2.5);
   o.mutable_partition()->set_proposal(v1::PROPOSAL_RBF);
   o.mutable_partition()->set_rbf_max_points(99);
+  o.mutable_partition()->set_interface(v1::INTERFACE_LEVEL_SET);
   o.set_seed(42);
   o.set_verify(false);
   o.set_part_format(v1::PART_FORMAT_3MF);
@@ -115,6 +117,7 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
   EXPECT_EQ(c->options.discretize.radius_edge_ratio, 2.5);
   EXPECT_EQ(c->options.partition.method, ProposalMethod::kRbf);
   EXPECT_EQ(c->options.partition.rbf_max_control_points, 99u);
+  EXPECT_EQ(c->options.partition.interface, InterfaceMethod::kLevelSet);
   EXPECT_EQ(c->options.seed, 42u);
   EXPECT_FALSE(c->options.verify);
   EXPECT_EQ(c->part_format, MeshFormat::k3mf);
@@ -173,6 +176,15 @@ TEST(Convert, OptionsMirrorTheCliAndUnsetMeansCoreDefault) {
     ASSERT_FALSE(me.ok()) << edge;
     EXPECT_NE(me.error().message.find("extraction.min_edge_mm"), std::string::npos) << me.error().message;
   }
+}
+
+TEST(Convert, UnknownEnumValuesAreInvalidArgumentNamingTheField) {
+  v1::SegmentOptions o;
+  o.mutable_partition()->set_interface(static_cast<v1::InterfaceMethod>(7));
+  auto e = to_core(o);
+  ASSERT_FALSE(e.ok());
+  EXPECT_EQ(to_grpc_status(e.error()).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(e.error().message.find("partition.interface 7"), std::string::npos) << e.error().message;
 }
 
 TEST(Convert, RadiusEdgeRatioOutOfRangeIsInvalidArgumentNamingTheField) {

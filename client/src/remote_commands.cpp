@@ -38,8 +38,8 @@ struct Connection {
 };
 
 struct SubmitArgs {
-  std::string input, outdir, format = "stl", proposal = "harmonic", smoothing = "de", extraction = "on",
-              thin_walls = "on", flips = "on", trim = "on", label, key;
+  std::string input, outdir, format = "stl", proposal = "harmonic", interface = "staircase", smoothing = "de",
+              extraction = "on", thin_walls = "on", flips = "on", trim = "on", label, key;
   uint64_t target_tets = 0, seed = 0;
   double max_edge = 0, radius_edge_ratio = 0, min_thickness = 0, clearance = 0, min_edge = 0;
   uint32_t rbf_max_points = 0, max_labels = 0, max_splits = 0;
@@ -50,7 +50,7 @@ struct SubmitArgs {
               *rbf_opt = nullptr, *seed_opt = nullptr, *max_labels_opt = nullptr,
               *smoothing_opt = nullptr, *min_thickness_opt = nullptr, *extraction_opt = nullptr,
               *max_splits_opt = nullptr, *clearance_opt = nullptr, *thin_walls_opt = nullptr,
-              *min_edge_opt = nullptr, *flips_opt = nullptr, *trim_opt = nullptr;
+              *min_edge_opt = nullptr, *flips_opt = nullptr, *trim_opt = nullptr, *interface_opt = nullptr;
 };
 
 struct JobsArgs {
@@ -328,6 +328,8 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
     else if (a.proposal == "rbf") o.mutable_partition()->set_proposal(v1::PROPOSAL_RBF);
     else return fail_msg("INVALID_OPTION: --proposal must be harmonic or rbf, got '" + a.proposal + "'", 2);
   }
+  if (a.interface_opt->count())
+    o.mutable_partition()->set_interface(a.interface == "level-set" ? v1::INTERFACE_LEVEL_SET : v1::INTERFACE_STAIRCASE);
   if (a.rbf_opt->count()) o.mutable_partition()->set_rbf_max_points(a.rbf_max_points);
   if (a.smoothing_opt->count()) {
     if (a.smoothing == "de") o.mutable_smoothing()->set_method(v1::SMOOTHING_DE);
@@ -562,6 +564,10 @@ void RemoteCommands::add_to(CLI::App& app) {
       ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
   sa.proposal_opt = sub->add_option("--proposal", sa.proposal,
                                     "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)");
+  sa.interface_opt = sub->add_option("--interface", sa.interface,
+                                     "Interfaces from the harmonic fields, as `segment --interface`: staircase or "
+                                     "level-set (server default: staircase)")
+                         ->check(CLI::IsMember({"staircase", "level-set"}));
   sa.rbf_opt = sub->add_option("--rbf-max-points", sa.rbf_max_points,
                                "Cap on RBF boundary control points per region (rbf proposal)");
   sa.smoothing_opt = sub->add_option("--smoothing", sa.smoothing,

@@ -67,6 +67,13 @@ Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
       o.partition.rbf_max_control_points = p.rbf_max_points();
     }
     if (p.has_thin_walls()) set_thin_walls(o, p.thin_walls());
+    switch (p.interface()) {
+      case v1::INTERFACE_UNSPECIFIED: break;
+      case v1::INTERFACE_STAIRCASE: o.partition.interface = InterfaceMethod::kStaircase; break;
+      case v1::INTERFACE_LEVEL_SET: o.partition.interface = InterfaceMethod::kLevelSet; break;
+      default:
+        return service_error(invalid("partition.interface " + std::to_string(p.interface()) + " is unknown"));
+    }
   }
   if (in.has_smoothing()) {
     const auto& sm = in.smoothing();

@@ -1,9 +1,11 @@
 // Trimming a locked part to the hull of its painting (extract/trim.cpp,
 // docs/method-extraction.md "Trimming a part to the hull of its patch"): a
 // DIP switch's slider in miniature, whose region bulges under the body past
-// its painted floor, is freed by the trim and by nothing else.
+// its painted floor, is freed by the trim and by nothing else; and the
+// needles its exact cuts leave on the walls it slides on are collapsed away.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -139,6 +141,83 @@ TEST(ExtractTrimTest, SliderBulgingUnderTheBodyVerifiesOnlyWithTheTrim) {
   }
   // No sampled sweep: the slider slides on the window's walls, which the
   // triangle-pair test counts as touching (as for the peg of sliding_test.cpp).
+  expect_plan_holds(c.parts, plan, 0);
+}
+
+// The slider with its interior vertices up to 0.8 µm off the grid's planes
+// x = const: the trim's walls x = 3 and x = 5 (through the floor's outer
+// corners) cross the tets just beside them, and the exact cuts leave cut
+// points that close to the vertices, on faces the slider slides on (d lies
+// in them: clearance 0, below min_clearance, so the plan's rule refuses any
+// change of them). The collapse moves such a point within its wall, which
+// changes no normal there and is not asked about: the DIP switch's trims left
+// 1,084 part faces below 1° and 194 part edges below 1 µm while it was.
+// (Only x moves: moving y too puts the later walls' cut points within the
+// cut's plane tolerance of the earlier walls, not exactly on them, and the
+// slider no longer slides exactly; left, see docs/method.md.)
+Case slider_off_the_grid() {
+  Case c = slider_with_bulge();
+  std::vector<char> outer(c.tets.positions.size(), 0);
+  for (const BoundaryFace& bf : c.tets.boundary)
+    for (int k = 0; k < 3; ++k) outer[c.tets.tets[bf.tet][kTetFace[bf.local][k]]] = 1;
+  for (size_t v = 0; v < outer.size(); ++v)
+    if (!outer[v])
+      c.tets.positions[v][0] += 4e-4 * static_cast<double>(int(v * 7 % 5) - 2);
+  test::finish(c);
+  return c;
+}
+
+// Part edges below 1 µm and part faces with an angle below 1°, over every part.
+std::pair<size_t, size_t> needles(const PartSet& set) {
+  size_t short_edges = 0, small_angles = 0;
+  for (const Part& p : set.parts)
+    for (const auto& t : p.mesh.triangles) {
+      double smallest = 180;
+      for (int k = 0; k < 3; ++k) {
+        const Vec3& x = p.mesh.positions[t[k]];
+        const Vec3 u = sub(p.mesh.positions[t[(k + 1) % 3]], x), w = sub(p.mesh.positions[t[(k + 2) % 3]], x);
+        short_edges += norm(u) < 1e-3;
+        smallest = std::min(smallest, std::atan2(norm(cross(u, w)), dot(u, w)) * 180 / 3.14159265358979323846);
+      }
+      small_angles += smallest < 1;
+    }
+  return {short_edges, small_angles};
+}
+
+TEST(ExtractTrimTest, NeedlesOfTheCutsOnTheSlidingWallsAreCollapsed) {
+  Case c = slider_off_the_grid();
+  for (size_t t = 0; t < c.tets.num_tets(); ++t) ASSERT_GT(tet_volume(c.tets, t), 0);
+  ExtractOptions trim = no_splits(true);
+  trim.trim_max_tets = trim.trim_budget = 4;  // the cuts beside the vertices make many small tets
+  trim.carve = trim.peel = trim.straighten = false;  // the trim alone
+  ExtractOptions opt = trim;
+  opt.collapse_min_edge_mm = 0;  // the trim's cuts as they are first
+  opt.collapse_min_edge_rel = opt.collapse_min_angle_deg = 0;
+  {
+    Case cut = c;
+    const ExtractionPlan plan = run(cut, opt);
+    ASSERT_TRUE(plan.verified) << plan.message;
+    ASSERT_EQ(plan.trimmed_parts, 1u);
+    const auto [short_edges, small_angles] = needles(cut.parts);
+    std::printf("[ cuts ] %zu part edges below 1 um, %zu faces below 1 deg\n", short_edges, small_angles);
+    ASSERT_GT(short_edges, 0u) << "the cuts beside the vertices leave edges below 1 µm";
+    ASSERT_GT(small_angles, 0u);
+  }
+  const ExtractionPlan plan = run(c, trim);
+  ASSERT_TRUE(plan.verified) << plan.message;
+  EXPECT_EQ(plan.splits.size(), 0u);
+  EXPECT_EQ(plan.trimmed_parts, 1u);
+  EXPECT_EQ(plan.short_edges_left, 0u);
+  const auto [short_edges, small_angles] = needles(c.parts);
+  std::printf("[ collapsed ] %zu part edges below 1 um, %zu faces below 1 deg\n", short_edges, small_angles);
+  EXPECT_EQ(short_edges, 0u);
+  EXPECT_LE(small_angles, 4u) << "(when the collapse asked the plan about them: 66, and 116 edges below 1 µm)";
+  for (size_t t = 0; t < c.tets.num_tets(); ++t) ASSERT_GT(tet_volume(c.tets, t), 0) << "tet " << t;
+  for (const Part& p : c.parts.parts) {
+    const PartCheck pc = check_part(p);
+    EXPECT_TRUE(pc.ok()) << "part " << p.index << ": " << pc.message;
+  }
+  test::expect_valid(c);
   expect_plan_holds(c.parts, plan, 0);
 }
 

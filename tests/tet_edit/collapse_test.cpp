@@ -99,32 +99,52 @@ TEST(TetEditCollapse, ShortEdgesGoAndEverythingElseStays) {
   EXPECT_NEAR(c.parts.parts[0].volume_mm3 + c.parts.parts[1].volume_mm3, volume0, 1e-9 * volume0);
 }
 
-// A caller that refuses every interface change keeps the interface exactly.
-TEST(TetEditCollapse, TheCallerCanKeepTheInterfaces) {
+// A caller that refuses every interface face it is asked about is not asked
+// about the collapses inside the flat interface x = 3 (the tilted cuts'
+// slivers on it): they change no normal there, and go; every interface face
+// stays in the plane, and the interface's area stays.
+TEST(TetEditCollapse, TheCallerCanKeepTheInterfacePlanes) {
   Case c = sliced_box();
-  auto interface_keys = [](const Case& k) {
+  // The interface faces as (sorted corners, unit normal out of region 0), and their area.
+  auto interface_faces = [](const Case& k, double* area) {
     std::set<std::array<uint32_t, 3>> keys;
+    *area = 0;
     for (const Part& p : k.parts.parts)
       for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
-        if (p.face_neighbor[f] < 0) continue;
+        if (p.face_neighbor[f] < 0 || p.region != 0) continue;
         std::array<uint32_t, 3> g{};
         for (int i = 0; i < 3; ++i) g[i] = p.global_vertex[p.mesh.triangles[f][i]];
+        const auto& t = p.mesh.triangles[f];
+        const Vec3 &a = p.mesh.positions[t[0]], &b = p.mesh.positions[t[1]], &d = p.mesh.positions[t[2]];
+        const Vec3 u{b[0] - a[0], b[1] - a[1], b[2] - a[2]}, v{d[0] - a[0], d[1] - a[1], d[2] - a[2]};
+        const Vec3 n{u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+        *area += 0.5 * norm(n);
+        EXPECT_NEAR(unit(n)[0], 1, 1e-12) << "an interface face out of the plane x = 3";
+        for (int i = 0; i < 3; ++i) EXPECT_EQ(p.mesh.positions[t[i]][0], 3.0);
         std::sort(g.begin(), g.end());
         keys.insert(g);
       }
     return keys;
   };
-  const auto before = interface_keys(c);
+  double area_before = 0, area_after = 0;
+  const auto before = interface_faces(c, &area_before);
+  const size_t short_before = edges_below(c.tets, 2e-3);
   Context ctx;
+  size_t asked = 0;
   auto r = tet_edit::collapse_short_edges(c.tets, c.region, {}, ctx,
-                                          [](uint32_t, uint32_t, const Vec3&) { return false; });
+                                          [&](uint32_t, uint32_t, const Vec3&) { return ++asked, false; });
   ASSERT_TRUE(r.ok()) << r.error().to_string();
-  EXPECT_GT(r->collapsed, 0u);  // the slivers away from the interface still go
+  EXPECT_GT(r->collapsed, 0u);
+  EXPECT_EQ(asked, 0u) << "every interface vertex here moves within x = 3: nothing to ask";
   auto parts = detail::rebuild_parts(c.tets, c.region, c.region_label, ctx);
   ASSERT_TRUE(parts.ok());
   c.parts = std::move(*parts);
   expect_valid(c);
-  EXPECT_EQ(interface_keys(c), before);
+  const auto after = interface_faces(c, &area_after);
+  EXPECT_NE(after, before) << "the slivers inside the interface go";
+  EXPECT_LT(after.size(), before.size());
+  EXPECT_NEAR(area_after, area_before, 1e-9 * area_before);
+  EXPECT_LT(edges_below(c.tets, 2e-3), short_before);
 }
 
 // The least distance of a tet's corner from its opposite face's plane, over its longest edge.

@@ -245,42 +245,87 @@ bool Collapser::links_stay(uint32_t a, uint32_t b) const {
   return true;
 }
 
+namespace {
+
+// A tet face through one vertex, for pairing with the face across.
+struct SideFace {
+  Key k;
+  uint32_t region;
+  Vec3 n;  // 2 · area · n_out
+  bool moved;
+  bool operator<(const SideFace& o) const { return k < o.k; }
+};
+
+// An interface face as its inside region sees it: n_out unit.
+struct InterfaceFace {
+  uint32_t inside, outside;
+  Vec3 n;
+  bool moved;
+};
+
+// The tet faces given (each listed from both sides), paired by corners:
+// those between two regions, once each.
+std::vector<InterfaceFace> interface_faces(std::vector<SideFace>& faces) {
+  std::stable_sort(faces.begin(), faces.end());
+  std::vector<InterfaceFace> out;
+  for (size_t i = 0; i + 1 < faces.size(); ++i) {
+    const SideFace &f = faces[i], &g = faces[i + 1];
+    if (f.k != g.k || f.region == g.region) continue;
+    Vec3 n = f.n;
+    if (!normalize(n)) n = {0, 0, 0};  // a flat face: no plane, asked about if moved
+    out.push_back({f.region, g.region, n, f.moved || g.moved});
+  }
+  return out;
+}
+
+// Whether an interface face's plane (its unit normal, out of its region) is
+// one an interface face between the same regions had: a collapse within a
+// flat interface (a trim's cut, stage 4's planes) changes no normal there.
+// 1e-9 rad holds the rounding of the cut points on a face of 1 µm.
+bool known_plane(const InterfaceFace& f, const std::vector<InterfaceFace>& before) {
+  if (dot(f.n, f.n) == 0) return false;
+  for (const InterfaceFace& g : before) {
+    const bool same = g.inside == f.inside && g.outside == f.outside;
+    if (!same && !(g.inside == f.outside && g.outside == f.inside)) continue;
+    if ((same ? dot(f.n, g.n) > 0 : dot(f.n, g.n) < 0) && norm(cross(f.n, g.n)) <= 1e-9) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
 // The faces at b after the collapse that a tet with a new corner has, paired
-// with the tet across: those between two regions go to the caller's check.
+// with the tet across: those between two regions go to the caller's check,
+// unless their plane is one of the interface faces at a before (the
+// collapse changes no clearance there: the caller may refuse the faces of a
+// cut along a plane that slides, d in it, which its clearance rule does not
+// know).
 bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
   if (!interface_ok_) return true;
-  struct Face {
-    Key k;
-    uint32_t region;
-    Vec3 n;  // 2 · area · n_out
-    bool moved;
-    bool operator<(const Face& o) const { return k < o.k; }
-  };
-  std::vector<Face> faces;
-  auto add = [&](const std::array<uint32_t, 4>& tt, uint32_t region, bool moved) {
+  auto add = [&](std::vector<SideFace>& faces, const std::array<uint32_t, 4>& tt, uint32_t region,
+                 uint32_t w, bool moved) {
     for (int f = 0; f < 4; ++f) {
       const uint32_t x = tt[kTetFace[f][0]], y = tt[kTetFace[f][1]], z = tt[kTetFace[f][2]];
-      if (x != b && y != b && z != b) continue;
+      if (x != w && y != w && z != w) continue;
       const Vec3& p = m_.positions[x];
-      faces.push_back({key(x, y, z), region,
-                       cross(sub(m_.positions[y], p), sub(m_.positions[z], p)), moved});
+      faces.push_back({key(x, y, z), region, cross(sub(m_.positions[y], p), sub(m_.positions[z], p)), moved});
     }
   };
+  std::vector<SideFace> after, before;
   for (uint32_t t : star_[b])
-    if (!has(m_.tets[t], a)) add(m_.tets[t], region_[t], false);
+    if (!has(m_.tets[t], a)) add(after, m_.tets[t], region_[t], b, false);
   for (uint32_t t : star_[a]) {
+    add(before, m_.tets[t], region_[t], a, false);
     std::array<uint32_t, 4> tt = m_.tets[t];
     if (has(tt, b)) continue;
     for (uint32_t& w : tt)
       if (w == a) w = b;
-    add(tt, region_[t], true);
+    add(after, tt, region_[t], b, true);
   }
-  std::stable_sort(faces.begin(), faces.end());
-  for (size_t i = 0; i + 1 < faces.size(); ++i) {
-    const Face &f = faces[i], &g = faces[i + 1];
-    if (f.k != g.k || f.region == g.region || !(f.moved || g.moved)) continue;
-    Vec3 n = f.n;
-    if (!normalize(n) || !interface_ok_(f.region, g.region, n)) return false;
+  const std::vector<InterfaceFace> old = interface_faces(before);
+  for (const InterfaceFace& f : interface_faces(after)) {
+    if (!f.moved || known_plane(f, old)) continue;
+    if (dot(f.n, f.n) == 0 || !interface_ok_(f.inside, f.outside, f.n)) return false;
   }
   return true;
 }

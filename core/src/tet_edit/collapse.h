@@ -19,7 +19,12 @@
 //     (collapse_planes.cpp). The outer faces keep their input triangle and
 //     label, and their planes;
 //   - every tet left is positive (exact orientation predicate);
-//   - the caller accepts every interface face it changes (InterfaceFaceCheck).
+//   - the caller accepts every interface face it changes (InterfaceFaceCheck),
+//     except a face whose plane is that of an interface face between the same
+//     regions at a before (within 1e-9 rad): a collapse inside a flat
+//     interface changes no normal there. (A trim's cut along a wall a part
+//     slides on, d in it, has clearance 0, which the plan's rule -d·n_out >= ε
+//     refused: the DIP switch's trims kept 1,084 faces below 1° that way.)
 // Part faces (outer, interface) whose corners are collinear once rounded to
 // float32 -- a corner within a float step of the others' line, such as a
 // TetGen Steiner point that double keeps just off an input edge -- are

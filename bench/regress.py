@@ -15,7 +15,10 @@ row regresses against its recorded run:
   - more splits than recorded;
   - wall thickness below 99 % of samples and lower than recorded by more than 0.2 points;
   - the delivered files fail their read-back check;
-  - delivered tets outside the asked size ±25 % when the recorded run was inside.
+  - delivered tets outside the asked size ±25 % when the recorded run was inside;
+  - delivered part faces with an angle below 1° (delivery.small_angle_faces / delivery.faces) above
+    0.1 % and above the recorded fraction by a clear margin (× 1.25 plus 0.02 points);
+  - more delivered part edges below 1 µm (delivery.short_edges) than recorded (any, where it had none).
 Exit status 2 on a usage error or a run that fails.
 """
 import argparse
@@ -30,6 +33,9 @@ ROOT = os.path.dirname(BENCH)
 DEFAULT_ROWS = ["cad-crystal-300k", "cad-dip20socket-300k", "cad-lqfp48-300k",
                 "cad-dipswitch-300k", "fixture-sphere-cap-300k"]
 RADIUS_EDGE = "2.0"  # bench/run.sh's RADIUS_EDGE
+SMALL_ANGLE_GOAL = 0.001   # issue 21 item 4: at most 0.1 % of part faces below 1°
+SMALL_ANGLE_MARGIN = 1.25  # a regression is above the recorded fraction × this ...
+SMALL_ANGLE_SLACK = 0.0002  # ... plus this (0.02 points)
 
 
 def plan_rows(plan_path):
@@ -72,7 +78,16 @@ def regressions(old, new, target):
     inside = lambda n: 0.75 * target <= n <= 1.25 * target
     if inside(old["tets"]) and not inside(new["tets"]):
         out.append("tets %d outside the asked %d ±25 %%" % (new["tets"], target))
+    small_old, small_new = small_angle_fraction(old), small_angle_fraction(new)
+    if small_new > SMALL_ANGLE_GOAL and small_new > SMALL_ANGLE_MARGIN * small_old + SMALL_ANGLE_SLACK:
+        out.append("faces below 1° %.3f %% > %.3f %%" % (100 * small_new, 100 * small_old))
+    if new["short_edges"] > old["short_edges"]:
+        out.append("edges below 1 µm %d > %d" % (new["short_edges"], old["short_edges"]))
     return out
+
+
+def small_angle_fraction(fig):
+    return fig["small_angle"] / fig["faces"] if fig["faces"] else 0.0
 
 
 def run_row(evaluate, name, row, scratch, flags):
@@ -118,8 +133,8 @@ def main():
     scratch = args.keep or tempfile.mkdtemp(prefix="volseg-regress-")
     os.makedirs(scratch, exist_ok=True)
     failed, broken = 0, 0
-    print("%-24s %-9s %-7s %-17s %-15s %-11s %s" % ("row", "verified", "splits", "tets", "thickness",
-                                                   "extract s", "verdict"))
+    print("%-24s %-9s %-7s %-17s %-15s %-11s %-13s %-9s %s" % (
+        "row", "verified", "splits", "tets", "thickness", "extract s", "<1° %", "<1 µm", "verdict"))
     for name in names:
         recorded = os.path.join(args.results, "runs", name + ".json")
         if not os.path.exists(recorded):
@@ -135,11 +150,13 @@ def main():
         new = figures(run)
         bad = regressions(old, new, plan[name]["target"])
         failed += bool(bad)
-        print("%-24s %-9s %-7s %-17s %-15s %-11s %s" % (
+        print("%-24s %-9s %-7s %-17s %-15s %-11s %-13s %-9s %s" % (
             name, "%s>%s" % ("y" if old["verified"] else "n", "y" if new["verified"] else "n"),
             "%d>%d" % (old["splits"], new["splits"]), "%d>%d" % (old["tets"], new["tets"]),
             "%.2f>%.2f" % (100 * old["thickness"], 100 * new["thickness"]),
             "%.1f>%.1f" % (old["extract_cpu"], new["extract_cpu"]),
+            "%.3f>%.3f" % (100 * small_angle_fraction(old), 100 * small_angle_fraction(new)),
+            "%d>%d" % (old["short_edges"], new["short_edges"]),
             "; ".join(bad) if bad else "ok"))
         sys.stdout.flush()
     if broken:

@@ -15,6 +15,7 @@
 #include "detail/rebuild_parts.h"
 #include "extract/carve_cone.h"
 #include "extract/collision.h"
+#include "extract/internal.h"
 #include "extract/surround_graph.h"
 #include "plan_check.h"
 #include "stage4_cases.h"
@@ -79,6 +80,64 @@ TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
   EXPECT_FALSE(split_plan.splits.empty()) << "without peeling and trimming only a split helps";
 }
 
+// Every field of two part sets, exactly.
+void expect_same_parts(const PartSet& a, const PartSet& b) {
+  EXPECT_EQ(a.positions, b.positions);
+  ASSERT_EQ(a.parts.size(), b.parts.size());
+  for (size_t i = 0; i < a.parts.size(); ++i) {
+    const Part &p = a.parts[i], &q = b.parts[i];
+    EXPECT_EQ(p.index, q.index);
+    EXPECT_EQ(p.region, q.region);
+    EXPECT_EQ(p.label, q.label);
+    EXPECT_EQ(p.mesh.positions, q.mesh.positions);
+    EXPECT_EQ(p.mesh.triangles, q.mesh.triangles);
+    EXPECT_EQ(p.mesh.face_labels, q.mesh.face_labels);
+    EXPECT_EQ(p.global_vertex, q.global_vertex);
+    EXPECT_EQ(p.face_neighbor, q.face_neighbor);
+    EXPECT_EQ(p.face_input, q.face_input);
+    EXPECT_EQ(p.face_tet, q.face_tet);
+    EXPECT_EQ(p.volume_mm3, q.volume_mm3);
+    EXPECT_EQ(p.outer_area_mm2, q.outer_area_mm2);
+    EXPECT_EQ(p.interface_area_mm2, q.interface_area_mm2);
+  }
+  ASSERT_EQ(a.interfaces.size(), b.interfaces.size());
+  for (size_t i = 0; i < a.interfaces.size(); ++i) {
+    EXPECT_EQ(a.interfaces[i].a, b.interfaces[i].a);
+    EXPECT_EQ(a.interfaces[i].b, b.interfaces[i].b);
+    EXPECT_EQ(a.interfaces[i].triangles, b.interfaces[i].triangles);
+    EXPECT_EQ(a.interfaces[i].area_mm2, b.interfaces[i].area_mm2);
+  }
+}
+
+// A peel that the loop does not keep is undone by putting back the region of
+// every tet and the parts peel_part hands back (PeelResult::previous): those
+// are the parts a rebuild of the restored partition gives, field by field
+// (the loop used to rebuild them, a pass over the whole mesh).
+TEST(ExtractTest, AnUndonePeelGetsBackThePartsARebuildGives) {
+  auto rule = [](const Vec3& p) {
+    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+              k = static_cast<int>(std::floor(p[2]));
+    if (k >= 3) return 1u;
+    if (j == 2 && ((i == 3 && k >= 1) || (i == 2 && k == 1))) return 1u;  // column and foot
+    return 0u;
+  };
+  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  ASSERT_EQ(c.parts.parts.size(), 2u);
+  const PartSet before = c.parts;
+  const std::vector<uint32_t> saved_region = c.region;
+  const std::vector<char> in_r{1, 0};  // part 1 peels against part 0
+  Context ctx;
+  auto peeled = extract::peel_part(c.tets, c.region, c.region_label, c.parts, 1, in_r, {0, 0, 1}, {}, ctx);
+  ASSERT_TRUE(peeled.ok()) << peeled.error().to_string();
+  ASSERT_TRUE(peeled->rebuilt) << "the hook's tets move across the interface";
+  EXPECT_GT(peeled->moved, 0u);
+  EXPECT_NE(c.region, saved_region);
+  expect_same_parts(peeled->previous, before);
+  c.region = saved_region;
+  auto rebuilt = detail::rebuild_parts(c.tets, c.region, c.region_label, ctx);
+  ASSERT_TRUE(rebuilt.ok()) << rebuilt.error().to_string();
+  expect_same_parts(peeled->previous, *rebuilt);
+}
 
 }  // namespace
 }  // namespace volseg

@@ -9,6 +9,7 @@
 #include <optional>
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include "detail/rebuild_parts.h"
 #include "extract/surround_graph.h"
@@ -37,6 +38,19 @@ struct Round {
     return out;
   }
 };
+
+// A copy of the mesh and its regions, the arrays side by side (the
+// collapse's undo: at 1M tets some 60 MB, a serial copy of which was 3 % of
+// a run's stage 4).
+void copy_meshes(const TetMesh& from, const std::vector<uint32_t>& from_region, TetMesh& to,
+                 std::vector<uint32_t>& to_region) {
+  static_assert(sizeof(TetMesh) == 5 * sizeof(std::vector<Vec3>), "copy_meshes copies every array of TetMesh");
+  tbb::parallel_invoke([&] { to.tets = from.tets, to.positions = from.positions; },
+                       [&] {
+                         to.neighbors = from.neighbors, to.tet_labels = from.tet_labels;
+                         to.boundary = from.boundary, to_region = from_region;
+                       });
+}
 
 class ExtractionLoop {
  public:
@@ -287,12 +301,8 @@ Result<int64_t> ExtractionLoop::peel(const Round& r) {
       return int64_t{p};
     }
     peel_failed_at_[p] = version_;
-    tet_region_ = saved;  // no use: the partition goes back as it was
-    if (peeled->rebuilt) {
-      auto back = detail::rebuild_parts(tets_, tet_region_, region_label_, ctx_);
-      if (!back.ok()) return back.error();
-      set_ = std::move(*back);
-    }
+    tet_region_ = saved;  // no use: the partition goes back as it was, and its parts
+    if (peeled->rebuilt) set_ = std::move(peeled->previous);
   }
   return int64_t{-1};
 }
@@ -503,8 +513,9 @@ Status ExtractionLoop::collapse(bool short_edges_only) {
   co.min_angle_deg = short_edges_only ? 0 : opt_.collapse_min_angle_deg;
   co.flips = opt_.collapse_flips;
   if (!(co.min_edge_mm > 0) && !(co.min_edge_rel > 0) && !(co.min_angle_deg > 0)) return {};
-  TetMesh saved = tets_;
-  std::vector<uint32_t> saved_region = tet_region_;
+  TetMesh saved;
+  std::vector<uint32_t> saved_region;
+  copy_meshes(tets_, tet_region_, saved, saved_region);
   auto restore = [&](const std::string& why) {
     tets_ = std::move(saved);
     tet_region_ = std::move(saved_region);

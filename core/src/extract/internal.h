@@ -221,6 +221,7 @@ struct PeelResult {
   size_t blocking_left = 0;  // blocking faces after the last move
   bool rejected = false;  // the final check found a broken part (the caller restores)
   bool rebuilt = false;   // `set` was replaced by the peeled partition's parts
+  PartSet previous;       // when rebuilt: the parts before (the caller's undo)
 };
 
 // Peeling (peel.cpp): interior tets move across the faces that block d.

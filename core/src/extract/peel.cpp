@@ -453,19 +453,18 @@ Result<PeelResult> peel_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
   touched.erase(std::unique(touched.begin(), touched.end()), touched.end());
   auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);
   if (!fresh.ok()) return fresh.error();
-  bool ok = fresh->parts.size() == set.parts.size();
-  VerifyOptions vo;
-  vo.self_intersections = false;
-  for (const Part& q : fresh->parts) {
-    if (!ok) break;
-    if (!std::binary_search(touched.begin(), touched.end(), q.region)) continue;
-    ok = valid_solid(check_part(q, vo));
-  }
+  // The touched parts are checked side by side (first_invalid_part).
+  std::vector<uint32_t> to_check;
+  for (const Part& q : fresh->parts)
+    if (std::binary_search(touched.begin(), touched.end(), q.region)) to_check.push_back(q.index);
+  const bool ok = fresh->parts.size() == set.parts.size() &&
+                  first_invalid_part(*fresh, to_check, false) < 0;
   if (!ok) {
     out.moved = 0;
     out.rejected = true;
     return out;  // the caller restores the partition
   }
+  out.previous = std::move(set);
   set = std::move(*fresh);
   out.rebuilt = true;
   return out;

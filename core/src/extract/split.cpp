@@ -385,10 +385,12 @@ Result<Evaluation> TrialMesh::evaluate(const Plane& plane, Context& trial_ctx) c
   std::vector<uint32_t> labels(pcs.pieces.size(), 0);
   auto solids = detail::rebuild_parts(tm, piece_region, labels, trial_ctx);
   if (!solids.ok()) return solids.error();
+  // Side by side; the first piece that is not a valid solid, in order, says why.
   VerifyOptions vo;
   vo.self_intersections = false;
-  for (const Part& q : solids->parts) {
-    const PartCheck pc = check_part(q, vo);
+  std::vector<PartCheck> checks(solids->parts.size());
+  tbb::parallel_for(size_t{0}, checks.size(), [&](size_t i) { checks[i] = check_part(solids->parts[i], vo); });
+  for (const PartCheck& pc : checks) {
     if (!valid_solid(pc)) {
       ev.pinched = true;
       ev.reason = "a piece is not a valid solid (" + pc.message + ")";

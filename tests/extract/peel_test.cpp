@@ -34,19 +34,21 @@ using test::TetGrid;
 using test::expect_plan_holds;
 using test::sampled_sweep_collision;
 
+// The regions of the hook case below, by cube centre.
+uint32_t hook_rule(const Vec3& p) {
+  const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+            k = static_cast<int>(std::floor(p[2]));
+  if (k >= 3) return 1u;
+  if (j == 2 && ((i == 3 && k >= 1) || (i == 2 && k == 1))) return 1u;  // column and foot
+  return 0u;
+}
+
 // Two halves of a box, and a hook: the upper part reaches down through the
 // lower one (a column) and under one of its cubes (a foot), so neither can
 // leave in one piece. The hook is interior (no outer face): moving its tets
 // across the interface frees the parts without a split.
 TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
-  auto rule = [](const Vec3& p) {
-    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
-              k = static_cast<int>(std::floor(p[2]));
-    if (k >= 3) return 1u;
-    if (j == 2 && ((i == 3 && k >= 1) || (i == 2 && k == 1))) return 1u;  // column and foot
-    return 0u;
-  };
-  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, hook_rule, {0, 1});
   ASSERT_EQ(c.parts.parts.size(), 2u);
   for (Vec3 d : {Vec3{0, 0, 1}, Vec3{0.3, 0.2, 1}})
     EXPECT_FALSE(check_extractable(c.parts, 1, d, {0}).ok()) << "the foot is under a cube of part 0";
@@ -68,14 +70,14 @@ TEST(ExtractTest, PeelingRemovesAnInteriorHook) {
   // The trim (extract/trim.cpp), later in the chain, frees it too: the foot
   // lies beyond the hull of part 1's painting.
   no_peel.trim = true;
-  Case e = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  Case e = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, hook_rule, {0, 1});
   ExtractionPlan trim_plan = run(e, no_peel);
   EXPECT_TRUE(trim_plan.verified) << trim_plan.message;
   EXPECT_TRUE(trim_plan.splits.empty());
   EXPECT_EQ(trim_plan.trimmed_parts, 1u);
   no_peel.trim = false;
   no_peel.split_retries = 0;  // the search's first retry would turn the trim on
-  Case d = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  Case d = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, hook_rule, {0, 1});
   ExtractionPlan split_plan = run(d, no_peel);
   EXPECT_FALSE(split_plan.splits.empty()) << "without peeling and trimming only a split helps";
 }
@@ -114,14 +116,7 @@ void expect_same_parts(const PartSet& a, const PartSet& b) {
 // are the parts a rebuild of the restored partition gives, field by field
 // (the loop used to rebuild them, a pass over the whole mesh).
 TEST(ExtractTest, AnUndonePeelGetsBackThePartsARebuildGives) {
-  auto rule = [](const Vec3& p) {
-    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
-              k = static_cast<int>(std::floor(p[2]));
-    if (k >= 3) return 1u;
-    if (j == 2 && ((i == 3 && k >= 1) || (i == 2 && k == 1))) return 1u;  // column and foot
-    return 0u;
-  };
-  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, rule, {0, 1});
+  Case c = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, hook_rule, {0, 1});
   ASSERT_EQ(c.parts.parts.size(), 2u);
   const PartSet before = c.parts;
   const std::vector<uint32_t> saved_region = c.region;

@@ -17,6 +17,7 @@
 #include <tbb/parallel_reduce.h>
 
 #include "detail/first_where.h"
+#include "detail/huge_pages.h"
 #include "detail/tetgen_runner.h"
 #include "tet_edit/multilabel_split.h"
 #include "tetrahedralize/tetgen_attempts.h"
@@ -178,11 +179,12 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   TetMesh mesh;
   // Room for the tets and vertices later stages add (the multi-label split,
   // stage 4's carvings and cuts), so that their growth does not copy the
-  // arrays; reserving only takes address space until it is used.
-  mesh.positions.reserve(nv + nv / 4);
-  mesh.tets.reserve(nt + nt / 4);
-  mesh.neighbors.reserve(nt + nt / 4);
-  mesh.tet_labels.reserve(nt + nt / 4);
+  // arrays; reserving only takes address space until it is used. Huge pages
+  // (huge_pages.h): filling these arrays is otherwise mostly page faults.
+  detail::reserve_huge(mesh.positions, nv + nv / 4);
+  detail::reserve_huge(mesh.tets, nt + nt / 4);
+  detail::reserve_huge(mesh.neighbors, nt + nt / 4);
+  detail::reserve_huge(mesh.tet_labels, nt + nt / 4);
   mesh.positions.resize(nv);
   for (size_t v = 0; v < nv; ++v)
     mesh.positions[v] = {raw.points[3 * v], raw.points[3 * v + 1], raw.points[3 * v + 2]};

@@ -1,5 +1,6 @@
 // The only file that includes tetgen.h. See tetgen_runner.h.
 #include "detail/tetgen_runner.h"
+#include "detail/huge_pages.h"
 
 #include <tetgen.h>
 
@@ -230,6 +231,7 @@ struct Segment {
 std::vector<Segment> size_output(const WireHeader& h, TetgenOutput& out) {
   std::vector<Segment> seg;
   auto add = [&seg](auto& vec, size_t n) {
+    reserve_huge(vec, n);  // tens of MB at 1M tets, written once by read(2)
     vec.resize(n);
     if (n) seg.push_back({reinterpret_cast<char*>(vec.data()), n * sizeof(vec[0])});
   };

@@ -1,29 +1,82 @@
 #include "tet_edit/edge_bisection.h"
 
 #include <algorithm>
+#include <span>
+
+#include "detail/huge_pages.h"
 
 namespace volseg::tet_edit {
 
+void EdgeSplitter::TetsAround::build(const std::vector<std::array<uint32_t, 4>>& tets, size_t num_vertices) {
+  size_.assign(num_vertices, 0);
+  for (const auto& t : tets)
+    for (uint32_t v : t) ++size_[v];
+  // Room for a few splits at each vertex before its list moves.
+  room_.resize(num_vertices);
+  begin_.resize(num_vertices);
+  size_t total = 0;
+  for (size_t v = 0; v < num_vertices; ++v) {
+    room_[v] = size_[v] + size_[v] / 2 + 4;
+    begin_[v] = total;
+    total += room_[v];
+    size_[v] = 0;
+  }
+  pool_.clear();
+  detail::reserve_huge(pool_, total + total / 4);
+  pool_.resize(total);
+  for (uint32_t t = 0; t < tets.size(); ++t)
+    for (uint32_t v : tets[t]) pool_[begin_[v] + size_[v]++] = t;
+}
+
+uint32_t* EdgeSplitter::TetsAround::grow(uint32_t v, size_t room) {
+  const size_t at = pool_.size();
+  pool_.resize(at + room);
+  std::copy_n(pool_.begin() + static_cast<std::ptrdiff_t>(begin_[v]), size_[v],
+              pool_.begin() + static_cast<std::ptrdiff_t>(at));
+  begin_[v] = at;
+  room_[v] = static_cast<uint32_t>(room);
+  return pool_.data() + at;
+}
+
+void EdgeSplitter::TetsAround::push_back(uint32_t v, uint32_t t) {
+  uint32_t* list = size_[v] < room_[v] ? pool_.data() + begin_[v] : grow(v, 2 * size_t{room_[v]} + 4);
+  list[size_[v]++] = t;
+}
+
+void EdgeSplitter::TetsAround::erase(uint32_t v, uint32_t t) {
+  uint32_t* b = pool_.data() + begin_[v];
+  uint32_t* e = b + size_[v];
+  uint32_t* it = std::lower_bound(b, e, t);
+  std::copy(it + 1, e, it);
+  --size_[v];
+}
+
+void EdgeSplitter::TetsAround::add_vertex(std::span<const uint32_t> first, uint32_t children_from,
+                                          uint32_t children) {
+  const uint32_t v = static_cast<uint32_t>(size_.size());
+  const size_t n = first.size() + children;
+  size_.push_back(0);
+  room_.push_back(0);
+  begin_.push_back(0);
+  uint32_t* list = grow(v, n + n / 2 + 4);
+  std::copy(first.begin(), first.end(), list);
+  for (uint32_t i = 0; i < children; ++i) list[first.size() + i] = children_from + i;
+  size_[v] = static_cast<uint32_t>(n);
+}
+
 EdgeSplitter::EdgeSplitter(TetMesh& m, std::vector<uint32_t>* reg) : m_(m), reg_(reg) {
-  bface_.reserve(m.tets.capacity());
+  detail::reserve_huge(bface_, m.tets.capacity());
   bface_.assign(m.tets.size(), {-1, -1, -1, -1});
   for (size_t i = 0; i < m.boundary.size(); ++i)
     bface_[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
   records_ = m.boundary;
-  std::vector<uint32_t> count(m.positions.size(), 0);
-  for (const auto& t : m.tets)
-    for (uint32_t v : t) ++count[v];
-  around_.resize(m.positions.size());
-  // Room for a few splits at each vertex before its list moves.
-  for (size_t v = 0; v < around_.size(); ++v) around_[v].reserve(count[v] + count[v] / 2 + 4);
-  for (uint32_t t = 0; t < m.tets.size(); ++t)
-    for (uint32_t v : m.tets[t]) around_[v].push_back(t);
+  around_.build(m.tets, m.positions.size());
 }
 
 void EdgeSplitter::tets_of_edge(uint32_t p, uint32_t q, std::vector<uint32_t>& out) const {
   out.clear();
-  if (p >= around_.size()) return;
-  for (uint32_t u : around_[p]) {
+  if (p >= around_.vertices()) return;
+  for (uint32_t u : around_.of(p)) {
     const auto& t = m_.tets[u];
     if (std::find(t.begin(), t.end(), q) != t.end()) out.push_back(u);
   }
@@ -31,7 +84,7 @@ void EdgeSplitter::tets_of_edge(uint32_t p, uint32_t q, std::vector<uint32_t>& o
 
 size_t EdgeSplitter::split(const std::vector<EdgeCut>& list, std::vector<EdgeCut>* done_cuts) {
   TetMesh& m = m_;
-  const size_t nt0 = m.tets.size(), nv0 = around_.size();
+  const size_t nt0 = m.tets.size(), nv0 = around_.vertices();
   // Per round, as one call of split_edges: the tets around each vertex are
   // those of the round's start (around_ is updated at its end); a tet changed
   // by an earlier split of this round matters to edge (p, q) only if it held q.
@@ -51,7 +104,7 @@ size_t EdgeSplitter::split(const std::vector<EdgeCut>& list, std::vector<EdgeCut
   {
     // Room for every child the round can make (one per tet around each p).
     size_t most = nt0;
-    for (const EdgeCut& cut : list) most += cut.p < nv0 ? around_[cut.p].size() : 0;
+    for (const EdgeCut& cut : list) most += cut.p < nv0 ? around_.of(cut.p).size() : 0;
     auto room = [&](auto& v) {
       if (v.capacity() < most) v.reserve(std::max(most, v.capacity() + v.capacity() / 2));
     };
@@ -66,8 +119,9 @@ size_t EdgeSplitter::split(const std::vector<EdgeCut>& list, std::vector<EdgeCut
     if (p == q || p >= nv0 || q >= nv0) continue;
     ring.clear();
     bool busy = false;
-    for (size_t k = 0; k < around_[p].size() && !busy; ++k) {
-      const uint32_t u = around_[p][k];
+    const std::span<const uint32_t> at_p = around_.of(p);
+    for (size_t k = 0; k < at_p.size() && !busy; ++k) {
+      const uint32_t u = at_p[k];
       if (!had(u, q)) continue;
       if (original_of[u] >= 0) busy = true;  // its children hold (p, q) in ways around_ does not know yet
       ring.push_back(u);
@@ -133,18 +187,15 @@ size_t EdgeSplitter::split(const std::vector<EdgeCut>& list, std::vector<EdgeCut
   // The round's end: each ring tet u now holds mid instead of p, its child w
   // holds p, mid and u's other two corners. Children are appended in order,
   // so pushing them keeps every list ascending.
-  around_.resize(m.positions.size());
   for (uint32_t u : rings) original_of[u] = -1;
   for (const Done& d : splits) {
-    std::vector<uint32_t>& at_mid = around_[d.mid];
-    at_mid.assign(rings.begin() + d.ring_begin, rings.begin() + d.ring_begin + d.ring_size);
-    for (size_t i = 0; i < d.ring_size; ++i) at_mid.push_back(d.first_child + static_cast<uint32_t>(i));
-    std::vector<uint32_t>& at_p = around_[d.p];
+    const std::span<const uint32_t> ring_of(rings.data() + d.ring_begin, d.ring_size);
+    around_.add_vertex(ring_of, d.first_child, static_cast<uint32_t>(d.ring_size));  // d.mid, the next vertex
     for (size_t i = 0; i < d.ring_size; ++i) {
-      const uint32_t u = rings[d.ring_begin + i], w = d.first_child + static_cast<uint32_t>(i);
-      at_p.erase(std::lower_bound(at_p.begin(), at_p.end(), u));
+      const uint32_t u = ring_of[i], w = d.first_child + static_cast<uint32_t>(i);
+      around_.erase(d.p, u);
       for (uint32_t x : m.tets[w])
-        if (x != d.mid) around_[x].push_back(w);
+        if (x != d.mid) around_.push_back(x, w);
     }
   }
   changed_ |= !splits.empty();

@@ -7,6 +7,7 @@
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <utility>
 #include <vector>
 
@@ -46,11 +47,30 @@ class EdgeSplitter {
   void finish();
 
  private:
+  // The tets at each vertex, ascending: one list per vertex in one shared
+  // pool (a list that outgrows its room moves to the pool's end), not one
+  // allocation per vertex.
+  class TetsAround {
+   public:
+    void build(const std::vector<std::array<uint32_t, 4>>& tets, size_t num_vertices);
+    size_t vertices() const { return size_.size(); }
+    std::span<const uint32_t> of(uint32_t v) const { return {pool_.data() + begin_[v], size_[v]}; }
+    void push_back(uint32_t v, uint32_t t);
+    void erase(uint32_t v, uint32_t t);  // t must be in v's list
+    void add_vertex(std::span<const uint32_t> first, uint32_t children_from, uint32_t children);
+
+   private:
+    uint32_t* grow(uint32_t v, size_t room);  // moves v's list to room at the pool's end
+    std::vector<uint32_t> pool_;
+    std::vector<size_t> begin_;
+    std::vector<uint32_t> size_, room_;
+  };
+
   TetMesh& m_;
   std::vector<uint32_t>* reg_;
   std::vector<std::array<int32_t, 4>> bface_;  // boundary record per local face
   std::vector<BoundaryFace> records_;
-  std::vector<std::vector<uint32_t>> around_;  // tets at each vertex, ascending
+  TetsAround around_;
   std::vector<int32_t> original_of_;           // per tet: its place in a round's copies of the tets it split, or -1
   bool changed_ = false;
 };

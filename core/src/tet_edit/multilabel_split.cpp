@@ -2,9 +2,11 @@
 
 #include <array>
 #include <cmath>
+#include <optional>
 #include <string>
 #include <utility>
 
+#include "detail/huge_pages.h"
 #include "tet_edit/edge_bisection.h"
 
 namespace volseg::tet_edit {
@@ -13,7 +15,12 @@ Result<MultilabelSplit> split_multilabel(TetMesh& mesh, const std::vector<uint32
                                          int max_rounds) {
   MultilabelSplit result;
   std::vector<std::array<int32_t, 4>> bface;
-  std::vector<std::pair<uint32_t, uint32_t>> edges;
+  detail::reserve_huge(bface, mesh.tets.capacity());
+  std::vector<EdgeCut> edges;
+  // One splitter for all rounds: its tets around each vertex are built once,
+  // not once per round (each round as bisect_edges; finish() writes the
+  // boundary records the next round reads).
+  std::optional<EdgeSplitter> splitter;
   for (int round = 0;; ++round) {
     if (Status c = ctx.check(); !c.ok()) return c.error();
     bface.assign(mesh.tets.size(), {-1, -1, -1, -1});  // input face per local face
@@ -29,7 +36,7 @@ Result<MultilabelSplit> split_multilabel(TetMesh& mesh, const std::vector<uint32
         for (int j = i + 1; j < 4 && !found; ++j) {
           if (bface[t][j] < 0 || face_labels[bface[t][i]] == face_labels[bface[t][j]]) continue;
           if (edges.empty()) first = t;
-          edges.push_back({mesh.tets[t][i], mesh.tets[t][j]});
+          edges.push_back({mesh.tets[t][i], mesh.tets[t][j], 0.5});
           found = true;
         }
       }
@@ -41,7 +48,9 @@ Result<MultilabelSplit> split_multilabel(TetMesh& mesh, const std::vector<uint32
                                                   std::to_string(round) + " split rounds, first: tet " +
                                                   std::to_string(first));
     ++result.rounds;
-    result.edges += bisect_edges(mesh, edges);
+    if (!splitter) splitter.emplace(mesh);
+    result.edges += splitter->split(edges);
+    splitter->finish();
     ctx.progress("split", 1 - std::pow(0.5, round + 1));
   }
   ctx.progress("split", 1);

@@ -12,7 +12,7 @@
 namespace volseg::tet_edit {
 
 struct MultilabelSplit {
-  uint64_t rounds = 0;  // calls of bisect_edges
+  uint64_t rounds = 0;  // rounds of bisections (each as one bisect_edges call)
   uint64_t edges = 0;   // edges bisected
 };
 

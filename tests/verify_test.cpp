@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <set>
 
 #include "grid_scene.h"
@@ -362,6 +363,40 @@ TEST(VerifyTest, MovedInterfaceVerticesPassUntilTheyPierceANeighbour) {
   EXPECT_FALSE(pierced.ok());
   EXPECT_GT(pierced.intersecting_pairs, 0u);
   EXPECT_FALSE(check_partset(moved, s.g.tets, s.g.input).ok());
+}
+
+// check_partset reads each part's self-intersections off the union's test
+// (verify.cpp PartSoups) where the part's faces are the union's exactly, and
+// runs the part's own test otherwise: either way as check_part finds them.
+TEST(VerifyTest, PartsetFindsEachPartsIntersectionsAsCheckPart) {
+  Scene s = halves();
+  std::set<uint32_t> iface;
+  for (const Tri& t : s.ps.interfaces.at(0).triangles) iface.insert(t.begin(), t.end());
+  const uint32_t inner = *std::next(iface.begin(), static_cast<long>(iface.size() / 2));
+  std::vector<Vec3> bumped = s.ps.positions;
+  bumped[inner][0] = 7;                  // through part 1 and out of the box: pairs in both parts
+  bumped[*iface.begin()] = bumped[*std::next(iface.begin())];  // two corners made one: degenerate faces
+  PartSet moved = s.ps;
+  ASSERT_TRUE(update_positions(moved, bumped).ok());
+  PartSet stale = moved;  // part 0's own copy of a vertex no longer the global one: its own test
+  stale.parts[0].mesh.positions[0][2] += 0.01;
+  for (const PartSet* set : {&s.ps, &moved, &stale})
+    for (const size_t listed : {size_t{1}, size_t{1000}}) {
+      VerifyOptions o;
+      o.max_listed = listed;
+      const PartSetCheck c = check_partset(*set, s.g.tets, s.g.input, o);
+      ASSERT_EQ(c.parts.size(), set->parts.size());
+      for (size_t i = 0; i < set->parts.size(); ++i) {
+        const PartCheck own = check_part(set->parts[i], o);
+        EXPECT_EQ(c.parts[i].self_intersections, own.self_intersections) << i << " " << own.message;
+        EXPECT_EQ(c.parts[i].degenerate_faces, own.degenerate_faces) << i;
+        EXPECT_EQ(c.parts[i].intersection_free, own.intersection_free) << i;
+        EXPECT_EQ(c.parts[i].message, own.message) << i;
+      }
+    }
+  const PartSetCheck c = check_partset(moved, s.g.tets, s.g.input);
+  EXPECT_GT(c.parts[0].self_intersections + c.parts[1].self_intersections, 0u);
+  EXPECT_GT(c.parts[0].degenerate_faces + c.parts[1].degenerate_faces, 0u);
 }
 
 TEST(VerifyTest, InterfacesMustCoincide) {

@@ -12,8 +12,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <exception>
+#include <functional>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <tuple>
 #include <unordered_map>
@@ -114,9 +117,13 @@ struct SoupPairs {
   std::string error;
 };
 
+// on_pair, if given, sees every intersecting pair (f, g) as the box search
+// reports it; degenerate, if given, gets 1 for each face left out as degenerate.
 SoupPairs find_soup_pairs(const std::vector<Vec3>& positions, const std::vector<Tri>& triangles,
-                          size_t max_listed) {
+                          size_t max_listed, const std::function<void(uint32_t, uint32_t)>& on_pair = {},
+                          std::vector<char>* degenerate = nullptr) {
   SoupPairs out;
+  if (degenerate) degenerate->assign(triangles.size(), 0);
   try {
     std::vector<Point> P;
     P.reserve(positions.size());
@@ -128,6 +135,7 @@ SoupPairs find_soup_pairs(const std::vector<Vec3>& positions, const std::vector<
       if (t[0] >= P.size() || t[1] >= P.size() || t[2] >= P.size() || t[0] == t[1] ||
           t[1] == t[2] || t[0] == t[2] || CGAL::collinear(P[t[0]], P[t[1]], P[t[2]])) {
         ++out.degenerate;
+        if (degenerate) (*degenerate)[f] = 1;
         continue;
       }
       boxes.emplace_back(P[t[0]].bbox() + P[t[1]].bbox() + P[t[2]].bbox(), f);
@@ -140,6 +148,7 @@ SoupPairs find_soup_pairs(const std::vector<Vec3>& positions, const std::vector<
       if (!faces_intersect(P, triangles[f], triangles[g])) return;
       ++out.pairs;
       if (out.first.size() < max_listed) out.first.emplace_back(std::min(f, g), std::max(f, g));
+      if (on_pair) on_pair(f, g);
     };
     // Cutoff as in CGAL's own self_intersections(): fewer, larger leaves.
     CGAL::box_self_intersection_d<CGAL::Sequential_tag>(ptrs.begin(), ptrs.end(), callback,
@@ -220,8 +229,21 @@ SoupIntersections soup_self_intersections(const std::vector<Vec3>& positions,
   return {r.pairs, r.degenerate, std::move(r.first), std::move(r.error)};
 }
 
-PartCheck check_part(const Part& part, const VerifyOptions& options) {
+namespace {
+
+// What check_part finds before the self-intersection test, with the lists
+// its message names.
+struct PartScan {
   PartCheck pc;
+  bool done = false;  // malformed: pc is final
+  std::vector<std::string> boundary_list, nonmanifold_list, misoriented_list, fan_list;
+  size_t pieces = 0;
+  uint32_t first_label_face = kNone;
+};
+
+PartScan scan_part(const Part& part, const VerifyOptions& options) {
+  PartScan scan;
+  PartCheck& pc = scan.pc;
   pc.part = part.index;
   const TriMesh& m = part.mesh;
   const size_t nf = m.triangles.size(), nv = m.positions.size();
@@ -248,7 +270,8 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
                                            " has an index out of range"
                                      : std::string()) +
                  ")";
-    return pc;
+    scan.done = true;
+    return scan;
   }
 
   // Edges: (lo, hi, face, lo->hi?) sorted, one group per undirected edge.
@@ -264,7 +287,9 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
       },
       lo_start);
   Dsu faces(nf);
-  std::vector<std::string> boundary_list, nonmanifold_list, misoriented_list;
+  auto& boundary_list = scan.boundary_list;
+  auto& nonmanifold_list = scan.nonmanifold_list;
+  auto& misoriented_list = scan.misoriented_list;
   auto edge_name = [&](const EdgeRec& e) {
     return "(" + vertex_name(part, e.lo) + "," + vertex_name(part, e.hi) + ")";
   };
@@ -296,7 +321,7 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
     for (uint32_t f = 0; f < nf; ++f)
       for (uint32_t v : m.triangles[f]) incident[fill[v]++] = f;
   }
-  std::vector<std::string> fan_list;
+  auto& fan_list = scan.fan_list;
   std::vector<uint32_t> link;
   for (uint32_t v = 0; v < nv; ++v) {
     if (start[v] == start[v + 1]) continue;  // unused vertex
@@ -342,7 +367,7 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
   }
   pc.components = comp_volume.size();
   for (double v : comp_volume) pc.volume_mm3 += v;
-  size_t pieces = 0;
+  size_t& pieces = scan.pieces;
   std::vector<uint32_t> cavity_comps;
   for (uint32_t c = 0; c < comp_volume.size(); ++c) {
     if (comp_volume[c] > 0) {
@@ -362,20 +387,23 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
   }
 
   // Labels.
-  uint32_t first_label_face = kNone;
   for (uint32_t f = 0; f < nf; ++f)
-    if (m.face_labels[f] != part.label && pc.label_mismatches++ == 0) first_label_face = f;
+    if (m.face_labels[f] != part.label && pc.label_mismatches++ == 0) scan.first_label_face = f;
+  return scan;
+}
 
-  // Self-intersections.
-  std::string si_error;
-  std::vector<std::pair<uint32_t, uint32_t>> si_first;
-  if (options.self_intersections) {
-    SoupPairs si = find_soup_pairs(m.positions, m.triangles, options.max_listed);
-    pc.self_intersections = si.pairs;
-    pc.degenerate_faces = si.degenerate;
-    si_first = std::move(si.first);
-    si_error = std::move(si.error);
-  }
+// The part's check from its scan and its self-intersection test (si; empty
+// when not asked for): the flags and the message of the first problem.
+PartCheck finish_part(PartScan&& scan, const Part& part, SoupPairs si) {
+  PartCheck pc = std::move(scan.pc);
+  const TriMesh& m = part.mesh;
+  const std::string name = part_name(part);
+  const size_t pieces = scan.pieces;
+  const uint32_t first_label_face = scan.first_label_face;
+  pc.self_intersections = si.pairs;
+  pc.degenerate_faces = si.degenerate;
+  const std::vector<std::pair<uint32_t, uint32_t>> si_first = std::move(si.first);
+  const std::string si_error = std::move(si.error);
 
   pc.closed = pc.boundary_edges == 0;
   pc.manifold_edges = pc.nonmanifold_edges == 0;
@@ -389,15 +417,15 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
   std::ostringstream msg;
   msg << name << ": ";
   if (!pc.closed) {
-    msg << pc.boundary_edges << " boundary edges, first " << join(boundary_list);
+    msg << pc.boundary_edges << " boundary edges, first " << join(scan.boundary_list);
   } else if (!pc.manifold_edges) {
     msg << pc.nonmanifold_edges << " edges with more than two faces, first "
-        << join(nonmanifold_list);
+        << join(scan.nonmanifold_list);
   } else if (!pc.manifold_vertices) {
-    msg << pc.nonmanifold_vertices << " non-manifold vertices, first " << join(fan_list);
+    msg << pc.nonmanifold_vertices << " non-manifold vertices, first " << join(scan.fan_list);
   } else if (!pc.oriented) {
     msg << pc.misoriented_edges << " edges whose faces disagree on winding, first "
-        << join(misoriented_list);
+        << join(scan.misoriented_list);
   } else if (!pc.outward) {
     if (pc.volume_mm3 <= 0) msg << "signed volume " << pc.volume_mm3 << " mm^3 is not positive";
     else msg << pc.cavities_outside << " inward-oriented shells lie outside the part";
@@ -419,7 +447,60 @@ PartCheck check_part(const Part& part, const VerifyOptions& options) {
   return pc;
 }
 
-OverlapCheck check_overlap(const PartSet& set, double reference_volume, const VerifyOptions& options) {
+}  // namespace
+
+PartCheck check_part(const Part& part, const VerifyOptions& options) {
+  PartScan scan = scan_part(part, options);
+  if (scan.done) return std::move(scan.pc);
+  SoupPairs si;
+  if (options.self_intersections) si = find_soup_pairs(part.mesh.positions, part.mesh.triangles, options.max_listed);
+  return finish_part(std::move(scan), part, std::move(si));
+}
+
+namespace {
+
+// The parts' own self-intersection tests read off the union's (the overlap
+// check's), instead of a second box search per part. A part's faces are in
+// the union soup once each; where its global ids are one-to-one and its
+// positions are the global ones bit for bit, every predicate sees the same
+// points and the same shared vertices, and the box search reports every pair
+// of overlapping boxes whatever else is in the soup: the pairs inside the part
+// are exactly those its own test finds. Otherwise (or when the union's test
+// failed, or a part has more pairs than it lists) the part runs its own test.
+struct PartSoups {
+  static constexpr size_t kMostPairs = size_t{1} << 20;  // pairs inside parts kept, at most
+  bool usable = false;
+  std::vector<char> exact;                        // per part: as above
+  std::vector<std::vector<uint32_t>> union_face;  // per part: the soup face of each of its faces
+  std::vector<char> degenerate;                   // per soup face
+  std::vector<std::array<uint32_t, 3>> within;    // (part, soup f, soup g): pairs inside one part
+
+  // find_soup_pairs on the part's own faces, or nullopt where not known.
+  std::optional<SoupPairs> of(uint32_t part, size_t max_listed) const {
+    if (!usable || !exact[part]) return std::nullopt;
+    SoupPairs r;
+    const std::vector<uint32_t>& uf = union_face[part];
+    for (uint32_t u : uf) r.degenerate += degenerate[u];
+    std::unordered_map<uint32_t, uint32_t> local;  // soup face -> the part's face, for its pairs only
+    for (const auto& w : within)
+      if (w[0] == part) local[w[1]] = local[w[2]] = kNone;
+    if (local.empty()) return r;
+    for (uint32_t f = 0; f < uf.size(); ++f)
+      if (auto it = local.find(uf[f]); it != local.end()) it->second = f;
+    for (const auto& w : within) {
+      if (w[0] != part) continue;
+      if (++r.pairs > max_listed) return std::nullopt;  // which ones its own test lists is its box order
+      const uint32_t f = local.at(w[1]), g = local.at(w[2]);
+      r.first.emplace_back(std::min(f, g), std::max(f, g));
+    }
+    std::sort(r.first.begin(), r.first.end());
+    return r;
+  }
+};
+
+// check_overlap; with `soups`, also what PartSoups needs.
+OverlapCheck overlap_of(const PartSet& set, double reference_volume, const VerifyOptions& options,
+                        PartSoups* soups) {
   OverlapCheck oc;
   oc.reference_volume_mm3 = reference_volume;
   oc.volume_rel_tol = options.volume_rel_tol;
@@ -430,6 +511,16 @@ OverlapCheck check_overlap(const PartSet& set, double reference_volume, const Ve
   std::vector<std::pair<int32_t, int32_t>> owners;  // parts owning each soup face
   std::unordered_map<std::array<uint32_t, 3>, uint32_t, TriHash> shared;
   std::string first_invalid;
+  const size_t np = set.parts.size();
+  std::vector<uint32_t> stamp;  // per global vertex: 1 + the last part that used it
+  if (soups) {
+    soups->usable = options.self_intersections;
+    for (size_t i = 0; i < np; ++i) soups->usable = soups->usable && set.parts[i].index == i;
+    soups->exact.assign(np, 0);
+    soups->union_face.assign(np, {});
+    if (soups->usable) stamp.assign(P.size(), 0);
+  }
+  std::vector<int32_t> merged_twice;  // parts owning a soup face that stands for two of one part's or three faces
   for (const Part& p : set.parts) {
     bool valid = p.global_vertex.size() == p.mesh.positions.size() &&
                  p.face_neighbor.size() == p.mesh.triangles.size();
@@ -440,15 +531,32 @@ OverlapCheck check_overlap(const PartSet& set, double reference_volume, const Ve
       if (oc.invalid++ == 0) first_invalid = part_name(p);
       continue;
     }
+    std::vector<uint32_t>* union_face = nullptr;
+    if (soups && soups->usable) {
+      char exact = 1;
+      for (size_t k = 0; k < p.global_vertex.size(); ++k) {
+        const uint32_t g = p.global_vertex[k];
+        exact &= stamp[g] != p.index + 1 && std::memcmp(&p.mesh.positions[k], &P[g], sizeof(Vec3)) == 0;
+        stamp[g] = p.index + 1;
+      }
+      soups->exact[p.index] = exact;
+      union_face = &soups->union_face[p.index];
+      union_face->resize(p.mesh.triangles.size());
+    }
     for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
       const Tri& t = p.mesh.triangles[f];
       Tri g{p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]};
       oc.volume_sum_mm3 += tri_volume(P[g[0]], P[g[1]], P[g[2]], o);
+      if (union_face) (*union_face)[f] = static_cast<uint32_t>(soup.size());
       if (p.face_neighbor[f] >= 0) {
         // Interface faces appear in both parts: test each once.
         auto [it, inserted] = shared.try_emplace(sorted(g), static_cast<uint32_t>(soup.size()));
         if (!inserted) {
-          owners[it->second].second = static_cast<int32_t>(p.index);
+          auto& own = owners[it->second];
+          if (own.first == static_cast<int32_t>(p.index) || own.second >= 0)
+            merged_twice.insert(merged_twice.end(), {own.first, own.second, static_cast<int32_t>(p.index)});
+          own.second = static_cast<int32_t>(p.index);
+          if (union_face) (*union_face)[f] = it->second;
           continue;
         }
       }
@@ -456,6 +564,9 @@ OverlapCheck check_overlap(const PartSet& set, double reference_volume, const Ve
       owners.emplace_back(static_cast<int32_t>(p.index), -1);
     }
   }
+  if (soups && soups->usable)
+    for (int32_t part : merged_twice)
+      if (part >= 0) soups->exact[static_cast<size_t>(part)] = 0;
   oc.relative_volume_error = std::fabs(oc.volume_sum_mm3 - reference_volume) /
                              std::max(std::fabs(reference_volume), 1e-300);
   oc.union_faces = soup.size();
@@ -463,7 +574,17 @@ OverlapCheck check_overlap(const PartSet& set, double reference_volume, const Ve
   std::vector<std::pair<uint32_t, uint32_t>> first;
   if (options.self_intersections) {
     oc.checked_intersections = true;
-    SoupPairs si = find_soup_pairs(P, soup, 1);
+    std::function<void(uint32_t, uint32_t)> on_pair;
+    if (soups && soups->usable)
+      on_pair = [&](uint32_t f, uint32_t g) {
+        for (int32_t part : {owners[f].first, owners[f].second})
+          if (part >= 0 && (part == owners[g].first || part == owners[g].second)) {
+            if (soups->within.size() == PartSoups::kMostPairs) soups->usable = false;
+            if (soups->usable) soups->within.push_back({static_cast<uint32_t>(part), f, g});
+          }
+      };
+    SoupPairs si = find_soup_pairs(P, soup, 1, on_pair, soups && soups->usable ? &soups->degenerate : nullptr);
+    if (soups && !si.error.empty()) soups->usable = false;
     oc.intersecting_pairs = si.pairs;
     oc.degenerate_faces = si.degenerate;
     si_error = std::move(si.error);
@@ -496,6 +617,12 @@ OverlapCheck check_overlap(const PartSet& set, double reference_volume, const Ve
   return oc;
 }
 
+}  // namespace
+
+OverlapCheck check_overlap(const PartSet& set, double reference_volume, const VerifyOptions& options) {
+  return overlap_of(set, reference_volume, options, nullptr);
+}
+
 PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMesh& input,
                            const VerifyOptions& options) {
   PartSetCheck pc;
@@ -509,12 +636,27 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
   // The parts' own checks (in parallel, each into its slot) and the overlap
   // test (which reads only the set) run side by side on the two cores.
   pc.input_volume_mm3 = signed_volume(input);
+  // Each part's self-intersections are then read off the overlap test's
+  // (PartSoups), or tested on their own where they cannot be.
   pc.parts.resize(np);
+  std::vector<PartScan> scans(np);
+  PartSoups soups;
   tbb::parallel_invoke(
-      [&] {
-        tbb::parallel_for(size_t{0}, np, [&](size_t i) { pc.parts[i] = check_part(set.parts[i], options); });
-      },
-      [&] { pc.overlap = check_overlap(set, pc.input_volume_mm3, options); });
+      [&] { tbb::parallel_for(size_t{0}, np, [&](size_t i) { scans[i] = scan_part(set.parts[i], options); }); },
+      [&] { pc.overlap = overlap_of(set, pc.input_volume_mm3, options, &soups); });
+  tbb::parallel_for(size_t{0}, np, [&](size_t i) {
+    const Part& part = set.parts[i];
+    if (scans[i].done) {
+      pc.parts[i] = std::move(scans[i].pc);
+      return;
+    }
+    SoupPairs si;
+    if (options.self_intersections) {
+      std::optional<SoupPairs> known = soups.of(static_cast<uint32_t>(i), options.max_listed);
+      si = known ? std::move(*known) : find_soup_pairs(part.mesh.positions, part.mesh.triangles, options.max_listed);
+    }
+    pc.parts[i] = finish_part(std::move(scans[i]), part, std::move(si));
+  });
   std::vector<char> usable(np, 0);
   for (const Part& p : set.parts) {
     const PartCheck& c = pc.parts[static_cast<size_t>(&p - set.parts.data())];

@@ -60,6 +60,11 @@ struct PartitionOptions {
   // enter (not forced, not needed by their own part's rays) go to r, and the cleanup runs again.
   // 0: off. segment() replaces a positive value by smooth.min_thickness_mm.
   double min_thickness_mm = 1.0;
+  // Small patches bounded to their hulls (partition/patch_hulls.h): a patch whose hull (moved
+  // min_thickness_mm under its paint) holds at most this share of the mesh's volume keeps its region,
+  // thickness-step growth included, inside that hull, and owns the hull. 0: off (the default: on the
+  // DIP socket, 0.05 freed its contacts but not its legs, docs/method-partition.md).
+  double small_patch_volume = 0;
 
   // Cleanup
   uint32_t max_cleanup_rounds = 30;  // rounds of (connectivity, manifold) repair per attempt

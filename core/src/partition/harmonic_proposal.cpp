@@ -302,7 +302,7 @@ Result<FieldResult> harmonic_field(const TetMesh& m, const TetTopology& topo, co
 
 Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const PartitionOptions& o,
                          std::vector<uint32_t>& reg, HarmonicStats& st, Context& ctx,
-                         std::vector<std::vector<double>>* fields) {
+                         std::vector<std::vector<double>>* fields, const std::vector<PatchHull>* hulls) {
   if (fields) fields->clear();
   const uint32_t nt = static_cast<uint32_t>(m.tets.size());
   const uint32_t K = topo.num_regions;
@@ -349,6 +349,13 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
   const double solve_s = seconds_since(t0);
   ctx.progress("partition", 0.8);
   t0 = Clock::now();
+  // A small patch's region stays in its hull (patch_hulls.h): a tet outside
+  // takes the best region that admits it or, admitted by none, the best of
+  // all (any_best, any_reg).
+  const bool bounded = hulls && std::any_of(hulls->begin(), hulls->end(), [](const PatchHull& h) { return h.bounded; });
+  std::vector<double> any_best;
+  std::vector<uint32_t> any_reg;
+  if (bounded) any_best.assign(nt, -1.0), any_reg.assign(nt, kNoRegion);
   std::vector<double> best(nt, -1.0), sum(m.positions.size(), 0.0), phi;
   auto merge = [&](uint32_t r, const std::vector<double>& f) {
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, nt, kGrain), [&](const tbb::blocked_range<uint32_t>& rg) {
@@ -356,7 +363,10 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
         if (topo.fixed[t] != kNoRegion) continue;
         const auto& tv = m.tets[t];
         const double mean = (f[tv[0]] + f[tv[1]] + f[tv[2]] + f[tv[3]]) * 0.25;
-        if (mean > best[t] || (mean == best[t] && r < reg[t])) best[t] = mean, reg[t] = r;
+        if (bounded && (mean > any_best[t] || (mean == any_best[t] && r < any_reg[t]))) any_best[t] = mean, any_reg[t] = r;
+        if (!(mean > best[t] || (mean == best[t] && r < reg[t]))) continue;
+        if (bounded && !admits(hulls, r, m, t)) continue;
+        best[t] = mean, reg[t] = r;
       }
     });
   };
@@ -380,6 +390,10 @@ Status harmonic_proposal(const TetMesh& m, const TetTopology& topo, const Partit
   assign_s += seconds_since(ts);
   st.solve_seconds = solve_s;
   st.assign_seconds = assign_s;
+  for (uint32_t t = 0; bounded && t < nt; ++t) {
+    if (reg[t] == kNoRegion) reg[t] = any_reg[t];
+    st.hull_bounded_tets += topo.fixed[t] == kNoRegion && reg[t] != any_reg[t];
+  }
   for (uint32_t t = 0; t < nt; ++t) {
     if (reg[t] >= K) return make_error(ErrorCode::kInternal, "partition: tet " + str(t) + " got no region");
   }

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "partition/patch_hulls.h"
 #include "partition/topology.h"
 #include "volseg/context.h"
 #include "volseg/partition.h"
@@ -24,15 +25,18 @@ struct HarmonicStats {
   uint64_t iterations = 0;                    // summed over fields
   double max_residual = 0;                    // relative, worst field
   std::vector<uint32_t> region_iterations;    // per region, 0 for the derived field
+  uint64_t hull_bounded_tets = 0;             // tets a small patch's hull kept from its region
   double build_seconds = 0, solve_seconds = 0, assign_seconds = 0;
 };
 
 // Sets tet_region for every tet: fixed tets keep their region, the others take
-// the region of the largest mean field. fields, if given, receives each
+// the region of the largest mean field among those whose hull (if given,
+// patch_hulls.h) admits the tet, or of all when none does. fields, if given, receives each
 // region's field at every vertex (#regions x #V; with one region, empty).
 Status harmonic_proposal(const TetMesh& mesh, const TetTopology& topo, const PartitionOptions& options,
                          std::vector<uint32_t>& tet_region, HarmonicStats& stats, Context& ctx,
-                         std::vector<std::vector<double>>* fields = nullptr);
+                         std::vector<std::vector<double>>* fields = nullptr,
+                         const std::vector<PatchHull>* hulls = nullptr);
 
 // Solvers measured for the fields (docs/method-partition.md); the proposal
 // uses kPcg.

@@ -6,9 +6,11 @@
 
 #include "partition/cleanup.h"
 #include "partition/harmonic_proposal.h"
+#include "partition/hull_refinement.h"
 #include <cmath>
 
 #include "partition/level_set_labels.h"
+#include "partition/patch_hulls.h"
 #include "partition/rim_refinement.h"
 #include "partition/rbf_proposal.h"
 #include "partition/thin_walls.h"
@@ -20,6 +22,8 @@ namespace volseg {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+// Passes of the hull refinement: each halves how far a forced tet reaches past its hull.
+constexpr uint32_t kHullRefineRounds = 3;
 double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 Status check_options(const PartitionOptions& o) {
@@ -37,6 +41,7 @@ Status check_options(const PartitionOptions& o) {
     return bad("level_set_data_mm must be finite and non-negative");
   if (!(o.min_thickness_mm >= 0) || !std::isfinite(o.min_thickness_mm))
     return bad("min_thickness_mm must be finite and non-negative");
+  if (!(o.small_patch_volume >= 0 && o.small_patch_volume <= 1)) return bad("small_patch_volume must be in [0, 1]");
   if (o.level_set_rim_levels > 8) return bad("level_set_rim_levels must be at most 8");
   if (o.interface == InterfaceMethod::kLevelSet && o.method != ProposalMethod::kHarmonic)
     return bad("the level-set interface needs the harmonic proposal");
@@ -151,6 +156,22 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     if (!topo.ok()) return topo.error();
   }
 
+  // The small patches' hulls (patch_hulls.h), as deep as the thickness step
+  // grows; their forced tets refined towards them (hull_refinement.h).
+  const std::vector<detail::PatchHull> hulls =
+      detail::small_patch_hulls(tets, *topo, options.min_thickness_mm, options.small_patch_volume);
+  const bool bounded = std::any_of(hulls.begin(), hulls.end(), [](const detail::PatchHull& h) { return h.bounded; });
+  const std::vector<detail::PatchHull>* bounds = bounded ? &hulls : nullptr;
+  for (uint32_t round = 0; bounded && round < kHullRefineRounds; ++round) {
+    if (Status s = ctx.check(); !s) return s.error();
+    const size_t n = detail::refine_forced_to_hulls(tets, *topo, hulls);
+    if (n == 0) break;
+    out.stats.bisected_edges += n;
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    if (!topo.ok()) return topo.error();
+    if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: the hull refinement made a conflict");
+  }
+
   PartitionStats& st = out.stats;
   st.method = options.method;
   st.interface = options.interface;
@@ -162,7 +183,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     detail::HarmonicStats hs;
     const bool level_set = options.interface == InterfaceMethod::kLevelSet && topo->num_regions > 1;
     std::vector<std::vector<double>> fields;
-    if (Status s = detail::harmonic_proposal(tets, *topo, options, out.tet_region, hs, ctx, level_set ? &fields : nullptr);
+    if (Status s = detail::harmonic_proposal(tets, *topo, options, out.tet_region, hs, ctx, level_set ? &fields : nullptr, bounds);
         !s)
       return s.error();
     if (level_set) {
@@ -203,7 +224,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     // donor disconnected or a vertex non-manifold.
     const auto t1 = Clock::now();
     detail::ThinWallStats ts;
-    if (Status s = detail::thicken_thin_walls(tets, *topo, regions, options.min_thickness_mm, out.tet_region, ts, ctx);
+    if (Status s = detail::thicken_thin_walls(tets, *topo, regions, options.min_thickness_mm, out.tet_region, ts, ctx, bounds);
         !s)
       return s.error();
     st.thin_wall_tets = ts.moved_tets;

@@ -50,11 +50,16 @@ struct Claims {
   std::vector<uint32_t> region;
   uint64_t entered = 0;
 
-  explicit Claims(size_t nt) : own(nt, 0), depth(nt, kInf), region(nt, kNoRegion) {}
+  const TetMesh& mesh;
+  const std::vector<PatchHull>* hulls;  // a small patch's region claims only inside its hull
+
+  Claims(const TetMesh& m, const std::vector<PatchHull>* h)
+      : own(m.tets.size(), 0), depth(m.tets.size(), kInf), region(m.tets.size(), kNoRegion), mesh(m), hulls(h) {}
   void add(uint32_t tet, uint32_t r, double d, const std::vector<uint32_t>& tet_region) {
     ++entered;
     if (tet_region[tet] == r) own[tet] = 1;
-    else if (d < depth[tet] || (d == depth[tet] && r < region[tet])) depth[tet] = d, region[tet] = r;
+    else if ((d < depth[tet] || (d == depth[tet] && r < region[tet])) && admits(hulls, r, mesh, tet))
+      depth[tet] = d, region[tet] = r;
   }
 };
 
@@ -167,13 +172,14 @@ uint64_t grow_fronts(const TetMesh& m, const Claims& claims, std::vector<uint32_
 }  // namespace
 
 Status thicken_thin_walls(const TetMesh& m, const TetTopology& topo, const Regions& regions, double t,
-                          std::vector<uint32_t>& region, ThinWallStats& st, Context& ctx) {
+                          std::vector<uint32_t>& region, ThinWallStats& st, Context& ctx,
+                          const std::vector<PatchHull>* hulls) {
   if (!(t > 0) || topo.num_regions < 2) return Status::Ok();
   if (m.neighbors.size() != m.tets.size())
     return make_error(ErrorCode::kInternal, "partition: the tet mesh has no neighbours for the thickness step");
   const std::vector<double> g = loop_distance(m, topo);
   if (Status s = ctx.check(); !s) return s;
-  Claims claims(m.tets.size());
+  Claims claims(m, hulls);
   std::vector<std::array<Vec3, 3>> pieces;  // scratch
   for (size_t i = 0; i < m.boundary.size(); ++i) {
     if ((i & 1023) == 1023) {

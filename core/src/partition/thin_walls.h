@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "partition/patch_hulls.h"
 #include "partition/topology.h"
 #include "volseg/context.h"
 #include "volseg/regions.h"
@@ -40,9 +41,10 @@ struct ThinWallStats {
 // tets at 1.05 min_thickness_mm, tried, lost the LQFP's plan and added tets:
 // docs/method-partition.md). A donor may still be left disconnected or a
 // vertex non-manifold: the cleanup must run after this. min_thickness_mm <= 0:
-// nothing moves.
+// nothing moves. With hulls (patch_hulls.h), a region claims only the tets
+// its hull admits: a small patch's part grows within its hull.
 Status thicken_thin_walls(const TetMesh& mesh, const TetTopology& topo, const Regions& regions,
                           double min_thickness_mm, std::vector<uint32_t>& tet_region, ThinWallStats& stats,
-                          Context& ctx);
+                          Context& ctx, const std::vector<PatchHull>* hulls = nullptr);
 
 }  // namespace volseg::detail

@@ -1,6 +1,7 @@
 // The convex hulls of the small painted patches, which bound their regions
-// in the harmonic proposal (docs/method-partition.md, "Small patches stay in
-// their hulls"). A CAD pin or contact merged into its body has a patch whose
+// in the harmonic proposal and the thickness step when
+// PartitionOptions::small_patch_volume > 0 (docs/method-partition.md, "Small
+// patches bounded to their hulls"). A CAD pin or contact merged into its body has a patch whose
 // loop lies on the body's faces; the random walker's region of it reaches
 // 1-4 mm past that patch into the body (the DIP socket's legs 2-3.5 mm above
 // their loop's plane, its contacts 1-4 mm around their bore), where no
@@ -45,7 +46,7 @@ bool admits(const std::vector<PatchHull>* hulls, uint32_t r, const TetMesh& mesh
 // under the paint: a flat label's hull is then the prism behind it), bounded
 // when it holds at most max_volume_fraction of the mesh's volume. The large
 // patches of an organic model's painting stay unbounded, as does every
-// region when there is only one.
+// region when there is only one or max_volume_fraction is 0 (nothing is built).
 std::vector<PatchHull> small_patch_hulls(const TetMesh& mesh, const TetTopology& topo, double depth_mm,
                                          double max_volume_fraction);
 

@@ -129,6 +129,7 @@ int main(int argc, char** argv) {
   double min_thickness = 1.0;
   double min_edge = ExtractOptions{}.collapse_min_edge_mm;
   double radius_edge_ratio = DiscretizeOptions{}.radius_edge_ratio;
+  double small_patch_volume = PartitionOptions{}.small_patch_volume;
   app.add_option("--input", input, "Prepared mesh (bench/inputs/*), or fixture:NAME (sphere-cap, cube, torus, dumbbell)")->required();
   app.add_option("--labels", labels, "Labels to paint (2-6)")->check(CLI::Range(1, 64));
   app.add_option("--painter", painter, "geodesic, bands, or none (keep the file's labels)")
@@ -144,6 +145,10 @@ int main(int argc, char** argv) {
   app.add_option("--min-thickness", min_thickness, "Minimum wall thickness, mm");
   app.add_option("--thin-walls", thin_walls, "The partition's thickness step: on or off (as volseg segment)")
       ->check(CLI::IsMember({"on", "off"}));
+  app.add_option("--small-patch-volume", small_patch_volume,
+                 "Bound each patch whose hull holds at most this share of the mesh to that hull "
+                 "(PartitionOptions::small_patch_volume; 0: off, the default)")
+      ->check(CLI::Range(0.0, 1.0));
   app.add_option("--min-edge", min_edge, "Collapse edges shorter than this after the plan, mm (0: off)")
       ->check(CLI::NonNegativeNumber);
   app.add_option("--outer-flips", outer_flips, "Coplanar flips of the parts' outer faces: on or off")
@@ -197,6 +202,7 @@ int main(int argc, char** argv) {
   options.partition.interface = interface == "level-set" ? InterfaceMethod::kLevelSet : InterfaceMethod::kStaircase;
   if (smoothing == "fairing") options.smooth.method = SmoothMethod::kFairing;
   set_thin_walls(options, thin_walls == "on");
+  options.partition.small_patch_volume = small_patch_volume;
   set_min_edge(options, min_edge);
   options.extract.collapse_flips = flips == "on";
   options.outer_flips = outer_flips == "on";

@@ -126,17 +126,14 @@ struct SurfaceTree {
   double crossing(const Vec3& from, const Vec3& dir, int64_t self, double eps) const {
     const K::Point_3 p(from[0] + eps * dir[0], from[1] + eps * dir[1], from[2] + eps * dir[2]);
     const K::Ray_3 ray(p, K::Vector_3(dir[0], dir[1], dir[2]));
-    using Hit = Tree::Intersection_and_primitive_id<K::Ray_3>::Type;
-    std::vector<Hit> hits;
-    tree.all_intersections(ray, std::back_inserter(hits));
-    double best = kInf;
-    for (const Hit& h : hits) {
-      const int64_t id = h.second - tris.cbegin();
-      if (id == self || std::fabs(dot(unit_normal[id], dir)) < 1e-9) continue;
-      if (const K::Point_3* q = boost::get<K::Point_3>(&h.first))
-        best = std::min(best, eps + std::sqrt(CGAL::squared_distance(p, *q)));
-    }
-    return best;
+    const auto skip = [&](Triangles::const_iterator it) {
+      const int64_t id = it - tris.cbegin();
+      return id == self || std::fabs(dot(unit_normal[id], dir)) < 1e-9;
+    };
+    const auto hit = tree.first_intersection(ray, skip);  // the nearest crossing only
+    if (!hit) return kInf;
+    const K::Point_3* q = boost::get<K::Point_3>(&hit->first);
+    return q ? eps + std::sqrt(CGAL::squared_distance(p, *q)) : kInf;
   }
 };
 

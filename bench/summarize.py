@@ -314,6 +314,14 @@ def main():
             goal("part faces with an angle below 1 deg <= 0.1% (issue 21)", "%d of %d%s" % (
                 len(delivered) - len(bad), len(delivered), (" (over: %s)" % ", ".join(bad)) if bad else ""),
                 not bad)
+            made = lambda r: (r["volseg"]["delivery"]["small_angle_faces"] -
+                              r["volseg"]["delivery"]["input_small_angle_faces"]) / r["volseg"]["delivery"]["faces"]
+            own = [r for r in delivered if "input_small_angle_faces" in r["volseg"]["delivery"]]
+            bad = [r["name"] for r in own if made(r) > 0.001]
+            goal("part faces with an angle below 1 deg that the pipeline made <= 0.1% (input triangles "
+                 "kept whole, the model's own needles, left out)", "%d of %d%s; %d of %d runs measured" % (
+                     len(own) - len(bad), len(own), (" (over: %s)" % ", ".join(bad)) if bad else "",
+                     len(own), len(delivered)), bool(own) and not bad)
             bad = [r["name"] for r in delivered if r["volseg"]["delivery"]["short_edges"] > 0]
             goal("no part edge shorter than 1 um (issue 21)", "%d of %d%s" % (
                 len(delivered) - len(bad), len(delivered), (" (not: %s)" % ", ".join(bad)) if bad else ""),
@@ -504,18 +512,21 @@ def main():
           "facets removed, added or reversed). Runs without a check ran before the check was added.\n")
         w("\"volseg check\" is `volseg segment`'s own delivered-file check (delivery.h) of the same files, "
           "which makes the CLI exit 1 and the service fail the job; \"faces < 1°\" and \"edges < 1 µm\" "
-          "are its figures over all parts (issue 21: at most 0.1 %, none).\n")
-        w("| run | part files | PrusaSlicer clean | flagged (first findings) | volseg check | faces < 1° | edges < 1 µm |")
-        w("| --- | --- | --- | --- | --- | --- | --- |")
+          "are its figures over all parts (issue 21: at most 0.1 %, none); \"of them the input's\" are input "
+          "triangles kept whole (the outer surface must stay the input's, so their needles are the model's own).\n")
+        w("| run | part files | PrusaSlicer clean | flagged (first findings) | volseg check | faces < 1° | "
+          "of them the input's | edges < 1 µm |")
+        w("| --- | --- | --- | --- | --- | --- | --- | --- |")
         for r in sorted(checked, key=lambda r: r["name"]):
             f = r["prusa"]["flagged"]
             first = "; ".join("%s: %s" % (k, v[0][:80]) for k, v in list(f.items())[:2])
             d = r["volseg"].get("delivery")
             own = ("ok" if d["ok"] else "**%d failed**" % d["failed_parts"]) if d else "n/a"
             small = "%.3f %%" % (100.0 * d["small_angle_faces"] / d["faces"]) if d and d["faces"] else "n/a"
-            w("| %s | %d | %d | %s | %s | %s | %s |" % (r["name"], r["prusa"]["files"], r["prusa"]["clean"],
-                                                    first or "-", own, small,
-                                                    fmt(d["short_edges"]) if d else "n/a"))
+            inherited = fmt(d["input_small_angle_faces"]) if d and "input_small_angle_faces" in d else "n/a"
+            w("| %s | %d | %d | %s | %s | %s | %s | %s |" % (r["name"], r["prusa"]["files"], r["prusa"]["clean"],
+                                                         first or "-", own, small, inherited,
+                                                         fmt(d["short_edges"]) if d else "n/a"))
         w("")
 
     printed = [r for r in main_runs if r.get("print")]

@@ -92,10 +92,12 @@ Result<std::vector<fs::path>> write_parts(const PartSet& set, const Palette& pal
 // volseg segment's delivered-file check (delivery.h) of the written parts:
 // what the CLI would refuse with exit 1, and issue 21's feature figures.
 json delivery_figures(const DeliveryCheck& c) {
-  size_t faces = 0, small = 0, shorts = 0;
-  for (const DeliveredPart& p : c.parts) faces += p.faces, small += p.small_angle_faces, shorts += p.short_edges;
-  return {{"ok", c.ok()}, {"failed_parts", c.failed_parts}, {"message", c.message}, {"faces", faces},
-          {"small_angle_faces", small}, {"short_edges", shorts}};
+  size_t faces = 0, small = 0, own = 0, shorts = 0;
+  for (const DeliveredPart& p : c.parts)
+    faces += p.faces, small += p.small_angle_faces, own += p.input_small_angle_faces, shorts += p.short_edges;
+  return {{"ok", c.ok()},          {"failed_parts", c.failed_parts}, {"message", c.message},
+          {"faces", faces},        {"small_angle_faces", small},     {"input_small_angle_faces", own},
+          {"short_edges", shorts}};
 }
 
 json stage4(const json& report) {
@@ -238,8 +240,10 @@ int main(int argc, char** argv) {
   if (!parts_dir.empty()) {
     auto files = write_parts(seg->parts, seg->input.palette, fs::path(parts_dir) / "volseg");
     if (!files) return fail(files.error().to_string());
-    volseg["delivery"] =
-        delivery_figures(check_delivered_files(*files, seg->parts.parts, delivered_volume_mm3(*seg)));
+    DeliveryOptions delivery;
+    delivery.input = &seg->input.mesh;
+    volseg["delivery"] = delivery_figures(
+        check_delivered_files(*files, seg->parts.parts, delivered_volume_mm3(*seg), delivery));
   }
   const TriMesh validated = seg->input.mesh;
   const Palette palette = seg->input.palette;

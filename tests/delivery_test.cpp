@@ -125,6 +125,36 @@ TEST(Delivery, OpenSurfaceAndMissingVolumeAreDefects) {
   EXPECT_NE(c.message.find("volumes add up"), std::string::npos) << c.message;
 }
 
+// A needle the input has itself (an input triangle kept whole) is told apart
+// from one the pipeline made (a split of an input triangle, or an interface).
+TEST(Delivery, NeedlesOfTheInputItselfAreCountedApart) {
+  Part part = box_with_split_edge(0.05);  // two faces with a corner of ~0.2°
+  TriMesh input = part.mesh;
+  part.face_input.resize(part.mesh.triangles.size());
+  for (size_t f = 0; f < part.face_input.size(); ++f) part.face_input[f] = static_cast<uint32_t>(f);
+  DeliveryOptions o;
+  o.input = &input;
+  DeliveredPart d = check_delivered_mesh(attributed(part), part, "p.stl", o);
+  EXPECT_EQ(d.small_angle_faces, 2u);
+  EXPECT_EQ(d.input_small_angle_faces, 2u);  // both are input triangles kept whole
+
+  // The input had the edge whole: the needles are the pipeline's own.
+  const Part whole = box_part();
+  Part split = part;
+  for (size_t f = 0; f < split.face_input.size(); ++f) split.face_input[f] = 0;
+  o.input = &whole.mesh;
+  d = check_delivered_mesh(attributed(split), split, "p.stl", o);
+  EXPECT_EQ(d.small_angle_faces, 2u);
+  EXPECT_EQ(d.input_small_angle_faces, 0u);
+
+  // Interface faces are never the input's; without the input nothing is counted.
+  Part inner = part;
+  inner.face_input.assign(inner.face_input.size(), kNoInputFace);
+  o.input = &input;
+  EXPECT_EQ(check_delivered_mesh(attributed(inner), inner, "p.stl", o).input_small_angle_faces, 0u);
+  EXPECT_EQ(check_delivered_mesh(attributed(part), part, "p.stl").input_small_angle_faces, 0u);
+}
+
 TEST(Delivery, UnreadableFileIsADefect) {
   const auto path = test::temp_dir() / "part-00-x.stl";
   std::ofstream(path) << "not an stl";

@@ -32,10 +32,24 @@ void count_degenerate(const TriMesh& m, DeliveredPart& out, size_t& first) {
   }
 }
 
+double corner_deg(const Vec3& u, const Vec3& w) {
+  const double kPi = 3.14159265358979323846;
+  return std::atan2(norm(cross(u, w)), dot(u, w)) * 180 / kPi;
+}
+
+double min_angle_deg(const TriMesh& m, const Tri& t) {
+  double smallest = 180;
+  for (int k = 0; k < 3; ++k) {
+    const Vec3& p = m.positions[t[k]];
+    smallest = std::min(smallest, corner_deg(sub(m.positions[t[(k + 1) % 3]], p),
+                                             sub(m.positions[t[(k + 2) % 3]], p)));
+  }
+  return smallest;
+}
+
 // Shortest edges and smallest angles: how close the mesh comes to the
 // rounding that makes a face degenerate.
 void count_features(const TriMesh& m, const DeliveryOptions& o, DeliveredPart& out) {
-  const double kPi = 3.14159265358979323846;
   out.min_edge_mm = m.triangles.empty() ? 0 : 1e300;
   out.min_angle_deg = m.triangles.empty() ? 0 : 180;
   for (const Tri& t : m.triangles) {
@@ -48,12 +62,32 @@ void count_features(const TriMesh& m, const DeliveryOptions& o, DeliveredPart& o
       const double lu = norm(u);
       out.min_edge_mm = std::min(out.min_edge_mm, lu);
       out.short_edges += lu < o.short_edge_mm;
-      const double angle = std::atan2(norm(cross(u, w)), dot(u, w)) * 180 / kPi;
-      smallest = std::min(smallest, angle);
+      smallest = std::min(smallest, corner_deg(u, w));
     }
     out.min_angle_deg = std::min(out.min_angle_deg, smallest);
     out.small_angle_faces += smallest < o.small_angle_deg;
   }
+}
+
+// The part's outer faces that are their input triangle kept whole (the same
+// three corners) and have a corner below the angle: needles of the model
+// itself, which the outer surface has to keep.
+size_t input_small_angle_faces(const Part& part, const TriMesh& input, double deg) {
+  const TriMesh& m = part.mesh;
+  size_t n = 0;
+  for (size_t f = 0; f < m.triangles.size() && f < part.face_input.size(); ++f) {
+    const uint32_t t = part.face_input[f];
+    if (t == kNoInputFace || t >= input.triangles.size()) continue;
+    const Tri& a = m.triangles[f];
+    const Tri& b = input.triangles[t];
+    auto on_input = [&](uint32_t v) {
+      for (uint32_t w : b)
+        if (m.positions[v] == input.positions[w]) return true;
+      return false;
+    };
+    if (on_input(a[0]) && on_input(a[1]) && on_input(a[2]) && min_angle_deg(m, a) < deg) ++n;
+  }
+  return n;
 }
 
 void finish(DeliveryCheck& c, double input_volume, const DeliveryOptions& o) {
@@ -117,6 +151,9 @@ DeliveredPart check_delivered_mesh(const AttributedMesh& delivered, const Part& 
   size_t first_degenerate = static_cast<size_t>(-1);
   count_degenerate(m, out, first_degenerate);
   count_features(m, options, out);
+  if (options.input)
+    out.input_small_angle_faces = std::min(
+        out.small_angle_faces, input_small_angle_faces(part, *options.input, options.small_angle_deg));
 
   Part as_read;  // the delivered surface in check_part's terms
   as_read.index = part.index;

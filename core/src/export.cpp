@@ -278,6 +278,7 @@ json delivery_json(const DeliveryCheck& c) {
                      {"volume_mm3", p.volume_mm3},
                      {"short_edges", p.short_edges},
                      {"small_angle_faces", p.small_angle_faces},
+                     {"input_small_angle_faces", p.input_small_angle_faces},
                      {"min_edge_mm", p.min_edge_mm},
                      {"min_angle_deg", p.min_angle_deg},
                      {"ok", p.ok()}});
@@ -612,9 +613,12 @@ Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentO
       if (auto st = write_3mf_objects(out.plates.back(), objects); !st) return st.error();
     }
   }
-  if (eo.check_delivery)
+  if (eo.check_delivery) {
+    DeliveryOptions delivery = eo.delivery;
+    delivery.input = &seg.input.mesh;
     out.delivery = check_delivered_files(out.part_files, seg.parts.parts,
-                                         delivered_volume_mm3(seg), eo.delivery);
+                                         delivered_volume_mm3(seg), delivery);
+  }
   out.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.report = outdir / "report.json";

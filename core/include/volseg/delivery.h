@@ -28,6 +28,11 @@ struct DeliveryOptions {
   // Figures only (never a failure): the feature sizes issue 21 sets as goals.
   double short_edge_mm = 1e-3;      // edges shorter than this are counted (1 µm)
   double small_angle_deg = 1.0;     // faces with a corner angle below this are counted
+  // The validated input the parts were made from (Segmentation::input.mesh),
+  // or null: when given, the small-angle faces that are input triangles kept
+  // whole are counted apart (DeliveredPart::input_small_angle_faces). The
+  // outer surface must stay the input's, so those needles are the model's own.
+  const TriMesh* input = nullptr;
 };
 
 // One delivered part file as read back.
@@ -42,6 +47,8 @@ struct DeliveredPart {
   double volume_mm3 = 0;  // signed volume of the delivered surface
   size_t short_edges = 0;        // face edges (each face's three) below short_edge_mm
   size_t small_angle_faces = 0;  // faces with a corner angle below small_angle_deg
+  size_t input_small_angle_faces = 0;  // ... of those, input triangles kept whole (the part in
+                                       // memory; 0 without DeliveryOptions::input)
   double min_edge_mm = 0, min_angle_deg = 0;  // over the faces (0 with none)
   std::string message;    // the first defect, naming the file; empty when clean
   bool ok() const { return message.empty(); }

@@ -66,7 +66,7 @@ Status cut_at_level_sets(TetMesh& tets, const AttributedMesh& surface, const Reg
   cut.feature = tet_edit::FeatureSize(0, options.level_set_snap_rel, options.level_set_snap_mm);
   detail::LevelSetStats ls;
   if (Status s = detail::level_set_labels(tets, *topo, fields, cut, out.tet_region, ls, ctx); !s) return s;
-  topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+  topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions, detail::AdjacencyCheck::kIndices);
   if (!topo.ok()) return topo.error();
   if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: the level-set cut made a conflict");
   PartitionStats& st = out.stats;
@@ -117,7 +117,7 @@ Status settle(TetMesh& tets, const AttributedMesh& surface, const Regions& regio
       st.refined_tets += tet_edit::split_at_centroids(tets, stuck.tets, out.tet_region);
     }
     ++st.refine_rounds;
-    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions, detail::AdjacencyCheck::kIndices);
     if (!topo.ok()) return topo.error();
     // Interior edges were split: no tet can have gained a second region's contact.
     if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: refinement made a conflict");
@@ -152,7 +152,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     std::vector<std::pair<uint32_t, uint32_t>> edges;
     for (const detail::Conflict& c : topo->conflicts) edges.push_back({c.a, c.b});
     out.stats.bisected_edges += tet_edit::bisect_edges(tets, edges);
-    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions, detail::AdjacencyCheck::kIndices);
     if (!topo.ok()) return topo.error();
   }
 
@@ -167,7 +167,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     const size_t n = detail::refine_forced_to_hulls(tets, *topo, hulls);
     if (n == 0) break;
     out.stats.bisected_edges += n;
-    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions, detail::AdjacencyCheck::kIndices);
     if (!topo.ok()) return topo.error();
     if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: the hull refinement made a conflict");
   }
@@ -252,7 +252,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     settled = false;
     st.level_set_rim_edges =
         detail::refine_interface_rims(tets, *topo, out.tet_region, options.level_set_rim_levels);
-    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+    topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions, detail::AdjacencyCheck::kIndices);
     if (!topo.ok()) return topo.error();
     st.tets = tets.num_tets();
   }

@@ -9,12 +9,46 @@
 #include <cmath>
 #include <string>
 
+#include "detail/huge_pages.h"
+
 namespace volseg::detail {
 namespace {
 
 std::string str(uint64_t v) { return std::to_string(v); }
 
 Error internal(const std::string& what) { return make_error(ErrorCode::kInternal, "partition: " + what); }
+
+// The tets around each vertex, ascending (CSR): each of a fixed number of
+// blocks of tets counts its own, then fills its own slots, so the result is
+// the serial one (block b's tets come after block b-1's at every vertex).
+void build_stars(const TetMesh& m, TetTopology& topo) {
+  const size_t nt = m.tets.size(), nv = m.positions.size();
+  constexpr size_t kBlocks = 8;
+  const size_t step = (nt + kBlocks - 1) / kBlocks;
+  std::vector<std::vector<uint32_t>> at(kBlocks);  // at[b][v]: block b's first slot at v, once filled
+  tbb::parallel_for(size_t(0), kBlocks, [&](size_t b) {
+    at[b].assign(nv, 0);
+    for (size_t t = b * step; t < std::min(nt, (b + 1) * step); ++t)
+      for (uint32_t v : m.tets[t]) ++at[b][v];
+  });
+  topo.star_start.assign(nv + 1, 0);
+  for (size_t v = 0; v < nv; ++v) {
+    uint32_t slot = topo.star_start[v];
+    for (size_t b = 0; b < kBlocks; ++b) {
+      const uint32_t n = at[b][v];
+      at[b][v] = slot;
+      slot += n;
+    }
+    topo.star_start[v + 1] = slot;
+  }
+  reserve_huge(topo.star_tets, topo.star_start.back());
+  topo.star_tets.resize(topo.star_start.back());
+  tbb::parallel_for(size_t(0), kBlocks, [&](size_t b) {
+    std::vector<uint32_t>& fill = at[b];
+    for (size_t t = b * step; t < std::min(nt, (b + 1) * step); ++t)
+      for (uint32_t v : m.tets[t]) topo.star_tets[fill[v]++] = static_cast<uint32_t>(t);
+  });
+}
 
 }  // namespace
 
@@ -29,7 +63,8 @@ double tet_face_area(const TetMesh& m, uint32_t tet, int f) {
   return 0.5 * std::sqrt(x * x + y * y + z * z);
 }
 
-Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces, const Regions& regions) {
+Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces, const Regions& regions,
+                                       AdjacencyCheck adjacency) {
   const size_t nt = m.tets.size(), nv = m.positions.size();
   if (nt == 0) return internal("the tet mesh has no tets");
   if (nt >= kOutside) return internal("too many tets (" + str(nt) + ")");
@@ -53,6 +88,7 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
         continue;
       }
       if (static_cast<size_t>(nb) >= nt) return false;
+      if (adjacency == AdjacencyCheck::kIndices) continue;
       const auto& back = m.neighbors[nb];
       if (std::find(back.begin(), back.end(), static_cast<int32_t>(t)) == back.end()) return false;
     }
@@ -84,11 +120,14 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
     return internal(str(open_faces) + " open tet faces but " + str(m.boundary.size()) + " boundary faces");
   }
   topo.boundary_region.assign(nt, kNoRegion);
-  std::vector<uint8_t> seen(4 * nt, 0);
+  // bface[4 t + f]: the boundary face on tet t's face f, or -1.
+  std::vector<int32_t> bface;
+  reserve_huge(bface, 4 * nt);
+  bface.assign(4 * nt, -1);
   std::vector<uint32_t> face_reg(m.boundary.size());
   for (size_t i = 0; i < m.boundary.size(); ++i) {
     const BoundaryFace& b = m.boundary[i];
-    if (b.tet >= nt || b.local > 3 || m.neighbors[b.tet][b.local] >= 0 || seen[4 * b.tet + b.local]++) {
+    if (b.tet >= nt || b.local > 3 || m.neighbors[b.tet][b.local] >= 0 || bface[4 * b.tet + b.local] >= 0) {
       return internal("boundary face " + str(i) + " (tet " + str(b.tet) + ", face " + str(b.local) +
                       ") is not a distinct open tet face");
     }
@@ -97,6 +136,7 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
     const uint32_t r = regions.face_region[b.input_face];
     if (r >= topo.num_regions) return internal("input face " + str(b.input_face) + " has region " + str(r));
     face_reg[i] = r;
+    bface[4 * b.tet + b.local] = static_cast<int32_t>(i);
     topo.boundary_region[b.tet] = r;  // two different ones become a conflict below
   }
   topo.region_fixed_count.assign(topo.num_regions, 0);
@@ -161,8 +201,6 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
     auto it = std::lower_bound(ekey.begin(), ekey.end(), key);
     return it != ekey.end() && *it == key ? ereg[it - ekey.begin()] : kNoRegion;
   };
-  std::vector<std::array<int32_t, 4>> bface(nt, {-1, -1, -1, -1});
-  for (size_t i = 0; i < m.boundary.size(); ++i) bface[m.boundary[i].tet][m.boundary[i].local] = static_cast<int32_t>(i);
 
   // Forced regions: every contact of a tet with the inside of a patch.
   topo.fixed.assign(nt, kNoRegion);
@@ -181,8 +219,9 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
     if (on_surface == 0) return true;
     contacts.clear();
     for (int f = 0; f < 4; ++f) {
-      if (bface[t][f] < 0) continue;
-      contacts.push_back({face_reg[bface[t][f]], {q[kTetFace[f][0]], q[kTetFace[f][1]], q[kTetFace[f][2]]}, 3});
+      const int32_t i = bface[4 * t + f];
+      if (i < 0) continue;
+      contacts.push_back({face_reg[i], {q[kTetFace[f][0]], q[kTetFace[f][1]], q[kTetFace[f][2]]}, 3});
     }
     for (uint32_t v : q)
       if (vreg[v] != kNoRegion && vreg[v] != kMixed) contacts.push_back({vreg[v], {v, 0, 0}, 1});
@@ -253,14 +292,7 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
   std::sort(topo.conflicts.begin(), topo.conflicts.end(),
             [](const Conflict& a, const Conflict& b) { return a.tet < b.tet; });
 
-  topo.star_start.assign(nv + 1, 0);
-  for (const auto& t : m.tets)
-    for (uint32_t v : t) ++topo.star_start[v + 1];
-  for (size_t v = 0; v < nv; ++v) topo.star_start[v + 1] += topo.star_start[v];
-  topo.star_tets.resize(topo.star_start.back());
-  std::vector<uint32_t> fill(topo.star_start.begin(), topo.star_start.end() - 1);
-  for (uint32_t t = 0; t < nt; ++t)
-    for (uint32_t v : m.tets[t]) topo.star_tets[fill[v]++] = t;
+  build_stars(m, topo);
   return topo;
 }
 

@@ -48,10 +48,18 @@ struct TetTopology {
   bool is_surface_edge(uint32_t a, uint32_t b) const;
 };
 
+// How much of the neighbour table build_tet_topology checks: kMutual, that
+// every neighbour names the tet back (a random read per tet face, a third of
+// the build at 1M tets); kIndices, only sizes, indices and the open faces' count,
+// for the partition's rebuilds after its own edits (tet_edit keeps the
+// neighbours mutual, and tests/tet_edit check that it does).
+enum class AdjacencyCheck { kMutual, kIndices };
+
 // Checks that tets, surface faces and regions fit together (sizes, indices,
 // boundary faces on open tet faces) and builds the vertex stars and the
 // forced regions. Errors are kInternal: stage 1 broke an invariant.
-Result<TetTopology> build_tet_topology(const TetMesh& mesh, size_t num_input_faces, const Regions& regions);
+Result<TetTopology> build_tet_topology(const TetMesh& mesh, size_t num_input_faces, const Regions& regions,
+                                       AdjacencyCheck adjacency = AdjacencyCheck::kMutual);
 
 double tet_face_area(const TetMesh& mesh, uint32_t tet, int local_face);
 

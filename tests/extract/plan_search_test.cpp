@@ -5,6 +5,7 @@
 
 #include <tbb/global_control.h>
 
+#include "extract/internal.h"
 #include "plan_check.h"
 #include "stage4_cases.h"
 #include "volseg/extract.h"
@@ -124,6 +125,35 @@ TEST(ExtractPlanSearch, NothingToRetryWithoutSplits) {
   auto r = refine_extraction(d.tets, d.region, d.region_label, d.parts, bad, ctx);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.error().code, ErrorCode::kInvalidOption);
+}
+
+// refine_extraction copies its input for the retries while the greedy run's
+// first search reads it; the run calls before_change before it changes the
+// meshes. The ring locked on its bar is split (the mesh changes in the first
+// round): at the first call the meshes are still the input, and the split
+// comes after it.
+TEST(ExtractPlanSearch, TheGreedyRunAnnouncesItsFirstChange) {
+  Case c = ring_on_bar();
+  c.tets.positions = c.parts.positions;
+  const Case input = c;
+  int calls = 0;
+  bool unchanged_at_first = false;
+  extract::LoopChoices choices;
+  choices.before_change = [&] {
+    if (calls++ > 0) return;
+    unchanged_at_first = c.tets.tets == input.tets.tets && c.tets.positions == input.tets.positions &&
+                         c.tets.neighbors == input.tets.neighbors && c.region == input.region &&
+                         c.region_label == input.region_label &&
+                         c.parts.parts.size() == input.parts.parts.size();
+  };
+  Context ctx;
+  auto run = extract::run_loop(c.tets, c.region, c.region_label, c.parts, ExtractOptions{}, choices, ctx);
+  ASSERT_TRUE(run.ok()) << run.error().to_string();
+  EXPECT_TRUE(run->plan.verified) << run->plan.message;
+  ASSERT_FALSE(run->plan.splits.empty()) << "the fixture needs the run to change the mesh";
+  EXPECT_GE(calls, 2) << "before the split and before the collapse";
+  EXPECT_TRUE(unchanged_at_first);
+  EXPECT_NE(c.tets.num_tets(), input.tets.num_tets());
 }
 
 }  // namespace

@@ -16,6 +16,19 @@
 #include "tet_edit/collapse.h"
 
 namespace volseg::extract {
+
+// The collapse's undo and the retries' input: at 1M tets some 60 MB, a
+// serial copy of which was 3 % of a run's stage 4.
+void copy_meshes(const TetMesh& from, const std::vector<uint32_t>& from_region, TetMesh& to,
+                 std::vector<uint32_t>& to_region) {
+  static_assert(sizeof(TetMesh) == 5 * sizeof(std::vector<Vec3>), "copy_meshes copies every array of TetMesh");
+  tbb::parallel_invoke([&] { to.tets = from.tets, to.positions = from.positions; },
+                       [&] {
+                         to.neighbors = from.neighbors, to.tet_labels = from.tet_labels;
+                         to.boundary = from.boundary, to_region = from_region;
+                       });
+}
+
 namespace {
 
 // What each round of the loop works on: the parts still in place, in the
@@ -25,6 +38,10 @@ struct Round {
   SurroundOrder order;
   std::vector<Search> searches;  // by position in order.order, up to the first found
   std::vector<char> in_r;        // by part: still in place
+  // peel_target per part, found by the peel and reused by the straightening:
+  // the parts do not change within a round until a fix is kept (a fix not
+  // kept puts them back as they were), and a kept one ends the round.
+  std::vector<std::optional<PeelTarget>> targets;
   // in_r without part p.
   std::vector<char> others_than(uint32_t p) const {
     std::vector<char> out = in_r;
@@ -38,19 +55,6 @@ struct Round {
     return out;
   }
 };
-
-// A copy of the mesh and its regions, the arrays side by side (the
-// collapse's undo: at 1M tets some 60 MB, a serial copy of which was 3 % of
-// a run's stage 4).
-void copy_meshes(const TetMesh& from, const std::vector<uint32_t>& from_region, TetMesh& to,
-                 std::vector<uint32_t>& to_region) {
-  static_assert(sizeof(TetMesh) == 5 * sizeof(std::vector<Vec3>), "copy_meshes copies every array of TetMesh");
-  tbb::parallel_invoke([&] { to.tets = from.tets, to.positions = from.positions; },
-                       [&] {
-                         to.neighbors = from.neighbors, to.tet_labels = from.tet_labels;
-                         to.boundary = from.boundary, to_region = from_region;
-                       });
-}
 
 class ExtractionLoop {
  public:
@@ -80,11 +84,12 @@ class ExtractionLoop {
   Status round_with(Round& r);
   Round start_round(std::vector<uint32_t> remaining);
   Result<int64_t> search_all(Round& r);
-  Result<int64_t> peel(const Round& r);
-  Result<int64_t> straighten(const Round& r);
-  Result<int64_t> carve(const Round& r);
+  const PeelTarget& target_of(uint32_t p, Round& r);
+  Result<int64_t> peel(Round& r);
+  Result<int64_t> straighten(Round& r);
+  Result<int64_t> carve(Round& r);
   Result<bool> carve_along(uint32_t p, const Round& r, const CarvePlan& cp, const Vec3& d);
-  Result<int64_t> trim(const Round& r);
+  Result<int64_t> trim(Round& r);
   Result<bool> trim_along(uint32_t p, const Round& r, const TrimHull& hull);
   Result<bool> split(const Round& r);
   void give_up(const Round& r, const std::vector<std::string>& why);
@@ -92,6 +97,9 @@ class ExtractionLoop {
   Status verify();
   bool verify_part(size_t k, ExtractabilityCheck chk, std::string& first_problem);
   void touch_neighbors(uint32_t q);
+  void before_change() const {
+    if (choices_.before_change) choices_.before_change();
+  }
   bool search_again(uint32_t p, const std::vector<uint32_t>& remaining);
   void take_off(uint32_t p);
   // Seconds per step, for the report: the clock runs from the last lap to now.
@@ -183,6 +191,7 @@ Result<ExtractionPlan> ExtractionLoop::run() {
     if (Status s = round_with(r); !s) return s.error();
     if (abandoned_) return std::move(plan_);  // a retry that cannot verify: no collapse, no check
   }
+  before_change();
   if (Status s = collapse(); !s) return s.error();
   lap(plan_.step_seconds.collapse);
   const ExtractionPlan unverified = plan_;
@@ -232,16 +241,19 @@ Round ExtractionLoop::start_round(std::vector<uint32_t> remaining) {
     plan_.cycle_breaks.push_back(order.order[0]);
   r.in_r.assign(set_.parts.size(), 0);
   for (uint32_t q : r.remaining) r.in_r[q] = 1;
+  r.targets.resize(set_.parts.size());
   return r;
 }
 
 Status ExtractionLoop::round_with(Round& r) {
   Result<int64_t> taken = search_all(r);
   lap(plan_.step_seconds.search);
+  // The searches only read the meshes; what follows can change them.
+  if (taken.ok() && *taken < 0) before_change();
   // Nothing can leave. Tet-scale interlocks first (peel), then the overhangs
   // smoothing left (straighten), then the locks left (carve), then the
   // interfaces bulging past their patch (trim), outermost first.
-  using Step = Result<int64_t> (ExtractionLoop::*)(const Round&);
+  using Step = Result<int64_t> (ExtractionLoop::*)(Round&);
   const std::pair<bool, Step> fixes[] = {{opt_.peel, &ExtractionLoop::peel},
                                          {opt_.straighten, &ExtractionLoop::straighten},
                                          {opt_.carve, &ExtractionLoop::carve},
@@ -284,11 +296,16 @@ Result<int64_t> ExtractionLoop::search_all(Round& r) {
   return int64_t{-1};
 }
 
-Result<int64_t> ExtractionLoop::peel(const Round& r) {
+const PeelTarget& ExtractionLoop::target_of(uint32_t p, Round& r) {
+  if (!r.targets[p]) r.targets[p] = peel_target(set_, p, r.others_than(p), sphere_, opt_);
+  return *r.targets[p];
+}
+
+Result<int64_t> ExtractionLoop::peel(Round& r) {
   for (uint32_t p : r.order.order) {
     if (peel_failed_at_[p] >= changed_at_[p]) continue;  // nothing new since it failed
     const std::vector<char> in_r_p = r.others_than(p);
-    const PeelTarget target = peel_target(set_, p, in_r_p, sphere_, opt_);
+    const PeelTarget& target = target_of(p, r);
     if (target.blocking_fraction > opt_.peel_max_violating || target.blocking_fraction <= 0)
       continue;
     const std::vector<uint32_t> saved = tet_region_;
@@ -307,12 +324,12 @@ Result<int64_t> ExtractionLoop::peel(const Round& r) {
   return int64_t{-1};
 }
 
-Result<int64_t> ExtractionLoop::straighten(const Round& r) {
+Result<int64_t> ExtractionLoop::straighten(Round& r) {
   for (uint32_t p : r.order.order) {
     if (straighten_failed_at_[p] >= changed_at_[p]) continue;
     straighten_failed_at_[p] = version_;
     const std::vector<char> in_r_p = r.others_than(p);
-    const PeelTarget target = peel_target(set_, p, in_r_p, sphere_, opt_);
+    const PeelTarget& target = target_of(p, r);
     if (target.blocking_fraction > opt_.straighten_max_blocking || target.blocking_fraction <= 0)
       continue;
     const std::vector<Vec3> saved = tets_.positions;
@@ -351,7 +368,7 @@ Result<int64_t> ExtractionLoop::straighten(const Round& r) {
 
 // Carve the material under the locking tets out of the part (exact cuts),
 // outermost part first, the carvings that would clip the fewest tets first.
-Result<int64_t> ExtractionLoop::carve(const Round& r) {
+Result<int64_t> ExtractionLoop::carve(Round& r) {
   for (uint32_t p : r.order.order) {
     if (carve_failed_at_[p] >= changed_at_[p]) continue;
     carve_failed_at_[p] = version_;
@@ -404,7 +421,7 @@ Result<bool> ExtractionLoop::carve_along(uint32_t p, const Round& r, const Carve
 
 // Cut a locked part to the hull of its painting (extract/trim.cpp), outermost
 // part first, while the trims' budget lasts.
-Result<int64_t> ExtractionLoop::trim(const Round& r) {
+Result<int64_t> ExtractionLoop::trim(Round& r) {
   for (uint32_t p : r.order.order) {
     if (trim_budget_ <= 0) break;
     if (trim_failed_at_[p] >= changed_at_[p]) continue;

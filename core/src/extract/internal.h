@@ -12,6 +12,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -339,9 +340,12 @@ Result<TrimOutcome> trim_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
 // they are made), how many usable planes split_part passes over (missing: 0,
 // the greedy choice); and whether to stop at the first part given up on (a
 // retry that cannot verify any more: no collapse, no final check).
+// before_change, when set, is called before the run first changes the
+// meshes (plan_search.cpp copies them for the retries meanwhile).
 struct LoopChoices {
   std::vector<int> skip;
   bool stop_at_give_up = false;
+  std::function<void()> before_change;
 };
 struct LoopOutcome {
   ExtractionPlan plan;
@@ -352,6 +356,10 @@ struct LoopOutcome {
 Result<LoopOutcome> run_loop(TetMesh& tets, std::vector<uint32_t>& tet_region,
                              std::vector<uint32_t>& region_label, PartSet& set,
                              const ExtractOptions& opt, const LoopChoices& choices, Context& ctx);
+
+// A copy of the mesh and its regions, the arrays side by side (extract_loop.cpp).
+void copy_meshes(const TetMesh& from, const std::vector<uint32_t>& from_region, TetMesh& to,
+                 std::vector<uint32_t>& to_region);
 
 // ---- options.cpp
 

@@ -131,12 +131,11 @@ Peeler::Peeler(TetMesh& tets, std::vector<uint32_t>& tet_region,
   const size_t nt = tets.tets.size();
   forced_.assign(nt, 0);
   for (const BoundaryFace& bf : tets.boundary) forced_[bf.tet] = 1;
-  size_t part_tets = 0;
-  for (uint32_t r : tet_region) part_tets += r == rp_ ? 1 : 0;
-  budget_ = std::max<size_t>(16, static_cast<size_t>(opt.peel_max_tets * static_cast<double>(part_tets)));
-  moved_.assign(nt, 0);
   region_tets_.assign(region_label.size(), 0);
   for (uint32_t r : tet_region) ++region_tets_[r];
+  const size_t part_tets = region_tets_[rp_];
+  budget_ = std::max<size_t>(16, static_cast<size_t>(opt.peel_max_tets * static_cast<double>(part_tets)));
+  moved_.assign(nt, 0);
   seen_stamp_.assign(nt, 0);
   for (const auto& tf : shared_tet_faces(tets, set, part, in_r_part)) frontier_.push_back(tf.first);
   frontier_.erase(std::unique(frontier_.begin(), frontier_.end()), frontier_.end());

@@ -9,6 +9,9 @@
 #include <deque>
 #include <optional>
 
+#include <tbb/parallel_invoke.h>
+#include <tbb/task_group.h>
+
 namespace volseg::extract {
 namespace {
 
@@ -43,6 +46,33 @@ struct Meshes {
   TetMesh tets;
   std::vector<uint32_t> tet_region, region_label;
   PartSet set;
+};
+
+// Stage 4's input copied for the retries on another core while the greedy
+// run's first search reads it (the greedy run waits for the copy before it
+// changes the meshes: LoopChoices::before_change). Every way out of
+// refine_extraction waits for it too.
+class InputCopy {
+ public:
+  InputCopy(const TetMesh& tets, const std::vector<uint32_t>& tet_region,
+            const std::vector<uint32_t>& region_label, const PartSet& set) {
+    copying_.run([this, t = &tets, tr = &tet_region, rl = &region_label, s = &set] {
+      tbb::parallel_invoke([&] { copy_meshes(*t, *tr, meshes_.tets, meshes_.tet_region); },
+                           [&] { meshes_.region_label = *rl, meshes_.set = *s; });
+    });
+  }
+  InputCopy(const InputCopy&) = delete;
+  InputCopy& operator=(const InputCopy&) = delete;
+  ~InputCopy() { copying_.wait(); }
+  void wait() { copying_.wait(); }
+  const Meshes& get() {
+    copying_.wait();
+    return meshes_;
+  }
+
+ private:
+  Meshes meshes_;
+  tbb::task_group copying_;
 };
 
 // One retry: the planes passed over per split, and whether the trim is on.
@@ -93,7 +123,7 @@ Status search_splits(const Meshes& input, TetMesh& tets, std::vector<uint32_t>& 
   while (!queue.empty() && tried < static_cast<size_t>(opt.split_retries) && !found) {
     const Retry retry = std::move(queue.front());
     queue.pop_front();
-    const LoopChoices choices{retry.skip, true};
+    const LoopChoices choices{retry.skip, true, {}};
     ExtractOptions o = opt;
     o.trim = retry.trim;
     ++tried;
@@ -142,13 +172,18 @@ Result<ExtractionPlan> refine_extraction(TetMesh& tets, std::vector<uint32_t>& t
   if (Status s = extract::check_inputs(tets, tet_region, region_label, set); !s) return s.error();
   // The part set carries the geometry (a smoothing stage moves its vertices).
   tets.positions = set.positions;
-  std::optional<extract::Meshes> input;
-  if (opt.split_retries > 0) input = extract::Meshes{tets, tet_region, region_label, set};
-  auto greedy = extract::run_loop(tets, tet_region, region_label, set, opt, {}, ctx);
+  std::optional<extract::InputCopy> input;
+  extract::LoopChoices greedy_choices;
+  if (opt.split_retries > 0) {
+    input.emplace(tets, tet_region, region_label, set);
+    greedy_choices.before_change = [&input] { input->wait(); };
+  }
+  auto greedy = extract::run_loop(tets, tet_region, region_label, set, opt, greedy_choices, ctx);
   if (!greedy.ok()) return greedy.error();
   ExtractionPlan plan = std::move(greedy->plan);
   if (!plan.verified && input) {
-    if (Status s = extract::search_splits(*input, tets, tet_region, region_label, set, plan, opt, ctx); !s)
+    if (Status s = extract::search_splits(input->get(), tets, tet_region, region_label, set, plan, opt, ctx);
+        !s)
       return s.error();
   }
   if (!plan.verified) ctx.warn("extraction: " + plan.message);

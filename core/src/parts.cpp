@@ -11,6 +11,7 @@
 
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 namespace volseg {
 namespace {
@@ -140,11 +141,14 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
     return s.error();
   const size_t nt = m.tets.size();
 
-  // Regions with tets, in id order, become parts 0..P-1.
+  // Regions with tets, in id order, become parts 0..P-1. The pass over the
+  // tets and the copy of the positions, both serial, side by side.
   std::vector<uint32_t> part_of_region(region_label.size(), kNone);
-  for (uint32_t r : tet_region) part_of_region[r] = 0;
   PartSet out;
-  out.positions = m.positions;
+  tbb::parallel_invoke([&] { out.positions = m.positions; },
+                       [&] {
+                         for (uint32_t r : tet_region) part_of_region[r] = 0;
+                       });
   for (uint32_t r = 0; r < region_label.size(); ++r) {
     if (part_of_region[r] == kNone) continue;
     part_of_region[r] = static_cast<uint32_t>(out.parts.size());

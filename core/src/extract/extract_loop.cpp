@@ -121,7 +121,12 @@ class ExtractionLoop {
   ExtractionPlan plan_;
   std::chrono::steady_clock::time_point lap_start_ = std::chrono::steady_clock::now();
   PartFacesCache part_faces_;  // the parts' collision faces, rebuilt only where a part changed
-  std::vector<uint32_t> saved_region_;  // a carving attempt's undo (the mesh's: a journal)
+  // A peel's, carving's or trim's undo of the regions (the mesh's: a
+  // journal), a straightening's of the positions: buffers kept from one
+  // attempt to the next (a fresh copy of 1M tets' regions per attempt
+  // cost its page faults each time).
+  std::vector<uint32_t> saved_region_;
+  std::vector<Vec3> saved_positions_, kept_positions_;
   std::vector<char> gone_;
   std::vector<std::string> failure_;
   int splits_left_ = 0;
@@ -308,7 +313,7 @@ Result<int64_t> ExtractionLoop::peel(Round& r) {
     const PeelTarget& target = target_of(p, r);
     if (target.blocking_fraction > opt_.peel_max_violating || target.blocking_fraction <= 0)
       continue;
-    const std::vector<uint32_t> saved = tet_region_;
+    saved_region_ = tet_region_;  // into the buffer of the attempt before
     auto peeled = peel_part(tets_, tet_region_, region_label_, set_, p, in_r_p, target.direction,
                             opt_, ctx_);
     if (!peeled.ok()) return peeled.error();
@@ -318,7 +323,7 @@ Result<int64_t> ExtractionLoop::peel(Round& r) {
       return int64_t{p};
     }
     peel_failed_at_[p] = version_;
-    tet_region_ = saved;  // no use: the partition goes back as it was, and its parts
+    std::swap(tet_region_, saved_region_);  // no use: the partition goes back as it was, and its parts
     if (peeled->rebuilt) set_ = std::move(peeled->previous);
   }
   return int64_t{-1};
@@ -332,7 +337,7 @@ Result<int64_t> ExtractionLoop::straighten(Round& r) {
     const PeelTarget& target = target_of(p, r);
     if (target.blocking_fraction > opt_.straighten_max_blocking || target.blocking_fraction <= 0)
       continue;
-    const std::vector<Vec3> saved = tets_.positions;
+    saved_positions_ = tets_.positions;
     if (!stars_ || stars_topology_ != topology_) {
       if (!stars_) stars_.emplace();
       stars_->reset(tets_);
@@ -344,13 +349,13 @@ Result<int64_t> ExtractionLoop::straighten(Round& r) {
         straighten_part(tets_, tet_region_, *stars_, set_, p, in_r_p, target.direction, opt_);
     for (const Vec3& alt : target.runners_up) {
       if (st.blocking_after == 0) break;
-      std::vector<Vec3> kept = tets_.positions;
-      tets_.positions = saved;
+      kept_positions_ = tets_.positions;
+      tets_.positions = saved_positions_;
       StraightenResult other = straighten_part(tets_, tet_region_, *stars_, set_, p, in_r_p, alt, opt_);
       if (other.blocking_after < st.blocking_after) {
         st = other;
       } else {
-        tets_.positions = std::move(kept);
+        std::swap(tets_.positions, kept_positions_);
       }
     }
     if (st.moved_vertices == 0) continue;
@@ -360,7 +365,7 @@ Result<int64_t> ExtractionLoop::straighten(Round& r) {
       plan_.straightened_vertices += st.moved_vertices;
       return int64_t{p};
     }
-    tets_.positions = saved;  // no use: the geometry goes back
+    tets_.positions = saved_positions_;  // no use: the geometry goes back
     if (Status u = update_positions(set_, tets_.positions); !u) return u.error();
   }
   return int64_t{-1};

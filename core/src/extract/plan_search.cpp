@@ -63,7 +63,14 @@ class InputCopy {
   }
   InputCopy(const InputCopy&) = delete;
   InputCopy& operator=(const InputCopy&) = delete;
-  ~InputCopy() { copying_.wait(); }
+  // A copy that failed (out of memory) throws from wait() or get(), as the
+  // serial copy did; on a way out that no longer needs it, not from here.
+  ~InputCopy() {
+    try {
+      copying_.wait();
+    } catch (...) {
+    }
+  }
   void wait() { copying_.wait(); }
   const Meshes& get() {
     copying_.wait();

@@ -8,12 +8,18 @@
 #include <queue>
 #include <string>
 
+#include <tbb/parallel_for.h>
+
 #include "detail/vec3_ops.h"
 
 #include "tet_edit/collapser.h"
 
 namespace volseg::tet_edit {
 namespace detail {
+
+void for_slices(size_t n, size_t slices, const std::function<void(size_t, size_t, size_t)>& fn) {
+  tbb::parallel_for(size_t{0}, slices, [&](size_t s) { fn(n * s / slices, n * (s + 1) / slices, s); });
+}
 
 Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
                      const InterfaceFaceCheck& interface_ok)
@@ -29,6 +35,7 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
   for (size_t v = 0; v < degree.size(); ++v) star_[v].reserve(degree[v]);
   for (uint32_t t = 0; t < m.tets.size(); ++t)
     for (uint32_t v : m.tets[t]) star_[v].push_back(t);
+  if (m.neighbors.size() == m.tets.size()) original_tets_ = m.tets;  // finish() updates the neighbours
   for (const BoundaryFace& bf : m.boundary) {
     Outer f;
     for (int k = 0; k < 3; ++k) f.v[k] = m.tets[bf.tet][kTetFace[bf.local][k]];
@@ -38,21 +45,38 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
     outer_.push_back(f);
   }
   find_input_corners();
-  for (uint32_t t = 0; t < m.tets.size(); ++t) push_short_edges_of(t);
+  // Every tet's short edges, found on every core: the queue pops them in
+  // their (total) order whatever the order they came in.
+  std::vector<std::vector<ShortEdge>> found(slices_of(m.tets.size()));
+  for_slices(m.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
+    ShortEdge e[6];
+    for (size_t t = begin; t < end; ++t) found[s].insert(found[s].end(), e, e + short_edges_of(static_cast<uint32_t>(t), e));
+  });
+  std::vector<ShortEdge> all;
+  for (const auto& f : found) all.insert(all.end(), f.begin(), f.end());
+  queue_ = decltype(queue_)(std::greater<>(), std::move(all));
 }
 
-// The tet's edges below the threshold: min_edge_mm, or min_edge_rel × its longest edge.
-void Collapser::push_short_edges_of(uint32_t t) {
+// The tet's edges below the threshold (min_edge_mm, or min_edge_rel × its
+// longest edge) into out, their count returned.
+int Collapser::short_edges_of(uint32_t t, ShortEdge* out) const {
   const auto& tt = m_.tets[t];
   double len[6], longest = 0;
   for (int e = 0; e < 6; ++e) longest = std::max(longest, len[e] = length(tt[kEdge[e][0]], tt[kEdge[e][1]]));
   const double limit = std::max(o_.min_edge_mm, o_.min_edge_rel * longest);
+  int n = 0;
   for (int e = 0; e < 6; ++e)
     if (len[e] < limit) {
       const uint32_t a = std::min(tt[kEdge[e][0]], tt[kEdge[e][1]]);
       const uint32_t b = std::max(tt[kEdge[e][0]], tt[kEdge[e][1]]);
-      queue_.push({len[e], a, b});
+      out[n++] = {len[e], a, b};
     }
+  return n;
+}
+
+void Collapser::push_short_edges_of(uint32_t t) {
+  ShortEdge e[6];
+  for (int k = 0, n = short_edges_of(t, e); k < n; ++k) queue_.push(e[k]);
 }
 
 // The queue's entry e names the edge it was queued for. No vertex moves
@@ -390,19 +414,17 @@ Status Collapser::run(Context& ctx) {
 }
 
 // The distinct edges of alive tets still below the threshold (each drain
-// counts the ones it refuses again).
+// counts the ones it refuses again), read on every core in slices.
 size_t Collapser::short_edges_left() const {
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> found(slices_of(m_.tets.size()));
+  for_slices(m_.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
+    ShortEdge e[6];
+    for (size_t t = begin; t < end; ++t)
+      if (!dead_[t])
+        for (int k = 0, n = short_edges_of(static_cast<uint32_t>(t), e); k < n; ++k) found[s].push_back({e[k].a, e[k].b});
+  });
   std::vector<std::pair<uint32_t, uint32_t>> out;
-  for (uint32_t t = 0; t < m_.tets.size(); ++t) {
-    if (dead_[t]) continue;
-    const auto& tt = m_.tets[t];
-    double len[6], longest = 0;
-    for (int e = 0; e < 6; ++e) longest = std::max(longest, len[e] = length(tt[kEdge[e][0]], tt[kEdge[e][1]]));
-    const double limit = std::max(o_.min_edge_mm, o_.min_edge_rel * longest);
-    for (int e = 0; e < 6; ++e)
-      if (len[e] < limit)
-        out.push_back({std::min(tt[kEdge[e][0]], tt[kEdge[e][1]]), std::max(tt[kEdge[e][0]], tt[kEdge[e][1]])});
-  }
+  for (const auto& f : found) out.insert(out.end(), f.begin(), f.end());
   std::sort(out.begin(), out.end());
   return static_cast<size_t>(std::unique(out.begin(), out.end()) - out.begin());
 }
@@ -478,15 +500,20 @@ std::vector<std::array<uint32_t, 3>> Collapser::flat_part_faces() const {
     if (of.alive && flat_in_float32(of.v)) out.push_back(of.v);
   // The alive tets' flat faces, with their regions (flatness is the sorted
   // corners', so both copies of a face are in or out; few are flat).
-  std::vector<std::pair<Key, uint32_t>> faces;
-  for (uint32_t t = 0; t < m_.tets.size(); ++t) {
-    if (dead_[t]) continue;
-    const auto& tt = m_.tets[t];
-    for (int f = 0; f < 4; ++f) {
-      const Key k = key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]);
-      if (flat_in_float32({k[0], k[1], k[2]})) faces.push_back({k, region_[t]});
+  // Read on every core in slices; the sort makes the list the serial one.
+  std::vector<std::vector<std::pair<Key, uint32_t>>> found(slices_of(m_.tets.size()));
+  for_slices(m_.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
+    for (size_t t = begin; t < end; ++t) {
+      if (dead_[t]) continue;
+      const auto& tt = m_.tets[t];
+      for (int f = 0; f < 4; ++f) {
+        const Key k = key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]);
+        if (flat_in_float32({k[0], k[1], k[2]})) found[s].push_back({k, region_[t]});
+      }
     }
-  }
+  });
+  std::vector<std::pair<Key, uint32_t>> faces;
+  for (const auto& f : found) faces.insert(faces.end(), f.begin(), f.end());
   std::sort(faces.begin(), faces.end());
   for (size_t i = 0; i + 1 < faces.size(); ++i)
     if (faces[i].first == faces[i + 1].first && faces[i].second != faces[i + 1].second) {
@@ -507,60 +534,6 @@ Status Collapser::collapse_flat_faces(Context& ctx) {
     for (const auto& v : flat) made += collapse_flat(v);
     if (made == 0) break;
   }
-  return {};
-}
-
-Status Collapser::finish() {
-  const size_t nt = m_.tets.size();
-  std::vector<uint32_t> new_index(nt, kPad);
-  uint32_t kept = 0;
-  for (uint32_t t = 0; t < nt; ++t)
-    if (!dead_[t]) {
-      new_index[t] = kept;
-      m_.tets[kept] = m_.tets[t];
-      region_[kept] = region_[t];
-      if (m_.tet_labels.size() == nt) m_.tet_labels[kept] = m_.tet_labels[t];
-      ++kept;
-    }
-  m_.tets.resize(kept);
-  region_.resize(kept);
-  if (m_.tet_labels.size() == nt) m_.tet_labels.resize(kept);
-  build_neighbors(m_);
-  // Each outer face left to the tet that has it as a face without a neighbour.
-  std::vector<std::pair<Key, std::pair<uint32_t, uint8_t>>> faces;
-  for (uint32_t t = 0; t < kept; ++t)
-    for (int f = 0; f < 4; ++f)
-      if (m_.neighbors[t][f] < 0) {
-        const auto& tt = m_.tets[t];
-        faces.push_back({key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]),
-                         {t, static_cast<uint8_t>(f)}});
-      }
-  std::sort(faces.begin(), faces.end());
-  std::vector<BoundaryFace> boundary;
-  for (const Outer& of : outer_) {
-    if (!of.alive) continue;
-    const Key k = key(of.v[0], of.v[1], of.v[2]);
-    auto it = std::lower_bound(faces.begin(), faces.end(), std::make_pair(k, std::pair<uint32_t, uint8_t>{0, 0}));
-    if (it == faces.end() || it->first != k)
-      return make_error(ErrorCode::kInternal, "collapse: outer face (" + std::to_string(of.v[0]) + ", " +
-                                                  std::to_string(of.v[1]) + ", " + std::to_string(of.v[2]) +
-                                                  ") has no tet face without a neighbour");
-    if (region_[it->second.first] != of.region)
-      return make_error(ErrorCode::kInternal, "collapse: outer face (" + std::to_string(of.v[0]) + ", " +
-                                                  std::to_string(of.v[1]) + ", " + std::to_string(of.v[2]) +
-                                                  ") of region " + std::to_string(of.region) +
-                                                  " is left on a tet of region " +
-                                                  std::to_string(region_[it->second.first]));
-    BoundaryFace bf = of.record;
-    bf.tet = it->second.first;
-    bf.local = it->second.second;
-    boundary.push_back(bf);
-  }
-  if (boundary.size() != faces.size())
-    return make_error(ErrorCode::kInternal, "collapse: " + std::to_string(faces.size()) +
-                                                " tet faces without a neighbour for " +
-                                                std::to_string(boundary.size()) + " outer faces");
-  m_.boundary = std::move(boundary);
   return {};
 }
 

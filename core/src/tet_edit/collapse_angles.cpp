@@ -7,8 +7,6 @@
 // removed by a local edit made through the collapse's own rules (link
 // condition, regions, outer surface, positive and not flat, the caller's
 // interface check), and kept only when it leaves fewer poor faces around it.
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 
@@ -81,10 +79,9 @@ Collapser::Poor Collapser::poor_faces_at(const std::vector<uint32_t>& verts) con
 // reading runs on every core in slices merged in order.
 std::vector<Key> Collapser::poor_part_faces(uint32_t since, const std::vector<Key>& before) const {
   auto edited = [&](uint32_t v) { return since > 0 && edited_[v] >= since; };
-  const size_t n = m_.tets.size(), slices = std::max<size_t>(1, std::min<size_t>(64, n / 4096));
-  std::vector<std::vector<Key>> found(slices);
-  tbb::parallel_for(size_t{0}, slices, [&](size_t s) {
-    for (size_t t = n * s / slices; t < n * (s + 1) / slices; ++t) {
+  std::vector<std::vector<Key>> found(slices_of(m_.tets.size()));
+  for_slices(m_.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
+    for (size_t t = begin; t < end; ++t) {
       const auto& tt = m_.tets[t];
       if (dead_[t] || (since > 0 && !edited(tt[0]) && !edited(tt[1]) && !edited(tt[2]) && !edited(tt[3])))
         continue;
@@ -155,7 +152,7 @@ uint32_t Collapser::split_edge(uint32_t a, uint32_t b, const Vec3& p) {
     for (uint32_t& w : outer_[f].v)
       if (w == b) w = s;
     const uint32_t c = static_cast<uint32_t>(outer_.size());
-    faces_of_input_[child.record.input_face].push_back(c);
+    faces_of_input_[input_slot(child.record.input_face)].push_back(c);  // a record of a face as the pass started
     outer_.push_back(child);
     drop(outers_[b], f);
     outers_[s].push_back(f);

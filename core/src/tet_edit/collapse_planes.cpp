@@ -28,21 +28,35 @@ using K = CGAL::Exact_predicates_inexact_constructions_kernel;
 // starts: a vertex on three or more input triangles is a corner of each (a
 // point inside a triangle is on one, one on an edge on two).
 void Collapser::find_input_corners() {
+  inputs_.clear();
+  for (const Outer& of : outer_) inputs_.push_back(of.record.input_face);
+  std::sort(inputs_.begin(), inputs_.end());
+  inputs_.erase(std::unique(inputs_.begin(), inputs_.end()), inputs_.end());
+  input_corners_.assign(inputs_.size(), {});
+  faces_of_input_.assign(inputs_.size(), {});
   input_corner_.assign(outers_.size(), 0);
+  std::vector<uint32_t> inputs;
   for (uint32_t v = 0; v < outers_.size(); ++v) {
-    std::vector<uint32_t> inputs;
+    inputs.clear();
     for (uint32_t f : outers_[v]) inputs.push_back(outer_[f].record.input_face);
     std::sort(inputs.begin(), inputs.end());
     inputs.erase(std::unique(inputs.begin(), inputs.end()), inputs.end());
     if (inputs.size() < 3) continue;  // (faces_of_input_ is filled below, from every face)
     input_corner_[v] = 1;
     for (uint32_t f : outers_[v]) {
-      InputCorners& c = input_corners_[outer_[f].record.input_face];
+      InputCorners& c = input_corners_[input_slot(outer_[f].record.input_face)];
       c.label = outer_[f].record.label;
       if (c.n < 3 && std::find(c.v.begin(), c.v.begin() + c.n, v) == c.v.begin() + c.n) c.v[c.n++] = v;
     }
   }
-  for (uint32_t f = 0; f < outer_.size(); ++f) faces_of_input_[outer_[f].record.input_face].push_back(f);
+  for (uint32_t f = 0; f < outer_.size(); ++f) faces_of_input_[input_slot(outer_[f].record.input_face)].push_back(f);
+}
+
+// The slot of an input triangle of the outer faces as the pass starts (a
+// face's record never changes), or inputs_.size().
+size_t Collapser::input_slot(uint32_t input) const {
+  const auto it = std::lower_bound(inputs_.begin(), inputs_.end(), input);
+  return it != inputs_.end() && *it == input ? static_cast<size_t>(it - inputs_.begin()) : inputs_.size();
 }
 
 // The two outer faces at edge ab, which the collapse of a onto b removes,
@@ -61,10 +75,10 @@ bool Collapser::keeps_input_covered(uint32_t a, uint32_t b) const {
   }
   for (int k = 0; k < n; ++k) {
     const uint32_t input = outer_[dying[k]].record.input_face;
-    const auto it = faces_of_input_.find(input);
-    if (it == faces_of_input_.end()) return false;
+    const size_t slot = input_slot(input);
+    if (slot == inputs_.size()) return false;
     bool other = false;
-    for (uint32_t f : it->second)
+    for (uint32_t f : faces_of_input_[slot])
       if (f < outer_.size() && f != dying[0] && f != dying[1] && outer_[f].alive &&
           outer_[f].record.input_face == input && (other = true))
         break;
@@ -77,17 +91,17 @@ bool Collapser::keeps_input_covered(uint32_t a, uint32_t b) const {
 // when either's corners are not all known).
 bool Collapser::one_input_plane(uint32_t i, uint32_t j) const {
   if (i == j) return true;
-  const auto it = input_corners_.find(i), jt = input_corners_.find(j);
-  if (it == input_corners_.end() || jt == input_corners_.end() || it->second.n < 3 || jt->second.n < 3 ||
-      it->second.label != jt->second.label)
-    return false;
+  const size_t si = input_slot(i), sj = input_slot(j);
+  if (si == inputs_.size() || sj == inputs_.size()) return false;
+  const InputCorners &ci = input_corners_[si], &cj = input_corners_[sj];
+  if (ci.n < 3 || cj.n < 3 || ci.label != cj.label) return false;
   auto point = [&](uint32_t v) {
     const Vec3& p = m_.positions[v];
     return K::Point_3(p[0], p[1], p[2]);
   };
-  const auto& a = it->second.v;
+  const auto& a = ci.v;
   if (CGAL::collinear(point(a[0]), point(a[1]), point(a[2]))) return false;
-  for (uint32_t v : jt->second.v)
+  for (uint32_t v : cj.v)
     if (CGAL::orientation(point(a[0]), point(a[1]), point(a[2]), point(v)) != CGAL::COPLANAR) return false;
   return true;
 }

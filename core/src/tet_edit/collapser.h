@@ -7,6 +7,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <iterator>
 #include <numbers>
 #include <queue>
@@ -48,6 +49,14 @@ std::vector<T> meet(const std::vector<T>& x, const std::vector<T>& y) {
   std::set_intersection(x.begin(), x.end(), y.begin(), y.end(), std::back_inserter(out));
   return out;
 }
+
+// Whole-mesh scans run on every core in slices of the tets, each slice's
+// findings in its own list (merged in slice order, so in tet order).
+inline size_t slices_of(size_t n) { return std::max<size_t>(1, std::min<size_t>(64, n / 4096)); }
+
+// fn(begin, end, s) for each slice s, [begin, end) = [n s / slices, n (s + 1) / slices),
+// side by side (collapse.cpp).
+void for_slices(size_t n, size_t slices, const std::function<void(size_t, size_t, size_t)>& fn);
 
 // A vertex link (Collapser::vertex_link) by dimension, each sorted, no repeats.
 struct Link {
@@ -100,7 +109,7 @@ class Collapser {
   Status collapse_flat_faces(Context& ctx);
   Status remove_small_angles(Context& ctx);  // collapse_angles.cpp
   Status collapse_ends_elsewhere(Context& ctx);  // collapse_ends.cpp
-  Status finish();  // compacts the tets, rebuilds neighbours and boundary records
+  Status finish();  // compacts the tets, updates neighbours and boundary records (collapse_finish.cpp)
   // Flips inside one region (tet_edit/flips.h): true when made.
   bool flip_23(uint32_t t, uint32_t apex);  // flips.cpp: t's face opposite apex
   bool remove_edge(uint32_t a, uint32_t b);  // edge_removal.cpp
@@ -108,12 +117,14 @@ class Collapser {
 
  private:
   double length(uint32_t a, uint32_t b) const { return norm(sub(m_.positions[a], m_.positions[b])); }
+  int short_edges_of(uint32_t t, ShortEdge* out) const;
   void push_short_edges_of(uint32_t t);
   size_t short_edges_left() const;
   bool edge_exists(uint32_t a, uint32_t b) const;
   bool regions_stay(uint32_t a, uint32_t b) const;
   bool outer_stays(uint32_t a, uint32_t b) const;
   void find_input_corners();  // collapse_planes.cpp
+  size_t input_slot(uint32_t input) const;
   bool one_input_plane(uint32_t i, uint32_t j) const;
   bool planes_allow(uint32_t a, const std::vector<uint32_t>& inputs, const std::vector<uint32_t>& across) const;
   bool keeps_input_covered(uint32_t a, uint32_t b) const;
@@ -137,6 +148,11 @@ class Collapser {
   void apply(uint32_t a, uint32_t b);
   bool is_queued_edge(const ShortEdge& e) const;
   bool moved_ok(uint32_t t, uint32_t a, uint32_t b) const;
+
+  // collapse_finish.cpp: the neighbours and boundary records after the pass.
+  std::vector<uint32_t> compact_tets();
+  bool update_neighbors(const std::vector<uint32_t>& new_index, std::vector<std::array<int32_t, 4>>& out) const;
+  Status rebuild_boundary(const std::vector<uint32_t>& new_index);
 
   // collapse_journal.cpp: undo, and queueing once an edit is kept.
   struct Journal;
@@ -201,10 +217,15 @@ class Collapser {
     int n = 0;
     uint32_t label = 0;
   };
-  std::unordered_map<uint32_t, InputCorners> input_corners_;
+  // By slot: the input triangles of the outer faces, sorted (input_slot).
+  std::vector<uint32_t> inputs_;
+  std::vector<InputCorners> input_corners_;
   std::vector<char> input_corner_;  // at each vertex: on three or more input triangles as the pass starts
-  std::unordered_map<uint32_t, std::vector<uint32_t>> faces_of_input_;  // outer faces by record, dead ones too
+  std::vector<std::vector<uint32_t>> faces_of_input_;  // outer faces by record's slot, dead ones too
   std::vector<char> dead_;
+  // The tets as the pass found them, when the mesh came with its neighbours:
+  // finish() re-pairs only the faces at vertices whose tets changed.
+  std::vector<std::array<uint32_t, 4>> original_tets_;
   std::vector<uint32_t> edited_;  // at each vertex: the last small-angle round that changed a tet there
   uint32_t edit_round_ = 0;
   std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> queue_;

@@ -4,7 +4,11 @@
 // short edges tries only edges that are short now.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <queue>
+#include <random>
+#include <vector>
 
 #include "stage4_cases.h"
 #include "tet_edit/collapse.h"
@@ -67,6 +71,38 @@ TEST(TetEditCollapseFlips, StaleQueueEntriesAreNotTried) {
       EXPECT_EQ(k.result.collapsed, 0u);
     }
   }
+}
+
+// The queue (collapser.h's EdgeQueue: the first scan sorted, later entries
+// in a heap) pops what one heap of every entry pops, in that order, with
+// pushes between the pops and repeated entries.
+TEST(TetEditCollapseFlips, TheQueuePopsAsOneHeap) {
+  std::mt19937 rng(7);
+  auto entry = [&] {
+    const uint32_t a = rng() % 40, b = a + 1 + rng() % 40;
+    return tet_edit::detail::ShortEdge{static_cast<double>(rng() % 25) * 1e-4, a, b};
+  };
+  std::vector<tet_edit::detail::ShortEdge> first(300);
+  for (auto& e : first) e = entry();
+  std::priority_queue<tet_edit::detail::ShortEdge, std::vector<tet_edit::detail::ShortEdge>, std::greater<>> heap(
+      std::greater<>(), first);
+  std::sort(first.begin(), first.end(), [](const auto& x, const auto& y) { return y > x; });
+  tet_edit::detail::EdgeQueue queue;
+  queue.start(first);
+  size_t pops = 0;
+  while (!heap.empty()) {
+    ASSERT_FALSE(queue.empty());
+    const tet_edit::detail::ShortEdge want = heap.top(), got = queue.pop();
+    heap.pop();
+    ASSERT_TRUE(!(want > got) && !(got > want)) << "pop " << pops;
+    if (++pops % 3 == 0 && pops < 600)
+      for (int k = 0; k < 2; ++k) {
+        const auto e = entry();
+        heap.push(e), queue.push(e);
+      }
+  }
+  EXPECT_TRUE(queue.empty());
+  EXPECT_GT(pops, 500u);
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <string>
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_sort.h>
 
 #include "detail/vec3_ops.h"
 
@@ -45,8 +46,7 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
     outer_.push_back(f);
   }
   find_input_corners();
-  // Every tet's short edges, found on every core: the queue pops them in
-  // their (total) order whatever the order they came in.
+  // Every tet's short edges, found and sorted on every core (EdgeQueue).
   std::vector<std::vector<ShortEdge>> found(slices_of(m.tets.size()));
   for_slices(m.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
     ShortEdge e[6];
@@ -54,7 +54,8 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
   });
   std::vector<ShortEdge> all;
   for (const auto& f : found) all.insert(all.end(), f.begin(), f.end());
-  queue_ = decltype(queue_)(std::greater<>(), std::move(all));
+  tbb::parallel_sort(all.begin(), all.end(), [](const ShortEdge& x, const ShortEdge& y) { return y > x; });
+  queue_.start(std::move(all));
 }
 
 // The tet's edges below the threshold (min_edge_mm, or min_edge_rel × its
@@ -442,8 +443,7 @@ Status Collapser::drain(Context& ctx) {
   while (!queue_.empty()) {
     if (++steps % 4096 == 0)
       if (Status s = ctx.check(); !s) return s;
-    const ShortEdge e = queue_.top();
-    queue_.pop();
+    const ShortEdge e = queue_.pop();
     if (e.a == refused.a && e.b == refused.b && e.length == refused.length && changes_ == refused_at) continue;
     if (!is_queued_edge(e)) continue;  // gone with an earlier collapse, or stale
     ++result.short_edges;

@@ -52,7 +52,8 @@
 // above, flips included (collapse_ends.cpp).
 // Tets with both ends go; the others have a replaced by b. Positions are not
 // compacted (a removed vertex stays, unused); tets, tet_region, tet_labels
-// and the boundary records are, and neighbours are rebuilt.
+// and the boundary records are, and the neighbours updated where tets changed
+// (collapse_finish.cpp; rebuilt when the mesh came without them).
 #pragma once
 
 #include <cstdint>

@@ -100,6 +100,31 @@ struct ShortEdge {
   }
 };
 
+// The short edges to try, least first (ShortEdge's order, total but for
+// identical entries): those of the first scan sorted once, those queued
+// later in a heap; each pop takes the least of the two heads, so entries
+// come out in the order one heap of them all would give. On
+// scaling-elephant-1200k the heap's pops of the first scan's entries were
+// 17 % of stage 4.
+class EdgeQueue {
+ public:
+  void start(std::vector<ShortEdge> sorted) { sorted_ = std::move(sorted), next_ = 0; }
+  void push(const ShortEdge& e) { heap_.push(e); }
+  bool empty() const { return next_ == sorted_.size() && heap_.empty(); }
+  ShortEdge pop() {
+    const bool from_sorted = next_ < sorted_.size() && (heap_.empty() || heap_.top() > sorted_[next_]);
+    if (from_sorted) return sorted_[next_++];
+    const ShortEdge e = heap_.top();
+    heap_.pop();
+    return e;
+  }
+
+ private:
+  std::vector<ShortEdge> sorted_;
+  size_t next_ = 0;
+  std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> heap_;
+};
+
 class Collapser {
  public:
   Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOptions& o,
@@ -228,7 +253,7 @@ class Collapser {
   std::vector<std::array<uint32_t, 4>> original_tets_;
   std::vector<uint32_t> edited_;  // at each vertex: the last small-angle round that changed a tet there
   uint32_t edit_round_ = 0;
-  std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> queue_;
+  EdgeQueue queue_;
   std::vector<Journal*> open_;     // the edits that may still be undone, outermost first
   std::vector<uint32_t> pending_;  // vertices whose short edges wait for commit()
   int defer_ = 0;                  // collapses after flips under way (collapse_unblock.cpp)

@@ -4,11 +4,13 @@
 // 3 % of the cube. The random walker's region of it reaches far past that
 // wedge into the cube, where the part could only leave along (1, 0, 1) if it
 // did not; bounded, the part keeps to the wedge (tets by their centroids)
-// and its forced tets are refined towards it.
+// and its forced tets are refined towards it. Two overlapping hulls facing
+// apart are parted by a plane, along which the tets are cut.
 #include "partition/partition_support.h"
 #include "partition/harmonic_proposal.h"
 #include "partition/hull_refinement.h"
 #include "partition/patch_hulls.h"
+#include "tet_edit/edge_bisection.h"
 
 namespace volseg::ptest {
 namespace {
@@ -104,6 +106,83 @@ TEST(PatchHulls, KeepsTheRandomWalkersRegionInsideTheHull) {
     if (topo->fixed[t] != detail::kNoRegion || !hulls[r].contains(centroid(c.tets, t))) continue;
     EXPECT_EQ(bounded_reg[t], r);
   }
+}
+
+// Two small squares facing apart, one on the top of the cube and one under
+// it (a contact over its leg), with hulls 9 mm deep: they overlap in
+// |z| < 1 and are parted at z = 0, halfway between the paintings. A grid of
+// 15 cells puts no vertex on that plane.
+Case opposite_squares() {
+  auto m = fixtures::cube_six_colors(kSize, 15);
+  for (size_t f = 0; f < m.mesh.num_faces(); ++f) {
+    const Vec3 c = face_centroid(m.mesh, f);
+    const bool square = std::fabs(c[0]) < 1.7 && std::fabs(c[1]) < 1.7;  // 3 x 3 cells
+    m.mesh.face_labels[f] = square && c[2] > 7.99 ? 1 : square && c[2] < -7.99 ? 2 : 0;
+  }
+  m.palette.entries.resize(3);
+  return box_case(std::move(m), kSize, 15);
+}
+
+uint32_t region_of_label(const Case& c, uint32_t label) {
+  for (uint32_t r = 0; r < c.regions.regions.size(); ++r)
+    if (c.regions.regions[r].label == label) return r;
+  ADD_FAILURE() << "no region of label " << label;
+  return 0;
+}
+
+TEST(PatchHulls, PartsOverlappingHullsFacingApartAndCutsAlongThePlane) {
+  Case c = opposite_squares();
+  auto topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
+  ASSERT_TRUE(topo.ok());
+  ASSERT_TRUE(topo->conflicts.empty());
+  const uint32_t top = region_of_label(c, 1), bottom = region_of_label(c, 2);
+  const auto hulls = detail::small_patch_hulls(c.tets, *topo, 9, 0.05);
+  ASSERT_TRUE(hulls[top].bounded && hulls[bottom].bounded) << topo->num_regions << " " << top << " " << bottom;
+  EXPECT_NEAR(hulls[top].pull[2], 1, 1e-9);
+  EXPECT_NEAR(hulls[bottom].pull[2], -1, 1e-9);
+  ASSERT_EQ(hulls[top].separators.size(), 1u);
+  ASSERT_EQ(hulls[bottom].separators.size(), 1u);
+  EXPECT_EQ(hulls[top].separators[0].other, bottom);
+  EXPECT_NEAR(hulls[top].separators[0].t, 0, 1e-9);
+  // Each keeps its side of z = 0, where both reached before.
+  EXPECT_TRUE(hulls[top].contains({0, 0, 0.5}));
+  EXPECT_FALSE(hulls[top].contains({0, 0, -0.5}));
+  EXPECT_TRUE(hulls[bottom].contains({0, 0, -0.5}));
+  EXPECT_FALSE(hulls[bottom].contains({0, 0, 0.5}));
+  // Without the depth the hulls are flat: unbounded, nothing to part.
+  const auto flat = detail::small_patch_hulls(c.tets, *topo, 0, 0.05);
+  EXPECT_FALSE(flat[top].bounded);
+
+  double volume = 0;
+  for (size_t t = 0; t < c.tets.num_tets(); ++t) volume += tet_volume(c.tets, t);
+  Context ctx;
+  auto added = detail::cut_at_separators(c.tets, hulls, ctx);
+  ASSERT_TRUE(added.ok()) << added.error().message;
+  EXPECT_GT(*added, 0u);
+  expect_consistent_mesh(c.tets, c.surface.mesh);
+  double after = 0;
+  for (size_t t = 0; t < c.tets.num_tets(); ++t) after += tet_volume(c.tets, t);
+  EXPECT_NEAR(after, volume, 1e-9 * volume);
+  // No tet within the hulls' boxes crosses z = 0 any more; outside them the mesh is as it was.
+  size_t crossing_inside = 0, crossing_outside = 0;
+  for (const auto& q : c.tets.tets) {
+    double lo = 1e300, hi = -1e300, reach = 0;
+    for (uint32_t v : q) {
+      const Vec3& p = c.tets.positions[v];
+      lo = std::min(lo, p[2]), hi = std::max(hi, p[2]);
+      reach = std::max({reach, std::fabs(p[0]), std::fabs(p[1])});
+    }
+    if (lo < -1e-9 && hi > 1e-9) ++(reach <= hulls[top].hi[0] + 1e-9 ? crossing_inside : crossing_outside);
+  }
+  EXPECT_EQ(crossing_inside, 0u);
+  EXPECT_GT(crossing_outside, 0u);
+  auto cut_topo = detail::build_tet_topology(c.tets, c.surface.mesh.num_faces(), c.regions);
+  ASSERT_TRUE(cut_topo.ok());
+  EXPECT_TRUE(cut_topo->conflicts.empty());
+  // A second cut finds nothing across the plane.
+  auto again = detail::cut_at_separators(c.tets, hulls, ctx);
+  ASSERT_TRUE(again.ok());
+  EXPECT_EQ(*again, 0u);
 }
 
 TEST(PatchHulls, PartitionRefinesForcedTetsTowardsTheHull) {

@@ -11,6 +11,8 @@
 
 #include "partition/patch_hulls.h"
 #include "partition/topology.h"
+#include "volseg/context.h"
+#include "volseg/result.h"
 #include "volseg/tet_mesh.h"
 
 namespace volseg::detail {
@@ -22,5 +24,16 @@ namespace volseg::detail {
 // surface contacts, so no conflict appears. The topology must be rebuilt
 // after. Returns the number of edges bisected.
 size_t refine_forced_to_hulls(TetMesh& mesh, const TetTopology& topo, const std::vector<PatchHull>& hulls);
+
+// Cuts every tet that straddles the plane parting two bounded hulls
+// (HullSeparator) within the two hulls' boxes exactly along it (tet_edit's
+// plane cut; a cut point within 1 µm of an edge's end goes through the end),
+// so that the tets there, forced ones included, lie on one side each and
+// the two parts meet in that plane instead of a tet-sized staircase (a leg
+// moving down and its contact moving up lock each other on one). No vertex
+// moves: the surface and its regions stay as they are, and a child touches
+// the surface only where its parent did or on its parent's surface edges.
+// The topology must be rebuilt after. Returns the number of tets added.
+Result<size_t> cut_at_separators(TetMesh& mesh, const std::vector<PatchHull>& hulls, Context& ctx);
 
 }  // namespace volseg::detail

@@ -157,11 +157,21 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
   }
 
   // The small patches' hulls (patch_hulls.h), as deep as the thickness step
-  // grows; their forced tets refined towards them (hull_refinement.h).
+  // grows; the tets across a plane parting two of them cut along it, and
+  // their forced tets refined towards them (hull_refinement.h).
   const std::vector<detail::PatchHull> hulls =
       detail::small_patch_hulls(tets, *topo, options.min_thickness_mm, options.small_patch_volume);
   const bool bounded = std::any_of(hulls.begin(), hulls.end(), [](const detail::PatchHull& h) { return h.bounded; });
   const std::vector<detail::PatchHull>* bounds = bounded ? &hulls : nullptr;
+  if (bounded) {
+    auto cut = detail::cut_at_separators(tets, hulls, ctx);
+    if (!cut.ok()) return cut.error();
+    if (*cut > 0) {
+      topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+      if (!topo.ok()) return topo.error();
+      if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: the separator cut made a conflict");
+    }
+  }
   for (uint32_t round = 0; bounded && round < kHullRefineRounds; ++round) {
     if (Status s = ctx.check(); !s) return s.error();
     const size_t n = detail::refine_forced_to_hulls(tets, *topo, hulls);

@@ -54,6 +54,36 @@ PatchHull hull_of(const std::vector<Vec3>& pts) {
   return h;
 }
 
+// Each pair of bounded hulls whose boxes overlap, separated (HullSeparator)
+// when their pulls differ by at least kMinPullGap and the paintings lie on
+// either side of a plane across the difference.
+constexpr double kMinPullGap = 0.5;
+constexpr double kMinPull = 0.1;
+
+void separate(std::vector<PatchHull>& hulls, const std::vector<std::vector<Vec3>>& paint) {
+  auto extent = [](const std::vector<Vec3>& pts, const Vec3& u, double sign) {
+    double best = -1e300;
+    for (const Vec3& p : pts) best = std::max(best, sign * dot(u, p));
+    return sign * best;  // the highest along u (sign 1) or the lowest (sign -1)
+  };
+  for (uint32_t r = 0; r < hulls.size(); ++r)
+    for (uint32_t s = r + 1; s < hulls.size(); ++s) {
+      PatchHull &a = hulls[r], &b = hulls[s];
+      if (!a.bounded || !b.bounded) continue;
+      bool apart = false;
+      for (int k = 0; k < 3; ++k) apart = apart || a.hi[k] < b.lo[k] || b.hi[k] < a.lo[k];
+      Vec3 u = sub(b.pull, a.pull);
+      if (apart || norm(u) < kMinPullGap || !normalize(u)) continue;
+      const double top = extent(paint[r], u, 1), bottom = extent(paint[s], u, -1);
+      if (top > bottom) continue;
+      const double t = (top + bottom) / 2;
+      a.separators.push_back({s, u, t});
+      b.separators.push_back({r, scale(u, -1), -t});
+      a.planes.push_back({u[0], u[1], u[2], t});
+      b.planes.push_back({-u[0], -u[1], -u[2], -t});
+    }
+}
+
 }  // namespace
 
 
@@ -91,7 +121,9 @@ std::vector<PatchHull> small_patch_hulls(const TetMesh& m, const TetTopology& to
   if (topo.num_regions < 2 || !(max_volume_fraction > 0)) return std::vector<PatchHull>(topo.num_regions);
   // Each boundary face's corners, and the same moved depth_mm along its
   // inward normal: the wall the thickness step may grow under the paint.
-  std::vector<std::vector<Vec3>> pts(topo.num_regions);
+  std::vector<std::vector<Vec3>> pts(topo.num_regions), paint(topo.num_regions);
+  std::vector<Vec3> pull(topo.num_regions, Vec3{0, 0, 0});
+  std::vector<double> area(topo.num_regions, 0);
   for (const BoundaryFace& b : m.boundary) {
     const uint32_t r = topo.boundary_region[b.tet];
     if (r >= topo.num_regions) continue;
@@ -100,9 +132,12 @@ std::vector<PatchHull> small_patch_hulls(const TetMesh& m, const TetTopology& to
                &c2 = m.positions[q[kTetFace[b.local][2]]];
     Vec3 in = cross(sub(c1, a), sub(c2, a));  // into the solid: towards the tet's fourth vertex
     if (dot(in, sub(m.positions[q[b.local]], a)) < 0) in = scale(in, -1);
+    pull[r] = sub(pull[r], scale(in, 0.5));  // outward, by the face's area
+    area[r] += norm(in) / 2;
     const bool moved = depth_mm > 0 && normalize(in);
     for (const Vec3* p : {&a, &c1, &c2}) {
       pts[r].push_back(*p);
+      paint[r].push_back(*p);
       if (moved) pts[r].push_back(add(*p, scale(in, depth_mm)));
     }
   }
@@ -112,7 +147,10 @@ std::vector<PatchHull> small_patch_hulls(const TetMesh& m, const TetTopology& to
   for (uint32_t r = 0; r < topo.num_regions; ++r) {
     out[r] = hull_of(pts[r]);
     if (!(out[r].volume <= max_volume_fraction * volume)) out[r] = PatchHull{};
+    // A pull of less than a tenth of the painting's area is noise (a closed painting's normals cancel).
+    if (out[r].bounded && norm(pull[r]) >= kMinPull * area[r] && normalize(pull[r])) out[r].pull = pull[r];
   }
+  separate(out, paint);
   return out;
 }
 

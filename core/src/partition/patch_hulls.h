@@ -19,6 +19,17 @@
 
 namespace volseg::detail {
 
+// Where two bounded hulls overlap, the plane between their paintings that
+// parts them: this region's hull is cut back to u·p <= t (one of its planes),
+// the other's to u·p >= t. u is the difference of the two paintings' pulls
+// (the other's minus this one's: a pin's leg pulls down, its contact up), t
+// halfway between this painting's highest and the other's lowest point along u.
+struct HullSeparator {
+  uint32_t other = 0;
+  Vec3 u{0, 0, 1};
+  double t = 0;
+};
+
 // A region's bound: the hull's facet planes (unit outward normal n, offset d:
 // inside where n·p <= d + tol) and their box. Unbounded regions have none.
 struct PatchHull {
@@ -27,6 +38,10 @@ struct PatchHull {
   Vec3 lo{0, 0, 0}, hi{0, 0, 0};
   double tol = 0;
   double volume = 0;
+  // The painting's pull: its area-weighted mean outward normal (unit; zero
+  // when the normals cancel), and its separators from the overlapping hulls.
+  Vec3 pull{0, 0, 0};
+  std::vector<HullSeparator> separators;
 
   bool contains(const Vec3& p) const;
   // All four corners inside (the tet is, the hull being convex); true when unbounded.
@@ -47,6 +62,9 @@ bool admits(const std::vector<PatchHull>* hulls, uint32_t r, const TetMesh& mesh
 // when it holds at most max_volume_fraction of the mesh's volume. The large
 // patches of an organic model's painting stay unbounded, as does every
 // region when there is only one or max_volume_fraction is 0 (nothing is built).
+// Two bounded hulls whose boxes overlap are parted when their pulls differ
+// and a plane across the difference has each painting on its own side (a
+// random walker's mix of a leg and its contact under the body would lock both).
 std::vector<PatchHull> small_patch_hulls(const TetMesh& mesh, const TetTopology& topo, double depth_mm,
                                          double max_volume_fraction);
 

@@ -167,7 +167,7 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
     auto cut = detail::cut_at_separators(tets, hulls, ctx);
     if (!cut.ok()) return cut.error();
     if (*cut > 0) {
-      topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+      topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions, detail::AdjacencyCheck::kIndices);
       if (!topo.ok()) return topo.error();
       if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: the separator cut made a conflict");
     }

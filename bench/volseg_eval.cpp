@@ -240,10 +240,7 @@ int main(int argc, char** argv) {
   if (!parts_dir.empty()) {
     auto files = write_parts(seg->parts, seg->input.palette, fs::path(parts_dir) / "volseg");
     if (!files) return fail(files.error().to_string());
-    DeliveryOptions delivery;
-    delivery.input = &seg->input.mesh;
-    volseg["delivery"] = delivery_figures(
-        check_delivered_files(*files, seg->parts.parts, delivered_volume_mm3(*seg), delivery));
+    volseg["delivery"] = delivery_figures(check_delivered_files(*files, *seg));
   }
   const TriMesh validated = seg->input.mesh;
   const Palette palette = seg->input.palette;

@@ -229,8 +229,7 @@ TEST_P(DeliveredFixture, CheckAgreesWithPrusaSlicerAndTheServicesDraco) {
     names.push_back(part_file_name(seg.value(), i, MeshFormat::kDraco));
   }
   std::vector<std::string_view> views(bytes.begin(), bytes.end());
-  DeliveryCheck drc = check_delivered_bytes(views, names, MeshFormat::kDraco, seg->parts.parts,
-                                            seg->validation.volume_mm3);
+  DeliveryCheck drc = check_delivered_bytes(views, names, MeshFormat::kDraco, seg.value());  // as job_runner
   ASSERT_EQ(drc.parts.size(), stl.parts.size());
   for (size_t i = 0; i < drc.parts.size(); ++i) {
     EXPECT_EQ(drc.parts[i].ok(), stl.parts[i].ok()) << names[i] << ": " << drc.parts[i].message;

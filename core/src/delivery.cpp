@@ -32,17 +32,13 @@ void count_degenerate(const TriMesh& m, DeliveredPart& out, size_t& first) {
   }
 }
 
-double corner_deg(const Vec3& u, const Vec3& w) {
-  const double kPi = 3.14159265358979323846;
-  return std::atan2(norm(cross(u, w)), dot(u, w)) * 180 / kPi;
-}
-
 double min_angle_deg(const TriMesh& m, const Tri& t) {
+  const double kPi = 3.14159265358979323846;
   double smallest = 180;
   for (int k = 0; k < 3; ++k) {
     const Vec3& p = m.positions[t[k]];
-    smallest = std::min(smallest, corner_deg(sub(m.positions[t[(k + 1) % 3]], p),
-                                             sub(m.positions[t[(k + 2) % 3]], p)));
+    const Vec3 u = sub(m.positions[t[(k + 1) % 3]], p), w = sub(m.positions[t[(k + 2) % 3]], p);
+    smallest = std::min(smallest, std::atan2(norm(cross(u, w)), dot(u, w)) * 180 / kPi);
   }
   return smallest;
 }
@@ -55,15 +51,12 @@ void count_features(const TriMesh& m, const DeliveryOptions& o, DeliveredPart& o
   for (const Tri& t : m.triangles) {
     if (t[0] >= m.positions.size() || t[1] >= m.positions.size() || t[2] >= m.positions.size())
       continue;
-    double smallest = 180;
     for (int k = 0; k < 3; ++k) {
-      const Vec3& p = m.positions[t[k]];
-      const Vec3 u = sub(m.positions[t[(k + 1) % 3]], p), w = sub(m.positions[t[(k + 2) % 3]], p);
-      const double lu = norm(u);
+      const double lu = norm(sub(m.positions[t[(k + 1) % 3]], m.positions[t[k]]));
       out.min_edge_mm = std::min(out.min_edge_mm, lu);
       out.short_edges += lu < o.short_edge_mm;
-      smallest = std::min(smallest, corner_deg(u, w));
     }
+    const double smallest = min_angle_deg(m, t);
     out.min_angle_deg = std::min(out.min_angle_deg, smallest);
     out.small_angle_faces += smallest < o.small_angle_deg;
   }

@@ -613,12 +613,7 @@ Result<ExportResult> export_segmentation(const Segmentation& seg, const SegmentO
       if (auto st = write_3mf_objects(out.plates.back(), objects); !st) return st.error();
     }
   }
-  if (eo.check_delivery) {
-    DeliveryOptions delivery = eo.delivery;
-    delivery.input = &seg.input.mesh;
-    out.delivery = check_delivered_files(out.part_files, seg.parts.parts,
-                                         delivered_volume_mm3(seg), delivery);
-  }
+  if (eo.check_delivery) out.delivery = check_delivered_files(out.part_files, seg, eo.delivery);
   out.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   out.report = outdir / "report.json";

@@ -41,6 +41,18 @@ double delivered_volume_mm3(const Segmentation& seg) {
   return seg.clearance.applied ? seg.clearance.volume_after_mm3 : seg.validation.volume_mm3;
 }
 
+DeliveryCheck check_delivered_files(const std::vector<std::filesystem::path>& files, const Segmentation& seg,
+                                    DeliveryOptions options) {
+  options.input = &seg.input.mesh;
+  return check_delivered_files(files, seg.parts.parts, delivered_volume_mm3(seg), options);
+}
+
+DeliveryCheck check_delivered_bytes(const std::vector<std::string_view>& bytes, const std::vector<std::string>& names,
+                                    MeshFormat format, const Segmentation& seg, DeliveryOptions options) {
+  options.input = &seg.input.mesh;
+  return check_delivered_bytes(bytes, names, format, seg.parts.parts, delivered_volume_mm3(seg), options);
+}
+
 double peak_rss_mb() {
   // TetGen runs in a child process (discretize.h): its peak counts too.
   struct rusage self{}, children{};

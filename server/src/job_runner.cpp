@@ -59,11 +59,7 @@ JobOutcome run_segmentation_job(const JobSpec& spec, Context& ctx) {
   // exit 1, with the message naming the part and its first defect.
   std::vector<std::string_view> delivered_bytes;
   for (const PartData& d : result->parts) delivered_bytes.emplace_back(d.draco);
-  DeliveryOptions delivery;
-  delivery.input = &seg->input.mesh;
-  const DeliveryCheck delivered =
-      check_delivered_bytes(delivered_bytes, names, MeshFormat::kDraco, seg->parts.parts,
-                            delivered_volume_mm3(seg.value()), delivery);
+  const DeliveryCheck delivered = check_delivered_bytes(delivered_bytes, names, MeshFormat::kDraco, seg.value());
   if (!delivered.ok()) {
     out.error = make_error(ErrorCode::kInternal,
                            "a delivered part is not clean (float32 Draco as sent): " + delivered.message);

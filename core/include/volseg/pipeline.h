@@ -8,6 +8,7 @@
 
 #include "volseg/clearance.h"
 #include "volseg/context.h"
+#include "volseg/delivery.h"
 #include "volseg/discretize.h"
 #include "volseg/extract.h"
 #include "volseg/mesh.h"
@@ -90,6 +91,14 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
 // The volume the delivered parts add up to: the input's, less what the fit
 // clearance took (clearance.h).
 double delivered_volume_mm3(const Segmentation& seg);
+
+// The delivered-file check (delivery.h) of seg's parts as written: against the
+// volume they must add up to and with seg's input, whose own needles it counts
+// apart. files[i] / bytes[i] hold seg.parts.parts[i].
+DeliveryCheck check_delivered_files(const std::vector<std::filesystem::path>& files, const Segmentation& seg,
+                                    DeliveryOptions options = {});
+DeliveryCheck check_delivered_bytes(const std::vector<std::string_view>& bytes, const std::vector<std::string>& names,
+                                    MeshFormat format, const Segmentation& seg, DeliveryOptions options = {});
 
 // Peak resident set size so far, in MiB: the larger of this process's and of
 // its largest finished child's (TetGen's), Linux; 0 elsewhere.

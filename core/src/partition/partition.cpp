@@ -5,6 +5,7 @@
 #include <string>
 
 #include "partition/cleanup.h"
+#include "partition/conflict_rounds.h"
 #include "partition/harmonic_proposal.h"
 #include "partition/hull_refinement.h"
 #include <cmath>
@@ -136,24 +137,16 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
   auto topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
   if (!topo.ok()) return topo.error();
   Partition out;
-  // Tets forced into two regions (touching the inside of two patches) admit
-  // no valid part: bisect an edge between the two contacts, as stage 1 does
-  // for tets with two differently labelled faces (paper Fig. 4).
-  for (uint32_t round = 0; !topo->conflicts.empty(); ++round) {
-    if (Status s = ctx.check(); !s) return s.error();
-    const detail::Conflict& k = topo->conflicts.front();
-    if (round >= 4 * options.max_refine_rounds + 8) {
-      return make_error(ErrorCode::kPartitionFailed,
-                        "partition: " + std::to_string(topo->conflicts.size()) + " tets still touch two regions' " +
-                            "patches after " + std::to_string(round) + " bisection rounds; first: tet " +
-                            std::to_string(k.tet) + " (regions " + std::to_string(k.region_a) + ", " +
-                            std::to_string(k.region_b) + ")");
-    }
-    std::vector<std::pair<uint32_t, uint32_t>> edges;
-    for (const detail::Conflict& c : topo->conflicts) edges.push_back({c.a, c.b});
-    out.stats.bisected_edges += tet_edit::bisect_edges(tets, edges);
+  // Tets forced into two regions: their edges between the two contacts
+  // bisected (conflict_rounds.h), then the topology of the refined mesh.
+  if (!topo->conflicts.empty()) {
+    auto bisected = detail::bisect_conflicts(tets, regions, std::move(topo->conflicts),
+                                             4 * options.max_refine_rounds + 8, ctx);
+    if (!bisected.ok()) return bisected.error();
+    out.stats.bisected_edges += *bisected;
     topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions, detail::AdjacencyCheck::kIndices);
     if (!topo.ok()) return topo.error();
+    if (!topo->conflicts.empty()) return make_error(ErrorCode::kInternal, "partition: the bisection rounds left a conflict");
   }
 
   // The small patches' hulls (patch_hulls.h), as deep as the thickness step

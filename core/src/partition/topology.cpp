@@ -8,8 +8,10 @@
 #include <atomic>
 #include <cmath>
 #include <string>
+#include <utility>
 
 #include "detail/huge_pages.h"
+#include "partition/contacts.h"
 
 namespace volseg::detail {
 namespace {
@@ -147,138 +149,32 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
       return internal("region " + str(r) + " has no tet with a boundary face on it");
   }
 
-  // Surface vertices and edges inside one region's patch (kMixed: on a loop).
-  constexpr uint32_t kMixed = kLoop;
-  std::vector<uint32_t>& vreg = topo.vertex_region;
-  vreg.assign(nv, kNoRegion);
-  // The faces' edges (a < c) bucketed by a, each bucket sorted by c: the
-  // keys (a << 32 | c) in ascending order without sorting them all.
-  std::vector<uint32_t> edge_start(nv + 1, 0);
-  std::vector<std::array<uint32_t, 3>> face_vertices(m.boundary.size());
-  for (size_t i = 0; i < m.boundary.size(); ++i) {
-    const BoundaryFace& b = m.boundary[i];
-    const uint32_t r = face_reg[i];
-    uint32_t* fv = face_vertices[i].data();
-    for (int k = 0; k < 3; ++k) fv[k] = m.tets[b.tet][kTetFace[b.local][k]];
-    for (int k = 0; k < 3; ++k) {
-      uint32_t& vr = vreg[fv[k]];
-      vr = vr == kNoRegion || vr == r ? r : kMixed;
-      ++edge_start[std::min(fv[k], fv[(k + 1) % 3]) + 1];
-    }
-  }
-  for (size_t v = 0; v < nv; ++v) edge_start[v + 1] += edge_start[v];
-  std::vector<std::pair<uint32_t, uint32_t>> far_end(edge_start.back());  // (c, region) per face edge
-  {
-    std::vector<uint32_t> fill(edge_start.begin(), edge_start.end() - 1);
-    for (size_t i = 0; i < m.boundary.size(); ++i) {
-      const auto& fv = face_vertices[i];
-      for (int k = 0; k < 3; ++k) {
-        const uint32_t a = std::min(fv[k], fv[(k + 1) % 3]), c = std::max(fv[k], fv[(k + 1) % 3]);
-        far_end[fill[a]++] = {c, face_reg[i]};
-      }
-    }
-  }
-  std::vector<uint64_t> ekey;
-  std::vector<uint32_t> ereg;
-  ekey.reserve(far_end.size() / 2 + 1);
-  ereg.reserve(far_end.size() / 2 + 1);
-  for (uint32_t a = 0; a < nv; ++a) {
-    const auto b = far_end.begin() + edge_start[a], e = far_end.begin() + edge_start[a + 1];
-    std::sort(b, e);
-    for (auto it = b; it != e; ++it) {
-      const uint64_t key = (static_cast<uint64_t>(a) << 32) | it->first;
-      if (!ekey.empty() && ekey.back() == key) {
-        if (ereg.back() != it->second) ereg.back() = kMixed;
-      } else {
-        ekey.push_back(key);
-        ereg.push_back(it->second);
-      }
-    }
-  }
-  topo.surface_edges = ekey;
-  auto edge_region = [&](uint32_t a, uint32_t c) {
-    const uint64_t key = (static_cast<uint64_t>(std::min(a, c)) << 32) | std::max(a, c);
-    auto it = std::lower_bound(ekey.begin(), ekey.end(), key);
-    return it != ekey.end() && *it == key ? ereg[it - ekey.begin()] : kNoRegion;
-  };
+  // Surface vertices and edges inside one region's patch (kLoop: on a loop).
+  SurfaceContacts surface = surface_contacts(m, std::move(face_reg));
 
-  // Forced regions: every contact of a tet with the inside of a patch.
+  // Forced regions: every contact of a tet with the inside of a patch; one
+  // region fixes it, two make a conflict.
   topo.fixed.assign(nt, kNoRegion);
-  struct Contact {
-    uint32_t region;
-    std::array<uint32_t, 3> v;
-    int n;
-  };
-  // Per tet: its contacts; one region fixes it, two make a conflict.
   tbb::combinable<std::vector<Conflict>> local_conflicts;
   std::atomic<size_t> odd{nt};
-  auto classify_tet = [&](uint32_t t, std::vector<Contact>& contacts, std::vector<Conflict>& found) {
-    const auto& q = m.tets[t];
-    int on_surface = 0;
-    for (uint32_t v : q) on_surface += vreg[v] != kNoRegion;
-    if (on_surface == 0) return true;
-    contacts.clear();
-    for (int f = 0; f < 4; ++f) {
-      const int32_t i = bface[4 * t + f];
-      if (i < 0) continue;
-      contacts.push_back({face_reg[i], {q[kTetFace[f][0]], q[kTetFace[f][1]], q[kTetFace[f][2]]}, 3});
+  auto classify_tet = [&](uint32_t t, std::vector<Conflict>& found) {
+    const int32_t* b = &bface[4 * size_t{t}];
+    Conflict k;
+    switch (classify_contacts(m, surface, t, {b[0], b[1], b[2], b[3]}, topo.fixed[t], k)) {
+      case Contact::kConflict:
+        found.push_back(k);
+        return true;
+      case Contact::kTwoAtOnePoint:
+        return false;
+      default:
+        return true;
     }
-    for (uint32_t v : q)
-      if (vreg[v] != kNoRegion && vreg[v] != kMixed) contacts.push_back({vreg[v], {v, 0, 0}, 1});
-    if (on_surface >= 2) {
-      for (int i = 0; i < 4; ++i)
-        for (int j = i + 1; j < 4; ++j) {
-          if (vreg[q[i]] == kNoRegion || vreg[q[j]] == kNoRegion) continue;
-          const uint32_t r = edge_region(q[i], q[j]);
-          if (r != kNoRegion && r != kMixed) contacts.push_back({r, {q[i], q[j], 0}, 2});
-        }
-    }
-    if (contacts.empty()) return true;
-    const Contact& first = contacts[0];
-    const Contact* other = nullptr;
-    for (const Contact& c : contacts) {
-      if (c.region != first.region) {
-        other = &c;
-        break;
-      }
-    }
-    if (!other) {
-      topo.fixed[t] = first.region;
-      return true;
-    }
-    // The edge to bisect: x touching only region a's contacts, y only b's.
-    // Avoid surface edges (their midpoint would be a new point of the same
-    // patch, and the conflict would creep along the surface), and prefer
-    // endpoints inside their patch.
-    std::array<uint32_t, 4> in_a{}, in_b{};
-    for (const Contact& c : contacts) {
-      for (int i = 0; i < c.n; ++i) {
-        const int slot = static_cast<int>(std::find(q.begin(), q.end(), c.v[i]) - q.begin());
-        if (c.region == first.region) in_a[slot] = 1;
-        if (c.region == other->region) in_b[slot] = 1;
-      }
-    }
-    Conflict k{t, 0, 0, first.region, other->region};
-    int best = -1;
-    for (int i = 0; i < 4; ++i) {
-      for (int j = 0; j < 4; ++j) {
-        if (i == j || !in_a[i] || in_b[i] || !in_b[j] || in_a[j]) continue;
-        const bool surface_edge = vreg[q[i]] != kNoRegion && vreg[q[j]] != kNoRegion &&
-                                  edge_region(q[i], q[j]) != kNoRegion;
-        const int penalty = 4 * surface_edge + (vreg[q[i]] != first.region) + (vreg[q[j]] != other->region);
-        if (best < 0 || penalty < best) best = penalty, k.a = q[i], k.b = q[j];
-      }
-    }
-    if (best < 0) return false;
-    found.push_back(k);
-    return true;
   };
   tbb::parallel_for(tbb::blocked_range<uint32_t>(0, static_cast<uint32_t>(nt), 4096),
                     [&](const tbb::blocked_range<uint32_t>& r) {
-                      std::vector<Contact> contacts;
                       std::vector<Conflict>& found = local_conflicts.local();
                       for (uint32_t t = r.begin(); t != r.end(); ++t) {
-                        if (!classify_tet(t, contacts, found)) {
+                        if (!classify_tet(t, found)) {
                           size_t cur = odd.load();
                           while (t < cur && !odd.compare_exchange_weak(cur, t)) {
                           }
@@ -291,6 +187,8 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
   });
   std::sort(topo.conflicts.begin(), topo.conflicts.end(),
             [](const Conflict& a, const Conflict& b) { return a.tet < b.tet; });
+  topo.vertex_region = std::move(surface.vertex_region);
+  topo.surface_edges = std::move(surface.edge_keys);
 
   build_stars(m, topo);
   return topo;

@@ -101,18 +101,22 @@ Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicW
   }
   if (Status s = ctx.check(); !s) return s.error();
 
-  // Each row's neighbours once, in a buffer with room for 3 per star tet.
-  std::vector<uint64_t> cap_start(S.n + 1, 0);
-  for (uint32_t u = 0; u < S.n; ++u) cap_start[u + 1] = cap_start[u] + 3ull * topo.star_size(S.vertex_of[u]);
-  std::vector<uint32_t> nbuf(cap_start.back());
+  // Each row's neighbours once, in one buffer per block of rows, as long as
+  // the block's lists (not room for 3 per star tet: 5x that, all of it paged in).
+  constexpr uint32_t kBlocks = 16;
+  const uint32_t step = std::max(1u, (S.n + kBlocks - 1) / kBlocks);
+  std::vector<std::vector<uint32_t>> nbuf(kBlocks);
+  std::vector<uint32_t> nfirst(S.n);
   std::vector<int32_t> ncount(S.n), icount(S.n), scount(S.n);
   tbb::enumerable_thread_specific<std::vector<uint32_t>> marks([nv] { return std::vector<uint32_t>(nv, 0); });
-  tbb::parallel_for(tbb::blocked_range<uint32_t>(0, S.n, 1024), [&](const tbb::blocked_range<uint32_t>& range) {
+  tbb::parallel_for(uint32_t(0), kBlocks, [&](uint32_t block) {
     std::vector<uint32_t> nb;
     std::vector<uint32_t>& mark = marks.local();
-    for (uint32_t u = range.begin(); u != range.end(); ++u) {
+    std::vector<uint32_t>& buf = nbuf[block];
+    for (uint32_t u = block * step; u < std::min(S.n, (block + 1) * step); ++u) {
       star_neighbors(m, topo, S.vertex_of[u], mark, nb);
-      std::copy(nb.begin(), nb.end(), nbuf.begin() + static_cast<std::ptrdiff_t>(cap_start[u]));
+      nfirst[u] = static_cast<uint32_t>(buf.size());
+      buf.insert(buf.end(), nb.begin(), nb.end());
       ncount[u] = static_cast<int32_t>(nb.size());
       int32_t ni = 1, ns = 0;  // 1: the diagonal
       for (uint32_t w : nb) (S.unknown[w] >= 0 ? ni : ns)++;
@@ -123,7 +127,7 @@ Result<System> build_system(const TetMesh& m, const TetTopology& topo, HarmonicW
   auto for_rows = [&](auto&& body) {
     tbb::parallel_for(tbb::blocked_range<uint32_t>(0, S.n, 1024), [&](const tbb::blocked_range<uint32_t>& range) {
       for (uint32_t u = range.begin(); u != range.end(); ++u) {
-        const uint32_t* first = nbuf.data() + cap_start[u];
+        const uint32_t* first = nbuf[u / step].data() + nfirst[u];
         body(u, first, first + ncount[u]);
       }
     });

@@ -19,6 +19,14 @@ import subprocess
 GIB = 1024.0
 
 
+
+def pieces_cell(r):
+    """'thin of pieces', and how many of the pieces had no wall sample."""
+    cell = "%d of %d" % (len(r["thin_pieces"]), r["pieces"])
+    if r.get("unsampled_pieces"):
+        cell += " (%d not sampled)" % len(r["unsampled_pieces"])
+    return cell
+
 def load(path):
     with open(path) as f:
         return json.load(f)
@@ -150,14 +158,21 @@ def main():
         # whole painted patch: the pieces of stage 4's bi-splits.
         splits = (rep.get("assembly") or {}).get("splits") or []
         pieces = {q for sp in splits if isinstance(sp, dict) for q in sp.get("pieces", [])}
-        thin = []
+        # A piece with no wall sample (its outer triangles all have their
+        # corners on its loops, so no contour crosses them) has no measured
+        # thickness: its min_mm of 0 is not a wall, so only its volume judges it.
+        thin, unsampled = [], []
         for part in rep.get("parts", []):
             if part.get("region") not in pieces:
                 continue
             wt = (part.get("wall_thickness") or {}).get("after_smoothing") or {}
-            if (wt.get("min_mm") is not None and wt["min_mm"] < 1.0) or part.get("volume_mm3", 1) < 1.0:
+            sampled = (wt.get("samples") or 0) > 0 and wt.get("min_mm") is not None
+            if not sampled:
+                unsampled.append(part["index"])
+            if (sampled and wt["min_mm"] < 1.0) or part.get("volume_mm3", 1) < 1.0:
                 thin.append(part["index"])
         r["thin_pieces"] = thin
+        r["unsampled_pieces"] = unsampled
         r["pieces"] = len(pieces)
         r["regions"] = (rep.get("input") or {}).get("regions")
         r["tetgen_switches_used"] = rep.get("tetgen_switches")
@@ -448,7 +463,9 @@ def main():
     if cad:
         w("## CAD inputs: KiCad models (kicad-packages3d, bench/kicad_to_obj.py)\n")
         w("Goals: every plan verified; <= 60 s end to end; no part thinner than the 1 mm "
-          "minimum wall (or below 1 mm^3) unless it is a whole painted patch.\n")
+          "minimum wall (or below 1 mm^3) unless it is a whole painted patch. A split piece "
+          "with no wall sample (no contour crosses its outer triangles) is judged by its "
+          "volume only and counted as not sampled.\n")
         w("| run | faces | labels | patches | parts | splits | plan verified | total s | "
           "total / TetGen alone | split pieces below the minimum | tets (target) |")
         w("| --- " * 11 + "|")
@@ -458,7 +475,7 @@ def main():
                 r["name"], fmt(r["input"]["faces"]), r["input"]["labels"], r["regions"],
                 v["parts"], v["quality"].get("splits"), v["quality"].get("extractable_verified"),
                 v["total_s"], v["total_over_tetgen"],
-                "%d of %d" % (len(r["thin_pieces"]), r["pieces"]), fmt(v["tets"]),
+                pieces_cell(r), fmt(v["tets"]),
                 fmt(r["target_tets"])))
         w("")
 

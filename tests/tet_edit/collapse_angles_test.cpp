@@ -8,11 +8,18 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <string>
+#include <string_view>
 
 #include "detail/rebuild_parts.h"
 #include "stage4_cases.h"
 #include "tet_edit/collapse.h"
 #include "tet_edit/plane_cut.h"
+#include "test_support.h"
+#include "volseg/export.h"
+#include "volseg/io.h"
+#include "volseg/paint.h"
+#include "volseg/pipeline.h"
 
 namespace volseg {
 namespace {
@@ -183,6 +190,49 @@ TEST(TetEditCollapseAngles, TheCallerStillKeepsTheInterfaces) {
   ASSERT_TRUE(parts.ok()) << parts.error().to_string();
   c.parts = std::move(*parts);
   expect_valid(c);
+}
+
+// Issue 21 item 4 on a real run: the elephant in four geodesic patches at
+// 100k tets (bench row scaling-elephant-100k, its flags). Its interfaces kept
+// needles whose short-edge collapse the plan's clearance check refused both
+// ways: 47 of 45,788 part faces below 1° (0.103 %), none of them input
+// triangles. With an interface needle's short edge also contracted onto its
+// midpoint (each end moving half as far), and a cap's collapses tried after
+// flips, at most 0.1 % are left, the plan the same.
+TEST(TetEditCollapseAngles, ElephantPartFacesBelowOneDegreeWithinATenthOfAPercent) {
+  auto read = read_mesh(test::real_mesh_path("elephant.off"));
+  ASSERT_TRUE(read.ok()) << read.error().to_string();
+  for (Vec3& p : read->mesh.positions) p = {100 * p[0], 100 * p[1], 100 * p[2]};  // as bench/inputs has it
+  SegmentOptions options;
+  options.discretize.target_tets = 100'000;
+  options.discretize.radius_edge_ratio = 2.0;
+  options.smooth.min_thickness_mm = 1.0;
+  options.partition.interface = InterfaceMethod::kStaircase;  // volseg_eval's default
+  set_thin_walls(options, true);
+  Context ctx;
+  auto seg = segment(paint(read->mesh, {PaintMethod::kGeodesic, 4}), options, ctx);
+  ASSERT_TRUE(seg.ok()) << seg.error().to_string();
+  EXPECT_TRUE(seg->extraction.verified);
+  EXPECT_TRUE(seg->extraction.splits.empty());
+  // As delivered: binary STL (float32), read back by the delivered-file check.
+  std::vector<std::string> files, names;
+  for (size_t i = 0; i < seg->parts.parts.size(); ++i) {
+    auto bytes = write_mesh_to_memory(part_mesh(*seg, i), MeshFormat::kStl);
+    ASSERT_TRUE(bytes.ok()) << bytes.error().to_string();
+    files.push_back(std::move(*bytes));
+    names.push_back(part_file_name(*seg, i, MeshFormat::kStl));
+  }
+  const std::vector<std::string_view> views(files.begin(), files.end());
+  const DeliveryCheck d = check_delivered_bytes(views, names, MeshFormat::kStl, *seg);
+  ASSERT_TRUE(d.ok()) << d.message;
+  size_t faces = 0, made = 0, short_edges = 0;
+  for (const DeliveredPart& p : d.parts)
+    faces += p.faces, made += p.small_angle_faces - p.input_small_angle_faces, short_edges += p.short_edges;
+  std::printf("[ measure ] elephant 100k: %zu of %zu delivered part faces below 1 deg that the pipeline made "
+              "(%.3f %%), %zu edges below 1 um\n", made, faces, 100.0 * made / faces, short_edges);
+  ASSERT_GT(faces, 40'000u);
+  EXPECT_LE(1000 * made, faces);
+  EXPECT_EQ(short_edges, 0u);
 }
 
 TEST(TetEditCollapseAngles, BadAngleIsATypedError) {

@@ -39,7 +39,13 @@
 //   - a cap's long edge split at the foot of the corner, then the new vertex
 //     collapsed onto the corner: the edge's tets are re-cut through the corner
 //     (an edge flip; on the outer surface only inside one input triangle);
-//   - a collapse of one of the face's edges, shortest first, either way.
+//   - a collapse of one of the face's edges, shortest first, either way;
+//   - off the outer surface, the face's shortest edge contracted onto its
+//     midpoint (split there, both ends collapsed onto the new vertex): each
+//     end moves half as far, and the faces around tilt half as much, where
+//     the caller's check refused either end onto the other.
+// (Each collapse here, the cap's too, is tried after flips when only the
+// positive-and-not-flat rule refuses it, below.)
 // A collapse that only the positive-and-not-flat rule refuses, because up
 // to four tets at a would turn over or flatten, is tried again after flips
 // inside one region (tet_edit/flips.h) at those tets: the 2-3 flip of the

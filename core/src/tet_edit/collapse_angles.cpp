@@ -186,7 +186,10 @@ bool Collapser::improving(const std::vector<uint32_t>& verts, Op op) {
 // inside that edge (its angle obtuse). The edge is flipped through the
 // corner (split at the foot, the new vertex collapsed onto the corner), or
 // else the corner moved onto its foot (the same split, the corner collapsed
-// onto the new vertex: it moves by its small height).
+// onto the new vertex: it moves by its small height). Either collapse is
+// tried after flips too when only a few tets turning over refuse it
+// (collapse_edge): on the DIP switch's interfaces most caps left were
+// refused that way.
 bool Collapser::fix_cap(const std::array<uint32_t, 3>& v, int c) {
   const uint32_t corner = v[c], a = v[(c + 1) % 3], b = v[(c + 2) % 3];
   const Vec3 &pa = m_.positions[a], &pb = m_.positions[b], &pc = m_.positions[corner];
@@ -194,8 +197,8 @@ bool Collapser::fix_cap(const std::array<uint32_t, 3>& v, int c) {
   const double t = dot(sub(pc, pa), ab) / dot(ab, ab);
   if (!(t > 0.01 && t < 0.99) || dot(sub(pa, pc), sub(pb, pc)) >= 0) return false;
   const Vec3 foot = add(pa, scale(ab, t));
-  return improving({a, b, corner}, [&] { return try_collapse(split_edge(a, b, foot), corner); }) ||
-         improving({a, b, corner}, [&] { return try_collapse(corner, split_edge(a, b, foot)); });
+  return improving({a, b, corner}, [&] { return collapse_edge(split_edge(a, b, foot), corner); }) ||
+         improving({a, b, corner}, [&] { return collapse_edge(corner, split_edge(a, b, foot)); });
 }
 
 // The collapses tried for a poor face after fix_cap, as (from, to) edges
@@ -231,11 +234,29 @@ bool Collapser::fix_poor_face(const std::array<uint32_t, 3>& v) {
   for (int k = 0; k < 3; ++k) opposite[k] = length(v[(k + 1) % 3], v[(k + 2) % 3]);
   const int c = static_cast<int>(std::max_element(opposite.begin(), opposite.end()) - opposite.begin());
   if (fix_cap(v, c)) return true;
-  for (const auto& [p, q] : collapse_candidates(v))
+  const auto candidates = collapse_candidates(v);
+  for (const auto& [p, q] : candidates)
     if (improving({p, q}, [&, p = p, q = q] { return collapse_edge(p, q); }) ||
         improving({p, q}, [&, p = p, q = q] { return collapse_edge(q, p); }))
       return true;
-  return false;
+  return contract_at_midpoint(candidates.front().first, candidates.front().second);
+}
+
+// The face's shortest edge (p, q) contracted onto its midpoint: split there,
+// then both ends collapsed onto the new vertex, each under every rule. Each
+// end moves by half the edge, so the faces around tilt half as much as with
+// either end collapsed onto the other: on the elephant's interfaces, needles
+// whose short-edge collapse the plan's clearance check refused both ways
+// (the faces beside the needle tilt past the clearance), most of what the
+// pass left. Only off the outer surface: the midpoint, rounded, is not
+// exactly on an outer edge, and it stays.
+bool Collapser::contract_at_midpoint(uint32_t p, uint32_t q) {
+  if (!outers_[p].empty() || !outers_[q].empty()) return false;
+  const Vec3 mid = scale(add(m_.positions[p], m_.positions[q]), 0.5);
+  return improving({p, q}, [&] {
+    const uint32_t s = split_edge(p, q, mid);
+    return collapse_edge(p, s) && collapse_edge(q, s);
+  });
 }
 
 // Rounds over the poor part faces until a round makes no edit (eight at most),

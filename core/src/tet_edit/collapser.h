@@ -224,6 +224,7 @@ class Collapser {
   bool fix_cap(const std::array<uint32_t, 3>& v, int corner);
   std::vector<std::pair<uint32_t, uint32_t>> collapse_candidates(const std::array<uint32_t, 3>& v) const;
   bool fix_poor_face(const std::array<uint32_t, 3>& v);
+  bool contract_at_midpoint(uint32_t p, uint32_t q);
 
   TetMesh& m_;
   std::vector<uint32_t>& region_;

@@ -159,6 +159,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--trim", trim, "Stage 4's trim to the hull of a part's painting: on or off")
       ->check(CLI::IsMember({"on", "off"}));
+  int split_clean_tries = ExtractOptions{}.split_clean_tries;
+  app.add_option("--split-clean-tries", split_clean_tries,
+                 "Usable runner-up split planes cut in search of one without walls below the minimum "
+                 "at the cut (ExtractOptions::split_clean_tries; 0: off)")
+      ->check(CLI::Range(0, 100));
   app.add_option("--name", name, "Run name recorded in the JSON")->required();
   app.add_option("--out", out, "Run JSON to write")->required();
   app.add_option("--parts-dir", parts_dir, "Also write each method's part STLs under DIR/{volseg,baseline}");
@@ -209,6 +214,7 @@ int main(int argc, char** argv) {
   options.extract.collapse_flips = flips == "on";
   options.outer_flips = outer_flips == "on";
   options.extract.trim = trim == "on";
+  options.extract.split_clean_tries = split_clean_tries;
 
   Context ctx;
   // ---- volseg ----

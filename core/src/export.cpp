@@ -109,6 +109,7 @@ json options_json(const SegmentOptions& o) {
             {"min_piece_fraction", o.extract.min_piece_fraction},
             {"min_piece_thickness_mm", o.extract.min_piece_thickness_mm},
             {"split_max_thin_fraction", o.extract.split_max_thin_fraction},
+            {"split_clean_tries", o.extract.split_clean_tries},
             {"plane_trials", o.extract.plane_trials},
             {"peel", o.extract.peel},
             {"straighten", o.extract.straighten},
@@ -214,6 +215,8 @@ json assembly_json(const Segmentation& seg, const SegmentOptions& options) {
                       {"pieces", s.pieces},
                       {"piece_volumes_mm3", s.piece_volumes_mm3},
                       {"merged_pieces", s.merged_pieces},
+                      {"thin_pieces", s.thin_pieces},
+                      {"thinnest_wall_mm", s.thinnest_wall_mm},
                       {"split_edges", s.split_edges},
                       {"new_tets", s.new_tets}});
   json unextractable = json::array();

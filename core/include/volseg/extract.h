@@ -37,6 +37,11 @@ struct ExtractOptions {
                                          // the surface at grazing angles) is tilted or moved to leave
                                          // fewer, its pieces leaving as well (1: off, the default; 0.005
                                          // thickens knot-1.2M but adds splits elsewhere, method-extraction.md)
+  int split_clean_tries = 0;             // when the best plane leaves a piece with a wall below
+                                         // min_piece_thickness_mm at its cut, up to this many more usable
+                                         // planes are cut on the scratch copy, and those leaving none (and
+                                         // leaving as well) rank first (0: off, the default; 6 takes the
+                                         // LQFP from 6 to 16 splits, method-extraction.md)
   int plane_trials = 13;                 // planes tried per split: the paper's, rotated about o_i, offset
                                          // (plus 15 through a tet-scale lock's blocking faces)
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it
@@ -106,6 +111,8 @@ struct SplitRecord {
   std::vector<uint32_t> pieces;  // part indices of the resulting pieces, `part` first
   std::vector<double> piece_volumes_mm3;
   uint32_t merged_pieces = 0;    // small components merged back into a neighbouring piece
+  uint32_t thin_pieces = 0;      // pieces with a wall below min_piece_thickness_mm at the cut
+  double thinnest_wall_mm = -1;  // the thinnest wall sample ending on the cut (-1: none does)
   size_t split_edges = 0, new_tets = 0;
 };
 

@@ -26,6 +26,8 @@ Status check_options(const ExtractOptions& o) {
     return bad("min_piece_thickness_mm must be >= 0");
   if (!(o.split_max_thin_fraction >= 0 && o.split_max_thin_fraction <= 1))
     return bad("split_max_thin_fraction must be in [0, 1]");
+  if (o.split_clean_tries < 0 || o.split_clean_tries > 100)
+    return bad("split_clean_tries must be in [0, 100]");
   if (o.plane_trials < 1) return bad("plane_trials must be >= 1");
   if (!(o.snap_rel_tol >= 0 && o.snap_rel_tol < 1e-3)) return bad("snap_rel_tol must be in [0, 1e-3)");
   if (!(o.min_feature_rel >= 0 && o.min_feature_rel < 0.5))

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <sstream>
@@ -9,6 +10,7 @@
 #include <tbb/parallel_for.h>
 
 #include "detail/rebuild_parts.h"
+#include "extract/piece_walls.h"
 #include "tet_edit/plane_cut.h"
 
 namespace volseg::extract {
@@ -270,6 +272,10 @@ struct Evaluation {
   size_t passing = 0;
   double worst = -3;
   double thin_fraction = 0;  // of the part's surface, in wedges thinner than min_piece_thickness_mm (estimate)
+  // From the cut (evaluate, when split_clean_tries > 0): pieces with a wall
+  // below min_piece_thickness_mm at the cut, and the thinnest (piece_walls.h).
+  uint32_t thin_pieces = 0;
+  double thinnest_mm = std::numeric_limits<double>::infinity();
   std::string reason;
 };
 
@@ -397,6 +403,13 @@ Result<Evaluation> TrialMesh::evaluate(const Plane& plane, Context& trial_ctx) c
       return ev;
     }
   }
+  if (opt_.split_clean_tries > 0) {
+    mark_shared_faces(*solids);  // solids is not used after this
+    auto walls = measure_cut_walls(*solids, plane, opt_.min_piece_thickness_mm, trial_ctx);
+    if (!walls.ok()) return walls.error();
+    ev.thin_pieces = walls->thin;
+    ev.thinnest_mm = walls->thinnest_mm;
+  }
   // Each piece's faces shared with parts in place or with a sibling piece.
   std::vector<uint32_t> across(4 * tm.tets.size(), kOutside);
   for (const BoundaryFace& bf : tm.boundary) across[4 * size_t{bf.tet} + bf.local] = bf.input_face;
@@ -522,7 +535,43 @@ void TrialMesh::add_plane_faces(const tet_edit::PiecesAcross& pa, const Grouping
 struct Chosen {
   int trial = -1;  // -1: none gives two printable pieces
   Plane plane;
+  Evaluation ev;     // its cut's
   std::string last;  // why the last plane rejected was
+};
+
+// The trial's cut on the scratch copy, retried off the vertices once when
+// it pinches a piece (a plane in general position cuts a manifold solid
+// into manifold pieces).
+Result<Evaluation> cut_trial(const TrialMesh& trial, Plane& plane, double mean_edge) {
+  Context quiet;
+  auto ev = trial.evaluate(plane, quiet);
+  if (ev.ok() && ev->pinched) {
+    plane.anchor = add(plane.anchor, scale(plane.normal, 0.0137 * mean_edge));
+    ev = trial.evaluate(plane, quiet);
+  }
+  return ev;
+}
+
+// The usable planes cut so far, best estimate first, by whether they leave
+// a piece with a wall below min_piece_thickness_mm at the cut (and leave
+// as well as the best one).
+class Usable {
+ public:
+  std::vector<Chosen> clean, thin;
+  size_t size() const { return clean.size() + thin.size(); }
+  void add(Chosen c) {
+    if (size() == 0) best = c.ev;
+    const bool as_well = c.ev.passing >= best.passing && c.ev.worst >= best.worst - 1e-9;
+    (c.ev.thin_pieces == 0 && as_well ? clean : thin).push_back(std::move(c));
+  }
+  // The `skip`-th usable plane, the clean ones ranking first.
+  const Chosen* at(size_t skip) const {
+    if (skip < clean.size()) return &clean[skip];
+    return skip < size() ? &thin[skip - clean.size()] : nullptr;
+  }
+
+ private:
+  Evaluation best;  // the first usable plane's: the best estimate's
 };
 
 // Every plane is estimated (in parallel); then, best estimate first, the
@@ -532,9 +581,13 @@ struct Chosen {
 // context (extract_parts would report "parts" progress from worker
 // threads); the job's context is checked between the steps. The first
 // `skip` usable planes are passed over (a retry of the plan search,
-// extract_loop.cpp): the runner-up planes in the same ranking.
+// extract_loop.cpp): the runner-up planes in the same ranking. When a
+// usable plane leaves a piece with a wall below the minimum at the cut, up
+// to split_clean_tries more usable planes are cut, and those that leave
+// none and leave as well as the best rank first among those cut
+// (method-extraction.md, "Split pieces below the printable minimum").
 Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& planes,
-                            double mean_edge, int skip, Context& ctx) {
+                            double mean_edge, int skip, const ExtractOptions& opt, Context& ctx) {
   std::vector<Evaluation> est(planes.size());
   std::vector<char> exact(planes.size(), 0);
   tbb::parallel_for(size_t(0), planes.size(), [&](size_t ti) {
@@ -551,36 +604,29 @@ Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& pl
     if (exact[a] != exact[b]) return !exact[a];
     return exact[a] && better(est[a], est[b]);
   });
-  Chosen out;
+  const auto want = static_cast<size_t>(skip);
+  const size_t window = want + 1 + static_cast<size_t>(std::max(opt.split_clean_tries, 0));
+  Usable usable;
+  std::string last;
   for (size_t ti : order) {
+    if (usable.clean.size() > want || usable.size() >= window) break;
     if (exact[ti] && !est[ti].usable) {
-      out.last = est[ti].reason;
+      last = est[ti].reason;
       continue;
     }
     if (Status s = ctx.check(); !s) return s.error();
-    Context quiet;
     Plane plane = planes[ti];
-    auto ev = trial.evaluate(plane, quiet);
-    if (ev.ok() && ev->pinched) {
-      // Off the vertices it went through: a plane in general position cuts
-      // a manifold solid into manifold pieces.
-      plane.anchor = add(plane.anchor, scale(plane.normal, 0.0137 * mean_edge));
-      ev = trial.evaluate(plane, quiet);
-    }
+    auto ev = cut_trial(trial, plane, mean_edge);
     if (!ev.ok()) return ev.error();
     if (!ev->usable) {
-      out.last = ev->reason;
+      last = ev->reason;
       continue;
     }
-    if (skip > 0) {
-      --skip;
-      out.last = "usable, passed over for a runner-up";
-      continue;
-    }
-    out.trial = static_cast<int>(ti);
-    out.plane = plane;
-    return out;
+    usable.add(Chosen{static_cast<int>(ti), plane, std::move(*ev), {}});
   }
+  Chosen out;
+  if (const Chosen* c = usable.at(want)) out = *c;
+  else out.last = usable.size() > 0 ? "usable, passed over for a runner-up" : last;
   return out;
 }
 
@@ -670,12 +716,18 @@ Status cut_for_real(TetMesh& tets, std::vector<uint32_t>& tet_region,
   auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);
   if (!fresh.ok()) return fresh.error();
   set = std::move(*fresh);
+  PartSet pieces;  // the walls the cut made, as the delivered parts are measured
   for (uint32_t reg : piece_regions)
     for (const Part& q : set.parts)
       if (q.region == reg) {
         record.pieces.push_back(q.index);
         record.piece_volumes_mm3.push_back(q.volume_mm3);
+        pieces.parts.push_back(q);
       }
+  auto walls = measure_cut_walls(pieces, plane, opt.min_piece_thickness_mm, ctx);
+  if (!walls.ok()) return walls.error();
+  record.thin_pieces = walls->thin;
+  record.thinnest_wall_mm = std::isfinite(walls->thinnest_mm) ? walls->thinnest_mm : -1;
   return {};
 }
 
@@ -719,7 +771,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     out.reason = trial.problem();
     return out;
   }
-  auto chosen = choose_plane(trial, planes, mean_edge, skip, ctx);
+  auto chosen = choose_plane(trial, planes, mean_edge, skip, opt, ctx);
   if (!chosen.ok()) return chosen.error();
   if (chosen->trial < 0) {
     out.reason = "no plane of " + std::to_string(planes.size()) +

@@ -14,7 +14,7 @@ if(EXISTS ${CGAL_DATA_TARBALL} AND NOT EXISTS ${VOLSEG_TESTDATA_DIR}/data/meshes
        PATTERNS ${_patterns})
 endif()
 
-add_library(volseg_test_support STATIC test_support.cpp)
+add_library(volseg_test_support STATIC test_support.cpp plan_check.cpp)
 target_link_libraries(volseg_test_support PUBLIC volseg::core GTest::gtest)
 target_include_directories(volseg_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                            ${CMAKE_SOURCE_DIR}/core/src)

@@ -1,5 +1,6 @@
 // Independent re-checks of an extraction plan (extract.h), shared by the
-// tests of the stage, the pipeline and the export. Header-only.
+// tests of the stage, the pipeline and the export. The interior-point sweep
+// is in plan_check.cpp (CGAL's point-in-solid test), the rest here.
 #pragma once
 
 #include <gtest/gtest.h>
@@ -60,9 +61,30 @@ inline double sampled_sweep_collision(const PartSet& set, uint32_t part, const V
   return 0;
 }
 
+// Independent of the stage too, and tolerant of sliding contact: points
+// `depth` inside the moving part (under each face, strictly inside it and
+// depth / 2 from its surface; depth = depth_rel × its median edge length),
+// moved along d in small steps, tested strictly inside each remaining part
+// (CGAL's Side_of_triangle_mesh), and the remaining parts' points the same
+// way in the moving part moved (a part it would swallow). The exact sweep
+// above counts faces that touch as meeting, so a part that slides out along
+// a face it shares with a remaining part (a trimmed ring piece along the bar
+// it was cut against) fails it without overlapping anything; here a point
+// moved along a contact stays `depth` outside, and an overlap deeper than
+// about depth is found.
+struct SweepPenetration {
+  double first_step = 0;  // the first step with a point inside, 0 when none
+  size_t points = 0;      // points inside at that step
+  size_t samples = 0;     // interior points tested per step (both sides)
+  double depth = 0;       // mm
+};
+SweepPenetration sampled_sweep_penetration(const PartSet& set, uint32_t part, const Vec3& dir,
+                                           const std::vector<uint32_t>& remaining, double step,
+                                           double distance, double depth_rel = 0.1);
+
 // The plan, re-checked from scratch: in the reported order, each part with
 // its direction against the parts after it, by check_extractable and (when
-// sweep_step > 0) by the sampled sweep.
+// sweep_step > 0) by the interior-point sweep.
 inline void expect_plan_holds(const PartSet& set, const ExtractionPlan& plan, double sweep_step) {
   ASSERT_EQ(plan.parts.size(), set.parts.size());
   ASSERT_EQ(plan.extraction_order.size(), set.parts.size());
@@ -85,9 +107,11 @@ inline void expect_plan_holds(const PartSet& set, const ExtractionPlan& plan, do
       ++verified;
       EXPECT_EQ(chk.degenerate_faces, 0u);
       if (sweep_step > 0 && !after.empty()) {
-        EXPECT_EQ(sampled_sweep_collision(set, p, plan.parts[p].direction, after, sweep_step,
-                                          1.2 * diag),
-                  0.0);
+        const SweepPenetration pen =
+            sampled_sweep_penetration(set, p, plan.parts[p].direction, after, sweep_step, 1.2 * diag);
+        EXPECT_GT(pen.samples, 0u) << "no interior points to test";
+        EXPECT_EQ(pen.first_step, 0.0) << pen.points << " of " << pen.samples
+                                        << " interior points inside another part (depth " << pen.depth << " mm)";
       }
     }
   }

@@ -239,5 +239,42 @@ TEST(ExtractTrimTest, TrimThatWouldSwallowANeighbourIsRefused) {
   EXPECT_NE(out->reason.find("would take"), std::string::npos) << out->reason;
 }
 
+// The per-trim bound counts the tets the cuts make, not the tets a trim
+// relabels: a level-set interface's cut pieces make a bulge of the same
+// volume hold more tets, which the DIP switch's sliders passed the bound by.
+TEST(ExtractTrimTest, BoundCountsTheTetsTheCutsMakeNotTheTetsMoved) {
+  auto trim_slider = [](double max_tets, size_t* mesh_tets) {
+    Case c = slider_with_bulge();
+    const uint32_t slider = part_of_region(c.parts, 1);
+    const extract::TrimHull hull = extract::trim_hull(c.parts.parts[slider], 1.6, 1e-7, 64);
+    std::vector<char> in_r(c.parts.parts.size(), 1);
+    in_r[slider] = 0;
+    ExtractOptions opt = no_splits(true);
+    opt.trim_max_tets = max_tets;
+    *mesh_tets = c.tets.tets.size();
+    Context ctx;
+    extract::CarveScratch marks;
+    auto out = extract::trim_part(c.tets, c.region, c.region_label, c.parts, slider, in_r, hull, opt, ctx, marks);
+    EXPECT_TRUE(out.ok()) << out.error().to_string();
+    return out.ok() ? std::move(*out) : extract::TrimOutcome{};
+  };
+  size_t n = 0;
+  const extract::TrimOutcome free = trim_slider(10, &n);
+  ASSERT_TRUE(free.rebuilt) << free.reason;
+  ASSERT_GT(free.new_tets, 0u);
+  ASSERT_GT(free.moved_tets, 0u);
+  // Room for the made tets and half the moved ones: kept.
+  const double between = (static_cast<double>(free.new_tets) + 0.5 * static_cast<double>(free.moved_tets)) /
+                         static_cast<double>(n);
+  const extract::TrimOutcome kept = trim_slider(between, &n);
+  EXPECT_TRUE(kept.rebuilt) << kept.reason;
+  EXPECT_EQ(kept.moved_tets, free.moved_tets);
+  EXPECT_EQ(kept.new_tets, free.new_tets);
+  // Less room than the cuts make: refused, saying why.
+  const extract::TrimOutcome refused = trim_slider(0.5 * static_cast<double>(free.new_tets) / static_cast<double>(n), &n);
+  EXPECT_FALSE(refused.rebuilt);
+  EXPECT_NE(refused.reason.find("its cuts would make more than"), std::string::npos) << refused.reason;
+}
+
 }  // namespace
 }  // namespace volseg

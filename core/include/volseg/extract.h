@@ -67,7 +67,7 @@ struct ExtractOptions {
   int trim_max_facets = 64;              // a hull with more facets (a curved patch) is not trimmed to ...
   bool trim_dop = false;                 // ... unless this is on: then to its 26-DOP (off: it costs, frees nothing)
   double trim_max_volume = 0.25;         // per trim, at most this fraction of a neighbour's volume goes to the part
-  double trim_max_tets = 0.05;           // per trim, tets moved plus tets its cuts add, × the mesh's tets
+  double trim_max_tets = 0.05;           // per trim, tets its cuts add, × the mesh's tets
   double trim_budget = 0.5;              // the same summed over every trim tried in the job, × the mesh's tets
   // After the loop, before the verification: edges the cuts left shorter than
   // max(collapse_min_edge_mm, collapse_min_edge_rel × a tet's longest edge) are

@@ -6,8 +6,9 @@
 // material beyond the hull goes, piece by piece, to the part in place that
 // piece shares most faces with; the material of the parts in place inside the
 // hull goes to the part, unless it carries an outer face (the outer surface
-// keeps its labels). The cuts are tet_edit's (cut_to_convex). What a trim may
-// move is bounded, and every part it touched must still be a valid solid; the
+// keeps its labels). The cuts are tet_edit's (cut_to_convex). The tets a
+// trim's cuts make and the volume it takes from a neighbour are bounded, and
+// every part it touched must still be a valid solid; the
 // caller undoes the mesh when the trim is not kept.
 #include "extract/internal.h"
 
@@ -59,7 +60,12 @@ struct Trimmer {
   TrimOutcome& out;
   std::vector<char> exchanged = std::vector<char>(in_place.size(), 0);  // by region: gave or took tets
 
-  size_t max_cost = 0;  // tets moved plus tets made, at most
+  // Tets the cuts may make, at most. Only made tets count: a moved tet is a
+  // relabel, and how many tets a bulge holds is the mesh's density there (a
+  // level-set interface's cut pieces gave the DIP switch's sliders 1.5x the
+  // staircase's moved tets for the same volume, and two of its eight trims
+  // went over a bound on moved plus made).
+  size_t max_cost = 0;
 
   // Cuts `tets` (all of region reg) to the hull, one facet after the other
   // (tet_edit's cut_to_convex), what falls beyond going to `outside`; stops
@@ -72,8 +78,8 @@ struct Trimmer {
       if (!c.ok()) return c.error();
       out.new_tets += c->new_tets;
       tets = std::move(c->inside);
-      if (out.new_tets + out.moved_tets > max_cost) {
-        out.reason = "it would move or make more than " + std::to_string(max_cost) + " tets";
+      if (out.new_tets > max_cost) {
+        out.reason = "its cuts would make more than " + std::to_string(max_cost) + " tets";
         break;
       }
     }
@@ -220,8 +226,6 @@ Result<TrimOutcome> trim_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
   if (out.reason.empty()) tr.give_out();
   for (uint32_t t = 0; t < tets.tets.size(); ++t)  // a refused trim leaves no scratch region behind
     if (tet_region[t] >= region_label.size()) tet_region[t] = tr.rp;
-  if (out.reason.empty() && out.moved_tets + out.new_tets > tr.max_cost)
-    out.reason = "it would move or make " + std::to_string(out.moved_tets + out.new_tets) + " tets";
   if (out.reason.empty() && out.moved_tets == 0) out.reason = "the part is its hull already";
   if (!out.reason.empty()) return out;
   auto fresh = detail::rebuild_parts(tets, tet_region, region_label, ctx);

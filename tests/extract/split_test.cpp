@@ -71,6 +71,15 @@ TEST(ExtractTest, LockedRingIsSplitAndThenVerifies) {
     EXPECT_NEAR(ring_sum, ring_volume, 1e-9 * total);
   EXPECT_EQ(c.parts.parts[0].label, 0u);
   expect_plan_holds(c.parts, plan, 0.2);
+  // The check is not blind here: the first piece out, sent the other way,
+  // runs into the parts it leaves (a trimmed piece slides out along the bar
+  // in contact, which only the plan's own direction allows).
+  std::printf("[ ring ] %zu trimmed, %zu peeled, %zu carved\n", plan.trimmed_parts, plan.peeled_parts,
+              plan.carved_parts);
+  const uint32_t first = plan.extraction_order[0];
+  const Vec3 d = plan.parts[first].direction;
+  const std::vector<uint32_t> rest(plan.extraction_order.begin() + 1, plan.extraction_order.end());
+  EXPECT_GT(sampled_sweep_penetration(c.parts, first, {-d[0], -d[1], -d[2]}, rest, 0.2, 30).first_step, 0.0);
   // The bar with its blocks goes last: it is what the ring pieces leave.
   EXPECT_EQ(plan.assembly_order[0], 0u);
 }

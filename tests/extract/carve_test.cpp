@@ -88,15 +88,19 @@ TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {
   EXPECT_EQ(sampled_sweep_collision(c.parts, 0, down, {1}, 0.2, 12), 0.0) << "an independent sweep agrees";
 }
 
-TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
-  Case edge = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
+// A column at the box's side (j = 0) with a foot along it: the cube above
+// the foot has an outer face (y = 0) of label 0.
+Case column_at_the_side() {
+  return box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
     const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
               k = static_cast<int>(std::floor(p[2]));
-    // A column at the box's side (j = 0) with a foot along it: the cube above
-    // the foot has an outer face (y = 0) of label 0.
     if (k == 5 || (i == 2 && j == 0 && k >= 3) || (i == 3 && j == 0 && k == 3)) return 1u;
     return 0u;
   }, {0, 1});
+}
+
+TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
+  Case edge = column_at_the_side();
   const Vec3 down{0, 0, -1};
   expect_valid(edge);
   const double v0 = edge.parts.parts[0].volume_mm3, v1 = edge.parts.parts[1].volume_mm3;
@@ -131,14 +135,6 @@ TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
 // The regions' volumes are those of the carving that keeps the cuts, the mesh
 // has fewer tets, and the caller's undo still gives the mesh back exactly.
 TEST(ExtractTest, SkippedSourcesLeaveNoCutsBehind) {
-  auto scene = [] {
-    return box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
-      const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
-                k = static_cast<int>(std::floor(p[2]));
-      if (k == 5 || (i == 2 && j == 0 && k >= 3) || (i == 3 && j == 0 && k == 3)) return 1u;
-      return 0u;
-    }, {0, 1});
-  };
   const Vec3 down{0, 0, -1};
   struct Carved {
     Case c;
@@ -147,7 +143,7 @@ TEST(ExtractTest, SkippedSourcesLeaveNoCutsBehind) {
   };
   auto carve = [&](bool logged) {
     SCOPED_TRACE(logged ? "cuts logged" : "cuts not logged");
-    Carved out{scene()};
+    Carved out{column_at_the_side()};
     Case& c = out.c;
     ExtractOptions opt;
     opt.carve_max_new_tets = 10;  // a small grid: the cuts' slivers outnumber its tets

@@ -15,7 +15,6 @@
 #include "detail/rebuild_parts.h"
 #include "extract/carve_cone.h"
 #include "extract/collision.h"
-#include "extract/internal.h"
 #include "extract/surround_graph.h"
 #include "plan_check.h"
 #include "stage4_cases.h"
@@ -88,19 +87,15 @@ TEST(ExtractTest, CarvingFreesAPartLockedByAFoot) {
   EXPECT_EQ(sampled_sweep_collision(c.parts, 0, down, {1}, 0.2, 12), 0.0) << "an independent sweep agrees";
 }
 
-// A column at the box's side (j = 0) with a foot along it: the cube above
-// the foot has an outer face (y = 0) of label 0.
-Case column_at_the_side() {
-  return box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
+TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
+  Case edge = box_case(6, 6, 6, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
     const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
               k = static_cast<int>(std::floor(p[2]));
+    // A column at the box's side (j = 0) with a foot along it: the cube above
+    // the foot has an outer face (y = 0) of label 0.
     if (k == 5 || (i == 2 && j == 0 && k >= 3) || (i == 3 && j == 0 && k == 3)) return 1u;
     return 0u;
   }, {0, 1});
-}
-
-TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
-  Case edge = column_at_the_side();
   const Vec3 down{0, 0, -1};
   expect_valid(edge);
   const double v0 = edge.parts.parts[0].volume_mm3, v1 = edge.parts.parts[1].volume_mm3;
@@ -128,63 +123,6 @@ TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
   EXPECT_FALSE(check_extractable(edge.parts, 0, down, {1}).ok());
 }
 
-
-// A source skipped for the outer surface leaves no cuts behind when the
-// caller logs the cuts (the extract loop does): carve_part undoes them and
-// carves the sources used again, so the reversed carving cuts a clean mesh.
-// The regions' volumes are those of the carving that keeps the cuts, the mesh
-// has fewer tets, and the caller's undo still gives the mesh back exactly.
-TEST(ExtractTest, SkippedSourcesLeaveNoCutsBehind) {
-  const Vec3 down{0, 0, -1};
-  struct Carved {
-    Case c;
-    double volume[2] = {0, 0};  // by region, after
-    bool moved = false;
-  };
-  auto carve = [&](bool logged) {
-    SCOPED_TRACE(logged ? "cuts logged" : "cuts not logged");
-    Carved out{column_at_the_side()};
-    Case& c = out.c;
-    ExtractOptions opt;
-    opt.carve_max_new_tets = 10;  // a small grid: the cuts' slivers outnumber its tets
-    const std::vector<char> in_r{0, 1};
-    const extract::CarvePlan cp = extract::plan_carving(c.tets, c.region, c.region_label, c.parts, 0, in_r, down, opt);
-    EXPECT_FALSE(cp.sources.empty());
-    Context ctx;
-    extract::CarveScratch marks;
-    if (logged) marks.cut.journal.begin(c.tets);
-    const TetMesh before = c.tets;
-    auto res = extract::carve_part(c.tets, c.region, c.region_label, c.parts, 0, cp, down, ctx, marks);
-    EXPECT_TRUE(res.ok()) << res.error().to_string();
-    out.moved = res.ok() && res->moved_tets > 0;
-    for (size_t t = 0; t < c.tets.num_tets(); ++t) {  // slivers flat to rounding either way
-      EXPECT_GT(tet_volume(c.tets, t), -1e-15);
-      out.volume[c.region[t]] += tet_volume(c.tets, t);
-    }
-    TetMesh fresh = c.tets;
-    build_neighbors(fresh);
-    EXPECT_EQ(fresh.neighbors, c.tets.neighbors) << "conforming";
-    if (logged) {  // the caller's undo, as after a carving not kept
-      TetMesh undone = c.tets;
-      marks.cut.journal.restore(undone);
-      EXPECT_EQ(undone.tets, before.tets);
-      EXPECT_EQ(undone.neighbors, before.neighbors);
-      EXPECT_EQ(undone.positions, before.positions);
-      EXPECT_EQ(undone.boundary.size(), before.boundary.size());
-    }
-    return out;
-  };
-  const Carved kept = carve(false), undone = carve(true);
-  ASSERT_TRUE(kept.moved && undone.moved);
-  std::printf("[ carve ] %zu tets with the skipped sources' cuts, %zu without\n", kept.c.tets.num_tets(),
-              undone.c.tets.num_tets());
-  EXPECT_LT(undone.c.tets.num_tets(), kept.c.tets.num_tets());
-  // Material is only moved between the regions. (What moves here is slivers
-  // of the cone's tilt, 0.006 mm3, and which of them reach a source depends
-  // on the other cuts, so the two carvings' regions differ by a few mm3/1000.)
-  const double total = kept.volume[0] + kept.volume[1];
-  EXPECT_NEAR(undone.volume[0] + undone.volume[1], total, 1e-9 * total);
-}
 
 }  // namespace
 }  // namespace volseg

@@ -204,43 +204,6 @@ CarvePlan plan_carving(const TetMesh& tets, const std::vector<uint32_t>& tet_reg
   return cp;
 }
 
-namespace {
-
-// The forward carving of every source; `skipped` indexes cp.sources. A
-// skipped source's cuts stay in the mesh: when the caller logs the cuts
-// (marks.cut.journal), they are undone and the sources used are carved again
-// from the mesh as it was, so that the reversed sources do not cut through
-// them (the sphere cap's level-set parts: 15 of 39 sources skipped, their
-// cuts fanning the reversed sources' columns into slivers).
-Result<CarveResult> carve_forward(TetMesh& tets, std::vector<uint32_t>& tet_region, uint32_t rp,
-                                  uint32_t scratch, const CarvePlan& cp, const Vec3& d, Context& ctx,
-                                  CarveScratch& marks) {
-  tet_edit::MeshJournal& journal = marks.cut.journal;
-  const std::vector<uint32_t> before = journal.active ? tet_region : std::vector<uint32_t>{};
-  auto first = carve_under(tets, tet_region, rp, scratch, cp.sources, d, cp.options, ctx, &marks);
-  if (!first.ok() || first->over_budget || first->skipped.empty() || !journal.active) return first;
-  std::vector<char> skip(cp.sources.size(), 0);
-  for (uint32_t k : first->skipped) skip[k] = 1;
-  std::vector<CarveSource> used;
-  std::vector<uint32_t> index;  // into cp.sources
-  for (uint32_t k = 0; k < cp.sources.size(); ++k)
-    if (!skip[k]) used.push_back(cp.sources[k]), index.push_back(k);
-  journal.restore(tets);
-  tet_region = before;
-  journal.begin(tets);  // the same state as the caller's begin(): its restore still holds
-  auto again = carve_under(tets, tet_region, rp, scratch, used, d, cp.options, ctx, &marks);
-  if (!again.ok()) return again;
-  // A source the first pass used may be skipped now (the cuts differ): it
-  // goes the reverse way with the others.
-  for (uint32_t& k : again->skipped) k = index[k];
-  again->skipped.insert(again->skipped.end(), first->skipped.begin(), first->skipped.end());
-  std::sort(again->skipped.begin(), again->skipped.end());
-  again->sources_skipped = again->skipped.size();
-  return again;
-}
-
-}  // namespace
-
 Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
                                 const std::vector<uint32_t>& region_label, const PartSet& set,
                                 uint32_t part, const CarvePlan& cp, const Vec3& d, Context& ctx,
@@ -250,15 +213,15 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   const uint32_t scratch = static_cast<uint32_t>(region_label.size());
   if (cp.sources.empty()) return out;
   // The part's material under each locking tet goes to the lock's part...
-  auto forward = carve_forward(tets, tet_region, rp, scratch, cp, d, ctx, marks);
-  if (!forward.ok()) return forward.error();
-  if (forward->over_budget) return out;  // the caller restores the mesh
-  out.moved_tets = forward->moved_tets;
+  auto carved = carve_under(tets, tet_region, rp, scratch, cp.sources, d, cp.options, ctx, &marks);
+  if (!carved.ok()) return carved.error();
+  if (carved->over_budget) return out;  // the caller restores the mesh
+  out.moved_tets = carved->moved_tets;
   // ... unless that would take the part's outer surface (its outer face
   // faces away from d at the loop): then the lock's material above the
   // part's tets comes to the part instead.
   std::map<uint32_t, std::vector<CarveSource>> reverse;  // by the lock's region
-  for (uint32_t k : forward->skipped) {
+  for (uint32_t k : carved->skipped) {
     const auto& list = cp.mine_by_lock.at(cp.locking[k]);
     auto& into = reverse[cp.sources[k].region];
     into.insert(into.end(), list.begin(), list.end());

@@ -10,8 +10,8 @@
 // material moved cannot lock P again, and every face it leaves between P
 // and S's part lies on a facet of S ⊕ K, whose normal leans towards d.
 // Nothing moves and no outer face changes region: a source whose carved set
-// would take an outer face of P is skipped (its cuts stay here; carve_part
-// undoes them when the caller logs the cuts, extract/carve.cpp).
+// would take an outer face of P is skipped (its cuts stay, as a harmless
+// refinement).
 #pragma once
 
 #include <array>

@@ -64,9 +64,22 @@ TEST(ExtractTest, LockedRingIsSplitAndThenVerifies) {
     if (p.label == 1) ring_sum += p.volume_mm3;
   }
   EXPECT_NEAR(sum, total, 1e-9 * total);
-  EXPECT_NEAR(ring_sum, ring_volume, 1e-9 * total);
+  // A split only cuts the ring into pieces, so their volumes add up to the
+  // ring's. A trim (or a peel or carving) kept before the split moves tets
+  // between the ring and the bar on purpose: then only the total holds.
+  if (plan.trimmed_parts == 0 && plan.peeled_parts == 0 && plan.carved_parts == 0)
+    EXPECT_NEAR(ring_sum, ring_volume, 1e-9 * total);
   EXPECT_EQ(c.parts.parts[0].label, 0u);
   expect_plan_holds(c.parts, plan, 0.2);
+  // The check is not blind here: the first piece out, sent the other way,
+  // runs into the parts it leaves (a trimmed piece slides out along the bar
+  // in contact, which only the plan's own direction allows).
+  std::printf("[ ring ] %zu trimmed, %zu peeled, %zu carved\n", plan.trimmed_parts, plan.peeled_parts,
+              plan.carved_parts);
+  const uint32_t first = plan.extraction_order[0];
+  const Vec3 d = plan.parts[first].direction;
+  const std::vector<uint32_t> rest(plan.extraction_order.begin() + 1, plan.extraction_order.end());
+  EXPECT_GT(sampled_sweep_penetration(c.parts, first, {-d[0], -d[1], -d[2]}, rest, 0.2, 30).first_step, 0.0);
   // The bar with its blocks goes last: it is what the ring pieces leave.
   EXPECT_EQ(plan.assembly_order[0], 0u);
 }

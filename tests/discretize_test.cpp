@@ -378,15 +378,7 @@ TEST(DiscretizeIsolation, SameMeshOnOneThreadAndOnAll) {
   ASSERT_TRUE(all.ok()) << all.error().to_string();
   ASSERT_TRUE(one->ok()) << one->error().to_string();
   const TetMesh &a = all->tets, &b = (*one)->tets;
-  EXPECT_EQ(a.tets, b.tets);
-  EXPECT_EQ(a.positions, b.positions);
-  EXPECT_EQ(a.neighbors, b.neighbors);
-  ASSERT_EQ(a.boundary.size(), b.boundary.size());
-  for (size_t i = 0; i < a.boundary.size(); ++i) {
-    EXPECT_EQ(a.boundary[i].tet, b.boundary[i].tet);
-    EXPECT_EQ(a.boundary[i].local, b.boundary[i].local);
-    EXPECT_EQ(a.boundary[i].input_face, b.boundary[i].input_face);
-  }
+  test::expect_same_tet_mesh(a, b);
   TetMesh rebuilt = a;
   build_neighbors(rebuilt);
   EXPECT_EQ(rebuilt.neighbors, a.neighbors);

@@ -156,4 +156,17 @@ std::set<std::string> prusa_flagged(const std::vector<std::filesystem::path>& st
   return flagged;
 }
 
+void expect_same_tet_mesh(const TetMesh& a, const TetMesh& b) {
+  EXPECT_EQ(a.positions, b.positions);
+  EXPECT_EQ(a.tets, b.tets);
+  EXPECT_EQ(a.neighbors, b.neighbors);
+  EXPECT_EQ(a.tet_labels, b.tet_labels);
+  ASSERT_EQ(a.boundary.size(), b.boundary.size());
+  for (size_t i = 0; i < a.boundary.size(); ++i) {
+    EXPECT_EQ(a.boundary[i].tet, b.boundary[i].tet) << i;
+    EXPECT_EQ(a.boundary[i].local, b.boundary[i].local) << i;
+    EXPECT_EQ(a.boundary[i].input_face, b.boundary[i].input_face) << i;
+  }
+}
+
 }  // namespace volseg::test

@@ -56,6 +56,10 @@ std::set<std::string> prusa_flagged(const std::vector<std::filesystem::path>& st
 // z < -10 get label 2 ("base"). Three parts, two interfaces.
 AttributedMesh three_band_sphere();
 
+// Two tet meshes equal bit for bit: positions, tets, neighbours, labels and
+// the boundary records (tet, local face, input face), each mismatch reported.
+void expect_same_tet_mesh(const TetMesh& a, const TetMesh& b);
+
 // f() became true within `seconds`, asked every `poll`.
 template <class F>
 bool eventually(F f, double seconds, std::chrono::milliseconds poll = std::chrono::milliseconds(10)) {

@@ -2,24 +2,12 @@
 // conflicts give the mesh of a bisect_edges and a full topology build per
 // round, bit for bit, and leave no conflict.
 #include "partition/partition_support.h"
+#include "test_support.h"
 
 #include "partition/conflict_rounds.h"
 
 namespace volseg::ptest {
 namespace {
-
-void expect_same_mesh(const TetMesh& a, const TetMesh& b) {
-  EXPECT_EQ(a.positions, b.positions);
-  EXPECT_EQ(a.tets, b.tets);
-  EXPECT_EQ(a.neighbors, b.neighbors);
-  EXPECT_EQ(a.tet_labels, b.tet_labels);
-  ASSERT_EQ(a.boundary.size(), b.boundary.size());
-  for (size_t i = 0; i < a.boundary.size(); ++i) {
-    EXPECT_EQ(a.boundary[i].tet, b.boundary[i].tet) << i;
-    EXPECT_EQ(a.boundary[i].local, b.boundary[i].local) << i;
-    EXPECT_EQ(a.boundary[i].input_face, b.boundary[i].input_face) << i;
-  }
-}
 
 TEST(PartitionConflictRounds, MatchBisectionsWithAFullRebuildPerRound) {
   // Kuhn tets spanning the cube's edges touch the inside of two sides'
@@ -48,7 +36,7 @@ TEST(PartitionConflictRounds, MatchBisectionsWithAFullRebuildPerRound) {
     auto bisected = detail::bisect_conflicts(c.tets, c.regions, topo->conflicts, 40, ctx);
     ASSERT_TRUE(bisected.ok()) << bisected.error().message;
     EXPECT_EQ(*bisected, reference_bisected);
-    expect_same_mesh(c.tets, reference);
+    test::expect_same_tet_mesh(c.tets, reference);
     expect_consistent_mesh(c.tets, c.surface.mesh);
     auto after = detail::build_tet_topology(c.tets, nf, c.regions);
     ASSERT_TRUE(after.ok());
@@ -70,7 +58,7 @@ TEST(PartitionConflictRounds, TooFewRoundsFailWithTheConflictsLeft) {
   auto none = detail::bisect_conflicts(c.tets, c.regions, {}, 1, ctx);
   ASSERT_TRUE(none.ok());
   EXPECT_EQ(*none, 0u);
-  expect_same_mesh(c.tets, untouched);
+  test::expect_same_tet_mesh(c.tets, untouched);
 }
 
 }  // namespace

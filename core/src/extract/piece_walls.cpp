@@ -5,6 +5,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include "detail/vec3_ops.h"
 #include "volseg/thickness.h"
 
 namespace volseg::extract {
@@ -15,10 +16,8 @@ double thinnest_on_cut(const ThicknessStats& st, const tet_edit::Plane& cut, dou
   double out = std::numeric_limits<double>::infinity();
   for (const ThicknessSample& s : st.samples) {
     if (!std::isfinite(s.thickness_mm) || !(s.thickness_mm < out)) continue;
-    double off = 0;  // the ray's end against the plane
-    for (int k = 0; k < 3; ++k)
-      off += (s.position[k] + s.thickness_mm * s.inward[k] - cut.anchor[k]) * cut.normal[k];
-    if (std::fabs(off) <= tol) out = s.thickness_mm;
+    const Vec3 end = add(s.position, scale(s.inward, s.thickness_mm));  // the ray's end
+    if (std::fabs(dot(sub(end, cut.anchor), cut.normal)) <= tol) out = s.thickness_mm;
   }
   return out;
 }
@@ -37,9 +36,7 @@ Result<CutWalls> measure_cut_walls(const PartSet& pieces, const tet_edit::Plane&
   });
   if (Status s = ctx.check(); !s) return s.error();
   tet_edit::Plane unit = cut;
-  const double l = std::sqrt(unit.normal[0] * unit.normal[0] + unit.normal[1] * unit.normal[1] +
-                             unit.normal[2] * unit.normal[2]);
-  for (double& c : unit.normal) c /= l > 0 ? l : 1;
+  normalize(unit.normal);
   CutWalls out;
   out.min_mm.assign(n, std::numeric_limits<double>::infinity());
   for (size_t i = 0; i < n; ++i) {

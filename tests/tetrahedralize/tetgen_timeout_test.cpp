@@ -69,7 +69,9 @@ class Holder {
 
 detail::TetgenRequest request(bool on_cpu) {
   detail::TetgenRequest req;
-  req.switches = "pq1.4a2zQ";  // a few tenths of a second of CPU on the sphere fixture
+  // ~15k tets, 0.2-0.3 s of CPU on the sphere fixture (0.7 s of wall time on a
+  // loaded machine): far below every timeout here, so that only the hold decides.
+  req.switches = "pq1.4a20zQ";
   req.timeout_s = 1.5;
   req.timeout_on_cpu = on_cpu;
   return req;
@@ -90,10 +92,14 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// The timeout is 2 s here, so that its wall backstop (4 x, 8 s) leaves 5 s for
+// the child's own run after the 3 s hold, even on a loaded machine.
 TEST(TetgenTimeout, CpuTimeoutOutlivesAHeldBackChild) {
   const auto t0 = std::chrono::steady_clock::now();
+  detail::TetgenRequest req = request(/*on_cpu=*/true);
+  req.timeout_s = 2.0;
   bool held = false;
-  const auto out = run_held_back(request(/*on_cpu=*/true), held);
+  const auto out = run_held_back(req, held);
   ASSERT_TRUE(held) << "the child was never caught: the test proves nothing";
   ASSERT_TRUE(out.ok()) << out.error().to_string();
   EXPECT_GT(out->tets.size() / 4, 1000u);

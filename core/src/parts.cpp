@@ -133,18 +133,12 @@ Status check_inputs(const TetMesh& m, const std::vector<uint32_t>& tet_region,
   return {};
 }
 
-Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
-                            const std::vector<uint32_t>& region_label, Context& ctx,
-                            bool check_neighbors) {
-  tet_edit::BoundaryIndex boundary_of;
-  if (Status s = check_inputs(m, tet_region, region_label, boundary_of, check_neighbors); !s)
-    return s.error();
-  const size_t nt = m.tets.size();
-
-  // Regions with tets, in id order, become parts 0..P-1. The pass over the
-  // tets and the copy of the positions, both serial, side by side.
+// Regions with tets, in id order, become parts 0..P-1 of `out` (the positions
+// copied beside the pass over the tets); returns each region's part, kNone
+// for a region without tets.
+std::vector<uint32_t> number_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                                   const std::vector<uint32_t>& region_label, PartSet& out) {
   std::vector<uint32_t> part_of_region(region_label.size(), kNone);
-  PartSet out;
   tbb::parallel_invoke([&] { out.positions = m.positions; },
                        [&] {
                          for (uint32_t r : tet_region) part_of_region[r] = 0;
@@ -157,83 +151,87 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
     p.region = r;
     p.label = region_label[r];
   }
-  const size_t np = out.parts.size();
+  return part_of_region;
+}
 
-  // The faces, in blocks of tets side by side: each block lists its faces
-  // per part and its interface triangles, in tet order, and the blocks are
-  // joined in order, so every list is what one pass over the tets gives.
-  struct Block {
-    struct Faces {
-      std::vector<Tri> triangles;
-      std::vector<uint32_t> labels, input, tet;
-      std::vector<int32_t> neighbor;
-    };
-    std::vector<Faces> by_part;
-    std::vector<std::pair<uint64_t, Tri>> interface;  // (a << 32 | b, triangle), a < b
-    size_t error_tet = kNone;  // the first tet with a face that has no neighbour and no record
-    int error_face = 0;
+// One block of tets' faces: per part its outer and interface faces, and the
+// interface triangles, in tet order.
+struct FaceBlock {
+  struct Faces {
+    std::vector<Tri> triangles;
+    std::vector<uint32_t> labels, input, tet;
+    std::vector<int32_t> neighbor;
   };
-  constexpr size_t kBlock = 1 << 15;
-  const size_t nb = (nt + kBlock - 1) / kBlock;
-  std::vector<Block> blocks(nb);
-  if (Status s = ctx.check(); !s) return s.error();
-  tbb::parallel_for(size_t{0}, nb, [&](size_t bi) {
-    Block& blk = blocks[bi];
-    blk.by_part.resize(np);
-    for (size_t t = bi * kBlock, t_end = std::min(nt, t + kBlock); t < t_end; ++t) {
-      const uint32_t a = part_of_region[tet_region[t]];
-      Block::Faces& f = blk.by_part[a];
-      for (int k = 0; k < 4; ++k) {
-        const int32_t n = m.neighbors[t][k];
-        uint32_t b = kNone;
-        if (n >= 0) {
-          b = part_of_region[tet_region[static_cast<size_t>(n)]];
-          if (b == a) continue;
-        }
-        // kTetFace is counter-clockwise seen from outside the tet, so from outside the part.
-        const Tri tri{m.tets[t][kTetFace[k][0]], m.tets[t][kTetFace[k][1]], m.tets[t][kTetFace[k][2]]};
-        if (b == kNone) {
-          uint32_t rec = kNone;
-          boundary_of.for_each(static_cast<uint32_t>(t), [&](uint32_t r) {
-            if (m.boundary[r].local == k) rec = r;
-          });
-          if (rec == kNone) {
-            blk.error_tet = t, blk.error_face = k;
-            return;
-          }
-          f.labels.push_back(m.boundary[rec].label);
-          f.neighbor.push_back(-1);
-          f.input.push_back(m.boundary[rec].input_face);
-        } else {
-          f.labels.push_back(out.parts[a].label);
-          f.neighbor.push_back(static_cast<int32_t>(b));
-          f.input.push_back(kNoInputFace);
-          // recorded once, from the lower part, oriented outward from it
-          if (a < b) blk.interface.emplace_back((uint64_t{a} << 32) | b, tri);
-        }
-        f.triangles.push_back(tri);
-        f.tet.push_back(static_cast<uint32_t>(t));
+  std::vector<Faces> by_part;
+  std::vector<std::pair<uint64_t, Tri>> interface;  // (a << 32 | b, triangle), a < b
+  size_t error_tet = kNone;  // the first tet with a face that has no neighbour and no record
+  int error_face = 0;
+};
+constexpr size_t kFaceBlock = 1 << 15;
+
+struct FaceSource {
+  const TetMesh& m;
+  const std::vector<uint32_t>& tet_region;
+  const std::vector<uint32_t>& part_of_region;
+  const tet_edit::BoundaryIndex& boundary_of;
+  const PartSet& out;
+};
+
+// Lists the faces of tets [begin, end) where their part ends into blk; stops
+// at a face with neither a neighbour nor a boundary record.
+void collect_faces(const FaceSource& src, size_t begin, size_t end, FaceBlock& blk) {
+  const TetMesh& m = src.m;
+  blk.by_part.resize(src.out.parts.size());
+  for (size_t t = begin; t < end; ++t) {
+    const uint32_t a = src.part_of_region[src.tet_region[t]];
+    FaceBlock::Faces& f = blk.by_part[a];
+    for (int k = 0; k < 4; ++k) {
+      const int32_t n = m.neighbors[t][k];
+      uint32_t b = kNone;
+      if (n >= 0) {
+        b = src.part_of_region[src.tet_region[static_cast<size_t>(n)]];
+        if (b == a) continue;
       }
+      // kTetFace is counter-clockwise seen from outside the tet, so from outside the part.
+      const Tri tri{m.tets[t][kTetFace[k][0]], m.tets[t][kTetFace[k][1]], m.tets[t][kTetFace[k][2]]};
+      if (b == kNone) {
+        uint32_t rec = kNone;
+        src.boundary_of.for_each(static_cast<uint32_t>(t), [&](uint32_t r) {
+          if (m.boundary[r].local == k) rec = r;
+        });
+        if (rec == kNone) {
+          blk.error_tet = t, blk.error_face = k;
+          return;
+        }
+        f.labels.push_back(m.boundary[rec].label);
+        f.neighbor.push_back(-1);
+        f.input.push_back(m.boundary[rec].input_face);
+      } else {
+        f.labels.push_back(src.out.parts[a].label);
+        f.neighbor.push_back(static_cast<int32_t>(b));
+        f.input.push_back(kNoInputFace);
+        // recorded once, from the lower part, oriented outward from it
+        if (a < b) blk.interface.emplace_back((uint64_t{a} << 32) | b, tri);
+      }
+      f.triangles.push_back(tri);
+      f.tet.push_back(static_cast<uint32_t>(t));
     }
-  });
-  if (Status s = ctx.check(); !s) return s.error();
-  for (const Block& blk : blocks)
-    if (blk.error_tet != kNone)
-      return make_error(ErrorCode::kInternal,
-                        face_name(blk.error_tet, blk.error_face) + " has no neighbour and no boundary record");
-  ctx.progress("parts", 0.8);
-  // Each part's lists, joined (parts side by side).
-  tbb::parallel_for(size_t{0}, np, [&](size_t i) {
+  }
+}
+
+// Each part's face lists, the blocks joined in order (parts side by side).
+void join_part_faces(const std::vector<FaceBlock>& blocks, PartSet& out) {
+  tbb::parallel_for(size_t{0}, out.parts.size(), [&](size_t i) {
     Part& p = out.parts[i];
     size_t count = 0;
-    for (const Block& blk : blocks) count += blk.by_part[i].triangles.size();
+    for (const FaceBlock& blk : blocks) count += blk.by_part[i].triangles.size();
     p.mesh.triangles.reserve(count);
     p.mesh.face_labels.reserve(count);
     p.face_neighbor.reserve(count);
     p.face_input.reserve(count);
     p.face_tet.reserve(count);
-    for (const Block& blk : blocks) {
-      const Block::Faces& f = blk.by_part[i];
+    for (const FaceBlock& blk : blocks) {
+      const FaceBlock::Faces& f = blk.by_part[i];
       p.mesh.triangles.insert(p.mesh.triangles.end(), f.triangles.begin(), f.triangles.end());
       p.mesh.face_labels.insert(p.mesh.face_labels.end(), f.labels.begin(), f.labels.end());
       p.face_neighbor.insert(p.face_neighbor.end(), f.neighbor.begin(), f.neighbor.end());
@@ -241,24 +239,30 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
       p.face_tet.insert(p.face_tet.end(), f.tet.begin(), f.tet.end());
     }
   });
+}
+
+// The interfaces, one per pair of parts in (a, b) order, their triangles in
+// tet order.
+void join_interfaces(const std::vector<FaceBlock>& blocks, PartSet& out) {
   std::unordered_map<uint64_t, uint32_t> iface_of_pair;  // (a << 32 | b) -> index
-  for (const Block& blk : blocks)
+  for (const FaceBlock& blk : blocks)
     for (const auto& [key, tri] : blk.interface) {
       auto [it, inserted] = iface_of_pair.try_emplace(key, static_cast<uint32_t>(out.interfaces.size()));
       if (inserted) out.interfaces.push_back(Interface{static_cast<uint32_t>(key >> 32), static_cast<uint32_t>(key), {}, 0});
       out.interfaces[it->second].triangles.push_back(tri);
     }
-  blocks.clear();
   std::sort(out.interfaces.begin(), out.interfaces.end(), [](const Interface& x, const Interface& y) {
     return x.a != y.a ? x.a < y.a : x.b < y.b;
   });
+}
 
-  // Local vertices in order of first use, parts side by side; each thread's
-  // `local` is reset after each part, so the work stays linear in the
-  // number of faces.
+// Local vertices in order of first use, parts side by side; each thread's
+// `local` is reset after each part, so the work stays linear in the number
+// of faces. Measures each part.
+void localize_vertices(const TetMesh& m, PartSet& out) {
   tbb::enumerable_thread_specific<std::vector<uint32_t>> locals(
       [&] { return std::vector<uint32_t>(m.positions.size(), kNone); });
-  tbb::parallel_for(size_t{0}, np, [&](size_t i) {
+  tbb::parallel_for(size_t{0}, out.parts.size(), [&](size_t i) {
     std::vector<uint32_t>& local = locals.local();
     Part& p = out.parts[i];
     for (Tri& tri : p.mesh.triangles) {
@@ -277,6 +281,36 @@ Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_r
     }
     measure(p);
   });
+}
+
+Result<PartSet> build_parts(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                            const std::vector<uint32_t>& region_label, Context& ctx,
+                            bool check_neighbors) {
+  tet_edit::BoundaryIndex boundary_of;
+  if (Status s = check_inputs(m, tet_region, region_label, boundary_of, check_neighbors); !s)
+    return s.error();
+  PartSet out;
+  const std::vector<uint32_t> part_of_region = number_parts(m, tet_region, region_label, out);
+
+  // The faces, in blocks of tets side by side, joined in order, so every
+  // list is what one pass over the tets gives.
+  const size_t nt = m.tets.size();
+  std::vector<FaceBlock> blocks((nt + kFaceBlock - 1) / kFaceBlock);
+  if (Status s = ctx.check(); !s) return s.error();
+  const FaceSource src{m, tet_region, part_of_region, boundary_of, out};
+  tbb::parallel_for(size_t{0}, blocks.size(), [&](size_t bi) {
+    collect_faces(src, bi * kFaceBlock, std::min(nt, (bi + 1) * kFaceBlock), blocks[bi]);
+  });
+  if (Status s = ctx.check(); !s) return s.error();
+  for (const FaceBlock& blk : blocks)
+    if (blk.error_tet != kNone)
+      return make_error(ErrorCode::kInternal,
+                        face_name(blk.error_tet, blk.error_face) + " has no neighbour and no boundary record");
+  ctx.progress("parts", 0.8);
+  join_part_faces(blocks, out);
+  join_interfaces(blocks, out);
+  blocks.clear();
+  localize_vertices(m, out);
   if (Status s = ctx.check(); !s) return s.error();
   ctx.progress("parts", 1.0);
   for (Interface& iface : out.interfaces) measure(iface, out.positions);

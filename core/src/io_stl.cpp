@@ -103,101 +103,109 @@ Result<AttributedMesh> read_binary(const ReadInput& in, const ReadOptions& optio
   return out;
 }
 
-Result<AttributedMesh> read_ascii(const ReadInput& in, const ReadOptions& options) {
-  Tokens tk(in.bytes);
-  std::string_view t;
-  auto at = [&] { return "line " + std::to_string(tk.line()) + ": "; };
-  auto expect = [&](std::string_view word) -> Status {
-    if (!tk.next(t))
-      return io_error(ErrorCode::kParseError, in.source,
-                      at() + "unexpected end of file, expected '" + std::string(word) + "'");
-    if (!iequals(t, word))
-      return io_error(ErrorCode::kParseError, in.source,
-                      at() + "expected '" + std::string(word) + "', found '" +
-                          std::string(t.substr(0, 32)) + "'");
-    return Status::Ok();
-  };
-  auto number = [&](double& v) -> Status {
-    if (!tk.next(t))
-      return io_error(ErrorCode::kParseError, in.source, at() + "unexpected end of file in a number");
-    const char* first = t.data();
-    if (*first == '+') ++first;
-    auto r = std::from_chars(first, t.data() + t.size(), v);
-    const bool whole = r.ptr == t.data() + t.size();
-    if (r.ec != std::errc() || !whole)
-      return io_error(ErrorCode::kParseError, in.source,
-                      at() + "'" + std::string(t.substr(0, 40)) + "' is " +
-                          (whole && r.ec == std::errc::result_out_of_range ? "out of range"
-                                                                           : "not a number"));
-    return Status::Ok();
-  };
+// An ASCII STL file, token by token; every error names the line.
+class AsciiStl {
+ public:
+  AsciiStl(const ReadInput& in, const ReadOptions& options) : in_(in), options_(options), tk_(in.bytes) {}
 
-  AttributedMesh out;
-  TriMesh& mesh = out.mesh;
-  std::string name;
-  std::vector<uint32_t> poly;
-  if (Status s = expect("solid"); !s) return s.error();
-  name = std::string(tk.rest_of_line());
-  bool ended = false;
-  while (tk.next(t)) {
-    if (iequals(t, "endsolid")) {
-      tk.rest_of_line();
-      if (!tk.next(t)) {
-        ended = true;
-        break;
-      }
-      if (!iequals(t, "solid"))
-        return io_error(ErrorCode::kParseError, in.source,
-                        at() + "expected 'solid' or the end of the file, found '" +
-                            std::string(t.substr(0, 32)) + "'");
-      tk.rest_of_line();
-      continue;
+  Result<AttributedMesh> read() {
+    AttributedMesh out;
+    if (Status s = expect("solid"); !s) return s.error();
+    const std::string name(tk_.rest_of_line());
+    bool ended = false;
+    while (!ended && tk_.next(t_)) {
+      Status s = iequals(t_, "endsolid") ? end_solid(ended) : facet(out.mesh);
+      if (!s) return s.error();
     }
-    if (!iequals(t, "facet"))
-      return io_error(ErrorCode::kParseError, in.source,
-                      at() + "facet " + std::to_string(mesh.triangles.size()) +
-                          ": expected 'facet' or 'endsolid', found '" + std::string(t.substr(0, 32)) +
-                          "'");
+    if (!ended)
+      return fail(ErrorCode::kParseError, "unexpected end of file after facet " +
+                                              std::to_string(out.mesh.triangles.size()) + " (no 'endsolid')");
+    out.mesh.face_labels.assign(out.mesh.triangles.size(), 0);
+    out.palette.entries.push_back({0, name.empty() ? "default" : name, default_color(0)});
+    return out;
+  }
+
+ private:
+  Error fail(ErrorCode code, const std::string& what) const {
+    return io_error(code, in_.source, "line " + std::to_string(tk_.line()) + ": " + what);
+  }
+  std::string found() const { return "found '" + std::string(t_.substr(0, 32)) + "'"; }
+
+  Status expect(std::string_view word) {
+    if (!tk_.next(t_)) return fail(ErrorCode::kParseError, "unexpected end of file, expected '" + std::string(word) + "'");
+    if (!iequals(t_, word)) return fail(ErrorCode::kParseError, "expected '" + std::string(word) + "', " + found());
+    return Status::Ok();
+  }
+
+  Status number(double& v) {
+    if (!tk_.next(t_)) return fail(ErrorCode::kParseError, "unexpected end of file in a number");
+    const char* first = t_.data();
+    if (*first == '+') ++first;
+    auto r = std::from_chars(first, t_.data() + t_.size(), v);
+    const bool whole = r.ptr == t_.data() + t_.size();
+    if (r.ec != std::errc() || !whole)
+      return fail(ErrorCode::kParseError,
+                  "'" + std::string(t_.substr(0, 40)) + "' is " +
+                      (whole && r.ec == std::errc::result_out_of_range ? "out of range" : "not a number"));
+    return Status::Ok();
+  }
+
+  // After 'endsolid': the end of the file, or another solid.
+  Status end_solid(bool& ended) {
+    tk_.rest_of_line();
+    if (!tk_.next(t_)) {
+      ended = true;
+      return Status::Ok();
+    }
+    if (!iequals(t_, "solid")) return fail(ErrorCode::kParseError, "expected 'solid' or the end of the file, " + found());
+    tk_.rest_of_line();
+    return Status::Ok();
+  }
+
+  // One facet, its first word read: the normal (ignored), the loop's
+  // vertices (a polygon is triangulated), 'endfacet'.
+  Status facet(TriMesh& mesh) {
+    if (!iequals(t_, "facet"))
+      return fail(ErrorCode::kParseError, "facet " + std::to_string(mesh.triangles.size()) +
+                                              ": expected 'facet' or 'endsolid', " + found());
     double ignored;
-    if (Status s = expect("normal"); !s) return s.error();
+    if (Status s = expect("normal"); !s) return s;
     for (int k = 0; k < 3; ++k)
-      if (Status s = number(ignored); !s) return s.error();
-    if (Status s = expect("outer"); !s) return s.error();
-    if (Status s = expect("loop"); !s) return s.error();
-    poly.clear();
+      if (Status s = number(ignored); !s) return s;
+    if (Status s = expect("outer"); !s) return s;
+    if (Status s = expect("loop"); !s) return s;
+    poly_.clear();
     while (true) {
-      if (!tk.next(t))
-        return io_error(ErrorCode::kParseError, in.source, at() + "unexpected end of file in a facet");
-      if (iequals(t, "endloop")) break;
-      if (!iequals(t, "vertex"))
-        return io_error(ErrorCode::kParseError, in.source,
-                        at() + "expected 'vertex' or 'endloop', found '" +
-                            std::string(t.substr(0, 32)) + "'");
+      if (!tk_.next(t_)) return fail(ErrorCode::kParseError, "unexpected end of file in a facet");
+      if (iequals(t_, "endloop")) break;
+      if (!iequals(t_, "vertex")) return fail(ErrorCode::kParseError, "expected 'vertex' or 'endloop', " + found());
       Vec3 p;
       for (double& d : p)
-        if (Status s = number(d); !s) return s.error();
+        if (Status s = number(d); !s) return s;
       if (mesh.positions.size() >= UINT32_MAX)
-        return io_error(ErrorCode::kTooLarge, in.source, "more than 2^32 vertices");
-      poly.push_back(static_cast<uint32_t>(mesh.positions.size()));
+        return io_error(ErrorCode::kTooLarge, in_.source, "more than 2^32 vertices");
+      poly_.push_back(static_cast<uint32_t>(mesh.positions.size()));
       mesh.positions.push_back(p);
     }
-    if (poly.size() < 3)
-      return io_error(ErrorCode::kParseError, in.source,
-                      at() + "facet " + std::to_string(mesh.triangles.size()) + " has " +
-                          std::to_string(poly.size()) + " vertices (needs 3)");
-    triangulate_polygon(mesh.positions, poly, mesh.triangles);
-    if (mesh.triangles.size() > options.max_faces)
-      return io_error(ErrorCode::kTooLarge, in.source,
-                      "more than " + std::to_string(options.max_faces) + " facets");
-    if (Status s = expect("endfacet"); !s) return s.error();
+    if (poly_.size() < 3)
+      return fail(ErrorCode::kParseError, "facet " + std::to_string(mesh.triangles.size()) + " has " +
+                                              std::to_string(poly_.size()) + " vertices (needs 3)");
+    triangulate_polygon(mesh.positions, poly_, mesh.triangles);
+    if (mesh.triangles.size() > options_.max_faces)
+      return io_error(ErrorCode::kTooLarge, in_.source,
+                      "more than " + std::to_string(options_.max_faces) + " facets");
+    return expect("endfacet");
   }
-  if (!ended)
-    return io_error(ErrorCode::kParseError, in.source,
-                    at() + "unexpected end of file after facet " +
-                        std::to_string(mesh.triangles.size()) + " (no 'endsolid')");
-  mesh.face_labels.assign(mesh.triangles.size(), 0);
-  out.palette.entries.push_back({0, name.empty() ? "default" : name, default_color(0)});
-  return out;
+
+  const ReadInput& in_;
+  const ReadOptions& options_;
+  Tokens tk_;
+  std::string_view t_;
+  std::vector<uint32_t> poly_;
+};
+
+Result<AttributedMesh> read_ascii(const ReadInput& in, const ReadOptions& options) {
+  return AsciiStl(in, options).read();
 }
 
 }  // namespace

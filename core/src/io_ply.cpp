@@ -125,14 +125,99 @@ std::vector<std::string_view> split(std::string_view line) {
 // each costs more memory than its line.
 constexpr size_t kMaxDeclarations = 4096;
 
+using Tokens = std::vector<std::string_view>;
+
+// "format <encoding> 1.0"; `where` names the line in errors.
+Status parse_format(const ReadInput& in, const Tokens& tok, const std::string& where, Header& h) {
+  if (tok.size() != 3) return io_error(ErrorCode::kParseError, in.source, where + "malformed 'format' line");
+  if (tok[1] == "ascii") h.encoding = Encoding::kAscii;
+  else if (tok[1] == "binary_little_endian") h.encoding = Encoding::kBinaryLE;
+  else if (tok[1] == "binary_big_endian") h.encoding = Encoding::kBinaryBE;
+  else return io_error(ErrorCode::kParseError, in.source, where + "unknown encoding '" + std::string(tok[1]) + "'");
+  if (tok[2] != "1.0")
+    return io_error(ErrorCode::kParseError, in.source,
+                    where + "unsupported PLY version '" + std::string(tok[2]) + "'");
+  return Status::Ok();
+}
+
+// "element <name> <count>".
+Status parse_element(const ReadInput& in, const Tokens& tok, const std::string& where, Header& h) {
+  Element e;
+  std::from_chars_result r{};
+  if (tok.size() == 3) r = std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), e.count);
+  if (tok.size() != 3 || r.ec != std::errc() || r.ptr != tok[2].data() + tok[2].size())
+    return io_error(ErrorCode::kParseError, in.source,
+                    where + "malformed 'element' line (expected: element <name> <count>)");
+  e.name = std::string(tok[1]);
+  h.elements.push_back(std::move(e));
+  return Status::Ok();
+}
+
+// "property <type> <name>" or "property list <count type> <item type> <name>",
+// of the last element.
+Status parse_property(const ReadInput& in, const Tokens& tok, const std::string& where, Header& h) {
+  if (h.elements.empty())
+    return io_error(ErrorCode::kParseError, in.source, where + "'property' before any 'element'");
+  Property p;
+  if (tok.size() == 5 && tok[1] == "list") {
+    auto ct = parse_type(tok[2]), it = parse_type(tok[3]);
+    if (!ct || !it || !is_integer(*ct))
+      return io_error(ErrorCode::kParseError, in.source,
+                      where + "bad list types '" + std::string(tok[2]) + " " + std::string(tok[3]) + "'");
+    p.is_list = true;
+    p.count_type = *ct;
+    p.type = *it;
+    p.name = std::string(tok[4]);
+  } else if (tok.size() == 3) {
+    auto t = parse_type(tok[1]);
+    if (!t)
+      return io_error(ErrorCode::kParseError, in.source,
+                      where + "unknown property type '" + std::string(tok[1]) + "'");
+    p.type = *t;
+    p.name = std::string(tok[2]);
+  } else {
+    return io_error(ErrorCode::kParseError, in.source, where + "malformed 'property' line");
+  }
+  h.elements.back().props.push_back(std::move(p));
+  return Status::Ok();
+}
+
+// One header line after the magic; `done` at 'end_header'.
+Status parse_header_line(const ReadInput& in, std::string_view line, const std::string& where,
+                         size_t& declared, bool& have_format, bool& done, Header& h) {
+  const Tokens tok = split(line);
+  if (tok.empty()) return Status::Ok();
+  if (tok[0] == "comment" || tok[0] == "obj_info") {
+    PaletteEntry e;
+    if (tok[0] == "comment" && parse_palette_comment(line.substr(line.find("comment") + 7), e))
+      h.comments.push_back(e);
+    return Status::Ok();
+  }
+  if (tok[0] == "format") {
+    have_format = true;
+    return parse_format(in, tok, where, h);
+  }
+  if ((tok[0] == "element" || tok[0] == "property") && ++declared > kMaxDeclarations)
+    return io_error(ErrorCode::kTooLarge, in.source,
+                    where + "more than " + std::to_string(kMaxDeclarations) + " element and property lines");
+  if (tok[0] == "element") return parse_element(in, tok, where, h);
+  if (tok[0] == "property") return parse_property(in, tok, where, h);
+  if (tok[0] == "end_header") {
+    done = true;
+    return Status::Ok();
+  }
+  return io_error(ErrorCode::kParseError, in.source,
+                  where + "unexpected header keyword '" + std::string(tok[0]) + "'");
+}
+
 Result<Header> parse_header(const ReadInput& in) {
   std::string_view b = in.bytes;
   if (b.size() < 4 || b.substr(0, 3) != "ply" || (b[3] != '\n' && b[3] != '\r'))
     return io_error(ErrorCode::kParseError, in.source, "byte 0: not a PLY file (no 'ply' magic)");
   Header h;
   size_t pos = 0, line_no = 0, declared = 0;
-  bool have_format = false;
-  while (true) {
+  bool have_format = false, done = false;
+  while (!done) {
     if (pos >= b.size())
       return io_error(ErrorCode::kParseError, in.source,
                       "line " + std::to_string(line_no) + ": header has no 'end_header'");
@@ -142,76 +227,9 @@ Result<Header> parse_header(const ReadInput& in) {
     if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
     pos = end + 1;
     ++line_no;
-    auto where = [&] { return "line " + std::to_string(line_no) + ": "; };
-    auto tok = split(line);
-    if (tok.empty()) continue;
     if (line_no == 1) continue;  // "ply"
-    if (tok[0] == "comment" || tok[0] == "obj_info") {
-      PaletteEntry e;
-      if (tok[0] == "comment" && parse_palette_comment(line.substr(line.find("comment") + 7), e))
-        h.comments.push_back(e);
-      continue;
-    }
-    if (tok[0] == "format") {
-      if (tok.size() != 3)
-        return io_error(ErrorCode::kParseError, in.source, where() + "malformed 'format' line");
-      if (tok[1] == "ascii") h.encoding = Encoding::kAscii;
-      else if (tok[1] == "binary_little_endian") h.encoding = Encoding::kBinaryLE;
-      else if (tok[1] == "binary_big_endian") h.encoding = Encoding::kBinaryBE;
-      else
-        return io_error(ErrorCode::kParseError, in.source,
-                        where() + "unknown encoding '" + std::string(tok[1]) + "'");
-      if (tok[2] != "1.0")
-        return io_error(ErrorCode::kParseError, in.source,
-                        where() + "unsupported PLY version '" + std::string(tok[2]) + "'");
-      have_format = true;
-      continue;
-    }
-    if ((tok[0] == "element" || tok[0] == "property") && ++declared > kMaxDeclarations)
-      return io_error(ErrorCode::kTooLarge, in.source,
-                      where() + "more than " + std::to_string(kMaxDeclarations) +
-                          " element and property lines");
-    if (tok[0] == "element") {
-      Element e;
-      std::from_chars_result r{};
-      if (tok.size() == 3) r = std::from_chars(tok[2].data(), tok[2].data() + tok[2].size(), e.count);
-      if (tok.size() != 3 || r.ec != std::errc() || r.ptr != tok[2].data() + tok[2].size())
-        return io_error(ErrorCode::kParseError, in.source,
-                        where() + "malformed 'element' line (expected: element <name> <count>)");
-      e.name = std::string(tok[1]);
-      h.elements.push_back(std::move(e));
-      continue;
-    }
-    if (tok[0] == "property") {
-      if (h.elements.empty())
-        return io_error(ErrorCode::kParseError, in.source, where() + "'property' before any 'element'");
-      Property p;
-      if (tok.size() == 5 && tok[1] == "list") {
-        auto ct = parse_type(tok[2]), it = parse_type(tok[3]);
-        if (!ct || !it || !is_integer(*ct))
-          return io_error(ErrorCode::kParseError, in.source,
-                          where() + "bad list types '" + std::string(tok[2]) + " " +
-                              std::string(tok[3]) + "'");
-        p.is_list = true;
-        p.count_type = *ct;
-        p.type = *it;
-        p.name = std::string(tok[4]);
-      } else if (tok.size() == 3) {
-        auto t = parse_type(tok[1]);
-        if (!t)
-          return io_error(ErrorCode::kParseError, in.source,
-                          where() + "unknown property type '" + std::string(tok[1]) + "'");
-        p.type = *t;
-        p.name = std::string(tok[2]);
-      } else {
-        return io_error(ErrorCode::kParseError, in.source, where() + "malformed 'property' line");
-      }
-      h.elements.back().props.push_back(std::move(p));
-      continue;
-    }
-    if (tok[0] == "end_header") break;
-    return io_error(ErrorCode::kParseError, in.source,
-                    where() + "unexpected header keyword '" + std::string(tok[0]) + "'");
+    const std::string where = "line " + std::to_string(line_no) + ": ";
+    if (Status s = parse_header_line(in, line, where, declared, have_format, done, h); !s) return s.error();
   }
   if (!have_format)
     return io_error(ErrorCode::kParseError, in.source, "header has no 'format' line");

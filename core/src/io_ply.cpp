@@ -437,101 +437,123 @@ void reserve_more(TriMesh& mesh, uint64_t extra) {
 
 // Reads every element's items: positions and faces into `mesh` (labels as
 // read, 0 without a label property), face colours into `faces`.
-Status read_elements(const ReadInput& in, const Header& h, const Layout& l,
-                     const ReadOptions& options, TriMesh& mesh, Faces& faces) {
-  const bool ascii = h.encoding == Encoding::kAscii;
-  const uint64_t nv = l.vertex->count;
-  mesh.positions.resize(nv);
-  mesh.triangles.reserve(l.face->count);
-  mesh.face_labels.reserve(l.face->count);
-  faces.start.reserve(l.face->count);
-  if (l.colors) faces.colors.reserve(l.face->count);
-  std::vector<double> values;
-  Body body(in, h);
-  auto fail = [&](ErrorCode code, const std::string& what) {
-    return Status(io_error(code, in.source, what));
-  };
-  for (const auto& e : h.elements) {
-    const bool is_v = &e == l.vertex, is_f = &e == l.face;
-    if (e.props.empty()) continue;  // nothing stored, whatever the count
-    values.assign(e.props.size(), 0.0);
-    for (uint64_t i = 0; i < e.count; ++i) {
-      auto where = [&] { return e.name + " " + std::to_string(i) + ": "; };
-      const size_t first_tri = mesh.triangles.size();
-      uint64_t corners = 0;
-      for (size_t k = 0; k < e.props.size(); ++k) {
-        const Property& p = e.props[k];
-        if (!p.is_list) {
-          if (!body.read(p.type, values[k])) return fail(ErrorCode::kParseError, where() + body.error());
-          continue;
-        }
-        double count;
-        if (!body.read(p.count_type, count)) return fail(ErrorCode::kParseError, where() + body.error());
-        const uint64_t each = ascii ? 2 : static_cast<uint64_t>(type_size(p.type));
-        if (count < 0 || static_cast<uint64_t>(count) > body.remaining() / each)
-          return fail(ErrorCode::kParseError,
-                      where() + body.where() + ": list of " + std::to_string(int64_t(count)) +
-                          " entries does not fit in the data left");
-        const bool indices = is_f && static_cast<int>(k) == l.pidx;
-        if (indices && count > 2) {
-          const uint64_t more = static_cast<uint64_t>(count) - 2;
-          if (mesh.triangles.size() + more > options.max_faces)
-            return fail(ErrorCode::kTooLarge, where() + std::to_string(int64_t(count)) +
-                                                  " corners make more than " +
-                                                  std::to_string(options.max_faces) + " triangles");
-          reserve_more(mesh, more);
-        }
-        uint32_t fan[2] = {0, 0};
-        for (uint64_t j = 0; j < static_cast<uint64_t>(count); ++j) {
-          double v;
-          if (!body.read(p.type, v)) return fail(ErrorCode::kParseError, where() + body.error());
-          if (!indices) continue;
-          if (!(v >= 0 && v < static_cast<double>(nv)))
-            return fail(ErrorCode::kIndexOutOfRange,
-                        "face " + std::to_string(i) + " refers to vertex " +
-                            std::to_string(static_cast<int64_t>(v)) + " but there are " +
-                            std::to_string(nv) + " vertices");
-          const auto vi = static_cast<uint32_t>(v);
-          if (j >= 2) mesh.triangles.push_back({fan[0], fan[1], vi});
-          fan[j == 0 ? 0 : 1] = vi;
-        }
-        if (indices) corners = static_cast<uint64_t>(count);
-      }
-      if (is_v) {
-        mesh.positions[i] = {values[l.px], values[l.py], values[l.pz]};
-        continue;
-      }
-      if (!is_f) continue;
-      if (corners < 3)
-        return fail(ErrorCode::kParseError, "face " + std::to_string(i) + " has " +
-                                                std::to_string(corners) + " vertices (needs at least 3)");
-      faces.start.push_back(static_cast<uint32_t>(first_tri));
-      uint32_t label = 0;
-      if (l.plabel >= 0) {
-        const double lv = values[l.plabel];
-        if (lv < 0 || lv > UINT32_MAX)
-          return fail(ErrorCode::kParseError, "face " + std::to_string(i) + ": label " +
-                                                  std::to_string(static_cast<int64_t>(lv)) +
-                                                  " is not in 0..4294967295");
-        label = static_cast<uint32_t>(lv);
-      }
-      mesh.face_labels.resize(mesh.triangles.size(), label);
-      if (!l.colors) continue;
-      uint8_t ch[4] = {0, 0, 0, 255};
-      for (int c = 0; c < 4; ++c) {
-        if (l.pc[c] < 0) continue;
-        const PType t = e.props[l.pc[c]].type;
-        if (!to_channel(values[l.pc[c]], t, ch[c]))
-          return fail(ErrorCode::kParseError,
-                      "face " + std::to_string(i) + ": " + e.props[l.pc[c]].name + " " +
-                          exact_number(values[l.pc[c]]) + " is not in " +
-                          (is_integer(t) ? "0..255" : "0..1"));
-      }
-      faces.colors.push_back({ch[0], ch[1], ch[2], ch[3]});
+class ElementReader {
+ public:
+  ElementReader(const ReadInput& in, const Header& h, const Layout& l, const ReadOptions& options,
+                TriMesh& mesh, Faces& faces)
+      : in_(in), l_(l), options_(options), mesh_(mesh), faces_(faces), body_(in, h),
+        ascii_(h.encoding == Encoding::kAscii), nv_(l.vertex->count) {}
+
+  Status read(const std::vector<Element>& elements) {
+    mesh_.positions.resize(nv_);
+    mesh_.triangles.reserve(l_.face->count);
+    mesh_.face_labels.reserve(l_.face->count);
+    faces_.start.reserve(l_.face->count);
+    if (l_.colors) faces_.colors.reserve(l_.face->count);
+    for (const auto& e : elements) {
+      if (e.props.empty()) continue;  // nothing stored, whatever the count
+      values_.assign(e.props.size(), 0.0);
+      for (uint64_t i = 0; i < e.count; ++i)
+        if (Status s = item(e, i); !s) return s;
     }
+    return Status::Ok();
   }
-  return Status::Ok();
-}
+
+ private:
+  Status fail(ErrorCode code, const std::string& what) const { return io_error(code, in_.source, what); }
+  static std::string where(const Element& e, uint64_t i) { return e.name + " " + std::to_string(i) + ": "; }
+
+  // Item i of element e: its values, then the vertex or face they make.
+  Status item(const Element& e, uint64_t i) {
+    const size_t first_tri = mesh_.triangles.size();
+    uint64_t corners = 0;
+    for (size_t k = 0; k < e.props.size(); ++k) {
+      const Property& p = e.props[k];
+      if (p.is_list) {
+        if (Status s = list(e, i, k, corners); !s) return s;
+      } else if (!body_.read(p.type, values_[k])) {
+        return fail(ErrorCode::kParseError, where(e, i) + body_.error());
+      }
+    }
+    if (&e == l_.vertex) mesh_.positions[i] = {values_[l_.px], values_[l_.py], values_[l_.pz]};
+    if (&e != l_.face) return Status::Ok();
+    return face(e, i, first_tri, corners);
+  }
+
+  // List property k of item i; the face's vertex indices go into the mesh as
+  // a fan (`corners` their count).
+  Status list(const Element& e, uint64_t i, size_t k, uint64_t& corners) {
+    const Property& p = e.props[k];
+    double count;
+    if (!body_.read(p.count_type, count)) return fail(ErrorCode::kParseError, where(e, i) + body_.error());
+    const uint64_t each = ascii_ ? 2 : static_cast<uint64_t>(type_size(p.type));
+    if (count < 0 || static_cast<uint64_t>(count) > body_.remaining() / each)
+      return fail(ErrorCode::kParseError, where(e, i) + body_.where() + ": list of " +
+                                              std::to_string(int64_t(count)) + " entries does not fit in the data left");
+    const bool indices = &e == l_.face && static_cast<int>(k) == l_.pidx;
+    if (indices && count > 2) {
+      const uint64_t more = static_cast<uint64_t>(count) - 2;
+      if (mesh_.triangles.size() + more > options_.max_faces)
+        return fail(ErrorCode::kTooLarge, where(e, i) + std::to_string(int64_t(count)) + " corners make more than " +
+                                              std::to_string(options_.max_faces) + " triangles");
+      reserve_more(mesh_, more);
+    }
+    uint32_t fan[2] = {0, 0};
+    for (uint64_t j = 0; j < static_cast<uint64_t>(count); ++j) {
+      double v;
+      if (!body_.read(p.type, v)) return fail(ErrorCode::kParseError, where(e, i) + body_.error());
+      if (!indices) continue;
+      if (!(v >= 0 && v < static_cast<double>(nv_)))
+        return fail(ErrorCode::kIndexOutOfRange, "face " + std::to_string(i) + " refers to vertex " +
+                                                     std::to_string(static_cast<int64_t>(v)) + " but there are " +
+                                                     std::to_string(nv_) + " vertices");
+      const auto vi = static_cast<uint32_t>(v);
+      if (j >= 2) mesh_.triangles.push_back({fan[0], fan[1], vi});
+      fan[j == 0 ? 0 : 1] = vi;
+    }
+    if (indices) corners = static_cast<uint64_t>(count);
+    return Status::Ok();
+  }
+
+  // Face i read: its corner count, label and colour.
+  Status face(const Element& e, uint64_t i, size_t first_tri, uint64_t corners) {
+    if (corners < 3)
+      return fail(ErrorCode::kParseError, "face " + std::to_string(i) + " has " + std::to_string(corners) +
+                                              " vertices (needs at least 3)");
+    faces_.start.push_back(static_cast<uint32_t>(first_tri));
+    uint32_t label = 0;
+    if (l_.plabel >= 0) {
+      const double lv = values_[l_.plabel];
+      if (lv < 0 || lv > UINT32_MAX)
+        return fail(ErrorCode::kParseError, "face " + std::to_string(i) + ": label " +
+                                                std::to_string(static_cast<int64_t>(lv)) + " is not in 0..4294967295");
+      label = static_cast<uint32_t>(lv);
+    }
+    mesh_.face_labels.resize(mesh_.triangles.size(), label);
+    if (!l_.colors) return Status::Ok();
+    uint8_t ch[4] = {0, 0, 0, 255};
+    for (int c = 0; c < 4; ++c) {
+      if (l_.pc[c] < 0) continue;
+      const PType t = e.props[l_.pc[c]].type;
+      if (!to_channel(values_[l_.pc[c]], t, ch[c]))
+        return fail(ErrorCode::kParseError, "face " + std::to_string(i) + ": " + e.props[l_.pc[c]].name + " " +
+                                                exact_number(values_[l_.pc[c]]) + " is not in " +
+                                                (is_integer(t) ? "0..255" : "0..1"));
+    }
+    faces_.colors.push_back({ch[0], ch[1], ch[2], ch[3]});
+    return Status::Ok();
+  }
+
+  const ReadInput& in_;
+  const Layout& l_;
+  const ReadOptions& options_;
+  TriMesh& mesh_;
+  Faces& faces_;
+  Body body_;
+  const bool ascii_;
+  const uint64_t nv_;
+  std::vector<double> values_;
+};
 
 // Polygons were stored as fans; ear clipping now that the positions are known
 // gives the same number of triangles, so each polygon is redone in place.
@@ -590,7 +612,8 @@ Result<AttributedMesh> read_ply(const ReadInput& in, const ReadOptions& options)
   if (Status s = check_counts(in, *header, *layout, options); !s) return s.error();
   AttributedMesh out;
   Faces faces;
-  if (Status s = read_elements(in, *header, *layout, options, out.mesh, faces); !s) return s.error();
+  ElementReader reader(in, *header, *layout, options, out.mesh, faces);
+  if (Status s = reader.read(header->elements); !s) return s.error();
   triangulate_polygons(out.mesh, faces.start);
   assign_labels(*header, *layout, faces, out);
   return out;

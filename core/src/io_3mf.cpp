@@ -268,8 +268,9 @@ double unit_scale(DWORD unit) {
   }
 }
 
-Result<std::vector<NamedMesh>> read_model(const ReadInput& in, const ReadOptions& options) {
-  Ref model, reader;
+// Reads the package into `model`; returns its unit in millimetres.
+Result<double> open_model(const ReadInput& in, Ref& model) {
+  Ref reader;
   if (HRESULT r = NMR::lib3mf_createmodel(model.out()); r != LIB3MF_OK)
     return io_error(ErrorCode::kInternal, in.source, "lib3mf: cannot create a model");
   if (HRESULT r = NMR::lib3mf_model_queryreader(model.p, "3mf", reader.out()); r != LIB3MF_OK)
@@ -284,11 +285,14 @@ Result<std::vector<NamedMesh>> read_model(const ReadInput& in, const ReadOptions
   const double scale = unit_scale(unit);
   if (scale == 0)
     return io_error(ErrorCode::kParseError, in.source, "unknown 3MF unit " + std::to_string(unit));
+  return scale;
+}
 
-  Reader rd(in, options, model.p, scale);
+// Every build item's object, with the item's transform, into `rd`.
+Status read_build_items(const ReadInput& in, Handle model, Reader& rd) {
   Ref items;
-  if (HRESULT r = NMR::lib3mf_model_getbuilditems(model.p, items.out()); r != LIB3MF_OK)
-    return io_error(ErrorCode::kParseError, in.source, "3MF: " + last_error(model.p, r));
+  if (HRESULT r = NMR::lib3mf_model_getbuilditems(model, items.out()); r != LIB3MF_OK)
+    return io_error(ErrorCode::kParseError, in.source, "3MF: " + last_error(model, r));
   BOOL has_next = false;
   while (NMR::lib3mf_builditemiterator_movenext(items.p, &has_next) == LIB3MF_OK && has_next) {
     Ref item;
@@ -303,10 +307,15 @@ Result<std::vector<NamedMesh>> read_model(const ReadInput& in, const ReadOptions
     if (NMR::lib3mf_builditem_hasobjecttransform(item.p, &has_t) == LIB3MF_OK && has_t &&
         NMR::lib3mf_builditem_getobjecttransform(item.p, &mt) == LIB3MF_OK)
       t = from_lib3mf(mt);
-    if (Status s = rd.add_object(id, t, 0); !s) return s.error();
+    if (Status s = rd.add_object(id, t, 0); !s) return s;
   }
+  return Status::Ok();
+}
 
-  // Labels (see the top of this file).
+// Labels (see the top of this file): materials at their group's offset plus
+// their index, then colours and "default" in order of first use. Fills every
+// part's face labels; returns the palette in label order.
+Result<Palette> assign_labels(const ReadInput& in, Reader& rd) {
   std::map<DWORD, DWORD> group_offset;
   for (const auto& p : rd.parts())
     for (const auto& k : p.keys)
@@ -344,9 +353,20 @@ Result<std::vector<NamedMesh>> read_model(const ReadInput& in, const ReadOptions
   }
   std::sort(palette.entries.begin(), palette.entries.end(),
             [](const PaletteEntry& a, const PaletteEntry& b) { return a.label < b.label; });
+  return palette;
+}
+
+Result<std::vector<NamedMesh>> read_model(const ReadInput& in, const ReadOptions& options) {
+  Ref model;
+  auto scale = open_model(in, model);
+  if (!scale) return scale.error();
+  Reader rd(in, options, model.p, *scale);
+  if (Status s = read_build_items(in, model.p, rd); !s) return s.error();
+  auto palette = assign_labels(in, rd);
+  if (!palette) return palette.error();
   std::vector<NamedMesh> out;
   for (auto& p : rd.parts()) {
-    NamedMesh nm{p.name, {std::move(p.mesh), palette}};
+    NamedMesh nm{p.name, {std::move(p.mesh), *palette}};
     finish_palette(nm.mesh);  // this object's labels only
     out.push_back(std::move(nm));
   }

@@ -283,12 +283,10 @@ Result<std::unique_ptr<draco::Mesh>> decode_draco_mesh(const ReadInput& in, uint
   return dm;
 }
 
-}  // namespace
-
-Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& options) {
-  if (in.bytes.size() < 5 || in.bytes.substr(0, 5) != "DRACO")
-    return io_error(ErrorCode::kParseError, in.source, "byte 0: not a Draco file (no 'DRACO' magic)");
-  DracoCounts counts = draco_counts(in.bytes);
+// The header's face and point counts against the limits and against what
+// the input's size can hold, before anything is decoded; unknown counts are
+// bounded by the same.
+Status check_declared_counts(const ReadInput& in, const ReadOptions& options, DracoCounts& counts) {
   if (counts.known && counts.faces > options.max_faces)
     return io_error(ErrorCode::kTooLarge, in.source,
                     "byte " + std::to_string(counts.faces_at) + ": the Draco header declares " +
@@ -311,6 +309,83 @@ Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& option
   if (!counts.known)
     counts.faces = std::min<uint64_t>(options.max_faces, most),
     counts.points = std::min<uint64_t>(options.max_vertices, most);
+  return Status::Ok();
+}
+
+// The label attribute: by metadata name, else the first one-component
+// GENERIC; nullptr without one. The palette from the metadata, if any.
+Result<const draco::PointAttribute*> find_label_attribute(const ReadInput& in, const draco::Mesh& dm,
+                                                          std::vector<PaletteEntry>& palette) {
+  const draco::PointAttribute* lab = nullptr;
+  if (const draco::GeometryMetadata* md = dm.GetMetadata()) {
+    if (const auto* am = md->GetAttributeMetadataByStringEntry("name", "label"))
+      lab = dm.GetAttributeByUniqueId(am->att_unique_id());
+    std::string text;
+    if (md->GetEntryString(kPaletteKey, &text)) palette = parse_palette(text);
+  }
+  for (int i = 0; !lab && i < dm.num_attributes(); ++i) {
+    const auto* a = dm.attribute(i);
+    if (a->attribute_type() == draco::GeometryAttribute::GENERIC && a->num_components() == 1) lab = a;
+  }
+  if (lab && lab->num_components() != 1)
+    return io_error(ErrorCode::kParseError, in.source, "the 'label' attribute has " +
+                                                           std::to_string(lab->num_components()) +
+                                                           " components (expected 1)");
+  return lab;
+}
+
+// Face f's label from its first corner (per face by construction; for
+// foreign files the first corner decides).
+Status read_face_label(const ReadInput& in, const draco::PointAttribute& lab, const draco::Mesh::Face& face,
+                       uint32_t f, uint32_t& label) {
+  double l = 0;
+  if (!read_values(lab, lab.mapped_index(face[0]), 1, &l))
+    return io_error(ErrorCode::kParseError, in.source, "face " + std::to_string(f) + " has no valid label value");
+  // A 32-bit integer, signed (the uint32's bit pattern, as we write it) or not.
+  if (!(l == std::floor(l) && l >= INT32_MIN && l <= UINT32_MAX))
+    return io_error(ErrorCode::kParseError, in.source,
+                    "face " + std::to_string(f) + ": label " + exact_number(l) + " is not a 32-bit integer");
+  label = static_cast<uint32_t>(static_cast<int64_t>(l));
+  return Status::Ok();
+}
+
+// The faces, their points' positions and (with `lab`) their labels, into mesh.
+Status copy_faces(const ReadInput& in, const draco::Mesh& dm, const draco::PointAttribute& pos,
+                  const draco::PointAttribute* lab, TriMesh& mesh) {
+  const uint32_t nf = dm.num_faces(), np = dm.num_points();
+  mesh.positions.resize(np);
+  std::vector<char> have(np, 0);
+  mesh.triangles.resize(nf);
+  mesh.face_labels.assign(nf, 0);
+  for (uint32_t f = 0; f < nf; ++f) {
+    const auto& face = dm.face(draco::FaceIndex(f));
+    for (int k = 0; k < 3; ++k) {
+      const uint32_t p = face[k].value();
+      if (p >= np)
+        return io_error(ErrorCode::kIndexOutOfRange, in.source,
+                        "face " + std::to_string(f) + " refers to point " + std::to_string(p) +
+                            " but there are " + std::to_string(np));
+      mesh.triangles[f][k] = p;
+      if (have[p]) continue;
+      double xyz[3];
+      if (!read_values(pos, pos.mapped_index(draco::PointIndex(p)), 3, xyz))
+        return io_error(ErrorCode::kParseError, in.source, "point " + std::to_string(p) + " has no valid position");
+      mesh.positions[p] = {xyz[0], xyz[1], xyz[2]};
+      have[p] = 1;
+    }
+    if (lab)
+      if (Status s = read_face_label(in, *lab, face, f, mesh.face_labels[f]); !s) return s;
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& options) {
+  if (in.bytes.size() < 5 || in.bytes.substr(0, 5) != "DRACO")
+    return io_error(ErrorCode::kParseError, in.source, "byte 0: not a Draco file (no 'DRACO' magic)");
+  DracoCounts counts = draco_counts(in.bytes);
+  if (Status s = check_declared_counts(in, options, counts); !s) return s.error();
   auto decoded = decode_draco_mesh(in, draco_heap_budget(counts, in.bytes.size()), counts);
   if (!decoded) return decoded.error();
   std::unique_ptr<draco::Mesh> dm = std::move(*decoded);
@@ -325,71 +400,15 @@ Result<AttributedMesh> read_draco(const ReadInput& in, const ReadOptions& option
   const draco::PointAttribute* pos = dm->GetNamedAttribute(draco::GeometryAttribute::POSITION);
   if (!pos || pos->num_components() < 3)
     return io_error(ErrorCode::kParseError, in.source, "the Draco mesh has no 3D POSITION attribute");
-
-  // The label attribute: by metadata name, else the first one-component GENERIC.
-  const draco::PointAttribute* lab = nullptr;
   std::vector<PaletteEntry> palette;
-  if (const draco::GeometryMetadata* md = dm->GetMetadata()) {
-    if (const auto* am = md->GetAttributeMetadataByStringEntry("name", "label"))
-      lab = dm->GetAttributeByUniqueId(am->att_unique_id());
-    std::string text;
-    if (md->GetEntryString(kPaletteKey, &text)) palette = parse_palette(text);
-  }
-  if (!lab) {
-    for (int i = 0; i < dm->num_attributes(); ++i) {
-      const auto* a = dm->attribute(i);
-      if (a->attribute_type() == draco::GeometryAttribute::GENERIC && a->num_components() == 1) {
-        lab = a;
-        break;
-      }
-    }
-  }
-  if (lab && lab->num_components() != 1)
-    return io_error(ErrorCode::kParseError, in.source, "the 'label' attribute has " +
-                                                           std::to_string(lab->num_components()) +
-                                                           " components (expected 1)");
-
+  auto lab = find_label_attribute(in, *dm, palette);
+  if (!lab) return lab.error();
   AttributedMesh out;
-  TriMesh& mesh = out.mesh;
-  mesh.positions.resize(np);
-  std::vector<char> have(np, 0);
-  mesh.triangles.resize(nf);
-  mesh.face_labels.assign(nf, 0);
-  for (uint32_t f = 0; f < nf; ++f) {
-    const auto& face = dm->face(draco::FaceIndex(f));
-    for (int k = 0; k < 3; ++k) {
-      const uint32_t p = face[k].value();
-      if (p >= np)
-        return io_error(ErrorCode::kIndexOutOfRange, in.source,
-                        "face " + std::to_string(f) + " refers to point " + std::to_string(p) +
-                            " but there are " + std::to_string(np));
-      mesh.triangles[f][k] = p;
-      if (have[p]) continue;
-      double xyz[3];
-      if (!read_values(*pos, pos->mapped_index(draco::PointIndex(p)), 3, xyz))
-        return io_error(ErrorCode::kParseError, in.source,
-                        "point " + std::to_string(p) + " has no valid position");
-      mesh.positions[p] = {xyz[0], xyz[1], xyz[2]};
-      have[p] = 1;
-    }
-    if (lab) {
-      // Per-face by construction; for foreign files the first corner decides.
-      double l = 0;
-      if (!read_values(*lab, lab->mapped_index(face[0]), 1, &l))
-        return io_error(ErrorCode::kParseError, in.source,
-                        "face " + std::to_string(f) + " has no valid label value");
-      // A 32-bit integer, signed (the uint32's bit pattern, as we write it) or not.
-      if (!(l == std::floor(l) && l >= INT32_MIN && l <= UINT32_MAX))
-        return io_error(ErrorCode::kParseError, in.source,
-                        "face " + std::to_string(f) + ": label " + exact_number(l) +
-                            " is not a 32-bit integer");
-      mesh.face_labels[f] = static_cast<uint32_t>(static_cast<int64_t>(l));
-    }
-  }
+  if (Status s = copy_faces(in, *dm, *pos, *lab, out.mesh); !s) return s.error();
   out.palette.entries = std::move(palette);
-  if (!lab) out.palette.entries = {{0, "default", default_color(0)}};
+  if (!*lab) out.palette.entries = {{0, "default", default_color(0)}};
   dm.reset();  // libdraco's copy of the mesh goes before welding needs memory
-  weld_exact(mesh);
+  weld_exact(out.mesh);
   finish_palette(out);
   return out;
 }

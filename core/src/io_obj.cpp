@@ -461,18 +461,12 @@ bool parse_u32(const std::string& s, uint32_t& out) {
   return true;
 }
 
-}  // namespace
-
-Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options) {
-  auto scanned = prescan(in, options);
-  if (!scanned) return scanned.error();
-  Prescan& scan = scanned.value();
+// The vertices, through tinyobjloader's callback reader (the materials
+// through `reader`; the faces are read apart, read_faces).
+Status read_vertices(const ReadInput& in, const Prescan& scan, Materials& reader, TriMesh& mesh) {
   const std::string first_line = std::string("mtllib ") + kSyntheticMtl + "\n";
   StatementFilter filter(first_line, in.bytes);
   std::istream stream(&filter);
-  Materials reader(scan, in.dir, options.max_bytes);
-  AttributedMesh out;
-  TriMesh& mesh = out.mesh;
   tinyobj::callback_t callback;
   callback.vertex_cb = [](void* positions, tinyobj::real_t x, tinyobj::real_t y, tinyobj::real_t z,
                           tinyobj::real_t) { static_cast<std::vector<Vec3>*>(positions)->push_back({x, y, z}); };
@@ -488,28 +482,17 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
   }
   if (!ok || !err.empty())
     return io_error(ErrorCode::kParseError, in.source, shift_line_numbers(err.empty() ? warn : err, 1));
+  return Status::Ok();
+}
 
-  if (mesh.positions.empty() && scan.triangles == 0)
-    return io_error(ErrorCode::kParseError, in.source, "no vertex or face statements: not an OBJ file");
+// Labels: a material's `volseg_label` when it has one (our own MTL), else
+// the smallest free value in order of first use; no material -> "default".
+// Per material index + 1 (0: no material), 5 bytes each, no nodes. `order`:
+// the materials used, in order of first use.
+std::vector<uint32_t> material_labels(const std::vector<int>& order, const Materials& reader) {
   const std::vector<tinyobj::material_t>& materials = reader.materials();
-
-  std::vector<int> face_material;  // per triangle
-  mesh.triangles.reserve(scan.triangles);
-  face_material.reserve(scan.triangles);
-  auto material_id = [&](std::string_view name) { return reader.id(name); };
-  if (Status st = read_faces(in, material_id, mesh, face_material); !st.ok()) return st.error();
-
-  // Labels: a material's `volseg_label` when it has one (our own MTL), else
-  // the smallest free value in order of first use; no material -> "default".
-  // Per material index + 1 (0: no material), 5 bytes each, no nodes.
-  std::vector<int> order;
   std::vector<uint32_t> label_of(reader.num_ids() + 1);
   std::vector<char> has_label(reader.num_ids() + 1, 0);
-  {
-    std::vector<char> seen(reader.num_ids() + 1, 0);
-    for (int id : face_material)
-      if (!seen[static_cast<size_t>(id + 1)]++) order.push_back(id);
-  }
   std::set<uint32_t> taken;  // `volseg_label` values of the MTL materials used
   for (int id : order) {
     if (id < 0 || id >= static_cast<int>(materials.size())) continue;
@@ -526,26 +509,51 @@ Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options)
     while (taken.count(next)) ++next;
     label_of[static_cast<size_t>(id + 1)] = next++;
   }
-  for (int id : order) {
-    const uint32_t l = label_of[static_cast<size_t>(id + 1)];
-    if (const std::string_view* name = reader.placeholder(id)) {
-      out.palette.entries.push_back({l, std::string(*name), default_color(l)});
-      continue;
-    }
-    if (id < 0 || id >= static_cast<int>(materials.size())) {
-      out.palette.entries.push_back({l, "default", default_color(l)});
-      continue;
-    }
-    const auto& mat = materials[id];
-    std::string name = mat.name;
-    if (auto it = mat.unknown_parameter.find("volseg_name"); it != mat.unknown_parameter.end()) {
-      name = it->second;
-      while (!name.empty() && (name.back() == '\r' || name.back() == ' ')) name.pop_back();
-    }
-    const Rgba c = {channel(mat.diffuse[0]), channel(mat.diffuse[1]), channel(mat.diffuse[2]),
-                    channel(mat.dissolve)};
-    out.palette.entries.push_back({l, name, c});
+  return label_of;
+}
+
+// Material `id`'s palette entry under label l: a placeholder's name, the
+// MTL's name (or `volseg_name`) and diffuse colour, or "default".
+PaletteEntry palette_entry(int id, uint32_t l, const Materials& reader) {
+  if (const std::string_view* name = reader.placeholder(id)) return {l, std::string(*name), default_color(l)};
+  const std::vector<tinyobj::material_t>& materials = reader.materials();
+  if (id < 0 || id >= static_cast<int>(materials.size())) return {l, "default", default_color(l)};
+  const auto& mat = materials[id];
+  std::string name = mat.name;
+  if (auto it = mat.unknown_parameter.find("volseg_name"); it != mat.unknown_parameter.end()) {
+    name = it->second;
+    while (!name.empty() && (name.back() == '\r' || name.back() == ' ')) name.pop_back();
   }
+  const Rgba c = {channel(mat.diffuse[0]), channel(mat.diffuse[1]), channel(mat.diffuse[2]),
+                  channel(mat.dissolve)};
+  return {l, name, c};
+}
+
+}  // namespace
+
+Result<AttributedMesh> read_obj(const ReadInput& in, const ReadOptions& options) {
+  auto scanned = prescan(in, options);
+  if (!scanned) return scanned.error();
+  Prescan& scan = scanned.value();
+  Materials reader(scan, in.dir, options.max_bytes);
+  AttributedMesh out;
+  TriMesh& mesh = out.mesh;
+  if (Status st = read_vertices(in, scan, reader, mesh); !st) return st.error();
+  if (mesh.positions.empty() && scan.triangles == 0)
+    return io_error(ErrorCode::kParseError, in.source, "no vertex or face statements: not an OBJ file");
+
+  std::vector<int> face_material;  // per triangle
+  mesh.triangles.reserve(scan.triangles);
+  face_material.reserve(scan.triangles);
+  auto material_id = [&](std::string_view name) { return reader.id(name); };
+  if (Status st = read_faces(in, material_id, mesh, face_material); !st.ok()) return st.error();
+
+  std::vector<int> order;  // the materials used, in order of first use
+  std::vector<char> seen(reader.num_ids() + 1, 0);
+  for (int id : face_material)
+    if (!seen[static_cast<size_t>(id + 1)]++) order.push_back(id);
+  const std::vector<uint32_t> label_of = material_labels(order, reader);
+  for (int id : order) out.palette.entries.push_back(palette_entry(id, label_of[static_cast<size_t>(id + 1)], reader));
   mesh.face_labels.resize(face_material.size());
   for (size_t f = 0; f < face_material.size(); ++f)
     mesh.face_labels[f] = label_of[static_cast<size_t>(face_material[f] + 1)];

@@ -411,41 +411,36 @@ Result<std::vector<AttributedMesh>> exploded_part_meshes(const Segmentation& seg
   return out;
 }
 
-std::string report_json(const Segmentation& seg, const SegmentOptions& options,
-                        const std::string& input_file, const std::vector<std::string>& part_files,
-                        double export_seconds, const DeliveryCheck* delivery,
-                        const PlateLayout* plate) {
-  json j;
+json input_json(const Segmentation& seg, const std::string& input_file) {
   json labels = json::array();
   for (const auto& e : seg.input.palette.entries)
     labels.push_back({{"label", e.label}, {"name", e.name}, {"color", to_hex(e.color)}});
-  j["input"] = {{"file", input_file},
-                {"vertices", seg.input.mesh.num_vertices()},
-                {"faces", seg.input.mesh.num_faces()},
-                {"volume_mm3", seg.validation.volume_mm3},
-                {"area_mm2", surface_area(seg.input.mesh)},
-                {"components", seg.validation.components},
-                {"flipped", seg.validation.flipped},
-                {"repair", repair_json(seg.validation.repair)},
-                {"regions", seg.regions.regions.size()},
-                {"labels", labels}};
-  j["parameters"] = options_json(options);
-  j["tets"] = seg.tets;
-  j["tetgen_tets"] = seg.discretize.tetgen_tets;
-  j["tetgen_switches"] = seg.discretize.tetgen_switches;
-  j["tetgen_attempts"] = seg.discretize.tetgen_attempts;
-  j["tetgen_choice"] = {{"boundary", seg.discretize.tetgen_boundary},
-                        {"reason", seg.discretize.tetgen_choice_reason},
-                        {"discarded_s", seg.discretize.discarded_seconds},
-                        {"race_loser_s", seg.discretize.race_loser_seconds},
-                        {"predicted_tets", seg.discretize.predicted_tets},
-                        {"count_reason", seg.discretize.count_reason},
-                        {"recalibrated", seg.discretize.recalibrated},
-                        {"surface_bound_tets", seg.discretize.surface_bound_tets},
-                        {"interior_points", seg.discretize.interior_points},
-                        {"interior_points_reason", seg.discretize.interior_points_reason}};
-  j["split_tets"] = seg.discretize.split_tets;
+  return {{"file", input_file},
+          {"vertices", seg.input.mesh.num_vertices()},
+          {"faces", seg.input.mesh.num_faces()},
+          {"volume_mm3", seg.validation.volume_mm3},
+          {"area_mm2", surface_area(seg.input.mesh)},
+          {"components", seg.validation.components},
+          {"flipped", seg.validation.flipped},
+          {"repair", repair_json(seg.validation.repair)},
+          {"regions", seg.regions.regions.size()},
+          {"labels", labels}};
+}
 
+json tetgen_choice_json(const DiscretizeStats& d) {
+  return {{"boundary", d.tetgen_boundary},
+          {"reason", d.tetgen_choice_reason},
+          {"discarded_s", d.discarded_seconds},
+          {"race_loser_s", d.race_loser_seconds},
+          {"predicted_tets", d.predicted_tets},
+          {"count_reason", d.count_reason},
+          {"recalibrated", d.recalibrated},
+          {"surface_bound_tets", d.surface_bound_tets},
+          {"interior_points", d.interior_points},
+          {"interior_points_reason", d.interior_points_reason}};
+}
+
+json parts_json(const Segmentation& seg, const std::vector<std::string>& part_files, const PlateLayout* plate) {
   json parts = json::array();
   for (size_t i = 0; i < seg.parts.parts.size(); ++i) {
     const Part& p = seg.parts.parts[i];
@@ -477,8 +472,24 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
     }
     if (plate && i < plate->parts.size()) parts.back()["plate"] = plate_entry_json(plate->parts[i]);
   }
-  j["parts"] = parts;
+  return parts;
+}
 
+json interface_smoothing_json(const InterfaceSmoothStats& st) {
+  return {{"free_vertices", st.free_vertices},
+          {"iterations", st.iterations},
+          {"fitness", st.fitness},
+          {"thickness_rejections", st.thickness_rejections},
+          {"inversion_rejections", st.inversion_rejections},
+          {"fitness_rejections", st.fitness_rejections},
+          {"quality_rejections", st.quality_rejections},
+          {"frozen_vertices", st.frozen_vertices},
+          {"frozen_band_max_mm", st.frozen_band_max_mm},
+          {"thin_vertices_before", st.thin_vertices_before},
+          {"thin_vertices_after", st.thin_vertices_after}};
+}
+
+json interfaces_json(const Segmentation& seg) {
   json interfaces = json::array();
   const std::vector<char> split = split_parts(seg);
   for (size_t k = 0; k < seg.parts.interfaces.size(); ++k) {
@@ -494,24 +505,56 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
       for (const auto& st : seg.smoothing.interfaces)
         if (st.a == f.a && st.b == f.b) found = &st;
     if (found) {
-      const auto& st = *found;
-      entry["before_smoothing"] = {{"area_mm2", st.area_before_mm2},
-                                   {"mean_abs_curvature", st.mean_abs_h_before}};
-      entry["smoothing"] = {{"free_vertices", st.free_vertices},
-                            {"iterations", st.iterations},
-                            {"fitness", st.fitness},
-                            {"thickness_rejections", st.thickness_rejections},
-                            {"inversion_rejections", st.inversion_rejections},
-                            {"fitness_rejections", st.fitness_rejections},
-                            {"quality_rejections", st.quality_rejections},
-                            {"frozen_vertices", st.frozen_vertices},
-                            {"frozen_band_max_mm", st.frozen_band_max_mm},
-                            {"thin_vertices_before", st.thin_vertices_before},
-                            {"thin_vertices_after", st.thin_vertices_after}};
+      entry["before_smoothing"] = {{"area_mm2", found->area_before_mm2},
+                                   {"mean_abs_curvature", found->mean_abs_h_before}};
+      entry["smoothing"] = interface_smoothing_json(*found);
     }
     interfaces.push_back(entry);
   }
-  j["interfaces"] = interfaces;
+  return interfaces;
+}
+
+// Stage 1's wall time: the TetGen run kept, the runs thrown away, the rest.
+json timings_json(const Segmentation& seg, double export_seconds) {
+  const double tetgen = seg.discretize.tetgen_seconds, discarded = seg.discretize.discarded_seconds;
+  return {{"validate", stage_seconds(seg, "validate")},
+          {"tetrahedralize", tetgen},
+          {"tetrahedralize_discarded", discarded},
+          {"label", std::max(0.0, stage_seconds(seg, "tetrahedralize") - tetgen - discarded)},
+          {"partition", stage_seconds(seg, "partition")},
+          {"parts", stage_seconds(seg, "parts")},
+          {"smooth", stage_seconds(seg, "smooth")},
+          {"thickness", stage_seconds(seg, "thickness")},
+          {"extract", stage_seconds(seg, "extract")},
+          {"verify", stage_seconds(seg, "verify")},
+          {"outer_flips", stage_seconds(seg, "outer_flips")},
+          {"clearance", stage_seconds(seg, "clearance")},
+          {"export", export_seconds},
+          {"total", seg.total_seconds + export_seconds}};
+}
+
+json partition_json(const PartitionStats& p) {
+  return {{"fixed_tets", p.fixed_tets},       {"island_tets", p.island_tets},
+          {"join_tets", p.join_tets},         {"manifold_tets", p.manifold_tets},
+          {"refined_tets", p.refined_tets},   {"thin_wall_tets", p.thin_wall_tets},
+          {"solver_iterations", p.solver_iterations}};
+}
+
+std::string report_json(const Segmentation& seg, const SegmentOptions& options,
+                        const std::string& input_file, const std::vector<std::string>& part_files,
+                        double export_seconds, const DeliveryCheck* delivery,
+                        const PlateLayout* plate) {
+  json j;
+  j["input"] = input_json(seg, input_file);
+  j["parameters"] = options_json(options);
+  j["tets"] = seg.tets;
+  j["tetgen_tets"] = seg.discretize.tetgen_tets;
+  j["tetgen_switches"] = seg.discretize.tetgen_switches;
+  j["tetgen_attempts"] = seg.discretize.tetgen_attempts;
+  j["tetgen_choice"] = tetgen_choice_json(seg.discretize);
+  j["split_tets"] = seg.discretize.split_tets;
+  j["parts"] = parts_json(seg, part_files, plate);
+  j["interfaces"] = interfaces_json(seg);
   if (options.smoothing)
     j["smoothing"] = {{"method", smooth_method_name(options.smooth)},
                       {"iterations", seg.smoothing.iterations},
@@ -520,34 +563,11 @@ std::string report_json(const Segmentation& seg, const SegmentOptions& options,
                       {"fitness", seg.smoothing.fitness},
                       {"fitness_evaluations", seg.smoothing.fitness_evaluations},
                       {"degenerate_tets", seg.smoothing.degenerate_tets}};
-
-  // Stage 1's wall time: the TetGen run kept, the runs thrown away, the rest.
-  const double tetgen = seg.discretize.tetgen_seconds, discarded = seg.discretize.discarded_seconds;
-  json timings = {{"validate", stage_seconds(seg, "validate")},
-                  {"tetrahedralize", tetgen},
-                  {"tetrahedralize_discarded", discarded},
-                  {"label", std::max(0.0, stage_seconds(seg, "tetrahedralize") - tetgen - discarded)},
-                  {"partition", stage_seconds(seg, "partition")},
-                  {"parts", stage_seconds(seg, "parts")},
-                  {"smooth", stage_seconds(seg, "smooth")},
-                  {"thickness", stage_seconds(seg, "thickness")},
-                  {"extract", stage_seconds(seg, "extract")},
-                  {"verify", stage_seconds(seg, "verify")},
-                  {"outer_flips", stage_seconds(seg, "outer_flips")},
-                  {"clearance", stage_seconds(seg, "clearance")},
-                  {"export", export_seconds},
-                  {"total", seg.total_seconds + export_seconds}};
-  j["timings_s"] = timings;
+  j["timings_s"] = timings_json(seg, export_seconds);
   j["timings_cpu_s"] = cpu_timings_json(seg);
   j["assembly"] = assembly_json(seg, options);
   j["quality"] = options.verify ? check_json(seg.check) : json(nullptr);
-  j["partition"] = {{"fixed_tets", seg.partition.fixed_tets},
-                    {"island_tets", seg.partition.island_tets},
-                    {"join_tets", seg.partition.join_tets},
-                    {"manifold_tets", seg.partition.manifold_tets},
-                    {"refined_tets", seg.partition.refined_tets},
-                    {"thin_wall_tets", seg.partition.thin_wall_tets},
-                    {"solver_iterations", seg.partition.solver_iterations}};
+  j["partition"] = partition_json(seg.partition);
   j["delivery"] = delivery ? delivery_json(*delivery) : json(nullptr);
   j["outer_flips"] = options.outer_flips
                          ? json{{"flips", seg.outer_flips.flips},

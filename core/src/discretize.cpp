@@ -125,9 +125,16 @@ void link_tet(uint32_t t, const std::vector<Tet>& tets, const Incidence& inc,
 
 // TetGen's neighbour list, if it matches "neighbour i is across the face
 // opposite corner i" and is symmetric; otherwise false.
+// Each face reads its neighbour's entries at a random place (a cache miss
+// each, most of the check's time at 1M tets), so they are prefetched
+// kPrefetchAhead tets before they are needed.
 bool neighbors_consistent(const std::vector<Tet>& tets, const std::vector<std::array<int32_t, 4>>& nb) {
   const int32_t n = static_cast<int32_t>(tets.size());
+  constexpr size_t kPrefetchAhead = 16;
   auto bad = [&](size_t ti) {
+    if (ti + kPrefetchAhead < tets.size())
+      for (int32_t u : nb[ti + kPrefetchAhead])
+        if (u >= 0 && u < n) __builtin_prefetch(&nb[u]), __builtin_prefetch(&tets[u]);
     const int32_t t = static_cast<int32_t>(ti);
     for (int f = 0; f < 4; ++f) {
       int32_t u = nb[t][f];

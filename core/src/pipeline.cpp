@@ -106,6 +106,7 @@ Result<Segmentation> segment(AttributedMesh input, const SegmentOptions& options
     PartitionOptions popts = options.partition;
     // The thickness step makes what §3.3 keeps (0 in options.partition: off).
     if (popts.min_thickness_mm > 0) popts.min_thickness_mm = options.smooth.min_thickness_mm;
+    popts.neighbors_mutual = true;  // discretize() checked them
     return partition(tets, seg.input, seg.regions, popts, ctx);
   });
   if (!part) return part.error();

@@ -66,5 +66,36 @@ TEST(PartitionTopology, BrokenNeighboursAreInternalErrors) {
   }
 }
 
+TEST(PartitionTopology, MutualNeighboursOptionSkipsOnlyTheBackCheck) {
+  // PartitionOptions::neighbors_mutual (segment() sets it after discretize's
+  // check): the same partition on a sound mesh; on a one-sided table only
+  // the default, full check fails.
+  Case sound = box_case(box_with_top(20, 6, 4.0), 20, 6);
+  Case trusted = sound;
+  PartitionOptions o;
+  Context ctx;
+  auto full = partition(sound.tets, sound.surface, sound.regions, o, ctx);
+  o.neighbors_mutual = true;
+  auto light = partition(trusted.tets, trusted.surface, trusted.regions, o, ctx);
+  ASSERT_TRUE(full.ok()) << full.error().to_string();
+  ASSERT_TRUE(light.ok()) << light.error().to_string();
+  EXPECT_EQ(light->tet_region, full->tet_region);
+  EXPECT_EQ(trusted.tets.tets, sound.tets.tets);
+
+  Case broken = box_case(box_with_top(20, 6, 4.0), 20, 6);
+  int k = 0;
+  while (broken.tets.neighbors[0][k] < 0) ++k;
+  const int32_t other = broken.tets.neighbors[0][k];
+  int32_t stranger = 1;
+  while (stranger == other || std::find(broken.tets.neighbors[stranger].begin(), broken.tets.neighbors[stranger].end(),
+                                        0) != broken.tets.neighbors[stranger].end())
+    ++stranger;
+  broken.tets.neighbors[0][k] = stranger;
+  PartitionOptions checked;
+  auto e = partition(broken.tets, broken.surface, broken.regions, checked, ctx);
+  ASSERT_FALSE(e.ok());
+  EXPECT_NE(e.error().message.find("disagree on adjacency"), std::string::npos) << e.error().message;
+}
+
 }  // namespace
 }  // namespace volseg::ptest

@@ -69,6 +69,10 @@ struct PartitionOptions {
   // Cleanup
   uint32_t max_cleanup_rounds = 30;  // rounds of (connectivity, manifold) repair per attempt
   uint32_t max_refine_rounds = 8;    // attempts that split boundary tets for room before failing
+
+  // The caller knows that every tet neighbour names the tet back (discretize() checked
+  // TetGen's, tet_edit keeps them so): the first topology build checks indices only.
+  bool neighbors_mutual = false;
 };
 
 struct RegionProposalStats {

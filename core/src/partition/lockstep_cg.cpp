@@ -39,10 +39,12 @@ void matvec(const CsrView& a, const std::vector<double>& x, std::vector<double>&
   });
 }
 
-// One field's CG state (pcg's vectors and scalars).
+// One field's CG state (pcg's vectors and scalars). z = D^-1 r is not
+// stored: it is recomputed where it is read (the same products), which saves
+// writing and reading one vector per field and step of a memory-bound loop.
 struct Solve {
   CgField* field = nullptr;
-  std::vector<double> r, z, p, q;
+  std::vector<double> r, p, q;
   double bnorm = 0, rz = 0, rnorm = 0, alpha = 0;
 };
 
@@ -99,7 +101,7 @@ void matvec_dots(const CsrView& a, std::vector<Solve*>& run) {
 }
 
 // x += alpha p, r -= alpha q, z = D^-1 r with r . z and r . r, then
-// p = z + beta p, for every running field.
+// p = z + beta p (z computed again), for every running field.
 void step(const CsrView& a, std::vector<Solve*>& run) {
   const size_t nf = run.size();
   const Sums<2 * kGroup> sums = tbb::parallel_deterministic_reduce(
@@ -112,8 +114,8 @@ void step(const CsrView& a, std::vector<Solve*>& run) {
           for (size_t i = rg.begin(); i != rg.end(); ++i) {
             x[i] += alpha * s.p[i];
             s.r[i] -= alpha * s.q[i];
-            s.z[i] = a.inv_diag[i] * s.r[i];
-            acc.v[2 * f] += s.r[i] * s.z[i];
+            const double z = a.inv_diag[i] * s.r[i];
+            acc.v[2 * f] += s.r[i] * z;
             acc.v[2 * f + 1] += s.r[i] * s.r[i];
           }
         }
@@ -130,7 +132,7 @@ void step(const CsrView& a, std::vector<Solve*>& run) {
   tbb::parallel_for(Range(0, a.n, kGrain), [&](const Range& rg) {
     for (size_t f = 0; f < nf; ++f) {
       Solve& s = *run[f];
-      for (size_t i = rg.begin(); i != rg.end(); ++i) s.p[i] = s.z[i] + beta[f] * s.p[i];
+      for (size_t i = rg.begin(); i != rg.end(); ++i) s.p[i] = a.inv_diag[i] * s.r[i] + beta[f] * s.p[i];
     }
   });
 }
@@ -144,16 +146,15 @@ bool start(const CsrView& a, Solve& s) {
     std::fill(x.begin(), x.end(), 0.0);
     return false;
   }
-  s.r.resize(a.n), s.z.resize(a.n), s.p.resize(a.n), s.q.resize(a.n);
+  s.r.resize(a.n), s.p.resize(a.n), s.q.resize(a.n);
   matvec(a, x, s.q);
   tbb::parallel_for(Range(0, a.n, kGrain), [&](const Range& rg) {
     for (size_t i = rg.begin(); i != rg.end(); ++i) {
       s.r[i] = b[i] - s.q[i];
-      s.z[i] = a.inv_diag[i] * s.r[i];
-      s.p[i] = s.z[i];
+      s.p[i] = a.inv_diag[i] * s.r[i];  // z
     }
   });
-  s.rz = dot(s.r, s.z);
+  s.rz = dot(s.r, s.p);  // r . z
   s.rnorm = std::sqrt(dot(s.r, s.r));
   return true;
 }

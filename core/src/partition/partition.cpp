@@ -134,7 +134,9 @@ Result<Partition> partition(TetMesh& tets, const AttributedMesh& surface, const 
   if (Status s = check_options(options); !s) return s.error();
   if (Status s = ctx.check(); !s) return s.error();
   ctx.progress("partition", 0);
-  auto topo = detail::build_tet_topology(tets, surface.mesh.num_faces(), regions);
+  auto topo = detail::build_tet_topology(
+      tets, surface.mesh.num_faces(), regions,
+      options.neighbors_mutual ? detail::AdjacencyCheck::kIndices : detail::AdjacencyCheck::kMutual);
   if (!topo.ok()) return topo.error();
   Partition out;
   // Tets forced into two regions: their edges between the two contacts

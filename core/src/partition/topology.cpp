@@ -96,9 +96,13 @@ Result<TetTopology> build_tet_topology(const TetMesh& m, size_t num_input_faces,
     }
     return true;
   };
+  constexpr size_t kPrefetchAhead = 16;  // the mutual check's random reads, fetched ahead
   tbb::parallel_for(tbb::blocked_range<size_t>(0, nt, 8192), [&](const tbb::blocked_range<size_t>& r) {
     size_t open = 0;
     for (size_t t = r.begin(); t != r.end(); ++t) {
+      if (adjacency == AdjacencyCheck::kMutual && t + kPrefetchAhead < nt)
+        for (int32_t u : m.neighbors[t + kPrefetchAhead])
+          if (u >= 0 && static_cast<size_t>(u) < nt) __builtin_prefetch(&m.neighbors[u]);
       if (!tet_ok(t, open)) {
         size_t cur = first_bad.load();
         while (t < cur && !first_bad.compare_exchange_weak(cur, t)) {

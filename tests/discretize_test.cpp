@@ -11,6 +11,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <map>
 #include <optional>
@@ -355,8 +356,38 @@ TEST(DiscretizeIsolation, InProcessAndIsolatedAgree) {
   ASSERT_TRUE(a.ok()) << a.error().to_string();
   ASSERT_TRUE(b.ok()) << b.error().to_string();
   EXPECT_EQ(a->stats.tetgen_tets, b->stats.tetgen_tets);
-  EXPECT_EQ(a->tets.tets, b->tets.tets);
-  EXPECT_EQ(a->tets.positions, b->tets.positions);
+  test::expect_same_tet_mesh(a->tets, b->tets);
+  EXPECT_TRUE(no_children());
+}
+
+// The child's reply (in a memfd the parent maps, tetgen_runner.cpp) gives
+// TetGen's arrays bit for bit as the same call in this process does, and
+// the memfd is gone once read: no file descriptor is left open.
+TEST(DiscretizeIsolation, TheChildsReplyIsTetGensOutputBitForBit) {
+  TriMesh surface = fixtures::torus_two_bands(20, 7, 48, 16).mesh;
+  auto open_fds = [] {
+    size_t n = 0;
+    for ([[maybe_unused]] const auto& e : std::filesystem::directory_iterator("/proc/self/fd")) ++n;
+    return n;
+  };
+  const size_t fds_before = open_fds();
+  detail::TetgenRequest req;
+  req.switches = "pq1.6a0.5nzQ";
+  Context ctx;
+  req.isolate = true;
+  auto child = detail::run_tetgen_raw(surface, req, ctx);
+  req.isolate = false;
+  auto here = detail::run_tetgen_raw(surface, req, ctx);
+  ASSERT_TRUE(child.ok()) << child.error().to_string();
+  ASSERT_TRUE(here.ok()) << here.error().to_string();
+  EXPECT_GT(child->tets.size(), 4000u);
+  EXPECT_EQ(child->points, here->points);  // doubles compared exactly
+  EXPECT_EQ(child->tets, here->tets);
+  EXPECT_EQ(child->neighbors, here->neighbors);
+  EXPECT_FALSE(child->neighbors.empty());
+  EXPECT_EQ(child->faces, here->faces);
+  EXPECT_EQ(child->face_markers, here->face_markers);
+  EXPECT_EQ(open_fds(), fds_before);
   EXPECT_TRUE(no_children());
 }
 

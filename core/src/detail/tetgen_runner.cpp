@@ -7,7 +7,9 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/mman.h>
 #include <sys/prctl.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <time.h>
 #include <unistd.h>
@@ -36,7 +38,13 @@ constexpr int64_t kUnknownException = 1000;
 constexpr int64_t kNotLinear = 1001;  // tets with other than 4 corners
 
 // The child's reply: this header, then points (doubles), tets, neighbours,
-// faces and markers (int32), each present as the counts say.
+// faces and markers (int32), each present as the counts say. The payload
+// goes into a memfd the parent made before the fork, written before the
+// header, so the header on the pipe says it is all there; the parent maps
+// the memfd and copies the arrays out (one copy, where a pipe read moves
+// 64 KB per wake-up through the kernel: ~0.1 CPU s for the 45 MB of a
+// 1.2M-tet mesh). Without a memfd (memfd_create failed) the payload follows
+// the header on the pipe.
 struct WireHeader {
   uint64_t magic = 0;
   int64_t error = 0;  // 0, a TetGen code, or kUnknownException
@@ -45,9 +53,10 @@ struct WireHeader {
   int64_t has_neighbors = 0;
   int64_t num_faces = 0;
   int64_t has_markers = 0;
+  int64_t in_memfd = 0;  // the payload is in the memfd, not on the pipe
   double seconds = 0;
 };
-constexpr uint64_t kMagic = 0x766f6c7365677431ull;  // "volsegt1"
+constexpr uint64_t kMagic = 0x766f6c7365677432ull;  // "volsegt2"
 
 uint64_t payload_bytes(const WireHeader& h) {
   uint64_t p = static_cast<uint64_t>(h.num_points), t = static_cast<uint64_t>(h.num_tets),
@@ -171,6 +180,7 @@ WireHeader header_of(const tetgenio& out, int64_t error, double seconds) {
 }
 
 bool write_all(int fd, const void* data, size_t n) {
+  if (n == 0) return true;
   const char* p = static_cast<const char*>(data);
   while (n > 0) {
     ssize_t w = ::write(fd, p, n);
@@ -192,7 +202,18 @@ bool write_all(int fd, const void* data, size_t n) {
 // TetGen running or blocked on the pipe for ever, holding the job's memory.
 // read_end: the pipe's other end, which the child closes: holding it, a
 // child whose parent died would block for ever writing into its own pipe.
-[[noreturn]] void child_main(int fd, int read_end, int devnull, char* switches,
+// memfd: where the payload goes (-1: after the header on the pipe).
+bool write_payload(int fd, const WireHeader& h, const tetgenio& out) {
+  return write_all(fd, out.pointlist, sizeof(double) * 3 * static_cast<size_t>(h.num_points)) &&
+         write_all(fd, out.tetrahedronlist, sizeof(int32_t) * 4 * static_cast<size_t>(h.num_tets)) &&
+         (!h.has_neighbors ||
+          write_all(fd, out.neighborlist, sizeof(int32_t) * 4 * static_cast<size_t>(h.num_tets))) &&
+         write_all(fd, out.trifacelist, sizeof(int32_t) * 3 * static_cast<size_t>(h.num_faces)) &&
+         (!h.has_markers ||
+          write_all(fd, out.trifacemarkerlist, sizeof(int32_t) * static_cast<size_t>(h.num_faces)));
+}
+
+[[noreturn]] void child_main(int fd, int read_end, int memfd, int devnull, char* switches,
                              const TetgenInputs& in, pid_t parent) {
   ::prctl(PR_SET_PDEATHSIG, SIGKILL);
   if (::getppid() != parent) _exit(4);  // the parent died before prctl took effect
@@ -203,16 +224,13 @@ bool write_all(int fd, const void* data, size_t n) {
   double seconds = 0;
   call_tetgen(switches, in, &out, &error, &seconds);
   WireHeader h = header_of(out, error, seconds);
-  bool ok = write_all(fd, &h, sizeof h);
-  if (ok && h.error == 0) {
-    ok = write_all(fd, out.pointlist, sizeof(double) * 3 * static_cast<size_t>(h.num_points)) &&
-         write_all(fd, out.tetrahedronlist, sizeof(int32_t) * 4 * static_cast<size_t>(h.num_tets)) &&
-         (!h.has_neighbors ||
-          write_all(fd, out.neighborlist, sizeof(int32_t) * 4 * static_cast<size_t>(h.num_tets))) &&
-         write_all(fd, out.trifacelist, sizeof(int32_t) * 3 * static_cast<size_t>(h.num_faces)) &&
-         (!h.has_markers ||
-          write_all(fd, out.trifacemarkerlist, sizeof(int32_t) * static_cast<size_t>(h.num_faces)));
+  bool ok = true;
+  if (h.error == 0 && memfd >= 0) {
+    h.in_memfd = 1;
+    ok = ::ftruncate(memfd, static_cast<off_t>(payload_bytes(h))) == 0 && write_payload(memfd, h, out);
   }
+  ok = ok && write_all(fd, &h, sizeof h);
+  if (ok && h.error == 0 && !h.in_memfd) ok = write_payload(fd, h, out);
   _exit(!ok ? 3 : (h.error == 0 ? 0 : 1));
 }
 
@@ -278,6 +296,7 @@ class Child {
   ~Child() {
     if (pid_ > 0) kill_and_reap(pid_);
     if (fd_ >= 0) ::close(fd_);
+    if (memfd_ >= 0) ::close(memfd_);
   }
 
   Status start(const TriMesh& surface, const TetgenRequest& req) {
@@ -295,6 +314,7 @@ class Child {
       return make_error(ErrorCode::kTetrahedralizationFailed,
                         std::string("pipe2 failed: ") + std::strerror(errno));
     int devnull = ::open("/dev/null", O_WRONLY | O_CLOEXEC);
+    memfd_ = ::memfd_create("volseg-tetgen", MFD_CLOEXEC);  // -1: the payload comes on the pipe
     start_ = Clock::now();
     const pid_t parent = ::getpid();
     pid_t pid = ::fork();
@@ -306,7 +326,7 @@ class Child {
       return make_error(ErrorCode::kTetrahedralizationFailed,
                         std::string("fork failed: ") + std::strerror(e));
     }
-    if (pid == 0) child_main(fds[1], fds[0], devnull, switches.data(), in, parent);
+    if (pid == 0) child_main(fds[1], fds[0], memfd_, devnull, switches.data(), in, parent);
     pid_ = pid;
     ::close(fds[1]);
     if (devnull >= 0) ::close(devnull);
@@ -426,6 +446,31 @@ class Child {
       return make_error(ErrorCode::kTetrahedralizationFailed, "out of memory receiving TetGen's output");
     }
     got_ = 0;
+    if (h.in_memfd) return copy_from_memfd();
+    return {};
+  }
+
+  // The payload the child put into the memfd before its header: mapped and
+  // copied into out_'s arrays, then the memfd closed (freeing its pages).
+  Status copy_from_memfd() {
+    struct stat st{};
+    if (memfd_ < 0 || ::fstat(memfd_, &st) != 0 || static_cast<uint64_t>(st.st_size) != need_)
+      return make_error(ErrorCode::kInternal, "garbled reply from TetGen's process (its output's size)");
+    if (need_ > 0) {
+      void* map = ::mmap(nullptr, need_, PROT_READ, MAP_SHARED | MAP_POPULATE, memfd_, 0);
+      if (map == MAP_FAILED)
+        return make_error(ErrorCode::kTetrahedralizationFailed,
+                          std::string("mapping TetGen's output: ") + std::strerror(errno));
+      const char* src = static_cast<const char*>(map);
+      for (const Segment& seg : segments_) std::memcpy(seg.data, src, seg.bytes), src += seg.bytes;
+      ::munmap(map, need_);
+    }
+    (void)::ftruncate(memfd_, 0);  // frees the pages now, even if another child inherited the memfd
+    ::close(memfd_);
+    memfd_ = -1;
+    got_ = need_;
+    seg_ = segments_.size();
+    complete_ = true;
     return {};
   }
 
@@ -470,6 +515,7 @@ class Child {
   TetgenRequest req_;
   pid_t pid_ = 0;
   int fd_ = -1;
+  int memfd_ = -1;  // the payload's memfd, shared with the child (-1: none, or copied)
   Clock::time_point start_;
   WireHeader header_;
   bool have_header_ = false;

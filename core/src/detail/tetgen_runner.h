@@ -2,8 +2,9 @@
 //
 // TetGen throws int on failure, has assert() compiled in, and can run for a
 // very long time; run_tetgen_raw() can therefore run it in a forked child that
-// only calls TetGen and write(2)s the result back over a pipe, so an abort, a
-// hang or a cancel never takes the calling process down.
+// only calls TetGen and write(2)s the result into a memfd the parent maps (a
+// header on a pipe says it is there), so an abort, a hang or a cancel never
+// takes the calling process down.
 #pragma once
 
 #include <cstdint>

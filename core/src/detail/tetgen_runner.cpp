@@ -195,7 +195,7 @@ bool write_all(int fd, const void* data, size_t n) {
 }
 
 // The forked child. The parent may be multi-threaded, so from here on only
-// TetGen and write(2)/dup2/_exit run: no locks the parent's other threads
+// TetGen and write(2)/ftruncate/dup2/_exit run: no locks the parent's other threads
 // might have held, no stdio flush, no destructors.
 // parent: the pid that forked it. The child must not outlive its parent: a
 // server killed with SIGKILL (or crashing) mid-job would otherwise leave its

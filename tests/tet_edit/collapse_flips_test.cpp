@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "stage4_cases.h"
+#include "test_support.h"
 #include "tet_edit/collapse.h"
 #include "tet_edit/collapser.h"
 #include "tet_edit/slanted_collapse.h"
@@ -48,6 +49,39 @@ TEST(TetEditCollapseFlips, FlipsUnblockCollapsesAndKeepThePartsValid) {
   EXPECT_GE(on.flips, on.unblocked);
   EXPECT_LT(on.refused, off.refused);
   EXPECT_EQ(on.invalid, 0u);
+}
+
+// The whole-mesh scans for part faces (flat in float32, below 1°) read only
+// the faces whose corners are all on a part's surface: the same step, edit
+// for edit and bit for bit, as reading every tet face, on the slanted-cut
+// boxes (cuts 100 nm to 1 mm off the grid: float32-flat faces and small
+// angles both).
+TEST(TetEditCollapseFlips, SurfaceScansFindWhatFullScansFind) {
+  size_t small_angle = 0;
+  for (double offset : {1e-3, 1e-4, 1e-7}) {
+    Case fast = box_with_slanted_cuts(offset), full = box_with_slanted_cuts(offset);
+    tet_edit::CollapseOptions co;  // the pipeline's defaults (ExtractOptions)
+    co.min_edge_mm = 2e-3;
+    co.min_edge_rel = 0.025;
+    co.min_angle_deg = 1;
+    tet_edit::detail::Collapser kf(fast.tets, fast.region, co, nullptr), ka(full.tets, full.region, co, nullptr);
+    ka.scan_every_face = true;
+    Context ctx;
+    ASSERT_TRUE(kf.run(ctx).ok());
+    ASSERT_TRUE(ka.run(ctx).ok());
+    ASSERT_GT(kf.result.collapsed, 0u);
+    ASSERT_TRUE(kf.finish().ok());
+    ASSERT_TRUE(ka.finish().ok());
+    EXPECT_EQ(kf.result.collapsed, ka.result.collapsed) << offset;
+    EXPECT_EQ(kf.result.small_angle_faces, ka.result.small_angle_faces) << offset;
+    EXPECT_EQ(kf.result.small_angle_left, ka.result.small_angle_left) << offset;
+    EXPECT_EQ(kf.result.angle_edits, ka.result.angle_edits) << offset;
+    EXPECT_EQ(kf.result.refused, ka.result.refused) << offset;
+    expect_same_tet_mesh(fast.tets, full.tets);
+    EXPECT_EQ(fast.region, full.region);
+    small_angle += ka.result.small_angle_faces;
+  }
+  EXPECT_GT(small_angle, 0u);  // the scans had faces to find
 }
 
 // A queued edge that is no longer short (here: the mesh scaled after the

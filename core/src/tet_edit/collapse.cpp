@@ -9,6 +9,7 @@
 #include <string>
 
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <tbb/parallel_sort.h>
 
 #include "detail/vec3_ops.h"
@@ -30,22 +31,29 @@ Collapser::Collapser(TetMesh& m, std::vector<uint32_t>& region, const CollapseOp
   edited_.assign(m.positions.size(), 0);
   stamp_.assign(m.positions.size(), 0);
   dead_.assign(m.tets.size(), 0);
-  std::vector<uint32_t> degree(m.positions.size(), 0);  // reserved: no regrowth
-  for (const auto& t : m.tets)
-    for (uint32_t v : t) ++degree[v];
-  for (size_t v = 0; v < degree.size(); ++v) star_[v].reserve(degree[v]);
-  for (uint32_t t = 0; t < m.tets.size(); ++t)
-    for (uint32_t v : m.tets[t]) star_[v].push_back(t);
-  if (m.neighbors.size() == m.tets.size()) original_tets_ = m.tets;  // finish() updates the neighbours
-  for (const BoundaryFace& bf : m.boundary) {
-    Outer f;
-    for (int k = 0; k < 3; ++k) f.v[k] = m.tets[bf.tet][kTetFace[bf.local][k]];
-    f.record = bf;
-    f.region = region[bf.tet];
-    for (uint32_t v : f.v) outers_[v].push_back(static_cast<uint32_t>(outer_.size()));
-    outer_.push_back(f);
-  }
-  find_input_corners();
+  // The vertex stars on one core, the outer faces and the copy of the tets
+  // on the other: they read the mesh only, and fill separate members.
+  tbb::parallel_invoke(
+      [&] {
+        std::vector<uint32_t> degree(m.positions.size(), 0);  // reserved: no regrowth
+        for (const auto& t : m.tets)
+          for (uint32_t v : t) ++degree[v];
+        for (size_t v = 0; v < degree.size(); ++v) star_[v].reserve(degree[v]);
+        for (uint32_t t = 0; t < m.tets.size(); ++t)
+          for (uint32_t v : m.tets[t]) star_[v].push_back(t);
+      },
+      [&] {
+        if (m.neighbors.size() == m.tets.size()) original_tets_ = m.tets;  // finish() updates the neighbours
+        for (const BoundaryFace& bf : m.boundary) {
+          Outer f;
+          for (int k = 0; k < 3; ++k) f.v[k] = m.tets[bf.tet][kTetFace[bf.local][k]];
+          f.record = bf;
+          f.region = region[bf.tet];
+          for (uint32_t v : f.v) outers_[v].push_back(static_cast<uint32_t>(outer_.size()));
+          outer_.push_back(f);
+        }
+        find_input_corners();
+      });
   // Every tet's short edges, found and sorted on every core (EdgeQueue).
   std::vector<std::vector<ShortEdge>> found(slices_of(m.tets.size()));
   for_slices(m.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
@@ -499,8 +507,11 @@ std::vector<std::array<uint32_t, 3>> Collapser::flat_part_faces() const {
   for (const Outer& of : outer_)
     if (of.alive && flat_in_float32(of.v)) out.push_back(of.v);
   // The alive tets' flat faces, with their regions (flatness is the sorted
-  // corners', so both copies of a face are in or out; few are flat).
-  // Read on every core in slices; the sort makes the list the serial one.
+  // corners', so both copies of a face are in or out; few are flat), among
+  // the faces whose corners are all at two regions (the others are no
+  // interface). Read on every core in slices; the sort makes the list the
+  // serial one.
+  const std::vector<char> on = surface_vertices();
   std::vector<std::vector<std::pair<Key, uint32_t>>> found(slices_of(m_.tets.size()));
   for_slices(m_.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
     for (size_t t = begin; t < end; ++t) {
@@ -508,7 +519,8 @@ std::vector<std::array<uint32_t, 3>> Collapser::flat_part_faces() const {
       const auto& tt = m_.tets[t];
       for (int f = 0; f < 4; ++f) {
         const Key k = key(tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]);
-        if (flat_in_float32({k[0], k[1], k[2]})) found[s].push_back({k, region_[t]});
+        if (all_on(on, kOnInterface, k[0], k[1], k[2]) && flat_in_float32({k[0], k[1], k[2]}))
+          found[s].push_back({k, region_[t]});
       }
     }
   });
@@ -521,6 +533,28 @@ std::vector<std::array<uint32_t, 3>> Collapser::flat_part_faces() const {
       out.push_back({k[0], k[1], k[2]});
     }
   return out;
+}
+
+// At each vertex: kOnOuter when an alive outer face has it, kOnInterface
+// when its tets are of two regions or more. A part face (outer, or between
+// two regions) has its three corners on one of the two; the scans for part
+// faces read only faces whose corners all are, some 10 % of a fine mesh's
+// (they were a quarter of lion-1.2M's stage 4). Read on every core.
+std::vector<char> Collapser::surface_vertices() const {
+  std::vector<char> on(m_.positions.size(), kOnOuter | kOnInterface);
+  if (scan_every_face) return on;
+  for_slices(on.size(), slices_of(on.size()), [&](size_t begin, size_t end, size_t) {
+    for (size_t v = begin; v < end; ++v) {
+      char bits = outers_[v].empty() ? 0 : kOnOuter;
+      for (uint32_t t : star_[v])
+        if (region_[t] != region_[star_[v][0]]) {
+          bits |= kOnInterface;
+          break;
+        }
+      on[v] = bits;
+    }
+  });
+  return on;
 }
 
 // Part faces of zero area in float32 are made by vertices that double keeps

@@ -79,6 +79,10 @@ Collapser::Poor Collapser::poor_faces_at(const std::vector<uint32_t>& verts) con
 // reading runs on every core in slices merged in order.
 std::vector<Key> Collapser::poor_part_faces(uint32_t since, const std::vector<Key>& before) const {
   auto edited = [&](uint32_t v) { return since > 0 && edited_[v] >= since; };
+  // A full scan reads only the faces whose corners are all on a part's
+  // surface (surface_vertices); a later one reads few tets.
+  const std::vector<char> on =
+      since == 0 ? surface_vertices() : std::vector<char>(m_.positions.size(), kOnOuter | kOnInterface);
   std::vector<std::vector<Key>> found(slices_of(m_.tets.size()));
   for_slices(m_.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
     for (size_t t = begin; t < end; ++t) {
@@ -87,7 +91,9 @@ std::vector<Key> Collapser::poor_part_faces(uint32_t since, const std::vector<Ke
         continue;
       for (int f = 0; f < 4; ++f) {
         const uint32_t x = tt[kTetFace[f][0]], y = tt[kTetFace[f][1]], z = tt[kTetFace[f][2]];
-        if (poorness(x, y, z) > 0 && part_face(static_cast<uint32_t>(t), x, y, z)) found[s].push_back(key(x, y, z));
+        if (all_on(on, kOnOuter | kOnInterface, x, y, z) && poorness(x, y, z) > 0 &&
+            part_face(static_cast<uint32_t>(t), x, y, z))
+          found[s].push_back(key(x, y, z));
       }
     }
   });

@@ -139,6 +139,10 @@ class Collapser {
   bool flip_23(uint32_t t, uint32_t apex);  // flips.cpp: t's face opposite apex
   bool remove_edge(uint32_t a, uint32_t b);  // edge_removal.cpp
   CollapseResult result;
+  // Tests: the whole-mesh scans for part faces (flat in float32, poor) read
+  // every tet face instead of only those whose corners are all on a part's
+  // surface; the same faces either way (collapse_flips_test).
+  bool scan_every_face = false;
 
  private:
   double length(uint32_t a, uint32_t b) const { return norm(sub(m_.positions[a], m_.positions[b])); }
@@ -170,6 +174,11 @@ class Collapser {
   bool flat_in_float32(const std::array<uint32_t, 3>& v) const;
   bool collapse_flat(std::array<uint32_t, 3> v);
   std::vector<std::array<uint32_t, 3>> flat_part_faces() const;
+  enum : char { kOnOuter = 1, kOnInterface = 2 };
+  std::vector<char> surface_vertices() const;
+  static bool all_on(const std::vector<char>& on, char bits, uint32_t x, uint32_t y, uint32_t z) {
+    return (on[x] & bits) && (on[y] & bits) && (on[z] & bits);
+  }
   void apply(uint32_t a, uint32_t b);
   bool is_queued_edge(const ShortEdge& e) const;
   bool moved_ok(uint32_t t, uint32_t a, uint32_t b) const;

@@ -124,5 +124,85 @@ TEST(ExtractTest, CarvingNeverTakesAnOuterFace) {
 }
 
 
+// Two columns hanging from the top layer, each with a foot: two locks, whose
+// sources stand for a carving's forward and reversed passes. A budget per
+// pass bounds each pass but not the carving (the level-set sphere cap's
+// carving made 80k + 88k tets against a budget of 88k); with the tets of
+// the earlier pass counted (new_tets_before), the second pass stops as soon
+// as the sum passes the budget.
+TEST(ExtractTest, CarvingPassesShareOneBudget) {
+  const Case c = box_case(8, 6, 6, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
+    const int i = static_cast<int>(std::floor(p[0])), j = static_cast<int>(std::floor(p[1])),
+              k = static_cast<int>(std::floor(p[2]));
+    const bool columns = (i == 1 || i == 5) && j == 2 && k >= 3, feet = (i == 2 || i == 6) && j == 2 && k == 3;
+    return k == 5 || columns || feet ? 1u : 0u;
+  }, {0, 1});
+  const Vec3 down{0, 0, -1};
+  std::array<std::vector<extract::CarveSource>, 2> passes;  // the left column's locks, the right one's
+  for (const extract::CarveSource& src : locking_sources(c, down)) {
+    const double x = 0.25 * (src.corners[0][0] + src.corners[1][0] + src.corners[2][0] + src.corners[3][0]);
+    passes[x < 4 ? 0 : 1].push_back(src);
+  }
+  ASSERT_GE(passes[0].size(), 2u);
+  ASSERT_GE(passes[1].size(), 2u);
+  Context ctx;
+  extract::CarveOptions co;
+  co.sin_tilt = 3e-3;
+  co.snap_tolerance = 1e-9;
+  // Each pass's cuts without a budget (the second on the first's mesh).
+  Case open = c;
+  std::array<size_t, 2> made{};
+  for (int k = 0; k < 2; ++k) {
+    auto r = extract::carve_under(open.tets, open.region, 0, 2, passes[k], down, co, ctx);
+    ASSERT_TRUE(r.ok()) << r.error().to_string();
+    EXPECT_FALSE(r->over_budget);
+    made[k] = r->new_tets;
+  }
+  ASSERT_GT(made[0], 0u);
+  ASSERT_GT(made[1], 0u);
+  // The budget is the first pass's tets: a budget per pass lets both run
+  // through and the carving make more than the budget.
+  co.max_new_tets = std::max(made[0], made[1]);
+  Case per_pass = c;
+  size_t per_pass_made = 0;
+  for (int k = 0; k < 2; ++k) {
+    auto r = extract::carve_under(per_pass.tets, per_pass.region, 0, 2, passes[k], down, co, ctx);
+    ASSERT_TRUE(r.ok()) << r.error().to_string();
+    EXPECT_FALSE(r->over_budget) << "pass " << k;
+    per_pass_made += r->new_tets;
+  }
+  EXPECT_EQ(per_pass_made, made[0] + made[1]);
+  EXPECT_GT(per_pass_made, co.max_new_tets);
+  // One budget for both: the second pass starts from the first's tets and
+  // stops after the source that takes the sum past the budget.
+  Case shared = c;
+  auto first = extract::carve_under(shared.tets, shared.region, 0, 2, passes[0], down, co, ctx);
+  ASSERT_TRUE(first.ok()) << first.error().to_string();
+  EXPECT_FALSE(first->over_budget);
+  extract::CarveOptions second_options = co;
+  second_options.new_tets_before = first->new_tets;
+  auto second = extract::carve_under(shared.tets, shared.region, 0, 2, passes[1], down, second_options, ctx);
+  ASSERT_TRUE(second.ok()) << second.error().to_string();
+  std::printf("[ carve ] budget %zu; passes alone %zu + %zu; shared: %zu + %zu, %zu of %zu sources tried\n",
+              co.max_new_tets, made[0], made[1], first->new_tets, second->new_tets,
+              second->sources_used + second->sources_empty + second->sources_skipped, passes[1].size());
+  EXPECT_TRUE(second->over_budget);
+  EXPECT_LT(second->new_tets, made[1]);
+  EXPECT_LT(shared.tets.num_tets(), per_pass.tets.num_tets());
+  for (uint32_t r : shared.region) EXPECT_LT(r, 2u) << "the scratch region is free again";
+  TetMesh fresh = shared.tets;
+  build_neighbors(fresh);
+  EXPECT_EQ(fresh.neighbors, shared.tets.neighbors) << "the cuts keep the mesh conforming";
+  // A pass that starts over the budget tries no source at all.
+  second_options.new_tets_before = co.max_new_tets + 1;
+  Case spent = c;
+  auto none = extract::carve_under(spent.tets, spent.region, 0, 2, passes[1], down, second_options, ctx);
+  ASSERT_TRUE(none.ok());
+  EXPECT_TRUE(none->over_budget);
+  EXPECT_EQ(none->new_tets, 0u);
+  EXPECT_EQ(spent.tets.num_tets(), c.tets.num_tets());
+}
+
+
 }  // namespace
 }  // namespace volseg

@@ -226,9 +226,16 @@ Result<CarveOutcome> carve_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     auto& into = reverse[cp.sources[k].region];
     into.insert(into.end(), list.begin(), list.end());
   }
+  // One budget for the whole carving: the reversed passes go on from the
+  // tets the forward pass made (each pass with a budget of its own let the
+  // level-set cap's carving make 80k + 88k tets against 88k).
+  CarveOptions back_options = cp.options;
+  back_options.new_tets_before = carved->new_tets;
   for (auto& [q, srcs] : reverse) {
-    auto back = carve_under(tets, tet_region, q, scratch, srcs, scale(d, -1), cp.options, ctx, &marks);
+    auto back = carve_under(tets, tet_region, q, scratch, srcs, scale(d, -1), back_options, ctx, &marks);
     if (!back.ok()) return back.error();
+    if (back->over_budget) return out;  // the caller restores the mesh
+    back_options.new_tets_before += back->new_tets;
     out.moved_tets += back->moved_tets;
   }
   if (out.moved_tets == 0) return out;

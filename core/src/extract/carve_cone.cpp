@@ -205,7 +205,7 @@ Result<CarveResult> carve_under(TetMesh& m, std::vector<uint32_t>& tet_region, u
   for (uint32_t si = 0; si < sources.size(); ++si) {
     const CarveSource& src = sources[si];
     if (Status s = ctx.check(); !s) return s.error();
-    if (opt.max_new_tets > 0 && out.new_tets > opt.max_new_tets) {
+    if (opt.max_new_tets > 0 && opt.new_tets_before + out.new_tets > opt.max_new_tets) {
       // Cuts through the same loop edges make fans of slivers whose cost
       // grows with every further cut: give the part up to the splits instead.
       out.over_budget = true;

@@ -46,6 +46,7 @@ struct CarveOptions {
   double feature_mm = 0;         // a cut point within max(rel × edge, mm) of an edge end snaps to it
   double max_volume_mm3 = 0;     // per source: larger carved sets are skipped (0: no limit)
   size_t max_new_tets = 0;       // stop taking sources once the cuts made this many tets (0: no limit)
+  size_t new_tets_before = 0;    // made by earlier passes of the same carving: they count against it too
 };
 
 struct CarveResult {
@@ -55,7 +56,7 @@ struct CarveResult {
   size_t cuts = 0, new_tets = 0;
   std::string last_skip;  // why the last skipped source was skipped
   std::vector<uint32_t> skipped;  // indices into the sources
-  bool over_budget = false;       // stopped at max_new_tets; later sources were not tried
+  bool over_budget = false;       // stopped at max_new_tets (with new_tets_before); later sources were not tried
 };
 
 // Marks and indexes sized for the mesh, reused by the carvings of a stage

@@ -12,6 +12,7 @@
 #include "extract/internal.h"
 #include "plan_check.h"
 #include "stage4_cases.h"
+#include "trim_cases.h"
 #include "volseg/extract.h"
 #include "volseg/verify.h"
 
@@ -22,6 +23,9 @@ using test::Case;
 using test::carved_case;
 using test::expect_plan_holds;
 using test::run;
+using test::part_of_region;
+using test::outer_surface;
+using test::total_volume;
 
 // An 8 mm cube (region 0) with a window x, y in (3, 5) open from z = 6 to the
 // top. The slider (region 1) is the 2 x 2 mm column under the window from
@@ -36,33 +40,6 @@ Case slider_with_bulge() {
     if (p[0] > 1 && p[0] < 7 && p[1] > 1 && p[1] < 7 && p[2] > 2 && p[2] < 4) return 1;
     return 0;
   }, {0, 1});
-}
-
-uint32_t part_of_region(const PartSet& set, uint32_t region) {
-  for (const Part& p : set.parts)
-    if (p.region == region) return p.index;
-  ADD_FAILURE() << "no part of region " << region;
-  return 0;
-}
-
-// Per label: the outer faces' count and area.
-std::map<uint32_t, std::pair<size_t, double>> outer_surface(const PartSet& set) {
-  std::map<uint32_t, std::pair<size_t, double>> out;
-  for (const Part& p : set.parts)
-    for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
-      if (p.face_neighbor[f] != -1) continue;
-      const auto& t = p.mesh.triangles[f];
-      const Vec3& a = p.mesh.positions[t[0]];
-      ++out[p.label].first;
-      out[p.label].second += 0.5 * norm(cross(sub(p.mesh.positions[t[1]], a), sub(p.mesh.positions[t[2]], a)));
-    }
-  return out;
-}
-
-double total_volume(const PartSet& set) {
-  double v = 0;
-  for (const Part& p : set.parts) v += p.volume_mm3;
-  return v;
 }
 
 ExtractOptions no_splits(bool trim) {

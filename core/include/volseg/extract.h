@@ -71,6 +71,8 @@ struct ExtractOptions {
                                          // (docs/method-extraction.md, "Trimming a part to the hull of its patch")
   int trim_max_facets = 64;              // a hull with more facets (a curved patch) is not trimmed to ...
   bool trim_dop = false;                 // ... unless this is on: then to its 26-DOP (off: it costs, frees nothing)
+  bool trim_plane = false;               // ... and without it, along the plane of its loop when that is one (a round
+                                         // pin ending on a flat face of its body; off: see docs, "along the plane of its loop")
   double trim_max_volume = 0.25;         // per trim, at most this fraction of a neighbour's volume goes to the part
   double trim_max_tets = 0.05;           // per trim, tets its cuts add, × the mesh's tets
   double trim_budget = 0.5;              // the same summed over every trim tried in the job, × the mesh's tets

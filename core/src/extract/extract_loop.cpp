@@ -432,8 +432,10 @@ Result<int64_t> ExtractionLoop::trim(Round& r) {
     if (trim_failed_at_[p] >= changed_at_[p]) continue;
     trim_failed_at_[p] = version_;
     const double tol = 1e-7 * bounding_box(set_.parts[p].mesh.positions).diagonal();
-    const TrimHull hull = trim_hull(set_.parts[p], 2 * opt_.min_piece_thickness_mm, tol,
-                                    static_cast<size_t>(opt_.trim_max_facets));
+    TrimHull hull = trim_hull(set_.parts[p], 2 * opt_.min_piece_thickness_mm, tol,
+                              static_cast<size_t>(opt_.trim_max_facets));
+    if (hull.dop && !opt_.trim_dop && opt_.trim_plane)  // a round part: along its loop's plane
+      hull = trim_loop_plane(set_, p, 2 * opt_.min_piece_thickness_mm, tol);
     if (hull.facets.empty() || (hull.dop && !opt_.trim_dop)) continue;
     if (Status s = ctx_.check(); !s) return s.error();
     auto kept = trim_along(p, r, hull);

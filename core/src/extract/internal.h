@@ -312,10 +312,19 @@ struct TrimHull {
   BoundingBox box;         // of the hull's points
   bool flat = false;       // the painting is flat: the hull is its prism
   bool dop = false;        // the hull had too many facets: these are its 26-DOP's
+  bool plane = false;      // the plane of the part's loop, then its outline's sides (trim_loop_plane)
   size_t plates = 0;       // painted faces that got a plate behind them
   std::string reason;      // why there is no hull
 };
 TrimHull trim_hull(const Part& part, double plate_mm, double tol, size_t max_facets);
+
+// A round part's hull (trim_plane.cpp), when the painting's boundary loop lies
+// in the painting's supporting plane away from its mean outer normal (at
+// least half the loop's length within tol): that plane raised by half the gap
+// to the next painting of any part above it (at most plate_mm), first, then
+// the sides of the painting's outline prism, leaning in beyond the plane.
+// Empty, with a reason, otherwise.
+TrimHull trim_loop_plane(const PartSet& set, uint32_t part, double plate_mm, double tol);
 
 // The trim of part `part` to `hull` (extract/trim.cpp): its material beyond
 // the hull goes to the parts in place it touches, theirs inside the hull and

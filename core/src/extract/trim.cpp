@@ -205,7 +205,9 @@ Result<TrimOutcome> trim_part(TetMesh& tets, std::vector<uint32_t>& tet_region,
   std::vector<uint32_t> mine;
   for (uint32_t t = 0; t < tets.tets.size(); ++t)
     if (tet_region[t] == set.parts[part].region) mine.push_back(t);
-  const std::vector<Plane> facets = cutting_order(tets, mine, hull.facets, tol);
+  // A plane hull's first facet is the loop's plane: it goes first, so that
+  // its sides cut only what is left on the painting's side.
+  const std::vector<Plane> facets = hull.plane ? hull.facets : cutting_order(tets, mine, hull.facets, tol);
   Trimmer tr{tets, tet_region, facets, tet_edit::FeatureSize(tol, opt.carve_min_feature_rel, opt.carve_min_feature_mm),
              ctx, marks, set.parts[part].region, static_cast<uint32_t>(region_label.size()),
              static_cast<uint32_t>(region_label.size() + 1), std::vector<char>(region_label.size(), 0), out};

@@ -7,6 +7,7 @@
 
 #include "detail/vec3_ops.h"
 #include "volseg/parts.h"
+#include "volseg/verify.h"
 
 namespace volseg::test {
 
@@ -35,6 +36,24 @@ inline double total_volume(const PartSet& set) {
   double v = 0;
   for (const Part& p : set.parts) v += p.volume_mm3;
   return v;
+}
+
+// What a kept trim leaves as it was: the total volume, each label's outer
+// faces (count and area); and every part a valid solid.
+inline void expect_trim_kept_surface(const PartSet& set, const std::map<uint32_t, std::pair<size_t, double>>& before,
+                                     double volume_before) {
+  EXPECT_NEAR(total_volume(set), volume_before, 1e-9);
+  const auto after = outer_surface(set);
+  EXPECT_EQ(after.size(), before.size());
+  for (const auto& [label, was] : before) {
+    ASSERT_TRUE(after.count(label)) << "label " << label;
+    EXPECT_EQ(after.at(label).first, was.first) << "label " << label;
+    EXPECT_NEAR(after.at(label).second, was.second, 1e-9) << "label " << label;
+  }
+  for (const Part& p : set.parts) {
+    const PartCheck pc = check_part(p);
+    EXPECT_TRUE(pc.ok()) << "part " << p.index << ": " << pc.message;
+  }
 }
 
 }  // namespace volseg::test

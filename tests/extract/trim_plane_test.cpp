@@ -101,15 +101,7 @@ TEST(ExtractTrimPlaneTest, PegBulgingThroughItsLoopsPlaneIsFreedByThePlaneTrim) 
   EXPECT_NEAR(c.parts.parts[peg].volume_mm3, 2 * 2 * 5.6, 0.05);  // less the sides' lean: 0.03 mm3
   EXPECT_EQ(plan.extraction_order[0], peg);
   EXPECT_LT(plan.parts[peg].direction[2], -0.99);
-  EXPECT_NEAR(total_volume(c.parts), volume_before, 1e-9);
-  for (const auto& [label, before] : surface_before) {
-    EXPECT_EQ(outer_surface(c.parts)[label].first, before.first) << "label " << label;
-    EXPECT_NEAR(outer_surface(c.parts)[label].second, before.second, 1e-9) << "label " << label;
-  }
-  for (const Part& p : c.parts.parts) {
-    const PartCheck pc = check_part(p);
-    EXPECT_TRUE(pc.ok()) << "part " << p.index << ": " << pc.message;
-  }
+  test::expect_trim_kept_surface(c.parts, surface_before, volume_before);
   test::expect_valid(c);
   test::expect_plan_holds(c.parts, plan, 0);
 }

@@ -106,16 +106,7 @@ TEST(ExtractTrimTest, SliderBulgingUnderTheBodyVerifiesOnlyWithTheTrim) {
   EXPECT_EQ(plan.parts[slider].direction, (Vec3{0, 0, 1}));
   // Volumes conserved, the outer surface unchanged label by label, every
   // part a closed manifold solid.
-  EXPECT_NEAR(total_volume(c.parts), volume_before, 1e-9);
-  EXPECT_EQ(outer_surface(c.parts).size(), surface_before.size());
-  for (const auto& [label, before] : surface_before) {
-    EXPECT_EQ(outer_surface(c.parts)[label].first, before.first) << "label " << label;
-    EXPECT_NEAR(outer_surface(c.parts)[label].second, before.second, 1e-9) << "label " << label;
-  }
-  for (const Part& p : c.parts.parts) {
-    const PartCheck pc = check_part(p);
-    EXPECT_TRUE(pc.ok()) << "part " << p.index << ": " << pc.message;
-  }
+  test::expect_trim_kept_surface(c.parts, surface_before, volume_before);
   // No sampled sweep: the slider slides on the window's walls, which the
   // triangle-pair test counts as touching (as for the peg of sliding_test.cpp).
   expect_plan_holds(c.parts, plan, 0);

@@ -87,7 +87,7 @@ std::vector<Plane> outline_facets(const std::vector<Vec3>& pts, const Vec3& away
     if (!normalize(n)) continue;
     // Leaning in beyond the plane by kSideTilt: a wall exactly along `away`
     // is not exactly parallel to it once cut (rounded cut points), and its
-    // faces would block the part's way out by 1e-16.
+    // faces would block the part's way out by a rounding (best clearance -0.000000).
     n = add(scale(n, std::sqrt(1 - kSideTilt * kSideTilt)), scale(away, kSideTilt));
     out.push_back({add(add(scale(u, a.first), scale(w, a.second)), scale(away, top)), n});
   }

@@ -27,7 +27,8 @@ inline std::map<uint32_t, std::pair<size_t, double>> outer_surface(const PartSet
       const auto& t = p.mesh.triangles[f];
       const Vec3& a = p.mesh.positions[t[0]];
       ++out[p.label].first;
-      out[p.label].second += 0.5 * norm(cross(sub(p.mesh.positions[t[1]], a), sub(p.mesh.positions[t[2]], a)));
+      out[p.label].second +=
+          0.5 * norm(cross(sub(p.mesh.positions[t[1]], a), sub(p.mesh.positions[t[2]], a)));
     }
   return out;
 }
@@ -40,7 +41,8 @@ inline double total_volume(const PartSet& set) {
 
 // What a kept trim leaves as it was: the total volume, each label's outer
 // faces (count and area); and every part a valid solid.
-inline void expect_trim_kept_surface(const PartSet& set, const std::map<uint32_t, std::pair<size_t, double>>& before,
+inline void expect_trim_kept_surface(const PartSet& set,
+                                     const std::map<uint32_t, std::pair<size_t, double>>& before,
                                      double volume_before) {
   EXPECT_NEAR(total_volume(set), volume_before, 1e-9);
   const auto after = outer_surface(set);

@@ -17,8 +17,8 @@
 namespace volseg {
 namespace {
 
-using test::Case;
 using test::carved_case;
+using test::Case;
 using test::outer_surface;
 using test::part_of_region;
 using test::run;
@@ -30,20 +30,23 @@ using test::total_volume;
 // 4 x 4 mm collar from z = 5 to 6: the partition's bulge, held by the body
 // above it and below it (z 4-5 around the column).
 Case peg_with_bulge() {
-  return carved_case(12, 12, 10, {1, 1, 1}, {0, 0, 0}, [](const Vec3& p) {
-    const bool column = p[0] > 5 && p[0] < 7 && p[1] > 5 && p[1] < 7;
-    if (p[2] < 4) return column ? 1 : -1;
-    if (column && p[2] < 6) return 1;
-    if (p[0] > 4 && p[0] < 8 && p[1] > 4 && p[1] < 8 && p[2] > 5 && p[2] < 6) return 1;
-    return 0;
-  }, {0, 1});
+  return carved_case(12, 12, 10, {1, 1, 1}, {0, 0, 0},
+                     [](const Vec3& p) {
+                       const bool column = p[0] > 5 && p[0] < 7 && p[1] > 5 && p[1] < 7;
+                       if (p[2] < 4) return column ? 1 : -1;
+                       if (column && p[2] < 6) return 1;
+                       if (p[0] > 4 && p[0] < 8 && p[1] > 4 && p[1] < 8 && p[2] > 5 && p[2] < 6)
+                         return 1;
+                       return 0;
+                     },
+                     {0, 1});
 }
 
 ExtractOptions trim_alone(bool plane) {
   ExtractOptions opt;
   opt.max_splits = 0;
   opt.split_retries = 0;
-  opt.min_piece_thickness_mm = 0.8;  // a plate of 1.6 mm: the plane goes to z = 5.6
+  opt.min_piece_thickness_mm = 0.8;               // a plate of 1.6 mm: the plane goes to z = 5.6
   opt.peel = opt.straighten = opt.carve = false;  // the trim alone
   opt.trim_max_facets = 4;  // the peg's box hull (6 facets) counts as round: no hull trim
   opt.trim_plane = plane;
@@ -76,7 +79,8 @@ TEST(ExtractTrimPlaneTest, PlaneOfTheLoopRaisedWithItsOutlinesSides) {
   // The body's loop, the rim of the peg's hole, lies in its bottom face, its
   // painting above: its plane faces down, lowered by half the gap to the
   // peg's painting (its sides' grid vertices, 1 mm below).
-  const extract::TrimHull body = extract::trim_loop_plane(c.parts, part_of_region(c.parts, 0), 1.6, 1e-7);
+  const extract::TrimHull body =
+      extract::trim_loop_plane(c.parts, part_of_region(c.parts, 0), 1.6, 1e-7);
   ASSERT_FALSE(body.facets.empty()) << body.reason;
   EXPECT_NEAR(body.facets[0].normal[2], -1, 1e-12);
   EXPECT_NEAR(dot(body.facets[0].normal, body.facets[0].anchor), -3.5, 1e-9);

@@ -9,12 +9,12 @@
 // outline prism, leaning in beyond the plane: cut first along the plane, the
 // part's bulge goes to the body whole, and the sides cut only the slab left
 // between the two planes (trim.cpp does the cuts).
-#include "extract/internal.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
+
+#include "extract/internal.h"
 
 namespace volseg::extract {
 namespace {
@@ -27,7 +27,7 @@ constexpr double kSideTilt = 3e-3;
 
 struct Loop {
   std::vector<std::pair<uint32_t, uint32_t>> edges;  // the painted patch's boundary, part vertices
-  std::vector<char> painted;                          // by part vertex
+  std::vector<char> painted;                         // by part vertex
 };
 
 // The edges of painted faces whose other face is shared with a part: the
@@ -36,7 +36,8 @@ Loop boundary_loop(const Part& part) {
   Loop out;
   const TriMesh& m = part.mesh;
   out.painted.assign(m.positions.size(), 0);
-  std::map<std::pair<uint32_t, uint32_t>, int> side;  // undirected edge: bit 1 painted, bit 2 shared
+  std::map<std::pair<uint32_t, uint32_t>, int>
+      side;  // undirected edge: bit 1 painted, bit 2 shared
   for (size_t f = 0; f < m.triangles.size(); ++f) {
     const int bit = part.face_neighbor[f] == -1 ? 1 : 2;
     for (int k = 0; k < 3; ++k) {
@@ -50,12 +51,12 @@ Loop boundary_loop(const Part& part) {
   return out;
 }
 
-
 // The side facets of the prism of the points' outline along `away`: the 2-D
 // convex hull of their projections (monotone chain), one facet per hull
 // edge, its normal in the plane, outward. Beside the plane the part keeps
 // only what lies over its painting's outline.
-std::vector<Plane> outline_facets(const std::vector<Vec3>& pts, const Vec3& away, double top, double tol) {
+std::vector<Plane> outline_facets(const std::vector<Vec3>& pts, const Vec3& away, double top,
+                                  double tol) {
   Vec3 u = std::fabs(away[0]) < 0.9 ? Vec3{1, 0, 0} : Vec3{0, 1, 0};
   u = sub(u, scale(away, dot(u, away)));
   normalize(u);
@@ -66,7 +67,8 @@ std::vector<Plane> outline_facets(const std::vector<Vec3>& pts, const Vec3& away
   p.erase(std::unique(p.begin(), p.end()), p.end());
   if (p.size() < 3) return {};
   auto turn = [](const auto& o, const auto& a, const auto& b) {
-    return (a.first - o.first) * (b.second - o.second) - (a.second - o.second) * (b.first - o.first);
+    return (a.first - o.first) * (b.second - o.second) -
+           (a.second - o.second) * (b.first - o.first);
   };
   std::vector<std::pair<double, double>> h(2 * p.size());
   size_t k = 0;
@@ -83,7 +85,8 @@ std::vector<Plane> outline_facets(const std::vector<Vec3>& pts, const Vec3& away
   for (size_t i = 0; i < h.size(); ++i) {
     const auto& a = h[i];
     const auto& b = h[(i + 1) % h.size()];
-    Vec3 n = add(scale(u, b.second - a.second), scale(w, a.first - b.first));  // right of a->b: outward
+    Vec3 n =
+        add(scale(u, b.second - a.second), scale(w, a.first - b.first));  // right of a->b: outward
     if (!normalize(n)) continue;
     // Leaning in beyond the plane by kSideTilt: a wall exactly along `away`
     // is not exactly parallel to it once cut (rounded cut points), and its
@@ -96,8 +99,8 @@ std::vector<Plane> outline_facets(const std::vector<Vec3>& pts, const Vec3& away
 
 // How far above `top` along `away` the nearest painted vertex of any part
 // lies, over the box (grown by that height); at most `limit`.
-double gap_above(const PartSet& set, const Vec3& away, double top, const BoundingBox& box, double limit,
-                 double tol) {
+double gap_above(const PartSet& set, const Vec3& away, double top, const BoundingBox& box,
+                 double limit, double tol) {
   double gap = limit;
   for (const Part& q : set.parts)
     for (size_t f = 0; f < q.mesh.triangles.size(); ++f) {
@@ -107,7 +110,8 @@ double gap_above(const PartSet& set, const Vec3& away, double top, const Boundin
         const double h = dot(away, x) - top;
         if (h <= tol || h >= gap) continue;
         bool within = true;
-        for (int k = 0; k < 3; ++k) within = within && x[k] >= box.min[k] - h && x[k] <= box.max[k] + h;
+        for (int k = 0; k < 3; ++k)
+          within = within && x[k] >= box.min[k] - h && x[k] <= box.max[k] + h;
         if (within) gap = h;
       }
     }
@@ -135,7 +139,8 @@ TrimHull trim_loop_plane(const PartSet& set, uint32_t index, double plate_mm, do
   for (size_t f = 0; f < m.triangles.size(); ++f)
     if (part.face_neighbor[f] == -1) {
       const auto& t = m.triangles[f];
-      away = sub(away, cross(sub(m.positions[t[1]], m.positions[t[0]]), sub(m.positions[t[2]], m.positions[t[0]])));
+      away = sub(away, cross(sub(m.positions[t[1]], m.positions[t[0]]),
+                             sub(m.positions[t[2]], m.positions[t[0]])));
     }
   if (!normalize(away)) {
     out.reason = "the painting has no mean normal";

@@ -159,6 +159,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"on", "off"}));
   app.add_option("--trim", trim, "Stage 4's trim to the hull of a part's painting: on or off")
       ->check(CLI::IsMember({"on", "off"}));
+  std::string trim_plane = ExtractOptions{}.trim_plane ? "on" : "off";
+  app.add_option("--trim-plane", trim_plane,
+                 "Trim a locked part whose hull has too many facets along the plane of its loop "
+                 "(ExtractOptions::trim_plane): on or off")
+      ->check(CLI::IsMember({"on", "off"}));
   int split_clean_tries = ExtractOptions{}.split_clean_tries;
   app.add_option("--split-clean-tries", split_clean_tries,
                  "Usable runner-up split planes cut in search of one without walls below the minimum "
@@ -215,6 +220,7 @@ int main(int argc, char** argv) {
   options.outer_flips = outer_flips == "on";
   options.extract.trim = trim == "on";
   options.extract.split_clean_tries = split_clean_tries;
+  options.extract.trim_plane = trim_plane == "on";
 
   Context ctx;
   // ---- volseg ----

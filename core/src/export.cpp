@@ -127,6 +127,7 @@ json options_json(const SegmentOptions& o) {
             {"collapse_min_angle_deg", o.extract.collapse_min_angle_deg},
             {"collapse_flips", o.extract.collapse_flips},
             {"trim", o.extract.trim},
+            {"trim_plane", o.extract.trim_plane},
             {"split_retries", o.extract.split_retries},
             {"retry_with_trim", o.extract.retry_with_trim}}},
           {"verify", o.verify},

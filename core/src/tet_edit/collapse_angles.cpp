@@ -80,9 +80,11 @@ Collapser::Poor Collapser::poor_faces_at(const std::vector<uint32_t>& verts) con
 std::vector<Key> Collapser::poor_part_faces(uint32_t since, const std::vector<Key>& before) const {
   auto edited = [&](uint32_t v) { return since > 0 && edited_[v] >= since; };
   // A full scan reads only the faces whose corners are all on a part's
-  // surface (surface_vertices); a later one reads few tets.
-  const std::vector<char> on =
-      since == 0 ? surface_vertices() : std::vector<char>(m_.positions.size(), kOnOuter | kOnInterface);
+  // surface (surface_vertices); a later one reads few tets, unfiltered.
+  const std::vector<char> on = since == 0 ? surface_vertices() : std::vector<char>();
+  auto on_surface = [&](uint32_t x, uint32_t y, uint32_t z) {
+    return on.empty() || all_on(on, kOnOuter | kOnInterface, x, y, z);
+  };
   std::vector<std::vector<Key>> found(slices_of(m_.tets.size()));
   for_slices(m_.tets.size(), found.size(), [&](size_t begin, size_t end, size_t s) {
     for (size_t t = begin; t < end; ++t) {
@@ -91,7 +93,7 @@ std::vector<Key> Collapser::poor_part_faces(uint32_t since, const std::vector<Ke
         continue;
       for (int f = 0; f < 4; ++f) {
         const uint32_t x = tt[kTetFace[f][0]], y = tt[kTetFace[f][1]], z = tt[kTetFace[f][2]];
-        if (all_on(on, kOnOuter | kOnInterface, x, y, z) && poorness(x, y, z) > 0 &&
+        if (on_surface(x, y, z) && poorness(x, y, z) > 0 &&
             part_face(static_cast<uint32_t>(t), x, y, z))
           found[s].push_back(key(x, y, z));
       }

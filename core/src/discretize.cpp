@@ -3,6 +3,9 @@
 // faces (Fig. 4).
 #include "volseg/discretize.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_reduce.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -12,9 +15,6 @@
 #include <string>
 #include <unordered_map>
 #include <utility>
-
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_reduce.h>
 
 #include "detail/first_where.h"
 #include "detail/huge_pages.h"
@@ -28,7 +28,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 using Tet = std::array<uint32_t, 4>;
 static_assert(sizeof(Tet) == 4 * sizeof(int32_t), "TetGen's tets are copied as they are");
-
 
 double seconds_since(Clock::time_point t0) {
   return std::chrono::duration<double>(Clock::now() - t0).count();
@@ -65,8 +64,7 @@ Status check_options(const DiscretizeOptions& o) {
                       "max_edge_mm must be >= 0, got " + std::to_string(o.max_edge_mm));
   if (o.max_edge_mm == 0 && o.target_tets == 0)
     return make_error(ErrorCode::kInvalidOption, "target_tets must be > 0 when max_edge_mm is 0");
-  if (std::isnan(o.timeout_s))
-    return make_error(ErrorCode::kInvalidOption, "timeout_s is NaN");
+  if (std::isnan(o.timeout_s)) return make_error(ErrorCode::kInvalidOption, "timeout_s is NaN");
   return {};
 }
 
@@ -128,7 +126,8 @@ void link_tet(uint32_t t, const std::vector<Tet>& tets, const Incidence& inc,
 // Each face reads its neighbour's entries at a random place (a cache miss
 // each, most of the check's time at 1M tets), so they are prefetched
 // kPrefetchAhead tets before they are needed.
-bool neighbors_consistent(const std::vector<Tet>& tets, const std::vector<std::array<int32_t, 4>>& nb) {
+bool neighbors_consistent(const std::vector<Tet>& tets,
+                          const std::vector<std::array<int32_t, 4>>& nb) {
   const int32_t n = static_cast<int32_t>(tets.size());
   constexpr size_t kPrefetchAhead = 16;
   auto bad = [&](size_t ti) {
@@ -175,15 +174,10 @@ Error failed(std::string message) {
   return make_error(ErrorCode::kTetrahedralizationFailed, std::move(message));
 }
 
-// TetGen's flat output -> TetMesh with positive tets, neighbours and boundary.
-Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, Context& ctx) {
+// TetGen's points, the input vertices first and unchanged (-J keeps unused ones).
+Status take_points(const TriMesh& surface, detail::TetgenOutput& raw, TetMesh& mesh) {
   const size_t nv = raw.points.size() / 3, nt = raw.tets.size() / 4;
   const size_t nin = surface.positions.size();
-  if (nt == 0) return failed("TetGen produced no tetrahedra (does the surface enclose a volume?)");
-  if (nv < nin)
-    return failed("TetGen returned " + std::to_string(nv) + " vertices for " +
-                  std::to_string(nin) + " input vertices");
-  TetMesh mesh;
   // Room for the tets and vertices later stages add (the multi-label split,
   // stage 4's carvings and cuts), so that their growth does not copy the
   // arrays; reserving only takes address space until it is used. Huge pages
@@ -196,11 +190,15 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   for (size_t v = 0; v < nv; ++v)
     mesh.positions[v] = {raw.points[3 * v], raw.points[3 * v + 1], raw.points[3 * v + 2]};
   raw.points = {};
-  // The input vertices must come first, unchanged (-J keeps unused ones).
   for (size_t v = 0; v < nin; ++v)
     if (mesh.positions[v] != surface.positions[v])
       return failed("TetGen moved input vertex " + std::to_string(v));
+  return {};
+}
 
+// TetGen's tets, each corner checked to be a vertex.
+Status take_tets(detail::TetgenOutput& raw, TetMesh& mesh) {
+  const size_t nv = mesh.positions.size(), nt = raw.tets.size() / 4;
   auto out_of_range = [&](size_t t) {
     for (int k = 0; k < 4; ++k)
       if (raw.tets[4 * t + k] < 0 || static_cast<size_t>(raw.tets[4 * t + k]) >= nv) return true;
@@ -209,34 +207,41 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   if (const size_t t = detail::first_where(nt, out_of_range); t < nt) {
     int k = 0;
     while (raw.tets[4 * t + k] >= 0 && static_cast<size_t>(raw.tets[4 * t + k]) < nv) ++k;
-    return make_error(ErrorCode::kInternal, "TetGen tet " + std::to_string(t) + " refers to vertex " +
+    return make_error(ErrorCode::kInternal, "TetGen tet " + std::to_string(t) +
+                                                " refers to vertex " +
                                                 std::to_string(raw.tets[4 * t + k]));
   }
   mesh.tets.resize(nt);
   std::memcpy(mesh.tets.data(), raw.tets.data(), nt * sizeof(Tet));  // int32 in range = uint32
   raw.tets = {};
-  if (Status c = ctx.check(); !c.ok()) return c.error();
-  // TetGen silently merges duplicated points; a surface vertex no tet uses
-  // was merged away, and the boundary would no longer match the input's.
-  {
-    std::vector<char> used(nin, 0);
-    for (const Tet& t : mesh.tets)
-      for (uint32_t v : t)
-        if (v < nin) used[v] = 1;
-    size_t merged = 0, first = 0;
-    for (const Tri& tri : surface.triangles)
-      for (uint32_t v : tri)
-        if (!used[v]) {
-          if (merged++ == 0) first = v;
-          used[v] = 1;  // count each vertex once
-        }
-    if (merged > 0)
-      return failed(std::to_string(merged) + " surface vertices are in no tet (first: vertex " +
-                    std::to_string(first) + "): duplicated vertices merged by TetGen?");
-  }
+  return {};
+}
 
-  // TetGen orients all tets alike; find which way by the total signed volume
-  // (a per-tet sign test could flip a sliver against its neighbours).
+// TetGen silently merges duplicated points; a surface vertex no tet uses
+// was merged away, and the boundary would no longer match the input's.
+Status check_none_merged(const TriMesh& surface, const TetMesh& mesh) {
+  const size_t nin = surface.positions.size();
+  std::vector<char> used(nin, 0);
+  for (const Tet& t : mesh.tets)
+    for (uint32_t v : t)
+      if (v < nin) used[v] = 1;
+  size_t merged = 0, first = 0;
+  for (const Tri& tri : surface.triangles)
+    for (uint32_t v : tri)
+      if (!used[v]) {
+        if (merged++ == 0) first = v;
+        used[v] = 1;  // count each vertex once
+      }
+  if (merged > 0)
+    return failed(std::to_string(merged) + " surface vertices are in no tet (first: vertex " +
+                  std::to_string(first) + "): duplicated vertices merged by TetGen?");
+  return {};
+}
+
+// TetGen orients all tets alike; find which way by the total signed volume
+// (a per-tet sign test could flip a sliver against its neighbours). Returns
+// whether the tets were flipped and the total (6 x volume, positive).
+std::pair<bool, double> orient_positive(TetMesh& mesh) {
   double total = 0;
   for (const Tet& t : mesh.tets)
     total += det3(mesh.positions[t[0]], mesh.positions[t[1]], mesh.positions[t[2]],
@@ -244,42 +249,53 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
   const bool flip = total < 0;
   if (flip)
     for (Tet& t : mesh.tets) std::swap(t[2], t[3]);
+  return {flip, total};
+}
 
+// TetGen's neighbours when they are there and consistent, else our own.
+void take_neighbors(detail::TetgenOutput& raw, bool flipped, TetMesh& mesh) {
+  const size_t nt = mesh.tets.size();
   bool have_nb = raw.neighbors.size() == 4 * nt;
   if (have_nb) {
     mesh.neighbors.resize(nt);
     std::memcpy(mesh.neighbors.data(), raw.neighbors.data(), nt * sizeof(mesh.neighbors[0]));
-    if (flip)
+    if (flipped)
       for (auto& nbt : mesh.neighbors) std::swap(nbt[2], nbt[3]);
     have_nb = neighbors_consistent(mesh.tets, mesh.neighbors);
   }
   raw.neighbors = {};
   if (!have_nb) {
-    Incidence inc = build_incidence(nv, mesh.tets);
+    Incidence inc = build_incidence(mesh.positions.size(), mesh.tets);
     mesh.neighbors.assign(nt, {-1, -1, -1, -1});
     for (uint32_t t = 0; t < nt; ++t) link_tet(t, mesh.tets, inc, mesh.neighbors);
   }
+}
 
-  // TetGen's Steiner points on segments are rounded, so a few tets are flat
-  // to rounding (volume ~1e-16 of the mean: positive by TetGen's exact
-  // predicates, of either sign in floating point). Later stages must cope.
+// TetGen's Steiner points on segments are rounded, so a few tets are flat
+// to rounding (volume ~1e-16 of the mean: positive by TetGen's exact
+// predicates, of either sign in floating point). Later stages must cope.
+void warn_flat(const TetMesh& mesh, double total, Context& ctx) {
+  const size_t nt = mesh.tets.size();
   const double flat_below = 1e-10 * std::abs(total) / 6 / static_cast<double>(nt);
   auto is_flat = [&](size_t t) { return tet_volume(mesh, t) < flat_below; };
   const size_t first_flat = detail::first_where(nt, is_flat);
-  const size_t flat = first_flat == nt ? 0
-                                       : tbb::parallel_reduce(
-                                             tbb::blocked_range<size_t>(first_flat, nt, 16384), size_t{0},
-                                             [&](const tbb::blocked_range<size_t>& r, size_t c) {
-                                               for (size_t t = r.begin(); t < r.end(); ++t) c += is_flat(t);
-                                               return c;
-                                             },
-                                             std::plus<size_t>());
+  const size_t flat = first_flat == nt
+                          ? 0
+                          : tbb::parallel_reduce(
+                                tbb::blocked_range<size_t>(first_flat, nt, 16384), size_t{0},
+                                [&](const tbb::blocked_range<size_t>& r, size_t c) {
+                                  for (size_t t = r.begin(); t < r.end(); ++t) c += is_flat(t);
+                                  return c;
+                                },
+                                std::plus<size_t>());
   if (flat > 0)
     ctx.warn("discretize: TetGen made " + std::to_string(flat) +
              " tets that are flat to rounding (first: tet " + std::to_string(first_flat) + ")");
+}
 
-  // Boundary faces: every tet face without a neighbour is one of TetGen's
-  // boundary faces, whose marker is the input face index + 1.
+// Boundary faces: every tet face without a neighbour is one of TetGen's
+// boundary faces, whose marker is the input face index + 1.
+Status attach_boundary(const TriMesh& surface, const detail::TetgenOutput& raw, TetMesh& mesh) {
   const size_t nb = raw.faces.size() / 3;
   if (raw.face_markers.size() != nb) return failed("TetGen returned no boundary face markers");
   std::unordered_map<FaceKey, uint32_t, FaceKeyHash> marker;
@@ -289,10 +305,11 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
     if (m < 1 || static_cast<size_t>(m) > surface.triangles.size())
       return failed("TetGen boundary face " + std::to_string(i) + " has marker " +
                     std::to_string(m) + ", not an input face");
-    marker[sorted_key(static_cast<uint32_t>(raw.faces[3 * i]), static_cast<uint32_t>(raw.faces[3 * i + 1]),
+    marker[sorted_key(static_cast<uint32_t>(raw.faces[3 * i]),
+                      static_cast<uint32_t>(raw.faces[3 * i + 1]),
                       static_cast<uint32_t>(raw.faces[3 * i + 2]))] = static_cast<uint32_t>(m - 1);
   }
-  for (uint32_t t = 0; t < nt; ++t)
+  for (uint32_t t = 0; t < mesh.tets.size(); ++t)
     for (int f = 0; f < 4; ++f) {
       if (mesh.neighbors[t][f] != -1) continue;
       const Tet& tt = mesh.tets[t];
@@ -300,18 +317,38 @@ Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, 
       if (it == marker.end())
         return failed("face " + std::to_string(f) + " of tet " + std::to_string(t) +
                       " is on the outside but lies on no input face");
-      mesh.boundary.push_back({t, static_cast<uint8_t>(f), it->second,
-                               surface.face_labels[it->second]});
+      mesh.boundary.push_back(
+          {t, static_cast<uint8_t>(f), it->second, surface.face_labels[it->second]});
     }
   if (mesh.boundary.size() != nb)
     return failed(std::to_string(mesh.boundary.size()) + " open tet faces but " +
                   std::to_string(nb) + " TetGen boundary faces");
+  return {};
+}
+
+// TetGen's flat output -> TetMesh with positive tets, neighbours and boundary.
+Result<TetMesh> to_tet_mesh(const TriMesh& surface, detail::TetgenOutput&& raw, Context& ctx) {
+  const size_t nv = raw.points.size() / 3, nt = raw.tets.size() / 4;
+  const size_t nin = surface.positions.size();
+  if (nt == 0) return failed("TetGen produced no tetrahedra (does the surface enclose a volume?)");
+  if (nv < nin)
+    return failed("TetGen returned " + std::to_string(nv) + " vertices for " + std::to_string(nin) +
+                  " input vertices");
+  TetMesh mesh;
+  if (Status s = take_points(surface, raw, mesh); !s.ok()) return s.error();
+  if (Status s = take_tets(raw, mesh); !s.ok()) return s.error();
+  if (Status c = ctx.check(); !c.ok()) return c.error();
+  if (Status s = check_none_merged(surface, mesh); !s.ok()) return s.error();
+  const auto [flipped, total] = orient_positive(mesh);
+  take_neighbors(raw, flipped, mesh);
+  warn_flat(mesh, total, ctx);
+  if (Status s = attach_boundary(surface, raw, mesh); !s.ok()) return s.error();
   mesh.tet_labels.assign(nt, kNoLabel);
   return mesh;
 }
 
 Result<TetMesh> tetrahedralize_surface(const TriMesh& surface, const DiscretizeOptions& options,
-                                      Context& ctx, DiscretizeStats& stats) {
+                                       Context& ctx, DiscretizeStats& stats) {
   if (Status s = check_options(options); !s.ok()) return s.error();
   if (Status s = check_input(surface); !s.ok()) return s.error();
   if (Status c = ctx.check(); !c.ok()) return c.error();

@@ -1,4 +1,5 @@
 #include "cli_checks.h"
+#include "cli_errors.h"
 #include "remote_commands.h"
 
 #include <CLI/CLI.hpp>
@@ -60,16 +61,9 @@ struct JobsArgs {
   bool json = false, all = false, ascii = false, quiet = false;
 };
 
-int fail_msg(const std::string& message, int code = 1) {
-  std::fprintf(stderr, "volseg: error: %s\n", message.c_str());
-  return code;
-}
-
 int fail_status(const grpc::Status& s) {
   return fail_msg(client::describe(s), s.error_code() == grpc::StatusCode::INVALID_ARGUMENT ? 2 : 1);
 }
-
-int fail_error(const Error& e) { return fail_msg(e.to_string(), is_input_error(e.code) ? 2 : 1); }
 
 void add_connection_options(CLI::App* cmd, Connection& c) {
   cmd->add_option("--server", c.server, "volseg-server address HOST:PORT (env VOLSEG_SERVER)")

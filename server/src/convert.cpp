@@ -18,117 +18,139 @@ void set_time(Clock::time_point t, google::protobuf::Timestamp* out) {
 
 Error invalid(std::string message) { return make_error(ErrorCode::kInvalidOption, std::move(message)); }
 
+// Each section of the request's options into the core's, unset fields left
+// at the core's defaults, each set one checked.
+Status from_validate(const v1::ValidateOptions& v, SegmentOptions& o) {
+  if (v.has_max_labels()) {
+    if (v.max_labels() == 0) return invalid("validate.max_labels must be at least 1");
+    o.validate.max_labels = v.max_labels();
+  }
+  if (v.has_check_self_intersections())
+    o.validate.check_self_intersections = v.check_self_intersections();
+  if (v.has_allow_single_label()) o.validate.allow_single_label = v.allow_single_label();
+  if (v.has_repair()) o.validate.repair = v.repair();
+  return {};
+}
+
+Status from_discretize(const v1::DiscretizeOptions& d, SegmentOptions& o) {
+  if (d.has_target_tets()) {
+    if (d.target_tets() == 0) return invalid("discretize.target_tets must be at least 1");
+    o.discretize.target_tets = d.target_tets();
+  }
+  if (d.has_max_edge_mm()) {
+    if (!std::isfinite(d.max_edge_mm()) || d.max_edge_mm() < 0)
+      return invalid("discretize.max_edge_mm must be finite and >= 0, got " +
+                     std::to_string(d.max_edge_mm()));
+    o.discretize.max_edge_mm = d.max_edge_mm();
+  }
+  if (d.has_radius_edge_ratio()) {
+    const double q = d.radius_edge_ratio();
+    if (!std::isfinite(q) || q < kMinRadiusEdgeRatio || q > kMaxRadiusEdgeRatio)
+      return invalid("discretize.radius_edge_ratio must be finite and in [1.1, 100], got " +
+                     std::to_string(d.radius_edge_ratio()));
+    o.discretize.radius_edge_ratio = d.radius_edge_ratio();
+  }
+  return {};
+}
+
+Status from_partition(const v1::PartitionOptions& p, SegmentOptions& o) {
+  switch (p.proposal()) {
+    case v1::PROPOSAL_UNSPECIFIED: break;
+    case v1::PROPOSAL_HARMONIC: o.partition.method = ProposalMethod::kHarmonic; break;
+    case v1::PROPOSAL_RBF: o.partition.method = ProposalMethod::kRbf; break;
+    default: return invalid("partition.proposal " + std::to_string(p.proposal()) + " is unknown");
+  }
+  if (p.has_rbf_max_points()) {
+    if (p.rbf_max_points() == 0) return invalid("partition.rbf_max_points must be at least 1");
+    o.partition.rbf_max_control_points = p.rbf_max_points();
+  }
+  if (p.has_thin_walls()) set_thin_walls(o, p.thin_walls());
+  switch (p.interface()) {
+    case v1::INTERFACE_UNSPECIFIED: break;
+    case v1::INTERFACE_STAIRCASE: o.partition.interface = InterfaceMethod::kStaircase; break;
+    case v1::INTERFACE_LEVEL_SET: o.partition.interface = InterfaceMethod::kLevelSet; break;
+    default: return invalid("partition.interface " + std::to_string(p.interface()) + " is unknown");
+  }
+  return {};
+}
+
+Status from_smoothing(const v1::SmoothingOptions& sm, SegmentOptions& o) {
+  switch (sm.method()) {
+    case v1::SMOOTHING_UNSPECIFIED: break;
+    case v1::SMOOTHING_DE: o.smooth.method = SmoothMethod::kDifferentialEvolution; break;
+    case v1::SMOOTHING_FAIRING: o.smooth.method = SmoothMethod::kFairing; break;
+    case v1::SMOOTHING_NONE: o.smoothing = false; break;
+    default: return invalid("smoothing.method " + std::to_string(sm.method()) + " is unknown");
+  }
+  if (sm.has_min_thickness_mm()) {
+    if (!std::isfinite(sm.min_thickness_mm()) || sm.min_thickness_mm() < 0)
+      return invalid("smoothing.min_thickness_mm must be finite and >= 0, got " +
+                     std::to_string(sm.min_thickness_mm()));
+    o.smooth.min_thickness_mm = sm.min_thickness_mm();
+  }
+  return {};
+}
+
+Status from_extraction(const v1::ExtractionOptions& ex, SegmentOptions& o) {
+  if (ex.has_enabled()) o.extraction = ex.enabled();
+  if (ex.has_max_splits()) {
+    if (ex.max_splits() > 10'000)
+      return invalid("extraction.max_splits must be at most 10000, got " +
+                     std::to_string(ex.max_splits()));
+    o.extract.max_splits = static_cast<int>(ex.max_splits());
+  }
+  if (ex.has_min_edge_mm()) {
+    if (!std::isfinite(ex.min_edge_mm()) || ex.min_edge_mm() < 0)
+      return invalid("extraction.min_edge_mm must be finite and >= 0, got " +
+                     std::to_string(ex.min_edge_mm()));
+    set_min_edge(o, ex.min_edge_mm());
+  }
+  if (ex.has_flips()) o.extract.collapse_flips = ex.flips();
+  if (ex.has_trim()) o.extract.trim = ex.trim();
+  return {};
+}
+
+Status from_job(const v1::SegmentOptions& in, SegmentOptions& o) {
+  if (in.has_seed()) o.seed = in.seed();
+  if (in.has_verify()) o.verify = in.verify();
+  if (in.has_clearance_mm()) {
+    if (!std::isfinite(in.clearance_mm()) || in.clearance_mm() < 0)
+      return invalid("clearance_mm must be finite and >= 0, got " +
+                     std::to_string(in.clearance_mm()));
+    o.clearance.clearance_mm = in.clearance_mm();
+  }
+  return {};
+}
+
+Result<MeshFormat> part_format(const v1::SegmentOptions& in) {
+  switch (in.part_format()) {
+    case v1::PART_FORMAT_UNSPECIFIED:
+    case v1::PART_FORMAT_STL: return MeshFormat::kStl;
+    case v1::PART_FORMAT_PLY: return MeshFormat::kPly;
+    case v1::PART_FORMAT_OBJ: return MeshFormat::kObj;
+    case v1::PART_FORMAT_3MF: return MeshFormat::k3mf;
+    case v1::PART_FORMAT_DRACO: return MeshFormat::kDraco;
+    case v1::PART_FORMAT_OFF: return MeshFormat::kOff;
+    default: return invalid("part_format " + std::to_string(in.part_format()) + " is unknown");
+  }
+}
+
 }  // namespace
 
 Expected<CoreOptions> to_core(const v1::SegmentOptions& in) {
   CoreOptions out;
   SegmentOptions& o = out.options;
-  if (in.has_validate()) {
-    const auto& v = in.validate();
-    if (v.has_max_labels()) {
-      if (v.max_labels() == 0) return service_error(invalid("validate.max_labels must be at least 1"));
-      o.validate.max_labels = v.max_labels();
-    }
-    if (v.has_check_self_intersections()) o.validate.check_self_intersections = v.check_self_intersections();
-    if (v.has_allow_single_label()) o.validate.allow_single_label = v.allow_single_label();
-    if (v.has_repair()) o.validate.repair = v.repair();
-  }
-  if (in.has_discretize()) {
-    const auto& d = in.discretize();
-    if (d.has_target_tets()) {
-      if (d.target_tets() == 0) return service_error(invalid("discretize.target_tets must be at least 1"));
-      o.discretize.target_tets = d.target_tets();
-    }
-    if (d.has_max_edge_mm()) {
-      if (!std::isfinite(d.max_edge_mm()) || d.max_edge_mm() < 0)
-        return service_error(invalid("discretize.max_edge_mm must be finite and >= 0, got " +
-                                     std::to_string(d.max_edge_mm())));
-      o.discretize.max_edge_mm = d.max_edge_mm();
-    }
-    if (d.has_radius_edge_ratio()) {
-      const double q = d.radius_edge_ratio();
-      if (!std::isfinite(q) || q < kMinRadiusEdgeRatio || q > kMaxRadiusEdgeRatio)
-        return service_error(invalid("discretize.radius_edge_ratio must be finite and in [1.1, 100], got " +
-                                     std::to_string(d.radius_edge_ratio())));
-      o.discretize.radius_edge_ratio = d.radius_edge_ratio();
-    }
-  }
-  if (in.has_partition()) {
-    const auto& p = in.partition();
-    switch (p.proposal()) {
-      case v1::PROPOSAL_UNSPECIFIED: break;
-      case v1::PROPOSAL_HARMONIC: o.partition.method = ProposalMethod::kHarmonic; break;
-      case v1::PROPOSAL_RBF: o.partition.method = ProposalMethod::kRbf; break;
-      default:
-        return service_error(invalid("partition.proposal " + std::to_string(p.proposal()) + " is unknown"));
-    }
-    if (p.has_rbf_max_points()) {
-      if (p.rbf_max_points() == 0) return service_error(invalid("partition.rbf_max_points must be at least 1"));
-      o.partition.rbf_max_control_points = p.rbf_max_points();
-    }
-    if (p.has_thin_walls()) set_thin_walls(o, p.thin_walls());
-    switch (p.interface()) {
-      case v1::INTERFACE_UNSPECIFIED: break;
-      case v1::INTERFACE_STAIRCASE: o.partition.interface = InterfaceMethod::kStaircase; break;
-      case v1::INTERFACE_LEVEL_SET: o.partition.interface = InterfaceMethod::kLevelSet; break;
-      default:
-        return service_error(invalid("partition.interface " + std::to_string(p.interface()) + " is unknown"));
-    }
-  }
-  if (in.has_smoothing()) {
-    const auto& sm = in.smoothing();
-    switch (sm.method()) {
-      case v1::SMOOTHING_UNSPECIFIED: break;
-      case v1::SMOOTHING_DE: o.smooth.method = SmoothMethod::kDifferentialEvolution; break;
-      case v1::SMOOTHING_FAIRING: o.smooth.method = SmoothMethod::kFairing; break;
-      case v1::SMOOTHING_NONE: o.smoothing = false; break;
-      default:
-        return service_error(invalid("smoothing.method " + std::to_string(sm.method()) + " is unknown"));
-    }
-    if (sm.has_min_thickness_mm()) {
-      if (!std::isfinite(sm.min_thickness_mm()) || sm.min_thickness_mm() < 0)
-        return service_error(invalid("smoothing.min_thickness_mm must be finite and >= 0, got " +
-                                     std::to_string(sm.min_thickness_mm())));
-      o.smooth.min_thickness_mm = sm.min_thickness_mm();
-    }
-  }
-  if (in.has_extraction()) {
-    const auto& ex = in.extraction();
-    if (ex.has_enabled()) o.extraction = ex.enabled();
-    if (ex.has_max_splits()) {
-      if (ex.max_splits() > 10'000)
-        return service_error(invalid("extraction.max_splits must be at most 10000, got " +
-                                     std::to_string(ex.max_splits())));
-      o.extract.max_splits = static_cast<int>(ex.max_splits());
-    }
-    if (ex.has_min_edge_mm()) {
-      if (!std::isfinite(ex.min_edge_mm()) || ex.min_edge_mm() < 0)
-        return service_error(invalid("extraction.min_edge_mm must be finite and >= 0, got " +
-                                     std::to_string(ex.min_edge_mm())));
-      set_min_edge(o, ex.min_edge_mm());
-    }
-    if (ex.has_flips()) o.extract.collapse_flips = ex.flips();
-    if (ex.has_trim()) o.extract.trim = ex.trim();
-  }
-  if (in.has_seed()) o.seed = in.seed();
-  if (in.has_verify()) o.verify = in.verify();
-  if (in.has_clearance_mm()) {
-    if (!std::isfinite(in.clearance_mm()) || in.clearance_mm() < 0)
-      return service_error(invalid("clearance_mm must be finite and >= 0, got " +
-                                   std::to_string(in.clearance_mm())));
-    o.clearance.clearance_mm = in.clearance_mm();
-  }
-  switch (in.part_format()) {
-    case v1::PART_FORMAT_UNSPECIFIED:
-    case v1::PART_FORMAT_STL: out.part_format = MeshFormat::kStl; break;
-    case v1::PART_FORMAT_PLY: out.part_format = MeshFormat::kPly; break;
-    case v1::PART_FORMAT_OBJ: out.part_format = MeshFormat::kObj; break;
-    case v1::PART_FORMAT_3MF: out.part_format = MeshFormat::k3mf; break;
-    case v1::PART_FORMAT_DRACO: out.part_format = MeshFormat::kDraco; break;
-    case v1::PART_FORMAT_OFF: out.part_format = MeshFormat::kOff; break;
-    default:
-      return service_error(invalid("part_format " + std::to_string(in.part_format()) + " is unknown"));
-  }
+  Status s;
+  if (s.ok() && in.has_validate()) s = from_validate(in.validate(), o);
+  if (s.ok() && in.has_discretize()) s = from_discretize(in.discretize(), o);
+  if (s.ok() && in.has_partition()) s = from_partition(in.partition(), o);
+  if (s.ok() && in.has_smoothing()) s = from_smoothing(in.smoothing(), o);
+  if (s.ok() && in.has_extraction()) s = from_extraction(in.extraction(), o);
+  if (s.ok()) s = from_job(in, o);
+  if (!s.ok()) return service_error(s.error());
+  auto format = part_format(in);
+  if (!format) return service_error(format.error());
+  out.part_format = format.value();
   return out;
 }
 

@@ -307,35 +307,46 @@ int finish_outdir(const v1::JobResult& result, const std::vector<std::string>& n
 
 // ---- submit --------------------------------------------------------------------
 
-int run_submit(const SubmitArgs& a, const Connection& conn) {
-  v1::JobHeader header;
-  v1::SegmentOptions& o = *header.mutable_options();
+Error invalid(std::string message) {
+  return make_error(ErrorCode::kInvalidOption, std::move(message));
+}
+
+// The job's options from the command line's.
+Status set_options(const SubmitArgs& a, v1::SegmentOptions& o) {
   // Only what was given on the command line: the server's defaults apply to the rest.
   if (a.max_labels_opt->count()) o.mutable_validate()->set_max_labels(a.max_labels);
   if (a.allow_single_label) o.mutable_validate()->set_allow_single_label(true);
   if (a.repair) o.mutable_validate()->set_repair(true);
   if (a.target_tets_opt->count()) o.mutable_discretize()->set_target_tets(a.target_tets);
   if (a.max_edge_opt->count()) o.mutable_discretize()->set_max_edge_mm(a.max_edge);
-  if (a.radius_edge_opt->count()) o.mutable_discretize()->set_radius_edge_ratio(a.radius_edge_ratio);
+  if (a.radius_edge_opt->count())
+    o.mutable_discretize()->set_radius_edge_ratio(a.radius_edge_ratio);
   if (a.proposal_opt->count()) {
-    if (a.proposal == "harmonic") o.mutable_partition()->set_proposal(v1::PROPOSAL_HARMONIC);
-    else if (a.proposal == "rbf") o.mutable_partition()->set_proposal(v1::PROPOSAL_RBF);
-    else return fail_msg("INVALID_OPTION: --proposal must be harmonic or rbf, got '" + a.proposal + "'", 2);
+    if (a.proposal == "harmonic")
+      o.mutable_partition()->set_proposal(v1::PROPOSAL_HARMONIC);
+    else if (a.proposal == "rbf")
+      o.mutable_partition()->set_proposal(v1::PROPOSAL_RBF);
+    else
+      return invalid("--proposal must be harmonic or rbf, got '" + a.proposal + "'");
   }
   if (a.interface_opt->count())
-    o.mutable_partition()->set_interface(a.interface == "level-set" ? v1::INTERFACE_LEVEL_SET : v1::INTERFACE_STAIRCASE);
+    o.mutable_partition()->set_interface(a.interface == "level-set" ? v1::INTERFACE_LEVEL_SET
+                                                                    : v1::INTERFACE_STAIRCASE);
   if (a.rbf_opt->count()) o.mutable_partition()->set_rbf_max_points(a.rbf_max_points);
   if (a.smoothing_opt->count()) {
-    if (a.smoothing == "de") o.mutable_smoothing()->set_method(v1::SMOOTHING_DE);
-    else if (a.smoothing == "fairing") o.mutable_smoothing()->set_method(v1::SMOOTHING_FAIRING);
-    else if (a.smoothing == "none") o.mutable_smoothing()->set_method(v1::SMOOTHING_NONE);
+    if (a.smoothing == "de")
+      o.mutable_smoothing()->set_method(v1::SMOOTHING_DE);
+    else if (a.smoothing == "fairing")
+      o.mutable_smoothing()->set_method(v1::SMOOTHING_FAIRING);
+    else if (a.smoothing == "none")
+      o.mutable_smoothing()->set_method(v1::SMOOTHING_NONE);
     else
-      return fail_msg("INVALID_OPTION: --smoothing must be de, fairing or none, got '" + a.smoothing + "'", 2);
+      return invalid("--smoothing must be de, fairing or none, got '" + a.smoothing + "'");
   }
   if (a.min_thickness_opt->count()) o.mutable_smoothing()->set_min_thickness_mm(a.min_thickness);
   if (a.extraction_opt->count()) {
     if (a.extraction != "on" && a.extraction != "off")
-      return fail_msg("INVALID_OPTION: --extraction must be on or off, got '" + a.extraction + "'", 2);
+      return invalid("--extraction must be on or off, got '" + a.extraction + "'");
     o.mutable_extraction()->set_enabled(a.extraction == "on");
   }
   if (a.max_splits_opt->count()) o.mutable_extraction()->set_max_splits(a.max_splits);
@@ -345,36 +356,29 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
   if (a.trim_opt->count()) o.mutable_extraction()->set_trim(a.trim == "on");
   if (a.seed_opt->count()) o.set_seed(a.seed);
   if (a.clearance_opt->count()) o.set_clearance_mm(a.clearance);
-  const MeshFormat format = parse_format(a.format);
-  if (format == MeshFormat::kUnknown)
-    return fail_msg("INVALID_OPTION: --format must be stl, ply, obj, 3mf or drc, got '" + a.format + "'", 2);
-  o.set_part_format(to_part_format(format));
-  if (!a.detach && a.outdir.empty()) return fail_msg("INVALID_OPTION: -o OUTDIR is required without --detach", 2);
-  header.set_input_name(a.input);
-  header.set_client_label(a.label);
-  header.set_idempotency_key(a.key);
+  return {};
+}
 
-  // The upload: a Draco file as it is; anything else as lossless binary PLY
-  // (auto, ply) so that the server segments exactly what `segment` reads, or
-  // converted to Draco (drc: float32 unless --upload-bits).
-  std::string upload;
+// The upload: a Draco file as it is; anything else as lossless binary PLY
+// (auto, ply) so that the server segments exactly what `segment` reads, or
+// converted to Draco (drc: float32 unless --upload-bits).
+Result<std::string> upload_bytes(const SubmitArgs& a, v1::JobHeader& header) {
   const bool is_draco = format_from_path(a.input) == MeshFormat::kDraco;
-  if (is_draco && a.upload_format != "ply") {
-    auto bytes = read_file_bytes(a.input);
-    if (!bytes) return fail_error(bytes.error());
-    upload = std::move(*bytes);
-  } else {
-    auto mesh = read_mesh(a.input);
-    if (!mesh) return fail_error(mesh.error());
-    const bool ply = a.upload_format != "drc";
-    WriteOptions wo;
-    wo.draco_position_bits = a.upload_bits;
-    auto bytes = write_mesh_to_memory(mesh.value(), ply ? MeshFormat::kPly : MeshFormat::kDraco, wo);
-    if (!bytes) return fail_error(bytes.error());
-    upload = std::move(bytes.value());
-    if (ply) header.set_input_format(v1::INPUT_FORMAT_PLY);
-  }
+  if (is_draco && a.upload_format != "ply") return read_file_bytes(a.input);
+  auto mesh = read_mesh(a.input);
+  if (!mesh) return mesh.error();
+  const bool ply = a.upload_format != "drc";
+  WriteOptions wo;
+  wo.draco_position_bits = a.upload_bits;
+  auto bytes = write_mesh_to_memory(mesh.value(), ply ? MeshFormat::kPly : MeshFormat::kDraco, wo);
+  if (!bytes) return bytes.error();
+  if (ply) header.set_input_format(v1::INPUT_FORMAT_PLY);
+  return std::move(bytes.value());
+}
 
+// Uploads, then (unless --detach) follows the job to its end and writes its parts.
+int submit_and_follow(const SubmitArgs& a, const Connection& conn, const v1::JobHeader& header,
+                      const std::string& upload, MeshFormat format) {
   ConnectOptions co;
   if (auto rc = connect_options(conn, co)) return *rc;
   InterruptGuard guard;
@@ -406,11 +410,32 @@ int run_submit(const SubmitArgs& a, const Connection& conn) {
     return *rc;
   }
   if (final_job.state() != v1::SUCCEEDED)
-    return fail_msg(final_job.error().code() + ": " + final_job.error().message(), exit_code_of(final_job));
+    return fail_msg(final_job.error().code() + ": " + final_job.error().message(),
+                    exit_code_of(final_job));
   std::vector<std::string> names;
-  if (int rc = write_outdir(client, job.id(), final_job.result(), a.outdir, format, a.ascii, a.quiet, &names))
+  if (int rc = write_outdir(client, job.id(), final_job.result(), a.outdir, format, a.ascii,
+                            a.quiet, &names))
     return rc;
   return finish_outdir(final_job.result(), names, a.outdir, a.quiet);
+}
+
+int run_submit(const SubmitArgs& a, const Connection& conn) {
+  v1::JobHeader header;
+  if (Status st = set_options(a, *header.mutable_options()); !st.ok())
+    return fail_error(st.error());
+  const MeshFormat format = parse_format(a.format);
+  if (format == MeshFormat::kUnknown)
+    return fail_msg(
+        "INVALID_OPTION: --format must be stl, ply, obj, 3mf or drc, got '" + a.format + "'", 2);
+  header.mutable_options()->set_part_format(to_part_format(format));
+  if (!a.detach && a.outdir.empty())
+    return fail_msg("INVALID_OPTION: -o OUTDIR is required without --detach", 2);
+  header.set_input_name(a.input);
+  header.set_client_label(a.label);
+  header.set_idempotency_key(a.key);
+  auto upload = upload_bytes(a, header);
+  if (!upload) return fail_error(upload.error());
+  return submit_and_follow(a, conn, header, upload.value(), format);
 }
 
 // ---- jobs ----------------------------------------------------------------------
@@ -427,7 +452,10 @@ int run_list(const JobsArgs& a, ServiceClient& client) {
   for (const auto& name : a.states) {
     v1::JobState st;
     if (!v1::JobState_Parse(name, &st) || st == v1::JOB_STATE_UNSPECIFIED)
-      return fail_msg("INVALID_OPTION: --state must be QUEUED, RUNNING, SUCCEEDED, FAILED or CANCELLED, got '" + name + "'", 2);
+      return fail_msg(
+          "INVALID_OPTION: --state must be QUEUED, RUNNING, SUCCEEDED, FAILED or CANCELLED, got '" +
+              name + "'",
+          2);
     req.add_states(st);
   }
   req.set_page_size(a.page_size);
@@ -443,12 +471,14 @@ int run_list(const JobsArgs& a, ServiceClient& client) {
         continue;
       }
       if (!header) {
-        std::printf("%-20s %-10s %-19s %-18s %9s  %s\n", "ID", "STATE", "CREATED", "PROGRESS", "FACES", "LABEL");
+        std::printf("%-20s %-10s %-19s %-18s %9s  %s\n", "ID", "STATE", "CREATED", "PROGRESS",
+                    "FACES", "LABEL");
         header = true;
       }
-      std::printf("%-20s %-10s %-19s %-18s %9llu  %s\n", j.id().c_str(), v1::JobState_Name(j.state()).c_str(),
-                  timestamp(j.create_time()).c_str(), progress_text(j).c_str(),
-                  static_cast<unsigned long long>(j.input_faces()), j.client_label().c_str());
+      std::printf("%-20s %-10s %-19s %-18s %9llu  %s\n", j.id().c_str(),
+                  v1::JobState_Name(j.state()).c_str(), timestamp(j.create_time()).c_str(),
+                  progress_text(j).c_str(), static_cast<unsigned long long>(j.input_faces()),
+                  j.client_label().c_str());
     }
     if (!a.all || resp.next_page_token().empty()) break;
     req.set_page_token(resp.next_page_token());

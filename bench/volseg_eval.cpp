@@ -118,13 +118,11 @@ json stage4(const json& report) {
   return out;
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
-  CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
+// The command line.
+struct EvalArgs {
   std::string input, name, out, parts_dir, painter = "geodesic", smoothing = "de", interface = "staircase",
-              thin_walls = "on", flips = "on", outer_flips = "on",
-              trim = ExtractOptions{}.trim ? "on" : "off";
+      thin_walls = "on", flips = "on", outer_flips = "on", trim = ExtractOptions{}.trim ? "on" : "off",
+      trim_plane = ExtractOptions{}.trim_plane ? "on" : "off";
   uint32_t labels = 4;
   uint64_t target_tets = 300'000;
   bool no_baseline = false;
@@ -132,179 +130,180 @@ int main(int argc, char** argv) {
   double min_edge = ExtractOptions{}.collapse_min_edge_mm;
   double radius_edge_ratio = DiscretizeOptions{}.radius_edge_ratio;
   double small_patch_volume = PartitionOptions{}.small_patch_volume;
-  app.add_option("--input", input, "Prepared mesh (bench/inputs/*), or fixture:NAME (sphere-cap, cube, torus, dumbbell)")->required();
-  app.add_option("--labels", labels, "Labels to paint (2-6)")->check(CLI::Range(1, 64));
-  app.add_option("--painter", painter, "geodesic, bands, or none (keep the file's labels)")
+  int split_clean_tries = ExtractOptions{}.split_clean_tries;
+};
+
+// The input, the run's name and files.
+void add_run_flags(CLI::App& app, EvalArgs& a) {
+  app.add_option("--input", a.input, "Prepared mesh (bench/inputs/*), or fixture:NAME (sphere-cap, cube, torus, dumbbell)")->required();
+  app.add_option("--labels", a.labels, "Labels to paint (2-6)")->check(CLI::Range(1, 64));
+  app.add_option("--painter", a.painter, "geodesic, bands, or none (keep the file's labels)")
       ->check(CLI::IsMember({"geodesic", "bands", "none"}));
-  app.add_option("--target-tets", target_tets, "Approximate tet count");
-  app.add_option("--radius-edge-ratio", radius_edge_ratio,
+  app.add_option("--name", a.name, "Run name recorded in the JSON")->required();
+  app.add_option("--out", a.out, "Run JSON to write")->required();
+  app.add_option("--parts-dir", a.parts_dir, "Also write each method's part STLs under DIR/{volseg,baseline}");
+  app.add_flag("--no-baseline", a.no_baseline, "Only volseg and TetGen alone (scaling runs)");
+}
+
+// The pipeline's switches that a run may change.
+void add_pipeline_flags(CLI::App& app, EvalArgs& a) {
+  app.add_option("--target-tets", a.target_tets, "Approximate tet count");
+  app.add_option("--radius-edge-ratio", a.radius_edge_ratio,
                  "TetGen -q quality bound (volseg's default 1.6; looser bounds add fewer Steiner points)")
       ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
-  app.add_option("--interface", interface, "staircase or level-set (PartitionOptions::interface)")
+  app.add_option("--interface", a.interface, "staircase or level-set (PartitionOptions::interface)")
       ->check(CLI::IsMember({"staircase", "level-set"}));
-  app.add_option("--smoothing", smoothing, "de, fairing or none")
+  app.add_option("--smoothing", a.smoothing, "de, fairing or none")
       ->check(CLI::IsMember({"de", "fairing", "none"}));
-  app.add_option("--min-thickness", min_thickness, "Minimum wall thickness, mm");
-  app.add_option("--thin-walls", thin_walls, "The partition's thickness step: on or off (as volseg segment)")
+  app.add_option("--min-thickness", a.min_thickness, "Minimum wall thickness, mm");
+  app.add_option("--thin-walls", a.thin_walls, "The partition's thickness step: on or off (as volseg segment)")
       ->check(CLI::IsMember({"on", "off"}));
-  app.add_option("--small-patch-volume", small_patch_volume,
+  app.add_option("--small-patch-volume", a.small_patch_volume,
                  "Bound each patch whose hull holds at most this share of the mesh to that hull "
                  "(PartitionOptions::small_patch_volume; 0: off, the default)")
       ->check(CLI::Range(0.0, 1.0));
-  app.add_option("--min-edge", min_edge, "Collapse edges shorter than this after the plan, mm (0: off)")
+  app.add_option("--min-edge", a.min_edge, "Collapse edges shorter than this after the plan, mm (0: off)")
       ->check(CLI::NonNegativeNumber);
-  app.add_option("--outer-flips", outer_flips, "Coplanar flips of the parts' outer faces: on or off")
+  app.add_option("--outer-flips", a.outer_flips, "Coplanar flips of the parts' outer faces: on or off")
       ->check(CLI::IsMember({"on", "off"}));
-  app.add_option("--flips", flips, "Flips for those collapses: on or off (as volseg segment)")
+  app.add_option("--flips", a.flips, "Flips for those collapses: on or off (as volseg segment)")
       ->check(CLI::IsMember({"on", "off"}));
-  app.add_option("--trim", trim, "Stage 4's trim to the hull of a part's painting: on or off")
+  app.add_option("--trim", a.trim, "Stage 4's trim to the hull of a part's painting: on or off")
       ->check(CLI::IsMember({"on", "off"}));
-  std::string trim_plane = ExtractOptions{}.trim_plane ? "on" : "off";
-  app.add_option("--trim-plane", trim_plane,
+  app.add_option("--trim-plane", a.trim_plane,
                  "Trim a locked part whose hull has too many facets along the plane of its loop "
                  "(ExtractOptions::trim_plane): on or off")
       ->check(CLI::IsMember({"on", "off"}));
-  int split_clean_tries = ExtractOptions{}.split_clean_tries;
-  app.add_option("--split-clean-tries", split_clean_tries,
+  app.add_option("--split-clean-tries", a.split_clean_tries,
                  "Usable runner-up split planes cut in search of one without walls below the minimum "
                  "at the cut (ExtractOptions::split_clean_tries; 0: off)")
       ->check(CLI::Range(0, 100));
-  app.add_option("--name", name, "Run name recorded in the JSON")->required();
-  app.add_option("--out", out, "Run JSON to write")->required();
-  app.add_option("--parts-dir", parts_dir, "Also write each method's part STLs under DIR/{volseg,baseline}");
-  app.add_flag("--no-baseline", no_baseline, "Only volseg and TetGen alone (scaling runs)");
-  CLI11_PARSE(app, argc, argv);
+}
 
-  json run;
-  run["name"] = name;
-  run["target_tets"] = target_tets;
-  run["radius_edge_ratio"] = radius_edge_ratio;
-  run["machine"] = {{"hardware_threads", std::thread::hardware_concurrency()},
-                    {"load_average_start", load_average()}};
+SegmentOptions eval_options(const EvalArgs& a) {
+  SegmentOptions options;
+  options.discretize.target_tets = a.target_tets;
+  options.discretize.radius_edge_ratio = a.radius_edge_ratio;
+  options.smooth.min_thickness_mm = a.min_thickness;
+  options.smoothing = a.smoothing != "none";
+  options.partition.interface = a.interface == "level-set" ? InterfaceMethod::kLevelSet : InterfaceMethod::kStaircase;
+  if (a.smoothing == "fairing") options.smooth.method = SmoothMethod::kFairing;
+  set_thin_walls(options, a.thin_walls == "on");
+  options.partition.small_patch_volume = a.small_patch_volume;
+  set_min_edge(options, a.min_edge);
+  options.extract.collapse_flips = a.flips == "on";
+  options.outer_flips = a.outer_flips == "on";
+  options.extract.trim = a.trim == "on";
+  options.extract.split_clean_tries = a.split_clean_tries;
+  options.extract.trim_plane = a.trim_plane == "on";
+  return options;
+}
 
+// The fixture or the file, painted unless --painter none.
+Result<AttributedMesh> load_model(const EvalArgs& a) {
   AttributedMesh model;
-  if (input.rfind("fixture:", 0) == 0) {
+  if (a.input.rfind("fixture:", 0) == 0) {
     // The procedural fixtures (volseg/fixtures.h), already labelled, default sizes.
-    const std::string f = input.substr(8);
+    const std::string f = a.input.substr(8);
     if (f == "sphere-cap") model = fixtures::sphere_with_cap();
     else if (f == "cube") model = fixtures::cube_six_colors();
     else if (f == "torus") model = fixtures::torus_two_bands();
     else if (f == "dumbbell") model = fixtures::dumbbell_with_ring();
-    else return fail("unknown fixture " + f + " (sphere-cap, cube, torus, dumbbell)");
+    else return make_error(ErrorCode::kInvalidOption, "unknown fixture " + f + " (sphere-cap, cube, torus, dumbbell)");
   } else {
-    auto read = read_mesh(input);
-    if (!read) return fail(read.error().to_string());
+    auto read = read_mesh(a.input);
+    if (!read) return read.error();
     model = std::move(read.value());
   }
-  if (painter != "none") {
+  if (a.painter != "none") {
     PaintOptions po;
-    po.method = painter == "bands" ? PaintMethod::kHeightBands : PaintMethod::kGeodesic;
-    po.labels = labels;
+    po.method = a.painter == "bands" ? PaintMethod::kHeightBands : PaintMethod::kGeodesic;
+    po.labels = a.labels;
     model = paint(std::move(model.mesh), po);
   }
-  run["input"] = {{"file", input}, {"painter", painter}, {"labels", used_labels(model.mesh).size()}};
-  run["input"]["vertices"] = model.mesh.num_vertices();
-  run["input"]["faces"] = model.mesh.num_faces();
+  return model;
+}
 
-  SegmentOptions options;
-  options.discretize.target_tets = target_tets;
-  options.discretize.radius_edge_ratio = radius_edge_ratio;
-  options.smooth.min_thickness_mm = min_thickness;
-  options.smoothing = smoothing != "none";
-  options.partition.interface = interface == "level-set" ? InterfaceMethod::kLevelSet : InterfaceMethod::kStaircase;
-  if (smoothing == "fairing") options.smooth.method = SmoothMethod::kFairing;
-  set_thin_walls(options, thin_walls == "on");
-  options.partition.small_patch_volume = small_patch_volume;
-  set_min_edge(options, min_edge);
-  options.extract.collapse_flips = flips == "on";
-  options.outer_flips = outer_flips == "on";
-  options.extract.trim = trim == "on";
-  options.extract.split_clean_tries = split_clean_tries;
-  options.extract.trim_plane = trim_plane == "on";
+// An error whose message is the whole line to print: "what" + "CODE: message".
+Error in_context(const std::string& what, const Error& e) { return {e.code, what + e.to_string()}; }
 
-  Context ctx;
-  // ---- volseg ----
+// What volseg's run leaves for the rest: its JSON, its report, and the
+// validated input (the segmentation itself is freed).
+struct VolsegRun {
+  json volseg, report;
+  TriMesh validated;
+  Palette palette;
+};
+
+Result<VolsegRun> run_volseg(const AttributedMesh& model, const SegmentOptions& options, const EvalArgs& a,
+                             json& run, Context& ctx) {
   auto seg = segment(model, options, ctx);
-  if (!seg) return fail("segment: " + seg.error().to_string());
+  if (!seg) return in_context("segment: ", seg.error());
   const double volseg_self_peak = self_peak_mb(), volseg_child_peak = children_peak_mb();
-  const json report = json::parse(report_json(*seg, options, input, {}, 0));
-  const QualityFigures vq = quality_figures(seg->parts, seg->check, seg->thickness_after, min_thickness);
-  const json st4 = stage4(report);
+  VolsegRun out;
+  out.report = json::parse(report_json(*seg, options, a.input, {}, 0));
+  const QualityFigures vq = quality_figures(seg->parts, seg->check, seg->thickness_after, a.min_thickness);
+  const json st4 = stage4(out.report);
   run["input"]["volume_mm3"] = seg->validation.volume_mm3;
   run["input"]["regions"] = seg->regions.regions.size();
-  json volseg = {{"tets", seg->tets},
-                 {"tetgen_tets", seg->discretize.tetgen_tets},
-                 {"split_tets", seg->discretize.split_tets},
-                 {"parts", seg->parts.parts.size()},
-                 {"timings_s", report["timings_s"]},
-                 {"timings_cpu_s", report["timings_cpu_s"]},
-                 {"total_s", seg->total_seconds},
-                 {"peak_rss_mb", std::max(volseg_self_peak, volseg_child_peak)},
-                 {"peak_rss_self_mb", volseg_self_peak},
-                 {"peak_rss_tetgen_child_mb", volseg_child_peak},
-                 {"quality", json::parse(quality_figures_json(vq))},
-                 {"stage4", st4},
-                 {"warnings", seg->warnings},
-                 {"partition", report["partition"]},
-                 {"smoothing", report.contains("smoothing") ? report["smoothing"] : json(nullptr)}};
+  json& volseg = out.volseg;
+  volseg = {{"tets", seg->tets},
+            {"tetgen_tets", seg->discretize.tetgen_tets},
+            {"split_tets", seg->discretize.split_tets},
+            {"parts", seg->parts.parts.size()},
+            {"timings_s", out.report["timings_s"]},
+            {"timings_cpu_s", out.report["timings_cpu_s"]},
+            {"total_s", seg->total_seconds},
+            {"peak_rss_mb", std::max(volseg_self_peak, volseg_child_peak)},
+            {"peak_rss_self_mb", volseg_self_peak},
+            {"peak_rss_tetgen_child_mb", volseg_child_peak},
+            {"quality", json::parse(quality_figures_json(vq))},
+            {"stage4", st4},
+            {"warnings", seg->warnings},
+            {"partition", out.report["partition"]},
+            {"smoothing", out.report.contains("smoothing") ? out.report["smoothing"] : json(nullptr)}};
   volseg["quality"]["extractable_verified"] = st4["verified"];
   volseg["quality"]["splits"] = st4["splits"];
-  if (!parts_dir.empty()) {
-    auto files = write_parts(seg->parts, seg->input.palette, fs::path(parts_dir) / "volseg");
-    if (!files) return fail(files.error().to_string());
+  if (!a.parts_dir.empty()) {
+    auto files = write_parts(seg->parts, seg->input.palette, fs::path(a.parts_dir) / "volseg");
+    if (!files) return in_context("", files.error());
     volseg["delivery"] = delivery_figures(check_delivered_files(*files, *seg));
   }
-  const TriMesh validated = seg->input.mesh;
-  const Palette palette = seg->input.palette;
-  seg = make_error(ErrorCode::kCancelled, "released");  // free the segmentation
+  out.validated = seg->input.mesh;
+  out.palette = seg->input.palette;
+  return out;
+}
 
-  // ---- TetGen alone, same validated input and switches ----
-  auto t0 = Clock::now();
-  const double cpu0 = children_cpu_s();
-  DiscretizeStats alone_stats;
-  auto alone = run_tetgen(validated, options.discretize, ctx, &alone_stats);
-  const double tetgen_s = since(t0), tetgen_cpu_s = children_cpu_s() - cpu0;
-  if (!alone) return fail("run_tetgen: " + alone.error().to_string());
-  run["tetgen_alone"] = {{"seconds", tetgen_s},
-                         {"cpu_seconds", tetgen_cpu_s},
-                         {"tets", alone->num_tets()},
-                         {"switches", alone_stats.tetgen_switches},
-                         {"attempts", alone_stats.tetgen_attempts}};
-  volseg["total_over_tetgen"] = volseg["total_s"].get<double>() / tetgen_s;
-  run["volseg"] = volseg;
+// The baseline on TetGen alone's mesh.
+Result<json> run_baseline(TetMesh alone, const VolsegRun& v, const SegmentOptions& options, const EvalArgs& a,
+                          double tetgen_s, Context& ctx) {
+  BaselineOptions bo;
+  bo.thickness = options.thickness;
+  bo.thickness.min_thickness_mm = a.min_thickness;
+  bo.verify = options.verify_options;
+  auto base = nearest_face_baseline(std::move(alone), v.validated, bo, ctx);
+  if (!base) return in_context("baseline: ", base.error());
+  const QualityFigures bq = quality_figures(base->parts, base->check, base->thickness, a.min_thickness);
+  json b = {{"tets", base->tet_mesh.num_tets()},
+            {"parts", base->parts.parts.size()},
+            {"timings_s",
+             {{"tetrahedralize", tetgen_s},
+              {"label", base->label_seconds},
+              {"parts", base->parts_seconds},
+              {"thickness", base->thickness_seconds},
+              {"verify", base->verify_seconds}}},
+            {"total_s", tetgen_s + base->label_seconds + base->parts_seconds},
+            {"quality", json::parse(quality_figures_json(bq))}};
+  b["quality"]["extractable_verified"] = nullptr;  // no assembly plan: not attempted
+  b["quality"]["splits"] = 0;
+  if (!a.parts_dir.empty())
+    if (auto files = write_parts(base->parts, v.palette, fs::path(a.parts_dir) / "baseline"); !files)
+      return in_context("", files.error());
+  return b;
+}
 
-  // ---- baseline on the same TetGen mesh ----
-  if (!no_baseline) {
-    BaselineOptions bo;
-    bo.thickness = options.thickness;
-    bo.thickness.min_thickness_mm = min_thickness;
-    bo.verify = options.verify_options;
-    auto base = nearest_face_baseline(std::move(alone.value()), validated, bo, ctx);
-    if (!base) return fail("baseline: " + base.error().to_string());
-    const QualityFigures bq = quality_figures(base->parts, base->check, base->thickness, min_thickness);
-    json b = {{"tets", base->tet_mesh.num_tets()},
-              {"parts", base->parts.parts.size()},
-              {"timings_s",
-               {{"tetrahedralize", tetgen_s},
-                {"label", base->label_seconds},
-                {"parts", base->parts_seconds},
-                {"thickness", base->thickness_seconds},
-                {"verify", base->verify_seconds}}},
-              {"total_s", tetgen_s + base->label_seconds + base->parts_seconds},
-              {"quality", json::parse(quality_figures_json(bq))}};
-    b["quality"]["extractable_verified"] = nullptr;  // no assembly plan: not attempted
-    b["quality"]["splits"] = 0;
-    if (!parts_dir.empty())
-      if (auto files = write_parts(base->parts, palette, fs::path(parts_dir) / "baseline"); !files)
-        return fail(files.error().to_string());
-    run["baseline"] = b;
-  } else {
-    run["baseline"] = nullptr;
-  }
-  run["machine"]["load_average_end"] = load_average();
-  run["peak_rss_process_mb"] = std::max(self_peak_mb(), children_peak_mb());
-  run["volseg_report"] = report;
-
+// The run's JSON, through a temporary file so that a reader never sees half of it.
+int write_run(const json& run, const std::string& out) {
   const fs::path tmp = fs::path(out).concat(".tmp");
   {
     std::ofstream os(tmp);
@@ -312,9 +311,65 @@ int main(int argc, char** argv) {
     if (!os) return fail("cannot write " + tmp.string());
   }
   fs::rename(tmp, out);
-  std::printf("%s: %zu tets, volseg %.1f s (TetGen alone %.1f s, ratio %.2f), %s\n", name.c_str(),
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"volseg benchmark run: volseg vs the nearest-face baseline on one input"};
+  EvalArgs a;
+  add_run_flags(app, a);
+  add_pipeline_flags(app, a);
+  CLI11_PARSE(app, argc, argv);
+
+  json run;
+  run["name"] = a.name;
+  run["target_tets"] = a.target_tets;
+  run["radius_edge_ratio"] = a.radius_edge_ratio;
+  run["machine"] = {{"hardware_threads", std::thread::hardware_concurrency()},
+                    {"load_average_start", load_average()}};
+  auto model = load_model(a);
+  if (!model) return fail(model.error().to_string());
+  run["input"] = {{"file", a.input}, {"painter", a.painter}, {"labels", used_labels(model->mesh).size()}};
+  run["input"]["vertices"] = model->mesh.num_vertices();
+  run["input"]["faces"] = model->mesh.num_faces();
+
+  const SegmentOptions options = eval_options(a);
+  Context ctx;
+  // ---- volseg ----
+  auto v = run_volseg(model.value(), options, a, run, ctx);
+  if (!v) return fail(v.error().message);
+
+  // ---- TetGen alone, same validated input and switches ----
+  auto t0 = Clock::now();
+  const double cpu0 = children_cpu_s();
+  DiscretizeStats alone_stats;
+  auto alone = run_tetgen(v->validated, options.discretize, ctx, &alone_stats);
+  const double tetgen_s = since(t0), tetgen_cpu_s = children_cpu_s() - cpu0;
+  if (!alone) return fail("run_tetgen: " + alone.error().to_string());
+  run["tetgen_alone"] = {{"seconds", tetgen_s},
+                         {"cpu_seconds", tetgen_cpu_s},
+                         {"tets", alone->num_tets()},
+                         {"switches", alone_stats.tetgen_switches},
+                         {"attempts", alone_stats.tetgen_attempts}};
+  v->volseg["total_over_tetgen"] = v->volseg["total_s"].get<double>() / tetgen_s;
+  run["volseg"] = v->volseg;
+
+  // ---- baseline on the same TetGen mesh ----
+  run["baseline"] = nullptr;
+  if (!a.no_baseline) {
+    auto b = run_baseline(std::move(alone.value()), v.value(), options, a, tetgen_s, ctx);
+    if (!b) return fail(b.error().message);
+    run["baseline"] = b.value();
+  }
+  run["machine"]["load_average_end"] = load_average();
+  run["peak_rss_process_mb"] = std::max(self_peak_mb(), children_peak_mb());
+  run["volseg_report"] = v->report;
+  if (int rc = write_run(run, a.out)) return rc;
+  std::printf("%s: %zu tets, volseg %.1f s (TetGen alone %.1f s, ratio %.2f), %s\n", a.name.c_str(),
               static_cast<size_t>(run["volseg"]["tets"].get<uint64_t>()),
               run["volseg"]["total_s"].get<double>(), tetgen_s,
-              run["volseg"]["total_over_tetgen"].get<double>(), out.c_str());
+              run["volseg"]["total_over_tetgen"].get<double>(), a.out.c_str());
   return 0;
 }

@@ -623,21 +623,22 @@ OverlapCheck check_overlap(const PartSet& set, double reference_volume, const Ve
   return overlap_of(set, reference_volume, options, nullptr);
 }
 
-PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMesh& input,
-                           const VerifyOptions& options) {
-  PartSetCheck pc;
-  pc.volume_rel_tol = options.volume_rel_tol;
-  pc.coverage_rel_tol = options.coverage_rel_tol;
-  const auto& P = set.positions;
-  const size_t np = set.parts.size();
-  std::string first_failed;
+namespace {
 
-  // Per part; parts that are malformed are left out of everything below.
-  // The parts' own checks (in parallel, each into its slot) and the overlap
-  // test (which reads only the set) run side by side on the two cores.
-  pc.input_volume_mm3 = signed_volume(input);
-  // Each part's self-intersections are then read off the overlap test's
-  // (PartSoups), or tested on their own where they cannot be.
+// What check_partset's message names: the first problem of each kind its
+// steps find.
+struct PartSetFirsts {
+  std::string failed, iface, list;
+  bool input_ok = false;
+  uint32_t bad_input = kNone, uncovered = kNone, nonconforming = kNone;
+};
+
+// The parts' own checks (in parallel, each into its slot) and the overlap
+// test (which reads only the set) side by side on the two cores. Each part's
+// self-intersections are then read off the overlap test's (PartSoups), or
+// tested on their own where they cannot be.
+void check_each_part(const PartSet& set, const VerifyOptions& options, PartSetCheck& pc) {
+  const size_t np = set.parts.size();
   pc.parts.resize(np);
   std::vector<PartScan> scans(np);
   PartSoups soups;
@@ -657,6 +658,15 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
     }
     pc.parts[i] = finish_part(std::move(scans[i]), part, std::move(si));
   });
+}
+
+// Per part, whether it is usable below (its check found no malformed mesh and
+// its per-face arrays, index and global ids are consistent); parts that are
+// not are left out of everything after. Counts the failed parts (naming the
+// first), sums the usable ones' volumes and counts their stale positions.
+std::vector<char> usable_parts(const PartSet& set, PartSetCheck& pc, PartSetFirsts& first) {
+  const auto& P = set.positions;
+  const size_t np = set.parts.size();
   std::vector<char> usable(np, 0);
   for (const Part& p : set.parts) {
     const PartCheck& c = pc.parts[static_cast<size_t>(&p - set.parts.data())];
@@ -666,7 +676,7 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
               &set.parts[p.index] == &p;
     for (uint32_t g : p.global_vertex) ok = ok && g < P.size();
     if ((!c.ok() || !ok) && pc.failed_parts++ == 0) {
-      first_failed = !c.ok() ? c.message
+      first.failed = !c.ok() ? c.message
                              : part_name(p) + ": per-face arrays, index or global ids inconsistent";
     }
     if (!ok) continue;
@@ -675,19 +685,22 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
     for (size_t i = 0; i < p.global_vertex.size(); ++i)
       if (p.mesh.positions[i] != P[p.global_vertex[i]]) ++pc.stale_positions;
   }
-  pc.tet_volume_mm3 = total_volume(tets);
-  pc.relative_volume_error = std::fabs(pc.volume_sum_mm3 - pc.input_volume_mm3) /
-                             std::max(std::fabs(pc.input_volume_mm3), 1e-300);
+  return usable;
+}
 
-  // Conformance: the same sums in the same order for `match` and `total`, so
-  // a conforming face gives exactly 1 and a conforming set exactly 1.
+// Conformance: the same sums in the same order for `match` and `total`, so
+// a conforming face gives exactly 1 and a conforming set exactly 1. Returns
+// the usable parts' outer faces as vertex sets (global ids).
+std::vector<std::array<uint32_t, 3>> check_conformance(const PartSet& set, const TriMesh& input,
+                                                       const std::vector<char>& usable, PartSetCheck& pc,
+                                                       PartSetFirsts& first) {
   const size_t ni = input.triangles.size();
   bool input_ok = input.face_labels.size() == ni;
   for (const Tri& t : input.triangles)
     for (uint32_t v : t) input_ok = input_ok && v < input.positions.size();
+  first.input_ok = input_ok;
   std::vector<double> match(ni, 0), total(ni, 0);
   std::vector<std::array<uint32_t, 3>> outer_keys;
-  uint32_t first_bad_input = kNone;
   for (const Part& p : set.parts) {
     if (!usable[p.index]) continue;
     for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
@@ -697,7 +710,7 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
           sorted({p.global_vertex[t[0]], p.global_vertex[t[1]], p.global_vertex[t[2]]}));
       const uint32_t i = p.face_input[f];
       if (i >= ni || !input_ok) {
-        if (pc.bad_face_input++ == 0) first_bad_input = i;
+        if (pc.bad_face_input++ == 0) first.bad_input = i;
         continue;
       }
       double a = tri_area(p.mesh.positions[t[0]], p.mesh.positions[t[1]], p.mesh.positions[t[2]]);
@@ -706,7 +719,6 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
     }
   }
   double input_area = 0, weighted = 0, covered = 0;
-  uint32_t first_uncovered = kNone, first_nonconforming = kNone;
   if (input_ok) {
     for (size_t i = 0; i < ni; ++i) {
       const Tri& t = input.triangles[i];
@@ -715,18 +727,21 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
       covered += total[i];
       if (total[i] > 0) {
         weighted += a * (match[i] / total[i]);
-        if (match[i] != total[i] && first_nonconforming == kNone)
-          first_nonconforming = static_cast<uint32_t>(i);
+        if (match[i] != total[i] && first.nonconforming == kNone)
+          first.nonconforming = static_cast<uint32_t>(i);
       } else if (a > 0 && pc.uncovered_input_faces++ == 0) {
-        first_uncovered = static_cast<uint32_t>(i);
+        first.uncovered = static_cast<uint32_t>(i);
       }
     }
   }
   pc.conformance = input_area > 0 ? weighted / input_area : 0;
   pc.coverage_relative_error =
       input_area > 0 ? std::fabs(covered - input_area) / input_area : 1.0;
+  return outer_keys;
+}
 
-  // Outer faces against the tet mesh's boundary faces (as vertex sets).
+// Outer faces against the tet mesh's boundary faces (as vertex sets).
+void check_boundary_faces(const TetMesh& tets, std::vector<std::array<uint32_t, 3>> outer_keys, PartSetCheck& pc) {
   std::vector<std::array<uint32_t, 3>> boundary_keys;
   boundary_keys.reserve(tets.boundary.size());
   for (const BoundaryFace& bf : tets.boundary) {
@@ -740,30 +755,34 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
   }
   std::sort(boundary_keys.begin(), boundary_keys.end());
   std::sort(outer_keys.begin(), outer_keys.end());
-  {
-    size_t i = 0, j = 0;
-    while (i < boundary_keys.size() || j < outer_keys.size()) {
-      if (j == outer_keys.size() || (i < boundary_keys.size() && boundary_keys[i] < outer_keys[j])) {
-        ++pc.missing_boundary_faces, ++i;
-      } else if (i == boundary_keys.size() || outer_keys[j] < boundary_keys[i]) {
-        ++pc.extra_outer_faces, ++j;
-      } else {
-        ++i, ++j;
-      }
+  size_t i = 0, j = 0;
+  while (i < boundary_keys.size() || j < outer_keys.size()) {
+    if (j == outer_keys.size() || (i < boundary_keys.size() && boundary_keys[i] < outer_keys[j])) {
+      ++pc.missing_boundary_faces, ++i;
+    } else if (i == boundary_keys.size() || outer_keys[j] < boundary_keys[i]) {
+      ++pc.extra_outer_faces, ++j;
+    } else {
+      ++i, ++j;
     }
   }
+}
 
-  // Interfaces: each face of part a facing b appears reversed in b, facing a.
-  struct IfaceRec {
-    Tri key;  // canonical rotation, global indices
-    uint32_t owner, other;
-    auto tie() const { return std::tie(key, owner, other); }
-    bool operator<(const IfaceRec& r) const { return tie() < r.tie(); }
-  };
+// An interface face of part `owner` facing part `other`.
+struct IfaceRec {
+  Tri key;  // canonical rotation, global indices
+  uint32_t owner, other;
+  auto tie() const { return std::tie(key, owner, other); }
+  bool operator<(const IfaceRec& r) const { return tie() < r.tie(); }
+};
+
+// Interfaces: each face of part a facing b appears reversed in b, facing a.
+// Returns the interface faces sorted; pair_faces gets the number of faces of
+// a facing b (key a << 32 | b), for the interface list check.
+std::vector<IfaceRec> check_interface_faces(const PartSet& set, const std::vector<char>& usable,
+                                            std::unordered_map<uint64_t, size_t>& pair_faces, PartSetCheck& pc,
+                                            PartSetFirsts& first) {
+  const size_t np = set.parts.size();
   std::vector<IfaceRec> recs;
-  std::vector<size_t> per_pair_count;  // faces of a facing b, for the interface list check
-  std::unordered_map<uint64_t, size_t> pair_faces;
-  std::string first_iface;
   for (const Part& p : set.parts) {
     if (!usable[p.index]) continue;
     for (size_t f = 0; f < p.mesh.triangles.size(); ++f) {
@@ -774,7 +793,7 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
       if (static_cast<size_t>(q) >= np || static_cast<uint32_t>(q) == p.index ||
           !usable[static_cast<size_t>(q)]) {
         if (pc.interface_mismatches++ == 0)
-          first_iface = part_name(p) + " face " + std::to_string(f) + " names neighbour " +
+          first.iface = part_name(p) + " face " + std::to_string(f) + " names neighbour " +
                         std::to_string(q);
         continue;
       }
@@ -786,12 +805,21 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
   for (const IfaceRec& r : recs) {
     IfaceRec twin{canonical({r.key[0], r.key[2], r.key[1]}), r.other, r.owner};
     if (!std::binary_search(recs.begin(), recs.end(), twin) && pc.interface_mismatches++ == 0) {
-      first_iface = "part " + std::to_string(r.owner) + " face (g" + std::to_string(r.key[0]) +
+      first.iface = "part " + std::to_string(r.owner) + " face (g" + std::to_string(r.key[0]) +
                     ",g" + std::to_string(r.key[1]) + ",g" + std::to_string(r.key[2]) +
                     ") facing part " + std::to_string(r.other) + " has no reversed twin there";
     }
   }
-  std::string first_list;
+  return recs;
+}
+
+// PartSet::interfaces against the parts' interface faces (recs, pair_faces
+// from check_interface_faces): each pair listed once, from the lower part,
+// with exactly its faces.
+void check_interface_lists(const PartSet& set, const std::vector<IfaceRec>& recs,
+                           const std::unordered_map<uint64_t, size_t>& pair_faces, PartSetCheck& pc,
+                           PartSetFirsts& first) {
+  const size_t np = set.parts.size();
   std::unordered_map<uint64_t, size_t> listed;
   for (const Interface& iface : set.interfaces) {
     const uint64_t key = (uint64_t{iface.a} << 32) | iface.b;
@@ -802,7 +830,7 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
       bad = !std::binary_search(recs.begin(), recs.end(), IfaceRec{canonical(t), iface.a, iface.b});
     }
     if (bad && pc.interface_list_mismatches++ == 0)
-      first_list = "interface " + std::to_string(iface.a) + "-" + std::to_string(iface.b) +
+      first.list = "interface " + std::to_string(iface.a) + "-" + std::to_string(iface.b) +
                    " lists triangles that are not part " + std::to_string(iface.a) +
                    "'s faces towards part " + std::to_string(iface.b);
   }
@@ -810,44 +838,68 @@ PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMes
     if ((key >> 32) > (key & 0xFFFFFFFFu)) continue;  // listed from the lower part
     auto it = listed.find(key);
     if ((it == listed.end() || it->second != n) && pc.interface_list_mismatches++ == 0)
-      first_list = "interface " + std::to_string(key >> 32) + "-" +
+      first.list = "interface " + std::to_string(key >> 32) + "-" +
                    std::to_string(key & 0xFFFFFFFFu) + " lists " +
                    std::to_string(it == listed.end() ? 0 : it->second) + " of " +
                    std::to_string(n) + " triangles";
   }
+}
 
+// The first problem, in the order of the checks.
+std::string partset_message(const PartSetCheck& pc, size_t np, const TriMesh& input, const PartSetFirsts& first) {
   std::ostringstream msg;
   if (pc.failed_parts) {
-    msg << pc.failed_parts << " of " << np << " parts fail: " << first_failed;
-  } else if (!input_ok) {
+    msg << pc.failed_parts << " of " << np << " parts fail: " << first.failed;
+  } else if (!first.input_ok) {
     msg << "the input surface has out-of-range indices or missing labels";
   } else if (pc.bad_face_input) {
-    msg << pc.bad_face_input << " outer faces name no input face, first names " << first_bad_input;
+    msg << pc.bad_face_input << " outer faces name no input face, first names " << first.bad_input;
   } else if (pc.relative_volume_error > pc.volume_rel_tol) {
     msg << "the parts' volumes add up to " << pc.volume_sum_mm3 << " mm^3, the input has "
         << pc.input_volume_mm3 << " (relative error " << pc.relative_volume_error << ")";
   } else if (pc.uncovered_input_faces) {
-    msg << pc.uncovered_input_faces << " input faces have no outer face, first " << first_uncovered;
+    msg << pc.uncovered_input_faces << " input faces have no outer face, first " << first.uncovered;
   } else if (pc.coverage_relative_error > pc.coverage_rel_tol) {
     msg << "outer faces cover the input's area with relative error " << pc.coverage_relative_error;
   } else if (pc.conformance != 1.0) {
     msg << "conformance " << pc.conformance;
-    if (first_nonconforming != kNone)
-      msg << ": input face " << first_nonconforming << " (label "
-          << input.face_labels[first_nonconforming] << ") is covered by parts of another label";
+    if (first.nonconforming != kNone)
+      msg << ": input face " << first.nonconforming << " (label "
+          << input.face_labels[first.nonconforming] << ") is covered by parts of another label";
   } else if (pc.missing_boundary_faces || pc.extra_outer_faces) {
     msg << pc.missing_boundary_faces << " tet-mesh boundary faces missing from the parts, "
         << pc.extra_outer_faces << " outer faces that are not tet-mesh boundary faces";
   } else if (pc.interface_mismatches) {
-    msg << pc.interface_mismatches << " interface faces do not coincide: " << first_iface;
+    msg << pc.interface_mismatches << " interface faces do not coincide: " << first.iface;
   } else if (pc.interface_list_mismatches) {
-    msg << pc.interface_list_mismatches << " interface lists are wrong: " << first_list;
+    msg << pc.interface_list_mismatches << " interface lists are wrong: " << first.list;
   } else if (pc.stale_positions) {
     msg << pc.stale_positions << " part vertices differ from the global positions";
   } else if (!pc.overlap.ok()) {
     msg << "overlap: " << pc.overlap.message;
   }
-  if (!pc.ok()) pc.message = msg.str();
+  return msg.str();
+}
+
+}  // namespace
+
+PartSetCheck check_partset(const PartSet& set, const TetMesh& tets, const TriMesh& input,
+                           const VerifyOptions& options) {
+  PartSetCheck pc;
+  pc.volume_rel_tol = options.volume_rel_tol;
+  pc.coverage_rel_tol = options.coverage_rel_tol;
+  pc.input_volume_mm3 = signed_volume(input);
+  PartSetFirsts first;
+  check_each_part(set, options, pc);
+  const std::vector<char> usable = usable_parts(set, pc, first);
+  pc.tet_volume_mm3 = total_volume(tets);
+  pc.relative_volume_error = std::fabs(pc.volume_sum_mm3 - pc.input_volume_mm3) /
+                             std::max(std::fabs(pc.input_volume_mm3), 1e-300);
+  check_boundary_faces(tets, check_conformance(set, input, usable, pc, first), pc);
+  std::unordered_map<uint64_t, size_t> pair_faces;
+  const std::vector<IfaceRec> recs = check_interface_faces(set, usable, pair_faces, pc, first);
+  check_interface_lists(set, recs, pair_faces, pc, first);
+  if (!pc.ok()) pc.message = partset_message(pc, set.parts.size(), input, first);
   return pc;
 }
 

@@ -233,6 +233,7 @@ TEST(VerifyTest, CubesTouchingAtACornerAreNonManifoldVertices) {
   PartCheck two = check_part(ps->parts[1]);
   expect_only_failing(two, {"manifold_vertices", "connected"});
   EXPECT_EQ(two.nonmanifold_vertices, 1u);
+  EXPECT_NE(two.message.find(" (2 fans)"), std::string::npos) << two.message;
   EXPECT_EQ(two.components, 2u);
   PartCheck rest = check_part(ps->parts[0]);
   expect_only_failing(rest, {"manifold_vertices"});

@@ -311,7 +311,9 @@ PartScan scan_part(const Part& part, const VerifyOptions& options) {
   }
 
   // Fans around each vertex: components of its link graph, whose nodes are
-  // the opposite vertices and whose edges are the incident faces.
+  // the opposite vertices and whose edges are the incident faces. The nodes
+  // are numbered as met (slot[w], valid where stamp[w] is the vertex): one
+  // forest for every vertex, no sort.
   std::vector<uint32_t> start(nv + 1, 0), incident(3 * nf);
   for (const Tri& t : m.triangles)
     for (uint32_t v : t) ++start[v + 1];
@@ -322,28 +324,34 @@ PartScan scan_part(const Part& part, const VerifyOptions& options) {
       for (uint32_t v : m.triangles[f]) incident[fill[v]++] = f;
   }
   auto& fan_list = scan.fan_list;
-  std::vector<uint32_t> link;
+  std::vector<uint32_t> stamp(nv, kNone), slot(nv), fan;
+  auto root = [&](uint32_t x) {
+    while (fan[x] != x) x = fan[x] = fan[fan[x]];
+    return x;
+  };
   for (uint32_t v = 0; v < nv; ++v) {
     if (start[v] == start[v + 1]) continue;  // unused vertex
-    link.clear();
-    for (uint32_t i = start[v]; i < start[v + 1]; ++i)
-      for (uint32_t w : m.triangles[incident[i]])
-        if (w != v) link.push_back(w);
-    std::sort(link.begin(), link.end());
-    link.erase(std::unique(link.begin(), link.end()), link.end());
-    Dsu fan(link.size());
+    fan.clear();
     auto at = [&](uint32_t w) {
-      return static_cast<uint32_t>(std::lower_bound(link.begin(), link.end(), w) - link.begin());
+      if (stamp[w] != v) {
+        stamp[w] = v, slot[w] = static_cast<uint32_t>(fan.size());
+        fan.push_back(slot[w]);
+      }
+      return slot[w];
     };
     for (uint32_t i = start[v]; i < start[v + 1]; ++i) {
       const Tri& t = m.triangles[incident[i]];
       uint32_t a = kNone, b = kNone;
       for (uint32_t w : t)
         if (w != v) (a == kNone ? a : b) = w;
-      if (b != kNone) fan.unite(at(a), at(b));
+      if (a == kNone) continue;
+      const uint32_t ia = at(a);
+      if (b == kNone) continue;
+      const uint32_t rb = root(at(b));
+      fan[root(ia)] = rb;
     }
     size_t fans = 0;
-    for (uint32_t i = 0; i < link.size(); ++i) fans += fan.find(i) == i;
+    for (uint32_t i = 0; i < fan.size(); ++i) fans += fan[i] == i;
     if (fans > 1 && pc.nonmanifold_vertices++ < options.max_listed)
       fan_list.push_back(vertex_name(part, v) + " (" + std::to_string(fans) + " fans)");
   }

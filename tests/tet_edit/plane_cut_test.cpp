@@ -236,6 +236,70 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
   }
 }
 
+// pieces_across works its figures out in fewer passes than their
+// definition (a byte per vertex for the sides, a tet on one side taking all
+// its volume, reach from the components' vertices): they must be the
+// definition's bit for bit, since the split ranks planes by them. Per piece,
+// volume = the sum over its tets, in increasing order, of tet volume x the
+// fraction on its side; reach = the largest distance of those tets' corners
+// on its side; pieces largest first. Planes in general position, through
+// grid vertices and along tet faces, with and without snapping, on a ring
+// (several pieces a side) and on a sheared grid.
+TEST(ExtractTest, PiecesAcrossFiguresAreTheirDefinitionExactly) {
+  const Case ring = ring_on_bar();
+  TetGrid grid = make_tet_grid(7, 6, 5);
+  for (Vec3& p : grid.tets.positions) p = {p[0] + 0.13 * p[1] * p[2] / 5, p[1] + 0.07 * p[0], p[2] + 0.05 * p[0] * p[1] / 6};
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1, 1);
+  size_t planes = 0, several = 0;
+  const TetMesh* const meshes[] = {&ring.tets, &grid.tets};
+  for (const TetMesh* m : meshes) {
+    const std::vector<uint32_t> region =
+        m == &ring.tets ? ring.region : std::vector<uint32_t>(m->num_tets(), 0);
+    const BoundingBox box = bounding_box(m->positions);
+    for (int trial = 0; trial < 40; ++trial) {
+      Vec3 anchor;
+      for (int k = 0; k < 3; ++k) anchor[k] = box.min[k] + (0.5 + 0.45 * u(rng)) * (box.max[k] - box.min[k]);
+      Vec3 n = trial % 8 == 0 ? Vec3{0, 0, 1} : unit({u(rng), u(rng), u(rng)});
+      if (trial % 8 == 4) anchor = m->positions[static_cast<size_t>(trial * 37) % m->positions.size()];
+      const tet_edit::FeatureSize snap = trial % 2 ? tet_edit::FeatureSize(1e-9, 0.05, 1e-3) : tet_edit::FeatureSize(1e-9);
+      const tet_edit::PiecesAcross pa = tet_edit::pieces_across(*m, region, 0, {anchor, n}, snap);
+      if (pa.flat) continue;
+      ++planes;
+      const auto& ps = pa.pieces.pieces;
+      several += ps.size() > 2;
+      std::vector<double> volume(ps.size(), 0), reach(ps.size(), 0);
+      std::vector<std::vector<uint32_t>> tets(ps.size());
+      for (uint32_t t = 0; t < m->num_tets(); ++t) {
+        if (region[t] != 0) continue;
+        for (int s : {1, -1}) {
+          const uint32_t id = s > 0 ? pa.plus[t] : pa.minus[t];
+          double sd[4];
+          bool on = false;
+          for (int k = 0; k < 4; ++k) sd[k] = s * pa.side[m->tets[t][k]], on = on || sd[k] > 0;
+          ASSERT_EQ(id != tet_edit::kNoPiece, on) << "tet " << t;
+          if (!on) continue;
+          ASSERT_LT(id, ps.size());
+          ASSERT_EQ(ps[id].side, s);
+          tets[id].push_back(t);
+          volume[id] += tet_volume(*m, t) * tet_edit::fraction_above(sd, 4);
+          for (double x : sd) reach[id] = std::max(reach[id], x);
+        }
+      }
+      for (size_t i = 0; i < ps.size(); ++i) {
+        EXPECT_EQ(ps[i].tets, tets[i]) << "plane " << trial << " piece " << i;
+        EXPECT_EQ(ps[i].volume_mm3, volume[i]) << "plane " << trial << " piece " << i;
+        EXPECT_EQ(ps[i].reach_mm, reach[i]) << "plane " << trial << " piece " << i;
+        if (i > 0) {
+          EXPECT_GE(ps[i - 1].volume_mm3, ps[i].volume_mm3);
+        }
+      }
+    }
+  }
+  EXPECT_GE(planes, 70u);
+  EXPECT_GT(several, 0u) << "some plane leaves several pieces on a side";
+}
+
 // A caller making many cuts keeps one boundary index: the cuts must come
 // out exactly as with the scan of the records, and the index must still
 // describe the records afterwards.

@@ -542,105 +542,92 @@ double section_area(const std::array<Vec3, 4>& c, const double* s) {
   return 0.5 * norm(area);
 }
 
-PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_region,
-                           uint32_t region, const Plane& plane,
-                           const FeatureSize& feature,
-                           const std::vector<double>* volumes) {
+namespace {
+
+// pieces_across's signed distances: each vertex's, snapped as cut_region
+// snaps, and its sign (+1, -1, 0 on the plane) beside it, which the passes
+// over the tets read (a byte per vertex instead of a double: the trials'
+// scans over the tets are bound by these reads).
+void snapped_sides(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region, const Plane& plane,
+                   const FeatureSize& feature, std::vector<double>& side, std::vector<int8_t>& sign) {
   const double tol = feature.on_plane_mm;
-  if (volumes && volumes->size() != m.tets.size()) volumes = nullptr;
-  PiecesAcross out;
   const double inv = 1 / std::sqrt(dot(plane.normal, plane.normal));
   const Vec3 n{plane.normal[0] * inv, plane.normal[1] * inv, plane.normal[2] * inv};
-  out.side.resize(m.positions.size());
+  side.resize(m.positions.size());
+  sign.resize(m.positions.size());
   for (size_t v = 0; v < m.positions.size(); ++v) {
     const Vec3& p = m.positions[v];
     const double x = (p[0] - plane.anchor[0]) * n[0] + (p[1] - plane.anchor[1]) * n[1] +
                      (p[2] - plane.anchor[2]) * n[2];
-    out.side[v] = std::fabs(x) <= tol ? 0.0 : x;
+    side[v] = std::fabs(x) <= tol ? 0.0 : x;
+    sign[v] = static_cast<int8_t>((side[v] > 0) - (side[v] < 0));
   }
+  if (!feature.snaps_along_edges()) return;
+  // As cut_region does, in the tets' order. Only a tet with corners strictly
+  // on both sides has an edge that crosses, and snapping (which puts
+  // vertices on the plane) makes no new crossing: the others are left out.
+  std::vector<uint32_t> crossing;
+  for (uint32_t t = 0; t < m.tets.size(); ++t) {
+    if (tet_region[t] != region) continue;
+    int pos = 0, neg = 0;
+    for (uint32_t v : m.tets[t]) pos |= sign[v] > 0, neg |= sign[v] < 0;
+    if (pos && neg) crossing.push_back(t);
+  }
+  snap_crossings(
+      m, crossing, feature, [&](uint32_t v) { return side[v]; }, [&](uint32_t v) { side[v] = 0, sign[v] = 0; });
+}
+
+// Per region tet, which corners lie strictly above (bits 0-3: corner k) and
+// below (bits 4-7), and the components: union-find over the vertices
+// strictly on a side, joined along the tets' edges. On return every entry of
+// parent is its vertex's root. False when a region tet lies in the plane.
+bool side_components(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region,
+                     const std::vector<int8_t>& sign, std::vector<uint8_t>& corners, std::vector<uint32_t>& parent) {
   const size_t nt = m.tets.size();
-  if (feature.snaps_along_edges()) {  // as cut_region does
-    std::vector<uint32_t> mine;
-    for (uint32_t t = 0; t < nt; ++t)
-      if (tet_region[t] == region) mine.push_back(t);
-    snap_crossings(
-        m, mine, feature, [&](uint32_t v) { return out.side[v]; },
-        [&](uint32_t v) { out.side[v] = 0; });
-  }
-  out.plus.assign(nt, kNoPiece);
-  out.minus.assign(nt, kNoPiece);
-  // Per tet, which corners lie strictly above and below (bit k: corner k),
-  // and in the same pass the components (below).
-  std::vector<uint8_t> above(nt, 0), below(nt, 0);
-  std::vector<uint32_t> parent(m.positions.size());
+  corners.assign(nt, 0);
+  parent.resize(m.positions.size());
+  for (uint32_t v = 0; v < parent.size(); ++v) parent[v] = v;
   auto find = [&](uint32_t x) {
     while (parent[x] != x) x = parent[x] = parent[parent[x]];
     return x;
   };
-  for (uint32_t v = 0; v < parent.size(); ++v) parent[v] = v;
   for (uint32_t t = 0; t < nt; ++t) {
     if (tet_region[t] != region) continue;
+    uint8_t above = 0, below = 0;
     for (int k = 0; k < 4; ++k) {
-      const double x = out.side[m.tets[t][k]];
-      above[t] |= static_cast<uint8_t>((x > 0) << k);
-      below[t] |= static_cast<uint8_t>((x < 0) << k);
+      const int8_t x = sign[m.tets[t][k]];
+      above |= static_cast<uint8_t>((x > 0) << k);
+      below |= static_cast<uint8_t>((x < 0) << k);
     }
-    if (!above[t] && !below[t]) {
-      out.flat = true;
-      return out;
-    }
-    for (const uint8_t on : {above[t], below[t]}) {
+    if (!above && !below) return false;
+    corners[t] = static_cast<uint8_t>(above | below << 4);
+    for (const uint8_t on : {above, below}) {
       uint32_t first = kNoPiece;
       for (int k = 0; k < 4; ++k) {
         if (!(on & (1 << k))) continue;
-        const uint32_t v = m.tets[t][k];
+        const uint32_t r = find(m.tets[t][k]);
         if (first == kNoPiece) {
-          first = find(v);
-          continue;
-        }
-        const uint32_t r = find(v);
-        if (r != first) {
+          first = r;
+        } else if (r != first) {
           parent[std::max(r, first)] = std::min(r, first);
           first = std::min(r, first);
         }
       }
     }
   }
-  // The components: union-find over the vertices strictly on a side, joined
-  // along the tets' edges: a tet's material on a side holds its corners
-  // there, and two tets' materials join exactly when they share such a
-  // corner, because the star of a vertex of a valid (manifold) solid is
-  // face-connected and every face in it has that corner. (Two tets whose
-  // material below the plane meets at an edge on the plane share no corner
-  // below it.) A vertex is on one side only, so one forest serves both.
-  std::vector<uint32_t> id_of(m.positions.size(), kNoPiece);
-  for (uint32_t t = 0; t < nt; ++t) {
-    if (tet_region[t] != region) continue;
-    const double volume = volumes ? (*volumes)[t] : tet_volume(m, t);
-    for (int s = 0; s < 2; ++s) {
-      const uint8_t on = s == 0 ? above[t] : below[t];
-      if (!on) continue;
-      int k0 = 0;
-      while (!(on & (1 << k0))) ++k0;
-      const uint32_t root = find(m.tets[t][k0]);
-      if (id_of[root] == kNoPiece) {
-        id_of[root] = static_cast<uint32_t>(out.pieces.pieces.size());
-        out.pieces.pieces.emplace_back().side = s == 0 ? 1 : -1;
-      }
-      const uint32_t id = id_of[root];
-      (s == 0 ? out.plus : out.minus)[t] = id;
-      Piece& p = out.pieces.pieces[id];
-      p.tets.push_back(t);  // in increasing order
-      double sd[4];
-      for (int k = 0; k < 4; ++k) sd[k] = (s == 0 ? 1 : -1) * out.side[m.tets[t][k]];
-      p.volume_mm3 += volume * fraction_above(sd, 4);
-      for (int k = 0; k < 4; ++k) p.reach_mm = std::max(p.reach_mm, sd[k]);
-    }
-  }
-  // Largest first, ties by first tet, as pieces_by_side.
-  std::vector<uint32_t> perm(out.pieces.pieces.size());
-  for (uint32_t i = 0; i < perm.size(); ++i) perm[i] = i;
+  // A root is its set's smallest vertex (a union hangs the larger root under
+  // the smaller, path halving only shortens): in increasing order, each
+  // vertex's parent is already its root's.
+  for (uint32_t v = 0; v < parent.size(); ++v) parent[v] = parent[parent[v]];
+  return true;
+}
+
+// The pieces, largest first (ties by first tet, as pieces_by_side), plus
+// and minus renumbered to match.
+void sort_pieces(PiecesAcross& out) {
   auto& ps = out.pieces.pieces;
+  std::vector<uint32_t> perm(ps.size());
+  for (uint32_t i = 0; i < perm.size(); ++i) perm[i] = i;
   std::sort(perm.begin(), perm.end(), [&](uint32_t a, uint32_t b) {
     return ps[a].volume_mm3 != ps[b].volume_mm3 ? ps[a].volume_mm3 > ps[b].volume_mm3
                                                 : ps[a].tets[0] < ps[b].tets[0];
@@ -648,17 +635,26 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
   std::vector<uint32_t> rank(perm.size());
   std::vector<Piece> sorted;
   sorted.reserve(perm.size());
+  bool moved = false;
   for (uint32_t i = 0; i < perm.size(); ++i) {
     rank[perm[i]] = i;
+    moved = moved || perm[i] != i;
     sorted.push_back(std::move(ps[perm[i]]));
   }
   ps = std::move(sorted);
+  if (!moved) return;
   for (auto* v : {&out.plus, &out.minus})
     for (uint32_t& p : *v)
       if (p != kNoPiece) p = rank[p];
+}
+
+// shared: the tets crossing between two pieces, and the faces lying in the
+// plane with material of a piece on each side.
+void shared_faces(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region,
+                  const std::vector<uint8_t>& corners, PiecesAcross& out) {
   auto& shared = out.pieces.shared;
-  shared.assign(ps.size(), {});
-  for (uint32_t t = 0; t < nt; ++t) {
+  shared.assign(out.pieces.pieces.size(), {});
+  for (uint32_t t = 0; t < m.tets.size(); ++t) {
     if (tet_region[t] != region) continue;
     if (out.plus[t] != kNoPiece && out.minus[t] != kNoPiece) {
       ++shared[out.plus[t]][out.minus[t]];
@@ -666,7 +662,7 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
     }
     if (out.plus[t] == kNoPiece) continue;
     // A face in the plane has three corners on it.
-    if (__builtin_popcount(~(above[t] | below[t]) & 0xF) < 3) continue;
+    if (__builtin_popcount(~(corners[t] | corners[t] >> 4) & 0xF) < 3) continue;
     for (int f = 0; f < 4; ++f) {  // a face in the plane with material below it
       const int32_t nb = m.neighbors[t][f];
       if (nb < 0 || tet_region[static_cast<size_t>(nb)] != region) continue;
@@ -679,6 +675,70 @@ PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_re
       ++shared[under][out.plus[t]];
     }
   }
+}
+
+}  // namespace
+
+// The components: a tet's material on a side holds its corners there, and
+// two tets' materials join exactly when they share such a corner, because
+// the star of a vertex of a valid (manifold) solid is face-connected and
+// every face in it has that corner. (Two tets whose material below the plane
+// meets at an edge on the plane share no corner below it.) A vertex is on
+// one side only, so one forest serves both.
+PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_region,
+                           uint32_t region, const Plane& plane,
+                           const FeatureSize& feature,
+                           const std::vector<double>* volumes) {
+  if (volumes && volumes->size() != m.tets.size()) volumes = nullptr;
+  PiecesAcross out;
+  std::vector<int8_t> sign;
+  snapped_sides(m, tet_region, region, plane, feature, out.side, sign);
+  const size_t nt = m.tets.size();
+  out.plus.assign(nt, kNoPiece);
+  out.minus.assign(nt, kNoPiece);
+  std::vector<uint8_t> corners;
+  std::vector<uint32_t> root;
+  if (!side_components(m, tet_region, region, sign, corners, root)) {
+    out.flat = true;
+    return out;
+  }
+  // Pieces numbered by their first tet; volumes summed in the tets' order.
+  std::vector<uint32_t> id_of(m.positions.size(), kNoPiece);
+  auto& ps = out.pieces.pieces;
+  for (uint32_t t = 0; t < nt; ++t) {
+    if (tet_region[t] != region) continue;
+    const double volume = volumes ? (*volumes)[t] : tet_volume(m, t);
+    const uint8_t both = corners[t];
+    for (int s = 0; s < 2; ++s) {
+      const uint8_t on = s == 0 ? both & 0xF : both >> 4;
+      if (!on) continue;
+      const uint32_t r = root[m.tets[t][__builtin_ctz(on)]];
+      if (id_of[r] == kNoPiece) {
+        id_of[r] = static_cast<uint32_t>(ps.size());
+        ps.emplace_back().side = s == 0 ? 1 : -1;
+      }
+      const uint32_t id = id_of[r];
+      (s == 0 ? out.plus : out.minus)[t] = id;
+      Piece& p = ps[id];
+      p.tets.push_back(t);  // in increasing order
+      if (!(s == 0 ? both >> 4 : both & 0xF)) {
+        p.volume_mm3 += volume;  // all of it: fraction_above is exactly 1
+        continue;
+      }
+      double sd[4];
+      for (int k = 0; k < 4; ++k) sd[k] = (s == 0 ? 1 : -1) * out.side[m.tets[t][k]];
+      p.volume_mm3 += volume * fraction_above(sd, 4);
+    }
+  }
+  // The largest distance of a piece's corners on its side: those are its
+  // component's vertices.
+  for (uint32_t v = 0; v < root.size(); ++v) {
+    if (sign[v] == 0 || id_of[root[v]] == kNoPiece) continue;
+    Piece& p = ps[id_of[root[v]]];
+    p.reach_mm = std::max(p.reach_mm, std::fabs(out.side[v]));
+  }
+  sort_pieces(out);
+  shared_faces(m, tet_region, region, corners, out);
   return out;
 }
 

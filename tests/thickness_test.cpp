@@ -170,6 +170,58 @@ TEST(ThicknessTest, SamplesWhereTheInputItselfIsThinAreToldApart) {
   for (const ThicknessSample& smp : alone->samples) EXPECT_TRUE(std::isinf(smp.input_mm));
 }
 
+// measure_thickness measures the parts side by side, the largest first: each
+// part's stats must be part_thickness's of that part alone, bit for bit and
+// in part order (input_mm aside, which only the set gives), and of two
+// malformed parts the first in part order is the one reported.
+TEST(ThicknessTest, PartsMeasuredSideBySideAreEachMeasuredAlone) {
+  Scene s = test::partition_grid(test::make_tet_grid(16, 12, 6, {0.5, 0.5, 0.5}), [](const Vec3& p) {
+    if (p[0] < 1.5) return 0u;
+    if (p[0] < 5.5) return p[2] < 1.2 ? 1u : 2u;
+    return p[1] < 2 ? 3u : 4u;
+  }, {0, 1, 2, 3, 4});
+  ThicknessOptions o;
+  o.spacing_mm = 0.35;
+  o.contours = 6;
+  Context ctx;
+  auto all = measure_thickness(s.ps, o, ctx);
+  ASSERT_TRUE(all.ok()) << all.error().to_string();
+  ASSERT_EQ(all->size(), s.ps.parts.size());
+  size_t sampled = 0;
+  for (size_t i = 0; i < s.ps.parts.size(); ++i) {
+    auto alone = part_thickness(s.ps.parts[i], o, ctx);
+    ASSERT_TRUE(alone.ok());
+    const ThicknessStats& st = (*all)[i];
+    EXPECT_EQ(st.part, alone->part);
+    EXPECT_EQ(st.misses, alone->misses);
+    EXPECT_EQ(st.min_mm, alone->min_mm);
+    EXPECT_EQ(st.median_mm, alone->median_mm);
+    EXPECT_EQ(st.fraction_ok, alone->fraction_ok);
+    ASSERT_EQ(st.samples.size(), alone->samples.size()) << "part " << i;
+    sampled += !st.samples.empty();
+    for (size_t k = 0; k < st.samples.size(); ++k) {
+      EXPECT_EQ(st.samples[k].face, alone->samples[k].face);
+      EXPECT_EQ(st.samples[k].position, alone->samples[k].position);
+      EXPECT_EQ(st.samples[k].thickness_mm, alone->samples[k].thickness_mm);
+    }
+  }
+  EXPECT_GE(sampled, 4u) << "most parts have samples";
+  PartSet broken = s.ps;
+  broken.parts[3].face_neighbor.pop_back();
+  broken.parts[1].face_neighbor.pop_back();
+  auto bad = measure_thickness(broken, o, ctx);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.error().message.find("part 1"), std::string::npos) << bad.error().message;
+  // Global ids are the input surface's alone (built beside the parts): an
+  // error value, never a read out of range.
+  PartSet stray = s.ps;
+  stray.parts[2].global_vertex[0] = static_cast<uint32_t>(stray.positions.size());
+  auto off = measure_thickness(stray, o, ctx);
+  ASSERT_FALSE(off.ok());
+  EXPECT_EQ(off.error().code, ErrorCode::kInvalidOption);
+  EXPECT_NE(off.error().message.find("part 2"), std::string::npos) << off.error().message;
+}
+
 TEST(ThicknessTest, EnclosedPartHasNoSamplesAndBadOptionsAreErrors) {
   Scene s = test::partition_grid(test::make_tet_grid(8, 8, 8), [](const Vec3& p) {
     const double dx = p[0] - 4, dy = p[1] - 4, dz = p[2] - 4;

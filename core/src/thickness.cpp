@@ -4,13 +4,17 @@
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #include <algorithm>
 #include <cmath>
 #include <exception>
 #include <iterator>
 #include <limits>
+#include <mutex>
+#include <optional>
 #include <queue>
 #include <string>
 
@@ -247,30 +251,51 @@ Result<ThicknessStats> part_thickness(const Part& part, const ThicknessOptions& 
 
 namespace {
 
-// Each sample's ray against the input surface (every part's outer faces):
-// where the input itself is thinner than the minimum no partition can give
-// the wall more, and the sample counts as thin_input.
-void measure_input_thickness(const PartSet& parts, double min_thickness_mm,
-                             std::vector<ThicknessStats>& stats) {
-  std::vector<Tri> T;
-  std::vector<size_t> first(parts.parts.size() + 1, 0);
+// The input surface (every part's outer faces, global positions) for the
+// samples' second rays; first[p] is part p's first face in it. Built beside
+// the parts' own measures, before they have checked their meshes: a part
+// whose faces, neighbours or global ids do not fit leaves it unbuilt, and
+// `malformed` names it.
+struct InputSurface {
+  std::vector<size_t> first;
   std::vector<uint8_t> outer;
-  for (size_t p = 0; p < parts.parts.size(); ++p) {
-    const Part& part = parts.parts[p];
-    for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
-      const Tri& t = part.mesh.triangles[f];
-      T.push_back({part.global_vertex[t[0]], part.global_vertex[t[1]], part.global_vertex[t[2]]});
-      outer.push_back(part.face_neighbor[f] < 0);
+  std::optional<SurfaceTree> tree;
+  std::string malformed;
+
+  explicit InputSurface(const PartSet& parts) : first(parts.parts.size() + 1, 0) {
+    std::vector<Tri> T;
+    for (size_t p = 0; p < parts.parts.size(); ++p) {
+      const Part& part = parts.parts[p];
+      bool fits = part.face_neighbor.size() == part.mesh.triangles.size();
+      for (const Tri& t : part.mesh.triangles)
+        for (uint32_t v : t) fits = fits && v < part.global_vertex.size() && part.global_vertex[v] < parts.positions.size();
+      if (!fits) {
+        malformed = "thickness: part " + std::to_string(part.index) + "'s faces, neighbours or global ids do not fit";
+        return;
+      }
+      for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
+        const Tri& t = part.mesh.triangles[f];
+        T.push_back({part.global_vertex[t[0]], part.global_vertex[t[1]], part.global_vertex[t[2]]});
+        outer.push_back(part.face_neighbor[f] < 0);
+      }
+      first[p + 1] = T.size();
     }
-    first[p + 1] = T.size();
+    tree.emplace(parts.positions, T, [&](size_t f) { return outer[f] != 0; });
   }
-  const SurfaceTree input(parts.positions, T, [&](size_t f) { return outer[f] != 0; });
+};
+
+// Each sample's ray against the input surface: where the input itself is
+// thinner than the minimum no partition can give the wall more, and the
+// sample counts as thin_input.
+void measure_input_thickness(const PartSet& parts, const InputSurface& in, double min_thickness_mm,
+                             std::vector<ThicknessStats>& stats) {
+  const SurfaceTree& input = *in.tree;
   const double eps = 1e-7 * bounding_box(parts.positions).diagonal();
   for (size_t p = 0; p < stats.size(); ++p) {
     ThicknessStats& st = stats[p];
     tbb::parallel_for(size_t(0), st.samples.size(), [&](size_t i) {
       ThicknessSample& s = st.samples[i];
-      s.input_mm = input.crossing(s.position, s.inward, input.index[first[p] + s.face], eps);
+      s.input_mm = input.crossing(s.position, s.inward, input.index[in.first[p] + s.face], eps);
     });
     size_t attainable = 0, ok = 0;
     for (const ThicknessSample& s : st.samples) {
@@ -286,20 +311,65 @@ void measure_input_thickness(const PartSet& parts, double min_thickness_mm,
   }
 }
 
+// part_thickness of every part, side by side on the cores (each part's
+// distances and tree are its own; its samples' rays are in parallel too),
+// the largest parts started first. Each result lands in its part's slot:
+// the same values as one part after another.
+std::vector<std::optional<Result<ThicknessStats>>> thickness_of_parts(const PartSet& parts,
+                                                                       const ThicknessOptions& options,
+                                                                       Context& ctx) {
+  const size_t n = parts.parts.size();
+  std::vector<std::optional<Result<ThicknessStats>>> per(n);
+  std::vector<size_t> order(n);
+  for (size_t i = 0; i < n; ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return parts.parts[a].mesh.triangles.size() > parts.parts[b].mesh.triangles.size();
+  });
+  std::mutex progress_mutex;
+  size_t finished = 0;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 1), [&](const tbb::blocked_range<size_t>& r) {
+    for (size_t k = r.begin(); k != r.end(); ++k) {
+      const size_t i = order[k];
+      if (Status s = ctx.check(); !s.ok()) {
+        per[i].emplace(s.error());
+        continue;
+      }
+      per[i].emplace(part_thickness(parts.parts[i], options, ctx));
+      std::lock_guard<std::mutex> lock(progress_mutex);
+      ctx.progress("thickness", static_cast<double>(++finished) / n);
+    }
+  });
+  return per;
+}
+
 }  // namespace
 
 Result<std::vector<ThicknessStats>> measure_thickness(const PartSet& parts, const ThicknessOptions& options,
                                                       Context& ctx) {
+  // The parts, and beside them the input surface's tree (which reads only
+  // the set); a failure of either is reported as one part after another
+  // and then the input surface would.
+  std::vector<std::optional<Result<ThicknessStats>>> per;
+  std::optional<InputSurface> input;
+  std::string input_error;
+  tbb::parallel_invoke([&] { per = thickness_of_parts(parts, options, ctx); },
+                       [&] {
+                         try {
+                           input.emplace(parts);
+                         } catch (const std::exception& e) {
+                           input_error = std::string("thickness: CGAL failed: ") + e.what();
+                         }
+                       });
   std::vector<ThicknessStats> out;
-  for (const Part& p : parts.parts) {
-    if (Status s = ctx.check(); !s.ok()) return s.error();
-    auto r = part_thickness(p, options, ctx);
-    if (!r.ok()) return r.error();
-    out.push_back(std::move(r.value()));
-    ctx.progress("thickness", static_cast<double>(out.size()) / parts.parts.size());
+  out.reserve(per.size());
+  for (auto& r : per) {
+    if (!r->ok()) return r->error();
+    out.push_back(std::move(r->value()));
   }
+  if (!input_error.empty()) return make_error(ErrorCode::kInternal, input_error);
+  if (!input->malformed.empty()) return make_error(ErrorCode::kInvalidOption, input->malformed);
   try {
-    measure_input_thickness(parts, options.min_thickness_mm, out);
+    measure_input_thickness(parts, *input, options.min_thickness_mm, out);
   } catch (const std::exception& e) {
     return make_error(ErrorCode::kInternal, std::string("thickness: CGAL failed: ") + e.what());
   }

@@ -175,11 +175,13 @@ TEST(ThicknessTest, SamplesWhereTheInputItselfIsThinAreToldApart) {
 // in part order (input_mm aside, which only the set gives), and of two
 // malformed parts the first in part order is the one reported.
 TEST(ThicknessTest, PartsMeasuredSideBySideAreEachMeasuredAlone) {
-  Scene s = test::partition_grid(test::make_tet_grid(16, 12, 6, {0.5, 0.5, 0.5}), [](const Vec3& p) {
-    if (p[0] < 1.5) return 0u;
-    if (p[0] < 5.5) return p[2] < 1.2 ? 1u : 2u;
-    return p[1] < 2 ? 3u : 4u;
-  }, {0, 1, 2, 3, 4});
+  Scene s = test::partition_grid(test::make_tet_grid(16, 12, 6, {0.5, 0.5, 0.5}),
+                                 [](const Vec3& p) {
+                                   if (p[0] < 1.5) return 0u;
+                                   if (p[0] < 5.5) return p[2] < 1.2 ? 1u : 2u;
+                                   return p[1] < 2 ? 3u : 4u;
+                                 },
+                                 {0, 1, 2, 3, 4});
   ThicknessOptions o;
   o.spacing_mm = 0.35;
   o.contours = 6;

@@ -268,9 +268,12 @@ struct InputSurface {
       const Part& part = parts.parts[p];
       bool fits = part.face_neighbor.size() == part.mesh.triangles.size();
       for (const Tri& t : part.mesh.triangles)
-        for (uint32_t v : t) fits = fits && v < part.global_vertex.size() && part.global_vertex[v] < parts.positions.size();
+        for (uint32_t v : t)
+          fits = fits && v < part.global_vertex.size() &&
+                 part.global_vertex[v] < parts.positions.size();
       if (!fits) {
-        malformed = "thickness: part " + std::to_string(part.index) + "'s faces, neighbours or global ids do not fit";
+        malformed = "thickness: part " + std::to_string(part.index) +
+                    "'s faces, neighbours or global ids do not fit";
         return;
       }
       for (size_t f = 0; f < part.mesh.triangles.size(); ++f) {
@@ -315,9 +318,8 @@ void measure_input_thickness(const PartSet& parts, const InputSurface& in, doubl
 // distances and tree are its own; its samples' rays are in parallel too),
 // the largest parts started first. Each result lands in its part's slot:
 // the same values as one part after another.
-std::vector<std::optional<Result<ThicknessStats>>> thickness_of_parts(const PartSet& parts,
-                                                                       const ThicknessOptions& options,
-                                                                       Context& ctx) {
+std::vector<std::optional<Result<ThicknessStats>>> thickness_of_parts(
+    const PartSet& parts, const ThicknessOptions& options, Context& ctx) {
   const size_t n = parts.parts.size();
   std::vector<std::optional<Result<ThicknessStats>>> per(n);
   std::vector<size_t> order(n);

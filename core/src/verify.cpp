@@ -700,8 +700,8 @@ std::vector<char> usable_parts(const PartSet& set, PartSetCheck& pc, PartSetFirs
 // a conforming face gives exactly 1 and a conforming set exactly 1. Returns
 // the usable parts' outer faces as vertex sets (global ids).
 std::vector<std::array<uint32_t, 3>> check_conformance(const PartSet& set, const TriMesh& input,
-                                                       const std::vector<char>& usable, PartSetCheck& pc,
-                                                       PartSetFirsts& first) {
+                                                       const std::vector<char>& usable,
+                                                       PartSetCheck& pc, PartSetFirsts& first) {
   const size_t ni = input.triangles.size();
   bool input_ok = input.face_labels.size() == ni;
   for (const Tri& t : input.triangles)
@@ -749,7 +749,8 @@ std::vector<std::array<uint32_t, 3>> check_conformance(const PartSet& set, const
 }
 
 // Outer faces against the tet mesh's boundary faces (as vertex sets).
-void check_boundary_faces(const TetMesh& tets, std::vector<std::array<uint32_t, 3>> outer_keys, PartSetCheck& pc) {
+void check_boundary_faces(const TetMesh& tets, std::vector<std::array<uint32_t, 3>> outer_keys,
+                          PartSetCheck& pc) {
   std::vector<std::array<uint32_t, 3>> boundary_keys;
   boundary_keys.reserve(tets.boundary.size());
   for (const BoundaryFace& bf : tets.boundary) {
@@ -787,8 +788,8 @@ struct IfaceRec {
 // Returns the interface faces sorted; pair_faces gets the number of faces of
 // a facing b (key a << 32 | b), for the interface list check.
 std::vector<IfaceRec> check_interface_faces(const PartSet& set, const std::vector<char>& usable,
-                                            std::unordered_map<uint64_t, size_t>& pair_faces, PartSetCheck& pc,
-                                            PartSetFirsts& first) {
+                                            std::unordered_map<uint64_t, size_t>& pair_faces,
+                                            PartSetCheck& pc, PartSetFirsts& first) {
   const size_t np = set.parts.size();
   std::vector<IfaceRec> recs;
   for (const Part& p : set.parts) {
@@ -801,8 +802,8 @@ std::vector<IfaceRec> check_interface_faces(const PartSet& set, const std::vecto
       if (static_cast<size_t>(q) >= np || static_cast<uint32_t>(q) == p.index ||
           !usable[static_cast<size_t>(q)]) {
         if (pc.interface_mismatches++ == 0)
-          first.iface = part_name(p) + " face " + std::to_string(f) + " names neighbour " +
-                        std::to_string(q);
+          first.iface =
+              part_name(p) + " face " + std::to_string(f) + " names neighbour " + std::to_string(q);
         continue;
       }
       recs.push_back({canonical(g), p.index, static_cast<uint32_t>(q)});
@@ -854,7 +855,8 @@ void check_interface_lists(const PartSet& set, const std::vector<IfaceRec>& recs
 }
 
 // The first problem, in the order of the checks.
-std::string partset_message(const PartSetCheck& pc, size_t np, const TriMesh& input, const PartSetFirsts& first) {
+std::string partset_message(const PartSetCheck& pc, size_t np, const TriMesh& input,
+                            const PartSetFirsts& first) {
   std::ostringstream msg;
   if (pc.failed_parts) {
     msg << pc.failed_parts << " of " << np << " parts fail: " << first.failed;

@@ -248,7 +248,8 @@ TEST(ExtractTest, PiecesAcrossAPlaneAreThePiecesOfTheCut) {
 TEST(ExtractTest, PiecesAcrossFiguresAreTheirDefinitionExactly) {
   const Case ring = ring_on_bar();
   TetGrid grid = make_tet_grid(7, 6, 5);
-  for (Vec3& p : grid.tets.positions) p = {p[0] + 0.13 * p[1] * p[2] / 5, p[1] + 0.07 * p[0], p[2] + 0.05 * p[0] * p[1] / 6};
+  for (Vec3& p : grid.tets.positions)
+    p = {p[0] + 0.13 * p[1] * p[2] / 5, p[1] + 0.07 * p[0], p[2] + 0.05 * p[0] * p[1] / 6};
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1, 1);
   size_t planes = 0, several = 0;
@@ -259,10 +260,13 @@ TEST(ExtractTest, PiecesAcrossFiguresAreTheirDefinitionExactly) {
     const BoundingBox box = bounding_box(m->positions);
     for (int trial = 0; trial < 40; ++trial) {
       Vec3 anchor;
-      for (int k = 0; k < 3; ++k) anchor[k] = box.min[k] + (0.5 + 0.45 * u(rng)) * (box.max[k] - box.min[k]);
+      for (int k = 0; k < 3; ++k)
+        anchor[k] = box.min[k] + (0.5 + 0.45 * u(rng)) * (box.max[k] - box.min[k]);
       Vec3 n = trial % 8 == 0 ? Vec3{0, 0, 1} : unit({u(rng), u(rng), u(rng)});
-      if (trial % 8 == 4) anchor = m->positions[static_cast<size_t>(trial * 37) % m->positions.size()];
-      const tet_edit::FeatureSize snap = trial % 2 ? tet_edit::FeatureSize(1e-9, 0.05, 1e-3) : tet_edit::FeatureSize(1e-9);
+      if (trial % 8 == 4)
+        anchor = m->positions[static_cast<size_t>(trial * 37) % m->positions.size()];
+      const tet_edit::FeatureSize snap =
+          trial % 2 ? tet_edit::FeatureSize(1e-9, 0.05, 1e-3) : tet_edit::FeatureSize(1e-9);
       const tet_edit::PiecesAcross pa = tet_edit::pieces_across(*m, region, 0, {anchor, n}, snap);
       if (pa.flat) continue;
       ++planes;

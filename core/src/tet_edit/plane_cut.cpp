@@ -548,8 +548,9 @@ namespace {
 // snaps, and its sign (+1, -1, 0 on the plane) beside it, which the passes
 // over the tets read (a byte per vertex instead of a double: the trials'
 // scans over the tets are bound by these reads).
-void snapped_sides(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region, const Plane& plane,
-                   const FeatureSize& feature, std::vector<double>& side, std::vector<int8_t>& sign) {
+void snapped_sides(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region,
+                   const Plane& plane, const FeatureSize& feature, std::vector<double>& side,
+                   std::vector<int8_t>& sign) {
   const double tol = feature.on_plane_mm;
   const double inv = 1 / std::sqrt(dot(plane.normal, plane.normal));
   const Vec3 n{plane.normal[0] * inv, plane.normal[1] * inv, plane.normal[2] * inv};
@@ -574,7 +575,8 @@ void snapped_sides(const TetMesh& m, const std::vector<uint32_t>& tet_region, ui
     if (pos && neg) crossing.push_back(t);
   }
   snap_crossings(
-      m, crossing, feature, [&](uint32_t v) { return side[v]; }, [&](uint32_t v) { side[v] = 0, sign[v] = 0; });
+      m, crossing, feature, [&](uint32_t v) { return side[v]; },
+      [&](uint32_t v) { side[v] = 0, sign[v] = 0; });
 }
 
 // Per region tet, which corners lie strictly above (bits 0-3: corner k) and
@@ -582,7 +584,8 @@ void snapped_sides(const TetMesh& m, const std::vector<uint32_t>& tet_region, ui
 // strictly on a side, joined along the tets' edges. On return every entry of
 // parent is its vertex's root. False when a region tet lies in the plane.
 bool side_components(const TetMesh& m, const std::vector<uint32_t>& tet_region, uint32_t region,
-                     const std::vector<int8_t>& sign, std::vector<uint8_t>& corners, std::vector<uint32_t>& parent) {
+                     const std::vector<int8_t>& sign, std::vector<uint8_t>& corners,
+                     std::vector<uint32_t>& parent) {
   const size_t nt = m.tets.size();
   corners.assign(nt, 0);
   parent.resize(m.positions.size());
@@ -686,8 +689,7 @@ void shared_faces(const TetMesh& m, const std::vector<uint32_t>& tet_region, uin
 // meets at an edge on the plane share no corner below it.) A vertex is on
 // one side only, so one forest serves both.
 PiecesAcross pieces_across(const TetMesh& m, const std::vector<uint32_t>& tet_region,
-                           uint32_t region, const Plane& plane,
-                           const FeatureSize& feature,
+                           uint32_t region, const Plane& plane, const FeatureSize& feature,
                            const std::vector<double>* volumes) {
   if (volumes && volumes->size() != m.tets.size()) volumes = nullptr;
   PiecesAcross out;

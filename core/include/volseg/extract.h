@@ -42,7 +42,7 @@ struct ExtractOptions {
                                          // planes are cut on the scratch copy, and those leaving none (and
                                          // leaving as well) rank first (0: off, the default; 6 takes the
                                          // LQFP from 6 to 16 splits, method-extraction.md)
-  int plane_trials = 13;                 // planes tried per split: the paper's, rotated about o_i, offset
+  int plane_trials = 15;                 // planes tried per split: the paper's, rotated about o_i, offset, tilted
                                          // (plus 15 through a tet-scale lock's blocking faces)
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it
   // Minimum feature size of the cuts (docs/method.md "Minimum feature size"):

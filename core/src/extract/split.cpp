@@ -53,6 +53,7 @@ struct Grouping {
   std::vector<uint32_t> group;  // per piece: the piece it was merged into (a root)
   std::vector<uint32_t> roots;  // surviving pieces, largest first
   uint32_t merged = 0;
+  double largest_mm3 = 0;  // the largest surviving piece's volume
 };
 
 Grouping group_pieces(const tet_edit::Pieces& pcs, double part_volume, const ExtractOptions& opt) {
@@ -111,6 +112,7 @@ Grouping group_pieces(const tet_edit::Pieces& pcs, double part_volume, const Ext
   // Every surviving group must be large enough, or the plane is rejected.
   for (uint32_t r : g.roots)
     if (vol[r] < min_vol) g.roots.clear();
+  if (!g.roots.empty()) g.largest_mm3 = vol[g.roots[0]];
   return g;
 }
 
@@ -122,6 +124,7 @@ struct Evaluation {
   bool usable = false, pinched = false;
   size_t passing = 0;
   double worst = -3;
+  double largest = 1;  // the largest piece's share of the part's volume
   double thin_fraction = 0;  // of the part's surface, in wedges thinner than min_piece_thickness_mm (estimate)
   // From the cut (evaluate, when split_clean_tries > 0): pieces with a wall
   // below min_piece_thickness_mm at the cut, and the thinnest (piece_walls.h).
@@ -129,12 +132,6 @@ struct Evaluation {
   double thinnest_mm = std::numeric_limits<double>::infinity();
   std::string reason;
 };
-
-bool better(const Evaluation& x, const Evaluation& y) {  // x ranks before y
-  if (x.usable != y.usable) return x.usable;
-  if (x.passing != y.passing) return x.passing > y.passing;
-  return x.worst > y.worst + 1e-9;
-}
 
 std::string too_few_pieces(const tet_edit::Pieces& pcs, const Grouping& grp) {
   return std::to_string(pcs.pieces.size()) + " pieces, " +
@@ -210,6 +207,7 @@ void TrialMesh::score(Evaluation& ev, const Grouping& grp, const std::vector<std
                       const std::vector<Vec3>& sums) const {
   ev.usable = true;
   ev.worst = 2;
+  ev.largest = part_volume_ > 0 ? grp.largest_mm3 / part_volume_ : 1;
   for (uint32_t root : grp.roots) {
     const double c = best_local_clearance(normals[root], sums[root], sphere_);
     ev.passing += c >= opt_.min_clearance ? 1 : 0;
@@ -430,14 +428,16 @@ class Usable {
 // evaluation costs about ten estimates (copy, cut, rebuild and check the
 // pieces), and the trials used to cut every plane. Each trial gets a quiet
 // context (extract_parts would report "parts" progress from worker
-// threads); the job's context is checked between the steps. The first
+// threads); the job's context is checked between the steps. The order is
+// rank_planes' (split_planes.h), `small_lock` putting the planes that chip
+// small pieces off last among those with as many passing pieces. The first
 // `skip` usable planes are passed over (a retry of the plan search,
 // extract_loop.cpp): the runner-up planes in the same ranking. When a
 // usable plane leaves a piece with a wall below the minimum at the cut, up
 // to split_clean_tries more usable planes are cut, and those that leave
 // none and leave as well as the best rank first among those cut
 // (method-extraction.md, "Split pieces below the printable minimum").
-Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& planes,
+Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& planes, bool small_lock,
                             double mean_edge, int skip, const ExtractOptions& opt, Context& ctx) {
   std::vector<Evaluation> est(planes.size());
   std::vector<char> exact(planes.size(), 0);
@@ -447,14 +447,10 @@ Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& pl
     exact[ti] = ex;
   });
   if (Status s = ctx.check(); !s) return s.error();
-  std::vector<size_t> order(planes.size());
-  std::iota(order.begin(), order.end(), size_t{0});
-  // Planes the estimate cannot work out go first (their cut decides); then
-  // by estimate, the earlier trial winning ties (the paper's plane first).
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    if (exact[a] != exact[b]) return !exact[a];
-    return exact[a] && better(est[a], est[b]);
-  });
+  std::vector<PlaneScore> scores(planes.size());
+  for (size_t i = 0; i < planes.size(); ++i)
+    scores[i] = {exact[i] != 0, est[i].usable, est[i].passing, est[i].largest, est[i].worst};
+  std::vector<size_t> order = rank_planes(scores, small_lock);
   const auto want = static_cast<size_t>(skip);
   const size_t window = want + 1 + static_cast<size_t>(std::max(opt.split_clean_tries, 0));
   Usable usable;
@@ -613,7 +609,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
   out.record.diameter = pp.r;
   const double mean_edge = mean_edge_length(p.mesh);
   std::vector<Plane> planes = trial_planes(set, p, pp, opt);
-  add_local_planes(set, p, in_r, o, pp, mean_edge, opt, planes);
+  const bool small_lock = add_local_planes(set, p, in_r, o, pp, mean_edge, opt, planes);
 
   const tet_edit::FeatureSize tol(opt.snap_rel_tol * bounding_box(set.positions).diagonal(),
                                   opt.min_feature_rel, opt.min_feature_mm);
@@ -622,7 +618,7 @@ Result<SplitAttempt> split_part(TetMesh& tets, std::vector<uint32_t>& tet_region
     out.reason = trial.problem();
     return out;
   }
-  auto chosen = choose_plane(trial, planes, mean_edge, skip, opt, ctx);
+  auto chosen = choose_plane(trial, planes, small_lock, mean_edge, skip, opt, ctx);
   if (!chosen.ok()) return chosen.error();
   if (chosen->trial < 0) {
     out.reason = "no plane of " + std::to_string(planes.size()) +

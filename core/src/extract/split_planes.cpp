@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numeric>
 
 namespace volseg::extract {
 
@@ -76,6 +77,8 @@ PaperPlane paper_plane(const std::vector<Vec3>& pts, const Vec3& o) {
     normalize(n0);
   }
   pp.n0 = n0;
+  pp.o = o;
+  normalize(pp.o);
   pp.m0 = cross(o, n0);
   normalize(pp.m0);
   return pp;
@@ -99,18 +102,22 @@ std::vector<Plane> trial_planes(const PartSet& set, const Part& p, const PaperPl
     hi = std::max(hi, dot(sub(set.positions[g], pp.anchor), pp.n0));
   }
   struct Trial {
-    double angle, offset;
+    double angle, offset, tilt;
   };
-  std::vector<Trial> trials{{0, 0}};
-  for (int k = 1; k <= 3; ++k) trials.push_back({k * kPi / 8, 0}), trials.push_back({-k * kPi / 8, 0});
-  trials.push_back({kPi / 2, 0});
-  for (double f : {0.25, -0.25, 0.5, -0.5, 0.75, -0.75})
-    trials.push_back({0, f * (f > 0 ? hi : -lo)});
+  std::vector<Trial> trials{{0, 0, 0}};
+  for (int k = 1; k <= 3; ++k) trials.push_back({k * kPi / 8, 0, 0}), trials.push_back({-k * kPi / 8, 0, 0});
+  trials.push_back({kPi / 2, 0, 0});
+  for (double f : {0.25, -0.25, 0.5, -0.5, 0.75})
+    trials.push_back({0, f * (f > 0 ? hi : -lo), 0});
+  // The plane across the part (normal m0) tilted by ±22.5° toward o_i.
+  for (double t : {kPi / 8, -kPi / 8}) trials.push_back({kPi / 2, 0, t});
+  trials.push_back({0, 0.75 * lo, 0});
   if (trials.size() > static_cast<size_t>(opt.plane_trials)) trials.resize(static_cast<size_t>(opt.plane_trials));
   std::vector<Plane> planes;
   for (const Trial& tr : trials) {
     Plane plane;
     plane.normal = add(scale(pp.n0, std::cos(tr.angle)), scale(pp.m0, std::sin(tr.angle)));
+    plane.normal = add(scale(plane.normal, std::cos(tr.tilt)), scale(pp.o, std::sin(tr.tilt)));
     normalize(plane.normal);
     plane.anchor = add(pp.anchor, scale(plane.normal, tr.offset));
     planes.push_back(plane);
@@ -123,8 +130,9 @@ std::vector<Plane> trial_planes(const PartSet& set, const Part& p, const PaperPl
 // normal to o_i, to the paper's normal and to the third axis, through it
 // and 2 and 4 mean edge lengths to either side. The paper's plane through
 // the part's centroid tends to leave such a lock inside one piece, which
-// is then cut again (method-extraction.md, "Local planes").
-void add_local_planes(const PartSet& set, const Part& p, const std::vector<char>& in_r, const Vec3& o,
+// is then cut again (method-extraction.md, "Local planes"). Whether they
+// were added: whether the lock is small.
+bool add_local_planes(const PartSet& set, const Part& p, const std::vector<char>& in_r, const Vec3& o,
                       const PaperPlane& pp, double mean_edge, const ExtractOptions& opt,
                       std::vector<Plane>& planes) {
   Vec3 c{0, 0, 0};
@@ -143,7 +151,7 @@ void add_local_planes(const PartSet& set, const Part& p, const std::vector<char>
     c = add(c, scale(add(add(a, b), cc), l / 3));
     w += l;
   }
-  if (!(w > 0 && w <= opt.straighten_max_blocking * shared_area)) return;
+  if (!(w > 0 && w <= opt.straighten_max_blocking * shared_area)) return false;
   c = scale(c, 1 / w);
   for (const Vec3& nrm : {o, pp.n0, pp.m0}) {
     for (double off : {0.0, 2.0, -2.0, 4.0, -4.0}) {
@@ -153,6 +161,33 @@ void add_local_planes(const PartSet& set, const Part& p, const std::vector<char>
       planes.push_back(pl);
     }
   }
+  return true;
+}
+
+// A chip: a plane that leaves more than this share of the part in one
+// piece. On a part whose lock is global (it winds round another part) the
+// rest keeps the lock, however well the chips leave (method-extraction.md,
+// "Chips last").
+constexpr double kChipShare = 0.8;
+
+// Planes the estimate cannot work out first (their cut decides); then the
+// usable ones by passing pieces, with `chips_last` the chips after the
+// other planes with as many passing pieces, then by the worst clearance;
+// ties to the earlier trial (the paper's plane first).
+std::vector<size_t> rank_planes(const std::vector<PlaneScore>& s, bool chips_last) {
+  auto chip = [&](const PlaneScore& x) { return chips_last && x.largest > kChipShare; };
+  std::vector<size_t> order(s.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    const PlaneScore &x = s[a], &y = s[b];
+    if (x.exact != y.exact) return !x.exact;
+    if (!x.exact) return false;
+    if (x.usable != y.usable) return x.usable;
+    if (x.passing != y.passing) return x.passing > y.passing;
+    if (chip(x) != chip(y)) return chip(y);
+    return x.worst > y.worst + 1e-9;
+  });
+  return order;
 }
 
 }  // namespace volseg::extract

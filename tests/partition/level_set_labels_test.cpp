@@ -72,6 +72,35 @@ TEST(PartitionLevelSet, CapPartsAreValidAndCutAlongTheLevelSet) {
   EXPECT_EQ(p->stats.tets, c.tets.num_tets());
 }
 
+// The cut snaps a zero within 15 % of its edge of an end to that end (not
+// 5 %, session 26): the sheet moves by at most 15 % of an edge, and the cut
+// makes about two thirds of the vertices, so fewer small tets for stage 4's
+// carving to cut through (the level-set cap and lion-300k back inside the
+// asked size + 25 %, method-partition.md). The parts stay valid.
+TEST(PartitionLevelSet, CutSnapsWithinFifteenPercentOfAnEdge) {
+  Case fine = discretized_case(fixtures::sphere_with_cap(), 20'000);
+  Case coarse = discretized_case(fixtures::sphere_with_cap(), 20'000);
+  PartitionOptions o;
+  o.interface = InterfaceMethod::kLevelSet;
+  o.level_set_rim_levels = 0;  // the cut's own vertices only
+  EXPECT_DOUBLE_EQ(o.level_set_snap_rel, 0.15);
+  PartitionOptions five = o;
+  five.level_set_snap_rel = 0.05;
+  Context ctx;
+  auto p = partition(fine.tets, fine.surface, fine.regions, o, ctx);
+  auto q = partition(coarse.tets, coarse.surface, coarse.regions, five, ctx);
+  ASSERT_TRUE(p.ok() && q.ok());
+  expect_valid(fine, *p);
+  std::printf("[ measure ] cap 20k, cut at 15 %%: %llu vertices, %llu ends snapped, %u tets; at 5 %%: %llu, %llu, %u\n",
+              static_cast<unsigned long long>(p->stats.level_set_cut_edges),
+              static_cast<unsigned long long>(p->stats.level_set_snapped), fine.tets.num_tets(),
+              static_cast<unsigned long long>(q->stats.level_set_cut_edges),
+              static_cast<unsigned long long>(q->stats.level_set_snapped), coarse.tets.num_tets());
+  EXPECT_GT(p->stats.level_set_snapped, 2 * q->stats.level_set_snapped);
+  EXPECT_LT(p->stats.level_set_cut_edges, 0.8 * static_cast<double>(q->stats.level_set_cut_edges));
+  EXPECT_LT(fine.tets.num_tets(), coarse.tets.num_tets());
+}
+
 TEST(PartitionLevelSet, ThreeBandsAreValid) {
   Case c = discretized_case(test::three_band_sphere(), 20'000);
   PartitionOptions o;

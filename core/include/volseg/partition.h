@@ -36,7 +36,7 @@ enum class InterfaceMethod {
 struct PartitionOptions {
   ProposalMethod method = ProposalMethod::kHarmonic;  // proposal for the interior tets
   InterfaceMethod interface = InterfaceMethod::kStaircase;  // how the harmonic fields become parts
-  double level_set_snap_rel = 0.05;  // kLevelSet: a cut within this fraction of its edge of an end ...
+  double level_set_snap_rel = 0.15;  // kLevelSet: a cut within this fraction of its edge of an end ...
   double level_set_snap_mm = 1e-3;   // ... or within this distance (mm) goes through that end
   double level_set_data_mm = 0;      // kLevelSet: > 0: smooth Dirichlet data, a soft-max of signed
                                      // geodesic distances to the loops at this scale (soft_dirichlet.h)

@@ -225,21 +225,14 @@ TEST(Pipeline, ElephantFineMeshIsFreedByCarving) {
   EXPECT_TRUE(seg.extraction.splits.empty());
   EXPECT_GE(seg.extraction.carved_parts, 1u);
 
+  // Without carving the same mesh needs splits, and the plan stays honest:
+  // what it claims verified is (the local planes through a small lock's
+  // blocking faces: ExtractSplitRank.LocalPlanesGoThroughASmallLocksBlockingFaces).
   options.extract.carve = false;
-  // Without the partition's thickness step: it moves one tet of this mesh,
-  // and with that tet moved no split of this run uses a plane through a
-  // lock's blocking faces (the property tested here).
-  options.partition.min_thickness_mm = 0;
-  // Which split planes a run uses follows the smoothed positions closely: the
-  // DE's budget of before issue 25 (30 generations) gives a run that has one.
-  options.smooth.generations = 30;
   Segmentation planes = run(paint(read->mesh, {PaintMethod::kGeodesic, 4}), options);
   expect_valid(planes);
   expect_plan(planes, PlanExpect::kHonest);
-  bool local = false;
-  for (const auto& sp : planes.extraction.splits)
-    local = local || sp.plane_trial >= options.extract.plane_trials;
-  EXPECT_TRUE(local) << "no split used a plane through a lock's blocking faces";
+  EXPECT_FALSE(planes.extraction.splits.empty());
 }
 
 // fandisk's patches meet its creases the way the six-colour cube's meet its

@@ -86,5 +86,42 @@ TEST(ExtractSplitRank, ThePlaneAcrossThePartIsAlsoTriedTiltedTowardTheBlockedDir
   EXPECT_EQ(extract::trial_planes(set, p, pp, fewer).size(), 13u);
 }
 
+// A small lock: a 1,000 mm² face shared with a part in place that clears
+// o_i = +z, and a 10 mm² one that blocks it (1 % of the shared area). The
+// local planes go through the blocking face's centroid, normal to o_i, to
+// the paper's normal and to the third axis, at offsets 0, ±2 and ±4 mean
+// edges; a lock of half the shared area adds none.
+TEST(ExtractSplitRank, LocalPlanesGoThroughASmallLocksBlockingFaces) {
+  PartSet set;
+  set.positions = {{0, 0, 0}, {0, 50, 0}, {40, 0, 0}, {1, 1, 5}, {5, 1, 5}, {1, 6, 5}};
+  Part p;
+  p.global_vertex = {0, 1, 2, 3, 4, 5};
+  p.mesh.positions = set.positions;
+  p.mesh.triangles = {{0, 1, 2}, {3, 4, 5}};  // facing -z (clears +z), facing +z (blocks)
+  p.face_neighbor = {1, 1};
+  const std::vector<char> in_place{0, 1};
+  const Vec3 o{0, 0, 1};
+  const extract::PaperPlane pp = extract::paper_plane(set.positions, o);
+  const ExtractOptions opt;
+  std::vector<tet_edit::Plane> planes;
+  ASSERT_TRUE(extract::add_local_planes(set, p, in_place, o, pp, 0.5, opt, planes));
+  ASSERT_EQ(planes.size(), 15u);
+  const Vec3 c{7.0 / 3, 8.0 / 3, 5};
+  EXPECT_NEAR(norm(sub(planes[0].anchor, c)), 0, 1e-12);
+  EXPECT_NEAR(dot(planes[0].normal, o), 1, 1e-12);
+  for (size_t i = 0; i < planes.size(); ++i) {
+    const double off = dot(sub(planes[i].anchor, c), planes[i].normal);
+    EXPECT_NEAR(norm(sub(planes[i].anchor, add(c, scale(planes[i].normal, off)))), 0, 1e-12) << i;
+    const double offsets[5] = {0, 1, 1, 2, 2};  // 0, ±2, ±4 mean edges of 0.5 mm
+    EXPECT_NEAR(std::abs(off), offsets[i % 5], 1e-12) << i;
+  }
+  // Grow the blocking face to 1,000 mm² too: half the shared area blocks.
+  set.positions[4] = {41, 1, 5};
+  set.positions[5] = {1, 51, 5};
+  planes.clear();
+  EXPECT_FALSE(extract::add_local_planes(set, p, in_place, o, pp, 0.5, opt, planes));
+  EXPECT_TRUE(planes.empty());
+}
+
 }  // namespace
 }  // namespace volseg

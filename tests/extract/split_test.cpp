@@ -67,8 +67,9 @@ TEST(ExtractTest, LockedRingIsSplitAndThenVerifies) {
   // A split only cuts the ring into pieces, so their volumes add up to the
   // ring's. A trim (or a peel or carving) kept before the split moves tets
   // between the ring and the bar on purpose: then only the total holds.
-  if (plan.trimmed_parts == 0 && plan.peeled_parts == 0 && plan.carved_parts == 0)
+  if (plan.trimmed_parts == 0 && plan.peeled_parts == 0 && plan.carved_parts == 0) {
     EXPECT_NEAR(ring_sum, ring_volume, 1e-9 * total);
+  }
   EXPECT_EQ(c.parts.parts[0].label, 0u);
   expect_plan_holds(c.parts, plan, 0.2);
   // The check is not blind here: the first piece out, sent the other way,

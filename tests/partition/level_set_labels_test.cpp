@@ -91,7 +91,7 @@ TEST(PartitionLevelSet, CutSnapsWithinFifteenPercentOfAnEdge) {
   auto q = partition(coarse.tets, coarse.surface, coarse.regions, five, ctx);
   ASSERT_TRUE(p.ok() && q.ok());
   expect_valid(fine, *p);
-  std::printf("[ measure ] cap 20k, cut at 15 %%: %llu vertices, %llu ends snapped, %u tets; at 5 %%: %llu, %llu, %u\n",
+  std::printf("[ measure ] cap 20k, cut at 15 %%: %llu vertices, %llu ends snapped, %zu tets; at 5 %%: %llu, %llu, %zu\n",
               static_cast<unsigned long long>(p->stats.level_set_cut_edges),
               static_cast<unsigned long long>(p->stats.level_set_snapped), fine.tets.num_tets(),
               static_cast<unsigned long long>(q->stats.level_set_cut_edges),

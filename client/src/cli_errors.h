@@ -3,6 +3,8 @@
 #pragma once
 
 #include <cstdio>
+#include <functional>
+#include <optional>
 #include <string>
 
 #include "volseg/result.h"
@@ -17,5 +19,8 @@ inline int fail_msg(const std::string& message, int code = 1) {
 inline int exit_code(const Error& e) { return is_input_error(e.code) ? 2 : 1; }
 
 inline int fail_error(const Error& e) { return fail_msg(e.to_string(), exit_code(e)); }
+
+// A local command after parsing: its exit code when it was chosen, else nullopt.
+using CommandRun = std::function<std::optional<int>()>;
 
 }  // namespace volseg::cli

@@ -1,9 +1,10 @@
-// `volseg inspect` (inspect_command.h).
-#include "inspect_command.h"
+// `volseg inspect` (local_commands.h).
+#include "local_commands.h"
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
+#include <memory>
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -16,7 +17,9 @@
 
 namespace volseg::cli {
 
-struct InspectCommand::Args {
+namespace {
+
+struct InspectArgs {
   std::string input;
   bool json = false;
   uint32_t max_labels = ValidateOptions{}.max_labels;
@@ -25,7 +28,6 @@ struct InspectCommand::Args {
   bool repair = false;
 };
 
-namespace {
 
 using nlohmann::json;
 
@@ -109,7 +111,7 @@ void print_text(const json& j, const ValidationResult& v) {
   }
 }
 
-int run_inspect(const InspectCommand::Args& args) {
+int run_inspect(const InspectArgs& args) {
   auto read = read_mesh(args.input);
   if (!read) return fail_error(read.error());
   Context ctx;
@@ -132,11 +134,9 @@ int run_inspect(const InspectCommand::Args& args) {
 
 }  // namespace
 
-InspectCommand::InspectCommand() : args_(std::make_unique<Args>()) {}
-InspectCommand::~InspectCommand() = default;
-
-void InspectCommand::add_to(CLI::App& app) {
-  Args& ia = *args_;
+CommandRun add_inspect_command(CLI::App& app) {
+  auto args = std::make_shared<InspectArgs>();
+  InspectArgs& ia = *args;
   auto* inspect = app.add_subcommand("inspect",
                                      "Counts, labels, patches, bounding box, volume and "
                                      "a validity verdict for a mesh file");
@@ -151,12 +151,10 @@ void InspectCommand::add_to(CLI::App& app) {
   inspect->add_flag("--repair", ia.repair,
                     "Repair with CGAL first (zero-area faces, small holes, self-intersections) "
                     "and inspect the result");
-  command_ = inspect;
-}
-
-std::optional<int> InspectCommand::run() {
-  if (!command_ || !*command_) return std::nullopt;
-  return run_inspect(*args_);
+  return [args, inspect]() -> std::optional<int> {
+    if (!*inspect) return std::nullopt;
+    return run_inspect(*args);
+  };
 }
 
 }  // namespace volseg::cli

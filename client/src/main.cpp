@@ -6,9 +6,8 @@
 
 #include "cli_errors.h"
 #include "health_command.h"
-#include "inspect_command.h"
+#include "local_commands.h"
 #include "remote_commands.h"
-#include "segment_command.h"
 #include "volseg/fixtures.h"
 #include "volseg/io.h"
 #include "volseg/paint.h"
@@ -33,10 +32,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.set_version_flag("--version", "volseg 0.1.0");
 
-  cli::InspectCommand inspect;  // inspect: counts, labels and a validity verdict
-  inspect.add_to(app);
-  cli::SegmentCommand segment;  // segment: the pipeline in this process
-  segment.add_to(app);
+  const cli::CommandRun inspect = cli::add_inspect_command(app);  // counts, labels, validity
+  const cli::CommandRun segment = cli::add_segment_command(app);  // the pipeline in this process
 
   std::string fixture_name, fixture_out;
   auto* fixture = app.add_subcommand("fixture", "Write a procedural test model");
@@ -86,8 +83,8 @@ int main(int argc, char** argv) {
 
   if (auto rc = remote.run()) return *rc;
   if (auto rc = health.run()) return *rc;
-  if (auto rc = inspect.run()) return *rc;
-  if (auto rc = segment.run()) return *rc;
+  if (auto rc = inspect()) return *rc;
+  if (auto rc = segment()) return *rc;
   if (*fixture) {
     AttributedMesh m = fixture_name == "sphere-cap" ? fixtures::sphere_with_cap()
                        : fixture_name == "cube"     ? fixtures::cube_six_colors()

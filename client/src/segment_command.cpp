@@ -1,13 +1,14 @@
-// `volseg segment` (segment_command.h): the command line's options mapped
+// `volseg segment` (local_commands.h): the command line's options mapped
 // to SegmentOptions and ExportOptions, the pipeline run with progress and
 // Ctrl-C, the files written and checked, and a summary printed.
-#include "segment_command.h"
+#include "local_commands.h"
 
 #include <CLI/CLI.hpp>
 #include <array>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <memory>
 #include <filesystem>
 #include <string>
 
@@ -22,7 +23,9 @@
 
 namespace volseg::cli {
 
-struct SegmentCommand::Args {
+namespace {
+
+struct SegmentArgs {
   std::string input, outdir, format = "stl", proposal = "harmonic";
   uint64_t target_tets = DiscretizeOptions{}.target_tets;
   double max_edge = 0;
@@ -49,9 +52,8 @@ struct SegmentCommand::Args {
   double clearance = 0;
 };
 
-namespace {
 
-using Args = SegmentCommand::Args;
+using Args = SegmentArgs;
 
 Context* g_context = nullptr;
 
@@ -266,11 +268,9 @@ int run_segment(const Args& args) {
 
 }  // namespace
 
-SegmentCommand::SegmentCommand() : args_(std::make_unique<Args>()) {}
-SegmentCommand::~SegmentCommand() = default;
-
-void SegmentCommand::add_to(CLI::App& app) {
-  Args& sa = *args_;
+CommandRun add_segment_command(CLI::App& app) {
+  auto args = std::make_shared<SegmentArgs>();
+  SegmentArgs& sa = *args;
   auto* seg =
       app.add_subcommand("segment", "Segment a coloured mesh into single-label solid parts");
   seg->add_option("INPUT", sa.input, "Mesh file (obj, ply, off, stl, 3mf, drc)")->required();
@@ -389,12 +389,10 @@ void SegmentCommand::add_to(CLI::App& app) {
                 "Repair the input with CGAL before validation: zero-area faces removed, holes of "
                 "up to 1000 edges filled, self-intersections re-meshed (report.json input.repair)");
   seg->add_flag("-q,--quiet", sa.quiet, "No progress and no summary");
-  command_ = seg;
-}
-
-std::optional<int> SegmentCommand::run() {
-  if (!command_ || !*command_) return std::nullopt;
-  return run_segment(*args_);
+  return [args, seg]() -> std::optional<int> {
+    if (!*seg) return std::nullopt;
+    return run_segment(*args);
+  };
 }
 
 }  // namespace volseg::cli

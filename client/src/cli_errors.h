@@ -1,4 +1,5 @@
-// Error printing and exit codes shared by the command line's commands:
+// Error printing, exit codes and the run of a local command, shared by the
+// command line's commands. Exit codes:
 // 0 success, 2 bad input or options, 1 any other failure.
 #pragma once
 

@@ -554,28 +554,29 @@ int run_fetch(const JobsArgs& a, ServiceClient& client) {
   return finish_outdir(j.result(), names, a.outdir, a.quiet);
 }
 
-}  // namespace
+int run_watch(const JobsArgs& a, const ConnectOptions& co) {
+  InterruptGuard guard;
+  ServiceClient client(co);
+  guard.watch(client);
+  ProgressPrinter progress(a.quiet);
+  v1::Job final_job;
+  if (auto rc = follow(client, a.id, progress, &guard, &final_job)) return *rc;
+  std::printf("job %s: %s\n", a.id.c_str(), v1::JobState_Name(final_job.state()).c_str());
+  if (final_job.state() != v1::SUCCEEDED)
+    return fail_msg(final_job.error().code() + ": " + final_job.error().message(), exit_code_of(final_job));
+  return 0;
+}
 
-struct RemoteCommands::Args {
-  Connection conn;
-  SubmitArgs submit;
-  JobsArgs jobs;
-  CLI::App *submit_cmd = nullptr, *jobs_cmd = nullptr, *list = nullptr, *get = nullptr,
-           *watch = nullptr, *cancel = nullptr, *fetch = nullptr;
-};
-
-RemoteCommands::RemoteCommands() : args_(std::make_unique<Args>()) {}
-RemoteCommands::~RemoteCommands() = default;
-
-void RemoteCommands::add_to(CLI::App& app) {
-  Args& g = *args_;
-  SubmitArgs& sa = g.submit;
-  auto* sub = g.submit_cmd = app.add_subcommand(
-      "submit", "Segment on a volseg-server: upload, show progress, write OUTDIR as `segment` does");
+// `submit`'s options, in the order `submit --help` lists them: the input
+// and the part files; the size; the methods; extraction; the job itself.
+void add_submit_files(CLI::App* sub, SubmitArgs& sa) {
   sub->add_option("INPUT", sa.input, "Mesh file (obj, ply, off, stl, 3mf, drc)")->required();
   sub->add_option("-o,--output", sa.outdir, "Output directory (created)");
   sub->add_option("--format", sa.format, "Part file format: stl, ply, obj, 3mf, drc")->capture_default_str();
   sub->add_flag("--ascii", sa.ascii, "ASCII STL/PLY instead of binary");
+}
+
+void add_submit_size(CLI::App* sub, SubmitArgs& sa) {
   sa.target_tets_opt = sub->add_option("--target-tets", sa.target_tets,
                                        "Approximate number of tetrahedra (resolution; server default if unset)");
   sa.max_edge_opt = sub->add_option("--max-edge", sa.max_edge, "Tet edge length in mm (overrides --target-tets)")
@@ -586,6 +587,9 @@ void RemoteCommands::add_to(CLI::App& app) {
                                        "--target-tets; server default: 1.6)")
                            ->check(cli::finite_number())
       ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio));
+}
+
+void add_submit_methods(CLI::App* sub, SubmitArgs& sa) {
   sa.proposal_opt = sub->add_option("--proposal", sa.proposal,
                                     "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)");
   sa.interface_opt = sub->add_option("--interface", sa.interface,
@@ -599,6 +603,9 @@ void RemoteCommands::add_to(CLI::App& app) {
   sa.min_thickness_opt = sub->add_option("--min-thickness", sa.min_thickness,
                                          "Minimum wall thickness in mm (server default: 1.0)")
                               ->check(cli::finite_number());
+}
+
+void add_submit_extraction(CLI::App* sub, SubmitArgs& sa) {
   sa.extraction_opt = sub->add_option("--extraction", sa.extraction,
                                       "Extraction refinement (§3.4): on or off (server default: on)");
   sa.max_splits_opt = sub->add_option("--max-splits", sa.max_splits,
@@ -620,6 +627,9 @@ void RemoteCommands::add_to(CLI::App& app) {
   sa.clearance_opt = sub->add_option("--clearance", sa.clearance,
                                      "Fit clearance in mm between neighbouring parts (as `segment --clearance`)")
                          ->check(cli::finite_number());
+}
+
+void add_submit_job(CLI::App* sub, SubmitArgs& sa) {
   sa.seed_opt = sub->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)");
   sa.max_labels_opt = sub->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this");
   sub->add_flag("--allow-single-label", sa.allow_single_label,
@@ -640,8 +650,36 @@ void RemoteCommands::add_to(CLI::App& app) {
       ->capture_default_str();
   sub->add_flag("--detach", sa.detach, "Print the job id after the upload and exit (no -o needed)");
   sub->add_flag("-q,--quiet", sa.quiet, "No progress and no summary");
-  add_connection_options(sub, g.conn);
+}
 
+}  // namespace
+
+struct RemoteCommands::Args {
+  Connection conn;
+  SubmitArgs submit;
+  JobsArgs jobs;
+  CLI::App *submit_cmd = nullptr, *jobs_cmd = nullptr, *list = nullptr, *get = nullptr,
+           *watch = nullptr, *cancel = nullptr, *fetch = nullptr;
+};
+
+RemoteCommands::RemoteCommands() : args_(std::make_unique<Args>()) {}
+RemoteCommands::~RemoteCommands() = default;
+
+void RemoteCommands::add_to(CLI::App& app) {
+  Args& g = *args_;
+  auto* sub = g.submit_cmd = app.add_subcommand(
+      "submit", "Segment on a volseg-server: upload, show progress, write OUTDIR as `segment` does");
+  add_submit_files(sub, g.submit);
+  add_submit_size(sub, g.submit);
+  add_submit_methods(sub, g.submit);
+  add_submit_extraction(sub, g.submit);
+  add_submit_job(sub, g.submit);
+  add_connection_options(sub, g.conn);
+  add_jobs(app);
+}
+
+void RemoteCommands::add_jobs(CLI::App& app) {
+  Args& g = *args_;
   JobsArgs& ja = g.jobs;
   auto* jobs = g.jobs_cmd = app.add_subcommand("jobs", "Jobs on a volseg-server: list, get, watch, cancel, fetch");
   jobs->require_subcommand(1);
@@ -674,18 +712,7 @@ std::optional<int> RemoteCommands::run() {
   if (!*g.jobs_cmd) return std::nullopt;
   ConnectOptions co;
   if (auto rc = connect_options(g.conn, co)) return *rc;
-  if (*g.watch) {
-    InterruptGuard guard;
-    ServiceClient client(co);
-    guard.watch(client);
-    ProgressPrinter progress(g.jobs.quiet);
-    v1::Job final_job;
-    if (auto rc = follow(client, g.jobs.id, progress, &guard, &final_job)) return *rc;
-    std::printf("job %s: %s\n", g.jobs.id.c_str(), v1::JobState_Name(final_job.state()).c_str());
-    if (final_job.state() != v1::SUCCEEDED)
-      return fail_msg(final_job.error().code() + ": " + final_job.error().message(), exit_code_of(final_job));
-    return 0;
-  }
+  if (*g.watch) return run_watch(g.jobs, co);
   ServiceClient client(co);
   if (*g.list) return run_list(g.jobs, client);
   if (*g.get) return run_get(g.jobs, client);

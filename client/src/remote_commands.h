@@ -21,6 +21,7 @@ class RemoteCommands {
   std::optional<int> run();
 
  private:
+  void add_jobs(CLI::App& app);  // `jobs` and its five subcommands
   struct Args;
   std::unique_ptr<Args> args_;
 };

@@ -669,11 +669,8 @@ void RemoteCommands::add_to(CLI::App& app) {
   Args& g = *args_;
   auto* sub = g.submit_cmd = app.add_subcommand(
       "submit", "Segment on a volseg-server: upload, show progress, write OUTDIR as `segment` does");
-  add_submit_files(sub, g.submit);
-  add_submit_size(sub, g.submit);
-  add_submit_methods(sub, g.submit);
-  add_submit_extraction(sub, g.submit);
-  add_submit_job(sub, g.submit);
+  for (auto add : {add_submit_files, add_submit_size, add_submit_methods, add_submit_extraction, add_submit_job})
+    add(sub, g.submit);
   add_connection_options(sub, g.conn);
   add_jobs(app);
 }

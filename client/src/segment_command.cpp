@@ -266,18 +266,17 @@ int run_segment(const Args& args) {
   return 0;
 }
 
-}  // namespace
-
-CommandRun add_segment_command(CLI::App& app) {
-  auto args = std::make_shared<SegmentArgs>();
-  SegmentArgs& sa = *args;
-  auto* seg =
-      app.add_subcommand("segment", "Segment a coloured mesh into single-label solid parts");
+// The options in the order `segment --help` lists them: the input and the
+// part files; the size; the methods; extraction; the extra outputs; the job.
+void add_files(CLI::App* seg, SegmentArgs& sa) {
   seg->add_option("INPUT", sa.input, "Mesh file (obj, ply, off, stl, 3mf, drc)")->required();
   seg->add_option("-o,--output", sa.outdir, "Output directory (created)")->required();
   seg->add_option("--format", sa.format, "Part file format: stl, ply, obj, 3mf, drc")
       ->capture_default_str();
   seg->add_flag("--ascii", sa.ascii, "ASCII STL/PLY instead of binary");
+}
+
+void add_size(CLI::App* seg, SegmentArgs& sa) {
   auto* tt =
       seg->add_option("--target-tets", sa.target_tets,
                       "Tetrahedra delivered (resolution; stage 1's and 4's splits included): "
@@ -292,6 +291,9 @@ CommandRun add_segment_command(CLI::App& app) {
       ->check(finite_number())
       ->check(CLI::Range(kMinRadiusEdgeRatio, kMaxRadiusEdgeRatio))
       ->capture_default_str();
+}
+
+void add_methods(CLI::App* seg, SegmentArgs& sa) {
   seg->add_option("--proposal", sa.proposal,
                   "Initial partition: harmonic (robust default) or rbf (paper §3.2 literally)")
       ->capture_default_str();
@@ -319,6 +321,9 @@ CommandRun add_segment_command(CLI::App& app) {
          "cleaned-up partition as it is")
       ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
+}
+
+void add_extraction(CLI::App* seg, SegmentArgs& sa) {
   seg->add_option("--extraction", sa.extraction,
                   "Extraction refinement (§3.4): on (assembly order, a direction per part, "
                   "bi-splits of locked parts, verified collision-free) or off")
@@ -352,6 +357,9 @@ CommandRun add_segment_command(CLI::App& app) {
          "models, docs/method-extraction.md)")
       ->check(CLI::IsMember({"on", "off"}))
       ->capture_default_str();
+}
+
+void add_outputs(CLI::App* seg, SegmentArgs& sa) {
   seg->add_flag("--exploded", sa.exploded,
                 "Also write exploded.3mf and exploded.png: every part moved out along its "
                 "extraction direction");
@@ -378,6 +386,9 @@ CommandRun add_segment_command(CLI::App& app) {
   seg->add_flag("--plots", sa.plots,
                 "Also write fitness.png (DE fitness history) and thickness.png (wall thickness "
                 "samples) with gnuplot");
+}
+
+void add_job(CLI::App* seg, SegmentArgs& sa) {
   seg->add_option("--seed", sa.seed, "Seed for anything random (results are deterministic)")
       ->capture_default_str();
   seg->add_option("--max-labels", sa.max_labels, "Refuse more distinct labels than this")
@@ -389,6 +400,15 @@ CommandRun add_segment_command(CLI::App& app) {
                 "Repair the input with CGAL before validation: zero-area faces removed, holes of "
                 "up to 1000 edges filled, self-intersections re-meshed (report.json input.repair)");
   seg->add_flag("-q,--quiet", sa.quiet, "No progress and no summary");
+}
+
+}  // namespace
+
+CommandRun add_segment_command(CLI::App& app) {
+  auto args = std::make_shared<SegmentArgs>();
+  auto* seg =
+      app.add_subcommand("segment", "Segment a coloured mesh into single-label solid parts");
+  for (auto add : {add_files, add_size, add_methods, add_extraction, add_outputs, add_job}) add(seg, *args);
   return [args, seg]() -> std::optional<int> {
     if (!*seg) return std::nullopt;
     return run_segment(*args);

@@ -14,7 +14,10 @@ VolsegServer::VolsegServer(ServerConfig config) : config_(std::move(config)) {}
 
 VolsegServer::~VolsegServer() { shutdown(); }
 
-Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
+namespace {
+
+// What start() refuses before it binds anything; fills in the worker count.
+Status check_config(ServerConfig& config) {
   if (config.tls_cert_pem.empty() != config.tls_key_pem.empty())
     return make_error(ErrorCode::kInvalidOption, "TLS needs both a certificate and a key");
   if (config.store.queue_size == 0)
@@ -23,45 +26,19 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     return make_error(ErrorCode::kInvalidOption, "the stream limit must be at least 1");
   if (config.workers == 0 && config.store_url.empty())
     config.workers = std::max(1u, std::thread::hardware_concurrency());
+  return {};
+}
 
-  std::unique_ptr<VolsegServer> s(new VolsegServer(std::move(config)));
-  const ServerConfig& c = s->config_;
-  s->metrics_ = std::make_unique<Metrics>();
-  auto store = open_job_store(c.store_url, c.store, c.redis);
-  if (!store) return store.error();
-  s->store_ = std::move(store.value());
-  s->intake_ = std::make_unique<Executor>(c.intake_threads);
-  s->api_ = std::make_unique<JobApi>(*s->store_, *s->intake_, c.limits.admission, s->metrics_.get());
-  s->service_ = std::make_unique<SegmentationService>(*s->api_, AuthCheck(c.auth_token), c.limits);
-  s->service_->set_metrics(s->metrics_.get());
+std::shared_ptr<grpc::ServerCredentials> credentials(const ServerConfig& c) {
+  if (c.tls_cert_pem.empty()) return grpc::InsecureServerCredentials();
+  grpc::SslServerCredentialsOptions ssl;
+  ssl.pem_key_cert_pairs.push_back({c.tls_key_pem, c.tls_cert_pem});
+  return grpc::SslServerCredentials(ssl);
+}
 
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  grpc::ServerBuilder builder;
-  std::shared_ptr<grpc::ServerCredentials> creds;
-  if (!c.tls_cert_pem.empty()) {
-    grpc::SslServerCredentialsOptions ssl;
-    ssl.pem_key_cert_pairs.push_back({c.tls_key_pem, c.tls_cert_pem});
-    creds = grpc::SslServerCredentials(ssl);
-  } else {
-    creds = grpc::InsecureServerCredentials();
-  }
-  // Without this Linux lets a second server bind the same port silently.
-  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
-  builder.AddListeningPort(c.listen, creds, &s->port_);
-  builder.RegisterService(s->service_.get());
-  s->server_ = builder.BuildAndStart();
-  if (!s->server_ || s->port_ == 0) {
-    s->server_.reset();
-    return make_error(ErrorCode::kIoError, "cannot listen on " + c.listen +
-                                               " (address in use, or not HOST:PORT)");
-  }
-  if (auto* health = s->server_->GetHealthCheckService()) {
-    health->SetServingStatus(true);
-    health->SetServingStatus("volseg.v1.Segmentation", true);
-  }
-  // The runner, timed for the metrics: job durations by outcome, stage durations from the report.
-  JobRunner timed = [runner = c.runner, m = s->metrics_.get()](const JobSpec& spec, Context& ctx) {
+// The runner, timed for the metrics: job durations by outcome, stage durations from the report.
+JobRunner timed_runner(JobRunner runner, Metrics* m) {
+  return [runner = std::move(runner), m](const JobSpec& spec, Context& ctx) {
     const auto start = std::chrono::steady_clock::now();
     JobOutcome out = runner(spec, ctx);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
@@ -73,23 +50,29 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
     }
     return out;
   };
-  s->pool_ = std::make_unique<WorkerPool>(*s->store_, c.workers, std::move(timed));
+}
+
+}  // namespace
+
+Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
+  if (auto ok = check_config(config); !ok) return ok.error();
+  std::unique_ptr<VolsegServer> s(new VolsegServer(std::move(config)));
+  const ServerConfig& c = s->config_;
+  s->metrics_ = std::make_unique<Metrics>();
+  auto store = open_job_store(c.store_url, c.store, c.redis);
+  if (!store) return store.error();
+  s->store_ = std::move(store.value());
+  s->intake_ = std::make_unique<Executor>(c.intake_threads);
+  s->api_ = std::make_unique<JobApi>(*s->store_, *s->intake_, c.limits.admission, s->metrics_.get());
+  s->service_ = std::make_unique<SegmentationService>(*s->api_, AuthCheck(c.auth_token), c.limits);
+  s->service_->set_metrics(s->metrics_.get());
+  if (auto ok = s->listen_grpc(); !ok) return ok.error();
+  s->pool_ = std::make_unique<WorkerPool>(*s->store_, c.workers, timed_runner(c.runner, s->metrics_.get()));
   s->janitor_ = std::thread([p = s.get()] { p->janitor(); });
   // Last, so that /metrics never sees a half-built server.
-  if (!c.http_listen.empty()) {
-    HttpConfig hc;
-    hc.listen = c.http_listen;
-    hc.threads = c.http_threads;
-    hc.cors_origin = c.http_cors_origin;
-    hc.tls_cert_pem = c.tls_cert_pem;
-    hc.tls_key_pem = c.tls_key_pem;
-    auto http = HttpService::start(std::move(hc), HttpDeps{*s->api_, AuthCheck(c.auth_token),
-                                                           *s->metrics_, [p = s.get()] { return p->sample(); }});
-    if (!http) {
-      s->shutdown();  // the gRPC side is up already: stop it the normal way
-      return http.error();
-    }
-    s->http_ = std::move(http.value());
+  if (auto ok = s->listen_http(); !ok) {
+    s->shutdown();  // the gRPC side is up already: stop it the normal way
+    return ok.error();
   }
   log::info("server.started", {{"address", s->address()}, {"workers", uint64_t{c.workers}},
                                {"store", c.store_url.empty() ? std::string("memory") : c.store_url},
@@ -97,6 +80,44 @@ Result<std::unique_ptr<VolsegServer>> VolsegServer::start(ServerConfig config) {
                                {"tls", !c.tls_cert_pem.empty()}, {"auth", !c.auth_token.empty()},
                                {"http_address", s->http_address()}});
   return s;
+}
+
+Status VolsegServer::listen_grpc() {
+  const ServerConfig& c = config_;
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  // Without this Linux lets a second server bind the same port silently.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.AddListeningPort(c.listen, credentials(c), &port_);
+  builder.RegisterService(service_.get());
+  server_ = builder.BuildAndStart();
+  if (!server_ || port_ == 0) {
+    server_.reset();
+    return make_error(ErrorCode::kIoError, "cannot listen on " + c.listen +
+                                               " (address in use, or not HOST:PORT)");
+  }
+  if (auto* health = server_->GetHealthCheckService()) {
+    health->SetServingStatus(true);
+    health->SetServingStatus("volseg.v1.Segmentation", true);
+  }
+  return {};
+}
+
+Status VolsegServer::listen_http() {
+  const ServerConfig& c = config_;
+  if (c.http_listen.empty()) return {};
+  HttpConfig hc;
+  hc.listen = c.http_listen;
+  hc.threads = c.http_threads;
+  hc.cors_origin = c.http_cors_origin;
+  hc.tls_cert_pem = c.tls_cert_pem;
+  hc.tls_key_pem = c.tls_key_pem;
+  auto http = HttpService::start(std::move(hc), HttpDeps{*api_, AuthCheck(c.auth_token), *metrics_,
+                                                         [this] { return sample(); }});
+  if (!http) return http.error();
+  http_ = std::move(http.value());
+  return {};
 }
 
 int VolsegServer::http_port() const { return http_ ? http_->port() : 0; }

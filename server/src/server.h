@@ -72,6 +72,8 @@ class VolsegServer {
 
  private:
   explicit VolsegServer(ServerConfig config);
+  Status listen_grpc();  // binds config_.listen, health service serving
+  Status listen_http();  // the REST face, when config_.http_listen is set
   void janitor();
 
   ServerConfig config_;

@@ -40,6 +40,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iterator>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -152,95 +153,125 @@ size_t fix_degenerate_faces(Mesh& mesh, double min_area) {
   return fixed;
 }
 
-}  // namespace
+struct PrepareArgs {
+  std::string src, out;
+  double target_vertices = 60'000, size_mm = 100;
+  bool do_remesh = true;
+};
 
-int main(int argc, char** argv) {
+// The exit code when the command line is wrong, else nullopt.
+std::optional<int> parse_args(int argc, char** argv, PrepareArgs& a) {
   if (argc < 3) {
     std::fprintf(stderr,
                  "usage: prepare_inputs SRC.off OUT.off [--target-vertices N] [--size-mm S] "
                  "[--no-remesh]\n");
     return 2;
   }
-  const std::string src = argv[1], out = argv[2];
-  double target_vertices = 60'000, size_mm = 100;
-  bool do_remesh = true;
+  a.src = argv[1];
+  a.out = argv[2];
   for (int i = 3; i < argc; ++i) {
-    std::string a = argv[i];
-    if (a == "--target-vertices" && i + 1 < argc) target_vertices = std::atof(argv[++i]);
-    else if (a == "--size-mm" && i + 1 < argc) size_mm = std::atof(argv[++i]);
-    else if (a == "--no-remesh") do_remesh = false;
-    else return fail("unknown argument " + a);
+    std::string arg = argv[i];
+    if (arg == "--target-vertices" && i + 1 < argc) a.target_vertices = std::atof(argv[++i]);
+    else if (arg == "--size-mm" && i + 1 < argc) a.size_mm = std::atof(argv[++i]);
+    else if (arg == "--no-remesh") a.do_remesh = false;
+    else return fail("unknown argument " + arg);
   }
-  if (!(target_vertices >= 100) || !(size_mm > 0)) return fail("bad --target-vertices/--size-mm");
+  if (!(a.target_vertices >= 100) || !(a.size_mm > 0)) return fail("bad --target-vertices/--size-mm");
+  return std::nullopt;
+}
 
+// Isotropic remeshing to about `target_vertices`, with one correction of the edge length.
+Mesh remesh_to(const Mesh& mesh, double target_vertices, size_t& sharp) {
+  // Equilateral triangles of edge e: F ~ 2V, area = F * sqrt(3)/4 e^2.
+  const double area = PMP::area(mesh);
+  double e = std::sqrt(2 * area / (std::sqrt(3.0) * target_vertices));
+  Mesh result = remesh(mesh, e, sharp);
+  // One correction: remeshing lands within tens of percent of the estimate.
+  const double got = static_cast<double>(result.number_of_vertices());
+  if (got < 0.85 * target_vertices || got > 1.15 * target_vertices) {
+    e *= std::sqrt(got / target_vertices);
+    result = remesh(mesh, e, sharp);
+  }
+  return result;
+}
+
+struct Repairs {
+  bool self_intersections = false;
+  size_t degenerate_faces = 0;
+};
+
+// Closed, no self-intersection, no face volseg would refuse, outward: what is
+// wrong when that cannot be had, else "".
+std::string make_valid(Mesh& mesh, const std::string& src, Repairs& r) {
+  std::vector<Mesh::Halfedge_index> borders;
+  PMP::extract_boundary_cycles(mesh, std::back_inserter(borders));
+  if (!borders.empty()) return src + ": still " + std::to_string(borders.size()) + " holes";
+  // Coarse remeshing of thin features (armadillo's ears) and the filled
+  // holes of the dragon can leave a few intersecting faces: CGAL repairs
+  // them locally (smoothing or re-filling the faces involved).
+  if (PMP::does_self_intersect(mesh)) {
+    PMP::experimental::remove_self_intersections(mesh, PMP::parameters::preserve_genus(true));
+    mesh.collect_garbage();
+    r.self_intersections = true;
+    if (PMP::does_self_intersect(mesh)) return src + ": the result self-intersects";
+  }
+  // volseg refuses faces below 1e-14 x diagonal^2; leave a margin of 100.
+  const CGAL::Bbox_3 box = PMP::bbox(mesh);
+  const double diag2 = CGAL::square(box.xmax() - box.xmin()) + CGAL::square(box.ymax() - box.ymin()) +
+                       CGAL::square(box.zmax() - box.zmin());
+  const double min_area = 1e-12 * diag2;
+  r.degenerate_faces = fix_degenerate_faces(mesh, min_area);
+  if (const size_t left = faces_below(mesh, min_area).size(); left > 0)
+    return src + ": " + std::to_string(left) + " faces of (near) zero area are left";
+  if (r.degenerate_faces > 0 && PMP::does_self_intersect(mesh))
+    return src + ": the result self-intersects after fixing degenerate faces";
+  if (PMP::volume(mesh) < 0) PMP::reverse_face_orientations(mesh);
+  return {};
+}
+
+// One JSON line on stdout: what was done and what came out.
+void print_summary(Mesh& mesh, const PrepareArgs& a, size_t source_vertices, int holes, size_t sharp,
+                   const Repairs& r) {
+  const long V = static_cast<long>(mesh.number_of_vertices());
+  const long E = static_cast<long>(mesh.number_of_edges());
+  const long F = static_cast<long>(mesh.number_of_faces());
+  auto fccmap = mesh.add_property_map<Mesh::Face_index, std::size_t>("f:cc", 0).first;
+  const long components = static_cast<long>(PMP::connected_components(mesh, fccmap));
+  // Euler characteristic V - E + F = 2 (components - genus) for closed surfaces.
+  const long genus = components - (V - E + F) / 2;
+  std::printf(
+      "{\"source\": \"%s\", \"source_vertices\": %zu, \"holes_filled\": %d, \"remeshed\": %s, "
+      "\"self_intersections_repaired\": %s, \"degenerate_faces_fixed\": %zu, \"sharp_edges\": %zu, "
+      "\"vertices\": %ld, \"faces\": %ld, \"components\": %ld, \"genus\": %ld, \"size_mm\": %g, "
+      "\"volume_mm3\": %.6g}\n",
+      a.src.c_str(), source_vertices, holes, a.do_remesh ? "true" : "false",
+      r.self_intersections ? "true" : "false", r.degenerate_faces, sharp, V, F, components, genus, a.size_mm,
+      static_cast<double>(PMP::volume(mesh)));
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  PrepareArgs a;
+  if (auto rc = parse_args(argc, argv, a)) return *rc;
   try {
     Mesh mesh;
-    if (!CGAL::IO::read_OFF(src, mesh) || mesh.is_empty())
-      return fail("cannot read " + src + " as a polygon mesh");
+    if (!CGAL::IO::read_OFF(a.src, mesh) || mesh.is_empty())
+      return fail("cannot read " + a.src + " as a polygon mesh");
     if (!CGAL::is_triangle_mesh(mesh)) PMP::triangulate_faces(mesh);
     const size_t source_vertices = mesh.number_of_vertices();
     const int holes = fill_holes(mesh);
-    normalize(mesh, size_mm);
-
+    normalize(mesh, a.size_mm);
     size_t sharp = 0;
-    if (do_remesh) {
-      // Equilateral triangles of edge e: F ~ 2V, area = F * sqrt(3)/4 e^2.
-      const double area = PMP::area(mesh);
-      double e = std::sqrt(2 * area / (std::sqrt(3.0) * target_vertices));
-      Mesh result = remesh(mesh, e, sharp);
-      // One correction: remeshing lands within tens of percent of the estimate.
-      const double got = static_cast<double>(result.number_of_vertices());
-      if (got < 0.85 * target_vertices || got > 1.15 * target_vertices) {
-        e *= std::sqrt(got / target_vertices);
-        result = remesh(mesh, e, sharp);
-      }
-      mesh = std::move(result);
-    }
-
-    std::vector<Mesh::Halfedge_index> borders;
-    PMP::extract_boundary_cycles(mesh, std::back_inserter(borders));
-    if (!borders.empty()) return fail(src + ": still " + std::to_string(borders.size()) + " holes");
-    // Coarse remeshing of thin features (armadillo's ears) and the filled
-    // holes of the dragon can leave a few intersecting faces: CGAL repairs
-    // them locally (smoothing or re-filling the faces involved).
-    bool repaired = false;
-    if (PMP::does_self_intersect(mesh)) {
-      PMP::experimental::remove_self_intersections(mesh, PMP::parameters::preserve_genus(true));
-      mesh.collect_garbage();
-      repaired = true;
-      if (PMP::does_self_intersect(mesh)) return fail(src + ": the result self-intersects");
-    }
-    // volseg refuses faces below 1e-14 x diagonal^2; leave a margin of 100.
-    const CGAL::Bbox_3 box = PMP::bbox(mesh);
-    const double diag2 = CGAL::square(box.xmax() - box.xmin()) + CGAL::square(box.ymax() - box.ymin()) +
-                         CGAL::square(box.zmax() - box.zmin());
-    const double min_area = 1e-12 * diag2;
-    const size_t degenerate_fixed = fix_degenerate_faces(mesh, min_area);
-    if (const size_t left = faces_below(mesh, min_area).size(); left > 0)
-      return fail(src + ": " + std::to_string(left) + " faces of (near) zero area are left");
-    if (degenerate_fixed > 0 && PMP::does_self_intersect(mesh))
-      return fail(src + ": the result self-intersects after fixing degenerate faces");
-    if (PMP::volume(mesh) < 0) PMP::reverse_face_orientations(mesh);
-
-    std::ofstream os(out);
+    if (a.do_remesh) mesh = remesh_to(mesh, a.target_vertices, sharp);
+    Repairs repairs;
+    if (std::string wrong = make_valid(mesh, a.src, repairs); !wrong.empty()) return fail(wrong);
+    std::ofstream os(a.out);
     os << std::setprecision(17);
-    if (!os || !CGAL::IO::write_OFF(os, mesh)) return fail("cannot write " + out);
-
-    const long V = static_cast<long>(mesh.number_of_vertices());
-    const long E = static_cast<long>(mesh.number_of_edges());
-    const long F = static_cast<long>(mesh.number_of_faces());
-    auto fccmap = mesh.add_property_map<Mesh::Face_index, std::size_t>("f:cc", 0).first;
-    const long components = static_cast<long>(PMP::connected_components(mesh, fccmap));
-    // Euler characteristic V - E + F = 2 (components - genus) for closed surfaces.
-    const long genus = components - (V - E + F) / 2;
-    std::printf(
-        "{\"source\": \"%s\", \"source_vertices\": %zu, \"holes_filled\": %d, \"remeshed\": %s, "
-        "\"self_intersections_repaired\": %s, \"degenerate_faces_fixed\": %zu, \"sharp_edges\": %zu, \"vertices\": %ld, \"faces\": %ld, \"components\": %ld, "
-        "\"genus\": %ld, \"size_mm\": %g, \"volume_mm3\": %.6g}\n",
-        src.c_str(), source_vertices, holes, do_remesh ? "true" : "false", repaired ? "true" : "false", degenerate_fixed, sharp, V, F, components,
-        genus, size_mm, static_cast<double>(PMP::volume(mesh)));
+    if (!os || !CGAL::IO::write_OFF(os, mesh)) return fail("cannot write " + a.out);
+    print_summary(mesh, a, source_vertices, holes, sharp, repairs);
     return 0;
   } catch (const std::exception& e) {
-    return fail(src + ": CGAL: " + e.what());
+    return fail(a.src + ": CGAL: " + e.what());
   }
 }

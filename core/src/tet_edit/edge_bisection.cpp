@@ -82,124 +82,150 @@ void EdgeSplitter::tets_of_edge(uint32_t p, uint32_t q, std::vector<uint32_t>& o
   }
 }
 
-size_t EdgeSplitter::split(const std::vector<EdgeCut>& list, std::vector<EdgeCut>* done_cuts) {
-  TetMesh& m = m_;
-  const size_t nt0 = m.tets.size(), nv0 = around_.vertices();
-  // Per round, as one call of split_edges: the tets around each vertex are
-  // those of the round's start (around_ is updated at its end); a tet changed
-  // by an earlier split of this round matters to edge (p, q) only if it held q.
-  std::vector<int32_t>& original_of = original_of_;  // -1 for every tet between rounds
-  original_of.resize(nt0, -1);
-  std::vector<std::array<uint32_t, 4>> original;  // tets as they were, only for touched ones
-  auto had = [&](uint32_t u, uint32_t v) {
-    const auto& t = original_of[u] >= 0 ? original[original_of[u]] : m.tets[u];
-    return std::find(t.begin(), t.end(), v) != t.end();
-  };
+// One round's state. The tets around each vertex are those of the round's
+// start (around_ is updated at its end); a tet changed by an earlier split of
+// this round matters to edge (p, q) only if it held q.
+struct EdgeSplitter::Round {
   struct Done {
     uint32_t p, mid, first_child;
     size_t ring_begin, ring_size;
   };
+  std::vector<int32_t>& original_of;              // -1 for every tet between rounds
+  std::vector<std::array<uint32_t, 4>> original;  // tets as they were, only for touched ones
   std::vector<Done> splits;
   std::vector<uint32_t> rings, ring, child;
-  {
-    // Room for every child the round can make (one per tet around each p).
-    size_t most = nt0;
-    for (const EdgeCut& cut : list) most += cut.p < nv0 ? around_.of(cut.p).size() : 0;
-    auto room = [&](auto& v) {
-      if (v.capacity() < most) v.reserve(std::max(most, v.capacity() + v.capacity() / 2));
-    };
-    room(m.tets);
-    room(m.neighbors);
-    room(bface_);
-    if (reg_) room(*reg_);
+
+  bool had(const TetMesh& m, uint32_t u, uint32_t v) const {
+    const auto& t = original_of[u] >= 0 ? original[original_of[u]] : m.tets[u];
+    return std::find(t.begin(), t.end(), v) != t.end();
   }
+};
+
+size_t EdgeSplitter::split(const std::vector<EdgeCut>& list, std::vector<EdgeCut>* done_cuts) {
+  const uint32_t nv0 = static_cast<uint32_t>(around_.vertices());
+  original_of_.resize(m_.tets.size(), -1);
+  Round r{original_of_, {}, {}, {}, {}, {}};
+  reserve_round(list);
   if (done_cuts) done_cuts->clear();
   for (const EdgeCut& cut : list) {
-    const uint32_t p = cut.p, q = cut.q;
-    if (p == q || p >= nv0 || q >= nv0) continue;
-    ring.clear();
-    bool busy = false;
-    const std::span<const uint32_t> at_p = around_.of(p);
-    for (size_t k = 0; k < at_p.size() && !busy; ++k) {
-      const uint32_t u = at_p[k];
-      if (!had(u, q)) continue;
-      if (original_of[u] >= 0) busy = true;  // its children hold (p, q) in ways around_ does not know yet
-      ring.push_back(u);
-    }
-    if (busy || ring.empty()) continue;
-    const Vec3& a = m.positions[p];
-    const Vec3& b = m.positions[q];
-    const uint32_t mid = static_cast<uint32_t>(m.positions.size());
-    const double at = cut.t, s = 1 - cut.t;  // at = 0.5: exactly the midpoint 0.5 * (a + b)
-    m.positions.push_back({s * a[0] + at * b[0], s * a[1] + at * b[1], s * a[2] + at * b[2]});
+    if (cut.p == cut.q || cut.p >= nv0 || cut.q >= nv0 || !collect_ring(cut, r)) continue;
     if (done_cuts) done_cuts->push_back(cut);
-    child.assign(ring.size(), 0);
-    const size_t first_child = m.tets.size();
-    splits.push_back({p, mid, static_cast<uint32_t>(first_child), rings.size(), ring.size()});
-    rings.insert(rings.end(), ring.begin(), ring.end());
-    for (size_t i = 0; i < ring.size(); ++i) {
-      const uint32_t u = ring[i];
-      original_of[u] = static_cast<int32_t>(original.size());
-      original.push_back(m.tets[u]);
-      child[i] = static_cast<uint32_t>(first_child + i);
-      auto keep_p = m.tets[u];
-      auto fp = bface_[u];
-      const int ip = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), p) - keep_p.begin());
-      const int iq = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), q) - keep_p.begin());
-      // Moving a vertex to a point of its edge keeps the orientation. The
-      // child keeping q stays at u (p -> mid, keeps the face opposite p); the
-      // child keeping p is appended (q -> mid, keeps the face opposite q).
-      keep_p[iq] = mid;
-      fp[ip] = -1;  // the new face {mid, s1, s2} between the children
-      m.tets[u][ip] = mid;
-      bface_[u][iq] = -1;
-      m.tets.push_back(keep_p);
-      if (reg_) reg_->push_back((*reg_)[u]);
-      bface_.push_back(fp);
-      m.neighbors.push_back({-1, -1, -1, -1});
-    }
-    // Neighbours: across the new face the two children; the face opposite q
-    // moves to the appended child; the halves of the faces through (p, q)
-    // pair with the matching children of the ring tets across them.
-    for (size_t i = 0; i < ring.size(); ++i) {
-      const uint32_t u = ring[i], w = child[i];
-      const auto nbs = m.neighbors[u];
-      const auto& t = m.tets[w];
-      const int ip = static_cast<int>(std::find(t.begin(), t.end(), p) - t.begin());
-      const int iq = static_cast<int>(std::find(t.begin(), t.end(), mid) - t.begin());
-      for (int f = 0; f < 4; ++f) {
-        if (f == ip) {
-          m.neighbors[w][f] = static_cast<int32_t>(u);
-        } else if (f == iq) {
-          m.neighbors[u][f] = static_cast<int32_t>(w);
-          m.neighbors[w][f] = nbs[f];
-          if (nbs[f] >= 0) {
-            for (int32_t& back : m.neighbors[nbs[f]])
-              if (back == static_cast<int32_t>(u)) back = static_cast<int32_t>(w);
-          }
-        } else if (nbs[f] >= 0) {
-          const auto it = std::find(ring.begin(), ring.end(), static_cast<uint32_t>(nbs[f]));
-          m.neighbors[w][f] = it == ring.end() ? -1 : static_cast<int32_t>(child[it - ring.begin()]);
+    split_ring(cut, r);
+    link_children(cut.p, r);
+  }
+  end_round(r);
+  changed_ |= !r.splits.empty();
+  return r.splits.size();
+}
+
+// Room for every child the round can make (one per tet around each p).
+void EdgeSplitter::reserve_round(const std::vector<EdgeCut>& list) {
+  const size_t nv0 = around_.vertices();
+  size_t most = m_.tets.size();
+  for (const EdgeCut& cut : list) most += cut.p < nv0 ? around_.of(cut.p).size() : 0;
+  auto room = [&](auto& v) {
+    if (v.capacity() < most) v.reserve(std::max(most, v.capacity() + v.capacity() / 2));
+  };
+  room(m_.tets);
+  room(m_.neighbors);
+  room(bface_);
+  if (reg_) room(*reg_);
+}
+
+// r.ring: the tets of edge (p, q); false when there are none, or when one of
+// them was split this round (its children hold (p, q) in ways around_ does
+// not know yet).
+bool EdgeSplitter::collect_ring(const EdgeCut& cut, Round& r) const {
+  r.ring.clear();
+  for (uint32_t u : around_.of(cut.p)) {
+    if (!r.had(m_, u, cut.q)) continue;
+    if (r.original_of[u] >= 0) return false;
+    r.ring.push_back(u);
+  }
+  return !r.ring.empty();
+}
+
+// The new vertex at the cut, and each ring tet split in two at it.
+void EdgeSplitter::split_ring(const EdgeCut& cut, Round& r) {
+  TetMesh& m = m_;
+  const uint32_t p = cut.p, q = cut.q;
+  const Vec3& a = m.positions[p];
+  const Vec3& b = m.positions[q];
+  const uint32_t mid = static_cast<uint32_t>(m.positions.size());
+  const double at = cut.t, s = 1 - cut.t;  // at = 0.5: exactly the midpoint 0.5 * (a + b)
+  m.positions.push_back({s * a[0] + at * b[0], s * a[1] + at * b[1], s * a[2] + at * b[2]});
+  r.child.assign(r.ring.size(), 0);
+  const size_t first_child = m.tets.size();
+  r.splits.push_back({p, mid, static_cast<uint32_t>(first_child), r.rings.size(), r.ring.size()});
+  r.rings.insert(r.rings.end(), r.ring.begin(), r.ring.end());
+  for (size_t i = 0; i < r.ring.size(); ++i) {
+    const uint32_t u = r.ring[i];
+    r.original_of[u] = static_cast<int32_t>(r.original.size());
+    r.original.push_back(m.tets[u]);
+    r.child[i] = static_cast<uint32_t>(first_child + i);
+    auto keep_p = m.tets[u];
+    auto fp = bface_[u];
+    const int ip = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), p) - keep_p.begin());
+    const int iq = static_cast<int>(std::find(keep_p.begin(), keep_p.end(), q) - keep_p.begin());
+    // Moving a vertex to a point of its edge keeps the orientation. The
+    // child keeping q stays at u (p -> mid, keeps the face opposite p); the
+    // child keeping p is appended (q -> mid, keeps the face opposite q).
+    keep_p[iq] = mid;
+    fp[ip] = -1;  // the new face {mid, s1, s2} between the children
+    m.tets[u][ip] = mid;
+    bface_[u][iq] = -1;
+    m.tets.push_back(keep_p);
+    if (reg_) reg_->push_back((*reg_)[u]);
+    bface_.push_back(fp);
+    m.neighbors.push_back({-1, -1, -1, -1});
+  }
+}
+
+// Neighbours: across the new face the two children; the face opposite q
+// moves to the appended child; the halves of the faces through (p, q) pair
+// with the matching children of the ring tets across them.
+void EdgeSplitter::link_children(uint32_t p, const Round& r) {
+  TetMesh& m = m_;
+  const uint32_t mid = r.splits.back().mid;
+  for (size_t i = 0; i < r.ring.size(); ++i) {
+    const uint32_t u = r.ring[i], w = r.child[i];
+    const auto nbs = m.neighbors[u];
+    const auto& t = m.tets[w];
+    const int ip = static_cast<int>(std::find(t.begin(), t.end(), p) - t.begin());
+    const int iq = static_cast<int>(std::find(t.begin(), t.end(), mid) - t.begin());
+    for (int f = 0; f < 4; ++f) {
+      if (f == ip) {
+        m.neighbors[w][f] = static_cast<int32_t>(u);
+      } else if (f == iq) {
+        m.neighbors[u][f] = static_cast<int32_t>(w);
+        m.neighbors[w][f] = nbs[f];
+        if (nbs[f] >= 0) {
+          for (int32_t& back : m.neighbors[nbs[f]])
+            if (back == static_cast<int32_t>(u)) back = static_cast<int32_t>(w);
         }
+      } else if (nbs[f] >= 0) {
+        const auto it = std::find(r.ring.begin(), r.ring.end(), static_cast<uint32_t>(nbs[f]));
+        m.neighbors[w][f] = it == r.ring.end() ? -1 : static_cast<int32_t>(r.child[it - r.ring.begin()]);
       }
     }
   }
-  // The round's end: each ring tet u now holds mid instead of p, its child w
-  // holds p, mid and u's other two corners. Children are appended in order,
-  // so pushing them keeps every list ascending.
-  for (uint32_t u : rings) original_of[u] = -1;
-  for (const Done& d : splits) {
-    const std::span<const uint32_t> ring_of(rings.data() + d.ring_begin, d.ring_size);
+}
+
+// The round's end: each ring tet u now holds mid instead of p, its child w
+// holds p, mid and u's other two corners. Children are appended in order,
+// so pushing them keeps every list ascending.
+void EdgeSplitter::end_round(Round& r) {
+  for (uint32_t u : r.rings) r.original_of[u] = -1;
+  for (const Round::Done& d : r.splits) {
+    const std::span<const uint32_t> ring_of(r.rings.data() + d.ring_begin, d.ring_size);
     around_.add_vertex(ring_of, d.first_child, static_cast<uint32_t>(d.ring_size));  // d.mid, the next vertex
     for (size_t i = 0; i < d.ring_size; ++i) {
       const uint32_t u = ring_of[i], w = d.first_child + static_cast<uint32_t>(i);
       around_.erase(d.p, u);
-      for (uint32_t x : m.tets[w])
+      for (uint32_t x : m_.tets[w])
         if (x != d.mid) around_.push_back(x, w);
     }
   }
-  changed_ |= !splits.empty();
-  return splits.size();
 }
 
 void EdgeSplitter::finish() {

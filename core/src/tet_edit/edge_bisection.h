@@ -66,6 +66,13 @@ class EdgeSplitter {
     std::vector<uint32_t> size_, room_;
   };
 
+  struct Round;  // one call of split(): the tets it split, as they were, and its new vertices
+  void reserve_round(const std::vector<EdgeCut>& cuts);
+  bool collect_ring(const EdgeCut& cut, Round& r) const;
+  void split_ring(const EdgeCut& cut, Round& r);
+  void link_children(uint32_t p, const Round& r);
+  void end_round(Round& r);
+
   TetMesh& m_;
   std::vector<uint32_t>* reg_;
   std::vector<std::array<int32_t, 4>> bface_;  // boundary record per local face

@@ -216,6 +216,7 @@ class Collapser {
   // collapse_ends.cpp: short edges left, an end collapsed onto another neighbour.
   std::vector<std::pair<uint32_t, uint32_t>> edges_below_min() const;
   bool collapse_away(uint32_t a, uint32_t b);
+  bool clear_way(uint32_t a, uint32_t b);  // collapse_ends.cpp
 
   // collapse_angles.cpp: part faces with an angle below min_angle_deg.
   bool part_face(uint32_t t, uint32_t x, uint32_t y, uint32_t z) const;

@@ -2,7 +2,9 @@
 // that neither of its ends may collapse onto the other goes with one end
 // collapsed onto another neighbour, under every rule, so the tets stay
 // positive, the outer surface the input's (each outer face in its input
-// triangle's plane) and the parts valid.
+// triangle's plane) and the parts valid; one whose blocking tets go flat
+// because the survivor's neighbour on its input line is in the way goes once
+// that neighbour is collapsed onto it (clear_way).
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -72,6 +74,72 @@ TEST(TetEditCollapseEnds, ShortEdgesLeftGoWithAnEndCollapsedElsewhere) {
   EXPECT_GT(on.away, 0u);
   EXPECT_LT(on.short_edges, off.short_edges);
   EXPECT_EQ(on.invalid, 0u);
+}
+
+// A pyramid over a triangulated polygon of the plane z = 0 (µm, in mm), its
+// apex p above: each triangle coned to p is a tet, each boundary face's
+// input triangle is its plane (one per side, the base one more), all of one
+// label. b = (0, 0) is a corner of the polygon, a the point 0.3 µm from it on
+// the side b-e, and c, d on the side b-d, 3 and 6 µm from it: an exact cut
+// that passed 0.1 µm off an input corner (fandisk-300k's carving with the
+// level set, session 27). The base triangles at a are (b, a, c), (a, d, c),
+// (a, g, d) and (a, e, g), g = (6, 1) inside.
+struct CornerCut {
+  TetMesh tets;
+  std::vector<uint32_t> region;
+  enum : uint32_t { b, a, e, q, d, c, g, p };
+};
+
+CornerCut corner_cut() {
+  CornerCut k;
+  const double um = 1e-3;
+  k.tets.positions = {{0, 0, 0}, {0.3 * um, 0, 0}, {10 * um, 0, 0}, {10 * um, 10 * um, 0},
+                      {0, 6 * um, 0}, {0, 3 * um, 0}, {6 * um, 1 * um, 0}, {4 * um, 4 * um, 8 * um}};
+  using C = CornerCut;
+  const std::array<uint32_t, 3> base[] = {{C::b, C::a, C::c}, {C::a, C::d, C::c}, {C::a, C::g, C::d},
+                                          {C::a, C::e, C::g}, {C::e, C::q, C::g}, {C::g, C::q, C::d}};
+  for (const auto& t : base) k.tets.tets.push_back({t[0], t[1], t[2], C::p});  // base counter-clockwise, p above
+  k.tets.tet_labels.assign(k.tets.tets.size(), 0);
+  k.region.assign(k.tets.tets.size(), 0);
+  build_neighbors(k.tets);
+  std::vector<Vec3> planes;  // the boundary faces' unit normals, one input triangle each
+  for (uint32_t t = 0; t < k.tets.tets.size(); ++t)
+    for (uint8_t f = 0; f < 4; ++f) {
+      if (k.tets.neighbors[t][f] >= 0) continue;
+      const auto& v = k.tets.tets[t];
+      const Vec3 &x = k.tets.positions[v[kTetFace[f][0]]], &y = k.tets.positions[v[kTetFace[f][1]]],
+                 &z = k.tets.positions[v[kTetFace[f][2]]];
+      const Vec3 n = test::unit(cross({y[0] - x[0], y[1] - x[1], y[2] - x[2]}, {z[0] - x[0], z[1] - x[1], z[2] - x[2]}));
+      uint32_t id = 0;
+      while (id < planes.size() && test::dot(planes[id], n) < 1 - 1e-12) ++id;
+      if (id == planes.size()) planes.push_back(n);
+      k.tets.boundary.push_back({t, f, id, 0});
+    }
+  return k;
+}
+
+// a onto b would flatten (a, d, c, p): b, c, d are on one line. b, a corner
+// of three planes, cannot move; a, on the side b-e, moves only along it, and
+// onto e would turn (a, g, d, p) over (e is past where the line d-g meets
+// that side); no flip is possible (every edge of that tet is on the outer
+// surface). c onto b first (along its side, 3 µm: not a short edge) clears
+// the way: the edge goes, the pyramid keeps its shape.
+TEST(TetEditCollapseEnds, AShortEdgeAtACornerGoesOnceTheCornersNeighbourOnItsLineIsThere) {
+  CornerCut k = corner_cut();
+  for (size_t t = 0; t < k.tets.tets.size(); ++t) ASSERT_GT(tet_volume(k.tets, t), 0) << "tet " << t;
+  const double volume = total_volume(k.tets);
+  ASSERT_EQ(k.tets.boundary.size(), 12u);  // 6 base faces, 6 sides
+  tet_edit::CollapseOptions co;  // 2 µm, flips, ends elsewhere
+  co.min_angle_deg = 0;          // the sides at a are needles: not this pass's business
+  Context ctx;
+  auto r = tet_edit::collapse_short_edges(k.tets, k.region, co, ctx);
+  ASSERT_TRUE(r.ok()) << r.error().to_string();
+  EXPECT_EQ(edges_below(k.tets, co.min_edge_mm), 0u);
+  EXPECT_EQ(r->refused, 0u);
+  EXPECT_EQ(r->collapsed_away, 1u);
+  EXPECT_EQ(k.tets.tets.size(), 4u);  // (b, d, g), (b, g, e), (e, q, g), (g, q, d) coned
+  for (size_t t = 0; t < k.tets.tets.size(); ++t) EXPECT_GT(tet_volume(k.tets, t), 0) << "tet " << t;
+  EXPECT_NEAR(total_volume(k.tets), volume, 1e-12 * volume);
 }
 
 }  // namespace

@@ -87,8 +87,17 @@ TEST(TetEditCollapseEnds, ShortEdgesLeftGoWithAnEndCollapsedElsewhere) {
 struct CornerCut {
   TetMesh tets;
   std::vector<uint32_t> region;
+  std::vector<Vec3> planes;  // each input triangle's unit normal
   enum : uint32_t { b, a, e, q, d, c, g, p };
 };
+
+// The unit normal of outer face bf.
+Vec3 face_normal(const TetMesh& m, const BoundaryFace& bf) {
+  const auto& v = m.tets[bf.tet];
+  const Vec3 &x = m.positions[v[kTetFace[bf.local][0]]], &y = m.positions[v[kTetFace[bf.local][1]]],
+             &z = m.positions[v[kTetFace[bf.local][2]]];
+  return test::unit(cross({y[0] - x[0], y[1] - x[1], y[2] - x[2]}, {z[0] - x[0], z[1] - x[1], z[2] - x[2]}));
+}
 
 CornerCut corner_cut() {
   CornerCut k;
@@ -102,18 +111,14 @@ CornerCut corner_cut() {
   k.tets.tet_labels.assign(k.tets.tets.size(), 0);
   k.region.assign(k.tets.tets.size(), 0);
   build_neighbors(k.tets);
-  std::vector<Vec3> planes;  // the boundary faces' unit normals, one input triangle each
   for (uint32_t t = 0; t < k.tets.tets.size(); ++t)
     for (uint8_t f = 0; f < 4; ++f) {
       if (k.tets.neighbors[t][f] >= 0) continue;
-      const auto& v = k.tets.tets[t];
-      const Vec3 &x = k.tets.positions[v[kTetFace[f][0]]], &y = k.tets.positions[v[kTetFace[f][1]]],
-                 &z = k.tets.positions[v[kTetFace[f][2]]];
-      const Vec3 n = test::unit(cross({y[0] - x[0], y[1] - x[1], y[2] - x[2]}, {z[0] - x[0], z[1] - x[1], z[2] - x[2]}));
-      uint32_t id = 0;
-      while (id < planes.size() && test::dot(planes[id], n) < 1 - 1e-12) ++id;
-      if (id == planes.size()) planes.push_back(n);
-      k.tets.boundary.push_back({t, f, id, 0});
+      BoundaryFace bf{t, f, 0, 0};
+      const Vec3 n = face_normal(k.tets, bf);
+      while (bf.input_face < k.planes.size() && test::dot(k.planes[bf.input_face], n) < 1 - 1e-12) ++bf.input_face;
+      if (bf.input_face == k.planes.size()) k.planes.push_back(n);
+      k.tets.boundary.push_back(bf);
     }
   return k;
 }
@@ -140,6 +145,9 @@ TEST(TetEditCollapseEnds, AShortEdgeAtACornerGoesOnceTheCornersNeighbourOnItsLin
   EXPECT_EQ(k.tets.tets.size(), 4u);  // (b, d, g), (b, g, e), (e, q, g), (g, q, d) coned
   for (size_t t = 0; t < k.tets.tets.size(); ++t) EXPECT_GT(tet_volume(k.tets, t), 0) << "tet " << t;
   EXPECT_NEAR(total_volume(k.tets), volume, 1e-12 * volume);
+  EXPECT_EQ(k.tets.boundary.size(), 8u);  // 4 base faces, the 4 sides left
+  for (const BoundaryFace& bf : k.tets.boundary)
+    EXPECT_GT(test::dot(face_normal(k.tets, bf), k.planes[bf.input_face]), 1 - 1e-12) << "outer face of tet " << bf.tet;
 }
 
 }  // namespace

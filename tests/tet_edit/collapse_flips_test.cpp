@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <queue>
 #include <random>
+#include <set>
 #include <vector>
 
 #include "stage4_cases.h"
@@ -108,35 +109,44 @@ TEST(TetEditCollapseFlips, StaleQueueEntriesAreNotTried) {
 }
 
 // The queue (collapser.h's EdgeQueue: the first scan sorted, later entries
-// in a heap) pops what one heap of every entry pops, in that order, with
-// pushes between the pops and repeated entries.
-TEST(TetEditCollapseFlips, TheQueuePopsAsOneHeap) {
+// in a heap) pops what one ordered set of the waiting entries pops, in that
+// order, with pushes between the pops and repeated entries: an entry pushed
+// while an identical one waits is dropped, one pushed after it left comes
+// out again.
+TEST(TetEditCollapseFlips, TheQueuePopsAsOneOrderedSet) {
+  using tet_edit::detail::ShortEdge;
   std::mt19937 rng(7);
   auto entry = [&] {
     const uint32_t a = rng() % 40, b = a + 1 + rng() % 40;
-    return tet_edit::detail::ShortEdge{static_cast<double>(rng() % 25) * 1e-4, a, b};
+    return ShortEdge{static_cast<double>(rng() % 25) * 1e-4, a, b};
   };
-  std::vector<tet_edit::detail::ShortEdge> first(300);
+  auto less = [](const ShortEdge& x, const ShortEdge& y) { return y > x; };
+  std::vector<ShortEdge> first(300);
   for (auto& e : first) e = entry();
-  std::priority_queue<tet_edit::detail::ShortEdge, std::vector<tet_edit::detail::ShortEdge>, std::greater<>> heap(
-      std::greater<>(), first);
-  std::sort(first.begin(), first.end(), [](const auto& x, const auto& y) { return y > x; });
+  std::set<ShortEdge, decltype(less)> waiting(first.begin(), first.end(), less);
+  std::sort(first.begin(), first.end(), less);
   tet_edit::detail::EdgeQueue queue;
   queue.start(first);
-  size_t pops = 0;
-  while (!heap.empty()) {
+  size_t pops = 0, dropped = 0, again = 0;
+  std::set<ShortEdge, decltype(less)> popped(less);
+  while (!waiting.empty()) {
     ASSERT_FALSE(queue.empty());
-    const tet_edit::detail::ShortEdge want = heap.top(), got = queue.pop();
-    heap.pop();
+    const ShortEdge want = *waiting.begin(), got = queue.pop();
+    waiting.erase(waiting.begin());
+    popped.insert(got);
     ASSERT_TRUE(!(want > got) && !(got > want)) << "pop " << pops;
     if (++pops % 3 == 0 && pops < 600)
       for (int k = 0; k < 2; ++k) {
-        const auto e = entry();
-        heap.push(e), queue.push(e);
+        const ShortEdge e = entry();
+        dropped += waiting.count(e);
+        again += popped.count(e) && !waiting.count(e);
+        waiting.insert(e), queue.push(e);
       }
   }
   EXPECT_TRUE(queue.empty());
-  EXPECT_GT(pops, 500u);
+  EXPECT_GT(pops, 300u);
+  EXPECT_GT(dropped, 0u);  // the case this tests arose
+  EXPECT_GT(again, 0u);
 }
 
 }  // namespace

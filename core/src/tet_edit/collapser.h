@@ -12,6 +12,7 @@
 #include <numbers>
 #include <queue>
 #include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include "detail/vec3_ops.h"
@@ -101,28 +102,57 @@ struct ShortEdge {
 };
 
 // The short edges to try, least first (ShortEdge's order, total but for
-// identical entries): those of the first scan sorted once, those queued
-// later in a heap; each pop takes the least of the two heads, so entries
-// come out in the order one heap of them all would give. On
-// scaling-elephant-1200k the heap's pops of the first scan's entries were
-// 17 % of stage 4.
+// identical entries), each once while it waits: those of the first scan
+// sorted once, those queued later in a heap; each pop takes the least of the
+// two heads, so entries come out in the order one ordered set of them all
+// would give. An entry pushed while an identical one waits is dropped: the
+// two would come out one after the other, the second finding its edge gone
+// or as refused as the first (a refused try changes no tet). On
+// scaling-elephant-800k the first scan listed 575k entries for 120k edges,
+// and the edits pushed 2.7 M for 70 k tries: the heap's pops were a third of
+// the collapse step.
 class EdgeQueue {
  public:
-  void start(std::vector<ShortEdge> sorted) { sorted_ = std::move(sorted), next_ = 0; }
-  void push(const ShortEdge& e) { heap_.push(e); }
+  void start(std::vector<ShortEdge> sorted) {
+    sorted.erase(std::unique(sorted.begin(), sorted.end(), same), sorted.end());
+    sorted_ = std::move(sorted), next_ = 0;
+    waiting_.clear();
+    waiting_.reserve(2 * sorted_.size());
+    waiting_.insert(sorted_.begin(), sorted_.end());
+  }
+  void push(const ShortEdge& e) {
+    if (waiting_.insert(e).second) heap_.push(e);
+  }
   bool empty() const { return next_ == sorted_.size() && heap_.empty(); }
   ShortEdge pop() {
     const bool from_sorted = next_ < sorted_.size() && (heap_.empty() || heap_.top() > sorted_[next_]);
-    if (from_sorted) return sorted_[next_++];
-    const ShortEdge e = heap_.top();
-    heap_.pop();
+    ShortEdge e;
+    if (from_sorted) {
+      e = sorted_[next_++];
+    } else {
+      e = heap_.top();
+      heap_.pop();
+    }
+    waiting_.erase(e);
     return e;
   }
 
  private:
+  static bool same(const ShortEdge& x, const ShortEdge& y) {
+    return x.a == y.a && x.b == y.b && x.length == y.length;
+  }
+  struct Hash {
+    size_t operator()(const ShortEdge& e) const {
+      return std::hash<uint64_t>()((uint64_t{e.a} << 32 | e.b) * 0x9E3779B97F4A7C15ull);
+    }
+  };
+  struct Same {
+    bool operator()(const ShortEdge& x, const ShortEdge& y) const { return same(x, y); }
+  };
   std::vector<ShortEdge> sorted_;
   size_t next_ = 0;
   std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> heap_;
+  std::unordered_set<ShortEdge, Hash, Same> waiting_;
 };
 
 class Collapser {

@@ -182,102 +182,6 @@ bool Collapser::outer_owners_stay(uint32_t a, uint32_t b) const {
   return true;
 }
 
-// The faces at v that bound the complex of the tets of `region` (kPad: of
-// every tet): the outer faces, and for a region also its faces with no tet
-// of it across (its interfaces).
-std::vector<std::array<uint32_t, 3>> Collapser::rim_faces(uint32_t v, uint32_t region) const {
-  std::vector<std::array<uint32_t, 3>> out;
-  if (region == kPad) {
-    for (uint32_t f : outers_[v]) out.push_back(outer_[f].v);
-    return out;
-  }
-  for (uint32_t t : star_[v]) {
-    if (region_[t] != region) continue;
-    const auto& tt = m_.tets[t];
-    for (int f = 0; f < 4; ++f) {
-      const std::array<uint32_t, 3> face{tt[kTetFace[f][0]], tt[kTetFace[f][1]], tt[kTetFace[f][2]]};
-      if (face[0] != v && face[1] != v && face[2] != v) continue;
-      const uint32_t x = face[0] == v ? face[1] : face[0], y = face[2] == v ? face[1] : face[2];
-      const int32_t u = tet_across(t, v, x, y);
-      if (u < 0 || region_[static_cast<size_t>(u)] != region) out.push_back(face);
-    }
-  }
-  return out;
-}
-
-// Lk(v) in the complex of `region`'s tets (kPad: every tet), its rim closed
-// by kOmega: the faces opposite v in its tets, and (x, y, ω) for its rim
-// faces (v, x, y), with their edges and vertices, each dimension sorted.
-Link Collapser::vertex_link(uint32_t v, uint32_t region) const {
-  Link out;
-  auto add_triangle = [&](uint32_t x, uint32_t y, uint32_t z) {
-    out.triangles.push_back(key(x, y, z));
-    out.edges.push_back(edge_key(x, y)), out.edges.push_back(edge_key(x, z)), out.edges.push_back(edge_key(y, z));
-    out.vertices.push_back(x), out.vertices.push_back(y), out.vertices.push_back(z);
-  };
-  for (uint32_t t : star_[v]) {
-    if (region != kPad && region_[t] != region) continue;
-    std::array<uint32_t, 3> o{};
-    int n = 0;
-    for (uint32_t w : m_.tets[t])
-      if (w != v) o[n++] = w;
-    add_triangle(o[0], o[1], o[2]);
-  }
-  for (const auto& face : rim_faces(v, region)) {
-    std::array<uint32_t, 2> o{};
-    int n = 0;
-    for (uint32_t w : face)
-      if (w != v) o[n++] = w;
-    add_triangle(o[0], o[1], kOmega);
-  }
-  out.sort_unique();
-  return out;
-}
-
-// Lk(a) ∩ Lk(b) = Lk(ab) [Dey, Edelsbrunner, Guha, Nekhayev 1999], in the
-// complex of `region`'s tets (kPad: every tet). Lk(ab) has vertices and
-// edges only, so the links may share no triangle; vertices are compared
-// first, being the fewest.
-bool Collapser::link_condition(uint32_t a, uint32_t b, uint32_t region) const {
-  const Link la = vertex_link(a, region), lb = vertex_link(b, region);
-  Link lab;
-  auto add_edge = [&](uint32_t x, uint32_t y) {
-    lab.edges.push_back(edge_key(x, y)), lab.vertices.push_back(x), lab.vertices.push_back(y);
-  };
-  for (uint32_t t : star_[a]) {
-    if (!has(m_.tets[t], b) || (region != kPad && region_[t] != region)) continue;
-    std::array<uint32_t, 2> o{};
-    int n = 0;
-    for (uint32_t w : m_.tets[t])
-      if (w != a && w != b) o[n++] = w;
-    add_edge(o[0], o[1]);
-  }
-  for (const auto& v : rim_faces(a, region)) {
-    if (v[0] != b && v[1] != b && v[2] != b) continue;
-    for (uint32_t w : v)
-      if (w != a && w != b) add_edge(w, kOmega);
-  }
-  lab.sort_unique();
-  return meet(la.vertices, lb.vertices) == lab.vertices && meet(la.edges, lb.edges) == lab.edges &&
-         meet(la.triangles, lb.triangles).empty();
-}
-
-// The link condition in the whole mesh and in each region at a: each part's
-// surface (its outer faces and interfaces) stays a closed manifold of the
-// same topology. The whole mesh's alone let a collapse pinch a region at an
-// edge (the sample with the small-angle pass, under a load that changed its
-// TetGen mesh: an edge with four faces of one part).
-bool Collapser::links_stay(uint32_t a, uint32_t b) const {
-  if (!link_condition(a, b, kPad)) return false;
-  std::vector<uint32_t> regions;
-  for (uint32_t t : star_[a]) regions.push_back(region_[t]);
-  std::sort(regions.begin(), regions.end());
-  regions.erase(std::unique(regions.begin(), regions.end()), regions.end());
-  for (uint32_t r : regions)
-    if (!link_condition(a, b, r)) return false;
-  return true;
-}
-
 namespace {
 
 // A tet face through one vertex, for pairing with the face across.
@@ -364,8 +268,9 @@ bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
 }
 
 // The rules are pure tests of the mesh as it is, so their order changes only
-// the time: cheapest and most refusing first. The link condition costs about
-// 30 µs a call (it sorts each link) against 0.5 µs for stays_positive, which
+// the time: cheapest and most refusing first. The link condition cost about
+// 30 µs a call when it sorted each link (collapse_links.cpp reads each star
+// once now) against 0.5 µs for stays_positive, which
 // refuses 9 in 10 candidates: tested last, it took the collapse step on the
 // coarse elephant at 200k tets from 4.7 s to 1.5 s, with the same collapses.
 bool Collapser::try_collapse(uint32_t a, uint32_t b) {

@@ -59,20 +59,6 @@ inline size_t slices_of(size_t n) { return std::max<size_t>(1, std::min<size_t>(
 // side by side (collapse.cpp).
 void for_slices(size_t n, size_t slices, const std::function<void(size_t, size_t, size_t)>& fn);
 
-// A vertex link (Collapser::vertex_link) by dimension, each sorted, no repeats.
-struct Link {
-  std::vector<uint32_t> vertices;
-  std::vector<std::array<uint32_t, 2>> edges;
-  std::vector<Key> triangles;
-  void sort_unique() {
-    auto su = [](auto& v) {
-      std::sort(v.begin(), v.end());
-      v.erase(std::unique(v.begin(), v.end()), v.end());
-    };
-    su(vertices), su(edges), su(triangles);
-  }
-};
-
 inline bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
   return t[0] == v || t[1] == v || t[2] == v || t[3] == v;
 }
@@ -190,9 +176,10 @@ class Collapser {
   int32_t outer_face(uint32_t v, uint32_t x, uint32_t y) const;
   int32_t tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const;
   bool outer_owners_stay(uint32_t a, uint32_t b) const;
-  std::vector<std::array<uint32_t, 3>> rim_faces(uint32_t v, uint32_t region) const;
-  Link vertex_link(uint32_t v, uint32_t region) const;
-  bool link_condition(uint32_t a, uint32_t b, uint32_t region) const;
+  // collapse_links.cpp: the link condition.
+  struct LinkStar;
+  LinkStar link_star(uint32_t v) const;
+  bool link_condition(const LinkStar& sa, const LinkStar& sb, uint32_t b, uint32_t region) const;
   bool links_stay(uint32_t a, uint32_t b) const;
   bool stays_positive(uint32_t a, uint32_t b) const;
   static double min_height(const std::array<Vec3, 4>& x);

@@ -238,7 +238,14 @@ bool known_plane(const InterfaceFace& f, const std::vector<InterfaceFace>& befor
 // cut along a plane that slides, d in it, which its clearance rule does not
 // know).
 bool Collapser::interfaces_accepted(uint32_t a, uint32_t b) const {
-  if (!interface_ok_) return true;
+  if (!interface_ok_ || star_[a].empty()) return true;
+  // The faces paired below are those of the tets at a and b: of one region
+  // all, none is an interface face (most of the edges the carving's cuts
+  // leave inside a part).
+  const uint32_t r = region_[star_[a][0]];
+  auto of_r = [&](uint32_t t) { return region_[t] == r; };
+  if (std::all_of(star_[a].begin(), star_[a].end(), of_r) && std::all_of(star_[b].begin(), star_[b].end(), of_r))
+    return true;
   auto add = [&](std::vector<SideFace>& faces, const std::array<uint32_t, 4>& tt, uint32_t region,
                  uint32_t w, bool moved) {
     for (int f = 0; f < 4; ++f) {

@@ -147,6 +147,21 @@ TEST(TetEditCollapseFlips, TheQueuePopsAsOneOrderedSet) {
   EXPECT_GT(pops, 300u);
   EXPECT_GT(dropped, 0u);  // the case this tests arose
   EXPECT_GT(again, 0u);
+  // Started empty, its set of waiting entries grows as they come.
+  tet_edit::detail::EdgeQueue grown;
+  grown.start({});
+  std::set<ShortEdge, decltype(less)> want(less);
+  for (int k = 0; k < 3000; ++k) {
+    const ShortEdge e = entry();
+    want.insert(e), grown.push(e);
+  }
+  EXPECT_GT(want.size(), 1000u);
+  for (const ShortEdge& w : want) {
+    ASSERT_FALSE(grown.empty());
+    const ShortEdge got = grown.pop();
+    ASSERT_TRUE(!(w > got) && !(got > w));
+  }
+  EXPECT_TRUE(grown.empty());
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -12,7 +13,6 @@
 #include <numbers>
 #include <queue>
 #include <unordered_map>
-#include <unordered_set>
 #include <vector>
 
 #include "detail/vec3_ops.h"
@@ -102,12 +102,12 @@ class EdgeQueue {
   void start(std::vector<ShortEdge> sorted) {
     sorted.erase(std::unique(sorted.begin(), sorted.end(), same), sorted.end());
     sorted_ = std::move(sorted), next_ = 0;
-    waiting_.clear();
-    waiting_.reserve(2 * sorted_.size());
-    waiting_.insert(sorted_.begin(), sorted_.end());
+    waiting_.assign(std::bit_ceil(std::max<size_t>(64, 4 * sorted_.size())), ShortEdge{0, kFree, kFree});
+    count_ = 0;
+    for (const ShortEdge& e : sorted_) insert(e);
   }
   void push(const ShortEdge& e) {
-    if (waiting_.insert(e).second) heap_.push(e);
+    if (insert(e)) heap_.push(e);
   }
   bool empty() const { return next_ == sorted_.size() && heap_.empty(); }
   ShortEdge pop() {
@@ -119,26 +119,56 @@ class EdgeQueue {
       e = heap_.top();
       heap_.pop();
     }
-    waiting_.erase(e);
+    erase(e);
     return e;
   }
 
  private:
+  // The waiting entries: an open-addressing set, linear probing, erased by
+  // shifting the run after a slot back (no tombstones), at most half full.
+  static constexpr uint32_t kFree = 0xFFFFFFFFu;
   static bool same(const ShortEdge& x, const ShortEdge& y) {
     return x.a == y.a && x.b == y.b && x.length == y.length;
   }
-  struct Hash {
-    size_t operator()(const ShortEdge& e) const {
-      return std::hash<uint64_t>()((uint64_t{e.a} << 32 | e.b) * 0x9E3779B97F4A7C15ull);
+  size_t home(const ShortEdge& e) const {
+    return static_cast<size_t>(((uint64_t{e.a} << 32 | e.b) * 0x9E3779B97F4A7C15ull) >> 20) & (waiting_.size() - 1);
+  }
+  size_t next(size_t i) const { return (i + 1) & (waiting_.size() - 1); }
+  bool insert(const ShortEdge& e) {
+    if (2 * (count_ + 1) > waiting_.size()) grow();
+    size_t i = home(e);
+    for (; waiting_[i].a != kFree; i = next(i))
+      if (same(waiting_[i], e)) return false;
+    waiting_[i] = e, ++count_;
+    return true;
+  }
+  void erase(const ShortEdge& e) {
+    size_t i = home(e);
+    for (; waiting_[i].a != kFree; i = next(i))
+      if (same(waiting_[i], e)) break;
+    if (waiting_[i].a == kFree) return;
+    --count_;
+    for (size_t j = next(i);; j = next(j)) {  // the entries after i that may move back into it
+      if (waiting_[j].a == kFree) break;
+      const size_t h = home(waiting_[j]);
+      // j's entry stays when its home lies cyclically in (i, j].
+      if (i <= j ? (i < h && h <= j) : (i < h || h <= j)) continue;
+      waiting_[i] = waiting_[j], i = j;
     }
-  };
-  struct Same {
-    bool operator()(const ShortEdge& x, const ShortEdge& y) const { return same(x, y); }
-  };
+    waiting_[i].a = kFree;
+  }
+  void grow() {
+    std::vector<ShortEdge> old(2 * waiting_.size(), ShortEdge{0, kFree, kFree});
+    old.swap(waiting_);
+    count_ = 0;
+    for (const ShortEdge& e : old)
+      if (e.a != kFree) insert(e);
+  }
   std::vector<ShortEdge> sorted_;
   size_t next_ = 0;
   std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> heap_;
-  std::unordered_set<ShortEdge, Hash, Same> waiting_;
+  std::vector<ShortEdge> waiting_ = std::vector<ShortEdge>(64, ShortEdge{0, kFree, kFree});
+  size_t count_ = 0;
 };
 
 class Collapser {

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -58,20 +59,6 @@ inline size_t slices_of(size_t n) { return std::max<size_t>(1, std::min<size_t>(
 // side by side (collapse.cpp).
 void for_slices(size_t n, size_t slices, const std::function<void(size_t, size_t, size_t)>& fn);
 
-// A vertex link (Collapser::vertex_link) by dimension, each sorted, no repeats.
-struct Link {
-  std::vector<uint32_t> vertices;
-  std::vector<std::array<uint32_t, 2>> edges;
-  std::vector<Key> triangles;
-  void sort_unique() {
-    auto su = [](auto& v) {
-      std::sort(v.begin(), v.end());
-      v.erase(std::unique(v.begin(), v.end()), v.end());
-    };
-    su(vertices), su(edges), su(triangles);
-  }
-};
-
 inline bool has(const std::array<uint32_t, 4>& t, uint32_t v) {
   return t[0] == v || t[1] == v || t[2] == v || t[3] == v;
 }
@@ -101,28 +88,87 @@ struct ShortEdge {
 };
 
 // The short edges to try, least first (ShortEdge's order, total but for
-// identical entries): those of the first scan sorted once, those queued
-// later in a heap; each pop takes the least of the two heads, so entries
-// come out in the order one heap of them all would give. On
-// scaling-elephant-1200k the heap's pops of the first scan's entries were
-// 17 % of stage 4.
+// identical entries), each once while it waits: those of the first scan
+// sorted once, those queued later in a heap; each pop takes the least of the
+// two heads, so entries come out in the order one ordered set of them all
+// would give. An entry pushed while an identical one waits is dropped: the
+// two would come out one after the other, the second finding its edge gone
+// or as refused as the first (a refused try changes no tet). On
+// scaling-elephant-800k the first scan listed 575k entries for 120k edges,
+// and the edits pushed 2.7 M for 70 k tries: the heap's pops were a third of
+// the collapse step.
 class EdgeQueue {
  public:
-  void start(std::vector<ShortEdge> sorted) { sorted_ = std::move(sorted), next_ = 0; }
-  void push(const ShortEdge& e) { heap_.push(e); }
+  void start(std::vector<ShortEdge> sorted) {
+    sorted.erase(std::unique(sorted.begin(), sorted.end(), same), sorted.end());
+    sorted_ = std::move(sorted), next_ = 0;
+    waiting_.assign(std::bit_ceil(std::max<size_t>(64, 4 * sorted_.size())), ShortEdge{0, kFree, kFree});
+    count_ = 0;
+    for (const ShortEdge& e : sorted_) insert(e);
+  }
+  void push(const ShortEdge& e) {
+    if (insert(e)) heap_.push(e);
+  }
   bool empty() const { return next_ == sorted_.size() && heap_.empty(); }
   ShortEdge pop() {
     const bool from_sorted = next_ < sorted_.size() && (heap_.empty() || heap_.top() > sorted_[next_]);
-    if (from_sorted) return sorted_[next_++];
-    const ShortEdge e = heap_.top();
-    heap_.pop();
+    ShortEdge e;
+    if (from_sorted) {
+      e = sorted_[next_++];
+    } else {
+      e = heap_.top();
+      heap_.pop();
+    }
+    erase(e);
     return e;
   }
 
  private:
+  // The waiting entries: an open-addressing set, linear probing, erased by
+  // shifting the run after a slot back (no tombstones), at most half full.
+  static constexpr uint32_t kFree = 0xFFFFFFFFu;
+  static bool same(const ShortEdge& x, const ShortEdge& y) {
+    return x.a == y.a && x.b == y.b && x.length == y.length;
+  }
+  size_t home(const ShortEdge& e) const {
+    return static_cast<size_t>(((uint64_t{e.a} << 32 | e.b) * 0x9E3779B97F4A7C15ull) >> 20) & (waiting_.size() - 1);
+  }
+  size_t next(size_t i) const { return (i + 1) & (waiting_.size() - 1); }
+  bool insert(const ShortEdge& e) {
+    if (2 * (count_ + 1) > waiting_.size()) grow();
+    size_t i = home(e);
+    for (; waiting_[i].a != kFree; i = next(i))
+      if (same(waiting_[i], e)) return false;
+    waiting_[i] = e, ++count_;
+    return true;
+  }
+  void erase(const ShortEdge& e) {
+    size_t i = home(e);
+    for (; waiting_[i].a != kFree; i = next(i))
+      if (same(waiting_[i], e)) break;
+    if (waiting_[i].a == kFree) return;
+    --count_;
+    for (size_t j = next(i);; j = next(j)) {  // the entries after i that may move back into it
+      if (waiting_[j].a == kFree) break;
+      const size_t h = home(waiting_[j]);
+      // j's entry stays when its home lies cyclically in (i, j].
+      if (i <= j ? (i < h && h <= j) : (i < h || h <= j)) continue;
+      waiting_[i] = waiting_[j], i = j;
+    }
+    waiting_[i].a = kFree;
+  }
+  void grow() {
+    std::vector<ShortEdge> old(2 * waiting_.size(), ShortEdge{0, kFree, kFree});
+    old.swap(waiting_);
+    count_ = 0;
+    for (const ShortEdge& e : old)
+      if (e.a != kFree) insert(e);
+  }
   std::vector<ShortEdge> sorted_;
   size_t next_ = 0;
   std::priority_queue<ShortEdge, std::vector<ShortEdge>, std::greater<>> heap_;
+  std::vector<ShortEdge> waiting_ = std::vector<ShortEdge>(64, ShortEdge{0, kFree, kFree});
+  size_t count_ = 0;
 };
 
 class Collapser {
@@ -160,9 +206,10 @@ class Collapser {
   int32_t outer_face(uint32_t v, uint32_t x, uint32_t y) const;
   int32_t tet_across(uint32_t t, uint32_t v, uint32_t x, uint32_t y) const;
   bool outer_owners_stay(uint32_t a, uint32_t b) const;
-  std::vector<std::array<uint32_t, 3>> rim_faces(uint32_t v, uint32_t region) const;
-  Link vertex_link(uint32_t v, uint32_t region) const;
-  bool link_condition(uint32_t a, uint32_t b, uint32_t region) const;
+  // collapse_links.cpp: the link condition.
+  struct LinkStar;
+  LinkStar link_star(uint32_t v) const;
+  bool link_condition(const LinkStar& sa, const LinkStar& sb, uint32_t b, uint32_t region) const;
   bool links_stay(uint32_t a, uint32_t b) const;
   bool stays_positive(uint32_t a, uint32_t b) const;
   static double min_height(const std::array<Vec3, 4>& x);

@@ -66,6 +66,8 @@ TEST(ExtractPieceWallsTest, ASlabThinnerThanTheWallIsThin) {
   EXPECT_NEAR(walls->min_mm[1], 0.5, 1e-9) << "the slab: from its outer side to the cut";
   EXPECT_EQ(walls->thin, 1u);
   EXPECT_NEAR(walls->thinnest_mm, 0.5, 1e-9);
+  EXPECT_GT(walls->thin_samples, 0u) << "the slab's samples ending on the cut";
+  EXPECT_LT(walls->thin_samples, walls->samples) << "the block's are not thin";
   // Half a millimetre is enough for a wall of 0.4 mm.
   auto thinner = extract::measure_cut_walls(c.parts, {{0.5, 0, 0}, {1, 0, 0}}, 0.4, ctx);
   ASSERT_TRUE(thinner.ok());
@@ -75,16 +77,19 @@ TEST(ExtractPieceWallsTest, ASlabThinnerThanTheWallIsThin) {
   auto elsewhere = extract::measure_cut_walls(c.parts, {{2.5, 0, 0}, {1, 0, 0}}, 1.0, ctx);
   ASSERT_TRUE(elsewhere.ok());
   EXPECT_EQ(elsewhere->thin, 0u);
+  EXPECT_EQ(elsewhere->thin_samples, 0u);
+  EXPECT_EQ(elsewhere->samples, walls->samples) << "the same pieces, the same samples";
 }
 
 TEST(ExtractPieceWallsTest, ThePlaneChosenLeavesNoWallBelowTheMinimumAtTheCut) {
   Case before = long_bar();
-  ExtractOptions old_rule;  // split_clean_tries 0: the best-ranked plane, whatever its walls
+  ExtractOptions old_rule;
+  old_rule.split_clean_tries = 0;  // the best-ranked plane, whatever its walls
   const SplitRecord was = split_alone(before, old_rule);
   const double was_wall = thinnest_piece_wall(before, was);
   Case after = long_bar();
-  ExtractOptions rule;
-  rule.split_clean_tries = 6;  // off by default: it changes the course of the LQFP's plan
+  ExtractOptions rule;  // the default: up to 6 more planes cut when the best one's cut is thin
+  EXPECT_GT(rule.split_clean_tries, 0);
   const SplitRecord now = split_alone(after, rule);
   const double now_wall = thinnest_piece_wall(after, now);
   std::printf("[ split ] before: trial %d, normal (%.3f %.3f %.3f), thinnest %.3f mm; "
@@ -100,6 +105,26 @@ TEST(ExtractPieceWallsTest, ThePlaneChosenLeavesNoWallBelowTheMinimumAtTheCut) {
   EXPECT_EQ(now.thin_pieces, 0u);
   EXPECT_NEAR(now.thinnest_wall_mm, now_wall, 1e-9) << "the record is the delivered pieces' walls";
   EXPECT_GE(now.pieces.size(), 2u);
+}
+
+// Walls a little under the minimum print: the same bar with a minimum of
+// 0.3 mm, where the paper's plane's thinnest wall (0.19 mm) is more than half
+// of it, keeps the paper's plane, its thin pieces recorded.
+TEST(ExtractPieceWallsTest, APlaneWhoseWallsAreAboveHalfTheMinimumStaysChosen) {
+  Case c = long_bar();
+  ExtractOptions opt;
+  opt.min_piece_thickness_mm = 0.3;
+  const SplitRecord rec = split_alone(c, opt);
+  EXPECT_EQ(rec.plane_trial, 0) << "the paper's plane, as with the rule off";
+  EXPECT_GE(rec.thin_pieces, 1u) << "its wedges are below 0.3 mm at the cut";
+  EXPECT_GE(rec.thinnest_wall_mm, 0.15);
+  EXPECT_LT(rec.thinnest_wall_mm, 0.3);
+  // Below half the minimum (0.19 mm against 0.4 mm) the plane is passed over.
+  Case c2 = long_bar();
+  opt.min_piece_thickness_mm = 0.4;
+  const SplitRecord rec2 = split_alone(c2, opt);
+  EXPECT_NE(rec2.plane_trial, 0);
+  EXPECT_GE(rec2.thinnest_wall_mm, 0.4);
 }
 
 TEST(ExtractPieceWallsTest, TheCleanTriesAreChecked) {

@@ -37,11 +37,11 @@ struct ExtractOptions {
                                          // the surface at grazing angles) is tilted or moved to leave
                                          // fewer, its pieces leaving as well (1: off, the default; 0.005
                                          // thickens knot-1.2M but adds splits elsewhere, method-extraction.md)
-  int split_clean_tries = 0;             // when the best plane leaves a piece with a wall below
-                                         // min_piece_thickness_mm at its cut, up to this many more usable
-                                         // planes are cut on the scratch copy, and those leaving none (and
-                                         // leaving as well) rank first (0: off, the default; 6 takes the
-                                         // LQFP from 6 to 16 splits, method-extraction.md)
+  int split_clean_tries = 6;             // when the best plane's cut is thin (more than 1 % of its pieces'
+                                         // samples below min_piece_thickness_mm, the thinnest below half of
+                                         // it), up to this many more usable planes are cut on the scratch
+                                         // copy, and those not thin (and leaving as well) rank first (0:
+                                         // off; method-extraction.md, "Split pieces below the printable minimum")
   int plane_trials = 15;                 // planes tried per split: the paper's, rotated about o_i, offset, tilted
                                          // (plus 15 through a tet-scale lock's blocking faces)
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it

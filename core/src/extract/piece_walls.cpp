@@ -11,13 +11,19 @@
 namespace volseg::extract {
 namespace {
 
-// The thinnest sample of `st` whose ray ends within `tol` of the cut.
-double thinnest_on_cut(const ThicknessStats& st, const tet_edit::Plane& cut, double tol) {
+// The thinnest sample of `st` whose ray ends within `tol` of the cut; adds
+// the samples that hit to `samples`, those of them ending there below
+// `wall` to `thin`.
+double thinnest_on_cut(const ThicknessStats& st, const tet_edit::Plane& cut, double tol, double wall,
+                       size_t& samples, size_t& thin) {
   double out = std::numeric_limits<double>::infinity();
   for (const ThicknessSample& s : st.samples) {
-    if (!std::isfinite(s.thickness_mm) || !(s.thickness_mm < out)) continue;
+    if (!std::isfinite(s.thickness_mm)) continue;
+    ++samples;
     const Vec3 end = add(s.position, scale(s.inward, s.thickness_mm));  // the ray's end
-    if (std::fabs(dot(sub(end, cut.anchor), cut.normal)) <= tol) out = s.thickness_mm;
+    if (!(std::fabs(dot(sub(end, cut.anchor), cut.normal)) <= tol)) continue;
+    out = std::min(out, s.thickness_mm);
+    thin += s.thickness_mm < wall ? 1 : 0;
   }
   return out;
 }
@@ -41,7 +47,7 @@ Result<CutWalls> measure_cut_walls(const PartSet& pieces, const tet_edit::Plane&
   out.min_mm.assign(n, std::numeric_limits<double>::infinity());
   for (size_t i = 0; i < n; ++i) {
     if (!stats[i].ok()) return stats[i].error();
-    out.min_mm[i] = thinnest_on_cut(*stats[i], unit, wall / 4);
+    out.min_mm[i] = thinnest_on_cut(*stats[i], unit, wall / 4, wall, out.samples, out.thin_samples);
     out.thin += out.min_mm[i] < wall ? 1 : 0;
     out.thinnest_mm = std::min(out.thinnest_mm, out.min_mm[i]);
   }

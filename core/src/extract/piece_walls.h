@@ -25,6 +25,9 @@ struct CutWalls {
   // +inf when none does.
   std::vector<double> min_mm;
   uint32_t thin = 0;  // pieces whose thinnest such sample is below the wall
+  // Over all pieces: the samples whose ray hit, and those of them ending on
+  // the cut below the wall (the share of the pieces' surface the cut thinned).
+  size_t samples = 0, thin_samples = 0;
   double thinnest_mm = std::numeric_limits<double>::infinity();
 };
 

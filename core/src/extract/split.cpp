@@ -127,9 +127,11 @@ struct Evaluation {
   double largest = 1;  // the largest piece's share of the part's volume
   double thin_fraction = 0;  // of the part's surface, in wedges thinner than min_piece_thickness_mm (estimate)
   // From the cut (evaluate, when split_clean_tries > 0): pieces with a wall
-  // below min_piece_thickness_mm at the cut, and the thinnest (piece_walls.h).
+  // below min_piece_thickness_mm at the cut, the thinnest, and the share of
+  // the pieces' samples below it at the cut (piece_walls.h).
   uint32_t thin_pieces = 0;
   double thinnest_mm = std::numeric_limits<double>::infinity();
+  double thin_share = 0;
   std::string reason;
 };
 
@@ -258,6 +260,8 @@ Result<Evaluation> TrialMesh::evaluate(const Plane& plane, Context& trial_ctx) c
     if (!walls.ok()) return walls.error();
     ev.thin_pieces = walls->thin;
     ev.thinnest_mm = walls->thinnest_mm;
+    if (walls->samples > 0)
+      ev.thin_share = static_cast<double>(walls->thin_samples) / static_cast<double>(walls->samples);
   }
   // Each piece's faces shared with parts in place or with a sibling piece.
   std::vector<uint32_t> across(4 * tm.tets.size(), kOutside);
@@ -401,17 +405,32 @@ Result<Evaluation> cut_trial(const TrialMesh& trial, Plane& plane, double mean_e
   return ev;
 }
 
-// The usable planes cut so far, best estimate first, by whether they leave
-// a piece with a wall below min_piece_thickness_mm at the cut (and leave
-// as well as the best one).
+// A cut is thin when the samples it leaves below min_piece_thickness_mm
+// exceed this share of its pieces' samples (on its own it would take them
+// below issue 21's bar, 99 % of the samples at the minimum wall) and its
+// thinnest is below half the minimum (narrower than about one extrusion of
+// a 0.4 mm nozzle: a wall that does not print). Wedges of a few samples, or
+// walls a little under the minimum, leave the plane clean
+// (method-extraction.md, "Split pieces below the printable minimum").
+constexpr double kMaxThinShare = 0.01;
+constexpr double kUnprintableWall = 0.5;  // of min_piece_thickness_mm
+
+// The usable planes cut so far, best estimate first, by whether their cut
+// is thin and whether they leave as well as the best one: as many passing
+// pieces, and a worst clearance no lower when every piece of the best
+// passes (when one does not, the worst is a failing piece's, which is
+// split or carved again whatever its clearance).
 class Usable {
  public:
+  Usable(double min_clearance, double wall) : min_clearance_(min_clearance), wall_(wall) {}
   std::vector<Chosen> clean, thin;
   size_t size() const { return clean.size() + thin.size(); }
   void add(Chosen c) {
-    if (size() == 0) best = c.ev;
-    const bool as_well = c.ev.passing >= best.passing && c.ev.worst >= best.worst - 1e-9;
-    (c.ev.thin_pieces == 0 && as_well ? clean : thin).push_back(std::move(c));
+    if (size() == 0) best_ = c.ev;
+    const bool as_well = c.ev.passing >= best_.passing &&
+                         (c.ev.worst >= best_.worst - 1e-9 || best_.worst < min_clearance_);
+    const bool thin_cut = c.ev.thin_share > kMaxThinShare && c.ev.thinnest_mm < kUnprintableWall * wall_;
+    (!thin_cut && as_well ? clean : thin).push_back(std::move(c));
   }
   // The `skip`-th usable plane, the clean ones ranking first.
   const Chosen* at(size_t skip) const {
@@ -420,7 +439,8 @@ class Usable {
   }
 
  private:
-  Evaluation best;  // the first usable plane's: the best estimate's
+  double min_clearance_, wall_;
+  Evaluation best_;  // the first usable plane's: the best estimate's
 };
 
 // Every plane is estimated (in parallel); then, best estimate first, the
@@ -433,10 +453,10 @@ class Usable {
 // small pieces off last among those with as many passing pieces. The first
 // `skip` usable planes are passed over (a retry of the plan search,
 // extract_loop.cpp): the runner-up planes in the same ranking. When a
-// usable plane leaves a piece with a wall below the minimum at the cut, up
-// to split_clean_tries more usable planes are cut, and those that leave
-// none and leave as well as the best rank first among those cut
-// (method-extraction.md, "Split pieces below the printable minimum").
+// usable plane's cut is thin (kMaxThinShare above), up to split_clean_tries
+// more usable planes are cut, and those not thin that leave as well as the
+// best rank first among those cut (method-extraction.md, "Split pieces
+// below the printable minimum").
 Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& planes, bool small_lock,
                             double mean_edge, int skip, const ExtractOptions& opt, Context& ctx) {
   std::vector<Evaluation> est(planes.size());
@@ -453,7 +473,7 @@ Result<Chosen> choose_plane(const TrialMesh& trial, const std::vector<Plane>& pl
   std::vector<size_t> order = rank_planes(scores, small_lock);
   const auto want = static_cast<size_t>(skip);
   const size_t window = want + 1 + static_cast<size_t>(std::max(opt.split_clean_tries, 0));
-  Usable usable;
+  Usable usable(opt.min_clearance, opt.min_piece_thickness_mm);
   std::string last;
   for (size_t ti : order) {
     if (usable.clean.size() > want || usable.size() >= window) break;

@@ -88,8 +88,12 @@ TEST(ExtractPieceWallsTest, ThePlaneChosenLeavesNoWallBelowTheMinimumAtTheCut) {
   const SplitRecord was = split_alone(before, old_rule);
   const double was_wall = thinnest_piece_wall(before, was);
   Case after = long_bar();
-  ExtractOptions rule;  // the default: up to 6 more planes cut when the best one's cut is thin
-  EXPECT_GT(rule.split_clean_tries, 0);
+  ExtractOptions rule;
+  EXPECT_GT(rule.split_clean_tries, 0) << "the rule is on by default";
+  // On this bar every plane ties, and the next-ranked ones are thin too: the
+  // default's one more plane keeps a thin one, six find a clean one (the
+  // default stays 1: with 2-6 scaling-knot-400k needs 6 splits instead of 1).
+  rule.split_clean_tries = 6;
   const SplitRecord now = split_alone(after, rule);
   const double now_wall = thinnest_piece_wall(after, now);
   std::printf("[ split ] before: trial %d, normal (%.3f %.3f %.3f), thinnest %.3f mm; "
@@ -113,6 +117,7 @@ TEST(ExtractPieceWallsTest, ThePlaneChosenLeavesNoWallBelowTheMinimumAtTheCut) {
 TEST(ExtractPieceWallsTest, APlaneWhoseWallsAreAboveHalfTheMinimumStaysChosen) {
   Case c = long_bar();
   ExtractOptions opt;
+  opt.split_clean_tries = 6;  // as above: enough tries to reach a clean plane on this bar
   opt.min_piece_thickness_mm = 0.3;
   const SplitRecord rec = split_alone(c, opt);
   EXPECT_EQ(rec.plane_trial, 0) << "the paper's plane, as with the rule off";

@@ -37,11 +37,12 @@ struct ExtractOptions {
                                          // the surface at grazing angles) is tilted or moved to leave
                                          // fewer, its pieces leaving as well (1: off, the default; 0.005
                                          // thickens knot-1.2M but adds splits elsewhere, method-extraction.md)
-  int split_clean_tries = 6;             // when the best plane's cut is thin (more than 1 % of its pieces'
+  int split_clean_tries = 1;             // when the best plane's cut is thin (more than 1 % of its pieces'
                                          // samples below min_piece_thickness_mm, the thinnest below half of
                                          // it), up to this many more usable planes are cut on the scratch
                                          // copy, and those not thin (and leaving as well) rank first (0:
-                                         // off; method-extraction.md, "Split pieces below the printable minimum")
+                                         // off; 2-6 cost scaling-knot-400k 5 more splits; method-extraction.md,
+                                         // "Split pieces below the printable minimum")
   int plane_trials = 15;                 // planes tried per split: the paper's, rotated about o_i, offset, tilted
                                          // (plus 15 through a tet-scale lock's blocking faces)
   double snap_rel_tol = 1e-9;            // vertices this close to a cut plane (× model diagonal) are on it

@@ -9,7 +9,9 @@
 #include <csignal>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <filesystem>
+#include <initializer_list>
 #include <string>
 
 #include "cli_checks.h"
@@ -83,39 +85,51 @@ Error invalid(std::string message) {
   return make_error(ErrorCode::kInvalidOption, std::move(message));
 }
 
-// "on" or "off" into `out`; an error naming the option otherwise.
+// `value` as one of `choices` into `out`; otherwise an error naming the
+// option and the choices ("--x must be a, b or c, got 'v'").
+template <class T>
+Status one_of(const char* option, const std::string& value,
+              std::initializer_list<std::pair<const char*, T>> choices, T& out) {
+  std::string names;
+  size_t k = 0;
+  for (const auto& [name, v] : choices) {
+    if (value == name) {
+      out = v;
+      return {};
+    }
+    if (k > 0) names += k + 1 == choices.size() ? " or " : ", ";
+    names += name;
+    ++k;
+  }
+  return invalid(std::string(option) + " must be " + names + ", got '" + value + "'");
+}
+
 Status on_off(const char* option, const std::string& value, bool& out) {
-  if (value != "on" && value != "off")
-    return invalid(std::string(option) + " must be on or off, got '" + value + "'");
-  out = value == "on";
-  return {};
+  return one_of<bool>(option, value, {{"on", true}, {"off", false}}, out);
 }
 
 // --proposal, --interface and --smoothing: the stages' methods.
 Status set_methods(const Args& args, SegmentOptions& options) {
-  if (args.proposal == "harmonic") {
-    options.partition.method = ProposalMethod::kHarmonic;
-  } else if (args.proposal == "rbf") {
-    options.partition.method = ProposalMethod::kRbf;
-  } else {
-    return invalid("--proposal must be harmonic or rbf, got '" + args.proposal + "'");
-  }
-  if (args.interface == "staircase") {
-    options.partition.interface = InterfaceMethod::kStaircase;
-  } else if (args.interface == "level-set") {
-    options.partition.interface = InterfaceMethod::kLevelSet;
-  } else {
-    return invalid("--interface must be staircase or level-set, got '" + args.interface + "'");
-  }
-  if (args.smoothing == "de") {
-    options.smooth.method = SmoothMethod::kDifferentialEvolution;
-  } else if (args.smoothing == "fairing") {
-    options.smooth.method = SmoothMethod::kFairing;
-  } else if (args.smoothing == "none") {
-    options.smoothing = false;
-  } else {
-    return invalid("--smoothing must be de, fairing or none, got '" + args.smoothing + "'");
-  }
+  if (Status s = one_of<ProposalMethod>("--proposal", args.proposal,
+                                        {{"harmonic", ProposalMethod::kHarmonic}, {"rbf", ProposalMethod::kRbf}},
+                                        options.partition.method);
+      !s.ok())
+    return s;
+  if (Status s = one_of<InterfaceMethod>(
+          "--interface", args.interface,
+          {{"staircase", InterfaceMethod::kStaircase}, {"level-set", InterfaceMethod::kLevelSet}},
+          options.partition.interface);
+      !s.ok())
+    return s;
+  std::optional<SmoothMethod> smoothing;  // nullopt: no smoothing
+  if (Status s = one_of<std::optional<SmoothMethod>>(
+          "--smoothing", args.smoothing,
+          {{"de", SmoothMethod::kDifferentialEvolution}, {"fairing", SmoothMethod::kFairing}, {"none", std::nullopt}},
+          smoothing);
+      !s.ok())
+    return s;
+  options.smoothing = smoothing.has_value();
+  if (smoothing) options.smooth.method = *smoothing;
   return {};
 }
 
